@@ -1,0 +1,87 @@
+"""How a tangent perturbation δ is applied to a variable (x ⊞ δ).
+
+A Jacobian is always d r(x ⊞ δ)/dδ at δ = 0, so the retraction *is* the Jacobian's
+convention: changing it here changes every kernel that uses it, and nothing else.
+Tangent vectors put rotation first (ξ = [ω; v]).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable, Sequence
+
+import sympy as sp
+
+from . import lie
+
+
+@dataclass(frozen=True)
+class Retraction:
+    name: str                 # stable identifier used in list --json and docs
+    dim: int                  # tangent dimension
+    arity: int                # how many inputs it acts on jointly (R and t: 2)
+    update: str               # the update in words/formula, for doc comments
+    apply: Callable[[Sequence[sp.Matrix], sp.Matrix], list[sp.Matrix]]
+
+
+def _euclidean(n: int) -> Retraction:
+    return Retraction(
+        name="euclidean", dim=n, arity=1, update="x ← x + δ",
+        apply=lambda xs, d: [xs[0] + d])
+
+
+EUCLIDEAN = {n: _euclidean(n) for n in range(1, 10)}
+
+
+def euclidean(n: int) -> Retraction:
+    return EUCLIDEAN[n] if n in EUCLIDEAN else _euclidean(n)
+
+
+def euclidean_stack(*sizes: int) -> Retraction:
+    """Several vector inputs perturbed additively together, δ = [δ_1; δ_2; …]."""
+    offsets = [sum(sizes[:k]) for k in range(len(sizes) + 1)]
+
+    def apply(xs, d):
+        return [x + d[offsets[k]:offsets[k + 1], 0] for k, x in enumerate(xs)]
+
+    return Retraction(name="euclidean", dim=offsets[-1], arity=len(sizes),
+                      update="x_k ← x_k + δ_k for each input", apply=apply)
+
+
+SO3_LEFT = Retraction(
+    name="so3_left", dim=3, arity=1, update="R ← Exp(δw)·R",
+    apply=lambda xs, d: [lie.so3_exp(d) * xs[0]])
+
+SO3_RIGHT = Retraction(
+    name="so3_right", dim=3, arity=1, update="R ← R·Exp(δw)",
+    apply=lambda xs, d: [xs[0] * lie.so3_exp(d)])
+
+# The notes' eq 43: rotation updated globally, translation additively, independently.
+SO3xR3_LEFT = Retraction(
+    name="so3xr3_left", dim=6, arity=2,
+    update="R ← Exp(δw)·R, t ← t + δt (δ = [δw; δt], notes eq 43)",
+    apply=lambda xs, d: [lie.so3_exp(d[0:3, 0]) * xs[0], xs[1] + d[3:6, 0]])
+
+
+def _se3_left(xs, d):
+    R, t = xs
+    dw, dv = d[0:3, 0], d[3:6, 0]
+    E = lie.so3_exp(dw)
+    return [E * R, E * t + lie.so3_left_jacobian(dw) * dv]
+
+
+def _se3_right(xs, d):
+    R, t = xs
+    dw, dv = d[0:3, 0], d[3:6, 0]
+    return [R * lie.so3_exp(dw), t + R * (lie.so3_left_jacobian(dw) * dv)]
+
+
+SE3_LEFT = Retraction(
+    name="se3_left", dim=6, arity=2,
+    update="T ← Exp(δξ)·T, δξ = [δω; δv], T = [R t; 0 1] (notes eq 77)",
+    apply=_se3_left)
+
+SE3_RIGHT = Retraction(
+    name="se3_right", dim=6, arity=2,
+    update="T ← T·Exp(δξ), δξ = [δω; δv], T = [R t; 0 1]",
+    apply=_se3_right)
