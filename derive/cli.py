@@ -1,0 +1,83 @@
+"""Command line: slamjac generate | check | audit | list (see DESIGN.md, "Command line")."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+from .codegen import driver
+from .kernel import SpecError
+
+DEFAULT_OUT = Path("generated")
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):            # one line and exit 2, like every other bad input
+        self.exit(2, f"slamjac: error: {message}\n")
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="slamjac", description="Derive, audit and generate SLAM error kernels.")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    g = sub.add_parser("generate", help="derive, audit and emit everything")
+    g.add_argument("--out", type=Path, default=DEFAULT_OUT, help="output folder (default: generated)")
+    g.add_argument("--only", nargs="+", metavar="NAME", help="only these kernels or families")
+    g.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    c = sub.add_parser("check", help="fail if generated/ is not what derive/ and templates/ produce")
+    c.add_argument("--out", type=Path, default=DEFAULT_OUT, help="folder to check (default: generated)")
+    a = sub.add_parser("audit", help="print the audit of the notes' hand formulas")
+    a.add_argument("--json", action="store_true", help="print audit.json instead of a table")
+    l = sub.add_parser("list", help="list the kernels")
+    l.add_argument("--json", action="store_true", help="one JSON object per kernel")
+    return p
+
+
+def main(argv=None) -> int:
+    args = _parser().parse_args(argv)
+    progress = None if getattr(args, "quiet", False) else driver.eprint
+    try:
+        if args.command == "generate":
+            start = time.perf_counter()
+            files = driver.generate(args.out, args.only, progress)
+            if progress:
+                progress(f"wrote {len(files)} files to {args.out} in {time.perf_counter() - start:.1f} s")
+            return 0
+        if args.command == "check":
+            stale = driver.check(args.out)
+            if stale:
+                print(f"slamjac check: {len(stale)} file(s) out of date in {args.out} "
+                      f"(run 'slamjac generate'):")
+                for name in stale:
+                    print(f"  {name}")
+                return 1
+            print(f"slamjac check: {args.out} is up to date")
+            return 0
+        if args.command == "audit":
+            from . import audit
+            report = audit.run_audit()
+            sys.stdout.write(audit.render_json(report) if args.json else audit.render_table(report))
+            return 0
+        if args.command == "list":
+            results = [driver.build_family(f) for f in driver.select_families(None)]
+            listing = driver.kernel_listing(results)
+            if args.json:
+                sys.stdout.write(json.dumps(listing, indent=2, ensure_ascii=False) + "\n")
+            else:
+                for k in listing:
+                    outs = ", ".join(f"{o['name']} {'×'.join(map(str, o['shape']))}" for o in k["outputs"])
+                    print(f"{k['name']:<32} {k['family']:<14} ops {k['op_count']:>5}  {outs}")
+            return 0
+    except (driver.PipelineError, SpecError) as exc:
+        print(f"slamjac: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("slamjac: interrupted; the output folder was left as it was", file=sys.stderr)
+        return 130
+    return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,203 @@
+"""The pipeline end to end: derive → IR → render, plus the audit reports.
+
+``generate`` writes into a temporary sibling folder and swaps it in at the end, so an
+interrupted run never leaves a half-written output folder.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from ..errors import families
+from ..kernel import KernelSpec, SpecError, derive
+from . import ir as ir_mod
+from .render import (kernel_context, render_cpp_header, render_python_init,
+                     render_python_module, render_umbrella)
+
+CPP_ROOT = Path("cpp/include")
+PY_ROOT = Path("python/slamjac_kernels")
+
+
+class PipelineError(Exception):
+    """A problem the user can fix (bad name, unwritable folder); one line, exit 2."""
+
+
+@dataclass
+class FamilyResult:
+    name: str
+    irs: list
+    seconds: float
+
+
+def all_kernels() -> dict[str, KernelSpec]:
+    out = {}
+    for fam in families().values():
+        for spec in fam.KERNELS:
+            out[spec.name] = spec
+    return out
+
+
+def select_families(only: list[str] | None) -> list[str]:
+    fams = families()
+    if not only:
+        return list(fams)
+    chosen = set()
+    by_name = {}
+    for fname, mod in fams.items():
+        by_name[fname] = fname
+        for spec in mod.KERNELS:
+            by_name[spec.name] = fname
+            by_name[spec.python_name] = fname
+    for name in only:
+        if name not in by_name:
+            known = ", ".join(sorted(fams))
+            raise PipelineError(f"unknown kernel or family {name!r} (families: {known}; "
+                                f"'slamjac list' shows the kernels)")
+        chosen.add(by_name[name])
+    return [f for f in fams if f in chosen]
+
+
+def build_family(name: str, progress=None) -> FamilyResult:
+    start = time.perf_counter()
+    mod = families()[name]
+    irs = [ir_mod.build(derive(spec)) for spec in mod.KERNELS]
+    result = FamilyResult(name, irs, time.perf_counter() - start)
+    if progress:
+        progress(f"{name}: {len(irs)} kernels derived in {result.seconds:.1f} s")
+    return result
+
+
+def family_summary(name: str) -> str:
+    doc = families()[name].__doc__ or name
+    return doc.strip().splitlines()[0]
+
+
+def kernel_listing(results: list[FamilyResult]) -> list[dict]:
+    listing = []
+    for res in results:
+        for ir in res.irs:
+            ctx = kernel_context(ir)
+            listing.append({
+                "name": ctx["cpp_name"],
+                "family": ctx["family"],
+                "cpp_header": ctx["cpp_header"],
+                "python_module": ctx["python_module"],
+                "python_function": ctx["python_name"],
+                "inputs": [{"name": i["name"], "kind": i["kind"], "shape": i["shape"],
+                            "retraction": i["retraction"]} for i in ctx["inputs"]],
+                "outputs": [{"name": o["name"], "shape": o["shape"],
+                             "jacobian_of": None if o["is_residual"] else ctx["residual"]["name"],
+                             "wrt": o["wrt"], "retraction": o["retraction"] or None,
+                             "tangent_update": o["tangent_update"] or None}
+                            for o in ctx["outputs"]],
+                "op_count": ctx["op_count"],
+                "equations": ctx["equations"],
+                "section": ctx["section"],
+            })
+    return listing
+
+
+def render_files(results: list[FamilyResult], with_audit: bool) -> dict[Path, str]:
+    files: dict[Path, str] = {}
+    headers = []
+    for res in results:
+        for ir in res.irs:
+            rel = Path(kernel_context(ir)["cpp_header"])
+            files[CPP_ROOT / rel] = render_cpp_header(ir)
+            headers.append(str(rel))
+        files[PY_ROOT / f"{res.name}.py"] = render_python_module(res.name, res.irs, family_summary(res.name))
+    names = [r.name for r in results]
+    files[CPP_ROOT / "slamjac/slamjac.h"] = render_umbrella(sorted(headers))
+    files[PY_ROOT / "__init__.py"] = render_python_init(names)
+    files[Path("kernels.json")] = json.dumps(kernel_listing(results), indent=2, ensure_ascii=False) + "\n"
+    if with_audit:
+        from .. import audit
+        report = audit.run_audit()
+        files[Path("audit.json")] = audit.render_json(report)
+        files[Path("AUDIT.md")] = audit.render_markdown(report)
+    return files
+
+
+def _check_writable(out: Path) -> None:
+    parent = out.resolve().parent
+    if out.exists() and not out.is_dir():
+        raise PipelineError(f"output folder {out} exists and is not a folder")
+    if not parent.exists():
+        raise PipelineError(f"cannot write output folder {out}: {parent} does not exist")
+    if not os.access(parent, os.W_OK) or (out.exists() and not os.access(out, os.W_OK)):
+        raise PipelineError(f"cannot write output folder {out}: permission denied")
+
+
+def write_tree(files: dict[Path, str], root: Path) -> None:
+    for rel, text in sorted(files.items()):
+        path = root / rel
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with open(path, "w", encoding="utf-8", newline="\n") as fh:
+            fh.write(text)
+
+
+def generate(out: Path, only: list[str] | None = None, progress=None) -> dict[Path, str]:
+    _check_writable(out)
+    selected = select_families(only)
+    everything = selected == list(families())
+    results = [build_family(f, progress) for f in selected]
+    start = time.perf_counter()
+    files = render_files(results, with_audit=everything)
+    if progress:
+        progress(f"rendered {len(files)} files{' and the audit' if everything else ''} "
+                 f"in {time.perf_counter() - start:.1f} s")
+    if not everything:
+        # Partial run: refresh only the selected families' files in place (the index
+        # files would list only the selected families, so they are left alone).
+        index = {CPP_ROOT / "slamjac/slamjac.h", PY_ROOT / "__init__.py", Path("kernels.json")}
+        files = {k: v for k, v in files.items() if k not in index}
+        out.mkdir(parents=True, exist_ok=True)
+        write_tree(files, out)
+        if progress:
+            progress("partial run: index files (umbrella header, __init__, kernels.json) and the audit left as they were")
+        return files
+    try:
+        staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.resolve().parent))
+    except OSError as exc:
+        raise PipelineError(f"cannot write output folder {out}: {exc.strerror}") from None
+    try:
+        write_tree(files, staging)
+        if out.exists():
+            old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old.", dir=out.resolve().parent))
+            os.rmdir(old)
+            os.replace(out, old)
+            os.replace(staging, out)
+            shutil.rmtree(old)
+        else:
+            os.replace(staging, out)
+    except BaseException:
+        shutil.rmtree(staging, ignore_errors=True)
+        raise
+    return files
+
+
+def check(out: Path, progress=None) -> list[str]:
+    """Names of files in `out` that differ from a fresh generation (or are missing/extra)."""
+    results = [build_family(f, progress) for f in families()]
+    fresh = render_files(results, with_audit=True)
+    stale = []
+    for rel, text in sorted(fresh.items()):
+        path = out / rel
+        if not path.is_file() or path.read_bytes() != text.encode("utf-8"):
+            stale.append(str(rel))
+    if out.is_dir():
+        for path in sorted(out.rglob("*")):
+            if path.is_file() and path.relative_to(out) not in fresh and "__pycache__" not in path.parts:
+                stale.append(f"{path.relative_to(out)} (not generated by slamjac)")
+    return stale
+
+
+def eprint(msg: str) -> None:
+    print(msg, file=sys.stderr, flush=True)

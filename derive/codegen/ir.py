@@ -1,0 +1,276 @@
+"""Kernel → intermediate form: a flat, ordered list of scalar assignments.
+
+Steps, each deterministic (SymPy's CSE is, given the same input and SymPy version):
+1. every SeriesFunction application f(arg) is lifted out: arg gets a name, f(arg)
+   becomes one "series" assignment that the printers emit as a guarded branch;
+2. CSE over the residual and all Jacobians together (one shared set of temporaries);
+3. a topological order, computed from the outputs so values are computed near use;
+4. each assignment is tagged with the outputs that need it, so the printers can
+   skip work for a Jacobian the caller did not request.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import sympy as sp
+
+from ..kernel import DerivedKernel
+from ..series import SeriesFunction, series_functions_in
+
+
+@dataclass
+class Assignment:
+    target: sp.Symbol
+    expr: sp.Expr                       # for kind "series": the argument symbol
+    kind: str = "value"                 # "value" or "series"
+    function: type[SeriesFunction] | None = None
+    needed_by: frozenset[str] = frozenset()   # names of outputs that use it
+
+
+@dataclass
+class Output:
+    name: str
+    shape: tuple[int, int]
+    entries: list[list[sp.Expr]]         # in terms of inputs and assignment targets
+    is_residual: bool
+    wrt: tuple[str, ...] = ()
+    retraction: str = ""
+    tangent_update: str = ""
+    doc: str = ""
+
+
+@dataclass
+class KernelIR:
+    derived: DerivedKernel
+    inputs: dict[sp.Symbol, tuple[str, tuple[int, ...]]]    # symbol → (input name, index)
+    assignments: list[Assignment]
+    outputs: list[Output]
+    op_count: int = 0
+    blocks: list = field(default_factory=list)   # see build_blocks
+
+    @property
+    def spec(self):
+        return self.derived.spec
+
+
+def _input_symbols(derived: DerivedKernel) -> dict[sp.Symbol, tuple[str, tuple[int, ...]]]:
+    table = {}
+    for inp in derived.spec.inputs:
+        M = derived.symbols[inp.name]
+        for i in range(M.rows):
+            for j in range(M.cols):
+                index = (i,) if len(inp.shape) == 1 else (i, j)
+                table[M[i, j]] = (inp.name, index)
+    return table
+
+
+def _reciprocals(defs, outputs):
+    bases = set()
+    for e in [e for _, e in defs] + outputs:
+        for p in sp.sympify(e).atoms(sp.Pow):
+            if p.exp.is_Integer and p.exp < 0 and p.base.is_Symbol:
+                bases.add(p.base)
+    if not bases:
+        return defs, outputs
+    inverse = {b: sp.Symbol(f"_inv{b.name}", real=True) for b in sorted(bases, key=sp.default_sort_key)}
+
+    def rewrite(e):
+        e = sp.sympify(e)
+        return e.replace(
+            lambda x: x.is_Pow and x.exp.is_Integer and x.exp < 0 and x.base in inverse,
+            lambda x: inverse[x.base] ** (-x.exp))
+
+    new_defs = []
+    for sym, e in defs:
+        new_defs.append((sym, rewrite(e)))
+        if sym in inverse:
+            new_defs.append((inverse[sym], 1 / sym))
+    # Reciprocals of inputs (not defined above) go first.
+    head = [(inverse[b], 1 / b) for b in sorted(bases, key=sp.default_sort_key)
+            if b not in {s for s, _ in defs}]
+    return head + new_defs, [rewrite(e) for e in outputs]
+
+
+def build(derived: DerivedKernel) -> KernelIR:
+    spec = derived.spec
+    named = list(derived.intermediates)
+    outputs = derived.outputs()
+
+    # 1. Lift series-function applications into their own assignments.
+    everything = [e for _, e in named] + [e for _, M in outputs for e in M]
+    applications = series_functions_in(everything)
+    lifted: dict[sp.Expr, sp.Symbol] = {}
+    series_defs: list[tuple[sp.Symbol, type[SeriesFunction], sp.Symbol]] = []
+    arg_defs: list[tuple[sp.Symbol, sp.Expr]] = []
+    arg_names: dict[sp.Expr, sp.Symbol] = {}
+    for k, app in enumerate(applications):
+        (arg,) = app.args
+        if arg not in arg_names:
+            arg_names[arg] = sp.Symbol(f"_arg{len(arg_names)}", real=True)
+            arg_defs.append((arg_names[arg], arg))
+        sym = sp.Symbol(f"_f{k}", real=True)
+        lifted[app] = sym
+        series_defs.append((sym, type(app), arg_names[arg]))
+
+    def lift(e):
+        return sp.sympify(e).xreplace(lifted) if lifted else sp.sympify(e)
+
+    defs = [(s, lift(e)) for s, e in arg_defs + named]
+    flat_outputs = [lift(e) for _, M in outputs for e in M]
+
+    # Divisions by a named quantity become products with its reciprocal, computed once
+    # (1/Z' then 1/Z'² = (1/Z')·(1/Z'): one division instead of several).
+    defs, flat_outputs = _reciprocals(defs, flat_outputs)
+
+    # 2. One CSE over every definition and every output entry.
+    exprs = [e for _, e in defs] + flat_outputs
+    replacements, reduced = sp.cse(exprs, symbols=sp.numbered_symbols("_t", real=True),
+                                   optimizations="basic", order="canonical")
+    n_defs = len(defs)
+    candidates: dict[sp.Symbol, Assignment] = {}
+    for sym, e in replacements:
+        candidates[sym] = Assignment(sym, e)
+    for (sym, _), e in zip(defs, reduced[:n_defs]):
+        candidates[sym] = Assignment(sym, e)
+    for sym, fn, arg in series_defs:
+        candidates[sym] = Assignment(sym, arg, kind="series", function=fn)
+    reduced_outputs = reduced[n_defs:]
+
+    # Aliases (x = y or x = constant) are substituted away: they cost nothing but noise.
+    alias = {}
+    for sym, a in list(candidates.items()):
+        if a.kind == "value" and a.expr.is_Atom:
+            alias[sym] = a.expr
+    def resolve(e):
+        prev = None
+        while prev != e:
+            prev, e = e, e.xreplace(alias)
+        return e
+    for sym in alias:
+        del candidates[sym]
+    for a in candidates.values():
+        a.expr = resolve(a.expr)
+    reduced_outputs = [resolve(sp.sympify(e)) for e in reduced_outputs]
+
+    # Rebuild output matrices.
+    out_list: list[Output] = []
+    pos = 0
+    jac_specs = {j.name: j for j in spec.jacobians}
+    for name, M in outputs:
+        entries = [[reduced_outputs[pos + i * M.cols + j] for j in range(M.cols)] for i in range(M.rows)]
+        pos += M.rows * M.cols
+        if name == spec.residual_name:
+            out_list.append(Output(name, (M.rows, M.cols), entries, True, doc="residual"))
+        else:
+            js = jac_specs[name]
+            out_list.append(Output(name, (M.rows, M.cols), entries, False, wrt=js.wrt,
+                                   retraction=js.retraction.name,
+                                   tangent_update=js.retraction.update, doc=js.doc))
+
+    # 3. Topological order from the outputs, 4. which outputs need each assignment.
+    order: list[Assignment] = []
+    state: dict[sp.Symbol, int] = {}
+
+    def deps(a: Assignment):
+        return sorted((s for s in a.expr.free_symbols if s in candidates), key=sp.default_sort_key)
+
+    def visit(sym, owner):
+        a = candidates[sym]
+        a.needed_by = a.needed_by | {owner}
+        if state.get(sym) == 2:
+            for d in deps(a):
+                visit(d, owner)
+            return
+        state[sym] = 1
+        for d in deps(a):
+            visit(d, owner)
+        state[sym] = 2
+        order.append(a)
+
+    for out in out_list:
+        for row in out.entries:
+            for e in row:
+                for s in sorted(sp.sympify(e).free_symbols, key=sp.default_sort_key):
+                    if s in candidates:
+                        visit(s, out.name)
+
+    ir = KernelIR(derived=derived, inputs=_input_symbols(derived), assignments=order, outputs=out_list)
+    from .opcount import count_kernel
+    ir.op_count = count_kernel(ir)
+    ir.blocks = build_blocks(ir)
+    return ir
+
+
+def build_blocks(ir: KernelIR):
+    """Group assignments into nested blocks by which outputs need them.
+
+    Returns a tree: [("always", [items]), ...] where an item is an Assignment, an
+    ("output", Output), or a ("block", condition_names, [items]). A temporary needed
+    only by some Jacobians lives in the innermost block whose condition covers all of
+    them. Masks are first made laminar (nested or disjoint) so the blocks can nest.
+    """
+    residual = next(o.name for o in ir.outputs if o.is_residual)
+    jac_names = [o.name for o in ir.outputs if not o.is_residual]
+    rank = {n: k for k, n in enumerate(jac_names)}
+
+    masks = {}
+    for a in ir.assignments:
+        masks[a.target] = None if residual in a.needed_by else frozenset(a.needed_by)
+
+    # Laminarise: merge overlapping, non-nested masks until none remain; a dependency's
+    # mask must always contain the masks of the assignments that use it.
+    changed = True
+    while changed:
+        changed = False
+        distinct = sorted({m for m in masks.values() if m is not None},
+                          key=lambda m: (len(m), sorted(rank[n] for n in m)))
+        for m1 in distinct:
+            for m2 in distinct:
+                if m1 & m2 and not (m1 <= m2 or m2 <= m1):
+                    union = m1 | m2
+                    for k, m in masks.items():
+                        if m in (m1, m2):
+                            masks[k] = union
+                    changed = True
+                    break
+            if changed:
+                break
+        by_target = {a.target: a for a in ir.assignments}
+        for a in reversed(ir.assignments):
+            m = masks[a.target]
+            for s in a.expr.free_symbols:
+                if s in by_target:
+                    dm = masks[s]
+                    if dm is None:
+                        continue
+                    new = None if m is None else dm | m
+                    if new != dm:
+                        masks[s] = new
+                        changed = True
+
+    def subtree(cond: frozenset | None, pool: list[Assignment], outs: list[Output]):
+        items: list = [a for a in pool if masks[a.target] == cond]
+        rest = [a for a in pool if masks[a.target] != cond]
+        if cond is not None and len(cond) == 1:
+            (only,) = cond
+            items += [("output", o) for o in outs if o.name == only]
+        # Children: the maximal masks strictly inside cond (or any, at top level).
+        inner = {masks[a.target] for a in rest}
+        singles = {frozenset([o.name]) for o in outs if not o.is_residual and
+                   (cond is None or (o.name in cond and len(cond) > 1))}
+        inner |= singles
+        maximal = [m for m in inner if not any(m < other for other in inner)]
+        maximal.sort(key=lambda m: min(rank[n] for n in m))
+        for m in maximal:
+            sub_pool = [a for a in rest if masks[a.target] <= m]
+            sub_outs = [o for o in outs if not o.is_residual and o.name in m]
+            items.append(("block", tuple(sorted(m, key=rank.get)), subtree(m, sub_pool, sub_outs)))
+        return items
+
+    top = subtree(None, list(ir.assignments), list(ir.outputs))
+    # The residual is written unconditionally, right after the unconditional temps.
+    first_block = next((k for k, it in enumerate(top) if isinstance(it, tuple)), len(top))
+    residual_out = next(o for o in ir.outputs if o.is_residual)
+    top.insert(first_block, ("output", residual_out))
+    return top

@@ -1,0 +1,66 @@
+"""Operation count of the intermediate form, counted the way the code is printed.
+
+One op per binary +, −, ×, ÷, per unary negation and per function call (sqrt, sin,
+…); an integer power xⁿ is n − 1 multiplications (it is printed as a product). For a
+series-function assignment the closed-form branch is counted (the common case of
+larger angles); the Taylor branch is cheaper or comparable. Output writes and input
+reads are free; an entry that is exactly 0 costs nothing.
+"""
+
+from __future__ import annotations
+
+import sympy as sp
+
+
+def count_expr(e) -> int:
+    e = sp.sympify(e)
+    if e.is_Atom:
+        return 0
+    if isinstance(e, sp.Add):
+        return len(e.args) - 1 + sum(count_expr(a) for a in e.args)
+    if isinstance(e, sp.Mul):
+        coeff, rest = e.as_coeff_Mul()
+        factors = sp.Mul.make_args(rest)
+        n = len(factors) - 1 + sum(count_expr(f) for f in factors)
+        if coeff == -1:
+            n += 1
+        elif coeff != 1:
+            n += 1 + (1 if coeff.is_Rational and not coeff.is_Integer and coeff.p not in (1, -1) else 0)
+            if coeff.is_negative and not coeff.is_Integer:
+                pass
+        return n
+    if isinstance(e, sp.Pow):
+        base, exp = e.args
+        n = count_expr(base)
+        if exp.is_Integer:
+            k = abs(int(exp))
+            n += k - 1
+            if exp < 0:
+                n += 1
+            return n
+        if exp == sp.Rational(1, 2):
+            return n + 1
+        if exp.is_Rational and exp.q == 2:
+            k = abs(int(exp.p))
+            n += 1 + (k - 1) // 2 + (1 if k > 1 else 0) - (1 if k == 1 else 0)
+            if exp < 0:
+                n += 1
+            return n
+        return n + 1 + count_expr(exp)
+    if isinstance(e, sp.Function):
+        return 1 + sum(count_expr(a) for a in e.args)
+    return 1 + sum(count_expr(a) for a in e.args)
+
+
+def count_kernel(ir) -> int:
+    total = 0
+    for a in ir.assignments:
+        if a.kind == "series":
+            total += count_expr(a.function.closed_form) + 1   # + comparison
+        else:
+            total += count_expr(a.expr)
+    for out in ir.outputs:
+        for row in out.entries:
+            for e in row:
+                total += count_expr(e)
+    return total

@@ -1,0 +1,251 @@
+"""Intermediate form → C++ and Python source text (through the Jinja2 templates).
+
+This module turns the IR's nested blocks into statement lines for each language; the
+templates own everything around them (doc comments, signatures, includes, layout).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import jinja2
+import sympy as sp
+
+from ..kernel import SpecError
+from .ir import Assignment, KernelIR, Output
+from .printers import CppPrinter, PythonPrinter, horner
+
+TEMPLATE_DIR = Path(__file__).resolve().parents[2] / "templates"
+
+_CPP_MATH = ("sqrt", "sin", "cos", "tan", "acos", "asin", "atan", "atan2", "exp", "log")
+
+
+def template_environment() -> jinja2.Environment:
+    env = jinja2.Environment(
+        loader=jinja2.FileSystemLoader(str(TEMPLATE_DIR)),
+        undefined=jinja2.StrictUndefined,
+        keep_trailing_newline=True,
+        trim_blocks=True,
+        lstrip_blocks=True,
+    )
+    return env
+
+
+def _local_name(sym: sp.Symbol) -> str:
+    # Leading underscores are for SymPy-side uniqueness; C++ reserves _X names.
+    return sym.name.lstrip("_").replace("t", "tmp", 1) if sym.name.startswith("_t") else sym.name.lstrip("_")
+
+
+def _names(ir: KernelIR, lang: str) -> dict[sp.Symbol, str]:
+    names: dict[sp.Symbol, str] = {}
+    for sym, (inp, index) in ir.inputs.items():
+        if lang == "cpp":
+            names[sym] = f"{inp}({', '.join(str(i) for i in index)})"
+        else:
+            names[sym] = f"{inp}_{'_'.join(str(i) for i in index)}"
+    for a in ir.assignments:
+        names[a.target] = _local_name(a.target)
+    reserved = {inp.name for inp in ir.spec.inputs} | {o.name for o in ir.outputs}
+    locals_ = [names[a.target] for a in ir.assignments]
+    if lang == "python":
+        locals_ += [names[s] for s in ir.inputs]
+    clash = sorted((set(locals_) & reserved) | {n for n in locals_ if locals_.count(n) > 1})
+    if clash:
+        raise SpecError(f"kernel {ir.spec.name}: generated local names clash: {', '.join(clash)}")
+    return names
+
+
+@dataclass
+class Body:
+    lines: list[str]
+    functions: list[str]       # C++ math functions used (for using-declarations)
+
+
+def _functions_used(ir: KernelIR) -> list[str]:
+    used = set()
+    exprs = [a.expr for a in ir.assignments if a.kind == "value"]
+    exprs += [a.function.closed_form for a in ir.assignments if a.kind == "series"]
+    exprs += [e for o in ir.outputs for row in o.entries for e in row]
+    for e in exprs:
+        e = sp.sympify(e)
+        for f in e.atoms(sp.Function):
+            used.add(type(f).__name__)
+        for p in e.atoms(sp.Pow):
+            if p.exp.is_Rational and p.exp.q == 2:
+                used.add("sqrt")
+    unknown = sorted(used - set(_CPP_MATH))
+    if unknown:
+        raise SpecError(f"kernel {ir.spec.name}: no printer for functions {', '.join(unknown)}")
+    return sorted(used)
+
+
+def _series_closed(a: Assignment, x: sp.Symbol):
+    from ..series import _X
+    return a.function.closed_form.xreplace({_X: x})
+
+
+def cpp_body(ir: KernelIR) -> Body:
+    names = _names(ir, "cpp")
+    pr = CppPrinter(names)
+    lines: list[str] = []
+
+    def emit(items, depth):
+        pad = "  " * depth
+        for it in items:
+            if isinstance(it, Assignment):
+                target = names[it.target]
+                if it.kind == "series":
+                    fn = it.function
+                    arg = pr.doprint(it.expr)
+                    series = horner([sp.Rational(c) for c in fn.series_coefficients()], arg, pr.number)
+                    closed = pr.doprint(_series_closed(it, it.expr))
+                    lines.append(f"{pad}// {fn.description}: Taylor series below {fn.threshold:g}, closed form above")
+                    lines.append(f"{pad}Scalar {target};")
+                    lines.append(f"{pad}if ({arg} < {pr.number(sp.Float(fn.threshold))}) {{")
+                    lines.append(f"{pad}  {target} = {series};")
+                    lines.append(f"{pad}}} else {{")
+                    lines.append(f"{pad}  {target} = {closed};")
+                    lines.append(f"{pad}}}")
+                else:
+                    lines.append(f"{pad}const Scalar {target} = {pr.doprint(it.expr)};")
+            elif it[0] == "output":
+                out: Output = it[1]
+                ref = out.name if out.is_residual else f"(*{out.name})"
+                lines.append(f"{pad}// {out.name}: {out.doc}")
+                for i, row in enumerate(out.entries):
+                    for j, e in enumerate(row):
+                        idx = f"{i}" if out.is_residual else f"{i}, {j}"
+                        lines.append(f"{pad}{ref}({idx}) = {pr.doprint(e)};")
+            else:
+                _, conds, sub = it
+                cond = " || ".join(f"{c} != nullptr" for c in conds)
+                lines.append(f"{pad}if ({cond}) {{")
+                emit(sub, depth + 1)
+                lines.append(f"{pad}}}")
+
+    emit(ir.blocks, 1)
+    return Body(lines, _functions_used(ir))
+
+
+def python_body(ir: KernelIR) -> Body:
+    names = _names(ir, "python")
+    pr = PythonPrinter(names)
+    lines: list[str] = []
+    used_inputs = sorted(
+        {s for a in ir.assignments for s in a.expr.free_symbols if s in ir.inputs}
+        | {s for o in ir.outputs for row in o.entries for e in row
+           for s in sp.sympify(e).free_symbols if s in ir.inputs},
+        key=lambda s: (list(ir.inputs).index(s)))
+    for s in used_inputs:
+        inp, index = ir.inputs[s]
+        lines.append(f"    {names[s]} = {inp}[..., {', '.join(str(i) for i in index)}]")
+
+    def emit(items, depth):
+        pad = "    " * depth
+        for it in items:
+            if isinstance(it, Assignment):
+                target = names[it.target]
+                if it.kind == "series":
+                    fn = it.function
+                    arg = pr.doprint(it.expr)
+                    thr = pr.number(sp.Float(fn.threshold))
+                    series = horner([sp.Rational(c) for c in fn.series_coefficients()], arg, pr.number)
+                    safe = sp.Symbol(f"{target}_arg", real=True)
+                    names[safe] = f"{target}_arg"
+                    closed = pr.doprint(_series_closed(it, safe))
+                    lines.append(f"{pad}# {fn.description}: Taylor series below {fn.threshold:g}, closed form above")
+                    lines.append(f"{pad}{target}_arg = np.maximum({arg}, {thr})  # keeps the unused branch finite")
+                    lines.append(f"{pad}{target} = np.where({arg} < {thr}, {series}, {closed})")
+                else:
+                    lines.append(f"{pad}{target} = {pr.doprint(it.expr)}")
+            elif it[0] == "output":
+                out: Output = it[1]
+                lines.append(f"{pad}# {out.name}: {out.doc}")
+                lines.append(f"{pad}{out.name} = np.empty(batch + {out.shape if not out.is_residual else (out.shape[0],)}, dtype=dtype)")
+                for i, row in enumerate(out.entries):
+                    for j, e in enumerate(row):
+                        idx = f"{i}" if out.is_residual else f"{i}, {j}"
+                        lines.append(f"{pad}{out.name}[..., {idx}] = {pr.doprint(e)}")
+            else:
+                _, conds, sub = it
+                cond = " or ".join(f"with_{c}" for c in conds)
+                lines.append(f"{pad}if {cond}:")
+                emit(sub, depth + 1)
+
+    emit(ir.blocks, 1)
+    return Body(lines, [])
+
+
+def _cpp_type(shape) -> str:
+    if len(shape) == 1:
+        return f"Eigen::Matrix<Scalar, {shape[0]}, 1>"
+    return f"Eigen::Matrix<Scalar, {shape[0]}, {shape[1]}>"
+
+
+def kernel_context(ir: KernelIR) -> dict:
+    spec = ir.spec
+    jac_by_input = {}
+    for o in ir.outputs:
+        for w in o.wrt:
+            jac_by_input.setdefault(w, []).append(o)
+    inputs = []
+    for inp in spec.inputs:
+        retractions = sorted({f"{o.retraction} ({o.name})" for o in jac_by_input.get(inp.name, [])})
+        inputs.append({
+            "name": inp.name, "kind": inp.kind, "shape": list(inp.shape), "doc": inp.doc,
+            "cpp_type": _cpp_type(inp.shape),
+            "py_shape": "(..., " + ", ".join(str(s) for s in inp.shape) + ")",
+            "retraction": ", ".join(retractions) if retractions else "none (not differentiated)",
+        })
+    outputs = []
+    for o in ir.outputs:
+        shape = (o.shape[0],) if o.is_residual else o.shape
+        outputs.append({
+            "name": o.name, "is_residual": o.is_residual, "shape": list(shape), "doc": o.doc,
+            "cpp_type": _cpp_type(shape),
+            "py_shape": "(..., " + ", ".join(str(s) for s in shape) + ")",
+            "wrt": list(o.wrt), "retraction": o.retraction, "tangent_update": o.tangent_update,
+        })
+    return {
+        "family": spec.family, "cpp_name": spec.name, "python_name": spec.python_name,
+        "summary": spec.summary, "conventions": spec.conventions, "section": spec.section,
+        "equations": list(spec.equations), "preconditions": spec.preconditions,
+        "op_count": ir.op_count, "inputs": inputs, "outputs": outputs,
+        "residual": next(o for o in outputs if o["is_residual"]),
+        "jacobians": [o for o in outputs if not o["is_residual"]],
+        "cpp_header": f"slamjac/{spec.family}/{spec.python_name}.h",
+        "python_module": f"slamjac_kernels.{spec.family}",
+    }
+
+
+def wrap(text: str, width: int = 88, prefix: str = "") -> list[str]:
+    import textwrap
+    return textwrap.wrap(text, width=width - len(prefix), break_on_hyphens=False) or [""]
+
+
+def render_cpp_header(ir: KernelIR) -> str:
+    env = template_environment()
+    env.filters["wrap"] = wrap
+    body = cpp_body(ir)
+    ctx = kernel_context(ir)
+    return env.get_template("cpp/kernel.h.j2").render(k=ctx, body=body.lines, functions=body.functions)
+
+
+def render_python_module(family: str, irs: list[KernelIR], summary: str) -> str:
+    env = template_environment()
+    env.filters["wrap"] = wrap
+    kernels = []
+    for ir in irs:
+        ctx = kernel_context(ir)
+        ctx["body"] = python_body(ir).lines
+        kernels.append(ctx)
+    return env.get_template("python/family.py.j2").render(family=family, summary=summary, kernels=kernels)
+
+
+def render_umbrella(headers: list[str]) -> str:
+    return template_environment().get_template("cpp/umbrella.h.j2").render(headers=headers)
+
+
+def render_python_init(families: list[str]) -> str:
+    return template_environment().get_template("python/__init__.py.j2").render(families=families)
