@@ -1,0 +1,39 @@
+# C++ kernel tests. Every cpp_tests/test_*.cpp becomes one GoogleTest executable whose
+# tests ctest runs individually; a new error family only adds its test_<family>.cpp.
+include(GoogleTest)
+
+function(slamjac_test_target_options target)
+  target_compile_options(${target} PRIVATE
+    -Wall -Wextra -Wpedantic -Werror
+    $<$<CONFIG:Release>:-O2>   # override CMake's -O3: faster to compile, same checks
+    -UNDEBUG)                  # keep Eigen's bounds assertions on in the tests
+  set_target_properties(${target} PROPERTIES
+    CXX_STANDARD 17 CXX_STANDARD_REQUIRED ON CXX_EXTENSIONS OFF)
+endfunction()
+
+file(GLOB SLAMJAC_TEST_SOURCES CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/test_*.cpp")
+foreach(source IN LISTS SLAMJAC_TEST_SOURCES)
+  get_filename_component(name "${source}" NAME_WE)
+  set(target "slamjac_${name}")
+  add_executable(${target} "${source}")
+  target_include_directories(${target} PRIVATE "${CMAKE_CURRENT_SOURCE_DIR}")
+  target_link_libraries(${target} PRIVATE slamjac::kernels GTest::gtest_main)
+  slamjac_test_target_options(${target})
+  gtest_discover_tests(${target} DISCOVERY_TIMEOUT 60)
+endforeach()
+
+# Every generated header must compile on its own (it includes what it uses, and only
+# Eigen) and twice (#pragma once), warning-free: one tiny translation unit per header.
+file(GLOB_RECURSE SLAMJAC_KERNEL_HEADERS CONFIGURE_DEPENDS
+     RELATIVE "${SLAMJAC_KERNEL_INCLUDE_DIR}" "${SLAMJAC_KERNEL_INCLUDE_DIR}/slamjac/*.h")
+set(header_check_sources "")
+foreach(header IN LISTS SLAMJAC_KERNEL_HEADERS)
+  string(MAKE_C_IDENTIFIER "${header}" id)
+  set(check "${CMAKE_CURRENT_BINARY_DIR}/header_checks/${id}.cpp")
+  file(CONFIGURE OUTPUT "${check}"
+       CONTENT "#include \"${header}\"\n#include \"${header}\"\n")
+  list(APPEND header_check_sources "${check}")
+endforeach()
+add_library(slamjac_header_checks OBJECT ${header_check_sources})
+target_link_libraries(slamjac_header_checks PRIVATE slamjac::kernels)
+slamjac_test_target_options(slamjac_header_checks)

@@ -1,0 +1,412 @@
+// Generic GoogleTest checks for a generated slamjac kernel, driven by a small
+// "kernel descriptor" struct. A new error family needs only descriptors (one per
+// kernel) and one SLAMJAC_KERNEL_TYPED_TESTS(...) line; see test_reprojection.cpp.
+//
+// A descriptor K provides:
+//
+//   static constexpr const char* kName;                 // short name for test names
+//   template <typename S> using Inputs = std::tuple<...>;     // the kernel's inputs, in order
+//   template <typename S> using Jacobians = std::tuple<Eigen::Matrix<S, M, N0>, ...>;
+//                                                       // its Jacobian outputs, in order
+//   static constexpr std::array<const char*, nJ> kJacobianNames;
+//   static constexpr std::array<const char*, nIn> kInputNames;   // for failure messages
+//   template <typename S, typename... P>
+//   static Eigen::Matrix<S, M, 1> Call(const Inputs<S>&, P... jacobian_pointers);
+//                                                       // calls the kernel; fewer pointers
+//                                                       // than Jacobians → defaults (nullptr)
+//   template <std::size_t I, typename D>
+//   static Inputs<double> Retract(Inputs<double> x, const D& delta);
+//                                                       // x ⊞ δ for Jacobian I, exactly as
+//                                                       // the kernel's doc comment states
+//   static Inputs<double> Sample(Sampler&, int i);      // a valid input; i = sample index
+//   static Eigen::Matrix<double, M, 1> ReferenceResidual(const Inputs<double>&);
+//                                                       // independent residual
+//   static double ResidualScale(const Inputs<double>&); // magnitude of the terms the
+//                                                       // residual is computed from
+//
+// Precision strategy. The FD reference is always computed in double. For the double
+// instantiation this is the ordinary check. For float, the kernel is evaluated in float
+// and its Jacobian compared against the FD of the DOUBLE instantiation at the same
+// float-rounded inputs (so input rounding is not mistaken for kernel error). An FD taken
+// in float would be limited by its own rounding, ε_f·|f|/h with |f| ≈ 1e3 px: even at
+// the best step (h ≈ 0.03) its error is ~1e-4 of the Jacobian's scale, as large as the
+// tolerance a float kernel needs. The double FD is accurate to ~1e-9, so the comparison
+// measures the float kernel's own error only.
+#pragma once
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstddef>
+#include <cstdio>
+#include <limits>
+#include <sstream>
+#include <string>
+#include <tuple>
+#include <type_traits>
+#include <utility>
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <gtest/gtest.h>
+
+#include "manifold_fd.h"
+
+namespace slamjac_test {
+
+// ---------------------------------------------------------------------------
+// Tolerances
+// ---------------------------------------------------------------------------
+//
+// A Jacobian J (analytic, scalar S) is accepted against the FD reference F when, for
+// every entry, |J_ij − F_ij| ≤ jacobian_rtol · max(1, max_kl |F_kl|). The scale is the
+// whole matrix's, not the entry's: FD error (rounding ε·|f|/h and truncation
+// h²/6·|f'''|) and kernel rounding are both absolute errors of the size of the largest
+// terms, so an entry that happens to be near 0 must not get a near-0 tolerance.
+//
+// double: FD step h = 1e-5 on every tangent coordinate (all are O(1): radians, and
+//   translations/points of size 1–10). Central-difference error = truncation
+//   h²/6·|f'''| + rounding ≈ ε·|f|/h. For reprojection, |f|'s terms are ≲ 1e3 px, so
+//   rounding ≈ 2.2e-16·1e3/1e-5 ≈ 2e-8; the Jacobian scale is ≥ fx/Z' ≥ 30 (and is
+//   large, ~fx·|X|/Z', exactly where |f'''| is large), so both terms stay ≲ 1e-9 of the
+//   scale. Measured over 1000 samples (worst normalised error for each step):
+//     h = 1e-3: 8e-6    1e-4: 8e-8    1e-5: 8e-10    1e-6: 2e-9    1e-7: 2e-8
+//   i.e. truncation-limited (∝ h²) down to 1e-5, rounding-limited (∝ 1/h) below.
+//   Tolerance 1e-6: three orders above the worst observed 8e-10 (room for other
+//   kernels' larger third derivatives and other compilers), yet any wrong entry above
+//   1e-6 of the matrix scale fails — a flipped sign, a wrong term, even a 0.1% error in
+//   one Taylor coefficient of the Rotvec kernel's series branch (tried: 127/1000 fail).
+// float: the kernel's own rounding, ε_f ≈ 6e-8 amplified by the CSE'd expression;
+//   measured worst 7e-7 normalised (the double-FD reference contributes ~1e-9).
+//   Tolerance 1e-4 (≈ 140× margin): catches sign and term errors, not errors below
+//   1e-4 of the scale — those are the double instantiation's job.
+// Residual vs an independent computation, relative to ResidualScale (the size of the
+//   terms, e.g. p, c and f·X'/Z', that the residual is a difference of): measured worst
+//   1.1e-15 (double) and 4.5e-7 (float); tolerances 1e-12 and 2e-5.
+template <typename S>
+struct Precision;
+
+template <>
+struct Precision<double> {
+  static constexpr const char* kName = "double";
+  static constexpr double kJacobianRtol = 1e-6;
+  static constexpr double kResidualRtol = 1e-12;
+};
+
+template <>
+struct Precision<float> {
+  static constexpr const char* kName = "float";
+  static constexpr double kJacobianRtol = 1e-4;
+  static constexpr double kResidualRtol = 2e-5;
+};
+
+// Per-kernel tolerances; specialise for a kernel that needs different ones (and say why).
+template <class K, typename S>
+struct KernelTolerance {
+  static constexpr double kFdStep = 1e-5;  // FD is always taken in double
+  static constexpr double kJacobianRtol = Precision<S>::kJacobianRtol;
+  static constexpr double kResidualRtol = Precision<S>::kResidualRtol;
+};
+
+constexpr int kDefaultSamples = 1000;
+
+// ---------------------------------------------------------------------------
+// Tuple utilities
+// ---------------------------------------------------------------------------
+
+template <typename S, typename Derived>
+Eigen::Matrix<S, Derived::RowsAtCompileTime, Derived::ColsAtCompileTime> CastTo(
+    const Eigen::MatrixBase<Derived>& m) {
+  return m.template cast<S>();
+}
+template <typename S, typename Q>
+Eigen::Quaternion<S> CastTo(const Eigen::Quaternion<Q>& q) {
+  return q.template cast<S>();
+}
+template <typename S>
+S CastTo(double x) {
+  return static_cast<S>(x);
+}
+template <typename S, typename... T>
+auto CastTuple(const std::tuple<T...>& t) {
+  return std::apply([](const auto&... x) { return std::make_tuple(CastTo<S>(x)...); }, t);
+}
+
+template <typename F, std::size_t... I>
+void ForEachIndexImpl(F&& f, std::index_sequence<I...>) {
+  (f(std::integral_constant<std::size_t, I>{}), ...);
+}
+template <std::size_t N, typename F>
+void ForEachIndex(F&& f) {
+  ForEachIndexImpl(std::forward<F>(f), std::make_index_sequence<N>{});
+}
+
+template <class K, typename S>
+using JacobiansOf = typename K::template Jacobians<S>;
+template <class K>
+constexpr std::size_t kNumJacobians = std::tuple_size_v<JacobiansOf<K, double>>;
+
+// Calls the kernel with a pointer to every Jacobian of J.
+template <class K, typename S, typename In>
+auto CallWithAll(const In& x, JacobiansOf<K, S>& J) {
+  return std::apply([&](auto&... j) { return K::template Call<S>(x, &j...); }, J);
+}
+
+// Calls the kernel requesting Jacobian I only when bit I of mask is set.
+template <class K, typename S, typename In, std::size_t... I>
+auto CallWithMaskImpl(const In& x, JacobiansOf<K, S>& J, unsigned mask,
+                      std::index_sequence<I...>) {
+  return K::template Call<S>(
+      x, ((mask >> I) & 1u ? &std::get<I>(J)
+                           : static_cast<std::tuple_element_t<I, JacobiansOf<K, S>>*>(nullptr))...);
+}
+template <class K, typename S, typename In>
+auto CallWithMask(const In& x, JacobiansOf<K, S>& J, unsigned mask) {
+  return CallWithMaskImpl<K, S>(x, J, mask, std::make_index_sequence<kNumJacobians<K>>{});
+}
+
+// ---------------------------------------------------------------------------
+// Printing (failure messages)
+// ---------------------------------------------------------------------------
+
+template <typename Derived>
+void PrintValue(std::ostream& os, const Eigen::MatrixBase<Derived>& m) {
+  os << "[";
+  for (Eigen::Index r = 0; r < m.rows(); ++r) {
+    if (r > 0) os << "; ";
+    for (Eigen::Index c = 0; c < m.cols(); ++c) os << (c > 0 ? " " : "") << m(r, c);
+  }
+  os << "]";
+}
+template <typename Q>
+void PrintValue(std::ostream& os, const Eigen::Quaternion<Q>& q) {
+  os << "quat(w=" << q.w() << ", x=" << q.x() << ", y=" << q.y() << ", z=" << q.z() << ")";
+}
+inline void PrintValue(std::ostream& os, double x) { os << x; }
+
+// The inputs, one a line, named by the descriptor (full precision, to reproduce).
+template <class K, typename Tuple>
+std::string Describe(const Tuple& t) {
+  static_assert(std::tuple_size_v<Tuple> == K::kInputNames.size(), "kInputNames size");
+  std::ostringstream os;
+  os.precision(17);
+  std::size_t k = 0;
+  std::apply(
+      [&](const auto&... x) {
+        ((os << "\n    " << K::kInputNames[k++] << " = ", PrintValue(os, x)), ...);
+      },
+      t);
+  return os.str();
+}
+
+inline std::string Fmt(double x) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.3g", x);
+  return buf;
+}
+
+template <typename A, typename B>
+std::string DescribeMatrices(const A& analytic, const B& reference) {
+  std::ostringstream os;
+  os.precision(10);
+  os << "\n    kernel    = ";
+  PrintValue(os, analytic);
+  os << "\n    reference = ";
+  PrintValue(os, reference);
+  os << "\n    diff      = ";
+  PrintValue(os, (analytic - reference).eval());
+  return os.str();
+}
+
+// Running maximum of a normalised error, and failure bookkeeping.
+struct ErrorStats {
+  double worst = 0.0;
+  int worst_sample = -1;
+  int failures = 0;
+  void Add(double normalised_error, int sample) {
+    // NaN counts as worst.
+    if (!(normalised_error <= worst)) {
+      worst = std::isnan(normalised_error) ? std::numeric_limits<double>::infinity()
+                                           : normalised_error;
+      worst_sample = sample;
+    }
+  }
+};
+
+inline void PrintStats(const std::string& what, const ErrorStats& s, double tol, int n) {
+  std::printf("[   stats  ] %s: worst normalised error %.3g (sample %d), tolerance %.3g, "
+              "%d/%d samples over tolerance\n",
+              what.c_str(), s.worst, s.worst_sample, tol, s.failures, n);
+}
+
+// ---------------------------------------------------------------------------
+// The checks
+// ---------------------------------------------------------------------------
+
+// Every Jacobian of the kernel (instantiated in S) against central FD of the double
+// kernel under the documented retraction, at `samples` random valid inputs.
+template <class K, typename S>
+void CheckJacobiansAgainstFiniteDifferences(int samples = kDefaultSamples) {
+  using Tol = KernelTolerance<K, S>;
+  constexpr std::size_t nJ = kNumJacobians<K>;
+  Sampler sampler;
+  std::array<ErrorStats, nJ> stats{};
+  for (int i = 0; i < samples; ++i) {
+    const auto x_d = K::Sample(sampler, i);
+    const auto x_s = CastTuple<S>(x_d);
+    const auto x_ref = CastTuple<double>(x_s);  // the exact inputs the S kernel sees
+    JacobiansOf<K, S> J;  // NaN-filled: an entry the kernel does not write fails
+    std::apply([](auto&... j) { ((j.setConstant(std::numeric_limits<S>::quiet_NaN())), ...); },
+               J);
+    CallWithAll<K, S>(x_s, J);
+    ForEachIndex<nJ>([&](auto index) {
+      constexpr std::size_t I = decltype(index)::value;
+      using JType = std::tuple_element_t<I, JacobiansOf<K, double>>;
+      constexpr int M = JType::RowsAtCompileTime;
+      constexpr int N = JType::ColsAtCompileTime;
+      const auto f = [&](const Eigen::Matrix<double, N, 1>& d) -> Eigen::Matrix<double, M, 1> {
+        return K::template Call<double>(K::template Retract<I>(x_ref, d));
+      };
+      const JType fd = CentralDifference<M, N>(f, Tol::kFdStep);
+      const JType analytic = std::get<I>(J).template cast<double>();
+      const double scale = std::max(1.0, fd.cwiseAbs().maxCoeff());
+      // Eigen's maxCoeff skips NaN, so a non-finite (e.g. unwritten) entry is made +inf.
+      const double err = analytic.allFinite()
+                             ? (analytic - fd).cwiseAbs().maxCoeff() / scale
+                             : std::numeric_limits<double>::infinity();
+      stats[I].Add(err, i);
+      if (!(err <= Tol::kJacobianRtol)) {
+        if (stats[I].failures++ == 0) {
+          ADD_FAILURE() << K::kName << "<" << Precision<S>::kName << "> "
+                        << K::kJacobianNames[I] << " differs from central FD at sample " << i
+                        << ": max |ΔJ| / max(1, max|J_fd|) = " << Fmt(err) << " > "
+                        << Fmt(Tol::kJacobianRtol) << " (FD step " << Fmt(Tol::kFdStep)
+                        << ", FD in double)" << Describe<K>(x_ref)
+                        << DescribeMatrices(analytic, fd);
+        }
+      }
+    });
+  }
+  for (std::size_t I = 0; I < nJ; ++I) {
+    const std::string what = std::string(K::kName) + "<" + Precision<S>::kName + "> " +
+                             K::kJacobianNames[I] + " vs central FD";
+    PrintStats(what, stats[I], Tol::kJacobianRtol, samples);
+    EXPECT_EQ(stats[I].failures, 0)
+        << what << ": " << stats[I].failures << " of " << samples << " samples failed";
+  }
+}
+
+// The residual against an independent computation (ReferenceResidual, in double, at the
+// same rounded inputs).
+template <class K, typename S>
+void CheckResidualAgainstReference(int samples = kDefaultSamples) {
+  using Tol = KernelTolerance<K, S>;
+  Sampler sampler;
+  ErrorStats stats;
+  for (int i = 0; i < samples; ++i) {
+    const auto x_s = CastTuple<S>(K::Sample(sampler, i));
+    const auto x_ref = CastTuple<double>(x_s);
+    const auto r = K::template Call<S>(x_s).template cast<double>().eval();
+    const auto r_ref = K::ReferenceResidual(x_ref);
+    const double scale = std::max(1.0, K::ResidualScale(x_ref));
+    const double err = r.allFinite() ? (r - r_ref).cwiseAbs().maxCoeff() / scale
+                                     : std::numeric_limits<double>::infinity();
+    stats.Add(err, i);
+    if (!(err <= Tol::kResidualRtol)) {
+      if (stats.failures++ == 0) {
+        ADD_FAILURE() << K::kName << "<" << Precision<S>::kName
+                      << "> residual differs from the independent computation at sample " << i
+                      << ": max |Δe| / scale = " << Fmt(err) << " > "
+                      << Fmt(Tol::kResidualRtol) << " (scale " << Fmt(scale) << ")"
+                      << Describe<K>(x_ref)
+                      << DescribeMatrices(r, r_ref);
+      }
+    }
+  }
+  const std::string what =
+      std::string(K::kName) + "<" + Precision<S>::kName + "> residual vs reference";
+  PrintStats(what, stats, Tol::kResidualRtol, samples);
+  EXPECT_EQ(stats.failures, 0) << what << ": " << stats.failures << " of " << samples
+                               << " samples failed";
+}
+
+// For every subset of requested Jacobians (including none): the residual is bit-for-bit
+// the one computed with all Jacobians requested, and every requested Jacobian is
+// bit-for-bit the one computed with all requested. Requested outputs are pre-filled with
+// NaN, so an entry the kernel forgets to write is caught too.
+template <class K, typename S>
+void CheckRequestedSubsetsAgree(int samples = kDefaultSamples) {
+  constexpr std::size_t nJ = kNumJacobians<K>;
+  static_assert(nJ < 16, "too many Jacobians for a subset mask");
+  Sampler sampler;
+  int failures = 0;
+  for (int i = 0; i < samples && failures < 5; ++i) {
+    const auto x_s = CastTuple<S>(K::Sample(sampler, i));
+    JacobiansOf<K, S> J_all;
+    const auto r_all = CallWithAll<K, S>(x_s, J_all).eval();
+    for (unsigned mask = 0; mask < (1u << nJ); ++mask) {
+      JacobiansOf<K, S> J;
+      std::apply([](auto&... j) { ((j.setConstant(std::numeric_limits<S>::quiet_NaN())), ...); },
+                 J);
+      const auto r = CallWithMask<K, S>(x_s, J, mask).eval();
+      if (!(r.array() == r_all.array()).all()) {
+        ++failures;
+        ADD_FAILURE() << K::kName << "<" << Precision<S>::kName << "> residual with Jacobian mask "
+                      << mask << " differs from the residual with all Jacobians, sample " << i
+                      << Describe<K>(x_s) << DescribeMatrices(r, r_all);
+      }
+      ForEachIndex<nJ>([&](auto index) {
+        constexpr std::size_t I = decltype(index)::value;
+        if (((mask >> I) & 1u) == 0) return;
+        const auto& a = std::get<I>(J);
+        const auto& b = std::get<I>(J_all);
+        if (!(a.array() == b.array()).all()) {
+          ++failures;
+          ADD_FAILURE() << K::kName << "<" << Precision<S>::kName << "> "
+                        << K::kJacobianNames[I] << " with Jacobian mask " << mask
+                        << " differs from it with all Jacobians requested (NaN = entry not "
+                           "written), sample "
+                        << i << Describe<K>(x_s) << DescribeMatrices(a, b);
+        }
+      });
+    }
+  }
+}
+
+}  // namespace slamjac_test
+
+// A typed-test case: kernel descriptor K instantiated with scalar S. Declare cases with
+// SLAMJAC_KERNEL_CASE at global scope so that gtest prints a short TypeParam and
+// gtest_discover_tests names the ctest tests "<Suite>.<Test><<Case>>", e.g.
+// "Reprojection.JacobiansMatchCentralFiniteDifferences<Rotvec_float>". (A gtest name
+// generator would give nicer gtest names, but CMake's discovery cannot parse those.)
+namespace slamjac_test {
+template <class K, typename S>
+struct KernelCase {
+  using Kernel = K;
+  using Scalar = S;
+};
+}  // namespace slamjac_test
+
+#define SLAMJAC_KERNEL_CASE(Name, Kernel, Scalar) \
+  struct Name : ::slamjac_test::KernelCase<Kernel, Scalar> {}
+
+// Defines a typed test suite `Suite` over `CaseTypes` (a ::testing::Types of
+// SLAMJAC_KERNEL_CASE types) with the standard checks.
+#define SLAMJAC_KERNEL_TYPED_TESTS(Suite, CaseTypes)                                          \
+  template <typename T>                                                                      \
+  class Suite : public ::testing::Test {};                                                   \
+  TYPED_TEST_SUITE(Suite, CaseTypes);                                                      \
+  TYPED_TEST(Suite, JacobiansMatchCentralFiniteDifferences) {                                \
+    ::slamjac_test::CheckJacobiansAgainstFiniteDifferences<typename TypeParam::Kernel,       \
+                                                           typename TypeParam::Scalar>();    \
+  }                                                                                          \
+  TYPED_TEST(Suite, ResidualMatchesIndependentComputation) {                                 \
+    ::slamjac_test::CheckResidualAgainstReference<typename TypeParam::Kernel,                \
+                                                  typename TypeParam::Scalar>();             \
+  }                                                                                          \
+  TYPED_TEST(Suite, RequestedJacobianSubsetsAgree) {                                         \
+    ::slamjac_test::CheckRequestedSubsetsAgree<typename TypeParam::Kernel,                   \
+                                               typename TypeParam::Scalar>();                \
+  }                                                                                          \
+  static_assert(true, "require a semicolon")
