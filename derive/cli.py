@@ -8,6 +8,8 @@ import sys
 import time
 from pathlib import Path
 
+import jinja2
+
 from .codegen import driver
 from .kernel import SpecError
 
@@ -73,6 +75,14 @@ def main(argv=None) -> int:
     except (driver.PipelineError, SpecError) as exc:
         print(f"slamjac: error: {exc}", file=sys.stderr)
         return 2
+    except jinja2.TemplateError as exc:
+        where = getattr(exc, "filename", None) or getattr(exc, "name", None) or "a template"
+        line = getattr(exc, "lineno", None)
+        print(f"slamjac: error: template {where}{f':{line}' if line else ''}: {exc.message}", file=sys.stderr)
+        return 2
+    except BrokenPipeError:              # e.g. `slamjac list | head`
+        sys.stderr.close()
+        return 0
     except KeyboardInterrupt:
         print("slamjac: interrupted; the output folder was left as it was", file=sys.stderr)
         return 130

@@ -126,13 +126,25 @@ def render_files(results: list[FamilyResult], with_audit: bool) -> dict[Path, st
 
 
 def _check_writable(out: Path) -> None:
+    """Fail early, before any derivation, if `out` cannot be written."""
     parent = out.resolve().parent
     if out.exists() and not out.is_dir():
-        raise PipelineError(f"output folder {out} exists and is not a folder")
+        raise PipelineError(f"cannot write output folder {out}: it exists and is not a folder")
+    probe = parent
+    while not probe.exists():
+        probe = probe.parent
+    if not probe.is_dir():
+        raise PipelineError(f"cannot write output folder {out}: {probe} is a file, not a folder")
     if not parent.exists():
         raise PipelineError(f"cannot write output folder {out}: {parent} does not exist")
-    if not os.access(parent, os.W_OK) or (out.exists() and not os.access(out, os.W_OK)):
-        raise PipelineError(f"cannot write output folder {out}: permission denied")
+
+
+def _staging_dir(out: Path) -> Path:
+    try:
+        return Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.resolve().parent))
+    except OSError as exc:
+        raise PipelineError(f"cannot write output folder {out}: cannot create a folder in "
+                            f"{out.resolve().parent} ({exc.strerror})") from None
 
 
 def write_tree(files: dict[Path, str], root: Path) -> None:
@@ -147,6 +159,15 @@ def generate(out: Path, only: list[str] | None = None, progress=None) -> dict[Pa
     _check_writable(out)
     selected = select_families(only)
     everything = selected == list(families())
+    # The staging folder is made first: an unwritable place fails before the work.
+    staging = _staging_dir(out)
+    try:
+        return _generate_into(out, staging, selected, everything, progress)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+
+
+def _generate_into(out: Path, staging: Path, selected, everything, progress) -> dict[Path, str]:
     results = [build_family(f, progress) for f in selected]
     start = time.perf_counter()
     files = render_files(results, with_audit=everything)
@@ -158,18 +179,18 @@ def generate(out: Path, only: list[str] | None = None, progress=None) -> dict[Pa
         # files would list only the selected families, so they are left alone).
         index = {CPP_ROOT / "slamjac/slamjac.h", PY_ROOT / "__init__.py", Path("kernels.json")}
         files = {k: v for k, v in files.items() if k not in index}
-        out.mkdir(parents=True, exist_ok=True)
-        write_tree(files, out)
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+            write_tree(files, out)
+        except OSError as exc:
+            raise PipelineError(f"cannot write output folder {out}: {exc.strerror}") from None
         if progress:
             progress("partial run: index files (umbrella header, __init__, kernels.json) and the audit left as they were")
         return files
     try:
-        staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.resolve().parent))
-    except OSError as exc:
-        raise PipelineError(f"cannot write output folder {out}: {exc.strerror}") from None
-    try:
         write_tree(files, staging)
         if out.exists():
+            # Swap: the old tree is moved aside, the new one moved in, then the old removed.
             old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old.", dir=out.resolve().parent))
             os.rmdir(old)
             os.replace(out, old)
@@ -177,14 +198,15 @@ def generate(out: Path, only: list[str] | None = None, progress=None) -> dict[Pa
             shutil.rmtree(old)
         else:
             os.replace(staging, out)
-    except BaseException:
-        shutil.rmtree(staging, ignore_errors=True)
-        raise
+    except OSError as exc:
+        raise PipelineError(f"cannot write output folder {out}: {exc.strerror}") from None
     return files
 
 
 def check(out: Path, progress=None) -> list[str]:
     """Names of files in `out` that differ from a fresh generation (or are missing/extra)."""
+    if not out.is_dir():
+        raise PipelineError(f"nothing to check: {out} is not a folder (run 'slamjac generate')")
     results = [build_family(f, progress) for f in families()]
     fresh = render_files(results, with_audit=True)
     stale = []

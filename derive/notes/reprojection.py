@@ -1,0 +1,494 @@
+"""The notes' hand formulas of §3 (reprojection error), transcribed as printed.
+
+Symbols are the notes': a single focal length f (the audit substitutes fx = fy = f),
+c_x, c_y, the camera-frame point X' = [X', Y', Z'], R, t, the world point X, the
+rotation vector w, X_t = X + t (eq 50), J_l. Every reference ("what it should be")
+is derived: Jacobians by derive/kernel.py from a residual and a retraction, the rest
+by differentiating lie.py / camera.py expressions. Nothing expected is typed in.
+
+Conventions the readings name (see DESIGN.md):
+* stated — the notes' own: e = p − p̂ (eqs 33, 44, 61) and the update of eq 43,
+  R ← Exp(δw)·R, t ← t + δt, X ← X + δX;
+* sign — the notes' "+ sign" (text after eq 45): the Jacobian of p̂, i.e. −∂e;
+* SE(3) left — T ← Exp(δξ)·T, which moves t as well (δξ = [δω; δv]);
+* eq 50 — X' = R·(X + t), the point model eq 50 writes (it contradicts eq 33).
+"""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+import sympy as sp
+
+from .. import camera, lie
+from ..errors import reprojection as kernels
+from ..kernel import DerivedKernel, Input, JacobianSpec, KernelSpec, derive, let
+from ..retractions import SE3_LEFT, SO3_LEFT, SO3xR3_LEFT, euclidean
+from . import Factor, HandFormula, Interpretation, NotesContext, Reading, Step, lambdify_closed_form
+
+FAMILY = "reprojection"
+SECTION = "3"
+
+# --- the notes' symbols ------------------------------------------------------------
+f, c_x, c_y = sp.symbols("f c_x c_y", real=True)
+Xp, Yp, Zp = sp.symbols("X' Y' Z'", real=True)
+y_lower = sp.Symbol("y'", real=True)          # printed in eq 60, defined nowhere
+X_c = sp.Matrix([Xp, Yp, Zp])                  # X' (non-homogeneous part)
+R = lie.matrix_symbols("R", 3, 3)              # same symbols as the kernels' input R
+t = lie.vector_symbols("t", 3)
+X = lie.vector_symbols("X", 3)
+w = lie.vector_symbols("w", 3)                 # rotation vector, R = exp([w]×) (eq 51)
+X_t = lie.vector_symbols("Xt", 3)              # X_t = X + t (eq 50)
+dw = lie.vector_symbols("dw", 3)               # Δw
+J_l = lie.matrix_symbols("Jl", 3, 3)           # the notes' J_l (and its inverse), by name
+J_l_inv = lie.matrix_symbols("Jlinv", 3, 3)
+X_h = lie.vector_symbols("Xh", 4)              # a homogeneous world point [X; W]
+
+# Display symbols for derived quantities no reading rebinds.
+RX = sp.Matrix(sp.symbols("(RX)_x (RX)_y (RX)_z", real=True))
+RX_t = sp.Matrix(sp.symbols("(RX_t)_x (RX_t)_y (RX_t)_z", real=True))
+
+_INTRINSICS = lie.vector_symbols("intrinsics", 4)
+_SINGLE_FOCAL = {_INTRINSICS[0]: f, _INTRINSICS[1]: f, _INTRINSICS[2]: c_x, _INTRINSICS[3]: c_y}
+_ZERO_DW = {d: 0 for d in dw}
+
+
+# --- derivations (cached: the audit asks for each several times) -----------------------
+_SO3xR3 = "ReprojectionErrorSo3xR3Left"     # eq 43's update: the notes' stated one
+_SE3 = "ReprojectionErrorSe3Left"           # T ← Exp(δξ)·T
+
+
+@functools.cache
+def _reprojection_kernel(name: str) -> DerivedKernel:
+    return derive(next(k for k in kernels.KERNELS if k.name == name))
+
+
+def _let_symbols(name: str, n: int) -> sp.Matrix:
+    """The symbols kernel.let gives a named vector intermediate."""
+    return sp.Matrix([sp.Symbol(f"_{name}{i}", real=True) for i in range(n)])
+
+
+# Intermediates of the kernels, shown in the notes' symbols.
+_DISPLAY = {
+    **dict(zip(_let_symbols("X_cam", 3), X_c)),
+    **dict(zip(_let_symbols("X_rot", 3), RX)),
+    **dict(zip(_let_symbols("RXt", 3), RX_t)),
+}
+
+
+def _in_notes_symbols(kernel: DerivedKernel, M: sp.Matrix) -> sp.Matrix:
+    """A kernel output with intermediates as X', (RX), …, and fx = fy = f."""
+    M = M.xreplace(_DISPLAY)
+    M = kernel.expand_intermediates(M).xreplace(_DISPLAY)   # any others: their definition
+    return M.xreplace(_SINGLE_FOCAL)
+
+
+def _kernel_output(name: str, output: str, sign: int = 1) -> sp.Matrix:
+    kernel = _reprojection_kernel(name)
+    return sign * _in_notes_symbols(kernel, dict(kernel.outputs())[output])
+
+
+def _helper_kernel(name, inputs, residual, jacobians) -> KernelSpec:
+    """A small KernelSpec for a sub-expression of the residual (X', R·X_t, …)."""
+    return KernelSpec(
+        name=name, family=FAMILY, summary="audit reference", conventions="", section=SECTION,
+        equations=(), inputs=inputs, residual=residual, residual_name="y", jacobians=jacobians)
+
+
+_IN_R = Input("R", "rotation", (3, 3), "")
+_IN_T = Input("t", "vector", (3,), "")
+_IN_X = Input("X", "vector", (3,), "")
+_IN_XT = Input("Xt", "vector", (3,), "")
+_IN_W = Input("w", "vector", (3,), "")
+_IN_XH = Input("Xh", "vector", (4,), "")
+
+
+def _camera_point_h(R, t, X):
+    """[X'; 1] with X' exactly as the reprojection kernels define it (eq 33).
+
+    Calls the kernels' own residual so that X_rot = R·X and X_cam = X_rot + t are the
+    same named intermediates; only [X_cam; 1] is kept.
+    """
+    kernels.reprojection_residual(R, t, X, sp.zeros(2, 1), _INTRINSICS)
+    return _let_symbols("X_cam", 3).col_join(sp.Matrix([1]))
+
+
+def _eq50_point_h(R, t, X):
+    """[X'; 1] with eq 50's model X' = R·(X + t) (a reading, not our model)."""
+    return (R * (X + t)).col_join(sp.Matrix([1]))
+
+
+@functools.cache
+def _camera_point_kernel() -> DerivedKernel:
+    return derive(_helper_kernel(
+        "CameraPointH", (_IN_R, _IN_T, _IN_X), _camera_point_h,
+        (JacobianSpec("d_pose_so3xr3", ("R", "t"), SO3xR3_LEFT, "eq 43"),
+         JacobianSpec("d_pose_se3", ("R", "t"), SE3_LEFT, "T ← Exp(δξ)·T"),
+         JacobianSpec("d_t", ("t",), euclidean(3), "t ← t + δt"),
+         JacobianSpec("d_X", ("X",), euclidean(3), "X ← X + δX"))))
+
+
+@functools.cache
+def _eq50_point_kernel() -> DerivedKernel:
+    return derive(_helper_kernel(
+        "Eq50PointH", (_IN_R, _IN_T, _IN_X), _eq50_point_h,
+        (JacobianSpec("d_pose_so3xr3", ("R", "t"), SO3xR3_LEFT, "eq 43"),)))
+
+
+@functools.cache
+def _rotated_point_kernel() -> DerivedKernel:
+    """R·X_t with R ← Exp(δw)·R (the perturbation of eq 52 [2] / eq 57)."""
+    return derive(_helper_kernel(
+        "RotatedPoint", (_IN_R, _IN_XT), lambda R, Xt: let("RXt", R * Xt),
+        (JacobianSpec("d_R", ("R",), SO3_LEFT, "R ← Exp(δw)·R"),)))
+
+
+@functools.cache
+def _rotvec_point_kernel() -> DerivedKernel:
+    """Exp(w)·X_t with w ← w + δw (the Lie-algebra update of eq 52 [1] / eq 54)."""
+    return derive(_helper_kernel(
+        "RotvecPoint", (_IN_W, _IN_XT), lambda w, Xt: lie.so3_exp(w) * Xt,
+        (JacobianSpec("d_w", ("w",), euclidean(3), "w ← w + δw"),)))
+
+
+@functools.cache
+def _homogeneous_point_kernel() -> DerivedKernel:
+    """e = p − π(R·X + t·W) for a homogeneous world point X_h = [X; W] (a reading)."""
+    def residual(R, t, Xh):
+        X_cam = let("X_cam", R * Xh[0:3, 0] + t * Xh[3])
+        return -camera.project(X_cam, _INTRINSICS)     # p drops out of ∂/∂X_h
+    return derive(_helper_kernel(
+        "HomogeneousPoint", (_IN_R, _IN_T, _IN_XH), residual,
+        (JacobianSpec("d_Xh", ("Xh",), euclidean(4), "X_h ← X_h + δX_h"),)))
+
+
+def _jacobian(kernel: DerivedKernel, name: str, sign: int = 1) -> sp.Matrix:
+    return sign * _in_notes_symbols(kernel, kernel.jacobians[name])
+
+
+# --- references for the non-Jacobian quantities ----------------------------------------
+def _camera_point() -> sp.Matrix:
+    """X' = R·X + t as the kernels' residual defines it (eq 33), in R, X, t."""
+    kernel = _reprojection_kernel(_SO3xR3)
+    return kernel.expand_intermediates(_let_symbols("X_cam", 3))
+
+
+def _dphat_dptilde() -> sp.Matrix:
+    """∂p̂/∂p̃ for p̂ = K̃·p̃, the linear (homogeneous) form of camera.pi_k."""
+    p_tilde = lie.vector_symbols("ptilde", 3)
+    K_tilde = camera.intrinsics_matrix(_INTRINSICS)[0:2, :]
+    on_plane = (K_tilde * p_tilde).xreplace({p_tilde[2]: 1})
+    if (on_plane - camera.pi_k(p_tilde[0:2, 0], _INTRINSICS)).expand() != sp.zeros(2, 1):
+        raise AssertionError("K̃·[ũ; ṽ; 1] no longer agrees with camera.pi_k")
+    return (K_tilde * p_tilde).jacobian(p_tilde).xreplace(_SINGLE_FOCAL)
+
+
+def _dptilde_dXc() -> sp.Matrix:
+    """∂[π_h(X'); 1]/∂[X', Y', Z', W] (W: the homogeneous coordinate, = 1)."""
+    W = sp.Symbol("W", real=True)
+    p_tilde = camera.pi_h(X_c).col_join(sp.Matrix([1]))
+    return p_tilde.jacobian(list(X_c) + [W])
+
+
+@functools.cache
+def _exp_partials() -> tuple[sp.Matrix, ...]:
+    """∂Exp(v)/∂v_j, j = 0..2, for a generic rotation vector v (differentiated once)."""
+    v = lie.vector_symbols("_v", 3)
+    E = lie.so3_exp(v)
+    return tuple(E.diff(v_j) for v_j in v)
+
+
+def _exp_curve_derivatives(a: sp.Matrix, B: sp.Matrix) -> list[sp.Matrix]:
+    """∂/∂Δw_k of Exp(a(Δw))·B at Δw = 0, k = 0..2 (B independent of Δw).
+
+    The chain rule through ∂Exp/∂v at v = a(0) gives the same value as differentiating
+    the product directly, at a fraction of the cost.
+    """
+    v = lie.vector_symbols("_v", 3)
+    at_a0 = dict(zip(v, a.xreplace(_ZERO_DW)))
+    partials = [P.xreplace(at_a0) for P in _exp_partials()]
+    da = a.jacobian(dw).xreplace(_ZERO_DW)
+    return [sum((partials[j] * da[j, k] for j in range(3)), sp.zeros(3, 3)) * B for k in range(3)]
+
+
+def _first_order(a: sp.Matrix, B: sp.Matrix) -> sp.Matrix:
+    """D with M(Δw) = Exp(D·Δw)·M(0) + O(|Δw|²) for the rotation curve M = Exp(a(Δw))·B.
+
+    Column k is vee(∂M/∂Δw_k · M(0)ᵀ) at Δw = 0: the left-trivialised derivative.
+    """
+    M0 = lie.so3_exp(a.xreplace(_ZERO_DW)) * B
+    return sp.Matrix.hstack(*[lie.vee(dM * M0.T) for dM in _exp_curve_derivatives(a, B)])
+
+
+def _limit_jacobian(numerator: sp.Matrix) -> sp.Matrix:
+    """lim_{Δw→0} N(Δw)/Δw as the notes write it: the Jacobian of N at Δw = 0."""
+    return numerator.jacobian(dw).xreplace(_ZERO_DW)
+
+
+def _limit_jacobian_exp(a: sp.Matrix, B: sp.Matrix) -> sp.Matrix:
+    """lim_{Δw→0} (Exp(a(Δw))·B − B₀)/Δw for a vector B and any B₀ free of Δw."""
+    return sp.Matrix.hstack(*_exp_curve_derivatives(a, B))
+
+
+# --- the printed matrices reused across equations ----------------------------------------
+def _eq46() -> sp.Matrix:
+    return sp.Matrix([[f, 0, c_x], [0, f, c_y]])
+
+
+def _eq47() -> sp.Matrix:
+    return sp.Matrix([[1 / Zp, 0, -Xp / Zp**2, 0],
+                      [0, 1 / Zp, -Yp / Zp**2, 0],
+                      [0, 0, 0, 0]])
+
+
+def _eq59() -> sp.Matrix:
+    return sp.Matrix([[0, Zp, -Yp, 1, 0, 0],
+                      [-Zp, 0, Xp, 0, 1, 0],
+                      [Yp, -Xp, 0, 0, 0, 1],
+                      [0, 0, 0, 0, 0, 0]])
+
+
+def _eq63() -> sp.Matrix:
+    return R.col_join(sp.zeros(1, 3))          # [R; 0]
+
+
+def _eq64_left() -> sp.Matrix:
+    """The 2×4 left factor of eq 64's second line."""
+    return sp.Matrix([[f / Zp, 0, -f * Xp / Zp**2, 0],
+                      [0, f / Zp, -f * Yp / Zp**2, 0]])
+
+
+def _eq60() -> sp.Matrix:
+    return sp.Matrix([
+        [-f * Xp * Yp / Zp**2, f * (1 + Xp**2) / Zp**2, -f * Yp / Zp, f / Zp, 0, -f * Xp / Zp**2],
+        [-f * (1 + y_lower**2) / Zp**2, f * Xp * Yp / Zp**2, f * Xp / Zp, 0, f / Zp, -f * Yp / Zp**2],
+    ])
+
+
+def _eq65() -> sp.Matrix:
+    return sp.Matrix([[f / Zp, 0, -f * Xp / Zp**2], [0, f / Zp, -f * Yp / Zp**2]]) * R
+
+
+# --- readings shared by several formulas -----------------------------------------------
+_SIGN = "the sign the text after eq 45 announces"
+
+_J_POSE_READINGS = (
+    Reading("∂e/∂[δw; δt] for eq 43's update R ← Exp(δw)·R, t ← t + δt",
+            lambda: _kernel_output(_SO3xR3, "J_pose")),
+    Reading(f"∂p̂/∂[δw; δt] = −∂e/∂[δw; δt] for eq 43's update, {_SIGN}",
+            lambda: _kernel_output(_SO3xR3, "J_pose", -1), convention="sign"),
+    Reading("∂e/∂δξ for the SE(3) left perturbation T ← Exp(δξ)·T, which also rotates t",
+            lambda: _kernel_output(_SE3, "J_pose"), convention="perturbation"),
+    Reading(f"∂p̂/∂δξ = −∂e/∂δξ for the SE(3) left perturbation T ← Exp(δξ)·T, {_SIGN}",
+            lambda: _kernel_output(_SE3, "J_pose", -1), convention="sign and perturbation"),
+)
+
+_J_POINT_STATED = Reading("∂e/∂X for X ← X + δX (eq 61)", lambda: _kernel_output(_SO3xR3, "J_point"))
+_J_POINT_SIGN = Reading(f"∂p̂/∂X = −∂e/∂X, {_SIGN}", lambda: _kernel_output(_SO3xR3, "J_point", -1),
+                        convention="sign")
+_J_POINT_HOMOGENEOUS = Reading(
+    "∂p̂/∂X_h for a homogeneous point X_h = [X; W] (the 4-vector X of §1) at W = 1, X' = R·X + t·W",
+    lambda: _jacobian(_homogeneous_point_kernel(), "d_Xh", -1),
+    convention="homogeneous point and sign",
+    bindings={X_h[0]: X[0], X_h[1]: X[1], X_h[2]: X[2], X_h[3]: 1})
+
+# In eqs 54 and 57 X' means eq 50's R·X_t; eq 33 defines X' = R·X + t instead.
+_X_PRIME_EQ50 = dict(zip(X_c, R * X_t))
+
+
+# --- the formulas --------------------------------------------------------------------
+FORMULAS = (
+    HandFormula(
+        family=FAMILY, equation="46", section="3.1.1", quantity="dphat_dptilde",
+        notes_name=r"\partial\hat{\mathbf{p}}/\partial\tilde{\mathbf{p}}",
+        notes=_eq46, stated_shape=(2, 3),
+        claim=Reading("∂p̂/∂p̃ for p̂ = K̃·p̃, p̃ = [ũ, ṽ, 1]", _dphat_dptilde),
+        remarks=("Its third column multiplies the constant 1 of p̃, whose row in eq 47 is zero, "
+                 "so it never reaches J_c or J_p.",)),
+    HandFormula(
+        family=FAMILY, equation="47", section="3.1.1", quantity="dptilde_dXc",
+        notes_name=r"\partial\tilde{\mathbf{p}}/\partial\mathbf{X}'",
+        notes=_eq47, stated_shape=(3, 4),
+        claim=Reading("∂[X'/Z', Y'/Z', 1]/∂[X', Y', Z', 1] (π_h of camera.py)", _dptilde_dXc)),
+    HandFormula(
+        family=FAMILY, equation="48", section="3.1.1", quantity="dXc_dt",
+        notes_name=r"\partial\mathbf{X}'/\partial\mathbf{t}",
+        notes=lambda: sp.eye(3).col_join(sp.zeros(1, 3)), stated_shape=(4, 3),
+        claim=Reading("∂[R·X + t; 1]/∂t for t ← t + δt", lambda: _jacobian(_camera_point_kernel(), "d_t"))),
+    HandFormula(
+        family=FAMILY, equation="50", section="3.1.2", quantity="X_cam",
+        notes_name=r"\mathbf{X}'",
+        notes=lambda: R * (X + t),             # X_t = X + t, X' = R·X_t
+        claim=Reading("X' = R·X + t as eq 33 and the nomenclature define it", _camera_point),
+        on_mismatch="inconsistent",
+        contradicts="eq 33 and the nomenclature, which define X' = T·X = [R·X + t; 1]"),
+    HandFormula(
+        family=FAMILY, equation="53", section="3.1.2", quantity="exp_first_order",
+        notes_name=r"\exp([\Delta\mathbf{w}]_\times)\exp([\mathbf{w}]_\times)"
+                   r"\approx\exp([\mathbf{w}+\mathbf{J}_l^{-1}\Delta\mathbf{w}]_\times)",
+        # Right-hand sides as printed; both lines stacked as one 6×3 matrix.
+        notes=lambda: _first_order(w + J_l_inv * dw, sp.eye(3)).col_join(
+            _first_order(J_l * dw, lie.so3_exp(w))),
+        claim=Reading(
+            "the first-order terms of the left-hand sides Exp(Δw)·Exp(w) and Exp(w + Δw)",
+            lambda: _first_order(dw, lie.so3_exp(w)).col_join(
+                _first_order(w + dw, sp.eye(3)))),
+        index_note=("Each line is compared to first order in Δw: a side M(Δw) is written "
+                    "Exp(D·Δw)·M(0) and the 3×3 matrices D are compared; rows 0–2 are line 1, "
+                    "rows 3–5 line 2, column k is Δw_k."),
+        remarks=("J_l is the standard left Jacobian the notes cite (Visual SLAM Introduction ch. 4).",)),
+    HandFormula(
+        family=FAMILY, equation="54", section="3.1.2", quantity="dRXt_dw",
+        notes_name=r"\partial\mathbf{R}\mathbf{X}_t/\partial\mathbf{w}",
+        notes=lambda: -lie.hat(X_c) * J_l,
+        bindings={**{r: e for r, e in zip(R, lie.so3_exp(w))}},     # R = exp([w]×), eq 51
+        claim=Reading("∂(Exp(w)·X_t)/∂w for w ← w + δw, X' = R·X_t (eq 50)",
+                      lambda: _jacobian(_rotvec_point_kernel(), "d_w"), bindings=_X_PRIME_EQ50),
+        alternatives=(Reading("∂(Exp(w)·X_t)/∂w with X' = R·X + t as eq 33 defines it",
+                              lambda: _jacobian(_rotvec_point_kernel(), "d_w"),
+                              convention="eq 33's X'"),),
+        steps=(
+            # exp([J_l Δw]×)·(…): the first factor is a rotation curve, the rest is free of Δw.
+            Step("line 2 as printed, (exp([w]×)X_t − exp([w]×)X_t) in one parenthesis",
+                 lambda: _limit_jacobian_exp(J_l * dw, lie.so3_exp(w) * X_t - lie.so3_exp(w) * X_t)),
+            Step("line 2 with the parenthesis closed after the first exp([w]×)X_t",
+                 lambda: _limit_jacobian_exp(J_l * dw, lie.so3_exp(w) * X_t)),
+            Step("line 6, −[R X_t]× J_l", lambda: -lie.hat(R * X_t) * J_l),
+        )),
+    HandFormula(
+        family=FAMILY, equation="57", section="3.1.2", quantity="dRXt_ddw",
+        notes_name=r"\partial\mathbf{R}\mathbf{X}_t/\partial\Delta\mathbf{w}",
+        notes=lambda: -lie.hat(X_c),
+        claim=Reading("∂(R·X_t)/∂Δw for R ← Exp(Δw)·R, X' = R·X_t (eq 50)",
+                      lambda: _jacobian(_rotated_point_kernel(), "d_R"), bindings=_X_PRIME_EQ50),
+        alternatives=(Reading("∂(R·X_t)/∂Δw with X' = R·X + t as eq 33 defines it",
+                              lambda: _jacobian(_rotated_point_kernel(), "d_R"),
+                              convention="eq 33's X'"),),
+        steps=(
+            # The notes write exp([w]×) for R here (eq 51).
+            Step("line 2, (I + [Δw]×)exp([w]×)X_t − exp([w]×)X_t",
+                 lambda: _limit_jacobian((sp.eye(3) + lie.hat(dw)) * R * X_t - R * X_t)),
+            Step("line 5, −[R X_t]×", lambda: -lie.hat(R * X_t)),
+        )),
+    HandFormula(
+        family=FAMILY, equation="59", section="3.1.2", quantity="dXc_dpose",
+        notes_name=r"\partial\mathbf{X}'/\partial[\Delta\mathbf{w},\mathbf{t}]",
+        notes=_eq59, stated_shape=(4, 6),
+        claim=Reading("∂[R·X + t; 1]/∂[δw; δt] for eq 43's update (eq 58)",
+                      lambda: _jacobian(_camera_point_kernel(), "d_pose_so3xr3")),
+        alternatives=(
+            Reading("∂[R·X + t; 1]/∂δξ for the SE(3) left perturbation T ← Exp(δξ)·T, "
+                    "which also rotates t",
+                    lambda: _jacobian(_camera_point_kernel(), "d_pose_se3"), convention="perturbation"),
+            Reading("∂[R·(X + t); 1]/∂[δw; δt], eq 50's point model, eq 43's update",
+                    lambda: _jacobian(_eq50_point_kernel(), "d_pose_so3xr3"),
+                    convention="eq 50's point model"),
+        )),
+    HandFormula(
+        family=FAMILY, equation="60", section="3.1.2", quantity="J_pose",
+        notes_name=r"\mathbf{J}_c",
+        notes=_eq60, stated_shape=(2, 6),
+        claim=_J_POSE_READINGS[0], alternatives=_J_POSE_READINGS[1:],
+        interpretations=(Interpretation(
+            y_lower, Yp, "entry [1,0] prints a lowercase y', which the notes never define"),),
+        remarks=("In normalised coordinates x = X'/Z', y = Y'/Z' the two entries are f(1 + x²) and "
+                 "−f(1 + y²); the print looks like that form with the 1 put over Z'² as well.",),
+        steps=(
+            Step("line 1 as printed, ∂p̃/∂p̃ (= I₃) · ∂p̃/∂X' · ∂X'/∂[Δw, t]",
+                 lambda: sp.eye(3) * _eq47() * _eq59()),
+            Step("line 2, the product of eqs 46, 47 and 59", lambda: _eq46() * _eq47() * _eq59()),
+        )),
+    HandFormula(
+        family=FAMILY, equation="62", section="3.2", quantity="J_point",
+        notes_name=r"\mathbf{J}_p",
+        # Eq 62 prints only the chain and its shapes; its factors are eqs 46, 47 and 63.
+        notes=lambda: _eq46() * _eq47() * _eq63(), stated_shape=(2, 4),
+        claim=_J_POINT_STATED, alternatives=(_J_POINT_SIGN, _J_POINT_HOMOGENEOUS),
+        factors=(
+            Factor("∂p̂/∂p̃", (2, 3), _dphat_dptilde),
+            Factor("∂p̃/∂X'", (3, 4), _dptilde_dXc),
+            Factor("∂X'/∂X", (4, 4), lambda: _jacobian(_camera_point_kernel(), "d_X")),
+        ),
+        remarks=("The chain's first factor is printed ∂p̂/∂p (so is the sentence after it), "
+                 "meaning ∂p̂/∂p̃.",)),
+    HandFormula(
+        family=FAMILY, equation="63", section="3.2", quantity="dXc_dX",
+        notes_name=r"\partial\mathbf{X}'/\partial\mathbf{X}",
+        notes=_eq63,
+        claim=Reading("∂[R·X + t; 1]/∂X for X ← X + δX", lambda: _jacobian(_camera_point_kernel(), "d_X"))),
+    HandFormula(
+        family=FAMILY, equation="64", section="3.2", quantity="J_point",
+        notes_name=r"\mathbf{J}_p",
+        notes=lambda: _eq64_left() * _eq63(), stated_shape=(2, 4),
+        claim=_J_POINT_STATED, alternatives=(_J_POINT_SIGN, _J_POINT_HOMOGENEOUS),
+        steps=(Step("line 1, the product of eqs 46, 47 and 63", lambda: _eq46() * _eq47() * _eq63()),),
+        remarks=("The text after it says J_p's last column is always 0; that zero column belongs "
+                 "to the 2×4 left factor K̃·∂p̃/∂X', not to J_p.",)),
+    HandFormula(
+        family=FAMILY, equation="65", section="3.2", quantity="J_point",
+        notes_name=r"\mathbf{J}_p",
+        notes=_eq65, stated_shape=(2, 3),
+        claim=_J_POINT_STATED, alternatives=(_J_POINT_SIGN,)),
+)
+
+
+# --- what the symbols mean, and valid sample points ------------------------------------
+def _bindings() -> dict:
+    kernel = _reprojection_kernel(_SO3xR3)
+    X_rot = kernel.expand_intermediates(_let_symbols("X_rot", 3))
+    return {
+        **dict(zip(X_c, _camera_point())),     # eq 33; eqs 54/57 rebind X' to eq 50's
+        **dict(zip(RX, X_rot)),
+        **dict(zip(RX_t, R * X_t)),
+        **dict(zip(X_t, X + t)),               # eq 50, first line
+        **dict(zip(J_l, lie.so3_left_jacobian(w))),
+        **dict(zip(J_l_inv, lie.so3_left_jacobian_inverse(w))),
+    }
+
+
+@functools.cache
+def _numeric_exp():
+    return lambdify_closed_form(list(w), lie.so3_exp(w))
+
+
+def _rotation_vectors(rng: np.random.Generator, n: int, low: float, high: float) -> np.ndarray:
+    axis = rng.normal(size=(n, 3))
+    axis /= np.linalg.norm(axis, axis=1, keepdims=True)
+    return axis * rng.uniform(low, high, size=(n, 1))
+
+
+def sample(rng: np.random.Generator, n: int) -> dict[sp.Symbol, np.ndarray]:
+    """n valid points: proper rotations, Z' ∈ [0.5, 5] in front of the camera, f > 0.
+
+    The camera-frame point is drawn first and X = Rᵀ(X' − t), so Z' > 0 by construction.
+    Rotation angles are in [0.2, 3] rad (see notes.lambdify_closed_form).
+    """
+    exp = _numeric_exp()
+    rot = _rotation_vectors(rng, n, 0.2, 3.0)
+    Rn = np.stack([np.asarray(exp(*v), dtype=float) for v in rot])
+    depth = rng.uniform(0.5, 5.0, size=n)
+    Xc = np.stack([depth * rng.uniform(-1, 1, size=n), depth * rng.uniform(-1, 1, size=n), depth], axis=1)
+    tn = rng.normal(scale=2.0, size=(n, 3))
+    Xn = np.einsum("nji,nj->ni", Rn, Xc - tn)
+    wn = _rotation_vectors(rng, n, 0.2, 3.0)
+    values = {f: rng.uniform(200, 1000, size=n), c_x: rng.uniform(200, 400, size=n),
+              c_y: rng.uniform(150, 300, size=n)}
+    for i in range(3):
+        values[t[i]], values[X[i]], values[w[i]] = tn[:, i], Xn[:, i], wn[:, i]
+        for j in range(3):
+            values[R[i, j]] = Rn[:, i, j]
+    return values
+
+
+CONTEXT = NotesContext(
+    bindings=functools.cache(_bindings),
+    sample=sample,
+    latex_names={
+        **{s: s.name for s in (Xp, Yp, Zp, y_lower)},
+        c_x: "c_x", c_y: "c_y",
+        **{s: rf"(\mathbf{{R}}\mathbf{{X}})_{a}" for s, a in zip(RX, "xyz")},
+        **{s: rf"(\mathbf{{R}}\mathbf{{X}}_t)_{a}" for s, a in zip(RX_t, "xyz")},
+        **{s: rf"X_{{t,{i}}}" for i, s in enumerate(X_t)},
+    },
+)

@@ -1,0 +1,413 @@
+"""Every generated Python kernel against finite differences on the manifold.
+
+Driven by generated/kernels.json: for each kernel, random valid inputs come from its
+family's sampler (SAMPLERS below), and every Jacobian output is compared with a
+central difference of the residual, perturbing the inputs it is taken w.r.t. exactly
+as its "retraction" says (py_tests/numeric.py implements the retractions again,
+independently of derive/). A new family needs one sampler and one reference residual
+here; a new retraction needs one function in numeric.RETRACTIONS — the tests below
+fail, naming what is missing, until they exist.
+"""
+
+from __future__ import annotations
+
+import importlib
+import json
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from . import numeric as N
+
+REPO = Path(__file__).resolve().parents[1]
+GENERATED = REPO / "generated"
+sys.path.insert(0, str(GENERATED / "python"))
+
+KERNELS = json.loads((GENERATED / "kernels.json").read_text(encoding="utf-8"))
+KERNEL_IDS = [k["name"] for k in KERNELS]
+SEED = 1234
+N_SAMPLES = 240
+
+
+def kernel_function(meta):
+    return getattr(importlib.import_module(meta["python_module"]), meta["python_function"])
+
+
+def residual_index(meta):
+    (idx,) = [i for i, o in enumerate(meta["outputs"]) if o["jacobian_of"] is None]
+    return idx
+
+
+def jacobian_outputs(meta):
+    return [(i, o) for i, o in enumerate(meta["outputs"]) if o["jacobian_of"] is not None]
+
+
+def call(fn, meta, inputs, jacobians=True):
+    """Call a kernel with inputs {name: array} in its declared order; jacobians may be
+    True/False (all) or a set of Jacobian names to request."""
+    flags = {}
+    for _, o in jacobian_outputs(meta):
+        want = jacobians if isinstance(jacobians, bool) else o["name"] in jacobians
+        flags[f"with_{o['name']}"] = want
+    return fn(*[inputs[i["name"]] for i in meta["inputs"]], **flags)
+
+
+# --- samplers: valid random inputs, one family each -------------------------------------
+def sample_reprojection(meta, n, rng):
+    """Poses from rotation vectors spanning 0, 1e-8, tiny, the series threshold θ = 1,
+    medium and up to 3 rad; points in front of the camera (depth Z' ∈ [0.5, 20], inside
+    a ±40° field of view); intrinsics of real cameras; observations a few pixels off."""
+    w = N.rotation_vectors(rng, n, 3.0)
+    R = np.stack([N.so3_exp(v) for v in w])
+    t = rng.uniform(-3.0, 3.0, size=(n, 3))
+    depth = np.exp(rng.uniform(np.log(0.5), np.log(20.0), size=n))
+    Xc = np.stack([rng.uniform(-0.8, 0.8, n) * depth, rng.uniform(-0.8, 0.8, n) * depth, depth], axis=1)
+    X = np.einsum("nji,nj->ni", R, Xc - t)          # Rᵀ(X' − t)
+    intrinsics = np.stack([rng.uniform(300, 1200, n), rng.uniform(300, 1200, n),
+                           rng.uniform(200, 700, n), rng.uniform(150, 500, n)], axis=1)
+    p = N.project(Xc, intrinsics) + rng.normal(scale=3.0, size=(n, 2))
+    values = {"R": R, "w": w, "t": t, "X": X, "p": p, "intrinsics": intrinsics}
+    return {i["name"]: values[i["name"]] for i in meta["inputs"]}
+
+
+def reference_reprojection(meta, inputs):
+    """e = p − π(R·X + t), R given or Exp(w), from numeric.py only."""
+    R = inputs["R"] if "R" in inputs else np.stack([N.so3_exp(v) for v in inputs["w"]])
+    Xc = np.einsum("nij,nj->ni", R, inputs["X"]) + inputs["t"]
+    return inputs["p"] - N.project(Xc, inputs["intrinsics"])
+
+
+SAMPLERS = {"reprojection": sample_reprojection}
+REFERENCE_RESIDUALS = {"reprojection": reference_reprojection}
+
+
+@pytest.fixture(scope="module", params=KERNELS, ids=KERNEL_IDS)
+def case(request):
+    meta = request.param
+    if meta["family"] not in SAMPLERS:
+        pytest.fail(f"no input sampler for family {meta['family']!r}: add one to SAMPLERS")
+    rng = np.random.default_rng([SEED, KERNEL_IDS.index(meta["name"])])
+    inputs = SAMPLERS[meta["family"]](meta, N_SAMPLES, rng)
+    return meta, kernel_function(meta), inputs
+
+
+# --- the finite-difference checker -----------------------------------------------------
+# Step and tolerance. A central difference C(h) = (e(x ⊞ h) − e(x ⊞ −h))/2h has a
+# truncation error h²/6·|e‴| and a rounding error ≈ ε·S/h, where S (residual_scale)
+# is the size of the terms the residual is computed from — pixels, up to a few 10⁴ for
+# near points seen by a long lens — not of the residual itself. Every tangent coordinate
+# is O(1) (rad, m, world units), so one step fits all: h = 1e-5. One Richardson step,
+# D = (4·C(h/2) − C(h))/3, removes the h² term (plain central differences at this h
+# measured up to 2.7e-5 px per unit of error on these samples, from truncation); what
+# is left is rounding, amplified ×3 by the extrapolation; measured, it is at most
+# 1.2·ε·S/h over all kernels and samples (S from 1.5e3 to 2.2e4 px here).
+# Tolerance per sample: |J − J_fd| ≤ 8·ε·S/h + 1e-12·max|J| (the second term only
+# covers the O(h⁴) remainder, ≈ h⁴·(2/Z')⁴ ≈ 1e-18 relative). Worst error/tolerance
+# measured: 0.08, 0.09, 0.15 for the three reprojection kernels, and
+# test_fd_error_is_well_below_tolerance keeps it under 0.5. With |J_ij| ~ f/Z' ~ 10²–10³
+# px per unit and a tolerance of 3e-7–4e-6 px per unit (8·ε·S/h for S = 1.5e3–2.2e4), a
+# sign error in one entry exceeds it by ~10⁶×, and even a 1e-6 relative error in one
+# entry is caught (test_checker_catches_a_broken_entry).
+FD_STEP = 1e-5
+FD_ROUNDING = 8.0
+FD_RTOL = 1e-12
+
+
+def fd_tolerance(scale, J):
+    return FD_ROUNDING * N.EPS * scale / FD_STEP + FD_RTOL * np.abs(J).max(axis=(1, 2))
+
+
+def _perturbed_residuals(fn, meta, inputs, out, step):
+    """Residuals at x ⊞ (±step·e_k) for every tangent coordinate k: (n, 2, dim, m)."""
+    wrt, retraction, dim = out["wrt"], out["retraction"], out["shape"][-1]
+    n = len(next(iter(inputs.values())))
+    res = []
+    for sign in (1.0, -1.0):
+        cols = []
+        for k in range(dim):
+            d = np.zeros(dim)
+            d[k] = sign * step
+            moved = dict(inputs)
+            new = [np.empty_like(inputs[name]) for name in wrt]
+            for s in range(n):
+                for slot, value in zip(new, N.retract(retraction, [inputs[name][s] for name in wrt], d)):
+                    slot[s] = value
+            moved.update(zip(wrt, new))
+            cols.append(call(fn, meta, moved, jacobians=False)[residual_index(meta)])
+        res.append(np.stack(cols, axis=1))
+    return np.stack(res, axis=1)
+
+
+def fd_jacobian(fn, meta, inputs, out, step=FD_STEP):
+    """Central difference with one Richardson step: (n, m, dim)."""
+    c_h = _perturbed_residuals(fn, meta, inputs, out, step)
+    c_h2 = _perturbed_residuals(fn, meta, inputs, out, step / 2)
+    d_h = (c_h[:, 0] - c_h[:, 1]) / (2 * step)
+    d_h2 = (c_h2[:, 0] - c_h2[:, 1]) / step
+    return np.swapaxes((4 * d_h2 - d_h) / 3, 1, 2)
+
+
+def residual_scale(meta, inputs):
+    """S per sample: the size of the terms the residual is computed from."""
+    if meta["family"] == "reprojection":
+        k = inputs["intrinsics"]
+        R = inputs["R"] if "R" in inputs else np.stack([N.so3_exp(v) for v in inputs["w"]])
+        Xc = np.einsum("nij,nj->ni", R, inputs["X"]) + inputs["t"]
+        size = (np.linalg.norm(inputs["X"], axis=1) + np.linalg.norm(inputs["t"], axis=1)
+                + np.linalg.norm(Xc, axis=1))
+        return (np.abs(inputs["p"]).max(axis=1) + np.abs(k[:, 2:]).max(axis=1)
+                + np.abs(k[:, :2]).max(axis=1) * size / np.abs(Xc[:, 2]))
+    raise KeyError(f"no residual scale for family {meta['family']!r}")
+
+
+@dataclass
+class Failure:
+    jacobian: str
+    sample: int
+    entry: tuple
+    analytic: float
+    fd: float
+    tolerance: float
+
+    def __str__(self):
+        return (f"{self.jacobian}[{self.entry[0]},{self.entry[1]}] at sample {self.sample}: "
+                f"analytic {self.analytic:.12g}, finite difference {self.fd:.12g}, "
+                f"tolerance {self.tolerance:.3g}")
+
+
+def check_jacobians_fd(fn, meta, inputs, retraction_override=None):
+    """Compare every Jacobian of fn with finite differences; returns (failures, worst
+    error/tolerance ratio). Each Jacobian is checked against its own retraction from
+    kernels.json unless retraction_override {name: retraction} says otherwise."""
+    outputs = call(fn, meta, inputs)
+    scale = residual_scale(meta, inputs)
+    failures, worst = [], 0.0
+    for idx, out in jacobian_outputs(meta):
+        if retraction_override and out["name"] in retraction_override:
+            out = dict(out, retraction=retraction_override[out["name"]])
+        J = np.asarray(outputs[idx])
+        assert J.shape == (len(scale), *out["shape"]), (out["name"], J.shape)
+        J_fd = fd_jacobian(fn, meta, inputs, out)
+        tol = fd_tolerance(scale, J)
+        err = np.abs(J - J_fd)
+        ratio = err / tol[:, None, None]
+        worst = max(worst, float(ratio.max()))
+        for s, i, j in zip(*np.nonzero(ratio > 1.0)):
+            failures.append(Failure(out["name"], int(s), (int(i), int(j)), float(J[s, i, j]),
+                                    float(J_fd[s, i, j]), float(tol[s])))
+    return failures, worst
+
+
+# --- metadata sanity ----------------------------------------------------------------------
+def test_kernels_json_is_covered():
+    assert KERNELS, "generated/kernels.json lists no kernels"
+    for meta in KERNELS:
+        assert meta["family"] in SAMPLERS, f"add a sampler for family {meta['family']}"
+        assert meta["family"] in REFERENCE_RESIDUALS, f"add a reference residual for {meta['family']}"
+        for _, out in jacobian_outputs(meta):
+            assert out["retraction"] in N.RETRACTIONS, (
+                f"{meta['name']}.{out['name']}: no numeric retraction {out['retraction']!r}")
+            names = {i["name"] for i in meta["inputs"]}
+            assert set(out["wrt"]) <= names
+        kernel_function(meta)   # importable
+
+
+# --- the tests -----------------------------------------------------------------------------
+def test_residual_matches_reference(case):
+    meta, fn, inputs = case
+    e = call(fn, meta, inputs, jacobians=False)[residual_index(meta)]
+    ref = REFERENCE_RESIDUALS[meta["family"]](meta, inputs)
+    # Same formula, different order of operations: round-off ≲ ε·S (measured worst
+    # 0.65·ε·S, S = residual_scale); tolerance 8·ε·S.
+    scale = residual_scale(meta, inputs)
+    assert np.all(np.abs(e - ref) <= 8 * N.EPS * scale[:, None])
+
+
+def test_jacobians_against_finite_differences_on_the_manifold(case):
+    meta, fn, inputs = case
+    failures, worst = check_jacobians_fd(fn, meta, inputs)
+    assert not failures, "\n".join(map(str, failures[:10]))
+    assert np.all(np.isfinite(call(fn, meta, inputs)[1]))
+
+
+def test_fd_error_is_well_below_tolerance(case):
+    # Margin: the worst error stays under half the tolerance, so the FD test is not
+    # passing at the edge (if this fails, revisit the scale model, don't just bump it).
+    meta, fn, inputs = case
+    _, worst = check_jacobians_fd(fn, meta, inputs)
+    assert worst < 0.5, worst
+
+
+def _broken(fn, meta, jacobian, entry, how):
+    idx = [i for i, o in jacobian_outputs(meta) if o["name"] == jacobian][0]
+
+    def wrapped(*args, **kwargs):
+        out = list(fn(*args, **kwargs))
+        if out[idx] is not None:
+            J = out[idx].copy()
+            J[(..., *entry)] = how(J[(..., *entry)])
+            out[idx] = J
+        return tuple(out)
+
+    return wrapped
+
+
+def _nonzero_entry(fn, meta, inputs, jacobian):
+    idx = [i for i, o in jacobian_outputs(meta) if o["name"] == jacobian][0]
+    J = call(fn, meta, inputs)[idx]
+    mags = np.abs(J).min(axis=0)                # an entry nonzero in every sample
+    return tuple(int(v) for v in np.unravel_index(np.argmax(mags), mags.shape))
+
+
+@pytest.mark.parametrize("how", ["sign", "relative_1e-6"])
+def test_checker_catches_a_broken_entry(case, how):
+    # Mutation test: the same checker must reject a kernel with one entry wrong —
+    # a flipped sign, or an error of only 1e-6 relative.
+    meta, fn, inputs = case
+    mutate = (lambda v: -v) if how == "sign" else (lambda v: v * (1 + 1e-6))
+    for _, out in jacobian_outputs(meta):
+        entry = _nonzero_entry(fn, meta, inputs, out["name"])
+        failures, _ = check_jacobians_fd(_broken(fn, meta, out["name"], entry, mutate), meta, inputs)
+        assert failures, f"broken {out['name']}{list(entry)} was not caught"
+        assert {(f.jacobian, f.entry) for f in failures} == {(out["name"], entry)}
+        if how == "sign":
+            assert len(failures) == len(next(iter(inputs.values())))   # every sample
+
+
+RETRACTION_SWAPS = {"so3xr3_left": "se3_left", "se3_left": "so3xr3_left", "so3_left": "so3_right",
+                    "so3_right": "so3_left", "se3_right": "se3_left"}
+
+
+def test_checker_distinguishes_retractions(case):
+    # Checking a pose Jacobian against a different (wrong) perturbation must fail: the
+    # check really depends on the retraction, it does not just test smoothness.
+    # (Kernels whose Jacobians are all Euclidean have nothing to swap.)
+    meta, fn, inputs = case
+    for _, out in jacobian_outputs(meta):
+        if out["retraction"] in RETRACTION_SWAPS:
+            other = RETRACTION_SWAPS[out["retraction"]]
+            failures, _ = check_jacobians_fd(fn, meta, inputs, {out["name"]: other})
+            assert failures, f"{out['name']} also passes with {other}"
+            # only the rotation columns differ between these conventions
+            assert {f.jacobian for f in failures} == {out["name"]}
+
+
+def test_some_kernel_has_a_manifold_retraction():
+    assert any(o["retraction"] in RETRACTION_SWAPS for m in KERNELS for _, o in jacobian_outputs(m))
+
+
+def test_batched_equals_unbatched(case):
+    meta, fn, inputs = case
+    batched = call(fn, meta, inputs)
+    n = len(next(iter(inputs.values())))
+    for s in range(n):
+        single = call(fn, meta, {k: v[s] for k, v in inputs.items()})
+        for b, o, spec in zip(batched, single, meta["outputs"]):
+            assert o.shape == tuple(spec["shape"])
+            # Elementwise NumPy: the same operations on the same numbers (bit-identical on
+            # the development machine). Allow 1e-12 relative in case a vectorised
+            # transcendental (SIMD sin/cos loops) differs by an ulp on another CPU.
+            np.testing.assert_allclose(o, b[s], rtol=1e-12, atol=1e-12 * np.abs(b[s]).max())
+
+
+def test_broadcasting(case):
+    meta, fn, inputs = case
+    n = 24
+    sub = {k: v[:n] for k, v in inputs.items()}
+    # 1. one shared intrinsics vector for the whole batch
+    shared = dict(sub, intrinsics=sub["intrinsics"][0]) if "intrinsics" in sub else None
+    if shared is not None:
+        got = call(fn, meta, shared)
+        for s in range(n):
+            one = call(fn, meta, {k: (v if k == "intrinsics" else v[s]) for k, v in shared.items()})
+            for b, o in zip(got, one):
+                np.testing.assert_allclose(b[s], o, rtol=1e-12, atol=1e-12 * np.abs(o).max())
+    # 2. a grid: the first input over axis 0, every other input over axis 1 → (4, 6)
+    first = meta["inputs"][0]["name"]
+    grid = {k: (v[:4, None] if k == first else v[None, 4:10]) for k, v in sub.items()}
+    got = call(fn, meta, grid)
+    for out, spec in zip(got, meta["outputs"]):
+        assert out.shape == (4, 6, *spec["shape"])
+    for a in range(4):
+        for b in range(6):
+            one = call(fn, meta, {k: (v[a, 0] if k == first else v[0, b]) for k, v in grid.items()})
+            for g, o in zip(got, one):
+                np.testing.assert_allclose(g[a, b], o, rtol=1e-12, atol=1e-12 * np.abs(o).max())
+    # 3. incompatible batch shapes are refused
+    bad = {k: (v[:3] if k == first else v[:5]) for k, v in sub.items()}
+    with pytest.raises(ValueError):
+        call(fn, meta, bad)
+
+
+def test_unrequested_jacobians_are_none(case):
+    meta, fn, inputs = case
+    full = call(fn, meta, inputs)
+    jac = jacobian_outputs(meta)
+    names = [o["name"] for _, o in jac]
+    for requested in [set(), set(names)] + [{name} for name in names]:
+        got = call(fn, meta, inputs, jacobians=requested)
+        assert np.array_equal(got[residual_index(meta)], full[residual_index(meta)])
+        for idx, o in jac:
+            if o["name"] in requested:
+                assert np.array_equal(got[idx], full[idx])
+            else:
+                assert got[idx] is None
+
+
+def test_float32_in_float32_out(case):
+    meta, fn, inputs = case
+    sub = {k: v[:64] for k, v in inputs.items()}
+    got32 = call(fn, meta, {k: v.astype(np.float32) for k, v in sub.items()})
+    # Compare with float64 evaluated at the same (rounded) inputs, so only the kernel's
+    # own float32 arithmetic is measured. Error model: a few float32 ulps of the largest
+    # entry (Jacobians) or of the residual's term scale S (residual); measured worst
+    # 9 ulps (rotvec J_point, ~400-operation expressions), tolerance 64 ulps.
+    ref = call(fn, meta, {k: v.astype(np.float32).astype(np.float64) for k, v in sub.items()})
+    scale = residual_scale(meta, sub)
+    eps32 = float(np.finfo(np.float32).eps)
+    for g, r, spec in zip(got32, ref, meta["outputs"]):
+        assert g.dtype == np.float32, (spec["name"], g.dtype)
+        axes = tuple(range(1, g.ndim))
+        tol = 64 * eps32 * (np.abs(r).max(axis=axes) + (scale if spec["jacobian_of"] is None else 0))
+        err = np.abs(g.astype(np.float64) - r).max(axis=axes)
+        assert np.all(err <= tol), (spec["name"], float((err / tol).max()))
+    # and float64 (or integer) inputs give float64
+    assert call(fn, meta, sub)[0].dtype == np.float64
+    ints = dict(sub, intrinsics=np.array([500, 500, 320, 240])) if "intrinsics" in sub else sub
+    assert call(fn, meta, ints)[0].dtype == np.float64
+
+
+def test_bad_shape_names_the_argument(case):
+    meta, fn, inputs = case
+    one = {k: v[0] for k, v in inputs.items()}
+    for spec in meta["inputs"]:
+        name = spec["name"]
+        wrong = np.zeros(tuple(spec["shape"][:-1]) + (spec["shape"][-1] + 1,))
+        for bad in (wrong, np.float64(1.0), wrong[..., :0]):
+            with pytest.raises(ValueError, match=rf"\b{name} must have shape"):
+                call(fn, meta, dict(one, **{name: bad}))
+
+
+def test_special_points_are_finite_and_accurate(case):
+    # Rotation exactly 0 and at 1e-8, for every kernel; the FD check at these points.
+    meta, fn, inputs = case
+    sub = {k: v[:8].copy() for k, v in inputs.items()}
+    w = np.array([[0, 0, 0], [1e-8, 0, 0], [0, 1e-8, -1e-8], [1e-300, 0, 0],
+                  [1.0, 0, 0], [0, 0, np.nextafter(1.0, 0)], [3.0, 0, 0], [0, 0, -3.1]], dtype=float)
+    if "w" in sub:
+        sub["w"] = w
+    if "R" in sub:
+        sub["R"] = np.stack([N.so3_exp(v) for v in w])
+    # keep the points in front of the camera for the new rotations
+    if "X" in sub:
+        R = sub["R"] if "R" in sub else np.stack([N.so3_exp(v) for v in sub["w"]])
+        Xc = np.tile([0.3, -0.2, 2.0], (8, 1))
+        sub["X"] = np.einsum("nji,nj->ni", R, Xc - sub["t"])
+    out = call(fn, meta, sub)
+    for o in out:
+        assert np.all(np.isfinite(o))
+    failures, _ = check_jacobians_fd(fn, meta, sub)
+    assert not failures, "\n".join(map(str, failures))
