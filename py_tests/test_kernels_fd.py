@@ -1,11 +1,10 @@
 """Every generated Python kernel against finite differences on the manifold.
 
 Driven by generated/kernels.json: for each kernel, random valid inputs come from its
-family's sampler (SAMPLERS below), and every Jacobian output is compared with a
+family's sampler (py_tests/families/<family>.py), and every Jacobian output is compared with a
 central difference of the residual, perturbing the inputs it is taken w.r.t. exactly
 as its "retraction" says (py_tests/numeric.py implements the retractions again,
-independently of derive/). A new family needs one sampler and one reference residual
-here; a new retraction needs one function in numeric.RETRACTIONS — the tests below
+independently of derive/). A new family needs one module there (sampler, reference residual, scale); a new retraction needs one function in numeric.RETRACTIONS — the tests below
 fail, naming what is missing, until they exist.
 """
 
@@ -55,42 +54,25 @@ def call(fn, meta, inputs, jacobians=True):
     return fn(*[inputs[i["name"]] for i in meta["inputs"]], **flags)
 
 
-# --- samplers: valid random inputs, one family each -------------------------------------
-def sample_reprojection(meta, n, rng):
-    """Poses from rotation vectors spanning 0, 1e-8, tiny, the series threshold θ = 1,
-    medium and up to 3 rad; points in front of the camera (depth Z' ∈ [0.5, 20], inside
-    a ±40° field of view); intrinsics of real cameras; observations a few pixels off."""
-    w = N.rotation_vectors(rng, n, 3.0)
-    R = np.stack([N.so3_exp(v) for v in w])
-    t = rng.uniform(-3.0, 3.0, size=(n, 3))
-    depth = np.exp(rng.uniform(np.log(0.5), np.log(20.0), size=n))
-    Xc = np.stack([rng.uniform(-0.8, 0.8, n) * depth, rng.uniform(-0.8, 0.8, n) * depth, depth], axis=1)
-    X = np.einsum("nji,nj->ni", R, Xc - t)          # Rᵀ(X' − t)
-    intrinsics = np.stack([rng.uniform(300, 1200, n), rng.uniform(300, 1200, n),
-                           rng.uniform(200, 700, n), rng.uniform(150, 500, n)], axis=1)
-    p = N.project(Xc, intrinsics) + rng.normal(scale=3.0, size=(n, 2))
-    values = {"R": R, "w": w, "t": t, "X": X, "p": p, "intrinsics": intrinsics}
-    return {i["name"]: values[i["name"]] for i in meta["inputs"]}
+# --- per-family pieces: py_tests/families/<family>.py ---------------------------------
+# Each defines sample(meta, n, rng) -> {input: array}, reference(meta, inputs) -> residual
+# (from numeric.py only) and scale(meta, inputs) -> S per sample (see the tolerance below).
+def _family(name):
+    try:
+        return importlib.import_module(f"{__package__}.families.{name}")
+    except ModuleNotFoundError:
+        pytest.fail(f"no py_tests/families/{name}.py (sampler, reference residual, scale)")
 
 
-def reference_reprojection(meta, inputs):
-    """e = p − π(R·X + t), R given or Exp(w), from numeric.py only."""
-    R = inputs["R"] if "R" in inputs else np.stack([N.so3_exp(v) for v in inputs["w"]])
-    Xc = np.einsum("nij,nj->ni", R, inputs["X"]) + inputs["t"]
-    return inputs["p"] - N.project(Xc, inputs["intrinsics"])
-
-
-SAMPLERS = {"reprojection": sample_reprojection}
-REFERENCE_RESIDUALS = {"reprojection": reference_reprojection}
+def sample_inputs(meta, n, rng):
+    return _family(meta["family"]).sample(meta, n, rng)
 
 
 @pytest.fixture(scope="module", params=KERNELS, ids=KERNEL_IDS)
 def case(request):
     meta = request.param
-    if meta["family"] not in SAMPLERS:
-        pytest.fail(f"no input sampler for family {meta['family']!r}: add one to SAMPLERS")
     rng = np.random.default_rng([SEED, KERNEL_IDS.index(meta["name"])])
-    inputs = SAMPLERS[meta["family"]](meta, N_SAMPLES, rng)
+    inputs = sample_inputs(meta, N_SAMPLES, rng)
     return meta, kernel_function(meta), inputs
 
 
@@ -152,15 +134,7 @@ def fd_jacobian(fn, meta, inputs, out, step=FD_STEP):
 
 def residual_scale(meta, inputs):
     """S per sample: the size of the terms the residual is computed from."""
-    if meta["family"] == "reprojection":
-        k = inputs["intrinsics"]
-        R = inputs["R"] if "R" in inputs else np.stack([N.so3_exp(v) for v in inputs["w"]])
-        Xc = np.einsum("nij,nj->ni", R, inputs["X"]) + inputs["t"]
-        size = (np.linalg.norm(inputs["X"], axis=1) + np.linalg.norm(inputs["t"], axis=1)
-                + np.linalg.norm(Xc, axis=1))
-        return (np.abs(inputs["p"]).max(axis=1) + np.abs(k[:, 2:]).max(axis=1)
-                + np.abs(k[:, :2]).max(axis=1) * size / np.abs(Xc[:, 2]))
-    raise KeyError(f"no residual scale for family {meta['family']!r}")
+    return _family(meta["family"]).scale(meta, inputs)
 
 
 @dataclass
@@ -205,8 +179,9 @@ def check_jacobians_fd(fn, meta, inputs, retraction_override=None):
 def test_kernels_json_is_covered():
     assert KERNELS, "generated/kernels.json lists no kernels"
     for meta in KERNELS:
-        assert meta["family"] in SAMPLERS, f"add a sampler for family {meta['family']}"
-        assert meta["family"] in REFERENCE_RESIDUALS, f"add a reference residual for {meta['family']}"
+        family = _family(meta["family"])
+        for piece in ("sample", "reference", "scale"):
+            assert hasattr(family, piece), f"py_tests/families/{meta['family']}.py lacks {piece}()"
         for _, out in jacobian_outputs(meta):
             assert out["retraction"] in N.RETRACTIONS, (
                 f"{meta['name']}.{out['name']}: no numeric retraction {out['retraction']!r}")
@@ -219,7 +194,7 @@ def test_kernels_json_is_covered():
 def test_residual_matches_reference(case):
     meta, fn, inputs = case
     e = call(fn, meta, inputs, jacobians=False)[residual_index(meta)]
-    ref = REFERENCE_RESIDUALS[meta["family"]](meta, inputs)
+    ref = _family(meta["family"]).reference(meta, inputs)
     # Same formula, different order of operations: round-off ≲ ε·S (measured worst
     # 0.65·ε·S, S = residual_scale); tolerance 8·ε·S.
     scale = residual_scale(meta, inputs)
