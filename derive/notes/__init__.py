@@ -24,14 +24,12 @@ References are written in symbols whose meaning no reading rebinds (for instance
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from importlib import import_module
 from types import ModuleType
 from typing import Callable, Mapping
 
 import numpy as np
 import sympy as sp
 
-FAMILY_MODULES = ("reprojection",)
 
 MatrixBuilder = Callable[[], sp.Matrix]
 Bindings = Mapping[sp.Symbol, sp.Expr]
@@ -142,7 +140,8 @@ def lambdify_closed_form(args, exprs) -> Callable:
 
 def families() -> dict[str, ModuleType]:
     """{family name: notes module}, in the notes' order."""
-    return {name: import_module(f"{__name__}.{name}") for name in FAMILY_MODULES}
+    from ..errors import discover
+    return discover(__name__, __path__)
 
 
 def all_formulas() -> tuple[HandFormula, ...]:
@@ -151,6 +150,6 @@ def all_formulas() -> tuple[HandFormula, ...]:
 
 
 __all__ = [
-    "FAMILY_MODULES", "Reading", "Step", "Factor", "Interpretation", "HandFormula",
+    "Reading", "Step", "Factor", "Interpretation", "HandFormula",
     "NotesContext", "families", "all_formulas", "lambdify_closed_form",
 ]
