@@ -143,3 +143,58 @@ def matrix_symbols(name: str, rows: int, cols: int) -> sp.Matrix:
 
 def vector_symbols(name: str, n: int) -> sp.Matrix:
     return sp.Matrix(n, 1, lambda i, _: sp.Symbol(f"{name}{i}", real=True))
+
+
+# --- unit quaternions (Hamilton, [w, x, y, z]) --------------------------------------
+HalfAngleCos = series_function(
+    "quat_half_angle_cos", lambda th: sp.cos(th / 2), SO3_SERIES_THRESHOLD,
+    "cos(θ/2) as a function of θ²", taylor_of_theta=True)
+HalfAngleSinOverTheta = series_function(
+    "quat_half_angle_sin_over_theta", lambda th: sp.sin(th / 2) / th, SO3_SERIES_THRESHOLD,
+    "sin(θ/2)/θ as a function of θ²", taylor_of_theta=True)
+
+
+def quat_multiply(q, r) -> sp.Matrix:
+    """Hamilton product q ⊗ r of [w, x, y, z] quaternions."""
+    qw, qx, qy, qz = list(q)
+    rw, rx, ry, rz = list(r)
+    return sp.Matrix([
+        qw * rw - qx * rx - qy * ry - qz * rz,
+        qw * rx + qx * rw + qy * rz - qz * ry,
+        qw * ry - qx * rz + qy * rw + qz * rx,
+        qw * rz + qx * ry - qy * rx + qz * rw,
+    ])
+
+
+def quat_conjugate(q) -> sp.Matrix:
+    w, x, y, z = list(q)
+    return sp.Matrix([w, -x, -y, -z])
+
+
+def quat_exp(dtheta) -> sp.Matrix:
+    """The unit quaternion of rotation vector δθ: [cos(θ/2), sin(θ/2)/θ·δθ]."""
+    d = sp.Matrix(dtheta)
+    s = _theta_squared(d)
+    return sp.Matrix([HalfAngleCos(s)] + list(HalfAngleSinOverTheta(s) * d))
+
+
+def quat_small_angle(dtheta) -> sp.Matrix:
+    """The notes' first-order δq = [1, δθ/2] (not unit length; same derivative at 0)."""
+    d = sp.Matrix(dtheta)
+    return sp.Matrix([1] + list(d / 2))
+
+
+def quat_rotate(q, X) -> sp.Matrix:
+    """Vector part of q ⊗ [0; X] ⊗ q* (eq 182): the rotated point for a unit q."""
+    p = quat_multiply(quat_multiply(q, sp.Matrix([0] + list(X))), quat_conjugate(q))
+    return sp.Matrix(p[1:, 0])
+
+
+def quat_to_rotation(q) -> sp.Matrix:
+    """R(q) for a unit quaternion [w, x, y, z] (the homogeneous form, exact only for |q| = 1)."""
+    w, x, y, z = list(q)
+    return sp.Matrix([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+    ])

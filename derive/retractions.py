@@ -85,3 +85,19 @@ SE3_RIGHT = Retraction(
     name="se3_right", dim=6, arity=2,
     update="T ← T·Exp(δξ), δξ = [δω; δv], T = [R t; 0 1]",
     apply=_se3_right)
+
+
+# Quaternions [w, x, y, z] (Hamilton). Exact Exp(δθ) and the notes' small-angle
+# δq = [1, δθ/2] (eq 172) have the same derivative at δ = 0, so Jacobians agree.
+QUAT_RIGHT = Retraction(
+    name="quat_right", dim=3, arity=1, update="q ← q ⊗ Exp(δθ) (local)",
+    apply=lambda xs, d: [lie.quat_multiply(xs[0], lie.quat_exp(d))])
+
+QUAT_LEFT = Retraction(
+    name="quat_left", dim=3, arity=1, update="q ← Exp(δθ) ⊗ q (global)",
+    apply=lambda xs, d: [lie.quat_multiply(lie.quat_exp(d), xs[0])])
+
+QUAT_RIGHT_SMALL_ANGLE = Retraction(
+    name="quat_right_small_angle", dim=3, arity=1,
+    update="q ← q ⊗ [1, δθ/2] (the notes' small-angle δq, eq 172)",
+    apply=lambda xs, d: [lie.quat_multiply(xs[0], lie.quat_small_angle(d))])
