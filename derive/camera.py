@@ -38,3 +38,10 @@ def intrinsics_matrix(intrinsics) -> sp.Matrix:
     """K = [[fx, 0, cx], [0, fy, cy], [0, 0, 1]]."""
     fx, fy, cx, cy = list(intrinsics)
     return sp.Matrix([[fx, 0, cx], [0, fy, cy], [0, 0, 1]])
+
+
+def unproject(p, intrinsics) -> sp.Matrix:
+    """K⁻¹·[u, v, 1] = [(u − cx)/fx, (v − cy)/fy, 1]: the bearing of pixel p at depth 1."""
+    p = sp.Matrix(p)
+    fx, fy, cx, cy = list(intrinsics)
+    return sp.Matrix([(p[0] - cx) / fx, (p[1] - cy) / fy, 1])

@@ -27,7 +27,7 @@ import sympy as sp
 
 from .retractions import Retraction
 
-KINDS = ("vector", "rotation", "intrinsics", "scalar")
+KINDS = ("vector", "rotation", "intrinsics", "scalar", "quaternion")
 _NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
 
 
@@ -38,11 +38,13 @@ class SpecError(ValueError):
 @dataclass(frozen=True)
 class Input:
     name: str
-    kind: str                 # one of KINDS
-    shape: tuple[int, ...]    # (n,) for vectors, (3, 3) for rotations
+    kind: str                 # one of KINDS; "quaternion": [w, x, y, z], Eigen::Quaternion in C++
+    shape: tuple[int, ...]    # (n,) for vectors, (3, 3) for rotations, (4,) for quaternions
     doc: str
 
     def symbols(self) -> sp.Matrix:
+        if len(self.shape) == 0:          # a scalar: one symbol named like the input
+            return sp.Matrix([[sp.Symbol(self.name, real=True)]])
         if len(self.shape) == 1:
             return sp.Matrix(self.shape[0], 1, lambda i, _: sp.Symbol(f"{self.name}{i}", real=True))
         rows, cols = self.shape
@@ -171,6 +173,33 @@ def tangent_map(retraction: Retraction, values: Sequence[sp.Matrix]) -> list[sp.
     return maps
 
 
+class SampledFunction(sp.Function):
+    """A function known only by its value and gradient at the current argument.
+
+    An image sampled by the caller is the example: the kernel receives I(p) and ∇I(p)
+    as inputs, and the residual is written as I(p) for the warped pixel p. SymPy then
+    differentiates it by the chain rule with ∂I/∂p = ∇I, and after the derivation every
+    application is replaced by the value input. Made by :func:`sampled_function`.
+    """
+
+    value: sp.Symbol
+    gradient: tuple[sp.Symbol, ...]
+
+    def fdiff(self, argindex=1):
+        return self.gradient[argindex - 1]
+
+
+def sampled_function(name: str, value, gradient) -> type[SampledFunction]:
+    """f(x_1…x_n) with f = value and ∂f/∂x_k = gradient[k] at the point of evaluation."""
+    grad = tuple(sp.sympify(g) for g in gradient)
+    return type(name, (SampledFunction,), {"value": sp.sympify(value), "gradient": grad,
+                                           "nargs": len(grad)})
+
+
+def _evaluate_samples(expr):
+    return expr.replace(lambda e: isinstance(e, SampledFunction), lambda e: type(e).value)
+
+
 def evaluate_residual(spec: KernelSpec, symbols: Mapping[str, sp.Matrix]):
     """Run the residual function, collecting its ``let`` intermediates."""
     scope = _Scope()
@@ -217,6 +246,10 @@ def derive(spec: KernelSpec) -> DerivedKernel:
         rows = [_tangent(sp.Matrix([r]), flat_inputs, input_tangent, inter_tangents)
                 for r in residual]
         derived.jacobians[jac.name] = sp.Matrix.vstack(*rows)
+    # Sampled functions have served the differentiation; from here on they are values.
+    derived.residual = _evaluate_samples(derived.residual)
+    derived.jacobians = {k: _evaluate_samples(J) for k, J in derived.jacobians.items()}
+    derived.intermediates = [(s, _evaluate_samples(v)) for s, v in derived.intermediates]
     return derived
 
 

@@ -101,3 +101,9 @@ QUAT_RIGHT_SMALL_ANGLE = Retraction(
     name="quat_right_small_angle", dim=3, arity=1,
     update="q ← q ⊗ [1, δθ/2] (the notes' small-angle δq, eq 172)",
     apply=lambda xs, d: [lie.quat_multiply(xs[0], lie.quat_small_angle(d))])
+
+# Only the vector part [x, y, z] of a quaternion moves, w held fixed (eq 184's ∂/∂v).
+QUAT_VECTOR_ADDITIVE = Retraction(
+    name="quat_vector_additive", dim=3, arity=1,
+    update="[w, v] ← [w, v + δv] (raw vector part, w fixed; not a rotation update)",
+    apply=lambda xs, d: [xs[0] + sp.Matrix([0, d[0], d[1], d[2]])])

@@ -18,6 +18,7 @@ from pathlib import Path
 from ..errors import families
 from ..kernel import KernelSpec, SpecError, derive
 from . import ir as ir_mod
+from .opcount import count_for
 from .render import (kernel_context, render_cpp_header, render_python_init,
                      render_python_module, render_umbrella)
 
@@ -98,6 +99,10 @@ def kernel_listing(results: list[FamilyResult]) -> list[dict]:
                              "tangent_update": o["tangent_update"] or None}
                             for o in ctx["outputs"]],
                 "op_count": ctx["op_count"],
+                # what a call costs when it asks for the residual and just one Jacobian
+                "op_count_residual_only": count_for(ir, set()),
+                "op_count_with_one_jacobian": {j["name"]: count_for(ir, {j["name"]})
+                                               for j in ctx["jacobians"]},
                 "equations": ctx["equations"],
                 "section": ctx["section"],
             })

@@ -60,7 +60,7 @@ def _input_symbols(derived: DerivedKernel) -> dict[sp.Symbol, tuple[str, tuple[i
         M = derived.symbols[inp.name]
         for i in range(M.rows):
             for j in range(M.cols):
-                index = (i,) if len(inp.shape) == 1 else (i, j)
+                index = () if len(inp.shape) == 0 else (i,) if len(inp.shape) == 1 else (i, j)
                 table[M[i, j]] = (inp.name, index)
     return table
 

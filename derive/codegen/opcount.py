@@ -64,3 +64,18 @@ def count_kernel(ir) -> int:
             for e in row:
                 total += count_expr(e)
     return total
+
+
+def count_for(ir, requested: set[str]) -> int:
+    """Ops when only the outputs in `requested` (names; the residual is always computed)
+    are asked for: the work the generated code does for that call."""
+    residual = next(o.name for o in ir.outputs if o.is_residual)
+    wanted = set(requested) | {residual}
+    total = 0
+    for a in ir.assignments:
+        if a.needed_by & wanted:
+            total += (count_expr(a.function.closed_form) + 1) if a.kind == "series" else count_expr(a.expr)
+    for out in ir.outputs:
+        if out.name in wanted:
+            total += sum(count_expr(e) for row in out.entries for e in row)
+    return total

@@ -39,8 +39,14 @@ def _local_name(sym: sp.Symbol) -> str:
 
 def _names(ir: KernelIR, lang: str) -> dict[sp.Symbol, str]:
     names: dict[sp.Symbol, str] = {}
+    kinds = {inp.name: inp.kind for inp in ir.spec.inputs}
     for sym, (inp, index) in ir.inputs.items():
-        if lang == "cpp":
+        if not index:                      # scalar input: used as it is
+            names[sym] = inp
+        elif lang == "cpp" and kinds[inp] == "quaternion":
+            # Eigen stores x, y, z, w: read through the named accessors, never coeffs().
+            names[sym] = f"{inp}.{'wxyz'[index[0]]}()"
+        elif lang == "cpp":
             names[sym] = f"{inp}({', '.join(str(i) for i in index)})"
         else:
             names[sym] = f"{inp}_{'_'.join(str(i) for i in index)}"
@@ -49,7 +55,7 @@ def _names(ir: KernelIR, lang: str) -> dict[sp.Symbol, str]:
     reserved = {inp.name for inp in ir.spec.inputs} | {o.name for o in ir.outputs}
     locals_ = [names[a.target] for a in ir.assignments]
     if lang == "python":
-        locals_ += [names[s] for s in ir.inputs]
+        locals_ += [names[s] for s, (_, index) in ir.inputs.items() if index]
     clash = sorted((set(locals_) & reserved) | {n for n in locals_ if locals_.count(n) > 1})
     if clash:
         raise SpecError(f"kernel {ir.spec.name}: generated local names clash: {', '.join(clash)}")
@@ -139,6 +145,8 @@ def python_body(ir: KernelIR) -> Body:
         key=lambda s: (list(ir.inputs).index(s)))
     for s in used_inputs:
         inp, index = ir.inputs[s]
+        if not index:
+            continue
         lines.append(f"    {names[s]} = {inp}[..., {', '.join(str(i) for i in index)}]")
 
     def emit(items, depth):
@@ -177,7 +185,11 @@ def python_body(ir: KernelIR) -> Body:
     return Body(lines, [])
 
 
-def _cpp_type(shape) -> str:
+def _cpp_type(shape, kind: str = "vector") -> str:
+    if kind == "quaternion":
+        return "Eigen::Quaternion<Scalar>"
+    if len(shape) == 0:
+        return "Scalar"
     if len(shape) == 1:
         return f"Eigen::Matrix<Scalar, {shape[0]}, 1>"
     return f"Eigen::Matrix<Scalar, {shape[0]}, {shape[1]}>"
@@ -194,8 +206,8 @@ def kernel_context(ir: KernelIR) -> dict:
         retractions = sorted({f"{o.retraction} ({o.name})" for o in jac_by_input.get(inp.name, [])})
         inputs.append({
             "name": inp.name, "kind": inp.kind, "shape": list(inp.shape), "doc": inp.doc,
-            "cpp_type": _cpp_type(inp.shape),
-            "py_shape": "(..., " + ", ".join(str(s) for s in inp.shape) + ")",
+            "cpp_type": _cpp_type(inp.shape, inp.kind),
+            "py_shape": "(..., " + ", ".join(str(s) for s in inp.shape) + ")" if inp.shape else "(...)",
             "retraction": ", ".join(retractions) if retractions else "none (not differentiated)",
         })
     outputs = []
@@ -213,6 +225,7 @@ def kernel_context(ir: KernelIR) -> dict:
         "equations": list(spec.equations), "preconditions": spec.preconditions,
         "op_count": ir.op_count, "inputs": inputs, "outputs": outputs,
         "residual": next(o for o in outputs if o["is_residual"]),
+        "needs_geometry": any(inp.kind == "quaternion" for inp in spec.inputs),
         "jacobians": [o for o in outputs if not o["is_residual"]],
         "cpp_header": f"slamjac/{spec.family}/{spec.python_name}.h",
         "python_module": f"slamjac_kernels.{spec.family}",
