@@ -62,6 +62,23 @@ def photometric_residual(R, t, p1, rho, intrinsics, I1, I2, grad_I2):
     return sp.Matrix([I1[0] - target(p2[0], p2[1])])
 
 
+_CORNER = Input("corner", "vector", (2,), "integer pixel [u0, v0] = floor(p2) of the current p2, "
+                "the top-left of the 2×2 neighbourhood")
+_PATCH = Input("patch", "vector", (4,), "target intensities [I(u0, v0), I(u0+1, v0), I(u0, v0+1), "
+               "I(u0+1, v0+1)]")
+
+
+def photometric_bilinear_residual(R, t, p1, rho, intrinsics, I1, corner, patch):
+    """e = I1 − I2(p2) with I2 bilinear in the 2×2 neighbourhood: the gradient is the exact
+    derivative of the interpolated image (no caller-side gradient estimate)."""
+    p2 = let("p2", warp(R, t, p1, rho, intrinsics))
+    a = let("frac", p2 - corner)                                # position inside the cell
+    i00, i10, i01, i11 = list(patch)
+    top = i00 + a[0] * (i10 - i00)
+    bottom = i01 + a[0] * (i11 - i01)
+    return sp.Matrix([I1[0] - (top + a[1] * (bottom - top))])
+
+
 WARP_KERNEL = KernelSpec(
     name="HostToTargetWarp",
     snake_name="host_to_target_warp",
@@ -103,4 +120,25 @@ PHOTOMETRIC_KERNEL = KernelSpec(
     "interpolates it; the Jacobians are exact for that local linear model of I2.",
 )
 
-KERNELS = (WARP_KERNEL, PHOTOMETRIC_KERNEL)
+PHOTOMETRIC_BILINEAR_KERNEL = KernelSpec(
+    name="PhotometricErrorBilinear",
+    snake_name="photometric_error_bilinear",
+    family=FAMILY,
+    summary="Photometric error e = I1(p1) − I2(p2) with I2 bilinearly interpolated from a 2×2 patch",
+    conventions=(
+        "Residual e = I1(p1) − I2(p2) (eq 68) with I2 the bilinear interpolation of the 2×2 patch "
+        "whose top-left pixel is corner = floor(p2) (the caller picks it from the current p2). The "
+        "Jacobians are exact for the interpolated image: J_pose for T ← Exp(δξ)·T, δξ = [δω; δv], "
+        "J_rho for ρ ← ρ + δρ, J_intrinsics for c ← c + δc."
+    ),
+    section="4.1",
+    equations=("68", "96", "188", "197"),
+    inputs=(_R, _T, _P1, _RHO, _K, _I1, _CORNER, _PATCH),
+    residual=photometric_bilinear_residual,
+    residual_name="e",
+    jacobians=(_J_POSE, _J_RHO, _J_K),
+    preconditions=_PRECONDITIONS + " The interpolation is exact for corner ≤ p2 < corner + 1; "
+    "outside that cell it extrapolates linearly (the derivative is then that of the extrapolation).",
+)
+
+KERNELS = (WARP_KERNEL, PHOTOMETRIC_KERNEL, PHOTOMETRIC_BILINEAR_KERNEL)

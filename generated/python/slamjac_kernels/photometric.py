@@ -8,7 +8,7 @@ its docstring, with None in place of a Jacobian that was not requested.
 
 import numpy as np
 
-__all__ = ["host_to_target_warp", "photometric_error"]
+__all__ = ["host_to_target_warp", "photometric_error", "photometric_error_bilinear"]
 
 
 def _input(value, trailing, name, kernel):
@@ -261,4 +261,141 @@ def photometric_error(R, t, p1, rho, intrinsics, I1, I2, grad_I2, *, with_J_pose
             # J_rho: ∂/∂ρ for ρ ← ρ + δρ (eq 201)
             J_rho = np.empty(batch + (1, 1), dtype=dtype)
             J_rho[..., 0, 0] = inv_X_s2*(tmp5*(-t_1 + X_s1*tmp10) + tmp8*(-t_0 + X_s0*tmp10))
+    return e, J_pose, J_rho, J_intrinsics
+
+
+def photometric_error_bilinear(R, t, p1, rho, intrinsics, I1, corner, patch, *, with_J_pose=True, with_J_rho=True, with_J_intrinsics=True):
+    """Photometric error e = I1(p1) − I2(p2) with I2 bilinearly interpolated from a 2×2 patch.
+
+    Notes §4.1, eqs 68, 96, 188, 197. Op count: 205 (after CSE).
+    Residual e = I1(p1) − I2(p2) (eq 68) with I2 the bilinear interpolation of the 2×2
+    patch whose top-left pixel is corner = floor(p2) (the caller picks it from the
+    current p2). The Jacobians are exact for the interpolated image: J_pose for T ←
+    Exp(δξ)·T, δξ = [δω; δv], J_rho for ρ ← ρ + δρ, J_intrinsics for c ← c + δc.
+
+    Arguments:
+        R (..., 3, 3): rotation of the host → target transform, a proper rotation.
+        t (..., 3): translation of the host → target transform.
+        p1 (..., 2): host pixel p1 = [u1, v1].
+        rho (...): inverse depth ρ = 1/Z of the point in the host camera.
+        intrinsics (..., 4): pinhole intrinsics [fx, fy, cx, cy], shared by both cameras.
+        I1 (...): host intensity I1(p1).
+        corner (..., 2): integer pixel [u0, v0] = floor(p2) of the current p2, the top-left of the 2×2 neighbourhood.
+        patch (..., 4): target intensities [I(u0, v0), I(u0+1, v0), I(u0, v0+1), I(u0+1, v0+1)].
+        with_J_pose: compute J_pose (False: None is returned in its place).
+        with_J_rho: compute J_rho (False: None is returned in its place).
+        with_J_intrinsics: compute J_intrinsics (False: None is returned in its place).
+
+    Returns (e, J_pose, J_rho, J_intrinsics):
+        e (..., 1): the residual.
+        J_pose (..., 1, 6): d e/d delta for T ← Exp(δξ)·T, δξ = [δω; δv], T = [R t; 0 1] (notes eq 77).
+        J_rho (..., 1, 1): d e/d delta for x ← x + δ.
+        J_intrinsics (..., 1, 4): d e/d delta for x ← x + δ.
+
+    Preconditions: R is a proper rotation; ρ ≥ 0 (ρ = 0: a point at infinity, still
+    finite); the point is in front of the target camera, (R·K⁻¹·[p1; 1] + ρ·t)_z > 0,
+    and fx, fy ≠ 0. At a zero target depth the result is not finite (division by zero).
+    The interpolation is exact for corner ≤ p2 < corner + 1; outside that cell it
+    extrapolates linearly (the derivative is then that of the extrapolation).
+    """
+    R = _input(R, (3, 3), "R", "photometric_error_bilinear")
+    t = _input(t, (3,), "t", "photometric_error_bilinear")
+    p1 = _input(p1, (2,), "p1", "photometric_error_bilinear")
+    rho = _input(rho, (), "rho", "photometric_error_bilinear")
+    intrinsics = _input(intrinsics, (4,), "intrinsics", "photometric_error_bilinear")
+    I1 = _input(I1, (), "I1", "photometric_error_bilinear")
+    corner = _input(corner, (2,), "corner", "photometric_error_bilinear")
+    patch = _input(patch, (4,), "patch", "photometric_error_bilinear")
+    batch = np.broadcast_shapes(R.shape[:R.ndim - 2], t.shape[:t.ndim - 1], p1.shape[:p1.ndim - 1], rho.shape[:rho.ndim - 0], intrinsics.shape[:intrinsics.ndim - 1], I1.shape[:I1.ndim - 0], corner.shape[:corner.ndim - 1], patch.shape[:patch.ndim - 1])
+    dtype = np.result_type(R.dtype, t.dtype, p1.dtype, rho.dtype, intrinsics.dtype, I1.dtype, corner.dtype, patch.dtype, np.float32)
+    J_pose = None
+    J_rho = None
+    J_intrinsics = None
+    R_0_0 = R[..., 0, 0]
+    R_0_1 = R[..., 0, 1]
+    R_0_2 = R[..., 0, 2]
+    R_1_0 = R[..., 1, 0]
+    R_1_1 = R[..., 1, 1]
+    R_1_2 = R[..., 1, 2]
+    R_2_0 = R[..., 2, 0]
+    R_2_1 = R[..., 2, 1]
+    R_2_2 = R[..., 2, 2]
+    t_0 = t[..., 0]
+    t_1 = t[..., 1]
+    t_2 = t[..., 2]
+    p1_0 = p1[..., 0]
+    p1_1 = p1[..., 1]
+    intrinsics_0 = intrinsics[..., 0]
+    intrinsics_1 = intrinsics[..., 1]
+    intrinsics_2 = intrinsics[..., 2]
+    intrinsics_3 = intrinsics[..., 3]
+    corner_0 = corner[..., 0]
+    corner_1 = corner[..., 1]
+    patch_0 = patch[..., 0]
+    patch_1 = patch[..., 1]
+    patch_2 = patch[..., 2]
+    patch_3 = patch[..., 3]
+    invintrinsics0 = 1.0/intrinsics_0
+    ray0 = -invintrinsics0*(intrinsics_2 - p1_0)
+    invintrinsics1 = 1.0/intrinsics_1
+    ray1 = -invintrinsics1*(intrinsics_3 - p1_1)
+    X_s2 = R_2_2 + R_2_0*ray0 + R_2_1*ray1 + rho*t_2
+    inv_X_s2 = 1.0/X_s2
+    X_s0 = R_0_2 + R_0_0*ray0 + R_0_1*ray1 + rho*t_0
+    tmp0 = X_s0*intrinsics_0
+    p20 = intrinsics_2 + inv_X_s2*tmp0
+    frac0 = p20 - corner_0
+    X_s1 = R_1_2 + R_1_0*ray0 + R_1_1*ray1 + rho*t_1
+    tmp1 = X_s1*intrinsics_1
+    p21 = intrinsics_3 + inv_X_s2*tmp1
+    frac1 = p21 - corner_1
+    tmp2 = -patch_2
+    tmp3 = patch_0 - patch_1
+    tmp4 = patch_2 - patch_3
+    tmp5 = -patch_0
+    tmp6 = tmp5 + frac0*tmp3
+    # e: residual
+    e = np.empty(batch + (1,), dtype=dtype)
+    e[..., 0] = I1 + tmp6 + frac1*(tmp2 + patch_0 + frac0*tmp4 - frac0*tmp3)
+    if with_J_pose or with_J_rho or with_J_intrinsics:
+        tmp9 = (inv_X_s2*inv_X_s2)
+        tmp10 = X_s1*tmp9
+        tmp11 = tmp6 + patch_2 - frac0*tmp4
+        tmp12 = -tmp11
+        tmp13 = tmp12*intrinsics_1
+        tmp7 = tmp5 + patch_1 + frac1*(tmp2 + tmp3 + patch_3)
+        tmp14 = tmp7*intrinsics_0
+        tmp15 = X_s0*tmp9
+        tmp16 = tmp11*intrinsics_1
+        if with_J_pose:
+            tmp8 = tmp0*tmp7
+            tmp17 = inv_X_s2*rho
+            # J_pose: ∂/∂δξ for T ← Exp(δξ)·T (eqs 77, 93)
+            J_pose = np.empty(batch + (1, 6), dtype=dtype)
+            J_pose[..., 0, 0] = tmp10*tmp8 - tmp13*(1.0 + tmp9*(X_s1*X_s1))
+            J_pose[..., 0, 1] = -tmp14*(1.0 + tmp9*(X_s0*X_s0)) - tmp1*tmp11*tmp15
+            J_pose[..., 0, 2] = inv_X_s2*(-X_s0*tmp16 + X_s1*tmp7*intrinsics_0)
+            J_pose[..., 0, 3] = -tmp14*tmp17
+            J_pose[..., 0, 4] = -tmp16*tmp17
+            J_pose[..., 0, 5] = tmp9*rho*(tmp8 - tmp1*tmp12)
+        if with_J_rho:
+            tmp18 = inv_X_s2*t_2
+            # J_rho: ∂/∂ρ for ρ ← ρ + δρ (eq 201)
+            J_rho = np.empty(batch + (1, 1), dtype=dtype)
+            J_rho[..., 0, 0] = inv_X_s2*(tmp14*(-t_0 + X_s0*tmp18) + tmp16*(-t_1 + X_s1*tmp18))
+        if with_J_intrinsics:
+            tmp19 = R_0_0*invintrinsics0
+            tmp20 = R_2_0*inv_X_s2
+            tmp21 = X_s0*invintrinsics0*tmp20
+            tmp22 = X_s1*tmp20
+            tmp23 = R_2_1*inv_X_s2
+            tmp24 = X_s0*tmp23
+            tmp25 = R_1_1*invintrinsics1
+            tmp26 = X_s1*invintrinsics1*tmp23
+            # J_intrinsics: ∂/∂[fx, fy, cx, cy] through back-projection and projection (eq 190)
+            J_intrinsics = np.empty(batch + (1, 4), dtype=dtype)
+            J_intrinsics[..., 0, 0] = inv_X_s2*(-tmp7*(X_s0 + tmp19*intrinsics_2 + tmp21*p1_0 - tmp19*p1_0 - tmp21*intrinsics_2) + tmp13*(invintrinsics0*invintrinsics0)*(R_1_0*intrinsics_2 + tmp22*p1_0 - R_1_0*p1_0 - tmp22*intrinsics_2))
+            J_intrinsics[..., 0, 1] = inv_X_s2*(tmp12*(X_s1 + tmp25*intrinsics_3 + tmp26*p1_1 - tmp25*p1_1 - tmp26*intrinsics_3) - tmp14*(invintrinsics1*invintrinsics1)*(R_0_1*intrinsics_3 + tmp24*p1_1 - R_0_1*p1_1 - tmp24*intrinsics_3))
+            J_intrinsics[..., 0, 2] = -tmp7*(1.0 + R_2_0*tmp15 - R_0_0*inv_X_s2) - inv_X_s2*invintrinsics0*tmp13*(R_1_0 - tmp22)
+            J_intrinsics[..., 0, 3] = -tmp11*(1.0 + R_2_1*tmp10 - R_1_1*inv_X_s2) + inv_X_s2*invintrinsics1*tmp14*(R_0_1 - tmp24)
     return e, J_pose, J_rho, J_intrinsics

@@ -3,6 +3,7 @@
 
 #include "slamjac/photometric/host_to_target_warp.h"
 #include "slamjac/photometric/photometric_error.h"
+#include "slamjac/photometric/photometric_error_bilinear.h"
 #include "slamjac/quaternion/quaternion_rotate_point.h"
 #include "slamjac/reprojection/reprojection_error_rotvec.h"
 #include "slamjac/reprojection/reprojection_error_se3_left.h"
