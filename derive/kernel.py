@@ -69,7 +69,9 @@ class KernelSpec:
     equations: tuple[str, ...]
     inputs: tuple[Input, ...]
     residual: Callable[..., sp.Matrix]   # residual(**{input name: symbol matrix})
-    residual_name: str
+    residual_name: str        # a residual function may also return {name: Matrix, …}: the
+                              # first entry (named residual_name) is the residual, the
+                              # others extra values computed alongside (no Jacobians)
     jacobians: tuple[JacobianSpec, ...]
     preconditions: str = ""
     snake_name: str = ""      # Python name; default: snake_case of name
@@ -125,6 +127,7 @@ class DerivedKernel:
     symbols: dict[str, sp.Matrix]            # input name → symbol matrix
     residual: sp.Matrix                      # (m, 1), may contain intermediate symbols
     jacobians: dict[str, sp.Matrix] = field(default_factory=dict)   # name → (m, n)
+    values: dict[str, sp.Matrix] = field(default_factory=dict)      # extra values, any shape
     intermediates: list[tuple[sp.Symbol, sp.Expr]] = field(default_factory=list)
 
     def expand_intermediates(self, expr):
@@ -138,7 +141,8 @@ class DerivedKernel:
         return {name: self.expand_intermediates(M) for name, M in self.outputs()}
 
     def outputs(self) -> list[tuple[str, sp.Matrix]]:
-        return [(self.spec.residual_name, self.residual)] + list(self.jacobians.items())
+        return ([(self.spec.residual_name, self.residual)] + list(self.values.items())
+                + list(self.jacobians.items()))
 
 
 def _validate(spec: KernelSpec) -> None:
@@ -160,8 +164,20 @@ def _validate(spec: KernelSpec) -> None:
             spec.input(w)
 
 
+_TANGENT_MAPS: dict = {}
+
+
 def tangent_map(retraction: Retraction, values: Sequence[sp.Matrix]) -> list[sp.Matrix]:
     """∂(x ⊞ δ)/∂δ at δ = 0, one (entries of x_k) × dim matrix per perturbed input."""
+    # Cached: a pose retraction is differentiated through Exp's series coefficients,
+    # which is slow, and the same (retraction, inputs) recurs across a family's kernels.
+    key = (retraction, tuple(sp.ImmutableMatrix(v) for v in values))
+    if key not in _TANGENT_MAPS:
+        _TANGENT_MAPS[key] = _tangent_map(retraction, values)
+    return [sp.Matrix(m) for m in _TANGENT_MAPS[key]]
+
+
+def _tangent_map(retraction: Retraction, values: Sequence[sp.Matrix]) -> list[sp.Matrix]:
     delta = sp.Matrix(retraction.dim, 1, lambda i, _: sp.Symbol(f"_delta{i}", real=True))
     perturbed = retraction.apply(list(values), delta)
     at_zero = {d: 0 for d in delta}
@@ -205,10 +221,20 @@ def evaluate_residual(spec: KernelSpec, symbols: Mapping[str, sp.Matrix]):
     scope = _Scope()
     token = _SCOPE.set(scope)
     try:
-        residual = sp.Matrix(spec.residual(**symbols))
+        result = spec.residual(**symbols)
     finally:
         _SCOPE.reset(token)
-    return residual, scope.definitions
+    values: dict[str, sp.Matrix] = {}
+    if isinstance(result, dict):
+        names = list(result)
+        if not names or names[0] != spec.residual_name:
+            raise SpecError(f"kernel {spec.name}: the first value returned must be "
+                            f"{spec.residual_name!r}, got {names[:1]}")
+        values = {k: sp.Matrix(v) for k, v in result.items()}
+        residual = values.pop(spec.residual_name)
+    else:
+        residual = sp.Matrix(result)
+    return residual, scope.definitions, values
 
 
 def _tangent(expr_row: sp.Matrix, inputs: Sequence[sp.Symbol], input_tangent: sp.Matrix,
@@ -221,13 +247,37 @@ def _tangent(expr_row: sp.Matrix, inputs: Sequence[sp.Symbol], input_tangent: sp
     return out
 
 
-def derive(spec: KernelSpec) -> DerivedKernel:
+def _is_simple(e) -> bool:
+    """Cheap enough to repeat inline: a number, a symbol, or a number times a symbol."""
+    e = sp.sympify(e)
+    if e.is_Atom:
+        return True
+    coeff, rest = e.as_coeff_Mul()
+    return coeff.is_Number and rest.is_Atom
+
+
+def derive(spec: KernelSpec, named_tangents: bool = False) -> DerivedKernel:
+    """Residual and every Jacobian of `spec`.
+
+    named_tangents: also name each intermediate's tangent entries (forward-mode
+    differentiation: dy = ∂y/∂x·dx + Σ ∂y/∂z·dz with every dz a symbol). Long chains of
+    intermediates (a line through a pose, a projection, a normalisation) then stay
+    products of small matrices instead of expanding; short ones fold better without.
+    The code generator tries both and keeps the cheaper; the values are identical.
+    """
     _validate(spec)
     symbols = {inp.name: inp.symbols() for inp in spec.inputs}
-    residual, definitions = evaluate_residual(spec, symbols)
-    if residual.shape[1] != 1:
-        raise SpecError(f"kernel {spec.name}: residual must be a column vector, got {residual.shape}")
-    derived = DerivedKernel(spec=spec, symbols=symbols, residual=residual, intermediates=definitions)
+    rules: dict = {}                      # Lie-group tangent rules (let_log)
+    token = _RULES.set(rules)
+    try:
+        residual, definitions, values = evaluate_residual(spec, symbols)
+    finally:
+        _RULES.reset(token)
+    if residual.shape[1] != 1 and spec.jacobians:
+        raise SpecError(f"kernel {spec.name}: a residual with Jacobians must be a column vector, "
+                        f"got {residual.shape}")
+    derived = DerivedKernel(spec=spec, symbols=symbols, residual=residual, intermediates=definitions,
+                            values=values)
     # Re-express tangents in terms of the intermediates where they reappear verbatim.
     fold = {}
     for sym, value in definitions:
@@ -240,14 +290,30 @@ def derive(spec: KernelSpec) -> DerivedKernel:
         flat_inputs = [x for v in values for x in v]
         input_tangent = sp.Matrix.vstack(*maps)
         inter_tangents: dict[sp.Symbol, sp.Matrix] = {}
-        for sym, value in definitions:
+        needed = _needed(residual, definitions, rules)
+        for sym, value in list(definitions):
+            if sym not in needed:
+                continue                  # only reachable through a rule: never differentiated
+            if sym in rules:
+                rule, row = rules[sym]
+                inter_tangents[sym] = rule.tangent(jac, symbols, flat_inputs, input_tangent,
+                                                   inter_tangents)[row:row + 1, :]
+                continue
             T = _tangent(sp.Matrix([value]), flat_inputs, input_tangent, inter_tangents)
-            inter_tangents[sym] = T.applyfunc(lambda e: sp.expand(e).xreplace(fold))
+            T = T.applyfunc(lambda e: sp.expand(e).xreplace(fold))
+            if named_tangents:
+                for k in range(T.cols):
+                    if not _is_simple(T[0, k]):
+                        d = sp.Symbol(f"_d{jac.name}_{sym.name.lstrip('_')}_{k}", real=True)
+                        derived.intermediates.append((d, T[0, k]))
+                        T[0, k] = d
+            inter_tangents[sym] = T
         rows = [_tangent(sp.Matrix([r]), flat_inputs, input_tangent, inter_tangents)
                 for r in residual]
         derived.jacobians[jac.name] = sp.Matrix.vstack(*rows)
     # Sampled functions have served the differentiation; from here on they are values.
     derived.residual = _evaluate_samples(derived.residual)
+    derived.values = {k: _evaluate_samples(V) for k, V in derived.values.items()}
     derived.jacobians = {k: _evaluate_samples(J) for k, J in derived.jacobians.items()}
     derived.intermediates = [(s, _evaluate_samples(v)) for s, v in derived.intermediates]
     return derived
@@ -255,3 +321,203 @@ def derive(spec: KernelSpec) -> DerivedKernel:
 
 def numeric_point_names(spec: KernelSpec) -> Mapping[str, tuple[int, ...]]:
     return {inp.name: inp.shape for inp in spec.inputs}
+
+
+# ======================================================================================
+# Group-valued intermediates and the Lie-group chain rule
+# ======================================================================================
+# A residual such as Log(z⁻¹·x_i⁻¹·x_j) differentiated through the entries of the
+# product and of Log's closed form gives large expressions that are ill-conditioned near
+# a rotation of π (Log's coefficients blow up there while their product stays finite).
+# Instead, a group-valued quantity is built from group-valued inputs ("letters") by
+# products and inverses, and keeps the word it was built from. Its tangent is then the
+# right-trivialised one, η with E(δ) ≈ E·Exp(η), written once from two identities:
+#
+#   (a·b)·Exp(η) :  a·Exp(η_a)·b·Exp(η_b) = a·b·Exp(Ad_{b⁻¹}·η_a + η_b)
+#   x⁻¹         :  (x·Exp(η_x))⁻¹ = x⁻¹·Exp(−Ad_x·η_x)
+#
+# so for E = ℓ_1·…·ℓ_n each occurrence ℓ_k = x^{±1} of a perturbed input contributes
+# ±Ad_{w}·η_x, w the reduced word (ℓ_{k+1}…ℓ_n)⁻¹ (times x when ℓ_k = x⁻¹). A group
+# retraction gives η_x directly: δ for x ← x·Exp(δ), Ad_{x⁻¹}·δ for x ← Exp(δ)·x; any
+# other retraction gets η_x = vee(x⁻¹·dx) by the plain chain rule. And
+#
+#   Log(E·Exp(η)) = Log(E) + J_r(Log E)⁻¹·η + O(|η|²)
+#
+# gives the tangent of e = Log(E) without differentiating Log. Jacobians come out as
+# J_r⁻¹(e)·Σ ±Ad_w: products of small structured matrices, finite wherever J_r⁻¹ is.
+
+@dataclass(frozen=True)
+class Letter:
+    """A group-valued input: the tuple of input matrices that make the element."""
+
+    group_name: str
+    value: tuple              # of sp.ImmutableMatrix, e.g. (R_i, t_i)
+
+
+class GroupElement:
+    """An element of a Lie group (lie.LieGroup) with the word of letters it is made of."""
+
+    def __init__(self, group, value, word):
+        self.group = group
+        self.value = tuple(sp.Matrix(v) for v in value)
+        self.word = _reduce_word(word)
+
+    def __mul__(self, other: "GroupElement") -> "GroupElement":
+        if other.group is not self.group:
+            raise SpecError(f"cannot multiply elements of {self.group} and {other.group}")
+        return GroupElement(self.group, self.group.compose(self.value, other.value),
+                            self.word + other.word)
+
+    def inverse(self) -> "GroupElement":
+        return GroupElement(self.group, self.group.inverse(self.value), _invert_word(self.word))
+
+
+def group_element(group, *value) -> GroupElement:
+    """The element made of input matrices (e.g. a pose (R, t)): one letter."""
+    letter = Letter(group.name, tuple(sp.ImmutableMatrix(v) for v in value))
+    return GroupElement(group, value, ((letter, 1),))
+
+
+def _invert_word(word):
+    return tuple((letter, -s) for letter, s in reversed(word))
+
+
+def _reduce_word(word):
+    out: list = []
+    for letter, s in word:
+        if out and out[-1][0] == letter and out[-1][1] == -s:
+            out.pop()
+        else:
+            out.append((letter, s))
+    return tuple(out)
+
+
+def let_element(name: str, element: GroupElement) -> GroupElement:
+    """Name the matrices of a group element (each with ``let``); the word is kept."""
+    value = tuple(let(f"{name}_{k}", v) for k, v in zip("Rtxyz", element.value))
+    return GroupElement(element.group, value, element.word)
+
+
+# Tangent rules of the current derivation: symbol → (rule, row). Set by derive().
+_RULES: contextvars.ContextVar[dict | None] = contextvars.ContextVar("slamjac_rules", default=None)
+
+# Retractions that are a group multiplication: name → (group, side). Declared here once;
+# py_tests/test_se3.py checks each against vee(x⁻¹·dx) of the retraction itself.
+GROUP_RETRACTIONS = {"se3_left": ("se3", "left"), "se3_right": ("se3", "right")}
+
+
+@dataclass
+class _LogRule:
+    """e = Log(E): its tangent is J_r⁻¹(e)·η_E (or a truncation, see let_log)."""
+
+    symbols: tuple            # the intermediate symbols of e
+    element: GroupElement
+    jacobian_order: int | None
+    cache: dict = field(default_factory=dict)
+
+    def tangent(self, jac: JacobianSpec, symbols: Mapping[str, sp.Matrix], flat_inputs,
+                input_tangent, inter_tangents) -> sp.Matrix:
+        if jac.name in self.cache:
+            return self.cache[jac.name]
+        group = self.element.group
+        if "Jinv" not in self.cache:
+            e = sp.Matrix(self.symbols)
+            if self.jacobian_order is None:
+                self.cache["Jinv"] = group.right_jacobian_inverse(e)
+            else:
+                from .lie import truncated_in_scale
+                self.cache["Jinv"] = truncated_in_scale(group.right_jacobian_inverse, e,
+                                                        self.jacobian_order)
+        eta = _right_tangent(self.element, jac, symbols, flat_inputs, input_tangent, inter_tangents)
+        T = _matmul(self.cache["Jinv"], eta)
+        self.cache[jac.name] = T
+        return T
+
+
+def _matmul(A: sp.Matrix, B: sp.Matrix) -> sp.Matrix:
+    """A·B term by term, skipping zeros (SymPy's matrix product is slow on large entries)."""
+    return sp.Matrix(A.rows, B.cols, lambda i, j: sp.Add(*[
+        A[i, k] * B[k, j] for k in range(A.cols) if A[i, k] != 0 and B[k, j] != 0]))
+
+
+def _word_adjoint(group, word) -> sp.Matrix:
+    if not word:
+        return sp.eye(group.dim)
+    value = None
+    for letter, s in word:
+        v = tuple(sp.Matrix(m) for m in letter.value)
+        v = v if s > 0 else group.inverse(v)
+        value = v if value is None else group.compose(value, v)
+    return group.adjoint(value)
+
+
+def _right_tangent(element: GroupElement, jac: JacobianSpec, symbols, flat_inputs,
+                   input_tangent, inter_tangents) -> sp.Matrix:
+    """η (group dim × tangent dim) with E(x ⊞ δ) ≈ E·Exp(η·δ) (section comment)."""
+    group = element.group
+    wrt = tuple(sp.ImmutableMatrix(symbols[w]) for w in jac.wrt)
+    wrt_symbols = {s for m in wrt for s in m}
+    side = GROUP_RETRACTIONS.get(jac.retraction.name)
+    eta = sp.zeros(group.dim, jac.retraction.dim)
+    word = element.word
+    for k, (letter, s) in enumerate(word):
+        letter_symbols = {x for m in letter.value for x in m.free_symbols}
+        if not letter_symbols & wrt_symbols and not letter_symbols & set(inter_tangents):
+            continue                                   # a constant letter
+        suffix_inverse = _invert_word(word[k + 1:])
+        if letter.value == wrt and side is not None and side[0] == group.name:
+            w = suffix_inverse + (((letter, 1),) if s < 0 else ())
+            if side[1] == "left":
+                w = w + ((letter, -1),)                # η_x = Ad_{x⁻¹}·δ
+            eta += s * _word_adjoint(group, _reduce_word(w))
+            continue
+        # Any other retraction: η_x = vee(x⁻¹·dx), dx by the chain rule, column by column.
+        columns = []
+        value = tuple(sp.Matrix(m) for m in letter.value)
+        d_entries = [[_tangent(sp.Matrix([x]), flat_inputs, input_tangent, inter_tangents)
+                      for x in m] for m in value]
+        for c in range(jac.retraction.dim):
+            d_value = tuple(sp.Matrix(m.rows, m.cols, [row[0, c] for row in d])
+                            for m, d in zip(value, d_entries))
+            columns.append(group.right_tangent(value, d_value))
+        eta_x = sp.Matrix.hstack(*columns)
+        w = suffix_inverse + (((letter, 1),) if s < 0 else ())
+        eta += s * _matmul(_word_adjoint(group, _reduce_word(w)), eta_x)
+    return eta
+
+
+def let_log(name: str, element: GroupElement, jacobian_order: int | None = None) -> sp.Matrix:
+    """e = Log(element), named like ``let``; its tangent comes from the Lie-group rule.
+
+    jacobian_order: None for the exact J_r(e)⁻¹; k for its Taylor polynomial of degree k
+    in e (0: I, 1: I + ½·ad_e) — for the approximate kernels users deploy.
+    """
+    group = element.group
+    value = group.log(element.value, lambda n, v: let(f"{name}_{n}", v))
+    e = let(name, value)
+    rules = _RULES.get()
+    if rules is not None and _SCOPE.get() is not None:
+        rule = _LogRule(tuple(e), element, jacobian_order)
+        for row, sym in enumerate(e):
+            rules[sym] = (rule, row)
+    return e
+
+
+def _needed(residual: sp.Matrix, definitions, rules) -> set:
+    """Intermediates whose tangent the residual's needs: reachable from it, where a rule
+    symbol stands for its letters (its own definition is never differentiated)."""
+    value_of = dict(definitions)
+    needed: set = set()
+    stack = [s for s in residual.free_symbols if s in value_of]
+    while stack:
+        sym = stack.pop()
+        if sym in needed:
+            continue
+        needed.add(sym)
+        if sym in rules:
+            rule, _ = rules[sym]
+            deps = {x for letter, _ in rule.element.word for m in letter.value for x in m.free_symbols}
+        else:
+            deps = sp.sympify(value_of[sym]).free_symbols
+        stack.extend(s for s in deps if s in value_of and s not in needed)
+    return needed

@@ -107,3 +107,19 @@ QUAT_VECTOR_ADDITIVE = Retraction(
     name="quat_vector_additive", dim=3, arity=1,
     update="[w, v] ← [w, v + δv] (raw vector part, w fixed; not a rotation update)",
     apply=lambda xs, d: [xs[0] + sp.Matrix([0, d[0], d[1], d[2]])])
+
+
+def _line_orthonormal(xs, d):
+    U, w = xs
+    dphi = d[3, 0]
+    c, s = sp.cos(dphi), sp.sin(dphi)
+    # W = [[w1, −w2], [w2, w1]] ← W·R(δφ): its first column is the new w.
+    return [U * lie.so3_exp(d[0:3, 0]), sp.Matrix([w[0] * c - w[1] * s, w[1] * c + w[0] * s])]
+
+
+# A 3D line in orthonormal representation (U, W) ∈ SO(3) × SO(2), W stored as its first
+# column w = [cos φ, sin φ]; δ = [δθ; δφ] ∈ R⁴ (notes §6.3, eq 134's update).
+LINE_ORTHONORMAL = Retraction(
+    name="line_orthonormal", dim=4, arity=2,
+    update="U ← U·Exp(δθ), W ← W·R(δφ) (δ = [δθ; δφ], W = [[w1, −w2], [w2, w1]])",
+    apply=_line_orthonormal)

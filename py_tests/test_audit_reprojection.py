@@ -51,7 +51,8 @@ def report():
 
 @pytest.fixture(scope="module")
 def findings(report):
-    return {f["id"]: f for f in report["findings"]}
+    """This family's findings (the report holds every family's)."""
+    return {f["id"]: f for f in report["findings"] if f["id"].startswith("reprojection.")}
 
 
 @pytest.fixture(scope="module")
@@ -117,7 +118,8 @@ def test_findings_have_the_contract_fields(report):
     for f in report["findings"]:
         assert set(f) == FINDING_KEYS, f["id"]
         assert f["verdict"] in audit.VERDICTS
-        assert f["id"] == f"reprojection.eq{f['equation']}"
+        family = f["id"].split(".")[0]
+        assert family in families() and f["id"] == f"{family}.eq{f['equation']}"
         assert isinstance(f["explanation"], str) and f["explanation"]
         assert set(f["evidence"]) == EVIDENCE_KEYS
         assert f["evidence"]["samples"] >= 20

@@ -194,8 +194,9 @@ def test_list_json(two_generations):
             assert inp["kind"] in ("vector", "rotation", "intrinsics", "scalar")
             assert all(isinstance(n, int) and n > 0 for n in inp["shape"])
         input_names = {i["name"] for i in k["inputs"]}
-        residuals = [o for o in k["outputs"] if o["jacobian_of"] is None]
+        residuals = [o for o in k["outputs"] if o["role"] == "residual"]
         assert len(residuals) == 1
+        assert all((o["jacobian_of"] is None) == (o["role"] != "jacobian") for o in k["outputs"])
         for out in k["outputs"]:
             assert {"name", "shape", "wrt"} <= set(out), out
             if out["jacobian_of"] is not None:

@@ -36,12 +36,12 @@ def kernel_function(meta):
 
 
 def residual_index(meta):
-    (idx,) = [i for i, o in enumerate(meta["outputs"]) if o["jacobian_of"] is None]
+    (idx,) = [i for i, o in enumerate(meta["outputs"]) if o["role"] == "residual"]
     return idx
 
 
 def jacobian_outputs(meta):
-    return [(i, o) for i, o in enumerate(meta["outputs"]) if o["jacobian_of"] is not None]
+    return [(i, o) for i, o in enumerate(meta["outputs"]) if o["role"] == "jacobian"]
 
 
 def call(fn, meta, inputs, jacobians=True):
@@ -102,6 +102,14 @@ def fd_tolerance(scale, J):
     return FD_ROUNDING * N.EPS * scale / FD_STEP + FD_RTOL * np.abs(J).max(axis=(1, 2))
 
 
+def _resampled(meta, inputs, moved):
+    """Inputs the caller derives from the others — a target image sampled at the warped
+    pixel — re-evaluated at the perturbed inputs `moved` (optional family hook
+    resample(meta, inputs, moved))."""
+    hook = getattr(_family(meta["family"]), "resample", None)
+    return moved if hook is None else hook(meta, inputs, moved)
+
+
 def _perturbed_residuals(fn, meta, inputs, out, step):
     """Residuals at x ⊞ (±step·e_k) for every tangent coordinate k: (n, 2, dim, m)."""
     wrt, retraction, dim = out["wrt"], out["retraction"], out["shape"][-1]
@@ -118,7 +126,7 @@ def _perturbed_residuals(fn, meta, inputs, out, step):
                 for slot, value in zip(new, N.retract(retraction, [inputs[name][s] for name in wrt], d)):
                     slot[s] = value
             moved.update(zip(wrt, new))
-            cols.append(call(fn, meta, moved, jacobians=False)[residual_index(meta)])
+            cols.append(call(fn, meta, _resampled(meta, inputs, moved), jacobians=False)[residual_index(meta)])
         res.append(np.stack(cols, axis=1))
     return np.stack(res, axis=1)
 
@@ -346,7 +354,11 @@ def test_float32_in_float32_out(case):
     for g, r, spec in zip(got32, ref, meta["outputs"]):
         assert g.dtype == np.float32, (spec["name"], g.dtype)
         axes = tuple(range(1, g.ndim))
-        tol = 64 * eps32 * (np.abs(r).max(axis=axes) + (scale if spec["jacobian_of"] is None else 0))
+        # a Jacobian whose entries are differences of larger terms (e.g. ∂p2/∂fx) adds its
+        # term scale (optional family hook jacobian_scale(meta, inputs, name), default 0)
+        hook = getattr(_family(meta["family"]), "jacobian_scale", None)
+        terms = scale if spec["jacobian_of"] is None else (hook(meta, sub, spec["name"]) if hook else 0)
+        tol = 64 * eps32 * (np.abs(r).max(axis=axes) + terms)
         err = np.abs(g.astype(np.float64) - r).max(axis=axes)
         assert np.all(err <= tol), (spec["name"], float((err / tol).max()))
     # and float64 (or integer) inputs give float64
@@ -360,6 +372,8 @@ def test_bad_shape_names_the_argument(case):
     one = {k: v[0] for k, v in inputs.items()}
     for spec in meta["inputs"]:
         name = spec["name"]
+        if not spec["shape"]:
+            continue        # a scalar input: every array is a valid batch of scalars
         wrong = np.zeros(tuple(spec["shape"][:-1]) + (spec["shape"][-1] + 1,))
         for bad in (wrong, np.float64(1.0), wrong[..., :0]):
             with pytest.raises(ValueError, match=rf"\b{name} must have shape"):
@@ -376,8 +390,13 @@ def test_special_points_are_finite_and_accurate(case):
         sub["w"] = w
     if "R" in sub:
         sub["R"] = np.stack([N.so3_exp(v) for v in w])
+    if "q" in sub:
+        sub["q"] = np.stack([N.quat_exp(v) for v in w])
     # keep the points in front of the camera for the new rotations
-    if "X" in sub:
+    keep_in_front = getattr(_family(meta["family"]), "keep_in_front", None)
+    if keep_in_front is not None:       # families whose point is not an input X
+        sub = keep_in_front(meta, sub)
+    elif "X" in sub and ("R" in sub or "w" in sub):
         R = sub["R"] if "R" in sub else np.stack([N.so3_exp(v) for v in sub["w"]])
         Xc = np.tile([0.3, -0.2, 2.0], (8, 1))
         sub["X"] = np.einsum("nji,nj->ni", R, Xc - sub["t"])

@@ -239,6 +239,8 @@ REFERENCES = {
     "so3_theta_minus_sin_over_theta3": _sqrt_form(lambda s: (s - mpmath.sin(s)) / s**3),
     "so3_inv_jacobian_coeff": _sqrt_form(lambda s: (1 - s / 2 * mpmath.cot(s / 2)) / s**2),
     "so3_theta_over_sin_of_u": lambda u: mpmath.acos(1 - u) / mpmath.sqrt(u * (2 - u)),
+    "quat_half_angle_cos": _sqrt_form(lambda s: mpmath.cos(s / 2)),
+    "quat_half_angle_sin_over_theta": _sqrt_form(lambda s: mpmath.sin(s / 2) / s),
 }
 # Largest argument tested: θ = 3 (x = θ² = 9) for the θ² functions; u = 1.99 (θ ≈ 3.0)
 # for the Log coefficient, whose real singularity is u = 2 (θ = π).

@@ -68,11 +68,22 @@ def select_families(only: list[str] | None) -> list[str]:
 def build_family(name: str, progress=None) -> FamilyResult:
     start = time.perf_counter()
     mod = families()[name]
-    irs = [ir_mod.build(derive(spec)) for spec in mod.KERNELS]
+    irs = [_cheapest(spec) for spec in mod.KERNELS]
     result = FamilyResult(name, irs, time.perf_counter() - start)
     if progress:
         progress(f"{name}: {len(irs)} kernels derived in {result.seconds:.1f} s")
     return result
+
+
+def _cheapest(spec: KernelSpec):
+    """The IR with fewer ops of the two derivation strategies (same values; see derive())."""
+    plain_derived = derive(spec)
+    named_derived = derive(spec, named_tangents=True)
+    plain = ir_mod.build(plain_derived)
+    if len(named_derived.intermediates) == len(plain_derived.intermediates):
+        return plain               # nothing was named (e.g. Lie-group rule tangents): identical
+    named = ir_mod.build(named_derived)
+    return named if named.op_count < plain.op_count else plain
 
 
 def family_summary(name: str) -> str:
@@ -93,8 +104,8 @@ def kernel_listing(results: list[FamilyResult]) -> list[dict]:
                 "python_function": ctx["python_name"],
                 "inputs": [{"name": i["name"], "kind": i["kind"], "shape": i["shape"],
                             "retraction": i["retraction"]} for i in ctx["inputs"]],
-                "outputs": [{"name": o["name"], "shape": o["shape"],
-                             "jacobian_of": None if o["is_residual"] else ctx["residual"]["name"],
+                "outputs": [{"name": o["name"], "role": o["role"], "shape": o["shape"],
+                             "jacobian_of": ctx["residual"]["name"] if o["role"] == "jacobian" else None,
                              "wrt": o["wrt"], "retraction": o["retraction"] or None,
                              "tangent_update": o["tangent_update"] or None}
                             for o in ctx["outputs"]],

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 
 import sympy as sp
 
-from ..kernel import DerivedKernel
+from ..kernel import DerivedKernel, SpecError
 from ..series import SeriesFunction, series_functions_in
 
 
@@ -23,7 +23,7 @@ from ..series import SeriesFunction, series_functions_in
 class Assignment:
     target: sp.Symbol
     expr: sp.Expr                       # for kind "series": the argument symbol
-    kind: str = "value"                 # "value" or "series"
+    kind: str = "value"                 # "value", "series" or "select" (a Piecewise)
     function: type[SeriesFunction] | None = None
     needed_by: frozenset[str] = frozenset()   # names of outputs that use it
 
@@ -34,6 +34,7 @@ class Output:
     shape: tuple[int, int]
     entries: list[list[sp.Expr]]         # in terms of inputs and assignment targets
     is_residual: bool
+    role: str = "jacobian"               # "residual", "value" (extra value) or "jacobian"
     wrt: tuple[str, ...] = ()
     retraction: str = ""
     tangent_update: str = ""
@@ -92,6 +93,24 @@ def _reciprocals(defs, outputs):
     return head + new_defs, [rewrite(e) for e in outputs]
 
 
+def _lift_piecewise(defs, outputs):
+    """Every Piecewise becomes a symbol _p<k> defined by it (kind "select")."""
+    found = set()
+    for e in [e for _, e in defs] + list(outputs):
+        found |= sp.sympify(e).atoms(sp.Piecewise)
+    if not found:
+        return defs, outputs, []
+    table = {}
+    select_defs = []
+    for k, pw in enumerate(sorted(found, key=sp.default_sort_key)):
+        if any(arg.has(sp.Piecewise) for arg in pw.args):
+            raise SpecError(f"nested branches are not supported: {pw}")
+        table[pw] = sp.Symbol(f"_p{k}", real=True)
+        select_defs.append((table[pw], pw))
+    return ([(s, sp.sympify(e).xreplace(table)) for s, e in defs],
+            [sp.sympify(e).xreplace(table) for e in outputs], select_defs)
+
+
 def build(derived: DerivedKernel) -> KernelIR:
     spec = derived.spec
     named = list(derived.intermediates)
@@ -119,6 +138,11 @@ def build(derived: DerivedKernel) -> KernelIR:
     defs = [(s, lift(e)) for s, e in arg_defs + named]
     flat_outputs = [lift(e) for _, M in outputs for e in M]
 
+    # 1b. Lift branches (Piecewise, e.g. Log near a rotation of π) into "select"
+    # assignments, kept whole and out of CSE: in C++ a branch not taken is never
+    # evaluated (it may divide by zero there); NumPy evaluates both under np.errstate.
+    defs, flat_outputs, select_defs = _lift_piecewise(defs, flat_outputs)
+
     # Divisions by a named quantity become products with its reciprocal, computed once
     # (1/Z' then 1/Z'² = (1/Z')·(1/Z'): one division instead of several).
     defs, flat_outputs = _reciprocals(defs, flat_outputs)
@@ -135,6 +159,8 @@ def build(derived: DerivedKernel) -> KernelIR:
         candidates[sym] = Assignment(sym, e)
     for sym, fn, arg in series_defs:
         candidates[sym] = Assignment(sym, arg, kind="series", function=fn)
+    for sym, piecewise in select_defs:
+        candidates[sym] = Assignment(sym, piecewise, kind="select")
     reduced_outputs = reduced[n_defs:]
 
     # Aliases (x = y or x = constant) are substituted away: they cost nothing but noise.
@@ -161,7 +187,11 @@ def build(derived: DerivedKernel) -> KernelIR:
         entries = [[reduced_outputs[pos + i * M.cols + j] for j in range(M.cols)] for i in range(M.rows)]
         pos += M.rows * M.cols
         if name == spec.residual_name:
-            out_list.append(Output(name, (M.rows, M.cols), entries, True, doc="residual"))
+            out_list.append(Output(name, (M.rows, M.cols), entries, True, role="residual",
+                                   doc="residual"))
+        elif name in derived.values:
+            out_list.append(Output(name, (M.rows, M.cols), entries, False, role="value",
+                                   doc="computed alongside the residual"))
         else:
             js = jac_specs[name]
             out_list.append(Output(name, (M.rows, M.cols), entries, False, wrt=js.wrt,
@@ -172,11 +202,18 @@ def build(derived: DerivedKernel) -> KernelIR:
     order: list[Assignment] = []
     state: dict[sp.Symbol, int] = {}
 
+    dep_cache: dict[sp.Symbol, list] = {}
+
     def deps(a: Assignment):
-        return sorted((s for s in a.expr.free_symbols if s in candidates), key=sp.default_sort_key)
+        if a.target not in dep_cache:
+            dep_cache[a.target] = sorted((s for s in a.expr.free_symbols if s in candidates),
+                                         key=sp.default_sort_key)
+        return dep_cache[a.target]
 
     def visit(sym, owner):
         a = candidates[sym]
+        if state.get(sym) == 2 and owner in a.needed_by:
+            return                     # its dependencies already carry this owner
         a.needed_by = a.needed_by | {owner}
         if state.get(sym) == 2:
             for d in deps(a):

@@ -52,13 +52,20 @@ def count_expr(e) -> int:
     return 1 + sum(count_expr(a) for a in e.args)
 
 
+def count_assignment(a) -> int:
+    """Series: the closed form + the comparison; select: the dearest branch + its test."""
+    if a.kind == "series":
+        return count_expr(a.function.closed_form) + 1
+    if a.kind == "select":
+        return max(count_expr(v) for v, _ in a.expr.args) + sum(
+            count_expr(c) + 1 for _, c in a.expr.args if c is not sp.true)
+    return count_expr(a.expr)
+
+
 def count_kernel(ir) -> int:
     total = 0
     for a in ir.assignments:
-        if a.kind == "series":
-            total += count_expr(a.function.closed_form) + 1   # + comparison
-        else:
-            total += count_expr(a.expr)
+        total += count_assignment(a)
     for out in ir.outputs:
         for row in out.entries:
             for e in row:
@@ -74,7 +81,7 @@ def count_for(ir, requested: set[str]) -> int:
     total = 0
     for a in ir.assignments:
         if a.needed_by & wanted:
-            total += (count_expr(a.function.closed_form) + 1) if a.kind == "series" else count_expr(a.expr)
+            total += count_assignment(a)
     for out in ir.outputs:
         if out.name in wanted:
             total += sum(count_expr(e) for row in out.entries for e in row)

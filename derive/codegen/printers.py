@@ -46,6 +46,10 @@ class _Base(StrPrinter):
         name = type(e).__name__
         return f"{self.func_prefix}{name}({', '.join(self._print(a) for a in e.args)})"
 
+    def _print_cot(self, e):
+        # Neither C++ nor NumPy has cot; 1/tan is finite wherever cot is (and ±inf at 0).
+        return f"({self.number(1)}/{self.func_prefix}tan({self._print(e.args[0])}))"
+
     def _print_Rational(self, e):
         return self.number(e)
 

@@ -72,11 +72,14 @@ def _functions_used(ir: KernelIR) -> list[str]:
     used = set()
     exprs = [a.expr for a in ir.assignments if a.kind == "value"]
     exprs += [a.function.closed_form for a in ir.assignments if a.kind == "series"]
+    exprs += [part for a in ir.assignments if a.kind == "select" for pair in a.expr.args for part in pair]
     exprs += [e for o in ir.outputs for row in o.entries for e in row]
     for e in exprs:
         e = sp.sympify(e)
         for f in e.atoms(sp.Function):
             used.add(type(f).__name__)
+        if "cot" in used:                  # printed as 1/tan (printers.py)
+            used = (used - {"cot"}) | {"tan"}
         for p in e.atoms(sp.Pow):
             if p.exp.is_Rational and p.exp.q == 2:
                 used.add("sqrt")
@@ -113,6 +116,16 @@ def cpp_body(ir: KernelIR) -> Body:
                     lines.append(f"{pad}}} else {{")
                     lines.append(f"{pad}  {target} = {closed};")
                     lines.append(f"{pad}}}")
+                elif it.kind == "select":
+                    lines.append(f"{pad}Scalar {target};")
+                    branches = it.expr.args
+                    for k, (value, cond) in enumerate(branches):
+                        if cond is sp.true:
+                            lines.append(f"{pad}}} else {{")
+                        else:
+                            lines.append(f"{pad}{'} else if' if k else 'if'} ({pr.doprint(cond)}) {{")
+                        lines.append(f"{pad}  {target} = {pr.doprint(value)};")
+                    lines.append(f"{pad}}}")
                 else:
                     lines.append(f"{pad}const Scalar {target} = {pr.doprint(it.expr)};")
             elif it[0] == "output":
@@ -121,7 +134,7 @@ def cpp_body(ir: KernelIR) -> Body:
                 lines.append(f"{pad}// {out.name}: {out.doc}")
                 for i, row in enumerate(out.entries):
                     for j, e in enumerate(row):
-                        idx = f"{i}" if out.is_residual else f"{i}, {j}"
+                        idx = f"{i}" if _is_vector(out) else f"{i}, {j}"
                         lines.append(f"{pad}{ref}({idx}) = {pr.doprint(e)};")
             else:
                 _, conds, sub = it
@@ -165,15 +178,24 @@ def python_body(ir: KernelIR) -> Body:
                     lines.append(f"{pad}# {fn.description}: Taylor series below {fn.threshold:g}, closed form above")
                     lines.append(f"{pad}{target}_arg = np.maximum({arg}, {thr})  # keeps the unused branch finite")
                     lines.append(f"{pad}{target} = np.where({arg} < {thr}, {series}, {closed})")
+                elif it.kind == "select":
+                    text = None
+                    for value, cond in reversed(it.expr.args):
+                        v = pr.doprint(value)
+                        text = v if text is None else f"np.where({pr.doprint(cond)}, {v}, {text})"
+                    if it.expr.args[-1][1] is not sp.true:
+                        raise SpecError(f"kernel {ir.spec.name}: a branch needs an 'otherwise' case")
+                    lines.append(f"{pad}with np.errstate(divide=\"ignore\", invalid=\"ignore\"):  # both branches are evaluated")
+                    lines.append(f"{pad}    {target} = {text}")
                 else:
                     lines.append(f"{pad}{target} = {pr.doprint(it.expr)}")
             elif it[0] == "output":
                 out: Output = it[1]
                 lines.append(f"{pad}# {out.name}: {out.doc}")
-                lines.append(f"{pad}{out.name} = np.empty(batch + {out.shape if not out.is_residual else (out.shape[0],)}, dtype=dtype)")
+                lines.append(f"{pad}{out.name} = np.empty(batch + {_value_shape(out)}, dtype=dtype)")
                 for i, row in enumerate(out.entries):
                     for j, e in enumerate(row):
-                        idx = f"{i}" if out.is_residual else f"{i}, {j}"
+                        idx = f"{i}" if _is_vector(out) else f"{i}, {j}"
                         lines.append(f"{pad}{out.name}[..., {idx}] = {pr.doprint(e)}")
             else:
                 _, conds, sub = it
@@ -183,6 +205,15 @@ def python_body(ir: KernelIR) -> Body:
 
     emit(ir.blocks, 1)
     return Body(lines, [])
+
+
+def _is_vector(out: Output) -> bool:
+    """Residuals and values that are columns are vectors (…, m); Jacobians stay (…, m, n)."""
+    return out.role != "jacobian" and out.shape[1] == 1
+
+
+def _value_shape(out: Output) -> tuple[int, ...]:
+    return (out.shape[0],) if _is_vector(out) else tuple(out.shape)
 
 
 def _cpp_type(shape, kind: str = "vector") -> str:
@@ -212,9 +243,10 @@ def kernel_context(ir: KernelIR) -> dict:
         })
     outputs = []
     for o in ir.outputs:
-        shape = (o.shape[0],) if o.is_residual else o.shape
+        shape = _value_shape(o)
         outputs.append({
-            "name": o.name, "is_residual": o.is_residual, "shape": list(shape), "doc": o.doc,
+            "name": o.name, "is_residual": o.is_residual, "role": o.role, "shape": list(shape),
+            "doc": o.doc,
             "cpp_type": _cpp_type(shape),
             "py_shape": "(..., " + ", ".join(str(s) for s in shape) + ")",
             "wrt": list(o.wrt), "retraction": o.retraction, "tangent_update": o.tangent_update,
@@ -226,7 +258,9 @@ def kernel_context(ir: KernelIR) -> dict:
         "op_count": ir.op_count, "inputs": inputs, "outputs": outputs,
         "residual": next(o for o in outputs if o["is_residual"]),
         "needs_geometry": any(inp.kind == "quaternion" for inp in spec.inputs),
-        "jacobians": [o for o in outputs if not o["is_residual"]],
+        "value_outputs": [o for o in outputs if o["role"] == "value"],
+        "jacobians": [o for o in outputs if o["role"] == "jacobian"],
+        "optional": [o for o in outputs if o["role"] != "residual"],
         "cpp_header": f"slamjac/{spec.family}/{spec.python_name}.h",
         "python_module": f"slamjac_kernels.{spec.family}",
     }
