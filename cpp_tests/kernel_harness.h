@@ -108,6 +108,36 @@ struct KernelTolerance {
   static constexpr double kResidualRtol = Precision<S>::kResidualRtol;
 };
 
+// Optional member of a KernelTolerance specialisation: `static constexpr bool kRichardson
+// = true` takes the FD reference with one Richardson step (RichardsonCentralDifference in
+// manifold_fd.h) instead of the plain central difference; absent, it is false.
+template <class Tol, class = void>
+struct UsesRichardson : std::false_type {};
+template <class Tol>
+struct UsesRichardson<Tol, std::void_t<decltype(Tol::kRichardson)>>
+    : std::bool_constant<Tol::kRichardson> {};
+
+// Optional descriptor member: `template <std::size_t I> static double
+// JacobianScale(const Inputs<double>&)`, the size of the terms Jacobian I's entries are
+// computed from when they can cancel to well below it (a dot product −∇I·∂p2/∂ρ of a
+// one-row Jacobian, say). The FD check is then relative to max(1, max|J_fd|, that).
+// Absent: 0 (the matrix's own scale, as before).
+template <class K, std::size_t I, class In, class = void>
+struct HasJacobianScale : std::false_type {};
+template <class K, std::size_t I, class In>
+struct HasJacobianScale<
+    K, I, In, std::void_t<decltype(K::template JacobianScale<I>(std::declval<const In&>()))>>
+    : std::true_type {};
+template <class K, std::size_t I, class In>
+double JacobianTermScale(const In& x) {
+  if constexpr (HasJacobianScale<K, I, In>::value) {
+    return K::template JacobianScale<I>(x);
+  } else {
+    static_cast<void>(x);
+    return 0.0;
+  }
+}
+
 constexpr int kDefaultSamples = 1000;
 
 // ---------------------------------------------------------------------------
@@ -267,9 +297,15 @@ void CheckJacobiansAgainstFiniteDifferences(int samples = kDefaultSamples) {
       const auto f = [&](const Eigen::Matrix<double, N, 1>& d) -> Eigen::Matrix<double, M, 1> {
         return K::template Call<double>(K::template Retract<I>(x_ref, d));
       };
-      const JType fd = CentralDifference<M, N>(f, Tol::kFdStep);
+      JType fd;
+      if constexpr (UsesRichardson<Tol>::value) {
+        fd = RichardsonCentralDifference<M, N>(f, Tol::kFdStep);
+      } else {
+        fd = CentralDifference<M, N>(f, Tol::kFdStep);
+      }
       const JType analytic = std::get<I>(J).template cast<double>();
-      const double scale = std::max(1.0, fd.cwiseAbs().maxCoeff());
+      const double scale =
+          std::max({1.0, fd.cwiseAbs().maxCoeff(), JacobianTermScale<K, I>(x_ref)});
       // Eigen's maxCoeff skips NaN, so a non-finite (e.g. unwritten) entry is made +inf.
       const double err = analytic.allFinite()
                              ? (analytic - fd).cwiseAbs().maxCoeff() / scale
@@ -410,3 +446,104 @@ struct KernelCase {
                                                typename TypeParam::Scalar>();                \
   }                                                                                          \
   static_assert(true, "require a semicolon")
+
+// ---------------------------------------------------------------------------
+// Extra value outputs (kernels.json "role": "value")
+// ---------------------------------------------------------------------------
+// Some kernels return, through optional pointers, values computed alongside the residual
+// (PluckerToOrthonormal's w). A descriptor with value outputs adds:
+//
+//   template <typename S> using Values = std::tuple<Eigen::Matrix<S, r, c>, ...>;
+//   static constexpr std::array<const char*, nV> kValueNames;
+//   template <typename S, typename... P>
+//   static <residual type> CallValues(const Inputs<S>&, P... value_pointers);
+//                                             // the kernel with these value pointers (in
+//                                             // order) and no Jacobians
+//   static Values<double> ReferenceValues(const Inputs<double>&);   // independent values
+//
+// CheckValueOutputs<K, S> then checks, for every subset of requested values: the residual
+// is bit-for-bit the one with no value requested (K::Call), a requested value bit-for-bit
+// the one with all requested (NaN-prefilled, so an unwritten entry fails); and with all
+// requested, each value against ReferenceValues relative to max(1, ResidualScale) with
+// the residual's tolerance (values are computed like the residual, from the same terms).
+namespace slamjac_test {
+
+template <class K, typename S>
+using ValuesOf = typename K::template Values<S>;
+template <class K>
+constexpr std::size_t kNumValues = std::tuple_size_v<ValuesOf<K, double>>;
+
+template <class K, typename S, typename In, std::size_t... I>
+auto CallValuesWithMaskImpl(const In& x, ValuesOf<K, S>& v, unsigned mask,
+                            std::index_sequence<I...>) {
+  return K::template CallValues<S>(
+      x, ((mask >> I) & 1u ? &std::get<I>(v)
+                           : static_cast<std::tuple_element_t<I, ValuesOf<K, S>>*>(nullptr))...);
+}
+
+template <class K, typename S>
+void CheckValueOutputs(int samples = kDefaultSamples) {
+  using Tol = KernelTolerance<K, S>;
+  constexpr std::size_t nV = kNumValues<K>;
+  static_assert(nV > 0 && nV < 16, "CheckValueOutputs needs 1 to 15 value outputs");
+  constexpr unsigned kAll = (1u << nV) - 1u;
+  Sampler sampler;
+  std::array<ErrorStats, nV> stats{};
+  int failures = 0;
+  for (int i = 0; i < samples && failures < 5; ++i) {
+    const auto x_s = CastTuple<S>(K::Sample(sampler, i));
+    const auto x_ref = CastTuple<double>(x_s);
+    const auto r_none = K::template Call<S>(x_s).eval();
+    ValuesOf<K, S> v_all;
+    static_cast<void>(
+        CallValuesWithMaskImpl<K, S>(x_s, v_all, kAll, std::make_index_sequence<nV>{}));
+    for (unsigned mask = 0; mask <= kAll; ++mask) {
+      ValuesOf<K, S> v;
+      std::apply([](auto&... x) { ((x.setConstant(std::numeric_limits<S>::quiet_NaN())), ...); },
+                 v);
+      const auto r = CallValuesWithMaskImpl<K, S>(x_s, v, mask, std::make_index_sequence<nV>{})
+                         .eval();
+      if (!(r.array() == r_none.array()).all()) {
+        ++failures;
+        ADD_FAILURE() << K::kName << "<" << Precision<S>::kName << "> residual with value mask "
+                      << mask << " differs from the residual with no value requested, sample "
+                      << i << Describe<K>(x_s) << DescribeMatrices(r, r_none);
+      }
+      ForEachIndex<nV>([&](auto index) {
+        constexpr std::size_t I = decltype(index)::value;
+        if (((mask >> I) & 1u) == 0) return;
+        if (!(std::get<I>(v).array() == std::get<I>(v_all).array()).all()) {
+          ++failures;
+          ADD_FAILURE() << K::kName << "<" << Precision<S>::kName << "> " << K::kValueNames[I]
+                        << " with value mask " << mask
+                        << " differs from it with all values requested (NaN = entry not "
+                           "written), sample "
+                        << i << Describe<K>(x_s) << DescribeMatrices(std::get<I>(v), std::get<I>(v_all));
+        }
+      });
+    }
+    const auto ref = K::ReferenceValues(x_ref);
+    const double scale = std::max(1.0, K::ResidualScale(x_ref));
+    ForEachIndex<nV>([&](auto index) {
+      constexpr std::size_t I = decltype(index)::value;
+      const auto got = std::get<I>(v_all).template cast<double>().eval();
+      const double err = got.allFinite() ? (got - std::get<I>(ref)).cwiseAbs().maxCoeff() / scale
+                                         : std::numeric_limits<double>::infinity();
+      stats[I].Add(err, i);
+      if (!(err <= Tol::kResidualRtol) && ++failures > 0 && stats[I].failures++ == 0) {
+        ADD_FAILURE() << K::kName << "<" << Precision<S>::kName << "> " << K::kValueNames[I]
+                      << " differs from the independent computation at sample " << i << ": "
+                      << Fmt(err) << " > " << Fmt(Tol::kResidualRtol) << Describe<K>(x_ref)
+                      << DescribeMatrices(got, std::get<I>(ref));
+      }
+    });
+  }
+  for (std::size_t I = 0; I < nV; ++I) {
+    PrintStats(std::string(K::kName) + "<" + Precision<S>::kName + "> " + K::kValueNames[I] +
+                   " vs reference",
+               stats[I], Tol::kResidualRtol, samples);
+  }
+  EXPECT_EQ(failures, 0);
+}
+
+}  // namespace slamjac_test

@@ -184,6 +184,15 @@ Eigen::Matrix<S, M, N> CentralDifference(const F& f, S h) {
   return J;
 }
 
+// One Richardson step on the central difference, D = (4·C(h/2) − C(h))/3: the h² term
+// cancels, leaving h⁴/480·|f⁽⁵⁾| truncation and ≈ 3·ε·|f|/h rounding. For residuals whose
+// third derivative is too large for the plain difference at the one step every tangent
+// coordinate shares (opt-in per kernel: KernelTolerance<K, S>::kRichardson).
+template <int M, int N, typename S, typename F>
+Eigen::Matrix<S, M, N> RichardsonCentralDifference(const F& f, S h) {
+  return (S(4) * CentralDifference<M, N>(f, h / S(2)) - CentralDifference<M, N>(f, h)) / S(3);
+}
+
 // ---------------------------------------------------------------------------
 // Deterministic sampling
 // ---------------------------------------------------------------------------
@@ -282,6 +291,25 @@ template <typename S>
 Vec2<S> PinholeProject(const Vec3<S>& Xc, const Vec4<S>& intrinsics) {
   return Vec2<S>(intrinsics(0) * Xc(0) / Xc(2) + intrinsics(2),
                  intrinsics(1) * Xc(1) / Xc(2) + intrinsics(3));
+}
+
+}  // namespace slamjac_test
+
+// ---------------------------------------------------------------------------
+// 3D lines in orthonormal representation (U, W) ∈ SO(3) × SO(2), notes §6.3
+// ---------------------------------------------------------------------------
+namespace slamjac_test {
+
+// "line_orthonormal": U ← U·Exp(δθ), W ← W·R(δφ) for δ = [δθ; δφ] ∈ R⁴, with W =
+// [[w1, −w2], [w2, w1]] stored as its first column w (Exp: Eigen::AngleAxis, R(δφ) from
+// Eigen::Rotation2D — nothing from the generated code).
+template <typename S>
+void LineOrthonormalRetract(Mat3<S>& U, Vec2<S>& w, const Vec4<S>& d) {
+  U = So3RetractRight<S>(U, d.template head<3>());
+  Eigen::Matrix<S, 2, 2> W;
+  W << w(0), -w(1),
+       w(1), w(0);
+  w = (W * Eigen::Rotation2D<S>(d(3)).toRotationMatrix()).col(0);
 }
 
 }  // namespace slamjac_test

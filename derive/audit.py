@@ -37,10 +37,11 @@ import numpy as np
 import sympy as sp
 from sympy import QQ
 from sympy.polys.fields import field as rational_field
+from sympy.matrices.exceptions import ShapeError
 from sympy.polys.rings import ring as polynomial_ring
 
 from . import series
-from .notes import HandFormula, NotesContext, Reading, families, lambdify_closed_form
+from .notes import HandFormula, NotesContext, Part, Reading, families, lambdify_closed_form
 from .series import SeriesFunction
 
 SOURCE = "Notes on Various Errors and Jacobian Derivations for SLAM"
@@ -85,11 +86,90 @@ def _rational_zero(expr: sp.Expr) -> bool | None:
     gens = sorted(expr.free_symbols, key=sp.default_sort_key)
     if not gens:
         return bool(sp.nsimplify(expr) == 0)
+    if _square_roots(expr):
+        decided = _radical_zero(expr)
+        return decided if decided is not None else _fallback_zero(expr)
+    numerator = _together_numerator(expr, gens)
+    if numerator is not None:
+        return numerator == 0
     try:
         K, *_ = rational_field(gens, QQ)
         return K.from_expr(expr) == 0
     except (ValueError, TypeError, sp.PolynomialError, sp.CoercionFailed):
         return _fallback_zero(expr)
+
+
+def _together_numerator(expr: sp.Expr, gens: Sequence[sp.Symbol]):
+    """The numerator of sympy.together(expr) as a polynomial in gens, or None.
+
+    Zero exactly when expr is (its denominator is a product of expr's, never zero as a
+    polynomial). Unlike the field's canonical form it needs no gcds, which for nested
+    fractions in many variables (the intrinsics Jacobians) is orders of magnitude faster.
+    """
+    numerator, _ = sp.fraction(sp.together(expr))
+    try:
+        ring, *_ = polynomial_ring(gens, QQ)
+        return ring.from_expr(numerator)
+    except (ValueError, TypeError, sp.PolynomialError, sp.CoercionFailed):
+        return None
+
+
+def _square_roots(expr: sp.Expr) -> list[sp.Pow]:
+    """The powers b^(n/2), n odd, in expr (square roots and their powers)."""
+    return [p for p in expr.atoms(sp.Pow) if p.exp.is_Rational and p.exp.q == 2]
+
+
+def _radical_zero(expr: sp.Expr) -> bool | None:
+    """Zero test for a rational function of variables and square roots of polynomials.
+
+    Each √b becomes a symbol r with r² = b; the numerator, reduced modulo these relations
+    (leading terms r_k² are coprime in lex order with the r's first, so they are a
+    Gröbner basis), is 0 exactly when expr is. A non-zero remainder proves expr non-zero
+    when no product of the radicands is a square (then the monomials in the r's are
+    independent over the rational functions); otherwise None.
+    """
+    roots = _square_roots(expr)
+    bases = {}
+    for p in roots:
+        base = sp.expand(p.base)
+        if _square_roots(base) or not base.is_polynomial(*base.free_symbols):
+            return None                        # nested or non-polynomial radicand
+        bases.setdefault(base, sp.Dummy(f"r{len(bases)}", positive=True))
+    e = expr.replace(lambda a: a in roots, lambda a: bases[sp.expand(a.base)] ** a.exp.p)
+    radicals = list(bases.values())
+    variables = e.free_symbols.union(*(b.free_symbols for b in bases))
+    others = sorted(variables - set(radicals), key=sp.default_sort_key)
+    numerator, _ = sp.fraction(sp.together(e))
+    try:
+        ring, *_ = polynomial_ring(radicals + others, QQ, order="lex")
+        poly = ring.from_expr(sp.expand(numerator))
+        relations = [ring.from_expr(r**2 - b) for b, r in bases.items()]
+    except (ValueError, TypeError, sp.PolynomialError, sp.CoercionFailed):
+        return None
+    if poly.rem(relations) == 0:
+        return True
+    return False if _independent_modulo_squares(list(bases)) else None
+
+
+def _independent_modulo_squares(radicands: Sequence[sp.Expr]) -> bool:
+    """No product of a non-empty subset of the radicands is a square (over QQ)."""
+    vectors = []
+    for b in radicands:
+        coeff, factors = sp.factor_list(b)
+        odd = {sp.Poly(f).monic().as_expr() for f, k in factors if k % 2}
+        coeff = sp.Rational(coeff) * sp.Mul(*[sp.Poly(f).LC() ** k for f, k in factors])
+        odd |= {sp.Integer(q) for q, k in sp.factorint(abs(coeff.p) * coeff.q).items() if k % 2}
+        if coeff < 0:
+            odd.add(sp.Integer(-1))
+        vectors.append(odd)
+    basis: dict = {}                           # echelon form over GF(2), by largest element
+    for v in vectors:
+        while v and max(v, key=sp.default_sort_key) in basis:
+            v = v ^ basis[max(v, key=sp.default_sort_key)]
+        if not v:
+            return False
+        basis[max(v, key=sp.default_sort_key)] = v
+    return True
 
 
 _TO_SIN_COS = (
@@ -414,12 +494,19 @@ def _number(x: float):
     return float(f"{x:.6g}")
 
 
+@functools.lru_cache(maxsize=4096)
 def _display(expr: sp.Expr) -> sp.Expr:
-    """A derived entry in a readable form: factored when it is rational."""
+    """A derived entry in a readable form: factored when it is rational (cached: a finding
+    shows the same entries in its table and its matrices)."""
     expr = sp.sympify(expr)
     if expr.atoms(sp.Function) or expr.is_Atom:
         return expr
+    if _square_roots(expr) and sp.count_ops(expr) > _DISPLAY_MAX_OPS:
+        return expr                            # factoring a large radical expression: minutes
     return sp.factor(expr)
+
+
+_DISPLAY_MAX_OPS = 200
 
 
 def _shape_problems(formula: HandFormula, printed: sp.Matrix, stated: Comparison) -> list[str]:
@@ -529,6 +616,9 @@ def _dimension(formula: HandFormula, printed: sp.Matrix, comparisons: list[Compa
                              f"as stated, and the printed expression ({_shape(printed.shape)}) is not "
                              "that quantity.")
     shown = [closest] if closest is not None else []
+    stated = comparisons[0]
+    if stated is not closest and not stated.comparable:
+        shown.append(stated)                   # the quantity as it should be
     return _Outcome("dimension", sentences, closest, closest.wrong if closest else [], shown)
 
 
@@ -615,7 +705,12 @@ def _guard(outcome: _Outcome) -> _Outcome:
 def audit_formula(formula: HandFormula, context: NotesContext,
                   points: Mapping[sp.Symbol, np.ndarray]) -> tuple[dict, dict]:
     """(the finding for audit.json, extra material for AUDIT.md)."""
-    printed = sp.Matrix(formula.notes())
+    try:
+        printed = sp.Matrix(formula.notes())
+    except ShapeError:
+        if not formula.parts:
+            raise
+        return _audit_unformable(formula, context, points)
     comparisons = [compare(formula, r, printed, context, points) for r in formula.readings]
     outcome = _guard(_decide(formula, printed, comparisons))
     sentences = list(outcome.sentences)
@@ -647,6 +742,78 @@ def audit_formula(formula: HandFormula, context: NotesContext,
         "printed": printed,
         "shown": [(c.reading.label, c.derived.applyfunc(_display)) for c in outcome.shown],
         "readings": [_reading_status(c) for c in comparisons],
+    }
+    return finding, details
+
+
+def _audit_unformable(formula: HandFormula, context: NotesContext,
+                      points: Mapping[sp.Symbol, np.ndarray]) -> tuple[dict, dict]:
+    """A printed expression that cannot be formed (blocks that do not fit, factors that do
+    not multiply): a dimension finding; each part is checked on its own (formula.parts)."""
+    derived = sp.Matrix(formula.claim.reference())
+    parts = [(part, sp.Matrix(part.printed()), sp.Matrix(part.reference())) for part in formula.parts]
+    listing = ", ".join(f"{part.name} ({_shape(printed.shape)})" for part, printed, _ in parts)
+    problems = [f"the printed expression cannot be formed from its parts ({listing})"]
+    if formula.stated_shape and tuple(formula.stated_shape) != tuple(derived.shape):
+        problems.append(f"the notes state ∈ R^{{{_shape(formula.stated_shape)}}}, but "
+                        f"{formula.claim.label} is {_shape(derived.shape)}")
+    compared: list[tuple[Part, Comparison]] = []
+    for part, printed, reference in parts:
+        if printed.shape != reference.shape:
+            problems.append(f"{part.name} is printed {_shape(printed.shape)} where the derived one is "
+                            f"{_shape(reference.shape)}")
+            continue
+        reading = Reading(part.name, lambda reference=reference: reference)
+        compared.append((part, compare(formula, reading, printed, context, points).run_symbolic()))
+    for factor in formula.factors:
+        actual = tuple(factor.reference().shape)
+        if tuple(factor.stated_shape) != actual:
+            problems.append(f"the factor {factor.name} is stated R^{{{_shape(factor.stated_shape)}}} "
+                            f"but is {_shape(actual)}")
+    verdict, sentences = "dimension", ["Dimension: " + "; ".join(problems) + "."]
+    for part, c in compared:
+        if c.conflicts or c.undecided or c.unbound:
+            verdict = "unverifiable"
+            sentences.append(f"The checks of {part.name} are inconclusive or disagree.")
+        elif c.matches:
+            sentences.append(f"{part.name[0].upper()}{part.name[1:]} equals the derived one, entry by entry.")
+        else:
+            sentences.append(f"In {part.name} {len(c.wrong)} of {len(c.entries)} entries differ: "
+                             f"{_describe_entries(c.wrong)}.")
+    if not compared:
+        sentences.append("No part has the derived shape, so no entry could be compared "
+                         "(symbolic check not applicable: shapes differ).")
+    elif any(c.symbolic_zero() is None for _, c in compared):
+        sentences.append("The symbolic check could not simplify every entry; the verdict rests on "
+                         "the numeric one.")
+    if formula.index_note:
+        sentences.append(formula.index_note)
+    sentences += _notes_sentences(formula)
+    symbolic = [c.symbolic_zero() for _, c in compared]
+    wrong = [e for _, c in compared for e in c.wrong]
+    finding = {
+        "id": formula.id,
+        "equation": formula.equation,
+        "section": formula.section,
+        "quantity": formula.quantity,
+        "verdict": verdict,
+        "entries": [{"index": list(e.index), "notes": str(e.printed), "derived": str(_display(e.derived)),
+                     "max_abs_diff": _number(_reported_diff(e))} for e in wrong],
+        "explanation": " ".join(s for s in sentences if s),
+        "evidence": {
+            "symbolic_zero": (False if False in symbolic else True if symbolic and all(symbolic)
+                              else None),
+            "samples": len(next(iter(points.values()))),
+            "max_abs_diff": _number(max(c.max_abs() for _, c in compared)) if compared else None,
+        },
+    }
+    details = {
+        "notes_name": formula.notes_name,
+        "printed": None,
+        "shown": [(formula.claim.label, derived.applyfunc(_display))]
+                 + [(f"{part.name}, as it should be", reference.applyfunc(_display))
+                    for part, _, reference in parts],
+        "readings": [_reading_status(c) for _, c in compared],
     }
     return finding, details
 
@@ -717,8 +884,9 @@ def render_markdown(report: Mapping) -> str:
         f"# Audit of “{report['source']}”",
         "",
         "Generated by `slamjac generate` — do not edit. Every hand formula is compared, entry by "
-        "entry, with the quantity it claims to equal as derived by `derive/` (single focal length: "
-        f"fx = fy = f), numerically at {SAMPLES} random valid points and symbolically.",
+        "entry, with the quantity it claims to equal as derived by `derive/` (where the notes write a "
+        f"single focal length f: fx = fy = f), numerically at {SAMPLES} random valid points and "
+        "symbolically.",
         "",
         ", ".join(f"**{n}** {v}" for v, n in counts.items() if n) + ".",
         "",
@@ -735,11 +903,11 @@ def render_markdown(report: Mapping) -> str:
         names = extra.get("latex_names", {})
         out += ["", f"## {f['id']} — eq ({f['equation']}), §{f['section']}: {f['verdict']}", "",
                 f["explanation"], ""]
-        if "printed" in extra:
+        if extra.get("printed") is not None:
             out += [f"The notes' ${extra['notes_name']}$, as printed (products multiplied out):", "",
                     "$$", _latex(extra["printed"], names), "$$", ""]
-            for label, M in extra["shown"]:
-                out += [f"Derived, {label}:", "", "$$", _latex(M, names), "$$", ""]
+        for label, M in extra.get("shown", []):
+            out += [f"Derived, {label}:", "", "$$", _latex(M, names), "$$", ""]
         if f["entries"]:
             out += ["| entry | notes | derived | max abs diff |", "| --- | --- | --- | --- |"]
             for e in f["entries"]:

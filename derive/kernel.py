@@ -74,6 +74,8 @@ class KernelSpec:
                               # others extra values computed alongside (no Jacobians)
     jacobians: tuple[JacobianSpec, ...]
     preconditions: str = ""
+    output_docs: tuple[tuple[str, str], ...] = ()   # (output name, what it is) for docs;
+                                                   # default: "the residual" / "computed alongside"
     snake_name: str = ""      # Python name; default: snake_case of name
 
     @property

@@ -11,6 +11,8 @@ Every coefficient with a removable singularity at θ = 0 is a SeriesFunction of
 
 from __future__ import annotations
 
+import functools
+
 import sympy as sp
 
 from .series import series_function
@@ -198,3 +200,203 @@ def quat_to_rotation(q) -> sp.Matrix:
         [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
         [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
     ])
+
+
+# ======================================================================================
+# SE(3), tangent ξ = [ω; v] (rotation first, as the notes)
+# ======================================================================================
+# An element is a pair (R, t) of a 3×3 rotation and a 3-vector: the map x ↦ R·x + t,
+# the 4×4 matrix [R t; 0 1]. ξ^ = [[ω]× v; 0 0], Exp(ξ) = exp(ξ^), and with rotation
+# first the adjoint and the small adjoint are block lower-triangular:
+#
+#     Ad_T = [[R, 0], [[t]×R, R]],      ad_ξ = [[ω]×, 0], [[v]×, [ω]×]].
+#
+# The SE(3) Jacobians need no new closed form. J_l(ξ) = Σ ad_ξⁿ/(n+1)! = f(ad_ξ) is the
+# same power series f as the SO(3) J_l(ω) = f([ω]×), and for any power series f
+#
+#     f([[W, 0], [V, W]]) = [[f(W), 0], [Df(W)[V], f(W)]],
+#
+# because the lower-left block of [[W, 0], [V, W]]ⁿ is Σ_k W^k V W^(n−1−k), the derivative
+# of (W + εV)ⁿ at ε = 0. With W = [ω]×, V = [v]×, W + εV = [ω + εv]×, so the lower-left
+# block — the "Q(ρ, θ)" matrix of the literature, with ρ = v — is the directional
+# derivative of the SO(3) closed form along v: Q_l = d/dε J_l(ω + εv) at ε = 0. SymPy
+# takes that derivative exactly (through the SeriesFunction coefficients, see series.py),
+# so J_l, J_r and their inverses are exact and finite at ω = 0. The same identity gives
+# J_r (f(−ad)), J_l⁻¹, J_r⁻¹ (x/(eˣ − 1) and its reflection).
+
+def se3_tangent(xi):
+    """(ω, v) of a 6-vector ξ = [ω; v]."""
+    xi = sp.Matrix(xi)
+    if xi.shape != (6, 1):
+        raise ValueError(f"se3: expected a 6-vector, got shape {xi.shape}")
+    return xi[0:3, 0], xi[3:6, 0]
+
+
+def se3_hat(xi) -> sp.Matrix:
+    """ξ^ = [[ω]× v; 0 0] (4×4)."""
+    w, v = se3_tangent(xi)
+    return hat(w).row_join(v).col_join(sp.zeros(1, 4))
+
+
+def se3_matrix(R, t) -> sp.Matrix:
+    """The 4×4 homogeneous matrix [R t; 0 1]."""
+    return sp.Matrix(R).row_join(sp.Matrix(t)).col_join(sp.Matrix([[0, 0, 0, 1]]))
+
+
+def se3_compose(a, b):
+    """a·b for a = (R_a, t_a), b = (R_b, t_b): (R_a R_b, R_a t_b + t_a)."""
+    (Ra, ta), (Rb, tb) = a, b
+    return sp.Matrix(Ra) * sp.Matrix(Rb), sp.Matrix(Ra) * sp.Matrix(tb) + sp.Matrix(ta)
+
+
+def se3_inverse(a):
+    """(Rᵀ, −Rᵀt)."""
+    R, t = sp.Matrix(a[0]), sp.Matrix(a[1])
+    return R.T, -(R.T * t)
+
+
+def se3_exp(xi):
+    """Exp(ξ) = (Exp(ω), J_l(ω)·v), the closed form of exp(ξ^)."""
+    w, v = se3_tangent(xi)
+    return so3_exp(w), so3_left_jacobian(w) * v
+
+
+def se3_adjoint(R, t) -> sp.Matrix:
+    """Ad_T = [[R, 0], [[t]×R, R]]: T·Exp(ξ)·T⁻¹ = Exp(Ad_T·ξ) (the notes' eq 117)."""
+    R, t = sp.Matrix(R), sp.Matrix(t)
+    return R.row_join(sp.zeros(3, 3)).col_join((hat(t) * R).row_join(R))
+
+
+def se3_ad(xi) -> sp.Matrix:
+    """ad_ξ = [[ω]×, 0], [[v]×, [ω]×]]: ad_ξ·η = vee([ξ^, η^])."""
+    w, v = se3_tangent(xi)
+    W = hat(w)
+    return W.row_join(sp.zeros(3, 3)).col_join(hat(v).row_join(W))
+
+
+def directional_derivative(F, w, v) -> sp.Matrix:
+    """d/dε F(w + ε·v) at ε = 0, for a matrix function F of a 3-vector (exact, by SymPy)."""
+    eps = sp.Dummy("eps")
+    w, v = sp.Matrix(w), sp.Matrix(v)
+    M = sp.Matrix(F(w + eps * v)).diff(eps)
+    return M.xreplace({eps: 0}).applyfunc(lambda e: sp.sympify(e).doit())
+
+
+def _se3_block_function(so3_function, xi) -> sp.Matrix:
+    """f(ad_ξ) for the SO(3) matrix function f([ω]×) = so3_function(ω) (module comment)."""
+    return sp.Matrix(_se3_block_function_cached(so3_function, sp.ImmutableMatrix(xi)))
+
+
+@functools.lru_cache(maxsize=64)
+def _se3_block_function_cached(so3_function, xi) -> sp.ImmutableMatrix:
+    # Cached: kernels of a family ask for the same J_r⁻¹(e) in the same symbols.
+    w, v = se3_tangent(xi)
+    A = so3_function(w)
+    Q = directional_derivative(so3_function, w, v)
+    return sp.ImmutableMatrix(A.row_join(sp.zeros(3, 3)).col_join(Q.row_join(A)))
+
+
+def se3_left_jacobian(xi) -> sp.Matrix:
+    """J_l(ξ): Exp(ξ + δ) ≈ Exp(J_l(ξ)·δ)·Exp(ξ); [[J_l(ω), 0], [Q_l(ω, v), J_l(ω)]]."""
+    return _se3_block_function(so3_left_jacobian, xi)
+
+
+def se3_right_jacobian(xi) -> sp.Matrix:
+    """J_r(ξ) = J_l(−ξ): Exp(ξ + δ) ≈ Exp(ξ)·Exp(J_r(ξ)·δ)."""
+    return _se3_block_function(so3_right_jacobian, xi)
+
+
+def se3_left_jacobian_inverse(xi) -> sp.Matrix:
+    """J_l(ξ)⁻¹: Log(Exp(δ)·Exp(ξ)) ≈ ξ + J_l(ξ)⁻¹·δ. Singular only at |ω| = 2π."""
+    return _se3_block_function(so3_left_jacobian_inverse, xi)
+
+
+def se3_right_jacobian_inverse(xi) -> sp.Matrix:
+    """J_r(ξ)⁻¹: Log(Exp(ξ)·Exp(δ)) ≈ ξ + J_r(ξ)⁻¹·δ. Singular only at |ω| = 2π."""
+    return _se3_block_function(so3_right_jacobian_inverse, xi)
+
+
+def truncated_in_scale(F, xi, order: int) -> sp.Matrix:
+    """The Taylor polynomial of degree `order` of s ↦ F(s·ξ) at s = 0, evaluated at s = 1
+    (e.g. order 1 of J_r(ξ)⁻¹ is I + ½·ad_ξ): the approximations deployed in practice,
+    derived from the exact F rather than typed."""
+    s = sp.Dummy("s")
+    M = sp.Matrix(F(s * sp.Matrix(xi)))
+    out = sp.zeros(*M.shape)
+    term = M
+    for k in range(order + 1):
+        out += term.xreplace({s: 0}).applyfunc(lambda e: sp.sympify(e).doit()) / sp.factorial(k)
+        term = term.diff(s)
+    return out.applyfunc(sp.expand)
+
+
+def _no_let(name, value):
+    return sp.Matrix(value)
+
+
+def so3_log_stable(R, let=_no_let) -> sp.Matrix:
+    """Log(R) for |ω| ∈ [0, π), accurate on the whole range (so3_log loses digits near π).
+
+    With c = (tr R − 1)/2 = cos θ and a = vee(R − Rᵀ)/2 = sin θ·n:
+    * c ≥ 0 (θ ≤ π/2): ω = (θ/sin θ)·a, the coefficient a SeriesFunction of u = 1 − c
+      (θ/sin θ ≤ π/2 here, and acos is well conditioned);
+    * c < 0 (θ > π/2): a = sin θ·n is small near π, but B = (R + Rᵀ)/2 − c·I =
+      (1 − c)·n nᵀ, so B·a = (1 − c)(nᵀa)·n points along ±n with the sign of a and a
+      direction error of only ≈ ε·|a|/|a| = ε (B kills the error of a across n);
+      θ = atan2(|a|, c) has an absolute error ≈ ε. So ω = θ·(B·a)/|B·a|.
+    At θ = π exactly, a = 0: Log is not unique (±π·n) and this branch is 0/0 (NaN).
+    ``let(name, value)`` names the intermediate quantities (kernel.let inside a kernel).
+    """
+    R = sp.Matrix(R)
+    c = let("cos", sp.Matrix([(R[0, 0] + R[1, 1] + R[2, 2] - 1) / 2]))[0]
+    a = let("sin_axis", vee(R - R.T) / 2)
+    B = (R + R.T) / 2 - c * sp.eye(3)
+    Ba = let("axis_pi", B * a)
+    theta = let("angle", sp.Matrix([sp.atan2(sp.sqrt(a.dot(a)), c)]))[0]
+    near_pi = c < 0
+    scale = sp.Piecewise((theta / sp.sqrt(Ba.dot(Ba)), near_pi), (ThetaOverSinOfU(1 - c), True))
+    direction = [sp.Piecewise((Ba[k], near_pi), (a[k], True)) for k in range(3)]
+    return sp.Matrix([scale * d for d in direction])
+
+
+def se3_log(R, t, let=_no_let) -> sp.Matrix:
+    """Log(R, t) = [ω; J_l(ω)⁻¹·t] with ω = so3_log_stable(R), for |ω| < π (see there).
+
+    J_l(ω)⁻¹ = I − ½[ω]× + k(θ²)[ω]×², k = (1 − (θ/2)cot(θ/2))/θ², is finite up to
+    |ω| = 2π, so the translation part is as accurate as ω.
+    """
+    w = let("w", so3_log_stable(R, let))
+    t = sp.Matrix(t)
+    W = hat(w)
+    Wt = W * t
+    v = t - Wt / 2 + InverseJacobianCoeff(_theta_squared(w)) * (W * Wt)
+    return w.col_join(v)
+
+
+def se3_right_tangent(value, d_value) -> sp.Matrix:
+    """η with x(δ) ≈ x·Exp(η): vee(x⁻¹·dx) = [vee(Rᵀ dR); Rᵀ dt] for one tangent
+    direction (dR 3×3, dt 3-vector): the generic right-trivialisation of a derivative."""
+    (R, _), (dR, dt) = value, d_value
+    R = sp.Matrix(R)
+    return vee(R.T * sp.Matrix(dR)).col_join(R.T * sp.Matrix(dt))
+
+
+class LieGroup:
+    """What kernel.py's Lie-group rule needs to know about a group (see kernel.let_log)."""
+
+    def __init__(self, name, dim, identity, compose, inverse, adjoint, log,
+                 right_jacobian_inverse, right_tangent):
+        self.name, self.dim, self.identity = name, dim, identity
+        self.compose, self.inverse, self.adjoint = compose, inverse, adjoint
+        self.log, self.right_jacobian_inverse = log, right_jacobian_inverse
+        self.right_tangent = right_tangent
+
+    def __repr__(self):
+        return f"LieGroup({self.name})"
+
+
+SE3 = LieGroup(
+    name="se3", dim=6, identity=lambda: (sp.eye(3), sp.zeros(3, 1)),
+    compose=se3_compose, inverse=se3_inverse,
+    adjoint=lambda x: se3_adjoint(*x), log=lambda x, let=_no_let: se3_log(x[0], x[1], let),
+    right_jacobian_inverse=se3_right_jacobian_inverse, right_tangent=se3_right_tangent)

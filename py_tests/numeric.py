@@ -196,3 +196,164 @@ def expm(A) -> np.ndarray:
     for _ in range(s):
         out = out @ out
     return out
+
+
+# --- unit quaternions (Hamilton, [w, x, y, z]) and their retractions --------------------
+# Written again by hand (not from derive/lie.py): the Hamilton product, the exact
+# Exp(δθ) = [cos(θ/2), sin(θ/2)/θ·δθ], and R(q) from the product definition
+# q ⊗ [0; X] ⊗ q* applied to the basis vectors, so it is also exact for non-unit q
+# (where it is |q|²·R(q/|q|)).
+def quat_multiply(q, r) -> np.ndarray:
+    """Hamilton product q ⊗ r of [w, x, y, z] quaternions."""
+    w1, x1, y1, z1 = (float(c) for c in q)
+    w2, x2, y2, z2 = (float(c) for c in r)
+    return np.array([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
+                     w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+                     w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+                     w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2])
+
+
+def quat_conjugate(q) -> np.ndarray:
+    q = np.asarray(q, dtype=float)
+    return np.array([q[0], -q[1], -q[2], -q[3]])
+
+
+def quat_exp(d) -> np.ndarray:
+    """Unit quaternion of rotation vector δθ, [cos(θ/2), sin(θ/2)/θ·δθ], exact for every θ:
+    sin(θ/2)/θ is evaluated directly (no cancellation; → 1/2 at θ = 0)."""
+    d = np.asarray(d, dtype=float)
+    th = math.sqrt(float(d @ d))
+    s = 0.5 if th == 0.0 else math.sin(th / 2.0) / th
+    return np.concatenate([[math.cos(th / 2.0)], s * d])
+
+
+def quat_rotate(q, X) -> np.ndarray:
+    """Vector part of q ⊗ [0; X] ⊗ q* (|q|²·R(q/|q|)·X for a non-unit q)."""
+    return quat_multiply(quat_multiply(q, np.concatenate([[0.0], np.asarray(X, float)])),
+                         quat_conjugate(q))[1:]
+
+
+def quat_to_rotation(q) -> np.ndarray:
+    """The matrix of X ↦ q ⊗ X ⊗ q*, column by column (R(q) for a unit q)."""
+    return np.stack([quat_rotate(q, e) for e in np.eye(3)], axis=1)
+
+
+def _quat_left(xs, d):
+    (q,) = xs
+    return [quat_multiply(quat_exp(d), q)]         # q ← Exp(δθ) ⊗ q
+
+
+def _quat_right(xs, d):
+    (q,) = xs
+    return [quat_multiply(q, quat_exp(d))]         # q ← q ⊗ Exp(δθ)
+
+
+def _quat_vector_additive(xs, d):
+    (q,) = xs
+    q = np.asarray(q, dtype=float)
+    return [np.concatenate([q[:1], q[1:] + d])]    # [w, v] ← [w, v + δv]
+
+
+RETRACTIONS.update({"quat_left": _quat_left, "quat_right": _quat_right,
+                    "quat_vector_additive": _quat_vector_additive})
+
+
+# --- SE(3) (ξ = [ω; v], poses as (R, t)) ----------------------------------------------
+# Written again by hand: Exp through the matrix exponential of the 4×4 twist (no closed
+# form), Log through so3_log above and a linear solve of J_l(ω)·v = t (no J_l⁻¹ formula).
+def se3_compose(a, b):
+    (Ra, ta), (Rb, tb) = a, b
+    return Ra @ Rb, Ra @ tb + ta
+
+
+def se3_inverse(a):
+    R, t = a
+    return R.T, -(R.T @ t)
+
+
+def se3_hat(xi) -> np.ndarray:
+    xi = np.asarray(xi, dtype=float)
+    X = np.zeros((4, 4))
+    X[:3, :3] = hat(xi[:3])
+    X[:3, 3] = xi[3:]
+    return X
+
+
+def se3_exp(xi):
+    T = expm(se3_hat(xi))
+    return T[:3, :3], T[:3, 3]
+
+
+def se3_log(R, t) -> np.ndarray:
+    w = so3_log(R)
+    return np.concatenate([w, np.linalg.solve(so3_left_jacobian(w), np.asarray(t, dtype=float))])
+
+
+def se3_adjoint(R, t) -> np.ndarray:
+    """Ad_T for ξ = [ω; v]: [[R, 0], [[t]×R, R]]."""
+    A = np.zeros((6, 6))
+    A[:3, :3] = A[3:, 3:] = R
+    A[3:, :3] = hat(t) @ R
+    return A
+
+
+def se3_ad(xi) -> np.ndarray:
+    """ad_ξ for ξ = [ω; v]: [[ω]×, 0], [[v]×, [ω]×]]."""
+    xi = np.asarray(xi, dtype=float)
+    A = np.zeros((6, 6))
+    A[:3, :3] = A[3:, 3:] = hat(xi[:3])
+    A[3:, :3] = hat(xi[3:])
+    return A
+
+
+def so3_log_via_quaternion(R) -> np.ndarray:
+    """Rotation vector of R (|w| ≤ π) by another route than so3_log: the unit quaternion
+    from Shepperd's method (the largest of 1 + tr R, 1 + 2R_kk − tr R under the square
+    root, so no cancellation), then θ = 2·atan2(|q_v|, q_w). Accurate to a few ε on the
+    whole range, π included (where it returns one of the two equivalent ±π·n)."""
+    R = np.asarray(R, dtype=float)
+    tr = float(np.trace(R))
+    k = int(np.argmax([tr, R[0, 0], R[1, 1], R[2, 2]]))
+    if k == 0:
+        w = math.sqrt(1.0 + tr) / 2.0
+        q = np.array([w, (R[2, 1] - R[1, 2]) / (4 * w), (R[0, 2] - R[2, 0]) / (4 * w),
+                      (R[1, 0] - R[0, 1]) / (4 * w)])
+    else:
+        i = k - 1
+        j, m = (i + 1) % 3, (i + 2) % 3
+        qi = math.sqrt(max(1.0 + 2.0 * R[i, i] - tr, 0.0)) / 2.0
+        q = np.zeros(4)
+        q[1 + i] = qi
+        q[0] = (R[m, j] - R[j, m]) / (4 * qi)
+        q[1 + j] = (R[j, i] + R[i, j]) / (4 * qi)
+        q[1 + m] = (R[m, i] + R[i, m]) / (4 * qi)
+    if q[0] < 0:
+        q = -q
+    s = float(np.linalg.norm(q[1:]))
+    if s == 0.0:
+        return np.zeros(3)
+    th = 2.0 * math.atan2(s, q[0])
+    return th / s * q[1:]
+
+
+def se3_log_via_quaternion(R, t) -> np.ndarray:
+    w = so3_log_via_quaternion(R)
+    return np.concatenate([w, np.linalg.solve(so3_left_jacobian(w), np.asarray(t, dtype=float))])
+
+
+# --- 3D lines in orthonormal representation (U, W) ∈ SO(3) × SO(2) -------------------------
+# W = [[w1, −w2], [w2, w1]] is stored as its first column w; δ = [δθ; δφ] ∈ R⁴. Written
+# again by hand: U·Exp(δθ) with Rodrigues above, and W·R(δφ) as the 2×2 matrix product.
+def so2(phi) -> np.ndarray:
+    c, s = math.cos(phi), math.sin(phi)
+    return np.array([[c, -s], [s, c]])
+
+
+def _line_orthonormal(xs, d):
+    # U ← U·Exp(δθ), W ← W·R(δφ) (notes §6.3)
+    U, w = (np.asarray(x, dtype=float) for x in xs)
+    W = np.array([[w[0], -w[1]], [w[1], w[0]]])
+    return [U @ so3_exp(d[:3]), (W @ so2(d[3]))[:, 0]]
+
+
+RETRACTIONS.update({"line_orthonormal": _line_orthonormal})

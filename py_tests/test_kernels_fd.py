@@ -5,7 +5,10 @@ family's sampler (py_tests/families/<family>.py), and every Jacobian output is c
 central difference of the residual, perturbing the inputs it is taken w.r.t. exactly
 as its "retraction" says (py_tests/numeric.py implements the retractions again,
 independently of derive/). A new family needs one module there (sampler, reference residual, scale); a new retraction needs one function in numeric.RETRACTIONS — the tests below
-fail, naming what is missing, until they exist.
+fail, naming what is missing, until they exist. Optional family hooks (absent: no effect):
+resample(meta, inputs, moved) for inputs derived from others (an image sampled at the
+warped pixel), keep_in_front(meta, inputs) for the special-points test, and
+jacobian_scale(meta, inputs, name) for the float32 test (see py_tests/families/photometric.py).
 """
 
 from __future__ import annotations
@@ -206,7 +209,8 @@ def test_residual_matches_reference(case):
     # Same formula, different order of operations: round-off ≲ ε·S (measured worst
     # 0.65·ε·S, S = residual_scale); tolerance 8·ε·S.
     scale = residual_scale(meta, inputs)
-    assert np.all(np.abs(e - ref) <= 8 * N.EPS * scale[:, None])
+    scale = scale.reshape(-1, *[1] * (e.ndim - 1))        # a vector or a matrix (U) output
+    assert np.all(np.abs(e - ref) <= 8 * N.EPS * scale)
 
 
 def test_jacobians_against_finite_differences_on_the_manifold(case):
@@ -309,20 +313,23 @@ def test_broadcasting(case):
             for b, o in zip(got, one):
                 np.testing.assert_allclose(b[s], o, rtol=1e-12, atol=1e-12 * np.abs(o).max())
     # 2. a grid: the first input over axis 0, every other input over axis 1 → (4, 6)
+    #    ((4, 1) for a kernel of one input, which has no other)
     first = meta["inputs"][0]["name"]
+    cols = 6 if len(meta["inputs"]) > 1 else 1
     grid = {k: (v[:4, None] if k == first else v[None, 4:10]) for k, v in sub.items()}
     got = call(fn, meta, grid)
     for out, spec in zip(got, meta["outputs"]):
-        assert out.shape == (4, 6, *spec["shape"])
+        assert out.shape == (4, cols, *spec["shape"])
     for a in range(4):
-        for b in range(6):
+        for b in range(cols):
             one = call(fn, meta, {k: (v[a, 0] if k == first else v[0, b]) for k, v in grid.items()})
             for g, o in zip(got, one):
                 np.testing.assert_allclose(g[a, b], o, rtol=1e-12, atol=1e-12 * np.abs(o).max())
-    # 3. incompatible batch shapes are refused
-    bad = {k: (v[:3] if k == first else v[:5]) for k, v in sub.items()}
-    with pytest.raises(ValueError):
-        call(fn, meta, bad)
+    # 3. incompatible batch shapes are refused (a kernel of one input has none)
+    if len(meta["inputs"]) > 1:
+        bad = {k: (v[:3] if k == first else v[:5]) for k, v in sub.items()}
+        with pytest.raises(ValueError):
+            call(fn, meta, bad)
 
 
 def test_unrequested_jacobians_are_none(case):
@@ -386,7 +393,7 @@ def test_special_points_are_finite_and_accurate(case):
     sub = {k: v[:8].copy() for k, v in inputs.items()}
     w = np.array([[0, 0, 0], [1e-8, 0, 0], [0, 1e-8, -1e-8], [1e-300, 0, 0],
                   [1.0, 0, 0], [0, 0, np.nextafter(1.0, 0)], [3.0, 0, 0], [0, 0, -3.1]], dtype=float)
-    if "w" in sub:
+    if "w" in sub and sub["w"].shape[-1] == 3:     # a rotation vector (the line family's w is W ∈ SO(2))
         sub["w"] = w
     if "R" in sub:
         sub["R"] = np.stack([N.so3_exp(v) for v in w])

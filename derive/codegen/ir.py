@@ -188,10 +188,10 @@ def build(derived: DerivedKernel) -> KernelIR:
         pos += M.rows * M.cols
         if name == spec.residual_name:
             out_list.append(Output(name, (M.rows, M.cols), entries, True, role="residual",
-                                   doc="residual"))
+                                   doc=dict(spec.output_docs).get(name, "the residual")))
         elif name in derived.values:
             out_list.append(Output(name, (M.rows, M.cols), entries, False, role="value",
-                                   doc="computed alongside the residual"))
+                                   doc=dict(spec.output_docs).get(name, "computed alongside the residual")))
         else:
             js = jac_specs[name]
             out_list.append(Output(name, (M.rows, M.cols), entries, False, wrt=js.wrt,

@@ -38,8 +38,8 @@ _L = Input("L", "vector", (6,), "Plücker line [m; d] (moment, direction), m ⊥
 
 _DEGENERATE = (
     "A line through the camera centre projects to l with l1² + l2² = 0: the residual and "
-    "its Jacobians are then not finite (inf or NaN), as they are for d = 0 or m = 0 in the "
-    "conversions; check l1² + l2² > 0 before use."
+    "its Jacobians are then not finite (inf or NaN); so does a line in the camera's principal "
+    "plane Z_c = 0 that misses the centre (e = ±inf). Check l1² + l2² > 0 before use."
 )
 
 
@@ -123,6 +123,7 @@ ORTHONORMAL_TO_PLUCKER_KERNEL = KernelSpec(
     conventions="J_line = ∂L/∂[δθ; δφ] for U ← U·Exp(δθ), W ← W·R(δφ) (eq 135).",
     section="6.3", equations=("133", "134", "135"),
     inputs=(_U, _W), residual=_orthonormal_to_plucker, residual_name="L",
+    output_docs=(("L", "the Plücker line [m; d]"),),
     jacobians=(JacobianSpec("J_line", ("U", "w"), LINE_ORTHONORMAL, "∂L/∂[δθ; δφ]"),),
     preconditions="U a proper rotation, w a unit 2-vector; the result satisfies mᵀd = 0 and "
                   "|L| = 1. Any input gives a finite result.",
@@ -138,9 +139,11 @@ PLUCKER_TO_ORTHONORMAL_KERNEL = KernelSpec(
     ),
     section="6.3", equations=("133", "134"),
     inputs=(_L,), residual=_plucker_to_orthonormal, residual_name="U",
+    output_docs=(("U", "U = [m/|m|, d/|d|, m×d/|m×d|]"), ("w", "w = [|m|, |d|]/√(|m|² + |d|²)")),
     jacobians=(),
     preconditions="m ⊥ d (Klein constraint; not enforced: U is orthonormal only if it holds), "
-                  "m ≠ 0 and d ≠ 0 (a line through the origin, m = 0, or d = 0 gives NaN).",
+                  "m ≠ 0 and d ≠ 0: a line through the origin (m = 0) or d = 0 gives NaN in U; w stays "
+                  "finite unless L = 0.",
 )
 
 
@@ -154,6 +157,7 @@ def _transform_kernel(name, snake, retraction, side_text):
         ),
         section="6.1", equations=("128",),
         inputs=(_L, _R, _T), residual=_plucker_transform, residual_name="L_c",
+        output_docs=(("L_c", "the line in the camera frame"),),
         jacobians=(JacobianSpec("J_L", ("L",), euclidean(6), "∂L_c/∂L_w"),
                    JacobianSpec("J_pose", ("R", "t"), retraction, "∂L_c/∂δξ")),
         preconditions="R a proper rotation. Any input gives a finite result.",

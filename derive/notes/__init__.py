@@ -67,6 +67,20 @@ class Factor:
 
 
 @dataclass(frozen=True)
+class Part:
+    """A block or factor of a printed expression that cannot be formed as a whole.
+
+    When ``HandFormula.notes`` raises sympy's ShapeError (eq 128's blocks do not fit,
+    eq 148's factors do not multiply), the audit checks each part on its own: its shape
+    against the derived part's, and, where they agree, its entries.
+    """
+
+    name: str                      # which block or factor, as a reader finds it
+    printed: MatrixBuilder         # that part, as printed, in the notes' symbols
+    reference: MatrixBuilder       # the derived part (the block or factor it should be)
+
+
+@dataclass(frozen=True)
 class Interpretation:
     """A printed symbol the notes never define, and how the audit reads it."""
 
@@ -87,6 +101,7 @@ class HandFormula:
     stated_shape: tuple[int, int] | None = None   # the printed "∈ R^{m×n}", if any
     alternatives: tuple[Reading, ...] = ()
     factors: tuple[Factor, ...] = ()
+    parts: tuple[Part, ...] = ()   # only for a printed expression that cannot be formed
     steps: tuple[Step, ...] = ()
     interpretations: tuple[Interpretation, ...] = ()
     bindings: Bindings = field(default_factory=dict)
@@ -150,6 +165,6 @@ def all_formulas() -> tuple[HandFormula, ...]:
 
 
 __all__ = [
-    "Reading", "Step", "Factor", "Interpretation", "HandFormula",
+    "Reading", "Step", "Factor", "Part", "Interpretation", "HandFormula",
     "NotesContext", "families", "all_formulas", "lambdify_closed_form",
 ]

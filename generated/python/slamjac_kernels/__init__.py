@@ -2,6 +2,8 @@
 
 from . import reprojection
 from . import photometric
+from . import relative_pose
+from . import line
 from . import quaternion
 
-__all__ = ["reprojection", "photometric", "quaternion"]
+__all__ = ["reprojection", "photometric", "relative_pose", "line", "quaternion"]

@@ -41,7 +41,7 @@ def quaternion_rotate_point(q, X, *, with_J_q=True, with_J_v=True, with_J_theta_
         with_J_X: compute J_X (False: None is returned in its place).
 
     Returns (X_rot, J_q, J_v, J_theta_left, J_theta_right, J_X):
-        X_rot (..., 3): the residual.
+        X_rot (..., 3): the rotated point X' = q ⊗ X ⊗ q*.
         J_q (..., 3, 4): d X_rot/d delta for x ← x + δ.
         J_v (..., 3, 3): d X_rot/d delta for [w, v] ← [w, v + δv] (raw vector part, w fixed; not a rotation update).
         J_theta_left (..., 3, 3): d X_rot/d delta for q ← Exp(δθ) ⊗ q (global).
@@ -89,7 +89,7 @@ def quaternion_rotate_point(q, X, *, with_J_q=True, with_J_v=True, with_J_theta_
     tmp19 = tmp4*q_3
     tmp20 = tmp18 + tmp19
     tmp21 = tmp16 + tmp20 - tmp17
-    # X_rot: residual
+    # X_rot: the rotated point X' = q ⊗ X ⊗ q*
     X_rot = np.empty(batch + (3,), dtype=dtype)
     X_rot[..., 0] = tmp9
     X_rot[..., 1] = tmp15

@@ -14,7 +14,7 @@
 //   rho (scalar, ): inverse depth ρ = 1/Z of the point in the host camera; perturbation: euclidean (J_rho)
 //   intrinsics (intrinsics, 4): pinhole intrinsics [fx, fy, cx, cy], shared by both cameras; perturbation: euclidean (J_intrinsics)
 // Outputs:
-//   returns p2 (2): the residual
+//   returns p2 (2): the target pixel [u2, v2]
 //   J_pose (2×6): d p2 / d delta, delta ∈ R^6, perturbing R, t by se3_left: T ← Exp(δξ)·T, δξ = [δω; δv], T = [R t; 0 1] (notes eq 77); nullptr: not computed
 //   J_rho (2×1): d p2 / d delta, delta ∈ R^1, perturbing rho by euclidean: x ← x + δ; nullptr: not computed
 //   J_intrinsics (2×4): d p2 / d delta, delta ∈ R^4, perturbing intrinsics by euclidean: x ← x + δ; nullptr: not computed
@@ -56,7 +56,7 @@ Eigen::Matrix<Scalar, 2, 1> HostToTargetWarp(
   const Scalar X_s1 = R(1, 2) + R(1, 0)*ray0 + R(1, 1)*ray1 + rho*t(1);
   const Scalar tmp4 = inv_X_s2*intrinsics(1);
   const Scalar tmp5 = X_s1*tmp4;
-  // p2: residual
+  // p2: the target pixel [u2, v2]
   p2(0) = tmp3 + intrinsics(2);
   p2(1) = tmp5 + intrinsics(3);
   if (J_pose != nullptr || J_intrinsics != nullptr) {

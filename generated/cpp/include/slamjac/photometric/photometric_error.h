@@ -50,7 +50,7 @@ Eigen::Matrix<Scalar, 1, 1> PhotometricError(
     Eigen::Matrix<Scalar, 1, 4>* J_intrinsics = nullptr)
 {
   Eigen::Matrix<Scalar, 1, 1> e;
-  // e: residual
+  // e: the residual
   e(0) = I1 - I2;
   if (J_pose != nullptr || J_rho != nullptr || J_intrinsics != nullptr) {
     const Scalar invintrinsics0 = Scalar(1)/intrinsics(0);

@@ -11,7 +11,7 @@
 //   q (quaternion, 4): unit quaternion [w, x, y, z] (C++: Eigen::Quaternion); perturbation: euclidean (J_q), quat_left (J_theta_left), quat_right (J_theta_right), quat_vector_additive (J_v)
 //   X (vector, 3): the point X; perturbation: euclidean (J_X)
 // Outputs:
-//   returns X_rot (3): the residual
+//   returns X_rot (3): the rotated point X' = q ⊗ X ⊗ q*
 //   J_q (3×4): d X_rot / d delta, delta ∈ R^4, perturbing q by euclidean: x ← x + δ; nullptr: not computed
 //   J_v (3×3): d X_rot / d delta, delta ∈ R^3, perturbing q by quat_vector_additive: [w, v] ← [w, v + δv] (raw vector part, w fixed; not a rotation update); nullptr: not computed
 //   J_theta_left (3×3): d X_rot / d delta, delta ∈ R^3, perturbing q by quat_left: q ← Exp(δθ) ⊗ q (global); nullptr: not computed
@@ -61,7 +61,7 @@ Eigen::Matrix<Scalar, 3, 1> QuaternionRotatePoint(
   const Scalar tmp19 = tmp4*q.z();
   const Scalar tmp20 = tmp18 + tmp19;
   const Scalar tmp21 = tmp16 + tmp20 - tmp17;
-  // X_rot: residual
+  // X_rot: the rotated point X' = q ⊗ X ⊗ q*
   X_rot(0) = tmp9;
   X_rot(1) = tmp15;
   X_rot(2) = tmp21;

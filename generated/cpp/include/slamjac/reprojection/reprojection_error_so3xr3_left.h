@@ -47,7 +47,7 @@ Eigen::Matrix<Scalar, 2, 1> ReprojectionErrorSo3xR3Left(
   const Scalar X_rot1 = R(1, 0)*X(0) + R(1, 1)*X(1) + R(1, 2)*X(2);
   const Scalar X_cam1 = X_rot1 + t(1);
   const Scalar tmp1 = inv_X_cam2*intrinsics(1);
-  // e: residual
+  // e: the residual
   e(0) = p(0) - intrinsics(2) - X_cam0*tmp0;
   e(1) = p(1) - intrinsics(3) - X_cam1*tmp1;
   if (J_pose != nullptr) {

@@ -1,0 +1,322 @@
+// Relative pose kernels (generated/cpp/include/slamjac/relative_pose/) against central
+// finite differences under the perturbation each header documents, against an
+// independent residual, and for consistency across requested-Jacobian subsets
+// (kernel_harness.h); then, on purpose, at the angles where Log is delicate: exactly 0,
+// 1e-9, 1e-5 rad, and π − 1e-3 … π − 1e-6, in double and float, against a long double
+// reference.
+//
+// Independent references: SE(3) Exp is the matrix exponential of the twist
+// (manifold_fd.h); Log's rotation is Eigen::AngleAxis of the matrix (Eigen's quaternion
+// route, accurate up to π) and its translation solves J_l(ω)·v = t with J_l's columns read
+// from that matrix exponential (Exp([ω; e_k]) has translation J_l(ω)·e_k) — no closed form.
+#include <array>
+#include <cmath>
+#include <cstddef>
+#include <cstdio>
+#include <tuple>
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <Eigen/LU>
+#include <gtest/gtest.h>
+
+#include "slamjac/slamjac.h"
+
+#include "kernel_harness.h"
+#include "manifold_fd.h"
+
+namespace slamjac_test {
+namespace relative_pose {
+
+template <typename S>
+using Mat6 = Eigen::Matrix<S, 6, 6>;
+
+// --- independent SE(3) Log -----------------------------------------------------------
+template <typename S>
+Mat3<S> LeftJacobianFromExpm(const Vec3<S>& w) {
+  Mat3<S> J;
+  for (int k = 0; k < 3; ++k) {
+    Vec6<S> xi = Vec6<S>::Zero();
+    xi.template head<3>() = w;
+    xi(3 + k) = S(1);
+    J.col(k) = Se3Exp<S>(xi).t;
+  }
+  return J;
+}
+
+template <typename S>
+Vec6<S> ReferenceLog(const Pose<S>& T) {
+  const Eigen::AngleAxis<S> aa(T.R);
+  const Vec3<S> w = aa.angle() * aa.axis();
+  Vec6<S> xi;
+  xi << w, LeftJacobianFromExpm<S>(w).lu().solve(T.t);
+  return xi;
+}
+
+// ad_ξ = [[ω]×, 0], [[v]×, [ω]×]] and Ad_T = [[R, 0], [[t]×R, R]] for ξ = [ω; v].
+template <typename S>
+Mat6<S> SmallAdjoint(const Vec6<S>& xi) {
+  Mat6<S> A = Mat6<S>::Zero();
+  A.template topLeftCorner<3, 3>() = A.template bottomRightCorner<3, 3>() = Hat<S>(xi.template head<3>());
+  A.template bottomLeftCorner<3, 3>() = Hat<S>(xi.template tail<3>());
+  return A;
+}
+template <typename S>
+Mat6<S> Adjoint(const Pose<S>& T) {
+  Mat6<S> A = Mat6<S>::Zero();
+  A.template topLeftCorner<3, 3>() = A.template bottomRightCorner<3, 3>() = T.R;
+  A.template bottomLeftCorner<3, 3>() = Hat<S>(T.t) * T.R;
+  return A;
+}
+// J_r(ξ) = ∫₀¹ exp(−s·ad_ξ) ds: the top-right block of exp([[−ad_ξ, I], [0, 0]]).
+template <typename S>
+Mat6<S> RightJacobianFromExpm(const Vec6<S>& xi) {
+  Eigen::Matrix<S, 12, 12> M = Eigen::Matrix<S, 12, 12>::Zero();
+  M.template topLeftCorner<6, 6>() = -SmallAdjoint<S>(xi);
+  M.template topRightCorner<6, 6>() = Mat6<S>::Identity();
+  return Expm<S, 12>(M).template topRightCorner<6, 6>();
+}
+
+template <typename S>
+Pose<S> Inverse(const Pose<S>& T) {
+  return {T.R.transpose(), -(T.R.transpose() * T.t)};
+}
+
+// Relative error angles, stratified by sample index: exactly 0, 1e-9, 1e-5, around the
+// series switches (θ ≈ 0.45 for Log's θ/sin θ, θ = 1 for J_r⁻¹), large, up to π − 1e-3
+// (the FD step 1e-5 must not carry the angle across π, where Log jumps).
+constexpr std::array<double, 10> kErrorAngles = {0.0, 1e-9, 1e-5, 1e-3, 0.447, 0.448,
+                                                 1.0, 2.0, 3.0, kPi - 1e-3};
+
+Pose<double> RandomPose(Sampler& s, int i) {
+  return {So3Exp<double>(s.StratifiedRotationVector(i)), s.UniformVector<3>(-3.0, 3.0)};
+}
+
+Vec6<double> RandomError(Sampler& s, int i) {
+  const double angle = (i % 2 == 0) ? kErrorAngles[(i / 2) % kErrorAngles.size()]
+                                    : s.Uniform(0.0, kPi - 1e-3);
+  Vec6<double> e;
+  e << s.RotationVector(angle), s.UniformVector<3>(-2.0, 2.0);
+  return e;
+}
+
+enum : std::size_t { kRi = 0, kTi = 1, kRj = 2, kTj = 3, kRz = 4, kTz = 5 };
+template <typename S>
+using PoseInputs = std::tuple<Mat3<S>, Vec3<S>, Mat3<S>, Vec3<S>, Mat3<S>, Vec3<S>>;
+template <typename S>
+using PoseJacobians = std::tuple<Mat6<S>, Mat6<S>>;
+
+// Which relative pose: E = z⁻¹·x_i⁻¹·x_j (eqs 97, 114) or g2o's E = x_j⁻¹·z·x_i (§5.2).
+enum class Form { kNotes, kG2o };
+
+template <Form F>
+Pose<double> Relative(const PoseInputs<double>& x) {
+  const Pose<double> xi{std::get<kRi>(x), std::get<kTi>(x)};
+  const Pose<double> xj{std::get<kRj>(x), std::get<kTj>(x)};
+  const Pose<double> z{std::get<kRz>(x), std::get<kTz>(x)};
+  if constexpr (F == Form::kNotes) return Inverse(z) * (Inverse(xi) * xj);
+  return Inverse(xj) * (z * xi);
+}
+
+// Inputs with E = Exp(e) for a chosen e: z = x_i⁻¹·x_j·Exp(e)⁻¹ (or x_j·Exp(e)·x_i⁻¹).
+template <Form F>
+PoseInputs<double> InputsFor(const Pose<double>& xi, const Pose<double>& xj, const Vec6<double>& e) {
+  const Pose<double> E = Se3Exp<double>(e);
+  const Pose<double> z = (F == Form::kNotes) ? Inverse(xi) * xj * Inverse(E) : xj * E * Inverse(xi);
+  return {xi.R, xi.t, xj.R, xj.t, z.R, z.t};
+}
+
+// x ⊞ δ for Jacobian I (0: x_i, 1: x_j), left (Exp(δ)·x) or right (x·Exp(δ)).
+template <bool kLeft, std::size_t I, typename D>
+PoseInputs<double> RetractPose(PoseInputs<double> x, const D& d) {
+  constexpr std::size_t r = I == 0 ? kRi : kRj;
+  constexpr std::size_t t = I == 0 ? kTi : kTj;
+  const Pose<double> T{std::get<r>(x), std::get<t>(x)};
+  const Pose<double> moved = kLeft ? Se3RetractLeft<double>(T, Vec6<double>(d))
+                                   : Se3RetractRight<double>(T, Vec6<double>(d));
+  std::get<r>(x) = moved.R;
+  std::get<t>(x) = moved.t;
+  return x;
+}
+
+double TranslationScale(const PoseInputs<double>& x) {
+  return kPi + std::get<kTi>(x).norm() + std::get<kTj>(x).norm() + std::get<kTz>(x).norm();
+}
+
+#define SLAMJAC_POSE_KERNEL(Desc, Kernel, kLeftRetraction, FormValue, ZeroError)               \
+  struct Desc {                                                                              \
+    static constexpr const char* kName = #Desc;                                              \
+    static constexpr std::array<const char*, 2> kJacobianNames = {"J_i", "J_j"};             \
+    static constexpr std::array<const char*, 6> kInputNames = {"R_i", "t_i", "R_j",          \
+                                                               "t_j", "R_ij", "t_ij"};       \
+    template <typename S>                                                                    \
+    using Inputs = PoseInputs<S>;                                                            \
+    template <typename S>                                                                    \
+    using Jacobians = PoseJacobians<S>;                                                      \
+    template <typename S, typename... P>                                                     \
+    static Vec6<S> Call(const Inputs<S>& x, P... jacobians) {                                \
+      return std::apply(                                                                     \
+          [&](const auto&... a) { return slamjac::Kernel<S>(a..., jacobians...); }, x);      \
+    }                                                                                        \
+    template <std::size_t I, typename D>                                                     \
+    static Inputs<double> Retract(Inputs<double> x, const D& d) {                            \
+      return RetractPose<kLeftRetraction, I>(x, d);                                          \
+    }                                                                                        \
+    static Inputs<double> Sample(Sampler& s, int i) {                                        \
+      const Pose<double> xi = RandomPose(s, i), xj = RandomPose(s, i + 3);                   \
+      Vec6<double> e = RandomError(s, i);                                                    \
+      if (ZeroError) e.setZero();                                                            \
+      return InputsFor<FormValue>(xi, xj, e);                                                \
+    }                                                                                        \
+    static Vec6<double> ReferenceResidual(const Inputs<double>& x) {                         \
+      return ReferenceLog<double>(Relative<FormValue>(x));                                   \
+    }                                                                                        \
+    static double ResidualScale(const Inputs<double>& x) { return TranslationScale(x); }     \
+  }
+
+SLAMJAC_POSE_KERNEL(Se3Left, RelativePoseErrorSe3Left, true, Form::kNotes, false);
+SLAMJAC_POSE_KERNEL(Se3Right, RelativePoseErrorSe3Right, false, Form::kNotes, false);
+SLAMJAC_POSE_KERNEL(G2o, RelativePoseErrorG2o, true, Form::kG2o, false);
+// The approximate kernels equal the exact Jacobians only at e = 0: the generic FD check
+// runs there (their growth with |e| is tested below).
+SLAMJAC_POSE_KERNEL(Approx1, RelativePoseErrorSe3LeftApproximate1, true, Form::kNotes, true);
+SLAMJAC_POSE_KERNEL(Approx0, RelativePoseErrorSe3LeftApproximate0, true, Form::kNotes, true);
+
+// Se3Log: ξ = Log(R, t); J_right for T ← T·Exp(δ), J_left for T ← Exp(δ)·T.
+struct Log {
+  static constexpr const char* kName = "Se3Log";
+  static constexpr std::array<const char*, 2> kJacobianNames = {"J_right", "J_left"};
+  static constexpr std::array<const char*, 2> kInputNames = {"R", "t"};
+  template <typename S>
+  using Inputs = std::tuple<Mat3<S>, Vec3<S>>;
+  template <typename S>
+  using Jacobians = std::tuple<Mat6<S>, Mat6<S>>;
+  template <typename S, typename... P>
+  static Vec6<S> Call(const Inputs<S>& x, P... jacobians) {
+    return slamjac::Se3Log<S>(std::get<0>(x), std::get<1>(x), jacobians...);
+  }
+  template <std::size_t I, typename D>
+  static Inputs<double> Retract(Inputs<double> x, const D& d) {
+    const Pose<double> T{std::get<0>(x), std::get<1>(x)};
+    const Pose<double> moved =
+        I == 0 ? Se3RetractRight<double>(T, Vec6<double>(d)) : Se3RetractLeft<double>(T, Vec6<double>(d));
+    return {moved.R, moved.t};
+  }
+  static Inputs<double> Sample(Sampler& s, int i) {
+    const Pose<double> T = Se3Exp<double>(RandomError(s, i));
+    return {T.R, T.t};
+  }
+  static Vec6<double> ReferenceResidual(const Inputs<double>& x) {
+    return ReferenceLog<double>({std::get<0>(x), std::get<1>(x)});
+  }
+  static double ResidualScale(const Inputs<double>& x) { return kPi + std::get<1>(x).norm(); }
+};
+
+}  // namespace relative_pose
+}  // namespace slamjac_test
+
+namespace rpe = slamjac_test::relative_pose;
+SLAMJAC_KERNEL_CASE(Se3Left_double, rpe::Se3Left, double);
+SLAMJAC_KERNEL_CASE(Se3Left_float, rpe::Se3Left, float);
+SLAMJAC_KERNEL_CASE(Se3Right_double, rpe::Se3Right, double);
+SLAMJAC_KERNEL_CASE(Se3Right_float, rpe::Se3Right, float);
+SLAMJAC_KERNEL_CASE(G2o_double, rpe::G2o, double);
+SLAMJAC_KERNEL_CASE(G2o_float, rpe::G2o, float);
+SLAMJAC_KERNEL_CASE(Approx1_double, rpe::Approx1, double);
+SLAMJAC_KERNEL_CASE(Approx1_float, rpe::Approx1, float);
+SLAMJAC_KERNEL_CASE(Approx0_double, rpe::Approx0, double);
+SLAMJAC_KERNEL_CASE(Approx0_float, rpe::Approx0, float);
+SLAMJAC_KERNEL_CASE(Se3Log_double, rpe::Log, double);
+SLAMJAC_KERNEL_CASE(Se3Log_float, rpe::Log, float);
+
+using RelativePoseCases =
+    ::testing::Types<Se3Left_double, Se3Left_float, Se3Right_double, Se3Right_float, G2o_double,
+                     G2o_float, Approx1_double, Approx1_float, Approx0_double, Approx0_float,
+                     Se3Log_double, Se3Log_float>;
+SLAMJAC_KERNEL_TYPED_TESTS(RelativePose, RelativePoseCases);
+
+// ---------------------------------------------------------------------------------------
+// The delicate angles, on purpose: relative rotation exactly 0, 1e-9, 1e-5, and up to
+// π − 1e-6 (kernel RelativePoseErrorSe3Right). References in long double (ε ≈ 1e-19),
+// at the exact inputs the kernel sees: ReferenceLog for the residual, J_r⁻¹ from a matrix
+// exponential for the Jacobians (below). Errors are relative to max(1, max|reference|).
+// (The finite-difference check at π − 1e-6, with a step that cannot cross π, is in
+// py_tests/test_se3.py.)
+// ---------------------------------------------------------------------------------------
+namespace slamjac_test {
+namespace relative_pose {
+
+using LD = long double;
+constexpr std::array<double, 8> kDelicate = {0.0, 1e-9, 1e-5, 0.5, 2.0, kPi - 1e-3,
+                                             kPi - 1e-5, kPi - 1e-6};
+
+template <typename S>
+struct Delicate;
+// Measured worst over the eight angles × 25 poses (the [ accuracy ] lines): double
+// residual 1.7e-15, Jacobians 1.9e-15; float residual 5e-7, Jacobians 4.9e-7 (a few
+// float ulps). Tolerances: 6× / 50× (double), 10× / 20× (float) above those.
+template <>
+struct Delicate<double> {
+  static constexpr double kResidual = 1e-14, kJacobian = 1e-13;
+};
+template <>
+struct Delicate<float> {
+  static constexpr double kResidual = 5e-6, kJacobian = 1e-5;
+};
+
+template <typename S>
+void CheckDelicateAngles() {
+  Sampler sampler(7u);
+  double worst_r = 0, worst_j = 0;
+  for (const double angle : kDelicate) {
+    double angle_r = 0, angle_j = 0;
+    for (int rep = 0; rep < 25; ++rep) {
+      const Pose<double> xi = RandomPose(sampler, rep), xj = RandomPose(sampler, rep + 1);
+      Vec6<double> e;
+      e << sampler.RotationVector(angle), sampler.UniformVector<3>(-2.0, 2.0);
+      const auto x_d = InputsFor<Form::kNotes>(xi, xj, e);
+      const auto x_s = CastTuple<S>(x_d);
+      const auto x_ld = CastTuple<LD>(x_s);      // the exact inputs S sees
+      Mat6<S> Ji, Jj;
+      const Vec6<S> r = Se3Right::Call<S>(x_s, &Ji, &Jj);
+      // residual vs the long double reference Log
+      const Pose<LD> Ti{std::get<kRi>(x_ld), std::get<kTi>(x_ld)};
+      const Pose<LD> Tj{std::get<kRj>(x_ld), std::get<kTj>(x_ld)};
+      const Pose<LD> Tz{std::get<kRz>(x_ld), std::get<kTz>(x_ld)};
+      const Vec6<LD> r_ref = ReferenceLog<LD>(Inverse(Tz) * (Inverse(Ti) * Tj));
+      ASSERT_TRUE(r.allFinite()) << "angle " << angle;
+      const double err_r = double((r.template cast<LD>() - r_ref).cwiseAbs().maxCoeff() /
+                                  std::max<LD>(1, r_ref.cwiseAbs().maxCoeff()));
+      angle_r = std::max(angle_r, err_r);
+      // Jacobians vs the exact ones in long double, formula-free: for x ← x·Exp(δ),
+      // J_j = J_r(e)⁻¹ and J_i = −J_r(e)⁻¹·Ad_{x_j⁻¹x_i} (the identities of kernel.py's
+      // Lie-group rule, checked against FD by the typed tests above), with
+      // J_r(e) = ∫₀¹ exp(−s·ad_e) ds read from the matrix exponential of [[−ad_e, I], [0, 0]].
+      const Mat6<LD> Jr_inv = RightJacobianFromExpm<LD>(r_ref).inverse();
+      const Pose<LD> Tji = Inverse(Tj) * Ti;
+      const Mat6<LD> ref_i = -Jr_inv * Adjoint<LD>(Tji);
+      for (int which = 0; which < 2; ++which) {
+        const Mat6<S>& J = which == 0 ? Ji : Jj;
+        const Mat6<LD>& ref = which == 0 ? ref_i : Jr_inv;
+        ASSERT_TRUE(J.allFinite()) << "angle " << angle;
+        const double err_j = double((J.template cast<LD>() - ref).cwiseAbs().maxCoeff() /
+                                    std::max<LD>(1, ref.cwiseAbs().maxCoeff()));
+        angle_j = std::max(angle_j, err_j);
+      }
+    }
+    std::printf("[ accuracy ] %s relative angle %.17g: residual %.2g, Jacobians %.2g\n",
+                Precision<S>::kName, angle, angle_r, angle_j);
+    EXPECT_LE(angle_r, Delicate<S>::kResidual) << "angle " << angle;
+    EXPECT_LE(angle_j, Delicate<S>::kJacobian) << "angle " << angle;
+    worst_r = std::max(worst_r, angle_r);
+    worst_j = std::max(worst_j, angle_j);
+  }
+  std::printf("[ accuracy ] %s worst: residual %.2g, Jacobians %.2g\n",
+              Precision<S>::kName, worst_r, worst_j);
+}
+
+}  // namespace relative_pose
+}  // namespace slamjac_test
+
+TEST(RelativePoseDelicateAngles, Double) { slamjac_test::relative_pose::CheckDelicateAngles<double>(); }
+TEST(RelativePoseDelicateAngles, Float) { slamjac_test::relative_pose::CheckDelicateAngles<float>(); }

@@ -1,0 +1,156 @@
+"""Relative pose error (notes §5, eqs 97–126): e_ij = Log(z_ij⁻¹·x_i⁻¹·x_j), the pose-graph edge.
+
+Poses are SE(3) elements x = [R t; 0 1] given as (R, t), tangent vectors put rotation
+first, ξ = [ω; v]. The Jacobians are derived by the Lie-group chain rule of
+derive/kernel.py (let_log): the tangent of Log(E) under E ← E·Exp(η) is J_r(e)⁻¹·η, and
+the η of a product of poses follows from two adjoint identities, so the 6×6 Jacobians
+come out as J_r(e)⁻¹ times adjoints — never by differentiating Log's closed form,
+which is ill-conditioned near a rotation of π.
+
+* ``RelativePoseErrorSe3Left`` — x ← Exp(δξ)·x, the perturbation eqs 116–125 derive
+  under: J_i = −J_r⁻¹(e)·Ad_{x_j⁻¹}, J_j = J_r⁻¹(e)·Ad_{x_j⁻¹} (eq 125).
+* ``RelativePoseErrorSe3Right`` — x ← x·Exp(δξ), the update eqs 105–106 state:
+  J_i = −J_r⁻¹(e)·Ad_{x_j⁻¹x_i}, J_j = J_r⁻¹(e).
+* ``RelativePoseErrorG2o`` — g2o's form of §5.2, e = Log(x_j⁻¹·z_ij·x_i), with g2o's
+  left update x ← Exp(δξ)·x.
+* ``…Approximate1`` / ``…Approximate0`` — the deployed approximations of eq 126:
+  J_r⁻¹ ≈ I + ½·ad_e (first order, in the block order of ξ = [ω; v]) and J_r⁻¹ ≈ I.
+* ``Se3Exp``, ``Se3Log`` — the maps themselves (to apply an update, to read a pose).
+"""
+
+from __future__ import annotations
+
+from .. import lie
+from ..kernel import (Input, JacobianSpec, KernelSpec, group_element, let_element, let_log)
+from ..retractions import SE3_LEFT, SE3_RIGHT
+
+FAMILY = "relative_pose"
+SECTION = "5"
+
+_R_I = Input("R_i", "rotation", (3, 3), "rotation of node x_i (a proper rotation matrix)")
+_T_I = Input("t_i", "vector", (3,), "translation of node x_i")
+_R_J = Input("R_j", "rotation", (3, 3), "rotation of node x_j")
+_T_J = Input("t_j", "vector", (3,), "translation of node x_j")
+_R_Z = Input("R_ij", "rotation", (3, 3), "rotation of the measurement z_ij")
+_T_Z = Input("t_ij", "vector", (3,), "translation of the measurement z_ij")
+_INPUTS = (_R_I, _T_I, _R_J, _T_J, _R_Z, _T_Z)
+
+_PI = (
+    "Finite and accurate for every relative rotation angle θ of E in [0, π): at θ = 0 and "
+    "near it the coefficients switch to Taylor series; for θ > π/2 the rotation axis is "
+    "read from the symmetric part of E's rotation (accurate to rounding up to π − 1e-6 "
+    "in double and float). At θ = π exactly Log is not unique (±π·n) and the residual is "
+    "NaN; J_r⁻¹(e) itself stays finite up to |ω| = 2π. Rotations must be proper "
+    "(RᵀR = I, det R = 1)."
+)
+
+_CONVENTIONS_COMMON = (
+    "Tangent vectors rotation first, ξ = [ω; v]; x = [R t; 0 1]. "
+)
+
+
+def _poses(R_i, t_i, R_j, t_j, R_ij, t_ij):
+    return (group_element(lie.SE3, R_i, t_i), group_element(lie.SE3, R_j, t_j),
+            group_element(lie.SE3, R_ij, t_ij))
+
+
+def relative_pose_residual(R_i, t_i, R_j, t_j, R_ij, t_ij, order=None):
+    """e_ij = Log(z_ij⁻¹·ẑ_ij), ẑ_ij = x_i⁻¹·x_j (eqs 97, 114)."""
+    x_i, x_j, z = _poses(R_i, t_i, R_j, t_j, R_ij, t_ij)
+    z_hat = let_element("z_hat", x_i.inverse() * x_j)
+    E = let_element("E", z.inverse() * z_hat)
+    return let_log("e", E, order)
+
+
+def g2o_residual(R_i, t_i, R_j, t_j, R_ij, t_ij):
+    """e_ij = Log(x_j⁻¹·z_ij·x_i) (§5.2, g2o's EdgeSE3Expmap)."""
+    x_i, x_j, z = _poses(R_i, t_i, R_j, t_j, R_ij, t_ij)
+    zx = let_element("z_x_i", z * x_i)
+    E = let_element("E", x_j.inverse() * zx)
+    return let_log("e", E)
+
+
+def _jacobians(retraction, what):
+    return (JacobianSpec("J_i", ("R_i", "t_i"), retraction, f"∂e/∂δξ_i, {what}"),
+            JacobianSpec("J_j", ("R_j", "t_j"), retraction, f"∂e/∂δξ_j, {what}"))
+
+
+def _relative(name, retraction, summary, conventions, equations, order=None, residual=None):
+    return KernelSpec(
+        name=name, family=FAMILY, summary=summary,
+        conventions=_CONVENTIONS_COMMON + conventions, section="5.1", equations=equations,
+        inputs=_INPUTS,
+        residual=residual or (relative_pose_residual if order is None else
+                              (lambda order=order, **kw: relative_pose_residual(**kw, order=order))),
+        residual_name="e", jacobians=_jacobians(retraction, retraction.update), preconditions=_PI)
+
+
+SE3_LEFT_KERNEL = _relative(
+    "RelativePoseErrorSe3Left", SE3_LEFT,
+    "Relative pose error e = Log(z_ij⁻¹·x_i⁻¹·x_j) with 6×6 Jacobians for x ← Exp(δξ)·x",
+    "J_i, J_j = ∂e/∂δξ for the left perturbation x ← Exp(δξ)·x of eqs 116–125 (eq 125: "
+    "J_i = −J_r⁻¹(e)·Ad_{x_j⁻¹}, J_j = J_r⁻¹(e)·Ad_{x_j⁻¹}), exact J_r⁻¹.",
+    ("97", "114", "116", "120", "124", "125"))
+
+SE3_RIGHT_KERNEL = _relative(
+    "RelativePoseErrorSe3Right", SE3_RIGHT,
+    "Relative pose error e = Log(z_ij⁻¹·x_i⁻¹·x_j) with 6×6 Jacobians for x ← x·Exp(δξ)",
+    "J_i, J_j = ∂e/∂δξ for the right perturbation x ← x·Exp(δξ) that eqs 105–106 state: "
+    "J_i = −J_r⁻¹(e)·Ad_{x_j⁻¹·x_i}, J_j = J_r⁻¹(e), exact J_r⁻¹.",
+    ("97", "105", "106", "114"))
+
+G2O_KERNEL = KernelSpec(
+    name="RelativePoseErrorG2o", family=FAMILY,
+    summary="Relative pose error in g2o's form e = Log(x_j⁻¹·z_ij·x_i) with 6×6 Jacobians for x ← Exp(δξ)·x",
+    conventions=_CONVENTIONS_COMMON + (
+        "Residual as g2o's EdgeSE3Expmap defines it (§5.2): e = Log(x_j⁻¹·z_ij·x_i). J_i, J_j = "
+        "∂e/∂δξ for the left update x ← Exp(δξ)·x; exact, equal to §5.2's J_l⁻¹(e)·Ad_{x_j⁻¹z_ij} "
+        "and −J_r⁻¹(e)·Ad_{x_i⁻¹z_ij⁻¹} (computed here as J_r⁻¹(e)·Ad_{x_i⁻¹} and the latter)."),
+    section="5.2", equations=("5.2",), inputs=_INPUTS, residual=g2o_residual, residual_name="e",
+    jacobians=_jacobians(SE3_LEFT, SE3_LEFT.update), preconditions=_PI)
+
+_APPROX = {
+    1: ("Approximate1", "J_r(e)⁻¹ ≈ I + ½·ad_e = I + ½·[[ω]×, 0], [[v]×, [ω]×]] (eq 126 in the block "
+        "order of ξ = [ω; v]; the notes print [v; ω]'s), first order in e: the Jacobians' "
+        "relative error grows like |e|²/12"),
+    0: ("Approximate0", "J_r(e)⁻¹ ≈ I (the text after eq 126): the Jacobians' relative error "
+        "grows like |e|/2"),
+}
+
+
+def _approximate(base_name, retraction, order, equations):
+    suffix, what = _APPROX[order]
+    return _relative(
+        f"{base_name}{suffix}", retraction,
+        f"APPROXIMATE Jacobians: relative pose error e = Log(z_ij⁻¹·x_i⁻¹·x_j), "
+        f"{retraction.update.split(',')[0]}, {'J_r⁻¹ ≈ I + ½·ad_e' if order else 'J_r⁻¹ ≈ I'}",
+        f"APPROXIMATE: the exact residual, but in the Jacobians {what}. They equal the exact "
+        f"ones only at e = 0. Perturbation: {retraction.update}.",
+        equations, order=order)
+
+
+APPROXIMATE_KERNELS = tuple(
+    _approximate(base, retraction, order, ("125", "126"))
+    for order in (1, 0)
+    for base, retraction in (("RelativePoseErrorSe3Left", SE3_LEFT),))
+
+
+def _se3_log_residual(R, t):
+    return let_log("xi", group_element(lie.SE3, R, t))
+
+
+SE3_LOG_KERNEL = KernelSpec(
+    name="Se3Log", family=FAMILY,
+    summary="SE(3) Log: ξ = [ω; v] = Log([R t; 0 1]) with its Jacobians J_r(ξ)⁻¹ and J_l(ξ)⁻¹",
+    conventions=_CONVENTIONS_COMMON + (
+        "ω = Log(R), v = J_l(ω)⁻¹·t. J_right = ∂ξ/∂δξ for T ← T·Exp(δξ) (= J_r(ξ)⁻¹), "
+        "J_left = ∂ξ/∂δξ for T ← Exp(δξ)·T (= J_l(ξ)⁻¹, computed as J_r(ξ)⁻¹·Ad_{T⁻¹})."),
+    section="5.1.1", equations=("113", "114"),
+    inputs=(Input("R", "rotation", (3, 3), "rotation of T (a proper rotation matrix)"),
+            Input("t", "vector", (3,), "translation of T")),
+    residual=_se3_log_residual, residual_name="xi",
+    jacobians=(JacobianSpec("J_right", ("R", "t"), SE3_RIGHT, "∂ξ/∂δξ, T ← T·Exp(δξ)"),
+               JacobianSpec("J_left", ("R", "t"), SE3_LEFT, "∂ξ/∂δξ, T ← Exp(δξ)·T")),
+    preconditions=_PI.replace("of E", "of T").replace("E's rotation", "R"))
+
+KERNELS = (SE3_LEFT_KERNEL, SE3_RIGHT_KERNEL, G2O_KERNEL) + APPROXIMATE_KERNELS + (SE3_LOG_KERNEL,)

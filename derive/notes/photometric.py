@@ -1,0 +1,708 @@
+"""The notes' hand formulas of §4 (photometric error, SE(3) pose Jacobian) and of
+§8.2–8.3 (Jacobians of the camera intrinsics and of the inverse depth), transcribed
+as printed.
+
+Symbols are the notes'. §4 writes a single focal length f (the audit substitutes
+fx = fy = f there, the back-projection included); §8.2 states fx ≠ fy and keeps
+them apart. The host pixel is p1 = [u_1, v_1] with inverse depth ρ = 1/Z (Z: the
+depth in the host camera, §8.3), the host point X̃ = [X, Y, Z] = Z·K⁻¹·[u_1, v_1, 1],
+the relative pose (R, t) with the 1-based entries r_ij of R and t = [t_x, t_y, t_z],
+the target-frame point X' = [X', Y', Z'] = R·X̃ + t, ũ_2 = X'/Z', ṽ_2 = Y'/Z',
+ρ' = 1/Z' and the target image gradient [∇I_u, ∇I_v] at p2.
+
+Every reference is derived by derive/kernel.py from derive/errors/photometric.py's
+kernels (HostToTargetWarp for p2 and its Jacobians, PhotometricError for those of
+e = I1 − I2) or from small helper kernels built on the same residual (X', p̃2), on
+lie.py (the SE(3) exponential) and on camera.py (π_h, π_k). Nothing expected is typed
+in.
+
+Conventions the readings name (see DESIGN.md):
+* stated — e = I1(p1) − I2(p2) (eq 68), so ∂e = −∇I2·∂p2; the pose is updated by the
+  SE(3) left perturbation T ← Exp(δξ)·T (eqs 77, 89 [2], 93), δξ = [δω; δv];
+  c ← c + δc, ρ ← ρ + δρ;
+* sign — the chains of eqs 80, 96, 188 and 197 start with +∂I/∂p2: the Jacobian of
+  +I2(p2), i.e. −∂e.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+import sympy as sp
+
+from .. import camera, lie
+from ..errors import photometric as kernels
+from ..kernel import DerivedKernel, Input, JacobianSpec, KernelSpec, derive, sampled_function, tangent_map
+from ..retractions import SE3_LEFT, euclidean
+from ..series import series_functions_in
+from . import Factor, HandFormula, Interpretation, NotesContext, Reading, Step, lambdify_closed_form
+
+FAMILY = "photometric"
+SECTION = "4"
+
+# --- the notes' symbols ------------------------------------------------------------
+f, f_x, f_y, c_x, c_y = sp.symbols("f f_x f_y c_x c_y", real=True)
+u_1, v_1 = sp.symbols("u_1 v_1", real=True)
+rho = sp.Symbol("ρ", real=True)                  # inverse host depth (§8.3)
+rho_p = sp.Symbol("ρ'", real=True)               # 1/Z' (eq 198)
+X_h, Y_h, Z = sp.symbols("X Y Z", real=True)     # host point X̃ = [X, Y, Z]; Z = 1/ρ
+Xp, Yp, Zp = sp.symbols("X' Y' Z'", real=True)   # target-frame point
+u_2t, v_2t = sp.symbols("ũ_2 ṽ_2", real=True)    # X'/Z', Y'/Z'
+g_u, g_v = sp.symbols("∇I_u ∇I_v", real=True)    # target image gradient at p2
+r = sp.Matrix(3, 3, lambda i, j: sp.Symbol(f"r_{i + 1}{j + 1}", real=True))
+t = sp.Matrix(sp.symbols("t_x t_y t_z", real=True))
+w = lie.vector_symbols("w", 3)                   # a twist ξ = [w; v] (eq 94)
+v = lie.vector_symbols("v", 3)
+dxi = lie.vector_symbols("dxi", 6)               # Δξ = [Δw; Δv] (eq 92)
+# Eqs 199, 200 print K⁻¹X̃ where only the homogeneous host pixel fits (see below).
+X_tilde_printed = sp.Matrix(sp.symbols("X̃_0 X̃_1 X̃_2", real=True))
+# The notes' names for the partials of ũ_2, ṽ_2 (eqs 191, 192, 196), in c order.
+_C_NAMES = ("f_x", "f_y", "c_x", "c_y")
+du = sp.Matrix([[sp.Symbol(f"∂ũ_2/∂{n}", real=True) for n in _C_NAMES]])
+dv = sp.Matrix([[sp.Symbol(f"∂ṽ_2/∂{n}", real=True) for n in _C_NAMES]])
+
+X_c = sp.Matrix([Xp, Yp, Zp])
+X_host = sp.Matrix([X_h, Y_h, Z])
+p1_h = sp.Matrix([u_1, v_1, 1])                  # p1 where the notes multiply it by K⁻¹
+grad = sp.Matrix([[g_u, g_v]])
+_ZERO_DXI = {d: 0 for d in dxi}
+
+# Where §4 writes f: fx = fy = f everywhere (projection and back-projection).
+_SINGLE_FOCAL = {f_y: f_x}
+_TO_SINGLE_F = {f_x: f, f_y: f}
+
+
+# --- the kernels and helper derivations ------------------------------------------------
+def _kernel_named(name: str) -> KernelSpec:
+    return next(k for k in kernels.KERNELS if k.name == name)
+
+
+_IN_R = Input("R", "rotation", (3, 3), "")
+_IN_T = Input("t", "vector", (3,), "")
+_IN_P1 = Input("p1", "vector", (2,), "")
+_IN_RHO = Input("rho", "scalar", (), "")
+_IN_K = Input("intrinsics", "intrinsics", (4,), "")
+_IN_I1 = Input("I1", "scalar", (), "")
+_IN_G1 = Input("grad_I1", "vector", (2,), "")
+_IN_I2 = Input("I2", "scalar", (), "")
+_IN_G2 = Input("grad_I2", "vector", (2,), "")
+_IN_P = Input("p", "vector", (2,), "")
+_WARP_INPUTS = (_IN_R, _IN_T, _IN_P1, _IN_RHO, _IN_K)
+
+_J_SE3 = JacobianSpec("d_pose", ("R", "t"), SE3_LEFT, "T ← Exp(δξ)·T")
+_J_RHO = JacobianSpec("d_rho", ("rho",), euclidean(1), "ρ ← ρ + δρ")
+_J_K = JacobianSpec("d_K", ("intrinsics",), euclidean(4), "c ← c + δc")
+
+
+def _helper_kernel(name, inputs, residual, jacobians) -> KernelSpec:
+    return KernelSpec(
+        name=name, family=FAMILY, summary="audit reference", conventions="", section=SECTION,
+        equations=(), inputs=inputs, residual=residual, residual_name="y", jacobians=jacobians)
+
+
+def _let_symbols(name: str, n: int) -> sp.Matrix:
+    """The symbols kernel.let gives a named vector intermediate."""
+    return sp.Matrix([sp.Symbol(f"_{name}{i}", real=True) for i in range(n)])
+
+
+def _target_point(R, t, p1, rho, intrinsics) -> sp.Matrix:
+    """ρ·X' as the warp kernel defines it (its intermediate X_s), by calling the kernel."""
+    kernels.warp(R, t, p1, rho, intrinsics)
+    return _let_symbols("X_s", 3)
+
+
+@functools.cache
+def _derived(name: str) -> DerivedKernel:
+    """A kernel of derive/errors/photometric.py, or one of the helpers below."""
+    helpers = {
+        # [X'; 1] = [R·Z·K⁻¹·[p1; 1] + t; 1], with the warp's own intermediates.
+        "TargetPointH": lambda: _helper_kernel(
+            "TargetPointH", _WARP_INPUTS,
+            lambda R, t, p1, rho, intrinsics: (_target_point(R, t, p1, rho, intrinsics) / rho[0]
+                                               ).col_join(sp.Matrix([1])),
+            (_J_SE3, _J_RHO, _J_K)),
+        # p̃2 = [ũ_2, ṽ_2, 1] = [π_h(X'); 1].
+        "NormalisedTarget": lambda: _helper_kernel(
+            "NormalisedTarget", _WARP_INPUTS,
+            lambda R, t, p1, rho, intrinsics: camera.pi_h(
+                _target_point(R, t, p1, rho, intrinsics)).col_join(sp.Matrix([1])),
+            (_J_K,)),
+        # I2 known by its value and gradient at p: ∂I2/∂p.
+        "ImageAtPixel": lambda: _helper_kernel(
+            "ImageAtPixel", (_IN_P, _IN_I2, _IN_G2),
+            lambda p, I2, grad_I2: sp.Matrix([sampled_function("I2_at", I2[0], list(grad_I2))(p[0], p[1])]),
+            (JacobianSpec("d_p", ("p",), euclidean(2), "p ← p + δp"),)),
+        # Eq 79, last line as printed: −I2(π_k(π_h(X'))), X' = T·X.
+        "Eq79Line4": lambda: _helper_kernel(
+            "Eq79Line4", _WARP_INPUTS + (_IN_I2, _IN_G2), _eq79_line4, (_J_SE3,)),
+        # Eq 79, second line: I1(π_k(π_h(X))) − I2(π_k(π_h(T·X))).
+        "Eq79Line2": lambda: _helper_kernel(
+            "Eq79Line2", _WARP_INPUTS + (_IN_I1, _IN_G1, _IN_I2, _IN_G2), _eq79_line2, (_J_SE3,)),
+    }
+    spec = helpers[name]() if name in helpers else _kernel_named(name)
+    return derive(spec)
+
+
+def _host_point(p1, rho, intrinsics) -> sp.Matrix:
+    return camera.unproject(p1, intrinsics) / rho[0]
+
+
+def _eq79_line4(R, t, p1, rho, intrinsics, I2, grad_I2):
+    """X' = T·X as the warp's intermediate ρ·X' divided by ρ (so the Jacobian comes out in X')."""
+    I2_at = sampled_function("I2_at", I2[0], list(grad_I2))
+    p2 = camera.project(_target_point(R, t, p1, rho, intrinsics) / rho[0], intrinsics)
+    return sp.Matrix([-I2_at(p2[0], p2[1])])
+
+
+def _eq79_line2(R, t, p1, rho, intrinsics, I1, grad_I1, I2, grad_I2):
+    I1_at = sampled_function("I1_at", I1[0], list(grad_I1))
+    I2_at = sampled_function("I2_at", I2[0], list(grad_I2))
+    q1 = camera.project(_host_point(p1, rho, intrinsics), intrinsics)
+    q2 = camera.project(_target_point(R, t, p1, rho, intrinsics) / rho[0], intrinsics)
+    return sp.Matrix([I1_at(q1[0], q1[1]) - I2_at(q2[0], q2[1])])
+
+
+_R_K = lie.matrix_symbols("R", 3, 3)
+_T_K = lie.vector_symbols("t", 3)
+_K_K = lie.vector_symbols("intrinsics", 4)
+_TO_NOTES = {
+    **{_R_K[i, j]: r[i, j] for i in range(3) for j in range(3)},
+    **dict(zip(_T_K, t)),
+    **dict(zip(_K_K, (f_x, f_y, c_x, c_y))),
+    sp.Symbol("p10", real=True): u_1, sp.Symbol("p11", real=True): v_1,
+    sp.Symbol("rho", real=True): rho,
+    sp.Symbol("grad_I20", real=True): g_u, sp.Symbol("grad_I21", real=True): g_v,
+}
+# The warp's intermediate X_s is ρ·X' (π is scale invariant, see errors/photometric.py):
+# shown as ρ·X' (§4, §8.3) or, as §8.2 writes its results, ρ·Z'·[ũ_2, ṽ_2, 1].
+_X_S = _let_symbols("X_s", 3)
+_DISPLAYS = {
+    "point": {s: rho * x for s, x in zip(_X_S, X_c)},
+    "normalised": {s: rho * Zp * x for s, x in zip(_X_S, (u_2t, v_2t, 1))},
+    "expanded": {},
+}
+_DISPLAYS["host_depth"] = _DISPLAYS["normalised"]      # … and 1/ρ as Z, as §8.2 writes Z/Z'
+
+
+
+def _in_notes_symbols(kernel: DerivedKernel, M: sp.Matrix, display: str = "point") -> sp.Matrix:
+    """A kernel output in the notes' symbols: X_s displayed (or expanded), r_ij, f_x, …"""
+    shown = _DISPLAYS[display]
+    M = kernel.expand_intermediates(M.xreplace(shown)).xreplace(shown)
+    return M.xreplace(_TO_NOTES)
+
+
+def _output(name: str, output: str, sign: int = 1, single_f: bool = False, rows=None,
+            display: str = "point") -> sp.Matrix:
+    kernel = _derived(name)
+    M = dict(kernel.outputs())[output]
+    if rows is not None:
+        M = M[rows, :]
+    M = sign * _in_notes_symbols(kernel, M, display)
+    if display == "host_depth":
+        M = M.xreplace({rho: 1 / Z})
+    return M.xreplace(_TO_SINGLE_F) if single_f else M
+
+
+# --- references for the factors -------------------------------------------------------
+def _dp2_dptilde(single_f: bool) -> sp.Matrix:
+    """∂p2/∂p̃2 for p2 = K̃·p̃2, the linear (homogeneous) form of camera.pi_k."""
+    p_tilde = lie.vector_symbols("ptilde", 3)
+    K_tilde = camera.intrinsics_matrix(_K_K)[0:2, :]
+    on_plane = (K_tilde * p_tilde).xreplace({p_tilde[2]: 1})
+    if (on_plane - camera.pi_k(p_tilde[0:2, 0], _K_K)).expand() != sp.zeros(2, 1):
+        raise AssertionError("K̃·[ũ; ṽ; 1] no longer agrees with camera.pi_k")
+    M = (K_tilde * p_tilde).jacobian(p_tilde).xreplace(_TO_NOTES)
+    return M.xreplace(_TO_SINGLE_F) if single_f else M
+
+
+def _dptilde_dXc() -> sp.Matrix:
+    """∂[π_h(X'); 1]/∂[X', Y', Z', W] (W: the homogeneous coordinate, = 1)."""
+    W = sp.Symbol("W", real=True)
+    return camera.pi_h(X_c).col_join(sp.Matrix([1])).jacobian(list(X_c) + [W])
+
+
+def _image_gradient() -> sp.Matrix:
+    return _output("ImageAtPixel", "d_p")
+
+
+def _dXc_dxi() -> sp.Matrix:
+    return _output("TargetPointH", "d_pose")
+
+
+def _se3_exp_terms(order: int = 3) -> sp.Matrix:
+    """The Taylor terms of order 0…order of lie.py's SE(3) exponential at ξ = [w; v],
+    stacked (4·(order+1)) × 4: Exp(s·ξ) = Σ_k s^k·T_k, the retraction SE3_LEFT applied
+    to the identity, each SO(3) coefficient replaced by its exact Taylor polynomial."""
+    s = sp.Symbol("_s", real=True)
+    E, tr = SE3_LEFT.apply([sp.eye(3), sp.zeros(3, 1)], (s * w).col_join(s * v))
+    T = E.row_join(tr).col_join(sp.Matrix([[0, 0, 0, 1]]))
+    polys = {app: sum(c * app.args[0] ** k for k, c in enumerate(type(app).taylor()[: order // 2 + 1]))
+             for app in series_functions_in(list(T))}
+    T = T.xreplace(polys).applyfunc(sp.expand)
+    return sp.Matrix.vstack(*[T.applyfunc(lambda e: e.coeff(s, k)) for k in range(order + 1)])
+
+
+# --- the printed matrices reused across equations ----------------------------------------
+def _K_tilde(fx, fy) -> sp.Matrix:
+    return sp.Matrix([[fx, 0, c_x], [0, fy, c_y]])
+
+
+def _K_inv() -> sp.Matrix:
+    """K⁻¹ as §8.2's nomenclature prints it."""
+    return sp.Matrix([[1 / f_x, 0, -c_x / f_x], [0, 1 / f_y, -c_y / f_y], [0, 0, 1]])
+
+
+def _eq83() -> sp.Matrix:
+    return sp.Matrix([[1 / Zp, 0, -Xp / Zp**2, 0],
+                      [0, 1 / Zp, -Yp / Zp**2, 0],
+                      [0, 0, 0, 0]])
+
+
+def _hat4(xi: sp.Matrix) -> sp.Matrix:
+    """[ξ]× as the nomenclature of §4 prints it: [[w]× v; 0ᵀ 0]."""
+    return lie.hat(xi[0:3, 0]).row_join(xi[3:6, 0]).col_join(sp.zeros(1, 4))
+
+
+def _eq92() -> sp.Matrix:
+    return (-lie.hat(X_c)).row_join(sp.eye(3)).col_join(sp.zeros(1, 6))
+
+
+def _eq96_matrix() -> sp.Matrix:
+    """The 2×6 matrix the gradient multiplies in eq 96's last line."""
+    return sp.Matrix([
+        [-f * Xp * Yp / Zp**2, f * (1 + Xp**2) / Zp**2, -f * Yp / Zp, f / Zp, 0, -f * Xp / Zp**2],
+        [-f * (1 + Yp**2) / Zp**2, f * Xp * Yp / Zp**2, f * Xp / Zp, 0, f / Zp, -f * Yp / Zp**2],
+    ])
+
+
+def _eq94_line1() -> sp.Matrix:
+    W = lie.hat(w)
+    terms = [sp.eye(4), W.row_join(v), (W * W).row_join(W * v) / sp.factorial(2),
+             (W * W * W).row_join(W * W * v) / sp.factorial(3)]
+    return sp.Matrix.vstack(*[T.col_join(sp.zeros(1, 4)) if T.shape == (3, 4) else T for T in terms])
+
+
+def _eq94_line2() -> sp.Matrix:
+    H = _hat4(w.col_join(v))
+    return sp.Matrix.vstack(*[H**k / sp.factorial(k) for k in range(4)])
+
+
+def _limit_jacobian(numerator: sp.Matrix) -> sp.Matrix:
+    """lim_{Δξ→0} N(Δξ)/Δξ as the notes write it: the Jacobian of N at Δξ = 0."""
+    return numerator.jacobian(dxi).xreplace(_ZERO_DXI).applyfunc(lambda e: sp.sympify(e).doit())
+
+
+def _eq92_line1() -> sp.Matrix:
+    """lim (exp([Δξ]×)·X' − X')/Δξ, exp the SE(3) exponential: the derivative at Δξ = 0 of
+    Exp(Δξ)·[X'; 1], through kernel.tangent_map of SE3_LEFT at T = I (rows: the entries of
+    Exp(Δξ)'s rotation, row-major, then its translation)."""
+    d_rotation, d_translation = tangent_map(SE3_LEFT, [sp.eye(3), sp.zeros(3, 1)])
+    J = sp.Matrix(d_translation)
+    for i in range(3):
+        for j in range(3):
+            J[i, :] += X_c[j] * d_rotation[3 * i + j, :]
+    return J.col_join(sp.zeros(1, 6))
+
+
+def _p_tilde_rows() -> sp.Matrix:
+    """[r_11 f_x⁻¹(u_1 − c_x) + r_12 f_y⁻¹(v_1 − c_y) + r_13; …] (eq 193, last lines)."""
+    a, b = (u_1 - c_x) / f_x, (v_1 - c_y) / f_y
+    return sp.Matrix([r[i, 0] * a + r[i, 1] * b + r[i, 2] for i in range(3)])
+
+
+def _eq194() -> sp.Matrix:
+    a, b = (u_1 - c_x) / f_x, (v_1 - c_y) / f_y
+    den = r[2, 0] * a + r[2, 1] * b + r[2, 2] + t[2] / Zp
+    return sp.Matrix([(r[0, 0] * a + r[0, 1] * b + r[0, 2] + t[0] / Zp) / den,
+                      (r[1, 0] * a + r[1, 1] * b + r[1, 2] + t[1] / Zp) / den,
+                      1])
+
+
+def _eq195() -> sp.Matrix:
+    k = Z / Zp
+    rows = []
+    for p, i in ((u_2t, 0), (v_2t, 1)):
+        rows.append([k * (r[2, 0] * p - r[i, 0]) * f_x**-2 * (u_1 - c_x),
+                     k * (r[2, 1] * p - r[i, 1]) * f_y**-2 * (v_1 - c_y),
+                     k * (r[2, 0] * p - r[i, 0]) * f_x**-1,
+                     k * (r[2, 1] * p - r[i, 1]) * f_y**-1])
+    return sp.Matrix(rows)
+
+
+def _eq191() -> sp.Matrix:
+    return sp.Matrix([
+        [u_2t + f_x * du[0], f_x * du[1], f_x * du[2] + 1, f_x * du[3]],
+        [f_y * dv[0], v_2t + f_y * dv[1], f_y * dv[2] + 1, f_y * dv[3]],
+    ])
+
+
+def _eq196_line2() -> sp.Matrix:
+    return sp.Matrix([
+        [u_2t + f_x * du[0], f_x * du[1], f_x * du[2] + 1, f_x * du[3]],
+        [f_y * dv[0], v_2t + f_y * dv[1], f_y * dv[2], f_y * dv[3] + 1],
+    ])
+
+
+def _eq196() -> sp.Matrix:
+    k = Z / Zp
+    return sp.Matrix([
+        [u_2t + k * f_x**-1 * (r[2, 0] * u_2t - r[0, 0]) * (u_1 - c_x),
+         k * f_x * f_y**-2 * (r[2, 1] * u_2t - r[0, 1]) * (v_1 - c_y),
+         k * (r[2, 0] * u_2t - r[0, 0]) + 1,
+         k * f_x * f_y**-1 * (r[2, 1] * u_2t - r[0, 1]) + 1],
+        [k * f_x**-2 * f_y * (r[2, 0] * v_2t - r[1, 0]) * (u_1 - c_x),
+         v_2t + k * f_y**-1 * (r[2, 1] * v_2t - r[1, 1]) * (v_1 - c_y),
+         k * f_x**-1 * f_y * (r[2, 0] * v_2t - r[1, 0]),
+         k * (r[2, 1] * u_2t - r[0, 1]) + 1],
+    ])
+
+
+def _eq198() -> sp.Matrix:
+    return sp.Matrix([[rho_p, 0, -rho_p**2 * Xp, 0],
+                      [0, rho_p, -rho_p**2 * Yp, 0],
+                      [0, 0, 0, 0]])
+
+
+def _eq200() -> sp.Matrix:
+    return -rho**-1 * sp.Matrix([Xp - t[0], Yp - t[1], Zp - t[2], 0])
+
+
+# --- readings shared by several formulas -----------------------------------------------
+_SIGN = "the chain's leading +∂I/∂p2"
+
+
+def _e_reading(var: str, update: str, output: str, single_f: bool, display: str = "point") -> Reading:
+    return Reading(f"∂e/∂{var} for {update}, e = I1(p1) − I2(p2) (eq 68)", lambda: _output(
+        "PhotometricError", output, single_f=single_f, display=display))
+
+
+def _sign_reading(var: str, update: str, output: str, single_f: bool, display: str = "point") -> Reading:
+    return Reading(f"∇I2·∂p2/∂{var} = −∂e/∂{var} for {update}, {_SIGN}", lambda: _output(
+        "PhotometricError", output, -1, single_f=single_f, display=display), convention="sign")
+
+
+_POSE = ("δξ", "T ← Exp(δξ)·T (eqs 77, 93)")
+_INTRINSICS = ("c", "c ← c + δc, c = [f_x, f_y, c_x, c_y]")
+_INV_DEPTH = ("ρ", "ρ ← ρ + δρ")
+_X_TILDE_READ = ("inside K⁻¹X̃ only the homogeneous host pixel fits: Z·K⁻¹·[u_1, v_1, 1] is the "
+                 "back-projection eq 190 writes Z·K⁻¹·p1, while the nomenclature's X̃ = [X, Y, Z] "
+                 "is a point, not a pixel")
+_X_TILDE_INTERPRETATIONS = tuple(
+    Interpretation(s, e, _X_TILDE_READ if k == 0 else f"likewise (component {k})")
+    for k, (s, e) in enumerate(zip(X_tilde_printed, p1_h)))
+
+
+# --- the formulas --------------------------------------------------------------------
+FORMULAS = (
+    # ---- §4.1 ----
+    HandFormula(
+        family=FAMILY, equation="79", section="4.1", quantity="J_pose",
+        notes_name=r"\mathbf{J} = \partial\mathbf{e}/\partial\mathbf{T}",
+        notes=lambda: _output("Eq79Line4", "d_pose", single_f=True),
+        claim=_e_reading(*_POSE, "J_pose", True),
+        bindings=_SINGLE_FOCAL,
+        steps=(Step("line 2, ∂/∂T of I1(π_k(π_h(X))) − I2(π_k(π_h(TX)))",
+                    lambda: _output("Eq79Line2", "d_pose", single_f=True)),),
+        index_note="Each printed line is an expression; it is compared by its Jacobian.",
+        remarks=("Each line is differentiated as ∂/∂δξ for T ← Exp(δξ)·T, the perturbation the "
+                 "notes adopt in eqs 77 and 93; the last line, −I2(π_k(π_h(X'))) with X' = T·X, is "
+                 "the one compared, line 2 as a step.",)),
+    HandFormula(
+        family=FAMILY, equation="80", section="4.1", quantity="J_pose",
+        notes_name=r"\partial\mathbf{e}/\partial\xi",
+        # Eq 80 prints only the chain and its shapes; its factors are eqs 81, 82, 83 and 92.
+        notes=lambda: grad * _K_tilde(f, f) * _eq83() * _eq92(), stated_shape=(1, 6),
+        claim=_e_reading(*_POSE, "J_pose", True),
+        alternatives=(_sign_reading(*_POSE, "J_pose", True),),
+        bindings=_SINGLE_FOCAL,
+        factors=(
+            Factor("∂I/∂p2", (1, 2), _image_gradient),
+            Factor("∂p2/∂p̃2", (2, 3), lambda: _dp2_dptilde(True)),
+            Factor("∂p̃2/∂X'", (3, 4), _dptilde_dXc),
+            Factor("∂X'/∂ξ", (4, 6), _dXc_dxi),
+        ),
+        remarks=("The chain is evaluated with the printed factors of eqs 81, 82, 83 and 92; eq 79 "
+                 "ends with −I2(…), whose minus the chain drops.",)),
+    HandFormula(
+        family=FAMILY, equation="81", section="4.1", quantity="dI_dp2",
+        notes_name=r"\partial\mathbf{I}/\partial\mathbf{p}_2",
+        notes=lambda: grad,
+        claim=Reading("∂I2(p)/∂p at p2, I2 given by its value and gradient (kernel.sampled_function)",
+                      _image_gradient)),
+    HandFormula(
+        family=FAMILY, equation="82", section="4.1", quantity="dp2_dptilde",
+        notes_name=r"\partial\mathbf{p}_2/\partial\tilde{\mathbf{p}}_2",
+        notes=lambda: _K_tilde(f, f), stated_shape=(2, 3),
+        claim=Reading("∂p2/∂p̃2 for p2 = K̃·p̃2, p̃2 = [ũ_2, ṽ_2, 1]", lambda: _dp2_dptilde(True)),
+        bindings=_SINGLE_FOCAL),
+    HandFormula(
+        family=FAMILY, equation="83", section="4.1", quantity="dptilde_dXc",
+        notes_name=r"\partial\tilde{\mathbf{p}}_2/\partial\mathbf{X}'",
+        notes=_eq83, stated_shape=(3, 4),
+        claim=Reading("∂[X'/Z', Y'/Z', 1]/∂[X', Y', Z', 1] (π_h of camera.py)", _dptilde_dXc)),
+    HandFormula(
+        family=FAMILY, equation="92", section="4.1.1", quantity="dXc_dxi",
+        notes_name=r"\partial\mathbf{X}'/\partial\Delta\xi",
+        notes=_eq92, stated_shape=(4, 6),
+        claim=Reading("∂[R·X + t; 1]/∂δξ for T ← Exp(δξ)·T (eq 89 [2], eq 93)", _dXc_dxi),
+        steps=(
+            Step("line 1, (exp([Δξ]×)X' − X')/Δξ with the SE(3) exponential", _eq92_line1),
+            Step("line 2, ((I + [Δξ]×)X' − X')/Δξ",
+                 lambda: _limit_jacobian((sp.eye(4) + _hat4(dxi)) * X_c.col_join(sp.Matrix([1]))
+                                         - X_c.col_join(sp.Matrix([1])))),
+            Step("line 4, [[Δw]× Δv; 0ᵀ 0][X̃'; 1]/Δξ",
+                 lambda: _limit_jacobian(_hat4(dxi) * X_c.col_join(sp.Matrix([1])))),
+            Step("line 5, [[Δw]×X̃' + Δv; 0ᵀ]/[Δw, Δv]",
+                 lambda: _limit_jacobian((lie.hat(dxi[0:3, 0]) * X_c + dxi[3:6, 0]).col_join(sp.Matrix([0])))),
+        )),
+    HandFormula(
+        family=FAMILY, equation="94", section="4.1.1", quantity="se3_exp_series",
+        notes_name=r"\exp([\xi]_\times)",
+        notes=_eq94_line1,
+        claim=Reading("the terms of order 0–3 in ξ of lie.py's SE(3) exponential "
+                      "[Exp(w), J_l(w)·v; 0ᵀ 1]", _se3_exp_terms),
+        steps=(Step("line 2, I + [ξ]× + [ξ]×²/2! + [ξ]×³/3!", _eq94_line2),),
+        index_note=("The printed terms are stacked: rows 0–3 are I, rows 4–7 the first-order term, "
+                    "8–11 the 1/2! term, 12–15 the 1/3! term, each a 4×4 [[block, block]; [0ᵀ, 0]]."),
+        remarks=("The series is checked term by term to the order printed (the '…' is not).",)),
+    HandFormula(
+        family=FAMILY, equation="96", section="4.1.1", quantity="J_pose",
+        notes_name=r"\mathbf{J} = \partial\mathbf{e}/\partial\Delta\xi",
+        notes=lambda: grad * _eq96_matrix(), stated_shape=(1, 6),
+        claim=_e_reading(*_POSE, "J_pose", True),
+        alternatives=(_sign_reading(*_POSE, "J_pose", True),),
+        bindings=_SINGLE_FOCAL,
+        steps=(Step("line 2, the product of eqs 81, 82, 83 and 92",
+                    lambda: grad * _K_tilde(f, f) * _eq83() * _eq92()),),
+        index_note=("The 1×6 is [∇I_u ∇I_v]·M for the printed 2×6 M: entry [0,k] = "
+                    "∇I_u·M[0,k] + ∇I_v·M[1,k], so a wrong M[1,0] shows in [0,0] and a wrong "
+                    "M[0,1] in [0,1]."),
+        remarks=("The 2×6 matrix repeats eq 60 of §3 (there written with a lowercase y').",)),
+    # ---- §8.2 ----
+    HandFormula(
+        family=FAMILY, equation="188", section="8.2", quantity="J_intrinsics",
+        notes_name=r"\mathbf{J}_c = \partial\mathbf{e}/\partial\mathbf{c}",
+        notes=lambda: grad * _K_tilde(f_x, f_y) * _eq83() * _output("TargetPointH", "d_K"),
+        stated_shape=(1, 4),
+        claim=_e_reading(*_INTRINSICS, "J_intrinsics", False, "host_depth"),
+        alternatives=(_sign_reading(*_INTRINSICS, "J_intrinsics", False, "host_depth"),),
+        factors=(
+            Factor("∂I/∂p2", (1, 2), _image_gradient),
+            Factor("∂p2/∂p̃2", (2, 3), lambda: _dp2_dptilde(False)),
+            Factor("∂p̃2/∂X'", (3, 4), _dptilde_dXc),
+            Factor("∂X'/∂c", (4, 4), lambda: _output("TargetPointH", "d_K")),
+        ),
+        on_mismatch="inconsistent",
+        contradicts=("the text after eq 190 and eq 191, which say p2 = K̃·p̃2 depends on c directly "
+                     "as well, so the chain must be taken as one ∂p2/∂c"),
+        remarks=("Eq 188 prints only the chain and its shapes; its factors are eqs 81, 82 (with f_x, "
+                 "f_y as §8.2's K̃) and 83, and ∂X'/∂c, which the notes never print: it is taken from "
+                 "the derivation, ∂[R·Z·K⁻¹·[p1; 1] + t; 1]/∂c.",)),
+    HandFormula(
+        family=FAMILY, equation="190", section="8.2", quantity="p2",
+        notes_name=r"\mathbf{p}_2",
+        notes=lambda: (Z / Zp) * _K_tilde(f_x, f_y) * r * _K_inv() * p1_h + (1 / Zp) * _K_tilde(f_x, f_y) * t,
+        claim=Reading("p2 = π(R·π⁻¹(p1, ρ) + t) of the warp kernel",
+                      lambda: _output("HostToTargetWarp", "p2")),
+        steps=(
+            Step("line 2, π(R·X + t)", lambda: camera.project(r * X_host + t, (f_x, f_y, c_x, c_y))),
+            Step("line 4, π(R(Z·K⁻¹·p1) + t)",
+                 lambda: camera.project(r * (Z * _K_inv() * p1_h) + t, (f_x, f_y, c_x, c_y))),
+            Step("line 6, π_k((Z/Z')·R·K⁻¹·p1 + t/Z') with π_k(·) = K̃(·)",
+                 lambda: _K_tilde(f_x, f_y) * ((Z / Zp) * r * _K_inv() * p1_h + t / Zp)),
+        ),
+        remarks=("K⁻¹p1 multiplies the homogeneous p1 = [u_1, v_1, 1] (eq 189 defines p1 = [u_1, v_1]); "
+                 "K⁻¹ is the nomenclature's.",)),
+    HandFormula(
+        family=FAMILY, equation="191", section="8.2", quantity="J_intrinsics",
+        notes_name=r"\partial\mathbf{p}_2/\partial\mathbf{c}",
+        notes=_eq191, stated_shape=(2, 4),
+        claim=Reading("∂p2/∂c, c ← c + δc, of the warp kernel (intrinsics in back-projection and "
+                      "projection)", lambda: _output("HostToTargetWarp", "J_intrinsics", display="host_depth")),
+        remarks=("The partials ∂ũ_2/∂f_x, … are the derived ones of ũ_2 = X'/Z', ṽ_2 = Y'/Z' "
+                 "(eq 192 names them, eq 195 computes them).",
+                 "Eq 196's second line reprints this matrix with the +1 of row 2 under ∂/∂c_y.")),
+    HandFormula(
+        family=FAMILY, equation="193", section="8.2", quantity="p_tilde2",
+        notes_name=r"\tilde{\mathbf{p}}_2",
+        notes=lambda: (Z / Zp) * _p_tilde_rows() + (1 / Zp) * t,
+        claim=Reading("p̃2 = [ũ_2, ṽ_2, 1] = [π_h(X'); 1] for the warp's X'",
+                      lambda: _output("NormalisedTarget", "y")),
+        steps=(
+            Step("line 2, X̃'/Z'", lambda: X_c / Zp),
+            Step("line 3, (R·X̃ + t)/Z'", lambda: (r * X_host + t) / Zp),
+            Step("line 4, (Z/Z')·R·K⁻¹·p1 + t/Z'", lambda: (Z / Zp) * r * _K_inv() * p1_h + t / Zp),
+            Step("line 6, (Z/Z')·R·[f_x⁻¹(u_1 − c_x); f_y⁻¹(v_1 − c_y); 1] + t/Z'",
+                 lambda: (Z / Zp) * r * sp.Matrix([(u_1 - c_x) / f_x, (v_1 - c_y) / f_y, 1]) + t / Zp),
+        ),
+        remarks=("The last line is the one compared.",
+                 "Line 5 is garbled in the text: K⁻¹ prints as a 3×2 matrix [[f_x⁻¹, −f_x⁻¹c_x], "
+                 "[f_y⁻¹, −f_y⁻¹c_y], [1, 1]] (the zeros of the nomenclature's K⁻¹ are missing and a "
+                 "stray 1 is added), which cannot multiply [u_1, v_1, 1]; it is not compared. Line 6 "
+                 "gives the product explicitly, K⁻¹·[u_1, v_1, 1] = [f_x⁻¹(u_1 − c_x); "
+                 "f_y⁻¹(v_1 − c_y); 1], and is compared.")),
+    HandFormula(
+        family=FAMILY, equation="194", section="8.2", quantity="p_tilde2",
+        notes_name=r"[\tilde{u}_2, \tilde{v}_2, 1]^\top",
+        notes=_eq194,
+        claim=Reading("p̃2 = [ũ_2, ṽ_2, 1] = [π_h(X'); 1] for the warp's X', written out",
+                      lambda: _output("NormalisedTarget", "y", display="expanded"))),
+    HandFormula(
+        family=FAMILY, equation="195", section="8.2", quantity="dptilde_dc",
+        notes_name=r"\partial[\tilde{u}_2, \tilde{v}_2]/\partial\mathbf{c}",
+        notes=_eq195,
+        claim=Reading("∂[ũ_2, ṽ_2]/∂c, c ← c + δc, for ũ_2 = X'/Z', ṽ_2 = Y'/Z'",
+                      lambda: _output("NormalisedTarget", "d_K", rows=slice(0, 2), display="host_depth")),
+        remarks=("Eq 195 prints a list of eight formulas; they are indexed as the 2×4 matrix eq 192 "
+                 "lays out, [∂ũ_2/∂f_x, ∂ũ_2/∂f_y, ∂ũ_2/∂c_x, ∂ũ_2/∂c_y; the same for ṽ_2].",)),
+    HandFormula(
+        family=FAMILY, equation="196", section="8.2", quantity="J_intrinsics",
+        notes_name=r"\partial\mathbf{p}_2/\partial\mathbf{c}",
+        notes=_eq196, stated_shape=(2, 4),
+        claim=Reading("∂p2/∂c, c ← c + δc, of the warp kernel (intrinsics in back-projection and "
+                      "projection)", lambda: _output("HostToTargetWarp", "J_intrinsics", display="host_depth")),
+        steps=(Step("line 2, in the partials of ũ_2, ṽ_2 (eq 192)", _eq196_line2),),
+        remarks=("The last line is the one compared; the partials in line 2 are the derived ones.",)),
+    # ---- §8.3 ----
+    HandFormula(
+        family=FAMILY, equation="197", section="8.3.2", quantity="J_rho",
+        notes_name=r"\mathbf{J}_\rho = \partial\mathbf{e}/\partial\rho",
+        # Eq 197 prints only the chain and its shapes; its factors are eqs 81, 201's K̃, 198, 200.
+        notes=lambda: grad * _K_tilde(f_x, f_y) * _eq198() * _eq200(), stated_shape=(1, 1),
+        claim=_e_reading(*_INV_DEPTH, "J_rho", False, "normalised"),
+        alternatives=(_sign_reading(*_INV_DEPTH, "J_rho", False, "normalised"),),
+        factors=(
+            Factor("∂I/∂p2", (1, 2), _image_gradient),
+            Factor("∂p2/∂p̃2", (2, 3), lambda: _dp2_dptilde(False)),
+            Factor("∂p̃2/∂X'", (3, 4), _dptilde_dXc),
+            Factor("∂X'/∂ρ", (4, 1), lambda: _output("TargetPointH", "d_rho")),
+        ),
+        remarks=("The chain is evaluated with the printed factors of eqs 81, 198 and 200 and the "
+                 "K̃ of eq 201.",)),
+    HandFormula(
+        family=FAMILY, equation="198", section="8.3.2", quantity="dptilde_dXc",
+        notes_name=r"\partial\tilde{\mathbf{p}}_2/\partial\mathbf{X}'",
+        notes=_eq198, stated_shape=(3, 4),
+        claim=Reading("∂[X'/Z', Y'/Z', 1]/∂[X', Y', Z', 1] (π_h of camera.py), ρ' = 1/Z'",
+                      _dptilde_dXc)),
+    HandFormula(
+        family=FAMILY, equation="199", section="8.3.2", quantity="X_cam",
+        notes_name=r"\mathbf{X}'",
+        notes=lambda: (r * (_K_inv() * X_tilde_printed / rho) + t).col_join(sp.Matrix([1])),
+        claim=Reading("[X'; 1] = [R·Z·K⁻¹·[p1; 1] + t; 1], the warp's target point",
+                      lambda: _output("TargetPointH", "y")),
+        interpretations=_X_TILDE_INTERPRETATIONS,
+        steps=(
+            Step("line 1, [R·X̃ + t; 1] with the host point X̃ = [X, Y, Z]",
+                 lambda: (r * X_host + t).col_join(sp.Matrix([1]))),
+            Step("line 2, [R(Z·K⁻¹·X̃) + t; 1]",
+                 lambda: (r * (Z * _K_inv() * X_tilde_printed) + t).col_join(sp.Matrix([1]))),
+        ),
+        remarks=("The last line is the one compared; in line 1 X̃ is the host point, as the "
+                 "nomenclature defines it.",)),
+    HandFormula(
+        family=FAMILY, equation="200", section="8.3.2", quantity="dXc_drho",
+        notes_name=r"\partial\mathbf{X}'/\partial\rho",
+        notes=_eq200, stated_shape=(4, 1),
+        claim=Reading("∂[X'; 1]/∂ρ, ρ ← ρ + δρ, for the warp's target point",
+                      lambda: _output("TargetPointH", "d_rho")),
+        interpretations=_X_TILDE_INTERPRETATIONS,
+        steps=(
+            Step("line 1, [−R(K⁻¹X̃/ρ²); 0]",
+                 lambda: (-r * (_K_inv() * X_tilde_printed / rho**2)).col_join(sp.Matrix([0]))),
+            Step("line 2, [−(X̃' − t)/ρ; 0]", lambda: (-(X_c - t) / rho).col_join(sp.Matrix([0]))),
+        )),
+    HandFormula(
+        family=FAMILY, equation="201", section="8.3.2", quantity="J_rho",
+        notes_name=r"\partial\mathbf{p}_2/\partial\rho",
+        notes=lambda: -rho**-1 * rho_p * sp.Matrix([f_x * (u_2t * t[2] - t[0]), f_y * (v_2t * t[2] - t[1])]),
+        stated_shape=(2, 1),
+        claim=Reading("∂p2/∂ρ, ρ ← ρ + δρ, of the warp kernel",
+                      lambda: _output("HostToTargetWarp", "J_rho", display="normalised")),
+        steps=(Step("line 2, the product of K̃ and eqs 198 and 200",
+                    lambda: _K_tilde(f_x, f_y) * _eq198() * _eq200()),)),
+)
+
+
+# --- what the symbols mean, and valid sample points ------------------------------------
+def _translation() -> sp.Matrix:
+    """t in terms of the target point: the warp's ρ·X' = R·K⁻¹·[p1; 1] + ρ·t solved for t.
+
+    X' is sampled (in front of the target camera by construction) and t follows.
+    """
+    kernel = _derived("TargetPointH")
+    X_s = kernel.expand_intermediates(_X_S).xreplace(_TO_NOTES)       # R·K⁻¹·[p1; 1] + ρ·t
+    t_of_X = X_c - X_s.xreplace(dict(zip(t, (0, 0, 0)))) / rho
+    if (X_s.xreplace(dict(zip(t, t_of_X))) - rho * X_c).expand() != sp.zeros(3, 1):
+        raise AssertionError("the warp's target point is no longer R·K⁻¹·[p1; 1] + ρ·t")
+    return t_of_X
+
+
+def _bindings() -> dict:
+    partials = _output("NormalisedTarget", "d_K", rows=slice(0, 2), display="normalised")
+    return {
+        f: f_x,                                        # §4's single f (fx = fy = f there)
+        Z: 1 / rho,                                    # §8.3: ρ = 1/Z
+        # X̃ = Z·K⁻¹·[u_1, v_1, 1] (its third entry is Z itself)
+        **dict(zip((X_h, Y_h), Z * camera.unproject((u_1, v_1), (f_x, f_y, c_x, c_y))[0:2, 0])),
+        **dict(zip(t, _translation())),                # t = X' − R·X̃ (X' sampled)
+        u_2t: Xp / Zp, v_2t: Yp / Zp, rho_p: 1 / Zp,   # eq 201's footnotes, eq 198
+        **dict(zip(du, partials[0, :])),
+        **dict(zip(dv, partials[1, :])),
+    }
+
+
+@functools.cache
+def _numeric_exp():
+    return lambdify_closed_form(list(w), lie.so3_exp(w))
+
+
+def _rotation_vectors(rng: np.random.Generator, n: int, low: float, high: float) -> np.ndarray:
+    axis = rng.normal(size=(n, 3))
+    axis /= np.linalg.norm(axis, axis=1, keepdims=True)
+    return axis * rng.uniform(low, high, size=(n, 1))
+
+
+def sample(rng: np.random.Generator, n: int) -> dict[sp.Symbol, np.ndarray]:
+    """n valid points: proper rotations (angles in [0.2, 3] rad), positive inverse depth
+    (host depth Z ∈ [0.5, 10]), a target point in front of the target camera
+    (Z' ∈ [0.5, 5]), fx ≠ fy, pixels across a 640×480 image.
+
+    The host and target points are drawn (X' = [X', Y', Z'] is a sampled variable) and
+    t = X' − R·X̃ is bound, so Z' > 0 by construction.
+    """
+    exp = _numeric_exp()
+    Rn = np.stack([np.asarray(exp(*rv), dtype=float) for rv in _rotation_vectors(rng, n, 0.2, 3.0)])
+    fx, fy = rng.uniform(300, 900, size=n), rng.uniform(300, 900, size=n)
+    cx, cy = rng.uniform(250, 400, size=n), rng.uniform(180, 300, size=n)
+    u1, v1 = rng.uniform(0, 640, size=n), rng.uniform(0, 480, size=n)
+    depth = rng.uniform(0.5, 10.0, size=n)
+    z_target = rng.uniform(0.5, 5.0, size=n)
+    Xc = np.stack([z_target * rng.uniform(-1, 1, size=n), z_target * rng.uniform(-1, 1, size=n),
+                   z_target], axis=1)
+    values = {f_x: fx, f_y: fy, c_x: cx, c_y: cy, u_1: u1, v_1: v1, rho: 1.0 / depth,
+              g_u: rng.normal(scale=30.0, size=n), g_v: rng.normal(scale=30.0, size=n)}
+    wn, vn = _rotation_vectors(rng, n, 0.2, 3.0), rng.normal(scale=2.0, size=(n, 3))
+    for i in range(3):
+        values[X_c[i]], values[w[i]], values[v[i]] = Xc[:, i], wn[:, i], vn[:, i]
+        for j in range(3):
+            values[r[i, j]] = Rn[:, i, j]
+    return values
+
+
+CONTEXT = NotesContext(
+    bindings=functools.cache(_bindings),
+    sample=sample,
+    latex_names={
+        **{s: s.name for s in (Xp, Yp, Zp, X_h, Y_h, Z, f_x, f_y, c_x, c_y, u_1, v_1)},
+        rho: r"\rho", rho_p: r"\rho'", u_2t: r"\tilde{u}_2", v_2t: r"\tilde{v}_2",
+        g_u: r"\nabla I_u", g_v: r"\nabla I_v",
+        **{r[i, j]: f"r_{{{i + 1}{j + 1}}}" for i in range(3) for j in range(3)},
+        **{s: f"t_{a}" for s, a in zip(t, "xyz")},
+        **{s: rf"\tilde{{X}}_{k}" for k, s in enumerate(X_tilde_printed)},
+        **{s: rf"\partial\tilde{{u}}_2/\partial {n}" for s, n in zip(du, _C_NAMES)},
+        **{s: rf"\partial\tilde{{v}}_2/\partial {n}" for s, n in zip(dv, _C_NAMES)},
+    },
+)

@@ -1,0 +1,214 @@
+"""Line family (notes §6): valid Plücker lines, an independent residual, its scale.
+
+Written again by hand, independently of derive/ and of the kernels' formulas:
+
+* (U, w) from L = [m; d] (`plucker_to_orthonormal`): U = [m̂, d̂, unit(m̂ × d̂)] from
+  the normalised columns, w = (|m|, |d|)/hypot(|m|, |d|); back, L = [w1·u1; w2·u2].
+* The reference residual does not use the Plücker transform or K_L = det(K)·K⁻ᵀ: it takes
+  a point P of the line and its direction δ in the camera, P = R·p0 + t, δ = R·d (p0 the
+  line's point closest to the world origin, d × m/|d|²), and the image line through
+  their homogeneous images, l = (K·P) × (K·δ) (the line through K·P and K·(P + δ)), which
+  equals K_L·m_c exactly (for m ⊥ d; with any depth signs), including its sign. Then
+  e = [x̃_sᵀl, x̃_eᵀl]/hypot(l1, l2), x̃ = [u, v, 1].
+* The reference Plücker transform is the same construction: L_c = [P × δ; δ].
+"""
+
+import numpy as np
+
+from .. import numeric as N
+
+# --- independent conversions (batched over the first axis) -------------------------------
+
+
+def _unit(v):
+    return v / np.linalg.norm(v, axis=-1, keepdims=True)
+
+
+def plucker_to_orthonormal(L):
+    """(U, w) of Plücker lines L (..., 6): U = [m̂, d̂, unit(m̂ × d̂)], w = (|m|, |d|)/|L|."""
+    L = np.asarray(L, dtype=float)
+    m, d = L[..., :3], L[..., 3:]
+    mh, dh = _unit(m), _unit(d)
+    U = np.stack([mh, dh, _unit(np.cross(mh, dh))], axis=-1)
+    nm, nd = np.linalg.norm(m, axis=-1), np.linalg.norm(d, axis=-1)
+    return U, np.stack([nm, nd], axis=-1) / np.hypot(nm, nd)[..., None]
+
+
+def orthonormal_to_plucker(U, w):
+    """L = [w1·u1; w2·u2] (..., 6)."""
+    U, w = np.asarray(U, dtype=float), np.asarray(w, dtype=float)
+    return np.concatenate([w[..., :1] * U[..., :, 0], w[..., 1:] * U[..., :, 1]], axis=-1)
+
+
+def camera_point_and_direction(L, R, t):
+    """A point P and the direction δ of the line L (world) in the camera, X_c = R·X_w + t:
+    P = R·p0 + t with p0 = d × m/|d|² (the point closest to the world origin), δ = R·d."""
+    L = np.asarray(L, dtype=float)
+    m, d = L[..., :3], L[..., 3:]
+    p0 = np.cross(d, m) / np.sum(d * d, axis=-1, keepdims=True)
+    return (np.einsum("...ij,...j->...i", R, p0) + t, np.einsum("...ij,...j->...i", R, d))
+
+
+def camera_matrix(k):
+    k = np.asarray(k, dtype=float)
+    K = np.zeros(k.shape[:-1] + (3, 3))
+    K[..., 0, 0], K[..., 1, 1], K[..., 0, 2], K[..., 1, 2] = k[..., 0], k[..., 1], k[..., 2], k[..., 3]
+    K[..., 2, 2] = 1.0
+    return K
+
+
+def image_line(L, R, t, k):
+    """l = (K·P) × (K·δ): the image of the line L (world) through the camera (R, t, k)."""
+    P, delta = camera_point_and_direction(L, R, t)
+    K = camera_matrix(k)
+    return np.cross(np.einsum("...ij,...j->...i", K, P), np.einsum("...ij,...j->...i", K, delta))
+
+
+def homogeneous(x):
+    x = np.asarray(x, dtype=float)
+    return np.concatenate([x, np.ones(x.shape[:-1] + (1,))], axis=-1)
+
+
+def line_residual(L, R, t, k, x_s, x_e):
+    l = image_line(L, R, t, k)
+    n = np.hypot(l[..., 0], l[..., 1])
+    return np.stack([np.sum(homogeneous(x_s) * l, axis=-1),
+                     np.sum(homogeneous(x_e) * l, axis=-1)], axis=-1) / n[..., None]
+
+
+# --- the sampler ----------------------------------------------------------------------------
+def _point_in_front(rng, tan_fov):
+    z = np.exp(rng.uniform(np.log(1.5), np.log(10.0)))
+    return np.array([rng.uniform(-tan_fov, tan_fov) * z, rng.uniform(-tan_fov, tan_fov) * z, z])
+
+
+def _target(P_candidates, d_c, min_sin=0.3):
+    """The first candidate camera point whose viewing ray makes an angle of at least
+    asin(min_sin) with the line's direction d_c (so the line stays ≥ 0.3·|P| from the
+    camera centre, and its image is well conditioned)."""
+    for P in P_candidates:
+        if np.linalg.norm(np.cross(_unit(P), _unit(d_c))) >= min_sin:
+            return P
+    raise AssertionError("no camera point away from the line's direction")
+
+
+def _end_points(P, d_c, k, frac, offsets):
+    """Observed end points: the images of P and of P + s·d_c (s = ±frac·Z, the sign that
+    keeps the second point at depth ≥ Z/2), shifted by `offsets` pixels (2, 2)."""
+    s = frac * P[2] / np.linalg.norm(d_c)
+    if P[2] + s * d_c[2] < 0.5 * P[2]:
+        s = -s
+    ends = np.stack([N.project(P, k), N.project(P + s * d_c, k)]) + offsets
+    return ends[0], ends[1]
+
+
+def sample(meta, n, rng):
+    """World lines (U₀, ρ): U₀ = Exp of rotation vectors spanning exactly 0, 1e-12, 1e-8, …,
+    up to 3.1 rad (numeric.rotation_vectors, shuffled so its special angles meet other
+    camera rotations), the line {−ρ·u₃ + s·u₂} at distance ρ ∈ [0.2, 10] (log-uniform) from
+    the world origin, so m = ρ·u₁ ⊥ d = u₂. Camera rotations R likewise stratified (0, tiny,
+    …, 3 rad). The line is put in front of the camera: a camera point P (depth 1.5–10, inside
+    ±39° or, if the line runs too close to that ray, ±51°) whose ray is ≥ 17° from the line's
+    camera direction, and t = P − R·p for a point p of the line. L = c·[m; d] with c = ±(0.1
+    to 10) (a homogeneous line, either orientation; c > 0 for the first 24 samples), and
+    (U, w) from L by the independent conversion above (so w > 0 and, for c < 0, U =
+    [−u₁, −u₂, u₃]). Intrinsics with fx ≠ fy (fy/fx ∈ [0.6, 0.9] ∪ [1.1, 1.6]); observed
+    end points: the images of two points of the line plus N(0, 2 px) noise each."""
+    R = np.stack([N.so3_exp(v) for v in N.rotation_vectors(rng, n, 3.0)])
+    wu = N.rotation_vectors(rng, n, 3.1)
+    wu = np.concatenate([wu[:1], rng.permutation(wu[1:])])    # sample 0: R = U₀ = I
+    U0 = np.stack([N.so3_exp(v) for v in wu])
+    rho = np.exp(rng.uniform(np.log(0.2), np.log(10.0), size=n))
+    c = np.exp(rng.uniform(np.log(0.1), np.log(10.0), size=n))
+    c[24:] *= np.where(rng.random(n - 24) < 0.5, -1.0, 1.0)
+    fx = rng.uniform(300, 1200, n)
+    ratio = np.where(rng.random(n) < 0.5, rng.uniform(0.6, 0.9, n), rng.uniform(1.1, 1.6, n))
+    k = np.stack([fx, fx * ratio, rng.uniform(200, 700, n), rng.uniform(150, 500, n)], axis=1)
+    t = np.empty((n, 3))
+    x_s, x_e = np.empty((n, 2)), np.empty((n, 2))
+    for s in range(n):
+        u2, u3 = U0[s][:, 1], U0[s][:, 2]
+        d_c = R[s] @ u2
+        P = _target([_point_in_front(rng, 0.8 if j >= 20 else 0.5) for j in range(200)], d_c)
+        p = -rho[s] * u3 + rng.uniform(-1.0, 1.0) * u2
+        t[s] = P - R[s] @ p
+        x_s[s], x_e[s] = _end_points(P, d_c, k[s], rng.uniform(0.1, 0.5), rng.normal(scale=2.0, size=(2, 2)))
+    L = c[:, None] * np.concatenate([rho[:, None] * U0[:, :, 0], U0[:, :, 1]], axis=1)
+    U, w = plucker_to_orthonormal(L)
+    values = {"U": U, "w": w, "R": R, "t": t, "intrinsics": k, "x_s": x_s, "x_e": x_e, "L": L}
+    return {i["name"]: values[i["name"]] for i in meta["inputs"]}
+
+
+# --- hooks of py_tests/test_kernels_fd.py ----------------------------------------------------
+# The special rotations of test_special_points_are_finite_and_accurate, for U as well.
+SPECIAL_ROTATIONS = np.array([[0, 0, 0], [1e-8, 0, 0], [0, 1e-8, -1e-8], [1e-300, 0, 0],
+                              [1.0, 0, 0], [0, 0, np.nextafter(1.0, 0)], [3.0, 0, 0], [0, 0, -3.1]])
+_TARGETS = [np.array(p) for p in ([0.3, -0.2, 2.0], [-0.6, 0.5, 3.0], [1.6, 1.6, 2.0], [-1.6, 1.6, 2.0])]
+
+
+def keep_in_front(meta, inputs):
+    """After the special-points test replaced R by Exp of its special rotation vectors:
+    set U to those rotations too (kernels with U, keeping w), and re-place the line in
+    front of the camera (t ← P − R·p0, P the first of four fixed camera points whose ray is
+    ≥ 17° from the line; end points re-observed with fixed ±1.5 px offsets)."""
+    x = {name: np.array(v, dtype=float, copy=True) for name, v in inputs.items()}
+    if "U" in x:
+        x["U"] = np.stack([N.so3_exp(v) for v in SPECIAL_ROTATIONS[:len(x["U"])]])
+    if "x_s" in x:
+        L = orthonormal_to_plucker(x["U"], x["w"])
+        for s in range(len(L)):
+            R, d_c = x["R"][s], x["R"][s] @ L[s, 3:]
+            P = _target(_TARGETS, d_c)
+            p0 = np.cross(L[s, 3:], L[s, :3]) / (L[s, 3:] @ L[s, 3:])
+            x["t"][s] = P - R @ p0
+            x["x_s"][s], x["x_e"][s] = _end_points(P, d_c, x["intrinsics"][s], 0.3,
+                                                   np.array([[1.5, -1.5], [-1.5, 1.5]]))
+    return x
+
+
+def _plucker(meta, inputs):
+    return inputs["L"] if "L" in inputs else orthonormal_to_plucker(inputs["U"], inputs["w"])
+
+
+def reference(meta, inputs):
+    """The kernel's output from the independent constructions above."""
+    name = meta["name"]
+    if name == "OrthonormalToPlucker":
+        return orthonormal_to_plucker(inputs["U"], inputs["w"])
+    if name == "PluckerToOrthonormal":
+        return plucker_to_orthonormal(inputs["L"])[0]
+    L = _plucker(meta, inputs)
+    if name.startswith("PluckerTransform"):
+        P, delta = camera_point_and_direction(L, inputs["R"], inputs["t"])
+        return np.concatenate([np.cross(P, delta), delta], axis=-1)
+    return line_residual(L, inputs["R"], inputs["t"], inputs["intrinsics"], inputs["x_s"], inputs["x_e"])
+
+
+def _moment_terms(L, t):
+    """Size of the terms m_c = R·m + t × R·d is summed from: |m|₁ + |t|₁·|d|₁."""
+    return np.abs(L[:, :3]).sum(axis=1) + np.abs(t).sum(axis=1) * np.abs(L[:, 3:]).sum(axis=1)
+
+
+def scale(meta, inputs):
+    """S per sample, the size of the terms the output is computed from (rounding ≈ ε·S).
+
+    OrthonormalToPlucker: 3·|w|₁ — L_i = Σ_k U_ik·w, and the FD's U·Exp(δθ) is three
+    products per entry. PluckerToOrthonormal: 1 (entries of unit vectors). PluckerTransform:
+    |d|₁ + |m|₁ + |t|₁·|d|₁. Residual: a rounding δm ≈ ε·M in m_c (M = |m|₁ + |t|₁·|d|₁)
+    moves the numerator x̃ᵀK_L·m_c by ε·M·(fy·(|u| + cx) + fx·(|v| + cy) + fx·fy), divided by
+    |(l1, l2)| = |(fy·m_c1, fx·m_c2)|: S = that ratio (pixels), for the larger end point."""
+    name = meta["name"]
+    if name == "OrthonormalToPlucker":
+        return 3.0 * np.abs(inputs["w"]).sum(axis=1)
+    if name == "PluckerToOrthonormal":
+        return np.ones(len(inputs["L"]))
+    L = _plucker(meta, inputs)
+    M = _moment_terms(L, inputs["t"])
+    if name.startswith("PluckerTransform"):
+        return M + np.abs(L[:, 3:]).sum(axis=1)
+    k = inputs["intrinsics"]
+    l = image_line(L, inputs["R"], inputs["t"], k)       # = K_L·m_c: l1 = fy·m_c1, l2 = fx·m_c2
+    x = np.maximum(np.abs(inputs["x_s"]), np.abs(inputs["x_e"]))
+    gain = k[:, 1] * (x[:, 0] + np.abs(k[:, 2])) + k[:, 0] * (x[:, 1] + np.abs(k[:, 3])) + k[:, 0] * k[:, 1]
+    return M * gain / np.hypot(l[:, 0], l[:, 1])
+
