@@ -15,7 +15,7 @@ which is ill-conditioned near a rotation of π.
   left update x ← Exp(δξ)·x.
 * ``…Approximate1`` / ``…Approximate0`` — the deployed approximations of eq 126:
   J_r⁻¹ ≈ I + ½·ad_e (first order, in the block order of ξ = [ω; v]) and J_r⁻¹ ≈ I.
-* ``Se3Exp``, ``Se3Log`` — the maps themselves (to apply an update, to read a pose).
+* ``Se3Log`` — the map itself, with its Jacobians (an ``Se3Exp`` kernel is still to come).
 """
 
 from __future__ import annotations
