@@ -16,7 +16,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..errors import families
-from ..kernel import KernelSpec, SpecError, derive
+from ..kernel import KernelSpec, derive
 from . import ir as ir_mod
 from .opcount import count_for
 from .render import (kernel_context, render_cpp_header, render_python_init,

@@ -23,6 +23,7 @@ References are written in symbols whose meaning no reading rebinds (for instance
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 from types import ModuleType
 from typing import Callable, Mapping
@@ -133,6 +134,21 @@ class NotesContext:
                                                           # it may need a derivation)
     sample: Callable[[np.random.Generator, int], dict[sp.Symbol, np.ndarray]]
     latex_names: Mapping[sp.Symbol, str] = field(default_factory=dict)
+
+
+def random_rotation_vectors(rng: np.random.Generator, n: int, low: float, high: float) -> np.ndarray:
+    """n rotation vectors with uniformly random axes and angles in [low, high]."""
+    axis = rng.normal(size=(n, 3))
+    axis /= np.linalg.norm(axis, axis=1, keepdims=True)
+    return axis * rng.uniform(low, high, size=(n, 1))
+
+
+@functools.cache
+def numeric_so3_exp() -> Callable:
+    """Exp(w) of lie.py as a NumPy function of w0, w1, w2 (closed forms; angles > 0)."""
+    from .. import lie
+    w = lie.vector_symbols("w", 3)
+    return lambdify_closed_form(list(w), lie.so3_exp(w))
 
 
 def lambdify_closed_form(args, exprs) -> Callable:

@@ -36,7 +36,8 @@ from ..errors import photometric as kernels
 from ..kernel import DerivedKernel, Input, JacobianSpec, KernelSpec, derive, sampled_function, tangent_map
 from ..retractions import SE3_LEFT, euclidean
 from ..series import series_functions_in
-from . import Factor, HandFormula, Interpretation, NotesContext, Reading, Step, lambdify_closed_form
+from . import (Factor, HandFormula, Interpretation, NotesContext, Reading, Step,
+               numeric_so3_exp, random_rotation_vectors)
 
 FAMILY = "photometric"
 SECTION = "4"
@@ -654,17 +655,6 @@ def _bindings() -> dict:
     }
 
 
-@functools.cache
-def _numeric_exp():
-    return lambdify_closed_form(list(w), lie.so3_exp(w))
-
-
-def _rotation_vectors(rng: np.random.Generator, n: int, low: float, high: float) -> np.ndarray:
-    axis = rng.normal(size=(n, 3))
-    axis /= np.linalg.norm(axis, axis=1, keepdims=True)
-    return axis * rng.uniform(low, high, size=(n, 1))
-
-
 def sample(rng: np.random.Generator, n: int) -> dict[sp.Symbol, np.ndarray]:
     """n valid points: proper rotations (angles in [0.2, 3] rad), positive inverse depth
     (host depth Z ∈ [0.5, 10]), a target point in front of the target camera
@@ -673,8 +663,8 @@ def sample(rng: np.random.Generator, n: int) -> dict[sp.Symbol, np.ndarray]:
     The host and target points are drawn (X' = [X', Y', Z'] is a sampled variable) and
     t = X' − R·X̃ is bound, so Z' > 0 by construction.
     """
-    exp = _numeric_exp()
-    Rn = np.stack([np.asarray(exp(*rv), dtype=float) for rv in _rotation_vectors(rng, n, 0.2, 3.0)])
+    exp = numeric_so3_exp()
+    Rn = np.stack([np.asarray(exp(*rv), dtype=float) for rv in random_rotation_vectors(rng, n, 0.2, 3.0)])
     fx, fy = rng.uniform(300, 900, size=n), rng.uniform(300, 900, size=n)
     cx, cy = rng.uniform(250, 400, size=n), rng.uniform(180, 300, size=n)
     u1, v1 = rng.uniform(0, 640, size=n), rng.uniform(0, 480, size=n)
@@ -684,7 +674,7 @@ def sample(rng: np.random.Generator, n: int) -> dict[sp.Symbol, np.ndarray]:
                    z_target], axis=1)
     values = {f_x: fx, f_y: fy, c_x: cx, c_y: cy, u_1: u1, v_1: v1, rho: 1.0 / depth,
               g_u: rng.normal(scale=30.0, size=n), g_v: rng.normal(scale=30.0, size=n)}
-    wn, vn = _rotation_vectors(rng, n, 0.2, 3.0), rng.normal(scale=2.0, size=(n, 3))
+    wn, vn = random_rotation_vectors(rng, n, 0.2, 3.0), rng.normal(scale=2.0, size=(n, 3))
     for i in range(3):
         values[X_c[i]], values[w[i]], values[v[i]] = Xc[:, i], wn[:, i], vn[:, i]
         for j in range(3):

@@ -25,7 +25,8 @@ from .. import camera, lie
 from ..errors import reprojection as kernels
 from ..kernel import DerivedKernel, Input, JacobianSpec, KernelSpec, derive, let
 from ..retractions import SE3_LEFT, SO3_LEFT, SO3xR3_LEFT, euclidean
-from . import Factor, HandFormula, Interpretation, NotesContext, Reading, Step, lambdify_closed_form
+from . import (Factor, HandFormula, Interpretation, NotesContext, Reading, Step,
+               numeric_so3_exp, random_rotation_vectors)
 
 FAMILY = "reprojection"
 SECTION = "3"
@@ -447,31 +448,20 @@ def _bindings() -> dict:
     }
 
 
-@functools.cache
-def _numeric_exp():
-    return lambdify_closed_form(list(w), lie.so3_exp(w))
-
-
-def _rotation_vectors(rng: np.random.Generator, n: int, low: float, high: float) -> np.ndarray:
-    axis = rng.normal(size=(n, 3))
-    axis /= np.linalg.norm(axis, axis=1, keepdims=True)
-    return axis * rng.uniform(low, high, size=(n, 1))
-
-
 def sample(rng: np.random.Generator, n: int) -> dict[sp.Symbol, np.ndarray]:
     """n valid points: proper rotations, Z' ∈ [0.5, 5] in front of the camera, f > 0.
 
     The camera-frame point is drawn first and X = Rᵀ(X' − t), so Z' > 0 by construction.
     Rotation angles are in [0.2, 3] rad (see notes.lambdify_closed_form).
     """
-    exp = _numeric_exp()
-    rot = _rotation_vectors(rng, n, 0.2, 3.0)
+    exp = numeric_so3_exp()
+    rot = random_rotation_vectors(rng, n, 0.2, 3.0)
     Rn = np.stack([np.asarray(exp(*v), dtype=float) for v in rot])
     depth = rng.uniform(0.5, 5.0, size=n)
     Xc = np.stack([depth * rng.uniform(-1, 1, size=n), depth * rng.uniform(-1, 1, size=n), depth], axis=1)
     tn = rng.normal(scale=2.0, size=(n, 3))
     Xn = np.einsum("nji,nj->ni", Rn, Xc - tn)
-    wn = _rotation_vectors(rng, n, 0.2, 3.0)
+    wn = random_rotation_vectors(rng, n, 0.2, 3.0)
     values = {f: rng.uniform(200, 1000, size=n), c_x: rng.uniform(200, 400, size=n),
               c_y: rng.uniform(150, 300, size=n)}
     for i in range(3):
