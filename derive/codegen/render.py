@@ -94,56 +94,76 @@ def _series_closed(a: Assignment, x: sp.Symbol):
     return a.function.closed_form.xreplace({_X: x})
 
 
+def _entries(out: Output):
+    """(index text, expression) for every entry of an output, row-major."""
+    for i, row in enumerate(out.entries):
+        for j, e in enumerate(row):
+            yield (f"{i}" if _is_vector(out) else f"{i}, {j}"), e
+
+
+def _walk(items, depth, assignment, output, block):
+    """Visit the IR's nested blocks in order; the callbacks emit one language's lines.
+    `block(conds, depth)` returns the closing line (or None) for the block it opens."""
+    for it in items:
+        if isinstance(it, Assignment):
+            assignment(it, depth)
+        elif it[0] == "output":
+            output(it[1], depth)
+        else:
+            _, conds, sub = it
+            closing = block(conds, depth)
+            _walk(sub, depth + 1, assignment, output, block)
+            if closing is not None:
+                closing()
+
+
 def cpp_body(ir: KernelIR) -> Body:
     names = _names(ir, "cpp")
     pr = CppPrinter(names)
     lines: list[str] = []
 
-    def emit(items, depth):
+    def assignment(it: Assignment, depth):
         pad = "  " * depth
-        for it in items:
-            if isinstance(it, Assignment):
-                target = names[it.target]
-                if it.kind == "series":
-                    fn = it.function
-                    arg = pr.doprint(it.expr)
-                    series = horner([sp.Rational(c) for c in fn.series_coefficients()], arg, pr.number)
-                    closed = pr.doprint(_series_closed(it, it.expr))
-                    lines.append(f"{pad}// {fn.description}: Taylor series below {fn.threshold:g}, closed form above")
-                    lines.append(f"{pad}Scalar {target};")
-                    lines.append(f"{pad}if ({arg} < {pr.number(sp.Float(fn.threshold))}) {{")
-                    lines.append(f"{pad}  {target} = {series};")
+        target = names[it.target]
+        if it.kind == "series":
+            fn = it.function
+            arg = pr.doprint(it.expr)
+            series = horner([sp.Rational(c) for c in fn.series_coefficients()], arg, pr.number)
+            closed = pr.doprint(_series_closed(it, it.expr))
+            lines.append(f"{pad}// {fn.description}: Taylor series below {fn.threshold:g}, closed form above")
+            lines.append(f"{pad}Scalar {target};")
+            lines.append(f"{pad}if ({arg} < {pr.number(sp.Float(fn.threshold))}) {{")
+            lines.append(f"{pad}  {target} = {series};")
+            lines.append(f"{pad}}} else {{")
+            lines.append(f"{pad}  {target} = {closed};")
+            lines.append(f"{pad}}}")
+        elif it.kind == "select":
+            lines.append(f"{pad}Scalar {target};")
+            branches = it.expr.args
+            for k, (value, cond) in enumerate(branches):
+                if cond is sp.true:
                     lines.append(f"{pad}}} else {{")
-                    lines.append(f"{pad}  {target} = {closed};")
-                    lines.append(f"{pad}}}")
-                elif it.kind == "select":
-                    lines.append(f"{pad}Scalar {target};")
-                    branches = it.expr.args
-                    for k, (value, cond) in enumerate(branches):
-                        if cond is sp.true:
-                            lines.append(f"{pad}}} else {{")
-                        else:
-                            lines.append(f"{pad}{'} else if' if k else 'if'} ({pr.doprint(cond)}) {{")
-                        lines.append(f"{pad}  {target} = {pr.doprint(value)};")
-                    lines.append(f"{pad}}}")
                 else:
-                    lines.append(f"{pad}const Scalar {target} = {pr.doprint(it.expr)};")
-            elif it[0] == "output":
-                out: Output = it[1]
-                ref = out.name if out.is_residual else f"(*{out.name})"
-                lines.append(f"{pad}// {out.name}: {out.doc}")
-                for i, row in enumerate(out.entries):
-                    for j, e in enumerate(row):
-                        idx = f"{i}" if _is_vector(out) else f"{i}, {j}"
-                        lines.append(f"{pad}{ref}({idx}) = {pr.doprint(e)};")
-            else:
-                _, conds, sub = it
-                cond = " || ".join(f"{c} != nullptr" for c in conds)
-                lines.append(f"{pad}if ({cond}) {{")
-                emit(sub, depth + 1)
-                lines.append(f"{pad}}}")
+                    lines.append(f"{pad}{'} else if' if k else 'if'} ({pr.doprint(cond)}) {{")
+                lines.append(f"{pad}  {target} = {pr.doprint(value)};")
+            lines.append(f"{pad}}}")
+        else:
+            lines.append(f"{pad}const Scalar {target} = {pr.doprint(it.expr)};")
 
-    emit(ir.blocks, 1)
+    def output(out: Output, depth):
+        pad = "  " * depth
+        ref = out.name if out.is_residual else f"(*{out.name})"
+        lines.append(f"{pad}// {out.name}: {out.doc}")
+        for idx, e in _entries(out):
+            lines.append(f"{pad}{ref}({idx}) = {pr.doprint(e)};")
+
+    def block(conds, depth):
+        pad = "  " * depth
+        lines.append(f"{pad}if ({' || '.join(f'{c} != nullptr' for c in conds)}) {{")
+        return lambda: lines.append(f"{pad}}}")
+
+
+    _walk(ir.blocks, 1, assignment, output, block)
     return Body(lines, _functions_used(ir))
 
 
@@ -162,48 +182,45 @@ def python_body(ir: KernelIR) -> Body:
             continue
         lines.append(f"    {names[s]} = {inp}[..., {', '.join(str(i) for i in index)}]")
 
-    def emit(items, depth):
+    def assignment(it: Assignment, depth):
         pad = "    " * depth
-        for it in items:
-            if isinstance(it, Assignment):
-                target = names[it.target]
-                if it.kind == "series":
-                    fn = it.function
-                    arg = pr.doprint(it.expr)
-                    thr = pr.number(sp.Float(fn.threshold))
-                    series = horner([sp.Rational(c) for c in fn.series_coefficients()], arg, pr.number)
-                    safe = sp.Symbol(f"{target}_arg", real=True)
-                    names[safe] = f"{target}_arg"
-                    closed = pr.doprint(_series_closed(it, safe))
-                    lines.append(f"{pad}# {fn.description}: Taylor series below {fn.threshold:g}, closed form above")
-                    lines.append(f"{pad}{target}_arg = np.maximum({arg}, {thr})  # keeps the unused branch finite")
-                    lines.append(f"{pad}{target} = np.where({arg} < {thr}, {series}, {closed})")
-                elif it.kind == "select":
-                    text = None
-                    for value, cond in reversed(it.expr.args):
-                        v = pr.doprint(value)
-                        text = v if text is None else f"np.where({pr.doprint(cond)}, {v}, {text})"
-                    if it.expr.args[-1][1] is not sp.true:
-                        raise SpecError(f"kernel {ir.spec.name}: a branch needs an 'otherwise' case")
-                    lines.append(f"{pad}with np.errstate(divide=\"ignore\", invalid=\"ignore\"):  # both branches are evaluated")
-                    lines.append(f"{pad}    {target} = {text}")
-                else:
-                    lines.append(f"{pad}{target} = {pr.doprint(it.expr)}")
-            elif it[0] == "output":
-                out: Output = it[1]
-                lines.append(f"{pad}# {out.name}: {out.doc}")
-                lines.append(f"{pad}{out.name} = np.empty(batch + {_value_shape(out)}, dtype=dtype)")
-                for i, row in enumerate(out.entries):
-                    for j, e in enumerate(row):
-                        idx = f"{i}" if _is_vector(out) else f"{i}, {j}"
-                        lines.append(f"{pad}{out.name}[..., {idx}] = {pr.doprint(e)}")
-            else:
-                _, conds, sub = it
-                cond = " or ".join(f"with_{c}" for c in conds)
-                lines.append(f"{pad}if {cond}:")
-                emit(sub, depth + 1)
+        target = names[it.target]
+        if it.kind == "series":
+            fn = it.function
+            arg = pr.doprint(it.expr)
+            thr = pr.number(sp.Float(fn.threshold))
+            series = horner([sp.Rational(c) for c in fn.series_coefficients()], arg, pr.number)
+            safe = sp.Symbol(f"{target}_arg", real=True)
+            names[safe] = f"{target}_arg"
+            closed = pr.doprint(_series_closed(it, safe))
+            lines.append(f"{pad}# {fn.description}: Taylor series below {fn.threshold:g}, closed form above")
+            lines.append(f"{pad}{target}_arg = np.maximum({arg}, {thr})  # keeps the unused branch finite")
+            lines.append(f"{pad}{target} = np.where({arg} < {thr}, {series}, {closed})")
+        elif it.kind == "select":
+            text = None
+            for value, cond in reversed(it.expr.args):
+                v = pr.doprint(value)
+                text = v if text is None else f"np.where({pr.doprint(cond)}, {v}, {text})"
+            if it.expr.args[-1][1] is not sp.true:
+                raise SpecError(f"kernel {ir.spec.name}: a branch needs an 'otherwise' case")
+            lines.append(f"{pad}with np.errstate(divide=\"ignore\", invalid=\"ignore\"):  # both branches are evaluated")
+            lines.append(f"{pad}    {target} = {text}")
+        else:
+            lines.append(f"{pad}{target} = {pr.doprint(it.expr)}")
 
-    emit(ir.blocks, 1)
+    def output(out: Output, depth):
+        pad = "    " * depth
+        lines.append(f"{pad}# {out.name}: {out.doc}")
+        lines.append(f"{pad}{out.name} = np.empty(batch + {_value_shape(out)}, dtype=dtype)")
+        for idx, e in _entries(out):
+            lines.append(f"{pad}{out.name}[..., {idx}] = {pr.doprint(e)}")
+
+    def block(conds, depth):
+        lines.append(f"{'    ' * depth}if {' or '.join(f'with_{c}' for c in conds)}:")
+        return None                      # Python closes a block by indentation
+
+
+    _walk(ir.blocks, 1, assignment, output, block)
     return Body(lines, [])
 
 
