@@ -320,3 +320,66 @@ void CheckDelicateAngles() {
 
 TEST(RelativePoseDelicateAngles, Double) { slamjac_test::relative_pose::CheckDelicateAngles<double>(); }
 TEST(RelativePoseDelicateAngles, Float) { slamjac_test::relative_pose::CheckDelicateAngles<float>(); }
+
+// ---------------------------------------------------------------------------------------
+// Se3Exp and Se3ExpJacobians against long double references that share no formula with
+// them: R, t from the matrix exponential of ξ^, J_r(ξ) from the exponential of
+// [[−ad_ξ, I], [0, 0]] and J_l(ξ) = J_r(−ξ). At exactly 0, at 1e-9 and 1e-5 rad, around
+// the series switch θ² = 1, up to π − 1e-6 and beyond π (Exp has no singularity).
+// Errors relative to max(1, max|reference|).
+// ---------------------------------------------------------------------------------------
+namespace slamjac_test {
+namespace relative_pose {
+
+template <typename S>
+struct ExpTolerance;
+// Measured worst (the [ accuracy ] lines): double 7.5e-16, float 2.4e-7; tolerances
+// 13× and 20× above.
+template <>
+struct ExpTolerance<double> {
+  static constexpr double kValue = 1e-14;
+};
+template <>
+struct ExpTolerance<float> {
+  static constexpr double kValue = 5e-6;
+};
+
+template <typename S>
+void CheckExpKernels() {
+  constexpr std::array<double, 10> kAngles = {0.0, 1e-9, 1e-5, 0.999, 1.0, 1.001, 2.0,
+                                              kPi - 1e-6, 4.0, 6.0};
+  Sampler sampler(11u);
+  double worst = 0;
+  for (const double angle : kAngles) {
+    for (int rep = 0; rep < 10; ++rep) {
+      Vec6<double> xi_d;
+      xi_d << sampler.RotationVector(angle), sampler.UniformVector<3>(-2.0, 2.0);
+      const Vec6<S> xi = xi_d.cast<S>();
+      const Vec6<LD> xi_ld = xi.template cast<LD>();     // the exact input S sees
+      Vec3<S> t;
+      const Mat3<S> R = slamjac::Se3Exp<S>(xi, &t);
+      Mat6<S> J_l;
+      const Mat6<S> J_r = slamjac::Se3ExpJacobians<S>(xi, &J_l);
+      const Pose<LD> T_ref = slamjac_test::Se3Exp<LD>(xi_ld);
+      const Mat6<LD> Jr_ref = RightJacobianFromExpm<LD>(xi_ld);
+      const Mat6<LD> Jl_ref = RightJacobianFromExpm<LD>(Vec6<LD>(-xi_ld));
+      ASSERT_TRUE(R.allFinite() && t.allFinite() && J_r.allFinite() && J_l.allFinite())
+          << "angle " << angle;
+      const auto rel = [](const auto& got, const auto& ref) {
+        return double((got.template cast<LD>() - ref).cwiseAbs().maxCoeff() /
+                      std::max<LD>(1, ref.cwiseAbs().maxCoeff()));
+      };
+      const double err = std::max({rel(R, T_ref.R), rel(t, T_ref.t), rel(J_r, Jr_ref),
+                                   rel(J_l, Jl_ref)});
+      EXPECT_LE(err, ExpTolerance<S>::kValue) << "angle " << angle << " rep " << rep;
+      worst = std::max(worst, err);
+    }
+  }
+  std::printf("[ accuracy ] %s Se3Exp/Se3ExpJacobians worst: %.2g\n", Precision<S>::kName, worst);
+}
+
+}  // namespace relative_pose
+}  // namespace slamjac_test
+
+TEST(Se3ExpKernels, Double) { slamjac_test::relative_pose::CheckExpKernels<double>(); }
+TEST(Se3ExpKernels, Float) { slamjac_test::relative_pose::CheckExpKernels<float>(); }

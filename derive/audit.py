@@ -4,7 +4,9 @@ For every formula: the shapes (stated, printed, derived, and any chain-rule fact
 then, under each reading of what it claims to equal, an entry-by-entry comparison —
 numerically at SAMPLES random valid points, and symbolically (notes − derived reduced
 to a canonical form: exact for rational functions and for the SO(3) coefficient
-functions, see :func:`symbolic_zero`). One finding per formula, in the form of
+functions, see :func:`symbolic_zero`). A formula whose symbolic check is known to take
+minutes declares it (HandFormula.numeric_only, with the reason): it is then judged on
+NUMERIC_ONLY_SAMPLES points, and its finding says so. One finding per formula, in the form of
 DESIGN.md's audit.json.
 
 Verdicts, in order of precedence:
@@ -30,8 +32,9 @@ import json
 import re
 import signal
 import threading
+import zlib
 from dataclasses import dataclass, field
-from typing import Iterable, Mapping, Sequence
+from typing import Callable, Iterable, Mapping, Sequence
 
 import numpy as np
 import sympy as sp
@@ -50,6 +53,7 @@ SAMPLES = 50
 SEED = 20240402                 # the notes' date; any fixed value keeps the output stable
 MATCH_TOL = 1e-9                # relative: |a − b| ≤ tol·(1 + |b|) counts as equal
 MISMATCH_TOL = 1e-6             # above: different; between the two: inconclusive
+NUMERIC_ONLY_SAMPLES = 400      # points for a formula whose symbolic check is skipped
 FALLBACK_SECONDS = 5.0          # sympy.simplify budget, only for unforeseen functions
 _MAX_RESOLVE_PASSES = 10
 
@@ -321,6 +325,46 @@ def _evaluate(M: sp.Matrix, bindings: Mapping, points: Mapping[sp.Symbol, np.nda
     return run(sp.ImmutableMatrix(M))
 
 
+def _exact_at_rational_point(matrices: Sequence[sp.Matrix], bindings: Mapping,
+                             variables: Iterable[sp.Symbol], seed: int) -> list[sp.Matrix] | None:
+    """The matrices evaluated EXACTLY (rational arithmetic) at one random rational point
+    of the sampled variables, through the bindings one symbol at a time; None when some
+    expression is not rational there (a function, a square root, a pole).
+
+    A difference that is non-zero at such a point is non-zero as a function — a proof,
+    found in milliseconds, where reducing the difference to a canonical form can take
+    seconds. (A zero value proves nothing: those entries still get the exact test.)
+    """
+    rng = np.random.default_rng([seed, 7])
+    point = {v: sp.Rational(int(rng.integers(-997, 998)), int(rng.integers(1, 998)))
+             for v in sorted(variables, key=sp.default_sort_key)}
+    values: dict = {}
+
+    def value(expr):
+        expr = sp.sympify(expr)
+        for s in sorted(expr.free_symbols, key=sp.default_sort_key):
+            if s not in values:
+                if s in bindings:
+                    values[s] = value(bindings[s])
+                elif s in point:
+                    values[s] = point[s]
+                else:
+                    raise _NotRational()
+        out = expr.xreplace(values)
+        if not out.is_Rational:
+            raise _NotRational()
+        return out
+
+    try:
+        return [M.applyfunc(value) for M in matrices]
+    except (_NotRational, ZeroDivisionError, RecursionError):
+        return None
+
+
+class _NotRational(Exception):
+    pass
+
+
 # ======================================================================================
 # Comparing a formula with one reading
 # ======================================================================================
@@ -329,13 +373,13 @@ class EntryCheck:
     index: tuple[int, int]
     printed: sp.Expr                 # the notes' entry, as printed
     derived: sp.Expr                 # the reference entry, in the notes' symbols
-    difference: sp.Expr              # notes − derived in sampled variables
     max_abs: float
     max_rel: float
     max_rel_negated: float           # the same for notes + derived: 0 when only the sign differs
     finite: bool
     symbolic: bool | None = None     # filled in by Comparison.run_symbolic
     symbolic_done: bool = False
+    difference: sp.Expr | None = None    # notes − derived in sampled variables (ditto)
 
     @property
     def numeric_equal(self) -> bool:
@@ -372,6 +416,9 @@ class Comparison:
     derived: sp.Matrix                         # reference in the notes' symbols (for reports)
     unbound: tuple[str, ...] = ()              # symbols without a meaning
     entries: list[EntryCheck] = field(default_factory=list)
+    symbolic_skipped: str = ""                 # HandFormula.numeric_only: why no symbolic check
+    resolve: Callable[[], sp.Matrix] | None = None   # notes − derived, symbolically (slow)
+    at_rational_point: Callable[[], list | None] | None = None   # (notes, derived) exactly
 
     @property
     def derived_shape(self) -> tuple[int, int]:
@@ -398,9 +445,21 @@ class Comparison:
         return [e for e in self.entries if e.undecided]
 
     def run_symbolic(self) -> "Comparison":
-        for e in self.entries:
-            if not e.symbolic_done:
-                e.symbolic, e.symbolic_done = symbolic_zero(e.difference), True
+        pending = [e for e in self.entries if not e.symbolic_done]
+        if pending and not self.symbolic_skipped:
+            exact = self.at_rational_point() if self.at_rational_point else None
+            if exact is not None:               # non-zero at an exact point: proven different
+                for e in pending:
+                    if exact[0][e.index] != exact[1][e.index]:
+                        e.symbolic, e.symbolic_done = False, True
+                pending = [e for e in pending if not e.symbolic_done]
+        if pending and not self.symbolic_skipped:
+            difference = self.resolve()
+            for e in pending:
+                e.difference = difference[e.index]
+                e.symbolic = symbolic_zero(e.difference)
+        for e in pending:
+            e.symbolic_done = True
         return self
 
     def symbolic_zero(self) -> bool | None:
@@ -438,6 +497,25 @@ def _resolve(M: sp.Matrix, bindings: Mapping, variables: Iterable[sp.Symbol]):
     return M, unbound
 
 
+def _unbound(M: sp.Matrix, bindings: Mapping, variables: Iterable[sp.Symbol]) -> tuple[str, ...]:
+    """The symbols _resolve would leave unbound, found without substituting anything
+    (substituting large expressions into each other is what makes resolving slow)."""
+    variables, seen, unbound = set(variables), set(), set()
+    todo = list(M.free_symbols)
+    for _ in range(len(bindings) + len(todo) + 1):
+        if not todo:
+            break
+        s = todo.pop()
+        if s in seen:
+            continue
+        seen.add(s)
+        if s in bindings:
+            todo.extend(sp.sympify(bindings[s]).free_symbols)
+        elif s not in variables:
+            unbound.add(s.name)
+    return tuple(sorted(unbound))
+
+
 def _read(formula: HandFormula, M: sp.Matrix) -> sp.Matrix:
     """The printed matrix with the formula's interpretations (y' → Y', …) applied."""
     return M.xreplace({i.printed: i.read_as for i in formula.interpretations})
@@ -451,12 +529,12 @@ def compare(formula: HandFormula, reading: Reading, printed: sp.Matrix,
             context: NotesContext, points: Mapping[sp.Symbol, np.ndarray]) -> Comparison:
     """Numeric comparison of a printed matrix with a reading's reference (symbolic: later)."""
     derived = sp.Matrix(reading.reference())
-    comparison = Comparison(reading, tuple(printed.shape), derived)
+    comparison = Comparison(reading, tuple(printed.shape), derived,
+                            symbolic_skipped=formula.numeric_only)
     bindings = _bindings(context, formula, reading)
     read = _read(formula, printed)
-    notes_value, unbound_n = _resolve(read, bindings, points)
-    derived_value, unbound_d = _resolve(derived, bindings, points)
-    comparison.unbound = tuple(sorted(set(unbound_n) | set(unbound_d)))
+    comparison.unbound = tuple(sorted(set(_unbound(read, bindings, points))
+                                      | set(_unbound(derived, bindings, points))))
     if not comparison.comparable:
         return comparison
     a, b = _evaluate(read, bindings, points), _evaluate(derived, bindings, points)
@@ -469,10 +547,14 @@ def compare(formula: HandFormula, reading: Reading, printed: sp.Matrix,
         for j in range(cols):
             comparison.entries.append(EntryCheck(
                 index=(i, j), printed=printed[i, j], derived=derived[i, j],
-                difference=notes_value[i, j] - derived_value[i, j],
                 max_abs=float(np.max(diff[:, i, j])), max_rel=float(np.max(rel[:, i, j])),
                 max_rel_negated=float(np.max(rel_negated[:, i, j])),
                 finite=bool(np.all(finite[:, i, j]))))
+    # notes − derived in the sampled variables, built only when the symbolic check runs.
+    comparison.resolve = lambda: (_resolve(read, bindings, points)[0]
+                                  - _resolve(derived, bindings, points)[0])
+    comparison.at_rational_point = lambda: _exact_at_rational_point(
+        [read, derived], bindings, points, SEED)
     return comparison
 
 
@@ -696,7 +778,12 @@ def _guard(outcome: _Outcome) -> _Outcome:
             f"Neither check is conclusive at {', '.join(_index(e) for e in c.undecided)} under "
             f"{c.reading.label} (symbolic: could not simplify; numeric: non-finite or within "
             f"{MISMATCH_TOL:g} relative)."], c, c.undecided, outcome.shown)
-    if c.symbolic_zero() is None:
+    if c.symbolic_skipped:
+        outcome.sentences.append(
+            f"Numeric evidence only: the exact symbolic check is not run for this formula "
+            f"({c.symbolic_skipped}); every entry is compared at {NUMERIC_ONLY_SAMPLES} random points "
+            f"(equal within {MATCH_TOL:g}, different beyond {MISMATCH_TOL:g} relative).")
+    elif c.symbolic_zero() is None:
         outcome.sentences.append("The symbolic check could not simplify every entry; the "
                                  "verdict rests on the numeric one.")
     return outcome
@@ -827,13 +914,21 @@ class AuditReport(dict):
     details: dict
 
 
+def _numeric_only_points(context: NotesContext, formula: HandFormula, seed: int):
+    """More points for a formula judged on numbers alone; its own stream, keyed by its id."""
+    rng = np.random.default_rng([seed, zlib.crc32(formula.id.encode())])
+    return context.sample(rng, NUMERIC_ONLY_SAMPLES)
+
+
 def run_audit(samples: int = SAMPLES, seed: int = SEED) -> AuditReport:
     findings, details = [], {}
     for module in families().values():
         rng = np.random.default_rng(seed)      # one stream per family: adding one changes no other
         points = module.CONTEXT.sample(rng, samples)
         for formula in module.FORMULAS:
-            finding, extra = audit_formula(formula, module.CONTEXT, points)
+            finding, extra = audit_formula(formula, module.CONTEXT,
+                                           _numeric_only_points(module.CONTEXT, formula, seed)
+                                           if formula.numeric_only else points)
             findings.append(finding)
             details[finding["id"]] = {**extra, "latex_names": dict(module.CONTEXT.latex_names)}
     report = AuditReport(source=SOURCE, findings=findings)

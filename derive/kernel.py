@@ -19,6 +19,7 @@ generator computes X' once. Outside a derivation ``let`` returns its value uncha
 from __future__ import annotations
 
 import contextvars
+import functools
 import re
 from dataclasses import dataclass, field
 from typing import Callable, Mapping, Sequence
@@ -258,8 +259,9 @@ def _is_simple(e) -> bool:
     return coeff.is_Number and rest.is_Atom
 
 
+@functools.cache      # the code generator and the audit ask for the same kernels
 def derive(spec: KernelSpec, named_tangents: bool = False) -> DerivedKernel:
-    """Residual and every Jacobian of `spec`.
+    """Residual and every Jacobian of `spec` (cached: treat the result as read-only).
 
     named_tangents: also name each intermediate's tangent entries (forward-mode
     differentiation: dy = ∂y/∂x·dx + Σ ∂y/∂z·dz with every dz a symbol). Long chains of

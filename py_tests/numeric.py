@@ -306,6 +306,20 @@ def se3_ad(xi) -> np.ndarray:
     return A
 
 
+def se3_jacobian_by_series(xi, side: str) -> np.ndarray:
+    """J_l(ξ) = Σ_k ad_ξ^k/(k+1)!, J_r(ξ) = Σ_k (−ad_ξ)^k/(k+1)! — the power series of
+    (e^x − 1)/x at x = ±ad_ξ, summed until the terms vanish (a route that shares
+    nothing with the closed forms: no sin, cos or Q matrix)."""
+    A = se3_ad(xi) * (1.0 if side == "left" else -1.0)
+    out, term = np.eye(6), np.eye(6)
+    for k in range(1, 200):
+        term = term @ A / (k + 1)
+        out = out + term
+        if np.abs(term).max() < 1e-18 * np.abs(out).max():
+            break
+    return out
+
+
 def so3_log_via_quaternion(R) -> np.ndarray:
     """Rotation vector of R (|w| ≤ π) by another route than so3_log: the unit quaternion
     from Shepperd's method (the largest of 1 + tr R, 1 + 2R_kk − tr R under the square

@@ -5,11 +5,14 @@ Run: pytest py_tests/test_audit_relative_pose.py
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 
 import pytest
+import sympy as sp
 
+from derive import audit
 from derive.notes import relative_pose as notes
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -30,6 +33,10 @@ EXPECTED = [
     ("relative_pose.eq124", "correct", "e − J_r⁻¹Ad_{x_j⁻¹}Δξ_i + J_r⁻¹Ad_{x_j⁻¹}Δξ_j is the left-perturbation expansion"),
     ("relative_pose.eq125", "correct", "∓J_r⁻¹(e)·Ad_{x_j⁻¹} under x ← exp(Δξ)·x (right update: −J_r⁻¹Ad_{x_j⁻¹x_i}, J_r⁻¹)"),
     ("relative_pose.eq126", "convention", "I + ½[[w^, v^], [0, w^]] is I + ½ad for ξ = [v; w]; for [w; v] it is [[w^, 0], [v^, w^]]"),
+    ("relative_pose.eq114", "correct", "Log(z_ij⁻¹·ẑ_ij) with ẑ_ij = x_i⁻¹·x_j is exactly the kernels' e (numeric evidence only)"),
+    ("relative_pose.eq122", "correct", "exp(ξ)exp(Δξ) ≈ exp(ξ + J_r⁻¹Δξ) and exp(ξ + Δξ) ≈ exp(ξ)exp(J_rΔξ): the right BCH forms"),
+    ("relative_pose.eq123", "correct", "the same first-order BCH statement as eq 122's first line, with a and b"),
+    ("relative_pose.eq5.2a", "correct", "J_l⁻¹(e)Ad_{x_j⁻¹z} and −J_r⁻¹(e)Ad_{x_i⁻¹z⁻¹} are g2o's exact left-update Jacobians"),
     ("relative_pose.eq5.2b", "correct", "g2o's Ad_{x_j⁻¹z}, −Ad_{x_i⁻¹z⁻¹} are the exact Jacobians at e = 0 only"),
 ]
 
@@ -77,5 +84,34 @@ def test_eq116_is_the_identity_as_printed(findings):
     assert "ẑ⁻¹ẑ = I" in findings["relative_pose.eq116"]["explanation"]
 
 
-def test_left_out_formulas_are_transcribed():
-    assert {f.equation for f in notes._ALL_FORMULAS} >= set(notes.NOT_AUDITED)
+NUMERIC_ONLY = ("114", "122", "123", "5.2a")
+
+
+def test_numeric_only_formulas_say_so(findings):
+    # Their exact symbolic check takes minutes (HandFormula.numeric_only gives why): the
+    # finding must say that its verdict rests on numbers, at the larger sample count.
+    assert sorted(f.equation for f in notes.FORMULAS if f.numeric_only) == sorted(NUMERIC_ONLY)
+    for eq in NUMERIC_ONLY:
+        f = findings[f"relative_pose.eq{eq}"]
+        assert f["evidence"]["symbolic_zero"] is None
+        assert f["evidence"]["samples"] == audit.NUMERIC_ONLY_SAMPLES
+        assert "Numeric evidence only" in f["explanation"]
+
+
+def _flip_entry(builder, i, j):
+    def broken():
+        M = sp.Matrix(builder())
+        M[i, j] = -M[i, j] if M[i, j] != 0 else sp.Integer(1)
+        return M
+    return broken
+
+
+@pytest.mark.parametrize("equation, index", [("5.2a", (4, 7)), ("123", (2, 2))])
+def test_a_broken_numeric_only_transcription_is_caught(equation, index):
+    # Numeric evidence alone must still catch one wrong entry (and name it).
+    formula = next(f for f in notes.FORMULAS if f.equation == equation)
+    broken = dataclasses.replace(formula, notes=_flip_entry(formula.notes, *index))
+    points = audit._numeric_only_points(notes.CONTEXT, broken, audit.SEED)
+    finding, _ = audit.audit_formula(broken, notes.CONTEXT, points)
+    assert finding["verdict"] == "typo", finding["explanation"]
+    assert [e["index"] for e in finding["entries"]] == [list(index)]

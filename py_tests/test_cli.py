@@ -19,7 +19,7 @@ import pytest
 
 REPO = Path(__file__).resolve().parents[1]
 GENERATED = REPO / "generated"
-TIMEOUT = 120
+TIMEOUT = 600      # a full generate takes ~45 s alone, several times that on a loaded machine
 
 
 def _env(hashseed=None):

@@ -265,3 +265,64 @@ def test_approximate_jacobians_error_grows_as_stated(order, exponent):
         np.testing.assert_allclose(Ai, -Aj, atol=1e-13)     # J_i = −J_j for this error
     measured = math.log10(errs[1] / errs[0])
     assert abs(measured - exponent) < 0.05, measured
+
+
+# --- the Exp kernels ----------------------------------------------------------------------
+_EXP_ANGLES = [0.0, 1e-9, 1e-5, 1e-3, 0.999, 1.0, 1.001, 2.0, math.pi - 1e-6, 4.0, 6.0]
+
+
+def _exp_cases():
+    rng = np.random.default_rng(5)
+    w = N.random_unit_vectors(rng, len(_EXP_ANGLES)) * np.array(_EXP_ANGLES)[:, None]
+    return np.concatenate([w, rng.uniform(-2, 2, size=(len(_EXP_ANGLES), 3))], axis=1)
+
+
+@pytest.mark.parametrize("dtype, tol", [(np.float64, 16 * EPS), (np.float32, 16 * 1.2e-7)])
+def test_exp_kernels_against_independent_references(dtype, tol):
+    # R, t against expm of ξ^ (scaling and squaring), J_r, J_l against their power
+    # series in ad_ξ; at 0, near the series switch (θ² = 1) and up to |ω| = 6. The
+    # entries are O(1 + |v|) ≤ 5: tolerance 16 ulp of that (measured ≤ 4 ulp).
+    xi = _exp_cases()
+    R, t = _kernel("Se3Exp")(xi.astype(dtype))
+    J_r, J_l = _kernel("Se3ExpJacobians")(xi.astype(dtype))
+    assert R.dtype == t.dtype == J_r.dtype == dtype
+    for s, x in enumerate(xi):
+        R_ref, t_ref = N.se3_exp(x)
+        assert np.abs(R[s] - R_ref).max() <= tol * 5, (x, R[s] - R_ref)
+        assert np.abs(t[s] - t_ref).max() <= tol * 5, (x, t[s] - t_ref)
+        assert np.abs(J_r[s] - N.se3_jacobian_by_series(x, "right")).max() <= tol * 5, x
+        assert np.abs(J_l[s] - N.se3_jacobian_by_series(x, "left")).max() <= tol * 5, x
+
+
+def test_exp_jacobians_are_the_derivatives_of_the_exp_kernel():
+    # Exp(ξ + hδ) ≈ Exp(ξ)·Exp(h·J_r·δ) ≈ Exp(h·J_l·δ)·Exp(ξ): central differences of the
+    # kernel's own Exp, read through numeric.py's Log; h = 1e-6, error ≈ h² + ε/h ≈ 1e-10.
+    exp, jac = _kernel("Se3Exp"), _kernel("Se3ExpJacobians")
+    h = 1e-6
+    for x in _exp_cases():
+        if np.linalg.norm(x[:3]) > math.pi - 1e-3:
+            continue                        # Log of the neighbours would wrap around π
+        J_r, J_l = jac(x)
+        T = exp(x)
+        for k in range(6):
+            d = np.zeros(6)
+            d[k] = h
+            Tp, Tm = exp(x + d), exp(x - d)
+            right = (N.se3_log(*N.se3_compose(N.se3_inverse(T), Tp))
+                     - N.se3_log(*N.se3_compose(N.se3_inverse(T), Tm))) / (2 * h)
+            left = (N.se3_log(*N.se3_compose(Tp, N.se3_inverse(T)))
+                    - N.se3_log(*N.se3_compose(Tm, N.se3_inverse(T)))) / (2 * h)
+            assert np.abs(right - J_r[:, k]).max() <= 1e-8, (x, k)
+            assert np.abs(left - J_l[:, k]).max() <= 1e-8, (x, k)
+
+
+def test_exp_and_log_kernels_are_inverse():
+    # Log(Exp(ξ)) = ξ for |ω| < π, through both generated kernels, up to π − 1e-6 to a
+    # few ulp (measured ≤ 2.1 ε; tolerance 16 ε·(1 + |ξ|)).
+    exp, log = _kernel("Se3Exp"), _kernel("Se3Log")
+    for x in _exp_cases():
+        if np.linalg.norm(x[:3]) >= math.pi:
+            continue
+        R, t = exp(x)
+        back = log(R, t, with_J_right=False, with_J_left=False)[0]
+        assert np.abs(back - x).max() <= 16 * EPS * (1 + np.abs(x).max()), x

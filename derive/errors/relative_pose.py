@@ -15,7 +15,10 @@ which is ill-conditioned near a rotation of π.
   left update x ← Exp(δξ)·x.
 * ``…Approximate1`` / ``…Approximate0`` — the deployed approximations of eq 126:
   J_r⁻¹ ≈ I + ½·ad_e (first order, in the block order of ξ = [ω; v]) and J_r⁻¹ ≈ I.
-* ``Se3Log`` — the map itself, with its Jacobians (an ``Se3Exp`` kernel is still to come).
+* ``Se3Log`` — the map itself, with its Jacobians J_r(ξ)⁻¹ and J_l(ξ)⁻¹.
+* ``Se3Exp`` — T = Exp(ξ), what a solver needs to apply an update; ``Se3ExpJacobians``
+  — J_r(ξ) and J_l(ξ), the derivatives of Exp in the group's tangent
+  (Exp(ξ + δ) ≈ Exp(ξ)·Exp(J_r(ξ)·δ) ≈ Exp(J_l(ξ)·δ)·Exp(ξ)).
 """
 
 from __future__ import annotations
@@ -153,4 +156,44 @@ SE3_LOG_KERNEL = KernelSpec(
                JacobianSpec("J_left", ("R", "t"), SE3_LEFT, "∂ξ/∂δξ, T ← Exp(δξ)·T")),
     preconditions=_PI.replace("of E", "of T").replace("E's rotation", "R"))
 
-KERNELS = (SE3_LEFT_KERNEL, SE3_RIGHT_KERNEL, G2O_KERNEL) + APPROXIMATE_KERNELS + (SE3_LOG_KERNEL,)
+_XI = Input("xi", "vector", (6,), "the tangent vector ξ = [ω; v] (rotation first)")
+_EXP_PRECONDITIONS = (
+    "Any finite ξ. Finite and accurate for every |ω|: near ω = 0 (including exactly 0) the "
+    "coefficients sin θ/θ, (1 − cos θ)/θ², (θ − sin θ)/θ³ switch to Taylor series. NaN or Inf "
+    "in ξ propagates to the outputs.")
+
+
+def _se3_exp_residual(xi):
+    R, t = lie.se3_exp(xi)
+    return {"R": R, "t": t}
+
+
+def _se3_exp_jacobians_residual(xi):
+    return {"J_r": lie.se3_right_jacobian(xi), "J_l": lie.se3_left_jacobian(xi)}
+
+
+SE3_EXP_KERNEL = KernelSpec(
+    name="Se3Exp", family=FAMILY,
+    summary="SE(3) Exp: T = [R t; 0 1] = Exp(ξ) for ξ = [ω; v], the update a solver applies",
+    conventions=_CONVENTIONS_COMMON + (
+        "R = Exp(ω) (Rodrigues), t = J_l(ω)·v. Apply a solver step as T ← Exp(δξ)·T (left) or "
+        "T ← T·Exp(δξ) (right), matching the Jacobians' convention."),
+    section="5.1.1", equations=("111",),
+    inputs=(_XI,), residual=_se3_exp_residual, residual_name="R",
+    output_docs=(("R", "R = Exp(ω)"), ("t", "t = J_l(ω)·v")),
+    jacobians=(), preconditions=_EXP_PRECONDITIONS)
+
+SE3_EXP_JACOBIANS_KERNEL = KernelSpec(
+    name="Se3ExpJacobians", family=FAMILY,
+    summary="SE(3) right and left Jacobians J_r(ξ), J_l(ξ) of Exp, exact (6×6)",
+    conventions=_CONVENTIONS_COMMON + (
+        "Exp(ξ + δ) ≈ Exp(ξ)·Exp(J_r(ξ)·δ) ≈ Exp(J_l(ξ)·δ)·Exp(ξ) to first order in δ; "
+        "J_l = [[J_l(ω), 0], [Q(ω, v), J_l(ω)]], J_r(ξ) = J_l(−ξ). Exact closed forms (no "
+        "truncated series), the inverses are Se3Log's Jacobians."),
+    section="5.1.1", equations=("122",),
+    inputs=(_XI,), residual=_se3_exp_jacobians_residual, residual_name="J_r",
+    output_docs=(("J_r", "J_r(ξ), right Jacobian of Exp"), ("J_l", "J_l(ξ), left Jacobian of Exp")),
+    jacobians=(), preconditions=_EXP_PRECONDITIONS)
+
+KERNELS = ((SE3_LEFT_KERNEL, SE3_RIGHT_KERNEL, G2O_KERNEL) + APPROXIMATE_KERNELS
+           + (SE3_LOG_KERNEL, SE3_EXP_KERNEL, SE3_EXP_JACOBIANS_KERNEL))

@@ -112,6 +112,11 @@ class HandFormula:
     contradicts: str = ""          # that other statement, for on_mismatch="inconsistent"
     remarks: tuple[str, ...] = ()  # transcription notes (garbled text, wording), no verdicts
     index_note: str = ""           # how entries are indexed when the notes print no matrix
+    # Why the exact symbolic check is not attempted ("" = it is). For identities whose
+    # difference is a huge expression in transcendental functions (Log of a product of
+    # Exp's, say) the decision procedure takes minutes; the verdict then rests on the
+    # numeric check alone, at NUMERIC_ONLY_SAMPLES points, and the finding says so.
+    numeric_only: str = ""
 
     def __post_init__(self):
         if self.on_mismatch not in ("typo", "inconsistent"):
@@ -165,8 +170,10 @@ def lambdify_closed_form(args, exprs) -> Callable:
     for app in series_functions_in(list(exprs) if isinstance(exprs, (list, tuple)) else exprs):
         cls = type(app)
         namespace[cls.__name__] = sp.lambdify(_X, cls.closed_form, modules="numpy")
-    # docstring_limit=0: printing a large expression into the docstring doubles the cost.
-    return sp.lambdify(args, exprs, modules=[namespace, "numpy"], docstring_limit=0)
+    # docstring_limit=0: printing a large expression into the docstring doubles the cost;
+    # cse=True: printing a tree with much sharing (a Log of a product of poses) costs
+    # ~10× more than printing its common subexpressions once.
+    return sp.lambdify(args, exprs, modules=[namespace, "numpy"], docstring_limit=0, cse=True)
 
 
 def families() -> dict[str, ModuleType]:

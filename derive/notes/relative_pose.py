@@ -30,6 +30,7 @@ Conventions the readings name:
 from __future__ import annotations
 
 import functools
+from collections.abc import Mapping
 
 import numpy as np
 import sympy as sp
@@ -94,6 +95,26 @@ def _kernel(name: str) -> DerivedKernel:
     return derive(next(k for k in kernels.KERNELS if k.name == name))
 
 
+class _KernelIntermediates(Mapping):
+    """A kernel's let-intermediates as bindings {symbol: definition}, derived on first use."""
+
+    def __init__(self, name: str):
+        self._name = name
+
+    @functools.cached_property
+    def _map(self) -> dict:
+        return dict(_kernel(self._name).intermediates)
+
+    def __getitem__(self, key):
+        return self._map[key]
+
+    def __iter__(self):
+        return iter(self._map)
+
+    def __len__(self):
+        return len(self._map)
+
+
 def _kernel_E():
     """The kernels' E = z⁻¹·(x_i⁻¹·x_j) (their let("E") intermediate), in the inputs."""
     k = _kernel(_LEFT)
@@ -146,9 +167,18 @@ def _eq120_reference() -> sp.Matrix:
 
 
 def _exp_tangent(xi, coefficient) -> sp.Matrix:
-    """η of Δ ↦ Exp(xi + coefficient·Δ) relative to Exp(xi), by entries."""
-    D = lie.vector_symbols("_D", 6)
-    return _right_tangent_by_entries(lambda p: _exp(xi + coefficient * sp.Matrix(p)), list(D))
+    """η of Δ ↦ Exp(xi + coefficient·Δ) relative to Exp(xi), by entries. By the chain
+    rule ∂Exp(xi + C·Δ)/∂Δ_k = Σ_j ∂Exp/∂ξ_j(xi)·C_jk: Exp's closed form is
+    differentiated six times, never composed with C (which is much slower)."""
+    xi = sp.Matrix(xi)
+    E0 = _exp(xi)
+    partials = [tuple(m.diff(x).applyfunc(lambda e: sp.sympify(e).doit()) for m in E0) for x in xi]
+    cols = []
+    for k in range(coefficient.shape[1]):
+        dE = tuple(sum((partials[j][part] * coefficient[j, k] for j in range(6)),
+                       sp.zeros(*E0[part].shape)) for part in range(2))
+        cols.append(lie.se3_right_tangent(E0, dE))
+    return sp.Matrix.hstack(*cols)
 
 
 def _exp_times_exp_tangent(xi) -> sp.Matrix:
@@ -199,7 +229,7 @@ _STATED_LEFT = Reading("x ⊞ Δξ = Exp(Δξ)·x, the left perturbation of eqs 
                        "116–125 are derived (retraction se3_left)",
                        lambda: _matrix(_left_update(X_I, dxi)))
 
-_ALL_FORMULAS = (
+FORMULAS = (
     HandFormula(
         family=FAMILY, equation="97", section="5", quantity="E_ij",
         notes_name=r"\mathbf{z}_{ij}^{-1}\mathbf{x}_i^{-1}\mathbf{x}_j",
@@ -245,10 +275,13 @@ _ALL_FORMULAS = (
         remarks=("Only the last line (the update) is checked; the others rename the variables.",)),
     HandFormula(
         family=FAMILY, equation="114", section="5.1.1", quantity="e",
+        numeric_only=("Log of a product of three Cayley-parametrised poses: the difference is a rational function of nine parameters inside SO(3) Log's transcendental coefficients, whose reduction takes minutes"),
         notes_name=r"\mathrm{Log}(\mathbf{z}_{ij}^{-1}\hat{\mathbf{z}}_{ij})",
         notes=lambda: lie.se3_log(*_mul(_inv(Z), _mul(_inv(X_I), X_J))),
+        # The residual in the kernel's own intermediates, which the bindings define: the
+        # audit evaluates them one at a time (expanding them first is what is slow).
         claim=Reading("the kernels' residual e_ij (RelativePoseErrorSe3Left)",
-                      lambda: _kernel(_LEFT).expand_intermediates(_kernel(_LEFT).residual)),
+                      lambda: _kernel(_LEFT).residual, bindings=_KernelIntermediates(_LEFT)),
         bindings=_FREE_Z,
         remarks=("ẑ_ij = x_i⁻¹·x_j (nomenclature); Log(·) is SE(3) → R⁶ with ξ = [w; v].",)),
     HandFormula(
@@ -313,6 +346,7 @@ _ALL_FORMULAS = (
                  "line's z_ij⁻¹ is checked.",)),
     HandFormula(
         family=FAMILY, equation="122", section="5.1.1", quantity="bch_right",
+        numeric_only=("the right tangent of Exp(a + J_r⁻¹(a)·Δξ) involves the derivative of Exp's closed form composed with J_r⁻¹'s; the reduction takes tens of seconds to minutes"),
         notes_name=r"\mathcal{J}_r^{-1},\ \mathcal{J}_r",
         # Line 1: exp(ξ)exp(Δξ) = exp(ξ + J_r⁻¹Δξ): the right tangent of the right side
         # must be Δξ (identity). Line 2: exp(ξ + Δξ) = exp(ξ)exp(J_rΔξ): J_r itself.
@@ -327,6 +361,7 @@ _ALL_FORMULAS = (
         remarks=("Line 2 prints \\text{Delta}\\xi for Δξ.",)),
     HandFormula(
         family=FAMILY, equation="123", section="5.1.1", quantity="bch_right",
+        numeric_only=("the same identity as eq 122's first line, equally slow to reduce"),
         notes_name=r"\mathcal{J}_r^{-1}",
         notes=lambda: _exp_tangent(a, Jr_inv),
         claim=Reading("the right tangent of exp([a]×)·exp([b]×) in b, I (by entries)",
@@ -368,6 +403,7 @@ _ALL_FORMULAS = (
                  "that of J_r⁻¹ ≈ I like |e|/2 (py_tests/test_se3.py).",)),
     HandFormula(
         family=FAMILY, equation="5.2a", section="5.2", quantity="J_g2o",
+        numeric_only=("an identity between J_l⁻¹(e)·Ad_{Exp(e)} and J_r⁻¹(e) composed with three Cayley rotations; the reduction takes minutes"),
         notes_name=r"[\mathcal{J}_l^{-1}\mathrm{Ad}_{\mathbf{x}_j^{-1}\mathbf{z}_{ij}}\,|\,-\mathcal{J}_r^{-1}\mathrm{Ad}_{\mathbf{x}_i^{-1}\mathbf{z}_{ij}^{-1}}]",
         notes=lambda: (Jl_inv * _ad(_mul(_inv(X_J), Z))).row_join(-Jr_inv * _ad(_mul(_inv(X_I), _inv(Z)))),
         bindings=_G2O_BINDINGS,
@@ -389,14 +425,6 @@ _ALL_FORMULAS = (
         index_note=("§5.2's last two bullets ('5.2b' here), g2o's implemented J_l⁻¹ ≈ I, "
                     "J_r⁻¹ ≈ I. Compared at e = 0; away from it the error grows like |e|/2."),),
 )
-
-
-# Transcribed, but too slow for the audit engine's exact symbolic check (tens of seconds
-# to minutes each: Gröbner reduction of large rational functions of three Cayley
-# rotations, or an identity between J_l⁻¹·Ad_{Exp(e)} and J_r⁻¹). Left out of the audit
-# until the engine can take numeric-only evidence for them; listed for the record.
-NOT_AUDITED = ("114", "122", "123", "5.2a")
-FORMULAS = tuple(f for f in _ALL_FORMULAS if f.equation not in NOT_AUDITED)
 
 
 # --- what the symbols mean, and valid sample points --------------------------------------

@@ -52,7 +52,8 @@ def sample(meta, n, rng):
             Rz[s], tz[s] = N.se3_compose(N.se3_compose(xj, Ee), N.se3_inverse(xi))
         else:                                          # E = z⁻¹·x_i⁻¹·x_j
             Rz[s], tz[s] = N.se3_compose(N.se3_compose(N.se3_inverse(xi), xj), N.se3_inverse(Ee))
-    values = {"R_i": Ri, "t_i": ti, "R_j": Rj, "t_j": tj, "R_ij": Rz, "t_ij": tz, "R": R, "t": t}
+    values = {"R_i": Ri, "t_i": ti, "R_j": Rj, "t_j": tj, "R_ij": Rz, "t_ij": tz, "R": R, "t": t,
+              "xi": e}
     return {i["name"]: values[i["name"]] for i in meta["inputs"]}
 
 
@@ -67,8 +68,13 @@ def _element(meta, inputs, s):
 
 
 def reference(meta, inputs):
-    """e = Log(E) from numeric.py only (quaternion route + a linear solve for v)."""
+    """e = Log(E) from numeric.py only (quaternion route + a linear solve for v); for
+    Se3Exp R = expm(ξ^)'s rotation block, for Se3ExpJacobians J_r by its power series."""
     n = len(next(iter(inputs.values())))
+    if meta["name"] == "Se3Exp":
+        return np.stack([N.se3_exp(x)[0] for x in inputs["xi"]])
+    if meta["name"] == "Se3ExpJacobians":
+        return np.stack([N.se3_jacobian_by_series(x, "right") for x in inputs["xi"]])
     return np.stack([N.se3_log_via_quaternion(*_element(meta, inputs, s)) for s in range(n)])
 
 
@@ -76,4 +82,6 @@ def scale(meta, inputs):
     """S per sample: the size of the terms e is computed from — the translations that
     go into E's (π, for the angle, and 1 for the rotation entries)."""
     t = sum(np.linalg.norm(inputs[k], axis=1) for k in ("t_i", "t_j", "t_ij", "t") if k in inputs)
+    if "xi" in inputs:                      # Exp: R's entries are O(1), J_r's O(1 + |v|)
+        t = t + np.linalg.norm(inputs["xi"][:, 3:], axis=1)
     return np.pi + t

@@ -8,7 +8,7 @@ its docstring, with None in place of a Jacobian that was not requested.
 
 import numpy as np
 
-__all__ = ["relative_pose_error_se3_left", "relative_pose_error_se3_right", "relative_pose_error_g2o", "relative_pose_error_se3_left_approximate1", "relative_pose_error_se3_left_approximate0", "se3_log"]
+__all__ = ["relative_pose_error_se3_left", "relative_pose_error_se3_right", "relative_pose_error_g2o", "relative_pose_error_se3_left_approximate1", "relative_pose_error_se3_left_approximate0", "se3_log", "se3_exp", "se3_exp_jacobians"]
 
 
 def _input(value, trailing, name, kernel):
@@ -1861,3 +1861,260 @@ def se3_log(R, t, *, with_J_right=True, with_J_left=True):
             J_left[..., 5, 4] = tmp81
             J_left[..., 5, 5] = tmp82
     return xi, J_right, J_left
+
+
+def se3_exp(xi, *, with_t=True):
+    """SE(3) Exp: T = [R t; 0 1] = Exp(ξ) for ξ = [ω; v], the update a solver applies.
+
+    Notes §5.1.1, eqs 111. Op count: 103 (after CSE).
+    Tangent vectors rotation first, ξ = [ω; v]; x = [R t; 0 1]. R = Exp(ω) (Rodrigues),
+    t = J_l(ω)·v. Apply a solver step as T ← Exp(δξ)·T (left) or T ← T·Exp(δξ) (right),
+    matching the Jacobians' convention.
+
+    Arguments:
+        xi (..., 6): the tangent vector ξ = [ω; v] (rotation first).
+        with_t: compute t (False: None is returned in its place).
+
+    Returns (R, t):
+        R (..., 3, 3): R = Exp(ω).
+        t (..., 3): t = J_l(ω)·v.
+
+    Preconditions: Any finite ξ. Finite and accurate for every |ω|: near ω = 0
+    (including exactly 0) the coefficients sin θ/θ, (1 − cos θ)/θ², (θ − sin θ)/θ³
+    switch to Taylor series. NaN or Inf in ξ propagates to the outputs.
+    """
+    xi = _input(xi, (6,), "xi", "se3_exp")
+    batch = np.broadcast_shapes(xi.shape[:xi.ndim - 1])
+    dtype = np.result_type(xi.dtype, np.float32)
+    t = None
+    xi_0 = xi[..., 0]
+    xi_1 = xi[..., 1]
+    xi_2 = xi[..., 2]
+    xi_3 = xi[..., 3]
+    xi_4 = xi[..., 4]
+    xi_5 = xi[..., 5]
+    tmp0 = (xi_0*xi_0)
+    tmp1 = (xi_1*xi_1)
+    tmp2 = (xi_2*xi_2)
+    arg0 = tmp0 + tmp1 + tmp2
+    # (1 − cos θ)/θ² as a function of θ²: Taylor series below 1, closed form above
+    f0_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
+    f0 = np.where(arg0 < 1.0, 0.5 + arg0*(-0.041666666666666664 + arg0*(0.001388888888888889 + arg0*(-2.48015873015873e-05 + arg0*(2.755731922398589e-07 + arg0*(-2.08767569878681e-09 + arg0*(1.1470745597729725e-11 + arg0*(-4.779477332387385e-14 + arg0*(1.5619206968586225e-16)))))))), (1.0 - np.cos(np.sqrt(f0_arg)))/f0_arg)
+    tmp3 = f0*tmp1
+    tmp4 = -1.0 + f0*tmp2
+    # sin(θ)/θ as a function of θ²: Taylor series below 1, closed form above
+    f1_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
+    f1 = np.where(arg0 < 1.0, 1.0 + arg0*(-0.16666666666666666 + arg0*(0.008333333333333333 + arg0*(-0.0001984126984126984 + arg0*(2.7557319223985893e-06 + arg0*(-2.505210838544172e-08 + arg0*(1.6059043836821613e-10 + arg0*(-7.647163731819816e-13 + arg0*(2.8114572543455206e-15 + arg0*(-8.22063524662433e-18))))))))), np.sin(np.sqrt(f1_arg))/np.sqrt(f1_arg))
+    tmp5 = f1*xi_2
+    tmp6 = f0*xi_1
+    tmp7 = tmp6*xi_0
+    tmp9 = f0*xi_2
+    tmp10 = tmp9*xi_0
+    tmp8 = f1*xi_1
+    tmp11 = f0*tmp0
+    tmp12 = f1*xi_0
+    tmp13 = tmp6*xi_2
+    # R: R = Exp(ω)
+    R = np.empty(batch + (3, 3), dtype=dtype)
+    R[..., 0, 0] = -tmp3 - tmp4
+    R[..., 0, 1] = tmp7 - tmp5
+    R[..., 0, 2] = tmp10 + tmp8
+    R[..., 1, 0] = tmp5 + tmp7
+    R[..., 1, 1] = -tmp11 - tmp4
+    R[..., 1, 2] = tmp13 - tmp12
+    R[..., 2, 0] = tmp10 - tmp8
+    R[..., 2, 1] = tmp12 + tmp13
+    R[..., 2, 2] = 1.0 - tmp11 - tmp3
+    if with_t:
+        # (θ − sin θ)/θ³ as a function of θ²: Taylor series below 1, closed form above
+        f2_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
+        f2 = np.where(arg0 < 1.0, 0.16666666666666666 + arg0*(-0.008333333333333333 + arg0*(0.0001984126984126984 + arg0*(-2.7557319223985893e-06 + arg0*(2.505210838544172e-08 + arg0*(-1.6059043836821613e-10 + arg0*(7.647163731819816e-13 + arg0*(-2.8114572543455206e-15 + arg0*(8.22063524662433e-18)))))))), (np.sqrt(f2_arg) - np.sin(np.sqrt(f2_arg)))/(np.sqrt(f2_arg)*f2_arg))
+        tmp14 = f2*xi_0
+        tmp15 = tmp14*xi_1
+        tmp16 = tmp14*xi_2
+        tmp17 = f2*tmp1
+        tmp18 = -1.0 + f2*tmp2
+        tmp19 = f0*xi_0
+        tmp20 = f2*xi_1*xi_2
+        tmp21 = f2*tmp0
+        # t: t = J_l(ω)·v
+        t = np.empty(batch + (3,), dtype=dtype)
+        t[..., 0] = xi_5*(tmp16 + tmp6) - xi_3*(tmp17 + tmp18) - xi_4*(tmp9 - tmp15)
+        t[..., 1] = xi_3*(tmp15 + tmp9) - xi_4*(tmp18 + tmp21) - xi_5*(tmp19 - tmp20)
+        t[..., 2] = xi_4*(tmp19 + tmp20) - xi_3*(tmp6 - tmp16) - xi_5*(-1.0 + tmp17 + tmp21)
+    return R, t
+
+
+def se3_exp_jacobians(xi, *, with_J_l=True):
+    """SE(3) right and left Jacobians J_r(ξ), J_l(ξ) of Exp, exact (6×6).
+
+    Notes §5.1.1, eqs 122. Op count: 176 (after CSE).
+    Tangent vectors rotation first, ξ = [ω; v]; x = [R t; 0 1]. Exp(ξ + δ) ≈
+    Exp(ξ)·Exp(J_r(ξ)·δ) ≈ Exp(J_l(ξ)·δ)·Exp(ξ) to first order in δ; J_l = [[J_l(ω), 0],
+    [Q(ω, v), J_l(ω)]], J_r(ξ) = J_l(−ξ). Exact closed forms (no truncated series), the
+    inverses are Se3Log's Jacobians.
+
+    Arguments:
+        xi (..., 6): the tangent vector ξ = [ω; v] (rotation first).
+        with_J_l: compute J_l (False: None is returned in its place).
+
+    Returns (J_r, J_l):
+        J_r (..., 6, 6): J_r(ξ), right Jacobian of Exp.
+        J_l (..., 6, 6): J_l(ξ), left Jacobian of Exp.
+
+    Preconditions: Any finite ξ. Finite and accurate for every |ω|: near ω = 0
+    (including exactly 0) the coefficients sin θ/θ, (1 − cos θ)/θ², (θ − sin θ)/θ³
+    switch to Taylor series. NaN or Inf in ξ propagates to the outputs.
+    """
+    xi = _input(xi, (6,), "xi", "se3_exp_jacobians")
+    batch = np.broadcast_shapes(xi.shape[:xi.ndim - 1])
+    dtype = np.result_type(xi.dtype, np.float32)
+    J_l = None
+    xi_0 = xi[..., 0]
+    xi_1 = xi[..., 1]
+    xi_2 = xi[..., 2]
+    xi_3 = xi[..., 3]
+    xi_4 = xi[..., 4]
+    xi_5 = xi[..., 5]
+    tmp0 = (xi_0*xi_0)
+    tmp1 = (xi_1*xi_1)
+    tmp2 = (xi_2*xi_2)
+    arg0 = tmp0 + tmp1 + tmp2
+    # (θ − sin θ)/θ³ as a function of θ²: Taylor series below 1, closed form above
+    f2_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
+    f2 = np.where(arg0 < 1.0, 0.16666666666666666 + arg0*(-0.008333333333333333 + arg0*(0.0001984126984126984 + arg0*(-2.7557319223985893e-06 + arg0*(2.505210838544172e-08 + arg0*(-1.6059043836821613e-10 + arg0*(7.647163731819816e-13 + arg0*(-2.8114572543455206e-15 + arg0*(8.22063524662433e-18)))))))), (np.sqrt(f2_arg) - np.sin(np.sqrt(f2_arg)))/(np.sqrt(f2_arg)*f2_arg))
+    tmp3 = f2*tmp1
+    tmp4 = -1.0 + f2*tmp2
+    tmp5 = -tmp3 - tmp4
+    # (1 − cos θ)/θ² as a function of θ²: Taylor series below 1, closed form above
+    f0_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
+    f0 = np.where(arg0 < 1.0, 0.5 + arg0*(-0.041666666666666664 + arg0*(0.001388888888888889 + arg0*(-2.48015873015873e-05 + arg0*(2.755731922398589e-07 + arg0*(-2.08767569878681e-09 + arg0*(1.1470745597729725e-11 + arg0*(-4.779477332387385e-14 + arg0*(1.5619206968586225e-16)))))))), (1.0 - np.cos(np.sqrt(f0_arg)))/f0_arg)
+    tmp6 = f0*xi_2
+    tmp7 = f2*xi_0
+    tmp8 = tmp6 + tmp7*xi_1
+    tmp9 = f0*xi_1
+    tmp10 = -tmp9 + f2*xi_0*xi_2
+    tmp11 = -tmp6 + f2*xi_0*xi_1
+    tmp12 = f2*tmp0
+    tmp13 = -tmp12 - tmp4
+    tmp14 = f0*xi_0
+    tmp15 = f2*xi_1
+    tmp16 = tmp14 + tmp15*xi_2
+    tmp17 = tmp9 + tmp7*xi_2
+    tmp18 = -tmp14 + f2*xi_1*xi_2
+    tmp19 = 1.0 - tmp12 - tmp3
+    tmp20 = xi_2*xi_5
+    # d/dx of so3_theta_minus_sin_over_theta3: (θ − sin θ)/θ³ as a function of θ²: Taylor series below 1, closed form above
+    f3_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
+    f3 = np.where(arg0 < 1.0, -0.008333333333333333 + arg0*(0.0003968253968253968 + arg0*(-8.267195767195768e-06 + arg0*(1.0020843354176688e-07 + arg0*(-8.029521918410807e-10 + arg0*(4.58829823909189e-12 + arg0*(-1.9680200780418645e-14 + arg0*(6.576508197299464e-17 + arg0*(-1.7615646957052136e-19)))))))), (1.0/(2.0*np.sqrt(f3_arg)) - np.cos(np.sqrt(f3_arg))/(2.0*np.sqrt(f3_arg)))/(np.sqrt(f3_arg)*f3_arg) - 3.0*(np.sqrt(f3_arg) - np.sin(np.sqrt(f3_arg)))/(2.0*(np.sqrt(f3_arg)*f3_arg*f3_arg)))
+    tmp21 = xi_0*xi_3
+    tmp22 = xi_1*xi_4
+    tmp23 = tmp20 + tmp21 + tmp22
+    tmp24 = f3*tmp23
+    tmp25 = f2*tmp20 + tmp2*tmp24
+    tmp26 = f2*tmp22 + tmp1*tmp24
+    tmp27 = -2.0*tmp25 - 2.0*tmp26
+    tmp28 = f0*xi_5
+    tmp29 = 2.0*xi_2
+    # d/dx of so3_one_minus_cos_over_theta2: (1 − cos θ)/θ² as a function of θ²: Taylor series below 1, closed form above
+    f1_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
+    f1 = np.where(arg0 < 1.0, -0.041666666666666664 + arg0*(0.002777777777777778 + arg0*(-7.440476190476191e-05 + arg0*(1.1022927689594355e-06 + arg0*(-1.043837849393405e-08 + arg0*(6.882447358637835e-11 + arg0*(-3.3456341326711696e-13 + arg0*(1.249536557486898e-15 + arg0*(-3.6992858609809485e-18)))))))), np.sin(np.sqrt(f1_arg))/(2.0*(np.sqrt(f1_arg)*f1_arg)) - (1.0 - np.cos(np.sqrt(f1_arg)))/(f1_arg*f1_arg))
+    tmp30 = f1*tmp23
+    tmp31 = tmp29*tmp30
+    tmp32 = tmp24*xi_0
+    tmp33 = tmp15*xi_3 + tmp7*xi_4 + 2.0*tmp32*xi_1
+    tmp34 = tmp28 + tmp31 + tmp33
+    tmp35 = f0*xi_4
+    tmp36 = 2.0*tmp30
+    tmp37 = tmp36*xi_1
+    tmp38 = f2*xi_2
+    tmp39 = tmp29*tmp32 + tmp38*xi_3 + tmp7*xi_5
+    tmp40 = tmp39 - tmp35 - tmp37
+    tmp41 = tmp33 - tmp28 - tmp31
+    tmp42 = f2*tmp21 + tmp0*tmp24
+    tmp43 = -2.0*tmp25 - 2.0*tmp42
+    tmp44 = f0*xi_3
+    tmp45 = tmp36*xi_0
+    tmp46 = tmp15*xi_5 + tmp38*xi_4 + tmp24*tmp29*xi_1
+    tmp47 = tmp44 + tmp45 + tmp46
+    tmp48 = tmp35 + tmp37 + tmp39
+    tmp49 = tmp46 - tmp44 - tmp45
+    tmp50 = -2.0*tmp26 - 2.0*tmp42
+    # J_r: J_r(ξ), right Jacobian of Exp
+    J_r = np.empty(batch + (6, 6), dtype=dtype)
+    J_r[..., 0, 0] = tmp5
+    J_r[..., 0, 1] = tmp8
+    J_r[..., 0, 2] = tmp10
+    J_r[..., 0, 3] = 0.0
+    J_r[..., 0, 4] = 0.0
+    J_r[..., 0, 5] = 0.0
+    J_r[..., 1, 0] = tmp11
+    J_r[..., 1, 1] = tmp13
+    J_r[..., 1, 2] = tmp16
+    J_r[..., 1, 3] = 0.0
+    J_r[..., 1, 4] = 0.0
+    J_r[..., 1, 5] = 0.0
+    J_r[..., 2, 0] = tmp17
+    J_r[..., 2, 1] = tmp18
+    J_r[..., 2, 2] = tmp19
+    J_r[..., 2, 3] = 0.0
+    J_r[..., 2, 4] = 0.0
+    J_r[..., 2, 5] = 0.0
+    J_r[..., 3, 0] = tmp27
+    J_r[..., 3, 1] = tmp34
+    J_r[..., 3, 2] = tmp40
+    J_r[..., 3, 3] = tmp5
+    J_r[..., 3, 4] = tmp8
+    J_r[..., 3, 5] = tmp10
+    J_r[..., 4, 0] = tmp41
+    J_r[..., 4, 1] = tmp43
+    J_r[..., 4, 2] = tmp47
+    J_r[..., 4, 3] = tmp11
+    J_r[..., 4, 4] = tmp13
+    J_r[..., 4, 5] = tmp16
+    J_r[..., 5, 0] = tmp48
+    J_r[..., 5, 1] = tmp49
+    J_r[..., 5, 2] = tmp50
+    J_r[..., 5, 3] = tmp17
+    J_r[..., 5, 4] = tmp18
+    J_r[..., 5, 5] = tmp19
+    if with_J_l:
+        # J_l: J_l(ξ), left Jacobian of Exp
+        J_l = np.empty(batch + (6, 6), dtype=dtype)
+        J_l[..., 0, 0] = tmp5
+        J_l[..., 0, 1] = tmp11
+        J_l[..., 0, 2] = tmp17
+        J_l[..., 0, 3] = 0.0
+        J_l[..., 0, 4] = 0.0
+        J_l[..., 0, 5] = 0.0
+        J_l[..., 1, 0] = tmp8
+        J_l[..., 1, 1] = tmp13
+        J_l[..., 1, 2] = tmp18
+        J_l[..., 1, 3] = 0.0
+        J_l[..., 1, 4] = 0.0
+        J_l[..., 1, 5] = 0.0
+        J_l[..., 2, 0] = tmp10
+        J_l[..., 2, 1] = tmp16
+        J_l[..., 2, 2] = tmp19
+        J_l[..., 2, 3] = 0.0
+        J_l[..., 2, 4] = 0.0
+        J_l[..., 2, 5] = 0.0
+        J_l[..., 3, 0] = tmp27
+        J_l[..., 3, 1] = tmp41
+        J_l[..., 3, 2] = tmp48
+        J_l[..., 3, 3] = tmp5
+        J_l[..., 3, 4] = tmp11
+        J_l[..., 3, 5] = tmp17
+        J_l[..., 4, 0] = tmp34
+        J_l[..., 4, 1] = tmp43
+        J_l[..., 4, 2] = tmp49
+        J_l[..., 4, 3] = tmp8
+        J_l[..., 4, 4] = tmp13
+        J_l[..., 4, 5] = tmp18
+        J_l[..., 5, 0] = tmp40
+        J_l[..., 5, 1] = tmp47
+        J_l[..., 5, 2] = tmp50
+        J_l[..., 5, 3] = tmp10
+        J_l[..., 5, 4] = tmp16
+        J_l[..., 5, 5] = tmp19
+    return J_r, J_l

@@ -16,6 +16,8 @@
 #include "slamjac/relative_pose/relative_pose_error_se3_left_approximate0.h"
 #include "slamjac/relative_pose/relative_pose_error_se3_left_approximate1.h"
 #include "slamjac/relative_pose/relative_pose_error_se3_right.h"
+#include "slamjac/relative_pose/se3_exp.h"
+#include "slamjac/relative_pose/se3_exp_jacobians.h"
 #include "slamjac/relative_pose/se3_log.h"
 #include "slamjac/reprojection/reprojection_error_rotvec.h"
 #include "slamjac/reprojection/reprojection_error_se3_left.h"
