@@ -27,13 +27,38 @@ if(NOT EXISTS "${SLAMJAC_KERNEL_INCLUDE_DIR}/slamjac/slamjac.h")
                       "${SLAMJAC_KERNEL_INCLUDE_DIR}; run `slamjac generate` first.")
 endif()
 
-# The kernels: header-only, Eigen only.
+# The kernels: header-only, Eigen only. The same target name, slamjac::kernels, whether
+# a project uses add_subdirectory(slamjac) or find_package(slamjac CONFIG) after
+# `cmake --install` (see docs/vendoring.md and examples/consumer/).
+include(GNUInstallDirs)
 add_library(slamjac_kernels INTERFACE)
 add_library(slamjac::kernels ALIAS slamjac_kernels)
+set_target_properties(slamjac_kernels PROPERTIES EXPORT_NAME kernels)
 target_include_directories(slamjac_kernels INTERFACE
-                           "$<BUILD_INTERFACE:${SLAMJAC_KERNEL_INCLUDE_DIR}>")
+                           "$<BUILD_INTERFACE:${SLAMJAC_KERNEL_INCLUDE_DIR}>"
+                           "$<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>")
 target_link_libraries(slamjac_kernels INTERFACE Eigen3::Eigen)
 target_compile_features(slamjac_kernels INTERFACE cxx_std_17)
+
+# Install: the headers, the exported target and a package config that finds Eigen.
+# Header-only, so the package is architecture-independent (installed under share/).
+option(SLAMJAC_INSTALL "Install the kernel headers and the slamjac CMake package"
+       ${SLAMJAC_IS_TOP_LEVEL})
+if(SLAMJAC_INSTALL)
+  include(CMakePackageConfigHelpers)
+  set(SLAMJAC_CONFIG_DIR "${CMAKE_INSTALL_DATADIR}/cmake/slamjac")
+  install(DIRECTORY "${SLAMJAC_KERNEL_INCLUDE_DIR}/slamjac"
+          DESTINATION "${CMAKE_INSTALL_INCLUDEDIR}" FILES_MATCHING PATTERN "*.h")
+  install(TARGETS slamjac_kernels EXPORT slamjacTargets)
+  install(EXPORT slamjacTargets NAMESPACE slamjac:: DESTINATION "${SLAMJAC_CONFIG_DIR}")
+  configure_package_config_file(cmake/slamjacConfig.cmake.in
+    "${CMAKE_CURRENT_BINARY_DIR}/slamjacConfig.cmake" INSTALL_DESTINATION "${SLAMJAC_CONFIG_DIR}")
+  write_basic_package_version_file("${CMAKE_CURRENT_BINARY_DIR}/slamjacConfigVersion.cmake"
+    COMPATIBILITY SameMinorVersion ARCH_INDEPENDENT)
+  install(FILES "${CMAKE_CURRENT_BINARY_DIR}/slamjacConfig.cmake"
+                "${CMAKE_CURRENT_BINARY_DIR}/slamjacConfigVersion.cmake"
+          DESTINATION "${SLAMJAC_CONFIG_DIR}")
+endif()
 
 option(SLAMJAC_BUILD_TESTS "Build the C++ kernel tests (GoogleTest, run with ctest)"
        ${SLAMJAC_IS_TOP_LEVEL})
@@ -41,4 +66,10 @@ if(SLAMJAC_BUILD_TESTS)
   find_package(GTest REQUIRED)
   enable_testing()
   add_subdirectory(cpp_tests)
+  # The consumer project, built against an install of this build and via add_subdirectory.
+  add_test(NAME slamjac_consumer_project
+           COMMAND "${CMAKE_COMMAND}" "-DSLAMJAC_BINARY_DIR=${CMAKE_BINARY_DIR}"
+                   "-DSLAMJAC_SOURCE_DIR=${CMAKE_CURRENT_SOURCE_DIR}"
+                   "-DWORK_DIR=${CMAKE_BINARY_DIR}/consumer_test"
+                   -P "${CMAKE_CURRENT_SOURCE_DIR}/cmake/test_consumer.cmake")
 endif()
