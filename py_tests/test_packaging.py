@@ -1,0 +1,313 @@
+"""The generated code used the ways docs/vendoring.md describes, outside this repository.
+
+* Vendoring, C++: every generated header, copied alone into an empty folder next to a
+  small main, compiles warning-free with only Eigen on the include path, and runs.
+* Vendoring, Python: every generated module, copied alone into an empty folder, imports
+  and runs in a fresh interpreter in which SymPy, Jinja2, derive and slamjac_kernels
+  cannot be imported (NumPy only).
+* For every kernel of generated/kernels.json the two vendored copies, fed the same valid
+  inputs (the family samplers of py_tests/families/), must agree — a value check of what
+  ran, not only that it ran.
+* `pip install .` (non-editable, into a temporary --target) gives an importable
+  slamjac_kernels whose kernels run, again with SymPy and Jinja2 blocked, and return
+  what generated/python returns.
+
+Everything is driven by generated/kernels.json and the files on disk, so a new family is
+covered without editing this file.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures
+import functools
+import importlib
+import json
+import os
+import shutil
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+GENERATED = REPO / "generated"
+INCLUDE = GENERATED / "cpp" / "include"
+PYTHON_PACKAGE = GENERATED / "python" / "slamjac_kernels"
+KERNELS = json.loads((GENERATED / "kernels.json").read_text(encoding="utf-8"))
+KERNEL_IDS = [k["name"] for k in KERNELS]
+SAMPLE_ROWS = (0, 21, 47)   # of 48 sampled inputs: the samplers put edge cases first
+
+def blocker(names) -> str:
+    """Code prepended to every child interpreter: makes the packages `names` unimportable
+    and proves it did (SymPy or Jinja2 still importing fails the child)."""
+    return textwrap.dedent(f"""
+        import importlib.abc, sys
+        class _Blocker(importlib.abc.MetaPathFinder):
+            def find_spec(self, name, path=None, target=None):
+                if name.split(".")[0] in {tuple(names)!r}:
+                    raise ImportError(f"{{name}} is blocked in this test")
+                return None
+        sys.meta_path.insert(0, _Blocker())
+        for _name in ("sympy", "jinja2"):
+            try:
+                __import__(_name)
+            except ImportError:
+                pass
+            else:
+                raise SystemExit(f"{{_name}} is still importable")
+        """)
+
+
+@functools.lru_cache(maxsize=None)
+def _sample(name):
+    meta = KERNELS[KERNEL_IDS.index(name)]
+    family = importlib.import_module(f"{__package__}.families.{meta['family']}")
+    rng = np.random.default_rng([20261213, KERNEL_IDS.index(meta["name"])])
+    inputs = family.sample(meta, 48, rng)
+    return {key: np.asarray(value, dtype=np.float64)[list(SAMPLE_ROWS)]
+            for key, value in inputs.items()}
+
+
+def sample_inputs(meta):
+    """A few valid inputs from the family's sampler, {name: array (rows, ...)}."""
+    return {key: value.copy() for key, value in _sample(meta["name"]).items()}
+
+
+def output_flags(meta):
+    """with_<name>=True for every output but the first (the Python calling convention)."""
+    return {f"with_{o['name']}": True for o in meta["outputs"][1:]}
+
+
+def run_python(code: str, cwd: Path, blocked) -> subprocess.CompletedProcess:
+    """A fresh, isolated interpreter (-I: no PYTHONPATH, no user site, no script dir)
+    with the packages `blocked` unimportable."""
+    return subprocess.run([sys.executable, "-I", "-c", blocker(blocked) + code], cwd=cwd,
+                          capture_output=True, text=True, timeout=300)
+
+
+# --- the files on disk are the ones kernels.json lists --------------------------------
+
+def test_kernels_json_lists_every_header_and_module():
+    on_disk = {str(p.relative_to(INCLUDE)) for p in INCLUDE.glob("slamjac/*/*.h")}
+    assert on_disk == {k["cpp_header"] for k in KERNELS}
+    modules = {f"slamjac_kernels.{p.stem}" for p in PYTHON_PACKAGE.glob("*.py") if p.stem != "__init__"}
+    assert modules == {k["python_module"] for k in KERNELS}
+
+
+# --- vendored Python ------------------------------------------------------------------
+
+_python_results: dict[str, dict] = {}
+
+
+def vendored_python_outputs(meta, tmp_root: Path):
+    """Outputs of every kernel of meta's module, computed by that module alone in an
+    empty folder, NumPy only; cached per module."""
+    module = meta["python_module"].split(".")[-1]
+    if module not in _python_results:
+        folder = tmp_root / f"vendor_py_{module}"
+        folder.mkdir()
+        shutil.copy(PYTHON_PACKAGE / f"{module}.py", folder)
+        kernels = [k for k in KERNELS if k["python_module"] == meta["python_module"]]
+        np.savez(folder / "inputs.npz", **{f"{k['name']}__{n}": v for k in kernels
+                                          for n, v in sample_inputs(k).items()})
+        calls = {k["name"]: (k["python_function"], [i["name"] for i in k["inputs"]],
+                             output_flags(k)) for k in kernels}
+        code = textwrap.dedent(f"""
+            import sys
+            sys.path.insert(0, {str(folder)!r})
+            import numpy as np
+            import {module} as kernels
+            assert kernels.__file__.startswith({str(folder)!r}), kernels.__file__
+            inputs = np.load("inputs.npz")
+            results = {{}}
+            for kernel, (function, names, flags) in {calls!r}.items():
+                outputs = getattr(kernels, function)(*[inputs[f"{{kernel}}__{{n}}"] for n in names], **flags)
+                for i, value in enumerate(outputs):
+                    results[f"{{kernel}}__{{i}}"] = np.asarray(value)
+            np.savez("outputs.npz", **results)
+            print("modules loaded:", sorted(m for m in sys.modules if m.split(".")[0] in
+                  ("sympy", "jinja2", "derive", "slamjac_kernels")))
+            """)
+        result = run_python(code, folder, ("sympy", "jinja2", "derive", "slamjac_kernels"))
+        assert result.returncode == 0, f"vendored {module}.py failed:\n{result.stderr}"
+        assert "modules loaded: []" in result.stdout, result.stdout
+        with np.load(folder / "outputs.npz") as saved:
+            _python_results[module] = {key: saved[key] for key in saved.files}
+    outputs = _python_results[module]
+    return [outputs[f"{meta['name']}__{i}"] for i in range(len(meta["outputs"]))]
+
+
+# --- vendored C++ ---------------------------------------------------------------------
+
+def eigen_include_dir() -> str:
+    try:
+        flags = subprocess.run(["pkg-config", "--cflags-only-I", "eigen3"], capture_output=True,
+                               text=True, check=True).stdout.split()
+        return flags[0][2:]
+    except (OSError, subprocess.CalledProcessError, IndexError):
+        for candidate in ("/usr/include/eigen3", "/usr/local/include/eigen3"):
+            if (Path(candidate) / "Eigen" / "Core").exists():
+                return candidate
+    pytest.fail("Eigen 3 not found (pkg-config eigen3, /usr/include/eigen3); run scripts/install.sh --test")
+
+
+def cpp_type(shape) -> str:
+    rows, cols = (list(shape) + [1, 1])[:2] if len(shape) else (1, 1)
+    return f"Eigen::Matrix<double, {rows}, {cols}>"
+
+
+def cpp_literal(value: np.ndarray) -> str:
+    return ", ".join(f"{x:.17g}" for x in np.ravel(value))
+
+
+def cpp_main(meta, inputs) -> str:
+    """main(): the kernel on each sample row, every output with all Jacobians requested,
+    printed row-major ("<output index> <values…>") with round-trip precision."""
+    header = Path(meta["cpp_header"]).name
+    lines = [f'#include "{header}"  // the only slamjac file in this folder', "",
+             "#include <cstdio>", "", "namespace {",
+             "template <typename M> void Print(int index, const M& m) {",
+             '  std::printf("%d", index);',
+             "  for (int r = 0; r < m.rows(); ++r)",
+             '    for (int c = 0; c < m.cols(); ++c) std::printf(" %.17g", double(m(r, c)));',
+             '  std::printf("\\n");', "}", "}  // namespace", "", "int main() {"]
+    for row in range(len(SAMPLE_ROWS)):
+        lines.append("  {")
+        args = []
+        for spec in meta["inputs"]:
+            name, value = spec["name"], inputs[spec["name"]][row]
+            if spec["kind"] == "quaternion":      # [w, x, y, z]; Eigen's constructor order
+                lines.append(f"    const Eigen::Quaterniond {name}({cpp_literal(value)});")
+            elif len(spec["shape"]) == 0:
+                lines.append(f"    const double {name} = {cpp_literal(value)};")
+            else:
+                lines.append(f"    {cpp_type(spec['shape'])} {name};")
+                lines.append(f"    {name} << {cpp_literal(value)};")   # comma init: row-major
+            args.append(name)
+        first, *rest = meta["outputs"]
+        for out in rest:
+            lines.append(f"    {cpp_type(out['shape'])} {out['name']};")
+            args.append(f"&{out['name']}")
+        lines.append(f"    const auto {first['name']} = slamjac::{meta['name']}({', '.join(args)});")
+        for index, out in enumerate(meta["outputs"]):
+            lines.append(f"    Print({index}, {out['name']});")
+        lines.append("  }")
+    lines += ["  return 0;", "}", ""]
+    return "\n".join(lines)
+
+
+CXX = os.environ.get("CXX", "g++")
+CXXFLAGS = ["-std=c++17", "-O0", "-Wall", "-Wextra", "-Wpedantic", "-Werror"]
+
+
+@pytest.fixture(scope="module")
+def vendored_cpp(tmp_path_factory):
+    """Every header alone in its own folder with its main.cpp, compiled in parallel and
+    run; {kernel: (returncode, stdout, stderr)}."""
+    root = tmp_path_factory.mktemp("vendor_cpp")
+    eigen = eigen_include_dir()
+
+    def build_and_run(meta):
+        folder = root / meta["name"]
+        folder.mkdir()
+        shutil.copy(INCLUDE / meta["cpp_header"], folder)
+        (folder / "main.cpp").write_text(cpp_main(meta, sample_inputs(meta)), encoding="utf-8")
+        compiled = subprocess.run([CXX, *CXXFLAGS, f"-I{eigen}", "main.cpp", "-o", "main"],
+                                  cwd=folder, capture_output=True, text=True)
+        if compiled.returncode != 0:
+            return compiled.returncode, "", f"compile failed:\n{compiled.stderr}"
+        ran = subprocess.run(["./main"], cwd=folder, capture_output=True, text=True, timeout=60)
+        return ran.returncode, ran.stdout, ran.stderr
+
+    with concurrent.futures.ThreadPoolExecutor(max_workers=os.cpu_count() or 2) as pool:
+        return dict(zip(KERNEL_IDS, pool.map(build_and_run, KERNELS)))
+
+
+def parse_cpp_outputs(meta, stdout: str):
+    """[output index] -> array (samples, prod(shape))."""
+    values = {i: [] for i in range(len(meta["outputs"]))}
+    for line in stdout.splitlines():
+        index, *numbers = line.split()
+        values[int(index)].append([float(x) for x in numbers])
+    return [np.array(values[i]) for i in range(len(meta["outputs"]))]
+
+
+@pytest.mark.parametrize("meta", KERNELS, ids=KERNEL_IDS)
+def test_vendored_header_and_module_compile_run_and_agree(meta, vendored_cpp, tmp_path_factory):
+    returncode, stdout, stderr = vendored_cpp[meta["name"]]
+    assert returncode == 0, f"{meta['cpp_header']} alone in a folder: {stderr}"
+    cpp = parse_cpp_outputs(meta, stdout)
+    python = vendored_python_outputs(meta, tmp_path_factory.mktemp(meta["name"]))
+    for out, c, p in zip(meta["outputs"], cpp, python):
+        p = p.reshape(len(SAMPLE_ROWS), -1)
+        assert c.shape == p.shape, f"{out['name']}: C++ {c.shape}, Python {p.shape}"
+        assert np.all(np.isfinite(c)) and np.all(np.isfinite(p)), f"{out['name']} not finite"
+        # The same generated expressions in double: only rounding differs (operation
+        # order, libm). 1e-10 of the output's largest entry allows for cancellation in
+        # the longest (≈ 800-operation) kernels and is far below any real discrepancy.
+        size = np.maximum(1.0, np.abs(p).max(axis=1, keepdims=True))
+        worst = np.abs(c - p).max() / size.min()
+        assert np.all(np.abs(c - p) <= 1e-10 * size), f"{out['name']}: C++ and Python differ by {worst:.3g}"
+
+
+# --- pip install . --------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def pip_target(tmp_path_factory):
+    """`pip install .` (non-editable) of a copy of the repository into a --target folder.
+    The copy keeps pip's build files out of this checkout; --no-build-isolation and
+    --no-index use the installed setuptools, without the network."""
+    root = tmp_path_factory.mktemp("pip")
+    source = root / "source"
+    ignore = shutil.ignore_patterns("__pycache__", "*.egg-info", "build*", ".git", "out")
+    source.mkdir()
+    for name in ("pyproject.toml", "README.md"):
+        shutil.copy(REPO / name, source)
+    for name in ("derive", "templates", "generated"):
+        shutil.copytree(REPO / name, source / name, ignore=ignore)
+    target = root / "target"
+    result = subprocess.run([sys.executable, "-m", "pip", "install", "--quiet", "--no-deps",
+                             "--no-build-isolation", "--no-index", "--disable-pip-version-check",
+                             "--target", str(target), str(source)],
+                            capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, f"pip install . failed:\n{result.stdout}\n{result.stderr}"
+    return target
+
+
+def test_pip_installed_kernels_run_without_sympy_or_jinja2(pip_target, tmp_path):
+    assert not (pip_target / "slamjac_kernels" / "__init__.py").is_symlink()
+    np.savez(tmp_path / "inputs.npz", **{f"{k['name']}__{n}": v for k in KERNELS
+                                        for n, v in sample_inputs(k).items()})
+    calls = {k["name"]: (k["python_module"], k["python_function"],
+                         [i["name"] for i in k["inputs"]], output_flags(k)) for k in KERNELS}
+    code = textwrap.dedent(f"""
+        import importlib, sys
+        sys.path.insert(0, {str(pip_target)!r})
+        import numpy as np
+        import slamjac_kernels
+        assert slamjac_kernels.__file__.startswith({str(pip_target)!r}), slamjac_kernels.__file__
+        inputs = np.load("inputs.npz")
+        results = {{}}
+        for kernel, (module, function, names, flags) in {calls!r}.items():
+            fn = getattr(importlib.import_module(module), function)
+            for i, value in enumerate(fn(*[inputs[f"{{kernel}}__{{n}}"] for n in names], **flags)):
+                results[f"{{kernel}}__{{i}}"] = np.asarray(value)
+        np.savez("outputs.npz", **results)
+        """)
+    result = run_python(code, tmp_path, ("sympy", "jinja2", "derive"))
+    assert result.returncode == 0, f"installed slamjac_kernels failed:\n{result.stderr}"
+    sys.path.insert(0, str(GENERATED / "python"))
+    try:
+        with np.load(tmp_path / "outputs.npz") as saved:
+            for meta in KERNELS:
+                fn = getattr(importlib.import_module(meta["python_module"]), meta["python_function"])
+                inputs = sample_inputs(meta)
+                expected = fn(*[inputs[i["name"]] for i in meta["inputs"]], **output_flags(meta))
+                for i, value in enumerate(expected):
+                    np.testing.assert_array_equal(saved[f"{meta['name']}__{i}"], value,
+                                                  err_msg=f"{meta['name']} output {i}")
+    finally:
+        sys.path.remove(str(GENERATED / "python"))
