@@ -1,0 +1,97 @@
+"""Gauss-Newton and Levenberg-Marquardt as the notes' §2.3 describes them, on the
+batched generated kernels, solving the bundle adjustment and the pose graph of
+problems.py.
+
+Each iteration linearises every residual at once (one batched kernel call gives all
+residuals e and Jacobians J), forms the normal equations with Ω = I,
+    H = JᵀJ,  b = Jᵀe,
+and solves
+    (GN, eq 29)  H·Δx = −b
+    (LM, eq 31)  (H + λI)·Δx = −b.
+Eq 30's x ← x + Δx becomes x ← x ⊞ Δx: the update must be exactly the retraction the
+kernel's Jacobians are taken for (T ← Exp(Δξ)·T for reprojection_error_se3_left,
+x ← x·Exp(Δξ) for relative_pose_error_se3_right), which each problem's `retract` does.
+LM accepts a step only if it lowers the cost, then divides λ by 10; otherwise it rejects
+it and multiplies λ by 10.
+
+Run: python3 examples/python/gauss_newton.py
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from problems import BundleAdjustment, PoseGraph
+
+
+def cost(e):
+    """½·Σ|e|², the cost Ceres reports (the notes' E of eq 21 is twice this)."""
+    return 0.5 * float(e @ e)
+
+
+@dataclass
+class Result:
+    state: object
+    iterations: int
+    initial_cost: float
+    final_cost: float
+    costs: list = field(default_factory=list)
+
+
+def gauss_newton(problem, max_iterations=50, step_tolerance=1e-12):
+    """GN (eq 29) from problem.start until the step is below step_tolerance."""
+    x = problem.start
+    e, J = problem.residuals(x)
+    costs = [cost(e)]
+    for iteration in range(1, max_iterations + 1):
+        H, b = J.T @ J, J.T @ e
+        dx = np.linalg.solve(H, -b)
+        x = problem.retract(x, dx)
+        e, J = problem.residuals(x)
+        costs.append(cost(e))
+        if np.abs(dx).max() < step_tolerance:
+            break
+    return Result(x, iteration, costs[0], costs[-1], costs)
+
+
+def levenberg_marquardt(problem, max_iterations=100, step_tolerance=1e-12, initial_lambda=1e-3):
+    """LM (eq 31) from problem.start; λ starts at initial_lambda·max diag(H)."""
+    x = problem.start
+    e, J = problem.residuals(x)
+    costs = [cost(e)]
+    lam = None
+    for iteration in range(1, max_iterations + 1):
+        H, b = J.T @ J, J.T @ e
+        if lam is None:
+            lam = initial_lambda * H.diagonal().max()
+        dx = np.linalg.solve(H + lam * np.eye(len(b)), -b)
+        candidate = problem.retract(x, dx)
+        e_new, J_new = problem.residuals(candidate)
+        if cost(e_new) < costs[-1]:          # accept: closer to Gauss-Newton
+            x, e, J = candidate, e_new, J_new
+            lam /= 10
+            costs.append(cost(e))
+        else:                                # reject: closer to gradient descent
+            lam *= 10
+        if np.abs(dx).max() < step_tolerance:
+            break
+    return Result(x, iteration, costs[0], costs[-1], costs)
+
+
+def report(name, problem, result):
+    errors = ", ".join(f"{k} {v:.2e}" for k, v in problem.errors(result.state).items())
+    start = ", ".join(f"{k} {v:.2e}" for k, v in problem.errors(problem.start).items())
+    print(f"{name}: {result.iterations} iterations, cost {result.initial_cost:.6e} → "
+          f"{result.final_cost:.3e}; error against ground truth: {errors} (start: {start})")
+
+
+def main():
+    for name, problem in (("bundle adjustment", BundleAdjustment()), ("pose graph", PoseGraph())):
+        report(f"{name}, Gauss-Newton", problem, gauss_newton(problem))
+        report(f"{name}, Levenberg-Marquardt", problem, levenberg_marquardt(problem))
+
+
+if __name__ == "__main__":
+    main()

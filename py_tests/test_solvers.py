@@ -1,0 +1,79 @@
+"""The worked Python solvers of examples/python/ (notes §2.3) on problems with a known
+answer: Gauss-Newton (eq 29), Levenberg-Marquardt (eq 31) and scipy's least_squares,
+each from a perturbed start, must reach the ground truth. The Ceres solvers of
+examples/ceres/ are ctest tests (slamjac_example_ceres_*).
+
+The measurements are exact, so the minimum is the ground truth at cost 0: the
+thresholds below are rounding-level (errors of 1e-15 measured, 1e-9 required) and far
+from the start (errors 1e-2 to 1e-1). Gauss-Newton with the right Jacobians converges
+quadratically (5 iterations measured); the last test shows the same solver with a
+retraction that does not match the kernel's Jacobians does not converge in the same
+number of iterations — so these tests see a wrong convention.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples" / "python"
+sys.path.insert(0, str(EXAMPLES))
+
+import gauss_newton  # noqa: E402
+import problems  # noqa: E402
+
+TOLERANCE = 1e-9        # on every error against ground truth (m, rad)
+COST_TOLERANCE = 1e-18  # ½Σ|e|² in px² (BA) or rad², m² (pose graph)
+
+PROBLEMS = {"bundle_adjustment": problems.BundleAdjustment, "pose_graph": problems.PoseGraph}
+SOLVERS = {"gauss_newton": gauss_newton.gauss_newton,
+           "levenberg_marquardt": gauss_newton.levenberg_marquardt}
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+@pytest.mark.parametrize("name", PROBLEMS)
+def test_solver_reaches_ground_truth_from_perturbed_start(name, solver):
+    problem = PROBLEMS[name]()
+    start = problem.errors(problem.start)
+    assert min(start.values()) > 1e-2, f"the start is not perturbed: {start}"
+    result = SOLVERS[solver](problem)
+    errors = problem.errors(result.state)
+    assert max(errors.values()) < TOLERANCE, errors
+    assert result.final_cost < COST_TOLERANCE
+    assert result.iterations <= 15
+    assert all(b <= a for a, b in zip(result.costs, result.costs[1:])), result.costs
+
+
+def test_scipy_least_squares_with_generated_jacobians():
+    scipy_example = pytest.importorskip("scipy_bundle_adjustment", reason="needs scipy (pip install .[test])")
+    problem, chart, x0, result = scipy_example.solve()
+    assert result.success, result.message
+    errors = problem.errors(chart.as_state(result.x))
+    assert max(errors.values()) < TOLERANCE, errors
+    assert result.cost < COST_TOLERANCE
+    assert result.njev <= 20
+
+
+def test_mismatched_retraction_does_not_converge():
+    """The pose graph's J_i, J_j are for x ← x·Exp(δξ); updating by x ← Exp(δξ)·x instead
+    makes Gauss-Newton diverge (cost 1.9 → 5e2 in 5 iterations, measured); the bundle
+    adjustment's J_pose is for T ← Exp(δξ)·T, and T ← T·Exp(δξ) leaves it at cost 1.5e-4
+    after 5 iterations (1e-25 with the right update)."""
+    for problem, wrong in ((problems.PoseGraph(), problems.retract_se3_left),
+                           (problems.BundleAdjustment(), problems.retract_se3_right)):
+        right = gauss_newton.gauss_newton(problem)
+        problem.retraction = wrong
+        mismatched = gauss_newton.gauss_newton(problem, max_iterations=right.iterations)
+        assert right.final_cost < COST_TOLERANCE
+        assert mismatched.final_cost > 1e-8, type(problem).__name__
+
+
+def test_examples_print_iterations_cost_and_error(capsys):
+    gauss_newton.main()
+    out = capsys.readouterr().out.splitlines()
+    assert len(out) == 4
+    for line in out:
+        assert "iterations" in line and "cost" in line and "error against ground truth" in line
