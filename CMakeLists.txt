@@ -73,3 +73,12 @@ if(SLAMJAC_BUILD_TESTS)
                    "-DWORK_DIR=${CMAKE_BINARY_DIR}/consumer_test"
                    -P "${CMAKE_CURRENT_SOURCE_DIR}/cmake/test_consumer.cmake")
 endif()
+
+# The worked Ceres solvers (examples/ceres), run by ctest. They need Ceres ≥ 2.1
+# (Debian: libceres-dev, installed by scripts/install.sh --test).
+option(SLAMJAC_BUILD_CERES_EXAMPLES "Build and test the Ceres examples (needs Ceres >= 2.1)"
+       ${SLAMJAC_BUILD_TESTS})
+if(SLAMJAC_BUILD_CERES_EXAMPLES)
+  enable_testing()
+  add_subdirectory(examples/ceres)
+endif()
