@@ -13,3 +13,11 @@ foreach(example bundle_adjustment pose_graph)
   set_target_properties(${target} PROPERTIES CXX_STANDARD 17 CXX_STANDARD_REQUIRED ON CXX_EXTENSIONS OFF)
   add_test(NAME ${target} COMMAND ${target})
 endforeach()
+
+# The Python examples solve the very same problems: check that by the initial costs.
+find_package(Python3 REQUIRED COMPONENTS Interpreter)
+add_test(NAME slamjac_example_problems_match
+         COMMAND "${CMAKE_COMMAND}" "-DPYTHON=${Python3_EXECUTABLE}"
+                 "-DPROBLEMS_PY=${PROJECT_SOURCE_DIR}/examples/python/problems.py"
+                 "-DCERES_EXAMPLES=$<TARGET_FILE:slamjac_example_ceres_bundle_adjustment>;$<TARGET_FILE:slamjac_example_ceres_pose_graph>"
+                 -P "${PROJECT_SOURCE_DIR}/cmake/test_same_problems.cmake")

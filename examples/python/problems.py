@@ -241,3 +241,17 @@ class PoseGraph:
         g = self.truth
         return {"rotation": rotation_angle(np.swapaxes(g.R, -1, -2) @ s.R).max(),
                 "position": np.linalg.norm(s.t - g.t, axis=1).max()}
+
+
+def initial_costs():
+    """½Σ|e|² at the start of each problem (examples/ceres prints the same numbers)."""
+    costs = {}
+    for name, problem in (("bundle adjustment", BundleAdjustment()), ("pose graph", PoseGraph())):
+        e, _ = problem.residuals(problem.start, jacobians=False)
+        costs[name] = 0.5 * float(e @ e)
+    return costs
+
+
+if __name__ == "__main__":
+    for name, value in initial_costs().items():
+        print(f"{name}, initial cost {value:.17g}")
