@@ -125,7 +125,13 @@ int main() {
   const double jacobian_difference = RelativeDifference(analytic.start_jacobian, numeric.start_jacobian);
   std::printf("largest relative difference of the two Jacobians at the start: %.2e\n", jacobian_difference);
 
+  // The manifolds of both examples, checked on their own.
+  const double left = ManifoldSelfCheck<Side::kLeft>(), right = ManifoldSelfCheck<Side::kRight>();
+  std::printf("manifold self-checks (discrepancy / tolerance): left %.2g, right %.2g\n", left, right);
+
   Check check;
+  check.Expect(left <= 1 && right <= 1,
+               "Se3Manifold: Minus inverts Plus, PlusJacobian = d Plus, MinusJacobian·PlusJacobian = I");
   check.Expect(std::min(start.rotation, start.position) > 1e-2, "the start is perturbed");
   check.Expect(analytic.start_jacobian.cols() == 6 * PoseGraph::kPoses,
                "the Jacobian is w.r.t. the tangent spaces (6 columns per pose)");

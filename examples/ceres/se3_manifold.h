@@ -181,3 +181,45 @@ class Se3Manifold final : public ceres::Manifold {
 };
 
 }  // namespace slamjac_examples
+
+namespace slamjac_examples {
+
+// Self-check of Se3Manifold<side> at a few poses (numbers in the comments are the
+// reasons for the tolerances): Minus inverts Plus (exact up to rounding: 1e-12 for
+// |δ| ≈ 0.6), PlusJacobian matches a central difference of Plus (step 1e-6: error
+// O(h²) ≈ 1e-12, tolerance 1e-8), MinusJacobian·PlusJacobian = I (exact: 1e-12).
+// Returns the largest of the three discrepancies, each divided by its tolerance.
+template <Side side>
+double ManifoldSelfCheck() {
+  const Se3Manifold<side> manifold;
+  double worst = 0;
+  for (int k = 0; k < 4; ++k) {
+    Eigen::Matrix<double, 6, 1> pose_xi, delta;
+    pose_xi << 0.9 * std::sin(k + 1.0), 1.1 * std::cos(2.0 * k), 0.7 * std::sin(3.0 * k + 0.5),
+               std::cos(k + 0.3), -2.0 * std::sin(k), 0.5 * k;
+    delta << 0.2 * std::cos(k), -0.3 * std::sin(k + 1.0), 0.25, 0.1 * k, -0.4, 0.3 * std::cos(2.0 * k);
+    const So3Exp exp(pose_xi.head<3>());
+    double x[7];
+    AmbientFromPose({exp.R, pose_xi.tail<3>()}, x);
+    double y[7], back[6];
+    manifold.Plus(x, delta.data(), y);
+    manifold.Minus(y, x, back);
+    worst = std::max(worst, (Eigen::Map<Eigen::Matrix<double, 6, 1>>(back) - delta).cwiseAbs().maxCoeff() / 1e-12);
+    const auto P = Se3Manifold<side>::PlusJacobianAt(x);
+    const auto M = Se3Manifold<side>::MinusJacobianAt(x);
+    worst = std::max(worst, (M * P - Eigen::Matrix<double, 6, 6>::Identity()).cwiseAbs().maxCoeff() / 1e-12);
+    const double h = 1e-6;
+    for (int i = 0; i < 6; ++i) {
+      double step[6] = {0, 0, 0, 0, 0, 0}, plus[7], minus[7];
+      step[i] = h;
+      manifold.Plus(x, step, plus);
+      step[i] = -h;
+      manifold.Plus(x, step, minus);
+      for (int r = 0; r < 7; ++r)
+        worst = std::max(worst, std::abs((plus[r] - minus[r]) / (2 * h) - P(r, i)) / 1e-8);
+    }
+  }
+  return worst;
+}
+
+}  // namespace slamjac_examples
