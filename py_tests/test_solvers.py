@@ -48,8 +48,8 @@ def test_solver_reaches_ground_truth_from_perturbed_start(name, solver):
 
 
 def test_scipy_least_squares_with_generated_jacobians():
-    scipy_example = pytest.importorskip("scipy_bundle_adjustment", reason="needs scipy (pip install .[test])")
-    problem, chart, x0, result = scipy_example.solve()
+    import scipy_bundle_adjustment   # needs scipy: scripts/install.sh --test (the [test] extra)
+    problem, chart, x0, result = scipy_bundle_adjustment.solve()
     assert result.success, result.message
     errors = problem.errors(chart.as_state(result.x))
     assert max(errors.values()) < TOLERANCE, errors
