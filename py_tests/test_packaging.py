@@ -303,7 +303,9 @@ def test_pip_installed_kernels_run_without_sympy_or_jinja2(pip_target, tmp_path)
     try:
         with np.load(tmp_path / "outputs.npz") as saved:
             for meta in KERNELS:
-                fn = getattr(importlib.import_module(meta["python_module"]), meta["python_function"])
+                module = importlib.import_module(meta["python_module"])
+                assert Path(module.__file__).is_relative_to(GENERATED), module.__file__
+                fn = getattr(module, meta["python_function"])
                 inputs = sample_inputs(meta)
                 expected = fn(*[inputs[i["name"]] for i in meta["inputs"]], **output_flags(meta))
                 for i, value in enumerate(expected):
