@@ -44,7 +44,8 @@ from sympy.matrices.exceptions import ShapeError
 from sympy.polys.rings import ring as polynomial_ring
 
 from . import series
-from .notes import HandFormula, NotesContext, Part, Reading, families, lambdify_closed_form
+from .notes import (HandFormula, NotesContext, Part, Reading, TranscriptionError, families,
+                    lambdify_closed_form)
 from .series import SeriesFunction
 
 SOURCE = "Notes on Various Errors and Jacobian Derivations for SLAM"
@@ -525,10 +526,21 @@ def _bindings(context: NotesContext, formula: HandFormula, reading: Reading) -> 
     return {**context.bindings(), **formula.bindings, **reading.bindings}
 
 
+def _built(formula: HandFormula, what: str, builder) -> sp.Matrix:
+    """builder() as a matrix; a failure is the transcription's, named as such."""
+    try:
+        return sp.Matrix(builder())
+    except TranscriptionError:
+        raise
+    except Exception as exc:        # whatever SymPy raised: one line naming the formula
+        raise TranscriptionError(f"{formula.id}: {what} cannot be built: "
+                                 f"{type(exc).__name__}: {exc}") from None
+
+
 def compare(formula: HandFormula, reading: Reading, printed: sp.Matrix,
             context: NotesContext, points: Mapping[sp.Symbol, np.ndarray]) -> Comparison:
     """Numeric comparison of a printed matrix with a reading's reference (symbolic: later)."""
-    derived = sp.Matrix(reading.reference())
+    derived = _built(formula, f"the reference of reading {reading.label!r}", reading.reference)
     comparison = Comparison(reading, tuple(printed.shape), derived,
                             symbolic_skipped=formula.numeric_only)
     bindings = _bindings(context, formula, reading)
@@ -747,6 +759,13 @@ def _decide(formula: HandFormula, printed: sp.Matrix, comparisons: list[Comparis
     """The verdict, in the precedence of the module docstring."""
     stated, alternatives = comparisons[0], comparisons[1:]
     if stated.unbound:
+        declared = {s.name for s in formula.undefined}
+        unknown = [name for name in stated.unbound if name not in declared]
+        if unknown:
+            raise TranscriptionError(
+                f"{formula.id}: unknown symbol(s) {', '.join(unknown)}: bind them (context, formula "
+                "or reading bindings), or list them in HandFormula.undefined if the notes print "
+                "them without a definition")
         return _unverifiable_symbols(stated)
     if stated.comparable:
         stated.run_symbolic()
@@ -794,10 +813,17 @@ def audit_formula(formula: HandFormula, context: NotesContext,
     """(the finding for audit.json, extra material for AUDIT.md)."""
     try:
         printed = sp.Matrix(formula.notes())
-    except ShapeError:
+    except ShapeError as exc:
         if not formula.parts:
-            raise
+            raise TranscriptionError(
+                f"{formula.id}: the printed expression cannot be formed ({exc}); if the notes "
+                "really print it so, give its blocks or factors as HandFormula.parts") from None
         return _audit_unformable(formula, context, points)
+    except TranscriptionError:
+        raise
+    except Exception as exc:
+        raise TranscriptionError(f"{formula.id}: the printed matrix cannot be built: "
+                                 f"{type(exc).__name__}: {exc}") from None
     comparisons = [compare(formula, r, printed, context, points) for r in formula.readings]
     outcome = _guard(_decide(formula, printed, comparisons))
     sentences = list(outcome.sentences)

@@ -12,7 +12,7 @@ import pytest
 import sympy as sp
 
 from derive import audit, lie
-from derive.notes import Part, all_formulas, families
+from derive.notes import Part, TranscriptionError, all_formulas, families
 from derive.notes import line as notes
 
 # (id, verdict, why — checkable by hand against the notes)
@@ -229,14 +229,17 @@ def test_a_broken_block_is_caught(points):
 
 def test_an_undefined_symbol_is_unverifiable(points):
     # Without reading x_c, y_c, eq 147 contains symbols the notes never define.
-    formula = dataclasses.replace(_formula("147"), interpretations=())
+    formula = _formula("147")
+    # declared as printed-but-undefined; undeclared, it is a transcription error
+    formula = dataclasses.replace(formula, interpretations=(),
+                                  undefined=tuple(i.printed for i in formula.interpretations))
     finding, _ = audit.audit_formula(formula, notes.CONTEXT, points)
     assert finding["verdict"] == "unverifiable" and "x_c" in finding["explanation"]
 
 
 def test_an_unformable_print_needs_parts(points):
     formula = dataclasses.replace(_formula("148"), parts=())
-    with pytest.raises(sp.ShapeError):
+    with pytest.raises(TranscriptionError, match=r"line\.eq148: the printed expression cannot be formed"):
         audit.audit_formula(formula, notes.CONTEXT, points)
 
 

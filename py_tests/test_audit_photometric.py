@@ -226,8 +226,11 @@ def test_a_wrong_series_block_is_caught(points):
 
 def test_an_unread_symbol_is_unverifiable(points):
     # Without reading X̃ inside K⁻¹X̃ as the host pixel, eq 199 has symbols with no meaning.
-    finding, _ = audit.audit_formula(dataclasses.replace(_formula("199"), interpretations=()),
-                                     notes.CONTEXT, points)
+    formula = _formula("199")
+    # declared as printed-but-undefined; undeclared, it is a transcription error
+    formula = dataclasses.replace(formula, interpretations=(),
+                                  undefined=tuple(i.printed for i in formula.interpretations))
+    finding, _ = audit.audit_formula(formula, notes.CONTEXT, points)
     assert finding["verdict"] == "unverifiable" and "X̃_0" in finding["explanation"]
 
 

@@ -161,7 +161,10 @@ def test_a_broken_transcription_is_caught(points, equation, index):
 
 def test_an_undefined_symbol_is_unverifiable(points):
     # Without reading y' as Y', eq 60 contains a symbol the notes never define.
-    formula = dataclasses.replace(_formula("60"), interpretations=())
+    formula = _formula("60")
+    # declared as printed-but-undefined; undeclared, it is a transcription error
+    formula = dataclasses.replace(formula, interpretations=(),
+                                  undefined=tuple(i.printed for i in formula.interpretations))
     finding, _ = audit.audit_formula(formula, notes.CONTEXT, points)
     assert finding["verdict"] == "unverifiable" and "y'" in finding["explanation"]
 

@@ -31,6 +31,13 @@ from typing import Callable, Mapping
 import numpy as np
 import sympy as sp
 
+from ..kernel import SpecError
+
+
+class TranscriptionError(SpecError):
+    """A hand formula that cannot be audited as written — a bug of the transcription,
+    not a finding about the notes (reported by the CLI as one line, exit 2)."""
+
 
 MatrixBuilder = Callable[[], sp.Matrix]
 Bindings = Mapping[sp.Symbol, sp.Expr]
@@ -112,6 +119,10 @@ class HandFormula:
     contradicts: str = ""          # that other statement, for on_mismatch="inconsistent"
     remarks: tuple[str, ...] = ()  # transcription notes (garbled text, wording), no verdicts
     index_note: str = ""           # how entries are indexed when the notes print no matrix
+    # Symbols the notes print but never define (a matrix only partly printed, say): the
+    # formula is then `unverifiable`, saying so. Any other symbol without a meaning is a
+    # transcription error.
+    undefined: tuple[sp.Symbol, ...] = ()
     # Why the exact symbolic check is not attempted ("" = it is). For identities whose
     # difference is a huge expression in transcendental functions (Log of a product of
     # Exp's, say) the decision procedure takes minutes; the verdict then rests on the
@@ -120,9 +131,14 @@ class HandFormula:
 
     def __post_init__(self):
         if self.on_mismatch not in ("typo", "inconsistent"):
-            raise ValueError(f"{self.id}: on_mismatch must be 'typo' or 'inconsistent'")
+            raise TranscriptionError(f"{self.id}: on_mismatch must be 'typo' or 'inconsistent', "
+                                     f"not {self.on_mismatch!r}")
         if self.on_mismatch == "inconsistent" and not self.contradicts:
-            raise ValueError(f"{self.id}: say which statement an inconsistency contradicts")
+            raise TranscriptionError(f"{self.id}: say which statement an inconsistency contradicts")
+        if self.stated_shape is not None and not (
+                len(self.stated_shape) == 2 and all(isinstance(n, int) and n > 0 for n in self.stated_shape)):
+            raise TranscriptionError(f"{self.id}: stated_shape must be (rows, cols) of positive "
+                                     f"integers, not {self.stated_shape!r}")
 
     @property
     def id(self) -> str:
@@ -188,6 +204,6 @@ def all_formulas() -> tuple[HandFormula, ...]:
 
 
 __all__ = [
-    "Reading", "Step", "Factor", "Part", "Interpretation", "HandFormula",
+    "TranscriptionError", "Reading", "Step", "Factor", "Part", "Interpretation", "HandFormula",
     "NotesContext", "families", "all_formulas", "lambdify_closed_form",
 ]

@@ -1,0 +1,91 @@
+"""The audit engine on inputs made to fail: a transcription that cannot be audited is an
+error naming the formula (one line from the CLI, exit 2), never a traceback and never a
+finding; checks that cannot decide are reported, never passed.
+
+Run: pytest py_tests/test_audit_engine.py
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+import sympy as sp
+
+from derive import audit, cli
+from derive.notes import HandFormula, NotesContext, Reading, TranscriptionError
+
+x, y = sp.symbols("x y", real=True)
+CONTEXT = NotesContext(bindings=lambda: {}, sample=lambda rng, n: {x: rng.uniform(1.0, 2.0, n)})
+
+
+def _formula(notes, reference, **kw):
+    return HandFormula(family="toy", equation="1", section="0", quantity="q", notes_name="q",
+                       notes=lambda: sp.Matrix([notes]), claim=Reading("q", lambda: sp.Matrix([reference])),
+                       **kw)
+
+
+def _audit(formula):
+    points = CONTEXT.sample(np.random.default_rng(0), audit.SAMPLES)
+    return audit.audit_formula(formula, CONTEXT, points)[0]
+
+
+def test_a_correct_toy_formula_passes():
+    assert _audit(_formula(x**2 - 1, (x - 1) * (x + 1)))["verdict"] == "correct"
+
+
+def test_a_wrong_rational_entry_is_proven_wrong():
+    f = _audit(_formula(x**2, (x - 1) * (x + 1)))
+    assert f["verdict"] == "typo" and f["evidence"]["symbolic_zero"] is False
+
+
+def test_an_unknown_symbol_is_a_transcription_error():
+    with pytest.raises(TranscriptionError, match=r"toy\.eq1: unknown symbol\(s\) y\b"):
+        _audit(_formula(x + y, x))
+
+
+def test_a_declared_undefined_symbol_makes_it_unverifiable():
+    f = _audit(_formula(x + y, x, undefined=(y,)))
+    assert f["verdict"] == "unverifiable" and "y" in f["explanation"]
+
+
+def test_a_printed_matrix_that_cannot_be_formed_is_a_transcription_error():
+    bad = dataclasses.replace(_formula(x, x), notes=lambda: sp.Matrix([[x, x]]) * sp.Matrix([[x, x]]))
+    with pytest.raises(TranscriptionError, match=r"toy\.eq1: the printed expression cannot be formed"):
+        _audit(bad)
+
+
+def test_a_failing_reference_is_a_transcription_error():
+    def broken():
+        raise sp.PolynomialError("boom")
+    bad = dataclasses.replace(_formula(x, x), claim=Reading("q", broken))
+    with pytest.raises(TranscriptionError, match=r"toy\.eq1: the reference of reading 'q' cannot be built: "
+                                                 r"PolynomialError: boom"):
+        _audit(bad)
+
+
+@pytest.mark.parametrize("field, value, message", [
+    ("on_mismatch", "typos", "on_mismatch must be"),
+    ("stated_shape", (3,), "stated_shape must be"),
+])
+def test_malformed_formula_fields_are_rejected_at_once(field, value, message):
+    with pytest.raises(TranscriptionError, match=message):
+        _formula(x, x, **{field: value})
+
+
+def test_undecidable_and_inconclusive_is_unverifiable_not_a_pass():
+    # A relative difference of ~5e-8 (between MATCH_TOL and MISMATCH_TOL) in a function the
+    # symbolic check cannot decide (atan: only the time-limited simplify applies).
+    f = _audit(_formula(sp.atan(x) * (1 + sp.Float(1e-7)), sp.atan(x)))
+    assert f["verdict"] == "unverifiable"
+    assert "Neither check is conclusive" in f["explanation"]
+
+
+def test_the_cli_reports_a_transcription_error_in_one_line(monkeypatch, capsys):
+    import types
+    module = types.SimpleNamespace(FORMULAS=(_formula(x + y, x),), CONTEXT=CONTEXT)
+    monkeypatch.setattr(audit, "families", lambda: {"toy": module})
+    assert cli.main(["audit"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("slamjac: error: toy.eq1: unknown symbol(s) y")
