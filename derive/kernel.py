@@ -27,7 +27,7 @@ import sympy as sp
 
 from .retractions import Retraction
 
-KINDS = ("vector", "rotation", "intrinsics", "scalar", "quaternion")
+KINDS = ("vector", "rotation", "intrinsics", "scalar", "quaternion", "matrix")
 _NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
 
 
@@ -38,7 +38,8 @@ class SpecError(ValueError):
 @dataclass(frozen=True)
 class Input:
     name: str
-    kind: str                 # one of KINDS; "quaternion": [w, x, y, z], Eigen::Quaternion in C++
+    kind: str                 # one of KINDS; "quaternion": [w, x, y, z], Eigen::Quaternion in C++;
+                              # "matrix": any rows×cols matrix (a Jacobian block, a weight)
     shape: tuple[int, ...]    # (n,) for vectors, (3, 3) for rotations, (4,) for quaternions
     doc: str
 
@@ -48,7 +49,9 @@ class Input:
         if len(self.shape) == 1:
             return sp.Matrix(self.shape[0], 1, lambda i, _: sp.Symbol(f"{self.name}{i}", real=True))
         rows, cols = self.shape
-        return sp.Matrix(rows, cols, lambda i, j: sp.Symbol(f"{self.name}{i}{j}", real=True))
+        # From 10 rows or columns on, "W110" could be (1, 10) or (11, 0): separate them.
+        sep = "_" if max(rows, cols) > 10 else ""
+        return sp.Matrix(rows, cols, lambda i, j: sp.Symbol(f"{self.name}{i}{sep}{j}", real=True))
 
 
 @dataclass(frozen=True)
@@ -77,6 +80,9 @@ class KernelSpec:
     output_docs: tuple[tuple[str, str], ...] = ()   # (output name, what it is) for docs;
                                                    # default: "the residual" / "computed alongside"
     snake_name: str = ""      # Python name; default: snake_case of name
+    tangents: str = "cheapest"  # derivation strategy (derive()'s named_tangents): "named",
+                              # "plain", or "cheapest" (the generator tries both); a family
+                              # whose kernels are slow to derive fixes the one it measured
 
     @property
     def python_name(self) -> str:
@@ -123,6 +129,22 @@ def let(name: str, value) -> sp.Matrix:
     return out
 
 
+def adopt(definitions) -> bool:
+    """Add already-named intermediates [(symbol, value), …] — e.g. those of a derive()
+    run inside a residual function — to the current derivation, in order. Returns False
+    outside a derivation (the caller then substitutes them itself)."""
+    scope = _SCOPE.get()
+    if scope is None:
+        return False
+    known = {s for s, _ in scope.definitions}
+    for sym, value in definitions:
+        if sym in known:
+            raise SpecError(f"intermediate {sym.name!r} is defined twice")
+        known.add(sym)
+        scope.definitions.append((sym, sp.sympify(value)))
+    return True
+
+
 @dataclass
 class DerivedKernel:
     spec: KernelSpec
@@ -150,6 +172,9 @@ class DerivedKernel:
 def _validate(spec: KernelSpec) -> None:
     if not _NAME.match(spec.name):
         raise SpecError(f"kernel name {spec.name!r} is not an identifier")
+    if spec.tangents not in ("cheapest", "named", "plain"):
+        raise SpecError(f"kernel {spec.name}: tangents must be 'cheapest', 'named' or 'plain', "
+                        f"got {spec.tangents!r}")
     seen = set()
     for inp in spec.inputs:
         if not _NAME.match(inp.name) or inp.name in seen:

@@ -123,3 +123,16 @@ LINE_ORTHONORMAL = Retraction(
     name="line_orthonormal", dim=4, arity=2,
     update="U ← U·Exp(δθ), W ← W·R(δφ) (δ = [δθ; δφ], W = [[w1, −w2], [w2, w1]])",
     apply=_line_orthonormal)
+
+
+# A position and an orientation quaternion perturbed together, δ = [δp; δθ] (position
+# first, the order of VINS-Mono's [p, q] parameter blocks, notes eqs 163, 168).
+R3_QUAT_RIGHT = Retraction(
+    name="r3_quat_right", dim=6, arity=2,
+    update="p ← p + δp, q ← q ⊗ Exp(δθ) (δ = [δp; δθ], local rotation update, notes eq 168)",
+    apply=lambda xs, d: [xs[0] + d[0:3, 0], lie.quat_multiply(xs[1], lie.quat_exp(d[3:6, 0]))])
+
+R3_QUAT_RIGHT_SMALL_ANGLE = Retraction(
+    name="r3_quat_right_small_angle", dim=6, arity=2,
+    update="p ← p + δp, q ← q ⊗ [1, δθ/2] (δ = [δp; δθ], the notes' small-angle δq, eq 172)",
+    apply=lambda xs, d: [xs[0] + d[0:3, 0], lie.quat_multiply(xs[1], lie.quat_small_angle(d[3:6, 0]))])

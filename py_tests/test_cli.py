@@ -191,7 +191,7 @@ def test_list_json(two_generations):
         assert k["cpp_header"].endswith(".h") and k["cpp_header"].startswith(f"slamjac/{k['family']}/")
         for inp in k["inputs"]:
             assert {"name", "kind", "shape", "retraction"} <= set(inp), inp
-            assert inp["kind"] in ("vector", "rotation", "intrinsics", "scalar", "quaternion")
+            assert inp["kind"] in ("vector", "rotation", "intrinsics", "scalar", "quaternion", "matrix")
             assert all(isinstance(n, int) and n > 0 for n in inp["shape"])
         input_names = {i["name"] for i in k["inputs"]}
         residuals = [o for o in k["outputs"] if o["role"] == "residual"]

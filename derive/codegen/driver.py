@@ -76,7 +76,10 @@ def build_family(name: str, progress=None) -> FamilyResult:
 
 
 def _cheapest(spec: KernelSpec):
-    """The IR with fewer ops of the two derivation strategies (same values; see derive())."""
+    """The IR with fewer ops of the two derivation strategies (same values; see derive()),
+    or the one the spec fixes (KernelSpec.tangents)."""
+    if spec.tangents in ("named", "plain"):
+        return ir_mod.build(derive(spec, named_tangents=spec.tangents == "named"))
     plain_derived = derive(spec)
     named_derived = derive(spec, named_tangents=True)
     plain = ir_mod.build(plain_derived)

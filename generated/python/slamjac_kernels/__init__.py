@@ -4,6 +4,7 @@ from . import reprojection
 from . import photometric
 from . import relative_pose
 from . import line
+from . import imu
 from . import quaternion
 
-__all__ = ["reprojection", "photometric", "relative_pose", "line", "quaternion"]
+__all__ = ["reprojection", "photometric", "relative_pose", "line", "imu", "quaternion"]
