@@ -214,7 +214,8 @@ def _series_zero(expr: sp.Expr, apps: Sequence[sp.Expr]) -> bool | None:
         return _fallback_zero(expr)
     dummies = [sp.Symbol(f"_a{k}") for k in range(len(apps))]
     e = expr.xreplace(dict(zip(apps, dummies)))
-    others = sorted(e.free_symbols - {lead, *dummies}, key=sp.default_sort_key)
+    # the argument's other variables too: one may occur only inside the coefficients
+    others = sorted((e.free_symbols | arg.free_symbols) - {lead, *dummies}, key=sp.default_sort_key)
     # lex order with lead and S first: the two relations' leading terms lead², S² are
     # coprime, so they are a Gröbner basis and the remainder is a normal form.
     gens = [lead, _SIN, *others, _COS, _PHI, *dummies]
