@@ -258,6 +258,20 @@ RETRACTIONS.update({"quat_left": _quat_left, "quat_right": _quat_right,
                     "quat_vector_additive": _quat_vector_additive})
 
 
+def _r3_quat_right(xs, d):
+    p, q = xs                                      # δ = [δp; δθ]
+    return [np.asarray(p, dtype=float) + d[:3], quat_multiply(q, quat_exp(d[3:]))]
+
+
+def _r3_quat_right_small_angle(xs, d):
+    p, q = xs                                      # q ← q ⊗ [1, δθ/2] (not unit)
+    return [np.asarray(p, dtype=float) + d[:3], quat_multiply(q, np.concatenate([[1.0], d[3:] / 2]))]
+
+
+RETRACTIONS.update({"r3_quat_right": _r3_quat_right,
+                    "r3_quat_right_small_angle": _r3_quat_right_small_angle})
+
+
 # --- SE(3) (ξ = [ω; v], poses as (R, t)) ----------------------------------------------
 # Written again by hand: Exp through the matrix exponential of the 4×4 twist (no closed
 # form), Log through so3_log above and a linear solve of J_l(ω)·v = t (no J_l⁻¹ formula).

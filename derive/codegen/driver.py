@@ -19,7 +19,7 @@ from ..errors import families
 from ..kernel import KernelSpec, derive
 from . import ir as ir_mod
 from .opcount import count_for
-from .render import (kernel_context, render_cpp_header, render_python_init,
+from .render import (kernel_context, render_cpp_header, render_extra, render_python_init,
                      render_python_module, render_umbrella)
 
 CPP_ROOT = Path("cpp/include")
@@ -132,6 +132,13 @@ def render_files(results: list[FamilyResult], with_audit: bool) -> dict[Path, st
             files[CPP_ROOT / rel] = render_cpp_header(ir)
             headers.append(str(rel))
         files[PY_ROOT / f"{res.name}.py"] = render_python_module(res.name, res.irs, family_summary(res.name))
+        # A family may ship helpers next to its kernels: (template, path under cpp/include
+        # or python/slamjac_kernels) pairs in its EXTRA_TEMPLATES.
+        for template, target in getattr(families()[res.name], "EXTRA_TEMPLATES", ()):
+            root = CPP_ROOT if target.endswith(".h") else PY_ROOT
+            files[root / target] = render_extra(template)
+            if target.endswith(".h"):
+                headers.append(target)
     names = [r.name for r in results]
     files[CPP_ROOT / "slamjac/slamjac.h"] = render_umbrella(sorted(headers))
     files[PY_ROOT / "__init__.py"] = render_python_init(names)

@@ -313,3 +313,8 @@ def render_umbrella(headers: list[str]) -> str:
 
 def render_python_init(families: list[str]) -> str:
     return template_environment().get_template("python/__init__.py.j2").render(families=families)
+
+
+def render_extra(template: str) -> str:
+    """A family's hand-written helper (EXTRA_TEMPLATES), emitted with its kernels."""
+    return template_environment().get_template(template).render()

@@ -69,7 +69,7 @@ import sympy as sp
 
 from .. import lie
 from ..kernel import Input, JacobianSpec, KernelSpec, adopt, derive, let
-from ..retractions import R3_QUAT_RIGHT, euclidean_stack
+from ..retractions import R3_QUAT_RIGHT, euclidean, euclidean_stack
 
 _V3 = lambda name, doc: Input(name, "vector", (3,), doc)               # noqa: E731
 
@@ -114,62 +114,91 @@ STEP_INPUTS = (
 )
 
 
-def _perturbed_step(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_1, ba, bg, dt, dx, nz, gamma_ref):
-    """The error state at t+1 (module doc) of the step run on the perturbed state and the
-    noisy readings, as a straight-line program of named quantities (so its derivative
-    stays a product of small pieces): [α'(δ), 2·vec(γ_ref⁻¹ ⊗ γ'(δ)), β'(δ), δb_a +
-    n_ba·δt, δb_g + n_bg·δt]. α' and β' are not offset by their nominal values: only
-    the derivative is used."""
+# The step depends on the error state and the noise only through a reduced perturbation
+# ρ = [δα, δθ, δβ, δu_0, δu_1, δω̄] (18): u_k = a_k − b_a the unbiased accelerations and
+# ω̄ the mid-point rate. The program is differentiated w.r.t. ρ and the chain rule through
+# ρ(δx, n) (derived from _reduced_perturbation) gives F and V: the derivatives w.r.t.
+# δb_g, n_g0 and n_g1 are then one set of expressions instead of three.
+REDUCED = (("alpha", 0), ("theta", 3), ("beta", 6), ("u_0", 9), ("u_1", 12), ("w_mid", 15))
+
+
+def _reduced_perturbation(dx, nz):
+    """ρ(δx, n): how the error state and the noise enter the step (module doc)."""
+    blk = lambda v, k: v[k:k + 3, 0]                                   # noqa: E731
+    return sp.Matrix.vstack(
+        blk(dx, 0), blk(dx, 3), blk(dx, 6),
+        -blk(dx, 9) - blk(nz, 0),                                # u_0 = (a_0 − n_a0) − (b_a + δb_a)
+        -blk(dx, 9) - blk(nz, 6),                                # u_1 = (a_1 − n_a1) − (b_a + δb_a)
+        -blk(dx, 12) - (blk(nz, 3) + blk(nz, 9)) / 2)            # ω̄ = ½(ω_0 − n_g0 + ω_1 − n_g1) − b_g − δb_g
+
+
+def _bias_error_next(dx, nz, dt):
+    """The bias rows of the error state at t+1: δb + n_b·δt (random walk)."""
+    return sp.Matrix.vstack(dx[9:12, 0] + nz[12:15, 0] * dt, dx[12:15, 0] + nz[15:18, 0] * dt)
+
+
+def _perturbed_step(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_1, ba, bg, dt, rho, q_inc_ref):
+    """The (α, θ, β) rows of the error state at t+1 for the step run with the reduced
+    perturbation ρ, as a straight-line program of named quantities (its derivative then
+    stays a product of small pieces): [α'(ρ), 2·vec(γ'⁻¹ ⊗ γ'(ρ)), β'(ρ)]. α' and β' are
+    not offset by their nominal values (only the derivative is used). With
+    γ'(ρ) = γ ⊗ Exp(δθ) ⊗ q_inc(ρ) and the nominal γ' = γ ⊗ q_inc (q_inc_ref),
+    γ'⁻¹ ⊗ γ'(ρ) = q_inc_ref⁻¹ ⊗ Exp(δθ) ⊗ q_inc(ρ) for a unit γ; rotations act through
+    R(q ⊗ p) = R(q)·R(p), so R(γ ⊗ Exp(δθ)) = R(γ)·Exp(δθ)."""
     dt = dt[0]
     blk = lambda v, k: v[k:k + 3, 0]                                   # noqa: E731
-    ba_p, bg_p = ba + blk(dx, 9), bg + blk(dx, 12)
-    gamma_p = let("gamma_p", lie.quat_multiply(gamma, lie.quat_exp(blk(dx, 3))))
-    w_mid = let("w_mid", (gyr_0 - blk(nz, 3) + gyr_1 - blk(nz, 9)) / 2 - bg_p)
+    R_0 = let("R_0", lie.quat_to_rotation(gamma)) * lie.so3_exp(blk(rho, 3))
+    w_mid = let("w_mid", (gyr_0 + gyr_1) / 2 - bg) + blk(rho, 15)
     q_inc = let("q_inc", lie.quat_exp(w_mid * dt))
-    gamma_next = let("gamma_next", lie.quat_multiply(gamma_p, q_inc))
-    R_0 = let("R_0", lie.quat_to_rotation(gamma_p))
-    R_1 = let("R_1", lie.quat_to_rotation(gamma_next))
-    a_0 = let("a_0", R_0 * (acc_0 - blk(nz, 0) - ba_p))
-    a_1 = let("a_1", R_1 * (acc_1 - blk(nz, 6) - ba_p))
+    let("gamma_next", lie.quat_multiply(gamma, q_inc))               # the nominal output
+    a_0 = let("a_0", R_0 * (acc_0 - ba + blk(rho, 9)))
+    b_1 = let("b_1", lie.quat_rotate(q_inc, acc_1 - ba + blk(rho, 12)))   # R(q_inc)·u_1
+    a_1 = let("a_1", R_0 * b_1)
     a_mid = let("a_mid", (a_0 + a_1) / 2)
-    beta_p = beta + blk(dx, 6)
-    alpha_next = alpha + blk(dx, 0) + beta_p * dt + a_mid * (dt * dt / 2)
+    beta_p = beta + blk(rho, 6)
+    alpha_next = alpha + blk(rho, 0) + beta_p * dt + a_mid * (dt * dt / 2)
     beta_next = beta_p + a_mid * dt
-    rot = lie.quat_multiply(lie.quat_conjugate(gamma_ref), gamma_next)
-    return sp.Matrix.vstack(alpha_next, 2 * sp.Matrix(rot[1:4, 0]), beta_next,
-                            blk(dx, 9) + blk(nz, 12) * dt, blk(dx, 12) + blk(nz, 15) * dt)
+    rot = lie.quat_multiply(lie.quat_multiply(lie.quat_conjugate(q_inc_ref),
+                                              lie.quat_exp(blk(rho, 3))), q_inc)
+    return sp.Matrix.vstack(alpha_next, 2 * sp.Matrix(rot[1:4, 0]), beta_next)
 
 
 def _step_inputs():
     return STEP_INPUTS + (
-        Input("dx", "vector", (ERROR_STATE_DIM,), "error state δx at t"),
-        Input("nz", "vector", (NOISE_DIM,), "noise n"),
-        Input("gamma_ref", "quaternion", (4,), "the nominal γ' (a constant of the derivative)"))
+        Input("rho", "vector", (len(REDUCED) * 3,), "reduced perturbation ρ"),
+        Input("q_inc_ref", "quaternion", (4,), "the nominal q_inc (a constant of the derivative)"))
 
 
 @functools.cache
 def _transition_program():
     """The step and (F, V) in the step's input symbols and named intermediates, from a
-    derivation of _perturbed_step at δx = 0, n = 0 (cached: the same for every call)."""
+    derivation of _perturbed_step at ρ = 0 and the chain rule through ρ(δx, n) (cached:
+    the same for every call)."""
     spec = KernelSpec(
         name="ImuErrorStatePropagation", family=FAMILY, summary="", conventions="", section="7",
         equations=(), inputs=_step_inputs(), residual=_perturbed_step, residual_name="dx_next",
-        jacobians=(JacobianSpec("J", ("dx", "nz"), euclidean_stack(ERROR_STATE_DIM, NOISE_DIM), ""),))
+        jacobians=(JacobianSpec("J_rho", ("rho",), euclidean(len(REDUCED) * 3), ""),))
     derived = derive(spec, named_tangents=True)
     syms = derived.symbols
-    zero = {s: 0 for s in list(syms["dx"]) + list(syms["nz"])}
-    gamma_next = sp.Matrix(4, 1, lambda i, _: sp.Symbol(f"_gamma_next{i}", real=True))
-    at = dict(zero)
-    at.update(zip(syms["gamma_ref"], gamma_next))
+    named = lambda name: sp.Matrix(4, 1, lambda i, _: sp.Symbol(f"_{name}{i}", real=True))  # noqa: E731
+    at = {s: 0 for s in syms["rho"]}
+    at.update(zip(syms["q_inc_ref"], named("q_inc")))
 
     def at_zero(e):
         return sp.expand(sp.sympify(e).xreplace(at).doit())
 
     definitions = [(s, at_zero(v)) for s, v in derived.intermediates]
-    J = derived.jacobians["J"].applyfunc(at_zero)
+    G = derived.jacobians["J_rho"].applyfunc(at_zero)                  # 9 × 18
     residual = derived.residual.applyfunc(at_zero)
+    # Chain rule: ∂(α, θ, β rows)/∂[δx; n] = G·∂ρ/∂[δx; n]; the bias rows directly.
+    dx = sp.Matrix(ERROR_STATE_DIM, 1, lambda i, _: sp.Symbol(f"_dx{i}", real=True))
+    nz = sp.Matrix(NOISE_DIM, 1, lambda i, _: sp.Symbol(f"_nz{i}", real=True))
+    wrt = list(dx) + list(nz)
+    M = _reduced_perturbation(dx, nz).jacobian(wrt)
+    bias = _bias_error_next(dx, nz, syms["dt"][0]).jacobian(wrt)
+    J = (G * M).applyfunc(sp.expand).col_join(bias)
     values = {"alpha_next": residual[0:3, 0], "beta_next": residual[6:9, 0],
-              "gamma_next": gamma_next,
+              "gamma_next": named("gamma_next"),
               "F": J[:, :ERROR_STATE_DIM], "V": J[:, ERROR_STATE_DIM:]}
     return definitions, values
 
@@ -390,3 +419,7 @@ ERROR_WEIGHTED_KERNEL = KernelSpec(
 )
 
 KERNELS = (STEP_KERNEL, ERROR_KERNEL, ERROR_WEIGHTED_KERNEL)
+
+# The propagation helper J ← F·J, P ← F·P·Fᵀ + V·Q·Vᵀ (emitted with the kernels).
+EXTRA_TEMPLATES = (("cpp/imu/imu_propagation.h.j2", "slamjac/imu/imu_propagation.h"),
+                   ("python/imu_propagation.py.j2", "imu_propagation.py"))

@@ -4,6 +4,7 @@
 #include "slamjac/imu/imu_error.h"
 #include "slamjac/imu/imu_error_weighted.h"
 #include "slamjac/imu/imu_preintegration_step.h"
+#include "slamjac/imu/imu_propagation.h"
 #include "slamjac/line/line_reprojection_error_se3_left.h"
 #include "slamjac/line/line_reprojection_error_se3_right.h"
 #include "slamjac/line/orthonormal_to_plucker.h"

@@ -1,0 +1,304 @@
+"""IMU family (notes §7) beyond the generic FD test (test_kernels_fd.py covers the four
+Jacobian blocks of ImuError / ImuErrorWeighted, batched, unbatched and float32):
+
+* the step's derived F and V against finite differences of the step on the error state;
+* the block pattern of F and V that the propagation helper relies on, on the derivation;
+* the helper against the dense products;
+* exact Exp(δθ) and the small-angle δq = [1, δθ/2] give the same Jacobians;
+* a spiral with analytic IMU readings: preintegration converges to the true relative
+  motion at the mid-point rule's order, and the residual at the true states is ≈ 0;
+* the first-order bias correction against re-integration: error second order.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import sympy as sp
+
+from . import numeric as N
+from .families import imu as fam
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "generated" / "python"))
+from slamjac_kernels import imu, imu_propagation  # noqa: E402
+
+STEP_META = {"name": "ImuPreintegrationStep"}
+
+
+def _step(x, alpha=None, beta=None, gamma=None, **readings):
+    args = dict(x)
+    args.update({k: v for k, v in (("alpha", alpha), ("beta", beta), ("gamma", gamma)) if v is not None})
+    args.update(readings)
+    a, b, g, F, V = imu.imu_preintegration_step(
+        args["alpha"], args["beta"], args["gamma"], args["acc_0"], args["gyr_0"],
+        args["acc_1"], args["gyr_1"], args["ba"], args["bg"], args["dt"])
+    return a, b, g, F, V
+
+
+def _error_state_after(x, dx, nz):
+    """The error state at t+1, read from the generated step run on the perturbed state
+    x ⊞ δx with noisy readings (â − n), relative to the unperturbed step (module doc of
+    derive/errors/imu.py): [α'(δ) − α', 2·vec(γ'⁻¹ ⊗ γ'(δ)), β'(δ) − β', δb + n_b·δt]."""
+    a0, b0, g0, _, _ = _step(x)
+    a1, b1, g1, _, _ = _step(
+        x, alpha=x["alpha"] + dx[0:3], beta=x["beta"] + dx[6:9],
+        gamma=N.quat_multiply(x["gamma"], N.quat_exp(dx[3:6])),
+        acc_0=x["acc_0"] - nz[0:3], gyr_0=x["gyr_0"] - nz[3:6],
+        acc_1=x["acc_1"] - nz[6:9], gyr_1=x["gyr_1"] - nz[9:12],
+        ba=x["ba"] + dx[9:12], bg=x["bg"] + dx[12:15])
+    rot = N.quat_multiply(N.quat_conjugate(g0), g1)
+    return np.concatenate([a1 - a0, 2 * rot[1:], b1 - b0,
+                           dx[9:12] + nz[12:15] * x["dt"], dx[12:15] + nz[15:18] * x["dt"]])
+
+
+def _fd(f, dim, h=1e-5):
+    """Central difference with one Richardson step (as test_kernels_fd.py), columns."""
+    def central(step):
+        cols = []
+        for k in range(dim):
+            d = np.zeros(dim)
+            d[k] = step
+            cols.append((f(d) - f(-d)) / (2 * step))
+        return np.stack(cols, axis=1)
+    return (4 * central(h / 2) - central(h)) / 3
+
+
+@pytest.fixture(scope="module")
+def step_samples():
+    rng = np.random.default_rng(61)
+    inputs = fam.sample({"name": "ImuPreintegrationStep", "inputs": [{"name": k} for k in
+                         ("alpha", "beta", "gamma", "acc_0", "gyr_0", "acc_1", "gyr_1", "ba", "bg", "dt")]},
+                        24, rng)
+    return [{k: v[s] for k, v in inputs.items()} for s in range(24)]
+
+
+# Tolerance for F and V: the FD's rounding ≈ ε·S/h with S = the step's term scale
+# (family scale()), ×3 for Richardson; measured worst error/S below 1e-10. Accept
+# 1e-9·S + 1e-9·max|F|: a sign error, or a 1e-6 relative error of an entry of size
+# ≳ 1e-3 (every nonzero entry here), is far above it (test_checker_catches_broken_F).
+def _tol(x, M):
+    S = fam.scale({"name": "ImuPreintegrationStep"}, {k: np.asarray(v)[None] for k, v in x.items()})[0]
+    return 1e-9 * S + 1e-9 * np.abs(M).max()
+
+
+def _check_F_V(x, F, V):
+    F_fd = _fd(lambda d: _error_state_after(x, d, np.zeros(18)), 15)
+    V_fd = _fd(lambda n: _error_state_after(x, np.zeros(15), n), 18)
+    return np.abs(F - F_fd).max() / _tol(x, F), np.abs(V - V_fd).max() / _tol(x, V)
+
+
+def test_derived_F_and_V_match_finite_differences_of_the_step(step_samples):
+    worst = 0.0
+    for x in step_samples:
+        _, _, _, F, V = _step(x)
+        rf, rv = _check_F_V(x, F, V)
+        worst = max(worst, rf, rv)
+    assert worst < 0.5, worst
+
+
+def test_checker_catches_broken_F(step_samples):
+    # The same check must reject an F or V with one entry off by 1e-6 relative.
+    x = step_samples[3]
+    _, _, _, F, V = _step(x)
+    for M, which in ((F, 0), (V, 1)):
+        i, j = np.unravel_index(np.argmax(np.abs(M) * (np.abs(M) != 1.0)), M.shape)
+        broken = M.copy()
+        broken[i, j] *= 1 + 1e-6
+        ratios = _check_F_V(x, broken, V) if which == 0 else _check_F_V(x, F, broken)
+        assert ratios[which] > 1.0, (which, i, j, ratios)
+
+
+def test_batched_step_equals_unbatched(step_samples):
+    stacked = {k: np.stack([x[k] for x in step_samples]) for k in step_samples[0]}
+    batched = _step(stacked)
+    for s, x in enumerate(step_samples):
+        for b, o in zip(batched, _step(x)):
+            np.testing.assert_allclose(b[s], o, rtol=1e-12, atol=1e-14)
+
+
+# --- the block pattern the helper relies on -----------------------------------------------
+IDENTITY_BLOCKS_F = {(0, 0), (2, 2), (3, 3), (4, 4)}
+GENERAL_BLOCKS_F = {(0, 1), (0, 2), (0, 3), (0, 4), (1, 1), (1, 4), (2, 1), (2, 3), (2, 4)}
+NONZERO_BLOCKS_V = {(r, c) for r in (0, 2) for c in range(4)} | {(1, 1), (1, 3), (3, 4), (4, 5)}
+
+
+def test_block_pattern_of_the_derived_F_and_V():
+    from derive.errors import imu as spec_module
+    _, values = spec_module._transition_program()
+    F, V = values["F"], values["V"]
+    for r in range(5):
+        for c in range(5):
+            B = F[3 * r:3 * r + 3, 3 * c:3 * c + 3]
+            if (r, c) in IDENTITY_BLOCKS_F:
+                assert B == sp.eye(3), (r, c)
+            elif (r, c) not in GENERAL_BLOCKS_F:
+                assert B == sp.zeros(3, 3), (r, c)
+        for c in range(6):
+            if (r, c) not in NONZERO_BLOCKS_V:
+                assert V[3 * r:3 * r + 3, 3 * c:3 * c + 3] == sp.zeros(3, 3), ("V", r, c)
+
+
+def test_propagation_helper_equals_dense_products(step_samples):
+    rng = np.random.default_rng(7)
+    stacked = {k: np.stack([x[k] for x in step_samples]) for k in step_samples[0]}
+    _, _, _, F, V = _step(stacked)
+    n = F.shape[0]
+    J = rng.normal(size=(n, 15, 15))
+    A = rng.normal(size=(n, 15, 15))
+    P = A @ np.swapaxes(A, -1, -2)
+    q = rng.uniform(1e-6, 1e-2, size=(n, 18))
+    J1, P1 = imu_propagation.imu_propagate(F, V, q, J, P)
+    J_dense = F @ J
+    P_dense = F @ P @ np.swapaxes(F, -1, -2) + (V * q[:, None, :]) @ np.swapaxes(V, -1, -2)
+    scale = np.abs(P_dense).max()
+    np.testing.assert_allclose(J1, J_dense, rtol=0, atol=1e-13 * np.abs(J_dense).max())
+    np.testing.assert_allclose(P1, P_dense, rtol=0, atol=1e-13 * scale)
+    for s in range(3):                                  # unbatched
+        j, p = imu_propagation.imu_propagate(F[s], V[s], q[s], J[s], P[s])
+        np.testing.assert_allclose(j, J1[s], rtol=1e-14, atol=1e-14 * np.abs(J1[s]).max())
+        np.testing.assert_allclose(p, P1[s], rtol=1e-14, atol=1e-14 * np.abs(P1[s]).max())
+    assert imu_propagation.imu_propagate(F, V, q, J, None)[1] is None
+
+
+# --- exact Exp(δθ) vs the small-angle δq = [1, δθ/2] ---------------------------------------
+def test_small_angle_and_exact_dq_have_the_same_tangent_map():
+    from derive.kernel import tangent_map
+    from derive.retractions import R3_QUAT_RIGHT, R3_QUAT_RIGHT_SMALL_ANGLE
+    p = sp.Matrix(sp.symbols("p0:3", real=True))
+    q = sp.Matrix(sp.symbols("q0:4", real=True))
+    exact = tangent_map(R3_QUAT_RIGHT, [p, q])
+    small = tangent_map(R3_QUAT_RIGHT_SMALL_ANGLE, [p, q])
+    assert all(sp.expand(a - b) == sp.zeros(*a.shape) for a, b in zip(exact, small))
+
+
+def test_small_angle_perturbation_gives_the_kernels_jacobians():
+    # The generated J_pose_i/J_pose_j (derived with Exp) also pass the FD check when the
+    # FD perturbs q ← q ⊗ [1, δθ/2]: the derivative at δ = 0 is the same.
+    from .test_kernels_fd import KERNELS, check_jacobians_fd, kernel_function
+    rng = np.random.default_rng(5)
+    for name in ("ImuError", "ImuErrorWeighted"):
+        meta = next(m for m in KERNELS if m["name"] == name)
+        inputs = fam.sample(meta, 40, rng)
+        small = {"J_pose_i": "r3_quat_right_small_angle", "J_pose_j": "r3_quat_right_small_angle"}
+        failures, worst = check_jacobians_fd(kernel_function(meta), meta, inputs, small)
+        assert not failures and worst < 0.5, (name, worst, failures[:3])
+
+
+# --- synthetic trajectory ---------------------------------------------------------------------
+# A helix p(t) = [r cos ωt, r sin ωt, c·t + 0.2 sin 2t] with orientation R(t) = Rz(ψ)·Ry(θ),
+# ψ = 0.7t + 0.3 sin t, θ = 0.4 sin 1.3t: the body rate and the specific force are
+# analytic, ω_b = Ry(θ)ᵀ·[0, 0, ψ̇] + [0, θ̇, 0] and f = Rᵀ(p̈ + g^w), g^w = [0, 0, 9.81]
+# (the kernels' sign convention); the readings add constant biases.
+G_W = np.array([0.0, 0.0, 9.81])
+BA = np.array([0.05, -0.03, 0.08])
+BG = np.array([0.01, 0.02, -0.015])
+
+
+def _Rz(a):
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])
+
+
+def _Ry(a):
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[c, 0, s], [0, 1.0, 0], [-s, 0, c]])
+
+
+def _truth(t):
+    r, w, c = 2.0, 1.1, 0.3
+    p = np.array([r * np.cos(w * t), r * np.sin(w * t), c * t + 0.2 * np.sin(2 * t)])
+    v = np.array([-r * w * np.sin(w * t), r * w * np.cos(w * t), c + 0.4 * np.cos(2 * t)])
+    acc = np.array([-r * w * w * np.cos(w * t), -r * w * w * np.sin(w * t), -0.8 * np.sin(2 * t)])
+    psi, psi_d = 0.7 * t + 0.3 * np.sin(t), 0.7 + 0.3 * np.cos(t)
+    th, th_d = 0.4 * np.sin(1.3 * t), 0.52 * np.cos(1.3 * t)
+    R = _Rz(psi) @ _Ry(th)
+    omega = _Ry(th).T @ np.array([0, 0, psi_d]) + np.array([0, th_d, 0])
+    return p, v, R, R.T @ (acc + G_W) + BA, omega + BG
+
+
+def _quat(R):
+    return N.quat_exp(N.so3_log(R))
+
+
+def _preintegrate(t0, t1, rate, ba=BA, bg=BG):
+    n = int(round((t1 - t0) * rate))
+    ts = np.linspace(t0, t1, n + 1)
+    readings = [_truth(t) for t in ts]
+    acc = np.stack([r[3] for r in readings])
+    gyr = np.stack([r[4] for r in readings])
+    return imu_propagation.imu_preintegrate(acc, gyr, (t1 - t0) / n, ba, bg)
+
+
+def _true_relative(t0, t1):
+    p0, v0, R0, _, _ = _truth(t0)
+    p1, v1, R1, _, _ = _truth(t1)
+    T = t1 - t0
+    return (R0.T @ (p1 - p0 - v0 * T + 0.5 * G_W * T * T), R0.T @ (v1 - v0 + G_W * T), R0.T @ R1)
+
+
+def _errors(t0, t1, rate):
+    a, b, g, _, _ = _preintegrate(t0, t1, rate)
+    a_t, b_t, R_t = _true_relative(t0, t1)
+    return np.array([np.abs(a - a_t).max(), np.abs(b - b_t).max(),
+                     np.abs(N.so3_log(R_t.T @ N.quat_to_rotation(g))).max()])
+
+
+def test_preintegration_converges_at_second_order():
+    # Errors of α, β, γ over 1 s at 100, 200, 400 Hz: the mid-point rule is second order,
+    # so halving δt divides them by ≈ 4 (measured ratios 3.9–4.1; accept 3.5–4.5), and at
+    # 200 Hz they are already below 1e-4 (m, m/s, rad).
+    e100, e200, e400 = (_errors(0.3, 1.3, r) for r in (100, 200, 400))
+    assert np.all(e200 < 1e-4), e200
+    for coarse, fine in ((e100, e200), (e200, e400)):
+        ratio = coarse / fine
+        assert np.all((ratio > 3.5) & (ratio < 4.5)), ratio
+
+
+def test_residual_at_the_true_states_is_near_zero():
+    t0, t1 = 0.3, 1.3
+    a, b, g, J, _ = _preintegrate(t0, t1, 200)
+    p0, v0, R0, _, _ = _truth(t0)
+    p1, v1, R1, _, _ = _truth(t1)
+    q0, q1 = _quat(R0), _quat(R1)
+    blocks = dict(J_alpha_ba=J[0:3, 9:12], J_alpha_bg=J[0:3, 12:15], J_beta_ba=J[6:9, 9:12],
+                  J_beta_bg=J[6:9, 12:15], J_gamma_bg=J[3:6, 12:15])
+    e, *_ = imu.imu_error(p0, q0, v0, BA, BG, p1, q1, v1, BA, BG, a, b, g, BA, BG,
+                          delta_t=t1 - t0, gravity=G_W, **blocks)
+    # the preintegration's own error at 200 Hz (test above: < 1e-4), nothing more
+    errors = _errors(t0, t1, 200)
+    assert np.abs(e[0:3]).max() <= 1.01 * errors[0] + 1e-12
+    assert np.abs(e[6:9]).max() <= 1.01 * errors[1] + 1e-12
+    assert np.abs(e[3:6]).max() <= 1.01 * errors[2] + 1e-9
+    assert np.all(e[9:15] == 0.0)
+
+
+# --- bias correction -----------------------------------------------------------------------
+def _corrected_minus_reintegrated(d_ba, d_bg):
+    """[α_re − α̂_c, 2·vec(γ̂_c⁻¹ ⊗ γ_re), β_re − β̂_c] from the kernel: with p_i = v_i = 0,
+    q_i = 1 and g = 0 the IMU error's first nine rows are exactly these differences."""
+    t0, t1 = 0.3, 1.3
+    a, b, g, J, _ = _preintegrate(t0, t1, 200)
+    a2, b2, g2, _, _ = _preintegrate(t0, t1, 200, BA + d_ba, BG + d_bg)
+    blocks = dict(J_alpha_ba=J[0:3, 9:12], J_alpha_bg=J[0:3, 12:15], J_beta_ba=J[6:9, 9:12],
+                  J_beta_bg=J[6:9, 12:15], J_gamma_bg=J[3:6, 12:15])
+    z, one = np.zeros(3), np.array([1.0, 0, 0, 0])
+    e, *_ = imu.imu_error(z, one, z, BA + d_ba, BG + d_bg, a2, g2, b2, z, z,
+                          a, b, g, BA, BG, delta_t=t1 - t0, gravity=z, **blocks)
+    return e[0:9], np.concatenate([a2 - a, b2 - b])
+
+
+def test_first_order_bias_correction_error_is_second_order():
+    # δb = s·(0.2 m/s², 0.02 rad/s) directions; halving s divides the error of the
+    # corrected values by ≈ 4 (second order), while the change itself halves.
+    d_ba, d_bg = np.array([0.2, -0.1, 0.15]), np.array([0.02, 0.015, -0.02])
+    errs, changes = [], []
+    for s in (1.0, 0.5, 0.25):
+        e, change = _corrected_minus_reintegrated(s * d_ba, s * d_bg)
+        errs.append(np.abs(e).max())
+        changes.append(np.abs(change).max())
+    ratios = [errs[0] / errs[1], errs[1] / errs[2]]
+    assert all(3.6 < r < 4.4 for r in ratios), (errs, ratios)
+    assert errs[0] < 0.05 * changes[0], (errs, changes)       # first order captured
