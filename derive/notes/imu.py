@@ -222,13 +222,18 @@ _RAW_GROUPS = (("p_i", "q_i"), ("v_i", "ba_i", "bg_i"), ("p_j", "q_j"), ("v_j", 
 
 
 def _raw_jacobian(error_fn) -> sp.Matrix:
-    """∂e/∂ of the raw parameters [p_k, q_k | v_k, b_ak, b_gk | p_k+1, q_k+1 | …] (q ← q + δq)."""
-    cols = []
-    for group in _RAW_GROUPS:
-        for name in group:
-            n = 4 if name.startswith("q") else 3
-            cols.append(_jacobian_of(error_fn, (name,), euclidean(n)))
-    return sp.Matrix.hstack(*cols)
+    """∂e/∂ of the raw parameters [p_k, q_k | v_k, b_ak, b_gk | p_k+1, q_k+1 | …] (q ← q + δq),
+    every input perturbed additively at once (one evaluation); b_lin stays b_k."""
+    names = [name for group in _RAW_GROUPS for name in group]
+    sizes = [4 if name.startswith("q") else 3 for name in names]
+    d = sp.Matrix(sum(sizes), 1, lambda i, _: sp.Symbol(f"_delta{i}", real=True))
+    moved, k = {}, 0
+    for name, n in zip(names, sizes):
+        moved[name] = _KERNEL_NAMES[name] + d[k:k + n, 0]
+        k += n
+    inputs = _error_inputs(**moved)
+    inputs.update(ba_lin=b_ak, bg_lin=b_gk)
+    return _doit(error_fn(inputs).jacobian(list(d)).xreplace({x: 0 for x in d}))
 
 
 def _rotation_columns(error_fn, retraction) -> sp.Matrix:
