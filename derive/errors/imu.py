@@ -272,8 +272,9 @@ STEP_KERNEL = KernelSpec(
                  ("F", "error-state transition ∂δx_{t+1}/∂δx_t, δx = [δα, δθ, δβ, δb_a, δb_g]"),
                  ("V", "noise matrix ∂δx_{t+1}/∂n, n = [n_a0, n_g0, n_a1, n_g1, n_ba, n_bg]")),
     jacobians=(),
-    preconditions=("gamma has unit norm (its conjugate is used as its inverse; nothing is "
-                   "normalised). Every input gives a finite result."),
+    preconditions=("gamma has unit norm: R(γ) is the unit-quaternion form and F's δθ rows use "
+                   "γ⁻¹ = γ*; nothing is normalised (γ' = γ ⊗ Exp(ω̄δt) keeps the norm up to "
+                   "rounding, ~1e-16 per step). Every input gives a finite result."),
 )
 
 

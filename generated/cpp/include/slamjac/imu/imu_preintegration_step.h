@@ -28,8 +28,9 @@
 //   gamma_next (4): γ at t+1 as [w, x, y, z] (unit: γ ⊗ Exp(ω̄δt)); nullptr: not computed
 //   F (15×15): error-state transition ∂δx_{t+1}/∂δx_t, δx = [δα, δθ, δβ, δb_a, δb_g]; nullptr: not computed
 //   V (15×18): noise matrix ∂δx_{t+1}/∂n, n = [n_a0, n_g0, n_a1, n_g1, n_ba, n_bg]; nullptr: not computed
-// Preconditions: gamma has unit norm (its conjugate is used as its inverse; nothing is
-//                normalised). Every input gives a finite result.
+// Preconditions: gamma has unit norm: R(γ) is the unit-quaternion form and F's δθ rows
+//                use γ⁻¹ = γ*; nothing is normalised (γ' = γ ⊗ Exp(ω̄δt) keeps the norm
+//                up to rounding, ~1e-16 per step). Every input gives a finite result.
 #pragma once
 
 #include <cmath>
