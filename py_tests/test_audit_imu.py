@@ -362,7 +362,7 @@ def _replace(formula, transform):
     return dataclasses.replace(formula, notes=lambda: transform(sp.Matrix(formula.notes())))
 
 
-@pytest.mark.parametrize("equation, index", [("175[0,0]", (1, 2)), ("176[1,2]", (0, 1)),
+@pytest.mark.parametrize("equation, index", [("175[0,0]", (1, 2)), ("176[0,1]", (0, 1)),
                                              ("178[2,0]", (2, 2)), ("174", (4, 0))])
 def test_a_broken_transcription_is_caught(points, equation, index):
     def flip(M):
