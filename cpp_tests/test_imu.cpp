@@ -245,7 +245,7 @@ StepInput SampleStep(slamjac_test::Sampler& s) {
 }
 
 template <typename S>
-void Step(const StepInput& x, Vec3<S>* alpha, Vec3<S>* beta, Eigen::Matrix<S, 4, 1>* gamma,
+void Step(const StepInput& x, Vec3<S>* alpha, Vec3<S>* beta, Eigen::Quaternion<S>* gamma,
           Eigen::Matrix<S, 15, 15>* F = nullptr, Eigen::Matrix<S, 15, 18>* V = nullptr) {
   *alpha = slamjac::ImuPreintegrationStep<S>(
       x.alpha.cast<S>(), x.beta.cast<S>(), x.gamma.cast<S>(), x.acc0.cast<S>(), x.gyr0.cast<S>(),
@@ -266,10 +266,9 @@ Eigen::Matrix<double, 15, 1> ErrorAfter(const StepInput& x, const Eigen::Matrix<
   y.acc1 -= d.segment<3>(21);
   y.gyr1 -= d.segment<3>(24);
   Vec3<double> a0, b0, a1, b1;
-  Eigen::Vector4d g0, g1;
-  Step<double>(x, &a0, &b0, &g0);
-  Step<double>(y, &a1, &b1, &g1);
-  const Eigen::Quaterniond q0(g0(0), g0(1), g0(2), g0(3)), q1(g1(0), g1(1), g1(2), g1(3));
+  Eigen::Quaterniond q0, q1;
+  Step<double>(x, &a0, &b0, &q0);
+  Step<double>(y, &a1, &b1, &q1);
   Eigen::Matrix<double, 15, 1> e;
   e << a1 - a0, 2.0 * (q0.conjugate() * q1).vec(), b1 - b0,
       d.segment<3>(9) + d.segment<3>(27) * x.dt, d.segment<3>(12) + d.segment<3>(30) * x.dt;
@@ -292,7 +291,7 @@ void CheckStepFV(double tol) {
       x.dt = static_cast<double>(static_cast<float>(x.dt));
     }
     Vec3<S> a, b;
-    Eigen::Matrix<S, 4, 1> g;
+    Eigen::Quaternion<S> g;
     Eigen::Matrix<S, 15, 15> F;
     Eigen::Matrix<S, 15, 18> V;
     Step<S>(x, &a, &b, &g, &F, &V);
@@ -314,13 +313,27 @@ void CheckStepFV(double tol) {
 TEST(ImuPreintegrationStep, FAndVMatchFiniteDifferencesDouble) { CheckStepFV<double>(1e-6); }
 TEST(ImuPreintegrationStep, FAndVMatchFiniteDifferencesFloat) { CheckStepFV<float>(1e-4); }
 
+// γ' is returned as an Eigen::Quaternion: γ ⊗ Exp(ω̄δt) with Exp through Eigen::AngleAxis.
+TEST(ImuPreintegrationStep, GammaNextIsGammaTimesExp) {
+  slamjac_test::Sampler s(79u);
+  for (int i = 0; i < 200; ++i) {
+    const StepInput x = SampleStep(s);
+    Vec3<double> a, b;
+    Eigen::Quaterniond g;
+    Step<double>(x, &a, &b, &g);
+    const Vec3<double> w = 0.5 * (x.gyr0 + x.gyr1) - x.bg;
+    const Eigen::Quaterniond ref = x.gamma * QuatExp<double>(Vec3<double>(w * x.dt));
+    EXPECT_LE((g.coeffs() - ref.coeffs()).cwiseAbs().maxCoeff(), 1e-15) << i;
+  }
+}
+
 // The helper's block-sparse products against the dense ones, with F, V from the kernel.
 TEST(ImuPropagate, EqualsDenseProducts) {
   slamjac_test::Sampler s(78u);
   for (int i = 0; i < 100; ++i) {
     const StepInput x = SampleStep(s);
     Vec3<double> a, b;
-    Eigen::Vector4d g;
+    Eigen::Quaterniond g;
     Mat15d F;
     Mat15x18d V;
     Step<double>(x, &a, &b, &g, &F, &V);

@@ -80,6 +80,8 @@ class KernelSpec:
     output_docs: tuple[tuple[str, str], ...] = ()   # (output name, what it is) for docs;
                                                    # default: "the residual" / "computed alongside"
     snake_name: str = ""      # Python name; default: snake_case of name
+    output_kinds: tuple[tuple[str, str], ...] = ()  # (value output, "quaternion"): a 4-vector
+                              # [w, x, y, z] returned as Eigen::Quaternion in C++ (Python: (…, 4))
     tangents: str = "cheapest"  # derivation strategy (derive()'s named_tangents): "named",
                               # "plain", or "cheapest" (the generator tries both); a family
                               # whose kernels are slow to derive fixes the one it measured
@@ -182,6 +184,9 @@ def _validate(spec: KernelSpec) -> None:
         if inp.kind not in KINDS:
             raise SpecError(f"kernel {spec.name}: input {inp.name} has unknown kind {inp.kind!r}")
         seen.add(inp.name)
+    for out, kind in spec.output_kinds:
+        if kind != "quaternion":
+            raise SpecError(f"kernel {spec.name}: output {out} has unknown kind {kind!r}")
     for jac in spec.jacobians:
         if len(jac.wrt) != jac.retraction.arity:
             raise SpecError(

@@ -150,12 +150,17 @@ def cpp_body(ir: KernelIR) -> Body:
         else:
             lines.append(f"{pad}const Scalar {target} = {pr.doprint(it.expr)};")
 
+    quaternions = {name for name, kind in ir.spec.output_kinds if kind == "quaternion"}
+
     def output(out: Output, depth):
         pad = "  " * depth
         ref = out.name if out.is_residual else f"(*{out.name})"
         lines.append(f"{pad}// {out.name}: {out.doc}")
-        for idx, e in _entries(out):
-            lines.append(f"{pad}{ref}({idx}) = {pr.doprint(e)};")
+        for k, (idx, e) in enumerate(_entries(out)):
+            if out.name in quaternions:      # Eigen stores x, y, z, w: write by name
+                lines.append(f"{pad}{ref}.{'wxyz'[k]}() = {pr.doprint(e)};")
+            else:
+                lines.append(f"{pad}{ref}({idx}) = {pr.doprint(e)};")
 
     def block(conds, depth):
         pad = "  " * depth
@@ -259,12 +264,13 @@ def kernel_context(ir: KernelIR) -> dict:
             "retraction": ", ".join(retractions) if retractions else "none (not differentiated)",
         })
     outputs = []
+    output_kinds = dict(spec.output_kinds)
     for o in ir.outputs:
         shape = _value_shape(o)
         outputs.append({
             "name": o.name, "is_residual": o.is_residual, "role": o.role, "shape": list(shape),
             "doc": o.doc,
-            "cpp_type": _cpp_type(shape),
+            "cpp_type": _cpp_type(shape, output_kinds.get(o.name, "vector")),
             "py_shape": "(..., " + ", ".join(str(s) for s in shape) + ")",
             "wrt": list(o.wrt), "retraction": o.retraction, "tangent_update": o.tangent_update,
         })
@@ -274,7 +280,7 @@ def kernel_context(ir: KernelIR) -> dict:
         "equations": list(spec.equations), "preconditions": spec.preconditions,
         "op_count": ir.op_count, "inputs": inputs, "outputs": outputs,
         "residual": next(o for o in outputs if o["is_residual"]),
-        "needs_geometry": any(inp.kind == "quaternion" for inp in spec.inputs),
+        "needs_geometry": any(inp.kind == "quaternion" for inp in spec.inputs) or bool(output_kinds),
         "value_outputs": [o for o in outputs if o["role"] == "value"],
         "jacobians": [o for o in outputs if o["role"] == "jacobian"],
         "optional": [o for o in outputs if o["role"] != "residual"],

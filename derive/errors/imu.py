@@ -268,9 +268,11 @@ STEP_KERNEL = KernelSpec(
     residual_name="alpha_next",
     output_docs=(("alpha_next", "α at t+1"),
                  ("beta_next", "β at t+1"),
-                 ("gamma_next", "γ at t+1 as [w, x, y, z] (unit: γ ⊗ Exp(ω̄δt))"),
+                 ("gamma_next", "γ at t+1, unit quaternion γ ⊗ Exp(ω̄δt) ([w, x, y, z] in Python, "
+                                "Eigen::Quaternion in C++)"),
                  ("F", "error-state transition ∂δx_{t+1}/∂δx_t, δx = [δα, δθ, δβ, δb_a, δb_g]"),
                  ("V", "noise matrix ∂δx_{t+1}/∂n, n = [n_a0, n_g0, n_a1, n_g1, n_ba, n_bg]")),
+    output_kinds=(("gamma_next", "quaternion"),),
     jacobians=(),
     preconditions=("gamma has unit norm: R(γ) is the unit-quaternion form and F's δθ rows use "
                    "γ⁻¹ = γ*; nothing is normalised (γ' = γ ⊗ Exp(ω̄δt) keeps the norm up to "

@@ -54,7 +54,7 @@ def imu_preintegration_step(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_1, ba, 
     Returns (alpha_next, beta_next, gamma_next, F, V):
         alpha_next (..., 3): α at t+1.
         beta_next (..., 3): β at t+1.
-        gamma_next (..., 4): γ at t+1 as [w, x, y, z] (unit: γ ⊗ Exp(ω̄δt)).
+        gamma_next (..., 4): γ at t+1, unit quaternion γ ⊗ Exp(ω̄δt) ([w, x, y, z] in Python, Eigen::Quaternion in C++).
         F (..., 15, 15): error-state transition ∂δx_{t+1}/∂δx_t, δx = [δα, δθ, δβ, δb_a, δb_g].
         V (..., 15, 18): noise matrix ∂δx_{t+1}/∂n, n = [n_a0, n_g0, n_a1, n_g1, n_ba, n_bg].
 
@@ -186,7 +186,7 @@ def imu_preintegration_step(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_1, ba, 
         gamma_next1 = f0*gamma_1 + q_inc1*gamma_0 + q_inc3*gamma_2 - q_inc2*gamma_3
         gamma_next2 = f0*gamma_2 + q_inc1*gamma_3 + q_inc2*gamma_0 - q_inc3*gamma_1
         gamma_next3 = f0*gamma_3 + q_inc2*gamma_1 + q_inc3*gamma_0 - q_inc1*gamma_2
-        # gamma_next: γ at t+1 as [w, x, y, z] (unit: γ ⊗ Exp(ω̄δt))
+        # gamma_next: γ at t+1, unit quaternion γ ⊗ Exp(ω̄δt) ([w, x, y, z] in Python, Eigen::Quaternion in C++)
         gamma_next = np.empty(batch + (4,), dtype=dtype)
         gamma_next[..., 0] = gamma_next0
         gamma_next[..., 1] = gamma_next1

@@ -25,7 +25,7 @@
 // Outputs:
 //   returns alpha_next (3): α at t+1
 //   beta_next (3): β at t+1; nullptr: not computed
-//   gamma_next (4): γ at t+1 as [w, x, y, z] (unit: γ ⊗ Exp(ω̄δt)); nullptr: not computed
+//   gamma_next (4): γ at t+1, unit quaternion γ ⊗ Exp(ω̄δt) ([w, x, y, z] in Python, Eigen::Quaternion in C++); nullptr: not computed
 //   F (15×15): error-state transition ∂δx_{t+1}/∂δx_t, δx = [δα, δθ, δβ, δb_a, δb_g]; nullptr: not computed
 //   V (15×18): noise matrix ∂δx_{t+1}/∂n, n = [n_a0, n_g0, n_a1, n_g1, n_ba, n_bg]; nullptr: not computed
 // Preconditions: gamma has unit norm: R(γ) is the unit-quaternion form and F's δθ rows
@@ -53,7 +53,7 @@ Eigen::Matrix<Scalar, 3, 1> ImuPreintegrationStep(
     const Eigen::Matrix<Scalar, 3, 1>& bg,
     const Scalar& dt,
     Eigen::Matrix<Scalar, 3, 1>* beta_next = nullptr,
-    Eigen::Matrix<Scalar, 4, 1>* gamma_next = nullptr,
+    Eigen::Quaternion<Scalar>* gamma_next = nullptr,
     Eigen::Matrix<Scalar, 15, 15>* F = nullptr,
     Eigen::Matrix<Scalar, 15, 18>* V = nullptr)
 {
@@ -148,11 +148,11 @@ Eigen::Matrix<Scalar, 3, 1> ImuPreintegrationStep(
     const Scalar gamma_next1 = f0*gamma.x() + q_inc1*gamma.w() + q_inc3*gamma.y() - q_inc2*gamma.z();
     const Scalar gamma_next2 = f0*gamma.y() + q_inc1*gamma.z() + q_inc2*gamma.w() - q_inc3*gamma.x();
     const Scalar gamma_next3 = f0*gamma.z() + q_inc2*gamma.x() + q_inc3*gamma.w() - q_inc1*gamma.y();
-    // gamma_next: γ at t+1 as [w, x, y, z] (unit: γ ⊗ Exp(ω̄δt))
-    (*gamma_next)(0) = gamma_next0;
-    (*gamma_next)(1) = gamma_next1;
-    (*gamma_next)(2) = gamma_next2;
-    (*gamma_next)(3) = gamma_next3;
+    // gamma_next: γ at t+1, unit quaternion γ ⊗ Exp(ω̄δt) ([w, x, y, z] in Python, Eigen::Quaternion in C++)
+    (*gamma_next).w() = gamma_next0;
+    (*gamma_next).x() = gamma_next1;
+    (*gamma_next).y() = gamma_next2;
+    (*gamma_next).z() = gamma_next3;
   }
   if (F != nullptr || V != nullptr) {
     const Scalar tmp37 = -tmp13;
