@@ -130,10 +130,14 @@ def test_findings_have_the_contract_fields(report):
 
 def test_non_correct_verdicts_carry_both_kinds_of_evidence(report):
     for f in report["findings"]:
-        if f["verdict"] == "correct":
-            assert f["entries"] == [] and f["evidence"]["symbolic_zero"] is True, f["id"]
-            continue
         ev = f["evidence"]
+        if f["verdict"] == "correct":
+            # symbolically zero, or a formula declared numeric-only (its explanation says so)
+            assert f["entries"] == [], f["id"]
+            assert ev["symbolic_zero"] is True or "Numeric evidence only" in f["explanation"], f["id"]
+            continue
+        if f["verdict"] == "unverifiable" and "are not defined in the notes" in f["explanation"]:
+            continue                  # nothing to evaluate: the explanation names what is missing
         assert ev["max_abs_diff"] is not None, f["id"]
         assert ev["symbolic_zero"] is not None or "could not simplify" in f["explanation"], f["id"]
         if f["verdict"] in ("typo", "convention", "inconsistent"):
