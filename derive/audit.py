@@ -504,9 +504,7 @@ def _unbound(M: sp.Matrix, bindings: Mapping, variables: Iterable[sp.Symbol]) ->
     (substituting large expressions into each other is what makes resolving slow)."""
     variables, seen, unbound = set(variables), set(), set()
     todo = list(M.free_symbols)
-    for _ in range(len(bindings) + len(todo) + 1):
-        if not todo:
-            break
+    while todo:                       # ends: each symbol is expanded at most once
         s = todo.pop()
         if s in seen:
             continue
