@@ -2,10 +2,23 @@
 # tests ctest runs individually; a new error family only adds its test_<family>.cpp.
 include(GoogleTest)
 
+# SLAMJAC_SANITIZE=ON builds the same tests under AddressSanitizer and
+# UndefinedBehaviorSanitizer (any report aborts the test), at -O1: scripts/test.sh runs
+# them in a second build folder.
+option(SLAMJAC_SANITIZE "Build the C++ tests with -fsanitize=address,undefined" OFF)
+set(SLAMJAC_SANITIZER_FLAGS -fsanitize=address,undefined -fno-sanitize-recover=all
+    -fno-omit-frame-pointer)
+
 function(slamjac_test_target_options target)
+  if(SLAMJAC_SANITIZE)
+    set(opt -O1 ${SLAMJAC_SANITIZER_FLAGS})
+    target_link_options(${target} PRIVATE ${SLAMJAC_SANITIZER_FLAGS})
+  else()
+    set(opt $<$<CONFIG:Release>:-O2>)   # override CMake's -O3: faster to compile, same checks
+  endif()
   target_compile_options(${target} PRIVATE
     -Wall -Wextra -Wpedantic -Werror
-    $<$<CONFIG:Release>:-O2>   # override CMake's -O3: faster to compile, same checks
+    ${opt}
     -UNDEBUG)                  # keep Eigen's bounds assertions on in the tests
   set_target_properties(${target} PROPERTIES
     CXX_STANDARD 17 CXX_STANDARD_REQUIRED ON CXX_EXTENSIONS OFF)

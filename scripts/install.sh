@@ -1,14 +1,16 @@
 #!/usr/bin/env bash
 # Installs what slamjac needs on a fresh Debian machine (as root, or with sudo).
 #   scripts/install.sh          the generator: Python 3 with sympy, jinja2, numpy
-#   scripts/install.sh --test   also pytest, a C++ toolchain, CMake, Eigen 3.4, GoogleTest
+#   scripts/install.sh --test   also pytest and Hypothesis, a C++ toolchain (g++ and clang,
+#                               whose -Wconversion the generated headers are checked under),
+#                               CMake, Eigen 3.4, GoogleTest
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
 want=()
 python3 -m pip --version >/dev/null 2>&1 || want+=(python3 python3-pip)
 if [[ "${1:-}" == "--test" ]]; then
-  for pkg in cmake g++ make libeigen3-dev libgtest-dev; do
+  for pkg in cmake g++ clang make libeigen3-dev libgtest-dev; do
     dpkg-query -W -f='${Status}' "$pkg" 2>/dev/null | grep -q "install ok installed" || want+=("$pkg")
   done
 fi

@@ -1,8 +1,11 @@
 #!/usr/bin/env bash
-# Install the test needs and run every test: Python (pytest) and C++ (GoogleTest via ctest).
+# Install the test needs and run every test: Python (pytest), C++ (GoogleTest via ctest),
+# the same C++ tests again under AddressSanitizer + UndefinedBehaviorSanitizer, and every
+# generated header compiled alone with g++ and clang++ at -Wconversion for float and double.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/install.sh --test
+jobs="$(nproc)"
 
 echo "== Python tests (pytest)"
 python3 -m pytest py_tests -q   # exits non-zero on failure, and 5 if it collected nothing
@@ -10,5 +13,15 @@ python3 -m pytest py_tests -q   # exits non-zero on failure, and 5 if it collect
 echo "== C++ tests (CMake + GoogleTest + ctest)"
 build_dir="${SLAMJAC_BUILD_DIR:-build}"
 cmake -S . -B "$build_dir" -DCMAKE_BUILD_TYPE=Release >/dev/null
-cmake --build "$build_dir" -j "$(nproc)"
-ctest --test-dir "$build_dir" --output-on-failure --no-tests=error -j "$(nproc)"
+cmake --build "$build_dir" -j "$jobs"
+ctest --test-dir "$build_dir" --output-on-failure --no-tests=error -j "$jobs"
+
+echo "== C++ tests under -fsanitize=address,undefined (-O1)"
+asan_dir="${SLAMJAC_ASAN_BUILD_DIR:-${build_dir}-asan}"
+cmake -S . -B "$asan_dir" -DCMAKE_BUILD_TYPE=Release -DSLAMJAC_SANITIZE=ON >/dev/null
+cmake --build "$asan_dir" -j "$jobs"
+ASAN_OPTIONS="detect_leaks=1:abort_on_error=1" UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1" \
+  ctest --test-dir "$asan_dir" --output-on-failure --no-tests=error -j "$jobs"
+
+echo "== generated headers: g++ and clang++, float and double, -Wall -Wextra -Wpedantic -Wconversion -Werror"
+python3 scripts/check_generated_cpp.py --cxx g++ --cxx clang++ -j "$jobs"

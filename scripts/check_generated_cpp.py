@@ -1,0 +1,102 @@
+#!/usr/bin/env python3
+"""Compile every generated C++ header alone, instantiated for float and double, with
+each compiler given (default: g++ and clang++) at the strictest warning level the
+project promises: -Wall -Wextra -Wpedantic -Wconversion -Werror, C++17.
+
+-fsyntax-only instantiates the templates (taking a kernel's address odr-uses it) without
+generating code, so this costs about a second per header and compiler. The list of
+headers comes from generated/kernels.json (one header per kernel) plus the umbrella
+header, so a new family is covered without touching this script.
+
+Usage: python3 scripts/check_generated_cpp.py [--cxx g++ --cxx clang++] [--gen generated]
+Exit 1 naming every header × compiler × scalar that failed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+FLAGS = ["-std=c++17", "-fsyntax-only", "-Wall", "-Wextra", "-Wpedantic", "-Wconversion", "-Werror"]
+SCALARS = ("float", "double")
+
+
+def eigen_include() -> str:
+    try:
+        out = subprocess.run(["pkg-config", "--cflags-only-I", "eigen3"], capture_output=True,
+                             text=True, check=True).stdout.split()
+        if out:
+            return out[0][2:]
+    except (OSError, subprocess.CalledProcessError):
+        pass
+    return "/usr/include/eigen3"
+
+
+def translation_units(kernels: list[dict]) -> dict[str, str]:
+    """{header: source} — the header included twice (#pragma once) and every kernel it
+    defines instantiated for each scalar type."""
+    units: dict[str, list[str]] = {}
+    for k in kernels:
+        lines = units.setdefault(k["cpp_header"], [f'#include "{k["cpp_header"]}"'] * 2)
+        for scalar in SCALARS:
+            lines.append(f"[[maybe_unused]] static auto* const use_{k['name']}_{scalar} = "
+                         f"&slamjac::{k['name']}<{scalar}>;")
+    umbrella = ['#include "slamjac/slamjac.h"'] + [
+        f"[[maybe_unused]] static auto* const all_{k['name']}_{s} = &slamjac::{k['name']}<{s}>;"
+        for k in kernels for s in SCALARS]
+    units["slamjac/slamjac.h"] = umbrella
+    return {h: "\n".join(lines) + "\n" for h, lines in units.items()}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--cxx", action="append", help="compiler (repeatable; default g++ and clang++)")
+    ap.add_argument("--gen", type=Path, default=Path(__file__).resolve().parents[1] / "generated")
+    ap.add_argument("-j", type=int, default=os.cpu_count() or 1)
+    args = ap.parse_args(argv)
+    compilers = args.cxx or ["g++", "clang++"]
+    missing = [c for c in compilers if shutil.which(c) is None]
+    if missing:
+        print(f"check_generated_cpp: compiler not found: {', '.join(missing)} "
+              f"(scripts/install.sh --test installs g++ and clang)", file=sys.stderr)
+        return 2
+    kernels = json.loads((args.gen / "kernels.json").read_text(encoding="utf-8"))
+    units = translation_units(kernels)
+    include = args.gen / "cpp" / "include"
+    eigen = eigen_include()
+    start = time.perf_counter()
+    with tempfile.TemporaryDirectory(prefix="slamjac-hdr-") as tmp:
+        jobs = []
+        for n, (header, source) in enumerate(sorted(units.items())):
+            path = Path(tmp) / f"unit{n}.cpp"
+            path.write_text(source, encoding="utf-8")
+            for cxx in compilers:
+                jobs.append((header, cxx, [cxx, *FLAGS, "-I", str(include), "-isystem", eigen, str(path)]))
+
+        def run(job):
+            header, cxx, cmd = job
+            proc = subprocess.run(cmd, capture_output=True, text=True)
+            return header, cxx, proc.returncode, proc.stderr
+
+        with ThreadPoolExecutor(max_workers=max(1, args.j)) as pool:
+            results = list(pool.map(run, jobs))
+    failed = [(h, c, err) for h, c, rc, err in results if rc != 0]
+    for header, cxx, err in failed:
+        print(f"FAILED {cxx}: {header}\n{err}", file=sys.stderr)
+    print(f"check_generated_cpp: {len(units)} headers × {len(compilers)} compilers "
+          f"({', '.join(compilers)}) × {{float, double}} at {' '.join(FLAGS[2:])}: "
+          f"{len(results) - len(failed)} of {len(results)} compiles clean "
+          f"in {time.perf_counter() - start:.1f} s")
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
