@@ -16,6 +16,53 @@ from .kernel import SpecError
 DEFAULT_OUT = Path("generated")
 
 
+class Progress:
+    """Per-family progress and timing on stderr: a bar redrawn in place on a terminal,
+    one plain line per step otherwise (logs, CI). driver.build_outputs calls step()."""
+
+    WIDTH = 24
+
+    def __init__(self, stream=None):
+        self.stream = stream if stream is not None else sys.stderr
+        self.tty = hasattr(self.stream, "isatty") and self.stream.isatty()
+        self.drawn = False
+
+    def step(self, done: int, total: int, text: str) -> None:
+        if self.tty:
+            filled = self.WIDTH * done // max(total, 1)
+            bar = "#" * filled + "-" * (self.WIDTH - filled)
+            # \r and erase-to-end-of-line: the bar is redrawn in place
+            self.stream.write(f"\r[{bar}] {done}/{total} {text}\x1b[K")
+            self.drawn = True
+            if done == total:
+                self._end_line()
+        else:
+            self.stream.write(f"slamjac: [{done}/{total}] {text}\n")
+        self.stream.flush()
+
+    def say(self, text: str) -> None:
+        self._end_line()
+        self.stream.write(f"slamjac: {text}\n")
+        self.stream.flush()
+
+    __call__ = say
+
+    def _end_line(self) -> None:
+        if self.drawn:
+            self.stream.write("\n")
+            self.drawn = False
+
+
+def _jobs(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"invalid job count {text!r} (a whole number ≥ 1)") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"invalid job count {value} (a whole number ≥ 1)")
+    return value
+
+
 class _Parser(argparse.ArgumentParser):
     def error(self, message):            # one line and exit 2, like every other bad input
         self.exit(2, f"slamjac: error: {message}\n")
@@ -28,8 +75,12 @@ def _parser() -> argparse.ArgumentParser:
     g.add_argument("--out", type=Path, default=DEFAULT_OUT, help="output folder (default: generated)")
     g.add_argument("--only", nargs="+", metavar="NAME", help="only these kernels or families")
     g.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    g.add_argument("-j", "--jobs", type=_jobs, default=1, metavar="N",
+                   help="derive families in N parallel processes (same output as -j 1)")
     c = sub.add_parser("check", help="fail if generated/ is not what derive/ and templates/ produce")
     c.add_argument("--out", type=Path, default=DEFAULT_OUT, help="folder to check (default: generated)")
+    c.add_argument("-j", "--jobs", type=_jobs, default=1, metavar="N",
+                   help="derive families in N parallel processes")
     a = sub.add_parser("audit", help="print the audit of the notes' hand formulas")
     a.add_argument("--json", action="store_true", help="print audit.json instead of a table")
     l = sub.add_parser("list", help="list the kernels")
@@ -39,16 +90,16 @@ def _parser() -> argparse.ArgumentParser:
 
 def main(argv=None) -> int:
     args = _parser().parse_args(argv)
-    progress = None if getattr(args, "quiet", False) else driver.eprint
+    progress = None if getattr(args, "quiet", False) else Progress()
     try:
         if args.command == "generate":
             start = time.perf_counter()
-            files = driver.generate(args.out, args.only, progress)
+            files = driver.generate(args.out, args.only, progress, args.jobs)
             if progress:
-                progress(f"wrote {len(files)} files to {args.out} in {time.perf_counter() - start:.1f} s")
+                progress.say(f"wrote {len(files)} files to {args.out} in {time.perf_counter() - start:.1f} s")
             return 0
         if args.command == "check":
-            stale = driver.check(args.out)
+            stale = driver.check(args.out, jobs=args.jobs)
             if stale:
                 print(f"slamjac check: {len(stale)} file(s) out of date in {args.out} "
                       f"(run 'slamjac generate'):")
@@ -84,6 +135,8 @@ def main(argv=None) -> int:
         sys.stderr.close()
         return 0
     except KeyboardInterrupt:
+        if isinstance(progress, Progress):
+            progress._end_line()
         print("slamjac: interrupted; the output folder was left as it was", file=sys.stderr)
         return 130
     return 2

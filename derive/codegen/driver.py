@@ -1,18 +1,26 @@
 """The pipeline end to end: derive → IR → render, plus the audit reports.
 
-``generate`` writes into a temporary sibling folder and swaps it in at the end, so an
-interrupted run never leaves a half-written output folder.
+``generate`` writes the whole tree into a temporary sibling folder and swaps it in at the
+end (a partial ``--only`` run starts the staging tree as a copy of the current one), so an
+interrupted or crashing run never leaves a half-written output folder. Families can be
+derived in parallel processes (``jobs``); each family's files are rendered where it was
+derived and the parent assembles them in the notes' order, so the output does not depend
+on ``jobs`` or on which process finished first.
 """
 
 from __future__ import annotations
 
+import ctypes
+import ctypes.util
 import json
+import multiprocessing
 import os
 import shutil
+import signal
 import sys
 import tempfile
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..errors import families
@@ -86,6 +94,108 @@ def _cheapest(spec: KernelSpec):
     return named if named.op_count < plain.op_count else plain
 
 
+@dataclass
+class FamilyOutput:
+    """What one family contributes to the output, as plain picklable data (the IR holds
+    SymPy objects and the specs hold functions, which don't cross process boundaries)."""
+    name: str
+    files: dict = field(default_factory=dict)      # {relative path: text}
+    headers: list = field(default_factory=list)    # C++ headers, relative to cpp/include
+    listing: list = field(default_factory=list)    # its kernels.json entries
+    kernels: int = 0
+    seconds: float = 0.0
+
+
+def family_output(name: str) -> FamilyOutput:
+    """Derive one family and render its files (a worker process's whole job)."""
+    return _rendered(build_family(name))
+
+
+def _rendered(res: FamilyResult) -> FamilyOutput:
+    name = res.name
+    files, headers = {}, []
+    for ir in res.irs:
+        rel = Path(kernel_context(ir)["cpp_header"])
+        files[CPP_ROOT / rel] = render_cpp_header(ir)
+        headers.append(str(rel))
+    files[PY_ROOT / f"{name}.py"] = render_python_module(name, res.irs, family_summary(name))
+    return FamilyOutput(name, files, headers, kernel_listing([res]), len(res.irs), res.seconds)
+
+
+def _audit_files() -> dict:
+    from .. import audit
+    report = audit.run_audit()
+    return {Path("audit.json"): audit.render_json(report), Path("AUDIT.md"): audit.render_markdown(report)}
+
+
+def _pool_context():
+    # fork: the workers start with derive/ already imported (spawn would re-import SymPy
+    # and every family, ~2 s each); nothing here runs threads that fork could break.
+    methods = multiprocessing.get_all_start_methods()
+    return multiprocessing.get_context("fork" if "fork" in methods else None)
+
+
+def _worker_init():
+    # Ctrl-C reaches the whole process group: only the parent reacts (it terminates the
+    # workers), so no worker prints a traceback of its own.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _task(name):
+    """One job of the pool: a family's files, or (name None) the audit's."""
+    return name, (_audit_files() if name is None else family_output(name))
+
+
+def build_outputs(names: list[str], with_audit: bool, jobs: int = 1, progress=None):
+    """{family: FamilyOutput} (and the audit's files) for `names`, `jobs` processes at a time.
+
+    Results are keyed by name and assembled in the notes' order by the caller, so the
+    order in which workers finish changes nothing but the progress lines."""
+    total = len(names) + (1 if with_audit else 0)
+    tick = progress.step if hasattr(progress, "step") else None
+    done = 0
+
+    def report(what, seconds, kernels=None):
+        nonlocal done
+        done += 1
+        text = (f"{what}: {kernels} kernels derived in {seconds:.1f} s" if kernels is not None
+                else f"{what} in {seconds:.1f} s")
+        if tick:
+            tick(done, total, text)
+        elif progress:
+            progress(f"[{done}/{total}] {text}")
+
+    outputs, audit_files = {}, {}
+    if jobs <= 1:
+        for name in names:
+            out = family_output(name)
+            outputs[name] = out
+            report(name, out.seconds, out.kernels)
+        if with_audit:
+            start = time.perf_counter()
+            audit_files = _audit_files()
+            report("audit", time.perf_counter() - start)
+        return outputs, audit_files
+    start = time.perf_counter()
+    tasks = ([None] if with_audit else []) + list(names)       # the longest job first
+    pool = _pool_context().Pool(processes=min(jobs, len(tasks)), initializer=_worker_init)
+    try:
+        for name, result in pool.imap_unordered(_task, tasks):
+            if name is None:
+                audit_files = result
+                report("audit", time.perf_counter() - start)
+            else:
+                outputs[name] = result
+                report(name, result.seconds, result.kernels)
+        pool.close()
+    except BaseException:
+        pool.terminate()                  # Ctrl-C or a failing family: stop the others now
+        raise
+    finally:
+        pool.join()
+    return outputs, audit_files
+
+
 def family_summary(name: str) -> str:
     doc = families()[name].__doc__ or name
     return doc.strip().splitlines()[0]
@@ -120,24 +230,23 @@ def kernel_listing(results: list[FamilyResult]) -> list[dict]:
     return listing
 
 
-def render_files(results: list[FamilyResult], with_audit: bool) -> dict[Path, str]:
+def render_files(outputs: list, audit_files: dict | None = None, with_audit: bool = False) -> dict[Path, str]:
+    """Every output file: the families' own (in the order given) and the index files over
+    them; the audit's files when given (or, with_audit, computed here). `outputs` may
+    also be FamilyResults of build_family (rendered here)."""
+    outputs = [_rendered(o) if isinstance(o, FamilyResult) else o for o in outputs]
+    if with_audit and audit_files is None:
+        audit_files = _audit_files()
     files: dict[Path, str] = {}
-    headers = []
-    for res in results:
-        for ir in res.irs:
-            rel = Path(kernel_context(ir)["cpp_header"])
-            files[CPP_ROOT / rel] = render_cpp_header(ir)
-            headers.append(str(rel))
-        files[PY_ROOT / f"{res.name}.py"] = render_python_module(res.name, res.irs, family_summary(res.name))
-    names = [r.name for r in results]
+    headers, listing = [], []
+    for out in outputs:
+        files.update(out.files)
+        headers += out.headers
+        listing += out.listing
     files[CPP_ROOT / "slamjac/slamjac.h"] = render_umbrella(sorted(headers))
-    files[PY_ROOT / "__init__.py"] = render_python_init(names)
-    files[Path("kernels.json")] = json.dumps(kernel_listing(results), indent=2, ensure_ascii=False) + "\n"
-    if with_audit:
-        from .. import audit
-        report = audit.run_audit()
-        files[Path("audit.json")] = audit.render_json(report)
-        files[Path("AUDIT.md")] = audit.render_markdown(report)
+    files[PY_ROOT / "__init__.py"] = render_python_init([o.name for o in outputs])
+    files[Path("kernels.json")] = json.dumps(listing, indent=2, ensure_ascii=False) + "\n"
+    files.update(audit_files or {})
     return files
 
 
@@ -171,60 +280,100 @@ def write_tree(files: dict[Path, str], root: Path) -> None:
             fh.write(text)
 
 
-def generate(out: Path, only: list[str] | None = None, progress=None) -> dict[Path, str]:
+def generate(out: Path, only: list[str] | None = None, progress=None, jobs: int = 1) -> dict[Path, str]:
     _check_writable(out)
     selected = select_families(only)
     everything = selected == list(families())
     # The staging folder is made first: an unwritable place fails before the work.
     staging = _staging_dir(out)
     try:
-        return _generate_into(out, staging, selected, everything, progress)
+        return _generate_into(out, staging, selected, everything, progress, jobs)
     finally:
         shutil.rmtree(staging, ignore_errors=True)
 
 
-def _generate_into(out: Path, staging: Path, selected, everything, progress) -> dict[Path, str]:
-    results = [build_family(f, progress) for f in selected]
-    start = time.perf_counter()
-    files = render_files(results, with_audit=everything)
-    if progress:
-        progress(f"rendered {len(files)} files{' and the audit' if everything else ''} "
-                 f"in {time.perf_counter() - start:.1f} s")
+def _generate_into(out: Path, staging: Path, selected, everything, progress, jobs) -> dict[Path, str]:
+    outputs, audit_files = build_outputs(selected, everything, jobs, progress)
+    files = render_files([outputs[name] for name in selected], audit_files)
     if not everything:
-        # Partial run: refresh only the selected families' files in place (the index
-        # files would list only the selected families, so they are left alone).
+        # Partial run: only the selected families' files change; the index files (which
+        # would list only the selected families) and the audit are kept as they were.
         index = {CPP_ROOT / "slamjac/slamjac.h", PY_ROOT / "__init__.py", Path("kernels.json")}
         files = {k: v for k, v in files.items() if k not in index}
-        try:
-            out.mkdir(parents=True, exist_ok=True)
-            write_tree(files, out)
-        except OSError as exc:
-            raise PipelineError(f"cannot write output folder {out}: {exc.strerror}") from None
-        if progress:
-            progress("partial run: index files (umbrella header, __init__, kernels.json) and the audit left as they were")
-        return files
     try:
+        if not everything and out.exists():
+            # the staging tree starts as a copy of the current one, so the swap below
+            # replaces it whole, as a full run does
+            os.rmdir(staging)
+            shutil.copytree(out, staging, symlinks=True,
+                            ignore=shutil.ignore_patterns("__pycache__"))
         write_tree(files, staging)
-        if out.exists():
-            # Swap: the old tree is moved aside, the new one moved in, then the old removed.
-            old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old.", dir=out.resolve().parent))
-            os.rmdir(old)
-            os.replace(out, old)
-            os.replace(staging, out)
-            shutil.rmtree(old)
-        else:
-            os.replace(staging, out)
+        _swap_in(staging, out)
     except OSError as exc:
-        raise PipelineError(f"cannot write output folder {out}: {exc.strerror}") from None
+        raise PipelineError(f"cannot write output folder {out}: {exc.strerror or exc}") from None
+    if progress and not everything:
+        _say(progress, "partial run: index files (umbrella header, __init__, kernels.json) "
+                       "and the audit left as they were")
     return files
 
 
-def check(out: Path, progress=None) -> list[str]:
+def _say(progress, text):
+    (progress.say if hasattr(progress, "say") else progress)(text)
+
+
+_RENAME_EXCHANGE = 2      # renameat2 flag (Linux ≥ 3.15): swap two paths atomically
+_AT_FDCWD = -100
+
+
+def _exchange(a: Path, b: Path) -> bool:
+    """Atomically swap two existing folders; False where the system cannot."""
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library("c") or None, use_errno=True)
+        renameat2 = libc.renameat2
+    except (OSError, AttributeError):
+        return False
+    renameat2.argtypes = [ctypes.c_int, ctypes.c_char_p, ctypes.c_int, ctypes.c_char_p, ctypes.c_uint]
+    if renameat2(_AT_FDCWD, os.fsencode(a), _AT_FDCWD, os.fsencode(b), _RENAME_EXCHANGE) == 0:
+        return True
+    err = ctypes.get_errno()
+    if err in (22, 38, 95):               # EINVAL, ENOSYS, EOPNOTSUPP: not supported here
+        return False
+    raise OSError(err, os.strerror(err))
+
+
+def _swap_in(staging: Path, out: Path) -> None:
+    """Put the finished tree `staging` in the place of `out`. Ctrl-C is held back for the
+    few system calls this takes, so the swap is never stopped halfway; with an atomic
+    exchange there is no moment at which `out` is missing or mixed."""
+    blocked = hasattr(signal, "pthread_sigmask")
+    if blocked:
+        old_mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+    try:
+        if not out.exists():
+            os.replace(staging, out)
+            return
+        if _exchange(staging, out):
+            shutil.rmtree(staging)        # now the old tree
+            staging.mkdir()               # generate()'s cleanup expects it
+            return
+        # fallback: the old tree is moved aside, the new one moved in, then the old removed
+        old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old.", dir=out.resolve().parent))
+        os.rmdir(old)
+        os.replace(out, old)
+        os.replace(staging, out)
+        shutil.rmtree(old)
+    finally:
+        if blocked:
+            signal.pthread_sigmask(signal.SIG_SETMASK, old_mask)
+
+
+def check(out: Path, progress=None, jobs: int = 1) -> list[str]:
     """Names of files in `out` that differ from a fresh generation (or are missing/extra)."""
     if not out.is_dir():
         raise PipelineError(f"nothing to check: {out} is not a folder (run 'slamjac generate')")
-    results = [build_family(f, progress) for f in families()]
-    fresh = render_files(results, with_audit=True)
+    names = list(families())
+    outputs, audit_files = build_outputs(names, True, jobs, progress)
+    fresh = render_files([outputs[n] for n in names], audit_files)
     stale = []
     for rel, text in sorted(fresh.items()):
         path = out / rel
