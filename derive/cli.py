@@ -88,6 +88,27 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
+def _template_location(exc: Exception) -> str:
+    """file:line of a template error, relative to the template folder. Syntax errors carry
+    it; errors raised while rendering (an undefined variable) are found in the traceback,
+    where Jinja2 puts the template's own file and line."""
+    from .codegen.render import template_dir
+    where = getattr(exc, "filename", None) or getattr(exc, "name", None)
+    line = getattr(exc, "lineno", None)
+    tb = exc.__traceback__
+    while tb is not None:
+        if tb.tb_frame.f_code.co_filename.endswith(".j2"):
+            where, line = tb.tb_frame.f_code.co_filename, tb.tb_lineno
+        tb = tb.tb_next
+    if not where:
+        return "(unknown)"
+    try:
+        where = str(Path(where).resolve().relative_to(template_dir().resolve()))
+    except ValueError:
+        pass
+    return f"{where}:{line}" if line else where
+
+
 def main(argv=None) -> int:
     args = _parser().parse_args(argv)
     progress = None if getattr(args, "quiet", False) else Progress()
@@ -127,9 +148,7 @@ def main(argv=None) -> int:
         print(f"slamjac: error: {exc}", file=sys.stderr)
         return 2
     except jinja2.TemplateError as exc:
-        where = getattr(exc, "filename", None) or getattr(exc, "name", None) or "a template"
-        line = getattr(exc, "lineno", None)
-        print(f"slamjac: error: template {where}{f':{line}' if line else ''}: {exc.message}", file=sys.stderr)
+        print(f"slamjac: error: template {_template_location(exc)}: {exc.message}", file=sys.stderr)
         return 2
     except BrokenPipeError:              # e.g. `slamjac list | head`
         sys.stderr.close()

@@ -6,6 +6,7 @@ templates own everything around them (doc comments, signatures, includes, layout
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -18,12 +19,18 @@ from .printers import CppPrinter, PythonPrinter, horner
 
 TEMPLATE_DIR = Path(__file__).resolve().parents[2] / "templates"
 
+
+def template_dir() -> Path:
+    """templates/ of the repository, or the folder SLAMJAC_TEMPLATES names (to try out
+    an edited template set without touching the repository)."""
+    return Path(os.environ.get("SLAMJAC_TEMPLATES") or TEMPLATE_DIR)
+
 _CPP_MATH = ("sqrt", "sin", "cos", "tan", "acos", "asin", "atan", "atan2", "exp", "log")
 
 
 def template_environment() -> jinja2.Environment:
     env = jinja2.Environment(
-        loader=jinja2.FileSystemLoader(str(TEMPLATE_DIR)),
+        loader=jinja2.FileSystemLoader(str(template_dir())),
         undefined=jinja2.StrictUndefined,
         keep_trailing_newline=True,
         trim_blocks=True,
