@@ -37,6 +37,8 @@ endforeach()
 
 # Every generated header must compile on its own (it includes what it uses, and only
 # Eigen) and twice (#pragma once), warning-free: one tiny translation unit per header.
+# (Compile-only, so not again in the sanitizer build.)
+if(NOT SLAMJAC_SANITIZE)
 file(GLOB_RECURSE SLAMJAC_KERNEL_HEADERS CONFIGURE_DEPENDS
      RELATIVE "${SLAMJAC_KERNEL_INCLUDE_DIR}" "${SLAMJAC_KERNEL_INCLUDE_DIR}/slamjac/*.h")
 set(header_check_sources "")
@@ -50,3 +52,27 @@ endforeach()
 add_library(slamjac_header_checks OBJECT ${header_check_sources})
 target_link_libraries(slamjac_header_checks PRIVATE slamjac::kernels)
 slamjac_test_target_options(slamjac_header_checks)
+endif()
+
+# Bad and boundary inputs in C++: a driver program built from kernels.json (every kernel,
+# float and double) evaluates the cases of py_tests/test_hardening_bad_input.py, which
+# checks the documented behaviour and agreement with NumPy. In the SLAMJAC_SANITIZE build
+# this runs every such case under ASan + UBSan.
+find_package(Python3 COMPONENTS Interpreter REQUIRED)
+get_filename_component(SLAMJAC_KERNELS_JSON "${SLAMJAC_KERNEL_INCLUDE_DIR}/../../kernels.json" ABSOLUTE)
+set(driver_source "${CMAKE_CURRENT_BINARY_DIR}/kernel_driver.cpp")
+add_custom_command(
+  OUTPUT "${driver_source}"
+  COMMAND Python3::Interpreter "${CMAKE_CURRENT_SOURCE_DIR}/bad_input_driver.py"
+          "${SLAMJAC_KERNELS_JSON}" "${driver_source}"
+  DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/bad_input_driver.py" "${SLAMJAC_KERNELS_JSON}"
+  COMMENT "Writing the kernel driver from kernels.json")
+add_executable(slamjac_kernel_driver "${driver_source}")
+target_link_libraries(slamjac_kernel_driver PRIVATE slamjac::kernels)
+slamjac_test_target_options(slamjac_kernel_driver)
+add_test(NAME bad_input_cpp
+         COMMAND Python3::Interpreter -m pytest -q -p no:cacheprovider
+                 py_tests/test_hardening_bad_input.py -k "cpp"
+         WORKING_DIRECTORY "${PROJECT_SOURCE_DIR}")
+set_tests_properties(bad_input_cpp PROPERTIES
+  ENVIRONMENT "SLAMJAC_CPP_DRIVER=$<TARGET_FILE:slamjac_kernel_driver>")

@@ -20,6 +20,13 @@ from .printers import CppPrinter, PythonPrinter, horner
 TEMPLATE_DIR = Path(__file__).resolve().parents[2] / "templates"
 
 
+# What every kernel does with non-finite inputs (py_tests/test_hardening_bad_input.py
+# feeds each input entry NaN, +Inf and −Inf, in NumPy and in C++ under the sanitizers).
+NON_FINITE = ("a NaN in an input entry makes NaN every output entry that depends on it; "
+              "±Inf gives unspecified, possibly non-finite values. No input raises, traps or "
+              "is undefined behaviour.")
+
+
 def template_dir() -> Path:
     """templates/ of the repository, or the folder SLAMJAC_TEMPLATES names (to try out
     an edited template set without touching the repository)."""
@@ -279,6 +286,7 @@ def kernel_context(ir: KernelIR) -> dict:
         "family": spec.family, "cpp_name": spec.name, "python_name": spec.python_name,
         "summary": spec.summary, "conventions": spec.conventions, "section": spec.section,
         "equations": list(spec.equations), "preconditions": spec.preconditions,
+        "non_finite": NON_FINITE,
         "op_count": ir.op_count, "inputs": inputs, "outputs": outputs,
         "residual": next(o for o in outputs if o["is_residual"]),
         "needs_geometry": any(inp.kind == "quaternion" for inp in spec.inputs),

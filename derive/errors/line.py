@@ -126,7 +126,7 @@ ORTHONORMAL_TO_PLUCKER_KERNEL = KernelSpec(
     output_docs=(("L", "the Plücker line [m; d]"),),
     jacobians=(JacobianSpec("J_line", ("U", "w"), LINE_ORTHONORMAL, "∂L/∂[δθ; δφ]"),),
     preconditions="U a proper rotation, w a unit 2-vector; the result satisfies mᵀd = 0 and "
-                  "|L| = 1. Any input gives a finite result.",
+                  "|L| = 1. Any finite input gives a finite result.",
 )
 
 PLUCKER_TO_ORTHONORMAL_KERNEL = KernelSpec(
@@ -160,7 +160,7 @@ def _transform_kernel(name, snake, retraction, side_text):
         output_docs=(("L_c", "the line in the camera frame"),),
         jacobians=(JacobianSpec("J_L", ("L",), euclidean(6), "∂L_c/∂L_w"),
                    JacobianSpec("J_pose", ("R", "t"), retraction, "∂L_c/∂δξ")),
-        preconditions="R a proper rotation. Any input gives a finite result.",
+        preconditions="R a proper rotation. Any finite input gives a finite result.",
     )
 
 

@@ -35,7 +35,8 @@ _G2 = Input("grad_I2", "vector", (2,), "target image gradient [∂I2/∂u, ∂I2
 _PRECONDITIONS = (
     "R is a proper rotation; ρ ≥ 0 (ρ = 0: a point at infinity, still finite); the point is "
     "in front of the target camera, (R·K⁻¹·[p1; 1] + ρ·t)_z > 0, and fx, fy ≠ 0. At a zero "
-    "target depth the result is not finite (division by zero)."
+    "target depth the result is not finite (division by zero); a negative one gives the finite "
+    "but meaningless warp of a point behind the target camera."
 )
 
 _J_POSE = JacobianSpec("J_pose", ("R", "t"), SE3_LEFT, "∂/∂δξ for T ← Exp(δξ)·T (eqs 77, 93)")
@@ -117,8 +118,10 @@ PHOTOMETRIC_KERNEL = KernelSpec(
     residual=photometric_residual,
     residual_name="e",
     jacobians=(_J_POSE, _J_RHO, _J_K),
-    preconditions=_PRECONDITIONS + " The gradient is that of the image as the caller "
-    "interpolates it; the Jacobians are exact for that local linear model of I2.",
+    preconditions=_PRECONDITIONS + " Here the residual I1 − I2 does not involve the warp, "
+    "so at a zero target depth it stays finite and the Jacobians are not finite. The gradient "
+    "is that of the image as the caller interpolates it; the Jacobians are exact for that "
+    "local linear model of I2.",
 )
 
 PHOTOMETRIC_BILINEAR_KERNEL = KernelSpec(

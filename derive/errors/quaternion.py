@@ -56,7 +56,7 @@ ROTATE_KERNEL = KernelSpec(
     ),
     preconditions=(
         "q has unit norm for X' to be a rotation of X (a non-unit q scales X' by |q|²; nothing "
-        "is normalised). Every input gives a finite result."
+        "is normalised). Every finite input gives a finite result."
     ),
 )
 

@@ -50,6 +50,11 @@ def line_reprojection_error_se3_left(U, w, R, t, intrinsics, x_s, x_e, *, with_J
     through the camera centre projects to l with l1² + l2² = 0: the residual and its
     Jacobians are then not finite (inf or NaN); so does a line in the camera's principal
     plane Z_c = 0 that misses the centre (e = ±inf). Check l1² + l2² > 0 before use.
+
+    Non-finite inputs: a NaN in an input entry makes NaN every output entry that depends
+    on it; ±Inf gives unspecified, possibly non-finite values. No input raises, traps or
+    is undefined behaviour. NumPy's floating-point warnings follow np.errstate (under
+    its defaults nothing raises).
     """
     U = _input(U, (3, 3), "U", "line_reprojection_error_se3_left")
     w = _input(w, (2,), "w", "line_reprojection_error_se3_left")
@@ -262,6 +267,11 @@ def line_reprojection_error_se3_right(U, w, R, t, intrinsics, x_s, x_e, *, with_
     through the camera centre projects to l with l1² + l2² = 0: the residual and its
     Jacobians are then not finite (inf or NaN); so does a line in the camera's principal
     plane Z_c = 0 that misses the centre (e = ±inf). Check l1² + l2² > 0 before use.
+
+    Non-finite inputs: a NaN in an input entry makes NaN every output entry that depends
+    on it; ±Inf gives unspecified, possibly non-finite values. No input raises, traps or
+    is undefined behaviour. NumPy's floating-point warnings follow np.errstate (under
+    its defaults nothing raises).
     """
     U = _input(U, (3, 3), "U", "line_reprojection_error_se3_right")
     w = _input(w, (2,), "w", "line_reprojection_error_se3_right")
@@ -489,7 +499,12 @@ def orthonormal_to_plucker(U, w, *, with_J_line=True):
         J_line (..., 6, 4): d L/d delta for U ← U·Exp(δθ), W ← W·R(δφ) (δ = [δθ; δφ], W = [[w1, −w2], [w2, w1]]).
 
     Preconditions: U a proper rotation, w a unit 2-vector; the result satisfies mᵀd = 0
-    and |L| = 1. Any input gives a finite result.
+    and |L| = 1. Any finite input gives a finite result.
+
+    Non-finite inputs: a NaN in an input entry makes NaN every output entry that depends
+    on it; ±Inf gives unspecified, possibly non-finite values. No input raises, traps or
+    is undefined behaviour. NumPy's floating-point warnings follow np.errstate (under
+    its defaults nothing raises).
     """
     U = _input(U, (3, 3), "U", "orthonormal_to_plucker")
     w = _input(w, (2,), "w", "orthonormal_to_plucker")
@@ -570,6 +585,11 @@ def plucker_to_orthonormal(L, *, with_w=True):
     Preconditions: m ⊥ d (Klein constraint; not enforced: U is orthonormal only if it
     holds), m ≠ 0 and d ≠ 0: a line through the origin (m = 0) or d = 0 gives NaN in U;
     w stays finite unless L = 0.
+
+    Non-finite inputs: a NaN in an input entry makes NaN every output entry that depends
+    on it; ±Inf gives unspecified, possibly non-finite values. No input raises, traps or
+    is undefined behaviour. NumPy's floating-point warnings follow np.errstate (under
+    its defaults nothing raises).
     """
     L = _input(L, (6,), "L", "plucker_to_orthonormal")
     batch = np.broadcast_shapes(L.shape[:L.ndim - 1])
@@ -628,7 +648,12 @@ def plucker_transform_se3_left(L, R, t, *, with_J_L=True, with_J_pose=True):
         J_L (..., 6, 6): d L_c/d delta for x ← x + δ.
         J_pose (..., 6, 6): d L_c/d delta for T ← Exp(δξ)·T, δξ = [δω; δv], T = [R t; 0 1] (notes eq 77).
 
-    Preconditions: R a proper rotation. Any input gives a finite result.
+    Preconditions: R a proper rotation. Any finite input gives a finite result.
+
+    Non-finite inputs: a NaN in an input entry makes NaN every output entry that depends
+    on it; ±Inf gives unspecified, possibly non-finite values. No input raises, traps or
+    is undefined behaviour. NumPy's floating-point warnings follow np.errstate (under
+    its defaults nothing raises).
     """
     L = _input(L, (6,), "L", "plucker_transform_se3_left")
     R = _input(R, (3, 3), "R", "plucker_transform_se3_left")
@@ -772,7 +797,12 @@ def plucker_transform_se3_right(L, R, t, *, with_J_L=True, with_J_pose=True):
         J_L (..., 6, 6): d L_c/d delta for x ← x + δ.
         J_pose (..., 6, 6): d L_c/d delta for T ← T·Exp(δξ), δξ = [δω; δv], T = [R t; 0 1].
 
-    Preconditions: R a proper rotation. Any input gives a finite result.
+    Preconditions: R a proper rotation. Any finite input gives a finite result.
+
+    Non-finite inputs: a NaN in an input entry makes NaN every output entry that depends
+    on it; ±Inf gives unspecified, possibly non-finite values. No input raises, traps or
+    is undefined behaviour. NumPy's floating-point warnings follow np.errstate (under
+    its defaults nothing raises).
     """
     L = _input(L, (6,), "L", "plucker_transform_se3_right")
     R = _input(R, (3, 3), "R", "plucker_transform_se3_right")

@@ -49,7 +49,14 @@ def host_to_target_warp(R, t, p1, rho, intrinsics, *, with_J_pose=True, with_J_r
 
     Preconditions: R is a proper rotation; ρ ≥ 0 (ρ = 0: a point at infinity, still
     finite); the point is in front of the target camera, (R·K⁻¹·[p1; 1] + ρ·t)_z > 0,
-    and fx, fy ≠ 0. At a zero target depth the result is not finite (division by zero).
+    and fx, fy ≠ 0. At a zero target depth the result is not finite (division by zero);
+    a negative one gives the finite but meaningless warp of a point behind the target
+    camera.
+
+    Non-finite inputs: a NaN in an input entry makes NaN every output entry that depends
+    on it; ±Inf gives unspecified, possibly non-finite values. No input raises, traps or
+    is undefined behaviour. NumPy's floating-point warnings follow np.errstate (under
+    its defaults nothing raises).
     """
     R = _input(R, (3, 3), "R", "host_to_target_warp")
     t = _input(t, (3,), "t", "host_to_target_warp")
@@ -172,9 +179,17 @@ def photometric_error(R, t, p1, rho, intrinsics, I1, I2, grad_I2, *, with_J_pose
 
     Preconditions: R is a proper rotation; ρ ≥ 0 (ρ = 0: a point at infinity, still
     finite); the point is in front of the target camera, (R·K⁻¹·[p1; 1] + ρ·t)_z > 0,
-    and fx, fy ≠ 0. At a zero target depth the result is not finite (division by zero).
-    The gradient is that of the image as the caller interpolates it; the Jacobians are
-    exact for that local linear model of I2.
+    and fx, fy ≠ 0. At a zero target depth the result is not finite (division by zero);
+    a negative one gives the finite but meaningless warp of a point behind the target
+    camera. Here the residual I1 − I2 does not involve the warp, so at a zero target
+    depth it stays finite and the Jacobians are not finite. The gradient is that of the
+    image as the caller interpolates it; the Jacobians are exact for that local linear
+    model of I2.
+
+    Non-finite inputs: a NaN in an input entry makes NaN every output entry that depends
+    on it; ±Inf gives unspecified, possibly non-finite values. No input raises, traps or
+    is undefined behaviour. NumPy's floating-point warnings follow np.errstate (under
+    its defaults nothing raises).
     """
     R = _input(R, (3, 3), "R", "photometric_error")
     t = _input(t, (3,), "t", "photometric_error")
@@ -294,9 +309,15 @@ def photometric_error_bilinear(R, t, p1, rho, intrinsics, I1, corner, patch, *, 
 
     Preconditions: R is a proper rotation; ρ ≥ 0 (ρ = 0: a point at infinity, still
     finite); the point is in front of the target camera, (R·K⁻¹·[p1; 1] + ρ·t)_z > 0,
-    and fx, fy ≠ 0. At a zero target depth the result is not finite (division by zero).
-    The interpolation is exact for corner ≤ p2 < corner + 1; outside that cell it
-    extrapolates linearly (the derivative is then that of the extrapolation).
+    and fx, fy ≠ 0. At a zero target depth the result is not finite (division by zero);
+    a negative one gives the finite but meaningless warp of a point behind the target
+    camera. The interpolation is exact for corner ≤ p2 < corner + 1; outside that cell
+    it extrapolates linearly (the derivative is then that of the extrapolation).
+
+    Non-finite inputs: a NaN in an input entry makes NaN every output entry that depends
+    on it; ±Inf gives unspecified, possibly non-finite values. No input raises, traps or
+    is undefined behaviour. NumPy's floating-point warnings follow np.errstate (under
+    its defaults nothing raises).
     """
     R = _input(R, (3, 3), "R", "photometric_error_bilinear")
     t = _input(t, (3,), "t", "photometric_error_bilinear")

@@ -49,7 +49,12 @@ def quaternion_rotate_point(q, X, *, with_J_q=True, with_J_v=True, with_J_theta_
         J_X (..., 3, 3): d X_rot/d delta for x ← x + δ.
 
     Preconditions: q has unit norm for X' to be a rotation of X (a non-unit q scales X'
-    by |q|²; nothing is normalised). Every input gives a finite result.
+    by |q|²; nothing is normalised). Every finite input gives a finite result.
+
+    Non-finite inputs: a NaN in an input entry makes NaN every output entry that depends
+    on it; ±Inf gives unspecified, possibly non-finite values. No input raises, traps or
+    is undefined behaviour. NumPy's floating-point warnings follow np.errstate (under
+    its defaults nothing raises).
     """
     q = _input(q, (4,), "q", "quaternion_rotate_point")
     X = _input(X, (3,), "X", "quaternion_rotate_point")

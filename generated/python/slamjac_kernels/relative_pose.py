@@ -51,6 +51,11 @@ def relative_pose_error_se3_left(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=Tru
     up to π − 1e-6 in double and float). At θ = π exactly Log is not unique (±π·n) and
     the residual is NaN; J_r⁻¹(e) itself stays finite up to |ω| = 2π. Rotations must be
     proper (RᵀR = I, det R = 1).
+
+    Non-finite inputs: a NaN in an input entry makes NaN every output entry that depends
+    on it; ±Inf gives unspecified, possibly non-finite values. No input raises, traps or
+    is undefined behaviour. NumPy's floating-point warnings follow np.errstate (under
+    its defaults nothing raises).
     """
     R_i = _input(R_i, (3, 3), "R_i", "relative_pose_error_se3_left")
     t_i = _input(t_i, (3,), "t_i", "relative_pose_error_se3_left")
@@ -388,6 +393,11 @@ def relative_pose_error_se3_right(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=Tr
     up to π − 1e-6 in double and float). At θ = π exactly Log is not unique (±π·n) and
     the residual is NaN; J_r⁻¹(e) itself stays finite up to |ω| = 2π. Rotations must be
     proper (RᵀR = I, det R = 1).
+
+    Non-finite inputs: a NaN in an input entry makes NaN every output entry that depends
+    on it; ±Inf gives unspecified, possibly non-finite values. No input raises, traps or
+    is undefined behaviour. NumPy's floating-point warnings follow np.errstate (under
+    its defaults nothing raises).
     """
     R_i = _input(R_i, (3, 3), "R_i", "relative_pose_error_se3_right")
     t_i = _input(t_i, (3,), "t_i", "relative_pose_error_se3_right")
@@ -727,6 +737,11 @@ def relative_pose_error_g2o(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=True, wi
     up to π − 1e-6 in double and float). At θ = π exactly Log is not unique (±π·n) and
     the residual is NaN; J_r⁻¹(e) itself stays finite up to |ω| = 2π. Rotations must be
     proper (RᵀR = I, det R = 1).
+
+    Non-finite inputs: a NaN in an input entry makes NaN every output entry that depends
+    on it; ±Inf gives unspecified, possibly non-finite values. No input raises, traps or
+    is undefined behaviour. NumPy's floating-point warnings follow np.errstate (under
+    its defaults nothing raises).
     """
     R_i = _input(R_i, (3, 3), "R_i", "relative_pose_error_g2o")
     t_i = _input(t_i, (3,), "t_i", "relative_pose_error_g2o")
@@ -1064,6 +1079,11 @@ def relative_pose_error_se3_left_approximate1(R_i, t_i, R_j, t_j, R_ij, t_ij, *,
     up to π − 1e-6 in double and float). At θ = π exactly Log is not unique (±π·n) and
     the residual is NaN; J_r⁻¹(e) itself stays finite up to |ω| = 2π. Rotations must be
     proper (RᵀR = I, det R = 1).
+
+    Non-finite inputs: a NaN in an input entry makes NaN every output entry that depends
+    on it; ±Inf gives unspecified, possibly non-finite values. No input raises, traps or
+    is undefined behaviour. NumPy's floating-point warnings follow np.errstate (under
+    its defaults nothing raises).
     """
     R_i = _input(R_i, (3, 3), "R_i", "relative_pose_error_se3_left_approximate1")
     t_i = _input(t_i, (3,), "t_i", "relative_pose_error_se3_left_approximate1")
@@ -1360,6 +1380,11 @@ def relative_pose_error_se3_left_approximate0(R_i, t_i, R_j, t_j, R_ij, t_ij, *,
     up to π − 1e-6 in double and float). At θ = π exactly Log is not unique (±π·n) and
     the residual is NaN; J_r⁻¹(e) itself stays finite up to |ω| = 2π. Rotations must be
     proper (RᵀR = I, det R = 1).
+
+    Non-finite inputs: a NaN in an input entry makes NaN every output entry that depends
+    on it; ±Inf gives unspecified, possibly non-finite values. No input raises, traps or
+    is undefined behaviour. NumPy's floating-point warnings follow np.errstate (under
+    its defaults nothing raises).
     """
     R_i = _input(R_i, (3, 3), "R_i", "relative_pose_error_se3_left_approximate0")
     t_i = _input(t_i, (3,), "t_i", "relative_pose_error_se3_left_approximate0")
@@ -1609,6 +1634,11 @@ def se3_log(R, t, *, with_J_right=True, with_J_left=True):
     up to π − 1e-6 in double and float). At θ = π exactly Log is not unique (±π·n) and
     the residual is NaN; J_r⁻¹(e) itself stays finite up to |ω| = 2π. Rotations must be
     proper (RᵀR = I, det R = 1).
+
+    Non-finite inputs: a NaN in an input entry makes NaN every output entry that depends
+    on it; ±Inf gives unspecified, possibly non-finite values. No input raises, traps or
+    is undefined behaviour. NumPy's floating-point warnings follow np.errstate (under
+    its defaults nothing raises).
     """
     R = _input(R, (3, 3), "R", "se3_log")
     t = _input(t, (3,), "t", "se3_log")

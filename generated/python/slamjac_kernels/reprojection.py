@@ -47,6 +47,11 @@ def reprojection_error_so3xr3_left(R, t, X, p, intrinsics, *, with_J_pose=True, 
     Preconditions: R is a proper rotation; the point is in front of the camera, Z' =
     (R·X + t)_z > 0. At Z' = 0 the result is not finite (division by zero); Z' < 0 gives
     the finite but meaningless projection of a point behind the camera.
+
+    Non-finite inputs: a NaN in an input entry makes NaN every output entry that depends
+    on it; ±Inf gives unspecified, possibly non-finite values. No input raises, traps or
+    is undefined behaviour. NumPy's floating-point warnings follow np.errstate (under
+    its defaults nothing raises).
     """
     R = _input(R, (3, 3), "R", "reprojection_error_so3xr3_left")
     t = _input(t, (3,), "t", "reprojection_error_so3xr3_left")
@@ -146,6 +151,11 @@ def reprojection_error_se3_left(R, t, X, p, intrinsics, *, with_J_pose=True, wit
     Preconditions: R is a proper rotation; the point is in front of the camera, Z' =
     (R·X + t)_z > 0. At Z' = 0 the result is not finite (division by zero); Z' < 0 gives
     the finite but meaningless projection of a point behind the camera.
+
+    Non-finite inputs: a NaN in an input entry makes NaN every output entry that depends
+    on it; ±Inf gives unspecified, possibly non-finite values. No input raises, traps or
+    is undefined behaviour. NumPy's floating-point warnings follow np.errstate (under
+    its defaults nothing raises).
     """
     R = _input(R, (3, 3), "R", "reprojection_error_se3_left")
     t = _input(t, (3,), "t", "reprojection_error_se3_left")
@@ -246,6 +256,11 @@ def reprojection_error_rotvec(w, t, X, p, intrinsics, *, with_J_pose=True, with_
     Preconditions: Any rotation vector w (angle 0 included: the coefficients switch to
     their Taylor series below 1 rad); Z' > 0 as for the other reprojection kernels. The
     map w → Exp(w) is not injective beyond |w| = π; J_l(w) is singular at |w| = 2π.
+
+    Non-finite inputs: a NaN in an input entry makes NaN every output entry that depends
+    on it; ±Inf gives unspecified, possibly non-finite values. No input raises, traps or
+    is undefined behaviour. NumPy's floating-point warnings follow np.errstate (under
+    its defaults nothing raises).
     """
     w = _input(w, (3,), "w", "reprojection_error_rotvec")
     t = _input(t, (3,), "t", "reprojection_error_rotvec")

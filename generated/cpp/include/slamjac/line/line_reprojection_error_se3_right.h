@@ -23,6 +23,9 @@
 //                residual and its Jacobians are then not finite (inf or NaN); so does a
 //                line in the camera's principal plane Z_c = 0 that misses the centre (e
 //                = ±inf). Check l1² + l2² > 0 before use.
+// Non-finite inputs: a NaN in an input entry makes NaN every output entry that depends
+//                    on it; ±Inf gives unspecified, possibly non-finite values. No
+//                    input raises, traps or is undefined behaviour.
 #pragma once
 
 #include <cmath>

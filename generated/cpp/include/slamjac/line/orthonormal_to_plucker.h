@@ -10,7 +10,10 @@
 //   returns L (6): the Plücker line [m; d]
 //   J_line (6×4): d L / d delta, delta ∈ R^4, perturbing U, w by line_orthonormal: U ← U·Exp(δθ), W ← W·R(δφ) (δ = [δθ; δφ], W = [[w1, −w2], [w2, w1]]); nullptr: not computed
 // Preconditions: U a proper rotation, w a unit 2-vector; the result satisfies mᵀd = 0
-//                and |L| = 1. Any input gives a finite result.
+//                and |L| = 1. Any finite input gives a finite result.
+// Non-finite inputs: a NaN in an input entry makes NaN every output entry that depends
+//                    on it; ±Inf gives unspecified, possibly non-finite values. No
+//                    input raises, traps or is undefined behaviour.
 #pragma once
 
 #include <cmath>

@@ -14,6 +14,9 @@
 // Preconditions: m ⊥ d (Klein constraint; not enforced: U is orthonormal only if it
 //                holds), m ≠ 0 and d ≠ 0: a line through the origin (m = 0) or d = 0
 //                gives NaN in U; w stays finite unless L = 0.
+// Non-finite inputs: a NaN in an input entry makes NaN every output entry that depends
+//                    on it; ±Inf gives unspecified, possibly non-finite values. No
+//                    input raises, traps or is undefined behaviour.
 #pragma once
 
 #include <cmath>

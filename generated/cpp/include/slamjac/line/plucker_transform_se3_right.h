@@ -12,7 +12,10 @@
 //   returns L_c (6): the line in the camera frame
 //   J_L (6×6): d L_c / d delta, delta ∈ R^6, perturbing L by euclidean: x ← x + δ; nullptr: not computed
 //   J_pose (6×6): d L_c / d delta, delta ∈ R^6, perturbing R, t by se3_right: T ← T·Exp(δξ), δξ = [δω; δv], T = [R t; 0 1]; nullptr: not computed
-// Preconditions: R a proper rotation. Any input gives a finite result.
+// Preconditions: R a proper rotation. Any finite input gives a finite result.
+// Non-finite inputs: a NaN in an input entry makes NaN every output entry that depends
+//                    on it; ±Inf gives unspecified, possibly non-finite values. No
+//                    input raises, traps or is undefined behaviour.
 #pragma once
 
 #include <cmath>

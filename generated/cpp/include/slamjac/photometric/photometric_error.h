@@ -24,9 +24,15 @@
 // Preconditions: R is a proper rotation; ρ ≥ 0 (ρ = 0: a point at infinity, still
 //                finite); the point is in front of the target camera, (R·K⁻¹·[p1; 1] +
 //                ρ·t)_z > 0, and fx, fy ≠ 0. At a zero target depth the result is not
-//                finite (division by zero). The gradient is that of the image as the
-//                caller interpolates it; the Jacobians are exact for that local linear
-//                model of I2.
+//                finite (division by zero); a negative one gives the finite but
+//                meaningless warp of a point behind the target camera. Here the
+//                residual I1 − I2 does not involve the warp, so at a zero target depth
+//                it stays finite and the Jacobians are not finite. The gradient is that
+//                of the image as the caller interpolates it; the Jacobians are exact
+//                for that local linear model of I2.
+// Non-finite inputs: a NaN in an input entry makes NaN every output entry that depends
+//                    on it; ±Inf gives unspecified, possibly non-finite values. No
+//                    input raises, traps or is undefined behaviour.
 #pragma once
 
 #include <cmath>

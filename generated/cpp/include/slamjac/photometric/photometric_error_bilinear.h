@@ -24,9 +24,14 @@
 // Preconditions: R is a proper rotation; ρ ≥ 0 (ρ = 0: a point at infinity, still
 //                finite); the point is in front of the target camera, (R·K⁻¹·[p1; 1] +
 //                ρ·t)_z > 0, and fx, fy ≠ 0. At a zero target depth the result is not
-//                finite (division by zero). The interpolation is exact for corner ≤ p2
-//                < corner + 1; outside that cell it extrapolates linearly (the
-//                derivative is then that of the extrapolation).
+//                finite (division by zero); a negative one gives the finite but
+//                meaningless warp of a point behind the target camera. The
+//                interpolation is exact for corner ≤ p2 < corner + 1; outside that cell
+//                it extrapolates linearly (the derivative is then that of the
+//                extrapolation).
+// Non-finite inputs: a NaN in an input entry makes NaN every output entry that depends
+//                    on it; ±Inf gives unspecified, possibly non-finite values. No
+//                    input raises, traps or is undefined behaviour.
 #pragma once
 
 #include <cmath>

@@ -18,7 +18,11 @@
 //   J_theta_right (3×3): d X_rot / d delta, delta ∈ R^3, perturbing q by quat_right: q ← q ⊗ Exp(δθ) (local); nullptr: not computed
 //   J_X (3×3): d X_rot / d delta, delta ∈ R^3, perturbing X by euclidean: x ← x + δ; nullptr: not computed
 // Preconditions: q has unit norm for X' to be a rotation of X (a non-unit q scales X'
-//                by |q|²; nothing is normalised). Every input gives a finite result.
+//                by |q|²; nothing is normalised). Every finite input gives a finite
+//                result.
+// Non-finite inputs: a NaN in an input entry makes NaN every output entry that depends
+//                    on it; ±Inf gives unspecified, possibly non-finite values. No
+//                    input raises, traps or is undefined behaviour.
 #pragma once
 
 #include <cmath>

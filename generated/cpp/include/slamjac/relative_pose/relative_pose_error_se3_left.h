@@ -23,6 +23,9 @@
 //                θ = π exactly Log is not unique (±π·n) and the residual is NaN;
 //                J_r⁻¹(e) itself stays finite up to |ω| = 2π. Rotations must be proper
 //                (RᵀR = I, det R = 1).
+// Non-finite inputs: a NaN in an input entry makes NaN every output entry that depends
+//                    on it; ±Inf gives unspecified, possibly non-finite values. No
+//                    input raises, traps or is undefined behaviour.
 #pragma once
 
 #include <cmath>

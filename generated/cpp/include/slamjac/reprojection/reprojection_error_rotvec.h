@@ -20,6 +20,9 @@
 //                their Taylor series below 1 rad); Z' > 0 as for the other reprojection
 //                kernels. The map w → Exp(w) is not injective beyond |w| = π; J_l(w) is
 //                singular at |w| = 2π.
+// Non-finite inputs: a NaN in an input entry makes NaN every output entry that depends
+//                    on it; ±Inf gives unspecified, possibly non-finite values. No
+//                    input raises, traps or is undefined behaviour.
 #pragma once
 
 #include <cmath>

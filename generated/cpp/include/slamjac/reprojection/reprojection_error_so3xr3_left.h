@@ -19,6 +19,9 @@
 //                + t)_z > 0. At Z' = 0 the result is not finite (division by zero); Z'
 //                < 0 gives the finite but meaningless projection of a point behind the
 //                camera.
+// Non-finite inputs: a NaN in an input entry makes NaN every output entry that depends
+//                    on it; ±Inf gives unspecified, possibly non-finite values. No
+//                    input raises, traps or is undefined behaviour.
 #pragma once
 
 #include <cmath>
