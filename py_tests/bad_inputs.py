@@ -10,7 +10,8 @@ come from generated/kernels.json alone, so every kernel of every family gets the
   (what they hold is unspecified; the C++ run must agree with NumPy entry by entry);
 * each rotation input set to the identity (angle 0) and to exact rotations by π about
   x, y and z, and to π − 1e-6 about a generic axis: every output finite — except where the
-  family documents otherwise (the SE(3) Log at a relative angle of exactly π: NaN).
+  family documents otherwise (the SE(3) Log at a relative angle of exactly π: NaN); and
+  pushed off orthonormal by noise of 1e-6 and 1e-2 per entry: every output finite.
 
 Family cases (FAMILY_CASES) add what each family's preconditions name: zero and negative
 depth, points at infinity, degenerate lines, non-unit quaternions, an exact π in a Log.
@@ -144,7 +145,13 @@ def generic_cases(meta, inputs, evaluate, documented_log_at_pi=None):
     rotations = [i["name"] for i in meta["inputs"] if i["kind"] == "rotation"]
     specials = {"angle 0": np.eye(3), **{f"angle pi ({k[-1]})": v for k, v in PI_ROTATIONS.items()},
                 "angle pi-1e-6": N.so3_exp((math.pi - 1e-6) * GENERIC_AXIS)}
+    drift = np.random.default_rng(7).normal(size=(2, 3, 3))
     for rot in rotations:
+        # documented: a rotation slightly off orthonormal still gives finite values
+        for scale_, noise in zip((1e-6, 1e-2), drift):
+            x = dict(inputs, **{rot: np.asarray(inputs[rot]) + scale_ * noise})
+            cases.append(Case(meta["name"], f"{rot} off orthonormal by {scale_:g}", x, all_finite,
+                              kind="rotation"))
         for label, R in specials.items():
             x = dict(inputs, **{rot: R.copy()})
             nonfinite = documented_log_at_pi is not None and documented_log_at_pi(meta, x)

@@ -27,6 +27,10 @@ NON_FINITE = ("a NaN in an input entry makes NaN every output entry that depends
               "is undefined behaviour.")
 
 
+ROTATION_DRIFT = (" A rotation input slightly off orthonormal (an estimator's drift) is not "
+                  "renormalised and gives finite values.")
+
+
 def template_dir() -> Path:
     """templates/ of the repository, or the folder SLAMJAC_TEMPLATES names (to try out
     an edited template set without touching the repository)."""
@@ -286,7 +290,7 @@ def kernel_context(ir: KernelIR) -> dict:
         "family": spec.family, "cpp_name": spec.name, "python_name": spec.python_name,
         "summary": spec.summary, "conventions": spec.conventions, "section": spec.section,
         "equations": list(spec.equations), "preconditions": spec.preconditions,
-        "non_finite": NON_FINITE,
+        "non_finite": NON_FINITE + (ROTATION_DRIFT if any(i.kind == "rotation" for i in spec.inputs) else ""),
         "op_count": ir.op_count, "inputs": inputs, "outputs": outputs,
         "residual": next(o for o in outputs if o["is_residual"]),
         "needs_geometry": any(inp.kind == "quaternion" for inp in spec.inputs),

@@ -53,8 +53,9 @@ def line_reprojection_error_se3_left(U, w, R, t, intrinsics, x_s, x_e, *, with_J
 
     Non-finite inputs: a NaN in an input entry makes NaN every output entry that depends
     on it; ±Inf gives unspecified, possibly non-finite values. No input raises, traps or
-    is undefined behaviour. NumPy's floating-point warnings follow np.errstate (under
-    its defaults nothing raises).
+    is undefined behaviour. A rotation input slightly off orthonormal (an estimator's
+    drift) is not renormalised and gives finite values. NumPy's floating-point warnings
+    follow np.errstate (under its defaults nothing raises).
     """
     U = _input(U, (3, 3), "U", "line_reprojection_error_se3_left")
     w = _input(w, (2,), "w", "line_reprojection_error_se3_left")
@@ -270,8 +271,9 @@ def line_reprojection_error_se3_right(U, w, R, t, intrinsics, x_s, x_e, *, with_
 
     Non-finite inputs: a NaN in an input entry makes NaN every output entry that depends
     on it; ±Inf gives unspecified, possibly non-finite values. No input raises, traps or
-    is undefined behaviour. NumPy's floating-point warnings follow np.errstate (under
-    its defaults nothing raises).
+    is undefined behaviour. A rotation input slightly off orthonormal (an estimator's
+    drift) is not renormalised and gives finite values. NumPy's floating-point warnings
+    follow np.errstate (under its defaults nothing raises).
     """
     U = _input(U, (3, 3), "U", "line_reprojection_error_se3_right")
     w = _input(w, (2,), "w", "line_reprojection_error_se3_right")
@@ -503,8 +505,9 @@ def orthonormal_to_plucker(U, w, *, with_J_line=True):
 
     Non-finite inputs: a NaN in an input entry makes NaN every output entry that depends
     on it; ±Inf gives unspecified, possibly non-finite values. No input raises, traps or
-    is undefined behaviour. NumPy's floating-point warnings follow np.errstate (under
-    its defaults nothing raises).
+    is undefined behaviour. A rotation input slightly off orthonormal (an estimator's
+    drift) is not renormalised and gives finite values. NumPy's floating-point warnings
+    follow np.errstate (under its defaults nothing raises).
     """
     U = _input(U, (3, 3), "U", "orthonormal_to_plucker")
     w = _input(w, (2,), "w", "orthonormal_to_plucker")
@@ -652,8 +655,9 @@ def plucker_transform_se3_left(L, R, t, *, with_J_L=True, with_J_pose=True):
 
     Non-finite inputs: a NaN in an input entry makes NaN every output entry that depends
     on it; ±Inf gives unspecified, possibly non-finite values. No input raises, traps or
-    is undefined behaviour. NumPy's floating-point warnings follow np.errstate (under
-    its defaults nothing raises).
+    is undefined behaviour. A rotation input slightly off orthonormal (an estimator's
+    drift) is not renormalised and gives finite values. NumPy's floating-point warnings
+    follow np.errstate (under its defaults nothing raises).
     """
     L = _input(L, (6,), "L", "plucker_transform_se3_left")
     R = _input(R, (3, 3), "R", "plucker_transform_se3_left")
@@ -801,8 +805,9 @@ def plucker_transform_se3_right(L, R, t, *, with_J_L=True, with_J_pose=True):
 
     Non-finite inputs: a NaN in an input entry makes NaN every output entry that depends
     on it; ±Inf gives unspecified, possibly non-finite values. No input raises, traps or
-    is undefined behaviour. NumPy's floating-point warnings follow np.errstate (under
-    its defaults nothing raises).
+    is undefined behaviour. A rotation input slightly off orthonormal (an estimator's
+    drift) is not renormalised and gives finite values. NumPy's floating-point warnings
+    follow np.errstate (under its defaults nothing raises).
     """
     L = _input(L, (6,), "L", "plucker_transform_se3_right")
     R = _input(R, (3, 3), "R", "plucker_transform_se3_right")

@@ -55,8 +55,9 @@ def host_to_target_warp(R, t, p1, rho, intrinsics, *, with_J_pose=True, with_J_r
 
     Non-finite inputs: a NaN in an input entry makes NaN every output entry that depends
     on it; ±Inf gives unspecified, possibly non-finite values. No input raises, traps or
-    is undefined behaviour. NumPy's floating-point warnings follow np.errstate (under
-    its defaults nothing raises).
+    is undefined behaviour. A rotation input slightly off orthonormal (an estimator's
+    drift) is not renormalised and gives finite values. NumPy's floating-point warnings
+    follow np.errstate (under its defaults nothing raises).
     """
     R = _input(R, (3, 3), "R", "host_to_target_warp")
     t = _input(t, (3,), "t", "host_to_target_warp")
@@ -188,8 +189,9 @@ def photometric_error(R, t, p1, rho, intrinsics, I1, I2, grad_I2, *, with_J_pose
 
     Non-finite inputs: a NaN in an input entry makes NaN every output entry that depends
     on it; ±Inf gives unspecified, possibly non-finite values. No input raises, traps or
-    is undefined behaviour. NumPy's floating-point warnings follow np.errstate (under
-    its defaults nothing raises).
+    is undefined behaviour. A rotation input slightly off orthonormal (an estimator's
+    drift) is not renormalised and gives finite values. NumPy's floating-point warnings
+    follow np.errstate (under its defaults nothing raises).
     """
     R = _input(R, (3, 3), "R", "photometric_error")
     t = _input(t, (3,), "t", "photometric_error")
@@ -316,8 +318,9 @@ def photometric_error_bilinear(R, t, p1, rho, intrinsics, I1, corner, patch, *, 
 
     Non-finite inputs: a NaN in an input entry makes NaN every output entry that depends
     on it; ±Inf gives unspecified, possibly non-finite values. No input raises, traps or
-    is undefined behaviour. NumPy's floating-point warnings follow np.errstate (under
-    its defaults nothing raises).
+    is undefined behaviour. A rotation input slightly off orthonormal (an estimator's
+    drift) is not renormalised and gives finite values. NumPy's floating-point warnings
+    follow np.errstate (under its defaults nothing raises).
     """
     R = _input(R, (3, 3), "R", "photometric_error_bilinear")
     t = _input(t, (3,), "t", "photometric_error_bilinear")

@@ -54,8 +54,9 @@ def relative_pose_error_se3_left(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=Tru
 
     Non-finite inputs: a NaN in an input entry makes NaN every output entry that depends
     on it; ±Inf gives unspecified, possibly non-finite values. No input raises, traps or
-    is undefined behaviour. NumPy's floating-point warnings follow np.errstate (under
-    its defaults nothing raises).
+    is undefined behaviour. A rotation input slightly off orthonormal (an estimator's
+    drift) is not renormalised and gives finite values. NumPy's floating-point warnings
+    follow np.errstate (under its defaults nothing raises).
     """
     R_i = _input(R_i, (3, 3), "R_i", "relative_pose_error_se3_left")
     t_i = _input(t_i, (3,), "t_i", "relative_pose_error_se3_left")
@@ -396,8 +397,9 @@ def relative_pose_error_se3_right(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=Tr
 
     Non-finite inputs: a NaN in an input entry makes NaN every output entry that depends
     on it; ±Inf gives unspecified, possibly non-finite values. No input raises, traps or
-    is undefined behaviour. NumPy's floating-point warnings follow np.errstate (under
-    its defaults nothing raises).
+    is undefined behaviour. A rotation input slightly off orthonormal (an estimator's
+    drift) is not renormalised and gives finite values. NumPy's floating-point warnings
+    follow np.errstate (under its defaults nothing raises).
     """
     R_i = _input(R_i, (3, 3), "R_i", "relative_pose_error_se3_right")
     t_i = _input(t_i, (3,), "t_i", "relative_pose_error_se3_right")
@@ -740,8 +742,9 @@ def relative_pose_error_g2o(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=True, wi
 
     Non-finite inputs: a NaN in an input entry makes NaN every output entry that depends
     on it; ±Inf gives unspecified, possibly non-finite values. No input raises, traps or
-    is undefined behaviour. NumPy's floating-point warnings follow np.errstate (under
-    its defaults nothing raises).
+    is undefined behaviour. A rotation input slightly off orthonormal (an estimator's
+    drift) is not renormalised and gives finite values. NumPy's floating-point warnings
+    follow np.errstate (under its defaults nothing raises).
     """
     R_i = _input(R_i, (3, 3), "R_i", "relative_pose_error_g2o")
     t_i = _input(t_i, (3,), "t_i", "relative_pose_error_g2o")
@@ -1082,8 +1085,9 @@ def relative_pose_error_se3_left_approximate1(R_i, t_i, R_j, t_j, R_ij, t_ij, *,
 
     Non-finite inputs: a NaN in an input entry makes NaN every output entry that depends
     on it; ±Inf gives unspecified, possibly non-finite values. No input raises, traps or
-    is undefined behaviour. NumPy's floating-point warnings follow np.errstate (under
-    its defaults nothing raises).
+    is undefined behaviour. A rotation input slightly off orthonormal (an estimator's
+    drift) is not renormalised and gives finite values. NumPy's floating-point warnings
+    follow np.errstate (under its defaults nothing raises).
     """
     R_i = _input(R_i, (3, 3), "R_i", "relative_pose_error_se3_left_approximate1")
     t_i = _input(t_i, (3,), "t_i", "relative_pose_error_se3_left_approximate1")
@@ -1383,8 +1387,9 @@ def relative_pose_error_se3_left_approximate0(R_i, t_i, R_j, t_j, R_ij, t_ij, *,
 
     Non-finite inputs: a NaN in an input entry makes NaN every output entry that depends
     on it; ±Inf gives unspecified, possibly non-finite values. No input raises, traps or
-    is undefined behaviour. NumPy's floating-point warnings follow np.errstate (under
-    its defaults nothing raises).
+    is undefined behaviour. A rotation input slightly off orthonormal (an estimator's
+    drift) is not renormalised and gives finite values. NumPy's floating-point warnings
+    follow np.errstate (under its defaults nothing raises).
     """
     R_i = _input(R_i, (3, 3), "R_i", "relative_pose_error_se3_left_approximate0")
     t_i = _input(t_i, (3,), "t_i", "relative_pose_error_se3_left_approximate0")
@@ -1637,8 +1642,9 @@ def se3_log(R, t, *, with_J_right=True, with_J_left=True):
 
     Non-finite inputs: a NaN in an input entry makes NaN every output entry that depends
     on it; ±Inf gives unspecified, possibly non-finite values. No input raises, traps or
-    is undefined behaviour. NumPy's floating-point warnings follow np.errstate (under
-    its defaults nothing raises).
+    is undefined behaviour. A rotation input slightly off orthonormal (an estimator's
+    drift) is not renormalised and gives finite values. NumPy's floating-point warnings
+    follow np.errstate (under its defaults nothing raises).
     """
     R = _input(R, (3, 3), "R", "se3_log")
     t = _input(t, (3,), "t", "se3_log")

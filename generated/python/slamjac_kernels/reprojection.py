@@ -50,8 +50,9 @@ def reprojection_error_so3xr3_left(R, t, X, p, intrinsics, *, with_J_pose=True, 
 
     Non-finite inputs: a NaN in an input entry makes NaN every output entry that depends
     on it; ±Inf gives unspecified, possibly non-finite values. No input raises, traps or
-    is undefined behaviour. NumPy's floating-point warnings follow np.errstate (under
-    its defaults nothing raises).
+    is undefined behaviour. A rotation input slightly off orthonormal (an estimator's
+    drift) is not renormalised and gives finite values. NumPy's floating-point warnings
+    follow np.errstate (under its defaults nothing raises).
     """
     R = _input(R, (3, 3), "R", "reprojection_error_so3xr3_left")
     t = _input(t, (3,), "t", "reprojection_error_so3xr3_left")
@@ -154,8 +155,9 @@ def reprojection_error_se3_left(R, t, X, p, intrinsics, *, with_J_pose=True, wit
 
     Non-finite inputs: a NaN in an input entry makes NaN every output entry that depends
     on it; ±Inf gives unspecified, possibly non-finite values. No input raises, traps or
-    is undefined behaviour. NumPy's floating-point warnings follow np.errstate (under
-    its defaults nothing raises).
+    is undefined behaviour. A rotation input slightly off orthonormal (an estimator's
+    drift) is not renormalised and gives finite values. NumPy's floating-point warnings
+    follow np.errstate (under its defaults nothing raises).
     """
     R = _input(R, (3, 3), "R", "reprojection_error_se3_left")
     t = _input(t, (3,), "t", "reprojection_error_se3_left")

@@ -21,7 +21,9 @@
 //                camera.
 // Non-finite inputs: a NaN in an input entry makes NaN every output entry that depends
 //                    on it; ±Inf gives unspecified, possibly non-finite values. No
-//                    input raises, traps or is undefined behaviour.
+//                    input raises, traps or is undefined behaviour. A rotation input
+//                    slightly off orthonormal (an estimator's drift) is not
+//                    renormalised and gives finite values.
 #pragma once
 
 #include <cmath>
