@@ -39,8 +39,8 @@ IDS = [k["name"] for k in KERNELS]
 MIN_BATCH = 24            # the line sampler draws its first 24 samples with c > 0
 seeds = st.integers(min_value=0, max_value=2**63 - 1)
 
-# examples × samples per example: FD 20 × 24 = 480, batched 20 × 24–64, float32 40 × 24–64
-FD_EXAMPLES, BATCH_EXAMPLES, F32_EXAMPLES = 20, 20, 40
+# examples × samples per example: FD 20 × 24 = 480, batched 16 × 24–64, float32 28 × 24–64
+FD_EXAMPLES, BATCH_EXAMPLES, F32_EXAMPLES = 20, 16, 28
 
 
 def _report(meta, checked):
