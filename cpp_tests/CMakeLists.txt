@@ -6,12 +6,15 @@ include(GoogleTest)
 # UndefinedBehaviorSanitizer (any report aborts the test), at -O1: scripts/test.sh runs
 # them in a second build folder.
 option(SLAMJAC_SANITIZE "Build the C++ tests with -fsanitize=address,undefined" OFF)
+# -O1: the usual sanitizer level. -O0 compiles ~2× faster with UBSan (measured on
+# test_quaternion.cpp: 9 s against 17 s) if CI time gets short.
+set(SLAMJAC_SANITIZE_OPT "-O1" CACHE STRING "Optimisation level of the sanitizer build")
 set(SLAMJAC_SANITIZER_FLAGS -fsanitize=address,undefined -fno-sanitize-recover=all
     -fno-omit-frame-pointer)
 
 function(slamjac_test_target_options target)
   if(SLAMJAC_SANITIZE)
-    set(opt -O1 ${SLAMJAC_SANITIZER_FLAGS})
+    set(opt ${SLAMJAC_SANITIZE_OPT} ${SLAMJAC_SANITIZER_FLAGS})
     target_link_options(${target} PRIVATE ${SLAMJAC_SANITIZER_FLAGS})
   else()
     set(opt $<$<CONFIG:Release>:-O2>)   # override CMake's -O3: faster to compile, same checks

@@ -31,6 +31,7 @@ TIMEOUT = 900          # a full run on a loaded 2-core machine
 KERNELS = json.loads((GENERATED / "kernels.json").read_text(encoding="utf-8"))
 FAMILIES = list(dict.fromkeys(k["family"] for k in KERNELS))
 SMALLEST = min(FAMILIES, key=lambda f: sum(k["family"] == f for k in KERNELS))
+LARGEST = max(FAMILIES, key=lambda f: sum(k["family"] == f for k in KERNELS))
 
 
 def _env(hashseed=None, **extra):
@@ -277,9 +278,10 @@ def test_the_same_run_uninterrupted_does_replace_the_files(copy_of_generated, mo
 @pytest.mark.parametrize("jobs", [1, 2])
 def test_ctrl_c_during_a_real_run(copy_of_generated, jobs):
     # A real process, Ctrl-C delivered to its whole process group (as a terminal does)
-    # while it derives: exit 130, one line, the folder untouched, no staging folder left.
+    # while it derives (the largest family: seconds of work, so it is still running):
+    # exit 130, one line, the folder untouched, no staging folder left.
     before = tree(copy_of_generated)
-    proc = subprocess.Popen([sys.executable, "-m", "derive", "generate", "--only", SMALLEST,
+    proc = subprocess.Popen([sys.executable, "-m", "derive", "generate", "--only", LARGEST,
                              "-j", str(jobs), "--out", str(copy_of_generated)], cwd=REPO, env=_env(),
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             start_new_session=True)
