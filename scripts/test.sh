@@ -6,19 +6,21 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/install.sh --test
 jobs="$(nproc)"
+# the ctest bad-input test runs pytest: the same Python that install.sh installed into
+python="$(command -v python3)"
 
 echo "== Python tests (pytest)"
 python3 -m pytest py_tests -q   # exits non-zero on failure, and 5 if it collected nothing
 
 echo "== C++ tests (CMake + GoogleTest + ctest)"
 build_dir="${SLAMJAC_BUILD_DIR:-build}"
-cmake -S . -B "$build_dir" -DCMAKE_BUILD_TYPE=Release >/dev/null
+cmake -S . -B "$build_dir" -DCMAKE_BUILD_TYPE=Release -DPython3_EXECUTABLE="$python" >/dev/null
 cmake --build "$build_dir" -j "$jobs"
 ctest --test-dir "$build_dir" --output-on-failure --no-tests=error -j "$jobs"
 
 echo "== C++ tests under -fsanitize=address,undefined (-O1)"
 asan_dir="${SLAMJAC_ASAN_BUILD_DIR:-${build_dir}-asan}"
-cmake -S . -B "$asan_dir" -DCMAKE_BUILD_TYPE=Release -DSLAMJAC_SANITIZE=ON >/dev/null
+cmake -S . -B "$asan_dir" -DCMAKE_BUILD_TYPE=Release -DSLAMJAC_SANITIZE=ON -DPython3_EXECUTABLE="$python" >/dev/null
 cmake --build "$asan_dir" -j "$jobs"
 ASAN_OPTIONS="detect_leaks=1:abort_on_error=1" UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1" \
   ctest --test-dir "$asan_dir" --output-on-failure --no-tests=error -j "$jobs"
