@@ -2,10 +2,26 @@
 # tests ctest runs individually; a new error family only adds its test_<family>.cpp.
 include(GoogleTest)
 
+# SLAMJAC_SANITIZE=ON builds the same tests under AddressSanitizer and
+# UndefinedBehaviorSanitizer (any report aborts the test), at -O1: scripts/test.sh runs
+# them in a second build folder.
+option(SLAMJAC_SANITIZE "Build the C++ tests with -fsanitize=address,undefined" OFF)
+# -O1: the usual sanitizer level. -O0 compiles ~2× faster with UBSan (measured on
+# test_quaternion.cpp: 9 s against 17 s) if CI time gets short.
+set(SLAMJAC_SANITIZE_OPT "-O1" CACHE STRING "Optimisation level of the sanitizer build")
+set(SLAMJAC_SANITIZER_FLAGS -fsanitize=address,undefined -fno-sanitize-recover=all
+    -fno-omit-frame-pointer)
+
 function(slamjac_test_target_options target)
+  if(SLAMJAC_SANITIZE)
+    set(opt ${SLAMJAC_SANITIZE_OPT} ${SLAMJAC_SANITIZER_FLAGS})
+    target_link_options(${target} PRIVATE ${SLAMJAC_SANITIZER_FLAGS})
+  else()
+    set(opt $<$<CONFIG:Release>:-O2>)   # override CMake's -O3: faster to compile, same checks
+  endif()
   target_compile_options(${target} PRIVATE
     -Wall -Wextra -Wpedantic -Werror
-    $<$<CONFIG:Release>:-O2>   # override CMake's -O3: faster to compile, same checks
+    ${opt}
     -UNDEBUG)                  # keep Eigen's bounds assertions on in the tests
   set_target_properties(${target} PROPERTIES
     CXX_STANDARD 17 CXX_STANDARD_REQUIRED ON CXX_EXTENSIONS OFF)
@@ -24,6 +40,8 @@ endforeach()
 
 # Every generated header must compile on its own (it includes what it uses, and only
 # Eigen) and twice (#pragma once), warning-free: one tiny translation unit per header.
+# (Compile-only, so not again in the sanitizer build.)
+if(NOT SLAMJAC_SANITIZE)
 file(GLOB_RECURSE SLAMJAC_KERNEL_HEADERS CONFIGURE_DEPENDS
      RELATIVE "${SLAMJAC_KERNEL_INCLUDE_DIR}" "${SLAMJAC_KERNEL_INCLUDE_DIR}/slamjac/*.h")
 set(header_check_sources "")
@@ -37,3 +55,27 @@ endforeach()
 add_library(slamjac_header_checks OBJECT ${header_check_sources})
 target_link_libraries(slamjac_header_checks PRIVATE slamjac::kernels)
 slamjac_test_target_options(slamjac_header_checks)
+endif()
+
+# Bad and boundary inputs in C++: a driver program built from kernels.json (every kernel,
+# float and double) evaluates the cases of py_tests/test_hardening_bad_input.py, which
+# checks the documented behaviour and agreement with NumPy. In the SLAMJAC_SANITIZE build
+# this runs every such case under ASan + UBSan.
+find_package(Python3 COMPONENTS Interpreter REQUIRED)
+get_filename_component(SLAMJAC_KERNELS_JSON "${SLAMJAC_KERNEL_INCLUDE_DIR}/../../kernels.json" ABSOLUTE)
+set(driver_source "${CMAKE_CURRENT_BINARY_DIR}/kernel_driver.cpp")
+add_custom_command(
+  OUTPUT "${driver_source}"
+  COMMAND Python3::Interpreter "${CMAKE_CURRENT_SOURCE_DIR}/bad_input_driver.py"
+          "${SLAMJAC_KERNELS_JSON}" "${driver_source}"
+  DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/bad_input_driver.py" "${SLAMJAC_KERNELS_JSON}"
+  COMMENT "Writing the kernel driver from kernels.json")
+add_executable(slamjac_kernel_driver "${driver_source}")
+target_link_libraries(slamjac_kernel_driver PRIVATE slamjac::kernels)
+slamjac_test_target_options(slamjac_kernel_driver)
+add_test(NAME bad_input_cpp
+         COMMAND Python3::Interpreter -m pytest -q -p no:cacheprovider
+                 py_tests/test_hardening_bad_input.py -k "cpp"
+         WORKING_DIRECTORY "${PROJECT_SOURCE_DIR}")
+set_tests_properties(bad_input_cpp PROPERTIES
+  ENVIRONMENT "SLAMJAC_CPP_DRIVER=$<TARGET_FILE:slamjac_kernel_driver>")

@@ -6,6 +6,7 @@ templates own everything around them (doc comments, signatures, includes, layout
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -18,12 +19,29 @@ from .printers import CppPrinter, PythonPrinter, horner
 
 TEMPLATE_DIR = Path(__file__).resolve().parents[2] / "templates"
 
+
+# What every kernel does with non-finite inputs (py_tests/test_hardening_bad_input.py
+# feeds each input entry NaN, +Inf and −Inf, in NumPy and in C++ under the sanitizers).
+NON_FINITE = ("a NaN in an input entry makes NaN every output entry that depends on it; "
+              "±Inf gives unspecified, possibly non-finite values. No input raises, traps or "
+              "is undefined behaviour.")
+
+
+ROTATION_DRIFT = (" A rotation input slightly off orthonormal (an estimator's drift) is not "
+                  "renormalised and gives finite values.")
+
+
+def template_dir() -> Path:
+    """templates/ of the repository, or the folder SLAMJAC_TEMPLATES names (to try out
+    an edited template set without touching the repository)."""
+    return Path(os.environ.get("SLAMJAC_TEMPLATES") or TEMPLATE_DIR)
+
 _CPP_MATH = ("sqrt", "sin", "cos", "tan", "acos", "asin", "atan", "atan2", "exp", "log")
 
 
 def template_environment() -> jinja2.Environment:
     env = jinja2.Environment(
-        loader=jinja2.FileSystemLoader(str(TEMPLATE_DIR)),
+        loader=jinja2.FileSystemLoader(str(template_dir())),
         undefined=jinja2.StrictUndefined,
         keep_trailing_newline=True,
         trim_blocks=True,
@@ -278,6 +296,7 @@ def kernel_context(ir: KernelIR) -> dict:
         "family": spec.family, "cpp_name": spec.name, "python_name": spec.python_name,
         "summary": spec.summary, "conventions": spec.conventions, "section": spec.section,
         "equations": list(spec.equations), "preconditions": spec.preconditions,
+        "non_finite": NON_FINITE + (ROTATION_DRIFT if any(i.kind == "rotation" for i in spec.inputs) else ""),
         "op_count": ir.op_count, "inputs": inputs, "outputs": outputs,
         "residual": next(o for o in outputs if o["is_residual"]),
         "needs_geometry": any(inp.kind == "quaternion" for inp in spec.inputs) or bool(output_kinds),

@@ -61,6 +61,11 @@ def imu_preintegration_step(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_1, ba, 
     Preconditions: gamma has unit norm: R(γ) is the unit-quaternion form and F's δθ rows
     use γ⁻¹ = γ*; nothing is normalised (γ' = γ ⊗ Exp(ω̄δt) keeps the norm up to
     rounding, ~1e-16 per step). Every input gives a finite result.
+
+    Non-finite inputs: a NaN in an input entry makes NaN every output entry that depends
+    on it; ±Inf gives unspecified, possibly non-finite values. No input raises, traps or
+    is undefined behaviour. NumPy's floating-point warnings follow np.errstate (under
+    its defaults nothing raises).
     """
     alpha = _input(alpha, (3,), "alpha", "imu_preintegration_step")
     beta = _input(beta, (3,), "beta", "imu_preintegration_step")
@@ -922,6 +927,11 @@ def imu_error(p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha, beta,
     Preconditions: q_i, q_j, gamma have unit norm (conjugates are used as inverses;
     nothing is normalised). e_θ = 2·vec(·) takes the sign of the error quaternion: keep
     w > 0 for it (consistent quaternion signs). Every input gives a finite result.
+
+    Non-finite inputs: a NaN in an input entry makes NaN every output entry that depends
+    on it; ±Inf gives unspecified, possibly non-finite values. No input raises, traps or
+    is undefined behaviour. NumPy's floating-point warnings follow np.errstate (under
+    its defaults nothing raises).
     """
     p_i = _input(p_i, (3,), "p_i", "imu_error")
     q_i = _input(q_i, (4,), "q_i", "imu_error")
@@ -1731,6 +1741,11 @@ def imu_error_weighted(sqrt_info, p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j
     Preconditions: q_i, q_j, gamma have unit norm (conjugates are used as inverses;
     nothing is normalised). e_θ = 2·vec(·) takes the sign of the error quaternion: keep
     w > 0 for it (consistent quaternion signs). Every input gives a finite result.
+
+    Non-finite inputs: a NaN in an input entry makes NaN every output entry that depends
+    on it; ±Inf gives unspecified, possibly non-finite values. No input raises, traps or
+    is undefined behaviour. NumPy's floating-point warnings follow np.errstate (under
+    its defaults nothing raises).
     """
     sqrt_info = _input(sqrt_info, (15, 15), "sqrt_info", "imu_error_weighted")
     p_i = _input(p_i, (3,), "p_i", "imu_error_weighted")

@@ -51,6 +51,12 @@ def relative_pose_error_se3_left(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=Tru
     up to π − 1e-6 in double and float). At θ = π exactly Log is not unique (±π·n) and
     the residual is NaN; J_r⁻¹(e) itself stays finite up to |ω| = 2π. Rotations must be
     proper (RᵀR = I, det R = 1).
+
+    Non-finite inputs: a NaN in an input entry makes NaN every output entry that depends
+    on it; ±Inf gives unspecified, possibly non-finite values. No input raises, traps or
+    is undefined behaviour. A rotation input slightly off orthonormal (an estimator's
+    drift) is not renormalised and gives finite values. NumPy's floating-point warnings
+    follow np.errstate (under its defaults nothing raises).
     """
     R_i = _input(R_i, (3, 3), "R_i", "relative_pose_error_se3_left")
     t_i = _input(t_i, (3,), "t_i", "relative_pose_error_se3_left")
@@ -388,6 +394,12 @@ def relative_pose_error_se3_right(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=Tr
     up to π − 1e-6 in double and float). At θ = π exactly Log is not unique (±π·n) and
     the residual is NaN; J_r⁻¹(e) itself stays finite up to |ω| = 2π. Rotations must be
     proper (RᵀR = I, det R = 1).
+
+    Non-finite inputs: a NaN in an input entry makes NaN every output entry that depends
+    on it; ±Inf gives unspecified, possibly non-finite values. No input raises, traps or
+    is undefined behaviour. A rotation input slightly off orthonormal (an estimator's
+    drift) is not renormalised and gives finite values. NumPy's floating-point warnings
+    follow np.errstate (under its defaults nothing raises).
     """
     R_i = _input(R_i, (3, 3), "R_i", "relative_pose_error_se3_right")
     t_i = _input(t_i, (3,), "t_i", "relative_pose_error_se3_right")
@@ -727,6 +739,12 @@ def relative_pose_error_g2o(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=True, wi
     up to π − 1e-6 in double and float). At θ = π exactly Log is not unique (±π·n) and
     the residual is NaN; J_r⁻¹(e) itself stays finite up to |ω| = 2π. Rotations must be
     proper (RᵀR = I, det R = 1).
+
+    Non-finite inputs: a NaN in an input entry makes NaN every output entry that depends
+    on it; ±Inf gives unspecified, possibly non-finite values. No input raises, traps or
+    is undefined behaviour. A rotation input slightly off orthonormal (an estimator's
+    drift) is not renormalised and gives finite values. NumPy's floating-point warnings
+    follow np.errstate (under its defaults nothing raises).
     """
     R_i = _input(R_i, (3, 3), "R_i", "relative_pose_error_g2o")
     t_i = _input(t_i, (3,), "t_i", "relative_pose_error_g2o")
@@ -1064,6 +1082,12 @@ def relative_pose_error_se3_left_approximate1(R_i, t_i, R_j, t_j, R_ij, t_ij, *,
     up to π − 1e-6 in double and float). At θ = π exactly Log is not unique (±π·n) and
     the residual is NaN; J_r⁻¹(e) itself stays finite up to |ω| = 2π. Rotations must be
     proper (RᵀR = I, det R = 1).
+
+    Non-finite inputs: a NaN in an input entry makes NaN every output entry that depends
+    on it; ±Inf gives unspecified, possibly non-finite values. No input raises, traps or
+    is undefined behaviour. A rotation input slightly off orthonormal (an estimator's
+    drift) is not renormalised and gives finite values. NumPy's floating-point warnings
+    follow np.errstate (under its defaults nothing raises).
     """
     R_i = _input(R_i, (3, 3), "R_i", "relative_pose_error_se3_left_approximate1")
     t_i = _input(t_i, (3,), "t_i", "relative_pose_error_se3_left_approximate1")
@@ -1360,6 +1384,12 @@ def relative_pose_error_se3_left_approximate0(R_i, t_i, R_j, t_j, R_ij, t_ij, *,
     up to π − 1e-6 in double and float). At θ = π exactly Log is not unique (±π·n) and
     the residual is NaN; J_r⁻¹(e) itself stays finite up to |ω| = 2π. Rotations must be
     proper (RᵀR = I, det R = 1).
+
+    Non-finite inputs: a NaN in an input entry makes NaN every output entry that depends
+    on it; ±Inf gives unspecified, possibly non-finite values. No input raises, traps or
+    is undefined behaviour. A rotation input slightly off orthonormal (an estimator's
+    drift) is not renormalised and gives finite values. NumPy's floating-point warnings
+    follow np.errstate (under its defaults nothing raises).
     """
     R_i = _input(R_i, (3, 3), "R_i", "relative_pose_error_se3_left_approximate0")
     t_i = _input(t_i, (3,), "t_i", "relative_pose_error_se3_left_approximate0")
@@ -1609,6 +1639,12 @@ def se3_log(R, t, *, with_J_right=True, with_J_left=True):
     up to π − 1e-6 in double and float). At θ = π exactly Log is not unique (±π·n) and
     the residual is NaN; J_r⁻¹(e) itself stays finite up to |ω| = 2π. Rotations must be
     proper (RᵀR = I, det R = 1).
+
+    Non-finite inputs: a NaN in an input entry makes NaN every output entry that depends
+    on it; ±Inf gives unspecified, possibly non-finite values. No input raises, traps or
+    is undefined behaviour. A rotation input slightly off orthonormal (an estimator's
+    drift) is not renormalised and gives finite values. NumPy's floating-point warnings
+    follow np.errstate (under its defaults nothing raises).
     """
     R = _input(R, (3, 3), "R", "se3_log")
     t = _input(t, (3,), "t", "se3_log")
@@ -1882,6 +1918,11 @@ def se3_exp(xi, *, with_t=True):
     Preconditions: Any finite ξ. Finite and accurate for every |ω|: near ω = 0
     (including exactly 0) the coefficients sin θ/θ, (1 − cos θ)/θ², (θ − sin θ)/θ³
     switch to Taylor series. NaN or Inf in ξ propagates to the outputs.
+
+    Non-finite inputs: a NaN in an input entry makes NaN every output entry that depends
+    on it; ±Inf gives unspecified, possibly non-finite values. No input raises, traps or
+    is undefined behaviour. NumPy's floating-point warnings follow np.errstate (under
+    its defaults nothing raises).
     """
     xi = _input(xi, (6,), "xi", "se3_exp")
     batch = np.broadcast_shapes(xi.shape[:xi.ndim - 1])
@@ -1965,6 +2006,11 @@ def se3_exp_jacobians(xi, *, with_J_l=True):
     Preconditions: Any finite ξ. Finite and accurate for every |ω|: near ω = 0
     (including exactly 0) the coefficients sin θ/θ, (1 − cos θ)/θ², (θ − sin θ)/θ³
     switch to Taylor series. NaN or Inf in ξ propagates to the outputs.
+
+    Non-finite inputs: a NaN in an input entry makes NaN every output entry that depends
+    on it; ±Inf gives unspecified, possibly non-finite values. No input raises, traps or
+    is undefined behaviour. NumPy's floating-point warnings follow np.errstate (under
+    its defaults nothing raises).
     """
     xi = _input(xi, (6,), "xi", "se3_exp_jacobians")
     batch = np.broadcast_shapes(xi.shape[:xi.ndim - 1])

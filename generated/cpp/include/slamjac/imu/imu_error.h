@@ -44,6 +44,9 @@
 //                nothing is normalised). e_θ = 2·vec(·) takes the sign of the error
 //                quaternion: keep w > 0 for it (consistent quaternion signs). Every
 //                input gives a finite result.
+// Non-finite inputs: a NaN in an input entry makes NaN every output entry that depends
+//                    on it; ±Inf gives unspecified, possibly non-finite values. No
+//                    input raises, traps or is undefined behaviour.
 #pragma once
 
 #include <cmath>

@@ -31,6 +31,9 @@
 // Preconditions: gamma has unit norm: R(γ) is the unit-quaternion form and F's δθ rows
 //                use γ⁻¹ = γ*; nothing is normalised (γ' = γ ⊗ Exp(ω̄δt) keeps the norm
 //                up to rounding, ~1e-16 per step). Every input gives a finite result.
+// Non-finite inputs: a NaN in an input entry makes NaN every output entry that depends
+//                    on it; ±Inf gives unspecified, possibly non-finite values. No
+//                    input raises, traps or is undefined behaviour.
 #pragma once
 
 #include <cmath>

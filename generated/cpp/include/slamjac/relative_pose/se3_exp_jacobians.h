@@ -14,6 +14,9 @@
 // Preconditions: Any finite ξ. Finite and accurate for every |ω|: near ω = 0 (including
 //                exactly 0) the coefficients sin θ/θ, (1 − cos θ)/θ², (θ − sin θ)/θ³
 //                switch to Taylor series. NaN or Inf in ξ propagates to the outputs.
+// Non-finite inputs: a NaN in an input entry makes NaN every output entry that depends
+//                    on it; ±Inf gives unspecified, possibly non-finite values. No
+//                    input raises, traps or is undefined behaviour.
 #pragma once
 
 #include <cmath>
