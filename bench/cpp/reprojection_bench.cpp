@@ -1,10 +1,6 @@
-// Instruction-count benchmark of the generated reprojection kernels against hand-written
-// g2o-style twins (bench/cpp/hand_reprojection.h). Built and run by bench/run.py; see
-// bench/README.md for the method.
-//
-//   reprojection_bench list                 the cases
-//   reprojection_bench check                hand twins vs generated kernels (exit 1 if they differ)
-//   reprojection_bench run <case> <calls>   build inputs, check, call the kernel <calls> times
+// Benchmark of the generated reprojection kernels against hand-written g2o-style twins
+// (bench/cpp/hand_reprojection.h) and Ceres autodiff of the same residual. Built and run by
+// bench/run.py; see bench/README.md for the method (`list`, `check`, `run`, `time`).
 //
 // Every case evaluates the residual and both Jacobians (J_pose 2×6, J_point 2×3).
 #include <random>
@@ -14,6 +10,7 @@
 #include <Eigen/Geometry>
 
 #include "bench_harness.h"
+#include "autodiff_support.h"
 #include "hand_reprojection.h"
 #include "slamjac/reprojection/reprojection_error_rotvec.h"
 #include "slamjac/reprojection/reprojection_error_se3_left.h"
@@ -47,9 +44,7 @@ static std::vector<BenchOutput> g_out;
 // translation, intrinsics that differ per input, and ±1.5 px of measurement noise.
 static void make_inputs() {
   std::mt19937_64 rng(20240601);
-  auto uni = [&](double lo, double hi) {
-    return lo + (hi - lo) * (double(rng() >> 11) * (1.0 / 9007199254740992.0));
-  };
+  auto uni = [&](double lo, double hi) { return bench::uniform(rng, lo, hi); };
   g_in.clear();
   g_in.reserve(kInputs);
   for (long i = 0; i < kInputs; ++i) {
@@ -76,8 +71,6 @@ static void make_inputs() {
     g_in.push_back(in);
   }
 }
-
-#define BENCH_FORCE_INLINE static inline __attribute__((always_inline))
 
 struct GenSe3Left {
   BENCH_FORCE_INLINE void call(const BenchInput& in, BenchOutput& o) {
@@ -110,6 +103,42 @@ struct GenRotvec {
   }
 };
 
+#if BENCH_CERES
+// Ceres autodiff of e = p − π(R·X + t): the pose parameter block is δ = 0 with the kernel's
+// retraction applied inside (PLUS), the point block is X itself.
+template <typename Plus>
+struct ReprojectionCost {
+  const BenchInput* in = nullptr;
+  template <typename T>
+  bool operator()(const T* d, const T* X, T* r) const {
+    const bench_ad::Vec3<T> Xc =
+        Plus::point(in->R, in->t, d, bench_ad::Vec3<T>(Eigen::Map<const bench_ad::Vec3<T>>(X)));
+    r[0] = T(in->p(0)) - (T(in->K(0)) * Xc(0) / Xc(2) + T(in->K(2)));
+    r[1] = T(in->p(1)) - (T(in->K(1)) * Xc(1) / Xc(2) + T(in->K(3)));
+    return true;
+  }
+};
+
+template <typename Cost>
+struct AdReprojection {
+  BENCH_FORCE_INLINE void call(const BenchInput& in, BenchOutput& o) {
+    static Cost* functor = new Cost;
+    static const ceres::AutoDiffCostFunction<Cost, 2, 6, 3> cost(functor);
+    static const double zero[6] = {0, 0, 0, 0, 0, 0};
+    functor->in = &in;
+    const double* params[2] = {zero, in.X.data()};
+    double r[2], J0[12], J1[6];
+    double* jac[2] = {J0, J1};
+    cost.Evaluate(params, r, jac);
+    o.e = Eigen::Map<const Eigen::Vector2d>(r);
+    bench_ad::copy_jacobian<2, 6>(J0, &o.J_pose);
+    bench_ad::copy_jacobian<2, 3>(J1, &o.J_point);
+  }
+};
+using AdSe3Left = AdReprojection<ReprojectionCost<bench_ad::Se3LeftPlus>>;
+using AdSo3xR3Left = AdReprojection<ReprojectionCost<bench_ad::So3xR3LeftPlus>>;
+#endif
+
 // The loop alone (index cycling, address arithmetic, the call in noinline builds): its
 // per-call count is the harness overhead inside every other case's "loop" number.
 struct Empty {
@@ -124,36 +153,26 @@ SLAMJAC_BENCH_CASE(gen_so3xr3_left, GenSo3xR3Left, "ReprojectionErrorSo3xR3Left"
 SLAMJAC_BENCH_CASE(hand_so3xr3_left, HandSo3xR3Left, "ReprojectionErrorSo3xR3Left", "hand",
                    "gen_so3xr3_left")
 SLAMJAC_BENCH_CASE(gen_rotvec, GenRotvec, "ReprojectionErrorRotvec", "generated", "")
+#if BENCH_CERES
+SLAMJAC_BENCH_CASE(ad_se3_left, AdSe3Left, "ReprojectionErrorSe3Left", "autodiff", "gen_se3_left")
+SLAMJAC_BENCH_CASE(ad_so3xr3_left, AdSo3xR3Left, "ReprojectionErrorSo3xR3Left", "autodiff",
+                   "gen_so3xr3_left")
+#endif
 
-template <typename A, typename B>
-static bool compare_pair(const char* what, double* worst) {
-  bool ok = true;
-  for (long i = 0; i < kInputs; ++i) {
-    BenchOutput a, b;
-    A::call(g_in[i], a);
-    B::call(g_in[i], b);
-    ok &= bench::close_block(a.e, b.e, what, i, worst,
-                             double(g_in[i].p.cwiseAbs().maxCoeff()));
-    ok &= bench::close_block(a.J_pose, b.J_pose, what, i, worst);
-    ok &= bench::close_block(a.J_point, b.J_point, what, i, worst);
-  }
+static bool compare_outputs(const BenchInput& in, const BenchOutput& a, const BenchOutput& b,
+                            const char* what, long i, double* worst) {
+  bool ok = bench::close_block(a.e, b.e, what, i, worst, double(in.p.cwiseAbs().maxCoeff()));
+  ok &= bench::close_block(a.J_pose, b.J_pose, what, i, worst);
+  ok &= bench::close_block(a.J_point, b.J_point, what, i, worst);
   return ok;
 }
 
-// Also guards the inputs: every generated result must be finite.
-static bool run_checks(double* worst) {
+// The rotvec kernel has no twin: its residual must equal the SO(3)×R³ kernel's (R = Exp(w)).
+static bool extra_checks(double* worst) {
   bool ok = true;
-  ok &= compare_pair<HandSe3Left, GenSe3Left>("hand_se3_left vs gen_se3_left", worst);
-  ok &= compare_pair<HandSo3xR3Left, GenSo3xR3Left>("hand_so3xr3_left vs gen_so3xr3_left", worst);
   for (long i = 0; i < kInputs; ++i) {
-    BenchOutput o;
+    BenchOutput o, r;
     GenRotvec::call(g_in[i], o);
-    if (!std::isfinite(o.sum())) {
-      std::fprintf(stderr, "gen_rotvec: non-finite output at input %ld\n", i);
-      ok = false;
-    }
-    // The rotvec kernel's residual must equal the others' (same R = Exp(w)).
-    BenchOutput r;
     GenSo3xR3Left::call(g_in[i], r);
     ok &= bench::close_block(o.e, r.e, "gen_rotvec residual vs gen_so3xr3_left", i, worst,
                              double(g_in[i].p.cwiseAbs().maxCoeff()));
