@@ -104,6 +104,19 @@ void se3_right_plus(const Mat3<S>& R, const Vec3<S>& t, const T* d, Mat3<T>* R_o
   *t_out = t.template cast<T>() + Rt * so3_left_jacobian_times(Vec3<T>(d[0], d[1], d[2]), Vec3<T>(d[3], d[4], d[5]));
 }
 
+struct Se3LeftPose {
+  template <typename T, typename S>
+  static void apply(const Mat3<S>& R, const Vec3<S>& t, const T* d, Mat3<T>* Ro, Vec3<T>* to) {
+    se3_left_plus(R, t, d, Ro, to);
+  }
+};
+struct Se3RightPose {
+  template <typename T, typename S>
+  static void apply(const Mat3<S>& R, const Vec3<S>& t, const T* d, Mat3<T>* Ro, Vec3<T>* to) {
+    se3_right_plus(R, t, d, Ro, to);
+  }
+};
+
 // x with its derivative part dropped (a value the model treats as a constant).
 template <typename T>
 T constant(const T& x) { return x; }
