@@ -2,22 +2,26 @@
 """slamjac benchmarks: one command, `python3 bench/run.py`, writes bench/RESULTS.md.
 
 What it does (bench/README.md explains the method and how to read the tables):
-  1. op counts of every generated kernel, from generated/kernels.json and the header comments;
-  2. builds each bench program in bench/cpp/ with g++ -O3 -march=x86-64 against
-     generated/cpp/include, for double and float, kernel inlined and not inlined;
-  3. runs each program's own check (hand-written twins against the generated kernels) and
-     refuses to measure a program whose check fails;
-  4. counts instructions per call with callgrind (toggle-collect on the measured loop and,
-     not inlined, on the kernel function; cross-checked by subtracting a 0-call run);
-  5. times `python3 -m derive generate --out <fresh dir>` (wall time, per-family lines from
+  1. op counts of every generated kernel (generated/kernels.json, the header comments) and of
+     SymForce 0.12 generating the same outputs (bench/symforce_ref.py, in bench/.venv);
+  2. builds every bench program bench/cpp/<family>_bench.cpp (discovered: adding a family is
+     that one file) with g++ -O3 -march=x86-64 against generated/cpp/include, for double and
+     float, kernel inlined and not inlined; Ceres autodiff cases in the double builds;
+  3. runs each program's own check (every hand-written and autodiff twin against its generated
+     kernel, entry by entry, on every input) and refuses to measure a program whose check fails;
+  4. counts instructions per call with callgrind (toggle-collect on the measured loop and, not
+     inlined, on the kernel function; cross-checked by subtracting a 0-call run) and times
+     ns/call with Google Benchmark;
+  5. Python: batched NumPy kernels at N = 1, 10³, 10⁵ against a per-point loop and SymForce's
+     generated Python (bench/python_bench.py, bench/symforce_ref.py);
+  6. times `python3 -m derive generate --out <fresh dir>` (wall time, per-family lines from
      stderr, peak RSS from /usr/bin/time -v);
-  6. writes bench/RESULTS.md and bench/out/results.json.
+  7. writes bench/RESULTS.md, bench/instructions.png and bench/out/results.json.
 
 Intermediate files go to bench/out/ (gitignored). Exit status: 0 when everything ran, 1 when
-a build, a check, a measurement or the generation failed (RESULTS.md says which).
-
-To add a family: write bench/cpp/<family>_bench.cpp on bench/cpp/bench_harness.h (its cases
-register themselves; `list` prints them) and add it to PROGRAMS; add targets to TARGETS.
+a build, a check, a measurement or the generation failed (RESULTS.md says which). A part
+whose tools are missing (Ceres, Google Benchmark, the SymForce venv) is skipped and said so.
+Install everything with `bash scripts/install_bench.sh`.
 """
 
 from __future__ import annotations
@@ -48,29 +52,41 @@ CXX = os.environ.get("CXX", "g++")
 CXXFLAGS = ["-std=c++17", "-O3", "-march=x86-64", "-DNDEBUG"]
 SCALARS = ["double", "float"]
 MODES = {"inline": 0, "noinline": 1}
+VENV_PY = BENCH / ".venv" / "bin" / "python"
+HAVE_CERES = Path("/usr/include/ceres/autodiff_cost_function.h").exists()
+HAVE_GBENCH = Path("/usr/include/benchmark/benchmark.h").exists()
+CHART = BENCH / "instructions.png"
 
 
 @dataclass(frozen=True)
 class Program:
     name: str                 # family
     source: str               # relative to the repository root
-    headers: tuple[str, ...] = ()   # generated headers it measures
+    headers: tuple[str, ...] = ()   # generated headers it includes (and measures)
 
 
-PROGRAMS = [
-    Program("reprojection", "bench/cpp/reprojection_bench.cpp",
-            ("slamjac/reprojection/reprojection_error_se3_left.h",
-             "slamjac/reprojection/reprojection_error_so3xr3_left.h",
-             "slamjac/reprojection/reprojection_error_rotvec.h")),
-]
+def discover_programs() -> tuple[list[Program], list[str]]:
+    """Every bench/cpp/<family>_bench.cpp; one whose generated headers are missing (a family
+    that is not on this branch yet) is skipped with a note."""
+    programs, skipped = [], []
+    for src in sorted((BENCH / "cpp").glob("*_bench.cpp")):
+        headers = tuple(re.findall(r'^#include "(slamjac/[^"]+)"', src.read_text(), re.M))
+        missing = [h for h in headers if not (INCLUDE / h).exists()]
+        if missing:
+            skipped.append(f"{rel(src)}: not built, generated header(s) missing: {', '.join(missing)}")
+            continue
+        programs.append(Program(src.stem.removesuffix("_bench"), rel(src), headers))
+    return programs, skipped
 
-# Targets of the foundation issue, per generated kernel. "ir" applies to every case that
-# measures that kernel (generated and hand), residual + all Jacobians.
-TARGETS = {
-    "ReprojectionErrorSe3Left": {"ops": 125, "ops_ref": ("SymForce 0.12", 156), "ir": 150},
-    "ReprojectionErrorSo3xR3Left": {"ops": 125, "ops_ref": ("SymForce 0.12", 156), "ir": 150},
-}
-GEN_TIME_TARGET_S = 10.0
+
+# Targets of issue 7: generated ≤ 1.0× its hand twin's instructions/call, ≤ 1/3 of Ceres
+# autodiff's; op count ≤ 0.8× SymForce's; Python batched at 10⁵ ≤ 2% of SymForce's
+# per-point time; generation ≤ 45 s.
+HAND_RATIO = 1.0
+AUTODIFF_RATIO = 1 / 3
+SYMFORCE_OPS_RATIO = 0.8
+PYTHON_RATIO = 0.02
+GEN_TIME_TARGET_S = 45.0
 
 
 # --------------------------------------------------------------------------- helpers
@@ -117,7 +133,22 @@ def machine_info() -> dict:
     head = run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"]).stdout.strip()
     dirty = run(["git", "-C", str(ROOT), "status", "--porcelain", "--",
                  "generated", "derive", "templates"]).stdout.strip()
+    ceres = "not installed"
+    try:
+        v = Path("/usr/include/ceres/version.h").read_text()
+        ceres = ".".join(re.search(rf"#define CERES_VERSION_{k} (\d+)", v).group(1)
+                         for k in ("MAJOR", "MINOR", "REVISION"))
+    except (OSError, AttributeError):
+        pass
+    gbench = run(["dpkg-query", "-W", "-f=${Version}", "libbenchmark-dev"]).stdout.strip() \
+        if HAVE_GBENCH else "not installed"
+    venv = "not installed (bash scripts/install_bench.sh)"
+    if VENV_PY.exists():
+        venv = run([str(VENV_PY), "-c", "import symforce, sympy, numpy, matplotlib; print("
+                    "f'SymForce {symforce.__version__}, its SymPy {sympy.__version__}, NumPy "
+                    "{numpy.__version__}, matplotlib {matplotlib.__version__}')"]).stdout.strip() or venv
     return {
+        "ceres": ceres, "gbench": gbench or "unknown", "venv": venv,
         "date": dt.datetime.now().astimezone().strftime("%Y-%m-%d %H:%M %Z"),
         "nproc": os.cpu_count(),
         "cpu": cpu,
@@ -150,9 +181,8 @@ def op_counts() -> tuple[list[dict], list[str]]:
             comment = int(m.group(1)) if m else None
         except OSError:
             problems.append(f"{k['name']}: header {rel(header)} missing")
-        t = TARGETS.get(k["name"], {})
         row = {"name": k["name"], "family": k.get("family"), "op_count": k.get("op_count"),
-               "header_op_count": comment, "target": t.get("ops"), "ref": t.get("ops_ref")}
+               "header_op_count": comment}
         if comment is not None and comment != k.get("op_count"):
             problems.append(f"{k['name']}: kernels.json says {k.get('op_count')} ops, "
                             f"the header comment {comment} (generated/ is stale?)")
@@ -169,9 +199,12 @@ def binary(prog: Program, scalar: str, mode: str) -> Path:
 def build(prog: Program, scalar: str, mode: str) -> dict:
     exe = binary(prog, scalar, mode)
     exe.parent.mkdir(parents=True, exist_ok=True)
+    ceres = HAVE_CERES and scalar == "double"
     cmd = [CXX, *CXXFLAGS, f"-DBENCH_SCALAR={scalar}", f"-DBENCH_NOINLINE={MODES[mode]}",
+           f"-DBENCH_CERES={int(ceres)}", f"-DBENCH_GBENCH={int(HAVE_GBENCH)}",
            f"-I{INCLUDE}", f"-I{EIGEN}", f"-I{BENCH / 'cpp'}", str(ROOT / prog.source),
            "-o", str(exe)]
+    cmd += (["-lceres", "-lglog"] if ceres else []) + (["-lbenchmark", "-lpthread"] if HAVE_GBENCH else [])
     r = run(cmd)
     return {"ok": r.returncode == 0, "cmd": " ".join(cmd), "log": (r.stdout + r.stderr)[-4000:]}
 
@@ -233,6 +266,37 @@ def disassembly_stats(exe: Path, symbols: list[str]) -> dict:
             s["sqrt"] += mnem.startswith("sqrt")
             s["call"] += mnem.startswith("call")
     return stats
+
+
+# --------------------------------------------------------------------------- timing
+
+def time_program(exe: Path, inputs: int, min_time: float, repeats: int) -> tuple[dict, str | None]:
+    """ns/call of every case: Google Benchmark runs the measured loop over all inputs per
+    iteration; the median of `repeats` repetitions, divided by the number of inputs."""
+    r = run([str(exe), "time", "--benchmark_format=json", f"--benchmark_min_time={min_time}",
+             f"--benchmark_repetitions={repeats}", "--benchmark_report_aggregates_only=true"])
+    if r.returncode != 0:
+        return {}, f"{exe.name} time failed ({r.returncode}): {r.stderr.strip()[-500:]}"
+    try:
+        data = json.loads(r.stdout)
+    except ValueError as exc:
+        return {}, f"{exe.name} time: unreadable output ({exc})"
+    out = {}
+    for b in data.get("benchmarks", []):
+        if b.get("aggregate_name") == "median":
+            scale = {"ns": 1.0, "us": 1e3, "ms": 1e6, "s": 1e9}[b.get("time_unit", "ns")]
+            out[b["run_name"]] = b["real_time"] * scale / inputs
+    return out, None
+
+
+# --------------------------------------------------------------------------- Python and SymForce
+
+def run_json_script(python: Path | str, script: Path, out: Path, args=()) -> tuple[dict | None, str | None]:
+    cmd = [str(python), str(script), "--out", str(out), *args]
+    r = run(cmd, cwd=ROOT)
+    if r.returncode != 0:
+        return None, f"{rel(script)} failed ({r.returncode}): {(r.stderr or r.stdout).strip()[-1500:]}"
+    return json.loads(out.read_text()), None
 
 
 # --------------------------------------------------------------------------- generation
@@ -352,146 +416,233 @@ def generation_table(runs: list[dict], have_time: bool, target: bool) -> list[st
     return L
 
 
+def fmt(v, digits=0) -> str:
+    if v is None:
+        return "—"
+    return f"{v:.{digits}f}"
+
+
+def ratio_cell(a, b, target=None) -> str:
+    if not a or not b:
+        return "—"
+    r = a / b
+    return f"{r:.2f}" + ("" if target is None else (" ✓" if r <= target + 1e-12 else " ✗"))
+
+
+def comparisons(results: dict) -> list[dict]:
+    """One row per (generated case, scalar): its hand and autodiff twins' numbers."""
+    rows = []
+    cases = results["cases"]
+    for g in cases:
+        if g["kind"] != "generated":
+            continue
+        twins = {k: next((c for c in cases if c["kind"] == k and c["twin"] == g["case"]
+                          and c["scalar"] == g["scalar"] and c["program"] == g["program"]), None)
+                 for k in ("hand", "autodiff")}
+        rows.append({"gen": g, **twins})
+    return rows
+
+
+def ir_of(c, key=("noinline", "kernel")):
+    return None if c is None else c.get(key[0], {}).get(key[1])
+
+
 def render(results: dict) -> str:
     m = results["machine"]
     L = []
-    L.append("# slamjac benchmark results")
-    L.append("")
-    L.append("Written by `python3 bench/run.py` — do not edit; see bench/README.md for the method.")
-    L.append("")
-    L.append("## Machine")
-    L.append("")
-    L.append("| | |")
-    L.append("| --- | --- |")
+    A = L.append
+    A("# slamjac benchmark results")
+    A("")
+    A("Written by `python3 bench/run.py` — do not edit; see bench/README.md for the method.")
+    A("")
+    A("## Machine")
+    A("")
+    A("| | |")
+    A("| --- | --- |")
     for key, label in [("date", "date"), ("cpu", "CPU"), ("nproc", "nproc"), ("os", "OS"),
                        ("compiler", "compiler"), ("flags", "flags"), ("valgrind", "valgrind"),
-                       ("eigen", "Eigen"), ("python", "Python"), ("sympy", "SymPy"),
-                       ("numpy", "NumPy"), ("git", "git HEAD")]:
-        L.append(f"| {label} | {m[key]} |")
-    L.append(f"| calls per measurement | {results['calls']} (over {results['inputs']} inputs) |")
-    L.append("")
+                       ("eigen", "Eigen"), ("ceres", "Ceres"), ("gbench", "Google Benchmark"),
+                       ("python", "Python"), ("sympy", "SymPy"), ("numpy", "NumPy"),
+                       ("venv", "bench venv"), ("git", "git HEAD")]:
+        A(f"| {label} | {m.get(key, '—')} |")
+    A(f"| calls per callgrind measurement | {results['calls']} (cycling over {results['inputs']} inputs) |")
+    A("")
 
-    L.append("## Summary against the targets")
-    L.append("")
-    L.append("| target | kernel | measured | verdict |")
-    L.append("| --- | --- | --- | --- |")
-    for r in results["ops"]:
-        if r["target"] is not None and r["op_count"] is not None:
-            L.append(f"| op count ≤ {r['target']} | {r['name']} | {r['op_count']} | "
-                     f"{'met' if r['op_count'] <= r['target'] else 'MISSED by ' + str(r['op_count'] - r['target'])} |")
-    for c in results["cases"]:
-        t = TARGETS.get(c["kernel"], {}).get("ir")
-        if t is None or c["kind"] != "generated":
-            continue
-        vals = {"inline net": c.get("inline", {}).get("net"),
-                "noinline kernel": c.get("noinline", {}).get("kernel")}
-        shown = ", ".join(f"{k} {v:.0f}" for k, v in vals.items() if v is not None)
-        worst = max((v for v in vals.values() if v is not None), default=None)
-        verdict = "not measured" if worst is None else (
-            "met" if worst <= t else f"MISSED by {worst - t:.0f}")
-        L.append(f"| instructions/call ≤ {t} ({c['scalar']}) | {c['kernel']} | {shown} | {verdict} |")
+    rows = comparisons(results)
+    A("## Summary against the targets")
+    A("")
+    A("Instructions/call are callgrind's `Ir` of the not-inlined kernel function (*noinline: kernel*) "
+      "and of the inlined kernel (*inline: net*); the verdict takes the worse of the two.")
+    A("")
+    A("| target | kernel | scalar | measured | verdict |")
+    A("| --- | --- | --- | --- | --- |")
+    for r in rows:
+        g = r["gen"]
+        for kind, target, label in (("hand", HAND_RATIO, "≤ 1.0× hand-written"),
+                                    ("autodiff", AUTODIFF_RATIO, "≤ ⅓ Ceres autodiff")):
+            t = r[kind]
+            if t is None:
+                continue
+            ratios = []
+            for key in (("noinline", "kernel"), ("inline", "net")):
+                a, b = ir_of(g, key), ir_of(t, key)
+                if a and b:
+                    ratios.append((key, a, b, a / b))
+            if not ratios:
+                A(f"| instructions/call {label} | {g['kernel']} | {g['scalar']} | not measured | — |")
+                continue
+            worst = max(x[3] for x in ratios)
+            shown = "; ".join(f"{k[0]} {a:.0f} / {b:.0f} = {q:.2f}" for k, a, b, q in ratios)
+            verdict = "met" if worst <= target + 1e-12 else f"MISSED ({worst:.2f}×)"
+            A(f"| instructions/call {label} | {g['kernel']} | {g['scalar']} | {shown} | {verdict} |")
+    sf = results.get("symforce") or {}
+    for row in results["ops"]:
+        ref = sf.get("kernels", {}).get(row["name"])
+        if ref and ref.get("ops"):
+            q = row["op_count"] / ref["ops"]
+            verdict = "met" if q <= SYMFORCE_OPS_RATIO else f"MISSED ({q:.2f}×)"
+            A(f"| op count ≤ 0.8× SymForce | {row['name']} | — | {row['op_count']} / {ref['ops']} = {q:.2f} | {verdict} |")
+    py = results.get("python") or {}
+    for name, ref in sf.get("kernels", {}).items():
+        ours = py.get("kernels", {}).get(name, {}).get("batched", {}).get("100000")
+        theirs = ref.get("python_ns")
+        if ours and theirs:
+            q = ours / theirs
+            verdict = "met" if q <= PYTHON_RATIO else f"MISSED ({100 * q:.1f} %)"
+            A(f"| Python batched N = 10⁵ ≤ 2% of SymForce per point | {name} | float64 | "
+              f"{ours:.0f} ns / {theirs:.0f} ns = {100 * q:.2f} % | {verdict} |")
     runs = results["generation"]
     if runs:
         med = statistics.median(r["wall_s"] for r in runs)
         ok = all(r["exit"] == 0 for r in runs)
         verdict = "FAILED to run" if not ok else (
             "met" if med <= GEN_TIME_TARGET_S else f"MISSED by {med - GEN_TIME_TARGET_S:.1f} s")
-        L.append(f"| generation ≤ {GEN_TIME_TARGET_S:g} s (median wall) | all | {med:.2f} s | {verdict} |")
-    L.append("")
+        A(f"| generation ≤ {GEN_TIME_TARGET_S:g} s (median wall) | all | — | {med:.2f} s | {verdict} |")
+    A("")
 
     if results["problems"]:
-        L.append("## Problems")
-        L.append("")
+        A("## Problems")
+        A("")
         for p in results["problems"]:
-            L.append(f"- {p}")
-        L.append("")
+            A(f"- {p}")
+        A("")
+    if results.get("notes"):
+        A("## Notes")
+        A("")
+        for p in results["notes"]:
+            A(f"- {p}")
+        A("")
 
-    L.append("## Op counts (after CSE)")
-    L.append("")
-    L.append("From `generated/kernels.json` (`op_count`) and the header comment; residual and "
-             "every Jacobian together.")
-    L.append("")
-    L.append("| kernel | family | op count | header comment | target | reference |")
-    L.append("| --- | --- | ---: | ---: | ---: | --- |")
-    for r in results["ops"]:
-        ref = f"{r['ref'][0]}: {r['ref'][1]}" if r["ref"] else ""
-        tgt = f"≤ {r['target']}" if r["target"] else ""
-        L.append(f"| {r['name']} | {r['family']} | {mark(r['op_count'], r['target'])} | "
-                 f"{r['header_op_count'] if r['header_op_count'] is not None else '—'} | {tgt} | {ref} |")
-    L.append("")
+    A("## Generated vs hand-written vs Ceres autodiff")
+    A("")
+    A("Instructions per call (*noinline: kernel*, callgrind) and ns per call (Google Benchmark, "
+      "median of the repetitions, *noinline* build: loop and call included). Every twin was checked "
+      "against the generated kernel on all inputs before it was measured. Ceres is double only.")
+    A("")
+    A("| kernel | scalar | Ir generated | Ir hand | gen / hand | Ir autodiff | gen / autodiff | "
+      "ns generated | ns hand | ns autodiff |")
+    A("| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
+    for r in rows:
+        g, h, a = r["gen"], r["hand"], r["autodiff"]
+        ns = lambda c: None if c is None else c.get("time_ns", {}).get("noinline")
+        A(f"| {g['kernel']} | {g['scalar']} | {fmt(ir_of(g))} | {fmt(ir_of(h))} | "
+          f"{ratio_cell(ir_of(g), ir_of(h), HAND_RATIO) if h else '—'} | {fmt(ir_of(a))} | "
+          f"{ratio_cell(ir_of(g), ir_of(a), AUTODIFF_RATIO) if a else '—'} | "
+          f"{fmt(ns(g), 1)} | {fmt(ns(h), 1)} | {fmt(ns(a), 1)} |")
+    A("")
+    if CHART.exists():
+        A(f"![instructions per call]({CHART.name})")
+        A("")
 
-    L.append("## Instructions per call (callgrind `Ir`, residual + all Jacobians)")
-    L.append("")
-    L.append("*loop*: instructions of the measured loop function per call (the kernel plus "
-             "the loop's own overhead, which the *baseline* case `empty` measures alone). "
-             "*inline: net*: *loop* minus `empty`'s *loop*, the inlined kernel's share. "
-             "*kernel*: the `noinline` kernel function alone (its body and `ret`). *0-call diff*: "
-             "(whole program with N calls − whole program with 0 calls) / N, a cross-check "
-             "of *loop*. Static columns are from `objdump` of the noinline kernel function.")
-    L.append("")
+    A("## Op counts (after CSE)")
+    A("")
+    A("Ours: `generated/kernels.json` `op_count` (= the header's `Op count:` comment), residual and every "
+      "Jacobian together. SymForce: SymForce 0.12 generating the same outputs from the same inputs "
+      "(bench/symforce_ref.py), its CSE output counted by *our* counter (`derive/codegen/opcount.py` "
+      "`count_expr`, one op per +, −, ×, ÷, negation, call; xⁿ = n − 1 products); SymForce's own "
+      "`total_ops` (SymPy's `count_ops`) for reference.")
+    A("")
+    A("| kernel | family | ours | header | SymForce (our counter) | ours / SymForce | SymForce's own count | what SymForce generates |")
+    A("| --- | --- | ---: | ---: | ---: | ---: | ---: | --- |")
+    for row in results["ops"]:
+        ref = sf.get("kernels", {}).get(row["name"], {})
+        A(f"| {row['name']} | {row['family']} | {row['op_count']} | "
+          f"{row['header_op_count'] if row['header_op_count'] is not None else '—'} | "
+          f"{ref.get('ops', '')} | {ratio_cell(row['op_count'], ref.get('ops'), SYMFORCE_OPS_RATIO) if ref.get('ops') else ''} | "
+          f"{ref.get('symforce_total_ops', '')} | {ref.get('what', '')} |")
+    A("")
+
+    A("## Python (ns per point, float64)")
+    A("")
+    if not py:
+        A("not measured" + (f": {results.get('python_error')}" if results.get("python_error") else ""))
+    else:
+        A("*batched N*: one call of the generated NumPy kernel on N points (leading batch dimension), "
+          "time / N. *loop*: the same kernel called once per point on single points (N = 1000 points). "
+          "*SymForce*: SymForce's generated Python function for the same outputs, one call per point "
+          "(it is scalar code). Best of several repeats (timeit).")
+        A("")
+        A("| kernel | batched N = 1 | batched N = 10³ | batched N = 10⁵ | loop | SymForce per point | N = 10⁵ / SymForce |")
+        A("| --- | ---: | ---: | ---: | ---: | ---: | ---: |")
+        for name, d in py.get("kernels", {}).items():
+            b = d.get("batched", {})
+            theirs = sf.get("kernels", {}).get(name, {}).get("python_ns")
+            q = f"{100 * b['100000'] / theirs:.2f} %" if theirs and b.get("100000") else ""
+            A(f"| {name} | {fmt(b.get('1'))} | {fmt(b.get('1000'), 1)} | {fmt(b.get('100000'), 1)} | "
+              f"{fmt(d.get('loop'))} | {fmt(theirs)} | {q} |")
+    A("")
+
+    A("## Instructions per call (callgrind `Ir`, residual + all Jacobians)")
+    A("")
+    A("*loop*: instructions of the measured loop function per call (the kernel plus the loop's own "
+      "overhead, which the *baseline* case `empty` measures alone). *inline: net*: *loop* minus "
+      "`empty`'s *loop*, the inlined kernel's share. *kernel*: the `noinline` kernel function alone "
+      "(its body and `ret`, and what it calls). *0-call diff*: (whole program with N calls − whole "
+      "program with 0 calls) / N, a cross-check of *loop*. Static columns are from `objdump` of the "
+      "noinline kernel function. *ns*: Google Benchmark, per call, inline / noinline build.")
+    A("")
     for scalar in SCALARS:
-        L.append(f"### {scalar}")
-        L.append("")
-        L.append("| case | kind | kernel | inline: loop | inline: net | noinline: loop | "
-                 "noinline: kernel | 0-call diff inline / noinline | static instrs | divs | "
-                 "calls | target |")
-        L.append("| --- | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
+        A(f"### {scalar}")
+        A("")
+        A("| program | case | kind | kernel | inline: loop | inline: net | noinline: loop | "
+          "noinline: kernel | 0-call diff inline / noinline | static instrs | divs | calls | ns inline / noinline |")
+        A("| --- | --- | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
         for c in results["cases"]:
             if c["scalar"] != scalar:
                 continue
-            t = TARGETS.get(c["kernel"], {}).get("ir")
             inl, noi = c.get("inline", {}), c.get("noinline", {})
             st = c.get("static", {})
-            net = inl.get("net")
-            L.append(
-                f"| {c['case']} | {c['kind']} | {c['kernel']} | {mark(inl.get('loop'), t)} | "
-                f"{mark(net, t)} | "
-                f"{mark(noi.get('loop'), t)} | {mark(noi.get('kernel'), t)} | "
-                f"{mark(inl.get('baseline'), None)} / {mark(noi.get('baseline'), None)} | "
-                f"{st.get('instructions', '—')} | {st.get('div', '—')} | {st.get('call', '—')} | "
-                f"{'≤ ' + str(t) if t else ''} |")
-        L.append("")
+            tn = c.get("time_ns", {})
+            A(f"| {c['program']} | {c['case']} | {c['kind']} | {c['kernel']} | {mark(inl.get('loop'), None)} | "
+              f"{mark(inl.get('net'), None)} | {mark(noi.get('loop'), None)} | {mark(noi.get('kernel'), None)} | "
+              f"{mark(inl.get('baseline'), None)} / {mark(noi.get('baseline'), None)} | "
+              f"{st.get('instructions', '—')} | {st.get('div', '—')} | {st.get('call', '—')} | "
+              f"{fmt(tn.get('inline'), 1)} / {fmt(tn.get('noinline'), 1)} |")
+        A("")
 
-    pairs = [(c, h) for c in results["cases"] for h in results["cases"]
-             if h["kind"] == "hand" and h["twin"] == c["case"] and h["scalar"] == c["scalar"]
-             and h["program"] == c["program"]]
-    if pairs:
-        L.append("## Generated vs hand-written (instructions per call; ratio generated / hand)")
-        L.append("")
-        L.append("| kernel | scalar | inline (net): generated / hand | noinline kernel: generated / hand |")
-        L.append("| --- | --- | --- | --- |")
-        for g, h in pairs:
-            cells = []
-            for mode, key in (("inline", "net"), ("noinline", "kernel")):
-                a, b = g.get(mode, {}).get(key), h.get(mode, {}).get(key)
-                cells.append(f"{a:.1f} / {b:.1f} = {a / b:.2f}" if a and b else "—")
-            L.append(f"| {g['kernel']} | {g['scalar']} | {cells[0]} | {cells[1]} |")
-        L.append("")
-
-    L.append("## Generation time (`python3 -m derive generate --out <fresh dir>`)")
-    L.append("")
+    A("## Generation time (`python3 -m derive generate --out <fresh dir>`)")
+    A("")
     if not results["generation"]:
-        L.append("not measured (--skip-gen)")
-        L.append("")
+        A("not measured (--skip-gen)")
+        A("")
     else:
         L += generation_table(results["generation"], results["have_time"], target=True)
     if results.get("generation_noaudit"):
-        L.append("### Breakdown: the same without the audit")
-        L.append("")
-        L.append("Every family's `driver.build_family`, then `driver.render_files(with_audit=False)` "
-                 "and `driver.write_tree`, in a fresh process (NO_AUDIT in bench/run.py). The "
-                 "difference from the table above is the audit's cost; when `generate` fails "
-                 "this is the only timing, a lower bound and no verdict on the target.")
-        L.append("")
+        A("### Breakdown: the same without the audit")
+        A("")
+        A("Every family's `driver.build_family`, then `driver.render_files(with_audit=False)` "
+          "and `driver.write_tree`, in a fresh process (NO_AUDIT in bench/run.py). The "
+          "difference from the table above is the audit's cost.")
+        A("")
         L += generation_table(results["generation_noaudit"], results["have_time"], target=False)
 
-    L.append("## Measured sources")
-    L.append("")
-    L.append("| file | sha256 (first 12) |")
-    L.append("| --- | --- |")
+    A("## Measured sources")
+    A("")
+    A("| file | sha256 (first 12) |")
+    A("| --- | --- |")
     for name, digest in results["digests"].items():
-        L.append(f"| {name} | {digest} |")
-    L.append("")
+        A(f"| {name} | {digest} |")
+    A("")
     return "\n".join(L)
 
 
@@ -499,10 +650,14 @@ def render(results: dict) -> str:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--calls", type=int, default=100000, help="kernel calls per measurement")
+    ap.add_argument("--calls", type=int, default=100000, help="kernel calls per callgrind measurement")
     ap.add_argument("--gen-repeats", type=int, default=3, help="generation runs to time")
     ap.add_argument("--skip-gen", action="store_true", help="do not time the generation")
-    ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="parallel builds/runs")
+    ap.add_argument("--skip-time", action="store_true", help="no Google Benchmark timings")
+    ap.add_argument("--skip-python", action="store_true", help="no Python / SymForce measurements")
+    ap.add_argument("--min-time", type=float, default=0.2, help="Google Benchmark min time per repetition (s)")
+    ap.add_argument("--only", nargs="*", help="bench programs (families) to build and measure")
+    ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="parallel builds/callgrind runs")
     ap.add_argument("--results", type=Path, default=BENCH / "RESULTS.md")
     args = ap.parse_args(argv)
 
@@ -512,9 +667,16 @@ def main(argv=None) -> int:
     machine = machine_info()
     ops, p = op_counts()
     problems += p
+    programs, notes = discover_programs()
+    if args.only:
+        programs = [q for q in programs if q.name in args.only]
+    if not HAVE_CERES:
+        notes.append("Ceres not installed: no autodiff cases (bash scripts/install_bench.sh)")
+    if not HAVE_GBENCH:
+        notes.append("Google Benchmark not installed: no ns/call (bash scripts/install_bench.sh)")
 
-    print(f"building {len(PROGRAMS) * len(SCALARS) * len(MODES)} bench binaries ...", file=sys.stderr)
-    variants = [(prog, s, mode) for prog in PROGRAMS for s in SCALARS for mode in MODES]
+    print(f"building {len(programs) * len(SCALARS) * len(MODES)} bench binaries ...", file=sys.stderr)
+    variants = [(prog, s, mode) for prog in programs for s in SCALARS for mode in MODES]
     with cf.ThreadPoolExecutor(args.jobs) as pool:
         builds = dict(zip(variants, pool.map(lambda v: build(*v), variants)))
     for v, b in builds.items():
@@ -524,17 +686,19 @@ def main(argv=None) -> int:
     cases: dict[tuple, dict] = {}
     jobs = []
     inputs = None
+    checked = {}
     for (prog, scalar, mode), b in builds.items():
         if not b["ok"]:
             continue
         exe = binary(prog, scalar, mode)
         chk = run([str(exe), "check"])
         if chk.returncode != 0:
-            problems.append(f"{exe.name} check failed (hand twin vs generated), not measured:\n\n"
-                            f"```\n{(chk.stdout + chk.stderr).strip()[-3000:]}\n```")
+            problems.append(f"{exe.name} check failed (a twin disagrees with its generated kernel), "
+                            f"not measured:\n\n```\n{(chk.stdout + chk.stderr).strip()[-3000:]}\n```")
             continue
-        if m := re.search(r"check ok: (\d+) inputs", chk.stdout):
-            inputs = int(m.group(1))
+        checked[(prog, scalar, mode)] = exe
+        if mm := re.search(r"check ok: (\d+) inputs", chk.stdout):
+            inputs = int(mm.group(1))
         for line in run([str(exe), "list"]).stdout.splitlines():
             name, kernel, kind, twin = line.split()
             key = (prog.name, scalar, name)
@@ -566,13 +730,39 @@ def main(argv=None) -> int:
         if c["kind"] != "baseline" and base is not None and "inline" in c:
             c["inline"]["net"] = c["inline"]["loop"] - base
 
-    for (prog, scalar, mode), b in builds.items():
-        if b["ok"] and mode == "noinline":
-            exe = binary(prog, scalar, mode)
+    for (prog, scalar, mode), exe in checked.items():
+        if mode == "noinline":
             names = [c["case"] for k, c in cases.items() if k[0] == prog.name and k[1] == scalar]
             stats = disassembly_stats(exe, [f"kernel_{n}" for n in names])
             for n in names:
                 cases[(prog.name, scalar, n)]["static"] = stats.get(f"kernel_{n}", {})
+
+    if HAVE_GBENCH and not args.skip_time:
+        print(f"timing {len(checked)} binaries with Google Benchmark (one at a time) ...", file=sys.stderr)
+        for (prog, scalar, mode), exe in checked.items():
+            times, err = time_program(exe, inputs or 1024, args.min_time, 5)
+            if err:
+                problems.append(err)
+            for name, ns in times.items():
+                if (prog.name, scalar, name) in cases:
+                    cases[(prog.name, scalar, name)].setdefault("time_ns", {})[mode] = ns
+
+    symforce = python = None
+    python_error = None
+    if not args.skip_python:
+        print("Python kernels (batched, per-point loop) ...", file=sys.stderr)
+        python, err = run_json_script(sys.executable, BENCH / "python_bench.py", OUT / "python.json")
+        if err:
+            problems.append(err)
+            python_error = err.splitlines()[0]
+        if VENV_PY.exists():
+            print("SymForce 0.12: op counts and generated Python (bench/.venv) ...", file=sys.stderr)
+            symforce, err = run_json_script(VENV_PY, BENCH / "symforce_ref.py", OUT / "symforce.json",
+                                            ["--work", str(OUT / "symforce")])
+            if err:
+                problems.append(err)
+        else:
+            notes.append("bench/.venv missing: no SymForce comparison (bash scripts/install_bench.sh)")
 
     generation, no_audit = [], []
     if not args.skip_gen:
@@ -591,16 +781,23 @@ def main(argv=None) -> int:
                                 + " / ".join(r["stderr_tail"]))
 
     digests = {rel(f): header_digest(f) for f in sorted((BENCH / "cpp").iterdir()) if f.is_file()}
-    for prog in PROGRAMS:
+    for f in ("python_bench.py", "symforce_ref.py"):
+        digests[f"bench/{f}"] = header_digest(BENCH / f)
+    for prog in programs:
         for h in prog.headers:
             digests[rel(INCLUDE / h)] = header_digest(INCLUDE / h)
 
     results = {"machine": machine, "calls": args.calls, "inputs": inputs, "problems": problems,
-               "ops": ops, "cases": list(cases.values()), "generation": generation,
-               "generation_noaudit": no_audit,
+               "notes": notes, "ops": ops, "cases": list(cases.values()), "generation": generation,
+               "generation_noaudit": no_audit, "symforce": symforce, "python": python,
+               "python_error": python_error,
                "have_time": Path("/usr/bin/time").exists(), "digests": digests,
                "builds": {binary(*v).name: b["cmd"] for v, b in builds.items()}}
     (OUT / "results.json").write_text(json.dumps(results, indent=2, ensure_ascii=False) + "\n")
+    if VENV_PY.exists():
+        r = run([str(VENV_PY), str(BENCH / "chart.py"), str(OUT / "results.json"), str(CHART)])
+        if r.returncode != 0:
+            problems.append(f"chart failed: {r.stderr.strip()[-500:]}")
     args.results.write_text(render(results), encoding="utf-8")
     print(f"wrote {rel(args.results)} and {rel(OUT / 'results.json')}", file=sys.stderr)
     for p in problems:
