@@ -111,6 +111,130 @@ def _lift_piecewise(defs, outputs):
             [sp.sympify(e).xreplace(table) for e in outputs], select_defs)
 
 
+_COVER_MAX_TERMS = 16        # expanded forms longer than this are not tried (cost, no gain)
+
+
+def _monomial(e) -> dict | None:
+    """{base: exponent} of a product of symbols with coefficient 1, else None."""
+    out: dict = {}
+    for f in sp.Mul.make_args(e):
+        base, exp = f.as_base_exp()
+        if not (base.is_Symbol and exp.is_Integer and exp > 0):
+            return None
+        out[base] = out.get(base, 0) + int(exp)
+    return out
+
+
+def _cover_products(candidates: dict, outputs: list, ties: bool = True) -> list:
+    """Rewrite output entries as sums of products of existing temporaries where cheaper.
+
+    A temporary whose definition is (recursively) a product of symbols — fx/z, x/z²·fx —
+    is a monomial over "atoms" (inputs and non-product temporaries). An entry is expanded
+    into such monomials (only if that stays short); each term is then covered by the
+    fewest factors — temporaries that divide it, atoms for the rest (an exact search,
+    memoised; ties go to the first found in a fixed order, so the result is deterministic).
+    The form with fewer ops wins.
+    """
+    from .opcount import count_expr
+
+    monos: dict[sp.Symbol, dict] = {}
+
+    def mono_of(sym, seen=()):
+        if sym in monos:
+            return monos[sym]
+        a = candidates.get(sym)
+        if a is None or a.kind != "value" or sym in seen:
+            return None
+        m = _monomial(a.expr)
+        if m is None:
+            return None
+        flat: dict = {}
+        for base, k in m.items():
+            sub = mono_of(base, seen + (sym,))
+            for b2, k2 in (sub or {base: 1}).items():
+                flat[b2] = flat.get(b2, 0) + k * k2
+        monos[sym] = flat
+        return flat
+
+    for sym in sorted(candidates, key=sp.default_sort_key):
+        mono_of(sym)
+    if not monos:
+        return outputs
+    # Largest first; a temporary equal to a single atom to the first power is no help.
+    usable = sorted(((s, m) for s, m in monos.items() if sum(m.values()) > 1),
+                    key=lambda sm: (-sum(sm[1].values()), sp.default_sort_key(sm[0])))
+    to_atoms = {s: sp.Mul(*[b ** k for b, k in m.items()]) for s, m in monos.items()}
+
+    def best_cover(need: dict, memo: dict) -> tuple:
+        """Fewest factors whose product is the monomial `need`: temporaries or atoms."""
+        key = frozenset((b, k) for b, k in need.items() if k)
+        if key in memo:
+            return memo[key]
+        # Atoms alone: one factor per unit of exponent.
+        best = tuple(sorted((b for b, k in key for _ in range(k)), key=sp.default_sort_key))
+        for s, m in usable:
+            if all(need.get(b, 0) >= k for b, k in m.items()):
+                rest = dict(need)
+                for b, k in m.items():
+                    rest[b] -= k
+                cand = (s,) + best_cover(rest, memo)
+                if len(cand) < len(best):
+                    best = cand
+        memo[key] = best
+        return best
+
+    def cover(term, memo):
+        coeff, rest = term.as_coeff_Mul()
+        need = _monomial(rest)
+        if need is None:
+            return term
+        return coeff * sp.Mul(*best_cover(need, memo))
+
+    result = []
+    for e in outputs:
+        e = sp.sympify(e)
+        best = e
+        if not e.is_Atom and e.free_symbols & set(monos):
+            expanded = sp.expand(e.xreplace(to_atoms))
+            terms = sp.Add.make_args(expanded)
+            if len(terms) <= _COVER_MAX_TERMS:
+                memo: dict = {}
+                covered = sp.Add(*[cover(t, memo) for t in terms])
+                old, new = count_expr(e), count_expr(covered)
+                if new < old or (ties and new == old):   # a tie: the next CSE may share it
+                    best = covered
+        result.append(best)
+    return result
+
+
+def _total_ops(candidates: dict, outputs: list) -> int:
+    from .opcount import count_assignment, count_expr
+    return (sum(count_assignment(a) for a in candidates.values())
+            + sum(count_expr(e) for e in outputs))
+
+
+def _recover_and_share(candidates: dict, outputs: list, rounds: int = 3) -> list:
+    """Cover products with temporaries, share what that exposes by one more CSE, repeat
+    (new temporaries can cover more); keep the result only if the kernel got cheaper."""
+    trial, current = dict(candidates), list(outputs)
+    for _ in range(rounds):
+        covered = _cover_products(trial, current)
+        used = [int(s.name[2:]) for s in trial if s.name.startswith("_t") and s.name[2:].isdigit()]
+        fresh = sp.numbered_symbols("_t", start=max(used, default=-1) + 1, real=True)
+        replacements, shared = sp.cse(covered, symbols=fresh, optimizations="basic", order="canonical")
+        if not replacements and covered == current:
+            break
+        for sym, e in replacements:
+            trial[sym] = Assignment(sym, e)
+        current = [sp.sympify(e) for e in shared]
+    current = _cover_products(trial, current, ties=False)
+    if _total_ops(trial, current) < _total_ops(candidates, outputs):
+        candidates.clear()
+        candidates.update(trial)
+        return current
+    return outputs
+
+
 def build(derived: DerivedKernel) -> KernelIR:
     spec = derived.spec
     named = list(derived.intermediates)
@@ -178,6 +302,13 @@ def build(derived: DerivedKernel) -> KernelIR:
     for a in candidates.values():
         a.expr = resolve(a.expr)
     reduced_outputs = [resolve(sp.sympify(e)) for e in reduced_outputs]
+
+    # 2b. Re-cover products with the temporaries CSE made (e.g. R20·x·(1/z)·(fx/z) is the
+    # existing fx·x/z²): each output entry is tried expanded, every product covered by the
+    # largest temporaries that divide it; the cheaper form is kept.
+    # Then one more CSE over the output entries shares the products that covering exposed
+    # (fx·y/z² in three J_point entries); kept only if the whole kernel gets cheaper.
+    reduced_outputs = _recover_and_share(candidates, reduced_outputs)
 
     # Rebuild output matrices.
     out_list: list[Output] = []

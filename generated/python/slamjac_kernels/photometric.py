@@ -25,7 +25,7 @@ def _input(value, trailing, name, kernel):
 def host_to_target_warp(R, t, p1, rho, intrinsics, *, with_J_pose=True, with_J_rho=True, with_J_intrinsics=True):
     """Host pixel with inverse depth to target pixel, p2 = π(R·π⁻¹(p1, ρ) + t).
 
-    Notes §8.2, eqs 67, 77, 93, 190, 191, 196, 199, 200, 201. Op count: 119 (after CSE).
+    Notes §8.2, eqs 67, 77, 93, 190, 191, 196, 199, 200, 201. Op count: 112 (after CSE).
     Output p2 (the warped pixel; no measurement is subtracted). J_pose = ∂p2/∂δξ, δξ =
     [δω; δv], for the SE(3) left perturbation of the host → target pose T ← Exp(δξ)·T
     (eqs 77, 93); J_rho = ∂p2/∂ρ (eq 201); J_intrinsics = ∂p2/∂[fx, fy, cx, cy] with the
@@ -97,54 +97,58 @@ def host_to_target_warp(R, t, p1, rho, intrinsics, *, with_J_pose=True, with_J_r
     p2 = np.empty(batch + (2,), dtype=dtype)
     p2[..., 0] = tmp3 + intrinsics_2
     p2[..., 1] = tmp5 + intrinsics_3
-    if with_J_pose or with_J_intrinsics:
+    if with_J_pose or with_J_rho or with_J_intrinsics:
         tmp6 = (inv_X_s2*inv_X_s2)
         tmp7 = X_s0*tmp6
-        tmp9 = X_s1*tmp6
-        if with_J_pose:
-            tmp8 = tmp7*intrinsics_0
-            # J_pose: ∂/∂δξ for T ← Exp(δξ)·T (eqs 77, 93)
-            J_pose = np.empty(batch + (2, 6), dtype=dtype)
-            J_pose[..., 0, 0] = -X_s1*tmp8
-            J_pose[..., 0, 1] = intrinsics_0*(1.0 + tmp6*(X_s0*X_s0))
-            J_pose[..., 0, 2] = -X_s1*tmp2
-            J_pose[..., 0, 3] = tmp2*rho
-            J_pose[..., 0, 4] = 0.0
-            J_pose[..., 0, 5] = -tmp8*rho
-            J_pose[..., 1, 0] = -intrinsics_1*(1.0 + tmp6*(X_s1*X_s1))
-            J_pose[..., 1, 1] = X_s1*tmp7*intrinsics_1
-            J_pose[..., 1, 2] = X_s0*tmp4
-            J_pose[..., 1, 3] = 0.0
-            J_pose[..., 1, 4] = tmp4*rho
-            J_pose[..., 1, 5] = -tmp9*intrinsics_1*rho
-        if with_J_intrinsics:
-            tmp11 = tmp0*(invintrinsics0*invintrinsics0)
-            tmp12 = R_0_1 - R_2_1*X_s0*inv_X_s2
-            tmp13 = tmp1*(invintrinsics1*invintrinsics1)
-            tmp14 = R_1_0 - R_2_0*X_s1*inv_X_s2
-            # J_intrinsics: ∂/∂[fx, fy, cx, cy] through back-projection and projection (eq 190)
-            J_intrinsics = np.empty(batch + (2, 4), dtype=dtype)
-            J_intrinsics[..., 0, 0] = inv_X_s2*(X_s0 + R_0_0*tmp11*intrinsics_0 - R_2_0*tmp11*tmp3)
-            J_intrinsics[..., 0, 1] = tmp12*tmp13*tmp2
-            J_intrinsics[..., 0, 2] = 1.0 + R_2_0*tmp7 - R_0_0*inv_X_s2
-            J_intrinsics[..., 0, 3] = -invintrinsics1*tmp12*tmp2
-            J_intrinsics[..., 1, 0] = tmp11*tmp14*tmp4
-            J_intrinsics[..., 1, 1] = inv_X_s2*(X_s1 + R_1_1*tmp13*intrinsics_1 - R_2_1*tmp13*tmp5)
-            J_intrinsics[..., 1, 2] = -invintrinsics0*tmp14*tmp4
-            J_intrinsics[..., 1, 3] = 1.0 + R_2_1*tmp9 - R_1_1*inv_X_s2
-    if with_J_rho:
-        tmp10 = inv_X_s2*t_2
-        # J_rho: ∂/∂ρ for ρ ← ρ + δρ (eq 201)
-        J_rho = np.empty(batch + (2, 1), dtype=dtype)
-        J_rho[..., 0, 0] = tmp2*(t_0 - X_s0*tmp10)
-        J_rho[..., 1, 0] = tmp4*(t_1 - X_s1*tmp10)
+        tmp8 = tmp7*intrinsics_0
+        tmp15 = inv_X_s2*tmp5
+        if with_J_pose or with_J_intrinsics:
+            tmp16 = X_s0*inv_X_s2
+            if with_J_pose:
+                # J_pose: ∂/∂δξ for T ← Exp(δξ)·T (eqs 77, 93)
+                J_pose = np.empty(batch + (2, 6), dtype=dtype)
+                J_pose[..., 0, 0] = -X_s1*tmp8
+                J_pose[..., 0, 1] = intrinsics_0 + X_s0*tmp8
+                J_pose[..., 0, 2] = -X_s1*tmp2
+                J_pose[..., 0, 3] = tmp2*rho
+                J_pose[..., 0, 4] = 0.0
+                J_pose[..., 0, 5] = -tmp8*rho
+                J_pose[..., 1, 0] = -intrinsics_1 - X_s1*tmp15
+                J_pose[..., 1, 1] = X_s0*tmp15
+                J_pose[..., 1, 2] = tmp16*intrinsics_1
+                J_pose[..., 1, 3] = 0.0
+                J_pose[..., 1, 4] = tmp4*rho
+                J_pose[..., 1, 5] = -tmp15*rho
+            if with_J_intrinsics:
+                tmp11 = tmp0*(invintrinsics0*invintrinsics0)
+                tmp13 = tmp1*(invintrinsics1*invintrinsics1)
+                tmp12 = R_0_1 - R_2_1*X_s0*inv_X_s2
+                tmp17 = tmp12*tmp2
+                tmp14 = R_1_0 - R_2_0*X_s1*inv_X_s2
+                tmp18 = tmp14*tmp4
+                tmp9 = X_s1*tmp6
+                # J_intrinsics: ∂/∂[fx, fy, cx, cy] through back-projection and projection (eq 190)
+                J_intrinsics = np.empty(batch + (2, 4), dtype=dtype)
+                J_intrinsics[..., 0, 0] = tmp16 + R_0_0*tmp11*tmp2 - R_2_0*tmp11*tmp8
+                J_intrinsics[..., 0, 1] = tmp13*tmp17
+                J_intrinsics[..., 0, 2] = 1.0 + R_2_0*tmp7 - R_0_0*inv_X_s2
+                J_intrinsics[..., 0, 3] = -invintrinsics1*tmp17
+                J_intrinsics[..., 1, 0] = tmp11*tmp18
+                J_intrinsics[..., 1, 1] = X_s1*inv_X_s2 + R_1_1*tmp13*tmp4 - R_2_1*tmp13*tmp15
+                J_intrinsics[..., 1, 2] = -invintrinsics0*tmp18
+                J_intrinsics[..., 1, 3] = 1.0 + R_2_1*tmp9 - R_1_1*inv_X_s2
+        if with_J_rho:
+            # J_rho: ∂/∂ρ for ρ ← ρ + δρ (eq 201)
+            J_rho = np.empty(batch + (2, 1), dtype=dtype)
+            J_rho[..., 0, 0] = tmp2*t_0 - tmp8*t_2
+            J_rho[..., 1, 0] = tmp4*t_1 - tmp15*t_2
     return p2, J_pose, J_rho, J_intrinsics
 
 
 def photometric_error(R, t, p1, rho, intrinsics, I1, I2, grad_I2, *, with_J_pose=True, with_J_rho=True, with_J_intrinsics=True):
     """Photometric error e = I1(p1) − I2(p2) of a host pixel with inverse depth.
 
-    Notes §4.1, eqs 68, 79, 80, 81, 82, 83, 92, 96, 188, 197. Op count: 167 (after CSE).
+    Notes §4.1, eqs 68, 79, 80, 81, 82, 83, 92, 96, 188, 197. Op count: 163 (after CSE).
     Residual e = I1(p1) − I2(p2) (eq 68), host − target. The caller samples the target
     image at the current p2 (host_to_target_warp gives it) and passes I2 and its
     gradient; the Jacobians are −∇I2·∂p2/∂(·): J_pose for T ← Exp(δξ)·T, δξ = [δω; δv]
@@ -217,8 +221,8 @@ def photometric_error(R, t, p1, rho, intrinsics, I1, I2, grad_I2, *, with_J_pose
         ray0 = -invintrinsics0*(intrinsics_2 - p1_0)
         invintrinsics1 = 1.0/intrinsics_1
         ray1 = -invintrinsics1*(intrinsics_3 - p1_1)
-        X_s1 = R_1_2 + R_1_0*ray0 + R_1_1*ray1 + rho*t_1
         X_s0 = R_0_2 + R_0_0*ray0 + R_0_1*ray1 + rho*t_0
+        X_s1 = R_1_2 + R_1_0*ray0 + R_1_1*ray1 + rho*t_1
         X_s2 = R_2_2 + R_2_0*ray0 + R_2_1*ray1 + rho*t_2
         inv_X_s2 = 1.0/X_s2
         tmp5 = grad_I2_1*intrinsics_1
@@ -235,9 +239,9 @@ def photometric_error(R, t, p1, rho, intrinsics, I1, I2, grad_I2, *, with_J_pose
                 tmp9 = inv_X_s2*rho
                 # J_pose: ∂/∂δξ for T ← Exp(δξ)·T (eqs 77, 93)
                 J_pose = np.empty(batch + (1, 6), dtype=dtype)
-                J_pose[..., 0, 0] = tmp2*tmp4 + tmp5*(1.0 + tmp3*(X_s1*X_s1))
-                J_pose[..., 0, 1] = -tmp6*tmp7 - tmp8*(1.0 + tmp3*(X_s0*X_s0))
-                J_pose[..., 0, 2] = inv_X_s2*(-X_s0*tmp5 + X_s1*grad_I2_0*intrinsics_0)
+                J_pose[..., 0, 0] = tmp5 + tmp2*tmp4 + tmp4*tmp6
+                J_pose[..., 0, 1] = -tmp8 - tmp2*tmp7 - tmp6*tmp7
+                J_pose[..., 0, 2] = inv_X_s2*(X_s1*tmp8 - X_s0*tmp5)
                 J_pose[..., 0, 3] = -tmp8*tmp9
                 J_pose[..., 0, 4] = -tmp5*tmp9
                 J_pose[..., 0, 5] = tmp3*rho*(tmp2 + tmp6)
