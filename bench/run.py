@@ -650,7 +650,7 @@ def render(results: dict) -> str:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--calls", type=int, default=100000, help="kernel calls per callgrind measurement")
+    ap.add_argument("--calls", type=int, default=20000, help="kernel calls per callgrind measurement")
     ap.add_argument("--gen-repeats", type=int, default=3, help="generation runs to time")
     ap.add_argument("--skip-gen", action="store_true", help="do not time the generation")
     ap.add_argument("--skip-time", action="store_true", help="no Google Benchmark timings")

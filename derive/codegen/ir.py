@@ -125,6 +125,31 @@ def _monomial(e) -> dict | None:
     return out
 
 
+def _hoist_factors(e):
+    """Greedy common-factor hoisting of a sum: the factor shared by most terms is pulled
+    out (a·x + b·x + c → x·(a + b) + c), recursively, like a multivariate Horner scheme.
+    Ties go to the first factor in SymPy's sort order (deterministic)."""
+    terms = sp.Add.make_args(e)
+    if len(terms) < 2:
+        return e
+    counts: dict = {}
+    for t in terms:
+        for f in set(sp.Mul.make_args(t.as_coeff_Mul()[1])):
+            base = f.as_base_exp()[0]
+            if base.is_Symbol:
+                counts[base] = counts.get(base, 0) + 1
+    best = [b for b, n in counts.items() if n >= 2]
+    if not best:
+        return e
+    top = max(counts[b] for b in best)
+    x = min((b for b in best if counts[b] == top), key=sp.default_sort_key)
+    inner, rest = [], []
+    for t in terms:
+        (inner if t.has(x) and any(f.as_base_exp()[0] == x for f in sp.Mul.make_args(t)) else rest).append(t)
+    inner_sum = _hoist_factors(sp.Add(*[sp.cancel(t / x) for t in inner]))
+    return x * inner_sum + _hoist_factors(sp.Add(*rest))
+
+
 def _cover_products(candidates: dict, outputs: list, ties: bool = True) -> list:
     """Rewrite output entries as sums of products of existing temporaries where cheaper.
 
@@ -158,8 +183,6 @@ def _cover_products(candidates: dict, outputs: list, ties: bool = True) -> list:
 
     for sym in sorted(candidates, key=sp.default_sort_key):
         mono_of(sym)
-    if not monos:
-        return outputs
     # Largest first; a temporary equal to a single atom to the first power is no help.
     usable = sorted(((s, m) for s, m in monos.items() if sum(m.values()) > 1),
                     key=lambda sm: (-sum(sm[1].values()), sp.default_sort_key(sm[0])))
@@ -194,15 +217,20 @@ def _cover_products(candidates: dict, outputs: list, ties: bool = True) -> list:
     for e in outputs:
         e = sp.sympify(e)
         best = e
+        if isinstance(e, sp.Add):
+            hoisted = _hoist_factors(e)
+            if count_expr(hoisted) < count_expr(e):
+                best = hoisted
         if not e.is_Atom and e.free_symbols & set(monos):
             expanded = sp.expand(e.xreplace(to_atoms))
             terms = sp.Add.make_args(expanded)
             if len(terms) <= _COVER_MAX_TERMS:
                 memo: dict = {}
                 covered = sp.Add(*[cover(t, memo) for t in terms])
-                old, new = count_expr(e), count_expr(covered)
-                if new < old or (ties and new == old):   # a tie: the next CSE may share it
-                    best = covered
+                for form in (covered, _hoist_factors(covered)):
+                    old, new = count_expr(best), count_expr(form)
+                    if new < old or (ties and new == old):   # a tie: the next CSE may share it
+                        best = form
         result.append(best)
     return result
 
@@ -216,7 +244,14 @@ def _total_ops(candidates: dict, outputs: list) -> int:
 def _recover_and_share(candidates: dict, outputs: list, rounds: int = 3) -> list:
     """Cover products with temporaries, share what that exposes by one more CSE, repeat
     (new temporaries can cover more); keep the result only if the kernel got cheaper."""
+    from .opcount import count_expr
     trial, current = dict(candidates), list(outputs)
+    for sym in sorted(trial, key=sp.default_sort_key):   # sums inside temporaries, too
+        a = trial[sym]
+        if a.kind == "value" and isinstance(a.expr, sp.Add):
+            hoisted = _hoist_factors(a.expr)
+            if count_expr(hoisted) < count_expr(a.expr):
+                trial[sym] = Assignment(sym, hoisted)
     for _ in range(rounds):
         covered = _cover_products(trial, current)
         used = [int(s.name[2:]) for s in trial if s.name.startswith("_t") and s.name[2:].isdigit()]

@@ -25,7 +25,7 @@ def _input(value, trailing, name, kernel):
 def host_to_target_warp(R, t, p1, rho, intrinsics, *, with_J_pose=True, with_J_rho=True, with_J_intrinsics=True):
     """Host pixel with inverse depth to target pixel, p2 = π(R·π⁻¹(p1, ρ) + t).
 
-    Notes §8.2, eqs 67, 77, 93, 190, 191, 196, 199, 200, 201. Op count: 112 (after CSE).
+    Notes §8.2, eqs 67, 77, 93, 190, 191, 196, 199, 200, 201. Op count: 110 (after CSE).
     Output p2 (the warped pixel; no measurement is subtracted). J_pose = ∂p2/∂δξ, δξ =
     [δω; δv], for the SE(3) left perturbation of the host → target pose T ← Exp(δξ)·T
     (eqs 77, 93); J_rho = ∂p2/∂ρ (eq 201); J_intrinsics = ∂p2/∂[fx, fy, cx, cy] with the
@@ -129,12 +129,12 @@ def host_to_target_warp(R, t, p1, rho, intrinsics, *, with_J_pose=True, with_J_r
                 tmp9 = X_s1*tmp6
                 # J_intrinsics: ∂/∂[fx, fy, cx, cy] through back-projection and projection (eq 190)
                 J_intrinsics = np.empty(batch + (2, 4), dtype=dtype)
-                J_intrinsics[..., 0, 0] = tmp16 + R_0_0*tmp11*tmp2 - R_2_0*tmp11*tmp8
+                J_intrinsics[..., 0, 0] = tmp16 + tmp11*(R_0_0*tmp2 - R_2_0*tmp8)
                 J_intrinsics[..., 0, 1] = tmp13*tmp17
                 J_intrinsics[..., 0, 2] = 1.0 + R_2_0*tmp7 - R_0_0*inv_X_s2
                 J_intrinsics[..., 0, 3] = -invintrinsics1*tmp17
                 J_intrinsics[..., 1, 0] = tmp11*tmp18
-                J_intrinsics[..., 1, 1] = X_s1*inv_X_s2 + R_1_1*tmp13*tmp4 - R_2_1*tmp13*tmp15
+                J_intrinsics[..., 1, 1] = X_s1*inv_X_s2 + tmp13*(R_1_1*tmp4 - R_2_1*tmp15)
                 J_intrinsics[..., 1, 2] = -invintrinsics0*tmp18
                 J_intrinsics[..., 1, 3] = 1.0 + R_2_1*tmp9 - R_1_1*inv_X_s2
         if with_J_rho:
@@ -148,7 +148,7 @@ def host_to_target_warp(R, t, p1, rho, intrinsics, *, with_J_pose=True, with_J_r
 def photometric_error(R, t, p1, rho, intrinsics, I1, I2, grad_I2, *, with_J_pose=True, with_J_rho=True, with_J_intrinsics=True):
     """Photometric error e = I1(p1) − I2(p2) of a host pixel with inverse depth.
 
-    Notes §4.1, eqs 68, 79, 80, 81, 82, 83, 92, 96, 188, 197. Op count: 163 (after CSE).
+    Notes §4.1, eqs 68, 79, 80, 81, 82, 83, 92, 96, 188, 197. Op count: 132 (after CSE).
     Residual e = I1(p1) − I2(p2) (eq 68), host − target. The caller samples the target
     image at the current p2 (host_to_target_warp gives it) and passes I2 and its
     gradient; the Jacobians are −∇I2·∂p2/∂(·): J_pose for T ← Exp(δξ)·T, δξ = [δω; δv]
@@ -236,30 +236,35 @@ def photometric_error(R, t, p1, rho, intrinsics, I1, I2, grad_I2, *, with_J_pose
                 tmp2 = tmp0*grad_I2_0
                 tmp1 = X_s1*intrinsics_1
                 tmp6 = tmp1*grad_I2_1
+                tmp19 = tmp2 + tmp6
                 tmp9 = inv_X_s2*rho
                 # J_pose: ∂/∂δξ for T ← Exp(δξ)·T (eqs 77, 93)
                 J_pose = np.empty(batch + (1, 6), dtype=dtype)
-                J_pose[..., 0, 0] = tmp5 + tmp2*tmp4 + tmp4*tmp6
-                J_pose[..., 0, 1] = -tmp8 - tmp2*tmp7 - tmp6*tmp7
+                J_pose[..., 0, 0] = tmp5 + tmp19*tmp4
+                J_pose[..., 0, 1] = -tmp8 - tmp19*tmp7
                 J_pose[..., 0, 2] = inv_X_s2*(X_s1*tmp8 - X_s0*tmp5)
                 J_pose[..., 0, 3] = -tmp8*tmp9
                 J_pose[..., 0, 4] = -tmp5*tmp9
-                J_pose[..., 0, 5] = tmp3*rho*(tmp2 + tmp6)
+                J_pose[..., 0, 5] = tmp19*tmp3*rho
             if with_J_intrinsics:
-                tmp11 = R_2_0*inv_X_s2
-                tmp12 = X_s1*tmp11
                 tmp13 = R_0_0*invintrinsics0
+                tmp11 = R_2_0*inv_X_s2
                 tmp14 = X_s0*invintrinsics0*tmp11
-                tmp15 = R_2_1*inv_X_s2
-                tmp16 = X_s0*tmp15
+                tmp20 = intrinsics_2 - p1_0
+                tmp12 = X_s1*tmp11
+                tmp21 = tmp5*(R_1_0 - tmp12)
                 tmp17 = R_1_1*invintrinsics1
+                tmp15 = R_2_1*inv_X_s2
                 tmp18 = X_s1*invintrinsics1*tmp15
+                tmp22 = intrinsics_3 - p1_1
+                tmp16 = X_s0*tmp15
+                tmp23 = tmp8*(R_0_1 - tmp16)
                 # J_intrinsics: ∂/∂[fx, fy, cx, cy] through back-projection and projection (eq 190)
                 J_intrinsics = np.empty(batch + (1, 4), dtype=dtype)
-                J_intrinsics[..., 0, 0] = -inv_X_s2*(grad_I2_0*(X_s0 + tmp13*intrinsics_2 + tmp14*p1_0 - tmp13*p1_0 - tmp14*intrinsics_2) + tmp5*(invintrinsics0*invintrinsics0)*(R_1_0*intrinsics_2 + tmp12*p1_0 - R_1_0*p1_0 - tmp12*intrinsics_2))
-                J_intrinsics[..., 0, 1] = -inv_X_s2*(grad_I2_1*(X_s1 + tmp17*intrinsics_3 + tmp18*p1_1 - tmp17*p1_1 - tmp18*intrinsics_3) + tmp8*(invintrinsics1*invintrinsics1)*(R_0_1*intrinsics_3 + tmp16*p1_1 - R_0_1*p1_1 - tmp16*intrinsics_3))
-                J_intrinsics[..., 0, 2] = -grad_I2_0*(1.0 + R_2_0*tmp7 - R_0_0*inv_X_s2) + inv_X_s2*invintrinsics0*tmp5*(R_1_0 - tmp12)
-                J_intrinsics[..., 0, 3] = -grad_I2_1*(1.0 + R_2_1*tmp4 - R_1_1*inv_X_s2) + inv_X_s2*invintrinsics1*tmp8*(R_0_1 - tmp16)
+                J_intrinsics[..., 0, 0] = -inv_X_s2*(X_s0*grad_I2_0 + tmp20*(tmp21*(invintrinsics0*invintrinsics0) - grad_I2_0*(tmp14 - tmp13)))
+                J_intrinsics[..., 0, 1] = -inv_X_s2*(X_s1*grad_I2_1 + tmp22*(tmp23*(invintrinsics1*invintrinsics1) - grad_I2_1*(tmp18 - tmp17)))
+                J_intrinsics[..., 0, 2] = grad_I2_0*(-1.0 + R_0_0*inv_X_s2 - R_2_0*tmp7) + inv_X_s2*invintrinsics0*tmp21
+                J_intrinsics[..., 0, 3] = grad_I2_1*(-1.0 + R_1_1*inv_X_s2 - R_2_1*tmp4) + inv_X_s2*invintrinsics1*tmp23
         if with_J_rho:
             tmp10 = inv_X_s2*t_2
             # J_rho: ∂/∂ρ for ρ ← ρ + δρ (eq 201)
@@ -271,7 +276,7 @@ def photometric_error(R, t, p1, rho, intrinsics, I1, I2, grad_I2, *, with_J_pose
 def photometric_error_bilinear(R, t, p1, rho, intrinsics, I1, corner, patch, *, with_J_pose=True, with_J_rho=True, with_J_intrinsics=True):
     """Photometric error e = I1(p1) − I2(p2) with I2 bilinearly interpolated from a 2×2 patch.
 
-    Notes §4.1, eqs 68, 96, 188, 197. Op count: 199 (after CSE).
+    Notes §4.1, eqs 68, 96, 188, 197. Op count: 173 (after CSE).
     Residual e = I1(p1) − I2(p2) (eq 68) with I2 the bilinear interpolation of the 2×2
     patch whose top-left pixel is corner = floor(p2) (the caller picks it from the
     current p2). The Jacobians are exact for the interpolated image: J_pose for T ←
@@ -340,98 +345,74 @@ def photometric_error_bilinear(R, t, p1, rho, intrinsics, I1, corner, patch, *, 
     patch_2 = patch[..., 2]
     patch_3 = patch[..., 3]
     invintrinsics0 = 1.0/intrinsics_0
-    tmp0 = intrinsics_2 - p1_0
-    ray0 = -invintrinsics0*tmp0
+    ray0 = -invintrinsics0*(intrinsics_2 - p1_0)
     invintrinsics1 = 1.0/intrinsics_1
-    tmp1 = intrinsics_3 - p1_1
-    ray1 = -invintrinsics1*tmp1
-    X_s0 = R_0_2 + R_0_0*ray0 + R_0_1*ray1 + rho*t_0
+    ray1 = -invintrinsics1*(intrinsics_3 - p1_1)
     X_s2 = R_2_2 + R_2_0*ray0 + R_2_1*ray1 + rho*t_2
     inv_X_s2 = 1.0/X_s2
-    tmp2 = inv_X_s2*intrinsics_0
-    tmp3 = X_s0*tmp2
-    p20 = tmp3 + intrinsics_2
+    X_s0 = R_0_2 + R_0_0*ray0 + R_0_1*ray1 + rho*t_0
+    tmp0 = X_s0*intrinsics_0
+    p20 = intrinsics_2 + inv_X_s2*tmp0
     frac0 = p20 - corner_0
     X_s1 = R_1_2 + R_1_0*ray0 + R_1_1*ray1 + rho*t_1
-    tmp4 = inv_X_s2*intrinsics_1
-    tmp5 = X_s1*tmp4
-    p21 = tmp5 + intrinsics_3
+    tmp1 = X_s1*intrinsics_1
+    p21 = intrinsics_3 + inv_X_s2*tmp1
     frac1 = p21 - corner_1
-    tmp14 = -patch_2
-    tmp15 = patch_0 - patch_1
-    tmp16 = patch_2 - patch_3
-    tmp17 = -patch_0
-    tmp18 = tmp17 + frac0*tmp15
+    tmp2 = -patch_2
+    tmp3 = patch_0 - patch_1
+    tmp4 = patch_2 - patch_3
+    tmp5 = -patch_0
+    tmp6 = tmp5 + frac0*tmp3
     # e: the residual
     e = np.empty(batch + (1,), dtype=dtype)
-    e[..., 0] = I1 + tmp18 + frac1*(tmp14 + patch_0 + frac0*tmp16 - frac0*tmp15)
+    e[..., 0] = I1 + tmp6 + frac1*(tmp2 + patch_0 + frac0*tmp4 - frac0*tmp3)
     if with_J_pose or with_J_rho or with_J_intrinsics:
-        tmp19 = tmp17 + patch_1 + frac1*(tmp14 + tmp15 + patch_3)
-        tmp20 = tmp18 + patch_2 - frac0*tmp16
-        tmp21 = -tmp20
-        if with_J_pose or with_J_intrinsics:
-            tmp6 = (inv_X_s2*inv_X_s2)
-            tmp7 = X_s1*tmp6
-            tmp8 = X_s0*intrinsics_0
-            tmp10 = tmp7*intrinsics_1
-            tmp9 = tmp6*tmp8
-            if with_J_pose:
-                dJ_pose_p20_0 = -tmp7*tmp8
-                dJ_pose_p21_0 = -intrinsics_1*(1.0 + tmp6*(X_s1*X_s1))
-                dJ_pose_p20_1 = intrinsics_0*(1.0 + tmp6*(X_s0*X_s0))
-                dJ_pose_p21_1 = X_s0*tmp10
-                dJ_pose_p20_2 = -X_s1*tmp2
-                dJ_pose_p21_2 = X_s0*tmp4
-                dJ_pose_p20_3 = tmp2*rho
-                dJ_pose_p21_4 = tmp4*rho
-                dJ_pose_p20_5 = -tmp9*rho
-                dJ_pose_p21_5 = -tmp10*rho
-                # J_pose: ∂/∂δξ for T ← Exp(δξ)·T (eqs 77, 93)
-                J_pose = np.empty(batch + (1, 6), dtype=dtype)
-                J_pose[..., 0, 0] = dJ_pose_p21_0*tmp21 - dJ_pose_p20_0*tmp19
-                J_pose[..., 0, 1] = dJ_pose_p21_1*tmp21 - dJ_pose_p20_1*tmp19
-                J_pose[..., 0, 2] = dJ_pose_p21_2*tmp21 - dJ_pose_p20_2*tmp19
-                J_pose[..., 0, 3] = -dJ_pose_p20_3*tmp19
-                J_pose[..., 0, 4] = -dJ_pose_p21_4*tmp20
-                J_pose[..., 0, 5] = dJ_pose_p21_5*tmp21 - dJ_pose_p20_5*tmp19
-            if with_J_intrinsics:
-                dJ_intrinsics_ray0_0 = tmp0*(invintrinsics0*invintrinsics0)
-                dJ_intrinsics_X_s0_0 = R_0_0*dJ_intrinsics_ray0_0
-                dJ_intrinsics_X_s2_0 = R_2_0*dJ_intrinsics_ray0_0
-                dJ_intrinsics_p20_0 = inv_X_s2*(X_s0 + dJ_intrinsics_X_s0_0*intrinsics_0 - dJ_intrinsics_X_s2_0*tmp3)
-                dJ_intrinsics_X_s1_0 = R_1_0*dJ_intrinsics_ray0_0
-                tmp13 = X_s1*inv_X_s2
-                dJ_intrinsics_p21_0 = tmp4*(dJ_intrinsics_X_s1_0 - dJ_intrinsics_X_s2_0*tmp13)
-                dJ_intrinsics_ray1_1 = tmp1*(invintrinsics1*invintrinsics1)
-                dJ_intrinsics_X_s0_1 = R_0_1*dJ_intrinsics_ray1_1
-                dJ_intrinsics_X_s2_1 = R_2_1*dJ_intrinsics_ray1_1
-                tmp12 = X_s0*inv_X_s2
-                dJ_intrinsics_p20_1 = tmp2*(dJ_intrinsics_X_s0_1 - dJ_intrinsics_X_s2_1*tmp12)
-                dJ_intrinsics_X_s1_1 = R_1_1*dJ_intrinsics_ray1_1
-                dJ_intrinsics_p21_1 = inv_X_s2*(X_s1 + dJ_intrinsics_X_s1_1*intrinsics_1 - dJ_intrinsics_X_s2_1*tmp5)
-                dJ_intrinsics_ray0_2 = -invintrinsics0
-                dJ_intrinsics_X_s0_2 = R_0_0*dJ_intrinsics_ray0_2
-                dJ_intrinsics_X_s2_2 = R_2_0*dJ_intrinsics_ray0_2
-                dJ_intrinsics_p20_2 = 1.0 + dJ_intrinsics_X_s0_2*tmp2 - dJ_intrinsics_X_s2_2*tmp9
-                dJ_intrinsics_X_s1_2 = R_1_0*dJ_intrinsics_ray0_2
-                dJ_intrinsics_p21_2 = tmp4*(dJ_intrinsics_X_s1_2 - dJ_intrinsics_X_s2_2*tmp13)
-                dJ_intrinsics_ray1_3 = -invintrinsics1
-                dJ_intrinsics_X_s0_3 = R_0_1*dJ_intrinsics_ray1_3
-                dJ_intrinsics_X_s2_3 = R_2_1*dJ_intrinsics_ray1_3
-                dJ_intrinsics_p20_3 = tmp2*(dJ_intrinsics_X_s0_3 - dJ_intrinsics_X_s2_3*tmp12)
-                dJ_intrinsics_X_s1_3 = R_1_1*dJ_intrinsics_ray1_3
-                dJ_intrinsics_p21_3 = 1.0 + dJ_intrinsics_X_s1_3*tmp4 - dJ_intrinsics_X_s2_3*tmp10
-                # J_intrinsics: ∂/∂[fx, fy, cx, cy] through back-projection and projection (eq 190)
-                J_intrinsics = np.empty(batch + (1, 4), dtype=dtype)
-                J_intrinsics[..., 0, 0] = dJ_intrinsics_p21_0*tmp21 - dJ_intrinsics_p20_0*tmp19
-                J_intrinsics[..., 0, 1] = dJ_intrinsics_p21_1*tmp21 - dJ_intrinsics_p20_1*tmp19
-                J_intrinsics[..., 0, 2] = dJ_intrinsics_p21_2*tmp21 - dJ_intrinsics_p20_2*tmp19
-                J_intrinsics[..., 0, 3] = dJ_intrinsics_p21_3*tmp21 - dJ_intrinsics_p20_3*tmp19
+        tmp11 = tmp6 + patch_2 - frac0*tmp4
+        tmp12 = -tmp11
+        tmp13 = tmp12*intrinsics_1
+        tmp9 = (inv_X_s2*inv_X_s2)
+        tmp10 = X_s1*tmp9
+        tmp28 = tmp10*tmp13
+        tmp7 = tmp5 + patch_1 + frac1*(tmp2 + tmp3 + patch_3)
+        tmp14 = tmp7*intrinsics_0
+        tmp15 = X_s0*tmp9
+        tmp29 = tmp14*tmp15
+        tmp16 = tmp11*intrinsics_1
+        if with_J_pose:
+            tmp34 = tmp28 - tmp29
+            tmp27 = X_s0*tmp16
+            tmp17 = inv_X_s2*rho
+            # J_pose: ∂/∂δξ for T ← Exp(δξ)·T (eqs 77, 93)
+            J_pose = np.empty(batch + (1, 6), dtype=dtype)
+            J_pose[..., 0, 0] = -tmp13 - X_s1*tmp34
+            J_pose[..., 0, 1] = -tmp14 - X_s0*tmp29 - tmp10*tmp27
+            J_pose[..., 0, 2] = inv_X_s2*(-tmp27 + X_s1*tmp14)
+            J_pose[..., 0, 3] = -tmp14*tmp17
+            J_pose[..., 0, 4] = -tmp16*tmp17
+            J_pose[..., 0, 5] = -tmp34*rho
         if with_J_rho:
-            tmp11 = inv_X_s2*t_2
-            dJ_rho_p20_0 = tmp2*(t_0 - X_s0*tmp11)
-            dJ_rho_p21_0 = tmp4*(t_1 - X_s1*tmp11)
             # J_rho: ∂/∂ρ for ρ ← ρ + δρ (eq 201)
             J_rho = np.empty(batch + (1, 1), dtype=dtype)
-            J_rho[..., 0, 0] = dJ_rho_p21_0*tmp21 - dJ_rho_p20_0*tmp19
+            J_rho[..., 0, 0] = t_2*(tmp29 + tmp10*tmp16) - inv_X_s2*(tmp14*t_0 + tmp16*t_1)
+        if with_J_intrinsics:
+            tmp19 = R_0_0*invintrinsics0
+            tmp20 = R_2_0*inv_X_s2
+            tmp21 = X_s0*invintrinsics0*tmp20
+            tmp30 = intrinsics_2 - p1_0
+            tmp31 = tmp30*(invintrinsics0*invintrinsics0)
+            tmp35 = R_2_0*tmp28
+            tmp36 = R_1_0*tmp13
+            tmp25 = R_1_1*invintrinsics1
+            tmp23 = R_2_1*inv_X_s2
+            tmp26 = X_s1*invintrinsics1*tmp23
+            tmp32 = intrinsics_3 - p1_1
+            tmp33 = tmp32*(invintrinsics1*invintrinsics1)
+            tmp37 = R_2_1*tmp29
+            tmp38 = R_0_1*tmp14
+            # J_intrinsics: ∂/∂[fx, fy, cx, cy] through back-projection and projection (eq 190)
+            J_intrinsics = np.empty(batch + (1, 4), dtype=dtype)
+            J_intrinsics[..., 0, 0] = inv_X_s2*(tmp31*tmp36 - tmp7*(X_s0 + tmp30*(tmp19 - tmp21))) - tmp31*tmp35
+            J_intrinsics[..., 0, 1] = inv_X_s2*(tmp12*(X_s1 + tmp32*(tmp25 - tmp26)) - tmp33*tmp38) + tmp33*tmp37
+            J_intrinsics[..., 0, 2] = invintrinsics0*(tmp35 - inv_X_s2*tmp36) + tmp7*(-1.0 + R_0_0*inv_X_s2 - R_2_0*tmp15)
+            J_intrinsics[..., 0, 3] = invintrinsics1*(-tmp37 + inv_X_s2*tmp38) + tmp11*(-1.0 + R_1_1*inv_X_s2 - R_2_1*tmp10)
     return e, J_pose, J_rho, J_intrinsics

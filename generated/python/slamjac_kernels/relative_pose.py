@@ -25,7 +25,7 @@ def _input(value, trailing, name, kernel):
 def relative_pose_error_se3_left(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=True, with_J_j=True):
     """Relative pose error e = Log(z_ij⁻¹·x_i⁻¹·x_j) with 6×6 Jacobians for x ← Exp(δξ)·x.
 
-    Notes §5.1, eqs 97, 114, 116, 120, 124, 125. Op count: 736 (after CSE).
+    Notes §5.1, eqs 97, 114, 116, 120, 124, 125. Op count: 718 (after CSE).
     Tangent vectors rotation first, ξ = [ω; v]; x = [R t; 0 1]. J_i, J_j = ∂e/∂δξ for
     the left perturbation x ← Exp(δξ)·x of eqs 116–125 (eq 125: J_i =
     −J_r⁻¹(e)·Ad_{x_j⁻¹}, J_j = J_r⁻¹(e)·Ad_{x_j⁻¹}), exact J_r⁻¹.
@@ -144,16 +144,16 @@ def relative_pose_error_se3_left(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=Tru
     with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
         p2 = np.where(e_cos0 < 0.0, e_axis_pi2, e_sin_axis2)
     e_w2 = p2*p3
-    z_hat_t0 = R_i_0_0*t_j_0 + R_i_1_0*t_j_1 + R_i_2_0*t_j_2 - R_i_0_0*t_i_0 - R_i_1_0*t_i_1 - R_i_2_0*t_i_2
-    z_hat_t1 = R_i_0_1*t_j_0 + R_i_1_1*t_j_1 + R_i_2_1*t_j_2 - R_i_0_1*t_i_0 - R_i_1_1*t_i_1 - R_i_2_1*t_i_2
-    z_hat_t2 = R_i_0_2*t_j_0 + R_i_1_2*t_j_1 + R_i_2_2*t_j_2 - R_i_0_2*t_i_0 - R_i_1_2*t_i_1 - R_i_2_2*t_i_2
-    E_t0 = R_ij_0_0*z_hat_t0 + R_ij_1_0*z_hat_t1 + R_ij_2_0*z_hat_t2 - R_ij_0_0*t_ij_0 - R_ij_1_0*t_ij_1 - R_ij_2_0*t_ij_2
-    E_t2 = R_ij_0_2*z_hat_t0 + R_ij_1_2*z_hat_t1 + R_ij_2_2*z_hat_t2 - R_ij_0_2*t_ij_0 - R_ij_1_2*t_ij_1 - R_ij_2_2*t_ij_2
+    z_hat_t0 = R_i_0_0*(t_j_0 - t_i_0) + R_i_1_0*(t_j_1 - t_i_1) + R_i_2_0*(t_j_2 - t_i_2)
+    z_hat_t1 = R_i_0_1*(t_j_0 - t_i_0) + R_i_1_1*(t_j_1 - t_i_1) + R_i_2_1*(t_j_2 - t_i_2)
+    z_hat_t2 = R_i_0_2*(t_j_0 - t_i_0) + R_i_1_2*(t_j_1 - t_i_1) + R_i_2_2*(t_j_2 - t_i_2)
+    E_t0 = R_ij_0_0*(z_hat_t0 - t_ij_0) + R_ij_1_0*(z_hat_t1 - t_ij_1) + R_ij_2_0*(z_hat_t2 - t_ij_2)
+    E_t2 = R_ij_0_2*(z_hat_t0 - t_ij_0) + R_ij_1_2*(z_hat_t1 - t_ij_1) + R_ij_2_2*(z_hat_t2 - t_ij_2)
     arg1 = (e_w0*e_w0) + (e_w1*e_w1) + (e_w2*e_w2)
     # (1 − (θ/2)·cot(θ/2))/θ² as a function of θ²: Taylor series below 1, closed form above
     f1_arg = np.maximum(arg1, 1.0)  # keeps the unused branch finite
     f1 = np.where(arg1 < 1.0, 0.08333333333333333 + arg1*(0.001388888888888889 + arg1*(3.306878306878307e-05 + arg1*(8.267195767195768e-07 + arg1*(2.08767569878681e-08 + arg1*(5.284190138687493e-10 + arg1*(1.3382536530684679e-11 + arg1*(3.3896802963225827e-13 + arg1*(8.586062056277845e-15 + arg1*(2.174868698558062e-16 + arg1*(5.5090028283602295e-18 + arg1*(1.3954464685812522e-19))))))))))), (1.0 - np.sqrt(f1_arg)*(1.0/np.tan(np.sqrt(f1_arg)/2.0))/2.0)/f1_arg)
-    E_t1 = R_ij_0_1*z_hat_t0 + R_ij_1_1*z_hat_t1 + R_ij_2_1*z_hat_t2 - R_ij_0_1*t_ij_0 - R_ij_1_1*t_ij_1 - R_ij_2_1*t_ij_2
+    E_t1 = R_ij_0_1*(z_hat_t0 - t_ij_0) + R_ij_1_1*(z_hat_t1 - t_ij_1) + R_ij_2_1*(z_hat_t2 - t_ij_2)
     tmp10 = E_t1*e_w0
     tmp9 = E_t0*e_w1
     tmp11 = tmp9 - tmp10
@@ -362,7 +362,7 @@ def relative_pose_error_se3_left(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=Tru
 def relative_pose_error_se3_right(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=True, with_J_j=True):
     """Relative pose error e = Log(z_ij⁻¹·x_i⁻¹·x_j) with 6×6 Jacobians for x ← x·Exp(δξ).
 
-    Notes §5.1, eqs 97, 105, 106, 114. Op count: 794 (after CSE).
+    Notes §5.1, eqs 97, 105, 106, 114. Op count: 729 (after CSE).
     Tangent vectors rotation first, ξ = [ω; v]; x = [R t; 0 1]. J_i, J_j = ∂e/∂δξ for
     the right perturbation x ← x·Exp(δξ) that eqs 105–106 state: J_i =
     −J_r⁻¹(e)·Ad_{x_j⁻¹·x_i}, J_j = J_r⁻¹(e), exact J_r⁻¹.
@@ -481,16 +481,16 @@ def relative_pose_error_se3_right(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=Tr
     with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
         p2 = np.where(e_cos0 < 0.0, e_axis_pi2, e_sin_axis2)
     e_w2 = p2*p3
-    z_hat_t0 = R_i_0_0*t_j_0 + R_i_1_0*t_j_1 + R_i_2_0*t_j_2 - R_i_0_0*t_i_0 - R_i_1_0*t_i_1 - R_i_2_0*t_i_2
-    z_hat_t1 = R_i_0_1*t_j_0 + R_i_1_1*t_j_1 + R_i_2_1*t_j_2 - R_i_0_1*t_i_0 - R_i_1_1*t_i_1 - R_i_2_1*t_i_2
-    z_hat_t2 = R_i_0_2*t_j_0 + R_i_1_2*t_j_1 + R_i_2_2*t_j_2 - R_i_0_2*t_i_0 - R_i_1_2*t_i_1 - R_i_2_2*t_i_2
-    E_t0 = R_ij_0_0*z_hat_t0 + R_ij_1_0*z_hat_t1 + R_ij_2_0*z_hat_t2 - R_ij_0_0*t_ij_0 - R_ij_1_0*t_ij_1 - R_ij_2_0*t_ij_2
-    E_t2 = R_ij_0_2*z_hat_t0 + R_ij_1_2*z_hat_t1 + R_ij_2_2*z_hat_t2 - R_ij_0_2*t_ij_0 - R_ij_1_2*t_ij_1 - R_ij_2_2*t_ij_2
+    z_hat_t0 = R_i_0_0*(t_j_0 - t_i_0) + R_i_1_0*(t_j_1 - t_i_1) + R_i_2_0*(t_j_2 - t_i_2)
+    z_hat_t1 = R_i_0_1*(t_j_0 - t_i_0) + R_i_1_1*(t_j_1 - t_i_1) + R_i_2_1*(t_j_2 - t_i_2)
+    z_hat_t2 = R_i_0_2*(t_j_0 - t_i_0) + R_i_1_2*(t_j_1 - t_i_1) + R_i_2_2*(t_j_2 - t_i_2)
+    E_t0 = R_ij_0_0*(z_hat_t0 - t_ij_0) + R_ij_1_0*(z_hat_t1 - t_ij_1) + R_ij_2_0*(z_hat_t2 - t_ij_2)
+    E_t2 = R_ij_0_2*(z_hat_t0 - t_ij_0) + R_ij_1_2*(z_hat_t1 - t_ij_1) + R_ij_2_2*(z_hat_t2 - t_ij_2)
     arg1 = (e_w0*e_w0) + (e_w1*e_w1) + (e_w2*e_w2)
     # (1 − (θ/2)·cot(θ/2))/θ² as a function of θ²: Taylor series below 1, closed form above
     f1_arg = np.maximum(arg1, 1.0)  # keeps the unused branch finite
     f1 = np.where(arg1 < 1.0, 0.08333333333333333 + arg1*(0.001388888888888889 + arg1*(3.306878306878307e-05 + arg1*(8.267195767195768e-07 + arg1*(2.08767569878681e-08 + arg1*(5.284190138687493e-10 + arg1*(1.3382536530684679e-11 + arg1*(3.3896802963225827e-13 + arg1*(8.586062056277845e-15 + arg1*(2.174868698558062e-16 + arg1*(5.5090028283602295e-18 + arg1*(1.3954464685812522e-19))))))))))), (1.0 - np.sqrt(f1_arg)*(1.0/np.tan(np.sqrt(f1_arg)/2.0))/2.0)/f1_arg)
-    E_t1 = R_ij_0_1*z_hat_t0 + R_ij_1_1*z_hat_t1 + R_ij_2_1*z_hat_t2 - R_ij_0_1*t_ij_0 - R_ij_1_1*t_ij_1 - R_ij_2_1*t_ij_2
+    E_t1 = R_ij_0_1*(z_hat_t0 - t_ij_0) + R_ij_1_1*(z_hat_t1 - t_ij_1) + R_ij_2_1*(z_hat_t2 - t_ij_2)
     tmp17 = E_t1*e_w2
     tmp18 = E_t0*e_w1
     tmp19 = E_t1*e_w0
@@ -574,11 +574,11 @@ def relative_pose_error_se3_right(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=Tr
             tmp63 = e4/2.0 + tmp62/2.0
             tmp66 = 2.0*tmp64 + 2.0*tmp65 + e_w1*tmp61
             tmp67 = tmp66/2.0 - e5/2.0
-            tmp71 = R_j_0_1*t_i_0 + R_j_1_1*t_i_1 + R_j_2_1*t_i_2 - R_j_0_1*t_j_0 - R_j_1_1*t_j_1 - R_j_2_1*t_j_2
+            tmp71 = R_j_0_1*(t_i_0 - t_j_0) + R_j_1_1*(t_i_1 - t_j_1) + R_j_2_1*(t_i_2 - t_j_2)
             tmp72 = -tmp71
-            tmp73 = R_j_0_0*t_i_0 + R_j_1_0*t_i_1 + R_j_2_0*t_i_2 - R_j_0_0*t_j_0 - R_j_1_0*t_j_1 - R_j_2_0*t_j_2
+            tmp73 = R_j_0_0*(t_i_0 - t_j_0) + R_j_1_0*(t_i_1 - t_j_1) + R_j_2_0*(t_i_2 - t_j_2)
             tmp74 = tmp3*tmp72 + tmp4*tmp73
-            tmp75 = R_j_0_2*t_i_0 + R_j_1_2*t_i_1 + R_j_2_2*t_i_2 - R_j_0_2*t_j_0 - R_j_1_2*t_j_1 - R_j_2_2*t_j_2
+            tmp75 = R_j_0_2*(t_i_0 - t_j_0) + R_j_1_2*(t_i_1 - t_j_1) + R_j_2_2*(t_i_2 - t_j_2)
             tmp76 = tmp3*tmp75
             tmp77 = -tmp73
             tmp78 = tmp76 + tmp5*tmp77
@@ -593,9 +593,12 @@ def relative_pose_error_se3_right(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=Tr
             tmp87 = tmp86 + tmp11*tmp77
             tmp88 = tmp10*tmp79 + tmp11*tmp71
             tmp89 = e5/2.0 + tmp66/2.0
+            tmp120 = tmp89 + tmp40*tmp71
             tmp93 = 2.0*tmp90 + 2.0*tmp91 + 4.0*tmp92
             tmp94 = tmp93/2.0 - e3/2.0
+            tmp121 = tmp94 + tmp41*tmp71 + tmp43*tmp73
             tmp97 = 2.0*tmp96
+            tmp122 = tmp97 + tmp40*tmp73 + tmp41*tmp75
             tmp98 = e3/2.0 + tmp93/2.0
             tmp99 = tmp62/2.0 - e4/2.0
             # J_i: ∂e/∂δξ_i, T ← T·Exp(δξ), δξ = [δω; δv], T = [R t; 0 1]
@@ -624,9 +627,9 @@ def relative_pose_error_se3_right(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=Tr
             J_i[..., 3, 3] = tmp34
             J_i[..., 3, 4] = tmp35
             J_i[..., 3, 5] = tmp36
-            J_i[..., 4, 0] = tmp4*tmp97 + tmp40*(tmp4*tmp73 - tmp3*tmp71) + tmp43*(tmp76 - tmp5*tmp73) - tmp3*tmp89 - tmp41*(tmp5*tmp71 - tmp4*tmp75) - tmp5*tmp94
-            J_i[..., 4, 1] = tmp40*(tmp7*tmp73 - tmp6*tmp71) + tmp43*(tmp82 - tmp73*tmp8) + tmp7*tmp97 - tmp41*(tmp71*tmp8 - tmp7*tmp75) - tmp6*tmp89 - tmp8*tmp94
-            J_i[..., 4, 2] = tmp10*tmp97 + tmp40*(tmp10*tmp73 - tmp71*tmp9) + tmp43*(tmp86 - tmp11*tmp73) - tmp11*tmp94 - tmp41*(tmp11*tmp71 - tmp10*tmp75) - tmp89*tmp9
+            J_i[..., 4, 0] = tmp122*tmp4 + tmp43*tmp76 - tmp120*tmp3 - tmp121*tmp5
+            J_i[..., 4, 1] = tmp122*tmp7 + tmp43*tmp82 - tmp120*tmp6 - tmp121*tmp8
+            J_i[..., 4, 2] = tmp10*tmp122 + tmp43*tmp86 - tmp11*tmp121 - tmp120*tmp9
             J_i[..., 4, 3] = tmp44
             J_i[..., 4, 4] = tmp45
             J_i[..., 4, 5] = tmp46
@@ -700,7 +703,7 @@ def relative_pose_error_se3_right(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=Tr
 def relative_pose_error_g2o(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=True, with_J_j=True):
     """Relative pose error in g2o's form e = Log(x_j⁻¹·z_ij·x_i) with 6×6 Jacobians for x ← Exp(δξ)·x.
 
-    Notes §5.2, eqs 5.2. Op count: 926 (after CSE).
+    Notes §5.2, eqs 5.2. Op count: 917 (after CSE).
     Tangent vectors rotation first, ξ = [ω; v]; x = [R t; 0 1]. Residual as g2o's
     EdgeSE3Expmap defines it (§5.2): e = Log(x_j⁻¹·z_ij·x_i). J_i, J_j = ∂e/∂δξ for the
     left update x ← Exp(δξ)·x; exact, equal to §5.2's J_l⁻¹(e)·Ad_{x_j⁻¹z_ij} and
@@ -823,13 +826,13 @@ def relative_pose_error_g2o(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=True, wi
     z_x_i_t0 = t_ij_0 + R_ij_0_0*t_i_0 + R_ij_0_1*t_i_1 + R_ij_0_2*t_i_2
     z_x_i_t1 = t_ij_1 + R_ij_1_0*t_i_0 + R_ij_1_1*t_i_1 + R_ij_1_2*t_i_2
     z_x_i_t2 = t_ij_2 + R_ij_2_0*t_i_0 + R_ij_2_1*t_i_1 + R_ij_2_2*t_i_2
-    E_t0 = R_j_0_0*z_x_i_t0 + R_j_1_0*z_x_i_t1 + R_j_2_0*z_x_i_t2 - R_j_0_0*t_j_0 - R_j_1_0*t_j_1 - R_j_2_0*t_j_2
-    E_t2 = R_j_0_2*z_x_i_t0 + R_j_1_2*z_x_i_t1 + R_j_2_2*z_x_i_t2 - R_j_0_2*t_j_0 - R_j_1_2*t_j_1 - R_j_2_2*t_j_2
+    E_t0 = R_j_0_0*(z_x_i_t0 - t_j_0) + R_j_1_0*(z_x_i_t1 - t_j_1) + R_j_2_0*(z_x_i_t2 - t_j_2)
+    E_t2 = R_j_0_2*(z_x_i_t0 - t_j_0) + R_j_1_2*(z_x_i_t1 - t_j_1) + R_j_2_2*(z_x_i_t2 - t_j_2)
     arg1 = (e_w0*e_w0) + (e_w1*e_w1) + (e_w2*e_w2)
     # (1 − (θ/2)·cot(θ/2))/θ² as a function of θ²: Taylor series below 1, closed form above
     f1_arg = np.maximum(arg1, 1.0)  # keeps the unused branch finite
     f1 = np.where(arg1 < 1.0, 0.08333333333333333 + arg1*(0.001388888888888889 + arg1*(3.306878306878307e-05 + arg1*(8.267195767195768e-07 + arg1*(2.08767569878681e-08 + arg1*(5.284190138687493e-10 + arg1*(1.3382536530684679e-11 + arg1*(3.3896802963225827e-13 + arg1*(8.586062056277845e-15 + arg1*(2.174868698558062e-16 + arg1*(5.5090028283602295e-18 + arg1*(1.3954464685812522e-19))))))))))), (1.0 - np.sqrt(f1_arg)*(1.0/np.tan(np.sqrt(f1_arg)/2.0))/2.0)/f1_arg)
-    E_t1 = R_j_0_1*z_x_i_t0 + R_j_1_1*z_x_i_t1 + R_j_2_1*z_x_i_t2 - R_j_0_1*t_j_0 - R_j_1_1*t_j_1 - R_j_2_1*t_j_2
+    E_t1 = R_j_0_1*(z_x_i_t0 - t_j_0) + R_j_1_1*(z_x_i_t1 - t_j_1) + R_j_2_1*(z_x_i_t2 - t_j_2)
     tmp17 = E_t1*e_w2
     tmp18 = E_t0*e_w1
     tmp19 = E_t1*e_w0
@@ -1035,7 +1038,7 @@ def relative_pose_error_g2o(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=True, wi
 def relative_pose_error_se3_left_approximate1(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=True, with_J_j=True):
     """APPROXIMATE Jacobians: relative pose error e = Log(z_ij⁻¹·x_i⁻¹·x_j), T ← Exp(δξ)·T, J_r⁻¹ ≈ I + ½·ad_e.
 
-    Notes §5.1, eqs 125, 126. Op count: 537 (after CSE).
+    Notes §5.1, eqs 125, 126. Op count: 519 (after CSE).
     Tangent vectors rotation first, ξ = [ω; v]; x = [R t; 0 1]. APPROXIMATE: the exact
     residual, but in the Jacobians J_r(e)⁻¹ ≈ I + ½·ad_e = I + ½·[[ω]×, 0], [[v]×,
     [ω]×]] (eq 126 in the block order of ξ = [ω; v]; the notes print [v; ω]'s), first
@@ -1157,18 +1160,18 @@ def relative_pose_error_se3_left_approximate1(R_i, t_i, R_j, t_j, R_ij, t_ij, *,
     with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
         p2 = np.where(e_cos0 < 0.0, e_axis_pi2, e_sin_axis2)
     e_w2 = p2*p3
-    z_hat_t0 = R_i_0_0*t_j_0 + R_i_1_0*t_j_1 + R_i_2_0*t_j_2 - R_i_0_0*t_i_0 - R_i_1_0*t_i_1 - R_i_2_0*t_i_2
-    z_hat_t1 = R_i_0_1*t_j_0 + R_i_1_1*t_j_1 + R_i_2_1*t_j_2 - R_i_0_1*t_i_0 - R_i_1_1*t_i_1 - R_i_2_1*t_i_2
-    z_hat_t2 = R_i_0_2*t_j_0 + R_i_1_2*t_j_1 + R_i_2_2*t_j_2 - R_i_0_2*t_i_0 - R_i_1_2*t_i_1 - R_i_2_2*t_i_2
-    E_t0 = R_ij_0_0*z_hat_t0 + R_ij_1_0*z_hat_t1 + R_ij_2_0*z_hat_t2 - R_ij_0_0*t_ij_0 - R_ij_1_0*t_ij_1 - R_ij_2_0*t_ij_2
-    E_t2 = R_ij_0_2*z_hat_t0 + R_ij_1_2*z_hat_t1 + R_ij_2_2*z_hat_t2 - R_ij_0_2*t_ij_0 - R_ij_1_2*t_ij_1 - R_ij_2_2*t_ij_2
+    z_hat_t0 = R_i_0_0*(t_j_0 - t_i_0) + R_i_1_0*(t_j_1 - t_i_1) + R_i_2_0*(t_j_2 - t_i_2)
+    z_hat_t1 = R_i_0_1*(t_j_0 - t_i_0) + R_i_1_1*(t_j_1 - t_i_1) + R_i_2_1*(t_j_2 - t_i_2)
+    z_hat_t2 = R_i_0_2*(t_j_0 - t_i_0) + R_i_1_2*(t_j_1 - t_i_1) + R_i_2_2*(t_j_2 - t_i_2)
+    E_t0 = R_ij_0_0*(z_hat_t0 - t_ij_0) + R_ij_1_0*(z_hat_t1 - t_ij_1) + R_ij_2_0*(z_hat_t2 - t_ij_2)
+    E_t2 = R_ij_0_2*(z_hat_t0 - t_ij_0) + R_ij_1_2*(z_hat_t1 - t_ij_1) + R_ij_2_2*(z_hat_t2 - t_ij_2)
     arg0 = (e_w0*e_w0) + (e_w1*e_w1) + (e_w2*e_w2)
     # (1 − (θ/2)·cot(θ/2))/θ² as a function of θ²: Taylor series below 1, closed form above
     f0_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
     f0 = np.where(arg0 < 1.0, 0.08333333333333333 + arg0*(0.001388888888888889 + arg0*(3.306878306878307e-05 + arg0*(8.267195767195768e-07 + arg0*(2.08767569878681e-08 + arg0*(5.284190138687493e-10 + arg0*(1.3382536530684679e-11 + arg0*(3.3896802963225827e-13 + arg0*(8.586062056277845e-15 + arg0*(2.174868698558062e-16 + arg0*(5.5090028283602295e-18 + arg0*(1.3954464685812522e-19))))))))))), (1.0 - np.sqrt(f0_arg)*(1.0/np.tan(np.sqrt(f0_arg)/2.0))/2.0)/f0_arg)
     tmp9 = E_t0*e_w2
     tmp10 = tmp9 - E_t2*e_w0
-    E_t1 = R_ij_0_1*z_hat_t0 + R_ij_1_1*z_hat_t1 + R_ij_2_1*z_hat_t2 - R_ij_0_1*t_ij_0 - R_ij_1_1*t_ij_1 - R_ij_2_1*t_ij_2
+    E_t1 = R_ij_0_1*(z_hat_t0 - t_ij_0) + R_ij_1_1*(z_hat_t1 - t_ij_1) + R_ij_2_1*(z_hat_t2 - t_ij_2)
     tmp5 = E_t1*e_w2
     tmp6 = E_t0*e_w1
     tmp7 = E_t1*e_w0
@@ -1333,7 +1336,7 @@ def relative_pose_error_se3_left_approximate1(R_i, t_i, R_j, t_j, R_ij, t_ij, *,
 def relative_pose_error_se3_left_approximate0(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=True, with_J_j=True):
     """APPROXIMATE Jacobians: relative pose error e = Log(z_ij⁻¹·x_i⁻¹·x_j), T ← Exp(δξ)·T, J_r⁻¹ ≈ I.
 
-    Notes §5.1, eqs 125, 126. Op count: 378 (after CSE).
+    Notes §5.1, eqs 125, 126. Op count: 360 (after CSE).
     Tangent vectors rotation first, ξ = [ω; v]; x = [R t; 0 1]. APPROXIMATE: the exact
     residual, but in the Jacobians J_r(e)⁻¹ ≈ I (the text after eq 126): the Jacobians'
     relative error grows like |e|/2. They equal the exact ones only at e = 0.
@@ -1453,18 +1456,18 @@ def relative_pose_error_se3_left_approximate0(R_i, t_i, R_j, t_j, R_ij, t_ij, *,
     with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
         p2 = np.where(e_cos0 < 0.0, e_axis_pi2, e_sin_axis2)
     e_w2 = p2*p3
-    z_hat_t0 = R_i_0_0*t_j_0 + R_i_1_0*t_j_1 + R_i_2_0*t_j_2 - R_i_0_0*t_i_0 - R_i_1_0*t_i_1 - R_i_2_0*t_i_2
-    z_hat_t1 = R_i_0_1*t_j_0 + R_i_1_1*t_j_1 + R_i_2_1*t_j_2 - R_i_0_1*t_i_0 - R_i_1_1*t_i_1 - R_i_2_1*t_i_2
-    z_hat_t2 = R_i_0_2*t_j_0 + R_i_1_2*t_j_1 + R_i_2_2*t_j_2 - R_i_0_2*t_i_0 - R_i_1_2*t_i_1 - R_i_2_2*t_i_2
-    E_t0 = R_ij_0_0*z_hat_t0 + R_ij_1_0*z_hat_t1 + R_ij_2_0*z_hat_t2 - R_ij_0_0*t_ij_0 - R_ij_1_0*t_ij_1 - R_ij_2_0*t_ij_2
-    E_t2 = R_ij_0_2*z_hat_t0 + R_ij_1_2*z_hat_t1 + R_ij_2_2*z_hat_t2 - R_ij_0_2*t_ij_0 - R_ij_1_2*t_ij_1 - R_ij_2_2*t_ij_2
+    z_hat_t0 = R_i_0_0*(t_j_0 - t_i_0) + R_i_1_0*(t_j_1 - t_i_1) + R_i_2_0*(t_j_2 - t_i_2)
+    z_hat_t1 = R_i_0_1*(t_j_0 - t_i_0) + R_i_1_1*(t_j_1 - t_i_1) + R_i_2_1*(t_j_2 - t_i_2)
+    z_hat_t2 = R_i_0_2*(t_j_0 - t_i_0) + R_i_1_2*(t_j_1 - t_i_1) + R_i_2_2*(t_j_2 - t_i_2)
+    E_t0 = R_ij_0_0*(z_hat_t0 - t_ij_0) + R_ij_1_0*(z_hat_t1 - t_ij_1) + R_ij_2_0*(z_hat_t2 - t_ij_2)
+    E_t2 = R_ij_0_2*(z_hat_t0 - t_ij_0) + R_ij_1_2*(z_hat_t1 - t_ij_1) + R_ij_2_2*(z_hat_t2 - t_ij_2)
     arg0 = (e_w0*e_w0) + (e_w1*e_w1) + (e_w2*e_w2)
     # (1 − (θ/2)·cot(θ/2))/θ² as a function of θ²: Taylor series below 1, closed form above
     f0_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
     f0 = np.where(arg0 < 1.0, 0.08333333333333333 + arg0*(0.001388888888888889 + arg0*(3.306878306878307e-05 + arg0*(8.267195767195768e-07 + arg0*(2.08767569878681e-08 + arg0*(5.284190138687493e-10 + arg0*(1.3382536530684679e-11 + arg0*(3.3896802963225827e-13 + arg0*(8.586062056277845e-15 + arg0*(2.174868698558062e-16 + arg0*(5.5090028283602295e-18 + arg0*(1.3954464685812522e-19))))))))))), (1.0 - np.sqrt(f0_arg)*(1.0/np.tan(np.sqrt(f0_arg)/2.0))/2.0)/f0_arg)
     tmp9 = E_t0*e_w2
     tmp10 = tmp9 - E_t2*e_w0
-    E_t1 = R_ij_0_1*z_hat_t0 + R_ij_1_1*z_hat_t1 + R_ij_2_1*z_hat_t2 - R_ij_0_1*t_ij_0 - R_ij_1_1*t_ij_1 - R_ij_2_1*t_ij_2
+    E_t1 = R_ij_0_1*(z_hat_t0 - t_ij_0) + R_ij_1_1*(z_hat_t1 - t_ij_1) + R_ij_2_1*(z_hat_t2 - t_ij_2)
     tmp5 = E_t1*e_w2
     tmp6 = E_t0*e_w1
     tmp7 = E_t1*e_w0

@@ -227,7 +227,7 @@ def reprojection_error_se3_left(R, t, X, p, intrinsics, *, with_J_pose=True, wit
 def reprojection_error_rotvec(w, t, X, p, intrinsics, *, with_J_pose=True, with_J_point=True):
     """Reprojection error e = p − π(Exp(w)·X + t) with Jacobian w.r.t. the rotation vector w itself.
 
-    Notes §3.1.2, eqs 33, 52, 53, 54. Op count: 317 (after CSE).
+    Notes §3.1.2, eqs 33, 52, 53, 54. Op count: 311 (after CSE).
     Residual measured − predicted (eq 33). J_pose = ∂e/∂[w; t] for the additive update w
     ← w + δw, t ← t + δt (the Lie-algebra update [1] of eq 52); its rotation block
     involves the left Jacobian J_l(w) (eq 54). J_point = ∂e/∂X for X ← X + δX.
@@ -398,15 +398,15 @@ def reprojection_error_rotvec(w, t, X, p, intrinsics, *, with_J_pose=True, with_
             dJ_pose_X_rot1_2 = X_0*dJ_pose_R10_2 + X_1*dJ_pose_R11_2 + X_2*dJ_pose_R12_2
             # J_pose: ∂e/∂[w; t]
             J_pose = np.empty(batch + (2, 6), dtype=dtype)
-            J_pose[..., 0, 0] = -tmp47*(dJ_pose_X_rot0_0 - dJ_pose_X_rot2_0*tmp49)
-            J_pose[..., 0, 1] = -tmp47*(dJ_pose_X_rot0_1 - dJ_pose_X_rot2_1*tmp49)
-            J_pose[..., 0, 2] = -tmp47*(dJ_pose_X_rot0_2 - dJ_pose_X_rot2_2*tmp49)
+            J_pose[..., 0, 0] = tmp47*(-dJ_pose_X_rot0_0 + dJ_pose_X_rot2_0*tmp49)
+            J_pose[..., 0, 1] = tmp47*(-dJ_pose_X_rot0_1 + dJ_pose_X_rot2_1*tmp49)
+            J_pose[..., 0, 2] = tmp47*(-dJ_pose_X_rot0_2 + dJ_pose_X_rot2_2*tmp49)
             J_pose[..., 0, 3] = -tmp47
             J_pose[..., 0, 4] = 0.0
             J_pose[..., 0, 5] = tmp47*tmp49
-            J_pose[..., 1, 0] = -tmp48*(dJ_pose_X_rot1_0 - dJ_pose_X_rot2_0*tmp51)
-            J_pose[..., 1, 1] = -tmp48*(dJ_pose_X_rot1_1 - dJ_pose_X_rot2_1*tmp51)
-            J_pose[..., 1, 2] = -tmp48*(dJ_pose_X_rot1_2 - dJ_pose_X_rot2_2*tmp51)
+            J_pose[..., 1, 0] = tmp48*(-dJ_pose_X_rot1_0 + dJ_pose_X_rot2_0*tmp51)
+            J_pose[..., 1, 1] = tmp48*(-dJ_pose_X_rot1_1 + dJ_pose_X_rot2_1*tmp51)
+            J_pose[..., 1, 2] = tmp48*(-dJ_pose_X_rot1_2 + dJ_pose_X_rot2_2*tmp51)
             J_pose[..., 1, 3] = 0.0
             J_pose[..., 1, 4] = -tmp48
             J_pose[..., 1, 5] = tmp48*tmp51
