@@ -44,12 +44,14 @@ def main(results_path: str, out_path: str) -> int:
             ax.annotate(f"{v:.0f}", (b.get_x() + b.get_width() / 2, v), ha="center", va="bottom",
                         fontsize=7, rotation=90, xytext=(0, 2), textcoords="offset points")
     ax.set_yscale("log")
+    top = max((ir(n, k) or 0) for n in kernels for k, _, _ in kinds)
+    ax.set_ylim(bottom=50, top=top * 4)
     ax.set_xticks(range(len(kernels)))
     ax.set_xticklabels(kernels, rotation=30, ha="right", fontsize=8)
     ax.set_ylabel("instructions per call (callgrind Ir, log scale)")
     ax.set_title("Residual + all Jacobians, double, kernel not inlined "
-                 f"({results['machine'].get('compiler', '').split(')')[-1].strip()} "
-                 f"{results['machine'].get('flags', '')})", fontsize=9)
+                 f"({results['machine'].get('compiler', '')}, {results['machine'].get('flags', '')})",
+                 fontsize=8)
     ax.legend(fontsize=8)
     ax.grid(axis="y", which="both", alpha=0.3)
     fig.tight_layout()

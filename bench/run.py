@@ -49,7 +49,10 @@ INCLUDE = ROOT / "generated" / "cpp" / "include"
 KERNELS_JSON = ROOT / "generated" / "kernels.json"
 EIGEN = Path(os.environ.get("EIGEN_INCLUDE", "/usr/include/eigen3"))
 CXX = os.environ.get("CXX", "g++")
-CXXFLAGS = ["-std=c++17", "-O3", "-march=x86-64", "-DNDEBUG"]
+# -fno-ipa-sra: GCC 12 sometimes replaces a flattened kernel call by a call to an IPA-SRA
+# clone of the kernel template (seen for PhotometricError<double>: 261 instead of 190 Ir,
+# call overhead included); without it `flatten` really puts the whole kernel in kernel_<case>.
+CXXFLAGS = ["-std=c++17", "-O3", "-march=x86-64", "-DNDEBUG", "-fno-ipa-sra"]
 SCALARS = ["double", "float"]
 MODES = {"inline": 0, "noinline": 1}
 VENV_PY = BENCH / ".venv" / "bin" / "python"
