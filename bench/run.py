@@ -581,7 +581,7 @@ def render(results: dict) -> str:
         A("not measured" + (f": {results.get('python_error')}" if results.get("python_error") else ""))
     else:
         A("*batched N*: one call of the generated NumPy kernel on N points (leading batch dimension), "
-          "time / N. *loop*: the same kernel called once per point on single points (N = 1000 points). "
+          "time / N. *loop*: the same kernel called once per point on single points (300 points). "
           "*SymForce*: SymForce's generated Python function for the same outputs, one call per point "
           "(it is scalar code). Best of several repeats (timeit).")
         A("")
