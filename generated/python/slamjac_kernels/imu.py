@@ -25,7 +25,7 @@ def _input(value, trailing, name, kernel):
 def imu_preintegration_step(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_1, ba, bg, dt, *, with_beta_next=True, with_gamma_next=True, with_F=True, with_V=True):
     """One mid-point IMU preintegration step (α, β, γ)_t → (α, β, γ)_{t+1} with the error-state transition F and noise matrix V.
 
-    Notes §7.2, eqs 153, 154, 179, 180. Op count: 1590 (after CSE).
+    Notes §7.2, eqs 153, 154, 179, 180. Op count: 1371 (after CSE).
     Mid-point rule of eq 154: ω̄ = ½(ω_t + ω_{t+1}) − b_g, γ' = γ ⊗ Exp(ω̄δt) (exact
     unit quaternion; eq 154 prints its first-order form [1, ω̄δt/2]), ā = ½(R(γ)(a_t −
     b_a) + R(γ')(a_{t+1} − b_a)), α' = α + βδt + ½āδt², β' = β + āδt. Quaternions
@@ -118,7 +118,7 @@ def imu_preintegration_step(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_1, ba, 
     R_001 = -2.0*tmp6 + 2.0*gamma_1*gamma_2
     tmp7 = gamma_0*gamma_2
     R_002 = 2.0*tmp7 + 2.0*gamma_1*gamma_3
-    a_00 = R_000*acc_0_0 + R_001*acc_0_1 + R_002*acc_0_2 - R_000*ba_0 - R_001*ba_1 - R_002*ba_2
+    a_00 = R_000*(acc_0_0 - ba_0) + R_001*(acc_0_1 - ba_1) + R_002*(acc_0_2 - ba_2)
     tmp0 = (dt*dt)
     w_mid0 = gyr_0_0/2.0 + gyr_1_0/2.0 - bg_0
     tmp1 = (w_mid0*w_mid0)
@@ -149,15 +149,15 @@ def imu_preintegration_step(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_1, ba, 
     tmp20 = q_inc1*q_inc2
     tmp21 = 2.0*tmp20
     tmp22 = q_inc1*q_inc3
-    b_10 = tmp11*acc_1_0 + tmp12*acc_1_0 + tmp13*ba_0 + tmp14*ba_0 + tmp15*tmp16 + tmp16*tmp22 + tmp19*ba_1 + tmp21*acc_1_1 - tmp11*ba_0 - tmp12*ba_0 - tmp13*acc_1_0 - tmp14*acc_1_0 - tmp15*tmp17 - tmp17*tmp22 - tmp19*acc_1_1 - tmp21*ba_1
+    b_10 = tmp15*(tmp16 - tmp17) + tmp19*(ba_1 - acc_1_1) + tmp21*(acc_1_1 - ba_1) + tmp22*(tmp16 - tmp17) + acc_1_0*(tmp11 + tmp12 - tmp13 - tmp14) + ba_0*(tmp13 + tmp14 - tmp11 - tmp12)
     tmp23 = f0*q_inc1
     tmp24 = q_inc2*q_inc3
-    b_11 = tmp11*acc_1_1 + tmp12*ba_1 + tmp13*acc_1_1 + tmp14*ba_1 + tmp16*tmp24 + tmp17*tmp23 + tmp19*acc_1_0 + tmp21*acc_1_0 - tmp11*ba_1 - tmp12*acc_1_1 - tmp13*ba_1 - tmp14*acc_1_1 - tmp16*tmp23 - tmp17*tmp24 - tmp19*ba_0 - tmp21*ba_0
+    b_11 = tmp16*(tmp24 - tmp23) + tmp17*(tmp23 - tmp24) + tmp19*(acc_1_0 - ba_0) + tmp21*(acc_1_0 - ba_0) + acc_1_1*(tmp11 + tmp13 - tmp12 - tmp14) + ba_1*(tmp12 + tmp14 - tmp11 - tmp13)
     tmp25 = 2.0*acc_1_1
     tmp26 = 2.0*ba_1
     tmp27 = 2.0*tmp15
     tmp28 = 2.0*tmp22
-    b_12 = tmp11*acc_1_2 + tmp12*ba_2 + tmp13*ba_2 + tmp14*acc_1_2 + tmp23*tmp25 + tmp24*tmp25 + tmp27*ba_0 + tmp28*acc_1_0 - tmp11*ba_2 - tmp12*acc_1_2 - tmp13*acc_1_2 - tmp14*ba_2 - tmp23*tmp26 - tmp24*tmp26 - tmp27*acc_1_0 - tmp28*ba_0
+    b_12 = tmp23*(tmp25 - tmp26) + tmp24*(tmp25 - tmp26) + tmp27*(ba_0 - acc_1_0) + tmp28*(acc_1_0 - ba_0) + acc_1_2*(tmp11 + tmp14 - tmp12 - tmp13) + ba_2*(tmp12 + tmp13 - tmp11 - tmp14)
     a_10 = R_000*b_10 + R_001*b_11 + R_002*b_12
     a_mid0 = (a_00 + a_10)/2.0
     tmp97 = tmp0/2.0
@@ -166,13 +166,13 @@ def imu_preintegration_step(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_1, ba, 
     R_011 = -tmp5 - tmp8
     tmp9 = gamma_0*gamma_1
     R_012 = -2.0*tmp9 + 2.0*gamma_2*gamma_3
-    a_01 = R_010*acc_0_0 + R_011*acc_0_1 + R_012*acc_0_2 - R_010*ba_0 - R_011*ba_1 - R_012*ba_2
+    a_01 = R_010*(acc_0_0 - ba_0) + R_011*(acc_0_1 - ba_1) + R_012*(acc_0_2 - ba_2)
     a_11 = R_010*b_10 + R_011*b_11 + R_012*b_12
     a_mid1 = (a_01 + a_11)/2.0
     R_020 = -2.0*tmp7 + 2.0*gamma_1*gamma_3
     R_021 = 2.0*tmp9 + 2.0*gamma_2*gamma_3
     R_022 = 1.0 - tmp4 - tmp8
-    a_02 = R_020*acc_0_0 + R_021*acc_0_1 + R_022*acc_0_2 - R_020*ba_0 - R_021*ba_1 - R_022*ba_2
+    a_02 = R_020*(acc_0_0 - ba_0) + R_021*(acc_0_1 - ba_1) + R_022*(acc_0_2 - ba_2)
     a_12 = R_020*b_10 + R_021*b_11 + R_022*b_12
     a_mid2 = (a_02 + a_12)/2.0
     # alpha_next: α at t+1
@@ -241,13 +241,13 @@ def imu_preintegration_step(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_1, ba, 
         tmp51 = f0*tmp35
         tmp52 = q_inc1*tmp35
         tmp53 = q_inc3*tmp35
-        dJ_rho_b_10_15 = -2.0*tmp42*ba_0 - 2.0*tmp43*ba_2 - 2.0*tmp44*acc_1_1 - 2.0*tmp45*ba_0 - 2.0*tmp46*ba_1 - 2.0*tmp47*ba_2 - 2.0*tmp48*ba_2 - 2.0*tmp49*ba_1 - 2.0*tmp50*acc_1_0 - 2.0*tmp51*acc_1_1 - 2.0*tmp52*ba_2 - 2.0*tmp53*acc_1_0 + 2.0*tmp42*acc_1_0 + 2.0*tmp43*acc_1_2 + 2.0*tmp44*ba_1 + 2.0*tmp45*acc_1_0 + 2.0*tmp46*acc_1_1 + 2.0*tmp47*acc_1_2 + 2.0*tmp48*acc_1_2 + 2.0*tmp49*acc_1_1 + 2.0*tmp50*ba_0 + 2.0*tmp51*ba_1 + 2.0*tmp52*acc_1_2 + 2.0*tmp53*ba_0
+        dJ_rho_b_10_15 = acc_1_0*(-2.0*tmp50 - 2.0*tmp53 + 2.0*tmp42 + 2.0*tmp45) + acc_1_1*(-2.0*tmp44 - 2.0*tmp51 + 2.0*tmp46 + 2.0*tmp49) + acc_1_2*(2.0*tmp43 + 2.0*tmp47 + 2.0*tmp48 + 2.0*tmp52) + ba_0*(-2.0*tmp42 - 2.0*tmp45 + 2.0*tmp50 + 2.0*tmp53) + ba_1*(-2.0*tmp46 - 2.0*tmp49 + 2.0*tmp44 + 2.0*tmp51) + ba_2*(-2.0*tmp43 - 2.0*tmp47 - 2.0*tmp48 - 2.0*tmp52)
         tmp82 = dJ_rho_q_inc0_15*q_inc1
         tmp83 = dJ_rho_q_inc1_15*f0
         tmp84 = q_inc3*tmp34
         tmp85 = q_inc2*tmp35
-        dJ_rho_b_11_15 = -2.0*tmp42*ba_1 - 2.0*tmp44*ba_0 - 2.0*tmp45*acc_1_1 - 2.0*tmp46*ba_0 - 2.0*tmp49*ba_0 - 2.0*tmp50*ba_1 - 2.0*tmp51*ba_0 - 2.0*tmp53*acc_1_1 - 2.0*tmp82*acc_1_2 - 2.0*tmp83*acc_1_2 - 2.0*tmp84*ba_2 - 2.0*tmp85*ba_2 + 2.0*tmp42*acc_1_1 + 2.0*tmp44*acc_1_0 + 2.0*tmp45*ba_1 + 2.0*tmp46*acc_1_0 + 2.0*tmp49*acc_1_0 + 2.0*tmp50*acc_1_1 + 2.0*tmp51*acc_1_0 + 2.0*tmp53*ba_1 + 2.0*tmp82*ba_2 + 2.0*tmp83*ba_2 + 2.0*tmp84*acc_1_2 + 2.0*tmp85*acc_1_2
-        dJ_rho_b_12_15 = -2.0*tmp42*ba_2 - 2.0*tmp43*acc_1_0 - 2.0*tmp45*acc_1_2 - 2.0*tmp47*ba_0 - 2.0*tmp48*acc_1_0 - 2.0*tmp50*acc_1_2 - 2.0*tmp52*ba_0 - 2.0*tmp53*ba_2 - 2.0*tmp82*ba_1 - 2.0*tmp83*ba_1 - 2.0*tmp84*ba_1 - 2.0*tmp85*ba_1 + 2.0*tmp42*acc_1_2 + 2.0*tmp43*ba_0 + 2.0*tmp45*ba_2 + 2.0*tmp47*acc_1_0 + 2.0*tmp48*ba_0 + 2.0*tmp50*ba_2 + 2.0*tmp52*acc_1_0 + 2.0*tmp53*acc_1_2 + 2.0*tmp82*acc_1_1 + 2.0*tmp83*acc_1_1 + 2.0*tmp84*acc_1_1 + 2.0*tmp85*acc_1_1
+        dJ_rho_b_11_15 = acc_1_0*(2.0*tmp44 + 2.0*tmp46 + 2.0*tmp49 + 2.0*tmp51) + acc_1_1*(-2.0*tmp45 - 2.0*tmp53 + 2.0*tmp42 + 2.0*tmp50) + acc_1_2*(-2.0*tmp82 - 2.0*tmp83 + 2.0*tmp84 + 2.0*tmp85) + ba_0*(-2.0*tmp44 - 2.0*tmp46 - 2.0*tmp49 - 2.0*tmp51) + ba_1*(-2.0*tmp42 - 2.0*tmp50 + 2.0*tmp45 + 2.0*tmp53) + ba_2*(-2.0*tmp84 - 2.0*tmp85 + 2.0*tmp82 + 2.0*tmp83)
+        dJ_rho_b_12_15 = acc_1_0*(-2.0*tmp43 - 2.0*tmp48 + 2.0*tmp47 + 2.0*tmp52) + acc_1_1*(2.0*tmp82 + 2.0*tmp83 + 2.0*tmp84 + 2.0*tmp85) + acc_1_2*(-2.0*tmp45 - 2.0*tmp50 + 2.0*tmp42 + 2.0*tmp53) + ba_0*(-2.0*tmp47 - 2.0*tmp52 + 2.0*tmp43 + 2.0*tmp48) + ba_1*(-2.0*tmp82 - 2.0*tmp83 - 2.0*tmp84 - 2.0*tmp85) + ba_2*(-2.0*tmp42 - 2.0*tmp53 + 2.0*tmp45 + 2.0*tmp50)
         dJ_rho_a_10_15 = R_000*dJ_rho_b_10_15 + R_001*dJ_rho_b_11_15 + R_002*dJ_rho_b_12_15
         dJ_rho_q_inc0_16 = tmp30*w_mid1
         tmp54 = dJ_rho_q_inc0_16*f0
@@ -264,13 +264,13 @@ def imu_preintegration_step(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_1, ba, 
         tmp63 = f0*tmp36
         tmp64 = q_inc1*tmp36
         tmp65 = q_inc3*tmp36
-        dJ_rho_b_10_16 = -2.0*tmp54*ba_0 - 2.0*tmp55*ba_2 - 2.0*tmp56*acc_1_1 - 2.0*tmp57*ba_0 - 2.0*tmp58*ba_1 - 2.0*tmp59*ba_2 - 2.0*tmp60*ba_2 - 2.0*tmp61*ba_1 - 2.0*tmp62*acc_1_0 - 2.0*tmp63*acc_1_1 - 2.0*tmp64*ba_2 - 2.0*tmp65*acc_1_0 + 2.0*tmp54*acc_1_0 + 2.0*tmp55*acc_1_2 + 2.0*tmp56*ba_1 + 2.0*tmp57*acc_1_0 + 2.0*tmp58*acc_1_1 + 2.0*tmp59*acc_1_2 + 2.0*tmp60*acc_1_2 + 2.0*tmp61*acc_1_1 + 2.0*tmp62*ba_0 + 2.0*tmp63*ba_1 + 2.0*tmp64*acc_1_2 + 2.0*tmp65*ba_0
+        dJ_rho_b_10_16 = acc_1_0*(-2.0*tmp62 - 2.0*tmp65 + 2.0*tmp54 + 2.0*tmp57) + acc_1_1*(-2.0*tmp56 - 2.0*tmp63 + 2.0*tmp58 + 2.0*tmp61) + acc_1_2*(2.0*tmp55 + 2.0*tmp59 + 2.0*tmp60 + 2.0*tmp64) + ba_0*(-2.0*tmp54 - 2.0*tmp57 + 2.0*tmp62 + 2.0*tmp65) + ba_1*(-2.0*tmp58 - 2.0*tmp61 + 2.0*tmp56 + 2.0*tmp63) + ba_2*(-2.0*tmp55 - 2.0*tmp59 - 2.0*tmp60 - 2.0*tmp64)
         tmp86 = dJ_rho_q_inc0_16*q_inc1
         tmp87 = f0*tmp34
         tmp88 = dJ_rho_q_inc2_16*q_inc3
         tmp89 = q_inc2*tmp36
-        dJ_rho_b_11_16 = -2.0*tmp54*ba_1 - 2.0*tmp56*ba_0 - 2.0*tmp57*acc_1_1 - 2.0*tmp58*ba_0 - 2.0*tmp61*ba_0 - 2.0*tmp62*ba_1 - 2.0*tmp63*ba_0 - 2.0*tmp65*acc_1_1 - 2.0*tmp86*acc_1_2 - 2.0*tmp87*acc_1_2 - 2.0*tmp88*ba_2 - 2.0*tmp89*ba_2 + 2.0*tmp54*acc_1_1 + 2.0*tmp56*acc_1_0 + 2.0*tmp57*ba_1 + 2.0*tmp58*acc_1_0 + 2.0*tmp61*acc_1_0 + 2.0*tmp62*acc_1_1 + 2.0*tmp63*acc_1_0 + 2.0*tmp65*ba_1 + 2.0*tmp86*ba_2 + 2.0*tmp87*ba_2 + 2.0*tmp88*acc_1_2 + 2.0*tmp89*acc_1_2
-        dJ_rho_b_12_16 = -2.0*tmp54*ba_2 - 2.0*tmp55*acc_1_0 - 2.0*tmp57*acc_1_2 - 2.0*tmp59*ba_0 - 2.0*tmp60*acc_1_0 - 2.0*tmp62*acc_1_2 - 2.0*tmp64*ba_0 - 2.0*tmp65*ba_2 - 2.0*tmp86*ba_1 - 2.0*tmp87*ba_1 - 2.0*tmp88*ba_1 - 2.0*tmp89*ba_1 + 2.0*tmp54*acc_1_2 + 2.0*tmp55*ba_0 + 2.0*tmp57*ba_2 + 2.0*tmp59*acc_1_0 + 2.0*tmp60*ba_0 + 2.0*tmp62*ba_2 + 2.0*tmp64*acc_1_0 + 2.0*tmp65*acc_1_2 + 2.0*tmp86*acc_1_1 + 2.0*tmp87*acc_1_1 + 2.0*tmp88*acc_1_1 + 2.0*tmp89*acc_1_1
+        dJ_rho_b_11_16 = acc_1_0*(2.0*tmp56 + 2.0*tmp58 + 2.0*tmp61 + 2.0*tmp63) + acc_1_1*(-2.0*tmp57 - 2.0*tmp65 + 2.0*tmp54 + 2.0*tmp62) + acc_1_2*(-2.0*tmp86 - 2.0*tmp87 + 2.0*tmp88 + 2.0*tmp89) + ba_0*(-2.0*tmp56 - 2.0*tmp58 - 2.0*tmp61 - 2.0*tmp63) + ba_1*(-2.0*tmp54 - 2.0*tmp62 + 2.0*tmp57 + 2.0*tmp65) + ba_2*(-2.0*tmp88 - 2.0*tmp89 + 2.0*tmp86 + 2.0*tmp87)
+        dJ_rho_b_12_16 = acc_1_0*(-2.0*tmp55 - 2.0*tmp60 + 2.0*tmp59 + 2.0*tmp64) + acc_1_1*(2.0*tmp86 + 2.0*tmp87 + 2.0*tmp88 + 2.0*tmp89) + acc_1_2*(-2.0*tmp57 - 2.0*tmp62 + 2.0*tmp54 + 2.0*tmp65) + ba_0*(-2.0*tmp59 - 2.0*tmp64 + 2.0*tmp55 + 2.0*tmp60) + ba_1*(-2.0*tmp86 - 2.0*tmp87 - 2.0*tmp88 - 2.0*tmp89) + ba_2*(-2.0*tmp54 - 2.0*tmp65 + 2.0*tmp57 + 2.0*tmp62)
         dJ_rho_a_10_16 = R_000*dJ_rho_b_10_16 + R_001*dJ_rho_b_11_16 + R_002*dJ_rho_b_12_16
         dJ_rho_q_inc0_17 = tmp30*w_mid2
         tmp66 = dJ_rho_q_inc0_17*f0
@@ -286,13 +286,13 @@ def imu_preintegration_step(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_1, ba, 
         tmp75 = dJ_rho_q_inc3_17*f0
         tmp76 = dJ_rho_q_inc3_17*q_inc1
         tmp77 = dJ_rho_q_inc3_17*q_inc3
-        dJ_rho_b_10_17 = -2.0*tmp66*ba_0 - 2.0*tmp67*ba_2 - 2.0*tmp68*acc_1_1 - 2.0*tmp69*ba_0 - 2.0*tmp70*ba_1 - 2.0*tmp71*ba_2 - 2.0*tmp72*ba_2 - 2.0*tmp73*ba_1 - 2.0*tmp74*acc_1_0 - 2.0*tmp75*acc_1_1 - 2.0*tmp76*ba_2 - 2.0*tmp77*acc_1_0 + 2.0*tmp66*acc_1_0 + 2.0*tmp67*acc_1_2 + 2.0*tmp68*ba_1 + 2.0*tmp69*acc_1_0 + 2.0*tmp70*acc_1_1 + 2.0*tmp71*acc_1_2 + 2.0*tmp72*acc_1_2 + 2.0*tmp73*acc_1_1 + 2.0*tmp74*ba_0 + 2.0*tmp75*ba_1 + 2.0*tmp76*acc_1_2 + 2.0*tmp77*ba_0
+        dJ_rho_b_10_17 = acc_1_0*(-2.0*tmp74 - 2.0*tmp77 + 2.0*tmp66 + 2.0*tmp69) + acc_1_1*(-2.0*tmp68 - 2.0*tmp75 + 2.0*tmp70 + 2.0*tmp73) + acc_1_2*(2.0*tmp67 + 2.0*tmp71 + 2.0*tmp72 + 2.0*tmp76) + ba_0*(-2.0*tmp66 - 2.0*tmp69 + 2.0*tmp74 + 2.0*tmp77) + ba_1*(-2.0*tmp70 - 2.0*tmp73 + 2.0*tmp68 + 2.0*tmp75) + ba_2*(-2.0*tmp67 - 2.0*tmp71 - 2.0*tmp72 - 2.0*tmp76)
         tmp90 = dJ_rho_q_inc0_17*q_inc1
         tmp91 = f0*tmp35
         tmp92 = q_inc3*tmp36
         tmp93 = dJ_rho_q_inc3_17*q_inc2
-        dJ_rho_b_11_17 = -2.0*tmp66*ba_1 - 2.0*tmp68*ba_0 - 2.0*tmp69*acc_1_1 - 2.0*tmp70*ba_0 - 2.0*tmp73*ba_0 - 2.0*tmp74*ba_1 - 2.0*tmp75*ba_0 - 2.0*tmp77*acc_1_1 - 2.0*tmp90*acc_1_2 - 2.0*tmp91*acc_1_2 - 2.0*tmp92*ba_2 - 2.0*tmp93*ba_2 + 2.0*tmp66*acc_1_1 + 2.0*tmp68*acc_1_0 + 2.0*tmp69*ba_1 + 2.0*tmp70*acc_1_0 + 2.0*tmp73*acc_1_0 + 2.0*tmp74*acc_1_1 + 2.0*tmp75*acc_1_0 + 2.0*tmp77*ba_1 + 2.0*tmp90*ba_2 + 2.0*tmp91*ba_2 + 2.0*tmp92*acc_1_2 + 2.0*tmp93*acc_1_2
-        dJ_rho_b_12_17 = -2.0*tmp66*ba_2 - 2.0*tmp67*acc_1_0 - 2.0*tmp69*acc_1_2 - 2.0*tmp71*ba_0 - 2.0*tmp72*acc_1_0 - 2.0*tmp74*acc_1_2 - 2.0*tmp76*ba_0 - 2.0*tmp77*ba_2 - 2.0*tmp90*ba_1 - 2.0*tmp91*ba_1 - 2.0*tmp92*ba_1 - 2.0*tmp93*ba_1 + 2.0*tmp66*acc_1_2 + 2.0*tmp67*ba_0 + 2.0*tmp69*ba_2 + 2.0*tmp71*acc_1_0 + 2.0*tmp72*ba_0 + 2.0*tmp74*ba_2 + 2.0*tmp76*acc_1_0 + 2.0*tmp77*acc_1_2 + 2.0*tmp90*acc_1_1 + 2.0*tmp91*acc_1_1 + 2.0*tmp92*acc_1_1 + 2.0*tmp93*acc_1_1
+        dJ_rho_b_11_17 = acc_1_0*(2.0*tmp68 + 2.0*tmp70 + 2.0*tmp73 + 2.0*tmp75) + acc_1_1*(-2.0*tmp69 - 2.0*tmp77 + 2.0*tmp66 + 2.0*tmp74) + acc_1_2*(-2.0*tmp90 - 2.0*tmp91 + 2.0*tmp92 + 2.0*tmp93) + ba_0*(-2.0*tmp68 - 2.0*tmp70 - 2.0*tmp73 - 2.0*tmp75) + ba_1*(-2.0*tmp66 - 2.0*tmp74 + 2.0*tmp69 + 2.0*tmp77) + ba_2*(-2.0*tmp92 - 2.0*tmp93 + 2.0*tmp90 + 2.0*tmp91)
+        dJ_rho_b_12_17 = acc_1_0*(-2.0*tmp67 - 2.0*tmp72 + 2.0*tmp71 + 2.0*tmp76) + acc_1_1*(2.0*tmp90 + 2.0*tmp91 + 2.0*tmp92 + 2.0*tmp93) + acc_1_2*(-2.0*tmp69 - 2.0*tmp74 + 2.0*tmp66 + 2.0*tmp77) + ba_0*(-2.0*tmp71 - 2.0*tmp76 + 2.0*tmp67 + 2.0*tmp72) + ba_1*(-2.0*tmp90 - 2.0*tmp91 - 2.0*tmp92 - 2.0*tmp93) + ba_2*(-2.0*tmp66 - 2.0*tmp77 + 2.0*tmp69 + 2.0*tmp74)
         dJ_rho_a_10_17 = R_000*dJ_rho_b_10_17 + R_001*dJ_rho_b_11_17 + R_002*dJ_rho_b_12_17
         dJ_rho_a_11_12 = R_010*tmp39 + R_011*tmp78 + R_012*tmp94
         dJ_rho_a_11_13 = R_010*tmp40 + R_011*tmp80 + R_012*tmp95
@@ -317,37 +317,37 @@ def imu_preintegration_step(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_1, ba, 
         tmp116 = tmp68 + tmp73 - tmp70 - tmp75
         tmp117 = dt/2.0
         if with_F:
-            dJ_rho_a_00_3 = R_001*ba_2 + R_002*acc_0_1 - R_001*acc_0_2 - R_002*ba_1
+            dJ_rho_a_00_3 = R_001*(ba_2 - acc_0_2) + R_002*(acc_0_1 - ba_1)
             dJ_rho_a_10_3 = R_002*b_11 - R_001*b_12
             dJ_rho_a_mid0_3 = (dJ_rho_a_00_3 + dJ_rho_a_10_3)/2.0
-            dJ_rho_a_00_4 = R_000*acc_0_2 + R_002*ba_0 - R_000*ba_2 - R_002*acc_0_0
+            dJ_rho_a_00_4 = R_000*(acc_0_2 - ba_2) + R_002*(ba_0 - acc_0_0)
             dJ_rho_a_10_4 = R_000*b_12 - R_002*b_10
             dJ_rho_a_mid0_4 = (dJ_rho_a_00_4 + dJ_rho_a_10_4)/2.0
-            dJ_rho_a_00_5 = R_000*ba_1 + R_001*acc_0_0 - R_000*acc_0_1 - R_001*ba_0
+            dJ_rho_a_00_5 = R_000*(ba_1 - acc_0_1) + R_001*(acc_0_0 - ba_0)
             dJ_rho_a_10_5 = R_001*b_10 - R_000*b_11
             dJ_rho_a_mid0_5 = (dJ_rho_a_00_5 + dJ_rho_a_10_5)/2.0
             tmp98 = R_000 + dJ_rho_a_10_12
             tmp100 = R_001 + dJ_rho_a_10_13
             tmp101 = R_002 + dJ_rho_a_10_14
-            dJ_rho_a_01_3 = R_011*ba_2 + R_012*acc_0_1 - R_011*acc_0_2 - R_012*ba_1
+            dJ_rho_a_01_3 = R_011*(ba_2 - acc_0_2) + R_012*(acc_0_1 - ba_1)
             dJ_rho_a_11_3 = R_012*b_11 - R_011*b_12
             dJ_rho_a_mid1_3 = (dJ_rho_a_01_3 + dJ_rho_a_11_3)/2.0
-            dJ_rho_a_01_4 = R_010*acc_0_2 + R_012*ba_0 - R_010*ba_2 - R_012*acc_0_0
+            dJ_rho_a_01_4 = R_010*(acc_0_2 - ba_2) + R_012*(ba_0 - acc_0_0)
             dJ_rho_a_11_4 = R_010*b_12 - R_012*b_10
             dJ_rho_a_mid1_4 = (dJ_rho_a_01_4 + dJ_rho_a_11_4)/2.0
-            dJ_rho_a_01_5 = R_010*ba_1 + R_011*acc_0_0 - R_010*acc_0_1 - R_011*ba_0
+            dJ_rho_a_01_5 = R_010*(ba_1 - acc_0_1) + R_011*(acc_0_0 - ba_0)
             dJ_rho_a_11_5 = R_011*b_10 - R_010*b_11
             dJ_rho_a_mid1_5 = (dJ_rho_a_01_5 + dJ_rho_a_11_5)/2.0
             tmp102 = R_010 + dJ_rho_a_11_12
             tmp103 = R_011 + dJ_rho_a_11_13
             tmp104 = R_012 + dJ_rho_a_11_14
-            dJ_rho_a_02_3 = R_021*ba_2 + R_022*acc_0_1 - R_021*acc_0_2 - R_022*ba_1
+            dJ_rho_a_02_3 = R_021*(ba_2 - acc_0_2) + R_022*(acc_0_1 - ba_1)
             dJ_rho_a_12_3 = R_022*b_11 - R_021*b_12
             dJ_rho_a_mid2_3 = (dJ_rho_a_02_3 + dJ_rho_a_12_3)/2.0
-            dJ_rho_a_02_4 = R_020*acc_0_2 + R_022*ba_0 - R_020*ba_2 - R_022*acc_0_0
+            dJ_rho_a_02_4 = R_020*(acc_0_2 - ba_2) + R_022*(ba_0 - acc_0_0)
             dJ_rho_a_12_4 = R_020*b_12 - R_022*b_10
             dJ_rho_a_mid2_4 = (dJ_rho_a_02_4 + dJ_rho_a_12_4)/2.0
-            dJ_rho_a_02_5 = R_020*ba_1 + R_021*acc_0_0 - R_020*acc_0_1 - R_021*ba_0
+            dJ_rho_a_02_5 = R_020*(ba_1 - acc_0_1) + R_021*(acc_0_0 - ba_0)
             dJ_rho_a_12_5 = R_021*b_10 - R_020*b_11
             dJ_rho_a_mid2_5 = (dJ_rho_a_02_5 + dJ_rho_a_12_5)/2.0
             tmp105 = R_020 + dJ_rho_a_12_12
@@ -879,7 +879,7 @@ def imu_preintegration_step(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_1, ba, 
 def imu_error(p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha, beta, gamma, ba_lin, bg_lin, J_alpha_ba, J_alpha_bg, J_beta_ba, J_beta_bg, J_gamma_bg, delta_t, gravity, *, with_J_pose_i=True, with_J_speed_bias_i=True, with_J_pose_j=True, with_J_speed_bias_j=True):
     """IMU measurement error (15-dim, eq 174) with first-order bias correction and Jacobians J[0]..J[3] for the local update q ← q ⊗ Exp(δθ).
 
-    Notes §7.2, eqs 150, 152, 155, 156, 168, 169, 170, 172, 173, 174, 175, 176, 177, 178. Op count: 1003 (after CSE).
+    Notes §7.2, eqs 150, 152, 155, 156, 168, 169, 170, 172, 173, 174, 175, 176, 177, 178. Op count: 909 (after CSE).
     e = [e_α; e_θ; e_β; e_ba; e_bg] of eq 174 (15, error-state order [δα, δθ, δβ, δb_a,
     δb_g]), e_α = R_iᵀ(p_j − p_i − v_iΔt + ½g^wΔt²) − α̂_c, e_θ = 2·vec(γ̂_c⁻¹ ⊗ q_i⁻¹ ⊗
     q_j), e_β = R_iᵀ(v_j − v_i + g^wΔt) − β̂_c, e_b = b_j − b_i; first-order bias
@@ -1133,9 +1133,9 @@ def imu_error(p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha, beta,
     e[..., 0] = tmp52/2.0 + tmp54/2.0 - alpha_c0 + R_i00*tmp50/2.0
     e[..., 1] = tmp55/2.0 + tmp56/2.0 - alpha_c1 + R_i11*tmp51/2.0
     e[..., 2] = tmp57/2.0 + tmp58/2.0 - alpha_c2 + R_i22*tmp53/2.0
-    e[..., 3] = -2.0*gamma_c1*tmp12 - 2.0*gamma_c2*tmp15 + 2.0*gamma_c0*tmp13 + 2.0*gamma_c3*tmp14
-    e[..., 4] = -2.0*gamma_c2*tmp12 - 2.0*gamma_c3*tmp13 + 2.0*gamma_c0*tmp14 + 2.0*gamma_c1*tmp15
-    e[..., 5] = -2.0*gamma_c1*tmp14 - 2.0*gamma_c3*tmp12 + 2.0*gamma_c0*tmp15 + 2.0*gamma_c2*tmp13
+    e[..., 3] = 2.0*(gamma_c0*tmp13 + gamma_c3*tmp14 - gamma_c1*tmp12 - gamma_c2*tmp15)
+    e[..., 4] = 2.0*(gamma_c0*tmp14 + gamma_c1*tmp15 - gamma_c2*tmp12 - gamma_c3*tmp13)
+    e[..., 5] = 2.0*(gamma_c0*tmp15 + gamma_c2*tmp13 - gamma_c1*tmp14 - gamma_c3*tmp12)
     e[..., 6] = tmp62 - beta_c0 + R_i00*tmp59
     e[..., 7] = tmp63 - beta_c1 + R_i11*tmp60
     e[..., 8] = tmp64 - beta_c2 + R_i22*tmp61
@@ -1155,13 +1155,34 @@ def imu_error(p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha, beta,
         tmp74 = -R_i02
         tmp75 = -R_i12
         tmp76 = -R_i22
-        tmp23 = tmp13/2.0
-        tmp25 = tmp15/2.0
         tmp26 = tmp12/2.0
+        tmp23 = tmp13/2.0
+        tmp78 = gamma_c1*tmp23
+        tmp25 = tmp15/2.0
+        tmp79 = gamma_c3*tmp25
         tmp30 = -tmp14/2.0
+        tmp80 = -gamma_c2*tmp30
+        tmp81 = tmp79 + tmp80
         tmp24 = tmp14/2.0
         tmp28 = -tmp15/2.0
+        tmp83 = -gamma_c2*tmp23
+        tmp84 = tmp83 + gamma_c0*tmp28
+        tmp85 = -gamma_c1*tmp25
         tmp29 = -tmp13/2.0
+        tmp87 = gamma_c3*tmp29
+        tmp88 = tmp87 + gamma_c0*tmp24
+        tmp89 = gamma_c1*tmp30
+        tmp90 = tmp89 + gamma_c0*tmp25
+        tmp91 = gamma_c2*tmp24
+        tmp92 = -gamma_c3*tmp28
+        tmp93 = tmp78 + tmp92
+        tmp95 = -gamma_c3*tmp24
+        tmp96 = tmp95 + gamma_c0*tmp29
+        tmp97 = tmp85 + gamma_c0*tmp30
+        tmp98 = gamma_c2*tmp28
+        tmp99 = tmp98 + gamma_c0*tmp23
+        tmp100 = -gamma_c1*tmp29
+        tmp101 = tmp100 + tmp91
         if with_J_pose_i:
             tmp16 = -tmp3
             tmp17 = (q_i_0*q_i_0)
@@ -1177,44 +1198,48 @@ def imu_error(p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha, beta,
             tmp73 = tmp52 + tmp54
             dJ_pose_i_R_i12_3 = -tmp21
             tmp27 = -tmp26
+            tmp77 = gamma_c0*tmp27
+            tmp82 = gamma_c3*tmp27
+            tmp86 = gamma_c2*tmp27
+            tmp94 = gamma_c1*tmp27
             # J_pose_i: ∂e/∂[δp_i, δθ_i] for p ← p + δp, q ← q ⊗ Exp(δθ) (J[0])
             J_pose_i = np.empty(batch + (15, 6), dtype=dtype)
             J_pose_i[..., 0, 0] = tmp65
             J_pose_i[..., 0, 1] = tmp66
             J_pose_i[..., 0, 2] = tmp67
             J_pose_i[..., 0, 3] = 0.0
-            J_pose_i[..., 0, 4] = -tmp68/2.0 + dJ_pose_i_R_i20_4*tmp53/2.0
-            J_pose_i[..., 0, 5] = tmp69/2.0 + tmp21*tmp51/2.0
+            J_pose_i[..., 0, 4] = (-tmp68 + dJ_pose_i_R_i20_4*tmp53)/2.0
+            J_pose_i[..., 0, 5] = (tmp69 + tmp21*tmp51)/2.0
             J_pose_i[..., 1, 0] = tmp70
             J_pose_i[..., 1, 1] = tmp71
             J_pose_i[..., 1, 2] = tmp72
-            J_pose_i[..., 1, 3] = tmp68/2.0 + tmp22*tmp53/2.0
+            J_pose_i[..., 1, 3] = (tmp68 + tmp22*tmp53)/2.0
             J_pose_i[..., 1, 4] = 0.0
-            J_pose_i[..., 1, 5] = -tmp73/2.0 + dJ_pose_i_R_i01_5*tmp50/2.0
+            J_pose_i[..., 1, 5] = (-tmp73 + dJ_pose_i_R_i01_5*tmp50)/2.0
             J_pose_i[..., 2, 0] = tmp74
             J_pose_i[..., 2, 1] = tmp75
             J_pose_i[..., 2, 2] = tmp76
-            J_pose_i[..., 2, 3] = -tmp69/2.0 + dJ_pose_i_R_i12_3*tmp51/2.0
-            J_pose_i[..., 2, 4] = tmp73/2.0 + tmp19*tmp50/2.0
+            J_pose_i[..., 2, 3] = (-tmp69 + dJ_pose_i_R_i12_3*tmp51)/2.0
+            J_pose_i[..., 2, 4] = (tmp73 + tmp19*tmp50)/2.0
             J_pose_i[..., 2, 5] = 0.0
             J_pose_i[..., 3, 0] = 0.0
             J_pose_i[..., 3, 1] = 0.0
             J_pose_i[..., 3, 2] = 0.0
-            J_pose_i[..., 3, 3] = -2.0*gamma_c1*tmp23 - 2.0*gamma_c2*tmp30 + 2.0*gamma_c0*tmp27 + 2.0*gamma_c3*tmp25
-            J_pose_i[..., 3, 4] = -2.0*gamma_c1*tmp24 - 2.0*gamma_c2*tmp23 + 2.0*gamma_c0*tmp28 + 2.0*gamma_c3*tmp27
-            J_pose_i[..., 3, 5] = -2.0*gamma_c1*tmp25 - 2.0*gamma_c2*tmp27 + 2.0*gamma_c0*tmp24 + 2.0*gamma_c3*tmp29
+            J_pose_i[..., 3, 3] = -2.0*tmp78 + 2.0*tmp77 + 2.0*tmp81
+            J_pose_i[..., 3, 4] = 2.0*tmp82 + 2.0*tmp84 - 2.0*gamma_c1*tmp24
+            J_pose_i[..., 3, 5] = -2.0*tmp86 + 2.0*tmp85 + 2.0*tmp88
             J_pose_i[..., 4, 0] = 0.0
             J_pose_i[..., 4, 1] = 0.0
             J_pose_i[..., 4, 2] = 0.0
-            J_pose_i[..., 4, 3] = -2.0*gamma_c2*tmp23 - 2.0*gamma_c3*tmp27 + 2.0*gamma_c0*tmp25 + 2.0*gamma_c1*tmp30
-            J_pose_i[..., 4, 4] = -2.0*gamma_c2*tmp24 - 2.0*gamma_c3*tmp28 + 2.0*gamma_c0*tmp27 + 2.0*gamma_c1*tmp23
-            J_pose_i[..., 4, 5] = -2.0*gamma_c2*tmp25 - 2.0*gamma_c3*tmp24 + 2.0*gamma_c0*tmp29 + 2.0*gamma_c1*tmp27
+            J_pose_i[..., 4, 3] = -2.0*tmp82 + 2.0*tmp83 + 2.0*tmp90
+            J_pose_i[..., 4, 4] = -2.0*tmp91 + 2.0*tmp77 + 2.0*tmp93
+            J_pose_i[..., 4, 5] = 2.0*tmp94 + 2.0*tmp96 - 2.0*gamma_c2*tmp25
             J_pose_i[..., 5, 0] = 0.0
             J_pose_i[..., 5, 1] = 0.0
             J_pose_i[..., 5, 2] = 0.0
-            J_pose_i[..., 5, 3] = -2.0*gamma_c1*tmp25 - 2.0*gamma_c3*tmp23 + 2.0*gamma_c0*tmp30 + 2.0*gamma_c2*tmp27
-            J_pose_i[..., 5, 4] = -2.0*gamma_c1*tmp27 - 2.0*gamma_c3*tmp24 + 2.0*gamma_c0*tmp23 + 2.0*gamma_c2*tmp28
-            J_pose_i[..., 5, 5] = -2.0*gamma_c1*tmp29 - 2.0*gamma_c3*tmp25 + 2.0*gamma_c0*tmp27 + 2.0*gamma_c2*tmp24
+            J_pose_i[..., 5, 3] = 2.0*tmp86 + 2.0*tmp97 - 2.0*gamma_c3*tmp23
+            J_pose_i[..., 5, 4] = -2.0*tmp94 + 2.0*tmp95 + 2.0*tmp99
+            J_pose_i[..., 5, 5] = -2.0*tmp79 + 2.0*tmp101 + 2.0*tmp77
             J_pose_i[..., 6, 0] = 0.0
             J_pose_i[..., 6, 1] = 0.0
             J_pose_i[..., 6, 2] = 0.0
@@ -1284,13 +1309,13 @@ def imu_error(p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha, beta,
             tmp41 = 2.0*f3
             tmp42 = phi_bg0*tmp41
             tmp43 = tmp0*tmp41
-            dJ_speed_bias_i_dq_bg1_6 = J_gamma_bg_0_0*f2 + J_gamma_bg_0_0*tmp43 + tmp32*tmp42 + tmp33*tmp42
+            dJ_speed_bias_i_dq_bg1_6 = J_gamma_bg_0_0*(f2 + tmp43) + tmp42*(tmp32 + tmp33)
             tmp44 = phi_bg1*tmp41
             tmp45 = tmp1*tmp41
-            dJ_speed_bias_i_dq_bg2_6 = J_gamma_bg_1_0*f2 + J_gamma_bg_1_0*tmp45 + tmp31*tmp44 + tmp33*tmp44
+            dJ_speed_bias_i_dq_bg2_6 = J_gamma_bg_1_0*(f2 + tmp45) + tmp44*(tmp31 + tmp33)
             tmp46 = phi_bg2*tmp41
             tmp47 = tmp2*tmp41
-            dJ_speed_bias_i_dq_bg3_6 = J_gamma_bg_2_0*f2 + J_gamma_bg_2_0*tmp47 + tmp31*tmp46 + tmp32*tmp46
+            dJ_speed_bias_i_dq_bg3_6 = J_gamma_bg_2_0*(f2 + tmp47) + tmp46*(tmp31 + tmp32)
             dJ_speed_bias_i_gamma_c0_6 = dJ_speed_bias_i_dq_bg0_6*gamma_0 - dJ_speed_bias_i_dq_bg1_6*gamma_1 - dJ_speed_bias_i_dq_bg2_6*gamma_2 - dJ_speed_bias_i_dq_bg3_6*gamma_3
             dJ_speed_bias_i_gamma_c1_6 = dJ_speed_bias_i_dq_bg0_6*gamma_1 + dJ_speed_bias_i_dq_bg1_6*gamma_0 + dJ_speed_bias_i_dq_bg3_6*gamma_2 - dJ_speed_bias_i_dq_bg2_6*gamma_3
             dJ_speed_bias_i_gamma_c2_6 = dJ_speed_bias_i_dq_bg0_6*gamma_2 + dJ_speed_bias_i_dq_bg1_6*gamma_3 + dJ_speed_bias_i_dq_bg2_6*gamma_0 - dJ_speed_bias_i_dq_bg3_6*gamma_1
@@ -1299,9 +1324,9 @@ def imu_error(p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha, beta,
             tmp36 = J_gamma_bg_1_1*phi_bg1
             tmp37 = J_gamma_bg_2_1*phi_bg2
             dJ_speed_bias_i_dq_bg0_7 = tmp34*(tmp35 + tmp36 + tmp37)
-            dJ_speed_bias_i_dq_bg1_7 = J_gamma_bg_0_1*f2 + J_gamma_bg_0_1*tmp43 + tmp36*tmp42 + tmp37*tmp42
-            dJ_speed_bias_i_dq_bg2_7 = J_gamma_bg_1_1*f2 + J_gamma_bg_1_1*tmp45 + tmp35*tmp44 + tmp37*tmp44
-            dJ_speed_bias_i_dq_bg3_7 = J_gamma_bg_2_1*f2 + J_gamma_bg_2_1*tmp47 + tmp35*tmp46 + tmp36*tmp46
+            dJ_speed_bias_i_dq_bg1_7 = J_gamma_bg_0_1*(f2 + tmp43) + tmp42*(tmp36 + tmp37)
+            dJ_speed_bias_i_dq_bg2_7 = J_gamma_bg_1_1*(f2 + tmp45) + tmp44*(tmp35 + tmp37)
+            dJ_speed_bias_i_dq_bg3_7 = J_gamma_bg_2_1*(f2 + tmp47) + tmp46*(tmp35 + tmp36)
             dJ_speed_bias_i_gamma_c0_7 = dJ_speed_bias_i_dq_bg0_7*gamma_0 - dJ_speed_bias_i_dq_bg1_7*gamma_1 - dJ_speed_bias_i_dq_bg2_7*gamma_2 - dJ_speed_bias_i_dq_bg3_7*gamma_3
             dJ_speed_bias_i_gamma_c1_7 = dJ_speed_bias_i_dq_bg0_7*gamma_1 + dJ_speed_bias_i_dq_bg1_7*gamma_0 + dJ_speed_bias_i_dq_bg3_7*gamma_2 - dJ_speed_bias_i_dq_bg2_7*gamma_3
             dJ_speed_bias_i_gamma_c2_7 = dJ_speed_bias_i_dq_bg0_7*gamma_2 + dJ_speed_bias_i_dq_bg1_7*gamma_3 + dJ_speed_bias_i_dq_bg2_7*gamma_0 - dJ_speed_bias_i_dq_bg3_7*gamma_1
@@ -1310,9 +1335,9 @@ def imu_error(p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha, beta,
             tmp39 = J_gamma_bg_1_2*phi_bg1
             tmp40 = J_gamma_bg_2_2*phi_bg2
             dJ_speed_bias_i_dq_bg0_8 = tmp34*(tmp38 + tmp39 + tmp40)
-            dJ_speed_bias_i_dq_bg1_8 = J_gamma_bg_0_2*f2 + J_gamma_bg_0_2*tmp43 + tmp39*tmp42 + tmp40*tmp42
-            dJ_speed_bias_i_dq_bg2_8 = J_gamma_bg_1_2*f2 + J_gamma_bg_1_2*tmp45 + tmp38*tmp44 + tmp40*tmp44
-            dJ_speed_bias_i_dq_bg3_8 = J_gamma_bg_2_2*f2 + J_gamma_bg_2_2*tmp47 + tmp38*tmp46 + tmp39*tmp46
+            dJ_speed_bias_i_dq_bg1_8 = J_gamma_bg_0_2*(f2 + tmp43) + tmp42*(tmp39 + tmp40)
+            dJ_speed_bias_i_dq_bg2_8 = J_gamma_bg_1_2*(f2 + tmp45) + tmp44*(tmp38 + tmp40)
+            dJ_speed_bias_i_dq_bg3_8 = J_gamma_bg_2_2*(f2 + tmp47) + tmp46*(tmp38 + tmp39)
             dJ_speed_bias_i_gamma_c0_8 = dJ_speed_bias_i_dq_bg0_8*gamma_0 - dJ_speed_bias_i_dq_bg1_8*gamma_1 - dJ_speed_bias_i_dq_bg2_8*gamma_2 - dJ_speed_bias_i_dq_bg3_8*gamma_3
             dJ_speed_bias_i_gamma_c1_8 = dJ_speed_bias_i_dq_bg0_8*gamma_1 + dJ_speed_bias_i_dq_bg1_8*gamma_0 + dJ_speed_bias_i_dq_bg3_8*gamma_2 - dJ_speed_bias_i_dq_bg2_8*gamma_3
             dJ_speed_bias_i_gamma_c2_8 = dJ_speed_bias_i_dq_bg0_8*gamma_2 + dJ_speed_bias_i_dq_bg1_8*gamma_3 + dJ_speed_bias_i_dq_bg2_8*gamma_0 - dJ_speed_bias_i_dq_bg3_8*gamma_1
@@ -1352,27 +1377,27 @@ def imu_error(p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha, beta,
             J_speed_bias_i[..., 3, 3] = 0.0
             J_speed_bias_i[..., 3, 4] = 0.0
             J_speed_bias_i[..., 3, 5] = 0.0
-            J_speed_bias_i[..., 3, 6] = -2.0*dJ_speed_bias_i_gamma_c1_6*tmp12 - 2.0*dJ_speed_bias_i_gamma_c2_6*tmp15 + 2.0*dJ_speed_bias_i_gamma_c0_6*tmp13 + 2.0*dJ_speed_bias_i_gamma_c3_6*tmp14
-            J_speed_bias_i[..., 3, 7] = -2.0*dJ_speed_bias_i_gamma_c1_7*tmp12 - 2.0*dJ_speed_bias_i_gamma_c2_7*tmp15 + 2.0*dJ_speed_bias_i_gamma_c0_7*tmp13 + 2.0*dJ_speed_bias_i_gamma_c3_7*tmp14
-            J_speed_bias_i[..., 3, 8] = -2.0*dJ_speed_bias_i_gamma_c1_8*tmp12 - 2.0*dJ_speed_bias_i_gamma_c2_8*tmp15 + 2.0*dJ_speed_bias_i_gamma_c0_8*tmp13 + 2.0*dJ_speed_bias_i_gamma_c3_8*tmp14
+            J_speed_bias_i[..., 3, 6] = 2.0*(dJ_speed_bias_i_gamma_c0_6*tmp13 + dJ_speed_bias_i_gamma_c3_6*tmp14 - dJ_speed_bias_i_gamma_c1_6*tmp12 - dJ_speed_bias_i_gamma_c2_6*tmp15)
+            J_speed_bias_i[..., 3, 7] = 2.0*(dJ_speed_bias_i_gamma_c0_7*tmp13 + dJ_speed_bias_i_gamma_c3_7*tmp14 - dJ_speed_bias_i_gamma_c1_7*tmp12 - dJ_speed_bias_i_gamma_c2_7*tmp15)
+            J_speed_bias_i[..., 3, 8] = 2.0*(dJ_speed_bias_i_gamma_c0_8*tmp13 + dJ_speed_bias_i_gamma_c3_8*tmp14 - dJ_speed_bias_i_gamma_c1_8*tmp12 - dJ_speed_bias_i_gamma_c2_8*tmp15)
             J_speed_bias_i[..., 4, 0] = 0.0
             J_speed_bias_i[..., 4, 1] = 0.0
             J_speed_bias_i[..., 4, 2] = 0.0
             J_speed_bias_i[..., 4, 3] = 0.0
             J_speed_bias_i[..., 4, 4] = 0.0
             J_speed_bias_i[..., 4, 5] = 0.0
-            J_speed_bias_i[..., 4, 6] = -2.0*dJ_speed_bias_i_gamma_c2_6*tmp12 - 2.0*dJ_speed_bias_i_gamma_c3_6*tmp13 + 2.0*dJ_speed_bias_i_gamma_c0_6*tmp14 + 2.0*dJ_speed_bias_i_gamma_c1_6*tmp15
-            J_speed_bias_i[..., 4, 7] = -2.0*dJ_speed_bias_i_gamma_c2_7*tmp12 - 2.0*dJ_speed_bias_i_gamma_c3_7*tmp13 + 2.0*dJ_speed_bias_i_gamma_c0_7*tmp14 + 2.0*dJ_speed_bias_i_gamma_c1_7*tmp15
-            J_speed_bias_i[..., 4, 8] = -2.0*dJ_speed_bias_i_gamma_c2_8*tmp12 - 2.0*dJ_speed_bias_i_gamma_c3_8*tmp13 + 2.0*dJ_speed_bias_i_gamma_c0_8*tmp14 + 2.0*dJ_speed_bias_i_gamma_c1_8*tmp15
+            J_speed_bias_i[..., 4, 6] = 2.0*(dJ_speed_bias_i_gamma_c0_6*tmp14 + dJ_speed_bias_i_gamma_c1_6*tmp15 - dJ_speed_bias_i_gamma_c2_6*tmp12 - dJ_speed_bias_i_gamma_c3_6*tmp13)
+            J_speed_bias_i[..., 4, 7] = 2.0*(dJ_speed_bias_i_gamma_c0_7*tmp14 + dJ_speed_bias_i_gamma_c1_7*tmp15 - dJ_speed_bias_i_gamma_c2_7*tmp12 - dJ_speed_bias_i_gamma_c3_7*tmp13)
+            J_speed_bias_i[..., 4, 8] = 2.0*(dJ_speed_bias_i_gamma_c0_8*tmp14 + dJ_speed_bias_i_gamma_c1_8*tmp15 - dJ_speed_bias_i_gamma_c2_8*tmp12 - dJ_speed_bias_i_gamma_c3_8*tmp13)
             J_speed_bias_i[..., 5, 0] = 0.0
             J_speed_bias_i[..., 5, 1] = 0.0
             J_speed_bias_i[..., 5, 2] = 0.0
             J_speed_bias_i[..., 5, 3] = 0.0
             J_speed_bias_i[..., 5, 4] = 0.0
             J_speed_bias_i[..., 5, 5] = 0.0
-            J_speed_bias_i[..., 5, 6] = -2.0*dJ_speed_bias_i_gamma_c1_6*tmp14 - 2.0*dJ_speed_bias_i_gamma_c3_6*tmp12 + 2.0*dJ_speed_bias_i_gamma_c0_6*tmp15 + 2.0*dJ_speed_bias_i_gamma_c2_6*tmp13
-            J_speed_bias_i[..., 5, 7] = -2.0*dJ_speed_bias_i_gamma_c1_7*tmp14 - 2.0*dJ_speed_bias_i_gamma_c3_7*tmp12 + 2.0*dJ_speed_bias_i_gamma_c0_7*tmp15 + 2.0*dJ_speed_bias_i_gamma_c2_7*tmp13
-            J_speed_bias_i[..., 5, 8] = -2.0*dJ_speed_bias_i_gamma_c1_8*tmp14 - 2.0*dJ_speed_bias_i_gamma_c3_8*tmp12 + 2.0*dJ_speed_bias_i_gamma_c0_8*tmp15 + 2.0*dJ_speed_bias_i_gamma_c2_8*tmp13
+            J_speed_bias_i[..., 5, 6] = 2.0*(dJ_speed_bias_i_gamma_c0_6*tmp15 + dJ_speed_bias_i_gamma_c2_6*tmp13 - dJ_speed_bias_i_gamma_c1_6*tmp14 - dJ_speed_bias_i_gamma_c3_6*tmp12)
+            J_speed_bias_i[..., 5, 7] = 2.0*(dJ_speed_bias_i_gamma_c0_7*tmp15 + dJ_speed_bias_i_gamma_c2_7*tmp13 - dJ_speed_bias_i_gamma_c1_7*tmp14 - dJ_speed_bias_i_gamma_c3_7*tmp12)
+            J_speed_bias_i[..., 5, 8] = 2.0*(dJ_speed_bias_i_gamma_c0_8*tmp15 + dJ_speed_bias_i_gamma_c2_8*tmp13 - dJ_speed_bias_i_gamma_c1_8*tmp14 - dJ_speed_bias_i_gamma_c3_8*tmp12)
             J_speed_bias_i[..., 6, 0] = tmp65
             J_speed_bias_i[..., 6, 1] = tmp66
             J_speed_bias_i[..., 6, 2] = tmp67
@@ -1455,6 +1480,10 @@ def imu_error(p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha, beta,
             J_speed_bias_i[..., 14, 7] = 0.0
             J_speed_bias_i[..., 14, 8] = -1.0
         if with_J_pose_j:
+            tmp102 = gamma_c0*tmp26
+            tmp103 = gamma_c3*tmp26
+            tmp104 = gamma_c2*tmp26
+            tmp105 = gamma_c1*tmp26
             # J_pose_j: ∂e/∂[δp_j, δθ_j] for p ← p + δp, q ← q ⊗ Exp(δθ) (J[2])
             J_pose_j = np.empty(batch + (15, 6), dtype=dtype)
             J_pose_j[..., 0, 0] = R_i00
@@ -1478,21 +1507,21 @@ def imu_error(p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha, beta,
             J_pose_j[..., 3, 0] = 0.0
             J_pose_j[..., 3, 1] = 0.0
             J_pose_j[..., 3, 2] = 0.0
-            J_pose_j[..., 3, 3] = -2.0*gamma_c1*tmp29 - 2.0*gamma_c2*tmp30 + 2.0*gamma_c0*tmp26 + 2.0*gamma_c3*tmp25
-            J_pose_j[..., 3, 4] = -2.0*gamma_c1*tmp30 - 2.0*gamma_c2*tmp23 + 2.0*gamma_c0*tmp28 + 2.0*gamma_c3*tmp26
-            J_pose_j[..., 3, 5] = -2.0*gamma_c1*tmp28 - 2.0*gamma_c2*tmp26 + 2.0*gamma_c0*tmp24 + 2.0*gamma_c3*tmp29
+            J_pose_j[..., 3, 3] = 2.0*tmp100 + 2.0*tmp102 + 2.0*tmp81
+            J_pose_j[..., 3, 4] = -2.0*tmp89 + 2.0*tmp103 + 2.0*tmp84
+            J_pose_j[..., 3, 5] = -2.0*tmp104 + 2.0*tmp88 - 2.0*gamma_c1*tmp28
             J_pose_j[..., 4, 0] = 0.0
             J_pose_j[..., 4, 1] = 0.0
             J_pose_j[..., 4, 2] = 0.0
-            J_pose_j[..., 4, 3] = -2.0*gamma_c2*tmp29 - 2.0*gamma_c3*tmp26 + 2.0*gamma_c0*tmp25 + 2.0*gamma_c1*tmp30
-            J_pose_j[..., 4, 4] = -2.0*gamma_c2*tmp30 - 2.0*gamma_c3*tmp28 + 2.0*gamma_c0*tmp26 + 2.0*gamma_c1*tmp23
-            J_pose_j[..., 4, 5] = -2.0*gamma_c2*tmp28 - 2.0*gamma_c3*tmp24 + 2.0*gamma_c0*tmp29 + 2.0*gamma_c1*tmp26
+            J_pose_j[..., 4, 3] = -2.0*tmp103 + 2.0*tmp90 - 2.0*gamma_c2*tmp29
+            J_pose_j[..., 4, 4] = 2.0*tmp102 + 2.0*tmp80 + 2.0*tmp93
+            J_pose_j[..., 4, 5] = -2.0*tmp98 + 2.0*tmp105 + 2.0*tmp96
             J_pose_j[..., 5, 0] = 0.0
             J_pose_j[..., 5, 1] = 0.0
             J_pose_j[..., 5, 2] = 0.0
-            J_pose_j[..., 5, 3] = -2.0*gamma_c1*tmp25 - 2.0*gamma_c3*tmp29 + 2.0*gamma_c0*tmp30 + 2.0*gamma_c2*tmp26
-            J_pose_j[..., 5, 4] = -2.0*gamma_c1*tmp26 - 2.0*gamma_c3*tmp30 + 2.0*gamma_c0*tmp23 + 2.0*gamma_c2*tmp28
-            J_pose_j[..., 5, 5] = -2.0*gamma_c1*tmp29 - 2.0*gamma_c3*tmp28 + 2.0*gamma_c0*tmp26 + 2.0*gamma_c2*tmp24
+            J_pose_j[..., 5, 3] = -2.0*tmp87 + 2.0*tmp104 + 2.0*tmp97
+            J_pose_j[..., 5, 4] = -2.0*tmp105 + 2.0*tmp99 - 2.0*gamma_c3*tmp30
+            J_pose_j[..., 5, 5] = 2.0*tmp101 + 2.0*tmp102 + 2.0*tmp92
             J_pose_j[..., 6, 0] = 0.0
             J_pose_j[..., 6, 1] = 0.0
             J_pose_j[..., 6, 2] = 0.0
@@ -1691,7 +1720,7 @@ def imu_error(p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha, beta,
 def imu_error_weighted(sqrt_info, p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha, beta, gamma, ba_lin, bg_lin, J_alpha_ba, J_alpha_bg, J_beta_ba, J_beta_bg, J_gamma_bg, delta_t, gravity, *, with_J_pose_i=True, with_J_speed_bias_i=True, with_J_pose_j=True, with_J_speed_bias_j=True):
     """IMU measurement error weighted by a square-root information matrix, r = W·e, with Jacobians W·J[0]..W·J[3].
 
-    Notes §7.3, eqs 157, 158, 174. Op count: 5158 (after CSE).
+    Notes §7.3, eqs 157, 158, 174. Op count: 5101 (after CSE).
     r = W·e with W (15×15) a square-root information (e.g. Lᵀ of P⁻¹ = L·Lᵀ, as
     VINS-Mono applies it), e as ImuError: e = [e_α; e_θ; e_β; e_ba; e_bg] of eq 174 (15,
     error-state order [δα, δθ, δβ, δb_a, δb_g]), e_α = R_iᵀ(p_j − p_i − v_iΔt + ½g^wΔt²)
@@ -2259,51 +2288,51 @@ def imu_error_weighted(sqrt_info, p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j
             tmp47 = tmp20/2.0
             tmp48 = R_i02*v_i_0
             tmp49 = R_i12*v_i_1
-            tmp50 = R_i02*tmp46 + R_i02*p_j_0 + R_i12*tmp47 + R_i12*p_j_1 - R_i02*p_i_0 - R_i12*p_i_1 - tmp48*delta_t - tmp49*delta_t
+            tmp50 = R_i02*(tmp46 + p_j_0 - p_i_0) + R_i12*(tmp47 + p_j_1 - p_i_1) + delta_t*(-tmp48 - tmp49)
             tmp52 = tmp22/2.0
             tmp56 = tmp36*v_i_2
-            dJ_pose_i_e1_3 = tmp50 + tmp36*tmp52 + tmp36*p_j_2 - tmp36*p_i_2 - tmp56*delta_t
+            dJ_pose_i_e1_3 = tmp50 + tmp36*(tmp52 + p_j_2 - p_i_2) - tmp56*delta_t
             tmp32 = tmp31 - tmp5
             tmp35 = tmp3 + tmp32 + tmp34
             dJ_pose_i_R_i12_3 = -tmp35
             tmp53 = R_i01*v_i_0
             tmp54 = R_i21*v_i_2
-            tmp55 = R_i01*tmp46 + R_i01*p_j_0 + R_i21*tmp52 + R_i21*p_j_2 - R_i01*p_i_0 - R_i21*p_i_2 - tmp53*delta_t - tmp54*delta_t
+            tmp55 = R_i01*(tmp46 + p_j_0 - p_i_0) + R_i21*(tmp52 + p_j_2 - p_i_2) + delta_t*(-tmp53 - tmp54)
             tmp61 = dJ_pose_i_R_i12_3*v_i_1
-            dJ_pose_i_e2_3 = -tmp55 + dJ_pose_i_R_i12_3*p_j_1 - dJ_pose_i_R_i12_3*p_i_1 - tmp61*delta_t + dJ_pose_i_R_i12_3*tmp17*gravity_1/2.0
+            dJ_pose_i_e2_3 = -tmp55 + dJ_pose_i_R_i12_3*(p_j_1 - p_i_1 + tmp17*gravity_1/2.0) - tmp61*delta_t
             tmp41 = -tmp40
             dJ_pose_i_e3_3 = -2.0*gamma_c1*tmp37 - 2.0*gamma_c2*tmp44 + 2.0*gamma_c0*tmp41 + 2.0*gamma_c3*tmp39
             dJ_pose_i_e4_3 = -2.0*gamma_c2*tmp37 - 2.0*gamma_c3*tmp41 + 2.0*gamma_c0*tmp39 + 2.0*gamma_c1*tmp44
             dJ_pose_i_e5_3 = -2.0*gamma_c1*tmp39 - 2.0*gamma_c3*tmp37 + 2.0*gamma_c0*tmp44 + 2.0*gamma_c2*tmp41
-            tmp63 = -tmp48 - tmp49 + R_i02*tmp24 + R_i02*v_j_0 + R_i12*tmp26 + R_i12*v_j_1
-            dJ_pose_i_e7_3 = tmp63 - tmp56 + tmp28*tmp36 + tmp36*v_j_2
-            tmp64 = -tmp53 - tmp54 + R_i01*tmp24 + R_i01*v_j_0 + R_i21*tmp28 + R_i21*v_j_2
-            dJ_pose_i_e8_3 = -tmp61 - tmp64 + dJ_pose_i_R_i12_3*v_j_1 + dJ_pose_i_R_i12_3*delta_t*gravity_1
+            tmp63 = -tmp48 - tmp49 + R_i02*(tmp24 + v_j_0) + R_i12*(tmp26 + v_j_1)
+            dJ_pose_i_e7_3 = tmp63 - tmp56 + tmp36*(tmp28 + v_j_2)
+            tmp64 = -tmp53 - tmp54 + R_i01*(tmp24 + v_j_0) + R_i21*(tmp28 + v_j_2)
+            dJ_pose_i_e8_3 = -tmp61 - tmp64 + dJ_pose_i_R_i12_3*(v_j_1 + delta_t*gravity_1)
             dJ_pose_i_R_i20_4 = -tmp36
             tmp45 = dJ_pose_i_R_i20_4*v_i_2
-            dJ_pose_i_e0_4 = -tmp50 + dJ_pose_i_R_i20_4*p_j_2 - dJ_pose_i_R_i20_4*p_i_2 - tmp45*delta_t + dJ_pose_i_R_i20_4*tmp17*gravity_2/2.0
+            dJ_pose_i_e0_4 = -tmp50 + dJ_pose_i_R_i20_4*(p_j_2 - p_i_2 + tmp17*gravity_2/2.0) - tmp45*delta_t
             tmp33 = tmp30 + tmp32 + tmp9
             tmp58 = R_i10*v_i_1
             tmp59 = R_i20*v_i_2
-            tmp60 = R_i10*tmp47 + R_i10*p_j_1 + R_i20*tmp52 + R_i20*p_j_2 - R_i10*p_i_1 - R_i20*p_i_2 - tmp58*delta_t - tmp59*delta_t
+            tmp60 = R_i10*(tmp47 + p_j_1 - p_i_1) + R_i20*(tmp52 + p_j_2 - p_i_2) + delta_t*(-tmp58 - tmp59)
             tmp62 = tmp33*v_i_0
-            dJ_pose_i_e2_4 = tmp60 + tmp33*tmp46 + tmp33*p_j_0 - tmp33*p_i_0 - tmp62*delta_t
+            dJ_pose_i_e2_4 = tmp60 + tmp33*(tmp46 + p_j_0 - p_i_0) - tmp62*delta_t
             dJ_pose_i_e3_4 = -2.0*gamma_c1*tmp38 - 2.0*gamma_c2*tmp37 + 2.0*gamma_c0*tmp42 + 2.0*gamma_c3*tmp41
             dJ_pose_i_e4_4 = -2.0*gamma_c2*tmp38 - 2.0*gamma_c3*tmp42 + 2.0*gamma_c0*tmp41 + 2.0*gamma_c1*tmp37
             dJ_pose_i_e5_4 = -2.0*gamma_c1*tmp41 - 2.0*gamma_c3*tmp38 + 2.0*gamma_c0*tmp37 + 2.0*gamma_c2*tmp42
-            dJ_pose_i_e6_4 = -tmp45 - tmp63 + dJ_pose_i_R_i20_4*v_j_2 + dJ_pose_i_R_i20_4*delta_t*gravity_2
-            tmp65 = -tmp58 - tmp59 + R_i10*tmp26 + R_i10*v_j_1 + R_i20*tmp28 + R_i20*v_j_2
-            dJ_pose_i_e8_4 = tmp65 - tmp62 + tmp24*tmp33 + tmp33*v_j_0
+            dJ_pose_i_e6_4 = -tmp45 - tmp63 + dJ_pose_i_R_i20_4*(v_j_2 + delta_t*gravity_2)
+            tmp65 = -tmp58 - tmp59 + R_i10*(tmp26 + v_j_1) + R_i20*(tmp28 + v_j_2)
+            dJ_pose_i_e8_4 = tmp65 - tmp62 + tmp33*(tmp24 + v_j_0)
             tmp51 = tmp35*v_i_1
-            dJ_pose_i_e0_5 = tmp55 + tmp35*tmp47 + tmp35*p_j_1 - tmp35*p_i_1 - tmp51*delta_t
+            dJ_pose_i_e0_5 = tmp55 + tmp35*(tmp47 + p_j_1 - p_i_1) - tmp51*delta_t
             dJ_pose_i_R_i01_5 = -tmp33
             tmp57 = dJ_pose_i_R_i01_5*v_i_0
-            dJ_pose_i_e1_5 = -tmp60 + dJ_pose_i_R_i01_5*p_j_0 - dJ_pose_i_R_i01_5*p_i_0 - tmp57*delta_t + dJ_pose_i_R_i01_5*tmp17*gravity_0/2.0
+            dJ_pose_i_e1_5 = -tmp60 + dJ_pose_i_R_i01_5*(p_j_0 - p_i_0 + tmp17*gravity_0/2.0) - tmp57*delta_t
             dJ_pose_i_e3_5 = -2.0*gamma_c1*tmp39 - 2.0*gamma_c2*tmp41 + 2.0*gamma_c0*tmp38 + 2.0*gamma_c3*tmp43
             dJ_pose_i_e4_5 = -2.0*gamma_c2*tmp39 - 2.0*gamma_c3*tmp38 + 2.0*gamma_c0*tmp43 + 2.0*gamma_c1*tmp41
             dJ_pose_i_e5_5 = -2.0*gamma_c1*tmp43 - 2.0*gamma_c3*tmp39 + 2.0*gamma_c0*tmp41 + 2.0*gamma_c2*tmp38
-            dJ_pose_i_e6_5 = tmp64 - tmp51 + tmp26*tmp35 + tmp35*v_j_1
-            dJ_pose_i_e7_5 = -tmp57 - tmp65 + dJ_pose_i_R_i01_5*v_j_0 + dJ_pose_i_R_i01_5*delta_t*gravity_0
+            dJ_pose_i_e6_5 = tmp64 - tmp51 + tmp35*(tmp26 + v_j_1)
+            dJ_pose_i_e7_5 = -tmp57 - tmp65 + dJ_pose_i_R_i01_5*(v_j_0 + delta_t*gravity_0)
             # J_pose_i: ∂e/∂[δp_i, δθ_i] for p ← p + δp, q ← q ⊗ Exp(δθ) (J[0]), times W
             J_pose_i = np.empty(batch + (15, 6), dtype=dtype)
             J_pose_i[..., 0, 0] = -tmp83
@@ -2568,13 +2597,13 @@ def imu_error_weighted(sqrt_info, p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j
             tmp76 = 2.0*f3
             tmp77 = phi_bg0*tmp76
             tmp78 = tmp0*tmp76
-            dJ_speed_bias_i_dq_bg1_6 = J_gamma_bg_0_0*f2 + J_gamma_bg_0_0*tmp78 + tmp67*tmp77 + tmp68*tmp77
+            dJ_speed_bias_i_dq_bg1_6 = J_gamma_bg_0_0*(f2 + tmp78) + tmp77*(tmp67 + tmp68)
             tmp79 = phi_bg1*tmp76
             tmp80 = tmp1*tmp76
-            dJ_speed_bias_i_dq_bg2_6 = J_gamma_bg_1_0*f2 + J_gamma_bg_1_0*tmp80 + tmp66*tmp79 + tmp68*tmp79
+            dJ_speed_bias_i_dq_bg2_6 = J_gamma_bg_1_0*(f2 + tmp80) + tmp79*(tmp66 + tmp68)
             tmp81 = phi_bg2*tmp76
             tmp82 = tmp2*tmp76
-            dJ_speed_bias_i_dq_bg3_6 = J_gamma_bg_2_0*f2 + J_gamma_bg_2_0*tmp82 + tmp66*tmp81 + tmp67*tmp81
+            dJ_speed_bias_i_dq_bg3_6 = J_gamma_bg_2_0*(f2 + tmp82) + tmp81*(tmp66 + tmp67)
             dJ_speed_bias_i_gamma_c0_6 = dJ_speed_bias_i_dq_bg0_6*gamma_0 - dJ_speed_bias_i_dq_bg1_6*gamma_1 - dJ_speed_bias_i_dq_bg2_6*gamma_2 - dJ_speed_bias_i_dq_bg3_6*gamma_3
             dJ_speed_bias_i_gamma_c1_6 = dJ_speed_bias_i_dq_bg0_6*gamma_1 + dJ_speed_bias_i_dq_bg1_6*gamma_0 + dJ_speed_bias_i_dq_bg3_6*gamma_2 - dJ_speed_bias_i_dq_bg2_6*gamma_3
             dJ_speed_bias_i_gamma_c2_6 = dJ_speed_bias_i_dq_bg0_6*gamma_2 + dJ_speed_bias_i_dq_bg1_6*gamma_3 + dJ_speed_bias_i_dq_bg2_6*gamma_0 - dJ_speed_bias_i_dq_bg3_6*gamma_1
@@ -2586,9 +2615,9 @@ def imu_error_weighted(sqrt_info, p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j
             tmp71 = J_gamma_bg_1_1*phi_bg1
             tmp72 = J_gamma_bg_2_1*phi_bg2
             dJ_speed_bias_i_dq_bg0_7 = tmp69*(tmp70 + tmp71 + tmp72)
-            dJ_speed_bias_i_dq_bg1_7 = J_gamma_bg_0_1*f2 + J_gamma_bg_0_1*tmp78 + tmp71*tmp77 + tmp72*tmp77
-            dJ_speed_bias_i_dq_bg2_7 = J_gamma_bg_1_1*f2 + J_gamma_bg_1_1*tmp80 + tmp70*tmp79 + tmp72*tmp79
-            dJ_speed_bias_i_dq_bg3_7 = J_gamma_bg_2_1*f2 + J_gamma_bg_2_1*tmp82 + tmp70*tmp81 + tmp71*tmp81
+            dJ_speed_bias_i_dq_bg1_7 = J_gamma_bg_0_1*(f2 + tmp78) + tmp77*(tmp71 + tmp72)
+            dJ_speed_bias_i_dq_bg2_7 = J_gamma_bg_1_1*(f2 + tmp80) + tmp79*(tmp70 + tmp72)
+            dJ_speed_bias_i_dq_bg3_7 = J_gamma_bg_2_1*(f2 + tmp82) + tmp81*(tmp70 + tmp71)
             dJ_speed_bias_i_gamma_c0_7 = dJ_speed_bias_i_dq_bg0_7*gamma_0 - dJ_speed_bias_i_dq_bg1_7*gamma_1 - dJ_speed_bias_i_dq_bg2_7*gamma_2 - dJ_speed_bias_i_dq_bg3_7*gamma_3
             dJ_speed_bias_i_gamma_c1_7 = dJ_speed_bias_i_dq_bg0_7*gamma_1 + dJ_speed_bias_i_dq_bg1_7*gamma_0 + dJ_speed_bias_i_dq_bg3_7*gamma_2 - dJ_speed_bias_i_dq_bg2_7*gamma_3
             dJ_speed_bias_i_gamma_c2_7 = dJ_speed_bias_i_dq_bg0_7*gamma_2 + dJ_speed_bias_i_dq_bg1_7*gamma_3 + dJ_speed_bias_i_dq_bg2_7*gamma_0 - dJ_speed_bias_i_dq_bg3_7*gamma_1
@@ -2600,9 +2629,9 @@ def imu_error_weighted(sqrt_info, p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j
             tmp74 = J_gamma_bg_1_2*phi_bg1
             tmp75 = J_gamma_bg_2_2*phi_bg2
             dJ_speed_bias_i_dq_bg0_8 = tmp69*(tmp73 + tmp74 + tmp75)
-            dJ_speed_bias_i_dq_bg1_8 = J_gamma_bg_0_2*f2 + J_gamma_bg_0_2*tmp78 + tmp74*tmp77 + tmp75*tmp77
-            dJ_speed_bias_i_dq_bg2_8 = J_gamma_bg_1_2*f2 + J_gamma_bg_1_2*tmp80 + tmp73*tmp79 + tmp75*tmp79
-            dJ_speed_bias_i_dq_bg3_8 = J_gamma_bg_2_2*f2 + J_gamma_bg_2_2*tmp82 + tmp73*tmp81 + tmp74*tmp81
+            dJ_speed_bias_i_dq_bg1_8 = J_gamma_bg_0_2*(f2 + tmp78) + tmp77*(tmp74 + tmp75)
+            dJ_speed_bias_i_dq_bg2_8 = J_gamma_bg_1_2*(f2 + tmp80) + tmp79*(tmp73 + tmp75)
+            dJ_speed_bias_i_dq_bg3_8 = J_gamma_bg_2_2*(f2 + tmp82) + tmp81*(tmp73 + tmp74)
             dJ_speed_bias_i_gamma_c0_8 = dJ_speed_bias_i_dq_bg0_8*gamma_0 - dJ_speed_bias_i_dq_bg1_8*gamma_1 - dJ_speed_bias_i_dq_bg2_8*gamma_2 - dJ_speed_bias_i_dq_bg3_8*gamma_3
             dJ_speed_bias_i_gamma_c1_8 = dJ_speed_bias_i_dq_bg0_8*gamma_1 + dJ_speed_bias_i_dq_bg1_8*gamma_0 + dJ_speed_bias_i_dq_bg3_8*gamma_2 - dJ_speed_bias_i_dq_bg2_8*gamma_3
             dJ_speed_bias_i_gamma_c2_8 = dJ_speed_bias_i_dq_bg0_8*gamma_2 + dJ_speed_bias_i_dq_bg1_8*gamma_3 + dJ_speed_bias_i_dq_bg2_8*gamma_0 - dJ_speed_bias_i_dq_bg3_8*gamma_1
