@@ -594,12 +594,14 @@ def _display(expr: sp.Expr) -> sp.Expr:
     expr = sp.sympify(expr)
     if expr.atoms(sp.Function) or expr.is_Atom:
         return expr
-    if _square_roots(expr) and sp.count_ops(expr) > _DISPLAY_MAX_OPS:
-        return expr                            # factoring a large radical expression: minutes
+    ops = sp.count_ops(expr)
+    if ops > _DISPLAY_MAX_OPS or (_square_roots(expr) and ops > _DISPLAY_MAX_OPS_RADICAL):
+        return expr       # factoring a large expression costs seconds (a radical one: minutes)
     return sp.factor(expr)
 
 
-_DISPLAY_MAX_OPS = 200
+_DISPLAY_MAX_OPS = 100            # every family's entries but a few IMU ones are below
+_DISPLAY_MAX_OPS_RADICAL = 200
 
 
 def _shape_problems(formula: HandFormula, printed: sp.Matrix, stated: Comparison) -> list[str]:
