@@ -75,7 +75,15 @@ def symbolic_zero(expr) -> bool | None:
     S = sin(θ/2), C = cos(θ/2), φ = θ/2, after which the numerator is reduced modulo
     S² + C² − 1 and |w|² − 4φ² (a Gröbner basis, so remainder 0 ⇔ identically zero).
     Anything else: a time-limited sympy.simplify that can only prove zero.
+    Cached up to sign: formulas that print the same matrix (eqs 124 and 125) are decided once.
     """
+    expr = sp.sympify(expr)
+    key = expr if sp.default_sort_key(expr) <= sp.default_sort_key(-expr) else -expr
+    return _symbolic_zero(key)
+
+
+@functools.lru_cache(maxsize=8192)
+def _symbolic_zero(expr) -> bool | None:
     expr = sp.sympify(expr)
     if expr == 0:
         return True

@@ -217,7 +217,32 @@ def _relative_rotation_is_pi(meta, x):
     return bool(np.trace(E) == -1.0)
 
 
+def _se3_exp(meta, base):
+    # Exp has no singularity: finite and accurate at |ω| = 0, 1e-9, exactly π, 2π and 10
+    # (references: numeric.py's matrix exponential and the power series of J_r, J_l).
+    cases = []
+    for label, angle in (("xi = 0", 0.0), ("angle 1e-9", 1e-9), ("angle exactly pi", math.pi),
+                         ("angle 2 pi", 2 * math.pi), ("angle 10", 10.0)):
+        xi = np.concatenate([angle * GENERIC_AXIS, [0.3, -1.2, 0.8]])
+        # the series reference sums terms up to |ad_ξ|^k/k! ≈ 3e3 at |ω| = 10: ~1e-12 there
+        rel = 1e-13 if angle < 4 else 1e-11
+
+        def check(meta, inputs, outputs, f32=False, rel=rel):
+            all_finite(meta, inputs, outputs)
+            x = np.asarray(inputs["xi"], np.float32).astype(float) if f32 else inputs["xi"]
+            if meta["name"] == "Se3Exp":
+                refs = N.se3_exp(x)
+            else:
+                refs = (N.se3_jacobian_by_series(x, "right"), N.se3_jacobian_by_series(x, "left"))
+            for got, ref in zip(outputs, refs):
+                close(got, ref, rel, f32)
+        cases.append(Case(meta["name"], label, dict(base, xi=xi), check))
+    return cases
+
+
 def _relative_pose(meta, base):
+    if meta["name"].startswith("Se3Exp"):
+        return _se3_exp(meta, base)
     cases = []
     rots = [i["name"] for i in meta["inputs"] if i["kind"] == "rotation"]
     target = "R" if meta["name"] == "Se3Log" else "R_ij"

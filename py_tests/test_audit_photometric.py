@@ -138,8 +138,9 @@ def test_eq188_misses_exactly_the_direct_term(findings, points):
     bindings = audit._bindings(notes.CONTEXT, formula, sign)
     direct, unbound = audit._resolve(direct, bindings, points)
     assert not unbound
+    difference = c.resolve()                    # notes − derived, in the sampled variables
     for e, d in zip(c.entries, direct):
-        assert audit.symbolic_zero(e.difference + d) is True, e.index
+        assert audit.symbolic_zero(difference[e.index] + d) is True, e.index
 
 
 @pytest.mark.parametrize("fid", ["photometric.eq80", "photometric.eq197"])

@@ -242,7 +242,13 @@ def _fake_outputs(names, with_audit, jobs=1, progress=None):
                 files[rel] = (GENERATED / rel).read_text(encoding="utf-8") + "// new\n"
         rel = driver.PY_ROOT / f"{name}.py"
         files[rel] = (GENERATED / rel).read_text(encoding="utf-8") + "# new\n"
-        outputs[name] = driver.FamilyOutput(name, files, [k["cpp_header"] for k in KERNELS if k["family"] == name],
+        headers = [k["cpp_header"] for k in KERNELS if k["family"] == name]
+        # a family's helpers next to its kernels (EXTRA_TEMPLATES), unchanged
+        for _, target in getattr(driver.families()[name], "EXTRA_TEMPLATES", ()):
+            rel = (driver.CPP_ROOT if target.endswith(".h") else driver.PY_ROOT) / target
+            files[rel] = (GENERATED / rel).read_text(encoding="utf-8")
+            headers += [target] if target.endswith(".h") else []
+        outputs[name] = driver.FamilyOutput(name, files, headers,
                                             [k for k in KERNELS if k["family"] == name], 1, 0.0)
     audit = {driver.Path("audit.json"): "{}\n", driver.Path("AUDIT.md"): "new\n"} if with_audit else {}
     return outputs, audit

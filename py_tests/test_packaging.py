@@ -90,11 +90,20 @@ def run_python(code: str, cwd: Path, blocked) -> subprocess.CompletedProcess:
 
 # --- the files on disk are the ones kernels.json lists --------------------------------
 
+def _family_helpers():
+    """Files a family emits next to its kernels (EXTRA_TEMPLATES: the IMU propagation)."""
+    from derive.errors import families
+    targets = [t for m in families().values() for _, t in getattr(m, "EXTRA_TEMPLATES", ())]
+    return ({t for t in targets if t.endswith(".h")},
+            {f"slamjac_kernels.{Path(t).stem}" for t in targets if t.endswith(".py")})
+
+
 def test_kernels_json_lists_every_header_and_module():
+    helper_headers, helper_modules = _family_helpers()
     on_disk = {str(p.relative_to(INCLUDE)) for p in INCLUDE.glob("slamjac/*/*.h")}
-    assert on_disk == {k["cpp_header"] for k in KERNELS}
+    assert on_disk == {k["cpp_header"] for k in KERNELS} | helper_headers
     modules = {f"slamjac_kernels.{p.stem}" for p in PYTHON_PACKAGE.glob("*.py") if p.stem != "__init__"}
-    assert modules == {k["python_module"] for k in KERNELS}
+    assert modules == {k["python_module"] for k in KERNELS} | helper_modules
 
 
 # --- vendored Python ------------------------------------------------------------------
@@ -189,11 +198,16 @@ def cpp_main(meta, inputs) -> str:
             args.append(name)
         first, *rest = meta["outputs"]
         for out in rest:
-            lines.append(f"    {cpp_type(out['shape'])} {out['name']};")
+            kind = "Eigen::Quaterniond" if out["kind"] == "quaternion" else cpp_type(out["shape"])
+            lines.append(f"    {kind} {out['name']};")
             args.append(f"&{out['name']}")
         lines.append(f"    const auto {first['name']} = slamjac::{meta['name']}({', '.join(args)});")
         for index, out in enumerate(meta["outputs"]):
-            lines.append(f"    Print({index}, {out['name']});")
+            if out["kind"] == "quaternion":       # printed [w, x, y, z], as Python returns it
+                lines.append(f"    Print({index}, Eigen::Vector4d({out['name']}.w(), {out['name']}.x(), "
+                             f"{out['name']}.y(), {out['name']}.z()));")
+            else:
+                lines.append(f"    Print({index}, {out['name']});")
         lines.append("  }")
     lines += ["  return 0;", "}", ""]
     return "\n".join(lines)

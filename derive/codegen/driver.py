@@ -224,7 +224,9 @@ def kernel_listing(results: list[FamilyResult]) -> list[dict]:
                 "python_function": ctx["python_name"],
                 "inputs": [{"name": i["name"], "kind": i["kind"], "shape": i["shape"],
                             "retraction": i["retraction"]} for i in ctx["inputs"]],
-                "outputs": [{"name": o["name"], "role": o["role"], "shape": o["shape"],
+                # kind: "quaternion" for a unit-quaternion value ([w, x, y, z] in Python,
+                # Eigen::Quaternion in C++), else "array"
+                "outputs": [{"name": o["name"], "role": o["role"], "kind": o["kind"], "shape": o["shape"],
                              "jacobian_of": ctx["residual"]["name"] if o["role"] == "jacobian" else None,
                              "wrt": o["wrt"], "retraction": o["retraction"] or None,
                              "tangent_update": o["tangent_update"] or None}

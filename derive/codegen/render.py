@@ -287,7 +287,7 @@ def kernel_context(ir: KernelIR) -> dict:
         shape = _value_shape(o)
         outputs.append({
             "name": o.name, "is_residual": o.is_residual, "role": o.role, "shape": list(shape),
-            "doc": o.doc,
+            "kind": output_kinds.get(o.name, "array"), "doc": o.doc,
             "cpp_type": _cpp_type(shape, output_kinds.get(o.name, "vector")),
             "py_shape": "(..., " + ", ".join(str(s) for s in shape) + ")",
             "wrt": list(o.wrt), "retraction": o.retraction, "tangent_update": o.tangent_update,
