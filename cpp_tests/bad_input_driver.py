@@ -65,12 +65,19 @@ def kernel_runner(k) -> str:
     for inp in k["inputs"]:
         lines += _read_input(inp)
     for o in optional:
-        lines.append(f"  {_eigen(o['shape'])} {o['name']};")
+        if o.get("kind") == "quaternion":        # written back as w x y z, the Python order
+            lines.append(f"  Eigen::Quaternion<S> {o['name']};")
+        else:
+            lines.append(f"  {_eigen(o['shape'])} {o['name']};")
     args = [i["name"] for i in k["inputs"]] + [f"&{o['name']}" for o in optional]
     lines.append(f"  const {_eigen(residual['shape'])} {residual['name']} = "
                  f"slamjac::{k['name']}<S>({', '.join(args)});")
     for o in [residual] + optional:
-        lines += _write_output(o["name"], o["shape"])
+        if o.get("kind") == "quaternion":
+            lines.append(f"  for (const S c : {{{o['name']}.w(), {o['name']}.x(), {o['name']}.y(), "
+                         f"{o['name']}.z()}}) out.push_back(double(c));")
+        else:
+            lines += _write_output(o["name"], o["shape"])
     lines.append("}")
     return "\n".join(lines)
 
