@@ -16,7 +16,6 @@ import pytest
 import sympy as sp
 
 from derive import audit, lie
-from derive.errors import imu as kernels
 from derive.notes import all_formulas, families, lambdify_closed_form
 from derive.notes import imu as notes
 

@@ -12,17 +12,15 @@ float32 rounding in a ~10³-operation expression can reach ~10⁻⁴ relative).
 
 from __future__ import annotations
 
-import json
 import os
 import subprocess
 import warnings
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from . import bad_inputs as B
-from .test_kernels_fd import (KERNELS, SEED, _family, call, check_jacobians_fd, kernel_function,
+from .test_kernels_fd import (KERNELS, SEED, call, check_jacobians_fd, kernel_function,
                               sample_inputs)
 
 DRIVER = os.environ.get("SLAMJAC_CPP_DRIVER")

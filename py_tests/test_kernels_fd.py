@@ -213,8 +213,16 @@ def test_residual_matches_reference(case):
     assert np.all(np.abs(e - ref) <= 8 * N.EPS * scale)
 
 
+def _skip_without_jacobians(meta):
+    # A kernel with value outputs only (Se3Exp, PluckerToOrthonormal, the IMU step) has
+    # nothing for these tests to check: say so, rather than pass them vacuously.
+    if not jacobian_outputs(meta):
+        pytest.skip(f"{meta['name']} has no Jacobian outputs")
+
+
 def test_jacobians_against_finite_differences_on_the_manifold(case):
     meta, fn, inputs = case
+    _skip_without_jacobians(meta)
     failures, worst = check_jacobians_fd(fn, meta, inputs)
     assert not failures, "\n".join(map(str, failures[:10]))
     assert np.all(np.isfinite(call(fn, meta, inputs)[1]))
@@ -224,6 +232,7 @@ def test_fd_error_is_well_below_tolerance(case):
     # Margin: the worst error stays under half the tolerance, so the FD test is not
     # passing at the edge (if this fails, revisit the scale model, don't just bump it).
     meta, fn, inputs = case
+    _skip_without_jacobians(meta)
     _, worst = check_jacobians_fd(fn, meta, inputs)
     assert worst < 0.5, worst
 
@@ -254,6 +263,7 @@ def test_checker_catches_a_broken_entry(case, how):
     # Mutation test: the same checker must reject a kernel with one entry wrong —
     # a flipped sign, or an error of only 1e-6 relative.
     meta, fn, inputs = case
+    _skip_without_jacobians(meta)
     mutate = (lambda v: -v) if how == "sign" else (lambda v: v * (1 + 1e-6))
     for _, out in jacobian_outputs(meta):
         entry = _nonzero_entry(fn, meta, inputs, out["name"])
@@ -273,6 +283,8 @@ def test_checker_distinguishes_retractions(case):
     # check really depends on the retraction, it does not just test smoothness.
     # (Kernels whose Jacobians are all Euclidean have nothing to swap.)
     meta, fn, inputs = case
+    if not any(o["retraction"] in RETRACTION_SWAPS for _, o in jacobian_outputs(meta)):
+        pytest.skip(f"{meta['name']}: no Jacobian with a retraction to swap")
     for _, out in jacobian_outputs(meta):
         if out["retraction"] in RETRACTION_SWAPS:
             other = RETRACTION_SWAPS[out["retraction"]]
@@ -334,6 +346,7 @@ def test_broadcasting(case):
 
 def test_unrequested_jacobians_are_none(case):
     meta, fn, inputs = case
+    _skip_without_jacobians(meta)
     full = call(fn, meta, inputs)
     jac = jacobian_outputs(meta)
     names = [o["name"] for _, o in jac]

@@ -149,6 +149,27 @@ class HandFormula:
         return (self.claim,) + self.alternatives
 
 
+class LazyBindings(Mapping):
+    """Bindings built on first use (they need a derivation; importing a notes module stays
+    cheap): ``LazyBindings(lambda: {symbol: expression, …})``."""
+
+    def __init__(self, build: Callable[[], dict]):
+        self._build = build
+
+    @functools.cached_property
+    def _value(self) -> dict:
+        return self._build()
+
+    def __getitem__(self, key):
+        return self._value[key]
+
+    def __iter__(self):
+        return iter(self._value)
+
+    def __len__(self):
+        return len(self._value)
+
+
 @dataclass(frozen=True)
 class NotesContext:
     bindings: Callable[[], Bindings]                      # notes symbol → expression (lazy:
@@ -204,6 +225,6 @@ def all_formulas() -> tuple[HandFormula, ...]:
 
 
 __all__ = [
-    "TranscriptionError", "Reading", "Step", "Factor", "Part", "Interpretation", "HandFormula",
+    "TranscriptionError", "LazyBindings", "Reading", "Step", "Factor", "Part", "Interpretation", "HandFormula",
     "NotesContext", "families", "all_formulas", "lambdify_closed_form",
 ]

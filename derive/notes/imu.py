@@ -36,15 +36,14 @@ lambdify_closed_form is accurate).
 from __future__ import annotations
 
 import functools
-from collections.abc import Mapping
 
 import numpy as np
 import sympy as sp
 
 from .. import lie
 from ..errors import imu as kernels
-from ..retractions import QUAT_RIGHT, QUAT_RIGHT_SMALL_ANGLE, euclidean
-from . import Factor, HandFormula, Interpretation, NotesContext, Reading, Step
+from ..retractions import QUAT_RIGHT, QUAT_RIGHT_SMALL_ANGLE
+from . import Factor, HandFormula, Interpretation, LazyBindings, NotesContext, Reading, Step
 
 FAMILY = "imu"
 SECTION = "7"
@@ -563,26 +562,6 @@ _QUAT_ERROR = Reading(
     f"ImuError's rows α, β, b and its γ̂_c, {_AT_LIN}", quaternion_error)
 
 
-class _Lazy(Mapping):
-    """Bindings computed on first use (they need a derivation)."""
-
-    def __init__(self, build):
-        self._build = build
-
-    @functools.cached_property
-    def _value(self) -> dict:
-        return self._build()
-
-    def __getitem__(self, key):
-        return self._value[key]
-
-    def __iter__(self):
-        return iter(self._value)
-
-    def __len__(self):
-        return len(self._value)
-
-
 def _observation_bindings() -> dict:
     z = kernel_observation()
     return {**dict(zip(alpha_o, z[0:3, 0])), **dict(zip(beta_o, z[3:6, 0])),
@@ -795,7 +774,7 @@ _ALL_FORMULAS = (
         notes=lambda: _mask_named(sp.eye(15) + F_t * dt),
         claim=Reading("the derived transition F of one mid-point step (J ← F·J), with F_t the F of eq 179, "
                       "the only F the notes define", lambda: _mask_named(discrete_transition()[0]),
-                      bindings=_Lazy(lambda: dict(zip(F_t, discrete_transition()[0])))),
+                      bindings=LazyBindings(lambda: dict(zip(F_t, discrete_transition()[0])))),
         on_mismatch="inconsistent",
         contradicts="eq 179, whose F already is the step's transition (δx_k+1 = F·δx_k, so J ← F·J, "
                     "as the cited code does)",
@@ -805,7 +784,7 @@ _ALL_FORMULAS = (
             lambda: _first_order_in_dt(_mask_named(discrete_transition()[0])),
             convention="F_t the continuous-time error-state matrix (which the notes do not define), "
                        "I + F_tδt the first-order transition",
-            bindings=_Lazy(lambda: dict(zip(F_t, continuous_transition())))),),
+            bindings=LazyBindings(lambda: dict(zip(F_t, continuous_transition())))),),
         index_note=("The matrix multiplying J_t, 15×15, in the error-state order, on the blocks eq 179 "
                     "prints explicitly: the named blocks (0,1), (0,3), (0,4), (1,1), (2,1), (2,3), (2,4) are "
                     "set to 0 on both sides (the exact check of their first-order agreement is too slow "

@@ -27,7 +27,6 @@ The line's update is U ← U·Exp(δθ), W ← W·R(δφ) (the text after eq 134
 from __future__ import annotations
 
 import functools
-from collections.abc import Mapping
 
 import numpy as np
 import sympy as sp
@@ -36,7 +35,7 @@ from .. import camera, lie
 from ..errors import line as kernels
 from ..kernel import DerivedKernel, JacobianSpec, KernelSpec, derive, tangent_map
 from ..retractions import LINE_ORTHONORMAL, SE3_LEFT, Retraction
-from . import Factor, HandFormula, Interpretation, NotesContext, Part, Reading, Step
+from . import Factor, HandFormula, Interpretation, LazyBindings, NotesContext, Part, Reading, Step
 
 FAMILY = "line"
 SECTION = "6"
@@ -265,26 +264,6 @@ def _orthonormal_w_bindings() -> dict:
     return {w_1: w_out[0], w_2: w_out[1], theta: sp.atan2(w_2, w_1)}
 
 
-class _Lazy(Mapping):
-    """Bindings computed on first use (they need a derivation; importing stays cheap)."""
-
-    def __init__(self, build):
-        self._build = build
-
-    @functools.cached_property
-    def _value(self) -> dict:
-        return self._build()
-
-    def __getitem__(self, key):
-        return self._value[key]
-
-    def __iter__(self):
-        return iter(self._value)
-
-    def __len__(self):
-        return len(self._value)
-
-
 def _crop(builder, rows: slice, cols: slice):
     return lambda: sp.Matrix(builder())[rows, cols]
 
@@ -444,7 +423,7 @@ FORMULAS = (
         family=FAMILY, equation="134", section="6.3", quantity="U_W",
         notes_name=r"\mathrm{diag}(\mathbf{U}, \mathbf{W})",
         notes=lambda: sp.diag(_eq134_U(), _eq134_W_last()),
-        bindings=_Lazy(_orthonormal_w_bindings),
+        bindings=LazyBindings(_orthonormal_w_bindings),
         claim=Reading("diag(U, W) of PluckerToOrthonormal(L_w), W = [[w_1, −w_2], [w_2, w_1]] as eq 133 "
                       "sets it", _orthonormal_from_plucker),
         steps=(Step("W's first form [[w_1, −w_2], [w_2, w_1]] (w_1, w_2 as PluckerToOrthonormal "
@@ -482,7 +461,7 @@ FORMULAS = (
         family=FAMILY, equation="144", section="6.4.1", quantity="J",
         notes_name=r"[\mathbf{J}_\theta, \mathbf{J}_\xi]",
         notes=lambda: _chain("Left"),
-        bindings=_Lazy(_camera_line_bindings),
+        bindings=LazyBindings(_camera_line_bindings),
         claim=Reading(f"[J_line | J_pose] of LineReprojectionErrorSe3Left ({_LEFT})",
                       lambda: _line_jacobians("Left")),
         alternatives=(Reading(f"[J_line | J_pose] of LineReprojectionErrorSe3Right ({_RIGHT})",

@@ -30,7 +30,6 @@ Conventions the readings name:
 from __future__ import annotations
 
 import functools
-from collections.abc import Mapping
 
 import numpy as np
 import sympy as sp
@@ -39,7 +38,7 @@ from .. import lie
 from ..errors import relative_pose as kernels
 from ..kernel import DerivedKernel, derive
 from ..retractions import SE3_LEFT, SE3_RIGHT
-from . import HandFormula, NotesContext, Reading, Step
+from . import HandFormula, LazyBindings, NotesContext, Reading, Step
 
 FAMILY = "relative_pose"
 SECTION = "5"
@@ -93,26 +92,6 @@ def _cayley(c) -> sp.Matrix:
 @functools.cache
 def _kernel(name: str) -> DerivedKernel:
     return derive(next(k for k in kernels.KERNELS if k.name == name))
-
-
-class _KernelIntermediates(Mapping):
-    """A kernel's let-intermediates as bindings {symbol: definition}, derived on first use."""
-
-    def __init__(self, name: str):
-        self._name = name
-
-    @functools.cached_property
-    def _map(self) -> dict:
-        return dict(_kernel(self._name).intermediates)
-
-    def __getitem__(self, key):
-        return self._map[key]
-
-    def __iter__(self):
-        return iter(self._map)
-
-    def __len__(self):
-        return len(self._map)
 
 
 def _kernel_E():
@@ -281,7 +260,7 @@ FORMULAS = (
         # The residual in the kernel's own intermediates, which the bindings define: the
         # audit evaluates them one at a time (expanding them first is what is slow).
         claim=Reading("the kernels' residual e_ij (RelativePoseErrorSe3Left)",
-                      lambda: _kernel(_LEFT).residual, bindings=_KernelIntermediates(_LEFT)),
+                      lambda: _kernel(_LEFT).residual, bindings=LazyBindings(lambda: dict(_kernel(_LEFT).intermediates))),
         bindings=_FREE_Z,
         remarks=("ẑ_ij = x_i⁻¹·x_j (nomenclature); Log(·) is SE(3) → R⁶ with ξ = [w; v].",)),
     HandFormula(
