@@ -107,6 +107,7 @@ class _Scope:
     def __init__(self) -> None:
         self.definitions: list[tuple[sp.Symbol, sp.Expr]] = []
         self.names: set[str] = set()
+        self.group_starts: list[int] = []   # index of each let()'s first definition
 
 
 _SCOPE: contextvars.ContextVar[_Scope | None] = contextvars.ContextVar("slamjac_scope", default=None)
@@ -121,6 +122,7 @@ def let(name: str, value) -> sp.Matrix:
     if name in scope.names:
         raise SpecError(f"intermediate {name!r} is defined twice")
     scope.names.add(name)
+    scope.group_starts.append(len(scope.definitions))
     rows, cols = value.shape
     out = sp.zeros(rows, cols)
     for i in range(rows):
@@ -140,6 +142,7 @@ def adopt(definitions) -> bool:
     if scope is None:
         return False
     known = {s for s, _ in scope.definitions}
+    scope.group_starts.append(len(scope.definitions))
     for sym, value in definitions:
         if sym in known:
             raise SpecError(f"intermediate {sym.name!r} is defined twice")
@@ -156,6 +159,8 @@ class DerivedKernel:
     jacobians: dict[str, sp.Matrix] = field(default_factory=dict)   # name → (m, n)
     values: dict[str, sp.Matrix] = field(default_factory=dict)      # extra values, any shape
     intermediates: list[tuple[sp.Symbol, sp.Expr]] = field(default_factory=list)
+    group_starts: tuple[int, ...] = ()       # where each named quantity's definitions start
+    has_group_rules: bool = False            # a let_log tangent (forward-only) is used
 
     def expand_intermediates(self, expr):
         """Substitute every intermediate by its definition (for numeric evaluation)."""
@@ -267,7 +272,7 @@ def evaluate_residual(spec: KernelSpec, symbols: Mapping[str, sp.Matrix]):
         residual = values.pop(spec.residual_name)
     else:
         residual = sp.Matrix(result)
-    return residual, scope.definitions, values
+    return residual, scope.definitions, values, tuple(scope.group_starts)
 
 
 def _tangent(expr_row: sp.Matrix, inputs: Sequence[sp.Symbol], input_tangent: sp.Matrix,
@@ -290,42 +295,59 @@ def _is_simple(e) -> bool:
 
 
 @functools.cache      # the code generator and the audit ask for the same kernels
-def derive(spec: KernelSpec, named_tangents: bool = False) -> DerivedKernel:
+def derive(spec: KernelSpec, named_tangents: bool = False,
+           reverse_from: int | None = None) -> DerivedKernel:
     """Residual and every Jacobian of `spec` (cached: treat the result as read-only).
 
     named_tangents: also name each intermediate's tangent entries (forward-mode
     differentiation: dy = ∂y/∂x·dx + Σ ∂y/∂z·dz with every dz a symbol). Long chains of
     intermediates (a line through a pose, a projection, a normalisation) then stay
     products of small matrices instead of expanding; short ones fold better without.
-    The code generator tries both and keeps the cheaper; the values are identical.
+
+    reverse_from: differentiate the intermediates from this index of the definitions on
+    (and the residual) in reverse mode instead: the adjoints ∂r_i/∂y are named, from the
+    residual back to the cut, and J_i = Σ_y ∂r_i/∂y·T_y over the intermediates y before
+    the cut (forward tangents T_y) and the inputs. A residual with few rows and a long
+    chain (a photometric error: 1 row through X', π and the image) then costs what a
+    hand-written pull-back costs: the gradient row once, then one product per column.
+
+    The code generator tries the strategies and keeps the cheapest; the values are
+    identical (py_tests/test_derivation_strategies.py).
     """
     _validate(spec)
     symbols = {inp.name: inp.symbols() for inp in spec.inputs}
     rules: dict = {}                      # Lie-group tangent rules (let_log)
     token = _RULES.set(rules)
     try:
-        residual, definitions, values = evaluate_residual(spec, symbols)
+        residual, definitions, values, group_starts = evaluate_residual(spec, symbols)
     finally:
         _RULES.reset(token)
     if residual.shape[1] != 1 and spec.jacobians:
         raise SpecError(f"kernel {spec.name}: a residual with Jacobians must be a column vector, "
                         f"got {residual.shape}")
     derived = DerivedKernel(spec=spec, symbols=symbols, residual=residual, intermediates=definitions,
-                            values=values)
+                            values=values, group_starts=group_starts, has_group_rules=bool(rules))
+    cut = len(definitions) if reverse_from is None else reverse_from
+    if not 0 <= cut <= len(definitions):
+        raise SpecError(f"kernel {spec.name}: reverse_from={reverse_from} is outside 0…{len(definitions)}")
+    if reverse_from is not None and any(definitions[k][0] in rules for k in range(cut, len(definitions))):
+        raise SpecError(f"kernel {spec.name}: a Lie-group rule intermediate lies after "
+                        f"reverse_from={reverse_from} (its tangent is forward-only)")
     # Re-express tangents in terms of the intermediates where they reappear verbatim.
     fold = {}
     for sym, value in definitions:
         if not value.is_Atom:
             fold[sp.expand(value)] = sym
             fold[sp.expand(-value)] = -sym
+    needed = _needed(residual, definitions, rules)
+    adjoints, monomials = (None, {}) if reverse_from is None else _adjoints(derived, definitions, cut)
     for jac in spec.jacobians:
         values = [symbols[w] for w in jac.wrt]
         maps = tangent_map(jac.retraction, values)
         flat_inputs = [x for v in values for x in v]
         input_tangent = sp.Matrix.vstack(*maps)
         inter_tangents: dict[sp.Symbol, sp.Matrix] = {}
-        needed = _needed(residual, definitions, rules)
-        for sym, value in list(definitions):
+        for sym, value in definitions[:cut]:
             if sym not in needed:
                 continue                  # only reachable through a rule: never differentiated
             if sym in rules:
@@ -342,8 +364,13 @@ def derive(spec: KernelSpec, named_tangents: bool = False) -> DerivedKernel:
                         derived.intermediates.append((d, T[0, k]))
                         T[0, k] = d
             inter_tangents[sym] = T
-        rows = [_tangent(sp.Matrix([r]), flat_inputs, input_tangent, inter_tangents)
-                for r in residual]
+        if adjoints is None:
+            rows = [_tangent(sp.Matrix([r]), flat_inputs, input_tangent, inter_tangents)
+                    for r in residual]
+        else:
+            rows = [_pull_back(adj, monomials, flat_inputs, input_tangent, inter_tangents,
+                               jac.retraction.dim)
+                    for adj in adjoints]
         derived.jacobians[jac.name] = sp.Matrix.vstack(*rows)
     # Sampled functions have served the differentiation; from here on they are values.
     derived.residual = _evaluate_samples(derived.residual)
@@ -351,6 +378,80 @@ def derive(spec: KernelSpec, named_tangents: bool = False) -> DerivedKernel:
     derived.jacobians = {k: _evaluate_samples(J) for k, J in derived.jacobians.items()}
     derived.intermediates = [(s, _evaluate_samples(v)) for s, v in derived.intermediates]
     return derived
+
+
+def _adjoints(derived: DerivedKernel, definitions, cut: int) -> list[dict]:
+    """Per residual row i: {x: ∂r_i/∂x} for the inputs and the intermediates before the
+    cut, by one reverse sweep over the definitions from the cut on. Every adjoint that is
+    more than a (scaled) symbol is named (``_d<r_i>_d<y>``), so each is computed once."""
+    later = dict(definitions[cut:])
+    order = [sym for sym, _ in definitions[cut:]]
+    monomials: dict = {}
+    out = []
+    for i, r in enumerate(derived.residual):
+        adj: dict[sp.Symbol, sp.Expr] = {}
+
+        def add(expr, weight):
+            for z in sorted(sp.sympify(expr).free_symbols, key=sp.default_sort_key):
+                d = sp.diff(expr, z)
+                if d != 0:
+                    adj[z] = adj.get(z, sp.Integer(0)) + _times(weight, d, monomials)
+
+        add(r, sp.Integer(1))
+        for sym in reversed(order):
+            a = adj.pop(sym, None)
+            if a is None or a == 0:
+                continue
+            add(later[sym], _name_adjoint(derived, i, sym, a, monomials))
+        out.append({z: _name_adjoint(derived, i, z, a, monomials) for z, a in
+                    sorted(adj.items(), key=lambda kv: sp.default_sort_key(kv[0])) if a != 0})
+    return out, monomials
+
+
+def _name_adjoint(derived: DerivedKernel, row: int, sym: sp.Symbol, a, monomials: dict):
+    if _is_simple(a):
+        return a
+    d = sp.Symbol(f"_de{row}_d{sym.name.lstrip('_')}", real=True)
+    derived.intermediates.append((d, a))
+    if _is_monomial(a):
+        monomials[d] = a
+    return d
+
+
+def _is_monomial(e) -> bool:
+    return all(f.is_Number or f.is_Symbol or (f.is_Pow and f.base.is_Symbol and f.exp.is_Integer)
+               for f in sp.Mul.make_args(sp.sympify(e)))
+
+
+def _times(a, t, monomials: dict):
+    """a·t, where a named monomial adjoint is written out in the terms of t that cancel
+    its denominator (z·(fx/z) = fx: what a hand derivation simplifies, and CSE cannot)."""
+    if a not in monomials or _denominator_free(monomials[a]):
+        return a * t
+    m = monomials[a]
+    terms = sp.Add.make_args(sp.expand(t))
+    cancels = [_denominator_free(m * u) for u in terms]
+    if not any(cancels):
+        return a * t
+    return sp.Add(*[m * u if c else a * u for u, c in zip(terms, cancels)])
+
+
+def _denominator_free(e) -> bool:
+    return not any(f.is_Pow and f.exp.is_negative for f in sp.Mul.make_args(e))
+
+
+def _pull_back(adj: dict, monomials: dict, flat_inputs, input_tangent: sp.Matrix, inter_tangents,
+               dim: int) -> sp.Matrix:
+    """One Jacobian row: Σ_x ∂r/∂x·T_x over the perturbed inputs and the forward-mode
+    intermediates (T_x a row of the tangent map, T_y an intermediate's tangent)."""
+    row = [sp.Integer(0)] * dim
+    for k, x in enumerate(flat_inputs):
+        if x in adj:
+            row = [row[c] + _times(adj[x], input_tangent[k, c], monomials) for c in range(dim)]
+    for y, T in inter_tangents.items():
+        if y in adj:
+            row = [row[c] + _times(adj[y], T[0, c], monomials) for c in range(dim)]
+    return sp.Matrix([row])
 
 
 def numeric_point_names(spec: KernelSpec) -> Mapping[str, tuple[int, ...]]:

@@ -84,17 +84,33 @@ def build_family(name: str, progress=None) -> FamilyResult:
 
 
 def _cheapest(spec: KernelSpec):
-    """The IR with fewer ops of the two derivation strategies (same values; see derive()),
-    or the one the spec fixes (KernelSpec.tangents)."""
+    """The IR with the fewest ops of the derivation strategies (same values; see
+    derive()), or the forward one the spec fixes (KernelSpec.tangents)."""
     if spec.tangents in ("named", "plain"):
         return ir_mod.build(derive(spec, named_tangents=spec.tangents == "named"))
-    plain_derived = derive(spec)
-    named_derived = derive(spec, named_tangents=True)
-    plain = ir_mod.build(plain_derived)
-    if len(named_derived.intermediates) == len(plain_derived.intermediates):
-        return plain               # nothing was named (e.g. Lie-group rule tangents): identical
-    named = ir_mod.build(named_derived)
-    return named if named.op_count < plain.op_count else plain
+    return min((ir_mod.build(d) for d in strategies(spec)), key=lambda ir: ir.op_count)
+
+
+def strategies(spec: KernelSpec) -> list:
+    """The derivations the generator compares, in a fixed order (ties keep the first):
+    forward plain, forward with named tangents, and — for a residual with fewer rows than
+    the Jacobians have columns, where a pull-back can pay — reverse mode from each named
+    quantity's start (the cut), the quantities before it forward (plain and named).
+    Lie-group rule tangents (let_log) are forward-only: such kernels stay forward."""
+    plain = derive(spec)
+    out = [plain]
+    named = derive(spec, named_tangents=True)
+    if len(named.intermediates) != len(plain.intermediates):
+        out.append(named)          # else nothing was named (e.g. Lie-group rule tangents)
+    columns = sum(j.retraction.dim for j in spec.jacobians)
+    if plain.has_group_rules or plain.residual.rows >= columns:
+        return out
+    n = len(plain.intermediates)
+    for cut in sorted(set(plain.group_starts) | {0, n}):
+        out.append(derive(spec, reverse_from=cut))
+        if cut > 0:                # with nothing before the cut there is nothing to name
+            out.append(derive(spec, named_tangents=True, reverse_from=cut))
+    return out
 
 
 @dataclass

@@ -25,7 +25,7 @@ def _input(value, trailing, name, kernel):
 def host_to_target_warp(R, t, p1, rho, intrinsics, *, with_J_pose=True, with_J_rho=True, with_J_intrinsics=True):
     """Host pixel with inverse depth to target pixel, p2 = π(R·π⁻¹(p1, ρ) + t).
 
-    Notes §8.2, eqs 67, 77, 93, 190, 191, 196, 199, 200, 201. Op count: 110 (after CSE).
+    Notes §8.2, eqs 67, 77, 93, 190, 191, 196, 199, 200, 201. Op count: 98 (after CSE).
     Output p2 (the warped pixel; no measurement is subtracted). J_pose = ∂p2/∂δξ, δξ =
     [δω; δv], for the SE(3) left perturbation of the host → target pose T ← Exp(δξ)·T
     (eqs 77, 93); J_rho = ∂p2/∂ρ (eq 201); J_intrinsics = ∂p2/∂[fx, fy, cx, cy] with the
@@ -96,67 +96,67 @@ def host_to_target_warp(R, t, p1, rho, intrinsics, *, with_J_pose=True, with_J_r
     X_s0 = R_0_2 + R_0_0*ray0 + R_0_1*ray1 + rho*t_0
     X_s2 = R_2_2 + R_2_0*ray0 + R_2_1*ray1 + rho*t_2
     inv_X_s2 = 1.0/X_s2
-    tmp2 = inv_X_s2*intrinsics_0
-    tmp3 = X_s0*tmp2
+    de0_dintrinsics0 = X_s0*inv_X_s2
     X_s1 = R_1_2 + R_1_0*ray0 + R_1_1*ray1 + rho*t_1
-    tmp4 = inv_X_s2*intrinsics_1
-    tmp5 = X_s1*tmp4
+    de1_dintrinsics1 = X_s1*inv_X_s2
     # p2: the target pixel [u2, v2]
     p2 = np.empty(batch + (2,), dtype=dtype)
-    p2[..., 0] = tmp3 + intrinsics_2
-    p2[..., 1] = tmp5 + intrinsics_3
+    p2[..., 0] = intrinsics_2 + de0_dintrinsics0*intrinsics_0
+    p2[..., 1] = intrinsics_3 + de1_dintrinsics1*intrinsics_1
     if with_J_pose or with_J_rho or with_J_intrinsics:
-        tmp6 = (inv_X_s2*inv_X_s2)
-        tmp7 = X_s0*tmp6
-        tmp8 = tmp7*intrinsics_0
-        tmp15 = inv_X_s2*tmp5
-        if with_J_pose or with_J_intrinsics:
-            tmp16 = X_s0*inv_X_s2
-            if with_J_pose:
-                # J_pose: ∂/∂δξ for T ← Exp(δξ)·T (eqs 77, 93)
-                J_pose = np.empty(batch + (2, 6), dtype=dtype)
-                J_pose[..., 0, 0] = -X_s1*tmp8
-                J_pose[..., 0, 1] = intrinsics_0 + X_s0*tmp8
-                J_pose[..., 0, 2] = -X_s1*tmp2
-                J_pose[..., 0, 3] = tmp2*rho
-                J_pose[..., 0, 4] = 0.0
-                J_pose[..., 0, 5] = -tmp8*rho
-                J_pose[..., 1, 0] = -intrinsics_1 - X_s1*tmp15
-                J_pose[..., 1, 1] = X_s0*tmp15
-                J_pose[..., 1, 2] = tmp16*intrinsics_1
-                J_pose[..., 1, 3] = 0.0
-                J_pose[..., 1, 4] = tmp4*rho
-                J_pose[..., 1, 5] = -tmp15*rho
-            if with_J_intrinsics:
-                tmp11 = tmp0*(invintrinsics0*invintrinsics0)
-                tmp13 = tmp1*(invintrinsics1*invintrinsics1)
-                tmp12 = R_0_1 - R_2_1*X_s0*inv_X_s2
-                tmp17 = tmp12*tmp2
-                tmp14 = R_1_0 - R_2_0*X_s1*inv_X_s2
-                tmp18 = tmp14*tmp4
-                tmp9 = X_s1*tmp6
-                # J_intrinsics: ∂/∂[fx, fy, cx, cy] through back-projection and projection (eq 190)
-                J_intrinsics = np.empty(batch + (2, 4), dtype=dtype)
-                J_intrinsics[..., 0, 0] = tmp16 + tmp11*(R_0_0*tmp2 - R_2_0*tmp8)
-                J_intrinsics[..., 0, 1] = tmp13*tmp17
-                J_intrinsics[..., 0, 2] = 1.0 + R_2_0*tmp7 - R_0_0*inv_X_s2
-                J_intrinsics[..., 0, 3] = -invintrinsics1*tmp17
-                J_intrinsics[..., 1, 0] = tmp11*tmp18
-                J_intrinsics[..., 1, 1] = X_s1*inv_X_s2 + tmp13*(R_1_1*tmp4 - R_2_1*tmp15)
-                J_intrinsics[..., 1, 2] = -invintrinsics0*tmp18
-                J_intrinsics[..., 1, 3] = 1.0 + R_2_1*tmp9 - R_1_1*inv_X_s2
+        tmp3 = (inv_X_s2*inv_X_s2)
+        de0_dX_s2 = -X_s0*tmp3*intrinsics_0
+        tmp2 = inv_X_s2*intrinsics_0
+        de1_dX_s2 = -X_s1*tmp3*intrinsics_1
+        tmp4 = inv_X_s2*intrinsics_1
+        if with_J_pose:
+            # J_pose: ∂/∂δξ for T ← Exp(δξ)·T (eqs 77, 93)
+            J_pose = np.empty(batch + (2, 6), dtype=dtype)
+            J_pose[..., 0, 0] = X_s1*de0_dX_s2
+            J_pose[..., 0, 1] = intrinsics_0 - X_s0*de0_dX_s2
+            J_pose[..., 0, 2] = -de1_dintrinsics1*intrinsics_0
+            J_pose[..., 0, 3] = tmp2*rho
+            J_pose[..., 0, 4] = 0.0
+            J_pose[..., 0, 5] = de0_dX_s2*rho
+            J_pose[..., 1, 0] = -intrinsics_1 + X_s1*de1_dX_s2
+            J_pose[..., 1, 1] = -X_s0*de1_dX_s2
+            J_pose[..., 1, 2] = de0_dintrinsics0*intrinsics_1
+            J_pose[..., 1, 3] = 0.0
+            J_pose[..., 1, 4] = tmp4*rho
+            J_pose[..., 1, 5] = de1_dX_s2*rho
         if with_J_rho:
             # J_rho: ∂/∂ρ for ρ ← ρ + δρ (eq 201)
             J_rho = np.empty(batch + (2, 1), dtype=dtype)
-            J_rho[..., 0, 0] = tmp2*t_0 - tmp8*t_2
-            J_rho[..., 1, 0] = tmp4*t_1 - tmp15*t_2
+            J_rho[..., 0, 0] = de0_dX_s2*t_2 + tmp2*t_0
+            J_rho[..., 1, 0] = de1_dX_s2*t_2 + tmp4*t_1
+        if with_J_intrinsics:
+            tmp5 = R_0_0*tmp2
+            tmp7 = R_2_0*de0_dX_s2
+            tmp13 = tmp5 + tmp7
+            tmp6 = tmp0*(invintrinsics0*invintrinsics0)
+            tmp8 = R_0_1*tmp2 + R_2_1*de0_dX_s2
+            tmp9 = tmp1*(invintrinsics1*invintrinsics1)
+            tmp10 = R_1_0*tmp4 + R_2_0*de1_dX_s2
+            tmp11 = R_1_1*tmp4
+            tmp12 = R_2_1*de1_dX_s2
+            tmp14 = tmp11 + tmp12
+            # J_intrinsics: ∂/∂[fx, fy, cx, cy] through back-projection and projection (eq 190)
+            J_intrinsics = np.empty(batch + (2, 4), dtype=dtype)
+            J_intrinsics[..., 0, 0] = de0_dintrinsics0 + tmp13*tmp6
+            J_intrinsics[..., 0, 1] = tmp8*tmp9
+            J_intrinsics[..., 0, 2] = 1.0 - invintrinsics0*tmp13
+            J_intrinsics[..., 0, 3] = -invintrinsics1*tmp8
+            J_intrinsics[..., 1, 0] = tmp10*tmp6
+            J_intrinsics[..., 1, 1] = de1_dintrinsics1 + tmp14*tmp9
+            J_intrinsics[..., 1, 2] = -invintrinsics0*tmp10
+            J_intrinsics[..., 1, 3] = 1.0 - invintrinsics1*tmp14
     return p2, J_pose, J_rho, J_intrinsics
 
 
 def photometric_error(R, t, p1, rho, intrinsics, I1, I2, grad_I2, *, with_J_pose=True, with_J_rho=True, with_J_intrinsics=True):
     """Photometric error e = I1(p1) − I2(p2) of a host pixel with inverse depth.
 
-    Notes §4.1, eqs 68, 79, 80, 81, 82, 83, 92, 96, 188, 197. Op count: 132 (after CSE).
+    Notes §4.1, eqs 68, 79, 80, 81, 82, 83, 92, 96, 188, 197. Op count: 92 (after CSE).
     Residual e = I1(p1) − I2(p2) (eq 68), host − target. The caller samples the target
     image at the current p2 (host_to_target_warp gives it) and passes I2 and its
     gradient; the Jacobians are −∇I2·∂p2/∂(·): J_pose for T ← Exp(δξ)·T, δξ = [δω; δv]
@@ -235,65 +235,61 @@ def photometric_error(R, t, p1, rho, intrinsics, I1, I2, grad_I2, *, with_J_pose
     e[..., 0] = I1 - I2
     if with_J_pose or with_J_rho or with_J_intrinsics:
         invintrinsics0 = 1.0/intrinsics_0
-        ray0 = -invintrinsics0*(intrinsics_2 - p1_0)
+        tmp0 = intrinsics_2 - p1_0
+        ray0 = -invintrinsics0*tmp0
         invintrinsics1 = 1.0/intrinsics_1
-        ray1 = -invintrinsics1*(intrinsics_3 - p1_1)
-        X_s0 = R_0_2 + R_0_0*ray0 + R_0_1*ray1 + rho*t_0
+        tmp1 = intrinsics_3 - p1_1
+        ray1 = -invintrinsics1*tmp1
         X_s1 = R_1_2 + R_1_0*ray0 + R_1_1*ray1 + rho*t_1
+        X_s0 = R_0_2 + R_0_0*ray0 + R_0_1*ray1 + rho*t_0
         X_s2 = R_2_2 + R_2_0*ray0 + R_2_1*ray1 + rho*t_2
         inv_X_s2 = 1.0/X_s2
+        tmp4 = grad_I2_0*intrinsics_0
         tmp5 = grad_I2_1*intrinsics_1
-        tmp8 = grad_I2_0*intrinsics_0
-        if with_J_pose or with_J_intrinsics:
-            tmp3 = (inv_X_s2*inv_X_s2)
-            tmp4 = X_s1*tmp3
-            tmp7 = X_s0*tmp3
-            if with_J_pose:
-                tmp0 = X_s0*intrinsics_0
-                tmp2 = tmp0*grad_I2_0
-                tmp1 = X_s1*intrinsics_1
-                tmp6 = tmp1*grad_I2_1
-                tmp19 = tmp2 + tmp6
-                tmp9 = inv_X_s2*rho
-                # J_pose: ∂/∂δξ for T ← Exp(δξ)·T (eqs 77, 93)
-                J_pose = np.empty(batch + (1, 6), dtype=dtype)
-                J_pose[..., 0, 0] = tmp5 + tmp19*tmp4
-                J_pose[..., 0, 1] = -tmp8 - tmp19*tmp7
-                J_pose[..., 0, 2] = inv_X_s2*(X_s1*tmp8 - X_s0*tmp5)
-                J_pose[..., 0, 3] = -tmp8*tmp9
-                J_pose[..., 0, 4] = -tmp5*tmp9
-                J_pose[..., 0, 5] = tmp19*tmp3*rho
-            if with_J_intrinsics:
-                tmp13 = R_0_0*invintrinsics0
-                tmp11 = R_2_0*inv_X_s2
-                tmp14 = X_s0*invintrinsics0*tmp11
-                tmp20 = intrinsics_2 - p1_0
-                tmp12 = X_s1*tmp11
-                tmp21 = tmp5*(R_1_0 - tmp12)
-                tmp17 = R_1_1*invintrinsics1
-                tmp15 = R_2_1*inv_X_s2
-                tmp18 = X_s1*invintrinsics1*tmp15
-                tmp22 = intrinsics_3 - p1_1
-                tmp16 = X_s0*tmp15
-                tmp23 = tmp8*(R_0_1 - tmp16)
-                # J_intrinsics: ∂/∂[fx, fy, cx, cy] through back-projection and projection (eq 190)
-                J_intrinsics = np.empty(batch + (1, 4), dtype=dtype)
-                J_intrinsics[..., 0, 0] = -inv_X_s2*(X_s0*grad_I2_0 + tmp20*(tmp21*(invintrinsics0*invintrinsics0) - grad_I2_0*(tmp14 - tmp13)))
-                J_intrinsics[..., 0, 1] = -inv_X_s2*(X_s1*grad_I2_1 + tmp22*(tmp23*(invintrinsics1*invintrinsics1) - grad_I2_1*(tmp18 - tmp17)))
-                J_intrinsics[..., 0, 2] = grad_I2_0*(-1.0 + R_0_0*inv_X_s2 - R_2_0*tmp7) + inv_X_s2*invintrinsics0*tmp21
-                J_intrinsics[..., 0, 3] = grad_I2_1*(-1.0 + R_1_1*inv_X_s2 - R_2_1*tmp4) + inv_X_s2*invintrinsics1*tmp23
+        de0_dX_s2 = (inv_X_s2*inv_X_s2)*(X_s0*tmp4 + X_s1*tmp5)
+        de0_dX_s0 = -inv_X_s2*tmp4
+        de0_dX_s1 = -inv_X_s2*tmp5
+        if with_J_pose:
+            # J_pose: ∂/∂δξ for T ← Exp(δξ)·T (eqs 77, 93)
+            J_pose = np.empty(batch + (1, 6), dtype=dtype)
+            J_pose[..., 0, 0] = tmp5 + X_s1*de0_dX_s2
+            J_pose[..., 0, 1] = -tmp4 - X_s0*de0_dX_s2
+            J_pose[..., 0, 2] = X_s0*de0_dX_s1 - X_s1*de0_dX_s0
+            J_pose[..., 0, 3] = de0_dX_s0*rho
+            J_pose[..., 0, 4] = de0_dX_s1*rho
+            J_pose[..., 0, 5] = de0_dX_s2*rho
         if with_J_rho:
-            tmp10 = inv_X_s2*t_2
             # J_rho: ∂/∂ρ for ρ ← ρ + δρ (eq 201)
             J_rho = np.empty(batch + (1, 1), dtype=dtype)
-            J_rho[..., 0, 0] = inv_X_s2*(tmp5*(-t_1 + X_s1*tmp10) + tmp8*(-t_0 + X_s0*tmp10))
+            J_rho[..., 0, 0] = de0_dX_s0*t_0 + de0_dX_s1*t_1 + de0_dX_s2*t_2
+        if with_J_intrinsics:
+            tmp2 = X_s0*inv_X_s2
+            de0_dintrinsics0 = -tmp2*grad_I2_0
+            tmp6 = R_0_0*de0_dX_s0
+            tmp8 = R_1_0*de0_dX_s1
+            tmp9 = R_2_0*de0_dX_s2
+            tmp14 = tmp6 + tmp8 + tmp9
+            tmp7 = tmp0*(invintrinsics0*invintrinsics0)
+            tmp3 = X_s1*inv_X_s2
+            de0_dintrinsics1 = -tmp3*grad_I2_1
+            tmp11 = tmp1*(invintrinsics1*invintrinsics1)
+            tmp10 = R_0_1*de0_dX_s0
+            tmp12 = R_1_1*de0_dX_s1
+            tmp13 = R_2_1*de0_dX_s2
+            tmp15 = tmp10 + tmp12 + tmp13
+            # J_intrinsics: ∂/∂[fx, fy, cx, cy] through back-projection and projection (eq 190)
+            J_intrinsics = np.empty(batch + (1, 4), dtype=dtype)
+            J_intrinsics[..., 0, 0] = de0_dintrinsics0 + tmp14*tmp7
+            J_intrinsics[..., 0, 1] = de0_dintrinsics1 + tmp11*tmp15
+            J_intrinsics[..., 0, 2] = -grad_I2_0 - invintrinsics0*tmp14
+            J_intrinsics[..., 0, 3] = -grad_I2_1 - invintrinsics1*tmp15
     return e, J_pose, J_rho, J_intrinsics
 
 
 def photometric_error_bilinear(R, t, p1, rho, intrinsics, I1, corner, patch, *, with_J_pose=True, with_J_rho=True, with_J_intrinsics=True):
     """Photometric error e = I1(p1) − I2(p2) with I2 bilinearly interpolated from a 2×2 patch.
 
-    Notes §4.1, eqs 68, 96, 188, 197. Op count: 173 (after CSE).
+    Notes §4.1, eqs 68, 96, 188, 197. Op count: 124 (after CSE).
     Residual e = I1(p1) − I2(p2) (eq 68) with I2 the bilinear interpolation of the 2×2
     patch whose top-left pixel is corner = floor(p2) (the caller picks it from the
     current p2). The Jacobians are exact for the interpolated image: J_pose for T ←
@@ -369,74 +365,67 @@ def photometric_error_bilinear(R, t, p1, rho, intrinsics, I1, corner, patch, *, 
     patch_2 = patch[..., 2]
     patch_3 = patch[..., 3]
     invintrinsics0 = 1.0/intrinsics_0
-    ray0 = -invintrinsics0*(intrinsics_2 - p1_0)
+    tmp0 = intrinsics_2 - p1_0
+    ray0 = -invintrinsics0*tmp0
     invintrinsics1 = 1.0/intrinsics_1
-    ray1 = -invintrinsics1*(intrinsics_3 - p1_1)
+    tmp1 = intrinsics_3 - p1_1
+    ray1 = -invintrinsics1*tmp1
+    X_s0 = R_0_2 + R_0_0*ray0 + R_0_1*ray1 + rho*t_0
     X_s2 = R_2_2 + R_2_0*ray0 + R_2_1*ray1 + rho*t_2
     inv_X_s2 = 1.0/X_s2
-    X_s0 = R_0_2 + R_0_0*ray0 + R_0_1*ray1 + rho*t_0
-    tmp0 = X_s0*intrinsics_0
-    p20 = intrinsics_2 + inv_X_s2*tmp0
+    tmp2 = X_s0*inv_X_s2
+    p20 = intrinsics_2 + tmp2*intrinsics_0
     frac0 = p20 - corner_0
     X_s1 = R_1_2 + R_1_0*ray0 + R_1_1*ray1 + rho*t_1
-    tmp1 = X_s1*intrinsics_1
-    p21 = intrinsics_3 + inv_X_s2*tmp1
+    tmp3 = X_s1*inv_X_s2
+    p21 = intrinsics_3 + tmp3*intrinsics_1
     frac1 = p21 - corner_1
-    tmp2 = -patch_2
-    tmp3 = patch_0 - patch_1
     tmp4 = patch_2 - patch_3
+    tmp6 = patch_0 - patch_1
     tmp5 = -patch_0
-    tmp6 = tmp5 + frac0*tmp3
+    tmp7 = tmp5 + frac0*tmp6
+    tmp8 = -patch_2
     # e: the residual
     e = np.empty(batch + (1,), dtype=dtype)
-    e[..., 0] = I1 + tmp6 + frac1*(tmp2 + patch_0 + frac0*tmp4 - frac0*tmp3)
+    e[..., 0] = I1 + tmp7 + frac1*(tmp8 + patch_0 + frac0*tmp4 - frac0*tmp6)
     if with_J_pose or with_J_rho or with_J_intrinsics:
-        tmp11 = tmp6 + patch_2 - frac0*tmp4
-        tmp12 = -tmp11
-        tmp13 = tmp12*intrinsics_1
-        tmp9 = (inv_X_s2*inv_X_s2)
-        tmp10 = X_s1*tmp9
-        tmp28 = tmp10*tmp13
-        tmp7 = tmp5 + patch_1 + frac1*(tmp2 + tmp3 + patch_3)
-        tmp14 = tmp7*intrinsics_0
-        tmp15 = X_s0*tmp9
-        tmp29 = tmp14*tmp15
-        tmp16 = tmp11*intrinsics_1
+        de0_dfrac1 = -tmp7 - patch_2 + frac0*tmp4
+        tmp10 = de0_dfrac1*intrinsics_1
+        de0_dfrac0 = -tmp5 - patch_1 - frac1*(tmp6 + tmp8 + patch_3)
+        tmp9 = de0_dfrac0*intrinsics_0
+        de0_dX_s2 = -(inv_X_s2*inv_X_s2)*(X_s0*tmp9 + X_s1*tmp10)
+        de0_dX_s0 = inv_X_s2*tmp9
+        de0_dX_s1 = inv_X_s2*tmp10
         if with_J_pose:
-            tmp34 = tmp28 - tmp29
-            tmp27 = X_s0*tmp16
-            tmp17 = inv_X_s2*rho
             # J_pose: ∂/∂δξ for T ← Exp(δξ)·T (eqs 77, 93)
             J_pose = np.empty(batch + (1, 6), dtype=dtype)
-            J_pose[..., 0, 0] = -tmp13 - X_s1*tmp34
-            J_pose[..., 0, 1] = -tmp14 - X_s0*tmp29 - tmp10*tmp27
-            J_pose[..., 0, 2] = inv_X_s2*(-tmp27 + X_s1*tmp14)
-            J_pose[..., 0, 3] = -tmp14*tmp17
-            J_pose[..., 0, 4] = -tmp16*tmp17
-            J_pose[..., 0, 5] = -tmp34*rho
+            J_pose[..., 0, 0] = -tmp10 + X_s1*de0_dX_s2
+            J_pose[..., 0, 1] = de0_dfrac0*intrinsics_0 - X_s0*de0_dX_s2
+            J_pose[..., 0, 2] = X_s0*de0_dX_s1 - X_s1*de0_dX_s0
+            J_pose[..., 0, 3] = de0_dX_s0*rho
+            J_pose[..., 0, 4] = de0_dX_s1*rho
+            J_pose[..., 0, 5] = de0_dX_s2*rho
         if with_J_rho:
             # J_rho: ∂/∂ρ for ρ ← ρ + δρ (eq 201)
             J_rho = np.empty(batch + (1, 1), dtype=dtype)
-            J_rho[..., 0, 0] = t_2*(tmp29 + tmp10*tmp16) - inv_X_s2*(tmp14*t_0 + tmp16*t_1)
+            J_rho[..., 0, 0] = de0_dX_s0*t_0 + de0_dX_s1*t_1 + de0_dX_s2*t_2
         if with_J_intrinsics:
-            tmp19 = R_0_0*invintrinsics0
-            tmp20 = R_2_0*inv_X_s2
-            tmp21 = X_s0*invintrinsics0*tmp20
-            tmp30 = intrinsics_2 - p1_0
-            tmp31 = tmp30*(invintrinsics0*invintrinsics0)
-            tmp35 = R_2_0*tmp28
-            tmp36 = R_1_0*tmp13
-            tmp25 = R_1_1*invintrinsics1
-            tmp23 = R_2_1*inv_X_s2
-            tmp26 = X_s1*invintrinsics1*tmp23
-            tmp32 = intrinsics_3 - p1_1
-            tmp33 = tmp32*(invintrinsics1*invintrinsics1)
-            tmp37 = R_2_1*tmp29
-            tmp38 = R_0_1*tmp14
+            de0_dintrinsics0 = de0_dfrac0*tmp2
+            tmp13 = tmp0*(invintrinsics0*invintrinsics0)
+            tmp12 = R_0_0*de0_dX_s0
+            tmp14 = R_1_0*de0_dX_s1
+            tmp15 = R_2_0*de0_dX_s2
+            tmp20 = tmp12 + tmp14 + tmp15
+            de0_dintrinsics1 = de0_dfrac1*tmp3
+            tmp17 = tmp1*(invintrinsics1*invintrinsics1)
+            tmp16 = R_0_1*de0_dX_s0
+            tmp18 = R_1_1*de0_dX_s1
+            tmp19 = R_2_1*de0_dX_s2
+            tmp21 = tmp16 + tmp18 + tmp19
             # J_intrinsics: ∂/∂[fx, fy, cx, cy] through back-projection and projection (eq 190)
             J_intrinsics = np.empty(batch + (1, 4), dtype=dtype)
-            J_intrinsics[..., 0, 0] = inv_X_s2*(tmp31*tmp36 - tmp7*(X_s0 + tmp30*(tmp19 - tmp21))) - tmp31*tmp35
-            J_intrinsics[..., 0, 1] = inv_X_s2*(tmp12*(X_s1 + tmp32*(tmp25 - tmp26)) - tmp33*tmp38) + tmp33*tmp37
-            J_intrinsics[..., 0, 2] = invintrinsics0*(tmp35 - inv_X_s2*tmp36) + tmp7*(-1.0 + R_0_0*inv_X_s2 - R_2_0*tmp15)
-            J_intrinsics[..., 0, 3] = invintrinsics1*(-tmp37 + inv_X_s2*tmp38) + tmp11*(-1.0 + R_1_1*inv_X_s2 - R_2_1*tmp10)
+            J_intrinsics[..., 0, 0] = de0_dintrinsics0 + tmp13*tmp20
+            J_intrinsics[..., 0, 1] = de0_dintrinsics1 + tmp17*tmp21
+            J_intrinsics[..., 0, 2] = de0_dfrac0 - invintrinsics0*tmp20
+            J_intrinsics[..., 0, 3] = de0_dfrac1 - invintrinsics1*tmp21
     return e, J_pose, J_rho, J_intrinsics

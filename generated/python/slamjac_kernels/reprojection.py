@@ -25,7 +25,7 @@ def _input(value, trailing, name, kernel):
 def reprojection_error_so3xr3_left(R, t, X, p, intrinsics, *, with_J_pose=True, with_J_point=True):
     """Reprojection error e = p − π(R·X + t) with pose Jacobian for R ← Exp(δw)·R, t ← t + δt.
 
-    Notes §3.1, eqs 33, 43, 46, 47, 48, 57, 63, 65. Op count: 76 (after CSE).
+    Notes §3.1, eqs 33, 43, 46, 47, 48, 57, 63, 65. Op count: 70 (after CSE).
     Residual measured − predicted (eq 33). J_pose = ∂e/∂[δw; δt] for the update of eq
     43: R ← Exp(δw)·R, t ← t + δt (rotation and translation perturbed independently).
     J_point = ∂e/∂X for X ← X + δX.
@@ -89,49 +89,51 @@ def reprojection_error_so3xr3_left(R, t, X, p, intrinsics, *, with_J_pose=True, 
     X_rot2 = R_2_0*X_0 + R_2_1*X_1 + R_2_2*X_2
     X_cam2 = X_rot2 + t_2
     inv_X_cam2 = 1.0/X_cam2
-    tmp0 = inv_X_cam2*intrinsics_0
+    tmp1 = inv_X_cam2*intrinsics_0
     X_rot1 = R_1_0*X_0 + R_1_1*X_1 + R_1_2*X_2
     X_cam1 = X_rot1 + t_1
-    tmp1 = inv_X_cam2*intrinsics_1
+    tmp2 = inv_X_cam2*intrinsics_1
     # e: the residual
     e = np.empty(batch + (2,), dtype=dtype)
-    e[..., 0] = p_0 - intrinsics_2 - X_cam0*tmp0
-    e[..., 1] = p_1 - intrinsics_3 - X_cam1*tmp1
+    e[..., 0] = p_0 - intrinsics_2 - X_cam0*tmp1
+    e[..., 1] = p_1 - intrinsics_3 - X_cam1*tmp2
     if with_J_pose or with_J_point:
-        tmp2 = (inv_X_cam2*inv_X_cam2)
-        tmp3 = X_cam0*tmp2*intrinsics_0
-        tmp4 = X_cam1*tmp2*intrinsics_1
+        tmp0 = (inv_X_cam2*inv_X_cam2)
+        de0_dX_cam2 = X_cam0*tmp0*intrinsics_0
+        de0_dX_cam0 = -tmp1
+        de1_dX_cam1 = -tmp2
+        de1_dX_cam2 = X_cam1*tmp0*intrinsics_1
         if with_J_pose:
             # J_pose: ∂e/∂[δw; δt]
             J_pose = np.empty(batch + (2, 6), dtype=dtype)
-            J_pose[..., 0, 0] = X_rot1*tmp3
-            J_pose[..., 0, 1] = -X_rot0*tmp3 - X_rot2*tmp0
-            J_pose[..., 0, 2] = X_rot1*tmp0
-            J_pose[..., 0, 3] = -tmp0
+            J_pose[..., 0, 0] = X_rot1*de0_dX_cam2
+            J_pose[..., 0, 1] = X_rot2*de0_dX_cam0 - X_rot0*de0_dX_cam2
+            J_pose[..., 0, 2] = -X_rot1*de0_dX_cam0
+            J_pose[..., 0, 3] = de0_dX_cam0
             J_pose[..., 0, 4] = 0.0
-            J_pose[..., 0, 5] = tmp3
-            J_pose[..., 1, 0] = X_rot1*tmp4 + X_rot2*tmp1
-            J_pose[..., 1, 1] = -X_rot0*tmp4
-            J_pose[..., 1, 2] = -X_rot0*tmp1
+            J_pose[..., 0, 5] = de0_dX_cam2
+            J_pose[..., 1, 0] = X_rot1*de1_dX_cam2 - X_rot2*de1_dX_cam1
+            J_pose[..., 1, 1] = -X_rot0*de1_dX_cam2
+            J_pose[..., 1, 2] = X_rot0*de1_dX_cam1
             J_pose[..., 1, 3] = 0.0
-            J_pose[..., 1, 4] = -tmp1
-            J_pose[..., 1, 5] = tmp4
+            J_pose[..., 1, 4] = de1_dX_cam1
+            J_pose[..., 1, 5] = de1_dX_cam2
         if with_J_point:
             # J_point: ∂e/∂X, X ← X + δX (eq 65 without the sign convention)
             J_point = np.empty(batch + (2, 3), dtype=dtype)
-            J_point[..., 0, 0] = R_2_0*tmp3 - R_0_0*tmp0
-            J_point[..., 0, 1] = R_2_1*tmp3 - R_0_1*tmp0
-            J_point[..., 0, 2] = R_2_2*tmp3 - R_0_2*tmp0
-            J_point[..., 1, 0] = R_2_0*tmp4 - R_1_0*tmp1
-            J_point[..., 1, 1] = R_2_1*tmp4 - R_1_1*tmp1
-            J_point[..., 1, 2] = R_2_2*tmp4 - R_1_2*tmp1
+            J_point[..., 0, 0] = R_0_0*de0_dX_cam0 + R_2_0*de0_dX_cam2
+            J_point[..., 0, 1] = R_0_1*de0_dX_cam0 + R_2_1*de0_dX_cam2
+            J_point[..., 0, 2] = R_0_2*de0_dX_cam0 + R_2_2*de0_dX_cam2
+            J_point[..., 1, 0] = R_1_0*de1_dX_cam1 + R_2_0*de1_dX_cam2
+            J_point[..., 1, 1] = R_1_1*de1_dX_cam1 + R_2_1*de1_dX_cam2
+            J_point[..., 1, 2] = R_1_2*de1_dX_cam1 + R_2_2*de1_dX_cam2
     return e, J_pose, J_point
 
 
 def reprojection_error_se3_left(R, t, X, p, intrinsics, *, with_J_pose=True, with_J_point=True):
     """Reprojection error e = p − π(R·X + t) with pose Jacobian for T ← Exp(δξ)·T.
 
-    Notes §3.1.2, eqs 33, 46, 47, 59, 60, 63, 65. Op count: 74 (after CSE).
+    Notes §3.1.2, eqs 33, 46, 47, 59, 60, 63, 65. Op count: 68 (after CSE).
     Residual measured − predicted (eq 33). J_pose = ∂e/∂δξ, δξ = [δω; δv], for the SE(3)
     left perturbation T ← Exp(δξ)·T (the sense of eqs 59/60 and 77): the rotation block
     is built from −[X']×, X' = R·X + t. J_point = ∂e/∂X for X ← X + δX.
@@ -198,48 +200,48 @@ def reprojection_error_se3_left(R, t, X, p, intrinsics, *, with_J_pose=True, wit
     tmp0 = inv_X_cam2*intrinsics_0
     X_rot1 = R_1_0*X_0 + R_1_1*X_1 + R_1_2*X_2
     X_cam1 = X_rot1 + t_1
-    tmp1 = inv_X_cam2*intrinsics_1
+    tmp2 = inv_X_cam2*intrinsics_1
     # e: the residual
     e = np.empty(batch + (2,), dtype=dtype)
     e[..., 0] = p_0 - intrinsics_2 - X_cam0*tmp0
-    e[..., 1] = p_1 - intrinsics_3 - X_cam1*tmp1
+    e[..., 1] = p_1 - intrinsics_3 - X_cam1*tmp2
     if with_J_pose or with_J_point:
-        tmp2 = (inv_X_cam2*inv_X_cam2)
-        tmp3 = X_cam0*tmp2
-        tmp4 = tmp3*intrinsics_0
-        tmp5 = X_cam1*intrinsics_1
-        tmp6 = tmp2*tmp5
+        tmp1 = (inv_X_cam2*inv_X_cam2)
+        de0_dX_cam2 = X_cam0*tmp1*intrinsics_0
+        de0_dX_cam0 = -tmp0
+        de1_dX_cam2 = X_cam1*tmp1*intrinsics_1
+        de1_dX_cam1 = -tmp2
         if with_J_pose:
             # J_pose: ∂e/∂δξ
             J_pose = np.empty(batch + (2, 6), dtype=dtype)
-            J_pose[..., 0, 0] = X_cam1*tmp4
-            J_pose[..., 0, 1] = -intrinsics_0 - X_cam0*tmp4
-            J_pose[..., 0, 2] = X_cam1*tmp0
-            J_pose[..., 0, 3] = -tmp0
+            J_pose[..., 0, 0] = X_cam1*de0_dX_cam2
+            J_pose[..., 0, 1] = -intrinsics_0 - X_cam0*de0_dX_cam2
+            J_pose[..., 0, 2] = -X_cam1*de0_dX_cam0
+            J_pose[..., 0, 3] = de0_dX_cam0
             J_pose[..., 0, 4] = 0.0
-            J_pose[..., 0, 5] = tmp4
-            J_pose[..., 1, 0] = intrinsics_1 + X_cam1*tmp6
-            J_pose[..., 1, 1] = -X_cam0*tmp6
-            J_pose[..., 1, 2] = -X_cam0*tmp1
+            J_pose[..., 0, 5] = de0_dX_cam2
+            J_pose[..., 1, 0] = intrinsics_1 + X_cam1*de1_dX_cam2
+            J_pose[..., 1, 1] = -X_cam0*de1_dX_cam2
+            J_pose[..., 1, 2] = X_cam0*de1_dX_cam1
             J_pose[..., 1, 3] = 0.0
-            J_pose[..., 1, 4] = -tmp1
-            J_pose[..., 1, 5] = tmp6
+            J_pose[..., 1, 4] = de1_dX_cam1
+            J_pose[..., 1, 5] = de1_dX_cam2
         if with_J_point:
             # J_point: ∂e/∂X, X ← X + δX (eq 65 without the sign convention)
             J_point = np.empty(batch + (2, 3), dtype=dtype)
-            J_point[..., 0, 0] = R_2_0*tmp4 - R_0_0*tmp0
-            J_point[..., 0, 1] = R_2_1*tmp4 - R_0_1*tmp0
-            J_point[..., 0, 2] = R_2_2*tmp4 - R_0_2*tmp0
-            J_point[..., 1, 0] = R_2_0*tmp6 - R_1_0*tmp1
-            J_point[..., 1, 1] = R_2_1*tmp6 - R_1_1*tmp1
-            J_point[..., 1, 2] = R_2_2*tmp6 - R_1_2*tmp1
+            J_point[..., 0, 0] = R_0_0*de0_dX_cam0 + R_2_0*de0_dX_cam2
+            J_point[..., 0, 1] = R_0_1*de0_dX_cam0 + R_2_1*de0_dX_cam2
+            J_point[..., 0, 2] = R_0_2*de0_dX_cam0 + R_2_2*de0_dX_cam2
+            J_point[..., 1, 0] = R_1_0*de1_dX_cam1 + R_2_0*de1_dX_cam2
+            J_point[..., 1, 1] = R_1_1*de1_dX_cam1 + R_2_1*de1_dX_cam2
+            J_point[..., 1, 2] = R_1_2*de1_dX_cam1 + R_2_2*de1_dX_cam2
     return e, J_pose, J_point
 
 
 def reprojection_error_rotvec(w, t, X, p, intrinsics, *, with_J_pose=True, with_J_point=True):
     """Reprojection error e = p − π(Exp(w)·X + t) with Jacobian w.r.t. the rotation vector w itself.
 
-    Notes §3.1.2, eqs 33, 52, 53, 54. Op count: 311 (after CSE).
+    Notes §3.1.2, eqs 33, 52, 53, 54. Op count: 295 (after CSE).
     Residual measured − predicted (eq 33). J_pose = ∂e/∂[w; t] for the additive update w
     ← w + δw, t ← t + δt (the Lie-algebra update [1] of eq 52); its rotation block
     involves the left Jacobian J_l(w) (eq 54). J_point = ∂e/∂X for X ← X + δX.
@@ -309,8 +311,8 @@ def reprojection_error_rotvec(w, t, X, p, intrinsics, *, with_J_pose=True, with_
     tmp7 = f0*w_1
     tmp8 = tmp7*w_0
     R01 = tmp8 - tmp6
-    tmp10 = f0*w_0
-    tmp11 = tmp10*w_2
+    tmp10 = f0*w_2
+    tmp11 = tmp10*w_0
     tmp9 = f2*w_1
     R02 = tmp11 + tmp9
     X_rot0 = X_0*R00 + X_1*R01 + X_2*R02
@@ -324,116 +326,113 @@ def reprojection_error_rotvec(w, t, X, p, intrinsics, *, with_J_pose=True, with_
     X_rot2 = X_0*R20 + X_1*R21 + X_2*R22
     X_cam2 = X_rot2 + t_2
     inv_X_cam2 = 1.0/X_cam2
-    tmp47 = inv_X_cam2*intrinsics_0
+    tmp16 = inv_X_cam2*intrinsics_0
     R10 = tmp6 + tmp8
     R11 = -tmp12 - tmp5
     R12 = tmp14 - tmp13
     X_rot1 = X_0*R10 + X_1*R11 + X_2*R12
     X_cam1 = X_rot1 + t_1
-    tmp48 = inv_X_cam2*intrinsics_1
+    tmp17 = inv_X_cam2*intrinsics_1
     # e: the residual
     e = np.empty(batch + (2,), dtype=dtype)
-    e[..., 0] = p_0 - intrinsics_2 - X_cam0*tmp47
-    e[..., 1] = p_1 - intrinsics_3 - X_cam1*tmp48
+    e[..., 0] = p_0 - intrinsics_2 - X_cam0*tmp16
+    e[..., 1] = p_1 - intrinsics_3 - X_cam1*tmp17
     if with_J_pose or with_J_point:
-        tmp49 = X_cam0*inv_X_cam2
-        tmp51 = X_cam1*inv_X_cam2
+        de0_dX_cam0 = -tmp16
+        tmp15 = (inv_X_cam2*inv_X_cam2)
+        de0_dX_cam2 = X_cam0*tmp15*intrinsics_0
+        de1_dX_cam1 = -tmp17
+        de1_dX_cam2 = X_cam1*tmp15*intrinsics_1
         if with_J_pose:
+            de0_dR00 = X_0*de0_dX_cam0
+            de0_dR01 = X_1*de0_dX_cam0
+            de0_dR02 = X_2*de0_dX_cam0
+            de0_dR20 = X_0*de0_dX_cam2
+            de0_dR21 = X_1*de0_dX_cam2
+            tmp18 = 2.0*w_0
             # d/dx of so3_one_minus_cos_over_theta2: (1 − cos θ)/θ² as a function of θ²: Taylor series below 1, closed form above
             f1_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
             f1 = np.where(arg0 < 1.0, -0.041666666666666664 + arg0*(0.002777777777777778 + arg0*(-7.440476190476191e-05 + arg0*(1.1022927689594355e-06 + arg0*(-1.043837849393405e-08 + arg0*(6.882447358637835e-11 + arg0*(-3.3456341326711696e-13 + arg0*(1.249536557486898e-15 + arg0*(-3.6992858609809485e-18)))))))), np.sin(np.sqrt(f1_arg))/(2.0*(np.sqrt(f1_arg)*f1_arg)) - (1.0 - np.cos(np.sqrt(f1_arg)))/(f1_arg*f1_arg))
-            tmp15 = 2.0*w_0
-            tmp16 = f1*tmp15
-            dJ_pose_R00_0 = -tmp16*tmp3
+            tmp19 = f1*tmp18
             # d/dx of so3_sin_over_theta: sin(θ)/θ as a function of θ²: Taylor series below 1, closed form above
             f3_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
             f3 = np.where(arg0 < 1.0, -0.16666666666666666 + arg0*(0.016666666666666666 + arg0*(-0.0005952380952380953 + arg0*(1.1022927689594357e-05 + arg0*(-1.252605419272086e-07 + arg0*(9.635426302092969e-10 + arg0*(-5.353014612273871e-12 + arg0*(2.2491658034764165e-14 + arg0*(-7.398571721961897e-17 + arg0*(1.9572941063391261e-19))))))))), np.cos(np.sqrt(f3_arg))/(2.0*f3_arg) - np.sin(np.sqrt(f3_arg))/(2.0*(np.sqrt(f3_arg)*f3_arg)))
-            tmp21 = 2.0*f3
-            tmp22 = tmp21*w_2
-            tmp23 = tmp22*w_0
-            tmp24 = -tmp23
-            tmp25 = f1*tmp0
-            tmp26 = 2.0*tmp25
-            tmp27 = tmp7 + tmp26*w_1
-            dJ_pose_R01_0 = tmp24 + tmp27
-            tmp33 = tmp21*w_0*w_1
-            tmp34 = f0*w_2
-            tmp35 = tmp34 + tmp26*w_2
-            dJ_pose_R02_0 = tmp33 + tmp35
-            dJ_pose_X_rot0_0 = X_0*dJ_pose_R00_0 + X_1*dJ_pose_R01_0 + X_2*dJ_pose_R02_0
-            tmp42 = -tmp33
-            dJ_pose_R20_0 = tmp35 + tmp42
-            tmp36 = tmp16*w_1*w_2
-            tmp41 = f2 + tmp0*tmp21
-            dJ_pose_R21_0 = tmp36 + tmp41
-            tmp17 = f1*tmp1
-            tmp46 = 2.0*f0 + 2.0*tmp17 + 2.0*tmp25
-            dJ_pose_R22_0 = -tmp46*w_0
-            dJ_pose_X_rot2_0 = X_0*dJ_pose_R20_0 + X_1*dJ_pose_R21_0 + X_2*dJ_pose_R22_0
-            tmp18 = f1*tmp2
-            tmp19 = f0 + tmp18
-            tmp20 = 2.0*tmp17 + 2.0*tmp19
-            dJ_pose_R00_1 = -tmp20*w_1
-            tmp28 = tmp22*w_1
-            tmp29 = -tmp28
-            tmp30 = tmp10 + tmp15*tmp17
-            dJ_pose_R01_1 = tmp29 + tmp30
-            tmp37 = f2 + tmp1*tmp21
-            dJ_pose_R02_1 = tmp36 + tmp37
-            dJ_pose_X_rot0_1 = X_0*dJ_pose_R00_1 + X_1*dJ_pose_R01_1 + X_2*dJ_pose_R02_1
-            tmp31 = -2.0*f1*w_0*w_1*w_2
-            dJ_pose_R20_1 = -tmp31 - tmp37
-            tmp43 = 2.0*w_2
-            tmp44 = tmp34 + tmp17*tmp43
-            dJ_pose_R21_1 = tmp33 + tmp44
-            dJ_pose_R22_1 = -tmp46*w_1
-            dJ_pose_X_rot2_1 = X_0*dJ_pose_R20_1 + X_1*dJ_pose_R21_1 + X_2*dJ_pose_R22_1
-            dJ_pose_R00_2 = -tmp20*w_2
-            tmp32 = f2 + tmp2*tmp21
-            dJ_pose_R01_2 = -tmp31 - tmp32
-            tmp38 = tmp10 + tmp15*tmp18
-            dJ_pose_R02_2 = tmp28 + tmp38
-            dJ_pose_X_rot0_2 = X_0*dJ_pose_R00_2 + X_1*dJ_pose_R01_2 + X_2*dJ_pose_R02_2
-            dJ_pose_R20_2 = tmp29 + tmp38
-            tmp40 = 2.0*w_1
-            tmp45 = tmp7 + tmp18*tmp40
-            dJ_pose_R21_2 = tmp23 + tmp45
-            dJ_pose_R22_2 = -f1*tmp43*(tmp0 + tmp1)
-            dJ_pose_X_rot2_2 = X_0*dJ_pose_R20_2 + X_1*dJ_pose_R21_2 + X_2*dJ_pose_R22_2
-            dJ_pose_R10_0 = tmp23 + tmp27
-            tmp39 = 2.0*tmp19 + 2.0*tmp25
-            dJ_pose_R11_0 = -tmp39*w_0
-            dJ_pose_R12_0 = -tmp31 - tmp41
-            dJ_pose_X_rot1_0 = X_0*dJ_pose_R10_0 + X_1*dJ_pose_R11_0 + X_2*dJ_pose_R12_0
-            dJ_pose_R10_1 = tmp28 + tmp30
-            dJ_pose_R11_1 = -f1*tmp40*(tmp0 + tmp2)
-            dJ_pose_R12_1 = tmp42 + tmp44
-            dJ_pose_X_rot1_1 = X_0*dJ_pose_R10_1 + X_1*dJ_pose_R11_1 + X_2*dJ_pose_R12_1
-            dJ_pose_R10_2 = tmp32 + tmp36
-            dJ_pose_R11_2 = -tmp39*w_2
-            dJ_pose_R12_2 = tmp24 + tmp45
-            dJ_pose_X_rot1_2 = X_0*dJ_pose_R10_2 + X_1*dJ_pose_R11_2 + X_2*dJ_pose_R12_2
+            tmp20 = 2.0*f3
+            tmp21 = tmp0*tmp20
+            tmp22 = w_1*w_2
+            tmp23 = tmp19*tmp22
+            tmp24 = f2 + tmp23
+            tmp25 = tmp21 + tmp24
+            de0_dR22 = X_2*de0_dX_cam2
+            tmp26 = f1*tmp0
+            tmp27 = f1*tmp1
+            tmp28 = f0 + tmp27
+            tmp29 = tmp26 + tmp28
+            tmp30 = de0_dR22*tmp29
+            tmp31 = tmp20*w_0
+            tmp32 = tmp31*w_2
+            tmp33 = -tmp32
+            tmp34 = 2.0*tmp26
+            tmp35 = tmp7 + tmp34*w_1
+            tmp36 = tmp31*w_1
+            tmp37 = tmp10 + tmp34*w_2
+            tmp38 = -tmp36
+            tmp39 = tmp37 + tmp38
+            tmp40 = tmp1*tmp20
+            tmp41 = f2 - tmp23
+            tmp42 = tmp40 + tmp41
+            tmp43 = 2.0*w_1
+            tmp44 = f1*tmp2
+            tmp45 = de0_dR00*(tmp28 + tmp44)
+            tmp46 = tmp18*tmp27
+            tmp47 = f0*w_0
+            tmp48 = tmp20*tmp22
+            tmp49 = tmp47 - tmp48
+            tmp50 = 2.0*w_2
+            tmp51 = tmp10 + tmp27*tmp50
+            tmp52 = tmp36 + tmp51
+            tmp53 = f1*tmp50*(tmp0 + tmp1)
+            tmp54 = tmp2*tmp20
+            tmp55 = tmp18*tmp44
+            tmp56 = tmp47 + tmp48
+            tmp57 = tmp49 + tmp55
+            tmp58 = tmp7 + tmp43*tmp44
+            tmp59 = tmp32 + tmp58
+            de1_dR10 = X_0*de1_dX_cam1
+            de1_dR12 = X_2*de1_dX_cam1
+            de1_dR20 = X_0*de1_dX_cam2
+            de1_dR21 = X_1*de1_dX_cam2
+            de1_dR11 = X_1*de1_dX_cam1
+            tmp60 = de1_dR11*(f0 + tmp26 + tmp44)
+            de1_dR22 = X_2*de1_dX_cam2
+            tmp61 = de1_dR22*tmp29
             # J_pose: ∂e/∂[w; t]
             J_pose = np.empty(batch + (2, 6), dtype=dtype)
-            J_pose[..., 0, 0] = tmp47*(-dJ_pose_X_rot0_0 + dJ_pose_X_rot2_0*tmp49)
-            J_pose[..., 0, 1] = tmp47*(-dJ_pose_X_rot0_1 + dJ_pose_X_rot2_1*tmp49)
-            J_pose[..., 0, 2] = tmp47*(-dJ_pose_X_rot0_2 + dJ_pose_X_rot2_2*tmp49)
-            J_pose[..., 0, 3] = -tmp47
+            J_pose[..., 0, 0] = de0_dR01*(tmp33 + tmp35) + de0_dR02*(tmp36 + tmp37) + de0_dR20*tmp39 + de0_dR21*tmp25 - tmp18*tmp30 - de0_dR00*tmp19*tmp3
+            J_pose[..., 0, 1] = de0_dR01*(tmp46 + tmp49) + de0_dR02*(tmp24 + tmp40) + de0_dR21*tmp52 - de0_dR20*tmp42 - tmp43*(tmp30 + tmp45)
+            J_pose[..., 0, 2] = de0_dR02*(tmp55 + tmp56) + de0_dR20*tmp57 + de0_dR21*tmp59 - de0_dR01*(tmp41 + tmp54) - de0_dR22*tmp53 - tmp45*tmp50
+            J_pose[..., 0, 3] = de0_dX_cam0
             J_pose[..., 0, 4] = 0.0
-            J_pose[..., 0, 5] = tmp47*tmp49
-            J_pose[..., 1, 0] = tmp48*(-dJ_pose_X_rot1_0 + dJ_pose_X_rot2_0*tmp51)
-            J_pose[..., 1, 1] = tmp48*(-dJ_pose_X_rot1_1 + dJ_pose_X_rot2_1*tmp51)
-            J_pose[..., 1, 2] = tmp48*(-dJ_pose_X_rot1_2 + dJ_pose_X_rot2_2*tmp51)
+            J_pose[..., 0, 5] = de0_dX_cam2
+            J_pose[..., 1, 0] = de1_dR10*(tmp32 + tmp35) + de1_dR20*tmp39 + de1_dR21*tmp25 - de1_dR12*(tmp21 + tmp41) - tmp18*(tmp60 + tmp61)
+            J_pose[..., 1, 1] = de1_dR10*(tmp46 + tmp56) + de1_dR12*(tmp38 + tmp51) + de1_dR21*tmp52 - de1_dR20*tmp42 - tmp43*(tmp61 + de1_dR11*(tmp26 + tmp44))
+            J_pose[..., 1, 2] = de1_dR10*(tmp24 + tmp54) + de1_dR12*(tmp33 + tmp58) + de1_dR20*tmp57 + de1_dR21*tmp59 - de1_dR22*tmp53 - tmp50*tmp60
             J_pose[..., 1, 3] = 0.0
-            J_pose[..., 1, 4] = -tmp48
-            J_pose[..., 1, 5] = tmp48*tmp51
+            J_pose[..., 1, 4] = de1_dX_cam1
+            J_pose[..., 1, 5] = de1_dX_cam2
         if with_J_point:
+            de0_dX0 = R00*de0_dX_cam0 + R20*de0_dX_cam2
+            de0_dX1 = R01*de0_dX_cam0 + R21*de0_dX_cam2
+            de0_dX2 = R02*de0_dX_cam0 + R22*de0_dX_cam2
+            de1_dX0 = R10*de1_dX_cam1 + R20*de1_dX_cam2
+            de1_dX1 = R11*de1_dX_cam1 + R21*de1_dX_cam2
+            de1_dX2 = R12*de1_dX_cam1 + R22*de1_dX_cam2
             # J_point: ∂e/∂X, X ← X + δX (eq 65 without the sign convention)
             J_point = np.empty(batch + (2, 3), dtype=dtype)
-            J_point[..., 0, 0] = tmp47*(-R00 + R20*tmp49)
-            J_point[..., 0, 1] = tmp47*(-R01 + R21*tmp49)
-            J_point[..., 0, 2] = tmp47*(-R02 + R22*tmp49)
-            J_point[..., 1, 0] = tmp48*(-R10 + R20*tmp51)
-            J_point[..., 1, 1] = tmp48*(-R11 + R21*tmp51)
-            J_point[..., 1, 2] = tmp48*(-R12 + R22*tmp51)
+            J_point[..., 0, 0] = de0_dX0
+            J_point[..., 0, 1] = de0_dX1
+            J_point[..., 0, 2] = de0_dX2
+            J_point[..., 1, 0] = de1_dX0
+            J_point[..., 1, 1] = de1_dX1
+            J_point[..., 1, 2] = de1_dX2
     return e, J_pose, J_point

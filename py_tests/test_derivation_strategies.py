@@ -1,0 +1,84 @@
+"""Every derivation strategy the generator compares gives the same Jacobians.
+
+The code generator keeps the cheapest of several derivations of each kernel (forward
+mode plain or with named tangents, reverse mode from each cut: derive()'s docstring).
+They must agree in value, or "the cheapest" could silently pick a wrong one. Here every
+strategy's outputs, with all intermediates substituted, are evaluated at valid sample
+points (the families' samplers) and compared with forward mode's. The generated kernels
+themselves are checked against finite differences in test_kernels_fd.py; this test
+covers the strategies that were *not* chosen, on the small kernels of each family where
+reverse mode competes (the large ones take minutes to enumerate).
+"""
+
+from __future__ import annotations
+
+import importlib
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from derive import kernel as K
+from derive import series
+from derive.codegen import driver, ir as ir_mod
+
+KERNELS = {k["name"]: k for k in json.loads(
+    (Path(__file__).resolve().parents[1] / "generated" / "kernels.json").read_text(encoding="utf-8"))}
+CASES = ["ReprojectionErrorSe3Left", "ReprojectionErrorSo3xR3Left", "HostToTargetWarp",
+         "PhotometricError", "PhotometricErrorBilinear"]
+N_POINTS = 12
+
+
+def _spec(name):
+    meta = KERNELS[name]
+    return next(s for s in driver.families()[meta["family"]].KERNELS if s.name == name)
+
+
+def _evaluate(derived, inputs, n):
+    args, values = [], []
+    for name, M in derived.symbols.items():
+        a = np.asarray(inputs[name], dtype=float).reshape(n, -1)
+        for k, s in enumerate(M):                 # row-major, like the arrays
+            args.append(s)
+            values.append(a[:, k])
+    out = {}
+    for name, M in derived.output_expressions().items():
+        f = series.lambdify(args, list(M))
+        rows = [np.broadcast_to(np.asarray(v, dtype=float), (n,)) for v in f(*values)]
+        out[name] = np.stack(rows, axis=1)
+    return out
+
+
+@pytest.mark.parametrize("name", CASES)
+def test_every_strategy_agrees_with_forward_mode(name):
+    spec = _spec(name)
+    family = importlib.import_module(f"py_tests.families.{KERNELS[name]['family']}")
+    inputs = family.sample(KERNELS[name], N_POINTS, np.random.default_rng(7))
+    candidates = driver.strategies(spec)
+    assert len(candidates) > 2, f"{name}: no reverse-mode strategy was compared"
+    want = _evaluate(candidates[0], inputs, N_POINTS)
+    for d in candidates[1:]:
+        got = _evaluate(d, inputs, N_POINTS)
+        for out, W in want.items():
+            scale = np.max(np.abs(W)) + 1.0
+            assert np.max(np.abs(got[out] - W)) <= 1e-10 * scale, f"{name}: {out} differs"
+
+
+def test_the_generator_keeps_the_cheapest():
+    spec = _spec("PhotometricError")
+    counts = [ir_mod.build(d).op_count for d in driver.strategies(spec)]
+    assert driver._cheapest(spec).op_count == min(counts)
+    assert min(counts) < counts[0]         # reverse mode beats forward mode here
+
+
+def test_reverse_mode_rejects_a_cut_before_a_lie_group_rule():
+    spec = _spec("RelativePoseErrorSe3Left")
+    with pytest.raises(K.SpecError, match="Lie-group rule"):
+        K.derive(spec, reverse_from=0)
+
+
+def test_reverse_mode_rejects_a_cut_outside_the_definitions():
+    spec = _spec("PhotometricError")
+    with pytest.raises(K.SpecError, match="outside"):
+        K.derive(spec, reverse_from=10_000)
