@@ -3,7 +3,9 @@
 Steps, each deterministic (SymPy's CSE is, given the same input and SymPy version):
 1. every SeriesFunction application f(arg) is lifted out: arg gets a name, f(arg)
    becomes one "series" assignment that the printers emit as a guarded branch;
-2. CSE over the residual and all Jacobians together (one shared set of temporaries);
+2. CSE over the residual and all Jacobians together (one shared set of temporaries;
+   SymPy's "basic" pre-optimisations, which find a − b patterns, or none: several times
+   faster on large expressions, and the driver uses it to rank its candidates);
 3. a topological order, computed from the outputs so values are computed near use;
 4. each assignment is tagged with the outputs that need it, so the printers can
    skip work for a Jacobian the caller did not request.
@@ -241,7 +243,7 @@ def _total_ops(candidates: dict, outputs: list) -> int:
             + sum(count_expr(e) for e in outputs))
 
 
-def _recover_and_share(candidates: dict, outputs: list, rounds: int = 3) -> list:
+def _recover_and_share(candidates: dict, outputs: list, rounds: int = 3, optimizations="basic") -> list:
     """Cover products with temporaries, share what that exposes by one more CSE, repeat
     (new temporaries can cover more); keep the result only if the kernel got cheaper."""
     from .opcount import count_expr
@@ -256,7 +258,7 @@ def _recover_and_share(candidates: dict, outputs: list, rounds: int = 3) -> list
         covered = _cover_products(trial, current)
         used = [int(s.name[2:]) for s in trial if s.name.startswith("_t") and s.name[2:].isdigit()]
         fresh = sp.numbered_symbols("_t", start=max(used, default=-1) + 1, real=True)
-        replacements, shared = sp.cse(covered, symbols=fresh, optimizations="basic", order="canonical")
+        replacements, shared = sp.cse(covered, symbols=fresh, optimizations=optimizations, order="canonical")
         if not replacements and covered == current:
             break
         for sym, e in replacements:
@@ -270,7 +272,7 @@ def _recover_and_share(candidates: dict, outputs: list, rounds: int = 3) -> list
     return outputs
 
 
-def build(derived: DerivedKernel) -> KernelIR:
+def build(derived: DerivedKernel, optimizations: str | None = "basic") -> KernelIR:
     spec = derived.spec
     named = list(derived.intermediates)
     outputs = derived.outputs()
@@ -309,7 +311,7 @@ def build(derived: DerivedKernel) -> KernelIR:
     # 2. One CSE over every definition and every output entry.
     exprs = [e for _, e in defs] + flat_outputs
     replacements, reduced = sp.cse(exprs, symbols=sp.numbered_symbols("_t", real=True),
-                                   optimizations="basic", order="canonical")
+                                   optimizations=optimizations, order="canonical")
     n_defs = len(defs)
     candidates: dict[sp.Symbol, Assignment] = {}
     for sym, e in replacements:
@@ -343,7 +345,7 @@ def build(derived: DerivedKernel) -> KernelIR:
     # largest temporaries that divide it; the cheaper form is kept.
     # Then one more CSE over the output entries shares the products that covering exposed
     # (fx·y/z² in three J_point entries); kept only if the whole kernel gets cheaper.
-    reduced_outputs = _recover_and_share(candidates, reduced_outputs)
+    reduced_outputs = _recover_and_share(candidates, reduced_outputs, optimizations=optimizations)
 
     # Rebuild output matrices.
     out_list: list[Output] = []

@@ -185,7 +185,7 @@ def _transition_program():
     at.update(zip(syms["q_inc_ref"], named("q_inc")))
 
     def at_zero(e):
-        return sp.expand(sp.sympify(e).xreplace(at).doit())
+        return sp.sympify(e).xreplace(at).doit()
 
     definitions = [(s, at_zero(v)) for s, v in derived.intermediates]
     G = derived.jacobians["J_rho"].applyfunc(at_zero)                  # 9 × 18
@@ -196,7 +196,7 @@ def _transition_program():
     wrt = list(dx) + list(nz)
     M = _reduced_perturbation(dx, nz).jacobian(wrt)
     bias = _bias_error_next(dx, nz, syms["dt"][0]).jacobian(wrt)
-    J = (G * M).applyfunc(sp.expand).col_join(bias)
+    J = (G * M).col_join(bias)
     values = {"alpha_next": residual[0:3, 0], "beta_next": residual[6:9, 0],
               "gamma_next": named("gamma_next"),
               "F": J[:, :ERROR_STATE_DIM], "V": J[:, ERROR_STATE_DIM:]}

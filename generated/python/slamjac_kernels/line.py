@@ -496,7 +496,7 @@ def orthonormal_to_plucker(U, w, *, with_J_line=True):
 def plucker_to_orthonormal(L, *, with_w=True):
     """Orthonormal representation (U, w) of a Plücker line L = [m; d] (eqs 133–134).
 
-    Notes §6.3, eqs 133, 134. Op count: 48 (after CSE).
+    Notes §6.3, eqs 133, 134. Op count: 47 (after CSE).
     U = [m/|m|, d/|d|, m×d/|m×d|], w = [|m|, |d|]/√(|m|² + |d|²) (the first column of
     W). Invariant to a positive scale of L; a negative scale flips the signs of u1 and
     u2 (m and d), so (U, w) and L agree in the sign of d.
@@ -534,7 +534,7 @@ def plucker_to_orthonormal(L, *, with_w=True):
     inv_norm_d0 = 1.0/norm_d0
     tmp0 = L_1*L_5 - L_2*L_4
     tmp1 = L_0*L_4 - L_1*L_3
-    tmp2 = L_0*L_5 - L_2*L_3
+    tmp2 = L_2*L_3 - L_0*L_5
     tmp3 = 1.0/np.sqrt((tmp0*tmp0) + (tmp1*tmp1) + (tmp2*tmp2))
     # U: U = [m/|m|, d/|d|, m×d/|m×d|]
     U = np.empty(batch + (3, 3), dtype=dtype)
@@ -543,7 +543,7 @@ def plucker_to_orthonormal(L, *, with_w=True):
     U[..., 0, 2] = tmp0*tmp3
     U[..., 1, 0] = L_1*inv_norm_m0
     U[..., 1, 1] = L_4*inv_norm_d0
-    U[..., 1, 2] = -tmp2*tmp3
+    U[..., 1, 2] = tmp2*tmp3
     U[..., 2, 0] = L_2*inv_norm_m0
     U[..., 2, 1] = L_5*inv_norm_d0
     U[..., 2, 2] = tmp1*tmp3
@@ -809,50 +809,50 @@ def plucker_transform_se3_right(L, R, t, *, with_J_L=True, with_J_pose=True):
         J_L[..., 5, 4] = R_2_1
         J_L[..., 5, 5] = R_2_2
     if with_J_pose:
-        dJ_pose_d_c1_0 = L_4*R_1_2 - L_5*R_1_1
-        dJ_pose_d_c2_0 = L_4*R_2_2 - L_5*R_2_1
-        dJ_pose_d_c1_1 = L_5*R_1_0 - L_3*R_1_2
-        dJ_pose_d_c2_1 = L_5*R_2_0 - L_3*R_2_2
-        dJ_pose_d_c1_2 = L_3*R_1_1 - L_4*R_1_0
-        dJ_pose_d_c2_2 = L_3*R_2_1 - L_4*R_2_0
-        dJ_pose_d_c0_0 = L_4*R_0_2 - L_5*R_0_1
-        dJ_pose_d_c0_1 = L_5*R_0_0 - L_3*R_0_2
-        dJ_pose_d_c0_2 = L_3*R_0_1 - L_4*R_0_0
+        tmp0 = L_4*R_2_2 - L_5*R_2_1
+        tmp1 = L_4*R_1_2 - L_5*R_1_1
+        tmp2 = L_5*R_1_0 - L_3*R_1_2
+        tmp3 = L_5*R_2_0 - L_3*R_2_2
+        tmp4 = L_3*R_2_1 - L_4*R_2_0
+        tmp5 = L_3*R_1_1 - L_4*R_1_0
+        tmp6 = L_4*R_0_2 - L_5*R_0_1
+        tmp7 = L_5*R_0_0 - L_3*R_0_2
+        tmp8 = L_3*R_0_1 - L_4*R_0_0
         # J_pose: ∂L_c/∂δξ
         J_pose = np.empty(batch + (6, 6), dtype=dtype)
-        J_pose[..., 0, 0] = L_1*R_0_2 + dJ_pose_d_c2_0*t_1 - L_2*R_0_1 - dJ_pose_d_c1_0*t_2
-        J_pose[..., 0, 1] = L_2*R_0_0 + dJ_pose_d_c2_1*t_1 - L_0*R_0_2 - dJ_pose_d_c1_1*t_2
-        J_pose[..., 0, 2] = L_0*R_0_1 + dJ_pose_d_c2_2*t_1 - L_1*R_0_0 - dJ_pose_d_c1_2*t_2
+        J_pose[..., 0, 0] = L_1*R_0_2 + tmp0*t_1 - L_2*R_0_1 - tmp1*t_2
+        J_pose[..., 0, 1] = L_2*R_0_0 + tmp3*t_1 - L_0*R_0_2 - tmp2*t_2
+        J_pose[..., 0, 2] = L_0*R_0_1 + tmp4*t_1 - L_1*R_0_0 - tmp5*t_2
         J_pose[..., 0, 3] = R_1_0*d_c2 - R_2_0*d_c1
         J_pose[..., 0, 4] = R_1_1*d_c2 - R_2_1*d_c1
         J_pose[..., 0, 5] = R_1_2*d_c2 - R_2_2*d_c1
-        J_pose[..., 1, 0] = L_1*R_1_2 + dJ_pose_d_c0_0*t_2 - L_2*R_1_1 - dJ_pose_d_c2_0*t_0
-        J_pose[..., 1, 1] = L_2*R_1_0 + dJ_pose_d_c0_1*t_2 - L_0*R_1_2 - dJ_pose_d_c2_1*t_0
-        J_pose[..., 1, 2] = L_0*R_1_1 + dJ_pose_d_c0_2*t_2 - L_1*R_1_0 - dJ_pose_d_c2_2*t_0
+        J_pose[..., 1, 0] = L_1*R_1_2 + tmp6*t_2 - L_2*R_1_1 - tmp0*t_0
+        J_pose[..., 1, 1] = L_2*R_1_0 + tmp7*t_2 - L_0*R_1_2 - tmp3*t_0
+        J_pose[..., 1, 2] = L_0*R_1_1 + tmp8*t_2 - L_1*R_1_0 - tmp4*t_0
         J_pose[..., 1, 3] = R_2_0*d_c0 - R_0_0*d_c2
         J_pose[..., 1, 4] = R_2_1*d_c0 - R_0_1*d_c2
         J_pose[..., 1, 5] = R_2_2*d_c0 - R_0_2*d_c2
-        J_pose[..., 2, 0] = L_1*R_2_2 + dJ_pose_d_c1_0*t_0 - L_2*R_2_1 - dJ_pose_d_c0_0*t_1
-        J_pose[..., 2, 1] = L_2*R_2_0 + dJ_pose_d_c1_1*t_0 - L_0*R_2_2 - dJ_pose_d_c0_1*t_1
-        J_pose[..., 2, 2] = L_0*R_2_1 + dJ_pose_d_c1_2*t_0 - L_1*R_2_0 - dJ_pose_d_c0_2*t_1
+        J_pose[..., 2, 0] = L_1*R_2_2 + tmp1*t_0 - L_2*R_2_1 - tmp6*t_1
+        J_pose[..., 2, 1] = L_2*R_2_0 + tmp2*t_0 - L_0*R_2_2 - tmp7*t_1
+        J_pose[..., 2, 2] = L_0*R_2_1 + tmp5*t_0 - L_1*R_2_0 - tmp8*t_1
         J_pose[..., 2, 3] = R_0_0*d_c1 - R_1_0*d_c0
         J_pose[..., 2, 4] = R_0_1*d_c1 - R_1_1*d_c0
         J_pose[..., 2, 5] = R_0_2*d_c1 - R_1_2*d_c0
-        J_pose[..., 3, 0] = dJ_pose_d_c0_0
-        J_pose[..., 3, 1] = dJ_pose_d_c0_1
-        J_pose[..., 3, 2] = dJ_pose_d_c0_2
+        J_pose[..., 3, 0] = tmp6
+        J_pose[..., 3, 1] = tmp7
+        J_pose[..., 3, 2] = tmp8
         J_pose[..., 3, 3] = 0.0
         J_pose[..., 3, 4] = 0.0
         J_pose[..., 3, 5] = 0.0
-        J_pose[..., 4, 0] = dJ_pose_d_c1_0
-        J_pose[..., 4, 1] = dJ_pose_d_c1_1
-        J_pose[..., 4, 2] = dJ_pose_d_c1_2
+        J_pose[..., 4, 0] = tmp1
+        J_pose[..., 4, 1] = tmp2
+        J_pose[..., 4, 2] = tmp5
         J_pose[..., 4, 3] = 0.0
         J_pose[..., 4, 4] = 0.0
         J_pose[..., 4, 5] = 0.0
-        J_pose[..., 5, 0] = dJ_pose_d_c2_0
-        J_pose[..., 5, 1] = dJ_pose_d_c2_1
-        J_pose[..., 5, 2] = dJ_pose_d_c2_2
+        J_pose[..., 5, 0] = tmp0
+        J_pose[..., 5, 1] = tmp3
+        J_pose[..., 5, 2] = tmp4
         J_pose[..., 5, 3] = 0.0
         J_pose[..., 5, 4] = 0.0
         J_pose[..., 5, 5] = 0.0

@@ -69,7 +69,7 @@ Eigen::Matrix<Scalar, 6, 6> Se3ExpJacobians(
   const Scalar tmp17 = tmp9 + tmp7*xi(2);
   const Scalar tmp18 = -tmp14 + f2*xi(1)*xi(2);
   const Scalar tmp19 = Scalar(1) - tmp12 - tmp3;
-  const Scalar tmp20 = xi(2)*xi(5);
+  const Scalar tmp22 = Scalar(2)*xi(2)*xi(5);
   // d/dx of so3_theta_minus_sin_over_theta3: (θ − sin θ)/θ³ as a function of θ²: Taylor series below 1, closed form above
   Scalar f3;
   if (arg0 < Scalar(1.0)) {
@@ -77,15 +77,14 @@ Eigen::Matrix<Scalar, 6, 6> Se3ExpJacobians(
   } else {
     f3 = (Scalar(1)/(Scalar(2)*sqrt(arg0)) - cos(sqrt(arg0))/(Scalar(2)*sqrt(arg0)))/(sqrt(arg0)*arg0) - Scalar(3)*(sqrt(arg0) - sin(sqrt(arg0)))/(Scalar(2)*(sqrt(arg0)*arg0*arg0));
   }
-  const Scalar tmp21 = xi(0)*xi(3);
-  const Scalar tmp22 = xi(1)*xi(4);
-  const Scalar tmp23 = tmp20 + tmp21 + tmp22;
+  const Scalar tmp20 = Scalar(2)*xi(3);
+  const Scalar tmp21 = Scalar(2)*xi(4);
+  const Scalar tmp23 = tmp22 + tmp20*xi(0) + tmp21*xi(1);
   const Scalar tmp24 = f3*tmp23;
-  const Scalar tmp25 = f2*tmp20 + tmp2*tmp24;
-  const Scalar tmp26 = f2*tmp22 + tmp1*tmp24;
-  const Scalar tmp27 = -Scalar(2)*tmp25 - Scalar(2)*tmp26;
+  const Scalar tmp25 = f2*tmp22 + tmp2*tmp24;
+  const Scalar tmp26 = tmp1*tmp24 + tmp15*tmp21;
+  const Scalar tmp27 = -tmp25 - tmp26;
   const Scalar tmp28 = f0*xi(5);
-  const Scalar tmp29 = Scalar(2)*xi(2);
   // d/dx of so3_one_minus_cos_over_theta2: (1 − cos θ)/θ² as a function of θ²: Taylor series below 1, closed form above
   Scalar f1;
   if (arg0 < Scalar(1.0)) {
@@ -93,27 +92,26 @@ Eigen::Matrix<Scalar, 6, 6> Se3ExpJacobians(
   } else {
     f1 = sin(sqrt(arg0))/(Scalar(2)*(sqrt(arg0)*arg0)) - (Scalar(1) - cos(sqrt(arg0)))/(arg0*arg0);
   }
-  const Scalar tmp30 = f1*tmp23;
-  const Scalar tmp31 = tmp29*tmp30;
-  const Scalar tmp32 = tmp24*xi(0);
-  const Scalar tmp33 = tmp15*xi(3) + tmp7*xi(4) + Scalar(2)*tmp32*xi(1);
-  const Scalar tmp34 = tmp28 + tmp31 + tmp33;
-  const Scalar tmp35 = f0*xi(4);
-  const Scalar tmp36 = Scalar(2)*tmp30;
-  const Scalar tmp37 = tmp36*xi(1);
-  const Scalar tmp38 = f2*xi(2);
-  const Scalar tmp39 = tmp29*tmp32 + tmp38*xi(3) + tmp7*xi(5);
-  const Scalar tmp40 = tmp39 - tmp35 - tmp37;
-  const Scalar tmp41 = tmp33 - tmp28 - tmp31;
-  const Scalar tmp42 = f2*tmp21 + tmp0*tmp24;
-  const Scalar tmp43 = -Scalar(2)*tmp25 - Scalar(2)*tmp42;
-  const Scalar tmp44 = f0*xi(3);
-  const Scalar tmp45 = tmp36*xi(0);
-  const Scalar tmp46 = tmp15*xi(5) + tmp38*xi(4) + tmp24*tmp29*xi(1);
-  const Scalar tmp47 = tmp44 + tmp45 + tmp46;
-  const Scalar tmp48 = tmp35 + tmp37 + tmp39;
-  const Scalar tmp49 = tmp46 - tmp44 - tmp45;
-  const Scalar tmp50 = -Scalar(2)*tmp26 - Scalar(2)*tmp42;
+  const Scalar tmp29 = f1*tmp23;
+  const Scalar tmp30 = tmp29*xi(2);
+  const Scalar tmp31 = tmp24*xi(0);
+  const Scalar tmp32 = tmp15*xi(3) + tmp31*xi(1) + tmp7*xi(4);
+  const Scalar tmp33 = tmp28 + tmp30 + tmp32;
+  const Scalar tmp34 = f0*xi(4);
+  const Scalar tmp35 = tmp29*xi(1);
+  const Scalar tmp36 = f2*xi(2);
+  const Scalar tmp37 = tmp31*xi(2) + tmp36*xi(3) + tmp7*xi(5);
+  const Scalar tmp38 = tmp37 - tmp34 - tmp35;
+  const Scalar tmp39 = tmp32 - tmp28 - tmp30;
+  const Scalar tmp40 = tmp0*tmp24 + tmp20*tmp7;
+  const Scalar tmp41 = -tmp25 - tmp40;
+  const Scalar tmp42 = f0*xi(3);
+  const Scalar tmp43 = tmp29*xi(0);
+  const Scalar tmp44 = tmp15*xi(5) + tmp36*xi(4) + tmp24*xi(1)*xi(2);
+  const Scalar tmp45 = tmp42 + tmp43 + tmp44;
+  const Scalar tmp46 = tmp34 + tmp35 + tmp37;
+  const Scalar tmp47 = tmp44 - tmp42 - tmp43;
+  const Scalar tmp48 = -tmp26 - tmp40;
   // J_r: J_r(ξ), right Jacobian of Exp
   J_r(0, 0) = tmp5;
   J_r(0, 1) = tmp8;
@@ -134,20 +132,20 @@ Eigen::Matrix<Scalar, 6, 6> Se3ExpJacobians(
   J_r(2, 4) = Scalar(0);
   J_r(2, 5) = Scalar(0);
   J_r(3, 0) = tmp27;
-  J_r(3, 1) = tmp34;
-  J_r(3, 2) = tmp40;
+  J_r(3, 1) = tmp33;
+  J_r(3, 2) = tmp38;
   J_r(3, 3) = tmp5;
   J_r(3, 4) = tmp8;
   J_r(3, 5) = tmp10;
-  J_r(4, 0) = tmp41;
-  J_r(4, 1) = tmp43;
-  J_r(4, 2) = tmp47;
+  J_r(4, 0) = tmp39;
+  J_r(4, 1) = tmp41;
+  J_r(4, 2) = tmp45;
   J_r(4, 3) = tmp11;
   J_r(4, 4) = tmp13;
   J_r(4, 5) = tmp16;
-  J_r(5, 0) = tmp48;
-  J_r(5, 1) = tmp49;
-  J_r(5, 2) = tmp50;
+  J_r(5, 0) = tmp46;
+  J_r(5, 1) = tmp47;
+  J_r(5, 2) = tmp48;
   J_r(5, 3) = tmp17;
   J_r(5, 4) = tmp18;
   J_r(5, 5) = tmp19;
@@ -172,20 +170,20 @@ Eigen::Matrix<Scalar, 6, 6> Se3ExpJacobians(
     (*J_l)(2, 4) = Scalar(0);
     (*J_l)(2, 5) = Scalar(0);
     (*J_l)(3, 0) = tmp27;
-    (*J_l)(3, 1) = tmp41;
-    (*J_l)(3, 2) = tmp48;
+    (*J_l)(3, 1) = tmp39;
+    (*J_l)(3, 2) = tmp46;
     (*J_l)(3, 3) = tmp5;
     (*J_l)(3, 4) = tmp11;
     (*J_l)(3, 5) = tmp17;
-    (*J_l)(4, 0) = tmp34;
-    (*J_l)(4, 1) = tmp43;
-    (*J_l)(4, 2) = tmp49;
+    (*J_l)(4, 0) = tmp33;
+    (*J_l)(4, 1) = tmp41;
+    (*J_l)(4, 2) = tmp47;
     (*J_l)(4, 3) = tmp8;
     (*J_l)(4, 4) = tmp13;
     (*J_l)(4, 5) = tmp18;
-    (*J_l)(5, 0) = tmp40;
-    (*J_l)(5, 1) = tmp47;
-    (*J_l)(5, 2) = tmp50;
+    (*J_l)(5, 0) = tmp38;
+    (*J_l)(5, 1) = tmp45;
+    (*J_l)(5, 2) = tmp48;
     (*J_l)(5, 3) = tmp10;
     (*J_l)(5, 4) = tmp16;
     (*J_l)(5, 5) = tmp19;
