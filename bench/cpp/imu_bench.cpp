@@ -16,7 +16,9 @@
 //                   β: [−R_iᵀ, −J^β_ba, −J^β_bg];  b_a: [0, −I, 0];  b_g: [0, 0, −I]
 //   J_pose_j:       α: [R_iᵀ, 0];  θ: [0, L(E)_br]
 //   J_speed_bias_j: β: [R_iᵀ, 0, 0];  b_a: [0, I, 0];  b_g: [0, 0, I]
-//   J_r(φ) = I − (1 − cos θ)/θ²·[φ]× + (θ − sin θ)/θ³·[φ]×² (series below θ = 1e-4).
+//   J_r(φ) = I − (1 − cos θ)/θ²·[φ]× + (θ − sin θ)/θ³·[φ]×² = I − 2k²[φ]× + b[φ]×², from the
+//   same c = cos(θ/2), k = sin(θ/2)/θ as Exp(φ) = [c, kφ] and b = (θ − sin θ)/θ³
+//   (bench_imu::exp_terms: Taylor series below θ = 0.1, where every bias correction is).
 #include <random>
 #include <vector>
 
@@ -25,6 +27,7 @@
 
 #include "bench_harness.h"
 #include "autodiff_support.h"
+#include "imu_bench_support.h"
 #include "slamjac/imu/imu_error.h"
 
 constexpr long kInputs = 1024;
@@ -126,29 +129,6 @@ Eigen::Matrix<S, 3, 3> left_right_br(const Eigen::Quaternion<S>& a, const Eigen:
   return left_br(a) * right_br(b) - a.vec() * b.vec().transpose();
 }
 template <typename S>
-Eigen::Quaternion<S> quat_exp(const Eigen::Matrix<S, 3, 1>& phi) {
-  const S theta = phi.norm();
-  const S half = S(0.5) * theta;
-  const S k = theta < S(1e-4) ? S(0.5) - theta * theta / S(48) : std::sin(half) / theta;
-  return Eigen::Quaternion<S>(std::cos(half), k * phi(0), k * phi(1), k * phi(2));
-}
-template <typename S>
-Eigen::Matrix<S, 3, 3> so3_right_jacobian(const Eigen::Matrix<S, 3, 1>& phi) {
-  const S t2 = phi.squaredNorm();
-  const Eigen::Matrix<S, 3, 3> W = hat(phi);
-  S a, b;   // (1 − cos θ)/θ², (θ − sin θ)/θ³
-  if (t2 < S(1e-8)) {
-    a = S(0.5) - t2 / S(24);
-    b = S(1) / S(6) - t2 / S(120);
-  } else {
-    const S t = std::sqrt(t2);
-    a = (S(1) - std::cos(t)) / t2;
-    b = (t - std::sin(t)) / (t2 * t);
-  }
-  return Eigen::Matrix<S, 3, 3>::Identity() - a * W + b * (W * W);
-}
-
-template <typename S>
 Eigen::Matrix<S, 15, 1> HandImuError(const BenchInput& in, Eigen::Matrix<S, 15, 6>* J_pose_i,
                                      Eigen::Matrix<S, 15, 9>* J_sb_i, Eigen::Matrix<S, 15, 6>* J_pose_j,
                                      Eigen::Matrix<S, 15, 9>* J_sb_j) {
@@ -157,7 +137,9 @@ Eigen::Matrix<S, 15, 1> HandImuError(const BenchInput& in, Eigen::Matrix<S, 15, 
   const S dt = in.dt;
   const Vec dba = in.ba_i - in.ba_lin, dbg = in.bg_i - in.bg_lin;
   const Vec phi = in.J_gamma_bg * dbg;
-  const Eigen::Quaternion<S> corr = in.gamma * quat_exp(phi);
+  S c, k, b;   // Exp(φ) = [c, k·φ], J_r(φ) = I − 2k²[φ]× + b[φ]×² (imu_bench_support.h)
+  bench_imu::exp_terms(phi.squaredNorm(), &c, &k, &b);
+  const Eigen::Quaternion<S> corr = in.gamma * Eigen::Quaternion<S>(c, k * phi(0), k * phi(1), k * phi(2));
   const Mat RiT = in.q_i.toRotationMatrix().transpose();
   const Vec P = RiT * (in.p_j - in.p_i - in.v_i * dt + S(0.5) * in.gravity * dt * dt);
   const Vec V = RiT * (in.v_j - in.v_i + in.gravity * dt);
@@ -184,7 +166,9 @@ Eigen::Matrix<S, 15, 1> HandImuError(const BenchInput& in, Eigen::Matrix<S, 15, 
     J.template block<3, 3>(0, 0) = -RiT * dt;
     J.template block<3, 3>(0, 3) = -in.J_alpha_ba;
     J.template block<3, 3>(0, 6) = -in.J_alpha_bg;
-    J.template block<3, 3>(3, 6) = -right_br(E) * so3_right_jacobian(phi) * in.J_gamma_bg;
+    const Mat W = hat(phi);
+    const Mat Jr = I - (S(2) * k * k) * W + b * (W * W);
+    J.template block<3, 3>(3, 6) = -right_br(E) * Jr * in.J_gamma_bg;
     J.template block<3, 3>(6, 0) = -RiT;
     J.template block<3, 3>(6, 3) = -in.J_beta_ba;
     J.template block<3, 3>(6, 6) = -in.J_beta_bg;
@@ -299,10 +283,11 @@ static bool compare_outputs(const BenchInput& in, const BenchOutput& a, const Be
   // e_α and e_β are differences of terms of the size of the positions and velocities.
   const double size = double(in.p_i.cwiseAbs().maxCoeff() + in.p_j.cwiseAbs().maxCoeff() + 10.0);
   bool ok = bench::close_block(a.e, b.e, what, i, worst, size);
-  ok &= bench::close_block(a.J_pose_i, b.J_pose_i, what, i, worst, size);
-  ok &= bench::close_block(a.J_sb_i, b.J_sb_i, what, i, worst);
-  ok &= bench::close_block(a.J_pose_j, b.J_pose_j, what, i, worst);
-  ok &= bench::close_block(a.J_sb_j, b.J_sb_j, what, i, worst);
+  // The Jacobians block by block (J_speed_bias_i's J^α_ba ≈ δt² sits next to R_iᵀ).
+  ok &= bench_imu::close_by_blocks(a.J_pose_i, b.J_pose_i, what, "J_pose_i", i, worst);
+  ok &= bench_imu::close_by_blocks(a.J_sb_i, b.J_sb_i, what, "J_speed_bias_i", i, worst);
+  ok &= bench_imu::close_by_blocks(a.J_pose_j, b.J_pose_j, what, "J_pose_j", i, worst);
+  ok &= bench_imu::close_by_blocks(a.J_sb_j, b.J_sb_j, what, "J_speed_bias_j", i, worst);
   return ok;
 }
 
