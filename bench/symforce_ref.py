@@ -138,6 +138,133 @@ def _relative_pose(plus):
     return inputs, outputs
 
 
+# --------------------------------------------------------------------------- IMU (notes §7)
+#
+# The same outputs as our ImuError and ImuPreintegrationStep, written in SymForce from the same
+# inputs ([w, x, y, z] quaternions as 4-vectors, sf.Quaternion for the products, Rot3 for the
+# rotation matrix and Exp) and differentiated by SymForce. Exp is SymForce's
+# Rot3.from_tangent (branch-free: θ = sqrt(|φ|² + ε²)). The local update q ← q ⊗ Exp(δθ)
+# enters to first order, q ⊗ [1, δθ/2] (the same derivative at δ = 0, as eq 172 says).
+# SymForce's own IMU code computes different outputs (imu_native_counts); its counts are
+# reported beside the comparison, not as it.
+
+def _quat(v):
+    """[w, x, y, z] 4-vector → sf.Quaternion."""
+    return sf.Quaternion(xyz=sf.V3(v[1], v[2], v[3]), w=v[0])
+
+
+def _first_order_local(q, d):
+    """q ⊗ Exp(δθ) to first order: q ⊗ [1, δθ/2]."""
+    return q * sf.Quaternion(xyz=sf.V3(d[0], d[1], d[2]) / 2, w=1)
+
+
+def _rotation(q):
+    return sf.Rot3(q).to_rotation_matrix()
+
+
+def _vec(n, name):
+    return sf.Matrix([sf.Symbol(f"{name}{i}") for i in range(n)])
+
+
+def imu_error():
+    """e of eq 174 with the bias correction (our ImuError), Jacobians for p ← p + δp,
+    q ← q ⊗ Exp(δθ), v and b additive."""
+    V3, M33 = sf.V3.symbolic, sf.M33.symbolic
+    names = ["p_i", "q_i", "v_i", "ba_i", "bg_i", "p_j", "q_j", "v_j", "ba_j", "bg_j", "alpha", "beta",
+             "gamma", "ba_lin", "bg_lin", "J_alpha_ba", "J_alpha_bg", "J_beta_ba", "J_beta_bg", "J_gamma_bg",
+             "delta_t", "gravity"]
+    x = {n: (sf.V4.symbolic(n) if n in ("q_i", "q_j", "gamma") else M33(n) if n.startswith("J_")
+             else sf.Symbol(n) if n == "delta_t" else V3(n)) for n in names}
+    dpi, dsi, dpj, dsj = _vec(6, "dpi"), _vec(9, "dsi"), _vec(6, "dpj"), _vec(9, "dsj")
+    blk = lambda v, k: sf.V3(v[k], v[k + 1], v[k + 2])                 # noqa: E731
+    p_i, q_i = x["p_i"] + blk(dpi, 0), _first_order_local(_quat(x["q_i"]), blk(dpi, 3))
+    p_j, q_j = x["p_j"] + blk(dpj, 0), _first_order_local(_quat(x["q_j"]), blk(dpj, 3))
+    v_i, ba_i, bg_i = x["v_i"] + blk(dsi, 0), x["ba_i"] + blk(dsi, 3), x["bg_i"] + blk(dsi, 6)
+    v_j, ba_j, bg_j = x["v_j"] + blk(dsj, 0), x["ba_j"] + blk(dsj, 3), x["bg_j"] + blk(dsj, 6)
+    dba, dbg = ba_i - x["ba_lin"], bg_i - x["bg_lin"]
+    alpha_c = x["alpha"] + x["J_alpha_ba"] * dba + x["J_alpha_bg"] * dbg
+    beta_c = x["beta"] + x["J_beta_ba"] * dba + x["J_beta_bg"] * dbg
+    gamma_c = _quat(x["gamma"]) * sf.Rot3.from_tangent(x["J_gamma_bg"] * dbg, sf.epsilon()).q
+    RiT = _rotation(q_i).T
+    dt, g = x["delta_t"], x["gravity"]
+    E = gamma_c.conj() * (q_i.conj() * q_j)
+    e = sf.Matrix.block_matrix([[RiT * (p_j - p_i - v_i * dt + g * (dt * dt / 2)) - alpha_c],
+                                [2 * sf.V3(E.x, E.y, E.z)],
+                                [RiT * (v_j - v_i + g * dt) - beta_c],
+                                [ba_j - ba_i], [bg_j - bg_i]])
+    zero = {d: 0 for v in (dpi, dsi, dpj, dsj) for d in v}
+    outputs = Values(e=e.subs(zero), J_pose_i=e.jacobian(dpi).subs(zero), J_speed_bias_i=e.jacobian(dsi).subs(zero),
+                     J_pose_j=e.jacobian(dpj).subs(zero), J_speed_bias_j=e.jacobian(dsj).subs(zero))
+    return Values(**x), outputs
+
+
+def imu_preintegration_step():
+    """Our ImuPreintegrationStep: the mid-point step and F = ∂δx'/∂δx, V = ∂δx'/∂n at 0, the
+    error state at t+1 read as [α'(δ), 2·vec(γ'⁻¹ ⊗ γ'(δ)), β'(δ), δb_a + n_ba·δt, δb_g + n_bg·δt]
+    (derive/errors/imu.py's conventions: γ_true = γ ⊗ Exp(δθ), readings = true + noise)."""
+    V3 = sf.V3.symbolic
+    x = dict(alpha=V3("alpha"), beta=V3("beta"), gamma=sf.V4.symbolic("gamma"), acc_0=V3("acc_0"),
+             gyr_0=V3("gyr_0"), acc_1=V3("acc_1"), gyr_1=V3("gyr_1"), ba=V3("ba"), bg=V3("bg"), dt=sf.Symbol("dt"))
+    dx, n = _vec(15, "dx"), _vec(18, "nz")
+    blk = lambda v, k: sf.V3(v[k], v[k + 1], v[k + 2])                 # noqa: E731
+    dt = x["dt"]
+    ba, bg = x["ba"] + blk(dx, 9), x["bg"] + blk(dx, 12)
+    u0 = x["acc_0"] - blk(n, 0) - ba
+    u1 = x["acc_1"] - blk(n, 6) - ba
+    w_mid = (x["gyr_0"] - blk(n, 3) + x["gyr_1"] - blk(n, 9)) / 2 - bg
+    g0 = _first_order_local(_quat(x["gamma"]), blk(dx, 3))
+    g1 = g0 * sf.Rot3.from_tangent(w_mid * dt, sf.epsilon()).q
+    a_mid = (_rotation(g0) * u0 + _rotation(g1) * u1) / 2
+    beta = x["beta"] + blk(dx, 6)
+    alpha_next = x["alpha"] + blk(dx, 0) + beta * dt + a_mid * (dt * dt / 2)
+    beta_next = beta + a_mid * dt
+    zero = {d: 0 for v in (dx, n) for d in v}
+    g1_nominal = sf.Quaternion(xyz=sf.V3(g1.x, g1.y, g1.z).subs(zero), w=g1.w.subs(zero))
+    d_theta = g1_nominal.conj() * g1
+    state = sf.Matrix.block_matrix([[alpha_next], [2 * sf.V3(d_theta.x, d_theta.y, d_theta.z)], [beta_next],
+                                    [blk(dx, 9) + blk(n, 12) * dt], [blk(dx, 12) + blk(n, 15) * dt]])
+    outputs = Values(alpha_next=alpha_next.subs(zero), beta_next=beta_next.subs(zero),
+                     gamma_next=sf.V4(g1_nominal.w, g1_nominal.x, g1_nominal.y, g1_nominal.z),
+                     F=state.jacobian(dx).subs(zero), V=state.jacobian(n).subs(zero))
+    return Values(**x), outputs
+
+
+def imu_native_counts() -> dict:
+    """SymForce 0.12's own IMU code (symforce/slam/imu_preintegration/manifold_symbolic.py),
+    counted by our counter. Not the same outputs as ours (the bench's README says how)."""
+    from symforce.jacobian_helpers import tangent_jacobians
+    from symforce.slam.imu_preintegration import manifold_symbolic as ms
+
+    V3, M33 = sf.V3.symbolic, sf.M33.symbolic
+    args = dict(pose_i=sf.Pose3.symbolic("pose_i"), vel_i=V3("vel_i"), pose_j=sf.Pose3.symbolic("pose_j"),
+                vel_j=V3("vel_j"), accel_bias_i=V3("accel_bias_i"), gyro_bias_i=V3("gyro_bias_i"),
+                DR=sf.Rot3.symbolic("DR"), Dv=V3("Dv"), Dp=V3("Dp"), sqrt_info=sf.M99.symbolic("sqrt_info"),
+                DR_D_gyro_bias=M33("DR_D_gyro_bias"), Dv_D_accel_bias=M33("Dv_D_accel_bias"),
+                Dv_D_gyro_bias=M33("Dv_D_gyro_bias"), Dp_D_accel_bias=M33("Dp_D_accel_bias"),
+                Dp_D_gyro_bias=M33("Dp_D_gyro_bias"), accel_bias_hat=V3("accel_bias_hat"),
+                gyro_bias_hat=V3("gyro_bias_hat"), gravity=V3("gravity"), dt=sf.Symbol("dt"), epsilon=sf.epsilon())
+    res = ms.internal_imu_residual(**args)
+    wrt = [args[k] for k in ("pose_i", "vel_i", "pose_j", "vel_j", "accel_bias_i", "gyro_bias_i")]
+    jac = tangent_jacobians(res, wrt)
+    factor = our_count(Values(res=res, **{f"J{k}": J for k, J in enumerate(jac)}))
+    # The same residual unweighted (sqrt_info = I), to separate the weighting's cost.
+    args_unweighted = dict(args, sqrt_info=sf.M99.eye())
+    res_u = ms.internal_imu_residual(**args_unweighted)
+    jac_u = tangent_jacobians(res_u, [args_unweighted[k] for k in ("pose_i", "vel_i", "pose_j", "vel_j",
+                                                                   "accel_bias_i", "gyro_bias_i")])
+    factor_u = our_count(Values(res=res_u, **{f"J{k}": J for k, J in enumerate(jac_u)}))
+    upd = ms.imu_manifold_preintegration_update(
+        DR=sf.Rot3.symbolic("DR"), Dv=V3("Dv"), Dp=V3("Dp"), covariance=sf.M99.symbolic("cov"),
+        DR_D_gyro_bias=M33("a"), Dv_D_accel_bias=M33("b"), Dv_D_gyro_bias=M33("c"), Dp_D_accel_bias=M33("d"),
+        Dp_D_gyro_bias=M33("e"), accel_bias=V3("ba"), gyro_bias=V3("bg"), accel_cov_diagonal=V3("qa"),
+        gyro_cov_diagonal=V3("qg"), accel_measurement=V3("acc"), gyro_measurement=V3("gyr"), dt=sf.Symbol("dt"),
+        epsilon=sf.epsilon(), use_handwritten_derivatives=True)
+    # new_DR is a Rot3: its storage (the quaternion SymForce's generated code writes).
+    update = our_count(Values(**{f"o{k}": sf.M(v.to_storage()) if isinstance(v, sf.Rot3) else v
+                                 for k, v in enumerate(upd)}))
+    return {"factor": factor, "factor_unweighted": factor_u, "update": update}
+
+
 COMPARED = {
     "ReprojectionErrorSe3Left": (reprojection_se3_left, "e, J_pose (2×6, T ← Exp(δξ)·T), J_point"),
     "HostToTargetWarp": (host_to_target_warp, "p2, J_pose, J_rho, J_intrinsics"),
@@ -146,6 +273,21 @@ COMPARED = {
                                  "between factor: e = Log(z⁻¹x_i⁻¹x_j) (SE(3) Log), J_i, J_j, left"),
     "RelativePoseErrorSe3Right": (lambda: _relative_pose(first_order_right),
                                   "between factor: e = Log(z⁻¹x_i⁻¹x_j), J_i, J_j, right"),
+    "ImuError": (imu_error, "our eq 174 residual (15: α, 2·vec θ, β, b_a, b_g; unweighted) + J_pose_i, "
+                            "J_speed_bias_i, J_pose_j, J_speed_bias_j (local q ⊗ Exp(δθ))"),
+    "ImuPreintegrationStep": (imu_preintegration_step, "our mid-point step α', β', γ' + F (15×15), V (15×18)"),
+}
+
+
+# SymForce's own IMU functions, counted beside the like-for-like rows (different outputs:
+# bench/README.md, "The IMU rows").
+NATIVE_NOTE = {
+    "ImuError": ". SymForce's own factor (internal_imu_residual: 9-dim [Log θ, v, p], no bias rows, "
+                "× lower-triangular sqrt_info) with its tangent Jacobians (9×24): {factor} ops, "
+                "{factor_unweighted} with sqrt_info = I",
+    "ImuPreintegrationStep": ". SymForce's own update (imu_manifold_preintegration_update, hand-written "
+                             "derivatives: Euler step, 9×9 covariance and 5 bias Jacobians out, no F, V): "
+                             "{update} ops",
 }
 
 
@@ -179,12 +321,17 @@ def main(argv=None) -> int:
     listing = {k["name"]: k for k in json.loads((ROOT / "generated" / "kernels.json").read_text())}
     rng = np.random.default_rng(11)
     results = {"symforce": symforce.__version__, "kernels": {}}
+    native = None
     for name, (build, what) in COMPARED.items():
         if args.kernels and name not in args.kernels:
             continue
         inputs, outputs = build()
         inputs["epsilon"] = sf.epsilon()   # SymForce's way of keeping Log finite at θ = 0
         entry = {"what": what, "ops": our_count(outputs)}
+        if name in NATIVE_NOTE:
+            native = native or imu_native_counts()
+            entry["symforce_native"] = native
+            entry["what"] += NATIVE_NOTE[name].format(**native)
         fname = "sf_" + listing[name]["python_function"]
         cg = codegen.Codegen(inputs=inputs, outputs=outputs, config=codegen.PythonConfig(), name=fname)
         entry["symforce_total_ops"] = cg.total_ops()
