@@ -122,8 +122,9 @@ void HandImuStep(const BenchInput& in, Eigen::Matrix<S, 3, 1>* alpha_next, Eigen
   const Vec u0 = in.acc_0 - in.ba, u1 = in.acc_1 - in.ba;
   const Vec a_mid = S(0.5) * (R0 * u0 + R1 * u1);
   *alpha_next = in.alpha + in.beta * dt + S(0.5) * dt * dt * a_mid;
-  *beta_next = in.beta + a_mid * dt;
-  *gamma_next = g1;
+  if (beta_next != nullptr) *beta_next = in.beta + a_mid * dt;
+  if (gamma_next != nullptr) *gamma_next = g1;
+  if (F == nullptr && V == nullptr) return;
 
   const Mat W = hat(phi);
   const Mat Jr = Mat::Identity() - (S(2) * k * k) * W + b * (W * W);
@@ -135,21 +136,23 @@ void HandImuStep(const BenchInput& in, Eigen::Matrix<S, 3, 1>* alpha_next, Eigen
   const S h = S(0.5) * dt * dt;   // ½δt²
   const Mat I = Mat::Identity();
 
-  F->setZero();
-  F->template block<3, 3>(0, 0) = I;
-  F->template block<3, 3>(0, 3) = h * A_theta;
-  F->template block<3, 3>(0, 6) = dt * I;
-  F->template block<3, 3>(0, 9) = (S(-0.5) * h) * R01;
-  F->template block<3, 3>(0, 12) = -h * A_w;
-  F->template block<3, 3>(3, 3) = R_inc.transpose();
-  F->template block<3, 3>(3, 12) = -Jr_dt;
-  F->template block<3, 3>(6, 3) = dt * A_theta;
-  F->template block<3, 3>(6, 6) = I;
-  F->template block<3, 3>(6, 9) = (S(-0.5) * dt) * R01;
-  F->template block<3, 3>(6, 12) = -dt * A_w;
-  F->template block<3, 3>(9, 9) = I;
-  F->template block<3, 3>(12, 12) = I;
-
+  if (F != nullptr) {
+    F->setZero();
+    F->template block<3, 3>(0, 0) = I;
+    F->template block<3, 3>(0, 3) = h * A_theta;
+    F->template block<3, 3>(0, 6) = dt * I;
+    F->template block<3, 3>(0, 9) = (S(-0.5) * h) * R01;
+    F->template block<3, 3>(0, 12) = -h * A_w;
+    F->template block<3, 3>(3, 3) = R_inc.transpose();
+    F->template block<3, 3>(3, 12) = -Jr_dt;
+    F->template block<3, 3>(6, 3) = dt * A_theta;
+    F->template block<3, 3>(6, 6) = I;
+    F->template block<3, 3>(6, 9) = (S(-0.5) * dt) * R01;
+    F->template block<3, 3>(6, 12) = -dt * A_w;
+    F->template block<3, 3>(9, 9) = I;
+    F->template block<3, 3>(12, 12) = I;
+  }
+  if (V == nullptr) return;
   V->setZero();
   const Mat Va_w = (S(-0.5) * h) * A_w, Vb_w = (S(-0.5) * dt) * A_w, Vt_w = S(-0.5) * Jr_dt;
   V->template block<3, 3>(0, 0) = (S(-0.5) * h) * R0;
