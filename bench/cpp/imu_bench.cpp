@@ -291,6 +291,20 @@ static bool compare_outputs(const BenchInput& in, const BenchOutput& a, const Be
   return ok;
 }
 
-static bool extra_checks(double*) { return true; }
+// The measured inputs keep |φ| = |J^γ_bg·δb_g| < 0.1, so neither kernel leaves its Taylor
+// branch there. The same inputs with J^γ_bg × 60 (|φ| up to 1.9) check the twin's closed
+// forms against the kernel's (both branches of both), unmeasured.
+static bool extra_checks(double* worst) {
+  bool ok = true;
+  for (long i = 0; i < kInputs; ++i) {
+    BenchInput in = g_in[i];
+    in.J_gamma_bg *= Scalar(60);
+    BenchOutput a, b;
+    HandImu::call(in, a);
+    GenImu::call(in, b);
+    ok &= compare_outputs(in, a, b, "hand_imu_error vs gen_imu_error at 60x J_gamma_bg", i, worst);
+  }
+  return ok;
+}
 
 SLAMJAC_BENCH_MAIN("imu_bench")

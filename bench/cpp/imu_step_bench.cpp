@@ -275,6 +275,21 @@ static bool compare_outputs(const BenchInput& in, const BenchOutput& a, const Be
   return ok;
 }
 
-static bool extra_checks(double*) { return true; }
+// The measured inputs keep |ω̄δt| < 0.09, so neither kernel leaves its Taylor branch there.
+// The same inputs with 15× the rates (|ω̄δt| up to 1.3) check the twin's closed forms
+// against the kernel's (both branches of both), unmeasured.
+static bool extra_checks(double* worst) {
+  bool ok = true;
+  for (long i = 0; i < kInputs; ++i) {
+    BenchInput in = g_in[i];
+    in.gyr_0 *= Scalar(15);
+    in.gyr_1 *= Scalar(15);
+    BenchOutput a, b;
+    HandStep::call(in, a);
+    GenStep::call(in, b);
+    ok &= compare_outputs(in, a, b, "hand_imu_step vs gen_imu_step at 15x rates", i, worst);
+  }
+  return ok;
+}
 
 SLAMJAC_BENCH_MAIN("imu_step_bench")
