@@ -232,9 +232,9 @@ def python_body(ir: KernelIR) -> Body:
             lines.append(f"{pad}{target} = {pr.doprint(it.expr)}")
 
     def output(out: Output, depth):
+        # The template allocates every output for the whole batch; the body fills one chunk.
         pad = "    " * depth
         lines.append(f"{pad}# {out.name}: {out.doc}")
-        lines.append(f"{pad}{out.name} = np.empty(batch + {_value_shape(out)}, dtype=dtype)")
         for idx, e in _entries(out):
             lines.append(f"{pad}{out.name}[..., {idx}] = {pr.doprint(e)}")
 

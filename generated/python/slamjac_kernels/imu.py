@@ -6,9 +6,17 @@ evaluation. Each function returns a tuple (residual, Jacobian, …) in the order
 its docstring, with None in place of a Jacobian that was not requested.
 """
 
+import math
+
 import numpy as np
 
 __all__ = ["imu_preintegration_step", "imu_error", "imu_error_weighted"]
+
+# A batch of more than _CHUNK points is evaluated _CHUNK points at a time along its leading
+# axis, into outputs allocated once for the whole batch: the temporaries of one chunk stay in
+# cache instead of each streaming through memory. Every point goes through the same
+# element-wise operations either way, so chunked and whole-batch results are bit-identical.
+_CHUNK = 4096
 
 
 def _input(value, trailing, name, kernel):
@@ -20,6 +28,23 @@ def _input(value, trailing, name, kernel):
     if not np.issubdtype(array.dtype, np.floating):
         array = array.astype(np.float64)
     return array
+
+
+def _evaluate(chunk, batch, inputs, trailing, outputs):
+    """chunk(*inputs, *outputs) over the whole batch, in slices of the leading batch axis
+    when the batch holds more than _CHUNK points. An input that broadcasts along that axis
+    (fewer batch dimensions, or size 1 there) is passed whole to every slice; `trailing`
+    holds each input's number of non-batch dimensions."""
+    rows = batch[0] if batch else 0
+    step = max(1, _CHUNK // max(1, math.prod(batch[1:])))
+    if rows <= step:
+        chunk(*inputs, *outputs)
+        return
+    sliced = [a.ndim - n == len(batch) and a.shape[0] == rows for a, n in zip(inputs, trailing)]
+    for start in range(0, rows, step):
+        rows_here = slice(start, start + step)
+        chunk(*[a[rows_here] if s else a for a, s in zip(inputs, sliced)],
+              *[None if o is None else o[rows_here] for o in outputs])
 
 
 def imu_preintegration_step(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_1, ba, bg, dt, *, with_beta_next=True, with_gamma_next=True, with_F=True, with_V=True):
@@ -79,10 +104,22 @@ def imu_preintegration_step(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_1, ba, 
     dt = _input(dt, (), "dt", "imu_preintegration_step")
     batch = np.broadcast_shapes(alpha.shape[:alpha.ndim - 1], beta.shape[:beta.ndim - 1], gamma.shape[:gamma.ndim - 1], acc_0.shape[:acc_0.ndim - 1], gyr_0.shape[:gyr_0.ndim - 1], acc_1.shape[:acc_1.ndim - 1], gyr_1.shape[:gyr_1.ndim - 1], ba.shape[:ba.ndim - 1], bg.shape[:bg.ndim - 1], dt.shape[:dt.ndim - 0])
     dtype = np.result_type(alpha.dtype, beta.dtype, gamma.dtype, acc_0.dtype, gyr_0.dtype, acc_1.dtype, gyr_1.dtype, ba.dtype, bg.dtype, dt.dtype, np.float32)
-    beta_next = None
-    gamma_next = None
-    F = None
-    V = None
+    alpha_next = np.empty(batch + (3,), dtype=dtype)
+    beta_next = np.empty(batch + (3,), dtype=dtype) if with_beta_next else None
+    gamma_next = np.empty(batch + (4,), dtype=dtype) if with_gamma_next else None
+    F = np.empty(batch + (15, 15), dtype=dtype) if with_F else None
+    V = np.empty(batch + (15, 18), dtype=dtype) if with_V else None
+    _evaluate(_imu_preintegration_step_chunk, batch, (alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_1, ba, bg, dt),
+              (1, 1, 1, 1, 1, 1, 1, 1, 1, 0), (alpha_next, beta_next, gamma_next, F, V))
+    return alpha_next, beta_next, gamma_next, F, V
+
+
+def _imu_preintegration_step_chunk(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_1, ba, bg, dt, alpha_next, beta_next, gamma_next, F, V):
+    """imu_preintegration_step on one chunk of the batch: fills the outputs given (None: not requested)."""
+    with_beta_next = beta_next is not None
+    with_gamma_next = gamma_next is not None
+    with_F = F is not None
+    with_V = V is not None
     alpha_0 = alpha[..., 0]
     alpha_1 = alpha[..., 1]
     alpha_2 = alpha[..., 2]
@@ -176,13 +213,11 @@ def imu_preintegration_step(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_1, ba, 
     a_12 = R_020*b_10 + R_021*b_11 + R_022*b_12
     a_mid2 = (a_02 + a_12)/2.0
     # alpha_next: α at t+1
-    alpha_next = np.empty(batch + (3,), dtype=dtype)
     alpha_next[..., 0] = alpha_0 + a_mid0*tmp97 + beta_0*dt
     alpha_next[..., 1] = alpha_1 + a_mid1*tmp97 + beta_1*dt
     alpha_next[..., 2] = alpha_2 + a_mid2*tmp97 + beta_2*dt
     if with_beta_next:
         # beta_next: β at t+1
-        beta_next = np.empty(batch + (3,), dtype=dtype)
         beta_next[..., 0] = beta_0 + a_mid0*dt
         beta_next[..., 1] = beta_1 + a_mid1*dt
         beta_next[..., 2] = beta_2 + a_mid2*dt
@@ -192,7 +227,6 @@ def imu_preintegration_step(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_1, ba, 
         gamma_next2 = f0*gamma_2 + q_inc1*gamma_3 + q_inc2*gamma_0 - q_inc3*gamma_1
         gamma_next3 = f0*gamma_3 + q_inc2*gamma_1 + q_inc3*gamma_0 - q_inc1*gamma_2
         # gamma_next: γ at t+1, unit quaternion γ ⊗ Exp(ω̄δt) ([w, x, y, z] in Python, Eigen::Quaternion in C++)
-        gamma_next = np.empty(batch + (4,), dtype=dtype)
         gamma_next[..., 0] = gamma_next0
         gamma_next[..., 1] = gamma_next1
         gamma_next[..., 2] = gamma_next2
@@ -354,7 +388,6 @@ def imu_preintegration_step(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_1, ba, 
             tmp106 = R_021 + dJ_rho_a_12_13
             tmp107 = R_022 + dJ_rho_a_12_14
             # F: error-state transition ∂δx_{t+1}/∂δx_t, δx = [δα, δθ, δβ, δb_a, δb_g]
-            F = np.empty(batch + (15, 15), dtype=dtype)
             F[..., 0, 0] = 1.0
             F[..., 0, 1] = 0.0
             F[..., 0, 2] = 0.0
@@ -602,7 +635,6 @@ def imu_preintegration_step(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_1, ba, 
             tmp136 = -dJ_rho_a_12_16*tmp128
             tmp137 = -dJ_rho_a_12_17*tmp128
             # V: noise matrix ∂δx_{t+1}/∂n, n = [n_a0, n_g0, n_a1, n_g1, n_ba, n_bg]
-            V = np.empty(batch + (15, 18), dtype=dtype)
             V[..., 0, 0] = -R_000*tmp99
             V[..., 0, 1] = -R_001*tmp99
             V[..., 0, 2] = -R_002*tmp99
@@ -873,7 +905,7 @@ def imu_preintegration_step(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_1, ba, 
             V[..., 14, 15] = 0.0
             V[..., 14, 16] = 0.0
             V[..., 14, 17] = dt
-    return alpha_next, beta_next, gamma_next, F, V
+
 
 
 def imu_error(p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha, beta, gamma, ba_lin, bg_lin, J_alpha_ba, J_alpha_bg, J_beta_ba, J_beta_bg, J_gamma_bg, delta_t, gravity, *, with_J_pose_i=True, with_J_speed_bias_i=True, with_J_pose_j=True, with_J_speed_bias_j=True):
@@ -957,10 +989,22 @@ def imu_error(p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha, beta,
     gravity = _input(gravity, (3,), "gravity", "imu_error")
     batch = np.broadcast_shapes(p_i.shape[:p_i.ndim - 1], q_i.shape[:q_i.ndim - 1], v_i.shape[:v_i.ndim - 1], ba_i.shape[:ba_i.ndim - 1], bg_i.shape[:bg_i.ndim - 1], p_j.shape[:p_j.ndim - 1], q_j.shape[:q_j.ndim - 1], v_j.shape[:v_j.ndim - 1], ba_j.shape[:ba_j.ndim - 1], bg_j.shape[:bg_j.ndim - 1], alpha.shape[:alpha.ndim - 1], beta.shape[:beta.ndim - 1], gamma.shape[:gamma.ndim - 1], ba_lin.shape[:ba_lin.ndim - 1], bg_lin.shape[:bg_lin.ndim - 1], J_alpha_ba.shape[:J_alpha_ba.ndim - 2], J_alpha_bg.shape[:J_alpha_bg.ndim - 2], J_beta_ba.shape[:J_beta_ba.ndim - 2], J_beta_bg.shape[:J_beta_bg.ndim - 2], J_gamma_bg.shape[:J_gamma_bg.ndim - 2], delta_t.shape[:delta_t.ndim - 0], gravity.shape[:gravity.ndim - 1])
     dtype = np.result_type(p_i.dtype, q_i.dtype, v_i.dtype, ba_i.dtype, bg_i.dtype, p_j.dtype, q_j.dtype, v_j.dtype, ba_j.dtype, bg_j.dtype, alpha.dtype, beta.dtype, gamma.dtype, ba_lin.dtype, bg_lin.dtype, J_alpha_ba.dtype, J_alpha_bg.dtype, J_beta_ba.dtype, J_beta_bg.dtype, J_gamma_bg.dtype, delta_t.dtype, gravity.dtype, np.float32)
-    J_pose_i = None
-    J_speed_bias_i = None
-    J_pose_j = None
-    J_speed_bias_j = None
+    e = np.empty(batch + (15,), dtype=dtype)
+    J_pose_i = np.empty(batch + (15, 6), dtype=dtype) if with_J_pose_i else None
+    J_speed_bias_i = np.empty(batch + (15, 9), dtype=dtype) if with_J_speed_bias_i else None
+    J_pose_j = np.empty(batch + (15, 6), dtype=dtype) if with_J_pose_j else None
+    J_speed_bias_j = np.empty(batch + (15, 9), dtype=dtype) if with_J_speed_bias_j else None
+    _evaluate(_imu_error_chunk, batch, (p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha, beta, gamma, ba_lin, bg_lin, J_alpha_ba, J_alpha_bg, J_beta_ba, J_beta_bg, J_gamma_bg, delta_t, gravity),
+              (1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 2, 2, 2, 2, 2, 0, 1), (e, J_pose_i, J_speed_bias_i, J_pose_j, J_speed_bias_j))
+    return e, J_pose_i, J_speed_bias_i, J_pose_j, J_speed_bias_j
+
+
+def _imu_error_chunk(p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha, beta, gamma, ba_lin, bg_lin, J_alpha_ba, J_alpha_bg, J_beta_ba, J_beta_bg, J_gamma_bg, delta_t, gravity, e, J_pose_i, J_speed_bias_i, J_pose_j, J_speed_bias_j):
+    """imu_error on one chunk of the batch: fills the outputs given (None: not requested)."""
+    with_J_pose_i = J_pose_i is not None
+    with_J_speed_bias_i = J_speed_bias_i is not None
+    with_J_pose_j = J_pose_j is not None
+    with_J_speed_bias_j = J_speed_bias_j is not None
     p_i_0 = p_i[..., 0]
     p_i_1 = p_i[..., 1]
     p_i_2 = p_i[..., 2]
@@ -1129,7 +1173,6 @@ def imu_error(p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha, beta,
     beta_c2 = beta_2 + J_beta_ba_2_0*dba0 + J_beta_ba_2_1*dba1 + J_beta_ba_2_2*dba2 + J_beta_bg_2_0*dbg0 + J_beta_bg_2_1*dbg1 + J_beta_bg_2_2*dbg2
     tmp64 = R_i02*tmp59 + R_i12*tmp60
     # e: the 15-dim IMU error [e_α; e_θ; e_β; e_ba; e_bg]
-    e = np.empty(batch + (15,), dtype=dtype)
     e[..., 0] = tmp52/2.0 + tmp54/2.0 - alpha_c0 + R_i00*tmp50/2.0
     e[..., 1] = tmp55/2.0 + tmp56/2.0 - alpha_c1 + R_i11*tmp51/2.0
     e[..., 2] = tmp57/2.0 + tmp58/2.0 - alpha_c2 + R_i22*tmp53/2.0
@@ -1203,7 +1246,6 @@ def imu_error(p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha, beta,
             tmp86 = gamma_c2*tmp27
             tmp94 = gamma_c1*tmp27
             # J_pose_i: ∂e/∂[δp_i, δθ_i] for p ← p + δp, q ← q ⊗ Exp(δθ) (J[0])
-            J_pose_i = np.empty(batch + (15, 6), dtype=dtype)
             J_pose_i[..., 0, 0] = tmp65
             J_pose_i[..., 0, 1] = tmp66
             J_pose_i[..., 0, 2] = tmp67
@@ -1343,7 +1385,6 @@ def imu_error(p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha, beta,
             dJ_speed_bias_i_gamma_c2_8 = dJ_speed_bias_i_dq_bg0_8*gamma_2 + dJ_speed_bias_i_dq_bg1_8*gamma_3 + dJ_speed_bias_i_dq_bg2_8*gamma_0 - dJ_speed_bias_i_dq_bg3_8*gamma_1
             dJ_speed_bias_i_gamma_c3_8 = dJ_speed_bias_i_dq_bg0_8*gamma_3 + dJ_speed_bias_i_dq_bg2_8*gamma_1 + dJ_speed_bias_i_dq_bg3_8*gamma_0 - dJ_speed_bias_i_dq_bg1_8*gamma_2
             # J_speed_bias_i: ∂e/∂[δv_i, δb_ai, δb_gi] (J[1])
-            J_speed_bias_i = np.empty(batch + (15, 9), dtype=dtype)
             J_speed_bias_i[..., 0, 0] = -R_i00*delta_t
             J_speed_bias_i[..., 0, 1] = -R_i10*delta_t
             J_speed_bias_i[..., 0, 2] = -R_i20*delta_t
@@ -1485,7 +1526,6 @@ def imu_error(p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha, beta,
             tmp104 = gamma_c2*tmp26
             tmp105 = gamma_c1*tmp26
             # J_pose_j: ∂e/∂[δp_j, δθ_j] for p ← p + δp, q ← q ⊗ Exp(δθ) (J[2])
-            J_pose_j = np.empty(batch + (15, 6), dtype=dtype)
             J_pose_j[..., 0, 0] = R_i00
             J_pose_j[..., 0, 1] = R_i10
             J_pose_j[..., 0, 2] = R_i20
@@ -1578,7 +1618,6 @@ def imu_error(p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha, beta,
             J_pose_j[..., 14, 5] = 0.0
     if with_J_speed_bias_j:
         # J_speed_bias_j: ∂e/∂[δv_j, δb_aj, δb_gj] (J[3])
-        J_speed_bias_j = np.empty(batch + (15, 9), dtype=dtype)
         J_speed_bias_j[..., 0, 0] = 0.0
         J_speed_bias_j[..., 0, 1] = 0.0
         J_speed_bias_j[..., 0, 2] = 0.0
@@ -1714,7 +1753,7 @@ def imu_error(p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha, beta,
         J_speed_bias_j[..., 14, 6] = 0.0
         J_speed_bias_j[..., 14, 7] = 0.0
         J_speed_bias_j[..., 14, 8] = 1.0
-    return e, J_pose_i, J_speed_bias_i, J_pose_j, J_speed_bias_j
+
 
 
 def imu_error_weighted(sqrt_info, p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha, beta, gamma, ba_lin, bg_lin, J_alpha_ba, J_alpha_bg, J_beta_ba, J_beta_bg, J_gamma_bg, delta_t, gravity, *, with_J_pose_i=True, with_J_speed_bias_i=True, with_J_pose_j=True, with_J_speed_bias_j=True):
@@ -1801,10 +1840,22 @@ def imu_error_weighted(sqrt_info, p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j
     gravity = _input(gravity, (3,), "gravity", "imu_error_weighted")
     batch = np.broadcast_shapes(sqrt_info.shape[:sqrt_info.ndim - 2], p_i.shape[:p_i.ndim - 1], q_i.shape[:q_i.ndim - 1], v_i.shape[:v_i.ndim - 1], ba_i.shape[:ba_i.ndim - 1], bg_i.shape[:bg_i.ndim - 1], p_j.shape[:p_j.ndim - 1], q_j.shape[:q_j.ndim - 1], v_j.shape[:v_j.ndim - 1], ba_j.shape[:ba_j.ndim - 1], bg_j.shape[:bg_j.ndim - 1], alpha.shape[:alpha.ndim - 1], beta.shape[:beta.ndim - 1], gamma.shape[:gamma.ndim - 1], ba_lin.shape[:ba_lin.ndim - 1], bg_lin.shape[:bg_lin.ndim - 1], J_alpha_ba.shape[:J_alpha_ba.ndim - 2], J_alpha_bg.shape[:J_alpha_bg.ndim - 2], J_beta_ba.shape[:J_beta_ba.ndim - 2], J_beta_bg.shape[:J_beta_bg.ndim - 2], J_gamma_bg.shape[:J_gamma_bg.ndim - 2], delta_t.shape[:delta_t.ndim - 0], gravity.shape[:gravity.ndim - 1])
     dtype = np.result_type(sqrt_info.dtype, p_i.dtype, q_i.dtype, v_i.dtype, ba_i.dtype, bg_i.dtype, p_j.dtype, q_j.dtype, v_j.dtype, ba_j.dtype, bg_j.dtype, alpha.dtype, beta.dtype, gamma.dtype, ba_lin.dtype, bg_lin.dtype, J_alpha_ba.dtype, J_alpha_bg.dtype, J_beta_ba.dtype, J_beta_bg.dtype, J_gamma_bg.dtype, delta_t.dtype, gravity.dtype, np.float32)
-    J_pose_i = None
-    J_speed_bias_i = None
-    J_pose_j = None
-    J_speed_bias_j = None
+    r = np.empty(batch + (15,), dtype=dtype)
+    J_pose_i = np.empty(batch + (15, 6), dtype=dtype) if with_J_pose_i else None
+    J_speed_bias_i = np.empty(batch + (15, 9), dtype=dtype) if with_J_speed_bias_i else None
+    J_pose_j = np.empty(batch + (15, 6), dtype=dtype) if with_J_pose_j else None
+    J_speed_bias_j = np.empty(batch + (15, 9), dtype=dtype) if with_J_speed_bias_j else None
+    _evaluate(_imu_error_weighted_chunk, batch, (sqrt_info, p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha, beta, gamma, ba_lin, bg_lin, J_alpha_ba, J_alpha_bg, J_beta_ba, J_beta_bg, J_gamma_bg, delta_t, gravity),
+              (2, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 2, 2, 2, 2, 2, 0, 1), (r, J_pose_i, J_speed_bias_i, J_pose_j, J_speed_bias_j))
+    return r, J_pose_i, J_speed_bias_i, J_pose_j, J_speed_bias_j
+
+
+def _imu_error_weighted_chunk(sqrt_info, p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha, beta, gamma, ba_lin, bg_lin, J_alpha_ba, J_alpha_bg, J_beta_ba, J_beta_bg, J_gamma_bg, delta_t, gravity, r, J_pose_i, J_speed_bias_i, J_pose_j, J_speed_bias_j):
+    """imu_error_weighted on one chunk of the batch: fills the outputs given (None: not requested)."""
+    with_J_pose_i = J_pose_i is not None
+    with_J_speed_bias_i = J_speed_bias_i is not None
+    with_J_pose_j = J_pose_j is not None
+    with_J_speed_bias_j = J_speed_bias_j is not None
     sqrt_info_0_0 = sqrt_info[..., 0, 0]
     sqrt_info_0_1 = sqrt_info[..., 0, 1]
     sqrt_info_0_2 = sqrt_info[..., 0, 2]
@@ -2210,7 +2261,6 @@ def imu_error_weighted(sqrt_info, p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j
     e8 = -beta_c2 + R_i02*tmp25 + R_i12*tmp27 + R_i22*tmp29
     e9 = ba_j_0 - ba_i_0
     # r: the weighted IMU error W·e
-    r = np.empty(batch + (15,), dtype=dtype)
     r[..., 0] = e0*sqrt_info_0_0 + e1*sqrt_info_0_1 + e10*sqrt_info_0_10 + e11*sqrt_info_0_11 + e12*sqrt_info_0_12 + e13*sqrt_info_0_13 + e14*sqrt_info_0_14 + e2*sqrt_info_0_2 + e3*sqrt_info_0_3 + e4*sqrt_info_0_4 + e5*sqrt_info_0_5 + e6*sqrt_info_0_6 + e7*sqrt_info_0_7 + e8*sqrt_info_0_8 + e9*sqrt_info_0_9
     r[..., 1] = e0*sqrt_info_1_0 + e1*sqrt_info_1_1 + e10*sqrt_info_1_10 + e11*sqrt_info_1_11 + e12*sqrt_info_1_12 + e13*sqrt_info_1_13 + e14*sqrt_info_1_14 + e2*sqrt_info_1_2 + e3*sqrt_info_1_3 + e4*sqrt_info_1_4 + e5*sqrt_info_1_5 + e6*sqrt_info_1_6 + e7*sqrt_info_1_7 + e8*sqrt_info_1_8 + e9*sqrt_info_1_9
     r[..., 2] = e0*sqrt_info_2_0 + e1*sqrt_info_2_1 + e10*sqrt_info_2_10 + e11*sqrt_info_2_11 + e12*sqrt_info_2_12 + e13*sqrt_info_2_13 + e14*sqrt_info_2_14 + e2*sqrt_info_2_2 + e3*sqrt_info_2_3 + e4*sqrt_info_2_4 + e5*sqrt_info_2_5 + e6*sqrt_info_2_6 + e7*sqrt_info_2_7 + e8*sqrt_info_2_8 + e9*sqrt_info_2_9
@@ -2334,7 +2384,6 @@ def imu_error_weighted(sqrt_info, p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j
             dJ_pose_i_e6_5 = tmp64 - tmp51 + tmp35*(tmp26 + v_j_1)
             dJ_pose_i_e7_5 = -tmp57 - tmp65 + dJ_pose_i_R_i01_5*(v_j_0 + delta_t*gravity_0)
             # J_pose_i: ∂e/∂[δp_i, δθ_i] for p ← p + δp, q ← q ⊗ Exp(δθ) (J[0]), times W
-            J_pose_i = np.empty(batch + (15, 6), dtype=dtype)
             J_pose_i[..., 0, 0] = -tmp83
             J_pose_i[..., 0, 1] = -tmp84
             J_pose_i[..., 0, 2] = -tmp85
@@ -2436,7 +2485,6 @@ def imu_error_weighted(sqrt_info, p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j
             dJ_pose_j_e4_5 = -2.0*gamma_c2*tmp42 - 2.0*gamma_c3*tmp38 + 2.0*gamma_c0*tmp43 + 2.0*gamma_c1*tmp40
             dJ_pose_j_e5_5 = -2.0*gamma_c1*tmp43 - 2.0*gamma_c3*tmp42 + 2.0*gamma_c0*tmp40 + 2.0*gamma_c2*tmp38
             # J_pose_j: ∂e/∂[δp_j, δθ_j] for p ← p + δp, q ← q ⊗ Exp(δθ) (J[2]), times W
-            J_pose_j = np.empty(batch + (15, 6), dtype=dtype)
             J_pose_j[..., 0, 0] = tmp83
             J_pose_j[..., 0, 1] = tmp84
             J_pose_j[..., 0, 2] = tmp85
@@ -2640,7 +2688,6 @@ def imu_error_weighted(sqrt_info, p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j
             dJ_speed_bias_i_e4_8 = -2.0*dJ_speed_bias_i_gamma_c2_8*tmp12 - 2.0*dJ_speed_bias_i_gamma_c3_8*tmp13 + 2.0*dJ_speed_bias_i_gamma_c0_8*tmp14 + 2.0*dJ_speed_bias_i_gamma_c1_8*tmp15
             dJ_speed_bias_i_e5_8 = -2.0*dJ_speed_bias_i_gamma_c1_8*tmp14 - 2.0*dJ_speed_bias_i_gamma_c3_8*tmp12 + 2.0*dJ_speed_bias_i_gamma_c0_8*tmp15 + 2.0*dJ_speed_bias_i_gamma_c2_8*tmp13
             # J_speed_bias_i: ∂e/∂[δv_i, δb_ai, δb_gi] (J[1]), times W
-            J_speed_bias_i = np.empty(batch + (15, 9), dtype=dtype)
             J_speed_bias_i[..., 0, 0] = -tmp128 + dJ_speed_bias_i_e0_0*sqrt_info_0_0 + dJ_speed_bias_i_e1_0*sqrt_info_0_1 + dJ_speed_bias_i_e2_0*sqrt_info_0_2
             J_speed_bias_i[..., 0, 1] = -tmp129 + dJ_speed_bias_i_e0_1*sqrt_info_0_0 + dJ_speed_bias_i_e1_1*sqrt_info_0_1 + dJ_speed_bias_i_e2_1*sqrt_info_0_2
             J_speed_bias_i[..., 0, 2] = -tmp130 + dJ_speed_bias_i_e0_2*sqrt_info_0_0 + dJ_speed_bias_i_e1_2*sqrt_info_0_1 + dJ_speed_bias_i_e2_2*sqrt_info_0_2
@@ -2778,7 +2825,6 @@ def imu_error_weighted(sqrt_info, p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j
             J_speed_bias_i[..., 14, 8] = -sqrt_info_14_14 + dJ_speed_bias_i_e3_8*sqrt_info_14_3 + dJ_speed_bias_i_e4_8*sqrt_info_14_4 + dJ_speed_bias_i_e5_8*sqrt_info_14_5 - J_alpha_bg_0_2*sqrt_info_14_0 - J_alpha_bg_1_2*sqrt_info_14_1 - J_alpha_bg_2_2*sqrt_info_14_2 - J_beta_bg_0_2*sqrt_info_14_6 - J_beta_bg_1_2*sqrt_info_14_7 - J_beta_bg_2_2*sqrt_info_14_8
         if with_J_speed_bias_j:
             # J_speed_bias_j: ∂e/∂[δv_j, δb_aj, δb_gj] (J[3]), times W
-            J_speed_bias_j = np.empty(batch + (15, 9), dtype=dtype)
             J_speed_bias_j[..., 0, 0] = tmp128
             J_speed_bias_j[..., 0, 1] = tmp129
             J_speed_bias_j[..., 0, 2] = tmp130
@@ -2914,4 +2960,4 @@ def imu_error_weighted(sqrt_info, p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j
             J_speed_bias_j[..., 14, 6] = sqrt_info_14_12
             J_speed_bias_j[..., 14, 7] = sqrt_info_14_13
             J_speed_bias_j[..., 14, 8] = sqrt_info_14_14
-    return r, J_pose_i, J_speed_bias_i, J_pose_j, J_speed_bias_j
+

@@ -6,9 +6,17 @@ evaluation. Each function returns a tuple (residual, Jacobian, …) in the order
 its docstring, with None in place of a Jacobian that was not requested.
 """
 
+import math
+
 import numpy as np
 
 __all__ = ["line_reprojection_error_se3_left", "line_reprojection_error_se3_right", "orthonormal_to_plucker", "plucker_to_orthonormal", "plucker_transform_se3_left", "plucker_transform_se3_right"]
+
+# A batch of more than _CHUNK points is evaluated _CHUNK points at a time along its leading
+# axis, into outputs allocated once for the whole batch: the temporaries of one chunk stay in
+# cache instead of each streaming through memory. Every point goes through the same
+# element-wise operations either way, so chunked and whole-batch results are bit-identical.
+_CHUNK = 4096
 
 
 def _input(value, trailing, name, kernel):
@@ -20,6 +28,23 @@ def _input(value, trailing, name, kernel):
     if not np.issubdtype(array.dtype, np.floating):
         array = array.astype(np.float64)
     return array
+
+
+def _evaluate(chunk, batch, inputs, trailing, outputs):
+    """chunk(*inputs, *outputs) over the whole batch, in slices of the leading batch axis
+    when the batch holds more than _CHUNK points. An input that broadcasts along that axis
+    (fewer batch dimensions, or size 1 there) is passed whole to every slice; `trailing`
+    holds each input's number of non-batch dimensions."""
+    rows = batch[0] if batch else 0
+    step = max(1, _CHUNK // max(1, math.prod(batch[1:])))
+    if rows <= step:
+        chunk(*inputs, *outputs)
+        return
+    sliced = [a.ndim - n == len(batch) and a.shape[0] == rows for a, n in zip(inputs, trailing)]
+    for start in range(0, rows, step):
+        rows_here = slice(start, start + step)
+        chunk(*[a[rows_here] if s else a for a, s in zip(inputs, sliced)],
+              *[None if o is None else o[rows_here] for o in outputs])
 
 
 def line_reprojection_error_se3_left(U, w, R, t, intrinsics, x_s, x_e, *, with_J_line=True, with_J_pose=True):
@@ -66,8 +91,18 @@ def line_reprojection_error_se3_left(U, w, R, t, intrinsics, x_s, x_e, *, with_J
     x_e = _input(x_e, (2,), "x_e", "line_reprojection_error_se3_left")
     batch = np.broadcast_shapes(U.shape[:U.ndim - 2], w.shape[:w.ndim - 1], R.shape[:R.ndim - 2], t.shape[:t.ndim - 1], intrinsics.shape[:intrinsics.ndim - 1], x_s.shape[:x_s.ndim - 1], x_e.shape[:x_e.ndim - 1])
     dtype = np.result_type(U.dtype, w.dtype, R.dtype, t.dtype, intrinsics.dtype, x_s.dtype, x_e.dtype, np.float32)
-    J_line = None
-    J_pose = None
+    e = np.empty(batch + (2,), dtype=dtype)
+    J_line = np.empty(batch + (2, 4), dtype=dtype) if with_J_line else None
+    J_pose = np.empty(batch + (2, 6), dtype=dtype) if with_J_pose else None
+    _evaluate(_line_reprojection_error_se3_left_chunk, batch, (U, w, R, t, intrinsics, x_s, x_e),
+              (2, 1, 2, 1, 1, 1, 1), (e, J_line, J_pose))
+    return e, J_line, J_pose
+
+
+def _line_reprojection_error_se3_left_chunk(U, w, R, t, intrinsics, x_s, x_e, e, J_line, J_pose):
+    """line_reprojection_error_se3_left on one chunk of the batch: fills the outputs given (None: not requested)."""
+    with_J_line = J_line is not None
+    with_J_pose = J_pose is not None
     U_0_0 = U[..., 0, 0]
     U_0_1 = U[..., 0, 1]
     U_0_2 = U[..., 0, 2]
@@ -119,7 +154,6 @@ def line_reprojection_error_se3_left(U, w, R, t, intrinsics, x_s, x_e, *, with_J
     tmp24 = l2 + tmp0*x_s_0 + tmp1*x_s_1
     tmp25 = l2 + tmp0*x_e_0 + tmp1*x_e_1
     # e: the residual
-    e = np.empty(batch + (2,), dtype=dtype)
     e[..., 0] = inv_norm0*tmp24
     e[..., 1] = inv_norm0*tmp25
     if with_J_line or with_J_pose:
@@ -183,7 +217,6 @@ def line_reprojection_error_se3_left(U, w, R, t, intrinsics, x_s, x_e, *, with_J
             dJ_line_l2_3 = -tmp12*intrinsics_2 - tmp16*intrinsics_3 + dJ_line_L_c2_3*intrinsics_0*intrinsics_1
             tmp31 = dJ_line_l2_3*inv_norm0
             # J_line: ∂/∂[δθ; δφ]
-            J_line = np.empty(batch + (2, 4), dtype=dtype)
             J_line[..., 0, 0] = tmp26 + dJ_line_inv_norm0_0*tmp24 + tmp13*tmp28 + tmp27*tmp9
             J_line[..., 0, 1] = tmp29 + dJ_line_inv_norm0_1*tmp24 + tmp10*tmp27 + tmp14*tmp28
             J_line[..., 0, 2] = tmp30 + dJ_line_inv_norm0_2*tmp24 + tmp11*tmp27 + tmp15*tmp28
@@ -224,7 +257,6 @@ def line_reprojection_error_se3_left(U, w, R, t, intrinsics, x_s, x_e, *, with_J
             dJ_pose_l2_5 = -tmp21*intrinsics_3 + d_c1*intrinsics_1*intrinsics_2
             tmp39 = dJ_pose_l2_5*inv_norm0
             # J_pose: ∂e/∂δξ
-            J_pose = np.empty(batch + (2, 6), dtype=dtype)
             J_pose[..., 0, 0] = tmp34 + dJ_pose_inv_norm0_0*tmp24 + dJ_pose_l1_0*tmp28
             J_pose[..., 0, 1] = tmp35 + dJ_pose_inv_norm0_1*tmp24 + dJ_pose_l0_1*tmp27
             J_pose[..., 0, 2] = tmp36 + dJ_pose_inv_norm0_2*tmp24 + dJ_pose_l0_2*tmp27 + tmp20*tmp28
@@ -237,7 +269,7 @@ def line_reprojection_error_se3_left(U, w, R, t, intrinsics, x_s, x_e, *, with_J
             J_pose[..., 1, 3] = tmp37 + dJ_pose_inv_norm0_3*tmp25 + dJ_pose_l1_3*tmp33
             J_pose[..., 1, 4] = tmp38 + dJ_pose_inv_norm0_4*tmp25 + dJ_pose_l0_4*tmp32
             J_pose[..., 1, 5] = tmp39 + dJ_pose_inv_norm0_5*tmp25 + dJ_pose_l0_5*tmp32 + tmp21*tmp33
-    return e, J_line, J_pose
+
 
 
 def line_reprojection_error_se3_right(U, w, R, t, intrinsics, x_s, x_e, *, with_J_line=True, with_J_pose=True):
@@ -284,8 +316,18 @@ def line_reprojection_error_se3_right(U, w, R, t, intrinsics, x_s, x_e, *, with_
     x_e = _input(x_e, (2,), "x_e", "line_reprojection_error_se3_right")
     batch = np.broadcast_shapes(U.shape[:U.ndim - 2], w.shape[:w.ndim - 1], R.shape[:R.ndim - 2], t.shape[:t.ndim - 1], intrinsics.shape[:intrinsics.ndim - 1], x_s.shape[:x_s.ndim - 1], x_e.shape[:x_e.ndim - 1])
     dtype = np.result_type(U.dtype, w.dtype, R.dtype, t.dtype, intrinsics.dtype, x_s.dtype, x_e.dtype, np.float32)
-    J_line = None
-    J_pose = None
+    e = np.empty(batch + (2,), dtype=dtype)
+    J_line = np.empty(batch + (2, 4), dtype=dtype) if with_J_line else None
+    J_pose = np.empty(batch + (2, 6), dtype=dtype) if with_J_pose else None
+    _evaluate(_line_reprojection_error_se3_right_chunk, batch, (U, w, R, t, intrinsics, x_s, x_e),
+              (2, 1, 2, 1, 1, 1, 1), (e, J_line, J_pose))
+    return e, J_line, J_pose
+
+
+def _line_reprojection_error_se3_right_chunk(U, w, R, t, intrinsics, x_s, x_e, e, J_line, J_pose):
+    """line_reprojection_error_se3_right on one chunk of the batch: fills the outputs given (None: not requested)."""
+    with_J_line = J_line is not None
+    with_J_pose = J_pose is not None
     U_0_0 = U[..., 0, 0]
     U_0_1 = U[..., 0, 1]
     U_0_2 = U[..., 0, 2]
@@ -337,7 +379,6 @@ def line_reprojection_error_se3_right(U, w, R, t, intrinsics, x_s, x_e, *, with_
     tmp30 = l2 + tmp0*x_s_0 + tmp1*x_s_1
     tmp31 = l2 + tmp0*x_e_0 + tmp1*x_e_1
     # e: the residual
-    e = np.empty(batch + (2,), dtype=dtype)
     e[..., 0] = inv_norm0*tmp30
     e[..., 1] = inv_norm0*tmp31
     if with_J_line or with_J_pose:
@@ -401,7 +442,6 @@ def line_reprojection_error_se3_right(U, w, R, t, intrinsics, x_s, x_e, *, with_
             dJ_line_l2_3 = -tmp12*intrinsics_2 - tmp16*intrinsics_3 + dJ_line_L_c2_3*intrinsics_0*intrinsics_1
             tmp37 = dJ_line_l2_3*inv_norm0
             # J_line: ∂/∂[δθ; δφ]
-            J_line = np.empty(batch + (2, 4), dtype=dtype)
             J_line[..., 0, 0] = tmp32 + dJ_line_inv_norm0_0*tmp30 + tmp13*tmp34 + tmp33*tmp9
             J_line[..., 0, 1] = tmp35 + dJ_line_inv_norm0_1*tmp30 + tmp10*tmp33 + tmp14*tmp34
             J_line[..., 0, 2] = tmp36 + dJ_line_inv_norm0_2*tmp30 + tmp11*tmp33 + tmp15*tmp34
@@ -469,7 +509,6 @@ def line_reprojection_error_se3_right(U, w, R, t, intrinsics, x_s, x_e, *, with_
             dJ_pose_l2_5 = -tmp23*intrinsics_2 - tmp29*intrinsics_3 + dJ_pose_L_c2_5*intrinsics_0*intrinsics_1
             tmp45 = dJ_pose_l2_5*inv_norm0
             # J_pose: ∂e/∂δξ
-            J_pose = np.empty(batch + (2, 6), dtype=dtype)
             J_pose[..., 0, 0] = tmp40 + dJ_pose_inv_norm0_0*tmp30 + tmp18*tmp33 + tmp24*tmp34
             J_pose[..., 0, 1] = tmp41 + dJ_pose_inv_norm0_1*tmp30 + tmp19*tmp33 + tmp25*tmp34
             J_pose[..., 0, 2] = tmp42 + dJ_pose_inv_norm0_2*tmp30 + tmp20*tmp33 + tmp26*tmp34
@@ -482,7 +521,7 @@ def line_reprojection_error_se3_right(U, w, R, t, intrinsics, x_s, x_e, *, with_
             J_pose[..., 1, 3] = tmp43 + dJ_pose_inv_norm0_3*tmp31 + tmp21*tmp38 + tmp27*tmp39
             J_pose[..., 1, 4] = tmp44 + dJ_pose_inv_norm0_4*tmp31 + tmp22*tmp38 + tmp28*tmp39
             J_pose[..., 1, 5] = tmp45 + dJ_pose_inv_norm0_5*tmp31 + tmp23*tmp38 + tmp29*tmp39
-    return e, J_line, J_pose
+
 
 
 def orthonormal_to_plucker(U, w, *, with_J_line=True):
@@ -513,7 +552,16 @@ def orthonormal_to_plucker(U, w, *, with_J_line=True):
     w = _input(w, (2,), "w", "orthonormal_to_plucker")
     batch = np.broadcast_shapes(U.shape[:U.ndim - 2], w.shape[:w.ndim - 1])
     dtype = np.result_type(U.dtype, w.dtype, np.float32)
-    J_line = None
+    L = np.empty(batch + (6,), dtype=dtype)
+    J_line = np.empty(batch + (6, 4), dtype=dtype) if with_J_line else None
+    _evaluate(_orthonormal_to_plucker_chunk, batch, (U, w),
+              (2, 1), (L, J_line))
+    return L, J_line
+
+
+def _orthonormal_to_plucker_chunk(U, w, L, J_line):
+    """orthonormal_to_plucker on one chunk of the batch: fills the outputs given (None: not requested)."""
+    with_J_line = J_line is not None
     U_0_0 = U[..., 0, 0]
     U_0_1 = U[..., 0, 1]
     U_0_2 = U[..., 0, 2]
@@ -526,7 +574,6 @@ def orthonormal_to_plucker(U, w, *, with_J_line=True):
     w_0 = w[..., 0]
     w_1 = w[..., 1]
     # L: the Plücker line [m; d]
-    L = np.empty(batch + (6,), dtype=dtype)
     L[..., 0] = U_0_0*w_0
     L[..., 1] = U_1_0*w_0
     L[..., 2] = U_2_0*w_0
@@ -541,7 +588,6 @@ def orthonormal_to_plucker(U, w, *, with_J_line=True):
         tmp4 = U_2_1*w_0
         tmp5 = -U_2_0*w_1
         # J_line: ∂L/∂[δθ; δφ]
-        J_line = np.empty(batch + (6, 4), dtype=dtype)
         J_line[..., 0, 0] = 0.0
         J_line[..., 0, 1] = -U_0_2*w_0
         J_line[..., 0, 2] = tmp0
@@ -566,7 +612,7 @@ def orthonormal_to_plucker(U, w, *, with_J_line=True):
         J_line[..., 5, 1] = 0.0
         J_line[..., 5, 2] = tmp5
         J_line[..., 5, 3] = tmp4
-    return L, J_line
+
 
 
 def plucker_to_orthonormal(L, *, with_w=True):
@@ -597,7 +643,16 @@ def plucker_to_orthonormal(L, *, with_w=True):
     L = _input(L, (6,), "L", "plucker_to_orthonormal")
     batch = np.broadcast_shapes(L.shape[:L.ndim - 1])
     dtype = np.result_type(L.dtype, np.float32)
-    w = None
+    U = np.empty(batch + (3, 3), dtype=dtype)
+    w = np.empty(batch + (2,), dtype=dtype) if with_w else None
+    _evaluate(_plucker_to_orthonormal_chunk, batch, (L, ),
+              (1, ), (U, w))
+    return U, w
+
+
+def _plucker_to_orthonormal_chunk(L, U, w):
+    """plucker_to_orthonormal on one chunk of the batch: fills the outputs given (None: not requested)."""
+    with_w = w is not None
     L_0 = L[..., 0]
     L_1 = L[..., 1]
     L_2 = L[..., 2]
@@ -613,7 +668,6 @@ def plucker_to_orthonormal(L, *, with_w=True):
     tmp2 = L_0*L_5 - L_2*L_3
     tmp3 = 1.0/np.sqrt((tmp0*tmp0) + (tmp1*tmp1) + (tmp2*tmp2))
     # U: U = [m/|m|, d/|d|, m×d/|m×d|]
-    U = np.empty(batch + (3, 3), dtype=dtype)
     U[..., 0, 0] = L_0*inv_norm_m0
     U[..., 0, 1] = L_3*inv_norm_d0
     U[..., 0, 2] = tmp0*tmp3
@@ -626,10 +680,9 @@ def plucker_to_orthonormal(L, *, with_w=True):
     if with_w:
         tmp4 = 1.0/np.sqrt((norm_d0*norm_d0) + (norm_m0*norm_m0))
         # w: w = [|m|, |d|]/√(|m|² + |d|²)
-        w = np.empty(batch + (2,), dtype=dtype)
         w[..., 0] = norm_m0*tmp4
         w[..., 1] = norm_d0*tmp4
-    return U, w
+
 
 
 def plucker_transform_se3_left(L, R, t, *, with_J_L=True, with_J_pose=True):
@@ -664,8 +717,18 @@ def plucker_transform_se3_left(L, R, t, *, with_J_L=True, with_J_pose=True):
     t = _input(t, (3,), "t", "plucker_transform_se3_left")
     batch = np.broadcast_shapes(L.shape[:L.ndim - 1], R.shape[:R.ndim - 2], t.shape[:t.ndim - 1])
     dtype = np.result_type(L.dtype, R.dtype, t.dtype, np.float32)
-    J_L = None
-    J_pose = None
+    L_c = np.empty(batch + (6,), dtype=dtype)
+    J_L = np.empty(batch + (6, 6), dtype=dtype) if with_J_L else None
+    J_pose = np.empty(batch + (6, 6), dtype=dtype) if with_J_pose else None
+    _evaluate(_plucker_transform_se3_left_chunk, batch, (L, R, t),
+              (1, 2, 1), (L_c, J_L, J_pose))
+    return L_c, J_L, J_pose
+
+
+def _plucker_transform_se3_left_chunk(L, R, t, L_c, J_L, J_pose):
+    """plucker_transform_se3_left on one chunk of the batch: fills the outputs given (None: not requested)."""
+    with_J_L = J_L is not None
+    with_J_pose = J_pose is not None
     L_0 = L[..., 0]
     L_1 = L[..., 1]
     L_2 = L[..., 2]
@@ -691,7 +754,6 @@ def plucker_transform_se3_left(L, R, t, *, with_J_L=True, with_J_pose=True):
     tmp1 = L_0*R_1_0 + L_1*R_1_1 + L_2*R_1_2 + d_c0*t_2 - d_c2*t_0
     tmp2 = L_0*R_2_0 + L_1*R_2_1 + L_2*R_2_2 + d_c1*t_0 - d_c0*t_1
     # L_c: the line in the camera frame
-    L_c = np.empty(batch + (6,), dtype=dtype)
     L_c[..., 0] = tmp0
     L_c[..., 1] = tmp1
     L_c[..., 2] = tmp2
@@ -700,7 +762,6 @@ def plucker_transform_se3_left(L, R, t, *, with_J_L=True, with_J_pose=True):
     L_c[..., 5] = d_c2
     if with_J_L:
         # J_L: ∂L_c/∂L_w
-        J_L = np.empty(batch + (6, 6), dtype=dtype)
         J_L[..., 0, 0] = R_0_0
         J_L[..., 0, 1] = R_0_1
         J_L[..., 0, 2] = R_0_2
@@ -742,7 +803,6 @@ def plucker_transform_se3_left(L, R, t, *, with_J_L=True, with_J_pose=True):
         tmp4 = -d_c2
         tmp5 = -d_c0
         # J_pose: ∂L_c/∂δξ
-        J_pose = np.empty(batch + (6, 6), dtype=dtype)
         J_pose[..., 0, 0] = 0.0
         J_pose[..., 0, 1] = tmp2
         J_pose[..., 0, 2] = -tmp1
@@ -779,7 +839,7 @@ def plucker_transform_se3_left(L, R, t, *, with_J_L=True, with_J_pose=True):
         J_pose[..., 5, 3] = 0.0
         J_pose[..., 5, 4] = 0.0
         J_pose[..., 5, 5] = 0.0
-    return L_c, J_L, J_pose
+
 
 
 def plucker_transform_se3_right(L, R, t, *, with_J_L=True, with_J_pose=True):
@@ -814,8 +874,18 @@ def plucker_transform_se3_right(L, R, t, *, with_J_L=True, with_J_pose=True):
     t = _input(t, (3,), "t", "plucker_transform_se3_right")
     batch = np.broadcast_shapes(L.shape[:L.ndim - 1], R.shape[:R.ndim - 2], t.shape[:t.ndim - 1])
     dtype = np.result_type(L.dtype, R.dtype, t.dtype, np.float32)
-    J_L = None
-    J_pose = None
+    L_c = np.empty(batch + (6,), dtype=dtype)
+    J_L = np.empty(batch + (6, 6), dtype=dtype) if with_J_L else None
+    J_pose = np.empty(batch + (6, 6), dtype=dtype) if with_J_pose else None
+    _evaluate(_plucker_transform_se3_right_chunk, batch, (L, R, t),
+              (1, 2, 1), (L_c, J_L, J_pose))
+    return L_c, J_L, J_pose
+
+
+def _plucker_transform_se3_right_chunk(L, R, t, L_c, J_L, J_pose):
+    """plucker_transform_se3_right on one chunk of the batch: fills the outputs given (None: not requested)."""
+    with_J_L = J_L is not None
+    with_J_pose = J_pose is not None
     L_0 = L[..., 0]
     L_1 = L[..., 1]
     L_2 = L[..., 2]
@@ -838,7 +908,6 @@ def plucker_transform_se3_right(L, R, t, *, with_J_L=True, with_J_pose=True):
     d_c2 = L_3*R_2_0 + L_4*R_2_1 + L_5*R_2_2
     d_c0 = L_3*R_0_0 + L_4*R_0_1 + L_5*R_0_2
     # L_c: the line in the camera frame
-    L_c = np.empty(batch + (6,), dtype=dtype)
     L_c[..., 0] = L_0*R_0_0 + L_1*R_0_1 + L_2*R_0_2 + d_c2*t_1 - d_c1*t_2
     L_c[..., 1] = L_0*R_1_0 + L_1*R_1_1 + L_2*R_1_2 + d_c0*t_2 - d_c2*t_0
     L_c[..., 2] = L_0*R_2_0 + L_1*R_2_1 + L_2*R_2_2 + d_c1*t_0 - d_c0*t_1
@@ -847,7 +916,6 @@ def plucker_transform_se3_right(L, R, t, *, with_J_L=True, with_J_pose=True):
     L_c[..., 5] = d_c2
     if with_J_L:
         # J_L: ∂L_c/∂L_w
-        J_L = np.empty(batch + (6, 6), dtype=dtype)
         J_L[..., 0, 0] = R_0_0
         J_L[..., 0, 1] = R_0_1
         J_L[..., 0, 2] = R_0_2
@@ -895,7 +963,6 @@ def plucker_transform_se3_right(L, R, t, *, with_J_L=True, with_J_pose=True):
         dJ_pose_d_c0_1 = L_5*R_0_0 - L_3*R_0_2
         dJ_pose_d_c0_2 = L_3*R_0_1 - L_4*R_0_0
         # J_pose: ∂L_c/∂δξ
-        J_pose = np.empty(batch + (6, 6), dtype=dtype)
         J_pose[..., 0, 0] = L_1*R_0_2 + dJ_pose_d_c2_0*t_1 - L_2*R_0_1 - dJ_pose_d_c1_0*t_2
         J_pose[..., 0, 1] = L_2*R_0_0 + dJ_pose_d_c2_1*t_1 - L_0*R_0_2 - dJ_pose_d_c1_1*t_2
         J_pose[..., 0, 2] = L_0*R_0_1 + dJ_pose_d_c2_2*t_1 - L_1*R_0_0 - dJ_pose_d_c1_2*t_2
@@ -932,4 +999,4 @@ def plucker_transform_se3_right(L, R, t, *, with_J_L=True, with_J_pose=True):
         J_pose[..., 5, 3] = 0.0
         J_pose[..., 5, 4] = 0.0
         J_pose[..., 5, 5] = 0.0
-    return L_c, J_L, J_pose
+

@@ -6,9 +6,17 @@ evaluation. Each function returns a tuple (residual, Jacobian, …) in the order
 its docstring, with None in place of a Jacobian that was not requested.
 """
 
+import math
+
 import numpy as np
 
 __all__ = ["host_to_target_warp", "photometric_error", "photometric_error_bilinear"]
+
+# A batch of more than _CHUNK points is evaluated _CHUNK points at a time along its leading
+# axis, into outputs allocated once for the whole batch: the temporaries of one chunk stay in
+# cache instead of each streaming through memory. Every point goes through the same
+# element-wise operations either way, so chunked and whole-batch results are bit-identical.
+_CHUNK = 4096
 
 
 def _input(value, trailing, name, kernel):
@@ -20,6 +28,23 @@ def _input(value, trailing, name, kernel):
     if not np.issubdtype(array.dtype, np.floating):
         array = array.astype(np.float64)
     return array
+
+
+def _evaluate(chunk, batch, inputs, trailing, outputs):
+    """chunk(*inputs, *outputs) over the whole batch, in slices of the leading batch axis
+    when the batch holds more than _CHUNK points. An input that broadcasts along that axis
+    (fewer batch dimensions, or size 1 there) is passed whole to every slice; `trailing`
+    holds each input's number of non-batch dimensions."""
+    rows = batch[0] if batch else 0
+    step = max(1, _CHUNK // max(1, math.prod(batch[1:])))
+    if rows <= step:
+        chunk(*inputs, *outputs)
+        return
+    sliced = [a.ndim - n == len(batch) and a.shape[0] == rows for a, n in zip(inputs, trailing)]
+    for start in range(0, rows, step):
+        rows_here = slice(start, start + step)
+        chunk(*[a[rows_here] if s else a for a, s in zip(inputs, sliced)],
+              *[None if o is None else o[rows_here] for o in outputs])
 
 
 def host_to_target_warp(R, t, p1, rho, intrinsics, *, with_J_pose=True, with_J_rho=True, with_J_intrinsics=True):
@@ -66,9 +91,20 @@ def host_to_target_warp(R, t, p1, rho, intrinsics, *, with_J_pose=True, with_J_r
     intrinsics = _input(intrinsics, (4,), "intrinsics", "host_to_target_warp")
     batch = np.broadcast_shapes(R.shape[:R.ndim - 2], t.shape[:t.ndim - 1], p1.shape[:p1.ndim - 1], rho.shape[:rho.ndim - 0], intrinsics.shape[:intrinsics.ndim - 1])
     dtype = np.result_type(R.dtype, t.dtype, p1.dtype, rho.dtype, intrinsics.dtype, np.float32)
-    J_pose = None
-    J_rho = None
-    J_intrinsics = None
+    p2 = np.empty(batch + (2,), dtype=dtype)
+    J_pose = np.empty(batch + (2, 6), dtype=dtype) if with_J_pose else None
+    J_rho = np.empty(batch + (2, 1), dtype=dtype) if with_J_rho else None
+    J_intrinsics = np.empty(batch + (2, 4), dtype=dtype) if with_J_intrinsics else None
+    _evaluate(_host_to_target_warp_chunk, batch, (R, t, p1, rho, intrinsics),
+              (2, 1, 1, 0, 1), (p2, J_pose, J_rho, J_intrinsics))
+    return p2, J_pose, J_rho, J_intrinsics
+
+
+def _host_to_target_warp_chunk(R, t, p1, rho, intrinsics, p2, J_pose, J_rho, J_intrinsics):
+    """host_to_target_warp on one chunk of the batch: fills the outputs given (None: not requested)."""
+    with_J_pose = J_pose is not None
+    with_J_rho = J_rho is not None
+    with_J_intrinsics = J_intrinsics is not None
     R_0_0 = R[..., 0, 0]
     R_0_1 = R[..., 0, 1]
     R_0_2 = R[..., 0, 2]
@@ -102,7 +138,6 @@ def host_to_target_warp(R, t, p1, rho, intrinsics, *, with_J_pose=True, with_J_r
     tmp4 = inv_X_s2*intrinsics_1
     tmp5 = X_s1*tmp4
     # p2: the target pixel [u2, v2]
-    p2 = np.empty(batch + (2,), dtype=dtype)
     p2[..., 0] = tmp3 + intrinsics_2
     p2[..., 1] = tmp5 + intrinsics_3
     if with_J_pose or with_J_rho or with_J_intrinsics:
@@ -114,7 +149,6 @@ def host_to_target_warp(R, t, p1, rho, intrinsics, *, with_J_pose=True, with_J_r
             tmp16 = X_s0*inv_X_s2
             if with_J_pose:
                 # J_pose: ∂/∂δξ for T ← Exp(δξ)·T (eqs 77, 93)
-                J_pose = np.empty(batch + (2, 6), dtype=dtype)
                 J_pose[..., 0, 0] = -X_s1*tmp8
                 J_pose[..., 0, 1] = intrinsics_0 + X_s0*tmp8
                 J_pose[..., 0, 2] = -X_s1*tmp2
@@ -136,7 +170,6 @@ def host_to_target_warp(R, t, p1, rho, intrinsics, *, with_J_pose=True, with_J_r
                 tmp18 = tmp14*tmp4
                 tmp9 = X_s1*tmp6
                 # J_intrinsics: ∂/∂[fx, fy, cx, cy] through back-projection and projection (eq 190)
-                J_intrinsics = np.empty(batch + (2, 4), dtype=dtype)
                 J_intrinsics[..., 0, 0] = tmp16 + tmp11*(R_0_0*tmp2 - R_2_0*tmp8)
                 J_intrinsics[..., 0, 1] = tmp13*tmp17
                 J_intrinsics[..., 0, 2] = 1.0 + R_2_0*tmp7 - R_0_0*inv_X_s2
@@ -147,10 +180,9 @@ def host_to_target_warp(R, t, p1, rho, intrinsics, *, with_J_pose=True, with_J_r
                 J_intrinsics[..., 1, 3] = 1.0 + R_2_1*tmp9 - R_1_1*inv_X_s2
         if with_J_rho:
             # J_rho: ∂/∂ρ for ρ ← ρ + δρ (eq 201)
-            J_rho = np.empty(batch + (2, 1), dtype=dtype)
             J_rho[..., 0, 0] = tmp2*t_0 - tmp8*t_2
             J_rho[..., 1, 0] = tmp4*t_1 - tmp15*t_2
-    return p2, J_pose, J_rho, J_intrinsics
+
 
 
 def photometric_error(R, t, p1, rho, intrinsics, I1, I2, grad_I2, *, with_J_pose=True, with_J_rho=True, with_J_intrinsics=True):
@@ -207,9 +239,20 @@ def photometric_error(R, t, p1, rho, intrinsics, I1, I2, grad_I2, *, with_J_pose
     grad_I2 = _input(grad_I2, (2,), "grad_I2", "photometric_error")
     batch = np.broadcast_shapes(R.shape[:R.ndim - 2], t.shape[:t.ndim - 1], p1.shape[:p1.ndim - 1], rho.shape[:rho.ndim - 0], intrinsics.shape[:intrinsics.ndim - 1], I1.shape[:I1.ndim - 0], I2.shape[:I2.ndim - 0], grad_I2.shape[:grad_I2.ndim - 1])
     dtype = np.result_type(R.dtype, t.dtype, p1.dtype, rho.dtype, intrinsics.dtype, I1.dtype, I2.dtype, grad_I2.dtype, np.float32)
-    J_pose = None
-    J_rho = None
-    J_intrinsics = None
+    e = np.empty(batch + (1,), dtype=dtype)
+    J_pose = np.empty(batch + (1, 6), dtype=dtype) if with_J_pose else None
+    J_rho = np.empty(batch + (1, 1), dtype=dtype) if with_J_rho else None
+    J_intrinsics = np.empty(batch + (1, 4), dtype=dtype) if with_J_intrinsics else None
+    _evaluate(_photometric_error_chunk, batch, (R, t, p1, rho, intrinsics, I1, I2, grad_I2),
+              (2, 1, 1, 0, 1, 0, 0, 1), (e, J_pose, J_rho, J_intrinsics))
+    return e, J_pose, J_rho, J_intrinsics
+
+
+def _photometric_error_chunk(R, t, p1, rho, intrinsics, I1, I2, grad_I2, e, J_pose, J_rho, J_intrinsics):
+    """photometric_error on one chunk of the batch: fills the outputs given (None: not requested)."""
+    with_J_pose = J_pose is not None
+    with_J_rho = J_rho is not None
+    with_J_intrinsics = J_intrinsics is not None
     R_0_0 = R[..., 0, 0]
     R_0_1 = R[..., 0, 1]
     R_0_2 = R[..., 0, 2]
@@ -231,7 +274,6 @@ def photometric_error(R, t, p1, rho, intrinsics, I1, I2, grad_I2, *, with_J_pose
     grad_I2_0 = grad_I2[..., 0]
     grad_I2_1 = grad_I2[..., 1]
     # e: the residual
-    e = np.empty(batch + (1,), dtype=dtype)
     e[..., 0] = I1 - I2
     if with_J_pose or with_J_rho or with_J_intrinsics:
         invintrinsics0 = 1.0/intrinsics_0
@@ -256,7 +298,6 @@ def photometric_error(R, t, p1, rho, intrinsics, I1, I2, grad_I2, *, with_J_pose
                 tmp19 = tmp2 + tmp6
                 tmp9 = inv_X_s2*rho
                 # J_pose: ∂/∂δξ for T ← Exp(δξ)·T (eqs 77, 93)
-                J_pose = np.empty(batch + (1, 6), dtype=dtype)
                 J_pose[..., 0, 0] = tmp5 + tmp19*tmp4
                 J_pose[..., 0, 1] = -tmp8 - tmp19*tmp7
                 J_pose[..., 0, 2] = inv_X_s2*(X_s1*tmp8 - X_s0*tmp5)
@@ -277,7 +318,6 @@ def photometric_error(R, t, p1, rho, intrinsics, I1, I2, grad_I2, *, with_J_pose
                 tmp16 = X_s0*tmp15
                 tmp23 = tmp8*(R_0_1 - tmp16)
                 # J_intrinsics: ∂/∂[fx, fy, cx, cy] through back-projection and projection (eq 190)
-                J_intrinsics = np.empty(batch + (1, 4), dtype=dtype)
                 J_intrinsics[..., 0, 0] = -inv_X_s2*(X_s0*grad_I2_0 + tmp20*(tmp21*(invintrinsics0*invintrinsics0) - grad_I2_0*(tmp14 - tmp13)))
                 J_intrinsics[..., 0, 1] = -inv_X_s2*(X_s1*grad_I2_1 + tmp22*(tmp23*(invintrinsics1*invintrinsics1) - grad_I2_1*(tmp18 - tmp17)))
                 J_intrinsics[..., 0, 2] = grad_I2_0*(-1.0 + R_0_0*inv_X_s2 - R_2_0*tmp7) + inv_X_s2*invintrinsics0*tmp21
@@ -285,9 +325,8 @@ def photometric_error(R, t, p1, rho, intrinsics, I1, I2, grad_I2, *, with_J_pose
         if with_J_rho:
             tmp10 = inv_X_s2*t_2
             # J_rho: ∂/∂ρ for ρ ← ρ + δρ (eq 201)
-            J_rho = np.empty(batch + (1, 1), dtype=dtype)
             J_rho[..., 0, 0] = inv_X_s2*(tmp5*(-t_1 + X_s1*tmp10) + tmp8*(-t_0 + X_s0*tmp10))
-    return e, J_pose, J_rho, J_intrinsics
+
 
 
 def photometric_error_bilinear(R, t, p1, rho, intrinsics, I1, corner, patch, *, with_J_pose=True, with_J_rho=True, with_J_intrinsics=True):
@@ -341,9 +380,20 @@ def photometric_error_bilinear(R, t, p1, rho, intrinsics, I1, corner, patch, *, 
     patch = _input(patch, (4,), "patch", "photometric_error_bilinear")
     batch = np.broadcast_shapes(R.shape[:R.ndim - 2], t.shape[:t.ndim - 1], p1.shape[:p1.ndim - 1], rho.shape[:rho.ndim - 0], intrinsics.shape[:intrinsics.ndim - 1], I1.shape[:I1.ndim - 0], corner.shape[:corner.ndim - 1], patch.shape[:patch.ndim - 1])
     dtype = np.result_type(R.dtype, t.dtype, p1.dtype, rho.dtype, intrinsics.dtype, I1.dtype, corner.dtype, patch.dtype, np.float32)
-    J_pose = None
-    J_rho = None
-    J_intrinsics = None
+    e = np.empty(batch + (1,), dtype=dtype)
+    J_pose = np.empty(batch + (1, 6), dtype=dtype) if with_J_pose else None
+    J_rho = np.empty(batch + (1, 1), dtype=dtype) if with_J_rho else None
+    J_intrinsics = np.empty(batch + (1, 4), dtype=dtype) if with_J_intrinsics else None
+    _evaluate(_photometric_error_bilinear_chunk, batch, (R, t, p1, rho, intrinsics, I1, corner, patch),
+              (2, 1, 1, 0, 1, 0, 1, 1), (e, J_pose, J_rho, J_intrinsics))
+    return e, J_pose, J_rho, J_intrinsics
+
+
+def _photometric_error_bilinear_chunk(R, t, p1, rho, intrinsics, I1, corner, patch, e, J_pose, J_rho, J_intrinsics):
+    """photometric_error_bilinear on one chunk of the batch: fills the outputs given (None: not requested)."""
+    with_J_pose = J_pose is not None
+    with_J_rho = J_rho is not None
+    with_J_intrinsics = J_intrinsics is not None
     R_0_0 = R[..., 0, 0]
     R_0_1 = R[..., 0, 1]
     R_0_2 = R[..., 0, 2]
@@ -388,7 +438,6 @@ def photometric_error_bilinear(R, t, p1, rho, intrinsics, I1, corner, patch, *, 
     tmp5 = -patch_0
     tmp6 = tmp5 + frac0*tmp3
     # e: the residual
-    e = np.empty(batch + (1,), dtype=dtype)
     e[..., 0] = I1 + tmp6 + frac1*(tmp2 + patch_0 + frac0*tmp4 - frac0*tmp3)
     if with_J_pose or with_J_rho or with_J_intrinsics:
         tmp11 = tmp6 + patch_2 - frac0*tmp4
@@ -407,7 +456,6 @@ def photometric_error_bilinear(R, t, p1, rho, intrinsics, I1, corner, patch, *, 
             tmp27 = X_s0*tmp16
             tmp17 = inv_X_s2*rho
             # J_pose: ∂/∂δξ for T ← Exp(δξ)·T (eqs 77, 93)
-            J_pose = np.empty(batch + (1, 6), dtype=dtype)
             J_pose[..., 0, 0] = -tmp13 - X_s1*tmp34
             J_pose[..., 0, 1] = -tmp14 - X_s0*tmp29 - tmp10*tmp27
             J_pose[..., 0, 2] = inv_X_s2*(-tmp27 + X_s1*tmp14)
@@ -416,7 +464,6 @@ def photometric_error_bilinear(R, t, p1, rho, intrinsics, I1, corner, patch, *, 
             J_pose[..., 0, 5] = -tmp34*rho
         if with_J_rho:
             # J_rho: ∂/∂ρ for ρ ← ρ + δρ (eq 201)
-            J_rho = np.empty(batch + (1, 1), dtype=dtype)
             J_rho[..., 0, 0] = t_2*(tmp29 + tmp10*tmp16) - inv_X_s2*(tmp14*t_0 + tmp16*t_1)
         if with_J_intrinsics:
             tmp19 = R_0_0*invintrinsics0
@@ -434,9 +481,8 @@ def photometric_error_bilinear(R, t, p1, rho, intrinsics, I1, corner, patch, *, 
             tmp37 = R_2_1*tmp29
             tmp38 = R_0_1*tmp14
             # J_intrinsics: ∂/∂[fx, fy, cx, cy] through back-projection and projection (eq 190)
-            J_intrinsics = np.empty(batch + (1, 4), dtype=dtype)
             J_intrinsics[..., 0, 0] = inv_X_s2*(tmp31*tmp36 - tmp7*(X_s0 + tmp30*(tmp19 - tmp21))) - tmp31*tmp35
             J_intrinsics[..., 0, 1] = inv_X_s2*(tmp12*(X_s1 + tmp32*(tmp25 - tmp26)) - tmp33*tmp38) + tmp33*tmp37
             J_intrinsics[..., 0, 2] = invintrinsics0*(tmp35 - inv_X_s2*tmp36) + tmp7*(-1.0 + R_0_0*inv_X_s2 - R_2_0*tmp15)
             J_intrinsics[..., 0, 3] = invintrinsics1*(-tmp37 + inv_X_s2*tmp38) + tmp11*(-1.0 + R_1_1*inv_X_s2 - R_2_1*tmp10)
-    return e, J_pose, J_rho, J_intrinsics
+

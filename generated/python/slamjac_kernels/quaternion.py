@@ -6,9 +6,17 @@ evaluation. Each function returns a tuple (residual, Jacobian, …) in the order
 its docstring, with None in place of a Jacobian that was not requested.
 """
 
+import math
+
 import numpy as np
 
 __all__ = ["quaternion_rotate_point"]
+
+# A batch of more than _CHUNK points is evaluated _CHUNK points at a time along its leading
+# axis, into outputs allocated once for the whole batch: the temporaries of one chunk stay in
+# cache instead of each streaming through memory. Every point goes through the same
+# element-wise operations either way, so chunked and whole-batch results are bit-identical.
+_CHUNK = 4096
 
 
 def _input(value, trailing, name, kernel):
@@ -20,6 +28,23 @@ def _input(value, trailing, name, kernel):
     if not np.issubdtype(array.dtype, np.floating):
         array = array.astype(np.float64)
     return array
+
+
+def _evaluate(chunk, batch, inputs, trailing, outputs):
+    """chunk(*inputs, *outputs) over the whole batch, in slices of the leading batch axis
+    when the batch holds more than _CHUNK points. An input that broadcasts along that axis
+    (fewer batch dimensions, or size 1 there) is passed whole to every slice; `trailing`
+    holds each input's number of non-batch dimensions."""
+    rows = batch[0] if batch else 0
+    step = max(1, _CHUNK // max(1, math.prod(batch[1:])))
+    if rows <= step:
+        chunk(*inputs, *outputs)
+        return
+    sliced = [a.ndim - n == len(batch) and a.shape[0] == rows for a, n in zip(inputs, trailing)]
+    for start in range(0, rows, step):
+        rows_here = slice(start, start + step)
+        chunk(*[a[rows_here] if s else a for a, s in zip(inputs, sliced)],
+              *[None if o is None else o[rows_here] for o in outputs])
 
 
 def quaternion_rotate_point(q, X, *, with_J_q=True, with_J_v=True, with_J_theta_left=True, with_J_theta_right=True, with_J_X=True):
@@ -60,11 +85,24 @@ def quaternion_rotate_point(q, X, *, with_J_q=True, with_J_v=True, with_J_theta_
     X = _input(X, (3,), "X", "quaternion_rotate_point")
     batch = np.broadcast_shapes(q.shape[:q.ndim - 1], X.shape[:X.ndim - 1])
     dtype = np.result_type(q.dtype, X.dtype, np.float32)
-    J_q = None
-    J_v = None
-    J_theta_left = None
-    J_theta_right = None
-    J_X = None
+    X_rot = np.empty(batch + (3,), dtype=dtype)
+    J_q = np.empty(batch + (3, 4), dtype=dtype) if with_J_q else None
+    J_v = np.empty(batch + (3, 3), dtype=dtype) if with_J_v else None
+    J_theta_left = np.empty(batch + (3, 3), dtype=dtype) if with_J_theta_left else None
+    J_theta_right = np.empty(batch + (3, 3), dtype=dtype) if with_J_theta_right else None
+    J_X = np.empty(batch + (3, 3), dtype=dtype) if with_J_X else None
+    _evaluate(_quaternion_rotate_point_chunk, batch, (q, X),
+              (1, 1), (X_rot, J_q, J_v, J_theta_left, J_theta_right, J_X))
+    return X_rot, J_q, J_v, J_theta_left, J_theta_right, J_X
+
+
+def _quaternion_rotate_point_chunk(q, X, X_rot, J_q, J_v, J_theta_left, J_theta_right, J_X):
+    """quaternion_rotate_point on one chunk of the batch: fills the outputs given (None: not requested)."""
+    with_J_q = J_q is not None
+    with_J_v = J_v is not None
+    with_J_theta_left = J_theta_left is not None
+    with_J_theta_right = J_theta_right is not None
+    with_J_X = J_X is not None
     q_0 = q[..., 0]
     q_1 = q[..., 1]
     q_2 = q[..., 2]
@@ -95,7 +133,6 @@ def quaternion_rotate_point(q, X, *, with_J_q=True, with_J_v=True, with_J_theta_
     tmp20 = tmp18 + tmp19
     tmp21 = tmp16 + tmp20 - tmp17
     # X_rot: the rotated point X' = q ⊗ X ⊗ q*
-    X_rot = np.empty(batch + (3,), dtype=dtype)
     X_rot[..., 0] = tmp9
     X_rot[..., 1] = tmp15
     X_rot[..., 2] = tmp21
@@ -109,7 +146,6 @@ def quaternion_rotate_point(q, X, *, with_J_q=True, with_J_v=True, with_J_theta_
         tmp28 = -2.0*tmp0
         if with_J_q:
             # J_q: ∂X'/∂[w, x, y, z]
-            J_q = np.empty(batch + (3, 4), dtype=dtype)
             J_q[..., 0, 0] = tmp22
             J_q[..., 0, 1] = tmp23
             J_q[..., 0, 2] = tmp24
@@ -124,7 +160,6 @@ def quaternion_rotate_point(q, X, *, with_J_q=True, with_J_v=True, with_J_theta_
             J_q[..., 2, 3] = tmp23
         if with_J_v:
             # J_v: ∂X'/∂[x, y, z], w fixed
-            J_v = np.empty(batch + (3, 3), dtype=dtype)
             J_v[..., 0, 0] = tmp23
             J_v[..., 0, 1] = tmp24
             J_v[..., 0, 2] = tmp25
@@ -142,7 +177,6 @@ def quaternion_rotate_point(q, X, *, with_J_q=True, with_J_v=True, with_J_theta_
         if with_J_theta_left:
             tmp33 = -tmp29 - tmp32 + tmp4*q_0
             # J_theta_left: ∂X'/∂δθ for q ← Exp(δθ) ⊗ q
-            J_theta_left = np.empty(batch + (3, 3), dtype=dtype)
             J_theta_left[..., 0, 0] = tmp33
             J_theta_left[..., 0, 1] = tmp21
             J_theta_left[..., 0, 2] = -tmp15
@@ -156,7 +190,6 @@ def quaternion_rotate_point(q, X, *, with_J_q=True, with_J_v=True, with_J_theta_
             tmp34 = tmp4*q_0
             tmp35 = tmp29 + tmp34
             # J_theta_right: ∂X'/∂δθ for q ← q ⊗ Exp(δθ)
-            J_theta_right = np.empty(batch + (3, 3), dtype=dtype)
             J_theta_right[..., 0, 0] = tmp32 + tmp34 - tmp29
             J_theta_right[..., 0, 1] = tmp16 - tmp17 - tmp20
             J_theta_right[..., 0, 2] = tmp10 - tmp11 - tmp14
@@ -178,7 +211,6 @@ def quaternion_rotate_point(q, X, *, with_J_q=True, with_J_v=True, with_J_theta_
         tmp44 = -tmp36
         tmp45 = q_0*q_1
         # J_X: ∂X'/∂X = R(q)
-        J_X = np.empty(batch + (3, 3), dtype=dtype)
         J_X[..., 0, 0] = tmp36 + tmp38 + tmp41
         J_X[..., 0, 1] = -2.0*tmp42 + 2.0*q_1*q_2
         J_X[..., 0, 2] = 2.0*tmp43 + 2.0*q_1*q_3
@@ -188,4 +220,4 @@ def quaternion_rotate_point(q, X, *, with_J_q=True, with_J_v=True, with_J_theta_
         J_X[..., 2, 0] = -2.0*tmp43 + 2.0*q_1*q_3
         J_X[..., 2, 1] = 2.0*tmp45 + 2.0*q_2*q_3
         J_X[..., 2, 2] = tmp38 + tmp39 + tmp40 + tmp44
-    return X_rot, J_q, J_v, J_theta_left, J_theta_right, J_X
+

@@ -6,9 +6,17 @@ evaluation. Each function returns a tuple (residual, Jacobian, …) in the order
 its docstring, with None in place of a Jacobian that was not requested.
 """
 
+import math
+
 import numpy as np
 
 __all__ = ["relative_pose_error_se3_left", "relative_pose_error_se3_right", "relative_pose_error_g2o", "relative_pose_error_se3_left_approximate1", "relative_pose_error_se3_left_approximate0", "se3_log", "se3_exp", "se3_exp_jacobians"]
+
+# A batch of more than _CHUNK points is evaluated _CHUNK points at a time along its leading
+# axis, into outputs allocated once for the whole batch: the temporaries of one chunk stay in
+# cache instead of each streaming through memory. Every point goes through the same
+# element-wise operations either way, so chunked and whole-batch results are bit-identical.
+_CHUNK = 4096
 
 
 def _input(value, trailing, name, kernel):
@@ -20,6 +28,23 @@ def _input(value, trailing, name, kernel):
     if not np.issubdtype(array.dtype, np.floating):
         array = array.astype(np.float64)
     return array
+
+
+def _evaluate(chunk, batch, inputs, trailing, outputs):
+    """chunk(*inputs, *outputs) over the whole batch, in slices of the leading batch axis
+    when the batch holds more than _CHUNK points. An input that broadcasts along that axis
+    (fewer batch dimensions, or size 1 there) is passed whole to every slice; `trailing`
+    holds each input's number of non-batch dimensions."""
+    rows = batch[0] if batch else 0
+    step = max(1, _CHUNK // max(1, math.prod(batch[1:])))
+    if rows <= step:
+        chunk(*inputs, *outputs)
+        return
+    sliced = [a.ndim - n == len(batch) and a.shape[0] == rows for a, n in zip(inputs, trailing)]
+    for start in range(0, rows, step):
+        rows_here = slice(start, start + step)
+        chunk(*[a[rows_here] if s else a for a, s in zip(inputs, sliced)],
+              *[None if o is None else o[rows_here] for o in outputs])
 
 
 def relative_pose_error_se3_left(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=True, with_J_j=True):
@@ -66,8 +91,18 @@ def relative_pose_error_se3_left(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=Tru
     t_ij = _input(t_ij, (3,), "t_ij", "relative_pose_error_se3_left")
     batch = np.broadcast_shapes(R_i.shape[:R_i.ndim - 2], t_i.shape[:t_i.ndim - 1], R_j.shape[:R_j.ndim - 2], t_j.shape[:t_j.ndim - 1], R_ij.shape[:R_ij.ndim - 2], t_ij.shape[:t_ij.ndim - 1])
     dtype = np.result_type(R_i.dtype, t_i.dtype, R_j.dtype, t_j.dtype, R_ij.dtype, t_ij.dtype, np.float32)
-    J_i = None
-    J_j = None
+    e = np.empty(batch + (6,), dtype=dtype)
+    J_i = np.empty(batch + (6, 6), dtype=dtype) if with_J_i else None
+    J_j = np.empty(batch + (6, 6), dtype=dtype) if with_J_j else None
+    _evaluate(_relative_pose_error_se3_left_chunk, batch, (R_i, t_i, R_j, t_j, R_ij, t_ij),
+              (2, 1, 2, 1, 2, 1), (e, J_i, J_j))
+    return e, J_i, J_j
+
+
+def _relative_pose_error_se3_left_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i, J_j):
+    """relative_pose_error_se3_left on one chunk of the batch: fills the outputs given (None: not requested)."""
+    with_J_i = J_i is not None
+    with_J_j = J_j is not None
     R_i_0_0 = R_i[..., 0, 0]
     R_i_0_1 = R_i[..., 0, 1]
     R_i_0_2 = R_i[..., 0, 2]
@@ -171,7 +206,6 @@ def relative_pose_error_se3_left(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=Tru
     e4 = E_t1 - tmp12/2.0 + E_t2*e_w0/2.0 - f1*(e_w2*tmp14 - e_w0*tmp11)
     e5 = E_t2 + tmp9/2.0 - tmp10/2.0 + f1*(e_w0*tmp13 + e_w1*tmp14)
     # e: the residual
-    e = np.empty(batch + (6,), dtype=dtype)
     e[..., 0] = e_w0
     e[..., 1] = e_w1
     e[..., 2] = e_w2
@@ -283,7 +317,6 @@ def relative_pose_error_se3_left(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=Tru
             tmp80 = -tmp79
             tmp89 = -tmp88
             # J_i: ∂e/∂δξ_i, T ← Exp(δξ)·T, δξ = [δω; δv], T = [R t; 0 1] (notes eq 77)
-            J_i = np.empty(batch + (6, 6), dtype=dtype)
             J_i[..., 0, 0] = tmp26
             J_i[..., 0, 1] = tmp28
             J_i[..., 0, 2] = tmp30
@@ -325,7 +358,6 @@ def relative_pose_error_se3_left(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=Tru
             tmp108 = -tmp37
             tmp109 = -tmp38
             # J_j: ∂e/∂δξ_j, T ← Exp(δξ)·T, δξ = [δω; δv], T = [R t; 0 1] (notes eq 77)
-            J_j = np.empty(batch + (6, 6), dtype=dtype)
             J_j[..., 0, 0] = tmp25
             J_j[..., 0, 1] = tmp27
             J_j[..., 0, 2] = tmp29
@@ -362,7 +394,7 @@ def relative_pose_error_se3_left(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=Tru
             J_j[..., 5, 3] = tmp42
             J_j[..., 5, 4] = tmp44
             J_j[..., 5, 5] = tmp46
-    return e, J_i, J_j
+
 
 
 def relative_pose_error_se3_right(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=True, with_J_j=True):
@@ -409,8 +441,18 @@ def relative_pose_error_se3_right(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=Tr
     t_ij = _input(t_ij, (3,), "t_ij", "relative_pose_error_se3_right")
     batch = np.broadcast_shapes(R_i.shape[:R_i.ndim - 2], t_i.shape[:t_i.ndim - 1], R_j.shape[:R_j.ndim - 2], t_j.shape[:t_j.ndim - 1], R_ij.shape[:R_ij.ndim - 2], t_ij.shape[:t_ij.ndim - 1])
     dtype = np.result_type(R_i.dtype, t_i.dtype, R_j.dtype, t_j.dtype, R_ij.dtype, t_ij.dtype, np.float32)
-    J_i = None
-    J_j = None
+    e = np.empty(batch + (6,), dtype=dtype)
+    J_i = np.empty(batch + (6, 6), dtype=dtype) if with_J_i else None
+    J_j = np.empty(batch + (6, 6), dtype=dtype) if with_J_j else None
+    _evaluate(_relative_pose_error_se3_right_chunk, batch, (R_i, t_i, R_j, t_j, R_ij, t_ij),
+              (2, 1, 2, 1, 2, 1), (e, J_i, J_j))
+    return e, J_i, J_j
+
+
+def _relative_pose_error_se3_right_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i, J_j):
+    """relative_pose_error_se3_right on one chunk of the batch: fills the outputs given (None: not requested)."""
+    with_J_i = J_i is not None
+    with_J_j = J_j is not None
     R_i_0_0 = R_i[..., 0, 0]
     R_i_0_1 = R_i[..., 0, 1]
     R_i_0_2 = R_i[..., 0, 2]
@@ -514,7 +556,6 @@ def relative_pose_error_se3_right(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=Tr
     e4 = E_t1 - tmp21/2.0 + E_t2*e_w0/2.0 - f1*(e_w2*tmp23 - e_w0*tmp20)
     e5 = E_t2 + tmp18/2.0 - tmp19/2.0 + f1*(e_w0*tmp22 + e_w1*tmp23)
     # e: the residual
-    e = np.empty(batch + (6,), dtype=dtype)
     e[..., 0] = e_w0
     e[..., 1] = e_w1
     e[..., 2] = e_w2
@@ -614,7 +655,6 @@ def relative_pose_error_se3_right(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=Tr
             tmp98 = e3/2.0 + tmp93/2.0
             tmp99 = tmp62/2.0 - e4/2.0
             # J_i: ∂e/∂δξ_i, T ← T·Exp(δξ), δξ = [δω; δv], T = [R t; 0 1]
-            J_i = np.empty(batch + (6, 6), dtype=dtype)
             J_i[..., 0, 0] = tmp34
             J_i[..., 0, 1] = tmp35
             J_i[..., 0, 2] = tmp36
@@ -672,7 +712,6 @@ def relative_pose_error_se3_right(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=Tr
             tmp118 = e3/2.0
             tmp119 = tmp90 + tmp91 + 2.0*tmp92
             # J_j: ∂e/∂δξ_j, T ← T·Exp(δξ), δξ = [δω; δv], T = [R t; 0 1]
-            J_j = np.empty(batch + (6, 6), dtype=dtype)
             J_j[..., 0, 0] = tmp101
             J_j[..., 0, 1] = tmp103
             J_j[..., 0, 2] = tmp105
@@ -709,7 +748,7 @@ def relative_pose_error_se3_right(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=Tr
             J_j[..., 5, 3] = tmp110
             J_j[..., 5, 4] = tmp111
             J_j[..., 5, 5] = tmp112
-    return e, J_i, J_j
+
 
 
 def relative_pose_error_g2o(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=True, with_J_j=True):
@@ -757,8 +796,18 @@ def relative_pose_error_g2o(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=True, wi
     t_ij = _input(t_ij, (3,), "t_ij", "relative_pose_error_g2o")
     batch = np.broadcast_shapes(R_i.shape[:R_i.ndim - 2], t_i.shape[:t_i.ndim - 1], R_j.shape[:R_j.ndim - 2], t_j.shape[:t_j.ndim - 1], R_ij.shape[:R_ij.ndim - 2], t_ij.shape[:t_ij.ndim - 1])
     dtype = np.result_type(R_i.dtype, t_i.dtype, R_j.dtype, t_j.dtype, R_ij.dtype, t_ij.dtype, np.float32)
-    J_i = None
-    J_j = None
+    e = np.empty(batch + (6,), dtype=dtype)
+    J_i = np.empty(batch + (6, 6), dtype=dtype) if with_J_i else None
+    J_j = np.empty(batch + (6, 6), dtype=dtype) if with_J_j else None
+    _evaluate(_relative_pose_error_g2o_chunk, batch, (R_i, t_i, R_j, t_j, R_ij, t_ij),
+              (2, 1, 2, 1, 2, 1), (e, J_i, J_j))
+    return e, J_i, J_j
+
+
+def _relative_pose_error_g2o_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i, J_j):
+    """relative_pose_error_g2o on one chunk of the batch: fills the outputs given (None: not requested)."""
+    with_J_i = J_i is not None
+    with_J_j = J_j is not None
     R_i_0_0 = R_i[..., 0, 0]
     R_i_0_1 = R_i[..., 0, 1]
     R_i_0_2 = R_i[..., 0, 2]
@@ -862,7 +911,6 @@ def relative_pose_error_g2o(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=True, wi
     e4 = E_t1 - tmp21/2.0 + E_t2*e_w0/2.0 - f1*(e_w2*tmp23 - e_w0*tmp20)
     e5 = E_t2 + tmp18/2.0 - tmp19/2.0 + f1*(e_w0*tmp22 + e_w1*tmp23)
     # e: the residual
-    e = np.empty(batch + (6,), dtype=dtype)
     e[..., 0] = e_w0
     e[..., 1] = e_w1
     e[..., 2] = e_w2
@@ -948,7 +996,6 @@ def relative_pose_error_g2o(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=True, wi
             tmp79 = R_i_2_1*tmp67 - R_i_2_2*tmp64
             tmp89 = 2.0*tmp88
             # J_i: ∂e/∂δξ_i, T ← Exp(δξ)·T, δξ = [δω; δv], T = [R t; 0 1] (notes eq 77)
-            J_i = np.empty(batch + (6, 6), dtype=dtype)
             J_i[..., 0, 0] = tmp35
             J_i[..., 0, 1] = tmp36
             J_i[..., 0, 2] = tmp37
@@ -1013,7 +1060,6 @@ def relative_pose_error_g2o(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=True, wi
             tmp114 = tmp105*tmp11 - tmp107*tmp9
             tmp115 = tmp10*tmp107 - tmp104*tmp11
             # J_j: ∂e/∂δξ_j, T ← Exp(δξ)·T, δξ = [δω; δv], T = [R t; 0 1] (notes eq 77)
-            J_j = np.empty(batch + (6, 6), dtype=dtype)
             J_j[..., 0, 0] = tmp90
             J_j[..., 0, 1] = tmp91
             J_j[..., 0, 2] = tmp92
@@ -1050,7 +1096,7 @@ def relative_pose_error_g2o(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=True, wi
             J_j[..., 5, 3] = tmp96
             J_j[..., 5, 4] = tmp97
             J_j[..., 5, 5] = tmp98
-    return e, J_i, J_j
+
 
 
 def relative_pose_error_se3_left_approximate1(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=True, with_J_j=True):
@@ -1100,8 +1146,18 @@ def relative_pose_error_se3_left_approximate1(R_i, t_i, R_j, t_j, R_ij, t_ij, *,
     t_ij = _input(t_ij, (3,), "t_ij", "relative_pose_error_se3_left_approximate1")
     batch = np.broadcast_shapes(R_i.shape[:R_i.ndim - 2], t_i.shape[:t_i.ndim - 1], R_j.shape[:R_j.ndim - 2], t_j.shape[:t_j.ndim - 1], R_ij.shape[:R_ij.ndim - 2], t_ij.shape[:t_ij.ndim - 1])
     dtype = np.result_type(R_i.dtype, t_i.dtype, R_j.dtype, t_j.dtype, R_ij.dtype, t_ij.dtype, np.float32)
-    J_i = None
-    J_j = None
+    e = np.empty(batch + (6,), dtype=dtype)
+    J_i = np.empty(batch + (6, 6), dtype=dtype) if with_J_i else None
+    J_j = np.empty(batch + (6, 6), dtype=dtype) if with_J_j else None
+    _evaluate(_relative_pose_error_se3_left_approximate1_chunk, batch, (R_i, t_i, R_j, t_j, R_ij, t_ij),
+              (2, 1, 2, 1, 2, 1), (e, J_i, J_j))
+    return e, J_i, J_j
+
+
+def _relative_pose_error_se3_left_approximate1_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i, J_j):
+    """relative_pose_error_se3_left_approximate1 on one chunk of the batch: fills the outputs given (None: not requested)."""
+    with_J_i = J_i is not None
+    with_J_j = J_j is not None
     R_i_0_0 = R_i[..., 0, 0]
     R_i_0_1 = R_i[..., 0, 1]
     R_i_0_2 = R_i[..., 0, 2]
@@ -1205,7 +1261,6 @@ def relative_pose_error_se3_left_approximate1(R_i, t_i, R_j, t_j, R_ij, t_ij, *,
     e4 = E_t1 - tmp9/2.0 + E_t2*e_w0/2.0 - f0*(e_w2*tmp11 - e_w0*tmp8)
     e5 = E_t2 + tmp6/2.0 - tmp7/2.0 + f0*(e_w0*tmp10 + e_w1*tmp11)
     # e: the residual
-    e = np.empty(batch + (6,), dtype=dtype)
     e[..., 0] = e_w0
     e[..., 1] = e_w1
     e[..., 2] = e_w2
@@ -1278,7 +1333,6 @@ def relative_pose_error_se3_left_approximate1(R_i, t_i, R_j, t_j, R_ij, t_ij, *,
             tmp30 = -tmp29
             tmp32 = -tmp31
             # J_i: ∂e/∂δξ_i, T ← Exp(δξ)·T, δξ = [δω; δv], T = [R t; 0 1] (notes eq 77)
-            J_i = np.empty(batch + (6, 6), dtype=dtype)
             J_i[..., 0, 0] = tmp14
             J_i[..., 0, 1] = tmp16
             J_i[..., 0, 2] = tmp18
@@ -1317,7 +1371,6 @@ def relative_pose_error_se3_left_approximate1(R_i, t_i, R_j, t_j, R_ij, t_ij, *,
             J_i[..., 5, 5] = tmp32
         if with_J_j:
             # J_j: ∂e/∂δξ_j, T ← Exp(δξ)·T, δξ = [δω; δv], T = [R t; 0 1] (notes eq 77)
-            J_j = np.empty(batch + (6, 6), dtype=dtype)
             J_j[..., 0, 0] = tmp13
             J_j[..., 0, 1] = tmp15
             J_j[..., 0, 2] = tmp17
@@ -1354,7 +1407,7 @@ def relative_pose_error_se3_left_approximate1(R_i, t_i, R_j, t_j, R_ij, t_ij, *,
             J_j[..., 5, 3] = tmp27
             J_j[..., 5, 4] = tmp29
             J_j[..., 5, 5] = tmp31
-    return e, J_i, J_j
+
 
 
 def relative_pose_error_se3_left_approximate0(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=True, with_J_j=True):
@@ -1402,8 +1455,18 @@ def relative_pose_error_se3_left_approximate0(R_i, t_i, R_j, t_j, R_ij, t_ij, *,
     t_ij = _input(t_ij, (3,), "t_ij", "relative_pose_error_se3_left_approximate0")
     batch = np.broadcast_shapes(R_i.shape[:R_i.ndim - 2], t_i.shape[:t_i.ndim - 1], R_j.shape[:R_j.ndim - 2], t_j.shape[:t_j.ndim - 1], R_ij.shape[:R_ij.ndim - 2], t_ij.shape[:t_ij.ndim - 1])
     dtype = np.result_type(R_i.dtype, t_i.dtype, R_j.dtype, t_j.dtype, R_ij.dtype, t_ij.dtype, np.float32)
-    J_i = None
-    J_j = None
+    e = np.empty(batch + (6,), dtype=dtype)
+    J_i = np.empty(batch + (6, 6), dtype=dtype) if with_J_i else None
+    J_j = np.empty(batch + (6, 6), dtype=dtype) if with_J_j else None
+    _evaluate(_relative_pose_error_se3_left_approximate0_chunk, batch, (R_i, t_i, R_j, t_j, R_ij, t_ij),
+              (2, 1, 2, 1, 2, 1), (e, J_i, J_j))
+    return e, J_i, J_j
+
+
+def _relative_pose_error_se3_left_approximate0_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i, J_j):
+    """relative_pose_error_se3_left_approximate0 on one chunk of the batch: fills the outputs given (None: not requested)."""
+    with_J_i = J_i is not None
+    with_J_j = J_j is not None
     R_i_0_0 = R_i[..., 0, 0]
     R_i_0_1 = R_i[..., 0, 1]
     R_i_0_2 = R_i[..., 0, 2]
@@ -1507,7 +1570,6 @@ def relative_pose_error_se3_left_approximate0(R_i, t_i, R_j, t_j, R_ij, t_ij, *,
     e4 = E_t1 - tmp9/2.0 + E_t2*e_w0/2.0 - f0*(e_w2*tmp11 - e_w0*tmp8)
     e5 = E_t2 + tmp6/2.0 - tmp7/2.0 + f0*(e_w0*tmp10 + e_w1*tmp11)
     # e: the residual
-    e = np.empty(batch + (6,), dtype=dtype)
     e[..., 0] = e_w0
     e[..., 1] = e_w1
     e[..., 2] = e_w2
@@ -1538,7 +1600,6 @@ def relative_pose_error_se3_left_approximate0(R_i, t_i, R_j, t_j, R_ij, t_ij, *,
             tmp19 = -R_j_1_2
             tmp20 = -R_j_2_2
             # J_i: ∂e/∂δξ_i, T ← Exp(δξ)·T, δξ = [δω; δv], T = [R t; 0 1] (notes eq 77)
-            J_i = np.empty(batch + (6, 6), dtype=dtype)
             J_i[..., 0, 0] = tmp12
             J_i[..., 0, 1] = tmp13
             J_i[..., 0, 2] = tmp14
@@ -1577,7 +1638,6 @@ def relative_pose_error_se3_left_approximate0(R_i, t_i, R_j, t_j, R_ij, t_ij, *,
             J_i[..., 5, 5] = tmp20
         if with_J_j:
             # J_j: ∂e/∂δξ_j, T ← Exp(δξ)·T, δξ = [δω; δv], T = [R t; 0 1] (notes eq 77)
-            J_j = np.empty(batch + (6, 6), dtype=dtype)
             J_j[..., 0, 0] = R_j_0_0
             J_j[..., 0, 1] = R_j_1_0
             J_j[..., 0, 2] = R_j_2_0
@@ -1614,7 +1674,7 @@ def relative_pose_error_se3_left_approximate0(R_i, t_i, R_j, t_j, R_ij, t_ij, *,
             J_j[..., 5, 3] = R_j_0_2
             J_j[..., 5, 4] = R_j_1_2
             J_j[..., 5, 5] = R_j_2_2
-    return e, J_i, J_j
+
 
 
 def se3_log(R, t, *, with_J_right=True, with_J_left=True):
@@ -1653,8 +1713,18 @@ def se3_log(R, t, *, with_J_right=True, with_J_left=True):
     t = _input(t, (3,), "t", "se3_log")
     batch = np.broadcast_shapes(R.shape[:R.ndim - 2], t.shape[:t.ndim - 1])
     dtype = np.result_type(R.dtype, t.dtype, np.float32)
-    J_right = None
-    J_left = None
+    xi = np.empty(batch + (6,), dtype=dtype)
+    J_right = np.empty(batch + (6, 6), dtype=dtype) if with_J_right else None
+    J_left = np.empty(batch + (6, 6), dtype=dtype) if with_J_left else None
+    _evaluate(_se3_log_chunk, batch, (R, t),
+              (2, 1), (xi, J_right, J_left))
+    return xi, J_right, J_left
+
+
+def _se3_log_chunk(R, t, xi, J_right, J_left):
+    """se3_log on one chunk of the batch: fills the outputs given (None: not requested)."""
+    with_J_right = J_right is not None
+    with_J_left = J_left is not None
     R_0_0 = R[..., 0, 0]
     R_0_1 = R[..., 0, 1]
     R_0_2 = R[..., 0, 2]
@@ -1710,7 +1780,6 @@ def se3_log(R, t, *, with_J_right=True, with_J_left=True):
     xi4 = t_1 - tmp12/2.0 + xi_w0*t_2/2.0 - f1*(tmp11*xi_w0 - tmp14*xi_w2)
     xi5 = t_2 - tmp10/2.0 + xi_w1*t_0/2.0 - f1*(tmp13*xi_w0 + tmp14*xi_w1)
     # xi: the residual
-    xi = np.empty(batch + (6,), dtype=dtype)
     xi[..., 0] = xi_w0
     xi[..., 1] = xi_w1
     xi[..., 2] = xi_w2
@@ -1779,7 +1848,6 @@ def se3_log(R, t, *, with_J_right=True, with_J_left=True):
             tmp58 = xi3/2.0
             tmp62 = tmp59 + tmp60 + 2.0*tmp61
             # J_right: ∂ξ/∂δξ, T ← T·Exp(δξ)
-            J_right = np.empty(batch + (6, 6), dtype=dtype)
             J_right[..., 0, 0] = tmp18
             J_right[..., 0, 1] = tmp22
             J_right[..., 0, 2] = tmp25
@@ -1862,7 +1930,6 @@ def se3_log(R, t, *, with_J_right=True, with_J_left=True):
             tmp106 = tmp84/2.0 - xi4/2.0
             tmp107 = 2.0*tmp63
             # J_left: ∂ξ/∂δξ, T ← Exp(δξ)·T
-            J_left = np.empty(batch + (6, 6), dtype=dtype)
             J_left[..., 0, 0] = tmp69
             J_left[..., 0, 1] = tmp70
             J_left[..., 0, 2] = tmp71
@@ -1899,7 +1966,7 @@ def se3_log(R, t, *, with_J_right=True, with_J_left=True):
             J_left[..., 5, 3] = tmp80
             J_left[..., 5, 4] = tmp81
             J_left[..., 5, 5] = tmp82
-    return xi, J_right, J_left
+
 
 
 def se3_exp(xi, *, with_t=True):
@@ -1930,7 +1997,16 @@ def se3_exp(xi, *, with_t=True):
     xi = _input(xi, (6,), "xi", "se3_exp")
     batch = np.broadcast_shapes(xi.shape[:xi.ndim - 1])
     dtype = np.result_type(xi.dtype, np.float32)
-    t = None
+    R = np.empty(batch + (3, 3), dtype=dtype)
+    t = np.empty(batch + (3,), dtype=dtype) if with_t else None
+    _evaluate(_se3_exp_chunk, batch, (xi, ),
+              (1, ), (R, t))
+    return R, t
+
+
+def _se3_exp_chunk(xi, R, t):
+    """se3_exp on one chunk of the batch: fills the outputs given (None: not requested)."""
+    with_t = t is not None
     xi_0 = xi[..., 0]
     xi_1 = xi[..., 1]
     xi_2 = xi[..., 2]
@@ -1959,7 +2035,6 @@ def se3_exp(xi, *, with_t=True):
     tmp12 = f1*xi_0
     tmp13 = tmp6*xi_2
     # R: R = Exp(ω)
-    R = np.empty(batch + (3, 3), dtype=dtype)
     R[..., 0, 0] = -tmp3 - tmp4
     R[..., 0, 1] = tmp7 - tmp5
     R[..., 0, 2] = tmp10 + tmp8
@@ -1982,11 +2057,10 @@ def se3_exp(xi, *, with_t=True):
         tmp20 = f2*xi_1*xi_2
         tmp21 = f2*tmp0
         # t: t = J_l(ω)·v
-        t = np.empty(batch + (3,), dtype=dtype)
         t[..., 0] = xi_4*(tmp15 - tmp9) + xi_5*(tmp16 + tmp6) - xi_3*(tmp17 + tmp18)
         t[..., 1] = xi_3*(tmp15 + tmp9) - xi_4*(tmp18 + tmp21) - xi_5*(tmp19 - tmp20)
         t[..., 2] = xi_3*(tmp16 - tmp6) + xi_4*(tmp19 + tmp20) - xi_5*(-1.0 + tmp17 + tmp21)
-    return R, t
+
 
 
 def se3_exp_jacobians(xi, *, with_J_l=True):
@@ -2018,7 +2092,16 @@ def se3_exp_jacobians(xi, *, with_J_l=True):
     xi = _input(xi, (6,), "xi", "se3_exp_jacobians")
     batch = np.broadcast_shapes(xi.shape[:xi.ndim - 1])
     dtype = np.result_type(xi.dtype, np.float32)
-    J_l = None
+    J_r = np.empty(batch + (6, 6), dtype=dtype)
+    J_l = np.empty(batch + (6, 6), dtype=dtype) if with_J_l else None
+    _evaluate(_se3_exp_jacobians_chunk, batch, (xi, ),
+              (1, ), (J_r, J_l))
+    return J_r, J_l
+
+
+def _se3_exp_jacobians_chunk(xi, J_r, J_l):
+    """se3_exp_jacobians on one chunk of the batch: fills the outputs given (None: not requested)."""
+    with_J_l = J_l is not None
     xi_0 = xi[..., 0]
     xi_1 = xi[..., 1]
     xi_2 = xi[..., 2]
@@ -2090,7 +2173,6 @@ def se3_exp_jacobians(xi, *, with_J_l=True):
     tmp49 = tmp46 - tmp44 - tmp45
     tmp50 = -2.0*tmp26 - 2.0*tmp42
     # J_r: J_r(ξ), right Jacobian of Exp
-    J_r = np.empty(batch + (6, 6), dtype=dtype)
     J_r[..., 0, 0] = tmp5
     J_r[..., 0, 1] = tmp8
     J_r[..., 0, 2] = tmp10
@@ -2129,7 +2211,6 @@ def se3_exp_jacobians(xi, *, with_J_l=True):
     J_r[..., 5, 5] = tmp19
     if with_J_l:
         # J_l: J_l(ξ), left Jacobian of Exp
-        J_l = np.empty(batch + (6, 6), dtype=dtype)
         J_l[..., 0, 0] = tmp5
         J_l[..., 0, 1] = tmp11
         J_l[..., 0, 2] = tmp17
@@ -2166,4 +2247,4 @@ def se3_exp_jacobians(xi, *, with_J_l=True):
         J_l[..., 5, 3] = tmp10
         J_l[..., 5, 4] = tmp16
         J_l[..., 5, 5] = tmp19
-    return J_r, J_l
+

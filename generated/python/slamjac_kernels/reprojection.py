@@ -6,9 +6,17 @@ evaluation. Each function returns a tuple (residual, Jacobian, …) in the order
 its docstring, with None in place of a Jacobian that was not requested.
 """
 
+import math
+
 import numpy as np
 
 __all__ = ["reprojection_error_so3xr3_left", "reprojection_error_se3_left", "reprojection_error_rotvec"]
+
+# A batch of more than _CHUNK points is evaluated _CHUNK points at a time along its leading
+# axis, into outputs allocated once for the whole batch: the temporaries of one chunk stay in
+# cache instead of each streaming through memory. Every point goes through the same
+# element-wise operations either way, so chunked and whole-batch results are bit-identical.
+_CHUNK = 4096
 
 
 def _input(value, trailing, name, kernel):
@@ -20,6 +28,23 @@ def _input(value, trailing, name, kernel):
     if not np.issubdtype(array.dtype, np.floating):
         array = array.astype(np.float64)
     return array
+
+
+def _evaluate(chunk, batch, inputs, trailing, outputs):
+    """chunk(*inputs, *outputs) over the whole batch, in slices of the leading batch axis
+    when the batch holds more than _CHUNK points. An input that broadcasts along that axis
+    (fewer batch dimensions, or size 1 there) is passed whole to every slice; `trailing`
+    holds each input's number of non-batch dimensions."""
+    rows = batch[0] if batch else 0
+    step = max(1, _CHUNK // max(1, math.prod(batch[1:])))
+    if rows <= step:
+        chunk(*inputs, *outputs)
+        return
+    sliced = [a.ndim - n == len(batch) and a.shape[0] == rows for a, n in zip(inputs, trailing)]
+    for start in range(0, rows, step):
+        rows_here = slice(start, start + step)
+        chunk(*[a[rows_here] if s else a for a, s in zip(inputs, sliced)],
+              *[None if o is None else o[rows_here] for o in outputs])
 
 
 def reprojection_error_so3xr3_left(R, t, X, p, intrinsics, *, with_J_pose=True, with_J_point=True):
@@ -61,8 +86,18 @@ def reprojection_error_so3xr3_left(R, t, X, p, intrinsics, *, with_J_pose=True, 
     intrinsics = _input(intrinsics, (4,), "intrinsics", "reprojection_error_so3xr3_left")
     batch = np.broadcast_shapes(R.shape[:R.ndim - 2], t.shape[:t.ndim - 1], X.shape[:X.ndim - 1], p.shape[:p.ndim - 1], intrinsics.shape[:intrinsics.ndim - 1])
     dtype = np.result_type(R.dtype, t.dtype, X.dtype, p.dtype, intrinsics.dtype, np.float32)
-    J_pose = None
-    J_point = None
+    e = np.empty(batch + (2,), dtype=dtype)
+    J_pose = np.empty(batch + (2, 6), dtype=dtype) if with_J_pose else None
+    J_point = np.empty(batch + (2, 3), dtype=dtype) if with_J_point else None
+    _evaluate(_reprojection_error_so3xr3_left_chunk, batch, (R, t, X, p, intrinsics),
+              (2, 1, 1, 1, 1), (e, J_pose, J_point))
+    return e, J_pose, J_point
+
+
+def _reprojection_error_so3xr3_left_chunk(R, t, X, p, intrinsics, e, J_pose, J_point):
+    """reprojection_error_so3xr3_left on one chunk of the batch: fills the outputs given (None: not requested)."""
+    with_J_pose = J_pose is not None
+    with_J_point = J_point is not None
     R_0_0 = R[..., 0, 0]
     R_0_1 = R[..., 0, 1]
     R_0_2 = R[..., 0, 2]
@@ -94,7 +129,6 @@ def reprojection_error_so3xr3_left(R, t, X, p, intrinsics, *, with_J_pose=True, 
     X_cam1 = X_rot1 + t_1
     tmp1 = inv_X_cam2*intrinsics_1
     # e: the residual
-    e = np.empty(batch + (2,), dtype=dtype)
     e[..., 0] = p_0 - intrinsics_2 - X_cam0*tmp0
     e[..., 1] = p_1 - intrinsics_3 - X_cam1*tmp1
     if with_J_pose or with_J_point:
@@ -103,7 +137,6 @@ def reprojection_error_so3xr3_left(R, t, X, p, intrinsics, *, with_J_pose=True, 
         tmp4 = X_cam1*tmp2*intrinsics_1
         if with_J_pose:
             # J_pose: ∂e/∂[δw; δt]
-            J_pose = np.empty(batch + (2, 6), dtype=dtype)
             J_pose[..., 0, 0] = X_rot1*tmp3
             J_pose[..., 0, 1] = -X_rot0*tmp3 - X_rot2*tmp0
             J_pose[..., 0, 2] = X_rot1*tmp0
@@ -118,14 +151,13 @@ def reprojection_error_so3xr3_left(R, t, X, p, intrinsics, *, with_J_pose=True, 
             J_pose[..., 1, 5] = tmp4
         if with_J_point:
             # J_point: ∂e/∂X, X ← X + δX (eq 65 without the sign convention)
-            J_point = np.empty(batch + (2, 3), dtype=dtype)
             J_point[..., 0, 0] = R_2_0*tmp3 - R_0_0*tmp0
             J_point[..., 0, 1] = R_2_1*tmp3 - R_0_1*tmp0
             J_point[..., 0, 2] = R_2_2*tmp3 - R_0_2*tmp0
             J_point[..., 1, 0] = R_2_0*tmp4 - R_1_0*tmp1
             J_point[..., 1, 1] = R_2_1*tmp4 - R_1_1*tmp1
             J_point[..., 1, 2] = R_2_2*tmp4 - R_1_2*tmp1
-    return e, J_pose, J_point
+
 
 
 def reprojection_error_se3_left(R, t, X, p, intrinsics, *, with_J_pose=True, with_J_point=True):
@@ -167,8 +199,18 @@ def reprojection_error_se3_left(R, t, X, p, intrinsics, *, with_J_pose=True, wit
     intrinsics = _input(intrinsics, (4,), "intrinsics", "reprojection_error_se3_left")
     batch = np.broadcast_shapes(R.shape[:R.ndim - 2], t.shape[:t.ndim - 1], X.shape[:X.ndim - 1], p.shape[:p.ndim - 1], intrinsics.shape[:intrinsics.ndim - 1])
     dtype = np.result_type(R.dtype, t.dtype, X.dtype, p.dtype, intrinsics.dtype, np.float32)
-    J_pose = None
-    J_point = None
+    e = np.empty(batch + (2,), dtype=dtype)
+    J_pose = np.empty(batch + (2, 6), dtype=dtype) if with_J_pose else None
+    J_point = np.empty(batch + (2, 3), dtype=dtype) if with_J_point else None
+    _evaluate(_reprojection_error_se3_left_chunk, batch, (R, t, X, p, intrinsics),
+              (2, 1, 1, 1, 1), (e, J_pose, J_point))
+    return e, J_pose, J_point
+
+
+def _reprojection_error_se3_left_chunk(R, t, X, p, intrinsics, e, J_pose, J_point):
+    """reprojection_error_se3_left on one chunk of the batch: fills the outputs given (None: not requested)."""
+    with_J_pose = J_pose is not None
+    with_J_point = J_point is not None
     R_0_0 = R[..., 0, 0]
     R_0_1 = R[..., 0, 1]
     R_0_2 = R[..., 0, 2]
@@ -200,7 +242,6 @@ def reprojection_error_se3_left(R, t, X, p, intrinsics, *, with_J_pose=True, wit
     X_cam1 = X_rot1 + t_1
     tmp1 = inv_X_cam2*intrinsics_1
     # e: the residual
-    e = np.empty(batch + (2,), dtype=dtype)
     e[..., 0] = p_0 - intrinsics_2 - X_cam0*tmp0
     e[..., 1] = p_1 - intrinsics_3 - X_cam1*tmp1
     if with_J_pose or with_J_point:
@@ -211,7 +252,6 @@ def reprojection_error_se3_left(R, t, X, p, intrinsics, *, with_J_pose=True, wit
         tmp6 = tmp2*tmp5
         if with_J_pose:
             # J_pose: ∂e/∂δξ
-            J_pose = np.empty(batch + (2, 6), dtype=dtype)
             J_pose[..., 0, 0] = X_cam1*tmp4
             J_pose[..., 0, 1] = -intrinsics_0 - X_cam0*tmp4
             J_pose[..., 0, 2] = X_cam1*tmp0
@@ -226,14 +266,13 @@ def reprojection_error_se3_left(R, t, X, p, intrinsics, *, with_J_pose=True, wit
             J_pose[..., 1, 5] = tmp6
         if with_J_point:
             # J_point: ∂e/∂X, X ← X + δX (eq 65 without the sign convention)
-            J_point = np.empty(batch + (2, 3), dtype=dtype)
             J_point[..., 0, 0] = R_2_0*tmp4 - R_0_0*tmp0
             J_point[..., 0, 1] = R_2_1*tmp4 - R_0_1*tmp0
             J_point[..., 0, 2] = R_2_2*tmp4 - R_0_2*tmp0
             J_point[..., 1, 0] = R_2_0*tmp6 - R_1_0*tmp1
             J_point[..., 1, 1] = R_2_1*tmp6 - R_1_1*tmp1
             J_point[..., 1, 2] = R_2_2*tmp6 - R_1_2*tmp1
-    return e, J_pose, J_point
+
 
 
 def reprojection_error_rotvec(w, t, X, p, intrinsics, *, with_J_pose=True, with_J_point=True):
@@ -274,8 +313,18 @@ def reprojection_error_rotvec(w, t, X, p, intrinsics, *, with_J_pose=True, with_
     intrinsics = _input(intrinsics, (4,), "intrinsics", "reprojection_error_rotvec")
     batch = np.broadcast_shapes(w.shape[:w.ndim - 1], t.shape[:t.ndim - 1], X.shape[:X.ndim - 1], p.shape[:p.ndim - 1], intrinsics.shape[:intrinsics.ndim - 1])
     dtype = np.result_type(w.dtype, t.dtype, X.dtype, p.dtype, intrinsics.dtype, np.float32)
-    J_pose = None
-    J_point = None
+    e = np.empty(batch + (2,), dtype=dtype)
+    J_pose = np.empty(batch + (2, 6), dtype=dtype) if with_J_pose else None
+    J_point = np.empty(batch + (2, 3), dtype=dtype) if with_J_point else None
+    _evaluate(_reprojection_error_rotvec_chunk, batch, (w, t, X, p, intrinsics),
+              (1, 1, 1, 1, 1), (e, J_pose, J_point))
+    return e, J_pose, J_point
+
+
+def _reprojection_error_rotvec_chunk(w, t, X, p, intrinsics, e, J_pose, J_point):
+    """reprojection_error_rotvec on one chunk of the batch: fills the outputs given (None: not requested)."""
+    with_J_pose = J_pose is not None
+    with_J_point = J_point is not None
     w_0 = w[..., 0]
     w_1 = w[..., 1]
     w_2 = w[..., 2]
@@ -332,7 +381,6 @@ def reprojection_error_rotvec(w, t, X, p, intrinsics, *, with_J_pose=True, with_
     X_cam1 = X_rot1 + t_1
     tmp48 = inv_X_cam2*intrinsics_1
     # e: the residual
-    e = np.empty(batch + (2,), dtype=dtype)
     e[..., 0] = p_0 - intrinsics_2 - X_cam0*tmp47
     e[..., 1] = p_1 - intrinsics_3 - X_cam1*tmp48
     if with_J_pose or with_J_point:
@@ -414,7 +462,6 @@ def reprojection_error_rotvec(w, t, X, p, intrinsics, *, with_J_pose=True, with_
             dJ_pose_R12_2 = tmp24 + tmp45
             dJ_pose_X_rot1_2 = X_0*dJ_pose_R10_2 + X_1*dJ_pose_R11_2 + X_2*dJ_pose_R12_2
             # J_pose: ∂e/∂[w; t]
-            J_pose = np.empty(batch + (2, 6), dtype=dtype)
             J_pose[..., 0, 0] = tmp47*(-dJ_pose_X_rot0_0 + dJ_pose_X_rot2_0*tmp49)
             J_pose[..., 0, 1] = tmp47*(-dJ_pose_X_rot0_1 + dJ_pose_X_rot2_1*tmp49)
             J_pose[..., 0, 2] = tmp47*(-dJ_pose_X_rot0_2 + dJ_pose_X_rot2_2*tmp49)
@@ -429,11 +476,10 @@ def reprojection_error_rotvec(w, t, X, p, intrinsics, *, with_J_pose=True, with_
             J_pose[..., 1, 5] = tmp48*tmp51
         if with_J_point:
             # J_point: ∂e/∂X, X ← X + δX (eq 65 without the sign convention)
-            J_point = np.empty(batch + (2, 3), dtype=dtype)
             J_point[..., 0, 0] = tmp47*(-R00 + R20*tmp49)
             J_point[..., 0, 1] = tmp47*(-R01 + R21*tmp49)
             J_point[..., 0, 2] = tmp47*(-R02 + R22*tmp49)
             J_point[..., 1, 0] = tmp48*(-R10 + R20*tmp51)
             J_point[..., 1, 1] = tmp48*(-R11 + R21*tmp51)
             J_point[..., 1, 2] = tmp48*(-R12 + R22*tmp51)
-    return e, J_pose, J_point
+
