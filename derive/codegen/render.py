@@ -6,7 +6,9 @@ templates own everything around them (doc comments, signatures, includes, layout
 
 from __future__ import annotations
 
+import ast
 import os
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -194,6 +196,16 @@ def python_body(ir: KernelIR) -> Body:
     names = _names(ir, "python")
     pr = PythonPrinter(names)
     lines: list[str] = []
+    temporaries = {names[a.target] for a in ir.assignments}
+    temporaries |= {f"{names[a.target]}_arg" for a in ir.assignments if a.kind == "series"}
+    statements: list[tuple[int, str, list[str]]] = []     # (last line, indent, temporaries read)
+
+    def statement(pad: str, *texts: str):
+        """Note the statement just emitted, for the dels after each temporary's last use."""
+        read = set()
+        for text in texts:
+            read |= set(_IDENTIFIER.findall(text)) & temporaries
+        statements.append((len(lines) - 1, pad, sorted(read)))
     used_inputs = sorted(
         {s for a in ir.assignments for s in a.expr.free_symbols if s in ir.inputs}
         | {s for o in ir.outputs for row in o.entries for e in row
@@ -219,6 +231,7 @@ def python_body(ir: KernelIR) -> Body:
             lines.append(f"{pad}# {fn.description}: Taylor series below {fn.threshold:g}, closed form above")
             lines.append(f"{pad}{target}_arg = np.maximum({arg}, {thr})  # keeps the unused branch finite")
             lines.append(f"{pad}{target} = np.where({arg} < {thr}, {series}, {closed})")
+            statement(pad, arg, closed)
         elif it.kind == "select":
             text = None
             for value, cond in reversed(it.expr.args):
@@ -228,15 +241,20 @@ def python_body(ir: KernelIR) -> Body:
                 raise SpecError(f"kernel {ir.spec.name}: a branch needs an 'otherwise' case")
             lines.append(f"{pad}with np.errstate(divide=\"ignore\", invalid=\"ignore\"):  # both branches are evaluated")
             lines.append(f"{pad}    {target} = {text}")
+            statement(pad, text)
         else:
-            lines.append(f"{pad}{target} = {pr.doprint(it.expr)}")
+            text = pr.doprint(it.expr)
+            lines.append(f"{pad}{target} = {text}")
+            statement(pad, text)
 
     def output(out: Output, depth):
         # The template allocates every output for the whole batch; the body fills one chunk.
         pad = "    " * depth
         lines.append(f"{pad}# {out.name}: {out.doc}")
         for idx, e in _entries(out):
-            lines.append(f"{pad}{out.name}[..., {idx}] = {pr.doprint(e)}")
+            text = pr.doprint(e)
+            lines.append(_store(f"{out.name}[..., {idx}]", text, pad))
+            statement(pad, text)
 
     def block(conds, depth):
         lines.append(f"{'    ' * depth}if {' or '.join(f'with_{c}' for c in conds)}:")
@@ -244,7 +262,54 @@ def python_body(ir: KernelIR) -> Body:
 
 
     _walk(ir.blocks, 1, assignment, output, block)
-    return Body(lines, [])
+    return Body(_free_after_last_use(lines, statements), [])
+
+
+_IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z_0-9]*")
+
+
+def _free_after_last_use(lines: list[str], statements) -> list[str]:
+    """`del` each temporary right after the statement that reads it last, so that a chunk's
+    working set is its live temporaries only and their memory is reused while still in cache.
+    Text order is execution order (blocks are only skipped), so nothing later reads a name
+    deleted there; a name whose last reader sits in a skipped block lives to the return."""
+    last = {}
+    for k, (_, _, read) in enumerate(statements):
+        for name in read:
+            last[name] = k
+    dels: dict[int, tuple[str, list[str]]] = {}
+    for k, (line, pad, read) in enumerate(statements):
+        dead = [name for name in read if last[name] == k]
+        if dead:
+            dels[line] = (pad, dead)
+    out = []
+    for i, line in enumerate(lines):
+        out.append(line)
+        if i in dels:
+            pad, dead = dels[i]
+            out.append(f"{pad}del {', '.join(dead)}")
+    return out
+
+
+_UFUNC_OPERATORS = {ast.Add: "np.add", ast.Sub: "np.subtract", ast.Mult: "np.multiply", ast.Div: "np.divide"}
+_UFUNC_CALLS = {f"np.{f}" for f in ("sqrt", "sin", "cos", "tan", "acos", "asin", "atan", "atan2", "exp", "log")}
+
+
+def _store(target: str, text: str, pad: str) -> str:
+    """`target = text`, with the expression's outermost operation written straight into the
+    output (NumPy's out=) when it is an arithmetic operator, a negation or a NumPy ufunc: the
+    same operation on the same operands (Python evaluates a - b - c as (a - b) - c), minus one
+    temporary and its copy."""
+    node = ast.parse(text, mode="eval").body
+    part = lambda n: ast.get_source_segment(text, n)   # noqa: E731
+    if isinstance(node, ast.BinOp) and type(node.op) in _UFUNC_OPERATORS:
+        return f"{pad}{_UFUNC_OPERATORS[type(node.op)]}({part(node.left)}, {part(node.right)}, out={target})"
+    if isinstance(node, ast.UnaryOp) and isinstance(node.op, ast.USub) and not isinstance(node.operand, ast.Constant):
+        return f"{pad}np.negative({part(node.operand)}, out={target})"
+    if (isinstance(node, ast.Call) and part(node.func) in _UFUNC_CALLS and not node.keywords
+            and not any(isinstance(a, ast.Starred) for a in node.args)):
+        return f"{pad}{part(node.func)}({', '.join(part(a) for a in node.args)}, out={target})"
+    return f"{pad}{target} = {text}"
 
 
 def _is_vector(out: Output) -> bool:

@@ -145,19 +145,23 @@ def _line_reprojection_error_se3_left_chunk(U, w, R, t, intrinsics, x_s, x_e, e,
     L_c0 = R_0_0*L_w0 + R_0_1*L_w1 + R_0_2*L_w2 + d_c2*t_1 - d_c1*t_2
     tmp0 = L_c0*intrinsics_1
     d_c0 = R_0_0*L_w3 + R_0_1*L_w4 + R_0_2*L_w5
+    del L_w3, L_w4, L_w5
     L_c1 = R_1_0*L_w0 + R_1_1*L_w1 + R_1_2*L_w2 + d_c0*t_2 - d_c2*t_0
     tmp1 = L_c1*intrinsics_0
     tmp2 = (tmp0*tmp0) + (tmp1*tmp1)
     inv_norm0 = 1.0/np.sqrt(tmp2)
     L_c2 = R_2_0*L_w0 + R_2_1*L_w1 + R_2_2*L_w2 + d_c1*t_0 - d_c0*t_1
+    del L_w0, L_w1, L_w2
     l2 = -tmp0*intrinsics_2 - tmp1*intrinsics_3 + L_c2*intrinsics_0*intrinsics_1
     tmp24 = l2 + tmp0*x_s_0 + tmp1*x_s_1
     tmp25 = l2 + tmp0*x_e_0 + tmp1*x_e_1
+    del l2
     # e: the residual
-    e[..., 0] = inv_norm0*tmp24
-    e[..., 1] = inv_norm0*tmp25
+    np.multiply(inv_norm0, tmp24, out=e[..., 0])
+    np.multiply(inv_norm0, tmp25, out=e[..., 1])
     if with_J_line or with_J_pose:
         tmp17 = 1.0/(np.sqrt(tmp2)*tmp2)
+        del tmp2
         tmp27 = inv_norm0*x_s_0
         tmp28 = inv_norm0*x_s_1
         tmp32 = inv_norm0*x_e_0
@@ -170,24 +174,36 @@ def _line_reprojection_error_se3_left_chunk(U, w, R, t, intrinsics, x_s, x_e, e,
             dJ_line_d_c2_0 = R_2_0*dJ_line_L_w3_0 + R_2_1*dJ_line_L_w4_0 + R_2_2*dJ_line_L_w5_0
             dJ_line_L_c1_0 = dJ_line_d_c0_0*t_2 - dJ_line_d_c2_0*t_0
             tmp13 = dJ_line_L_c1_0*intrinsics_0
+            del dJ_line_L_c1_0
             dJ_line_d_c1_0 = R_1_0*dJ_line_L_w3_0 + R_1_1*dJ_line_L_w4_0 + R_1_2*dJ_line_L_w5_0
+            del dJ_line_L_w3_0, dJ_line_L_w4_0, dJ_line_L_w5_0
             dJ_line_L_c0_0 = dJ_line_d_c2_0*t_1 - dJ_line_d_c1_0*t_2
+            del dJ_line_d_c2_0
             tmp9 = dJ_line_L_c0_0*intrinsics_1
+            del dJ_line_L_c0_0
             dJ_line_inv_norm0_0 = -tmp17*(tmp0*tmp9 + tmp1*tmp13)
             dJ_line_L_c2_0 = dJ_line_d_c1_0*t_0 - dJ_line_d_c0_0*t_1
+            del dJ_line_d_c0_0, dJ_line_d_c1_0
             dJ_line_l2_0 = -tmp13*intrinsics_3 - tmp9*intrinsics_2 + dJ_line_L_c2_0*intrinsics_0*intrinsics_1
+            del dJ_line_L_c2_0
             tmp26 = dJ_line_l2_0*inv_norm0
+            del dJ_line_l2_0
             dJ_line_L_w0_1 = -U_0_2*w_0
             dJ_line_L_w1_1 = -U_1_2*w_0
             dJ_line_L_w2_1 = -U_2_2*w_0
             dJ_line_L_c0_1 = R_0_0*dJ_line_L_w0_1 + R_0_1*dJ_line_L_w1_1 + R_0_2*dJ_line_L_w2_1
             tmp10 = dJ_line_L_c0_1*intrinsics_1
+            del dJ_line_L_c0_1
             dJ_line_L_c1_1 = R_1_0*dJ_line_L_w0_1 + R_1_1*dJ_line_L_w1_1 + R_1_2*dJ_line_L_w2_1
             tmp14 = dJ_line_L_c1_1*intrinsics_0
+            del dJ_line_L_c1_1
             dJ_line_inv_norm0_1 = -tmp17*(tmp0*tmp10 + tmp1*tmp14)
             dJ_line_L_c2_1 = R_2_0*dJ_line_L_w0_1 + R_2_1*dJ_line_L_w1_1 + R_2_2*dJ_line_L_w2_1
+            del dJ_line_L_w0_1, dJ_line_L_w1_1, dJ_line_L_w2_1
             dJ_line_l2_1 = -tmp10*intrinsics_2 - tmp14*intrinsics_3 + dJ_line_L_c2_1*intrinsics_0*intrinsics_1
+            del dJ_line_L_c2_1
             tmp29 = dJ_line_l2_1*inv_norm0
+            del dJ_line_l2_1
             tmp4 = -U_0_0*w_1
             tmp6 = -U_1_0*w_1
             tmp8 = -U_2_0*w_1
@@ -198,33 +214,50 @@ def _line_reprojection_error_se3_left_chunk(U, w, R, t, intrinsics, x_s, x_e, e,
             tmp7 = U_2_1*w_0
             dJ_line_L_c0_2 = R_0_0*tmp3 + R_0_1*tmp5 + R_0_2*tmp7 + dJ_line_d_c2_2*t_1 - dJ_line_d_c1_2*t_2
             tmp11 = dJ_line_L_c0_2*intrinsics_1
+            del dJ_line_L_c0_2
             dJ_line_d_c0_2 = R_0_0*tmp4 + R_0_1*tmp6 + R_0_2*tmp8
             dJ_line_L_c1_2 = R_1_0*tmp3 + R_1_1*tmp5 + R_1_2*tmp7 + dJ_line_d_c0_2*t_2 - dJ_line_d_c2_2*t_0
+            del dJ_line_d_c2_2
             tmp15 = dJ_line_L_c1_2*intrinsics_0
+            del dJ_line_L_c1_2
             dJ_line_inv_norm0_2 = -tmp17*(tmp0*tmp11 + tmp1*tmp15)
             dJ_line_L_c2_2 = R_2_0*tmp3 + R_2_1*tmp5 + R_2_2*tmp7 + dJ_line_d_c1_2*t_0 - dJ_line_d_c0_2*t_1
+            del dJ_line_d_c0_2, dJ_line_d_c1_2
             dJ_line_l2_2 = -tmp11*intrinsics_2 - tmp15*intrinsics_3 + dJ_line_L_c2_2*intrinsics_0*intrinsics_1
+            del dJ_line_L_c2_2
             tmp30 = dJ_line_l2_2*inv_norm0
+            del dJ_line_l2_2
             dJ_line_d_c1_3 = R_1_0*tmp3 + R_1_1*tmp5 + R_1_2*tmp7
             dJ_line_d_c2_3 = R_2_0*tmp3 + R_2_1*tmp5 + R_2_2*tmp7
             dJ_line_L_c0_3 = R_0_0*tmp4 + R_0_1*tmp6 + R_0_2*tmp8 + dJ_line_d_c2_3*t_1 - dJ_line_d_c1_3*t_2
             tmp12 = dJ_line_L_c0_3*intrinsics_1
+            del dJ_line_L_c0_3
             dJ_line_d_c0_3 = R_0_0*tmp3 + R_0_1*tmp5 + R_0_2*tmp7
+            del tmp3, tmp5, tmp7
             dJ_line_L_c1_3 = R_1_0*tmp4 + R_1_1*tmp6 + R_1_2*tmp8 + dJ_line_d_c0_3*t_2 - dJ_line_d_c2_3*t_0
+            del dJ_line_d_c2_3
             tmp16 = dJ_line_L_c1_3*intrinsics_0
+            del dJ_line_L_c1_3
             dJ_line_inv_norm0_3 = -tmp17*(tmp0*tmp12 + tmp1*tmp16)
             dJ_line_L_c2_3 = R_2_0*tmp4 + R_2_1*tmp6 + R_2_2*tmp8 + dJ_line_d_c1_3*t_0 - dJ_line_d_c0_3*t_1
+            del dJ_line_d_c0_3, dJ_line_d_c1_3, tmp4, tmp6, tmp8
             dJ_line_l2_3 = -tmp12*intrinsics_2 - tmp16*intrinsics_3 + dJ_line_L_c2_3*intrinsics_0*intrinsics_1
+            del dJ_line_L_c2_3
             tmp31 = dJ_line_l2_3*inv_norm0
+            del dJ_line_l2_3
             # J_line: ∂/∂[δθ; δφ]
-            J_line[..., 0, 0] = tmp26 + dJ_line_inv_norm0_0*tmp24 + tmp13*tmp28 + tmp27*tmp9
-            J_line[..., 0, 1] = tmp29 + dJ_line_inv_norm0_1*tmp24 + tmp10*tmp27 + tmp14*tmp28
-            J_line[..., 0, 2] = tmp30 + dJ_line_inv_norm0_2*tmp24 + tmp11*tmp27 + tmp15*tmp28
-            J_line[..., 0, 3] = tmp31 + dJ_line_inv_norm0_3*tmp24 + tmp12*tmp27 + tmp16*tmp28
-            J_line[..., 1, 0] = tmp26 + dJ_line_inv_norm0_0*tmp25 + tmp13*tmp33 + tmp32*tmp9
-            J_line[..., 1, 1] = tmp29 + dJ_line_inv_norm0_1*tmp25 + tmp10*tmp32 + tmp14*tmp33
-            J_line[..., 1, 2] = tmp30 + dJ_line_inv_norm0_2*tmp25 + tmp11*tmp32 + tmp15*tmp33
-            J_line[..., 1, 3] = tmp31 + dJ_line_inv_norm0_3*tmp25 + tmp12*tmp32 + tmp16*tmp33
+            np.add(tmp26 + dJ_line_inv_norm0_0*tmp24 + tmp13*tmp28, tmp27*tmp9, out=J_line[..., 0, 0])
+            np.add(tmp29 + dJ_line_inv_norm0_1*tmp24 + tmp10*tmp27, tmp14*tmp28, out=J_line[..., 0, 1])
+            np.add(tmp30 + dJ_line_inv_norm0_2*tmp24 + tmp11*tmp27, tmp15*tmp28, out=J_line[..., 0, 2])
+            np.add(tmp31 + dJ_line_inv_norm0_3*tmp24 + tmp12*tmp27, tmp16*tmp28, out=J_line[..., 0, 3])
+            np.add(tmp26 + dJ_line_inv_norm0_0*tmp25 + tmp13*tmp33, tmp32*tmp9, out=J_line[..., 1, 0])
+            del dJ_line_inv_norm0_0, tmp13, tmp26, tmp9
+            np.add(tmp29 + dJ_line_inv_norm0_1*tmp25 + tmp10*tmp32, tmp14*tmp33, out=J_line[..., 1, 1])
+            del dJ_line_inv_norm0_1, tmp10, tmp14, tmp29
+            np.add(tmp30 + dJ_line_inv_norm0_2*tmp25 + tmp11*tmp32, tmp15*tmp33, out=J_line[..., 1, 2])
+            del dJ_line_inv_norm0_2, tmp11, tmp15, tmp30
+            np.add(tmp31 + dJ_line_inv_norm0_3*tmp25 + tmp12*tmp32, tmp16*tmp33, out=J_line[..., 1, 3])
+            del dJ_line_inv_norm0_3, tmp12, tmp16, tmp31
         if with_J_pose:
             dJ_pose_l1_0 = -L_c2*intrinsics_0
             tmp22 = tmp1*tmp17
@@ -232,43 +265,67 @@ def _line_reprojection_error_se3_left_chunk(U, w, R, t, intrinsics, x_s, x_e, e,
             tmp18 = L_c1*intrinsics_1
             dJ_pose_l2_0 = intrinsics_0*(tmp18 + L_c2*intrinsics_3)
             tmp34 = dJ_pose_l2_0*inv_norm0
+            del dJ_pose_l2_0
             dJ_pose_l0_1 = L_c2*intrinsics_1
             tmp23 = tmp0*tmp17
             dJ_pose_inv_norm0_1 = -dJ_pose_l0_1*tmp23
             tmp20 = L_c0*intrinsics_0
+            del L_c0
             dJ_pose_l2_1 = -intrinsics_1*(tmp20 + L_c2*intrinsics_2)
+            del L_c2
             tmp35 = dJ_pose_l2_1*inv_norm0
+            del dJ_pose_l2_1
             dJ_pose_l0_2 = -tmp18
+            del tmp18
             dJ_pose_inv_norm0_2 = -tmp17*(dJ_pose_l0_2*tmp0 + tmp1*tmp20)
             dJ_pose_l2_2 = -tmp20*intrinsics_3 + L_c1*intrinsics_1*intrinsics_2
+            del L_c1
             tmp36 = dJ_pose_l2_2*inv_norm0
+            del dJ_pose_l2_2
             dJ_pose_l1_3 = -d_c2*intrinsics_0
             dJ_pose_inv_norm0_3 = -dJ_pose_l1_3*tmp22
+            del tmp22
             tmp19 = d_c1*intrinsics_1
             dJ_pose_l2_3 = intrinsics_0*(tmp19 + d_c2*intrinsics_3)
             tmp37 = dJ_pose_l2_3*inv_norm0
+            del dJ_pose_l2_3
             dJ_pose_l0_4 = d_c2*intrinsics_1
             dJ_pose_inv_norm0_4 = -dJ_pose_l0_4*tmp23
+            del tmp23
             tmp21 = d_c0*intrinsics_0
+            del d_c0
             dJ_pose_l2_4 = -intrinsics_1*(tmp21 + d_c2*intrinsics_2)
+            del d_c2
             tmp38 = dJ_pose_l2_4*inv_norm0
+            del dJ_pose_l2_4
             dJ_pose_l0_5 = -tmp19
+            del tmp19
             dJ_pose_inv_norm0_5 = -tmp17*(dJ_pose_l0_5*tmp0 + tmp1*tmp21)
+            del tmp0, tmp1, tmp17
             dJ_pose_l2_5 = -tmp21*intrinsics_3 + d_c1*intrinsics_1*intrinsics_2
+            del d_c1
             tmp39 = dJ_pose_l2_5*inv_norm0
+            del dJ_pose_l2_5, inv_norm0
             # J_pose: ∂e/∂δξ
-            J_pose[..., 0, 0] = tmp34 + dJ_pose_inv_norm0_0*tmp24 + dJ_pose_l1_0*tmp28
-            J_pose[..., 0, 1] = tmp35 + dJ_pose_inv_norm0_1*tmp24 + dJ_pose_l0_1*tmp27
-            J_pose[..., 0, 2] = tmp36 + dJ_pose_inv_norm0_2*tmp24 + dJ_pose_l0_2*tmp27 + tmp20*tmp28
-            J_pose[..., 0, 3] = tmp37 + dJ_pose_inv_norm0_3*tmp24 + dJ_pose_l1_3*tmp28
-            J_pose[..., 0, 4] = tmp38 + dJ_pose_inv_norm0_4*tmp24 + dJ_pose_l0_4*tmp27
-            J_pose[..., 0, 5] = tmp39 + dJ_pose_inv_norm0_5*tmp24 + dJ_pose_l0_5*tmp27 + tmp21*tmp28
-            J_pose[..., 1, 0] = tmp34 + dJ_pose_inv_norm0_0*tmp25 + dJ_pose_l1_0*tmp33
-            J_pose[..., 1, 1] = tmp35 + dJ_pose_inv_norm0_1*tmp25 + dJ_pose_l0_1*tmp32
-            J_pose[..., 1, 2] = tmp36 + dJ_pose_inv_norm0_2*tmp25 + dJ_pose_l0_2*tmp32 + tmp20*tmp33
-            J_pose[..., 1, 3] = tmp37 + dJ_pose_inv_norm0_3*tmp25 + dJ_pose_l1_3*tmp33
-            J_pose[..., 1, 4] = tmp38 + dJ_pose_inv_norm0_4*tmp25 + dJ_pose_l0_4*tmp32
-            J_pose[..., 1, 5] = tmp39 + dJ_pose_inv_norm0_5*tmp25 + dJ_pose_l0_5*tmp32 + tmp21*tmp33
+            np.add(tmp34 + dJ_pose_inv_norm0_0*tmp24, dJ_pose_l1_0*tmp28, out=J_pose[..., 0, 0])
+            np.add(tmp35 + dJ_pose_inv_norm0_1*tmp24, dJ_pose_l0_1*tmp27, out=J_pose[..., 0, 1])
+            np.add(tmp36 + dJ_pose_inv_norm0_2*tmp24 + dJ_pose_l0_2*tmp27, tmp20*tmp28, out=J_pose[..., 0, 2])
+            np.add(tmp37 + dJ_pose_inv_norm0_3*tmp24, dJ_pose_l1_3*tmp28, out=J_pose[..., 0, 3])
+            np.add(tmp38 + dJ_pose_inv_norm0_4*tmp24, dJ_pose_l0_4*tmp27, out=J_pose[..., 0, 4])
+            np.add(tmp39 + dJ_pose_inv_norm0_5*tmp24 + dJ_pose_l0_5*tmp27, tmp21*tmp28, out=J_pose[..., 0, 5])
+            del tmp24, tmp27, tmp28
+            np.add(tmp34 + dJ_pose_inv_norm0_0*tmp25, dJ_pose_l1_0*tmp33, out=J_pose[..., 1, 0])
+            del dJ_pose_inv_norm0_0, dJ_pose_l1_0, tmp34
+            np.add(tmp35 + dJ_pose_inv_norm0_1*tmp25, dJ_pose_l0_1*tmp32, out=J_pose[..., 1, 1])
+            del dJ_pose_inv_norm0_1, dJ_pose_l0_1, tmp35
+            np.add(tmp36 + dJ_pose_inv_norm0_2*tmp25 + dJ_pose_l0_2*tmp32, tmp20*tmp33, out=J_pose[..., 1, 2])
+            del dJ_pose_inv_norm0_2, dJ_pose_l0_2, tmp20, tmp36
+            np.add(tmp37 + dJ_pose_inv_norm0_3*tmp25, dJ_pose_l1_3*tmp33, out=J_pose[..., 1, 3])
+            del dJ_pose_inv_norm0_3, dJ_pose_l1_3, tmp37
+            np.add(tmp38 + dJ_pose_inv_norm0_4*tmp25, dJ_pose_l0_4*tmp32, out=J_pose[..., 1, 4])
+            del dJ_pose_inv_norm0_4, dJ_pose_l0_4, tmp38
+            np.add(tmp39 + dJ_pose_inv_norm0_5*tmp25 + dJ_pose_l0_5*tmp32, tmp21*tmp33, out=J_pose[..., 1, 5])
+            del dJ_pose_inv_norm0_5, dJ_pose_l0_5, tmp21, tmp25, tmp32, tmp33, tmp39
 
 
 
@@ -369,20 +426,25 @@ def _line_reprojection_error_se3_right_chunk(U, w, R, t, intrinsics, x_s, x_e, e
     d_c2 = R_2_0*L_w3 + R_2_1*L_w4 + R_2_2*L_w5
     L_c0 = R_0_0*L_w0 + R_0_1*L_w1 + R_0_2*L_w2 + d_c2*t_1 - d_c1*t_2
     tmp0 = L_c0*intrinsics_1
+    del L_c0
     d_c0 = R_0_0*L_w3 + R_0_1*L_w4 + R_0_2*L_w5
     L_c1 = R_1_0*L_w0 + R_1_1*L_w1 + R_1_2*L_w2 + d_c0*t_2 - d_c2*t_0
     tmp1 = L_c1*intrinsics_0
+    del L_c1
     tmp2 = (tmp0*tmp0) + (tmp1*tmp1)
     inv_norm0 = 1.0/np.sqrt(tmp2)
     L_c2 = R_2_0*L_w0 + R_2_1*L_w1 + R_2_2*L_w2 + d_c1*t_0 - d_c0*t_1
     l2 = -tmp0*intrinsics_2 - tmp1*intrinsics_3 + L_c2*intrinsics_0*intrinsics_1
+    del L_c2
     tmp30 = l2 + tmp0*x_s_0 + tmp1*x_s_1
     tmp31 = l2 + tmp0*x_e_0 + tmp1*x_e_1
+    del l2
     # e: the residual
-    e[..., 0] = inv_norm0*tmp30
-    e[..., 1] = inv_norm0*tmp31
+    np.multiply(inv_norm0, tmp30, out=e[..., 0])
+    np.multiply(inv_norm0, tmp31, out=e[..., 1])
     if with_J_line or with_J_pose:
         tmp17 = 1.0/(np.sqrt(tmp2)*tmp2)
+        del tmp2
         tmp33 = inv_norm0*x_s_0
         tmp34 = inv_norm0*x_s_1
         tmp38 = inv_norm0*x_e_0
@@ -395,24 +457,36 @@ def _line_reprojection_error_se3_right_chunk(U, w, R, t, intrinsics, x_s, x_e, e
             dJ_line_d_c2_0 = R_2_0*dJ_line_L_w3_0 + R_2_1*dJ_line_L_w4_0 + R_2_2*dJ_line_L_w5_0
             dJ_line_L_c1_0 = dJ_line_d_c0_0*t_2 - dJ_line_d_c2_0*t_0
             tmp13 = dJ_line_L_c1_0*intrinsics_0
+            del dJ_line_L_c1_0
             dJ_line_d_c1_0 = R_1_0*dJ_line_L_w3_0 + R_1_1*dJ_line_L_w4_0 + R_1_2*dJ_line_L_w5_0
+            del dJ_line_L_w3_0, dJ_line_L_w4_0, dJ_line_L_w5_0
             dJ_line_L_c0_0 = dJ_line_d_c2_0*t_1 - dJ_line_d_c1_0*t_2
+            del dJ_line_d_c2_0
             tmp9 = dJ_line_L_c0_0*intrinsics_1
+            del dJ_line_L_c0_0
             dJ_line_inv_norm0_0 = -tmp17*(tmp0*tmp9 + tmp1*tmp13)
             dJ_line_L_c2_0 = dJ_line_d_c1_0*t_0 - dJ_line_d_c0_0*t_1
+            del dJ_line_d_c0_0, dJ_line_d_c1_0
             dJ_line_l2_0 = -tmp13*intrinsics_3 - tmp9*intrinsics_2 + dJ_line_L_c2_0*intrinsics_0*intrinsics_1
+            del dJ_line_L_c2_0
             tmp32 = dJ_line_l2_0*inv_norm0
+            del dJ_line_l2_0
             dJ_line_L_w0_1 = -U_0_2*w_0
             dJ_line_L_w1_1 = -U_1_2*w_0
             dJ_line_L_w2_1 = -U_2_2*w_0
             dJ_line_L_c0_1 = R_0_0*dJ_line_L_w0_1 + R_0_1*dJ_line_L_w1_1 + R_0_2*dJ_line_L_w2_1
             tmp10 = dJ_line_L_c0_1*intrinsics_1
+            del dJ_line_L_c0_1
             dJ_line_L_c1_1 = R_1_0*dJ_line_L_w0_1 + R_1_1*dJ_line_L_w1_1 + R_1_2*dJ_line_L_w2_1
             tmp14 = dJ_line_L_c1_1*intrinsics_0
+            del dJ_line_L_c1_1
             dJ_line_inv_norm0_1 = -tmp17*(tmp0*tmp10 + tmp1*tmp14)
             dJ_line_L_c2_1 = R_2_0*dJ_line_L_w0_1 + R_2_1*dJ_line_L_w1_1 + R_2_2*dJ_line_L_w2_1
+            del dJ_line_L_w0_1, dJ_line_L_w1_1, dJ_line_L_w2_1
             dJ_line_l2_1 = -tmp10*intrinsics_2 - tmp14*intrinsics_3 + dJ_line_L_c2_1*intrinsics_0*intrinsics_1
+            del dJ_line_L_c2_1
             tmp35 = dJ_line_l2_1*inv_norm0
+            del dJ_line_l2_1
             tmp4 = -U_0_0*w_1
             tmp6 = -U_1_0*w_1
             tmp8 = -U_2_0*w_1
@@ -423,104 +497,163 @@ def _line_reprojection_error_se3_right_chunk(U, w, R, t, intrinsics, x_s, x_e, e
             tmp7 = U_2_1*w_0
             dJ_line_L_c0_2 = R_0_0*tmp3 + R_0_1*tmp5 + R_0_2*tmp7 + dJ_line_d_c2_2*t_1 - dJ_line_d_c1_2*t_2
             tmp11 = dJ_line_L_c0_2*intrinsics_1
+            del dJ_line_L_c0_2
             dJ_line_d_c0_2 = R_0_0*tmp4 + R_0_1*tmp6 + R_0_2*tmp8
             dJ_line_L_c1_2 = R_1_0*tmp3 + R_1_1*tmp5 + R_1_2*tmp7 + dJ_line_d_c0_2*t_2 - dJ_line_d_c2_2*t_0
+            del dJ_line_d_c2_2
             tmp15 = dJ_line_L_c1_2*intrinsics_0
+            del dJ_line_L_c1_2
             dJ_line_inv_norm0_2 = -tmp17*(tmp0*tmp11 + tmp1*tmp15)
             dJ_line_L_c2_2 = R_2_0*tmp3 + R_2_1*tmp5 + R_2_2*tmp7 + dJ_line_d_c1_2*t_0 - dJ_line_d_c0_2*t_1
+            del dJ_line_d_c0_2, dJ_line_d_c1_2
             dJ_line_l2_2 = -tmp11*intrinsics_2 - tmp15*intrinsics_3 + dJ_line_L_c2_2*intrinsics_0*intrinsics_1
+            del dJ_line_L_c2_2
             tmp36 = dJ_line_l2_2*inv_norm0
+            del dJ_line_l2_2
             dJ_line_d_c1_3 = R_1_0*tmp3 + R_1_1*tmp5 + R_1_2*tmp7
             dJ_line_d_c2_3 = R_2_0*tmp3 + R_2_1*tmp5 + R_2_2*tmp7
             dJ_line_L_c0_3 = R_0_0*tmp4 + R_0_1*tmp6 + R_0_2*tmp8 + dJ_line_d_c2_3*t_1 - dJ_line_d_c1_3*t_2
             tmp12 = dJ_line_L_c0_3*intrinsics_1
+            del dJ_line_L_c0_3
             dJ_line_d_c0_3 = R_0_0*tmp3 + R_0_1*tmp5 + R_0_2*tmp7
+            del tmp3, tmp5, tmp7
             dJ_line_L_c1_3 = R_1_0*tmp4 + R_1_1*tmp6 + R_1_2*tmp8 + dJ_line_d_c0_3*t_2 - dJ_line_d_c2_3*t_0
+            del dJ_line_d_c2_3
             tmp16 = dJ_line_L_c1_3*intrinsics_0
+            del dJ_line_L_c1_3
             dJ_line_inv_norm0_3 = -tmp17*(tmp0*tmp12 + tmp1*tmp16)
             dJ_line_L_c2_3 = R_2_0*tmp4 + R_2_1*tmp6 + R_2_2*tmp8 + dJ_line_d_c1_3*t_0 - dJ_line_d_c0_3*t_1
+            del dJ_line_d_c0_3, dJ_line_d_c1_3, tmp4, tmp6, tmp8
             dJ_line_l2_3 = -tmp12*intrinsics_2 - tmp16*intrinsics_3 + dJ_line_L_c2_3*intrinsics_0*intrinsics_1
+            del dJ_line_L_c2_3
             tmp37 = dJ_line_l2_3*inv_norm0
+            del dJ_line_l2_3
             # J_line: ∂/∂[δθ; δφ]
-            J_line[..., 0, 0] = tmp32 + dJ_line_inv_norm0_0*tmp30 + tmp13*tmp34 + tmp33*tmp9
-            J_line[..., 0, 1] = tmp35 + dJ_line_inv_norm0_1*tmp30 + tmp10*tmp33 + tmp14*tmp34
-            J_line[..., 0, 2] = tmp36 + dJ_line_inv_norm0_2*tmp30 + tmp11*tmp33 + tmp15*tmp34
-            J_line[..., 0, 3] = tmp37 + dJ_line_inv_norm0_3*tmp30 + tmp12*tmp33 + tmp16*tmp34
-            J_line[..., 1, 0] = tmp32 + dJ_line_inv_norm0_0*tmp31 + tmp13*tmp39 + tmp38*tmp9
-            J_line[..., 1, 1] = tmp35 + dJ_line_inv_norm0_1*tmp31 + tmp10*tmp38 + tmp14*tmp39
-            J_line[..., 1, 2] = tmp36 + dJ_line_inv_norm0_2*tmp31 + tmp11*tmp38 + tmp15*tmp39
-            J_line[..., 1, 3] = tmp37 + dJ_line_inv_norm0_3*tmp31 + tmp12*tmp38 + tmp16*tmp39
+            np.add(tmp32 + dJ_line_inv_norm0_0*tmp30 + tmp13*tmp34, tmp33*tmp9, out=J_line[..., 0, 0])
+            np.add(tmp35 + dJ_line_inv_norm0_1*tmp30 + tmp10*tmp33, tmp14*tmp34, out=J_line[..., 0, 1])
+            np.add(tmp36 + dJ_line_inv_norm0_2*tmp30 + tmp11*tmp33, tmp15*tmp34, out=J_line[..., 0, 2])
+            np.add(tmp37 + dJ_line_inv_norm0_3*tmp30 + tmp12*tmp33, tmp16*tmp34, out=J_line[..., 0, 3])
+            np.add(tmp32 + dJ_line_inv_norm0_0*tmp31 + tmp13*tmp39, tmp38*tmp9, out=J_line[..., 1, 0])
+            del dJ_line_inv_norm0_0, tmp13, tmp32, tmp9
+            np.add(tmp35 + dJ_line_inv_norm0_1*tmp31 + tmp10*tmp38, tmp14*tmp39, out=J_line[..., 1, 1])
+            del dJ_line_inv_norm0_1, tmp10, tmp14, tmp35
+            np.add(tmp36 + dJ_line_inv_norm0_2*tmp31 + tmp11*tmp38, tmp15*tmp39, out=J_line[..., 1, 2])
+            del dJ_line_inv_norm0_2, tmp11, tmp15, tmp36
+            np.add(tmp37 + dJ_line_inv_norm0_3*tmp31 + tmp12*tmp38, tmp16*tmp39, out=J_line[..., 1, 3])
+            del dJ_line_inv_norm0_3, tmp12, tmp16, tmp37
         if with_J_pose:
             dJ_pose_d_c1_0 = R_1_2*L_w4 - R_1_1*L_w5
             dJ_pose_d_c2_0 = R_2_2*L_w4 - R_2_1*L_w5
             dJ_pose_L_c0_0 = R_0_2*L_w1 + dJ_pose_d_c2_0*t_1 - R_0_1*L_w2 - dJ_pose_d_c1_0*t_2
             tmp18 = dJ_pose_L_c0_0*intrinsics_1
+            del dJ_pose_L_c0_0
             dJ_pose_d_c0_0 = R_0_2*L_w4 - R_0_1*L_w5
             dJ_pose_L_c1_0 = R_1_2*L_w1 + dJ_pose_d_c0_0*t_2 - R_1_1*L_w2 - dJ_pose_d_c2_0*t_0
+            del dJ_pose_d_c2_0
             tmp24 = dJ_pose_L_c1_0*intrinsics_0
+            del dJ_pose_L_c1_0
             dJ_pose_inv_norm0_0 = -tmp17*(tmp0*tmp18 + tmp1*tmp24)
             dJ_pose_L_c2_0 = R_2_2*L_w1 + dJ_pose_d_c1_0*t_0 - R_2_1*L_w2 - dJ_pose_d_c0_0*t_1
+            del dJ_pose_d_c0_0, dJ_pose_d_c1_0
             dJ_pose_l2_0 = -tmp18*intrinsics_2 - tmp24*intrinsics_3 + dJ_pose_L_c2_0*intrinsics_0*intrinsics_1
+            del dJ_pose_L_c2_0
             tmp40 = dJ_pose_l2_0*inv_norm0
+            del dJ_pose_l2_0
             dJ_pose_d_c1_1 = R_1_0*L_w5 - R_1_2*L_w3
             dJ_pose_d_c2_1 = R_2_0*L_w5 - R_2_2*L_w3
             dJ_pose_L_c0_1 = R_0_0*L_w2 + dJ_pose_d_c2_1*t_1 - R_0_2*L_w0 - dJ_pose_d_c1_1*t_2
             tmp19 = dJ_pose_L_c0_1*intrinsics_1
+            del dJ_pose_L_c0_1
             dJ_pose_d_c0_1 = R_0_0*L_w5 - R_0_2*L_w3
+            del L_w5
             dJ_pose_L_c1_1 = R_1_0*L_w2 + dJ_pose_d_c0_1*t_2 - R_1_2*L_w0 - dJ_pose_d_c2_1*t_0
+            del dJ_pose_d_c2_1
             tmp25 = dJ_pose_L_c1_1*intrinsics_0
+            del dJ_pose_L_c1_1
             dJ_pose_inv_norm0_1 = -tmp17*(tmp0*tmp19 + tmp1*tmp25)
             dJ_pose_L_c2_1 = R_2_0*L_w2 + dJ_pose_d_c1_1*t_0 - R_2_2*L_w0 - dJ_pose_d_c0_1*t_1
+            del L_w2, dJ_pose_d_c0_1, dJ_pose_d_c1_1
             dJ_pose_l2_1 = -tmp19*intrinsics_2 - tmp25*intrinsics_3 + dJ_pose_L_c2_1*intrinsics_0*intrinsics_1
+            del dJ_pose_L_c2_1
             tmp41 = dJ_pose_l2_1*inv_norm0
+            del dJ_pose_l2_1
             dJ_pose_d_c1_2 = R_1_1*L_w3 - R_1_0*L_w4
             dJ_pose_d_c2_2 = R_2_1*L_w3 - R_2_0*L_w4
             dJ_pose_L_c0_2 = R_0_1*L_w0 + dJ_pose_d_c2_2*t_1 - R_0_0*L_w1 - dJ_pose_d_c1_2*t_2
             tmp20 = dJ_pose_L_c0_2*intrinsics_1
+            del dJ_pose_L_c0_2
             dJ_pose_d_c0_2 = R_0_1*L_w3 - R_0_0*L_w4
+            del L_w3, L_w4
             dJ_pose_L_c1_2 = R_1_1*L_w0 + dJ_pose_d_c0_2*t_2 - R_1_0*L_w1 - dJ_pose_d_c2_2*t_0
+            del dJ_pose_d_c2_2
             tmp26 = dJ_pose_L_c1_2*intrinsics_0
+            del dJ_pose_L_c1_2
             dJ_pose_inv_norm0_2 = -tmp17*(tmp0*tmp20 + tmp1*tmp26)
             dJ_pose_L_c2_2 = R_2_1*L_w0 + dJ_pose_d_c1_2*t_0 - R_2_0*L_w1 - dJ_pose_d_c0_2*t_1
+            del L_w0, L_w1, dJ_pose_d_c0_2, dJ_pose_d_c1_2
             dJ_pose_l2_2 = -tmp20*intrinsics_2 - tmp26*intrinsics_3 + dJ_pose_L_c2_2*intrinsics_0*intrinsics_1
+            del dJ_pose_L_c2_2
             tmp42 = dJ_pose_l2_2*inv_norm0
+            del dJ_pose_l2_2
             dJ_pose_L_c0_3 = R_1_0*d_c2 - R_2_0*d_c1
             tmp21 = dJ_pose_L_c0_3*intrinsics_1
+            del dJ_pose_L_c0_3
             dJ_pose_L_c1_3 = R_2_0*d_c0 - R_0_0*d_c2
             tmp27 = dJ_pose_L_c1_3*intrinsics_0
+            del dJ_pose_L_c1_3
             dJ_pose_inv_norm0_3 = -tmp17*(tmp0*tmp21 + tmp1*tmp27)
             dJ_pose_L_c2_3 = R_0_0*d_c1 - R_1_0*d_c0
             dJ_pose_l2_3 = -tmp21*intrinsics_2 - tmp27*intrinsics_3 + dJ_pose_L_c2_3*intrinsics_0*intrinsics_1
+            del dJ_pose_L_c2_3
             tmp43 = dJ_pose_l2_3*inv_norm0
+            del dJ_pose_l2_3
             dJ_pose_L_c0_4 = R_1_1*d_c2 - R_2_1*d_c1
             tmp22 = dJ_pose_L_c0_4*intrinsics_1
+            del dJ_pose_L_c0_4
             dJ_pose_L_c1_4 = R_2_1*d_c0 - R_0_1*d_c2
             tmp28 = dJ_pose_L_c1_4*intrinsics_0
+            del dJ_pose_L_c1_4
             dJ_pose_inv_norm0_4 = -tmp17*(tmp0*tmp22 + tmp1*tmp28)
             dJ_pose_L_c2_4 = R_0_1*d_c1 - R_1_1*d_c0
             dJ_pose_l2_4 = -tmp22*intrinsics_2 - tmp28*intrinsics_3 + dJ_pose_L_c2_4*intrinsics_0*intrinsics_1
+            del dJ_pose_L_c2_4
             tmp44 = dJ_pose_l2_4*inv_norm0
+            del dJ_pose_l2_4
             dJ_pose_L_c0_5 = R_1_2*d_c2 - R_2_2*d_c1
             tmp23 = dJ_pose_L_c0_5*intrinsics_1
+            del dJ_pose_L_c0_5
             dJ_pose_L_c1_5 = R_2_2*d_c0 - R_0_2*d_c2
+            del d_c2
             tmp29 = dJ_pose_L_c1_5*intrinsics_0
+            del dJ_pose_L_c1_5
             dJ_pose_inv_norm0_5 = -tmp17*(tmp0*tmp23 + tmp1*tmp29)
+            del tmp0, tmp1, tmp17
             dJ_pose_L_c2_5 = R_0_2*d_c1 - R_1_2*d_c0
+            del d_c0, d_c1
             dJ_pose_l2_5 = -tmp23*intrinsics_2 - tmp29*intrinsics_3 + dJ_pose_L_c2_5*intrinsics_0*intrinsics_1
+            del dJ_pose_L_c2_5
             tmp45 = dJ_pose_l2_5*inv_norm0
+            del dJ_pose_l2_5, inv_norm0
             # J_pose: ∂e/∂δξ
-            J_pose[..., 0, 0] = tmp40 + dJ_pose_inv_norm0_0*tmp30 + tmp18*tmp33 + tmp24*tmp34
-            J_pose[..., 0, 1] = tmp41 + dJ_pose_inv_norm0_1*tmp30 + tmp19*tmp33 + tmp25*tmp34
-            J_pose[..., 0, 2] = tmp42 + dJ_pose_inv_norm0_2*tmp30 + tmp20*tmp33 + tmp26*tmp34
-            J_pose[..., 0, 3] = tmp43 + dJ_pose_inv_norm0_3*tmp30 + tmp21*tmp33 + tmp27*tmp34
-            J_pose[..., 0, 4] = tmp44 + dJ_pose_inv_norm0_4*tmp30 + tmp22*tmp33 + tmp28*tmp34
-            J_pose[..., 0, 5] = tmp45 + dJ_pose_inv_norm0_5*tmp30 + tmp23*tmp33 + tmp29*tmp34
-            J_pose[..., 1, 0] = tmp40 + dJ_pose_inv_norm0_0*tmp31 + tmp18*tmp38 + tmp24*tmp39
-            J_pose[..., 1, 1] = tmp41 + dJ_pose_inv_norm0_1*tmp31 + tmp19*tmp38 + tmp25*tmp39
-            J_pose[..., 1, 2] = tmp42 + dJ_pose_inv_norm0_2*tmp31 + tmp20*tmp38 + tmp26*tmp39
-            J_pose[..., 1, 3] = tmp43 + dJ_pose_inv_norm0_3*tmp31 + tmp21*tmp38 + tmp27*tmp39
-            J_pose[..., 1, 4] = tmp44 + dJ_pose_inv_norm0_4*tmp31 + tmp22*tmp38 + tmp28*tmp39
-            J_pose[..., 1, 5] = tmp45 + dJ_pose_inv_norm0_5*tmp31 + tmp23*tmp38 + tmp29*tmp39
+            np.add(tmp40 + dJ_pose_inv_norm0_0*tmp30 + tmp18*tmp33, tmp24*tmp34, out=J_pose[..., 0, 0])
+            np.add(tmp41 + dJ_pose_inv_norm0_1*tmp30 + tmp19*tmp33, tmp25*tmp34, out=J_pose[..., 0, 1])
+            np.add(tmp42 + dJ_pose_inv_norm0_2*tmp30 + tmp20*tmp33, tmp26*tmp34, out=J_pose[..., 0, 2])
+            np.add(tmp43 + dJ_pose_inv_norm0_3*tmp30 + tmp21*tmp33, tmp27*tmp34, out=J_pose[..., 0, 3])
+            np.add(tmp44 + dJ_pose_inv_norm0_4*tmp30 + tmp22*tmp33, tmp28*tmp34, out=J_pose[..., 0, 4])
+            np.add(tmp45 + dJ_pose_inv_norm0_5*tmp30 + tmp23*tmp33, tmp29*tmp34, out=J_pose[..., 0, 5])
+            del tmp30, tmp33, tmp34
+            np.add(tmp40 + dJ_pose_inv_norm0_0*tmp31 + tmp18*tmp38, tmp24*tmp39, out=J_pose[..., 1, 0])
+            del dJ_pose_inv_norm0_0, tmp18, tmp24, tmp40
+            np.add(tmp41 + dJ_pose_inv_norm0_1*tmp31 + tmp19*tmp38, tmp25*tmp39, out=J_pose[..., 1, 1])
+            del dJ_pose_inv_norm0_1, tmp19, tmp25, tmp41
+            np.add(tmp42 + dJ_pose_inv_norm0_2*tmp31 + tmp20*tmp38, tmp26*tmp39, out=J_pose[..., 1, 2])
+            del dJ_pose_inv_norm0_2, tmp20, tmp26, tmp42
+            np.add(tmp43 + dJ_pose_inv_norm0_3*tmp31 + tmp21*tmp38, tmp27*tmp39, out=J_pose[..., 1, 3])
+            del dJ_pose_inv_norm0_3, tmp21, tmp27, tmp43
+            np.add(tmp44 + dJ_pose_inv_norm0_4*tmp31 + tmp22*tmp38, tmp28*tmp39, out=J_pose[..., 1, 4])
+            del dJ_pose_inv_norm0_4, tmp22, tmp28, tmp44
+            np.add(tmp45 + dJ_pose_inv_norm0_5*tmp31 + tmp23*tmp38, tmp29*tmp39, out=J_pose[..., 1, 5])
+            del dJ_pose_inv_norm0_5, tmp23, tmp29, tmp31, tmp38, tmp39, tmp45
 
 
 
@@ -574,12 +707,12 @@ def _orthonormal_to_plucker_chunk(U, w, L, J_line):
     w_0 = w[..., 0]
     w_1 = w[..., 1]
     # L: the Plücker line [m; d]
-    L[..., 0] = U_0_0*w_0
-    L[..., 1] = U_1_0*w_0
-    L[..., 2] = U_2_0*w_0
-    L[..., 3] = U_0_1*w_1
-    L[..., 4] = U_1_1*w_1
-    L[..., 5] = U_2_1*w_1
+    np.multiply(U_0_0, w_0, out=L[..., 0])
+    np.multiply(U_1_0, w_0, out=L[..., 1])
+    np.multiply(U_2_0, w_0, out=L[..., 2])
+    np.multiply(U_0_1, w_1, out=L[..., 3])
+    np.multiply(U_1_1, w_1, out=L[..., 4])
+    np.multiply(U_2_1, w_1, out=L[..., 5])
     if with_J_line:
         tmp0 = U_0_1*w_0
         tmp1 = -U_0_0*w_1
@@ -589,29 +722,35 @@ def _orthonormal_to_plucker_chunk(U, w, L, J_line):
         tmp5 = -U_2_0*w_1
         # J_line: ∂L/∂[δθ; δφ]
         J_line[..., 0, 0] = 0.0
-        J_line[..., 0, 1] = -U_0_2*w_0
+        np.multiply(-U_0_2, w_0, out=J_line[..., 0, 1])
         J_line[..., 0, 2] = tmp0
         J_line[..., 0, 3] = tmp1
         J_line[..., 1, 0] = 0.0
-        J_line[..., 1, 1] = -U_1_2*w_0
+        np.multiply(-U_1_2, w_0, out=J_line[..., 1, 1])
         J_line[..., 1, 2] = tmp2
         J_line[..., 1, 3] = tmp3
         J_line[..., 2, 0] = 0.0
-        J_line[..., 2, 1] = -U_2_2*w_0
+        np.multiply(-U_2_2, w_0, out=J_line[..., 2, 1])
         J_line[..., 2, 2] = tmp4
         J_line[..., 2, 3] = tmp5
-        J_line[..., 3, 0] = U_0_2*w_1
+        np.multiply(U_0_2, w_1, out=J_line[..., 3, 0])
         J_line[..., 3, 1] = 0.0
         J_line[..., 3, 2] = tmp1
+        del tmp1
         J_line[..., 3, 3] = tmp0
-        J_line[..., 4, 0] = U_1_2*w_1
+        del tmp0
+        np.multiply(U_1_2, w_1, out=J_line[..., 4, 0])
         J_line[..., 4, 1] = 0.0
         J_line[..., 4, 2] = tmp3
+        del tmp3
         J_line[..., 4, 3] = tmp2
-        J_line[..., 5, 0] = U_2_2*w_1
+        del tmp2
+        np.multiply(U_2_2, w_1, out=J_line[..., 5, 0])
         J_line[..., 5, 1] = 0.0
         J_line[..., 5, 2] = tmp5
+        del tmp5
         J_line[..., 5, 3] = tmp4
+        del tmp4
 
 
 
@@ -668,20 +807,27 @@ def _plucker_to_orthonormal_chunk(L, U, w):
     tmp2 = L_0*L_5 - L_2*L_3
     tmp3 = 1.0/np.sqrt((tmp0*tmp0) + (tmp1*tmp1) + (tmp2*tmp2))
     # U: U = [m/|m|, d/|d|, m×d/|m×d|]
-    U[..., 0, 0] = L_0*inv_norm_m0
-    U[..., 0, 1] = L_3*inv_norm_d0
-    U[..., 0, 2] = tmp0*tmp3
-    U[..., 1, 0] = L_1*inv_norm_m0
-    U[..., 1, 1] = L_4*inv_norm_d0
-    U[..., 1, 2] = -tmp2*tmp3
-    U[..., 2, 0] = L_2*inv_norm_m0
-    U[..., 2, 1] = L_5*inv_norm_d0
-    U[..., 2, 2] = tmp1*tmp3
+    np.multiply(L_0, inv_norm_m0, out=U[..., 0, 0])
+    np.multiply(L_3, inv_norm_d0, out=U[..., 0, 1])
+    np.multiply(tmp0, tmp3, out=U[..., 0, 2])
+    del tmp0
+    np.multiply(L_1, inv_norm_m0, out=U[..., 1, 0])
+    np.multiply(L_4, inv_norm_d0, out=U[..., 1, 1])
+    np.multiply(-tmp2, tmp3, out=U[..., 1, 2])
+    del tmp2
+    np.multiply(L_2, inv_norm_m0, out=U[..., 2, 0])
+    del inv_norm_m0
+    np.multiply(L_5, inv_norm_d0, out=U[..., 2, 1])
+    del inv_norm_d0
+    np.multiply(tmp1, tmp3, out=U[..., 2, 2])
+    del tmp1, tmp3
     if with_w:
         tmp4 = 1.0/np.sqrt((norm_d0*norm_d0) + (norm_m0*norm_m0))
         # w: w = [|m|, |d|]/√(|m|² + |d|²)
-        w[..., 0] = norm_m0*tmp4
-        w[..., 1] = norm_d0*tmp4
+        np.multiply(norm_m0, tmp4, out=w[..., 0])
+        del norm_m0
+        np.multiply(norm_d0, tmp4, out=w[..., 1])
+        del norm_d0, tmp4
 
 
 
@@ -765,21 +911,21 @@ def _plucker_transform_se3_left_chunk(L, R, t, L_c, J_L, J_pose):
         J_L[..., 0, 0] = R_0_0
         J_L[..., 0, 1] = R_0_1
         J_L[..., 0, 2] = R_0_2
-        J_L[..., 0, 3] = R_2_0*t_1 - R_1_0*t_2
-        J_L[..., 0, 4] = R_2_1*t_1 - R_1_1*t_2
-        J_L[..., 0, 5] = R_2_2*t_1 - R_1_2*t_2
+        np.subtract(R_2_0*t_1, R_1_0*t_2, out=J_L[..., 0, 3])
+        np.subtract(R_2_1*t_1, R_1_1*t_2, out=J_L[..., 0, 4])
+        np.subtract(R_2_2*t_1, R_1_2*t_2, out=J_L[..., 0, 5])
         J_L[..., 1, 0] = R_1_0
         J_L[..., 1, 1] = R_1_1
         J_L[..., 1, 2] = R_1_2
-        J_L[..., 1, 3] = R_0_0*t_2 - R_2_0*t_0
-        J_L[..., 1, 4] = R_0_1*t_2 - R_2_1*t_0
-        J_L[..., 1, 5] = R_0_2*t_2 - R_2_2*t_0
+        np.subtract(R_0_0*t_2, R_2_0*t_0, out=J_L[..., 1, 3])
+        np.subtract(R_0_1*t_2, R_2_1*t_0, out=J_L[..., 1, 4])
+        np.subtract(R_0_2*t_2, R_2_2*t_0, out=J_L[..., 1, 5])
         J_L[..., 2, 0] = R_2_0
         J_L[..., 2, 1] = R_2_1
         J_L[..., 2, 2] = R_2_2
-        J_L[..., 2, 3] = R_1_0*t_0 - R_0_0*t_1
-        J_L[..., 2, 4] = R_1_1*t_0 - R_0_1*t_1
-        J_L[..., 2, 5] = R_1_2*t_0 - R_0_2*t_1
+        np.subtract(R_1_0*t_0, R_0_0*t_1, out=J_L[..., 2, 3])
+        np.subtract(R_1_1*t_0, R_0_1*t_1, out=J_L[..., 2, 4])
+        np.subtract(R_1_2*t_0, R_0_2*t_1, out=J_L[..., 2, 5])
         J_L[..., 3, 0] = 0.0
         J_L[..., 3, 1] = 0.0
         J_L[..., 3, 2] = 0.0
@@ -805,36 +951,45 @@ def _plucker_transform_se3_left_chunk(L, R, t, L_c, J_L, J_pose):
         # J_pose: ∂L_c/∂δξ
         J_pose[..., 0, 0] = 0.0
         J_pose[..., 0, 1] = tmp2
-        J_pose[..., 0, 2] = -tmp1
+        np.negative(tmp1, out=J_pose[..., 0, 2])
         J_pose[..., 0, 3] = 0.0
         J_pose[..., 0, 4] = d_c2
         J_pose[..., 0, 5] = tmp3
-        J_pose[..., 1, 0] = -tmp2
+        np.negative(tmp2, out=J_pose[..., 1, 0])
+        del tmp2
         J_pose[..., 1, 1] = 0.0
         J_pose[..., 1, 2] = tmp0
         J_pose[..., 1, 3] = tmp4
         J_pose[..., 1, 4] = 0.0
         J_pose[..., 1, 5] = d_c0
         J_pose[..., 2, 0] = tmp1
-        J_pose[..., 2, 1] = -tmp0
+        del tmp1
+        np.negative(tmp0, out=J_pose[..., 2, 1])
+        del tmp0
         J_pose[..., 2, 2] = 0.0
         J_pose[..., 2, 3] = d_c1
         J_pose[..., 2, 4] = tmp5
         J_pose[..., 2, 5] = 0.0
         J_pose[..., 3, 0] = 0.0
         J_pose[..., 3, 1] = d_c2
+        del d_c2
         J_pose[..., 3, 2] = tmp3
+        del tmp3
         J_pose[..., 3, 3] = 0.0
         J_pose[..., 3, 4] = 0.0
         J_pose[..., 3, 5] = 0.0
         J_pose[..., 4, 0] = tmp4
+        del tmp4
         J_pose[..., 4, 1] = 0.0
         J_pose[..., 4, 2] = d_c0
+        del d_c0
         J_pose[..., 4, 3] = 0.0
         J_pose[..., 4, 4] = 0.0
         J_pose[..., 4, 5] = 0.0
         J_pose[..., 5, 0] = d_c1
+        del d_c1
         J_pose[..., 5, 1] = tmp5
+        del tmp5
         J_pose[..., 5, 2] = 0.0
         J_pose[..., 5, 3] = 0.0
         J_pose[..., 5, 4] = 0.0
@@ -908,9 +1063,9 @@ def _plucker_transform_se3_right_chunk(L, R, t, L_c, J_L, J_pose):
     d_c2 = L_3*R_2_0 + L_4*R_2_1 + L_5*R_2_2
     d_c0 = L_3*R_0_0 + L_4*R_0_1 + L_5*R_0_2
     # L_c: the line in the camera frame
-    L_c[..., 0] = L_0*R_0_0 + L_1*R_0_1 + L_2*R_0_2 + d_c2*t_1 - d_c1*t_2
-    L_c[..., 1] = L_0*R_1_0 + L_1*R_1_1 + L_2*R_1_2 + d_c0*t_2 - d_c2*t_0
-    L_c[..., 2] = L_0*R_2_0 + L_1*R_2_1 + L_2*R_2_2 + d_c1*t_0 - d_c0*t_1
+    np.subtract(L_0*R_0_0 + L_1*R_0_1 + L_2*R_0_2 + d_c2*t_1, d_c1*t_2, out=L_c[..., 0])
+    np.subtract(L_0*R_1_0 + L_1*R_1_1 + L_2*R_1_2 + d_c0*t_2, d_c2*t_0, out=L_c[..., 1])
+    np.subtract(L_0*R_2_0 + L_1*R_2_1 + L_2*R_2_2 + d_c1*t_0, d_c0*t_1, out=L_c[..., 2])
     L_c[..., 3] = d_c0
     L_c[..., 4] = d_c1
     L_c[..., 5] = d_c2
@@ -919,21 +1074,21 @@ def _plucker_transform_se3_right_chunk(L, R, t, L_c, J_L, J_pose):
         J_L[..., 0, 0] = R_0_0
         J_L[..., 0, 1] = R_0_1
         J_L[..., 0, 2] = R_0_2
-        J_L[..., 0, 3] = R_2_0*t_1 - R_1_0*t_2
-        J_L[..., 0, 4] = R_2_1*t_1 - R_1_1*t_2
-        J_L[..., 0, 5] = R_2_2*t_1 - R_1_2*t_2
+        np.subtract(R_2_0*t_1, R_1_0*t_2, out=J_L[..., 0, 3])
+        np.subtract(R_2_1*t_1, R_1_1*t_2, out=J_L[..., 0, 4])
+        np.subtract(R_2_2*t_1, R_1_2*t_2, out=J_L[..., 0, 5])
         J_L[..., 1, 0] = R_1_0
         J_L[..., 1, 1] = R_1_1
         J_L[..., 1, 2] = R_1_2
-        J_L[..., 1, 3] = R_0_0*t_2 - R_2_0*t_0
-        J_L[..., 1, 4] = R_0_1*t_2 - R_2_1*t_0
-        J_L[..., 1, 5] = R_0_2*t_2 - R_2_2*t_0
+        np.subtract(R_0_0*t_2, R_2_0*t_0, out=J_L[..., 1, 3])
+        np.subtract(R_0_1*t_2, R_2_1*t_0, out=J_L[..., 1, 4])
+        np.subtract(R_0_2*t_2, R_2_2*t_0, out=J_L[..., 1, 5])
         J_L[..., 2, 0] = R_2_0
         J_L[..., 2, 1] = R_2_1
         J_L[..., 2, 2] = R_2_2
-        J_L[..., 2, 3] = R_1_0*t_0 - R_0_0*t_1
-        J_L[..., 2, 4] = R_1_1*t_0 - R_0_1*t_1
-        J_L[..., 2, 5] = R_1_2*t_0 - R_0_2*t_1
+        np.subtract(R_1_0*t_0, R_0_0*t_1, out=J_L[..., 2, 3])
+        np.subtract(R_1_1*t_0, R_0_1*t_1, out=J_L[..., 2, 4])
+        np.subtract(R_1_2*t_0, R_0_2*t_1, out=J_L[..., 2, 5])
         J_L[..., 3, 0] = 0.0
         J_L[..., 3, 1] = 0.0
         J_L[..., 3, 2] = 0.0
@@ -963,39 +1118,50 @@ def _plucker_transform_se3_right_chunk(L, R, t, L_c, J_L, J_pose):
         dJ_pose_d_c0_1 = L_5*R_0_0 - L_3*R_0_2
         dJ_pose_d_c0_2 = L_3*R_0_1 - L_4*R_0_0
         # J_pose: ∂L_c/∂δξ
-        J_pose[..., 0, 0] = L_1*R_0_2 + dJ_pose_d_c2_0*t_1 - L_2*R_0_1 - dJ_pose_d_c1_0*t_2
-        J_pose[..., 0, 1] = L_2*R_0_0 + dJ_pose_d_c2_1*t_1 - L_0*R_0_2 - dJ_pose_d_c1_1*t_2
-        J_pose[..., 0, 2] = L_0*R_0_1 + dJ_pose_d_c2_2*t_1 - L_1*R_0_0 - dJ_pose_d_c1_2*t_2
-        J_pose[..., 0, 3] = R_1_0*d_c2 - R_2_0*d_c1
-        J_pose[..., 0, 4] = R_1_1*d_c2 - R_2_1*d_c1
-        J_pose[..., 0, 5] = R_1_2*d_c2 - R_2_2*d_c1
-        J_pose[..., 1, 0] = L_1*R_1_2 + dJ_pose_d_c0_0*t_2 - L_2*R_1_1 - dJ_pose_d_c2_0*t_0
-        J_pose[..., 1, 1] = L_2*R_1_0 + dJ_pose_d_c0_1*t_2 - L_0*R_1_2 - dJ_pose_d_c2_1*t_0
-        J_pose[..., 1, 2] = L_0*R_1_1 + dJ_pose_d_c0_2*t_2 - L_1*R_1_0 - dJ_pose_d_c2_2*t_0
-        J_pose[..., 1, 3] = R_2_0*d_c0 - R_0_0*d_c2
-        J_pose[..., 1, 4] = R_2_1*d_c0 - R_0_1*d_c2
-        J_pose[..., 1, 5] = R_2_2*d_c0 - R_0_2*d_c2
-        J_pose[..., 2, 0] = L_1*R_2_2 + dJ_pose_d_c1_0*t_0 - L_2*R_2_1 - dJ_pose_d_c0_0*t_1
-        J_pose[..., 2, 1] = L_2*R_2_0 + dJ_pose_d_c1_1*t_0 - L_0*R_2_2 - dJ_pose_d_c0_1*t_1
-        J_pose[..., 2, 2] = L_0*R_2_1 + dJ_pose_d_c1_2*t_0 - L_1*R_2_0 - dJ_pose_d_c0_2*t_1
-        J_pose[..., 2, 3] = R_0_0*d_c1 - R_1_0*d_c0
-        J_pose[..., 2, 4] = R_0_1*d_c1 - R_1_1*d_c0
-        J_pose[..., 2, 5] = R_0_2*d_c1 - R_1_2*d_c0
+        np.subtract(L_1*R_0_2 + dJ_pose_d_c2_0*t_1 - L_2*R_0_1, dJ_pose_d_c1_0*t_2, out=J_pose[..., 0, 0])
+        np.subtract(L_2*R_0_0 + dJ_pose_d_c2_1*t_1 - L_0*R_0_2, dJ_pose_d_c1_1*t_2, out=J_pose[..., 0, 1])
+        np.subtract(L_0*R_0_1 + dJ_pose_d_c2_2*t_1 - L_1*R_0_0, dJ_pose_d_c1_2*t_2, out=J_pose[..., 0, 2])
+        np.subtract(R_1_0*d_c2, R_2_0*d_c1, out=J_pose[..., 0, 3])
+        np.subtract(R_1_1*d_c2, R_2_1*d_c1, out=J_pose[..., 0, 4])
+        np.subtract(R_1_2*d_c2, R_2_2*d_c1, out=J_pose[..., 0, 5])
+        np.subtract(L_1*R_1_2 + dJ_pose_d_c0_0*t_2 - L_2*R_1_1, dJ_pose_d_c2_0*t_0, out=J_pose[..., 1, 0])
+        np.subtract(L_2*R_1_0 + dJ_pose_d_c0_1*t_2 - L_0*R_1_2, dJ_pose_d_c2_1*t_0, out=J_pose[..., 1, 1])
+        np.subtract(L_0*R_1_1 + dJ_pose_d_c0_2*t_2 - L_1*R_1_0, dJ_pose_d_c2_2*t_0, out=J_pose[..., 1, 2])
+        np.subtract(R_2_0*d_c0, R_0_0*d_c2, out=J_pose[..., 1, 3])
+        np.subtract(R_2_1*d_c0, R_0_1*d_c2, out=J_pose[..., 1, 4])
+        np.subtract(R_2_2*d_c0, R_0_2*d_c2, out=J_pose[..., 1, 5])
+        del d_c2
+        np.subtract(L_1*R_2_2 + dJ_pose_d_c1_0*t_0 - L_2*R_2_1, dJ_pose_d_c0_0*t_1, out=J_pose[..., 2, 0])
+        np.subtract(L_2*R_2_0 + dJ_pose_d_c1_1*t_0 - L_0*R_2_2, dJ_pose_d_c0_1*t_1, out=J_pose[..., 2, 1])
+        np.subtract(L_0*R_2_1 + dJ_pose_d_c1_2*t_0 - L_1*R_2_0, dJ_pose_d_c0_2*t_1, out=J_pose[..., 2, 2])
+        np.subtract(R_0_0*d_c1, R_1_0*d_c0, out=J_pose[..., 2, 3])
+        np.subtract(R_0_1*d_c1, R_1_1*d_c0, out=J_pose[..., 2, 4])
+        np.subtract(R_0_2*d_c1, R_1_2*d_c0, out=J_pose[..., 2, 5])
+        del d_c0, d_c1
         J_pose[..., 3, 0] = dJ_pose_d_c0_0
+        del dJ_pose_d_c0_0
         J_pose[..., 3, 1] = dJ_pose_d_c0_1
+        del dJ_pose_d_c0_1
         J_pose[..., 3, 2] = dJ_pose_d_c0_2
+        del dJ_pose_d_c0_2
         J_pose[..., 3, 3] = 0.0
         J_pose[..., 3, 4] = 0.0
         J_pose[..., 3, 5] = 0.0
         J_pose[..., 4, 0] = dJ_pose_d_c1_0
+        del dJ_pose_d_c1_0
         J_pose[..., 4, 1] = dJ_pose_d_c1_1
+        del dJ_pose_d_c1_1
         J_pose[..., 4, 2] = dJ_pose_d_c1_2
+        del dJ_pose_d_c1_2
         J_pose[..., 4, 3] = 0.0
         J_pose[..., 4, 4] = 0.0
         J_pose[..., 4, 5] = 0.0
         J_pose[..., 5, 0] = dJ_pose_d_c2_0
+        del dJ_pose_d_c2_0
         J_pose[..., 5, 1] = dJ_pose_d_c2_1
+        del dJ_pose_d_c2_1
         J_pose[..., 5, 2] = dJ_pose_d_c2_2
+        del dJ_pose_d_c2_2
         J_pose[..., 5, 3] = 0.0
         J_pose[..., 5, 4] = 0.0
         J_pose[..., 5, 5] = 0.0

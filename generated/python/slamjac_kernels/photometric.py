@@ -132,56 +132,75 @@ def _host_to_target_warp_chunk(R, t, p1, rho, intrinsics, p2, J_pose, J_rho, J_i
     X_s0 = R_0_2 + R_0_0*ray0 + R_0_1*ray1 + rho*t_0
     X_s2 = R_2_2 + R_2_0*ray0 + R_2_1*ray1 + rho*t_2
     inv_X_s2 = 1.0/X_s2
+    del X_s2
     tmp2 = inv_X_s2*intrinsics_0
     tmp3 = X_s0*tmp2
     X_s1 = R_1_2 + R_1_0*ray0 + R_1_1*ray1 + rho*t_1
+    del ray0, ray1
     tmp4 = inv_X_s2*intrinsics_1
     tmp5 = X_s1*tmp4
     # p2: the target pixel [u2, v2]
-    p2[..., 0] = tmp3 + intrinsics_2
-    p2[..., 1] = tmp5 + intrinsics_3
+    np.add(tmp3, intrinsics_2, out=p2[..., 0])
+    del tmp3
+    np.add(tmp5, intrinsics_3, out=p2[..., 1])
     if with_J_pose or with_J_rho or with_J_intrinsics:
         tmp6 = (inv_X_s2*inv_X_s2)
         tmp7 = X_s0*tmp6
         tmp8 = tmp7*intrinsics_0
         tmp15 = inv_X_s2*tmp5
+        del tmp5
         if with_J_pose or with_J_intrinsics:
             tmp16 = X_s0*inv_X_s2
             if with_J_pose:
                 # J_pose: ∂/∂δξ for T ← Exp(δξ)·T (eqs 77, 93)
-                J_pose[..., 0, 0] = -X_s1*tmp8
-                J_pose[..., 0, 1] = intrinsics_0 + X_s0*tmp8
-                J_pose[..., 0, 2] = -X_s1*tmp2
-                J_pose[..., 0, 3] = tmp2*rho
+                np.multiply(-X_s1, tmp8, out=J_pose[..., 0, 0])
+                np.add(intrinsics_0, X_s0*tmp8, out=J_pose[..., 0, 1])
+                np.multiply(-X_s1, tmp2, out=J_pose[..., 0, 2])
+                np.multiply(tmp2, rho, out=J_pose[..., 0, 3])
                 J_pose[..., 0, 4] = 0.0
-                J_pose[..., 0, 5] = -tmp8*rho
-                J_pose[..., 1, 0] = -intrinsics_1 - X_s1*tmp15
-                J_pose[..., 1, 1] = X_s0*tmp15
-                J_pose[..., 1, 2] = tmp16*intrinsics_1
+                np.multiply(-tmp8, rho, out=J_pose[..., 0, 5])
+                np.subtract(-intrinsics_1, X_s1*tmp15, out=J_pose[..., 1, 0])
+                np.multiply(X_s0, tmp15, out=J_pose[..., 1, 1])
+                np.multiply(tmp16, intrinsics_1, out=J_pose[..., 1, 2])
                 J_pose[..., 1, 3] = 0.0
-                J_pose[..., 1, 4] = tmp4*rho
-                J_pose[..., 1, 5] = -tmp15*rho
+                np.multiply(tmp4, rho, out=J_pose[..., 1, 4])
+                np.multiply(-tmp15, rho, out=J_pose[..., 1, 5])
             if with_J_intrinsics:
                 tmp11 = tmp0*(invintrinsics0*invintrinsics0)
+                del tmp0
                 tmp13 = tmp1*(invintrinsics1*invintrinsics1)
+                del tmp1
                 tmp12 = R_0_1 - R_2_1*X_s0*inv_X_s2
+                del X_s0
                 tmp17 = tmp12*tmp2
+                del tmp12
                 tmp14 = R_1_0 - R_2_0*X_s1*inv_X_s2
                 tmp18 = tmp14*tmp4
+                del tmp14
                 tmp9 = X_s1*tmp6
+                del tmp6
                 # J_intrinsics: ∂/∂[fx, fy, cx, cy] through back-projection and projection (eq 190)
-                J_intrinsics[..., 0, 0] = tmp16 + tmp11*(R_0_0*tmp2 - R_2_0*tmp8)
-                J_intrinsics[..., 0, 1] = tmp13*tmp17
-                J_intrinsics[..., 0, 2] = 1.0 + R_2_0*tmp7 - R_0_0*inv_X_s2
-                J_intrinsics[..., 0, 3] = -invintrinsics1*tmp17
-                J_intrinsics[..., 1, 0] = tmp11*tmp18
-                J_intrinsics[..., 1, 1] = X_s1*inv_X_s2 + tmp13*(R_1_1*tmp4 - R_2_1*tmp15)
-                J_intrinsics[..., 1, 2] = -invintrinsics0*tmp18
-                J_intrinsics[..., 1, 3] = 1.0 + R_2_1*tmp9 - R_1_1*inv_X_s2
+                np.add(tmp16, tmp11*(R_0_0*tmp2 - R_2_0*tmp8), out=J_intrinsics[..., 0, 0])
+                del tmp16
+                np.multiply(tmp13, tmp17, out=J_intrinsics[..., 0, 1])
+                np.subtract(1.0 + R_2_0*tmp7, R_0_0*inv_X_s2, out=J_intrinsics[..., 0, 2])
+                del tmp7
+                np.multiply(-invintrinsics1, tmp17, out=J_intrinsics[..., 0, 3])
+                del invintrinsics1, tmp17
+                np.multiply(tmp11, tmp18, out=J_intrinsics[..., 1, 0])
+                del tmp11
+                np.add(X_s1*inv_X_s2, tmp13*(R_1_1*tmp4 - R_2_1*tmp15), out=J_intrinsics[..., 1, 1])
+                del X_s1, tmp13
+                np.multiply(-invintrinsics0, tmp18, out=J_intrinsics[..., 1, 2])
+                del invintrinsics0, tmp18
+                np.subtract(1.0 + R_2_1*tmp9, R_1_1*inv_X_s2, out=J_intrinsics[..., 1, 3])
+                del inv_X_s2, tmp9
         if with_J_rho:
             # J_rho: ∂/∂ρ for ρ ← ρ + δρ (eq 201)
-            J_rho[..., 0, 0] = tmp2*t_0 - tmp8*t_2
-            J_rho[..., 1, 0] = tmp4*t_1 - tmp15*t_2
+            np.subtract(tmp2*t_0, tmp8*t_2, out=J_rho[..., 0, 0])
+            del tmp2, tmp8
+            np.subtract(tmp4*t_1, tmp15*t_2, out=J_rho[..., 1, 0])
+            del tmp15, tmp4
 
 
 
@@ -274,7 +293,7 @@ def _photometric_error_chunk(R, t, p1, rho, intrinsics, I1, I2, grad_I2, e, J_po
     grad_I2_0 = grad_I2[..., 0]
     grad_I2_1 = grad_I2[..., 1]
     # e: the residual
-    e[..., 0] = I1 - I2
+    np.subtract(I1, I2, out=e[..., 0])
     if with_J_pose or with_J_rho or with_J_intrinsics:
         invintrinsics0 = 1.0/intrinsics_0
         ray0 = -invintrinsics0*(intrinsics_2 - p1_0)
@@ -283,7 +302,9 @@ def _photometric_error_chunk(R, t, p1, rho, intrinsics, I1, I2, grad_I2, e, J_po
         X_s0 = R_0_2 + R_0_0*ray0 + R_0_1*ray1 + rho*t_0
         X_s1 = R_1_2 + R_1_0*ray0 + R_1_1*ray1 + rho*t_1
         X_s2 = R_2_2 + R_2_0*ray0 + R_2_1*ray1 + rho*t_2
+        del ray0, ray1
         inv_X_s2 = 1.0/X_s2
+        del X_s2
         tmp5 = grad_I2_1*intrinsics_1
         tmp8 = grad_I2_0*intrinsics_0
         if with_J_pose or with_J_intrinsics:
@@ -293,39 +314,53 @@ def _photometric_error_chunk(R, t, p1, rho, intrinsics, I1, I2, grad_I2, e, J_po
             if with_J_pose:
                 tmp0 = X_s0*intrinsics_0
                 tmp2 = tmp0*grad_I2_0
+                del tmp0
                 tmp1 = X_s1*intrinsics_1
                 tmp6 = tmp1*grad_I2_1
+                del tmp1
                 tmp19 = tmp2 + tmp6
+                del tmp2, tmp6
                 tmp9 = inv_X_s2*rho
                 # J_pose: ∂/∂δξ for T ← Exp(δξ)·T (eqs 77, 93)
-                J_pose[..., 0, 0] = tmp5 + tmp19*tmp4
-                J_pose[..., 0, 1] = -tmp8 - tmp19*tmp7
-                J_pose[..., 0, 2] = inv_X_s2*(X_s1*tmp8 - X_s0*tmp5)
-                J_pose[..., 0, 3] = -tmp8*tmp9
-                J_pose[..., 0, 4] = -tmp5*tmp9
-                J_pose[..., 0, 5] = tmp19*tmp3*rho
+                np.add(tmp5, tmp19*tmp4, out=J_pose[..., 0, 0])
+                np.subtract(-tmp8, tmp19*tmp7, out=J_pose[..., 0, 1])
+                np.multiply(inv_X_s2, X_s1*tmp8 - X_s0*tmp5, out=J_pose[..., 0, 2])
+                np.multiply(-tmp8, tmp9, out=J_pose[..., 0, 3])
+                np.multiply(-tmp5, tmp9, out=J_pose[..., 0, 4])
+                del tmp9
+                np.multiply(tmp19*tmp3, rho, out=J_pose[..., 0, 5])
+                del tmp19, tmp3
             if with_J_intrinsics:
                 tmp13 = R_0_0*invintrinsics0
                 tmp11 = R_2_0*inv_X_s2
                 tmp14 = X_s0*invintrinsics0*tmp11
                 tmp20 = intrinsics_2 - p1_0
                 tmp12 = X_s1*tmp11
+                del tmp11
                 tmp21 = tmp5*(R_1_0 - tmp12)
+                del tmp12
                 tmp17 = R_1_1*invintrinsics1
                 tmp15 = R_2_1*inv_X_s2
                 tmp18 = X_s1*invintrinsics1*tmp15
                 tmp22 = intrinsics_3 - p1_1
                 tmp16 = X_s0*tmp15
+                del tmp15
                 tmp23 = tmp8*(R_0_1 - tmp16)
+                del tmp16
                 # J_intrinsics: ∂/∂[fx, fy, cx, cy] through back-projection and projection (eq 190)
-                J_intrinsics[..., 0, 0] = -inv_X_s2*(X_s0*grad_I2_0 + tmp20*(tmp21*(invintrinsics0*invintrinsics0) - grad_I2_0*(tmp14 - tmp13)))
-                J_intrinsics[..., 0, 1] = -inv_X_s2*(X_s1*grad_I2_1 + tmp22*(tmp23*(invintrinsics1*invintrinsics1) - grad_I2_1*(tmp18 - tmp17)))
-                J_intrinsics[..., 0, 2] = grad_I2_0*(-1.0 + R_0_0*inv_X_s2 - R_2_0*tmp7) + inv_X_s2*invintrinsics0*tmp21
-                J_intrinsics[..., 0, 3] = grad_I2_1*(-1.0 + R_1_1*inv_X_s2 - R_2_1*tmp4) + inv_X_s2*invintrinsics1*tmp23
+                np.multiply(-inv_X_s2, X_s0*grad_I2_0 + tmp20*(tmp21*(invintrinsics0*invintrinsics0) - grad_I2_0*(tmp14 - tmp13)), out=J_intrinsics[..., 0, 0])
+                del tmp13, tmp14, tmp20
+                np.multiply(-inv_X_s2, X_s1*grad_I2_1 + tmp22*(tmp23*(invintrinsics1*invintrinsics1) - grad_I2_1*(tmp18 - tmp17)), out=J_intrinsics[..., 0, 1])
+                del tmp17, tmp18, tmp22
+                np.add(grad_I2_0*(-1.0 + R_0_0*inv_X_s2 - R_2_0*tmp7), inv_X_s2*invintrinsics0*tmp21, out=J_intrinsics[..., 0, 2])
+                del invintrinsics0, tmp21, tmp7
+                np.add(grad_I2_1*(-1.0 + R_1_1*inv_X_s2 - R_2_1*tmp4), inv_X_s2*invintrinsics1*tmp23, out=J_intrinsics[..., 0, 3])
+                del invintrinsics1, tmp23, tmp4
         if with_J_rho:
             tmp10 = inv_X_s2*t_2
             # J_rho: ∂/∂ρ for ρ ← ρ + δρ (eq 201)
-            J_rho[..., 0, 0] = inv_X_s2*(tmp5*(-t_1 + X_s1*tmp10) + tmp8*(-t_0 + X_s0*tmp10))
+            np.multiply(inv_X_s2, tmp5*(-t_1 + X_s1*tmp10) + tmp8*(-t_0 + X_s0*tmp10), out=J_rho[..., 0, 0])
+            del X_s0, X_s1, inv_X_s2, tmp10, tmp5, tmp8
 
 
 
@@ -424,31 +459,40 @@ def _photometric_error_bilinear_chunk(R, t, p1, rho, intrinsics, I1, corner, pat
     ray1 = -invintrinsics1*(intrinsics_3 - p1_1)
     X_s2 = R_2_2 + R_2_0*ray0 + R_2_1*ray1 + rho*t_2
     inv_X_s2 = 1.0/X_s2
+    del X_s2
     X_s0 = R_0_2 + R_0_0*ray0 + R_0_1*ray1 + rho*t_0
     tmp0 = X_s0*intrinsics_0
     p20 = intrinsics_2 + inv_X_s2*tmp0
+    del tmp0
     frac0 = p20 - corner_0
+    del p20
     X_s1 = R_1_2 + R_1_0*ray0 + R_1_1*ray1 + rho*t_1
+    del ray0, ray1
     tmp1 = X_s1*intrinsics_1
     p21 = intrinsics_3 + inv_X_s2*tmp1
+    del tmp1
     frac1 = p21 - corner_1
+    del p21
     tmp2 = -patch_2
     tmp3 = patch_0 - patch_1
     tmp4 = patch_2 - patch_3
     tmp5 = -patch_0
     tmp6 = tmp5 + frac0*tmp3
     # e: the residual
-    e[..., 0] = I1 + tmp6 + frac1*(tmp2 + patch_0 + frac0*tmp4 - frac0*tmp3)
+    np.add(I1 + tmp6, frac1*(tmp2 + patch_0 + frac0*tmp4 - frac0*tmp3), out=e[..., 0])
     if with_J_pose or with_J_rho or with_J_intrinsics:
         tmp11 = tmp6 + patch_2 - frac0*tmp4
+        del frac0, tmp4, tmp6
         tmp12 = -tmp11
         tmp13 = tmp12*intrinsics_1
         tmp9 = (inv_X_s2*inv_X_s2)
         tmp10 = X_s1*tmp9
         tmp28 = tmp10*tmp13
         tmp7 = tmp5 + patch_1 + frac1*(tmp2 + tmp3 + patch_3)
+        del frac1, tmp2, tmp3, tmp5
         tmp14 = tmp7*intrinsics_0
         tmp15 = X_s0*tmp9
+        del tmp9
         tmp29 = tmp14*tmp15
         tmp16 = tmp11*intrinsics_1
         if with_J_pose:
@@ -456,33 +500,47 @@ def _photometric_error_bilinear_chunk(R, t, p1, rho, intrinsics, I1, corner, pat
             tmp27 = X_s0*tmp16
             tmp17 = inv_X_s2*rho
             # J_pose: ∂/∂δξ for T ← Exp(δξ)·T (eqs 77, 93)
-            J_pose[..., 0, 0] = -tmp13 - X_s1*tmp34
-            J_pose[..., 0, 1] = -tmp14 - X_s0*tmp29 - tmp10*tmp27
-            J_pose[..., 0, 2] = inv_X_s2*(-tmp27 + X_s1*tmp14)
-            J_pose[..., 0, 3] = -tmp14*tmp17
-            J_pose[..., 0, 4] = -tmp16*tmp17
-            J_pose[..., 0, 5] = -tmp34*rho
+            np.subtract(-tmp13, X_s1*tmp34, out=J_pose[..., 0, 0])
+            np.subtract(-tmp14 - X_s0*tmp29, tmp10*tmp27, out=J_pose[..., 0, 1])
+            np.multiply(inv_X_s2, -tmp27 + X_s1*tmp14, out=J_pose[..., 0, 2])
+            del tmp27
+            np.multiply(-tmp14, tmp17, out=J_pose[..., 0, 3])
+            np.multiply(-tmp16, tmp17, out=J_pose[..., 0, 4])
+            del tmp17
+            np.multiply(-tmp34, rho, out=J_pose[..., 0, 5])
+            del tmp34
         if with_J_rho:
             # J_rho: ∂/∂ρ for ρ ← ρ + δρ (eq 201)
-            J_rho[..., 0, 0] = t_2*(tmp29 + tmp10*tmp16) - inv_X_s2*(tmp14*t_0 + tmp16*t_1)
+            np.subtract(t_2*(tmp29 + tmp10*tmp16), inv_X_s2*(tmp14*t_0 + tmp16*t_1), out=J_rho[..., 0, 0])
+            del tmp16
         if with_J_intrinsics:
             tmp19 = R_0_0*invintrinsics0
             tmp20 = R_2_0*inv_X_s2
             tmp21 = X_s0*invintrinsics0*tmp20
+            del tmp20
             tmp30 = intrinsics_2 - p1_0
             tmp31 = tmp30*(invintrinsics0*invintrinsics0)
             tmp35 = R_2_0*tmp28
+            del tmp28
             tmp36 = R_1_0*tmp13
+            del tmp13
             tmp25 = R_1_1*invintrinsics1
             tmp23 = R_2_1*inv_X_s2
             tmp26 = X_s1*invintrinsics1*tmp23
+            del tmp23
             tmp32 = intrinsics_3 - p1_1
             tmp33 = tmp32*(invintrinsics1*invintrinsics1)
             tmp37 = R_2_1*tmp29
+            del tmp29
             tmp38 = R_0_1*tmp14
+            del tmp14
             # J_intrinsics: ∂/∂[fx, fy, cx, cy] through back-projection and projection (eq 190)
-            J_intrinsics[..., 0, 0] = inv_X_s2*(tmp31*tmp36 - tmp7*(X_s0 + tmp30*(tmp19 - tmp21))) - tmp31*tmp35
-            J_intrinsics[..., 0, 1] = inv_X_s2*(tmp12*(X_s1 + tmp32*(tmp25 - tmp26)) - tmp33*tmp38) + tmp33*tmp37
-            J_intrinsics[..., 0, 2] = invintrinsics0*(tmp35 - inv_X_s2*tmp36) + tmp7*(-1.0 + R_0_0*inv_X_s2 - R_2_0*tmp15)
-            J_intrinsics[..., 0, 3] = invintrinsics1*(-tmp37 + inv_X_s2*tmp38) + tmp11*(-1.0 + R_1_1*inv_X_s2 - R_2_1*tmp10)
+            np.subtract(inv_X_s2*(tmp31*tmp36 - tmp7*(X_s0 + tmp30*(tmp19 - tmp21))), tmp31*tmp35, out=J_intrinsics[..., 0, 0])
+            del X_s0, tmp19, tmp21, tmp30, tmp31
+            np.add(inv_X_s2*(tmp12*(X_s1 + tmp32*(tmp25 - tmp26)) - tmp33*tmp38), tmp33*tmp37, out=J_intrinsics[..., 0, 1])
+            del X_s1, tmp12, tmp25, tmp26, tmp32, tmp33
+            np.add(invintrinsics0*(tmp35 - inv_X_s2*tmp36), tmp7*(-1.0 + R_0_0*inv_X_s2 - R_2_0*tmp15), out=J_intrinsics[..., 0, 2])
+            del invintrinsics0, tmp15, tmp35, tmp36, tmp7
+            np.add(invintrinsics1*(-tmp37 + inv_X_s2*tmp38), tmp11*(-1.0 + R_1_1*inv_X_s2 - R_2_1*tmp10), out=J_intrinsics[..., 0, 3])
+            del inv_X_s2, invintrinsics1, tmp10, tmp11, tmp37, tmp38
 

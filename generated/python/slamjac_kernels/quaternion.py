@@ -162,43 +162,66 @@ def _quaternion_rotate_point_chunk(q, X, X_rot, J_q, J_v, J_theta_left, J_theta_
             # J_v: ∂X'/∂[x, y, z], w fixed
             J_v[..., 0, 0] = tmp23
             J_v[..., 0, 1] = tmp24
+            del tmp24
             J_v[..., 0, 2] = tmp25
+            del tmp25
             J_v[..., 1, 0] = tmp27
+            del tmp27
             J_v[..., 1, 1] = tmp23
             J_v[..., 1, 2] = tmp22
+            del tmp22
             J_v[..., 2, 0] = tmp26
+            del tmp26
             J_v[..., 2, 1] = tmp28
+            del tmp28
             J_v[..., 2, 2] = tmp23
+            del tmp23
     if with_J_theta_left or with_J_theta_right:
         tmp29 = tmp0*q_1
+        del tmp0
         tmp30 = tmp2*q_2
+        del tmp2
         tmp31 = tmp6*q_3
+        del tmp6
         tmp32 = tmp30 + tmp31
         if with_J_theta_left:
             tmp33 = -tmp29 - tmp32 + tmp4*q_0
             # J_theta_left: ∂X'/∂δθ for q ← Exp(δθ) ⊗ q
             J_theta_left[..., 0, 0] = tmp33
             J_theta_left[..., 0, 1] = tmp21
-            J_theta_left[..., 0, 2] = -tmp15
-            J_theta_left[..., 1, 0] = -tmp21
+            np.negative(tmp15, out=J_theta_left[..., 0, 2])
+            np.negative(tmp21, out=J_theta_left[..., 1, 0])
+            del tmp21
             J_theta_left[..., 1, 1] = tmp33
             J_theta_left[..., 1, 2] = tmp9
             J_theta_left[..., 2, 0] = tmp15
-            J_theta_left[..., 2, 1] = -tmp9
+            del tmp15
+            np.negative(tmp9, out=J_theta_left[..., 2, 1])
+            del tmp9
             J_theta_left[..., 2, 2] = tmp33
+            del tmp33
         if with_J_theta_right:
             tmp34 = tmp4*q_0
+            del tmp4
             tmp35 = tmp29 + tmp34
             # J_theta_right: ∂X'/∂δθ for q ← q ⊗ Exp(δθ)
-            J_theta_right[..., 0, 0] = tmp32 + tmp34 - tmp29
-            J_theta_right[..., 0, 1] = tmp16 - tmp17 - tmp20
-            J_theta_right[..., 0, 2] = tmp10 - tmp11 - tmp14
-            J_theta_right[..., 1, 0] = tmp19 - tmp16 - tmp17 - tmp18
-            J_theta_right[..., 1, 1] = tmp31 + tmp35 - tmp30
-            J_theta_right[..., 1, 2] = tmp1 - tmp3 - tmp8
-            J_theta_right[..., 2, 0] = tmp12 - tmp10 - tmp11 - tmp13
-            J_theta_right[..., 2, 1] = tmp5 - tmp1 - tmp3 - tmp7
-            J_theta_right[..., 2, 2] = tmp30 + tmp35 - tmp31
+            np.subtract(tmp32 + tmp34, tmp29, out=J_theta_right[..., 0, 0])
+            del tmp29, tmp32, tmp34
+            np.subtract(tmp16 - tmp17, tmp20, out=J_theta_right[..., 0, 1])
+            del tmp20
+            np.subtract(tmp10 - tmp11, tmp14, out=J_theta_right[..., 0, 2])
+            del tmp14
+            np.subtract(tmp19 - tmp16 - tmp17, tmp18, out=J_theta_right[..., 1, 0])
+            del tmp16, tmp17, tmp18, tmp19
+            np.subtract(tmp31 + tmp35, tmp30, out=J_theta_right[..., 1, 1])
+            np.subtract(tmp1 - tmp3, tmp8, out=J_theta_right[..., 1, 2])
+            del tmp8
+            np.subtract(tmp12 - tmp10 - tmp11, tmp13, out=J_theta_right[..., 2, 0])
+            del tmp10, tmp11, tmp12, tmp13
+            np.subtract(tmp5 - tmp1 - tmp3, tmp7, out=J_theta_right[..., 2, 1])
+            del tmp1, tmp3, tmp5, tmp7
+            np.subtract(tmp30 + tmp35, tmp31, out=J_theta_right[..., 2, 2])
+            del tmp30, tmp31, tmp35
     if with_J_X:
         tmp36 = (q_1*q_1)
         tmp37 = (q_2*q_2)
@@ -211,13 +234,19 @@ def _quaternion_rotate_point_chunk(q, X, X_rot, J_q, J_v, J_theta_left, J_theta_
         tmp44 = -tmp36
         tmp45 = q_0*q_1
         # J_X: ∂X'/∂X = R(q)
-        J_X[..., 0, 0] = tmp36 + tmp38 + tmp41
-        J_X[..., 0, 1] = -2.0*tmp42 + 2.0*q_1*q_2
-        J_X[..., 0, 2] = 2.0*tmp43 + 2.0*q_1*q_3
-        J_X[..., 1, 0] = 2.0*tmp42 + 2.0*q_1*q_2
-        J_X[..., 1, 1] = tmp37 + tmp41 + tmp44
-        J_X[..., 1, 2] = -2.0*tmp45 + 2.0*q_2*q_3
-        J_X[..., 2, 0] = -2.0*tmp43 + 2.0*q_1*q_3
-        J_X[..., 2, 1] = 2.0*tmp45 + 2.0*q_2*q_3
-        J_X[..., 2, 2] = tmp38 + tmp39 + tmp40 + tmp44
+        np.add(tmp36 + tmp38, tmp41, out=J_X[..., 0, 0])
+        del tmp36
+        np.add(-2.0*tmp42, 2.0*q_1*q_2, out=J_X[..., 0, 1])
+        np.add(2.0*tmp43, 2.0*q_1*q_3, out=J_X[..., 0, 2])
+        np.add(2.0*tmp42, 2.0*q_1*q_2, out=J_X[..., 1, 0])
+        del tmp42
+        np.add(tmp37 + tmp41, tmp44, out=J_X[..., 1, 1])
+        del tmp37, tmp41
+        np.add(-2.0*tmp45, 2.0*q_2*q_3, out=J_X[..., 1, 2])
+        np.add(-2.0*tmp43, 2.0*q_1*q_3, out=J_X[..., 2, 0])
+        del tmp43
+        np.add(2.0*tmp45, 2.0*q_2*q_3, out=J_X[..., 2, 1])
+        del tmp45
+        np.add(tmp38 + tmp39 + tmp40, tmp44, out=J_X[..., 2, 2])
+        del tmp38, tmp39, tmp40, tmp44
 

@@ -157,34 +157,50 @@ def _relative_pose_error_se3_left_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i, 
     e_sin_axis1 = (E_R02 - E_R20)/2.0
     E_R01 = R_ij_0_0*z_hat_R01 + R_ij_1_0*z_hat_R11 + R_ij_2_0*z_hat_R21
     E_R10 = R_ij_0_1*z_hat_R00 + R_ij_1_1*z_hat_R10 + R_ij_2_1*z_hat_R20
+    del z_hat_R00, z_hat_R10, z_hat_R20
     tmp3 = E_R01/2.0 + E_R10/2.0
     tmp4 = E_R02 + E_R20
+    del E_R02, E_R20
     e_sin_axis2 = (E_R10 - E_R01)/2.0
+    del E_R01, E_R10
     tmp5 = e_sin_axis2/2.0
     E_R11 = R_ij_0_1*z_hat_R01 + R_ij_1_1*z_hat_R11 + R_ij_2_1*z_hat_R21
+    del z_hat_R01, z_hat_R11, z_hat_R21
     E_R22 = R_ij_0_2*z_hat_R02 + R_ij_1_2*z_hat_R12 + R_ij_2_2*z_hat_R22
+    del z_hat_R02, z_hat_R12, z_hat_R22
     e_cos0 = (-1.0 + E_R00 + E_R11 + E_R22)/2.0
     tmp6 = -e_cos0
     e_axis_pi0 = e_sin_axis0*(E_R00 + tmp6) + e_sin_axis1*tmp3 + tmp4*tmp5
+    del E_R00
     with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
         p0 = np.where(e_cos0 < 0.0, e_axis_pi0, e_sin_axis0)
     e_angle0 = np.atan2(np.sqrt((e_sin_axis0*e_sin_axis0) + (e_sin_axis1*e_sin_axis1) + (e_sin_axis2*e_sin_axis2)), e_cos0)
     tmp7 = E_R12 + E_R21
+    del E_R12, E_R21
     e_axis_pi1 = e_sin_axis0*tmp3 + e_sin_axis1*(E_R11 + tmp6) + tmp5*tmp7
+    del E_R11, tmp3, tmp5
     e_axis_pi2 = e_sin_axis2*(E_R22 + tmp6) + e_sin_axis0*tmp4/2.0 + e_sin_axis1*tmp7/2.0
+    del E_R22, e_sin_axis0, tmp4, tmp6, tmp7
     arg2 = 1.0 - e_cos0
     # θ/sin θ as a function of u = 1 − cos θ: Taylor series below 0.1, closed form above
     f3_arg = np.maximum(arg2, 0.1)  # keeps the unused branch finite
     f3 = np.where(arg2 < 0.1, 1.0 + arg2*(0.3333333333333333 + arg2*(0.13333333333333333 + arg2*(0.05714285714285714 + arg2*(0.025396825396825397 + arg2*(0.011544011544011544 + arg2*(0.005328005328005328 + arg2*(0.0024864024864024864 + arg2*(0.0011700717583070525 + arg2*(0.0005542445170928143 + arg2*(0.00026392596052038776 + arg2*(0.00012622545937931588 + arg2*(6.058822050207163e-05 + arg2*(2.9172106167664115e-05))))))))))))), np.acos(1.0 - f3_arg)/np.sqrt(f3_arg*(2.0 - f3_arg)))
+    del arg2, f3_arg
     with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
         p3 = np.where(e_cos0 < 0.0, e_angle0/np.sqrt((e_axis_pi0*e_axis_pi0) + (e_axis_pi1*e_axis_pi1) + (e_axis_pi2*e_axis_pi2)), f3)
+    del e_angle0, e_axis_pi0, f3
     e_w0 = p0*p3
+    del p0
     with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
         p1 = np.where(e_cos0 < 0.0, e_axis_pi1, e_sin_axis1)
+    del e_axis_pi1, e_sin_axis1
     e_w1 = p1*p3
+    del p1
     with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
         p2 = np.where(e_cos0 < 0.0, e_axis_pi2, e_sin_axis2)
+    del e_axis_pi2, e_cos0, e_sin_axis2
     e_w2 = p2*p3
+    del p2, p3
     z_hat_t0 = R_i_0_0*(t_j_0 - t_i_0) + R_i_1_0*(t_j_1 - t_i_1) + R_i_2_0*(t_j_2 - t_i_2)
     z_hat_t1 = R_i_0_1*(t_j_0 - t_i_0) + R_i_1_1*(t_j_1 - t_i_1) + R_i_2_1*(t_j_2 - t_i_2)
     z_hat_t2 = R_i_0_2*(t_j_0 - t_i_0) + R_i_1_2*(t_j_1 - t_i_1) + R_i_2_2*(t_j_2 - t_i_2)
@@ -194,7 +210,9 @@ def _relative_pose_error_se3_left_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i, 
     # (1 − (θ/2)·cot(θ/2))/θ² as a function of θ²: Taylor series below 1, closed form above
     f1_arg = np.maximum(arg1, 1.0)  # keeps the unused branch finite
     f1 = np.where(arg1 < 1.0, 0.08333333333333333 + arg1*(0.001388888888888889 + arg1*(3.306878306878307e-05 + arg1*(8.267195767195768e-07 + arg1*(2.08767569878681e-08 + arg1*(5.284190138687493e-10 + arg1*(1.3382536530684679e-11 + arg1*(3.3896802963225827e-13 + arg1*(8.586062056277845e-15 + arg1*(2.174868698558062e-16 + arg1*(5.5090028283602295e-18 + arg1*(1.3954464685812522e-19))))))))))), (1.0 - np.sqrt(f1_arg)*(1.0/np.tan(np.sqrt(f1_arg)/2.0))/2.0)/f1_arg)
+    del arg1, f1_arg
     E_t1 = R_ij_0_1*(z_hat_t0 - t_ij_0) + R_ij_1_1*(z_hat_t1 - t_ij_1) + R_ij_2_1*(z_hat_t2 - t_ij_2)
+    del z_hat_t0, z_hat_t1, z_hat_t2
     tmp10 = E_t1*e_w0
     tmp9 = E_t0*e_w1
     tmp11 = tmp9 - tmp10
@@ -202,9 +220,13 @@ def _relative_pose_error_se3_left_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i, 
     tmp13 = tmp12 - E_t2*e_w0
     tmp8 = E_t1*e_w2
     e3 = E_t0 + tmp8/2.0 - f1*(e_w1*tmp11 + e_w2*tmp13) - E_t2*e_w1/2.0
+    del E_t0
     tmp14 = tmp8 - E_t2*e_w1
+    del tmp8
     e4 = E_t1 - tmp12/2.0 + E_t2*e_w0/2.0 - f1*(e_w2*tmp14 - e_w0*tmp11)
+    del E_t1, tmp11, tmp12
     e5 = E_t2 + tmp9/2.0 - tmp10/2.0 + f1*(e_w0*tmp13 + e_w1*tmp14)
+    del E_t2, f1, tmp10, tmp13, tmp14, tmp9
     # e: the residual
     e[..., 0] = e_w0
     e[..., 1] = e_w1
@@ -220,6 +242,7 @@ def _relative_pose_error_se3_left_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i, 
         # (1 − (θ/2)·cot(θ/2))/θ² as a function of θ²: Taylor series below 1, closed form above
         f0_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
         f0 = np.where(arg0 < 1.0, 0.08333333333333333 + arg0*(0.001388888888888889 + arg0*(3.306878306878307e-05 + arg0*(8.267195767195768e-07 + arg0*(2.08767569878681e-08 + arg0*(5.284190138687493e-10 + arg0*(1.3382536530684679e-11 + arg0*(3.3896802963225827e-13 + arg0*(8.586062056277845e-15 + arg0*(2.174868698558062e-16 + arg0*(5.5090028283602295e-18 + arg0*(1.3954464685812522e-19))))))))))), (1.0 - np.sqrt(f0_arg)*(1.0/np.tan(np.sqrt(f0_arg)/2.0))/2.0)/f0_arg)
+        del f0_arg
         tmp15 = 2.0*f0
         tmp16 = e_w2*tmp15
         tmp17 = e_w0*tmp16
@@ -234,16 +257,21 @@ def _relative_pose_error_se3_left_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i, 
         tmp27 = R_j_1_1*tmp21 + R_j_1_2*tmp18 - R_j_1_0*tmp24
         tmp29 = R_j_2_1*tmp21 + R_j_2_2*tmp18 - R_j_2_0*tmp24
         tmp31 = e_w2/2.0 + tmp20/2.0
+        del tmp20
         tmp32 = e_w1*tmp16
         tmp33 = e_w0/2.0 - tmp32/2.0
         tmp34 = f0*tmp0
         tmp35 = tmp23 + tmp34
+        del tmp23
         tmp36 = R_j_0_1*tmp35 + R_j_0_2*tmp33 - R_j_0_0*tmp31
         tmp37 = R_j_1_1*tmp35 + R_j_1_2*tmp33 - R_j_1_0*tmp31
         tmp38 = R_j_2_1*tmp35 + R_j_2_2*tmp33 - R_j_2_0*tmp31
         tmp39 = e_w0/2.0 + tmp32/2.0
+        del tmp32
         tmp40 = tmp17/2.0 - e_w1/2.0
+        del tmp17
         tmp41 = -1.0 + tmp22 + tmp34
+        del tmp22, tmp34
         tmp42 = R_j_0_0*tmp40 + R_j_0_1*tmp39 - R_j_0_2*tmp41
         tmp44 = R_j_1_0*tmp40 + R_j_1_1*tmp39 - R_j_1_2*tmp41
         tmp46 = R_j_2_0*tmp40 + R_j_2_1*tmp39 - R_j_2_2*tmp41
@@ -251,17 +279,23 @@ def _relative_pose_error_se3_left_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i, 
         # d/dx of so3_inv_jacobian_coeff: (1 − (θ/2)·cot(θ/2))/θ² as a function of θ²: Taylor series below 1, closed form above
         f2_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
         f2 = np.where(arg0 < 1.0, 0.001388888888888889 + arg0*(6.613756613756614e-05 + arg0*(2.48015873015873e-06 + arg0*(8.35070279514724e-08 + arg0*(2.6420950693437467e-09 + arg0*(8.029521918410807e-11 + arg0*(2.372776207425808e-12 + arg0*(6.868849645022276e-14 + arg0*(1.9573818287022555e-15 + arg0*(5.5090028283602297e-17 + arg0*(1.5349911154393775e-18 + arg0*(4.241648447555361e-20))))))))))), (0.125 + (((1.0/np.tan(np.sqrt(f2_arg)/2.0)))*((1.0/np.tan(np.sqrt(f2_arg)/2.0))))/8.0 - (1.0/np.tan(np.sqrt(f2_arg)/2.0))/(4.0*np.sqrt(f2_arg)))/f2_arg - (1.0 - np.sqrt(f2_arg)*(1.0/np.tan(np.sqrt(f2_arg)/2.0))/2.0)/(f2_arg*f2_arg))
+        del arg0, f2_arg
         tmp49 = e3*e_w0
         tmp50 = e4*e_w1
         tmp51 = e5*e_w2
         tmp52 = f2*(tmp49 + tmp50 + tmp51)
+        del f2
         tmp53 = 4.0*tmp52
         tmp54 = e_w2*tmp53
+        del e_w2
         tmp55 = e3*tmp16 + e5*tmp48 + e_w0*tmp54
+        del e_w0
         tmp56 = e4/2.0 + tmp55/2.0
         tmp57 = R_j_0_2*tmp56
         tmp58 = e_w1*tmp15
+        del tmp15
         tmp59 = e3*tmp58 + e4*tmp48 + tmp19*tmp53
+        del tmp19, tmp48, tmp53
         tmp60 = tmp59/2.0 - e5/2.0
         tmp61 = R_j_0_1*tmp60
         tmp62 = R_j_0_1*t_j_0 + R_j_1_1*t_j_1 + R_j_2_1*t_j_2
@@ -273,7 +307,9 @@ def _relative_pose_error_se3_left_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i, 
         tmp69 = R_j_0_1*tmp66 - R_j_0_2*tmp62
         tmp70 = tmp24*tmp69
         tmp71 = f0*tmp51 + tmp2*tmp52
+        del tmp2, tmp51
         tmp72 = f0*tmp50 + tmp1*tmp52
+        del tmp1, tmp50
         tmp73 = 2.0*tmp71 + 2.0*tmp72
         tmp74 = R_j_0_0*tmp73
         tmp75 = R_j_1_2*tmp56
@@ -285,27 +321,45 @@ def _relative_pose_error_se3_left_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i, 
         tmp82 = tmp24*tmp81
         tmp83 = R_j_1_0*tmp73
         tmp84 = R_j_2_2*tmp56
+        del tmp56
         tmp85 = R_j_2_1*tmp60
+        del tmp60
         tmp86 = R_j_2_0*tmp62 - R_j_2_1*tmp63
         tmp87 = tmp18*tmp86
+        del tmp18
         tmp88 = R_j_2_0*tmp66 - R_j_2_2*tmp63
+        del tmp63
         tmp90 = R_j_2_1*tmp66 - R_j_2_2*tmp62
+        del tmp62, tmp66
         tmp91 = tmp24*tmp90
+        del tmp24
         tmp92 = R_j_2_0*tmp73
+        del tmp73
         tmp93 = e5/2.0 + tmp59/2.0
+        del tmp59
         tmp94 = e4*tmp16 + e5*tmp58 + e_w1*tmp54
+        del e5, e_w1, tmp16, tmp54, tmp58
         tmp95 = tmp94/2.0 - e3/2.0
         tmp96 = f0*tmp49 + tmp0*tmp52
+        del f0, tmp0, tmp49, tmp52
         tmp97 = 2.0*tmp71 + 2.0*tmp96
+        del tmp71
         tmp98 = R_j_0_0*tmp93 + R_j_0_2*tmp95 + tmp31*tmp69 - R_j_0_1*tmp97 - tmp33*tmp64
         tmp99 = R_j_1_0*tmp93 + R_j_1_2*tmp95 + tmp31*tmp81 - R_j_1_1*tmp97 - tmp33*tmp77
         tmp100 = R_j_2_0*tmp93 + R_j_2_2*tmp95 + tmp31*tmp90 - R_j_2_1*tmp97 - tmp33*tmp86
+        del tmp31, tmp33, tmp93, tmp95, tmp97
         tmp101 = tmp55/2.0 - e4/2.0
+        del e4, tmp55
         tmp102 = e3/2.0 + tmp94/2.0
+        del e3, tmp94
         tmp103 = 2.0*tmp72 + 2.0*tmp96
+        del tmp72, tmp96
         tmp104 = R_j_0_0*tmp101 + R_j_0_1*tmp102 + tmp40*tmp69 - R_j_0_2*tmp103 - tmp41*tmp64
+        del tmp64, tmp69
         tmp105 = R_j_1_0*tmp101 + R_j_1_1*tmp102 + tmp40*tmp81 - R_j_1_2*tmp103 - tmp41*tmp77
+        del tmp77, tmp81
         tmp106 = R_j_2_0*tmp101 + R_j_2_1*tmp102 + tmp40*tmp90 - R_j_2_2*tmp103 - tmp41*tmp86
+        del tmp101, tmp102, tmp103, tmp40, tmp41, tmp86, tmp90
         if with_J_i:
             tmp26 = -tmp25
             tmp28 = -tmp27
@@ -335,28 +389,40 @@ def _relative_pose_error_se3_left_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i, 
             J_i[..., 2, 3] = 0.0
             J_i[..., 2, 4] = 0.0
             J_i[..., 2, 5] = 0.0
-            J_i[..., 3, 0] = tmp70 + tmp74 - tmp57 - tmp61 - tmp65 - tmp21*tmp68
-            J_i[..., 3, 1] = tmp82 + tmp83 - tmp75 - tmp76 - tmp78 - tmp21*tmp80
-            J_i[..., 3, 2] = tmp91 + tmp92 - tmp84 - tmp85 - tmp87 - tmp21*tmp89
+            np.subtract(tmp70 + tmp74 - tmp57 - tmp61 - tmp65, tmp21*tmp68, out=J_i[..., 3, 0])
+            np.subtract(tmp82 + tmp83 - tmp75 - tmp76 - tmp78, tmp21*tmp80, out=J_i[..., 3, 1])
+            np.subtract(tmp91 + tmp92 - tmp84 - tmp85 - tmp87, tmp21*tmp89, out=J_i[..., 3, 2])
             J_i[..., 3, 3] = tmp26
+            del tmp26
             J_i[..., 3, 4] = tmp28
+            del tmp28
             J_i[..., 3, 5] = tmp30
-            J_i[..., 4, 0] = -tmp98 + tmp35*tmp68
-            J_i[..., 4, 1] = -tmp99 + tmp35*tmp80
-            J_i[..., 4, 2] = -tmp100 + tmp35*tmp89
+            del tmp30
+            np.add(-tmp98, tmp35*tmp68, out=J_i[..., 4, 0])
+            np.add(-tmp99, tmp35*tmp80, out=J_i[..., 4, 1])
+            np.add(-tmp100, tmp35*tmp89, out=J_i[..., 4, 2])
             J_i[..., 4, 3] = tmp36
             J_i[..., 4, 4] = tmp37
             J_i[..., 4, 5] = tmp38
-            J_i[..., 5, 0] = -tmp104 - tmp39*tmp68
-            J_i[..., 5, 1] = -tmp105 - tmp39*tmp80
-            J_i[..., 5, 2] = -tmp106 - tmp39*tmp89
+            np.subtract(-tmp104, tmp39*tmp68, out=J_i[..., 5, 0])
+            del tmp68
+            np.subtract(-tmp105, tmp39*tmp80, out=J_i[..., 5, 1])
+            del tmp80
+            np.subtract(-tmp106, tmp39*tmp89, out=J_i[..., 5, 2])
+            del tmp89
             J_i[..., 5, 3] = tmp43
+            del tmp43
             J_i[..., 5, 4] = tmp45
+            del tmp45
             J_i[..., 5, 5] = tmp47
+            del tmp47
         if with_J_j:
             tmp107 = -tmp36
+            del tmp36
             tmp108 = -tmp37
+            del tmp37
             tmp109 = -tmp38
+            del tmp38
             # J_j: ∂e/∂δξ_j, T ← Exp(δξ)·T, δξ = [δω; δv], T = [R t; 0 1] (notes eq 77)
             J_j[..., 0, 0] = tmp25
             J_j[..., 0, 1] = tmp27
@@ -376,24 +442,42 @@ def _relative_pose_error_se3_left_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i, 
             J_j[..., 2, 3] = 0.0
             J_j[..., 2, 4] = 0.0
             J_j[..., 2, 5] = 0.0
-            J_j[..., 3, 0] = tmp57 + tmp61 + tmp65 - tmp70 - tmp74 - tmp21*tmp67
-            J_j[..., 3, 1] = tmp75 + tmp76 + tmp78 - tmp82 - tmp83 - tmp21*tmp79
-            J_j[..., 3, 2] = tmp84 + tmp85 + tmp87 - tmp91 - tmp92 - tmp21*tmp88
+            np.subtract(tmp57 + tmp61 + tmp65 - tmp70 - tmp74, tmp21*tmp67, out=J_j[..., 3, 0])
+            del tmp57, tmp61, tmp65, tmp70, tmp74
+            np.subtract(tmp75 + tmp76 + tmp78 - tmp82 - tmp83, tmp21*tmp79, out=J_j[..., 3, 1])
+            del tmp75, tmp76, tmp78, tmp82, tmp83
+            np.subtract(tmp84 + tmp85 + tmp87 - tmp91 - tmp92, tmp21*tmp88, out=J_j[..., 3, 2])
+            del tmp21, tmp84, tmp85, tmp87, tmp91, tmp92
             J_j[..., 3, 3] = tmp25
+            del tmp25
             J_j[..., 3, 4] = tmp27
+            del tmp27
             J_j[..., 3, 5] = tmp29
-            J_j[..., 4, 0] = tmp98 + tmp35*tmp67
-            J_j[..., 4, 1] = tmp99 + tmp35*tmp79
-            J_j[..., 4, 2] = tmp100 + tmp35*tmp88
+            del tmp29
+            np.add(tmp98, tmp35*tmp67, out=J_j[..., 4, 0])
+            del tmp98
+            np.add(tmp99, tmp35*tmp79, out=J_j[..., 4, 1])
+            del tmp99
+            np.add(tmp100, tmp35*tmp88, out=J_j[..., 4, 2])
+            del tmp100, tmp35
             J_j[..., 4, 3] = tmp107
+            del tmp107
             J_j[..., 4, 4] = tmp108
+            del tmp108
             J_j[..., 4, 5] = tmp109
-            J_j[..., 5, 0] = tmp104 - tmp39*tmp67
-            J_j[..., 5, 1] = tmp105 - tmp39*tmp79
-            J_j[..., 5, 2] = tmp106 - tmp39*tmp88
+            del tmp109
+            np.subtract(tmp104, tmp39*tmp67, out=J_j[..., 5, 0])
+            del tmp104, tmp67
+            np.subtract(tmp105, tmp39*tmp79, out=J_j[..., 5, 1])
+            del tmp105, tmp79
+            np.subtract(tmp106, tmp39*tmp88, out=J_j[..., 5, 2])
+            del tmp106, tmp39, tmp88
             J_j[..., 5, 3] = tmp42
+            del tmp42
             J_j[..., 5, 4] = tmp44
+            del tmp44
             J_j[..., 5, 5] = tmp46
+            del tmp46
 
 
 
@@ -509,32 +593,45 @@ def _relative_pose_error_se3_right_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i,
     E_R10 = R_ij_0_1*tmp3 + R_ij_1_1*tmp6 + R_ij_2_1*tmp9
     tmp12 = E_R01/2.0 + E_R10/2.0
     tmp13 = E_R02 + E_R20
+    del E_R02, E_R20
     e_sin_axis2 = (E_R10 - E_R01)/2.0
+    del E_R01, E_R10
     tmp14 = e_sin_axis2/2.0
     E_R11 = R_ij_0_1*tmp4 + R_ij_1_1*tmp7 + R_ij_2_1*tmp10
     E_R22 = R_ij_0_2*tmp5 + R_ij_1_2*tmp8 + R_ij_2_2*tmp11
     e_cos0 = (-1.0 + E_R00 + E_R11 + E_R22)/2.0
     tmp15 = -e_cos0
     e_axis_pi0 = e_sin_axis0*(E_R00 + tmp15) + e_sin_axis1*tmp12 + tmp13*tmp14
+    del E_R00
     with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
         p0 = np.where(e_cos0 < 0.0, e_axis_pi0, e_sin_axis0)
     e_angle0 = np.atan2(np.sqrt((e_sin_axis0*e_sin_axis0) + (e_sin_axis1*e_sin_axis1) + (e_sin_axis2*e_sin_axis2)), e_cos0)
     tmp16 = E_R12 + E_R21
+    del E_R12, E_R21
     e_axis_pi1 = e_sin_axis0*tmp12 + e_sin_axis1*(E_R11 + tmp15) + tmp14*tmp16
+    del E_R11, tmp12, tmp14
     e_axis_pi2 = e_sin_axis2*(E_R22 + tmp15) + e_sin_axis0*tmp13/2.0 + e_sin_axis1*tmp16/2.0
+    del E_R22, e_sin_axis0, tmp13, tmp15, tmp16
     arg2 = 1.0 - e_cos0
     # θ/sin θ as a function of u = 1 − cos θ: Taylor series below 0.1, closed form above
     f3_arg = np.maximum(arg2, 0.1)  # keeps the unused branch finite
     f3 = np.where(arg2 < 0.1, 1.0 + arg2*(0.3333333333333333 + arg2*(0.13333333333333333 + arg2*(0.05714285714285714 + arg2*(0.025396825396825397 + arg2*(0.011544011544011544 + arg2*(0.005328005328005328 + arg2*(0.0024864024864024864 + arg2*(0.0011700717583070525 + arg2*(0.0005542445170928143 + arg2*(0.00026392596052038776 + arg2*(0.00012622545937931588 + arg2*(6.058822050207163e-05 + arg2*(2.9172106167664115e-05))))))))))))), np.acos(1.0 - f3_arg)/np.sqrt(f3_arg*(2.0 - f3_arg)))
+    del arg2, f3_arg
     with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
         p3 = np.where(e_cos0 < 0.0, e_angle0/np.sqrt((e_axis_pi0*e_axis_pi0) + (e_axis_pi1*e_axis_pi1) + (e_axis_pi2*e_axis_pi2)), f3)
+    del e_angle0, e_axis_pi0, f3
     e_w0 = p0*p3
+    del p0
     with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
         p1 = np.where(e_cos0 < 0.0, e_axis_pi1, e_sin_axis1)
+    del e_axis_pi1, e_sin_axis1
     e_w1 = p1*p3
+    del p1
     with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
         p2 = np.where(e_cos0 < 0.0, e_axis_pi2, e_sin_axis2)
+    del e_axis_pi2, e_cos0, e_sin_axis2
     e_w2 = p2*p3
+    del p2, p3
     z_hat_t0 = R_i_0_0*(t_j_0 - t_i_0) + R_i_1_0*(t_j_1 - t_i_1) + R_i_2_0*(t_j_2 - t_i_2)
     z_hat_t1 = R_i_0_1*(t_j_0 - t_i_0) + R_i_1_1*(t_j_1 - t_i_1) + R_i_2_1*(t_j_2 - t_i_2)
     z_hat_t2 = R_i_0_2*(t_j_0 - t_i_0) + R_i_1_2*(t_j_1 - t_i_1) + R_i_2_2*(t_j_2 - t_i_2)
@@ -544,7 +641,9 @@ def _relative_pose_error_se3_right_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i,
     # (1 − (θ/2)·cot(θ/2))/θ² as a function of θ²: Taylor series below 1, closed form above
     f1_arg = np.maximum(arg1, 1.0)  # keeps the unused branch finite
     f1 = np.where(arg1 < 1.0, 0.08333333333333333 + arg1*(0.001388888888888889 + arg1*(3.306878306878307e-05 + arg1*(8.267195767195768e-07 + arg1*(2.08767569878681e-08 + arg1*(5.284190138687493e-10 + arg1*(1.3382536530684679e-11 + arg1*(3.3896802963225827e-13 + arg1*(8.586062056277845e-15 + arg1*(2.174868698558062e-16 + arg1*(5.5090028283602295e-18 + arg1*(1.3954464685812522e-19))))))))))), (1.0 - np.sqrt(f1_arg)*(1.0/np.tan(np.sqrt(f1_arg)/2.0))/2.0)/f1_arg)
+    del arg1, f1_arg
     E_t1 = R_ij_0_1*(z_hat_t0 - t_ij_0) + R_ij_1_1*(z_hat_t1 - t_ij_1) + R_ij_2_1*(z_hat_t2 - t_ij_2)
+    del z_hat_t0, z_hat_t1, z_hat_t2
     tmp17 = E_t1*e_w2
     tmp18 = E_t0*e_w1
     tmp19 = E_t1*e_w0
@@ -552,9 +651,13 @@ def _relative_pose_error_se3_right_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i,
     tmp21 = E_t0*e_w2
     tmp22 = tmp21 - E_t2*e_w0
     e3 = E_t0 + tmp17/2.0 - f1*(e_w1*tmp20 + e_w2*tmp22) - E_t2*e_w1/2.0
+    del E_t0
     tmp23 = tmp17 - E_t2*e_w1
+    del tmp17
     e4 = E_t1 - tmp21/2.0 + E_t2*e_w0/2.0 - f1*(e_w2*tmp23 - e_w0*tmp20)
+    del E_t1, tmp20, tmp21
     e5 = E_t2 + tmp18/2.0 - tmp19/2.0 + f1*(e_w0*tmp22 + e_w1*tmp23)
+    del E_t2, f1, tmp18, tmp19, tmp22, tmp23
     # e: the residual
     e[..., 0] = e_w0
     e[..., 1] = e_w1
@@ -570,6 +673,7 @@ def _relative_pose_error_se3_right_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i,
         # (1 − (θ/2)·cot(θ/2))/θ² as a function of θ²: Taylor series below 1, closed form above
         f0_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
         f0 = np.where(arg0 < 1.0, 0.08333333333333333 + arg0*(0.001388888888888889 + arg0*(3.306878306878307e-05 + arg0*(8.267195767195768e-07 + arg0*(2.08767569878681e-08 + arg0*(5.284190138687493e-10 + arg0*(1.3382536530684679e-11 + arg0*(3.3896802963225827e-13 + arg0*(8.586062056277845e-15 + arg0*(2.174868698558062e-16 + arg0*(5.5090028283602295e-18 + arg0*(1.3954464685812522e-19))))))))))), (1.0 - np.sqrt(f0_arg)*(1.0/np.tan(np.sqrt(f0_arg)/2.0))/2.0)/f0_arg)
+        del f0_arg
         tmp24 = e_w0*f0
         tmp25 = e_w2*tmp24
         tmp28 = e_w1*tmp24
@@ -580,29 +684,41 @@ def _relative_pose_error_se3_right_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i,
         tmp38 = e_w2*tmp37
         tmp42 = f0*tmp0
         tmp43 = tmp32 + tmp42
+        del tmp32
         tmp49 = -1.0 + tmp31 + tmp42
+        del tmp31, tmp42
         tmp53 = e5*tmp24
         tmp54 = e_w2*f0
         tmp55 = e3*tmp54
         # d/dx of so3_inv_jacobian_coeff: (1 − (θ/2)·cot(θ/2))/θ² as a function of θ²: Taylor series below 1, closed form above
         f2_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
         f2 = np.where(arg0 < 1.0, 0.001388888888888889 + arg0*(6.613756613756614e-05 + arg0*(2.48015873015873e-06 + arg0*(8.35070279514724e-08 + arg0*(2.6420950693437467e-09 + arg0*(8.029521918410807e-11 + arg0*(2.372776207425808e-12 + arg0*(6.868849645022276e-14 + arg0*(1.9573818287022555e-15 + arg0*(5.5090028283602297e-17 + arg0*(1.5349911154393775e-18 + arg0*(4.241648447555361e-20))))))))))), (0.125 + (((1.0/np.tan(np.sqrt(f2_arg)/2.0)))*((1.0/np.tan(np.sqrt(f2_arg)/2.0))))/8.0 - (1.0/np.tan(np.sqrt(f2_arg)/2.0))/(4.0*np.sqrt(f2_arg)))/f2_arg - (1.0 - np.sqrt(f2_arg)*(1.0/np.tan(np.sqrt(f2_arg)/2.0))/2.0)/(f2_arg*f2_arg))
+        del arg0, f2_arg
         tmp56 = e3*e_w0
         tmp57 = e4*e_w1
         tmp58 = e5*e_w2
         tmp59 = f2*(tmp56 + tmp57 + tmp58)
+        del f2
         tmp60 = e_w0*tmp59
         tmp64 = e4*tmp24
+        del tmp24
         tmp65 = e3*tmp37
         tmp68 = f0*tmp58 + tmp2*tmp59
+        del tmp2, tmp58
         tmp69 = f0*tmp57 + tmp1*tmp59
+        del tmp1, tmp57
         tmp70 = tmp68 + tmp69
         tmp90 = e5*tmp37
+        del tmp37
         tmp91 = e4*tmp54
+        del tmp54
         tmp92 = e_w1*e_w2*tmp59
         tmp95 = f0*tmp56 + tmp0*tmp59
+        del tmp0, tmp56, tmp59
         tmp96 = tmp68 + tmp95
+        del tmp68
         tmp100 = tmp69 + tmp95
+        del tmp69, tmp95
         if with_J_i:
             tmp26 = 2.0*tmp25
             tmp27 = e_w1/2.0 + tmp26/2.0
@@ -614,11 +730,14 @@ def _relative_pose_error_se3_right_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i,
             tmp39 = 2.0*tmp38
             tmp40 = e_w0/2.0 - tmp39/2.0
             tmp41 = e_w2/2.0 + tmp29/2.0
+            del tmp29
             tmp44 = tmp4*tmp43 + tmp40*tmp5 - tmp3*tmp41
             tmp45 = tmp40*tmp8 + tmp43*tmp7 - tmp41*tmp6
             tmp46 = tmp10*tmp43 + tmp11*tmp40 - tmp41*tmp9
             tmp47 = e_w0/2.0 + tmp39/2.0
+            del tmp39
             tmp48 = tmp26/2.0 - e_w1/2.0
+            del tmp26
             tmp50 = tmp49*tmp5 - tmp3*tmp48 - tmp4*tmp47
             tmp51 = tmp49*tmp8 - tmp47*tmp7 - tmp48*tmp6
             tmp52 = tmp11*tmp49 - tmp10*tmp47 - tmp48*tmp9
@@ -626,6 +745,7 @@ def _relative_pose_error_se3_right_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i,
             tmp62 = 2.0*tmp53 + 2.0*tmp55 + e_w2*tmp61
             tmp63 = e4/2.0 + tmp62/2.0
             tmp66 = 2.0*tmp64 + 2.0*tmp65 + e_w1*tmp61
+            del tmp61
             tmp67 = tmp66/2.0 - e5/2.0
             tmp71 = R_j_0_1*(t_i_0 - t_j_0) + R_j_1_1*(t_i_1 - t_j_1) + R_j_2_1*(t_i_2 - t_j_2)
             tmp72 = -tmp71
@@ -642,18 +762,27 @@ def _relative_pose_error_se3_right_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i,
             tmp83 = tmp82 + tmp77*tmp8
             tmp84 = tmp7*tmp79 + tmp71*tmp8
             tmp85 = tmp10*tmp73 + tmp72*tmp9
+            del tmp72
             tmp86 = tmp75*tmp9
             tmp87 = tmp86 + tmp11*tmp77
+            del tmp77
             tmp88 = tmp10*tmp79 + tmp11*tmp71
+            del tmp79
             tmp89 = e5/2.0 + tmp66/2.0
+            del tmp66
             tmp120 = tmp89 + tmp40*tmp71
+            del tmp89
             tmp93 = 2.0*tmp90 + 2.0*tmp91 + 4.0*tmp92
             tmp94 = tmp93/2.0 - e3/2.0
             tmp121 = tmp94 + tmp41*tmp71 + tmp43*tmp73
+            del tmp71, tmp94
             tmp97 = 2.0*tmp96
             tmp122 = tmp97 + tmp40*tmp73 + tmp41*tmp75
+            del tmp40, tmp41, tmp73, tmp75, tmp97
             tmp98 = e3/2.0 + tmp93/2.0
+            del tmp93
             tmp99 = tmp62/2.0 - e4/2.0
+            del tmp62
             # J_i: ∂e/∂δξ_i, T ← T·Exp(δξ), δξ = [δω; δv], T = [R t; 0 1]
             J_i[..., 0, 0] = tmp34
             J_i[..., 0, 1] = tmp35
@@ -673,44 +802,75 @@ def _relative_pose_error_se3_right_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i,
             J_i[..., 2, 3] = 0.0
             J_i[..., 2, 4] = 0.0
             J_i[..., 2, 5] = 0.0
-            J_i[..., 3, 0] = tmp33*tmp80 - tmp27*tmp74 - tmp30*tmp78 - tmp4*tmp67 - tmp5*tmp63 + 2.0*tmp3*tmp70
-            J_i[..., 3, 1] = tmp33*tmp84 - tmp27*tmp81 - tmp30*tmp83 - tmp63*tmp8 - tmp67*tmp7 + 2.0*tmp6*tmp70
-            J_i[..., 3, 2] = tmp33*tmp88 - tmp10*tmp67 - tmp11*tmp63 - tmp27*tmp85 - tmp30*tmp87 + 2.0*tmp70*tmp9
+            np.add(tmp33*tmp80 - tmp27*tmp74 - tmp30*tmp78 - tmp4*tmp67 - tmp5*tmp63, 2.0*tmp3*tmp70, out=J_i[..., 3, 0])
+            np.add(tmp33*tmp84 - tmp27*tmp81 - tmp30*tmp83 - tmp63*tmp8 - tmp67*tmp7, 2.0*tmp6*tmp70, out=J_i[..., 3, 1])
+            np.add(tmp33*tmp88 - tmp10*tmp67 - tmp11*tmp63 - tmp27*tmp85 - tmp30*tmp87, 2.0*tmp70*tmp9, out=J_i[..., 3, 2])
+            del tmp27, tmp30, tmp63, tmp67
             J_i[..., 3, 3] = tmp34
+            del tmp34
             J_i[..., 3, 4] = tmp35
+            del tmp35
             J_i[..., 3, 5] = tmp36
-            J_i[..., 4, 0] = tmp122*tmp4 + tmp43*tmp76 - tmp120*tmp3 - tmp121*tmp5
-            J_i[..., 4, 1] = tmp122*tmp7 + tmp43*tmp82 - tmp120*tmp6 - tmp121*tmp8
-            J_i[..., 4, 2] = tmp10*tmp122 + tmp43*tmp86 - tmp11*tmp121 - tmp120*tmp9
+            del tmp36
+            np.subtract(tmp122*tmp4 + tmp43*tmp76 - tmp120*tmp3, tmp121*tmp5, out=J_i[..., 4, 0])
+            del tmp76
+            np.subtract(tmp122*tmp7 + tmp43*tmp82 - tmp120*tmp6, tmp121*tmp8, out=J_i[..., 4, 1])
+            del tmp82
+            np.subtract(tmp10*tmp122 + tmp43*tmp86 - tmp11*tmp121, tmp120*tmp9, out=J_i[..., 4, 2])
+            del tmp120, tmp121, tmp122, tmp86
             J_i[..., 4, 3] = tmp44
+            del tmp44
             J_i[..., 4, 4] = tmp45
+            del tmp45
             J_i[..., 4, 5] = tmp46
-            J_i[..., 5, 0] = tmp49*tmp74 - tmp3*tmp99 - tmp4*tmp98 - tmp47*tmp78 - tmp48*tmp80 + 2.0*tmp100*tmp5
-            J_i[..., 5, 1] = tmp49*tmp81 - tmp47*tmp83 - tmp48*tmp84 - tmp6*tmp99 - tmp7*tmp98 + 2.0*tmp100*tmp8
-            J_i[..., 5, 2] = tmp49*tmp85 - tmp10*tmp98 - tmp47*tmp87 - tmp48*tmp88 - tmp9*tmp99 + 2.0*tmp100*tmp11
+            del tmp46
+            np.add(tmp49*tmp74 - tmp3*tmp99 - tmp4*tmp98 - tmp47*tmp78 - tmp48*tmp80, 2.0*tmp100*tmp5, out=J_i[..., 5, 0])
+            del tmp3, tmp4, tmp5, tmp74, tmp78, tmp80
+            np.add(tmp49*tmp81 - tmp47*tmp83 - tmp48*tmp84 - tmp6*tmp99 - tmp7*tmp98, 2.0*tmp100*tmp8, out=J_i[..., 5, 1])
+            del tmp6, tmp7, tmp8, tmp81, tmp83, tmp84
+            np.add(tmp49*tmp85 - tmp10*tmp98 - tmp47*tmp87 - tmp48*tmp88 - tmp9*tmp99, 2.0*tmp100*tmp11, out=J_i[..., 5, 2])
+            del tmp10, tmp11, tmp47, tmp48, tmp85, tmp87, tmp88, tmp9, tmp98, tmp99
             J_i[..., 5, 3] = tmp50
+            del tmp50
             J_i[..., 5, 4] = tmp51
+            del tmp51
             J_i[..., 5, 5] = tmp52
+            del tmp52
         if with_J_j:
             tmp101 = -tmp33
+            del tmp33
             tmp102 = e_w2/2.0
             tmp103 = tmp28 - tmp102
             tmp104 = e_w1/2.0
             tmp105 = tmp104 + tmp25
             tmp106 = tmp102 + tmp28
+            del tmp102, tmp28
             tmp107 = -tmp43
+            del tmp43
             tmp108 = e_w0/2.0
+            del e_w0
             tmp109 = -tmp108 + e_w1*e_w2*f0
+            del f0
             tmp110 = tmp25 - tmp104
+            del tmp104, tmp25
             tmp111 = tmp108 + tmp38
+            del tmp108, tmp38
             tmp112 = -tmp49
+            del tmp49
             tmp113 = e5/2.0
+            del e5
             tmp114 = 2.0*tmp60
+            del tmp60
             tmp115 = tmp64 + tmp65 + e_w1*tmp114
+            del e_w1, tmp64, tmp65
             tmp116 = e4/2.0
+            del e4
             tmp117 = tmp53 + tmp55 + e_w2*tmp114
+            del e_w2, tmp114, tmp53, tmp55
             tmp118 = e3/2.0
+            del e3
             tmp119 = tmp90 + tmp91 + 2.0*tmp92
+            del tmp90, tmp91, tmp92
             # J_j: ∂e/∂δξ_j, T ← T·Exp(δξ), δξ = [δω; δv], T = [R t; 0 1]
             J_j[..., 0, 0] = tmp101
             J_j[..., 0, 1] = tmp103
@@ -730,24 +890,39 @@ def _relative_pose_error_se3_right_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i,
             J_j[..., 2, 3] = 0.0
             J_j[..., 2, 4] = 0.0
             J_j[..., 2, 5] = 0.0
-            J_j[..., 3, 0] = -2.0*tmp70
-            J_j[..., 3, 1] = tmp115 - tmp113
-            J_j[..., 3, 2] = tmp116 + tmp117
+            np.multiply(-2.0, tmp70, out=J_j[..., 3, 0])
+            del tmp70
+            np.subtract(tmp115, tmp113, out=J_j[..., 3, 1])
+            np.add(tmp116, tmp117, out=J_j[..., 3, 2])
             J_j[..., 3, 3] = tmp101
+            del tmp101
             J_j[..., 3, 4] = tmp103
+            del tmp103
             J_j[..., 3, 5] = tmp105
-            J_j[..., 4, 0] = tmp113 + tmp115
-            J_j[..., 4, 1] = -2.0*tmp96
-            J_j[..., 4, 2] = tmp119 - tmp118
+            del tmp105
+            np.add(tmp113, tmp115, out=J_j[..., 4, 0])
+            del tmp113, tmp115
+            np.multiply(-2.0, tmp96, out=J_j[..., 4, 1])
+            del tmp96
+            np.subtract(tmp119, tmp118, out=J_j[..., 4, 2])
             J_j[..., 4, 3] = tmp106
+            del tmp106
             J_j[..., 4, 4] = tmp107
+            del tmp107
             J_j[..., 4, 5] = tmp109
-            J_j[..., 5, 0] = tmp117 - tmp116
-            J_j[..., 5, 1] = tmp118 + tmp119
-            J_j[..., 5, 2] = -2.0*tmp100
+            del tmp109
+            np.subtract(tmp117, tmp116, out=J_j[..., 5, 0])
+            del tmp116, tmp117
+            np.add(tmp118, tmp119, out=J_j[..., 5, 1])
+            del tmp118, tmp119
+            np.multiply(-2.0, tmp100, out=J_j[..., 5, 2])
+            del tmp100
             J_j[..., 5, 3] = tmp110
+            del tmp110
             J_j[..., 5, 4] = tmp111
+            del tmp111
             J_j[..., 5, 5] = tmp112
+            del tmp112
 
 
 
@@ -864,32 +1039,45 @@ def _relative_pose_error_g2o_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i, J_j):
     E_R10 = R_j_0_1*tmp3 + R_j_1_1*tmp6 + R_j_2_1*tmp9
     tmp12 = E_R01/2.0 + E_R10/2.0
     tmp13 = E_R02 + E_R20
+    del E_R02, E_R20
     e_sin_axis2 = (E_R10 - E_R01)/2.0
+    del E_R01, E_R10
     tmp14 = e_sin_axis2/2.0
     E_R11 = R_j_0_1*tmp4 + R_j_1_1*tmp7 + R_j_2_1*tmp10
     E_R22 = R_j_0_2*tmp5 + R_j_1_2*tmp8 + R_j_2_2*tmp11
     e_cos0 = (-1.0 + E_R00 + E_R11 + E_R22)/2.0
     tmp15 = -e_cos0
     e_axis_pi0 = e_sin_axis0*(E_R00 + tmp15) + e_sin_axis1*tmp12 + tmp13*tmp14
+    del E_R00
     with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
         p0 = np.where(e_cos0 < 0.0, e_axis_pi0, e_sin_axis0)
     e_angle0 = np.atan2(np.sqrt((e_sin_axis0*e_sin_axis0) + (e_sin_axis1*e_sin_axis1) + (e_sin_axis2*e_sin_axis2)), e_cos0)
     tmp16 = E_R12 + E_R21
+    del E_R12, E_R21
     e_axis_pi1 = e_sin_axis0*tmp12 + e_sin_axis1*(E_R11 + tmp15) + tmp14*tmp16
+    del E_R11, tmp12, tmp14
     e_axis_pi2 = e_sin_axis2*(E_R22 + tmp15) + e_sin_axis0*tmp13/2.0 + e_sin_axis1*tmp16/2.0
+    del E_R22, e_sin_axis0, tmp13, tmp15, tmp16
     arg2 = 1.0 - e_cos0
     # θ/sin θ as a function of u = 1 − cos θ: Taylor series below 0.1, closed form above
     f3_arg = np.maximum(arg2, 0.1)  # keeps the unused branch finite
     f3 = np.where(arg2 < 0.1, 1.0 + arg2*(0.3333333333333333 + arg2*(0.13333333333333333 + arg2*(0.05714285714285714 + arg2*(0.025396825396825397 + arg2*(0.011544011544011544 + arg2*(0.005328005328005328 + arg2*(0.0024864024864024864 + arg2*(0.0011700717583070525 + arg2*(0.0005542445170928143 + arg2*(0.00026392596052038776 + arg2*(0.00012622545937931588 + arg2*(6.058822050207163e-05 + arg2*(2.9172106167664115e-05))))))))))))), np.acos(1.0 - f3_arg)/np.sqrt(f3_arg*(2.0 - f3_arg)))
+    del arg2, f3_arg
     with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
         p3 = np.where(e_cos0 < 0.0, e_angle0/np.sqrt((e_axis_pi0*e_axis_pi0) + (e_axis_pi1*e_axis_pi1) + (e_axis_pi2*e_axis_pi2)), f3)
+    del e_angle0, e_axis_pi0, f3
     e_w0 = p0*p3
+    del p0
     with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
         p1 = np.where(e_cos0 < 0.0, e_axis_pi1, e_sin_axis1)
+    del e_axis_pi1, e_sin_axis1
     e_w1 = p1*p3
+    del p1
     with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
         p2 = np.where(e_cos0 < 0.0, e_axis_pi2, e_sin_axis2)
+    del e_axis_pi2, e_cos0, e_sin_axis2
     e_w2 = p2*p3
+    del p2, p3
     z_x_i_t0 = t_ij_0 + R_ij_0_0*t_i_0 + R_ij_0_1*t_i_1 + R_ij_0_2*t_i_2
     z_x_i_t1 = t_ij_1 + R_ij_1_0*t_i_0 + R_ij_1_1*t_i_1 + R_ij_1_2*t_i_2
     z_x_i_t2 = t_ij_2 + R_ij_2_0*t_i_0 + R_ij_2_1*t_i_1 + R_ij_2_2*t_i_2
@@ -899,7 +1087,9 @@ def _relative_pose_error_g2o_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i, J_j):
     # (1 − (θ/2)·cot(θ/2))/θ² as a function of θ²: Taylor series below 1, closed form above
     f1_arg = np.maximum(arg1, 1.0)  # keeps the unused branch finite
     f1 = np.where(arg1 < 1.0, 0.08333333333333333 + arg1*(0.001388888888888889 + arg1*(3.306878306878307e-05 + arg1*(8.267195767195768e-07 + arg1*(2.08767569878681e-08 + arg1*(5.284190138687493e-10 + arg1*(1.3382536530684679e-11 + arg1*(3.3896802963225827e-13 + arg1*(8.586062056277845e-15 + arg1*(2.174868698558062e-16 + arg1*(5.5090028283602295e-18 + arg1*(1.3954464685812522e-19))))))))))), (1.0 - np.sqrt(f1_arg)*(1.0/np.tan(np.sqrt(f1_arg)/2.0))/2.0)/f1_arg)
+    del arg1, f1_arg
     E_t1 = R_j_0_1*(z_x_i_t0 - t_j_0) + R_j_1_1*(z_x_i_t1 - t_j_1) + R_j_2_1*(z_x_i_t2 - t_j_2)
+    del z_x_i_t0, z_x_i_t1, z_x_i_t2
     tmp17 = E_t1*e_w2
     tmp18 = E_t0*e_w1
     tmp19 = E_t1*e_w0
@@ -907,9 +1097,13 @@ def _relative_pose_error_g2o_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i, J_j):
     tmp21 = E_t0*e_w2
     tmp22 = tmp21 - E_t2*e_w0
     e3 = E_t0 + tmp17/2.0 - f1*(e_w1*tmp20 + e_w2*tmp22) - E_t2*e_w1/2.0
+    del E_t0
     tmp23 = tmp17 - E_t2*e_w1
+    del tmp17
     e4 = E_t1 - tmp21/2.0 + E_t2*e_w0/2.0 - f1*(e_w2*tmp23 - e_w0*tmp20)
+    del E_t1, tmp20, tmp21
     e5 = E_t2 + tmp18/2.0 - tmp19/2.0 + f1*(e_w0*tmp22 + e_w1*tmp23)
+    del E_t2, f1, tmp18, tmp19, tmp22, tmp23
     # e: the residual
     e[..., 0] = e_w0
     e[..., 1] = e_w1
@@ -925,6 +1119,7 @@ def _relative_pose_error_g2o_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i, J_j):
         # (1 − (θ/2)·cot(θ/2))/θ² as a function of θ²: Taylor series below 1, closed form above
         f0_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
         f0 = np.where(arg0 < 1.0, 0.08333333333333333 + arg0*(0.001388888888888889 + arg0*(3.306878306878307e-05 + arg0*(8.267195767195768e-07 + arg0*(2.08767569878681e-08 + arg0*(5.284190138687493e-10 + arg0*(1.3382536530684679e-11 + arg0*(3.3896802963225827e-13 + arg0*(8.586062056277845e-15 + arg0*(2.174868698558062e-16 + arg0*(5.5090028283602295e-18 + arg0*(1.3954464685812522e-19))))))))))), (1.0 - np.sqrt(f0_arg)*(1.0/np.tan(np.sqrt(f0_arg)/2.0))/2.0)/f0_arg)
+        del f0_arg
         tmp24 = 2.0*f0
         tmp25 = e_w2*tmp24
         tmp26 = e_w0*tmp25
@@ -937,43 +1132,63 @@ def _relative_pose_error_g2o_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i, J_j):
         tmp33 = -1.0 + f0*tmp2
         tmp34 = tmp32 + tmp33
         tmp38 = e_w2 + tmp30
+        del tmp30
         tmp39 = e_w1*tmp25
         tmp40 = e_w0/2.0 - tmp39/2.0
         tmp41 = f0*tmp0
         tmp42 = tmp33 + tmp41
+        del tmp33
         tmp46 = e_w0/2.0 + tmp39/2.0
+        del tmp39
         tmp47 = tmp26/2.0 - e_w1/2.0
+        del tmp26
         tmp48 = -1.0 + tmp32 + tmp41
+        del tmp32, tmp41
         tmp52 = e_w0*tmp24
         # d/dx of so3_inv_jacobian_coeff: (1 − (θ/2)·cot(θ/2))/θ² as a function of θ²: Taylor series below 1, closed form above
         f2_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
         f2 = np.where(arg0 < 1.0, 0.001388888888888889 + arg0*(6.613756613756614e-05 + arg0*(2.48015873015873e-06 + arg0*(8.35070279514724e-08 + arg0*(2.6420950693437467e-09 + arg0*(8.029521918410807e-11 + arg0*(2.372776207425808e-12 + arg0*(6.868849645022276e-14 + arg0*(1.9573818287022555e-15 + arg0*(5.5090028283602297e-17 + arg0*(1.5349911154393775e-18 + arg0*(4.241648447555361e-20))))))))))), (0.125 + (((1.0/np.tan(np.sqrt(f2_arg)/2.0)))*((1.0/np.tan(np.sqrt(f2_arg)/2.0))))/8.0 - (1.0/np.tan(np.sqrt(f2_arg)/2.0))/(4.0*np.sqrt(f2_arg)))/f2_arg - (1.0 - np.sqrt(f2_arg)*(1.0/np.tan(np.sqrt(f2_arg)/2.0))/2.0)/(f2_arg*f2_arg))
+        del arg0, f2_arg
         tmp53 = e3*e_w0
         tmp54 = e4*e_w1
         tmp55 = e5*e_w2
         tmp56 = f2*(tmp53 + tmp54 + tmp55)
+        del f2
         tmp57 = 4.0*tmp56
         tmp58 = e_w2*tmp57
+        del e_w2
         tmp59 = e3*tmp25 + e5*tmp52 + e_w0*tmp58
+        del e_w0
         tmp60 = e4 + tmp59
         tmp61 = e_w1*tmp24
+        del tmp24
         tmp62 = e3*tmp61 + e4*tmp52 + tmp29*tmp57
+        del tmp29, tmp52, tmp57
         tmp63 = tmp62 - e5
         tmp64 = R_i_0_1*t_i_0 + R_i_1_1*t_i_1 + R_i_2_1*t_i_2
         tmp65 = R_i_0_0*t_i_0 + R_i_1_0*t_i_1 + R_i_2_0*t_i_2
         tmp67 = R_i_0_2*t_i_0 + R_i_1_2*t_i_1 + R_i_2_2*t_i_2
         tmp70 = f0*tmp55 + tmp2*tmp56
+        del tmp2, tmp55
         tmp71 = f0*tmp54 + tmp1*tmp56
+        del tmp1, tmp54
         tmp72 = tmp70 + tmp71
         tmp80 = e5/2.0 + tmp62/2.0
+        del tmp62
         tmp81 = e4*tmp25 + e5*tmp61 + e_w1*tmp58
+        del e5, e_w1, tmp25, tmp58, tmp61
         tmp82 = tmp81/2.0 - e3/2.0
         tmp83 = tmp38/2.0
         tmp84 = f0*tmp53 + tmp0*tmp56
+        del f0, tmp0, tmp53, tmp56
         tmp85 = 2.0*tmp70 + 2.0*tmp84
+        del tmp70
         tmp86 = e3/2.0 + tmp81/2.0
+        del e3, tmp81
         tmp87 = tmp59/2.0 - e4/2.0
+        del e4, tmp59
         tmp88 = tmp71 + tmp84
+        del tmp71, tmp84
         if with_J_i:
             tmp35 = R_i_0_1*tmp31 + R_i_0_2*tmp28 - R_i_0_0*tmp34
             tmp36 = R_i_1_1*tmp31 + R_i_1_2*tmp28 - R_i_1_0*tmp34
@@ -981,6 +1196,7 @@ def _relative_pose_error_g2o_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i, J_j):
             tmp43 = R_i_0_0*tmp38/2.0 - R_i_0_1*tmp42 - R_i_0_2*tmp40
             tmp44 = R_i_1_0*tmp38/2.0 - R_i_1_1*tmp42 - R_i_1_2*tmp40
             tmp45 = R_i_2_0*tmp38/2.0 - R_i_2_1*tmp42 - R_i_2_2*tmp40
+            del tmp38
             tmp49 = R_i_0_0*tmp47 + R_i_0_1*tmp46 - R_i_0_2*tmp48
             tmp50 = R_i_1_0*tmp47 + R_i_1_1*tmp46 - R_i_1_2*tmp48
             tmp51 = R_i_2_0*tmp47 + R_i_2_1*tmp46 - R_i_2_2*tmp48
@@ -1014,24 +1230,37 @@ def _relative_pose_error_g2o_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i, J_j):
             J_i[..., 2, 3] = 0.0
             J_i[..., 2, 4] = 0.0
             J_i[..., 2, 5] = 0.0
-            J_i[..., 3, 0] = R_i_0_1*tmp63/2.0 + R_i_0_2*tmp60/2.0 + tmp27*tmp66/2.0 - R_i_0_0*tmp73 - tmp31*tmp68 - tmp34*tmp69
-            J_i[..., 3, 1] = R_i_1_1*tmp63/2.0 + R_i_1_2*tmp60/2.0 + tmp27*tmp74/2.0 - R_i_1_0*tmp73 - tmp31*tmp75 - tmp34*tmp76
-            J_i[..., 3, 2] = R_i_2_1*tmp63/2.0 + R_i_2_2*tmp60/2.0 + tmp27*tmp77/2.0 - R_i_2_0*tmp73 - tmp31*tmp78 - tmp34*tmp79
+            np.subtract(R_i_0_1*tmp63/2.0 + R_i_0_2*tmp60/2.0 + tmp27*tmp66/2.0 - R_i_0_0*tmp73 - tmp31*tmp68, tmp34*tmp69, out=J_i[..., 3, 0])
+            np.subtract(R_i_1_1*tmp63/2.0 + R_i_1_2*tmp60/2.0 + tmp27*tmp74/2.0 - R_i_1_0*tmp73 - tmp31*tmp75, tmp34*tmp76, out=J_i[..., 3, 1])
+            np.subtract(R_i_2_1*tmp63/2.0 + R_i_2_2*tmp60/2.0 + tmp27*tmp77/2.0 - R_i_2_0*tmp73 - tmp31*tmp78, tmp34*tmp79, out=J_i[..., 3, 2])
+            del tmp27, tmp73
             J_i[..., 3, 3] = tmp35
+            del tmp35
             J_i[..., 3, 4] = tmp36
+            del tmp36
             J_i[..., 3, 5] = tmp37
-            J_i[..., 4, 0] = R_i_0_0*tmp80 + R_i_0_2*tmp82 + tmp42*tmp68 + tmp69*tmp83 - R_i_0_1*tmp85 - tmp40*tmp66
-            J_i[..., 4, 1] = R_i_1_0*tmp80 + R_i_1_2*tmp82 + tmp42*tmp75 + tmp76*tmp83 - R_i_1_1*tmp85 - tmp40*tmp74
-            J_i[..., 4, 2] = R_i_2_0*tmp80 + R_i_2_2*tmp82 + tmp42*tmp78 + tmp79*tmp83 - R_i_2_1*tmp85 - tmp40*tmp77
+            del tmp37
+            np.subtract(R_i_0_0*tmp80 + R_i_0_2*tmp82 + tmp42*tmp68 + tmp69*tmp83 - R_i_0_1*tmp85, tmp40*tmp66, out=J_i[..., 4, 0])
+            np.subtract(R_i_1_0*tmp80 + R_i_1_2*tmp82 + tmp42*tmp75 + tmp76*tmp83 - R_i_1_1*tmp85, tmp40*tmp74, out=J_i[..., 4, 1])
+            np.subtract(R_i_2_0*tmp80 + R_i_2_2*tmp82 + tmp42*tmp78 + tmp79*tmp83 - R_i_2_1*tmp85, tmp40*tmp77, out=J_i[..., 4, 2])
             J_i[..., 4, 3] = tmp43
+            del tmp43
             J_i[..., 4, 4] = tmp44
+            del tmp44
             J_i[..., 4, 5] = tmp45
-            J_i[..., 5, 0] = R_i_0_0*tmp87 + R_i_0_1*tmp86 + tmp47*tmp69 - R_i_0_2*tmp89 - tmp46*tmp68 - tmp48*tmp66
-            J_i[..., 5, 1] = R_i_1_0*tmp87 + R_i_1_1*tmp86 + tmp47*tmp76 - R_i_1_2*tmp89 - tmp46*tmp75 - tmp48*tmp74
-            J_i[..., 5, 2] = R_i_2_0*tmp87 + R_i_2_1*tmp86 + tmp47*tmp79 - R_i_2_2*tmp89 - tmp46*tmp78 - tmp48*tmp77
+            del tmp45
+            np.subtract(R_i_0_0*tmp87 + R_i_0_1*tmp86 + tmp47*tmp69 - R_i_0_2*tmp89 - tmp46*tmp68, tmp48*tmp66, out=J_i[..., 5, 0])
+            del tmp66, tmp68, tmp69
+            np.subtract(R_i_1_0*tmp87 + R_i_1_1*tmp86 + tmp47*tmp76 - R_i_1_2*tmp89 - tmp46*tmp75, tmp48*tmp74, out=J_i[..., 5, 1])
+            del tmp74, tmp75, tmp76
+            np.subtract(R_i_2_0*tmp87 + R_i_2_1*tmp86 + tmp47*tmp79 - R_i_2_2*tmp89 - tmp46*tmp78, tmp48*tmp77, out=J_i[..., 5, 2])
+            del tmp77, tmp78, tmp79, tmp89
             J_i[..., 5, 3] = tmp49
+            del tmp49
             J_i[..., 5, 4] = tmp50
+            del tmp50
             J_i[..., 5, 5] = tmp51
+            del tmp51
         if with_J_j:
             tmp90 = tmp3*tmp34 - tmp28*tmp5 - tmp31*tmp4
             tmp91 = tmp34*tmp6 - tmp28*tmp8 - tmp31*tmp7
@@ -1043,22 +1272,29 @@ def _relative_pose_error_g2o_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i, J_j):
             tmp97 = tmp48*tmp8 - tmp46*tmp7 - tmp47*tmp6
             tmp98 = tmp11*tmp48 - tmp10*tmp46 - tmp47*tmp9
             tmp100 = tmp63/2.0
+            del tmp63
             tmp101 = R_ij_0_0*t_ij_0 + R_ij_1_0*t_ij_1 + R_ij_2_0*t_ij_2
             tmp102 = R_ij_0_1*t_ij_0 + R_ij_1_1*t_ij_1 + R_ij_2_1*t_ij_2
             tmp103 = R_ij_0_2*t_ij_0 + R_ij_1_2*t_ij_1 + R_ij_2_2*t_ij_2
             tmp104 = tmp64 + R_i_0_1*tmp101 + R_i_1_1*tmp102 + R_i_2_1*tmp103
+            del tmp64
             tmp105 = tmp65 + R_i_0_0*tmp101 + R_i_1_0*tmp102 + R_i_2_0*tmp103
+            del tmp65
             tmp106 = tmp104*tmp3 - tmp105*tmp4
             tmp107 = tmp67 + R_i_0_2*tmp101 + R_i_1_2*tmp102 + R_i_2_2*tmp103
+            del tmp101, tmp102, tmp103, tmp67
             tmp108 = tmp105*tmp5 - tmp107*tmp3
             tmp109 = tmp107*tmp4 - tmp104*tmp5
             tmp99 = tmp60/2.0
+            del tmp60
             tmp110 = tmp104*tmp6 - tmp105*tmp7
             tmp111 = tmp105*tmp8 - tmp107*tmp6
             tmp112 = tmp107*tmp7 - tmp104*tmp8
             tmp113 = tmp104*tmp9 - tmp10*tmp105
             tmp114 = tmp105*tmp11 - tmp107*tmp9
+            del tmp105
             tmp115 = tmp10*tmp107 - tmp104*tmp11
+            del tmp104, tmp107
             # J_j: ∂e/∂δξ_j, T ← Exp(δξ)·T, δξ = [δω; δv], T = [R t; 0 1] (notes eq 77)
             J_j[..., 0, 0] = tmp90
             J_j[..., 0, 1] = tmp91
@@ -1078,24 +1314,38 @@ def _relative_pose_error_g2o_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i, J_j):
             J_j[..., 2, 3] = 0.0
             J_j[..., 2, 4] = 0.0
             J_j[..., 2, 5] = 0.0
-            J_j[..., 3, 0] = tmp109*tmp34 - tmp100*tmp4 - tmp106*tmp28 - tmp108*tmp31 - tmp5*tmp99 + 2.0*tmp3*tmp72
-            J_j[..., 3, 1] = tmp112*tmp34 - tmp100*tmp7 - tmp110*tmp28 - tmp111*tmp31 - tmp8*tmp99 + 2.0*tmp6*tmp72
-            J_j[..., 3, 2] = tmp115*tmp34 - tmp10*tmp100 - tmp11*tmp99 - tmp113*tmp28 - tmp114*tmp31 + 2.0*tmp72*tmp9
+            np.add(tmp109*tmp34 - tmp100*tmp4 - tmp106*tmp28 - tmp108*tmp31 - tmp5*tmp99, 2.0*tmp3*tmp72, out=J_j[..., 3, 0])
+            np.add(tmp112*tmp34 - tmp100*tmp7 - tmp110*tmp28 - tmp111*tmp31 - tmp8*tmp99, 2.0*tmp6*tmp72, out=J_j[..., 3, 1])
+            np.add(tmp115*tmp34 - tmp10*tmp100 - tmp11*tmp99 - tmp113*tmp28 - tmp114*tmp31, 2.0*tmp72*tmp9, out=J_j[..., 3, 2])
+            del tmp100, tmp28, tmp31, tmp34, tmp72, tmp99
             J_j[..., 3, 3] = tmp90
+            del tmp90
             J_j[..., 3, 4] = tmp91
+            del tmp91
             J_j[..., 3, 5] = tmp92
-            J_j[..., 4, 0] = tmp106*tmp40 + tmp108*tmp42 + tmp4*tmp85 - tmp109*tmp83 - tmp3*tmp80 - tmp5*tmp82
-            J_j[..., 4, 1] = tmp110*tmp40 + tmp111*tmp42 + tmp7*tmp85 - tmp112*tmp83 - tmp6*tmp80 - tmp8*tmp82
-            J_j[..., 4, 2] = tmp10*tmp85 + tmp113*tmp40 + tmp114*tmp42 - tmp11*tmp82 - tmp115*tmp83 - tmp80*tmp9
+            del tmp92
+            np.subtract(tmp106*tmp40 + tmp108*tmp42 + tmp4*tmp85 - tmp109*tmp83 - tmp3*tmp80, tmp5*tmp82, out=J_j[..., 4, 0])
+            np.subtract(tmp110*tmp40 + tmp111*tmp42 + tmp7*tmp85 - tmp112*tmp83 - tmp6*tmp80, tmp8*tmp82, out=J_j[..., 4, 1])
+            np.subtract(tmp10*tmp85 + tmp113*tmp40 + tmp114*tmp42 - tmp11*tmp82 - tmp115*tmp83, tmp80*tmp9, out=J_j[..., 4, 2])
+            del tmp40, tmp42, tmp80, tmp82, tmp83, tmp85
             J_j[..., 4, 3] = tmp93
+            del tmp93
             J_j[..., 4, 4] = tmp94
+            del tmp94
             J_j[..., 4, 5] = tmp95
-            J_j[..., 5, 0] = tmp106*tmp48 - tmp108*tmp46 - tmp109*tmp47 - tmp3*tmp87 - tmp4*tmp86 + 2.0*tmp5*tmp88
-            J_j[..., 5, 1] = tmp110*tmp48 - tmp111*tmp46 - tmp112*tmp47 - tmp6*tmp87 - tmp7*tmp86 + 2.0*tmp8*tmp88
-            J_j[..., 5, 2] = tmp113*tmp48 - tmp10*tmp86 - tmp114*tmp46 - tmp115*tmp47 - tmp87*tmp9 + 2.0*tmp11*tmp88
+            del tmp95
+            np.add(tmp106*tmp48 - tmp108*tmp46 - tmp109*tmp47 - tmp3*tmp87 - tmp4*tmp86, 2.0*tmp5*tmp88, out=J_j[..., 5, 0])
+            del tmp106, tmp108, tmp109, tmp3, tmp4, tmp5
+            np.add(tmp110*tmp48 - tmp111*tmp46 - tmp112*tmp47 - tmp6*tmp87 - tmp7*tmp86, 2.0*tmp8*tmp88, out=J_j[..., 5, 1])
+            del tmp110, tmp111, tmp112, tmp6, tmp7, tmp8
+            np.add(tmp113*tmp48 - tmp10*tmp86 - tmp114*tmp46 - tmp115*tmp47 - tmp87*tmp9, 2.0*tmp11*tmp88, out=J_j[..., 5, 2])
+            del tmp10, tmp11, tmp113, tmp114, tmp115, tmp46, tmp47, tmp48, tmp86, tmp87, tmp88, tmp9
             J_j[..., 5, 3] = tmp96
+            del tmp96
             J_j[..., 5, 4] = tmp97
+            del tmp97
             J_j[..., 5, 5] = tmp98
+            del tmp98
 
 
 
@@ -1212,34 +1462,50 @@ def _relative_pose_error_se3_left_approximate1_chunk(R_i, t_i, R_j, t_j, R_ij, t
     e_sin_axis1 = (E_R02 - E_R20)/2.0
     E_R01 = R_ij_0_0*z_hat_R01 + R_ij_1_0*z_hat_R11 + R_ij_2_0*z_hat_R21
     E_R10 = R_ij_0_1*z_hat_R00 + R_ij_1_1*z_hat_R10 + R_ij_2_1*z_hat_R20
+    del z_hat_R00, z_hat_R10, z_hat_R20
     tmp0 = E_R01/2.0 + E_R10/2.0
     tmp1 = E_R02 + E_R20
+    del E_R02, E_R20
     e_sin_axis2 = (E_R10 - E_R01)/2.0
+    del E_R01, E_R10
     tmp2 = e_sin_axis2/2.0
     E_R11 = R_ij_0_1*z_hat_R01 + R_ij_1_1*z_hat_R11 + R_ij_2_1*z_hat_R21
+    del z_hat_R01, z_hat_R11, z_hat_R21
     E_R22 = R_ij_0_2*z_hat_R02 + R_ij_1_2*z_hat_R12 + R_ij_2_2*z_hat_R22
+    del z_hat_R02, z_hat_R12, z_hat_R22
     e_cos0 = (-1.0 + E_R00 + E_R11 + E_R22)/2.0
     tmp3 = -e_cos0
     e_axis_pi0 = e_sin_axis0*(E_R00 + tmp3) + e_sin_axis1*tmp0 + tmp1*tmp2
+    del E_R00
     with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
         p0 = np.where(e_cos0 < 0.0, e_axis_pi0, e_sin_axis0)
     e_angle0 = np.atan2(np.sqrt((e_sin_axis0*e_sin_axis0) + (e_sin_axis1*e_sin_axis1) + (e_sin_axis2*e_sin_axis2)), e_cos0)
     tmp4 = E_R12 + E_R21
+    del E_R12, E_R21
     e_axis_pi1 = e_sin_axis0*tmp0 + e_sin_axis1*(E_R11 + tmp3) + tmp2*tmp4
+    del E_R11, tmp0, tmp2
     e_axis_pi2 = e_sin_axis2*(E_R22 + tmp3) + e_sin_axis0*tmp1/2.0 + e_sin_axis1*tmp4/2.0
+    del E_R22, e_sin_axis0, tmp1, tmp3, tmp4
     arg1 = 1.0 - e_cos0
     # θ/sin θ as a function of u = 1 − cos θ: Taylor series below 0.1, closed form above
     f1_arg = np.maximum(arg1, 0.1)  # keeps the unused branch finite
     f1 = np.where(arg1 < 0.1, 1.0 + arg1*(0.3333333333333333 + arg1*(0.13333333333333333 + arg1*(0.05714285714285714 + arg1*(0.025396825396825397 + arg1*(0.011544011544011544 + arg1*(0.005328005328005328 + arg1*(0.0024864024864024864 + arg1*(0.0011700717583070525 + arg1*(0.0005542445170928143 + arg1*(0.00026392596052038776 + arg1*(0.00012622545937931588 + arg1*(6.058822050207163e-05 + arg1*(2.9172106167664115e-05))))))))))))), np.acos(1.0 - f1_arg)/np.sqrt(f1_arg*(2.0 - f1_arg)))
+    del arg1, f1_arg
     with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
         p3 = np.where(e_cos0 < 0.0, e_angle0/np.sqrt((e_axis_pi0*e_axis_pi0) + (e_axis_pi1*e_axis_pi1) + (e_axis_pi2*e_axis_pi2)), f1)
+    del e_angle0, e_axis_pi0, f1
     e_w0 = p0*p3
+    del p0
     with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
         p1 = np.where(e_cos0 < 0.0, e_axis_pi1, e_sin_axis1)
+    del e_axis_pi1, e_sin_axis1
     e_w1 = p1*p3
+    del p1
     with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
         p2 = np.where(e_cos0 < 0.0, e_axis_pi2, e_sin_axis2)
+    del e_axis_pi2, e_cos0, e_sin_axis2
     e_w2 = p2*p3
+    del p2, p3
     z_hat_t0 = R_i_0_0*(t_j_0 - t_i_0) + R_i_1_0*(t_j_1 - t_i_1) + R_i_2_0*(t_j_2 - t_i_2)
     z_hat_t1 = R_i_0_1*(t_j_0 - t_i_0) + R_i_1_1*(t_j_1 - t_i_1) + R_i_2_1*(t_j_2 - t_i_2)
     z_hat_t2 = R_i_0_2*(t_j_0 - t_i_0) + R_i_1_2*(t_j_1 - t_i_1) + R_i_2_2*(t_j_2 - t_i_2)
@@ -1249,17 +1515,23 @@ def _relative_pose_error_se3_left_approximate1_chunk(R_i, t_i, R_j, t_j, R_ij, t
     # (1 − (θ/2)·cot(θ/2))/θ² as a function of θ²: Taylor series below 1, closed form above
     f0_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
     f0 = np.where(arg0 < 1.0, 0.08333333333333333 + arg0*(0.001388888888888889 + arg0*(3.306878306878307e-05 + arg0*(8.267195767195768e-07 + arg0*(2.08767569878681e-08 + arg0*(5.284190138687493e-10 + arg0*(1.3382536530684679e-11 + arg0*(3.3896802963225827e-13 + arg0*(8.586062056277845e-15 + arg0*(2.174868698558062e-16 + arg0*(5.5090028283602295e-18 + arg0*(1.3954464685812522e-19))))))))))), (1.0 - np.sqrt(f0_arg)*(1.0/np.tan(np.sqrt(f0_arg)/2.0))/2.0)/f0_arg)
+    del arg0, f0_arg
     tmp9 = E_t0*e_w2
     tmp10 = tmp9 - E_t2*e_w0
     E_t1 = R_ij_0_1*(z_hat_t0 - t_ij_0) + R_ij_1_1*(z_hat_t1 - t_ij_1) + R_ij_2_1*(z_hat_t2 - t_ij_2)
+    del z_hat_t0, z_hat_t1, z_hat_t2
     tmp5 = E_t1*e_w2
     tmp6 = E_t0*e_w1
     tmp7 = E_t1*e_w0
     tmp8 = tmp6 - tmp7
     e3 = E_t0 + tmp5/2.0 - f0*(e_w1*tmp8 + e_w2*tmp10) - E_t2*e_w1/2.0
+    del E_t0
     tmp11 = tmp5 - E_t2*e_w1
+    del tmp5
     e4 = E_t1 - tmp9/2.0 + E_t2*e_w0/2.0 - f0*(e_w2*tmp11 - e_w0*tmp8)
+    del E_t1, tmp8, tmp9
     e5 = E_t2 + tmp6/2.0 - tmp7/2.0 + f0*(e_w0*tmp10 + e_w1*tmp11)
+    del E_t2, f0, tmp10, tmp11, tmp6, tmp7
     # e: the residual
     e[..., 0] = e_w0
     e[..., 1] = e_w1
@@ -1273,6 +1545,7 @@ def _relative_pose_error_se3_left_approximate1_chunk(R_i, t_i, R_j, t_j, R_ij, t
         tmp15 = R_j_1_0 + R_j_1_2*tmp12 - R_j_1_1*e_w2/2.0
         tmp17 = R_j_2_0 + R_j_2_2*tmp12 - R_j_2_1*e_w2/2.0
         tmp19 = e_w2/2.0
+        del e_w2
         tmp20 = R_j_0_1 + R_j_0_0*tmp19 - R_j_0_2*e_w0/2.0
         tmp22 = R_j_1_1 + R_j_1_0*tmp19 - R_j_1_2*e_w0/2.0
         tmp24 = R_j_2_1 + R_j_2_0*tmp19 - R_j_2_2*e_w0/2.0
@@ -1280,8 +1553,11 @@ def _relative_pose_error_se3_left_approximate1_chunk(R_i, t_i, R_j, t_j, R_ij, t
         tmp27 = R_j_0_2 + R_j_0_1*tmp26 - R_j_0_0*e_w1/2.0
         tmp29 = R_j_1_2 + R_j_1_1*tmp26 - R_j_1_0*e_w1/2.0
         tmp31 = R_j_2_2 + R_j_2_1*tmp26 - R_j_2_0*e_w1/2.0
+        del e_w1
         tmp33 = e5/2.0
+        del e5
         tmp34 = e4/2.0
+        del e4
         tmp35 = R_j_0_1*t_j_0 + R_j_1_1*t_j_1 + R_j_2_1*t_j_2
         tmp36 = R_j_0_2*tmp35
         tmp37 = R_j_0_2*t_j_0 + R_j_1_2*t_j_1 + R_j_2_2*t_j_2
@@ -1306,22 +1582,35 @@ def _relative_pose_error_se3_left_approximate1_chunk(R_i, t_i, R_j, t_j, R_ij, t
         tmp56 = R_j_2_2*tmp35
         tmp57 = R_j_2_1*tmp37
         tmp58 = R_j_2_0*tmp35
+        del tmp35
         tmp59 = R_j_2_1*tmp40
         tmp60 = tmp58 - tmp59
         tmp61 = R_j_2_0*tmp37
+        del tmp37
         tmp62 = R_j_2_2*tmp40
+        del tmp40
         tmp63 = tmp62 - tmp61
         tmp64 = tmp56 - tmp57 + R_j_2_1*tmp33 + tmp19*tmp63 - R_j_2_2*tmp34 - tmp12*tmp60
         tmp65 = tmp38 - tmp36
+        del tmp36, tmp38
         tmp66 = tmp44 - tmp43 + R_j_0_0*tmp33 + tmp19*tmp65 - R_j_0_2*e3/2.0 - e_w0*tmp42/2.0
+        del tmp42, tmp43, tmp44
         tmp67 = tmp48 - tmp47
+        del tmp47, tmp48
         tmp68 = tmp53 - tmp52 + R_j_1_0*tmp33 + tmp19*tmp67 - R_j_1_2*e3/2.0 - e_w0*tmp51/2.0
+        del tmp51, tmp52, tmp53
         tmp69 = tmp57 - tmp56
+        del tmp56, tmp57
         tmp70 = tmp62 - tmp61 + R_j_2_0*tmp33 + tmp19*tmp69 - R_j_2_2*e3/2.0 - e_w0*tmp60/2.0
+        del e_w0, tmp19, tmp33, tmp60, tmp61, tmp62
         tmp71 = e3/2.0
+        del e3
         tmp72 = tmp41 - tmp39 + R_j_0_0*tmp34 + tmp12*tmp65 - R_j_0_1*tmp71 - tmp26*tmp45
+        del tmp39, tmp41, tmp45, tmp65
         tmp73 = tmp50 - tmp49 + R_j_1_0*tmp34 + tmp12*tmp67 - R_j_1_1*tmp71 - tmp26*tmp54
+        del tmp49, tmp50, tmp54, tmp67
         tmp74 = tmp59 - tmp58 + R_j_2_0*tmp34 + tmp12*tmp69 - R_j_2_1*tmp71 - tmp26*tmp63
+        del tmp12, tmp26, tmp34, tmp58, tmp59, tmp63, tmp69, tmp71
         if with_J_i:
             tmp14 = -tmp13
             tmp16 = -tmp15
@@ -1355,20 +1644,29 @@ def _relative_pose_error_se3_left_approximate1_chunk(R_i, t_i, R_j, t_j, R_ij, t
             J_i[..., 3, 1] = tmp55
             J_i[..., 3, 2] = tmp64
             J_i[..., 3, 3] = tmp14
+            del tmp14
             J_i[..., 3, 4] = tmp16
+            del tmp16
             J_i[..., 3, 5] = tmp18
-            J_i[..., 4, 0] = -tmp66
-            J_i[..., 4, 1] = -tmp68
-            J_i[..., 4, 2] = -tmp70
+            del tmp18
+            np.negative(tmp66, out=J_i[..., 4, 0])
+            np.negative(tmp68, out=J_i[..., 4, 1])
+            np.negative(tmp70, out=J_i[..., 4, 2])
             J_i[..., 4, 3] = tmp21
+            del tmp21
             J_i[..., 4, 4] = tmp23
+            del tmp23
             J_i[..., 4, 5] = tmp25
+            del tmp25
             J_i[..., 5, 0] = tmp72
             J_i[..., 5, 1] = tmp73
             J_i[..., 5, 2] = tmp74
             J_i[..., 5, 3] = tmp28
+            del tmp28
             J_i[..., 5, 4] = tmp30
+            del tmp30
             J_i[..., 5, 5] = tmp32
+            del tmp32
         if with_J_j:
             # J_j: ∂e/∂δξ_j, T ← Exp(δξ)·T, δξ = [δω; δv], T = [R t; 0 1] (notes eq 77)
             J_j[..., 0, 0] = tmp13
@@ -1389,24 +1687,42 @@ def _relative_pose_error_se3_left_approximate1_chunk(R_i, t_i, R_j, t_j, R_ij, t
             J_j[..., 2, 3] = 0.0
             J_j[..., 2, 4] = 0.0
             J_j[..., 2, 5] = 0.0
-            J_j[..., 3, 0] = -tmp46
-            J_j[..., 3, 1] = -tmp55
-            J_j[..., 3, 2] = -tmp64
+            np.negative(tmp46, out=J_j[..., 3, 0])
+            del tmp46
+            np.negative(tmp55, out=J_j[..., 3, 1])
+            del tmp55
+            np.negative(tmp64, out=J_j[..., 3, 2])
+            del tmp64
             J_j[..., 3, 3] = tmp13
+            del tmp13
             J_j[..., 3, 4] = tmp15
+            del tmp15
             J_j[..., 3, 5] = tmp17
+            del tmp17
             J_j[..., 4, 0] = tmp66
+            del tmp66
             J_j[..., 4, 1] = tmp68
+            del tmp68
             J_j[..., 4, 2] = tmp70
+            del tmp70
             J_j[..., 4, 3] = tmp20
+            del tmp20
             J_j[..., 4, 4] = tmp22
+            del tmp22
             J_j[..., 4, 5] = tmp24
-            J_j[..., 5, 0] = -tmp72
-            J_j[..., 5, 1] = -tmp73
-            J_j[..., 5, 2] = -tmp74
+            del tmp24
+            np.negative(tmp72, out=J_j[..., 5, 0])
+            del tmp72
+            np.negative(tmp73, out=J_j[..., 5, 1])
+            del tmp73
+            np.negative(tmp74, out=J_j[..., 5, 2])
+            del tmp74
             J_j[..., 5, 3] = tmp27
+            del tmp27
             J_j[..., 5, 4] = tmp29
+            del tmp29
             J_j[..., 5, 5] = tmp31
+            del tmp31
 
 
 
@@ -1521,34 +1837,50 @@ def _relative_pose_error_se3_left_approximate0_chunk(R_i, t_i, R_j, t_j, R_ij, t
     e_sin_axis1 = (E_R02 - E_R20)/2.0
     E_R01 = R_ij_0_0*z_hat_R01 + R_ij_1_0*z_hat_R11 + R_ij_2_0*z_hat_R21
     E_R10 = R_ij_0_1*z_hat_R00 + R_ij_1_1*z_hat_R10 + R_ij_2_1*z_hat_R20
+    del z_hat_R00, z_hat_R10, z_hat_R20
     tmp0 = E_R01/2.0 + E_R10/2.0
     tmp1 = E_R02 + E_R20
+    del E_R02, E_R20
     e_sin_axis2 = (E_R10 - E_R01)/2.0
+    del E_R01, E_R10
     tmp2 = e_sin_axis2/2.0
     E_R11 = R_ij_0_1*z_hat_R01 + R_ij_1_1*z_hat_R11 + R_ij_2_1*z_hat_R21
+    del z_hat_R01, z_hat_R11, z_hat_R21
     E_R22 = R_ij_0_2*z_hat_R02 + R_ij_1_2*z_hat_R12 + R_ij_2_2*z_hat_R22
+    del z_hat_R02, z_hat_R12, z_hat_R22
     e_cos0 = (-1.0 + E_R00 + E_R11 + E_R22)/2.0
     tmp3 = -e_cos0
     e_axis_pi0 = e_sin_axis0*(E_R00 + tmp3) + e_sin_axis1*tmp0 + tmp1*tmp2
+    del E_R00
     with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
         p0 = np.where(e_cos0 < 0.0, e_axis_pi0, e_sin_axis0)
     e_angle0 = np.atan2(np.sqrt((e_sin_axis0*e_sin_axis0) + (e_sin_axis1*e_sin_axis1) + (e_sin_axis2*e_sin_axis2)), e_cos0)
     tmp4 = E_R12 + E_R21
+    del E_R12, E_R21
     e_axis_pi1 = e_sin_axis0*tmp0 + e_sin_axis1*(E_R11 + tmp3) + tmp2*tmp4
+    del E_R11, tmp0, tmp2
     e_axis_pi2 = e_sin_axis2*(E_R22 + tmp3) + e_sin_axis0*tmp1/2.0 + e_sin_axis1*tmp4/2.0
+    del E_R22, e_sin_axis0, tmp1, tmp3, tmp4
     arg1 = 1.0 - e_cos0
     # θ/sin θ as a function of u = 1 − cos θ: Taylor series below 0.1, closed form above
     f1_arg = np.maximum(arg1, 0.1)  # keeps the unused branch finite
     f1 = np.where(arg1 < 0.1, 1.0 + arg1*(0.3333333333333333 + arg1*(0.13333333333333333 + arg1*(0.05714285714285714 + arg1*(0.025396825396825397 + arg1*(0.011544011544011544 + arg1*(0.005328005328005328 + arg1*(0.0024864024864024864 + arg1*(0.0011700717583070525 + arg1*(0.0005542445170928143 + arg1*(0.00026392596052038776 + arg1*(0.00012622545937931588 + arg1*(6.058822050207163e-05 + arg1*(2.9172106167664115e-05))))))))))))), np.acos(1.0 - f1_arg)/np.sqrt(f1_arg*(2.0 - f1_arg)))
+    del arg1, f1_arg
     with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
         p3 = np.where(e_cos0 < 0.0, e_angle0/np.sqrt((e_axis_pi0*e_axis_pi0) + (e_axis_pi1*e_axis_pi1) + (e_axis_pi2*e_axis_pi2)), f1)
+    del e_angle0, e_axis_pi0, f1
     e_w0 = p0*p3
+    del p0
     with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
         p1 = np.where(e_cos0 < 0.0, e_axis_pi1, e_sin_axis1)
+    del e_axis_pi1, e_sin_axis1
     e_w1 = p1*p3
+    del p1
     with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
         p2 = np.where(e_cos0 < 0.0, e_axis_pi2, e_sin_axis2)
+    del e_axis_pi2, e_cos0, e_sin_axis2
     e_w2 = p2*p3
+    del p2, p3
     z_hat_t0 = R_i_0_0*(t_j_0 - t_i_0) + R_i_1_0*(t_j_1 - t_i_1) + R_i_2_0*(t_j_2 - t_i_2)
     z_hat_t1 = R_i_0_1*(t_j_0 - t_i_0) + R_i_1_1*(t_j_1 - t_i_1) + R_i_2_1*(t_j_2 - t_i_2)
     z_hat_t2 = R_i_0_2*(t_j_0 - t_i_0) + R_i_1_2*(t_j_1 - t_i_1) + R_i_2_2*(t_j_2 - t_i_2)
@@ -1558,24 +1890,36 @@ def _relative_pose_error_se3_left_approximate0_chunk(R_i, t_i, R_j, t_j, R_ij, t
     # (1 − (θ/2)·cot(θ/2))/θ² as a function of θ²: Taylor series below 1, closed form above
     f0_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
     f0 = np.where(arg0 < 1.0, 0.08333333333333333 + arg0*(0.001388888888888889 + arg0*(3.306878306878307e-05 + arg0*(8.267195767195768e-07 + arg0*(2.08767569878681e-08 + arg0*(5.284190138687493e-10 + arg0*(1.3382536530684679e-11 + arg0*(3.3896802963225827e-13 + arg0*(8.586062056277845e-15 + arg0*(2.174868698558062e-16 + arg0*(5.5090028283602295e-18 + arg0*(1.3954464685812522e-19))))))))))), (1.0 - np.sqrt(f0_arg)*(1.0/np.tan(np.sqrt(f0_arg)/2.0))/2.0)/f0_arg)
+    del arg0, f0_arg
     tmp9 = E_t0*e_w2
     tmp10 = tmp9 - E_t2*e_w0
     E_t1 = R_ij_0_1*(z_hat_t0 - t_ij_0) + R_ij_1_1*(z_hat_t1 - t_ij_1) + R_ij_2_1*(z_hat_t2 - t_ij_2)
+    del z_hat_t0, z_hat_t1, z_hat_t2
     tmp5 = E_t1*e_w2
     tmp6 = E_t0*e_w1
     tmp7 = E_t1*e_w0
     tmp8 = tmp6 - tmp7
     e3 = E_t0 + tmp5/2.0 - f0*(e_w1*tmp8 + e_w2*tmp10) - E_t2*e_w1/2.0
+    del E_t0
     tmp11 = tmp5 - E_t2*e_w1
+    del tmp5
     e4 = E_t1 - tmp9/2.0 + E_t2*e_w0/2.0 - f0*(e_w2*tmp11 - e_w0*tmp8)
+    del E_t1, tmp8, tmp9
     e5 = E_t2 + tmp6/2.0 - tmp7/2.0 + f0*(e_w0*tmp10 + e_w1*tmp11)
+    del E_t2, f0, tmp10, tmp11, tmp6, tmp7
     # e: the residual
     e[..., 0] = e_w0
+    del e_w0
     e[..., 1] = e_w1
+    del e_w1
     e[..., 2] = e_w2
+    del e_w2
     e[..., 3] = e3
+    del e3
     e[..., 4] = e4
+    del e4
     e[..., 5] = e5
+    del e5
     if with_J_i or with_J_j:
         tmp21 = R_j_0_2*t_j_0 + R_j_1_2*t_j_1 + R_j_2_2*t_j_2
         tmp22 = R_j_0_1*t_j_0 + R_j_1_1*t_j_1 + R_j_2_1*t_j_2
@@ -1586,9 +1930,11 @@ def _relative_pose_error_se3_left_approximate0_chunk(R_i, t_i, R_j, t_j, R_ij, t
         tmp27 = R_j_0_0*tmp21 - R_j_0_2*tmp26
         tmp28 = R_j_1_0*tmp21 - R_j_1_2*tmp26
         tmp29 = R_j_2_0*tmp21 - R_j_2_2*tmp26
+        del tmp21
         tmp30 = R_j_0_0*tmp22 - R_j_0_1*tmp26
         tmp31 = R_j_1_0*tmp22 - R_j_1_1*tmp26
         tmp32 = R_j_2_0*tmp22 - R_j_2_1*tmp26
+        del tmp22, tmp26
         if with_J_i:
             tmp12 = -R_j_0_0
             tmp13 = -R_j_1_0
@@ -1618,24 +1964,33 @@ def _relative_pose_error_se3_left_approximate0_chunk(R_i, t_i, R_j, t_j, R_ij, t
             J_i[..., 2, 3] = 0.0
             J_i[..., 2, 4] = 0.0
             J_i[..., 2, 5] = 0.0
-            J_i[..., 3, 0] = -tmp23
-            J_i[..., 3, 1] = -tmp24
-            J_i[..., 3, 2] = -tmp25
+            np.negative(tmp23, out=J_i[..., 3, 0])
+            np.negative(tmp24, out=J_i[..., 3, 1])
+            np.negative(tmp25, out=J_i[..., 3, 2])
             J_i[..., 3, 3] = tmp12
+            del tmp12
             J_i[..., 3, 4] = tmp13
+            del tmp13
             J_i[..., 3, 5] = tmp14
+            del tmp14
             J_i[..., 4, 0] = tmp27
             J_i[..., 4, 1] = tmp28
             J_i[..., 4, 2] = tmp29
             J_i[..., 4, 3] = tmp15
+            del tmp15
             J_i[..., 4, 4] = tmp16
+            del tmp16
             J_i[..., 4, 5] = tmp17
-            J_i[..., 5, 0] = -tmp30
-            J_i[..., 5, 1] = -tmp31
-            J_i[..., 5, 2] = -tmp32
+            del tmp17
+            np.negative(tmp30, out=J_i[..., 5, 0])
+            np.negative(tmp31, out=J_i[..., 5, 1])
+            np.negative(tmp32, out=J_i[..., 5, 2])
             J_i[..., 5, 3] = tmp18
+            del tmp18
             J_i[..., 5, 4] = tmp19
+            del tmp19
             J_i[..., 5, 5] = tmp20
+            del tmp20
         if with_J_j:
             # J_j: ∂e/∂δξ_j, T ← Exp(δξ)·T, δξ = [δω; δv], T = [R t; 0 1] (notes eq 77)
             J_j[..., 0, 0] = R_j_0_0
@@ -1657,20 +2012,29 @@ def _relative_pose_error_se3_left_approximate0_chunk(R_i, t_i, R_j, t_j, R_ij, t
             J_j[..., 2, 4] = 0.0
             J_j[..., 2, 5] = 0.0
             J_j[..., 3, 0] = tmp23
+            del tmp23
             J_j[..., 3, 1] = tmp24
+            del tmp24
             J_j[..., 3, 2] = tmp25
+            del tmp25
             J_j[..., 3, 3] = R_j_0_0
             J_j[..., 3, 4] = R_j_1_0
             J_j[..., 3, 5] = R_j_2_0
-            J_j[..., 4, 0] = -tmp27
-            J_j[..., 4, 1] = -tmp28
-            J_j[..., 4, 2] = -tmp29
+            np.negative(tmp27, out=J_j[..., 4, 0])
+            del tmp27
+            np.negative(tmp28, out=J_j[..., 4, 1])
+            del tmp28
+            np.negative(tmp29, out=J_j[..., 4, 2])
+            del tmp29
             J_j[..., 4, 3] = R_j_0_1
             J_j[..., 4, 4] = R_j_1_1
             J_j[..., 4, 5] = R_j_2_1
             J_j[..., 5, 0] = tmp30
+            del tmp30
             J_j[..., 5, 1] = tmp31
+            del tmp31
             J_j[..., 5, 2] = tmp32
+            del tmp32
             J_j[..., 5, 3] = R_j_0_2
             J_j[..., 5, 4] = R_j_1_2
             J_j[..., 5, 5] = R_j_2_2
@@ -1752,23 +2116,33 @@ def _se3_log_chunk(R, t, xi, J_right, J_left):
     # θ/sin θ as a function of u = 1 − cos θ: Taylor series below 0.1, closed form above
     f3_arg = np.maximum(arg2, 0.1)  # keeps the unused branch finite
     f3 = np.where(arg2 < 0.1, 1.0 + arg2*(0.3333333333333333 + arg2*(0.13333333333333333 + arg2*(0.05714285714285714 + arg2*(0.025396825396825397 + arg2*(0.011544011544011544 + arg2*(0.005328005328005328 + arg2*(0.0024864024864024864 + arg2*(0.0011700717583070525 + arg2*(0.0005542445170928143 + arg2*(0.00026392596052038776 + arg2*(0.00012622545937931588 + arg2*(6.058822050207163e-05 + arg2*(2.9172106167664115e-05))))))))))))), np.acos(1.0 - f3_arg)/np.sqrt(f3_arg*(2.0 - f3_arg)))
+    del arg2, f3_arg
     xi_angle0 = np.atan2(np.sqrt((xi_sin_axis0*xi_sin_axis0) + (xi_sin_axis1*xi_sin_axis1) + (xi_sin_axis2*xi_sin_axis2)), xi_cos0)
     tmp7 = R_1_2 + R_2_1
     xi_axis_pi1 = tmp3*xi_sin_axis0 + tmp5*tmp7 + xi_sin_axis1*(R_1_1 + tmp6)
+    del tmp3, tmp5
     xi_axis_pi2 = xi_sin_axis2*(R_2_2 + tmp6) + tmp4*xi_sin_axis0/2.0 + tmp7*xi_sin_axis1/2.0
+    del tmp4, tmp6, tmp7, xi_sin_axis0
     with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
         p3 = np.where(xi_cos0 < 0.0, xi_angle0/np.sqrt((xi_axis_pi0*xi_axis_pi0) + (xi_axis_pi1*xi_axis_pi1) + (xi_axis_pi2*xi_axis_pi2)), f3)
+    del f3, xi_angle0, xi_axis_pi0
     xi_w0 = p0*p3
+    del p0
     with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
         p1 = np.where(xi_cos0 < 0.0, xi_axis_pi1, xi_sin_axis1)
+    del xi_axis_pi1, xi_sin_axis1
     xi_w1 = p1*p3
+    del p1
     with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
         p2 = np.where(xi_cos0 < 0.0, xi_axis_pi2, xi_sin_axis2)
+    del xi_axis_pi2, xi_cos0, xi_sin_axis2
     xi_w2 = p2*p3
+    del p2, p3
     arg1 = (xi_w0*xi_w0) + (xi_w1*xi_w1) + (xi_w2*xi_w2)
     # (1 − (θ/2)·cot(θ/2))/θ² as a function of θ²: Taylor series below 1, closed form above
     f1_arg = np.maximum(arg1, 1.0)  # keeps the unused branch finite
     f1 = np.where(arg1 < 1.0, 0.08333333333333333 + arg1*(0.001388888888888889 + arg1*(3.306878306878307e-05 + arg1*(8.267195767195768e-07 + arg1*(2.08767569878681e-08 + arg1*(5.284190138687493e-10 + arg1*(1.3382536530684679e-11 + arg1*(3.3896802963225827e-13 + arg1*(8.586062056277845e-15 + arg1*(2.174868698558062e-16 + arg1*(5.5090028283602295e-18 + arg1*(1.3954464685812522e-19))))))))))), (1.0 - np.sqrt(f1_arg)*(1.0/np.tan(np.sqrt(f1_arg)/2.0))/2.0)/f1_arg)
+    del arg1, f1_arg
     tmp10 = xi_w0*t_1
     tmp11 = tmp10 - xi_w1*t_0
     tmp12 = xi_w2*t_0
@@ -1777,8 +2151,11 @@ def _se3_log_chunk(R, t, xi, J_right, J_left):
     tmp9 = xi_w2*t_1
     xi3 = t_0 + tmp9/2.0 - tmp8/2.0 + f1*(tmp11*xi_w1 + tmp13*xi_w2)
     tmp14 = tmp8 - tmp9
+    del tmp8, tmp9
     xi4 = t_1 - tmp12/2.0 + xi_w0*t_2/2.0 - f1*(tmp11*xi_w0 - tmp14*xi_w2)
+    del tmp11, tmp12
     xi5 = t_2 - tmp10/2.0 + xi_w1*t_0/2.0 - f1*(tmp13*xi_w0 + tmp14*xi_w1)
+    del f1, tmp10, tmp13, tmp14
     # xi: the residual
     xi[..., 0] = xi_w0
     xi[..., 1] = xi_w1
@@ -1794,6 +2171,7 @@ def _se3_log_chunk(R, t, xi, J_right, J_left):
         # (1 − (θ/2)·cot(θ/2))/θ² as a function of θ²: Taylor series below 1, closed form above
         f0_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
         f0 = np.where(arg0 < 1.0, 0.08333333333333333 + arg0*(0.001388888888888889 + arg0*(3.306878306878307e-05 + arg0*(8.267195767195768e-07 + arg0*(2.08767569878681e-08 + arg0*(5.284190138687493e-10 + arg0*(1.3382536530684679e-11 + arg0*(3.3896802963225827e-13 + arg0*(8.586062056277845e-15 + arg0*(2.174868698558062e-16 + arg0*(5.5090028283602295e-18 + arg0*(1.3954464685812522e-19))))))))))), (1.0 - np.sqrt(f0_arg)*(1.0/np.tan(np.sqrt(f0_arg)/2.0))/2.0)/f0_arg)
+        del f0_arg
         tmp15 = f0*tmp1
         tmp16 = -1.0 + f0*tmp2
         tmp17 = tmp15 + tmp16
@@ -1802,31 +2180,44 @@ def _se3_log_chunk(R, t, xi, J_right, J_left):
         tmp24 = tmp20*xi_w2
         tmp27 = f0*tmp0
         tmp28 = tmp16 + tmp27
+        del tmp16
         tmp31 = f0*xi_w1
         tmp32 = tmp31*xi_w2
         tmp36 = -1.0 + tmp15 + tmp27
+        del tmp15, tmp27
         tmp38 = xi5*xi_w2
         # d/dx of so3_inv_jacobian_coeff: (1 − (θ/2)·cot(θ/2))/θ² as a function of θ²: Taylor series below 1, closed form above
         f2_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
         f2 = np.where(arg0 < 1.0, 0.001388888888888889 + arg0*(6.613756613756614e-05 + arg0*(2.48015873015873e-06 + arg0*(8.35070279514724e-08 + arg0*(2.6420950693437467e-09 + arg0*(8.029521918410807e-11 + arg0*(2.372776207425808e-12 + arg0*(6.868849645022276e-14 + arg0*(1.9573818287022555e-15 + arg0*(5.5090028283602297e-17 + arg0*(1.5349911154393775e-18 + arg0*(4.241648447555361e-20))))))))))), (0.125 + (((1.0/np.tan(np.sqrt(f2_arg)/2.0)))*((1.0/np.tan(np.sqrt(f2_arg)/2.0))))/8.0 - (1.0/np.tan(np.sqrt(f2_arg)/2.0))/(4.0*np.sqrt(f2_arg)))/f2_arg - (1.0 - np.sqrt(f2_arg)*(1.0/np.tan(np.sqrt(f2_arg)/2.0))/2.0)/(f2_arg*f2_arg))
+        del arg0, f2_arg
         tmp39 = xi3*xi_w0
         tmp40 = xi4*xi_w1
         tmp41 = f2*(tmp38 + tmp39 + tmp40)
+        del f2
         tmp42 = f0*tmp38 + tmp2*tmp41
+        del tmp2, tmp38
         tmp43 = f0*tmp40 + tmp1*tmp41
+        del tmp1, tmp40
         tmp44 = tmp42 + tmp43
         tmp46 = tmp20*xi4
         tmp47 = tmp31*xi3
         tmp48 = tmp41*xi_w0
         tmp52 = tmp20*xi5
+        del tmp20
         tmp53 = f0*xi_w2
         tmp54 = tmp53*xi3
         tmp56 = f0*tmp39 + tmp0*tmp41
+        del f0, tmp0, tmp39
         tmp57 = tmp42 + tmp56
+        del tmp42
         tmp59 = tmp31*xi5
+        del tmp31
         tmp60 = tmp53*xi4
+        del tmp53
         tmp61 = tmp41*xi_w1*xi_w2
+        del tmp41
         tmp63 = tmp43 + tmp56
+        del tmp43, tmp56
         if with_J_right:
             tmp18 = -tmp17
             tmp19 = xi_w2/2.0
@@ -1834,17 +2225,21 @@ def _se3_log_chunk(R, t, xi, J_right, J_left):
             tmp23 = xi_w1/2.0
             tmp25 = tmp23 + tmp24
             tmp26 = tmp19 + tmp21
+            del tmp19
             tmp29 = -tmp28
             tmp30 = xi_w0/2.0
             tmp33 = tmp32 - tmp30
             tmp34 = tmp24 - tmp23
+            del tmp23
             tmp35 = tmp30 + tmp32
+            del tmp30
             tmp37 = -tmp36
             tmp45 = xi5/2.0
             tmp49 = 2.0*tmp48
             tmp50 = tmp46 + tmp47 + tmp49*xi_w1
             tmp51 = xi4/2.0
             tmp55 = tmp52 + tmp54 + tmp49*xi_w2
+            del tmp49
             tmp58 = xi3/2.0
             tmp62 = tmp59 + tmp60 + 2.0*tmp61
             # J_right: ∂ξ/∂δξ, T ← T·Exp(δξ)
@@ -1866,48 +2261,70 @@ def _se3_log_chunk(R, t, xi, J_right, J_left):
             J_right[..., 2, 3] = 0.0
             J_right[..., 2, 4] = 0.0
             J_right[..., 2, 5] = 0.0
-            J_right[..., 3, 0] = -2.0*tmp44
-            J_right[..., 3, 1] = tmp50 - tmp45
-            J_right[..., 3, 2] = tmp51 + tmp55
+            np.multiply(-2.0, tmp44, out=J_right[..., 3, 0])
+            np.subtract(tmp50, tmp45, out=J_right[..., 3, 1])
+            np.add(tmp51, tmp55, out=J_right[..., 3, 2])
             J_right[..., 3, 3] = tmp18
+            del tmp18
             J_right[..., 3, 4] = tmp22
+            del tmp22
             J_right[..., 3, 5] = tmp25
-            J_right[..., 4, 0] = tmp45 + tmp50
-            J_right[..., 4, 1] = -2.0*tmp57
-            J_right[..., 4, 2] = tmp62 - tmp58
+            del tmp25
+            np.add(tmp45, tmp50, out=J_right[..., 4, 0])
+            del tmp45, tmp50
+            np.multiply(-2.0, tmp57, out=J_right[..., 4, 1])
+            np.subtract(tmp62, tmp58, out=J_right[..., 4, 2])
             J_right[..., 4, 3] = tmp26
+            del tmp26
             J_right[..., 4, 4] = tmp29
+            del tmp29
             J_right[..., 4, 5] = tmp33
-            J_right[..., 5, 0] = tmp55 - tmp51
-            J_right[..., 5, 1] = tmp58 + tmp62
-            J_right[..., 5, 2] = -2.0*tmp63
+            del tmp33
+            np.subtract(tmp55, tmp51, out=J_right[..., 5, 0])
+            del tmp51, tmp55
+            np.add(tmp58, tmp62, out=J_right[..., 5, 1])
+            del tmp58, tmp62
+            np.multiply(-2.0, tmp63, out=J_right[..., 5, 2])
             J_right[..., 5, 3] = tmp34
+            del tmp34
             J_right[..., 5, 4] = tmp35
+            del tmp35
             J_right[..., 5, 5] = tmp37
+            del tmp37
         if with_J_left:
             tmp64 = 2.0*tmp24
+            del tmp24
             tmp65 = tmp64 + xi_w1
             tmp66 = tmp65/2.0
             tmp67 = 2.0*tmp21
+            del tmp21
             tmp68 = tmp67/2.0 - xi_w2/2.0
             tmp69 = R_0_1*tmp68 + R_0_2*tmp66 - R_0_0*tmp17
             tmp70 = R_1_1*tmp68 + R_1_2*tmp66 - R_1_0*tmp17
             tmp71 = R_2_1*tmp68 + R_2_2*tmp66 - R_2_0*tmp17
+            del tmp66
             tmp72 = tmp67/2.0 + xi_w2/2.0
+            del tmp67
             tmp73 = 2.0*tmp32
+            del tmp32
             tmp74 = tmp73/2.0 - xi_w0/2.0
             tmp75 = R_0_0*tmp72 + R_0_2*tmp74 - R_0_1*tmp28
             tmp76 = R_1_0*tmp72 + R_1_2*tmp74 - R_1_1*tmp28
             tmp77 = R_2_0*tmp72 + R_2_2*tmp74 - R_2_1*tmp28
             tmp78 = tmp73/2.0 + xi_w0/2.0
+            del tmp73, xi_w0
             tmp79 = tmp64/2.0 - xi_w1/2.0
+            del tmp64
             tmp80 = R_0_0*tmp79 + R_0_1*tmp78 - R_0_2*tmp36
             tmp81 = R_1_0*tmp79 + R_1_1*tmp78 - R_1_2*tmp36
             tmp82 = R_2_0*tmp79 + R_2_1*tmp78 - R_2_2*tmp36
             tmp83 = 4.0*tmp48
+            del tmp48
             tmp84 = 2.0*tmp52 + 2.0*tmp54 + tmp83*xi_w2
+            del tmp52, tmp54, xi_w2
             tmp85 = tmp84 + xi4
             tmp86 = 2.0*tmp46 + 2.0*tmp47 + tmp83*xi_w1
+            del tmp46, tmp47, tmp83, xi_w1
             tmp87 = tmp86 - xi5
             tmp88 = R_0_1*t_0 + R_1_1*t_1 + R_2_1*t_2
             tmp89 = R_0_0*t_0 + R_1_0*t_1 + R_2_0*t_2
@@ -1916,19 +2333,28 @@ def _se3_log_chunk(R, t, xi, J_right, J_left):
             tmp92 = R_0_0*tmp91 - R_0_2*tmp89
             tmp93 = R_0_1*tmp91 - R_0_2*tmp88
             tmp94 = 2.0*tmp44
+            del tmp44
             tmp95 = R_1_0*tmp88 - R_1_1*tmp89
             tmp96 = R_1_0*tmp91 - R_1_2*tmp89
             tmp97 = R_1_1*tmp91 - R_1_2*tmp88
             tmp100 = R_2_1*tmp91 - R_2_2*tmp88
             tmp98 = R_2_0*tmp88 - R_2_1*tmp89
+            del tmp88
             tmp99 = R_2_0*tmp91 - R_2_2*tmp89
+            del tmp89, tmp91
             tmp101 = tmp86/2.0 + xi5/2.0
+            del tmp86, xi5
             tmp102 = 2.0*tmp59 + 2.0*tmp60 + 4.0*tmp61
+            del tmp59, tmp60, tmp61
             tmp103 = tmp102/2.0 - xi3/2.0
             tmp104 = 2.0*tmp57
+            del tmp57
             tmp105 = tmp102/2.0 + xi3/2.0
+            del tmp102, xi3
             tmp106 = tmp84/2.0 - xi4/2.0
+            del tmp84, xi4
             tmp107 = 2.0*tmp63
+            del tmp63
             # J_left: ∂ξ/∂δξ, T ← Exp(δξ)·T
             J_left[..., 0, 0] = tmp69
             J_left[..., 0, 1] = tmp70
@@ -1948,24 +2374,38 @@ def _se3_log_chunk(R, t, xi, J_right, J_left):
             J_left[..., 2, 3] = 0.0
             J_left[..., 2, 4] = 0.0
             J_left[..., 2, 5] = 0.0
-            J_left[..., 3, 0] = R_0_1*tmp87/2.0 + R_0_2*tmp85/2.0 + tmp65*tmp90/2.0 - R_0_0*tmp94 - tmp17*tmp93 - tmp68*tmp92
-            J_left[..., 3, 1] = R_1_1*tmp87/2.0 + R_1_2*tmp85/2.0 + tmp65*tmp95/2.0 - R_1_0*tmp94 - tmp17*tmp97 - tmp68*tmp96
-            J_left[..., 3, 2] = R_2_1*tmp87/2.0 + R_2_2*tmp85/2.0 + tmp65*tmp98/2.0 - R_2_0*tmp94 - tmp100*tmp17 - tmp68*tmp99
+            np.subtract(R_0_1*tmp87/2.0 + R_0_2*tmp85/2.0 + tmp65*tmp90/2.0 - R_0_0*tmp94 - tmp17*tmp93, tmp68*tmp92, out=J_left[..., 3, 0])
+            np.subtract(R_1_1*tmp87/2.0 + R_1_2*tmp85/2.0 + tmp65*tmp95/2.0 - R_1_0*tmp94 - tmp17*tmp97, tmp68*tmp96, out=J_left[..., 3, 1])
+            np.subtract(R_2_1*tmp87/2.0 + R_2_2*tmp85/2.0 + tmp65*tmp98/2.0 - R_2_0*tmp94 - tmp100*tmp17, tmp68*tmp99, out=J_left[..., 3, 2])
+            del tmp17, tmp65, tmp68, tmp85, tmp87, tmp94
             J_left[..., 3, 3] = tmp69
+            del tmp69
             J_left[..., 3, 4] = tmp70
+            del tmp70
             J_left[..., 3, 5] = tmp71
-            J_left[..., 4, 0] = R_0_0*tmp101 + R_0_2*tmp103 + tmp28*tmp92 + tmp72*tmp93 + tmp74*tmp90 - R_0_1*tmp104
-            J_left[..., 4, 1] = R_1_0*tmp101 + R_1_2*tmp103 + tmp28*tmp96 + tmp72*tmp97 + tmp74*tmp95 - R_1_1*tmp104
-            J_left[..., 4, 2] = R_2_0*tmp101 + R_2_2*tmp103 + tmp100*tmp72 + tmp28*tmp99 + tmp74*tmp98 - R_2_1*tmp104
+            del tmp71
+            np.subtract(R_0_0*tmp101 + R_0_2*tmp103 + tmp28*tmp92 + tmp72*tmp93 + tmp74*tmp90, R_0_1*tmp104, out=J_left[..., 4, 0])
+            np.subtract(R_1_0*tmp101 + R_1_2*tmp103 + tmp28*tmp96 + tmp72*tmp97 + tmp74*tmp95, R_1_1*tmp104, out=J_left[..., 4, 1])
+            np.subtract(R_2_0*tmp101 + R_2_2*tmp103 + tmp100*tmp72 + tmp28*tmp99 + tmp74*tmp98, R_2_1*tmp104, out=J_left[..., 4, 2])
+            del tmp101, tmp103, tmp104, tmp28, tmp72, tmp74
             J_left[..., 4, 3] = tmp75
+            del tmp75
             J_left[..., 4, 4] = tmp76
+            del tmp76
             J_left[..., 4, 5] = tmp77
-            J_left[..., 5, 0] = R_0_0*tmp106 + R_0_1*tmp105 + tmp79*tmp93 - R_0_2*tmp107 - tmp36*tmp90 - tmp78*tmp92
-            J_left[..., 5, 1] = R_1_0*tmp106 + R_1_1*tmp105 + tmp79*tmp97 - R_1_2*tmp107 - tmp36*tmp95 - tmp78*tmp96
-            J_left[..., 5, 2] = R_2_0*tmp106 + R_2_1*tmp105 + tmp100*tmp79 - R_2_2*tmp107 - tmp36*tmp98 - tmp78*tmp99
+            del tmp77
+            np.subtract(R_0_0*tmp106 + R_0_1*tmp105 + tmp79*tmp93 - R_0_2*tmp107 - tmp36*tmp90, tmp78*tmp92, out=J_left[..., 5, 0])
+            del tmp90, tmp92, tmp93
+            np.subtract(R_1_0*tmp106 + R_1_1*tmp105 + tmp79*tmp97 - R_1_2*tmp107 - tmp36*tmp95, tmp78*tmp96, out=J_left[..., 5, 1])
+            del tmp95, tmp96, tmp97
+            np.subtract(R_2_0*tmp106 + R_2_1*tmp105 + tmp100*tmp79 - R_2_2*tmp107 - tmp36*tmp98, tmp78*tmp99, out=J_left[..., 5, 2])
+            del tmp100, tmp105, tmp106, tmp107, tmp36, tmp78, tmp79, tmp98, tmp99
             J_left[..., 5, 3] = tmp80
+            del tmp80
             J_left[..., 5, 4] = tmp81
+            del tmp81
             J_left[..., 5, 5] = tmp82
+            del tmp82
 
 
 
@@ -2020,11 +2460,13 @@ def _se3_exp_chunk(xi, R, t):
     # (1 − cos θ)/θ² as a function of θ²: Taylor series below 1, closed form above
     f0_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
     f0 = np.where(arg0 < 1.0, 0.5 + arg0*(-0.041666666666666664 + arg0*(0.001388888888888889 + arg0*(-2.48015873015873e-05 + arg0*(2.755731922398589e-07 + arg0*(-2.08767569878681e-09 + arg0*(1.1470745597729725e-11 + arg0*(-4.779477332387385e-14 + arg0*(1.5619206968586225e-16)))))))), (1.0 - np.cos(np.sqrt(f0_arg)))/f0_arg)
+    del f0_arg
     tmp3 = f0*tmp1
     tmp4 = -1.0 + f0*tmp2
     # sin(θ)/θ as a function of θ²: Taylor series below 1, closed form above
     f1_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
     f1 = np.where(arg0 < 1.0, 1.0 + arg0*(-0.16666666666666666 + arg0*(0.008333333333333333 + arg0*(-0.0001984126984126984 + arg0*(2.7557319223985893e-06 + arg0*(-2.505210838544172e-08 + arg0*(1.6059043836821613e-10 + arg0*(-7.647163731819816e-13 + arg0*(2.8114572543455206e-15 + arg0*(-8.22063524662433e-18))))))))), np.sin(np.sqrt(f1_arg))/np.sqrt(f1_arg))
+    del f1_arg
     tmp5 = f1*xi_2
     tmp6 = f0*xi_1
     tmp7 = tmp6*xi_0
@@ -2033,33 +2475,47 @@ def _se3_exp_chunk(xi, R, t):
     tmp8 = f1*xi_1
     tmp11 = f0*tmp0
     tmp12 = f1*xi_0
+    del f1
     tmp13 = tmp6*xi_2
     # R: R = Exp(ω)
-    R[..., 0, 0] = -tmp3 - tmp4
-    R[..., 0, 1] = tmp7 - tmp5
-    R[..., 0, 2] = tmp10 + tmp8
-    R[..., 1, 0] = tmp5 + tmp7
-    R[..., 1, 1] = -tmp11 - tmp4
-    R[..., 1, 2] = tmp13 - tmp12
-    R[..., 2, 0] = tmp10 - tmp8
-    R[..., 2, 1] = tmp12 + tmp13
-    R[..., 2, 2] = 1.0 - tmp11 - tmp3
+    np.subtract(-tmp3, tmp4, out=R[..., 0, 0])
+    np.subtract(tmp7, tmp5, out=R[..., 0, 1])
+    np.add(tmp10, tmp8, out=R[..., 0, 2])
+    np.add(tmp5, tmp7, out=R[..., 1, 0])
+    del tmp5, tmp7
+    np.subtract(-tmp11, tmp4, out=R[..., 1, 1])
+    del tmp4
+    np.subtract(tmp13, tmp12, out=R[..., 1, 2])
+    np.subtract(tmp10, tmp8, out=R[..., 2, 0])
+    del tmp10, tmp8
+    np.add(tmp12, tmp13, out=R[..., 2, 1])
+    del tmp12, tmp13
+    np.subtract(1.0 - tmp11, tmp3, out=R[..., 2, 2])
+    del tmp11, tmp3
     if with_t:
         # (θ − sin θ)/θ³ as a function of θ²: Taylor series below 1, closed form above
         f2_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
         f2 = np.where(arg0 < 1.0, 0.16666666666666666 + arg0*(-0.008333333333333333 + arg0*(0.0001984126984126984 + arg0*(-2.7557319223985893e-06 + arg0*(2.505210838544172e-08 + arg0*(-1.6059043836821613e-10 + arg0*(7.647163731819816e-13 + arg0*(-2.8114572543455206e-15 + arg0*(8.22063524662433e-18)))))))), (np.sqrt(f2_arg) - np.sin(np.sqrt(f2_arg)))/(np.sqrt(f2_arg)*f2_arg))
+        del arg0, f2_arg
         tmp14 = f2*xi_0
         tmp15 = tmp14*xi_1
         tmp16 = tmp14*xi_2
+        del tmp14
         tmp17 = f2*tmp1
+        del tmp1
         tmp18 = -1.0 + f2*tmp2
+        del tmp2
         tmp19 = f0*xi_0
+        del f0
         tmp20 = f2*xi_1*xi_2
         tmp21 = f2*tmp0
+        del f2, tmp0
         # t: t = J_l(ω)·v
-        t[..., 0] = xi_4*(tmp15 - tmp9) + xi_5*(tmp16 + tmp6) - xi_3*(tmp17 + tmp18)
-        t[..., 1] = xi_3*(tmp15 + tmp9) - xi_4*(tmp18 + tmp21) - xi_5*(tmp19 - tmp20)
-        t[..., 2] = xi_3*(tmp16 - tmp6) + xi_4*(tmp19 + tmp20) - xi_5*(-1.0 + tmp17 + tmp21)
+        np.subtract(xi_4*(tmp15 - tmp9) + xi_5*(tmp16 + tmp6), xi_3*(tmp17 + tmp18), out=t[..., 0])
+        np.subtract(xi_3*(tmp15 + tmp9) - xi_4*(tmp18 + tmp21), xi_5*(tmp19 - tmp20), out=t[..., 1])
+        del tmp15, tmp18, tmp9
+        np.subtract(xi_3*(tmp16 - tmp6) + xi_4*(tmp19 + tmp20), xi_5*(-1.0 + tmp17 + tmp21), out=t[..., 2])
+        del tmp16, tmp17, tmp19, tmp20, tmp21, tmp6
 
 
 
@@ -2115,63 +2571,87 @@ def _se3_exp_jacobians_chunk(xi, J_r, J_l):
     # (θ − sin θ)/θ³ as a function of θ²: Taylor series below 1, closed form above
     f2_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
     f2 = np.where(arg0 < 1.0, 0.16666666666666666 + arg0*(-0.008333333333333333 + arg0*(0.0001984126984126984 + arg0*(-2.7557319223985893e-06 + arg0*(2.505210838544172e-08 + arg0*(-1.6059043836821613e-10 + arg0*(7.647163731819816e-13 + arg0*(-2.8114572543455206e-15 + arg0*(8.22063524662433e-18)))))))), (np.sqrt(f2_arg) - np.sin(np.sqrt(f2_arg)))/(np.sqrt(f2_arg)*f2_arg))
+    del f2_arg
     tmp3 = f2*tmp1
     tmp4 = -1.0 + f2*tmp2
     tmp5 = -tmp3 - tmp4
     # (1 − cos θ)/θ² as a function of θ²: Taylor series below 1, closed form above
     f0_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
     f0 = np.where(arg0 < 1.0, 0.5 + arg0*(-0.041666666666666664 + arg0*(0.001388888888888889 + arg0*(-2.48015873015873e-05 + arg0*(2.755731922398589e-07 + arg0*(-2.08767569878681e-09 + arg0*(1.1470745597729725e-11 + arg0*(-4.779477332387385e-14 + arg0*(1.5619206968586225e-16)))))))), (1.0 - np.cos(np.sqrt(f0_arg)))/f0_arg)
+    del f0_arg
     tmp6 = f0*xi_2
     tmp7 = f2*xi_0
     tmp8 = tmp6 + tmp7*xi_1
     tmp9 = f0*xi_1
     tmp10 = -tmp9 + f2*xi_0*xi_2
     tmp11 = -tmp6 + f2*xi_0*xi_1
+    del tmp6
     tmp12 = f2*tmp0
     tmp13 = -tmp12 - tmp4
+    del tmp4
     tmp14 = f0*xi_0
     tmp15 = f2*xi_1
     tmp16 = tmp14 + tmp15*xi_2
     tmp17 = tmp9 + tmp7*xi_2
+    del tmp9
     tmp18 = -tmp14 + f2*xi_1*xi_2
+    del tmp14
     tmp19 = 1.0 - tmp12 - tmp3
+    del tmp12, tmp3
     tmp20 = xi_2*xi_5
     # d/dx of so3_theta_minus_sin_over_theta3: (θ − sin θ)/θ³ as a function of θ²: Taylor series below 1, closed form above
     f3_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
     f3 = np.where(arg0 < 1.0, -0.008333333333333333 + arg0*(0.0003968253968253968 + arg0*(-8.267195767195768e-06 + arg0*(1.0020843354176688e-07 + arg0*(-8.029521918410807e-10 + arg0*(4.58829823909189e-12 + arg0*(-1.9680200780418645e-14 + arg0*(6.576508197299464e-17 + arg0*(-1.7615646957052136e-19)))))))), (1.0/(2.0*np.sqrt(f3_arg)) - np.cos(np.sqrt(f3_arg))/(2.0*np.sqrt(f3_arg)))/(np.sqrt(f3_arg)*f3_arg) - 3.0*(np.sqrt(f3_arg) - np.sin(np.sqrt(f3_arg)))/(2.0*(np.sqrt(f3_arg)*f3_arg*f3_arg)))
+    del f3_arg
     tmp21 = xi_0*xi_3
     tmp22 = xi_1*xi_4
     tmp23 = tmp20 + tmp21 + tmp22
     tmp24 = f3*tmp23
+    del f3
     tmp25 = f2*tmp20 + tmp2*tmp24
+    del tmp2, tmp20
     tmp26 = f2*tmp22 + tmp1*tmp24
+    del tmp1, tmp22
     tmp27 = -2.0*tmp25 - 2.0*tmp26
     tmp28 = f0*xi_5
     tmp29 = 2.0*xi_2
     # d/dx of so3_one_minus_cos_over_theta2: (1 − cos θ)/θ² as a function of θ²: Taylor series below 1, closed form above
     f1_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
     f1 = np.where(arg0 < 1.0, -0.041666666666666664 + arg0*(0.002777777777777778 + arg0*(-7.440476190476191e-05 + arg0*(1.1022927689594355e-06 + arg0*(-1.043837849393405e-08 + arg0*(6.882447358637835e-11 + arg0*(-3.3456341326711696e-13 + arg0*(1.249536557486898e-15 + arg0*(-3.6992858609809485e-18)))))))), np.sin(np.sqrt(f1_arg))/(2.0*(np.sqrt(f1_arg)*f1_arg)) - (1.0 - np.cos(np.sqrt(f1_arg)))/(f1_arg*f1_arg))
+    del arg0, f1_arg
     tmp30 = f1*tmp23
+    del f1, tmp23
     tmp31 = tmp29*tmp30
     tmp32 = tmp24*xi_0
     tmp33 = tmp15*xi_3 + tmp7*xi_4 + 2.0*tmp32*xi_1
     tmp34 = tmp28 + tmp31 + tmp33
     tmp35 = f0*xi_4
     tmp36 = 2.0*tmp30
+    del tmp30
     tmp37 = tmp36*xi_1
     tmp38 = f2*xi_2
     tmp39 = tmp29*tmp32 + tmp38*xi_3 + tmp7*xi_5
+    del tmp32, tmp7
     tmp40 = tmp39 - tmp35 - tmp37
     tmp41 = tmp33 - tmp28 - tmp31
+    del tmp28, tmp31, tmp33
     tmp42 = f2*tmp21 + tmp0*tmp24
+    del f2, tmp0, tmp21
     tmp43 = -2.0*tmp25 - 2.0*tmp42
+    del tmp25
     tmp44 = f0*xi_3
+    del f0
     tmp45 = tmp36*xi_0
+    del tmp36
     tmp46 = tmp15*xi_5 + tmp38*xi_4 + tmp24*tmp29*xi_1
+    del tmp15, tmp24, tmp29, tmp38
     tmp47 = tmp44 + tmp45 + tmp46
     tmp48 = tmp35 + tmp37 + tmp39
+    del tmp35, tmp37, tmp39
     tmp49 = tmp46 - tmp44 - tmp45
+    del tmp44, tmp45, tmp46
     tmp50 = -2.0*tmp26 - 2.0*tmp42
+    del tmp26, tmp42
     # J_r: J_r(ξ), right Jacobian of Exp
     J_r[..., 0, 0] = tmp5
     J_r[..., 0, 1] = tmp8
@@ -2230,21 +2710,39 @@ def _se3_exp_jacobians_chunk(xi, J_r, J_l):
         J_l[..., 2, 4] = 0.0
         J_l[..., 2, 5] = 0.0
         J_l[..., 3, 0] = tmp27
+        del tmp27
         J_l[..., 3, 1] = tmp41
+        del tmp41
         J_l[..., 3, 2] = tmp48
+        del tmp48
         J_l[..., 3, 3] = tmp5
+        del tmp5
         J_l[..., 3, 4] = tmp11
+        del tmp11
         J_l[..., 3, 5] = tmp17
+        del tmp17
         J_l[..., 4, 0] = tmp34
+        del tmp34
         J_l[..., 4, 1] = tmp43
+        del tmp43
         J_l[..., 4, 2] = tmp49
+        del tmp49
         J_l[..., 4, 3] = tmp8
+        del tmp8
         J_l[..., 4, 4] = tmp13
+        del tmp13
         J_l[..., 4, 5] = tmp18
+        del tmp18
         J_l[..., 5, 0] = tmp40
+        del tmp40
         J_l[..., 5, 1] = tmp47
+        del tmp47
         J_l[..., 5, 2] = tmp50
+        del tmp50
         J_l[..., 5, 3] = tmp10
+        del tmp10
         J_l[..., 5, 4] = tmp16
+        del tmp16
         J_l[..., 5, 5] = tmp19
+        del tmp19
 

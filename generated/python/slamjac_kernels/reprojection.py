@@ -124,39 +124,47 @@ def _reprojection_error_so3xr3_left_chunk(R, t, X, p, intrinsics, e, J_pose, J_p
     X_rot2 = R_2_0*X_0 + R_2_1*X_1 + R_2_2*X_2
     X_cam2 = X_rot2 + t_2
     inv_X_cam2 = 1.0/X_cam2
+    del X_cam2
     tmp0 = inv_X_cam2*intrinsics_0
     X_rot1 = R_1_0*X_0 + R_1_1*X_1 + R_1_2*X_2
     X_cam1 = X_rot1 + t_1
     tmp1 = inv_X_cam2*intrinsics_1
     # e: the residual
-    e[..., 0] = p_0 - intrinsics_2 - X_cam0*tmp0
-    e[..., 1] = p_1 - intrinsics_3 - X_cam1*tmp1
+    np.subtract(p_0 - intrinsics_2, X_cam0*tmp0, out=e[..., 0])
+    np.subtract(p_1 - intrinsics_3, X_cam1*tmp1, out=e[..., 1])
     if with_J_pose or with_J_point:
         tmp2 = (inv_X_cam2*inv_X_cam2)
+        del inv_X_cam2
         tmp3 = X_cam0*tmp2*intrinsics_0
+        del X_cam0
         tmp4 = X_cam1*tmp2*intrinsics_1
+        del X_cam1, tmp2
         if with_J_pose:
             # J_pose: ∂e/∂[δw; δt]
-            J_pose[..., 0, 0] = X_rot1*tmp3
-            J_pose[..., 0, 1] = -X_rot0*tmp3 - X_rot2*tmp0
-            J_pose[..., 0, 2] = X_rot1*tmp0
-            J_pose[..., 0, 3] = -tmp0
+            np.multiply(X_rot1, tmp3, out=J_pose[..., 0, 0])
+            np.subtract(-X_rot0*tmp3, X_rot2*tmp0, out=J_pose[..., 0, 1])
+            np.multiply(X_rot1, tmp0, out=J_pose[..., 0, 2])
+            np.negative(tmp0, out=J_pose[..., 0, 3])
             J_pose[..., 0, 4] = 0.0
             J_pose[..., 0, 5] = tmp3
-            J_pose[..., 1, 0] = X_rot1*tmp4 + X_rot2*tmp1
-            J_pose[..., 1, 1] = -X_rot0*tmp4
-            J_pose[..., 1, 2] = -X_rot0*tmp1
+            np.add(X_rot1*tmp4, X_rot2*tmp1, out=J_pose[..., 1, 0])
+            del X_rot1, X_rot2
+            np.multiply(-X_rot0, tmp4, out=J_pose[..., 1, 1])
+            np.multiply(-X_rot0, tmp1, out=J_pose[..., 1, 2])
+            del X_rot0
             J_pose[..., 1, 3] = 0.0
-            J_pose[..., 1, 4] = -tmp1
+            np.negative(tmp1, out=J_pose[..., 1, 4])
             J_pose[..., 1, 5] = tmp4
         if with_J_point:
             # J_point: ∂e/∂X, X ← X + δX (eq 65 without the sign convention)
-            J_point[..., 0, 0] = R_2_0*tmp3 - R_0_0*tmp0
-            J_point[..., 0, 1] = R_2_1*tmp3 - R_0_1*tmp0
-            J_point[..., 0, 2] = R_2_2*tmp3 - R_0_2*tmp0
-            J_point[..., 1, 0] = R_2_0*tmp4 - R_1_0*tmp1
-            J_point[..., 1, 1] = R_2_1*tmp4 - R_1_1*tmp1
-            J_point[..., 1, 2] = R_2_2*tmp4 - R_1_2*tmp1
+            np.subtract(R_2_0*tmp3, R_0_0*tmp0, out=J_point[..., 0, 0])
+            np.subtract(R_2_1*tmp3, R_0_1*tmp0, out=J_point[..., 0, 1])
+            np.subtract(R_2_2*tmp3, R_0_2*tmp0, out=J_point[..., 0, 2])
+            del tmp0, tmp3
+            np.subtract(R_2_0*tmp4, R_1_0*tmp1, out=J_point[..., 1, 0])
+            np.subtract(R_2_1*tmp4, R_1_1*tmp1, out=J_point[..., 1, 1])
+            np.subtract(R_2_2*tmp4, R_1_2*tmp1, out=J_point[..., 1, 2])
+            del tmp1, tmp4
 
 
 
@@ -234,44 +242,55 @@ def _reprojection_error_se3_left_chunk(R, t, X, p, intrinsics, e, J_pose, J_poin
     intrinsics_3 = intrinsics[..., 3]
     X_rot0 = R_0_0*X_0 + R_0_1*X_1 + R_0_2*X_2
     X_cam0 = X_rot0 + t_0
+    del X_rot0
     X_rot2 = R_2_0*X_0 + R_2_1*X_1 + R_2_2*X_2
     X_cam2 = X_rot2 + t_2
+    del X_rot2
     inv_X_cam2 = 1.0/X_cam2
+    del X_cam2
     tmp0 = inv_X_cam2*intrinsics_0
     X_rot1 = R_1_0*X_0 + R_1_1*X_1 + R_1_2*X_2
     X_cam1 = X_rot1 + t_1
+    del X_rot1
     tmp1 = inv_X_cam2*intrinsics_1
     # e: the residual
-    e[..., 0] = p_0 - intrinsics_2 - X_cam0*tmp0
-    e[..., 1] = p_1 - intrinsics_3 - X_cam1*tmp1
+    np.subtract(p_0 - intrinsics_2, X_cam0*tmp0, out=e[..., 0])
+    np.subtract(p_1 - intrinsics_3, X_cam1*tmp1, out=e[..., 1])
     if with_J_pose or with_J_point:
         tmp2 = (inv_X_cam2*inv_X_cam2)
+        del inv_X_cam2
         tmp3 = X_cam0*tmp2
         tmp4 = tmp3*intrinsics_0
+        del tmp3
         tmp5 = X_cam1*intrinsics_1
         tmp6 = tmp2*tmp5
+        del tmp2, tmp5
         if with_J_pose:
             # J_pose: ∂e/∂δξ
-            J_pose[..., 0, 0] = X_cam1*tmp4
-            J_pose[..., 0, 1] = -intrinsics_0 - X_cam0*tmp4
-            J_pose[..., 0, 2] = X_cam1*tmp0
-            J_pose[..., 0, 3] = -tmp0
+            np.multiply(X_cam1, tmp4, out=J_pose[..., 0, 0])
+            np.subtract(-intrinsics_0, X_cam0*tmp4, out=J_pose[..., 0, 1])
+            np.multiply(X_cam1, tmp0, out=J_pose[..., 0, 2])
+            np.negative(tmp0, out=J_pose[..., 0, 3])
             J_pose[..., 0, 4] = 0.0
             J_pose[..., 0, 5] = tmp4
-            J_pose[..., 1, 0] = intrinsics_1 + X_cam1*tmp6
-            J_pose[..., 1, 1] = -X_cam0*tmp6
-            J_pose[..., 1, 2] = -X_cam0*tmp1
+            np.add(intrinsics_1, X_cam1*tmp6, out=J_pose[..., 1, 0])
+            del X_cam1
+            np.multiply(-X_cam0, tmp6, out=J_pose[..., 1, 1])
+            np.multiply(-X_cam0, tmp1, out=J_pose[..., 1, 2])
+            del X_cam0
             J_pose[..., 1, 3] = 0.0
-            J_pose[..., 1, 4] = -tmp1
+            np.negative(tmp1, out=J_pose[..., 1, 4])
             J_pose[..., 1, 5] = tmp6
         if with_J_point:
             # J_point: ∂e/∂X, X ← X + δX (eq 65 without the sign convention)
-            J_point[..., 0, 0] = R_2_0*tmp4 - R_0_0*tmp0
-            J_point[..., 0, 1] = R_2_1*tmp4 - R_0_1*tmp0
-            J_point[..., 0, 2] = R_2_2*tmp4 - R_0_2*tmp0
-            J_point[..., 1, 0] = R_2_0*tmp6 - R_1_0*tmp1
-            J_point[..., 1, 1] = R_2_1*tmp6 - R_1_1*tmp1
-            J_point[..., 1, 2] = R_2_2*tmp6 - R_1_2*tmp1
+            np.subtract(R_2_0*tmp4, R_0_0*tmp0, out=J_point[..., 0, 0])
+            np.subtract(R_2_1*tmp4, R_0_1*tmp0, out=J_point[..., 0, 1])
+            np.subtract(R_2_2*tmp4, R_0_2*tmp0, out=J_point[..., 0, 2])
+            del tmp0, tmp4
+            np.subtract(R_2_0*tmp6, R_1_0*tmp1, out=J_point[..., 1, 0])
+            np.subtract(R_2_1*tmp6, R_1_1*tmp1, out=J_point[..., 1, 1])
+            np.subtract(R_2_2*tmp6, R_1_2*tmp1, out=J_point[..., 1, 2])
+            del tmp1, tmp6
 
 
 
@@ -348,12 +367,14 @@ def _reprojection_error_rotvec_chunk(w, t, X, p, intrinsics, e, J_pose, J_point)
     # (1 − cos θ)/θ² as a function of θ²: Taylor series below 1, closed form above
     f0_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
     f0 = np.where(arg0 < 1.0, 0.5 + arg0*(-0.041666666666666664 + arg0*(0.001388888888888889 + arg0*(-2.48015873015873e-05 + arg0*(2.755731922398589e-07 + arg0*(-2.08767569878681e-09 + arg0*(1.1470745597729725e-11 + arg0*(-4.779477332387385e-14 + arg0*(1.5619206968586225e-16)))))))), (1.0 - np.cos(np.sqrt(f0_arg)))/f0_arg)
+    del f0_arg
     tmp4 = f0*tmp1
     tmp5 = -1.0 + f0*tmp2
     R00 = -tmp4 - tmp5
     # sin(θ)/θ as a function of θ²: Taylor series below 1, closed form above
     f2_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
     f2 = np.where(arg0 < 1.0, 1.0 + arg0*(-0.16666666666666666 + arg0*(0.008333333333333333 + arg0*(-0.0001984126984126984 + arg0*(2.7557319223985893e-06 + arg0*(-2.505210838544172e-08 + arg0*(1.6059043836821613e-10 + arg0*(-7.647163731819816e-13 + arg0*(2.8114572543455206e-15 + arg0*(-8.22063524662433e-18))))))))), np.sin(np.sqrt(f2_arg))/np.sqrt(f2_arg))
+    del f2_arg
     tmp6 = f2*w_2
     tmp7 = f0*w_1
     tmp8 = tmp7*w_0
@@ -364,39 +385,54 @@ def _reprojection_error_rotvec_chunk(w, t, X, p, intrinsics, e, J_pose, J_point)
     R02 = tmp11 + tmp9
     X_rot0 = X_0*R00 + X_1*R01 + X_2*R02
     X_cam0 = X_rot0 + t_0
+    del X_rot0
     R20 = tmp11 - tmp9
+    del tmp11, tmp9
     tmp13 = f2*w_0
     tmp14 = tmp7*w_2
     R21 = tmp13 + tmp14
     tmp12 = f0*tmp0
     R22 = 1.0 - tmp12 - tmp4
+    del tmp4
     X_rot2 = X_0*R20 + X_1*R21 + X_2*R22
     X_cam2 = X_rot2 + t_2
+    del X_rot2
     inv_X_cam2 = 1.0/X_cam2
+    del X_cam2
     tmp47 = inv_X_cam2*intrinsics_0
     R10 = tmp6 + tmp8
+    del tmp6, tmp8
     R11 = -tmp12 - tmp5
+    del tmp12, tmp5
     R12 = tmp14 - tmp13
+    del tmp13, tmp14
     X_rot1 = X_0*R10 + X_1*R11 + X_2*R12
     X_cam1 = X_rot1 + t_1
+    del X_rot1
     tmp48 = inv_X_cam2*intrinsics_1
     # e: the residual
-    e[..., 0] = p_0 - intrinsics_2 - X_cam0*tmp47
-    e[..., 1] = p_1 - intrinsics_3 - X_cam1*tmp48
+    np.subtract(p_0 - intrinsics_2, X_cam0*tmp47, out=e[..., 0])
+    np.subtract(p_1 - intrinsics_3, X_cam1*tmp48, out=e[..., 1])
     if with_J_pose or with_J_point:
         tmp49 = X_cam0*inv_X_cam2
+        del X_cam0
         tmp51 = X_cam1*inv_X_cam2
+        del X_cam1, inv_X_cam2
         if with_J_pose:
             # d/dx of so3_one_minus_cos_over_theta2: (1 − cos θ)/θ² as a function of θ²: Taylor series below 1, closed form above
             f1_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
             f1 = np.where(arg0 < 1.0, -0.041666666666666664 + arg0*(0.002777777777777778 + arg0*(-7.440476190476191e-05 + arg0*(1.1022927689594355e-06 + arg0*(-1.043837849393405e-08 + arg0*(6.882447358637835e-11 + arg0*(-3.3456341326711696e-13 + arg0*(1.249536557486898e-15 + arg0*(-3.6992858609809485e-18)))))))), np.sin(np.sqrt(f1_arg))/(2.0*(np.sqrt(f1_arg)*f1_arg)) - (1.0 - np.cos(np.sqrt(f1_arg)))/(f1_arg*f1_arg))
+            del f1_arg
             tmp15 = 2.0*w_0
             tmp16 = f1*tmp15
             dJ_pose_R00_0 = -tmp16*tmp3
+            del tmp3
             # d/dx of so3_sin_over_theta: sin(θ)/θ as a function of θ²: Taylor series below 1, closed form above
             f3_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
             f3 = np.where(arg0 < 1.0, -0.16666666666666666 + arg0*(0.016666666666666666 + arg0*(-0.0005952380952380953 + arg0*(1.1022927689594357e-05 + arg0*(-1.252605419272086e-07 + arg0*(9.635426302092969e-10 + arg0*(-5.353014612273871e-12 + arg0*(2.2491658034764165e-14 + arg0*(-7.398571721961897e-17 + arg0*(1.9572941063391261e-19))))))))), np.cos(np.sqrt(f3_arg))/(2.0*f3_arg) - np.sin(np.sqrt(f3_arg))/(2.0*(np.sqrt(f3_arg)*f3_arg)))
+            del arg0, f3_arg
             tmp21 = 2.0*f3
+            del f3
             tmp22 = tmp21*w_2
             tmp23 = tmp22*w_0
             tmp24 = -tmp23
@@ -407,79 +443,124 @@ def _reprojection_error_rotvec_chunk(w, t, X, p, intrinsics, e, J_pose, J_point)
             tmp33 = tmp21*w_0*w_1
             tmp34 = f0*w_2
             tmp35 = tmp34 + tmp26*w_2
+            del tmp26
             dJ_pose_R02_0 = tmp33 + tmp35
             dJ_pose_X_rot0_0 = X_0*dJ_pose_R00_0 + X_1*dJ_pose_R01_0 + X_2*dJ_pose_R02_0
+            del dJ_pose_R00_0, dJ_pose_R01_0, dJ_pose_R02_0
             tmp42 = -tmp33
             dJ_pose_R20_0 = tmp35 + tmp42
+            del tmp35
             tmp36 = tmp16*w_1*w_2
+            del tmp16
             tmp41 = f2 + tmp0*tmp21
             dJ_pose_R21_0 = tmp36 + tmp41
             tmp17 = f1*tmp1
             tmp46 = 2.0*f0 + 2.0*tmp17 + 2.0*tmp25
             dJ_pose_R22_0 = -tmp46*w_0
             dJ_pose_X_rot2_0 = X_0*dJ_pose_R20_0 + X_1*dJ_pose_R21_0 + X_2*dJ_pose_R22_0
+            del dJ_pose_R20_0, dJ_pose_R21_0, dJ_pose_R22_0
             tmp18 = f1*tmp2
             tmp19 = f0 + tmp18
+            del f0
             tmp20 = 2.0*tmp17 + 2.0*tmp19
             dJ_pose_R00_1 = -tmp20*w_1
             tmp28 = tmp22*w_1
+            del tmp22
             tmp29 = -tmp28
             tmp30 = tmp10 + tmp15*tmp17
             dJ_pose_R01_1 = tmp29 + tmp30
             tmp37 = f2 + tmp1*tmp21
             dJ_pose_R02_1 = tmp36 + tmp37
             dJ_pose_X_rot0_1 = X_0*dJ_pose_R00_1 + X_1*dJ_pose_R01_1 + X_2*dJ_pose_R02_1
+            del dJ_pose_R00_1, dJ_pose_R01_1, dJ_pose_R02_1
             tmp31 = -2.0*f1*w_0*w_1*w_2
             dJ_pose_R20_1 = -tmp31 - tmp37
+            del tmp37
             tmp43 = 2.0*w_2
             tmp44 = tmp34 + tmp17*tmp43
+            del tmp17, tmp34
             dJ_pose_R21_1 = tmp33 + tmp44
+            del tmp33
             dJ_pose_R22_1 = -tmp46*w_1
+            del tmp46
             dJ_pose_X_rot2_1 = X_0*dJ_pose_R20_1 + X_1*dJ_pose_R21_1 + X_2*dJ_pose_R22_1
+            del dJ_pose_R20_1, dJ_pose_R21_1, dJ_pose_R22_1
             dJ_pose_R00_2 = -tmp20*w_2
+            del tmp20
             tmp32 = f2 + tmp2*tmp21
+            del f2, tmp21
             dJ_pose_R01_2 = -tmp31 - tmp32
             tmp38 = tmp10 + tmp15*tmp18
+            del tmp10, tmp15
             dJ_pose_R02_2 = tmp28 + tmp38
             dJ_pose_X_rot0_2 = X_0*dJ_pose_R00_2 + X_1*dJ_pose_R01_2 + X_2*dJ_pose_R02_2
+            del dJ_pose_R00_2, dJ_pose_R01_2, dJ_pose_R02_2
             dJ_pose_R20_2 = tmp29 + tmp38
+            del tmp29, tmp38
             tmp40 = 2.0*w_1
             tmp45 = tmp7 + tmp18*tmp40
+            del tmp18, tmp7
             dJ_pose_R21_2 = tmp23 + tmp45
             dJ_pose_R22_2 = -f1*tmp43*(tmp0 + tmp1)
+            del tmp1, tmp43
             dJ_pose_X_rot2_2 = X_0*dJ_pose_R20_2 + X_1*dJ_pose_R21_2 + X_2*dJ_pose_R22_2
+            del dJ_pose_R20_2, dJ_pose_R21_2, dJ_pose_R22_2
             dJ_pose_R10_0 = tmp23 + tmp27
+            del tmp23, tmp27
             tmp39 = 2.0*tmp19 + 2.0*tmp25
+            del tmp19, tmp25
             dJ_pose_R11_0 = -tmp39*w_0
             dJ_pose_R12_0 = -tmp31 - tmp41
+            del tmp31, tmp41
             dJ_pose_X_rot1_0 = X_0*dJ_pose_R10_0 + X_1*dJ_pose_R11_0 + X_2*dJ_pose_R12_0
+            del dJ_pose_R10_0, dJ_pose_R11_0, dJ_pose_R12_0
             dJ_pose_R10_1 = tmp28 + tmp30
+            del tmp28, tmp30
             dJ_pose_R11_1 = -f1*tmp40*(tmp0 + tmp2)
+            del f1, tmp0, tmp2, tmp40
             dJ_pose_R12_1 = tmp42 + tmp44
+            del tmp42, tmp44
             dJ_pose_X_rot1_1 = X_0*dJ_pose_R10_1 + X_1*dJ_pose_R11_1 + X_2*dJ_pose_R12_1
+            del dJ_pose_R10_1, dJ_pose_R11_1, dJ_pose_R12_1
             dJ_pose_R10_2 = tmp32 + tmp36
+            del tmp32, tmp36
             dJ_pose_R11_2 = -tmp39*w_2
+            del tmp39
             dJ_pose_R12_2 = tmp24 + tmp45
+            del tmp24, tmp45
             dJ_pose_X_rot1_2 = X_0*dJ_pose_R10_2 + X_1*dJ_pose_R11_2 + X_2*dJ_pose_R12_2
+            del dJ_pose_R10_2, dJ_pose_R11_2, dJ_pose_R12_2
             # J_pose: ∂e/∂[w; t]
-            J_pose[..., 0, 0] = tmp47*(-dJ_pose_X_rot0_0 + dJ_pose_X_rot2_0*tmp49)
-            J_pose[..., 0, 1] = tmp47*(-dJ_pose_X_rot0_1 + dJ_pose_X_rot2_1*tmp49)
-            J_pose[..., 0, 2] = tmp47*(-dJ_pose_X_rot0_2 + dJ_pose_X_rot2_2*tmp49)
-            J_pose[..., 0, 3] = -tmp47
+            np.multiply(tmp47, -dJ_pose_X_rot0_0 + dJ_pose_X_rot2_0*tmp49, out=J_pose[..., 0, 0])
+            del dJ_pose_X_rot0_0
+            np.multiply(tmp47, -dJ_pose_X_rot0_1 + dJ_pose_X_rot2_1*tmp49, out=J_pose[..., 0, 1])
+            del dJ_pose_X_rot0_1
+            np.multiply(tmp47, -dJ_pose_X_rot0_2 + dJ_pose_X_rot2_2*tmp49, out=J_pose[..., 0, 2])
+            del dJ_pose_X_rot0_2
+            np.negative(tmp47, out=J_pose[..., 0, 3])
             J_pose[..., 0, 4] = 0.0
-            J_pose[..., 0, 5] = tmp47*tmp49
-            J_pose[..., 1, 0] = tmp48*(-dJ_pose_X_rot1_0 + dJ_pose_X_rot2_0*tmp51)
-            J_pose[..., 1, 1] = tmp48*(-dJ_pose_X_rot1_1 + dJ_pose_X_rot2_1*tmp51)
-            J_pose[..., 1, 2] = tmp48*(-dJ_pose_X_rot1_2 + dJ_pose_X_rot2_2*tmp51)
+            np.multiply(tmp47, tmp49, out=J_pose[..., 0, 5])
+            np.multiply(tmp48, -dJ_pose_X_rot1_0 + dJ_pose_X_rot2_0*tmp51, out=J_pose[..., 1, 0])
+            del dJ_pose_X_rot1_0, dJ_pose_X_rot2_0
+            np.multiply(tmp48, -dJ_pose_X_rot1_1 + dJ_pose_X_rot2_1*tmp51, out=J_pose[..., 1, 1])
+            del dJ_pose_X_rot1_1, dJ_pose_X_rot2_1
+            np.multiply(tmp48, -dJ_pose_X_rot1_2 + dJ_pose_X_rot2_2*tmp51, out=J_pose[..., 1, 2])
+            del dJ_pose_X_rot1_2, dJ_pose_X_rot2_2
             J_pose[..., 1, 3] = 0.0
-            J_pose[..., 1, 4] = -tmp48
-            J_pose[..., 1, 5] = tmp48*tmp51
+            np.negative(tmp48, out=J_pose[..., 1, 4])
+            np.multiply(tmp48, tmp51, out=J_pose[..., 1, 5])
         if with_J_point:
             # J_point: ∂e/∂X, X ← X + δX (eq 65 without the sign convention)
-            J_point[..., 0, 0] = tmp47*(-R00 + R20*tmp49)
-            J_point[..., 0, 1] = tmp47*(-R01 + R21*tmp49)
-            J_point[..., 0, 2] = tmp47*(-R02 + R22*tmp49)
-            J_point[..., 1, 0] = tmp48*(-R10 + R20*tmp51)
-            J_point[..., 1, 1] = tmp48*(-R11 + R21*tmp51)
-            J_point[..., 1, 2] = tmp48*(-R12 + R22*tmp51)
+            np.multiply(tmp47, -R00 + R20*tmp49, out=J_point[..., 0, 0])
+            del R00
+            np.multiply(tmp47, -R01 + R21*tmp49, out=J_point[..., 0, 1])
+            del R01
+            np.multiply(tmp47, -R02 + R22*tmp49, out=J_point[..., 0, 2])
+            del R02, tmp47, tmp49
+            np.multiply(tmp48, -R10 + R20*tmp51, out=J_point[..., 1, 0])
+            del R10, R20
+            np.multiply(tmp48, -R11 + R21*tmp51, out=J_point[..., 1, 1])
+            del R11, R21
+            np.multiply(tmp48, -R12 + R22*tmp51, out=J_point[..., 1, 2])
+            del R12, R22, tmp48, tmp51
 
