@@ -6,9 +6,17 @@ evaluation. Each function returns a tuple (residual, Jacobian, …) in the order
 its docstring, with None in place of a Jacobian that was not requested.
 """
 
+import math
+
 import numpy as np
 
 __all__ = ["quaternion_rotate_point"]
+
+# A batch of more than _CHUNK points is evaluated _CHUNK points at a time along its leading
+# axis, into outputs allocated once for the whole batch: the temporaries of one chunk stay in
+# cache instead of each streaming through memory. Every point goes through the same
+# element-wise operations either way, so chunked and whole-batch results are bit-identical.
+_CHUNK = 4096
 
 
 def _input(value, trailing, name, kernel):
@@ -20,6 +28,23 @@ def _input(value, trailing, name, kernel):
     if not np.issubdtype(array.dtype, np.floating):
         array = array.astype(np.float64)
     return array
+
+
+def _evaluate(chunk, batch, inputs, trailing, outputs):
+    """chunk(*inputs, *outputs) over the whole batch, in slices of the leading batch axis
+    when the batch holds more than _CHUNK points. An input that broadcasts along that axis
+    (fewer batch dimensions, or size 1 there) is passed whole to every slice; `trailing`
+    holds each input's number of non-batch dimensions."""
+    rows = batch[0] if batch else 0
+    step = max(1, _CHUNK // max(1, math.prod(batch[1:])))
+    if rows <= step:
+        chunk(*inputs, *outputs)
+        return
+    sliced = [a.ndim - n == len(batch) and a.shape[0] == rows for a, n in zip(inputs, trailing)]
+    for start in range(0, rows, step):
+        rows_here = slice(start, start + step)
+        chunk(*[a[rows_here] if s else a for a, s in zip(inputs, sliced)],
+              *[None if o is None else o[rows_here] for o in outputs])
 
 
 def quaternion_rotate_point(q, X, *, with_J_q=True, with_J_v=True, with_J_theta_left=True, with_J_theta_right=True, with_J_X=True):
@@ -60,11 +85,24 @@ def quaternion_rotate_point(q, X, *, with_J_q=True, with_J_v=True, with_J_theta_
     X = _input(X, (3,), "X", "quaternion_rotate_point")
     batch = np.broadcast_shapes(q.shape[:q.ndim - 1], X.shape[:X.ndim - 1])
     dtype = np.result_type(q.dtype, X.dtype, np.float32)
-    J_q = None
-    J_v = None
-    J_theta_left = None
-    J_theta_right = None
-    J_X = None
+    X_rot = np.empty(batch + (3,), dtype=dtype)
+    J_q = np.empty(batch + (3, 4), dtype=dtype) if with_J_q else None
+    J_v = np.empty(batch + (3, 3), dtype=dtype) if with_J_v else None
+    J_theta_left = np.empty(batch + (3, 3), dtype=dtype) if with_J_theta_left else None
+    J_theta_right = np.empty(batch + (3, 3), dtype=dtype) if with_J_theta_right else None
+    J_X = np.empty(batch + (3, 3), dtype=dtype) if with_J_X else None
+    _evaluate(_quaternion_rotate_point_chunk, batch, (q, X),
+              (1, 1), (X_rot, J_q, J_v, J_theta_left, J_theta_right, J_X))
+    return X_rot, J_q, J_v, J_theta_left, J_theta_right, J_X
+
+
+def _quaternion_rotate_point_chunk(q, X, X_rot, J_q, J_v, J_theta_left, J_theta_right, J_X):
+    """quaternion_rotate_point on one chunk of the batch: fills the outputs given (None: not requested)."""
+    with_J_q = J_q is not None
+    with_J_v = J_v is not None
+    with_J_theta_left = J_theta_left is not None
+    with_J_theta_right = J_theta_right is not None
+    with_J_X = J_X is not None
     q_0 = q[..., 0]
     q_1 = q[..., 1]
     q_2 = q[..., 2]
@@ -95,7 +133,6 @@ def quaternion_rotate_point(q, X, *, with_J_q=True, with_J_v=True, with_J_theta_
     tmp20 = tmp18 + tmp19
     tmp21 = tmp16 + tmp20 - tmp17
     # X_rot: the rotated point X' = q ⊗ X ⊗ q*
-    X_rot = np.empty(batch + (3,), dtype=dtype)
     X_rot[..., 0] = tmp9
     X_rot[..., 1] = tmp15
     X_rot[..., 2] = tmp21
@@ -109,7 +146,6 @@ def quaternion_rotate_point(q, X, *, with_J_q=True, with_J_v=True, with_J_theta_
         tmp28 = -2.0*tmp0
         if with_J_q:
             # J_q: ∂X'/∂[w, x, y, z]
-            J_q = np.empty(batch + (3, 4), dtype=dtype)
             J_q[..., 0, 0] = tmp22
             J_q[..., 0, 1] = tmp23
             J_q[..., 0, 2] = tmp24
@@ -124,48 +160,68 @@ def quaternion_rotate_point(q, X, *, with_J_q=True, with_J_v=True, with_J_theta_
             J_q[..., 2, 3] = tmp23
         if with_J_v:
             # J_v: ∂X'/∂[x, y, z], w fixed
-            J_v = np.empty(batch + (3, 3), dtype=dtype)
             J_v[..., 0, 0] = tmp23
             J_v[..., 0, 1] = tmp24
+            del tmp24
             J_v[..., 0, 2] = tmp25
+            del tmp25
             J_v[..., 1, 0] = tmp27
+            del tmp27
             J_v[..., 1, 1] = tmp23
             J_v[..., 1, 2] = tmp22
+            del tmp22
             J_v[..., 2, 0] = tmp26
+            del tmp26
             J_v[..., 2, 1] = tmp28
+            del tmp28
             J_v[..., 2, 2] = tmp23
+            del tmp23
     if with_J_theta_left or with_J_theta_right:
         tmp29 = tmp0*q_1
+        del tmp0
         tmp30 = tmp2*q_2
+        del tmp2
         tmp31 = tmp6*q_3
+        del tmp6
         tmp32 = tmp30 + tmp31
         if with_J_theta_left:
             tmp33 = -tmp29 - tmp32 + tmp4*q_0
             # J_theta_left: ∂X'/∂δθ for q ← Exp(δθ) ⊗ q
-            J_theta_left = np.empty(batch + (3, 3), dtype=dtype)
             J_theta_left[..., 0, 0] = tmp33
             J_theta_left[..., 0, 1] = tmp21
-            J_theta_left[..., 0, 2] = -tmp15
-            J_theta_left[..., 1, 0] = -tmp21
+            np.negative(tmp15, out=J_theta_left[..., 0, 2])
+            np.negative(tmp21, out=J_theta_left[..., 1, 0])
+            del tmp21
             J_theta_left[..., 1, 1] = tmp33
             J_theta_left[..., 1, 2] = tmp9
             J_theta_left[..., 2, 0] = tmp15
-            J_theta_left[..., 2, 1] = -tmp9
+            del tmp15
+            np.negative(tmp9, out=J_theta_left[..., 2, 1])
+            del tmp9
             J_theta_left[..., 2, 2] = tmp33
+            del tmp33
         if with_J_theta_right:
             tmp34 = tmp4*q_0
+            del tmp4
             tmp35 = tmp29 + tmp34
             # J_theta_right: ∂X'/∂δθ for q ← q ⊗ Exp(δθ)
-            J_theta_right = np.empty(batch + (3, 3), dtype=dtype)
-            J_theta_right[..., 0, 0] = tmp32 + tmp34 - tmp29
-            J_theta_right[..., 0, 1] = tmp16 - tmp17 - tmp20
-            J_theta_right[..., 0, 2] = tmp10 - tmp11 - tmp14
-            J_theta_right[..., 1, 0] = tmp19 - tmp16 - tmp17 - tmp18
-            J_theta_right[..., 1, 1] = tmp31 + tmp35 - tmp30
-            J_theta_right[..., 1, 2] = tmp1 - tmp3 - tmp8
-            J_theta_right[..., 2, 0] = tmp12 - tmp10 - tmp11 - tmp13
-            J_theta_right[..., 2, 1] = tmp5 - tmp1 - tmp3 - tmp7
-            J_theta_right[..., 2, 2] = tmp30 + tmp35 - tmp31
+            np.subtract(tmp32 + tmp34, tmp29, out=J_theta_right[..., 0, 0])
+            del tmp29, tmp32, tmp34
+            np.subtract(tmp16 - tmp17, tmp20, out=J_theta_right[..., 0, 1])
+            del tmp20
+            np.subtract(tmp10 - tmp11, tmp14, out=J_theta_right[..., 0, 2])
+            del tmp14
+            np.subtract(tmp19 - tmp16 - tmp17, tmp18, out=J_theta_right[..., 1, 0])
+            del tmp16, tmp17, tmp18, tmp19
+            np.subtract(tmp31 + tmp35, tmp30, out=J_theta_right[..., 1, 1])
+            np.subtract(tmp1 - tmp3, tmp8, out=J_theta_right[..., 1, 2])
+            del tmp8
+            np.subtract(tmp12 - tmp10 - tmp11, tmp13, out=J_theta_right[..., 2, 0])
+            del tmp10, tmp11, tmp12, tmp13
+            np.subtract(tmp5 - tmp1 - tmp3, tmp7, out=J_theta_right[..., 2, 1])
+            del tmp1, tmp3, tmp5, tmp7
+            np.subtract(tmp30 + tmp35, tmp31, out=J_theta_right[..., 2, 2])
+            del tmp30, tmp31, tmp35
     if with_J_X:
         tmp36 = (q_1*q_1)
         tmp37 = (q_2*q_2)
@@ -178,14 +234,19 @@ def quaternion_rotate_point(q, X, *, with_J_q=True, with_J_v=True, with_J_theta_
         tmp44 = -tmp36
         tmp45 = q_0*q_1
         # J_X: ∂X'/∂X = R(q)
-        J_X = np.empty(batch + (3, 3), dtype=dtype)
-        J_X[..., 0, 0] = tmp36 + tmp38 + tmp41
-        J_X[..., 0, 1] = -2.0*tmp42 + 2.0*q_1*q_2
-        J_X[..., 0, 2] = 2.0*tmp43 + 2.0*q_1*q_3
-        J_X[..., 1, 0] = 2.0*tmp42 + 2.0*q_1*q_2
-        J_X[..., 1, 1] = tmp37 + tmp41 + tmp44
-        J_X[..., 1, 2] = -2.0*tmp45 + 2.0*q_2*q_3
-        J_X[..., 2, 0] = -2.0*tmp43 + 2.0*q_1*q_3
-        J_X[..., 2, 1] = 2.0*tmp45 + 2.0*q_2*q_3
-        J_X[..., 2, 2] = tmp38 + tmp39 + tmp40 + tmp44
-    return X_rot, J_q, J_v, J_theta_left, J_theta_right, J_X
+        np.add(tmp36 + tmp38, tmp41, out=J_X[..., 0, 0])
+        del tmp36
+        np.add(-2.0*tmp42, 2.0*q_1*q_2, out=J_X[..., 0, 1])
+        np.add(2.0*tmp43, 2.0*q_1*q_3, out=J_X[..., 0, 2])
+        np.add(2.0*tmp42, 2.0*q_1*q_2, out=J_X[..., 1, 0])
+        del tmp42
+        np.add(tmp37 + tmp41, tmp44, out=J_X[..., 1, 1])
+        del tmp37, tmp41
+        np.add(-2.0*tmp45, 2.0*q_2*q_3, out=J_X[..., 1, 2])
+        np.add(-2.0*tmp43, 2.0*q_1*q_3, out=J_X[..., 2, 0])
+        del tmp43
+        np.add(2.0*tmp45, 2.0*q_2*q_3, out=J_X[..., 2, 1])
+        del tmp45
+        np.add(tmp38 + tmp39 + tmp40, tmp44, out=J_X[..., 2, 2])
+        del tmp38, tmp39, tmp40, tmp44
+
