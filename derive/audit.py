@@ -32,6 +32,7 @@ import json
 import re
 import signal
 import threading
+import time
 import zlib
 from dataclasses import dataclass, field
 from typing import Callable, Iterable, Mapping, Sequence
@@ -944,9 +945,21 @@ def _audit_unformable(formula: HandFormula, context: NotesContext,
 # The whole audit and its renderings
 # ======================================================================================
 class AuditReport(dict):
-    """The audit.json object; ``details`` keeps what AUDIT.md shows besides it."""
+    """The audit.json object; ``sections`` keeps what AUDIT.md shows besides it: per
+    non-correct finding id, its section's lines (rendered where the finding was made)."""
 
-    details: dict
+    sections: dict
+
+
+@dataclass
+class FamilyAudit:
+    """One family's share of the audit, as plain picklable data (the findings, and their
+    AUDIT.md sections already rendered), so families can be audited in separate processes
+    and merged in the notes' order (see merge_audits)."""
+    family: str
+    findings: list = field(default_factory=list)
+    sections: dict = field(default_factory=dict)
+    seconds: float = 0.0
 
 
 def _numeric_only_points(context: NotesContext, formula: HandFormula, seed: int):
@@ -955,20 +968,44 @@ def _numeric_only_points(context: NotesContext, formula: HandFormula, seed: int)
     return context.sample(rng, NUMERIC_ONLY_SAMPLES)
 
 
-def run_audit(samples: int = SAMPLES, seed: int = SEED) -> AuditReport:
-    findings, details = [], {}
-    for module in families().values():
-        rng = np.random.default_rng(seed)      # one stream per family: adding one changes no other
-        points = module.CONTEXT.sample(rng, samples)
-        for formula in module.FORMULAS:
-            finding, extra = audit_formula(formula, module.CONTEXT,
-                                           _numeric_only_points(module.CONTEXT, formula, seed)
-                                           if formula.numeric_only else points)
-            findings.append(finding)
-            details[finding["id"]] = {**extra, "latex_names": dict(module.CONTEXT.latex_names)}
+def audit_family(name: str, part: int = 0, parts: int = 1, samples: int = SAMPLES,
+                 seed: int = SEED) -> FamilyAudit:
+    """The findings of one family's formulas, in the notes' order: all of them, or the
+    part-th of `parts` consecutive slices (for a family too long to audit in one process
+    job). Depends on nothing but these arguments: each family has its own random stream
+    (adding one changes no other), so the result is the same in whatever process, and
+    with whatever other formulas, it is computed."""
+    start = time.perf_counter()
+    module = families()[name]
+    formulas = module.FORMULAS
+    formulas = formulas[part * len(formulas) // parts:(part + 1) * len(formulas) // parts]
+    points = module.CONTEXT.sample(np.random.default_rng(seed), samples)
+    out = FamilyAudit(name)
+    for formula in formulas:
+        finding, extra = audit_formula(formula, module.CONTEXT,
+                                       _numeric_only_points(module.CONTEXT, formula, seed)
+                                       if formula.numeric_only else points)
+        out.findings.append(finding)
+        if finding["verdict"] != "correct":
+            out.sections[finding["id"]] = _finding_section(
+                finding, {**extra, "latex_names": dict(module.CONTEXT.latex_names)})
+    out.seconds = time.perf_counter() - start
+    return out
+
+
+def merge_audits(parts: Iterable[FamilyAudit]) -> AuditReport:
+    """The whole report from the families' shares, in the order given (the notes')."""
+    findings, sections = [], {}
+    for part in parts:
+        findings += part.findings
+        sections.update(part.sections)
     report = AuditReport(source=SOURCE, findings=findings)
-    report.details = details
+    report.sections = sections
     return report
+
+
+def run_audit(samples: int = SAMPLES, seed: int = SEED) -> AuditReport:
+    return merge_audits(audit_family(name, samples=samples, seed=seed) for name in families())
 
 
 def render_json(report: Mapping) -> str:
@@ -1007,7 +1044,7 @@ def _latex(M, names: Mapping) -> str:
 
 def render_markdown(report: Mapping) -> str:
     """generated/AUDIT.md: the summary table, then one section per non-correct finding."""
-    details = getattr(report, "details", {})
+    sections = getattr(report, "sections", {})
     findings = report["findings"]
     counts = {v: sum(f["verdict"] == v for f in findings) for v in VERDICTS}
     out = [
@@ -1027,33 +1064,39 @@ def render_markdown(report: Mapping) -> str:
         out.append(f"| {f['id']} | {f['equation']} | {f['quantity']} | {f['verdict']} | "
                    f"{_md_cell(first_sentence(f['explanation']))} |")
     for f in findings:
-        if f["verdict"] == "correct":
-            continue
-        extra = details.get(f["id"], {})
-        names = extra.get("latex_names", {})
-        out += ["", f"## {f['id']} — eq ({f['equation']}), §{f['section']}: {f['verdict']}", "",
-                f["explanation"], ""]
-        if extra.get("printed") is not None:
-            out += [f"The notes' ${extra['notes_name']}$, as printed (products multiplied out):", "",
-                    "$$", _latex(extra["printed"], names), "$$", ""]
-        for label, M in extra.get("shown", []):
-            out += [f"Derived, {label}:", "", "$$", _latex(M, names), "$$", ""]
-        if f["entries"]:
-            out += ["| entry | notes | derived | max abs diff |", "| --- | --- | --- | --- |"]
-            for e in f["entries"]:
-                out.append(f"| {e['index']} | `{_md_cell(e['notes'])}` | `{_md_cell(e['derived'])}` | "
-                           f"{e['max_abs_diff']} |")
-            out.append("")
-        if extra.get("readings"):
-            out += ["Readings checked:", ""] + [f"- {_md_cell(r)}" for r in extra["readings"]] + [""]
-        ev = f["evidence"]
-        symbolic = {True: "yes", False: "no", None: "undecided"}[ev["symbolic_zero"]]
-        out.append(f"Evidence: symbolic difference zero: {symbolic}; {ev['samples']} samples, "
-                   f"max abs diff {ev['max_abs_diff']}.")
+        if f["verdict"] != "correct":
+            out += sections[f["id"]] if f["id"] in sections else _finding_section(f, {})
     return "\n".join(out).rstrip("\n") + "\n"
+
+
+def _finding_section(f: Mapping, extra: Mapping) -> list[str]:
+    """A non-correct finding's AUDIT.md section (its lines, after a blank one): the
+    explanation, the printed and derived matrices (extra, from audit_formula), the entries
+    that differ, the readings tried and the evidence."""
+    names = extra.get("latex_names", {})
+    out = ["", f"## {f['id']} — eq ({f['equation']}), §{f['section']}: {f['verdict']}", "",
+           f["explanation"], ""]
+    if extra.get("printed") is not None:
+        out += [f"The notes' ${extra['notes_name']}$, as printed (products multiplied out):", "",
+                "$$", _latex(extra["printed"], names), "$$", ""]
+    for label, M in extra.get("shown", []):
+        out += [f"Derived, {label}:", "", "$$", _latex(M, names), "$$", ""]
+    if f["entries"]:
+        out += ["| entry | notes | derived | max abs diff |", "| --- | --- | --- | --- |"]
+        for e in f["entries"]:
+            out.append(f"| {e['index']} | `{_md_cell(e['notes'])}` | `{_md_cell(e['derived'])}` | "
+                       f"{e['max_abs_diff']} |")
+        out.append("")
+    if extra.get("readings"):
+        out += ["Readings checked:", ""] + [f"- {_md_cell(r)}" for r in extra["readings"]] + [""]
+    ev = f["evidence"]
+    symbolic = {True: "yes", False: "no", None: "undecided"}[ev["symbolic_zero"]]
+    out.append(f"Evidence: symbolic difference zero: {symbolic}; {ev['samples']} samples, "
+               f"max abs diff {ev['max_abs_diff']}.")
+    return out
 
 
 __all__ = [
     "SOURCE", "VERDICTS", "SAMPLES", "SEED", "symbolic_zero", "compare", "audit_formula",
-    "run_audit", "render_json", "render_markdown", "render_table", "AuditReport",
+    "audit_family", "merge_audits", "FamilyAudit", "run_audit", "render_json", "render_markdown", "render_table", "AuditReport",
 ]

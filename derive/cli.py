@@ -75,12 +75,15 @@ def _parser() -> argparse.ArgumentParser:
     g.add_argument("--out", type=Path, default=DEFAULT_OUT, help="output folder (default: generated)")
     g.add_argument("--only", nargs="+", metavar="NAME", help="only these kernels or families")
     g.add_argument("--quiet", action="store_true", help="no progress on stderr")
-    g.add_argument("-j", "--jobs", type=_jobs, default=1, metavar="N",
-                   help="derive families in N parallel processes (same output as -j 1)")
+    g.add_argument("-j", "--jobs", type=_jobs, default=None, metavar="N",
+                   help="derive and audit the families in N parallel processes (default: the "
+                        f"CPUs available, at most {driver.MAX_DEFAULT_JOBS}; the output is the "
+                        "same for every N)")
     c = sub.add_parser("check", help="fail if generated/ is not what derive/ and templates/ produce")
     c.add_argument("--out", type=Path, default=DEFAULT_OUT, help="folder to check (default: generated)")
-    c.add_argument("-j", "--jobs", type=_jobs, default=1, metavar="N",
-                   help="derive families in N parallel processes")
+    c.add_argument("-j", "--jobs", type=_jobs, default=None, metavar="N",
+                   help="derive and audit the families in N parallel processes (default: as "
+                        "for generate)")
     a = sub.add_parser("audit", help="print the audit of the notes' hand formulas")
     a.add_argument("--json", action="store_true", help="print audit.json instead of a table")
     l = sub.add_parser("list", help="list the kernels")

@@ -23,6 +23,7 @@ from pathlib import Path
 
 import pytest
 
+from derive import notes
 from derive.codegen import driver
 
 REPO = Path(__file__).resolve().parents[1]
@@ -100,18 +101,22 @@ def test_parallel_full_run_is_byte_identical_to_the_committed_tree(parallel_run)
     assert leftovers(out) == []
 
 
-def test_progress_lines_name_every_family_and_the_audit(parallel_run):
-    # stderr is a pipe here: one plain line per family and one for the audit, each timed
+def test_progress_lines_name_every_family_and_its_audit(parallel_run):
+    # stderr is a pipe here: one plain line per family's derivation and one per family's
+    # audit (each a job of its own), each timed
     _, proc = parallel_run
     assert proc.returncode == 0, describe(proc)
     steps = [line for line in proc.stderr.splitlines() if line.startswith("slamjac: [")]
-    total = len(FAMILIES) + 1
+    audited = list(notes.families())
+    total = len(FAMILIES) + len(audited)
     assert len(steps) == total, proc.stderr
     assert sorted(int(line.split("[")[1].split("/")[0]) for line in steps) == list(range(1, total + 1))
     for fam in FAMILIES:
         n = sum(k["family"] == fam for k in KERNELS)
         assert any(f"] {fam}: {n} kernels derived in " in line and line.endswith(" s") for line in steps), fam
-    assert any("] audit in " in line for line in steps)
+    for fam in audited:
+        n = len(notes.families()[fam].FORMULAS)
+        assert any(f"] audit of {fam}: {n} formulas in " in line and line.endswith(" s") for line in steps), fam
     assert "\r" not in proc.stderr and "\x1b" not in proc.stderr     # no bar in a log
     assert proc.stderr.rstrip().splitlines()[-1].startswith("slamjac: wrote ")
     assert proc.stdout == ""

@@ -132,10 +132,66 @@ def _rendered(res: FamilyResult) -> FamilyOutput:
     return FamilyOutput(name, files, headers, kernel_listing([res]), len(res.irs), res.seconds)
 
 
-def _audit_files() -> dict:
+def _audit_files(parts=None) -> dict:
+    """audit.json and AUDIT.md from the families' audits (FamilyAudit, in the notes'
+    order), or from a fresh audit of every family."""
     from .. import audit
-    report = audit.run_audit()
+    report = audit.merge_audits(parts) if parts is not None else audit.run_audit()
     return {Path("audit.json"): audit.render_json(report), Path("AUDIT.md"): audit.render_markdown(report)}
+
+
+def audited_families() -> list[str]:
+    from ..notes import families as notes_families
+    return list(notes_families())
+
+
+# A family's audit is split into this many jobs (consecutive slices of its formulas) when
+# it alone would take about as long as a fair share of the whole run; the IMU's notes do
+# not reuse its kernels' derivations, so the parts lose nothing by running elsewhere.
+# Every other family is audited in the job that derives it: its notes reuse those
+# derivations (derive() is cached per process), which a separate job would redo.
+AUDIT_PARTS = {"imu": 2}
+
+# Seconds each job took on the reference machine (2 cores, -j 1, otherwise idle): only the
+# ORDER in which the jobs are handed out depends on them (longest first, so no long job
+# starts last and leaves the other processes idle); the output never does. A job not
+# listed (a new family) counts as the longest, so it starts early.
+EXPECTED_SECONDS = {
+    ("family", "relative_pose"): 24.0, ("family", "line"): 9.7, ("family", "imu"): 6.5,
+    ("family", "reprojection"): 4.5, ("family", "photometric"): 3.7, ("family", "quaternion"): 0.7,
+    ("audit", "imu", 0): 14.0, ("audit", "imu", 1): 14.0,
+}
+MAX_DEFAULT_JOBS = 4        # beyond this the longest single job bounds the wall time
+
+
+def default_jobs() -> int:
+    """The processes `generate` and `check` use unless told: the CPUs this process may
+    run on, at most MAX_DEFAULT_JOBS (each worker holds its own SymPy caches, ~150 MiB)."""
+    try:
+        cpus = len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        cpus = os.cpu_count() or 1
+    return max(1, min(cpus, MAX_DEFAULT_JOBS))
+
+
+def _job_list(names: list[str], with_audit: bool) -> list[tuple]:
+    """The jobs of a run, in the notes' order: ("family", name) derives and renders a family
+    (and audits it, unless its audit is split); ("audit", name, part) audits a slice."""
+    jobs = [("family", name) for name in names]
+    if with_audit:
+        for name in audited_families():
+            if name not in names or AUDIT_PARTS.get(name, 1) > 1:
+                jobs += [("audit", name, part) for part in range(AUDIT_PARTS.get(name, 1))]
+    return jobs
+
+
+def _audited_in_family_job(name: str, with_audit: bool) -> bool:
+    return with_audit and name in audited_families() and AUDIT_PARTS.get(name, 1) == 1
+
+
+def _longest_first(jobs: list[tuple]) -> list[tuple]:
+    order = {job: k for k, job in enumerate(jobs)}
+    return sorted(jobs, key=lambda job: (-EXPECTED_SECONDS.get(job, float("inf")), order[job]))
 
 
 def _pool_context():
@@ -151,58 +207,77 @@ def _worker_init():
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
-def _task(name):
-    """One job of the pool: a family's files, or (name None) the audit's."""
-    return name, (_audit_files() if name is None else family_output(name))
+@dataclass
+class JobResult:
+    """What one job returns, as plain picklable data: a family's files (or None) and the
+    audited slices (audit.FamilyAudit) it computed."""
+    family: FamilyOutput | None = None
+    audits: list = field(default_factory=list)
 
 
-def build_outputs(names: list[str], with_audit: bool, jobs: int = 1, progress=None):
+def _run_job(job_and_audit):
+    job, with_audit = job_and_audit
+    from .. import audit
+    if job[0] == "family":
+        out = JobResult(family_output(job[1]))
+        if _audited_in_family_job(job[1], with_audit):
+            out.audits.append(audit.audit_family(job[1]))
+        return job, out
+    _, name, part = job
+    return job, JobResult(audits=[audit.audit_family(name, part, AUDIT_PARTS.get(name, 1))])
+
+
+def _job_text(job, result: JobResult) -> str:
+    parts = []
+    if result.family is not None:
+        parts.append(f"{result.family.name}: {result.family.kernels} kernels derived in "
+                     f"{result.family.seconds:.1f} s")
+    for a in result.audits:
+        split = AUDIT_PARTS.get(a.family, 1)
+        which = f"audit of {a.family}" + (f" (part {job[2] + 1}/{split})" if job[0] == "audit" and split > 1 else "")
+        parts.append(f"{which}: {len(a.findings)} formulas in {a.seconds:.1f} s")
+    return "; ".join(parts)
+
+
+def build_outputs(names: list[str], with_audit: bool, jobs: int | None = None, progress=None):
     """{family: FamilyOutput} (and the audit's files) for `names`, `jobs` processes at a time.
 
-    Results are keyed by name and assembled in the notes' order by the caller, so the
-    order in which workers finish changes nothing but the progress lines."""
-    total = len(names) + (1 if with_audit else 0)
+    The jobs (see _job_list) run in one pool, longest first. Results are keyed by job and
+    assembled in the notes' order, so the order in which workers finish changes nothing
+    but the progress lines."""
+    jobs = default_jobs() if jobs is None else jobs
+    work = _job_list(names, with_audit)
     tick = progress.step if hasattr(progress, "step") else None
-    done = 0
+    results: dict = {}
 
-    def report(what, seconds, kernels=None):
-        nonlocal done
-        done += 1
-        text = (f"{what}: {kernels} kernels derived in {seconds:.1f} s" if kernels is not None
-                else f"{what} in {seconds:.1f} s")
+    def report(job, result):
+        results[job] = result
+        text = _job_text(job, result)
         if tick:
-            tick(done, total, text)
+            tick(len(results), len(work), text)
         elif progress:
-            progress(f"[{done}/{total}] {text}")
+            progress(f"[{len(results)}/{len(work)}] {text}")
 
-    outputs, audit_files = {}, {}
     if jobs <= 1:
-        for name in names:
-            out = family_output(name)
-            outputs[name] = out
-            report(name, out.seconds, out.kernels)
-        if with_audit:
-            start = time.perf_counter()
-            audit_files = _audit_files()
-            report("audit", time.perf_counter() - start)
-        return outputs, audit_files
-    start = time.perf_counter()
-    tasks = ([None] if with_audit else []) + list(names)       # the longest job first
-    pool = _pool_context().Pool(processes=min(jobs, len(tasks)), initializer=_worker_init)
-    try:
-        for name, result in pool.imap_unordered(_task, tasks):
-            if name is None:
-                audit_files = result
-                report("audit", time.perf_counter() - start)
-            else:
-                outputs[name] = result
-                report(name, result.seconds, result.kernels)
-        pool.close()
-    except BaseException:
-        pool.terminate()                  # Ctrl-C or a failing family: stop the others now
-        raise
-    finally:
-        pool.join()
+        for job in work:
+            report(*_run_job((job, with_audit)))
+    else:
+        pool = _pool_context().Pool(processes=min(jobs, len(work)), initializer=_worker_init)
+        try:
+            for job, result in pool.imap_unordered(_run_job, [(j, with_audit) for j in _longest_first(work)]):
+                report(job, result)
+            pool.close()
+        except BaseException:
+            pool.terminate()              # Ctrl-C or a failing family: stop the others now
+            raise
+        finally:
+            pool.join()
+    outputs = {name: results[("family", name)].family for name in names}
+    audit_files = {}
+    if with_audit:
+        audits = [a for job in work for a in results[job].audits]
+        by_family = {name: [a for a in audits if a.family == name] for name in audited_families()}
+        audit_files = _audit_files([a for name in audited_families() for a in by_family[name]])
     return outputs, audit_files
 
 
@@ -292,7 +367,7 @@ def write_tree(files: dict[Path, str], root: Path) -> None:
             fh.write(text)
 
 
-def generate(out: Path, only: list[str] | None = None, progress=None, jobs: int = 1) -> dict[Path, str]:
+def generate(out: Path, only: list[str] | None = None, progress=None, jobs: int | None = None) -> dict[Path, str]:
     _check_writable(out)
     selected = select_families(only)
     everything = selected == list(families())
@@ -379,7 +454,7 @@ def _swap_in(staging: Path, out: Path) -> None:
             signal.pthread_sigmask(signal.SIG_SETMASK, old_mask)
 
 
-def check(out: Path, progress=None, jobs: int = 1) -> list[str]:
+def check(out: Path, progress=None, jobs: int | None = None) -> list[str]:
     """Names of files in `out` that differ from a fresh generation (or are missing/extra)."""
     if not out.is_dir():
         raise PipelineError(f"nothing to check: {out} is not a folder (run 'slamjac generate')")
