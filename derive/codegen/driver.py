@@ -152,14 +152,14 @@ def audited_families() -> list[str]:
 # derivations (derive() is cached per process), which a separate job would redo.
 AUDIT_PARTS = {"imu": 2}
 
-# Seconds each job took on the reference machine (2 cores, -j 1, otherwise idle): only the
-# ORDER in which the jobs are handed out depends on them (longest first, so no long job
-# starts last and leaves the other processes idle); the output never does. A job not
+# CPU seconds each job takes (measured on a 2-core VM, each job in a fresh worker): only
+# the ORDER in which the jobs are handed out depends on them (longest first, so no long
+# job starts last and leaves the other processes idle); the output never does. A job not
 # listed (a new family) counts as the longest, so it starts early.
 EXPECTED_SECONDS = {
-    ("family", "relative_pose"): 24.0, ("family", "line"): 9.7, ("family", "imu"): 6.5,
-    ("family", "reprojection"): 4.5, ("family", "photometric"): 3.7, ("family", "quaternion"): 0.7,
-    ("audit", "imu", 0): 14.0, ("audit", "imu", 1): 14.0,
+    ("family", "relative_pose"): 21.8, ("family", "line"): 8.7, ("family", "imu"): 6.9,
+    ("family", "photometric"): 3.9, ("family", "reprojection"): 3.4, ("family", "quaternion"): 1.0,
+    ("audit", "imu", 0): 11.6, ("audit", "imu", 1): 7.0,
 }
 MAX_DEFAULT_JOBS = 4        # beyond this the longest single job bounds the wall time
 
