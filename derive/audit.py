@@ -120,11 +120,78 @@ def _together_numerator(expr: sp.Expr, gens: Sequence[sp.Symbol]):
     polynomial). Unlike the field's canonical form it needs no gcds, which for nested
     fractions in many variables (the intrinsics Jacobians) is orders of magnitude faster.
     """
-    numerator, _ = sp.fraction(sp.together(expr))
     try:
         ring, *_ = polynomial_ring(gens, QQ)
+    except (ValueError, TypeError, sp.PolynomialError, sp.CoercionFailed):
+        return None
+    fraction = _ring_fraction(expr, ring)
+    if fraction is not None:
+        return fraction[0]
+    numerator, _ = sp.fraction(sp.together(expr))
+    try:
         return ring.from_expr(numerator)
     except (ValueError, TypeError, sp.PolynomialError, sp.CoercionFailed):
+        return None
+
+
+def _ring_fraction(expr: sp.Expr, ring):
+    """expr as (numerator, {denominator factor: power}) over ring's polynomials, or None
+    when expr is not a rational function of ring's generators.
+
+    Built bottom-up in the ring's sparse arithmetic: a sum is brought to the union of its
+    terms' denominator factors (each factor, identified by equality, to its highest
+    power), so no gcd is ever computed. The denominator is a product of the expression's
+    own (non-zero) denominators, so the numerator is zero exactly when expr is; this is
+    what sympy.together followed by ring.from_expr computes, without rebuilding SymPy
+    trees (which dominated the audit's symbolic checks)."""
+    memo: dict = {}
+
+    def frac(e):
+        if e in memo:
+            return memo[e]
+        if e.is_Add:
+            parts = [frac(a) for a in e.args]
+            den: dict = {}
+            for _, d in parts:
+                for f, k in d.items():
+                    den[f] = max(den.get(f, 0), k)
+            num = ring.zero
+            for n, d in parts:
+                for f, k in den.items():
+                    if k > d.get(f, 0):
+                        n = n * f ** (k - d.get(f, 0))
+                num += n
+            out = (num, den)
+        elif e.is_Mul:
+            num, den = ring.one, {}
+            for a in e.args:
+                n, d = frac(a)
+                num *= n
+                for f, k in d.items():
+                    den[f] = den.get(f, 0) + k
+            out = (num, den)
+        elif e.is_Pow and e.exp.is_Integer:
+            n, d = frac(e.base)
+            k = int(e.exp)
+            if k >= 0:
+                out = (n**k, {f: p * k for f, p in d.items()})
+            else:
+                if n == 0:
+                    raise ZeroDivisionError
+                num = ring.one
+                for f, p in d.items():
+                    num *= f ** (p * -k)
+                out = (num, {n: -k})
+        elif e.is_Symbol or e.is_Rational:
+            out = (ring(e), {})
+        else:
+            raise ValueError(e)
+        memo[e] = out
+        return out
+
+    try:
+        return frac(expr)
+    except (ValueError, TypeError, ZeroDivisionError, sp.PolynomialError, sp.CoercionFailed):
         return None
 
 
@@ -153,10 +220,14 @@ def _radical_zero(expr: sp.Expr) -> bool | None:
     radicals = list(bases.values())
     variables = e.free_symbols.union(*(b.free_symbols for b in bases))
     others = sorted(variables - set(radicals), key=sp.default_sort_key)
-    numerator, _ = sp.fraction(sp.together(e))
     try:
         ring, *_ = polynomial_ring(radicals + others, QQ, order="lex")
-        poly = ring.from_expr(sp.expand(numerator))
+        fraction = _ring_fraction(e, ring)     # a numerator over e's own denominators
+        if fraction is not None:
+            poly = fraction[0]
+        else:
+            numerator, _ = sp.fraction(sp.together(e))
+            poly = ring.from_expr(sp.expand(numerator))
         relations = [ring.from_expr(r**2 - b) for b, r in bases.items()]
     except (ValueError, TypeError, sp.PolynomialError, sp.CoercionFailed):
         return None
@@ -242,13 +313,16 @@ def _series_zero(expr: sp.Expr, apps: Sequence[sp.Expr]) -> bool | None:
 
 
 def _numerator(e: sp.Expr, gens: Sequence[sp.Symbol]):
-    """e's numerator as a polynomial in gens (lex order): direct if e is a polynomial."""
-    try:
-        ring, *_ = polynomial_ring(gens, QQ, order="lex")
-        return ring.from_expr(e)               # no gcds: much faster when it applies
-    except (ValueError, sp.CoercionFailed):
-        K, *_ = rational_field(gens, QQ, order="lex")
-        return K.from_expr(e).numer
+    """A numerator of e as a polynomial in gens (lex order): N with e = N/D, D a product of
+    e's own denominators (not necessarily in lowest terms: a common factor of N and D is
+    a non-zero function, as D is, so it changes neither N's zero set nor its remainder
+    being 0 modulo the relations, whose ideal is prime)."""
+    ring, *_ = polynomial_ring(gens, QQ, order="lex")
+    fraction = _ring_fraction(e, ring)         # no gcds: much faster (see there)
+    if fraction is not None:
+        return fraction[0]
+    K, *_ = rational_field(gens, QQ, order="lex")
+    return K.from_expr(e).numer
 
 
 def _substitute_fraction(poly, index: int, form: sp.Expr, ring):
