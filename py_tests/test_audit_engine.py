@@ -89,3 +89,53 @@ def test_the_cli_reports_a_transcription_error_in_one_line(monkeypatch, capsys):
     assert cli.main(["audit"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("slamjac: error: toy.eq1: unknown symbol(s) y")
+
+
+# --- the zero tests' numerators (built in the ring, no gcds) --------------------------------
+z = sp.Symbol("z", real=True)
+
+
+@pytest.mark.parametrize("expr", [
+    x / (x + y) + y / (x + y) - 1,                               # one shared denominator
+    1 / (x * (x + 1)) - 1 / x + 1 / (x + 1),                     # partial fractions
+    (x**2 - y**2) / (x - y) - x - y,                             # a common factor, never cancelled
+    1 / (1 / x + 1 / y) - x * y / (x + y),                       # a nested fraction
+    ((x + z) / y) ** 2 - (x**2 + 2 * x * z + z**2) / y**2,       # a power of a fraction
+])
+def test_identically_zero_rational_functions_are_proven_zero(expr):
+    assert audit.symbolic_zero(expr) is True
+
+
+@pytest.mark.parametrize("expr", [
+    x / (x + y) + y / (x + y) - 1 + 1 / (x + y) ** 3,
+    1 / (1 / x + 1 / y) - x * y / (x - y),
+    (x**2 - y**2) / (x - y) - x + y,
+    sp.Rational(1, 10**12) * x / (x + z),                        # tiny, but not zero
+])
+def test_non_zero_rational_functions_are_proven_non_zero(expr):
+    assert audit.symbolic_zero(expr) is False
+
+
+def test_ring_numerator_agrees_with_together():
+    # the numerator over the expression's own denominators is together()'s up to a
+    # non-zero polynomial factor: the two vanish together
+    from sympy.polys.rings import ring as polynomial_ring
+    R, *_ = polynomial_ring([x, y, z], sp.QQ)
+    for expr in [1 / (x * (x + 1)) - 1 / x + 1 / (x + 1) + z, x / (y + z) ** 2 - 1 / (y + z)]:
+        numerator, denominator = audit._ring_fraction(sp.sympify(expr), R)
+        den = R.one
+        for factor, power in denominator.items():
+            den *= factor**power
+        assert sp.cancel(numerator.as_expr() / den.as_expr() - expr) == 0
+    assert audit._ring_fraction(sp.sin(x) + 1, R) is None          # not rational: the caller falls back
+
+
+# --- the audit in parts (parallel jobs) ------------------------------------------------------
+def test_a_family_audited_in_parts_merges_to_the_whole():
+    whole = audit.audit_family("quaternion")
+    parts = [audit.audit_family("quaternion", k, 3) for k in range(3)]
+    assert sum(len(p.findings) for p in parts) == len(whole.findings) > 3
+    merged, alone = audit.merge_audits(parts), audit.merge_audits([whole])
+    assert audit.render_json(merged) == audit.render_json(alone)
+    assert audit.render_markdown(merged) == audit.render_markdown(alone)
+    assert merged.sections and set(merged.sections) == set(alone.sections)   # a section to compare
