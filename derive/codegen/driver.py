@@ -2,10 +2,13 @@
 
 ``generate`` writes the whole tree into a temporary sibling folder and swaps it in at the
 end (a partial ``--only`` run starts the staging tree as a copy of the current one), so an
-interrupted or crashing run never leaves a half-written output folder. Families can be
-derived in parallel processes (``jobs``); each family's files are rendered where it was
-derived and the parent assembles them in the notes' order, so the output does not depend
-on ``jobs`` or on which process finished first.
+interrupted or crashing run never leaves a half-written output folder. The work runs as
+jobs in parallel processes (``jobs``, default: the CPUs available, at most 4): one job per
+family (derive, render, and audit the family's formulas, which reuse its derivations),
+plus slices of a long audit that reuses none (AUDIT_PARTS). A job returns plain data (the
+family's files, its findings and their AUDIT.md sections), and the parent assembles it in
+the notes' order, so the output does not depend on ``jobs`` or on which process finished
+first.
 """
 
 from __future__ import annotations
