@@ -206,11 +206,18 @@ def lambdify_closed_form(args, exprs) -> Callable:
     namespace = {}
     for app in series_functions_in(list(exprs) if isinstance(exprs, (list, tuple)) else exprs):
         cls = type(app)
-        namespace[cls.__name__] = sp.lambdify(_X, cls.closed_form, modules="numpy")
+        namespace[cls.__name__] = _closed_form_function(cls, _X)
     # docstring_limit=0: printing a large expression into the docstring doubles the cost;
     # cse=True: printing a tree with much sharing (a Log of a product of poses) costs
     # ~10× more than printing its common subexpressions once.
     return sp.lambdify(args, exprs, modules=[namespace, "numpy"], docstring_limit=0, cse=True)
+
+
+@functools.cache
+def _closed_form_function(cls, x) -> Callable:
+    """cls's closed form as a NumPy function (compiled once: the audit compiles hundreds of
+    matrices with the same few coefficients)."""
+    return sp.lambdify(x, cls.closed_form, modules="numpy")
 
 
 def families() -> dict[str, ModuleType]:
