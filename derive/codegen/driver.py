@@ -160,9 +160,9 @@ AUDIT_PARTS = {"imu": 2}
 # job starts last and leaves the other processes idle); the output never does. A job not
 # listed (a new family) counts as the longest, so it starts early.
 EXPECTED_SECONDS = {
-    ("family", "relative_pose"): 21.8, ("family", "line"): 8.7, ("family", "imu"): 6.9,
-    ("family", "photometric"): 3.9, ("family", "reprojection"): 3.4, ("family", "quaternion"): 1.0,
-    ("audit", "imu", 0): 11.6, ("audit", "imu", 1): 7.0,
+    ("family", "relative_pose"): 19.1, ("family", "line"): 7.4, ("family", "imu"): 8.5,
+    ("family", "photometric"): 4.1, ("family", "reprojection"): 3.9, ("family", "quaternion"): 1.0,
+    ("audit", "imu", 0): 11.9, ("audit", "imu", 1): 6.4,
 }
 MAX_DEFAULT_JOBS = 4        # beyond this the longest single job bounds the wall time
 
