@@ -13,6 +13,7 @@ from __future__ import annotations
 import json
 import os
 import pty
+import re
 import select
 import shutil
 import signal
@@ -115,8 +116,10 @@ def test_progress_lines_name_every_family_and_its_audit(parallel_run):
         n = sum(k["family"] == fam for k in KERNELS)
         assert any(f"] {fam}: {n} kernels derived in " in line and line.endswith(" s") for line in steps), fam
     for fam in audited:
-        n = len(notes.families()[fam].FORMULAS)
-        assert any(f"] audit of {fam}: {n} formulas in " in line and line.endswith(" s") for line in steps), fam
+        # all its formulas, in one job or in parts ("audit of imu (part 1/2): 34 formulas in …")
+        counts = [int(m.group(1)) for line in steps
+                  for m in re.finditer(rf"audit of {fam}(?: \(part \d+/\d+\))?: (\d+) formulas in \d+\.\d s", line)]
+        assert counts and sum(counts) == len(notes.families()[fam].FORMULAS), (fam, proc.stderr)
     assert "\r" not in proc.stderr and "\x1b" not in proc.stderr     # no bar in a log
     assert proc.stderr.rstrip().splitlines()[-1].startswith("slamjac: wrote ")
     assert proc.stdout == ""

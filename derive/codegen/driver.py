@@ -26,6 +26,8 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import jinja2
+
 from ..errors import families
 from ..kernel import KernelSpec, derive
 from . import ir as ir_mod
@@ -219,7 +221,22 @@ class JobResult:
 
 
 def _run_job(job_and_audit):
-    job, with_audit = job_and_audit
+    try:
+        return _run_job_here(*job_and_audit)
+    except jinja2.TemplateError as exc:
+        # An error raised while rendering (an undefined variable) is located by the
+        # template's frame in its traceback, which does not survive the trip from a worker
+        # process: note the place on the exception itself (its attributes do survive).
+        if getattr(exc, "lineno", None) is None:
+            tb = exc.__traceback__
+            while tb is not None:
+                if tb.tb_frame.f_code.co_filename.endswith(".j2"):
+                    exc.filename, exc.lineno = tb.tb_frame.f_code.co_filename, tb.tb_lineno
+                tb = tb.tb_next
+        raise
+
+
+def _run_job_here(job, with_audit):
     from .. import audit
     if job[0] == "family":
         out = JobResult(family_output(job[1]))
