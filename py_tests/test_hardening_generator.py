@@ -109,7 +109,7 @@ def test_progress_lines_name_every_family_and_its_audit(parallel_run):
     assert proc.returncode == 0, describe(proc)
     steps = [line for line in proc.stderr.splitlines() if line.startswith("slamjac: [")]
     audited = list(notes.families())
-    total = len(FAMILIES) + len(audited)
+    total = len(FAMILIES) + sum(driver.AUDIT_PARTS.values())   # a job per family and per audit slice
     assert len(steps) == total, proc.stderr
     assert sorted(int(line.split("[")[1].split("/")[0]) for line in steps) == list(range(1, total + 1))
     for fam in FAMILIES:
