@@ -32,6 +32,7 @@ import json
 import re
 import signal
 import threading
+import time
 import zlib
 from dataclasses import dataclass, field
 from typing import Callable, Iterable, Mapping, Sequence
@@ -119,11 +120,78 @@ def _together_numerator(expr: sp.Expr, gens: Sequence[sp.Symbol]):
     polynomial). Unlike the field's canonical form it needs no gcds, which for nested
     fractions in many variables (the intrinsics Jacobians) is orders of magnitude faster.
     """
-    numerator, _ = sp.fraction(sp.together(expr))
     try:
         ring, *_ = polynomial_ring(gens, QQ)
+    except (ValueError, TypeError, sp.PolynomialError, sp.CoercionFailed):
+        return None
+    fraction = _ring_fraction(expr, ring)
+    if fraction is not None:
+        return fraction[0]
+    numerator, _ = sp.fraction(sp.together(expr))
+    try:
         return ring.from_expr(numerator)
     except (ValueError, TypeError, sp.PolynomialError, sp.CoercionFailed):
+        return None
+
+
+def _ring_fraction(expr: sp.Expr, ring):
+    """expr as (numerator, {denominator factor: power}) over ring's polynomials, or None
+    when expr is not a rational function of ring's generators.
+
+    Built bottom-up in the ring's sparse arithmetic: a sum is brought to the union of its
+    terms' denominator factors (each factor, identified by equality, to its highest
+    power), so no gcd is ever computed. The denominator is a product of the expression's
+    own (non-zero) denominators, so the numerator is zero exactly when expr is; this is
+    what sympy.together followed by ring.from_expr computes, without rebuilding SymPy
+    trees (which dominated the audit's symbolic checks)."""
+    memo: dict = {}
+
+    def frac(e):
+        if e in memo:
+            return memo[e]
+        if e.is_Add:
+            parts = [frac(a) for a in e.args]
+            den: dict = {}
+            for _, d in parts:
+                for f, k in d.items():
+                    den[f] = max(den.get(f, 0), k)
+            num = ring.zero
+            for n, d in parts:
+                for f, k in den.items():
+                    if k > d.get(f, 0):
+                        n = n * f ** (k - d.get(f, 0))
+                num += n
+            out = (num, den)
+        elif e.is_Mul:
+            num, den = ring.one, {}
+            for a in e.args:
+                n, d = frac(a)
+                num *= n
+                for f, k in d.items():
+                    den[f] = den.get(f, 0) + k
+            out = (num, den)
+        elif e.is_Pow and e.exp.is_Integer:
+            n, d = frac(e.base)
+            k = int(e.exp)
+            if k >= 0:
+                out = (n**k, {f: p * k for f, p in d.items()})
+            else:
+                if n == 0:
+                    raise ZeroDivisionError
+                num = ring.one
+                for f, p in d.items():
+                    num *= f ** (p * -k)
+                out = (num, {n: -k})
+        elif e.is_Symbol or e.is_Rational:
+            out = (ring(e), {})
+        else:
+            raise ValueError(e)
+        memo[e] = out
+        return out
+
+    try:
+        return frac(expr)
+    except (ValueError, TypeError, ZeroDivisionError, sp.PolynomialError, sp.CoercionFailed):
         return None
 
 
@@ -152,10 +220,14 @@ def _radical_zero(expr: sp.Expr) -> bool | None:
     radicals = list(bases.values())
     variables = e.free_symbols.union(*(b.free_symbols for b in bases))
     others = sorted(variables - set(radicals), key=sp.default_sort_key)
-    numerator, _ = sp.fraction(sp.together(e))
     try:
         ring, *_ = polynomial_ring(radicals + others, QQ, order="lex")
-        poly = ring.from_expr(sp.expand(numerator))
+        fraction = _ring_fraction(e, ring)     # a numerator over e's own denominators
+        if fraction is not None:
+            poly = fraction[0]
+        else:
+            numerator, _ = sp.fraction(sp.together(e))
+            poly = ring.from_expr(sp.expand(numerator))
         relations = [ring.from_expr(r**2 - b) for b, r in bases.items()]
     except (ValueError, TypeError, sp.PolynomialError, sp.CoercionFailed):
         return None
@@ -241,13 +313,16 @@ def _series_zero(expr: sp.Expr, apps: Sequence[sp.Expr]) -> bool | None:
 
 
 def _numerator(e: sp.Expr, gens: Sequence[sp.Symbol]):
-    """e's numerator as a polynomial in gens (lex order): direct if e is a polynomial."""
-    try:
-        ring, *_ = polynomial_ring(gens, QQ, order="lex")
-        return ring.from_expr(e)               # no gcds: much faster when it applies
-    except (ValueError, sp.CoercionFailed):
-        K, *_ = rational_field(gens, QQ, order="lex")
-        return K.from_expr(e).numer
+    """A numerator of e as a polynomial in gens (lex order): N with e = N/D, D a product of
+    e's own denominators (not necessarily in lowest terms: a common factor of N and D is
+    a non-zero function, as D is, so it changes neither N's zero set nor its remainder
+    being 0 modulo the relations, whose ideal is prime)."""
+    ring, *_ = polynomial_ring(gens, QQ, order="lex")
+    fraction = _ring_fraction(e, ring)         # no gcds: much faster (see there)
+    if fraction is not None:
+        return fraction[0]
+    K, *_ = rational_field(gens, QQ, order="lex")
+    return K.from_expr(e).numer
 
 
 def _substitute_fraction(poly, index: int, form: sp.Expr, ring):
@@ -944,9 +1019,21 @@ def _audit_unformable(formula: HandFormula, context: NotesContext,
 # The whole audit and its renderings
 # ======================================================================================
 class AuditReport(dict):
-    """The audit.json object; ``details`` keeps what AUDIT.md shows besides it."""
+    """The audit.json object; ``sections`` keeps what AUDIT.md shows besides it: per
+    non-correct finding id, its section's lines (rendered where the finding was made)."""
 
-    details: dict
+    sections: dict
+
+
+@dataclass
+class FamilyAudit:
+    """One family's share of the audit, as plain picklable data (the findings, and their
+    AUDIT.md sections already rendered), so families can be audited in separate processes
+    and merged in the notes' order (see merge_audits)."""
+    family: str
+    findings: list = field(default_factory=list)
+    sections: dict = field(default_factory=dict)
+    seconds: float = 0.0
 
 
 def _numeric_only_points(context: NotesContext, formula: HandFormula, seed: int):
@@ -955,20 +1042,44 @@ def _numeric_only_points(context: NotesContext, formula: HandFormula, seed: int)
     return context.sample(rng, NUMERIC_ONLY_SAMPLES)
 
 
-def run_audit(samples: int = SAMPLES, seed: int = SEED) -> AuditReport:
-    findings, details = [], {}
-    for module in families().values():
-        rng = np.random.default_rng(seed)      # one stream per family: adding one changes no other
-        points = module.CONTEXT.sample(rng, samples)
-        for formula in module.FORMULAS:
-            finding, extra = audit_formula(formula, module.CONTEXT,
-                                           _numeric_only_points(module.CONTEXT, formula, seed)
-                                           if formula.numeric_only else points)
-            findings.append(finding)
-            details[finding["id"]] = {**extra, "latex_names": dict(module.CONTEXT.latex_names)}
+def audit_family(name: str, part: int = 0, parts: int = 1, samples: int = SAMPLES,
+                 seed: int = SEED) -> FamilyAudit:
+    """The findings of one family's formulas, in the notes' order: all of them, or the
+    part-th of `parts` consecutive slices (for a family too long to audit in one process
+    job). Depends on nothing but these arguments: each family has its own random stream
+    (adding one changes no other), so the result is the same in whatever process, and
+    with whatever other formulas, it is computed."""
+    start = time.perf_counter()
+    module = families()[name]
+    formulas = module.FORMULAS
+    formulas = formulas[part * len(formulas) // parts:(part + 1) * len(formulas) // parts]
+    points = module.CONTEXT.sample(np.random.default_rng(seed), samples)
+    out = FamilyAudit(name)
+    for formula in formulas:
+        finding, extra = audit_formula(formula, module.CONTEXT,
+                                       _numeric_only_points(module.CONTEXT, formula, seed)
+                                       if formula.numeric_only else points)
+        out.findings.append(finding)
+        if finding["verdict"] != "correct":
+            out.sections[finding["id"]] = _finding_section(
+                finding, {**extra, "latex_names": dict(module.CONTEXT.latex_names)})
+    out.seconds = time.perf_counter() - start
+    return out
+
+
+def merge_audits(parts: Iterable[FamilyAudit]) -> AuditReport:
+    """The whole report from the families' shares, in the order given (the notes')."""
+    findings, sections = [], {}
+    for part in parts:
+        findings += part.findings
+        sections.update(part.sections)
     report = AuditReport(source=SOURCE, findings=findings)
-    report.details = details
+    report.sections = sections
     return report
+
+
+def run_audit(samples: int = SAMPLES, seed: int = SEED) -> AuditReport:
+    return merge_audits(audit_family(name, samples=samples, seed=seed) for name in families())
 
 
 def render_json(report: Mapping) -> str:
@@ -1007,7 +1118,7 @@ def _latex(M, names: Mapping) -> str:
 
 def render_markdown(report: Mapping) -> str:
     """generated/AUDIT.md: the summary table, then one section per non-correct finding."""
-    details = getattr(report, "details", {})
+    sections = getattr(report, "sections", {})
     findings = report["findings"]
     counts = {v: sum(f["verdict"] == v for f in findings) for v in VERDICTS}
     out = [
@@ -1027,33 +1138,39 @@ def render_markdown(report: Mapping) -> str:
         out.append(f"| {f['id']} | {f['equation']} | {f['quantity']} | {f['verdict']} | "
                    f"{_md_cell(first_sentence(f['explanation']))} |")
     for f in findings:
-        if f["verdict"] == "correct":
-            continue
-        extra = details.get(f["id"], {})
-        names = extra.get("latex_names", {})
-        out += ["", f"## {f['id']} — eq ({f['equation']}), §{f['section']}: {f['verdict']}", "",
-                f["explanation"], ""]
-        if extra.get("printed") is not None:
-            out += [f"The notes' ${extra['notes_name']}$, as printed (products multiplied out):", "",
-                    "$$", _latex(extra["printed"], names), "$$", ""]
-        for label, M in extra.get("shown", []):
-            out += [f"Derived, {label}:", "", "$$", _latex(M, names), "$$", ""]
-        if f["entries"]:
-            out += ["| entry | notes | derived | max abs diff |", "| --- | --- | --- | --- |"]
-            for e in f["entries"]:
-                out.append(f"| {e['index']} | `{_md_cell(e['notes'])}` | `{_md_cell(e['derived'])}` | "
-                           f"{e['max_abs_diff']} |")
-            out.append("")
-        if extra.get("readings"):
-            out += ["Readings checked:", ""] + [f"- {_md_cell(r)}" for r in extra["readings"]] + [""]
-        ev = f["evidence"]
-        symbolic = {True: "yes", False: "no", None: "undecided"}[ev["symbolic_zero"]]
-        out.append(f"Evidence: symbolic difference zero: {symbolic}; {ev['samples']} samples, "
-                   f"max abs diff {ev['max_abs_diff']}.")
+        if f["verdict"] != "correct":
+            out += sections[f["id"]] if f["id"] in sections else _finding_section(f, {})
     return "\n".join(out).rstrip("\n") + "\n"
+
+
+def _finding_section(f: Mapping, extra: Mapping) -> list[str]:
+    """A non-correct finding's AUDIT.md section (its lines, after a blank one): the
+    explanation, the printed and derived matrices (extra, from audit_formula), the entries
+    that differ, the readings tried and the evidence."""
+    names = extra.get("latex_names", {})
+    out = ["", f"## {f['id']} — eq ({f['equation']}), §{f['section']}: {f['verdict']}", "",
+           f["explanation"], ""]
+    if extra.get("printed") is not None:
+        out += [f"The notes' ${extra['notes_name']}$, as printed (products multiplied out):", "",
+                "$$", _latex(extra["printed"], names), "$$", ""]
+    for label, M in extra.get("shown", []):
+        out += [f"Derived, {label}:", "", "$$", _latex(M, names), "$$", ""]
+    if f["entries"]:
+        out += ["| entry | notes | derived | max abs diff |", "| --- | --- | --- | --- |"]
+        for e in f["entries"]:
+            out.append(f"| {e['index']} | `{_md_cell(e['notes'])}` | `{_md_cell(e['derived'])}` | "
+                       f"{e['max_abs_diff']} |")
+        out.append("")
+    if extra.get("readings"):
+        out += ["Readings checked:", ""] + [f"- {_md_cell(r)}" for r in extra["readings"]] + [""]
+    ev = f["evidence"]
+    symbolic = {True: "yes", False: "no", None: "undecided"}[ev["symbolic_zero"]]
+    out.append(f"Evidence: symbolic difference zero: {symbolic}; {ev['samples']} samples, "
+               f"max abs diff {ev['max_abs_diff']}.")
+    return out
 
 
 __all__ = [
     "SOURCE", "VERDICTS", "SAMPLES", "SEED", "symbolic_zero", "compare", "audit_formula",
-    "run_audit", "render_json", "render_markdown", "render_table", "AuditReport",
+    "audit_family", "merge_audits", "FamilyAudit", "run_audit", "render_json", "render_markdown", "render_table", "AuditReport",
 ]

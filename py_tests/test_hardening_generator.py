@@ -13,6 +13,7 @@ from __future__ import annotations
 import json
 import os
 import pty
+import re
 import select
 import shutil
 import signal
@@ -23,6 +24,7 @@ from pathlib import Path
 
 import pytest
 
+from derive import notes
 from derive.codegen import driver
 
 REPO = Path(__file__).resolve().parents[1]
@@ -100,18 +102,24 @@ def test_parallel_full_run_is_byte_identical_to_the_committed_tree(parallel_run)
     assert leftovers(out) == []
 
 
-def test_progress_lines_name_every_family_and_the_audit(parallel_run):
-    # stderr is a pipe here: one plain line per family and one for the audit, each timed
+def test_progress_lines_name_every_family_and_its_audit(parallel_run):
+    # stderr is a pipe here: one plain line per family's derivation and one per family's
+    # audit (each a job of its own), each timed
     _, proc = parallel_run
     assert proc.returncode == 0, describe(proc)
     steps = [line for line in proc.stderr.splitlines() if line.startswith("slamjac: [")]
-    total = len(FAMILIES) + 1
+    audited = list(notes.families())
+    total = len(FAMILIES) + sum(driver.AUDIT_PARTS.values())   # a job per family and per audit slice
     assert len(steps) == total, proc.stderr
     assert sorted(int(line.split("[")[1].split("/")[0]) for line in steps) == list(range(1, total + 1))
     for fam in FAMILIES:
         n = sum(k["family"] == fam for k in KERNELS)
         assert any(f"] {fam}: {n} kernels derived in " in line and line.endswith(" s") for line in steps), fam
-    assert any("] audit in " in line for line in steps)
+    for fam in audited:
+        # all its formulas, in one job or in parts ("audit of imu (part 1/2): 34 formulas in …")
+        counts = [int(m.group(1)) for line in steps
+                  for m in re.finditer(rf"audit of {fam}(?: \(part \d+/\d+\))?: (\d+) formulas in \d+\.\d s", line)]
+        assert counts and sum(counts) == len(notes.families()[fam].FORMULAS), (fam, proc.stderr)
     assert "\r" not in proc.stderr and "\x1b" not in proc.stderr     # no bar in a log
     assert proc.stderr.rstrip().splitlines()[-1].startswith("slamjac: wrote ")
     assert proc.stdout == ""
