@@ -6,9 +6,17 @@ evaluation. Each function returns a tuple (residual, Jacobian, …) in the order
 its docstring, with None in place of a Jacobian that was not requested.
 """
 
+import math
+
 import numpy as np
 
 __all__ = ["imu_preintegration_step", "imu_error", "imu_error_weighted"]
+
+# A batch of more than _CHUNK points is evaluated _CHUNK points at a time along its leading
+# axis, into outputs allocated once for the whole batch: the temporaries of one chunk stay in
+# cache instead of each streaming through memory. Every point goes through the same
+# element-wise operations either way, so chunked and whole-batch results are bit-identical.
+_CHUNK = 4096
 
 
 def _input(value, trailing, name, kernel):
@@ -20,6 +28,23 @@ def _input(value, trailing, name, kernel):
     if not np.issubdtype(array.dtype, np.floating):
         array = array.astype(np.float64)
     return array
+
+
+def _evaluate(chunk, batch, inputs, trailing, outputs):
+    """chunk(*inputs, *outputs) over the whole batch, in slices of the leading batch axis
+    when the batch holds more than _CHUNK points. An input that broadcasts along that axis
+    (fewer batch dimensions, or size 1 there) is passed whole to every slice; `trailing`
+    holds each input's number of non-batch dimensions."""
+    rows = batch[0] if batch else 0
+    step = max(1, _CHUNK // max(1, math.prod(batch[1:])))
+    if rows <= step:
+        chunk(*inputs, *outputs)
+        return
+    sliced = [a.ndim - n == len(batch) and a.shape[0] == rows for a, n in zip(inputs, trailing)]
+    for start in range(0, rows, step):
+        rows_here = slice(start, start + step)
+        chunk(*[a[rows_here] if s else a for a, s in zip(inputs, sliced)],
+              *[None if o is None else o[rows_here] for o in outputs])
 
 
 def imu_preintegration_step(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_1, ba, bg, dt, *, with_beta_next=True, with_gamma_next=True, with_F=True, with_V=True):
@@ -79,10 +104,22 @@ def imu_preintegration_step(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_1, ba, 
     dt = _input(dt, (), "dt", "imu_preintegration_step")
     batch = np.broadcast_shapes(alpha.shape[:alpha.ndim - 1], beta.shape[:beta.ndim - 1], gamma.shape[:gamma.ndim - 1], acc_0.shape[:acc_0.ndim - 1], gyr_0.shape[:gyr_0.ndim - 1], acc_1.shape[:acc_1.ndim - 1], gyr_1.shape[:gyr_1.ndim - 1], ba.shape[:ba.ndim - 1], bg.shape[:bg.ndim - 1], dt.shape[:dt.ndim - 0])
     dtype = np.result_type(alpha.dtype, beta.dtype, gamma.dtype, acc_0.dtype, gyr_0.dtype, acc_1.dtype, gyr_1.dtype, ba.dtype, bg.dtype, dt.dtype, np.float32)
-    beta_next = None
-    gamma_next = None
-    F = None
-    V = None
+    alpha_next = np.empty(batch + (3,), dtype=dtype)
+    beta_next = np.empty(batch + (3,), dtype=dtype) if with_beta_next else None
+    gamma_next = np.empty(batch + (4,), dtype=dtype) if with_gamma_next else None
+    F = np.empty(batch + (15, 15), dtype=dtype) if with_F else None
+    V = np.empty(batch + (15, 18), dtype=dtype) if with_V else None
+    _evaluate(_imu_preintegration_step_chunk, batch, (alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_1, ba, bg, dt),
+              (1, 1, 1, 1, 1, 1, 1, 1, 1, 0), (alpha_next, beta_next, gamma_next, F, V))
+    return alpha_next, beta_next, gamma_next, F, V
+
+
+def _imu_preintegration_step_chunk(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_1, ba, bg, dt, alpha_next, beta_next, gamma_next, F, V):
+    """imu_preintegration_step on one chunk of the batch: fills the outputs given (None: not requested)."""
+    with_beta_next = beta_next is not None
+    with_gamma_next = gamma_next is not None
+    with_F = F is not None
+    with_V = V is not None
     alpha_0 = alpha[..., 0]
     alpha_1 = alpha[..., 1]
     alpha_2 = alpha[..., 2]
@@ -138,62 +175,84 @@ def imu_preintegration_step(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_1, ba, 
     # cos(θ/2) as a function of θ²: Taylor series below 1, closed form above
     f0_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
     f0 = np.where(arg0 < 1.0, 1.0 + arg0*(-0.125 + arg0*(0.0026041666666666665 + arg0*(-2.170138888888889e-05 + arg0*(9.68812003968254e-08 + arg0*(-2.691144455467372e-10 + arg0*(5.096864498991235e-13 + arg0*(-7.001187498614334e-16))))))), np.cos(np.sqrt(f0_arg)/2.0))
+    del f0_arg
     # sin(θ/2)/θ as a function of θ²: Taylor series below 1, closed form above
     f2_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
     f2 = np.where(arg0 < 1.0, 0.5 + arg0*(-0.020833333333333332 + arg0*(0.00026041666666666666 + arg0*(-1.5500992063492063e-06 + arg0*(5.382288910934745e-09 + arg0*(-1.2232474797578965e-11 + arg0*(1.9603324996120133e-14 + arg0*(-2.333729166204778e-17))))))), np.sin(np.sqrt(f2_arg)/2.0)/np.sqrt(f2_arg))
+    del f2_arg
     tmp12 = f2*dt
+    del f2
     q_inc1 = tmp12*w_mid0
     q_inc2 = tmp12*w_mid1
     q_inc3 = tmp12*w_mid2
     tmp19 = tmp13 + acc_1_0
+    del tmp13
     tmp20 = tmp17 + acc_1_2
+    del tmp17
     tmp21 = tmp15 + acc_1_1
+    del tmp15
     tmp22 = f0*tmp19 + q_inc2*tmp20 - q_inc3*tmp21
     tmp23 = f0*tmp20 + q_inc1*tmp21 - q_inc2*tmp19
     tmp24 = f0*tmp21 + q_inc3*tmp19 - q_inc1*tmp20
     tmp25 = -q_inc1*tmp19 - q_inc2*tmp21 - q_inc3*tmp20
+    del tmp19, tmp20, tmp21
     b_10 = f0*tmp22 + q_inc2*tmp23 - q_inc1*tmp25 - q_inc3*tmp24
     b_11 = f0*tmp24 + q_inc3*tmp22 - q_inc1*tmp23 - q_inc2*tmp25
     b_12 = f0*tmp23 + q_inc1*tmp24 - q_inc2*tmp22 - q_inc3*tmp25
+    del tmp22, tmp23, tmp24, tmp25
     a_10 = R_000*b_10 + R_001*b_11 + R_002*b_12
     a_mid0 = a_00/2.0 + a_10/2.0
+    del a_00, a_10
     tmp142 = tmp1/2.0
     R_010 = tmp7 + tmp9*gamma_2
+    del tmp7, tmp9
     tmp10 = 2.0*(gamma_1*gamma_1)
     R_011 = -tmp10 - tmp5
+    del tmp5
     tmp11 = tmp6*gamma_1
+    del tmp6
     R_012 = -tmp11 + 2.0*gamma_2*gamma_3
     a_01 = R_010*tmp14 + R_011*tmp16 + R_012*tmp18
     a_11 = R_010*b_10 + R_011*b_11 + R_012*b_12
     a_mid1 = a_01/2.0 + a_11/2.0
+    del a_01, a_11
     R_020 = -tmp8 + 2.0*gamma_1*gamma_3
+    del tmp8
     R_021 = tmp11 + 2.0*gamma_2*gamma_3
+    del tmp11
     R_022 = 1.0 - tmp10 - tmp4
+    del tmp10, tmp4
     a_02 = R_020*tmp14 + R_021*tmp16 + R_022*tmp18
+    del tmp14, tmp16, tmp18
     a_12 = R_020*b_10 + R_021*b_11 + R_022*b_12
     a_mid2 = a_02/2.0 + a_12/2.0
+    del a_02, a_12
     # alpha_next: α at t+1
-    alpha_next = np.empty(batch + (3,), dtype=dtype)
-    alpha_next[..., 0] = alpha_0 + a_mid0*tmp142 + beta_0*dt
-    alpha_next[..., 1] = alpha_1 + a_mid1*tmp142 + beta_1*dt
-    alpha_next[..., 2] = alpha_2 + a_mid2*tmp142 + beta_2*dt
+    np.add(alpha_0 + a_mid0*tmp142, beta_0*dt, out=alpha_next[..., 0])
+    np.add(alpha_1 + a_mid1*tmp142, beta_1*dt, out=alpha_next[..., 1])
+    np.add(alpha_2 + a_mid2*tmp142, beta_2*dt, out=alpha_next[..., 2])
     if with_beta_next:
         # beta_next: β at t+1
-        beta_next = np.empty(batch + (3,), dtype=dtype)
-        beta_next[..., 0] = beta_0 + a_mid0*dt
-        beta_next[..., 1] = beta_1 + a_mid1*dt
-        beta_next[..., 2] = beta_2 + a_mid2*dt
+        np.add(beta_0, a_mid0*dt, out=beta_next[..., 0])
+        del a_mid0
+        np.add(beta_1, a_mid1*dt, out=beta_next[..., 1])
+        del a_mid1
+        np.add(beta_2, a_mid2*dt, out=beta_next[..., 2])
+        del a_mid2
     if with_gamma_next:
         gamma_next0 = f0*gamma_0 - q_inc1*gamma_1 - q_inc2*gamma_2 - q_inc3*gamma_3
         gamma_next1 = f0*gamma_1 + q_inc1*gamma_0 + q_inc3*gamma_2 - q_inc2*gamma_3
         gamma_next2 = f0*gamma_2 + q_inc1*gamma_3 + q_inc2*gamma_0 - q_inc3*gamma_1
         gamma_next3 = f0*gamma_3 + q_inc2*gamma_1 + q_inc3*gamma_0 - q_inc1*gamma_2
         # gamma_next: γ at t+1, unit quaternion γ ⊗ Exp(ω̄δt) ([w, x, y, z] in Python, Eigen::Quaternion in C++)
-        gamma_next = np.empty(batch + (4,), dtype=dtype)
         gamma_next[..., 0] = gamma_next0
+        del gamma_next0
         gamma_next[..., 1] = gamma_next1
+        del gamma_next1
         gamma_next[..., 2] = gamma_next2
+        del gamma_next2
         gamma_next[..., 3] = gamma_next3
+        del gamma_next3
     if with_F or with_V:
         tmp143 = tmp1/4.0
         tmp144 = R_000*tmp143
@@ -214,24 +273,33 @@ def imu_preintegration_step(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_1, ba, 
         tmp145 = dJ_rho_a_10_12*tmp143
         tmp146 = R_001*tmp143
         tmp111 = -tmp35
+        del tmp35
         tmp112 = tmp111 + tmp36 + tmp40
+        del tmp36, tmp40
         tmp113 = q_inc1*tmp42
         tmp62 = 2.0*q_inc2
         tmp140 = tmp113 + q_inc3*tmp62
         tmp44 = -tmp43 + 2.0*q_inc1*q_inc2
+        del tmp43
         dJ_rho_a_10_13 = R_000*tmp44 + R_001*tmp112 + R_002*tmp140
         tmp147 = dJ_rho_a_10_13*tmp143
         tmp148 = R_002*tmp143
         tmp114 = -tmp113 + 2.0*q_inc2*q_inc3
+        del tmp113
         tmp141 = tmp111 + tmp37 + tmp38 + tmp39
+        del tmp111, tmp37, tmp38, tmp39
         tmp47 = tmp45 + q_inc3*tmp46
+        del tmp45
         dJ_rho_a_10_14 = R_000*tmp47 + R_001*tmp114 + R_002*tmp141
         tmp149 = dJ_rho_a_10_14*tmp143
         tmp26 = 2.0*w_mid0
+        del w_mid0
         # d/dx of quat_half_angle_cos: cos(θ/2) as a function of θ²: Taylor series below 1, closed form above
         f1_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
         f1 = np.where(arg0 < 1.0, -0.125 + arg0*(0.005208333333333333 + arg0*(-6.510416666666667e-05 + arg0*(3.875248015873016e-07 + arg0*(-1.3455722277336862e-09 + arg0*(3.0581186993947412e-12 + arg0*(-4.900831249030033e-15 + arg0*(5.834322915511945e-18))))))), -np.sin(np.sqrt(f1_arg)/2.0)/(4.0*np.sqrt(f1_arg)))
+        del f1_arg
         tmp27 = f1*tmp1
+        del f1
         dJ_rho_q_inc0_15 = tmp26*tmp27
         tmp48 = dJ_rho_q_inc0_15*tmp42
         tmp49 = dJ_rho_q_inc0_15*q_inc2
@@ -241,15 +309,19 @@ def imu_preintegration_step(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_1, ba, 
         # d/dx of quat_half_angle_sin_over_theta: sin(θ/2)/θ as a function of θ²: Taylor series below 1, closed form above
         f3_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
         f3 = np.where(arg0 < 1.0, -0.020833333333333332 + arg0*(0.0005208333333333333 + arg0*(-4.6502976190476195e-06 + arg0*(2.152915564373898e-08 + arg0*(-6.116237398789482e-11 + arg0*(1.176199499767208e-13 + arg0*(-1.6336104163433445e-16 + arg0*(1.7159773280917484e-19))))))), -np.sin(np.sqrt(f3_arg)/2.0)/(2.0*(np.sqrt(f3_arg)*f3_arg)) + np.cos(np.sqrt(f3_arg)/2.0)/(4.0*f3_arg))
+        del arg0, f3_arg
         tmp29 = f3*(dt*dt*dt)
+        del f3
         tmp30 = 2.0*tmp29
         dJ_rho_q_inc1_15 = tmp12 + tmp0*tmp30
+        del tmp0
         tmp53 = dJ_rho_q_inc1_15*tmp46
         tmp54 = dJ_rho_q_inc1_15*q_inc2
         tmp55 = 2.0*tmp54
         tmp56 = dJ_rho_q_inc1_15*q_inc3
         tmp57 = 2.0*tmp56
         tmp31 = tmp26*tmp29
+        del tmp26, tmp29
         tmp32 = tmp31*w_mid1
         tmp58 = f0*tmp32
         tmp59 = 2.0*tmp58
@@ -257,6 +329,7 @@ def imu_preintegration_step(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_1, ba, 
         tmp61 = 2.0*tmp60
         tmp63 = tmp32*tmp62
         tmp33 = tmp31*w_mid2
+        del tmp31
         tmp64 = f0*tmp33
         tmp65 = 2.0*tmp64
         tmp66 = q_inc1*tmp33
@@ -265,8 +338,10 @@ def imu_preintegration_step(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_1, ba, 
         tmp69 = tmp33*tmp68
         dJ_rho_b_10_15 = acc_1_0*(tmp48 + tmp53 - tmp63 - tmp69) + acc_1_1*(tmp55 + tmp61 - tmp52 - tmp65) + acc_1_2*(tmp50 + tmp57 + tmp59 + tmp67) + ba_0*(tmp63 + tmp69 - tmp48 - tmp53) + ba_1*(tmp52 + tmp65 - tmp55 - tmp61) + ba_2*(-tmp50 - tmp57 - tmp59 - tmp67)
         tmp115 = dJ_rho_q_inc0_15*q_inc1
+        del dJ_rho_q_inc0_15
         tmp116 = 2.0*tmp115
         tmp117 = dJ_rho_q_inc1_15*f0
+        del dJ_rho_q_inc1_15
         tmp118 = 2.0*tmp117
         tmp119 = q_inc3*tmp32
         tmp120 = 2.0*tmp119
@@ -274,8 +349,10 @@ def imu_preintegration_step(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_1, ba, 
         tmp122 = 2.0*tmp121
         dJ_rho_b_11_15 = acc_1_0*(tmp52 + tmp55 + tmp61 + tmp65) + acc_1_1*(tmp48 + tmp63 - tmp53 - tmp69) + acc_1_2*(tmp120 + tmp122 - tmp116 - tmp118) + ba_0*(-tmp52 - tmp55 - tmp61 - tmp65) + ba_1*(tmp53 + tmp69 - tmp48 - tmp63) + ba_2*(tmp116 + tmp118 - tmp120 - tmp122)
         dJ_rho_b_12_15 = acc_1_0*(tmp57 + tmp67 - tmp50 - tmp59) + acc_1_1*(tmp116 + tmp118 + tmp120 + tmp122) + acc_1_2*(tmp48 + tmp69 - tmp53 - tmp63) + ba_0*(tmp50 + tmp59 - tmp57 - tmp67) + ba_1*(-tmp116 - tmp118 - tmp120 - tmp122) + ba_2*(tmp53 + tmp63 - tmp48 - tmp69)
+        del tmp48, tmp53, tmp63, tmp69
         dJ_rho_a_10_15 = R_000*dJ_rho_b_10_15 + R_001*dJ_rho_b_11_15 + R_002*dJ_rho_b_12_15
         tmp28 = 2.0*tmp27
+        del tmp27
         dJ_rho_q_inc0_16 = tmp28*w_mid1
         tmp70 = dJ_rho_q_inc0_16*tmp42
         tmp71 = dJ_rho_q_inc0_16*q_inc2
@@ -288,12 +365,14 @@ def imu_preintegration_step(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_1, ba, 
         tmp78 = q_inc3*tmp32
         tmp79 = 2.0*tmp78
         dJ_rho_q_inc2_16 = tmp12 + tmp2*tmp30
+        del tmp2
         tmp80 = dJ_rho_q_inc2_16*f0
         tmp81 = 2.0*tmp80
         tmp82 = dJ_rho_q_inc2_16*q_inc1
         tmp83 = 2.0*tmp82
         tmp84 = dJ_rho_q_inc2_16*tmp62
         tmp34 = tmp30*w_mid1*w_mid2
+        del w_mid1
         tmp85 = f0*tmp34
         tmp86 = 2.0*tmp85
         tmp87 = q_inc1*tmp34
@@ -301,49 +380,64 @@ def imu_preintegration_step(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_1, ba, 
         tmp89 = tmp34*tmp68
         dJ_rho_b_10_16 = acc_1_0*(tmp70 + tmp75 - tmp84 - tmp89) + acc_1_1*(tmp77 + tmp83 - tmp74 - tmp86) + acc_1_2*(tmp72 + tmp79 + tmp81 + tmp88) + ba_0*(tmp84 + tmp89 - tmp70 - tmp75) + ba_1*(tmp74 + tmp86 - tmp77 - tmp83) + ba_2*(-tmp72 - tmp79 - tmp81 - tmp88)
         tmp123 = dJ_rho_q_inc0_16*q_inc1
+        del dJ_rho_q_inc0_16
         tmp124 = 2.0*tmp123
         tmp125 = f0*tmp32
+        del tmp32
         tmp126 = 2.0*tmp125
         tmp127 = dJ_rho_q_inc2_16*q_inc3
+        del dJ_rho_q_inc2_16
         tmp128 = 2.0*tmp127
         tmp129 = q_inc2*tmp34
         tmp130 = 2.0*tmp129
         dJ_rho_b_11_16 = acc_1_0*(tmp74 + tmp77 + tmp83 + tmp86) + acc_1_1*(tmp70 + tmp84 - tmp75 - tmp89) + acc_1_2*(tmp128 + tmp130 - tmp124 - tmp126) + ba_0*(-tmp74 - tmp77 - tmp83 - tmp86) + ba_1*(tmp75 + tmp89 - tmp70 - tmp84) + ba_2*(tmp124 + tmp126 - tmp128 - tmp130)
         dJ_rho_b_12_16 = acc_1_0*(tmp79 + tmp88 - tmp72 - tmp81) + acc_1_1*(tmp124 + tmp126 + tmp128 + tmp130) + acc_1_2*(tmp70 + tmp89 - tmp75 - tmp84) + ba_0*(tmp72 + tmp81 - tmp79 - tmp88) + ba_1*(-tmp124 - tmp126 - tmp128 - tmp130) + ba_2*(tmp75 + tmp84 - tmp70 - tmp89)
+        del tmp70, tmp75, tmp84, tmp89
         dJ_rho_a_10_16 = R_000*dJ_rho_b_10_16 + R_001*dJ_rho_b_11_16 + R_002*dJ_rho_b_12_16
         tmp100 = f0*tmp34
         tmp101 = 2.0*tmp100
         tmp102 = q_inc1*tmp34
         tmp103 = 2.0*tmp102
         tmp104 = tmp34*tmp62
+        del tmp62
         dJ_rho_q_inc3_17 = tmp12 + tmp3*tmp30
+        del tmp12, tmp3, tmp30
         tmp105 = dJ_rho_q_inc3_17*f0
         tmp106 = 2.0*tmp105
         tmp107 = dJ_rho_q_inc3_17*q_inc1
         tmp108 = 2.0*tmp107
         tmp109 = dJ_rho_q_inc3_17*tmp68
+        del tmp68
         dJ_rho_q_inc0_17 = tmp28*w_mid2
+        del tmp28, w_mid2
         tmp90 = dJ_rho_q_inc0_17*tmp42
+        del tmp42
         tmp91 = dJ_rho_q_inc0_17*q_inc2
         tmp92 = 2.0*tmp91
         tmp93 = dJ_rho_q_inc0_17*q_inc3
         tmp94 = 2.0*tmp93
         tmp95 = tmp33*tmp46
+        del tmp46
         tmp96 = q_inc2*tmp33
         tmp97 = 2.0*tmp96
         tmp98 = q_inc3*tmp33
         tmp99 = 2.0*tmp98
         dJ_rho_b_10_17 = acc_1_0*(tmp90 + tmp95 - tmp104 - tmp109) + acc_1_1*(tmp103 + tmp97 - tmp106 - tmp94) + acc_1_2*(tmp101 + tmp108 + tmp92 + tmp99) + ba_0*(tmp104 + tmp109 - tmp90 - tmp95) + ba_1*(tmp106 + tmp94 - tmp103 - tmp97) + ba_2*(-tmp101 - tmp108 - tmp92 - tmp99)
         tmp131 = dJ_rho_q_inc0_17*q_inc1
+        del dJ_rho_q_inc0_17, q_inc1
         tmp132 = 2.0*tmp131
         tmp133 = f0*tmp33
+        del f0, tmp33
         tmp134 = 2.0*tmp133
         tmp135 = q_inc3*tmp34
+        del q_inc3, tmp34
         tmp136 = 2.0*tmp135
         tmp137 = dJ_rho_q_inc3_17*q_inc2
+        del dJ_rho_q_inc3_17, q_inc2
         tmp138 = 2.0*tmp137
         dJ_rho_b_11_17 = acc_1_0*(tmp103 + tmp106 + tmp94 + tmp97) + acc_1_1*(tmp104 + tmp90 - tmp109 - tmp95) + acc_1_2*(tmp136 + tmp138 - tmp132 - tmp134) + ba_0*(-tmp103 - tmp106 - tmp94 - tmp97) + ba_1*(tmp109 + tmp95 - tmp104 - tmp90) + ba_2*(tmp132 + tmp134 - tmp136 - tmp138)
         dJ_rho_b_12_17 = acc_1_0*(tmp108 + tmp99 - tmp101 - tmp92) + acc_1_1*(tmp132 + tmp134 + tmp136 + tmp138) + acc_1_2*(tmp109 + tmp90 - tmp104 - tmp95) + ba_0*(tmp101 + tmp92 - tmp108 - tmp99) + ba_1*(-tmp132 - tmp134 - tmp136 - tmp138) + ba_2*(tmp104 + tmp95 - tmp109 - tmp90)
+        del tmp104, tmp109, tmp90, tmp95
         dJ_rho_a_10_17 = R_000*dJ_rho_b_10_17 + R_001*dJ_rho_b_11_17 + R_002*dJ_rho_b_12_17
         tmp150 = R_010*tmp143
         dJ_rho_a_11_12 = R_010*tmp41 + R_011*tmp110 + R_012*tmp139
@@ -367,192 +461,248 @@ def imu_preintegration_step(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_1, ba, 
         dJ_rho_a_12_14 = R_020*tmp47 + R_021*tmp114 + R_022*tmp141
         tmp161 = dJ_rho_a_12_14*tmp143
         dJ_rho_a_12_15 = R_020*dJ_rho_b_10_15 + R_021*dJ_rho_b_11_15 + R_022*dJ_rho_b_12_15
+        del dJ_rho_b_10_15, dJ_rho_b_11_15, dJ_rho_b_12_15
         dJ_rho_a_12_16 = R_020*dJ_rho_b_10_16 + R_021*dJ_rho_b_11_16 + R_022*dJ_rho_b_12_16
+        del dJ_rho_b_10_16, dJ_rho_b_11_16, dJ_rho_b_12_16
         dJ_rho_a_12_17 = R_020*dJ_rho_b_10_17 + R_021*dJ_rho_b_11_17 + R_022*dJ_rho_b_12_17
+        del dJ_rho_b_10_17, dJ_rho_b_11_17, dJ_rho_b_12_17
         tmp162 = dt/2.0
         tmp163 = R_000*tmp162
         tmp164 = dJ_rho_a_10_12*tmp162
+        del dJ_rho_a_10_12
         tmp165 = R_001*tmp162
         tmp166 = dJ_rho_a_10_13*tmp162
+        del dJ_rho_a_10_13
         tmp167 = R_002*tmp162
         tmp168 = dJ_rho_a_10_14*tmp162
+        del dJ_rho_a_10_14
         tmp169 = R_010*tmp162
         tmp170 = dJ_rho_a_11_12*tmp162
+        del dJ_rho_a_11_12
         tmp171 = R_011*tmp162
         tmp172 = dJ_rho_a_11_13*tmp162
+        del dJ_rho_a_11_13
         tmp173 = R_012*tmp162
         tmp174 = dJ_rho_a_11_14*tmp162
+        del dJ_rho_a_11_14
         tmp175 = R_020*tmp162
         tmp176 = dJ_rho_a_12_12*tmp162
+        del dJ_rho_a_12_12
         tmp177 = R_021*tmp162
         tmp178 = dJ_rho_a_12_13*tmp162
+        del dJ_rho_a_12_13
         tmp179 = R_022*tmp162
         tmp180 = dJ_rho_a_12_14*tmp162
+        del dJ_rho_a_12_14
         if with_F:
             dJ_rho_a_00_3 = R_001*(ba_2 - acc_0_2) + R_002*(acc_0_1 - ba_1)
             dJ_rho_a_10_3 = R_002*b_11 - R_001*b_12
             dJ_rho_a_mid0_3 = dJ_rho_a_00_3/2.0 + dJ_rho_a_10_3/2.0
+            del dJ_rho_a_00_3, dJ_rho_a_10_3
             dJ_rho_a_00_4 = R_000*(acc_0_2 - ba_2) + R_002*(ba_0 - acc_0_0)
             dJ_rho_a_10_4 = R_000*b_12 - R_002*b_10
+            del R_002
             dJ_rho_a_mid0_4 = dJ_rho_a_00_4/2.0 + dJ_rho_a_10_4/2.0
+            del dJ_rho_a_00_4, dJ_rho_a_10_4
             dJ_rho_a_00_5 = R_000*(ba_1 - acc_0_1) + R_001*(acc_0_0 - ba_0)
             dJ_rho_a_10_5 = R_001*b_10 - R_000*b_11
+            del R_000, R_001
             dJ_rho_a_mid0_5 = dJ_rho_a_00_5/2.0 + dJ_rho_a_10_5/2.0
+            del dJ_rho_a_00_5, dJ_rho_a_10_5
             dJ_rho_a_01_3 = R_011*(ba_2 - acc_0_2) + R_012*(acc_0_1 - ba_1)
             dJ_rho_a_11_3 = R_012*b_11 - R_011*b_12
             dJ_rho_a_mid1_3 = dJ_rho_a_01_3/2.0 + dJ_rho_a_11_3/2.0
+            del dJ_rho_a_01_3, dJ_rho_a_11_3
             dJ_rho_a_01_4 = R_010*(acc_0_2 - ba_2) + R_012*(ba_0 - acc_0_0)
             dJ_rho_a_11_4 = R_010*b_12 - R_012*b_10
+            del R_012
             dJ_rho_a_mid1_4 = dJ_rho_a_01_4/2.0 + dJ_rho_a_11_4/2.0
+            del dJ_rho_a_01_4, dJ_rho_a_11_4
             dJ_rho_a_01_5 = R_010*(ba_1 - acc_0_1) + R_011*(acc_0_0 - ba_0)
             dJ_rho_a_11_5 = R_011*b_10 - R_010*b_11
+            del R_010, R_011
             dJ_rho_a_mid1_5 = dJ_rho_a_01_5/2.0 + dJ_rho_a_11_5/2.0
+            del dJ_rho_a_01_5, dJ_rho_a_11_5
             dJ_rho_a_02_3 = R_021*(ba_2 - acc_0_2) + R_022*(acc_0_1 - ba_1)
             dJ_rho_a_12_3 = R_022*b_11 - R_021*b_12
             dJ_rho_a_mid2_3 = dJ_rho_a_02_3/2.0 + dJ_rho_a_12_3/2.0
+            del dJ_rho_a_02_3, dJ_rho_a_12_3
             dJ_rho_a_02_4 = R_020*(acc_0_2 - ba_2) + R_022*(ba_0 - acc_0_0)
             dJ_rho_a_12_4 = R_020*b_12 - R_022*b_10
+            del R_022, b_12
             dJ_rho_a_mid2_4 = dJ_rho_a_02_4/2.0 + dJ_rho_a_12_4/2.0
+            del dJ_rho_a_02_4, dJ_rho_a_12_4
             dJ_rho_a_02_5 = R_020*(ba_1 - acc_0_1) + R_021*(acc_0_0 - ba_0)
             dJ_rho_a_12_5 = R_021*b_10 - R_020*b_11
+            del R_020, R_021, b_10, b_11
             dJ_rho_a_mid2_5 = dJ_rho_a_02_5/2.0 + dJ_rho_a_12_5/2.0
+            del dJ_rho_a_02_5, dJ_rho_a_12_5
             # F: error-state transition ∂δx_{t+1}/∂δx_t, δx = [δα, δθ, δβ, δb_a, δb_g]
-            F = np.empty(batch + (15, 15), dtype=dtype)
             F[..., 0, 0] = 1.0
             F[..., 0, 1] = 0.0
             F[..., 0, 2] = 0.0
-            F[..., 0, 3] = dJ_rho_a_mid0_3*tmp142
-            F[..., 0, 4] = dJ_rho_a_mid0_4*tmp142
-            F[..., 0, 5] = dJ_rho_a_mid0_5*tmp142
+            np.multiply(dJ_rho_a_mid0_3, tmp142, out=F[..., 0, 3])
+            np.multiply(dJ_rho_a_mid0_4, tmp142, out=F[..., 0, 4])
+            np.multiply(dJ_rho_a_mid0_5, tmp142, out=F[..., 0, 5])
             F[..., 0, 6] = dt
             F[..., 0, 7] = 0.0
             F[..., 0, 8] = 0.0
-            F[..., 0, 9] = -tmp144 - tmp145
-            F[..., 0, 10] = -tmp146 - tmp147
-            F[..., 0, 11] = -tmp148 - tmp149
-            F[..., 0, 12] = -dJ_rho_a_10_15*tmp143
-            F[..., 0, 13] = -dJ_rho_a_10_16*tmp143
-            F[..., 0, 14] = -dJ_rho_a_10_17*tmp143
+            np.subtract(-tmp144, tmp145, out=F[..., 0, 9])
+            np.subtract(-tmp146, tmp147, out=F[..., 0, 10])
+            np.subtract(-tmp148, tmp149, out=F[..., 0, 11])
+            np.multiply(-dJ_rho_a_10_15, tmp143, out=F[..., 0, 12])
+            np.multiply(-dJ_rho_a_10_16, tmp143, out=F[..., 0, 13])
+            np.multiply(-dJ_rho_a_10_17, tmp143, out=F[..., 0, 14])
             F[..., 1, 0] = 0.0
             F[..., 1, 1] = 1.0
             F[..., 1, 2] = 0.0
-            F[..., 1, 3] = dJ_rho_a_mid1_3*tmp142
-            F[..., 1, 4] = dJ_rho_a_mid1_4*tmp142
-            F[..., 1, 5] = dJ_rho_a_mid1_5*tmp142
+            np.multiply(dJ_rho_a_mid1_3, tmp142, out=F[..., 1, 3])
+            np.multiply(dJ_rho_a_mid1_4, tmp142, out=F[..., 1, 4])
+            np.multiply(dJ_rho_a_mid1_5, tmp142, out=F[..., 1, 5])
             F[..., 1, 6] = 0.0
             F[..., 1, 7] = dt
             F[..., 1, 8] = 0.0
-            F[..., 1, 9] = -tmp150 - tmp151
-            F[..., 1, 10] = -tmp152 - tmp153
-            F[..., 1, 11] = -tmp154 - tmp155
-            F[..., 1, 12] = -dJ_rho_a_11_15*tmp143
-            F[..., 1, 13] = -dJ_rho_a_11_16*tmp143
-            F[..., 1, 14] = -dJ_rho_a_11_17*tmp143
+            np.subtract(-tmp150, tmp151, out=F[..., 1, 9])
+            np.subtract(-tmp152, tmp153, out=F[..., 1, 10])
+            np.subtract(-tmp154, tmp155, out=F[..., 1, 11])
+            np.multiply(-dJ_rho_a_11_15, tmp143, out=F[..., 1, 12])
+            np.multiply(-dJ_rho_a_11_16, tmp143, out=F[..., 1, 13])
+            np.multiply(-dJ_rho_a_11_17, tmp143, out=F[..., 1, 14])
             F[..., 2, 0] = 0.0
             F[..., 2, 1] = 0.0
             F[..., 2, 2] = 1.0
-            F[..., 2, 3] = dJ_rho_a_mid2_3*tmp142
-            F[..., 2, 4] = dJ_rho_a_mid2_4*tmp142
-            F[..., 2, 5] = dJ_rho_a_mid2_5*tmp142
+            np.multiply(dJ_rho_a_mid2_3, tmp142, out=F[..., 2, 3])
+            np.multiply(dJ_rho_a_mid2_4, tmp142, out=F[..., 2, 4])
+            np.multiply(dJ_rho_a_mid2_5, tmp142, out=F[..., 2, 5])
+            del tmp142
             F[..., 2, 6] = 0.0
             F[..., 2, 7] = 0.0
             F[..., 2, 8] = dt
-            F[..., 2, 9] = -tmp156 - tmp157
-            F[..., 2, 10] = -tmp158 - tmp159
-            F[..., 2, 11] = -tmp160 - tmp161
-            F[..., 2, 12] = -dJ_rho_a_12_15*tmp143
-            F[..., 2, 13] = -dJ_rho_a_12_16*tmp143
-            F[..., 2, 14] = -dJ_rho_a_12_17*tmp143
+            np.subtract(-tmp156, tmp157, out=F[..., 2, 9])
+            np.subtract(-tmp158, tmp159, out=F[..., 2, 10])
+            np.subtract(-tmp160, tmp161, out=F[..., 2, 11])
+            np.multiply(-dJ_rho_a_12_15, tmp143, out=F[..., 2, 12])
+            np.multiply(-dJ_rho_a_12_16, tmp143, out=F[..., 2, 13])
+            np.multiply(-dJ_rho_a_12_17, tmp143, out=F[..., 2, 14])
+            del tmp143
             F[..., 3, 0] = 0.0
             F[..., 3, 1] = 0.0
             F[..., 3, 2] = 0.0
             F[..., 3, 3] = tmp41
+            del tmp41
             F[..., 3, 4] = tmp110
+            del tmp110
             F[..., 3, 5] = tmp139
+            del tmp139
             F[..., 3, 6] = 0.0
             F[..., 3, 7] = 0.0
             F[..., 3, 8] = 0.0
             F[..., 3, 9] = 0.0
             F[..., 3, 10] = 0.0
             F[..., 3, 11] = 0.0
-            F[..., 3, 12] = tmp116 + tmp122 - tmp118 - tmp120
-            F[..., 3, 13] = tmp124 + tmp130 - tmp126 - tmp128
-            F[..., 3, 14] = tmp132 + tmp138 - tmp134 - tmp136
+            np.subtract(tmp116 + tmp122 - tmp118, tmp120, out=F[..., 3, 12])
+            del tmp116, tmp118, tmp120, tmp122
+            np.subtract(tmp124 + tmp130 - tmp126, tmp128, out=F[..., 3, 13])
+            del tmp124, tmp126, tmp128, tmp130
+            np.subtract(tmp132 + tmp138 - tmp134, tmp136, out=F[..., 3, 14])
+            del tmp132, tmp134, tmp136, tmp138
             F[..., 4, 0] = 0.0
             F[..., 4, 1] = 0.0
             F[..., 4, 2] = 0.0
             F[..., 4, 3] = tmp44
+            del tmp44
             F[..., 4, 4] = tmp112
+            del tmp112
             F[..., 4, 5] = tmp140
+            del tmp140
             F[..., 4, 6] = 0.0
             F[..., 4, 7] = 0.0
             F[..., 4, 8] = 0.0
             F[..., 4, 9] = 0.0
             F[..., 4, 10] = 0.0
             F[..., 4, 11] = 0.0
-            F[..., 4, 12] = tmp50 + tmp57 - tmp59 - tmp67
-            F[..., 4, 13] = tmp72 + tmp79 - tmp81 - tmp88
-            F[..., 4, 14] = tmp92 + tmp99 - tmp101 - tmp108
+            np.subtract(tmp50 + tmp57 - tmp59, tmp67, out=F[..., 4, 12])
+            del tmp50, tmp57, tmp59, tmp67
+            np.subtract(tmp72 + tmp79 - tmp81, tmp88, out=F[..., 4, 13])
+            del tmp72, tmp79, tmp81, tmp88
+            np.subtract(tmp92 + tmp99 - tmp101, tmp108, out=F[..., 4, 14])
+            del tmp101, tmp108, tmp92, tmp99
             F[..., 5, 0] = 0.0
             F[..., 5, 1] = 0.0
             F[..., 5, 2] = 0.0
             F[..., 5, 3] = tmp47
+            del tmp47
             F[..., 5, 4] = tmp114
+            del tmp114
             F[..., 5, 5] = tmp141
+            del tmp141
             F[..., 5, 6] = 0.0
             F[..., 5, 7] = 0.0
             F[..., 5, 8] = 0.0
             F[..., 5, 9] = 0.0
             F[..., 5, 10] = 0.0
             F[..., 5, 11] = 0.0
-            F[..., 5, 12] = tmp52 + tmp61 - tmp55 - tmp65
-            F[..., 5, 13] = tmp74 + tmp83 - tmp77 - tmp86
-            F[..., 5, 14] = tmp103 + tmp94 - tmp106 - tmp97
+            np.subtract(tmp52 + tmp61 - tmp55, tmp65, out=F[..., 5, 12])
+            del tmp52, tmp55, tmp61, tmp65
+            np.subtract(tmp74 + tmp83 - tmp77, tmp86, out=F[..., 5, 13])
+            del tmp74, tmp77, tmp83, tmp86
+            np.subtract(tmp103 + tmp94 - tmp106, tmp97, out=F[..., 5, 14])
+            del tmp103, tmp106, tmp94, tmp97
             F[..., 6, 0] = 0.0
             F[..., 6, 1] = 0.0
             F[..., 6, 2] = 0.0
-            F[..., 6, 3] = dJ_rho_a_mid0_3*dt
-            F[..., 6, 4] = dJ_rho_a_mid0_4*dt
-            F[..., 6, 5] = dJ_rho_a_mid0_5*dt
+            np.multiply(dJ_rho_a_mid0_3, dt, out=F[..., 6, 3])
+            del dJ_rho_a_mid0_3
+            np.multiply(dJ_rho_a_mid0_4, dt, out=F[..., 6, 4])
+            del dJ_rho_a_mid0_4
+            np.multiply(dJ_rho_a_mid0_5, dt, out=F[..., 6, 5])
+            del dJ_rho_a_mid0_5
             F[..., 6, 6] = 1.0
             F[..., 6, 7] = 0.0
             F[..., 6, 8] = 0.0
-            F[..., 6, 9] = -tmp163 - tmp164
-            F[..., 6, 10] = -tmp165 - tmp166
-            F[..., 6, 11] = -tmp167 - tmp168
-            F[..., 6, 12] = -dJ_rho_a_10_15*tmp162
-            F[..., 6, 13] = -dJ_rho_a_10_16*tmp162
-            F[..., 6, 14] = -dJ_rho_a_10_17*tmp162
+            np.subtract(-tmp163, tmp164, out=F[..., 6, 9])
+            np.subtract(-tmp165, tmp166, out=F[..., 6, 10])
+            np.subtract(-tmp167, tmp168, out=F[..., 6, 11])
+            np.multiply(-dJ_rho_a_10_15, tmp162, out=F[..., 6, 12])
+            np.multiply(-dJ_rho_a_10_16, tmp162, out=F[..., 6, 13])
+            np.multiply(-dJ_rho_a_10_17, tmp162, out=F[..., 6, 14])
             F[..., 7, 0] = 0.0
             F[..., 7, 1] = 0.0
             F[..., 7, 2] = 0.0
-            F[..., 7, 3] = dJ_rho_a_mid1_3*dt
-            F[..., 7, 4] = dJ_rho_a_mid1_4*dt
-            F[..., 7, 5] = dJ_rho_a_mid1_5*dt
+            np.multiply(dJ_rho_a_mid1_3, dt, out=F[..., 7, 3])
+            del dJ_rho_a_mid1_3
+            np.multiply(dJ_rho_a_mid1_4, dt, out=F[..., 7, 4])
+            del dJ_rho_a_mid1_4
+            np.multiply(dJ_rho_a_mid1_5, dt, out=F[..., 7, 5])
+            del dJ_rho_a_mid1_5
             F[..., 7, 6] = 0.0
             F[..., 7, 7] = 1.0
             F[..., 7, 8] = 0.0
-            F[..., 7, 9] = -tmp169 - tmp170
-            F[..., 7, 10] = -tmp171 - tmp172
-            F[..., 7, 11] = -tmp173 - tmp174
-            F[..., 7, 12] = -dJ_rho_a_11_15*tmp162
-            F[..., 7, 13] = -dJ_rho_a_11_16*tmp162
-            F[..., 7, 14] = -dJ_rho_a_11_17*tmp162
+            np.subtract(-tmp169, tmp170, out=F[..., 7, 9])
+            np.subtract(-tmp171, tmp172, out=F[..., 7, 10])
+            np.subtract(-tmp173, tmp174, out=F[..., 7, 11])
+            np.multiply(-dJ_rho_a_11_15, tmp162, out=F[..., 7, 12])
+            np.multiply(-dJ_rho_a_11_16, tmp162, out=F[..., 7, 13])
+            np.multiply(-dJ_rho_a_11_17, tmp162, out=F[..., 7, 14])
             F[..., 8, 0] = 0.0
             F[..., 8, 1] = 0.0
             F[..., 8, 2] = 0.0
-            F[..., 8, 3] = dJ_rho_a_mid2_3*dt
-            F[..., 8, 4] = dJ_rho_a_mid2_4*dt
-            F[..., 8, 5] = dJ_rho_a_mid2_5*dt
+            np.multiply(dJ_rho_a_mid2_3, dt, out=F[..., 8, 3])
+            del dJ_rho_a_mid2_3
+            np.multiply(dJ_rho_a_mid2_4, dt, out=F[..., 8, 4])
+            del dJ_rho_a_mid2_4
+            np.multiply(dJ_rho_a_mid2_5, dt, out=F[..., 8, 5])
+            del dJ_rho_a_mid2_5
             F[..., 8, 6] = 0.0
             F[..., 8, 7] = 0.0
             F[..., 8, 8] = 1.0
-            F[..., 8, 9] = -tmp175 - tmp176
-            F[..., 8, 10] = -tmp177 - tmp178
-            F[..., 8, 11] = -tmp179 - tmp180
-            F[..., 8, 12] = -dJ_rho_a_12_15*tmp162
-            F[..., 8, 13] = -dJ_rho_a_12_16*tmp162
-            F[..., 8, 14] = -dJ_rho_a_12_17*tmp162
+            np.subtract(-tmp175, tmp176, out=F[..., 8, 9])
+            np.subtract(-tmp177, tmp178, out=F[..., 8, 10])
+            np.subtract(-tmp179, tmp180, out=F[..., 8, 11])
+            np.multiply(-dJ_rho_a_12_15, tmp162, out=F[..., 8, 12])
+            np.multiply(-dJ_rho_a_12_16, tmp162, out=F[..., 8, 13])
+            np.multiply(-dJ_rho_a_12_17, tmp162, out=F[..., 8, 14])
+            del tmp162
             F[..., 9, 0] = 0.0
             F[..., 9, 1] = 0.0
             F[..., 9, 2] = 0.0
@@ -645,6 +795,7 @@ def imu_preintegration_step(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_1, ba, 
             F[..., 14, 14] = 1.0
         if with_V:
             tmp181 = tmp1/8.0
+            del tmp1
             tmp182 = -dJ_rho_a_10_15*tmp181
             tmp183 = -dJ_rho_a_10_16*tmp181
             tmp184 = -dJ_rho_a_10_17*tmp181
@@ -654,75 +805,120 @@ def imu_preintegration_step(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_1, ba, 
             tmp188 = -dJ_rho_a_12_15*tmp181
             tmp189 = -dJ_rho_a_12_16*tmp181
             tmp190 = -dJ_rho_a_12_17*tmp181
+            del tmp181
             tmp191 = tmp115 + tmp121 - tmp117 - tmp119
+            del tmp115, tmp117, tmp119, tmp121
             tmp192 = tmp123 + tmp129 - tmp125 - tmp127
+            del tmp123, tmp125, tmp127, tmp129
             tmp193 = tmp131 + tmp137 - tmp133 - tmp135
+            del tmp131, tmp133, tmp135, tmp137
             tmp194 = tmp49 + tmp56 - tmp58 - tmp66
+            del tmp49, tmp56, tmp58, tmp66
             tmp195 = tmp71 + tmp78 - tmp80 - tmp87
+            del tmp71, tmp78, tmp80, tmp87
             tmp196 = tmp91 + tmp98 - tmp100 - tmp107
+            del tmp100, tmp107, tmp91, tmp98
             tmp197 = tmp51 + tmp60 - tmp54 - tmp64
+            del tmp51, tmp54, tmp60, tmp64
             tmp198 = tmp73 + tmp82 - tmp76 - tmp85
+            del tmp73, tmp76, tmp82, tmp85
             tmp199 = tmp102 + tmp93 - tmp105 - tmp96
+            del tmp102, tmp105, tmp93, tmp96
             tmp200 = dt/4.0
             tmp201 = -dJ_rho_a_10_15*tmp200
+            del dJ_rho_a_10_15
             tmp202 = -dJ_rho_a_10_16*tmp200
+            del dJ_rho_a_10_16
             tmp203 = -dJ_rho_a_10_17*tmp200
+            del dJ_rho_a_10_17
             tmp204 = -dJ_rho_a_11_15*tmp200
+            del dJ_rho_a_11_15
             tmp205 = -dJ_rho_a_11_16*tmp200
+            del dJ_rho_a_11_16
             tmp206 = -dJ_rho_a_11_17*tmp200
+            del dJ_rho_a_11_17
             tmp207 = -dJ_rho_a_12_15*tmp200
+            del dJ_rho_a_12_15
             tmp208 = -dJ_rho_a_12_16*tmp200
+            del dJ_rho_a_12_16
             tmp209 = -dJ_rho_a_12_17*tmp200
+            del dJ_rho_a_12_17, tmp200
             # V: noise matrix ∂δx_{t+1}/∂n, n = [n_a0, n_g0, n_a1, n_g1, n_ba, n_bg]
-            V = np.empty(batch + (15, 18), dtype=dtype)
-            V[..., 0, 0] = -tmp144
-            V[..., 0, 1] = -tmp146
-            V[..., 0, 2] = -tmp148
+            np.negative(tmp144, out=V[..., 0, 0])
+            del tmp144
+            np.negative(tmp146, out=V[..., 0, 1])
+            del tmp146
+            np.negative(tmp148, out=V[..., 0, 2])
+            del tmp148
             V[..., 0, 3] = tmp182
             V[..., 0, 4] = tmp183
             V[..., 0, 5] = tmp184
-            V[..., 0, 6] = -tmp145
-            V[..., 0, 7] = -tmp147
-            V[..., 0, 8] = -tmp149
+            np.negative(tmp145, out=V[..., 0, 6])
+            del tmp145
+            np.negative(tmp147, out=V[..., 0, 7])
+            del tmp147
+            np.negative(tmp149, out=V[..., 0, 8])
+            del tmp149
             V[..., 0, 9] = tmp182
+            del tmp182
             V[..., 0, 10] = tmp183
+            del tmp183
             V[..., 0, 11] = tmp184
+            del tmp184
             V[..., 0, 12] = 0.0
             V[..., 0, 13] = 0.0
             V[..., 0, 14] = 0.0
             V[..., 0, 15] = 0.0
             V[..., 0, 16] = 0.0
             V[..., 0, 17] = 0.0
-            V[..., 1, 0] = -tmp150
-            V[..., 1, 1] = -tmp152
-            V[..., 1, 2] = -tmp154
+            np.negative(tmp150, out=V[..., 1, 0])
+            del tmp150
+            np.negative(tmp152, out=V[..., 1, 1])
+            del tmp152
+            np.negative(tmp154, out=V[..., 1, 2])
+            del tmp154
             V[..., 1, 3] = tmp185
             V[..., 1, 4] = tmp186
             V[..., 1, 5] = tmp187
-            V[..., 1, 6] = -tmp151
-            V[..., 1, 7] = -tmp153
-            V[..., 1, 8] = -tmp155
+            np.negative(tmp151, out=V[..., 1, 6])
+            del tmp151
+            np.negative(tmp153, out=V[..., 1, 7])
+            del tmp153
+            np.negative(tmp155, out=V[..., 1, 8])
+            del tmp155
             V[..., 1, 9] = tmp185
+            del tmp185
             V[..., 1, 10] = tmp186
+            del tmp186
             V[..., 1, 11] = tmp187
+            del tmp187
             V[..., 1, 12] = 0.0
             V[..., 1, 13] = 0.0
             V[..., 1, 14] = 0.0
             V[..., 1, 15] = 0.0
             V[..., 1, 16] = 0.0
             V[..., 1, 17] = 0.0
-            V[..., 2, 0] = -tmp156
-            V[..., 2, 1] = -tmp158
-            V[..., 2, 2] = -tmp160
+            np.negative(tmp156, out=V[..., 2, 0])
+            del tmp156
+            np.negative(tmp158, out=V[..., 2, 1])
+            del tmp158
+            np.negative(tmp160, out=V[..., 2, 2])
+            del tmp160
             V[..., 2, 3] = tmp188
             V[..., 2, 4] = tmp189
             V[..., 2, 5] = tmp190
-            V[..., 2, 6] = -tmp157
-            V[..., 2, 7] = -tmp159
-            V[..., 2, 8] = -tmp161
+            np.negative(tmp157, out=V[..., 2, 6])
+            del tmp157
+            np.negative(tmp159, out=V[..., 2, 7])
+            del tmp159
+            np.negative(tmp161, out=V[..., 2, 8])
+            del tmp161
             V[..., 2, 9] = tmp188
+            del tmp188
             V[..., 2, 10] = tmp189
+            del tmp189
             V[..., 2, 11] = tmp190
+            del tmp190
             V[..., 2, 12] = 0.0
             V[..., 2, 13] = 0.0
             V[..., 2, 14] = 0.0
@@ -739,8 +935,11 @@ def imu_preintegration_step(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_1, ba, 
             V[..., 3, 7] = 0.0
             V[..., 3, 8] = 0.0
             V[..., 3, 9] = tmp191
+            del tmp191
             V[..., 3, 10] = tmp192
+            del tmp192
             V[..., 3, 11] = tmp193
+            del tmp193
             V[..., 3, 12] = 0.0
             V[..., 3, 13] = 0.0
             V[..., 3, 14] = 0.0
@@ -757,8 +956,11 @@ def imu_preintegration_step(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_1, ba, 
             V[..., 4, 7] = 0.0
             V[..., 4, 8] = 0.0
             V[..., 4, 9] = tmp194
+            del tmp194
             V[..., 4, 10] = tmp195
+            del tmp195
             V[..., 4, 11] = tmp196
+            del tmp196
             V[..., 4, 12] = 0.0
             V[..., 4, 13] = 0.0
             V[..., 4, 14] = 0.0
@@ -775,62 +977,92 @@ def imu_preintegration_step(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_1, ba, 
             V[..., 5, 7] = 0.0
             V[..., 5, 8] = 0.0
             V[..., 5, 9] = tmp197
+            del tmp197
             V[..., 5, 10] = tmp198
+            del tmp198
             V[..., 5, 11] = tmp199
+            del tmp199
             V[..., 5, 12] = 0.0
             V[..., 5, 13] = 0.0
             V[..., 5, 14] = 0.0
             V[..., 5, 15] = 0.0
             V[..., 5, 16] = 0.0
             V[..., 5, 17] = 0.0
-            V[..., 6, 0] = -tmp163
-            V[..., 6, 1] = -tmp165
-            V[..., 6, 2] = -tmp167
+            np.negative(tmp163, out=V[..., 6, 0])
+            del tmp163
+            np.negative(tmp165, out=V[..., 6, 1])
+            del tmp165
+            np.negative(tmp167, out=V[..., 6, 2])
+            del tmp167
             V[..., 6, 3] = tmp201
             V[..., 6, 4] = tmp202
             V[..., 6, 5] = tmp203
-            V[..., 6, 6] = -tmp164
-            V[..., 6, 7] = -tmp166
-            V[..., 6, 8] = -tmp168
+            np.negative(tmp164, out=V[..., 6, 6])
+            del tmp164
+            np.negative(tmp166, out=V[..., 6, 7])
+            del tmp166
+            np.negative(tmp168, out=V[..., 6, 8])
+            del tmp168
             V[..., 6, 9] = tmp201
+            del tmp201
             V[..., 6, 10] = tmp202
+            del tmp202
             V[..., 6, 11] = tmp203
+            del tmp203
             V[..., 6, 12] = 0.0
             V[..., 6, 13] = 0.0
             V[..., 6, 14] = 0.0
             V[..., 6, 15] = 0.0
             V[..., 6, 16] = 0.0
             V[..., 6, 17] = 0.0
-            V[..., 7, 0] = -tmp169
-            V[..., 7, 1] = -tmp171
-            V[..., 7, 2] = -tmp173
+            np.negative(tmp169, out=V[..., 7, 0])
+            del tmp169
+            np.negative(tmp171, out=V[..., 7, 1])
+            del tmp171
+            np.negative(tmp173, out=V[..., 7, 2])
+            del tmp173
             V[..., 7, 3] = tmp204
             V[..., 7, 4] = tmp205
             V[..., 7, 5] = tmp206
-            V[..., 7, 6] = -tmp170
-            V[..., 7, 7] = -tmp172
-            V[..., 7, 8] = -tmp174
+            np.negative(tmp170, out=V[..., 7, 6])
+            del tmp170
+            np.negative(tmp172, out=V[..., 7, 7])
+            del tmp172
+            np.negative(tmp174, out=V[..., 7, 8])
+            del tmp174
             V[..., 7, 9] = tmp204
+            del tmp204
             V[..., 7, 10] = tmp205
+            del tmp205
             V[..., 7, 11] = tmp206
+            del tmp206
             V[..., 7, 12] = 0.0
             V[..., 7, 13] = 0.0
             V[..., 7, 14] = 0.0
             V[..., 7, 15] = 0.0
             V[..., 7, 16] = 0.0
             V[..., 7, 17] = 0.0
-            V[..., 8, 0] = -tmp175
-            V[..., 8, 1] = -tmp177
-            V[..., 8, 2] = -tmp179
+            np.negative(tmp175, out=V[..., 8, 0])
+            del tmp175
+            np.negative(tmp177, out=V[..., 8, 1])
+            del tmp177
+            np.negative(tmp179, out=V[..., 8, 2])
+            del tmp179
             V[..., 8, 3] = tmp207
             V[..., 8, 4] = tmp208
             V[..., 8, 5] = tmp209
-            V[..., 8, 6] = -tmp176
-            V[..., 8, 7] = -tmp178
-            V[..., 8, 8] = -tmp180
+            np.negative(tmp176, out=V[..., 8, 6])
+            del tmp176
+            np.negative(tmp178, out=V[..., 8, 7])
+            del tmp178
+            np.negative(tmp180, out=V[..., 8, 8])
+            del tmp180
             V[..., 8, 9] = tmp207
+            del tmp207
             V[..., 8, 10] = tmp208
+            del tmp208
             V[..., 8, 11] = tmp209
+            del tmp209
             V[..., 8, 12] = 0.0
             V[..., 8, 13] = 0.0
             V[..., 8, 14] = 0.0
@@ -945,7 +1177,7 @@ def imu_preintegration_step(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_1, ba, 
             V[..., 14, 15] = 0.0
             V[..., 14, 16] = 0.0
             V[..., 14, 17] = dt
-    return alpha_next, beta_next, gamma_next, F, V
+
 
 
 def imu_error(p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha, beta, gamma, ba_lin, bg_lin, J_alpha_ba, J_alpha_bg, J_beta_ba, J_beta_bg, J_gamma_bg, delta_t, gravity, *, with_J_pose_i=True, with_J_speed_bias_i=True, with_J_pose_j=True, with_J_speed_bias_j=True):
@@ -1029,10 +1261,22 @@ def imu_error(p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha, beta,
     gravity = _input(gravity, (3,), "gravity", "imu_error")
     batch = np.broadcast_shapes(p_i.shape[:p_i.ndim - 1], q_i.shape[:q_i.ndim - 1], v_i.shape[:v_i.ndim - 1], ba_i.shape[:ba_i.ndim - 1], bg_i.shape[:bg_i.ndim - 1], p_j.shape[:p_j.ndim - 1], q_j.shape[:q_j.ndim - 1], v_j.shape[:v_j.ndim - 1], ba_j.shape[:ba_j.ndim - 1], bg_j.shape[:bg_j.ndim - 1], alpha.shape[:alpha.ndim - 1], beta.shape[:beta.ndim - 1], gamma.shape[:gamma.ndim - 1], ba_lin.shape[:ba_lin.ndim - 1], bg_lin.shape[:bg_lin.ndim - 1], J_alpha_ba.shape[:J_alpha_ba.ndim - 2], J_alpha_bg.shape[:J_alpha_bg.ndim - 2], J_beta_ba.shape[:J_beta_ba.ndim - 2], J_beta_bg.shape[:J_beta_bg.ndim - 2], J_gamma_bg.shape[:J_gamma_bg.ndim - 2], delta_t.shape[:delta_t.ndim - 0], gravity.shape[:gravity.ndim - 1])
     dtype = np.result_type(p_i.dtype, q_i.dtype, v_i.dtype, ba_i.dtype, bg_i.dtype, p_j.dtype, q_j.dtype, v_j.dtype, ba_j.dtype, bg_j.dtype, alpha.dtype, beta.dtype, gamma.dtype, ba_lin.dtype, bg_lin.dtype, J_alpha_ba.dtype, J_alpha_bg.dtype, J_beta_ba.dtype, J_beta_bg.dtype, J_gamma_bg.dtype, delta_t.dtype, gravity.dtype, np.float32)
-    J_pose_i = None
-    J_speed_bias_i = None
-    J_pose_j = None
-    J_speed_bias_j = None
+    e = np.empty(batch + (15,), dtype=dtype)
+    J_pose_i = np.empty(batch + (15, 6), dtype=dtype) if with_J_pose_i else None
+    J_speed_bias_i = np.empty(batch + (15, 9), dtype=dtype) if with_J_speed_bias_i else None
+    J_pose_j = np.empty(batch + (15, 6), dtype=dtype) if with_J_pose_j else None
+    J_speed_bias_j = np.empty(batch + (15, 9), dtype=dtype) if with_J_speed_bias_j else None
+    _evaluate(_imu_error_chunk, batch, (p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha, beta, gamma, ba_lin, bg_lin, J_alpha_ba, J_alpha_bg, J_beta_ba, J_beta_bg, J_gamma_bg, delta_t, gravity),
+              (1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 2, 2, 2, 2, 2, 0, 1), (e, J_pose_i, J_speed_bias_i, J_pose_j, J_speed_bias_j))
+    return e, J_pose_i, J_speed_bias_i, J_pose_j, J_speed_bias_j
+
+
+def _imu_error_chunk(p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha, beta, gamma, ba_lin, bg_lin, J_alpha_ba, J_alpha_bg, J_beta_ba, J_beta_bg, J_gamma_bg, delta_t, gravity, e, J_pose_i, J_speed_bias_i, J_pose_j, J_speed_bias_j):
+    """imu_error on one chunk of the batch: fills the outputs given (None: not requested)."""
+    with_J_pose_i = J_pose_i is not None
+    with_J_speed_bias_i = J_speed_bias_i is not None
+    with_J_pose_j = J_pose_j is not None
+    with_J_speed_bias_j = J_speed_bias_j is not None
     p_i_0 = p_i[..., 0]
     p_i_1 = p_i[..., 1]
     p_i_2 = p_i[..., 2]
@@ -1151,21 +1395,27 @@ def imu_error(p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha, beta,
     tmp8 = q_i_0*q_i_2
     R_i20 = -2.0*tmp8 + 2.0*q_i_1*q_i_3
     tmp53 = -2.0*p_i_2 + 2.0*p_j_2 + tmp49*gravity_2 - tmp48*v_i_2
+    del tmp48, tmp49
     tmp54 = R_i20*tmp53
     tmp9 = (q_i_1*q_i_1)
     tmp10 = 2.0*tmp9
     R_i11 = -tmp10 - tmp6
+    del tmp6
     alpha_c1 = alpha_1 + J_alpha_ba_1_0*dba0 + J_alpha_ba_1_1*dba1 + J_alpha_ba_1_2*dba2 + J_alpha_bg_1_0*dbg0 + J_alpha_bg_1_1*dbg1 + J_alpha_bg_1_2*dbg2
     R_i01 = -2.0*tmp7 + 2.0*q_i_1*q_i_2
+    del tmp7
     tmp55 = R_i01*tmp50
     tmp11 = q_i_0*q_i_1
     R_i21 = 2.0*tmp11 + 2.0*q_i_2*q_i_3
     tmp56 = R_i21*tmp53
     R_i22 = 1.0 - tmp10 - tmp4
+    del tmp10, tmp4
     alpha_c2 = alpha_2 + J_alpha_ba_2_0*dba0 + J_alpha_ba_2_1*dba1 + J_alpha_ba_2_2*dba2 + J_alpha_bg_2_0*dbg0 + J_alpha_bg_2_1*dbg1 + J_alpha_bg_2_2*dbg2
     R_i02 = 2.0*tmp8 + 2.0*q_i_1*q_i_3
+    del tmp8
     tmp57 = R_i02*tmp50
     R_i12 = -2.0*tmp11 + 2.0*q_i_2*q_i_3
+    del tmp11
     tmp58 = R_i12*tmp51
     phi_bg0 = J_gamma_bg_0_0*dbg0 + J_gamma_bg_0_1*dbg1 + J_gamma_bg_0_2*dbg2
     tmp0 = (phi_bg0*phi_bg0)
@@ -1177,16 +1427,19 @@ def imu_error(p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha, beta,
     # sin(θ/2)/θ as a function of θ²: Taylor series below 1, closed form above
     f2_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
     f2 = np.where(arg0 < 1.0, 0.5 + arg0*(-0.020833333333333332 + arg0*(0.00026041666666666666 + arg0*(-1.5500992063492063e-06 + arg0*(5.382288910934745e-09 + arg0*(-1.2232474797578965e-11 + arg0*(1.9603324996120133e-14 + arg0*(-2.333729166204778e-17))))))), np.sin(np.sqrt(f2_arg)/2.0)/np.sqrt(f2_arg))
+    del f2_arg
     dq_bg1 = f2*phi_bg0
     dq_bg2 = f2*phi_bg1
     dq_bg3 = f2*phi_bg2
     # cos(θ/2) as a function of θ²: Taylor series below 1, closed form above
     f0_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
     f0 = np.where(arg0 < 1.0, 1.0 + arg0*(-0.125 + arg0*(0.0026041666666666665 + arg0*(-2.170138888888889e-05 + arg0*(9.68812003968254e-08 + arg0*(-2.691144455467372e-10 + arg0*(5.096864498991235e-13 + arg0*(-7.001187498614334e-16))))))), np.cos(np.sqrt(f0_arg)/2.0))
+    del f0_arg
     gamma_c0 = f0*gamma_0 - dq_bg1*gamma_1 - dq_bg2*gamma_2 - dq_bg3*gamma_3
     gamma_c1 = dq_bg1*gamma_0 + dq_bg3*gamma_2 + f0*gamma_1 - dq_bg2*gamma_3
     gamma_c2 = dq_bg1*gamma_3 + dq_bg2*gamma_0 + f0*gamma_2 - dq_bg3*gamma_1
     gamma_c3 = dq_bg2*gamma_1 + dq_bg3*gamma_0 + f0*gamma_3 - dq_bg1*gamma_2
+    del dq_bg1, dq_bg2, dq_bg3, f0
     tmp12 = q_i_0*q_j_0 + q_i_1*q_j_1 + q_i_2*q_j_2 + q_i_3*q_j_3
     tmp13 = q_i_0*q_j_1 + q_i_3*q_j_2 - q_i_1*q_j_0 - q_i_2*q_j_3
     tmp14 = q_i_0*q_j_2 + q_i_1*q_j_3 - q_i_2*q_j_0 - q_i_3*q_j_1
@@ -1199,24 +1452,30 @@ def imu_error(p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha, beta,
     beta_c1 = beta_1 + J_beta_ba_1_0*dba0 + J_beta_ba_1_1*dba1 + J_beta_ba_1_2*dba2 + J_beta_bg_1_0*dbg0 + J_beta_bg_1_1*dbg1 + J_beta_bg_1_2*dbg2
     tmp63 = R_i01*tmp59 + R_i21*tmp61
     beta_c2 = beta_2 + J_beta_ba_2_0*dba0 + J_beta_ba_2_1*dba1 + J_beta_ba_2_2*dba2 + J_beta_bg_2_0*dbg0 + J_beta_bg_2_1*dbg1 + J_beta_bg_2_2*dbg2
+    del dba0, dba1, dba2, dbg0, dbg1, dbg2
     tmp64 = R_i02*tmp59 + R_i12*tmp60
     # e: the 15-dim IMU error [e_α; e_θ; e_β; e_ba; e_bg]
-    e = np.empty(batch + (15,), dtype=dtype)
-    e[..., 0] = tmp52/2.0 + tmp54/2.0 - alpha_c0 + R_i00*tmp50/2.0
-    e[..., 1] = tmp55/2.0 + tmp56/2.0 - alpha_c1 + R_i11*tmp51/2.0
-    e[..., 2] = tmp57/2.0 + tmp58/2.0 - alpha_c2 + R_i22*tmp53/2.0
-    e[..., 3] = 2.0*(gamma_c0*tmp13 + gamma_c3*tmp14 - gamma_c1*tmp12 - gamma_c2*tmp15)
-    e[..., 4] = 2.0*(gamma_c0*tmp14 + gamma_c1*tmp15 - gamma_c2*tmp12 - gamma_c3*tmp13)
-    e[..., 5] = 2.0*(gamma_c0*tmp15 + gamma_c2*tmp13 - gamma_c1*tmp14 - gamma_c3*tmp12)
-    e[..., 6] = tmp62 - beta_c0 + R_i00*tmp59
-    e[..., 7] = tmp63 - beta_c1 + R_i11*tmp60
-    e[..., 8] = tmp64 - beta_c2 + R_i22*tmp61
-    e[..., 9] = ba_j_0 - ba_i_0
-    e[..., 10] = ba_j_1 - ba_i_1
-    e[..., 11] = ba_j_2 - ba_i_2
-    e[..., 12] = bg_j_0 - bg_i_0
-    e[..., 13] = bg_j_1 - bg_i_1
-    e[..., 14] = bg_j_2 - bg_i_2
+    np.add(tmp52/2.0 + tmp54/2.0 - alpha_c0, R_i00*tmp50/2.0, out=e[..., 0])
+    del alpha_c0
+    np.add(tmp55/2.0 + tmp56/2.0 - alpha_c1, R_i11*tmp51/2.0, out=e[..., 1])
+    del alpha_c1
+    np.add(tmp57/2.0 + tmp58/2.0 - alpha_c2, R_i22*tmp53/2.0, out=e[..., 2])
+    del alpha_c2
+    np.multiply(2.0, gamma_c0*tmp13 + gamma_c3*tmp14 - gamma_c1*tmp12 - gamma_c2*tmp15, out=e[..., 3])
+    np.multiply(2.0, gamma_c0*tmp14 + gamma_c1*tmp15 - gamma_c2*tmp12 - gamma_c3*tmp13, out=e[..., 4])
+    np.multiply(2.0, gamma_c0*tmp15 + gamma_c2*tmp13 - gamma_c1*tmp14 - gamma_c3*tmp12, out=e[..., 5])
+    np.add(tmp62 - beta_c0, R_i00*tmp59, out=e[..., 6])
+    del beta_c0
+    np.add(tmp63 - beta_c1, R_i11*tmp60, out=e[..., 7])
+    del beta_c1
+    np.add(tmp64 - beta_c2, R_i22*tmp61, out=e[..., 8])
+    del beta_c2
+    np.subtract(ba_j_0, ba_i_0, out=e[..., 9])
+    np.subtract(ba_j_1, ba_i_1, out=e[..., 10])
+    np.subtract(ba_j_2, ba_i_2, out=e[..., 11])
+    np.subtract(bg_j_0, bg_i_0, out=e[..., 12])
+    np.subtract(bg_j_1, bg_i_1, out=e[..., 13])
+    np.subtract(bg_j_2, bg_i_2, out=e[..., 14])
     if with_J_pose_i or with_J_speed_bias_i or with_J_pose_j:
         tmp65 = -R_i00
         tmp66 = -R_i10
@@ -1262,73 +1521,97 @@ def imu_error(p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha, beta,
             tmp22 = tmp16 + tmp17 + tmp20 + tmp5
             dJ_pose_i_R_i20_4 = -tmp22
             tmp68 = tmp57 + tmp58
+            del tmp57, tmp58
             tmp18 = tmp17 - tmp5
+            del tmp17, tmp5
             tmp21 = tmp18 + tmp20 + tmp3
+            del tmp20, tmp3
             tmp69 = tmp55 + tmp56
+            del tmp55, tmp56
             tmp19 = tmp16 + tmp18 + tmp9
+            del tmp16, tmp18, tmp9
             dJ_pose_i_R_i01_5 = -tmp19
             tmp73 = tmp52 + tmp54
+            del tmp52, tmp54
             dJ_pose_i_R_i12_3 = -tmp21
             tmp27 = -tmp26
             tmp77 = gamma_c0*tmp27
             tmp82 = gamma_c3*tmp27
             tmp86 = gamma_c2*tmp27
             tmp94 = gamma_c1*tmp27
+            del tmp27
             # J_pose_i: ∂e/∂[δp_i, δθ_i] for p ← p + δp, q ← q ⊗ Exp(δθ) (J[0])
-            J_pose_i = np.empty(batch + (15, 6), dtype=dtype)
             J_pose_i[..., 0, 0] = tmp65
             J_pose_i[..., 0, 1] = tmp66
             J_pose_i[..., 0, 2] = tmp67
             J_pose_i[..., 0, 3] = 0.0
-            J_pose_i[..., 0, 4] = (-tmp68 + dJ_pose_i_R_i20_4*tmp53)/2.0
-            J_pose_i[..., 0, 5] = (tmp69 + tmp21*tmp51)/2.0
+            np.divide(-tmp68 + dJ_pose_i_R_i20_4*tmp53, 2.0, out=J_pose_i[..., 0, 4])
+            np.divide(tmp69 + tmp21*tmp51, 2.0, out=J_pose_i[..., 0, 5])
             J_pose_i[..., 1, 0] = tmp70
             J_pose_i[..., 1, 1] = tmp71
             J_pose_i[..., 1, 2] = tmp72
-            J_pose_i[..., 1, 3] = (tmp68 + tmp22*tmp53)/2.0
+            np.divide(tmp68 + tmp22*tmp53, 2.0, out=J_pose_i[..., 1, 3])
+            del tmp53, tmp68
             J_pose_i[..., 1, 4] = 0.0
-            J_pose_i[..., 1, 5] = (-tmp73 + dJ_pose_i_R_i01_5*tmp50)/2.0
+            np.divide(-tmp73 + dJ_pose_i_R_i01_5*tmp50, 2.0, out=J_pose_i[..., 1, 5])
             J_pose_i[..., 2, 0] = tmp74
             J_pose_i[..., 2, 1] = tmp75
             J_pose_i[..., 2, 2] = tmp76
-            J_pose_i[..., 2, 3] = (-tmp69 + dJ_pose_i_R_i12_3*tmp51)/2.0
-            J_pose_i[..., 2, 4] = (tmp73 + tmp19*tmp50)/2.0
+            np.divide(-tmp69 + dJ_pose_i_R_i12_3*tmp51, 2.0, out=J_pose_i[..., 2, 3])
+            del tmp51, tmp69
+            np.divide(tmp73 + tmp19*tmp50, 2.0, out=J_pose_i[..., 2, 4])
+            del tmp50, tmp73
             J_pose_i[..., 2, 5] = 0.0
             J_pose_i[..., 3, 0] = 0.0
             J_pose_i[..., 3, 1] = 0.0
             J_pose_i[..., 3, 2] = 0.0
-            J_pose_i[..., 3, 3] = -2.0*tmp78 + 2.0*tmp77 + 2.0*tmp81
-            J_pose_i[..., 3, 4] = 2.0*tmp82 + 2.0*tmp84 - 2.0*gamma_c1*tmp24
-            J_pose_i[..., 3, 5] = -2.0*tmp86 + 2.0*tmp85 + 2.0*tmp88
+            np.add(-2.0*tmp78 + 2.0*tmp77, 2.0*tmp81, out=J_pose_i[..., 3, 3])
+            del tmp78
+            np.subtract(2.0*tmp82 + 2.0*tmp84, 2.0*gamma_c1*tmp24, out=J_pose_i[..., 3, 4])
+            del tmp24
+            np.add(-2.0*tmp86 + 2.0*tmp85, 2.0*tmp88, out=J_pose_i[..., 3, 5])
+            del tmp85
             J_pose_i[..., 4, 0] = 0.0
             J_pose_i[..., 4, 1] = 0.0
             J_pose_i[..., 4, 2] = 0.0
-            J_pose_i[..., 4, 3] = -2.0*tmp82 + 2.0*tmp83 + 2.0*tmp90
-            J_pose_i[..., 4, 4] = -2.0*tmp91 + 2.0*tmp77 + 2.0*tmp93
-            J_pose_i[..., 4, 5] = 2.0*tmp94 + 2.0*tmp96 - 2.0*gamma_c2*tmp25
+            np.add(-2.0*tmp82 + 2.0*tmp83, 2.0*tmp90, out=J_pose_i[..., 4, 3])
+            del tmp82, tmp83
+            np.add(-2.0*tmp91 + 2.0*tmp77, 2.0*tmp93, out=J_pose_i[..., 4, 4])
+            del tmp91
+            np.subtract(2.0*tmp94 + 2.0*tmp96, 2.0*gamma_c2*tmp25, out=J_pose_i[..., 4, 5])
+            del tmp25
             J_pose_i[..., 5, 0] = 0.0
             J_pose_i[..., 5, 1] = 0.0
             J_pose_i[..., 5, 2] = 0.0
-            J_pose_i[..., 5, 3] = 2.0*tmp86 + 2.0*tmp97 - 2.0*gamma_c3*tmp23
-            J_pose_i[..., 5, 4] = -2.0*tmp94 + 2.0*tmp95 + 2.0*tmp99
-            J_pose_i[..., 5, 5] = -2.0*tmp79 + 2.0*tmp101 + 2.0*tmp77
+            np.subtract(2.0*tmp86 + 2.0*tmp97, 2.0*gamma_c3*tmp23, out=J_pose_i[..., 5, 3])
+            del tmp23, tmp86
+            np.add(-2.0*tmp94 + 2.0*tmp95, 2.0*tmp99, out=J_pose_i[..., 5, 4])
+            del tmp94, tmp95
+            np.add(-2.0*tmp79 + 2.0*tmp101, 2.0*tmp77, out=J_pose_i[..., 5, 5])
+            del tmp77, tmp79
             J_pose_i[..., 6, 0] = 0.0
             J_pose_i[..., 6, 1] = 0.0
             J_pose_i[..., 6, 2] = 0.0
             J_pose_i[..., 6, 3] = 0.0
-            J_pose_i[..., 6, 4] = -tmp64 + dJ_pose_i_R_i20_4*tmp61
-            J_pose_i[..., 6, 5] = tmp63 + tmp21*tmp60
+            np.add(-tmp64, dJ_pose_i_R_i20_4*tmp61, out=J_pose_i[..., 6, 4])
+            del dJ_pose_i_R_i20_4
+            np.add(tmp63, tmp21*tmp60, out=J_pose_i[..., 6, 5])
+            del tmp21
             J_pose_i[..., 7, 0] = 0.0
             J_pose_i[..., 7, 1] = 0.0
             J_pose_i[..., 7, 2] = 0.0
-            J_pose_i[..., 7, 3] = tmp64 + tmp22*tmp61
+            np.add(tmp64, tmp22*tmp61, out=J_pose_i[..., 7, 3])
+            del tmp22, tmp61, tmp64
             J_pose_i[..., 7, 4] = 0.0
-            J_pose_i[..., 7, 5] = -tmp62 + dJ_pose_i_R_i01_5*tmp59
+            np.add(-tmp62, dJ_pose_i_R_i01_5*tmp59, out=J_pose_i[..., 7, 5])
+            del dJ_pose_i_R_i01_5
             J_pose_i[..., 8, 0] = 0.0
             J_pose_i[..., 8, 1] = 0.0
             J_pose_i[..., 8, 2] = 0.0
-            J_pose_i[..., 8, 3] = -tmp63 + dJ_pose_i_R_i12_3*tmp60
-            J_pose_i[..., 8, 4] = tmp62 + tmp19*tmp59
+            np.add(-tmp63, dJ_pose_i_R_i12_3*tmp60, out=J_pose_i[..., 8, 3])
+            del dJ_pose_i_R_i12_3, tmp60, tmp63
+            np.add(tmp62, tmp19*tmp59, out=J_pose_i[..., 8, 4])
+            del tmp19, tmp59, tmp62
             J_pose_i[..., 8, 5] = 0.0
             J_pose_i[..., 9, 0] = 0.0
             J_pose_i[..., 9, 1] = 0.0
@@ -1373,130 +1656,162 @@ def imu_error(p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha, beta,
             # d/dx of quat_half_angle_cos: cos(θ/2) as a function of θ²: Taylor series below 1, closed form above
             f1_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
             f1 = np.where(arg0 < 1.0, -0.125 + arg0*(0.005208333333333333 + arg0*(-6.510416666666667e-05 + arg0*(3.875248015873016e-07 + arg0*(-1.3455722277336862e-09 + arg0*(3.0581186993947412e-12 + arg0*(-4.900831249030033e-15 + arg0*(5.834322915511945e-18))))))), -np.sin(np.sqrt(f1_arg)/2.0)/(4.0*np.sqrt(f1_arg)))
+            del f1_arg
             tmp34 = 2.0*f1
+            del f1
             dJ_speed_bias_i_dq_bg0_6 = tmp34*(tmp31 + tmp32 + tmp33)
             # d/dx of quat_half_angle_sin_over_theta: sin(θ/2)/θ as a function of θ²: Taylor series below 1, closed form above
             f3_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
             f3 = np.where(arg0 < 1.0, -0.020833333333333332 + arg0*(0.0005208333333333333 + arg0*(-4.6502976190476195e-06 + arg0*(2.152915564373898e-08 + arg0*(-6.116237398789482e-11 + arg0*(1.176199499767208e-13 + arg0*(-1.6336104163433445e-16 + arg0*(1.7159773280917484e-19))))))), -np.sin(np.sqrt(f3_arg)/2.0)/(2.0*(np.sqrt(f3_arg)*f3_arg)) + np.cos(np.sqrt(f3_arg)/2.0)/(4.0*f3_arg))
+            del arg0, f3_arg
             tmp41 = 2.0*f3
+            del f3
             tmp42 = phi_bg0*tmp41
             tmp43 = tmp0*tmp41
+            del tmp0
             dJ_speed_bias_i_dq_bg1_6 = J_gamma_bg_0_0*(f2 + tmp43) + tmp42*(tmp32 + tmp33)
             tmp44 = phi_bg1*tmp41
             tmp45 = tmp1*tmp41
+            del tmp1
             dJ_speed_bias_i_dq_bg2_6 = J_gamma_bg_1_0*(f2 + tmp45) + tmp44*(tmp31 + tmp33)
+            del tmp33
             tmp46 = phi_bg2*tmp41
             tmp47 = tmp2*tmp41
+            del tmp2, tmp41
             dJ_speed_bias_i_dq_bg3_6 = J_gamma_bg_2_0*(f2 + tmp47) + tmp46*(tmp31 + tmp32)
+            del tmp31, tmp32
             dJ_speed_bias_i_gamma_c0_6 = dJ_speed_bias_i_dq_bg0_6*gamma_0 - dJ_speed_bias_i_dq_bg1_6*gamma_1 - dJ_speed_bias_i_dq_bg2_6*gamma_2 - dJ_speed_bias_i_dq_bg3_6*gamma_3
             dJ_speed_bias_i_gamma_c1_6 = dJ_speed_bias_i_dq_bg0_6*gamma_1 + dJ_speed_bias_i_dq_bg1_6*gamma_0 + dJ_speed_bias_i_dq_bg3_6*gamma_2 - dJ_speed_bias_i_dq_bg2_6*gamma_3
             dJ_speed_bias_i_gamma_c2_6 = dJ_speed_bias_i_dq_bg0_6*gamma_2 + dJ_speed_bias_i_dq_bg1_6*gamma_3 + dJ_speed_bias_i_dq_bg2_6*gamma_0 - dJ_speed_bias_i_dq_bg3_6*gamma_1
             dJ_speed_bias_i_gamma_c3_6 = dJ_speed_bias_i_dq_bg0_6*gamma_3 + dJ_speed_bias_i_dq_bg2_6*gamma_1 + dJ_speed_bias_i_dq_bg3_6*gamma_0 - dJ_speed_bias_i_dq_bg1_6*gamma_2
+            del dJ_speed_bias_i_dq_bg0_6, dJ_speed_bias_i_dq_bg1_6, dJ_speed_bias_i_dq_bg2_6, dJ_speed_bias_i_dq_bg3_6
             tmp35 = J_gamma_bg_0_1*phi_bg0
             tmp36 = J_gamma_bg_1_1*phi_bg1
             tmp37 = J_gamma_bg_2_1*phi_bg2
             dJ_speed_bias_i_dq_bg0_7 = tmp34*(tmp35 + tmp36 + tmp37)
             dJ_speed_bias_i_dq_bg1_7 = J_gamma_bg_0_1*(f2 + tmp43) + tmp42*(tmp36 + tmp37)
             dJ_speed_bias_i_dq_bg2_7 = J_gamma_bg_1_1*(f2 + tmp45) + tmp44*(tmp35 + tmp37)
+            del tmp37
             dJ_speed_bias_i_dq_bg3_7 = J_gamma_bg_2_1*(f2 + tmp47) + tmp46*(tmp35 + tmp36)
+            del tmp35, tmp36
             dJ_speed_bias_i_gamma_c0_7 = dJ_speed_bias_i_dq_bg0_7*gamma_0 - dJ_speed_bias_i_dq_bg1_7*gamma_1 - dJ_speed_bias_i_dq_bg2_7*gamma_2 - dJ_speed_bias_i_dq_bg3_7*gamma_3
             dJ_speed_bias_i_gamma_c1_7 = dJ_speed_bias_i_dq_bg0_7*gamma_1 + dJ_speed_bias_i_dq_bg1_7*gamma_0 + dJ_speed_bias_i_dq_bg3_7*gamma_2 - dJ_speed_bias_i_dq_bg2_7*gamma_3
             dJ_speed_bias_i_gamma_c2_7 = dJ_speed_bias_i_dq_bg0_7*gamma_2 + dJ_speed_bias_i_dq_bg1_7*gamma_3 + dJ_speed_bias_i_dq_bg2_7*gamma_0 - dJ_speed_bias_i_dq_bg3_7*gamma_1
             dJ_speed_bias_i_gamma_c3_7 = dJ_speed_bias_i_dq_bg0_7*gamma_3 + dJ_speed_bias_i_dq_bg2_7*gamma_1 + dJ_speed_bias_i_dq_bg3_7*gamma_0 - dJ_speed_bias_i_dq_bg1_7*gamma_2
+            del dJ_speed_bias_i_dq_bg0_7, dJ_speed_bias_i_dq_bg1_7, dJ_speed_bias_i_dq_bg2_7, dJ_speed_bias_i_dq_bg3_7
             tmp38 = J_gamma_bg_0_2*phi_bg0
+            del phi_bg0
             tmp39 = J_gamma_bg_1_2*phi_bg1
+            del phi_bg1
             tmp40 = J_gamma_bg_2_2*phi_bg2
+            del phi_bg2
             dJ_speed_bias_i_dq_bg0_8 = tmp34*(tmp38 + tmp39 + tmp40)
+            del tmp34
             dJ_speed_bias_i_dq_bg1_8 = J_gamma_bg_0_2*(f2 + tmp43) + tmp42*(tmp39 + tmp40)
+            del tmp42, tmp43
             dJ_speed_bias_i_dq_bg2_8 = J_gamma_bg_1_2*(f2 + tmp45) + tmp44*(tmp38 + tmp40)
+            del tmp40, tmp44, tmp45
             dJ_speed_bias_i_dq_bg3_8 = J_gamma_bg_2_2*(f2 + tmp47) + tmp46*(tmp38 + tmp39)
+            del f2, tmp38, tmp39, tmp46, tmp47
             dJ_speed_bias_i_gamma_c0_8 = dJ_speed_bias_i_dq_bg0_8*gamma_0 - dJ_speed_bias_i_dq_bg1_8*gamma_1 - dJ_speed_bias_i_dq_bg2_8*gamma_2 - dJ_speed_bias_i_dq_bg3_8*gamma_3
             dJ_speed_bias_i_gamma_c1_8 = dJ_speed_bias_i_dq_bg0_8*gamma_1 + dJ_speed_bias_i_dq_bg1_8*gamma_0 + dJ_speed_bias_i_dq_bg3_8*gamma_2 - dJ_speed_bias_i_dq_bg2_8*gamma_3
             dJ_speed_bias_i_gamma_c2_8 = dJ_speed_bias_i_dq_bg0_8*gamma_2 + dJ_speed_bias_i_dq_bg1_8*gamma_3 + dJ_speed_bias_i_dq_bg2_8*gamma_0 - dJ_speed_bias_i_dq_bg3_8*gamma_1
             dJ_speed_bias_i_gamma_c3_8 = dJ_speed_bias_i_dq_bg0_8*gamma_3 + dJ_speed_bias_i_dq_bg2_8*gamma_1 + dJ_speed_bias_i_dq_bg3_8*gamma_0 - dJ_speed_bias_i_dq_bg1_8*gamma_2
+            del dJ_speed_bias_i_dq_bg0_8, dJ_speed_bias_i_dq_bg1_8, dJ_speed_bias_i_dq_bg2_8, dJ_speed_bias_i_dq_bg3_8
             # J_speed_bias_i: ∂e/∂[δv_i, δb_ai, δb_gi] (J[1])
-            J_speed_bias_i = np.empty(batch + (15, 9), dtype=dtype)
-            J_speed_bias_i[..., 0, 0] = -R_i00*delta_t
-            J_speed_bias_i[..., 0, 1] = -R_i10*delta_t
-            J_speed_bias_i[..., 0, 2] = -R_i20*delta_t
-            J_speed_bias_i[..., 0, 3] = -J_alpha_ba_0_0
-            J_speed_bias_i[..., 0, 4] = -J_alpha_ba_0_1
-            J_speed_bias_i[..., 0, 5] = -J_alpha_ba_0_2
-            J_speed_bias_i[..., 0, 6] = -J_alpha_bg_0_0
-            J_speed_bias_i[..., 0, 7] = -J_alpha_bg_0_1
-            J_speed_bias_i[..., 0, 8] = -J_alpha_bg_0_2
-            J_speed_bias_i[..., 1, 0] = -R_i01*delta_t
-            J_speed_bias_i[..., 1, 1] = -R_i11*delta_t
-            J_speed_bias_i[..., 1, 2] = -R_i21*delta_t
-            J_speed_bias_i[..., 1, 3] = -J_alpha_ba_1_0
-            J_speed_bias_i[..., 1, 4] = -J_alpha_ba_1_1
-            J_speed_bias_i[..., 1, 5] = -J_alpha_ba_1_2
-            J_speed_bias_i[..., 1, 6] = -J_alpha_bg_1_0
-            J_speed_bias_i[..., 1, 7] = -J_alpha_bg_1_1
-            J_speed_bias_i[..., 1, 8] = -J_alpha_bg_1_2
-            J_speed_bias_i[..., 2, 0] = -R_i02*delta_t
-            J_speed_bias_i[..., 2, 1] = -R_i12*delta_t
-            J_speed_bias_i[..., 2, 2] = -R_i22*delta_t
-            J_speed_bias_i[..., 2, 3] = -J_alpha_ba_2_0
-            J_speed_bias_i[..., 2, 4] = -J_alpha_ba_2_1
-            J_speed_bias_i[..., 2, 5] = -J_alpha_ba_2_2
-            J_speed_bias_i[..., 2, 6] = -J_alpha_bg_2_0
-            J_speed_bias_i[..., 2, 7] = -J_alpha_bg_2_1
-            J_speed_bias_i[..., 2, 8] = -J_alpha_bg_2_2
+            np.multiply(-R_i00, delta_t, out=J_speed_bias_i[..., 0, 0])
+            np.multiply(-R_i10, delta_t, out=J_speed_bias_i[..., 0, 1])
+            np.multiply(-R_i20, delta_t, out=J_speed_bias_i[..., 0, 2])
+            np.negative(J_alpha_ba_0_0, out=J_speed_bias_i[..., 0, 3])
+            np.negative(J_alpha_ba_0_1, out=J_speed_bias_i[..., 0, 4])
+            np.negative(J_alpha_ba_0_2, out=J_speed_bias_i[..., 0, 5])
+            np.negative(J_alpha_bg_0_0, out=J_speed_bias_i[..., 0, 6])
+            np.negative(J_alpha_bg_0_1, out=J_speed_bias_i[..., 0, 7])
+            np.negative(J_alpha_bg_0_2, out=J_speed_bias_i[..., 0, 8])
+            np.multiply(-R_i01, delta_t, out=J_speed_bias_i[..., 1, 0])
+            np.multiply(-R_i11, delta_t, out=J_speed_bias_i[..., 1, 1])
+            np.multiply(-R_i21, delta_t, out=J_speed_bias_i[..., 1, 2])
+            np.negative(J_alpha_ba_1_0, out=J_speed_bias_i[..., 1, 3])
+            np.negative(J_alpha_ba_1_1, out=J_speed_bias_i[..., 1, 4])
+            np.negative(J_alpha_ba_1_2, out=J_speed_bias_i[..., 1, 5])
+            np.negative(J_alpha_bg_1_0, out=J_speed_bias_i[..., 1, 6])
+            np.negative(J_alpha_bg_1_1, out=J_speed_bias_i[..., 1, 7])
+            np.negative(J_alpha_bg_1_2, out=J_speed_bias_i[..., 1, 8])
+            np.multiply(-R_i02, delta_t, out=J_speed_bias_i[..., 2, 0])
+            np.multiply(-R_i12, delta_t, out=J_speed_bias_i[..., 2, 1])
+            np.multiply(-R_i22, delta_t, out=J_speed_bias_i[..., 2, 2])
+            np.negative(J_alpha_ba_2_0, out=J_speed_bias_i[..., 2, 3])
+            np.negative(J_alpha_ba_2_1, out=J_speed_bias_i[..., 2, 4])
+            np.negative(J_alpha_ba_2_2, out=J_speed_bias_i[..., 2, 5])
+            np.negative(J_alpha_bg_2_0, out=J_speed_bias_i[..., 2, 6])
+            np.negative(J_alpha_bg_2_1, out=J_speed_bias_i[..., 2, 7])
+            np.negative(J_alpha_bg_2_2, out=J_speed_bias_i[..., 2, 8])
             J_speed_bias_i[..., 3, 0] = 0.0
             J_speed_bias_i[..., 3, 1] = 0.0
             J_speed_bias_i[..., 3, 2] = 0.0
             J_speed_bias_i[..., 3, 3] = 0.0
             J_speed_bias_i[..., 3, 4] = 0.0
             J_speed_bias_i[..., 3, 5] = 0.0
-            J_speed_bias_i[..., 3, 6] = 2.0*(dJ_speed_bias_i_gamma_c0_6*tmp13 + dJ_speed_bias_i_gamma_c3_6*tmp14 - dJ_speed_bias_i_gamma_c1_6*tmp12 - dJ_speed_bias_i_gamma_c2_6*tmp15)
-            J_speed_bias_i[..., 3, 7] = 2.0*(dJ_speed_bias_i_gamma_c0_7*tmp13 + dJ_speed_bias_i_gamma_c3_7*tmp14 - dJ_speed_bias_i_gamma_c1_7*tmp12 - dJ_speed_bias_i_gamma_c2_7*tmp15)
-            J_speed_bias_i[..., 3, 8] = 2.0*(dJ_speed_bias_i_gamma_c0_8*tmp13 + dJ_speed_bias_i_gamma_c3_8*tmp14 - dJ_speed_bias_i_gamma_c1_8*tmp12 - dJ_speed_bias_i_gamma_c2_8*tmp15)
+            np.multiply(2.0, dJ_speed_bias_i_gamma_c0_6*tmp13 + dJ_speed_bias_i_gamma_c3_6*tmp14 - dJ_speed_bias_i_gamma_c1_6*tmp12 - dJ_speed_bias_i_gamma_c2_6*tmp15, out=J_speed_bias_i[..., 3, 6])
+            np.multiply(2.0, dJ_speed_bias_i_gamma_c0_7*tmp13 + dJ_speed_bias_i_gamma_c3_7*tmp14 - dJ_speed_bias_i_gamma_c1_7*tmp12 - dJ_speed_bias_i_gamma_c2_7*tmp15, out=J_speed_bias_i[..., 3, 7])
+            np.multiply(2.0, dJ_speed_bias_i_gamma_c0_8*tmp13 + dJ_speed_bias_i_gamma_c3_8*tmp14 - dJ_speed_bias_i_gamma_c1_8*tmp12 - dJ_speed_bias_i_gamma_c2_8*tmp15, out=J_speed_bias_i[..., 3, 8])
             J_speed_bias_i[..., 4, 0] = 0.0
             J_speed_bias_i[..., 4, 1] = 0.0
             J_speed_bias_i[..., 4, 2] = 0.0
             J_speed_bias_i[..., 4, 3] = 0.0
             J_speed_bias_i[..., 4, 4] = 0.0
             J_speed_bias_i[..., 4, 5] = 0.0
-            J_speed_bias_i[..., 4, 6] = 2.0*(dJ_speed_bias_i_gamma_c0_6*tmp14 + dJ_speed_bias_i_gamma_c1_6*tmp15 - dJ_speed_bias_i_gamma_c2_6*tmp12 - dJ_speed_bias_i_gamma_c3_6*tmp13)
-            J_speed_bias_i[..., 4, 7] = 2.0*(dJ_speed_bias_i_gamma_c0_7*tmp14 + dJ_speed_bias_i_gamma_c1_7*tmp15 - dJ_speed_bias_i_gamma_c2_7*tmp12 - dJ_speed_bias_i_gamma_c3_7*tmp13)
-            J_speed_bias_i[..., 4, 8] = 2.0*(dJ_speed_bias_i_gamma_c0_8*tmp14 + dJ_speed_bias_i_gamma_c1_8*tmp15 - dJ_speed_bias_i_gamma_c2_8*tmp12 - dJ_speed_bias_i_gamma_c3_8*tmp13)
+            np.multiply(2.0, dJ_speed_bias_i_gamma_c0_6*tmp14 + dJ_speed_bias_i_gamma_c1_6*tmp15 - dJ_speed_bias_i_gamma_c2_6*tmp12 - dJ_speed_bias_i_gamma_c3_6*tmp13, out=J_speed_bias_i[..., 4, 6])
+            np.multiply(2.0, dJ_speed_bias_i_gamma_c0_7*tmp14 + dJ_speed_bias_i_gamma_c1_7*tmp15 - dJ_speed_bias_i_gamma_c2_7*tmp12 - dJ_speed_bias_i_gamma_c3_7*tmp13, out=J_speed_bias_i[..., 4, 7])
+            np.multiply(2.0, dJ_speed_bias_i_gamma_c0_8*tmp14 + dJ_speed_bias_i_gamma_c1_8*tmp15 - dJ_speed_bias_i_gamma_c2_8*tmp12 - dJ_speed_bias_i_gamma_c3_8*tmp13, out=J_speed_bias_i[..., 4, 8])
             J_speed_bias_i[..., 5, 0] = 0.0
             J_speed_bias_i[..., 5, 1] = 0.0
             J_speed_bias_i[..., 5, 2] = 0.0
             J_speed_bias_i[..., 5, 3] = 0.0
             J_speed_bias_i[..., 5, 4] = 0.0
             J_speed_bias_i[..., 5, 5] = 0.0
-            J_speed_bias_i[..., 5, 6] = 2.0*(dJ_speed_bias_i_gamma_c0_6*tmp15 + dJ_speed_bias_i_gamma_c2_6*tmp13 - dJ_speed_bias_i_gamma_c1_6*tmp14 - dJ_speed_bias_i_gamma_c3_6*tmp12)
-            J_speed_bias_i[..., 5, 7] = 2.0*(dJ_speed_bias_i_gamma_c0_7*tmp15 + dJ_speed_bias_i_gamma_c2_7*tmp13 - dJ_speed_bias_i_gamma_c1_7*tmp14 - dJ_speed_bias_i_gamma_c3_7*tmp12)
-            J_speed_bias_i[..., 5, 8] = 2.0*(dJ_speed_bias_i_gamma_c0_8*tmp15 + dJ_speed_bias_i_gamma_c2_8*tmp13 - dJ_speed_bias_i_gamma_c1_8*tmp14 - dJ_speed_bias_i_gamma_c3_8*tmp12)
+            np.multiply(2.0, dJ_speed_bias_i_gamma_c0_6*tmp15 + dJ_speed_bias_i_gamma_c2_6*tmp13 - dJ_speed_bias_i_gamma_c1_6*tmp14 - dJ_speed_bias_i_gamma_c3_6*tmp12, out=J_speed_bias_i[..., 5, 6])
+            del dJ_speed_bias_i_gamma_c0_6, dJ_speed_bias_i_gamma_c1_6, dJ_speed_bias_i_gamma_c2_6, dJ_speed_bias_i_gamma_c3_6
+            np.multiply(2.0, dJ_speed_bias_i_gamma_c0_7*tmp15 + dJ_speed_bias_i_gamma_c2_7*tmp13 - dJ_speed_bias_i_gamma_c1_7*tmp14 - dJ_speed_bias_i_gamma_c3_7*tmp12, out=J_speed_bias_i[..., 5, 7])
+            del dJ_speed_bias_i_gamma_c0_7, dJ_speed_bias_i_gamma_c1_7, dJ_speed_bias_i_gamma_c2_7, dJ_speed_bias_i_gamma_c3_7
+            np.multiply(2.0, dJ_speed_bias_i_gamma_c0_8*tmp15 + dJ_speed_bias_i_gamma_c2_8*tmp13 - dJ_speed_bias_i_gamma_c1_8*tmp14 - dJ_speed_bias_i_gamma_c3_8*tmp12, out=J_speed_bias_i[..., 5, 8])
+            del dJ_speed_bias_i_gamma_c0_8, dJ_speed_bias_i_gamma_c1_8, dJ_speed_bias_i_gamma_c2_8, dJ_speed_bias_i_gamma_c3_8, tmp12, tmp13, tmp14, tmp15
             J_speed_bias_i[..., 6, 0] = tmp65
+            del tmp65
             J_speed_bias_i[..., 6, 1] = tmp66
+            del tmp66
             J_speed_bias_i[..., 6, 2] = tmp67
-            J_speed_bias_i[..., 6, 3] = -J_beta_ba_0_0
-            J_speed_bias_i[..., 6, 4] = -J_beta_ba_0_1
-            J_speed_bias_i[..., 6, 5] = -J_beta_ba_0_2
-            J_speed_bias_i[..., 6, 6] = -J_beta_bg_0_0
-            J_speed_bias_i[..., 6, 7] = -J_beta_bg_0_1
-            J_speed_bias_i[..., 6, 8] = -J_beta_bg_0_2
+            del tmp67
+            np.negative(J_beta_ba_0_0, out=J_speed_bias_i[..., 6, 3])
+            np.negative(J_beta_ba_0_1, out=J_speed_bias_i[..., 6, 4])
+            np.negative(J_beta_ba_0_2, out=J_speed_bias_i[..., 6, 5])
+            np.negative(J_beta_bg_0_0, out=J_speed_bias_i[..., 6, 6])
+            np.negative(J_beta_bg_0_1, out=J_speed_bias_i[..., 6, 7])
+            np.negative(J_beta_bg_0_2, out=J_speed_bias_i[..., 6, 8])
             J_speed_bias_i[..., 7, 0] = tmp70
+            del tmp70
             J_speed_bias_i[..., 7, 1] = tmp71
+            del tmp71
             J_speed_bias_i[..., 7, 2] = tmp72
-            J_speed_bias_i[..., 7, 3] = -J_beta_ba_1_0
-            J_speed_bias_i[..., 7, 4] = -J_beta_ba_1_1
-            J_speed_bias_i[..., 7, 5] = -J_beta_ba_1_2
-            J_speed_bias_i[..., 7, 6] = -J_beta_bg_1_0
-            J_speed_bias_i[..., 7, 7] = -J_beta_bg_1_1
-            J_speed_bias_i[..., 7, 8] = -J_beta_bg_1_2
+            del tmp72
+            np.negative(J_beta_ba_1_0, out=J_speed_bias_i[..., 7, 3])
+            np.negative(J_beta_ba_1_1, out=J_speed_bias_i[..., 7, 4])
+            np.negative(J_beta_ba_1_2, out=J_speed_bias_i[..., 7, 5])
+            np.negative(J_beta_bg_1_0, out=J_speed_bias_i[..., 7, 6])
+            np.negative(J_beta_bg_1_1, out=J_speed_bias_i[..., 7, 7])
+            np.negative(J_beta_bg_1_2, out=J_speed_bias_i[..., 7, 8])
             J_speed_bias_i[..., 8, 0] = tmp74
+            del tmp74
             J_speed_bias_i[..., 8, 1] = tmp75
+            del tmp75
             J_speed_bias_i[..., 8, 2] = tmp76
-            J_speed_bias_i[..., 8, 3] = -J_beta_ba_2_0
-            J_speed_bias_i[..., 8, 4] = -J_beta_ba_2_1
-            J_speed_bias_i[..., 8, 5] = -J_beta_ba_2_2
-            J_speed_bias_i[..., 8, 6] = -J_beta_bg_2_0
-            J_speed_bias_i[..., 8, 7] = -J_beta_bg_2_1
-            J_speed_bias_i[..., 8, 8] = -J_beta_bg_2_2
+            del tmp76
+            np.negative(J_beta_ba_2_0, out=J_speed_bias_i[..., 8, 3])
+            np.negative(J_beta_ba_2_1, out=J_speed_bias_i[..., 8, 4])
+            np.negative(J_beta_ba_2_2, out=J_speed_bias_i[..., 8, 5])
+            np.negative(J_beta_bg_2_0, out=J_speed_bias_i[..., 8, 6])
+            np.negative(J_beta_bg_2_1, out=J_speed_bias_i[..., 8, 7])
+            np.negative(J_beta_bg_2_2, out=J_speed_bias_i[..., 8, 8])
             J_speed_bias_i[..., 9, 0] = 0.0
             J_speed_bias_i[..., 9, 1] = 0.0
             J_speed_bias_i[..., 9, 2] = 0.0
@@ -1553,11 +1868,12 @@ def imu_error(p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha, beta,
             J_speed_bias_i[..., 14, 8] = -1.0
         if with_J_pose_j:
             tmp102 = gamma_c0*tmp26
+            del gamma_c0
             tmp103 = gamma_c3*tmp26
             tmp104 = gamma_c2*tmp26
             tmp105 = gamma_c1*tmp26
+            del tmp26
             # J_pose_j: ∂e/∂[δp_j, δθ_j] for p ← p + δp, q ← q ⊗ Exp(δθ) (J[2])
-            J_pose_j = np.empty(batch + (15, 6), dtype=dtype)
             J_pose_j[..., 0, 0] = R_i00
             J_pose_j[..., 0, 1] = R_i10
             J_pose_j[..., 0, 2] = R_i20
@@ -1579,21 +1895,30 @@ def imu_error(p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha, beta,
             J_pose_j[..., 3, 0] = 0.0
             J_pose_j[..., 3, 1] = 0.0
             J_pose_j[..., 3, 2] = 0.0
-            J_pose_j[..., 3, 3] = 2.0*tmp100 + 2.0*tmp102 + 2.0*tmp81
-            J_pose_j[..., 3, 4] = -2.0*tmp89 + 2.0*tmp103 + 2.0*tmp84
-            J_pose_j[..., 3, 5] = -2.0*tmp104 + 2.0*tmp88 - 2.0*gamma_c1*tmp28
+            np.add(2.0*tmp100 + 2.0*tmp102, 2.0*tmp81, out=J_pose_j[..., 3, 3])
+            del tmp100, tmp81
+            np.add(-2.0*tmp89 + 2.0*tmp103, 2.0*tmp84, out=J_pose_j[..., 3, 4])
+            del tmp84, tmp89
+            np.subtract(-2.0*tmp104 + 2.0*tmp88, 2.0*gamma_c1*tmp28, out=J_pose_j[..., 3, 5])
+            del gamma_c1, tmp28, tmp88
             J_pose_j[..., 4, 0] = 0.0
             J_pose_j[..., 4, 1] = 0.0
             J_pose_j[..., 4, 2] = 0.0
-            J_pose_j[..., 4, 3] = -2.0*tmp103 + 2.0*tmp90 - 2.0*gamma_c2*tmp29
-            J_pose_j[..., 4, 4] = 2.0*tmp102 + 2.0*tmp80 + 2.0*tmp93
-            J_pose_j[..., 4, 5] = -2.0*tmp98 + 2.0*tmp105 + 2.0*tmp96
+            np.subtract(-2.0*tmp103 + 2.0*tmp90, 2.0*gamma_c2*tmp29, out=J_pose_j[..., 4, 3])
+            del gamma_c2, tmp103, tmp29, tmp90
+            np.add(2.0*tmp102 + 2.0*tmp80, 2.0*tmp93, out=J_pose_j[..., 4, 4])
+            del tmp80, tmp93
+            np.add(-2.0*tmp98 + 2.0*tmp105, 2.0*tmp96, out=J_pose_j[..., 4, 5])
+            del tmp96, tmp98
             J_pose_j[..., 5, 0] = 0.0
             J_pose_j[..., 5, 1] = 0.0
             J_pose_j[..., 5, 2] = 0.0
-            J_pose_j[..., 5, 3] = -2.0*tmp87 + 2.0*tmp104 + 2.0*tmp97
-            J_pose_j[..., 5, 4] = -2.0*tmp105 + 2.0*tmp99 - 2.0*gamma_c3*tmp30
-            J_pose_j[..., 5, 5] = 2.0*tmp101 + 2.0*tmp102 + 2.0*tmp92
+            np.add(-2.0*tmp87 + 2.0*tmp104, 2.0*tmp97, out=J_pose_j[..., 5, 3])
+            del tmp104, tmp87, tmp97
+            np.subtract(-2.0*tmp105 + 2.0*tmp99, 2.0*gamma_c3*tmp30, out=J_pose_j[..., 5, 4])
+            del gamma_c3, tmp105, tmp30, tmp99
+            np.add(2.0*tmp101 + 2.0*tmp102, 2.0*tmp92, out=J_pose_j[..., 5, 5])
+            del tmp101, tmp102, tmp92
             J_pose_j[..., 6, 0] = 0.0
             J_pose_j[..., 6, 1] = 0.0
             J_pose_j[..., 6, 2] = 0.0
@@ -1650,7 +1975,6 @@ def imu_error(p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha, beta,
             J_pose_j[..., 14, 5] = 0.0
     if with_J_speed_bias_j:
         # J_speed_bias_j: ∂e/∂[δv_j, δb_aj, δb_gj] (J[3])
-        J_speed_bias_j = np.empty(batch + (15, 9), dtype=dtype)
         J_speed_bias_j[..., 0, 0] = 0.0
         J_speed_bias_j[..., 0, 1] = 0.0
         J_speed_bias_j[..., 0, 2] = 0.0
@@ -1706,8 +2030,11 @@ def imu_error(p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha, beta,
         J_speed_bias_j[..., 5, 7] = 0.0
         J_speed_bias_j[..., 5, 8] = 0.0
         J_speed_bias_j[..., 6, 0] = R_i00
+        del R_i00
         J_speed_bias_j[..., 6, 1] = R_i10
+        del R_i10
         J_speed_bias_j[..., 6, 2] = R_i20
+        del R_i20
         J_speed_bias_j[..., 6, 3] = 0.0
         J_speed_bias_j[..., 6, 4] = 0.0
         J_speed_bias_j[..., 6, 5] = 0.0
@@ -1715,8 +2042,11 @@ def imu_error(p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha, beta,
         J_speed_bias_j[..., 6, 7] = 0.0
         J_speed_bias_j[..., 6, 8] = 0.0
         J_speed_bias_j[..., 7, 0] = R_i01
+        del R_i01
         J_speed_bias_j[..., 7, 1] = R_i11
+        del R_i11
         J_speed_bias_j[..., 7, 2] = R_i21
+        del R_i21
         J_speed_bias_j[..., 7, 3] = 0.0
         J_speed_bias_j[..., 7, 4] = 0.0
         J_speed_bias_j[..., 7, 5] = 0.0
@@ -1724,8 +2054,11 @@ def imu_error(p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha, beta,
         J_speed_bias_j[..., 7, 7] = 0.0
         J_speed_bias_j[..., 7, 8] = 0.0
         J_speed_bias_j[..., 8, 0] = R_i02
+        del R_i02
         J_speed_bias_j[..., 8, 1] = R_i12
+        del R_i12
         J_speed_bias_j[..., 8, 2] = R_i22
+        del R_i22
         J_speed_bias_j[..., 8, 3] = 0.0
         J_speed_bias_j[..., 8, 4] = 0.0
         J_speed_bias_j[..., 8, 5] = 0.0
@@ -1786,7 +2119,7 @@ def imu_error(p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha, beta,
         J_speed_bias_j[..., 14, 6] = 0.0
         J_speed_bias_j[..., 14, 7] = 0.0
         J_speed_bias_j[..., 14, 8] = 1.0
-    return e, J_pose_i, J_speed_bias_i, J_pose_j, J_speed_bias_j
+
 
 
 def imu_error_weighted(sqrt_info, p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha, beta, gamma, ba_lin, bg_lin, J_alpha_ba, J_alpha_bg, J_beta_ba, J_beta_bg, J_gamma_bg, delta_t, gravity, *, with_J_pose_i=True, with_J_speed_bias_i=True, with_J_pose_j=True, with_J_speed_bias_j=True):
@@ -1873,10 +2206,22 @@ def imu_error_weighted(sqrt_info, p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j
     gravity = _input(gravity, (3,), "gravity", "imu_error_weighted")
     batch = np.broadcast_shapes(sqrt_info.shape[:sqrt_info.ndim - 2], p_i.shape[:p_i.ndim - 1], q_i.shape[:q_i.ndim - 1], v_i.shape[:v_i.ndim - 1], ba_i.shape[:ba_i.ndim - 1], bg_i.shape[:bg_i.ndim - 1], p_j.shape[:p_j.ndim - 1], q_j.shape[:q_j.ndim - 1], v_j.shape[:v_j.ndim - 1], ba_j.shape[:ba_j.ndim - 1], bg_j.shape[:bg_j.ndim - 1], alpha.shape[:alpha.ndim - 1], beta.shape[:beta.ndim - 1], gamma.shape[:gamma.ndim - 1], ba_lin.shape[:ba_lin.ndim - 1], bg_lin.shape[:bg_lin.ndim - 1], J_alpha_ba.shape[:J_alpha_ba.ndim - 2], J_alpha_bg.shape[:J_alpha_bg.ndim - 2], J_beta_ba.shape[:J_beta_ba.ndim - 2], J_beta_bg.shape[:J_beta_bg.ndim - 2], J_gamma_bg.shape[:J_gamma_bg.ndim - 2], delta_t.shape[:delta_t.ndim - 0], gravity.shape[:gravity.ndim - 1])
     dtype = np.result_type(sqrt_info.dtype, p_i.dtype, q_i.dtype, v_i.dtype, ba_i.dtype, bg_i.dtype, p_j.dtype, q_j.dtype, v_j.dtype, ba_j.dtype, bg_j.dtype, alpha.dtype, beta.dtype, gamma.dtype, ba_lin.dtype, bg_lin.dtype, J_alpha_ba.dtype, J_alpha_bg.dtype, J_beta_ba.dtype, J_beta_bg.dtype, J_gamma_bg.dtype, delta_t.dtype, gravity.dtype, np.float32)
-    J_pose_i = None
-    J_speed_bias_i = None
-    J_pose_j = None
-    J_speed_bias_j = None
+    r = np.empty(batch + (15,), dtype=dtype)
+    J_pose_i = np.empty(batch + (15, 6), dtype=dtype) if with_J_pose_i else None
+    J_speed_bias_i = np.empty(batch + (15, 9), dtype=dtype) if with_J_speed_bias_i else None
+    J_pose_j = np.empty(batch + (15, 6), dtype=dtype) if with_J_pose_j else None
+    J_speed_bias_j = np.empty(batch + (15, 9), dtype=dtype) if with_J_speed_bias_j else None
+    _evaluate(_imu_error_weighted_chunk, batch, (sqrt_info, p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha, beta, gamma, ba_lin, bg_lin, J_alpha_ba, J_alpha_bg, J_beta_ba, J_beta_bg, J_gamma_bg, delta_t, gravity),
+              (2, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 2, 2, 2, 2, 2, 0, 1), (r, J_pose_i, J_speed_bias_i, J_pose_j, J_speed_bias_j))
+    return r, J_pose_i, J_speed_bias_i, J_pose_j, J_speed_bias_j
+
+
+def _imu_error_weighted_chunk(sqrt_info, p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha, beta, gamma, ba_lin, bg_lin, J_alpha_ba, J_alpha_bg, J_beta_ba, J_beta_bg, J_gamma_bg, delta_t, gravity, r, J_pose_i, J_speed_bias_i, J_pose_j, J_speed_bias_j):
+    """imu_error_weighted on one chunk of the batch: fills the outputs given (None: not requested)."""
+    with_J_pose_i = J_pose_i is not None
+    with_J_speed_bias_i = J_speed_bias_i is not None
+    with_J_pose_j = J_pose_j is not None
+    with_J_speed_bias_j = J_speed_bias_j is not None
     sqrt_info_0_0 = sqrt_info[..., 0, 0]
     sqrt_info_0_1 = sqrt_info[..., 0, 1]
     sqrt_info_0_2 = sqrt_info[..., 0, 2]
@@ -2222,25 +2567,34 @@ def imu_error_weighted(sqrt_info, p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j
     tmp21 = p_j_1 + tmp20/2.0 - p_i_1 - tmp16*v_i_1/2.0
     tmp22 = tmp17*gravity_2
     tmp23 = p_j_2 + tmp22/2.0 - p_i_2 - tmp16*v_i_2/2.0
+    del tmp16
     e0 = -alpha_c0 + R_i00*tmp19 + R_i10*tmp21 + R_i20*tmp23
+    del alpha_c0
     R_i01 = -2.0*tmp7 + 2.0*q_i_1*q_i_2
+    del tmp7
     tmp9 = (q_i_1*q_i_1)
     tmp10 = 2.0*tmp9
     R_i11 = -tmp10 - tmp6
+    del tmp6
     tmp11 = q_i_0*q_i_1
     R_i21 = 2.0*tmp11 + 2.0*q_i_2*q_i_3
     alpha_c1 = alpha_1 + J_alpha_ba_1_0*dba0 + J_alpha_ba_1_1*dba1 + J_alpha_ba_1_2*dba2 + J_alpha_bg_1_0*dbg0 + J_alpha_bg_1_1*dbg1 + J_alpha_bg_1_2*dbg2
     e1 = -alpha_c1 + R_i01*tmp19 + R_i11*tmp21 + R_i21*tmp23
+    del alpha_c1
     e10 = ba_j_1 - ba_i_1
     e11 = ba_j_2 - ba_i_2
     e12 = bg_j_0 - bg_i_0
     e13 = bg_j_1 - bg_i_1
     e14 = bg_j_2 - bg_i_2
     R_i02 = 2.0*tmp8 + 2.0*q_i_1*q_i_3
+    del tmp8
     R_i12 = -2.0*tmp11 + 2.0*q_i_2*q_i_3
+    del tmp11
     R_i22 = 1.0 - tmp10 - tmp4
+    del tmp10, tmp4
     alpha_c2 = alpha_2 + J_alpha_ba_2_0*dba0 + J_alpha_ba_2_1*dba1 + J_alpha_ba_2_2*dba2 + J_alpha_bg_2_0*dbg0 + J_alpha_bg_2_1*dbg1 + J_alpha_bg_2_2*dbg2
     e2 = -alpha_c2 + R_i02*tmp19 + R_i12*tmp21 + R_i22*tmp23
+    del alpha_c2, tmp19, tmp21, tmp23
     phi_bg0 = J_gamma_bg_0_0*dbg0 + J_gamma_bg_0_1*dbg1 + J_gamma_bg_0_2*dbg2
     tmp0 = (phi_bg0*phi_bg0)
     phi_bg1 = J_gamma_bg_1_0*dbg0 + J_gamma_bg_1_1*dbg1 + J_gamma_bg_1_2*dbg2
@@ -2251,16 +2605,19 @@ def imu_error_weighted(sqrt_info, p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j
     # sin(θ/2)/θ as a function of θ²: Taylor series below 1, closed form above
     f2_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
     f2 = np.where(arg0 < 1.0, 0.5 + arg0*(-0.020833333333333332 + arg0*(0.00026041666666666666 + arg0*(-1.5500992063492063e-06 + arg0*(5.382288910934745e-09 + arg0*(-1.2232474797578965e-11 + arg0*(1.9603324996120133e-14 + arg0*(-2.333729166204778e-17))))))), np.sin(np.sqrt(f2_arg)/2.0)/np.sqrt(f2_arg))
+    del f2_arg
     dq_bg1 = f2*phi_bg0
     dq_bg2 = f2*phi_bg1
     dq_bg3 = f2*phi_bg2
     # cos(θ/2) as a function of θ²: Taylor series below 1, closed form above
     f0_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
     f0 = np.where(arg0 < 1.0, 1.0 + arg0*(-0.125 + arg0*(0.0026041666666666665 + arg0*(-2.170138888888889e-05 + arg0*(9.68812003968254e-08 + arg0*(-2.691144455467372e-10 + arg0*(5.096864498991235e-13 + arg0*(-7.001187498614334e-16))))))), np.cos(np.sqrt(f0_arg)/2.0))
+    del f0_arg
     gamma_c0 = f0*gamma_0 - dq_bg1*gamma_1 - dq_bg2*gamma_2 - dq_bg3*gamma_3
     gamma_c1 = dq_bg1*gamma_0 + dq_bg3*gamma_2 + f0*gamma_1 - dq_bg2*gamma_3
     gamma_c2 = dq_bg1*gamma_3 + dq_bg2*gamma_0 + f0*gamma_2 - dq_bg3*gamma_1
     gamma_c3 = dq_bg2*gamma_1 + dq_bg3*gamma_0 + f0*gamma_3 - dq_bg1*gamma_2
+    del dq_bg1, dq_bg2, dq_bg3, f0
     tmp12 = q_i_0*q_j_0 + q_i_1*q_j_1 + q_i_2*q_j_2 + q_i_3*q_j_3
     tmp13 = q_i_0*q_j_1 + q_i_3*q_j_2 - q_i_1*q_j_0 - q_i_2*q_j_3
     tmp14 = q_i_0*q_j_2 + q_i_1*q_j_3 - q_i_2*q_j_0 - q_i_3*q_j_1
@@ -2276,28 +2633,32 @@ def imu_error_weighted(sqrt_info, p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j
     tmp28 = delta_t*gravity_2
     tmp29 = tmp28 + v_j_2 - v_i_2
     e6 = -beta_c0 + R_i00*tmp25 + R_i10*tmp27 + R_i20*tmp29
+    del beta_c0
     beta_c1 = beta_1 + J_beta_ba_1_0*dba0 + J_beta_ba_1_1*dba1 + J_beta_ba_1_2*dba2 + J_beta_bg_1_0*dbg0 + J_beta_bg_1_1*dbg1 + J_beta_bg_1_2*dbg2
     e7 = -beta_c1 + R_i01*tmp25 + R_i11*tmp27 + R_i21*tmp29
+    del beta_c1
     beta_c2 = beta_2 + J_beta_ba_2_0*dba0 + J_beta_ba_2_1*dba1 + J_beta_ba_2_2*dba2 + J_beta_bg_2_0*dbg0 + J_beta_bg_2_1*dbg1 + J_beta_bg_2_2*dbg2
+    del dba0, dba1, dba2, dbg0, dbg1, dbg2
     e8 = -beta_c2 + R_i02*tmp25 + R_i12*tmp27 + R_i22*tmp29
+    del beta_c2, tmp25, tmp27, tmp29
     e9 = ba_j_0 - ba_i_0
     # r: the weighted IMU error W·e
-    r = np.empty(batch + (15,), dtype=dtype)
-    r[..., 0] = e0*sqrt_info_0_0 + e1*sqrt_info_0_1 + e10*sqrt_info_0_10 + e11*sqrt_info_0_11 + e12*sqrt_info_0_12 + e13*sqrt_info_0_13 + e14*sqrt_info_0_14 + e2*sqrt_info_0_2 + e3*sqrt_info_0_3 + e4*sqrt_info_0_4 + e5*sqrt_info_0_5 + e6*sqrt_info_0_6 + e7*sqrt_info_0_7 + e8*sqrt_info_0_8 + e9*sqrt_info_0_9
-    r[..., 1] = e0*sqrt_info_1_0 + e1*sqrt_info_1_1 + e10*sqrt_info_1_10 + e11*sqrt_info_1_11 + e12*sqrt_info_1_12 + e13*sqrt_info_1_13 + e14*sqrt_info_1_14 + e2*sqrt_info_1_2 + e3*sqrt_info_1_3 + e4*sqrt_info_1_4 + e5*sqrt_info_1_5 + e6*sqrt_info_1_6 + e7*sqrt_info_1_7 + e8*sqrt_info_1_8 + e9*sqrt_info_1_9
-    r[..., 2] = e0*sqrt_info_2_0 + e1*sqrt_info_2_1 + e10*sqrt_info_2_10 + e11*sqrt_info_2_11 + e12*sqrt_info_2_12 + e13*sqrt_info_2_13 + e14*sqrt_info_2_14 + e2*sqrt_info_2_2 + e3*sqrt_info_2_3 + e4*sqrt_info_2_4 + e5*sqrt_info_2_5 + e6*sqrt_info_2_6 + e7*sqrt_info_2_7 + e8*sqrt_info_2_8 + e9*sqrt_info_2_9
-    r[..., 3] = e0*sqrt_info_3_0 + e1*sqrt_info_3_1 + e10*sqrt_info_3_10 + e11*sqrt_info_3_11 + e12*sqrt_info_3_12 + e13*sqrt_info_3_13 + e14*sqrt_info_3_14 + e2*sqrt_info_3_2 + e3*sqrt_info_3_3 + e4*sqrt_info_3_4 + e5*sqrt_info_3_5 + e6*sqrt_info_3_6 + e7*sqrt_info_3_7 + e8*sqrt_info_3_8 + e9*sqrt_info_3_9
-    r[..., 4] = e0*sqrt_info_4_0 + e1*sqrt_info_4_1 + e10*sqrt_info_4_10 + e11*sqrt_info_4_11 + e12*sqrt_info_4_12 + e13*sqrt_info_4_13 + e14*sqrt_info_4_14 + e2*sqrt_info_4_2 + e3*sqrt_info_4_3 + e4*sqrt_info_4_4 + e5*sqrt_info_4_5 + e6*sqrt_info_4_6 + e7*sqrt_info_4_7 + e8*sqrt_info_4_8 + e9*sqrt_info_4_9
-    r[..., 5] = e0*sqrt_info_5_0 + e1*sqrt_info_5_1 + e10*sqrt_info_5_10 + e11*sqrt_info_5_11 + e12*sqrt_info_5_12 + e13*sqrt_info_5_13 + e14*sqrt_info_5_14 + e2*sqrt_info_5_2 + e3*sqrt_info_5_3 + e4*sqrt_info_5_4 + e5*sqrt_info_5_5 + e6*sqrt_info_5_6 + e7*sqrt_info_5_7 + e8*sqrt_info_5_8 + e9*sqrt_info_5_9
-    r[..., 6] = e0*sqrt_info_6_0 + e1*sqrt_info_6_1 + e10*sqrt_info_6_10 + e11*sqrt_info_6_11 + e12*sqrt_info_6_12 + e13*sqrt_info_6_13 + e14*sqrt_info_6_14 + e2*sqrt_info_6_2 + e3*sqrt_info_6_3 + e4*sqrt_info_6_4 + e5*sqrt_info_6_5 + e6*sqrt_info_6_6 + e7*sqrt_info_6_7 + e8*sqrt_info_6_8 + e9*sqrt_info_6_9
-    r[..., 7] = e0*sqrt_info_7_0 + e1*sqrt_info_7_1 + e10*sqrt_info_7_10 + e11*sqrt_info_7_11 + e12*sqrt_info_7_12 + e13*sqrt_info_7_13 + e14*sqrt_info_7_14 + e2*sqrt_info_7_2 + e3*sqrt_info_7_3 + e4*sqrt_info_7_4 + e5*sqrt_info_7_5 + e6*sqrt_info_7_6 + e7*sqrt_info_7_7 + e8*sqrt_info_7_8 + e9*sqrt_info_7_9
-    r[..., 8] = e0*sqrt_info_8_0 + e1*sqrt_info_8_1 + e10*sqrt_info_8_10 + e11*sqrt_info_8_11 + e12*sqrt_info_8_12 + e13*sqrt_info_8_13 + e14*sqrt_info_8_14 + e2*sqrt_info_8_2 + e3*sqrt_info_8_3 + e4*sqrt_info_8_4 + e5*sqrt_info_8_5 + e6*sqrt_info_8_6 + e7*sqrt_info_8_7 + e8*sqrt_info_8_8 + e9*sqrt_info_8_9
-    r[..., 9] = e0*sqrt_info_9_0 + e1*sqrt_info_9_1 + e10*sqrt_info_9_10 + e11*sqrt_info_9_11 + e12*sqrt_info_9_12 + e13*sqrt_info_9_13 + e14*sqrt_info_9_14 + e2*sqrt_info_9_2 + e3*sqrt_info_9_3 + e4*sqrt_info_9_4 + e5*sqrt_info_9_5 + e6*sqrt_info_9_6 + e7*sqrt_info_9_7 + e8*sqrt_info_9_8 + e9*sqrt_info_9_9
-    r[..., 10] = e0*sqrt_info_10_0 + e1*sqrt_info_10_1 + e10*sqrt_info_10_10 + e11*sqrt_info_10_11 + e12*sqrt_info_10_12 + e13*sqrt_info_10_13 + e14*sqrt_info_10_14 + e2*sqrt_info_10_2 + e3*sqrt_info_10_3 + e4*sqrt_info_10_4 + e5*sqrt_info_10_5 + e6*sqrt_info_10_6 + e7*sqrt_info_10_7 + e8*sqrt_info_10_8 + e9*sqrt_info_10_9
-    r[..., 11] = e0*sqrt_info_11_0 + e1*sqrt_info_11_1 + e10*sqrt_info_11_10 + e11*sqrt_info_11_11 + e12*sqrt_info_11_12 + e13*sqrt_info_11_13 + e14*sqrt_info_11_14 + e2*sqrt_info_11_2 + e3*sqrt_info_11_3 + e4*sqrt_info_11_4 + e5*sqrt_info_11_5 + e6*sqrt_info_11_6 + e7*sqrt_info_11_7 + e8*sqrt_info_11_8 + e9*sqrt_info_11_9
-    r[..., 12] = e0*sqrt_info_12_0 + e1*sqrt_info_12_1 + e10*sqrt_info_12_10 + e11*sqrt_info_12_11 + e12*sqrt_info_12_12 + e13*sqrt_info_12_13 + e14*sqrt_info_12_14 + e2*sqrt_info_12_2 + e3*sqrt_info_12_3 + e4*sqrt_info_12_4 + e5*sqrt_info_12_5 + e6*sqrt_info_12_6 + e7*sqrt_info_12_7 + e8*sqrt_info_12_8 + e9*sqrt_info_12_9
-    r[..., 13] = e0*sqrt_info_13_0 + e1*sqrt_info_13_1 + e10*sqrt_info_13_10 + e11*sqrt_info_13_11 + e12*sqrt_info_13_12 + e13*sqrt_info_13_13 + e14*sqrt_info_13_14 + e2*sqrt_info_13_2 + e3*sqrt_info_13_3 + e4*sqrt_info_13_4 + e5*sqrt_info_13_5 + e6*sqrt_info_13_6 + e7*sqrt_info_13_7 + e8*sqrt_info_13_8 + e9*sqrt_info_13_9
-    r[..., 14] = e0*sqrt_info_14_0 + e1*sqrt_info_14_1 + e10*sqrt_info_14_10 + e11*sqrt_info_14_11 + e12*sqrt_info_14_12 + e13*sqrt_info_14_13 + e14*sqrt_info_14_14 + e2*sqrt_info_14_2 + e3*sqrt_info_14_3 + e4*sqrt_info_14_4 + e5*sqrt_info_14_5 + e6*sqrt_info_14_6 + e7*sqrt_info_14_7 + e8*sqrt_info_14_8 + e9*sqrt_info_14_9
+    np.add(e0*sqrt_info_0_0 + e1*sqrt_info_0_1 + e10*sqrt_info_0_10 + e11*sqrt_info_0_11 + e12*sqrt_info_0_12 + e13*sqrt_info_0_13 + e14*sqrt_info_0_14 + e2*sqrt_info_0_2 + e3*sqrt_info_0_3 + e4*sqrt_info_0_4 + e5*sqrt_info_0_5 + e6*sqrt_info_0_6 + e7*sqrt_info_0_7 + e8*sqrt_info_0_8, e9*sqrt_info_0_9, out=r[..., 0])
+    np.add(e0*sqrt_info_1_0 + e1*sqrt_info_1_1 + e10*sqrt_info_1_10 + e11*sqrt_info_1_11 + e12*sqrt_info_1_12 + e13*sqrt_info_1_13 + e14*sqrt_info_1_14 + e2*sqrt_info_1_2 + e3*sqrt_info_1_3 + e4*sqrt_info_1_4 + e5*sqrt_info_1_5 + e6*sqrt_info_1_6 + e7*sqrt_info_1_7 + e8*sqrt_info_1_8, e9*sqrt_info_1_9, out=r[..., 1])
+    np.add(e0*sqrt_info_2_0 + e1*sqrt_info_2_1 + e10*sqrt_info_2_10 + e11*sqrt_info_2_11 + e12*sqrt_info_2_12 + e13*sqrt_info_2_13 + e14*sqrt_info_2_14 + e2*sqrt_info_2_2 + e3*sqrt_info_2_3 + e4*sqrt_info_2_4 + e5*sqrt_info_2_5 + e6*sqrt_info_2_6 + e7*sqrt_info_2_7 + e8*sqrt_info_2_8, e9*sqrt_info_2_9, out=r[..., 2])
+    np.add(e0*sqrt_info_3_0 + e1*sqrt_info_3_1 + e10*sqrt_info_3_10 + e11*sqrt_info_3_11 + e12*sqrt_info_3_12 + e13*sqrt_info_3_13 + e14*sqrt_info_3_14 + e2*sqrt_info_3_2 + e3*sqrt_info_3_3 + e4*sqrt_info_3_4 + e5*sqrt_info_3_5 + e6*sqrt_info_3_6 + e7*sqrt_info_3_7 + e8*sqrt_info_3_8, e9*sqrt_info_3_9, out=r[..., 3])
+    np.add(e0*sqrt_info_4_0 + e1*sqrt_info_4_1 + e10*sqrt_info_4_10 + e11*sqrt_info_4_11 + e12*sqrt_info_4_12 + e13*sqrt_info_4_13 + e14*sqrt_info_4_14 + e2*sqrt_info_4_2 + e3*sqrt_info_4_3 + e4*sqrt_info_4_4 + e5*sqrt_info_4_5 + e6*sqrt_info_4_6 + e7*sqrt_info_4_7 + e8*sqrt_info_4_8, e9*sqrt_info_4_9, out=r[..., 4])
+    np.add(e0*sqrt_info_5_0 + e1*sqrt_info_5_1 + e10*sqrt_info_5_10 + e11*sqrt_info_5_11 + e12*sqrt_info_5_12 + e13*sqrt_info_5_13 + e14*sqrt_info_5_14 + e2*sqrt_info_5_2 + e3*sqrt_info_5_3 + e4*sqrt_info_5_4 + e5*sqrt_info_5_5 + e6*sqrt_info_5_6 + e7*sqrt_info_5_7 + e8*sqrt_info_5_8, e9*sqrt_info_5_9, out=r[..., 5])
+    np.add(e0*sqrt_info_6_0 + e1*sqrt_info_6_1 + e10*sqrt_info_6_10 + e11*sqrt_info_6_11 + e12*sqrt_info_6_12 + e13*sqrt_info_6_13 + e14*sqrt_info_6_14 + e2*sqrt_info_6_2 + e3*sqrt_info_6_3 + e4*sqrt_info_6_4 + e5*sqrt_info_6_5 + e6*sqrt_info_6_6 + e7*sqrt_info_6_7 + e8*sqrt_info_6_8, e9*sqrt_info_6_9, out=r[..., 6])
+    np.add(e0*sqrt_info_7_0 + e1*sqrt_info_7_1 + e10*sqrt_info_7_10 + e11*sqrt_info_7_11 + e12*sqrt_info_7_12 + e13*sqrt_info_7_13 + e14*sqrt_info_7_14 + e2*sqrt_info_7_2 + e3*sqrt_info_7_3 + e4*sqrt_info_7_4 + e5*sqrt_info_7_5 + e6*sqrt_info_7_6 + e7*sqrt_info_7_7 + e8*sqrt_info_7_8, e9*sqrt_info_7_9, out=r[..., 7])
+    np.add(e0*sqrt_info_8_0 + e1*sqrt_info_8_1 + e10*sqrt_info_8_10 + e11*sqrt_info_8_11 + e12*sqrt_info_8_12 + e13*sqrt_info_8_13 + e14*sqrt_info_8_14 + e2*sqrt_info_8_2 + e3*sqrt_info_8_3 + e4*sqrt_info_8_4 + e5*sqrt_info_8_5 + e6*sqrt_info_8_6 + e7*sqrt_info_8_7 + e8*sqrt_info_8_8, e9*sqrt_info_8_9, out=r[..., 8])
+    np.add(e0*sqrt_info_9_0 + e1*sqrt_info_9_1 + e10*sqrt_info_9_10 + e11*sqrt_info_9_11 + e12*sqrt_info_9_12 + e13*sqrt_info_9_13 + e14*sqrt_info_9_14 + e2*sqrt_info_9_2 + e3*sqrt_info_9_3 + e4*sqrt_info_9_4 + e5*sqrt_info_9_5 + e6*sqrt_info_9_6 + e7*sqrt_info_9_7 + e8*sqrt_info_9_8, e9*sqrt_info_9_9, out=r[..., 9])
+    np.add(e0*sqrt_info_10_0 + e1*sqrt_info_10_1 + e10*sqrt_info_10_10 + e11*sqrt_info_10_11 + e12*sqrt_info_10_12 + e13*sqrt_info_10_13 + e14*sqrt_info_10_14 + e2*sqrt_info_10_2 + e3*sqrt_info_10_3 + e4*sqrt_info_10_4 + e5*sqrt_info_10_5 + e6*sqrt_info_10_6 + e7*sqrt_info_10_7 + e8*sqrt_info_10_8, e9*sqrt_info_10_9, out=r[..., 10])
+    np.add(e0*sqrt_info_11_0 + e1*sqrt_info_11_1 + e10*sqrt_info_11_10 + e11*sqrt_info_11_11 + e12*sqrt_info_11_12 + e13*sqrt_info_11_13 + e14*sqrt_info_11_14 + e2*sqrt_info_11_2 + e3*sqrt_info_11_3 + e4*sqrt_info_11_4 + e5*sqrt_info_11_5 + e6*sqrt_info_11_6 + e7*sqrt_info_11_7 + e8*sqrt_info_11_8, e9*sqrt_info_11_9, out=r[..., 11])
+    np.add(e0*sqrt_info_12_0 + e1*sqrt_info_12_1 + e10*sqrt_info_12_10 + e11*sqrt_info_12_11 + e12*sqrt_info_12_12 + e13*sqrt_info_12_13 + e14*sqrt_info_12_14 + e2*sqrt_info_12_2 + e3*sqrt_info_12_3 + e4*sqrt_info_12_4 + e5*sqrt_info_12_5 + e6*sqrt_info_12_6 + e7*sqrt_info_12_7 + e8*sqrt_info_12_8, e9*sqrt_info_12_9, out=r[..., 12])
+    np.add(e0*sqrt_info_13_0 + e1*sqrt_info_13_1 + e10*sqrt_info_13_10 + e11*sqrt_info_13_11 + e12*sqrt_info_13_12 + e13*sqrt_info_13_13 + e14*sqrt_info_13_14 + e2*sqrt_info_13_2 + e3*sqrt_info_13_3 + e4*sqrt_info_13_4 + e5*sqrt_info_13_5 + e6*sqrt_info_13_6 + e7*sqrt_info_13_7 + e8*sqrt_info_13_8, e9*sqrt_info_13_9, out=r[..., 13])
+    np.add(e0*sqrt_info_14_0 + e1*sqrt_info_14_1 + e10*sqrt_info_14_10 + e11*sqrt_info_14_11 + e12*sqrt_info_14_12 + e13*sqrt_info_14_13 + e14*sqrt_info_14_14 + e2*sqrt_info_14_2 + e3*sqrt_info_14_3 + e4*sqrt_info_14_4 + e5*sqrt_info_14_5 + e6*sqrt_info_14_6 + e7*sqrt_info_14_7 + e8*sqrt_info_14_8, e9*sqrt_info_14_9, out=r[..., 14])
+    del e0, e1, e10, e11, e12, e13, e14, e2, e3, e4, e5, e6, e7, e8, e9
     if with_J_pose_i or with_J_pose_j:
         tmp83 = R_i00*sqrt_info_0_0 + R_i01*sqrt_info_0_1 + R_i02*sqrt_info_0_2
         tmp84 = R_i10*sqrt_info_0_0 + R_i11*sqrt_info_0_1 + R_i12*sqrt_info_0_2
@@ -2357,15 +2718,20 @@ def imu_error_weighted(sqrt_info, p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j
             tmp34 = -tmp9
             tmp36 = tmp30 + tmp31 + tmp34 + tmp5
             tmp46 = tmp18/2.0
+            del tmp18
             tmp47 = tmp20/2.0
+            del tmp20
             tmp48 = R_i02*v_i_0
             tmp49 = R_i12*v_i_1
             tmp50 = R_i02*(tmp46 + p_j_0 - p_i_0) + R_i12*(tmp47 + p_j_1 - p_i_1) + delta_t*(-tmp48 - tmp49)
             tmp52 = tmp22/2.0
+            del tmp22
             tmp56 = tmp36*v_i_2
             dJ_pose_i_e1_3 = tmp50 + tmp36*(tmp52 + p_j_2 - p_i_2) - tmp56*delta_t
             tmp32 = tmp31 - tmp5
+            del tmp31, tmp5
             tmp35 = tmp3 + tmp32 + tmp34
+            del tmp3, tmp34
             dJ_pose_i_R_i12_3 = -tmp35
             tmp53 = R_i01*v_i_0
             tmp54 = R_i21*v_i_2
@@ -2377,228 +2743,298 @@ def imu_error_weighted(sqrt_info, p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j
             dJ_pose_i_e4_3 = -2.0*gamma_c2*tmp37 - 2.0*gamma_c3*tmp41 + 2.0*gamma_c0*tmp39 + 2.0*gamma_c1*tmp44
             dJ_pose_i_e5_3 = -2.0*gamma_c1*tmp39 - 2.0*gamma_c3*tmp37 + 2.0*gamma_c0*tmp44 + 2.0*gamma_c2*tmp41
             tmp63 = -tmp48 - tmp49 + R_i02*(tmp24 + v_j_0) + R_i12*(tmp26 + v_j_1)
+            del tmp48, tmp49
             dJ_pose_i_e7_3 = tmp63 - tmp56 + tmp36*(tmp28 + v_j_2)
+            del tmp56
             tmp64 = -tmp53 - tmp54 + R_i01*(tmp24 + v_j_0) + R_i21*(tmp28 + v_j_2)
+            del tmp53, tmp54
             dJ_pose_i_e8_3 = -tmp61 - tmp64 + dJ_pose_i_R_i12_3*(v_j_1 + delta_t*gravity_1)
+            del dJ_pose_i_R_i12_3, tmp61
             dJ_pose_i_R_i20_4 = -tmp36
+            del tmp36
             tmp45 = dJ_pose_i_R_i20_4*v_i_2
             dJ_pose_i_e0_4 = -tmp50 + dJ_pose_i_R_i20_4*(p_j_2 - p_i_2 + tmp17*gravity_2/2.0) - tmp45*delta_t
+            del tmp50
             tmp33 = tmp30 + tmp32 + tmp9
+            del tmp30, tmp32, tmp9
             tmp58 = R_i10*v_i_1
             tmp59 = R_i20*v_i_2
             tmp60 = R_i10*(tmp47 + p_j_1 - p_i_1) + R_i20*(tmp52 + p_j_2 - p_i_2) + delta_t*(-tmp58 - tmp59)
+            del tmp52
             tmp62 = tmp33*v_i_0
             dJ_pose_i_e2_4 = tmp60 + tmp33*(tmp46 + p_j_0 - p_i_0) - tmp62*delta_t
+            del tmp46
             dJ_pose_i_e3_4 = -2.0*gamma_c1*tmp38 - 2.0*gamma_c2*tmp37 + 2.0*gamma_c0*tmp42 + 2.0*gamma_c3*tmp41
             dJ_pose_i_e4_4 = -2.0*gamma_c2*tmp38 - 2.0*gamma_c3*tmp42 + 2.0*gamma_c0*tmp41 + 2.0*gamma_c1*tmp37
             dJ_pose_i_e5_4 = -2.0*gamma_c1*tmp41 - 2.0*gamma_c3*tmp38 + 2.0*gamma_c0*tmp37 + 2.0*gamma_c2*tmp42
             dJ_pose_i_e6_4 = -tmp45 - tmp63 + dJ_pose_i_R_i20_4*(v_j_2 + delta_t*gravity_2)
+            del dJ_pose_i_R_i20_4, tmp45, tmp63
             tmp65 = -tmp58 - tmp59 + R_i10*(tmp26 + v_j_1) + R_i20*(tmp28 + v_j_2)
+            del tmp28, tmp58, tmp59
             dJ_pose_i_e8_4 = tmp65 - tmp62 + tmp33*(tmp24 + v_j_0)
+            del tmp24, tmp62
             tmp51 = tmp35*v_i_1
             dJ_pose_i_e0_5 = tmp55 + tmp35*(tmp47 + p_j_1 - p_i_1) - tmp51*delta_t
+            del tmp47, tmp55
             dJ_pose_i_R_i01_5 = -tmp33
+            del tmp33
             tmp57 = dJ_pose_i_R_i01_5*v_i_0
             dJ_pose_i_e1_5 = -tmp60 + dJ_pose_i_R_i01_5*(p_j_0 - p_i_0 + tmp17*gravity_0/2.0) - tmp57*delta_t
+            del tmp17, tmp60
             dJ_pose_i_e3_5 = -2.0*gamma_c1*tmp39 - 2.0*gamma_c2*tmp41 + 2.0*gamma_c0*tmp38 + 2.0*gamma_c3*tmp43
             dJ_pose_i_e4_5 = -2.0*gamma_c2*tmp39 - 2.0*gamma_c3*tmp38 + 2.0*gamma_c0*tmp43 + 2.0*gamma_c1*tmp41
             dJ_pose_i_e5_5 = -2.0*gamma_c1*tmp43 - 2.0*gamma_c3*tmp39 + 2.0*gamma_c0*tmp41 + 2.0*gamma_c2*tmp38
+            del tmp41
             dJ_pose_i_e6_5 = tmp64 - tmp51 + tmp35*(tmp26 + v_j_1)
+            del tmp26, tmp35, tmp51, tmp64
             dJ_pose_i_e7_5 = -tmp57 - tmp65 + dJ_pose_i_R_i01_5*(v_j_0 + delta_t*gravity_0)
+            del dJ_pose_i_R_i01_5, tmp57, tmp65
             # J_pose_i: ∂e/∂[δp_i, δθ_i] for p ← p + δp, q ← q ⊗ Exp(δθ) (J[0]), times W
-            J_pose_i = np.empty(batch + (15, 6), dtype=dtype)
-            J_pose_i[..., 0, 0] = -tmp83
-            J_pose_i[..., 0, 1] = -tmp84
-            J_pose_i[..., 0, 2] = -tmp85
-            J_pose_i[..., 0, 3] = dJ_pose_i_e1_3*sqrt_info_0_1 + dJ_pose_i_e2_3*sqrt_info_0_2 + dJ_pose_i_e3_3*sqrt_info_0_3 + dJ_pose_i_e4_3*sqrt_info_0_4 + dJ_pose_i_e5_3*sqrt_info_0_5 + dJ_pose_i_e7_3*sqrt_info_0_7 + dJ_pose_i_e8_3*sqrt_info_0_8
-            J_pose_i[..., 0, 4] = dJ_pose_i_e0_4*sqrt_info_0_0 + dJ_pose_i_e2_4*sqrt_info_0_2 + dJ_pose_i_e3_4*sqrt_info_0_3 + dJ_pose_i_e4_4*sqrt_info_0_4 + dJ_pose_i_e5_4*sqrt_info_0_5 + dJ_pose_i_e6_4*sqrt_info_0_6 + dJ_pose_i_e8_4*sqrt_info_0_8
-            J_pose_i[..., 0, 5] = dJ_pose_i_e0_5*sqrt_info_0_0 + dJ_pose_i_e1_5*sqrt_info_0_1 + dJ_pose_i_e3_5*sqrt_info_0_3 + dJ_pose_i_e4_5*sqrt_info_0_4 + dJ_pose_i_e5_5*sqrt_info_0_5 + dJ_pose_i_e6_5*sqrt_info_0_6 + dJ_pose_i_e7_5*sqrt_info_0_7
-            J_pose_i[..., 1, 0] = -tmp86
-            J_pose_i[..., 1, 1] = -tmp87
-            J_pose_i[..., 1, 2] = -tmp88
-            J_pose_i[..., 1, 3] = dJ_pose_i_e1_3*sqrt_info_1_1 + dJ_pose_i_e2_3*sqrt_info_1_2 + dJ_pose_i_e3_3*sqrt_info_1_3 + dJ_pose_i_e4_3*sqrt_info_1_4 + dJ_pose_i_e5_3*sqrt_info_1_5 + dJ_pose_i_e7_3*sqrt_info_1_7 + dJ_pose_i_e8_3*sqrt_info_1_8
-            J_pose_i[..., 1, 4] = dJ_pose_i_e0_4*sqrt_info_1_0 + dJ_pose_i_e2_4*sqrt_info_1_2 + dJ_pose_i_e3_4*sqrt_info_1_3 + dJ_pose_i_e4_4*sqrt_info_1_4 + dJ_pose_i_e5_4*sqrt_info_1_5 + dJ_pose_i_e6_4*sqrt_info_1_6 + dJ_pose_i_e8_4*sqrt_info_1_8
-            J_pose_i[..., 1, 5] = dJ_pose_i_e0_5*sqrt_info_1_0 + dJ_pose_i_e1_5*sqrt_info_1_1 + dJ_pose_i_e3_5*sqrt_info_1_3 + dJ_pose_i_e4_5*sqrt_info_1_4 + dJ_pose_i_e5_5*sqrt_info_1_5 + dJ_pose_i_e6_5*sqrt_info_1_6 + dJ_pose_i_e7_5*sqrt_info_1_7
-            J_pose_i[..., 2, 0] = -tmp89
-            J_pose_i[..., 2, 1] = -tmp90
-            J_pose_i[..., 2, 2] = -tmp91
-            J_pose_i[..., 2, 3] = dJ_pose_i_e1_3*sqrt_info_2_1 + dJ_pose_i_e2_3*sqrt_info_2_2 + dJ_pose_i_e3_3*sqrt_info_2_3 + dJ_pose_i_e4_3*sqrt_info_2_4 + dJ_pose_i_e5_3*sqrt_info_2_5 + dJ_pose_i_e7_3*sqrt_info_2_7 + dJ_pose_i_e8_3*sqrt_info_2_8
-            J_pose_i[..., 2, 4] = dJ_pose_i_e0_4*sqrt_info_2_0 + dJ_pose_i_e2_4*sqrt_info_2_2 + dJ_pose_i_e3_4*sqrt_info_2_3 + dJ_pose_i_e4_4*sqrt_info_2_4 + dJ_pose_i_e5_4*sqrt_info_2_5 + dJ_pose_i_e6_4*sqrt_info_2_6 + dJ_pose_i_e8_4*sqrt_info_2_8
-            J_pose_i[..., 2, 5] = dJ_pose_i_e0_5*sqrt_info_2_0 + dJ_pose_i_e1_5*sqrt_info_2_1 + dJ_pose_i_e3_5*sqrt_info_2_3 + dJ_pose_i_e4_5*sqrt_info_2_4 + dJ_pose_i_e5_5*sqrt_info_2_5 + dJ_pose_i_e6_5*sqrt_info_2_6 + dJ_pose_i_e7_5*sqrt_info_2_7
-            J_pose_i[..., 3, 0] = -tmp92
-            J_pose_i[..., 3, 1] = -tmp93
-            J_pose_i[..., 3, 2] = -tmp94
-            J_pose_i[..., 3, 3] = dJ_pose_i_e1_3*sqrt_info_3_1 + dJ_pose_i_e2_3*sqrt_info_3_2 + dJ_pose_i_e3_3*sqrt_info_3_3 + dJ_pose_i_e4_3*sqrt_info_3_4 + dJ_pose_i_e5_3*sqrt_info_3_5 + dJ_pose_i_e7_3*sqrt_info_3_7 + dJ_pose_i_e8_3*sqrt_info_3_8
-            J_pose_i[..., 3, 4] = dJ_pose_i_e0_4*sqrt_info_3_0 + dJ_pose_i_e2_4*sqrt_info_3_2 + dJ_pose_i_e3_4*sqrt_info_3_3 + dJ_pose_i_e4_4*sqrt_info_3_4 + dJ_pose_i_e5_4*sqrt_info_3_5 + dJ_pose_i_e6_4*sqrt_info_3_6 + dJ_pose_i_e8_4*sqrt_info_3_8
-            J_pose_i[..., 3, 5] = dJ_pose_i_e0_5*sqrt_info_3_0 + dJ_pose_i_e1_5*sqrt_info_3_1 + dJ_pose_i_e3_5*sqrt_info_3_3 + dJ_pose_i_e4_5*sqrt_info_3_4 + dJ_pose_i_e5_5*sqrt_info_3_5 + dJ_pose_i_e6_5*sqrt_info_3_6 + dJ_pose_i_e7_5*sqrt_info_3_7
-            J_pose_i[..., 4, 0] = -tmp95
-            J_pose_i[..., 4, 1] = -tmp96
-            J_pose_i[..., 4, 2] = -tmp97
-            J_pose_i[..., 4, 3] = dJ_pose_i_e1_3*sqrt_info_4_1 + dJ_pose_i_e2_3*sqrt_info_4_2 + dJ_pose_i_e3_3*sqrt_info_4_3 + dJ_pose_i_e4_3*sqrt_info_4_4 + dJ_pose_i_e5_3*sqrt_info_4_5 + dJ_pose_i_e7_3*sqrt_info_4_7 + dJ_pose_i_e8_3*sqrt_info_4_8
-            J_pose_i[..., 4, 4] = dJ_pose_i_e0_4*sqrt_info_4_0 + dJ_pose_i_e2_4*sqrt_info_4_2 + dJ_pose_i_e3_4*sqrt_info_4_3 + dJ_pose_i_e4_4*sqrt_info_4_4 + dJ_pose_i_e5_4*sqrt_info_4_5 + dJ_pose_i_e6_4*sqrt_info_4_6 + dJ_pose_i_e8_4*sqrt_info_4_8
-            J_pose_i[..., 4, 5] = dJ_pose_i_e0_5*sqrt_info_4_0 + dJ_pose_i_e1_5*sqrt_info_4_1 + dJ_pose_i_e3_5*sqrt_info_4_3 + dJ_pose_i_e4_5*sqrt_info_4_4 + dJ_pose_i_e5_5*sqrt_info_4_5 + dJ_pose_i_e6_5*sqrt_info_4_6 + dJ_pose_i_e7_5*sqrt_info_4_7
-            J_pose_i[..., 5, 0] = -tmp98
-            J_pose_i[..., 5, 1] = -tmp99
-            J_pose_i[..., 5, 2] = -tmp100
-            J_pose_i[..., 5, 3] = dJ_pose_i_e1_3*sqrt_info_5_1 + dJ_pose_i_e2_3*sqrt_info_5_2 + dJ_pose_i_e3_3*sqrt_info_5_3 + dJ_pose_i_e4_3*sqrt_info_5_4 + dJ_pose_i_e5_3*sqrt_info_5_5 + dJ_pose_i_e7_3*sqrt_info_5_7 + dJ_pose_i_e8_3*sqrt_info_5_8
-            J_pose_i[..., 5, 4] = dJ_pose_i_e0_4*sqrt_info_5_0 + dJ_pose_i_e2_4*sqrt_info_5_2 + dJ_pose_i_e3_4*sqrt_info_5_3 + dJ_pose_i_e4_4*sqrt_info_5_4 + dJ_pose_i_e5_4*sqrt_info_5_5 + dJ_pose_i_e6_4*sqrt_info_5_6 + dJ_pose_i_e8_4*sqrt_info_5_8
-            J_pose_i[..., 5, 5] = dJ_pose_i_e0_5*sqrt_info_5_0 + dJ_pose_i_e1_5*sqrt_info_5_1 + dJ_pose_i_e3_5*sqrt_info_5_3 + dJ_pose_i_e4_5*sqrt_info_5_4 + dJ_pose_i_e5_5*sqrt_info_5_5 + dJ_pose_i_e6_5*sqrt_info_5_6 + dJ_pose_i_e7_5*sqrt_info_5_7
-            J_pose_i[..., 6, 0] = -tmp101
-            J_pose_i[..., 6, 1] = -tmp102
-            J_pose_i[..., 6, 2] = -tmp103
-            J_pose_i[..., 6, 3] = dJ_pose_i_e1_3*sqrt_info_6_1 + dJ_pose_i_e2_3*sqrt_info_6_2 + dJ_pose_i_e3_3*sqrt_info_6_3 + dJ_pose_i_e4_3*sqrt_info_6_4 + dJ_pose_i_e5_3*sqrt_info_6_5 + dJ_pose_i_e7_3*sqrt_info_6_7 + dJ_pose_i_e8_3*sqrt_info_6_8
-            J_pose_i[..., 6, 4] = dJ_pose_i_e0_4*sqrt_info_6_0 + dJ_pose_i_e2_4*sqrt_info_6_2 + dJ_pose_i_e3_4*sqrt_info_6_3 + dJ_pose_i_e4_4*sqrt_info_6_4 + dJ_pose_i_e5_4*sqrt_info_6_5 + dJ_pose_i_e6_4*sqrt_info_6_6 + dJ_pose_i_e8_4*sqrt_info_6_8
-            J_pose_i[..., 6, 5] = dJ_pose_i_e0_5*sqrt_info_6_0 + dJ_pose_i_e1_5*sqrt_info_6_1 + dJ_pose_i_e3_5*sqrt_info_6_3 + dJ_pose_i_e4_5*sqrt_info_6_4 + dJ_pose_i_e5_5*sqrt_info_6_5 + dJ_pose_i_e6_5*sqrt_info_6_6 + dJ_pose_i_e7_5*sqrt_info_6_7
-            J_pose_i[..., 7, 0] = -tmp104
-            J_pose_i[..., 7, 1] = -tmp105
-            J_pose_i[..., 7, 2] = -tmp106
-            J_pose_i[..., 7, 3] = dJ_pose_i_e1_3*sqrt_info_7_1 + dJ_pose_i_e2_3*sqrt_info_7_2 + dJ_pose_i_e3_3*sqrt_info_7_3 + dJ_pose_i_e4_3*sqrt_info_7_4 + dJ_pose_i_e5_3*sqrt_info_7_5 + dJ_pose_i_e7_3*sqrt_info_7_7 + dJ_pose_i_e8_3*sqrt_info_7_8
-            J_pose_i[..., 7, 4] = dJ_pose_i_e0_4*sqrt_info_7_0 + dJ_pose_i_e2_4*sqrt_info_7_2 + dJ_pose_i_e3_4*sqrt_info_7_3 + dJ_pose_i_e4_4*sqrt_info_7_4 + dJ_pose_i_e5_4*sqrt_info_7_5 + dJ_pose_i_e6_4*sqrt_info_7_6 + dJ_pose_i_e8_4*sqrt_info_7_8
-            J_pose_i[..., 7, 5] = dJ_pose_i_e0_5*sqrt_info_7_0 + dJ_pose_i_e1_5*sqrt_info_7_1 + dJ_pose_i_e3_5*sqrt_info_7_3 + dJ_pose_i_e4_5*sqrt_info_7_4 + dJ_pose_i_e5_5*sqrt_info_7_5 + dJ_pose_i_e6_5*sqrt_info_7_6 + dJ_pose_i_e7_5*sqrt_info_7_7
-            J_pose_i[..., 8, 0] = -tmp107
-            J_pose_i[..., 8, 1] = -tmp108
-            J_pose_i[..., 8, 2] = -tmp109
-            J_pose_i[..., 8, 3] = dJ_pose_i_e1_3*sqrt_info_8_1 + dJ_pose_i_e2_3*sqrt_info_8_2 + dJ_pose_i_e3_3*sqrt_info_8_3 + dJ_pose_i_e4_3*sqrt_info_8_4 + dJ_pose_i_e5_3*sqrt_info_8_5 + dJ_pose_i_e7_3*sqrt_info_8_7 + dJ_pose_i_e8_3*sqrt_info_8_8
-            J_pose_i[..., 8, 4] = dJ_pose_i_e0_4*sqrt_info_8_0 + dJ_pose_i_e2_4*sqrt_info_8_2 + dJ_pose_i_e3_4*sqrt_info_8_3 + dJ_pose_i_e4_4*sqrt_info_8_4 + dJ_pose_i_e5_4*sqrt_info_8_5 + dJ_pose_i_e6_4*sqrt_info_8_6 + dJ_pose_i_e8_4*sqrt_info_8_8
-            J_pose_i[..., 8, 5] = dJ_pose_i_e0_5*sqrt_info_8_0 + dJ_pose_i_e1_5*sqrt_info_8_1 + dJ_pose_i_e3_5*sqrt_info_8_3 + dJ_pose_i_e4_5*sqrt_info_8_4 + dJ_pose_i_e5_5*sqrt_info_8_5 + dJ_pose_i_e6_5*sqrt_info_8_6 + dJ_pose_i_e7_5*sqrt_info_8_7
-            J_pose_i[..., 9, 0] = -tmp110
-            J_pose_i[..., 9, 1] = -tmp111
-            J_pose_i[..., 9, 2] = -tmp112
-            J_pose_i[..., 9, 3] = dJ_pose_i_e1_3*sqrt_info_9_1 + dJ_pose_i_e2_3*sqrt_info_9_2 + dJ_pose_i_e3_3*sqrt_info_9_3 + dJ_pose_i_e4_3*sqrt_info_9_4 + dJ_pose_i_e5_3*sqrt_info_9_5 + dJ_pose_i_e7_3*sqrt_info_9_7 + dJ_pose_i_e8_3*sqrt_info_9_8
-            J_pose_i[..., 9, 4] = dJ_pose_i_e0_4*sqrt_info_9_0 + dJ_pose_i_e2_4*sqrt_info_9_2 + dJ_pose_i_e3_4*sqrt_info_9_3 + dJ_pose_i_e4_4*sqrt_info_9_4 + dJ_pose_i_e5_4*sqrt_info_9_5 + dJ_pose_i_e6_4*sqrt_info_9_6 + dJ_pose_i_e8_4*sqrt_info_9_8
-            J_pose_i[..., 9, 5] = dJ_pose_i_e0_5*sqrt_info_9_0 + dJ_pose_i_e1_5*sqrt_info_9_1 + dJ_pose_i_e3_5*sqrt_info_9_3 + dJ_pose_i_e4_5*sqrt_info_9_4 + dJ_pose_i_e5_5*sqrt_info_9_5 + dJ_pose_i_e6_5*sqrt_info_9_6 + dJ_pose_i_e7_5*sqrt_info_9_7
-            J_pose_i[..., 10, 0] = -tmp113
-            J_pose_i[..., 10, 1] = -tmp114
-            J_pose_i[..., 10, 2] = -tmp115
-            J_pose_i[..., 10, 3] = dJ_pose_i_e1_3*sqrt_info_10_1 + dJ_pose_i_e2_3*sqrt_info_10_2 + dJ_pose_i_e3_3*sqrt_info_10_3 + dJ_pose_i_e4_3*sqrt_info_10_4 + dJ_pose_i_e5_3*sqrt_info_10_5 + dJ_pose_i_e7_3*sqrt_info_10_7 + dJ_pose_i_e8_3*sqrt_info_10_8
-            J_pose_i[..., 10, 4] = dJ_pose_i_e0_4*sqrt_info_10_0 + dJ_pose_i_e2_4*sqrt_info_10_2 + dJ_pose_i_e3_4*sqrt_info_10_3 + dJ_pose_i_e4_4*sqrt_info_10_4 + dJ_pose_i_e5_4*sqrt_info_10_5 + dJ_pose_i_e6_4*sqrt_info_10_6 + dJ_pose_i_e8_4*sqrt_info_10_8
-            J_pose_i[..., 10, 5] = dJ_pose_i_e0_5*sqrt_info_10_0 + dJ_pose_i_e1_5*sqrt_info_10_1 + dJ_pose_i_e3_5*sqrt_info_10_3 + dJ_pose_i_e4_5*sqrt_info_10_4 + dJ_pose_i_e5_5*sqrt_info_10_5 + dJ_pose_i_e6_5*sqrt_info_10_6 + dJ_pose_i_e7_5*sqrt_info_10_7
-            J_pose_i[..., 11, 0] = -tmp116
-            J_pose_i[..., 11, 1] = -tmp117
-            J_pose_i[..., 11, 2] = -tmp118
-            J_pose_i[..., 11, 3] = dJ_pose_i_e1_3*sqrt_info_11_1 + dJ_pose_i_e2_3*sqrt_info_11_2 + dJ_pose_i_e3_3*sqrt_info_11_3 + dJ_pose_i_e4_3*sqrt_info_11_4 + dJ_pose_i_e5_3*sqrt_info_11_5 + dJ_pose_i_e7_3*sqrt_info_11_7 + dJ_pose_i_e8_3*sqrt_info_11_8
-            J_pose_i[..., 11, 4] = dJ_pose_i_e0_4*sqrt_info_11_0 + dJ_pose_i_e2_4*sqrt_info_11_2 + dJ_pose_i_e3_4*sqrt_info_11_3 + dJ_pose_i_e4_4*sqrt_info_11_4 + dJ_pose_i_e5_4*sqrt_info_11_5 + dJ_pose_i_e6_4*sqrt_info_11_6 + dJ_pose_i_e8_4*sqrt_info_11_8
-            J_pose_i[..., 11, 5] = dJ_pose_i_e0_5*sqrt_info_11_0 + dJ_pose_i_e1_5*sqrt_info_11_1 + dJ_pose_i_e3_5*sqrt_info_11_3 + dJ_pose_i_e4_5*sqrt_info_11_4 + dJ_pose_i_e5_5*sqrt_info_11_5 + dJ_pose_i_e6_5*sqrt_info_11_6 + dJ_pose_i_e7_5*sqrt_info_11_7
-            J_pose_i[..., 12, 0] = -tmp119
-            J_pose_i[..., 12, 1] = -tmp120
-            J_pose_i[..., 12, 2] = -tmp121
-            J_pose_i[..., 12, 3] = dJ_pose_i_e1_3*sqrt_info_12_1 + dJ_pose_i_e2_3*sqrt_info_12_2 + dJ_pose_i_e3_3*sqrt_info_12_3 + dJ_pose_i_e4_3*sqrt_info_12_4 + dJ_pose_i_e5_3*sqrt_info_12_5 + dJ_pose_i_e7_3*sqrt_info_12_7 + dJ_pose_i_e8_3*sqrt_info_12_8
-            J_pose_i[..., 12, 4] = dJ_pose_i_e0_4*sqrt_info_12_0 + dJ_pose_i_e2_4*sqrt_info_12_2 + dJ_pose_i_e3_4*sqrt_info_12_3 + dJ_pose_i_e4_4*sqrt_info_12_4 + dJ_pose_i_e5_4*sqrt_info_12_5 + dJ_pose_i_e6_4*sqrt_info_12_6 + dJ_pose_i_e8_4*sqrt_info_12_8
-            J_pose_i[..., 12, 5] = dJ_pose_i_e0_5*sqrt_info_12_0 + dJ_pose_i_e1_5*sqrt_info_12_1 + dJ_pose_i_e3_5*sqrt_info_12_3 + dJ_pose_i_e4_5*sqrt_info_12_4 + dJ_pose_i_e5_5*sqrt_info_12_5 + dJ_pose_i_e6_5*sqrt_info_12_6 + dJ_pose_i_e7_5*sqrt_info_12_7
-            J_pose_i[..., 13, 0] = -tmp122
-            J_pose_i[..., 13, 1] = -tmp123
-            J_pose_i[..., 13, 2] = -tmp124
-            J_pose_i[..., 13, 3] = dJ_pose_i_e1_3*sqrt_info_13_1 + dJ_pose_i_e2_3*sqrt_info_13_2 + dJ_pose_i_e3_3*sqrt_info_13_3 + dJ_pose_i_e4_3*sqrt_info_13_4 + dJ_pose_i_e5_3*sqrt_info_13_5 + dJ_pose_i_e7_3*sqrt_info_13_7 + dJ_pose_i_e8_3*sqrt_info_13_8
-            J_pose_i[..., 13, 4] = dJ_pose_i_e0_4*sqrt_info_13_0 + dJ_pose_i_e2_4*sqrt_info_13_2 + dJ_pose_i_e3_4*sqrt_info_13_3 + dJ_pose_i_e4_4*sqrt_info_13_4 + dJ_pose_i_e5_4*sqrt_info_13_5 + dJ_pose_i_e6_4*sqrt_info_13_6 + dJ_pose_i_e8_4*sqrt_info_13_8
-            J_pose_i[..., 13, 5] = dJ_pose_i_e0_5*sqrt_info_13_0 + dJ_pose_i_e1_5*sqrt_info_13_1 + dJ_pose_i_e3_5*sqrt_info_13_3 + dJ_pose_i_e4_5*sqrt_info_13_4 + dJ_pose_i_e5_5*sqrt_info_13_5 + dJ_pose_i_e6_5*sqrt_info_13_6 + dJ_pose_i_e7_5*sqrt_info_13_7
-            J_pose_i[..., 14, 0] = -tmp125
-            J_pose_i[..., 14, 1] = -tmp126
-            J_pose_i[..., 14, 2] = -tmp127
-            J_pose_i[..., 14, 3] = dJ_pose_i_e1_3*sqrt_info_14_1 + dJ_pose_i_e2_3*sqrt_info_14_2 + dJ_pose_i_e3_3*sqrt_info_14_3 + dJ_pose_i_e4_3*sqrt_info_14_4 + dJ_pose_i_e5_3*sqrt_info_14_5 + dJ_pose_i_e7_3*sqrt_info_14_7 + dJ_pose_i_e8_3*sqrt_info_14_8
-            J_pose_i[..., 14, 4] = dJ_pose_i_e0_4*sqrt_info_14_0 + dJ_pose_i_e2_4*sqrt_info_14_2 + dJ_pose_i_e3_4*sqrt_info_14_3 + dJ_pose_i_e4_4*sqrt_info_14_4 + dJ_pose_i_e5_4*sqrt_info_14_5 + dJ_pose_i_e6_4*sqrt_info_14_6 + dJ_pose_i_e8_4*sqrt_info_14_8
-            J_pose_i[..., 14, 5] = dJ_pose_i_e0_5*sqrt_info_14_0 + dJ_pose_i_e1_5*sqrt_info_14_1 + dJ_pose_i_e3_5*sqrt_info_14_3 + dJ_pose_i_e4_5*sqrt_info_14_4 + dJ_pose_i_e5_5*sqrt_info_14_5 + dJ_pose_i_e6_5*sqrt_info_14_6 + dJ_pose_i_e7_5*sqrt_info_14_7
+            np.negative(tmp83, out=J_pose_i[..., 0, 0])
+            np.negative(tmp84, out=J_pose_i[..., 0, 1])
+            np.negative(tmp85, out=J_pose_i[..., 0, 2])
+            np.add(dJ_pose_i_e1_3*sqrt_info_0_1 + dJ_pose_i_e2_3*sqrt_info_0_2 + dJ_pose_i_e3_3*sqrt_info_0_3 + dJ_pose_i_e4_3*sqrt_info_0_4 + dJ_pose_i_e5_3*sqrt_info_0_5 + dJ_pose_i_e7_3*sqrt_info_0_7, dJ_pose_i_e8_3*sqrt_info_0_8, out=J_pose_i[..., 0, 3])
+            np.add(dJ_pose_i_e0_4*sqrt_info_0_0 + dJ_pose_i_e2_4*sqrt_info_0_2 + dJ_pose_i_e3_4*sqrt_info_0_3 + dJ_pose_i_e4_4*sqrt_info_0_4 + dJ_pose_i_e5_4*sqrt_info_0_5 + dJ_pose_i_e6_4*sqrt_info_0_6, dJ_pose_i_e8_4*sqrt_info_0_8, out=J_pose_i[..., 0, 4])
+            np.add(dJ_pose_i_e0_5*sqrt_info_0_0 + dJ_pose_i_e1_5*sqrt_info_0_1 + dJ_pose_i_e3_5*sqrt_info_0_3 + dJ_pose_i_e4_5*sqrt_info_0_4 + dJ_pose_i_e5_5*sqrt_info_0_5 + dJ_pose_i_e6_5*sqrt_info_0_6, dJ_pose_i_e7_5*sqrt_info_0_7, out=J_pose_i[..., 0, 5])
+            np.negative(tmp86, out=J_pose_i[..., 1, 0])
+            np.negative(tmp87, out=J_pose_i[..., 1, 1])
+            np.negative(tmp88, out=J_pose_i[..., 1, 2])
+            np.add(dJ_pose_i_e1_3*sqrt_info_1_1 + dJ_pose_i_e2_3*sqrt_info_1_2 + dJ_pose_i_e3_3*sqrt_info_1_3 + dJ_pose_i_e4_3*sqrt_info_1_4 + dJ_pose_i_e5_3*sqrt_info_1_5 + dJ_pose_i_e7_3*sqrt_info_1_7, dJ_pose_i_e8_3*sqrt_info_1_8, out=J_pose_i[..., 1, 3])
+            np.add(dJ_pose_i_e0_4*sqrt_info_1_0 + dJ_pose_i_e2_4*sqrt_info_1_2 + dJ_pose_i_e3_4*sqrt_info_1_3 + dJ_pose_i_e4_4*sqrt_info_1_4 + dJ_pose_i_e5_4*sqrt_info_1_5 + dJ_pose_i_e6_4*sqrt_info_1_6, dJ_pose_i_e8_4*sqrt_info_1_8, out=J_pose_i[..., 1, 4])
+            np.add(dJ_pose_i_e0_5*sqrt_info_1_0 + dJ_pose_i_e1_5*sqrt_info_1_1 + dJ_pose_i_e3_5*sqrt_info_1_3 + dJ_pose_i_e4_5*sqrt_info_1_4 + dJ_pose_i_e5_5*sqrt_info_1_5 + dJ_pose_i_e6_5*sqrt_info_1_6, dJ_pose_i_e7_5*sqrt_info_1_7, out=J_pose_i[..., 1, 5])
+            np.negative(tmp89, out=J_pose_i[..., 2, 0])
+            np.negative(tmp90, out=J_pose_i[..., 2, 1])
+            np.negative(tmp91, out=J_pose_i[..., 2, 2])
+            np.add(dJ_pose_i_e1_3*sqrt_info_2_1 + dJ_pose_i_e2_3*sqrt_info_2_2 + dJ_pose_i_e3_3*sqrt_info_2_3 + dJ_pose_i_e4_3*sqrt_info_2_4 + dJ_pose_i_e5_3*sqrt_info_2_5 + dJ_pose_i_e7_3*sqrt_info_2_7, dJ_pose_i_e8_3*sqrt_info_2_8, out=J_pose_i[..., 2, 3])
+            np.add(dJ_pose_i_e0_4*sqrt_info_2_0 + dJ_pose_i_e2_4*sqrt_info_2_2 + dJ_pose_i_e3_4*sqrt_info_2_3 + dJ_pose_i_e4_4*sqrt_info_2_4 + dJ_pose_i_e5_4*sqrt_info_2_5 + dJ_pose_i_e6_4*sqrt_info_2_6, dJ_pose_i_e8_4*sqrt_info_2_8, out=J_pose_i[..., 2, 4])
+            np.add(dJ_pose_i_e0_5*sqrt_info_2_0 + dJ_pose_i_e1_5*sqrt_info_2_1 + dJ_pose_i_e3_5*sqrt_info_2_3 + dJ_pose_i_e4_5*sqrt_info_2_4 + dJ_pose_i_e5_5*sqrt_info_2_5 + dJ_pose_i_e6_5*sqrt_info_2_6, dJ_pose_i_e7_5*sqrt_info_2_7, out=J_pose_i[..., 2, 5])
+            np.negative(tmp92, out=J_pose_i[..., 3, 0])
+            np.negative(tmp93, out=J_pose_i[..., 3, 1])
+            np.negative(tmp94, out=J_pose_i[..., 3, 2])
+            np.add(dJ_pose_i_e1_3*sqrt_info_3_1 + dJ_pose_i_e2_3*sqrt_info_3_2 + dJ_pose_i_e3_3*sqrt_info_3_3 + dJ_pose_i_e4_3*sqrt_info_3_4 + dJ_pose_i_e5_3*sqrt_info_3_5 + dJ_pose_i_e7_3*sqrt_info_3_7, dJ_pose_i_e8_3*sqrt_info_3_8, out=J_pose_i[..., 3, 3])
+            np.add(dJ_pose_i_e0_4*sqrt_info_3_0 + dJ_pose_i_e2_4*sqrt_info_3_2 + dJ_pose_i_e3_4*sqrt_info_3_3 + dJ_pose_i_e4_4*sqrt_info_3_4 + dJ_pose_i_e5_4*sqrt_info_3_5 + dJ_pose_i_e6_4*sqrt_info_3_6, dJ_pose_i_e8_4*sqrt_info_3_8, out=J_pose_i[..., 3, 4])
+            np.add(dJ_pose_i_e0_5*sqrt_info_3_0 + dJ_pose_i_e1_5*sqrt_info_3_1 + dJ_pose_i_e3_5*sqrt_info_3_3 + dJ_pose_i_e4_5*sqrt_info_3_4 + dJ_pose_i_e5_5*sqrt_info_3_5 + dJ_pose_i_e6_5*sqrt_info_3_6, dJ_pose_i_e7_5*sqrt_info_3_7, out=J_pose_i[..., 3, 5])
+            np.negative(tmp95, out=J_pose_i[..., 4, 0])
+            np.negative(tmp96, out=J_pose_i[..., 4, 1])
+            np.negative(tmp97, out=J_pose_i[..., 4, 2])
+            np.add(dJ_pose_i_e1_3*sqrt_info_4_1 + dJ_pose_i_e2_3*sqrt_info_4_2 + dJ_pose_i_e3_3*sqrt_info_4_3 + dJ_pose_i_e4_3*sqrt_info_4_4 + dJ_pose_i_e5_3*sqrt_info_4_5 + dJ_pose_i_e7_3*sqrt_info_4_7, dJ_pose_i_e8_3*sqrt_info_4_8, out=J_pose_i[..., 4, 3])
+            np.add(dJ_pose_i_e0_4*sqrt_info_4_0 + dJ_pose_i_e2_4*sqrt_info_4_2 + dJ_pose_i_e3_4*sqrt_info_4_3 + dJ_pose_i_e4_4*sqrt_info_4_4 + dJ_pose_i_e5_4*sqrt_info_4_5 + dJ_pose_i_e6_4*sqrt_info_4_6, dJ_pose_i_e8_4*sqrt_info_4_8, out=J_pose_i[..., 4, 4])
+            np.add(dJ_pose_i_e0_5*sqrt_info_4_0 + dJ_pose_i_e1_5*sqrt_info_4_1 + dJ_pose_i_e3_5*sqrt_info_4_3 + dJ_pose_i_e4_5*sqrt_info_4_4 + dJ_pose_i_e5_5*sqrt_info_4_5 + dJ_pose_i_e6_5*sqrt_info_4_6, dJ_pose_i_e7_5*sqrt_info_4_7, out=J_pose_i[..., 4, 5])
+            np.negative(tmp98, out=J_pose_i[..., 5, 0])
+            np.negative(tmp99, out=J_pose_i[..., 5, 1])
+            np.negative(tmp100, out=J_pose_i[..., 5, 2])
+            np.add(dJ_pose_i_e1_3*sqrt_info_5_1 + dJ_pose_i_e2_3*sqrt_info_5_2 + dJ_pose_i_e3_3*sqrt_info_5_3 + dJ_pose_i_e4_3*sqrt_info_5_4 + dJ_pose_i_e5_3*sqrt_info_5_5 + dJ_pose_i_e7_3*sqrt_info_5_7, dJ_pose_i_e8_3*sqrt_info_5_8, out=J_pose_i[..., 5, 3])
+            np.add(dJ_pose_i_e0_4*sqrt_info_5_0 + dJ_pose_i_e2_4*sqrt_info_5_2 + dJ_pose_i_e3_4*sqrt_info_5_3 + dJ_pose_i_e4_4*sqrt_info_5_4 + dJ_pose_i_e5_4*sqrt_info_5_5 + dJ_pose_i_e6_4*sqrt_info_5_6, dJ_pose_i_e8_4*sqrt_info_5_8, out=J_pose_i[..., 5, 4])
+            np.add(dJ_pose_i_e0_5*sqrt_info_5_0 + dJ_pose_i_e1_5*sqrt_info_5_1 + dJ_pose_i_e3_5*sqrt_info_5_3 + dJ_pose_i_e4_5*sqrt_info_5_4 + dJ_pose_i_e5_5*sqrt_info_5_5 + dJ_pose_i_e6_5*sqrt_info_5_6, dJ_pose_i_e7_5*sqrt_info_5_7, out=J_pose_i[..., 5, 5])
+            np.negative(tmp101, out=J_pose_i[..., 6, 0])
+            np.negative(tmp102, out=J_pose_i[..., 6, 1])
+            np.negative(tmp103, out=J_pose_i[..., 6, 2])
+            np.add(dJ_pose_i_e1_3*sqrt_info_6_1 + dJ_pose_i_e2_3*sqrt_info_6_2 + dJ_pose_i_e3_3*sqrt_info_6_3 + dJ_pose_i_e4_3*sqrt_info_6_4 + dJ_pose_i_e5_3*sqrt_info_6_5 + dJ_pose_i_e7_3*sqrt_info_6_7, dJ_pose_i_e8_3*sqrt_info_6_8, out=J_pose_i[..., 6, 3])
+            np.add(dJ_pose_i_e0_4*sqrt_info_6_0 + dJ_pose_i_e2_4*sqrt_info_6_2 + dJ_pose_i_e3_4*sqrt_info_6_3 + dJ_pose_i_e4_4*sqrt_info_6_4 + dJ_pose_i_e5_4*sqrt_info_6_5 + dJ_pose_i_e6_4*sqrt_info_6_6, dJ_pose_i_e8_4*sqrt_info_6_8, out=J_pose_i[..., 6, 4])
+            np.add(dJ_pose_i_e0_5*sqrt_info_6_0 + dJ_pose_i_e1_5*sqrt_info_6_1 + dJ_pose_i_e3_5*sqrt_info_6_3 + dJ_pose_i_e4_5*sqrt_info_6_4 + dJ_pose_i_e5_5*sqrt_info_6_5 + dJ_pose_i_e6_5*sqrt_info_6_6, dJ_pose_i_e7_5*sqrt_info_6_7, out=J_pose_i[..., 6, 5])
+            np.negative(tmp104, out=J_pose_i[..., 7, 0])
+            np.negative(tmp105, out=J_pose_i[..., 7, 1])
+            np.negative(tmp106, out=J_pose_i[..., 7, 2])
+            np.add(dJ_pose_i_e1_3*sqrt_info_7_1 + dJ_pose_i_e2_3*sqrt_info_7_2 + dJ_pose_i_e3_3*sqrt_info_7_3 + dJ_pose_i_e4_3*sqrt_info_7_4 + dJ_pose_i_e5_3*sqrt_info_7_5 + dJ_pose_i_e7_3*sqrt_info_7_7, dJ_pose_i_e8_3*sqrt_info_7_8, out=J_pose_i[..., 7, 3])
+            np.add(dJ_pose_i_e0_4*sqrt_info_7_0 + dJ_pose_i_e2_4*sqrt_info_7_2 + dJ_pose_i_e3_4*sqrt_info_7_3 + dJ_pose_i_e4_4*sqrt_info_7_4 + dJ_pose_i_e5_4*sqrt_info_7_5 + dJ_pose_i_e6_4*sqrt_info_7_6, dJ_pose_i_e8_4*sqrt_info_7_8, out=J_pose_i[..., 7, 4])
+            np.add(dJ_pose_i_e0_5*sqrt_info_7_0 + dJ_pose_i_e1_5*sqrt_info_7_1 + dJ_pose_i_e3_5*sqrt_info_7_3 + dJ_pose_i_e4_5*sqrt_info_7_4 + dJ_pose_i_e5_5*sqrt_info_7_5 + dJ_pose_i_e6_5*sqrt_info_7_6, dJ_pose_i_e7_5*sqrt_info_7_7, out=J_pose_i[..., 7, 5])
+            np.negative(tmp107, out=J_pose_i[..., 8, 0])
+            np.negative(tmp108, out=J_pose_i[..., 8, 1])
+            np.negative(tmp109, out=J_pose_i[..., 8, 2])
+            np.add(dJ_pose_i_e1_3*sqrt_info_8_1 + dJ_pose_i_e2_3*sqrt_info_8_2 + dJ_pose_i_e3_3*sqrt_info_8_3 + dJ_pose_i_e4_3*sqrt_info_8_4 + dJ_pose_i_e5_3*sqrt_info_8_5 + dJ_pose_i_e7_3*sqrt_info_8_7, dJ_pose_i_e8_3*sqrt_info_8_8, out=J_pose_i[..., 8, 3])
+            np.add(dJ_pose_i_e0_4*sqrt_info_8_0 + dJ_pose_i_e2_4*sqrt_info_8_2 + dJ_pose_i_e3_4*sqrt_info_8_3 + dJ_pose_i_e4_4*sqrt_info_8_4 + dJ_pose_i_e5_4*sqrt_info_8_5 + dJ_pose_i_e6_4*sqrt_info_8_6, dJ_pose_i_e8_4*sqrt_info_8_8, out=J_pose_i[..., 8, 4])
+            np.add(dJ_pose_i_e0_5*sqrt_info_8_0 + dJ_pose_i_e1_5*sqrt_info_8_1 + dJ_pose_i_e3_5*sqrt_info_8_3 + dJ_pose_i_e4_5*sqrt_info_8_4 + dJ_pose_i_e5_5*sqrt_info_8_5 + dJ_pose_i_e6_5*sqrt_info_8_6, dJ_pose_i_e7_5*sqrt_info_8_7, out=J_pose_i[..., 8, 5])
+            np.negative(tmp110, out=J_pose_i[..., 9, 0])
+            np.negative(tmp111, out=J_pose_i[..., 9, 1])
+            np.negative(tmp112, out=J_pose_i[..., 9, 2])
+            np.add(dJ_pose_i_e1_3*sqrt_info_9_1 + dJ_pose_i_e2_3*sqrt_info_9_2 + dJ_pose_i_e3_3*sqrt_info_9_3 + dJ_pose_i_e4_3*sqrt_info_9_4 + dJ_pose_i_e5_3*sqrt_info_9_5 + dJ_pose_i_e7_3*sqrt_info_9_7, dJ_pose_i_e8_3*sqrt_info_9_8, out=J_pose_i[..., 9, 3])
+            np.add(dJ_pose_i_e0_4*sqrt_info_9_0 + dJ_pose_i_e2_4*sqrt_info_9_2 + dJ_pose_i_e3_4*sqrt_info_9_3 + dJ_pose_i_e4_4*sqrt_info_9_4 + dJ_pose_i_e5_4*sqrt_info_9_5 + dJ_pose_i_e6_4*sqrt_info_9_6, dJ_pose_i_e8_4*sqrt_info_9_8, out=J_pose_i[..., 9, 4])
+            np.add(dJ_pose_i_e0_5*sqrt_info_9_0 + dJ_pose_i_e1_5*sqrt_info_9_1 + dJ_pose_i_e3_5*sqrt_info_9_3 + dJ_pose_i_e4_5*sqrt_info_9_4 + dJ_pose_i_e5_5*sqrt_info_9_5 + dJ_pose_i_e6_5*sqrt_info_9_6, dJ_pose_i_e7_5*sqrt_info_9_7, out=J_pose_i[..., 9, 5])
+            np.negative(tmp113, out=J_pose_i[..., 10, 0])
+            np.negative(tmp114, out=J_pose_i[..., 10, 1])
+            np.negative(tmp115, out=J_pose_i[..., 10, 2])
+            np.add(dJ_pose_i_e1_3*sqrt_info_10_1 + dJ_pose_i_e2_3*sqrt_info_10_2 + dJ_pose_i_e3_3*sqrt_info_10_3 + dJ_pose_i_e4_3*sqrt_info_10_4 + dJ_pose_i_e5_3*sqrt_info_10_5 + dJ_pose_i_e7_3*sqrt_info_10_7, dJ_pose_i_e8_3*sqrt_info_10_8, out=J_pose_i[..., 10, 3])
+            np.add(dJ_pose_i_e0_4*sqrt_info_10_0 + dJ_pose_i_e2_4*sqrt_info_10_2 + dJ_pose_i_e3_4*sqrt_info_10_3 + dJ_pose_i_e4_4*sqrt_info_10_4 + dJ_pose_i_e5_4*sqrt_info_10_5 + dJ_pose_i_e6_4*sqrt_info_10_6, dJ_pose_i_e8_4*sqrt_info_10_8, out=J_pose_i[..., 10, 4])
+            np.add(dJ_pose_i_e0_5*sqrt_info_10_0 + dJ_pose_i_e1_5*sqrt_info_10_1 + dJ_pose_i_e3_5*sqrt_info_10_3 + dJ_pose_i_e4_5*sqrt_info_10_4 + dJ_pose_i_e5_5*sqrt_info_10_5 + dJ_pose_i_e6_5*sqrt_info_10_6, dJ_pose_i_e7_5*sqrt_info_10_7, out=J_pose_i[..., 10, 5])
+            np.negative(tmp116, out=J_pose_i[..., 11, 0])
+            np.negative(tmp117, out=J_pose_i[..., 11, 1])
+            np.negative(tmp118, out=J_pose_i[..., 11, 2])
+            np.add(dJ_pose_i_e1_3*sqrt_info_11_1 + dJ_pose_i_e2_3*sqrt_info_11_2 + dJ_pose_i_e3_3*sqrt_info_11_3 + dJ_pose_i_e4_3*sqrt_info_11_4 + dJ_pose_i_e5_3*sqrt_info_11_5 + dJ_pose_i_e7_3*sqrt_info_11_7, dJ_pose_i_e8_3*sqrt_info_11_8, out=J_pose_i[..., 11, 3])
+            np.add(dJ_pose_i_e0_4*sqrt_info_11_0 + dJ_pose_i_e2_4*sqrt_info_11_2 + dJ_pose_i_e3_4*sqrt_info_11_3 + dJ_pose_i_e4_4*sqrt_info_11_4 + dJ_pose_i_e5_4*sqrt_info_11_5 + dJ_pose_i_e6_4*sqrt_info_11_6, dJ_pose_i_e8_4*sqrt_info_11_8, out=J_pose_i[..., 11, 4])
+            np.add(dJ_pose_i_e0_5*sqrt_info_11_0 + dJ_pose_i_e1_5*sqrt_info_11_1 + dJ_pose_i_e3_5*sqrt_info_11_3 + dJ_pose_i_e4_5*sqrt_info_11_4 + dJ_pose_i_e5_5*sqrt_info_11_5 + dJ_pose_i_e6_5*sqrt_info_11_6, dJ_pose_i_e7_5*sqrt_info_11_7, out=J_pose_i[..., 11, 5])
+            np.negative(tmp119, out=J_pose_i[..., 12, 0])
+            np.negative(tmp120, out=J_pose_i[..., 12, 1])
+            np.negative(tmp121, out=J_pose_i[..., 12, 2])
+            np.add(dJ_pose_i_e1_3*sqrt_info_12_1 + dJ_pose_i_e2_3*sqrt_info_12_2 + dJ_pose_i_e3_3*sqrt_info_12_3 + dJ_pose_i_e4_3*sqrt_info_12_4 + dJ_pose_i_e5_3*sqrt_info_12_5 + dJ_pose_i_e7_3*sqrt_info_12_7, dJ_pose_i_e8_3*sqrt_info_12_8, out=J_pose_i[..., 12, 3])
+            np.add(dJ_pose_i_e0_4*sqrt_info_12_0 + dJ_pose_i_e2_4*sqrt_info_12_2 + dJ_pose_i_e3_4*sqrt_info_12_3 + dJ_pose_i_e4_4*sqrt_info_12_4 + dJ_pose_i_e5_4*sqrt_info_12_5 + dJ_pose_i_e6_4*sqrt_info_12_6, dJ_pose_i_e8_4*sqrt_info_12_8, out=J_pose_i[..., 12, 4])
+            np.add(dJ_pose_i_e0_5*sqrt_info_12_0 + dJ_pose_i_e1_5*sqrt_info_12_1 + dJ_pose_i_e3_5*sqrt_info_12_3 + dJ_pose_i_e4_5*sqrt_info_12_4 + dJ_pose_i_e5_5*sqrt_info_12_5 + dJ_pose_i_e6_5*sqrt_info_12_6, dJ_pose_i_e7_5*sqrt_info_12_7, out=J_pose_i[..., 12, 5])
+            np.negative(tmp122, out=J_pose_i[..., 13, 0])
+            np.negative(tmp123, out=J_pose_i[..., 13, 1])
+            np.negative(tmp124, out=J_pose_i[..., 13, 2])
+            np.add(dJ_pose_i_e1_3*sqrt_info_13_1 + dJ_pose_i_e2_3*sqrt_info_13_2 + dJ_pose_i_e3_3*sqrt_info_13_3 + dJ_pose_i_e4_3*sqrt_info_13_4 + dJ_pose_i_e5_3*sqrt_info_13_5 + dJ_pose_i_e7_3*sqrt_info_13_7, dJ_pose_i_e8_3*sqrt_info_13_8, out=J_pose_i[..., 13, 3])
+            np.add(dJ_pose_i_e0_4*sqrt_info_13_0 + dJ_pose_i_e2_4*sqrt_info_13_2 + dJ_pose_i_e3_4*sqrt_info_13_3 + dJ_pose_i_e4_4*sqrt_info_13_4 + dJ_pose_i_e5_4*sqrt_info_13_5 + dJ_pose_i_e6_4*sqrt_info_13_6, dJ_pose_i_e8_4*sqrt_info_13_8, out=J_pose_i[..., 13, 4])
+            np.add(dJ_pose_i_e0_5*sqrt_info_13_0 + dJ_pose_i_e1_5*sqrt_info_13_1 + dJ_pose_i_e3_5*sqrt_info_13_3 + dJ_pose_i_e4_5*sqrt_info_13_4 + dJ_pose_i_e5_5*sqrt_info_13_5 + dJ_pose_i_e6_5*sqrt_info_13_6, dJ_pose_i_e7_5*sqrt_info_13_7, out=J_pose_i[..., 13, 5])
+            np.negative(tmp125, out=J_pose_i[..., 14, 0])
+            np.negative(tmp126, out=J_pose_i[..., 14, 1])
+            np.negative(tmp127, out=J_pose_i[..., 14, 2])
+            np.add(dJ_pose_i_e1_3*sqrt_info_14_1 + dJ_pose_i_e2_3*sqrt_info_14_2 + dJ_pose_i_e3_3*sqrt_info_14_3 + dJ_pose_i_e4_3*sqrt_info_14_4 + dJ_pose_i_e5_3*sqrt_info_14_5 + dJ_pose_i_e7_3*sqrt_info_14_7, dJ_pose_i_e8_3*sqrt_info_14_8, out=J_pose_i[..., 14, 3])
+            del dJ_pose_i_e1_3, dJ_pose_i_e2_3, dJ_pose_i_e3_3, dJ_pose_i_e4_3, dJ_pose_i_e5_3, dJ_pose_i_e7_3, dJ_pose_i_e8_3
+            np.add(dJ_pose_i_e0_4*sqrt_info_14_0 + dJ_pose_i_e2_4*sqrt_info_14_2 + dJ_pose_i_e3_4*sqrt_info_14_3 + dJ_pose_i_e4_4*sqrt_info_14_4 + dJ_pose_i_e5_4*sqrt_info_14_5 + dJ_pose_i_e6_4*sqrt_info_14_6, dJ_pose_i_e8_4*sqrt_info_14_8, out=J_pose_i[..., 14, 4])
+            del dJ_pose_i_e0_4, dJ_pose_i_e2_4, dJ_pose_i_e3_4, dJ_pose_i_e4_4, dJ_pose_i_e5_4, dJ_pose_i_e6_4, dJ_pose_i_e8_4
+            np.add(dJ_pose_i_e0_5*sqrt_info_14_0 + dJ_pose_i_e1_5*sqrt_info_14_1 + dJ_pose_i_e3_5*sqrt_info_14_3 + dJ_pose_i_e4_5*sqrt_info_14_4 + dJ_pose_i_e5_5*sqrt_info_14_5 + dJ_pose_i_e6_5*sqrt_info_14_6, dJ_pose_i_e7_5*sqrt_info_14_7, out=J_pose_i[..., 14, 5])
+            del dJ_pose_i_e0_5, dJ_pose_i_e1_5, dJ_pose_i_e3_5, dJ_pose_i_e4_5, dJ_pose_i_e5_5, dJ_pose_i_e6_5, dJ_pose_i_e7_5
         if with_J_pose_j:
             dJ_pose_j_e3_3 = -2.0*gamma_c1*tmp43 - 2.0*gamma_c2*tmp44 + 2.0*gamma_c0*tmp40 + 2.0*gamma_c3*tmp39
             dJ_pose_j_e4_3 = -2.0*gamma_c2*tmp43 - 2.0*gamma_c3*tmp40 + 2.0*gamma_c0*tmp39 + 2.0*gamma_c1*tmp44
             dJ_pose_j_e5_3 = -2.0*gamma_c1*tmp39 - 2.0*gamma_c3*tmp43 + 2.0*gamma_c0*tmp44 + 2.0*gamma_c2*tmp40
+            del tmp39
             dJ_pose_j_e3_4 = -2.0*gamma_c1*tmp44 - 2.0*gamma_c2*tmp37 + 2.0*gamma_c0*tmp42 + 2.0*gamma_c3*tmp40
             dJ_pose_j_e4_4 = -2.0*gamma_c2*tmp44 - 2.0*gamma_c3*tmp42 + 2.0*gamma_c0*tmp40 + 2.0*gamma_c1*tmp37
             dJ_pose_j_e5_4 = -2.0*gamma_c1*tmp40 - 2.0*gamma_c3*tmp44 + 2.0*gamma_c0*tmp37 + 2.0*gamma_c2*tmp42
+            del tmp37, tmp44
             dJ_pose_j_e3_5 = -2.0*gamma_c1*tmp42 - 2.0*gamma_c2*tmp40 + 2.0*gamma_c0*tmp38 + 2.0*gamma_c3*tmp43
             dJ_pose_j_e4_5 = -2.0*gamma_c2*tmp42 - 2.0*gamma_c3*tmp38 + 2.0*gamma_c0*tmp43 + 2.0*gamma_c1*tmp40
             dJ_pose_j_e5_5 = -2.0*gamma_c1*tmp43 - 2.0*gamma_c3*tmp42 + 2.0*gamma_c0*tmp40 + 2.0*gamma_c2*tmp38
+            del gamma_c0, gamma_c1, gamma_c2, gamma_c3, tmp38, tmp40, tmp42, tmp43
             # J_pose_j: ∂e/∂[δp_j, δθ_j] for p ← p + δp, q ← q ⊗ Exp(δθ) (J[2]), times W
-            J_pose_j = np.empty(batch + (15, 6), dtype=dtype)
             J_pose_j[..., 0, 0] = tmp83
+            del tmp83
             J_pose_j[..., 0, 1] = tmp84
+            del tmp84
             J_pose_j[..., 0, 2] = tmp85
-            J_pose_j[..., 0, 3] = dJ_pose_j_e3_3*sqrt_info_0_3 + dJ_pose_j_e4_3*sqrt_info_0_4 + dJ_pose_j_e5_3*sqrt_info_0_5
-            J_pose_j[..., 0, 4] = dJ_pose_j_e3_4*sqrt_info_0_3 + dJ_pose_j_e4_4*sqrt_info_0_4 + dJ_pose_j_e5_4*sqrt_info_0_5
-            J_pose_j[..., 0, 5] = dJ_pose_j_e3_5*sqrt_info_0_3 + dJ_pose_j_e4_5*sqrt_info_0_4 + dJ_pose_j_e5_5*sqrt_info_0_5
+            del tmp85
+            np.add(dJ_pose_j_e3_3*sqrt_info_0_3 + dJ_pose_j_e4_3*sqrt_info_0_4, dJ_pose_j_e5_3*sqrt_info_0_5, out=J_pose_j[..., 0, 3])
+            np.add(dJ_pose_j_e3_4*sqrt_info_0_3 + dJ_pose_j_e4_4*sqrt_info_0_4, dJ_pose_j_e5_4*sqrt_info_0_5, out=J_pose_j[..., 0, 4])
+            np.add(dJ_pose_j_e3_5*sqrt_info_0_3 + dJ_pose_j_e4_5*sqrt_info_0_4, dJ_pose_j_e5_5*sqrt_info_0_5, out=J_pose_j[..., 0, 5])
             J_pose_j[..., 1, 0] = tmp86
+            del tmp86
             J_pose_j[..., 1, 1] = tmp87
+            del tmp87
             J_pose_j[..., 1, 2] = tmp88
-            J_pose_j[..., 1, 3] = dJ_pose_j_e3_3*sqrt_info_1_3 + dJ_pose_j_e4_3*sqrt_info_1_4 + dJ_pose_j_e5_3*sqrt_info_1_5
-            J_pose_j[..., 1, 4] = dJ_pose_j_e3_4*sqrt_info_1_3 + dJ_pose_j_e4_4*sqrt_info_1_4 + dJ_pose_j_e5_4*sqrt_info_1_5
-            J_pose_j[..., 1, 5] = dJ_pose_j_e3_5*sqrt_info_1_3 + dJ_pose_j_e4_5*sqrt_info_1_4 + dJ_pose_j_e5_5*sqrt_info_1_5
+            del tmp88
+            np.add(dJ_pose_j_e3_3*sqrt_info_1_3 + dJ_pose_j_e4_3*sqrt_info_1_4, dJ_pose_j_e5_3*sqrt_info_1_5, out=J_pose_j[..., 1, 3])
+            np.add(dJ_pose_j_e3_4*sqrt_info_1_3 + dJ_pose_j_e4_4*sqrt_info_1_4, dJ_pose_j_e5_4*sqrt_info_1_5, out=J_pose_j[..., 1, 4])
+            np.add(dJ_pose_j_e3_5*sqrt_info_1_3 + dJ_pose_j_e4_5*sqrt_info_1_4, dJ_pose_j_e5_5*sqrt_info_1_5, out=J_pose_j[..., 1, 5])
             J_pose_j[..., 2, 0] = tmp89
+            del tmp89
             J_pose_j[..., 2, 1] = tmp90
+            del tmp90
             J_pose_j[..., 2, 2] = tmp91
-            J_pose_j[..., 2, 3] = dJ_pose_j_e3_3*sqrt_info_2_3 + dJ_pose_j_e4_3*sqrt_info_2_4 + dJ_pose_j_e5_3*sqrt_info_2_5
-            J_pose_j[..., 2, 4] = dJ_pose_j_e3_4*sqrt_info_2_3 + dJ_pose_j_e4_4*sqrt_info_2_4 + dJ_pose_j_e5_4*sqrt_info_2_5
-            J_pose_j[..., 2, 5] = dJ_pose_j_e3_5*sqrt_info_2_3 + dJ_pose_j_e4_5*sqrt_info_2_4 + dJ_pose_j_e5_5*sqrt_info_2_5
+            del tmp91
+            np.add(dJ_pose_j_e3_3*sqrt_info_2_3 + dJ_pose_j_e4_3*sqrt_info_2_4, dJ_pose_j_e5_3*sqrt_info_2_5, out=J_pose_j[..., 2, 3])
+            np.add(dJ_pose_j_e3_4*sqrt_info_2_3 + dJ_pose_j_e4_4*sqrt_info_2_4, dJ_pose_j_e5_4*sqrt_info_2_5, out=J_pose_j[..., 2, 4])
+            np.add(dJ_pose_j_e3_5*sqrt_info_2_3 + dJ_pose_j_e4_5*sqrt_info_2_4, dJ_pose_j_e5_5*sqrt_info_2_5, out=J_pose_j[..., 2, 5])
             J_pose_j[..., 3, 0] = tmp92
+            del tmp92
             J_pose_j[..., 3, 1] = tmp93
+            del tmp93
             J_pose_j[..., 3, 2] = tmp94
-            J_pose_j[..., 3, 3] = dJ_pose_j_e3_3*sqrt_info_3_3 + dJ_pose_j_e4_3*sqrt_info_3_4 + dJ_pose_j_e5_3*sqrt_info_3_5
-            J_pose_j[..., 3, 4] = dJ_pose_j_e3_4*sqrt_info_3_3 + dJ_pose_j_e4_4*sqrt_info_3_4 + dJ_pose_j_e5_4*sqrt_info_3_5
-            J_pose_j[..., 3, 5] = dJ_pose_j_e3_5*sqrt_info_3_3 + dJ_pose_j_e4_5*sqrt_info_3_4 + dJ_pose_j_e5_5*sqrt_info_3_5
+            del tmp94
+            np.add(dJ_pose_j_e3_3*sqrt_info_3_3 + dJ_pose_j_e4_3*sqrt_info_3_4, dJ_pose_j_e5_3*sqrt_info_3_5, out=J_pose_j[..., 3, 3])
+            np.add(dJ_pose_j_e3_4*sqrt_info_3_3 + dJ_pose_j_e4_4*sqrt_info_3_4, dJ_pose_j_e5_4*sqrt_info_3_5, out=J_pose_j[..., 3, 4])
+            np.add(dJ_pose_j_e3_5*sqrt_info_3_3 + dJ_pose_j_e4_5*sqrt_info_3_4, dJ_pose_j_e5_5*sqrt_info_3_5, out=J_pose_j[..., 3, 5])
             J_pose_j[..., 4, 0] = tmp95
+            del tmp95
             J_pose_j[..., 4, 1] = tmp96
+            del tmp96
             J_pose_j[..., 4, 2] = tmp97
-            J_pose_j[..., 4, 3] = dJ_pose_j_e3_3*sqrt_info_4_3 + dJ_pose_j_e4_3*sqrt_info_4_4 + dJ_pose_j_e5_3*sqrt_info_4_5
-            J_pose_j[..., 4, 4] = dJ_pose_j_e3_4*sqrt_info_4_3 + dJ_pose_j_e4_4*sqrt_info_4_4 + dJ_pose_j_e5_4*sqrt_info_4_5
-            J_pose_j[..., 4, 5] = dJ_pose_j_e3_5*sqrt_info_4_3 + dJ_pose_j_e4_5*sqrt_info_4_4 + dJ_pose_j_e5_5*sqrt_info_4_5
+            del tmp97
+            np.add(dJ_pose_j_e3_3*sqrt_info_4_3 + dJ_pose_j_e4_3*sqrt_info_4_4, dJ_pose_j_e5_3*sqrt_info_4_5, out=J_pose_j[..., 4, 3])
+            np.add(dJ_pose_j_e3_4*sqrt_info_4_3 + dJ_pose_j_e4_4*sqrt_info_4_4, dJ_pose_j_e5_4*sqrt_info_4_5, out=J_pose_j[..., 4, 4])
+            np.add(dJ_pose_j_e3_5*sqrt_info_4_3 + dJ_pose_j_e4_5*sqrt_info_4_4, dJ_pose_j_e5_5*sqrt_info_4_5, out=J_pose_j[..., 4, 5])
             J_pose_j[..., 5, 0] = tmp98
+            del tmp98
             J_pose_j[..., 5, 1] = tmp99
+            del tmp99
             J_pose_j[..., 5, 2] = tmp100
-            J_pose_j[..., 5, 3] = dJ_pose_j_e3_3*sqrt_info_5_3 + dJ_pose_j_e4_3*sqrt_info_5_4 + dJ_pose_j_e5_3*sqrt_info_5_5
-            J_pose_j[..., 5, 4] = dJ_pose_j_e3_4*sqrt_info_5_3 + dJ_pose_j_e4_4*sqrt_info_5_4 + dJ_pose_j_e5_4*sqrt_info_5_5
-            J_pose_j[..., 5, 5] = dJ_pose_j_e3_5*sqrt_info_5_3 + dJ_pose_j_e4_5*sqrt_info_5_4 + dJ_pose_j_e5_5*sqrt_info_5_5
+            del tmp100
+            np.add(dJ_pose_j_e3_3*sqrt_info_5_3 + dJ_pose_j_e4_3*sqrt_info_5_4, dJ_pose_j_e5_3*sqrt_info_5_5, out=J_pose_j[..., 5, 3])
+            np.add(dJ_pose_j_e3_4*sqrt_info_5_3 + dJ_pose_j_e4_4*sqrt_info_5_4, dJ_pose_j_e5_4*sqrt_info_5_5, out=J_pose_j[..., 5, 4])
+            np.add(dJ_pose_j_e3_5*sqrt_info_5_3 + dJ_pose_j_e4_5*sqrt_info_5_4, dJ_pose_j_e5_5*sqrt_info_5_5, out=J_pose_j[..., 5, 5])
             J_pose_j[..., 6, 0] = tmp101
+            del tmp101
             J_pose_j[..., 6, 1] = tmp102
+            del tmp102
             J_pose_j[..., 6, 2] = tmp103
-            J_pose_j[..., 6, 3] = dJ_pose_j_e3_3*sqrt_info_6_3 + dJ_pose_j_e4_3*sqrt_info_6_4 + dJ_pose_j_e5_3*sqrt_info_6_5
-            J_pose_j[..., 6, 4] = dJ_pose_j_e3_4*sqrt_info_6_3 + dJ_pose_j_e4_4*sqrt_info_6_4 + dJ_pose_j_e5_4*sqrt_info_6_5
-            J_pose_j[..., 6, 5] = dJ_pose_j_e3_5*sqrt_info_6_3 + dJ_pose_j_e4_5*sqrt_info_6_4 + dJ_pose_j_e5_5*sqrt_info_6_5
+            del tmp103
+            np.add(dJ_pose_j_e3_3*sqrt_info_6_3 + dJ_pose_j_e4_3*sqrt_info_6_4, dJ_pose_j_e5_3*sqrt_info_6_5, out=J_pose_j[..., 6, 3])
+            np.add(dJ_pose_j_e3_4*sqrt_info_6_3 + dJ_pose_j_e4_4*sqrt_info_6_4, dJ_pose_j_e5_4*sqrt_info_6_5, out=J_pose_j[..., 6, 4])
+            np.add(dJ_pose_j_e3_5*sqrt_info_6_3 + dJ_pose_j_e4_5*sqrt_info_6_4, dJ_pose_j_e5_5*sqrt_info_6_5, out=J_pose_j[..., 6, 5])
             J_pose_j[..., 7, 0] = tmp104
+            del tmp104
             J_pose_j[..., 7, 1] = tmp105
+            del tmp105
             J_pose_j[..., 7, 2] = tmp106
-            J_pose_j[..., 7, 3] = dJ_pose_j_e3_3*sqrt_info_7_3 + dJ_pose_j_e4_3*sqrt_info_7_4 + dJ_pose_j_e5_3*sqrt_info_7_5
-            J_pose_j[..., 7, 4] = dJ_pose_j_e3_4*sqrt_info_7_3 + dJ_pose_j_e4_4*sqrt_info_7_4 + dJ_pose_j_e5_4*sqrt_info_7_5
-            J_pose_j[..., 7, 5] = dJ_pose_j_e3_5*sqrt_info_7_3 + dJ_pose_j_e4_5*sqrt_info_7_4 + dJ_pose_j_e5_5*sqrt_info_7_5
+            del tmp106
+            np.add(dJ_pose_j_e3_3*sqrt_info_7_3 + dJ_pose_j_e4_3*sqrt_info_7_4, dJ_pose_j_e5_3*sqrt_info_7_5, out=J_pose_j[..., 7, 3])
+            np.add(dJ_pose_j_e3_4*sqrt_info_7_3 + dJ_pose_j_e4_4*sqrt_info_7_4, dJ_pose_j_e5_4*sqrt_info_7_5, out=J_pose_j[..., 7, 4])
+            np.add(dJ_pose_j_e3_5*sqrt_info_7_3 + dJ_pose_j_e4_5*sqrt_info_7_4, dJ_pose_j_e5_5*sqrt_info_7_5, out=J_pose_j[..., 7, 5])
             J_pose_j[..., 8, 0] = tmp107
+            del tmp107
             J_pose_j[..., 8, 1] = tmp108
+            del tmp108
             J_pose_j[..., 8, 2] = tmp109
-            J_pose_j[..., 8, 3] = dJ_pose_j_e3_3*sqrt_info_8_3 + dJ_pose_j_e4_3*sqrt_info_8_4 + dJ_pose_j_e5_3*sqrt_info_8_5
-            J_pose_j[..., 8, 4] = dJ_pose_j_e3_4*sqrt_info_8_3 + dJ_pose_j_e4_4*sqrt_info_8_4 + dJ_pose_j_e5_4*sqrt_info_8_5
-            J_pose_j[..., 8, 5] = dJ_pose_j_e3_5*sqrt_info_8_3 + dJ_pose_j_e4_5*sqrt_info_8_4 + dJ_pose_j_e5_5*sqrt_info_8_5
+            del tmp109
+            np.add(dJ_pose_j_e3_3*sqrt_info_8_3 + dJ_pose_j_e4_3*sqrt_info_8_4, dJ_pose_j_e5_3*sqrt_info_8_5, out=J_pose_j[..., 8, 3])
+            np.add(dJ_pose_j_e3_4*sqrt_info_8_3 + dJ_pose_j_e4_4*sqrt_info_8_4, dJ_pose_j_e5_4*sqrt_info_8_5, out=J_pose_j[..., 8, 4])
+            np.add(dJ_pose_j_e3_5*sqrt_info_8_3 + dJ_pose_j_e4_5*sqrt_info_8_4, dJ_pose_j_e5_5*sqrt_info_8_5, out=J_pose_j[..., 8, 5])
             J_pose_j[..., 9, 0] = tmp110
+            del tmp110
             J_pose_j[..., 9, 1] = tmp111
+            del tmp111
             J_pose_j[..., 9, 2] = tmp112
-            J_pose_j[..., 9, 3] = dJ_pose_j_e3_3*sqrt_info_9_3 + dJ_pose_j_e4_3*sqrt_info_9_4 + dJ_pose_j_e5_3*sqrt_info_9_5
-            J_pose_j[..., 9, 4] = dJ_pose_j_e3_4*sqrt_info_9_3 + dJ_pose_j_e4_4*sqrt_info_9_4 + dJ_pose_j_e5_4*sqrt_info_9_5
-            J_pose_j[..., 9, 5] = dJ_pose_j_e3_5*sqrt_info_9_3 + dJ_pose_j_e4_5*sqrt_info_9_4 + dJ_pose_j_e5_5*sqrt_info_9_5
+            del tmp112
+            np.add(dJ_pose_j_e3_3*sqrt_info_9_3 + dJ_pose_j_e4_3*sqrt_info_9_4, dJ_pose_j_e5_3*sqrt_info_9_5, out=J_pose_j[..., 9, 3])
+            np.add(dJ_pose_j_e3_4*sqrt_info_9_3 + dJ_pose_j_e4_4*sqrt_info_9_4, dJ_pose_j_e5_4*sqrt_info_9_5, out=J_pose_j[..., 9, 4])
+            np.add(dJ_pose_j_e3_5*sqrt_info_9_3 + dJ_pose_j_e4_5*sqrt_info_9_4, dJ_pose_j_e5_5*sqrt_info_9_5, out=J_pose_j[..., 9, 5])
             J_pose_j[..., 10, 0] = tmp113
+            del tmp113
             J_pose_j[..., 10, 1] = tmp114
+            del tmp114
             J_pose_j[..., 10, 2] = tmp115
-            J_pose_j[..., 10, 3] = dJ_pose_j_e3_3*sqrt_info_10_3 + dJ_pose_j_e4_3*sqrt_info_10_4 + dJ_pose_j_e5_3*sqrt_info_10_5
-            J_pose_j[..., 10, 4] = dJ_pose_j_e3_4*sqrt_info_10_3 + dJ_pose_j_e4_4*sqrt_info_10_4 + dJ_pose_j_e5_4*sqrt_info_10_5
-            J_pose_j[..., 10, 5] = dJ_pose_j_e3_5*sqrt_info_10_3 + dJ_pose_j_e4_5*sqrt_info_10_4 + dJ_pose_j_e5_5*sqrt_info_10_5
+            del tmp115
+            np.add(dJ_pose_j_e3_3*sqrt_info_10_3 + dJ_pose_j_e4_3*sqrt_info_10_4, dJ_pose_j_e5_3*sqrt_info_10_5, out=J_pose_j[..., 10, 3])
+            np.add(dJ_pose_j_e3_4*sqrt_info_10_3 + dJ_pose_j_e4_4*sqrt_info_10_4, dJ_pose_j_e5_4*sqrt_info_10_5, out=J_pose_j[..., 10, 4])
+            np.add(dJ_pose_j_e3_5*sqrt_info_10_3 + dJ_pose_j_e4_5*sqrt_info_10_4, dJ_pose_j_e5_5*sqrt_info_10_5, out=J_pose_j[..., 10, 5])
             J_pose_j[..., 11, 0] = tmp116
+            del tmp116
             J_pose_j[..., 11, 1] = tmp117
+            del tmp117
             J_pose_j[..., 11, 2] = tmp118
-            J_pose_j[..., 11, 3] = dJ_pose_j_e3_3*sqrt_info_11_3 + dJ_pose_j_e4_3*sqrt_info_11_4 + dJ_pose_j_e5_3*sqrt_info_11_5
-            J_pose_j[..., 11, 4] = dJ_pose_j_e3_4*sqrt_info_11_3 + dJ_pose_j_e4_4*sqrt_info_11_4 + dJ_pose_j_e5_4*sqrt_info_11_5
-            J_pose_j[..., 11, 5] = dJ_pose_j_e3_5*sqrt_info_11_3 + dJ_pose_j_e4_5*sqrt_info_11_4 + dJ_pose_j_e5_5*sqrt_info_11_5
+            del tmp118
+            np.add(dJ_pose_j_e3_3*sqrt_info_11_3 + dJ_pose_j_e4_3*sqrt_info_11_4, dJ_pose_j_e5_3*sqrt_info_11_5, out=J_pose_j[..., 11, 3])
+            np.add(dJ_pose_j_e3_4*sqrt_info_11_3 + dJ_pose_j_e4_4*sqrt_info_11_4, dJ_pose_j_e5_4*sqrt_info_11_5, out=J_pose_j[..., 11, 4])
+            np.add(dJ_pose_j_e3_5*sqrt_info_11_3 + dJ_pose_j_e4_5*sqrt_info_11_4, dJ_pose_j_e5_5*sqrt_info_11_5, out=J_pose_j[..., 11, 5])
             J_pose_j[..., 12, 0] = tmp119
+            del tmp119
             J_pose_j[..., 12, 1] = tmp120
+            del tmp120
             J_pose_j[..., 12, 2] = tmp121
-            J_pose_j[..., 12, 3] = dJ_pose_j_e3_3*sqrt_info_12_3 + dJ_pose_j_e4_3*sqrt_info_12_4 + dJ_pose_j_e5_3*sqrt_info_12_5
-            J_pose_j[..., 12, 4] = dJ_pose_j_e3_4*sqrt_info_12_3 + dJ_pose_j_e4_4*sqrt_info_12_4 + dJ_pose_j_e5_4*sqrt_info_12_5
-            J_pose_j[..., 12, 5] = dJ_pose_j_e3_5*sqrt_info_12_3 + dJ_pose_j_e4_5*sqrt_info_12_4 + dJ_pose_j_e5_5*sqrt_info_12_5
+            del tmp121
+            np.add(dJ_pose_j_e3_3*sqrt_info_12_3 + dJ_pose_j_e4_3*sqrt_info_12_4, dJ_pose_j_e5_3*sqrt_info_12_5, out=J_pose_j[..., 12, 3])
+            np.add(dJ_pose_j_e3_4*sqrt_info_12_3 + dJ_pose_j_e4_4*sqrt_info_12_4, dJ_pose_j_e5_4*sqrt_info_12_5, out=J_pose_j[..., 12, 4])
+            np.add(dJ_pose_j_e3_5*sqrt_info_12_3 + dJ_pose_j_e4_5*sqrt_info_12_4, dJ_pose_j_e5_5*sqrt_info_12_5, out=J_pose_j[..., 12, 5])
             J_pose_j[..., 13, 0] = tmp122
+            del tmp122
             J_pose_j[..., 13, 1] = tmp123
+            del tmp123
             J_pose_j[..., 13, 2] = tmp124
-            J_pose_j[..., 13, 3] = dJ_pose_j_e3_3*sqrt_info_13_3 + dJ_pose_j_e4_3*sqrt_info_13_4 + dJ_pose_j_e5_3*sqrt_info_13_5
-            J_pose_j[..., 13, 4] = dJ_pose_j_e3_4*sqrt_info_13_3 + dJ_pose_j_e4_4*sqrt_info_13_4 + dJ_pose_j_e5_4*sqrt_info_13_5
-            J_pose_j[..., 13, 5] = dJ_pose_j_e3_5*sqrt_info_13_3 + dJ_pose_j_e4_5*sqrt_info_13_4 + dJ_pose_j_e5_5*sqrt_info_13_5
+            del tmp124
+            np.add(dJ_pose_j_e3_3*sqrt_info_13_3 + dJ_pose_j_e4_3*sqrt_info_13_4, dJ_pose_j_e5_3*sqrt_info_13_5, out=J_pose_j[..., 13, 3])
+            np.add(dJ_pose_j_e3_4*sqrt_info_13_3 + dJ_pose_j_e4_4*sqrt_info_13_4, dJ_pose_j_e5_4*sqrt_info_13_5, out=J_pose_j[..., 13, 4])
+            np.add(dJ_pose_j_e3_5*sqrt_info_13_3 + dJ_pose_j_e4_5*sqrt_info_13_4, dJ_pose_j_e5_5*sqrt_info_13_5, out=J_pose_j[..., 13, 5])
             J_pose_j[..., 14, 0] = tmp125
+            del tmp125
             J_pose_j[..., 14, 1] = tmp126
+            del tmp126
             J_pose_j[..., 14, 2] = tmp127
-            J_pose_j[..., 14, 3] = dJ_pose_j_e3_3*sqrt_info_14_3 + dJ_pose_j_e4_3*sqrt_info_14_4 + dJ_pose_j_e5_3*sqrt_info_14_5
-            J_pose_j[..., 14, 4] = dJ_pose_j_e3_4*sqrt_info_14_3 + dJ_pose_j_e4_4*sqrt_info_14_4 + dJ_pose_j_e5_4*sqrt_info_14_5
-            J_pose_j[..., 14, 5] = dJ_pose_j_e3_5*sqrt_info_14_3 + dJ_pose_j_e4_5*sqrt_info_14_4 + dJ_pose_j_e5_5*sqrt_info_14_5
+            del tmp127
+            np.add(dJ_pose_j_e3_3*sqrt_info_14_3 + dJ_pose_j_e4_3*sqrt_info_14_4, dJ_pose_j_e5_3*sqrt_info_14_5, out=J_pose_j[..., 14, 3])
+            del dJ_pose_j_e3_3, dJ_pose_j_e4_3, dJ_pose_j_e5_3
+            np.add(dJ_pose_j_e3_4*sqrt_info_14_3 + dJ_pose_j_e4_4*sqrt_info_14_4, dJ_pose_j_e5_4*sqrt_info_14_5, out=J_pose_j[..., 14, 4])
+            del dJ_pose_j_e3_4, dJ_pose_j_e4_4, dJ_pose_j_e5_4
+            np.add(dJ_pose_j_e3_5*sqrt_info_14_3 + dJ_pose_j_e4_5*sqrt_info_14_4, dJ_pose_j_e5_5*sqrt_info_14_5, out=J_pose_j[..., 14, 5])
+            del dJ_pose_j_e3_5, dJ_pose_j_e4_5, dJ_pose_j_e5_5
     if with_J_speed_bias_i or with_J_speed_bias_j:
         tmp128 = R_i00*sqrt_info_0_6 + R_i01*sqrt_info_0_7 + R_i02*sqrt_info_0_8
         tmp129 = R_i10*sqrt_info_0_6 + R_i11*sqrt_info_0_7 + R_i12*sqrt_info_0_8
@@ -2647,213 +3083,253 @@ def imu_error_weighted(sqrt_info, p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j
         tmp172 = R_i20*sqrt_info_14_6 + R_i21*sqrt_info_14_7 + R_i22*sqrt_info_14_8
         if with_J_speed_bias_i:
             dJ_speed_bias_i_e0_0 = -R_i00*delta_t
+            del R_i00
             dJ_speed_bias_i_e1_0 = -R_i01*delta_t
+            del R_i01
             dJ_speed_bias_i_e2_0 = -R_i02*delta_t
+            del R_i02
             dJ_speed_bias_i_e0_1 = -R_i10*delta_t
+            del R_i10
             dJ_speed_bias_i_e1_1 = -R_i11*delta_t
+            del R_i11
             dJ_speed_bias_i_e2_1 = -R_i12*delta_t
+            del R_i12
             dJ_speed_bias_i_e0_2 = -R_i20*delta_t
+            del R_i20
             dJ_speed_bias_i_e1_2 = -R_i21*delta_t
+            del R_i21
             dJ_speed_bias_i_e2_2 = -R_i22*delta_t
+            del R_i22
             tmp66 = J_gamma_bg_0_0*phi_bg0
             tmp67 = J_gamma_bg_1_0*phi_bg1
             tmp68 = J_gamma_bg_2_0*phi_bg2
             # d/dx of quat_half_angle_cos: cos(θ/2) as a function of θ²: Taylor series below 1, closed form above
             f1_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
             f1 = np.where(arg0 < 1.0, -0.125 + arg0*(0.005208333333333333 + arg0*(-6.510416666666667e-05 + arg0*(3.875248015873016e-07 + arg0*(-1.3455722277336862e-09 + arg0*(3.0581186993947412e-12 + arg0*(-4.900831249030033e-15 + arg0*(5.834322915511945e-18))))))), -np.sin(np.sqrt(f1_arg)/2.0)/(4.0*np.sqrt(f1_arg)))
+            del f1_arg
             tmp69 = 2.0*f1
+            del f1
             dJ_speed_bias_i_dq_bg0_6 = tmp69*(tmp66 + tmp67 + tmp68)
             # d/dx of quat_half_angle_sin_over_theta: sin(θ/2)/θ as a function of θ²: Taylor series below 1, closed form above
             f3_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
             f3 = np.where(arg0 < 1.0, -0.020833333333333332 + arg0*(0.0005208333333333333 + arg0*(-4.6502976190476195e-06 + arg0*(2.152915564373898e-08 + arg0*(-6.116237398789482e-11 + arg0*(1.176199499767208e-13 + arg0*(-1.6336104163433445e-16 + arg0*(1.7159773280917484e-19))))))), -np.sin(np.sqrt(f3_arg)/2.0)/(2.0*(np.sqrt(f3_arg)*f3_arg)) + np.cos(np.sqrt(f3_arg)/2.0)/(4.0*f3_arg))
+            del arg0, f3_arg
             tmp76 = 2.0*f3
+            del f3
             tmp77 = phi_bg0*tmp76
             tmp78 = tmp0*tmp76
+            del tmp0
             dJ_speed_bias_i_dq_bg1_6 = J_gamma_bg_0_0*(f2 + tmp78) + tmp77*(tmp67 + tmp68)
             tmp79 = phi_bg1*tmp76
             tmp80 = tmp1*tmp76
+            del tmp1
             dJ_speed_bias_i_dq_bg2_6 = J_gamma_bg_1_0*(f2 + tmp80) + tmp79*(tmp66 + tmp68)
+            del tmp68
             tmp81 = phi_bg2*tmp76
             tmp82 = tmp2*tmp76
+            del tmp2, tmp76
             dJ_speed_bias_i_dq_bg3_6 = J_gamma_bg_2_0*(f2 + tmp82) + tmp81*(tmp66 + tmp67)
+            del tmp66, tmp67
             dJ_speed_bias_i_gamma_c0_6 = dJ_speed_bias_i_dq_bg0_6*gamma_0 - dJ_speed_bias_i_dq_bg1_6*gamma_1 - dJ_speed_bias_i_dq_bg2_6*gamma_2 - dJ_speed_bias_i_dq_bg3_6*gamma_3
             dJ_speed_bias_i_gamma_c1_6 = dJ_speed_bias_i_dq_bg0_6*gamma_1 + dJ_speed_bias_i_dq_bg1_6*gamma_0 + dJ_speed_bias_i_dq_bg3_6*gamma_2 - dJ_speed_bias_i_dq_bg2_6*gamma_3
             dJ_speed_bias_i_gamma_c2_6 = dJ_speed_bias_i_dq_bg0_6*gamma_2 + dJ_speed_bias_i_dq_bg1_6*gamma_3 + dJ_speed_bias_i_dq_bg2_6*gamma_0 - dJ_speed_bias_i_dq_bg3_6*gamma_1
             dJ_speed_bias_i_gamma_c3_6 = dJ_speed_bias_i_dq_bg0_6*gamma_3 + dJ_speed_bias_i_dq_bg2_6*gamma_1 + dJ_speed_bias_i_dq_bg3_6*gamma_0 - dJ_speed_bias_i_dq_bg1_6*gamma_2
+            del dJ_speed_bias_i_dq_bg0_6, dJ_speed_bias_i_dq_bg1_6, dJ_speed_bias_i_dq_bg2_6, dJ_speed_bias_i_dq_bg3_6
             dJ_speed_bias_i_e3_6 = -2.0*dJ_speed_bias_i_gamma_c1_6*tmp12 - 2.0*dJ_speed_bias_i_gamma_c2_6*tmp15 + 2.0*dJ_speed_bias_i_gamma_c0_6*tmp13 + 2.0*dJ_speed_bias_i_gamma_c3_6*tmp14
             dJ_speed_bias_i_e4_6 = -2.0*dJ_speed_bias_i_gamma_c2_6*tmp12 - 2.0*dJ_speed_bias_i_gamma_c3_6*tmp13 + 2.0*dJ_speed_bias_i_gamma_c0_6*tmp14 + 2.0*dJ_speed_bias_i_gamma_c1_6*tmp15
             dJ_speed_bias_i_e5_6 = -2.0*dJ_speed_bias_i_gamma_c1_6*tmp14 - 2.0*dJ_speed_bias_i_gamma_c3_6*tmp12 + 2.0*dJ_speed_bias_i_gamma_c0_6*tmp15 + 2.0*dJ_speed_bias_i_gamma_c2_6*tmp13
+            del dJ_speed_bias_i_gamma_c0_6, dJ_speed_bias_i_gamma_c1_6, dJ_speed_bias_i_gamma_c2_6, dJ_speed_bias_i_gamma_c3_6
             tmp70 = J_gamma_bg_0_1*phi_bg0
             tmp71 = J_gamma_bg_1_1*phi_bg1
             tmp72 = J_gamma_bg_2_1*phi_bg2
             dJ_speed_bias_i_dq_bg0_7 = tmp69*(tmp70 + tmp71 + tmp72)
             dJ_speed_bias_i_dq_bg1_7 = J_gamma_bg_0_1*(f2 + tmp78) + tmp77*(tmp71 + tmp72)
             dJ_speed_bias_i_dq_bg2_7 = J_gamma_bg_1_1*(f2 + tmp80) + tmp79*(tmp70 + tmp72)
+            del tmp72
             dJ_speed_bias_i_dq_bg3_7 = J_gamma_bg_2_1*(f2 + tmp82) + tmp81*(tmp70 + tmp71)
+            del tmp70, tmp71
             dJ_speed_bias_i_gamma_c0_7 = dJ_speed_bias_i_dq_bg0_7*gamma_0 - dJ_speed_bias_i_dq_bg1_7*gamma_1 - dJ_speed_bias_i_dq_bg2_7*gamma_2 - dJ_speed_bias_i_dq_bg3_7*gamma_3
             dJ_speed_bias_i_gamma_c1_7 = dJ_speed_bias_i_dq_bg0_7*gamma_1 + dJ_speed_bias_i_dq_bg1_7*gamma_0 + dJ_speed_bias_i_dq_bg3_7*gamma_2 - dJ_speed_bias_i_dq_bg2_7*gamma_3
             dJ_speed_bias_i_gamma_c2_7 = dJ_speed_bias_i_dq_bg0_7*gamma_2 + dJ_speed_bias_i_dq_bg1_7*gamma_3 + dJ_speed_bias_i_dq_bg2_7*gamma_0 - dJ_speed_bias_i_dq_bg3_7*gamma_1
             dJ_speed_bias_i_gamma_c3_7 = dJ_speed_bias_i_dq_bg0_7*gamma_3 + dJ_speed_bias_i_dq_bg2_7*gamma_1 + dJ_speed_bias_i_dq_bg3_7*gamma_0 - dJ_speed_bias_i_dq_bg1_7*gamma_2
+            del dJ_speed_bias_i_dq_bg0_7, dJ_speed_bias_i_dq_bg1_7, dJ_speed_bias_i_dq_bg2_7, dJ_speed_bias_i_dq_bg3_7
             dJ_speed_bias_i_e3_7 = -2.0*dJ_speed_bias_i_gamma_c1_7*tmp12 - 2.0*dJ_speed_bias_i_gamma_c2_7*tmp15 + 2.0*dJ_speed_bias_i_gamma_c0_7*tmp13 + 2.0*dJ_speed_bias_i_gamma_c3_7*tmp14
             dJ_speed_bias_i_e4_7 = -2.0*dJ_speed_bias_i_gamma_c2_7*tmp12 - 2.0*dJ_speed_bias_i_gamma_c3_7*tmp13 + 2.0*dJ_speed_bias_i_gamma_c0_7*tmp14 + 2.0*dJ_speed_bias_i_gamma_c1_7*tmp15
             dJ_speed_bias_i_e5_7 = -2.0*dJ_speed_bias_i_gamma_c1_7*tmp14 - 2.0*dJ_speed_bias_i_gamma_c3_7*tmp12 + 2.0*dJ_speed_bias_i_gamma_c0_7*tmp15 + 2.0*dJ_speed_bias_i_gamma_c2_7*tmp13
+            del dJ_speed_bias_i_gamma_c0_7, dJ_speed_bias_i_gamma_c1_7, dJ_speed_bias_i_gamma_c2_7, dJ_speed_bias_i_gamma_c3_7
             tmp73 = J_gamma_bg_0_2*phi_bg0
+            del phi_bg0
             tmp74 = J_gamma_bg_1_2*phi_bg1
+            del phi_bg1
             tmp75 = J_gamma_bg_2_2*phi_bg2
+            del phi_bg2
             dJ_speed_bias_i_dq_bg0_8 = tmp69*(tmp73 + tmp74 + tmp75)
+            del tmp69
             dJ_speed_bias_i_dq_bg1_8 = J_gamma_bg_0_2*(f2 + tmp78) + tmp77*(tmp74 + tmp75)
+            del tmp77, tmp78
             dJ_speed_bias_i_dq_bg2_8 = J_gamma_bg_1_2*(f2 + tmp80) + tmp79*(tmp73 + tmp75)
+            del tmp75, tmp79, tmp80
             dJ_speed_bias_i_dq_bg3_8 = J_gamma_bg_2_2*(f2 + tmp82) + tmp81*(tmp73 + tmp74)
+            del f2, tmp73, tmp74, tmp81, tmp82
             dJ_speed_bias_i_gamma_c0_8 = dJ_speed_bias_i_dq_bg0_8*gamma_0 - dJ_speed_bias_i_dq_bg1_8*gamma_1 - dJ_speed_bias_i_dq_bg2_8*gamma_2 - dJ_speed_bias_i_dq_bg3_8*gamma_3
             dJ_speed_bias_i_gamma_c1_8 = dJ_speed_bias_i_dq_bg0_8*gamma_1 + dJ_speed_bias_i_dq_bg1_8*gamma_0 + dJ_speed_bias_i_dq_bg3_8*gamma_2 - dJ_speed_bias_i_dq_bg2_8*gamma_3
             dJ_speed_bias_i_gamma_c2_8 = dJ_speed_bias_i_dq_bg0_8*gamma_2 + dJ_speed_bias_i_dq_bg1_8*gamma_3 + dJ_speed_bias_i_dq_bg2_8*gamma_0 - dJ_speed_bias_i_dq_bg3_8*gamma_1
             dJ_speed_bias_i_gamma_c3_8 = dJ_speed_bias_i_dq_bg0_8*gamma_3 + dJ_speed_bias_i_dq_bg2_8*gamma_1 + dJ_speed_bias_i_dq_bg3_8*gamma_0 - dJ_speed_bias_i_dq_bg1_8*gamma_2
+            del dJ_speed_bias_i_dq_bg0_8, dJ_speed_bias_i_dq_bg1_8, dJ_speed_bias_i_dq_bg2_8, dJ_speed_bias_i_dq_bg3_8
             dJ_speed_bias_i_e3_8 = -2.0*dJ_speed_bias_i_gamma_c1_8*tmp12 - 2.0*dJ_speed_bias_i_gamma_c2_8*tmp15 + 2.0*dJ_speed_bias_i_gamma_c0_8*tmp13 + 2.0*dJ_speed_bias_i_gamma_c3_8*tmp14
             dJ_speed_bias_i_e4_8 = -2.0*dJ_speed_bias_i_gamma_c2_8*tmp12 - 2.0*dJ_speed_bias_i_gamma_c3_8*tmp13 + 2.0*dJ_speed_bias_i_gamma_c0_8*tmp14 + 2.0*dJ_speed_bias_i_gamma_c1_8*tmp15
             dJ_speed_bias_i_e5_8 = -2.0*dJ_speed_bias_i_gamma_c1_8*tmp14 - 2.0*dJ_speed_bias_i_gamma_c3_8*tmp12 + 2.0*dJ_speed_bias_i_gamma_c0_8*tmp15 + 2.0*dJ_speed_bias_i_gamma_c2_8*tmp13
+            del dJ_speed_bias_i_gamma_c0_8, dJ_speed_bias_i_gamma_c1_8, dJ_speed_bias_i_gamma_c2_8, dJ_speed_bias_i_gamma_c3_8, tmp12, tmp13, tmp14, tmp15
             # J_speed_bias_i: ∂e/∂[δv_i, δb_ai, δb_gi] (J[1]), times W
-            J_speed_bias_i = np.empty(batch + (15, 9), dtype=dtype)
-            J_speed_bias_i[..., 0, 0] = -tmp128 + dJ_speed_bias_i_e0_0*sqrt_info_0_0 + dJ_speed_bias_i_e1_0*sqrt_info_0_1 + dJ_speed_bias_i_e2_0*sqrt_info_0_2
-            J_speed_bias_i[..., 0, 1] = -tmp129 + dJ_speed_bias_i_e0_1*sqrt_info_0_0 + dJ_speed_bias_i_e1_1*sqrt_info_0_1 + dJ_speed_bias_i_e2_1*sqrt_info_0_2
-            J_speed_bias_i[..., 0, 2] = -tmp130 + dJ_speed_bias_i_e0_2*sqrt_info_0_0 + dJ_speed_bias_i_e1_2*sqrt_info_0_1 + dJ_speed_bias_i_e2_2*sqrt_info_0_2
-            J_speed_bias_i[..., 0, 3] = -sqrt_info_0_9 - J_alpha_ba_0_0*sqrt_info_0_0 - J_alpha_ba_1_0*sqrt_info_0_1 - J_alpha_ba_2_0*sqrt_info_0_2 - J_beta_ba_0_0*sqrt_info_0_6 - J_beta_ba_1_0*sqrt_info_0_7 - J_beta_ba_2_0*sqrt_info_0_8
-            J_speed_bias_i[..., 0, 4] = -sqrt_info_0_10 - J_alpha_ba_0_1*sqrt_info_0_0 - J_alpha_ba_1_1*sqrt_info_0_1 - J_alpha_ba_2_1*sqrt_info_0_2 - J_beta_ba_0_1*sqrt_info_0_6 - J_beta_ba_1_1*sqrt_info_0_7 - J_beta_ba_2_1*sqrt_info_0_8
-            J_speed_bias_i[..., 0, 5] = -sqrt_info_0_11 - J_alpha_ba_0_2*sqrt_info_0_0 - J_alpha_ba_1_2*sqrt_info_0_1 - J_alpha_ba_2_2*sqrt_info_0_2 - J_beta_ba_0_2*sqrt_info_0_6 - J_beta_ba_1_2*sqrt_info_0_7 - J_beta_ba_2_2*sqrt_info_0_8
-            J_speed_bias_i[..., 0, 6] = -sqrt_info_0_12 + dJ_speed_bias_i_e3_6*sqrt_info_0_3 + dJ_speed_bias_i_e4_6*sqrt_info_0_4 + dJ_speed_bias_i_e5_6*sqrt_info_0_5 - J_alpha_bg_0_0*sqrt_info_0_0 - J_alpha_bg_1_0*sqrt_info_0_1 - J_alpha_bg_2_0*sqrt_info_0_2 - J_beta_bg_0_0*sqrt_info_0_6 - J_beta_bg_1_0*sqrt_info_0_7 - J_beta_bg_2_0*sqrt_info_0_8
-            J_speed_bias_i[..., 0, 7] = -sqrt_info_0_13 + dJ_speed_bias_i_e3_7*sqrt_info_0_3 + dJ_speed_bias_i_e4_7*sqrt_info_0_4 + dJ_speed_bias_i_e5_7*sqrt_info_0_5 - J_alpha_bg_0_1*sqrt_info_0_0 - J_alpha_bg_1_1*sqrt_info_0_1 - J_alpha_bg_2_1*sqrt_info_0_2 - J_beta_bg_0_1*sqrt_info_0_6 - J_beta_bg_1_1*sqrt_info_0_7 - J_beta_bg_2_1*sqrt_info_0_8
-            J_speed_bias_i[..., 0, 8] = -sqrt_info_0_14 + dJ_speed_bias_i_e3_8*sqrt_info_0_3 + dJ_speed_bias_i_e4_8*sqrt_info_0_4 + dJ_speed_bias_i_e5_8*sqrt_info_0_5 - J_alpha_bg_0_2*sqrt_info_0_0 - J_alpha_bg_1_2*sqrt_info_0_1 - J_alpha_bg_2_2*sqrt_info_0_2 - J_beta_bg_0_2*sqrt_info_0_6 - J_beta_bg_1_2*sqrt_info_0_7 - J_beta_bg_2_2*sqrt_info_0_8
-            J_speed_bias_i[..., 1, 0] = -tmp131 + dJ_speed_bias_i_e0_0*sqrt_info_1_0 + dJ_speed_bias_i_e1_0*sqrt_info_1_1 + dJ_speed_bias_i_e2_0*sqrt_info_1_2
-            J_speed_bias_i[..., 1, 1] = -tmp132 + dJ_speed_bias_i_e0_1*sqrt_info_1_0 + dJ_speed_bias_i_e1_1*sqrt_info_1_1 + dJ_speed_bias_i_e2_1*sqrt_info_1_2
-            J_speed_bias_i[..., 1, 2] = -tmp133 + dJ_speed_bias_i_e0_2*sqrt_info_1_0 + dJ_speed_bias_i_e1_2*sqrt_info_1_1 + dJ_speed_bias_i_e2_2*sqrt_info_1_2
-            J_speed_bias_i[..., 1, 3] = -sqrt_info_1_9 - J_alpha_ba_0_0*sqrt_info_1_0 - J_alpha_ba_1_0*sqrt_info_1_1 - J_alpha_ba_2_0*sqrt_info_1_2 - J_beta_ba_0_0*sqrt_info_1_6 - J_beta_ba_1_0*sqrt_info_1_7 - J_beta_ba_2_0*sqrt_info_1_8
-            J_speed_bias_i[..., 1, 4] = -sqrt_info_1_10 - J_alpha_ba_0_1*sqrt_info_1_0 - J_alpha_ba_1_1*sqrt_info_1_1 - J_alpha_ba_2_1*sqrt_info_1_2 - J_beta_ba_0_1*sqrt_info_1_6 - J_beta_ba_1_1*sqrt_info_1_7 - J_beta_ba_2_1*sqrt_info_1_8
-            J_speed_bias_i[..., 1, 5] = -sqrt_info_1_11 - J_alpha_ba_0_2*sqrt_info_1_0 - J_alpha_ba_1_2*sqrt_info_1_1 - J_alpha_ba_2_2*sqrt_info_1_2 - J_beta_ba_0_2*sqrt_info_1_6 - J_beta_ba_1_2*sqrt_info_1_7 - J_beta_ba_2_2*sqrt_info_1_8
-            J_speed_bias_i[..., 1, 6] = -sqrt_info_1_12 + dJ_speed_bias_i_e3_6*sqrt_info_1_3 + dJ_speed_bias_i_e4_6*sqrt_info_1_4 + dJ_speed_bias_i_e5_6*sqrt_info_1_5 - J_alpha_bg_0_0*sqrt_info_1_0 - J_alpha_bg_1_0*sqrt_info_1_1 - J_alpha_bg_2_0*sqrt_info_1_2 - J_beta_bg_0_0*sqrt_info_1_6 - J_beta_bg_1_0*sqrt_info_1_7 - J_beta_bg_2_0*sqrt_info_1_8
-            J_speed_bias_i[..., 1, 7] = -sqrt_info_1_13 + dJ_speed_bias_i_e3_7*sqrt_info_1_3 + dJ_speed_bias_i_e4_7*sqrt_info_1_4 + dJ_speed_bias_i_e5_7*sqrt_info_1_5 - J_alpha_bg_0_1*sqrt_info_1_0 - J_alpha_bg_1_1*sqrt_info_1_1 - J_alpha_bg_2_1*sqrt_info_1_2 - J_beta_bg_0_1*sqrt_info_1_6 - J_beta_bg_1_1*sqrt_info_1_7 - J_beta_bg_2_1*sqrt_info_1_8
-            J_speed_bias_i[..., 1, 8] = -sqrt_info_1_14 + dJ_speed_bias_i_e3_8*sqrt_info_1_3 + dJ_speed_bias_i_e4_8*sqrt_info_1_4 + dJ_speed_bias_i_e5_8*sqrt_info_1_5 - J_alpha_bg_0_2*sqrt_info_1_0 - J_alpha_bg_1_2*sqrt_info_1_1 - J_alpha_bg_2_2*sqrt_info_1_2 - J_beta_bg_0_2*sqrt_info_1_6 - J_beta_bg_1_2*sqrt_info_1_7 - J_beta_bg_2_2*sqrt_info_1_8
-            J_speed_bias_i[..., 2, 0] = -tmp134 + dJ_speed_bias_i_e0_0*sqrt_info_2_0 + dJ_speed_bias_i_e1_0*sqrt_info_2_1 + dJ_speed_bias_i_e2_0*sqrt_info_2_2
-            J_speed_bias_i[..., 2, 1] = -tmp135 + dJ_speed_bias_i_e0_1*sqrt_info_2_0 + dJ_speed_bias_i_e1_1*sqrt_info_2_1 + dJ_speed_bias_i_e2_1*sqrt_info_2_2
-            J_speed_bias_i[..., 2, 2] = -tmp136 + dJ_speed_bias_i_e0_2*sqrt_info_2_0 + dJ_speed_bias_i_e1_2*sqrt_info_2_1 + dJ_speed_bias_i_e2_2*sqrt_info_2_2
-            J_speed_bias_i[..., 2, 3] = -sqrt_info_2_9 - J_alpha_ba_0_0*sqrt_info_2_0 - J_alpha_ba_1_0*sqrt_info_2_1 - J_alpha_ba_2_0*sqrt_info_2_2 - J_beta_ba_0_0*sqrt_info_2_6 - J_beta_ba_1_0*sqrt_info_2_7 - J_beta_ba_2_0*sqrt_info_2_8
-            J_speed_bias_i[..., 2, 4] = -sqrt_info_2_10 - J_alpha_ba_0_1*sqrt_info_2_0 - J_alpha_ba_1_1*sqrt_info_2_1 - J_alpha_ba_2_1*sqrt_info_2_2 - J_beta_ba_0_1*sqrt_info_2_6 - J_beta_ba_1_1*sqrt_info_2_7 - J_beta_ba_2_1*sqrt_info_2_8
-            J_speed_bias_i[..., 2, 5] = -sqrt_info_2_11 - J_alpha_ba_0_2*sqrt_info_2_0 - J_alpha_ba_1_2*sqrt_info_2_1 - J_alpha_ba_2_2*sqrt_info_2_2 - J_beta_ba_0_2*sqrt_info_2_6 - J_beta_ba_1_2*sqrt_info_2_7 - J_beta_ba_2_2*sqrt_info_2_8
-            J_speed_bias_i[..., 2, 6] = -sqrt_info_2_12 + dJ_speed_bias_i_e3_6*sqrt_info_2_3 + dJ_speed_bias_i_e4_6*sqrt_info_2_4 + dJ_speed_bias_i_e5_6*sqrt_info_2_5 - J_alpha_bg_0_0*sqrt_info_2_0 - J_alpha_bg_1_0*sqrt_info_2_1 - J_alpha_bg_2_0*sqrt_info_2_2 - J_beta_bg_0_0*sqrt_info_2_6 - J_beta_bg_1_0*sqrt_info_2_7 - J_beta_bg_2_0*sqrt_info_2_8
-            J_speed_bias_i[..., 2, 7] = -sqrt_info_2_13 + dJ_speed_bias_i_e3_7*sqrt_info_2_3 + dJ_speed_bias_i_e4_7*sqrt_info_2_4 + dJ_speed_bias_i_e5_7*sqrt_info_2_5 - J_alpha_bg_0_1*sqrt_info_2_0 - J_alpha_bg_1_1*sqrt_info_2_1 - J_alpha_bg_2_1*sqrt_info_2_2 - J_beta_bg_0_1*sqrt_info_2_6 - J_beta_bg_1_1*sqrt_info_2_7 - J_beta_bg_2_1*sqrt_info_2_8
-            J_speed_bias_i[..., 2, 8] = -sqrt_info_2_14 + dJ_speed_bias_i_e3_8*sqrt_info_2_3 + dJ_speed_bias_i_e4_8*sqrt_info_2_4 + dJ_speed_bias_i_e5_8*sqrt_info_2_5 - J_alpha_bg_0_2*sqrt_info_2_0 - J_alpha_bg_1_2*sqrt_info_2_1 - J_alpha_bg_2_2*sqrt_info_2_2 - J_beta_bg_0_2*sqrt_info_2_6 - J_beta_bg_1_2*sqrt_info_2_7 - J_beta_bg_2_2*sqrt_info_2_8
-            J_speed_bias_i[..., 3, 0] = -tmp137 + dJ_speed_bias_i_e0_0*sqrt_info_3_0 + dJ_speed_bias_i_e1_0*sqrt_info_3_1 + dJ_speed_bias_i_e2_0*sqrt_info_3_2
-            J_speed_bias_i[..., 3, 1] = -tmp138 + dJ_speed_bias_i_e0_1*sqrt_info_3_0 + dJ_speed_bias_i_e1_1*sqrt_info_3_1 + dJ_speed_bias_i_e2_1*sqrt_info_3_2
-            J_speed_bias_i[..., 3, 2] = -tmp139 + dJ_speed_bias_i_e0_2*sqrt_info_3_0 + dJ_speed_bias_i_e1_2*sqrt_info_3_1 + dJ_speed_bias_i_e2_2*sqrt_info_3_2
-            J_speed_bias_i[..., 3, 3] = -sqrt_info_3_9 - J_alpha_ba_0_0*sqrt_info_3_0 - J_alpha_ba_1_0*sqrt_info_3_1 - J_alpha_ba_2_0*sqrt_info_3_2 - J_beta_ba_0_0*sqrt_info_3_6 - J_beta_ba_1_0*sqrt_info_3_7 - J_beta_ba_2_0*sqrt_info_3_8
-            J_speed_bias_i[..., 3, 4] = -sqrt_info_3_10 - J_alpha_ba_0_1*sqrt_info_3_0 - J_alpha_ba_1_1*sqrt_info_3_1 - J_alpha_ba_2_1*sqrt_info_3_2 - J_beta_ba_0_1*sqrt_info_3_6 - J_beta_ba_1_1*sqrt_info_3_7 - J_beta_ba_2_1*sqrt_info_3_8
-            J_speed_bias_i[..., 3, 5] = -sqrt_info_3_11 - J_alpha_ba_0_2*sqrt_info_3_0 - J_alpha_ba_1_2*sqrt_info_3_1 - J_alpha_ba_2_2*sqrt_info_3_2 - J_beta_ba_0_2*sqrt_info_3_6 - J_beta_ba_1_2*sqrt_info_3_7 - J_beta_ba_2_2*sqrt_info_3_8
-            J_speed_bias_i[..., 3, 6] = -sqrt_info_3_12 + dJ_speed_bias_i_e3_6*sqrt_info_3_3 + dJ_speed_bias_i_e4_6*sqrt_info_3_4 + dJ_speed_bias_i_e5_6*sqrt_info_3_5 - J_alpha_bg_0_0*sqrt_info_3_0 - J_alpha_bg_1_0*sqrt_info_3_1 - J_alpha_bg_2_0*sqrt_info_3_2 - J_beta_bg_0_0*sqrt_info_3_6 - J_beta_bg_1_0*sqrt_info_3_7 - J_beta_bg_2_0*sqrt_info_3_8
-            J_speed_bias_i[..., 3, 7] = -sqrt_info_3_13 + dJ_speed_bias_i_e3_7*sqrt_info_3_3 + dJ_speed_bias_i_e4_7*sqrt_info_3_4 + dJ_speed_bias_i_e5_7*sqrt_info_3_5 - J_alpha_bg_0_1*sqrt_info_3_0 - J_alpha_bg_1_1*sqrt_info_3_1 - J_alpha_bg_2_1*sqrt_info_3_2 - J_beta_bg_0_1*sqrt_info_3_6 - J_beta_bg_1_1*sqrt_info_3_7 - J_beta_bg_2_1*sqrt_info_3_8
-            J_speed_bias_i[..., 3, 8] = -sqrt_info_3_14 + dJ_speed_bias_i_e3_8*sqrt_info_3_3 + dJ_speed_bias_i_e4_8*sqrt_info_3_4 + dJ_speed_bias_i_e5_8*sqrt_info_3_5 - J_alpha_bg_0_2*sqrt_info_3_0 - J_alpha_bg_1_2*sqrt_info_3_1 - J_alpha_bg_2_2*sqrt_info_3_2 - J_beta_bg_0_2*sqrt_info_3_6 - J_beta_bg_1_2*sqrt_info_3_7 - J_beta_bg_2_2*sqrt_info_3_8
-            J_speed_bias_i[..., 4, 0] = -tmp140 + dJ_speed_bias_i_e0_0*sqrt_info_4_0 + dJ_speed_bias_i_e1_0*sqrt_info_4_1 + dJ_speed_bias_i_e2_0*sqrt_info_4_2
-            J_speed_bias_i[..., 4, 1] = -tmp141 + dJ_speed_bias_i_e0_1*sqrt_info_4_0 + dJ_speed_bias_i_e1_1*sqrt_info_4_1 + dJ_speed_bias_i_e2_1*sqrt_info_4_2
-            J_speed_bias_i[..., 4, 2] = -tmp142 + dJ_speed_bias_i_e0_2*sqrt_info_4_0 + dJ_speed_bias_i_e1_2*sqrt_info_4_1 + dJ_speed_bias_i_e2_2*sqrt_info_4_2
-            J_speed_bias_i[..., 4, 3] = -sqrt_info_4_9 - J_alpha_ba_0_0*sqrt_info_4_0 - J_alpha_ba_1_0*sqrt_info_4_1 - J_alpha_ba_2_0*sqrt_info_4_2 - J_beta_ba_0_0*sqrt_info_4_6 - J_beta_ba_1_0*sqrt_info_4_7 - J_beta_ba_2_0*sqrt_info_4_8
-            J_speed_bias_i[..., 4, 4] = -sqrt_info_4_10 - J_alpha_ba_0_1*sqrt_info_4_0 - J_alpha_ba_1_1*sqrt_info_4_1 - J_alpha_ba_2_1*sqrt_info_4_2 - J_beta_ba_0_1*sqrt_info_4_6 - J_beta_ba_1_1*sqrt_info_4_7 - J_beta_ba_2_1*sqrt_info_4_8
-            J_speed_bias_i[..., 4, 5] = -sqrt_info_4_11 - J_alpha_ba_0_2*sqrt_info_4_0 - J_alpha_ba_1_2*sqrt_info_4_1 - J_alpha_ba_2_2*sqrt_info_4_2 - J_beta_ba_0_2*sqrt_info_4_6 - J_beta_ba_1_2*sqrt_info_4_7 - J_beta_ba_2_2*sqrt_info_4_8
-            J_speed_bias_i[..., 4, 6] = -sqrt_info_4_12 + dJ_speed_bias_i_e3_6*sqrt_info_4_3 + dJ_speed_bias_i_e4_6*sqrt_info_4_4 + dJ_speed_bias_i_e5_6*sqrt_info_4_5 - J_alpha_bg_0_0*sqrt_info_4_0 - J_alpha_bg_1_0*sqrt_info_4_1 - J_alpha_bg_2_0*sqrt_info_4_2 - J_beta_bg_0_0*sqrt_info_4_6 - J_beta_bg_1_0*sqrt_info_4_7 - J_beta_bg_2_0*sqrt_info_4_8
-            J_speed_bias_i[..., 4, 7] = -sqrt_info_4_13 + dJ_speed_bias_i_e3_7*sqrt_info_4_3 + dJ_speed_bias_i_e4_7*sqrt_info_4_4 + dJ_speed_bias_i_e5_7*sqrt_info_4_5 - J_alpha_bg_0_1*sqrt_info_4_0 - J_alpha_bg_1_1*sqrt_info_4_1 - J_alpha_bg_2_1*sqrt_info_4_2 - J_beta_bg_0_1*sqrt_info_4_6 - J_beta_bg_1_1*sqrt_info_4_7 - J_beta_bg_2_1*sqrt_info_4_8
-            J_speed_bias_i[..., 4, 8] = -sqrt_info_4_14 + dJ_speed_bias_i_e3_8*sqrt_info_4_3 + dJ_speed_bias_i_e4_8*sqrt_info_4_4 + dJ_speed_bias_i_e5_8*sqrt_info_4_5 - J_alpha_bg_0_2*sqrt_info_4_0 - J_alpha_bg_1_2*sqrt_info_4_1 - J_alpha_bg_2_2*sqrt_info_4_2 - J_beta_bg_0_2*sqrt_info_4_6 - J_beta_bg_1_2*sqrt_info_4_7 - J_beta_bg_2_2*sqrt_info_4_8
-            J_speed_bias_i[..., 5, 0] = -tmp143 + dJ_speed_bias_i_e0_0*sqrt_info_5_0 + dJ_speed_bias_i_e1_0*sqrt_info_5_1 + dJ_speed_bias_i_e2_0*sqrt_info_5_2
-            J_speed_bias_i[..., 5, 1] = -tmp144 + dJ_speed_bias_i_e0_1*sqrt_info_5_0 + dJ_speed_bias_i_e1_1*sqrt_info_5_1 + dJ_speed_bias_i_e2_1*sqrt_info_5_2
-            J_speed_bias_i[..., 5, 2] = -tmp145 + dJ_speed_bias_i_e0_2*sqrt_info_5_0 + dJ_speed_bias_i_e1_2*sqrt_info_5_1 + dJ_speed_bias_i_e2_2*sqrt_info_5_2
-            J_speed_bias_i[..., 5, 3] = -sqrt_info_5_9 - J_alpha_ba_0_0*sqrt_info_5_0 - J_alpha_ba_1_0*sqrt_info_5_1 - J_alpha_ba_2_0*sqrt_info_5_2 - J_beta_ba_0_0*sqrt_info_5_6 - J_beta_ba_1_0*sqrt_info_5_7 - J_beta_ba_2_0*sqrt_info_5_8
-            J_speed_bias_i[..., 5, 4] = -sqrt_info_5_10 - J_alpha_ba_0_1*sqrt_info_5_0 - J_alpha_ba_1_1*sqrt_info_5_1 - J_alpha_ba_2_1*sqrt_info_5_2 - J_beta_ba_0_1*sqrt_info_5_6 - J_beta_ba_1_1*sqrt_info_5_7 - J_beta_ba_2_1*sqrt_info_5_8
-            J_speed_bias_i[..., 5, 5] = -sqrt_info_5_11 - J_alpha_ba_0_2*sqrt_info_5_0 - J_alpha_ba_1_2*sqrt_info_5_1 - J_alpha_ba_2_2*sqrt_info_5_2 - J_beta_ba_0_2*sqrt_info_5_6 - J_beta_ba_1_2*sqrt_info_5_7 - J_beta_ba_2_2*sqrt_info_5_8
-            J_speed_bias_i[..., 5, 6] = -sqrt_info_5_12 + dJ_speed_bias_i_e3_6*sqrt_info_5_3 + dJ_speed_bias_i_e4_6*sqrt_info_5_4 + dJ_speed_bias_i_e5_6*sqrt_info_5_5 - J_alpha_bg_0_0*sqrt_info_5_0 - J_alpha_bg_1_0*sqrt_info_5_1 - J_alpha_bg_2_0*sqrt_info_5_2 - J_beta_bg_0_0*sqrt_info_5_6 - J_beta_bg_1_0*sqrt_info_5_7 - J_beta_bg_2_0*sqrt_info_5_8
-            J_speed_bias_i[..., 5, 7] = -sqrt_info_5_13 + dJ_speed_bias_i_e3_7*sqrt_info_5_3 + dJ_speed_bias_i_e4_7*sqrt_info_5_4 + dJ_speed_bias_i_e5_7*sqrt_info_5_5 - J_alpha_bg_0_1*sqrt_info_5_0 - J_alpha_bg_1_1*sqrt_info_5_1 - J_alpha_bg_2_1*sqrt_info_5_2 - J_beta_bg_0_1*sqrt_info_5_6 - J_beta_bg_1_1*sqrt_info_5_7 - J_beta_bg_2_1*sqrt_info_5_8
-            J_speed_bias_i[..., 5, 8] = -sqrt_info_5_14 + dJ_speed_bias_i_e3_8*sqrt_info_5_3 + dJ_speed_bias_i_e4_8*sqrt_info_5_4 + dJ_speed_bias_i_e5_8*sqrt_info_5_5 - J_alpha_bg_0_2*sqrt_info_5_0 - J_alpha_bg_1_2*sqrt_info_5_1 - J_alpha_bg_2_2*sqrt_info_5_2 - J_beta_bg_0_2*sqrt_info_5_6 - J_beta_bg_1_2*sqrt_info_5_7 - J_beta_bg_2_2*sqrt_info_5_8
-            J_speed_bias_i[..., 6, 0] = -tmp146 + dJ_speed_bias_i_e0_0*sqrt_info_6_0 + dJ_speed_bias_i_e1_0*sqrt_info_6_1 + dJ_speed_bias_i_e2_0*sqrt_info_6_2
-            J_speed_bias_i[..., 6, 1] = -tmp147 + dJ_speed_bias_i_e0_1*sqrt_info_6_0 + dJ_speed_bias_i_e1_1*sqrt_info_6_1 + dJ_speed_bias_i_e2_1*sqrt_info_6_2
-            J_speed_bias_i[..., 6, 2] = -tmp148 + dJ_speed_bias_i_e0_2*sqrt_info_6_0 + dJ_speed_bias_i_e1_2*sqrt_info_6_1 + dJ_speed_bias_i_e2_2*sqrt_info_6_2
-            J_speed_bias_i[..., 6, 3] = -sqrt_info_6_9 - J_alpha_ba_0_0*sqrt_info_6_0 - J_alpha_ba_1_0*sqrt_info_6_1 - J_alpha_ba_2_0*sqrt_info_6_2 - J_beta_ba_0_0*sqrt_info_6_6 - J_beta_ba_1_0*sqrt_info_6_7 - J_beta_ba_2_0*sqrt_info_6_8
-            J_speed_bias_i[..., 6, 4] = -sqrt_info_6_10 - J_alpha_ba_0_1*sqrt_info_6_0 - J_alpha_ba_1_1*sqrt_info_6_1 - J_alpha_ba_2_1*sqrt_info_6_2 - J_beta_ba_0_1*sqrt_info_6_6 - J_beta_ba_1_1*sqrt_info_6_7 - J_beta_ba_2_1*sqrt_info_6_8
-            J_speed_bias_i[..., 6, 5] = -sqrt_info_6_11 - J_alpha_ba_0_2*sqrt_info_6_0 - J_alpha_ba_1_2*sqrt_info_6_1 - J_alpha_ba_2_2*sqrt_info_6_2 - J_beta_ba_0_2*sqrt_info_6_6 - J_beta_ba_1_2*sqrt_info_6_7 - J_beta_ba_2_2*sqrt_info_6_8
-            J_speed_bias_i[..., 6, 6] = -sqrt_info_6_12 + dJ_speed_bias_i_e3_6*sqrt_info_6_3 + dJ_speed_bias_i_e4_6*sqrt_info_6_4 + dJ_speed_bias_i_e5_6*sqrt_info_6_5 - J_alpha_bg_0_0*sqrt_info_6_0 - J_alpha_bg_1_0*sqrt_info_6_1 - J_alpha_bg_2_0*sqrt_info_6_2 - J_beta_bg_0_0*sqrt_info_6_6 - J_beta_bg_1_0*sqrt_info_6_7 - J_beta_bg_2_0*sqrt_info_6_8
-            J_speed_bias_i[..., 6, 7] = -sqrt_info_6_13 + dJ_speed_bias_i_e3_7*sqrt_info_6_3 + dJ_speed_bias_i_e4_7*sqrt_info_6_4 + dJ_speed_bias_i_e5_7*sqrt_info_6_5 - J_alpha_bg_0_1*sqrt_info_6_0 - J_alpha_bg_1_1*sqrt_info_6_1 - J_alpha_bg_2_1*sqrt_info_6_2 - J_beta_bg_0_1*sqrt_info_6_6 - J_beta_bg_1_1*sqrt_info_6_7 - J_beta_bg_2_1*sqrt_info_6_8
-            J_speed_bias_i[..., 6, 8] = -sqrt_info_6_14 + dJ_speed_bias_i_e3_8*sqrt_info_6_3 + dJ_speed_bias_i_e4_8*sqrt_info_6_4 + dJ_speed_bias_i_e5_8*sqrt_info_6_5 - J_alpha_bg_0_2*sqrt_info_6_0 - J_alpha_bg_1_2*sqrt_info_6_1 - J_alpha_bg_2_2*sqrt_info_6_2 - J_beta_bg_0_2*sqrt_info_6_6 - J_beta_bg_1_2*sqrt_info_6_7 - J_beta_bg_2_2*sqrt_info_6_8
-            J_speed_bias_i[..., 7, 0] = -tmp149 + dJ_speed_bias_i_e0_0*sqrt_info_7_0 + dJ_speed_bias_i_e1_0*sqrt_info_7_1 + dJ_speed_bias_i_e2_0*sqrt_info_7_2
-            J_speed_bias_i[..., 7, 1] = -tmp150 + dJ_speed_bias_i_e0_1*sqrt_info_7_0 + dJ_speed_bias_i_e1_1*sqrt_info_7_1 + dJ_speed_bias_i_e2_1*sqrt_info_7_2
-            J_speed_bias_i[..., 7, 2] = -tmp151 + dJ_speed_bias_i_e0_2*sqrt_info_7_0 + dJ_speed_bias_i_e1_2*sqrt_info_7_1 + dJ_speed_bias_i_e2_2*sqrt_info_7_2
-            J_speed_bias_i[..., 7, 3] = -sqrt_info_7_9 - J_alpha_ba_0_0*sqrt_info_7_0 - J_alpha_ba_1_0*sqrt_info_7_1 - J_alpha_ba_2_0*sqrt_info_7_2 - J_beta_ba_0_0*sqrt_info_7_6 - J_beta_ba_1_0*sqrt_info_7_7 - J_beta_ba_2_0*sqrt_info_7_8
-            J_speed_bias_i[..., 7, 4] = -sqrt_info_7_10 - J_alpha_ba_0_1*sqrt_info_7_0 - J_alpha_ba_1_1*sqrt_info_7_1 - J_alpha_ba_2_1*sqrt_info_7_2 - J_beta_ba_0_1*sqrt_info_7_6 - J_beta_ba_1_1*sqrt_info_7_7 - J_beta_ba_2_1*sqrt_info_7_8
-            J_speed_bias_i[..., 7, 5] = -sqrt_info_7_11 - J_alpha_ba_0_2*sqrt_info_7_0 - J_alpha_ba_1_2*sqrt_info_7_1 - J_alpha_ba_2_2*sqrt_info_7_2 - J_beta_ba_0_2*sqrt_info_7_6 - J_beta_ba_1_2*sqrt_info_7_7 - J_beta_ba_2_2*sqrt_info_7_8
-            J_speed_bias_i[..., 7, 6] = -sqrt_info_7_12 + dJ_speed_bias_i_e3_6*sqrt_info_7_3 + dJ_speed_bias_i_e4_6*sqrt_info_7_4 + dJ_speed_bias_i_e5_6*sqrt_info_7_5 - J_alpha_bg_0_0*sqrt_info_7_0 - J_alpha_bg_1_0*sqrt_info_7_1 - J_alpha_bg_2_0*sqrt_info_7_2 - J_beta_bg_0_0*sqrt_info_7_6 - J_beta_bg_1_0*sqrt_info_7_7 - J_beta_bg_2_0*sqrt_info_7_8
-            J_speed_bias_i[..., 7, 7] = -sqrt_info_7_13 + dJ_speed_bias_i_e3_7*sqrt_info_7_3 + dJ_speed_bias_i_e4_7*sqrt_info_7_4 + dJ_speed_bias_i_e5_7*sqrt_info_7_5 - J_alpha_bg_0_1*sqrt_info_7_0 - J_alpha_bg_1_1*sqrt_info_7_1 - J_alpha_bg_2_1*sqrt_info_7_2 - J_beta_bg_0_1*sqrt_info_7_6 - J_beta_bg_1_1*sqrt_info_7_7 - J_beta_bg_2_1*sqrt_info_7_8
-            J_speed_bias_i[..., 7, 8] = -sqrt_info_7_14 + dJ_speed_bias_i_e3_8*sqrt_info_7_3 + dJ_speed_bias_i_e4_8*sqrt_info_7_4 + dJ_speed_bias_i_e5_8*sqrt_info_7_5 - J_alpha_bg_0_2*sqrt_info_7_0 - J_alpha_bg_1_2*sqrt_info_7_1 - J_alpha_bg_2_2*sqrt_info_7_2 - J_beta_bg_0_2*sqrt_info_7_6 - J_beta_bg_1_2*sqrt_info_7_7 - J_beta_bg_2_2*sqrt_info_7_8
-            J_speed_bias_i[..., 8, 0] = -tmp152 + dJ_speed_bias_i_e0_0*sqrt_info_8_0 + dJ_speed_bias_i_e1_0*sqrt_info_8_1 + dJ_speed_bias_i_e2_0*sqrt_info_8_2
-            J_speed_bias_i[..., 8, 1] = -tmp153 + dJ_speed_bias_i_e0_1*sqrt_info_8_0 + dJ_speed_bias_i_e1_1*sqrt_info_8_1 + dJ_speed_bias_i_e2_1*sqrt_info_8_2
-            J_speed_bias_i[..., 8, 2] = -tmp154 + dJ_speed_bias_i_e0_2*sqrt_info_8_0 + dJ_speed_bias_i_e1_2*sqrt_info_8_1 + dJ_speed_bias_i_e2_2*sqrt_info_8_2
-            J_speed_bias_i[..., 8, 3] = -sqrt_info_8_9 - J_alpha_ba_0_0*sqrt_info_8_0 - J_alpha_ba_1_0*sqrt_info_8_1 - J_alpha_ba_2_0*sqrt_info_8_2 - J_beta_ba_0_0*sqrt_info_8_6 - J_beta_ba_1_0*sqrt_info_8_7 - J_beta_ba_2_0*sqrt_info_8_8
-            J_speed_bias_i[..., 8, 4] = -sqrt_info_8_10 - J_alpha_ba_0_1*sqrt_info_8_0 - J_alpha_ba_1_1*sqrt_info_8_1 - J_alpha_ba_2_1*sqrt_info_8_2 - J_beta_ba_0_1*sqrt_info_8_6 - J_beta_ba_1_1*sqrt_info_8_7 - J_beta_ba_2_1*sqrt_info_8_8
-            J_speed_bias_i[..., 8, 5] = -sqrt_info_8_11 - J_alpha_ba_0_2*sqrt_info_8_0 - J_alpha_ba_1_2*sqrt_info_8_1 - J_alpha_ba_2_2*sqrt_info_8_2 - J_beta_ba_0_2*sqrt_info_8_6 - J_beta_ba_1_2*sqrt_info_8_7 - J_beta_ba_2_2*sqrt_info_8_8
-            J_speed_bias_i[..., 8, 6] = -sqrt_info_8_12 + dJ_speed_bias_i_e3_6*sqrt_info_8_3 + dJ_speed_bias_i_e4_6*sqrt_info_8_4 + dJ_speed_bias_i_e5_6*sqrt_info_8_5 - J_alpha_bg_0_0*sqrt_info_8_0 - J_alpha_bg_1_0*sqrt_info_8_1 - J_alpha_bg_2_0*sqrt_info_8_2 - J_beta_bg_0_0*sqrt_info_8_6 - J_beta_bg_1_0*sqrt_info_8_7 - J_beta_bg_2_0*sqrt_info_8_8
-            J_speed_bias_i[..., 8, 7] = -sqrt_info_8_13 + dJ_speed_bias_i_e3_7*sqrt_info_8_3 + dJ_speed_bias_i_e4_7*sqrt_info_8_4 + dJ_speed_bias_i_e5_7*sqrt_info_8_5 - J_alpha_bg_0_1*sqrt_info_8_0 - J_alpha_bg_1_1*sqrt_info_8_1 - J_alpha_bg_2_1*sqrt_info_8_2 - J_beta_bg_0_1*sqrt_info_8_6 - J_beta_bg_1_1*sqrt_info_8_7 - J_beta_bg_2_1*sqrt_info_8_8
-            J_speed_bias_i[..., 8, 8] = -sqrt_info_8_14 + dJ_speed_bias_i_e3_8*sqrt_info_8_3 + dJ_speed_bias_i_e4_8*sqrt_info_8_4 + dJ_speed_bias_i_e5_8*sqrt_info_8_5 - J_alpha_bg_0_2*sqrt_info_8_0 - J_alpha_bg_1_2*sqrt_info_8_1 - J_alpha_bg_2_2*sqrt_info_8_2 - J_beta_bg_0_2*sqrt_info_8_6 - J_beta_bg_1_2*sqrt_info_8_7 - J_beta_bg_2_2*sqrt_info_8_8
-            J_speed_bias_i[..., 9, 0] = -tmp155 + dJ_speed_bias_i_e0_0*sqrt_info_9_0 + dJ_speed_bias_i_e1_0*sqrt_info_9_1 + dJ_speed_bias_i_e2_0*sqrt_info_9_2
-            J_speed_bias_i[..., 9, 1] = -tmp156 + dJ_speed_bias_i_e0_1*sqrt_info_9_0 + dJ_speed_bias_i_e1_1*sqrt_info_9_1 + dJ_speed_bias_i_e2_1*sqrt_info_9_2
-            J_speed_bias_i[..., 9, 2] = -tmp157 + dJ_speed_bias_i_e0_2*sqrt_info_9_0 + dJ_speed_bias_i_e1_2*sqrt_info_9_1 + dJ_speed_bias_i_e2_2*sqrt_info_9_2
-            J_speed_bias_i[..., 9, 3] = -sqrt_info_9_9 - J_alpha_ba_0_0*sqrt_info_9_0 - J_alpha_ba_1_0*sqrt_info_9_1 - J_alpha_ba_2_0*sqrt_info_9_2 - J_beta_ba_0_0*sqrt_info_9_6 - J_beta_ba_1_0*sqrt_info_9_7 - J_beta_ba_2_0*sqrt_info_9_8
-            J_speed_bias_i[..., 9, 4] = -sqrt_info_9_10 - J_alpha_ba_0_1*sqrt_info_9_0 - J_alpha_ba_1_1*sqrt_info_9_1 - J_alpha_ba_2_1*sqrt_info_9_2 - J_beta_ba_0_1*sqrt_info_9_6 - J_beta_ba_1_1*sqrt_info_9_7 - J_beta_ba_2_1*sqrt_info_9_8
-            J_speed_bias_i[..., 9, 5] = -sqrt_info_9_11 - J_alpha_ba_0_2*sqrt_info_9_0 - J_alpha_ba_1_2*sqrt_info_9_1 - J_alpha_ba_2_2*sqrt_info_9_2 - J_beta_ba_0_2*sqrt_info_9_6 - J_beta_ba_1_2*sqrt_info_9_7 - J_beta_ba_2_2*sqrt_info_9_8
-            J_speed_bias_i[..., 9, 6] = -sqrt_info_9_12 + dJ_speed_bias_i_e3_6*sqrt_info_9_3 + dJ_speed_bias_i_e4_6*sqrt_info_9_4 + dJ_speed_bias_i_e5_6*sqrt_info_9_5 - J_alpha_bg_0_0*sqrt_info_9_0 - J_alpha_bg_1_0*sqrt_info_9_1 - J_alpha_bg_2_0*sqrt_info_9_2 - J_beta_bg_0_0*sqrt_info_9_6 - J_beta_bg_1_0*sqrt_info_9_7 - J_beta_bg_2_0*sqrt_info_9_8
-            J_speed_bias_i[..., 9, 7] = -sqrt_info_9_13 + dJ_speed_bias_i_e3_7*sqrt_info_9_3 + dJ_speed_bias_i_e4_7*sqrt_info_9_4 + dJ_speed_bias_i_e5_7*sqrt_info_9_5 - J_alpha_bg_0_1*sqrt_info_9_0 - J_alpha_bg_1_1*sqrt_info_9_1 - J_alpha_bg_2_1*sqrt_info_9_2 - J_beta_bg_0_1*sqrt_info_9_6 - J_beta_bg_1_1*sqrt_info_9_7 - J_beta_bg_2_1*sqrt_info_9_8
-            J_speed_bias_i[..., 9, 8] = -sqrt_info_9_14 + dJ_speed_bias_i_e3_8*sqrt_info_9_3 + dJ_speed_bias_i_e4_8*sqrt_info_9_4 + dJ_speed_bias_i_e5_8*sqrt_info_9_5 - J_alpha_bg_0_2*sqrt_info_9_0 - J_alpha_bg_1_2*sqrt_info_9_1 - J_alpha_bg_2_2*sqrt_info_9_2 - J_beta_bg_0_2*sqrt_info_9_6 - J_beta_bg_1_2*sqrt_info_9_7 - J_beta_bg_2_2*sqrt_info_9_8
-            J_speed_bias_i[..., 10, 0] = -tmp158 + dJ_speed_bias_i_e0_0*sqrt_info_10_0 + dJ_speed_bias_i_e1_0*sqrt_info_10_1 + dJ_speed_bias_i_e2_0*sqrt_info_10_2
-            J_speed_bias_i[..., 10, 1] = -tmp159 + dJ_speed_bias_i_e0_1*sqrt_info_10_0 + dJ_speed_bias_i_e1_1*sqrt_info_10_1 + dJ_speed_bias_i_e2_1*sqrt_info_10_2
-            J_speed_bias_i[..., 10, 2] = -tmp160 + dJ_speed_bias_i_e0_2*sqrt_info_10_0 + dJ_speed_bias_i_e1_2*sqrt_info_10_1 + dJ_speed_bias_i_e2_2*sqrt_info_10_2
-            J_speed_bias_i[..., 10, 3] = -sqrt_info_10_9 - J_alpha_ba_0_0*sqrt_info_10_0 - J_alpha_ba_1_0*sqrt_info_10_1 - J_alpha_ba_2_0*sqrt_info_10_2 - J_beta_ba_0_0*sqrt_info_10_6 - J_beta_ba_1_0*sqrt_info_10_7 - J_beta_ba_2_0*sqrt_info_10_8
-            J_speed_bias_i[..., 10, 4] = -sqrt_info_10_10 - J_alpha_ba_0_1*sqrt_info_10_0 - J_alpha_ba_1_1*sqrt_info_10_1 - J_alpha_ba_2_1*sqrt_info_10_2 - J_beta_ba_0_1*sqrt_info_10_6 - J_beta_ba_1_1*sqrt_info_10_7 - J_beta_ba_2_1*sqrt_info_10_8
-            J_speed_bias_i[..., 10, 5] = -sqrt_info_10_11 - J_alpha_ba_0_2*sqrt_info_10_0 - J_alpha_ba_1_2*sqrt_info_10_1 - J_alpha_ba_2_2*sqrt_info_10_2 - J_beta_ba_0_2*sqrt_info_10_6 - J_beta_ba_1_2*sqrt_info_10_7 - J_beta_ba_2_2*sqrt_info_10_8
-            J_speed_bias_i[..., 10, 6] = -sqrt_info_10_12 + dJ_speed_bias_i_e3_6*sqrt_info_10_3 + dJ_speed_bias_i_e4_6*sqrt_info_10_4 + dJ_speed_bias_i_e5_6*sqrt_info_10_5 - J_alpha_bg_0_0*sqrt_info_10_0 - J_alpha_bg_1_0*sqrt_info_10_1 - J_alpha_bg_2_0*sqrt_info_10_2 - J_beta_bg_0_0*sqrt_info_10_6 - J_beta_bg_1_0*sqrt_info_10_7 - J_beta_bg_2_0*sqrt_info_10_8
-            J_speed_bias_i[..., 10, 7] = -sqrt_info_10_13 + dJ_speed_bias_i_e3_7*sqrt_info_10_3 + dJ_speed_bias_i_e4_7*sqrt_info_10_4 + dJ_speed_bias_i_e5_7*sqrt_info_10_5 - J_alpha_bg_0_1*sqrt_info_10_0 - J_alpha_bg_1_1*sqrt_info_10_1 - J_alpha_bg_2_1*sqrt_info_10_2 - J_beta_bg_0_1*sqrt_info_10_6 - J_beta_bg_1_1*sqrt_info_10_7 - J_beta_bg_2_1*sqrt_info_10_8
-            J_speed_bias_i[..., 10, 8] = -sqrt_info_10_14 + dJ_speed_bias_i_e3_8*sqrt_info_10_3 + dJ_speed_bias_i_e4_8*sqrt_info_10_4 + dJ_speed_bias_i_e5_8*sqrt_info_10_5 - J_alpha_bg_0_2*sqrt_info_10_0 - J_alpha_bg_1_2*sqrt_info_10_1 - J_alpha_bg_2_2*sqrt_info_10_2 - J_beta_bg_0_2*sqrt_info_10_6 - J_beta_bg_1_2*sqrt_info_10_7 - J_beta_bg_2_2*sqrt_info_10_8
-            J_speed_bias_i[..., 11, 0] = -tmp161 + dJ_speed_bias_i_e0_0*sqrt_info_11_0 + dJ_speed_bias_i_e1_0*sqrt_info_11_1 + dJ_speed_bias_i_e2_0*sqrt_info_11_2
-            J_speed_bias_i[..., 11, 1] = -tmp162 + dJ_speed_bias_i_e0_1*sqrt_info_11_0 + dJ_speed_bias_i_e1_1*sqrt_info_11_1 + dJ_speed_bias_i_e2_1*sqrt_info_11_2
-            J_speed_bias_i[..., 11, 2] = -tmp163 + dJ_speed_bias_i_e0_2*sqrt_info_11_0 + dJ_speed_bias_i_e1_2*sqrt_info_11_1 + dJ_speed_bias_i_e2_2*sqrt_info_11_2
-            J_speed_bias_i[..., 11, 3] = -sqrt_info_11_9 - J_alpha_ba_0_0*sqrt_info_11_0 - J_alpha_ba_1_0*sqrt_info_11_1 - J_alpha_ba_2_0*sqrt_info_11_2 - J_beta_ba_0_0*sqrt_info_11_6 - J_beta_ba_1_0*sqrt_info_11_7 - J_beta_ba_2_0*sqrt_info_11_8
-            J_speed_bias_i[..., 11, 4] = -sqrt_info_11_10 - J_alpha_ba_0_1*sqrt_info_11_0 - J_alpha_ba_1_1*sqrt_info_11_1 - J_alpha_ba_2_1*sqrt_info_11_2 - J_beta_ba_0_1*sqrt_info_11_6 - J_beta_ba_1_1*sqrt_info_11_7 - J_beta_ba_2_1*sqrt_info_11_8
-            J_speed_bias_i[..., 11, 5] = -sqrt_info_11_11 - J_alpha_ba_0_2*sqrt_info_11_0 - J_alpha_ba_1_2*sqrt_info_11_1 - J_alpha_ba_2_2*sqrt_info_11_2 - J_beta_ba_0_2*sqrt_info_11_6 - J_beta_ba_1_2*sqrt_info_11_7 - J_beta_ba_2_2*sqrt_info_11_8
-            J_speed_bias_i[..., 11, 6] = -sqrt_info_11_12 + dJ_speed_bias_i_e3_6*sqrt_info_11_3 + dJ_speed_bias_i_e4_6*sqrt_info_11_4 + dJ_speed_bias_i_e5_6*sqrt_info_11_5 - J_alpha_bg_0_0*sqrt_info_11_0 - J_alpha_bg_1_0*sqrt_info_11_1 - J_alpha_bg_2_0*sqrt_info_11_2 - J_beta_bg_0_0*sqrt_info_11_6 - J_beta_bg_1_0*sqrt_info_11_7 - J_beta_bg_2_0*sqrt_info_11_8
-            J_speed_bias_i[..., 11, 7] = -sqrt_info_11_13 + dJ_speed_bias_i_e3_7*sqrt_info_11_3 + dJ_speed_bias_i_e4_7*sqrt_info_11_4 + dJ_speed_bias_i_e5_7*sqrt_info_11_5 - J_alpha_bg_0_1*sqrt_info_11_0 - J_alpha_bg_1_1*sqrt_info_11_1 - J_alpha_bg_2_1*sqrt_info_11_2 - J_beta_bg_0_1*sqrt_info_11_6 - J_beta_bg_1_1*sqrt_info_11_7 - J_beta_bg_2_1*sqrt_info_11_8
-            J_speed_bias_i[..., 11, 8] = -sqrt_info_11_14 + dJ_speed_bias_i_e3_8*sqrt_info_11_3 + dJ_speed_bias_i_e4_8*sqrt_info_11_4 + dJ_speed_bias_i_e5_8*sqrt_info_11_5 - J_alpha_bg_0_2*sqrt_info_11_0 - J_alpha_bg_1_2*sqrt_info_11_1 - J_alpha_bg_2_2*sqrt_info_11_2 - J_beta_bg_0_2*sqrt_info_11_6 - J_beta_bg_1_2*sqrt_info_11_7 - J_beta_bg_2_2*sqrt_info_11_8
-            J_speed_bias_i[..., 12, 0] = -tmp164 + dJ_speed_bias_i_e0_0*sqrt_info_12_0 + dJ_speed_bias_i_e1_0*sqrt_info_12_1 + dJ_speed_bias_i_e2_0*sqrt_info_12_2
-            J_speed_bias_i[..., 12, 1] = -tmp165 + dJ_speed_bias_i_e0_1*sqrt_info_12_0 + dJ_speed_bias_i_e1_1*sqrt_info_12_1 + dJ_speed_bias_i_e2_1*sqrt_info_12_2
-            J_speed_bias_i[..., 12, 2] = -tmp166 + dJ_speed_bias_i_e0_2*sqrt_info_12_0 + dJ_speed_bias_i_e1_2*sqrt_info_12_1 + dJ_speed_bias_i_e2_2*sqrt_info_12_2
-            J_speed_bias_i[..., 12, 3] = -sqrt_info_12_9 - J_alpha_ba_0_0*sqrt_info_12_0 - J_alpha_ba_1_0*sqrt_info_12_1 - J_alpha_ba_2_0*sqrt_info_12_2 - J_beta_ba_0_0*sqrt_info_12_6 - J_beta_ba_1_0*sqrt_info_12_7 - J_beta_ba_2_0*sqrt_info_12_8
-            J_speed_bias_i[..., 12, 4] = -sqrt_info_12_10 - J_alpha_ba_0_1*sqrt_info_12_0 - J_alpha_ba_1_1*sqrt_info_12_1 - J_alpha_ba_2_1*sqrt_info_12_2 - J_beta_ba_0_1*sqrt_info_12_6 - J_beta_ba_1_1*sqrt_info_12_7 - J_beta_ba_2_1*sqrt_info_12_8
-            J_speed_bias_i[..., 12, 5] = -sqrt_info_12_11 - J_alpha_ba_0_2*sqrt_info_12_0 - J_alpha_ba_1_2*sqrt_info_12_1 - J_alpha_ba_2_2*sqrt_info_12_2 - J_beta_ba_0_2*sqrt_info_12_6 - J_beta_ba_1_2*sqrt_info_12_7 - J_beta_ba_2_2*sqrt_info_12_8
-            J_speed_bias_i[..., 12, 6] = -sqrt_info_12_12 + dJ_speed_bias_i_e3_6*sqrt_info_12_3 + dJ_speed_bias_i_e4_6*sqrt_info_12_4 + dJ_speed_bias_i_e5_6*sqrt_info_12_5 - J_alpha_bg_0_0*sqrt_info_12_0 - J_alpha_bg_1_0*sqrt_info_12_1 - J_alpha_bg_2_0*sqrt_info_12_2 - J_beta_bg_0_0*sqrt_info_12_6 - J_beta_bg_1_0*sqrt_info_12_7 - J_beta_bg_2_0*sqrt_info_12_8
-            J_speed_bias_i[..., 12, 7] = -sqrt_info_12_13 + dJ_speed_bias_i_e3_7*sqrt_info_12_3 + dJ_speed_bias_i_e4_7*sqrt_info_12_4 + dJ_speed_bias_i_e5_7*sqrt_info_12_5 - J_alpha_bg_0_1*sqrt_info_12_0 - J_alpha_bg_1_1*sqrt_info_12_1 - J_alpha_bg_2_1*sqrt_info_12_2 - J_beta_bg_0_1*sqrt_info_12_6 - J_beta_bg_1_1*sqrt_info_12_7 - J_beta_bg_2_1*sqrt_info_12_8
-            J_speed_bias_i[..., 12, 8] = -sqrt_info_12_14 + dJ_speed_bias_i_e3_8*sqrt_info_12_3 + dJ_speed_bias_i_e4_8*sqrt_info_12_4 + dJ_speed_bias_i_e5_8*sqrt_info_12_5 - J_alpha_bg_0_2*sqrt_info_12_0 - J_alpha_bg_1_2*sqrt_info_12_1 - J_alpha_bg_2_2*sqrt_info_12_2 - J_beta_bg_0_2*sqrt_info_12_6 - J_beta_bg_1_2*sqrt_info_12_7 - J_beta_bg_2_2*sqrt_info_12_8
-            J_speed_bias_i[..., 13, 0] = -tmp167 + dJ_speed_bias_i_e0_0*sqrt_info_13_0 + dJ_speed_bias_i_e1_0*sqrt_info_13_1 + dJ_speed_bias_i_e2_0*sqrt_info_13_2
-            J_speed_bias_i[..., 13, 1] = -tmp168 + dJ_speed_bias_i_e0_1*sqrt_info_13_0 + dJ_speed_bias_i_e1_1*sqrt_info_13_1 + dJ_speed_bias_i_e2_1*sqrt_info_13_2
-            J_speed_bias_i[..., 13, 2] = -tmp169 + dJ_speed_bias_i_e0_2*sqrt_info_13_0 + dJ_speed_bias_i_e1_2*sqrt_info_13_1 + dJ_speed_bias_i_e2_2*sqrt_info_13_2
-            J_speed_bias_i[..., 13, 3] = -sqrt_info_13_9 - J_alpha_ba_0_0*sqrt_info_13_0 - J_alpha_ba_1_0*sqrt_info_13_1 - J_alpha_ba_2_0*sqrt_info_13_2 - J_beta_ba_0_0*sqrt_info_13_6 - J_beta_ba_1_0*sqrt_info_13_7 - J_beta_ba_2_0*sqrt_info_13_8
-            J_speed_bias_i[..., 13, 4] = -sqrt_info_13_10 - J_alpha_ba_0_1*sqrt_info_13_0 - J_alpha_ba_1_1*sqrt_info_13_1 - J_alpha_ba_2_1*sqrt_info_13_2 - J_beta_ba_0_1*sqrt_info_13_6 - J_beta_ba_1_1*sqrt_info_13_7 - J_beta_ba_2_1*sqrt_info_13_8
-            J_speed_bias_i[..., 13, 5] = -sqrt_info_13_11 - J_alpha_ba_0_2*sqrt_info_13_0 - J_alpha_ba_1_2*sqrt_info_13_1 - J_alpha_ba_2_2*sqrt_info_13_2 - J_beta_ba_0_2*sqrt_info_13_6 - J_beta_ba_1_2*sqrt_info_13_7 - J_beta_ba_2_2*sqrt_info_13_8
-            J_speed_bias_i[..., 13, 6] = -sqrt_info_13_12 + dJ_speed_bias_i_e3_6*sqrt_info_13_3 + dJ_speed_bias_i_e4_6*sqrt_info_13_4 + dJ_speed_bias_i_e5_6*sqrt_info_13_5 - J_alpha_bg_0_0*sqrt_info_13_0 - J_alpha_bg_1_0*sqrt_info_13_1 - J_alpha_bg_2_0*sqrt_info_13_2 - J_beta_bg_0_0*sqrt_info_13_6 - J_beta_bg_1_0*sqrt_info_13_7 - J_beta_bg_2_0*sqrt_info_13_8
-            J_speed_bias_i[..., 13, 7] = -sqrt_info_13_13 + dJ_speed_bias_i_e3_7*sqrt_info_13_3 + dJ_speed_bias_i_e4_7*sqrt_info_13_4 + dJ_speed_bias_i_e5_7*sqrt_info_13_5 - J_alpha_bg_0_1*sqrt_info_13_0 - J_alpha_bg_1_1*sqrt_info_13_1 - J_alpha_bg_2_1*sqrt_info_13_2 - J_beta_bg_0_1*sqrt_info_13_6 - J_beta_bg_1_1*sqrt_info_13_7 - J_beta_bg_2_1*sqrt_info_13_8
-            J_speed_bias_i[..., 13, 8] = -sqrt_info_13_14 + dJ_speed_bias_i_e3_8*sqrt_info_13_3 + dJ_speed_bias_i_e4_8*sqrt_info_13_4 + dJ_speed_bias_i_e5_8*sqrt_info_13_5 - J_alpha_bg_0_2*sqrt_info_13_0 - J_alpha_bg_1_2*sqrt_info_13_1 - J_alpha_bg_2_2*sqrt_info_13_2 - J_beta_bg_0_2*sqrt_info_13_6 - J_beta_bg_1_2*sqrt_info_13_7 - J_beta_bg_2_2*sqrt_info_13_8
-            J_speed_bias_i[..., 14, 0] = -tmp170 + dJ_speed_bias_i_e0_0*sqrt_info_14_0 + dJ_speed_bias_i_e1_0*sqrt_info_14_1 + dJ_speed_bias_i_e2_0*sqrt_info_14_2
-            J_speed_bias_i[..., 14, 1] = -tmp171 + dJ_speed_bias_i_e0_1*sqrt_info_14_0 + dJ_speed_bias_i_e1_1*sqrt_info_14_1 + dJ_speed_bias_i_e2_1*sqrt_info_14_2
-            J_speed_bias_i[..., 14, 2] = -tmp172 + dJ_speed_bias_i_e0_2*sqrt_info_14_0 + dJ_speed_bias_i_e1_2*sqrt_info_14_1 + dJ_speed_bias_i_e2_2*sqrt_info_14_2
-            J_speed_bias_i[..., 14, 3] = -sqrt_info_14_9 - J_alpha_ba_0_0*sqrt_info_14_0 - J_alpha_ba_1_0*sqrt_info_14_1 - J_alpha_ba_2_0*sqrt_info_14_2 - J_beta_ba_0_0*sqrt_info_14_6 - J_beta_ba_1_0*sqrt_info_14_7 - J_beta_ba_2_0*sqrt_info_14_8
-            J_speed_bias_i[..., 14, 4] = -sqrt_info_14_10 - J_alpha_ba_0_1*sqrt_info_14_0 - J_alpha_ba_1_1*sqrt_info_14_1 - J_alpha_ba_2_1*sqrt_info_14_2 - J_beta_ba_0_1*sqrt_info_14_6 - J_beta_ba_1_1*sqrt_info_14_7 - J_beta_ba_2_1*sqrt_info_14_8
-            J_speed_bias_i[..., 14, 5] = -sqrt_info_14_11 - J_alpha_ba_0_2*sqrt_info_14_0 - J_alpha_ba_1_2*sqrt_info_14_1 - J_alpha_ba_2_2*sqrt_info_14_2 - J_beta_ba_0_2*sqrt_info_14_6 - J_beta_ba_1_2*sqrt_info_14_7 - J_beta_ba_2_2*sqrt_info_14_8
-            J_speed_bias_i[..., 14, 6] = -sqrt_info_14_12 + dJ_speed_bias_i_e3_6*sqrt_info_14_3 + dJ_speed_bias_i_e4_6*sqrt_info_14_4 + dJ_speed_bias_i_e5_6*sqrt_info_14_5 - J_alpha_bg_0_0*sqrt_info_14_0 - J_alpha_bg_1_0*sqrt_info_14_1 - J_alpha_bg_2_0*sqrt_info_14_2 - J_beta_bg_0_0*sqrt_info_14_6 - J_beta_bg_1_0*sqrt_info_14_7 - J_beta_bg_2_0*sqrt_info_14_8
-            J_speed_bias_i[..., 14, 7] = -sqrt_info_14_13 + dJ_speed_bias_i_e3_7*sqrt_info_14_3 + dJ_speed_bias_i_e4_7*sqrt_info_14_4 + dJ_speed_bias_i_e5_7*sqrt_info_14_5 - J_alpha_bg_0_1*sqrt_info_14_0 - J_alpha_bg_1_1*sqrt_info_14_1 - J_alpha_bg_2_1*sqrt_info_14_2 - J_beta_bg_0_1*sqrt_info_14_6 - J_beta_bg_1_1*sqrt_info_14_7 - J_beta_bg_2_1*sqrt_info_14_8
-            J_speed_bias_i[..., 14, 8] = -sqrt_info_14_14 + dJ_speed_bias_i_e3_8*sqrt_info_14_3 + dJ_speed_bias_i_e4_8*sqrt_info_14_4 + dJ_speed_bias_i_e5_8*sqrt_info_14_5 - J_alpha_bg_0_2*sqrt_info_14_0 - J_alpha_bg_1_2*sqrt_info_14_1 - J_alpha_bg_2_2*sqrt_info_14_2 - J_beta_bg_0_2*sqrt_info_14_6 - J_beta_bg_1_2*sqrt_info_14_7 - J_beta_bg_2_2*sqrt_info_14_8
+            np.add(-tmp128 + dJ_speed_bias_i_e0_0*sqrt_info_0_0 + dJ_speed_bias_i_e1_0*sqrt_info_0_1, dJ_speed_bias_i_e2_0*sqrt_info_0_2, out=J_speed_bias_i[..., 0, 0])
+            np.add(-tmp129 + dJ_speed_bias_i_e0_1*sqrt_info_0_0 + dJ_speed_bias_i_e1_1*sqrt_info_0_1, dJ_speed_bias_i_e2_1*sqrt_info_0_2, out=J_speed_bias_i[..., 0, 1])
+            np.add(-tmp130 + dJ_speed_bias_i_e0_2*sqrt_info_0_0 + dJ_speed_bias_i_e1_2*sqrt_info_0_1, dJ_speed_bias_i_e2_2*sqrt_info_0_2, out=J_speed_bias_i[..., 0, 2])
+            np.subtract(-sqrt_info_0_9 - J_alpha_ba_0_0*sqrt_info_0_0 - J_alpha_ba_1_0*sqrt_info_0_1 - J_alpha_ba_2_0*sqrt_info_0_2 - J_beta_ba_0_0*sqrt_info_0_6 - J_beta_ba_1_0*sqrt_info_0_7, J_beta_ba_2_0*sqrt_info_0_8, out=J_speed_bias_i[..., 0, 3])
+            np.subtract(-sqrt_info_0_10 - J_alpha_ba_0_1*sqrt_info_0_0 - J_alpha_ba_1_1*sqrt_info_0_1 - J_alpha_ba_2_1*sqrt_info_0_2 - J_beta_ba_0_1*sqrt_info_0_6 - J_beta_ba_1_1*sqrt_info_0_7, J_beta_ba_2_1*sqrt_info_0_8, out=J_speed_bias_i[..., 0, 4])
+            np.subtract(-sqrt_info_0_11 - J_alpha_ba_0_2*sqrt_info_0_0 - J_alpha_ba_1_2*sqrt_info_0_1 - J_alpha_ba_2_2*sqrt_info_0_2 - J_beta_ba_0_2*sqrt_info_0_6 - J_beta_ba_1_2*sqrt_info_0_7, J_beta_ba_2_2*sqrt_info_0_8, out=J_speed_bias_i[..., 0, 5])
+            np.subtract(-sqrt_info_0_12 + dJ_speed_bias_i_e3_6*sqrt_info_0_3 + dJ_speed_bias_i_e4_6*sqrt_info_0_4 + dJ_speed_bias_i_e5_6*sqrt_info_0_5 - J_alpha_bg_0_0*sqrt_info_0_0 - J_alpha_bg_1_0*sqrt_info_0_1 - J_alpha_bg_2_0*sqrt_info_0_2 - J_beta_bg_0_0*sqrt_info_0_6 - J_beta_bg_1_0*sqrt_info_0_7, J_beta_bg_2_0*sqrt_info_0_8, out=J_speed_bias_i[..., 0, 6])
+            np.subtract(-sqrt_info_0_13 + dJ_speed_bias_i_e3_7*sqrt_info_0_3 + dJ_speed_bias_i_e4_7*sqrt_info_0_4 + dJ_speed_bias_i_e5_7*sqrt_info_0_5 - J_alpha_bg_0_1*sqrt_info_0_0 - J_alpha_bg_1_1*sqrt_info_0_1 - J_alpha_bg_2_1*sqrt_info_0_2 - J_beta_bg_0_1*sqrt_info_0_6 - J_beta_bg_1_1*sqrt_info_0_7, J_beta_bg_2_1*sqrt_info_0_8, out=J_speed_bias_i[..., 0, 7])
+            np.subtract(-sqrt_info_0_14 + dJ_speed_bias_i_e3_8*sqrt_info_0_3 + dJ_speed_bias_i_e4_8*sqrt_info_0_4 + dJ_speed_bias_i_e5_8*sqrt_info_0_5 - J_alpha_bg_0_2*sqrt_info_0_0 - J_alpha_bg_1_2*sqrt_info_0_1 - J_alpha_bg_2_2*sqrt_info_0_2 - J_beta_bg_0_2*sqrt_info_0_6 - J_beta_bg_1_2*sqrt_info_0_7, J_beta_bg_2_2*sqrt_info_0_8, out=J_speed_bias_i[..., 0, 8])
+            np.add(-tmp131 + dJ_speed_bias_i_e0_0*sqrt_info_1_0 + dJ_speed_bias_i_e1_0*sqrt_info_1_1, dJ_speed_bias_i_e2_0*sqrt_info_1_2, out=J_speed_bias_i[..., 1, 0])
+            np.add(-tmp132 + dJ_speed_bias_i_e0_1*sqrt_info_1_0 + dJ_speed_bias_i_e1_1*sqrt_info_1_1, dJ_speed_bias_i_e2_1*sqrt_info_1_2, out=J_speed_bias_i[..., 1, 1])
+            np.add(-tmp133 + dJ_speed_bias_i_e0_2*sqrt_info_1_0 + dJ_speed_bias_i_e1_2*sqrt_info_1_1, dJ_speed_bias_i_e2_2*sqrt_info_1_2, out=J_speed_bias_i[..., 1, 2])
+            np.subtract(-sqrt_info_1_9 - J_alpha_ba_0_0*sqrt_info_1_0 - J_alpha_ba_1_0*sqrt_info_1_1 - J_alpha_ba_2_0*sqrt_info_1_2 - J_beta_ba_0_0*sqrt_info_1_6 - J_beta_ba_1_0*sqrt_info_1_7, J_beta_ba_2_0*sqrt_info_1_8, out=J_speed_bias_i[..., 1, 3])
+            np.subtract(-sqrt_info_1_10 - J_alpha_ba_0_1*sqrt_info_1_0 - J_alpha_ba_1_1*sqrt_info_1_1 - J_alpha_ba_2_1*sqrt_info_1_2 - J_beta_ba_0_1*sqrt_info_1_6 - J_beta_ba_1_1*sqrt_info_1_7, J_beta_ba_2_1*sqrt_info_1_8, out=J_speed_bias_i[..., 1, 4])
+            np.subtract(-sqrt_info_1_11 - J_alpha_ba_0_2*sqrt_info_1_0 - J_alpha_ba_1_2*sqrt_info_1_1 - J_alpha_ba_2_2*sqrt_info_1_2 - J_beta_ba_0_2*sqrt_info_1_6 - J_beta_ba_1_2*sqrt_info_1_7, J_beta_ba_2_2*sqrt_info_1_8, out=J_speed_bias_i[..., 1, 5])
+            np.subtract(-sqrt_info_1_12 + dJ_speed_bias_i_e3_6*sqrt_info_1_3 + dJ_speed_bias_i_e4_6*sqrt_info_1_4 + dJ_speed_bias_i_e5_6*sqrt_info_1_5 - J_alpha_bg_0_0*sqrt_info_1_0 - J_alpha_bg_1_0*sqrt_info_1_1 - J_alpha_bg_2_0*sqrt_info_1_2 - J_beta_bg_0_0*sqrt_info_1_6 - J_beta_bg_1_0*sqrt_info_1_7, J_beta_bg_2_0*sqrt_info_1_8, out=J_speed_bias_i[..., 1, 6])
+            np.subtract(-sqrt_info_1_13 + dJ_speed_bias_i_e3_7*sqrt_info_1_3 + dJ_speed_bias_i_e4_7*sqrt_info_1_4 + dJ_speed_bias_i_e5_7*sqrt_info_1_5 - J_alpha_bg_0_1*sqrt_info_1_0 - J_alpha_bg_1_1*sqrt_info_1_1 - J_alpha_bg_2_1*sqrt_info_1_2 - J_beta_bg_0_1*sqrt_info_1_6 - J_beta_bg_1_1*sqrt_info_1_7, J_beta_bg_2_1*sqrt_info_1_8, out=J_speed_bias_i[..., 1, 7])
+            np.subtract(-sqrt_info_1_14 + dJ_speed_bias_i_e3_8*sqrt_info_1_3 + dJ_speed_bias_i_e4_8*sqrt_info_1_4 + dJ_speed_bias_i_e5_8*sqrt_info_1_5 - J_alpha_bg_0_2*sqrt_info_1_0 - J_alpha_bg_1_2*sqrt_info_1_1 - J_alpha_bg_2_2*sqrt_info_1_2 - J_beta_bg_0_2*sqrt_info_1_6 - J_beta_bg_1_2*sqrt_info_1_7, J_beta_bg_2_2*sqrt_info_1_8, out=J_speed_bias_i[..., 1, 8])
+            np.add(-tmp134 + dJ_speed_bias_i_e0_0*sqrt_info_2_0 + dJ_speed_bias_i_e1_0*sqrt_info_2_1, dJ_speed_bias_i_e2_0*sqrt_info_2_2, out=J_speed_bias_i[..., 2, 0])
+            np.add(-tmp135 + dJ_speed_bias_i_e0_1*sqrt_info_2_0 + dJ_speed_bias_i_e1_1*sqrt_info_2_1, dJ_speed_bias_i_e2_1*sqrt_info_2_2, out=J_speed_bias_i[..., 2, 1])
+            np.add(-tmp136 + dJ_speed_bias_i_e0_2*sqrt_info_2_0 + dJ_speed_bias_i_e1_2*sqrt_info_2_1, dJ_speed_bias_i_e2_2*sqrt_info_2_2, out=J_speed_bias_i[..., 2, 2])
+            np.subtract(-sqrt_info_2_9 - J_alpha_ba_0_0*sqrt_info_2_0 - J_alpha_ba_1_0*sqrt_info_2_1 - J_alpha_ba_2_0*sqrt_info_2_2 - J_beta_ba_0_0*sqrt_info_2_6 - J_beta_ba_1_0*sqrt_info_2_7, J_beta_ba_2_0*sqrt_info_2_8, out=J_speed_bias_i[..., 2, 3])
+            np.subtract(-sqrt_info_2_10 - J_alpha_ba_0_1*sqrt_info_2_0 - J_alpha_ba_1_1*sqrt_info_2_1 - J_alpha_ba_2_1*sqrt_info_2_2 - J_beta_ba_0_1*sqrt_info_2_6 - J_beta_ba_1_1*sqrt_info_2_7, J_beta_ba_2_1*sqrt_info_2_8, out=J_speed_bias_i[..., 2, 4])
+            np.subtract(-sqrt_info_2_11 - J_alpha_ba_0_2*sqrt_info_2_0 - J_alpha_ba_1_2*sqrt_info_2_1 - J_alpha_ba_2_2*sqrt_info_2_2 - J_beta_ba_0_2*sqrt_info_2_6 - J_beta_ba_1_2*sqrt_info_2_7, J_beta_ba_2_2*sqrt_info_2_8, out=J_speed_bias_i[..., 2, 5])
+            np.subtract(-sqrt_info_2_12 + dJ_speed_bias_i_e3_6*sqrt_info_2_3 + dJ_speed_bias_i_e4_6*sqrt_info_2_4 + dJ_speed_bias_i_e5_6*sqrt_info_2_5 - J_alpha_bg_0_0*sqrt_info_2_0 - J_alpha_bg_1_0*sqrt_info_2_1 - J_alpha_bg_2_0*sqrt_info_2_2 - J_beta_bg_0_0*sqrt_info_2_6 - J_beta_bg_1_0*sqrt_info_2_7, J_beta_bg_2_0*sqrt_info_2_8, out=J_speed_bias_i[..., 2, 6])
+            np.subtract(-sqrt_info_2_13 + dJ_speed_bias_i_e3_7*sqrt_info_2_3 + dJ_speed_bias_i_e4_7*sqrt_info_2_4 + dJ_speed_bias_i_e5_7*sqrt_info_2_5 - J_alpha_bg_0_1*sqrt_info_2_0 - J_alpha_bg_1_1*sqrt_info_2_1 - J_alpha_bg_2_1*sqrt_info_2_2 - J_beta_bg_0_1*sqrt_info_2_6 - J_beta_bg_1_1*sqrt_info_2_7, J_beta_bg_2_1*sqrt_info_2_8, out=J_speed_bias_i[..., 2, 7])
+            np.subtract(-sqrt_info_2_14 + dJ_speed_bias_i_e3_8*sqrt_info_2_3 + dJ_speed_bias_i_e4_8*sqrt_info_2_4 + dJ_speed_bias_i_e5_8*sqrt_info_2_5 - J_alpha_bg_0_2*sqrt_info_2_0 - J_alpha_bg_1_2*sqrt_info_2_1 - J_alpha_bg_2_2*sqrt_info_2_2 - J_beta_bg_0_2*sqrt_info_2_6 - J_beta_bg_1_2*sqrt_info_2_7, J_beta_bg_2_2*sqrt_info_2_8, out=J_speed_bias_i[..., 2, 8])
+            np.add(-tmp137 + dJ_speed_bias_i_e0_0*sqrt_info_3_0 + dJ_speed_bias_i_e1_0*sqrt_info_3_1, dJ_speed_bias_i_e2_0*sqrt_info_3_2, out=J_speed_bias_i[..., 3, 0])
+            np.add(-tmp138 + dJ_speed_bias_i_e0_1*sqrt_info_3_0 + dJ_speed_bias_i_e1_1*sqrt_info_3_1, dJ_speed_bias_i_e2_1*sqrt_info_3_2, out=J_speed_bias_i[..., 3, 1])
+            np.add(-tmp139 + dJ_speed_bias_i_e0_2*sqrt_info_3_0 + dJ_speed_bias_i_e1_2*sqrt_info_3_1, dJ_speed_bias_i_e2_2*sqrt_info_3_2, out=J_speed_bias_i[..., 3, 2])
+            np.subtract(-sqrt_info_3_9 - J_alpha_ba_0_0*sqrt_info_3_0 - J_alpha_ba_1_0*sqrt_info_3_1 - J_alpha_ba_2_0*sqrt_info_3_2 - J_beta_ba_0_0*sqrt_info_3_6 - J_beta_ba_1_0*sqrt_info_3_7, J_beta_ba_2_0*sqrt_info_3_8, out=J_speed_bias_i[..., 3, 3])
+            np.subtract(-sqrt_info_3_10 - J_alpha_ba_0_1*sqrt_info_3_0 - J_alpha_ba_1_1*sqrt_info_3_1 - J_alpha_ba_2_1*sqrt_info_3_2 - J_beta_ba_0_1*sqrt_info_3_6 - J_beta_ba_1_1*sqrt_info_3_7, J_beta_ba_2_1*sqrt_info_3_8, out=J_speed_bias_i[..., 3, 4])
+            np.subtract(-sqrt_info_3_11 - J_alpha_ba_0_2*sqrt_info_3_0 - J_alpha_ba_1_2*sqrt_info_3_1 - J_alpha_ba_2_2*sqrt_info_3_2 - J_beta_ba_0_2*sqrt_info_3_6 - J_beta_ba_1_2*sqrt_info_3_7, J_beta_ba_2_2*sqrt_info_3_8, out=J_speed_bias_i[..., 3, 5])
+            np.subtract(-sqrt_info_3_12 + dJ_speed_bias_i_e3_6*sqrt_info_3_3 + dJ_speed_bias_i_e4_6*sqrt_info_3_4 + dJ_speed_bias_i_e5_6*sqrt_info_3_5 - J_alpha_bg_0_0*sqrt_info_3_0 - J_alpha_bg_1_0*sqrt_info_3_1 - J_alpha_bg_2_0*sqrt_info_3_2 - J_beta_bg_0_0*sqrt_info_3_6 - J_beta_bg_1_0*sqrt_info_3_7, J_beta_bg_2_0*sqrt_info_3_8, out=J_speed_bias_i[..., 3, 6])
+            np.subtract(-sqrt_info_3_13 + dJ_speed_bias_i_e3_7*sqrt_info_3_3 + dJ_speed_bias_i_e4_7*sqrt_info_3_4 + dJ_speed_bias_i_e5_7*sqrt_info_3_5 - J_alpha_bg_0_1*sqrt_info_3_0 - J_alpha_bg_1_1*sqrt_info_3_1 - J_alpha_bg_2_1*sqrt_info_3_2 - J_beta_bg_0_1*sqrt_info_3_6 - J_beta_bg_1_1*sqrt_info_3_7, J_beta_bg_2_1*sqrt_info_3_8, out=J_speed_bias_i[..., 3, 7])
+            np.subtract(-sqrt_info_3_14 + dJ_speed_bias_i_e3_8*sqrt_info_3_3 + dJ_speed_bias_i_e4_8*sqrt_info_3_4 + dJ_speed_bias_i_e5_8*sqrt_info_3_5 - J_alpha_bg_0_2*sqrt_info_3_0 - J_alpha_bg_1_2*sqrt_info_3_1 - J_alpha_bg_2_2*sqrt_info_3_2 - J_beta_bg_0_2*sqrt_info_3_6 - J_beta_bg_1_2*sqrt_info_3_7, J_beta_bg_2_2*sqrt_info_3_8, out=J_speed_bias_i[..., 3, 8])
+            np.add(-tmp140 + dJ_speed_bias_i_e0_0*sqrt_info_4_0 + dJ_speed_bias_i_e1_0*sqrt_info_4_1, dJ_speed_bias_i_e2_0*sqrt_info_4_2, out=J_speed_bias_i[..., 4, 0])
+            np.add(-tmp141 + dJ_speed_bias_i_e0_1*sqrt_info_4_0 + dJ_speed_bias_i_e1_1*sqrt_info_4_1, dJ_speed_bias_i_e2_1*sqrt_info_4_2, out=J_speed_bias_i[..., 4, 1])
+            np.add(-tmp142 + dJ_speed_bias_i_e0_2*sqrt_info_4_0 + dJ_speed_bias_i_e1_2*sqrt_info_4_1, dJ_speed_bias_i_e2_2*sqrt_info_4_2, out=J_speed_bias_i[..., 4, 2])
+            np.subtract(-sqrt_info_4_9 - J_alpha_ba_0_0*sqrt_info_4_0 - J_alpha_ba_1_0*sqrt_info_4_1 - J_alpha_ba_2_0*sqrt_info_4_2 - J_beta_ba_0_0*sqrt_info_4_6 - J_beta_ba_1_0*sqrt_info_4_7, J_beta_ba_2_0*sqrt_info_4_8, out=J_speed_bias_i[..., 4, 3])
+            np.subtract(-sqrt_info_4_10 - J_alpha_ba_0_1*sqrt_info_4_0 - J_alpha_ba_1_1*sqrt_info_4_1 - J_alpha_ba_2_1*sqrt_info_4_2 - J_beta_ba_0_1*sqrt_info_4_6 - J_beta_ba_1_1*sqrt_info_4_7, J_beta_ba_2_1*sqrt_info_4_8, out=J_speed_bias_i[..., 4, 4])
+            np.subtract(-sqrt_info_4_11 - J_alpha_ba_0_2*sqrt_info_4_0 - J_alpha_ba_1_2*sqrt_info_4_1 - J_alpha_ba_2_2*sqrt_info_4_2 - J_beta_ba_0_2*sqrt_info_4_6 - J_beta_ba_1_2*sqrt_info_4_7, J_beta_ba_2_2*sqrt_info_4_8, out=J_speed_bias_i[..., 4, 5])
+            np.subtract(-sqrt_info_4_12 + dJ_speed_bias_i_e3_6*sqrt_info_4_3 + dJ_speed_bias_i_e4_6*sqrt_info_4_4 + dJ_speed_bias_i_e5_6*sqrt_info_4_5 - J_alpha_bg_0_0*sqrt_info_4_0 - J_alpha_bg_1_0*sqrt_info_4_1 - J_alpha_bg_2_0*sqrt_info_4_2 - J_beta_bg_0_0*sqrt_info_4_6 - J_beta_bg_1_0*sqrt_info_4_7, J_beta_bg_2_0*sqrt_info_4_8, out=J_speed_bias_i[..., 4, 6])
+            np.subtract(-sqrt_info_4_13 + dJ_speed_bias_i_e3_7*sqrt_info_4_3 + dJ_speed_bias_i_e4_7*sqrt_info_4_4 + dJ_speed_bias_i_e5_7*sqrt_info_4_5 - J_alpha_bg_0_1*sqrt_info_4_0 - J_alpha_bg_1_1*sqrt_info_4_1 - J_alpha_bg_2_1*sqrt_info_4_2 - J_beta_bg_0_1*sqrt_info_4_6 - J_beta_bg_1_1*sqrt_info_4_7, J_beta_bg_2_1*sqrt_info_4_8, out=J_speed_bias_i[..., 4, 7])
+            np.subtract(-sqrt_info_4_14 + dJ_speed_bias_i_e3_8*sqrt_info_4_3 + dJ_speed_bias_i_e4_8*sqrt_info_4_4 + dJ_speed_bias_i_e5_8*sqrt_info_4_5 - J_alpha_bg_0_2*sqrt_info_4_0 - J_alpha_bg_1_2*sqrt_info_4_1 - J_alpha_bg_2_2*sqrt_info_4_2 - J_beta_bg_0_2*sqrt_info_4_6 - J_beta_bg_1_2*sqrt_info_4_7, J_beta_bg_2_2*sqrt_info_4_8, out=J_speed_bias_i[..., 4, 8])
+            np.add(-tmp143 + dJ_speed_bias_i_e0_0*sqrt_info_5_0 + dJ_speed_bias_i_e1_0*sqrt_info_5_1, dJ_speed_bias_i_e2_0*sqrt_info_5_2, out=J_speed_bias_i[..., 5, 0])
+            np.add(-tmp144 + dJ_speed_bias_i_e0_1*sqrt_info_5_0 + dJ_speed_bias_i_e1_1*sqrt_info_5_1, dJ_speed_bias_i_e2_1*sqrt_info_5_2, out=J_speed_bias_i[..., 5, 1])
+            np.add(-tmp145 + dJ_speed_bias_i_e0_2*sqrt_info_5_0 + dJ_speed_bias_i_e1_2*sqrt_info_5_1, dJ_speed_bias_i_e2_2*sqrt_info_5_2, out=J_speed_bias_i[..., 5, 2])
+            np.subtract(-sqrt_info_5_9 - J_alpha_ba_0_0*sqrt_info_5_0 - J_alpha_ba_1_0*sqrt_info_5_1 - J_alpha_ba_2_0*sqrt_info_5_2 - J_beta_ba_0_0*sqrt_info_5_6 - J_beta_ba_1_0*sqrt_info_5_7, J_beta_ba_2_0*sqrt_info_5_8, out=J_speed_bias_i[..., 5, 3])
+            np.subtract(-sqrt_info_5_10 - J_alpha_ba_0_1*sqrt_info_5_0 - J_alpha_ba_1_1*sqrt_info_5_1 - J_alpha_ba_2_1*sqrt_info_5_2 - J_beta_ba_0_1*sqrt_info_5_6 - J_beta_ba_1_1*sqrt_info_5_7, J_beta_ba_2_1*sqrt_info_5_8, out=J_speed_bias_i[..., 5, 4])
+            np.subtract(-sqrt_info_5_11 - J_alpha_ba_0_2*sqrt_info_5_0 - J_alpha_ba_1_2*sqrt_info_5_1 - J_alpha_ba_2_2*sqrt_info_5_2 - J_beta_ba_0_2*sqrt_info_5_6 - J_beta_ba_1_2*sqrt_info_5_7, J_beta_ba_2_2*sqrt_info_5_8, out=J_speed_bias_i[..., 5, 5])
+            np.subtract(-sqrt_info_5_12 + dJ_speed_bias_i_e3_6*sqrt_info_5_3 + dJ_speed_bias_i_e4_6*sqrt_info_5_4 + dJ_speed_bias_i_e5_6*sqrt_info_5_5 - J_alpha_bg_0_0*sqrt_info_5_0 - J_alpha_bg_1_0*sqrt_info_5_1 - J_alpha_bg_2_0*sqrt_info_5_2 - J_beta_bg_0_0*sqrt_info_5_6 - J_beta_bg_1_0*sqrt_info_5_7, J_beta_bg_2_0*sqrt_info_5_8, out=J_speed_bias_i[..., 5, 6])
+            np.subtract(-sqrt_info_5_13 + dJ_speed_bias_i_e3_7*sqrt_info_5_3 + dJ_speed_bias_i_e4_7*sqrt_info_5_4 + dJ_speed_bias_i_e5_7*sqrt_info_5_5 - J_alpha_bg_0_1*sqrt_info_5_0 - J_alpha_bg_1_1*sqrt_info_5_1 - J_alpha_bg_2_1*sqrt_info_5_2 - J_beta_bg_0_1*sqrt_info_5_6 - J_beta_bg_1_1*sqrt_info_5_7, J_beta_bg_2_1*sqrt_info_5_8, out=J_speed_bias_i[..., 5, 7])
+            np.subtract(-sqrt_info_5_14 + dJ_speed_bias_i_e3_8*sqrt_info_5_3 + dJ_speed_bias_i_e4_8*sqrt_info_5_4 + dJ_speed_bias_i_e5_8*sqrt_info_5_5 - J_alpha_bg_0_2*sqrt_info_5_0 - J_alpha_bg_1_2*sqrt_info_5_1 - J_alpha_bg_2_2*sqrt_info_5_2 - J_beta_bg_0_2*sqrt_info_5_6 - J_beta_bg_1_2*sqrt_info_5_7, J_beta_bg_2_2*sqrt_info_5_8, out=J_speed_bias_i[..., 5, 8])
+            np.add(-tmp146 + dJ_speed_bias_i_e0_0*sqrt_info_6_0 + dJ_speed_bias_i_e1_0*sqrt_info_6_1, dJ_speed_bias_i_e2_0*sqrt_info_6_2, out=J_speed_bias_i[..., 6, 0])
+            np.add(-tmp147 + dJ_speed_bias_i_e0_1*sqrt_info_6_0 + dJ_speed_bias_i_e1_1*sqrt_info_6_1, dJ_speed_bias_i_e2_1*sqrt_info_6_2, out=J_speed_bias_i[..., 6, 1])
+            np.add(-tmp148 + dJ_speed_bias_i_e0_2*sqrt_info_6_0 + dJ_speed_bias_i_e1_2*sqrt_info_6_1, dJ_speed_bias_i_e2_2*sqrt_info_6_2, out=J_speed_bias_i[..., 6, 2])
+            np.subtract(-sqrt_info_6_9 - J_alpha_ba_0_0*sqrt_info_6_0 - J_alpha_ba_1_0*sqrt_info_6_1 - J_alpha_ba_2_0*sqrt_info_6_2 - J_beta_ba_0_0*sqrt_info_6_6 - J_beta_ba_1_0*sqrt_info_6_7, J_beta_ba_2_0*sqrt_info_6_8, out=J_speed_bias_i[..., 6, 3])
+            np.subtract(-sqrt_info_6_10 - J_alpha_ba_0_1*sqrt_info_6_0 - J_alpha_ba_1_1*sqrt_info_6_1 - J_alpha_ba_2_1*sqrt_info_6_2 - J_beta_ba_0_1*sqrt_info_6_6 - J_beta_ba_1_1*sqrt_info_6_7, J_beta_ba_2_1*sqrt_info_6_8, out=J_speed_bias_i[..., 6, 4])
+            np.subtract(-sqrt_info_6_11 - J_alpha_ba_0_2*sqrt_info_6_0 - J_alpha_ba_1_2*sqrt_info_6_1 - J_alpha_ba_2_2*sqrt_info_6_2 - J_beta_ba_0_2*sqrt_info_6_6 - J_beta_ba_1_2*sqrt_info_6_7, J_beta_ba_2_2*sqrt_info_6_8, out=J_speed_bias_i[..., 6, 5])
+            np.subtract(-sqrt_info_6_12 + dJ_speed_bias_i_e3_6*sqrt_info_6_3 + dJ_speed_bias_i_e4_6*sqrt_info_6_4 + dJ_speed_bias_i_e5_6*sqrt_info_6_5 - J_alpha_bg_0_0*sqrt_info_6_0 - J_alpha_bg_1_0*sqrt_info_6_1 - J_alpha_bg_2_0*sqrt_info_6_2 - J_beta_bg_0_0*sqrt_info_6_6 - J_beta_bg_1_0*sqrt_info_6_7, J_beta_bg_2_0*sqrt_info_6_8, out=J_speed_bias_i[..., 6, 6])
+            np.subtract(-sqrt_info_6_13 + dJ_speed_bias_i_e3_7*sqrt_info_6_3 + dJ_speed_bias_i_e4_7*sqrt_info_6_4 + dJ_speed_bias_i_e5_7*sqrt_info_6_5 - J_alpha_bg_0_1*sqrt_info_6_0 - J_alpha_bg_1_1*sqrt_info_6_1 - J_alpha_bg_2_1*sqrt_info_6_2 - J_beta_bg_0_1*sqrt_info_6_6 - J_beta_bg_1_1*sqrt_info_6_7, J_beta_bg_2_1*sqrt_info_6_8, out=J_speed_bias_i[..., 6, 7])
+            np.subtract(-sqrt_info_6_14 + dJ_speed_bias_i_e3_8*sqrt_info_6_3 + dJ_speed_bias_i_e4_8*sqrt_info_6_4 + dJ_speed_bias_i_e5_8*sqrt_info_6_5 - J_alpha_bg_0_2*sqrt_info_6_0 - J_alpha_bg_1_2*sqrt_info_6_1 - J_alpha_bg_2_2*sqrt_info_6_2 - J_beta_bg_0_2*sqrt_info_6_6 - J_beta_bg_1_2*sqrt_info_6_7, J_beta_bg_2_2*sqrt_info_6_8, out=J_speed_bias_i[..., 6, 8])
+            np.add(-tmp149 + dJ_speed_bias_i_e0_0*sqrt_info_7_0 + dJ_speed_bias_i_e1_0*sqrt_info_7_1, dJ_speed_bias_i_e2_0*sqrt_info_7_2, out=J_speed_bias_i[..., 7, 0])
+            np.add(-tmp150 + dJ_speed_bias_i_e0_1*sqrt_info_7_0 + dJ_speed_bias_i_e1_1*sqrt_info_7_1, dJ_speed_bias_i_e2_1*sqrt_info_7_2, out=J_speed_bias_i[..., 7, 1])
+            np.add(-tmp151 + dJ_speed_bias_i_e0_2*sqrt_info_7_0 + dJ_speed_bias_i_e1_2*sqrt_info_7_1, dJ_speed_bias_i_e2_2*sqrt_info_7_2, out=J_speed_bias_i[..., 7, 2])
+            np.subtract(-sqrt_info_7_9 - J_alpha_ba_0_0*sqrt_info_7_0 - J_alpha_ba_1_0*sqrt_info_7_1 - J_alpha_ba_2_0*sqrt_info_7_2 - J_beta_ba_0_0*sqrt_info_7_6 - J_beta_ba_1_0*sqrt_info_7_7, J_beta_ba_2_0*sqrt_info_7_8, out=J_speed_bias_i[..., 7, 3])
+            np.subtract(-sqrt_info_7_10 - J_alpha_ba_0_1*sqrt_info_7_0 - J_alpha_ba_1_1*sqrt_info_7_1 - J_alpha_ba_2_1*sqrt_info_7_2 - J_beta_ba_0_1*sqrt_info_7_6 - J_beta_ba_1_1*sqrt_info_7_7, J_beta_ba_2_1*sqrt_info_7_8, out=J_speed_bias_i[..., 7, 4])
+            np.subtract(-sqrt_info_7_11 - J_alpha_ba_0_2*sqrt_info_7_0 - J_alpha_ba_1_2*sqrt_info_7_1 - J_alpha_ba_2_2*sqrt_info_7_2 - J_beta_ba_0_2*sqrt_info_7_6 - J_beta_ba_1_2*sqrt_info_7_7, J_beta_ba_2_2*sqrt_info_7_8, out=J_speed_bias_i[..., 7, 5])
+            np.subtract(-sqrt_info_7_12 + dJ_speed_bias_i_e3_6*sqrt_info_7_3 + dJ_speed_bias_i_e4_6*sqrt_info_7_4 + dJ_speed_bias_i_e5_6*sqrt_info_7_5 - J_alpha_bg_0_0*sqrt_info_7_0 - J_alpha_bg_1_0*sqrt_info_7_1 - J_alpha_bg_2_0*sqrt_info_7_2 - J_beta_bg_0_0*sqrt_info_7_6 - J_beta_bg_1_0*sqrt_info_7_7, J_beta_bg_2_0*sqrt_info_7_8, out=J_speed_bias_i[..., 7, 6])
+            np.subtract(-sqrt_info_7_13 + dJ_speed_bias_i_e3_7*sqrt_info_7_3 + dJ_speed_bias_i_e4_7*sqrt_info_7_4 + dJ_speed_bias_i_e5_7*sqrt_info_7_5 - J_alpha_bg_0_1*sqrt_info_7_0 - J_alpha_bg_1_1*sqrt_info_7_1 - J_alpha_bg_2_1*sqrt_info_7_2 - J_beta_bg_0_1*sqrt_info_7_6 - J_beta_bg_1_1*sqrt_info_7_7, J_beta_bg_2_1*sqrt_info_7_8, out=J_speed_bias_i[..., 7, 7])
+            np.subtract(-sqrt_info_7_14 + dJ_speed_bias_i_e3_8*sqrt_info_7_3 + dJ_speed_bias_i_e4_8*sqrt_info_7_4 + dJ_speed_bias_i_e5_8*sqrt_info_7_5 - J_alpha_bg_0_2*sqrt_info_7_0 - J_alpha_bg_1_2*sqrt_info_7_1 - J_alpha_bg_2_2*sqrt_info_7_2 - J_beta_bg_0_2*sqrt_info_7_6 - J_beta_bg_1_2*sqrt_info_7_7, J_beta_bg_2_2*sqrt_info_7_8, out=J_speed_bias_i[..., 7, 8])
+            np.add(-tmp152 + dJ_speed_bias_i_e0_0*sqrt_info_8_0 + dJ_speed_bias_i_e1_0*sqrt_info_8_1, dJ_speed_bias_i_e2_0*sqrt_info_8_2, out=J_speed_bias_i[..., 8, 0])
+            np.add(-tmp153 + dJ_speed_bias_i_e0_1*sqrt_info_8_0 + dJ_speed_bias_i_e1_1*sqrt_info_8_1, dJ_speed_bias_i_e2_1*sqrt_info_8_2, out=J_speed_bias_i[..., 8, 1])
+            np.add(-tmp154 + dJ_speed_bias_i_e0_2*sqrt_info_8_0 + dJ_speed_bias_i_e1_2*sqrt_info_8_1, dJ_speed_bias_i_e2_2*sqrt_info_8_2, out=J_speed_bias_i[..., 8, 2])
+            np.subtract(-sqrt_info_8_9 - J_alpha_ba_0_0*sqrt_info_8_0 - J_alpha_ba_1_0*sqrt_info_8_1 - J_alpha_ba_2_0*sqrt_info_8_2 - J_beta_ba_0_0*sqrt_info_8_6 - J_beta_ba_1_0*sqrt_info_8_7, J_beta_ba_2_0*sqrt_info_8_8, out=J_speed_bias_i[..., 8, 3])
+            np.subtract(-sqrt_info_8_10 - J_alpha_ba_0_1*sqrt_info_8_0 - J_alpha_ba_1_1*sqrt_info_8_1 - J_alpha_ba_2_1*sqrt_info_8_2 - J_beta_ba_0_1*sqrt_info_8_6 - J_beta_ba_1_1*sqrt_info_8_7, J_beta_ba_2_1*sqrt_info_8_8, out=J_speed_bias_i[..., 8, 4])
+            np.subtract(-sqrt_info_8_11 - J_alpha_ba_0_2*sqrt_info_8_0 - J_alpha_ba_1_2*sqrt_info_8_1 - J_alpha_ba_2_2*sqrt_info_8_2 - J_beta_ba_0_2*sqrt_info_8_6 - J_beta_ba_1_2*sqrt_info_8_7, J_beta_ba_2_2*sqrt_info_8_8, out=J_speed_bias_i[..., 8, 5])
+            np.subtract(-sqrt_info_8_12 + dJ_speed_bias_i_e3_6*sqrt_info_8_3 + dJ_speed_bias_i_e4_6*sqrt_info_8_4 + dJ_speed_bias_i_e5_6*sqrt_info_8_5 - J_alpha_bg_0_0*sqrt_info_8_0 - J_alpha_bg_1_0*sqrt_info_8_1 - J_alpha_bg_2_0*sqrt_info_8_2 - J_beta_bg_0_0*sqrt_info_8_6 - J_beta_bg_1_0*sqrt_info_8_7, J_beta_bg_2_0*sqrt_info_8_8, out=J_speed_bias_i[..., 8, 6])
+            np.subtract(-sqrt_info_8_13 + dJ_speed_bias_i_e3_7*sqrt_info_8_3 + dJ_speed_bias_i_e4_7*sqrt_info_8_4 + dJ_speed_bias_i_e5_7*sqrt_info_8_5 - J_alpha_bg_0_1*sqrt_info_8_0 - J_alpha_bg_1_1*sqrt_info_8_1 - J_alpha_bg_2_1*sqrt_info_8_2 - J_beta_bg_0_1*sqrt_info_8_6 - J_beta_bg_1_1*sqrt_info_8_7, J_beta_bg_2_1*sqrt_info_8_8, out=J_speed_bias_i[..., 8, 7])
+            np.subtract(-sqrt_info_8_14 + dJ_speed_bias_i_e3_8*sqrt_info_8_3 + dJ_speed_bias_i_e4_8*sqrt_info_8_4 + dJ_speed_bias_i_e5_8*sqrt_info_8_5 - J_alpha_bg_0_2*sqrt_info_8_0 - J_alpha_bg_1_2*sqrt_info_8_1 - J_alpha_bg_2_2*sqrt_info_8_2 - J_beta_bg_0_2*sqrt_info_8_6 - J_beta_bg_1_2*sqrt_info_8_7, J_beta_bg_2_2*sqrt_info_8_8, out=J_speed_bias_i[..., 8, 8])
+            np.add(-tmp155 + dJ_speed_bias_i_e0_0*sqrt_info_9_0 + dJ_speed_bias_i_e1_0*sqrt_info_9_1, dJ_speed_bias_i_e2_0*sqrt_info_9_2, out=J_speed_bias_i[..., 9, 0])
+            np.add(-tmp156 + dJ_speed_bias_i_e0_1*sqrt_info_9_0 + dJ_speed_bias_i_e1_1*sqrt_info_9_1, dJ_speed_bias_i_e2_1*sqrt_info_9_2, out=J_speed_bias_i[..., 9, 1])
+            np.add(-tmp157 + dJ_speed_bias_i_e0_2*sqrt_info_9_0 + dJ_speed_bias_i_e1_2*sqrt_info_9_1, dJ_speed_bias_i_e2_2*sqrt_info_9_2, out=J_speed_bias_i[..., 9, 2])
+            np.subtract(-sqrt_info_9_9 - J_alpha_ba_0_0*sqrt_info_9_0 - J_alpha_ba_1_0*sqrt_info_9_1 - J_alpha_ba_2_0*sqrt_info_9_2 - J_beta_ba_0_0*sqrt_info_9_6 - J_beta_ba_1_0*sqrt_info_9_7, J_beta_ba_2_0*sqrt_info_9_8, out=J_speed_bias_i[..., 9, 3])
+            np.subtract(-sqrt_info_9_10 - J_alpha_ba_0_1*sqrt_info_9_0 - J_alpha_ba_1_1*sqrt_info_9_1 - J_alpha_ba_2_1*sqrt_info_9_2 - J_beta_ba_0_1*sqrt_info_9_6 - J_beta_ba_1_1*sqrt_info_9_7, J_beta_ba_2_1*sqrt_info_9_8, out=J_speed_bias_i[..., 9, 4])
+            np.subtract(-sqrt_info_9_11 - J_alpha_ba_0_2*sqrt_info_9_0 - J_alpha_ba_1_2*sqrt_info_9_1 - J_alpha_ba_2_2*sqrt_info_9_2 - J_beta_ba_0_2*sqrt_info_9_6 - J_beta_ba_1_2*sqrt_info_9_7, J_beta_ba_2_2*sqrt_info_9_8, out=J_speed_bias_i[..., 9, 5])
+            np.subtract(-sqrt_info_9_12 + dJ_speed_bias_i_e3_6*sqrt_info_9_3 + dJ_speed_bias_i_e4_6*sqrt_info_9_4 + dJ_speed_bias_i_e5_6*sqrt_info_9_5 - J_alpha_bg_0_0*sqrt_info_9_0 - J_alpha_bg_1_0*sqrt_info_9_1 - J_alpha_bg_2_0*sqrt_info_9_2 - J_beta_bg_0_0*sqrt_info_9_6 - J_beta_bg_1_0*sqrt_info_9_7, J_beta_bg_2_0*sqrt_info_9_8, out=J_speed_bias_i[..., 9, 6])
+            np.subtract(-sqrt_info_9_13 + dJ_speed_bias_i_e3_7*sqrt_info_9_3 + dJ_speed_bias_i_e4_7*sqrt_info_9_4 + dJ_speed_bias_i_e5_7*sqrt_info_9_5 - J_alpha_bg_0_1*sqrt_info_9_0 - J_alpha_bg_1_1*sqrt_info_9_1 - J_alpha_bg_2_1*sqrt_info_9_2 - J_beta_bg_0_1*sqrt_info_9_6 - J_beta_bg_1_1*sqrt_info_9_7, J_beta_bg_2_1*sqrt_info_9_8, out=J_speed_bias_i[..., 9, 7])
+            np.subtract(-sqrt_info_9_14 + dJ_speed_bias_i_e3_8*sqrt_info_9_3 + dJ_speed_bias_i_e4_8*sqrt_info_9_4 + dJ_speed_bias_i_e5_8*sqrt_info_9_5 - J_alpha_bg_0_2*sqrt_info_9_0 - J_alpha_bg_1_2*sqrt_info_9_1 - J_alpha_bg_2_2*sqrt_info_9_2 - J_beta_bg_0_2*sqrt_info_9_6 - J_beta_bg_1_2*sqrt_info_9_7, J_beta_bg_2_2*sqrt_info_9_8, out=J_speed_bias_i[..., 9, 8])
+            np.add(-tmp158 + dJ_speed_bias_i_e0_0*sqrt_info_10_0 + dJ_speed_bias_i_e1_0*sqrt_info_10_1, dJ_speed_bias_i_e2_0*sqrt_info_10_2, out=J_speed_bias_i[..., 10, 0])
+            np.add(-tmp159 + dJ_speed_bias_i_e0_1*sqrt_info_10_0 + dJ_speed_bias_i_e1_1*sqrt_info_10_1, dJ_speed_bias_i_e2_1*sqrt_info_10_2, out=J_speed_bias_i[..., 10, 1])
+            np.add(-tmp160 + dJ_speed_bias_i_e0_2*sqrt_info_10_0 + dJ_speed_bias_i_e1_2*sqrt_info_10_1, dJ_speed_bias_i_e2_2*sqrt_info_10_2, out=J_speed_bias_i[..., 10, 2])
+            np.subtract(-sqrt_info_10_9 - J_alpha_ba_0_0*sqrt_info_10_0 - J_alpha_ba_1_0*sqrt_info_10_1 - J_alpha_ba_2_0*sqrt_info_10_2 - J_beta_ba_0_0*sqrt_info_10_6 - J_beta_ba_1_0*sqrt_info_10_7, J_beta_ba_2_0*sqrt_info_10_8, out=J_speed_bias_i[..., 10, 3])
+            np.subtract(-sqrt_info_10_10 - J_alpha_ba_0_1*sqrt_info_10_0 - J_alpha_ba_1_1*sqrt_info_10_1 - J_alpha_ba_2_1*sqrt_info_10_2 - J_beta_ba_0_1*sqrt_info_10_6 - J_beta_ba_1_1*sqrt_info_10_7, J_beta_ba_2_1*sqrt_info_10_8, out=J_speed_bias_i[..., 10, 4])
+            np.subtract(-sqrt_info_10_11 - J_alpha_ba_0_2*sqrt_info_10_0 - J_alpha_ba_1_2*sqrt_info_10_1 - J_alpha_ba_2_2*sqrt_info_10_2 - J_beta_ba_0_2*sqrt_info_10_6 - J_beta_ba_1_2*sqrt_info_10_7, J_beta_ba_2_2*sqrt_info_10_8, out=J_speed_bias_i[..., 10, 5])
+            np.subtract(-sqrt_info_10_12 + dJ_speed_bias_i_e3_6*sqrt_info_10_3 + dJ_speed_bias_i_e4_6*sqrt_info_10_4 + dJ_speed_bias_i_e5_6*sqrt_info_10_5 - J_alpha_bg_0_0*sqrt_info_10_0 - J_alpha_bg_1_0*sqrt_info_10_1 - J_alpha_bg_2_0*sqrt_info_10_2 - J_beta_bg_0_0*sqrt_info_10_6 - J_beta_bg_1_0*sqrt_info_10_7, J_beta_bg_2_0*sqrt_info_10_8, out=J_speed_bias_i[..., 10, 6])
+            np.subtract(-sqrt_info_10_13 + dJ_speed_bias_i_e3_7*sqrt_info_10_3 + dJ_speed_bias_i_e4_7*sqrt_info_10_4 + dJ_speed_bias_i_e5_7*sqrt_info_10_5 - J_alpha_bg_0_1*sqrt_info_10_0 - J_alpha_bg_1_1*sqrt_info_10_1 - J_alpha_bg_2_1*sqrt_info_10_2 - J_beta_bg_0_1*sqrt_info_10_6 - J_beta_bg_1_1*sqrt_info_10_7, J_beta_bg_2_1*sqrt_info_10_8, out=J_speed_bias_i[..., 10, 7])
+            np.subtract(-sqrt_info_10_14 + dJ_speed_bias_i_e3_8*sqrt_info_10_3 + dJ_speed_bias_i_e4_8*sqrt_info_10_4 + dJ_speed_bias_i_e5_8*sqrt_info_10_5 - J_alpha_bg_0_2*sqrt_info_10_0 - J_alpha_bg_1_2*sqrt_info_10_1 - J_alpha_bg_2_2*sqrt_info_10_2 - J_beta_bg_0_2*sqrt_info_10_6 - J_beta_bg_1_2*sqrt_info_10_7, J_beta_bg_2_2*sqrt_info_10_8, out=J_speed_bias_i[..., 10, 8])
+            np.add(-tmp161 + dJ_speed_bias_i_e0_0*sqrt_info_11_0 + dJ_speed_bias_i_e1_0*sqrt_info_11_1, dJ_speed_bias_i_e2_0*sqrt_info_11_2, out=J_speed_bias_i[..., 11, 0])
+            np.add(-tmp162 + dJ_speed_bias_i_e0_1*sqrt_info_11_0 + dJ_speed_bias_i_e1_1*sqrt_info_11_1, dJ_speed_bias_i_e2_1*sqrt_info_11_2, out=J_speed_bias_i[..., 11, 1])
+            np.add(-tmp163 + dJ_speed_bias_i_e0_2*sqrt_info_11_0 + dJ_speed_bias_i_e1_2*sqrt_info_11_1, dJ_speed_bias_i_e2_2*sqrt_info_11_2, out=J_speed_bias_i[..., 11, 2])
+            np.subtract(-sqrt_info_11_9 - J_alpha_ba_0_0*sqrt_info_11_0 - J_alpha_ba_1_0*sqrt_info_11_1 - J_alpha_ba_2_0*sqrt_info_11_2 - J_beta_ba_0_0*sqrt_info_11_6 - J_beta_ba_1_0*sqrt_info_11_7, J_beta_ba_2_0*sqrt_info_11_8, out=J_speed_bias_i[..., 11, 3])
+            np.subtract(-sqrt_info_11_10 - J_alpha_ba_0_1*sqrt_info_11_0 - J_alpha_ba_1_1*sqrt_info_11_1 - J_alpha_ba_2_1*sqrt_info_11_2 - J_beta_ba_0_1*sqrt_info_11_6 - J_beta_ba_1_1*sqrt_info_11_7, J_beta_ba_2_1*sqrt_info_11_8, out=J_speed_bias_i[..., 11, 4])
+            np.subtract(-sqrt_info_11_11 - J_alpha_ba_0_2*sqrt_info_11_0 - J_alpha_ba_1_2*sqrt_info_11_1 - J_alpha_ba_2_2*sqrt_info_11_2 - J_beta_ba_0_2*sqrt_info_11_6 - J_beta_ba_1_2*sqrt_info_11_7, J_beta_ba_2_2*sqrt_info_11_8, out=J_speed_bias_i[..., 11, 5])
+            np.subtract(-sqrt_info_11_12 + dJ_speed_bias_i_e3_6*sqrt_info_11_3 + dJ_speed_bias_i_e4_6*sqrt_info_11_4 + dJ_speed_bias_i_e5_6*sqrt_info_11_5 - J_alpha_bg_0_0*sqrt_info_11_0 - J_alpha_bg_1_0*sqrt_info_11_1 - J_alpha_bg_2_0*sqrt_info_11_2 - J_beta_bg_0_0*sqrt_info_11_6 - J_beta_bg_1_0*sqrt_info_11_7, J_beta_bg_2_0*sqrt_info_11_8, out=J_speed_bias_i[..., 11, 6])
+            np.subtract(-sqrt_info_11_13 + dJ_speed_bias_i_e3_7*sqrt_info_11_3 + dJ_speed_bias_i_e4_7*sqrt_info_11_4 + dJ_speed_bias_i_e5_7*sqrt_info_11_5 - J_alpha_bg_0_1*sqrt_info_11_0 - J_alpha_bg_1_1*sqrt_info_11_1 - J_alpha_bg_2_1*sqrt_info_11_2 - J_beta_bg_0_1*sqrt_info_11_6 - J_beta_bg_1_1*sqrt_info_11_7, J_beta_bg_2_1*sqrt_info_11_8, out=J_speed_bias_i[..., 11, 7])
+            np.subtract(-sqrt_info_11_14 + dJ_speed_bias_i_e3_8*sqrt_info_11_3 + dJ_speed_bias_i_e4_8*sqrt_info_11_4 + dJ_speed_bias_i_e5_8*sqrt_info_11_5 - J_alpha_bg_0_2*sqrt_info_11_0 - J_alpha_bg_1_2*sqrt_info_11_1 - J_alpha_bg_2_2*sqrt_info_11_2 - J_beta_bg_0_2*sqrt_info_11_6 - J_beta_bg_1_2*sqrt_info_11_7, J_beta_bg_2_2*sqrt_info_11_8, out=J_speed_bias_i[..., 11, 8])
+            np.add(-tmp164 + dJ_speed_bias_i_e0_0*sqrt_info_12_0 + dJ_speed_bias_i_e1_0*sqrt_info_12_1, dJ_speed_bias_i_e2_0*sqrt_info_12_2, out=J_speed_bias_i[..., 12, 0])
+            np.add(-tmp165 + dJ_speed_bias_i_e0_1*sqrt_info_12_0 + dJ_speed_bias_i_e1_1*sqrt_info_12_1, dJ_speed_bias_i_e2_1*sqrt_info_12_2, out=J_speed_bias_i[..., 12, 1])
+            np.add(-tmp166 + dJ_speed_bias_i_e0_2*sqrt_info_12_0 + dJ_speed_bias_i_e1_2*sqrt_info_12_1, dJ_speed_bias_i_e2_2*sqrt_info_12_2, out=J_speed_bias_i[..., 12, 2])
+            np.subtract(-sqrt_info_12_9 - J_alpha_ba_0_0*sqrt_info_12_0 - J_alpha_ba_1_0*sqrt_info_12_1 - J_alpha_ba_2_0*sqrt_info_12_2 - J_beta_ba_0_0*sqrt_info_12_6 - J_beta_ba_1_0*sqrt_info_12_7, J_beta_ba_2_0*sqrt_info_12_8, out=J_speed_bias_i[..., 12, 3])
+            np.subtract(-sqrt_info_12_10 - J_alpha_ba_0_1*sqrt_info_12_0 - J_alpha_ba_1_1*sqrt_info_12_1 - J_alpha_ba_2_1*sqrt_info_12_2 - J_beta_ba_0_1*sqrt_info_12_6 - J_beta_ba_1_1*sqrt_info_12_7, J_beta_ba_2_1*sqrt_info_12_8, out=J_speed_bias_i[..., 12, 4])
+            np.subtract(-sqrt_info_12_11 - J_alpha_ba_0_2*sqrt_info_12_0 - J_alpha_ba_1_2*sqrt_info_12_1 - J_alpha_ba_2_2*sqrt_info_12_2 - J_beta_ba_0_2*sqrt_info_12_6 - J_beta_ba_1_2*sqrt_info_12_7, J_beta_ba_2_2*sqrt_info_12_8, out=J_speed_bias_i[..., 12, 5])
+            np.subtract(-sqrt_info_12_12 + dJ_speed_bias_i_e3_6*sqrt_info_12_3 + dJ_speed_bias_i_e4_6*sqrt_info_12_4 + dJ_speed_bias_i_e5_6*sqrt_info_12_5 - J_alpha_bg_0_0*sqrt_info_12_0 - J_alpha_bg_1_0*sqrt_info_12_1 - J_alpha_bg_2_0*sqrt_info_12_2 - J_beta_bg_0_0*sqrt_info_12_6 - J_beta_bg_1_0*sqrt_info_12_7, J_beta_bg_2_0*sqrt_info_12_8, out=J_speed_bias_i[..., 12, 6])
+            np.subtract(-sqrt_info_12_13 + dJ_speed_bias_i_e3_7*sqrt_info_12_3 + dJ_speed_bias_i_e4_7*sqrt_info_12_4 + dJ_speed_bias_i_e5_7*sqrt_info_12_5 - J_alpha_bg_0_1*sqrt_info_12_0 - J_alpha_bg_1_1*sqrt_info_12_1 - J_alpha_bg_2_1*sqrt_info_12_2 - J_beta_bg_0_1*sqrt_info_12_6 - J_beta_bg_1_1*sqrt_info_12_7, J_beta_bg_2_1*sqrt_info_12_8, out=J_speed_bias_i[..., 12, 7])
+            np.subtract(-sqrt_info_12_14 + dJ_speed_bias_i_e3_8*sqrt_info_12_3 + dJ_speed_bias_i_e4_8*sqrt_info_12_4 + dJ_speed_bias_i_e5_8*sqrt_info_12_5 - J_alpha_bg_0_2*sqrt_info_12_0 - J_alpha_bg_1_2*sqrt_info_12_1 - J_alpha_bg_2_2*sqrt_info_12_2 - J_beta_bg_0_2*sqrt_info_12_6 - J_beta_bg_1_2*sqrt_info_12_7, J_beta_bg_2_2*sqrt_info_12_8, out=J_speed_bias_i[..., 12, 8])
+            np.add(-tmp167 + dJ_speed_bias_i_e0_0*sqrt_info_13_0 + dJ_speed_bias_i_e1_0*sqrt_info_13_1, dJ_speed_bias_i_e2_0*sqrt_info_13_2, out=J_speed_bias_i[..., 13, 0])
+            np.add(-tmp168 + dJ_speed_bias_i_e0_1*sqrt_info_13_0 + dJ_speed_bias_i_e1_1*sqrt_info_13_1, dJ_speed_bias_i_e2_1*sqrt_info_13_2, out=J_speed_bias_i[..., 13, 1])
+            np.add(-tmp169 + dJ_speed_bias_i_e0_2*sqrt_info_13_0 + dJ_speed_bias_i_e1_2*sqrt_info_13_1, dJ_speed_bias_i_e2_2*sqrt_info_13_2, out=J_speed_bias_i[..., 13, 2])
+            np.subtract(-sqrt_info_13_9 - J_alpha_ba_0_0*sqrt_info_13_0 - J_alpha_ba_1_0*sqrt_info_13_1 - J_alpha_ba_2_0*sqrt_info_13_2 - J_beta_ba_0_0*sqrt_info_13_6 - J_beta_ba_1_0*sqrt_info_13_7, J_beta_ba_2_0*sqrt_info_13_8, out=J_speed_bias_i[..., 13, 3])
+            np.subtract(-sqrt_info_13_10 - J_alpha_ba_0_1*sqrt_info_13_0 - J_alpha_ba_1_1*sqrt_info_13_1 - J_alpha_ba_2_1*sqrt_info_13_2 - J_beta_ba_0_1*sqrt_info_13_6 - J_beta_ba_1_1*sqrt_info_13_7, J_beta_ba_2_1*sqrt_info_13_8, out=J_speed_bias_i[..., 13, 4])
+            np.subtract(-sqrt_info_13_11 - J_alpha_ba_0_2*sqrt_info_13_0 - J_alpha_ba_1_2*sqrt_info_13_1 - J_alpha_ba_2_2*sqrt_info_13_2 - J_beta_ba_0_2*sqrt_info_13_6 - J_beta_ba_1_2*sqrt_info_13_7, J_beta_ba_2_2*sqrt_info_13_8, out=J_speed_bias_i[..., 13, 5])
+            np.subtract(-sqrt_info_13_12 + dJ_speed_bias_i_e3_6*sqrt_info_13_3 + dJ_speed_bias_i_e4_6*sqrt_info_13_4 + dJ_speed_bias_i_e5_6*sqrt_info_13_5 - J_alpha_bg_0_0*sqrt_info_13_0 - J_alpha_bg_1_0*sqrt_info_13_1 - J_alpha_bg_2_0*sqrt_info_13_2 - J_beta_bg_0_0*sqrt_info_13_6 - J_beta_bg_1_0*sqrt_info_13_7, J_beta_bg_2_0*sqrt_info_13_8, out=J_speed_bias_i[..., 13, 6])
+            np.subtract(-sqrt_info_13_13 + dJ_speed_bias_i_e3_7*sqrt_info_13_3 + dJ_speed_bias_i_e4_7*sqrt_info_13_4 + dJ_speed_bias_i_e5_7*sqrt_info_13_5 - J_alpha_bg_0_1*sqrt_info_13_0 - J_alpha_bg_1_1*sqrt_info_13_1 - J_alpha_bg_2_1*sqrt_info_13_2 - J_beta_bg_0_1*sqrt_info_13_6 - J_beta_bg_1_1*sqrt_info_13_7, J_beta_bg_2_1*sqrt_info_13_8, out=J_speed_bias_i[..., 13, 7])
+            np.subtract(-sqrt_info_13_14 + dJ_speed_bias_i_e3_8*sqrt_info_13_3 + dJ_speed_bias_i_e4_8*sqrt_info_13_4 + dJ_speed_bias_i_e5_8*sqrt_info_13_5 - J_alpha_bg_0_2*sqrt_info_13_0 - J_alpha_bg_1_2*sqrt_info_13_1 - J_alpha_bg_2_2*sqrt_info_13_2 - J_beta_bg_0_2*sqrt_info_13_6 - J_beta_bg_1_2*sqrt_info_13_7, J_beta_bg_2_2*sqrt_info_13_8, out=J_speed_bias_i[..., 13, 8])
+            np.add(-tmp170 + dJ_speed_bias_i_e0_0*sqrt_info_14_0 + dJ_speed_bias_i_e1_0*sqrt_info_14_1, dJ_speed_bias_i_e2_0*sqrt_info_14_2, out=J_speed_bias_i[..., 14, 0])
+            del dJ_speed_bias_i_e0_0, dJ_speed_bias_i_e1_0, dJ_speed_bias_i_e2_0
+            np.add(-tmp171 + dJ_speed_bias_i_e0_1*sqrt_info_14_0 + dJ_speed_bias_i_e1_1*sqrt_info_14_1, dJ_speed_bias_i_e2_1*sqrt_info_14_2, out=J_speed_bias_i[..., 14, 1])
+            del dJ_speed_bias_i_e0_1, dJ_speed_bias_i_e1_1, dJ_speed_bias_i_e2_1
+            np.add(-tmp172 + dJ_speed_bias_i_e0_2*sqrt_info_14_0 + dJ_speed_bias_i_e1_2*sqrt_info_14_1, dJ_speed_bias_i_e2_2*sqrt_info_14_2, out=J_speed_bias_i[..., 14, 2])
+            del dJ_speed_bias_i_e0_2, dJ_speed_bias_i_e1_2, dJ_speed_bias_i_e2_2
+            np.subtract(-sqrt_info_14_9 - J_alpha_ba_0_0*sqrt_info_14_0 - J_alpha_ba_1_0*sqrt_info_14_1 - J_alpha_ba_2_0*sqrt_info_14_2 - J_beta_ba_0_0*sqrt_info_14_6 - J_beta_ba_1_0*sqrt_info_14_7, J_beta_ba_2_0*sqrt_info_14_8, out=J_speed_bias_i[..., 14, 3])
+            np.subtract(-sqrt_info_14_10 - J_alpha_ba_0_1*sqrt_info_14_0 - J_alpha_ba_1_1*sqrt_info_14_1 - J_alpha_ba_2_1*sqrt_info_14_2 - J_beta_ba_0_1*sqrt_info_14_6 - J_beta_ba_1_1*sqrt_info_14_7, J_beta_ba_2_1*sqrt_info_14_8, out=J_speed_bias_i[..., 14, 4])
+            np.subtract(-sqrt_info_14_11 - J_alpha_ba_0_2*sqrt_info_14_0 - J_alpha_ba_1_2*sqrt_info_14_1 - J_alpha_ba_2_2*sqrt_info_14_2 - J_beta_ba_0_2*sqrt_info_14_6 - J_beta_ba_1_2*sqrt_info_14_7, J_beta_ba_2_2*sqrt_info_14_8, out=J_speed_bias_i[..., 14, 5])
+            np.subtract(-sqrt_info_14_12 + dJ_speed_bias_i_e3_6*sqrt_info_14_3 + dJ_speed_bias_i_e4_6*sqrt_info_14_4 + dJ_speed_bias_i_e5_6*sqrt_info_14_5 - J_alpha_bg_0_0*sqrt_info_14_0 - J_alpha_bg_1_0*sqrt_info_14_1 - J_alpha_bg_2_0*sqrt_info_14_2 - J_beta_bg_0_0*sqrt_info_14_6 - J_beta_bg_1_0*sqrt_info_14_7, J_beta_bg_2_0*sqrt_info_14_8, out=J_speed_bias_i[..., 14, 6])
+            del dJ_speed_bias_i_e3_6, dJ_speed_bias_i_e4_6, dJ_speed_bias_i_e5_6
+            np.subtract(-sqrt_info_14_13 + dJ_speed_bias_i_e3_7*sqrt_info_14_3 + dJ_speed_bias_i_e4_7*sqrt_info_14_4 + dJ_speed_bias_i_e5_7*sqrt_info_14_5 - J_alpha_bg_0_1*sqrt_info_14_0 - J_alpha_bg_1_1*sqrt_info_14_1 - J_alpha_bg_2_1*sqrt_info_14_2 - J_beta_bg_0_1*sqrt_info_14_6 - J_beta_bg_1_1*sqrt_info_14_7, J_beta_bg_2_1*sqrt_info_14_8, out=J_speed_bias_i[..., 14, 7])
+            del dJ_speed_bias_i_e3_7, dJ_speed_bias_i_e4_7, dJ_speed_bias_i_e5_7
+            np.subtract(-sqrt_info_14_14 + dJ_speed_bias_i_e3_8*sqrt_info_14_3 + dJ_speed_bias_i_e4_8*sqrt_info_14_4 + dJ_speed_bias_i_e5_8*sqrt_info_14_5 - J_alpha_bg_0_2*sqrt_info_14_0 - J_alpha_bg_1_2*sqrt_info_14_1 - J_alpha_bg_2_2*sqrt_info_14_2 - J_beta_bg_0_2*sqrt_info_14_6 - J_beta_bg_1_2*sqrt_info_14_7, J_beta_bg_2_2*sqrt_info_14_8, out=J_speed_bias_i[..., 14, 8])
+            del dJ_speed_bias_i_e3_8, dJ_speed_bias_i_e4_8, dJ_speed_bias_i_e5_8
         if with_J_speed_bias_j:
             # J_speed_bias_j: ∂e/∂[δv_j, δb_aj, δb_gj] (J[3]), times W
-            J_speed_bias_j = np.empty(batch + (15, 9), dtype=dtype)
             J_speed_bias_j[..., 0, 0] = tmp128
+            del tmp128
             J_speed_bias_j[..., 0, 1] = tmp129
+            del tmp129
             J_speed_bias_j[..., 0, 2] = tmp130
+            del tmp130
             J_speed_bias_j[..., 0, 3] = sqrt_info_0_9
             J_speed_bias_j[..., 0, 4] = sqrt_info_0_10
             J_speed_bias_j[..., 0, 5] = sqrt_info_0_11
@@ -2861,8 +3337,11 @@ def imu_error_weighted(sqrt_info, p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j
             J_speed_bias_j[..., 0, 7] = sqrt_info_0_13
             J_speed_bias_j[..., 0, 8] = sqrt_info_0_14
             J_speed_bias_j[..., 1, 0] = tmp131
+            del tmp131
             J_speed_bias_j[..., 1, 1] = tmp132
+            del tmp132
             J_speed_bias_j[..., 1, 2] = tmp133
+            del tmp133
             J_speed_bias_j[..., 1, 3] = sqrt_info_1_9
             J_speed_bias_j[..., 1, 4] = sqrt_info_1_10
             J_speed_bias_j[..., 1, 5] = sqrt_info_1_11
@@ -2870,8 +3349,11 @@ def imu_error_weighted(sqrt_info, p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j
             J_speed_bias_j[..., 1, 7] = sqrt_info_1_13
             J_speed_bias_j[..., 1, 8] = sqrt_info_1_14
             J_speed_bias_j[..., 2, 0] = tmp134
+            del tmp134
             J_speed_bias_j[..., 2, 1] = tmp135
+            del tmp135
             J_speed_bias_j[..., 2, 2] = tmp136
+            del tmp136
             J_speed_bias_j[..., 2, 3] = sqrt_info_2_9
             J_speed_bias_j[..., 2, 4] = sqrt_info_2_10
             J_speed_bias_j[..., 2, 5] = sqrt_info_2_11
@@ -2879,8 +3361,11 @@ def imu_error_weighted(sqrt_info, p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j
             J_speed_bias_j[..., 2, 7] = sqrt_info_2_13
             J_speed_bias_j[..., 2, 8] = sqrt_info_2_14
             J_speed_bias_j[..., 3, 0] = tmp137
+            del tmp137
             J_speed_bias_j[..., 3, 1] = tmp138
+            del tmp138
             J_speed_bias_j[..., 3, 2] = tmp139
+            del tmp139
             J_speed_bias_j[..., 3, 3] = sqrt_info_3_9
             J_speed_bias_j[..., 3, 4] = sqrt_info_3_10
             J_speed_bias_j[..., 3, 5] = sqrt_info_3_11
@@ -2888,8 +3373,11 @@ def imu_error_weighted(sqrt_info, p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j
             J_speed_bias_j[..., 3, 7] = sqrt_info_3_13
             J_speed_bias_j[..., 3, 8] = sqrt_info_3_14
             J_speed_bias_j[..., 4, 0] = tmp140
+            del tmp140
             J_speed_bias_j[..., 4, 1] = tmp141
+            del tmp141
             J_speed_bias_j[..., 4, 2] = tmp142
+            del tmp142
             J_speed_bias_j[..., 4, 3] = sqrt_info_4_9
             J_speed_bias_j[..., 4, 4] = sqrt_info_4_10
             J_speed_bias_j[..., 4, 5] = sqrt_info_4_11
@@ -2897,8 +3385,11 @@ def imu_error_weighted(sqrt_info, p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j
             J_speed_bias_j[..., 4, 7] = sqrt_info_4_13
             J_speed_bias_j[..., 4, 8] = sqrt_info_4_14
             J_speed_bias_j[..., 5, 0] = tmp143
+            del tmp143
             J_speed_bias_j[..., 5, 1] = tmp144
+            del tmp144
             J_speed_bias_j[..., 5, 2] = tmp145
+            del tmp145
             J_speed_bias_j[..., 5, 3] = sqrt_info_5_9
             J_speed_bias_j[..., 5, 4] = sqrt_info_5_10
             J_speed_bias_j[..., 5, 5] = sqrt_info_5_11
@@ -2906,8 +3397,11 @@ def imu_error_weighted(sqrt_info, p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j
             J_speed_bias_j[..., 5, 7] = sqrt_info_5_13
             J_speed_bias_j[..., 5, 8] = sqrt_info_5_14
             J_speed_bias_j[..., 6, 0] = tmp146
+            del tmp146
             J_speed_bias_j[..., 6, 1] = tmp147
+            del tmp147
             J_speed_bias_j[..., 6, 2] = tmp148
+            del tmp148
             J_speed_bias_j[..., 6, 3] = sqrt_info_6_9
             J_speed_bias_j[..., 6, 4] = sqrt_info_6_10
             J_speed_bias_j[..., 6, 5] = sqrt_info_6_11
@@ -2915,8 +3409,11 @@ def imu_error_weighted(sqrt_info, p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j
             J_speed_bias_j[..., 6, 7] = sqrt_info_6_13
             J_speed_bias_j[..., 6, 8] = sqrt_info_6_14
             J_speed_bias_j[..., 7, 0] = tmp149
+            del tmp149
             J_speed_bias_j[..., 7, 1] = tmp150
+            del tmp150
             J_speed_bias_j[..., 7, 2] = tmp151
+            del tmp151
             J_speed_bias_j[..., 7, 3] = sqrt_info_7_9
             J_speed_bias_j[..., 7, 4] = sqrt_info_7_10
             J_speed_bias_j[..., 7, 5] = sqrt_info_7_11
@@ -2924,8 +3421,11 @@ def imu_error_weighted(sqrt_info, p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j
             J_speed_bias_j[..., 7, 7] = sqrt_info_7_13
             J_speed_bias_j[..., 7, 8] = sqrt_info_7_14
             J_speed_bias_j[..., 8, 0] = tmp152
+            del tmp152
             J_speed_bias_j[..., 8, 1] = tmp153
+            del tmp153
             J_speed_bias_j[..., 8, 2] = tmp154
+            del tmp154
             J_speed_bias_j[..., 8, 3] = sqrt_info_8_9
             J_speed_bias_j[..., 8, 4] = sqrt_info_8_10
             J_speed_bias_j[..., 8, 5] = sqrt_info_8_11
@@ -2933,8 +3433,11 @@ def imu_error_weighted(sqrt_info, p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j
             J_speed_bias_j[..., 8, 7] = sqrt_info_8_13
             J_speed_bias_j[..., 8, 8] = sqrt_info_8_14
             J_speed_bias_j[..., 9, 0] = tmp155
+            del tmp155
             J_speed_bias_j[..., 9, 1] = tmp156
+            del tmp156
             J_speed_bias_j[..., 9, 2] = tmp157
+            del tmp157
             J_speed_bias_j[..., 9, 3] = sqrt_info_9_9
             J_speed_bias_j[..., 9, 4] = sqrt_info_9_10
             J_speed_bias_j[..., 9, 5] = sqrt_info_9_11
@@ -2942,8 +3445,11 @@ def imu_error_weighted(sqrt_info, p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j
             J_speed_bias_j[..., 9, 7] = sqrt_info_9_13
             J_speed_bias_j[..., 9, 8] = sqrt_info_9_14
             J_speed_bias_j[..., 10, 0] = tmp158
+            del tmp158
             J_speed_bias_j[..., 10, 1] = tmp159
+            del tmp159
             J_speed_bias_j[..., 10, 2] = tmp160
+            del tmp160
             J_speed_bias_j[..., 10, 3] = sqrt_info_10_9
             J_speed_bias_j[..., 10, 4] = sqrt_info_10_10
             J_speed_bias_j[..., 10, 5] = sqrt_info_10_11
@@ -2951,8 +3457,11 @@ def imu_error_weighted(sqrt_info, p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j
             J_speed_bias_j[..., 10, 7] = sqrt_info_10_13
             J_speed_bias_j[..., 10, 8] = sqrt_info_10_14
             J_speed_bias_j[..., 11, 0] = tmp161
+            del tmp161
             J_speed_bias_j[..., 11, 1] = tmp162
+            del tmp162
             J_speed_bias_j[..., 11, 2] = tmp163
+            del tmp163
             J_speed_bias_j[..., 11, 3] = sqrt_info_11_9
             J_speed_bias_j[..., 11, 4] = sqrt_info_11_10
             J_speed_bias_j[..., 11, 5] = sqrt_info_11_11
@@ -2960,8 +3469,11 @@ def imu_error_weighted(sqrt_info, p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j
             J_speed_bias_j[..., 11, 7] = sqrt_info_11_13
             J_speed_bias_j[..., 11, 8] = sqrt_info_11_14
             J_speed_bias_j[..., 12, 0] = tmp164
+            del tmp164
             J_speed_bias_j[..., 12, 1] = tmp165
+            del tmp165
             J_speed_bias_j[..., 12, 2] = tmp166
+            del tmp166
             J_speed_bias_j[..., 12, 3] = sqrt_info_12_9
             J_speed_bias_j[..., 12, 4] = sqrt_info_12_10
             J_speed_bias_j[..., 12, 5] = sqrt_info_12_11
@@ -2969,8 +3481,11 @@ def imu_error_weighted(sqrt_info, p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j
             J_speed_bias_j[..., 12, 7] = sqrt_info_12_13
             J_speed_bias_j[..., 12, 8] = sqrt_info_12_14
             J_speed_bias_j[..., 13, 0] = tmp167
+            del tmp167
             J_speed_bias_j[..., 13, 1] = tmp168
+            del tmp168
             J_speed_bias_j[..., 13, 2] = tmp169
+            del tmp169
             J_speed_bias_j[..., 13, 3] = sqrt_info_13_9
             J_speed_bias_j[..., 13, 4] = sqrt_info_13_10
             J_speed_bias_j[..., 13, 5] = sqrt_info_13_11
@@ -2978,12 +3493,15 @@ def imu_error_weighted(sqrt_info, p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j
             J_speed_bias_j[..., 13, 7] = sqrt_info_13_13
             J_speed_bias_j[..., 13, 8] = sqrt_info_13_14
             J_speed_bias_j[..., 14, 0] = tmp170
+            del tmp170
             J_speed_bias_j[..., 14, 1] = tmp171
+            del tmp171
             J_speed_bias_j[..., 14, 2] = tmp172
+            del tmp172
             J_speed_bias_j[..., 14, 3] = sqrt_info_14_9
             J_speed_bias_j[..., 14, 4] = sqrt_info_14_10
             J_speed_bias_j[..., 14, 5] = sqrt_info_14_11
             J_speed_bias_j[..., 14, 6] = sqrt_info_14_12
             J_speed_bias_j[..., 14, 7] = sqrt_info_14_13
             J_speed_bias_j[..., 14, 8] = sqrt_info_14_14
-    return r, J_pose_i, J_speed_bias_i, J_pose_j, J_speed_bias_j
+

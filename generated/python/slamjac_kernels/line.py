@@ -6,9 +6,17 @@ evaluation. Each function returns a tuple (residual, Jacobian, …) in the order
 its docstring, with None in place of a Jacobian that was not requested.
 """
 
+import math
+
 import numpy as np
 
 __all__ = ["line_reprojection_error_se3_left", "line_reprojection_error_se3_right", "orthonormal_to_plucker", "plucker_to_orthonormal", "plucker_transform_se3_left", "plucker_transform_se3_right"]
+
+# A batch of more than _CHUNK points is evaluated _CHUNK points at a time along its leading
+# axis, into outputs allocated once for the whole batch: the temporaries of one chunk stay in
+# cache instead of each streaming through memory. Every point goes through the same
+# element-wise operations either way, so chunked and whole-batch results are bit-identical.
+_CHUNK = 4096
 
 
 def _input(value, trailing, name, kernel):
@@ -20,6 +28,23 @@ def _input(value, trailing, name, kernel):
     if not np.issubdtype(array.dtype, np.floating):
         array = array.astype(np.float64)
     return array
+
+
+def _evaluate(chunk, batch, inputs, trailing, outputs):
+    """chunk(*inputs, *outputs) over the whole batch, in slices of the leading batch axis
+    when the batch holds more than _CHUNK points. An input that broadcasts along that axis
+    (fewer batch dimensions, or size 1 there) is passed whole to every slice; `trailing`
+    holds each input's number of non-batch dimensions."""
+    rows = batch[0] if batch else 0
+    step = max(1, _CHUNK // max(1, math.prod(batch[1:])))
+    if rows <= step:
+        chunk(*inputs, *outputs)
+        return
+    sliced = [a.ndim - n == len(batch) and a.shape[0] == rows for a, n in zip(inputs, trailing)]
+    for start in range(0, rows, step):
+        rows_here = slice(start, start + step)
+        chunk(*[a[rows_here] if s else a for a, s in zip(inputs, sliced)],
+              *[None if o is None else o[rows_here] for o in outputs])
 
 
 def line_reprojection_error_se3_left(U, w, R, t, intrinsics, x_s, x_e, *, with_J_line=True, with_J_pose=True):
@@ -66,8 +91,18 @@ def line_reprojection_error_se3_left(U, w, R, t, intrinsics, x_s, x_e, *, with_J
     x_e = _input(x_e, (2,), "x_e", "line_reprojection_error_se3_left")
     batch = np.broadcast_shapes(U.shape[:U.ndim - 2], w.shape[:w.ndim - 1], R.shape[:R.ndim - 2], t.shape[:t.ndim - 1], intrinsics.shape[:intrinsics.ndim - 1], x_s.shape[:x_s.ndim - 1], x_e.shape[:x_e.ndim - 1])
     dtype = np.result_type(U.dtype, w.dtype, R.dtype, t.dtype, intrinsics.dtype, x_s.dtype, x_e.dtype, np.float32)
-    J_line = None
-    J_pose = None
+    e = np.empty(batch + (2,), dtype=dtype)
+    J_line = np.empty(batch + (2, 4), dtype=dtype) if with_J_line else None
+    J_pose = np.empty(batch + (2, 6), dtype=dtype) if with_J_pose else None
+    _evaluate(_line_reprojection_error_se3_left_chunk, batch, (U, w, R, t, intrinsics, x_s, x_e),
+              (2, 1, 2, 1, 1, 1, 1), (e, J_line, J_pose))
+    return e, J_line, J_pose
+
+
+def _line_reprojection_error_se3_left_chunk(U, w, R, t, intrinsics, x_s, x_e, e, J_line, J_pose):
+    """line_reprojection_error_se3_left on one chunk of the batch: fills the outputs given (None: not requested)."""
+    with_J_line = J_line is not None
+    with_J_pose = J_pose is not None
     U_0_0 = U[..., 0, 0]
     U_0_1 = U[..., 0, 1]
     U_0_2 = U[..., 0, 2]
@@ -110,33 +145,44 @@ def line_reprojection_error_se3_left(U, w, R, t, intrinsics, x_s, x_e, *, with_J
     L_c0 = R_0_0*L_w0 + R_0_1*L_w1 + R_0_2*L_w2 + d_c2*t_1 - d_c1*t_2
     tmp0 = L_c0*intrinsics_1
     d_c0 = R_0_0*L_w3 + R_0_1*L_w4 + R_0_2*L_w5
+    del L_w3, L_w4, L_w5
     L_c1 = R_1_0*L_w0 + R_1_1*L_w1 + R_1_2*L_w2 + d_c0*t_2 - d_c2*t_0
     tmp1 = L_c1*intrinsics_0
     tmp2 = (tmp0*tmp0) + (tmp1*tmp1)
     inv_norm0 = 1.0/np.sqrt(tmp2)
     L_c2 = R_2_0*L_w0 + R_2_1*L_w1 + R_2_2*L_w2 + d_c1*t_0 - d_c0*t_1
+    del L_w0, L_w1, L_w2
     l2 = -tmp0*intrinsics_2 - tmp1*intrinsics_3 + L_c2*intrinsics_0*intrinsics_1
     tmp3 = l2 + tmp0*x_s_0 + tmp1*x_s_1
     tmp15 = l2 + tmp0*x_e_0 + tmp1*x_e_1
+    del l2
     # e: the residual
-    e = np.empty(batch + (2,), dtype=dtype)
-    e[..., 0] = inv_norm0*tmp3
-    e[..., 1] = inv_norm0*tmp15
+    np.multiply(inv_norm0, tmp3, out=e[..., 0])
+    np.multiply(inv_norm0, tmp15, out=e[..., 1])
     if with_J_line or with_J_pose:
         tmp4 = 1.0/(np.sqrt(tmp2)*tmp2)
+        del tmp2
         tmp5 = tmp3*tmp4
+        del tmp3
         de0_dl0 = inv_norm0*x_s_0 - tmp0*tmp5
         tmp6 = -inv_norm0*intrinsics_2
         de0_dL_c0 = intrinsics_1*(de0_dl0 + tmp6)
+        del de0_dl0
         de0_dl1 = inv_norm0*x_s_1 - tmp1*tmp5
+        del tmp5
         tmp7 = -inv_norm0*intrinsics_3
         de0_dL_c1 = intrinsics_0*(de0_dl1 + tmp7)
+        del de0_dl1
         tmp8 = inv_norm0*intrinsics_0*intrinsics_1
         tmp16 = tmp15*tmp4
+        del tmp15, tmp4
         de1_dl0 = inv_norm0*x_e_0 - tmp0*tmp16
         de1_dL_c0 = intrinsics_1*(de1_dl0 + tmp6)
+        del de1_dl0, tmp6
         de1_dl1 = inv_norm0*x_e_1 - tmp1*tmp16
+        del tmp16
         de1_dL_c1 = intrinsics_0*(de1_dl1 + tmp7)
+        del de1_dl1, tmp7
         if with_J_line:
             dJ_line_L_w3_0 = U_0_2*w_1
             dJ_line_L_w4_0 = U_1_2*w_1
@@ -145,16 +191,22 @@ def line_reprojection_error_se3_left(U, w, R, t, intrinsics, x_s, x_e, *, with_J
             dJ_line_d_c2_0 = R_2_0*dJ_line_L_w3_0 + R_2_1*dJ_line_L_w4_0 + R_2_2*dJ_line_L_w5_0
             dJ_line_L_c0_0 = dJ_line_d_c2_0*t_1 - dJ_line_d_c1_0*t_2
             dJ_line_d_c0_0 = R_0_0*dJ_line_L_w3_0 + R_0_1*dJ_line_L_w4_0 + R_0_2*dJ_line_L_w5_0
+            del dJ_line_L_w3_0, dJ_line_L_w4_0, dJ_line_L_w5_0
             dJ_line_L_c1_0 = dJ_line_d_c0_0*t_2 - dJ_line_d_c2_0*t_0
+            del dJ_line_d_c2_0
             dJ_line_L_c2_0 = dJ_line_d_c1_0*t_0 - dJ_line_d_c0_0*t_1
+            del dJ_line_d_c0_0, dJ_line_d_c1_0
             tmp23 = dJ_line_L_c2_0*tmp8
+            del dJ_line_L_c2_0
             dJ_line_L_w0_1 = -U_0_2*w_0
             dJ_line_L_w1_1 = -U_1_2*w_0
             dJ_line_L_w2_1 = -U_2_2*w_0
             dJ_line_L_c0_1 = R_0_0*dJ_line_L_w0_1 + R_0_1*dJ_line_L_w1_1 + R_0_2*dJ_line_L_w2_1
             dJ_line_L_c1_1 = R_1_0*dJ_line_L_w0_1 + R_1_1*dJ_line_L_w1_1 + R_1_2*dJ_line_L_w2_1
             dJ_line_L_c2_1 = R_2_0*dJ_line_L_w0_1 + R_2_1*dJ_line_L_w1_1 + R_2_2*dJ_line_L_w2_1
+            del dJ_line_L_w0_1, dJ_line_L_w1_1, dJ_line_L_w2_1
             tmp24 = dJ_line_L_c2_1*tmp8
+            del dJ_line_L_c2_1
             tmp18 = -U_0_0*w_1
             tmp20 = -U_1_0*w_1
             tmp22 = -U_2_0*w_1
@@ -166,49 +218,72 @@ def line_reprojection_error_se3_left(U, w, R, t, intrinsics, x_s, x_e, *, with_J
             dJ_line_L_c0_2 = R_0_0*tmp17 + R_0_1*tmp19 + R_0_2*tmp21 + dJ_line_d_c2_2*t_1 - dJ_line_d_c1_2*t_2
             dJ_line_d_c0_2 = R_0_0*tmp18 + R_0_1*tmp20 + R_0_2*tmp22
             dJ_line_L_c1_2 = R_1_0*tmp17 + R_1_1*tmp19 + R_1_2*tmp21 + dJ_line_d_c0_2*t_2 - dJ_line_d_c2_2*t_0
+            del dJ_line_d_c2_2
             dJ_line_L_c2_2 = R_2_0*tmp17 + R_2_1*tmp19 + R_2_2*tmp21 + dJ_line_d_c1_2*t_0 - dJ_line_d_c0_2*t_1
+            del dJ_line_d_c0_2, dJ_line_d_c1_2
             tmp25 = dJ_line_L_c2_2*tmp8
+            del dJ_line_L_c2_2
             dJ_line_d_c1_3 = R_1_0*tmp17 + R_1_1*tmp19 + R_1_2*tmp21
             dJ_line_d_c2_3 = R_2_0*tmp17 + R_2_1*tmp19 + R_2_2*tmp21
             dJ_line_L_c0_3 = R_0_0*tmp18 + R_0_1*tmp20 + R_0_2*tmp22 + dJ_line_d_c2_3*t_1 - dJ_line_d_c1_3*t_2
             dJ_line_d_c0_3 = R_0_0*tmp17 + R_0_1*tmp19 + R_0_2*tmp21
+            del tmp17, tmp19, tmp21
             dJ_line_L_c1_3 = R_1_0*tmp18 + R_1_1*tmp20 + R_1_2*tmp22 + dJ_line_d_c0_3*t_2 - dJ_line_d_c2_3*t_0
+            del dJ_line_d_c2_3
             dJ_line_L_c2_3 = R_2_0*tmp18 + R_2_1*tmp20 + R_2_2*tmp22 + dJ_line_d_c1_3*t_0 - dJ_line_d_c0_3*t_1
+            del dJ_line_d_c0_3, dJ_line_d_c1_3, tmp18, tmp20, tmp22
             tmp26 = dJ_line_L_c2_3*tmp8
+            del dJ_line_L_c2_3
             # J_line: ∂/∂[δθ; δφ]
-            J_line = np.empty(batch + (2, 4), dtype=dtype)
-            J_line[..., 0, 0] = tmp23 + dJ_line_L_c0_0*de0_dL_c0 + dJ_line_L_c1_0*de0_dL_c1
-            J_line[..., 0, 1] = tmp24 + dJ_line_L_c0_1*de0_dL_c0 + dJ_line_L_c1_1*de0_dL_c1
-            J_line[..., 0, 2] = tmp25 + dJ_line_L_c0_2*de0_dL_c0 + dJ_line_L_c1_2*de0_dL_c1
-            J_line[..., 0, 3] = tmp26 + dJ_line_L_c0_3*de0_dL_c0 + dJ_line_L_c1_3*de0_dL_c1
-            J_line[..., 1, 0] = tmp23 + dJ_line_L_c0_0*de1_dL_c0 + dJ_line_L_c1_0*de1_dL_c1
-            J_line[..., 1, 1] = tmp24 + dJ_line_L_c0_1*de1_dL_c0 + dJ_line_L_c1_1*de1_dL_c1
-            J_line[..., 1, 2] = tmp25 + dJ_line_L_c0_2*de1_dL_c0 + dJ_line_L_c1_2*de1_dL_c1
-            J_line[..., 1, 3] = tmp26 + dJ_line_L_c0_3*de1_dL_c0 + dJ_line_L_c1_3*de1_dL_c1
+            np.add(tmp23 + dJ_line_L_c0_0*de0_dL_c0, dJ_line_L_c1_0*de0_dL_c1, out=J_line[..., 0, 0])
+            np.add(tmp24 + dJ_line_L_c0_1*de0_dL_c0, dJ_line_L_c1_1*de0_dL_c1, out=J_line[..., 0, 1])
+            np.add(tmp25 + dJ_line_L_c0_2*de0_dL_c0, dJ_line_L_c1_2*de0_dL_c1, out=J_line[..., 0, 2])
+            np.add(tmp26 + dJ_line_L_c0_3*de0_dL_c0, dJ_line_L_c1_3*de0_dL_c1, out=J_line[..., 0, 3])
+            np.add(tmp23 + dJ_line_L_c0_0*de1_dL_c0, dJ_line_L_c1_0*de1_dL_c1, out=J_line[..., 1, 0])
+            del dJ_line_L_c0_0, dJ_line_L_c1_0, tmp23
+            np.add(tmp24 + dJ_line_L_c0_1*de1_dL_c0, dJ_line_L_c1_1*de1_dL_c1, out=J_line[..., 1, 1])
+            del dJ_line_L_c0_1, dJ_line_L_c1_1, tmp24
+            np.add(tmp25 + dJ_line_L_c0_2*de1_dL_c0, dJ_line_L_c1_2*de1_dL_c1, out=J_line[..., 1, 2])
+            del dJ_line_L_c0_2, dJ_line_L_c1_2, tmp25
+            np.add(tmp26 + dJ_line_L_c0_3*de1_dL_c0, dJ_line_L_c1_3*de1_dL_c1, out=J_line[..., 1, 3])
+            del dJ_line_L_c0_3, dJ_line_L_c1_3, tmp26
         if with_J_pose:
             tmp14 = inv_norm0*tmp1
+            del tmp1
             tmp27 = -tmp14*intrinsics_1
+            del tmp14
             tmp13 = inv_norm0*tmp0
+            del inv_norm0, tmp0
             tmp28 = -tmp13*intrinsics_0
+            del tmp13
             tmp29 = d_c1*tmp8
             tmp31 = -tmp29
+            del tmp29
             tmp30 = d_c0*tmp8
+            del tmp8
             tmp32 = -tmp30
+            del tmp30
             # J_pose: ∂e/∂δξ
-            J_pose = np.empty(batch + (2, 6), dtype=dtype)
-            J_pose[..., 0, 0] = -tmp27 - L_c2*de0_dL_c1
-            J_pose[..., 0, 1] = tmp28 + L_c2*de0_dL_c0
-            J_pose[..., 0, 2] = L_c0*de0_dL_c1 - L_c1*de0_dL_c0
-            J_pose[..., 0, 3] = -tmp31 - d_c2*de0_dL_c1
-            J_pose[..., 0, 4] = tmp32 + d_c2*de0_dL_c0
-            J_pose[..., 0, 5] = d_c0*de0_dL_c1 - d_c1*de0_dL_c0
-            J_pose[..., 1, 0] = -tmp27 - L_c2*de1_dL_c1
-            J_pose[..., 1, 1] = tmp28 + L_c2*de1_dL_c0
-            J_pose[..., 1, 2] = L_c0*de1_dL_c1 - L_c1*de1_dL_c0
-            J_pose[..., 1, 3] = -tmp31 - d_c2*de1_dL_c1
-            J_pose[..., 1, 4] = tmp32 + d_c2*de1_dL_c0
-            J_pose[..., 1, 5] = d_c0*de1_dL_c1 - d_c1*de1_dL_c0
-    return e, J_line, J_pose
+            np.subtract(-tmp27, L_c2*de0_dL_c1, out=J_pose[..., 0, 0])
+            np.add(tmp28, L_c2*de0_dL_c0, out=J_pose[..., 0, 1])
+            np.subtract(L_c0*de0_dL_c1, L_c1*de0_dL_c0, out=J_pose[..., 0, 2])
+            np.subtract(-tmp31, d_c2*de0_dL_c1, out=J_pose[..., 0, 3])
+            np.add(tmp32, d_c2*de0_dL_c0, out=J_pose[..., 0, 4])
+            np.subtract(d_c0*de0_dL_c1, d_c1*de0_dL_c0, out=J_pose[..., 0, 5])
+            del de0_dL_c0, de0_dL_c1
+            np.subtract(-tmp27, L_c2*de1_dL_c1, out=J_pose[..., 1, 0])
+            del tmp27
+            np.add(tmp28, L_c2*de1_dL_c0, out=J_pose[..., 1, 1])
+            del L_c2, tmp28
+            np.subtract(L_c0*de1_dL_c1, L_c1*de1_dL_c0, out=J_pose[..., 1, 2])
+            del L_c0, L_c1
+            np.subtract(-tmp31, d_c2*de1_dL_c1, out=J_pose[..., 1, 3])
+            del tmp31
+            np.add(tmp32, d_c2*de1_dL_c0, out=J_pose[..., 1, 4])
+            del d_c2, tmp32
+            np.subtract(d_c0*de1_dL_c1, d_c1*de1_dL_c0, out=J_pose[..., 1, 5])
+            del d_c0, d_c1, de1_dL_c0, de1_dL_c1
+
 
 
 def line_reprojection_error_se3_right(U, w, R, t, intrinsics, x_s, x_e, *, with_J_line=True, with_J_pose=True):
@@ -255,8 +330,18 @@ def line_reprojection_error_se3_right(U, w, R, t, intrinsics, x_s, x_e, *, with_
     x_e = _input(x_e, (2,), "x_e", "line_reprojection_error_se3_right")
     batch = np.broadcast_shapes(U.shape[:U.ndim - 2], w.shape[:w.ndim - 1], R.shape[:R.ndim - 2], t.shape[:t.ndim - 1], intrinsics.shape[:intrinsics.ndim - 1], x_s.shape[:x_s.ndim - 1], x_e.shape[:x_e.ndim - 1])
     dtype = np.result_type(U.dtype, w.dtype, R.dtype, t.dtype, intrinsics.dtype, x_s.dtype, x_e.dtype, np.float32)
-    J_line = None
-    J_pose = None
+    e = np.empty(batch + (2,), dtype=dtype)
+    J_line = np.empty(batch + (2, 4), dtype=dtype) if with_J_line else None
+    J_pose = np.empty(batch + (2, 6), dtype=dtype) if with_J_pose else None
+    _evaluate(_line_reprojection_error_se3_right_chunk, batch, (U, w, R, t, intrinsics, x_s, x_e),
+              (2, 1, 2, 1, 1, 1, 1), (e, J_line, J_pose))
+    return e, J_line, J_pose
+
+
+def _line_reprojection_error_se3_right_chunk(U, w, R, t, intrinsics, x_s, x_e, e, J_line, J_pose):
+    """line_reprojection_error_se3_right on one chunk of the batch: fills the outputs given (None: not requested)."""
+    with_J_line = J_line is not None
+    with_J_pose = J_pose is not None
     U_0_0 = U[..., 0, 0]
     U_0_1 = U[..., 0, 1]
     U_0_2 = U[..., 0, 2]
@@ -298,38 +383,51 @@ def line_reprojection_error_se3_right(U, w, R, t, intrinsics, x_s, x_e, *, with_
     d_c2 = R_2_0*L_w3 + R_2_1*L_w4 + R_2_2*L_w5
     L_c0 = R_0_0*L_w0 + R_0_1*L_w1 + R_0_2*L_w2 + d_c2*t_1 - d_c1*t_2
     tmp0 = L_c0*intrinsics_1
+    del L_c0
     d_c0 = R_0_0*L_w3 + R_0_1*L_w4 + R_0_2*L_w5
     L_c1 = R_1_0*L_w0 + R_1_1*L_w1 + R_1_2*L_w2 + d_c0*t_2 - d_c2*t_0
     tmp1 = L_c1*intrinsics_0
+    del L_c1
     tmp2 = (tmp0*tmp0) + (tmp1*tmp1)
     inv_norm0 = 1.0/np.sqrt(tmp2)
     L_c2 = R_2_0*L_w0 + R_2_1*L_w1 + R_2_2*L_w2 + d_c1*t_0 - d_c0*t_1
     l2 = -tmp0*intrinsics_2 - tmp1*intrinsics_3 + L_c2*intrinsics_0*intrinsics_1
+    del L_c2
     tmp3 = l2 + tmp0*x_s_0 + tmp1*x_s_1
     tmp15 = l2 + tmp0*x_e_0 + tmp1*x_e_1
+    del l2
     # e: the residual
-    e = np.empty(batch + (2,), dtype=dtype)
-    e[..., 0] = inv_norm0*tmp3
-    e[..., 1] = inv_norm0*tmp15
+    np.multiply(inv_norm0, tmp3, out=e[..., 0])
+    np.multiply(inv_norm0, tmp15, out=e[..., 1])
     if with_J_line or with_J_pose:
         tmp4 = 1.0/(np.sqrt(tmp2)*tmp2)
+        del tmp2
         tmp5 = tmp3*tmp4
+        del tmp3
         de0_dl1 = inv_norm0*x_s_1 - tmp1*tmp5
         tmp7 = -inv_norm0*intrinsics_3
         de0_dL_c1 = intrinsics_0*(de0_dl1 + tmp7)
+        del de0_dl1
         tmp6 = inv_norm0*intrinsics_0*intrinsics_1
         de0_dd_c0 = de0_dL_c1*t_2 - tmp6*t_1
         de0_dl0 = inv_norm0*x_s_0 - tmp0*tmp5
+        del tmp5
         tmp8 = -inv_norm0*intrinsics_2
         de0_dL_c0 = intrinsics_1*(de0_dl0 + tmp8)
+        del de0_dl0
         de0_dd_c1 = tmp6*t_0 - de0_dL_c0*t_2
         de0_dd_c2 = de0_dL_c0*t_1 - de0_dL_c1*t_0
         tmp16 = tmp15*tmp4
+        del tmp15, tmp4
         de1_dl1 = inv_norm0*x_e_1 - tmp1*tmp16
+        del tmp1
         de1_dL_c1 = intrinsics_0*(de1_dl1 + tmp7)
+        del de1_dl1, tmp7
         de1_dd_c0 = de1_dL_c1*t_2 - tmp6*t_1
         de1_dl0 = inv_norm0*x_e_0 - tmp0*tmp16
+        del inv_norm0, tmp0, tmp16
         de1_dL_c0 = intrinsics_1*(de1_dl0 + tmp8)
+        del de1_dl0, tmp8
         de1_dd_c1 = tmp6*t_0 - de1_dL_c0*t_2
         de1_dd_c2 = de1_dL_c0*t_1 - de1_dL_c1*t_0
         if with_J_line:
@@ -358,15 +456,18 @@ def line_reprojection_error_se3_right(U, w, R, t, intrinsics, x_s, x_e, *, with_
             de1_dL_w1 = R_0_1*de1_dL_c0 + R_1_1*de1_dL_c1 + R_2_1*tmp6
             de1_dL_w2 = R_0_2*de1_dL_c0 + R_1_2*de1_dL_c1 + R_2_2*tmp6
             # J_line: ∂/∂[δθ; δφ]
-            J_line = np.empty(batch + (2, 4), dtype=dtype)
-            J_line[..., 0, 0] = dJ_line_L_w3_0*de0_dL_w3 + dJ_line_L_w4_0*de0_dL_w4 + dJ_line_L_w5_0*de0_dL_w5
-            J_line[..., 0, 1] = dJ_line_L_w0_1*de0_dL_w0 + dJ_line_L_w1_1*de0_dL_w1 + dJ_line_L_w2_1*de0_dL_w2
-            J_line[..., 0, 2] = de0_dL_w0*tmp17 + de0_dL_w1*tmp19 + de0_dL_w2*tmp21 + de0_dL_w3*tmp18 + de0_dL_w4*tmp20 + de0_dL_w5*tmp22
-            J_line[..., 0, 3] = de0_dL_w0*tmp18 + de0_dL_w1*tmp20 + de0_dL_w2*tmp22 + de0_dL_w3*tmp17 + de0_dL_w4*tmp19 + de0_dL_w5*tmp21
-            J_line[..., 1, 0] = dJ_line_L_w3_0*de1_dL_w3 + dJ_line_L_w4_0*de1_dL_w4 + dJ_line_L_w5_0*de1_dL_w5
-            J_line[..., 1, 1] = dJ_line_L_w0_1*de1_dL_w0 + dJ_line_L_w1_1*de1_dL_w1 + dJ_line_L_w2_1*de1_dL_w2
-            J_line[..., 1, 2] = de1_dL_w0*tmp17 + de1_dL_w1*tmp19 + de1_dL_w2*tmp21 + de1_dL_w3*tmp18 + de1_dL_w4*tmp20 + de1_dL_w5*tmp22
-            J_line[..., 1, 3] = de1_dL_w0*tmp18 + de1_dL_w1*tmp20 + de1_dL_w2*tmp22 + de1_dL_w3*tmp17 + de1_dL_w4*tmp19 + de1_dL_w5*tmp21
+            np.add(dJ_line_L_w3_0*de0_dL_w3 + dJ_line_L_w4_0*de0_dL_w4, dJ_line_L_w5_0*de0_dL_w5, out=J_line[..., 0, 0])
+            np.add(dJ_line_L_w0_1*de0_dL_w0 + dJ_line_L_w1_1*de0_dL_w1, dJ_line_L_w2_1*de0_dL_w2, out=J_line[..., 0, 1])
+            np.add(de0_dL_w0*tmp17 + de0_dL_w1*tmp19 + de0_dL_w2*tmp21 + de0_dL_w3*tmp18 + de0_dL_w4*tmp20, de0_dL_w5*tmp22, out=J_line[..., 0, 2])
+            np.add(de0_dL_w0*tmp18 + de0_dL_w1*tmp20 + de0_dL_w2*tmp22 + de0_dL_w3*tmp17 + de0_dL_w4*tmp19, de0_dL_w5*tmp21, out=J_line[..., 0, 3])
+            del de0_dL_w0, de0_dL_w1, de0_dL_w2, de0_dL_w3, de0_dL_w4, de0_dL_w5
+            np.add(dJ_line_L_w3_0*de1_dL_w3 + dJ_line_L_w4_0*de1_dL_w4, dJ_line_L_w5_0*de1_dL_w5, out=J_line[..., 1, 0])
+            del dJ_line_L_w3_0, dJ_line_L_w4_0, dJ_line_L_w5_0
+            np.add(dJ_line_L_w0_1*de1_dL_w0 + dJ_line_L_w1_1*de1_dL_w1, dJ_line_L_w2_1*de1_dL_w2, out=J_line[..., 1, 1])
+            del dJ_line_L_w0_1, dJ_line_L_w1_1, dJ_line_L_w2_1
+            np.add(de1_dL_w0*tmp17 + de1_dL_w1*tmp19 + de1_dL_w2*tmp21 + de1_dL_w3*tmp18 + de1_dL_w4*tmp20, de1_dL_w5*tmp22, out=J_line[..., 1, 2])
+            np.add(de1_dL_w0*tmp18 + de1_dL_w1*tmp20 + de1_dL_w2*tmp22 + de1_dL_w3*tmp17 + de1_dL_w4*tmp19, de1_dL_w5*tmp21, out=J_line[..., 1, 3])
+            del de1_dL_w0, de1_dL_w1, de1_dL_w2, de1_dL_w3, de1_dL_w4, de1_dL_w5, tmp17, tmp18, tmp19, tmp20, tmp21, tmp22
         if with_J_pose:
             de0_dR01 = L_w1*de0_dL_c0 + L_w4*de0_dd_c0
             de0_dR02 = L_w2*de0_dL_c0 + L_w5*de0_dd_c0
@@ -375,38 +476,54 @@ def line_reprojection_error_se3_right(U, w, R, t, intrinsics, x_s, x_e, *, with_
             de0_dR21 = L_w1*tmp6 + L_w4*de0_dd_c2
             de0_dR22 = L_w2*tmp6 + L_w5*de0_dd_c2
             de0_dR00 = L_w0*de0_dL_c0 + L_w3*de0_dd_c0
+            del de0_dd_c0
             de0_dR10 = L_w0*de0_dL_c1 + L_w3*de0_dd_c1
+            del de0_dd_c1
             de0_dR20 = L_w0*tmp6 + L_w3*de0_dd_c2
+            del de0_dd_c2
             de0_dt0 = d_c1*tmp6 - d_c2*de0_dL_c1
             de0_dt1 = d_c2*de0_dL_c0 - d_c0*tmp6
             de0_dt2 = d_c0*de0_dL_c1 - d_c1*de0_dL_c0
+            del de0_dL_c0, de0_dL_c1
             de1_dR01 = L_w1*de1_dL_c0 + L_w4*de1_dd_c0
             de1_dR02 = L_w2*de1_dL_c0 + L_w5*de1_dd_c0
             de1_dR11 = L_w1*de1_dL_c1 + L_w4*de1_dd_c1
             de1_dR12 = L_w2*de1_dL_c1 + L_w5*de1_dd_c1
             de1_dR21 = L_w1*tmp6 + L_w4*de1_dd_c2
+            del L_w1, L_w4
             de1_dR22 = L_w2*tmp6 + L_w5*de1_dd_c2
+            del L_w2, L_w5
             de1_dR00 = L_w0*de1_dL_c0 + L_w3*de1_dd_c0
+            del de1_dd_c0
             de1_dR10 = L_w0*de1_dL_c1 + L_w3*de1_dd_c1
+            del de1_dd_c1
             de1_dR20 = L_w0*tmp6 + L_w3*de1_dd_c2
+            del L_w0, L_w3, de1_dd_c2
             de1_dt0 = d_c1*tmp6 - d_c2*de1_dL_c1
             de1_dt1 = d_c2*de1_dL_c0 - d_c0*tmp6
+            del d_c2, tmp6
             de1_dt2 = d_c0*de1_dL_c1 - d_c1*de1_dL_c0
+            del d_c0, d_c1, de1_dL_c0, de1_dL_c1
             # J_pose: ∂e/∂δξ
-            J_pose = np.empty(batch + (2, 6), dtype=dtype)
-            J_pose[..., 0, 0] = R_0_2*de0_dR01 + R_1_2*de0_dR11 + R_2_2*de0_dR21 - R_0_1*de0_dR02 - R_1_1*de0_dR12 - R_2_1*de0_dR22
-            J_pose[..., 0, 1] = R_0_0*de0_dR02 + R_1_0*de0_dR12 + R_2_0*de0_dR22 - R_0_2*de0_dR00 - R_1_2*de0_dR10 - R_2_2*de0_dR20
-            J_pose[..., 0, 2] = R_0_1*de0_dR00 + R_1_1*de0_dR10 + R_2_1*de0_dR20 - R_0_0*de0_dR01 - R_1_0*de0_dR11 - R_2_0*de0_dR21
-            J_pose[..., 0, 3] = R_0_0*de0_dt0 + R_1_0*de0_dt1 + R_2_0*de0_dt2
-            J_pose[..., 0, 4] = R_0_1*de0_dt0 + R_1_1*de0_dt1 + R_2_1*de0_dt2
-            J_pose[..., 0, 5] = R_0_2*de0_dt0 + R_1_2*de0_dt1 + R_2_2*de0_dt2
-            J_pose[..., 1, 0] = R_0_2*de1_dR01 + R_1_2*de1_dR11 + R_2_2*de1_dR21 - R_0_1*de1_dR02 - R_1_1*de1_dR12 - R_2_1*de1_dR22
-            J_pose[..., 1, 1] = R_0_0*de1_dR02 + R_1_0*de1_dR12 + R_2_0*de1_dR22 - R_0_2*de1_dR00 - R_1_2*de1_dR10 - R_2_2*de1_dR20
-            J_pose[..., 1, 2] = R_0_1*de1_dR00 + R_1_1*de1_dR10 + R_2_1*de1_dR20 - R_0_0*de1_dR01 - R_1_0*de1_dR11 - R_2_0*de1_dR21
-            J_pose[..., 1, 3] = R_0_0*de1_dt0 + R_1_0*de1_dt1 + R_2_0*de1_dt2
-            J_pose[..., 1, 4] = R_0_1*de1_dt0 + R_1_1*de1_dt1 + R_2_1*de1_dt2
-            J_pose[..., 1, 5] = R_0_2*de1_dt0 + R_1_2*de1_dt1 + R_2_2*de1_dt2
-    return e, J_line, J_pose
+            np.subtract(R_0_2*de0_dR01 + R_1_2*de0_dR11 + R_2_2*de0_dR21 - R_0_1*de0_dR02 - R_1_1*de0_dR12, R_2_1*de0_dR22, out=J_pose[..., 0, 0])
+            np.subtract(R_0_0*de0_dR02 + R_1_0*de0_dR12 + R_2_0*de0_dR22 - R_0_2*de0_dR00 - R_1_2*de0_dR10, R_2_2*de0_dR20, out=J_pose[..., 0, 1])
+            del de0_dR02, de0_dR12, de0_dR22
+            np.subtract(R_0_1*de0_dR00 + R_1_1*de0_dR10 + R_2_1*de0_dR20 - R_0_0*de0_dR01 - R_1_0*de0_dR11, R_2_0*de0_dR21, out=J_pose[..., 0, 2])
+            del de0_dR00, de0_dR01, de0_dR10, de0_dR11, de0_dR20, de0_dR21
+            np.add(R_0_0*de0_dt0 + R_1_0*de0_dt1, R_2_0*de0_dt2, out=J_pose[..., 0, 3])
+            np.add(R_0_1*de0_dt0 + R_1_1*de0_dt1, R_2_1*de0_dt2, out=J_pose[..., 0, 4])
+            np.add(R_0_2*de0_dt0 + R_1_2*de0_dt1, R_2_2*de0_dt2, out=J_pose[..., 0, 5])
+            del de0_dt0, de0_dt1, de0_dt2
+            np.subtract(R_0_2*de1_dR01 + R_1_2*de1_dR11 + R_2_2*de1_dR21 - R_0_1*de1_dR02 - R_1_1*de1_dR12, R_2_1*de1_dR22, out=J_pose[..., 1, 0])
+            np.subtract(R_0_0*de1_dR02 + R_1_0*de1_dR12 + R_2_0*de1_dR22 - R_0_2*de1_dR00 - R_1_2*de1_dR10, R_2_2*de1_dR20, out=J_pose[..., 1, 1])
+            del de1_dR02, de1_dR12, de1_dR22
+            np.subtract(R_0_1*de1_dR00 + R_1_1*de1_dR10 + R_2_1*de1_dR20 - R_0_0*de1_dR01 - R_1_0*de1_dR11, R_2_0*de1_dR21, out=J_pose[..., 1, 2])
+            del de1_dR00, de1_dR01, de1_dR10, de1_dR11, de1_dR20, de1_dR21
+            np.add(R_0_0*de1_dt0 + R_1_0*de1_dt1, R_2_0*de1_dt2, out=J_pose[..., 1, 3])
+            np.add(R_0_1*de1_dt0 + R_1_1*de1_dt1, R_2_1*de1_dt2, out=J_pose[..., 1, 4])
+            np.add(R_0_2*de1_dt0 + R_1_2*de1_dt1, R_2_2*de1_dt2, out=J_pose[..., 1, 5])
+            del de1_dt0, de1_dt1, de1_dt2
+
 
 
 def orthonormal_to_plucker(U, w, *, with_J_line=True):
@@ -437,7 +554,16 @@ def orthonormal_to_plucker(U, w, *, with_J_line=True):
     w = _input(w, (2,), "w", "orthonormal_to_plucker")
     batch = np.broadcast_shapes(U.shape[:U.ndim - 2], w.shape[:w.ndim - 1])
     dtype = np.result_type(U.dtype, w.dtype, np.float32)
-    J_line = None
+    L = np.empty(batch + (6,), dtype=dtype)
+    J_line = np.empty(batch + (6, 4), dtype=dtype) if with_J_line else None
+    _evaluate(_orthonormal_to_plucker_chunk, batch, (U, w),
+              (2, 1), (L, J_line))
+    return L, J_line
+
+
+def _orthonormal_to_plucker_chunk(U, w, L, J_line):
+    """orthonormal_to_plucker on one chunk of the batch: fills the outputs given (None: not requested)."""
+    with_J_line = J_line is not None
     U_0_0 = U[..., 0, 0]
     U_0_1 = U[..., 0, 1]
     U_0_2 = U[..., 0, 2]
@@ -450,13 +576,12 @@ def orthonormal_to_plucker(U, w, *, with_J_line=True):
     w_0 = w[..., 0]
     w_1 = w[..., 1]
     # L: the Plücker line [m; d]
-    L = np.empty(batch + (6,), dtype=dtype)
-    L[..., 0] = U_0_0*w_0
-    L[..., 1] = U_1_0*w_0
-    L[..., 2] = U_2_0*w_0
-    L[..., 3] = U_0_1*w_1
-    L[..., 4] = U_1_1*w_1
-    L[..., 5] = U_2_1*w_1
+    np.multiply(U_0_0, w_0, out=L[..., 0])
+    np.multiply(U_1_0, w_0, out=L[..., 1])
+    np.multiply(U_2_0, w_0, out=L[..., 2])
+    np.multiply(U_0_1, w_1, out=L[..., 3])
+    np.multiply(U_1_1, w_1, out=L[..., 4])
+    np.multiply(U_2_1, w_1, out=L[..., 5])
     if with_J_line:
         tmp0 = U_0_1*w_0
         tmp1 = -U_0_0*w_1
@@ -465,32 +590,37 @@ def orthonormal_to_plucker(U, w, *, with_J_line=True):
         tmp4 = U_2_1*w_0
         tmp5 = -U_2_0*w_1
         # J_line: ∂L/∂[δθ; δφ]
-        J_line = np.empty(batch + (6, 4), dtype=dtype)
         J_line[..., 0, 0] = 0.0
-        J_line[..., 0, 1] = -U_0_2*w_0
+        np.multiply(-U_0_2, w_0, out=J_line[..., 0, 1])
         J_line[..., 0, 2] = tmp0
         J_line[..., 0, 3] = tmp1
         J_line[..., 1, 0] = 0.0
-        J_line[..., 1, 1] = -U_1_2*w_0
+        np.multiply(-U_1_2, w_0, out=J_line[..., 1, 1])
         J_line[..., 1, 2] = tmp2
         J_line[..., 1, 3] = tmp3
         J_line[..., 2, 0] = 0.0
-        J_line[..., 2, 1] = -U_2_2*w_0
+        np.multiply(-U_2_2, w_0, out=J_line[..., 2, 1])
         J_line[..., 2, 2] = tmp4
         J_line[..., 2, 3] = tmp5
-        J_line[..., 3, 0] = U_0_2*w_1
+        np.multiply(U_0_2, w_1, out=J_line[..., 3, 0])
         J_line[..., 3, 1] = 0.0
         J_line[..., 3, 2] = tmp1
+        del tmp1
         J_line[..., 3, 3] = tmp0
-        J_line[..., 4, 0] = U_1_2*w_1
+        del tmp0
+        np.multiply(U_1_2, w_1, out=J_line[..., 4, 0])
         J_line[..., 4, 1] = 0.0
         J_line[..., 4, 2] = tmp3
+        del tmp3
         J_line[..., 4, 3] = tmp2
-        J_line[..., 5, 0] = U_2_2*w_1
+        del tmp2
+        np.multiply(U_2_2, w_1, out=J_line[..., 5, 0])
         J_line[..., 5, 1] = 0.0
         J_line[..., 5, 2] = tmp5
+        del tmp5
         J_line[..., 5, 3] = tmp4
-    return L, J_line
+        del tmp4
+
 
 
 def plucker_to_orthonormal(L, *, with_w=True):
@@ -521,7 +651,16 @@ def plucker_to_orthonormal(L, *, with_w=True):
     L = _input(L, (6,), "L", "plucker_to_orthonormal")
     batch = np.broadcast_shapes(L.shape[:L.ndim - 1])
     dtype = np.result_type(L.dtype, np.float32)
-    w = None
+    U = np.empty(batch + (3, 3), dtype=dtype)
+    w = np.empty(batch + (2,), dtype=dtype) if with_w else None
+    _evaluate(_plucker_to_orthonormal_chunk, batch, (L, ),
+              (1, ), (U, w))
+    return U, w
+
+
+def _plucker_to_orthonormal_chunk(L, U, w):
+    """plucker_to_orthonormal on one chunk of the batch: fills the outputs given (None: not requested)."""
+    with_w = w is not None
     L_0 = L[..., 0]
     L_1 = L[..., 1]
     L_2 = L[..., 2]
@@ -537,23 +676,28 @@ def plucker_to_orthonormal(L, *, with_w=True):
     tmp2 = L_2*L_3 - L_0*L_5
     tmp3 = 1.0/np.sqrt((tmp0*tmp0) + (tmp1*tmp1) + (tmp2*tmp2))
     # U: U = [m/|m|, d/|d|, m×d/|m×d|]
-    U = np.empty(batch + (3, 3), dtype=dtype)
-    U[..., 0, 0] = L_0*inv_norm_m0
-    U[..., 0, 1] = L_3*inv_norm_d0
-    U[..., 0, 2] = tmp0*tmp3
-    U[..., 1, 0] = L_1*inv_norm_m0
-    U[..., 1, 1] = L_4*inv_norm_d0
-    U[..., 1, 2] = tmp2*tmp3
-    U[..., 2, 0] = L_2*inv_norm_m0
-    U[..., 2, 1] = L_5*inv_norm_d0
-    U[..., 2, 2] = tmp1*tmp3
+    np.multiply(L_0, inv_norm_m0, out=U[..., 0, 0])
+    np.multiply(L_3, inv_norm_d0, out=U[..., 0, 1])
+    np.multiply(tmp0, tmp3, out=U[..., 0, 2])
+    del tmp0
+    np.multiply(L_1, inv_norm_m0, out=U[..., 1, 0])
+    np.multiply(L_4, inv_norm_d0, out=U[..., 1, 1])
+    np.multiply(tmp2, tmp3, out=U[..., 1, 2])
+    del tmp2
+    np.multiply(L_2, inv_norm_m0, out=U[..., 2, 0])
+    del inv_norm_m0
+    np.multiply(L_5, inv_norm_d0, out=U[..., 2, 1])
+    del inv_norm_d0
+    np.multiply(tmp1, tmp3, out=U[..., 2, 2])
+    del tmp1, tmp3
     if with_w:
         tmp4 = 1.0/np.sqrt((norm_d0*norm_d0) + (norm_m0*norm_m0))
         # w: w = [|m|, |d|]/√(|m|² + |d|²)
-        w = np.empty(batch + (2,), dtype=dtype)
-        w[..., 0] = norm_m0*tmp4
-        w[..., 1] = norm_d0*tmp4
-    return U, w
+        np.multiply(norm_m0, tmp4, out=w[..., 0])
+        del norm_m0
+        np.multiply(norm_d0, tmp4, out=w[..., 1])
+        del norm_d0, tmp4
+
 
 
 def plucker_transform_se3_left(L, R, t, *, with_J_L=True, with_J_pose=True):
@@ -588,8 +732,18 @@ def plucker_transform_se3_left(L, R, t, *, with_J_L=True, with_J_pose=True):
     t = _input(t, (3,), "t", "plucker_transform_se3_left")
     batch = np.broadcast_shapes(L.shape[:L.ndim - 1], R.shape[:R.ndim - 2], t.shape[:t.ndim - 1])
     dtype = np.result_type(L.dtype, R.dtype, t.dtype, np.float32)
-    J_L = None
-    J_pose = None
+    L_c = np.empty(batch + (6,), dtype=dtype)
+    J_L = np.empty(batch + (6, 6), dtype=dtype) if with_J_L else None
+    J_pose = np.empty(batch + (6, 6), dtype=dtype) if with_J_pose else None
+    _evaluate(_plucker_transform_se3_left_chunk, batch, (L, R, t),
+              (1, 2, 1), (L_c, J_L, J_pose))
+    return L_c, J_L, J_pose
+
+
+def _plucker_transform_se3_left_chunk(L, R, t, L_c, J_L, J_pose):
+    """plucker_transform_se3_left on one chunk of the batch: fills the outputs given (None: not requested)."""
+    with_J_L = J_L is not None
+    with_J_pose = J_pose is not None
     L_0 = L[..., 0]
     L_1 = L[..., 1]
     L_2 = L[..., 2]
@@ -615,7 +769,6 @@ def plucker_transform_se3_left(L, R, t, *, with_J_L=True, with_J_pose=True):
     tmp1 = L_0*R_1_0 + L_1*R_1_1 + L_2*R_1_2 + d_c0*t_2 - d_c2*t_0
     tmp2 = L_0*R_2_0 + L_1*R_2_1 + L_2*R_2_2 + d_c1*t_0 - d_c0*t_1
     # L_c: the line in the camera frame
-    L_c = np.empty(batch + (6,), dtype=dtype)
     L_c[..., 0] = tmp0
     L_c[..., 1] = tmp1
     L_c[..., 2] = tmp2
@@ -624,25 +777,24 @@ def plucker_transform_se3_left(L, R, t, *, with_J_L=True, with_J_pose=True):
     L_c[..., 5] = d_c2
     if with_J_L:
         # J_L: ∂L_c/∂L_w
-        J_L = np.empty(batch + (6, 6), dtype=dtype)
         J_L[..., 0, 0] = R_0_0
         J_L[..., 0, 1] = R_0_1
         J_L[..., 0, 2] = R_0_2
-        J_L[..., 0, 3] = R_2_0*t_1 - R_1_0*t_2
-        J_L[..., 0, 4] = R_2_1*t_1 - R_1_1*t_2
-        J_L[..., 0, 5] = R_2_2*t_1 - R_1_2*t_2
+        np.subtract(R_2_0*t_1, R_1_0*t_2, out=J_L[..., 0, 3])
+        np.subtract(R_2_1*t_1, R_1_1*t_2, out=J_L[..., 0, 4])
+        np.subtract(R_2_2*t_1, R_1_2*t_2, out=J_L[..., 0, 5])
         J_L[..., 1, 0] = R_1_0
         J_L[..., 1, 1] = R_1_1
         J_L[..., 1, 2] = R_1_2
-        J_L[..., 1, 3] = R_0_0*t_2 - R_2_0*t_0
-        J_L[..., 1, 4] = R_0_1*t_2 - R_2_1*t_0
-        J_L[..., 1, 5] = R_0_2*t_2 - R_2_2*t_0
+        np.subtract(R_0_0*t_2, R_2_0*t_0, out=J_L[..., 1, 3])
+        np.subtract(R_0_1*t_2, R_2_1*t_0, out=J_L[..., 1, 4])
+        np.subtract(R_0_2*t_2, R_2_2*t_0, out=J_L[..., 1, 5])
         J_L[..., 2, 0] = R_2_0
         J_L[..., 2, 1] = R_2_1
         J_L[..., 2, 2] = R_2_2
-        J_L[..., 2, 3] = R_1_0*t_0 - R_0_0*t_1
-        J_L[..., 2, 4] = R_1_1*t_0 - R_0_1*t_1
-        J_L[..., 2, 5] = R_1_2*t_0 - R_0_2*t_1
+        np.subtract(R_1_0*t_0, R_0_0*t_1, out=J_L[..., 2, 3])
+        np.subtract(R_1_1*t_0, R_0_1*t_1, out=J_L[..., 2, 4])
+        np.subtract(R_1_2*t_0, R_0_2*t_1, out=J_L[..., 2, 5])
         J_L[..., 3, 0] = 0.0
         J_L[..., 3, 1] = 0.0
         J_L[..., 3, 2] = 0.0
@@ -666,44 +818,52 @@ def plucker_transform_se3_left(L, R, t, *, with_J_L=True, with_J_pose=True):
         tmp4 = -d_c2
         tmp5 = -d_c0
         # J_pose: ∂L_c/∂δξ
-        J_pose = np.empty(batch + (6, 6), dtype=dtype)
         J_pose[..., 0, 0] = 0.0
         J_pose[..., 0, 1] = tmp2
-        J_pose[..., 0, 2] = -tmp1
+        np.negative(tmp1, out=J_pose[..., 0, 2])
         J_pose[..., 0, 3] = 0.0
         J_pose[..., 0, 4] = d_c2
         J_pose[..., 0, 5] = tmp3
-        J_pose[..., 1, 0] = -tmp2
+        np.negative(tmp2, out=J_pose[..., 1, 0])
+        del tmp2
         J_pose[..., 1, 1] = 0.0
         J_pose[..., 1, 2] = tmp0
         J_pose[..., 1, 3] = tmp4
         J_pose[..., 1, 4] = 0.0
         J_pose[..., 1, 5] = d_c0
         J_pose[..., 2, 0] = tmp1
-        J_pose[..., 2, 1] = -tmp0
+        del tmp1
+        np.negative(tmp0, out=J_pose[..., 2, 1])
+        del tmp0
         J_pose[..., 2, 2] = 0.0
         J_pose[..., 2, 3] = d_c1
         J_pose[..., 2, 4] = tmp5
         J_pose[..., 2, 5] = 0.0
         J_pose[..., 3, 0] = 0.0
         J_pose[..., 3, 1] = d_c2
+        del d_c2
         J_pose[..., 3, 2] = tmp3
+        del tmp3
         J_pose[..., 3, 3] = 0.0
         J_pose[..., 3, 4] = 0.0
         J_pose[..., 3, 5] = 0.0
         J_pose[..., 4, 0] = tmp4
+        del tmp4
         J_pose[..., 4, 1] = 0.0
         J_pose[..., 4, 2] = d_c0
+        del d_c0
         J_pose[..., 4, 3] = 0.0
         J_pose[..., 4, 4] = 0.0
         J_pose[..., 4, 5] = 0.0
         J_pose[..., 5, 0] = d_c1
+        del d_c1
         J_pose[..., 5, 1] = tmp5
+        del tmp5
         J_pose[..., 5, 2] = 0.0
         J_pose[..., 5, 3] = 0.0
         J_pose[..., 5, 4] = 0.0
         J_pose[..., 5, 5] = 0.0
-    return L_c, J_L, J_pose
+
 
 
 def plucker_transform_se3_right(L, R, t, *, with_J_L=True, with_J_pose=True):
@@ -738,8 +898,18 @@ def plucker_transform_se3_right(L, R, t, *, with_J_L=True, with_J_pose=True):
     t = _input(t, (3,), "t", "plucker_transform_se3_right")
     batch = np.broadcast_shapes(L.shape[:L.ndim - 1], R.shape[:R.ndim - 2], t.shape[:t.ndim - 1])
     dtype = np.result_type(L.dtype, R.dtype, t.dtype, np.float32)
-    J_L = None
-    J_pose = None
+    L_c = np.empty(batch + (6,), dtype=dtype)
+    J_L = np.empty(batch + (6, 6), dtype=dtype) if with_J_L else None
+    J_pose = np.empty(batch + (6, 6), dtype=dtype) if with_J_pose else None
+    _evaluate(_plucker_transform_se3_right_chunk, batch, (L, R, t),
+              (1, 2, 1), (L_c, J_L, J_pose))
+    return L_c, J_L, J_pose
+
+
+def _plucker_transform_se3_right_chunk(L, R, t, L_c, J_L, J_pose):
+    """plucker_transform_se3_right on one chunk of the batch: fills the outputs given (None: not requested)."""
+    with_J_L = J_L is not None
+    with_J_pose = J_pose is not None
     L_0 = L[..., 0]
     L_1 = L[..., 1]
     L_2 = L[..., 2]
@@ -762,34 +932,32 @@ def plucker_transform_se3_right(L, R, t, *, with_J_L=True, with_J_pose=True):
     d_c2 = L_3*R_2_0 + L_4*R_2_1 + L_5*R_2_2
     d_c0 = L_3*R_0_0 + L_4*R_0_1 + L_5*R_0_2
     # L_c: the line in the camera frame
-    L_c = np.empty(batch + (6,), dtype=dtype)
-    L_c[..., 0] = L_0*R_0_0 + L_1*R_0_1 + L_2*R_0_2 + d_c2*t_1 - d_c1*t_2
-    L_c[..., 1] = L_0*R_1_0 + L_1*R_1_1 + L_2*R_1_2 + d_c0*t_2 - d_c2*t_0
-    L_c[..., 2] = L_0*R_2_0 + L_1*R_2_1 + L_2*R_2_2 + d_c1*t_0 - d_c0*t_1
+    np.subtract(L_0*R_0_0 + L_1*R_0_1 + L_2*R_0_2 + d_c2*t_1, d_c1*t_2, out=L_c[..., 0])
+    np.subtract(L_0*R_1_0 + L_1*R_1_1 + L_2*R_1_2 + d_c0*t_2, d_c2*t_0, out=L_c[..., 1])
+    np.subtract(L_0*R_2_0 + L_1*R_2_1 + L_2*R_2_2 + d_c1*t_0, d_c0*t_1, out=L_c[..., 2])
     L_c[..., 3] = d_c0
     L_c[..., 4] = d_c1
     L_c[..., 5] = d_c2
     if with_J_L:
         # J_L: ∂L_c/∂L_w
-        J_L = np.empty(batch + (6, 6), dtype=dtype)
         J_L[..., 0, 0] = R_0_0
         J_L[..., 0, 1] = R_0_1
         J_L[..., 0, 2] = R_0_2
-        J_L[..., 0, 3] = R_2_0*t_1 - R_1_0*t_2
-        J_L[..., 0, 4] = R_2_1*t_1 - R_1_1*t_2
-        J_L[..., 0, 5] = R_2_2*t_1 - R_1_2*t_2
+        np.subtract(R_2_0*t_1, R_1_0*t_2, out=J_L[..., 0, 3])
+        np.subtract(R_2_1*t_1, R_1_1*t_2, out=J_L[..., 0, 4])
+        np.subtract(R_2_2*t_1, R_1_2*t_2, out=J_L[..., 0, 5])
         J_L[..., 1, 0] = R_1_0
         J_L[..., 1, 1] = R_1_1
         J_L[..., 1, 2] = R_1_2
-        J_L[..., 1, 3] = R_0_0*t_2 - R_2_0*t_0
-        J_L[..., 1, 4] = R_0_1*t_2 - R_2_1*t_0
-        J_L[..., 1, 5] = R_0_2*t_2 - R_2_2*t_0
+        np.subtract(R_0_0*t_2, R_2_0*t_0, out=J_L[..., 1, 3])
+        np.subtract(R_0_1*t_2, R_2_1*t_0, out=J_L[..., 1, 4])
+        np.subtract(R_0_2*t_2, R_2_2*t_0, out=J_L[..., 1, 5])
         J_L[..., 2, 0] = R_2_0
         J_L[..., 2, 1] = R_2_1
         J_L[..., 2, 2] = R_2_2
-        J_L[..., 2, 3] = R_1_0*t_0 - R_0_0*t_1
-        J_L[..., 2, 4] = R_1_1*t_0 - R_0_1*t_1
-        J_L[..., 2, 5] = R_1_2*t_0 - R_0_2*t_1
+        np.subtract(R_1_0*t_0, R_0_0*t_1, out=J_L[..., 2, 3])
+        np.subtract(R_1_1*t_0, R_0_1*t_1, out=J_L[..., 2, 4])
+        np.subtract(R_1_2*t_0, R_0_2*t_1, out=J_L[..., 2, 5])
         J_L[..., 3, 0] = 0.0
         J_L[..., 3, 1] = 0.0
         J_L[..., 3, 2] = 0.0
@@ -819,41 +987,51 @@ def plucker_transform_se3_right(L, R, t, *, with_J_L=True, with_J_pose=True):
         tmp7 = L_5*R_0_0 - L_3*R_0_2
         tmp8 = L_3*R_0_1 - L_4*R_0_0
         # J_pose: ∂L_c/∂δξ
-        J_pose = np.empty(batch + (6, 6), dtype=dtype)
-        J_pose[..., 0, 0] = L_1*R_0_2 + tmp0*t_1 - L_2*R_0_1 - tmp1*t_2
-        J_pose[..., 0, 1] = L_2*R_0_0 + tmp3*t_1 - L_0*R_0_2 - tmp2*t_2
-        J_pose[..., 0, 2] = L_0*R_0_1 + tmp4*t_1 - L_1*R_0_0 - tmp5*t_2
-        J_pose[..., 0, 3] = R_1_0*d_c2 - R_2_0*d_c1
-        J_pose[..., 0, 4] = R_1_1*d_c2 - R_2_1*d_c1
-        J_pose[..., 0, 5] = R_1_2*d_c2 - R_2_2*d_c1
-        J_pose[..., 1, 0] = L_1*R_1_2 + tmp6*t_2 - L_2*R_1_1 - tmp0*t_0
-        J_pose[..., 1, 1] = L_2*R_1_0 + tmp7*t_2 - L_0*R_1_2 - tmp3*t_0
-        J_pose[..., 1, 2] = L_0*R_1_1 + tmp8*t_2 - L_1*R_1_0 - tmp4*t_0
-        J_pose[..., 1, 3] = R_2_0*d_c0 - R_0_0*d_c2
-        J_pose[..., 1, 4] = R_2_1*d_c0 - R_0_1*d_c2
-        J_pose[..., 1, 5] = R_2_2*d_c0 - R_0_2*d_c2
-        J_pose[..., 2, 0] = L_1*R_2_2 + tmp1*t_0 - L_2*R_2_1 - tmp6*t_1
-        J_pose[..., 2, 1] = L_2*R_2_0 + tmp2*t_0 - L_0*R_2_2 - tmp7*t_1
-        J_pose[..., 2, 2] = L_0*R_2_1 + tmp5*t_0 - L_1*R_2_0 - tmp8*t_1
-        J_pose[..., 2, 3] = R_0_0*d_c1 - R_1_0*d_c0
-        J_pose[..., 2, 4] = R_0_1*d_c1 - R_1_1*d_c0
-        J_pose[..., 2, 5] = R_0_2*d_c1 - R_1_2*d_c0
+        np.subtract(L_1*R_0_2 + tmp0*t_1 - L_2*R_0_1, tmp1*t_2, out=J_pose[..., 0, 0])
+        np.subtract(L_2*R_0_0 + tmp3*t_1 - L_0*R_0_2, tmp2*t_2, out=J_pose[..., 0, 1])
+        np.subtract(L_0*R_0_1 + tmp4*t_1 - L_1*R_0_0, tmp5*t_2, out=J_pose[..., 0, 2])
+        np.subtract(R_1_0*d_c2, R_2_0*d_c1, out=J_pose[..., 0, 3])
+        np.subtract(R_1_1*d_c2, R_2_1*d_c1, out=J_pose[..., 0, 4])
+        np.subtract(R_1_2*d_c2, R_2_2*d_c1, out=J_pose[..., 0, 5])
+        np.subtract(L_1*R_1_2 + tmp6*t_2 - L_2*R_1_1, tmp0*t_0, out=J_pose[..., 1, 0])
+        np.subtract(L_2*R_1_0 + tmp7*t_2 - L_0*R_1_2, tmp3*t_0, out=J_pose[..., 1, 1])
+        np.subtract(L_0*R_1_1 + tmp8*t_2 - L_1*R_1_0, tmp4*t_0, out=J_pose[..., 1, 2])
+        np.subtract(R_2_0*d_c0, R_0_0*d_c2, out=J_pose[..., 1, 3])
+        np.subtract(R_2_1*d_c0, R_0_1*d_c2, out=J_pose[..., 1, 4])
+        np.subtract(R_2_2*d_c0, R_0_2*d_c2, out=J_pose[..., 1, 5])
+        del d_c2
+        np.subtract(L_1*R_2_2 + tmp1*t_0 - L_2*R_2_1, tmp6*t_1, out=J_pose[..., 2, 0])
+        np.subtract(L_2*R_2_0 + tmp2*t_0 - L_0*R_2_2, tmp7*t_1, out=J_pose[..., 2, 1])
+        np.subtract(L_0*R_2_1 + tmp5*t_0 - L_1*R_2_0, tmp8*t_1, out=J_pose[..., 2, 2])
+        np.subtract(R_0_0*d_c1, R_1_0*d_c0, out=J_pose[..., 2, 3])
+        np.subtract(R_0_1*d_c1, R_1_1*d_c0, out=J_pose[..., 2, 4])
+        np.subtract(R_0_2*d_c1, R_1_2*d_c0, out=J_pose[..., 2, 5])
+        del d_c0, d_c1
         J_pose[..., 3, 0] = tmp6
+        del tmp6
         J_pose[..., 3, 1] = tmp7
+        del tmp7
         J_pose[..., 3, 2] = tmp8
+        del tmp8
         J_pose[..., 3, 3] = 0.0
         J_pose[..., 3, 4] = 0.0
         J_pose[..., 3, 5] = 0.0
         J_pose[..., 4, 0] = tmp1
+        del tmp1
         J_pose[..., 4, 1] = tmp2
+        del tmp2
         J_pose[..., 4, 2] = tmp5
+        del tmp5
         J_pose[..., 4, 3] = 0.0
         J_pose[..., 4, 4] = 0.0
         J_pose[..., 4, 5] = 0.0
         J_pose[..., 5, 0] = tmp0
+        del tmp0
         J_pose[..., 5, 1] = tmp3
+        del tmp3
         J_pose[..., 5, 2] = tmp4
+        del tmp4
         J_pose[..., 5, 3] = 0.0
         J_pose[..., 5, 4] = 0.0
         J_pose[..., 5, 5] = 0.0
-    return L_c, J_L, J_pose
+

@@ -6,9 +6,17 @@ evaluation. Each function returns a tuple (residual, Jacobian, …) in the order
 its docstring, with None in place of a Jacobian that was not requested.
 """
 
+import math
+
 import numpy as np
 
 __all__ = ["host_to_target_warp", "photometric_error", "photometric_error_bilinear"]
+
+# A batch of more than _CHUNK points is evaluated _CHUNK points at a time along its leading
+# axis, into outputs allocated once for the whole batch: the temporaries of one chunk stay in
+# cache instead of each streaming through memory. Every point goes through the same
+# element-wise operations either way, so chunked and whole-batch results are bit-identical.
+_CHUNK = 4096
 
 
 def _input(value, trailing, name, kernel):
@@ -20,6 +28,23 @@ def _input(value, trailing, name, kernel):
     if not np.issubdtype(array.dtype, np.floating):
         array = array.astype(np.float64)
     return array
+
+
+def _evaluate(chunk, batch, inputs, trailing, outputs):
+    """chunk(*inputs, *outputs) over the whole batch, in slices of the leading batch axis
+    when the batch holds more than _CHUNK points. An input that broadcasts along that axis
+    (fewer batch dimensions, or size 1 there) is passed whole to every slice; `trailing`
+    holds each input's number of non-batch dimensions."""
+    rows = batch[0] if batch else 0
+    step = max(1, _CHUNK // max(1, math.prod(batch[1:])))
+    if rows <= step:
+        chunk(*inputs, *outputs)
+        return
+    sliced = [a.ndim - n == len(batch) and a.shape[0] == rows for a, n in zip(inputs, trailing)]
+    for start in range(0, rows, step):
+        rows_here = slice(start, start + step)
+        chunk(*[a[rows_here] if s else a for a, s in zip(inputs, sliced)],
+              *[None if o is None else o[rows_here] for o in outputs])
 
 
 def host_to_target_warp(R, t, p1, rho, intrinsics, *, with_J_pose=True, with_J_rho=True, with_J_intrinsics=True):
@@ -66,9 +91,20 @@ def host_to_target_warp(R, t, p1, rho, intrinsics, *, with_J_pose=True, with_J_r
     intrinsics = _input(intrinsics, (4,), "intrinsics", "host_to_target_warp")
     batch = np.broadcast_shapes(R.shape[:R.ndim - 2], t.shape[:t.ndim - 1], p1.shape[:p1.ndim - 1], rho.shape[:rho.ndim - 0], intrinsics.shape[:intrinsics.ndim - 1])
     dtype = np.result_type(R.dtype, t.dtype, p1.dtype, rho.dtype, intrinsics.dtype, np.float32)
-    J_pose = None
-    J_rho = None
-    J_intrinsics = None
+    p2 = np.empty(batch + (2,), dtype=dtype)
+    J_pose = np.empty(batch + (2, 6), dtype=dtype) if with_J_pose else None
+    J_rho = np.empty(batch + (2, 1), dtype=dtype) if with_J_rho else None
+    J_intrinsics = np.empty(batch + (2, 4), dtype=dtype) if with_J_intrinsics else None
+    _evaluate(_host_to_target_warp_chunk, batch, (R, t, p1, rho, intrinsics),
+              (2, 1, 1, 0, 1), (p2, J_pose, J_rho, J_intrinsics))
+    return p2, J_pose, J_rho, J_intrinsics
+
+
+def _host_to_target_warp_chunk(R, t, p1, rho, intrinsics, p2, J_pose, J_rho, J_intrinsics):
+    """host_to_target_warp on one chunk of the batch: fills the outputs given (None: not requested)."""
+    with_J_pose = J_pose is not None
+    with_J_rho = J_rho is not None
+    with_J_intrinsics = J_intrinsics is not None
     R_0_0 = R[..., 0, 0]
     R_0_1 = R[..., 0, 1]
     R_0_2 = R[..., 0, 2]
@@ -96,61 +132,77 @@ def host_to_target_warp(R, t, p1, rho, intrinsics, *, with_J_pose=True, with_J_r
     X_s0 = R_0_2 + R_0_0*ray0 + R_0_1*ray1 + rho*t_0
     X_s2 = R_2_2 + R_2_0*ray0 + R_2_1*ray1 + rho*t_2
     inv_X_s2 = 1.0/X_s2
+    del X_s2
     de0_dintrinsics0 = X_s0*inv_X_s2
     X_s1 = R_1_2 + R_1_0*ray0 + R_1_1*ray1 + rho*t_1
+    del ray0, ray1
     de1_dintrinsics1 = X_s1*inv_X_s2
     # p2: the target pixel [u2, v2]
-    p2 = np.empty(batch + (2,), dtype=dtype)
-    p2[..., 0] = intrinsics_2 + de0_dintrinsics0*intrinsics_0
-    p2[..., 1] = intrinsics_3 + de1_dintrinsics1*intrinsics_1
+    np.add(intrinsics_2, de0_dintrinsics0*intrinsics_0, out=p2[..., 0])
+    np.add(intrinsics_3, de1_dintrinsics1*intrinsics_1, out=p2[..., 1])
     if with_J_pose or with_J_rho or with_J_intrinsics:
         tmp3 = (inv_X_s2*inv_X_s2)
         de0_dX_s2 = -X_s0*tmp3*intrinsics_0
         tmp2 = inv_X_s2*intrinsics_0
         de1_dX_s2 = -X_s1*tmp3*intrinsics_1
+        del tmp3
         tmp4 = inv_X_s2*intrinsics_1
+        del inv_X_s2
         if with_J_pose:
             # J_pose: ∂/∂δξ for T ← Exp(δξ)·T (eqs 77, 93)
-            J_pose = np.empty(batch + (2, 6), dtype=dtype)
-            J_pose[..., 0, 0] = X_s1*de0_dX_s2
-            J_pose[..., 0, 1] = intrinsics_0 - X_s0*de0_dX_s2
-            J_pose[..., 0, 2] = -de1_dintrinsics1*intrinsics_0
-            J_pose[..., 0, 3] = tmp2*rho
+            np.multiply(X_s1, de0_dX_s2, out=J_pose[..., 0, 0])
+            np.subtract(intrinsics_0, X_s0*de0_dX_s2, out=J_pose[..., 0, 1])
+            np.multiply(-de1_dintrinsics1, intrinsics_0, out=J_pose[..., 0, 2])
+            np.multiply(tmp2, rho, out=J_pose[..., 0, 3])
             J_pose[..., 0, 4] = 0.0
-            J_pose[..., 0, 5] = de0_dX_s2*rho
-            J_pose[..., 1, 0] = -intrinsics_1 + X_s1*de1_dX_s2
-            J_pose[..., 1, 1] = -X_s0*de1_dX_s2
-            J_pose[..., 1, 2] = de0_dintrinsics0*intrinsics_1
+            np.multiply(de0_dX_s2, rho, out=J_pose[..., 0, 5])
+            np.add(-intrinsics_1, X_s1*de1_dX_s2, out=J_pose[..., 1, 0])
+            del X_s1
+            np.multiply(-X_s0, de1_dX_s2, out=J_pose[..., 1, 1])
+            del X_s0
+            np.multiply(de0_dintrinsics0, intrinsics_1, out=J_pose[..., 1, 2])
             J_pose[..., 1, 3] = 0.0
-            J_pose[..., 1, 4] = tmp4*rho
-            J_pose[..., 1, 5] = de1_dX_s2*rho
+            np.multiply(tmp4, rho, out=J_pose[..., 1, 4])
+            np.multiply(de1_dX_s2, rho, out=J_pose[..., 1, 5])
         if with_J_rho:
             # J_rho: ∂/∂ρ for ρ ← ρ + δρ (eq 201)
-            J_rho = np.empty(batch + (2, 1), dtype=dtype)
-            J_rho[..., 0, 0] = de0_dX_s2*t_2 + tmp2*t_0
-            J_rho[..., 1, 0] = de1_dX_s2*t_2 + tmp4*t_1
+            np.add(de0_dX_s2*t_2, tmp2*t_0, out=J_rho[..., 0, 0])
+            np.add(de1_dX_s2*t_2, tmp4*t_1, out=J_rho[..., 1, 0])
         if with_J_intrinsics:
             tmp5 = R_0_0*tmp2
             tmp7 = R_2_0*de0_dX_s2
             tmp13 = tmp5 + tmp7
+            del tmp5, tmp7
             tmp6 = tmp0*(invintrinsics0*invintrinsics0)
+            del tmp0
             tmp8 = R_0_1*tmp2 + R_2_1*de0_dX_s2
+            del de0_dX_s2, tmp2
             tmp9 = tmp1*(invintrinsics1*invintrinsics1)
+            del tmp1
             tmp10 = R_1_0*tmp4 + R_2_0*de1_dX_s2
             tmp11 = R_1_1*tmp4
+            del tmp4
             tmp12 = R_2_1*de1_dX_s2
+            del de1_dX_s2
             tmp14 = tmp11 + tmp12
+            del tmp11, tmp12
             # J_intrinsics: ∂/∂[fx, fy, cx, cy] through back-projection and projection (eq 190)
-            J_intrinsics = np.empty(batch + (2, 4), dtype=dtype)
-            J_intrinsics[..., 0, 0] = de0_dintrinsics0 + tmp13*tmp6
-            J_intrinsics[..., 0, 1] = tmp8*tmp9
-            J_intrinsics[..., 0, 2] = 1.0 - invintrinsics0*tmp13
-            J_intrinsics[..., 0, 3] = -invintrinsics1*tmp8
-            J_intrinsics[..., 1, 0] = tmp10*tmp6
-            J_intrinsics[..., 1, 1] = de1_dintrinsics1 + tmp14*tmp9
-            J_intrinsics[..., 1, 2] = -invintrinsics0*tmp10
-            J_intrinsics[..., 1, 3] = 1.0 - invintrinsics1*tmp14
-    return p2, J_pose, J_rho, J_intrinsics
+            np.add(de0_dintrinsics0, tmp13*tmp6, out=J_intrinsics[..., 0, 0])
+            del de0_dintrinsics0
+            np.multiply(tmp8, tmp9, out=J_intrinsics[..., 0, 1])
+            np.subtract(1.0, invintrinsics0*tmp13, out=J_intrinsics[..., 0, 2])
+            del tmp13
+            np.multiply(-invintrinsics1, tmp8, out=J_intrinsics[..., 0, 3])
+            del tmp8
+            np.multiply(tmp10, tmp6, out=J_intrinsics[..., 1, 0])
+            del tmp6
+            np.add(de1_dintrinsics1, tmp14*tmp9, out=J_intrinsics[..., 1, 1])
+            del de1_dintrinsics1, tmp9
+            np.multiply(-invintrinsics0, tmp10, out=J_intrinsics[..., 1, 2])
+            del invintrinsics0, tmp10
+            np.subtract(1.0, invintrinsics1*tmp14, out=J_intrinsics[..., 1, 3])
+            del invintrinsics1, tmp14
+
 
 
 def photometric_error(R, t, p1, rho, intrinsics, I1, I2, grad_I2, *, with_J_pose=True, with_J_rho=True, with_J_intrinsics=True):
@@ -207,9 +259,20 @@ def photometric_error(R, t, p1, rho, intrinsics, I1, I2, grad_I2, *, with_J_pose
     grad_I2 = _input(grad_I2, (2,), "grad_I2", "photometric_error")
     batch = np.broadcast_shapes(R.shape[:R.ndim - 2], t.shape[:t.ndim - 1], p1.shape[:p1.ndim - 1], rho.shape[:rho.ndim - 0], intrinsics.shape[:intrinsics.ndim - 1], I1.shape[:I1.ndim - 0], I2.shape[:I2.ndim - 0], grad_I2.shape[:grad_I2.ndim - 1])
     dtype = np.result_type(R.dtype, t.dtype, p1.dtype, rho.dtype, intrinsics.dtype, I1.dtype, I2.dtype, grad_I2.dtype, np.float32)
-    J_pose = None
-    J_rho = None
-    J_intrinsics = None
+    e = np.empty(batch + (1,), dtype=dtype)
+    J_pose = np.empty(batch + (1, 6), dtype=dtype) if with_J_pose else None
+    J_rho = np.empty(batch + (1, 1), dtype=dtype) if with_J_rho else None
+    J_intrinsics = np.empty(batch + (1, 4), dtype=dtype) if with_J_intrinsics else None
+    _evaluate(_photometric_error_chunk, batch, (R, t, p1, rho, intrinsics, I1, I2, grad_I2),
+              (2, 1, 1, 0, 1, 0, 0, 1), (e, J_pose, J_rho, J_intrinsics))
+    return e, J_pose, J_rho, J_intrinsics
+
+
+def _photometric_error_chunk(R, t, p1, rho, intrinsics, I1, I2, grad_I2, e, J_pose, J_rho, J_intrinsics):
+    """photometric_error on one chunk of the batch: fills the outputs given (None: not requested)."""
+    with_J_pose = J_pose is not None
+    with_J_rho = J_rho is not None
+    with_J_intrinsics = J_intrinsics is not None
     R_0_0 = R[..., 0, 0]
     R_0_1 = R[..., 0, 1]
     R_0_2 = R[..., 0, 2]
@@ -231,8 +294,7 @@ def photometric_error(R, t, p1, rho, intrinsics, I1, I2, grad_I2, *, with_J_pose
     grad_I2_0 = grad_I2[..., 0]
     grad_I2_1 = grad_I2[..., 1]
     # e: the residual
-    e = np.empty(batch + (1,), dtype=dtype)
-    e[..., 0] = I1 - I2
+    np.subtract(I1, I2, out=e[..., 0])
     if with_J_pose or with_J_rho or with_J_intrinsics:
         invintrinsics0 = 1.0/intrinsics_0
         tmp0 = intrinsics_2 - p1_0
@@ -243,7 +305,9 @@ def photometric_error(R, t, p1, rho, intrinsics, I1, I2, grad_I2, *, with_J_pose
         X_s1 = R_1_2 + R_1_0*ray0 + R_1_1*ray1 + rho*t_1
         X_s0 = R_0_2 + R_0_0*ray0 + R_0_1*ray1 + rho*t_0
         X_s2 = R_2_2 + R_2_0*ray0 + R_2_1*ray1 + rho*t_2
+        del ray0, ray1
         inv_X_s2 = 1.0/X_s2
+        del X_s2
         tmp4 = grad_I2_0*intrinsics_0
         tmp5 = grad_I2_1*intrinsics_1
         de0_dX_s2 = (inv_X_s2*inv_X_s2)*(X_s0*tmp4 + X_s1*tmp5)
@@ -251,39 +315,53 @@ def photometric_error(R, t, p1, rho, intrinsics, I1, I2, grad_I2, *, with_J_pose
         de0_dX_s1 = -inv_X_s2*tmp5
         if with_J_pose:
             # J_pose: ∂/∂δξ for T ← Exp(δξ)·T (eqs 77, 93)
-            J_pose = np.empty(batch + (1, 6), dtype=dtype)
-            J_pose[..., 0, 0] = tmp5 + X_s1*de0_dX_s2
-            J_pose[..., 0, 1] = -tmp4 - X_s0*de0_dX_s2
-            J_pose[..., 0, 2] = X_s0*de0_dX_s1 - X_s1*de0_dX_s0
-            J_pose[..., 0, 3] = de0_dX_s0*rho
-            J_pose[..., 0, 4] = de0_dX_s1*rho
-            J_pose[..., 0, 5] = de0_dX_s2*rho
+            np.add(tmp5, X_s1*de0_dX_s2, out=J_pose[..., 0, 0])
+            del tmp5
+            np.subtract(-tmp4, X_s0*de0_dX_s2, out=J_pose[..., 0, 1])
+            del tmp4
+            np.subtract(X_s0*de0_dX_s1, X_s1*de0_dX_s0, out=J_pose[..., 0, 2])
+            np.multiply(de0_dX_s0, rho, out=J_pose[..., 0, 3])
+            np.multiply(de0_dX_s1, rho, out=J_pose[..., 0, 4])
+            np.multiply(de0_dX_s2, rho, out=J_pose[..., 0, 5])
         if with_J_rho:
             # J_rho: ∂/∂ρ for ρ ← ρ + δρ (eq 201)
-            J_rho = np.empty(batch + (1, 1), dtype=dtype)
-            J_rho[..., 0, 0] = de0_dX_s0*t_0 + de0_dX_s1*t_1 + de0_dX_s2*t_2
+            np.add(de0_dX_s0*t_0 + de0_dX_s1*t_1, de0_dX_s2*t_2, out=J_rho[..., 0, 0])
         if with_J_intrinsics:
             tmp2 = X_s0*inv_X_s2
+            del X_s0
             de0_dintrinsics0 = -tmp2*grad_I2_0
+            del tmp2
             tmp6 = R_0_0*de0_dX_s0
             tmp8 = R_1_0*de0_dX_s1
             tmp9 = R_2_0*de0_dX_s2
             tmp14 = tmp6 + tmp8 + tmp9
+            del tmp6, tmp8, tmp9
             tmp7 = tmp0*(invintrinsics0*invintrinsics0)
+            del tmp0
             tmp3 = X_s1*inv_X_s2
+            del X_s1, inv_X_s2
             de0_dintrinsics1 = -tmp3*grad_I2_1
+            del tmp3
             tmp11 = tmp1*(invintrinsics1*invintrinsics1)
+            del tmp1
             tmp10 = R_0_1*de0_dX_s0
+            del de0_dX_s0
             tmp12 = R_1_1*de0_dX_s1
+            del de0_dX_s1
             tmp13 = R_2_1*de0_dX_s2
+            del de0_dX_s2
             tmp15 = tmp10 + tmp12 + tmp13
+            del tmp10, tmp12, tmp13
             # J_intrinsics: ∂/∂[fx, fy, cx, cy] through back-projection and projection (eq 190)
-            J_intrinsics = np.empty(batch + (1, 4), dtype=dtype)
-            J_intrinsics[..., 0, 0] = de0_dintrinsics0 + tmp14*tmp7
-            J_intrinsics[..., 0, 1] = de0_dintrinsics1 + tmp11*tmp15
-            J_intrinsics[..., 0, 2] = -grad_I2_0 - invintrinsics0*tmp14
-            J_intrinsics[..., 0, 3] = -grad_I2_1 - invintrinsics1*tmp15
-    return e, J_pose, J_rho, J_intrinsics
+            np.add(de0_dintrinsics0, tmp14*tmp7, out=J_intrinsics[..., 0, 0])
+            del de0_dintrinsics0, tmp7
+            np.add(de0_dintrinsics1, tmp11*tmp15, out=J_intrinsics[..., 0, 1])
+            del de0_dintrinsics1, tmp11
+            np.subtract(-grad_I2_0, invintrinsics0*tmp14, out=J_intrinsics[..., 0, 2])
+            del invintrinsics0, tmp14
+            np.subtract(-grad_I2_1, invintrinsics1*tmp15, out=J_intrinsics[..., 0, 3])
+            del invintrinsics1, tmp15
+
 
 
 def photometric_error_bilinear(R, t, p1, rho, intrinsics, I1, corner, patch, *, with_J_pose=True, with_J_rho=True, with_J_intrinsics=True):
@@ -337,9 +415,20 @@ def photometric_error_bilinear(R, t, p1, rho, intrinsics, I1, corner, patch, *, 
     patch = _input(patch, (4,), "patch", "photometric_error_bilinear")
     batch = np.broadcast_shapes(R.shape[:R.ndim - 2], t.shape[:t.ndim - 1], p1.shape[:p1.ndim - 1], rho.shape[:rho.ndim - 0], intrinsics.shape[:intrinsics.ndim - 1], I1.shape[:I1.ndim - 0], corner.shape[:corner.ndim - 1], patch.shape[:patch.ndim - 1])
     dtype = np.result_type(R.dtype, t.dtype, p1.dtype, rho.dtype, intrinsics.dtype, I1.dtype, corner.dtype, patch.dtype, np.float32)
-    J_pose = None
-    J_rho = None
-    J_intrinsics = None
+    e = np.empty(batch + (1,), dtype=dtype)
+    J_pose = np.empty(batch + (1, 6), dtype=dtype) if with_J_pose else None
+    J_rho = np.empty(batch + (1, 1), dtype=dtype) if with_J_rho else None
+    J_intrinsics = np.empty(batch + (1, 4), dtype=dtype) if with_J_intrinsics else None
+    _evaluate(_photometric_error_bilinear_chunk, batch, (R, t, p1, rho, intrinsics, I1, corner, patch),
+              (2, 1, 1, 0, 1, 0, 1, 1), (e, J_pose, J_rho, J_intrinsics))
+    return e, J_pose, J_rho, J_intrinsics
+
+
+def _photometric_error_bilinear_chunk(R, t, p1, rho, intrinsics, I1, corner, patch, e, J_pose, J_rho, J_intrinsics):
+    """photometric_error_bilinear on one chunk of the batch: fills the outputs given (None: not requested)."""
+    with_J_pose = J_pose is not None
+    with_J_rho = J_rho is not None
+    with_J_intrinsics = J_intrinsics is not None
     R_0_0 = R[..., 0, 0]
     R_0_1 = R[..., 0, 1]
     R_0_2 = R[..., 0, 2]
@@ -373,59 +462,78 @@ def photometric_error_bilinear(R, t, p1, rho, intrinsics, I1, corner, patch, *, 
     X_s0 = R_0_2 + R_0_0*ray0 + R_0_1*ray1 + rho*t_0
     X_s2 = R_2_2 + R_2_0*ray0 + R_2_1*ray1 + rho*t_2
     inv_X_s2 = 1.0/X_s2
+    del X_s2
     tmp2 = X_s0*inv_X_s2
     p20 = intrinsics_2 + tmp2*intrinsics_0
     frac0 = p20 - corner_0
+    del p20
     X_s1 = R_1_2 + R_1_0*ray0 + R_1_1*ray1 + rho*t_1
+    del ray0, ray1
     tmp3 = X_s1*inv_X_s2
     p21 = intrinsics_3 + tmp3*intrinsics_1
     frac1 = p21 - corner_1
+    del p21
     tmp4 = patch_2 - patch_3
     tmp6 = patch_0 - patch_1
     tmp5 = -patch_0
     tmp7 = tmp5 + frac0*tmp6
     tmp8 = -patch_2
     # e: the residual
-    e = np.empty(batch + (1,), dtype=dtype)
-    e[..., 0] = I1 + tmp7 + frac1*(tmp8 + patch_0 + frac0*tmp4 - frac0*tmp6)
+    np.add(I1 + tmp7, frac1*(tmp8 + patch_0 + frac0*tmp4 - frac0*tmp6), out=e[..., 0])
     if with_J_pose or with_J_rho or with_J_intrinsics:
         de0_dfrac1 = -tmp7 - patch_2 + frac0*tmp4
+        del frac0, tmp4, tmp7
         tmp10 = de0_dfrac1*intrinsics_1
         de0_dfrac0 = -tmp5 - patch_1 - frac1*(tmp6 + tmp8 + patch_3)
+        del frac1, tmp5, tmp6, tmp8
         tmp9 = de0_dfrac0*intrinsics_0
         de0_dX_s2 = -(inv_X_s2*inv_X_s2)*(X_s0*tmp9 + X_s1*tmp10)
         de0_dX_s0 = inv_X_s2*tmp9
+        del tmp9
         de0_dX_s1 = inv_X_s2*tmp10
+        del inv_X_s2
         if with_J_pose:
             # J_pose: ∂/∂δξ for T ← Exp(δξ)·T (eqs 77, 93)
-            J_pose = np.empty(batch + (1, 6), dtype=dtype)
-            J_pose[..., 0, 0] = -tmp10 + X_s1*de0_dX_s2
-            J_pose[..., 0, 1] = de0_dfrac0*intrinsics_0 - X_s0*de0_dX_s2
-            J_pose[..., 0, 2] = X_s0*de0_dX_s1 - X_s1*de0_dX_s0
-            J_pose[..., 0, 3] = de0_dX_s0*rho
-            J_pose[..., 0, 4] = de0_dX_s1*rho
-            J_pose[..., 0, 5] = de0_dX_s2*rho
+            np.add(-tmp10, X_s1*de0_dX_s2, out=J_pose[..., 0, 0])
+            del tmp10
+            np.subtract(de0_dfrac0*intrinsics_0, X_s0*de0_dX_s2, out=J_pose[..., 0, 1])
+            np.subtract(X_s0*de0_dX_s1, X_s1*de0_dX_s0, out=J_pose[..., 0, 2])
+            del X_s0, X_s1
+            np.multiply(de0_dX_s0, rho, out=J_pose[..., 0, 3])
+            np.multiply(de0_dX_s1, rho, out=J_pose[..., 0, 4])
+            np.multiply(de0_dX_s2, rho, out=J_pose[..., 0, 5])
         if with_J_rho:
             # J_rho: ∂/∂ρ for ρ ← ρ + δρ (eq 201)
-            J_rho = np.empty(batch + (1, 1), dtype=dtype)
-            J_rho[..., 0, 0] = de0_dX_s0*t_0 + de0_dX_s1*t_1 + de0_dX_s2*t_2
+            np.add(de0_dX_s0*t_0 + de0_dX_s1*t_1, de0_dX_s2*t_2, out=J_rho[..., 0, 0])
         if with_J_intrinsics:
             de0_dintrinsics0 = de0_dfrac0*tmp2
+            del tmp2
             tmp13 = tmp0*(invintrinsics0*invintrinsics0)
+            del tmp0
             tmp12 = R_0_0*de0_dX_s0
             tmp14 = R_1_0*de0_dX_s1
             tmp15 = R_2_0*de0_dX_s2
             tmp20 = tmp12 + tmp14 + tmp15
+            del tmp12, tmp14, tmp15
             de0_dintrinsics1 = de0_dfrac1*tmp3
+            del tmp3
             tmp17 = tmp1*(invintrinsics1*invintrinsics1)
+            del tmp1
             tmp16 = R_0_1*de0_dX_s0
+            del de0_dX_s0
             tmp18 = R_1_1*de0_dX_s1
+            del de0_dX_s1
             tmp19 = R_2_1*de0_dX_s2
+            del de0_dX_s2
             tmp21 = tmp16 + tmp18 + tmp19
+            del tmp16, tmp18, tmp19
             # J_intrinsics: ∂/∂[fx, fy, cx, cy] through back-projection and projection (eq 190)
-            J_intrinsics = np.empty(batch + (1, 4), dtype=dtype)
-            J_intrinsics[..., 0, 0] = de0_dintrinsics0 + tmp13*tmp20
-            J_intrinsics[..., 0, 1] = de0_dintrinsics1 + tmp17*tmp21
-            J_intrinsics[..., 0, 2] = de0_dfrac0 - invintrinsics0*tmp20
-            J_intrinsics[..., 0, 3] = de0_dfrac1 - invintrinsics1*tmp21
-    return e, J_pose, J_rho, J_intrinsics
+            np.add(de0_dintrinsics0, tmp13*tmp20, out=J_intrinsics[..., 0, 0])
+            del de0_dintrinsics0, tmp13
+            np.add(de0_dintrinsics1, tmp17*tmp21, out=J_intrinsics[..., 0, 1])
+            del de0_dintrinsics1, tmp17
+            np.subtract(de0_dfrac0, invintrinsics0*tmp20, out=J_intrinsics[..., 0, 2])
+            del de0_dfrac0, invintrinsics0, tmp20
+            np.subtract(de0_dfrac1, invintrinsics1*tmp21, out=J_intrinsics[..., 0, 3])
+            del de0_dfrac1, invintrinsics1, tmp21
+

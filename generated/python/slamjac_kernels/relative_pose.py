@@ -6,9 +6,17 @@ evaluation. Each function returns a tuple (residual, Jacobian, …) in the order
 its docstring, with None in place of a Jacobian that was not requested.
 """
 
+import math
+
 import numpy as np
 
 __all__ = ["relative_pose_error_se3_left", "relative_pose_error_se3_right", "relative_pose_error_g2o", "relative_pose_error_se3_left_approximate1", "relative_pose_error_se3_left_approximate0", "se3_log", "se3_exp", "se3_exp_jacobians"]
+
+# A batch of more than _CHUNK points is evaluated _CHUNK points at a time along its leading
+# axis, into outputs allocated once for the whole batch: the temporaries of one chunk stay in
+# cache instead of each streaming through memory. Every point goes through the same
+# element-wise operations either way, so chunked and whole-batch results are bit-identical.
+_CHUNK = 4096
 
 
 def _input(value, trailing, name, kernel):
@@ -20,6 +28,23 @@ def _input(value, trailing, name, kernel):
     if not np.issubdtype(array.dtype, np.floating):
         array = array.astype(np.float64)
     return array
+
+
+def _evaluate(chunk, batch, inputs, trailing, outputs):
+    """chunk(*inputs, *outputs) over the whole batch, in slices of the leading batch axis
+    when the batch holds more than _CHUNK points. An input that broadcasts along that axis
+    (fewer batch dimensions, or size 1 there) is passed whole to every slice; `trailing`
+    holds each input's number of non-batch dimensions."""
+    rows = batch[0] if batch else 0
+    step = max(1, _CHUNK // max(1, math.prod(batch[1:])))
+    if rows <= step:
+        chunk(*inputs, *outputs)
+        return
+    sliced = [a.ndim - n == len(batch) and a.shape[0] == rows for a, n in zip(inputs, trailing)]
+    for start in range(0, rows, step):
+        rows_here = slice(start, start + step)
+        chunk(*[a[rows_here] if s else a for a, s in zip(inputs, sliced)],
+              *[None if o is None else o[rows_here] for o in outputs])
 
 
 def relative_pose_error_se3_left(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=True, with_J_j=True):
@@ -66,8 +91,18 @@ def relative_pose_error_se3_left(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=Tru
     t_ij = _input(t_ij, (3,), "t_ij", "relative_pose_error_se3_left")
     batch = np.broadcast_shapes(R_i.shape[:R_i.ndim - 2], t_i.shape[:t_i.ndim - 1], R_j.shape[:R_j.ndim - 2], t_j.shape[:t_j.ndim - 1], R_ij.shape[:R_ij.ndim - 2], t_ij.shape[:t_ij.ndim - 1])
     dtype = np.result_type(R_i.dtype, t_i.dtype, R_j.dtype, t_j.dtype, R_ij.dtype, t_ij.dtype, np.float32)
-    J_i = None
-    J_j = None
+    e = np.empty(batch + (6,), dtype=dtype)
+    J_i = np.empty(batch + (6, 6), dtype=dtype) if with_J_i else None
+    J_j = np.empty(batch + (6, 6), dtype=dtype) if with_J_j else None
+    _evaluate(_relative_pose_error_se3_left_chunk, batch, (R_i, t_i, R_j, t_j, R_ij, t_ij),
+              (2, 1, 2, 1, 2, 1), (e, J_i, J_j))
+    return e, J_i, J_j
+
+
+def _relative_pose_error_se3_left_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i, J_j):
+    """relative_pose_error_se3_left on one chunk of the batch: fills the outputs given (None: not requested)."""
+    with_J_i = J_i is not None
+    with_J_j = J_j is not None
     R_i_0_0 = R_i[..., 0, 0]
     R_i_0_1 = R_i[..., 0, 1]
     R_i_0_2 = R_i[..., 0, 2]
@@ -117,42 +152,62 @@ def relative_pose_error_se3_left(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=Tru
     z_hat_R22 = R_i_0_2*R_j_0_2 + R_i_1_2*R_j_1_2 + R_i_2_2*R_j_2_2
     E_R12 = R_ij_0_1*z_hat_R02 + R_ij_1_1*z_hat_R12 + R_ij_2_1*z_hat_R22
     tmp3 = E_R12/2.0
+    del E_R12
     e_sin_axis0 = E_R21/2.0 - tmp3
     E_R02 = R_ij_0_0*z_hat_R02 + R_ij_1_0*z_hat_R12 + R_ij_2_0*z_hat_R22
     tmp4 = E_R02/2.0
+    del E_R02
     E_R20 = R_ij_0_2*z_hat_R00 + R_ij_1_2*z_hat_R10 + R_ij_2_2*z_hat_R20
     tmp5 = E_R20/2.0
+    del E_R20
     e_sin_axis1 = tmp4 - tmp5
     E_R10 = R_ij_0_1*z_hat_R00 + R_ij_1_1*z_hat_R10 + R_ij_2_1*z_hat_R20
+    del z_hat_R00, z_hat_R10, z_hat_R20
     E_R01 = R_ij_0_0*z_hat_R01 + R_ij_1_0*z_hat_R11 + R_ij_2_0*z_hat_R21
     tmp6 = E_R01/2.0
+    del E_R01
     e_sin_axis2 = E_R10/2.0 - tmp6
     E_R11 = R_ij_0_1*z_hat_R01 + R_ij_1_1*z_hat_R11 + R_ij_2_1*z_hat_R21
+    del z_hat_R01, z_hat_R11, z_hat_R21
     E_R22 = R_ij_0_2*z_hat_R02 + R_ij_1_2*z_hat_R12 + R_ij_2_2*z_hat_R22
+    del z_hat_R02, z_hat_R12, z_hat_R22
     e_cos0 = -0.5 + E_R00/2.0 + E_R11/2.0 + E_R22/2.0
     tmp7 = -e_cos0
     tmp8 = tmp6 + E_R10/2.0
+    del E_R10, tmp6
     tmp9 = tmp4 + tmp5
+    del tmp4, tmp5
     e_axis_pi0 = e_sin_axis0*(E_R00 + tmp7) + e_sin_axis1*tmp8 + e_sin_axis2*tmp9
+    del E_R00
     with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
         p0 = np.where(e_cos0 < 0.0, e_axis_pi0, e_sin_axis0)
     e_angle0 = np.atan2(np.sqrt((e_sin_axis0*e_sin_axis0) + (e_sin_axis1*e_sin_axis1) + (e_sin_axis2*e_sin_axis2)), e_cos0)
     tmp10 = tmp3 + E_R21/2.0
+    del E_R21, tmp3
     e_axis_pi1 = e_sin_axis0*tmp8 + e_sin_axis1*(E_R11 + tmp7) + e_sin_axis2*tmp10
+    del E_R11, tmp8
     e_axis_pi2 = e_sin_axis0*tmp9 + e_sin_axis1*tmp10 + e_sin_axis2*(E_R22 + tmp7)
+    del E_R22, e_sin_axis0, tmp10, tmp7, tmp9
     arg2 = 1.0 - e_cos0
     # θ/sin θ as a function of u = 1 − cos θ: Taylor series below 0.1, closed form above
     f3_arg = np.maximum(arg2, 0.1)  # keeps the unused branch finite
     f3 = np.where(arg2 < 0.1, 1.0 + arg2*(0.3333333333333333 + arg2*(0.13333333333333333 + arg2*(0.05714285714285714 + arg2*(0.025396825396825397 + arg2*(0.011544011544011544 + arg2*(0.005328005328005328 + arg2*(0.0024864024864024864 + arg2*(0.0011700717583070525 + arg2*(0.0005542445170928143 + arg2*(0.00026392596052038776 + arg2*(0.00012622545937931588 + arg2*(6.058822050207163e-05 + arg2*(2.9172106167664115e-05))))))))))))), np.acos(1.0 - f3_arg)/np.sqrt(f3_arg*(2.0 - f3_arg)))
+    del arg2, f3_arg
     with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
         p3 = np.where(e_cos0 < 0.0, e_angle0/np.sqrt((e_axis_pi0*e_axis_pi0) + (e_axis_pi1*e_axis_pi1) + (e_axis_pi2*e_axis_pi2)), f3)
+    del e_angle0, e_axis_pi0, f3
     e_w0 = p0*p3
+    del p0
     with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
         p1 = np.where(e_cos0 < 0.0, e_axis_pi1, e_sin_axis1)
+    del e_axis_pi1, e_sin_axis1
     e_w1 = p1*p3
+    del p1
     with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
         p2 = np.where(e_cos0 < 0.0, e_axis_pi2, e_sin_axis2)
+    del e_axis_pi2, e_cos0, e_sin_axis2
     e_w2 = p2*p3
+    del p2, p3
     z_hat_t0 = R_i_0_0*(t_j_0 - t_i_0) + R_i_1_0*(t_j_1 - t_i_1) + R_i_2_0*(t_j_2 - t_i_2)
     z_hat_t1 = R_i_0_1*(t_j_0 - t_i_0) + R_i_1_1*(t_j_1 - t_i_1) + R_i_2_1*(t_j_2 - t_i_2)
     z_hat_t2 = R_i_0_2*(t_j_0 - t_i_0) + R_i_1_2*(t_j_1 - t_i_1) + R_i_2_2*(t_j_2 - t_i_2)
@@ -162,7 +217,9 @@ def relative_pose_error_se3_left(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=Tru
     # (1 − (θ/2)·cot(θ/2))/θ² as a function of θ²: Taylor series below 1, closed form above
     f1_arg = np.maximum(arg1, 1.0)  # keeps the unused branch finite
     f1 = np.where(arg1 < 1.0, 0.08333333333333333 + arg1*(0.001388888888888889 + arg1*(3.306878306878307e-05 + arg1*(8.267195767195768e-07 + arg1*(2.08767569878681e-08 + arg1*(5.284190138687493e-10 + arg1*(1.3382536530684679e-11 + arg1*(3.3896802963225827e-13 + arg1*(8.586062056277845e-15 + arg1*(2.174868698558062e-16 + arg1*(5.5090028283602295e-18 + arg1*(1.3954464685812522e-19))))))))))), (1.0 - np.sqrt(f1_arg)*(1.0/np.tan(np.sqrt(f1_arg)/2.0))/2.0)/f1_arg)
+    del arg1, f1_arg
     E_t1 = R_ij_0_1*(z_hat_t0 - t_ij_0) + R_ij_1_1*(z_hat_t1 - t_ij_1) + R_ij_2_1*(z_hat_t2 - t_ij_2)
+    del z_hat_t0, z_hat_t1, z_hat_t2
     tmp11 = E_t1*e_w2
     tmp12 = E_t0*e_w1
     tmp13 = -tmp12 + E_t1*e_w0
@@ -170,11 +227,14 @@ def relative_pose_error_se3_left(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=Tru
     tmp15 = E_t2*e_w0
     tmp16 = tmp14 - tmp15
     e3 = E_t0 + tmp11/2.0 + f1*(e_w1*tmp13 - e_w2*tmp16) - E_t2*e_w1/2.0
+    del E_t0
     tmp17 = -tmp11 + E_t2*e_w1
+    del tmp11
     e4 = E_t1 + tmp15/2.0 - tmp14/2.0 + f1*(e_w2*tmp17 - e_w0*tmp13)
+    del tmp13, tmp14, tmp15
     e5 = E_t2 + tmp12/2.0 + f1*(e_w0*tmp16 - e_w1*tmp17) - E_t1*e_w0/2.0
+    del E_t1, E_t2, f1, tmp12, tmp16, tmp17
     # e: the residual
-    e = np.empty(batch + (6,), dtype=dtype)
     e[..., 0] = e_w0
     e[..., 1] = e_w1
     e[..., 2] = e_w2
@@ -190,6 +250,7 @@ def relative_pose_error_se3_left(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=Tru
         # (1 − (θ/2)·cot(θ/2))/θ² as a function of θ²: Taylor series below 1, closed form above
         f0_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
         f0 = np.where(arg0 < 1.0, 0.08333333333333333 + arg0*(0.001388888888888889 + arg0*(3.306878306878307e-05 + arg0*(8.267195767195768e-07 + arg0*(2.08767569878681e-08 + arg0*(5.284190138687493e-10 + arg0*(1.3382536530684679e-11 + arg0*(3.3896802963225827e-13 + arg0*(8.586062056277845e-15 + arg0*(2.174868698558062e-16 + arg0*(5.5090028283602295e-18 + arg0*(1.3954464685812522e-19))))))))))), (1.0 - np.sqrt(f0_arg)*(1.0/np.tan(np.sqrt(f0_arg)/2.0))/2.0)/f0_arg)
+        del f0_arg
         tmp19 = e_w0*f0
         tmp20 = e_w1*tmp19
         tmp21 = tmp20 - tmp18
@@ -203,17 +264,22 @@ def relative_pose_error_se3_left(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=Tru
         tmp30 = R_j_1_0*tmp27 + R_j_1_1*tmp21 + R_j_1_2*tmp24
         tmp32 = R_j_2_0*tmp27 + R_j_2_1*tmp21 + R_j_2_2*tmp24
         tmp34 = tmp18 + tmp20
+        del tmp18, tmp20
         tmp35 = e_w0/2.0
         tmp36 = -tmp35 + e_w1*e_w2*f0
         tmp37 = f0*tmp0
         tmp38 = -tmp26 - tmp37
+        del tmp26
         tmp39 = R_j_0_0*tmp34 + R_j_0_1*tmp38 + R_j_0_2*tmp36
         tmp41 = R_j_1_0*tmp34 + R_j_1_1*tmp38 + R_j_1_2*tmp36
         tmp43 = R_j_2_0*tmp34 + R_j_2_1*tmp38 + R_j_2_2*tmp36
         tmp45 = tmp23 - tmp22
+        del tmp22, tmp23
         tmp46 = e_w1*f0
         tmp47 = tmp35 + e_w2*tmp46
+        del tmp35
         tmp48 = 1.0 - tmp25 - tmp37
+        del tmp25, tmp37
         tmp49 = R_j_0_0*tmp45 + R_j_0_1*tmp47 + R_j_0_2*tmp48
         tmp51 = R_j_1_0*tmp45 + R_j_1_1*tmp47 + R_j_1_2*tmp48
         tmp53 = R_j_2_0*tmp45 + R_j_2_1*tmp47 + R_j_2_2*tmp48
@@ -230,19 +296,26 @@ def relative_pose_error_se3_left(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=Tru
         # d/dx of so3_inv_jacobian_coeff: (1 − (θ/2)·cot(θ/2))/θ² as a function of θ²: Taylor series below 1, closed form above
         f2_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
         f2 = np.where(arg0 < 1.0, 0.001388888888888889 + arg0*(6.613756613756614e-05 + arg0*(2.48015873015873e-06 + arg0*(8.35070279514724e-08 + arg0*(2.6420950693437467e-09 + arg0*(8.029521918410807e-11 + arg0*(2.372776207425808e-12 + arg0*(6.868849645022276e-14 + arg0*(1.9573818287022555e-15 + arg0*(5.5090028283602297e-17 + arg0*(1.5349911154393775e-18 + arg0*(4.241648447555361e-20))))))))))), (0.125 + (((1.0/np.tan(np.sqrt(f2_arg)/2.0)))*((1.0/np.tan(np.sqrt(f2_arg)/2.0))))/8.0 - (1.0/np.tan(np.sqrt(f2_arg)/2.0))/(4.0*np.sqrt(f2_arg)))/f2_arg - (1.0 - np.sqrt(f2_arg)*(1.0/np.tan(np.sqrt(f2_arg)/2.0))/2.0)/(f2_arg*f2_arg))
+        del arg0, f2_arg
         tmp67 = 2.0*e3
         tmp68 = 2.0*e4
         tmp70 = f2*(tmp69 + e_w0*tmp67 + e_w1*tmp68)
+        del f2
         tmp71 = f0*tmp69 + tmp2*tmp70
+        del tmp2, tmp69
         tmp72 = tmp1*tmp70 + tmp46*tmp68
+        del tmp1, tmp68
         tmp73 = -tmp71 - tmp72
         tmp74 = e5/2.0
         tmp75 = e_w0*tmp70
+        del e_w0
         tmp76 = e3*tmp46 + e4*tmp19 + e_w1*tmp75
         tmp77 = tmp76 - tmp74
         tmp78 = e4/2.0
         tmp79 = e_w2*f0
+        del f0
         tmp80 = e3*tmp79 + e5*tmp19 + e_w2*tmp75
+        del tmp75
         tmp81 = tmp78 + tmp80
         tmp82 = R_j_0_0*tmp73 + R_j_0_1*tmp77 + R_j_0_2*tmp81
         tmp83 = R_j_1_0*tmp55 + R_j_1_1*tmp57
@@ -250,24 +323,38 @@ def relative_pose_error_se3_left(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=Tru
         tmp87 = R_j_1_1*tmp60 + R_j_1_2*tmp64
         tmp89 = R_j_1_0*tmp73 + R_j_1_1*tmp77 + R_j_1_2*tmp81
         tmp90 = R_j_2_0*tmp55 + R_j_2_1*tmp57
+        del tmp55, tmp57
         tmp92 = R_j_2_0*tmp61 + R_j_2_2*tmp56
+        del tmp56, tmp61
         tmp94 = R_j_2_1*tmp60 + R_j_2_2*tmp64
+        del tmp60, tmp64
         tmp96 = R_j_2_0*tmp73 + R_j_2_1*tmp77 + R_j_2_2*tmp81
+        del tmp73, tmp77, tmp81
         tmp100 = e3/2.0
+        del e3
         tmp101 = e4*tmp79 + e5*tmp46 + e_w1*e_w2*tmp70
+        del e4, e5, e_w1, e_w2, tmp46, tmp79
         tmp102 = tmp101 - tmp100
         tmp97 = tmp74 + tmp76
+        del tmp74, tmp76
         tmp98 = tmp0*tmp70 + tmp19*tmp67
+        del tmp0, tmp19, tmp67, tmp70
         tmp99 = -tmp71 - tmp98
+        del tmp71
         tmp103 = R_j_0_0*tmp97 + R_j_0_1*tmp99 + R_j_0_2*tmp102
         tmp104 = R_j_1_0*tmp97 + R_j_1_1*tmp99 + R_j_1_2*tmp102
         tmp105 = R_j_2_0*tmp97 + R_j_2_1*tmp99 + R_j_2_2*tmp102
+        del tmp102, tmp97, tmp99
         tmp106 = tmp80 - tmp78
+        del tmp78, tmp80
         tmp107 = tmp100 + tmp101
+        del tmp100, tmp101
         tmp108 = -tmp72 - tmp98
+        del tmp72, tmp98
         tmp109 = R_j_0_0*tmp106 + R_j_0_1*tmp107 + R_j_0_2*tmp108
         tmp110 = R_j_1_0*tmp106 + R_j_1_1*tmp107 + R_j_1_2*tmp108
         tmp111 = R_j_2_0*tmp106 + R_j_2_1*tmp107 + R_j_2_2*tmp108
+        del tmp106, tmp107, tmp108
         if with_J_i:
             tmp29 = -tmp28
             tmp31 = -tmp30
@@ -288,7 +375,6 @@ def relative_pose_error_se3_left(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=Tru
             tmp93 = -tmp92
             tmp95 = -tmp94
             # J_i: ∂e/∂δξ_i, T ← Exp(δξ)·T, δξ = [δω; δv], T = [R t; 0 1] (notes eq 77)
-            J_i = np.empty(batch + (6, 6), dtype=dtype)
             J_i[..., 0, 0] = tmp29
             J_i[..., 0, 1] = tmp31
             J_i[..., 0, 2] = tmp33
@@ -307,27 +393,38 @@ def relative_pose_error_se3_left(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=Tru
             J_i[..., 2, 3] = 0.0
             J_i[..., 2, 4] = 0.0
             J_i[..., 2, 5] = 0.0
-            J_i[..., 3, 0] = -tmp82 + tmp21*tmp63 + tmp24*tmp59 + tmp27*tmp66
-            J_i[..., 3, 1] = -tmp89 + tmp21*tmp86 + tmp24*tmp84 + tmp27*tmp88
-            J_i[..., 3, 2] = -tmp96 + tmp21*tmp93 + tmp24*tmp91 + tmp27*tmp95
+            np.add(-tmp82 + tmp21*tmp63 + tmp24*tmp59, tmp27*tmp66, out=J_i[..., 3, 0])
+            np.add(-tmp89 + tmp21*tmp86 + tmp24*tmp84, tmp27*tmp88, out=J_i[..., 3, 1])
+            np.add(-tmp96 + tmp21*tmp93 + tmp24*tmp91, tmp27*tmp95, out=J_i[..., 3, 2])
             J_i[..., 3, 3] = tmp29
+            del tmp29
             J_i[..., 3, 4] = tmp31
+            del tmp31
             J_i[..., 3, 5] = tmp33
-            J_i[..., 4, 0] = -tmp103 + tmp34*tmp66 + tmp36*tmp59 + tmp38*tmp63
-            J_i[..., 4, 1] = -tmp104 + tmp34*tmp88 + tmp36*tmp84 + tmp38*tmp86
-            J_i[..., 4, 2] = -tmp105 + tmp34*tmp95 + tmp36*tmp91 + tmp38*tmp93
+            del tmp33
+            np.add(-tmp103 + tmp34*tmp66 + tmp36*tmp59, tmp38*tmp63, out=J_i[..., 4, 0])
+            np.add(-tmp104 + tmp34*tmp88 + tmp36*tmp84, tmp38*tmp86, out=J_i[..., 4, 1])
+            np.add(-tmp105 + tmp34*tmp95 + tmp36*tmp91, tmp38*tmp93, out=J_i[..., 4, 2])
             J_i[..., 4, 3] = tmp40
+            del tmp40
             J_i[..., 4, 4] = tmp42
+            del tmp42
             J_i[..., 4, 5] = tmp44
-            J_i[..., 5, 0] = -tmp109 + tmp45*tmp66 + tmp47*tmp63 + tmp48*tmp59
-            J_i[..., 5, 1] = -tmp110 + tmp45*tmp88 + tmp47*tmp86 + tmp48*tmp84
-            J_i[..., 5, 2] = -tmp111 + tmp45*tmp95 + tmp47*tmp93 + tmp48*tmp91
+            del tmp44
+            np.add(-tmp109 + tmp45*tmp66 + tmp47*tmp63, tmp48*tmp59, out=J_i[..., 5, 0])
+            del tmp59, tmp63, tmp66
+            np.add(-tmp110 + tmp45*tmp88 + tmp47*tmp86, tmp48*tmp84, out=J_i[..., 5, 1])
+            del tmp84, tmp86, tmp88
+            np.add(-tmp111 + tmp45*tmp95 + tmp47*tmp93, tmp48*tmp91, out=J_i[..., 5, 2])
+            del tmp91, tmp93, tmp95
             J_i[..., 5, 3] = tmp50
+            del tmp50
             J_i[..., 5, 4] = tmp52
+            del tmp52
             J_i[..., 5, 5] = tmp54
+            del tmp54
         if with_J_j:
             # J_j: ∂e/∂δξ_j, T ← Exp(δξ)·T, δξ = [δω; δv], T = [R t; 0 1] (notes eq 77)
-            J_j = np.empty(batch + (6, 6), dtype=dtype)
             J_j[..., 0, 0] = tmp28
             J_j[..., 0, 1] = tmp30
             J_j[..., 0, 2] = tmp32
@@ -346,25 +443,43 @@ def relative_pose_error_se3_left(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=Tru
             J_j[..., 2, 3] = 0.0
             J_j[..., 2, 4] = 0.0
             J_j[..., 2, 5] = 0.0
-            J_j[..., 3, 0] = tmp82 + tmp21*tmp62 + tmp24*tmp58 + tmp27*tmp65
-            J_j[..., 3, 1] = tmp89 + tmp21*tmp85 + tmp24*tmp83 + tmp27*tmp87
-            J_j[..., 3, 2] = tmp96 + tmp21*tmp92 + tmp24*tmp90 + tmp27*tmp94
+            np.add(tmp82 + tmp21*tmp62 + tmp24*tmp58, tmp27*tmp65, out=J_j[..., 3, 0])
+            del tmp82
+            np.add(tmp89 + tmp21*tmp85 + tmp24*tmp83, tmp27*tmp87, out=J_j[..., 3, 1])
+            del tmp89
+            np.add(tmp96 + tmp21*tmp92 + tmp24*tmp90, tmp27*tmp94, out=J_j[..., 3, 2])
+            del tmp21, tmp24, tmp27, tmp96
             J_j[..., 3, 3] = tmp28
+            del tmp28
             J_j[..., 3, 4] = tmp30
+            del tmp30
             J_j[..., 3, 5] = tmp32
-            J_j[..., 4, 0] = tmp103 + tmp34*tmp65 + tmp36*tmp58 + tmp38*tmp62
-            J_j[..., 4, 1] = tmp104 + tmp34*tmp87 + tmp36*tmp83 + tmp38*tmp85
-            J_j[..., 4, 2] = tmp105 + tmp34*tmp94 + tmp36*tmp90 + tmp38*tmp92
+            del tmp32
+            np.add(tmp103 + tmp34*tmp65 + tmp36*tmp58, tmp38*tmp62, out=J_j[..., 4, 0])
+            del tmp103
+            np.add(tmp104 + tmp34*tmp87 + tmp36*tmp83, tmp38*tmp85, out=J_j[..., 4, 1])
+            del tmp104
+            np.add(tmp105 + tmp34*tmp94 + tmp36*tmp90, tmp38*tmp92, out=J_j[..., 4, 2])
+            del tmp105, tmp34, tmp36, tmp38
             J_j[..., 4, 3] = tmp39
+            del tmp39
             J_j[..., 4, 4] = tmp41
+            del tmp41
             J_j[..., 4, 5] = tmp43
-            J_j[..., 5, 0] = tmp109 + tmp45*tmp65 + tmp47*tmp62 + tmp48*tmp58
-            J_j[..., 5, 1] = tmp110 + tmp45*tmp87 + tmp47*tmp85 + tmp48*tmp83
-            J_j[..., 5, 2] = tmp111 + tmp45*tmp94 + tmp47*tmp92 + tmp48*tmp90
+            del tmp43
+            np.add(tmp109 + tmp45*tmp65 + tmp47*tmp62, tmp48*tmp58, out=J_j[..., 5, 0])
+            del tmp109, tmp58, tmp62, tmp65
+            np.add(tmp110 + tmp45*tmp87 + tmp47*tmp85, tmp48*tmp83, out=J_j[..., 5, 1])
+            del tmp110, tmp83, tmp85, tmp87
+            np.add(tmp111 + tmp45*tmp94 + tmp47*tmp92, tmp48*tmp90, out=J_j[..., 5, 2])
+            del tmp111, tmp45, tmp47, tmp48, tmp90, tmp92, tmp94
             J_j[..., 5, 3] = tmp49
+            del tmp49
             J_j[..., 5, 4] = tmp51
+            del tmp51
             J_j[..., 5, 5] = tmp53
-    return e, J_i, J_j
+            del tmp53
+
 
 
 def relative_pose_error_se3_right(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=True, with_J_j=True):
@@ -411,8 +526,18 @@ def relative_pose_error_se3_right(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=Tr
     t_ij = _input(t_ij, (3,), "t_ij", "relative_pose_error_se3_right")
     batch = np.broadcast_shapes(R_i.shape[:R_i.ndim - 2], t_i.shape[:t_i.ndim - 1], R_j.shape[:R_j.ndim - 2], t_j.shape[:t_j.ndim - 1], R_ij.shape[:R_ij.ndim - 2], t_ij.shape[:t_ij.ndim - 1])
     dtype = np.result_type(R_i.dtype, t_i.dtype, R_j.dtype, t_j.dtype, R_ij.dtype, t_ij.dtype, np.float32)
-    J_i = None
-    J_j = None
+    e = np.empty(batch + (6,), dtype=dtype)
+    J_i = np.empty(batch + (6, 6), dtype=dtype) if with_J_i else None
+    J_j = np.empty(batch + (6, 6), dtype=dtype) if with_J_j else None
+    _evaluate(_relative_pose_error_se3_right_chunk, batch, (R_i, t_i, R_j, t_j, R_ij, t_ij),
+              (2, 1, 2, 1, 2, 1), (e, J_i, J_j))
+    return e, J_i, J_j
+
+
+def _relative_pose_error_se3_right_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i, J_j):
+    """relative_pose_error_se3_right on one chunk of the batch: fills the outputs given (None: not requested)."""
+    with_J_i = J_i is not None
+    with_J_j = J_j is not None
     R_i_0_0 = R_i[..., 0, 0]
     R_i_0_1 = R_i[..., 0, 1]
     R_i_0_2 = R_i[..., 0, 2]
@@ -462,42 +587,59 @@ def relative_pose_error_se3_right(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=Tr
     tmp8 = R_i_0_1*R_j_0_2 + R_i_1_1*R_j_1_2 + R_i_2_1*R_j_2_2
     E_R12 = R_ij_0_1*tmp5 + R_ij_1_1*tmp8 + R_ij_2_1*tmp11
     tmp12 = E_R12/2.0
+    del E_R12
     e_sin_axis0 = E_R21/2.0 - tmp12
     E_R02 = R_ij_0_0*tmp5 + R_ij_1_0*tmp8 + R_ij_2_0*tmp11
     tmp13 = E_R02/2.0
+    del E_R02
     E_R20 = R_ij_0_2*tmp3 + R_ij_1_2*tmp6 + R_ij_2_2*tmp9
     tmp14 = E_R20/2.0
+    del E_R20
     e_sin_axis1 = tmp13 - tmp14
     E_R10 = R_ij_0_1*tmp3 + R_ij_1_1*tmp6 + R_ij_2_1*tmp9
     E_R01 = R_ij_0_0*tmp4 + R_ij_1_0*tmp7 + R_ij_2_0*tmp10
     tmp15 = E_R01/2.0
+    del E_R01
     e_sin_axis2 = E_R10/2.0 - tmp15
     E_R11 = R_ij_0_1*tmp4 + R_ij_1_1*tmp7 + R_ij_2_1*tmp10
     E_R22 = R_ij_0_2*tmp5 + R_ij_1_2*tmp8 + R_ij_2_2*tmp11
     e_cos0 = -0.5 + E_R00/2.0 + E_R11/2.0 + E_R22/2.0
     tmp16 = -e_cos0
     tmp17 = tmp15 + E_R10/2.0
+    del E_R10, tmp15
     tmp18 = tmp13 + tmp14
+    del tmp13, tmp14
     e_axis_pi0 = e_sin_axis0*(E_R00 + tmp16) + e_sin_axis1*tmp17 + e_sin_axis2*tmp18
+    del E_R00
     with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
         p0 = np.where(e_cos0 < 0.0, e_axis_pi0, e_sin_axis0)
     e_angle0 = np.atan2(np.sqrt((e_sin_axis0*e_sin_axis0) + (e_sin_axis1*e_sin_axis1) + (e_sin_axis2*e_sin_axis2)), e_cos0)
     tmp19 = tmp12 + E_R21/2.0
+    del E_R21, tmp12
     e_axis_pi1 = e_sin_axis0*tmp17 + e_sin_axis1*(E_R11 + tmp16) + e_sin_axis2*tmp19
+    del E_R11, tmp17
     e_axis_pi2 = e_sin_axis0*tmp18 + e_sin_axis1*tmp19 + e_sin_axis2*(E_R22 + tmp16)
+    del E_R22, e_sin_axis0, tmp16, tmp18, tmp19
     arg2 = 1.0 - e_cos0
     # θ/sin θ as a function of u = 1 − cos θ: Taylor series below 0.1, closed form above
     f3_arg = np.maximum(arg2, 0.1)  # keeps the unused branch finite
     f3 = np.where(arg2 < 0.1, 1.0 + arg2*(0.3333333333333333 + arg2*(0.13333333333333333 + arg2*(0.05714285714285714 + arg2*(0.025396825396825397 + arg2*(0.011544011544011544 + arg2*(0.005328005328005328 + arg2*(0.0024864024864024864 + arg2*(0.0011700717583070525 + arg2*(0.0005542445170928143 + arg2*(0.00026392596052038776 + arg2*(0.00012622545937931588 + arg2*(6.058822050207163e-05 + arg2*(2.9172106167664115e-05))))))))))))), np.acos(1.0 - f3_arg)/np.sqrt(f3_arg*(2.0 - f3_arg)))
+    del arg2, f3_arg
     with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
         p3 = np.where(e_cos0 < 0.0, e_angle0/np.sqrt((e_axis_pi0*e_axis_pi0) + (e_axis_pi1*e_axis_pi1) + (e_axis_pi2*e_axis_pi2)), f3)
+    del e_angle0, e_axis_pi0, f3
     e_w0 = p0*p3
+    del p0
     with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
         p1 = np.where(e_cos0 < 0.0, e_axis_pi1, e_sin_axis1)
+    del e_axis_pi1, e_sin_axis1
     e_w1 = p1*p3
+    del p1
     with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
         p2 = np.where(e_cos0 < 0.0, e_axis_pi2, e_sin_axis2)
+    del e_axis_pi2, e_cos0, e_sin_axis2
     e_w2 = p2*p3
+    del p2, p3
     z_hat_t0 = R_i_0_0*(t_j_0 - t_i_0) + R_i_1_0*(t_j_1 - t_i_1) + R_i_2_0*(t_j_2 - t_i_2)
     z_hat_t1 = R_i_0_1*(t_j_0 - t_i_0) + R_i_1_1*(t_j_1 - t_i_1) + R_i_2_1*(t_j_2 - t_i_2)
     z_hat_t2 = R_i_0_2*(t_j_0 - t_i_0) + R_i_1_2*(t_j_1 - t_i_1) + R_i_2_2*(t_j_2 - t_i_2)
@@ -507,7 +649,9 @@ def relative_pose_error_se3_right(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=Tr
     # (1 − (θ/2)·cot(θ/2))/θ² as a function of θ²: Taylor series below 1, closed form above
     f1_arg = np.maximum(arg1, 1.0)  # keeps the unused branch finite
     f1 = np.where(arg1 < 1.0, 0.08333333333333333 + arg1*(0.001388888888888889 + arg1*(3.306878306878307e-05 + arg1*(8.267195767195768e-07 + arg1*(2.08767569878681e-08 + arg1*(5.284190138687493e-10 + arg1*(1.3382536530684679e-11 + arg1*(3.3896802963225827e-13 + arg1*(8.586062056277845e-15 + arg1*(2.174868698558062e-16 + arg1*(5.5090028283602295e-18 + arg1*(1.3954464685812522e-19))))))))))), (1.0 - np.sqrt(f1_arg)*(1.0/np.tan(np.sqrt(f1_arg)/2.0))/2.0)/f1_arg)
+    del arg1, f1_arg
     E_t1 = R_ij_0_1*(z_hat_t0 - t_ij_0) + R_ij_1_1*(z_hat_t1 - t_ij_1) + R_ij_2_1*(z_hat_t2 - t_ij_2)
+    del z_hat_t0, z_hat_t1, z_hat_t2
     tmp20 = E_t1*e_w2
     tmp21 = E_t0*e_w1
     tmp22 = -tmp21 + E_t1*e_w0
@@ -515,11 +659,14 @@ def relative_pose_error_se3_right(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=Tr
     tmp24 = E_t2*e_w0
     tmp25 = tmp23 - tmp24
     e3 = E_t0 + tmp20/2.0 + f1*(e_w1*tmp22 - e_w2*tmp25) - E_t2*e_w1/2.0
+    del E_t0
     tmp26 = -tmp20 + E_t2*e_w1
+    del tmp20
     e4 = E_t1 + tmp24/2.0 - tmp23/2.0 + f1*(e_w2*tmp26 - e_w0*tmp22)
+    del tmp22, tmp23, tmp24
     e5 = E_t2 + tmp21/2.0 + f1*(e_w0*tmp25 - e_w1*tmp26) - E_t1*e_w0/2.0
+    del E_t1, E_t2, f1, tmp21, tmp25, tmp26
     # e: the residual
-    e = np.empty(batch + (6,), dtype=dtype)
     e[..., 0] = e_w0
     e[..., 1] = e_w1
     e[..., 2] = e_w2
@@ -535,6 +682,7 @@ def relative_pose_error_se3_right(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=Tr
         # (1 − (θ/2)·cot(θ/2))/θ² as a function of θ²: Taylor series below 1, closed form above
         f0_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
         f0 = np.where(arg0 < 1.0, 0.08333333333333333 + arg0*(0.001388888888888889 + arg0*(3.306878306878307e-05 + arg0*(8.267195767195768e-07 + arg0*(2.08767569878681e-08 + arg0*(5.284190138687493e-10 + arg0*(1.3382536530684679e-11 + arg0*(3.3896802963225827e-13 + arg0*(8.586062056277845e-15 + arg0*(2.174868698558062e-16 + arg0*(5.5090028283602295e-18 + arg0*(1.3954464685812522e-19))))))))))), (1.0 - np.sqrt(f0_arg)*(1.0/np.tan(np.sqrt(f0_arg)/2.0))/2.0)/f0_arg)
+        del f0_arg
         tmp28 = e_w0*f0
         tmp29 = e_w1*tmp28
         tmp30 = tmp29 - tmp27
@@ -547,39 +695,58 @@ def relative_pose_error_se3_right(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=Tr
         tmp49 = e_w0/2.0
         tmp50 = -tmp49 + e_w1*e_w2*f0
         tmp51 = tmp27 + tmp29
+        del tmp27, tmp29
         tmp52 = f0*tmp0
         tmp53 = -tmp38 - tmp52
+        del tmp38
         tmp57 = e_w1*f0
         tmp58 = tmp49 + e_w2*tmp57
+        del tmp49
         tmp59 = tmp33 - tmp32
+        del tmp32, tmp33
         tmp60 = 1.0 - tmp37 - tmp52
+        del tmp37, tmp52
         tmp64 = e5/2.0
         # d/dx of so3_inv_jacobian_coeff: (1 − (θ/2)·cot(θ/2))/θ² as a function of θ²: Taylor series below 1, closed form above
         f2_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
         f2 = np.where(arg0 < 1.0, 0.001388888888888889 + arg0*(6.613756613756614e-05 + arg0*(2.48015873015873e-06 + arg0*(8.35070279514724e-08 + arg0*(2.6420950693437467e-09 + arg0*(8.029521918410807e-11 + arg0*(2.372776207425808e-12 + arg0*(6.868849645022276e-14 + arg0*(1.9573818287022555e-15 + arg0*(5.5090028283602297e-17 + arg0*(1.5349911154393775e-18 + arg0*(4.241648447555361e-20))))))))))), (0.125 + (((1.0/np.tan(np.sqrt(f2_arg)/2.0)))*((1.0/np.tan(np.sqrt(f2_arg)/2.0))))/8.0 - (1.0/np.tan(np.sqrt(f2_arg)/2.0))/(4.0*np.sqrt(f2_arg)))/f2_arg - (1.0 - np.sqrt(f2_arg)*(1.0/np.tan(np.sqrt(f2_arg)/2.0))/2.0)/(f2_arg*f2_arg))
+        del arg0, f2_arg
         tmp65 = 2.0*e3
         tmp66 = 2.0*e4
         tmp67 = 2.0*e5*e_w2
         tmp68 = f2*(tmp67 + e_w0*tmp65 + e_w1*tmp66)
+        del f2
         tmp69 = e_w0*tmp68
+        del e_w0
         tmp70 = e3*tmp57 + e4*tmp28 + e_w1*tmp69
         tmp71 = tmp70 - tmp64
         tmp72 = e4/2.0
         tmp73 = e_w2*f0
         tmp74 = e3*tmp73 + e5*tmp28 + e_w2*tmp69
+        del tmp69
         tmp75 = tmp72 + tmp74
         tmp76 = f0*tmp67 + tmp2*tmp68
+        del f0, tmp2, tmp67
         tmp77 = tmp1*tmp68 + tmp57*tmp66
+        del tmp1, tmp66
         tmp78 = -tmp76 - tmp77
         tmp94 = tmp64 + tmp70
+        del tmp64, tmp70
         tmp95 = e3/2.0
+        del e3
         tmp96 = e4*tmp73 + e5*tmp57 + e_w1*e_w2*tmp68
+        del e4, e5, e_w1, e_w2, tmp57, tmp73
         tmp97 = tmp96 - tmp95
         tmp98 = tmp0*tmp68 + tmp28*tmp65
+        del tmp0, tmp28, tmp65, tmp68
         tmp99 = -tmp76 - tmp98
+        del tmp76
         tmp100 = tmp74 - tmp72
+        del tmp72, tmp74
         tmp101 = tmp95 + tmp96
+        del tmp95, tmp96
         tmp102 = -tmp77 - tmp98
+        del tmp77, tmp98
         if with_J_i:
             tmp31 = -tmp4
             tmp35 = -tmp5
@@ -606,16 +773,22 @@ def relative_pose_error_se3_right(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=Tr
             tmp83 = R_j_0_2*(t_i_0 - t_j_0) + R_j_1_2*(t_i_1 - t_j_1) + R_j_2_2*(t_i_2 - t_j_2)
             tmp84 = -tmp81
             tmp85 = -tmp3*tmp83 - tmp5*tmp84
+            del tmp3
             tmp86 = -tmp83
             tmp87 = -tmp4*tmp86 - tmp5*tmp79
+            del tmp4, tmp5
             tmp88 = -tmp6*tmp80 - tmp7*tmp81
             tmp89 = -tmp6*tmp83 - tmp8*tmp84
+            del tmp6
             tmp90 = -tmp7*tmp86 - tmp79*tmp8
+            del tmp7, tmp8
             tmp91 = -tmp10*tmp81 - tmp80*tmp9
+            del tmp80, tmp81
             tmp92 = -tmp11*tmp84 - tmp83*tmp9
+            del tmp83, tmp84, tmp9
             tmp93 = -tmp10*tmp86 - tmp11*tmp79
+            del tmp10, tmp11, tmp79, tmp86
             # J_i: ∂e/∂δξ_i, T ← T·Exp(δξ), δξ = [δω; δv], T = [R t; 0 1]
-            J_i = np.empty(batch + (6, 6), dtype=dtype)
             J_i[..., 0, 0] = tmp40
             J_i[..., 0, 1] = tmp44
             J_i[..., 0, 2] = tmp48
@@ -634,27 +807,38 @@ def relative_pose_error_se3_right(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=Tr
             J_i[..., 2, 3] = 0.0
             J_i[..., 2, 4] = 0.0
             J_i[..., 2, 5] = 0.0
-            J_i[..., 3, 0] = tmp30*tmp85 + tmp31*tmp71 + tmp34*tmp82 + tmp35*tmp75 + tmp36*tmp78 + tmp39*tmp87
-            J_i[..., 3, 1] = tmp30*tmp89 + tmp34*tmp88 + tmp39*tmp90 + tmp41*tmp71 + tmp42*tmp75 + tmp43*tmp78
-            J_i[..., 3, 2] = tmp30*tmp92 + tmp34*tmp91 + tmp39*tmp93 + tmp45*tmp71 + tmp46*tmp75 + tmp47*tmp78
+            np.add(tmp30*tmp85 + tmp31*tmp71 + tmp34*tmp82 + tmp35*tmp75 + tmp36*tmp78, tmp39*tmp87, out=J_i[..., 3, 0])
+            np.add(tmp30*tmp89 + tmp34*tmp88 + tmp39*tmp90 + tmp41*tmp71 + tmp42*tmp75, tmp43*tmp78, out=J_i[..., 3, 1])
+            np.add(tmp30*tmp92 + tmp34*tmp91 + tmp39*tmp93 + tmp45*tmp71 + tmp46*tmp75, tmp47*tmp78, out=J_i[..., 3, 2])
             J_i[..., 3, 3] = tmp40
+            del tmp40
             J_i[..., 3, 4] = tmp44
+            del tmp44
             J_i[..., 3, 5] = tmp48
-            J_i[..., 4, 0] = tmp31*tmp99 + tmp35*tmp97 + tmp36*tmp94 + tmp50*tmp82 + tmp51*tmp87 + tmp53*tmp85
-            J_i[..., 4, 1] = tmp41*tmp99 + tmp42*tmp97 + tmp43*tmp94 + tmp50*tmp88 + tmp51*tmp90 + tmp53*tmp89
-            J_i[..., 4, 2] = tmp45*tmp99 + tmp46*tmp97 + tmp47*tmp94 + tmp50*tmp91 + tmp51*tmp93 + tmp53*tmp92
+            del tmp48
+            np.add(tmp31*tmp99 + tmp35*tmp97 + tmp36*tmp94 + tmp50*tmp82 + tmp51*tmp87, tmp53*tmp85, out=J_i[..., 4, 0])
+            np.add(tmp41*tmp99 + tmp42*tmp97 + tmp43*tmp94 + tmp50*tmp88 + tmp51*tmp90, tmp53*tmp89, out=J_i[..., 4, 1])
+            np.add(tmp45*tmp99 + tmp46*tmp97 + tmp47*tmp94 + tmp50*tmp91 + tmp51*tmp93, tmp53*tmp92, out=J_i[..., 4, 2])
             J_i[..., 4, 3] = tmp54
+            del tmp54
             J_i[..., 4, 4] = tmp55
+            del tmp55
             J_i[..., 4, 5] = tmp56
-            J_i[..., 5, 0] = tmp100*tmp36 + tmp101*tmp31 + tmp102*tmp35 + tmp58*tmp85 + tmp59*tmp87 + tmp60*tmp82
-            J_i[..., 5, 1] = tmp100*tmp43 + tmp101*tmp41 + tmp102*tmp42 + tmp58*tmp89 + tmp59*tmp90 + tmp60*tmp88
-            J_i[..., 5, 2] = tmp100*tmp47 + tmp101*tmp45 + tmp102*tmp46 + tmp58*tmp92 + tmp59*tmp93 + tmp60*tmp91
+            del tmp56
+            np.add(tmp100*tmp36 + tmp101*tmp31 + tmp102*tmp35 + tmp58*tmp85 + tmp59*tmp87, tmp60*tmp82, out=J_i[..., 5, 0])
+            del tmp31, tmp35, tmp36, tmp82, tmp85, tmp87
+            np.add(tmp100*tmp43 + tmp101*tmp41 + tmp102*tmp42 + tmp58*tmp89 + tmp59*tmp90, tmp60*tmp88, out=J_i[..., 5, 1])
+            del tmp41, tmp42, tmp43, tmp88, tmp89, tmp90
+            np.add(tmp100*tmp47 + tmp101*tmp45 + tmp102*tmp46 + tmp58*tmp92 + tmp59*tmp93, tmp60*tmp91, out=J_i[..., 5, 2])
+            del tmp45, tmp46, tmp47, tmp91, tmp92, tmp93
             J_i[..., 5, 3] = tmp61
+            del tmp61
             J_i[..., 5, 4] = tmp62
+            del tmp62
             J_i[..., 5, 5] = tmp63
+            del tmp63
         if with_J_j:
             # J_j: ∂e/∂δξ_j, T ← T·Exp(δξ), δξ = [δω; δv], T = [R t; 0 1]
-            J_j = np.empty(batch + (6, 6), dtype=dtype)
             J_j[..., 0, 0] = tmp39
             J_j[..., 0, 1] = tmp30
             J_j[..., 0, 2] = tmp34
@@ -674,24 +858,42 @@ def relative_pose_error_se3_right(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=Tr
             J_j[..., 2, 4] = 0.0
             J_j[..., 2, 5] = 0.0
             J_j[..., 3, 0] = tmp78
+            del tmp78
             J_j[..., 3, 1] = tmp71
+            del tmp71
             J_j[..., 3, 2] = tmp75
+            del tmp75
             J_j[..., 3, 3] = tmp39
+            del tmp39
             J_j[..., 3, 4] = tmp30
+            del tmp30
             J_j[..., 3, 5] = tmp34
+            del tmp34
             J_j[..., 4, 0] = tmp94
+            del tmp94
             J_j[..., 4, 1] = tmp99
+            del tmp99
             J_j[..., 4, 2] = tmp97
+            del tmp97
             J_j[..., 4, 3] = tmp51
+            del tmp51
             J_j[..., 4, 4] = tmp53
+            del tmp53
             J_j[..., 4, 5] = tmp50
+            del tmp50
             J_j[..., 5, 0] = tmp100
+            del tmp100
             J_j[..., 5, 1] = tmp101
+            del tmp101
             J_j[..., 5, 2] = tmp102
+            del tmp102
             J_j[..., 5, 3] = tmp59
+            del tmp59
             J_j[..., 5, 4] = tmp58
+            del tmp58
             J_j[..., 5, 5] = tmp60
-    return e, J_i, J_j
+            del tmp60
+
 
 
 def relative_pose_error_g2o(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=True, with_J_j=True):
@@ -739,8 +941,18 @@ def relative_pose_error_g2o(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=True, wi
     t_ij = _input(t_ij, (3,), "t_ij", "relative_pose_error_g2o")
     batch = np.broadcast_shapes(R_i.shape[:R_i.ndim - 2], t_i.shape[:t_i.ndim - 1], R_j.shape[:R_j.ndim - 2], t_j.shape[:t_j.ndim - 1], R_ij.shape[:R_ij.ndim - 2], t_ij.shape[:t_ij.ndim - 1])
     dtype = np.result_type(R_i.dtype, t_i.dtype, R_j.dtype, t_j.dtype, R_ij.dtype, t_ij.dtype, np.float32)
-    J_i = None
-    J_j = None
+    e = np.empty(batch + (6,), dtype=dtype)
+    J_i = np.empty(batch + (6, 6), dtype=dtype) if with_J_i else None
+    J_j = np.empty(batch + (6, 6), dtype=dtype) if with_J_j else None
+    _evaluate(_relative_pose_error_g2o_chunk, batch, (R_i, t_i, R_j, t_j, R_ij, t_ij),
+              (2, 1, 2, 1, 2, 1), (e, J_i, J_j))
+    return e, J_i, J_j
+
+
+def _relative_pose_error_g2o_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i, J_j):
+    """relative_pose_error_g2o on one chunk of the batch: fills the outputs given (None: not requested)."""
+    with_J_i = J_i is not None
+    with_J_j = J_j is not None
     R_i_0_0 = R_i[..., 0, 0]
     R_i_0_1 = R_i[..., 0, 1]
     R_i_0_2 = R_i[..., 0, 2]
@@ -790,42 +1002,59 @@ def relative_pose_error_g2o(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=True, wi
     tmp8 = R_i_0_2*R_ij_1_0 + R_i_1_2*R_ij_1_1 + R_i_2_2*R_ij_1_2
     E_R12 = R_j_0_1*tmp5 + R_j_1_1*tmp8 + R_j_2_1*tmp11
     tmp12 = E_R12/2.0
+    del E_R12
     e_sin_axis0 = E_R21/2.0 - tmp12
     E_R02 = R_j_0_0*tmp5 + R_j_1_0*tmp8 + R_j_2_0*tmp11
     tmp13 = E_R02/2.0
+    del E_R02
     E_R20 = R_j_0_2*tmp3 + R_j_1_2*tmp6 + R_j_2_2*tmp9
     tmp14 = E_R20/2.0
+    del E_R20
     e_sin_axis1 = tmp13 - tmp14
     E_R10 = R_j_0_1*tmp3 + R_j_1_1*tmp6 + R_j_2_1*tmp9
     E_R01 = R_j_0_0*tmp4 + R_j_1_0*tmp7 + R_j_2_0*tmp10
     tmp15 = E_R01/2.0
+    del E_R01
     e_sin_axis2 = E_R10/2.0 - tmp15
     E_R11 = R_j_0_1*tmp4 + R_j_1_1*tmp7 + R_j_2_1*tmp10
     E_R22 = R_j_0_2*tmp5 + R_j_1_2*tmp8 + R_j_2_2*tmp11
     e_cos0 = -0.5 + E_R00/2.0 + E_R11/2.0 + E_R22/2.0
     tmp16 = -e_cos0
     tmp17 = tmp15 + E_R10/2.0
+    del E_R10, tmp15
     tmp18 = tmp13 + tmp14
+    del tmp13, tmp14
     e_axis_pi0 = e_sin_axis0*(E_R00 + tmp16) + e_sin_axis1*tmp17 + e_sin_axis2*tmp18
+    del E_R00
     with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
         p0 = np.where(e_cos0 < 0.0, e_axis_pi0, e_sin_axis0)
     e_angle0 = np.atan2(np.sqrt((e_sin_axis0*e_sin_axis0) + (e_sin_axis1*e_sin_axis1) + (e_sin_axis2*e_sin_axis2)), e_cos0)
     tmp19 = tmp12 + E_R21/2.0
+    del E_R21, tmp12
     e_axis_pi1 = e_sin_axis0*tmp17 + e_sin_axis1*(E_R11 + tmp16) + e_sin_axis2*tmp19
+    del E_R11, tmp17
     e_axis_pi2 = e_sin_axis0*tmp18 + e_sin_axis1*tmp19 + e_sin_axis2*(E_R22 + tmp16)
+    del E_R22, e_sin_axis0, tmp16, tmp18, tmp19
     arg2 = 1.0 - e_cos0
     # θ/sin θ as a function of u = 1 − cos θ: Taylor series below 0.1, closed form above
     f3_arg = np.maximum(arg2, 0.1)  # keeps the unused branch finite
     f3 = np.where(arg2 < 0.1, 1.0 + arg2*(0.3333333333333333 + arg2*(0.13333333333333333 + arg2*(0.05714285714285714 + arg2*(0.025396825396825397 + arg2*(0.011544011544011544 + arg2*(0.005328005328005328 + arg2*(0.0024864024864024864 + arg2*(0.0011700717583070525 + arg2*(0.0005542445170928143 + arg2*(0.00026392596052038776 + arg2*(0.00012622545937931588 + arg2*(6.058822050207163e-05 + arg2*(2.9172106167664115e-05))))))))))))), np.acos(1.0 - f3_arg)/np.sqrt(f3_arg*(2.0 - f3_arg)))
+    del arg2, f3_arg
     with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
         p3 = np.where(e_cos0 < 0.0, e_angle0/np.sqrt((e_axis_pi0*e_axis_pi0) + (e_axis_pi1*e_axis_pi1) + (e_axis_pi2*e_axis_pi2)), f3)
+    del e_angle0, e_axis_pi0, f3
     e_w0 = p0*p3
+    del p0
     with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
         p1 = np.where(e_cos0 < 0.0, e_axis_pi1, e_sin_axis1)
+    del e_axis_pi1, e_sin_axis1
     e_w1 = p1*p3
+    del p1
     with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
         p2 = np.where(e_cos0 < 0.0, e_axis_pi2, e_sin_axis2)
+    del e_axis_pi2, e_cos0, e_sin_axis2
     e_w2 = p2*p3
+    del p2, p3
     z_x_i_t0 = t_ij_0 + R_ij_0_0*t_i_0 + R_ij_0_1*t_i_1 + R_ij_0_2*t_i_2
     z_x_i_t1 = t_ij_1 + R_ij_1_0*t_i_0 + R_ij_1_1*t_i_1 + R_ij_1_2*t_i_2
     z_x_i_t2 = t_ij_2 + R_ij_2_0*t_i_0 + R_ij_2_1*t_i_1 + R_ij_2_2*t_i_2
@@ -835,7 +1064,9 @@ def relative_pose_error_g2o(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=True, wi
     # (1 − (θ/2)·cot(θ/2))/θ² as a function of θ²: Taylor series below 1, closed form above
     f1_arg = np.maximum(arg1, 1.0)  # keeps the unused branch finite
     f1 = np.where(arg1 < 1.0, 0.08333333333333333 + arg1*(0.001388888888888889 + arg1*(3.306878306878307e-05 + arg1*(8.267195767195768e-07 + arg1*(2.08767569878681e-08 + arg1*(5.284190138687493e-10 + arg1*(1.3382536530684679e-11 + arg1*(3.3896802963225827e-13 + arg1*(8.586062056277845e-15 + arg1*(2.174868698558062e-16 + arg1*(5.5090028283602295e-18 + arg1*(1.3954464685812522e-19))))))))))), (1.0 - np.sqrt(f1_arg)*(1.0/np.tan(np.sqrt(f1_arg)/2.0))/2.0)/f1_arg)
+    del arg1, f1_arg
     E_t1 = R_j_0_1*(z_x_i_t0 - t_j_0) + R_j_1_1*(z_x_i_t1 - t_j_1) + R_j_2_1*(z_x_i_t2 - t_j_2)
+    del z_x_i_t0, z_x_i_t1, z_x_i_t2
     tmp20 = E_t1*e_w2
     tmp21 = E_t0*e_w1
     tmp22 = -tmp21 + E_t1*e_w0
@@ -843,11 +1074,14 @@ def relative_pose_error_g2o(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=True, wi
     tmp24 = E_t2*e_w0
     tmp25 = tmp23 - tmp24
     e3 = E_t0 + tmp20/2.0 + f1*(e_w1*tmp22 - e_w2*tmp25) - E_t2*e_w1/2.0
+    del E_t0
     tmp26 = -tmp20 + E_t2*e_w1
+    del tmp20
     e4 = E_t1 + tmp24/2.0 - tmp23/2.0 + f1*(e_w2*tmp26 - e_w0*tmp22)
+    del tmp22, tmp23, tmp24
     e5 = E_t2 + tmp21/2.0 + f1*(e_w0*tmp25 - e_w1*tmp26) - E_t1*e_w0/2.0
+    del E_t1, E_t2, f1, tmp21, tmp25, tmp26
     # e: the residual
-    e = np.empty(batch + (6,), dtype=dtype)
     e[..., 0] = e_w0
     e[..., 1] = e_w1
     e[..., 2] = e_w2
@@ -863,6 +1097,7 @@ def relative_pose_error_g2o(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=True, wi
         # (1 − (θ/2)·cot(θ/2))/θ² as a function of θ²: Taylor series below 1, closed form above
         f0_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
         f0 = np.where(arg0 < 1.0, 0.08333333333333333 + arg0*(0.001388888888888889 + arg0*(3.306878306878307e-05 + arg0*(8.267195767195768e-07 + arg0*(2.08767569878681e-08 + arg0*(5.284190138687493e-10 + arg0*(1.3382536530684679e-11 + arg0*(3.3896802963225827e-13 + arg0*(8.586062056277845e-15 + arg0*(2.174868698558062e-16 + arg0*(5.5090028283602295e-18 + arg0*(1.3954464685812522e-19))))))))))), (1.0 - np.sqrt(f0_arg)*(1.0/np.tan(np.sqrt(f0_arg)/2.0))/2.0)/f0_arg)
+        del f0_arg
         tmp28 = e_w0*f0
         tmp29 = e_w1*tmp28
         tmp30 = tmp29 - tmp27
@@ -873,44 +1108,63 @@ def relative_pose_error_g2o(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=True, wi
         tmp35 = -1.0 + f0*tmp2
         tmp36 = -tmp34 - tmp35
         tmp40 = tmp27 + tmp29
+        del tmp27, tmp29
         tmp41 = e_w0/2.0
         tmp42 = -tmp41 + e_w1*e_w2*f0
         tmp43 = f0*tmp0
         tmp44 = -tmp35 - tmp43
+        del tmp35
         tmp48 = tmp32 - tmp31
+        del tmp31, tmp32
         tmp49 = e_w1*f0
         tmp50 = tmp41 + e_w2*tmp49
+        del tmp41
         tmp51 = 1.0 - tmp34 - tmp43
+        del tmp34, tmp43
         tmp55 = e5/2.0
         # d/dx of so3_inv_jacobian_coeff: (1 − (θ/2)·cot(θ/2))/θ² as a function of θ²: Taylor series below 1, closed form above
         f2_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
         f2 = np.where(arg0 < 1.0, 0.001388888888888889 + arg0*(6.613756613756614e-05 + arg0*(2.48015873015873e-06 + arg0*(8.35070279514724e-08 + arg0*(2.6420950693437467e-09 + arg0*(8.029521918410807e-11 + arg0*(2.372776207425808e-12 + arg0*(6.868849645022276e-14 + arg0*(1.9573818287022555e-15 + arg0*(5.5090028283602297e-17 + arg0*(1.5349911154393775e-18 + arg0*(4.241648447555361e-20))))))))))), (0.125 + (((1.0/np.tan(np.sqrt(f2_arg)/2.0)))*((1.0/np.tan(np.sqrt(f2_arg)/2.0))))/8.0 - (1.0/np.tan(np.sqrt(f2_arg)/2.0))/(4.0*np.sqrt(f2_arg)))/f2_arg - (1.0 - np.sqrt(f2_arg)*(1.0/np.tan(np.sqrt(f2_arg)/2.0))/2.0)/(f2_arg*f2_arg))
+        del arg0, f2_arg
         tmp56 = 2.0*e3
         tmp57 = 2.0*e4
         tmp58 = 2.0*e5*e_w2
         tmp59 = f2*(tmp58 + e_w0*tmp56 + e_w1*tmp57)
+        del f2
         tmp60 = e_w0*tmp59
+        del e_w0
         tmp61 = e3*tmp49 + e4*tmp28 + e_w1*tmp60
         tmp62 = tmp61 - tmp55
         tmp63 = e4/2.0
         tmp64 = e_w2*f0
         tmp65 = e3*tmp64 + e5*tmp28 + e_w2*tmp60
+        del tmp60
         tmp66 = tmp63 + tmp65
         tmp67 = R_i_0_1*t_i_0 + R_i_1_1*t_i_1 + R_i_2_1*t_i_2
         tmp68 = R_i_0_0*t_i_0 + R_i_1_0*t_i_1 + R_i_2_0*t_i_2
         tmp71 = R_i_0_2*t_i_0 + R_i_1_2*t_i_1 + R_i_2_2*t_i_2
         tmp76 = f0*tmp58 + tmp2*tmp59
+        del f0, tmp2, tmp58
         tmp77 = tmp1*tmp59 + tmp49*tmp57
+        del tmp1, tmp57
         tmp78 = -tmp76 - tmp77
         tmp85 = tmp55 + tmp61
+        del tmp55, tmp61
         tmp86 = e3/2.0
+        del e3
         tmp87 = e4*tmp64 + e5*tmp49 + e_w1*e_w2*tmp59
+        del e4, e5, e_w1, e_w2, tmp49, tmp64
         tmp88 = tmp87 - tmp86
         tmp89 = tmp0*tmp59 + tmp28*tmp56
+        del tmp0, tmp28, tmp56, tmp59
         tmp90 = -tmp76 - tmp89
+        del tmp76
         tmp91 = tmp65 - tmp63
+        del tmp63, tmp65
         tmp92 = tmp86 + tmp87
+        del tmp86, tmp87
         tmp93 = -tmp77 - tmp89
+        del tmp77, tmp89
         if with_J_i:
             tmp37 = R_i_0_0*tmp36 + R_i_0_1*tmp30 + R_i_0_2*tmp33
             tmp38 = R_i_1_0*tmp36 + R_i_1_1*tmp30 + R_i_1_2*tmp33
@@ -931,10 +1185,12 @@ def relative_pose_error_g2o(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=True, wi
             tmp80 = R_i_1_0*tmp72 + R_i_1_2*tmp68
             tmp81 = R_i_1_1*tmp71 + R_i_1_2*tmp74
             tmp82 = R_i_2_0*tmp67 + R_i_2_1*tmp69
+            del tmp69
             tmp83 = R_i_2_0*tmp72 + R_i_2_2*tmp68
+            del tmp72
             tmp84 = R_i_2_1*tmp71 + R_i_2_2*tmp74
+            del tmp74
             # J_i: ∂e/∂δξ_i, T ← Exp(δξ)·T, δξ = [δω; δv], T = [R t; 0 1] (notes eq 77)
-            J_i = np.empty(batch + (6, 6), dtype=dtype)
             J_i[..., 0, 0] = tmp37
             J_i[..., 0, 1] = tmp38
             J_i[..., 0, 2] = tmp39
@@ -953,24 +1209,36 @@ def relative_pose_error_g2o(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=True, wi
             J_i[..., 2, 3] = 0.0
             J_i[..., 2, 4] = 0.0
             J_i[..., 2, 5] = 0.0
-            J_i[..., 3, 0] = R_i_0_0*tmp78 + R_i_0_1*tmp62 + R_i_0_2*tmp66 + tmp30*tmp73 + tmp33*tmp70 + tmp36*tmp75
-            J_i[..., 3, 1] = R_i_1_0*tmp78 + R_i_1_1*tmp62 + R_i_1_2*tmp66 + tmp30*tmp80 + tmp33*tmp79 + tmp36*tmp81
-            J_i[..., 3, 2] = R_i_2_0*tmp78 + R_i_2_1*tmp62 + R_i_2_2*tmp66 + tmp30*tmp83 + tmp33*tmp82 + tmp36*tmp84
+            np.add(R_i_0_0*tmp78 + R_i_0_1*tmp62 + R_i_0_2*tmp66 + tmp30*tmp73 + tmp33*tmp70, tmp36*tmp75, out=J_i[..., 3, 0])
+            np.add(R_i_1_0*tmp78 + R_i_1_1*tmp62 + R_i_1_2*tmp66 + tmp30*tmp80 + tmp33*tmp79, tmp36*tmp81, out=J_i[..., 3, 1])
+            np.add(R_i_2_0*tmp78 + R_i_2_1*tmp62 + R_i_2_2*tmp66 + tmp30*tmp83 + tmp33*tmp82, tmp36*tmp84, out=J_i[..., 3, 2])
             J_i[..., 3, 3] = tmp37
+            del tmp37
             J_i[..., 3, 4] = tmp38
+            del tmp38
             J_i[..., 3, 5] = tmp39
-            J_i[..., 4, 0] = R_i_0_0*tmp85 + R_i_0_1*tmp90 + R_i_0_2*tmp88 + tmp40*tmp75 + tmp42*tmp70 + tmp44*tmp73
-            J_i[..., 4, 1] = R_i_1_0*tmp85 + R_i_1_1*tmp90 + R_i_1_2*tmp88 + tmp40*tmp81 + tmp42*tmp79 + tmp44*tmp80
-            J_i[..., 4, 2] = R_i_2_0*tmp85 + R_i_2_1*tmp90 + R_i_2_2*tmp88 + tmp40*tmp84 + tmp42*tmp82 + tmp44*tmp83
+            del tmp39
+            np.add(R_i_0_0*tmp85 + R_i_0_1*tmp90 + R_i_0_2*tmp88 + tmp40*tmp75 + tmp42*tmp70, tmp44*tmp73, out=J_i[..., 4, 0])
+            np.add(R_i_1_0*tmp85 + R_i_1_1*tmp90 + R_i_1_2*tmp88 + tmp40*tmp81 + tmp42*tmp79, tmp44*tmp80, out=J_i[..., 4, 1])
+            np.add(R_i_2_0*tmp85 + R_i_2_1*tmp90 + R_i_2_2*tmp88 + tmp40*tmp84 + tmp42*tmp82, tmp44*tmp83, out=J_i[..., 4, 2])
             J_i[..., 4, 3] = tmp45
+            del tmp45
             J_i[..., 4, 4] = tmp46
+            del tmp46
             J_i[..., 4, 5] = tmp47
-            J_i[..., 5, 0] = R_i_0_0*tmp91 + R_i_0_1*tmp92 + R_i_0_2*tmp93 + tmp48*tmp75 + tmp50*tmp73 + tmp51*tmp70
-            J_i[..., 5, 1] = R_i_1_0*tmp91 + R_i_1_1*tmp92 + R_i_1_2*tmp93 + tmp48*tmp81 + tmp50*tmp80 + tmp51*tmp79
-            J_i[..., 5, 2] = R_i_2_0*tmp91 + R_i_2_1*tmp92 + R_i_2_2*tmp93 + tmp48*tmp84 + tmp50*tmp83 + tmp51*tmp82
+            del tmp47
+            np.add(R_i_0_0*tmp91 + R_i_0_1*tmp92 + R_i_0_2*tmp93 + tmp48*tmp75 + tmp50*tmp73, tmp51*tmp70, out=J_i[..., 5, 0])
+            del tmp70, tmp73, tmp75
+            np.add(R_i_1_0*tmp91 + R_i_1_1*tmp92 + R_i_1_2*tmp93 + tmp48*tmp81 + tmp50*tmp80, tmp51*tmp79, out=J_i[..., 5, 1])
+            del tmp79, tmp80, tmp81
+            np.add(R_i_2_0*tmp91 + R_i_2_1*tmp92 + R_i_2_2*tmp93 + tmp48*tmp84 + tmp50*tmp83, tmp51*tmp82, out=J_i[..., 5, 2])
+            del tmp82, tmp83, tmp84
             J_i[..., 5, 3] = tmp52
+            del tmp52
             J_i[..., 5, 4] = tmp53
+            del tmp53
             J_i[..., 5, 5] = tmp54
+            del tmp54
         if with_J_j:
             tmp94 = -tmp4
             tmp95 = -tmp5
@@ -994,22 +1262,31 @@ def relative_pose_error_g2o(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=True, wi
             tmp113 = -R_ij_0_1*t_ij_0 - R_ij_1_1*t_ij_1 - R_ij_2_1*t_ij_2
             tmp114 = -R_ij_0_2*t_ij_0 - R_ij_1_2*t_ij_1 - R_ij_2_2*t_ij_2
             tmp115 = tmp67 - R_i_0_1*tmp112 - R_i_1_1*tmp113 - R_i_2_1*tmp114
+            del tmp67
             tmp116 = tmp68 - R_i_0_0*tmp112 - R_i_1_0*tmp113 - R_i_2_0*tmp114
+            del tmp68
             tmp117 = -tmp116
             tmp118 = -tmp115*tmp3 - tmp117*tmp4
             tmp119 = tmp71 - R_i_0_2*tmp112 - R_i_1_2*tmp113 - R_i_2_2*tmp114
+            del tmp112, tmp113, tmp114, tmp71
             tmp120 = -tmp119
             tmp121 = -tmp116*tmp5 - tmp120*tmp3
+            del tmp3
             tmp122 = -tmp115
             tmp123 = -tmp119*tmp4 - tmp122*tmp5
+            del tmp4, tmp5
             tmp124 = -tmp115*tmp6 - tmp117*tmp7
             tmp125 = -tmp116*tmp8 - tmp120*tmp6
+            del tmp6
             tmp126 = -tmp119*tmp7 - tmp122*tmp8
+            del tmp7, tmp8
             tmp127 = -tmp10*tmp117 - tmp115*tmp9
+            del tmp115, tmp117
             tmp128 = -tmp11*tmp116 - tmp120*tmp9
+            del tmp116, tmp120, tmp9
             tmp129 = -tmp10*tmp119 - tmp11*tmp122
+            del tmp10, tmp11, tmp119, tmp122
             # J_j: ∂e/∂δξ_j, T ← Exp(δξ)·T, δξ = [δω; δv], T = [R t; 0 1] (notes eq 77)
-            J_j = np.empty(batch + (6, 6), dtype=dtype)
             J_j[..., 0, 0] = tmp97
             J_j[..., 0, 1] = tmp101
             J_j[..., 0, 2] = tmp105
@@ -1028,25 +1305,39 @@ def relative_pose_error_g2o(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=True, wi
             J_j[..., 2, 3] = 0.0
             J_j[..., 2, 4] = 0.0
             J_j[..., 2, 5] = 0.0
-            J_j[..., 3, 0] = tmp118*tmp33 + tmp121*tmp30 + tmp123*tmp36 + tmp62*tmp94 + tmp66*tmp95 + tmp78*tmp96
-            J_j[..., 3, 1] = tmp100*tmp78 + tmp124*tmp33 + tmp125*tmp30 + tmp126*tmp36 + tmp62*tmp98 + tmp66*tmp99
-            J_j[..., 3, 2] = tmp102*tmp62 + tmp103*tmp66 + tmp104*tmp78 + tmp127*tmp33 + tmp128*tmp30 + tmp129*tmp36
+            np.add(tmp118*tmp33 + tmp121*tmp30 + tmp123*tmp36 + tmp62*tmp94 + tmp66*tmp95, tmp78*tmp96, out=J_j[..., 3, 0])
+            np.add(tmp100*tmp78 + tmp124*tmp33 + tmp125*tmp30 + tmp126*tmp36 + tmp62*tmp98, tmp66*tmp99, out=J_j[..., 3, 1])
+            np.add(tmp102*tmp62 + tmp103*tmp66 + tmp104*tmp78 + tmp127*tmp33 + tmp128*tmp30, tmp129*tmp36, out=J_j[..., 3, 2])
+            del tmp30, tmp33, tmp36, tmp62, tmp66, tmp78
             J_j[..., 3, 3] = tmp97
+            del tmp97
             J_j[..., 3, 4] = tmp101
+            del tmp101
             J_j[..., 3, 5] = tmp105
-            J_j[..., 4, 0] = tmp118*tmp42 + tmp121*tmp44 + tmp123*tmp40 + tmp85*tmp96 + tmp88*tmp95 + tmp90*tmp94
-            J_j[..., 4, 1] = tmp100*tmp85 + tmp124*tmp42 + tmp125*tmp44 + tmp126*tmp40 + tmp88*tmp99 + tmp90*tmp98
-            J_j[..., 4, 2] = tmp102*tmp90 + tmp103*tmp88 + tmp104*tmp85 + tmp127*tmp42 + tmp128*tmp44 + tmp129*tmp40
+            del tmp105
+            np.add(tmp118*tmp42 + tmp121*tmp44 + tmp123*tmp40 + tmp85*tmp96 + tmp88*tmp95, tmp90*tmp94, out=J_j[..., 4, 0])
+            np.add(tmp100*tmp85 + tmp124*tmp42 + tmp125*tmp44 + tmp126*tmp40 + tmp88*tmp99, tmp90*tmp98, out=J_j[..., 4, 1])
+            np.add(tmp102*tmp90 + tmp103*tmp88 + tmp104*tmp85 + tmp127*tmp42 + tmp128*tmp44, tmp129*tmp40, out=J_j[..., 4, 2])
+            del tmp40, tmp42, tmp44, tmp85, tmp88, tmp90
             J_j[..., 4, 3] = tmp106
+            del tmp106
             J_j[..., 4, 4] = tmp107
+            del tmp107
             J_j[..., 4, 5] = tmp108
-            J_j[..., 5, 0] = tmp118*tmp51 + tmp121*tmp50 + tmp123*tmp48 + tmp91*tmp96 + tmp92*tmp94 + tmp93*tmp95
-            J_j[..., 5, 1] = tmp100*tmp91 + tmp124*tmp51 + tmp125*tmp50 + tmp126*tmp48 + tmp92*tmp98 + tmp93*tmp99
-            J_j[..., 5, 2] = tmp102*tmp92 + tmp103*tmp93 + tmp104*tmp91 + tmp127*tmp51 + tmp128*tmp50 + tmp129*tmp48
+            del tmp108
+            np.add(tmp118*tmp51 + tmp121*tmp50 + tmp123*tmp48 + tmp91*tmp96 + tmp92*tmp94, tmp93*tmp95, out=J_j[..., 5, 0])
+            del tmp118, tmp121, tmp123, tmp94, tmp95, tmp96
+            np.add(tmp100*tmp91 + tmp124*tmp51 + tmp125*tmp50 + tmp126*tmp48 + tmp92*tmp98, tmp93*tmp99, out=J_j[..., 5, 1])
+            del tmp100, tmp124, tmp125, tmp126, tmp98, tmp99
+            np.add(tmp102*tmp92 + tmp103*tmp93 + tmp104*tmp91 + tmp127*tmp51 + tmp128*tmp50, tmp129*tmp48, out=J_j[..., 5, 2])
+            del tmp102, tmp103, tmp104, tmp127, tmp128, tmp129, tmp48, tmp50, tmp51, tmp91, tmp92, tmp93
             J_j[..., 5, 3] = tmp109
+            del tmp109
             J_j[..., 5, 4] = tmp110
+            del tmp110
             J_j[..., 5, 5] = tmp111
-    return e, J_i, J_j
+            del tmp111
+
 
 
 def relative_pose_error_se3_left_approximate1(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=True, with_J_j=True):
@@ -1096,8 +1387,18 @@ def relative_pose_error_se3_left_approximate1(R_i, t_i, R_j, t_j, R_ij, t_ij, *,
     t_ij = _input(t_ij, (3,), "t_ij", "relative_pose_error_se3_left_approximate1")
     batch = np.broadcast_shapes(R_i.shape[:R_i.ndim - 2], t_i.shape[:t_i.ndim - 1], R_j.shape[:R_j.ndim - 2], t_j.shape[:t_j.ndim - 1], R_ij.shape[:R_ij.ndim - 2], t_ij.shape[:t_ij.ndim - 1])
     dtype = np.result_type(R_i.dtype, t_i.dtype, R_j.dtype, t_j.dtype, R_ij.dtype, t_ij.dtype, np.float32)
-    J_i = None
-    J_j = None
+    e = np.empty(batch + (6,), dtype=dtype)
+    J_i = np.empty(batch + (6, 6), dtype=dtype) if with_J_i else None
+    J_j = np.empty(batch + (6, 6), dtype=dtype) if with_J_j else None
+    _evaluate(_relative_pose_error_se3_left_approximate1_chunk, batch, (R_i, t_i, R_j, t_j, R_ij, t_ij),
+              (2, 1, 2, 1, 2, 1), (e, J_i, J_j))
+    return e, J_i, J_j
+
+
+def _relative_pose_error_se3_left_approximate1_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i, J_j):
+    """relative_pose_error_se3_left_approximate1 on one chunk of the batch: fills the outputs given (None: not requested)."""
+    with_J_i = J_i is not None
+    with_J_j = J_j is not None
     R_i_0_0 = R_i[..., 0, 0]
     R_i_0_1 = R_i[..., 0, 1]
     R_i_0_2 = R_i[..., 0, 2]
@@ -1152,34 +1453,50 @@ def relative_pose_error_se3_left_approximate1(R_i, t_i, R_j, t_j, R_ij, t_ij, *,
     e_sin_axis1 = (E_R02 - E_R20)/2.0
     E_R01 = R_ij_0_0*z_hat_R01 + R_ij_1_0*z_hat_R11 + R_ij_2_0*z_hat_R21
     E_R10 = R_ij_0_1*z_hat_R00 + R_ij_1_1*z_hat_R10 + R_ij_2_1*z_hat_R20
+    del z_hat_R00, z_hat_R10, z_hat_R20
     tmp0 = E_R01/2.0 + E_R10/2.0
     tmp1 = E_R02 + E_R20
+    del E_R02, E_R20
     e_sin_axis2 = (E_R10 - E_R01)/2.0
+    del E_R01, E_R10
     tmp2 = e_sin_axis2/2.0
     E_R11 = R_ij_0_1*z_hat_R01 + R_ij_1_1*z_hat_R11 + R_ij_2_1*z_hat_R21
+    del z_hat_R01, z_hat_R11, z_hat_R21
     E_R22 = R_ij_0_2*z_hat_R02 + R_ij_1_2*z_hat_R12 + R_ij_2_2*z_hat_R22
+    del z_hat_R02, z_hat_R12, z_hat_R22
     e_cos0 = (-1.0 + E_R00 + E_R11 + E_R22)/2.0
     tmp3 = -e_cos0
     e_axis_pi0 = e_sin_axis0*(E_R00 + tmp3) + e_sin_axis1*tmp0 + tmp1*tmp2
+    del E_R00
     with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
         p0 = np.where(e_cos0 < 0.0, e_axis_pi0, e_sin_axis0)
     e_angle0 = np.atan2(np.sqrt((e_sin_axis0*e_sin_axis0) + (e_sin_axis1*e_sin_axis1) + (e_sin_axis2*e_sin_axis2)), e_cos0)
     tmp4 = E_R12 + E_R21
+    del E_R12, E_R21
     e_axis_pi1 = e_sin_axis0*tmp0 + e_sin_axis1*(E_R11 + tmp3) + tmp2*tmp4
+    del E_R11, tmp0, tmp2
     e_axis_pi2 = e_sin_axis2*(E_R22 + tmp3) + e_sin_axis0*tmp1/2.0 + e_sin_axis1*tmp4/2.0
+    del E_R22, e_sin_axis0, tmp1, tmp3, tmp4
     arg1 = 1.0 - e_cos0
     # θ/sin θ as a function of u = 1 − cos θ: Taylor series below 0.1, closed form above
     f1_arg = np.maximum(arg1, 0.1)  # keeps the unused branch finite
     f1 = np.where(arg1 < 0.1, 1.0 + arg1*(0.3333333333333333 + arg1*(0.13333333333333333 + arg1*(0.05714285714285714 + arg1*(0.025396825396825397 + arg1*(0.011544011544011544 + arg1*(0.005328005328005328 + arg1*(0.0024864024864024864 + arg1*(0.0011700717583070525 + arg1*(0.0005542445170928143 + arg1*(0.00026392596052038776 + arg1*(0.00012622545937931588 + arg1*(6.058822050207163e-05 + arg1*(2.9172106167664115e-05))))))))))))), np.acos(1.0 - f1_arg)/np.sqrt(f1_arg*(2.0 - f1_arg)))
+    del arg1, f1_arg
     with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
         p3 = np.where(e_cos0 < 0.0, e_angle0/np.sqrt((e_axis_pi0*e_axis_pi0) + (e_axis_pi1*e_axis_pi1) + (e_axis_pi2*e_axis_pi2)), f1)
+    del e_angle0, e_axis_pi0, f1
     e_w0 = p0*p3
+    del p0
     with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
         p1 = np.where(e_cos0 < 0.0, e_axis_pi1, e_sin_axis1)
+    del e_axis_pi1, e_sin_axis1
     e_w1 = p1*p3
+    del p1
     with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
         p2 = np.where(e_cos0 < 0.0, e_axis_pi2, e_sin_axis2)
+    del e_axis_pi2, e_cos0, e_sin_axis2
     e_w2 = p2*p3
+    del p2, p3
     z_hat_t0 = R_i_0_0*(t_j_0 - t_i_0) + R_i_1_0*(t_j_1 - t_i_1) + R_i_2_0*(t_j_2 - t_i_2)
     z_hat_t1 = R_i_0_1*(t_j_0 - t_i_0) + R_i_1_1*(t_j_1 - t_i_1) + R_i_2_1*(t_j_2 - t_i_2)
     z_hat_t2 = R_i_0_2*(t_j_0 - t_i_0) + R_i_1_2*(t_j_1 - t_i_1) + R_i_2_2*(t_j_2 - t_i_2)
@@ -1189,19 +1506,24 @@ def relative_pose_error_se3_left_approximate1(R_i, t_i, R_j, t_j, R_ij, t_ij, *,
     # (1 − (θ/2)·cot(θ/2))/θ² as a function of θ²: Taylor series below 1, closed form above
     f0_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
     f0 = np.where(arg0 < 1.0, 0.08333333333333333 + arg0*(0.001388888888888889 + arg0*(3.306878306878307e-05 + arg0*(8.267195767195768e-07 + arg0*(2.08767569878681e-08 + arg0*(5.284190138687493e-10 + arg0*(1.3382536530684679e-11 + arg0*(3.3896802963225827e-13 + arg0*(8.586062056277845e-15 + arg0*(2.174868698558062e-16 + arg0*(5.5090028283602295e-18 + arg0*(1.3954464685812522e-19))))))))))), (1.0 - np.sqrt(f0_arg)*(1.0/np.tan(np.sqrt(f0_arg)/2.0))/2.0)/f0_arg)
+    del arg0, f0_arg
     tmp9 = E_t0*e_w2
     tmp10 = tmp9 - E_t2*e_w0
     E_t1 = R_ij_0_1*(z_hat_t0 - t_ij_0) + R_ij_1_1*(z_hat_t1 - t_ij_1) + R_ij_2_1*(z_hat_t2 - t_ij_2)
+    del z_hat_t0, z_hat_t1, z_hat_t2
     tmp5 = E_t1*e_w2
     tmp6 = E_t0*e_w1
     tmp7 = E_t1*e_w0
     tmp8 = tmp6 - tmp7
     e3 = E_t0 + tmp5/2.0 - f0*(e_w1*tmp8 + e_w2*tmp10) - E_t2*e_w1/2.0
+    del E_t0
     tmp11 = tmp5 - E_t2*e_w1
+    del tmp5
     e4 = E_t1 - tmp9/2.0 + E_t2*e_w0/2.0 - f0*(e_w2*tmp11 - e_w0*tmp8)
+    del E_t1, tmp8, tmp9
     e5 = E_t2 + tmp6/2.0 - tmp7/2.0 + f0*(e_w0*tmp10 + e_w1*tmp11)
+    del E_t2, f0, tmp10, tmp11, tmp6, tmp7
     # e: the residual
-    e = np.empty(batch + (6,), dtype=dtype)
     e[..., 0] = e_w0
     e[..., 1] = e_w1
     e[..., 2] = e_w2
@@ -1214,6 +1536,7 @@ def relative_pose_error_se3_left_approximate1(R_i, t_i, R_j, t_j, R_ij, t_ij, *,
         tmp15 = R_j_1_0 + R_j_1_2*tmp12 - R_j_1_1*e_w2/2.0
         tmp17 = R_j_2_0 + R_j_2_2*tmp12 - R_j_2_1*e_w2/2.0
         tmp19 = e_w2/2.0
+        del e_w2
         tmp20 = R_j_0_1 + R_j_0_0*tmp19 - R_j_0_2*e_w0/2.0
         tmp22 = R_j_1_1 + R_j_1_0*tmp19 - R_j_1_2*e_w0/2.0
         tmp24 = R_j_2_1 + R_j_2_0*tmp19 - R_j_2_2*e_w0/2.0
@@ -1221,8 +1544,11 @@ def relative_pose_error_se3_left_approximate1(R_i, t_i, R_j, t_j, R_ij, t_ij, *,
         tmp27 = R_j_0_2 + R_j_0_1*tmp26 - R_j_0_0*e_w1/2.0
         tmp29 = R_j_1_2 + R_j_1_1*tmp26 - R_j_1_0*e_w1/2.0
         tmp31 = R_j_2_2 + R_j_2_1*tmp26 - R_j_2_0*e_w1/2.0
+        del e_w1
         tmp33 = e5/2.0
+        del e5
         tmp34 = e4/2.0
+        del e4
         tmp35 = R_j_0_1*t_j_0 + R_j_1_1*t_j_1 + R_j_2_1*t_j_2
         tmp36 = R_j_0_2*tmp35
         tmp37 = R_j_0_2*t_j_0 + R_j_1_2*t_j_1 + R_j_2_2*t_j_2
@@ -1247,22 +1573,35 @@ def relative_pose_error_se3_left_approximate1(R_i, t_i, R_j, t_j, R_ij, t_ij, *,
         tmp56 = R_j_2_2*tmp35
         tmp57 = R_j_2_1*tmp37
         tmp58 = R_j_2_0*tmp35
+        del tmp35
         tmp59 = R_j_2_1*tmp40
         tmp60 = tmp58 - tmp59
         tmp61 = R_j_2_0*tmp37
+        del tmp37
         tmp62 = R_j_2_2*tmp40
+        del tmp40
         tmp63 = tmp62 - tmp61
         tmp64 = tmp56 - tmp57 + R_j_2_1*tmp33 + tmp19*tmp63 - R_j_2_2*tmp34 - tmp12*tmp60
         tmp65 = tmp38 - tmp36
+        del tmp36, tmp38
         tmp66 = tmp44 - tmp43 + R_j_0_0*tmp33 + tmp19*tmp65 - R_j_0_2*e3/2.0 - e_w0*tmp42/2.0
+        del tmp42, tmp43, tmp44
         tmp67 = tmp48 - tmp47
+        del tmp47, tmp48
         tmp68 = tmp53 - tmp52 + R_j_1_0*tmp33 + tmp19*tmp67 - R_j_1_2*e3/2.0 - e_w0*tmp51/2.0
+        del tmp51, tmp52, tmp53
         tmp69 = tmp57 - tmp56
+        del tmp56, tmp57
         tmp70 = tmp62 - tmp61 + R_j_2_0*tmp33 + tmp19*tmp69 - R_j_2_2*e3/2.0 - e_w0*tmp60/2.0
+        del e_w0, tmp19, tmp33, tmp60, tmp61, tmp62
         tmp71 = e3/2.0
+        del e3
         tmp72 = tmp41 - tmp39 + R_j_0_0*tmp34 + tmp12*tmp65 - R_j_0_1*tmp71 - tmp26*tmp45
+        del tmp39, tmp41, tmp45, tmp65
         tmp73 = tmp50 - tmp49 + R_j_1_0*tmp34 + tmp12*tmp67 - R_j_1_1*tmp71 - tmp26*tmp54
+        del tmp49, tmp50, tmp54, tmp67
         tmp74 = tmp59 - tmp58 + R_j_2_0*tmp34 + tmp12*tmp69 - R_j_2_1*tmp71 - tmp26*tmp63
+        del tmp12, tmp26, tmp34, tmp58, tmp59, tmp63, tmp69, tmp71
         if with_J_i:
             tmp14 = -tmp13
             tmp16 = -tmp15
@@ -1274,7 +1613,6 @@ def relative_pose_error_se3_left_approximate1(R_i, t_i, R_j, t_j, R_ij, t_ij, *,
             tmp30 = -tmp29
             tmp32 = -tmp31
             # J_i: ∂e/∂δξ_i, T ← Exp(δξ)·T, δξ = [δω; δv], T = [R t; 0 1] (notes eq 77)
-            J_i = np.empty(batch + (6, 6), dtype=dtype)
             J_i[..., 0, 0] = tmp14
             J_i[..., 0, 1] = tmp16
             J_i[..., 0, 2] = tmp18
@@ -1297,23 +1635,31 @@ def relative_pose_error_se3_left_approximate1(R_i, t_i, R_j, t_j, R_ij, t_ij, *,
             J_i[..., 3, 1] = tmp55
             J_i[..., 3, 2] = tmp64
             J_i[..., 3, 3] = tmp14
+            del tmp14
             J_i[..., 3, 4] = tmp16
+            del tmp16
             J_i[..., 3, 5] = tmp18
-            J_i[..., 4, 0] = -tmp66
-            J_i[..., 4, 1] = -tmp68
-            J_i[..., 4, 2] = -tmp70
+            del tmp18
+            np.negative(tmp66, out=J_i[..., 4, 0])
+            np.negative(tmp68, out=J_i[..., 4, 1])
+            np.negative(tmp70, out=J_i[..., 4, 2])
             J_i[..., 4, 3] = tmp21
+            del tmp21
             J_i[..., 4, 4] = tmp23
+            del tmp23
             J_i[..., 4, 5] = tmp25
+            del tmp25
             J_i[..., 5, 0] = tmp72
             J_i[..., 5, 1] = tmp73
             J_i[..., 5, 2] = tmp74
             J_i[..., 5, 3] = tmp28
+            del tmp28
             J_i[..., 5, 4] = tmp30
+            del tmp30
             J_i[..., 5, 5] = tmp32
+            del tmp32
         if with_J_j:
             # J_j: ∂e/∂δξ_j, T ← Exp(δξ)·T, δξ = [δω; δv], T = [R t; 0 1] (notes eq 77)
-            J_j = np.empty(batch + (6, 6), dtype=dtype)
             J_j[..., 0, 0] = tmp13
             J_j[..., 0, 1] = tmp15
             J_j[..., 0, 2] = tmp17
@@ -1332,25 +1678,43 @@ def relative_pose_error_se3_left_approximate1(R_i, t_i, R_j, t_j, R_ij, t_ij, *,
             J_j[..., 2, 3] = 0.0
             J_j[..., 2, 4] = 0.0
             J_j[..., 2, 5] = 0.0
-            J_j[..., 3, 0] = -tmp46
-            J_j[..., 3, 1] = -tmp55
-            J_j[..., 3, 2] = -tmp64
+            np.negative(tmp46, out=J_j[..., 3, 0])
+            del tmp46
+            np.negative(tmp55, out=J_j[..., 3, 1])
+            del tmp55
+            np.negative(tmp64, out=J_j[..., 3, 2])
+            del tmp64
             J_j[..., 3, 3] = tmp13
+            del tmp13
             J_j[..., 3, 4] = tmp15
+            del tmp15
             J_j[..., 3, 5] = tmp17
+            del tmp17
             J_j[..., 4, 0] = tmp66
+            del tmp66
             J_j[..., 4, 1] = tmp68
+            del tmp68
             J_j[..., 4, 2] = tmp70
+            del tmp70
             J_j[..., 4, 3] = tmp20
+            del tmp20
             J_j[..., 4, 4] = tmp22
+            del tmp22
             J_j[..., 4, 5] = tmp24
-            J_j[..., 5, 0] = -tmp72
-            J_j[..., 5, 1] = -tmp73
-            J_j[..., 5, 2] = -tmp74
+            del tmp24
+            np.negative(tmp72, out=J_j[..., 5, 0])
+            del tmp72
+            np.negative(tmp73, out=J_j[..., 5, 1])
+            del tmp73
+            np.negative(tmp74, out=J_j[..., 5, 2])
+            del tmp74
             J_j[..., 5, 3] = tmp27
+            del tmp27
             J_j[..., 5, 4] = tmp29
+            del tmp29
             J_j[..., 5, 5] = tmp31
-    return e, J_i, J_j
+            del tmp31
+
 
 
 def relative_pose_error_se3_left_approximate0(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=True, with_J_j=True):
@@ -1398,8 +1762,18 @@ def relative_pose_error_se3_left_approximate0(R_i, t_i, R_j, t_j, R_ij, t_ij, *,
     t_ij = _input(t_ij, (3,), "t_ij", "relative_pose_error_se3_left_approximate0")
     batch = np.broadcast_shapes(R_i.shape[:R_i.ndim - 2], t_i.shape[:t_i.ndim - 1], R_j.shape[:R_j.ndim - 2], t_j.shape[:t_j.ndim - 1], R_ij.shape[:R_ij.ndim - 2], t_ij.shape[:t_ij.ndim - 1])
     dtype = np.result_type(R_i.dtype, t_i.dtype, R_j.dtype, t_j.dtype, R_ij.dtype, t_ij.dtype, np.float32)
-    J_i = None
-    J_j = None
+    e = np.empty(batch + (6,), dtype=dtype)
+    J_i = np.empty(batch + (6, 6), dtype=dtype) if with_J_i else None
+    J_j = np.empty(batch + (6, 6), dtype=dtype) if with_J_j else None
+    _evaluate(_relative_pose_error_se3_left_approximate0_chunk, batch, (R_i, t_i, R_j, t_j, R_ij, t_ij),
+              (2, 1, 2, 1, 2, 1), (e, J_i, J_j))
+    return e, J_i, J_j
+
+
+def _relative_pose_error_se3_left_approximate0_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i, J_j):
+    """relative_pose_error_se3_left_approximate0 on one chunk of the batch: fills the outputs given (None: not requested)."""
+    with_J_i = J_i is not None
+    with_J_j = J_j is not None
     R_i_0_0 = R_i[..., 0, 0]
     R_i_0_1 = R_i[..., 0, 1]
     R_i_0_2 = R_i[..., 0, 2]
@@ -1449,42 +1823,62 @@ def relative_pose_error_se3_left_approximate0(R_i, t_i, R_j, t_j, R_ij, t_ij, *,
     z_hat_R22 = R_i_0_2*R_j_0_2 + R_i_1_2*R_j_1_2 + R_i_2_2*R_j_2_2
     E_R12 = R_ij_0_1*z_hat_R02 + R_ij_1_1*z_hat_R12 + R_ij_2_1*z_hat_R22
     tmp0 = E_R12/2.0
+    del E_R12
     e_sin_axis0 = E_R21/2.0 - tmp0
     E_R02 = R_ij_0_0*z_hat_R02 + R_ij_1_0*z_hat_R12 + R_ij_2_0*z_hat_R22
     tmp1 = E_R02/2.0
+    del E_R02
     E_R20 = R_ij_0_2*z_hat_R00 + R_ij_1_2*z_hat_R10 + R_ij_2_2*z_hat_R20
     tmp2 = E_R20/2.0
+    del E_R20
     e_sin_axis1 = tmp1 - tmp2
     E_R10 = R_ij_0_1*z_hat_R00 + R_ij_1_1*z_hat_R10 + R_ij_2_1*z_hat_R20
+    del z_hat_R00, z_hat_R10, z_hat_R20
     E_R01 = R_ij_0_0*z_hat_R01 + R_ij_1_0*z_hat_R11 + R_ij_2_0*z_hat_R21
     tmp3 = E_R01/2.0
+    del E_R01
     e_sin_axis2 = E_R10/2.0 - tmp3
     E_R11 = R_ij_0_1*z_hat_R01 + R_ij_1_1*z_hat_R11 + R_ij_2_1*z_hat_R21
+    del z_hat_R01, z_hat_R11, z_hat_R21
     E_R22 = R_ij_0_2*z_hat_R02 + R_ij_1_2*z_hat_R12 + R_ij_2_2*z_hat_R22
+    del z_hat_R02, z_hat_R12, z_hat_R22
     e_cos0 = -0.5 + E_R00/2.0 + E_R11/2.0 + E_R22/2.0
     tmp4 = -e_cos0
     tmp5 = tmp3 + E_R10/2.0
+    del E_R10, tmp3
     tmp6 = tmp1 + tmp2
+    del tmp1, tmp2
     e_axis_pi0 = e_sin_axis0*(E_R00 + tmp4) + e_sin_axis1*tmp5 + e_sin_axis2*tmp6
+    del E_R00
     with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
         p0 = np.where(e_cos0 < 0.0, e_axis_pi0, e_sin_axis0)
     e_angle0 = np.atan2(np.sqrt((e_sin_axis0*e_sin_axis0) + (e_sin_axis1*e_sin_axis1) + (e_sin_axis2*e_sin_axis2)), e_cos0)
     tmp7 = tmp0 + E_R21/2.0
+    del E_R21, tmp0
     e_axis_pi1 = e_sin_axis0*tmp5 + e_sin_axis1*(E_R11 + tmp4) + e_sin_axis2*tmp7
+    del E_R11, tmp5
     e_axis_pi2 = e_sin_axis0*tmp6 + e_sin_axis1*tmp7 + e_sin_axis2*(E_R22 + tmp4)
+    del E_R22, e_sin_axis0, tmp4, tmp6, tmp7
     arg1 = 1.0 - e_cos0
     # θ/sin θ as a function of u = 1 − cos θ: Taylor series below 0.1, closed form above
     f1_arg = np.maximum(arg1, 0.1)  # keeps the unused branch finite
     f1 = np.where(arg1 < 0.1, 1.0 + arg1*(0.3333333333333333 + arg1*(0.13333333333333333 + arg1*(0.05714285714285714 + arg1*(0.025396825396825397 + arg1*(0.011544011544011544 + arg1*(0.005328005328005328 + arg1*(0.0024864024864024864 + arg1*(0.0011700717583070525 + arg1*(0.0005542445170928143 + arg1*(0.00026392596052038776 + arg1*(0.00012622545937931588 + arg1*(6.058822050207163e-05 + arg1*(2.9172106167664115e-05))))))))))))), np.acos(1.0 - f1_arg)/np.sqrt(f1_arg*(2.0 - f1_arg)))
+    del arg1, f1_arg
     with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
         p3 = np.where(e_cos0 < 0.0, e_angle0/np.sqrt((e_axis_pi0*e_axis_pi0) + (e_axis_pi1*e_axis_pi1) + (e_axis_pi2*e_axis_pi2)), f1)
+    del e_angle0, e_axis_pi0, f1
     e_w0 = p0*p3
+    del p0
     with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
         p1 = np.where(e_cos0 < 0.0, e_axis_pi1, e_sin_axis1)
+    del e_axis_pi1, e_sin_axis1
     e_w1 = p1*p3
+    del p1
     with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
         p2 = np.where(e_cos0 < 0.0, e_axis_pi2, e_sin_axis2)
+    del e_axis_pi2, e_cos0, e_sin_axis2
     e_w2 = p2*p3
+    del p2, p3
     z_hat_t0 = R_i_0_0*(t_j_0 - t_i_0) + R_i_1_0*(t_j_1 - t_i_1) + R_i_2_0*(t_j_2 - t_i_2)
     z_hat_t1 = R_i_0_1*(t_j_0 - t_i_0) + R_i_1_1*(t_j_1 - t_i_1) + R_i_2_1*(t_j_2 - t_i_2)
     z_hat_t2 = R_i_0_2*(t_j_0 - t_i_0) + R_i_1_2*(t_j_1 - t_i_1) + R_i_2_2*(t_j_2 - t_i_2)
@@ -1494,7 +1888,9 @@ def relative_pose_error_se3_left_approximate0(R_i, t_i, R_j, t_j, R_ij, t_ij, *,
     # (1 − (θ/2)·cot(θ/2))/θ² as a function of θ²: Taylor series below 1, closed form above
     f0_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
     f0 = np.where(arg0 < 1.0, 0.08333333333333333 + arg0*(0.001388888888888889 + arg0*(3.306878306878307e-05 + arg0*(8.267195767195768e-07 + arg0*(2.08767569878681e-08 + arg0*(5.284190138687493e-10 + arg0*(1.3382536530684679e-11 + arg0*(3.3896802963225827e-13 + arg0*(8.586062056277845e-15 + arg0*(2.174868698558062e-16 + arg0*(5.5090028283602295e-18 + arg0*(1.3954464685812522e-19))))))))))), (1.0 - np.sqrt(f0_arg)*(1.0/np.tan(np.sqrt(f0_arg)/2.0))/2.0)/f0_arg)
+    del arg0, f0_arg
     E_t1 = R_ij_0_1*(z_hat_t0 - t_ij_0) + R_ij_1_1*(z_hat_t1 - t_ij_1) + R_ij_2_1*(z_hat_t2 - t_ij_2)
+    del z_hat_t0, z_hat_t1, z_hat_t2
     tmp9 = E_t0*e_w1
     tmp10 = -tmp9 + E_t1*e_w0
     tmp11 = E_t0*e_w2
@@ -1502,17 +1898,26 @@ def relative_pose_error_se3_left_approximate0(R_i, t_i, R_j, t_j, R_ij, t_ij, *,
     tmp13 = tmp11 - tmp12
     tmp8 = E_t1*e_w2
     e3 = E_t0 + tmp8/2.0 + f0*(e_w1*tmp10 - e_w2*tmp13) - E_t2*e_w1/2.0
+    del E_t0
     tmp14 = -tmp8 + E_t2*e_w1
+    del tmp8
     e4 = E_t1 + tmp12/2.0 - tmp11/2.0 + f0*(e_w2*tmp14 - e_w0*tmp10)
+    del tmp10, tmp11, tmp12
     e5 = E_t2 + tmp9/2.0 + f0*(e_w0*tmp13 - e_w1*tmp14) - E_t1*e_w0/2.0
+    del E_t1, E_t2, f0, tmp13, tmp14, tmp9
     # e: the residual
-    e = np.empty(batch + (6,), dtype=dtype)
     e[..., 0] = e_w0
+    del e_w0
     e[..., 1] = e_w1
+    del e_w1
     e[..., 2] = e_w2
+    del e_w2
     e[..., 3] = e3
+    del e3
     e[..., 4] = e4
+    del e4
     e[..., 5] = e5
+    del e5
     if with_J_i or with_J_j:
         tmp24 = R_j_0_2*t_j_0 + R_j_1_2*t_j_1 + R_j_2_2*t_j_2
         tmp25 = R_j_0_1*t_j_0 + R_j_1_1*t_j_1 + R_j_2_1*t_j_2
@@ -1520,15 +1925,20 @@ def relative_pose_error_se3_left_approximate0(R_i, t_i, R_j, t_j, R_ij, t_ij, *,
         tmp27 = R_j_0_1*tmp24 + R_j_0_2*tmp26
         tmp28 = R_j_1_1*tmp24 + R_j_1_2*tmp26
         tmp29 = R_j_2_1*tmp24 + R_j_2_2*tmp26
+        del tmp26
         tmp30 = R_j_0_0*t_j_0 + R_j_1_0*t_j_1 + R_j_2_0*t_j_2
         tmp31 = -tmp24
+        del tmp24
         tmp32 = R_j_0_0*tmp31 + R_j_0_2*tmp30
         tmp33 = R_j_1_0*tmp31 + R_j_1_2*tmp30
         tmp34 = R_j_2_0*tmp31 + R_j_2_2*tmp30
+        del tmp31
         tmp35 = -tmp30
+        del tmp30
         tmp36 = R_j_0_0*tmp25 + R_j_0_1*tmp35
         tmp37 = R_j_1_0*tmp25 + R_j_1_1*tmp35
         tmp38 = R_j_2_0*tmp25 + R_j_2_1*tmp35
+        del tmp25, tmp35
         if with_J_i:
             tmp15 = -R_j_0_0
             tmp16 = -R_j_1_0
@@ -1540,7 +1950,6 @@ def relative_pose_error_se3_left_approximate0(R_i, t_i, R_j, t_j, R_ij, t_ij, *,
             tmp22 = -R_j_1_2
             tmp23 = -R_j_2_2
             # J_i: ∂e/∂δξ_i, T ← Exp(δξ)·T, δξ = [δω; δv], T = [R t; 0 1] (notes eq 77)
-            J_i = np.empty(batch + (6, 6), dtype=dtype)
             J_i[..., 0, 0] = tmp15
             J_i[..., 0, 1] = tmp16
             J_i[..., 0, 2] = tmp17
@@ -1559,27 +1968,35 @@ def relative_pose_error_se3_left_approximate0(R_i, t_i, R_j, t_j, R_ij, t_ij, *,
             J_i[..., 2, 3] = 0.0
             J_i[..., 2, 4] = 0.0
             J_i[..., 2, 5] = 0.0
-            J_i[..., 3, 0] = -tmp27
-            J_i[..., 3, 1] = -tmp28
-            J_i[..., 3, 2] = -tmp29
+            np.negative(tmp27, out=J_i[..., 3, 0])
+            np.negative(tmp28, out=J_i[..., 3, 1])
+            np.negative(tmp29, out=J_i[..., 3, 2])
             J_i[..., 3, 3] = tmp15
+            del tmp15
             J_i[..., 3, 4] = tmp16
+            del tmp16
             J_i[..., 3, 5] = tmp17
-            J_i[..., 4, 0] = -tmp32
-            J_i[..., 4, 1] = -tmp33
-            J_i[..., 4, 2] = -tmp34
+            del tmp17
+            np.negative(tmp32, out=J_i[..., 4, 0])
+            np.negative(tmp33, out=J_i[..., 4, 1])
+            np.negative(tmp34, out=J_i[..., 4, 2])
             J_i[..., 4, 3] = tmp18
+            del tmp18
             J_i[..., 4, 4] = tmp19
+            del tmp19
             J_i[..., 4, 5] = tmp20
-            J_i[..., 5, 0] = -tmp36
-            J_i[..., 5, 1] = -tmp37
-            J_i[..., 5, 2] = -tmp38
+            del tmp20
+            np.negative(tmp36, out=J_i[..., 5, 0])
+            np.negative(tmp37, out=J_i[..., 5, 1])
+            np.negative(tmp38, out=J_i[..., 5, 2])
             J_i[..., 5, 3] = tmp21
+            del tmp21
             J_i[..., 5, 4] = tmp22
+            del tmp22
             J_i[..., 5, 5] = tmp23
+            del tmp23
         if with_J_j:
             # J_j: ∂e/∂δξ_j, T ← Exp(δξ)·T, δξ = [δω; δv], T = [R t; 0 1] (notes eq 77)
-            J_j = np.empty(batch + (6, 6), dtype=dtype)
             J_j[..., 0, 0] = R_j_0_0
             J_j[..., 0, 1] = R_j_1_0
             J_j[..., 0, 2] = R_j_2_0
@@ -1599,24 +2016,33 @@ def relative_pose_error_se3_left_approximate0(R_i, t_i, R_j, t_j, R_ij, t_ij, *,
             J_j[..., 2, 4] = 0.0
             J_j[..., 2, 5] = 0.0
             J_j[..., 3, 0] = tmp27
+            del tmp27
             J_j[..., 3, 1] = tmp28
+            del tmp28
             J_j[..., 3, 2] = tmp29
+            del tmp29
             J_j[..., 3, 3] = R_j_0_0
             J_j[..., 3, 4] = R_j_1_0
             J_j[..., 3, 5] = R_j_2_0
             J_j[..., 4, 0] = tmp32
+            del tmp32
             J_j[..., 4, 1] = tmp33
+            del tmp33
             J_j[..., 4, 2] = tmp34
+            del tmp34
             J_j[..., 4, 3] = R_j_0_1
             J_j[..., 4, 4] = R_j_1_1
             J_j[..., 4, 5] = R_j_2_1
             J_j[..., 5, 0] = tmp36
+            del tmp36
             J_j[..., 5, 1] = tmp37
+            del tmp37
             J_j[..., 5, 2] = tmp38
+            del tmp38
             J_j[..., 5, 3] = R_j_0_2
             J_j[..., 5, 4] = R_j_1_2
             J_j[..., 5, 5] = R_j_2_2
-    return e, J_i, J_j
+
 
 
 def se3_log(R, t, *, with_J_right=True, with_J_left=True):
@@ -1655,8 +2081,18 @@ def se3_log(R, t, *, with_J_right=True, with_J_left=True):
     t = _input(t, (3,), "t", "se3_log")
     batch = np.broadcast_shapes(R.shape[:R.ndim - 2], t.shape[:t.ndim - 1])
     dtype = np.result_type(R.dtype, t.dtype, np.float32)
-    J_right = None
-    J_left = None
+    xi = np.empty(batch + (6,), dtype=dtype)
+    J_right = np.empty(batch + (6, 6), dtype=dtype) if with_J_right else None
+    J_left = np.empty(batch + (6, 6), dtype=dtype) if with_J_left else None
+    _evaluate(_se3_log_chunk, batch, (R, t),
+              (2, 1), (xi, J_right, J_left))
+    return xi, J_right, J_left
+
+
+def _se3_log_chunk(R, t, xi, J_right, J_left):
+    """se3_log on one chunk of the batch: fills the outputs given (None: not requested)."""
+    with_J_right = J_right is not None
+    with_J_left = J_left is not None
     R_0_0 = R[..., 0, 0]
     R_0_1 = R[..., 0, 1]
     R_0_2 = R[..., 0, 2]
@@ -1679,7 +2115,9 @@ def se3_log(R, t, *, with_J_right=True, with_J_left=True):
     tmp3 = R_1_2/2.0
     xi_sin_axis0 = R_2_1/2.0 - tmp3
     xi_sin_axis1 = tmp4 - tmp5
+    del tmp4, tmp5
     xi_sin_axis2 = R_1_0/2.0 - tmp6
+    del tmp6
     xi_axis_pi0 = tmp8*xi_sin_axis1 + tmp9*xi_sin_axis2 + xi_sin_axis0*(R_0_0 + tmp7)
     with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
         p0 = np.where(xi_cos0 < 0.0, xi_axis_pi0, xi_sin_axis0)
@@ -1687,23 +2125,34 @@ def se3_log(R, t, *, with_J_right=True, with_J_left=True):
     # θ/sin θ as a function of u = 1 − cos θ: Taylor series below 0.1, closed form above
     f3_arg = np.maximum(arg2, 0.1)  # keeps the unused branch finite
     f3 = np.where(arg2 < 0.1, 1.0 + arg2*(0.3333333333333333 + arg2*(0.13333333333333333 + arg2*(0.05714285714285714 + arg2*(0.025396825396825397 + arg2*(0.011544011544011544 + arg2*(0.005328005328005328 + arg2*(0.0024864024864024864 + arg2*(0.0011700717583070525 + arg2*(0.0005542445170928143 + arg2*(0.00026392596052038776 + arg2*(0.00012622545937931588 + arg2*(6.058822050207163e-05 + arg2*(2.9172106167664115e-05))))))))))))), np.acos(1.0 - f3_arg)/np.sqrt(f3_arg*(2.0 - f3_arg)))
+    del arg2, f3_arg
     xi_angle0 = np.atan2(np.sqrt((xi_sin_axis0*xi_sin_axis0) + (xi_sin_axis1*xi_sin_axis1) + (xi_sin_axis2*xi_sin_axis2)), xi_cos0)
     tmp10 = tmp3 + R_2_1/2.0
+    del tmp3
     xi_axis_pi1 = tmp10*xi_sin_axis2 + tmp8*xi_sin_axis0 + xi_sin_axis1*(R_1_1 + tmp7)
+    del tmp8
     xi_axis_pi2 = tmp10*xi_sin_axis1 + tmp9*xi_sin_axis0 + xi_sin_axis2*(R_2_2 + tmp7)
+    del tmp10, tmp7, tmp9, xi_sin_axis0
     with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
         p3 = np.where(xi_cos0 < 0.0, xi_angle0/np.sqrt((xi_axis_pi0*xi_axis_pi0) + (xi_axis_pi1*xi_axis_pi1) + (xi_axis_pi2*xi_axis_pi2)), f3)
+    del f3, xi_angle0, xi_axis_pi0
     xi_w0 = p0*p3
+    del p0
     with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
         p1 = np.where(xi_cos0 < 0.0, xi_axis_pi1, xi_sin_axis1)
+    del xi_axis_pi1, xi_sin_axis1
     xi_w1 = p1*p3
+    del p1
     with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
         p2 = np.where(xi_cos0 < 0.0, xi_axis_pi2, xi_sin_axis2)
+    del xi_axis_pi2, xi_cos0, xi_sin_axis2
     xi_w2 = p2*p3
+    del p2, p3
     arg1 = (xi_w0*xi_w0) + (xi_w1*xi_w1) + (xi_w2*xi_w2)
     # (1 − (θ/2)·cot(θ/2))/θ² as a function of θ²: Taylor series below 1, closed form above
     f1_arg = np.maximum(arg1, 1.0)  # keeps the unused branch finite
     f1 = np.where(arg1 < 1.0, 0.08333333333333333 + arg1*(0.001388888888888889 + arg1*(3.306878306878307e-05 + arg1*(8.267195767195768e-07 + arg1*(2.08767569878681e-08 + arg1*(5.284190138687493e-10 + arg1*(1.3382536530684679e-11 + arg1*(3.3896802963225827e-13 + arg1*(8.586062056277845e-15 + arg1*(2.174868698558062e-16 + arg1*(5.5090028283602295e-18 + arg1*(1.3954464685812522e-19))))))))))), (1.0 - np.sqrt(f1_arg)*(1.0/np.tan(np.sqrt(f1_arg)/2.0))/2.0)/f1_arg)
+    del arg1, f1_arg
     tmp11 = xi_w1*t_2
     tmp12 = xi_w2*t_1
     tmp13 = xi_w0*t_1
@@ -1713,10 +2162,12 @@ def se3_log(R, t, *, with_J_right=True, with_J_left=True):
     tmp17 = -tmp16 + xi_w2*t_0
     xi3 = t_0 + tmp12/2.0 - tmp11/2.0 + f1*(tmp15*xi_w1 - tmp17*xi_w2)
     tmp18 = tmp11 - tmp12
+    del tmp11, tmp12
     xi4 = t_1 + tmp16/2.0 + f1*(tmp18*xi_w2 - tmp15*xi_w0) - xi_w2*t_0/2.0
+    del tmp15, tmp16
     xi5 = t_2 + tmp14/2.0 - tmp13/2.0 + f1*(tmp17*xi_w0 - tmp18*xi_w1)
+    del f1, tmp13, tmp14, tmp17, tmp18
     # xi: the residual
-    xi = np.empty(batch + (6,), dtype=dtype)
     xi[..., 0] = xi_w0
     xi[..., 1] = xi_w1
     xi[..., 2] = xi_w2
@@ -1731,6 +2182,7 @@ def se3_log(R, t, *, with_J_right=True, with_J_left=True):
         # (1 − (θ/2)·cot(θ/2))/θ² as a function of θ²: Taylor series below 1, closed form above
         f0_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
         f0 = np.where(arg0 < 1.0, 0.08333333333333333 + arg0*(0.001388888888888889 + arg0*(3.306878306878307e-05 + arg0*(8.267195767195768e-07 + arg0*(2.08767569878681e-08 + arg0*(5.284190138687493e-10 + arg0*(1.3382536530684679e-11 + arg0*(3.3896802963225827e-13 + arg0*(8.586062056277845e-15 + arg0*(2.174868698558062e-16 + arg0*(5.5090028283602295e-18 + arg0*(1.3954464685812522e-19))))))))))), (1.0 - np.sqrt(f0_arg)*(1.0/np.tan(np.sqrt(f0_arg)/2.0))/2.0)/f0_arg)
+        del f0_arg
         tmp19 = f0*tmp1
         tmp20 = -1.0 + f0*tmp2
         tmp21 = -tmp19 - tmp20
@@ -1742,45 +2194,64 @@ def se3_log(R, t, *, with_J_right=True, with_J_left=True):
         tmp27 = tmp23*xi_w2
         tmp28 = tmp26 + tmp27
         tmp29 = tmp22 + tmp24
+        del tmp22, tmp24
         tmp30 = f0*tmp0
         tmp31 = -tmp20 - tmp30
+        del tmp20
         tmp32 = xi_w0/2.0
         tmp33 = f0*xi_w1
         tmp34 = tmp33*xi_w2
         tmp35 = tmp34 - tmp32
         tmp36 = tmp27 - tmp26
+        del tmp26, tmp27
         tmp37 = tmp32 + tmp34
+        del tmp32, tmp34
         tmp38 = 1.0 - tmp19 - tmp30
+        del tmp19, tmp30
         tmp41 = 2.0*xi5*xi_w2
         # d/dx of so3_inv_jacobian_coeff: (1 − (θ/2)·cot(θ/2))/θ² as a function of θ²: Taylor series below 1, closed form above
         f2_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
         f2 = np.where(arg0 < 1.0, 0.001388888888888889 + arg0*(6.613756613756614e-05 + arg0*(2.48015873015873e-06 + arg0*(8.35070279514724e-08 + arg0*(2.6420950693437467e-09 + arg0*(8.029521918410807e-11 + arg0*(2.372776207425808e-12 + arg0*(6.868849645022276e-14 + arg0*(1.9573818287022555e-15 + arg0*(5.5090028283602297e-17 + arg0*(1.5349911154393775e-18 + arg0*(4.241648447555361e-20))))))))))), (0.125 + (((1.0/np.tan(np.sqrt(f2_arg)/2.0)))*((1.0/np.tan(np.sqrt(f2_arg)/2.0))))/8.0 - (1.0/np.tan(np.sqrt(f2_arg)/2.0))/(4.0*np.sqrt(f2_arg)))/f2_arg - (1.0 - np.sqrt(f2_arg)*(1.0/np.tan(np.sqrt(f2_arg)/2.0))/2.0)/(f2_arg*f2_arg))
+        del arg0, f2_arg
         tmp39 = 2.0*xi3
         tmp40 = 2.0*xi4
         tmp42 = f2*(tmp41 + tmp39*xi_w0 + tmp40*xi_w1)
+        del f2
         tmp43 = f0*tmp41 + tmp2*tmp42
+        del tmp2, tmp41
         tmp44 = tmp1*tmp42 + tmp33*tmp40
+        del tmp1, tmp40
         tmp45 = -tmp43 - tmp44
         tmp46 = xi5/2.0
         tmp47 = tmp42*xi_w0
+        del xi_w0
         tmp48 = tmp23*xi4 + tmp33*xi3 + tmp47*xi_w1
         tmp49 = tmp48 - tmp46
         tmp50 = xi4/2.0
         tmp51 = f0*xi_w2
+        del f0
         tmp52 = tmp23*xi5 + tmp47*xi_w2 + tmp51*xi3
+        del tmp47
         tmp53 = tmp50 + tmp52
         tmp54 = tmp46 + tmp48
+        del tmp46, tmp48
         tmp55 = tmp0*tmp42 + tmp23*tmp39
+        del tmp0, tmp23, tmp39
         tmp56 = -tmp43 - tmp55
+        del tmp43
         tmp57 = xi3/2.0
+        del xi3
         tmp58 = tmp33*xi5 + tmp51*xi4 + tmp42*xi_w1*xi_w2
+        del tmp33, tmp42, tmp51, xi4, xi5, xi_w1, xi_w2
         tmp59 = tmp58 - tmp57
         tmp60 = tmp52 - tmp50
+        del tmp50, tmp52
         tmp61 = tmp57 + tmp58
+        del tmp57, tmp58
         tmp62 = -tmp44 - tmp55
+        del tmp44, tmp55
         if with_J_right:
             # J_right: ∂ξ/∂δξ, T ← T·Exp(δξ)
-            J_right = np.empty(batch + (6, 6), dtype=dtype)
             J_right[..., 0, 0] = tmp21
             J_right[..., 0, 1] = tmp25
             J_right[..., 0, 2] = tmp28
@@ -1840,10 +2311,12 @@ def se3_log(R, t, *, with_J_right=True, with_J_left=True):
             tmp82 = R_1_0*tmp77 + R_1_2*tmp73
             tmp83 = R_1_1*tmp76 + R_1_2*tmp79
             tmp84 = R_2_0*tmp72 + R_2_1*tmp74
+            del tmp72, tmp74
             tmp85 = R_2_0*tmp77 + R_2_2*tmp73
+            del tmp73, tmp77
             tmp86 = R_2_1*tmp76 + R_2_2*tmp79
+            del tmp76, tmp79
             # J_left: ∂ξ/∂δξ, T ← Exp(δξ)·T
-            J_left = np.empty(batch + (6, 6), dtype=dtype)
             J_left[..., 0, 0] = tmp63
             J_left[..., 0, 1] = tmp64
             J_left[..., 0, 2] = tmp65
@@ -1862,25 +2335,39 @@ def se3_log(R, t, *, with_J_right=True, with_J_left=True):
             J_left[..., 2, 3] = 0.0
             J_left[..., 2, 4] = 0.0
             J_left[..., 2, 5] = 0.0
-            J_left[..., 3, 0] = R_0_0*tmp45 + R_0_1*tmp49 + R_0_2*tmp53 + tmp21*tmp80 + tmp25*tmp78 + tmp28*tmp75
-            J_left[..., 3, 1] = R_1_0*tmp45 + R_1_1*tmp49 + R_1_2*tmp53 + tmp21*tmp83 + tmp25*tmp82 + tmp28*tmp81
-            J_left[..., 3, 2] = R_2_0*tmp45 + R_2_1*tmp49 + R_2_2*tmp53 + tmp21*tmp86 + tmp25*tmp85 + tmp28*tmp84
+            np.add(R_0_0*tmp45 + R_0_1*tmp49 + R_0_2*tmp53 + tmp21*tmp80 + tmp25*tmp78, tmp28*tmp75, out=J_left[..., 3, 0])
+            np.add(R_1_0*tmp45 + R_1_1*tmp49 + R_1_2*tmp53 + tmp21*tmp83 + tmp25*tmp82, tmp28*tmp81, out=J_left[..., 3, 1])
+            np.add(R_2_0*tmp45 + R_2_1*tmp49 + R_2_2*tmp53 + tmp21*tmp86 + tmp25*tmp85, tmp28*tmp84, out=J_left[..., 3, 2])
+            del tmp21, tmp25, tmp28, tmp45, tmp49, tmp53
             J_left[..., 3, 3] = tmp63
+            del tmp63
             J_left[..., 3, 4] = tmp64
+            del tmp64
             J_left[..., 3, 5] = tmp65
-            J_left[..., 4, 0] = R_0_0*tmp54 + R_0_1*tmp56 + R_0_2*tmp59 + tmp29*tmp80 + tmp31*tmp78 + tmp35*tmp75
-            J_left[..., 4, 1] = R_1_0*tmp54 + R_1_1*tmp56 + R_1_2*tmp59 + tmp29*tmp83 + tmp31*tmp82 + tmp35*tmp81
-            J_left[..., 4, 2] = R_2_0*tmp54 + R_2_1*tmp56 + R_2_2*tmp59 + tmp29*tmp86 + tmp31*tmp85 + tmp35*tmp84
+            del tmp65
+            np.add(R_0_0*tmp54 + R_0_1*tmp56 + R_0_2*tmp59 + tmp29*tmp80 + tmp31*tmp78, tmp35*tmp75, out=J_left[..., 4, 0])
+            np.add(R_1_0*tmp54 + R_1_1*tmp56 + R_1_2*tmp59 + tmp29*tmp83 + tmp31*tmp82, tmp35*tmp81, out=J_left[..., 4, 1])
+            np.add(R_2_0*tmp54 + R_2_1*tmp56 + R_2_2*tmp59 + tmp29*tmp86 + tmp31*tmp85, tmp35*tmp84, out=J_left[..., 4, 2])
+            del tmp29, tmp31, tmp35, tmp54, tmp56, tmp59
             J_left[..., 4, 3] = tmp66
+            del tmp66
             J_left[..., 4, 4] = tmp67
+            del tmp67
             J_left[..., 4, 5] = tmp68
-            J_left[..., 5, 0] = R_0_0*tmp60 + R_0_1*tmp61 + R_0_2*tmp62 + tmp36*tmp80 + tmp37*tmp78 + tmp38*tmp75
-            J_left[..., 5, 1] = R_1_0*tmp60 + R_1_1*tmp61 + R_1_2*tmp62 + tmp36*tmp83 + tmp37*tmp82 + tmp38*tmp81
-            J_left[..., 5, 2] = R_2_0*tmp60 + R_2_1*tmp61 + R_2_2*tmp62 + tmp36*tmp86 + tmp37*tmp85 + tmp38*tmp84
+            del tmp68
+            np.add(R_0_0*tmp60 + R_0_1*tmp61 + R_0_2*tmp62 + tmp36*tmp80 + tmp37*tmp78, tmp38*tmp75, out=J_left[..., 5, 0])
+            del tmp75, tmp78, tmp80
+            np.add(R_1_0*tmp60 + R_1_1*tmp61 + R_1_2*tmp62 + tmp36*tmp83 + tmp37*tmp82, tmp38*tmp81, out=J_left[..., 5, 1])
+            del tmp81, tmp82, tmp83
+            np.add(R_2_0*tmp60 + R_2_1*tmp61 + R_2_2*tmp62 + tmp36*tmp86 + tmp37*tmp85, tmp38*tmp84, out=J_left[..., 5, 2])
+            del tmp36, tmp37, tmp38, tmp60, tmp61, tmp62, tmp84, tmp85, tmp86
             J_left[..., 5, 3] = tmp69
+            del tmp69
             J_left[..., 5, 4] = tmp70
+            del tmp70
             J_left[..., 5, 5] = tmp71
-    return xi, J_right, J_left
+            del tmp71
+
 
 
 def se3_exp(xi, *, with_t=True):
@@ -1911,7 +2398,16 @@ def se3_exp(xi, *, with_t=True):
     xi = _input(xi, (6,), "xi", "se3_exp")
     batch = np.broadcast_shapes(xi.shape[:xi.ndim - 1])
     dtype = np.result_type(xi.dtype, np.float32)
-    t = None
+    R = np.empty(batch + (3, 3), dtype=dtype)
+    t = np.empty(batch + (3,), dtype=dtype) if with_t else None
+    _evaluate(_se3_exp_chunk, batch, (xi, ),
+              (1, ), (R, t))
+    return R, t
+
+
+def _se3_exp_chunk(xi, R, t):
+    """se3_exp on one chunk of the batch: fills the outputs given (None: not requested)."""
+    with_t = t is not None
     xi_0 = xi[..., 0]
     xi_1 = xi[..., 1]
     xi_2 = xi[..., 2]
@@ -1925,11 +2421,13 @@ def se3_exp(xi, *, with_t=True):
     # (1 − cos θ)/θ² as a function of θ²: Taylor series below 1, closed form above
     f0_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
     f0 = np.where(arg0 < 1.0, 0.5 + arg0*(-0.041666666666666664 + arg0*(0.001388888888888889 + arg0*(-2.48015873015873e-05 + arg0*(2.755731922398589e-07 + arg0*(-2.08767569878681e-09 + arg0*(1.1470745597729725e-11 + arg0*(-4.779477332387385e-14 + arg0*(1.5619206968586225e-16)))))))), (1.0 - np.cos(np.sqrt(f0_arg)))/f0_arg)
+    del f0_arg
     tmp3 = f0*tmp1
     tmp4 = -1.0 + f0*tmp2
     # sin(θ)/θ as a function of θ²: Taylor series below 1, closed form above
     f1_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
     f1 = np.where(arg0 < 1.0, 1.0 + arg0*(-0.16666666666666666 + arg0*(0.008333333333333333 + arg0*(-0.0001984126984126984 + arg0*(2.7557319223985893e-06 + arg0*(-2.505210838544172e-08 + arg0*(1.6059043836821613e-10 + arg0*(-7.647163731819816e-13 + arg0*(2.8114572543455206e-15 + arg0*(-8.22063524662433e-18))))))))), np.sin(np.sqrt(f1_arg))/np.sqrt(f1_arg))
+    del f1_arg
     tmp5 = f1*xi_2
     tmp6 = f0*xi_1
     tmp7 = tmp6*xi_0
@@ -1938,36 +2436,48 @@ def se3_exp(xi, *, with_t=True):
     tmp8 = f1*xi_1
     tmp11 = f0*tmp0
     tmp12 = f1*xi_0
+    del f1
     tmp13 = tmp6*xi_2
     # R: R = Exp(ω)
-    R = np.empty(batch + (3, 3), dtype=dtype)
-    R[..., 0, 0] = -tmp3 - tmp4
-    R[..., 0, 1] = tmp7 - tmp5
-    R[..., 0, 2] = tmp10 + tmp8
-    R[..., 1, 0] = tmp5 + tmp7
-    R[..., 1, 1] = -tmp11 - tmp4
-    R[..., 1, 2] = tmp13 - tmp12
-    R[..., 2, 0] = tmp10 - tmp8
-    R[..., 2, 1] = tmp12 + tmp13
-    R[..., 2, 2] = 1.0 - tmp11 - tmp3
+    np.subtract(-tmp3, tmp4, out=R[..., 0, 0])
+    np.subtract(tmp7, tmp5, out=R[..., 0, 1])
+    np.add(tmp10, tmp8, out=R[..., 0, 2])
+    np.add(tmp5, tmp7, out=R[..., 1, 0])
+    del tmp5, tmp7
+    np.subtract(-tmp11, tmp4, out=R[..., 1, 1])
+    del tmp4
+    np.subtract(tmp13, tmp12, out=R[..., 1, 2])
+    np.subtract(tmp10, tmp8, out=R[..., 2, 0])
+    del tmp10, tmp8
+    np.add(tmp12, tmp13, out=R[..., 2, 1])
+    del tmp12, tmp13
+    np.subtract(1.0 - tmp11, tmp3, out=R[..., 2, 2])
+    del tmp11, tmp3
     if with_t:
         # (θ − sin θ)/θ³ as a function of θ²: Taylor series below 1, closed form above
         f2_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
         f2 = np.where(arg0 < 1.0, 0.16666666666666666 + arg0*(-0.008333333333333333 + arg0*(0.0001984126984126984 + arg0*(-2.7557319223985893e-06 + arg0*(2.505210838544172e-08 + arg0*(-1.6059043836821613e-10 + arg0*(7.647163731819816e-13 + arg0*(-2.8114572543455206e-15 + arg0*(8.22063524662433e-18)))))))), (np.sqrt(f2_arg) - np.sin(np.sqrt(f2_arg)))/(np.sqrt(f2_arg)*f2_arg))
+        del arg0, f2_arg
         tmp14 = f2*xi_0
         tmp15 = tmp14*xi_1
         tmp16 = tmp14*xi_2
+        del tmp14
         tmp17 = f2*tmp1
+        del tmp1
         tmp18 = -1.0 + f2*tmp2
+        del tmp2
         tmp19 = f0*xi_0
+        del f0
         tmp20 = f2*xi_1*xi_2
         tmp21 = f2*tmp0
+        del f2, tmp0
         # t: t = J_l(ω)·v
-        t = np.empty(batch + (3,), dtype=dtype)
-        t[..., 0] = xi_4*(tmp15 - tmp9) + xi_5*(tmp16 + tmp6) - xi_3*(tmp17 + tmp18)
-        t[..., 1] = xi_3*(tmp15 + tmp9) - xi_4*(tmp18 + tmp21) - xi_5*(tmp19 - tmp20)
-        t[..., 2] = xi_3*(tmp16 - tmp6) + xi_4*(tmp19 + tmp20) - xi_5*(-1.0 + tmp17 + tmp21)
-    return R, t
+        np.subtract(xi_4*(tmp15 - tmp9) + xi_5*(tmp16 + tmp6), xi_3*(tmp17 + tmp18), out=t[..., 0])
+        np.subtract(xi_3*(tmp15 + tmp9) - xi_4*(tmp18 + tmp21), xi_5*(tmp19 - tmp20), out=t[..., 1])
+        del tmp15, tmp18, tmp9
+        np.subtract(xi_3*(tmp16 - tmp6) + xi_4*(tmp19 + tmp20), xi_5*(-1.0 + tmp17 + tmp21), out=t[..., 2])
+        del tmp16, tmp17, tmp19, tmp20, tmp21, tmp6
+
 
 
 def se3_exp_jacobians(xi, *, with_J_l=True):
@@ -1999,7 +2509,16 @@ def se3_exp_jacobians(xi, *, with_J_l=True):
     xi = _input(xi, (6,), "xi", "se3_exp_jacobians")
     batch = np.broadcast_shapes(xi.shape[:xi.ndim - 1])
     dtype = np.result_type(xi.dtype, np.float32)
-    J_l = None
+    J_r = np.empty(batch + (6, 6), dtype=dtype)
+    J_l = np.empty(batch + (6, 6), dtype=dtype) if with_J_l else None
+    _evaluate(_se3_exp_jacobians_chunk, batch, (xi, ),
+              (1, ), (J_r, J_l))
+    return J_r, J_l
+
+
+def _se3_exp_jacobians_chunk(xi, J_r, J_l):
+    """se3_exp_jacobians on one chunk of the batch: fills the outputs given (None: not requested)."""
+    with_J_l = J_l is not None
     xi_0 = xi[..., 0]
     xi_1 = xi[..., 1]
     xi_2 = xi[..., 2]
@@ -2013,42 +2532,55 @@ def se3_exp_jacobians(xi, *, with_J_l=True):
     # (θ − sin θ)/θ³ as a function of θ²: Taylor series below 1, closed form above
     f2_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
     f2 = np.where(arg0 < 1.0, 0.16666666666666666 + arg0*(-0.008333333333333333 + arg0*(0.0001984126984126984 + arg0*(-2.7557319223985893e-06 + arg0*(2.505210838544172e-08 + arg0*(-1.6059043836821613e-10 + arg0*(7.647163731819816e-13 + arg0*(-2.8114572543455206e-15 + arg0*(8.22063524662433e-18)))))))), (np.sqrt(f2_arg) - np.sin(np.sqrt(f2_arg)))/(np.sqrt(f2_arg)*f2_arg))
+    del f2_arg
     tmp3 = f2*tmp1
     tmp4 = -1.0 + f2*tmp2
     tmp5 = -tmp3 - tmp4
     # (1 − cos θ)/θ² as a function of θ²: Taylor series below 1, closed form above
     f0_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
     f0 = np.where(arg0 < 1.0, 0.5 + arg0*(-0.041666666666666664 + arg0*(0.001388888888888889 + arg0*(-2.48015873015873e-05 + arg0*(2.755731922398589e-07 + arg0*(-2.08767569878681e-09 + arg0*(1.1470745597729725e-11 + arg0*(-4.779477332387385e-14 + arg0*(1.5619206968586225e-16)))))))), (1.0 - np.cos(np.sqrt(f0_arg)))/f0_arg)
+    del f0_arg
     tmp6 = f0*xi_2
     tmp7 = f2*xi_0
     tmp8 = tmp6 + tmp7*xi_1
     tmp9 = f0*xi_1
     tmp10 = -tmp9 + f2*xi_0*xi_2
     tmp11 = -tmp6 + f2*xi_0*xi_1
+    del tmp6
     tmp12 = f2*tmp0
     tmp13 = -tmp12 - tmp4
+    del tmp4
     tmp14 = f0*xi_0
     tmp15 = f2*xi_1
     tmp16 = tmp14 + tmp15*xi_2
     tmp17 = tmp9 + tmp7*xi_2
+    del tmp9
     tmp18 = -tmp14 + f2*xi_1*xi_2
+    del tmp14
     tmp19 = 1.0 - tmp12 - tmp3
+    del tmp12, tmp3
     tmp22 = 2.0*xi_2*xi_5
     # d/dx of so3_theta_minus_sin_over_theta3: (θ − sin θ)/θ³ as a function of θ²: Taylor series below 1, closed form above
     f3_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
     f3 = np.where(arg0 < 1.0, -0.008333333333333333 + arg0*(0.0003968253968253968 + arg0*(-8.267195767195768e-06 + arg0*(1.0020843354176688e-07 + arg0*(-8.029521918410807e-10 + arg0*(4.58829823909189e-12 + arg0*(-1.9680200780418645e-14 + arg0*(6.576508197299464e-17 + arg0*(-1.7615646957052136e-19)))))))), (1.0/(2.0*np.sqrt(f3_arg)) - np.cos(np.sqrt(f3_arg))/(2.0*np.sqrt(f3_arg)))/(np.sqrt(f3_arg)*f3_arg) - 3.0*(np.sqrt(f3_arg) - np.sin(np.sqrt(f3_arg)))/(2.0*(np.sqrt(f3_arg)*f3_arg*f3_arg)))
+    del f3_arg
     tmp20 = 2.0*xi_3
     tmp21 = 2.0*xi_4
     tmp23 = tmp22 + tmp20*xi_0 + tmp21*xi_1
     tmp24 = f3*tmp23
+    del f3
     tmp25 = f2*tmp22 + tmp2*tmp24
+    del tmp2, tmp22
     tmp26 = tmp1*tmp24 + tmp15*tmp21
+    del tmp1, tmp21
     tmp27 = -tmp25 - tmp26
     tmp28 = f0*xi_5
     # d/dx of so3_one_minus_cos_over_theta2: (1 − cos θ)/θ² as a function of θ²: Taylor series below 1, closed form above
     f1_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
     f1 = np.where(arg0 < 1.0, -0.041666666666666664 + arg0*(0.002777777777777778 + arg0*(-7.440476190476191e-05 + arg0*(1.1022927689594355e-06 + arg0*(-1.043837849393405e-08 + arg0*(6.882447358637835e-11 + arg0*(-3.3456341326711696e-13 + arg0*(1.249536557486898e-15 + arg0*(-3.6992858609809485e-18)))))))), np.sin(np.sqrt(f1_arg))/(2.0*(np.sqrt(f1_arg)*f1_arg)) - (1.0 - np.cos(np.sqrt(f1_arg)))/(f1_arg*f1_arg))
+    del arg0, f1_arg
     tmp29 = f1*tmp23
+    del f1, tmp23
     tmp30 = tmp29*xi_2
     tmp31 = tmp24*xi_0
     tmp32 = tmp15*xi_3 + tmp31*xi_1 + tmp7*xi_4
@@ -2056,20 +2588,30 @@ def se3_exp_jacobians(xi, *, with_J_l=True):
     tmp34 = f0*xi_4
     tmp35 = tmp29*xi_1
     tmp36 = f2*xi_2
+    del f2
     tmp37 = tmp31*xi_2 + tmp36*xi_3 + tmp7*xi_5
+    del tmp31
     tmp38 = tmp37 - tmp34 - tmp35
     tmp39 = tmp32 - tmp28 - tmp30
+    del tmp28, tmp30, tmp32
     tmp40 = tmp0*tmp24 + tmp20*tmp7
+    del tmp0, tmp20, tmp7
     tmp41 = -tmp25 - tmp40
+    del tmp25
     tmp42 = f0*xi_3
+    del f0
     tmp43 = tmp29*xi_0
+    del tmp29
     tmp44 = tmp15*xi_5 + tmp36*xi_4 + tmp24*xi_1*xi_2
+    del tmp15, tmp24, tmp36
     tmp45 = tmp42 + tmp43 + tmp44
     tmp46 = tmp34 + tmp35 + tmp37
+    del tmp34, tmp35, tmp37
     tmp47 = tmp44 - tmp42 - tmp43
+    del tmp42, tmp43, tmp44
     tmp48 = -tmp26 - tmp40
+    del tmp26, tmp40
     # J_r: J_r(ξ), right Jacobian of Exp
-    J_r = np.empty(batch + (6, 6), dtype=dtype)
     J_r[..., 0, 0] = tmp5
     J_r[..., 0, 1] = tmp8
     J_r[..., 0, 2] = tmp10
@@ -2108,7 +2650,6 @@ def se3_exp_jacobians(xi, *, with_J_l=True):
     J_r[..., 5, 5] = tmp19
     if with_J_l:
         # J_l: J_l(ξ), left Jacobian of Exp
-        J_l = np.empty(batch + (6, 6), dtype=dtype)
         J_l[..., 0, 0] = tmp5
         J_l[..., 0, 1] = tmp11
         J_l[..., 0, 2] = tmp17
@@ -2128,21 +2669,39 @@ def se3_exp_jacobians(xi, *, with_J_l=True):
         J_l[..., 2, 4] = 0.0
         J_l[..., 2, 5] = 0.0
         J_l[..., 3, 0] = tmp27
+        del tmp27
         J_l[..., 3, 1] = tmp39
+        del tmp39
         J_l[..., 3, 2] = tmp46
+        del tmp46
         J_l[..., 3, 3] = tmp5
+        del tmp5
         J_l[..., 3, 4] = tmp11
+        del tmp11
         J_l[..., 3, 5] = tmp17
+        del tmp17
         J_l[..., 4, 0] = tmp33
+        del tmp33
         J_l[..., 4, 1] = tmp41
+        del tmp41
         J_l[..., 4, 2] = tmp47
+        del tmp47
         J_l[..., 4, 3] = tmp8
+        del tmp8
         J_l[..., 4, 4] = tmp13
+        del tmp13
         J_l[..., 4, 5] = tmp18
+        del tmp18
         J_l[..., 5, 0] = tmp38
+        del tmp38
         J_l[..., 5, 1] = tmp45
+        del tmp45
         J_l[..., 5, 2] = tmp48
+        del tmp48
         J_l[..., 5, 3] = tmp10
+        del tmp10
         J_l[..., 5, 4] = tmp16
+        del tmp16
         J_l[..., 5, 5] = tmp19
-    return J_r, J_l
+        del tmp19
+

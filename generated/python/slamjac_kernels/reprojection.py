@@ -6,9 +6,17 @@ evaluation. Each function returns a tuple (residual, Jacobian, …) in the order
 its docstring, with None in place of a Jacobian that was not requested.
 """
 
+import math
+
 import numpy as np
 
 __all__ = ["reprojection_error_so3xr3_left", "reprojection_error_se3_left", "reprojection_error_rotvec"]
+
+# A batch of more than _CHUNK points is evaluated _CHUNK points at a time along its leading
+# axis, into outputs allocated once for the whole batch: the temporaries of one chunk stay in
+# cache instead of each streaming through memory. Every point goes through the same
+# element-wise operations either way, so chunked and whole-batch results are bit-identical.
+_CHUNK = 4096
 
 
 def _input(value, trailing, name, kernel):
@@ -20,6 +28,23 @@ def _input(value, trailing, name, kernel):
     if not np.issubdtype(array.dtype, np.floating):
         array = array.astype(np.float64)
     return array
+
+
+def _evaluate(chunk, batch, inputs, trailing, outputs):
+    """chunk(*inputs, *outputs) over the whole batch, in slices of the leading batch axis
+    when the batch holds more than _CHUNK points. An input that broadcasts along that axis
+    (fewer batch dimensions, or size 1 there) is passed whole to every slice; `trailing`
+    holds each input's number of non-batch dimensions."""
+    rows = batch[0] if batch else 0
+    step = max(1, _CHUNK // max(1, math.prod(batch[1:])))
+    if rows <= step:
+        chunk(*inputs, *outputs)
+        return
+    sliced = [a.ndim - n == len(batch) and a.shape[0] == rows for a, n in zip(inputs, trailing)]
+    for start in range(0, rows, step):
+        rows_here = slice(start, start + step)
+        chunk(*[a[rows_here] if s else a for a, s in zip(inputs, sliced)],
+              *[None if o is None else o[rows_here] for o in outputs])
 
 
 def reprojection_error_so3xr3_left(R, t, X, p, intrinsics, *, with_J_pose=True, with_J_point=True):
@@ -61,8 +86,18 @@ def reprojection_error_so3xr3_left(R, t, X, p, intrinsics, *, with_J_pose=True, 
     intrinsics = _input(intrinsics, (4,), "intrinsics", "reprojection_error_so3xr3_left")
     batch = np.broadcast_shapes(R.shape[:R.ndim - 2], t.shape[:t.ndim - 1], X.shape[:X.ndim - 1], p.shape[:p.ndim - 1], intrinsics.shape[:intrinsics.ndim - 1])
     dtype = np.result_type(R.dtype, t.dtype, X.dtype, p.dtype, intrinsics.dtype, np.float32)
-    J_pose = None
-    J_point = None
+    e = np.empty(batch + (2,), dtype=dtype)
+    J_pose = np.empty(batch + (2, 6), dtype=dtype) if with_J_pose else None
+    J_point = np.empty(batch + (2, 3), dtype=dtype) if with_J_point else None
+    _evaluate(_reprojection_error_so3xr3_left_chunk, batch, (R, t, X, p, intrinsics),
+              (2, 1, 1, 1, 1), (e, J_pose, J_point))
+    return e, J_pose, J_point
+
+
+def _reprojection_error_so3xr3_left_chunk(R, t, X, p, intrinsics, e, J_pose, J_point):
+    """reprojection_error_so3xr3_left on one chunk of the batch: fills the outputs given (None: not requested)."""
+    with_J_pose = J_pose is not None
+    with_J_point = J_point is not None
     R_0_0 = R[..., 0, 0]
     R_0_1 = R[..., 0, 1]
     R_0_2 = R[..., 0, 2]
@@ -89,45 +124,52 @@ def reprojection_error_so3xr3_left(R, t, X, p, intrinsics, *, with_J_pose=True, 
     X_rot2 = R_2_0*X_0 + R_2_1*X_1 + R_2_2*X_2
     X_cam2 = X_rot2 + t_2
     inv_X_cam2 = 1.0/X_cam2
+    del X_cam2
     tmp1 = inv_X_cam2*intrinsics_0
     X_rot1 = R_1_0*X_0 + R_1_1*X_1 + R_1_2*X_2
     X_cam1 = X_rot1 + t_1
     tmp2 = inv_X_cam2*intrinsics_1
     # e: the residual
-    e = np.empty(batch + (2,), dtype=dtype)
-    e[..., 0] = p_0 - intrinsics_2 - X_cam0*tmp1
-    e[..., 1] = p_1 - intrinsics_3 - X_cam1*tmp2
+    np.subtract(p_0 - intrinsics_2, X_cam0*tmp1, out=e[..., 0])
+    np.subtract(p_1 - intrinsics_3, X_cam1*tmp2, out=e[..., 1])
     if with_J_pose or with_J_point:
         tmp0 = (inv_X_cam2*inv_X_cam2)
+        del inv_X_cam2
         de0_dX_cam2 = X_cam0*tmp0*intrinsics_0
+        del X_cam0
         de0_dX_cam0 = -tmp1
+        del tmp1
         de1_dX_cam1 = -tmp2
+        del tmp2
         de1_dX_cam2 = X_cam1*tmp0*intrinsics_1
+        del X_cam1, tmp0
         if with_J_pose:
             # J_pose: ∂e/∂[δw; δt]
-            J_pose = np.empty(batch + (2, 6), dtype=dtype)
-            J_pose[..., 0, 0] = X_rot1*de0_dX_cam2
-            J_pose[..., 0, 1] = X_rot2*de0_dX_cam0 - X_rot0*de0_dX_cam2
-            J_pose[..., 0, 2] = -X_rot1*de0_dX_cam0
+            np.multiply(X_rot1, de0_dX_cam2, out=J_pose[..., 0, 0])
+            np.subtract(X_rot2*de0_dX_cam0, X_rot0*de0_dX_cam2, out=J_pose[..., 0, 1])
+            np.multiply(-X_rot1, de0_dX_cam0, out=J_pose[..., 0, 2])
             J_pose[..., 0, 3] = de0_dX_cam0
             J_pose[..., 0, 4] = 0.0
             J_pose[..., 0, 5] = de0_dX_cam2
-            J_pose[..., 1, 0] = X_rot1*de1_dX_cam2 - X_rot2*de1_dX_cam1
-            J_pose[..., 1, 1] = -X_rot0*de1_dX_cam2
-            J_pose[..., 1, 2] = X_rot0*de1_dX_cam1
+            np.subtract(X_rot1*de1_dX_cam2, X_rot2*de1_dX_cam1, out=J_pose[..., 1, 0])
+            del X_rot1, X_rot2
+            np.multiply(-X_rot0, de1_dX_cam2, out=J_pose[..., 1, 1])
+            np.multiply(X_rot0, de1_dX_cam1, out=J_pose[..., 1, 2])
+            del X_rot0
             J_pose[..., 1, 3] = 0.0
             J_pose[..., 1, 4] = de1_dX_cam1
             J_pose[..., 1, 5] = de1_dX_cam2
         if with_J_point:
             # J_point: ∂e/∂X, X ← X + δX (eq 65 without the sign convention)
-            J_point = np.empty(batch + (2, 3), dtype=dtype)
-            J_point[..., 0, 0] = R_0_0*de0_dX_cam0 + R_2_0*de0_dX_cam2
-            J_point[..., 0, 1] = R_0_1*de0_dX_cam0 + R_2_1*de0_dX_cam2
-            J_point[..., 0, 2] = R_0_2*de0_dX_cam0 + R_2_2*de0_dX_cam2
-            J_point[..., 1, 0] = R_1_0*de1_dX_cam1 + R_2_0*de1_dX_cam2
-            J_point[..., 1, 1] = R_1_1*de1_dX_cam1 + R_2_1*de1_dX_cam2
-            J_point[..., 1, 2] = R_1_2*de1_dX_cam1 + R_2_2*de1_dX_cam2
-    return e, J_pose, J_point
+            np.add(R_0_0*de0_dX_cam0, R_2_0*de0_dX_cam2, out=J_point[..., 0, 0])
+            np.add(R_0_1*de0_dX_cam0, R_2_1*de0_dX_cam2, out=J_point[..., 0, 1])
+            np.add(R_0_2*de0_dX_cam0, R_2_2*de0_dX_cam2, out=J_point[..., 0, 2])
+            del de0_dX_cam0, de0_dX_cam2
+            np.add(R_1_0*de1_dX_cam1, R_2_0*de1_dX_cam2, out=J_point[..., 1, 0])
+            np.add(R_1_1*de1_dX_cam1, R_2_1*de1_dX_cam2, out=J_point[..., 1, 1])
+            np.add(R_1_2*de1_dX_cam1, R_2_2*de1_dX_cam2, out=J_point[..., 1, 2])
+            del de1_dX_cam1, de1_dX_cam2
+
 
 
 def reprojection_error_se3_left(R, t, X, p, intrinsics, *, with_J_pose=True, with_J_point=True):
@@ -169,8 +211,18 @@ def reprojection_error_se3_left(R, t, X, p, intrinsics, *, with_J_pose=True, wit
     intrinsics = _input(intrinsics, (4,), "intrinsics", "reprojection_error_se3_left")
     batch = np.broadcast_shapes(R.shape[:R.ndim - 2], t.shape[:t.ndim - 1], X.shape[:X.ndim - 1], p.shape[:p.ndim - 1], intrinsics.shape[:intrinsics.ndim - 1])
     dtype = np.result_type(R.dtype, t.dtype, X.dtype, p.dtype, intrinsics.dtype, np.float32)
-    J_pose = None
-    J_point = None
+    e = np.empty(batch + (2,), dtype=dtype)
+    J_pose = np.empty(batch + (2, 6), dtype=dtype) if with_J_pose else None
+    J_point = np.empty(batch + (2, 3), dtype=dtype) if with_J_point else None
+    _evaluate(_reprojection_error_se3_left_chunk, batch, (R, t, X, p, intrinsics),
+              (2, 1, 1, 1, 1), (e, J_pose, J_point))
+    return e, J_pose, J_point
+
+
+def _reprojection_error_se3_left_chunk(R, t, X, p, intrinsics, e, J_pose, J_point):
+    """reprojection_error_se3_left on one chunk of the batch: fills the outputs given (None: not requested)."""
+    with_J_pose = J_pose is not None
+    with_J_point = J_point is not None
     R_0_0 = R[..., 0, 0]
     R_0_1 = R[..., 0, 1]
     R_0_2 = R[..., 0, 2]
@@ -194,48 +246,57 @@ def reprojection_error_se3_left(R, t, X, p, intrinsics, *, with_J_pose=True, wit
     intrinsics_3 = intrinsics[..., 3]
     X_rot0 = R_0_0*X_0 + R_0_1*X_1 + R_0_2*X_2
     X_cam0 = X_rot0 + t_0
+    del X_rot0
     X_rot2 = R_2_0*X_0 + R_2_1*X_1 + R_2_2*X_2
     X_cam2 = X_rot2 + t_2
+    del X_rot2
     inv_X_cam2 = 1.0/X_cam2
+    del X_cam2
     tmp0 = inv_X_cam2*intrinsics_0
     X_rot1 = R_1_0*X_0 + R_1_1*X_1 + R_1_2*X_2
     X_cam1 = X_rot1 + t_1
+    del X_rot1
     tmp2 = inv_X_cam2*intrinsics_1
     # e: the residual
-    e = np.empty(batch + (2,), dtype=dtype)
-    e[..., 0] = p_0 - intrinsics_2 - X_cam0*tmp0
-    e[..., 1] = p_1 - intrinsics_3 - X_cam1*tmp2
+    np.subtract(p_0 - intrinsics_2, X_cam0*tmp0, out=e[..., 0])
+    np.subtract(p_1 - intrinsics_3, X_cam1*tmp2, out=e[..., 1])
     if with_J_pose or with_J_point:
         tmp1 = (inv_X_cam2*inv_X_cam2)
+        del inv_X_cam2
         de0_dX_cam2 = X_cam0*tmp1*intrinsics_0
         de0_dX_cam0 = -tmp0
+        del tmp0
         de1_dX_cam2 = X_cam1*tmp1*intrinsics_1
+        del tmp1
         de1_dX_cam1 = -tmp2
+        del tmp2
         if with_J_pose:
             # J_pose: ∂e/∂δξ
-            J_pose = np.empty(batch + (2, 6), dtype=dtype)
-            J_pose[..., 0, 0] = X_cam1*de0_dX_cam2
-            J_pose[..., 0, 1] = -intrinsics_0 - X_cam0*de0_dX_cam2
-            J_pose[..., 0, 2] = -X_cam1*de0_dX_cam0
+            np.multiply(X_cam1, de0_dX_cam2, out=J_pose[..., 0, 0])
+            np.subtract(-intrinsics_0, X_cam0*de0_dX_cam2, out=J_pose[..., 0, 1])
+            np.multiply(-X_cam1, de0_dX_cam0, out=J_pose[..., 0, 2])
             J_pose[..., 0, 3] = de0_dX_cam0
             J_pose[..., 0, 4] = 0.0
             J_pose[..., 0, 5] = de0_dX_cam2
-            J_pose[..., 1, 0] = intrinsics_1 + X_cam1*de1_dX_cam2
-            J_pose[..., 1, 1] = -X_cam0*de1_dX_cam2
-            J_pose[..., 1, 2] = X_cam0*de1_dX_cam1
+            np.add(intrinsics_1, X_cam1*de1_dX_cam2, out=J_pose[..., 1, 0])
+            del X_cam1
+            np.multiply(-X_cam0, de1_dX_cam2, out=J_pose[..., 1, 1])
+            np.multiply(X_cam0, de1_dX_cam1, out=J_pose[..., 1, 2])
+            del X_cam0
             J_pose[..., 1, 3] = 0.0
             J_pose[..., 1, 4] = de1_dX_cam1
             J_pose[..., 1, 5] = de1_dX_cam2
         if with_J_point:
             # J_point: ∂e/∂X, X ← X + δX (eq 65 without the sign convention)
-            J_point = np.empty(batch + (2, 3), dtype=dtype)
-            J_point[..., 0, 0] = R_0_0*de0_dX_cam0 + R_2_0*de0_dX_cam2
-            J_point[..., 0, 1] = R_0_1*de0_dX_cam0 + R_2_1*de0_dX_cam2
-            J_point[..., 0, 2] = R_0_2*de0_dX_cam0 + R_2_2*de0_dX_cam2
-            J_point[..., 1, 0] = R_1_0*de1_dX_cam1 + R_2_0*de1_dX_cam2
-            J_point[..., 1, 1] = R_1_1*de1_dX_cam1 + R_2_1*de1_dX_cam2
-            J_point[..., 1, 2] = R_1_2*de1_dX_cam1 + R_2_2*de1_dX_cam2
-    return e, J_pose, J_point
+            np.add(R_0_0*de0_dX_cam0, R_2_0*de0_dX_cam2, out=J_point[..., 0, 0])
+            np.add(R_0_1*de0_dX_cam0, R_2_1*de0_dX_cam2, out=J_point[..., 0, 1])
+            np.add(R_0_2*de0_dX_cam0, R_2_2*de0_dX_cam2, out=J_point[..., 0, 2])
+            del de0_dX_cam0, de0_dX_cam2
+            np.add(R_1_0*de1_dX_cam1, R_2_0*de1_dX_cam2, out=J_point[..., 1, 0])
+            np.add(R_1_1*de1_dX_cam1, R_2_1*de1_dX_cam2, out=J_point[..., 1, 1])
+            np.add(R_1_2*de1_dX_cam1, R_2_2*de1_dX_cam2, out=J_point[..., 1, 2])
+            del de1_dX_cam1, de1_dX_cam2
+
 
 
 def reprojection_error_rotvec(w, t, X, p, intrinsics, *, with_J_pose=True, with_J_point=True):
@@ -276,8 +337,18 @@ def reprojection_error_rotvec(w, t, X, p, intrinsics, *, with_J_pose=True, with_
     intrinsics = _input(intrinsics, (4,), "intrinsics", "reprojection_error_rotvec")
     batch = np.broadcast_shapes(w.shape[:w.ndim - 1], t.shape[:t.ndim - 1], X.shape[:X.ndim - 1], p.shape[:p.ndim - 1], intrinsics.shape[:intrinsics.ndim - 1])
     dtype = np.result_type(w.dtype, t.dtype, X.dtype, p.dtype, intrinsics.dtype, np.float32)
-    J_pose = None
-    J_point = None
+    e = np.empty(batch + (2,), dtype=dtype)
+    J_pose = np.empty(batch + (2, 6), dtype=dtype) if with_J_pose else None
+    J_point = np.empty(batch + (2, 3), dtype=dtype) if with_J_point else None
+    _evaluate(_reprojection_error_rotvec_chunk, batch, (w, t, X, p, intrinsics),
+              (1, 1, 1, 1, 1), (e, J_pose, J_point))
+    return e, J_pose, J_point
+
+
+def _reprojection_error_rotvec_chunk(w, t, X, p, intrinsics, e, J_pose, J_point):
+    """reprojection_error_rotvec on one chunk of the batch: fills the outputs given (None: not requested)."""
+    with_J_pose = J_pose is not None
+    with_J_point = J_point is not None
     w_0 = w[..., 0]
     w_1 = w[..., 1]
     w_2 = w[..., 2]
@@ -301,12 +372,14 @@ def reprojection_error_rotvec(w, t, X, p, intrinsics, *, with_J_pose=True, with_
     # (1 − cos θ)/θ² as a function of θ²: Taylor series below 1, closed form above
     f0_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
     f0 = np.where(arg0 < 1.0, 0.5 + arg0*(-0.041666666666666664 + arg0*(0.001388888888888889 + arg0*(-2.48015873015873e-05 + arg0*(2.755731922398589e-07 + arg0*(-2.08767569878681e-09 + arg0*(1.1470745597729725e-11 + arg0*(-4.779477332387385e-14 + arg0*(1.5619206968586225e-16)))))))), (1.0 - np.cos(np.sqrt(f0_arg)))/f0_arg)
+    del f0_arg
     tmp4 = f0*tmp1
     tmp5 = -1.0 + f0*tmp2
     R00 = -tmp4 - tmp5
     # sin(θ)/θ as a function of θ²: Taylor series below 1, closed form above
     f2_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
     f2 = np.where(arg0 < 1.0, 1.0 + arg0*(-0.16666666666666666 + arg0*(0.008333333333333333 + arg0*(-0.0001984126984126984 + arg0*(2.7557319223985893e-06 + arg0*(-2.505210838544172e-08 + arg0*(1.6059043836821613e-10 + arg0*(-7.647163731819816e-13 + arg0*(2.8114572543455206e-15 + arg0*(-8.22063524662433e-18))))))))), np.sin(np.sqrt(f2_arg))/np.sqrt(f2_arg))
+    del f2_arg
     tmp6 = f2*w_2
     tmp7 = f0*w_1
     tmp8 = tmp7*w_0
@@ -317,43 +390,60 @@ def reprojection_error_rotvec(w, t, X, p, intrinsics, *, with_J_pose=True, with_
     R02 = tmp11 + tmp9
     X_rot0 = X_0*R00 + X_1*R01 + X_2*R02
     X_cam0 = X_rot0 + t_0
+    del X_rot0
     R20 = tmp11 - tmp9
+    del tmp11, tmp9
     tmp13 = f2*w_0
     tmp14 = tmp7*w_2
     R21 = tmp13 + tmp14
     tmp12 = f0*tmp0
     R22 = 1.0 - tmp12 - tmp4
+    del tmp4
     X_rot2 = X_0*R20 + X_1*R21 + X_2*R22
     X_cam2 = X_rot2 + t_2
+    del X_rot2
     inv_X_cam2 = 1.0/X_cam2
+    del X_cam2
     tmp16 = inv_X_cam2*intrinsics_0
     R10 = tmp6 + tmp8
+    del tmp6, tmp8
     R11 = -tmp12 - tmp5
+    del tmp12, tmp5
     R12 = tmp14 - tmp13
+    del tmp13, tmp14
     X_rot1 = X_0*R10 + X_1*R11 + X_2*R12
     X_cam1 = X_rot1 + t_1
+    del X_rot1
     tmp17 = inv_X_cam2*intrinsics_1
     # e: the residual
-    e = np.empty(batch + (2,), dtype=dtype)
-    e[..., 0] = p_0 - intrinsics_2 - X_cam0*tmp16
-    e[..., 1] = p_1 - intrinsics_3 - X_cam1*tmp17
+    np.subtract(p_0 - intrinsics_2, X_cam0*tmp16, out=e[..., 0])
+    np.subtract(p_1 - intrinsics_3, X_cam1*tmp17, out=e[..., 1])
     if with_J_pose or with_J_point:
         de0_dX_cam0 = -tmp16
+        del tmp16
         tmp15 = (inv_X_cam2*inv_X_cam2)
+        del inv_X_cam2
         de0_dX_cam2 = X_cam0*tmp15*intrinsics_0
+        del X_cam0
         de1_dX_cam1 = -tmp17
+        del tmp17
         de1_dX_cam2 = X_cam1*tmp15*intrinsics_1
+        del X_cam1, tmp15
         if with_J_pose:
             # d/dx of so3_one_minus_cos_over_theta2: (1 − cos θ)/θ² as a function of θ²: Taylor series below 1, closed form above
             f1_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
             f1 = np.where(arg0 < 1.0, -0.041666666666666664 + arg0*(0.002777777777777778 + arg0*(-7.440476190476191e-05 + arg0*(1.1022927689594355e-06 + arg0*(-1.043837849393405e-08 + arg0*(6.882447358637835e-11 + arg0*(-3.3456341326711696e-13 + arg0*(1.249536557486898e-15 + arg0*(-3.6992858609809485e-18)))))))), np.sin(np.sqrt(f1_arg))/(2.0*(np.sqrt(f1_arg)*f1_arg)) - (1.0 - np.cos(np.sqrt(f1_arg)))/(f1_arg*f1_arg))
+            del f1_arg
             tmp18 = 2.0*w_0
             tmp19 = f1*tmp18
             dJ_pose_R00_0 = -tmp19*tmp3
+            del tmp3
             # d/dx of so3_sin_over_theta: sin(θ)/θ as a function of θ²: Taylor series below 1, closed form above
             f3_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
             f3 = np.where(arg0 < 1.0, -0.16666666666666666 + arg0*(0.016666666666666666 + arg0*(-0.0005952380952380953 + arg0*(1.1022927689594357e-05 + arg0*(-1.252605419272086e-07 + arg0*(9.635426302092969e-10 + arg0*(-5.353014612273871e-12 + arg0*(2.2491658034764165e-14 + arg0*(-7.398571721961897e-17 + arg0*(1.9572941063391261e-19))))))))), np.cos(np.sqrt(f3_arg))/(2.0*f3_arg) - np.sin(np.sqrt(f3_arg))/(2.0*(np.sqrt(f3_arg)*f3_arg)))
+            del arg0, f3_arg
             tmp24 = 2.0*f3
+            del f3
             tmp25 = tmp24*w_2
             tmp26 = tmp25*w_0
             tmp27 = -tmp26
@@ -364,81 +454,124 @@ def reprojection_error_rotvec(w, t, X, p, intrinsics, *, with_J_pose=True, with_
             tmp36 = tmp24*w_0*w_1
             tmp37 = f0*w_2
             tmp38 = tmp37 + tmp29*w_2
+            del tmp29
             dJ_pose_R02_0 = tmp36 + tmp38
             dJ_pose_X_rot0_0 = X_0*dJ_pose_R00_0 + X_1*dJ_pose_R01_0 + X_2*dJ_pose_R02_0
+            del dJ_pose_R00_0, dJ_pose_R01_0, dJ_pose_R02_0
             tmp45 = -tmp36
             dJ_pose_R20_0 = tmp38 + tmp45
+            del tmp38
             tmp39 = tmp19*w_1*w_2
+            del tmp19
             tmp44 = f2 + tmp0*tmp24
             dJ_pose_R21_0 = tmp39 + tmp44
             tmp20 = f1*tmp1
             tmp49 = 2.0*f0 + 2.0*tmp20 + 2.0*tmp28
             dJ_pose_R22_0 = -tmp49*w_0
             dJ_pose_X_rot2_0 = X_0*dJ_pose_R20_0 + X_1*dJ_pose_R21_0 + X_2*dJ_pose_R22_0
+            del dJ_pose_R20_0, dJ_pose_R21_0, dJ_pose_R22_0
             tmp21 = f1*tmp2
             tmp22 = f0 + tmp21
+            del f0
             tmp23 = 2.0*tmp20 + 2.0*tmp22
             dJ_pose_R00_1 = -tmp23*w_1
             tmp31 = tmp25*w_1
+            del tmp25
             tmp32 = -tmp31
             tmp33 = tmp10 + tmp18*tmp20
             dJ_pose_R01_1 = tmp32 + tmp33
             tmp40 = f2 + tmp1*tmp24
             dJ_pose_R02_1 = tmp39 + tmp40
             dJ_pose_X_rot0_1 = X_0*dJ_pose_R00_1 + X_1*dJ_pose_R01_1 + X_2*dJ_pose_R02_1
+            del dJ_pose_R00_1, dJ_pose_R01_1, dJ_pose_R02_1
             tmp34 = -2.0*f1*w_0*w_1*w_2
             dJ_pose_R20_1 = -tmp34 - tmp40
+            del tmp40
             tmp46 = 2.0*w_2
             tmp47 = tmp37 + tmp20*tmp46
+            del tmp20, tmp37
             dJ_pose_R21_1 = tmp36 + tmp47
+            del tmp36
             dJ_pose_R22_1 = -tmp49*w_1
+            del tmp49
             dJ_pose_X_rot2_1 = X_0*dJ_pose_R20_1 + X_1*dJ_pose_R21_1 + X_2*dJ_pose_R22_1
+            del dJ_pose_R20_1, dJ_pose_R21_1, dJ_pose_R22_1
             dJ_pose_R00_2 = -tmp23*w_2
+            del tmp23
             tmp35 = f2 + tmp2*tmp24
+            del f2, tmp24
             dJ_pose_R01_2 = -tmp34 - tmp35
             tmp41 = tmp10 + tmp18*tmp21
+            del tmp10, tmp18
             dJ_pose_R02_2 = tmp31 + tmp41
             dJ_pose_X_rot0_2 = X_0*dJ_pose_R00_2 + X_1*dJ_pose_R01_2 + X_2*dJ_pose_R02_2
+            del dJ_pose_R00_2, dJ_pose_R01_2, dJ_pose_R02_2
             dJ_pose_R20_2 = tmp32 + tmp41
+            del tmp32, tmp41
             tmp43 = 2.0*w_1
             tmp48 = tmp7 + tmp21*tmp43
+            del tmp21, tmp7
             dJ_pose_R21_2 = tmp26 + tmp48
             dJ_pose_R22_2 = -f1*tmp46*(tmp0 + tmp1)
+            del tmp1, tmp46
             dJ_pose_X_rot2_2 = X_0*dJ_pose_R20_2 + X_1*dJ_pose_R21_2 + X_2*dJ_pose_R22_2
+            del dJ_pose_R20_2, dJ_pose_R21_2, dJ_pose_R22_2
             dJ_pose_R10_0 = tmp26 + tmp30
+            del tmp26, tmp30
             tmp42 = 2.0*tmp22 + 2.0*tmp28
+            del tmp22, tmp28
             dJ_pose_R11_0 = -tmp42*w_0
             dJ_pose_R12_0 = -tmp34 - tmp44
+            del tmp34, tmp44
             dJ_pose_X_rot1_0 = X_0*dJ_pose_R10_0 + X_1*dJ_pose_R11_0 + X_2*dJ_pose_R12_0
+            del dJ_pose_R10_0, dJ_pose_R11_0, dJ_pose_R12_0
             dJ_pose_R10_1 = tmp31 + tmp33
+            del tmp31, tmp33
             dJ_pose_R11_1 = -f1*tmp43*(tmp0 + tmp2)
+            del f1, tmp0, tmp2, tmp43
             dJ_pose_R12_1 = tmp45 + tmp47
+            del tmp45, tmp47
             dJ_pose_X_rot1_1 = X_0*dJ_pose_R10_1 + X_1*dJ_pose_R11_1 + X_2*dJ_pose_R12_1
+            del dJ_pose_R10_1, dJ_pose_R11_1, dJ_pose_R12_1
             dJ_pose_R10_2 = tmp35 + tmp39
+            del tmp35, tmp39
             dJ_pose_R11_2 = -tmp42*w_2
+            del tmp42
             dJ_pose_R12_2 = tmp27 + tmp48
+            del tmp27, tmp48
             dJ_pose_X_rot1_2 = X_0*dJ_pose_R10_2 + X_1*dJ_pose_R11_2 + X_2*dJ_pose_R12_2
+            del dJ_pose_R10_2, dJ_pose_R11_2, dJ_pose_R12_2
             # J_pose: ∂e/∂[w; t]
-            J_pose = np.empty(batch + (2, 6), dtype=dtype)
-            J_pose[..., 0, 0] = dJ_pose_X_rot0_0*de0_dX_cam0 + dJ_pose_X_rot2_0*de0_dX_cam2
-            J_pose[..., 0, 1] = dJ_pose_X_rot0_1*de0_dX_cam0 + dJ_pose_X_rot2_1*de0_dX_cam2
-            J_pose[..., 0, 2] = dJ_pose_X_rot0_2*de0_dX_cam0 + dJ_pose_X_rot2_2*de0_dX_cam2
+            np.add(dJ_pose_X_rot0_0*de0_dX_cam0, dJ_pose_X_rot2_0*de0_dX_cam2, out=J_pose[..., 0, 0])
+            del dJ_pose_X_rot0_0
+            np.add(dJ_pose_X_rot0_1*de0_dX_cam0, dJ_pose_X_rot2_1*de0_dX_cam2, out=J_pose[..., 0, 1])
+            del dJ_pose_X_rot0_1
+            np.add(dJ_pose_X_rot0_2*de0_dX_cam0, dJ_pose_X_rot2_2*de0_dX_cam2, out=J_pose[..., 0, 2])
+            del dJ_pose_X_rot0_2
             J_pose[..., 0, 3] = de0_dX_cam0
             J_pose[..., 0, 4] = 0.0
             J_pose[..., 0, 5] = de0_dX_cam2
-            J_pose[..., 1, 0] = dJ_pose_X_rot1_0*de1_dX_cam1 + dJ_pose_X_rot2_0*de1_dX_cam2
-            J_pose[..., 1, 1] = dJ_pose_X_rot1_1*de1_dX_cam1 + dJ_pose_X_rot2_1*de1_dX_cam2
-            J_pose[..., 1, 2] = dJ_pose_X_rot1_2*de1_dX_cam1 + dJ_pose_X_rot2_2*de1_dX_cam2
+            np.add(dJ_pose_X_rot1_0*de1_dX_cam1, dJ_pose_X_rot2_0*de1_dX_cam2, out=J_pose[..., 1, 0])
+            del dJ_pose_X_rot1_0, dJ_pose_X_rot2_0
+            np.add(dJ_pose_X_rot1_1*de1_dX_cam1, dJ_pose_X_rot2_1*de1_dX_cam2, out=J_pose[..., 1, 1])
+            del dJ_pose_X_rot1_1, dJ_pose_X_rot2_1
+            np.add(dJ_pose_X_rot1_2*de1_dX_cam1, dJ_pose_X_rot2_2*de1_dX_cam2, out=J_pose[..., 1, 2])
+            del dJ_pose_X_rot1_2, dJ_pose_X_rot2_2
             J_pose[..., 1, 3] = 0.0
             J_pose[..., 1, 4] = de1_dX_cam1
             J_pose[..., 1, 5] = de1_dX_cam2
         if with_J_point:
             # J_point: ∂e/∂X, X ← X + δX (eq 65 without the sign convention)
-            J_point = np.empty(batch + (2, 3), dtype=dtype)
-            J_point[..., 0, 0] = R00*de0_dX_cam0 + R20*de0_dX_cam2
-            J_point[..., 0, 1] = R01*de0_dX_cam0 + R21*de0_dX_cam2
-            J_point[..., 0, 2] = R02*de0_dX_cam0 + R22*de0_dX_cam2
-            J_point[..., 1, 0] = R10*de1_dX_cam1 + R20*de1_dX_cam2
-            J_point[..., 1, 1] = R11*de1_dX_cam1 + R21*de1_dX_cam2
-            J_point[..., 1, 2] = R12*de1_dX_cam1 + R22*de1_dX_cam2
-    return e, J_pose, J_point
+            np.add(R00*de0_dX_cam0, R20*de0_dX_cam2, out=J_point[..., 0, 0])
+            del R00
+            np.add(R01*de0_dX_cam0, R21*de0_dX_cam2, out=J_point[..., 0, 1])
+            del R01
+            np.add(R02*de0_dX_cam0, R22*de0_dX_cam2, out=J_point[..., 0, 2])
+            del R02, de0_dX_cam0, de0_dX_cam2
+            np.add(R10*de1_dX_cam1, R20*de1_dX_cam2, out=J_point[..., 1, 0])
+            del R10, R20
+            np.add(R11*de1_dX_cam1, R21*de1_dX_cam2, out=J_point[..., 1, 1])
+            del R11, R21
+            np.add(R12*de1_dX_cam1, R22*de1_dX_cam2, out=J_point[..., 1, 2])
+            del R12, R22, de1_dX_cam1, de1_dX_cam2
+
