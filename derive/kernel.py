@@ -380,10 +380,11 @@ def derive(spec: KernelSpec, named_tangents: bool = False,
     return derived
 
 
-def _adjoints(derived: DerivedKernel, definitions, cut: int) -> list[dict]:
+def _adjoints(derived: DerivedKernel, definitions, cut: int) -> tuple[list[dict], dict]:
     """Per residual row i: {x: ∂r_i/∂x} for the inputs and the intermediates before the
     cut, by one reverse sweep over the definitions from the cut on. Every adjoint that is
-    more than a (scaled) symbol is named (``_d<r_i>_d<y>``), so each is computed once."""
+    more than a (scaled) symbol is named (``_de<i>_d<y>``), so each is computed once; the
+    second result maps the named adjoints that are monomials to their values (_times)."""
     later = dict(definitions[cut:])
     order = [sym for sym, _ in definitions[cut:]]
     monomials: dict = {}
@@ -419,6 +420,7 @@ def _name_adjoint(derived: DerivedKernel, row: int, sym: sp.Symbol, a, monomials
 
 
 def _is_monomial(e) -> bool:
+    """c·Πx^k with symbols x and integer k (e.g. −fx·z⁻¹)."""
     return all(f.is_Number or f.is_Symbol or (f.is_Pow and f.base.is_Symbol and f.exp.is_Integer)
                for f in sp.Mul.make_args(sp.sympify(e)))
 

@@ -90,15 +90,16 @@ def build_family(name: str, progress=None) -> FamilyResult:
 
 def _cheapest(spec: KernelSpec):
     """The IR with the fewest ops of the derivation strategies (same values; see
-    derive()), or the forward one the spec fixes (KernelSpec.tangents).
+    derive()), or of the forward one the spec fixes (KernelSpec.tangents).
 
     Every strategy is first compiled with the fast CSE (no pre-optimisations), then again
     with SymPy's "basic" ones, which often save more but cost several times the time on
     large expressions: all of them for a small kernel, the three best for a large one
     (the fast count ranks them only roughly). Ties keep the earlier candidate."""
     if spec.tangents in ("named", "plain"):
-        return ir_mod.build(derive(spec, named_tangents=spec.tangents == "named"))
-    derivations = strategies(spec)
+        derivations = [derive(spec, named_tangents=spec.tangents == "named")]
+    else:
+        derivations = strategies(spec)
     fast = [ir_mod.build(d, optimizations=None) for d in derivations]
     ranked = sorted(range(len(fast)), key=lambda k: (fast[k].op_count, k))
     if fast[ranked[0]].op_count > _SMALL_KERNEL_OPS:

@@ -13,6 +13,9 @@ Steps, each deterministic (SymPy's CSE is, given the same input and SymPy versio
 
 from __future__ import annotations
 
+import functools
+import math
+import re
 from dataclasses import dataclass, field
 
 import sympy as sp
@@ -272,6 +275,69 @@ def _recover_and_share(candidates: dict, outputs: list, rounds: int = 3, optimiz
     return outputs
 
 
+def _common_number(e):
+    """The rational g that divides every term's coefficient of the sum e, signed so that
+    most terms of e/g are positive; None when there is none but ±1."""
+    coeffs = [t.as_coeff_Mul()[0] for t in e.args]
+    if not all(c.is_Rational for c in coeffs):
+        return None
+    num = functools.reduce(math.gcd, [abs(c.p) for c in coeffs])
+    den = functools.reduce(lambda a, b: a * b // math.gcd(a, b), [c.q for c in coeffs])
+    g = sp.Rational(num, den)
+    if g == 1:
+        return None
+    return -g if 2 * sum(1 for c in coeffs if c < 0) > len(coeffs) else g
+
+
+def _printed_cost(e) -> int:
+    """Ops as the printers write e: a sum's negative terms are subtractions."""
+    e = sp.sympify(e)
+    if e.is_Atom:
+        return 0
+    if e.is_Add:
+        neg = [t.could_extract_minus_sign() for t in e.args]
+        return (len(e.args) - 1 + (1 if all(neg) else 0)
+                + sum(_printed_cost(-t if n else t) for t, n in zip(e.args, neg)))
+    if e.is_Mul:
+        coeff, rest = e.as_coeff_Mul()
+        if coeff.is_negative:
+            return 1 + _printed_cost(-e)
+        factors = sp.Mul.make_args(rest)
+        return len(factors) - 1 + (coeff != 1) + sum(_printed_cost(f) for f in factors)
+    from .opcount import count_expr
+    return count_expr(e)
+
+
+def _factor_numbers(candidates: dict, outputs: list) -> list:
+    """Every sum (at any depth) with a common numeric factor g becomes g·s, s a new
+    temporary, where that prints with fewer ops."""
+    taken = [int(m.group(1)) for m in (re.match(r"^_t(\d+)$", x.name) for x in candidates) if m]
+    fresh = sp.numbered_symbols("_t", start=max(taken, default=-1) + 1, real=True)
+    made: dict = {}
+
+    def visit(e):
+        if e.is_Atom or isinstance(e, sp.Piecewise):
+            return e
+        args = [visit(a) for a in e.args]
+        if any(a is not b for a, b in zip(args, e.args)):
+            e = e.func(*args)
+        if e.is_Add:
+            g = _common_number(e)
+            if g is not None:
+                inner = sp.Add(*[t / g for t in e.args])
+                if _printed_cost(inner) + 1 < _printed_cost(e):
+                    if inner not in made:
+                        made[inner] = next(fresh)
+                        candidates[made[inner]] = Assignment(made[inner], inner)
+                    return g * made[inner]
+        return e
+
+    for a in list(candidates.values()):
+        if a.kind == "value":
+            a.expr = visit(sp.sympify(a.expr))
+    return [visit(sp.sympify(e)) for e in outputs]
+
+
 def build(derived: DerivedKernel, optimizations: str | None = "basic") -> KernelIR:
     spec = derived.spec
     named = list(derived.intermediates)
@@ -346,6 +412,10 @@ def build(derived: DerivedKernel, optimizations: str | None = "basic") -> Kernel
     # Then one more CSE over the output entries shares the products that covering exposed
     # (fx·y/z² in three J_point entries); kept only if the whole kernel gets cheaper.
     reduced_outputs = _recover_and_share(candidates, reduced_outputs, optimizations=optimizations)
+
+    # 2c. A sum whose terms share a numeric factor is computed once and scaled
+    # (2·a·b + 2·c → 2·(a·b + c)): SymPy distributes numbers over sums, a hand writer doesn't.
+    reduced_outputs = _factor_numbers(candidates, reduced_outputs)
 
     # Rebuild output matrices.
     out_list: list[Output] = []

@@ -50,7 +50,7 @@ def _evaluate(chunk, batch, inputs, trailing, outputs):
 def imu_preintegration_step(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_1, ba, bg, dt, *, with_beta_next=True, with_gamma_next=True, with_F=True, with_V=True):
     """One mid-point IMU preintegration step (α, β, γ)_t → (α, β, γ)_{t+1} with the error-state transition F and noise matrix V.
 
-    Notes §7.2, eqs 153, 154, 179, 180. Op count: 1295 (after CSE).
+    Notes §7.2, eqs 153, 154, 179, 180. Op count: 1155 (after CSE).
     Mid-point rule of eq 154: ω̄ = ½(ω_t + ω_{t+1}) − b_g, γ' = γ ⊗ Exp(ω̄δt) (exact
     unit quaternion; eq 154 prints its first-order form [1, ω̄δt/2]), ā = ½(R(γ)(a_t −
     b_a) + R(γ')(a_{t+1} − b_a)), α' = α + βδt + ½āδt², β' = β + āδt. Quaternions
@@ -151,27 +151,29 @@ def _imu_preintegration_step_chunk(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_
     tmp4 = 2.0*(gamma_2*gamma_2)
     tmp5 = -1.0 + 2.0*(gamma_3*gamma_3)
     R_000 = -tmp4 - tmp5
-    tmp6 = 2.0*gamma_0
-    tmp7 = tmp6*gamma_3
-    R_001 = -tmp7 + 2.0*gamma_1*gamma_2
-    tmp8 = tmp6*gamma_2
-    tmp9 = 2.0*gamma_1
-    R_002 = tmp8 + tmp9*gamma_3
-    tmp13 = -ba_0
-    tmp14 = tmp13 + acc_0_0
-    tmp15 = -ba_1
-    tmp16 = tmp15 + acc_0_1
-    tmp17 = -ba_2
-    tmp18 = tmp17 + acc_0_2
-    a_00 = R_000*tmp14 + R_001*tmp16 + R_002*tmp18
+    tmp6 = gamma_0*gamma_3
+    tmp146 = -tmp6 + gamma_1*gamma_2
+    R_001 = 2.0*tmp146
+    del tmp146
+    tmp7 = gamma_0*gamma_2
+    tmp147 = tmp7 + gamma_1*gamma_3
+    R_002 = 2.0*tmp147
+    del tmp147
+    tmp11 = -ba_0
+    tmp12 = tmp11 + acc_0_0
+    tmp13 = -ba_1
+    tmp14 = tmp13 + acc_0_1
+    tmp15 = -ba_2
+    tmp16 = tmp15 + acc_0_2
+    a_00 = R_000*tmp12 + R_001*tmp14 + R_002*tmp16
+    tmp0 = (dt*dt)
     w_mid0 = gyr_0_0/2.0 + gyr_1_0/2.0 - bg_0
-    tmp0 = (w_mid0*w_mid0)
-    tmp1 = (dt*dt)
+    tmp1 = (w_mid0*w_mid0)
     w_mid1 = gyr_0_1/2.0 + gyr_1_1/2.0 - bg_1
     tmp2 = (w_mid1*w_mid1)
     w_mid2 = gyr_0_2/2.0 + gyr_1_2/2.0 - bg_2
     tmp3 = (w_mid2*w_mid2)
-    arg0 = tmp1*(tmp0 + tmp2 + tmp3)
+    arg0 = tmp0*(tmp1 + tmp2 + tmp3)
     # cos(θ/2) as a function of θ²: Taylor series below 1, closed form above
     f0_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
     f0 = np.where(arg0 < 1.0, 1.0 + arg0*(-0.125 + arg0*(0.0026041666666666665 + arg0*(-2.170138888888889e-05 + arg0*(9.68812003968254e-08 + arg0*(-2.691144455467372e-10 + arg0*(5.096864498991235e-13 + arg0*(-7.001187498614334e-16))))))), np.cos(np.sqrt(f0_arg)/2.0))
@@ -180,57 +182,64 @@ def _imu_preintegration_step_chunk(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_
     f2_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
     f2 = np.where(arg0 < 1.0, 0.5 + arg0*(-0.020833333333333332 + arg0*(0.00026041666666666666 + arg0*(-1.5500992063492063e-06 + arg0*(5.382288910934745e-09 + arg0*(-1.2232474797578965e-11 + arg0*(1.9603324996120133e-14 + arg0*(-2.333729166204778e-17))))))), np.sin(np.sqrt(f2_arg)/2.0)/np.sqrt(f2_arg))
     del f2_arg
-    tmp12 = f2*dt
-    del f2
-    q_inc1 = tmp12*w_mid0
-    q_inc2 = tmp12*w_mid1
-    q_inc3 = tmp12*w_mid2
-    tmp19 = tmp13 + acc_1_0
-    del tmp13
-    tmp20 = tmp17 + acc_1_2
-    del tmp17
-    tmp21 = tmp15 + acc_1_1
-    del tmp15
-    tmp22 = f0*tmp19 + q_inc2*tmp20 - q_inc3*tmp21
-    tmp23 = f0*tmp20 + q_inc1*tmp21 - q_inc2*tmp19
-    tmp24 = f0*tmp21 + q_inc3*tmp19 - q_inc1*tmp20
-    tmp25 = -q_inc1*tmp19 - q_inc2*tmp21 - q_inc3*tmp20
-    del tmp19, tmp20, tmp21
-    b_10 = f0*tmp22 + q_inc2*tmp23 - q_inc1*tmp25 - q_inc3*tmp24
-    b_11 = f0*tmp24 + q_inc3*tmp22 - q_inc1*tmp23 - q_inc2*tmp25
-    b_12 = f0*tmp23 + q_inc1*tmp24 - q_inc2*tmp22 - q_inc3*tmp25
-    del tmp22, tmp23, tmp24, tmp25
-    a_10 = R_000*b_10 + R_001*b_11 + R_002*b_12
-    a_mid0 = a_00/2.0 + a_10/2.0
-    del a_00, a_10
-    tmp142 = tmp1/2.0
-    R_010 = tmp7 + tmp9*gamma_2
-    del tmp7, tmp9
-    tmp10 = 2.0*(gamma_1*gamma_1)
-    R_011 = -tmp10 - tmp5
-    del tmp5
-    tmp11 = tmp6*gamma_1
-    del tmp6
-    R_012 = -tmp11 + 2.0*gamma_2*gamma_3
-    a_01 = R_010*tmp14 + R_011*tmp16 + R_012*tmp18
-    a_11 = R_010*b_10 + R_011*b_11 + R_012*b_12
-    a_mid1 = a_01/2.0 + a_11/2.0
-    del a_01, a_11
-    R_020 = -tmp8 + 2.0*gamma_1*gamma_3
-    del tmp8
-    R_021 = tmp11 + 2.0*gamma_2*gamma_3
+    tmp10 = f2*dt
+    q_inc1 = tmp10*w_mid0
+    q_inc2 = tmp10*w_mid1
+    q_inc3 = tmp10*w_mid2
+    del tmp10
+    tmp17 = tmp11 + acc_1_0
     del tmp11
-    R_022 = 1.0 - tmp10 - tmp4
-    del tmp10, tmp4
-    a_02 = R_020*tmp14 + R_021*tmp16 + R_022*tmp18
-    del tmp14, tmp16, tmp18
+    tmp18 = tmp13 + acc_1_1
+    del tmp13
+    tmp19 = tmp15 + acc_1_2
+    del tmp15
+    tmp20 = q_inc1*tmp17 + q_inc2*tmp18 + q_inc3*tmp19
+    tmp21 = f0*tmp17 + q_inc2*tmp19 - q_inc3*tmp18
+    tmp22 = f0*tmp19 + q_inc1*tmp18 - q_inc2*tmp17
+    tmp23 = f0*tmp18 + q_inc3*tmp17 - q_inc1*tmp19
+    del tmp17, tmp18, tmp19
+    b_10 = f0*tmp21 + q_inc1*tmp20 + q_inc2*tmp22 - q_inc3*tmp23
+    b_11 = f0*tmp23 + q_inc2*tmp20 + q_inc3*tmp21 - q_inc1*tmp22
+    b_12 = f0*tmp22 + q_inc1*tmp23 + q_inc3*tmp20 - q_inc2*tmp21
+    del tmp20, tmp21, tmp22, tmp23
+    a_10 = R_000*b_10 + R_001*b_11 + R_002*b_12
+    a_mid0 = (a_00 + a_10)/2.0
+    del a_00, a_10
+    tmp99 = tmp0/2.0
+    tmp148 = tmp6 + gamma_1*gamma_2
+    del tmp6
+    R_010 = 2.0*tmp148
+    del tmp148
+    tmp8 = 2.0*(gamma_1*gamma_1)
+    R_011 = -tmp5 - tmp8
+    del tmp5
+    tmp9 = gamma_0*gamma_1
+    tmp149 = -tmp9 + gamma_2*gamma_3
+    R_012 = 2.0*tmp149
+    del tmp149
+    a_01 = R_010*tmp12 + R_011*tmp14 + R_012*tmp16
+    a_11 = R_010*b_10 + R_011*b_11 + R_012*b_12
+    a_mid1 = (a_01 + a_11)/2.0
+    del a_01, a_11
+    tmp150 = -tmp7 + gamma_1*gamma_3
+    del tmp7
+    R_020 = 2.0*tmp150
+    del tmp150
+    tmp151 = tmp9 + gamma_2*gamma_3
+    del tmp9
+    R_021 = 2.0*tmp151
+    del tmp151
+    R_022 = 1.0 - tmp4 - tmp8
+    del tmp4, tmp8
+    a_02 = R_020*tmp12 + R_021*tmp14 + R_022*tmp16
+    del tmp12, tmp14, tmp16
     a_12 = R_020*b_10 + R_021*b_11 + R_022*b_12
-    a_mid2 = a_02/2.0 + a_12/2.0
+    a_mid2 = (a_02 + a_12)/2.0
     del a_02, a_12
     # alpha_next: α at t+1
-    np.add(alpha_0 + a_mid0*tmp142, beta_0*dt, out=alpha_next[..., 0])
-    np.add(alpha_1 + a_mid1*tmp142, beta_1*dt, out=alpha_next[..., 1])
-    np.add(alpha_2 + a_mid2*tmp142, beta_2*dt, out=alpha_next[..., 2])
+    np.add(alpha_0 + a_mid0*tmp99, beta_0*dt, out=alpha_next[..., 0])
+    np.add(alpha_1 + a_mid1*tmp99, beta_1*dt, out=alpha_next[..., 1])
+    np.add(alpha_2 + a_mid2*tmp99, beta_2*dt, out=alpha_next[..., 2])
     if with_beta_next:
         # beta_next: β at t+1
         np.add(beta_0, a_mid0*dt, out=beta_next[..., 0])
@@ -254,400 +263,405 @@ def _imu_preintegration_step_chunk(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_
         gamma_next[..., 3] = gamma_next3
         del gamma_next3
     if with_F or with_V:
-        tmp143 = tmp1/4.0
-        tmp144 = R_000*tmp143
-        tmp42 = 2.0*f0
-        tmp43 = q_inc3*tmp42
-        tmp46 = 2.0*q_inc1
-        tmp110 = tmp43 + q_inc2*tmp46
-        tmp45 = q_inc2*tmp42
-        tmp139 = -tmp45 + 2.0*q_inc1*q_inc3
-        tmp35 = (q_inc1*q_inc1)
-        tmp36 = (q_inc2*q_inc2)
-        tmp37 = -tmp36
-        tmp38 = (f0*f0)
-        tmp39 = (q_inc3*q_inc3)
-        tmp40 = tmp38 - tmp39
-        tmp41 = tmp35 + tmp37 + tmp40
-        dJ_rho_a_10_12 = R_000*tmp41 + R_001*tmp110 + R_002*tmp139
-        tmp145 = dJ_rho_a_10_12*tmp143
-        tmp146 = R_001*tmp143
-        tmp111 = -tmp35
-        del tmp35
-        tmp112 = tmp111 + tmp36 + tmp40
-        del tmp36, tmp40
-        tmp113 = q_inc1*tmp42
-        tmp62 = 2.0*q_inc2
-        tmp140 = tmp113 + q_inc3*tmp62
-        tmp44 = -tmp43 + 2.0*q_inc1*q_inc2
-        del tmp43
-        dJ_rho_a_10_13 = R_000*tmp44 + R_001*tmp112 + R_002*tmp140
-        tmp147 = dJ_rho_a_10_13*tmp143
-        tmp148 = R_002*tmp143
-        tmp114 = -tmp113 + 2.0*q_inc2*q_inc3
-        del tmp113
-        tmp141 = tmp111 + tmp37 + tmp38 + tmp39
-        del tmp111, tmp37, tmp38, tmp39
-        tmp47 = tmp45 + q_inc3*tmp46
-        del tmp45
-        dJ_rho_a_10_14 = R_000*tmp47 + R_001*tmp114 + R_002*tmp141
-        tmp149 = dJ_rho_a_10_14*tmp143
-        tmp26 = 2.0*w_mid0
-        del w_mid0
+        tmp32 = (q_inc1*q_inc1)
+        tmp33 = (q_inc2*q_inc2)
+        tmp34 = -tmp33
+        tmp35 = (f0*f0)
+        tmp36 = (q_inc3*q_inc3)
+        tmp37 = tmp35 - tmp36
+        tmp38 = tmp32 + tmp34 + tmp37
+        tmp39 = f0*q_inc3
+        tmp142 = tmp39 + q_inc1*q_inc2
+        tmp79 = 2.0*tmp142
+        del tmp142
+        tmp41 = f0*q_inc2
+        tmp144 = -tmp41 + q_inc1*q_inc3
+        tmp96 = 2.0*tmp144
+        del tmp144
+        dJ_rho_a_10_12 = R_000*tmp38 + R_001*tmp79 + R_002*tmp96
+        tmp101 = tmp0/4.0
+        tmp140 = -tmp39 + q_inc1*q_inc2
+        del tmp39
+        tmp40 = 2.0*tmp140
+        del tmp140
+        tmp80 = -tmp32
+        del tmp32
+        tmp81 = tmp33 + tmp37 + tmp80
+        del tmp33, tmp37
+        tmp82 = f0*q_inc1
+        tmp145 = tmp82 + q_inc2*q_inc3
+        tmp97 = 2.0*tmp145
+        del tmp145
+        dJ_rho_a_10_13 = R_000*tmp40 + R_001*tmp81 + R_002*tmp97
+        tmp141 = tmp41 + q_inc1*q_inc3
+        del tmp41
+        tmp42 = 2.0*tmp141
+        del tmp141
+        tmp143 = -tmp82 + q_inc2*q_inc3
+        del tmp82
+        tmp83 = 2.0*tmp143
+        del tmp143
+        tmp98 = tmp34 + tmp35 + tmp36 + tmp80
+        del tmp34, tmp35, tmp36, tmp80
+        dJ_rho_a_10_14 = R_000*tmp42 + R_001*tmp83 + R_002*tmp98
         # d/dx of quat_half_angle_cos: cos(θ/2) as a function of θ²: Taylor series below 1, closed form above
         f1_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
         f1 = np.where(arg0 < 1.0, -0.125 + arg0*(0.005208333333333333 + arg0*(-6.510416666666667e-05 + arg0*(3.875248015873016e-07 + arg0*(-1.3455722277336862e-09 + arg0*(3.0581186993947412e-12 + arg0*(-4.900831249030033e-15 + arg0*(5.834322915511945e-18))))))), -np.sin(np.sqrt(f1_arg)/2.0)/(4.0*np.sqrt(f1_arg)))
         del f1_arg
-        tmp27 = f1*tmp1
+        tmp24 = 2.0*tmp0
+        tmp25 = f1*tmp24
         del f1
-        dJ_rho_q_inc0_15 = tmp26*tmp27
-        tmp48 = dJ_rho_q_inc0_15*tmp42
-        tmp49 = dJ_rho_q_inc0_15*q_inc2
-        tmp50 = 2.0*tmp49
-        tmp51 = dJ_rho_q_inc0_15*q_inc3
-        tmp52 = 2.0*tmp51
+        dJ_rho_q_inc0_15 = tmp25*w_mid0
+        tmp43 = dJ_rho_q_inc0_15*f0
         # d/dx of quat_half_angle_sin_over_theta: sin(θ/2)/θ as a function of θ²: Taylor series below 1, closed form above
         f3_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
         f3 = np.where(arg0 < 1.0, -0.020833333333333332 + arg0*(0.0005208333333333333 + arg0*(-4.6502976190476195e-06 + arg0*(2.152915564373898e-08 + arg0*(-6.116237398789482e-11 + arg0*(1.176199499767208e-13 + arg0*(-1.6336104163433445e-16 + arg0*(1.7159773280917484e-19))))))), -np.sin(np.sqrt(f3_arg)/2.0)/(2.0*(np.sqrt(f3_arg)*f3_arg)) + np.cos(np.sqrt(f3_arg)/2.0)/(4.0*f3_arg))
         del arg0, f3_arg
-        tmp29 = f3*(dt*dt*dt)
-        del f3
-        tmp30 = 2.0*tmp29
-        dJ_rho_q_inc1_15 = tmp12 + tmp0*tmp30
-        del tmp0
-        tmp53 = dJ_rho_q_inc1_15*tmp46
-        tmp54 = dJ_rho_q_inc1_15*q_inc2
-        tmp55 = 2.0*tmp54
-        tmp56 = dJ_rho_q_inc1_15*q_inc3
-        tmp57 = 2.0*tmp56
-        tmp31 = tmp26*tmp29
-        del tmp26, tmp29
-        tmp32 = tmp31*w_mid1
-        tmp58 = f0*tmp32
-        tmp59 = 2.0*tmp58
-        tmp60 = q_inc1*tmp32
-        tmp61 = 2.0*tmp60
-        tmp63 = tmp32*tmp62
-        tmp33 = tmp31*w_mid2
-        del tmp31
-        tmp64 = f0*tmp33
-        tmp65 = 2.0*tmp64
-        tmp66 = q_inc1*tmp33
-        tmp67 = 2.0*tmp66
-        tmp68 = 2.0*q_inc3
-        tmp69 = tmp33*tmp68
-        dJ_rho_b_10_15 = acc_1_0*(tmp48 + tmp53 - tmp63 - tmp69) + acc_1_1*(tmp55 + tmp61 - tmp52 - tmp65) + acc_1_2*(tmp50 + tmp57 + tmp59 + tmp67) + ba_0*(tmp63 + tmp69 - tmp48 - tmp53) + ba_1*(tmp52 + tmp65 - tmp55 - tmp61) + ba_2*(-tmp50 - tmp57 - tmp59 - tmp67)
-        tmp115 = dJ_rho_q_inc0_15*q_inc1
+        tmp26 = f3*tmp24
+        del tmp24
+        dJ_rho_q_inc1_15 = dt*(f2 + tmp1*tmp26)
+        del tmp1
+        tmp46 = dJ_rho_q_inc1_15*q_inc1
+        tmp27 = (dt*dt*dt)
+        tmp28 = 2.0*f3*tmp27*w_mid0
+        del w_mid0
+        tmp29 = tmp28*w_mid1
+        tmp51 = q_inc2*tmp29
+        tmp30 = tmp28*w_mid2
+        del tmp28
+        tmp54 = q_inc3*tmp30
+        tmp152 = tmp43 + tmp46 - tmp51 - tmp54
+        tmp45 = dJ_rho_q_inc0_15*q_inc3
+        tmp47 = dJ_rho_q_inc1_15*q_inc2
+        tmp50 = q_inc1*tmp29
+        tmp52 = f0*tmp30
+        tmp153 = tmp47 + tmp50 - tmp45 - tmp52
+        tmp44 = dJ_rho_q_inc0_15*q_inc2
+        tmp48 = dJ_rho_q_inc1_15*q_inc3
+        tmp49 = f0*tmp29
+        tmp53 = q_inc1*tmp30
+        tmp154 = tmp44 + tmp48 + tmp49 + tmp53
+        tmp155 = tmp51 + tmp54 - tmp43 - tmp46
+        tmp156 = tmp45 + tmp52 - tmp47 - tmp50
+        tmp157 = tmp152*acc_1_0 + tmp153*acc_1_1 + tmp154*acc_1_2 + tmp155*ba_0 + tmp156*ba_1 - tmp154*ba_2
+        del tmp152, tmp153, tmp154, tmp155, tmp156
+        dJ_rho_b_10_15 = 2.0*tmp157
+        del tmp157
+        tmp170 = tmp45 + tmp47 + tmp50 + tmp52
+        tmp171 = tmp43 + tmp51 - tmp46 - tmp54
+        tmp84 = dJ_rho_q_inc0_15*q_inc1
         del dJ_rho_q_inc0_15
-        tmp116 = 2.0*tmp115
-        tmp117 = dJ_rho_q_inc1_15*f0
+        tmp85 = dJ_rho_q_inc1_15*f0
         del dJ_rho_q_inc1_15
-        tmp118 = 2.0*tmp117
-        tmp119 = q_inc3*tmp32
-        tmp120 = 2.0*tmp119
-        tmp121 = q_inc2*tmp33
-        tmp122 = 2.0*tmp121
-        dJ_rho_b_11_15 = acc_1_0*(tmp52 + tmp55 + tmp61 + tmp65) + acc_1_1*(tmp48 + tmp63 - tmp53 - tmp69) + acc_1_2*(tmp120 + tmp122 - tmp116 - tmp118) + ba_0*(-tmp52 - tmp55 - tmp61 - tmp65) + ba_1*(tmp53 + tmp69 - tmp48 - tmp63) + ba_2*(tmp116 + tmp118 - tmp120 - tmp122)
-        dJ_rho_b_12_15 = acc_1_0*(tmp57 + tmp67 - tmp50 - tmp59) + acc_1_1*(tmp116 + tmp118 + tmp120 + tmp122) + acc_1_2*(tmp48 + tmp69 - tmp53 - tmp63) + ba_0*(tmp50 + tmp59 - tmp57 - tmp67) + ba_1*(-tmp116 - tmp118 - tmp120 - tmp122) + ba_2*(tmp53 + tmp63 - tmp48 - tmp69)
-        del tmp48, tmp53, tmp63, tmp69
+        tmp86 = q_inc3*tmp29
+        tmp87 = q_inc2*tmp30
+        tmp172 = tmp86 + tmp87 - tmp84 - tmp85
+        tmp173 = tmp46 + tmp54 - tmp43 - tmp51
+        tmp174 = tmp84 + tmp85 - tmp86 - tmp87
+        tmp175 = tmp170*acc_1_0 + tmp171*acc_1_1 + tmp172*acc_1_2 + tmp173*ba_1 + tmp174*ba_2 - tmp170*ba_0
+        del tmp170, tmp171, tmp172, tmp173, tmp174
+        dJ_rho_b_11_15 = 2.0*tmp175
+        del tmp175
+        tmp188 = tmp48 + tmp53 - tmp44 - tmp49
+        tmp189 = tmp84 + tmp85 + tmp86 + tmp87
+        tmp190 = tmp43 + tmp54 - tmp46 - tmp51
+        tmp191 = tmp44 + tmp49 - tmp48 - tmp53
+        tmp192 = tmp46 + tmp51 - tmp43 - tmp54
+        del tmp43, tmp46, tmp51, tmp54
+        tmp193 = tmp188*acc_1_0 + tmp189*acc_1_1 + tmp190*acc_1_2 + tmp191*ba_0 + tmp192*ba_2 - tmp189*ba_1
+        del tmp188, tmp189, tmp190, tmp191, tmp192
+        dJ_rho_b_12_15 = 2.0*tmp193
+        del tmp193
         dJ_rho_a_10_15 = R_000*dJ_rho_b_10_15 + R_001*dJ_rho_b_11_15 + R_002*dJ_rho_b_12_15
-        tmp28 = 2.0*tmp27
-        del tmp27
-        dJ_rho_q_inc0_16 = tmp28*w_mid1
-        tmp70 = dJ_rho_q_inc0_16*tmp42
-        tmp71 = dJ_rho_q_inc0_16*q_inc2
-        tmp72 = 2.0*tmp71
-        tmp73 = dJ_rho_q_inc0_16*q_inc3
-        tmp74 = 2.0*tmp73
-        tmp75 = tmp32*tmp46
-        tmp76 = q_inc2*tmp32
-        tmp77 = 2.0*tmp76
-        tmp78 = q_inc3*tmp32
-        tmp79 = 2.0*tmp78
-        dJ_rho_q_inc2_16 = tmp12 + tmp2*tmp30
+        dJ_rho_q_inc0_16 = tmp25*w_mid1
+        tmp55 = dJ_rho_q_inc0_16*f0
+        tmp58 = q_inc1*tmp29
+        dJ_rho_q_inc2_16 = dt*(f2 + tmp2*tmp26)
         del tmp2
-        tmp80 = dJ_rho_q_inc2_16*f0
-        tmp81 = 2.0*tmp80
-        tmp82 = dJ_rho_q_inc2_16*q_inc1
-        tmp83 = 2.0*tmp82
-        tmp84 = dJ_rho_q_inc2_16*tmp62
-        tmp34 = tmp30*w_mid1*w_mid2
-        del w_mid1
-        tmp85 = f0*tmp34
-        tmp86 = 2.0*tmp85
-        tmp87 = q_inc1*tmp34
-        tmp88 = 2.0*tmp87
-        tmp89 = tmp34*tmp68
-        dJ_rho_b_10_16 = acc_1_0*(tmp70 + tmp75 - tmp84 - tmp89) + acc_1_1*(tmp77 + tmp83 - tmp74 - tmp86) + acc_1_2*(tmp72 + tmp79 + tmp81 + tmp88) + ba_0*(tmp84 + tmp89 - tmp70 - tmp75) + ba_1*(tmp74 + tmp86 - tmp77 - tmp83) + ba_2*(-tmp72 - tmp79 - tmp81 - tmp88)
-        tmp123 = dJ_rho_q_inc0_16*q_inc1
+        tmp63 = dJ_rho_q_inc2_16*q_inc2
+        tmp31 = 2.0*f3*tmp27*w_mid1*w_mid2
+        del f3, tmp27, w_mid1
+        tmp66 = q_inc3*tmp31
+        tmp158 = tmp55 + tmp58 - tmp63 - tmp66
+        tmp57 = dJ_rho_q_inc0_16*q_inc3
+        tmp59 = q_inc2*tmp29
+        tmp62 = dJ_rho_q_inc2_16*q_inc1
+        tmp64 = f0*tmp31
+        tmp159 = tmp59 + tmp62 - tmp57 - tmp64
+        tmp56 = dJ_rho_q_inc0_16*q_inc2
+        tmp60 = q_inc3*tmp29
+        tmp61 = dJ_rho_q_inc2_16*f0
+        tmp65 = q_inc1*tmp31
+        tmp160 = tmp56 + tmp60 + tmp61 + tmp65
+        tmp161 = tmp63 + tmp66 - tmp55 - tmp58
+        tmp162 = tmp57 + tmp64 - tmp59 - tmp62
+        tmp163 = tmp158*acc_1_0 + tmp159*acc_1_1 + tmp160*acc_1_2 + tmp161*ba_0 + tmp162*ba_1 - tmp160*ba_2
+        del tmp158, tmp159, tmp160, tmp161, tmp162
+        dJ_rho_b_10_16 = 2.0*tmp163
+        del tmp163
+        tmp176 = tmp57 + tmp59 + tmp62 + tmp64
+        tmp177 = tmp55 + tmp63 - tmp58 - tmp66
+        tmp88 = dJ_rho_q_inc0_16*q_inc1
         del dJ_rho_q_inc0_16
-        tmp124 = 2.0*tmp123
-        tmp125 = f0*tmp32
-        del tmp32
-        tmp126 = 2.0*tmp125
-        tmp127 = dJ_rho_q_inc2_16*q_inc3
+        tmp89 = f0*tmp29
+        del tmp29
+        tmp90 = dJ_rho_q_inc2_16*q_inc3
         del dJ_rho_q_inc2_16
-        tmp128 = 2.0*tmp127
-        tmp129 = q_inc2*tmp34
-        tmp130 = 2.0*tmp129
-        dJ_rho_b_11_16 = acc_1_0*(tmp74 + tmp77 + tmp83 + tmp86) + acc_1_1*(tmp70 + tmp84 - tmp75 - tmp89) + acc_1_2*(tmp128 + tmp130 - tmp124 - tmp126) + ba_0*(-tmp74 - tmp77 - tmp83 - tmp86) + ba_1*(tmp75 + tmp89 - tmp70 - tmp84) + ba_2*(tmp124 + tmp126 - tmp128 - tmp130)
-        dJ_rho_b_12_16 = acc_1_0*(tmp79 + tmp88 - tmp72 - tmp81) + acc_1_1*(tmp124 + tmp126 + tmp128 + tmp130) + acc_1_2*(tmp70 + tmp89 - tmp75 - tmp84) + ba_0*(tmp72 + tmp81 - tmp79 - tmp88) + ba_1*(-tmp124 - tmp126 - tmp128 - tmp130) + ba_2*(tmp75 + tmp84 - tmp70 - tmp89)
-        del tmp70, tmp75, tmp84, tmp89
+        tmp91 = q_inc2*tmp31
+        tmp178 = tmp90 + tmp91 - tmp88 - tmp89
+        tmp179 = tmp58 + tmp66 - tmp55 - tmp63
+        tmp180 = tmp88 + tmp89 - tmp90 - tmp91
+        tmp181 = tmp176*acc_1_0 + tmp177*acc_1_1 + tmp178*acc_1_2 + tmp179*ba_1 + tmp180*ba_2 - tmp176*ba_0
+        del tmp176, tmp177, tmp178, tmp179, tmp180
+        dJ_rho_b_11_16 = 2.0*tmp181
+        del tmp181
+        tmp194 = tmp60 + tmp65 - tmp56 - tmp61
+        tmp195 = tmp88 + tmp89 + tmp90 + tmp91
+        tmp196 = tmp55 + tmp66 - tmp58 - tmp63
+        tmp197 = tmp56 + tmp61 - tmp60 - tmp65
+        tmp198 = tmp58 + tmp63 - tmp55 - tmp66
+        del tmp55, tmp58, tmp63, tmp66
+        tmp199 = tmp194*acc_1_0 + tmp195*acc_1_1 + tmp196*acc_1_2 + tmp197*ba_0 + tmp198*ba_2 - tmp195*ba_1
+        del tmp194, tmp195, tmp196, tmp197, tmp198
+        dJ_rho_b_12_16 = 2.0*tmp199
+        del tmp199
         dJ_rho_a_10_16 = R_000*dJ_rho_b_10_16 + R_001*dJ_rho_b_11_16 + R_002*dJ_rho_b_12_16
-        tmp100 = f0*tmp34
-        tmp101 = 2.0*tmp100
-        tmp102 = q_inc1*tmp34
-        tmp103 = 2.0*tmp102
-        tmp104 = tmp34*tmp62
-        del tmp62
-        dJ_rho_q_inc3_17 = tmp12 + tmp3*tmp30
-        del tmp12, tmp3, tmp30
-        tmp105 = dJ_rho_q_inc3_17*f0
-        tmp106 = 2.0*tmp105
-        tmp107 = dJ_rho_q_inc3_17*q_inc1
-        tmp108 = 2.0*tmp107
-        tmp109 = dJ_rho_q_inc3_17*tmp68
-        del tmp68
-        dJ_rho_q_inc0_17 = tmp28*w_mid2
-        del tmp28, w_mid2
-        tmp90 = dJ_rho_q_inc0_17*tmp42
-        del tmp42
-        tmp91 = dJ_rho_q_inc0_17*q_inc2
-        tmp92 = 2.0*tmp91
-        tmp93 = dJ_rho_q_inc0_17*q_inc3
-        tmp94 = 2.0*tmp93
-        tmp95 = tmp33*tmp46
-        del tmp46
-        tmp96 = q_inc2*tmp33
-        tmp97 = 2.0*tmp96
-        tmp98 = q_inc3*tmp33
-        tmp99 = 2.0*tmp98
-        dJ_rho_b_10_17 = acc_1_0*(tmp90 + tmp95 - tmp104 - tmp109) + acc_1_1*(tmp103 + tmp97 - tmp106 - tmp94) + acc_1_2*(tmp101 + tmp108 + tmp92 + tmp99) + ba_0*(tmp104 + tmp109 - tmp90 - tmp95) + ba_1*(tmp106 + tmp94 - tmp103 - tmp97) + ba_2*(-tmp101 - tmp108 - tmp92 - tmp99)
-        tmp131 = dJ_rho_q_inc0_17*q_inc1
+        dJ_rho_q_inc0_17 = tmp25*w_mid2
+        del tmp25, w_mid2
+        tmp67 = dJ_rho_q_inc0_17*f0
+        tmp70 = q_inc1*tmp30
+        tmp75 = q_inc2*tmp31
+        dJ_rho_q_inc3_17 = dt*(f2 + tmp26*tmp3)
+        del f2, tmp26, tmp3
+        tmp78 = dJ_rho_q_inc3_17*q_inc3
+        tmp164 = tmp67 + tmp70 - tmp75 - tmp78
+        tmp69 = dJ_rho_q_inc0_17*q_inc3
+        tmp71 = q_inc2*tmp30
+        tmp74 = q_inc1*tmp31
+        tmp76 = dJ_rho_q_inc3_17*f0
+        tmp165 = tmp71 + tmp74 - tmp69 - tmp76
+        tmp68 = dJ_rho_q_inc0_17*q_inc2
+        tmp72 = q_inc3*tmp30
+        tmp73 = f0*tmp31
+        tmp77 = dJ_rho_q_inc3_17*q_inc1
+        tmp166 = tmp68 + tmp72 + tmp73 + tmp77
+        tmp167 = tmp75 + tmp78 - tmp67 - tmp70
+        tmp168 = tmp69 + tmp76 - tmp71 - tmp74
+        tmp169 = tmp164*acc_1_0 + tmp165*acc_1_1 + tmp166*acc_1_2 + tmp167*ba_0 + tmp168*ba_1 - tmp166*ba_2
+        del tmp164, tmp165, tmp166, tmp167, tmp168
+        dJ_rho_b_10_17 = 2.0*tmp169
+        del tmp169
+        tmp182 = tmp69 + tmp71 + tmp74 + tmp76
+        tmp183 = tmp67 + tmp75 - tmp70 - tmp78
+        tmp92 = dJ_rho_q_inc0_17*q_inc1
         del dJ_rho_q_inc0_17, q_inc1
-        tmp132 = 2.0*tmp131
-        tmp133 = f0*tmp33
-        del f0, tmp33
-        tmp134 = 2.0*tmp133
-        tmp135 = q_inc3*tmp34
-        del q_inc3, tmp34
-        tmp136 = 2.0*tmp135
-        tmp137 = dJ_rho_q_inc3_17*q_inc2
+        tmp93 = f0*tmp30
+        del f0, tmp30
+        tmp94 = q_inc3*tmp31
+        del q_inc3, tmp31
+        tmp95 = dJ_rho_q_inc3_17*q_inc2
         del dJ_rho_q_inc3_17, q_inc2
-        tmp138 = 2.0*tmp137
-        dJ_rho_b_11_17 = acc_1_0*(tmp103 + tmp106 + tmp94 + tmp97) + acc_1_1*(tmp104 + tmp90 - tmp109 - tmp95) + acc_1_2*(tmp136 + tmp138 - tmp132 - tmp134) + ba_0*(-tmp103 - tmp106 - tmp94 - tmp97) + ba_1*(tmp109 + tmp95 - tmp104 - tmp90) + ba_2*(tmp132 + tmp134 - tmp136 - tmp138)
-        dJ_rho_b_12_17 = acc_1_0*(tmp108 + tmp99 - tmp101 - tmp92) + acc_1_1*(tmp132 + tmp134 + tmp136 + tmp138) + acc_1_2*(tmp109 + tmp90 - tmp104 - tmp95) + ba_0*(tmp101 + tmp92 - tmp108 - tmp99) + ba_1*(-tmp132 - tmp134 - tmp136 - tmp138) + ba_2*(tmp104 + tmp95 - tmp109 - tmp90)
-        del tmp104, tmp109, tmp90, tmp95
+        tmp184 = tmp94 + tmp95 - tmp92 - tmp93
+        tmp185 = tmp70 + tmp78 - tmp67 - tmp75
+        tmp186 = tmp92 + tmp93 - tmp94 - tmp95
+        tmp187 = tmp182*acc_1_0 + tmp183*acc_1_1 + tmp184*acc_1_2 + tmp185*ba_1 + tmp186*ba_2 - tmp182*ba_0
+        del tmp182, tmp183, tmp184, tmp185, tmp186
+        dJ_rho_b_11_17 = 2.0*tmp187
+        del tmp187
+        tmp200 = tmp72 + tmp77 - tmp68 - tmp73
+        tmp201 = tmp92 + tmp93 + tmp94 + tmp95
+        tmp202 = tmp67 + tmp78 - tmp70 - tmp75
+        tmp203 = tmp68 + tmp73 - tmp72 - tmp77
+        tmp204 = tmp70 + tmp75 - tmp67 - tmp78
+        del tmp67, tmp70, tmp75, tmp78
+        tmp205 = tmp200*acc_1_0 + tmp201*acc_1_1 + tmp202*acc_1_2 + tmp203*ba_0 + tmp204*ba_2 - tmp201*ba_1
+        del tmp200, tmp201, tmp202, tmp203, tmp204
+        dJ_rho_b_12_17 = 2.0*tmp205
+        del tmp205
         dJ_rho_a_10_17 = R_000*dJ_rho_b_10_17 + R_001*dJ_rho_b_11_17 + R_002*dJ_rho_b_12_17
-        tmp150 = R_010*tmp143
-        dJ_rho_a_11_12 = R_010*tmp41 + R_011*tmp110 + R_012*tmp139
-        tmp151 = dJ_rho_a_11_12*tmp143
-        tmp152 = R_011*tmp143
-        dJ_rho_a_11_13 = R_010*tmp44 + R_011*tmp112 + R_012*tmp140
-        tmp153 = dJ_rho_a_11_13*tmp143
-        tmp154 = R_012*tmp143
-        dJ_rho_a_11_14 = R_010*tmp47 + R_011*tmp114 + R_012*tmp141
-        tmp155 = dJ_rho_a_11_14*tmp143
+        dJ_rho_a_11_12 = R_010*tmp38 + R_011*tmp79 + R_012*tmp96
+        dJ_rho_a_11_13 = R_010*tmp40 + R_011*tmp81 + R_012*tmp97
+        dJ_rho_a_11_14 = R_010*tmp42 + R_011*tmp83 + R_012*tmp98
         dJ_rho_a_11_15 = R_010*dJ_rho_b_10_15 + R_011*dJ_rho_b_11_15 + R_012*dJ_rho_b_12_15
         dJ_rho_a_11_16 = R_010*dJ_rho_b_10_16 + R_011*dJ_rho_b_11_16 + R_012*dJ_rho_b_12_16
         dJ_rho_a_11_17 = R_010*dJ_rho_b_10_17 + R_011*dJ_rho_b_11_17 + R_012*dJ_rho_b_12_17
-        tmp156 = R_020*tmp143
-        dJ_rho_a_12_12 = R_020*tmp41 + R_021*tmp110 + R_022*tmp139
-        tmp157 = dJ_rho_a_12_12*tmp143
-        tmp158 = R_021*tmp143
-        dJ_rho_a_12_13 = R_020*tmp44 + R_021*tmp112 + R_022*tmp140
-        tmp159 = dJ_rho_a_12_13*tmp143
-        tmp160 = R_022*tmp143
-        dJ_rho_a_12_14 = R_020*tmp47 + R_021*tmp114 + R_022*tmp141
-        tmp161 = dJ_rho_a_12_14*tmp143
+        dJ_rho_a_12_12 = R_020*tmp38 + R_021*tmp79 + R_022*tmp96
+        dJ_rho_a_12_13 = R_020*tmp40 + R_021*tmp81 + R_022*tmp97
+        dJ_rho_a_12_14 = R_020*tmp42 + R_021*tmp83 + R_022*tmp98
         dJ_rho_a_12_15 = R_020*dJ_rho_b_10_15 + R_021*dJ_rho_b_11_15 + R_022*dJ_rho_b_12_15
         del dJ_rho_b_10_15, dJ_rho_b_11_15, dJ_rho_b_12_15
         dJ_rho_a_12_16 = R_020*dJ_rho_b_10_16 + R_021*dJ_rho_b_11_16 + R_022*dJ_rho_b_12_16
         del dJ_rho_b_10_16, dJ_rho_b_11_16, dJ_rho_b_12_16
         dJ_rho_a_12_17 = R_020*dJ_rho_b_10_17 + R_021*dJ_rho_b_11_17 + R_022*dJ_rho_b_12_17
         del dJ_rho_b_10_17, dJ_rho_b_11_17, dJ_rho_b_12_17
-        tmp162 = dt/2.0
-        tmp163 = R_000*tmp162
-        tmp164 = dJ_rho_a_10_12*tmp162
-        del dJ_rho_a_10_12
-        tmp165 = R_001*tmp162
-        tmp166 = dJ_rho_a_10_13*tmp162
-        del dJ_rho_a_10_13
-        tmp167 = R_002*tmp162
-        tmp168 = dJ_rho_a_10_14*tmp162
-        del dJ_rho_a_10_14
-        tmp169 = R_010*tmp162
-        tmp170 = dJ_rho_a_11_12*tmp162
-        del dJ_rho_a_11_12
-        tmp171 = R_011*tmp162
-        tmp172 = dJ_rho_a_11_13*tmp162
-        del dJ_rho_a_11_13
-        tmp173 = R_012*tmp162
-        tmp174 = dJ_rho_a_11_14*tmp162
-        del dJ_rho_a_11_14
-        tmp175 = R_020*tmp162
-        tmp176 = dJ_rho_a_12_12*tmp162
-        del dJ_rho_a_12_12
-        tmp177 = R_021*tmp162
-        tmp178 = dJ_rho_a_12_13*tmp162
-        del dJ_rho_a_12_13
-        tmp179 = R_022*tmp162
-        tmp180 = dJ_rho_a_12_14*tmp162
-        del dJ_rho_a_12_14
+        tmp110 = tmp84 + tmp87 - tmp85 - tmp86
+        del tmp84, tmp85, tmp86, tmp87
+        tmp111 = tmp88 + tmp91 - tmp89 - tmp90
+        del tmp88, tmp89, tmp90, tmp91
+        tmp112 = tmp92 + tmp95 - tmp93 - tmp94
+        del tmp92, tmp93, tmp94, tmp95
+        tmp113 = tmp44 + tmp48 - tmp49 - tmp53
+        del tmp44, tmp48, tmp49, tmp53
+        tmp114 = tmp56 + tmp60 - tmp61 - tmp65
+        del tmp56, tmp60, tmp61, tmp65
+        tmp115 = tmp68 + tmp72 - tmp73 - tmp77
+        del tmp68, tmp72, tmp73, tmp77
+        tmp116 = tmp45 + tmp50 - tmp47 - tmp52
+        del tmp45, tmp47, tmp50, tmp52
+        tmp117 = tmp57 + tmp62 - tmp59 - tmp64
+        del tmp57, tmp59, tmp62, tmp64
+        tmp118 = tmp69 + tmp74 - tmp71 - tmp76
+        del tmp69, tmp71, tmp74, tmp76
+        tmp119 = dt/2.0
         if with_F:
             dJ_rho_a_00_3 = R_001*(ba_2 - acc_0_2) + R_002*(acc_0_1 - ba_1)
             dJ_rho_a_10_3 = R_002*b_11 - R_001*b_12
-            dJ_rho_a_mid0_3 = dJ_rho_a_00_3/2.0 + dJ_rho_a_10_3/2.0
+            dJ_rho_a_mid0_3 = (dJ_rho_a_00_3 + dJ_rho_a_10_3)/2.0
             del dJ_rho_a_00_3, dJ_rho_a_10_3
             dJ_rho_a_00_4 = R_000*(acc_0_2 - ba_2) + R_002*(ba_0 - acc_0_0)
             dJ_rho_a_10_4 = R_000*b_12 - R_002*b_10
-            del R_002
-            dJ_rho_a_mid0_4 = dJ_rho_a_00_4/2.0 + dJ_rho_a_10_4/2.0
+            dJ_rho_a_mid0_4 = (dJ_rho_a_00_4 + dJ_rho_a_10_4)/2.0
             del dJ_rho_a_00_4, dJ_rho_a_10_4
             dJ_rho_a_00_5 = R_000*(ba_1 - acc_0_1) + R_001*(acc_0_0 - ba_0)
             dJ_rho_a_10_5 = R_001*b_10 - R_000*b_11
-            del R_000, R_001
-            dJ_rho_a_mid0_5 = dJ_rho_a_00_5/2.0 + dJ_rho_a_10_5/2.0
+            dJ_rho_a_mid0_5 = (dJ_rho_a_00_5 + dJ_rho_a_10_5)/2.0
             del dJ_rho_a_00_5, dJ_rho_a_10_5
+            tmp100 = R_000 + dJ_rho_a_10_12
+            tmp102 = R_001 + dJ_rho_a_10_13
+            tmp103 = R_002 + dJ_rho_a_10_14
             dJ_rho_a_01_3 = R_011*(ba_2 - acc_0_2) + R_012*(acc_0_1 - ba_1)
             dJ_rho_a_11_3 = R_012*b_11 - R_011*b_12
-            dJ_rho_a_mid1_3 = dJ_rho_a_01_3/2.0 + dJ_rho_a_11_3/2.0
+            dJ_rho_a_mid1_3 = (dJ_rho_a_01_3 + dJ_rho_a_11_3)/2.0
             del dJ_rho_a_01_3, dJ_rho_a_11_3
             dJ_rho_a_01_4 = R_010*(acc_0_2 - ba_2) + R_012*(ba_0 - acc_0_0)
             dJ_rho_a_11_4 = R_010*b_12 - R_012*b_10
-            del R_012
-            dJ_rho_a_mid1_4 = dJ_rho_a_01_4/2.0 + dJ_rho_a_11_4/2.0
+            dJ_rho_a_mid1_4 = (dJ_rho_a_01_4 + dJ_rho_a_11_4)/2.0
             del dJ_rho_a_01_4, dJ_rho_a_11_4
             dJ_rho_a_01_5 = R_010*(ba_1 - acc_0_1) + R_011*(acc_0_0 - ba_0)
             dJ_rho_a_11_5 = R_011*b_10 - R_010*b_11
-            del R_010, R_011
-            dJ_rho_a_mid1_5 = dJ_rho_a_01_5/2.0 + dJ_rho_a_11_5/2.0
+            dJ_rho_a_mid1_5 = (dJ_rho_a_01_5 + dJ_rho_a_11_5)/2.0
             del dJ_rho_a_01_5, dJ_rho_a_11_5
+            tmp104 = R_010 + dJ_rho_a_11_12
+            tmp105 = R_011 + dJ_rho_a_11_13
+            tmp106 = R_012 + dJ_rho_a_11_14
             dJ_rho_a_02_3 = R_021*(ba_2 - acc_0_2) + R_022*(acc_0_1 - ba_1)
             dJ_rho_a_12_3 = R_022*b_11 - R_021*b_12
-            dJ_rho_a_mid2_3 = dJ_rho_a_02_3/2.0 + dJ_rho_a_12_3/2.0
+            dJ_rho_a_mid2_3 = (dJ_rho_a_02_3 + dJ_rho_a_12_3)/2.0
             del dJ_rho_a_02_3, dJ_rho_a_12_3
             dJ_rho_a_02_4 = R_020*(acc_0_2 - ba_2) + R_022*(ba_0 - acc_0_0)
             dJ_rho_a_12_4 = R_020*b_12 - R_022*b_10
-            del R_022, b_12
-            dJ_rho_a_mid2_4 = dJ_rho_a_02_4/2.0 + dJ_rho_a_12_4/2.0
+            del b_12
+            dJ_rho_a_mid2_4 = (dJ_rho_a_02_4 + dJ_rho_a_12_4)/2.0
             del dJ_rho_a_02_4, dJ_rho_a_12_4
             dJ_rho_a_02_5 = R_020*(ba_1 - acc_0_1) + R_021*(acc_0_0 - ba_0)
             dJ_rho_a_12_5 = R_021*b_10 - R_020*b_11
-            del R_020, R_021, b_10, b_11
-            dJ_rho_a_mid2_5 = dJ_rho_a_02_5/2.0 + dJ_rho_a_12_5/2.0
+            del b_10, b_11
+            dJ_rho_a_mid2_5 = (dJ_rho_a_02_5 + dJ_rho_a_12_5)/2.0
             del dJ_rho_a_02_5, dJ_rho_a_12_5
+            tmp107 = R_020 + dJ_rho_a_12_12
+            tmp108 = R_021 + dJ_rho_a_12_13
+            tmp109 = R_022 + dJ_rho_a_12_14
             # F: error-state transition ∂δx_{t+1}/∂δx_t, δx = [δα, δθ, δβ, δb_a, δb_g]
             F[..., 0, 0] = 1.0
             F[..., 0, 1] = 0.0
             F[..., 0, 2] = 0.0
-            np.multiply(dJ_rho_a_mid0_3, tmp142, out=F[..., 0, 3])
-            np.multiply(dJ_rho_a_mid0_4, tmp142, out=F[..., 0, 4])
-            np.multiply(dJ_rho_a_mid0_5, tmp142, out=F[..., 0, 5])
+            np.multiply(dJ_rho_a_mid0_3, tmp99, out=F[..., 0, 3])
+            np.multiply(dJ_rho_a_mid0_4, tmp99, out=F[..., 0, 4])
+            np.multiply(dJ_rho_a_mid0_5, tmp99, out=F[..., 0, 5])
             F[..., 0, 6] = dt
             F[..., 0, 7] = 0.0
             F[..., 0, 8] = 0.0
-            np.subtract(-tmp144, tmp145, out=F[..., 0, 9])
-            np.subtract(-tmp146, tmp147, out=F[..., 0, 10])
-            np.subtract(-tmp148, tmp149, out=F[..., 0, 11])
-            np.multiply(-dJ_rho_a_10_15, tmp143, out=F[..., 0, 12])
-            np.multiply(-dJ_rho_a_10_16, tmp143, out=F[..., 0, 13])
-            np.multiply(-dJ_rho_a_10_17, tmp143, out=F[..., 0, 14])
+            np.multiply(-tmp100, tmp101, out=F[..., 0, 9])
+            np.multiply(-tmp101, tmp102, out=F[..., 0, 10])
+            np.multiply(-tmp101, tmp103, out=F[..., 0, 11])
+            np.multiply(-dJ_rho_a_10_15, tmp101, out=F[..., 0, 12])
+            np.multiply(-dJ_rho_a_10_16, tmp101, out=F[..., 0, 13])
+            np.multiply(-dJ_rho_a_10_17, tmp101, out=F[..., 0, 14])
             F[..., 1, 0] = 0.0
             F[..., 1, 1] = 1.0
             F[..., 1, 2] = 0.0
-            np.multiply(dJ_rho_a_mid1_3, tmp142, out=F[..., 1, 3])
-            np.multiply(dJ_rho_a_mid1_4, tmp142, out=F[..., 1, 4])
-            np.multiply(dJ_rho_a_mid1_5, tmp142, out=F[..., 1, 5])
+            np.multiply(dJ_rho_a_mid1_3, tmp99, out=F[..., 1, 3])
+            np.multiply(dJ_rho_a_mid1_4, tmp99, out=F[..., 1, 4])
+            np.multiply(dJ_rho_a_mid1_5, tmp99, out=F[..., 1, 5])
             F[..., 1, 6] = 0.0
             F[..., 1, 7] = dt
             F[..., 1, 8] = 0.0
-            np.subtract(-tmp150, tmp151, out=F[..., 1, 9])
-            np.subtract(-tmp152, tmp153, out=F[..., 1, 10])
-            np.subtract(-tmp154, tmp155, out=F[..., 1, 11])
-            np.multiply(-dJ_rho_a_11_15, tmp143, out=F[..., 1, 12])
-            np.multiply(-dJ_rho_a_11_16, tmp143, out=F[..., 1, 13])
-            np.multiply(-dJ_rho_a_11_17, tmp143, out=F[..., 1, 14])
+            np.multiply(-tmp101, tmp104, out=F[..., 1, 9])
+            np.multiply(-tmp101, tmp105, out=F[..., 1, 10])
+            np.multiply(-tmp101, tmp106, out=F[..., 1, 11])
+            np.multiply(-dJ_rho_a_11_15, tmp101, out=F[..., 1, 12])
+            np.multiply(-dJ_rho_a_11_16, tmp101, out=F[..., 1, 13])
+            np.multiply(-dJ_rho_a_11_17, tmp101, out=F[..., 1, 14])
             F[..., 2, 0] = 0.0
             F[..., 2, 1] = 0.0
             F[..., 2, 2] = 1.0
-            np.multiply(dJ_rho_a_mid2_3, tmp142, out=F[..., 2, 3])
-            np.multiply(dJ_rho_a_mid2_4, tmp142, out=F[..., 2, 4])
-            np.multiply(dJ_rho_a_mid2_5, tmp142, out=F[..., 2, 5])
-            del tmp142
+            np.multiply(dJ_rho_a_mid2_3, tmp99, out=F[..., 2, 3])
+            np.multiply(dJ_rho_a_mid2_4, tmp99, out=F[..., 2, 4])
+            np.multiply(dJ_rho_a_mid2_5, tmp99, out=F[..., 2, 5])
+            del tmp99
             F[..., 2, 6] = 0.0
             F[..., 2, 7] = 0.0
             F[..., 2, 8] = dt
-            np.subtract(-tmp156, tmp157, out=F[..., 2, 9])
-            np.subtract(-tmp158, tmp159, out=F[..., 2, 10])
-            np.subtract(-tmp160, tmp161, out=F[..., 2, 11])
-            np.multiply(-dJ_rho_a_12_15, tmp143, out=F[..., 2, 12])
-            np.multiply(-dJ_rho_a_12_16, tmp143, out=F[..., 2, 13])
-            np.multiply(-dJ_rho_a_12_17, tmp143, out=F[..., 2, 14])
-            del tmp143
+            np.multiply(-tmp101, tmp107, out=F[..., 2, 9])
+            np.multiply(-tmp101, tmp108, out=F[..., 2, 10])
+            np.multiply(-tmp101, tmp109, out=F[..., 2, 11])
+            np.multiply(-dJ_rho_a_12_15, tmp101, out=F[..., 2, 12])
+            np.multiply(-dJ_rho_a_12_16, tmp101, out=F[..., 2, 13])
+            np.multiply(-dJ_rho_a_12_17, tmp101, out=F[..., 2, 14])
             F[..., 3, 0] = 0.0
             F[..., 3, 1] = 0.0
             F[..., 3, 2] = 0.0
-            F[..., 3, 3] = tmp41
-            del tmp41
-            F[..., 3, 4] = tmp110
-            del tmp110
-            F[..., 3, 5] = tmp139
-            del tmp139
+            F[..., 3, 3] = tmp38
+            del tmp38
+            F[..., 3, 4] = tmp79
+            del tmp79
+            F[..., 3, 5] = tmp96
+            del tmp96
             F[..., 3, 6] = 0.0
             F[..., 3, 7] = 0.0
             F[..., 3, 8] = 0.0
             F[..., 3, 9] = 0.0
             F[..., 3, 10] = 0.0
             F[..., 3, 11] = 0.0
-            np.subtract(tmp116 + tmp122 - tmp118, tmp120, out=F[..., 3, 12])
-            del tmp116, tmp118, tmp120, tmp122
-            np.subtract(tmp124 + tmp130 - tmp126, tmp128, out=F[..., 3, 13])
-            del tmp124, tmp126, tmp128, tmp130
-            np.subtract(tmp132 + tmp138 - tmp134, tmp136, out=F[..., 3, 14])
-            del tmp132, tmp134, tmp136, tmp138
+            np.multiply(2.0, tmp110, out=F[..., 3, 12])
+            np.multiply(2.0, tmp111, out=F[..., 3, 13])
+            np.multiply(2.0, tmp112, out=F[..., 3, 14])
             F[..., 4, 0] = 0.0
             F[..., 4, 1] = 0.0
             F[..., 4, 2] = 0.0
-            F[..., 4, 3] = tmp44
-            del tmp44
-            F[..., 4, 4] = tmp112
-            del tmp112
-            F[..., 4, 5] = tmp140
-            del tmp140
+            F[..., 4, 3] = tmp40
+            del tmp40
+            F[..., 4, 4] = tmp81
+            del tmp81
+            F[..., 4, 5] = tmp97
+            del tmp97
             F[..., 4, 6] = 0.0
             F[..., 4, 7] = 0.0
             F[..., 4, 8] = 0.0
             F[..., 4, 9] = 0.0
             F[..., 4, 10] = 0.0
             F[..., 4, 11] = 0.0
-            np.subtract(tmp50 + tmp57 - tmp59, tmp67, out=F[..., 4, 12])
-            del tmp50, tmp57, tmp59, tmp67
-            np.subtract(tmp72 + tmp79 - tmp81, tmp88, out=F[..., 4, 13])
-            del tmp72, tmp79, tmp81, tmp88
-            np.subtract(tmp92 + tmp99 - tmp101, tmp108, out=F[..., 4, 14])
-            del tmp101, tmp108, tmp92, tmp99
+            np.multiply(2.0, tmp113, out=F[..., 4, 12])
+            np.multiply(2.0, tmp114, out=F[..., 4, 13])
+            np.multiply(2.0, tmp115, out=F[..., 4, 14])
             F[..., 5, 0] = 0.0
             F[..., 5, 1] = 0.0
             F[..., 5, 2] = 0.0
-            F[..., 5, 3] = tmp47
-            del tmp47
-            F[..., 5, 4] = tmp114
-            del tmp114
-            F[..., 5, 5] = tmp141
-            del tmp141
+            F[..., 5, 3] = tmp42
+            del tmp42
+            F[..., 5, 4] = tmp83
+            del tmp83
+            F[..., 5, 5] = tmp98
+            del tmp98
             F[..., 5, 6] = 0.0
             F[..., 5, 7] = 0.0
             F[..., 5, 8] = 0.0
             F[..., 5, 9] = 0.0
             F[..., 5, 10] = 0.0
             F[..., 5, 11] = 0.0
-            np.subtract(tmp52 + tmp61 - tmp55, tmp65, out=F[..., 5, 12])
-            del tmp52, tmp55, tmp61, tmp65
-            np.subtract(tmp74 + tmp83 - tmp77, tmp86, out=F[..., 5, 13])
-            del tmp74, tmp77, tmp83, tmp86
-            np.subtract(tmp103 + tmp94 - tmp106, tmp97, out=F[..., 5, 14])
-            del tmp103, tmp106, tmp94, tmp97
+            np.multiply(2.0, tmp116, out=F[..., 5, 12])
+            np.multiply(2.0, tmp117, out=F[..., 5, 13])
+            np.multiply(2.0, tmp118, out=F[..., 5, 14])
             F[..., 6, 0] = 0.0
             F[..., 6, 1] = 0.0
             F[..., 6, 2] = 0.0
@@ -660,12 +674,15 @@ def _imu_preintegration_step_chunk(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_
             F[..., 6, 6] = 1.0
             F[..., 6, 7] = 0.0
             F[..., 6, 8] = 0.0
-            np.subtract(-tmp163, tmp164, out=F[..., 6, 9])
-            np.subtract(-tmp165, tmp166, out=F[..., 6, 10])
-            np.subtract(-tmp167, tmp168, out=F[..., 6, 11])
-            np.multiply(-dJ_rho_a_10_15, tmp162, out=F[..., 6, 12])
-            np.multiply(-dJ_rho_a_10_16, tmp162, out=F[..., 6, 13])
-            np.multiply(-dJ_rho_a_10_17, tmp162, out=F[..., 6, 14])
+            np.multiply(-tmp100, tmp119, out=F[..., 6, 9])
+            del tmp100
+            np.multiply(-tmp102, tmp119, out=F[..., 6, 10])
+            del tmp102
+            np.multiply(-tmp103, tmp119, out=F[..., 6, 11])
+            del tmp103
+            np.multiply(-dJ_rho_a_10_15, tmp119, out=F[..., 6, 12])
+            np.multiply(-dJ_rho_a_10_16, tmp119, out=F[..., 6, 13])
+            np.multiply(-dJ_rho_a_10_17, tmp119, out=F[..., 6, 14])
             F[..., 7, 0] = 0.0
             F[..., 7, 1] = 0.0
             F[..., 7, 2] = 0.0
@@ -678,12 +695,15 @@ def _imu_preintegration_step_chunk(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_
             F[..., 7, 6] = 0.0
             F[..., 7, 7] = 1.0
             F[..., 7, 8] = 0.0
-            np.subtract(-tmp169, tmp170, out=F[..., 7, 9])
-            np.subtract(-tmp171, tmp172, out=F[..., 7, 10])
-            np.subtract(-tmp173, tmp174, out=F[..., 7, 11])
-            np.multiply(-dJ_rho_a_11_15, tmp162, out=F[..., 7, 12])
-            np.multiply(-dJ_rho_a_11_16, tmp162, out=F[..., 7, 13])
-            np.multiply(-dJ_rho_a_11_17, tmp162, out=F[..., 7, 14])
+            np.multiply(-tmp104, tmp119, out=F[..., 7, 9])
+            del tmp104
+            np.multiply(-tmp105, tmp119, out=F[..., 7, 10])
+            del tmp105
+            np.multiply(-tmp106, tmp119, out=F[..., 7, 11])
+            del tmp106
+            np.multiply(-dJ_rho_a_11_15, tmp119, out=F[..., 7, 12])
+            np.multiply(-dJ_rho_a_11_16, tmp119, out=F[..., 7, 13])
+            np.multiply(-dJ_rho_a_11_17, tmp119, out=F[..., 7, 14])
             F[..., 8, 0] = 0.0
             F[..., 8, 1] = 0.0
             F[..., 8, 2] = 0.0
@@ -696,13 +716,15 @@ def _imu_preintegration_step_chunk(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_
             F[..., 8, 6] = 0.0
             F[..., 8, 7] = 0.0
             F[..., 8, 8] = 1.0
-            np.subtract(-tmp175, tmp176, out=F[..., 8, 9])
-            np.subtract(-tmp177, tmp178, out=F[..., 8, 10])
-            np.subtract(-tmp179, tmp180, out=F[..., 8, 11])
-            np.multiply(-dJ_rho_a_12_15, tmp162, out=F[..., 8, 12])
-            np.multiply(-dJ_rho_a_12_16, tmp162, out=F[..., 8, 13])
-            np.multiply(-dJ_rho_a_12_17, tmp162, out=F[..., 8, 14])
-            del tmp162
+            np.multiply(-tmp107, tmp119, out=F[..., 8, 9])
+            del tmp107
+            np.multiply(-tmp108, tmp119, out=F[..., 8, 10])
+            del tmp108
+            np.multiply(-tmp109, tmp119, out=F[..., 8, 11])
+            del tmp109
+            np.multiply(-dJ_rho_a_12_15, tmp119, out=F[..., 8, 12])
+            np.multiply(-dJ_rho_a_12_16, tmp119, out=F[..., 8, 13])
+            np.multiply(-dJ_rho_a_12_17, tmp119, out=F[..., 8, 14])
             F[..., 9, 0] = 0.0
             F[..., 9, 1] = 0.0
             F[..., 9, 2] = 0.0
@@ -794,131 +816,96 @@ def _imu_preintegration_step_chunk(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_
             F[..., 14, 13] = 0.0
             F[..., 14, 14] = 1.0
         if with_V:
-            tmp181 = tmp1/8.0
-            del tmp1
-            tmp182 = -dJ_rho_a_10_15*tmp181
-            tmp183 = -dJ_rho_a_10_16*tmp181
-            tmp184 = -dJ_rho_a_10_17*tmp181
-            tmp185 = -dJ_rho_a_11_15*tmp181
-            tmp186 = -dJ_rho_a_11_16*tmp181
-            tmp187 = -dJ_rho_a_11_17*tmp181
-            tmp188 = -dJ_rho_a_12_15*tmp181
-            tmp189 = -dJ_rho_a_12_16*tmp181
-            tmp190 = -dJ_rho_a_12_17*tmp181
-            del tmp181
-            tmp191 = tmp115 + tmp121 - tmp117 - tmp119
-            del tmp115, tmp117, tmp119, tmp121
-            tmp192 = tmp123 + tmp129 - tmp125 - tmp127
-            del tmp123, tmp125, tmp127, tmp129
-            tmp193 = tmp131 + tmp137 - tmp133 - tmp135
-            del tmp131, tmp133, tmp135, tmp137
-            tmp194 = tmp49 + tmp56 - tmp58 - tmp66
-            del tmp49, tmp56, tmp58, tmp66
-            tmp195 = tmp71 + tmp78 - tmp80 - tmp87
-            del tmp71, tmp78, tmp80, tmp87
-            tmp196 = tmp91 + tmp98 - tmp100 - tmp107
-            del tmp100, tmp107, tmp91, tmp98
-            tmp197 = tmp51 + tmp60 - tmp54 - tmp64
-            del tmp51, tmp54, tmp60, tmp64
-            tmp198 = tmp73 + tmp82 - tmp76 - tmp85
-            del tmp73, tmp76, tmp82, tmp85
-            tmp199 = tmp102 + tmp93 - tmp105 - tmp96
-            del tmp102, tmp105, tmp93, tmp96
-            tmp200 = dt/4.0
-            tmp201 = -dJ_rho_a_10_15*tmp200
+            tmp120 = tmp0/8.0
+            del tmp0
+            tmp121 = -dJ_rho_a_10_15*tmp120
+            tmp122 = -dJ_rho_a_10_16*tmp120
+            tmp123 = -dJ_rho_a_10_17*tmp120
+            tmp124 = -dJ_rho_a_11_15*tmp120
+            tmp125 = -dJ_rho_a_11_16*tmp120
+            tmp126 = -dJ_rho_a_11_17*tmp120
+            tmp127 = -dJ_rho_a_12_15*tmp120
+            tmp128 = -dJ_rho_a_12_16*tmp120
+            tmp129 = -dJ_rho_a_12_17*tmp120
+            del tmp120
+            tmp130 = dt/4.0
+            tmp131 = -dJ_rho_a_10_15*tmp130
             del dJ_rho_a_10_15
-            tmp202 = -dJ_rho_a_10_16*tmp200
+            tmp132 = -dJ_rho_a_10_16*tmp130
             del dJ_rho_a_10_16
-            tmp203 = -dJ_rho_a_10_17*tmp200
+            tmp133 = -dJ_rho_a_10_17*tmp130
             del dJ_rho_a_10_17
-            tmp204 = -dJ_rho_a_11_15*tmp200
+            tmp134 = -dJ_rho_a_11_15*tmp130
             del dJ_rho_a_11_15
-            tmp205 = -dJ_rho_a_11_16*tmp200
+            tmp135 = -dJ_rho_a_11_16*tmp130
             del dJ_rho_a_11_16
-            tmp206 = -dJ_rho_a_11_17*tmp200
+            tmp136 = -dJ_rho_a_11_17*tmp130
             del dJ_rho_a_11_17
-            tmp207 = -dJ_rho_a_12_15*tmp200
+            tmp137 = -dJ_rho_a_12_15*tmp130
             del dJ_rho_a_12_15
-            tmp208 = -dJ_rho_a_12_16*tmp200
+            tmp138 = -dJ_rho_a_12_16*tmp130
             del dJ_rho_a_12_16
-            tmp209 = -dJ_rho_a_12_17*tmp200
-            del dJ_rho_a_12_17, tmp200
+            tmp139 = -dJ_rho_a_12_17*tmp130
+            del dJ_rho_a_12_17, tmp130
             # V: noise matrix ∂δx_{t+1}/∂n, n = [n_a0, n_g0, n_a1, n_g1, n_ba, n_bg]
-            np.negative(tmp144, out=V[..., 0, 0])
-            del tmp144
-            np.negative(tmp146, out=V[..., 0, 1])
-            del tmp146
-            np.negative(tmp148, out=V[..., 0, 2])
-            del tmp148
-            V[..., 0, 3] = tmp182
-            V[..., 0, 4] = tmp183
-            V[..., 0, 5] = tmp184
-            np.negative(tmp145, out=V[..., 0, 6])
-            del tmp145
-            np.negative(tmp147, out=V[..., 0, 7])
-            del tmp147
-            np.negative(tmp149, out=V[..., 0, 8])
-            del tmp149
-            V[..., 0, 9] = tmp182
-            del tmp182
-            V[..., 0, 10] = tmp183
-            del tmp183
-            V[..., 0, 11] = tmp184
-            del tmp184
+            np.multiply(-R_000, tmp101, out=V[..., 0, 0])
+            np.multiply(-R_001, tmp101, out=V[..., 0, 1])
+            np.multiply(-R_002, tmp101, out=V[..., 0, 2])
+            V[..., 0, 3] = tmp121
+            V[..., 0, 4] = tmp122
+            V[..., 0, 5] = tmp123
+            np.multiply(-dJ_rho_a_10_12, tmp101, out=V[..., 0, 6])
+            np.multiply(-dJ_rho_a_10_13, tmp101, out=V[..., 0, 7])
+            np.multiply(-dJ_rho_a_10_14, tmp101, out=V[..., 0, 8])
+            V[..., 0, 9] = tmp121
+            del tmp121
+            V[..., 0, 10] = tmp122
+            del tmp122
+            V[..., 0, 11] = tmp123
+            del tmp123
             V[..., 0, 12] = 0.0
             V[..., 0, 13] = 0.0
             V[..., 0, 14] = 0.0
             V[..., 0, 15] = 0.0
             V[..., 0, 16] = 0.0
             V[..., 0, 17] = 0.0
-            np.negative(tmp150, out=V[..., 1, 0])
-            del tmp150
-            np.negative(tmp152, out=V[..., 1, 1])
-            del tmp152
-            np.negative(tmp154, out=V[..., 1, 2])
-            del tmp154
-            V[..., 1, 3] = tmp185
-            V[..., 1, 4] = tmp186
-            V[..., 1, 5] = tmp187
-            np.negative(tmp151, out=V[..., 1, 6])
-            del tmp151
-            np.negative(tmp153, out=V[..., 1, 7])
-            del tmp153
-            np.negative(tmp155, out=V[..., 1, 8])
-            del tmp155
-            V[..., 1, 9] = tmp185
-            del tmp185
-            V[..., 1, 10] = tmp186
-            del tmp186
-            V[..., 1, 11] = tmp187
-            del tmp187
+            np.multiply(-R_010, tmp101, out=V[..., 1, 0])
+            np.multiply(-R_011, tmp101, out=V[..., 1, 1])
+            np.multiply(-R_012, tmp101, out=V[..., 1, 2])
+            V[..., 1, 3] = tmp124
+            V[..., 1, 4] = tmp125
+            V[..., 1, 5] = tmp126
+            np.multiply(-dJ_rho_a_11_12, tmp101, out=V[..., 1, 6])
+            np.multiply(-dJ_rho_a_11_13, tmp101, out=V[..., 1, 7])
+            np.multiply(-dJ_rho_a_11_14, tmp101, out=V[..., 1, 8])
+            V[..., 1, 9] = tmp124
+            del tmp124
+            V[..., 1, 10] = tmp125
+            del tmp125
+            V[..., 1, 11] = tmp126
+            del tmp126
             V[..., 1, 12] = 0.0
             V[..., 1, 13] = 0.0
             V[..., 1, 14] = 0.0
             V[..., 1, 15] = 0.0
             V[..., 1, 16] = 0.0
             V[..., 1, 17] = 0.0
-            np.negative(tmp156, out=V[..., 2, 0])
-            del tmp156
-            np.negative(tmp158, out=V[..., 2, 1])
-            del tmp158
-            np.negative(tmp160, out=V[..., 2, 2])
-            del tmp160
-            V[..., 2, 3] = tmp188
-            V[..., 2, 4] = tmp189
-            V[..., 2, 5] = tmp190
-            np.negative(tmp157, out=V[..., 2, 6])
-            del tmp157
-            np.negative(tmp159, out=V[..., 2, 7])
-            del tmp159
-            np.negative(tmp161, out=V[..., 2, 8])
-            del tmp161
-            V[..., 2, 9] = tmp188
-            del tmp188
-            V[..., 2, 10] = tmp189
-            del tmp189
-            V[..., 2, 11] = tmp190
-            del tmp190
+            np.multiply(-R_020, tmp101, out=V[..., 2, 0])
+            np.multiply(-R_021, tmp101, out=V[..., 2, 1])
+            np.multiply(-R_022, tmp101, out=V[..., 2, 2])
+            V[..., 2, 3] = tmp127
+            V[..., 2, 4] = tmp128
+            V[..., 2, 5] = tmp129
+            np.multiply(-dJ_rho_a_12_12, tmp101, out=V[..., 2, 6])
+            np.multiply(-dJ_rho_a_12_13, tmp101, out=V[..., 2, 7])
+            np.multiply(-dJ_rho_a_12_14, tmp101, out=V[..., 2, 8])
+            del tmp101
+            V[..., 2, 9] = tmp127
+            del tmp127
+            V[..., 2, 10] = tmp128
+            del tmp128
+            V[..., 2, 11] = tmp129
+            del tmp129
             V[..., 2, 12] = 0.0
             V[..., 2, 13] = 0.0
             V[..., 2, 14] = 0.0
@@ -928,18 +915,18 @@ def _imu_preintegration_step_chunk(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_
             V[..., 3, 0] = 0.0
             V[..., 3, 1] = 0.0
             V[..., 3, 2] = 0.0
-            V[..., 3, 3] = tmp191
-            V[..., 3, 4] = tmp192
-            V[..., 3, 5] = tmp193
+            V[..., 3, 3] = tmp110
+            V[..., 3, 4] = tmp111
+            V[..., 3, 5] = tmp112
             V[..., 3, 6] = 0.0
             V[..., 3, 7] = 0.0
             V[..., 3, 8] = 0.0
-            V[..., 3, 9] = tmp191
-            del tmp191
-            V[..., 3, 10] = tmp192
-            del tmp192
-            V[..., 3, 11] = tmp193
-            del tmp193
+            V[..., 3, 9] = tmp110
+            del tmp110
+            V[..., 3, 10] = tmp111
+            del tmp111
+            V[..., 3, 11] = tmp112
+            del tmp112
             V[..., 3, 12] = 0.0
             V[..., 3, 13] = 0.0
             V[..., 3, 14] = 0.0
@@ -949,18 +936,18 @@ def _imu_preintegration_step_chunk(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_
             V[..., 4, 0] = 0.0
             V[..., 4, 1] = 0.0
             V[..., 4, 2] = 0.0
-            V[..., 4, 3] = tmp194
-            V[..., 4, 4] = tmp195
-            V[..., 4, 5] = tmp196
+            V[..., 4, 3] = tmp113
+            V[..., 4, 4] = tmp114
+            V[..., 4, 5] = tmp115
             V[..., 4, 6] = 0.0
             V[..., 4, 7] = 0.0
             V[..., 4, 8] = 0.0
-            V[..., 4, 9] = tmp194
-            del tmp194
-            V[..., 4, 10] = tmp195
-            del tmp195
-            V[..., 4, 11] = tmp196
-            del tmp196
+            V[..., 4, 9] = tmp113
+            del tmp113
+            V[..., 4, 10] = tmp114
+            del tmp114
+            V[..., 4, 11] = tmp115
+            del tmp115
             V[..., 4, 12] = 0.0
             V[..., 4, 13] = 0.0
             V[..., 4, 14] = 0.0
@@ -970,99 +957,99 @@ def _imu_preintegration_step_chunk(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_
             V[..., 5, 0] = 0.0
             V[..., 5, 1] = 0.0
             V[..., 5, 2] = 0.0
-            V[..., 5, 3] = tmp197
-            V[..., 5, 4] = tmp198
-            V[..., 5, 5] = tmp199
+            V[..., 5, 3] = tmp116
+            V[..., 5, 4] = tmp117
+            V[..., 5, 5] = tmp118
             V[..., 5, 6] = 0.0
             V[..., 5, 7] = 0.0
             V[..., 5, 8] = 0.0
-            V[..., 5, 9] = tmp197
-            del tmp197
-            V[..., 5, 10] = tmp198
-            del tmp198
-            V[..., 5, 11] = tmp199
-            del tmp199
+            V[..., 5, 9] = tmp116
+            del tmp116
+            V[..., 5, 10] = tmp117
+            del tmp117
+            V[..., 5, 11] = tmp118
+            del tmp118
             V[..., 5, 12] = 0.0
             V[..., 5, 13] = 0.0
             V[..., 5, 14] = 0.0
             V[..., 5, 15] = 0.0
             V[..., 5, 16] = 0.0
             V[..., 5, 17] = 0.0
-            np.negative(tmp163, out=V[..., 6, 0])
-            del tmp163
-            np.negative(tmp165, out=V[..., 6, 1])
-            del tmp165
-            np.negative(tmp167, out=V[..., 6, 2])
-            del tmp167
-            V[..., 6, 3] = tmp201
-            V[..., 6, 4] = tmp202
-            V[..., 6, 5] = tmp203
-            np.negative(tmp164, out=V[..., 6, 6])
-            del tmp164
-            np.negative(tmp166, out=V[..., 6, 7])
-            del tmp166
-            np.negative(tmp168, out=V[..., 6, 8])
-            del tmp168
-            V[..., 6, 9] = tmp201
-            del tmp201
-            V[..., 6, 10] = tmp202
-            del tmp202
-            V[..., 6, 11] = tmp203
-            del tmp203
+            np.multiply(-R_000, tmp119, out=V[..., 6, 0])
+            del R_000
+            np.multiply(-R_001, tmp119, out=V[..., 6, 1])
+            del R_001
+            np.multiply(-R_002, tmp119, out=V[..., 6, 2])
+            del R_002
+            V[..., 6, 3] = tmp131
+            V[..., 6, 4] = tmp132
+            V[..., 6, 5] = tmp133
+            np.multiply(-dJ_rho_a_10_12, tmp119, out=V[..., 6, 6])
+            del dJ_rho_a_10_12
+            np.multiply(-dJ_rho_a_10_13, tmp119, out=V[..., 6, 7])
+            del dJ_rho_a_10_13
+            np.multiply(-dJ_rho_a_10_14, tmp119, out=V[..., 6, 8])
+            del dJ_rho_a_10_14
+            V[..., 6, 9] = tmp131
+            del tmp131
+            V[..., 6, 10] = tmp132
+            del tmp132
+            V[..., 6, 11] = tmp133
+            del tmp133
             V[..., 6, 12] = 0.0
             V[..., 6, 13] = 0.0
             V[..., 6, 14] = 0.0
             V[..., 6, 15] = 0.0
             V[..., 6, 16] = 0.0
             V[..., 6, 17] = 0.0
-            np.negative(tmp169, out=V[..., 7, 0])
-            del tmp169
-            np.negative(tmp171, out=V[..., 7, 1])
-            del tmp171
-            np.negative(tmp173, out=V[..., 7, 2])
-            del tmp173
-            V[..., 7, 3] = tmp204
-            V[..., 7, 4] = tmp205
-            V[..., 7, 5] = tmp206
-            np.negative(tmp170, out=V[..., 7, 6])
-            del tmp170
-            np.negative(tmp172, out=V[..., 7, 7])
-            del tmp172
-            np.negative(tmp174, out=V[..., 7, 8])
-            del tmp174
-            V[..., 7, 9] = tmp204
-            del tmp204
-            V[..., 7, 10] = tmp205
-            del tmp205
-            V[..., 7, 11] = tmp206
-            del tmp206
+            np.multiply(-R_010, tmp119, out=V[..., 7, 0])
+            del R_010
+            np.multiply(-R_011, tmp119, out=V[..., 7, 1])
+            del R_011
+            np.multiply(-R_012, tmp119, out=V[..., 7, 2])
+            del R_012
+            V[..., 7, 3] = tmp134
+            V[..., 7, 4] = tmp135
+            V[..., 7, 5] = tmp136
+            np.multiply(-dJ_rho_a_11_12, tmp119, out=V[..., 7, 6])
+            del dJ_rho_a_11_12
+            np.multiply(-dJ_rho_a_11_13, tmp119, out=V[..., 7, 7])
+            del dJ_rho_a_11_13
+            np.multiply(-dJ_rho_a_11_14, tmp119, out=V[..., 7, 8])
+            del dJ_rho_a_11_14
+            V[..., 7, 9] = tmp134
+            del tmp134
+            V[..., 7, 10] = tmp135
+            del tmp135
+            V[..., 7, 11] = tmp136
+            del tmp136
             V[..., 7, 12] = 0.0
             V[..., 7, 13] = 0.0
             V[..., 7, 14] = 0.0
             V[..., 7, 15] = 0.0
             V[..., 7, 16] = 0.0
             V[..., 7, 17] = 0.0
-            np.negative(tmp175, out=V[..., 8, 0])
-            del tmp175
-            np.negative(tmp177, out=V[..., 8, 1])
-            del tmp177
-            np.negative(tmp179, out=V[..., 8, 2])
-            del tmp179
-            V[..., 8, 3] = tmp207
-            V[..., 8, 4] = tmp208
-            V[..., 8, 5] = tmp209
-            np.negative(tmp176, out=V[..., 8, 6])
-            del tmp176
-            np.negative(tmp178, out=V[..., 8, 7])
-            del tmp178
-            np.negative(tmp180, out=V[..., 8, 8])
-            del tmp180
-            V[..., 8, 9] = tmp207
-            del tmp207
-            V[..., 8, 10] = tmp208
-            del tmp208
-            V[..., 8, 11] = tmp209
-            del tmp209
+            np.multiply(-R_020, tmp119, out=V[..., 8, 0])
+            del R_020
+            np.multiply(-R_021, tmp119, out=V[..., 8, 1])
+            del R_021
+            np.multiply(-R_022, tmp119, out=V[..., 8, 2])
+            del R_022
+            V[..., 8, 3] = tmp137
+            V[..., 8, 4] = tmp138
+            V[..., 8, 5] = tmp139
+            np.multiply(-dJ_rho_a_12_12, tmp119, out=V[..., 8, 6])
+            del dJ_rho_a_12_12
+            np.multiply(-dJ_rho_a_12_13, tmp119, out=V[..., 8, 7])
+            del dJ_rho_a_12_13
+            np.multiply(-dJ_rho_a_12_14, tmp119, out=V[..., 8, 8])
+            del dJ_rho_a_12_14, tmp119
+            V[..., 8, 9] = tmp137
+            del tmp137
+            V[..., 8, 10] = tmp138
+            del tmp138
+            V[..., 8, 11] = tmp139
+            del tmp139
             V[..., 8, 12] = 0.0
             V[..., 8, 13] = 0.0
             V[..., 8, 14] = 0.0
@@ -1183,7 +1170,7 @@ def _imu_preintegration_step_chunk(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_
 def imu_error(p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha, beta, gamma, ba_lin, bg_lin, J_alpha_ba, J_alpha_bg, J_beta_ba, J_beta_bg, J_gamma_bg, delta_t, gravity, *, with_J_pose_i=True, with_J_speed_bias_i=True, with_J_pose_j=True, with_J_speed_bias_j=True):
     """IMU measurement error (15-dim, eq 174) with first-order bias correction and Jacobians J[0]..J[3] for the local update q ← q ⊗ Exp(δθ).
 
-    Notes §7.2, eqs 150, 152, 155, 156, 168, 169, 170, 172, 173, 174, 175, 176, 177, 178. Op count: 909 (after CSE).
+    Notes §7.2, eqs 150, 152, 155, 156, 168, 169, 170, 172, 173, 174, 175, 176, 177, 178. Op count: 879 (after CSE).
     e = [e_α; e_θ; e_β; e_ba; e_bg] of eq 174 (15, error-state order [δα, δθ, δβ, δb_a,
     δb_g]), e_α = R_iᵀ(p_j − p_i − v_iΔt + ½g^wΔt²) − α̂_c, e_θ = 2·vec(γ̂_c⁻¹ ⊗ q_i⁻¹ ⊗
     q_j), e_β = R_iᵀ(v_j − v_i + g^wΔt) − β̂_c, e_b = b_j − b_i; first-order bias
@@ -1389,34 +1376,52 @@ def _imu_error_chunk(p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha
     tmp49 = (delta_t*delta_t)
     tmp50 = -2.0*p_i_0 + 2.0*p_j_0 + tmp49*gravity_0 - tmp48*v_i_0
     tmp7 = q_i_0*q_i_3
-    R_i10 = 2.0*tmp7 + 2.0*q_i_1*q_i_2
+    tmp108 = tmp7 + q_i_1*q_i_2
+    R_i10 = 2.0*tmp108
+    del tmp108
     tmp51 = -2.0*p_i_1 + 2.0*p_j_1 + tmp49*gravity_1 - tmp48*v_i_1
     tmp52 = R_i10*tmp51
     tmp8 = q_i_0*q_i_2
-    R_i20 = -2.0*tmp8 + 2.0*q_i_1*q_i_3
+    tmp110 = -tmp8 + q_i_1*q_i_3
+    R_i20 = 2.0*tmp110
+    del tmp110
     tmp53 = -2.0*p_i_2 + 2.0*p_j_2 + tmp49*gravity_2 - tmp48*v_i_2
     del tmp48, tmp49
     tmp54 = R_i20*tmp53
+    tmp112 = tmp52 + tmp54 - 2.0*alpha_c0 + R_i00*tmp50
+    del alpha_c0
     tmp9 = (q_i_1*q_i_1)
     tmp10 = 2.0*tmp9
     R_i11 = -tmp10 - tmp6
     del tmp6
     alpha_c1 = alpha_1 + J_alpha_ba_1_0*dba0 + J_alpha_ba_1_1*dba1 + J_alpha_ba_1_2*dba2 + J_alpha_bg_1_0*dbg0 + J_alpha_bg_1_1*dbg1 + J_alpha_bg_1_2*dbg2
-    R_i01 = -2.0*tmp7 + 2.0*q_i_1*q_i_2
+    tmp106 = -tmp7 + q_i_1*q_i_2
     del tmp7
+    R_i01 = 2.0*tmp106
+    del tmp106
     tmp55 = R_i01*tmp50
     tmp11 = q_i_0*q_i_1
-    R_i21 = 2.0*tmp11 + 2.0*q_i_2*q_i_3
+    tmp111 = tmp11 + q_i_2*q_i_3
+    R_i21 = 2.0*tmp111
+    del tmp111
     tmp56 = R_i21*tmp53
+    tmp113 = tmp55 + tmp56 - 2.0*alpha_c1 + R_i11*tmp51
+    del alpha_c1
     R_i22 = 1.0 - tmp10 - tmp4
     del tmp10, tmp4
     alpha_c2 = alpha_2 + J_alpha_ba_2_0*dba0 + J_alpha_ba_2_1*dba1 + J_alpha_ba_2_2*dba2 + J_alpha_bg_2_0*dbg0 + J_alpha_bg_2_1*dbg1 + J_alpha_bg_2_2*dbg2
-    R_i02 = 2.0*tmp8 + 2.0*q_i_1*q_i_3
+    tmp107 = tmp8 + q_i_1*q_i_3
     del tmp8
+    R_i02 = 2.0*tmp107
+    del tmp107
     tmp57 = R_i02*tmp50
-    R_i12 = -2.0*tmp11 + 2.0*q_i_2*q_i_3
+    tmp109 = -tmp11 + q_i_2*q_i_3
     del tmp11
+    R_i12 = 2.0*tmp109
+    del tmp109
     tmp58 = R_i12*tmp51
+    tmp114 = tmp57 + tmp58 - 2.0*alpha_c2 + R_i22*tmp53
+    del alpha_c2
     phi_bg0 = J_gamma_bg_0_0*dbg0 + J_gamma_bg_0_1*dbg1 + J_gamma_bg_0_2*dbg2
     tmp0 = (phi_bg0*phi_bg0)
     phi_bg1 = J_gamma_bg_1_0*dbg0 + J_gamma_bg_1_1*dbg1 + J_gamma_bg_1_2*dbg2
@@ -1455,12 +1460,12 @@ def _imu_error_chunk(p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha
     del dba0, dba1, dba2, dbg0, dbg1, dbg2
     tmp64 = R_i02*tmp59 + R_i12*tmp60
     # e: the 15-dim IMU error [e_α; e_θ; e_β; e_ba; e_bg]
-    np.add(tmp52/2.0 + tmp54/2.0 - alpha_c0, R_i00*tmp50/2.0, out=e[..., 0])
-    del alpha_c0
-    np.add(tmp55/2.0 + tmp56/2.0 - alpha_c1, R_i11*tmp51/2.0, out=e[..., 1])
-    del alpha_c1
-    np.add(tmp57/2.0 + tmp58/2.0 - alpha_c2, R_i22*tmp53/2.0, out=e[..., 2])
-    del alpha_c2
+    np.divide(tmp112, 2.0, out=e[..., 0])
+    del tmp112
+    np.divide(tmp113, 2.0, out=e[..., 1])
+    del tmp113
+    np.divide(tmp114, 2.0, out=e[..., 2])
+    del tmp114
     np.multiply(2.0, gamma_c0*tmp13 + gamma_c3*tmp14 - gamma_c1*tmp12 - gamma_c2*tmp15, out=e[..., 3])
     np.multiply(2.0, gamma_c0*tmp14 + gamma_c1*tmp15 - gamma_c2*tmp12 - gamma_c3*tmp13, out=e[..., 4])
     np.multiply(2.0, gamma_c0*tmp15 + gamma_c2*tmp13 - gamma_c1*tmp14 - gamma_c3*tmp12, out=e[..., 5])
@@ -1536,10 +1541,28 @@ def _imu_error_chunk(p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha
             dJ_pose_i_R_i12_3 = -tmp21
             tmp27 = -tmp26
             tmp77 = gamma_c0*tmp27
+            tmp115 = tmp77 + tmp81 - tmp78
+            del tmp78
             tmp82 = gamma_c3*tmp27
+            tmp116 = tmp82 + tmp84 - gamma_c1*tmp24
+            del tmp24
             tmp86 = gamma_c2*tmp27
+            tmp117 = tmp85 + tmp88 - tmp86
+            del tmp85
+            tmp118 = tmp83 + tmp90 - tmp82
+            del tmp82, tmp83
+            tmp119 = tmp77 + tmp93 - tmp91
+            del tmp91
             tmp94 = gamma_c1*tmp27
             del tmp27
+            tmp120 = tmp94 + tmp96 - gamma_c2*tmp25
+            del tmp25
+            tmp121 = tmp86 + tmp97 - gamma_c3*tmp23
+            del tmp23, tmp86
+            tmp122 = tmp95 + tmp99 - tmp94
+            del tmp94, tmp95
+            tmp123 = tmp101 + tmp77 - tmp79
+            del tmp77, tmp79
             # J_pose_i: ∂e/∂[δp_i, δθ_i] for p ← p + δp, q ← q ⊗ Exp(δθ) (J[0])
             J_pose_i[..., 0, 0] = tmp65
             J_pose_i[..., 0, 1] = tmp66
@@ -1565,30 +1588,30 @@ def _imu_error_chunk(p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha
             J_pose_i[..., 3, 0] = 0.0
             J_pose_i[..., 3, 1] = 0.0
             J_pose_i[..., 3, 2] = 0.0
-            np.add(-2.0*tmp78 + 2.0*tmp77, 2.0*tmp81, out=J_pose_i[..., 3, 3])
-            del tmp78
-            np.subtract(2.0*tmp82 + 2.0*tmp84, 2.0*gamma_c1*tmp24, out=J_pose_i[..., 3, 4])
-            del tmp24
-            np.add(-2.0*tmp86 + 2.0*tmp85, 2.0*tmp88, out=J_pose_i[..., 3, 5])
-            del tmp85
+            np.multiply(2.0, tmp115, out=J_pose_i[..., 3, 3])
+            del tmp115
+            np.multiply(2.0, tmp116, out=J_pose_i[..., 3, 4])
+            del tmp116
+            np.multiply(2.0, tmp117, out=J_pose_i[..., 3, 5])
+            del tmp117
             J_pose_i[..., 4, 0] = 0.0
             J_pose_i[..., 4, 1] = 0.0
             J_pose_i[..., 4, 2] = 0.0
-            np.add(-2.0*tmp82 + 2.0*tmp83, 2.0*tmp90, out=J_pose_i[..., 4, 3])
-            del tmp82, tmp83
-            np.add(-2.0*tmp91 + 2.0*tmp77, 2.0*tmp93, out=J_pose_i[..., 4, 4])
-            del tmp91
-            np.subtract(2.0*tmp94 + 2.0*tmp96, 2.0*gamma_c2*tmp25, out=J_pose_i[..., 4, 5])
-            del tmp25
+            np.multiply(2.0, tmp118, out=J_pose_i[..., 4, 3])
+            del tmp118
+            np.multiply(2.0, tmp119, out=J_pose_i[..., 4, 4])
+            del tmp119
+            np.multiply(2.0, tmp120, out=J_pose_i[..., 4, 5])
+            del tmp120
             J_pose_i[..., 5, 0] = 0.0
             J_pose_i[..., 5, 1] = 0.0
             J_pose_i[..., 5, 2] = 0.0
-            np.subtract(2.0*tmp86 + 2.0*tmp97, 2.0*gamma_c3*tmp23, out=J_pose_i[..., 5, 3])
-            del tmp23, tmp86
-            np.add(-2.0*tmp94 + 2.0*tmp95, 2.0*tmp99, out=J_pose_i[..., 5, 4])
-            del tmp94, tmp95
-            np.add(-2.0*tmp79 + 2.0*tmp101, 2.0*tmp77, out=J_pose_i[..., 5, 5])
-            del tmp77, tmp79
+            np.multiply(2.0, tmp121, out=J_pose_i[..., 5, 3])
+            del tmp121
+            np.multiply(2.0, tmp122, out=J_pose_i[..., 5, 4])
+            del tmp122
+            np.multiply(2.0, tmp123, out=J_pose_i[..., 5, 5])
+            del tmp123
             J_pose_i[..., 6, 0] = 0.0
             J_pose_i[..., 6, 1] = 0.0
             J_pose_i[..., 6, 2] = 0.0
@@ -1869,10 +1892,28 @@ def _imu_error_chunk(p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha
         if with_J_pose_j:
             tmp102 = gamma_c0*tmp26
             del gamma_c0
+            tmp124 = tmp100 + tmp102 + tmp81
+            del tmp100, tmp81
             tmp103 = gamma_c3*tmp26
+            tmp125 = tmp103 + tmp84 - tmp89
+            del tmp84, tmp89
             tmp104 = gamma_c2*tmp26
+            tmp126 = tmp104 - tmp88 + gamma_c1*tmp28
+            del tmp28, tmp88
+            tmp127 = tmp103 - tmp90 + gamma_c2*tmp29
+            del gamma_c2, tmp103, tmp29, tmp90
+            tmp128 = tmp102 + tmp80 + tmp93
+            del tmp80, tmp93
             tmp105 = gamma_c1*tmp26
-            del tmp26
+            del gamma_c1, tmp26
+            tmp129 = tmp105 + tmp96 - tmp98
+            del tmp96, tmp98
+            tmp130 = tmp104 + tmp97 - tmp87
+            del tmp104, tmp87, tmp97
+            tmp131 = tmp105 - tmp99 + gamma_c3*tmp30
+            del gamma_c3, tmp105, tmp30, tmp99
+            tmp132 = tmp101 + tmp102 + tmp92
+            del tmp101, tmp102, tmp92
             # J_pose_j: ∂e/∂[δp_j, δθ_j] for p ← p + δp, q ← q ⊗ Exp(δθ) (J[2])
             J_pose_j[..., 0, 0] = R_i00
             J_pose_j[..., 0, 1] = R_i10
@@ -1895,30 +1936,30 @@ def _imu_error_chunk(p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha
             J_pose_j[..., 3, 0] = 0.0
             J_pose_j[..., 3, 1] = 0.0
             J_pose_j[..., 3, 2] = 0.0
-            np.add(2.0*tmp100 + 2.0*tmp102, 2.0*tmp81, out=J_pose_j[..., 3, 3])
-            del tmp100, tmp81
-            np.add(-2.0*tmp89 + 2.0*tmp103, 2.0*tmp84, out=J_pose_j[..., 3, 4])
-            del tmp84, tmp89
-            np.subtract(-2.0*tmp104 + 2.0*tmp88, 2.0*gamma_c1*tmp28, out=J_pose_j[..., 3, 5])
-            del gamma_c1, tmp28, tmp88
+            np.multiply(2.0, tmp124, out=J_pose_j[..., 3, 3])
+            del tmp124
+            np.multiply(2.0, tmp125, out=J_pose_j[..., 3, 4])
+            del tmp125
+            np.multiply(-2.0, tmp126, out=J_pose_j[..., 3, 5])
+            del tmp126
             J_pose_j[..., 4, 0] = 0.0
             J_pose_j[..., 4, 1] = 0.0
             J_pose_j[..., 4, 2] = 0.0
-            np.subtract(-2.0*tmp103 + 2.0*tmp90, 2.0*gamma_c2*tmp29, out=J_pose_j[..., 4, 3])
-            del gamma_c2, tmp103, tmp29, tmp90
-            np.add(2.0*tmp102 + 2.0*tmp80, 2.0*tmp93, out=J_pose_j[..., 4, 4])
-            del tmp80, tmp93
-            np.add(-2.0*tmp98 + 2.0*tmp105, 2.0*tmp96, out=J_pose_j[..., 4, 5])
-            del tmp96, tmp98
+            np.multiply(-2.0, tmp127, out=J_pose_j[..., 4, 3])
+            del tmp127
+            np.multiply(2.0, tmp128, out=J_pose_j[..., 4, 4])
+            del tmp128
+            np.multiply(2.0, tmp129, out=J_pose_j[..., 4, 5])
+            del tmp129
             J_pose_j[..., 5, 0] = 0.0
             J_pose_j[..., 5, 1] = 0.0
             J_pose_j[..., 5, 2] = 0.0
-            np.add(-2.0*tmp87 + 2.0*tmp104, 2.0*tmp97, out=J_pose_j[..., 5, 3])
-            del tmp104, tmp87, tmp97
-            np.subtract(-2.0*tmp105 + 2.0*tmp99, 2.0*gamma_c3*tmp30, out=J_pose_j[..., 5, 4])
-            del gamma_c3, tmp105, tmp30, tmp99
-            np.add(2.0*tmp101 + 2.0*tmp102, 2.0*tmp92, out=J_pose_j[..., 5, 5])
-            del tmp101, tmp102, tmp92
+            np.multiply(2.0, tmp130, out=J_pose_j[..., 5, 3])
+            del tmp130
+            np.multiply(-2.0, tmp131, out=J_pose_j[..., 5, 4])
+            del tmp131
+            np.multiply(2.0, tmp132, out=J_pose_j[..., 5, 5])
+            del tmp132
             J_pose_j[..., 6, 0] = 0.0
             J_pose_j[..., 6, 1] = 0.0
             J_pose_j[..., 6, 2] = 0.0
@@ -2125,7 +2166,7 @@ def _imu_error_chunk(p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha
 def imu_error_weighted(sqrt_info, p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha, beta, gamma, ba_lin, bg_lin, J_alpha_ba, J_alpha_bg, J_beta_ba, J_beta_bg, J_gamma_bg, delta_t, gravity, *, with_J_pose_i=True, with_J_speed_bias_i=True, with_J_pose_j=True, with_J_speed_bias_j=True):
     """IMU measurement error weighted by a square-root information matrix, r = W·e, with Jacobians W·J[0]..W·J[3].
 
-    Notes §7.3, eqs 157, 158, 174. Op count: 5101 (after CSE).
+    Notes §7.3, eqs 157, 158, 174. Op count: 5068 (after CSE).
     r = W·e with W (15×15) a square-root information (e.g. Lᵀ of P⁻¹ = L·Lᵀ, as
     VINS-Mono applies it), e as ImuError: e = [e_α; e_θ; e_β; e_ba; e_bg] of eq 174 (15,
     error-state order [δα, δθ, δβ, δb_a, δb_g]), e_α = R_iᵀ(p_j − p_i − v_iΔt + ½g^wΔt²)
@@ -2549,9 +2590,13 @@ def _imu_error_weighted_chunk(sqrt_info, p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_
     tmp6 = -1.0 + 2.0*tmp5
     R_i00 = -tmp4 - tmp6
     tmp7 = q_i_0*q_i_3
-    R_i10 = 2.0*tmp7 + 2.0*q_i_1*q_i_2
+    tmp175 = tmp7 + q_i_1*q_i_2
+    R_i10 = 2.0*tmp175
+    del tmp175
     tmp8 = q_i_0*q_i_2
-    R_i20 = -2.0*tmp8 + 2.0*q_i_1*q_i_3
+    tmp177 = -tmp8 + q_i_1*q_i_3
+    R_i20 = 2.0*tmp177
+    del tmp177
     dba0 = ba_i_0 - ba_lin_0
     dba1 = ba_i_1 - ba_lin_1
     dba2 = ba_i_2 - ba_lin_2
@@ -2570,14 +2615,18 @@ def _imu_error_weighted_chunk(sqrt_info, p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_
     del tmp16
     e0 = -alpha_c0 + R_i00*tmp19 + R_i10*tmp21 + R_i20*tmp23
     del alpha_c0
-    R_i01 = -2.0*tmp7 + 2.0*q_i_1*q_i_2
+    tmp173 = -tmp7 + q_i_1*q_i_2
     del tmp7
+    R_i01 = 2.0*tmp173
+    del tmp173
     tmp9 = (q_i_1*q_i_1)
     tmp10 = 2.0*tmp9
     R_i11 = -tmp10 - tmp6
     del tmp6
     tmp11 = q_i_0*q_i_1
-    R_i21 = 2.0*tmp11 + 2.0*q_i_2*q_i_3
+    tmp178 = tmp11 + q_i_2*q_i_3
+    R_i21 = 2.0*tmp178
+    del tmp178
     alpha_c1 = alpha_1 + J_alpha_ba_1_0*dba0 + J_alpha_ba_1_1*dba1 + J_alpha_ba_1_2*dba2 + J_alpha_bg_1_0*dbg0 + J_alpha_bg_1_1*dbg1 + J_alpha_bg_1_2*dbg2
     e1 = -alpha_c1 + R_i01*tmp19 + R_i11*tmp21 + R_i21*tmp23
     del alpha_c1
@@ -2586,10 +2635,14 @@ def _imu_error_weighted_chunk(sqrt_info, p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_
     e12 = bg_j_0 - bg_i_0
     e13 = bg_j_1 - bg_i_1
     e14 = bg_j_2 - bg_i_2
-    R_i02 = 2.0*tmp8 + 2.0*q_i_1*q_i_3
+    tmp174 = tmp8 + q_i_1*q_i_3
     del tmp8
-    R_i12 = -2.0*tmp11 + 2.0*q_i_2*q_i_3
+    R_i02 = 2.0*tmp174
+    del tmp174
+    tmp176 = -tmp11 + q_i_2*q_i_3
     del tmp11
+    R_i12 = 2.0*tmp176
+    del tmp176
     R_i22 = 1.0 - tmp10 - tmp4
     del tmp10, tmp4
     alpha_c2 = alpha_2 + J_alpha_ba_2_0*dba0 + J_alpha_ba_2_1*dba1 + J_alpha_ba_2_2*dba2 + J_alpha_bg_2_0*dbg0 + J_alpha_bg_2_1*dbg1 + J_alpha_bg_2_2*dbg2
@@ -2622,9 +2675,15 @@ def _imu_error_weighted_chunk(sqrt_info, p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_
     tmp13 = q_i_0*q_j_1 + q_i_3*q_j_2 - q_i_1*q_j_0 - q_i_2*q_j_3
     tmp14 = q_i_0*q_j_2 + q_i_1*q_j_3 - q_i_2*q_j_0 - q_i_3*q_j_1
     tmp15 = q_i_0*q_j_3 + q_i_2*q_j_1 - q_i_1*q_j_2 - q_i_3*q_j_0
-    e3 = -2.0*gamma_c1*tmp12 - 2.0*gamma_c2*tmp15 + 2.0*gamma_c0*tmp13 + 2.0*gamma_c3*tmp14
-    e4 = -2.0*gamma_c2*tmp12 - 2.0*gamma_c3*tmp13 + 2.0*gamma_c0*tmp14 + 2.0*gamma_c1*tmp15
-    e5 = -2.0*gamma_c1*tmp14 - 2.0*gamma_c3*tmp12 + 2.0*gamma_c0*tmp15 + 2.0*gamma_c2*tmp13
+    tmp179 = gamma_c0*tmp13 + gamma_c3*tmp14 - gamma_c1*tmp12 - gamma_c2*tmp15
+    e3 = 2.0*tmp179
+    del tmp179
+    tmp180 = gamma_c0*tmp14 + gamma_c1*tmp15 - gamma_c2*tmp12 - gamma_c3*tmp13
+    e4 = 2.0*tmp180
+    del tmp180
+    tmp181 = gamma_c0*tmp15 + gamma_c2*tmp13 - gamma_c1*tmp14 - gamma_c3*tmp12
+    e5 = 2.0*tmp181
+    del tmp181
     beta_c0 = beta_0 + J_beta_ba_0_0*dba0 + J_beta_ba_0_1*dba1 + J_beta_ba_0_2*dba2 + J_beta_bg_0_0*dbg0 + J_beta_bg_0_1*dbg1 + J_beta_bg_0_2*dbg2
     tmp24 = delta_t*gravity_0
     tmp25 = tmp24 + v_j_0 - v_i_0
@@ -2739,9 +2798,15 @@ def _imu_error_weighted_chunk(sqrt_info, p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_
             tmp61 = dJ_pose_i_R_i12_3*v_i_1
             dJ_pose_i_e2_3 = -tmp55 + dJ_pose_i_R_i12_3*(p_j_1 - p_i_1 + tmp17*gravity_1/2.0) - tmp61*delta_t
             tmp41 = -tmp40
-            dJ_pose_i_e3_3 = -2.0*gamma_c1*tmp37 - 2.0*gamma_c2*tmp44 + 2.0*gamma_c0*tmp41 + 2.0*gamma_c3*tmp39
-            dJ_pose_i_e4_3 = -2.0*gamma_c2*tmp37 - 2.0*gamma_c3*tmp41 + 2.0*gamma_c0*tmp39 + 2.0*gamma_c1*tmp44
-            dJ_pose_i_e5_3 = -2.0*gamma_c1*tmp39 - 2.0*gamma_c3*tmp37 + 2.0*gamma_c0*tmp44 + 2.0*gamma_c2*tmp41
+            tmp182 = gamma_c0*tmp41 + gamma_c3*tmp39 - gamma_c1*tmp37 - gamma_c2*tmp44
+            dJ_pose_i_e3_3 = 2.0*tmp182
+            del tmp182
+            tmp185 = gamma_c0*tmp39 + gamma_c1*tmp44 - gamma_c2*tmp37 - gamma_c3*tmp41
+            dJ_pose_i_e4_3 = 2.0*tmp185
+            del tmp185
+            tmp188 = gamma_c0*tmp44 + gamma_c2*tmp41 - gamma_c1*tmp39 - gamma_c3*tmp37
+            dJ_pose_i_e5_3 = 2.0*tmp188
+            del tmp188
             tmp63 = -tmp48 - tmp49 + R_i02*(tmp24 + v_j_0) + R_i12*(tmp26 + v_j_1)
             del tmp48, tmp49
             dJ_pose_i_e7_3 = tmp63 - tmp56 + tmp36*(tmp28 + v_j_2)
@@ -2764,9 +2829,15 @@ def _imu_error_weighted_chunk(sqrt_info, p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_
             tmp62 = tmp33*v_i_0
             dJ_pose_i_e2_4 = tmp60 + tmp33*(tmp46 + p_j_0 - p_i_0) - tmp62*delta_t
             del tmp46
-            dJ_pose_i_e3_4 = -2.0*gamma_c1*tmp38 - 2.0*gamma_c2*tmp37 + 2.0*gamma_c0*tmp42 + 2.0*gamma_c3*tmp41
-            dJ_pose_i_e4_4 = -2.0*gamma_c2*tmp38 - 2.0*gamma_c3*tmp42 + 2.0*gamma_c0*tmp41 + 2.0*gamma_c1*tmp37
-            dJ_pose_i_e5_4 = -2.0*gamma_c1*tmp41 - 2.0*gamma_c3*tmp38 + 2.0*gamma_c0*tmp37 + 2.0*gamma_c2*tmp42
+            tmp183 = gamma_c0*tmp42 + gamma_c3*tmp41 - gamma_c1*tmp38 - gamma_c2*tmp37
+            dJ_pose_i_e3_4 = 2.0*tmp183
+            del tmp183
+            tmp186 = gamma_c0*tmp41 + gamma_c1*tmp37 - gamma_c2*tmp38 - gamma_c3*tmp42
+            dJ_pose_i_e4_4 = 2.0*tmp186
+            del tmp186
+            tmp189 = gamma_c0*tmp37 + gamma_c2*tmp42 - gamma_c1*tmp41 - gamma_c3*tmp38
+            dJ_pose_i_e5_4 = 2.0*tmp189
+            del tmp189
             dJ_pose_i_e6_4 = -tmp45 - tmp63 + dJ_pose_i_R_i20_4*(v_j_2 + delta_t*gravity_2)
             del dJ_pose_i_R_i20_4, tmp45, tmp63
             tmp65 = -tmp58 - tmp59 + R_i10*(tmp26 + v_j_1) + R_i20*(tmp28 + v_j_2)
@@ -2781,10 +2852,16 @@ def _imu_error_weighted_chunk(sqrt_info, p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_
             tmp57 = dJ_pose_i_R_i01_5*v_i_0
             dJ_pose_i_e1_5 = -tmp60 + dJ_pose_i_R_i01_5*(p_j_0 - p_i_0 + tmp17*gravity_0/2.0) - tmp57*delta_t
             del tmp17, tmp60
-            dJ_pose_i_e3_5 = -2.0*gamma_c1*tmp39 - 2.0*gamma_c2*tmp41 + 2.0*gamma_c0*tmp38 + 2.0*gamma_c3*tmp43
-            dJ_pose_i_e4_5 = -2.0*gamma_c2*tmp39 - 2.0*gamma_c3*tmp38 + 2.0*gamma_c0*tmp43 + 2.0*gamma_c1*tmp41
-            dJ_pose_i_e5_5 = -2.0*gamma_c1*tmp43 - 2.0*gamma_c3*tmp39 + 2.0*gamma_c0*tmp41 + 2.0*gamma_c2*tmp38
+            tmp184 = gamma_c0*tmp38 + gamma_c3*tmp43 - gamma_c1*tmp39 - gamma_c2*tmp41
+            dJ_pose_i_e3_5 = 2.0*tmp184
+            del tmp184
+            tmp187 = gamma_c0*tmp43 + gamma_c1*tmp41 - gamma_c2*tmp39 - gamma_c3*tmp38
+            dJ_pose_i_e4_5 = 2.0*tmp187
+            del tmp187
+            tmp190 = gamma_c0*tmp41 + gamma_c2*tmp38 - gamma_c1*tmp43 - gamma_c3*tmp39
             del tmp41
+            dJ_pose_i_e5_5 = 2.0*tmp190
+            del tmp190
             dJ_pose_i_e6_5 = tmp64 - tmp51 + tmp35*(tmp26 + v_j_1)
             del tmp26, tmp35, tmp51, tmp64
             dJ_pose_i_e7_5 = -tmp57 - tmp65 + dJ_pose_i_R_i01_5*(v_j_0 + delta_t*gravity_0)
@@ -2884,18 +2961,36 @@ def _imu_error_weighted_chunk(sqrt_info, p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_
             np.add(dJ_pose_i_e0_5*sqrt_info_14_0 + dJ_pose_i_e1_5*sqrt_info_14_1 + dJ_pose_i_e3_5*sqrt_info_14_3 + dJ_pose_i_e4_5*sqrt_info_14_4 + dJ_pose_i_e5_5*sqrt_info_14_5 + dJ_pose_i_e6_5*sqrt_info_14_6, dJ_pose_i_e7_5*sqrt_info_14_7, out=J_pose_i[..., 14, 5])
             del dJ_pose_i_e0_5, dJ_pose_i_e1_5, dJ_pose_i_e3_5, dJ_pose_i_e4_5, dJ_pose_i_e5_5, dJ_pose_i_e6_5, dJ_pose_i_e7_5
         if with_J_pose_j:
-            dJ_pose_j_e3_3 = -2.0*gamma_c1*tmp43 - 2.0*gamma_c2*tmp44 + 2.0*gamma_c0*tmp40 + 2.0*gamma_c3*tmp39
-            dJ_pose_j_e4_3 = -2.0*gamma_c2*tmp43 - 2.0*gamma_c3*tmp40 + 2.0*gamma_c0*tmp39 + 2.0*gamma_c1*tmp44
-            dJ_pose_j_e5_3 = -2.0*gamma_c1*tmp39 - 2.0*gamma_c3*tmp43 + 2.0*gamma_c0*tmp44 + 2.0*gamma_c2*tmp40
+            tmp200 = gamma_c0*tmp40 + gamma_c3*tmp39 - gamma_c1*tmp43 - gamma_c2*tmp44
+            dJ_pose_j_e3_3 = 2.0*tmp200
+            del tmp200
+            tmp203 = gamma_c0*tmp39 + gamma_c1*tmp44 - gamma_c2*tmp43 - gamma_c3*tmp40
+            dJ_pose_j_e4_3 = 2.0*tmp203
+            del tmp203
+            tmp206 = gamma_c0*tmp44 + gamma_c2*tmp40 - gamma_c1*tmp39 - gamma_c3*tmp43
             del tmp39
-            dJ_pose_j_e3_4 = -2.0*gamma_c1*tmp44 - 2.0*gamma_c2*tmp37 + 2.0*gamma_c0*tmp42 + 2.0*gamma_c3*tmp40
-            dJ_pose_j_e4_4 = -2.0*gamma_c2*tmp44 - 2.0*gamma_c3*tmp42 + 2.0*gamma_c0*tmp40 + 2.0*gamma_c1*tmp37
-            dJ_pose_j_e5_4 = -2.0*gamma_c1*tmp40 - 2.0*gamma_c3*tmp44 + 2.0*gamma_c0*tmp37 + 2.0*gamma_c2*tmp42
+            dJ_pose_j_e5_3 = 2.0*tmp206
+            del tmp206
+            tmp201 = gamma_c0*tmp42 + gamma_c3*tmp40 - gamma_c1*tmp44 - gamma_c2*tmp37
+            dJ_pose_j_e3_4 = 2.0*tmp201
+            del tmp201
+            tmp204 = gamma_c0*tmp40 + gamma_c1*tmp37 - gamma_c2*tmp44 - gamma_c3*tmp42
+            dJ_pose_j_e4_4 = 2.0*tmp204
+            del tmp204
+            tmp207 = gamma_c0*tmp37 + gamma_c2*tmp42 - gamma_c1*tmp40 - gamma_c3*tmp44
             del tmp37, tmp44
-            dJ_pose_j_e3_5 = -2.0*gamma_c1*tmp42 - 2.0*gamma_c2*tmp40 + 2.0*gamma_c0*tmp38 + 2.0*gamma_c3*tmp43
-            dJ_pose_j_e4_5 = -2.0*gamma_c2*tmp42 - 2.0*gamma_c3*tmp38 + 2.0*gamma_c0*tmp43 + 2.0*gamma_c1*tmp40
-            dJ_pose_j_e5_5 = -2.0*gamma_c1*tmp43 - 2.0*gamma_c3*tmp42 + 2.0*gamma_c0*tmp40 + 2.0*gamma_c2*tmp38
+            dJ_pose_j_e5_4 = 2.0*tmp207
+            del tmp207
+            tmp202 = gamma_c0*tmp38 + gamma_c3*tmp43 - gamma_c1*tmp42 - gamma_c2*tmp40
+            dJ_pose_j_e3_5 = 2.0*tmp202
+            del tmp202
+            tmp205 = gamma_c0*tmp43 + gamma_c1*tmp40 - gamma_c2*tmp42 - gamma_c3*tmp38
+            dJ_pose_j_e4_5 = 2.0*tmp205
+            del tmp205
+            tmp208 = gamma_c0*tmp40 + gamma_c2*tmp38 - gamma_c1*tmp43 - gamma_c3*tmp42
             del gamma_c0, gamma_c1, gamma_c2, gamma_c3, tmp38, tmp40, tmp42, tmp43
+            dJ_pose_j_e5_5 = 2.0*tmp208
+            del tmp208
             # J_pose_j: ∂e/∂[δp_j, δθ_j] for p ← p + δp, q ← q ⊗ Exp(δθ) (J[2]), times W
             J_pose_j[..., 0, 0] = tmp83
             del tmp83
@@ -3135,10 +3230,16 @@ def _imu_error_weighted_chunk(sqrt_info, p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_
             dJ_speed_bias_i_gamma_c2_6 = dJ_speed_bias_i_dq_bg0_6*gamma_2 + dJ_speed_bias_i_dq_bg1_6*gamma_3 + dJ_speed_bias_i_dq_bg2_6*gamma_0 - dJ_speed_bias_i_dq_bg3_6*gamma_1
             dJ_speed_bias_i_gamma_c3_6 = dJ_speed_bias_i_dq_bg0_6*gamma_3 + dJ_speed_bias_i_dq_bg2_6*gamma_1 + dJ_speed_bias_i_dq_bg3_6*gamma_0 - dJ_speed_bias_i_dq_bg1_6*gamma_2
             del dJ_speed_bias_i_dq_bg0_6, dJ_speed_bias_i_dq_bg1_6, dJ_speed_bias_i_dq_bg2_6, dJ_speed_bias_i_dq_bg3_6
-            dJ_speed_bias_i_e3_6 = -2.0*dJ_speed_bias_i_gamma_c1_6*tmp12 - 2.0*dJ_speed_bias_i_gamma_c2_6*tmp15 + 2.0*dJ_speed_bias_i_gamma_c0_6*tmp13 + 2.0*dJ_speed_bias_i_gamma_c3_6*tmp14
-            dJ_speed_bias_i_e4_6 = -2.0*dJ_speed_bias_i_gamma_c2_6*tmp12 - 2.0*dJ_speed_bias_i_gamma_c3_6*tmp13 + 2.0*dJ_speed_bias_i_gamma_c0_6*tmp14 + 2.0*dJ_speed_bias_i_gamma_c1_6*tmp15
-            dJ_speed_bias_i_e5_6 = -2.0*dJ_speed_bias_i_gamma_c1_6*tmp14 - 2.0*dJ_speed_bias_i_gamma_c3_6*tmp12 + 2.0*dJ_speed_bias_i_gamma_c0_6*tmp15 + 2.0*dJ_speed_bias_i_gamma_c2_6*tmp13
+            tmp191 = dJ_speed_bias_i_gamma_c0_6*tmp13 + dJ_speed_bias_i_gamma_c3_6*tmp14 - dJ_speed_bias_i_gamma_c1_6*tmp12 - dJ_speed_bias_i_gamma_c2_6*tmp15
+            dJ_speed_bias_i_e3_6 = 2.0*tmp191
+            del tmp191
+            tmp194 = dJ_speed_bias_i_gamma_c0_6*tmp14 + dJ_speed_bias_i_gamma_c1_6*tmp15 - dJ_speed_bias_i_gamma_c2_6*tmp12 - dJ_speed_bias_i_gamma_c3_6*tmp13
+            dJ_speed_bias_i_e4_6 = 2.0*tmp194
+            del tmp194
+            tmp197 = dJ_speed_bias_i_gamma_c0_6*tmp15 + dJ_speed_bias_i_gamma_c2_6*tmp13 - dJ_speed_bias_i_gamma_c1_6*tmp14 - dJ_speed_bias_i_gamma_c3_6*tmp12
             del dJ_speed_bias_i_gamma_c0_6, dJ_speed_bias_i_gamma_c1_6, dJ_speed_bias_i_gamma_c2_6, dJ_speed_bias_i_gamma_c3_6
+            dJ_speed_bias_i_e5_6 = 2.0*tmp197
+            del tmp197
             tmp70 = J_gamma_bg_0_1*phi_bg0
             tmp71 = J_gamma_bg_1_1*phi_bg1
             tmp72 = J_gamma_bg_2_1*phi_bg2
@@ -3153,10 +3254,16 @@ def _imu_error_weighted_chunk(sqrt_info, p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_
             dJ_speed_bias_i_gamma_c2_7 = dJ_speed_bias_i_dq_bg0_7*gamma_2 + dJ_speed_bias_i_dq_bg1_7*gamma_3 + dJ_speed_bias_i_dq_bg2_7*gamma_0 - dJ_speed_bias_i_dq_bg3_7*gamma_1
             dJ_speed_bias_i_gamma_c3_7 = dJ_speed_bias_i_dq_bg0_7*gamma_3 + dJ_speed_bias_i_dq_bg2_7*gamma_1 + dJ_speed_bias_i_dq_bg3_7*gamma_0 - dJ_speed_bias_i_dq_bg1_7*gamma_2
             del dJ_speed_bias_i_dq_bg0_7, dJ_speed_bias_i_dq_bg1_7, dJ_speed_bias_i_dq_bg2_7, dJ_speed_bias_i_dq_bg3_7
-            dJ_speed_bias_i_e3_7 = -2.0*dJ_speed_bias_i_gamma_c1_7*tmp12 - 2.0*dJ_speed_bias_i_gamma_c2_7*tmp15 + 2.0*dJ_speed_bias_i_gamma_c0_7*tmp13 + 2.0*dJ_speed_bias_i_gamma_c3_7*tmp14
-            dJ_speed_bias_i_e4_7 = -2.0*dJ_speed_bias_i_gamma_c2_7*tmp12 - 2.0*dJ_speed_bias_i_gamma_c3_7*tmp13 + 2.0*dJ_speed_bias_i_gamma_c0_7*tmp14 + 2.0*dJ_speed_bias_i_gamma_c1_7*tmp15
-            dJ_speed_bias_i_e5_7 = -2.0*dJ_speed_bias_i_gamma_c1_7*tmp14 - 2.0*dJ_speed_bias_i_gamma_c3_7*tmp12 + 2.0*dJ_speed_bias_i_gamma_c0_7*tmp15 + 2.0*dJ_speed_bias_i_gamma_c2_7*tmp13
+            tmp192 = dJ_speed_bias_i_gamma_c0_7*tmp13 + dJ_speed_bias_i_gamma_c3_7*tmp14 - dJ_speed_bias_i_gamma_c1_7*tmp12 - dJ_speed_bias_i_gamma_c2_7*tmp15
+            dJ_speed_bias_i_e3_7 = 2.0*tmp192
+            del tmp192
+            tmp195 = dJ_speed_bias_i_gamma_c0_7*tmp14 + dJ_speed_bias_i_gamma_c1_7*tmp15 - dJ_speed_bias_i_gamma_c2_7*tmp12 - dJ_speed_bias_i_gamma_c3_7*tmp13
+            dJ_speed_bias_i_e4_7 = 2.0*tmp195
+            del tmp195
+            tmp198 = dJ_speed_bias_i_gamma_c0_7*tmp15 + dJ_speed_bias_i_gamma_c2_7*tmp13 - dJ_speed_bias_i_gamma_c1_7*tmp14 - dJ_speed_bias_i_gamma_c3_7*tmp12
             del dJ_speed_bias_i_gamma_c0_7, dJ_speed_bias_i_gamma_c1_7, dJ_speed_bias_i_gamma_c2_7, dJ_speed_bias_i_gamma_c3_7
+            dJ_speed_bias_i_e5_7 = 2.0*tmp198
+            del tmp198
             tmp73 = J_gamma_bg_0_2*phi_bg0
             del phi_bg0
             tmp74 = J_gamma_bg_1_2*phi_bg1
@@ -3176,10 +3283,16 @@ def _imu_error_weighted_chunk(sqrt_info, p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_
             dJ_speed_bias_i_gamma_c2_8 = dJ_speed_bias_i_dq_bg0_8*gamma_2 + dJ_speed_bias_i_dq_bg1_8*gamma_3 + dJ_speed_bias_i_dq_bg2_8*gamma_0 - dJ_speed_bias_i_dq_bg3_8*gamma_1
             dJ_speed_bias_i_gamma_c3_8 = dJ_speed_bias_i_dq_bg0_8*gamma_3 + dJ_speed_bias_i_dq_bg2_8*gamma_1 + dJ_speed_bias_i_dq_bg3_8*gamma_0 - dJ_speed_bias_i_dq_bg1_8*gamma_2
             del dJ_speed_bias_i_dq_bg0_8, dJ_speed_bias_i_dq_bg1_8, dJ_speed_bias_i_dq_bg2_8, dJ_speed_bias_i_dq_bg3_8
-            dJ_speed_bias_i_e3_8 = -2.0*dJ_speed_bias_i_gamma_c1_8*tmp12 - 2.0*dJ_speed_bias_i_gamma_c2_8*tmp15 + 2.0*dJ_speed_bias_i_gamma_c0_8*tmp13 + 2.0*dJ_speed_bias_i_gamma_c3_8*tmp14
-            dJ_speed_bias_i_e4_8 = -2.0*dJ_speed_bias_i_gamma_c2_8*tmp12 - 2.0*dJ_speed_bias_i_gamma_c3_8*tmp13 + 2.0*dJ_speed_bias_i_gamma_c0_8*tmp14 + 2.0*dJ_speed_bias_i_gamma_c1_8*tmp15
-            dJ_speed_bias_i_e5_8 = -2.0*dJ_speed_bias_i_gamma_c1_8*tmp14 - 2.0*dJ_speed_bias_i_gamma_c3_8*tmp12 + 2.0*dJ_speed_bias_i_gamma_c0_8*tmp15 + 2.0*dJ_speed_bias_i_gamma_c2_8*tmp13
+            tmp193 = dJ_speed_bias_i_gamma_c0_8*tmp13 + dJ_speed_bias_i_gamma_c3_8*tmp14 - dJ_speed_bias_i_gamma_c1_8*tmp12 - dJ_speed_bias_i_gamma_c2_8*tmp15
+            dJ_speed_bias_i_e3_8 = 2.0*tmp193
+            del tmp193
+            tmp196 = dJ_speed_bias_i_gamma_c0_8*tmp14 + dJ_speed_bias_i_gamma_c1_8*tmp15 - dJ_speed_bias_i_gamma_c2_8*tmp12 - dJ_speed_bias_i_gamma_c3_8*tmp13
+            dJ_speed_bias_i_e4_8 = 2.0*tmp196
+            del tmp196
+            tmp199 = dJ_speed_bias_i_gamma_c0_8*tmp15 + dJ_speed_bias_i_gamma_c2_8*tmp13 - dJ_speed_bias_i_gamma_c1_8*tmp14 - dJ_speed_bias_i_gamma_c3_8*tmp12
             del dJ_speed_bias_i_gamma_c0_8, dJ_speed_bias_i_gamma_c1_8, dJ_speed_bias_i_gamma_c2_8, dJ_speed_bias_i_gamma_c3_8, tmp12, tmp13, tmp14, tmp15
+            dJ_speed_bias_i_e5_8 = 2.0*tmp199
+            del tmp199
             # J_speed_bias_i: ∂e/∂[δv_i, δb_ai, δb_gi] (J[1]), times W
             np.add(-tmp128 + dJ_speed_bias_i_e0_0*sqrt_info_0_0 + dJ_speed_bias_i_e1_0*sqrt_info_0_1, dJ_speed_bias_i_e2_0*sqrt_info_0_2, out=J_speed_bias_i[..., 0, 0])
             np.add(-tmp129 + dJ_speed_bias_i_e0_1*sqrt_info_0_0 + dJ_speed_bias_i_e1_1*sqrt_info_0_1, dJ_speed_bias_i_e2_1*sqrt_info_0_2, out=J_speed_bias_i[..., 0, 1])

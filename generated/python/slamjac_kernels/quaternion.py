@@ -50,7 +50,7 @@ def _evaluate(chunk, batch, inputs, trailing, outputs):
 def quaternion_rotate_point(q, X, *, with_J_q=True, with_J_v=True, with_J_theta_left=True, with_J_theta_right=True, with_J_X=True):
     """Point rotated by a unit quaternion, X' = q ⊗ X ⊗ q* (Hamilton, [w, x, y, z]).
 
-    Notes §8.1, eqs 182, 183, 184, 186, 187. Op count: 149 (after CSE).
+    Notes §8.1, eqs 182, 183, 184, 186, 187. Op count: 146 (after CSE).
     Output X' (no measurement). J_q: raw coefficients q ← q + δq (eq 184); J_v: vector
     part v ← v + δv, w fixed (eq 184); J_theta_left: q ← Exp(δθ) ⊗ q (global);
     J_theta_right: q ← q ⊗ Exp(δθ) (local); J_X: X ← X + δX. At q = identity J_v =
@@ -230,23 +230,35 @@ def _quaternion_rotate_point_chunk(q, X, X_rot, J_q, J_v, J_theta_left, J_theta_
         tmp40 = (q_3*q_3)
         tmp41 = tmp39 - tmp40
         tmp42 = q_0*q_3
+        tmp46 = -tmp42 + q_1*q_2
         tmp43 = q_0*q_2
+        tmp47 = tmp43 + q_1*q_3
+        tmp48 = tmp42 + q_1*q_2
+        del tmp42
         tmp44 = -tmp36
         tmp45 = q_0*q_1
+        tmp49 = -tmp45 + q_2*q_3
+        tmp50 = -tmp43 + q_1*q_3
+        del tmp43
+        tmp51 = tmp45 + q_2*q_3
+        del tmp45
         # J_X: ∂X'/∂X = R(q)
         np.add(tmp36 + tmp38, tmp41, out=J_X[..., 0, 0])
         del tmp36
-        np.add(-2.0*tmp42, 2.0*q_1*q_2, out=J_X[..., 0, 1])
-        np.add(2.0*tmp43, 2.0*q_1*q_3, out=J_X[..., 0, 2])
-        np.add(2.0*tmp42, 2.0*q_1*q_2, out=J_X[..., 1, 0])
-        del tmp42
+        np.multiply(2.0, tmp46, out=J_X[..., 0, 1])
+        del tmp46
+        np.multiply(2.0, tmp47, out=J_X[..., 0, 2])
+        del tmp47
+        np.multiply(2.0, tmp48, out=J_X[..., 1, 0])
+        del tmp48
         np.add(tmp37 + tmp41, tmp44, out=J_X[..., 1, 1])
         del tmp37, tmp41
-        np.add(-2.0*tmp45, 2.0*q_2*q_3, out=J_X[..., 1, 2])
-        np.add(-2.0*tmp43, 2.0*q_1*q_3, out=J_X[..., 2, 0])
-        del tmp43
-        np.add(2.0*tmp45, 2.0*q_2*q_3, out=J_X[..., 2, 1])
-        del tmp45
+        np.multiply(2.0, tmp49, out=J_X[..., 1, 2])
+        del tmp49
+        np.multiply(2.0, tmp50, out=J_X[..., 2, 0])
+        del tmp50
+        np.multiply(2.0, tmp51, out=J_X[..., 2, 1])
+        del tmp51
         np.add(tmp38 + tmp39 + tmp40, tmp44, out=J_X[..., 2, 2])
         del tmp38, tmp39, tmp40, tmp44
 

@@ -50,7 +50,7 @@ def _evaluate(chunk, batch, inputs, trailing, outputs):
 def relative_pose_error_se3_left(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=True, with_J_j=True):
     """Relative pose error e = Log(z_ij⁻¹·x_i⁻¹·x_j) with 6×6 Jacobians for x ← Exp(δξ)·x.
 
-    Notes §5.1, eqs 97, 114, 116, 120, 124, 125. Op count: 696 (after CSE).
+    Notes §5.1, eqs 97, 114, 116, 120, 124, 125. Op count: 694 (after CSE).
     Tangent vectors rotation first, ξ = [ω; v]; x = [R t; 0 1]. J_i, J_j = ∂e/∂δξ for
     the left perturbation x ← Exp(δξ)·x of eqs 116–125 (eq 125: J_i =
     −J_r⁻¹(e)·Ad_{x_j⁻¹}, J_j = J_r⁻¹(e)·Ad_{x_j⁻¹}), exact J_r⁻¹.
@@ -171,7 +171,9 @@ def _relative_pose_error_se3_left_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i, 
     del z_hat_R01, z_hat_R11, z_hat_R21
     E_R22 = R_ij_0_2*z_hat_R02 + R_ij_1_2*z_hat_R12 + R_ij_2_2*z_hat_R22
     del z_hat_R02, z_hat_R12, z_hat_R22
-    e_cos0 = -0.5 + E_R00/2.0 + E_R11/2.0 + E_R22/2.0
+    tmp112 = -1.0 + E_R00 + E_R11 + E_R22
+    e_cos0 = tmp112/2.0
+    del tmp112
     tmp7 = -e_cos0
     tmp8 = tmp6 + E_R10/2.0
     del E_R10, tmp6
@@ -485,7 +487,7 @@ def _relative_pose_error_se3_left_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i, 
 def relative_pose_error_se3_right(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=True, with_J_j=True):
     """Relative pose error e = Log(z_ij⁻¹·x_i⁻¹·x_j) with 6×6 Jacobians for x ← x·Exp(δξ).
 
-    Notes §5.1, eqs 97, 105, 106, 114. Op count: 660 (after CSE).
+    Notes §5.1, eqs 97, 105, 106, 114. Op count: 658 (after CSE).
     Tangent vectors rotation first, ξ = [ω; v]; x = [R t; 0 1]. J_i, J_j = ∂e/∂δξ for
     the right perturbation x ← x·Exp(δξ) that eqs 105–106 state: J_i =
     −J_r⁻¹(e)·Ad_{x_j⁻¹·x_i}, J_j = J_r⁻¹(e), exact J_r⁻¹.
@@ -603,7 +605,9 @@ def _relative_pose_error_se3_right_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i,
     e_sin_axis2 = E_R10/2.0 - tmp15
     E_R11 = R_ij_0_1*tmp4 + R_ij_1_1*tmp7 + R_ij_2_1*tmp10
     E_R22 = R_ij_0_2*tmp5 + R_ij_1_2*tmp8 + R_ij_2_2*tmp11
-    e_cos0 = -0.5 + E_R00/2.0 + E_R11/2.0 + E_R22/2.0
+    tmp103 = -1.0 + E_R00 + E_R11 + E_R22
+    e_cos0 = tmp103/2.0
+    del tmp103
     tmp16 = -e_cos0
     tmp17 = tmp15 + E_R10/2.0
     del E_R10, tmp15
@@ -899,7 +903,7 @@ def _relative_pose_error_se3_right_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i,
 def relative_pose_error_g2o(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=True, with_J_j=True):
     """Relative pose error in g2o's form e = Log(x_j⁻¹·z_ij·x_i) with 6×6 Jacobians for x ← Exp(δξ)·x.
 
-    Notes §5.2, eqs 5.2. Op count: 852 (after CSE).
+    Notes §5.2, eqs 5.2. Op count: 850 (after CSE).
     Tangent vectors rotation first, ξ = [ω; v]; x = [R t; 0 1]. Residual as g2o's
     EdgeSE3Expmap defines it (§5.2): e = Log(x_j⁻¹·z_ij·x_i). J_i, J_j = ∂e/∂δξ for the
     left update x ← Exp(δξ)·x; exact, equal to §5.2's J_l⁻¹(e)·Ad_{x_j⁻¹z_ij} and
@@ -1018,7 +1022,9 @@ def _relative_pose_error_g2o_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i, J_j):
     e_sin_axis2 = E_R10/2.0 - tmp15
     E_R11 = R_j_0_1*tmp4 + R_j_1_1*tmp7 + R_j_2_1*tmp10
     E_R22 = R_j_0_2*tmp5 + R_j_1_2*tmp8 + R_j_2_2*tmp11
-    e_cos0 = -0.5 + E_R00/2.0 + E_R11/2.0 + E_R22/2.0
+    tmp130 = -1.0 + E_R00 + E_R11 + E_R22
+    e_cos0 = tmp130/2.0
+    del tmp130
     tmp16 = -e_cos0
     tmp17 = tmp15 + E_R10/2.0
     del E_R10, tmp15
@@ -1343,7 +1349,7 @@ def _relative_pose_error_g2o_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i, J_j):
 def relative_pose_error_se3_left_approximate1(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=True, with_J_j=True):
     """APPROXIMATE Jacobians: relative pose error e = Log(z_ij⁻¹·x_i⁻¹·x_j), T ← Exp(δξ)·T, J_r⁻¹ ≈ I + ½·ad_e.
 
-    Notes §5.1, eqs 125, 126. Op count: 519 (after CSE).
+    Notes §5.1, eqs 125, 126. Op count: 518 (after CSE).
     Tangent vectors rotation first, ξ = [ω; v]; x = [R t; 0 1]. APPROXIMATE: the exact
     residual, but in the Jacobians J_r(e)⁻¹ ≈ I + ½·ad_e = I + ½·[[ω]×, 0], [[v]×,
     [ω]×]] (eq 126 in the block order of ξ = [ω; v]; the notes print [v; ω]'s), first
@@ -1454,7 +1460,9 @@ def _relative_pose_error_se3_left_approximate1_chunk(R_i, t_i, R_j, t_j, R_ij, t
     E_R01 = R_ij_0_0*z_hat_R01 + R_ij_1_0*z_hat_R11 + R_ij_2_0*z_hat_R21
     E_R10 = R_ij_0_1*z_hat_R00 + R_ij_1_1*z_hat_R10 + R_ij_2_1*z_hat_R20
     del z_hat_R00, z_hat_R10, z_hat_R20
-    tmp0 = E_R01/2.0 + E_R10/2.0
+    tmp75 = E_R01 + E_R10
+    tmp0 = tmp75/2.0
+    del tmp75
     tmp1 = E_R02 + E_R20
     del E_R02, E_R20
     e_sin_axis2 = (E_R10 - E_R01)/2.0
@@ -1720,7 +1728,7 @@ def _relative_pose_error_se3_left_approximate1_chunk(R_i, t_i, R_j, t_j, R_ij, t
 def relative_pose_error_se3_left_approximate0(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=True, with_J_j=True):
     """APPROXIMATE Jacobians: relative pose error e = Log(z_ij⁻¹·x_i⁻¹·x_j), T ← Exp(δξ)·T, J_r⁻¹ ≈ I.
 
-    Notes §5.1, eqs 125, 126. Op count: 356 (after CSE).
+    Notes §5.1, eqs 125, 126. Op count: 354 (after CSE).
     Tangent vectors rotation first, ξ = [ω; v]; x = [R t; 0 1]. APPROXIMATE: the exact
     residual, but in the Jacobians J_r(e)⁻¹ ≈ I (the text after eq 126): the Jacobians'
     relative error grows like |e|/2. They equal the exact ones only at e = 0.
@@ -1842,7 +1850,9 @@ def _relative_pose_error_se3_left_approximate0_chunk(R_i, t_i, R_j, t_j, R_ij, t
     del z_hat_R01, z_hat_R11, z_hat_R21
     E_R22 = R_ij_0_2*z_hat_R02 + R_ij_1_2*z_hat_R12 + R_ij_2_2*z_hat_R22
     del z_hat_R02, z_hat_R12, z_hat_R22
-    e_cos0 = -0.5 + E_R00/2.0 + E_R11/2.0 + E_R22/2.0
+    tmp39 = -1.0 + E_R00 + E_R11 + E_R22
+    e_cos0 = tmp39/2.0
+    del tmp39
     tmp4 = -e_cos0
     tmp5 = tmp3 + E_R10/2.0
     del E_R10, tmp3
@@ -2048,7 +2058,7 @@ def _relative_pose_error_se3_left_approximate0_chunk(R_i, t_i, R_j, t_j, R_ij, t
 def se3_log(R, t, *, with_J_right=True, with_J_left=True):
     """SE(3) Log: ξ = [ω; v] = Log([R t; 0 1]) with its Jacobians J_r(ξ)⁻¹ and J_l(ξ)⁻¹.
 
-    Notes §5.1.1, eqs 113, 114. Op count: 456 (after CSE).
+    Notes §5.1.1, eqs 113, 114. Op count: 454 (after CSE).
     Tangent vectors rotation first, ξ = [ω; v]; x = [R t; 0 1]. ω = Log(R), v =
     J_l(ω)⁻¹·t. J_right = ∂ξ/∂δξ for T ← T·Exp(δξ) (= J_r(ξ)⁻¹), J_left = ∂ξ/∂δξ for T ←
     Exp(δξ)·T (= J_l(ξ)⁻¹, computed as J_r(ξ)⁻¹·Ad_{T⁻¹}).
@@ -2105,7 +2115,9 @@ def _se3_log_chunk(R, t, xi, J_right, J_left):
     t_0 = t[..., 0]
     t_1 = t[..., 1]
     t_2 = t[..., 2]
-    xi_cos0 = -0.5 + R_0_0/2.0 + R_1_1/2.0 + R_2_2/2.0
+    tmp87 = -1.0 + R_0_0 + R_1_1 + R_2_2
+    xi_cos0 = tmp87/2.0
+    del tmp87
     tmp7 = -xi_cos0
     tmp6 = R_0_1/2.0
     tmp8 = tmp6 + R_1_0/2.0
@@ -2483,7 +2495,7 @@ def _se3_exp_chunk(xi, R, t):
 def se3_exp_jacobians(xi, *, with_J_l=True):
     """SE(3) right and left Jacobians J_r(ξ), J_l(ξ) of Exp, exact (6×6).
 
-    Notes §5.1.1, eqs 122. Op count: 176 (after CSE).
+    Notes §5.1.1, eqs 122. Op count: 173 (after CSE).
     Tangent vectors rotation first, ξ = [ω; v]; x = [R t; 0 1]. Exp(ξ + δ) ≈
     Exp(ξ)·Exp(J_r(ξ)·δ) ≈ Exp(J_l(ξ)·δ)·Exp(ξ) to first order in δ; J_l = [[J_l(ω), 0],
     [Q(ω, v), J_l(ω)]], J_r(ξ) = J_l(−ξ). Exact closed forms (no truncated series), the
@@ -2559,58 +2571,66 @@ def _se3_exp_jacobians_chunk(xi, J_r, J_l):
     del tmp14
     tmp19 = 1.0 - tmp12 - tmp3
     del tmp12, tmp3
-    tmp22 = 2.0*xi_2*xi_5
+    tmp20 = xi_2*xi_5
     # d/dx of so3_theta_minus_sin_over_theta3: (θ − sin θ)/θ³ as a function of θ²: Taylor series below 1, closed form above
     f3_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
     f3 = np.where(arg0 < 1.0, -0.008333333333333333 + arg0*(0.0003968253968253968 + arg0*(-8.267195767195768e-06 + arg0*(1.0020843354176688e-07 + arg0*(-8.029521918410807e-10 + arg0*(4.58829823909189e-12 + arg0*(-1.9680200780418645e-14 + arg0*(6.576508197299464e-17 + arg0*(-1.7615646957052136e-19)))))))), (1.0/(2.0*np.sqrt(f3_arg)) - np.cos(np.sqrt(f3_arg))/(2.0*np.sqrt(f3_arg)))/(np.sqrt(f3_arg)*f3_arg) - 3.0*(np.sqrt(f3_arg) - np.sin(np.sqrt(f3_arg)))/(2.0*(np.sqrt(f3_arg)*f3_arg*f3_arg)))
     del f3_arg
-    tmp20 = 2.0*xi_3
-    tmp21 = 2.0*xi_4
-    tmp23 = tmp22 + tmp20*xi_0 + tmp21*xi_1
+    tmp21 = xi_0*xi_3
+    tmp22 = xi_1*xi_4
+    tmp23 = tmp20 + tmp21 + tmp22
     tmp24 = f3*tmp23
     del f3
-    tmp25 = f2*tmp22 + tmp2*tmp24
-    del tmp2, tmp22
-    tmp26 = tmp1*tmp24 + tmp15*tmp21
-    del tmp1, tmp21
-    tmp27 = -tmp25 - tmp26
+    tmp25 = f2*tmp20 + tmp2*tmp24
+    del tmp2, tmp20
+    tmp26 = f2*tmp22 + tmp1*tmp24
+    del tmp1, tmp22
+    tmp51 = tmp25 + tmp26
+    tmp27 = -2.0*tmp51
+    del tmp51
     tmp28 = f0*xi_5
+    tmp29 = 2.0*xi_2
     # d/dx of so3_one_minus_cos_over_theta2: (1 − cos θ)/θ² as a function of θ²: Taylor series below 1, closed form above
     f1_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
     f1 = np.where(arg0 < 1.0, -0.041666666666666664 + arg0*(0.002777777777777778 + arg0*(-7.440476190476191e-05 + arg0*(1.1022927689594355e-06 + arg0*(-1.043837849393405e-08 + arg0*(6.882447358637835e-11 + arg0*(-3.3456341326711696e-13 + arg0*(1.249536557486898e-15 + arg0*(-3.6992858609809485e-18)))))))), np.sin(np.sqrt(f1_arg))/(2.0*(np.sqrt(f1_arg)*f1_arg)) - (1.0 - np.cos(np.sqrt(f1_arg)))/(f1_arg*f1_arg))
     del arg0, f1_arg
-    tmp29 = f1*tmp23
+    tmp30 = f1*tmp23
     del f1, tmp23
-    tmp30 = tmp29*xi_2
-    tmp31 = tmp24*xi_0
-    tmp32 = tmp15*xi_3 + tmp31*xi_1 + tmp7*xi_4
-    tmp33 = tmp28 + tmp30 + tmp32
-    tmp34 = f0*xi_4
-    tmp35 = tmp29*xi_1
-    tmp36 = f2*xi_2
-    del f2
-    tmp37 = tmp31*xi_2 + tmp36*xi_3 + tmp7*xi_5
-    del tmp31
-    tmp38 = tmp37 - tmp34 - tmp35
-    tmp39 = tmp32 - tmp28 - tmp30
-    del tmp28, tmp30, tmp32
-    tmp40 = tmp0*tmp24 + tmp20*tmp7
-    del tmp0, tmp20, tmp7
-    tmp41 = -tmp25 - tmp40
+    tmp31 = tmp29*tmp30
+    tmp32 = tmp24*xi_0
+    tmp33 = tmp15*xi_3 + tmp7*xi_4 + 2.0*tmp32*xi_1
+    tmp34 = tmp28 + tmp31 + tmp33
+    tmp35 = f0*xi_4
+    tmp36 = 2.0*tmp30
+    del tmp30
+    tmp37 = tmp36*xi_1
+    tmp38 = f2*xi_2
+    tmp39 = tmp29*tmp32 + tmp38*xi_3 + tmp7*xi_5
+    del tmp32, tmp7
+    tmp40 = tmp39 - tmp35 - tmp37
+    tmp41 = tmp33 - tmp28 - tmp31
+    del tmp28, tmp31, tmp33
+    tmp42 = f2*tmp21 + tmp0*tmp24
+    del f2, tmp0, tmp21
+    tmp52 = tmp25 + tmp42
     del tmp25
-    tmp42 = f0*xi_3
+    tmp43 = -2.0*tmp52
+    del tmp52
+    tmp44 = f0*xi_3
     del f0
-    tmp43 = tmp29*xi_0
-    del tmp29
-    tmp44 = tmp15*xi_5 + tmp36*xi_4 + tmp24*xi_1*xi_2
-    del tmp15, tmp24, tmp36
-    tmp45 = tmp42 + tmp43 + tmp44
-    tmp46 = tmp34 + tmp35 + tmp37
-    del tmp34, tmp35, tmp37
-    tmp47 = tmp44 - tmp42 - tmp43
-    del tmp42, tmp43, tmp44
-    tmp48 = -tmp26 - tmp40
-    del tmp26, tmp40
+    tmp45 = tmp36*xi_0
+    del tmp36
+    tmp46 = tmp15*xi_5 + tmp38*xi_4 + tmp24*tmp29*xi_1
+    del tmp15, tmp24, tmp29, tmp38
+    tmp47 = tmp44 + tmp45 + tmp46
+    tmp48 = tmp35 + tmp37 + tmp39
+    del tmp35, tmp37, tmp39
+    tmp49 = tmp46 - tmp44 - tmp45
+    del tmp44, tmp45, tmp46
+    tmp53 = tmp26 + tmp42
+    del tmp26, tmp42
+    tmp50 = -2.0*tmp53
+    del tmp53
     # J_r: J_r(ξ), right Jacobian of Exp
     J_r[..., 0, 0] = tmp5
     J_r[..., 0, 1] = tmp8
@@ -2631,20 +2651,20 @@ def _se3_exp_jacobians_chunk(xi, J_r, J_l):
     J_r[..., 2, 4] = 0.0
     J_r[..., 2, 5] = 0.0
     J_r[..., 3, 0] = tmp27
-    J_r[..., 3, 1] = tmp33
-    J_r[..., 3, 2] = tmp38
+    J_r[..., 3, 1] = tmp34
+    J_r[..., 3, 2] = tmp40
     J_r[..., 3, 3] = tmp5
     J_r[..., 3, 4] = tmp8
     J_r[..., 3, 5] = tmp10
-    J_r[..., 4, 0] = tmp39
-    J_r[..., 4, 1] = tmp41
-    J_r[..., 4, 2] = tmp45
+    J_r[..., 4, 0] = tmp41
+    J_r[..., 4, 1] = tmp43
+    J_r[..., 4, 2] = tmp47
     J_r[..., 4, 3] = tmp11
     J_r[..., 4, 4] = tmp13
     J_r[..., 4, 5] = tmp16
-    J_r[..., 5, 0] = tmp46
-    J_r[..., 5, 1] = tmp47
-    J_r[..., 5, 2] = tmp48
+    J_r[..., 5, 0] = tmp48
+    J_r[..., 5, 1] = tmp49
+    J_r[..., 5, 2] = tmp50
     J_r[..., 5, 3] = tmp17
     J_r[..., 5, 4] = tmp18
     J_r[..., 5, 5] = tmp19
@@ -2670,34 +2690,34 @@ def _se3_exp_jacobians_chunk(xi, J_r, J_l):
         J_l[..., 2, 5] = 0.0
         J_l[..., 3, 0] = tmp27
         del tmp27
-        J_l[..., 3, 1] = tmp39
-        del tmp39
-        J_l[..., 3, 2] = tmp46
-        del tmp46
+        J_l[..., 3, 1] = tmp41
+        del tmp41
+        J_l[..., 3, 2] = tmp48
+        del tmp48
         J_l[..., 3, 3] = tmp5
         del tmp5
         J_l[..., 3, 4] = tmp11
         del tmp11
         J_l[..., 3, 5] = tmp17
         del tmp17
-        J_l[..., 4, 0] = tmp33
-        del tmp33
-        J_l[..., 4, 1] = tmp41
-        del tmp41
-        J_l[..., 4, 2] = tmp47
-        del tmp47
+        J_l[..., 4, 0] = tmp34
+        del tmp34
+        J_l[..., 4, 1] = tmp43
+        del tmp43
+        J_l[..., 4, 2] = tmp49
+        del tmp49
         J_l[..., 4, 3] = tmp8
         del tmp8
         J_l[..., 4, 4] = tmp13
         del tmp13
         J_l[..., 4, 5] = tmp18
         del tmp18
-        J_l[..., 5, 0] = tmp38
-        del tmp38
-        J_l[..., 5, 1] = tmp45
-        del tmp45
-        J_l[..., 5, 2] = tmp48
-        del tmp48
+        J_l[..., 5, 0] = tmp40
+        del tmp40
+        J_l[..., 5, 1] = tmp47
+        del tmp47
+        J_l[..., 5, 2] = tmp50
+        del tmp50
         J_l[..., 5, 3] = tmp10
         del tmp10
         J_l[..., 5, 4] = tmp16

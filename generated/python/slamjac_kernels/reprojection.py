@@ -302,7 +302,7 @@ def _reprojection_error_se3_left_chunk(R, t, X, p, intrinsics, e, J_pose, J_poin
 def reprojection_error_rotvec(w, t, X, p, intrinsics, *, with_J_pose=True, with_J_point=True):
     """Reprojection error e = p − π(Exp(w)·X + t) with Jacobian w.r.t. the rotation vector w itself.
 
-    Notes §3.1.2, eqs 33, 52, 53, 54. Op count: 300 (after CSE).
+    Notes §3.1.2, eqs 33, 52, 53, 54. Op count: 296 (after CSE).
     Residual measured − predicted (eq 33). J_pose = ∂e/∂[w; t] for the additive update w
     ← w + δw, t ← t + δt (the Lie-algebra update [1] of eq 52); its rotation block
     involves the left Jacobian J_l(w) (eq 54). J_point = ∂e/∂X for X ← X + δX.
@@ -466,14 +466,18 @@ def _reprojection_error_rotvec_chunk(w, t, X, p, intrinsics, e, J_pose, J_point)
             tmp44 = f2 + tmp0*tmp24
             dJ_pose_R21_0 = tmp39 + tmp44
             tmp20 = f1*tmp1
-            tmp49 = 2.0*f0 + 2.0*tmp20 + 2.0*tmp28
+            tmp52 = f0 + tmp20 + tmp28
+            tmp49 = 2.0*tmp52
+            del tmp52
             dJ_pose_R22_0 = -tmp49*w_0
             dJ_pose_X_rot2_0 = X_0*dJ_pose_R20_0 + X_1*dJ_pose_R21_0 + X_2*dJ_pose_R22_0
             del dJ_pose_R20_0, dJ_pose_R21_0, dJ_pose_R22_0
             tmp21 = f1*tmp2
             tmp22 = f0 + tmp21
             del f0
-            tmp23 = 2.0*tmp20 + 2.0*tmp22
+            tmp50 = tmp20 + tmp22
+            tmp23 = 2.0*tmp50
+            del tmp50
             dJ_pose_R00_1 = -tmp23*w_1
             tmp31 = tmp25*w_1
             del tmp25
@@ -518,8 +522,10 @@ def _reprojection_error_rotvec_chunk(w, t, X, p, intrinsics, e, J_pose, J_point)
             del dJ_pose_R20_2, dJ_pose_R21_2, dJ_pose_R22_2
             dJ_pose_R10_0 = tmp26 + tmp30
             del tmp26, tmp30
-            tmp42 = 2.0*tmp22 + 2.0*tmp28
+            tmp51 = tmp22 + tmp28
             del tmp22, tmp28
+            tmp42 = 2.0*tmp51
+            del tmp51
             dJ_pose_R11_0 = -tmp42*w_0
             dJ_pose_R12_0 = -tmp34 - tmp44
             del tmp34, tmp44
