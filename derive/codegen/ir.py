@@ -218,6 +218,28 @@ def _cover_products(candidates: dict, outputs: list, ties: bool = True) -> list:
             return term
         return coeff * sp.Mul(*best_cover(need, memo))
 
+    # Products that are temporaries themselves (x·z⁻²·fx) are covered too, by strictly
+    # smaller ones only (x/z and fx/z), so no temporary can end up defined by itself.
+    all_usable = usable
+    for sym in sorted(candidates, key=sp.default_sort_key):
+        a = candidates[sym]
+        if a.kind != "value":
+            continue
+        coeff, rest = a.expr.as_coeff_Mul()
+        m = _monomial(rest)
+        if m is None:
+            continue
+        flat: dict = {}
+        for base, k in m.items():
+            for b2, k2 in (monos.get(base) or {base: 1}).items():
+                flat[b2] = flat.get(b2, 0) + k * k2
+        degree = sum(flat.values())
+        usable = [(t, mt) for t, mt in all_usable if sum(mt.values()) < degree]
+        form = coeff * sp.Mul(*best_cover(flat, {}))
+        if count_expr(form) < count_expr(a.expr):
+            candidates[sym] = Assignment(sym, form)
+    usable = all_usable
+
     result = []
     for e in outputs:
         e = sp.sympify(e)

@@ -50,7 +50,7 @@ def _evaluate(chunk, batch, inputs, trailing, outputs):
 def imu_preintegration_step(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_1, ba, bg, dt, *, with_beta_next=True, with_gamma_next=True, with_F=True, with_V=True):
     """One mid-point IMU preintegration step (α, β, γ)_t → (α, β, γ)_{t+1} with the error-state transition F and noise matrix V.
 
-    Notes §7.2, eqs 153, 154, 179, 180. Op count: 1155 (after CSE).
+    Notes §7.2, eqs 153, 154, 179, 180. Op count: 1154 (after CSE).
     Mid-point rule of eq 154: ω̄ = ½(ω_t + ω_{t+1}) − b_g, γ' = γ ⊗ Exp(ω̄δt) (exact
     unit quaternion; eq 154 prints its first-order form [1, ω̄δt/2]), ā = ½(R(γ)(a_t −
     b_a) + R(γ')(a_{t+1} − b_a)), α' = α + βδt + ½āδt², β' = β + āδt. Quaternions
@@ -322,7 +322,7 @@ def _imu_preintegration_step_chunk(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_
         dJ_rho_q_inc1_15 = dt*(f2 + tmp1*tmp26)
         del tmp1
         tmp46 = dJ_rho_q_inc1_15*q_inc1
-        tmp27 = (dt*dt*dt)
+        tmp27 = tmp0*dt
         tmp28 = 2.0*f3*tmp27*w_mid0
         del w_mid0
         tmp29 = tmp28*w_mid1

@@ -50,7 +50,7 @@ def _evaluate(chunk, batch, inputs, trailing, outputs):
 def host_to_target_warp(R, t, p1, rho, intrinsics, *, with_J_pose=True, with_J_rho=True, with_J_intrinsics=True):
     """Host pixel with inverse depth to target pixel, p2 = π(R·π⁻¹(p1, ρ) + t).
 
-    Notes §8.2, eqs 67, 77, 93, 190, 191, 196, 199, 200, 201. Op count: 98 (after CSE).
+    Notes §8.2, eqs 67, 77, 93, 190, 191, 196, 199, 200, 201. Op count: 95 (after CSE).
     Output p2 (the warped pixel; no measurement is subtracted). J_pose = ∂p2/∂δξ, δξ =
     [δω; δv], for the SE(3) left perturbation of the host → target pose T ← Exp(δξ)·T
     (eqs 77, 93); J_rho = ∂p2/∂ρ (eq 201); J_intrinsics = ∂p2/∂[fx, fy, cx, cy] with the
@@ -141,13 +141,11 @@ def _host_to_target_warp_chunk(R, t, p1, rho, intrinsics, p2, J_pose, J_rho, J_i
     np.add(intrinsics_2, de0_dintrinsics0*intrinsics_0, out=p2[..., 0])
     np.add(intrinsics_3, de1_dintrinsics1*intrinsics_1, out=p2[..., 1])
     if with_J_pose or with_J_rho or with_J_intrinsics:
-        tmp3 = (inv_X_s2*inv_X_s2)
-        de0_dX_s2 = -X_s0*tmp3*intrinsics_0
         tmp2 = inv_X_s2*intrinsics_0
-        de1_dX_s2 = -X_s1*tmp3*intrinsics_1
-        del tmp3
+        de0_dX_s2 = -de0_dintrinsics0*tmp2
         tmp4 = inv_X_s2*intrinsics_1
         del inv_X_s2
+        de1_dX_s2 = -de1_dintrinsics1*tmp4
         if with_J_pose:
             # J_pose: ∂/∂δξ for T ← Exp(δξ)·T (eqs 77, 93)
             np.multiply(X_s1, de0_dX_s2, out=J_pose[..., 0, 0])
