@@ -304,7 +304,11 @@ def run_json_script(python: Path | str, script: Path, out: Path, args=()) -> tup
 
 # --------------------------------------------------------------------------- generation
 
-FAMILY_LINE = re.compile(r"^(\S+): (\d+) kernels? derived in ([\d.]+) s$")
+# Progress lines of `generate` ("slamjac: [3/8] line: 6 kernels derived in 7.7 s; audit of
+# line: 15 formulas in 2.6 s", "… audit of imu (part 1/2): 34 formulas in 10.0 s") and of
+# NO_AUDIT ("line: 6 kernels derived in 7.7 s"): searched, not anchored.
+FAMILY_LINE = re.compile(r"(?:^|\] )([A-Za-z_]\w*): (\d+) kernels? derived in ([\d.]+) s")
+AUDIT_LINE = re.compile(r"audit of (\w+)(?: \(part \d+/\d+\))?: \d+ formulas? in ([\d.]+) s")
 RENDER_LINE = re.compile(r"^rendered (\d+) files.* in ([\d.]+) s$")
 
 
@@ -349,11 +353,13 @@ def time_generation(repeats: int, no_audit: bool = False) -> list[dict]:
         start = time.perf_counter()
         r = run(cmd, cwd=ROOT)
         wall = time.perf_counter() - start
-        families, render = {}, None
+        families, audits, render = {}, {}, None
         for line in r.stderr.splitlines():
-            if m := FAMILY_LINE.match(line.strip()):
+            if m := FAMILY_LINE.search(line.strip()):
                 families[m.group(1)] = float(m.group(3))
-            elif m := RENDER_LINE.match(line.strip()):
+            if m := AUDIT_LINE.search(line.strip()):
+                audits[m.group(1)] = audits.get(m.group(1), 0.0) + float(m.group(2))
+            if m := RENDER_LINE.match(line.strip()):
                 render = float(m.group(2))
         rss_kb = None
         try:
@@ -363,7 +369,7 @@ def time_generation(repeats: int, no_audit: bool = False) -> list[dict]:
             pass
         files = sum(1 for p in target.rglob("*") if p.is_file()) if target.exists() else 0
         runs.append({"run": i + 1, "no_audit": no_audit, "wall_s": wall, "exit": r.returncode,
-                     "load": load, "families": families, "render_s": render, "peak_rss_kb": rss_kb, "files": files,
+                     "load": load, "families": families, "audits": audits, "render_s": render, "peak_rss_kb": rss_kb, "files": files,
                      "stderr_tail": r.stderr.strip().splitlines()[-3:] if r.returncode else []})
         shutil.rmtree(target, ignore_errors=True)
     return runs
@@ -388,18 +394,29 @@ def header_digest(path: Path) -> str:
 
 
 def generation_table(runs: list[dict], have_time: bool, target: bool) -> list[str]:
+    """Per family: the derivation (and code generation) job's seconds and its audit's
+    (the jobs run in parallel at -j > 1, so they add up to more than the wall time)."""
     L = []
-    fams = sorted({f for r in runs for f in r["families"]})
-    L.append("| run | wall (s) | " + " | ".join(f"{f} derive (s)" for f in fams) +
-             " | render (+ audit) (s) | peak RSS (MiB) | files | exit | load before |")
+    fams = sorted({f for r in runs for f in r["families"]} | {f for r in runs for f in r.get("audits", {})})
+    with_audit = any(r.get("audits") for r in runs)
+    cols = [f"{f} derive{' / audit' if with_audit else ''} (s)" for f in fams]
+    L.append("| run | wall (s) | " + " | ".join(cols) +
+             " | render (s) | peak RSS (MiB) | files | exit | load before |")
     L.append("| ---: | ---: | " + " | ".join("---:" for _ in fams) +
              " | ---: | ---: | ---: | ---: | ---: |")
+
+    def cell(r, f):
+        d = f"{r['families'][f]:.1f}" if f in r["families"] else "—"
+        if not with_audit:
+            return d
+        a = r.get("audits", {}).get(f)
+        return f"{d} / {'—' if a is None else format(a, '.1f')}"
+
     for r in runs:
         rss = f"{r['peak_rss_kb'] / 1024:.0f}" if r["peak_rss_kb"] else "—"
         render_s = f"{r['render_s']:.1f}" if r["render_s"] is not None else "—"
         L.append(f"| {r['run']} | {r['wall_s']:.2f} | " +
-                 " | ".join(f"{r['families'][f]:.1f}" if f in r["families"] else "—"
-                            for f in fams) +
+                 " | ".join(cell(r, f) for f in fams) +
                  f" | {render_s} | {rss} | {r['files']} | {r['exit']} | "
                  f"{'—' if r['load'] is None else format(r['load'], '.1f')} |")
     walls = [r["wall_s"] for r in runs]
