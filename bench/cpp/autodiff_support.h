@@ -17,6 +17,8 @@
 
 #include <Eigen/Core>
 
+#include "bench_harness.h"
+
 namespace bench_ad {
 
 template <typename T>
@@ -24,12 +26,7 @@ using Vec3 = Eigen::Matrix<T, 3, 1>;
 template <typename T>
 using Mat3 = Eigen::Matrix<T, 3, 3>;
 
-template <typename T>
-Mat3<T> hat(const Vec3<T>& w) {
-  Mat3<T> W;
-  W << T(0), -w(2), w(1), w(2), T(0), -w(0), -w(1), w(0), T(0);
-  return W;
-}
+using bench::hat;
 
 // Exp of so(3) (Ceres' AngleAxisToRotationMatrix: Rodrigues, first-order series at θ² = 0).
 template <typename T>

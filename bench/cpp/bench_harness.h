@@ -84,6 +84,15 @@ struct BenchOutput;
 
 namespace bench {
 
+// [w]×, the skew-symmetric matrix of w (w × v = [w]×·v), for any scalar (Ceres Jets too):
+// shared by the hand-written twins and the autodiff retractions.
+template <typename S>
+Eigen::Matrix<S, 3, 3> hat(const Eigen::Matrix<S, 3, 1>& w) {
+  Eigen::Matrix<S, 3, 3> W;
+  W << S(0), -w(2), w(1), w(2), S(0), -w(0), -w(1), w(0), S(0);
+  return W;
+}
+
 struct Case {
   const char* name;     // case name: bench_loop_<name>, kernel_<name>
   const char* kernel;   // generated kernel it measures (or the one it twins)

@@ -108,12 +108,7 @@ static void make_inputs() {
 
 namespace bench_hand {
 
-template <typename S>
-Eigen::Matrix<S, 3, 3> hat(const Eigen::Matrix<S, 3, 1>& w) {
-  Eigen::Matrix<S, 3, 3> W;
-  W << S(0), -w(2), w(1), w(2), S(0), -w(0), -w(1), w(0), S(0);
-  return W;
-}
+using bench::hat;
 // Lower-right 3×3 blocks of the quaternion product matrices, [w, x, y, z] Hamilton.
 template <typename S>
 Eigen::Matrix<S, 3, 3> left_br(const Eigen::Quaternion<S>& q) {

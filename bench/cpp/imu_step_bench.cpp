@@ -95,12 +95,7 @@ static void make_inputs() {
 
 namespace bench_hand {
 
-template <typename S>
-Eigen::Matrix<S, 3, 3> hat(const Eigen::Matrix<S, 3, 1>& w) {
-  Eigen::Matrix<S, 3, 3> W;
-  W << S(0), -w(2), w(1), w(2), S(0), -w(0), -w(1), w(0), S(0);
-  return W;
-}
+using bench::hat;
 
 // The mid-point step with F and V (formulas in the file's header comment).
 template <typename S>

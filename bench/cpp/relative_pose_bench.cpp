@@ -77,12 +77,7 @@ static void make_inputs() {
 
 namespace bench_hand {
 
-template <typename S>
-Eigen::Matrix<S, 3, 3> hat(const Eigen::Matrix<S, 3, 1>& w) {
-  Eigen::Matrix<S, 3, 3> W;
-  W << S(0), -w(2), w(1), w(2), S(0), -w(0), -w(1), w(0), S(0);
-  return W;
-}
+using bench::hat;
 
 // e = Log(z⁻¹·x_i⁻¹·x_j) (Sophus-style SE(3) Log).
 template <typename S>

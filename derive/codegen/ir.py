@@ -311,28 +311,10 @@ def _common_number(e):
     return -g if 2 * sum(1 for c in coeffs if c < 0) > len(coeffs) else g
 
 
-def _printed_cost(e) -> int:
-    """Ops as the printers write e: a sum's negative terms are subtractions."""
-    e = sp.sympify(e)
-    if e.is_Atom:
-        return 0
-    if e.is_Add:
-        neg = [t.could_extract_minus_sign() for t in e.args]
-        return (len(e.args) - 1 + (1 if all(neg) else 0)
-                + sum(_printed_cost(-t if n else t) for t, n in zip(e.args, neg)))
-    if e.is_Mul:
-        coeff, rest = e.as_coeff_Mul()
-        if coeff.is_negative:
-            return 1 + _printed_cost(-e)
-        factors = sp.Mul.make_args(rest)
-        return len(factors) - 1 + (coeff != 1) + sum(_printed_cost(f) for f in factors)
-    from .opcount import count_expr
-    return count_expr(e)
-
-
 def _factor_numbers(candidates: dict, outputs: list) -> list:
     """Every sum (at any depth) with a common numeric factor g becomes g·s, s a new
     temporary, where that prints with fewer ops."""
+    from .opcount import count_printed
     taken = [int(m.group(1)) for m in (re.match(r"^_t(\d+)$", x.name) for x in candidates) if m]
     fresh = sp.numbered_symbols("_t", start=max(taken, default=-1) + 1, real=True)
     made: dict = {}
@@ -347,7 +329,7 @@ def _factor_numbers(candidates: dict, outputs: list) -> list:
             g = _common_number(e)
             if g is not None:
                 inner = sp.Add(*[t / g for t in e.args])
-                if _printed_cost(inner) + 1 < _printed_cost(e):
+                if count_printed(inner) + 1 < count_printed(e):
                     if inner not in made:
                         made[inner] = next(fresh)
                         candidates[made[inner]] = Assignment(made[inner], inner)

@@ -52,6 +52,26 @@ def count_expr(e) -> int:
     return 1 + sum(count_expr(a) for a in e.args)
 
 
+def count_printed(e) -> int:
+    """Like count_expr, but a sum's negative terms are subtractions, as the printers write
+    them (a − b·c: two ops, not three); only a negation with nothing to subtract from costs
+    one. For decisions about a rewrite's printed form; kernels report count_expr."""
+    e = sp.sympify(e)
+    if e.is_Atom:
+        return 0
+    if e.is_Add:
+        neg = [t.could_extract_minus_sign() for t in e.args]
+        return (len(e.args) - 1 + (1 if all(neg) else 0)
+                + sum(count_printed(-t if n else t) for t, n in zip(e.args, neg)))
+    if e.is_Mul:
+        coeff, rest = e.as_coeff_Mul()
+        if coeff.is_negative:
+            return 1 + count_printed(-e)
+        factors = sp.Mul.make_args(rest)
+        return len(factors) - 1 + (coeff != 1) + sum(count_printed(f) for f in factors)
+    return count_expr(e)
+
+
 def count_assignment(a) -> int:
     """Series: the closed form + the comparison; select: the dearest branch + its test."""
     if a.kind == "series":
