@@ -121,6 +121,11 @@ def _entries(out: Output):
             yield (f"{i}" if _is_vector(out) else f"{i}, {j}"), e
 
 
+def _is_zero(e) -> bool:
+    """A structural zero of an output (the Python template allocates such outputs zeroed)."""
+    return sp.sympify(e) == 0
+
+
 def _walk(items, depth, assignment, output, block):
     """Visit the IR's nested blocks in order; the callbacks emit one language's lines.
     `block(conds, depth)` returns the closing line (or None) for the block it opens."""
@@ -252,6 +257,8 @@ def python_body(ir: KernelIR) -> Body:
         pad = "    " * depth
         lines.append(f"{pad}# {out.name}: {out.doc}")
         for idx, e in _entries(out):
+            if _is_zero(e):
+                continue                 # allocated with np.zeros (template): no strided pass
             text = pr.doprint(e)
             lines.append(_store(f"{out.name}[..., {idx}]", text, pad))
             statement(pad, text)
@@ -356,6 +363,7 @@ def kernel_context(ir: KernelIR) -> dict:
             "cpp_type": _cpp_type(shape, output_kinds.get(o.name, "vector")),
             "py_shape": "(..., " + ", ".join(str(s) for s in shape) + ")",
             "wrt": list(o.wrt), "retraction": o.retraction, "tangent_update": o.tangent_update,
+            "has_zeros": any(_is_zero(e) for _, e in _entries(o)),
         })
     return {
         "family": spec.family, "cpp_name": spec.name, "python_name": spec.python_name,

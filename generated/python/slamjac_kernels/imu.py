@@ -107,8 +107,8 @@ def imu_preintegration_step(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_1, ba, 
     alpha_next = np.empty(batch + (3,), dtype=dtype)
     beta_next = np.empty(batch + (3,), dtype=dtype) if with_beta_next else None
     gamma_next = np.empty(batch + (4,), dtype=dtype) if with_gamma_next else None
-    F = np.empty(batch + (15, 15), dtype=dtype) if with_F else None
-    V = np.empty(batch + (15, 18), dtype=dtype) if with_V else None
+    F = np.zeros(batch + (15, 15), dtype=dtype) if with_F else None
+    V = np.zeros(batch + (15, 18), dtype=dtype) if with_V else None
     _evaluate(_imu_preintegration_step_chunk, batch, (alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_1, ba, bg, dt),
               (1, 1, 1, 1, 1, 1, 1, 1, 1, 0), (alpha_next, beta_next, gamma_next, F, V))
     return alpha_next, beta_next, gamma_next, F, V
@@ -563,44 +563,32 @@ def _imu_preintegration_step_chunk(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_
             tmp109 = R_022 + dJ_rho_a_12_14
             # F: error-state transition ∂δx_{t+1}/∂δx_t, δx = [δα, δθ, δβ, δb_a, δb_g]
             F[..., 0, 0] = 1.0
-            F[..., 0, 1] = 0.0
-            F[..., 0, 2] = 0.0
             np.multiply(dJ_rho_a_mid0_3, tmp99, out=F[..., 0, 3])
             np.multiply(dJ_rho_a_mid0_4, tmp99, out=F[..., 0, 4])
             np.multiply(dJ_rho_a_mid0_5, tmp99, out=F[..., 0, 5])
             F[..., 0, 6] = dt
-            F[..., 0, 7] = 0.0
-            F[..., 0, 8] = 0.0
             np.multiply(-tmp100, tmp101, out=F[..., 0, 9])
             np.multiply(-tmp101, tmp102, out=F[..., 0, 10])
             np.multiply(-tmp101, tmp103, out=F[..., 0, 11])
             np.multiply(-dJ_rho_a_10_15, tmp101, out=F[..., 0, 12])
             np.multiply(-dJ_rho_a_10_16, tmp101, out=F[..., 0, 13])
             np.multiply(-dJ_rho_a_10_17, tmp101, out=F[..., 0, 14])
-            F[..., 1, 0] = 0.0
             F[..., 1, 1] = 1.0
-            F[..., 1, 2] = 0.0
             np.multiply(dJ_rho_a_mid1_3, tmp99, out=F[..., 1, 3])
             np.multiply(dJ_rho_a_mid1_4, tmp99, out=F[..., 1, 4])
             np.multiply(dJ_rho_a_mid1_5, tmp99, out=F[..., 1, 5])
-            F[..., 1, 6] = 0.0
             F[..., 1, 7] = dt
-            F[..., 1, 8] = 0.0
             np.multiply(-tmp101, tmp104, out=F[..., 1, 9])
             np.multiply(-tmp101, tmp105, out=F[..., 1, 10])
             np.multiply(-tmp101, tmp106, out=F[..., 1, 11])
             np.multiply(-dJ_rho_a_11_15, tmp101, out=F[..., 1, 12])
             np.multiply(-dJ_rho_a_11_16, tmp101, out=F[..., 1, 13])
             np.multiply(-dJ_rho_a_11_17, tmp101, out=F[..., 1, 14])
-            F[..., 2, 0] = 0.0
-            F[..., 2, 1] = 0.0
             F[..., 2, 2] = 1.0
             np.multiply(dJ_rho_a_mid2_3, tmp99, out=F[..., 2, 3])
             np.multiply(dJ_rho_a_mid2_4, tmp99, out=F[..., 2, 4])
             np.multiply(dJ_rho_a_mid2_5, tmp99, out=F[..., 2, 5])
             del tmp99
-            F[..., 2, 6] = 0.0
-            F[..., 2, 7] = 0.0
             F[..., 2, 8] = dt
             np.multiply(-tmp101, tmp107, out=F[..., 2, 9])
             np.multiply(-tmp101, tmp108, out=F[..., 2, 10])
@@ -608,63 +596,33 @@ def _imu_preintegration_step_chunk(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_
             np.multiply(-dJ_rho_a_12_15, tmp101, out=F[..., 2, 12])
             np.multiply(-dJ_rho_a_12_16, tmp101, out=F[..., 2, 13])
             np.multiply(-dJ_rho_a_12_17, tmp101, out=F[..., 2, 14])
-            F[..., 3, 0] = 0.0
-            F[..., 3, 1] = 0.0
-            F[..., 3, 2] = 0.0
             F[..., 3, 3] = tmp38
             del tmp38
             F[..., 3, 4] = tmp79
             del tmp79
             F[..., 3, 5] = tmp96
             del tmp96
-            F[..., 3, 6] = 0.0
-            F[..., 3, 7] = 0.0
-            F[..., 3, 8] = 0.0
-            F[..., 3, 9] = 0.0
-            F[..., 3, 10] = 0.0
-            F[..., 3, 11] = 0.0
             np.multiply(2.0, tmp110, out=F[..., 3, 12])
             np.multiply(2.0, tmp111, out=F[..., 3, 13])
             np.multiply(2.0, tmp112, out=F[..., 3, 14])
-            F[..., 4, 0] = 0.0
-            F[..., 4, 1] = 0.0
-            F[..., 4, 2] = 0.0
             F[..., 4, 3] = tmp40
             del tmp40
             F[..., 4, 4] = tmp81
             del tmp81
             F[..., 4, 5] = tmp97
             del tmp97
-            F[..., 4, 6] = 0.0
-            F[..., 4, 7] = 0.0
-            F[..., 4, 8] = 0.0
-            F[..., 4, 9] = 0.0
-            F[..., 4, 10] = 0.0
-            F[..., 4, 11] = 0.0
             np.multiply(2.0, tmp113, out=F[..., 4, 12])
             np.multiply(2.0, tmp114, out=F[..., 4, 13])
             np.multiply(2.0, tmp115, out=F[..., 4, 14])
-            F[..., 5, 0] = 0.0
-            F[..., 5, 1] = 0.0
-            F[..., 5, 2] = 0.0
             F[..., 5, 3] = tmp42
             del tmp42
             F[..., 5, 4] = tmp83
             del tmp83
             F[..., 5, 5] = tmp98
             del tmp98
-            F[..., 5, 6] = 0.0
-            F[..., 5, 7] = 0.0
-            F[..., 5, 8] = 0.0
-            F[..., 5, 9] = 0.0
-            F[..., 5, 10] = 0.0
-            F[..., 5, 11] = 0.0
             np.multiply(2.0, tmp116, out=F[..., 5, 12])
             np.multiply(2.0, tmp117, out=F[..., 5, 13])
             np.multiply(2.0, tmp118, out=F[..., 5, 14])
-            F[..., 6, 0] = 0.0
-            F[..., 6, 1] = 0.0
-            F[..., 6, 2] = 0.0
             np.multiply(dJ_rho_a_mid0_3, dt, out=F[..., 6, 3])
             del dJ_rho_a_mid0_3
             np.multiply(dJ_rho_a_mid0_4, dt, out=F[..., 6, 4])
@@ -672,8 +630,6 @@ def _imu_preintegration_step_chunk(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_
             np.multiply(dJ_rho_a_mid0_5, dt, out=F[..., 6, 5])
             del dJ_rho_a_mid0_5
             F[..., 6, 6] = 1.0
-            F[..., 6, 7] = 0.0
-            F[..., 6, 8] = 0.0
             np.multiply(-tmp100, tmp119, out=F[..., 6, 9])
             del tmp100
             np.multiply(-tmp102, tmp119, out=F[..., 6, 10])
@@ -683,18 +639,13 @@ def _imu_preintegration_step_chunk(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_
             np.multiply(-dJ_rho_a_10_15, tmp119, out=F[..., 6, 12])
             np.multiply(-dJ_rho_a_10_16, tmp119, out=F[..., 6, 13])
             np.multiply(-dJ_rho_a_10_17, tmp119, out=F[..., 6, 14])
-            F[..., 7, 0] = 0.0
-            F[..., 7, 1] = 0.0
-            F[..., 7, 2] = 0.0
             np.multiply(dJ_rho_a_mid1_3, dt, out=F[..., 7, 3])
             del dJ_rho_a_mid1_3
             np.multiply(dJ_rho_a_mid1_4, dt, out=F[..., 7, 4])
             del dJ_rho_a_mid1_4
             np.multiply(dJ_rho_a_mid1_5, dt, out=F[..., 7, 5])
             del dJ_rho_a_mid1_5
-            F[..., 7, 6] = 0.0
             F[..., 7, 7] = 1.0
-            F[..., 7, 8] = 0.0
             np.multiply(-tmp104, tmp119, out=F[..., 7, 9])
             del tmp104
             np.multiply(-tmp105, tmp119, out=F[..., 7, 10])
@@ -704,17 +655,12 @@ def _imu_preintegration_step_chunk(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_
             np.multiply(-dJ_rho_a_11_15, tmp119, out=F[..., 7, 12])
             np.multiply(-dJ_rho_a_11_16, tmp119, out=F[..., 7, 13])
             np.multiply(-dJ_rho_a_11_17, tmp119, out=F[..., 7, 14])
-            F[..., 8, 0] = 0.0
-            F[..., 8, 1] = 0.0
-            F[..., 8, 2] = 0.0
             np.multiply(dJ_rho_a_mid2_3, dt, out=F[..., 8, 3])
             del dJ_rho_a_mid2_3
             np.multiply(dJ_rho_a_mid2_4, dt, out=F[..., 8, 4])
             del dJ_rho_a_mid2_4
             np.multiply(dJ_rho_a_mid2_5, dt, out=F[..., 8, 5])
             del dJ_rho_a_mid2_5
-            F[..., 8, 6] = 0.0
-            F[..., 8, 7] = 0.0
             F[..., 8, 8] = 1.0
             np.multiply(-tmp107, tmp119, out=F[..., 8, 9])
             del tmp107
@@ -725,95 +671,11 @@ def _imu_preintegration_step_chunk(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_
             np.multiply(-dJ_rho_a_12_15, tmp119, out=F[..., 8, 12])
             np.multiply(-dJ_rho_a_12_16, tmp119, out=F[..., 8, 13])
             np.multiply(-dJ_rho_a_12_17, tmp119, out=F[..., 8, 14])
-            F[..., 9, 0] = 0.0
-            F[..., 9, 1] = 0.0
-            F[..., 9, 2] = 0.0
-            F[..., 9, 3] = 0.0
-            F[..., 9, 4] = 0.0
-            F[..., 9, 5] = 0.0
-            F[..., 9, 6] = 0.0
-            F[..., 9, 7] = 0.0
-            F[..., 9, 8] = 0.0
             F[..., 9, 9] = 1.0
-            F[..., 9, 10] = 0.0
-            F[..., 9, 11] = 0.0
-            F[..., 9, 12] = 0.0
-            F[..., 9, 13] = 0.0
-            F[..., 9, 14] = 0.0
-            F[..., 10, 0] = 0.0
-            F[..., 10, 1] = 0.0
-            F[..., 10, 2] = 0.0
-            F[..., 10, 3] = 0.0
-            F[..., 10, 4] = 0.0
-            F[..., 10, 5] = 0.0
-            F[..., 10, 6] = 0.0
-            F[..., 10, 7] = 0.0
-            F[..., 10, 8] = 0.0
-            F[..., 10, 9] = 0.0
             F[..., 10, 10] = 1.0
-            F[..., 10, 11] = 0.0
-            F[..., 10, 12] = 0.0
-            F[..., 10, 13] = 0.0
-            F[..., 10, 14] = 0.0
-            F[..., 11, 0] = 0.0
-            F[..., 11, 1] = 0.0
-            F[..., 11, 2] = 0.0
-            F[..., 11, 3] = 0.0
-            F[..., 11, 4] = 0.0
-            F[..., 11, 5] = 0.0
-            F[..., 11, 6] = 0.0
-            F[..., 11, 7] = 0.0
-            F[..., 11, 8] = 0.0
-            F[..., 11, 9] = 0.0
-            F[..., 11, 10] = 0.0
             F[..., 11, 11] = 1.0
-            F[..., 11, 12] = 0.0
-            F[..., 11, 13] = 0.0
-            F[..., 11, 14] = 0.0
-            F[..., 12, 0] = 0.0
-            F[..., 12, 1] = 0.0
-            F[..., 12, 2] = 0.0
-            F[..., 12, 3] = 0.0
-            F[..., 12, 4] = 0.0
-            F[..., 12, 5] = 0.0
-            F[..., 12, 6] = 0.0
-            F[..., 12, 7] = 0.0
-            F[..., 12, 8] = 0.0
-            F[..., 12, 9] = 0.0
-            F[..., 12, 10] = 0.0
-            F[..., 12, 11] = 0.0
             F[..., 12, 12] = 1.0
-            F[..., 12, 13] = 0.0
-            F[..., 12, 14] = 0.0
-            F[..., 13, 0] = 0.0
-            F[..., 13, 1] = 0.0
-            F[..., 13, 2] = 0.0
-            F[..., 13, 3] = 0.0
-            F[..., 13, 4] = 0.0
-            F[..., 13, 5] = 0.0
-            F[..., 13, 6] = 0.0
-            F[..., 13, 7] = 0.0
-            F[..., 13, 8] = 0.0
-            F[..., 13, 9] = 0.0
-            F[..., 13, 10] = 0.0
-            F[..., 13, 11] = 0.0
-            F[..., 13, 12] = 0.0
             F[..., 13, 13] = 1.0
-            F[..., 13, 14] = 0.0
-            F[..., 14, 0] = 0.0
-            F[..., 14, 1] = 0.0
-            F[..., 14, 2] = 0.0
-            F[..., 14, 3] = 0.0
-            F[..., 14, 4] = 0.0
-            F[..., 14, 5] = 0.0
-            F[..., 14, 6] = 0.0
-            F[..., 14, 7] = 0.0
-            F[..., 14, 8] = 0.0
-            F[..., 14, 9] = 0.0
-            F[..., 14, 10] = 0.0
-            F[..., 14, 11] = 0.0
-            F[..., 14, 12] = 0.0
-            F[..., 14, 13] = 0.0
             F[..., 14, 14] = 1.0
         if with_V:
             tmp120 = tmp0/8.0
@@ -863,12 +725,6 @@ def _imu_preintegration_step_chunk(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_
             del tmp122
             V[..., 0, 11] = tmp123
             del tmp123
-            V[..., 0, 12] = 0.0
-            V[..., 0, 13] = 0.0
-            V[..., 0, 14] = 0.0
-            V[..., 0, 15] = 0.0
-            V[..., 0, 16] = 0.0
-            V[..., 0, 17] = 0.0
             np.multiply(-R_010, tmp101, out=V[..., 1, 0])
             np.multiply(-R_011, tmp101, out=V[..., 1, 1])
             np.multiply(-R_012, tmp101, out=V[..., 1, 2])
@@ -884,12 +740,6 @@ def _imu_preintegration_step_chunk(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_
             del tmp125
             V[..., 1, 11] = tmp126
             del tmp126
-            V[..., 1, 12] = 0.0
-            V[..., 1, 13] = 0.0
-            V[..., 1, 14] = 0.0
-            V[..., 1, 15] = 0.0
-            V[..., 1, 16] = 0.0
-            V[..., 1, 17] = 0.0
             np.multiply(-R_020, tmp101, out=V[..., 2, 0])
             np.multiply(-R_021, tmp101, out=V[..., 2, 1])
             np.multiply(-R_022, tmp101, out=V[..., 2, 2])
@@ -906,75 +756,33 @@ def _imu_preintegration_step_chunk(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_
             del tmp128
             V[..., 2, 11] = tmp129
             del tmp129
-            V[..., 2, 12] = 0.0
-            V[..., 2, 13] = 0.0
-            V[..., 2, 14] = 0.0
-            V[..., 2, 15] = 0.0
-            V[..., 2, 16] = 0.0
-            V[..., 2, 17] = 0.0
-            V[..., 3, 0] = 0.0
-            V[..., 3, 1] = 0.0
-            V[..., 3, 2] = 0.0
             V[..., 3, 3] = tmp110
             V[..., 3, 4] = tmp111
             V[..., 3, 5] = tmp112
-            V[..., 3, 6] = 0.0
-            V[..., 3, 7] = 0.0
-            V[..., 3, 8] = 0.0
             V[..., 3, 9] = tmp110
             del tmp110
             V[..., 3, 10] = tmp111
             del tmp111
             V[..., 3, 11] = tmp112
             del tmp112
-            V[..., 3, 12] = 0.0
-            V[..., 3, 13] = 0.0
-            V[..., 3, 14] = 0.0
-            V[..., 3, 15] = 0.0
-            V[..., 3, 16] = 0.0
-            V[..., 3, 17] = 0.0
-            V[..., 4, 0] = 0.0
-            V[..., 4, 1] = 0.0
-            V[..., 4, 2] = 0.0
             V[..., 4, 3] = tmp113
             V[..., 4, 4] = tmp114
             V[..., 4, 5] = tmp115
-            V[..., 4, 6] = 0.0
-            V[..., 4, 7] = 0.0
-            V[..., 4, 8] = 0.0
             V[..., 4, 9] = tmp113
             del tmp113
             V[..., 4, 10] = tmp114
             del tmp114
             V[..., 4, 11] = tmp115
             del tmp115
-            V[..., 4, 12] = 0.0
-            V[..., 4, 13] = 0.0
-            V[..., 4, 14] = 0.0
-            V[..., 4, 15] = 0.0
-            V[..., 4, 16] = 0.0
-            V[..., 4, 17] = 0.0
-            V[..., 5, 0] = 0.0
-            V[..., 5, 1] = 0.0
-            V[..., 5, 2] = 0.0
             V[..., 5, 3] = tmp116
             V[..., 5, 4] = tmp117
             V[..., 5, 5] = tmp118
-            V[..., 5, 6] = 0.0
-            V[..., 5, 7] = 0.0
-            V[..., 5, 8] = 0.0
             V[..., 5, 9] = tmp116
             del tmp116
             V[..., 5, 10] = tmp117
             del tmp117
             V[..., 5, 11] = tmp118
             del tmp118
-            V[..., 5, 12] = 0.0
-            V[..., 5, 13] = 0.0
-            V[..., 5, 14] = 0.0
-            V[..., 5, 15] = 0.0
-            V[..., 5, 16] = 0.0
-            V[..., 5, 17] = 0.0
             np.multiply(-R_000, tmp119, out=V[..., 6, 0])
             del R_000
             np.multiply(-R_001, tmp119, out=V[..., 6, 1])
@@ -996,12 +804,6 @@ def _imu_preintegration_step_chunk(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_
             del tmp132
             V[..., 6, 11] = tmp133
             del tmp133
-            V[..., 6, 12] = 0.0
-            V[..., 6, 13] = 0.0
-            V[..., 6, 14] = 0.0
-            V[..., 6, 15] = 0.0
-            V[..., 6, 16] = 0.0
-            V[..., 6, 17] = 0.0
             np.multiply(-R_010, tmp119, out=V[..., 7, 0])
             del R_010
             np.multiply(-R_011, tmp119, out=V[..., 7, 1])
@@ -1023,12 +825,6 @@ def _imu_preintegration_step_chunk(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_
             del tmp135
             V[..., 7, 11] = tmp136
             del tmp136
-            V[..., 7, 12] = 0.0
-            V[..., 7, 13] = 0.0
-            V[..., 7, 14] = 0.0
-            V[..., 7, 15] = 0.0
-            V[..., 7, 16] = 0.0
-            V[..., 7, 17] = 0.0
             np.multiply(-R_020, tmp119, out=V[..., 8, 0])
             del R_020
             np.multiply(-R_021, tmp119, out=V[..., 8, 1])
@@ -1050,119 +846,11 @@ def _imu_preintegration_step_chunk(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_
             del tmp138
             V[..., 8, 11] = tmp139
             del tmp139
-            V[..., 8, 12] = 0.0
-            V[..., 8, 13] = 0.0
-            V[..., 8, 14] = 0.0
-            V[..., 8, 15] = 0.0
-            V[..., 8, 16] = 0.0
-            V[..., 8, 17] = 0.0
-            V[..., 9, 0] = 0.0
-            V[..., 9, 1] = 0.0
-            V[..., 9, 2] = 0.0
-            V[..., 9, 3] = 0.0
-            V[..., 9, 4] = 0.0
-            V[..., 9, 5] = 0.0
-            V[..., 9, 6] = 0.0
-            V[..., 9, 7] = 0.0
-            V[..., 9, 8] = 0.0
-            V[..., 9, 9] = 0.0
-            V[..., 9, 10] = 0.0
-            V[..., 9, 11] = 0.0
             V[..., 9, 12] = dt
-            V[..., 9, 13] = 0.0
-            V[..., 9, 14] = 0.0
-            V[..., 9, 15] = 0.0
-            V[..., 9, 16] = 0.0
-            V[..., 9, 17] = 0.0
-            V[..., 10, 0] = 0.0
-            V[..., 10, 1] = 0.0
-            V[..., 10, 2] = 0.0
-            V[..., 10, 3] = 0.0
-            V[..., 10, 4] = 0.0
-            V[..., 10, 5] = 0.0
-            V[..., 10, 6] = 0.0
-            V[..., 10, 7] = 0.0
-            V[..., 10, 8] = 0.0
-            V[..., 10, 9] = 0.0
-            V[..., 10, 10] = 0.0
-            V[..., 10, 11] = 0.0
-            V[..., 10, 12] = 0.0
             V[..., 10, 13] = dt
-            V[..., 10, 14] = 0.0
-            V[..., 10, 15] = 0.0
-            V[..., 10, 16] = 0.0
-            V[..., 10, 17] = 0.0
-            V[..., 11, 0] = 0.0
-            V[..., 11, 1] = 0.0
-            V[..., 11, 2] = 0.0
-            V[..., 11, 3] = 0.0
-            V[..., 11, 4] = 0.0
-            V[..., 11, 5] = 0.0
-            V[..., 11, 6] = 0.0
-            V[..., 11, 7] = 0.0
-            V[..., 11, 8] = 0.0
-            V[..., 11, 9] = 0.0
-            V[..., 11, 10] = 0.0
-            V[..., 11, 11] = 0.0
-            V[..., 11, 12] = 0.0
-            V[..., 11, 13] = 0.0
             V[..., 11, 14] = dt
-            V[..., 11, 15] = 0.0
-            V[..., 11, 16] = 0.0
-            V[..., 11, 17] = 0.0
-            V[..., 12, 0] = 0.0
-            V[..., 12, 1] = 0.0
-            V[..., 12, 2] = 0.0
-            V[..., 12, 3] = 0.0
-            V[..., 12, 4] = 0.0
-            V[..., 12, 5] = 0.0
-            V[..., 12, 6] = 0.0
-            V[..., 12, 7] = 0.0
-            V[..., 12, 8] = 0.0
-            V[..., 12, 9] = 0.0
-            V[..., 12, 10] = 0.0
-            V[..., 12, 11] = 0.0
-            V[..., 12, 12] = 0.0
-            V[..., 12, 13] = 0.0
-            V[..., 12, 14] = 0.0
             V[..., 12, 15] = dt
-            V[..., 12, 16] = 0.0
-            V[..., 12, 17] = 0.0
-            V[..., 13, 0] = 0.0
-            V[..., 13, 1] = 0.0
-            V[..., 13, 2] = 0.0
-            V[..., 13, 3] = 0.0
-            V[..., 13, 4] = 0.0
-            V[..., 13, 5] = 0.0
-            V[..., 13, 6] = 0.0
-            V[..., 13, 7] = 0.0
-            V[..., 13, 8] = 0.0
-            V[..., 13, 9] = 0.0
-            V[..., 13, 10] = 0.0
-            V[..., 13, 11] = 0.0
-            V[..., 13, 12] = 0.0
-            V[..., 13, 13] = 0.0
-            V[..., 13, 14] = 0.0
-            V[..., 13, 15] = 0.0
             V[..., 13, 16] = dt
-            V[..., 13, 17] = 0.0
-            V[..., 14, 0] = 0.0
-            V[..., 14, 1] = 0.0
-            V[..., 14, 2] = 0.0
-            V[..., 14, 3] = 0.0
-            V[..., 14, 4] = 0.0
-            V[..., 14, 5] = 0.0
-            V[..., 14, 6] = 0.0
-            V[..., 14, 7] = 0.0
-            V[..., 14, 8] = 0.0
-            V[..., 14, 9] = 0.0
-            V[..., 14, 10] = 0.0
-            V[..., 14, 11] = 0.0
-            V[..., 14, 12] = 0.0
-            V[..., 14, 13] = 0.0
-            V[..., 14, 14] = 0.0
-            V[..., 14, 15] = 0.0
-            V[..., 14, 16] = 0.0
             V[..., 14, 17] = dt
 
 
@@ -1249,10 +937,10 @@ def imu_error(p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha, beta,
     batch = np.broadcast_shapes(p_i.shape[:p_i.ndim - 1], q_i.shape[:q_i.ndim - 1], v_i.shape[:v_i.ndim - 1], ba_i.shape[:ba_i.ndim - 1], bg_i.shape[:bg_i.ndim - 1], p_j.shape[:p_j.ndim - 1], q_j.shape[:q_j.ndim - 1], v_j.shape[:v_j.ndim - 1], ba_j.shape[:ba_j.ndim - 1], bg_j.shape[:bg_j.ndim - 1], alpha.shape[:alpha.ndim - 1], beta.shape[:beta.ndim - 1], gamma.shape[:gamma.ndim - 1], ba_lin.shape[:ba_lin.ndim - 1], bg_lin.shape[:bg_lin.ndim - 1], J_alpha_ba.shape[:J_alpha_ba.ndim - 2], J_alpha_bg.shape[:J_alpha_bg.ndim - 2], J_beta_ba.shape[:J_beta_ba.ndim - 2], J_beta_bg.shape[:J_beta_bg.ndim - 2], J_gamma_bg.shape[:J_gamma_bg.ndim - 2], delta_t.shape[:delta_t.ndim - 0], gravity.shape[:gravity.ndim - 1])
     dtype = np.result_type(p_i.dtype, q_i.dtype, v_i.dtype, ba_i.dtype, bg_i.dtype, p_j.dtype, q_j.dtype, v_j.dtype, ba_j.dtype, bg_j.dtype, alpha.dtype, beta.dtype, gamma.dtype, ba_lin.dtype, bg_lin.dtype, J_alpha_ba.dtype, J_alpha_bg.dtype, J_beta_ba.dtype, J_beta_bg.dtype, J_gamma_bg.dtype, delta_t.dtype, gravity.dtype, np.float32)
     e = np.empty(batch + (15,), dtype=dtype)
-    J_pose_i = np.empty(batch + (15, 6), dtype=dtype) if with_J_pose_i else None
-    J_speed_bias_i = np.empty(batch + (15, 9), dtype=dtype) if with_J_speed_bias_i else None
-    J_pose_j = np.empty(batch + (15, 6), dtype=dtype) if with_J_pose_j else None
-    J_speed_bias_j = np.empty(batch + (15, 9), dtype=dtype) if with_J_speed_bias_j else None
+    J_pose_i = np.zeros(batch + (15, 6), dtype=dtype) if with_J_pose_i else None
+    J_speed_bias_i = np.zeros(batch + (15, 9), dtype=dtype) if with_J_speed_bias_i else None
+    J_pose_j = np.zeros(batch + (15, 6), dtype=dtype) if with_J_pose_j else None
+    J_speed_bias_j = np.zeros(batch + (15, 9), dtype=dtype) if with_J_speed_bias_j else None
     _evaluate(_imu_error_chunk, batch, (p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha, beta, gamma, ba_lin, bg_lin, J_alpha_ba, J_alpha_bg, J_beta_ba, J_beta_bg, J_gamma_bg, delta_t, gravity),
               (1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 2, 2, 2, 2, 2, 0, 1), (e, J_pose_i, J_speed_bias_i, J_pose_j, J_speed_bias_j))
     return e, J_pose_i, J_speed_bias_i, J_pose_j, J_speed_bias_j
@@ -1567,7 +1255,6 @@ def _imu_error_chunk(p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha
             J_pose_i[..., 0, 0] = tmp65
             J_pose_i[..., 0, 1] = tmp66
             J_pose_i[..., 0, 2] = tmp67
-            J_pose_i[..., 0, 3] = 0.0
             np.divide(-tmp68 + dJ_pose_i_R_i20_4*tmp53, 2.0, out=J_pose_i[..., 0, 4])
             np.divide(tmp69 + tmp21*tmp51, 2.0, out=J_pose_i[..., 0, 5])
             J_pose_i[..., 1, 0] = tmp70
@@ -1575,7 +1262,6 @@ def _imu_error_chunk(p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha
             J_pose_i[..., 1, 2] = tmp72
             np.divide(tmp68 + tmp22*tmp53, 2.0, out=J_pose_i[..., 1, 3])
             del tmp53, tmp68
-            J_pose_i[..., 1, 4] = 0.0
             np.divide(-tmp73 + dJ_pose_i_R_i01_5*tmp50, 2.0, out=J_pose_i[..., 1, 5])
             J_pose_i[..., 2, 0] = tmp74
             J_pose_i[..., 2, 1] = tmp75
@@ -1584,94 +1270,36 @@ def _imu_error_chunk(p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha
             del tmp51, tmp69
             np.divide(tmp73 + tmp19*tmp50, 2.0, out=J_pose_i[..., 2, 4])
             del tmp50, tmp73
-            J_pose_i[..., 2, 5] = 0.0
-            J_pose_i[..., 3, 0] = 0.0
-            J_pose_i[..., 3, 1] = 0.0
-            J_pose_i[..., 3, 2] = 0.0
             np.multiply(2.0, tmp115, out=J_pose_i[..., 3, 3])
             del tmp115
             np.multiply(2.0, tmp116, out=J_pose_i[..., 3, 4])
             del tmp116
             np.multiply(2.0, tmp117, out=J_pose_i[..., 3, 5])
             del tmp117
-            J_pose_i[..., 4, 0] = 0.0
-            J_pose_i[..., 4, 1] = 0.0
-            J_pose_i[..., 4, 2] = 0.0
             np.multiply(2.0, tmp118, out=J_pose_i[..., 4, 3])
             del tmp118
             np.multiply(2.0, tmp119, out=J_pose_i[..., 4, 4])
             del tmp119
             np.multiply(2.0, tmp120, out=J_pose_i[..., 4, 5])
             del tmp120
-            J_pose_i[..., 5, 0] = 0.0
-            J_pose_i[..., 5, 1] = 0.0
-            J_pose_i[..., 5, 2] = 0.0
             np.multiply(2.0, tmp121, out=J_pose_i[..., 5, 3])
             del tmp121
             np.multiply(2.0, tmp122, out=J_pose_i[..., 5, 4])
             del tmp122
             np.multiply(2.0, tmp123, out=J_pose_i[..., 5, 5])
             del tmp123
-            J_pose_i[..., 6, 0] = 0.0
-            J_pose_i[..., 6, 1] = 0.0
-            J_pose_i[..., 6, 2] = 0.0
-            J_pose_i[..., 6, 3] = 0.0
             np.add(-tmp64, dJ_pose_i_R_i20_4*tmp61, out=J_pose_i[..., 6, 4])
             del dJ_pose_i_R_i20_4
             np.add(tmp63, tmp21*tmp60, out=J_pose_i[..., 6, 5])
             del tmp21
-            J_pose_i[..., 7, 0] = 0.0
-            J_pose_i[..., 7, 1] = 0.0
-            J_pose_i[..., 7, 2] = 0.0
             np.add(tmp64, tmp22*tmp61, out=J_pose_i[..., 7, 3])
             del tmp22, tmp61, tmp64
-            J_pose_i[..., 7, 4] = 0.0
             np.add(-tmp62, dJ_pose_i_R_i01_5*tmp59, out=J_pose_i[..., 7, 5])
             del dJ_pose_i_R_i01_5
-            J_pose_i[..., 8, 0] = 0.0
-            J_pose_i[..., 8, 1] = 0.0
-            J_pose_i[..., 8, 2] = 0.0
             np.add(-tmp63, dJ_pose_i_R_i12_3*tmp60, out=J_pose_i[..., 8, 3])
             del dJ_pose_i_R_i12_3, tmp60, tmp63
             np.add(tmp62, tmp19*tmp59, out=J_pose_i[..., 8, 4])
             del tmp19, tmp59, tmp62
-            J_pose_i[..., 8, 5] = 0.0
-            J_pose_i[..., 9, 0] = 0.0
-            J_pose_i[..., 9, 1] = 0.0
-            J_pose_i[..., 9, 2] = 0.0
-            J_pose_i[..., 9, 3] = 0.0
-            J_pose_i[..., 9, 4] = 0.0
-            J_pose_i[..., 9, 5] = 0.0
-            J_pose_i[..., 10, 0] = 0.0
-            J_pose_i[..., 10, 1] = 0.0
-            J_pose_i[..., 10, 2] = 0.0
-            J_pose_i[..., 10, 3] = 0.0
-            J_pose_i[..., 10, 4] = 0.0
-            J_pose_i[..., 10, 5] = 0.0
-            J_pose_i[..., 11, 0] = 0.0
-            J_pose_i[..., 11, 1] = 0.0
-            J_pose_i[..., 11, 2] = 0.0
-            J_pose_i[..., 11, 3] = 0.0
-            J_pose_i[..., 11, 4] = 0.0
-            J_pose_i[..., 11, 5] = 0.0
-            J_pose_i[..., 12, 0] = 0.0
-            J_pose_i[..., 12, 1] = 0.0
-            J_pose_i[..., 12, 2] = 0.0
-            J_pose_i[..., 12, 3] = 0.0
-            J_pose_i[..., 12, 4] = 0.0
-            J_pose_i[..., 12, 5] = 0.0
-            J_pose_i[..., 13, 0] = 0.0
-            J_pose_i[..., 13, 1] = 0.0
-            J_pose_i[..., 13, 2] = 0.0
-            J_pose_i[..., 13, 3] = 0.0
-            J_pose_i[..., 13, 4] = 0.0
-            J_pose_i[..., 13, 5] = 0.0
-            J_pose_i[..., 14, 0] = 0.0
-            J_pose_i[..., 14, 1] = 0.0
-            J_pose_i[..., 14, 2] = 0.0
-            J_pose_i[..., 14, 3] = 0.0
-            J_pose_i[..., 14, 4] = 0.0
-            J_pose_i[..., 14, 5] = 0.0
         if with_J_speed_bias_i:
             tmp31 = J_gamma_bg_0_0*phi_bg0
             tmp32 = J_gamma_bg_1_0*phi_bg1
@@ -1769,30 +1397,12 @@ def _imu_error_chunk(p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha
             np.negative(J_alpha_bg_2_0, out=J_speed_bias_i[..., 2, 6])
             np.negative(J_alpha_bg_2_1, out=J_speed_bias_i[..., 2, 7])
             np.negative(J_alpha_bg_2_2, out=J_speed_bias_i[..., 2, 8])
-            J_speed_bias_i[..., 3, 0] = 0.0
-            J_speed_bias_i[..., 3, 1] = 0.0
-            J_speed_bias_i[..., 3, 2] = 0.0
-            J_speed_bias_i[..., 3, 3] = 0.0
-            J_speed_bias_i[..., 3, 4] = 0.0
-            J_speed_bias_i[..., 3, 5] = 0.0
             np.multiply(2.0, dJ_speed_bias_i_gamma_c0_6*tmp13 + dJ_speed_bias_i_gamma_c3_6*tmp14 - dJ_speed_bias_i_gamma_c1_6*tmp12 - dJ_speed_bias_i_gamma_c2_6*tmp15, out=J_speed_bias_i[..., 3, 6])
             np.multiply(2.0, dJ_speed_bias_i_gamma_c0_7*tmp13 + dJ_speed_bias_i_gamma_c3_7*tmp14 - dJ_speed_bias_i_gamma_c1_7*tmp12 - dJ_speed_bias_i_gamma_c2_7*tmp15, out=J_speed_bias_i[..., 3, 7])
             np.multiply(2.0, dJ_speed_bias_i_gamma_c0_8*tmp13 + dJ_speed_bias_i_gamma_c3_8*tmp14 - dJ_speed_bias_i_gamma_c1_8*tmp12 - dJ_speed_bias_i_gamma_c2_8*tmp15, out=J_speed_bias_i[..., 3, 8])
-            J_speed_bias_i[..., 4, 0] = 0.0
-            J_speed_bias_i[..., 4, 1] = 0.0
-            J_speed_bias_i[..., 4, 2] = 0.0
-            J_speed_bias_i[..., 4, 3] = 0.0
-            J_speed_bias_i[..., 4, 4] = 0.0
-            J_speed_bias_i[..., 4, 5] = 0.0
             np.multiply(2.0, dJ_speed_bias_i_gamma_c0_6*tmp14 + dJ_speed_bias_i_gamma_c1_6*tmp15 - dJ_speed_bias_i_gamma_c2_6*tmp12 - dJ_speed_bias_i_gamma_c3_6*tmp13, out=J_speed_bias_i[..., 4, 6])
             np.multiply(2.0, dJ_speed_bias_i_gamma_c0_7*tmp14 + dJ_speed_bias_i_gamma_c1_7*tmp15 - dJ_speed_bias_i_gamma_c2_7*tmp12 - dJ_speed_bias_i_gamma_c3_7*tmp13, out=J_speed_bias_i[..., 4, 7])
             np.multiply(2.0, dJ_speed_bias_i_gamma_c0_8*tmp14 + dJ_speed_bias_i_gamma_c1_8*tmp15 - dJ_speed_bias_i_gamma_c2_8*tmp12 - dJ_speed_bias_i_gamma_c3_8*tmp13, out=J_speed_bias_i[..., 4, 8])
-            J_speed_bias_i[..., 5, 0] = 0.0
-            J_speed_bias_i[..., 5, 1] = 0.0
-            J_speed_bias_i[..., 5, 2] = 0.0
-            J_speed_bias_i[..., 5, 3] = 0.0
-            J_speed_bias_i[..., 5, 4] = 0.0
-            J_speed_bias_i[..., 5, 5] = 0.0
             np.multiply(2.0, dJ_speed_bias_i_gamma_c0_6*tmp15 + dJ_speed_bias_i_gamma_c2_6*tmp13 - dJ_speed_bias_i_gamma_c1_6*tmp14 - dJ_speed_bias_i_gamma_c3_6*tmp12, out=J_speed_bias_i[..., 5, 6])
             del dJ_speed_bias_i_gamma_c0_6, dJ_speed_bias_i_gamma_c1_6, dJ_speed_bias_i_gamma_c2_6, dJ_speed_bias_i_gamma_c3_6
             np.multiply(2.0, dJ_speed_bias_i_gamma_c0_7*tmp15 + dJ_speed_bias_i_gamma_c2_7*tmp13 - dJ_speed_bias_i_gamma_c1_7*tmp14 - dJ_speed_bias_i_gamma_c3_7*tmp12, out=J_speed_bias_i[..., 5, 7])
@@ -1835,59 +1445,11 @@ def _imu_error_chunk(p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha
             np.negative(J_beta_bg_2_0, out=J_speed_bias_i[..., 8, 6])
             np.negative(J_beta_bg_2_1, out=J_speed_bias_i[..., 8, 7])
             np.negative(J_beta_bg_2_2, out=J_speed_bias_i[..., 8, 8])
-            J_speed_bias_i[..., 9, 0] = 0.0
-            J_speed_bias_i[..., 9, 1] = 0.0
-            J_speed_bias_i[..., 9, 2] = 0.0
             J_speed_bias_i[..., 9, 3] = -1.0
-            J_speed_bias_i[..., 9, 4] = 0.0
-            J_speed_bias_i[..., 9, 5] = 0.0
-            J_speed_bias_i[..., 9, 6] = 0.0
-            J_speed_bias_i[..., 9, 7] = 0.0
-            J_speed_bias_i[..., 9, 8] = 0.0
-            J_speed_bias_i[..., 10, 0] = 0.0
-            J_speed_bias_i[..., 10, 1] = 0.0
-            J_speed_bias_i[..., 10, 2] = 0.0
-            J_speed_bias_i[..., 10, 3] = 0.0
             J_speed_bias_i[..., 10, 4] = -1.0
-            J_speed_bias_i[..., 10, 5] = 0.0
-            J_speed_bias_i[..., 10, 6] = 0.0
-            J_speed_bias_i[..., 10, 7] = 0.0
-            J_speed_bias_i[..., 10, 8] = 0.0
-            J_speed_bias_i[..., 11, 0] = 0.0
-            J_speed_bias_i[..., 11, 1] = 0.0
-            J_speed_bias_i[..., 11, 2] = 0.0
-            J_speed_bias_i[..., 11, 3] = 0.0
-            J_speed_bias_i[..., 11, 4] = 0.0
             J_speed_bias_i[..., 11, 5] = -1.0
-            J_speed_bias_i[..., 11, 6] = 0.0
-            J_speed_bias_i[..., 11, 7] = 0.0
-            J_speed_bias_i[..., 11, 8] = 0.0
-            J_speed_bias_i[..., 12, 0] = 0.0
-            J_speed_bias_i[..., 12, 1] = 0.0
-            J_speed_bias_i[..., 12, 2] = 0.0
-            J_speed_bias_i[..., 12, 3] = 0.0
-            J_speed_bias_i[..., 12, 4] = 0.0
-            J_speed_bias_i[..., 12, 5] = 0.0
             J_speed_bias_i[..., 12, 6] = -1.0
-            J_speed_bias_i[..., 12, 7] = 0.0
-            J_speed_bias_i[..., 12, 8] = 0.0
-            J_speed_bias_i[..., 13, 0] = 0.0
-            J_speed_bias_i[..., 13, 1] = 0.0
-            J_speed_bias_i[..., 13, 2] = 0.0
-            J_speed_bias_i[..., 13, 3] = 0.0
-            J_speed_bias_i[..., 13, 4] = 0.0
-            J_speed_bias_i[..., 13, 5] = 0.0
-            J_speed_bias_i[..., 13, 6] = 0.0
             J_speed_bias_i[..., 13, 7] = -1.0
-            J_speed_bias_i[..., 13, 8] = 0.0
-            J_speed_bias_i[..., 14, 0] = 0.0
-            J_speed_bias_i[..., 14, 1] = 0.0
-            J_speed_bias_i[..., 14, 2] = 0.0
-            J_speed_bias_i[..., 14, 3] = 0.0
-            J_speed_bias_i[..., 14, 4] = 0.0
-            J_speed_bias_i[..., 14, 5] = 0.0
-            J_speed_bias_i[..., 14, 6] = 0.0
-            J_speed_bias_i[..., 14, 7] = 0.0
             J_speed_bias_i[..., 14, 8] = -1.0
         if with_J_pose_j:
             tmp102 = gamma_c0*tmp26
@@ -1918,247 +1480,55 @@ def _imu_error_chunk(p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha
             J_pose_j[..., 0, 0] = R_i00
             J_pose_j[..., 0, 1] = R_i10
             J_pose_j[..., 0, 2] = R_i20
-            J_pose_j[..., 0, 3] = 0.0
-            J_pose_j[..., 0, 4] = 0.0
-            J_pose_j[..., 0, 5] = 0.0
             J_pose_j[..., 1, 0] = R_i01
             J_pose_j[..., 1, 1] = R_i11
             J_pose_j[..., 1, 2] = R_i21
-            J_pose_j[..., 1, 3] = 0.0
-            J_pose_j[..., 1, 4] = 0.0
-            J_pose_j[..., 1, 5] = 0.0
             J_pose_j[..., 2, 0] = R_i02
             J_pose_j[..., 2, 1] = R_i12
             J_pose_j[..., 2, 2] = R_i22
-            J_pose_j[..., 2, 3] = 0.0
-            J_pose_j[..., 2, 4] = 0.0
-            J_pose_j[..., 2, 5] = 0.0
-            J_pose_j[..., 3, 0] = 0.0
-            J_pose_j[..., 3, 1] = 0.0
-            J_pose_j[..., 3, 2] = 0.0
             np.multiply(2.0, tmp124, out=J_pose_j[..., 3, 3])
             del tmp124
             np.multiply(2.0, tmp125, out=J_pose_j[..., 3, 4])
             del tmp125
             np.multiply(-2.0, tmp126, out=J_pose_j[..., 3, 5])
             del tmp126
-            J_pose_j[..., 4, 0] = 0.0
-            J_pose_j[..., 4, 1] = 0.0
-            J_pose_j[..., 4, 2] = 0.0
             np.multiply(-2.0, tmp127, out=J_pose_j[..., 4, 3])
             del tmp127
             np.multiply(2.0, tmp128, out=J_pose_j[..., 4, 4])
             del tmp128
             np.multiply(2.0, tmp129, out=J_pose_j[..., 4, 5])
             del tmp129
-            J_pose_j[..., 5, 0] = 0.0
-            J_pose_j[..., 5, 1] = 0.0
-            J_pose_j[..., 5, 2] = 0.0
             np.multiply(2.0, tmp130, out=J_pose_j[..., 5, 3])
             del tmp130
             np.multiply(-2.0, tmp131, out=J_pose_j[..., 5, 4])
             del tmp131
             np.multiply(2.0, tmp132, out=J_pose_j[..., 5, 5])
             del tmp132
-            J_pose_j[..., 6, 0] = 0.0
-            J_pose_j[..., 6, 1] = 0.0
-            J_pose_j[..., 6, 2] = 0.0
-            J_pose_j[..., 6, 3] = 0.0
-            J_pose_j[..., 6, 4] = 0.0
-            J_pose_j[..., 6, 5] = 0.0
-            J_pose_j[..., 7, 0] = 0.0
-            J_pose_j[..., 7, 1] = 0.0
-            J_pose_j[..., 7, 2] = 0.0
-            J_pose_j[..., 7, 3] = 0.0
-            J_pose_j[..., 7, 4] = 0.0
-            J_pose_j[..., 7, 5] = 0.0
-            J_pose_j[..., 8, 0] = 0.0
-            J_pose_j[..., 8, 1] = 0.0
-            J_pose_j[..., 8, 2] = 0.0
-            J_pose_j[..., 8, 3] = 0.0
-            J_pose_j[..., 8, 4] = 0.0
-            J_pose_j[..., 8, 5] = 0.0
-            J_pose_j[..., 9, 0] = 0.0
-            J_pose_j[..., 9, 1] = 0.0
-            J_pose_j[..., 9, 2] = 0.0
-            J_pose_j[..., 9, 3] = 0.0
-            J_pose_j[..., 9, 4] = 0.0
-            J_pose_j[..., 9, 5] = 0.0
-            J_pose_j[..., 10, 0] = 0.0
-            J_pose_j[..., 10, 1] = 0.0
-            J_pose_j[..., 10, 2] = 0.0
-            J_pose_j[..., 10, 3] = 0.0
-            J_pose_j[..., 10, 4] = 0.0
-            J_pose_j[..., 10, 5] = 0.0
-            J_pose_j[..., 11, 0] = 0.0
-            J_pose_j[..., 11, 1] = 0.0
-            J_pose_j[..., 11, 2] = 0.0
-            J_pose_j[..., 11, 3] = 0.0
-            J_pose_j[..., 11, 4] = 0.0
-            J_pose_j[..., 11, 5] = 0.0
-            J_pose_j[..., 12, 0] = 0.0
-            J_pose_j[..., 12, 1] = 0.0
-            J_pose_j[..., 12, 2] = 0.0
-            J_pose_j[..., 12, 3] = 0.0
-            J_pose_j[..., 12, 4] = 0.0
-            J_pose_j[..., 12, 5] = 0.0
-            J_pose_j[..., 13, 0] = 0.0
-            J_pose_j[..., 13, 1] = 0.0
-            J_pose_j[..., 13, 2] = 0.0
-            J_pose_j[..., 13, 3] = 0.0
-            J_pose_j[..., 13, 4] = 0.0
-            J_pose_j[..., 13, 5] = 0.0
-            J_pose_j[..., 14, 0] = 0.0
-            J_pose_j[..., 14, 1] = 0.0
-            J_pose_j[..., 14, 2] = 0.0
-            J_pose_j[..., 14, 3] = 0.0
-            J_pose_j[..., 14, 4] = 0.0
-            J_pose_j[..., 14, 5] = 0.0
     if with_J_speed_bias_j:
         # J_speed_bias_j: ∂e/∂[δv_j, δb_aj, δb_gj] (J[3])
-        J_speed_bias_j[..., 0, 0] = 0.0
-        J_speed_bias_j[..., 0, 1] = 0.0
-        J_speed_bias_j[..., 0, 2] = 0.0
-        J_speed_bias_j[..., 0, 3] = 0.0
-        J_speed_bias_j[..., 0, 4] = 0.0
-        J_speed_bias_j[..., 0, 5] = 0.0
-        J_speed_bias_j[..., 0, 6] = 0.0
-        J_speed_bias_j[..., 0, 7] = 0.0
-        J_speed_bias_j[..., 0, 8] = 0.0
-        J_speed_bias_j[..., 1, 0] = 0.0
-        J_speed_bias_j[..., 1, 1] = 0.0
-        J_speed_bias_j[..., 1, 2] = 0.0
-        J_speed_bias_j[..., 1, 3] = 0.0
-        J_speed_bias_j[..., 1, 4] = 0.0
-        J_speed_bias_j[..., 1, 5] = 0.0
-        J_speed_bias_j[..., 1, 6] = 0.0
-        J_speed_bias_j[..., 1, 7] = 0.0
-        J_speed_bias_j[..., 1, 8] = 0.0
-        J_speed_bias_j[..., 2, 0] = 0.0
-        J_speed_bias_j[..., 2, 1] = 0.0
-        J_speed_bias_j[..., 2, 2] = 0.0
-        J_speed_bias_j[..., 2, 3] = 0.0
-        J_speed_bias_j[..., 2, 4] = 0.0
-        J_speed_bias_j[..., 2, 5] = 0.0
-        J_speed_bias_j[..., 2, 6] = 0.0
-        J_speed_bias_j[..., 2, 7] = 0.0
-        J_speed_bias_j[..., 2, 8] = 0.0
-        J_speed_bias_j[..., 3, 0] = 0.0
-        J_speed_bias_j[..., 3, 1] = 0.0
-        J_speed_bias_j[..., 3, 2] = 0.0
-        J_speed_bias_j[..., 3, 3] = 0.0
-        J_speed_bias_j[..., 3, 4] = 0.0
-        J_speed_bias_j[..., 3, 5] = 0.0
-        J_speed_bias_j[..., 3, 6] = 0.0
-        J_speed_bias_j[..., 3, 7] = 0.0
-        J_speed_bias_j[..., 3, 8] = 0.0
-        J_speed_bias_j[..., 4, 0] = 0.0
-        J_speed_bias_j[..., 4, 1] = 0.0
-        J_speed_bias_j[..., 4, 2] = 0.0
-        J_speed_bias_j[..., 4, 3] = 0.0
-        J_speed_bias_j[..., 4, 4] = 0.0
-        J_speed_bias_j[..., 4, 5] = 0.0
-        J_speed_bias_j[..., 4, 6] = 0.0
-        J_speed_bias_j[..., 4, 7] = 0.0
-        J_speed_bias_j[..., 4, 8] = 0.0
-        J_speed_bias_j[..., 5, 0] = 0.0
-        J_speed_bias_j[..., 5, 1] = 0.0
-        J_speed_bias_j[..., 5, 2] = 0.0
-        J_speed_bias_j[..., 5, 3] = 0.0
-        J_speed_bias_j[..., 5, 4] = 0.0
-        J_speed_bias_j[..., 5, 5] = 0.0
-        J_speed_bias_j[..., 5, 6] = 0.0
-        J_speed_bias_j[..., 5, 7] = 0.0
-        J_speed_bias_j[..., 5, 8] = 0.0
         J_speed_bias_j[..., 6, 0] = R_i00
         del R_i00
         J_speed_bias_j[..., 6, 1] = R_i10
         del R_i10
         J_speed_bias_j[..., 6, 2] = R_i20
         del R_i20
-        J_speed_bias_j[..., 6, 3] = 0.0
-        J_speed_bias_j[..., 6, 4] = 0.0
-        J_speed_bias_j[..., 6, 5] = 0.0
-        J_speed_bias_j[..., 6, 6] = 0.0
-        J_speed_bias_j[..., 6, 7] = 0.0
-        J_speed_bias_j[..., 6, 8] = 0.0
         J_speed_bias_j[..., 7, 0] = R_i01
         del R_i01
         J_speed_bias_j[..., 7, 1] = R_i11
         del R_i11
         J_speed_bias_j[..., 7, 2] = R_i21
         del R_i21
-        J_speed_bias_j[..., 7, 3] = 0.0
-        J_speed_bias_j[..., 7, 4] = 0.0
-        J_speed_bias_j[..., 7, 5] = 0.0
-        J_speed_bias_j[..., 7, 6] = 0.0
-        J_speed_bias_j[..., 7, 7] = 0.0
-        J_speed_bias_j[..., 7, 8] = 0.0
         J_speed_bias_j[..., 8, 0] = R_i02
         del R_i02
         J_speed_bias_j[..., 8, 1] = R_i12
         del R_i12
         J_speed_bias_j[..., 8, 2] = R_i22
         del R_i22
-        J_speed_bias_j[..., 8, 3] = 0.0
-        J_speed_bias_j[..., 8, 4] = 0.0
-        J_speed_bias_j[..., 8, 5] = 0.0
-        J_speed_bias_j[..., 8, 6] = 0.0
-        J_speed_bias_j[..., 8, 7] = 0.0
-        J_speed_bias_j[..., 8, 8] = 0.0
-        J_speed_bias_j[..., 9, 0] = 0.0
-        J_speed_bias_j[..., 9, 1] = 0.0
-        J_speed_bias_j[..., 9, 2] = 0.0
         J_speed_bias_j[..., 9, 3] = 1.0
-        J_speed_bias_j[..., 9, 4] = 0.0
-        J_speed_bias_j[..., 9, 5] = 0.0
-        J_speed_bias_j[..., 9, 6] = 0.0
-        J_speed_bias_j[..., 9, 7] = 0.0
-        J_speed_bias_j[..., 9, 8] = 0.0
-        J_speed_bias_j[..., 10, 0] = 0.0
-        J_speed_bias_j[..., 10, 1] = 0.0
-        J_speed_bias_j[..., 10, 2] = 0.0
-        J_speed_bias_j[..., 10, 3] = 0.0
         J_speed_bias_j[..., 10, 4] = 1.0
-        J_speed_bias_j[..., 10, 5] = 0.0
-        J_speed_bias_j[..., 10, 6] = 0.0
-        J_speed_bias_j[..., 10, 7] = 0.0
-        J_speed_bias_j[..., 10, 8] = 0.0
-        J_speed_bias_j[..., 11, 0] = 0.0
-        J_speed_bias_j[..., 11, 1] = 0.0
-        J_speed_bias_j[..., 11, 2] = 0.0
-        J_speed_bias_j[..., 11, 3] = 0.0
-        J_speed_bias_j[..., 11, 4] = 0.0
         J_speed_bias_j[..., 11, 5] = 1.0
-        J_speed_bias_j[..., 11, 6] = 0.0
-        J_speed_bias_j[..., 11, 7] = 0.0
-        J_speed_bias_j[..., 11, 8] = 0.0
-        J_speed_bias_j[..., 12, 0] = 0.0
-        J_speed_bias_j[..., 12, 1] = 0.0
-        J_speed_bias_j[..., 12, 2] = 0.0
-        J_speed_bias_j[..., 12, 3] = 0.0
-        J_speed_bias_j[..., 12, 4] = 0.0
-        J_speed_bias_j[..., 12, 5] = 0.0
         J_speed_bias_j[..., 12, 6] = 1.0
-        J_speed_bias_j[..., 12, 7] = 0.0
-        J_speed_bias_j[..., 12, 8] = 0.0
-        J_speed_bias_j[..., 13, 0] = 0.0
-        J_speed_bias_j[..., 13, 1] = 0.0
-        J_speed_bias_j[..., 13, 2] = 0.0
-        J_speed_bias_j[..., 13, 3] = 0.0
-        J_speed_bias_j[..., 13, 4] = 0.0
-        J_speed_bias_j[..., 13, 5] = 0.0
-        J_speed_bias_j[..., 13, 6] = 0.0
         J_speed_bias_j[..., 13, 7] = 1.0
-        J_speed_bias_j[..., 13, 8] = 0.0
-        J_speed_bias_j[..., 14, 0] = 0.0
-        J_speed_bias_j[..., 14, 1] = 0.0
-        J_speed_bias_j[..., 14, 2] = 0.0
-        J_speed_bias_j[..., 14, 3] = 0.0
-        J_speed_bias_j[..., 14, 4] = 0.0
-        J_speed_bias_j[..., 14, 5] = 0.0
-        J_speed_bias_j[..., 14, 6] = 0.0
-        J_speed_bias_j[..., 14, 7] = 0.0
         J_speed_bias_j[..., 14, 8] = 1.0
 
 

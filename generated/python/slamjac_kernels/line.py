@@ -555,7 +555,7 @@ def orthonormal_to_plucker(U, w, *, with_J_line=True):
     batch = np.broadcast_shapes(U.shape[:U.ndim - 2], w.shape[:w.ndim - 1])
     dtype = np.result_type(U.dtype, w.dtype, np.float32)
     L = np.empty(batch + (6,), dtype=dtype)
-    J_line = np.empty(batch + (6, 4), dtype=dtype) if with_J_line else None
+    J_line = np.zeros(batch + (6, 4), dtype=dtype) if with_J_line else None
     _evaluate(_orthonormal_to_plucker_chunk, batch, (U, w),
               (2, 1), (L, J_line))
     return L, J_line
@@ -590,32 +590,26 @@ def _orthonormal_to_plucker_chunk(U, w, L, J_line):
         tmp4 = U_2_1*w_0
         tmp5 = -U_2_0*w_1
         # J_line: ∂L/∂[δθ; δφ]
-        J_line[..., 0, 0] = 0.0
         np.multiply(-U_0_2, w_0, out=J_line[..., 0, 1])
         J_line[..., 0, 2] = tmp0
         J_line[..., 0, 3] = tmp1
-        J_line[..., 1, 0] = 0.0
         np.multiply(-U_1_2, w_0, out=J_line[..., 1, 1])
         J_line[..., 1, 2] = tmp2
         J_line[..., 1, 3] = tmp3
-        J_line[..., 2, 0] = 0.0
         np.multiply(-U_2_2, w_0, out=J_line[..., 2, 1])
         J_line[..., 2, 2] = tmp4
         J_line[..., 2, 3] = tmp5
         np.multiply(U_0_2, w_1, out=J_line[..., 3, 0])
-        J_line[..., 3, 1] = 0.0
         J_line[..., 3, 2] = tmp1
         del tmp1
         J_line[..., 3, 3] = tmp0
         del tmp0
         np.multiply(U_1_2, w_1, out=J_line[..., 4, 0])
-        J_line[..., 4, 1] = 0.0
         J_line[..., 4, 2] = tmp3
         del tmp3
         J_line[..., 4, 3] = tmp2
         del tmp2
         np.multiply(U_2_2, w_1, out=J_line[..., 5, 0])
-        J_line[..., 5, 1] = 0.0
         J_line[..., 5, 2] = tmp5
         del tmp5
         J_line[..., 5, 3] = tmp4
@@ -733,8 +727,8 @@ def plucker_transform_se3_left(L, R, t, *, with_J_L=True, with_J_pose=True):
     batch = np.broadcast_shapes(L.shape[:L.ndim - 1], R.shape[:R.ndim - 2], t.shape[:t.ndim - 1])
     dtype = np.result_type(L.dtype, R.dtype, t.dtype, np.float32)
     L_c = np.empty(batch + (6,), dtype=dtype)
-    J_L = np.empty(batch + (6, 6), dtype=dtype) if with_J_L else None
-    J_pose = np.empty(batch + (6, 6), dtype=dtype) if with_J_pose else None
+    J_L = np.zeros(batch + (6, 6), dtype=dtype) if with_J_L else None
+    J_pose = np.zeros(batch + (6, 6), dtype=dtype) if with_J_pose else None
     _evaluate(_plucker_transform_se3_left_chunk, batch, (L, R, t),
               (1, 2, 1), (L_c, J_L, J_pose))
     return L_c, J_L, J_pose
@@ -795,21 +789,12 @@ def _plucker_transform_se3_left_chunk(L, R, t, L_c, J_L, J_pose):
         np.subtract(R_1_0*t_0, R_0_0*t_1, out=J_L[..., 2, 3])
         np.subtract(R_1_1*t_0, R_0_1*t_1, out=J_L[..., 2, 4])
         np.subtract(R_1_2*t_0, R_0_2*t_1, out=J_L[..., 2, 5])
-        J_L[..., 3, 0] = 0.0
-        J_L[..., 3, 1] = 0.0
-        J_L[..., 3, 2] = 0.0
         J_L[..., 3, 3] = R_0_0
         J_L[..., 3, 4] = R_0_1
         J_L[..., 3, 5] = R_0_2
-        J_L[..., 4, 0] = 0.0
-        J_L[..., 4, 1] = 0.0
-        J_L[..., 4, 2] = 0.0
         J_L[..., 4, 3] = R_1_0
         J_L[..., 4, 4] = R_1_1
         J_L[..., 4, 5] = R_1_2
-        J_L[..., 5, 0] = 0.0
-        J_L[..., 5, 1] = 0.0
-        J_L[..., 5, 2] = 0.0
         J_L[..., 5, 3] = R_2_0
         J_L[..., 5, 4] = R_2_1
         J_L[..., 5, 5] = R_2_2
@@ -818,51 +803,33 @@ def _plucker_transform_se3_left_chunk(L, R, t, L_c, J_L, J_pose):
         tmp4 = -d_c2
         tmp5 = -d_c0
         # J_pose: ∂L_c/∂δξ
-        J_pose[..., 0, 0] = 0.0
         J_pose[..., 0, 1] = tmp2
         np.negative(tmp1, out=J_pose[..., 0, 2])
-        J_pose[..., 0, 3] = 0.0
         J_pose[..., 0, 4] = d_c2
         J_pose[..., 0, 5] = tmp3
         np.negative(tmp2, out=J_pose[..., 1, 0])
         del tmp2
-        J_pose[..., 1, 1] = 0.0
         J_pose[..., 1, 2] = tmp0
         J_pose[..., 1, 3] = tmp4
-        J_pose[..., 1, 4] = 0.0
         J_pose[..., 1, 5] = d_c0
         J_pose[..., 2, 0] = tmp1
         del tmp1
         np.negative(tmp0, out=J_pose[..., 2, 1])
         del tmp0
-        J_pose[..., 2, 2] = 0.0
         J_pose[..., 2, 3] = d_c1
         J_pose[..., 2, 4] = tmp5
-        J_pose[..., 2, 5] = 0.0
-        J_pose[..., 3, 0] = 0.0
         J_pose[..., 3, 1] = d_c2
         del d_c2
         J_pose[..., 3, 2] = tmp3
         del tmp3
-        J_pose[..., 3, 3] = 0.0
-        J_pose[..., 3, 4] = 0.0
-        J_pose[..., 3, 5] = 0.0
         J_pose[..., 4, 0] = tmp4
         del tmp4
-        J_pose[..., 4, 1] = 0.0
         J_pose[..., 4, 2] = d_c0
         del d_c0
-        J_pose[..., 4, 3] = 0.0
-        J_pose[..., 4, 4] = 0.0
-        J_pose[..., 4, 5] = 0.0
         J_pose[..., 5, 0] = d_c1
         del d_c1
         J_pose[..., 5, 1] = tmp5
         del tmp5
-        J_pose[..., 5, 2] = 0.0
-        J_pose[..., 5, 3] = 0.0
-        J_pose[..., 5, 4] = 0.0
-        J_pose[..., 5, 5] = 0.0
 
 
 
@@ -899,8 +866,8 @@ def plucker_transform_se3_right(L, R, t, *, with_J_L=True, with_J_pose=True):
     batch = np.broadcast_shapes(L.shape[:L.ndim - 1], R.shape[:R.ndim - 2], t.shape[:t.ndim - 1])
     dtype = np.result_type(L.dtype, R.dtype, t.dtype, np.float32)
     L_c = np.empty(batch + (6,), dtype=dtype)
-    J_L = np.empty(batch + (6, 6), dtype=dtype) if with_J_L else None
-    J_pose = np.empty(batch + (6, 6), dtype=dtype) if with_J_pose else None
+    J_L = np.zeros(batch + (6, 6), dtype=dtype) if with_J_L else None
+    J_pose = np.zeros(batch + (6, 6), dtype=dtype) if with_J_pose else None
     _evaluate(_plucker_transform_se3_right_chunk, batch, (L, R, t),
               (1, 2, 1), (L_c, J_L, J_pose))
     return L_c, J_L, J_pose
@@ -958,21 +925,12 @@ def _plucker_transform_se3_right_chunk(L, R, t, L_c, J_L, J_pose):
         np.subtract(R_1_0*t_0, R_0_0*t_1, out=J_L[..., 2, 3])
         np.subtract(R_1_1*t_0, R_0_1*t_1, out=J_L[..., 2, 4])
         np.subtract(R_1_2*t_0, R_0_2*t_1, out=J_L[..., 2, 5])
-        J_L[..., 3, 0] = 0.0
-        J_L[..., 3, 1] = 0.0
-        J_L[..., 3, 2] = 0.0
         J_L[..., 3, 3] = R_0_0
         J_L[..., 3, 4] = R_0_1
         J_L[..., 3, 5] = R_0_2
-        J_L[..., 4, 0] = 0.0
-        J_L[..., 4, 1] = 0.0
-        J_L[..., 4, 2] = 0.0
         J_L[..., 4, 3] = R_1_0
         J_L[..., 4, 4] = R_1_1
         J_L[..., 4, 5] = R_1_2
-        J_L[..., 5, 0] = 0.0
-        J_L[..., 5, 1] = 0.0
-        J_L[..., 5, 2] = 0.0
         J_L[..., 5, 3] = R_2_0
         J_L[..., 5, 4] = R_2_1
         J_L[..., 5, 5] = R_2_2
@@ -1013,25 +971,16 @@ def _plucker_transform_se3_right_chunk(L, R, t, L_c, J_L, J_pose):
         del tmp7
         J_pose[..., 3, 2] = tmp8
         del tmp8
-        J_pose[..., 3, 3] = 0.0
-        J_pose[..., 3, 4] = 0.0
-        J_pose[..., 3, 5] = 0.0
         J_pose[..., 4, 0] = tmp1
         del tmp1
         J_pose[..., 4, 1] = tmp2
         del tmp2
         J_pose[..., 4, 2] = tmp5
         del tmp5
-        J_pose[..., 4, 3] = 0.0
-        J_pose[..., 4, 4] = 0.0
-        J_pose[..., 4, 5] = 0.0
         J_pose[..., 5, 0] = tmp0
         del tmp0
         J_pose[..., 5, 1] = tmp3
         del tmp3
         J_pose[..., 5, 2] = tmp4
         del tmp4
-        J_pose[..., 5, 3] = 0.0
-        J_pose[..., 5, 4] = 0.0
-        J_pose[..., 5, 5] = 0.0
 

@@ -92,7 +92,7 @@ def host_to_target_warp(R, t, p1, rho, intrinsics, *, with_J_pose=True, with_J_r
     batch = np.broadcast_shapes(R.shape[:R.ndim - 2], t.shape[:t.ndim - 1], p1.shape[:p1.ndim - 1], rho.shape[:rho.ndim - 0], intrinsics.shape[:intrinsics.ndim - 1])
     dtype = np.result_type(R.dtype, t.dtype, p1.dtype, rho.dtype, intrinsics.dtype, np.float32)
     p2 = np.empty(batch + (2,), dtype=dtype)
-    J_pose = np.empty(batch + (2, 6), dtype=dtype) if with_J_pose else None
+    J_pose = np.zeros(batch + (2, 6), dtype=dtype) if with_J_pose else None
     J_rho = np.empty(batch + (2, 1), dtype=dtype) if with_J_rho else None
     J_intrinsics = np.empty(batch + (2, 4), dtype=dtype) if with_J_intrinsics else None
     _evaluate(_host_to_target_warp_chunk, batch, (R, t, p1, rho, intrinsics),
@@ -152,14 +152,12 @@ def _host_to_target_warp_chunk(R, t, p1, rho, intrinsics, p2, J_pose, J_rho, J_i
             np.subtract(intrinsics_0, X_s0*de0_dX_s2, out=J_pose[..., 0, 1])
             np.multiply(-de1_dintrinsics1, intrinsics_0, out=J_pose[..., 0, 2])
             np.multiply(tmp2, rho, out=J_pose[..., 0, 3])
-            J_pose[..., 0, 4] = 0.0
             np.multiply(de0_dX_s2, rho, out=J_pose[..., 0, 5])
             np.add(-intrinsics_1, X_s1*de1_dX_s2, out=J_pose[..., 1, 0])
             del X_s1
             np.multiply(-X_s0, de1_dX_s2, out=J_pose[..., 1, 1])
             del X_s0
             np.multiply(de0_dintrinsics0, intrinsics_1, out=J_pose[..., 1, 2])
-            J_pose[..., 1, 3] = 0.0
             np.multiply(tmp4, rho, out=J_pose[..., 1, 4])
             np.multiply(de1_dX_s2, rho, out=J_pose[..., 1, 5])
         if with_J_rho:

@@ -92,8 +92,8 @@ def relative_pose_error_se3_left(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=Tru
     batch = np.broadcast_shapes(R_i.shape[:R_i.ndim - 2], t_i.shape[:t_i.ndim - 1], R_j.shape[:R_j.ndim - 2], t_j.shape[:t_j.ndim - 1], R_ij.shape[:R_ij.ndim - 2], t_ij.shape[:t_ij.ndim - 1])
     dtype = np.result_type(R_i.dtype, t_i.dtype, R_j.dtype, t_j.dtype, R_ij.dtype, t_ij.dtype, np.float32)
     e = np.empty(batch + (6,), dtype=dtype)
-    J_i = np.empty(batch + (6, 6), dtype=dtype) if with_J_i else None
-    J_j = np.empty(batch + (6, 6), dtype=dtype) if with_J_j else None
+    J_i = np.zeros(batch + (6, 6), dtype=dtype) if with_J_i else None
+    J_j = np.zeros(batch + (6, 6), dtype=dtype) if with_J_j else None
     _evaluate(_relative_pose_error_se3_left_chunk, batch, (R_i, t_i, R_j, t_j, R_ij, t_ij),
               (2, 1, 2, 1, 2, 1), (e, J_i, J_j))
     return e, J_i, J_j
@@ -380,21 +380,12 @@ def _relative_pose_error_se3_left_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i, 
             J_i[..., 0, 0] = tmp29
             J_i[..., 0, 1] = tmp31
             J_i[..., 0, 2] = tmp33
-            J_i[..., 0, 3] = 0.0
-            J_i[..., 0, 4] = 0.0
-            J_i[..., 0, 5] = 0.0
             J_i[..., 1, 0] = tmp40
             J_i[..., 1, 1] = tmp42
             J_i[..., 1, 2] = tmp44
-            J_i[..., 1, 3] = 0.0
-            J_i[..., 1, 4] = 0.0
-            J_i[..., 1, 5] = 0.0
             J_i[..., 2, 0] = tmp50
             J_i[..., 2, 1] = tmp52
             J_i[..., 2, 2] = tmp54
-            J_i[..., 2, 3] = 0.0
-            J_i[..., 2, 4] = 0.0
-            J_i[..., 2, 5] = 0.0
             np.add(-tmp82 + tmp21*tmp63 + tmp24*tmp59, tmp27*tmp66, out=J_i[..., 3, 0])
             np.add(-tmp89 + tmp21*tmp86 + tmp24*tmp84, tmp27*tmp88, out=J_i[..., 3, 1])
             np.add(-tmp96 + tmp21*tmp93 + tmp24*tmp91, tmp27*tmp95, out=J_i[..., 3, 2])
@@ -430,21 +421,12 @@ def _relative_pose_error_se3_left_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i, 
             J_j[..., 0, 0] = tmp28
             J_j[..., 0, 1] = tmp30
             J_j[..., 0, 2] = tmp32
-            J_j[..., 0, 3] = 0.0
-            J_j[..., 0, 4] = 0.0
-            J_j[..., 0, 5] = 0.0
             J_j[..., 1, 0] = tmp39
             J_j[..., 1, 1] = tmp41
             J_j[..., 1, 2] = tmp43
-            J_j[..., 1, 3] = 0.0
-            J_j[..., 1, 4] = 0.0
-            J_j[..., 1, 5] = 0.0
             J_j[..., 2, 0] = tmp49
             J_j[..., 2, 1] = tmp51
             J_j[..., 2, 2] = tmp53
-            J_j[..., 2, 3] = 0.0
-            J_j[..., 2, 4] = 0.0
-            J_j[..., 2, 5] = 0.0
             np.add(tmp82 + tmp21*tmp62 + tmp24*tmp58, tmp27*tmp65, out=J_j[..., 3, 0])
             del tmp82
             np.add(tmp89 + tmp21*tmp85 + tmp24*tmp83, tmp27*tmp87, out=J_j[..., 3, 1])
@@ -529,8 +511,8 @@ def relative_pose_error_se3_right(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=Tr
     batch = np.broadcast_shapes(R_i.shape[:R_i.ndim - 2], t_i.shape[:t_i.ndim - 1], R_j.shape[:R_j.ndim - 2], t_j.shape[:t_j.ndim - 1], R_ij.shape[:R_ij.ndim - 2], t_ij.shape[:t_ij.ndim - 1])
     dtype = np.result_type(R_i.dtype, t_i.dtype, R_j.dtype, t_j.dtype, R_ij.dtype, t_ij.dtype, np.float32)
     e = np.empty(batch + (6,), dtype=dtype)
-    J_i = np.empty(batch + (6, 6), dtype=dtype) if with_J_i else None
-    J_j = np.empty(batch + (6, 6), dtype=dtype) if with_J_j else None
+    J_i = np.zeros(batch + (6, 6), dtype=dtype) if with_J_i else None
+    J_j = np.zeros(batch + (6, 6), dtype=dtype) if with_J_j else None
     _evaluate(_relative_pose_error_se3_right_chunk, batch, (R_i, t_i, R_j, t_j, R_ij, t_ij),
               (2, 1, 2, 1, 2, 1), (e, J_i, J_j))
     return e, J_i, J_j
@@ -796,21 +778,12 @@ def _relative_pose_error_se3_right_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i,
             J_i[..., 0, 0] = tmp40
             J_i[..., 0, 1] = tmp44
             J_i[..., 0, 2] = tmp48
-            J_i[..., 0, 3] = 0.0
-            J_i[..., 0, 4] = 0.0
-            J_i[..., 0, 5] = 0.0
             J_i[..., 1, 0] = tmp54
             J_i[..., 1, 1] = tmp55
             J_i[..., 1, 2] = tmp56
-            J_i[..., 1, 3] = 0.0
-            J_i[..., 1, 4] = 0.0
-            J_i[..., 1, 5] = 0.0
             J_i[..., 2, 0] = tmp61
             J_i[..., 2, 1] = tmp62
             J_i[..., 2, 2] = tmp63
-            J_i[..., 2, 3] = 0.0
-            J_i[..., 2, 4] = 0.0
-            J_i[..., 2, 5] = 0.0
             np.add(tmp30*tmp85 + tmp31*tmp71 + tmp34*tmp82 + tmp35*tmp75 + tmp36*tmp78, tmp39*tmp87, out=J_i[..., 3, 0])
             np.add(tmp30*tmp89 + tmp34*tmp88 + tmp39*tmp90 + tmp41*tmp71 + tmp42*tmp75, tmp43*tmp78, out=J_i[..., 3, 1])
             np.add(tmp30*tmp92 + tmp34*tmp91 + tmp39*tmp93 + tmp45*tmp71 + tmp46*tmp75, tmp47*tmp78, out=J_i[..., 3, 2])
@@ -846,21 +819,12 @@ def _relative_pose_error_se3_right_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i,
             J_j[..., 0, 0] = tmp39
             J_j[..., 0, 1] = tmp30
             J_j[..., 0, 2] = tmp34
-            J_j[..., 0, 3] = 0.0
-            J_j[..., 0, 4] = 0.0
-            J_j[..., 0, 5] = 0.0
             J_j[..., 1, 0] = tmp51
             J_j[..., 1, 1] = tmp53
             J_j[..., 1, 2] = tmp50
-            J_j[..., 1, 3] = 0.0
-            J_j[..., 1, 4] = 0.0
-            J_j[..., 1, 5] = 0.0
             J_j[..., 2, 0] = tmp59
             J_j[..., 2, 1] = tmp58
             J_j[..., 2, 2] = tmp60
-            J_j[..., 2, 3] = 0.0
-            J_j[..., 2, 4] = 0.0
-            J_j[..., 2, 5] = 0.0
             J_j[..., 3, 0] = tmp78
             del tmp78
             J_j[..., 3, 1] = tmp71
@@ -946,8 +910,8 @@ def relative_pose_error_g2o(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=True, wi
     batch = np.broadcast_shapes(R_i.shape[:R_i.ndim - 2], t_i.shape[:t_i.ndim - 1], R_j.shape[:R_j.ndim - 2], t_j.shape[:t_j.ndim - 1], R_ij.shape[:R_ij.ndim - 2], t_ij.shape[:t_ij.ndim - 1])
     dtype = np.result_type(R_i.dtype, t_i.dtype, R_j.dtype, t_j.dtype, R_ij.dtype, t_ij.dtype, np.float32)
     e = np.empty(batch + (6,), dtype=dtype)
-    J_i = np.empty(batch + (6, 6), dtype=dtype) if with_J_i else None
-    J_j = np.empty(batch + (6, 6), dtype=dtype) if with_J_j else None
+    J_i = np.zeros(batch + (6, 6), dtype=dtype) if with_J_i else None
+    J_j = np.zeros(batch + (6, 6), dtype=dtype) if with_J_j else None
     _evaluate(_relative_pose_error_g2o_chunk, batch, (R_i, t_i, R_j, t_j, R_ij, t_ij),
               (2, 1, 2, 1, 2, 1), (e, J_i, J_j))
     return e, J_i, J_j
@@ -1200,21 +1164,12 @@ def _relative_pose_error_g2o_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i, J_j):
             J_i[..., 0, 0] = tmp37
             J_i[..., 0, 1] = tmp38
             J_i[..., 0, 2] = tmp39
-            J_i[..., 0, 3] = 0.0
-            J_i[..., 0, 4] = 0.0
-            J_i[..., 0, 5] = 0.0
             J_i[..., 1, 0] = tmp45
             J_i[..., 1, 1] = tmp46
             J_i[..., 1, 2] = tmp47
-            J_i[..., 1, 3] = 0.0
-            J_i[..., 1, 4] = 0.0
-            J_i[..., 1, 5] = 0.0
             J_i[..., 2, 0] = tmp52
             J_i[..., 2, 1] = tmp53
             J_i[..., 2, 2] = tmp54
-            J_i[..., 2, 3] = 0.0
-            J_i[..., 2, 4] = 0.0
-            J_i[..., 2, 5] = 0.0
             np.add(R_i_0_0*tmp78 + R_i_0_1*tmp62 + R_i_0_2*tmp66 + tmp30*tmp73 + tmp33*tmp70, tmp36*tmp75, out=J_i[..., 3, 0])
             np.add(R_i_1_0*tmp78 + R_i_1_1*tmp62 + R_i_1_2*tmp66 + tmp30*tmp80 + tmp33*tmp79, tmp36*tmp81, out=J_i[..., 3, 1])
             np.add(R_i_2_0*tmp78 + R_i_2_1*tmp62 + R_i_2_2*tmp66 + tmp30*tmp83 + tmp33*tmp82, tmp36*tmp84, out=J_i[..., 3, 2])
@@ -1296,21 +1251,12 @@ def _relative_pose_error_g2o_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i, J_j):
             J_j[..., 0, 0] = tmp97
             J_j[..., 0, 1] = tmp101
             J_j[..., 0, 2] = tmp105
-            J_j[..., 0, 3] = 0.0
-            J_j[..., 0, 4] = 0.0
-            J_j[..., 0, 5] = 0.0
             J_j[..., 1, 0] = tmp106
             J_j[..., 1, 1] = tmp107
             J_j[..., 1, 2] = tmp108
-            J_j[..., 1, 3] = 0.0
-            J_j[..., 1, 4] = 0.0
-            J_j[..., 1, 5] = 0.0
             J_j[..., 2, 0] = tmp109
             J_j[..., 2, 1] = tmp110
             J_j[..., 2, 2] = tmp111
-            J_j[..., 2, 3] = 0.0
-            J_j[..., 2, 4] = 0.0
-            J_j[..., 2, 5] = 0.0
             np.add(tmp118*tmp33 + tmp121*tmp30 + tmp123*tmp36 + tmp62*tmp94 + tmp66*tmp95, tmp78*tmp96, out=J_j[..., 3, 0])
             np.add(tmp100*tmp78 + tmp124*tmp33 + tmp125*tmp30 + tmp126*tmp36 + tmp62*tmp98, tmp66*tmp99, out=J_j[..., 3, 1])
             np.add(tmp102*tmp62 + tmp103*tmp66 + tmp104*tmp78 + tmp127*tmp33 + tmp128*tmp30, tmp129*tmp36, out=J_j[..., 3, 2])
@@ -1394,8 +1340,8 @@ def relative_pose_error_se3_left_approximate1(R_i, t_i, R_j, t_j, R_ij, t_ij, *,
     batch = np.broadcast_shapes(R_i.shape[:R_i.ndim - 2], t_i.shape[:t_i.ndim - 1], R_j.shape[:R_j.ndim - 2], t_j.shape[:t_j.ndim - 1], R_ij.shape[:R_ij.ndim - 2], t_ij.shape[:t_ij.ndim - 1])
     dtype = np.result_type(R_i.dtype, t_i.dtype, R_j.dtype, t_j.dtype, R_ij.dtype, t_ij.dtype, np.float32)
     e = np.empty(batch + (6,), dtype=dtype)
-    J_i = np.empty(batch + (6, 6), dtype=dtype) if with_J_i else None
-    J_j = np.empty(batch + (6, 6), dtype=dtype) if with_J_j else None
+    J_i = np.zeros(batch + (6, 6), dtype=dtype) if with_J_i else None
+    J_j = np.zeros(batch + (6, 6), dtype=dtype) if with_J_j else None
     _evaluate(_relative_pose_error_se3_left_approximate1_chunk, batch, (R_i, t_i, R_j, t_j, R_ij, t_ij),
               (2, 1, 2, 1, 2, 1), (e, J_i, J_j))
     return e, J_i, J_j
@@ -1624,21 +1570,12 @@ def _relative_pose_error_se3_left_approximate1_chunk(R_i, t_i, R_j, t_j, R_ij, t
             J_i[..., 0, 0] = tmp14
             J_i[..., 0, 1] = tmp16
             J_i[..., 0, 2] = tmp18
-            J_i[..., 0, 3] = 0.0
-            J_i[..., 0, 4] = 0.0
-            J_i[..., 0, 5] = 0.0
             J_i[..., 1, 0] = tmp21
             J_i[..., 1, 1] = tmp23
             J_i[..., 1, 2] = tmp25
-            J_i[..., 1, 3] = 0.0
-            J_i[..., 1, 4] = 0.0
-            J_i[..., 1, 5] = 0.0
             J_i[..., 2, 0] = tmp28
             J_i[..., 2, 1] = tmp30
             J_i[..., 2, 2] = tmp32
-            J_i[..., 2, 3] = 0.0
-            J_i[..., 2, 4] = 0.0
-            J_i[..., 2, 5] = 0.0
             J_i[..., 3, 0] = tmp46
             J_i[..., 3, 1] = tmp55
             J_i[..., 3, 2] = tmp64
@@ -1671,21 +1608,12 @@ def _relative_pose_error_se3_left_approximate1_chunk(R_i, t_i, R_j, t_j, R_ij, t
             J_j[..., 0, 0] = tmp13
             J_j[..., 0, 1] = tmp15
             J_j[..., 0, 2] = tmp17
-            J_j[..., 0, 3] = 0.0
-            J_j[..., 0, 4] = 0.0
-            J_j[..., 0, 5] = 0.0
             J_j[..., 1, 0] = tmp20
             J_j[..., 1, 1] = tmp22
             J_j[..., 1, 2] = tmp24
-            J_j[..., 1, 3] = 0.0
-            J_j[..., 1, 4] = 0.0
-            J_j[..., 1, 5] = 0.0
             J_j[..., 2, 0] = tmp27
             J_j[..., 2, 1] = tmp29
             J_j[..., 2, 2] = tmp31
-            J_j[..., 2, 3] = 0.0
-            J_j[..., 2, 4] = 0.0
-            J_j[..., 2, 5] = 0.0
             np.negative(tmp46, out=J_j[..., 3, 0])
             del tmp46
             np.negative(tmp55, out=J_j[..., 3, 1])
@@ -1771,8 +1699,8 @@ def relative_pose_error_se3_left_approximate0(R_i, t_i, R_j, t_j, R_ij, t_ij, *,
     batch = np.broadcast_shapes(R_i.shape[:R_i.ndim - 2], t_i.shape[:t_i.ndim - 1], R_j.shape[:R_j.ndim - 2], t_j.shape[:t_j.ndim - 1], R_ij.shape[:R_ij.ndim - 2], t_ij.shape[:t_ij.ndim - 1])
     dtype = np.result_type(R_i.dtype, t_i.dtype, R_j.dtype, t_j.dtype, R_ij.dtype, t_ij.dtype, np.float32)
     e = np.empty(batch + (6,), dtype=dtype)
-    J_i = np.empty(batch + (6, 6), dtype=dtype) if with_J_i else None
-    J_j = np.empty(batch + (6, 6), dtype=dtype) if with_J_j else None
+    J_i = np.zeros(batch + (6, 6), dtype=dtype) if with_J_i else None
+    J_j = np.zeros(batch + (6, 6), dtype=dtype) if with_J_j else None
     _evaluate(_relative_pose_error_se3_left_approximate0_chunk, batch, (R_i, t_i, R_j, t_j, R_ij, t_ij),
               (2, 1, 2, 1, 2, 1), (e, J_i, J_j))
     return e, J_i, J_j
@@ -1963,21 +1891,12 @@ def _relative_pose_error_se3_left_approximate0_chunk(R_i, t_i, R_j, t_j, R_ij, t
             J_i[..., 0, 0] = tmp15
             J_i[..., 0, 1] = tmp16
             J_i[..., 0, 2] = tmp17
-            J_i[..., 0, 3] = 0.0
-            J_i[..., 0, 4] = 0.0
-            J_i[..., 0, 5] = 0.0
             J_i[..., 1, 0] = tmp18
             J_i[..., 1, 1] = tmp19
             J_i[..., 1, 2] = tmp20
-            J_i[..., 1, 3] = 0.0
-            J_i[..., 1, 4] = 0.0
-            J_i[..., 1, 5] = 0.0
             J_i[..., 2, 0] = tmp21
             J_i[..., 2, 1] = tmp22
             J_i[..., 2, 2] = tmp23
-            J_i[..., 2, 3] = 0.0
-            J_i[..., 2, 4] = 0.0
-            J_i[..., 2, 5] = 0.0
             np.negative(tmp27, out=J_i[..., 3, 0])
             np.negative(tmp28, out=J_i[..., 3, 1])
             np.negative(tmp29, out=J_i[..., 3, 2])
@@ -2010,21 +1929,12 @@ def _relative_pose_error_se3_left_approximate0_chunk(R_i, t_i, R_j, t_j, R_ij, t
             J_j[..., 0, 0] = R_j_0_0
             J_j[..., 0, 1] = R_j_1_0
             J_j[..., 0, 2] = R_j_2_0
-            J_j[..., 0, 3] = 0.0
-            J_j[..., 0, 4] = 0.0
-            J_j[..., 0, 5] = 0.0
             J_j[..., 1, 0] = R_j_0_1
             J_j[..., 1, 1] = R_j_1_1
             J_j[..., 1, 2] = R_j_2_1
-            J_j[..., 1, 3] = 0.0
-            J_j[..., 1, 4] = 0.0
-            J_j[..., 1, 5] = 0.0
             J_j[..., 2, 0] = R_j_0_2
             J_j[..., 2, 1] = R_j_1_2
             J_j[..., 2, 2] = R_j_2_2
-            J_j[..., 2, 3] = 0.0
-            J_j[..., 2, 4] = 0.0
-            J_j[..., 2, 5] = 0.0
             J_j[..., 3, 0] = tmp27
             del tmp27
             J_j[..., 3, 1] = tmp28
@@ -2092,8 +2002,8 @@ def se3_log(R, t, *, with_J_right=True, with_J_left=True):
     batch = np.broadcast_shapes(R.shape[:R.ndim - 2], t.shape[:t.ndim - 1])
     dtype = np.result_type(R.dtype, t.dtype, np.float32)
     xi = np.empty(batch + (6,), dtype=dtype)
-    J_right = np.empty(batch + (6, 6), dtype=dtype) if with_J_right else None
-    J_left = np.empty(batch + (6, 6), dtype=dtype) if with_J_left else None
+    J_right = np.zeros(batch + (6, 6), dtype=dtype) if with_J_right else None
+    J_left = np.zeros(batch + (6, 6), dtype=dtype) if with_J_left else None
     _evaluate(_se3_log_chunk, batch, (R, t),
               (2, 1), (xi, J_right, J_left))
     return xi, J_right, J_left
@@ -2267,21 +2177,12 @@ def _se3_log_chunk(R, t, xi, J_right, J_left):
             J_right[..., 0, 0] = tmp21
             J_right[..., 0, 1] = tmp25
             J_right[..., 0, 2] = tmp28
-            J_right[..., 0, 3] = 0.0
-            J_right[..., 0, 4] = 0.0
-            J_right[..., 0, 5] = 0.0
             J_right[..., 1, 0] = tmp29
             J_right[..., 1, 1] = tmp31
             J_right[..., 1, 2] = tmp35
-            J_right[..., 1, 3] = 0.0
-            J_right[..., 1, 4] = 0.0
-            J_right[..., 1, 5] = 0.0
             J_right[..., 2, 0] = tmp36
             J_right[..., 2, 1] = tmp37
             J_right[..., 2, 2] = tmp38
-            J_right[..., 2, 3] = 0.0
-            J_right[..., 2, 4] = 0.0
-            J_right[..., 2, 5] = 0.0
             J_right[..., 3, 0] = tmp45
             J_right[..., 3, 1] = tmp49
             J_right[..., 3, 2] = tmp53
@@ -2332,21 +2233,12 @@ def _se3_log_chunk(R, t, xi, J_right, J_left):
             J_left[..., 0, 0] = tmp63
             J_left[..., 0, 1] = tmp64
             J_left[..., 0, 2] = tmp65
-            J_left[..., 0, 3] = 0.0
-            J_left[..., 0, 4] = 0.0
-            J_left[..., 0, 5] = 0.0
             J_left[..., 1, 0] = tmp66
             J_left[..., 1, 1] = tmp67
             J_left[..., 1, 2] = tmp68
-            J_left[..., 1, 3] = 0.0
-            J_left[..., 1, 4] = 0.0
-            J_left[..., 1, 5] = 0.0
             J_left[..., 2, 0] = tmp69
             J_left[..., 2, 1] = tmp70
             J_left[..., 2, 2] = tmp71
-            J_left[..., 2, 3] = 0.0
-            J_left[..., 2, 4] = 0.0
-            J_left[..., 2, 5] = 0.0
             np.add(R_0_0*tmp45 + R_0_1*tmp49 + R_0_2*tmp53 + tmp21*tmp80 + tmp25*tmp78, tmp28*tmp75, out=J_left[..., 3, 0])
             np.add(R_1_0*tmp45 + R_1_1*tmp49 + R_1_2*tmp53 + tmp21*tmp83 + tmp25*tmp82, tmp28*tmp81, out=J_left[..., 3, 1])
             np.add(R_2_0*tmp45 + R_2_1*tmp49 + R_2_2*tmp53 + tmp21*tmp86 + tmp25*tmp85, tmp28*tmp84, out=J_left[..., 3, 2])
@@ -2521,8 +2413,8 @@ def se3_exp_jacobians(xi, *, with_J_l=True):
     xi = _input(xi, (6,), "xi", "se3_exp_jacobians")
     batch = np.broadcast_shapes(xi.shape[:xi.ndim - 1])
     dtype = np.result_type(xi.dtype, np.float32)
-    J_r = np.empty(batch + (6, 6), dtype=dtype)
-    J_l = np.empty(batch + (6, 6), dtype=dtype) if with_J_l else None
+    J_r = np.zeros(batch + (6, 6), dtype=dtype)
+    J_l = np.zeros(batch + (6, 6), dtype=dtype) if with_J_l else None
     _evaluate(_se3_exp_jacobians_chunk, batch, (xi, ),
               (1, ), (J_r, J_l))
     return J_r, J_l
@@ -2635,21 +2527,12 @@ def _se3_exp_jacobians_chunk(xi, J_r, J_l):
     J_r[..., 0, 0] = tmp5
     J_r[..., 0, 1] = tmp8
     J_r[..., 0, 2] = tmp10
-    J_r[..., 0, 3] = 0.0
-    J_r[..., 0, 4] = 0.0
-    J_r[..., 0, 5] = 0.0
     J_r[..., 1, 0] = tmp11
     J_r[..., 1, 1] = tmp13
     J_r[..., 1, 2] = tmp16
-    J_r[..., 1, 3] = 0.0
-    J_r[..., 1, 4] = 0.0
-    J_r[..., 1, 5] = 0.0
     J_r[..., 2, 0] = tmp17
     J_r[..., 2, 1] = tmp18
     J_r[..., 2, 2] = tmp19
-    J_r[..., 2, 3] = 0.0
-    J_r[..., 2, 4] = 0.0
-    J_r[..., 2, 5] = 0.0
     J_r[..., 3, 0] = tmp27
     J_r[..., 3, 1] = tmp34
     J_r[..., 3, 2] = tmp40
@@ -2673,21 +2556,12 @@ def _se3_exp_jacobians_chunk(xi, J_r, J_l):
         J_l[..., 0, 0] = tmp5
         J_l[..., 0, 1] = tmp11
         J_l[..., 0, 2] = tmp17
-        J_l[..., 0, 3] = 0.0
-        J_l[..., 0, 4] = 0.0
-        J_l[..., 0, 5] = 0.0
         J_l[..., 1, 0] = tmp8
         J_l[..., 1, 1] = tmp13
         J_l[..., 1, 2] = tmp18
-        J_l[..., 1, 3] = 0.0
-        J_l[..., 1, 4] = 0.0
-        J_l[..., 1, 5] = 0.0
         J_l[..., 2, 0] = tmp10
         J_l[..., 2, 1] = tmp16
         J_l[..., 2, 2] = tmp19
-        J_l[..., 2, 3] = 0.0
-        J_l[..., 2, 4] = 0.0
-        J_l[..., 2, 5] = 0.0
         J_l[..., 3, 0] = tmp27
         del tmp27
         J_l[..., 3, 1] = tmp41

@@ -87,7 +87,7 @@ def reprojection_error_so3xr3_left(R, t, X, p, intrinsics, *, with_J_pose=True, 
     batch = np.broadcast_shapes(R.shape[:R.ndim - 2], t.shape[:t.ndim - 1], X.shape[:X.ndim - 1], p.shape[:p.ndim - 1], intrinsics.shape[:intrinsics.ndim - 1])
     dtype = np.result_type(R.dtype, t.dtype, X.dtype, p.dtype, intrinsics.dtype, np.float32)
     e = np.empty(batch + (2,), dtype=dtype)
-    J_pose = np.empty(batch + (2, 6), dtype=dtype) if with_J_pose else None
+    J_pose = np.zeros(batch + (2, 6), dtype=dtype) if with_J_pose else None
     J_point = np.empty(batch + (2, 3), dtype=dtype) if with_J_point else None
     _evaluate(_reprojection_error_so3xr3_left_chunk, batch, (R, t, X, p, intrinsics),
               (2, 1, 1, 1, 1), (e, J_pose, J_point))
@@ -149,14 +149,12 @@ def _reprojection_error_so3xr3_left_chunk(R, t, X, p, intrinsics, e, J_pose, J_p
             np.subtract(X_rot2*de0_dX_cam0, X_rot0*de0_dX_cam2, out=J_pose[..., 0, 1])
             np.multiply(-X_rot1, de0_dX_cam0, out=J_pose[..., 0, 2])
             J_pose[..., 0, 3] = de0_dX_cam0
-            J_pose[..., 0, 4] = 0.0
             J_pose[..., 0, 5] = de0_dX_cam2
             np.subtract(X_rot1*de1_dX_cam2, X_rot2*de1_dX_cam1, out=J_pose[..., 1, 0])
             del X_rot1, X_rot2
             np.multiply(-X_rot0, de1_dX_cam2, out=J_pose[..., 1, 1])
             np.multiply(X_rot0, de1_dX_cam1, out=J_pose[..., 1, 2])
             del X_rot0
-            J_pose[..., 1, 3] = 0.0
             J_pose[..., 1, 4] = de1_dX_cam1
             J_pose[..., 1, 5] = de1_dX_cam2
         if with_J_point:
@@ -212,7 +210,7 @@ def reprojection_error_se3_left(R, t, X, p, intrinsics, *, with_J_pose=True, wit
     batch = np.broadcast_shapes(R.shape[:R.ndim - 2], t.shape[:t.ndim - 1], X.shape[:X.ndim - 1], p.shape[:p.ndim - 1], intrinsics.shape[:intrinsics.ndim - 1])
     dtype = np.result_type(R.dtype, t.dtype, X.dtype, p.dtype, intrinsics.dtype, np.float32)
     e = np.empty(batch + (2,), dtype=dtype)
-    J_pose = np.empty(batch + (2, 6), dtype=dtype) if with_J_pose else None
+    J_pose = np.zeros(batch + (2, 6), dtype=dtype) if with_J_pose else None
     J_point = np.empty(batch + (2, 3), dtype=dtype) if with_J_point else None
     _evaluate(_reprojection_error_se3_left_chunk, batch, (R, t, X, p, intrinsics),
               (2, 1, 1, 1, 1), (e, J_pose, J_point))
@@ -276,14 +274,12 @@ def _reprojection_error_se3_left_chunk(R, t, X, p, intrinsics, e, J_pose, J_poin
             np.subtract(-intrinsics_0, X_cam0*de0_dX_cam2, out=J_pose[..., 0, 1])
             np.multiply(-X_cam1, de0_dX_cam0, out=J_pose[..., 0, 2])
             J_pose[..., 0, 3] = de0_dX_cam0
-            J_pose[..., 0, 4] = 0.0
             J_pose[..., 0, 5] = de0_dX_cam2
             np.add(intrinsics_1, X_cam1*de1_dX_cam2, out=J_pose[..., 1, 0])
             del X_cam1
             np.multiply(-X_cam0, de1_dX_cam2, out=J_pose[..., 1, 1])
             np.multiply(X_cam0, de1_dX_cam1, out=J_pose[..., 1, 2])
             del X_cam0
-            J_pose[..., 1, 3] = 0.0
             J_pose[..., 1, 4] = de1_dX_cam1
             J_pose[..., 1, 5] = de1_dX_cam2
         if with_J_point:
@@ -338,7 +334,7 @@ def reprojection_error_rotvec(w, t, X, p, intrinsics, *, with_J_pose=True, with_
     batch = np.broadcast_shapes(w.shape[:w.ndim - 1], t.shape[:t.ndim - 1], X.shape[:X.ndim - 1], p.shape[:p.ndim - 1], intrinsics.shape[:intrinsics.ndim - 1])
     dtype = np.result_type(w.dtype, t.dtype, X.dtype, p.dtype, intrinsics.dtype, np.float32)
     e = np.empty(batch + (2,), dtype=dtype)
-    J_pose = np.empty(batch + (2, 6), dtype=dtype) if with_J_pose else None
+    J_pose = np.zeros(batch + (2, 6), dtype=dtype) if with_J_pose else None
     J_point = np.empty(batch + (2, 3), dtype=dtype) if with_J_point else None
     _evaluate(_reprojection_error_rotvec_chunk, batch, (w, t, X, p, intrinsics),
               (1, 1, 1, 1, 1), (e, J_pose, J_point))
@@ -555,7 +551,6 @@ def _reprojection_error_rotvec_chunk(w, t, X, p, intrinsics, e, J_pose, J_point)
             np.add(dJ_pose_X_rot0_2*de0_dX_cam0, dJ_pose_X_rot2_2*de0_dX_cam2, out=J_pose[..., 0, 2])
             del dJ_pose_X_rot0_2
             J_pose[..., 0, 3] = de0_dX_cam0
-            J_pose[..., 0, 4] = 0.0
             J_pose[..., 0, 5] = de0_dX_cam2
             np.add(dJ_pose_X_rot1_0*de1_dX_cam1, dJ_pose_X_rot2_0*de1_dX_cam2, out=J_pose[..., 1, 0])
             del dJ_pose_X_rot1_0, dJ_pose_X_rot2_0
@@ -563,7 +558,6 @@ def _reprojection_error_rotvec_chunk(w, t, X, p, intrinsics, e, J_pose, J_point)
             del dJ_pose_X_rot1_1, dJ_pose_X_rot2_1
             np.add(dJ_pose_X_rot1_2*de1_dX_cam1, dJ_pose_X_rot2_2*de1_dX_cam2, out=J_pose[..., 1, 2])
             del dJ_pose_X_rot1_2, dJ_pose_X_rot2_2
-            J_pose[..., 1, 3] = 0.0
             J_pose[..., 1, 4] = de1_dX_cam1
             J_pose[..., 1, 5] = de1_dX_cam2
         if with_J_point:
