@@ -99,6 +99,22 @@ def test_derived_F_and_V_match_finite_differences_of_the_step(step_samples):
     assert worst < 0.5, worst
 
 
+def test_F_and_V_of_large_steps_match_finite_differences(step_samples):
+    # |ω̄|·δt ≥ 1 rad: the closed forms (not the Taylor branches) of Exp's and J_r's
+    # coefficients; the samples above stay below 0.6 rad.
+    rng = np.random.default_rng(62)
+    worst, smallest_angle = 0.0, np.inf
+    for x in step_samples[:8]:
+        x = dict(x, dt=rng.uniform(0.6, 1.5))
+        w_mid = (x["gyr_0"] + x["gyr_1"]) / 2 - x["bg"]
+        x["gyr_1"] = x["gyr_1"] + 2.0 * w_mid / np.linalg.norm(w_mid)     # |ω̄| ≥ 1 rad/s
+        smallest_angle = min(smallest_angle, np.linalg.norm((x["gyr_0"] + x["gyr_1"]) / 2 - x["bg"]) * x["dt"])
+        _, _, _, F, V = _step(x)
+        worst = max(worst, *_check_F_V(x, F, V))
+    assert smallest_angle > 1.0, smallest_angle
+    assert worst < 0.5, worst
+
+
 def test_checker_catches_broken_F(step_samples):
     # The same check must reject an F or V with one entry off by 1e-6 relative.
     x = step_samples[3]

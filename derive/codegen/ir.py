@@ -273,21 +273,30 @@ def _recover_and_share(candidates: dict, outputs: list, rounds: int = 3, optimiz
     (new temporaries can cover more); keep the result only if the kernel got cheaper."""
     from .opcount import count_expr
     trial, current = dict(candidates), list(outputs)
+    hoisted_temporaries = []
     for sym in sorted(trial, key=sp.default_sort_key):   # sums inside temporaries, too
         a = trial[sym]
         if a.kind == "value" and isinstance(a.expr, sp.Add):
             hoisted = _hoist_factors(a.expr)
             if count_expr(hoisted) < count_expr(a.expr):
                 trial[sym] = Assignment(sym, hoisted)
+                hoisted_temporaries.append(sym)
     for _ in range(rounds):
         covered = _cover_products(trial, current)
         used = [int(s.name[2:]) for s in trial if s.name.startswith("_t") and s.name[2:].isdigit()]
         fresh = sp.numbered_symbols("_t", start=max(used, default=-1) + 1, real=True)
-        replacements, shared = sp.cse(covered, symbols=fresh, optimizations=optimizations, order="canonical")
+        # Hoisting exposes sums shared between temporaries (x·(a − b) and y·(a − b)):
+        # the CSE sees the hoisted temporaries beside the outputs.
+        hoisted_exprs = [trial[s].expr for s in hoisted_temporaries]
+        replacements, shared = sp.cse(covered + hoisted_exprs, symbols=fresh,
+                                      optimizations=optimizations, order="canonical")
+        shared, rewritten = shared[:len(covered)], shared[len(covered):]
         if not replacements and covered == current:
             break
         for sym, e in replacements:
             trial[sym] = Assignment(sym, e)
+        for sym, e in zip(hoisted_temporaries, rewritten):
+            trial[sym] = Assignment(sym, sp.sympify(e))
         current = [sp.sympify(e) for e in shared]
     current = _cover_products(trial, current, ties=False)
     if _total_ops(trial, current) < _total_ops(candidates, outputs):

@@ -142,12 +142,67 @@ def _walk(items, depth, assignment, output, block):
                 closing()
 
 
+def _branch_locals(ir: KernelIR) -> dict[tuple[sp.Symbol, int], list[Assignment]]:
+    """For each branch of each select: the assignments that only that branch's value
+    needs (directly or through each other), in program order. C++ evaluates them inside
+    the branch, so the branch not taken costs nothing (Log's near-π atan2, say); NumPy
+    evaluates both branches anyway. Selects and the conditions stay where they are."""
+    by_target = {a.target: a for a in ir.assignments}
+    consumers: dict[sp.Symbol, set] = {a.target: set() for a in ir.assignments}
+    for a in ir.assignments:
+        if a.kind == "select":
+            for k, (value, cond) in enumerate(a.expr.args):
+                for x in value.free_symbols & consumers.keys():
+                    consumers[x].add((a.target, k))
+                for x in sp.sympify(cond).free_symbols & consumers.keys():
+                    consumers[x].add(a.target)
+        else:
+            for x in a.expr.free_symbols & consumers.keys():
+                consumers[x].add(a.target)
+    for out in ir.outputs:
+        for row in out.entries:
+            for e in row:
+                for x in sp.sympify(e).free_symbols & consumers.keys():
+                    consumers[x].add(("output", out.name))
+    position = {a.target: i for i, a in enumerate(ir.assignments)}
+    local: dict[tuple[sp.Symbol, int], list[Assignment]] = {}
+    taken: set = set()
+    for a in ir.assignments:
+        if a.kind != "select":
+            continue
+        for k, (value, _) in enumerate(a.expr.args):
+            # Everything this branch reaches, then drop (to a fixpoint) what is also used
+            # outside it; selects are not moved (their own branches are theirs).
+            reach, todo = set(), [x for x in value.free_symbols if x in by_target]
+            while todo:
+                x = todo.pop()
+                if x in reach or by_target[x].kind == "select" or x in taken:
+                    continue
+                reach.add(x)
+                todo.extend(y for y in by_target[x].expr.free_symbols if y in by_target)
+            changed = True
+            while changed:
+                changed = False
+                for x in list(reach):
+                    if any(c != (a.target, k) and c not in reach for c in consumers[x]):
+                        reach.discard(x)
+                        changed = True
+            if reach:
+                local[(a.target, k)] = sorted((by_target[x] for x in reach), key=lambda b: position[b.target])
+                taken |= reach
+    return local
+
+
 def cpp_body(ir: KernelIR) -> Body:
     names = _names(ir, "cpp")
     pr = CppPrinter(names)
     lines: list[str] = []
+    branch_locals = _branch_locals(ir)
+    moved = {b.target for bs in branch_locals.values() for b in bs}
 
-    def assignment(it: Assignment, depth):
+    def assignment(it: Assignment, depth, inside_branch=False):
+        if it.target in moved and not inside_branch:
+            return                       # emitted inside its select's branch
         pad = "  " * depth
         target = names[it.target]
         if it.kind == "series":
@@ -170,6 +225,8 @@ def cpp_body(ir: KernelIR) -> Body:
                     lines.append(f"{pad}}} else {{")
                 else:
                     lines.append(f"{pad}{'} else if' if k else 'if'} ({pr.doprint(cond)}) {{")
+                for b in branch_locals.get((it.target, k), ()):
+                    assignment(b, depth + 1, inside_branch=True)
                 lines.append(f"{pad}  {target} = {pr.doprint(value)};")
             lines.append(f"{pad}}}")
         else:

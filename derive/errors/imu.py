@@ -137,36 +137,44 @@ def _bias_error_next(dx, nz, dt):
     return sp.Matrix.vstack(dx[9:12, 0] + nz[12:15, 0] * dt, dx[12:15, 0] + nz[15:18, 0] * dt)
 
 
-def _perturbed_step(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_1, ba, bg, dt, rho, q_inc_ref):
+def _perturbed_step(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_1, ba, bg, dt, rho):
     """The (α, θ, β) rows of the error state at t+1 for the step run with the reduced
     perturbation ρ, as a straight-line program of named quantities (its derivative then
     stays a product of small pieces): [α'(ρ), 2·vec(γ'⁻¹ ⊗ γ'(ρ)), β'(ρ)]. α' and β' are
-    not offset by their nominal values (only the derivative is used). With
-    γ'(ρ) = γ ⊗ Exp(δθ) ⊗ q_inc(ρ) and the nominal γ' = γ ⊗ q_inc (q_inc_ref),
-    γ'⁻¹ ⊗ γ'(ρ) = q_inc_ref⁻¹ ⊗ Exp(δθ) ⊗ q_inc(ρ) for a unit γ; rotations act through
-    R(q ⊗ p) = R(q)·R(p), so R(γ ⊗ Exp(δθ)) = R(γ)·Exp(δθ)."""
+    not offset by their nominal values (only the derivative is used).
+
+    Two identities keep the derivative in rotation matrices, as one would write it by hand:
+    - the rate perturbation enters through the right Jacobian of lie's module doc,
+      q_inc(ρ) = Exp((ω̄ + δω)·δt) = Exp(ω̄δt) ⊗ Exp(ψ), ψ = J_r(ω̄δt)·δω·δt, to first
+      order in δω (all the derivative at ρ = 0 sees);
+    - γ'(ρ) = γ ⊗ Exp(δθ) ⊗ q_inc ⊗ Exp(ψ) and the nominal γ' = γ ⊗ q_inc give
+      γ'⁻¹ ⊗ γ'(ρ) = Exp(R(q_inc)ᵀ·δθ) ⊗ Exp(ψ) for unit quaternions (conjugation).
+    Rotations act through R(q ⊗ p) = R(q)·R(p). ψ is first order, so Exp(ψ) is written
+    I + [ψ]× (quaternion [1, ψ/2]): the same derivative at 0, and a symbolic derivative
+    that stays small (the exact Exp costs ~20 s more here). Differentiating Exp's coefficients
+    instead gives the same F and V in about 1.3× the operations; py_tests/test_imu.py
+    checks F and V against finite differences of midpoint_step itself."""
     dt = dt[0]
     blk = lambda v, k: v[k:k + 3, 0]                                   # noqa: E731
     R_0 = let("R_0", lie.quat_to_rotation(gamma)) * lie.so3_exp(blk(rho, 3))
-    w_mid = let("w_mid", (gyr_0 + gyr_1) / 2 - bg) + blk(rho, 15)
-    q_inc = let("q_inc", lie.quat_exp(w_mid * dt))
+    phi = let("w_mid", (gyr_0 + gyr_1) / 2 - bg) * dt
+    q_inc = let("q_inc", lie.quat_exp(phi))
     let("gamma_next", lie.quat_multiply(gamma, q_inc))               # the nominal output
-    a_0 = let("a_0", R_0 * (acc_0 - ba + blk(rho, 9)))
-    b_1 = let("b_1", lie.quat_rotate(q_inc, acc_1 - ba + blk(rho, 12)))   # R(q_inc)·u_1
+    R_inc = let("R_inc", lie.quat_to_rotation(q_inc))
+    psi = let("J_r", lie.so3_right_jacobian_from_half_angle(phi) * dt) * blk(rho, 15)
+    a_0 = let("a_0", R_0 * (let("u_0", acc_0 - ba) + blk(rho, 9)))
+    b_1 = let("b_1", R_inc * (sp.eye(3) + lie.hat(psi)) * (let("u_1", acc_1 - ba) + blk(rho, 12)))
     a_1 = let("a_1", R_0 * b_1)
     a_mid = let("a_mid", (a_0 + a_1) / 2)
     beta_p = beta + blk(rho, 6)
     alpha_next = alpha + blk(rho, 0) + beta_p * dt + a_mid * (dt * dt / 2)
     beta_next = beta_p + a_mid * dt
-    rot = lie.quat_multiply(lie.quat_multiply(lie.quat_conjugate(q_inc_ref),
-                                              lie.quat_exp(blk(rho, 3))), q_inc)
+    rot = lie.quat_multiply(lie.quat_exp(R_inc.T * blk(rho, 3)), lie.quat_small_angle(psi))
     return sp.Matrix.vstack(alpha_next, 2 * sp.Matrix(rot[1:4, 0]), beta_next)
 
 
 def _step_inputs():
-    return STEP_INPUTS + (
-        Input("rho", "vector", (len(REDUCED) * 3,), "reduced perturbation ρ"),
-        Input("q_inc_ref", "quaternion", (4,), "the nominal q_inc (a constant of the derivative)"))
+    return STEP_INPUTS + (Input("rho", "vector", (len(REDUCED) * 3,), "reduced perturbation ρ"),)
 
 
 @functools.cache
@@ -182,7 +190,6 @@ def _transition_program():
     syms = derived.symbols
     named = lambda name: sp.Matrix(4, 1, lambda i, _: sp.Symbol(f"_{name}{i}", real=True))  # noqa: E731
     at = {s: 0 for s in syms["rho"]}
-    at.update(zip(syms["q_inc_ref"], named("q_inc")))
 
     def at_zero(e):
         return sp.sympify(e).xreplace(at).doit()

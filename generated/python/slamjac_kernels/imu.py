@@ -50,7 +50,7 @@ def _evaluate(chunk, batch, inputs, trailing, outputs):
 def imu_preintegration_step(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_1, ba, bg, dt, *, with_beta_next=True, with_gamma_next=True, with_F=True, with_V=True):
     """One mid-point IMU preintegration step (α, β, γ)_t → (α, β, γ)_{t+1} with the error-state transition F and noise matrix V.
 
-    Notes §7.2, eqs 153, 154, 179, 180. Op count: 1154 (after CSE).
+    Notes §7.2, eqs 153, 154, 179, 180. Op count: 777 (after CSE).
     Mid-point rule of eq 154: ω̄ = ½(ω_t + ω_{t+1}) − b_g, γ' = γ ⊗ Exp(ω̄δt) (exact
     unit quaternion; eq 154 prints its first-order form [1, ω̄δt/2]), ā = ½(R(γ)(a_t −
     b_a) + R(γ')(a_{t+1} − b_a)), α' = α + βδt + ½āδt², β' = β + āδt. Quaternions
@@ -152,20 +152,20 @@ def _imu_preintegration_step_chunk(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_
     tmp5 = -1.0 + 2.0*(gamma_3*gamma_3)
     R_000 = -tmp4 - tmp5
     tmp6 = gamma_0*gamma_3
-    tmp146 = -tmp6 + gamma_1*gamma_2
-    R_001 = 2.0*tmp146
-    del tmp146
+    tmp91 = -tmp6 + gamma_1*gamma_2
+    R_001 = 2.0*tmp91
+    del tmp91
     tmp7 = gamma_0*gamma_2
-    tmp147 = tmp7 + gamma_1*gamma_3
-    R_002 = 2.0*tmp147
-    del tmp147
-    tmp11 = -ba_0
-    tmp12 = tmp11 + acc_0_0
-    tmp13 = -ba_1
-    tmp14 = tmp13 + acc_0_1
-    tmp15 = -ba_2
-    tmp16 = tmp15 + acc_0_2
-    a_00 = R_000*tmp12 + R_001*tmp14 + R_002*tmp16
+    tmp92 = tmp7 + gamma_1*gamma_3
+    R_002 = 2.0*tmp92
+    del tmp92
+    tmp29 = -ba_0
+    u_00 = tmp29 + acc_0_0
+    tmp30 = -ba_1
+    u_01 = tmp30 + acc_0_1
+    tmp31 = -ba_2
+    u_02 = tmp31 + acc_0_2
+    a_00 = R_000*u_00 + R_001*u_01 + R_002*u_02
     tmp0 = (dt*dt)
     w_mid0 = gyr_0_0/2.0 + gyr_1_0/2.0 - bg_0
     tmp1 = (w_mid0*w_mid0)
@@ -174,72 +174,97 @@ def _imu_preintegration_step_chunk(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_
     w_mid2 = gyr_0_2/2.0 + gyr_1_2/2.0 - bg_2
     tmp3 = (w_mid2*w_mid2)
     arg0 = tmp0*(tmp1 + tmp2 + tmp3)
+    # sin(θ/2)/θ as a function of θ²: Taylor series below 1, closed form above
+    f1_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
+    f1 = np.where(arg0 < 1.0, 0.5 + arg0*(-0.020833333333333332 + arg0*(0.00026041666666666666 + arg0*(-1.5500992063492063e-06 + arg0*(5.382288910934745e-09 + arg0*(-1.2232474797578965e-11 + arg0*(1.9603324996120133e-14 + arg0*(-2.333729166204778e-17))))))), np.sin(np.sqrt(f1_arg)/2.0)/np.sqrt(f1_arg))
+    del f1_arg
+    tmp10 = f1*dt
+    q_inc2 = tmp10*w_mid1
+    tmp11 = 2.0*(q_inc2*q_inc2)
+    q_inc3 = tmp10*w_mid2
+    tmp12 = -1.0 + 2.0*(q_inc3*q_inc3)
+    R_inc00 = -tmp11 - tmp12
+    q_inc1 = tmp10*w_mid0
+    del tmp10
     # cos(θ/2) as a function of θ²: Taylor series below 1, closed form above
     f0_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
     f0 = np.where(arg0 < 1.0, 1.0 + arg0*(-0.125 + arg0*(0.0026041666666666665 + arg0*(-2.170138888888889e-05 + arg0*(9.68812003968254e-08 + arg0*(-2.691144455467372e-10 + arg0*(5.096864498991235e-13 + arg0*(-7.001187498614334e-16))))))), np.cos(np.sqrt(f0_arg)/2.0))
     del f0_arg
-    # sin(θ/2)/θ as a function of θ²: Taylor series below 1, closed form above
-    f2_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
-    f2 = np.where(arg0 < 1.0, 0.5 + arg0*(-0.020833333333333332 + arg0*(0.00026041666666666666 + arg0*(-1.5500992063492063e-06 + arg0*(5.382288910934745e-09 + arg0*(-1.2232474797578965e-11 + arg0*(1.9603324996120133e-14 + arg0*(-2.333729166204778e-17))))))), np.sin(np.sqrt(f2_arg)/2.0)/np.sqrt(f2_arg))
-    del f2_arg
-    tmp10 = f2*dt
-    q_inc1 = tmp10*w_mid0
-    q_inc2 = tmp10*w_mid1
-    q_inc3 = tmp10*w_mid2
-    del tmp10
-    tmp17 = tmp11 + acc_1_0
-    del tmp11
-    tmp18 = tmp13 + acc_1_1
+    tmp13 = f0*q_inc3
+    tmp97 = -tmp13 + q_inc1*q_inc2
+    R_inc01 = 2.0*tmp97
+    del tmp97
+    tmp14 = f0*q_inc2
+    tmp98 = tmp14 + q_inc1*q_inc3
+    R_inc02 = 2.0*tmp98
+    del tmp98
+    u_10 = tmp29 + acc_1_0
+    del tmp29
+    u_11 = tmp30 + acc_1_1
+    del tmp30
+    u_12 = tmp31 + acc_1_2
+    del tmp31
+    b_10 = R_inc00*u_10 + R_inc01*u_11 + R_inc02*u_12
+    tmp99 = tmp13 + q_inc1*q_inc2
     del tmp13
-    tmp19 = tmp15 + acc_1_2
-    del tmp15
-    tmp20 = q_inc1*tmp17 + q_inc2*tmp18 + q_inc3*tmp19
-    tmp21 = f0*tmp17 + q_inc2*tmp19 - q_inc3*tmp18
-    tmp22 = f0*tmp19 + q_inc1*tmp18 - q_inc2*tmp17
-    tmp23 = f0*tmp18 + q_inc3*tmp17 - q_inc1*tmp19
-    del tmp17, tmp18, tmp19
-    b_10 = f0*tmp21 + q_inc1*tmp20 + q_inc2*tmp22 - q_inc3*tmp23
-    b_11 = f0*tmp23 + q_inc2*tmp20 + q_inc3*tmp21 - q_inc1*tmp22
-    b_12 = f0*tmp22 + q_inc1*tmp23 + q_inc3*tmp20 - q_inc2*tmp21
-    del tmp20, tmp21, tmp22, tmp23
+    R_inc10 = 2.0*tmp99
+    del tmp99
+    tmp15 = 2.0*(q_inc1*q_inc1)
+    R_inc11 = -tmp12 - tmp15
+    del tmp12
+    tmp16 = f0*q_inc1
+    tmp100 = -tmp16 + q_inc2*q_inc3
+    R_inc12 = 2.0*tmp100
+    del tmp100
+    b_11 = R_inc10*u_10 + R_inc11*u_11 + R_inc12*u_12
+    tmp101 = -tmp14 + q_inc1*q_inc3
+    del tmp14
+    R_inc20 = 2.0*tmp101
+    del tmp101
+    tmp102 = tmp16 + q_inc2*q_inc3
+    del tmp16
+    R_inc21 = 2.0*tmp102
+    del tmp102
+    R_inc22 = 1.0 - tmp11 - tmp15
+    del tmp11, tmp15
+    b_12 = R_inc20*u_10 + R_inc21*u_11 + R_inc22*u_12
     a_10 = R_000*b_10 + R_001*b_11 + R_002*b_12
     a_mid0 = (a_00 + a_10)/2.0
     del a_00, a_10
-    tmp99 = tmp0/2.0
-    tmp148 = tmp6 + gamma_1*gamma_2
+    tmp41 = tmp0/2.0
+    tmp93 = tmp6 + gamma_1*gamma_2
     del tmp6
-    R_010 = 2.0*tmp148
-    del tmp148
+    R_010 = 2.0*tmp93
+    del tmp93
     tmp8 = 2.0*(gamma_1*gamma_1)
     R_011 = -tmp5 - tmp8
     del tmp5
     tmp9 = gamma_0*gamma_1
-    tmp149 = -tmp9 + gamma_2*gamma_3
-    R_012 = 2.0*tmp149
-    del tmp149
-    a_01 = R_010*tmp12 + R_011*tmp14 + R_012*tmp16
+    tmp94 = -tmp9 + gamma_2*gamma_3
+    R_012 = 2.0*tmp94
+    del tmp94
+    a_01 = R_010*u_00 + R_011*u_01 + R_012*u_02
     a_11 = R_010*b_10 + R_011*b_11 + R_012*b_12
     a_mid1 = (a_01 + a_11)/2.0
     del a_01, a_11
-    tmp150 = -tmp7 + gamma_1*gamma_3
+    tmp95 = -tmp7 + gamma_1*gamma_3
     del tmp7
-    R_020 = 2.0*tmp150
-    del tmp150
-    tmp151 = tmp9 + gamma_2*gamma_3
+    R_020 = 2.0*tmp95
+    del tmp95
+    tmp96 = tmp9 + gamma_2*gamma_3
     del tmp9
-    R_021 = 2.0*tmp151
-    del tmp151
+    R_021 = 2.0*tmp96
+    del tmp96
     R_022 = 1.0 - tmp4 - tmp8
     del tmp4, tmp8
-    a_02 = R_020*tmp12 + R_021*tmp14 + R_022*tmp16
-    del tmp12, tmp14, tmp16
+    a_02 = R_020*u_00 + R_021*u_01 + R_022*u_02
     a_12 = R_020*b_10 + R_021*b_11 + R_022*b_12
     a_mid2 = (a_02 + a_12)/2.0
     del a_02, a_12
     # alpha_next: α at t+1
-    np.add(alpha_0 + a_mid0*tmp99, beta_0*dt, out=alpha_next[..., 0])
-    np.add(alpha_1 + a_mid1*tmp99, beta_1*dt, out=alpha_next[..., 1])
-    np.add(alpha_2 + a_mid2*tmp99, beta_2*dt, out=alpha_next[..., 2])
+    np.add(alpha_0 + a_mid0*tmp41, beta_0*dt, out=alpha_next[..., 0])
+    np.add(alpha_1 + a_mid1*tmp41, beta_1*dt, out=alpha_next[..., 1])
+    np.add(alpha_2 + a_mid2*tmp41, beta_2*dt, out=alpha_next[..., 2])
     if with_beta_next:
         # beta_next: β at t+1
         np.add(beta_0, a_mid0*dt, out=beta_next[..., 0])
@@ -253,6 +278,7 @@ def _imu_preintegration_step_chunk(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_
         gamma_next1 = f0*gamma_1 + q_inc1*gamma_0 + q_inc3*gamma_2 - q_inc2*gamma_3
         gamma_next2 = f0*gamma_2 + q_inc1*gamma_3 + q_inc2*gamma_0 - q_inc3*gamma_1
         gamma_next3 = f0*gamma_3 + q_inc2*gamma_1 + q_inc3*gamma_0 - q_inc1*gamma_2
+        del f0, q_inc1, q_inc2, q_inc3
         # gamma_next: γ at t+1, unit quaternion γ ⊗ Exp(ω̄δt) ([w, x, y, z] in Python, Eigen::Quaternion in C++)
         gamma_next[..., 0] = gamma_next0
         del gamma_next0
@@ -263,366 +289,218 @@ def _imu_preintegration_step_chunk(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_
         gamma_next[..., 3] = gamma_next3
         del gamma_next3
     if with_F or with_V:
-        tmp32 = (q_inc1*q_inc1)
-        tmp33 = (q_inc2*q_inc2)
-        tmp34 = -tmp33
-        tmp35 = (f0*f0)
-        tmp36 = (q_inc3*q_inc3)
-        tmp37 = tmp35 - tmp36
-        tmp38 = tmp32 + tmp34 + tmp37
-        tmp39 = f0*q_inc3
-        tmp142 = tmp39 + q_inc1*q_inc2
-        tmp79 = 2.0*tmp142
-        del tmp142
-        tmp41 = f0*q_inc2
-        tmp144 = -tmp41 + q_inc1*q_inc3
-        tmp96 = 2.0*tmp144
-        del tmp144
-        dJ_rho_a_10_12 = R_000*tmp38 + R_001*tmp79 + R_002*tmp96
-        tmp101 = tmp0/4.0
-        tmp140 = -tmp39 + q_inc1*q_inc2
-        del tmp39
-        tmp40 = 2.0*tmp140
-        del tmp140
-        tmp80 = -tmp32
-        del tmp32
-        tmp81 = tmp33 + tmp37 + tmp80
-        del tmp33, tmp37
-        tmp82 = f0*q_inc1
-        tmp145 = tmp82 + q_inc2*q_inc3
-        tmp97 = 2.0*tmp145
-        del tmp145
-        dJ_rho_a_10_13 = R_000*tmp40 + R_001*tmp81 + R_002*tmp97
-        tmp141 = tmp41 + q_inc1*q_inc3
-        del tmp41
-        tmp42 = 2.0*tmp141
-        del tmp141
-        tmp143 = -tmp82 + q_inc2*q_inc3
-        del tmp82
-        tmp83 = 2.0*tmp143
-        del tmp143
-        tmp98 = tmp34 + tmp35 + tmp36 + tmp80
-        del tmp34, tmp35, tmp36, tmp80
-        dJ_rho_a_10_14 = R_000*tmp42 + R_001*tmp83 + R_002*tmp98
-        # d/dx of quat_half_angle_cos: cos(θ/2) as a function of θ²: Taylor series below 1, closed form above
-        f1_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
-        f1 = np.where(arg0 < 1.0, -0.125 + arg0*(0.005208333333333333 + arg0*(-6.510416666666667e-05 + arg0*(3.875248015873016e-07 + arg0*(-1.3455722277336862e-09 + arg0*(3.0581186993947412e-12 + arg0*(-4.900831249030033e-15 + arg0*(5.834322915511945e-18))))))), -np.sin(np.sqrt(f1_arg)/2.0)/(4.0*np.sqrt(f1_arg)))
-        del f1_arg
-        tmp24 = 2.0*tmp0
-        tmp25 = f1*tmp24
-        del f1
-        dJ_rho_q_inc0_15 = tmp25*w_mid0
-        tmp43 = dJ_rho_q_inc0_15*f0
-        # d/dx of quat_half_angle_sin_over_theta: sin(θ/2)/θ as a function of θ²: Taylor series below 1, closed form above
-        f3_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
-        f3 = np.where(arg0 < 1.0, -0.020833333333333332 + arg0*(0.0005208333333333333 + arg0*(-4.6502976190476195e-06 + arg0*(2.152915564373898e-08 + arg0*(-6.116237398789482e-11 + arg0*(1.176199499767208e-13 + arg0*(-1.6336104163433445e-16 + arg0*(1.7159773280917484e-19))))))), -np.sin(np.sqrt(f3_arg)/2.0)/(2.0*(np.sqrt(f3_arg)*f3_arg)) + np.cos(np.sqrt(f3_arg)/2.0)/(4.0*f3_arg))
-        del arg0, f3_arg
-        tmp26 = f3*tmp24
-        del tmp24
-        dJ_rho_q_inc1_15 = dt*(f2 + tmp1*tmp26)
-        del tmp1
-        tmp46 = dJ_rho_q_inc1_15*q_inc1
-        tmp27 = tmp0*dt
-        tmp28 = 2.0*f3*tmp27*w_mid0
-        del w_mid0
-        tmp29 = tmp28*w_mid1
-        tmp51 = q_inc2*tmp29
-        tmp30 = tmp28*w_mid2
-        del tmp28
-        tmp54 = q_inc3*tmp30
-        tmp152 = tmp43 + tmp46 - tmp51 - tmp54
-        tmp45 = dJ_rho_q_inc0_15*q_inc3
-        tmp47 = dJ_rho_q_inc1_15*q_inc2
-        tmp50 = q_inc1*tmp29
-        tmp52 = f0*tmp30
-        tmp153 = tmp47 + tmp50 - tmp45 - tmp52
-        tmp44 = dJ_rho_q_inc0_15*q_inc2
-        tmp48 = dJ_rho_q_inc1_15*q_inc3
-        tmp49 = f0*tmp29
-        tmp53 = q_inc1*tmp30
-        tmp154 = tmp44 + tmp48 + tmp49 + tmp53
-        tmp155 = tmp51 + tmp54 - tmp43 - tmp46
-        tmp156 = tmp45 + tmp52 - tmp47 - tmp50
-        tmp157 = tmp152*acc_1_0 + tmp153*acc_1_1 + tmp154*acc_1_2 + tmp155*ba_0 + tmp156*ba_1 - tmp154*ba_2
-        del tmp152, tmp153, tmp154, tmp155, tmp156
-        dJ_rho_b_10_15 = 2.0*tmp157
-        del tmp157
-        tmp170 = tmp45 + tmp47 + tmp50 + tmp52
-        tmp171 = tmp43 + tmp51 - tmp46 - tmp54
-        tmp84 = dJ_rho_q_inc0_15*q_inc1
-        del dJ_rho_q_inc0_15
-        tmp85 = dJ_rho_q_inc1_15*f0
-        del dJ_rho_q_inc1_15
-        tmp86 = q_inc3*tmp29
-        tmp87 = q_inc2*tmp30
-        tmp172 = tmp86 + tmp87 - tmp84 - tmp85
-        tmp173 = tmp46 + tmp54 - tmp43 - tmp51
-        tmp174 = tmp84 + tmp85 - tmp86 - tmp87
-        tmp175 = tmp170*acc_1_0 + tmp171*acc_1_1 + tmp172*acc_1_2 + tmp173*ba_1 + tmp174*ba_2 - tmp170*ba_0
-        del tmp170, tmp171, tmp172, tmp173, tmp174
-        dJ_rho_b_11_15 = 2.0*tmp175
-        del tmp175
-        tmp188 = tmp48 + tmp53 - tmp44 - tmp49
-        tmp189 = tmp84 + tmp85 + tmp86 + tmp87
-        tmp190 = tmp43 + tmp54 - tmp46 - tmp51
-        tmp191 = tmp44 + tmp49 - tmp48 - tmp53
-        tmp192 = tmp46 + tmp51 - tmp43 - tmp54
-        del tmp43, tmp46, tmp51, tmp54
-        tmp193 = tmp188*acc_1_0 + tmp189*acc_1_1 + tmp190*acc_1_2 + tmp191*ba_0 + tmp192*ba_2 - tmp189*ba_1
-        del tmp188, tmp189, tmp190, tmp191, tmp192
-        dJ_rho_b_12_15 = 2.0*tmp193
-        del tmp193
-        dJ_rho_a_10_15 = R_000*dJ_rho_b_10_15 + R_001*dJ_rho_b_11_15 + R_002*dJ_rho_b_12_15
-        dJ_rho_q_inc0_16 = tmp25*w_mid1
-        tmp55 = dJ_rho_q_inc0_16*f0
-        tmp58 = q_inc1*tmp29
-        dJ_rho_q_inc2_16 = dt*(f2 + tmp2*tmp26)
+        dJ_rho_a_10_12 = R_000*R_inc00 + R_001*R_inc10 + R_002*R_inc20
+        tmp43 = tmp0/4.0
+        dJ_rho_a_10_13 = R_000*R_inc01 + R_001*R_inc11 + R_002*R_inc21
+        dJ_rho_a_10_14 = R_000*R_inc02 + R_001*R_inc12 + R_002*R_inc22
+        # (θ − sin θ)/θ³ as a function of θ²: Taylor series below 1, closed form above
+        f2_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
+        f2 = np.where(arg0 < 1.0, 0.16666666666666666 + arg0*(-0.008333333333333333 + arg0*(0.0001984126984126984 + arg0*(-2.7557319223985893e-06 + arg0*(2.505210838544172e-08 + arg0*(-1.6059043836821613e-10 + arg0*(7.647163731819816e-13 + arg0*(-2.8114572543455206e-15 + arg0*(8.22063524662433e-18)))))))), (np.sqrt(f2_arg) - np.sin(np.sqrt(f2_arg)))/(np.sqrt(f2_arg)*f2_arg))
+        del arg0, f2_arg
+        tmp17 = f2*tmp0
+        tmp18 = tmp17*tmp2
         del tmp2
-        tmp63 = dJ_rho_q_inc2_16*q_inc2
-        tmp31 = 2.0*f3*tmp27*w_mid1*w_mid2
-        del f3, tmp27, w_mid1
-        tmp66 = q_inc3*tmp31
-        tmp158 = tmp55 + tmp58 - tmp63 - tmp66
-        tmp57 = dJ_rho_q_inc0_16*q_inc3
-        tmp59 = q_inc2*tmp29
-        tmp62 = dJ_rho_q_inc2_16*q_inc1
-        tmp64 = f0*tmp31
-        tmp159 = tmp59 + tmp62 - tmp57 - tmp64
-        tmp56 = dJ_rho_q_inc0_16*q_inc2
-        tmp60 = q_inc3*tmp29
-        tmp61 = dJ_rho_q_inc2_16*f0
-        tmp65 = q_inc1*tmp31
-        tmp160 = tmp56 + tmp60 + tmp61 + tmp65
-        tmp161 = tmp63 + tmp66 - tmp55 - tmp58
-        tmp162 = tmp57 + tmp64 - tmp59 - tmp62
-        tmp163 = tmp158*acc_1_0 + tmp159*acc_1_1 + tmp160*acc_1_2 + tmp161*ba_0 + tmp162*ba_1 - tmp160*ba_2
-        del tmp158, tmp159, tmp160, tmp161, tmp162
-        dJ_rho_b_10_16 = 2.0*tmp163
-        del tmp163
-        tmp176 = tmp57 + tmp59 + tmp62 + tmp64
-        tmp177 = tmp55 + tmp63 - tmp58 - tmp66
-        tmp88 = dJ_rho_q_inc0_16*q_inc1
-        del dJ_rho_q_inc0_16
-        tmp89 = f0*tmp29
-        del tmp29
-        tmp90 = dJ_rho_q_inc2_16*q_inc3
-        del dJ_rho_q_inc2_16
-        tmp91 = q_inc2*tmp31
-        tmp178 = tmp90 + tmp91 - tmp88 - tmp89
-        tmp179 = tmp58 + tmp66 - tmp55 - tmp63
-        tmp180 = tmp88 + tmp89 - tmp90 - tmp91
-        tmp181 = tmp176*acc_1_0 + tmp177*acc_1_1 + tmp178*acc_1_2 + tmp179*ba_1 + tmp180*ba_2 - tmp176*ba_0
-        del tmp176, tmp177, tmp178, tmp179, tmp180
-        dJ_rho_b_11_16 = 2.0*tmp181
-        del tmp181
-        tmp194 = tmp60 + tmp65 - tmp56 - tmp61
-        tmp195 = tmp88 + tmp89 + tmp90 + tmp91
-        tmp196 = tmp55 + tmp66 - tmp58 - tmp63
-        tmp197 = tmp56 + tmp61 - tmp60 - tmp65
-        tmp198 = tmp58 + tmp63 - tmp55 - tmp66
-        del tmp55, tmp58, tmp63, tmp66
-        tmp199 = tmp194*acc_1_0 + tmp195*acc_1_1 + tmp196*acc_1_2 + tmp197*ba_0 + tmp198*ba_2 - tmp195*ba_1
-        del tmp194, tmp195, tmp196, tmp197, tmp198
-        dJ_rho_b_12_16 = 2.0*tmp199
-        del tmp199
+        tmp19 = -1.0 + tmp17*tmp3
+        del tmp3
+        J_r00 = -dt*(tmp18 + tmp19)
+        tmp20 = f2*w_mid0*dt
+        tmp21 = tmp20*w_mid1
+        tmp22 = 2.0*(f1*f1)
+        del f1
+        tmp23 = tmp22*w_mid2
+        J_r10 = -tmp0*(tmp23 - tmp21)
+        tmp24 = tmp22*w_mid1
+        tmp25 = tmp20*w_mid2
+        del tmp20
+        J_r20 = tmp0*(tmp24 + tmp25)
+        tmp32 = R_inc01*u_12
+        tmp82 = -tmp32 + R_inc02*u_11
+        del tmp32
+        tmp33 = R_inc02*u_10
+        tmp83 = -tmp33 + R_inc00*u_12
+        del tmp33
+        tmp34 = R_inc00*u_11
+        tmp84 = -tmp34 + R_inc01*u_10
+        del tmp34
+        dJ_rho_b_10_15 = J_r00*tmp82 + J_r10*tmp83 + J_r20*tmp84
+        tmp35 = R_inc11*u_12
+        tmp85 = -tmp35 + R_inc12*u_11
+        del tmp35
+        tmp36 = R_inc12*u_10
+        tmp86 = -tmp36 + R_inc10*u_12
+        del tmp36
+        tmp37 = R_inc10*u_11
+        tmp87 = -tmp37 + R_inc11*u_10
+        del tmp37
+        dJ_rho_b_11_15 = J_r00*tmp85 + J_r10*tmp86 + J_r20*tmp87
+        tmp38 = R_inc21*u_12
+        tmp88 = -tmp38 + R_inc22*u_11
+        del tmp38
+        tmp39 = R_inc22*u_10
+        tmp89 = -tmp39 + R_inc20*u_12
+        del tmp39, u_12
+        tmp40 = R_inc20*u_11
+        del u_11
+        tmp90 = -tmp40 + R_inc21*u_10
+        del tmp40, u_10
+        dJ_rho_b_12_15 = J_r00*tmp88 + J_r10*tmp89 + J_r20*tmp90
+        dJ_rho_a_10_15 = R_000*dJ_rho_b_10_15 + R_001*dJ_rho_b_11_15 + R_002*dJ_rho_b_12_15
+        J_r01 = tmp0*(tmp21 + tmp23)
+        del tmp21, tmp23
+        tmp26 = tmp1*tmp17
+        del tmp1, tmp17
+        J_r11 = -dt*(tmp19 + tmp26)
+        del tmp19
+        tmp27 = f2*w_mid1*w_mid2*dt
+        del f2, w_mid1, w_mid2
+        tmp28 = tmp22*w_mid0
+        del tmp22, w_mid0
+        J_r21 = -tmp0*(tmp28 - tmp27)
+        dJ_rho_b_10_16 = J_r01*tmp82 + J_r11*tmp83 + J_r21*tmp84
+        dJ_rho_b_11_16 = J_r01*tmp85 + J_r11*tmp86 + J_r21*tmp87
+        dJ_rho_b_12_16 = J_r01*tmp88 + J_r11*tmp89 + J_r21*tmp90
         dJ_rho_a_10_16 = R_000*dJ_rho_b_10_16 + R_001*dJ_rho_b_11_16 + R_002*dJ_rho_b_12_16
-        dJ_rho_q_inc0_17 = tmp25*w_mid2
-        del tmp25, w_mid2
-        tmp67 = dJ_rho_q_inc0_17*f0
-        tmp70 = q_inc1*tmp30
-        tmp75 = q_inc2*tmp31
-        dJ_rho_q_inc3_17 = dt*(f2 + tmp26*tmp3)
-        del f2, tmp26, tmp3
-        tmp78 = dJ_rho_q_inc3_17*q_inc3
-        tmp164 = tmp67 + tmp70 - tmp75 - tmp78
-        tmp69 = dJ_rho_q_inc0_17*q_inc3
-        tmp71 = q_inc2*tmp30
-        tmp74 = q_inc1*tmp31
-        tmp76 = dJ_rho_q_inc3_17*f0
-        tmp165 = tmp71 + tmp74 - tmp69 - tmp76
-        tmp68 = dJ_rho_q_inc0_17*q_inc2
-        tmp72 = q_inc3*tmp30
-        tmp73 = f0*tmp31
-        tmp77 = dJ_rho_q_inc3_17*q_inc1
-        tmp166 = tmp68 + tmp72 + tmp73 + tmp77
-        tmp167 = tmp75 + tmp78 - tmp67 - tmp70
-        tmp168 = tmp69 + tmp76 - tmp71 - tmp74
-        tmp169 = tmp164*acc_1_0 + tmp165*acc_1_1 + tmp166*acc_1_2 + tmp167*ba_0 + tmp168*ba_1 - tmp166*ba_2
-        del tmp164, tmp165, tmp166, tmp167, tmp168
-        dJ_rho_b_10_17 = 2.0*tmp169
-        del tmp169
-        tmp182 = tmp69 + tmp71 + tmp74 + tmp76
-        tmp183 = tmp67 + tmp75 - tmp70 - tmp78
-        tmp92 = dJ_rho_q_inc0_17*q_inc1
-        del dJ_rho_q_inc0_17, q_inc1
-        tmp93 = f0*tmp30
-        del f0, tmp30
-        tmp94 = q_inc3*tmp31
-        del q_inc3, tmp31
-        tmp95 = dJ_rho_q_inc3_17*q_inc2
-        del dJ_rho_q_inc3_17, q_inc2
-        tmp184 = tmp94 + tmp95 - tmp92 - tmp93
-        tmp185 = tmp70 + tmp78 - tmp67 - tmp75
-        tmp186 = tmp92 + tmp93 - tmp94 - tmp95
-        tmp187 = tmp182*acc_1_0 + tmp183*acc_1_1 + tmp184*acc_1_2 + tmp185*ba_1 + tmp186*ba_2 - tmp182*ba_0
-        del tmp182, tmp183, tmp184, tmp185, tmp186
-        dJ_rho_b_11_17 = 2.0*tmp187
-        del tmp187
-        tmp200 = tmp72 + tmp77 - tmp68 - tmp73
-        tmp201 = tmp92 + tmp93 + tmp94 + tmp95
-        tmp202 = tmp67 + tmp78 - tmp70 - tmp75
-        tmp203 = tmp68 + tmp73 - tmp72 - tmp77
-        tmp204 = tmp70 + tmp75 - tmp67 - tmp78
-        del tmp67, tmp70, tmp75, tmp78
-        tmp205 = tmp200*acc_1_0 + tmp201*acc_1_1 + tmp202*acc_1_2 + tmp203*ba_0 + tmp204*ba_2 - tmp201*ba_1
-        del tmp200, tmp201, tmp202, tmp203, tmp204
-        dJ_rho_b_12_17 = 2.0*tmp205
-        del tmp205
+        J_r02 = -tmp0*(tmp24 - tmp25)
+        del tmp24, tmp25
+        J_r12 = tmp0*(tmp27 + tmp28)
+        del tmp27, tmp28
+        J_r22 = -dt*(-1.0 + tmp18 + tmp26)
+        del tmp18, tmp26
+        dJ_rho_b_10_17 = J_r02*tmp82 + J_r12*tmp83 + J_r22*tmp84
+        del tmp82, tmp83, tmp84
+        dJ_rho_b_11_17 = J_r02*tmp85 + J_r12*tmp86 + J_r22*tmp87
+        del tmp85, tmp86, tmp87
+        dJ_rho_b_12_17 = J_r02*tmp88 + J_r12*tmp89 + J_r22*tmp90
+        del tmp88, tmp89, tmp90
         dJ_rho_a_10_17 = R_000*dJ_rho_b_10_17 + R_001*dJ_rho_b_11_17 + R_002*dJ_rho_b_12_17
-        dJ_rho_a_11_12 = R_010*tmp38 + R_011*tmp79 + R_012*tmp96
-        dJ_rho_a_11_13 = R_010*tmp40 + R_011*tmp81 + R_012*tmp97
-        dJ_rho_a_11_14 = R_010*tmp42 + R_011*tmp83 + R_012*tmp98
+        dJ_rho_a_11_12 = R_010*R_inc00 + R_011*R_inc10 + R_012*R_inc20
+        dJ_rho_a_11_13 = R_010*R_inc01 + R_011*R_inc11 + R_012*R_inc21
+        dJ_rho_a_11_14 = R_010*R_inc02 + R_011*R_inc12 + R_012*R_inc22
         dJ_rho_a_11_15 = R_010*dJ_rho_b_10_15 + R_011*dJ_rho_b_11_15 + R_012*dJ_rho_b_12_15
         dJ_rho_a_11_16 = R_010*dJ_rho_b_10_16 + R_011*dJ_rho_b_11_16 + R_012*dJ_rho_b_12_16
         dJ_rho_a_11_17 = R_010*dJ_rho_b_10_17 + R_011*dJ_rho_b_11_17 + R_012*dJ_rho_b_12_17
-        dJ_rho_a_12_12 = R_020*tmp38 + R_021*tmp79 + R_022*tmp96
-        dJ_rho_a_12_13 = R_020*tmp40 + R_021*tmp81 + R_022*tmp97
-        dJ_rho_a_12_14 = R_020*tmp42 + R_021*tmp83 + R_022*tmp98
+        dJ_rho_a_12_12 = R_020*R_inc00 + R_021*R_inc10 + R_022*R_inc20
+        dJ_rho_a_12_13 = R_020*R_inc01 + R_021*R_inc11 + R_022*R_inc21
+        dJ_rho_a_12_14 = R_020*R_inc02 + R_021*R_inc12 + R_022*R_inc22
         dJ_rho_a_12_15 = R_020*dJ_rho_b_10_15 + R_021*dJ_rho_b_11_15 + R_022*dJ_rho_b_12_15
         del dJ_rho_b_10_15, dJ_rho_b_11_15, dJ_rho_b_12_15
         dJ_rho_a_12_16 = R_020*dJ_rho_b_10_16 + R_021*dJ_rho_b_11_16 + R_022*dJ_rho_b_12_16
         del dJ_rho_b_10_16, dJ_rho_b_11_16, dJ_rho_b_12_16
         dJ_rho_a_12_17 = R_020*dJ_rho_b_10_17 + R_021*dJ_rho_b_11_17 + R_022*dJ_rho_b_12_17
         del dJ_rho_b_10_17, dJ_rho_b_11_17, dJ_rho_b_12_17
-        tmp110 = tmp84 + tmp87 - tmp85 - tmp86
-        del tmp84, tmp85, tmp86, tmp87
-        tmp111 = tmp88 + tmp91 - tmp89 - tmp90
-        del tmp88, tmp89, tmp90, tmp91
-        tmp112 = tmp92 + tmp95 - tmp93 - tmp94
-        del tmp92, tmp93, tmp94, tmp95
-        tmp113 = tmp44 + tmp48 - tmp49 - tmp53
-        del tmp44, tmp48, tmp49, tmp53
-        tmp114 = tmp56 + tmp60 - tmp61 - tmp65
-        del tmp56, tmp60, tmp61, tmp65
-        tmp115 = tmp68 + tmp72 - tmp73 - tmp77
-        del tmp68, tmp72, tmp73, tmp77
-        tmp116 = tmp45 + tmp50 - tmp47 - tmp52
-        del tmp45, tmp47, tmp50, tmp52
-        tmp117 = tmp57 + tmp62 - tmp59 - tmp64
-        del tmp57, tmp59, tmp62, tmp64
-        tmp118 = tmp69 + tmp74 - tmp71 - tmp76
-        del tmp69, tmp71, tmp74, tmp76
-        tmp119 = dt/2.0
+        tmp52 = dt/2.0
         if with_F:
-            dJ_rho_a_00_3 = R_001*(ba_2 - acc_0_2) + R_002*(acc_0_1 - ba_1)
+            dJ_rho_a_00_3 = R_002*u_01 - R_001*u_02
             dJ_rho_a_10_3 = R_002*b_11 - R_001*b_12
             dJ_rho_a_mid0_3 = (dJ_rho_a_00_3 + dJ_rho_a_10_3)/2.0
             del dJ_rho_a_00_3, dJ_rho_a_10_3
-            dJ_rho_a_00_4 = R_000*(acc_0_2 - ba_2) + R_002*(ba_0 - acc_0_0)
+            dJ_rho_a_00_4 = R_000*u_02 - R_002*u_00
             dJ_rho_a_10_4 = R_000*b_12 - R_002*b_10
             dJ_rho_a_mid0_4 = (dJ_rho_a_00_4 + dJ_rho_a_10_4)/2.0
             del dJ_rho_a_00_4, dJ_rho_a_10_4
-            dJ_rho_a_00_5 = R_000*(ba_1 - acc_0_1) + R_001*(acc_0_0 - ba_0)
+            dJ_rho_a_00_5 = R_001*u_00 - R_000*u_01
             dJ_rho_a_10_5 = R_001*b_10 - R_000*b_11
             dJ_rho_a_mid0_5 = (dJ_rho_a_00_5 + dJ_rho_a_10_5)/2.0
             del dJ_rho_a_00_5, dJ_rho_a_10_5
-            tmp100 = R_000 + dJ_rho_a_10_12
-            tmp102 = R_001 + dJ_rho_a_10_13
-            tmp103 = R_002 + dJ_rho_a_10_14
-            dJ_rho_a_01_3 = R_011*(ba_2 - acc_0_2) + R_012*(acc_0_1 - ba_1)
+            tmp42 = R_000 + dJ_rho_a_10_12
+            tmp44 = R_001 + dJ_rho_a_10_13
+            tmp45 = R_002 + dJ_rho_a_10_14
+            dJ_rho_a_01_3 = R_012*u_01 - R_011*u_02
             dJ_rho_a_11_3 = R_012*b_11 - R_011*b_12
             dJ_rho_a_mid1_3 = (dJ_rho_a_01_3 + dJ_rho_a_11_3)/2.0
             del dJ_rho_a_01_3, dJ_rho_a_11_3
-            dJ_rho_a_01_4 = R_010*(acc_0_2 - ba_2) + R_012*(ba_0 - acc_0_0)
+            dJ_rho_a_01_4 = R_010*u_02 - R_012*u_00
             dJ_rho_a_11_4 = R_010*b_12 - R_012*b_10
             dJ_rho_a_mid1_4 = (dJ_rho_a_01_4 + dJ_rho_a_11_4)/2.0
             del dJ_rho_a_01_4, dJ_rho_a_11_4
-            dJ_rho_a_01_5 = R_010*(ba_1 - acc_0_1) + R_011*(acc_0_0 - ba_0)
+            dJ_rho_a_01_5 = R_011*u_00 - R_010*u_01
             dJ_rho_a_11_5 = R_011*b_10 - R_010*b_11
             dJ_rho_a_mid1_5 = (dJ_rho_a_01_5 + dJ_rho_a_11_5)/2.0
             del dJ_rho_a_01_5, dJ_rho_a_11_5
-            tmp104 = R_010 + dJ_rho_a_11_12
-            tmp105 = R_011 + dJ_rho_a_11_13
-            tmp106 = R_012 + dJ_rho_a_11_14
-            dJ_rho_a_02_3 = R_021*(ba_2 - acc_0_2) + R_022*(acc_0_1 - ba_1)
+            tmp46 = R_010 + dJ_rho_a_11_12
+            tmp47 = R_011 + dJ_rho_a_11_13
+            tmp48 = R_012 + dJ_rho_a_11_14
+            dJ_rho_a_02_3 = R_022*u_01 - R_021*u_02
             dJ_rho_a_12_3 = R_022*b_11 - R_021*b_12
             dJ_rho_a_mid2_3 = (dJ_rho_a_02_3 + dJ_rho_a_12_3)/2.0
             del dJ_rho_a_02_3, dJ_rho_a_12_3
-            dJ_rho_a_02_4 = R_020*(acc_0_2 - ba_2) + R_022*(ba_0 - acc_0_0)
+            dJ_rho_a_02_4 = R_020*u_02 - R_022*u_00
+            del u_02
             dJ_rho_a_12_4 = R_020*b_12 - R_022*b_10
             del b_12
             dJ_rho_a_mid2_4 = (dJ_rho_a_02_4 + dJ_rho_a_12_4)/2.0
             del dJ_rho_a_02_4, dJ_rho_a_12_4
-            dJ_rho_a_02_5 = R_020*(ba_1 - acc_0_1) + R_021*(acc_0_0 - ba_0)
+            dJ_rho_a_02_5 = R_021*u_00 - R_020*u_01
+            del u_00, u_01
             dJ_rho_a_12_5 = R_021*b_10 - R_020*b_11
             del b_10, b_11
             dJ_rho_a_mid2_5 = (dJ_rho_a_02_5 + dJ_rho_a_12_5)/2.0
             del dJ_rho_a_02_5, dJ_rho_a_12_5
-            tmp107 = R_020 + dJ_rho_a_12_12
-            tmp108 = R_021 + dJ_rho_a_12_13
-            tmp109 = R_022 + dJ_rho_a_12_14
+            tmp49 = R_020 + dJ_rho_a_12_12
+            tmp50 = R_021 + dJ_rho_a_12_13
+            tmp51 = R_022 + dJ_rho_a_12_14
             # F: error-state transition ∂δx_{t+1}/∂δx_t, δx = [δα, δθ, δβ, δb_a, δb_g]
             F[..., 0, 0] = 1.0
-            np.multiply(dJ_rho_a_mid0_3, tmp99, out=F[..., 0, 3])
-            np.multiply(dJ_rho_a_mid0_4, tmp99, out=F[..., 0, 4])
-            np.multiply(dJ_rho_a_mid0_5, tmp99, out=F[..., 0, 5])
+            np.multiply(dJ_rho_a_mid0_3, tmp41, out=F[..., 0, 3])
+            np.multiply(dJ_rho_a_mid0_4, tmp41, out=F[..., 0, 4])
+            np.multiply(dJ_rho_a_mid0_5, tmp41, out=F[..., 0, 5])
             F[..., 0, 6] = dt
-            np.multiply(-tmp100, tmp101, out=F[..., 0, 9])
-            np.multiply(-tmp101, tmp102, out=F[..., 0, 10])
-            np.multiply(-tmp101, tmp103, out=F[..., 0, 11])
-            np.multiply(-dJ_rho_a_10_15, tmp101, out=F[..., 0, 12])
-            np.multiply(-dJ_rho_a_10_16, tmp101, out=F[..., 0, 13])
-            np.multiply(-dJ_rho_a_10_17, tmp101, out=F[..., 0, 14])
+            np.multiply(-tmp42, tmp43, out=F[..., 0, 9])
+            np.multiply(-tmp43, tmp44, out=F[..., 0, 10])
+            np.multiply(-tmp43, tmp45, out=F[..., 0, 11])
+            np.multiply(-dJ_rho_a_10_15, tmp43, out=F[..., 0, 12])
+            np.multiply(-dJ_rho_a_10_16, tmp43, out=F[..., 0, 13])
+            np.multiply(-dJ_rho_a_10_17, tmp43, out=F[..., 0, 14])
             F[..., 1, 1] = 1.0
-            np.multiply(dJ_rho_a_mid1_3, tmp99, out=F[..., 1, 3])
-            np.multiply(dJ_rho_a_mid1_4, tmp99, out=F[..., 1, 4])
-            np.multiply(dJ_rho_a_mid1_5, tmp99, out=F[..., 1, 5])
+            np.multiply(dJ_rho_a_mid1_3, tmp41, out=F[..., 1, 3])
+            np.multiply(dJ_rho_a_mid1_4, tmp41, out=F[..., 1, 4])
+            np.multiply(dJ_rho_a_mid1_5, tmp41, out=F[..., 1, 5])
             F[..., 1, 7] = dt
-            np.multiply(-tmp101, tmp104, out=F[..., 1, 9])
-            np.multiply(-tmp101, tmp105, out=F[..., 1, 10])
-            np.multiply(-tmp101, tmp106, out=F[..., 1, 11])
-            np.multiply(-dJ_rho_a_11_15, tmp101, out=F[..., 1, 12])
-            np.multiply(-dJ_rho_a_11_16, tmp101, out=F[..., 1, 13])
-            np.multiply(-dJ_rho_a_11_17, tmp101, out=F[..., 1, 14])
+            np.multiply(-tmp43, tmp46, out=F[..., 1, 9])
+            np.multiply(-tmp43, tmp47, out=F[..., 1, 10])
+            np.multiply(-tmp43, tmp48, out=F[..., 1, 11])
+            np.multiply(-dJ_rho_a_11_15, tmp43, out=F[..., 1, 12])
+            np.multiply(-dJ_rho_a_11_16, tmp43, out=F[..., 1, 13])
+            np.multiply(-dJ_rho_a_11_17, tmp43, out=F[..., 1, 14])
             F[..., 2, 2] = 1.0
-            np.multiply(dJ_rho_a_mid2_3, tmp99, out=F[..., 2, 3])
-            np.multiply(dJ_rho_a_mid2_4, tmp99, out=F[..., 2, 4])
-            np.multiply(dJ_rho_a_mid2_5, tmp99, out=F[..., 2, 5])
-            del tmp99
+            np.multiply(dJ_rho_a_mid2_3, tmp41, out=F[..., 2, 3])
+            np.multiply(dJ_rho_a_mid2_4, tmp41, out=F[..., 2, 4])
+            np.multiply(dJ_rho_a_mid2_5, tmp41, out=F[..., 2, 5])
+            del tmp41
             F[..., 2, 8] = dt
-            np.multiply(-tmp101, tmp107, out=F[..., 2, 9])
-            np.multiply(-tmp101, tmp108, out=F[..., 2, 10])
-            np.multiply(-tmp101, tmp109, out=F[..., 2, 11])
-            np.multiply(-dJ_rho_a_12_15, tmp101, out=F[..., 2, 12])
-            np.multiply(-dJ_rho_a_12_16, tmp101, out=F[..., 2, 13])
-            np.multiply(-dJ_rho_a_12_17, tmp101, out=F[..., 2, 14])
-            F[..., 3, 3] = tmp38
-            del tmp38
-            F[..., 3, 4] = tmp79
-            del tmp79
-            F[..., 3, 5] = tmp96
-            del tmp96
-            np.multiply(2.0, tmp110, out=F[..., 3, 12])
-            np.multiply(2.0, tmp111, out=F[..., 3, 13])
-            np.multiply(2.0, tmp112, out=F[..., 3, 14])
-            F[..., 4, 3] = tmp40
-            del tmp40
-            F[..., 4, 4] = tmp81
-            del tmp81
-            F[..., 4, 5] = tmp97
-            del tmp97
-            np.multiply(2.0, tmp113, out=F[..., 4, 12])
-            np.multiply(2.0, tmp114, out=F[..., 4, 13])
-            np.multiply(2.0, tmp115, out=F[..., 4, 14])
-            F[..., 5, 3] = tmp42
-            del tmp42
-            F[..., 5, 4] = tmp83
-            del tmp83
-            F[..., 5, 5] = tmp98
-            del tmp98
-            np.multiply(2.0, tmp116, out=F[..., 5, 12])
-            np.multiply(2.0, tmp117, out=F[..., 5, 13])
-            np.multiply(2.0, tmp118, out=F[..., 5, 14])
+            np.multiply(-tmp43, tmp49, out=F[..., 2, 9])
+            np.multiply(-tmp43, tmp50, out=F[..., 2, 10])
+            np.multiply(-tmp43, tmp51, out=F[..., 2, 11])
+            np.multiply(-dJ_rho_a_12_15, tmp43, out=F[..., 2, 12])
+            np.multiply(-dJ_rho_a_12_16, tmp43, out=F[..., 2, 13])
+            np.multiply(-dJ_rho_a_12_17, tmp43, out=F[..., 2, 14])
+            F[..., 3, 3] = R_inc00
+            del R_inc00
+            F[..., 3, 4] = R_inc10
+            del R_inc10
+            F[..., 3, 5] = R_inc20
+            del R_inc20
+            np.negative(J_r00, out=F[..., 3, 12])
+            np.negative(J_r01, out=F[..., 3, 13])
+            np.negative(J_r02, out=F[..., 3, 14])
+            F[..., 4, 3] = R_inc01
+            del R_inc01
+            F[..., 4, 4] = R_inc11
+            del R_inc11
+            F[..., 4, 5] = R_inc21
+            del R_inc21
+            np.negative(J_r10, out=F[..., 4, 12])
+            np.negative(J_r11, out=F[..., 4, 13])
+            np.negative(J_r12, out=F[..., 4, 14])
+            F[..., 5, 3] = R_inc02
+            del R_inc02
+            F[..., 5, 4] = R_inc12
+            del R_inc12
+            F[..., 5, 5] = R_inc22
+            del R_inc22
+            np.negative(J_r20, out=F[..., 5, 12])
+            np.negative(J_r21, out=F[..., 5, 13])
+            np.negative(J_r22, out=F[..., 5, 14])
             np.multiply(dJ_rho_a_mid0_3, dt, out=F[..., 6, 3])
             del dJ_rho_a_mid0_3
             np.multiply(dJ_rho_a_mid0_4, dt, out=F[..., 6, 4])
@@ -630,15 +508,15 @@ def _imu_preintegration_step_chunk(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_
             np.multiply(dJ_rho_a_mid0_5, dt, out=F[..., 6, 5])
             del dJ_rho_a_mid0_5
             F[..., 6, 6] = 1.0
-            np.multiply(-tmp100, tmp119, out=F[..., 6, 9])
-            del tmp100
-            np.multiply(-tmp102, tmp119, out=F[..., 6, 10])
-            del tmp102
-            np.multiply(-tmp103, tmp119, out=F[..., 6, 11])
-            del tmp103
-            np.multiply(-dJ_rho_a_10_15, tmp119, out=F[..., 6, 12])
-            np.multiply(-dJ_rho_a_10_16, tmp119, out=F[..., 6, 13])
-            np.multiply(-dJ_rho_a_10_17, tmp119, out=F[..., 6, 14])
+            np.multiply(-tmp42, tmp52, out=F[..., 6, 9])
+            del tmp42
+            np.multiply(-tmp44, tmp52, out=F[..., 6, 10])
+            del tmp44
+            np.multiply(-tmp45, tmp52, out=F[..., 6, 11])
+            del tmp45
+            np.multiply(-dJ_rho_a_10_15, tmp52, out=F[..., 6, 12])
+            np.multiply(-dJ_rho_a_10_16, tmp52, out=F[..., 6, 13])
+            np.multiply(-dJ_rho_a_10_17, tmp52, out=F[..., 6, 14])
             np.multiply(dJ_rho_a_mid1_3, dt, out=F[..., 7, 3])
             del dJ_rho_a_mid1_3
             np.multiply(dJ_rho_a_mid1_4, dt, out=F[..., 7, 4])
@@ -646,15 +524,15 @@ def _imu_preintegration_step_chunk(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_
             np.multiply(dJ_rho_a_mid1_5, dt, out=F[..., 7, 5])
             del dJ_rho_a_mid1_5
             F[..., 7, 7] = 1.0
-            np.multiply(-tmp104, tmp119, out=F[..., 7, 9])
-            del tmp104
-            np.multiply(-tmp105, tmp119, out=F[..., 7, 10])
-            del tmp105
-            np.multiply(-tmp106, tmp119, out=F[..., 7, 11])
-            del tmp106
-            np.multiply(-dJ_rho_a_11_15, tmp119, out=F[..., 7, 12])
-            np.multiply(-dJ_rho_a_11_16, tmp119, out=F[..., 7, 13])
-            np.multiply(-dJ_rho_a_11_17, tmp119, out=F[..., 7, 14])
+            np.multiply(-tmp46, tmp52, out=F[..., 7, 9])
+            del tmp46
+            np.multiply(-tmp47, tmp52, out=F[..., 7, 10])
+            del tmp47
+            np.multiply(-tmp48, tmp52, out=F[..., 7, 11])
+            del tmp48
+            np.multiply(-dJ_rho_a_11_15, tmp52, out=F[..., 7, 12])
+            np.multiply(-dJ_rho_a_11_16, tmp52, out=F[..., 7, 13])
+            np.multiply(-dJ_rho_a_11_17, tmp52, out=F[..., 7, 14])
             np.multiply(dJ_rho_a_mid2_3, dt, out=F[..., 8, 3])
             del dJ_rho_a_mid2_3
             np.multiply(dJ_rho_a_mid2_4, dt, out=F[..., 8, 4])
@@ -662,15 +540,15 @@ def _imu_preintegration_step_chunk(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_
             np.multiply(dJ_rho_a_mid2_5, dt, out=F[..., 8, 5])
             del dJ_rho_a_mid2_5
             F[..., 8, 8] = 1.0
-            np.multiply(-tmp107, tmp119, out=F[..., 8, 9])
-            del tmp107
-            np.multiply(-tmp108, tmp119, out=F[..., 8, 10])
-            del tmp108
-            np.multiply(-tmp109, tmp119, out=F[..., 8, 11])
-            del tmp109
-            np.multiply(-dJ_rho_a_12_15, tmp119, out=F[..., 8, 12])
-            np.multiply(-dJ_rho_a_12_16, tmp119, out=F[..., 8, 13])
-            np.multiply(-dJ_rho_a_12_17, tmp119, out=F[..., 8, 14])
+            np.multiply(-tmp49, tmp52, out=F[..., 8, 9])
+            del tmp49
+            np.multiply(-tmp50, tmp52, out=F[..., 8, 10])
+            del tmp50
+            np.multiply(-tmp51, tmp52, out=F[..., 8, 11])
+            del tmp51
+            np.multiply(-dJ_rho_a_12_15, tmp52, out=F[..., 8, 12])
+            np.multiply(-dJ_rho_a_12_16, tmp52, out=F[..., 8, 13])
+            np.multiply(-dJ_rho_a_12_17, tmp52, out=F[..., 8, 14])
             F[..., 9, 9] = 1.0
             F[..., 10, 10] = 1.0
             F[..., 11, 11] = 1.0
@@ -678,174 +556,192 @@ def _imu_preintegration_step_chunk(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_
             F[..., 13, 13] = 1.0
             F[..., 14, 14] = 1.0
         if with_V:
-            tmp120 = tmp0/8.0
+            tmp53 = tmp0/8.0
             del tmp0
-            tmp121 = -dJ_rho_a_10_15*tmp120
-            tmp122 = -dJ_rho_a_10_16*tmp120
-            tmp123 = -dJ_rho_a_10_17*tmp120
-            tmp124 = -dJ_rho_a_11_15*tmp120
-            tmp125 = -dJ_rho_a_11_16*tmp120
-            tmp126 = -dJ_rho_a_11_17*tmp120
-            tmp127 = -dJ_rho_a_12_15*tmp120
-            tmp128 = -dJ_rho_a_12_16*tmp120
-            tmp129 = -dJ_rho_a_12_17*tmp120
-            del tmp120
-            tmp130 = dt/4.0
-            tmp131 = -dJ_rho_a_10_15*tmp130
+            tmp54 = -dJ_rho_a_10_15*tmp53
+            tmp55 = -dJ_rho_a_10_16*tmp53
+            tmp56 = -dJ_rho_a_10_17*tmp53
+            tmp57 = -dJ_rho_a_11_15*tmp53
+            tmp58 = -dJ_rho_a_11_16*tmp53
+            tmp59 = -dJ_rho_a_11_17*tmp53
+            tmp60 = -dJ_rho_a_12_15*tmp53
+            tmp61 = -dJ_rho_a_12_16*tmp53
+            tmp62 = -dJ_rho_a_12_17*tmp53
+            del tmp53
+            tmp63 = -J_r00/2.0
+            del J_r00
+            tmp64 = -J_r01/2.0
+            del J_r01
+            tmp65 = -J_r02/2.0
+            del J_r02
+            tmp66 = -J_r10/2.0
+            del J_r10
+            tmp67 = -J_r11/2.0
+            del J_r11
+            tmp68 = -J_r12/2.0
+            del J_r12
+            tmp69 = -J_r20/2.0
+            del J_r20
+            tmp70 = -J_r21/2.0
+            del J_r21
+            tmp71 = -J_r22/2.0
+            del J_r22
+            tmp72 = dt/4.0
+            tmp73 = -dJ_rho_a_10_15*tmp72
             del dJ_rho_a_10_15
-            tmp132 = -dJ_rho_a_10_16*tmp130
+            tmp74 = -dJ_rho_a_10_16*tmp72
             del dJ_rho_a_10_16
-            tmp133 = -dJ_rho_a_10_17*tmp130
+            tmp75 = -dJ_rho_a_10_17*tmp72
             del dJ_rho_a_10_17
-            tmp134 = -dJ_rho_a_11_15*tmp130
+            tmp76 = -dJ_rho_a_11_15*tmp72
             del dJ_rho_a_11_15
-            tmp135 = -dJ_rho_a_11_16*tmp130
+            tmp77 = -dJ_rho_a_11_16*tmp72
             del dJ_rho_a_11_16
-            tmp136 = -dJ_rho_a_11_17*tmp130
+            tmp78 = -dJ_rho_a_11_17*tmp72
             del dJ_rho_a_11_17
-            tmp137 = -dJ_rho_a_12_15*tmp130
+            tmp79 = -dJ_rho_a_12_15*tmp72
             del dJ_rho_a_12_15
-            tmp138 = -dJ_rho_a_12_16*tmp130
+            tmp80 = -dJ_rho_a_12_16*tmp72
             del dJ_rho_a_12_16
-            tmp139 = -dJ_rho_a_12_17*tmp130
-            del dJ_rho_a_12_17, tmp130
+            tmp81 = -dJ_rho_a_12_17*tmp72
+            del dJ_rho_a_12_17, tmp72
             # V: noise matrix ∂δx_{t+1}/∂n, n = [n_a0, n_g0, n_a1, n_g1, n_ba, n_bg]
-            np.multiply(-R_000, tmp101, out=V[..., 0, 0])
-            np.multiply(-R_001, tmp101, out=V[..., 0, 1])
-            np.multiply(-R_002, tmp101, out=V[..., 0, 2])
-            V[..., 0, 3] = tmp121
-            V[..., 0, 4] = tmp122
-            V[..., 0, 5] = tmp123
-            np.multiply(-dJ_rho_a_10_12, tmp101, out=V[..., 0, 6])
-            np.multiply(-dJ_rho_a_10_13, tmp101, out=V[..., 0, 7])
-            np.multiply(-dJ_rho_a_10_14, tmp101, out=V[..., 0, 8])
-            V[..., 0, 9] = tmp121
-            del tmp121
-            V[..., 0, 10] = tmp122
-            del tmp122
-            V[..., 0, 11] = tmp123
-            del tmp123
-            np.multiply(-R_010, tmp101, out=V[..., 1, 0])
-            np.multiply(-R_011, tmp101, out=V[..., 1, 1])
-            np.multiply(-R_012, tmp101, out=V[..., 1, 2])
-            V[..., 1, 3] = tmp124
-            V[..., 1, 4] = tmp125
-            V[..., 1, 5] = tmp126
-            np.multiply(-dJ_rho_a_11_12, tmp101, out=V[..., 1, 6])
-            np.multiply(-dJ_rho_a_11_13, tmp101, out=V[..., 1, 7])
-            np.multiply(-dJ_rho_a_11_14, tmp101, out=V[..., 1, 8])
-            V[..., 1, 9] = tmp124
-            del tmp124
-            V[..., 1, 10] = tmp125
-            del tmp125
-            V[..., 1, 11] = tmp126
-            del tmp126
-            np.multiply(-R_020, tmp101, out=V[..., 2, 0])
-            np.multiply(-R_021, tmp101, out=V[..., 2, 1])
-            np.multiply(-R_022, tmp101, out=V[..., 2, 2])
-            V[..., 2, 3] = tmp127
-            V[..., 2, 4] = tmp128
-            V[..., 2, 5] = tmp129
-            np.multiply(-dJ_rho_a_12_12, tmp101, out=V[..., 2, 6])
-            np.multiply(-dJ_rho_a_12_13, tmp101, out=V[..., 2, 7])
-            np.multiply(-dJ_rho_a_12_14, tmp101, out=V[..., 2, 8])
-            del tmp101
-            V[..., 2, 9] = tmp127
-            del tmp127
-            V[..., 2, 10] = tmp128
-            del tmp128
-            V[..., 2, 11] = tmp129
-            del tmp129
-            V[..., 3, 3] = tmp110
-            V[..., 3, 4] = tmp111
-            V[..., 3, 5] = tmp112
-            V[..., 3, 9] = tmp110
-            del tmp110
-            V[..., 3, 10] = tmp111
-            del tmp111
-            V[..., 3, 11] = tmp112
-            del tmp112
-            V[..., 4, 3] = tmp113
-            V[..., 4, 4] = tmp114
-            V[..., 4, 5] = tmp115
-            V[..., 4, 9] = tmp113
-            del tmp113
-            V[..., 4, 10] = tmp114
-            del tmp114
-            V[..., 4, 11] = tmp115
-            del tmp115
-            V[..., 5, 3] = tmp116
-            V[..., 5, 4] = tmp117
-            V[..., 5, 5] = tmp118
-            V[..., 5, 9] = tmp116
-            del tmp116
-            V[..., 5, 10] = tmp117
-            del tmp117
-            V[..., 5, 11] = tmp118
-            del tmp118
-            np.multiply(-R_000, tmp119, out=V[..., 6, 0])
+            np.multiply(-R_000, tmp43, out=V[..., 0, 0])
+            np.multiply(-R_001, tmp43, out=V[..., 0, 1])
+            np.multiply(-R_002, tmp43, out=V[..., 0, 2])
+            V[..., 0, 3] = tmp54
+            V[..., 0, 4] = tmp55
+            V[..., 0, 5] = tmp56
+            np.multiply(-dJ_rho_a_10_12, tmp43, out=V[..., 0, 6])
+            np.multiply(-dJ_rho_a_10_13, tmp43, out=V[..., 0, 7])
+            np.multiply(-dJ_rho_a_10_14, tmp43, out=V[..., 0, 8])
+            V[..., 0, 9] = tmp54
+            del tmp54
+            V[..., 0, 10] = tmp55
+            del tmp55
+            V[..., 0, 11] = tmp56
+            del tmp56
+            np.multiply(-R_010, tmp43, out=V[..., 1, 0])
+            np.multiply(-R_011, tmp43, out=V[..., 1, 1])
+            np.multiply(-R_012, tmp43, out=V[..., 1, 2])
+            V[..., 1, 3] = tmp57
+            V[..., 1, 4] = tmp58
+            V[..., 1, 5] = tmp59
+            np.multiply(-dJ_rho_a_11_12, tmp43, out=V[..., 1, 6])
+            np.multiply(-dJ_rho_a_11_13, tmp43, out=V[..., 1, 7])
+            np.multiply(-dJ_rho_a_11_14, tmp43, out=V[..., 1, 8])
+            V[..., 1, 9] = tmp57
+            del tmp57
+            V[..., 1, 10] = tmp58
+            del tmp58
+            V[..., 1, 11] = tmp59
+            del tmp59
+            np.multiply(-R_020, tmp43, out=V[..., 2, 0])
+            np.multiply(-R_021, tmp43, out=V[..., 2, 1])
+            np.multiply(-R_022, tmp43, out=V[..., 2, 2])
+            V[..., 2, 3] = tmp60
+            V[..., 2, 4] = tmp61
+            V[..., 2, 5] = tmp62
+            np.multiply(-dJ_rho_a_12_12, tmp43, out=V[..., 2, 6])
+            np.multiply(-dJ_rho_a_12_13, tmp43, out=V[..., 2, 7])
+            np.multiply(-dJ_rho_a_12_14, tmp43, out=V[..., 2, 8])
+            del tmp43
+            V[..., 2, 9] = tmp60
+            del tmp60
+            V[..., 2, 10] = tmp61
+            del tmp61
+            V[..., 2, 11] = tmp62
+            del tmp62
+            V[..., 3, 3] = tmp63
+            V[..., 3, 4] = tmp64
+            V[..., 3, 5] = tmp65
+            V[..., 3, 9] = tmp63
+            del tmp63
+            V[..., 3, 10] = tmp64
+            del tmp64
+            V[..., 3, 11] = tmp65
+            del tmp65
+            V[..., 4, 3] = tmp66
+            V[..., 4, 4] = tmp67
+            V[..., 4, 5] = tmp68
+            V[..., 4, 9] = tmp66
+            del tmp66
+            V[..., 4, 10] = tmp67
+            del tmp67
+            V[..., 4, 11] = tmp68
+            del tmp68
+            V[..., 5, 3] = tmp69
+            V[..., 5, 4] = tmp70
+            V[..., 5, 5] = tmp71
+            V[..., 5, 9] = tmp69
+            del tmp69
+            V[..., 5, 10] = tmp70
+            del tmp70
+            V[..., 5, 11] = tmp71
+            del tmp71
+            np.multiply(-R_000, tmp52, out=V[..., 6, 0])
             del R_000
-            np.multiply(-R_001, tmp119, out=V[..., 6, 1])
+            np.multiply(-R_001, tmp52, out=V[..., 6, 1])
             del R_001
-            np.multiply(-R_002, tmp119, out=V[..., 6, 2])
+            np.multiply(-R_002, tmp52, out=V[..., 6, 2])
             del R_002
-            V[..., 6, 3] = tmp131
-            V[..., 6, 4] = tmp132
-            V[..., 6, 5] = tmp133
-            np.multiply(-dJ_rho_a_10_12, tmp119, out=V[..., 6, 6])
+            V[..., 6, 3] = tmp73
+            V[..., 6, 4] = tmp74
+            V[..., 6, 5] = tmp75
+            np.multiply(-dJ_rho_a_10_12, tmp52, out=V[..., 6, 6])
             del dJ_rho_a_10_12
-            np.multiply(-dJ_rho_a_10_13, tmp119, out=V[..., 6, 7])
+            np.multiply(-dJ_rho_a_10_13, tmp52, out=V[..., 6, 7])
             del dJ_rho_a_10_13
-            np.multiply(-dJ_rho_a_10_14, tmp119, out=V[..., 6, 8])
+            np.multiply(-dJ_rho_a_10_14, tmp52, out=V[..., 6, 8])
             del dJ_rho_a_10_14
-            V[..., 6, 9] = tmp131
-            del tmp131
-            V[..., 6, 10] = tmp132
-            del tmp132
-            V[..., 6, 11] = tmp133
-            del tmp133
-            np.multiply(-R_010, tmp119, out=V[..., 7, 0])
+            V[..., 6, 9] = tmp73
+            del tmp73
+            V[..., 6, 10] = tmp74
+            del tmp74
+            V[..., 6, 11] = tmp75
+            del tmp75
+            np.multiply(-R_010, tmp52, out=V[..., 7, 0])
             del R_010
-            np.multiply(-R_011, tmp119, out=V[..., 7, 1])
+            np.multiply(-R_011, tmp52, out=V[..., 7, 1])
             del R_011
-            np.multiply(-R_012, tmp119, out=V[..., 7, 2])
+            np.multiply(-R_012, tmp52, out=V[..., 7, 2])
             del R_012
-            V[..., 7, 3] = tmp134
-            V[..., 7, 4] = tmp135
-            V[..., 7, 5] = tmp136
-            np.multiply(-dJ_rho_a_11_12, tmp119, out=V[..., 7, 6])
+            V[..., 7, 3] = tmp76
+            V[..., 7, 4] = tmp77
+            V[..., 7, 5] = tmp78
+            np.multiply(-dJ_rho_a_11_12, tmp52, out=V[..., 7, 6])
             del dJ_rho_a_11_12
-            np.multiply(-dJ_rho_a_11_13, tmp119, out=V[..., 7, 7])
+            np.multiply(-dJ_rho_a_11_13, tmp52, out=V[..., 7, 7])
             del dJ_rho_a_11_13
-            np.multiply(-dJ_rho_a_11_14, tmp119, out=V[..., 7, 8])
+            np.multiply(-dJ_rho_a_11_14, tmp52, out=V[..., 7, 8])
             del dJ_rho_a_11_14
-            V[..., 7, 9] = tmp134
-            del tmp134
-            V[..., 7, 10] = tmp135
-            del tmp135
-            V[..., 7, 11] = tmp136
-            del tmp136
-            np.multiply(-R_020, tmp119, out=V[..., 8, 0])
+            V[..., 7, 9] = tmp76
+            del tmp76
+            V[..., 7, 10] = tmp77
+            del tmp77
+            V[..., 7, 11] = tmp78
+            del tmp78
+            np.multiply(-R_020, tmp52, out=V[..., 8, 0])
             del R_020
-            np.multiply(-R_021, tmp119, out=V[..., 8, 1])
+            np.multiply(-R_021, tmp52, out=V[..., 8, 1])
             del R_021
-            np.multiply(-R_022, tmp119, out=V[..., 8, 2])
+            np.multiply(-R_022, tmp52, out=V[..., 8, 2])
             del R_022
-            V[..., 8, 3] = tmp137
-            V[..., 8, 4] = tmp138
-            V[..., 8, 5] = tmp139
-            np.multiply(-dJ_rho_a_12_12, tmp119, out=V[..., 8, 6])
+            V[..., 8, 3] = tmp79
+            V[..., 8, 4] = tmp80
+            V[..., 8, 5] = tmp81
+            np.multiply(-dJ_rho_a_12_12, tmp52, out=V[..., 8, 6])
             del dJ_rho_a_12_12
-            np.multiply(-dJ_rho_a_12_13, tmp119, out=V[..., 8, 7])
+            np.multiply(-dJ_rho_a_12_13, tmp52, out=V[..., 8, 7])
             del dJ_rho_a_12_13
-            np.multiply(-dJ_rho_a_12_14, tmp119, out=V[..., 8, 8])
-            del dJ_rho_a_12_14, tmp119
-            V[..., 8, 9] = tmp137
-            del tmp137
-            V[..., 8, 10] = tmp138
-            del tmp138
-            V[..., 8, 11] = tmp139
-            del tmp139
+            np.multiply(-dJ_rho_a_12_14, tmp52, out=V[..., 8, 8])
+            del dJ_rho_a_12_14, tmp52
+            V[..., 8, 9] = tmp79
+            del tmp79
+            V[..., 8, 10] = tmp80
+            del tmp80
+            V[..., 8, 11] = tmp81
+            del tmp81
             V[..., 9, 12] = dt
             V[..., 10, 13] = dt
             V[..., 11, 14] = dt
@@ -858,7 +754,7 @@ def _imu_preintegration_step_chunk(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_
 def imu_error(p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha, beta, gamma, ba_lin, bg_lin, J_alpha_ba, J_alpha_bg, J_beta_ba, J_beta_bg, J_gamma_bg, delta_t, gravity, *, with_J_pose_i=True, with_J_speed_bias_i=True, with_J_pose_j=True, with_J_speed_bias_j=True):
     """IMU measurement error (15-dim, eq 174) with first-order bias correction and Jacobians J[0]..J[3] for the local update q ← q ⊗ Exp(δθ).
 
-    Notes §7.2, eqs 150, 152, 155, 156, 168, 169, 170, 172, 173, 174, 175, 176, 177, 178. Op count: 879 (after CSE).
+    Notes §7.2, eqs 150, 152, 155, 156, 168, 169, 170, 172, 173, 174, 175, 176, 177, 178. Op count: 873 (after CSE).
     e = [e_α; e_θ; e_β; e_ba; e_bg] of eq 174 (15, error-state order [δα, δθ, δβ, δb_a,
     δb_g]), e_α = R_iᵀ(p_j − p_i − v_iΔt + ½g^wΔt²) − α̂_c, e_θ = 2·vec(γ̂_c⁻¹ ⊗ q_i⁻¹ ⊗
     q_j), e_β = R_iᵀ(v_j − v_i + g^wΔt) − β̂_c, e_b = b_j − b_i; first-order bias
@@ -1064,51 +960,51 @@ def _imu_error_chunk(p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha
     tmp49 = (delta_t*delta_t)
     tmp50 = -2.0*p_i_0 + 2.0*p_j_0 + tmp49*gravity_0 - tmp48*v_i_0
     tmp7 = q_i_0*q_i_3
-    tmp108 = tmp7 + q_i_1*q_i_2
-    R_i10 = 2.0*tmp108
-    del tmp108
+    tmp111 = tmp7 + q_i_1*q_i_2
+    R_i10 = 2.0*tmp111
+    del tmp111
     tmp51 = -2.0*p_i_1 + 2.0*p_j_1 + tmp49*gravity_1 - tmp48*v_i_1
     tmp52 = R_i10*tmp51
     tmp8 = q_i_0*q_i_2
-    tmp110 = -tmp8 + q_i_1*q_i_3
-    R_i20 = 2.0*tmp110
-    del tmp110
+    tmp113 = -tmp8 + q_i_1*q_i_3
+    R_i20 = 2.0*tmp113
+    del tmp113
     tmp53 = -2.0*p_i_2 + 2.0*p_j_2 + tmp49*gravity_2 - tmp48*v_i_2
     del tmp48, tmp49
     tmp54 = R_i20*tmp53
-    tmp112 = tmp52 + tmp54 - 2.0*alpha_c0 + R_i00*tmp50
+    tmp115 = tmp52 + tmp54 - 2.0*alpha_c0 + R_i00*tmp50
     del alpha_c0
     tmp9 = (q_i_1*q_i_1)
     tmp10 = 2.0*tmp9
     R_i11 = -tmp10 - tmp6
     del tmp6
     alpha_c1 = alpha_1 + J_alpha_ba_1_0*dba0 + J_alpha_ba_1_1*dba1 + J_alpha_ba_1_2*dba2 + J_alpha_bg_1_0*dbg0 + J_alpha_bg_1_1*dbg1 + J_alpha_bg_1_2*dbg2
-    tmp106 = -tmp7 + q_i_1*q_i_2
+    tmp109 = -tmp7 + q_i_1*q_i_2
     del tmp7
-    R_i01 = 2.0*tmp106
-    del tmp106
+    R_i01 = 2.0*tmp109
+    del tmp109
     tmp55 = R_i01*tmp50
     tmp11 = q_i_0*q_i_1
-    tmp111 = tmp11 + q_i_2*q_i_3
-    R_i21 = 2.0*tmp111
-    del tmp111
+    tmp114 = tmp11 + q_i_2*q_i_3
+    R_i21 = 2.0*tmp114
+    del tmp114
     tmp56 = R_i21*tmp53
-    tmp113 = tmp55 + tmp56 - 2.0*alpha_c1 + R_i11*tmp51
+    tmp116 = tmp55 + tmp56 - 2.0*alpha_c1 + R_i11*tmp51
     del alpha_c1
     R_i22 = 1.0 - tmp10 - tmp4
     del tmp10, tmp4
     alpha_c2 = alpha_2 + J_alpha_ba_2_0*dba0 + J_alpha_ba_2_1*dba1 + J_alpha_ba_2_2*dba2 + J_alpha_bg_2_0*dbg0 + J_alpha_bg_2_1*dbg1 + J_alpha_bg_2_2*dbg2
-    tmp107 = tmp8 + q_i_1*q_i_3
+    tmp110 = tmp8 + q_i_1*q_i_3
     del tmp8
-    R_i02 = 2.0*tmp107
-    del tmp107
+    R_i02 = 2.0*tmp110
+    del tmp110
     tmp57 = R_i02*tmp50
-    tmp109 = -tmp11 + q_i_2*q_i_3
+    tmp112 = -tmp11 + q_i_2*q_i_3
     del tmp11
-    R_i12 = 2.0*tmp109
-    del tmp109
+    R_i12 = 2.0*tmp112
+    del tmp112
     tmp58 = R_i12*tmp51
-    tmp114 = tmp57 + tmp58 - 2.0*alpha_c2 + R_i22*tmp53
+    tmp117 = tmp57 + tmp58 - 2.0*alpha_c2 + R_i22*tmp53
     del alpha_c2
     phi_bg0 = J_gamma_bg_0_0*dbg0 + J_gamma_bg_0_1*dbg1 + J_gamma_bg_0_2*dbg2
     tmp0 = (phi_bg0*phi_bg0)
@@ -1148,12 +1044,12 @@ def _imu_error_chunk(p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha
     del dba0, dba1, dba2, dbg0, dbg1, dbg2
     tmp64 = R_i02*tmp59 + R_i12*tmp60
     # e: the 15-dim IMU error [e_α; e_θ; e_β; e_ba; e_bg]
-    np.divide(tmp112, 2.0, out=e[..., 0])
-    del tmp112
-    np.divide(tmp113, 2.0, out=e[..., 1])
-    del tmp113
-    np.divide(tmp114, 2.0, out=e[..., 2])
-    del tmp114
+    np.divide(tmp115, 2.0, out=e[..., 0])
+    del tmp115
+    np.divide(tmp116, 2.0, out=e[..., 1])
+    del tmp116
+    np.divide(tmp117, 2.0, out=e[..., 2])
+    del tmp117
     np.multiply(2.0, gamma_c0*tmp13 + gamma_c3*tmp14 - gamma_c1*tmp12 - gamma_c2*tmp15, out=e[..., 3])
     np.multiply(2.0, gamma_c0*tmp14 + gamma_c1*tmp15 - gamma_c2*tmp12 - gamma_c3*tmp13, out=e[..., 4])
     np.multiply(2.0, gamma_c0*tmp15 + gamma_c2*tmp13 - gamma_c1*tmp14 - gamma_c3*tmp12, out=e[..., 5])
@@ -1229,27 +1125,27 @@ def _imu_error_chunk(p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha
             dJ_pose_i_R_i12_3 = -tmp21
             tmp27 = -tmp26
             tmp77 = gamma_c0*tmp27
-            tmp115 = tmp77 + tmp81 - tmp78
+            tmp118 = tmp77 + tmp81 - tmp78
             del tmp78
             tmp82 = gamma_c3*tmp27
-            tmp116 = tmp82 + tmp84 - gamma_c1*tmp24
+            tmp119 = tmp82 + tmp84 - gamma_c1*tmp24
             del tmp24
             tmp86 = gamma_c2*tmp27
-            tmp117 = tmp85 + tmp88 - tmp86
+            tmp120 = tmp85 + tmp88 - tmp86
             del tmp85
-            tmp118 = tmp83 + tmp90 - tmp82
+            tmp121 = tmp83 + tmp90 - tmp82
             del tmp82, tmp83
-            tmp119 = tmp77 + tmp93 - tmp91
+            tmp122 = tmp77 + tmp93 - tmp91
             del tmp91
             tmp94 = gamma_c1*tmp27
             del tmp27
-            tmp120 = tmp94 + tmp96 - gamma_c2*tmp25
+            tmp123 = tmp94 + tmp96 - gamma_c2*tmp25
             del tmp25
-            tmp121 = tmp86 + tmp97 - gamma_c3*tmp23
+            tmp124 = tmp86 + tmp97 - gamma_c3*tmp23
             del tmp23, tmp86
-            tmp122 = tmp95 + tmp99 - tmp94
+            tmp125 = tmp95 + tmp99 - tmp94
             del tmp94, tmp95
-            tmp123 = tmp101 + tmp77 - tmp79
+            tmp126 = tmp101 + tmp77 - tmp79
             del tmp77, tmp79
             # J_pose_i: ∂e/∂[δp_i, δθ_i] for p ← p + δp, q ← q ⊗ Exp(δθ) (J[0])
             J_pose_i[..., 0, 0] = tmp65
@@ -1270,24 +1166,24 @@ def _imu_error_chunk(p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha
             del tmp51, tmp69
             np.divide(tmp73 + tmp19*tmp50, 2.0, out=J_pose_i[..., 2, 4])
             del tmp50, tmp73
-            np.multiply(2.0, tmp115, out=J_pose_i[..., 3, 3])
-            del tmp115
-            np.multiply(2.0, tmp116, out=J_pose_i[..., 3, 4])
-            del tmp116
-            np.multiply(2.0, tmp117, out=J_pose_i[..., 3, 5])
-            del tmp117
-            np.multiply(2.0, tmp118, out=J_pose_i[..., 4, 3])
+            np.multiply(2.0, tmp118, out=J_pose_i[..., 3, 3])
             del tmp118
-            np.multiply(2.0, tmp119, out=J_pose_i[..., 4, 4])
+            np.multiply(2.0, tmp119, out=J_pose_i[..., 3, 4])
             del tmp119
-            np.multiply(2.0, tmp120, out=J_pose_i[..., 4, 5])
+            np.multiply(2.0, tmp120, out=J_pose_i[..., 3, 5])
             del tmp120
-            np.multiply(2.0, tmp121, out=J_pose_i[..., 5, 3])
+            np.multiply(2.0, tmp121, out=J_pose_i[..., 4, 3])
             del tmp121
-            np.multiply(2.0, tmp122, out=J_pose_i[..., 5, 4])
+            np.multiply(2.0, tmp122, out=J_pose_i[..., 4, 4])
             del tmp122
-            np.multiply(2.0, tmp123, out=J_pose_i[..., 5, 5])
+            np.multiply(2.0, tmp123, out=J_pose_i[..., 4, 5])
             del tmp123
+            np.multiply(2.0, tmp124, out=J_pose_i[..., 5, 3])
+            del tmp124
+            np.multiply(2.0, tmp125, out=J_pose_i[..., 5, 4])
+            del tmp125
+            np.multiply(2.0, tmp126, out=J_pose_i[..., 5, 5])
+            del tmp126
             np.add(-tmp64, dJ_pose_i_R_i20_4*tmp61, out=J_pose_i[..., 6, 4])
             del dJ_pose_i_R_i20_4
             np.add(tmp63, tmp21*tmp60, out=J_pose_i[..., 6, 5])
@@ -1317,19 +1213,26 @@ def _imu_error_chunk(p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha
             del arg0, f3_arg
             tmp41 = 2.0*f3
             del f3
-            tmp42 = phi_bg0*tmp41
             tmp43 = tmp0*tmp41
             del tmp0
-            dJ_speed_bias_i_dq_bg1_6 = J_gamma_bg_0_0*(f2 + tmp43) + tmp42*(tmp32 + tmp33)
-            tmp44 = phi_bg1*tmp41
+            tmp106 = f2 + tmp43
+            del tmp43
+            tmp42 = phi_bg0*tmp41
+            dJ_speed_bias_i_dq_bg1_6 = J_gamma_bg_0_0*tmp106 + tmp42*(tmp32 + tmp33)
             tmp45 = tmp1*tmp41
             del tmp1
-            dJ_speed_bias_i_dq_bg2_6 = J_gamma_bg_1_0*(f2 + tmp45) + tmp44*(tmp31 + tmp33)
+            tmp107 = f2 + tmp45
+            del tmp45
+            tmp44 = phi_bg1*tmp41
+            dJ_speed_bias_i_dq_bg2_6 = J_gamma_bg_1_0*tmp107 + tmp44*(tmp31 + tmp33)
             del tmp33
-            tmp46 = phi_bg2*tmp41
             tmp47 = tmp2*tmp41
-            del tmp2, tmp41
-            dJ_speed_bias_i_dq_bg3_6 = J_gamma_bg_2_0*(f2 + tmp47) + tmp46*(tmp31 + tmp32)
+            del tmp2
+            tmp108 = f2 + tmp47
+            del f2, tmp47
+            tmp46 = phi_bg2*tmp41
+            del tmp41
+            dJ_speed_bias_i_dq_bg3_6 = J_gamma_bg_2_0*tmp108 + tmp46*(tmp31 + tmp32)
             del tmp31, tmp32
             dJ_speed_bias_i_gamma_c0_6 = dJ_speed_bias_i_dq_bg0_6*gamma_0 - dJ_speed_bias_i_dq_bg1_6*gamma_1 - dJ_speed_bias_i_dq_bg2_6*gamma_2 - dJ_speed_bias_i_dq_bg3_6*gamma_3
             dJ_speed_bias_i_gamma_c1_6 = dJ_speed_bias_i_dq_bg0_6*gamma_1 + dJ_speed_bias_i_dq_bg1_6*gamma_0 + dJ_speed_bias_i_dq_bg3_6*gamma_2 - dJ_speed_bias_i_dq_bg2_6*gamma_3
@@ -1340,10 +1243,10 @@ def _imu_error_chunk(p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha
             tmp36 = J_gamma_bg_1_1*phi_bg1
             tmp37 = J_gamma_bg_2_1*phi_bg2
             dJ_speed_bias_i_dq_bg0_7 = tmp34*(tmp35 + tmp36 + tmp37)
-            dJ_speed_bias_i_dq_bg1_7 = J_gamma_bg_0_1*(f2 + tmp43) + tmp42*(tmp36 + tmp37)
-            dJ_speed_bias_i_dq_bg2_7 = J_gamma_bg_1_1*(f2 + tmp45) + tmp44*(tmp35 + tmp37)
+            dJ_speed_bias_i_dq_bg1_7 = J_gamma_bg_0_1*tmp106 + tmp42*(tmp36 + tmp37)
+            dJ_speed_bias_i_dq_bg2_7 = J_gamma_bg_1_1*tmp107 + tmp44*(tmp35 + tmp37)
             del tmp37
-            dJ_speed_bias_i_dq_bg3_7 = J_gamma_bg_2_1*(f2 + tmp47) + tmp46*(tmp35 + tmp36)
+            dJ_speed_bias_i_dq_bg3_7 = J_gamma_bg_2_1*tmp108 + tmp46*(tmp35 + tmp36)
             del tmp35, tmp36
             dJ_speed_bias_i_gamma_c0_7 = dJ_speed_bias_i_dq_bg0_7*gamma_0 - dJ_speed_bias_i_dq_bg1_7*gamma_1 - dJ_speed_bias_i_dq_bg2_7*gamma_2 - dJ_speed_bias_i_dq_bg3_7*gamma_3
             dJ_speed_bias_i_gamma_c1_7 = dJ_speed_bias_i_dq_bg0_7*gamma_1 + dJ_speed_bias_i_dq_bg1_7*gamma_0 + dJ_speed_bias_i_dq_bg3_7*gamma_2 - dJ_speed_bias_i_dq_bg2_7*gamma_3
@@ -1358,12 +1261,12 @@ def _imu_error_chunk(p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha
             del phi_bg2
             dJ_speed_bias_i_dq_bg0_8 = tmp34*(tmp38 + tmp39 + tmp40)
             del tmp34
-            dJ_speed_bias_i_dq_bg1_8 = J_gamma_bg_0_2*(f2 + tmp43) + tmp42*(tmp39 + tmp40)
-            del tmp42, tmp43
-            dJ_speed_bias_i_dq_bg2_8 = J_gamma_bg_1_2*(f2 + tmp45) + tmp44*(tmp38 + tmp40)
-            del tmp40, tmp44, tmp45
-            dJ_speed_bias_i_dq_bg3_8 = J_gamma_bg_2_2*(f2 + tmp47) + tmp46*(tmp38 + tmp39)
-            del f2, tmp38, tmp39, tmp46, tmp47
+            dJ_speed_bias_i_dq_bg1_8 = J_gamma_bg_0_2*tmp106 + tmp42*(tmp39 + tmp40)
+            del tmp106, tmp42
+            dJ_speed_bias_i_dq_bg2_8 = J_gamma_bg_1_2*tmp107 + tmp44*(tmp38 + tmp40)
+            del tmp107, tmp40, tmp44
+            dJ_speed_bias_i_dq_bg3_8 = J_gamma_bg_2_2*tmp108 + tmp46*(tmp38 + tmp39)
+            del tmp108, tmp38, tmp39, tmp46
             dJ_speed_bias_i_gamma_c0_8 = dJ_speed_bias_i_dq_bg0_8*gamma_0 - dJ_speed_bias_i_dq_bg1_8*gamma_1 - dJ_speed_bias_i_dq_bg2_8*gamma_2 - dJ_speed_bias_i_dq_bg3_8*gamma_3
             dJ_speed_bias_i_gamma_c1_8 = dJ_speed_bias_i_dq_bg0_8*gamma_1 + dJ_speed_bias_i_dq_bg1_8*gamma_0 + dJ_speed_bias_i_dq_bg3_8*gamma_2 - dJ_speed_bias_i_dq_bg2_8*gamma_3
             dJ_speed_bias_i_gamma_c2_8 = dJ_speed_bias_i_dq_bg0_8*gamma_2 + dJ_speed_bias_i_dq_bg1_8*gamma_3 + dJ_speed_bias_i_dq_bg2_8*gamma_0 - dJ_speed_bias_i_dq_bg3_8*gamma_1
@@ -1454,27 +1357,27 @@ def _imu_error_chunk(p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha
         if with_J_pose_j:
             tmp102 = gamma_c0*tmp26
             del gamma_c0
-            tmp124 = tmp100 + tmp102 + tmp81
+            tmp127 = tmp100 + tmp102 + tmp81
             del tmp100, tmp81
             tmp103 = gamma_c3*tmp26
-            tmp125 = tmp103 + tmp84 - tmp89
+            tmp128 = tmp103 + tmp84 - tmp89
             del tmp84, tmp89
             tmp104 = gamma_c2*tmp26
-            tmp126 = tmp104 - tmp88 + gamma_c1*tmp28
+            tmp129 = tmp104 - tmp88 + gamma_c1*tmp28
             del tmp28, tmp88
-            tmp127 = tmp103 - tmp90 + gamma_c2*tmp29
+            tmp130 = tmp103 - tmp90 + gamma_c2*tmp29
             del gamma_c2, tmp103, tmp29, tmp90
-            tmp128 = tmp102 + tmp80 + tmp93
+            tmp131 = tmp102 + tmp80 + tmp93
             del tmp80, tmp93
             tmp105 = gamma_c1*tmp26
             del gamma_c1, tmp26
-            tmp129 = tmp105 + tmp96 - tmp98
+            tmp132 = tmp105 + tmp96 - tmp98
             del tmp96, tmp98
-            tmp130 = tmp104 + tmp97 - tmp87
+            tmp133 = tmp104 + tmp97 - tmp87
             del tmp104, tmp87, tmp97
-            tmp131 = tmp105 - tmp99 + gamma_c3*tmp30
+            tmp134 = tmp105 - tmp99 + gamma_c3*tmp30
             del gamma_c3, tmp105, tmp30, tmp99
-            tmp132 = tmp101 + tmp102 + tmp92
+            tmp135 = tmp101 + tmp102 + tmp92
             del tmp101, tmp102, tmp92
             # J_pose_j: ∂e/∂[δp_j, δθ_j] for p ← p + δp, q ← q ⊗ Exp(δθ) (J[2])
             J_pose_j[..., 0, 0] = R_i00
@@ -1486,24 +1389,24 @@ def _imu_error_chunk(p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha
             J_pose_j[..., 2, 0] = R_i02
             J_pose_j[..., 2, 1] = R_i12
             J_pose_j[..., 2, 2] = R_i22
-            np.multiply(2.0, tmp124, out=J_pose_j[..., 3, 3])
-            del tmp124
-            np.multiply(2.0, tmp125, out=J_pose_j[..., 3, 4])
-            del tmp125
-            np.multiply(-2.0, tmp126, out=J_pose_j[..., 3, 5])
-            del tmp126
-            np.multiply(-2.0, tmp127, out=J_pose_j[..., 4, 3])
+            np.multiply(2.0, tmp127, out=J_pose_j[..., 3, 3])
             del tmp127
-            np.multiply(2.0, tmp128, out=J_pose_j[..., 4, 4])
+            np.multiply(2.0, tmp128, out=J_pose_j[..., 3, 4])
             del tmp128
-            np.multiply(2.0, tmp129, out=J_pose_j[..., 4, 5])
+            np.multiply(-2.0, tmp129, out=J_pose_j[..., 3, 5])
             del tmp129
-            np.multiply(2.0, tmp130, out=J_pose_j[..., 5, 3])
+            np.multiply(-2.0, tmp130, out=J_pose_j[..., 4, 3])
             del tmp130
-            np.multiply(-2.0, tmp131, out=J_pose_j[..., 5, 4])
+            np.multiply(2.0, tmp131, out=J_pose_j[..., 4, 4])
             del tmp131
-            np.multiply(2.0, tmp132, out=J_pose_j[..., 5, 5])
+            np.multiply(2.0, tmp132, out=J_pose_j[..., 4, 5])
             del tmp132
+            np.multiply(2.0, tmp133, out=J_pose_j[..., 5, 3])
+            del tmp133
+            np.multiply(-2.0, tmp134, out=J_pose_j[..., 5, 4])
+            del tmp134
+            np.multiply(2.0, tmp135, out=J_pose_j[..., 5, 5])
+            del tmp135
     if with_J_speed_bias_j:
         # J_speed_bias_j: ∂e/∂[δv_j, δb_aj, δb_gj] (J[3])
         J_speed_bias_j[..., 6, 0] = R_i00
@@ -1536,7 +1439,7 @@ def _imu_error_chunk(p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha
 def imu_error_weighted(sqrt_info, p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha, beta, gamma, ba_lin, bg_lin, J_alpha_ba, J_alpha_bg, J_beta_ba, J_beta_bg, J_gamma_bg, delta_t, gravity, *, with_J_pose_i=True, with_J_speed_bias_i=True, with_J_pose_j=True, with_J_speed_bias_j=True):
     """IMU measurement error weighted by a square-root information matrix, r = W·e, with Jacobians W·J[0]..W·J[3].
 
-    Notes §7.3, eqs 157, 158, 174. Op count: 5068 (after CSE).
+    Notes §7.3, eqs 157, 158, 174. Op count: 5019 (after CSE).
     r = W·e with W (15×15) a square-root information (e.g. Lᵀ of P⁻¹ = L·Lᵀ, as
     VINS-Mono applies it), e as ImuError: e = [e_α; e_θ; e_β; e_ba; e_bg] of eq 174 (15,
     error-state order [δα, δθ, δβ, δb_a, δb_g]), e_α = R_iᵀ(p_j − p_i − v_iΔt + ½g^wΔt²)
@@ -1959,14 +1862,12 @@ def _imu_error_weighted_chunk(sqrt_info, p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_
     tmp5 = (q_i_3*q_i_3)
     tmp6 = -1.0 + 2.0*tmp5
     R_i00 = -tmp4 - tmp6
-    tmp7 = q_i_0*q_i_3
-    tmp175 = tmp7 + q_i_1*q_i_2
-    R_i10 = 2.0*tmp175
-    del tmp175
-    tmp8 = q_i_0*q_i_2
-    tmp177 = -tmp8 + q_i_1*q_i_3
-    R_i20 = 2.0*tmp177
-    del tmp177
+    tmp10 = 2.0*q_i_1
+    tmp7 = 2.0*q_i_0
+    tmp8 = tmp7*q_i_3
+    R_i10 = tmp8 + tmp10*q_i_2
+    tmp9 = tmp7*q_i_2
+    R_i20 = -tmp9 + 2.0*q_i_1*q_i_3
     dba0 = ba_i_0 - ba_lin_0
     dba1 = ba_i_1 - ba_lin_1
     dba2 = ba_i_2 - ba_lin_2
@@ -1974,50 +1875,46 @@ def _imu_error_weighted_chunk(sqrt_info, p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_
     dbg1 = bg_i_1 - bg_lin_1
     dbg2 = bg_i_2 - bg_lin_2
     alpha_c0 = alpha_0 + J_alpha_ba_0_0*dba0 + J_alpha_ba_0_1*dba1 + J_alpha_ba_0_2*dba2 + J_alpha_bg_0_0*dbg0 + J_alpha_bg_0_1*dbg1 + J_alpha_bg_0_2*dbg2
-    tmp16 = 2.0*delta_t
-    tmp17 = (delta_t*delta_t)
-    tmp18 = tmp17*gravity_0
-    tmp19 = p_j_0 + tmp18/2.0 - p_i_0 - tmp16*v_i_0/2.0
-    tmp20 = tmp17*gravity_1
-    tmp21 = p_j_1 + tmp20/2.0 - p_i_1 - tmp16*v_i_1/2.0
-    tmp22 = tmp17*gravity_2
-    tmp23 = p_j_2 + tmp22/2.0 - p_i_2 - tmp16*v_i_2/2.0
-    del tmp16
-    e0 = -alpha_c0 + R_i00*tmp19 + R_i10*tmp21 + R_i20*tmp23
+    tmp30 = delta_t*v_i_0
+    tmp31 = (delta_t*delta_t)
+    tmp32 = tmp31/2.0
+    tmp33 = tmp32*gravity_0
+    tmp34 = tmp33 + p_j_0 - tmp30 - p_i_0
+    tmp35 = delta_t*v_i_1
+    tmp36 = tmp32*gravity_1
+    tmp37 = tmp36 + p_j_1 - tmp35 - p_i_1
+    tmp38 = delta_t*v_i_2
+    tmp39 = tmp32*gravity_2
+    del tmp32
+    tmp40 = tmp39 + p_j_2 - tmp38 - p_i_2
+    e0 = -alpha_c0 + R_i00*tmp34 + R_i10*tmp37 + R_i20*tmp40
     del alpha_c0
-    tmp173 = -tmp7 + q_i_1*q_i_2
-    del tmp7
-    R_i01 = 2.0*tmp173
-    del tmp173
-    tmp9 = (q_i_1*q_i_1)
-    tmp10 = 2.0*tmp9
-    R_i11 = -tmp10 - tmp6
+    R_i01 = -tmp8 + 2.0*q_i_1*q_i_2
+    del tmp8
+    tmp11 = (q_i_1*q_i_1)
+    tmp12 = 2.0*tmp11
+    R_i11 = -tmp12 - tmp6
     del tmp6
-    tmp11 = q_i_0*q_i_1
-    tmp178 = tmp11 + q_i_2*q_i_3
-    R_i21 = 2.0*tmp178
-    del tmp178
+    tmp13 = tmp7*q_i_1
+    del tmp7
+    R_i21 = tmp13 + 2.0*q_i_2*q_i_3
     alpha_c1 = alpha_1 + J_alpha_ba_1_0*dba0 + J_alpha_ba_1_1*dba1 + J_alpha_ba_1_2*dba2 + J_alpha_bg_1_0*dbg0 + J_alpha_bg_1_1*dbg1 + J_alpha_bg_1_2*dbg2
-    e1 = -alpha_c1 + R_i01*tmp19 + R_i11*tmp21 + R_i21*tmp23
+    e1 = -alpha_c1 + R_i01*tmp34 + R_i11*tmp37 + R_i21*tmp40
     del alpha_c1
     e10 = ba_j_1 - ba_i_1
     e11 = ba_j_2 - ba_i_2
     e12 = bg_j_0 - bg_i_0
     e13 = bg_j_1 - bg_i_1
     e14 = bg_j_2 - bg_i_2
-    tmp174 = tmp8 + q_i_1*q_i_3
-    del tmp8
-    R_i02 = 2.0*tmp174
-    del tmp174
-    tmp176 = -tmp11 + q_i_2*q_i_3
-    del tmp11
-    R_i12 = 2.0*tmp176
-    del tmp176
-    R_i22 = 1.0 - tmp10 - tmp4
-    del tmp10, tmp4
+    R_i02 = tmp9 + tmp10*q_i_3
+    del tmp10, tmp9
+    R_i12 = -tmp13 + 2.0*q_i_2*q_i_3
+    del tmp13
+    R_i22 = 1.0 - tmp12 - tmp4
+    del tmp12, tmp4
     alpha_c2 = alpha_2 + J_alpha_ba_2_0*dba0 + J_alpha_ba_2_1*dba1 + J_alpha_ba_2_2*dba2 + J_alpha_bg_2_0*dbg0 + J_alpha_bg_2_1*dbg1 + J_alpha_bg_2_2*dbg2
-    e2 = -alpha_c2 + R_i02*tmp19 + R_i12*tmp21 + R_i22*tmp23
-    del alpha_c2, tmp19, tmp21, tmp23
+    e2 = -alpha_c2 + R_i02*tmp34 + R_i12*tmp37 + R_i22*tmp40
+    del alpha_c2, tmp34, tmp37, tmp40
     phi_bg0 = J_gamma_bg_0_0*dbg0 + J_gamma_bg_0_1*dbg1 + J_gamma_bg_0_2*dbg2
     tmp0 = (phi_bg0*phi_bg0)
     phi_bg1 = J_gamma_bg_1_0*dbg0 + J_gamma_bg_1_1*dbg1 + J_gamma_bg_1_2*dbg2
@@ -2041,35 +1938,53 @@ def _imu_error_weighted_chunk(sqrt_info, p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_
     gamma_c2 = dq_bg1*gamma_3 + dq_bg2*gamma_0 + f0*gamma_2 - dq_bg3*gamma_1
     gamma_c3 = dq_bg2*gamma_1 + dq_bg3*gamma_0 + f0*gamma_3 - dq_bg1*gamma_2
     del dq_bg1, dq_bg2, dq_bg3, f0
-    tmp12 = q_i_0*q_j_0 + q_i_1*q_j_1 + q_i_2*q_j_2 + q_i_3*q_j_3
-    tmp13 = q_i_0*q_j_1 + q_i_3*q_j_2 - q_i_1*q_j_0 - q_i_2*q_j_3
-    tmp14 = q_i_0*q_j_2 + q_i_1*q_j_3 - q_i_2*q_j_0 - q_i_3*q_j_1
-    tmp15 = q_i_0*q_j_3 + q_i_2*q_j_1 - q_i_1*q_j_2 - q_i_3*q_j_0
-    tmp179 = gamma_c0*tmp13 + gamma_c3*tmp14 - gamma_c1*tmp12 - gamma_c2*tmp15
-    e3 = 2.0*tmp179
-    del tmp179
-    tmp180 = gamma_c0*tmp14 + gamma_c1*tmp15 - gamma_c2*tmp12 - gamma_c3*tmp13
-    e4 = 2.0*tmp180
-    del tmp180
-    tmp181 = gamma_c0*tmp15 + gamma_c2*tmp13 - gamma_c1*tmp14 - gamma_c3*tmp12
-    e5 = 2.0*tmp181
-    del tmp181
+    tmp18 = q_i_0*q_j_1
+    tmp19 = q_i_3*q_j_2
+    tmp20 = q_i_1*q_j_0
+    tmp21 = q_i_2*q_j_3
+    q_ij1 = tmp18 + tmp19 - tmp20 - tmp21
+    tmp41 = 2.0*q_ij1
+    del q_ij1
+    tmp14 = q_i_0*q_j_0
+    tmp15 = q_i_1*q_j_1
+    tmp16 = q_i_2*q_j_2
+    tmp17 = q_i_3*q_j_3
+    q_ij0 = tmp14 + tmp15 + tmp16 + tmp17
+    tmp42 = 2.0*q_ij0
+    del q_ij0
+    tmp26 = q_i_0*q_j_3
+    tmp27 = q_i_2*q_j_1
+    tmp28 = q_i_1*q_j_2
+    tmp29 = q_i_3*q_j_0
+    q_ij3 = tmp26 + tmp27 - tmp28 - tmp29
+    tmp43 = 2.0*q_ij3
+    del q_ij3
+    tmp22 = q_i_0*q_j_2
+    tmp23 = q_i_1*q_j_3
+    tmp24 = q_i_2*q_j_0
+    tmp25 = q_i_3*q_j_1
+    q_ij2 = tmp22 + tmp23 - tmp24 - tmp25
+    tmp44 = 2.0*q_ij2
+    del q_ij2
+    e3 = gamma_c0*tmp41 + gamma_c3*tmp44 - gamma_c1*tmp42 - gamma_c2*tmp43
+    e4 = gamma_c0*tmp44 + gamma_c1*tmp43 - gamma_c2*tmp42 - gamma_c3*tmp41
+    e5 = gamma_c0*tmp43 + gamma_c2*tmp41 - gamma_c1*tmp44 - gamma_c3*tmp42
     beta_c0 = beta_0 + J_beta_ba_0_0*dba0 + J_beta_ba_0_1*dba1 + J_beta_ba_0_2*dba2 + J_beta_bg_0_0*dbg0 + J_beta_bg_0_1*dbg1 + J_beta_bg_0_2*dbg2
-    tmp24 = delta_t*gravity_0
-    tmp25 = tmp24 + v_j_0 - v_i_0
-    tmp26 = delta_t*gravity_1
-    tmp27 = tmp26 + v_j_1 - v_i_1
-    tmp28 = delta_t*gravity_2
-    tmp29 = tmp28 + v_j_2 - v_i_2
-    e6 = -beta_c0 + R_i00*tmp25 + R_i10*tmp27 + R_i20*tmp29
+    tmp45 = delta_t*gravity_0
+    tmp46 = tmp45 + v_j_0 - v_i_0
+    tmp47 = delta_t*gravity_1
+    tmp48 = tmp47 + v_j_1 - v_i_1
+    tmp49 = delta_t*gravity_2
+    tmp50 = tmp49 + v_j_2 - v_i_2
+    e6 = -beta_c0 + R_i00*tmp46 + R_i10*tmp48 + R_i20*tmp50
     del beta_c0
     beta_c1 = beta_1 + J_beta_ba_1_0*dba0 + J_beta_ba_1_1*dba1 + J_beta_ba_1_2*dba2 + J_beta_bg_1_0*dbg0 + J_beta_bg_1_1*dbg1 + J_beta_bg_1_2*dbg2
-    e7 = -beta_c1 + R_i01*tmp25 + R_i11*tmp27 + R_i21*tmp29
+    e7 = -beta_c1 + R_i01*tmp46 + R_i11*tmp48 + R_i21*tmp50
     del beta_c1
     beta_c2 = beta_2 + J_beta_ba_2_0*dba0 + J_beta_ba_2_1*dba1 + J_beta_ba_2_2*dba2 + J_beta_bg_2_0*dbg0 + J_beta_bg_2_1*dbg1 + J_beta_bg_2_2*dbg2
     del dba0, dba1, dba2, dbg0, dbg1, dbg2
-    e8 = -beta_c2 + R_i02*tmp25 + R_i12*tmp27 + R_i22*tmp29
-    del beta_c2, tmp25, tmp27, tmp29
+    e8 = -beta_c2 + R_i02*tmp46 + R_i12*tmp48 + R_i22*tmp50
+    del beta_c2, tmp46, tmp48, tmp50
     e9 = ba_j_0 - ba_i_0
     # r: the weighted IMU error W·e
     np.add(e0*sqrt_info_0_0 + e1*sqrt_info_0_1 + e10*sqrt_info_0_10 + e11*sqrt_info_0_11 + e12*sqrt_info_0_12 + e13*sqrt_info_0_13 + e14*sqrt_info_0_14 + e2*sqrt_info_0_2 + e3*sqrt_info_0_3 + e4*sqrt_info_0_4 + e5*sqrt_info_0_5 + e6*sqrt_info_0_6 + e7*sqrt_info_0_7 + e8*sqrt_info_0_8, e9*sqrt_info_0_9, out=r[..., 0])
@@ -2089,241 +2004,236 @@ def _imu_error_weighted_chunk(sqrt_info, p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_
     np.add(e0*sqrt_info_14_0 + e1*sqrt_info_14_1 + e10*sqrt_info_14_10 + e11*sqrt_info_14_11 + e12*sqrt_info_14_12 + e13*sqrt_info_14_13 + e14*sqrt_info_14_14 + e2*sqrt_info_14_2 + e3*sqrt_info_14_3 + e4*sqrt_info_14_4 + e5*sqrt_info_14_5 + e6*sqrt_info_14_6 + e7*sqrt_info_14_7 + e8*sqrt_info_14_8, e9*sqrt_info_14_9, out=r[..., 14])
     del e0, e1, e10, e11, e12, e13, e14, e2, e3, e4, e5, e6, e7, e8, e9
     if with_J_pose_i or with_J_pose_j:
-        tmp83 = R_i00*sqrt_info_0_0 + R_i01*sqrt_info_0_1 + R_i02*sqrt_info_0_2
-        tmp84 = R_i10*sqrt_info_0_0 + R_i11*sqrt_info_0_1 + R_i12*sqrt_info_0_2
-        tmp85 = R_i20*sqrt_info_0_0 + R_i21*sqrt_info_0_1 + R_i22*sqrt_info_0_2
-        tmp37 = tmp13/2.0
-        tmp39 = tmp15/2.0
-        tmp40 = tmp12/2.0
-        tmp44 = -tmp14/2.0
-        tmp38 = tmp14/2.0
-        tmp42 = -tmp15/2.0
-        tmp43 = -tmp13/2.0
-        tmp86 = R_i00*sqrt_info_1_0 + R_i01*sqrt_info_1_1 + R_i02*sqrt_info_1_2
-        tmp87 = R_i10*sqrt_info_1_0 + R_i11*sqrt_info_1_1 + R_i12*sqrt_info_1_2
-        tmp88 = R_i20*sqrt_info_1_0 + R_i21*sqrt_info_1_1 + R_i22*sqrt_info_1_2
-        tmp89 = R_i00*sqrt_info_2_0 + R_i01*sqrt_info_2_1 + R_i02*sqrt_info_2_2
-        tmp90 = R_i10*sqrt_info_2_0 + R_i11*sqrt_info_2_1 + R_i12*sqrt_info_2_2
-        tmp91 = R_i20*sqrt_info_2_0 + R_i21*sqrt_info_2_1 + R_i22*sqrt_info_2_2
-        tmp92 = R_i00*sqrt_info_3_0 + R_i01*sqrt_info_3_1 + R_i02*sqrt_info_3_2
-        tmp93 = R_i10*sqrt_info_3_0 + R_i11*sqrt_info_3_1 + R_i12*sqrt_info_3_2
-        tmp94 = R_i20*sqrt_info_3_0 + R_i21*sqrt_info_3_1 + R_i22*sqrt_info_3_2
-        tmp95 = R_i00*sqrt_info_4_0 + R_i01*sqrt_info_4_1 + R_i02*sqrt_info_4_2
-        tmp96 = R_i10*sqrt_info_4_0 + R_i11*sqrt_info_4_1 + R_i12*sqrt_info_4_2
-        tmp97 = R_i20*sqrt_info_4_0 + R_i21*sqrt_info_4_1 + R_i22*sqrt_info_4_2
-        tmp98 = R_i00*sqrt_info_5_0 + R_i01*sqrt_info_5_1 + R_i02*sqrt_info_5_2
-        tmp99 = R_i10*sqrt_info_5_0 + R_i11*sqrt_info_5_1 + R_i12*sqrt_info_5_2
-        tmp100 = R_i20*sqrt_info_5_0 + R_i21*sqrt_info_5_1 + R_i22*sqrt_info_5_2
-        tmp101 = R_i00*sqrt_info_6_0 + R_i01*sqrt_info_6_1 + R_i02*sqrt_info_6_2
-        tmp102 = R_i10*sqrt_info_6_0 + R_i11*sqrt_info_6_1 + R_i12*sqrt_info_6_2
-        tmp103 = R_i20*sqrt_info_6_0 + R_i21*sqrt_info_6_1 + R_i22*sqrt_info_6_2
-        tmp104 = R_i00*sqrt_info_7_0 + R_i01*sqrt_info_7_1 + R_i02*sqrt_info_7_2
-        tmp105 = R_i10*sqrt_info_7_0 + R_i11*sqrt_info_7_1 + R_i12*sqrt_info_7_2
-        tmp106 = R_i20*sqrt_info_7_0 + R_i21*sqrt_info_7_1 + R_i22*sqrt_info_7_2
-        tmp107 = R_i00*sqrt_info_8_0 + R_i01*sqrt_info_8_1 + R_i02*sqrt_info_8_2
-        tmp108 = R_i10*sqrt_info_8_0 + R_i11*sqrt_info_8_1 + R_i12*sqrt_info_8_2
-        tmp109 = R_i20*sqrt_info_8_0 + R_i21*sqrt_info_8_1 + R_i22*sqrt_info_8_2
-        tmp110 = R_i00*sqrt_info_9_0 + R_i01*sqrt_info_9_1 + R_i02*sqrt_info_9_2
-        tmp111 = R_i10*sqrt_info_9_0 + R_i11*sqrt_info_9_1 + R_i12*sqrt_info_9_2
-        tmp112 = R_i20*sqrt_info_9_0 + R_i21*sqrt_info_9_1 + R_i22*sqrt_info_9_2
-        tmp113 = R_i00*sqrt_info_10_0 + R_i01*sqrt_info_10_1 + R_i02*sqrt_info_10_2
-        tmp114 = R_i10*sqrt_info_10_0 + R_i11*sqrt_info_10_1 + R_i12*sqrt_info_10_2
-        tmp115 = R_i20*sqrt_info_10_0 + R_i21*sqrt_info_10_1 + R_i22*sqrt_info_10_2
-        tmp116 = R_i00*sqrt_info_11_0 + R_i01*sqrt_info_11_1 + R_i02*sqrt_info_11_2
-        tmp117 = R_i10*sqrt_info_11_0 + R_i11*sqrt_info_11_1 + R_i12*sqrt_info_11_2
-        tmp118 = R_i20*sqrt_info_11_0 + R_i21*sqrt_info_11_1 + R_i22*sqrt_info_11_2
-        tmp119 = R_i00*sqrt_info_12_0 + R_i01*sqrt_info_12_1 + R_i02*sqrt_info_12_2
-        tmp120 = R_i10*sqrt_info_12_0 + R_i11*sqrt_info_12_1 + R_i12*sqrt_info_12_2
-        tmp121 = R_i20*sqrt_info_12_0 + R_i21*sqrt_info_12_1 + R_i22*sqrt_info_12_2
-        tmp122 = R_i00*sqrt_info_13_0 + R_i01*sqrt_info_13_1 + R_i02*sqrt_info_13_2
-        tmp123 = R_i10*sqrt_info_13_0 + R_i11*sqrt_info_13_1 + R_i12*sqrt_info_13_2
-        tmp124 = R_i20*sqrt_info_13_0 + R_i21*sqrt_info_13_1 + R_i22*sqrt_info_13_2
-        tmp125 = R_i00*sqrt_info_14_0 + R_i01*sqrt_info_14_1 + R_i02*sqrt_info_14_2
-        tmp126 = R_i10*sqrt_info_14_0 + R_i11*sqrt_info_14_1 + R_i12*sqrt_info_14_2
-        tmp127 = R_i20*sqrt_info_14_0 + R_i21*sqrt_info_14_1 + R_i22*sqrt_info_14_2
+        tmp87 = R_i00*sqrt_info_0_0 + R_i01*sqrt_info_0_1 + R_i02*sqrt_info_0_2
+        tmp88 = R_i10*sqrt_info_0_0 + R_i11*sqrt_info_0_1 + R_i12*sqrt_info_0_2
+        tmp89 = R_i20*sqrt_info_0_0 + R_i21*sqrt_info_0_1 + R_i22*sqrt_info_0_2
+        tmp191 = tmp18 + tmp19 - tmp20 - tmp21
+        del tmp18, tmp19, tmp20, tmp21
+        tmp58 = tmp191/2.0
+        del tmp191
+        tmp193 = tmp26 + tmp27 - tmp28 - tmp29
+        del tmp26, tmp27, tmp28, tmp29
+        tmp60 = tmp193/2.0
+        del tmp193
+        tmp194 = tmp14 + tmp15 + tmp16 + tmp17
+        del tmp14, tmp15, tmp16, tmp17
+        tmp61 = tmp194/2.0
+        del tmp194
+        tmp192 = tmp22 + tmp23 - tmp24 - tmp25
+        del tmp22, tmp23, tmp24, tmp25
+        tmp59 = tmp192/2.0
+        del tmp192
+        tmp65 = -tmp59
+        tmp69 = 2.0*gamma_c1
+        tmp70 = 2.0*gamma_c2
+        tmp71 = 2.0*gamma_c3
+        tmp63 = -tmp60
+        tmp64 = -tmp58
+        tmp90 = R_i00*sqrt_info_1_0 + R_i01*sqrt_info_1_1 + R_i02*sqrt_info_1_2
+        tmp91 = R_i10*sqrt_info_1_0 + R_i11*sqrt_info_1_1 + R_i12*sqrt_info_1_2
+        tmp92 = R_i20*sqrt_info_1_0 + R_i21*sqrt_info_1_1 + R_i22*sqrt_info_1_2
+        tmp93 = R_i00*sqrt_info_2_0 + R_i01*sqrt_info_2_1 + R_i02*sqrt_info_2_2
+        tmp94 = R_i10*sqrt_info_2_0 + R_i11*sqrt_info_2_1 + R_i12*sqrt_info_2_2
+        tmp95 = R_i20*sqrt_info_2_0 + R_i21*sqrt_info_2_1 + R_i22*sqrt_info_2_2
+        tmp96 = R_i00*sqrt_info_3_0 + R_i01*sqrt_info_3_1 + R_i02*sqrt_info_3_2
+        tmp97 = R_i10*sqrt_info_3_0 + R_i11*sqrt_info_3_1 + R_i12*sqrt_info_3_2
+        tmp98 = R_i20*sqrt_info_3_0 + R_i21*sqrt_info_3_1 + R_i22*sqrt_info_3_2
+        tmp99 = R_i00*sqrt_info_4_0 + R_i01*sqrt_info_4_1 + R_i02*sqrt_info_4_2
+        tmp100 = R_i10*sqrt_info_4_0 + R_i11*sqrt_info_4_1 + R_i12*sqrt_info_4_2
+        tmp101 = R_i20*sqrt_info_4_0 + R_i21*sqrt_info_4_1 + R_i22*sqrt_info_4_2
+        tmp102 = R_i00*sqrt_info_5_0 + R_i01*sqrt_info_5_1 + R_i02*sqrt_info_5_2
+        tmp103 = R_i10*sqrt_info_5_0 + R_i11*sqrt_info_5_1 + R_i12*sqrt_info_5_2
+        tmp104 = R_i20*sqrt_info_5_0 + R_i21*sqrt_info_5_1 + R_i22*sqrt_info_5_2
+        tmp105 = R_i00*sqrt_info_6_0 + R_i01*sqrt_info_6_1 + R_i02*sqrt_info_6_2
+        tmp106 = R_i10*sqrt_info_6_0 + R_i11*sqrt_info_6_1 + R_i12*sqrt_info_6_2
+        tmp107 = R_i20*sqrt_info_6_0 + R_i21*sqrt_info_6_1 + R_i22*sqrt_info_6_2
+        tmp108 = R_i00*sqrt_info_7_0 + R_i01*sqrt_info_7_1 + R_i02*sqrt_info_7_2
+        tmp109 = R_i10*sqrt_info_7_0 + R_i11*sqrt_info_7_1 + R_i12*sqrt_info_7_2
+        tmp110 = R_i20*sqrt_info_7_0 + R_i21*sqrt_info_7_1 + R_i22*sqrt_info_7_2
+        tmp111 = R_i00*sqrt_info_8_0 + R_i01*sqrt_info_8_1 + R_i02*sqrt_info_8_2
+        tmp112 = R_i10*sqrt_info_8_0 + R_i11*sqrt_info_8_1 + R_i12*sqrt_info_8_2
+        tmp113 = R_i20*sqrt_info_8_0 + R_i21*sqrt_info_8_1 + R_i22*sqrt_info_8_2
+        tmp114 = R_i00*sqrt_info_9_0 + R_i01*sqrt_info_9_1 + R_i02*sqrt_info_9_2
+        tmp115 = R_i10*sqrt_info_9_0 + R_i11*sqrt_info_9_1 + R_i12*sqrt_info_9_2
+        tmp116 = R_i20*sqrt_info_9_0 + R_i21*sqrt_info_9_1 + R_i22*sqrt_info_9_2
+        tmp117 = R_i00*sqrt_info_10_0 + R_i01*sqrt_info_10_1 + R_i02*sqrt_info_10_2
+        tmp118 = R_i10*sqrt_info_10_0 + R_i11*sqrt_info_10_1 + R_i12*sqrt_info_10_2
+        tmp119 = R_i20*sqrt_info_10_0 + R_i21*sqrt_info_10_1 + R_i22*sqrt_info_10_2
+        tmp120 = R_i00*sqrt_info_11_0 + R_i01*sqrt_info_11_1 + R_i02*sqrt_info_11_2
+        tmp121 = R_i10*sqrt_info_11_0 + R_i11*sqrt_info_11_1 + R_i12*sqrt_info_11_2
+        tmp122 = R_i20*sqrt_info_11_0 + R_i21*sqrt_info_11_1 + R_i22*sqrt_info_11_2
+        tmp123 = R_i00*sqrt_info_12_0 + R_i01*sqrt_info_12_1 + R_i02*sqrt_info_12_2
+        tmp124 = R_i10*sqrt_info_12_0 + R_i11*sqrt_info_12_1 + R_i12*sqrt_info_12_2
+        tmp125 = R_i20*sqrt_info_12_0 + R_i21*sqrt_info_12_1 + R_i22*sqrt_info_12_2
+        tmp126 = R_i00*sqrt_info_13_0 + R_i01*sqrt_info_13_1 + R_i02*sqrt_info_13_2
+        tmp127 = R_i10*sqrt_info_13_0 + R_i11*sqrt_info_13_1 + R_i12*sqrt_info_13_2
+        tmp128 = R_i20*sqrt_info_13_0 + R_i21*sqrt_info_13_1 + R_i22*sqrt_info_13_2
+        tmp129 = R_i00*sqrt_info_14_0 + R_i01*sqrt_info_14_1 + R_i02*sqrt_info_14_2
+        tmp130 = R_i10*sqrt_info_14_0 + R_i11*sqrt_info_14_1 + R_i12*sqrt_info_14_2
+        tmp131 = R_i20*sqrt_info_14_0 + R_i21*sqrt_info_14_1 + R_i22*sqrt_info_14_2
         if with_J_pose_i:
-            tmp30 = -tmp3
-            tmp31 = (q_i_0*q_i_0)
-            tmp34 = -tmp9
-            tmp36 = tmp30 + tmp31 + tmp34 + tmp5
-            tmp46 = tmp18/2.0
-            del tmp18
-            tmp47 = tmp20/2.0
-            del tmp20
-            tmp48 = R_i02*v_i_0
-            tmp49 = R_i12*v_i_1
-            tmp50 = R_i02*(tmp46 + p_j_0 - p_i_0) + R_i12*(tmp47 + p_j_1 - p_i_1) + delta_t*(-tmp48 - tmp49)
-            tmp52 = tmp22/2.0
-            del tmp22
-            tmp56 = tmp36*v_i_2
-            dJ_pose_i_e1_3 = tmp50 + tmp36*(tmp52 + p_j_2 - p_i_2) - tmp56*delta_t
-            tmp32 = tmp31 - tmp5
-            del tmp31, tmp5
-            tmp35 = tmp3 + tmp32 + tmp34
-            del tmp3, tmp34
-            dJ_pose_i_R_i12_3 = -tmp35
-            tmp53 = R_i01*v_i_0
-            tmp54 = R_i21*v_i_2
-            tmp55 = R_i01*(tmp46 + p_j_0 - p_i_0) + R_i21*(tmp52 + p_j_2 - p_i_2) + delta_t*(-tmp53 - tmp54)
-            tmp61 = dJ_pose_i_R_i12_3*v_i_1
-            dJ_pose_i_e2_3 = -tmp55 + dJ_pose_i_R_i12_3*(p_j_1 - p_i_1 + tmp17*gravity_1/2.0) - tmp61*delta_t
-            tmp41 = -tmp40
-            tmp182 = gamma_c0*tmp41 + gamma_c3*tmp39 - gamma_c1*tmp37 - gamma_c2*tmp44
-            dJ_pose_i_e3_3 = 2.0*tmp182
-            del tmp182
-            tmp185 = gamma_c0*tmp39 + gamma_c1*tmp44 - gamma_c2*tmp37 - gamma_c3*tmp41
-            dJ_pose_i_e4_3 = 2.0*tmp185
-            del tmp185
-            tmp188 = gamma_c0*tmp44 + gamma_c2*tmp41 - gamma_c1*tmp39 - gamma_c3*tmp37
-            dJ_pose_i_e5_3 = 2.0*tmp188
-            del tmp188
-            tmp63 = -tmp48 - tmp49 + R_i02*(tmp24 + v_j_0) + R_i12*(tmp26 + v_j_1)
-            del tmp48, tmp49
-            dJ_pose_i_e7_3 = tmp63 - tmp56 + tmp36*(tmp28 + v_j_2)
-            del tmp56
-            tmp64 = -tmp53 - tmp54 + R_i01*(tmp24 + v_j_0) + R_i21*(tmp28 + v_j_2)
-            del tmp53, tmp54
-            dJ_pose_i_e8_3 = -tmp61 - tmp64 + dJ_pose_i_R_i12_3*(v_j_1 + delta_t*gravity_1)
-            del dJ_pose_i_R_i12_3, tmp61
-            dJ_pose_i_R_i20_4 = -tmp36
+            tmp179 = tmp39 + p_j_2 - tmp38 - p_i_2
+            del tmp39
+            tmp51 = -tmp3
+            tmp52 = (q_i_0*q_i_0)
+            tmp55 = -tmp11
+            tmp57 = tmp5 + tmp51 + tmp52 + tmp55
+            tmp178 = tmp36 + p_j_1 - tmp35 - p_i_1
             del tmp36
-            tmp45 = dJ_pose_i_R_i20_4*v_i_2
-            dJ_pose_i_e0_4 = -tmp50 + dJ_pose_i_R_i20_4*(p_j_2 - p_i_2 + tmp17*gravity_2/2.0) - tmp45*delta_t
-            del tmp50
-            tmp33 = tmp30 + tmp32 + tmp9
-            del tmp30, tmp32, tmp9
-            tmp58 = R_i10*v_i_1
-            tmp59 = R_i20*v_i_2
-            tmp60 = R_i10*(tmp47 + p_j_1 - p_i_1) + R_i20*(tmp52 + p_j_2 - p_i_2) + delta_t*(-tmp58 - tmp59)
-            del tmp52
-            tmp62 = tmp33*v_i_0
-            dJ_pose_i_e2_4 = tmp60 + tmp33*(tmp46 + p_j_0 - p_i_0) - tmp62*delta_t
-            del tmp46
-            tmp183 = gamma_c0*tmp42 + gamma_c3*tmp41 - gamma_c1*tmp38 - gamma_c2*tmp37
-            dJ_pose_i_e3_4 = 2.0*tmp183
-            del tmp183
-            tmp186 = gamma_c0*tmp41 + gamma_c1*tmp37 - gamma_c2*tmp38 - gamma_c3*tmp42
-            dJ_pose_i_e4_4 = 2.0*tmp186
-            del tmp186
-            tmp189 = gamma_c0*tmp37 + gamma_c2*tmp42 - gamma_c1*tmp41 - gamma_c3*tmp38
-            dJ_pose_i_e5_4 = 2.0*tmp189
-            del tmp189
-            dJ_pose_i_e6_4 = -tmp45 - tmp63 + dJ_pose_i_R_i20_4*(v_j_2 + delta_t*gravity_2)
-            del dJ_pose_i_R_i20_4, tmp45, tmp63
-            tmp65 = -tmp58 - tmp59 + R_i10*(tmp26 + v_j_1) + R_i20*(tmp28 + v_j_2)
-            del tmp28, tmp58, tmp59
-            dJ_pose_i_e8_4 = tmp65 - tmp62 + tmp33*(tmp24 + v_j_0)
-            del tmp24, tmp62
-            tmp51 = tmp35*v_i_1
-            dJ_pose_i_e0_5 = tmp55 + tmp35*(tmp47 + p_j_1 - p_i_1) - tmp51*delta_t
-            del tmp47, tmp55
-            dJ_pose_i_R_i01_5 = -tmp33
+            tmp180 = tmp30 + p_i_0 - p_j_0
+            del tmp30
+            tmp181 = tmp33 - tmp180
             del tmp33
-            tmp57 = dJ_pose_i_R_i01_5*v_i_0
-            dJ_pose_i_e1_5 = -tmp60 + dJ_pose_i_R_i01_5*(p_j_0 - p_i_0 + tmp17*gravity_0/2.0) - tmp57*delta_t
-            del tmp17, tmp60
-            tmp184 = gamma_c0*tmp38 + gamma_c3*tmp43 - gamma_c1*tmp39 - gamma_c2*tmp41
-            dJ_pose_i_e3_5 = 2.0*tmp184
-            del tmp184
-            tmp187 = gamma_c0*tmp43 + gamma_c1*tmp41 - gamma_c2*tmp39 - gamma_c3*tmp38
-            dJ_pose_i_e4_5 = 2.0*tmp187
+            tmp66 = R_i02*tmp181 + R_i12*tmp178
+            dJ_pose_i_e1_3 = tmp66 + tmp179*tmp57
+            tmp53 = tmp52 - tmp5
+            del tmp5, tmp52
+            tmp56 = tmp3 + tmp53 + tmp55
+            del tmp3, tmp55
+            dJ_pose_i_R_i12_3 = -tmp56
+            tmp177 = tmp31/2.0
+            tmp67 = R_i01*tmp181 + R_i21*tmp179
+            dJ_pose_i_e2_3 = -tmp67 + dJ_pose_i_R_i12_3*(p_j_1 - tmp35 - p_i_1 + tmp177*gravity_1)
+            del tmp35
+            tmp62 = -tmp61
+            dJ_pose_i_e3_3 = -tmp58*tmp69 - tmp65*tmp70 + 2.0*gamma_c0*tmp62 + 2.0*gamma_c3*tmp60
+            dJ_pose_i_e4_3 = -tmp58*tmp70 - tmp62*tmp71 + 2.0*gamma_c0*tmp60 + 2.0*gamma_c1*tmp65
+            dJ_pose_i_e5_3 = -tmp58*tmp71 - tmp60*tmp69 + 2.0*gamma_c0*tmp65 + 2.0*gamma_c2*tmp62
+            tmp182 = v_j_2 - v_i_2
+            tmp185 = tmp182 + tmp49
+            del tmp49
+            tmp183 = v_j_1 - v_i_1
+            tmp184 = tmp183 + tmp47
+            del tmp47
+            tmp186 = v_j_0 - v_i_0
+            tmp187 = tmp186 + tmp45
+            del tmp45
+            tmp72 = R_i02*tmp187 + R_i12*tmp184
+            dJ_pose_i_e7_3 = tmp72 + tmp185*tmp57
+            tmp73 = R_i01*tmp187 + R_i21*tmp185
+            dJ_pose_i_e8_3 = -tmp73 + dJ_pose_i_R_i12_3*(tmp183 + delta_t*gravity_1)
+            del dJ_pose_i_R_i12_3, tmp183
+            dJ_pose_i_R_i20_4 = -tmp57
+            del tmp57
+            dJ_pose_i_e0_4 = -tmp66 + dJ_pose_i_R_i20_4*(p_j_2 - tmp38 - p_i_2 + tmp177*gravity_2)
+            del tmp177, tmp38, tmp66
+            tmp54 = tmp11 + tmp51 + tmp53
+            del tmp11, tmp51, tmp53
+            tmp68 = R_i10*tmp178 + R_i20*tmp179
+            del tmp179
+            dJ_pose_i_e2_4 = tmp68 + tmp181*tmp54
+            del tmp181
+            dJ_pose_i_e3_4 = -tmp58*tmp70 - tmp59*tmp69 + 2.0*gamma_c0*tmp63 + 2.0*gamma_c3*tmp62
+            dJ_pose_i_e4_4 = -tmp59*tmp70 - tmp63*tmp71 + 2.0*gamma_c0*tmp62 + 2.0*gamma_c1*tmp58
+            dJ_pose_i_e5_4 = -tmp59*tmp71 - tmp62*tmp69 + 2.0*gamma_c0*tmp58 + 2.0*gamma_c2*tmp63
+            dJ_pose_i_e6_4 = -tmp72 + dJ_pose_i_R_i20_4*(tmp182 + delta_t*gravity_2)
+            del dJ_pose_i_R_i20_4, tmp182, tmp72
+            tmp74 = R_i10*tmp184 + R_i20*tmp185
+            del tmp185
+            dJ_pose_i_e8_4 = tmp74 + tmp187*tmp54
             del tmp187
-            tmp190 = gamma_c0*tmp41 + gamma_c2*tmp38 - gamma_c1*tmp43 - gamma_c3*tmp39
-            del tmp41
-            dJ_pose_i_e5_5 = 2.0*tmp190
-            del tmp190
-            dJ_pose_i_e6_5 = tmp64 - tmp51 + tmp35*(tmp26 + v_j_1)
-            del tmp26, tmp35, tmp51, tmp64
-            dJ_pose_i_e7_5 = -tmp57 - tmp65 + dJ_pose_i_R_i01_5*(v_j_0 + delta_t*gravity_0)
-            del dJ_pose_i_R_i01_5, tmp57, tmp65
+            dJ_pose_i_e0_5 = tmp67 + tmp178*tmp56
+            del tmp178, tmp67
+            dJ_pose_i_R_i01_5 = -tmp54
+            del tmp54
+            dJ_pose_i_e1_5 = -tmp68 + dJ_pose_i_R_i01_5*(-tmp180 + tmp31*gravity_0/2.0)
+            del tmp180, tmp31, tmp68
+            dJ_pose_i_e3_5 = -tmp60*tmp69 - tmp62*tmp70 + 2.0*gamma_c0*tmp59 + 2.0*gamma_c3*tmp64
+            dJ_pose_i_e4_5 = -tmp59*tmp71 - tmp60*tmp70 + 2.0*gamma_c0*tmp64 + 2.0*gamma_c1*tmp62
+            dJ_pose_i_e5_5 = -tmp60*tmp71 - tmp64*tmp69 + 2.0*gamma_c0*tmp62 + 2.0*gamma_c2*tmp59
+            del tmp62
+            dJ_pose_i_e6_5 = tmp73 + tmp184*tmp56
+            del tmp184, tmp56, tmp73
+            dJ_pose_i_e7_5 = -tmp74 + dJ_pose_i_R_i01_5*(tmp186 + delta_t*gravity_0)
+            del dJ_pose_i_R_i01_5, tmp186, tmp74
             # J_pose_i: ∂e/∂[δp_i, δθ_i] for p ← p + δp, q ← q ⊗ Exp(δθ) (J[0]), times W
-            np.negative(tmp83, out=J_pose_i[..., 0, 0])
-            np.negative(tmp84, out=J_pose_i[..., 0, 1])
-            np.negative(tmp85, out=J_pose_i[..., 0, 2])
+            np.negative(tmp87, out=J_pose_i[..., 0, 0])
+            np.negative(tmp88, out=J_pose_i[..., 0, 1])
+            np.negative(tmp89, out=J_pose_i[..., 0, 2])
             np.add(dJ_pose_i_e1_3*sqrt_info_0_1 + dJ_pose_i_e2_3*sqrt_info_0_2 + dJ_pose_i_e3_3*sqrt_info_0_3 + dJ_pose_i_e4_3*sqrt_info_0_4 + dJ_pose_i_e5_3*sqrt_info_0_5 + dJ_pose_i_e7_3*sqrt_info_0_7, dJ_pose_i_e8_3*sqrt_info_0_8, out=J_pose_i[..., 0, 3])
             np.add(dJ_pose_i_e0_4*sqrt_info_0_0 + dJ_pose_i_e2_4*sqrt_info_0_2 + dJ_pose_i_e3_4*sqrt_info_0_3 + dJ_pose_i_e4_4*sqrt_info_0_4 + dJ_pose_i_e5_4*sqrt_info_0_5 + dJ_pose_i_e6_4*sqrt_info_0_6, dJ_pose_i_e8_4*sqrt_info_0_8, out=J_pose_i[..., 0, 4])
             np.add(dJ_pose_i_e0_5*sqrt_info_0_0 + dJ_pose_i_e1_5*sqrt_info_0_1 + dJ_pose_i_e3_5*sqrt_info_0_3 + dJ_pose_i_e4_5*sqrt_info_0_4 + dJ_pose_i_e5_5*sqrt_info_0_5 + dJ_pose_i_e6_5*sqrt_info_0_6, dJ_pose_i_e7_5*sqrt_info_0_7, out=J_pose_i[..., 0, 5])
-            np.negative(tmp86, out=J_pose_i[..., 1, 0])
-            np.negative(tmp87, out=J_pose_i[..., 1, 1])
-            np.negative(tmp88, out=J_pose_i[..., 1, 2])
+            np.negative(tmp90, out=J_pose_i[..., 1, 0])
+            np.negative(tmp91, out=J_pose_i[..., 1, 1])
+            np.negative(tmp92, out=J_pose_i[..., 1, 2])
             np.add(dJ_pose_i_e1_3*sqrt_info_1_1 + dJ_pose_i_e2_3*sqrt_info_1_2 + dJ_pose_i_e3_3*sqrt_info_1_3 + dJ_pose_i_e4_3*sqrt_info_1_4 + dJ_pose_i_e5_3*sqrt_info_1_5 + dJ_pose_i_e7_3*sqrt_info_1_7, dJ_pose_i_e8_3*sqrt_info_1_8, out=J_pose_i[..., 1, 3])
             np.add(dJ_pose_i_e0_4*sqrt_info_1_0 + dJ_pose_i_e2_4*sqrt_info_1_2 + dJ_pose_i_e3_4*sqrt_info_1_3 + dJ_pose_i_e4_4*sqrt_info_1_4 + dJ_pose_i_e5_4*sqrt_info_1_5 + dJ_pose_i_e6_4*sqrt_info_1_6, dJ_pose_i_e8_4*sqrt_info_1_8, out=J_pose_i[..., 1, 4])
             np.add(dJ_pose_i_e0_5*sqrt_info_1_0 + dJ_pose_i_e1_5*sqrt_info_1_1 + dJ_pose_i_e3_5*sqrt_info_1_3 + dJ_pose_i_e4_5*sqrt_info_1_4 + dJ_pose_i_e5_5*sqrt_info_1_5 + dJ_pose_i_e6_5*sqrt_info_1_6, dJ_pose_i_e7_5*sqrt_info_1_7, out=J_pose_i[..., 1, 5])
-            np.negative(tmp89, out=J_pose_i[..., 2, 0])
-            np.negative(tmp90, out=J_pose_i[..., 2, 1])
-            np.negative(tmp91, out=J_pose_i[..., 2, 2])
+            np.negative(tmp93, out=J_pose_i[..., 2, 0])
+            np.negative(tmp94, out=J_pose_i[..., 2, 1])
+            np.negative(tmp95, out=J_pose_i[..., 2, 2])
             np.add(dJ_pose_i_e1_3*sqrt_info_2_1 + dJ_pose_i_e2_3*sqrt_info_2_2 + dJ_pose_i_e3_3*sqrt_info_2_3 + dJ_pose_i_e4_3*sqrt_info_2_4 + dJ_pose_i_e5_3*sqrt_info_2_5 + dJ_pose_i_e7_3*sqrt_info_2_7, dJ_pose_i_e8_3*sqrt_info_2_8, out=J_pose_i[..., 2, 3])
             np.add(dJ_pose_i_e0_4*sqrt_info_2_0 + dJ_pose_i_e2_4*sqrt_info_2_2 + dJ_pose_i_e3_4*sqrt_info_2_3 + dJ_pose_i_e4_4*sqrt_info_2_4 + dJ_pose_i_e5_4*sqrt_info_2_5 + dJ_pose_i_e6_4*sqrt_info_2_6, dJ_pose_i_e8_4*sqrt_info_2_8, out=J_pose_i[..., 2, 4])
             np.add(dJ_pose_i_e0_5*sqrt_info_2_0 + dJ_pose_i_e1_5*sqrt_info_2_1 + dJ_pose_i_e3_5*sqrt_info_2_3 + dJ_pose_i_e4_5*sqrt_info_2_4 + dJ_pose_i_e5_5*sqrt_info_2_5 + dJ_pose_i_e6_5*sqrt_info_2_6, dJ_pose_i_e7_5*sqrt_info_2_7, out=J_pose_i[..., 2, 5])
-            np.negative(tmp92, out=J_pose_i[..., 3, 0])
-            np.negative(tmp93, out=J_pose_i[..., 3, 1])
-            np.negative(tmp94, out=J_pose_i[..., 3, 2])
+            np.negative(tmp96, out=J_pose_i[..., 3, 0])
+            np.negative(tmp97, out=J_pose_i[..., 3, 1])
+            np.negative(tmp98, out=J_pose_i[..., 3, 2])
             np.add(dJ_pose_i_e1_3*sqrt_info_3_1 + dJ_pose_i_e2_3*sqrt_info_3_2 + dJ_pose_i_e3_3*sqrt_info_3_3 + dJ_pose_i_e4_3*sqrt_info_3_4 + dJ_pose_i_e5_3*sqrt_info_3_5 + dJ_pose_i_e7_3*sqrt_info_3_7, dJ_pose_i_e8_3*sqrt_info_3_8, out=J_pose_i[..., 3, 3])
             np.add(dJ_pose_i_e0_4*sqrt_info_3_0 + dJ_pose_i_e2_4*sqrt_info_3_2 + dJ_pose_i_e3_4*sqrt_info_3_3 + dJ_pose_i_e4_4*sqrt_info_3_4 + dJ_pose_i_e5_4*sqrt_info_3_5 + dJ_pose_i_e6_4*sqrt_info_3_6, dJ_pose_i_e8_4*sqrt_info_3_8, out=J_pose_i[..., 3, 4])
             np.add(dJ_pose_i_e0_5*sqrt_info_3_0 + dJ_pose_i_e1_5*sqrt_info_3_1 + dJ_pose_i_e3_5*sqrt_info_3_3 + dJ_pose_i_e4_5*sqrt_info_3_4 + dJ_pose_i_e5_5*sqrt_info_3_5 + dJ_pose_i_e6_5*sqrt_info_3_6, dJ_pose_i_e7_5*sqrt_info_3_7, out=J_pose_i[..., 3, 5])
-            np.negative(tmp95, out=J_pose_i[..., 4, 0])
-            np.negative(tmp96, out=J_pose_i[..., 4, 1])
-            np.negative(tmp97, out=J_pose_i[..., 4, 2])
+            np.negative(tmp99, out=J_pose_i[..., 4, 0])
+            np.negative(tmp100, out=J_pose_i[..., 4, 1])
+            np.negative(tmp101, out=J_pose_i[..., 4, 2])
             np.add(dJ_pose_i_e1_3*sqrt_info_4_1 + dJ_pose_i_e2_3*sqrt_info_4_2 + dJ_pose_i_e3_3*sqrt_info_4_3 + dJ_pose_i_e4_3*sqrt_info_4_4 + dJ_pose_i_e5_3*sqrt_info_4_5 + dJ_pose_i_e7_3*sqrt_info_4_7, dJ_pose_i_e8_3*sqrt_info_4_8, out=J_pose_i[..., 4, 3])
             np.add(dJ_pose_i_e0_4*sqrt_info_4_0 + dJ_pose_i_e2_4*sqrt_info_4_2 + dJ_pose_i_e3_4*sqrt_info_4_3 + dJ_pose_i_e4_4*sqrt_info_4_4 + dJ_pose_i_e5_4*sqrt_info_4_5 + dJ_pose_i_e6_4*sqrt_info_4_6, dJ_pose_i_e8_4*sqrt_info_4_8, out=J_pose_i[..., 4, 4])
             np.add(dJ_pose_i_e0_5*sqrt_info_4_0 + dJ_pose_i_e1_5*sqrt_info_4_1 + dJ_pose_i_e3_5*sqrt_info_4_3 + dJ_pose_i_e4_5*sqrt_info_4_4 + dJ_pose_i_e5_5*sqrt_info_4_5 + dJ_pose_i_e6_5*sqrt_info_4_6, dJ_pose_i_e7_5*sqrt_info_4_7, out=J_pose_i[..., 4, 5])
-            np.negative(tmp98, out=J_pose_i[..., 5, 0])
-            np.negative(tmp99, out=J_pose_i[..., 5, 1])
-            np.negative(tmp100, out=J_pose_i[..., 5, 2])
+            np.negative(tmp102, out=J_pose_i[..., 5, 0])
+            np.negative(tmp103, out=J_pose_i[..., 5, 1])
+            np.negative(tmp104, out=J_pose_i[..., 5, 2])
             np.add(dJ_pose_i_e1_3*sqrt_info_5_1 + dJ_pose_i_e2_3*sqrt_info_5_2 + dJ_pose_i_e3_3*sqrt_info_5_3 + dJ_pose_i_e4_3*sqrt_info_5_4 + dJ_pose_i_e5_3*sqrt_info_5_5 + dJ_pose_i_e7_3*sqrt_info_5_7, dJ_pose_i_e8_3*sqrt_info_5_8, out=J_pose_i[..., 5, 3])
             np.add(dJ_pose_i_e0_4*sqrt_info_5_0 + dJ_pose_i_e2_4*sqrt_info_5_2 + dJ_pose_i_e3_4*sqrt_info_5_3 + dJ_pose_i_e4_4*sqrt_info_5_4 + dJ_pose_i_e5_4*sqrt_info_5_5 + dJ_pose_i_e6_4*sqrt_info_5_6, dJ_pose_i_e8_4*sqrt_info_5_8, out=J_pose_i[..., 5, 4])
             np.add(dJ_pose_i_e0_5*sqrt_info_5_0 + dJ_pose_i_e1_5*sqrt_info_5_1 + dJ_pose_i_e3_5*sqrt_info_5_3 + dJ_pose_i_e4_5*sqrt_info_5_4 + dJ_pose_i_e5_5*sqrt_info_5_5 + dJ_pose_i_e6_5*sqrt_info_5_6, dJ_pose_i_e7_5*sqrt_info_5_7, out=J_pose_i[..., 5, 5])
-            np.negative(tmp101, out=J_pose_i[..., 6, 0])
-            np.negative(tmp102, out=J_pose_i[..., 6, 1])
-            np.negative(tmp103, out=J_pose_i[..., 6, 2])
+            np.negative(tmp105, out=J_pose_i[..., 6, 0])
+            np.negative(tmp106, out=J_pose_i[..., 6, 1])
+            np.negative(tmp107, out=J_pose_i[..., 6, 2])
             np.add(dJ_pose_i_e1_3*sqrt_info_6_1 + dJ_pose_i_e2_3*sqrt_info_6_2 + dJ_pose_i_e3_3*sqrt_info_6_3 + dJ_pose_i_e4_3*sqrt_info_6_4 + dJ_pose_i_e5_3*sqrt_info_6_5 + dJ_pose_i_e7_3*sqrt_info_6_7, dJ_pose_i_e8_3*sqrt_info_6_8, out=J_pose_i[..., 6, 3])
             np.add(dJ_pose_i_e0_4*sqrt_info_6_0 + dJ_pose_i_e2_4*sqrt_info_6_2 + dJ_pose_i_e3_4*sqrt_info_6_3 + dJ_pose_i_e4_4*sqrt_info_6_4 + dJ_pose_i_e5_4*sqrt_info_6_5 + dJ_pose_i_e6_4*sqrt_info_6_6, dJ_pose_i_e8_4*sqrt_info_6_8, out=J_pose_i[..., 6, 4])
             np.add(dJ_pose_i_e0_5*sqrt_info_6_0 + dJ_pose_i_e1_5*sqrt_info_6_1 + dJ_pose_i_e3_5*sqrt_info_6_3 + dJ_pose_i_e4_5*sqrt_info_6_4 + dJ_pose_i_e5_5*sqrt_info_6_5 + dJ_pose_i_e6_5*sqrt_info_6_6, dJ_pose_i_e7_5*sqrt_info_6_7, out=J_pose_i[..., 6, 5])
-            np.negative(tmp104, out=J_pose_i[..., 7, 0])
-            np.negative(tmp105, out=J_pose_i[..., 7, 1])
-            np.negative(tmp106, out=J_pose_i[..., 7, 2])
+            np.negative(tmp108, out=J_pose_i[..., 7, 0])
+            np.negative(tmp109, out=J_pose_i[..., 7, 1])
+            np.negative(tmp110, out=J_pose_i[..., 7, 2])
             np.add(dJ_pose_i_e1_3*sqrt_info_7_1 + dJ_pose_i_e2_3*sqrt_info_7_2 + dJ_pose_i_e3_3*sqrt_info_7_3 + dJ_pose_i_e4_3*sqrt_info_7_4 + dJ_pose_i_e5_3*sqrt_info_7_5 + dJ_pose_i_e7_3*sqrt_info_7_7, dJ_pose_i_e8_3*sqrt_info_7_8, out=J_pose_i[..., 7, 3])
             np.add(dJ_pose_i_e0_4*sqrt_info_7_0 + dJ_pose_i_e2_4*sqrt_info_7_2 + dJ_pose_i_e3_4*sqrt_info_7_3 + dJ_pose_i_e4_4*sqrt_info_7_4 + dJ_pose_i_e5_4*sqrt_info_7_5 + dJ_pose_i_e6_4*sqrt_info_7_6, dJ_pose_i_e8_4*sqrt_info_7_8, out=J_pose_i[..., 7, 4])
             np.add(dJ_pose_i_e0_5*sqrt_info_7_0 + dJ_pose_i_e1_5*sqrt_info_7_1 + dJ_pose_i_e3_5*sqrt_info_7_3 + dJ_pose_i_e4_5*sqrt_info_7_4 + dJ_pose_i_e5_5*sqrt_info_7_5 + dJ_pose_i_e6_5*sqrt_info_7_6, dJ_pose_i_e7_5*sqrt_info_7_7, out=J_pose_i[..., 7, 5])
-            np.negative(tmp107, out=J_pose_i[..., 8, 0])
-            np.negative(tmp108, out=J_pose_i[..., 8, 1])
-            np.negative(tmp109, out=J_pose_i[..., 8, 2])
+            np.negative(tmp111, out=J_pose_i[..., 8, 0])
+            np.negative(tmp112, out=J_pose_i[..., 8, 1])
+            np.negative(tmp113, out=J_pose_i[..., 8, 2])
             np.add(dJ_pose_i_e1_3*sqrt_info_8_1 + dJ_pose_i_e2_3*sqrt_info_8_2 + dJ_pose_i_e3_3*sqrt_info_8_3 + dJ_pose_i_e4_3*sqrt_info_8_4 + dJ_pose_i_e5_3*sqrt_info_8_5 + dJ_pose_i_e7_3*sqrt_info_8_7, dJ_pose_i_e8_3*sqrt_info_8_8, out=J_pose_i[..., 8, 3])
             np.add(dJ_pose_i_e0_4*sqrt_info_8_0 + dJ_pose_i_e2_4*sqrt_info_8_2 + dJ_pose_i_e3_4*sqrt_info_8_3 + dJ_pose_i_e4_4*sqrt_info_8_4 + dJ_pose_i_e5_4*sqrt_info_8_5 + dJ_pose_i_e6_4*sqrt_info_8_6, dJ_pose_i_e8_4*sqrt_info_8_8, out=J_pose_i[..., 8, 4])
             np.add(dJ_pose_i_e0_5*sqrt_info_8_0 + dJ_pose_i_e1_5*sqrt_info_8_1 + dJ_pose_i_e3_5*sqrt_info_8_3 + dJ_pose_i_e4_5*sqrt_info_8_4 + dJ_pose_i_e5_5*sqrt_info_8_5 + dJ_pose_i_e6_5*sqrt_info_8_6, dJ_pose_i_e7_5*sqrt_info_8_7, out=J_pose_i[..., 8, 5])
-            np.negative(tmp110, out=J_pose_i[..., 9, 0])
-            np.negative(tmp111, out=J_pose_i[..., 9, 1])
-            np.negative(tmp112, out=J_pose_i[..., 9, 2])
+            np.negative(tmp114, out=J_pose_i[..., 9, 0])
+            np.negative(tmp115, out=J_pose_i[..., 9, 1])
+            np.negative(tmp116, out=J_pose_i[..., 9, 2])
             np.add(dJ_pose_i_e1_3*sqrt_info_9_1 + dJ_pose_i_e2_3*sqrt_info_9_2 + dJ_pose_i_e3_3*sqrt_info_9_3 + dJ_pose_i_e4_3*sqrt_info_9_4 + dJ_pose_i_e5_3*sqrt_info_9_5 + dJ_pose_i_e7_3*sqrt_info_9_7, dJ_pose_i_e8_3*sqrt_info_9_8, out=J_pose_i[..., 9, 3])
             np.add(dJ_pose_i_e0_4*sqrt_info_9_0 + dJ_pose_i_e2_4*sqrt_info_9_2 + dJ_pose_i_e3_4*sqrt_info_9_3 + dJ_pose_i_e4_4*sqrt_info_9_4 + dJ_pose_i_e5_4*sqrt_info_9_5 + dJ_pose_i_e6_4*sqrt_info_9_6, dJ_pose_i_e8_4*sqrt_info_9_8, out=J_pose_i[..., 9, 4])
             np.add(dJ_pose_i_e0_5*sqrt_info_9_0 + dJ_pose_i_e1_5*sqrt_info_9_1 + dJ_pose_i_e3_5*sqrt_info_9_3 + dJ_pose_i_e4_5*sqrt_info_9_4 + dJ_pose_i_e5_5*sqrt_info_9_5 + dJ_pose_i_e6_5*sqrt_info_9_6, dJ_pose_i_e7_5*sqrt_info_9_7, out=J_pose_i[..., 9, 5])
-            np.negative(tmp113, out=J_pose_i[..., 10, 0])
-            np.negative(tmp114, out=J_pose_i[..., 10, 1])
-            np.negative(tmp115, out=J_pose_i[..., 10, 2])
+            np.negative(tmp117, out=J_pose_i[..., 10, 0])
+            np.negative(tmp118, out=J_pose_i[..., 10, 1])
+            np.negative(tmp119, out=J_pose_i[..., 10, 2])
             np.add(dJ_pose_i_e1_3*sqrt_info_10_1 + dJ_pose_i_e2_3*sqrt_info_10_2 + dJ_pose_i_e3_3*sqrt_info_10_3 + dJ_pose_i_e4_3*sqrt_info_10_4 + dJ_pose_i_e5_3*sqrt_info_10_5 + dJ_pose_i_e7_3*sqrt_info_10_7, dJ_pose_i_e8_3*sqrt_info_10_8, out=J_pose_i[..., 10, 3])
             np.add(dJ_pose_i_e0_4*sqrt_info_10_0 + dJ_pose_i_e2_4*sqrt_info_10_2 + dJ_pose_i_e3_4*sqrt_info_10_3 + dJ_pose_i_e4_4*sqrt_info_10_4 + dJ_pose_i_e5_4*sqrt_info_10_5 + dJ_pose_i_e6_4*sqrt_info_10_6, dJ_pose_i_e8_4*sqrt_info_10_8, out=J_pose_i[..., 10, 4])
             np.add(dJ_pose_i_e0_5*sqrt_info_10_0 + dJ_pose_i_e1_5*sqrt_info_10_1 + dJ_pose_i_e3_5*sqrt_info_10_3 + dJ_pose_i_e4_5*sqrt_info_10_4 + dJ_pose_i_e5_5*sqrt_info_10_5 + dJ_pose_i_e6_5*sqrt_info_10_6, dJ_pose_i_e7_5*sqrt_info_10_7, out=J_pose_i[..., 10, 5])
-            np.negative(tmp116, out=J_pose_i[..., 11, 0])
-            np.negative(tmp117, out=J_pose_i[..., 11, 1])
-            np.negative(tmp118, out=J_pose_i[..., 11, 2])
+            np.negative(tmp120, out=J_pose_i[..., 11, 0])
+            np.negative(tmp121, out=J_pose_i[..., 11, 1])
+            np.negative(tmp122, out=J_pose_i[..., 11, 2])
             np.add(dJ_pose_i_e1_3*sqrt_info_11_1 + dJ_pose_i_e2_3*sqrt_info_11_2 + dJ_pose_i_e3_3*sqrt_info_11_3 + dJ_pose_i_e4_3*sqrt_info_11_4 + dJ_pose_i_e5_3*sqrt_info_11_5 + dJ_pose_i_e7_3*sqrt_info_11_7, dJ_pose_i_e8_3*sqrt_info_11_8, out=J_pose_i[..., 11, 3])
             np.add(dJ_pose_i_e0_4*sqrt_info_11_0 + dJ_pose_i_e2_4*sqrt_info_11_2 + dJ_pose_i_e3_4*sqrt_info_11_3 + dJ_pose_i_e4_4*sqrt_info_11_4 + dJ_pose_i_e5_4*sqrt_info_11_5 + dJ_pose_i_e6_4*sqrt_info_11_6, dJ_pose_i_e8_4*sqrt_info_11_8, out=J_pose_i[..., 11, 4])
             np.add(dJ_pose_i_e0_5*sqrt_info_11_0 + dJ_pose_i_e1_5*sqrt_info_11_1 + dJ_pose_i_e3_5*sqrt_info_11_3 + dJ_pose_i_e4_5*sqrt_info_11_4 + dJ_pose_i_e5_5*sqrt_info_11_5 + dJ_pose_i_e6_5*sqrt_info_11_6, dJ_pose_i_e7_5*sqrt_info_11_7, out=J_pose_i[..., 11, 5])
-            np.negative(tmp119, out=J_pose_i[..., 12, 0])
-            np.negative(tmp120, out=J_pose_i[..., 12, 1])
-            np.negative(tmp121, out=J_pose_i[..., 12, 2])
+            np.negative(tmp123, out=J_pose_i[..., 12, 0])
+            np.negative(tmp124, out=J_pose_i[..., 12, 1])
+            np.negative(tmp125, out=J_pose_i[..., 12, 2])
             np.add(dJ_pose_i_e1_3*sqrt_info_12_1 + dJ_pose_i_e2_3*sqrt_info_12_2 + dJ_pose_i_e3_3*sqrt_info_12_3 + dJ_pose_i_e4_3*sqrt_info_12_4 + dJ_pose_i_e5_3*sqrt_info_12_5 + dJ_pose_i_e7_3*sqrt_info_12_7, dJ_pose_i_e8_3*sqrt_info_12_8, out=J_pose_i[..., 12, 3])
             np.add(dJ_pose_i_e0_4*sqrt_info_12_0 + dJ_pose_i_e2_4*sqrt_info_12_2 + dJ_pose_i_e3_4*sqrt_info_12_3 + dJ_pose_i_e4_4*sqrt_info_12_4 + dJ_pose_i_e5_4*sqrt_info_12_5 + dJ_pose_i_e6_4*sqrt_info_12_6, dJ_pose_i_e8_4*sqrt_info_12_8, out=J_pose_i[..., 12, 4])
             np.add(dJ_pose_i_e0_5*sqrt_info_12_0 + dJ_pose_i_e1_5*sqrt_info_12_1 + dJ_pose_i_e3_5*sqrt_info_12_3 + dJ_pose_i_e4_5*sqrt_info_12_4 + dJ_pose_i_e5_5*sqrt_info_12_5 + dJ_pose_i_e6_5*sqrt_info_12_6, dJ_pose_i_e7_5*sqrt_info_12_7, out=J_pose_i[..., 12, 5])
-            np.negative(tmp122, out=J_pose_i[..., 13, 0])
-            np.negative(tmp123, out=J_pose_i[..., 13, 1])
-            np.negative(tmp124, out=J_pose_i[..., 13, 2])
+            np.negative(tmp126, out=J_pose_i[..., 13, 0])
+            np.negative(tmp127, out=J_pose_i[..., 13, 1])
+            np.negative(tmp128, out=J_pose_i[..., 13, 2])
             np.add(dJ_pose_i_e1_3*sqrt_info_13_1 + dJ_pose_i_e2_3*sqrt_info_13_2 + dJ_pose_i_e3_3*sqrt_info_13_3 + dJ_pose_i_e4_3*sqrt_info_13_4 + dJ_pose_i_e5_3*sqrt_info_13_5 + dJ_pose_i_e7_3*sqrt_info_13_7, dJ_pose_i_e8_3*sqrt_info_13_8, out=J_pose_i[..., 13, 3])
             np.add(dJ_pose_i_e0_4*sqrt_info_13_0 + dJ_pose_i_e2_4*sqrt_info_13_2 + dJ_pose_i_e3_4*sqrt_info_13_3 + dJ_pose_i_e4_4*sqrt_info_13_4 + dJ_pose_i_e5_4*sqrt_info_13_5 + dJ_pose_i_e6_4*sqrt_info_13_6, dJ_pose_i_e8_4*sqrt_info_13_8, out=J_pose_i[..., 13, 4])
             np.add(dJ_pose_i_e0_5*sqrt_info_13_0 + dJ_pose_i_e1_5*sqrt_info_13_1 + dJ_pose_i_e3_5*sqrt_info_13_3 + dJ_pose_i_e4_5*sqrt_info_13_4 + dJ_pose_i_e5_5*sqrt_info_13_5 + dJ_pose_i_e6_5*sqrt_info_13_6, dJ_pose_i_e7_5*sqrt_info_13_7, out=J_pose_i[..., 13, 5])
-            np.negative(tmp125, out=J_pose_i[..., 14, 0])
-            np.negative(tmp126, out=J_pose_i[..., 14, 1])
-            np.negative(tmp127, out=J_pose_i[..., 14, 2])
+            np.negative(tmp129, out=J_pose_i[..., 14, 0])
+            np.negative(tmp130, out=J_pose_i[..., 14, 1])
+            np.negative(tmp131, out=J_pose_i[..., 14, 2])
             np.add(dJ_pose_i_e1_3*sqrt_info_14_1 + dJ_pose_i_e2_3*sqrt_info_14_2 + dJ_pose_i_e3_3*sqrt_info_14_3 + dJ_pose_i_e4_3*sqrt_info_14_4 + dJ_pose_i_e5_3*sqrt_info_14_5 + dJ_pose_i_e7_3*sqrt_info_14_7, dJ_pose_i_e8_3*sqrt_info_14_8, out=J_pose_i[..., 14, 3])
             del dJ_pose_i_e1_3, dJ_pose_i_e2_3, dJ_pose_i_e3_3, dJ_pose_i_e4_3, dJ_pose_i_e5_3, dJ_pose_i_e7_3, dJ_pose_i_e8_3
             np.add(dJ_pose_i_e0_4*sqrt_info_14_0 + dJ_pose_i_e2_4*sqrt_info_14_2 + dJ_pose_i_e3_4*sqrt_info_14_3 + dJ_pose_i_e4_4*sqrt_info_14_4 + dJ_pose_i_e5_4*sqrt_info_14_5 + dJ_pose_i_e6_4*sqrt_info_14_6, dJ_pose_i_e8_4*sqrt_info_14_8, out=J_pose_i[..., 14, 4])
@@ -2331,169 +2241,153 @@ def _imu_error_weighted_chunk(sqrt_info, p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_
             np.add(dJ_pose_i_e0_5*sqrt_info_14_0 + dJ_pose_i_e1_5*sqrt_info_14_1 + dJ_pose_i_e3_5*sqrt_info_14_3 + dJ_pose_i_e4_5*sqrt_info_14_4 + dJ_pose_i_e5_5*sqrt_info_14_5 + dJ_pose_i_e6_5*sqrt_info_14_6, dJ_pose_i_e7_5*sqrt_info_14_7, out=J_pose_i[..., 14, 5])
             del dJ_pose_i_e0_5, dJ_pose_i_e1_5, dJ_pose_i_e3_5, dJ_pose_i_e4_5, dJ_pose_i_e5_5, dJ_pose_i_e6_5, dJ_pose_i_e7_5
         if with_J_pose_j:
-            tmp200 = gamma_c0*tmp40 + gamma_c3*tmp39 - gamma_c1*tmp43 - gamma_c2*tmp44
-            dJ_pose_j_e3_3 = 2.0*tmp200
-            del tmp200
-            tmp203 = gamma_c0*tmp39 + gamma_c1*tmp44 - gamma_c2*tmp43 - gamma_c3*tmp40
-            dJ_pose_j_e4_3 = 2.0*tmp203
-            del tmp203
-            tmp206 = gamma_c0*tmp44 + gamma_c2*tmp40 - gamma_c1*tmp39 - gamma_c3*tmp43
-            del tmp39
-            dJ_pose_j_e5_3 = 2.0*tmp206
-            del tmp206
-            tmp201 = gamma_c0*tmp42 + gamma_c3*tmp40 - gamma_c1*tmp44 - gamma_c2*tmp37
-            dJ_pose_j_e3_4 = 2.0*tmp201
-            del tmp201
-            tmp204 = gamma_c0*tmp40 + gamma_c1*tmp37 - gamma_c2*tmp44 - gamma_c3*tmp42
-            dJ_pose_j_e4_4 = 2.0*tmp204
-            del tmp204
-            tmp207 = gamma_c0*tmp37 + gamma_c2*tmp42 - gamma_c1*tmp40 - gamma_c3*tmp44
-            del tmp37, tmp44
-            dJ_pose_j_e5_4 = 2.0*tmp207
-            del tmp207
-            tmp202 = gamma_c0*tmp38 + gamma_c3*tmp43 - gamma_c1*tmp42 - gamma_c2*tmp40
-            dJ_pose_j_e3_5 = 2.0*tmp202
-            del tmp202
-            tmp205 = gamma_c0*tmp43 + gamma_c1*tmp40 - gamma_c2*tmp42 - gamma_c3*tmp38
-            dJ_pose_j_e4_5 = 2.0*tmp205
-            del tmp205
-            tmp208 = gamma_c0*tmp40 + gamma_c2*tmp38 - gamma_c1*tmp43 - gamma_c3*tmp42
-            del gamma_c0, gamma_c1, gamma_c2, gamma_c3, tmp38, tmp40, tmp42, tmp43
-            dJ_pose_j_e5_5 = 2.0*tmp208
-            del tmp208
+            dJ_pose_j_e3_3 = -tmp64*tmp69 - tmp65*tmp70 + 2.0*gamma_c0*tmp61 + 2.0*gamma_c3*tmp60
+            dJ_pose_j_e4_3 = -tmp61*tmp71 - tmp64*tmp70 + 2.0*gamma_c0*tmp60 + 2.0*gamma_c1*tmp65
+            dJ_pose_j_e5_3 = -tmp60*tmp69 - tmp64*tmp71 + 2.0*gamma_c0*tmp65 + 2.0*gamma_c2*tmp61
+            del tmp60
+            dJ_pose_j_e3_4 = -tmp58*tmp70 - tmp65*tmp69 + 2.0*gamma_c0*tmp63 + 2.0*gamma_c3*tmp61
+            dJ_pose_j_e4_4 = -tmp63*tmp71 - tmp65*tmp70 + 2.0*gamma_c0*tmp61 + 2.0*gamma_c1*tmp58
+            dJ_pose_j_e5_4 = -tmp61*tmp69 - tmp65*tmp71 + 2.0*gamma_c0*tmp58 + 2.0*gamma_c2*tmp63
+            del tmp58, tmp65
+            dJ_pose_j_e3_5 = -tmp61*tmp70 - tmp63*tmp69 + 2.0*gamma_c0*tmp59 + 2.0*gamma_c3*tmp64
+            del gamma_c3
+            dJ_pose_j_e4_5 = -tmp59*tmp71 - tmp63*tmp70 + 2.0*gamma_c0*tmp64 + 2.0*gamma_c1*tmp61
+            del gamma_c1, tmp70
+            dJ_pose_j_e5_5 = -tmp63*tmp71 - tmp64*tmp69 + 2.0*gamma_c0*tmp61 + 2.0*gamma_c2*tmp59
+            del gamma_c0, gamma_c2, tmp59, tmp61, tmp63, tmp64, tmp69, tmp71
             # J_pose_j: ∂e/∂[δp_j, δθ_j] for p ← p + δp, q ← q ⊗ Exp(δθ) (J[2]), times W
-            J_pose_j[..., 0, 0] = tmp83
-            del tmp83
-            J_pose_j[..., 0, 1] = tmp84
-            del tmp84
-            J_pose_j[..., 0, 2] = tmp85
-            del tmp85
+            J_pose_j[..., 0, 0] = tmp87
+            del tmp87
+            J_pose_j[..., 0, 1] = tmp88
+            del tmp88
+            J_pose_j[..., 0, 2] = tmp89
+            del tmp89
             np.add(dJ_pose_j_e3_3*sqrt_info_0_3 + dJ_pose_j_e4_3*sqrt_info_0_4, dJ_pose_j_e5_3*sqrt_info_0_5, out=J_pose_j[..., 0, 3])
             np.add(dJ_pose_j_e3_4*sqrt_info_0_3 + dJ_pose_j_e4_4*sqrt_info_0_4, dJ_pose_j_e5_4*sqrt_info_0_5, out=J_pose_j[..., 0, 4])
             np.add(dJ_pose_j_e3_5*sqrt_info_0_3 + dJ_pose_j_e4_5*sqrt_info_0_4, dJ_pose_j_e5_5*sqrt_info_0_5, out=J_pose_j[..., 0, 5])
-            J_pose_j[..., 1, 0] = tmp86
-            del tmp86
-            J_pose_j[..., 1, 1] = tmp87
-            del tmp87
-            J_pose_j[..., 1, 2] = tmp88
-            del tmp88
+            J_pose_j[..., 1, 0] = tmp90
+            del tmp90
+            J_pose_j[..., 1, 1] = tmp91
+            del tmp91
+            J_pose_j[..., 1, 2] = tmp92
+            del tmp92
             np.add(dJ_pose_j_e3_3*sqrt_info_1_3 + dJ_pose_j_e4_3*sqrt_info_1_4, dJ_pose_j_e5_3*sqrt_info_1_5, out=J_pose_j[..., 1, 3])
             np.add(dJ_pose_j_e3_4*sqrt_info_1_3 + dJ_pose_j_e4_4*sqrt_info_1_4, dJ_pose_j_e5_4*sqrt_info_1_5, out=J_pose_j[..., 1, 4])
             np.add(dJ_pose_j_e3_5*sqrt_info_1_3 + dJ_pose_j_e4_5*sqrt_info_1_4, dJ_pose_j_e5_5*sqrt_info_1_5, out=J_pose_j[..., 1, 5])
-            J_pose_j[..., 2, 0] = tmp89
-            del tmp89
-            J_pose_j[..., 2, 1] = tmp90
-            del tmp90
-            J_pose_j[..., 2, 2] = tmp91
-            del tmp91
+            J_pose_j[..., 2, 0] = tmp93
+            del tmp93
+            J_pose_j[..., 2, 1] = tmp94
+            del tmp94
+            J_pose_j[..., 2, 2] = tmp95
+            del tmp95
             np.add(dJ_pose_j_e3_3*sqrt_info_2_3 + dJ_pose_j_e4_3*sqrt_info_2_4, dJ_pose_j_e5_3*sqrt_info_2_5, out=J_pose_j[..., 2, 3])
             np.add(dJ_pose_j_e3_4*sqrt_info_2_3 + dJ_pose_j_e4_4*sqrt_info_2_4, dJ_pose_j_e5_4*sqrt_info_2_5, out=J_pose_j[..., 2, 4])
             np.add(dJ_pose_j_e3_5*sqrt_info_2_3 + dJ_pose_j_e4_5*sqrt_info_2_4, dJ_pose_j_e5_5*sqrt_info_2_5, out=J_pose_j[..., 2, 5])
-            J_pose_j[..., 3, 0] = tmp92
-            del tmp92
-            J_pose_j[..., 3, 1] = tmp93
-            del tmp93
-            J_pose_j[..., 3, 2] = tmp94
-            del tmp94
+            J_pose_j[..., 3, 0] = tmp96
+            del tmp96
+            J_pose_j[..., 3, 1] = tmp97
+            del tmp97
+            J_pose_j[..., 3, 2] = tmp98
+            del tmp98
             np.add(dJ_pose_j_e3_3*sqrt_info_3_3 + dJ_pose_j_e4_3*sqrt_info_3_4, dJ_pose_j_e5_3*sqrt_info_3_5, out=J_pose_j[..., 3, 3])
             np.add(dJ_pose_j_e3_4*sqrt_info_3_3 + dJ_pose_j_e4_4*sqrt_info_3_4, dJ_pose_j_e5_4*sqrt_info_3_5, out=J_pose_j[..., 3, 4])
             np.add(dJ_pose_j_e3_5*sqrt_info_3_3 + dJ_pose_j_e4_5*sqrt_info_3_4, dJ_pose_j_e5_5*sqrt_info_3_5, out=J_pose_j[..., 3, 5])
-            J_pose_j[..., 4, 0] = tmp95
-            del tmp95
-            J_pose_j[..., 4, 1] = tmp96
-            del tmp96
-            J_pose_j[..., 4, 2] = tmp97
-            del tmp97
+            J_pose_j[..., 4, 0] = tmp99
+            del tmp99
+            J_pose_j[..., 4, 1] = tmp100
+            del tmp100
+            J_pose_j[..., 4, 2] = tmp101
+            del tmp101
             np.add(dJ_pose_j_e3_3*sqrt_info_4_3 + dJ_pose_j_e4_3*sqrt_info_4_4, dJ_pose_j_e5_3*sqrt_info_4_5, out=J_pose_j[..., 4, 3])
             np.add(dJ_pose_j_e3_4*sqrt_info_4_3 + dJ_pose_j_e4_4*sqrt_info_4_4, dJ_pose_j_e5_4*sqrt_info_4_5, out=J_pose_j[..., 4, 4])
             np.add(dJ_pose_j_e3_5*sqrt_info_4_3 + dJ_pose_j_e4_5*sqrt_info_4_4, dJ_pose_j_e5_5*sqrt_info_4_5, out=J_pose_j[..., 4, 5])
-            J_pose_j[..., 5, 0] = tmp98
-            del tmp98
-            J_pose_j[..., 5, 1] = tmp99
-            del tmp99
-            J_pose_j[..., 5, 2] = tmp100
-            del tmp100
+            J_pose_j[..., 5, 0] = tmp102
+            del tmp102
+            J_pose_j[..., 5, 1] = tmp103
+            del tmp103
+            J_pose_j[..., 5, 2] = tmp104
+            del tmp104
             np.add(dJ_pose_j_e3_3*sqrt_info_5_3 + dJ_pose_j_e4_3*sqrt_info_5_4, dJ_pose_j_e5_3*sqrt_info_5_5, out=J_pose_j[..., 5, 3])
             np.add(dJ_pose_j_e3_4*sqrt_info_5_3 + dJ_pose_j_e4_4*sqrt_info_5_4, dJ_pose_j_e5_4*sqrt_info_5_5, out=J_pose_j[..., 5, 4])
             np.add(dJ_pose_j_e3_5*sqrt_info_5_3 + dJ_pose_j_e4_5*sqrt_info_5_4, dJ_pose_j_e5_5*sqrt_info_5_5, out=J_pose_j[..., 5, 5])
-            J_pose_j[..., 6, 0] = tmp101
-            del tmp101
-            J_pose_j[..., 6, 1] = tmp102
-            del tmp102
-            J_pose_j[..., 6, 2] = tmp103
-            del tmp103
+            J_pose_j[..., 6, 0] = tmp105
+            del tmp105
+            J_pose_j[..., 6, 1] = tmp106
+            del tmp106
+            J_pose_j[..., 6, 2] = tmp107
+            del tmp107
             np.add(dJ_pose_j_e3_3*sqrt_info_6_3 + dJ_pose_j_e4_3*sqrt_info_6_4, dJ_pose_j_e5_3*sqrt_info_6_5, out=J_pose_j[..., 6, 3])
             np.add(dJ_pose_j_e3_4*sqrt_info_6_3 + dJ_pose_j_e4_4*sqrt_info_6_4, dJ_pose_j_e5_4*sqrt_info_6_5, out=J_pose_j[..., 6, 4])
             np.add(dJ_pose_j_e3_5*sqrt_info_6_3 + dJ_pose_j_e4_5*sqrt_info_6_4, dJ_pose_j_e5_5*sqrt_info_6_5, out=J_pose_j[..., 6, 5])
-            J_pose_j[..., 7, 0] = tmp104
-            del tmp104
-            J_pose_j[..., 7, 1] = tmp105
-            del tmp105
-            J_pose_j[..., 7, 2] = tmp106
-            del tmp106
+            J_pose_j[..., 7, 0] = tmp108
+            del tmp108
+            J_pose_j[..., 7, 1] = tmp109
+            del tmp109
+            J_pose_j[..., 7, 2] = tmp110
+            del tmp110
             np.add(dJ_pose_j_e3_3*sqrt_info_7_3 + dJ_pose_j_e4_3*sqrt_info_7_4, dJ_pose_j_e5_3*sqrt_info_7_5, out=J_pose_j[..., 7, 3])
             np.add(dJ_pose_j_e3_4*sqrt_info_7_3 + dJ_pose_j_e4_4*sqrt_info_7_4, dJ_pose_j_e5_4*sqrt_info_7_5, out=J_pose_j[..., 7, 4])
             np.add(dJ_pose_j_e3_5*sqrt_info_7_3 + dJ_pose_j_e4_5*sqrt_info_7_4, dJ_pose_j_e5_5*sqrt_info_7_5, out=J_pose_j[..., 7, 5])
-            J_pose_j[..., 8, 0] = tmp107
-            del tmp107
-            J_pose_j[..., 8, 1] = tmp108
-            del tmp108
-            J_pose_j[..., 8, 2] = tmp109
-            del tmp109
+            J_pose_j[..., 8, 0] = tmp111
+            del tmp111
+            J_pose_j[..., 8, 1] = tmp112
+            del tmp112
+            J_pose_j[..., 8, 2] = tmp113
+            del tmp113
             np.add(dJ_pose_j_e3_3*sqrt_info_8_3 + dJ_pose_j_e4_3*sqrt_info_8_4, dJ_pose_j_e5_3*sqrt_info_8_5, out=J_pose_j[..., 8, 3])
             np.add(dJ_pose_j_e3_4*sqrt_info_8_3 + dJ_pose_j_e4_4*sqrt_info_8_4, dJ_pose_j_e5_4*sqrt_info_8_5, out=J_pose_j[..., 8, 4])
             np.add(dJ_pose_j_e3_5*sqrt_info_8_3 + dJ_pose_j_e4_5*sqrt_info_8_4, dJ_pose_j_e5_5*sqrt_info_8_5, out=J_pose_j[..., 8, 5])
-            J_pose_j[..., 9, 0] = tmp110
-            del tmp110
-            J_pose_j[..., 9, 1] = tmp111
-            del tmp111
-            J_pose_j[..., 9, 2] = tmp112
-            del tmp112
+            J_pose_j[..., 9, 0] = tmp114
+            del tmp114
+            J_pose_j[..., 9, 1] = tmp115
+            del tmp115
+            J_pose_j[..., 9, 2] = tmp116
+            del tmp116
             np.add(dJ_pose_j_e3_3*sqrt_info_9_3 + dJ_pose_j_e4_3*sqrt_info_9_4, dJ_pose_j_e5_3*sqrt_info_9_5, out=J_pose_j[..., 9, 3])
             np.add(dJ_pose_j_e3_4*sqrt_info_9_3 + dJ_pose_j_e4_4*sqrt_info_9_4, dJ_pose_j_e5_4*sqrt_info_9_5, out=J_pose_j[..., 9, 4])
             np.add(dJ_pose_j_e3_5*sqrt_info_9_3 + dJ_pose_j_e4_5*sqrt_info_9_4, dJ_pose_j_e5_5*sqrt_info_9_5, out=J_pose_j[..., 9, 5])
-            J_pose_j[..., 10, 0] = tmp113
-            del tmp113
-            J_pose_j[..., 10, 1] = tmp114
-            del tmp114
-            J_pose_j[..., 10, 2] = tmp115
-            del tmp115
+            J_pose_j[..., 10, 0] = tmp117
+            del tmp117
+            J_pose_j[..., 10, 1] = tmp118
+            del tmp118
+            J_pose_j[..., 10, 2] = tmp119
+            del tmp119
             np.add(dJ_pose_j_e3_3*sqrt_info_10_3 + dJ_pose_j_e4_3*sqrt_info_10_4, dJ_pose_j_e5_3*sqrt_info_10_5, out=J_pose_j[..., 10, 3])
             np.add(dJ_pose_j_e3_4*sqrt_info_10_3 + dJ_pose_j_e4_4*sqrt_info_10_4, dJ_pose_j_e5_4*sqrt_info_10_5, out=J_pose_j[..., 10, 4])
             np.add(dJ_pose_j_e3_5*sqrt_info_10_3 + dJ_pose_j_e4_5*sqrt_info_10_4, dJ_pose_j_e5_5*sqrt_info_10_5, out=J_pose_j[..., 10, 5])
-            J_pose_j[..., 11, 0] = tmp116
-            del tmp116
-            J_pose_j[..., 11, 1] = tmp117
-            del tmp117
-            J_pose_j[..., 11, 2] = tmp118
-            del tmp118
+            J_pose_j[..., 11, 0] = tmp120
+            del tmp120
+            J_pose_j[..., 11, 1] = tmp121
+            del tmp121
+            J_pose_j[..., 11, 2] = tmp122
+            del tmp122
             np.add(dJ_pose_j_e3_3*sqrt_info_11_3 + dJ_pose_j_e4_3*sqrt_info_11_4, dJ_pose_j_e5_3*sqrt_info_11_5, out=J_pose_j[..., 11, 3])
             np.add(dJ_pose_j_e3_4*sqrt_info_11_3 + dJ_pose_j_e4_4*sqrt_info_11_4, dJ_pose_j_e5_4*sqrt_info_11_5, out=J_pose_j[..., 11, 4])
             np.add(dJ_pose_j_e3_5*sqrt_info_11_3 + dJ_pose_j_e4_5*sqrt_info_11_4, dJ_pose_j_e5_5*sqrt_info_11_5, out=J_pose_j[..., 11, 5])
-            J_pose_j[..., 12, 0] = tmp119
-            del tmp119
-            J_pose_j[..., 12, 1] = tmp120
-            del tmp120
-            J_pose_j[..., 12, 2] = tmp121
-            del tmp121
+            J_pose_j[..., 12, 0] = tmp123
+            del tmp123
+            J_pose_j[..., 12, 1] = tmp124
+            del tmp124
+            J_pose_j[..., 12, 2] = tmp125
+            del tmp125
             np.add(dJ_pose_j_e3_3*sqrt_info_12_3 + dJ_pose_j_e4_3*sqrt_info_12_4, dJ_pose_j_e5_3*sqrt_info_12_5, out=J_pose_j[..., 12, 3])
             np.add(dJ_pose_j_e3_4*sqrt_info_12_3 + dJ_pose_j_e4_4*sqrt_info_12_4, dJ_pose_j_e5_4*sqrt_info_12_5, out=J_pose_j[..., 12, 4])
             np.add(dJ_pose_j_e3_5*sqrt_info_12_3 + dJ_pose_j_e4_5*sqrt_info_12_4, dJ_pose_j_e5_5*sqrt_info_12_5, out=J_pose_j[..., 12, 5])
-            J_pose_j[..., 13, 0] = tmp122
-            del tmp122
-            J_pose_j[..., 13, 1] = tmp123
-            del tmp123
-            J_pose_j[..., 13, 2] = tmp124
-            del tmp124
+            J_pose_j[..., 13, 0] = tmp126
+            del tmp126
+            J_pose_j[..., 13, 1] = tmp127
+            del tmp127
+            J_pose_j[..., 13, 2] = tmp128
+            del tmp128
             np.add(dJ_pose_j_e3_3*sqrt_info_13_3 + dJ_pose_j_e4_3*sqrt_info_13_4, dJ_pose_j_e5_3*sqrt_info_13_5, out=J_pose_j[..., 13, 3])
             np.add(dJ_pose_j_e3_4*sqrt_info_13_3 + dJ_pose_j_e4_4*sqrt_info_13_4, dJ_pose_j_e5_4*sqrt_info_13_5, out=J_pose_j[..., 13, 4])
             np.add(dJ_pose_j_e3_5*sqrt_info_13_3 + dJ_pose_j_e4_5*sqrt_info_13_4, dJ_pose_j_e5_5*sqrt_info_13_5, out=J_pose_j[..., 13, 5])
-            J_pose_j[..., 14, 0] = tmp125
-            del tmp125
-            J_pose_j[..., 14, 1] = tmp126
-            del tmp126
-            J_pose_j[..., 14, 2] = tmp127
-            del tmp127
+            J_pose_j[..., 14, 0] = tmp129
+            del tmp129
+            J_pose_j[..., 14, 1] = tmp130
+            del tmp130
+            J_pose_j[..., 14, 2] = tmp131
+            del tmp131
             np.add(dJ_pose_j_e3_3*sqrt_info_14_3 + dJ_pose_j_e4_3*sqrt_info_14_4, dJ_pose_j_e5_3*sqrt_info_14_5, out=J_pose_j[..., 14, 3])
             del dJ_pose_j_e3_3, dJ_pose_j_e4_3, dJ_pose_j_e5_3
             np.add(dJ_pose_j_e3_4*sqrt_info_14_3 + dJ_pose_j_e4_4*sqrt_info_14_4, dJ_pose_j_e5_4*sqrt_info_14_5, out=J_pose_j[..., 14, 4])
@@ -2501,51 +2395,51 @@ def _imu_error_weighted_chunk(sqrt_info, p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_
             np.add(dJ_pose_j_e3_5*sqrt_info_14_3 + dJ_pose_j_e4_5*sqrt_info_14_4, dJ_pose_j_e5_5*sqrt_info_14_5, out=J_pose_j[..., 14, 5])
             del dJ_pose_j_e3_5, dJ_pose_j_e4_5, dJ_pose_j_e5_5
     if with_J_speed_bias_i or with_J_speed_bias_j:
-        tmp128 = R_i00*sqrt_info_0_6 + R_i01*sqrt_info_0_7 + R_i02*sqrt_info_0_8
-        tmp129 = R_i10*sqrt_info_0_6 + R_i11*sqrt_info_0_7 + R_i12*sqrt_info_0_8
-        tmp130 = R_i20*sqrt_info_0_6 + R_i21*sqrt_info_0_7 + R_i22*sqrt_info_0_8
-        tmp131 = R_i00*sqrt_info_1_6 + R_i01*sqrt_info_1_7 + R_i02*sqrt_info_1_8
-        tmp132 = R_i10*sqrt_info_1_6 + R_i11*sqrt_info_1_7 + R_i12*sqrt_info_1_8
-        tmp133 = R_i20*sqrt_info_1_6 + R_i21*sqrt_info_1_7 + R_i22*sqrt_info_1_8
-        tmp134 = R_i00*sqrt_info_2_6 + R_i01*sqrt_info_2_7 + R_i02*sqrt_info_2_8
-        tmp135 = R_i10*sqrt_info_2_6 + R_i11*sqrt_info_2_7 + R_i12*sqrt_info_2_8
-        tmp136 = R_i20*sqrt_info_2_6 + R_i21*sqrt_info_2_7 + R_i22*sqrt_info_2_8
-        tmp137 = R_i00*sqrt_info_3_6 + R_i01*sqrt_info_3_7 + R_i02*sqrt_info_3_8
-        tmp138 = R_i10*sqrt_info_3_6 + R_i11*sqrt_info_3_7 + R_i12*sqrt_info_3_8
-        tmp139 = R_i20*sqrt_info_3_6 + R_i21*sqrt_info_3_7 + R_i22*sqrt_info_3_8
-        tmp140 = R_i00*sqrt_info_4_6 + R_i01*sqrt_info_4_7 + R_i02*sqrt_info_4_8
-        tmp141 = R_i10*sqrt_info_4_6 + R_i11*sqrt_info_4_7 + R_i12*sqrt_info_4_8
-        tmp142 = R_i20*sqrt_info_4_6 + R_i21*sqrt_info_4_7 + R_i22*sqrt_info_4_8
-        tmp143 = R_i00*sqrt_info_5_6 + R_i01*sqrt_info_5_7 + R_i02*sqrt_info_5_8
-        tmp144 = R_i10*sqrt_info_5_6 + R_i11*sqrt_info_5_7 + R_i12*sqrt_info_5_8
-        tmp145 = R_i20*sqrt_info_5_6 + R_i21*sqrt_info_5_7 + R_i22*sqrt_info_5_8
-        tmp146 = R_i00*sqrt_info_6_6 + R_i01*sqrt_info_6_7 + R_i02*sqrt_info_6_8
-        tmp147 = R_i10*sqrt_info_6_6 + R_i11*sqrt_info_6_7 + R_i12*sqrt_info_6_8
-        tmp148 = R_i20*sqrt_info_6_6 + R_i21*sqrt_info_6_7 + R_i22*sqrt_info_6_8
-        tmp149 = R_i00*sqrt_info_7_6 + R_i01*sqrt_info_7_7 + R_i02*sqrt_info_7_8
-        tmp150 = R_i10*sqrt_info_7_6 + R_i11*sqrt_info_7_7 + R_i12*sqrt_info_7_8
-        tmp151 = R_i20*sqrt_info_7_6 + R_i21*sqrt_info_7_7 + R_i22*sqrt_info_7_8
-        tmp152 = R_i00*sqrt_info_8_6 + R_i01*sqrt_info_8_7 + R_i02*sqrt_info_8_8
-        tmp153 = R_i10*sqrt_info_8_6 + R_i11*sqrt_info_8_7 + R_i12*sqrt_info_8_8
-        tmp154 = R_i20*sqrt_info_8_6 + R_i21*sqrt_info_8_7 + R_i22*sqrt_info_8_8
-        tmp155 = R_i00*sqrt_info_9_6 + R_i01*sqrt_info_9_7 + R_i02*sqrt_info_9_8
-        tmp156 = R_i10*sqrt_info_9_6 + R_i11*sqrt_info_9_7 + R_i12*sqrt_info_9_8
-        tmp157 = R_i20*sqrt_info_9_6 + R_i21*sqrt_info_9_7 + R_i22*sqrt_info_9_8
-        tmp158 = R_i00*sqrt_info_10_6 + R_i01*sqrt_info_10_7 + R_i02*sqrt_info_10_8
-        tmp159 = R_i10*sqrt_info_10_6 + R_i11*sqrt_info_10_7 + R_i12*sqrt_info_10_8
-        tmp160 = R_i20*sqrt_info_10_6 + R_i21*sqrt_info_10_7 + R_i22*sqrt_info_10_8
-        tmp161 = R_i00*sqrt_info_11_6 + R_i01*sqrt_info_11_7 + R_i02*sqrt_info_11_8
-        tmp162 = R_i10*sqrt_info_11_6 + R_i11*sqrt_info_11_7 + R_i12*sqrt_info_11_8
-        tmp163 = R_i20*sqrt_info_11_6 + R_i21*sqrt_info_11_7 + R_i22*sqrt_info_11_8
-        tmp164 = R_i00*sqrt_info_12_6 + R_i01*sqrt_info_12_7 + R_i02*sqrt_info_12_8
-        tmp165 = R_i10*sqrt_info_12_6 + R_i11*sqrt_info_12_7 + R_i12*sqrt_info_12_8
-        tmp166 = R_i20*sqrt_info_12_6 + R_i21*sqrt_info_12_7 + R_i22*sqrt_info_12_8
-        tmp167 = R_i00*sqrt_info_13_6 + R_i01*sqrt_info_13_7 + R_i02*sqrt_info_13_8
-        tmp168 = R_i10*sqrt_info_13_6 + R_i11*sqrt_info_13_7 + R_i12*sqrt_info_13_8
-        tmp169 = R_i20*sqrt_info_13_6 + R_i21*sqrt_info_13_7 + R_i22*sqrt_info_13_8
-        tmp170 = R_i00*sqrt_info_14_6 + R_i01*sqrt_info_14_7 + R_i02*sqrt_info_14_8
-        tmp171 = R_i10*sqrt_info_14_6 + R_i11*sqrt_info_14_7 + R_i12*sqrt_info_14_8
-        tmp172 = R_i20*sqrt_info_14_6 + R_i21*sqrt_info_14_7 + R_i22*sqrt_info_14_8
+        tmp132 = R_i00*sqrt_info_0_6 + R_i01*sqrt_info_0_7 + R_i02*sqrt_info_0_8
+        tmp133 = R_i10*sqrt_info_0_6 + R_i11*sqrt_info_0_7 + R_i12*sqrt_info_0_8
+        tmp134 = R_i20*sqrt_info_0_6 + R_i21*sqrt_info_0_7 + R_i22*sqrt_info_0_8
+        tmp135 = R_i00*sqrt_info_1_6 + R_i01*sqrt_info_1_7 + R_i02*sqrt_info_1_8
+        tmp136 = R_i10*sqrt_info_1_6 + R_i11*sqrt_info_1_7 + R_i12*sqrt_info_1_8
+        tmp137 = R_i20*sqrt_info_1_6 + R_i21*sqrt_info_1_7 + R_i22*sqrt_info_1_8
+        tmp138 = R_i00*sqrt_info_2_6 + R_i01*sqrt_info_2_7 + R_i02*sqrt_info_2_8
+        tmp139 = R_i10*sqrt_info_2_6 + R_i11*sqrt_info_2_7 + R_i12*sqrt_info_2_8
+        tmp140 = R_i20*sqrt_info_2_6 + R_i21*sqrt_info_2_7 + R_i22*sqrt_info_2_8
+        tmp141 = R_i00*sqrt_info_3_6 + R_i01*sqrt_info_3_7 + R_i02*sqrt_info_3_8
+        tmp142 = R_i10*sqrt_info_3_6 + R_i11*sqrt_info_3_7 + R_i12*sqrt_info_3_8
+        tmp143 = R_i20*sqrt_info_3_6 + R_i21*sqrt_info_3_7 + R_i22*sqrt_info_3_8
+        tmp144 = R_i00*sqrt_info_4_6 + R_i01*sqrt_info_4_7 + R_i02*sqrt_info_4_8
+        tmp145 = R_i10*sqrt_info_4_6 + R_i11*sqrt_info_4_7 + R_i12*sqrt_info_4_8
+        tmp146 = R_i20*sqrt_info_4_6 + R_i21*sqrt_info_4_7 + R_i22*sqrt_info_4_8
+        tmp147 = R_i00*sqrt_info_5_6 + R_i01*sqrt_info_5_7 + R_i02*sqrt_info_5_8
+        tmp148 = R_i10*sqrt_info_5_6 + R_i11*sqrt_info_5_7 + R_i12*sqrt_info_5_8
+        tmp149 = R_i20*sqrt_info_5_6 + R_i21*sqrt_info_5_7 + R_i22*sqrt_info_5_8
+        tmp150 = R_i00*sqrt_info_6_6 + R_i01*sqrt_info_6_7 + R_i02*sqrt_info_6_8
+        tmp151 = R_i10*sqrt_info_6_6 + R_i11*sqrt_info_6_7 + R_i12*sqrt_info_6_8
+        tmp152 = R_i20*sqrt_info_6_6 + R_i21*sqrt_info_6_7 + R_i22*sqrt_info_6_8
+        tmp153 = R_i00*sqrt_info_7_6 + R_i01*sqrt_info_7_7 + R_i02*sqrt_info_7_8
+        tmp154 = R_i10*sqrt_info_7_6 + R_i11*sqrt_info_7_7 + R_i12*sqrt_info_7_8
+        tmp155 = R_i20*sqrt_info_7_6 + R_i21*sqrt_info_7_7 + R_i22*sqrt_info_7_8
+        tmp156 = R_i00*sqrt_info_8_6 + R_i01*sqrt_info_8_7 + R_i02*sqrt_info_8_8
+        tmp157 = R_i10*sqrt_info_8_6 + R_i11*sqrt_info_8_7 + R_i12*sqrt_info_8_8
+        tmp158 = R_i20*sqrt_info_8_6 + R_i21*sqrt_info_8_7 + R_i22*sqrt_info_8_8
+        tmp159 = R_i00*sqrt_info_9_6 + R_i01*sqrt_info_9_7 + R_i02*sqrt_info_9_8
+        tmp160 = R_i10*sqrt_info_9_6 + R_i11*sqrt_info_9_7 + R_i12*sqrt_info_9_8
+        tmp161 = R_i20*sqrt_info_9_6 + R_i21*sqrt_info_9_7 + R_i22*sqrt_info_9_8
+        tmp162 = R_i00*sqrt_info_10_6 + R_i01*sqrt_info_10_7 + R_i02*sqrt_info_10_8
+        tmp163 = R_i10*sqrt_info_10_6 + R_i11*sqrt_info_10_7 + R_i12*sqrt_info_10_8
+        tmp164 = R_i20*sqrt_info_10_6 + R_i21*sqrt_info_10_7 + R_i22*sqrt_info_10_8
+        tmp165 = R_i00*sqrt_info_11_6 + R_i01*sqrt_info_11_7 + R_i02*sqrt_info_11_8
+        tmp166 = R_i10*sqrt_info_11_6 + R_i11*sqrt_info_11_7 + R_i12*sqrt_info_11_8
+        tmp167 = R_i20*sqrt_info_11_6 + R_i21*sqrt_info_11_7 + R_i22*sqrt_info_11_8
+        tmp168 = R_i00*sqrt_info_12_6 + R_i01*sqrt_info_12_7 + R_i02*sqrt_info_12_8
+        tmp169 = R_i10*sqrt_info_12_6 + R_i11*sqrt_info_12_7 + R_i12*sqrt_info_12_8
+        tmp170 = R_i20*sqrt_info_12_6 + R_i21*sqrt_info_12_7 + R_i22*sqrt_info_12_8
+        tmp171 = R_i00*sqrt_info_13_6 + R_i01*sqrt_info_13_7 + R_i02*sqrt_info_13_8
+        tmp172 = R_i10*sqrt_info_13_6 + R_i11*sqrt_info_13_7 + R_i12*sqrt_info_13_8
+        tmp173 = R_i20*sqrt_info_13_6 + R_i21*sqrt_info_13_7 + R_i22*sqrt_info_13_8
+        tmp174 = R_i00*sqrt_info_14_6 + R_i01*sqrt_info_14_7 + R_i02*sqrt_info_14_8
+        tmp175 = R_i10*sqrt_info_14_6 + R_i11*sqrt_info_14_7 + R_i12*sqrt_info_14_8
+        tmp176 = R_i20*sqrt_info_14_6 + R_i21*sqrt_info_14_7 + R_i22*sqrt_info_14_8
         if with_J_speed_bias_i:
             dJ_speed_bias_i_e0_0 = -R_i00*delta_t
             del R_i00
@@ -2565,236 +2459,216 @@ def _imu_error_weighted_chunk(sqrt_info, p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_
             del R_i21
             dJ_speed_bias_i_e2_2 = -R_i22*delta_t
             del R_i22
-            tmp66 = J_gamma_bg_0_0*phi_bg0
-            tmp67 = J_gamma_bg_1_0*phi_bg1
-            tmp68 = J_gamma_bg_2_0*phi_bg2
             # d/dx of quat_half_angle_cos: cos(θ/2) as a function of θ²: Taylor series below 1, closed form above
             f1_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
             f1 = np.where(arg0 < 1.0, -0.125 + arg0*(0.005208333333333333 + arg0*(-6.510416666666667e-05 + arg0*(3.875248015873016e-07 + arg0*(-1.3455722277336862e-09 + arg0*(3.0581186993947412e-12 + arg0*(-4.900831249030033e-15 + arg0*(5.834322915511945e-18))))))), -np.sin(np.sqrt(f1_arg)/2.0)/(4.0*np.sqrt(f1_arg)))
             del f1_arg
-            tmp69 = 2.0*f1
+            tmp75 = 2.0*f1
             del f1
-            dJ_speed_bias_i_dq_bg0_6 = tmp69*(tmp66 + tmp67 + tmp68)
+            tmp76 = phi_bg0*tmp75
+            tmp77 = phi_bg1*tmp75
+            tmp78 = phi_bg2*tmp75
+            del tmp75
+            dJ_speed_bias_i_dq_bg0_6 = J_gamma_bg_0_0*tmp76 + J_gamma_bg_1_0*tmp77 + J_gamma_bg_2_0*tmp78
             # d/dx of quat_half_angle_sin_over_theta: sin(θ/2)/θ as a function of θ²: Taylor series below 1, closed form above
             f3_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
             f3 = np.where(arg0 < 1.0, -0.020833333333333332 + arg0*(0.0005208333333333333 + arg0*(-4.6502976190476195e-06 + arg0*(2.152915564373898e-08 + arg0*(-6.116237398789482e-11 + arg0*(1.176199499767208e-13 + arg0*(-1.6336104163433445e-16 + arg0*(1.7159773280917484e-19))))))), -np.sin(np.sqrt(f3_arg)/2.0)/(2.0*(np.sqrt(f3_arg)*f3_arg)) + np.cos(np.sqrt(f3_arg)/2.0)/(4.0*f3_arg))
             del arg0, f3_arg
-            tmp76 = 2.0*f3
+            tmp79 = 2.0*f3
             del f3
-            tmp77 = phi_bg0*tmp76
-            tmp78 = tmp0*tmp76
+            tmp83 = tmp0*tmp79
             del tmp0
-            dJ_speed_bias_i_dq_bg1_6 = J_gamma_bg_0_0*(f2 + tmp78) + tmp77*(tmp67 + tmp68)
-            tmp79 = phi_bg1*tmp76
-            tmp80 = tmp1*tmp76
+            tmp188 = f2 + tmp83
+            del tmp83
+            tmp80 = phi_bg0*tmp79
+            del phi_bg0
+            tmp81 = phi_bg1*tmp80
+            tmp82 = phi_bg2*tmp80
+            del tmp80
+            dJ_speed_bias_i_dq_bg1_6 = J_gamma_bg_0_0*tmp188 + J_gamma_bg_1_0*tmp81 + J_gamma_bg_2_0*tmp82
+            tmp85 = tmp1*tmp79
             del tmp1
-            dJ_speed_bias_i_dq_bg2_6 = J_gamma_bg_1_0*(f2 + tmp80) + tmp79*(tmp66 + tmp68)
-            del tmp68
-            tmp81 = phi_bg2*tmp76
-            tmp82 = tmp2*tmp76
-            del tmp2, tmp76
-            dJ_speed_bias_i_dq_bg3_6 = J_gamma_bg_2_0*(f2 + tmp82) + tmp81*(tmp66 + tmp67)
-            del tmp66, tmp67
+            tmp189 = f2 + tmp85
+            del tmp85
+            tmp84 = phi_bg1*phi_bg2*tmp79
+            del phi_bg1, phi_bg2
+            dJ_speed_bias_i_dq_bg2_6 = J_gamma_bg_0_0*tmp81 + J_gamma_bg_1_0*tmp189 + J_gamma_bg_2_0*tmp84
+            tmp86 = tmp2*tmp79
+            del tmp2, tmp79
+            tmp190 = f2 + tmp86
+            del f2, tmp86
+            dJ_speed_bias_i_dq_bg3_6 = J_gamma_bg_0_0*tmp82 + J_gamma_bg_1_0*tmp84 + J_gamma_bg_2_0*tmp190
             dJ_speed_bias_i_gamma_c0_6 = dJ_speed_bias_i_dq_bg0_6*gamma_0 - dJ_speed_bias_i_dq_bg1_6*gamma_1 - dJ_speed_bias_i_dq_bg2_6*gamma_2 - dJ_speed_bias_i_dq_bg3_6*gamma_3
             dJ_speed_bias_i_gamma_c1_6 = dJ_speed_bias_i_dq_bg0_6*gamma_1 + dJ_speed_bias_i_dq_bg1_6*gamma_0 + dJ_speed_bias_i_dq_bg3_6*gamma_2 - dJ_speed_bias_i_dq_bg2_6*gamma_3
             dJ_speed_bias_i_gamma_c2_6 = dJ_speed_bias_i_dq_bg0_6*gamma_2 + dJ_speed_bias_i_dq_bg1_6*gamma_3 + dJ_speed_bias_i_dq_bg2_6*gamma_0 - dJ_speed_bias_i_dq_bg3_6*gamma_1
             dJ_speed_bias_i_gamma_c3_6 = dJ_speed_bias_i_dq_bg0_6*gamma_3 + dJ_speed_bias_i_dq_bg2_6*gamma_1 + dJ_speed_bias_i_dq_bg3_6*gamma_0 - dJ_speed_bias_i_dq_bg1_6*gamma_2
             del dJ_speed_bias_i_dq_bg0_6, dJ_speed_bias_i_dq_bg1_6, dJ_speed_bias_i_dq_bg2_6, dJ_speed_bias_i_dq_bg3_6
-            tmp191 = dJ_speed_bias_i_gamma_c0_6*tmp13 + dJ_speed_bias_i_gamma_c3_6*tmp14 - dJ_speed_bias_i_gamma_c1_6*tmp12 - dJ_speed_bias_i_gamma_c2_6*tmp15
-            dJ_speed_bias_i_e3_6 = 2.0*tmp191
-            del tmp191
-            tmp194 = dJ_speed_bias_i_gamma_c0_6*tmp14 + dJ_speed_bias_i_gamma_c1_6*tmp15 - dJ_speed_bias_i_gamma_c2_6*tmp12 - dJ_speed_bias_i_gamma_c3_6*tmp13
-            dJ_speed_bias_i_e4_6 = 2.0*tmp194
-            del tmp194
-            tmp197 = dJ_speed_bias_i_gamma_c0_6*tmp15 + dJ_speed_bias_i_gamma_c2_6*tmp13 - dJ_speed_bias_i_gamma_c1_6*tmp14 - dJ_speed_bias_i_gamma_c3_6*tmp12
+            dJ_speed_bias_i_e3_6 = dJ_speed_bias_i_gamma_c0_6*tmp41 + dJ_speed_bias_i_gamma_c3_6*tmp44 - dJ_speed_bias_i_gamma_c1_6*tmp42 - dJ_speed_bias_i_gamma_c2_6*tmp43
+            dJ_speed_bias_i_e4_6 = dJ_speed_bias_i_gamma_c0_6*tmp44 + dJ_speed_bias_i_gamma_c1_6*tmp43 - dJ_speed_bias_i_gamma_c2_6*tmp42 - dJ_speed_bias_i_gamma_c3_6*tmp41
+            dJ_speed_bias_i_e5_6 = dJ_speed_bias_i_gamma_c0_6*tmp43 + dJ_speed_bias_i_gamma_c2_6*tmp41 - dJ_speed_bias_i_gamma_c1_6*tmp44 - dJ_speed_bias_i_gamma_c3_6*tmp42
             del dJ_speed_bias_i_gamma_c0_6, dJ_speed_bias_i_gamma_c1_6, dJ_speed_bias_i_gamma_c2_6, dJ_speed_bias_i_gamma_c3_6
-            dJ_speed_bias_i_e5_6 = 2.0*tmp197
-            del tmp197
-            tmp70 = J_gamma_bg_0_1*phi_bg0
-            tmp71 = J_gamma_bg_1_1*phi_bg1
-            tmp72 = J_gamma_bg_2_1*phi_bg2
-            dJ_speed_bias_i_dq_bg0_7 = tmp69*(tmp70 + tmp71 + tmp72)
-            dJ_speed_bias_i_dq_bg1_7 = J_gamma_bg_0_1*(f2 + tmp78) + tmp77*(tmp71 + tmp72)
-            dJ_speed_bias_i_dq_bg2_7 = J_gamma_bg_1_1*(f2 + tmp80) + tmp79*(tmp70 + tmp72)
-            del tmp72
-            dJ_speed_bias_i_dq_bg3_7 = J_gamma_bg_2_1*(f2 + tmp82) + tmp81*(tmp70 + tmp71)
-            del tmp70, tmp71
+            dJ_speed_bias_i_dq_bg0_7 = J_gamma_bg_0_1*tmp76 + J_gamma_bg_1_1*tmp77 + J_gamma_bg_2_1*tmp78
+            dJ_speed_bias_i_dq_bg1_7 = J_gamma_bg_0_1*tmp188 + J_gamma_bg_1_1*tmp81 + J_gamma_bg_2_1*tmp82
+            dJ_speed_bias_i_dq_bg2_7 = J_gamma_bg_0_1*tmp81 + J_gamma_bg_1_1*tmp189 + J_gamma_bg_2_1*tmp84
+            dJ_speed_bias_i_dq_bg3_7 = J_gamma_bg_0_1*tmp82 + J_gamma_bg_1_1*tmp84 + J_gamma_bg_2_1*tmp190
             dJ_speed_bias_i_gamma_c0_7 = dJ_speed_bias_i_dq_bg0_7*gamma_0 - dJ_speed_bias_i_dq_bg1_7*gamma_1 - dJ_speed_bias_i_dq_bg2_7*gamma_2 - dJ_speed_bias_i_dq_bg3_7*gamma_3
             dJ_speed_bias_i_gamma_c1_7 = dJ_speed_bias_i_dq_bg0_7*gamma_1 + dJ_speed_bias_i_dq_bg1_7*gamma_0 + dJ_speed_bias_i_dq_bg3_7*gamma_2 - dJ_speed_bias_i_dq_bg2_7*gamma_3
             dJ_speed_bias_i_gamma_c2_7 = dJ_speed_bias_i_dq_bg0_7*gamma_2 + dJ_speed_bias_i_dq_bg1_7*gamma_3 + dJ_speed_bias_i_dq_bg2_7*gamma_0 - dJ_speed_bias_i_dq_bg3_7*gamma_1
             dJ_speed_bias_i_gamma_c3_7 = dJ_speed_bias_i_dq_bg0_7*gamma_3 + dJ_speed_bias_i_dq_bg2_7*gamma_1 + dJ_speed_bias_i_dq_bg3_7*gamma_0 - dJ_speed_bias_i_dq_bg1_7*gamma_2
             del dJ_speed_bias_i_dq_bg0_7, dJ_speed_bias_i_dq_bg1_7, dJ_speed_bias_i_dq_bg2_7, dJ_speed_bias_i_dq_bg3_7
-            tmp192 = dJ_speed_bias_i_gamma_c0_7*tmp13 + dJ_speed_bias_i_gamma_c3_7*tmp14 - dJ_speed_bias_i_gamma_c1_7*tmp12 - dJ_speed_bias_i_gamma_c2_7*tmp15
-            dJ_speed_bias_i_e3_7 = 2.0*tmp192
-            del tmp192
-            tmp195 = dJ_speed_bias_i_gamma_c0_7*tmp14 + dJ_speed_bias_i_gamma_c1_7*tmp15 - dJ_speed_bias_i_gamma_c2_7*tmp12 - dJ_speed_bias_i_gamma_c3_7*tmp13
-            dJ_speed_bias_i_e4_7 = 2.0*tmp195
-            del tmp195
-            tmp198 = dJ_speed_bias_i_gamma_c0_7*tmp15 + dJ_speed_bias_i_gamma_c2_7*tmp13 - dJ_speed_bias_i_gamma_c1_7*tmp14 - dJ_speed_bias_i_gamma_c3_7*tmp12
+            dJ_speed_bias_i_e3_7 = dJ_speed_bias_i_gamma_c0_7*tmp41 + dJ_speed_bias_i_gamma_c3_7*tmp44 - dJ_speed_bias_i_gamma_c1_7*tmp42 - dJ_speed_bias_i_gamma_c2_7*tmp43
+            dJ_speed_bias_i_e4_7 = dJ_speed_bias_i_gamma_c0_7*tmp44 + dJ_speed_bias_i_gamma_c1_7*tmp43 - dJ_speed_bias_i_gamma_c2_7*tmp42 - dJ_speed_bias_i_gamma_c3_7*tmp41
+            dJ_speed_bias_i_e5_7 = dJ_speed_bias_i_gamma_c0_7*tmp43 + dJ_speed_bias_i_gamma_c2_7*tmp41 - dJ_speed_bias_i_gamma_c1_7*tmp44 - dJ_speed_bias_i_gamma_c3_7*tmp42
             del dJ_speed_bias_i_gamma_c0_7, dJ_speed_bias_i_gamma_c1_7, dJ_speed_bias_i_gamma_c2_7, dJ_speed_bias_i_gamma_c3_7
-            dJ_speed_bias_i_e5_7 = 2.0*tmp198
-            del tmp198
-            tmp73 = J_gamma_bg_0_2*phi_bg0
-            del phi_bg0
-            tmp74 = J_gamma_bg_1_2*phi_bg1
-            del phi_bg1
-            tmp75 = J_gamma_bg_2_2*phi_bg2
-            del phi_bg2
-            dJ_speed_bias_i_dq_bg0_8 = tmp69*(tmp73 + tmp74 + tmp75)
-            del tmp69
-            dJ_speed_bias_i_dq_bg1_8 = J_gamma_bg_0_2*(f2 + tmp78) + tmp77*(tmp74 + tmp75)
-            del tmp77, tmp78
-            dJ_speed_bias_i_dq_bg2_8 = J_gamma_bg_1_2*(f2 + tmp80) + tmp79*(tmp73 + tmp75)
-            del tmp75, tmp79, tmp80
-            dJ_speed_bias_i_dq_bg3_8 = J_gamma_bg_2_2*(f2 + tmp82) + tmp81*(tmp73 + tmp74)
-            del f2, tmp73, tmp74, tmp81, tmp82
+            dJ_speed_bias_i_dq_bg0_8 = J_gamma_bg_0_2*tmp76 + J_gamma_bg_1_2*tmp77 + J_gamma_bg_2_2*tmp78
+            del tmp76, tmp77, tmp78
+            dJ_speed_bias_i_dq_bg1_8 = J_gamma_bg_0_2*tmp188 + J_gamma_bg_1_2*tmp81 + J_gamma_bg_2_2*tmp82
+            del tmp188
+            dJ_speed_bias_i_dq_bg2_8 = J_gamma_bg_0_2*tmp81 + J_gamma_bg_1_2*tmp189 + J_gamma_bg_2_2*tmp84
+            del tmp189, tmp81
+            dJ_speed_bias_i_dq_bg3_8 = J_gamma_bg_0_2*tmp82 + J_gamma_bg_1_2*tmp84 + J_gamma_bg_2_2*tmp190
+            del tmp190, tmp82, tmp84
             dJ_speed_bias_i_gamma_c0_8 = dJ_speed_bias_i_dq_bg0_8*gamma_0 - dJ_speed_bias_i_dq_bg1_8*gamma_1 - dJ_speed_bias_i_dq_bg2_8*gamma_2 - dJ_speed_bias_i_dq_bg3_8*gamma_3
             dJ_speed_bias_i_gamma_c1_8 = dJ_speed_bias_i_dq_bg0_8*gamma_1 + dJ_speed_bias_i_dq_bg1_8*gamma_0 + dJ_speed_bias_i_dq_bg3_8*gamma_2 - dJ_speed_bias_i_dq_bg2_8*gamma_3
             dJ_speed_bias_i_gamma_c2_8 = dJ_speed_bias_i_dq_bg0_8*gamma_2 + dJ_speed_bias_i_dq_bg1_8*gamma_3 + dJ_speed_bias_i_dq_bg2_8*gamma_0 - dJ_speed_bias_i_dq_bg3_8*gamma_1
             dJ_speed_bias_i_gamma_c3_8 = dJ_speed_bias_i_dq_bg0_8*gamma_3 + dJ_speed_bias_i_dq_bg2_8*gamma_1 + dJ_speed_bias_i_dq_bg3_8*gamma_0 - dJ_speed_bias_i_dq_bg1_8*gamma_2
             del dJ_speed_bias_i_dq_bg0_8, dJ_speed_bias_i_dq_bg1_8, dJ_speed_bias_i_dq_bg2_8, dJ_speed_bias_i_dq_bg3_8
-            tmp193 = dJ_speed_bias_i_gamma_c0_8*tmp13 + dJ_speed_bias_i_gamma_c3_8*tmp14 - dJ_speed_bias_i_gamma_c1_8*tmp12 - dJ_speed_bias_i_gamma_c2_8*tmp15
-            dJ_speed_bias_i_e3_8 = 2.0*tmp193
-            del tmp193
-            tmp196 = dJ_speed_bias_i_gamma_c0_8*tmp14 + dJ_speed_bias_i_gamma_c1_8*tmp15 - dJ_speed_bias_i_gamma_c2_8*tmp12 - dJ_speed_bias_i_gamma_c3_8*tmp13
-            dJ_speed_bias_i_e4_8 = 2.0*tmp196
-            del tmp196
-            tmp199 = dJ_speed_bias_i_gamma_c0_8*tmp15 + dJ_speed_bias_i_gamma_c2_8*tmp13 - dJ_speed_bias_i_gamma_c1_8*tmp14 - dJ_speed_bias_i_gamma_c3_8*tmp12
-            del dJ_speed_bias_i_gamma_c0_8, dJ_speed_bias_i_gamma_c1_8, dJ_speed_bias_i_gamma_c2_8, dJ_speed_bias_i_gamma_c3_8, tmp12, tmp13, tmp14, tmp15
-            dJ_speed_bias_i_e5_8 = 2.0*tmp199
-            del tmp199
+            dJ_speed_bias_i_e3_8 = dJ_speed_bias_i_gamma_c0_8*tmp41 + dJ_speed_bias_i_gamma_c3_8*tmp44 - dJ_speed_bias_i_gamma_c1_8*tmp42 - dJ_speed_bias_i_gamma_c2_8*tmp43
+            dJ_speed_bias_i_e4_8 = dJ_speed_bias_i_gamma_c0_8*tmp44 + dJ_speed_bias_i_gamma_c1_8*tmp43 - dJ_speed_bias_i_gamma_c2_8*tmp42 - dJ_speed_bias_i_gamma_c3_8*tmp41
+            dJ_speed_bias_i_e5_8 = dJ_speed_bias_i_gamma_c0_8*tmp43 + dJ_speed_bias_i_gamma_c2_8*tmp41 - dJ_speed_bias_i_gamma_c1_8*tmp44 - dJ_speed_bias_i_gamma_c3_8*tmp42
+            del dJ_speed_bias_i_gamma_c0_8, dJ_speed_bias_i_gamma_c1_8, dJ_speed_bias_i_gamma_c2_8, dJ_speed_bias_i_gamma_c3_8, tmp41, tmp42, tmp43, tmp44
             # J_speed_bias_i: ∂e/∂[δv_i, δb_ai, δb_gi] (J[1]), times W
-            np.add(-tmp128 + dJ_speed_bias_i_e0_0*sqrt_info_0_0 + dJ_speed_bias_i_e1_0*sqrt_info_0_1, dJ_speed_bias_i_e2_0*sqrt_info_0_2, out=J_speed_bias_i[..., 0, 0])
-            np.add(-tmp129 + dJ_speed_bias_i_e0_1*sqrt_info_0_0 + dJ_speed_bias_i_e1_1*sqrt_info_0_1, dJ_speed_bias_i_e2_1*sqrt_info_0_2, out=J_speed_bias_i[..., 0, 1])
-            np.add(-tmp130 + dJ_speed_bias_i_e0_2*sqrt_info_0_0 + dJ_speed_bias_i_e1_2*sqrt_info_0_1, dJ_speed_bias_i_e2_2*sqrt_info_0_2, out=J_speed_bias_i[..., 0, 2])
+            np.add(-tmp132 + dJ_speed_bias_i_e0_0*sqrt_info_0_0 + dJ_speed_bias_i_e1_0*sqrt_info_0_1, dJ_speed_bias_i_e2_0*sqrt_info_0_2, out=J_speed_bias_i[..., 0, 0])
+            np.add(-tmp133 + dJ_speed_bias_i_e0_1*sqrt_info_0_0 + dJ_speed_bias_i_e1_1*sqrt_info_0_1, dJ_speed_bias_i_e2_1*sqrt_info_0_2, out=J_speed_bias_i[..., 0, 1])
+            np.add(-tmp134 + dJ_speed_bias_i_e0_2*sqrt_info_0_0 + dJ_speed_bias_i_e1_2*sqrt_info_0_1, dJ_speed_bias_i_e2_2*sqrt_info_0_2, out=J_speed_bias_i[..., 0, 2])
             np.subtract(-sqrt_info_0_9 - J_alpha_ba_0_0*sqrt_info_0_0 - J_alpha_ba_1_0*sqrt_info_0_1 - J_alpha_ba_2_0*sqrt_info_0_2 - J_beta_ba_0_0*sqrt_info_0_6 - J_beta_ba_1_0*sqrt_info_0_7, J_beta_ba_2_0*sqrt_info_0_8, out=J_speed_bias_i[..., 0, 3])
             np.subtract(-sqrt_info_0_10 - J_alpha_ba_0_1*sqrt_info_0_0 - J_alpha_ba_1_1*sqrt_info_0_1 - J_alpha_ba_2_1*sqrt_info_0_2 - J_beta_ba_0_1*sqrt_info_0_6 - J_beta_ba_1_1*sqrt_info_0_7, J_beta_ba_2_1*sqrt_info_0_8, out=J_speed_bias_i[..., 0, 4])
             np.subtract(-sqrt_info_0_11 - J_alpha_ba_0_2*sqrt_info_0_0 - J_alpha_ba_1_2*sqrt_info_0_1 - J_alpha_ba_2_2*sqrt_info_0_2 - J_beta_ba_0_2*sqrt_info_0_6 - J_beta_ba_1_2*sqrt_info_0_7, J_beta_ba_2_2*sqrt_info_0_8, out=J_speed_bias_i[..., 0, 5])
             np.subtract(-sqrt_info_0_12 + dJ_speed_bias_i_e3_6*sqrt_info_0_3 + dJ_speed_bias_i_e4_6*sqrt_info_0_4 + dJ_speed_bias_i_e5_6*sqrt_info_0_5 - J_alpha_bg_0_0*sqrt_info_0_0 - J_alpha_bg_1_0*sqrt_info_0_1 - J_alpha_bg_2_0*sqrt_info_0_2 - J_beta_bg_0_0*sqrt_info_0_6 - J_beta_bg_1_0*sqrt_info_0_7, J_beta_bg_2_0*sqrt_info_0_8, out=J_speed_bias_i[..., 0, 6])
             np.subtract(-sqrt_info_0_13 + dJ_speed_bias_i_e3_7*sqrt_info_0_3 + dJ_speed_bias_i_e4_7*sqrt_info_0_4 + dJ_speed_bias_i_e5_7*sqrt_info_0_5 - J_alpha_bg_0_1*sqrt_info_0_0 - J_alpha_bg_1_1*sqrt_info_0_1 - J_alpha_bg_2_1*sqrt_info_0_2 - J_beta_bg_0_1*sqrt_info_0_6 - J_beta_bg_1_1*sqrt_info_0_7, J_beta_bg_2_1*sqrt_info_0_8, out=J_speed_bias_i[..., 0, 7])
             np.subtract(-sqrt_info_0_14 + dJ_speed_bias_i_e3_8*sqrt_info_0_3 + dJ_speed_bias_i_e4_8*sqrt_info_0_4 + dJ_speed_bias_i_e5_8*sqrt_info_0_5 - J_alpha_bg_0_2*sqrt_info_0_0 - J_alpha_bg_1_2*sqrt_info_0_1 - J_alpha_bg_2_2*sqrt_info_0_2 - J_beta_bg_0_2*sqrt_info_0_6 - J_beta_bg_1_2*sqrt_info_0_7, J_beta_bg_2_2*sqrt_info_0_8, out=J_speed_bias_i[..., 0, 8])
-            np.add(-tmp131 + dJ_speed_bias_i_e0_0*sqrt_info_1_0 + dJ_speed_bias_i_e1_0*sqrt_info_1_1, dJ_speed_bias_i_e2_0*sqrt_info_1_2, out=J_speed_bias_i[..., 1, 0])
-            np.add(-tmp132 + dJ_speed_bias_i_e0_1*sqrt_info_1_0 + dJ_speed_bias_i_e1_1*sqrt_info_1_1, dJ_speed_bias_i_e2_1*sqrt_info_1_2, out=J_speed_bias_i[..., 1, 1])
-            np.add(-tmp133 + dJ_speed_bias_i_e0_2*sqrt_info_1_0 + dJ_speed_bias_i_e1_2*sqrt_info_1_1, dJ_speed_bias_i_e2_2*sqrt_info_1_2, out=J_speed_bias_i[..., 1, 2])
+            np.add(-tmp135 + dJ_speed_bias_i_e0_0*sqrt_info_1_0 + dJ_speed_bias_i_e1_0*sqrt_info_1_1, dJ_speed_bias_i_e2_0*sqrt_info_1_2, out=J_speed_bias_i[..., 1, 0])
+            np.add(-tmp136 + dJ_speed_bias_i_e0_1*sqrt_info_1_0 + dJ_speed_bias_i_e1_1*sqrt_info_1_1, dJ_speed_bias_i_e2_1*sqrt_info_1_2, out=J_speed_bias_i[..., 1, 1])
+            np.add(-tmp137 + dJ_speed_bias_i_e0_2*sqrt_info_1_0 + dJ_speed_bias_i_e1_2*sqrt_info_1_1, dJ_speed_bias_i_e2_2*sqrt_info_1_2, out=J_speed_bias_i[..., 1, 2])
             np.subtract(-sqrt_info_1_9 - J_alpha_ba_0_0*sqrt_info_1_0 - J_alpha_ba_1_0*sqrt_info_1_1 - J_alpha_ba_2_0*sqrt_info_1_2 - J_beta_ba_0_0*sqrt_info_1_6 - J_beta_ba_1_0*sqrt_info_1_7, J_beta_ba_2_0*sqrt_info_1_8, out=J_speed_bias_i[..., 1, 3])
             np.subtract(-sqrt_info_1_10 - J_alpha_ba_0_1*sqrt_info_1_0 - J_alpha_ba_1_1*sqrt_info_1_1 - J_alpha_ba_2_1*sqrt_info_1_2 - J_beta_ba_0_1*sqrt_info_1_6 - J_beta_ba_1_1*sqrt_info_1_7, J_beta_ba_2_1*sqrt_info_1_8, out=J_speed_bias_i[..., 1, 4])
             np.subtract(-sqrt_info_1_11 - J_alpha_ba_0_2*sqrt_info_1_0 - J_alpha_ba_1_2*sqrt_info_1_1 - J_alpha_ba_2_2*sqrt_info_1_2 - J_beta_ba_0_2*sqrt_info_1_6 - J_beta_ba_1_2*sqrt_info_1_7, J_beta_ba_2_2*sqrt_info_1_8, out=J_speed_bias_i[..., 1, 5])
             np.subtract(-sqrt_info_1_12 + dJ_speed_bias_i_e3_6*sqrt_info_1_3 + dJ_speed_bias_i_e4_6*sqrt_info_1_4 + dJ_speed_bias_i_e5_6*sqrt_info_1_5 - J_alpha_bg_0_0*sqrt_info_1_0 - J_alpha_bg_1_0*sqrt_info_1_1 - J_alpha_bg_2_0*sqrt_info_1_2 - J_beta_bg_0_0*sqrt_info_1_6 - J_beta_bg_1_0*sqrt_info_1_7, J_beta_bg_2_0*sqrt_info_1_8, out=J_speed_bias_i[..., 1, 6])
             np.subtract(-sqrt_info_1_13 + dJ_speed_bias_i_e3_7*sqrt_info_1_3 + dJ_speed_bias_i_e4_7*sqrt_info_1_4 + dJ_speed_bias_i_e5_7*sqrt_info_1_5 - J_alpha_bg_0_1*sqrt_info_1_0 - J_alpha_bg_1_1*sqrt_info_1_1 - J_alpha_bg_2_1*sqrt_info_1_2 - J_beta_bg_0_1*sqrt_info_1_6 - J_beta_bg_1_1*sqrt_info_1_7, J_beta_bg_2_1*sqrt_info_1_8, out=J_speed_bias_i[..., 1, 7])
             np.subtract(-sqrt_info_1_14 + dJ_speed_bias_i_e3_8*sqrt_info_1_3 + dJ_speed_bias_i_e4_8*sqrt_info_1_4 + dJ_speed_bias_i_e5_8*sqrt_info_1_5 - J_alpha_bg_0_2*sqrt_info_1_0 - J_alpha_bg_1_2*sqrt_info_1_1 - J_alpha_bg_2_2*sqrt_info_1_2 - J_beta_bg_0_2*sqrt_info_1_6 - J_beta_bg_1_2*sqrt_info_1_7, J_beta_bg_2_2*sqrt_info_1_8, out=J_speed_bias_i[..., 1, 8])
-            np.add(-tmp134 + dJ_speed_bias_i_e0_0*sqrt_info_2_0 + dJ_speed_bias_i_e1_0*sqrt_info_2_1, dJ_speed_bias_i_e2_0*sqrt_info_2_2, out=J_speed_bias_i[..., 2, 0])
-            np.add(-tmp135 + dJ_speed_bias_i_e0_1*sqrt_info_2_0 + dJ_speed_bias_i_e1_1*sqrt_info_2_1, dJ_speed_bias_i_e2_1*sqrt_info_2_2, out=J_speed_bias_i[..., 2, 1])
-            np.add(-tmp136 + dJ_speed_bias_i_e0_2*sqrt_info_2_0 + dJ_speed_bias_i_e1_2*sqrt_info_2_1, dJ_speed_bias_i_e2_2*sqrt_info_2_2, out=J_speed_bias_i[..., 2, 2])
+            np.add(-tmp138 + dJ_speed_bias_i_e0_0*sqrt_info_2_0 + dJ_speed_bias_i_e1_0*sqrt_info_2_1, dJ_speed_bias_i_e2_0*sqrt_info_2_2, out=J_speed_bias_i[..., 2, 0])
+            np.add(-tmp139 + dJ_speed_bias_i_e0_1*sqrt_info_2_0 + dJ_speed_bias_i_e1_1*sqrt_info_2_1, dJ_speed_bias_i_e2_1*sqrt_info_2_2, out=J_speed_bias_i[..., 2, 1])
+            np.add(-tmp140 + dJ_speed_bias_i_e0_2*sqrt_info_2_0 + dJ_speed_bias_i_e1_2*sqrt_info_2_1, dJ_speed_bias_i_e2_2*sqrt_info_2_2, out=J_speed_bias_i[..., 2, 2])
             np.subtract(-sqrt_info_2_9 - J_alpha_ba_0_0*sqrt_info_2_0 - J_alpha_ba_1_0*sqrt_info_2_1 - J_alpha_ba_2_0*sqrt_info_2_2 - J_beta_ba_0_0*sqrt_info_2_6 - J_beta_ba_1_0*sqrt_info_2_7, J_beta_ba_2_0*sqrt_info_2_8, out=J_speed_bias_i[..., 2, 3])
             np.subtract(-sqrt_info_2_10 - J_alpha_ba_0_1*sqrt_info_2_0 - J_alpha_ba_1_1*sqrt_info_2_1 - J_alpha_ba_2_1*sqrt_info_2_2 - J_beta_ba_0_1*sqrt_info_2_6 - J_beta_ba_1_1*sqrt_info_2_7, J_beta_ba_2_1*sqrt_info_2_8, out=J_speed_bias_i[..., 2, 4])
             np.subtract(-sqrt_info_2_11 - J_alpha_ba_0_2*sqrt_info_2_0 - J_alpha_ba_1_2*sqrt_info_2_1 - J_alpha_ba_2_2*sqrt_info_2_2 - J_beta_ba_0_2*sqrt_info_2_6 - J_beta_ba_1_2*sqrt_info_2_7, J_beta_ba_2_2*sqrt_info_2_8, out=J_speed_bias_i[..., 2, 5])
             np.subtract(-sqrt_info_2_12 + dJ_speed_bias_i_e3_6*sqrt_info_2_3 + dJ_speed_bias_i_e4_6*sqrt_info_2_4 + dJ_speed_bias_i_e5_6*sqrt_info_2_5 - J_alpha_bg_0_0*sqrt_info_2_0 - J_alpha_bg_1_0*sqrt_info_2_1 - J_alpha_bg_2_0*sqrt_info_2_2 - J_beta_bg_0_0*sqrt_info_2_6 - J_beta_bg_1_0*sqrt_info_2_7, J_beta_bg_2_0*sqrt_info_2_8, out=J_speed_bias_i[..., 2, 6])
             np.subtract(-sqrt_info_2_13 + dJ_speed_bias_i_e3_7*sqrt_info_2_3 + dJ_speed_bias_i_e4_7*sqrt_info_2_4 + dJ_speed_bias_i_e5_7*sqrt_info_2_5 - J_alpha_bg_0_1*sqrt_info_2_0 - J_alpha_bg_1_1*sqrt_info_2_1 - J_alpha_bg_2_1*sqrt_info_2_2 - J_beta_bg_0_1*sqrt_info_2_6 - J_beta_bg_1_1*sqrt_info_2_7, J_beta_bg_2_1*sqrt_info_2_8, out=J_speed_bias_i[..., 2, 7])
             np.subtract(-sqrt_info_2_14 + dJ_speed_bias_i_e3_8*sqrt_info_2_3 + dJ_speed_bias_i_e4_8*sqrt_info_2_4 + dJ_speed_bias_i_e5_8*sqrt_info_2_5 - J_alpha_bg_0_2*sqrt_info_2_0 - J_alpha_bg_1_2*sqrt_info_2_1 - J_alpha_bg_2_2*sqrt_info_2_2 - J_beta_bg_0_2*sqrt_info_2_6 - J_beta_bg_1_2*sqrt_info_2_7, J_beta_bg_2_2*sqrt_info_2_8, out=J_speed_bias_i[..., 2, 8])
-            np.add(-tmp137 + dJ_speed_bias_i_e0_0*sqrt_info_3_0 + dJ_speed_bias_i_e1_0*sqrt_info_3_1, dJ_speed_bias_i_e2_0*sqrt_info_3_2, out=J_speed_bias_i[..., 3, 0])
-            np.add(-tmp138 + dJ_speed_bias_i_e0_1*sqrt_info_3_0 + dJ_speed_bias_i_e1_1*sqrt_info_3_1, dJ_speed_bias_i_e2_1*sqrt_info_3_2, out=J_speed_bias_i[..., 3, 1])
-            np.add(-tmp139 + dJ_speed_bias_i_e0_2*sqrt_info_3_0 + dJ_speed_bias_i_e1_2*sqrt_info_3_1, dJ_speed_bias_i_e2_2*sqrt_info_3_2, out=J_speed_bias_i[..., 3, 2])
+            np.add(-tmp141 + dJ_speed_bias_i_e0_0*sqrt_info_3_0 + dJ_speed_bias_i_e1_0*sqrt_info_3_1, dJ_speed_bias_i_e2_0*sqrt_info_3_2, out=J_speed_bias_i[..., 3, 0])
+            np.add(-tmp142 + dJ_speed_bias_i_e0_1*sqrt_info_3_0 + dJ_speed_bias_i_e1_1*sqrt_info_3_1, dJ_speed_bias_i_e2_1*sqrt_info_3_2, out=J_speed_bias_i[..., 3, 1])
+            np.add(-tmp143 + dJ_speed_bias_i_e0_2*sqrt_info_3_0 + dJ_speed_bias_i_e1_2*sqrt_info_3_1, dJ_speed_bias_i_e2_2*sqrt_info_3_2, out=J_speed_bias_i[..., 3, 2])
             np.subtract(-sqrt_info_3_9 - J_alpha_ba_0_0*sqrt_info_3_0 - J_alpha_ba_1_0*sqrt_info_3_1 - J_alpha_ba_2_0*sqrt_info_3_2 - J_beta_ba_0_0*sqrt_info_3_6 - J_beta_ba_1_0*sqrt_info_3_7, J_beta_ba_2_0*sqrt_info_3_8, out=J_speed_bias_i[..., 3, 3])
             np.subtract(-sqrt_info_3_10 - J_alpha_ba_0_1*sqrt_info_3_0 - J_alpha_ba_1_1*sqrt_info_3_1 - J_alpha_ba_2_1*sqrt_info_3_2 - J_beta_ba_0_1*sqrt_info_3_6 - J_beta_ba_1_1*sqrt_info_3_7, J_beta_ba_2_1*sqrt_info_3_8, out=J_speed_bias_i[..., 3, 4])
             np.subtract(-sqrt_info_3_11 - J_alpha_ba_0_2*sqrt_info_3_0 - J_alpha_ba_1_2*sqrt_info_3_1 - J_alpha_ba_2_2*sqrt_info_3_2 - J_beta_ba_0_2*sqrt_info_3_6 - J_beta_ba_1_2*sqrt_info_3_7, J_beta_ba_2_2*sqrt_info_3_8, out=J_speed_bias_i[..., 3, 5])
             np.subtract(-sqrt_info_3_12 + dJ_speed_bias_i_e3_6*sqrt_info_3_3 + dJ_speed_bias_i_e4_6*sqrt_info_3_4 + dJ_speed_bias_i_e5_6*sqrt_info_3_5 - J_alpha_bg_0_0*sqrt_info_3_0 - J_alpha_bg_1_0*sqrt_info_3_1 - J_alpha_bg_2_0*sqrt_info_3_2 - J_beta_bg_0_0*sqrt_info_3_6 - J_beta_bg_1_0*sqrt_info_3_7, J_beta_bg_2_0*sqrt_info_3_8, out=J_speed_bias_i[..., 3, 6])
             np.subtract(-sqrt_info_3_13 + dJ_speed_bias_i_e3_7*sqrt_info_3_3 + dJ_speed_bias_i_e4_7*sqrt_info_3_4 + dJ_speed_bias_i_e5_7*sqrt_info_3_5 - J_alpha_bg_0_1*sqrt_info_3_0 - J_alpha_bg_1_1*sqrt_info_3_1 - J_alpha_bg_2_1*sqrt_info_3_2 - J_beta_bg_0_1*sqrt_info_3_6 - J_beta_bg_1_1*sqrt_info_3_7, J_beta_bg_2_1*sqrt_info_3_8, out=J_speed_bias_i[..., 3, 7])
             np.subtract(-sqrt_info_3_14 + dJ_speed_bias_i_e3_8*sqrt_info_3_3 + dJ_speed_bias_i_e4_8*sqrt_info_3_4 + dJ_speed_bias_i_e5_8*sqrt_info_3_5 - J_alpha_bg_0_2*sqrt_info_3_0 - J_alpha_bg_1_2*sqrt_info_3_1 - J_alpha_bg_2_2*sqrt_info_3_2 - J_beta_bg_0_2*sqrt_info_3_6 - J_beta_bg_1_2*sqrt_info_3_7, J_beta_bg_2_2*sqrt_info_3_8, out=J_speed_bias_i[..., 3, 8])
-            np.add(-tmp140 + dJ_speed_bias_i_e0_0*sqrt_info_4_0 + dJ_speed_bias_i_e1_0*sqrt_info_4_1, dJ_speed_bias_i_e2_0*sqrt_info_4_2, out=J_speed_bias_i[..., 4, 0])
-            np.add(-tmp141 + dJ_speed_bias_i_e0_1*sqrt_info_4_0 + dJ_speed_bias_i_e1_1*sqrt_info_4_1, dJ_speed_bias_i_e2_1*sqrt_info_4_2, out=J_speed_bias_i[..., 4, 1])
-            np.add(-tmp142 + dJ_speed_bias_i_e0_2*sqrt_info_4_0 + dJ_speed_bias_i_e1_2*sqrt_info_4_1, dJ_speed_bias_i_e2_2*sqrt_info_4_2, out=J_speed_bias_i[..., 4, 2])
+            np.add(-tmp144 + dJ_speed_bias_i_e0_0*sqrt_info_4_0 + dJ_speed_bias_i_e1_0*sqrt_info_4_1, dJ_speed_bias_i_e2_0*sqrt_info_4_2, out=J_speed_bias_i[..., 4, 0])
+            np.add(-tmp145 + dJ_speed_bias_i_e0_1*sqrt_info_4_0 + dJ_speed_bias_i_e1_1*sqrt_info_4_1, dJ_speed_bias_i_e2_1*sqrt_info_4_2, out=J_speed_bias_i[..., 4, 1])
+            np.add(-tmp146 + dJ_speed_bias_i_e0_2*sqrt_info_4_0 + dJ_speed_bias_i_e1_2*sqrt_info_4_1, dJ_speed_bias_i_e2_2*sqrt_info_4_2, out=J_speed_bias_i[..., 4, 2])
             np.subtract(-sqrt_info_4_9 - J_alpha_ba_0_0*sqrt_info_4_0 - J_alpha_ba_1_0*sqrt_info_4_1 - J_alpha_ba_2_0*sqrt_info_4_2 - J_beta_ba_0_0*sqrt_info_4_6 - J_beta_ba_1_0*sqrt_info_4_7, J_beta_ba_2_0*sqrt_info_4_8, out=J_speed_bias_i[..., 4, 3])
             np.subtract(-sqrt_info_4_10 - J_alpha_ba_0_1*sqrt_info_4_0 - J_alpha_ba_1_1*sqrt_info_4_1 - J_alpha_ba_2_1*sqrt_info_4_2 - J_beta_ba_0_1*sqrt_info_4_6 - J_beta_ba_1_1*sqrt_info_4_7, J_beta_ba_2_1*sqrt_info_4_8, out=J_speed_bias_i[..., 4, 4])
             np.subtract(-sqrt_info_4_11 - J_alpha_ba_0_2*sqrt_info_4_0 - J_alpha_ba_1_2*sqrt_info_4_1 - J_alpha_ba_2_2*sqrt_info_4_2 - J_beta_ba_0_2*sqrt_info_4_6 - J_beta_ba_1_2*sqrt_info_4_7, J_beta_ba_2_2*sqrt_info_4_8, out=J_speed_bias_i[..., 4, 5])
             np.subtract(-sqrt_info_4_12 + dJ_speed_bias_i_e3_6*sqrt_info_4_3 + dJ_speed_bias_i_e4_6*sqrt_info_4_4 + dJ_speed_bias_i_e5_6*sqrt_info_4_5 - J_alpha_bg_0_0*sqrt_info_4_0 - J_alpha_bg_1_0*sqrt_info_4_1 - J_alpha_bg_2_0*sqrt_info_4_2 - J_beta_bg_0_0*sqrt_info_4_6 - J_beta_bg_1_0*sqrt_info_4_7, J_beta_bg_2_0*sqrt_info_4_8, out=J_speed_bias_i[..., 4, 6])
             np.subtract(-sqrt_info_4_13 + dJ_speed_bias_i_e3_7*sqrt_info_4_3 + dJ_speed_bias_i_e4_7*sqrt_info_4_4 + dJ_speed_bias_i_e5_7*sqrt_info_4_5 - J_alpha_bg_0_1*sqrt_info_4_0 - J_alpha_bg_1_1*sqrt_info_4_1 - J_alpha_bg_2_1*sqrt_info_4_2 - J_beta_bg_0_1*sqrt_info_4_6 - J_beta_bg_1_1*sqrt_info_4_7, J_beta_bg_2_1*sqrt_info_4_8, out=J_speed_bias_i[..., 4, 7])
             np.subtract(-sqrt_info_4_14 + dJ_speed_bias_i_e3_8*sqrt_info_4_3 + dJ_speed_bias_i_e4_8*sqrt_info_4_4 + dJ_speed_bias_i_e5_8*sqrt_info_4_5 - J_alpha_bg_0_2*sqrt_info_4_0 - J_alpha_bg_1_2*sqrt_info_4_1 - J_alpha_bg_2_2*sqrt_info_4_2 - J_beta_bg_0_2*sqrt_info_4_6 - J_beta_bg_1_2*sqrt_info_4_7, J_beta_bg_2_2*sqrt_info_4_8, out=J_speed_bias_i[..., 4, 8])
-            np.add(-tmp143 + dJ_speed_bias_i_e0_0*sqrt_info_5_0 + dJ_speed_bias_i_e1_0*sqrt_info_5_1, dJ_speed_bias_i_e2_0*sqrt_info_5_2, out=J_speed_bias_i[..., 5, 0])
-            np.add(-tmp144 + dJ_speed_bias_i_e0_1*sqrt_info_5_0 + dJ_speed_bias_i_e1_1*sqrt_info_5_1, dJ_speed_bias_i_e2_1*sqrt_info_5_2, out=J_speed_bias_i[..., 5, 1])
-            np.add(-tmp145 + dJ_speed_bias_i_e0_2*sqrt_info_5_0 + dJ_speed_bias_i_e1_2*sqrt_info_5_1, dJ_speed_bias_i_e2_2*sqrt_info_5_2, out=J_speed_bias_i[..., 5, 2])
+            np.add(-tmp147 + dJ_speed_bias_i_e0_0*sqrt_info_5_0 + dJ_speed_bias_i_e1_0*sqrt_info_5_1, dJ_speed_bias_i_e2_0*sqrt_info_5_2, out=J_speed_bias_i[..., 5, 0])
+            np.add(-tmp148 + dJ_speed_bias_i_e0_1*sqrt_info_5_0 + dJ_speed_bias_i_e1_1*sqrt_info_5_1, dJ_speed_bias_i_e2_1*sqrt_info_5_2, out=J_speed_bias_i[..., 5, 1])
+            np.add(-tmp149 + dJ_speed_bias_i_e0_2*sqrt_info_5_0 + dJ_speed_bias_i_e1_2*sqrt_info_5_1, dJ_speed_bias_i_e2_2*sqrt_info_5_2, out=J_speed_bias_i[..., 5, 2])
             np.subtract(-sqrt_info_5_9 - J_alpha_ba_0_0*sqrt_info_5_0 - J_alpha_ba_1_0*sqrt_info_5_1 - J_alpha_ba_2_0*sqrt_info_5_2 - J_beta_ba_0_0*sqrt_info_5_6 - J_beta_ba_1_0*sqrt_info_5_7, J_beta_ba_2_0*sqrt_info_5_8, out=J_speed_bias_i[..., 5, 3])
             np.subtract(-sqrt_info_5_10 - J_alpha_ba_0_1*sqrt_info_5_0 - J_alpha_ba_1_1*sqrt_info_5_1 - J_alpha_ba_2_1*sqrt_info_5_2 - J_beta_ba_0_1*sqrt_info_5_6 - J_beta_ba_1_1*sqrt_info_5_7, J_beta_ba_2_1*sqrt_info_5_8, out=J_speed_bias_i[..., 5, 4])
             np.subtract(-sqrt_info_5_11 - J_alpha_ba_0_2*sqrt_info_5_0 - J_alpha_ba_1_2*sqrt_info_5_1 - J_alpha_ba_2_2*sqrt_info_5_2 - J_beta_ba_0_2*sqrt_info_5_6 - J_beta_ba_1_2*sqrt_info_5_7, J_beta_ba_2_2*sqrt_info_5_8, out=J_speed_bias_i[..., 5, 5])
             np.subtract(-sqrt_info_5_12 + dJ_speed_bias_i_e3_6*sqrt_info_5_3 + dJ_speed_bias_i_e4_6*sqrt_info_5_4 + dJ_speed_bias_i_e5_6*sqrt_info_5_5 - J_alpha_bg_0_0*sqrt_info_5_0 - J_alpha_bg_1_0*sqrt_info_5_1 - J_alpha_bg_2_0*sqrt_info_5_2 - J_beta_bg_0_0*sqrt_info_5_6 - J_beta_bg_1_0*sqrt_info_5_7, J_beta_bg_2_0*sqrt_info_5_8, out=J_speed_bias_i[..., 5, 6])
             np.subtract(-sqrt_info_5_13 + dJ_speed_bias_i_e3_7*sqrt_info_5_3 + dJ_speed_bias_i_e4_7*sqrt_info_5_4 + dJ_speed_bias_i_e5_7*sqrt_info_5_5 - J_alpha_bg_0_1*sqrt_info_5_0 - J_alpha_bg_1_1*sqrt_info_5_1 - J_alpha_bg_2_1*sqrt_info_5_2 - J_beta_bg_0_1*sqrt_info_5_6 - J_beta_bg_1_1*sqrt_info_5_7, J_beta_bg_2_1*sqrt_info_5_8, out=J_speed_bias_i[..., 5, 7])
             np.subtract(-sqrt_info_5_14 + dJ_speed_bias_i_e3_8*sqrt_info_5_3 + dJ_speed_bias_i_e4_8*sqrt_info_5_4 + dJ_speed_bias_i_e5_8*sqrt_info_5_5 - J_alpha_bg_0_2*sqrt_info_5_0 - J_alpha_bg_1_2*sqrt_info_5_1 - J_alpha_bg_2_2*sqrt_info_5_2 - J_beta_bg_0_2*sqrt_info_5_6 - J_beta_bg_1_2*sqrt_info_5_7, J_beta_bg_2_2*sqrt_info_5_8, out=J_speed_bias_i[..., 5, 8])
-            np.add(-tmp146 + dJ_speed_bias_i_e0_0*sqrt_info_6_0 + dJ_speed_bias_i_e1_0*sqrt_info_6_1, dJ_speed_bias_i_e2_0*sqrt_info_6_2, out=J_speed_bias_i[..., 6, 0])
-            np.add(-tmp147 + dJ_speed_bias_i_e0_1*sqrt_info_6_0 + dJ_speed_bias_i_e1_1*sqrt_info_6_1, dJ_speed_bias_i_e2_1*sqrt_info_6_2, out=J_speed_bias_i[..., 6, 1])
-            np.add(-tmp148 + dJ_speed_bias_i_e0_2*sqrt_info_6_0 + dJ_speed_bias_i_e1_2*sqrt_info_6_1, dJ_speed_bias_i_e2_2*sqrt_info_6_2, out=J_speed_bias_i[..., 6, 2])
+            np.add(-tmp150 + dJ_speed_bias_i_e0_0*sqrt_info_6_0 + dJ_speed_bias_i_e1_0*sqrt_info_6_1, dJ_speed_bias_i_e2_0*sqrt_info_6_2, out=J_speed_bias_i[..., 6, 0])
+            np.add(-tmp151 + dJ_speed_bias_i_e0_1*sqrt_info_6_0 + dJ_speed_bias_i_e1_1*sqrt_info_6_1, dJ_speed_bias_i_e2_1*sqrt_info_6_2, out=J_speed_bias_i[..., 6, 1])
+            np.add(-tmp152 + dJ_speed_bias_i_e0_2*sqrt_info_6_0 + dJ_speed_bias_i_e1_2*sqrt_info_6_1, dJ_speed_bias_i_e2_2*sqrt_info_6_2, out=J_speed_bias_i[..., 6, 2])
             np.subtract(-sqrt_info_6_9 - J_alpha_ba_0_0*sqrt_info_6_0 - J_alpha_ba_1_0*sqrt_info_6_1 - J_alpha_ba_2_0*sqrt_info_6_2 - J_beta_ba_0_0*sqrt_info_6_6 - J_beta_ba_1_0*sqrt_info_6_7, J_beta_ba_2_0*sqrt_info_6_8, out=J_speed_bias_i[..., 6, 3])
             np.subtract(-sqrt_info_6_10 - J_alpha_ba_0_1*sqrt_info_6_0 - J_alpha_ba_1_1*sqrt_info_6_1 - J_alpha_ba_2_1*sqrt_info_6_2 - J_beta_ba_0_1*sqrt_info_6_6 - J_beta_ba_1_1*sqrt_info_6_7, J_beta_ba_2_1*sqrt_info_6_8, out=J_speed_bias_i[..., 6, 4])
             np.subtract(-sqrt_info_6_11 - J_alpha_ba_0_2*sqrt_info_6_0 - J_alpha_ba_1_2*sqrt_info_6_1 - J_alpha_ba_2_2*sqrt_info_6_2 - J_beta_ba_0_2*sqrt_info_6_6 - J_beta_ba_1_2*sqrt_info_6_7, J_beta_ba_2_2*sqrt_info_6_8, out=J_speed_bias_i[..., 6, 5])
             np.subtract(-sqrt_info_6_12 + dJ_speed_bias_i_e3_6*sqrt_info_6_3 + dJ_speed_bias_i_e4_6*sqrt_info_6_4 + dJ_speed_bias_i_e5_6*sqrt_info_6_5 - J_alpha_bg_0_0*sqrt_info_6_0 - J_alpha_bg_1_0*sqrt_info_6_1 - J_alpha_bg_2_0*sqrt_info_6_2 - J_beta_bg_0_0*sqrt_info_6_6 - J_beta_bg_1_0*sqrt_info_6_7, J_beta_bg_2_0*sqrt_info_6_8, out=J_speed_bias_i[..., 6, 6])
             np.subtract(-sqrt_info_6_13 + dJ_speed_bias_i_e3_7*sqrt_info_6_3 + dJ_speed_bias_i_e4_7*sqrt_info_6_4 + dJ_speed_bias_i_e5_7*sqrt_info_6_5 - J_alpha_bg_0_1*sqrt_info_6_0 - J_alpha_bg_1_1*sqrt_info_6_1 - J_alpha_bg_2_1*sqrt_info_6_2 - J_beta_bg_0_1*sqrt_info_6_6 - J_beta_bg_1_1*sqrt_info_6_7, J_beta_bg_2_1*sqrt_info_6_8, out=J_speed_bias_i[..., 6, 7])
             np.subtract(-sqrt_info_6_14 + dJ_speed_bias_i_e3_8*sqrt_info_6_3 + dJ_speed_bias_i_e4_8*sqrt_info_6_4 + dJ_speed_bias_i_e5_8*sqrt_info_6_5 - J_alpha_bg_0_2*sqrt_info_6_0 - J_alpha_bg_1_2*sqrt_info_6_1 - J_alpha_bg_2_2*sqrt_info_6_2 - J_beta_bg_0_2*sqrt_info_6_6 - J_beta_bg_1_2*sqrt_info_6_7, J_beta_bg_2_2*sqrt_info_6_8, out=J_speed_bias_i[..., 6, 8])
-            np.add(-tmp149 + dJ_speed_bias_i_e0_0*sqrt_info_7_0 + dJ_speed_bias_i_e1_0*sqrt_info_7_1, dJ_speed_bias_i_e2_0*sqrt_info_7_2, out=J_speed_bias_i[..., 7, 0])
-            np.add(-tmp150 + dJ_speed_bias_i_e0_1*sqrt_info_7_0 + dJ_speed_bias_i_e1_1*sqrt_info_7_1, dJ_speed_bias_i_e2_1*sqrt_info_7_2, out=J_speed_bias_i[..., 7, 1])
-            np.add(-tmp151 + dJ_speed_bias_i_e0_2*sqrt_info_7_0 + dJ_speed_bias_i_e1_2*sqrt_info_7_1, dJ_speed_bias_i_e2_2*sqrt_info_7_2, out=J_speed_bias_i[..., 7, 2])
+            np.add(-tmp153 + dJ_speed_bias_i_e0_0*sqrt_info_7_0 + dJ_speed_bias_i_e1_0*sqrt_info_7_1, dJ_speed_bias_i_e2_0*sqrt_info_7_2, out=J_speed_bias_i[..., 7, 0])
+            np.add(-tmp154 + dJ_speed_bias_i_e0_1*sqrt_info_7_0 + dJ_speed_bias_i_e1_1*sqrt_info_7_1, dJ_speed_bias_i_e2_1*sqrt_info_7_2, out=J_speed_bias_i[..., 7, 1])
+            np.add(-tmp155 + dJ_speed_bias_i_e0_2*sqrt_info_7_0 + dJ_speed_bias_i_e1_2*sqrt_info_7_1, dJ_speed_bias_i_e2_2*sqrt_info_7_2, out=J_speed_bias_i[..., 7, 2])
             np.subtract(-sqrt_info_7_9 - J_alpha_ba_0_0*sqrt_info_7_0 - J_alpha_ba_1_0*sqrt_info_7_1 - J_alpha_ba_2_0*sqrt_info_7_2 - J_beta_ba_0_0*sqrt_info_7_6 - J_beta_ba_1_0*sqrt_info_7_7, J_beta_ba_2_0*sqrt_info_7_8, out=J_speed_bias_i[..., 7, 3])
             np.subtract(-sqrt_info_7_10 - J_alpha_ba_0_1*sqrt_info_7_0 - J_alpha_ba_1_1*sqrt_info_7_1 - J_alpha_ba_2_1*sqrt_info_7_2 - J_beta_ba_0_1*sqrt_info_7_6 - J_beta_ba_1_1*sqrt_info_7_7, J_beta_ba_2_1*sqrt_info_7_8, out=J_speed_bias_i[..., 7, 4])
             np.subtract(-sqrt_info_7_11 - J_alpha_ba_0_2*sqrt_info_7_0 - J_alpha_ba_1_2*sqrt_info_7_1 - J_alpha_ba_2_2*sqrt_info_7_2 - J_beta_ba_0_2*sqrt_info_7_6 - J_beta_ba_1_2*sqrt_info_7_7, J_beta_ba_2_2*sqrt_info_7_8, out=J_speed_bias_i[..., 7, 5])
             np.subtract(-sqrt_info_7_12 + dJ_speed_bias_i_e3_6*sqrt_info_7_3 + dJ_speed_bias_i_e4_6*sqrt_info_7_4 + dJ_speed_bias_i_e5_6*sqrt_info_7_5 - J_alpha_bg_0_0*sqrt_info_7_0 - J_alpha_bg_1_0*sqrt_info_7_1 - J_alpha_bg_2_0*sqrt_info_7_2 - J_beta_bg_0_0*sqrt_info_7_6 - J_beta_bg_1_0*sqrt_info_7_7, J_beta_bg_2_0*sqrt_info_7_8, out=J_speed_bias_i[..., 7, 6])
             np.subtract(-sqrt_info_7_13 + dJ_speed_bias_i_e3_7*sqrt_info_7_3 + dJ_speed_bias_i_e4_7*sqrt_info_7_4 + dJ_speed_bias_i_e5_7*sqrt_info_7_5 - J_alpha_bg_0_1*sqrt_info_7_0 - J_alpha_bg_1_1*sqrt_info_7_1 - J_alpha_bg_2_1*sqrt_info_7_2 - J_beta_bg_0_1*sqrt_info_7_6 - J_beta_bg_1_1*sqrt_info_7_7, J_beta_bg_2_1*sqrt_info_7_8, out=J_speed_bias_i[..., 7, 7])
             np.subtract(-sqrt_info_7_14 + dJ_speed_bias_i_e3_8*sqrt_info_7_3 + dJ_speed_bias_i_e4_8*sqrt_info_7_4 + dJ_speed_bias_i_e5_8*sqrt_info_7_5 - J_alpha_bg_0_2*sqrt_info_7_0 - J_alpha_bg_1_2*sqrt_info_7_1 - J_alpha_bg_2_2*sqrt_info_7_2 - J_beta_bg_0_2*sqrt_info_7_6 - J_beta_bg_1_2*sqrt_info_7_7, J_beta_bg_2_2*sqrt_info_7_8, out=J_speed_bias_i[..., 7, 8])
-            np.add(-tmp152 + dJ_speed_bias_i_e0_0*sqrt_info_8_0 + dJ_speed_bias_i_e1_0*sqrt_info_8_1, dJ_speed_bias_i_e2_0*sqrt_info_8_2, out=J_speed_bias_i[..., 8, 0])
-            np.add(-tmp153 + dJ_speed_bias_i_e0_1*sqrt_info_8_0 + dJ_speed_bias_i_e1_1*sqrt_info_8_1, dJ_speed_bias_i_e2_1*sqrt_info_8_2, out=J_speed_bias_i[..., 8, 1])
-            np.add(-tmp154 + dJ_speed_bias_i_e0_2*sqrt_info_8_0 + dJ_speed_bias_i_e1_2*sqrt_info_8_1, dJ_speed_bias_i_e2_2*sqrt_info_8_2, out=J_speed_bias_i[..., 8, 2])
+            np.add(-tmp156 + dJ_speed_bias_i_e0_0*sqrt_info_8_0 + dJ_speed_bias_i_e1_0*sqrt_info_8_1, dJ_speed_bias_i_e2_0*sqrt_info_8_2, out=J_speed_bias_i[..., 8, 0])
+            np.add(-tmp157 + dJ_speed_bias_i_e0_1*sqrt_info_8_0 + dJ_speed_bias_i_e1_1*sqrt_info_8_1, dJ_speed_bias_i_e2_1*sqrt_info_8_2, out=J_speed_bias_i[..., 8, 1])
+            np.add(-tmp158 + dJ_speed_bias_i_e0_2*sqrt_info_8_0 + dJ_speed_bias_i_e1_2*sqrt_info_8_1, dJ_speed_bias_i_e2_2*sqrt_info_8_2, out=J_speed_bias_i[..., 8, 2])
             np.subtract(-sqrt_info_8_9 - J_alpha_ba_0_0*sqrt_info_8_0 - J_alpha_ba_1_0*sqrt_info_8_1 - J_alpha_ba_2_0*sqrt_info_8_2 - J_beta_ba_0_0*sqrt_info_8_6 - J_beta_ba_1_0*sqrt_info_8_7, J_beta_ba_2_0*sqrt_info_8_8, out=J_speed_bias_i[..., 8, 3])
             np.subtract(-sqrt_info_8_10 - J_alpha_ba_0_1*sqrt_info_8_0 - J_alpha_ba_1_1*sqrt_info_8_1 - J_alpha_ba_2_1*sqrt_info_8_2 - J_beta_ba_0_1*sqrt_info_8_6 - J_beta_ba_1_1*sqrt_info_8_7, J_beta_ba_2_1*sqrt_info_8_8, out=J_speed_bias_i[..., 8, 4])
             np.subtract(-sqrt_info_8_11 - J_alpha_ba_0_2*sqrt_info_8_0 - J_alpha_ba_1_2*sqrt_info_8_1 - J_alpha_ba_2_2*sqrt_info_8_2 - J_beta_ba_0_2*sqrt_info_8_6 - J_beta_ba_1_2*sqrt_info_8_7, J_beta_ba_2_2*sqrt_info_8_8, out=J_speed_bias_i[..., 8, 5])
             np.subtract(-sqrt_info_8_12 + dJ_speed_bias_i_e3_6*sqrt_info_8_3 + dJ_speed_bias_i_e4_6*sqrt_info_8_4 + dJ_speed_bias_i_e5_6*sqrt_info_8_5 - J_alpha_bg_0_0*sqrt_info_8_0 - J_alpha_bg_1_0*sqrt_info_8_1 - J_alpha_bg_2_0*sqrt_info_8_2 - J_beta_bg_0_0*sqrt_info_8_6 - J_beta_bg_1_0*sqrt_info_8_7, J_beta_bg_2_0*sqrt_info_8_8, out=J_speed_bias_i[..., 8, 6])
             np.subtract(-sqrt_info_8_13 + dJ_speed_bias_i_e3_7*sqrt_info_8_3 + dJ_speed_bias_i_e4_7*sqrt_info_8_4 + dJ_speed_bias_i_e5_7*sqrt_info_8_5 - J_alpha_bg_0_1*sqrt_info_8_0 - J_alpha_bg_1_1*sqrt_info_8_1 - J_alpha_bg_2_1*sqrt_info_8_2 - J_beta_bg_0_1*sqrt_info_8_6 - J_beta_bg_1_1*sqrt_info_8_7, J_beta_bg_2_1*sqrt_info_8_8, out=J_speed_bias_i[..., 8, 7])
             np.subtract(-sqrt_info_8_14 + dJ_speed_bias_i_e3_8*sqrt_info_8_3 + dJ_speed_bias_i_e4_8*sqrt_info_8_4 + dJ_speed_bias_i_e5_8*sqrt_info_8_5 - J_alpha_bg_0_2*sqrt_info_8_0 - J_alpha_bg_1_2*sqrt_info_8_1 - J_alpha_bg_2_2*sqrt_info_8_2 - J_beta_bg_0_2*sqrt_info_8_6 - J_beta_bg_1_2*sqrt_info_8_7, J_beta_bg_2_2*sqrt_info_8_8, out=J_speed_bias_i[..., 8, 8])
-            np.add(-tmp155 + dJ_speed_bias_i_e0_0*sqrt_info_9_0 + dJ_speed_bias_i_e1_0*sqrt_info_9_1, dJ_speed_bias_i_e2_0*sqrt_info_9_2, out=J_speed_bias_i[..., 9, 0])
-            np.add(-tmp156 + dJ_speed_bias_i_e0_1*sqrt_info_9_0 + dJ_speed_bias_i_e1_1*sqrt_info_9_1, dJ_speed_bias_i_e2_1*sqrt_info_9_2, out=J_speed_bias_i[..., 9, 1])
-            np.add(-tmp157 + dJ_speed_bias_i_e0_2*sqrt_info_9_0 + dJ_speed_bias_i_e1_2*sqrt_info_9_1, dJ_speed_bias_i_e2_2*sqrt_info_9_2, out=J_speed_bias_i[..., 9, 2])
+            np.add(-tmp159 + dJ_speed_bias_i_e0_0*sqrt_info_9_0 + dJ_speed_bias_i_e1_0*sqrt_info_9_1, dJ_speed_bias_i_e2_0*sqrt_info_9_2, out=J_speed_bias_i[..., 9, 0])
+            np.add(-tmp160 + dJ_speed_bias_i_e0_1*sqrt_info_9_0 + dJ_speed_bias_i_e1_1*sqrt_info_9_1, dJ_speed_bias_i_e2_1*sqrt_info_9_2, out=J_speed_bias_i[..., 9, 1])
+            np.add(-tmp161 + dJ_speed_bias_i_e0_2*sqrt_info_9_0 + dJ_speed_bias_i_e1_2*sqrt_info_9_1, dJ_speed_bias_i_e2_2*sqrt_info_9_2, out=J_speed_bias_i[..., 9, 2])
             np.subtract(-sqrt_info_9_9 - J_alpha_ba_0_0*sqrt_info_9_0 - J_alpha_ba_1_0*sqrt_info_9_1 - J_alpha_ba_2_0*sqrt_info_9_2 - J_beta_ba_0_0*sqrt_info_9_6 - J_beta_ba_1_0*sqrt_info_9_7, J_beta_ba_2_0*sqrt_info_9_8, out=J_speed_bias_i[..., 9, 3])
             np.subtract(-sqrt_info_9_10 - J_alpha_ba_0_1*sqrt_info_9_0 - J_alpha_ba_1_1*sqrt_info_9_1 - J_alpha_ba_2_1*sqrt_info_9_2 - J_beta_ba_0_1*sqrt_info_9_6 - J_beta_ba_1_1*sqrt_info_9_7, J_beta_ba_2_1*sqrt_info_9_8, out=J_speed_bias_i[..., 9, 4])
             np.subtract(-sqrt_info_9_11 - J_alpha_ba_0_2*sqrt_info_9_0 - J_alpha_ba_1_2*sqrt_info_9_1 - J_alpha_ba_2_2*sqrt_info_9_2 - J_beta_ba_0_2*sqrt_info_9_6 - J_beta_ba_1_2*sqrt_info_9_7, J_beta_ba_2_2*sqrt_info_9_8, out=J_speed_bias_i[..., 9, 5])
             np.subtract(-sqrt_info_9_12 + dJ_speed_bias_i_e3_6*sqrt_info_9_3 + dJ_speed_bias_i_e4_6*sqrt_info_9_4 + dJ_speed_bias_i_e5_6*sqrt_info_9_5 - J_alpha_bg_0_0*sqrt_info_9_0 - J_alpha_bg_1_0*sqrt_info_9_1 - J_alpha_bg_2_0*sqrt_info_9_2 - J_beta_bg_0_0*sqrt_info_9_6 - J_beta_bg_1_0*sqrt_info_9_7, J_beta_bg_2_0*sqrt_info_9_8, out=J_speed_bias_i[..., 9, 6])
             np.subtract(-sqrt_info_9_13 + dJ_speed_bias_i_e3_7*sqrt_info_9_3 + dJ_speed_bias_i_e4_7*sqrt_info_9_4 + dJ_speed_bias_i_e5_7*sqrt_info_9_5 - J_alpha_bg_0_1*sqrt_info_9_0 - J_alpha_bg_1_1*sqrt_info_9_1 - J_alpha_bg_2_1*sqrt_info_9_2 - J_beta_bg_0_1*sqrt_info_9_6 - J_beta_bg_1_1*sqrt_info_9_7, J_beta_bg_2_1*sqrt_info_9_8, out=J_speed_bias_i[..., 9, 7])
             np.subtract(-sqrt_info_9_14 + dJ_speed_bias_i_e3_8*sqrt_info_9_3 + dJ_speed_bias_i_e4_8*sqrt_info_9_4 + dJ_speed_bias_i_e5_8*sqrt_info_9_5 - J_alpha_bg_0_2*sqrt_info_9_0 - J_alpha_bg_1_2*sqrt_info_9_1 - J_alpha_bg_2_2*sqrt_info_9_2 - J_beta_bg_0_2*sqrt_info_9_6 - J_beta_bg_1_2*sqrt_info_9_7, J_beta_bg_2_2*sqrt_info_9_8, out=J_speed_bias_i[..., 9, 8])
-            np.add(-tmp158 + dJ_speed_bias_i_e0_0*sqrt_info_10_0 + dJ_speed_bias_i_e1_0*sqrt_info_10_1, dJ_speed_bias_i_e2_0*sqrt_info_10_2, out=J_speed_bias_i[..., 10, 0])
-            np.add(-tmp159 + dJ_speed_bias_i_e0_1*sqrt_info_10_0 + dJ_speed_bias_i_e1_1*sqrt_info_10_1, dJ_speed_bias_i_e2_1*sqrt_info_10_2, out=J_speed_bias_i[..., 10, 1])
-            np.add(-tmp160 + dJ_speed_bias_i_e0_2*sqrt_info_10_0 + dJ_speed_bias_i_e1_2*sqrt_info_10_1, dJ_speed_bias_i_e2_2*sqrt_info_10_2, out=J_speed_bias_i[..., 10, 2])
+            np.add(-tmp162 + dJ_speed_bias_i_e0_0*sqrt_info_10_0 + dJ_speed_bias_i_e1_0*sqrt_info_10_1, dJ_speed_bias_i_e2_0*sqrt_info_10_2, out=J_speed_bias_i[..., 10, 0])
+            np.add(-tmp163 + dJ_speed_bias_i_e0_1*sqrt_info_10_0 + dJ_speed_bias_i_e1_1*sqrt_info_10_1, dJ_speed_bias_i_e2_1*sqrt_info_10_2, out=J_speed_bias_i[..., 10, 1])
+            np.add(-tmp164 + dJ_speed_bias_i_e0_2*sqrt_info_10_0 + dJ_speed_bias_i_e1_2*sqrt_info_10_1, dJ_speed_bias_i_e2_2*sqrt_info_10_2, out=J_speed_bias_i[..., 10, 2])
             np.subtract(-sqrt_info_10_9 - J_alpha_ba_0_0*sqrt_info_10_0 - J_alpha_ba_1_0*sqrt_info_10_1 - J_alpha_ba_2_0*sqrt_info_10_2 - J_beta_ba_0_0*sqrt_info_10_6 - J_beta_ba_1_0*sqrt_info_10_7, J_beta_ba_2_0*sqrt_info_10_8, out=J_speed_bias_i[..., 10, 3])
             np.subtract(-sqrt_info_10_10 - J_alpha_ba_0_1*sqrt_info_10_0 - J_alpha_ba_1_1*sqrt_info_10_1 - J_alpha_ba_2_1*sqrt_info_10_2 - J_beta_ba_0_1*sqrt_info_10_6 - J_beta_ba_1_1*sqrt_info_10_7, J_beta_ba_2_1*sqrt_info_10_8, out=J_speed_bias_i[..., 10, 4])
             np.subtract(-sqrt_info_10_11 - J_alpha_ba_0_2*sqrt_info_10_0 - J_alpha_ba_1_2*sqrt_info_10_1 - J_alpha_ba_2_2*sqrt_info_10_2 - J_beta_ba_0_2*sqrt_info_10_6 - J_beta_ba_1_2*sqrt_info_10_7, J_beta_ba_2_2*sqrt_info_10_8, out=J_speed_bias_i[..., 10, 5])
             np.subtract(-sqrt_info_10_12 + dJ_speed_bias_i_e3_6*sqrt_info_10_3 + dJ_speed_bias_i_e4_6*sqrt_info_10_4 + dJ_speed_bias_i_e5_6*sqrt_info_10_5 - J_alpha_bg_0_0*sqrt_info_10_0 - J_alpha_bg_1_0*sqrt_info_10_1 - J_alpha_bg_2_0*sqrt_info_10_2 - J_beta_bg_0_0*sqrt_info_10_6 - J_beta_bg_1_0*sqrt_info_10_7, J_beta_bg_2_0*sqrt_info_10_8, out=J_speed_bias_i[..., 10, 6])
             np.subtract(-sqrt_info_10_13 + dJ_speed_bias_i_e3_7*sqrt_info_10_3 + dJ_speed_bias_i_e4_7*sqrt_info_10_4 + dJ_speed_bias_i_e5_7*sqrt_info_10_5 - J_alpha_bg_0_1*sqrt_info_10_0 - J_alpha_bg_1_1*sqrt_info_10_1 - J_alpha_bg_2_1*sqrt_info_10_2 - J_beta_bg_0_1*sqrt_info_10_6 - J_beta_bg_1_1*sqrt_info_10_7, J_beta_bg_2_1*sqrt_info_10_8, out=J_speed_bias_i[..., 10, 7])
             np.subtract(-sqrt_info_10_14 + dJ_speed_bias_i_e3_8*sqrt_info_10_3 + dJ_speed_bias_i_e4_8*sqrt_info_10_4 + dJ_speed_bias_i_e5_8*sqrt_info_10_5 - J_alpha_bg_0_2*sqrt_info_10_0 - J_alpha_bg_1_2*sqrt_info_10_1 - J_alpha_bg_2_2*sqrt_info_10_2 - J_beta_bg_0_2*sqrt_info_10_6 - J_beta_bg_1_2*sqrt_info_10_7, J_beta_bg_2_2*sqrt_info_10_8, out=J_speed_bias_i[..., 10, 8])
-            np.add(-tmp161 + dJ_speed_bias_i_e0_0*sqrt_info_11_0 + dJ_speed_bias_i_e1_0*sqrt_info_11_1, dJ_speed_bias_i_e2_0*sqrt_info_11_2, out=J_speed_bias_i[..., 11, 0])
-            np.add(-tmp162 + dJ_speed_bias_i_e0_1*sqrt_info_11_0 + dJ_speed_bias_i_e1_1*sqrt_info_11_1, dJ_speed_bias_i_e2_1*sqrt_info_11_2, out=J_speed_bias_i[..., 11, 1])
-            np.add(-tmp163 + dJ_speed_bias_i_e0_2*sqrt_info_11_0 + dJ_speed_bias_i_e1_2*sqrt_info_11_1, dJ_speed_bias_i_e2_2*sqrt_info_11_2, out=J_speed_bias_i[..., 11, 2])
+            np.add(-tmp165 + dJ_speed_bias_i_e0_0*sqrt_info_11_0 + dJ_speed_bias_i_e1_0*sqrt_info_11_1, dJ_speed_bias_i_e2_0*sqrt_info_11_2, out=J_speed_bias_i[..., 11, 0])
+            np.add(-tmp166 + dJ_speed_bias_i_e0_1*sqrt_info_11_0 + dJ_speed_bias_i_e1_1*sqrt_info_11_1, dJ_speed_bias_i_e2_1*sqrt_info_11_2, out=J_speed_bias_i[..., 11, 1])
+            np.add(-tmp167 + dJ_speed_bias_i_e0_2*sqrt_info_11_0 + dJ_speed_bias_i_e1_2*sqrt_info_11_1, dJ_speed_bias_i_e2_2*sqrt_info_11_2, out=J_speed_bias_i[..., 11, 2])
             np.subtract(-sqrt_info_11_9 - J_alpha_ba_0_0*sqrt_info_11_0 - J_alpha_ba_1_0*sqrt_info_11_1 - J_alpha_ba_2_0*sqrt_info_11_2 - J_beta_ba_0_0*sqrt_info_11_6 - J_beta_ba_1_0*sqrt_info_11_7, J_beta_ba_2_0*sqrt_info_11_8, out=J_speed_bias_i[..., 11, 3])
             np.subtract(-sqrt_info_11_10 - J_alpha_ba_0_1*sqrt_info_11_0 - J_alpha_ba_1_1*sqrt_info_11_1 - J_alpha_ba_2_1*sqrt_info_11_2 - J_beta_ba_0_1*sqrt_info_11_6 - J_beta_ba_1_1*sqrt_info_11_7, J_beta_ba_2_1*sqrt_info_11_8, out=J_speed_bias_i[..., 11, 4])
             np.subtract(-sqrt_info_11_11 - J_alpha_ba_0_2*sqrt_info_11_0 - J_alpha_ba_1_2*sqrt_info_11_1 - J_alpha_ba_2_2*sqrt_info_11_2 - J_beta_ba_0_2*sqrt_info_11_6 - J_beta_ba_1_2*sqrt_info_11_7, J_beta_ba_2_2*sqrt_info_11_8, out=J_speed_bias_i[..., 11, 5])
             np.subtract(-sqrt_info_11_12 + dJ_speed_bias_i_e3_6*sqrt_info_11_3 + dJ_speed_bias_i_e4_6*sqrt_info_11_4 + dJ_speed_bias_i_e5_6*sqrt_info_11_5 - J_alpha_bg_0_0*sqrt_info_11_0 - J_alpha_bg_1_0*sqrt_info_11_1 - J_alpha_bg_2_0*sqrt_info_11_2 - J_beta_bg_0_0*sqrt_info_11_6 - J_beta_bg_1_0*sqrt_info_11_7, J_beta_bg_2_0*sqrt_info_11_8, out=J_speed_bias_i[..., 11, 6])
             np.subtract(-sqrt_info_11_13 + dJ_speed_bias_i_e3_7*sqrt_info_11_3 + dJ_speed_bias_i_e4_7*sqrt_info_11_4 + dJ_speed_bias_i_e5_7*sqrt_info_11_5 - J_alpha_bg_0_1*sqrt_info_11_0 - J_alpha_bg_1_1*sqrt_info_11_1 - J_alpha_bg_2_1*sqrt_info_11_2 - J_beta_bg_0_1*sqrt_info_11_6 - J_beta_bg_1_1*sqrt_info_11_7, J_beta_bg_2_1*sqrt_info_11_8, out=J_speed_bias_i[..., 11, 7])
             np.subtract(-sqrt_info_11_14 + dJ_speed_bias_i_e3_8*sqrt_info_11_3 + dJ_speed_bias_i_e4_8*sqrt_info_11_4 + dJ_speed_bias_i_e5_8*sqrt_info_11_5 - J_alpha_bg_0_2*sqrt_info_11_0 - J_alpha_bg_1_2*sqrt_info_11_1 - J_alpha_bg_2_2*sqrt_info_11_2 - J_beta_bg_0_2*sqrt_info_11_6 - J_beta_bg_1_2*sqrt_info_11_7, J_beta_bg_2_2*sqrt_info_11_8, out=J_speed_bias_i[..., 11, 8])
-            np.add(-tmp164 + dJ_speed_bias_i_e0_0*sqrt_info_12_0 + dJ_speed_bias_i_e1_0*sqrt_info_12_1, dJ_speed_bias_i_e2_0*sqrt_info_12_2, out=J_speed_bias_i[..., 12, 0])
-            np.add(-tmp165 + dJ_speed_bias_i_e0_1*sqrt_info_12_0 + dJ_speed_bias_i_e1_1*sqrt_info_12_1, dJ_speed_bias_i_e2_1*sqrt_info_12_2, out=J_speed_bias_i[..., 12, 1])
-            np.add(-tmp166 + dJ_speed_bias_i_e0_2*sqrt_info_12_0 + dJ_speed_bias_i_e1_2*sqrt_info_12_1, dJ_speed_bias_i_e2_2*sqrt_info_12_2, out=J_speed_bias_i[..., 12, 2])
+            np.add(-tmp168 + dJ_speed_bias_i_e0_0*sqrt_info_12_0 + dJ_speed_bias_i_e1_0*sqrt_info_12_1, dJ_speed_bias_i_e2_0*sqrt_info_12_2, out=J_speed_bias_i[..., 12, 0])
+            np.add(-tmp169 + dJ_speed_bias_i_e0_1*sqrt_info_12_0 + dJ_speed_bias_i_e1_1*sqrt_info_12_1, dJ_speed_bias_i_e2_1*sqrt_info_12_2, out=J_speed_bias_i[..., 12, 1])
+            np.add(-tmp170 + dJ_speed_bias_i_e0_2*sqrt_info_12_0 + dJ_speed_bias_i_e1_2*sqrt_info_12_1, dJ_speed_bias_i_e2_2*sqrt_info_12_2, out=J_speed_bias_i[..., 12, 2])
             np.subtract(-sqrt_info_12_9 - J_alpha_ba_0_0*sqrt_info_12_0 - J_alpha_ba_1_0*sqrt_info_12_1 - J_alpha_ba_2_0*sqrt_info_12_2 - J_beta_ba_0_0*sqrt_info_12_6 - J_beta_ba_1_0*sqrt_info_12_7, J_beta_ba_2_0*sqrt_info_12_8, out=J_speed_bias_i[..., 12, 3])
             np.subtract(-sqrt_info_12_10 - J_alpha_ba_0_1*sqrt_info_12_0 - J_alpha_ba_1_1*sqrt_info_12_1 - J_alpha_ba_2_1*sqrt_info_12_2 - J_beta_ba_0_1*sqrt_info_12_6 - J_beta_ba_1_1*sqrt_info_12_7, J_beta_ba_2_1*sqrt_info_12_8, out=J_speed_bias_i[..., 12, 4])
             np.subtract(-sqrt_info_12_11 - J_alpha_ba_0_2*sqrt_info_12_0 - J_alpha_ba_1_2*sqrt_info_12_1 - J_alpha_ba_2_2*sqrt_info_12_2 - J_beta_ba_0_2*sqrt_info_12_6 - J_beta_ba_1_2*sqrt_info_12_7, J_beta_ba_2_2*sqrt_info_12_8, out=J_speed_bias_i[..., 12, 5])
             np.subtract(-sqrt_info_12_12 + dJ_speed_bias_i_e3_6*sqrt_info_12_3 + dJ_speed_bias_i_e4_6*sqrt_info_12_4 + dJ_speed_bias_i_e5_6*sqrt_info_12_5 - J_alpha_bg_0_0*sqrt_info_12_0 - J_alpha_bg_1_0*sqrt_info_12_1 - J_alpha_bg_2_0*sqrt_info_12_2 - J_beta_bg_0_0*sqrt_info_12_6 - J_beta_bg_1_0*sqrt_info_12_7, J_beta_bg_2_0*sqrt_info_12_8, out=J_speed_bias_i[..., 12, 6])
             np.subtract(-sqrt_info_12_13 + dJ_speed_bias_i_e3_7*sqrt_info_12_3 + dJ_speed_bias_i_e4_7*sqrt_info_12_4 + dJ_speed_bias_i_e5_7*sqrt_info_12_5 - J_alpha_bg_0_1*sqrt_info_12_0 - J_alpha_bg_1_1*sqrt_info_12_1 - J_alpha_bg_2_1*sqrt_info_12_2 - J_beta_bg_0_1*sqrt_info_12_6 - J_beta_bg_1_1*sqrt_info_12_7, J_beta_bg_2_1*sqrt_info_12_8, out=J_speed_bias_i[..., 12, 7])
             np.subtract(-sqrt_info_12_14 + dJ_speed_bias_i_e3_8*sqrt_info_12_3 + dJ_speed_bias_i_e4_8*sqrt_info_12_4 + dJ_speed_bias_i_e5_8*sqrt_info_12_5 - J_alpha_bg_0_2*sqrt_info_12_0 - J_alpha_bg_1_2*sqrt_info_12_1 - J_alpha_bg_2_2*sqrt_info_12_2 - J_beta_bg_0_2*sqrt_info_12_6 - J_beta_bg_1_2*sqrt_info_12_7, J_beta_bg_2_2*sqrt_info_12_8, out=J_speed_bias_i[..., 12, 8])
-            np.add(-tmp167 + dJ_speed_bias_i_e0_0*sqrt_info_13_0 + dJ_speed_bias_i_e1_0*sqrt_info_13_1, dJ_speed_bias_i_e2_0*sqrt_info_13_2, out=J_speed_bias_i[..., 13, 0])
-            np.add(-tmp168 + dJ_speed_bias_i_e0_1*sqrt_info_13_0 + dJ_speed_bias_i_e1_1*sqrt_info_13_1, dJ_speed_bias_i_e2_1*sqrt_info_13_2, out=J_speed_bias_i[..., 13, 1])
-            np.add(-tmp169 + dJ_speed_bias_i_e0_2*sqrt_info_13_0 + dJ_speed_bias_i_e1_2*sqrt_info_13_1, dJ_speed_bias_i_e2_2*sqrt_info_13_2, out=J_speed_bias_i[..., 13, 2])
+            np.add(-tmp171 + dJ_speed_bias_i_e0_0*sqrt_info_13_0 + dJ_speed_bias_i_e1_0*sqrt_info_13_1, dJ_speed_bias_i_e2_0*sqrt_info_13_2, out=J_speed_bias_i[..., 13, 0])
+            np.add(-tmp172 + dJ_speed_bias_i_e0_1*sqrt_info_13_0 + dJ_speed_bias_i_e1_1*sqrt_info_13_1, dJ_speed_bias_i_e2_1*sqrt_info_13_2, out=J_speed_bias_i[..., 13, 1])
+            np.add(-tmp173 + dJ_speed_bias_i_e0_2*sqrt_info_13_0 + dJ_speed_bias_i_e1_2*sqrt_info_13_1, dJ_speed_bias_i_e2_2*sqrt_info_13_2, out=J_speed_bias_i[..., 13, 2])
             np.subtract(-sqrt_info_13_9 - J_alpha_ba_0_0*sqrt_info_13_0 - J_alpha_ba_1_0*sqrt_info_13_1 - J_alpha_ba_2_0*sqrt_info_13_2 - J_beta_ba_0_0*sqrt_info_13_6 - J_beta_ba_1_0*sqrt_info_13_7, J_beta_ba_2_0*sqrt_info_13_8, out=J_speed_bias_i[..., 13, 3])
             np.subtract(-sqrt_info_13_10 - J_alpha_ba_0_1*sqrt_info_13_0 - J_alpha_ba_1_1*sqrt_info_13_1 - J_alpha_ba_2_1*sqrt_info_13_2 - J_beta_ba_0_1*sqrt_info_13_6 - J_beta_ba_1_1*sqrt_info_13_7, J_beta_ba_2_1*sqrt_info_13_8, out=J_speed_bias_i[..., 13, 4])
             np.subtract(-sqrt_info_13_11 - J_alpha_ba_0_2*sqrt_info_13_0 - J_alpha_ba_1_2*sqrt_info_13_1 - J_alpha_ba_2_2*sqrt_info_13_2 - J_beta_ba_0_2*sqrt_info_13_6 - J_beta_ba_1_2*sqrt_info_13_7, J_beta_ba_2_2*sqrt_info_13_8, out=J_speed_bias_i[..., 13, 5])
             np.subtract(-sqrt_info_13_12 + dJ_speed_bias_i_e3_6*sqrt_info_13_3 + dJ_speed_bias_i_e4_6*sqrt_info_13_4 + dJ_speed_bias_i_e5_6*sqrt_info_13_5 - J_alpha_bg_0_0*sqrt_info_13_0 - J_alpha_bg_1_0*sqrt_info_13_1 - J_alpha_bg_2_0*sqrt_info_13_2 - J_beta_bg_0_0*sqrt_info_13_6 - J_beta_bg_1_0*sqrt_info_13_7, J_beta_bg_2_0*sqrt_info_13_8, out=J_speed_bias_i[..., 13, 6])
             np.subtract(-sqrt_info_13_13 + dJ_speed_bias_i_e3_7*sqrt_info_13_3 + dJ_speed_bias_i_e4_7*sqrt_info_13_4 + dJ_speed_bias_i_e5_7*sqrt_info_13_5 - J_alpha_bg_0_1*sqrt_info_13_0 - J_alpha_bg_1_1*sqrt_info_13_1 - J_alpha_bg_2_1*sqrt_info_13_2 - J_beta_bg_0_1*sqrt_info_13_6 - J_beta_bg_1_1*sqrt_info_13_7, J_beta_bg_2_1*sqrt_info_13_8, out=J_speed_bias_i[..., 13, 7])
             np.subtract(-sqrt_info_13_14 + dJ_speed_bias_i_e3_8*sqrt_info_13_3 + dJ_speed_bias_i_e4_8*sqrt_info_13_4 + dJ_speed_bias_i_e5_8*sqrt_info_13_5 - J_alpha_bg_0_2*sqrt_info_13_0 - J_alpha_bg_1_2*sqrt_info_13_1 - J_alpha_bg_2_2*sqrt_info_13_2 - J_beta_bg_0_2*sqrt_info_13_6 - J_beta_bg_1_2*sqrt_info_13_7, J_beta_bg_2_2*sqrt_info_13_8, out=J_speed_bias_i[..., 13, 8])
-            np.add(-tmp170 + dJ_speed_bias_i_e0_0*sqrt_info_14_0 + dJ_speed_bias_i_e1_0*sqrt_info_14_1, dJ_speed_bias_i_e2_0*sqrt_info_14_2, out=J_speed_bias_i[..., 14, 0])
+            np.add(-tmp174 + dJ_speed_bias_i_e0_0*sqrt_info_14_0 + dJ_speed_bias_i_e1_0*sqrt_info_14_1, dJ_speed_bias_i_e2_0*sqrt_info_14_2, out=J_speed_bias_i[..., 14, 0])
             del dJ_speed_bias_i_e0_0, dJ_speed_bias_i_e1_0, dJ_speed_bias_i_e2_0
-            np.add(-tmp171 + dJ_speed_bias_i_e0_1*sqrt_info_14_0 + dJ_speed_bias_i_e1_1*sqrt_info_14_1, dJ_speed_bias_i_e2_1*sqrt_info_14_2, out=J_speed_bias_i[..., 14, 1])
+            np.add(-tmp175 + dJ_speed_bias_i_e0_1*sqrt_info_14_0 + dJ_speed_bias_i_e1_1*sqrt_info_14_1, dJ_speed_bias_i_e2_1*sqrt_info_14_2, out=J_speed_bias_i[..., 14, 1])
             del dJ_speed_bias_i_e0_1, dJ_speed_bias_i_e1_1, dJ_speed_bias_i_e2_1
-            np.add(-tmp172 + dJ_speed_bias_i_e0_2*sqrt_info_14_0 + dJ_speed_bias_i_e1_2*sqrt_info_14_1, dJ_speed_bias_i_e2_2*sqrt_info_14_2, out=J_speed_bias_i[..., 14, 2])
+            np.add(-tmp176 + dJ_speed_bias_i_e0_2*sqrt_info_14_0 + dJ_speed_bias_i_e1_2*sqrt_info_14_1, dJ_speed_bias_i_e2_2*sqrt_info_14_2, out=J_speed_bias_i[..., 14, 2])
             del dJ_speed_bias_i_e0_2, dJ_speed_bias_i_e1_2, dJ_speed_bias_i_e2_2
             np.subtract(-sqrt_info_14_9 - J_alpha_ba_0_0*sqrt_info_14_0 - J_alpha_ba_1_0*sqrt_info_14_1 - J_alpha_ba_2_0*sqrt_info_14_2 - J_beta_ba_0_0*sqrt_info_14_6 - J_beta_ba_1_0*sqrt_info_14_7, J_beta_ba_2_0*sqrt_info_14_8, out=J_speed_bias_i[..., 14, 3])
             np.subtract(-sqrt_info_14_10 - J_alpha_ba_0_1*sqrt_info_14_0 - J_alpha_ba_1_1*sqrt_info_14_1 - J_alpha_ba_2_1*sqrt_info_14_2 - J_beta_ba_0_1*sqrt_info_14_6 - J_beta_ba_1_1*sqrt_info_14_7, J_beta_ba_2_1*sqrt_info_14_8, out=J_speed_bias_i[..., 14, 4])
@@ -2807,180 +2681,180 @@ def _imu_error_weighted_chunk(sqrt_info, p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_
             del dJ_speed_bias_i_e3_8, dJ_speed_bias_i_e4_8, dJ_speed_bias_i_e5_8
         if with_J_speed_bias_j:
             # J_speed_bias_j: ∂e/∂[δv_j, δb_aj, δb_gj] (J[3]), times W
-            J_speed_bias_j[..., 0, 0] = tmp128
-            del tmp128
-            J_speed_bias_j[..., 0, 1] = tmp129
-            del tmp129
-            J_speed_bias_j[..., 0, 2] = tmp130
-            del tmp130
+            J_speed_bias_j[..., 0, 0] = tmp132
+            del tmp132
+            J_speed_bias_j[..., 0, 1] = tmp133
+            del tmp133
+            J_speed_bias_j[..., 0, 2] = tmp134
+            del tmp134
             J_speed_bias_j[..., 0, 3] = sqrt_info_0_9
             J_speed_bias_j[..., 0, 4] = sqrt_info_0_10
             J_speed_bias_j[..., 0, 5] = sqrt_info_0_11
             J_speed_bias_j[..., 0, 6] = sqrt_info_0_12
             J_speed_bias_j[..., 0, 7] = sqrt_info_0_13
             J_speed_bias_j[..., 0, 8] = sqrt_info_0_14
-            J_speed_bias_j[..., 1, 0] = tmp131
-            del tmp131
-            J_speed_bias_j[..., 1, 1] = tmp132
-            del tmp132
-            J_speed_bias_j[..., 1, 2] = tmp133
-            del tmp133
+            J_speed_bias_j[..., 1, 0] = tmp135
+            del tmp135
+            J_speed_bias_j[..., 1, 1] = tmp136
+            del tmp136
+            J_speed_bias_j[..., 1, 2] = tmp137
+            del tmp137
             J_speed_bias_j[..., 1, 3] = sqrt_info_1_9
             J_speed_bias_j[..., 1, 4] = sqrt_info_1_10
             J_speed_bias_j[..., 1, 5] = sqrt_info_1_11
             J_speed_bias_j[..., 1, 6] = sqrt_info_1_12
             J_speed_bias_j[..., 1, 7] = sqrt_info_1_13
             J_speed_bias_j[..., 1, 8] = sqrt_info_1_14
-            J_speed_bias_j[..., 2, 0] = tmp134
-            del tmp134
-            J_speed_bias_j[..., 2, 1] = tmp135
-            del tmp135
-            J_speed_bias_j[..., 2, 2] = tmp136
-            del tmp136
+            J_speed_bias_j[..., 2, 0] = tmp138
+            del tmp138
+            J_speed_bias_j[..., 2, 1] = tmp139
+            del tmp139
+            J_speed_bias_j[..., 2, 2] = tmp140
+            del tmp140
             J_speed_bias_j[..., 2, 3] = sqrt_info_2_9
             J_speed_bias_j[..., 2, 4] = sqrt_info_2_10
             J_speed_bias_j[..., 2, 5] = sqrt_info_2_11
             J_speed_bias_j[..., 2, 6] = sqrt_info_2_12
             J_speed_bias_j[..., 2, 7] = sqrt_info_2_13
             J_speed_bias_j[..., 2, 8] = sqrt_info_2_14
-            J_speed_bias_j[..., 3, 0] = tmp137
-            del tmp137
-            J_speed_bias_j[..., 3, 1] = tmp138
-            del tmp138
-            J_speed_bias_j[..., 3, 2] = tmp139
-            del tmp139
+            J_speed_bias_j[..., 3, 0] = tmp141
+            del tmp141
+            J_speed_bias_j[..., 3, 1] = tmp142
+            del tmp142
+            J_speed_bias_j[..., 3, 2] = tmp143
+            del tmp143
             J_speed_bias_j[..., 3, 3] = sqrt_info_3_9
             J_speed_bias_j[..., 3, 4] = sqrt_info_3_10
             J_speed_bias_j[..., 3, 5] = sqrt_info_3_11
             J_speed_bias_j[..., 3, 6] = sqrt_info_3_12
             J_speed_bias_j[..., 3, 7] = sqrt_info_3_13
             J_speed_bias_j[..., 3, 8] = sqrt_info_3_14
-            J_speed_bias_j[..., 4, 0] = tmp140
-            del tmp140
-            J_speed_bias_j[..., 4, 1] = tmp141
-            del tmp141
-            J_speed_bias_j[..., 4, 2] = tmp142
-            del tmp142
+            J_speed_bias_j[..., 4, 0] = tmp144
+            del tmp144
+            J_speed_bias_j[..., 4, 1] = tmp145
+            del tmp145
+            J_speed_bias_j[..., 4, 2] = tmp146
+            del tmp146
             J_speed_bias_j[..., 4, 3] = sqrt_info_4_9
             J_speed_bias_j[..., 4, 4] = sqrt_info_4_10
             J_speed_bias_j[..., 4, 5] = sqrt_info_4_11
             J_speed_bias_j[..., 4, 6] = sqrt_info_4_12
             J_speed_bias_j[..., 4, 7] = sqrt_info_4_13
             J_speed_bias_j[..., 4, 8] = sqrt_info_4_14
-            J_speed_bias_j[..., 5, 0] = tmp143
-            del tmp143
-            J_speed_bias_j[..., 5, 1] = tmp144
-            del tmp144
-            J_speed_bias_j[..., 5, 2] = tmp145
-            del tmp145
+            J_speed_bias_j[..., 5, 0] = tmp147
+            del tmp147
+            J_speed_bias_j[..., 5, 1] = tmp148
+            del tmp148
+            J_speed_bias_j[..., 5, 2] = tmp149
+            del tmp149
             J_speed_bias_j[..., 5, 3] = sqrt_info_5_9
             J_speed_bias_j[..., 5, 4] = sqrt_info_5_10
             J_speed_bias_j[..., 5, 5] = sqrt_info_5_11
             J_speed_bias_j[..., 5, 6] = sqrt_info_5_12
             J_speed_bias_j[..., 5, 7] = sqrt_info_5_13
             J_speed_bias_j[..., 5, 8] = sqrt_info_5_14
-            J_speed_bias_j[..., 6, 0] = tmp146
-            del tmp146
-            J_speed_bias_j[..., 6, 1] = tmp147
-            del tmp147
-            J_speed_bias_j[..., 6, 2] = tmp148
-            del tmp148
+            J_speed_bias_j[..., 6, 0] = tmp150
+            del tmp150
+            J_speed_bias_j[..., 6, 1] = tmp151
+            del tmp151
+            J_speed_bias_j[..., 6, 2] = tmp152
+            del tmp152
             J_speed_bias_j[..., 6, 3] = sqrt_info_6_9
             J_speed_bias_j[..., 6, 4] = sqrt_info_6_10
             J_speed_bias_j[..., 6, 5] = sqrt_info_6_11
             J_speed_bias_j[..., 6, 6] = sqrt_info_6_12
             J_speed_bias_j[..., 6, 7] = sqrt_info_6_13
             J_speed_bias_j[..., 6, 8] = sqrt_info_6_14
-            J_speed_bias_j[..., 7, 0] = tmp149
-            del tmp149
-            J_speed_bias_j[..., 7, 1] = tmp150
-            del tmp150
-            J_speed_bias_j[..., 7, 2] = tmp151
-            del tmp151
+            J_speed_bias_j[..., 7, 0] = tmp153
+            del tmp153
+            J_speed_bias_j[..., 7, 1] = tmp154
+            del tmp154
+            J_speed_bias_j[..., 7, 2] = tmp155
+            del tmp155
             J_speed_bias_j[..., 7, 3] = sqrt_info_7_9
             J_speed_bias_j[..., 7, 4] = sqrt_info_7_10
             J_speed_bias_j[..., 7, 5] = sqrt_info_7_11
             J_speed_bias_j[..., 7, 6] = sqrt_info_7_12
             J_speed_bias_j[..., 7, 7] = sqrt_info_7_13
             J_speed_bias_j[..., 7, 8] = sqrt_info_7_14
-            J_speed_bias_j[..., 8, 0] = tmp152
-            del tmp152
-            J_speed_bias_j[..., 8, 1] = tmp153
-            del tmp153
-            J_speed_bias_j[..., 8, 2] = tmp154
-            del tmp154
+            J_speed_bias_j[..., 8, 0] = tmp156
+            del tmp156
+            J_speed_bias_j[..., 8, 1] = tmp157
+            del tmp157
+            J_speed_bias_j[..., 8, 2] = tmp158
+            del tmp158
             J_speed_bias_j[..., 8, 3] = sqrt_info_8_9
             J_speed_bias_j[..., 8, 4] = sqrt_info_8_10
             J_speed_bias_j[..., 8, 5] = sqrt_info_8_11
             J_speed_bias_j[..., 8, 6] = sqrt_info_8_12
             J_speed_bias_j[..., 8, 7] = sqrt_info_8_13
             J_speed_bias_j[..., 8, 8] = sqrt_info_8_14
-            J_speed_bias_j[..., 9, 0] = tmp155
-            del tmp155
-            J_speed_bias_j[..., 9, 1] = tmp156
-            del tmp156
-            J_speed_bias_j[..., 9, 2] = tmp157
-            del tmp157
+            J_speed_bias_j[..., 9, 0] = tmp159
+            del tmp159
+            J_speed_bias_j[..., 9, 1] = tmp160
+            del tmp160
+            J_speed_bias_j[..., 9, 2] = tmp161
+            del tmp161
             J_speed_bias_j[..., 9, 3] = sqrt_info_9_9
             J_speed_bias_j[..., 9, 4] = sqrt_info_9_10
             J_speed_bias_j[..., 9, 5] = sqrt_info_9_11
             J_speed_bias_j[..., 9, 6] = sqrt_info_9_12
             J_speed_bias_j[..., 9, 7] = sqrt_info_9_13
             J_speed_bias_j[..., 9, 8] = sqrt_info_9_14
-            J_speed_bias_j[..., 10, 0] = tmp158
-            del tmp158
-            J_speed_bias_j[..., 10, 1] = tmp159
-            del tmp159
-            J_speed_bias_j[..., 10, 2] = tmp160
-            del tmp160
+            J_speed_bias_j[..., 10, 0] = tmp162
+            del tmp162
+            J_speed_bias_j[..., 10, 1] = tmp163
+            del tmp163
+            J_speed_bias_j[..., 10, 2] = tmp164
+            del tmp164
             J_speed_bias_j[..., 10, 3] = sqrt_info_10_9
             J_speed_bias_j[..., 10, 4] = sqrt_info_10_10
             J_speed_bias_j[..., 10, 5] = sqrt_info_10_11
             J_speed_bias_j[..., 10, 6] = sqrt_info_10_12
             J_speed_bias_j[..., 10, 7] = sqrt_info_10_13
             J_speed_bias_j[..., 10, 8] = sqrt_info_10_14
-            J_speed_bias_j[..., 11, 0] = tmp161
-            del tmp161
-            J_speed_bias_j[..., 11, 1] = tmp162
-            del tmp162
-            J_speed_bias_j[..., 11, 2] = tmp163
-            del tmp163
+            J_speed_bias_j[..., 11, 0] = tmp165
+            del tmp165
+            J_speed_bias_j[..., 11, 1] = tmp166
+            del tmp166
+            J_speed_bias_j[..., 11, 2] = tmp167
+            del tmp167
             J_speed_bias_j[..., 11, 3] = sqrt_info_11_9
             J_speed_bias_j[..., 11, 4] = sqrt_info_11_10
             J_speed_bias_j[..., 11, 5] = sqrt_info_11_11
             J_speed_bias_j[..., 11, 6] = sqrt_info_11_12
             J_speed_bias_j[..., 11, 7] = sqrt_info_11_13
             J_speed_bias_j[..., 11, 8] = sqrt_info_11_14
-            J_speed_bias_j[..., 12, 0] = tmp164
-            del tmp164
-            J_speed_bias_j[..., 12, 1] = tmp165
-            del tmp165
-            J_speed_bias_j[..., 12, 2] = tmp166
-            del tmp166
+            J_speed_bias_j[..., 12, 0] = tmp168
+            del tmp168
+            J_speed_bias_j[..., 12, 1] = tmp169
+            del tmp169
+            J_speed_bias_j[..., 12, 2] = tmp170
+            del tmp170
             J_speed_bias_j[..., 12, 3] = sqrt_info_12_9
             J_speed_bias_j[..., 12, 4] = sqrt_info_12_10
             J_speed_bias_j[..., 12, 5] = sqrt_info_12_11
             J_speed_bias_j[..., 12, 6] = sqrt_info_12_12
             J_speed_bias_j[..., 12, 7] = sqrt_info_12_13
             J_speed_bias_j[..., 12, 8] = sqrt_info_12_14
-            J_speed_bias_j[..., 13, 0] = tmp167
-            del tmp167
-            J_speed_bias_j[..., 13, 1] = tmp168
-            del tmp168
-            J_speed_bias_j[..., 13, 2] = tmp169
-            del tmp169
+            J_speed_bias_j[..., 13, 0] = tmp171
+            del tmp171
+            J_speed_bias_j[..., 13, 1] = tmp172
+            del tmp172
+            J_speed_bias_j[..., 13, 2] = tmp173
+            del tmp173
             J_speed_bias_j[..., 13, 3] = sqrt_info_13_9
             J_speed_bias_j[..., 13, 4] = sqrt_info_13_10
             J_speed_bias_j[..., 13, 5] = sqrt_info_13_11
             J_speed_bias_j[..., 13, 6] = sqrt_info_13_12
             J_speed_bias_j[..., 13, 7] = sqrt_info_13_13
             J_speed_bias_j[..., 13, 8] = sqrt_info_13_14
-            J_speed_bias_j[..., 14, 0] = tmp170
-            del tmp170
-            J_speed_bias_j[..., 14, 1] = tmp171
-            del tmp171
-            J_speed_bias_j[..., 14, 2] = tmp172
-            del tmp172
+            J_speed_bias_j[..., 14, 0] = tmp174
+            del tmp174
+            J_speed_bias_j[..., 14, 1] = tmp175
+            del tmp175
+            J_speed_bias_j[..., 14, 2] = tmp176
+            del tmp176
             J_speed_bias_j[..., 14, 3] = sqrt_info_14_9
             J_speed_bias_j[..., 14, 4] = sqrt_info_14_10
             J_speed_bias_j[..., 14, 5] = sqrt_info_14_11

@@ -50,7 +50,7 @@ def _evaluate(chunk, batch, inputs, trailing, outputs):
 def line_reprojection_error_se3_left(U, w, R, t, intrinsics, x_s, x_e, *, with_J_line=True, with_J_pose=True):
     """Line reprojection error of a Plücker line (orthonormal representation), pose Exp(δξ)·T_cw.
 
-    Notes §6.4.1, eqs 127, 128, 129, 130, 131, 134, 135, 143, 144. Op count: 347 (after CSE).
+    Notes §6.4.1, eqs 127, 128, 129, 130, 131, 134, 135, 143, 144. Op count: 312 (after CSE).
     Residual e = [x_sᵀl, x_eᵀl]/√(l1² + l2²) (eq 131), signed point-to-line distances in
     pixels, l = K_L·m_c. J_line = ∂e/∂[δθ; δφ] for U ← U·Exp(δθ), W ← W·R(δφ) (§6.3);
     J_pose = ∂e/∂δξ, δξ = [δω; δv], for T_cw ← Exp(δξ)·T_cw.
@@ -184,103 +184,135 @@ def _line_reprojection_error_se3_left_chunk(U, w, R, t, intrinsics, x_s, x_e, e,
         de1_dL_c1 = intrinsics_0*(de1_dl1 + tmp7)
         del de1_dl1, tmp7
         if with_J_line:
-            dJ_line_L_w3_0 = U_0_2*w_1
-            dJ_line_L_w4_0 = U_1_2*w_1
-            dJ_line_L_w5_0 = U_2_2*w_1
-            dJ_line_d_c1_0 = R_1_0*dJ_line_L_w3_0 + R_1_1*dJ_line_L_w4_0 + R_1_2*dJ_line_L_w5_0
-            dJ_line_d_c2_0 = R_2_0*dJ_line_L_w3_0 + R_2_1*dJ_line_L_w4_0 + R_2_2*dJ_line_L_w5_0
-            dJ_line_L_c0_0 = dJ_line_d_c2_0*t_1 - dJ_line_d_c1_0*t_2
-            dJ_line_d_c0_0 = R_0_0*dJ_line_L_w3_0 + R_0_1*dJ_line_L_w4_0 + R_0_2*dJ_line_L_w5_0
-            del dJ_line_L_w3_0, dJ_line_L_w4_0, dJ_line_L_w5_0
-            dJ_line_L_c1_0 = dJ_line_d_c0_0*t_2 - dJ_line_d_c2_0*t_0
-            del dJ_line_d_c2_0
-            dJ_line_L_c2_0 = dJ_line_d_c1_0*t_0 - dJ_line_d_c0_0*t_1
-            del dJ_line_d_c0_0, dJ_line_d_c1_0
-            tmp23 = dJ_line_L_c2_0*tmp8
-            del dJ_line_L_c2_0
-            dJ_line_L_w0_1 = -U_0_2*w_0
-            dJ_line_L_w1_1 = -U_1_2*w_0
-            dJ_line_L_w2_1 = -U_2_2*w_0
-            dJ_line_L_c0_1 = R_0_0*dJ_line_L_w0_1 + R_0_1*dJ_line_L_w1_1 + R_0_2*dJ_line_L_w2_1
-            dJ_line_L_c1_1 = R_1_0*dJ_line_L_w0_1 + R_1_1*dJ_line_L_w1_1 + R_1_2*dJ_line_L_w2_1
-            dJ_line_L_c2_1 = R_2_0*dJ_line_L_w0_1 + R_2_1*dJ_line_L_w1_1 + R_2_2*dJ_line_L_w2_1
-            del dJ_line_L_w0_1, dJ_line_L_w1_1, dJ_line_L_w2_1
-            tmp24 = dJ_line_L_c2_1*tmp8
-            del dJ_line_L_c2_1
-            tmp18 = -U_0_0*w_1
-            tmp20 = -U_1_0*w_1
-            tmp22 = -U_2_0*w_1
-            dJ_line_d_c1_2 = R_1_0*tmp18 + R_1_1*tmp20 + R_1_2*tmp22
-            dJ_line_d_c2_2 = R_2_0*tmp18 + R_2_1*tmp20 + R_2_2*tmp22
-            tmp17 = U_0_1*w_0
-            tmp19 = U_1_1*w_0
-            tmp21 = U_2_1*w_0
-            dJ_line_L_c0_2 = R_0_0*tmp17 + R_0_1*tmp19 + R_0_2*tmp21 + dJ_line_d_c2_2*t_1 - dJ_line_d_c1_2*t_2
-            dJ_line_d_c0_2 = R_0_0*tmp18 + R_0_1*tmp20 + R_0_2*tmp22
-            dJ_line_L_c1_2 = R_1_0*tmp17 + R_1_1*tmp19 + R_1_2*tmp21 + dJ_line_d_c0_2*t_2 - dJ_line_d_c2_2*t_0
-            del dJ_line_d_c2_2
-            dJ_line_L_c2_2 = R_2_0*tmp17 + R_2_1*tmp19 + R_2_2*tmp21 + dJ_line_d_c1_2*t_0 - dJ_line_d_c0_2*t_1
-            del dJ_line_d_c0_2, dJ_line_d_c1_2
-            tmp25 = dJ_line_L_c2_2*tmp8
-            del dJ_line_L_c2_2
-            dJ_line_d_c1_3 = R_1_0*tmp17 + R_1_1*tmp19 + R_1_2*tmp21
-            dJ_line_d_c2_3 = R_2_0*tmp17 + R_2_1*tmp19 + R_2_2*tmp21
-            dJ_line_L_c0_3 = R_0_0*tmp18 + R_0_1*tmp20 + R_0_2*tmp22 + dJ_line_d_c2_3*t_1 - dJ_line_d_c1_3*t_2
-            dJ_line_d_c0_3 = R_0_0*tmp17 + R_0_1*tmp19 + R_0_2*tmp21
-            del tmp17, tmp19, tmp21
-            dJ_line_L_c1_3 = R_1_0*tmp18 + R_1_1*tmp20 + R_1_2*tmp22 + dJ_line_d_c0_3*t_2 - dJ_line_d_c2_3*t_0
-            del dJ_line_d_c2_3
-            dJ_line_L_c2_3 = R_2_0*tmp18 + R_2_1*tmp20 + R_2_2*tmp22 + dJ_line_d_c1_3*t_0 - dJ_line_d_c0_3*t_1
-            del dJ_line_d_c0_3, dJ_line_d_c1_3, tmp18, tmp20, tmp22
-            tmp26 = dJ_line_L_c2_3*tmp8
-            del dJ_line_L_c2_3
+            tmp20 = R_2_0*U_0_2
+            tmp21 = R_2_1*U_1_2
+            tmp22 = R_2_2*U_2_2
+            tmp70 = tmp20 + tmp21 + tmp22
+            tmp17 = R_1_0*U_0_2
+            tmp18 = R_1_1*U_1_2
+            tmp19 = R_1_2*U_2_2
+            tmp71 = tmp17 + tmp18 + tmp19
+            tmp23 = tmp71*t_2 - tmp70*t_1
+            tmp24 = R_0_0*U_0_2
+            tmp25 = R_0_1*U_1_2
+            tmp26 = R_0_2*U_2_2
+            tmp72 = tmp24 + tmp25 + tmp26
+            tmp28 = tmp72*t_2 - tmp70*t_0
+            del tmp70
+            tmp27 = tmp72*t_1 - tmp71*t_0
+            del tmp71, tmp72
+            tmp62 = tmp27*tmp8
+            del tmp27
+            tmp29 = tmp24 + tmp25 + tmp26
+            del tmp24, tmp25, tmp26
+            tmp30 = tmp17 + tmp18 + tmp19
+            del tmp17, tmp18, tmp19
+            tmp31 = tmp20 + tmp21 + tmp22
+            del tmp20, tmp21, tmp22
+            tmp63 = tmp31*tmp8
+            del tmp31
+            tmp38 = U_0_0*w_1
+            tmp39 = R_1_0*tmp38
+            tmp40 = U_1_0*w_1
+            tmp41 = R_1_1*tmp40
+            tmp42 = U_2_0*w_1
+            tmp43 = R_1_2*tmp42
+            tmp73 = tmp39 + tmp41 + tmp43
+            del tmp39, tmp41, tmp43
+            tmp44 = R_2_0*tmp38
+            tmp45 = R_2_1*tmp40
+            tmp46 = R_2_2*tmp42
+            tmp74 = tmp44 + tmp45 + tmp46
+            del tmp44, tmp45, tmp46
+            tmp32 = U_0_1*w_0
+            tmp33 = R_0_0*tmp32
+            tmp34 = U_1_1*w_0
+            tmp35 = R_0_1*tmp34
+            tmp36 = U_2_1*w_0
+            tmp37 = R_0_2*tmp36
+            tmp75 = tmp33 + tmp35 + tmp37
+            del tmp33, tmp35, tmp37
+            tmp47 = tmp75 + tmp73*t_2 - tmp74*t_1
+            tmp51 = R_0_0*tmp38
+            del tmp38
+            tmp52 = R_0_1*tmp40
+            del tmp40
+            tmp53 = R_0_2*tmp42
+            del tmp42
+            tmp76 = tmp51 + tmp52 + tmp53
+            del tmp51, tmp52, tmp53
+            tmp48 = R_1_0*tmp32
+            tmp49 = R_1_1*tmp34
+            tmp50 = R_1_2*tmp36
+            tmp77 = tmp48 + tmp49 + tmp50
+            del tmp48, tmp49, tmp50
+            tmp54 = tmp77 + tmp74*t_0 - tmp76*t_2
+            tmp55 = R_2_0*tmp32
+            del tmp32
+            tmp56 = R_2_1*tmp34
+            del tmp34
+            tmp57 = R_2_2*tmp36
+            del tmp36
+            tmp78 = tmp55 + tmp56 + tmp57
+            del tmp55, tmp56, tmp57
+            tmp58 = tmp78 + tmp76*t_1 - tmp73*t_0
+            tmp64 = tmp58*tmp8
+            del tmp58
+            tmp59 = tmp76 + tmp77*t_2 - tmp78*t_1
+            del tmp76
+            tmp60 = tmp73 + tmp78*t_0 - tmp75*t_2
+            del tmp73, tmp78
+            tmp61 = tmp74 + tmp75*t_1 - tmp77*t_0
+            del tmp74, tmp75, tmp77
+            tmp65 = tmp61*tmp8
+            del tmp61
             # J_line: ∂/∂[δθ; δφ]
-            np.add(tmp23 + dJ_line_L_c0_0*de0_dL_c0, dJ_line_L_c1_0*de0_dL_c1, out=J_line[..., 0, 0])
-            np.add(tmp24 + dJ_line_L_c0_1*de0_dL_c0, dJ_line_L_c1_1*de0_dL_c1, out=J_line[..., 0, 1])
-            np.add(tmp25 + dJ_line_L_c0_2*de0_dL_c0, dJ_line_L_c1_2*de0_dL_c1, out=J_line[..., 0, 2])
-            np.add(tmp26 + dJ_line_L_c0_3*de0_dL_c0, dJ_line_L_c1_3*de0_dL_c1, out=J_line[..., 0, 3])
-            np.add(tmp23 + dJ_line_L_c0_0*de1_dL_c0, dJ_line_L_c1_0*de1_dL_c1, out=J_line[..., 1, 0])
-            del dJ_line_L_c0_0, dJ_line_L_c1_0, tmp23
-            np.add(tmp24 + dJ_line_L_c0_1*de1_dL_c0, dJ_line_L_c1_1*de1_dL_c1, out=J_line[..., 1, 1])
-            del dJ_line_L_c0_1, dJ_line_L_c1_1, tmp24
-            np.add(tmp25 + dJ_line_L_c0_2*de1_dL_c0, dJ_line_L_c1_2*de1_dL_c1, out=J_line[..., 1, 2])
-            del dJ_line_L_c0_2, dJ_line_L_c1_2, tmp25
-            np.add(tmp26 + dJ_line_L_c0_3*de1_dL_c0, dJ_line_L_c1_3*de1_dL_c1, out=J_line[..., 1, 3])
-            del dJ_line_L_c0_3, dJ_line_L_c1_3, tmp26
+            np.multiply(-w_1, tmp62 + de0_dL_c0*tmp23 - de0_dL_c1*tmp28, out=J_line[..., 0, 0])
+            np.multiply(-w_0, tmp63 + de0_dL_c0*tmp29 + de0_dL_c1*tmp30, out=J_line[..., 0, 1])
+            np.add(tmp64 + de0_dL_c0*tmp47, de0_dL_c1*tmp54, out=J_line[..., 0, 2])
+            np.subtract(-tmp65 - de0_dL_c0*tmp59, de0_dL_c1*tmp60, out=J_line[..., 0, 3])
+            np.multiply(-w_1, tmp62 + de1_dL_c0*tmp23 - de1_dL_c1*tmp28, out=J_line[..., 1, 0])
+            del tmp23, tmp28, tmp62
+            np.multiply(-w_0, tmp63 + de1_dL_c0*tmp29 + de1_dL_c1*tmp30, out=J_line[..., 1, 1])
+            del tmp29, tmp30, tmp63
+            np.add(tmp64 + de1_dL_c0*tmp47, de1_dL_c1*tmp54, out=J_line[..., 1, 2])
+            del tmp47, tmp54, tmp64
+            np.subtract(-tmp65 - de1_dL_c0*tmp59, de1_dL_c1*tmp60, out=J_line[..., 1, 3])
+            del tmp59, tmp60, tmp65
         if with_J_pose:
             tmp14 = inv_norm0*tmp1
             del tmp1
-            tmp27 = -tmp14*intrinsics_1
+            tmp66 = -tmp14*intrinsics_1
             del tmp14
             tmp13 = inv_norm0*tmp0
             del inv_norm0, tmp0
-            tmp28 = -tmp13*intrinsics_0
+            tmp67 = -tmp13*intrinsics_0
             del tmp13
-            tmp29 = d_c1*tmp8
-            tmp31 = -tmp29
-            del tmp29
-            tmp30 = d_c0*tmp8
+            tmp68 = d_c1*tmp8
+            tmp79 = -tmp68
+            del tmp68
+            tmp69 = d_c0*tmp8
             del tmp8
-            tmp32 = -tmp30
-            del tmp30
+            tmp80 = -tmp69
+            del tmp69
             # J_pose: ∂e/∂δξ
-            np.subtract(-tmp27, L_c2*de0_dL_c1, out=J_pose[..., 0, 0])
-            np.add(tmp28, L_c2*de0_dL_c0, out=J_pose[..., 0, 1])
+            np.subtract(-tmp66, L_c2*de0_dL_c1, out=J_pose[..., 0, 0])
+            np.add(tmp67, L_c2*de0_dL_c0, out=J_pose[..., 0, 1])
             np.subtract(L_c0*de0_dL_c1, L_c1*de0_dL_c0, out=J_pose[..., 0, 2])
-            np.subtract(-tmp31, d_c2*de0_dL_c1, out=J_pose[..., 0, 3])
-            np.add(tmp32, d_c2*de0_dL_c0, out=J_pose[..., 0, 4])
+            np.subtract(-tmp79, d_c2*de0_dL_c1, out=J_pose[..., 0, 3])
+            np.add(tmp80, d_c2*de0_dL_c0, out=J_pose[..., 0, 4])
             np.subtract(d_c0*de0_dL_c1, d_c1*de0_dL_c0, out=J_pose[..., 0, 5])
             del de0_dL_c0, de0_dL_c1
-            np.subtract(-tmp27, L_c2*de1_dL_c1, out=J_pose[..., 1, 0])
-            del tmp27
-            np.add(tmp28, L_c2*de1_dL_c0, out=J_pose[..., 1, 1])
-            del L_c2, tmp28
+            np.subtract(-tmp66, L_c2*de1_dL_c1, out=J_pose[..., 1, 0])
+            del tmp66
+            np.add(tmp67, L_c2*de1_dL_c0, out=J_pose[..., 1, 1])
+            del L_c2, tmp67
             np.subtract(L_c0*de1_dL_c1, L_c1*de1_dL_c0, out=J_pose[..., 1, 2])
             del L_c0, L_c1
-            np.subtract(-tmp31, d_c2*de1_dL_c1, out=J_pose[..., 1, 3])
-            del tmp31
-            np.add(tmp32, d_c2*de1_dL_c0, out=J_pose[..., 1, 4])
-            del d_c2, tmp32
+            np.subtract(-tmp79, d_c2*de1_dL_c1, out=J_pose[..., 1, 3])
+            del tmp79
+            np.add(tmp80, d_c2*de1_dL_c0, out=J_pose[..., 1, 4])
+            del d_c2, tmp80
             np.subtract(d_c0*de1_dL_c1, d_c1*de1_dL_c0, out=J_pose[..., 1, 5])
             del d_c0, d_c1, de1_dL_c0, de1_dL_c1
 

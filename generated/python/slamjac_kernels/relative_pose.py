@@ -50,7 +50,7 @@ def _evaluate(chunk, batch, inputs, trailing, outputs):
 def relative_pose_error_se3_left(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=True, with_J_j=True):
     """Relative pose error e = Log(z_ij⁻¹·x_i⁻¹·x_j) with 6×6 Jacobians for x ← Exp(δξ)·x.
 
-    Notes §5.1, eqs 97, 114, 116, 120, 124, 125. Op count: 694 (after CSE).
+    Notes §5.1, eqs 97, 114, 116, 120, 124, 125. Op count: 670 (after CSE).
     Tangent vectors rotation first, ξ = [ω; v]; x = [R t; 0 1]. J_i, J_j = ∂e/∂δξ for
     the left perturbation x ← Exp(δξ)·x of eqs 116–125 (eq 125: J_i =
     −J_r⁻¹(e)·Ad_{x_j⁻¹}, J_j = J_r⁻¹(e)·Ad_{x_j⁻¹}), exact J_r⁻¹.
@@ -171,9 +171,9 @@ def _relative_pose_error_se3_left_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i, 
     del z_hat_R01, z_hat_R11, z_hat_R21
     E_R22 = R_ij_0_2*z_hat_R02 + R_ij_1_2*z_hat_R12 + R_ij_2_2*z_hat_R22
     del z_hat_R02, z_hat_R12, z_hat_R22
-    tmp112 = -1.0 + E_R00 + E_R11 + E_R22
-    e_cos0 = tmp112/2.0
-    del tmp112
+    tmp118 = -1.0 + E_R00 + E_R11 + E_R22
+    e_cos0 = tmp118/2.0
+    del tmp118
     tmp7 = -e_cos0
     tmp8 = tmp6 + E_R10/2.0
     del E_R10, tmp6
@@ -210,18 +210,28 @@ def _relative_pose_error_se3_left_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i, 
     del e_axis_pi2, e_cos0, e_sin_axis2
     e_w2 = p2*p3
     del p2, p3
-    z_hat_t0 = R_i_0_0*(t_j_0 - t_i_0) + R_i_1_0*(t_j_1 - t_i_1) + R_i_2_0*(t_j_2 - t_i_2)
-    z_hat_t1 = R_i_0_1*(t_j_0 - t_i_0) + R_i_1_1*(t_j_1 - t_i_1) + R_i_2_1*(t_j_2 - t_i_2)
-    z_hat_t2 = R_i_0_2*(t_j_0 - t_i_0) + R_i_1_2*(t_j_1 - t_i_1) + R_i_2_2*(t_j_2 - t_i_2)
-    E_t0 = R_ij_0_0*(z_hat_t0 - t_ij_0) + R_ij_1_0*(z_hat_t1 - t_ij_1) + R_ij_2_0*(z_hat_t2 - t_ij_2)
-    E_t2 = R_ij_0_2*(z_hat_t0 - t_ij_0) + R_ij_1_2*(z_hat_t1 - t_ij_1) + R_ij_2_2*(z_hat_t2 - t_ij_2)
+    tmp115 = t_j_0 - t_i_0
+    tmp116 = t_j_1 - t_i_1
+    tmp117 = t_j_2 - t_i_2
+    z_hat_t0 = R_i_0_0*tmp115 + R_i_1_0*tmp116 + R_i_2_0*tmp117
+    tmp112 = z_hat_t0 - t_ij_0
+    del z_hat_t0
+    z_hat_t1 = R_i_0_1*tmp115 + R_i_1_1*tmp116 + R_i_2_1*tmp117
+    tmp113 = z_hat_t1 - t_ij_1
+    del z_hat_t1
+    z_hat_t2 = R_i_0_2*tmp115 + R_i_1_2*tmp116 + R_i_2_2*tmp117
+    del tmp115, tmp116, tmp117
+    tmp114 = z_hat_t2 - t_ij_2
+    del z_hat_t2
+    E_t0 = R_ij_0_0*tmp112 + R_ij_1_0*tmp113 + R_ij_2_0*tmp114
+    E_t2 = R_ij_0_2*tmp112 + R_ij_1_2*tmp113 + R_ij_2_2*tmp114
     arg1 = (e_w0*e_w0) + (e_w1*e_w1) + (e_w2*e_w2)
     # (1 − (θ/2)·cot(θ/2))/θ² as a function of θ²: Taylor series below 1, closed form above
     f1_arg = np.maximum(arg1, 1.0)  # keeps the unused branch finite
     f1 = np.where(arg1 < 1.0, 0.08333333333333333 + arg1*(0.001388888888888889 + arg1*(3.306878306878307e-05 + arg1*(8.267195767195768e-07 + arg1*(2.08767569878681e-08 + arg1*(5.284190138687493e-10 + arg1*(1.3382536530684679e-11 + arg1*(3.3896802963225827e-13 + arg1*(8.586062056277845e-15 + arg1*(2.174868698558062e-16 + arg1*(5.5090028283602295e-18 + arg1*(1.3954464685812522e-19))))))))))), (1.0 - np.sqrt(f1_arg)*(1.0/np.tan(np.sqrt(f1_arg)/2.0))/2.0)/f1_arg)
     del arg1, f1_arg
-    E_t1 = R_ij_0_1*(z_hat_t0 - t_ij_0) + R_ij_1_1*(z_hat_t1 - t_ij_1) + R_ij_2_1*(z_hat_t2 - t_ij_2)
-    del z_hat_t0, z_hat_t1, z_hat_t2
+    E_t1 = R_ij_0_1*tmp112 + R_ij_1_1*tmp113 + R_ij_2_1*tmp114
+    del tmp112, tmp113, tmp114
     tmp11 = E_t1*e_w2
     tmp12 = E_t0*e_w1
     tmp13 = -tmp12 + E_t1*e_w0
@@ -469,7 +479,7 @@ def _relative_pose_error_se3_left_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i, 
 def relative_pose_error_se3_right(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=True, with_J_j=True):
     """Relative pose error e = Log(z_ij⁻¹·x_i⁻¹·x_j) with 6×6 Jacobians for x ← x·Exp(δξ).
 
-    Notes §5.1, eqs 97, 105, 106, 114. Op count: 658 (after CSE).
+    Notes §5.1, eqs 97, 105, 106, 114. Op count: 619 (after CSE).
     Tangent vectors rotation first, ξ = [ω; v]; x = [R t; 0 1]. J_i, J_j = ∂e/∂δξ for
     the right perturbation x ← x·Exp(δξ) that eqs 105–106 state: J_i =
     −J_r⁻¹(e)·Ad_{x_j⁻¹·x_i}, J_j = J_r⁻¹(e), exact J_r⁻¹.
@@ -587,9 +597,9 @@ def _relative_pose_error_se3_right_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i,
     e_sin_axis2 = E_R10/2.0 - tmp15
     E_R11 = R_ij_0_1*tmp4 + R_ij_1_1*tmp7 + R_ij_2_1*tmp10
     E_R22 = R_ij_0_2*tmp5 + R_ij_1_2*tmp8 + R_ij_2_2*tmp11
-    tmp103 = -1.0 + E_R00 + E_R11 + E_R22
-    e_cos0 = tmp103/2.0
-    del tmp103
+    tmp112 = -1.0 + E_R00 + E_R11 + E_R22
+    e_cos0 = tmp112/2.0
+    del tmp112
     tmp16 = -e_cos0
     tmp17 = tmp15 + E_R10/2.0
     del E_R10, tmp15
@@ -626,18 +636,31 @@ def _relative_pose_error_se3_right_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i,
     del e_axis_pi2, e_cos0, e_sin_axis2
     e_w2 = p2*p3
     del p2, p3
-    z_hat_t0 = R_i_0_0*(t_j_0 - t_i_0) + R_i_1_0*(t_j_1 - t_i_1) + R_i_2_0*(t_j_2 - t_i_2)
-    z_hat_t1 = R_i_0_1*(t_j_0 - t_i_0) + R_i_1_1*(t_j_1 - t_i_1) + R_i_2_1*(t_j_2 - t_i_2)
-    z_hat_t2 = R_i_0_2*(t_j_0 - t_i_0) + R_i_1_2*(t_j_1 - t_i_1) + R_i_2_2*(t_j_2 - t_i_2)
-    E_t0 = R_ij_0_0*(z_hat_t0 - t_ij_0) + R_ij_1_0*(z_hat_t1 - t_ij_1) + R_ij_2_0*(z_hat_t2 - t_ij_2)
-    E_t2 = R_ij_0_2*(z_hat_t0 - t_ij_0) + R_ij_1_2*(z_hat_t1 - t_ij_1) + R_ij_2_2*(z_hat_t2 - t_ij_2)
+    tmp106 = t_i_0 - t_j_0
+    tmp109 = -tmp106
+    tmp107 = t_i_1 - t_j_1
+    tmp110 = -tmp107
+    tmp108 = t_i_2 - t_j_2
+    tmp111 = -tmp108
+    z_hat_t0 = R_i_0_0*tmp109 + R_i_1_0*tmp110 + R_i_2_0*tmp111
+    tmp103 = z_hat_t0 - t_ij_0
+    del z_hat_t0
+    z_hat_t1 = R_i_0_1*tmp109 + R_i_1_1*tmp110 + R_i_2_1*tmp111
+    tmp104 = z_hat_t1 - t_ij_1
+    del z_hat_t1
+    z_hat_t2 = R_i_0_2*tmp109 + R_i_1_2*tmp110 + R_i_2_2*tmp111
+    del tmp109, tmp110, tmp111
+    tmp105 = z_hat_t2 - t_ij_2
+    del z_hat_t2
+    E_t0 = R_ij_0_0*tmp103 + R_ij_1_0*tmp104 + R_ij_2_0*tmp105
+    E_t2 = R_ij_0_2*tmp103 + R_ij_1_2*tmp104 + R_ij_2_2*tmp105
     arg1 = (e_w0*e_w0) + (e_w1*e_w1) + (e_w2*e_w2)
     # (1 − (θ/2)·cot(θ/2))/θ² as a function of θ²: Taylor series below 1, closed form above
     f1_arg = np.maximum(arg1, 1.0)  # keeps the unused branch finite
     f1 = np.where(arg1 < 1.0, 0.08333333333333333 + arg1*(0.001388888888888889 + arg1*(3.306878306878307e-05 + arg1*(8.267195767195768e-07 + arg1*(2.08767569878681e-08 + arg1*(5.284190138687493e-10 + arg1*(1.3382536530684679e-11 + arg1*(3.3896802963225827e-13 + arg1*(8.586062056277845e-15 + arg1*(2.174868698558062e-16 + arg1*(5.5090028283602295e-18 + arg1*(1.3954464685812522e-19))))))))))), (1.0 - np.sqrt(f1_arg)*(1.0/np.tan(np.sqrt(f1_arg)/2.0))/2.0)/f1_arg)
     del arg1, f1_arg
-    E_t1 = R_ij_0_1*(z_hat_t0 - t_ij_0) + R_ij_1_1*(z_hat_t1 - t_ij_1) + R_ij_2_1*(z_hat_t2 - t_ij_2)
-    del z_hat_t0, z_hat_t1, z_hat_t2
+    E_t1 = R_ij_0_1*tmp103 + R_ij_1_1*tmp104 + R_ij_2_1*tmp105
+    del tmp103, tmp104, tmp105
     tmp20 = E_t1*e_w2
     tmp21 = E_t0*e_w1
     tmp22 = -tmp21 + E_t1*e_w0
@@ -752,11 +775,12 @@ def _relative_pose_error_se3_right_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i,
             tmp61 = tmp31*tmp58 + tmp35*tmp60 + tmp36*tmp59
             tmp62 = tmp41*tmp58 + tmp42*tmp60 + tmp43*tmp59
             tmp63 = tmp45*tmp58 + tmp46*tmp60 + tmp47*tmp59
-            tmp79 = R_j_0_1*(t_i_0 - t_j_0) + R_j_1_1*(t_i_1 - t_j_1) + R_j_2_1*(t_i_2 - t_j_2)
+            tmp79 = R_j_0_1*tmp106 + R_j_1_1*tmp107 + R_j_2_1*tmp108
             tmp80 = -tmp79
-            tmp81 = R_j_0_0*(t_i_0 - t_j_0) + R_j_1_0*(t_i_1 - t_j_1) + R_j_2_0*(t_i_2 - t_j_2)
+            tmp81 = R_j_0_0*tmp106 + R_j_1_0*tmp107 + R_j_2_0*tmp108
             tmp82 = -tmp3*tmp80 - tmp4*tmp81
-            tmp83 = R_j_0_2*(t_i_0 - t_j_0) + R_j_1_2*(t_i_1 - t_j_1) + R_j_2_2*(t_i_2 - t_j_2)
+            tmp83 = R_j_0_2*tmp106 + R_j_1_2*tmp107 + R_j_2_2*tmp108
+            del tmp106, tmp107, tmp108
             tmp84 = -tmp81
             tmp85 = -tmp3*tmp83 - tmp5*tmp84
             del tmp3
@@ -867,7 +891,7 @@ def _relative_pose_error_se3_right_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i,
 def relative_pose_error_g2o(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=True, with_J_j=True):
     """Relative pose error in g2o's form e = Log(x_j⁻¹·z_ij·x_i) with 6×6 Jacobians for x ← Exp(δξ)·x.
 
-    Notes §5.2, eqs 5.2. Op count: 850 (after CSE).
+    Notes §5.2, eqs 5.2. Op count: 838 (after CSE).
     Tangent vectors rotation first, ξ = [ω; v]; x = [R t; 0 1]. Residual as g2o's
     EdgeSE3Expmap defines it (§5.2): e = Log(x_j⁻¹·z_ij·x_i). J_i, J_j = ∂e/∂δξ for the
     left update x ← Exp(δξ)·x; exact, equal to §5.2's J_l⁻¹(e)·Ad_{x_j⁻¹z_ij} and
@@ -986,9 +1010,9 @@ def _relative_pose_error_g2o_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i, J_j):
     e_sin_axis2 = E_R10/2.0 - tmp15
     E_R11 = R_j_0_1*tmp4 + R_j_1_1*tmp7 + R_j_2_1*tmp10
     E_R22 = R_j_0_2*tmp5 + R_j_1_2*tmp8 + R_j_2_2*tmp11
-    tmp130 = -1.0 + E_R00 + E_R11 + E_R22
-    e_cos0 = tmp130/2.0
-    del tmp130
+    tmp133 = -1.0 + E_R00 + E_R11 + E_R22
+    e_cos0 = tmp133/2.0
+    del tmp133
     tmp16 = -e_cos0
     tmp17 = tmp15 + E_R10/2.0
     del E_R10, tmp15
@@ -1026,17 +1050,23 @@ def _relative_pose_error_g2o_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i, J_j):
     e_w2 = p2*p3
     del p2, p3
     z_x_i_t0 = t_ij_0 + R_ij_0_0*t_i_0 + R_ij_0_1*t_i_1 + R_ij_0_2*t_i_2
+    tmp130 = z_x_i_t0 - t_j_0
+    del z_x_i_t0
     z_x_i_t1 = t_ij_1 + R_ij_1_0*t_i_0 + R_ij_1_1*t_i_1 + R_ij_1_2*t_i_2
+    tmp131 = z_x_i_t1 - t_j_1
+    del z_x_i_t1
     z_x_i_t2 = t_ij_2 + R_ij_2_0*t_i_0 + R_ij_2_1*t_i_1 + R_ij_2_2*t_i_2
-    E_t0 = R_j_0_0*(z_x_i_t0 - t_j_0) + R_j_1_0*(z_x_i_t1 - t_j_1) + R_j_2_0*(z_x_i_t2 - t_j_2)
-    E_t2 = R_j_0_2*(z_x_i_t0 - t_j_0) + R_j_1_2*(z_x_i_t1 - t_j_1) + R_j_2_2*(z_x_i_t2 - t_j_2)
+    tmp132 = z_x_i_t2 - t_j_2
+    del z_x_i_t2
+    E_t0 = R_j_0_0*tmp130 + R_j_1_0*tmp131 + R_j_2_0*tmp132
+    E_t2 = R_j_0_2*tmp130 + R_j_1_2*tmp131 + R_j_2_2*tmp132
     arg1 = (e_w0*e_w0) + (e_w1*e_w1) + (e_w2*e_w2)
     # (1 − (θ/2)·cot(θ/2))/θ² as a function of θ²: Taylor series below 1, closed form above
     f1_arg = np.maximum(arg1, 1.0)  # keeps the unused branch finite
     f1 = np.where(arg1 < 1.0, 0.08333333333333333 + arg1*(0.001388888888888889 + arg1*(3.306878306878307e-05 + arg1*(8.267195767195768e-07 + arg1*(2.08767569878681e-08 + arg1*(5.284190138687493e-10 + arg1*(1.3382536530684679e-11 + arg1*(3.3896802963225827e-13 + arg1*(8.586062056277845e-15 + arg1*(2.174868698558062e-16 + arg1*(5.5090028283602295e-18 + arg1*(1.3954464685812522e-19))))))))))), (1.0 - np.sqrt(f1_arg)*(1.0/np.tan(np.sqrt(f1_arg)/2.0))/2.0)/f1_arg)
     del arg1, f1_arg
-    E_t1 = R_j_0_1*(z_x_i_t0 - t_j_0) + R_j_1_1*(z_x_i_t1 - t_j_1) + R_j_2_1*(z_x_i_t2 - t_j_2)
-    del z_x_i_t0, z_x_i_t1, z_x_i_t2
+    E_t1 = R_j_0_1*tmp130 + R_j_1_1*tmp131 + R_j_2_1*tmp132
+    del tmp130, tmp131, tmp132
     tmp20 = E_t1*e_w2
     tmp21 = E_t0*e_w1
     tmp22 = -tmp21 + E_t1*e_w0
@@ -1295,7 +1325,7 @@ def _relative_pose_error_g2o_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i, J_j):
 def relative_pose_error_se3_left_approximate1(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=True, with_J_j=True):
     """APPROXIMATE Jacobians: relative pose error e = Log(z_ij⁻¹·x_i⁻¹·x_j), T ← Exp(δξ)·T, J_r⁻¹ ≈ I + ½·ad_e.
 
-    Notes §5.1, eqs 125, 126. Op count: 518 (after CSE).
+    Notes §5.1, eqs 125, 126. Op count: 503 (after CSE).
     Tangent vectors rotation first, ξ = [ω; v]; x = [R t; 0 1]. APPROXIMATE: the exact
     residual, but in the Jacobians J_r(e)⁻¹ ≈ I + ½·ad_e = I + ½·[[ω]×, 0], [[v]×,
     [ω]×]] (eq 126 in the block order of ξ = [ω; v]; the notes print [v; ω]'s), first
@@ -1406,9 +1436,9 @@ def _relative_pose_error_se3_left_approximate1_chunk(R_i, t_i, R_j, t_j, R_ij, t
     E_R01 = R_ij_0_0*z_hat_R01 + R_ij_1_0*z_hat_R11 + R_ij_2_0*z_hat_R21
     E_R10 = R_ij_0_1*z_hat_R00 + R_ij_1_1*z_hat_R10 + R_ij_2_1*z_hat_R20
     del z_hat_R00, z_hat_R10, z_hat_R20
-    tmp75 = E_R01 + E_R10
-    tmp0 = tmp75/2.0
-    del tmp75
+    tmp81 = E_R01 + E_R10
+    tmp0 = tmp81/2.0
+    del tmp81
     tmp1 = E_R02 + E_R20
     del E_R02, E_R20
     e_sin_axis2 = (E_R10 - E_R01)/2.0
@@ -1451,11 +1481,21 @@ def _relative_pose_error_se3_left_approximate1_chunk(R_i, t_i, R_j, t_j, R_ij, t
     del e_axis_pi2, e_cos0, e_sin_axis2
     e_w2 = p2*p3
     del p2, p3
-    z_hat_t0 = R_i_0_0*(t_j_0 - t_i_0) + R_i_1_0*(t_j_1 - t_i_1) + R_i_2_0*(t_j_2 - t_i_2)
-    z_hat_t1 = R_i_0_1*(t_j_0 - t_i_0) + R_i_1_1*(t_j_1 - t_i_1) + R_i_2_1*(t_j_2 - t_i_2)
-    z_hat_t2 = R_i_0_2*(t_j_0 - t_i_0) + R_i_1_2*(t_j_1 - t_i_1) + R_i_2_2*(t_j_2 - t_i_2)
-    E_t0 = R_ij_0_0*(z_hat_t0 - t_ij_0) + R_ij_1_0*(z_hat_t1 - t_ij_1) + R_ij_2_0*(z_hat_t2 - t_ij_2)
-    E_t2 = R_ij_0_2*(z_hat_t0 - t_ij_0) + R_ij_1_2*(z_hat_t1 - t_ij_1) + R_ij_2_2*(z_hat_t2 - t_ij_2)
+    tmp78 = t_i_0 - t_j_0
+    tmp79 = t_i_1 - t_j_1
+    tmp80 = t_i_2 - t_j_2
+    z_hat_t0 = -R_i_0_0*tmp78 - R_i_1_0*tmp79 - R_i_2_0*tmp80
+    tmp75 = z_hat_t0 - t_ij_0
+    del z_hat_t0
+    z_hat_t1 = -R_i_0_1*tmp78 - R_i_1_1*tmp79 - R_i_2_1*tmp80
+    tmp76 = z_hat_t1 - t_ij_1
+    del z_hat_t1
+    z_hat_t2 = -R_i_0_2*tmp78 - R_i_1_2*tmp79 - R_i_2_2*tmp80
+    del tmp78, tmp79, tmp80
+    tmp77 = z_hat_t2 - t_ij_2
+    del z_hat_t2
+    E_t0 = R_ij_0_0*tmp75 + R_ij_1_0*tmp76 + R_ij_2_0*tmp77
+    E_t2 = R_ij_0_2*tmp75 + R_ij_1_2*tmp76 + R_ij_2_2*tmp77
     arg0 = (e_w0*e_w0) + (e_w1*e_w1) + (e_w2*e_w2)
     # (1 − (θ/2)·cot(θ/2))/θ² as a function of θ²: Taylor series below 1, closed form above
     f0_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
@@ -1463,8 +1503,8 @@ def _relative_pose_error_se3_left_approximate1_chunk(R_i, t_i, R_j, t_j, R_ij, t
     del arg0, f0_arg
     tmp9 = E_t0*e_w2
     tmp10 = tmp9 - E_t2*e_w0
-    E_t1 = R_ij_0_1*(z_hat_t0 - t_ij_0) + R_ij_1_1*(z_hat_t1 - t_ij_1) + R_ij_2_1*(z_hat_t2 - t_ij_2)
-    del z_hat_t0, z_hat_t1, z_hat_t2
+    E_t1 = R_ij_0_1*tmp75 + R_ij_1_1*tmp76 + R_ij_2_1*tmp77
+    del tmp75, tmp76, tmp77
     tmp5 = E_t1*e_w2
     tmp6 = E_t0*e_w1
     tmp7 = E_t1*e_w0
@@ -1656,7 +1696,7 @@ def _relative_pose_error_se3_left_approximate1_chunk(R_i, t_i, R_j, t_j, R_ij, t
 def relative_pose_error_se3_left_approximate0(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=True, with_J_j=True):
     """APPROXIMATE Jacobians: relative pose error e = Log(z_ij⁻¹·x_i⁻¹·x_j), T ← Exp(δξ)·T, J_r⁻¹ ≈ I.
 
-    Notes §5.1, eqs 125, 126. Op count: 354 (after CSE).
+    Notes §5.1, eqs 125, 126. Op count: 330 (after CSE).
     Tangent vectors rotation first, ξ = [ω; v]; x = [R t; 0 1]. APPROXIMATE: the exact
     residual, but in the Jacobians J_r(e)⁻¹ ≈ I (the text after eq 126): the Jacobians'
     relative error grows like |e|/2. They equal the exact ones only at e = 0.
@@ -1778,9 +1818,9 @@ def _relative_pose_error_se3_left_approximate0_chunk(R_i, t_i, R_j, t_j, R_ij, t
     del z_hat_R01, z_hat_R11, z_hat_R21
     E_R22 = R_ij_0_2*z_hat_R02 + R_ij_1_2*z_hat_R12 + R_ij_2_2*z_hat_R22
     del z_hat_R02, z_hat_R12, z_hat_R22
-    tmp39 = -1.0 + E_R00 + E_R11 + E_R22
-    e_cos0 = tmp39/2.0
-    del tmp39
+    tmp45 = -1.0 + E_R00 + E_R11 + E_R22
+    e_cos0 = tmp45/2.0
+    del tmp45
     tmp4 = -e_cos0
     tmp5 = tmp3 + E_R10/2.0
     del E_R10, tmp3
@@ -1817,18 +1857,28 @@ def _relative_pose_error_se3_left_approximate0_chunk(R_i, t_i, R_j, t_j, R_ij, t
     del e_axis_pi2, e_cos0, e_sin_axis2
     e_w2 = p2*p3
     del p2, p3
-    z_hat_t0 = R_i_0_0*(t_j_0 - t_i_0) + R_i_1_0*(t_j_1 - t_i_1) + R_i_2_0*(t_j_2 - t_i_2)
-    z_hat_t1 = R_i_0_1*(t_j_0 - t_i_0) + R_i_1_1*(t_j_1 - t_i_1) + R_i_2_1*(t_j_2 - t_i_2)
-    z_hat_t2 = R_i_0_2*(t_j_0 - t_i_0) + R_i_1_2*(t_j_1 - t_i_1) + R_i_2_2*(t_j_2 - t_i_2)
-    E_t0 = R_ij_0_0*(z_hat_t0 - t_ij_0) + R_ij_1_0*(z_hat_t1 - t_ij_1) + R_ij_2_0*(z_hat_t2 - t_ij_2)
-    E_t2 = R_ij_0_2*(z_hat_t0 - t_ij_0) + R_ij_1_2*(z_hat_t1 - t_ij_1) + R_ij_2_2*(z_hat_t2 - t_ij_2)
+    tmp42 = t_j_0 - t_i_0
+    tmp43 = t_j_1 - t_i_1
+    tmp44 = t_j_2 - t_i_2
+    z_hat_t0 = R_i_0_0*tmp42 + R_i_1_0*tmp43 + R_i_2_0*tmp44
+    tmp39 = z_hat_t0 - t_ij_0
+    del z_hat_t0
+    z_hat_t1 = R_i_0_1*tmp42 + R_i_1_1*tmp43 + R_i_2_1*tmp44
+    tmp40 = z_hat_t1 - t_ij_1
+    del z_hat_t1
+    z_hat_t2 = R_i_0_2*tmp42 + R_i_1_2*tmp43 + R_i_2_2*tmp44
+    del tmp42, tmp43, tmp44
+    tmp41 = z_hat_t2 - t_ij_2
+    del z_hat_t2
+    E_t0 = R_ij_0_0*tmp39 + R_ij_1_0*tmp40 + R_ij_2_0*tmp41
+    E_t2 = R_ij_0_2*tmp39 + R_ij_1_2*tmp40 + R_ij_2_2*tmp41
     arg0 = (e_w0*e_w0) + (e_w1*e_w1) + (e_w2*e_w2)
     # (1 − (θ/2)·cot(θ/2))/θ² as a function of θ²: Taylor series below 1, closed form above
     f0_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
     f0 = np.where(arg0 < 1.0, 0.08333333333333333 + arg0*(0.001388888888888889 + arg0*(3.306878306878307e-05 + arg0*(8.267195767195768e-07 + arg0*(2.08767569878681e-08 + arg0*(5.284190138687493e-10 + arg0*(1.3382536530684679e-11 + arg0*(3.3896802963225827e-13 + arg0*(8.586062056277845e-15 + arg0*(2.174868698558062e-16 + arg0*(5.5090028283602295e-18 + arg0*(1.3954464685812522e-19))))))))))), (1.0 - np.sqrt(f0_arg)*(1.0/np.tan(np.sqrt(f0_arg)/2.0))/2.0)/f0_arg)
     del arg0, f0_arg
-    E_t1 = R_ij_0_1*(z_hat_t0 - t_ij_0) + R_ij_1_1*(z_hat_t1 - t_ij_1) + R_ij_2_1*(z_hat_t2 - t_ij_2)
-    del z_hat_t0, z_hat_t1, z_hat_t2
+    E_t1 = R_ij_0_1*tmp39 + R_ij_1_1*tmp40 + R_ij_2_1*tmp41
+    del tmp39, tmp40, tmp41
     tmp9 = E_t0*e_w1
     tmp10 = -tmp9 + E_t1*e_w0
     tmp11 = E_t0*e_w2

@@ -63,22 +63,22 @@ Eigen::Matrix<Scalar, 6, 1> Se3Log(
   } else {
     p0 = xi_sin_axis0;
   }
-  const Scalar arg2 = Scalar(1) - xi_cos0;
-  // θ/sin θ as a function of u = 1 − cos θ: Taylor series below 0.1, closed form above
-  Scalar f3;
-  if (arg2 < Scalar(0.1)) {
-    f3 = Scalar(1) + arg2*(Scalar(0.3333333333333333) + arg2*(Scalar(0.13333333333333333) + arg2*(Scalar(0.05714285714285714) + arg2*(Scalar(0.025396825396825397) + arg2*(Scalar(0.011544011544011544) + arg2*(Scalar(0.005328005328005328) + arg2*(Scalar(0.0024864024864024864) + arg2*(Scalar(0.0011700717583070525) + arg2*(Scalar(0.0005542445170928143) + arg2*(Scalar(0.00026392596052038776) + arg2*(Scalar(0.00012622545937931588) + arg2*(Scalar(6.058822050207163e-05) + arg2*(Scalar(2.9172106167664115e-05))))))))))))));
-  } else {
-    f3 = acos(Scalar(1) - arg2)/sqrt(arg2*(Scalar(2) - arg2));
-  }
-  const Scalar xi_angle0 = atan2(sqrt((xi_sin_axis0*xi_sin_axis0) + (xi_sin_axis1*xi_sin_axis1) + (xi_sin_axis2*xi_sin_axis2)), xi_cos0);
   const Scalar tmp10 = tmp3 + R(2, 1)/Scalar(2);
   const Scalar xi_axis_pi1 = tmp10*xi_sin_axis2 + tmp8*xi_sin_axis0 + xi_sin_axis1*(R(1, 1) + tmp7);
   const Scalar xi_axis_pi2 = tmp10*xi_sin_axis1 + tmp9*xi_sin_axis0 + xi_sin_axis2*(R(2, 2) + tmp7);
   Scalar p3;
   if (xi_cos0 < Scalar(0)) {
+    const Scalar xi_angle0 = atan2(sqrt((xi_sin_axis0*xi_sin_axis0) + (xi_sin_axis1*xi_sin_axis1) + (xi_sin_axis2*xi_sin_axis2)), xi_cos0);
     p3 = xi_angle0/sqrt((xi_axis_pi0*xi_axis_pi0) + (xi_axis_pi1*xi_axis_pi1) + (xi_axis_pi2*xi_axis_pi2));
   } else {
+    const Scalar arg2 = Scalar(1) - xi_cos0;
+    // θ/sin θ as a function of u = 1 − cos θ: Taylor series below 0.1, closed form above
+    Scalar f3;
+    if (arg2 < Scalar(0.1)) {
+      f3 = Scalar(1) + arg2*(Scalar(0.3333333333333333) + arg2*(Scalar(0.13333333333333333) + arg2*(Scalar(0.05714285714285714) + arg2*(Scalar(0.025396825396825397) + arg2*(Scalar(0.011544011544011544) + arg2*(Scalar(0.005328005328005328) + arg2*(Scalar(0.0024864024864024864) + arg2*(Scalar(0.0011700717583070525) + arg2*(Scalar(0.0005542445170928143) + arg2*(Scalar(0.00026392596052038776) + arg2*(Scalar(0.00012622545937931588) + arg2*(Scalar(6.058822050207163e-05) + arg2*(Scalar(2.9172106167664115e-05))))))))))))));
+    } else {
+      f3 = acos(Scalar(1) - arg2)/sqrt(arg2*(Scalar(2) - arg2));
+    }
     p3 = f3;
   }
   const Scalar xi_w0 = p0*p3;
