@@ -16,7 +16,8 @@ What it does (bench/README.md explains the method and how to read the tables):
      generated Python (bench/python_bench.py, bench/symforce_ref.py);
   6. times `python3 -m derive generate --out <fresh dir>` (wall time, per-family lines from
      stderr, peak RSS from /usr/bin/time -v);
-  7. writes bench/RESULTS.md, bench/instructions.png and bench/out/results.json.
+  7. writes bench/RESULTS.md, bench/instructions.png and bench/out/results.json (with --results
+     PATH: PATH and the chart beside it as PATH.png, the committed chart left alone).
 
 Intermediate files go to bench/out/ (gitignored). Exit status: 0 when everything ran, 1 when
 a build, a check, a measurement or the generation failed (RESULTS.md says which). A part
@@ -570,8 +571,8 @@ def render(results: dict) -> str:
           f"{ratio_cell(ir_of(g), ir_of(a), AUTODIFF_RATIO) if a else '—'} | "
           f"{fmt(ns(g), 1)} | {fmt(ns(h), 1)} | {fmt(ns(a), 1)} |")
     A("")
-    if CHART.exists():
-        A(f"![instructions per call]({CHART.name})")
+    if results.get("chart"):
+        A(f"![instructions per call]({results['chart']})")
         A("")
 
     A("## Op counts (after CSE)")
@@ -814,10 +815,16 @@ def main(argv=None) -> int:
                "have_time": Path("/usr/bin/time").exists(), "digests": digests,
                "builds": {binary(*v).name: b["cmd"] for v, b in builds.items()}}
     (OUT / "results.json").write_text(json.dumps(results, indent=2, ensure_ascii=False) + "\n")
+    # The chart goes next to the results file: bench/instructions.png for the default,
+    # <results>.png for --results elsewhere (a trial run leaves the committed chart alone).
+    chart = CHART if args.results.resolve() == (BENCH / "RESULTS.md").resolve() \
+        else args.results.with_suffix(".png")
     if VENV_PY.exists():
-        r = run([str(VENV_PY), str(BENCH / "chart.py"), str(OUT / "results.json"), str(CHART)])
+        r = run([str(VENV_PY), str(BENCH / "chart.py"), str(OUT / "results.json"), str(chart)])
         if r.returncode != 0:
             problems.append(f"chart failed: {r.stderr.strip()[-500:]}")
+        elif chart.exists():
+            results["chart"] = chart.name
     args.results.write_text(render(results), encoding="utf-8")
     print(f"wrote {rel(args.results)} and {rel(OUT / 'results.json')}", file=sys.stderr)
     for p in problems:
