@@ -27,6 +27,44 @@ function(slamjac_test_target_options target)
     CXX_STANDARD 17 CXX_STANDARD_REQUIRED ON CXX_EXTENSIONS OFF)
 endfunction()
 
+# Bad and boundary inputs in C++: a driver program built from kernels.json (every kernel,
+# float and double) evaluates the cases of py_tests/test_hardening_bad_input.py, which
+# checks the documented behaviour and agreement with NumPy. In the SLAMJAC_SANITIZE build
+# this runs every such case under ASan + UBSan. Its sources are written at build time, one
+# translation unit per kernel (compiled in parallel) plus the table and main; the list of
+# file names is read at configure time, and a change of kernels.json re-runs CMake.
+# (Defined before the test executables so that its largest compiles start first.)
+find_package(Python3 COMPONENTS Interpreter REQUIRED)
+get_filename_component(SLAMJAC_KERNELS_JSON "${SLAMJAC_KERNEL_INCLUDE_DIR}/../../kernels.json" ABSOLUTE)
+set(driver_script "${CMAKE_CURRENT_SOURCE_DIR}/bad_input_driver.py")
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS
+             "${SLAMJAC_KERNELS_JSON}" "${driver_script}")
+execute_process(
+  COMMAND "${Python3_EXECUTABLE}" "${driver_script}" --list "${SLAMJAC_KERNELS_JSON}"
+  OUTPUT_VARIABLE driver_files ERROR_VARIABLE driver_error RESULT_VARIABLE driver_result
+  OUTPUT_STRIP_TRAILING_WHITESPACE)
+if(NOT driver_result EQUAL 0)
+  message(FATAL_ERROR "cpp_tests/bad_input_driver.py --list failed: ${driver_error}")
+endif()
+set(driver_dir "${CMAKE_CURRENT_BINARY_DIR}/kernel_driver")
+string(REPLACE "\n" ";" driver_files "${driver_files}")
+list(TRANSFORM driver_files PREPEND "${driver_dir}/" OUTPUT_VARIABLE driver_sources)
+add_custom_command(
+  OUTPUT ${driver_sources} "${driver_dir}/kernel_driver.h"
+  COMMAND Python3::Interpreter "${driver_script}" "${SLAMJAC_KERNELS_JSON}" "${driver_dir}"
+  DEPENDS "${driver_script}" "${SLAMJAC_KERNELS_JSON}"
+  COMMENT "Writing the kernel driver sources from kernels.json")
+add_executable(slamjac_kernel_driver ${driver_sources})
+target_include_directories(slamjac_kernel_driver PRIVATE "${driver_dir}")
+target_link_libraries(slamjac_kernel_driver PRIVATE slamjac::kernels)
+slamjac_test_target_options(slamjac_kernel_driver)
+add_test(NAME bad_input_cpp
+         COMMAND Python3::Interpreter -m pytest -q -p no:cacheprovider
+                 py_tests/test_hardening_bad_input.py -k "cpp"
+         WORKING_DIRECTORY "${PROJECT_SOURCE_DIR}")
+set_tests_properties(bad_input_cpp PROPERTIES
+  ENVIRONMENT "SLAMJAC_CPP_DRIVER=$<TARGET_FILE:slamjac_kernel_driver>")
+
 file(GLOB SLAMJAC_TEST_SOURCES CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/test_*.cpp")
 foreach(source IN LISTS SLAMJAC_TEST_SOURCES)
   get_filename_component(name "${source}" NAME_WE)
@@ -56,26 +94,3 @@ add_library(slamjac_header_checks OBJECT ${header_check_sources})
 target_link_libraries(slamjac_header_checks PRIVATE slamjac::kernels)
 slamjac_test_target_options(slamjac_header_checks)
 endif()
-
-# Bad and boundary inputs in C++: a driver program built from kernels.json (every kernel,
-# float and double) evaluates the cases of py_tests/test_hardening_bad_input.py, which
-# checks the documented behaviour and agreement with NumPy. In the SLAMJAC_SANITIZE build
-# this runs every such case under ASan + UBSan.
-find_package(Python3 COMPONENTS Interpreter REQUIRED)
-get_filename_component(SLAMJAC_KERNELS_JSON "${SLAMJAC_KERNEL_INCLUDE_DIR}/../../kernels.json" ABSOLUTE)
-set(driver_source "${CMAKE_CURRENT_BINARY_DIR}/kernel_driver.cpp")
-add_custom_command(
-  OUTPUT "${driver_source}"
-  COMMAND Python3::Interpreter "${CMAKE_CURRENT_SOURCE_DIR}/bad_input_driver.py"
-          "${SLAMJAC_KERNELS_JSON}" "${driver_source}"
-  DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/bad_input_driver.py" "${SLAMJAC_KERNELS_JSON}"
-  COMMENT "Writing the kernel driver from kernels.json")
-add_executable(slamjac_kernel_driver "${driver_source}")
-target_link_libraries(slamjac_kernel_driver PRIVATE slamjac::kernels)
-slamjac_test_target_options(slamjac_kernel_driver)
-add_test(NAME bad_input_cpp
-         COMMAND Python3::Interpreter -m pytest -q -p no:cacheprovider
-                 py_tests/test_hardening_bad_input.py -k "cpp"
-         WORKING_DIRECTORY "${PROJECT_SOURCE_DIR}")
-set_tests_properties(bad_input_cpp PROPERTIES
-  ENVIRONMENT "SLAMJAC_CPP_DRIVER=$<TARGET_FILE:slamjac_kernel_driver>")
