@@ -11,10 +11,20 @@ option(SLAMJAC_SANITIZE "Build the C++ tests with -fsanitize=address,undefined" 
 set(SLAMJAC_SANITIZE_OPT "-O1" CACHE STRING "Optimisation level of the sanitizer build")
 set(SLAMJAC_SANITIZER_FLAGS -fsanitize=address,undefined -fno-sanitize-recover=all
     -fno-omit-frame-pointer)
+# GCC's points-to analysis ("tree PTA" in -ftime-report) is superlinear in the size of a
+# function, and ASan makes every local's address taken: ImuErrorWeighted<double> alone
+# took 140 s to compile at -O1, 120 s of it in PTA; 20 s without it. It is an optimisation,
+# not a check: the instrumentation is inserted either way (with less alias knowledge the
+# optimiser removes fewer memory accesses, so fewer escape being checked).
+option(SLAMJAC_SANITIZE_NO_PTA "Sanitizer build with GCC: add -fno-tree-pta (compile time)" ON)
+set(SLAMJAC_SANITIZE_COMPILE_SPEED "")
+if(SLAMJAC_SANITIZE_NO_PTA AND CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+  set(SLAMJAC_SANITIZE_COMPILE_SPEED -fno-tree-pta)
+endif()
 
 function(slamjac_test_target_options target)
   if(SLAMJAC_SANITIZE)
-    set(opt ${SLAMJAC_SANITIZE_OPT} ${SLAMJAC_SANITIZER_FLAGS})
+    set(opt ${SLAMJAC_SANITIZE_OPT} ${SLAMJAC_SANITIZE_COMPILE_SPEED} ${SLAMJAC_SANITIZER_FLAGS})
     target_link_options(${target} PRIVATE ${SLAMJAC_SANITIZER_FLAGS})
   else()
     set(opt $<$<CONFIG:Release>:-O2>)   # override CMake's -O3: faster to compile, same checks
