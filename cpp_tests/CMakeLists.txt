@@ -41,7 +41,7 @@ endfunction()
 # float and double) evaluates the cases of py_tests/test_hardening_bad_input.py, which
 # checks the documented behaviour and agreement with NumPy. In the SLAMJAC_SANITIZE build
 # this runs every such case under ASan + UBSan. Its sources are written at build time, one
-# translation unit per kernel (compiled in parallel) plus the table and main; the list of
+# translation unit per family (compiled in parallel) plus the table and main; the list of
 # file names is read at configure time, and a change of kernels.json re-runs CMake.
 # (Defined before the test executables so that its largest compiles start first.)
 find_package(Python3 COMPONENTS Interpreter REQUIRED)
