@@ -112,12 +112,11 @@ def so3_right_jacobian(w) -> sp.Matrix:
 
 
 def so3_right_jacobian_from_half_angle(w) -> sp.Matrix:
-    """J_r(w) with (1 − cos θ)/θ² written as 2·(sin(θ/2)/θ)², the coefficient quat_exp(w)
-    already computes: for a kernel that needs both, one series function fewer."""
-    w = sp.Matrix(w)
-    W = hat(w)
-    s = _theta_squared(w)
-    return sp.eye(3) - 2 * HalfAngleSinOverTheta(s)**2 * W + ThetaMinusSinOverTheta3(s) * W * W
+    """so3_right_jacobian(w) with (1 − cos θ)/θ² written as 2·(sin(θ/2)/θ)², the
+    coefficient quat_exp(w) already computes: for a kernel that needs both, one series
+    function fewer."""
+    s = _theta_squared(sp.Matrix(w))
+    return so3_right_jacobian(w).xreplace({OneMinusCosOverTheta2(s): 2 * HalfAngleSinOverTheta(s)**2})
 
 
 def so3_left_jacobian_inverse(w) -> sp.Matrix:

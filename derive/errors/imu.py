@@ -151,8 +151,9 @@ def _perturbed_step(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_1, ba, bg, dt, 
       γ'⁻¹ ⊗ γ'(ρ) = Exp(R(q_inc)ᵀ·δθ) ⊗ Exp(ψ) for unit quaternions (conjugation).
     Rotations act through R(q ⊗ p) = R(q)·R(p). ψ is first order, so Exp(ψ) is written
     I + [ψ]× (quaternion [1, ψ/2]): the same derivative at 0, and a symbolic derivative
-    that stays small (the exact Exp costs ~20 s more here). Differentiating Exp's
-    coefficients instead gives the same F and V in 1154 operations instead of 777;
+    that stays small (the exact Exp took 26 s to derive here, this 2.7 s). The earlier
+    derivation through Exp's own coefficients gave the same F and V in 1154 operations
+    (777 now);
     py_tests/test_imu.py checks F and V against finite differences of the step itself."""
     dt = dt[0]
     blk = lambda v, k: v[k:k + 3, 0]                                   # noqa: E731
