@@ -56,6 +56,11 @@ CXX = os.environ.get("CXX", "g++")
 CXXFLAGS = ["-std=c++17", "-O3", "-march=x86-64", "-DNDEBUG", "-fno-ipa-sra"]
 SCALARS = ["double", "float"]
 MODES = {"inline": 0, "noinline": 1}
+# A diagnostic build, not a target: noinline again, with GCC's basic-block (SLP) vectoriser
+# off, to show how much of a gap to the hand-written twin is that pass's packing (shuffles
+# and moves around a few packed multiplies) rather than arithmetic. Generated and hand
+# cases only, kernel Ir only.
+DIAGNOSTIC = {"noslp": ["-fno-tree-slp-vectorize"]}
 VENV_PY = BENCH / ".venv" / "bin" / "python"
 HAVE_CERES = Path("/usr/include/ceres/autodiff_cost_function.h").exists()
 HAVE_GBENCH = Path("/usr/include/benchmark/benchmark.h").exists()
@@ -203,12 +208,15 @@ def binary(prog: Program, scalar: str, mode: str) -> Path:
 def build(prog: Program, scalar: str, mode: str) -> dict:
     exe = binary(prog, scalar, mode)
     exe.parent.mkdir(parents=True, exist_ok=True)
-    ceres = HAVE_CERES and scalar == "double"
-    cmd = [CXX, *CXXFLAGS, f"-DBENCH_SCALAR={scalar}", f"-DBENCH_NOINLINE={MODES[mode]}",
-           f"-DBENCH_CERES={int(ceres)}", f"-DBENCH_GBENCH={int(HAVE_GBENCH)}",
+    diagnostic = mode in DIAGNOSTIC
+    ceres = HAVE_CERES and scalar == "double" and not diagnostic
+    gbench = HAVE_GBENCH and not diagnostic
+    cmd = [CXX, *CXXFLAGS, *DIAGNOSTIC.get(mode, []), f"-DBENCH_SCALAR={scalar}",
+           f"-DBENCH_NOINLINE={MODES.get(mode, 1)}",
+           f"-DBENCH_CERES={int(ceres)}", f"-DBENCH_GBENCH={int(gbench)}",
            f"-I{INCLUDE}", f"-I{EIGEN}", f"-I{BENCH / 'cpp'}", str(ROOT / prog.source),
            "-o", str(exe)]
-    cmd += (["-lceres", "-lglog"] if ceres else []) + (["-lbenchmark", "-lpthread"] if HAVE_GBENCH else [])
+    cmd += (["-lceres", "-lglog"] if ceres else []) + (["-lbenchmark", "-lpthread"] if gbench else [])
     r = run(cmd)
     return {"ok": r.returncode == 0, "cmd": " ".join(cmd), "log": (r.stdout + r.stderr)[-4000:]}
 
@@ -234,6 +242,10 @@ def measure_case(exe: Path, case: str, mode: str, calls: int) -> dict:
     cg.mkdir(parents=True, exist_ok=True)
     stem = f"{exe.name}.{case}"
     res = {}
+    if mode in DIAGNOSTIC:
+        res["kernel"] = callgrind_total(exe, ["run", case, str(calls)], cg / f"{stem}.kernel.out",
+                                        f"kernel_{case}") / calls
+        return res
     loop = callgrind_total(exe, ["run", case, str(calls)], cg / f"{stem}.loop.out",
                            f"bench_loop_{case}")
     res["loop"] = loop / calls
@@ -575,6 +587,25 @@ def render(results: dict) -> str:
         A(f"![instructions per call]({results['chart']})")
         A("")
 
+    A("### Diagnostic: the same without GCC's SLP vectoriser")
+    A("")
+    A("Not a target; the verdicts above use the flags in the machine table. The *noinline* build "
+      f"again with `{' '.join(DIAGNOSTIC['noslp'])}` added, kernel Ir per call, for the kernels that "
+      "have a hand-written twin. Where *gen / hand* is below 1 here but not above, the gap is that "
+      "pass's packing (shuffles and moves around a few packed operations), not more arithmetic.")
+    A("")
+    A("| kernel | scalar | Ir generated | Ir hand | gen / hand | gen / hand with SLP |")
+    A("| --- | --- | ---: | ---: | ---: | ---: |")
+    for r in rows:
+        g, h = r["gen"], r["hand"]
+        if not h:
+            continue
+        key = ("noslp", "kernel")
+        A(f"| {g['kernel']} | {g['scalar']} | {fmt(ir_of(g, key))} | {fmt(ir_of(h, key))} | "
+          f"{ratio_cell(ir_of(g, key), ir_of(h, key), HAND_RATIO)} | "
+          f"{ratio_cell(ir_of(g), ir_of(h), HAND_RATIO)} |")
+    A("")
+
     A("## Op counts (after CSE)")
     A("")
     A("Ours: `generated/kernels.json` `op_count` (= the header's `Op count:` comment), residual and every "
@@ -696,8 +727,9 @@ def main(argv=None) -> int:
     if not HAVE_GBENCH:
         notes.append("Google Benchmark not installed: no ns/call (bash scripts/install_bench.sh)")
 
-    print(f"building {len(programs) * len(SCALARS) * len(MODES)} bench binaries ...", file=sys.stderr)
-    variants = [(prog, s, mode) for prog in programs for s in SCALARS for mode in MODES]
+    modes = [*MODES, *DIAGNOSTIC]
+    print(f"building {len(programs) * len(SCALARS) * len(modes)} bench binaries ...", file=sys.stderr)
+    variants = [(prog, s, mode) for prog in programs for s in SCALARS for mode in modes]
     with cf.ThreadPoolExecutor(args.jobs) as pool:
         builds = dict(zip(variants, pool.map(lambda v: build(*v), variants)))
     for v, b in builds.items():
@@ -726,7 +758,8 @@ def main(argv=None) -> int:
             cases.setdefault(key, {"program": prog.name, "case": name, "kernel": kernel,
                                    "kind": kind, "twin": "" if twin == "-" else twin,
                                    "scalar": scalar, "check": chk.stdout.strip()})
-            jobs.append((key, exe, name, mode))
+            if mode not in DIAGNOSTIC or kind in ("generated", "hand"):
+                jobs.append((key, exe, name, mode))
 
     print(f"callgrind: {len(jobs)} measurements ...", file=sys.stderr)
 
@@ -758,9 +791,10 @@ def main(argv=None) -> int:
             for n in names:
                 cases[(prog.name, scalar, n)]["static"] = stats.get(f"kernel_{n}", {})
 
+    timed = {v: exe for v, exe in checked.items() if v[2] in MODES}
     if HAVE_GBENCH and not args.skip_time:
-        print(f"timing {len(checked)} binaries with Google Benchmark (one at a time) ...", file=sys.stderr)
-        for (prog, scalar, mode), exe in checked.items():
+        print(f"timing {len(timed)} binaries with Google Benchmark (one at a time) ...", file=sys.stderr)
+        for (prog, scalar, mode), exe in timed.items():
             times, err = time_program(exe, inputs or 1024, args.min_time, 5)
             if err:
                 problems.append(err)

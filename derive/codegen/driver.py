@@ -95,7 +95,8 @@ def _cheapest(spec: KernelSpec):
     Every strategy is first compiled with the fast CSE (no pre-optimisations), then again
     with SymPy's "basic" ones, which often save more but cost several times the time on
     large expressions: all of them for a small kernel, the three best for a large one
-    (the fast count ranks them only roughly). Ties keep the earlier candidate."""
+    (the fast count ranks them only roughly). Ties keep the earlier candidate. The fast
+    builds skip the last, polishing passes (ir.build); a fast build that wins gets them."""
     if spec.tangents in ("named", "plain"):
         derivations = [derive(spec, named_tangents=spec.tangents == "named")]
     else:
@@ -105,7 +106,11 @@ def _cheapest(spec: KernelSpec):
     if fast[ranked[0]].op_count > _SMALL_KERNEL_OPS:
         ranked = ranked[:_BASIC_RECHECKS]
     candidates = fast + [ir_mod.build(derivations[k]) for k in ranked]
-    return min(candidates, key=lambda ir: ir.op_count)
+    best = min(range(len(candidates)), key=lambda k: (candidates[k].op_count, k))
+    if best < len(fast):       # a fast build won: give it the last passes too
+        polished = ir_mod.build(derivations[best], optimizations=None, polish=True)
+        return min(polished, candidates[best], key=lambda ir: ir.op_count)
+    return candidates[best]
 
 
 _BASIC_RECHECKS = 3

@@ -6,6 +6,12 @@ Steps, each deterministic (SymPy's CSE is, given the same input and SymPy versio
 2. CSE over the residual and all Jacobians together (one shared set of temporaries;
    SymPy's "basic" pre-optimisations, which find a − b patterns, or none: several times
    faster on large expressions, and the driver uses it to rank its candidates);
+2b. products re-covered by the temporaries CSE made (also by negated ones: −fx/z covers
+   fx/z in a sum), common factors hoisted, one more CSE; then products the residual writes
+   inline that another entry can be built from are named (x·fx/z for x·fx/z²);
+2c. numeric factors pulled out of sums; 2d. temporaries stored with the sign that saves
+   negations at their uses (a named one renamed neg_<name>). Each rewrite is kept only
+   where it lowers the op count (2b, 2c) or the printed ops without raising it (2d);
 3. a topological order, computed from the outputs so values are computed near use;
 4. each assignment is tagged with the outputs that need it, so the printers can
    skip work for a Jacobian the caller did not request.
@@ -155,6 +161,141 @@ def _hoist_factors(e):
     return x * inner_sum + _hoist_factors(sp.Add(*rest))
 
 
+def _product_temporaries(candidates: dict, signs: dict | None = None) -> dict:
+    """{temporary: its monomial over atoms} for every temporary that is (recursively) a
+    product of symbols, ± (−fx/z covers fx/z: the sign costs nothing in a sum); atoms are
+    inputs and temporaries that are not products. `signs`, if given, gets ±1 for each."""
+    monos: dict[sp.Symbol, dict] = {}
+    sign_of: dict[sp.Symbol, int] = {}
+
+    def mono_of(sym, seen=()):
+        if sym in monos:
+            return monos[sym]
+        a = candidates.get(sym)
+        if a is None or a.kind != "value" or sym in seen:
+            return None
+        coeff, rest = a.expr.as_coeff_Mul()
+        m = _monomial(rest) if coeff in (1, -1) else None
+        if m is None:
+            return None
+        flat: dict = {}
+        sign = int(coeff)
+        for base, k in m.items():
+            sub = mono_of(base, seen + (sym,))
+            sign *= sign_of.get(base, 1) ** k if sub else 1
+            for b2, k2 in (sub or {base: 1}).items():
+                flat[b2] = flat.get(b2, 0) + k * k2
+        monos[sym] = flat
+        sign_of[sym] = sign
+        return flat
+
+    for sym in sorted(candidates, key=sp.default_sort_key):
+        mono_of(sym)
+    if signs is not None:
+        signs.update(sign_of)
+    return monos
+
+
+def _flatten(m: dict, monos: dict) -> dict:
+    flat: dict = {}
+    for base, k in m.items():
+        for b2, k2 in (monos.get(base) or {base: 1}).items():
+            flat[b2] = flat.get(b2, 0) + k * k2
+    return flat
+
+
+def _fresh_temporaries(candidates: dict):
+    used = [int(s.name[2:]) for s in candidates if s.name.startswith("_t") and s.name[2:].isdigit()]
+    return sp.numbered_symbols("_t", start=max(used, default=-1) + 1, real=True)
+
+
+def _name_inline_products(candidates: dict, outputs: list) -> set:
+    """Products written inline (fx·x·(1/z) inside the residual) become temporaries when
+    the cover can build another entry from them (fx·x/z² = that·(1/z)): a hand writer
+    reuses x/z from the residual in the Jacobian. Every inline product that divides some
+    other product is offered to a trial cover; those it picks are added to candidates
+    (returned, so that one ending up used once can be written back inline)."""
+    monos = _product_temporaries(candidates)
+    known = {frozenset(m.items()) for m in monos.values()}
+    inline: dict = {}
+    needs: set = set()          # every product the cover will try to build
+    sources = [a.expr for _, a in sorted(candidates.items(), key=lambda kv: sp.default_sort_key(kv[0]))
+               if a.kind == "value"] + [sp.sympify(e) for e in outputs]
+    to_atoms = {s: sp.Mul(*[b ** k for b, k in m.items()]) for s, m in monos.items()}
+    for e in sources:
+        for node in sp.preorder_traversal(e):
+            if not isinstance(node, sp.Mul):
+                continue
+            rest = node.as_coeff_Mul()[1]
+            m = _monomial(rest)
+            if m is None:
+                continue
+            flat = _flatten(m, monos)
+            key = frozenset(flat.items())
+            needs.add(key)
+            if sum(flat.values()) >= 2 and key not in known and key not in inline:
+                inline[key] = rest
+    for e in outputs:
+        e = sp.sympify(e)
+        if e.is_Atom or not e.free_symbols & set(monos):
+            continue
+        terms = sp.Add.make_args(sp.expand(e.xreplace(to_atoms)))
+        if len(terms) <= _COVER_MAX_TERMS:
+            for t in terms:
+                m = _monomial(t.as_coeff_Mul()[1])
+                if m is not None:
+                    needs.add(frozenset(m.items()))
+
+    need_list = [dict(n) for n in needs]
+    containing: dict = {}            # atom → indices of the needs it appears in
+    for i, n in enumerate(need_list):
+        for b in n:
+            containing.setdefault(b, set()).add(i)
+
+    def divides_another(key):
+        m = dict(key)
+        common = set.intersection(*(containing.get(b, set()) for b in m))
+        return any(need_list[i] != m and all(need_list[i][b] >= k for b, k in m.items())
+                   for i in common)
+
+    useful = sorted((k for k in inline if divides_another(k)), key=lambda k: sp.default_sort_key(inline[k]))
+    if not useful:
+        return set()
+    fresh = _fresh_temporaries(candidates)
+    offered = {}
+    trial = dict(candidates)
+    for key in useful:
+        sym = next(fresh)
+        offered[sym] = inline[key]
+        trial[sym] = Assignment(sym, inline[key])
+    covered = _cover_products(trial, list(outputs))
+    picked = set()
+    for e in [a.expr for s, a in trial.items() if s not in offered] + covered:
+        picked |= sp.sympify(e).free_symbols & set(offered)
+    for sym in sorted(picked, key=sp.default_sort_key):
+        candidates[sym] = Assignment(sym, offered[sym])
+    return picked
+
+
+def _inline_single_uses(candidates: dict, outputs: list, named: set) -> list:
+    """A named inline product that ended up used once shares nothing: write it back."""
+    uses = {s: 0 for s in named if s in candidates}
+    for e in [a.expr for a in candidates.values()] + [sp.sympify(e) for e in outputs]:
+        for s in e.free_symbols & set(uses):
+            uses[s] += e.count(s)
+    back = {s: candidates[s].expr for s, n in uses.items() if n <= 1}
+    if not back:
+        return outputs
+    while any(e.free_symbols & set(back) for e in back.values()):
+        back = {s: e.xreplace(back) for s, e in back.items()}
+    for s in back:
+        del candidates[s]
+    for s, a in list(candidates.items()):
+        if a.kind == "value" and a.expr.free_symbols & set(back):
+            candidates[s] = Assignment(s, a.expr.xreplace(back))
+    return [sp.sympify(e).xreplace(back) for e in outputs]
+
+
 def _cover_products(candidates: dict, outputs: list, ties: bool = True) -> list:
     """Rewrite output entries as sums of products of existing temporaries where cheaper.
 
@@ -167,31 +308,23 @@ def _cover_products(candidates: dict, outputs: list, ties: bool = True) -> list:
     """
     from .opcount import count_expr
 
-    monos: dict[sp.Symbol, dict] = {}
-
-    def mono_of(sym, seen=()):
-        if sym in monos:
-            return monos[sym]
-        a = candidates.get(sym)
-        if a is None or a.kind != "value" or sym in seen:
-            return None
-        m = _monomial(a.expr)
-        if m is None:
-            return None
-        flat: dict = {}
-        for base, k in m.items():
-            sub = mono_of(base, seen + (sym,))
-            for b2, k2 in (sub or {base: 1}).items():
-                flat[b2] = flat.get(b2, 0) + k * k2
-        monos[sym] = flat
-        return flat
-
-    for sym in sorted(candidates, key=sp.default_sort_key):
-        mono_of(sym)
+    signs: dict = {}
+    monos = _product_temporaries(candidates, signs)
     # Largest first; a temporary equal to a single atom to the first power is no help.
-    usable = sorted(((s, m) for s, m in monos.items() if sum(m.values()) > 1),
+    # Of temporaries with the same product (tmp0 = fx/z and its negation −tmp0), only one
+    # is offered: the positive one, so a sign is never bought where none was needed.
+    same: dict = {}
+    for s in sorted(monos, key=lambda s: (signs[s] < 0, sp.default_sort_key(s))):
+        same.setdefault(frozenset(monos[s].items()), s)
+    usable = sorted(((s, monos[s]) for s in same.values() if sum(monos[s].values()) > 1),
                     key=lambda sm: (-sum(sm[1].values()), sp.default_sort_key(sm[0])))
-    to_atoms = {s: sp.Mul(*[b ** k for b, k in m.items()]) for s, m in monos.items()}
+    to_atoms = {s: signs[s] * sp.Mul(*[b ** k for b, k in m.items()]) for s, m in monos.items()}
+
+    def signed(coeff, factors):
+        """coeff·Π factors, the sign of every signed temporary among them undone."""
+        for f in factors:
+            coeff *= signs.get(f, 1)
+        return coeff * sp.Mul(*factors)
 
     def best_cover(need: dict, memo: dict) -> tuple:
         """Fewest factors whose product is the monomial `need`: temporaries or atoms."""
@@ -216,7 +349,7 @@ def _cover_products(candidates: dict, outputs: list, ties: bool = True) -> list:
         need = _monomial(rest)
         if need is None:
             return term
-        return coeff * sp.Mul(*best_cover(need, memo))
+        return signed(coeff, best_cover(need, memo))
 
     # Products that are temporaries themselves (x·z⁻²·fx) are covered too, by strictly
     # smaller ones only (x/z and fx/z), so no temporary can end up defined by itself.
@@ -229,14 +362,15 @@ def _cover_products(candidates: dict, outputs: list, ties: bool = True) -> list:
         m = _monomial(rest)
         if m is None:
             continue
-        flat: dict = {}
-        for base, k in m.items():
-            for b2, k2 in (monos.get(base) or {base: 1}).items():
-                flat[b2] = flat.get(b2, 0) + k * k2
+        flat = _flatten(m, monos)
+        for base, k in m.items():        # the atoms' product carries the bases' signs
+            coeff *= signs.get(base, 1) ** k
         degree = sum(flat.values())
         usable = [(t, mt) for t, mt in all_usable if sum(mt.values()) < degree]
-        form = coeff * sp.Mul(*best_cover(flat, {}))
-        if count_expr(form) < count_expr(a.expr):
+        form = signed(coeff, best_cover(flat, {}))
+        # Compared without the sign: one left over costs no more than the product saved,
+        # and _fold_signs usually moves it into a subtraction at the uses.
+        if count_expr(form.as_coeff_Mul()[1]) < count_expr(rest):
             candidates[sym] = Assignment(sym, form)
     usable = all_usable
 
@@ -263,12 +397,21 @@ def _cover_products(candidates: dict, outputs: list, ties: bool = True) -> list:
 
 
 def _total_ops(candidates: dict, outputs: list) -> int:
+    """Ops of the outputs and of the temporaries they reach (dead ones are never printed)."""
     from .opcount import count_assignment, count_expr
-    return (sum(count_assignment(a) for a in candidates.values())
+    live, stack = set(), [s for e in outputs for s in sp.sympify(e).free_symbols]
+    while stack:
+        s = stack.pop()
+        if s in candidates and s not in live:
+            live.add(s)
+            a = candidates[s]
+            stack.extend(a.expr.free_symbols if a.kind != "series" else {a.expr})
+    return (sum(count_assignment(candidates[s]) for s in live)
             + sum(count_expr(e) for e in outputs))
 
 
-def _recover_and_share(candidates: dict, outputs: list, rounds: int = 3, optimizations="basic") -> list:
+def _recover_and_share(candidates: dict, outputs: list, rounds: int = 3, optimizations="basic",
+                       polish: bool = True) -> list:
     """Cover products with temporaries, share what that exposes by one more CSE, repeat
     (new temporaries can cover more); keep the result only if the kernel got cheaper."""
     from .opcount import count_expr
@@ -283,8 +426,7 @@ def _recover_and_share(candidates: dict, outputs: list, rounds: int = 3, optimiz
                 hoisted_temporaries.append(sym)
     for _ in range(rounds):
         covered = _cover_products(trial, current)
-        used = [int(s.name[2:]) for s in trial if s.name.startswith("_t") and s.name[2:].isdigit()]
-        fresh = sp.numbered_symbols("_t", start=max(used, default=-1) + 1, real=True)
+        fresh = _fresh_temporaries(trial)
         # Hoisting exposes sums shared between temporaries (x·(a − b) and y·(a − b)):
         # the CSE sees the hoisted temporaries beside the outputs.
         hoisted_exprs = [trial[s].expr for s in hoisted_temporaries]
@@ -302,7 +444,24 @@ def _recover_and_share(candidates: dict, outputs: list, rounds: int = 3, optimiz
     if _total_ops(trial, current) < _total_ops(candidates, outputs):
         candidates.clear()
         candidates.update(trial)
-        return current
+        outputs = current
+    return _reuse_inline_products(candidates, outputs) if polish else outputs
+
+
+def _reuse_inline_products(candidates: dict, outputs: list) -> list:
+    """Name the inline products another entry can be built from (see
+    _name_inline_products) and cover again; kept only if the kernel got cheaper. A
+    separate last step, so it can only improve on what the CSE rounds found."""
+    trial = dict(candidates)
+    named = _name_inline_products(trial, outputs)
+    if not named:
+        return outputs
+    covered = _cover_products(trial, list(outputs), ties=False)
+    covered = _inline_single_uses(trial, covered, named)
+    if _total_ops(trial, covered) < _total_ops(candidates, outputs):
+        candidates.clear()
+        candidates.update(trial)
+        return covered
     return outputs
 
 
@@ -351,7 +510,91 @@ def _factor_numbers(candidates: dict, outputs: list) -> list:
     return [visit(sp.sympify(e)) for e in outputs]
 
 
-def build(derived: DerivedKernel, optimizations: str | None = "basic") -> KernelIR:
+_ANONYMOUS = re.compile(r"^_t\d+$")
+
+
+def _fold_signs(candidates: dict, outputs: list) -> list:
+    """A temporary is stored with the opposite sign where that removes negations: SymPy
+    keeps its own canonical order (cx − u, −(1/fx)·(cx − u)), a hand writer picks the sign
+    that makes every use a plain product or subtraction. t := −t is tried for each value
+    temporary in a fixed order and kept when the printed ops of its definition and of its
+    uses go down (a − t·b and −t·b both count as they print), and the reported op count
+    does not go up. A named value flipped this way is renamed neg_<name>, so that the
+    generated code still says what it holds."""
+    from .opcount import count_expr, count_printed
+    outputs = [sp.sympify(e) for e in outputs]
+    taken = {s.name for s in candidates} | {s.name for e in outputs for s in e.free_symbols}
+    users: dict = {}            # symbol → targets of the value temporaries / outputs using it
+    blocked = set()             # used by a series argument or a branch: left as it is
+    for sym, a in candidates.items():
+        for s in a.expr.free_symbols:
+            if a.kind == "value":
+                users.setdefault(s, set()).add(("t", sym))
+            else:
+                blocked.add(s)
+    for i, e in enumerate(outputs):
+        for s in e.free_symbols:
+            users.setdefault(s, set()).add(("o", i))
+
+    def get(key):
+        return candidates[key[1]].expr if key[0] == "t" else outputs[key[1]]
+
+    costs: dict = {}            # key → (printed, reported) ops of what it holds now
+
+    def cost(key):
+        if key not in costs:
+            e = get(key)
+            costs[key] = (count_printed(e), count_expr(e))
+        return costs[key]
+
+    def put(key, e):
+        if key[0] == "t":
+            candidates[key[1]] = Assignment(key[1], e)
+        else:
+            outputs[key[1]] = e
+        costs.pop(key, None)
+
+    for sym in sorted(candidates, key=sp.default_sort_key):
+        a = candidates[sym]
+        if a.kind != "value" or sym in blocked or sym not in users:
+            continue
+        keys = sorted(users[sym], key=lambda k: (k[0], sp.default_sort_key(k[1]) if k[0] == "t" else k[1]))
+        new = sym
+        if not _ANONYMOUS.match(sym.name):
+            name = "_neg_" + sym.name.lstrip("_")
+            if name in taken:
+                continue
+            new = sp.Symbol(name, real=True)
+        flip = {sym: -new}
+        new_def = -a.expr
+        new_uses = [get(k).xreplace(flip) for k in keys]
+        new_exprs = [new_def] + new_uses
+        old_costs = [cost(("t", sym))] + [cost(k) for k in keys]
+        # Fewer printed ops, and no more by the op count kernels report (and are ranked by).
+        if not (sum(map(count_printed, new_exprs)) < sum(c[0] for c in old_costs)
+                and sum(map(count_expr, new_exprs)) <= sum(c[1] for c in old_costs)):
+            continue
+        costs.pop(("t", sym), None)
+        for k, e in zip(keys, new_uses):
+            put(k, e)
+        if new is not sym:
+            del candidates[sym]
+            taken.add(new.name)
+            users[new] = users.pop(sym)
+            for s in new_def.free_symbols:      # sym's own uses are now held by new
+                if ("t", sym) in users.get(s, ()):
+                    users[s] = (users[s] - {("t", sym)}) | {("t", new)}
+        candidates[new] = Assignment(new, new_def)
+    return outputs
+
+
+def build(derived: DerivedKernel, optimizations: str | None = "basic",
+          polish: bool | None = None) -> KernelIR:
+    """The intermediate form of a derived kernel. `polish` (default: with optimizations)
+    runs the last passes, inline-product reuse and sign folding; the driver's fast
+    ranking builds skip them and it polishes the one it keeps."""
+    if polish is None:
+        polish = optimizations is not None
     spec = derived.spec
     named = list(derived.intermediates)
     outputs = derived.outputs()
@@ -424,11 +667,16 @@ def build(derived: DerivedKernel, optimizations: str | None = "basic") -> Kernel
     # largest temporaries that divide it; the cheaper form is kept.
     # Then one more CSE over the output entries shares the products that covering exposed
     # (fx·y/z² in three J_point entries); kept only if the whole kernel gets cheaper.
-    reduced_outputs = _recover_and_share(candidates, reduced_outputs, optimizations=optimizations)
+    reduced_outputs = _recover_and_share(candidates, reduced_outputs, optimizations=optimizations,
+                                         polish=polish)
 
     # 2c. A sum whose terms share a numeric factor is computed once and scaled
     # (2·a·b + 2·c → 2·(a·b + c)): SymPy distributes numbers over sums, a hand writer doesn't.
     reduced_outputs = _factor_numbers(candidates, reduced_outputs)
+
+    # 2d. Signs: store a temporary negated where that saves negations at its uses.
+    if polish:
+        reduced_outputs = _fold_signs(candidates, reduced_outputs)
 
     # Rebuild output matrices.
     out_list: list[Output] = []

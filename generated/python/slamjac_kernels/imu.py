@@ -50,7 +50,7 @@ def _evaluate(chunk, batch, inputs, trailing, outputs):
 def imu_preintegration_step(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_1, ba, bg, dt, *, with_beta_next=True, with_gamma_next=True, with_F=True, with_V=True):
     """One mid-point IMU preintegration step (α, β, γ)_t → (α, β, γ)_{t+1} with the error-state transition F and noise matrix V.
 
-    Notes §7.2, eqs 153, 154, 179, 180. Op count: 777 (after CSE).
+    Notes §7.2, eqs 153, 154, 179, 180. Op count: 729 (after CSE).
     Mid-point rule of eq 154: ω̄ = ½(ω_t + ω_{t+1}) − b_g, γ' = γ ⊗ Exp(ω̄δt) (exact
     unit quaternion; eq 154 prints its first-order form [1, ω̄δt/2]), ā = ½(R(γ)(a_t −
     b_a) + R(γ')(a_{t+1} − b_a)), α' = α + βδt + ½āδt², β' = β + āδt. Quaternions
@@ -149,8 +149,8 @@ def _imu_preintegration_step_chunk(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_
     bg_1 = bg[..., 1]
     bg_2 = bg[..., 2]
     tmp4 = 2.0*(gamma_2*gamma_2)
-    tmp5 = -1.0 + 2.0*(gamma_3*gamma_3)
-    R_000 = -tmp4 - tmp5
+    tmp5 = 1.0 - 2.0*(gamma_3*gamma_3)
+    R_000 = tmp5 - tmp4
     tmp6 = gamma_0*gamma_3
     tmp91 = -tmp6 + gamma_1*gamma_2
     R_001 = 2.0*tmp91
@@ -182,8 +182,8 @@ def _imu_preintegration_step_chunk(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_
     q_inc2 = tmp10*w_mid1
     tmp11 = 2.0*(q_inc2*q_inc2)
     q_inc3 = tmp10*w_mid2
-    tmp12 = -1.0 + 2.0*(q_inc3*q_inc3)
-    R_inc00 = -tmp11 - tmp12
+    tmp12 = 1.0 - 2.0*(q_inc3*q_inc3)
+    R_inc00 = tmp12 - tmp11
     q_inc1 = tmp10*w_mid0
     del tmp10
     # cos(θ/2) as a function of θ²: Taylor series below 1, closed form above
@@ -210,7 +210,7 @@ def _imu_preintegration_step_chunk(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_
     R_inc10 = 2.0*tmp99
     del tmp99
     tmp15 = 2.0*(q_inc1*q_inc1)
-    R_inc11 = -tmp12 - tmp15
+    R_inc11 = tmp12 - tmp15
     del tmp12
     tmp16 = f0*q_inc1
     tmp100 = -tmp16 + q_inc2*q_inc3
@@ -237,7 +237,7 @@ def _imu_preintegration_step_chunk(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_
     R_010 = 2.0*tmp93
     del tmp93
     tmp8 = 2.0*(gamma_1*gamma_1)
-    R_011 = -tmp5 - tmp8
+    R_011 = tmp5 - tmp8
     del tmp5
     tmp9 = gamma_0*gamma_1
     tmp94 = -tmp9 + gamma_2*gamma_3
@@ -290,7 +290,7 @@ def _imu_preintegration_step_chunk(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_
         del gamma_next3
     if with_F or with_V:
         dJ_rho_a_10_12 = R_000*R_inc00 + R_001*R_inc10 + R_002*R_inc20
-        tmp43 = tmp0/4.0
+        tmp43 = -tmp0/4.0
         dJ_rho_a_10_13 = R_000*R_inc01 + R_001*R_inc11 + R_002*R_inc21
         dJ_rho_a_10_14 = R_000*R_inc02 + R_001*R_inc12 + R_002*R_inc22
         # (θ − sin θ)/θ³ as a function of θ²: Taylor series below 1, closed form above
@@ -313,16 +313,6 @@ def _imu_preintegration_step_chunk(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_
         tmp25 = tmp20*w_mid2
         del tmp20
         J_r20 = tmp0*(tmp24 + tmp25)
-        tmp32 = R_inc01*u_12
-        tmp82 = -tmp32 + R_inc02*u_11
-        del tmp32
-        tmp33 = R_inc02*u_10
-        tmp83 = -tmp33 + R_inc00*u_12
-        del tmp33
-        tmp34 = R_inc00*u_11
-        tmp84 = -tmp34 + R_inc01*u_10
-        del tmp34
-        dJ_rho_b_10_15 = J_r00*tmp82 + J_r10*tmp83 + J_r20*tmp84
         tmp35 = R_inc11*u_12
         tmp85 = -tmp35 + R_inc12*u_11
         del tmp35
@@ -338,13 +328,23 @@ def _imu_preintegration_step_chunk(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_
         del tmp38
         tmp39 = R_inc22*u_10
         tmp89 = -tmp39 + R_inc20*u_12
-        del tmp39, u_12
+        del tmp39
         tmp40 = R_inc20*u_11
-        del u_11
         tmp90 = -tmp40 + R_inc21*u_10
-        del tmp40, u_10
+        del tmp40
         dJ_rho_b_12_15 = J_r00*tmp88 + J_r10*tmp89 + J_r20*tmp90
-        dJ_rho_a_10_15 = R_000*dJ_rho_b_10_15 + R_001*dJ_rho_b_11_15 + R_002*dJ_rho_b_12_15
+        tmp32 = R_inc01*u_12
+        tmp82 = tmp32 - R_inc02*u_11
+        del tmp32
+        tmp33 = R_inc02*u_10
+        tmp83 = -tmp33 + R_inc00*u_12
+        del tmp33, u_12
+        tmp34 = R_inc00*u_11
+        del u_11
+        tmp84 = -tmp34 + R_inc01*u_10
+        del tmp34, u_10
+        neg_dJ_rho_b_10_15 = J_r00*tmp82 - J_r10*tmp83 - J_r20*tmp84
+        neg_dJ_rho_a_10_15 = R_000*neg_dJ_rho_b_10_15 - R_001*dJ_rho_b_11_15 - R_002*dJ_rho_b_12_15
         J_r01 = tmp0*(tmp21 + tmp23)
         del tmp21, tmp23
         tmp26 = tmp1*tmp17
@@ -356,39 +356,39 @@ def _imu_preintegration_step_chunk(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_
         tmp28 = tmp22*w_mid0
         del tmp22, w_mid0
         J_r21 = -tmp0*(tmp28 - tmp27)
-        dJ_rho_b_10_16 = J_r01*tmp82 + J_r11*tmp83 + J_r21*tmp84
         dJ_rho_b_11_16 = J_r01*tmp85 + J_r11*tmp86 + J_r21*tmp87
         dJ_rho_b_12_16 = J_r01*tmp88 + J_r11*tmp89 + J_r21*tmp90
-        dJ_rho_a_10_16 = R_000*dJ_rho_b_10_16 + R_001*dJ_rho_b_11_16 + R_002*dJ_rho_b_12_16
+        neg_dJ_rho_b_10_16 = J_r01*tmp82 - J_r11*tmp83 - J_r21*tmp84
+        neg_dJ_rho_a_10_16 = R_000*neg_dJ_rho_b_10_16 - R_001*dJ_rho_b_11_16 - R_002*dJ_rho_b_12_16
         J_r02 = -tmp0*(tmp24 - tmp25)
         del tmp24, tmp25
         J_r12 = tmp0*(tmp27 + tmp28)
         del tmp27, tmp28
         J_r22 = -dt*(-1.0 + tmp18 + tmp26)
         del tmp18, tmp26
-        dJ_rho_b_10_17 = J_r02*tmp82 + J_r12*tmp83 + J_r22*tmp84
-        del tmp82, tmp83, tmp84
         dJ_rho_b_11_17 = J_r02*tmp85 + J_r12*tmp86 + J_r22*tmp87
         del tmp85, tmp86, tmp87
         dJ_rho_b_12_17 = J_r02*tmp88 + J_r12*tmp89 + J_r22*tmp90
         del tmp88, tmp89, tmp90
-        dJ_rho_a_10_17 = R_000*dJ_rho_b_10_17 + R_001*dJ_rho_b_11_17 + R_002*dJ_rho_b_12_17
+        neg_dJ_rho_b_10_17 = J_r02*tmp82 - J_r12*tmp83 - J_r22*tmp84
+        del tmp82, tmp83, tmp84
+        neg_dJ_rho_a_10_17 = R_000*neg_dJ_rho_b_10_17 - R_001*dJ_rho_b_11_17 - R_002*dJ_rho_b_12_17
         dJ_rho_a_11_12 = R_010*R_inc00 + R_011*R_inc10 + R_012*R_inc20
         dJ_rho_a_11_13 = R_010*R_inc01 + R_011*R_inc11 + R_012*R_inc21
         dJ_rho_a_11_14 = R_010*R_inc02 + R_011*R_inc12 + R_012*R_inc22
-        dJ_rho_a_11_15 = R_010*dJ_rho_b_10_15 + R_011*dJ_rho_b_11_15 + R_012*dJ_rho_b_12_15
-        dJ_rho_a_11_16 = R_010*dJ_rho_b_10_16 + R_011*dJ_rho_b_11_16 + R_012*dJ_rho_b_12_16
-        dJ_rho_a_11_17 = R_010*dJ_rho_b_10_17 + R_011*dJ_rho_b_11_17 + R_012*dJ_rho_b_12_17
+        neg_dJ_rho_a_11_15 = R_010*neg_dJ_rho_b_10_15 - R_011*dJ_rho_b_11_15 - R_012*dJ_rho_b_12_15
+        neg_dJ_rho_a_11_16 = R_010*neg_dJ_rho_b_10_16 - R_011*dJ_rho_b_11_16 - R_012*dJ_rho_b_12_16
+        neg_dJ_rho_a_11_17 = R_010*neg_dJ_rho_b_10_17 - R_011*dJ_rho_b_11_17 - R_012*dJ_rho_b_12_17
         dJ_rho_a_12_12 = R_020*R_inc00 + R_021*R_inc10 + R_022*R_inc20
         dJ_rho_a_12_13 = R_020*R_inc01 + R_021*R_inc11 + R_022*R_inc21
         dJ_rho_a_12_14 = R_020*R_inc02 + R_021*R_inc12 + R_022*R_inc22
-        dJ_rho_a_12_15 = R_020*dJ_rho_b_10_15 + R_021*dJ_rho_b_11_15 + R_022*dJ_rho_b_12_15
-        del dJ_rho_b_10_15, dJ_rho_b_11_15, dJ_rho_b_12_15
-        dJ_rho_a_12_16 = R_020*dJ_rho_b_10_16 + R_021*dJ_rho_b_11_16 + R_022*dJ_rho_b_12_16
-        del dJ_rho_b_10_16, dJ_rho_b_11_16, dJ_rho_b_12_16
-        dJ_rho_a_12_17 = R_020*dJ_rho_b_10_17 + R_021*dJ_rho_b_11_17 + R_022*dJ_rho_b_12_17
-        del dJ_rho_b_10_17, dJ_rho_b_11_17, dJ_rho_b_12_17
-        tmp52 = dt/2.0
+        neg_dJ_rho_a_12_15 = R_020*neg_dJ_rho_b_10_15 - R_021*dJ_rho_b_11_15 - R_022*dJ_rho_b_12_15
+        del dJ_rho_b_11_15, dJ_rho_b_12_15, neg_dJ_rho_b_10_15
+        neg_dJ_rho_a_12_16 = R_020*neg_dJ_rho_b_10_16 - R_021*dJ_rho_b_11_16 - R_022*dJ_rho_b_12_16
+        del dJ_rho_b_11_16, dJ_rho_b_12_16, neg_dJ_rho_b_10_16
+        neg_dJ_rho_a_12_17 = R_020*neg_dJ_rho_b_10_17 - R_021*dJ_rho_b_11_17 - R_022*dJ_rho_b_12_17
+        del dJ_rho_b_11_17, dJ_rho_b_12_17, neg_dJ_rho_b_10_17
+        tmp52 = -dt/2.0
         if with_F:
             dJ_rho_a_00_3 = R_002*u_01 - R_001*u_02
             dJ_rho_a_10_3 = R_002*b_11 - R_001*b_12
@@ -402,7 +402,7 @@ def _imu_preintegration_step_chunk(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_
             dJ_rho_a_10_5 = R_001*b_10 - R_000*b_11
             dJ_rho_a_mid0_5 = (dJ_rho_a_00_5 + dJ_rho_a_10_5)/2.0
             del dJ_rho_a_00_5, dJ_rho_a_10_5
-            tmp42 = R_000 + dJ_rho_a_10_12
+            tmp42 = -R_000 - dJ_rho_a_10_12
             tmp44 = R_001 + dJ_rho_a_10_13
             tmp45 = R_002 + dJ_rho_a_10_14
             dJ_rho_a_01_3 = R_012*u_01 - R_011*u_02
@@ -446,34 +446,34 @@ def _imu_preintegration_step_chunk(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_
             np.multiply(dJ_rho_a_mid0_5, tmp41, out=F[..., 0, 5])
             F[..., 0, 6] = dt
             np.multiply(-tmp42, tmp43, out=F[..., 0, 9])
-            np.multiply(-tmp43, tmp44, out=F[..., 0, 10])
-            np.multiply(-tmp43, tmp45, out=F[..., 0, 11])
-            np.multiply(-dJ_rho_a_10_15, tmp43, out=F[..., 0, 12])
-            np.multiply(-dJ_rho_a_10_16, tmp43, out=F[..., 0, 13])
-            np.multiply(-dJ_rho_a_10_17, tmp43, out=F[..., 0, 14])
+            np.multiply(tmp43, tmp44, out=F[..., 0, 10])
+            np.multiply(tmp43, tmp45, out=F[..., 0, 11])
+            np.multiply(-neg_dJ_rho_a_10_15, tmp43, out=F[..., 0, 12])
+            np.multiply(-neg_dJ_rho_a_10_16, tmp43, out=F[..., 0, 13])
+            np.multiply(-neg_dJ_rho_a_10_17, tmp43, out=F[..., 0, 14])
             F[..., 1, 1] = 1.0
             np.multiply(dJ_rho_a_mid1_3, tmp41, out=F[..., 1, 3])
             np.multiply(dJ_rho_a_mid1_4, tmp41, out=F[..., 1, 4])
             np.multiply(dJ_rho_a_mid1_5, tmp41, out=F[..., 1, 5])
             F[..., 1, 7] = dt
-            np.multiply(-tmp43, tmp46, out=F[..., 1, 9])
-            np.multiply(-tmp43, tmp47, out=F[..., 1, 10])
-            np.multiply(-tmp43, tmp48, out=F[..., 1, 11])
-            np.multiply(-dJ_rho_a_11_15, tmp43, out=F[..., 1, 12])
-            np.multiply(-dJ_rho_a_11_16, tmp43, out=F[..., 1, 13])
-            np.multiply(-dJ_rho_a_11_17, tmp43, out=F[..., 1, 14])
+            np.multiply(tmp43, tmp46, out=F[..., 1, 9])
+            np.multiply(tmp43, tmp47, out=F[..., 1, 10])
+            np.multiply(tmp43, tmp48, out=F[..., 1, 11])
+            np.multiply(-neg_dJ_rho_a_11_15, tmp43, out=F[..., 1, 12])
+            np.multiply(-neg_dJ_rho_a_11_16, tmp43, out=F[..., 1, 13])
+            np.multiply(-neg_dJ_rho_a_11_17, tmp43, out=F[..., 1, 14])
             F[..., 2, 2] = 1.0
             np.multiply(dJ_rho_a_mid2_3, tmp41, out=F[..., 2, 3])
             np.multiply(dJ_rho_a_mid2_4, tmp41, out=F[..., 2, 4])
             np.multiply(dJ_rho_a_mid2_5, tmp41, out=F[..., 2, 5])
             del tmp41
             F[..., 2, 8] = dt
-            np.multiply(-tmp43, tmp49, out=F[..., 2, 9])
-            np.multiply(-tmp43, tmp50, out=F[..., 2, 10])
-            np.multiply(-tmp43, tmp51, out=F[..., 2, 11])
-            np.multiply(-dJ_rho_a_12_15, tmp43, out=F[..., 2, 12])
-            np.multiply(-dJ_rho_a_12_16, tmp43, out=F[..., 2, 13])
-            np.multiply(-dJ_rho_a_12_17, tmp43, out=F[..., 2, 14])
+            np.multiply(tmp43, tmp49, out=F[..., 2, 9])
+            np.multiply(tmp43, tmp50, out=F[..., 2, 10])
+            np.multiply(tmp43, tmp51, out=F[..., 2, 11])
+            np.multiply(-neg_dJ_rho_a_12_15, tmp43, out=F[..., 2, 12])
+            np.multiply(-neg_dJ_rho_a_12_16, tmp43, out=F[..., 2, 13])
+            np.multiply(-neg_dJ_rho_a_12_17, tmp43, out=F[..., 2, 14])
             F[..., 3, 3] = R_inc00
             del R_inc00
             F[..., 3, 4] = R_inc10
@@ -510,13 +510,13 @@ def _imu_preintegration_step_chunk(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_
             F[..., 6, 6] = 1.0
             np.multiply(-tmp42, tmp52, out=F[..., 6, 9])
             del tmp42
-            np.multiply(-tmp44, tmp52, out=F[..., 6, 10])
+            np.multiply(tmp44, tmp52, out=F[..., 6, 10])
             del tmp44
-            np.multiply(-tmp45, tmp52, out=F[..., 6, 11])
+            np.multiply(tmp45, tmp52, out=F[..., 6, 11])
             del tmp45
-            np.multiply(-dJ_rho_a_10_15, tmp52, out=F[..., 6, 12])
-            np.multiply(-dJ_rho_a_10_16, tmp52, out=F[..., 6, 13])
-            np.multiply(-dJ_rho_a_10_17, tmp52, out=F[..., 6, 14])
+            np.multiply(-neg_dJ_rho_a_10_15, tmp52, out=F[..., 6, 12])
+            np.multiply(-neg_dJ_rho_a_10_16, tmp52, out=F[..., 6, 13])
+            np.multiply(-neg_dJ_rho_a_10_17, tmp52, out=F[..., 6, 14])
             np.multiply(dJ_rho_a_mid1_3, dt, out=F[..., 7, 3])
             del dJ_rho_a_mid1_3
             np.multiply(dJ_rho_a_mid1_4, dt, out=F[..., 7, 4])
@@ -524,15 +524,15 @@ def _imu_preintegration_step_chunk(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_
             np.multiply(dJ_rho_a_mid1_5, dt, out=F[..., 7, 5])
             del dJ_rho_a_mid1_5
             F[..., 7, 7] = 1.0
-            np.multiply(-tmp46, tmp52, out=F[..., 7, 9])
+            np.multiply(tmp46, tmp52, out=F[..., 7, 9])
             del tmp46
-            np.multiply(-tmp47, tmp52, out=F[..., 7, 10])
+            np.multiply(tmp47, tmp52, out=F[..., 7, 10])
             del tmp47
-            np.multiply(-tmp48, tmp52, out=F[..., 7, 11])
+            np.multiply(tmp48, tmp52, out=F[..., 7, 11])
             del tmp48
-            np.multiply(-dJ_rho_a_11_15, tmp52, out=F[..., 7, 12])
-            np.multiply(-dJ_rho_a_11_16, tmp52, out=F[..., 7, 13])
-            np.multiply(-dJ_rho_a_11_17, tmp52, out=F[..., 7, 14])
+            np.multiply(-neg_dJ_rho_a_11_15, tmp52, out=F[..., 7, 12])
+            np.multiply(-neg_dJ_rho_a_11_16, tmp52, out=F[..., 7, 13])
+            np.multiply(-neg_dJ_rho_a_11_17, tmp52, out=F[..., 7, 14])
             np.multiply(dJ_rho_a_mid2_3, dt, out=F[..., 8, 3])
             del dJ_rho_a_mid2_3
             np.multiply(dJ_rho_a_mid2_4, dt, out=F[..., 8, 4])
@@ -540,15 +540,15 @@ def _imu_preintegration_step_chunk(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_
             np.multiply(dJ_rho_a_mid2_5, dt, out=F[..., 8, 5])
             del dJ_rho_a_mid2_5
             F[..., 8, 8] = 1.0
-            np.multiply(-tmp49, tmp52, out=F[..., 8, 9])
+            np.multiply(tmp49, tmp52, out=F[..., 8, 9])
             del tmp49
-            np.multiply(-tmp50, tmp52, out=F[..., 8, 10])
+            np.multiply(tmp50, tmp52, out=F[..., 8, 10])
             del tmp50
-            np.multiply(-tmp51, tmp52, out=F[..., 8, 11])
+            np.multiply(tmp51, tmp52, out=F[..., 8, 11])
             del tmp51
-            np.multiply(-dJ_rho_a_12_15, tmp52, out=F[..., 8, 12])
-            np.multiply(-dJ_rho_a_12_16, tmp52, out=F[..., 8, 13])
-            np.multiply(-dJ_rho_a_12_17, tmp52, out=F[..., 8, 14])
+            np.multiply(-neg_dJ_rho_a_12_15, tmp52, out=F[..., 8, 12])
+            np.multiply(-neg_dJ_rho_a_12_16, tmp52, out=F[..., 8, 13])
+            np.multiply(-neg_dJ_rho_a_12_17, tmp52, out=F[..., 8, 14])
             F[..., 9, 9] = 1.0
             F[..., 10, 10] = 1.0
             F[..., 11, 11] = 1.0
@@ -558,15 +558,15 @@ def _imu_preintegration_step_chunk(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_
         if with_V:
             tmp53 = tmp0/8.0
             del tmp0
-            tmp54 = -dJ_rho_a_10_15*tmp53
-            tmp55 = -dJ_rho_a_10_16*tmp53
-            tmp56 = -dJ_rho_a_10_17*tmp53
-            tmp57 = -dJ_rho_a_11_15*tmp53
-            tmp58 = -dJ_rho_a_11_16*tmp53
-            tmp59 = -dJ_rho_a_11_17*tmp53
-            tmp60 = -dJ_rho_a_12_15*tmp53
-            tmp61 = -dJ_rho_a_12_16*tmp53
-            tmp62 = -dJ_rho_a_12_17*tmp53
+            tmp54 = neg_dJ_rho_a_10_15*tmp53
+            tmp55 = neg_dJ_rho_a_10_16*tmp53
+            tmp56 = neg_dJ_rho_a_10_17*tmp53
+            tmp57 = neg_dJ_rho_a_11_15*tmp53
+            tmp58 = neg_dJ_rho_a_11_16*tmp53
+            tmp59 = neg_dJ_rho_a_11_17*tmp53
+            tmp60 = neg_dJ_rho_a_12_15*tmp53
+            tmp61 = neg_dJ_rho_a_12_16*tmp53
+            tmp62 = neg_dJ_rho_a_12_17*tmp53
             del tmp53
             tmp63 = -J_r00/2.0
             del J_r00
@@ -587,64 +587,64 @@ def _imu_preintegration_step_chunk(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_
             tmp71 = -J_r22/2.0
             del J_r22
             tmp72 = dt/4.0
-            tmp73 = -dJ_rho_a_10_15*tmp72
-            del dJ_rho_a_10_15
-            tmp74 = -dJ_rho_a_10_16*tmp72
-            del dJ_rho_a_10_16
-            tmp75 = -dJ_rho_a_10_17*tmp72
-            del dJ_rho_a_10_17
-            tmp76 = -dJ_rho_a_11_15*tmp72
-            del dJ_rho_a_11_15
-            tmp77 = -dJ_rho_a_11_16*tmp72
-            del dJ_rho_a_11_16
-            tmp78 = -dJ_rho_a_11_17*tmp72
-            del dJ_rho_a_11_17
-            tmp79 = -dJ_rho_a_12_15*tmp72
-            del dJ_rho_a_12_15
-            tmp80 = -dJ_rho_a_12_16*tmp72
-            del dJ_rho_a_12_16
-            tmp81 = -dJ_rho_a_12_17*tmp72
-            del dJ_rho_a_12_17, tmp72
+            tmp73 = neg_dJ_rho_a_10_15*tmp72
+            del neg_dJ_rho_a_10_15
+            tmp74 = neg_dJ_rho_a_10_16*tmp72
+            del neg_dJ_rho_a_10_16
+            tmp75 = neg_dJ_rho_a_10_17*tmp72
+            del neg_dJ_rho_a_10_17
+            tmp76 = neg_dJ_rho_a_11_15*tmp72
+            del neg_dJ_rho_a_11_15
+            tmp77 = neg_dJ_rho_a_11_16*tmp72
+            del neg_dJ_rho_a_11_16
+            tmp78 = neg_dJ_rho_a_11_17*tmp72
+            del neg_dJ_rho_a_11_17
+            tmp79 = neg_dJ_rho_a_12_15*tmp72
+            del neg_dJ_rho_a_12_15
+            tmp80 = neg_dJ_rho_a_12_16*tmp72
+            del neg_dJ_rho_a_12_16
+            tmp81 = neg_dJ_rho_a_12_17*tmp72
+            del neg_dJ_rho_a_12_17, tmp72
             # V: noise matrix ∂δx_{t+1}/∂n, n = [n_a0, n_g0, n_a1, n_g1, n_ba, n_bg]
-            np.multiply(-R_000, tmp43, out=V[..., 0, 0])
-            np.multiply(-R_001, tmp43, out=V[..., 0, 1])
-            np.multiply(-R_002, tmp43, out=V[..., 0, 2])
+            np.multiply(R_000, tmp43, out=V[..., 0, 0])
+            np.multiply(R_001, tmp43, out=V[..., 0, 1])
+            np.multiply(R_002, tmp43, out=V[..., 0, 2])
             V[..., 0, 3] = tmp54
             V[..., 0, 4] = tmp55
             V[..., 0, 5] = tmp56
-            np.multiply(-dJ_rho_a_10_12, tmp43, out=V[..., 0, 6])
-            np.multiply(-dJ_rho_a_10_13, tmp43, out=V[..., 0, 7])
-            np.multiply(-dJ_rho_a_10_14, tmp43, out=V[..., 0, 8])
+            np.multiply(dJ_rho_a_10_12, tmp43, out=V[..., 0, 6])
+            np.multiply(dJ_rho_a_10_13, tmp43, out=V[..., 0, 7])
+            np.multiply(dJ_rho_a_10_14, tmp43, out=V[..., 0, 8])
             V[..., 0, 9] = tmp54
             del tmp54
             V[..., 0, 10] = tmp55
             del tmp55
             V[..., 0, 11] = tmp56
             del tmp56
-            np.multiply(-R_010, tmp43, out=V[..., 1, 0])
-            np.multiply(-R_011, tmp43, out=V[..., 1, 1])
-            np.multiply(-R_012, tmp43, out=V[..., 1, 2])
+            np.multiply(R_010, tmp43, out=V[..., 1, 0])
+            np.multiply(R_011, tmp43, out=V[..., 1, 1])
+            np.multiply(R_012, tmp43, out=V[..., 1, 2])
             V[..., 1, 3] = tmp57
             V[..., 1, 4] = tmp58
             V[..., 1, 5] = tmp59
-            np.multiply(-dJ_rho_a_11_12, tmp43, out=V[..., 1, 6])
-            np.multiply(-dJ_rho_a_11_13, tmp43, out=V[..., 1, 7])
-            np.multiply(-dJ_rho_a_11_14, tmp43, out=V[..., 1, 8])
+            np.multiply(dJ_rho_a_11_12, tmp43, out=V[..., 1, 6])
+            np.multiply(dJ_rho_a_11_13, tmp43, out=V[..., 1, 7])
+            np.multiply(dJ_rho_a_11_14, tmp43, out=V[..., 1, 8])
             V[..., 1, 9] = tmp57
             del tmp57
             V[..., 1, 10] = tmp58
             del tmp58
             V[..., 1, 11] = tmp59
             del tmp59
-            np.multiply(-R_020, tmp43, out=V[..., 2, 0])
-            np.multiply(-R_021, tmp43, out=V[..., 2, 1])
-            np.multiply(-R_022, tmp43, out=V[..., 2, 2])
+            np.multiply(R_020, tmp43, out=V[..., 2, 0])
+            np.multiply(R_021, tmp43, out=V[..., 2, 1])
+            np.multiply(R_022, tmp43, out=V[..., 2, 2])
             V[..., 2, 3] = tmp60
             V[..., 2, 4] = tmp61
             V[..., 2, 5] = tmp62
-            np.multiply(-dJ_rho_a_12_12, tmp43, out=V[..., 2, 6])
-            np.multiply(-dJ_rho_a_12_13, tmp43, out=V[..., 2, 7])
-            np.multiply(-dJ_rho_a_12_14, tmp43, out=V[..., 2, 8])
+            np.multiply(dJ_rho_a_12_12, tmp43, out=V[..., 2, 6])
+            np.multiply(dJ_rho_a_12_13, tmp43, out=V[..., 2, 7])
+            np.multiply(dJ_rho_a_12_14, tmp43, out=V[..., 2, 8])
             del tmp43
             V[..., 2, 9] = tmp60
             del tmp60
@@ -679,20 +679,20 @@ def _imu_preintegration_step_chunk(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_
             del tmp70
             V[..., 5, 11] = tmp71
             del tmp71
-            np.multiply(-R_000, tmp52, out=V[..., 6, 0])
+            np.multiply(R_000, tmp52, out=V[..., 6, 0])
             del R_000
-            np.multiply(-R_001, tmp52, out=V[..., 6, 1])
+            np.multiply(R_001, tmp52, out=V[..., 6, 1])
             del R_001
-            np.multiply(-R_002, tmp52, out=V[..., 6, 2])
+            np.multiply(R_002, tmp52, out=V[..., 6, 2])
             del R_002
             V[..., 6, 3] = tmp73
             V[..., 6, 4] = tmp74
             V[..., 6, 5] = tmp75
-            np.multiply(-dJ_rho_a_10_12, tmp52, out=V[..., 6, 6])
+            np.multiply(dJ_rho_a_10_12, tmp52, out=V[..., 6, 6])
             del dJ_rho_a_10_12
-            np.multiply(-dJ_rho_a_10_13, tmp52, out=V[..., 6, 7])
+            np.multiply(dJ_rho_a_10_13, tmp52, out=V[..., 6, 7])
             del dJ_rho_a_10_13
-            np.multiply(-dJ_rho_a_10_14, tmp52, out=V[..., 6, 8])
+            np.multiply(dJ_rho_a_10_14, tmp52, out=V[..., 6, 8])
             del dJ_rho_a_10_14
             V[..., 6, 9] = tmp73
             del tmp73
@@ -700,20 +700,20 @@ def _imu_preintegration_step_chunk(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_
             del tmp74
             V[..., 6, 11] = tmp75
             del tmp75
-            np.multiply(-R_010, tmp52, out=V[..., 7, 0])
+            np.multiply(R_010, tmp52, out=V[..., 7, 0])
             del R_010
-            np.multiply(-R_011, tmp52, out=V[..., 7, 1])
+            np.multiply(R_011, tmp52, out=V[..., 7, 1])
             del R_011
-            np.multiply(-R_012, tmp52, out=V[..., 7, 2])
+            np.multiply(R_012, tmp52, out=V[..., 7, 2])
             del R_012
             V[..., 7, 3] = tmp76
             V[..., 7, 4] = tmp77
             V[..., 7, 5] = tmp78
-            np.multiply(-dJ_rho_a_11_12, tmp52, out=V[..., 7, 6])
+            np.multiply(dJ_rho_a_11_12, tmp52, out=V[..., 7, 6])
             del dJ_rho_a_11_12
-            np.multiply(-dJ_rho_a_11_13, tmp52, out=V[..., 7, 7])
+            np.multiply(dJ_rho_a_11_13, tmp52, out=V[..., 7, 7])
             del dJ_rho_a_11_13
-            np.multiply(-dJ_rho_a_11_14, tmp52, out=V[..., 7, 8])
+            np.multiply(dJ_rho_a_11_14, tmp52, out=V[..., 7, 8])
             del dJ_rho_a_11_14
             V[..., 7, 9] = tmp76
             del tmp76
@@ -721,20 +721,20 @@ def _imu_preintegration_step_chunk(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_
             del tmp77
             V[..., 7, 11] = tmp78
             del tmp78
-            np.multiply(-R_020, tmp52, out=V[..., 8, 0])
+            np.multiply(R_020, tmp52, out=V[..., 8, 0])
             del R_020
-            np.multiply(-R_021, tmp52, out=V[..., 8, 1])
+            np.multiply(R_021, tmp52, out=V[..., 8, 1])
             del R_021
-            np.multiply(-R_022, tmp52, out=V[..., 8, 2])
+            np.multiply(R_022, tmp52, out=V[..., 8, 2])
             del R_022
             V[..., 8, 3] = tmp79
             V[..., 8, 4] = tmp80
             V[..., 8, 5] = tmp81
-            np.multiply(-dJ_rho_a_12_12, tmp52, out=V[..., 8, 6])
+            np.multiply(dJ_rho_a_12_12, tmp52, out=V[..., 8, 6])
             del dJ_rho_a_12_12
-            np.multiply(-dJ_rho_a_12_13, tmp52, out=V[..., 8, 7])
+            np.multiply(dJ_rho_a_12_13, tmp52, out=V[..., 8, 7])
             del dJ_rho_a_12_13
-            np.multiply(-dJ_rho_a_12_14, tmp52, out=V[..., 8, 8])
+            np.multiply(dJ_rho_a_12_14, tmp52, out=V[..., 8, 8])
             del dJ_rho_a_12_14, tmp52
             V[..., 8, 9] = tmp79
             del tmp79
@@ -754,7 +754,7 @@ def _imu_preintegration_step_chunk(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_
 def imu_error(p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha, beta, gamma, ba_lin, bg_lin, J_alpha_ba, J_alpha_bg, J_beta_ba, J_beta_bg, J_gamma_bg, delta_t, gravity, *, with_J_pose_i=True, with_J_speed_bias_i=True, with_J_pose_j=True, with_J_speed_bias_j=True):
     """IMU measurement error (15-dim, eq 174) with first-order bias correction and Jacobians J[0]..J[3] for the local update q ← q ⊗ Exp(δθ).
 
-    Notes §7.2, eqs 150, 152, 155, 156, 168, 169, 170, 172, 173, 174, 175, 176, 177, 178. Op count: 873 (after CSE).
+    Notes §7.2, eqs 150, 152, 155, 156, 168, 169, 170, 172, 173, 174, 175, 176, 177, 178. Op count: 861 (after CSE).
     e = [e_α; e_θ; e_β; e_ba; e_bg] of eq 174 (15, error-state order [δα, δθ, δβ, δb_a,
     δb_g]), e_α = R_iᵀ(p_j − p_i − v_iΔt + ½g^wΔt²) − α̂_c, e_θ = 2·vec(γ̂_c⁻¹ ⊗ q_i⁻¹ ⊗
     q_j), e_β = R_iᵀ(v_j − v_i + g^wΔt) − β̂_c, e_b = b_j − b_i; first-order bias
@@ -944,11 +944,6 @@ def _imu_error_chunk(p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha
     gravity_0 = gravity[..., 0]
     gravity_1 = gravity[..., 1]
     gravity_2 = gravity[..., 2]
-    tmp3 = (q_i_2*q_i_2)
-    tmp4 = 2.0*tmp3
-    tmp5 = (q_i_3*q_i_3)
-    tmp6 = -1.0 + 2.0*tmp5
-    R_i00 = -tmp4 - tmp6
     dba0 = ba_i_0 - ba_lin_0
     dba1 = ba_i_1 - ba_lin_1
     dba2 = ba_i_2 - ba_lin_2
@@ -956,56 +951,42 @@ def _imu_error_chunk(p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha
     dbg1 = bg_i_1 - bg_lin_1
     dbg2 = bg_i_2 - bg_lin_2
     alpha_c0 = alpha_0 + J_alpha_ba_0_0*dba0 + J_alpha_ba_0_1*dba1 + J_alpha_ba_0_2*dba2 + J_alpha_bg_0_0*dbg0 + J_alpha_bg_0_1*dbg1 + J_alpha_bg_0_2*dbg2
-    tmp48 = 2.0*delta_t
-    tmp49 = (delta_t*delta_t)
-    tmp50 = -2.0*p_i_0 + 2.0*p_j_0 + tmp49*gravity_0 - tmp48*v_i_0
-    tmp7 = q_i_0*q_i_3
-    tmp111 = tmp7 + q_i_1*q_i_2
-    R_i10 = 2.0*tmp111
-    del tmp111
-    tmp51 = -2.0*p_i_1 + 2.0*p_j_1 + tmp49*gravity_1 - tmp48*v_i_1
-    tmp52 = R_i10*tmp51
-    tmp8 = q_i_0*q_i_2
-    tmp113 = -tmp8 + q_i_1*q_i_3
-    R_i20 = 2.0*tmp113
-    del tmp113
-    tmp53 = -2.0*p_i_2 + 2.0*p_j_2 + tmp49*gravity_2 - tmp48*v_i_2
-    del tmp48, tmp49
-    tmp54 = R_i20*tmp53
-    tmp115 = tmp52 + tmp54 - 2.0*alpha_c0 + R_i00*tmp50
-    del alpha_c0
-    tmp9 = (q_i_1*q_i_1)
-    tmp10 = 2.0*tmp9
-    R_i11 = -tmp10 - tmp6
-    del tmp6
+    tmp3 = (q_i_2*q_i_2)
+    tmp4 = 2.0*tmp3
+    tmp5 = (q_i_3*q_i_3)
+    tmp6 = -1.0 + 2.0*tmp5
+    neg_R_i00 = tmp4 + tmp6
+    tmp57 = (delta_t*delta_t)/2.0
+    tmp58 = p_j_0 - p_i_0 + tmp57*gravity_0 - delta_t*v_i_0
+    tmp10 = 2.0*q_i_1
+    tmp7 = 2.0*q_i_0
+    tmp8 = tmp7*q_i_3
+    R_i10 = tmp8 + tmp10*q_i_2
+    tmp9 = tmp7*q_i_2
+    R_i20 = -tmp9 + 2.0*q_i_1*q_i_3
+    tmp59 = p_j_1 - p_i_1 + tmp57*gravity_1 - delta_t*v_i_1
+    tmp60 = p_j_2 - p_i_2 + tmp57*gravity_2 - delta_t*v_i_2
+    del tmp57
+    tmp61 = R_i10*tmp59 + R_i20*tmp60
     alpha_c1 = alpha_1 + J_alpha_ba_1_0*dba0 + J_alpha_ba_1_1*dba1 + J_alpha_ba_1_2*dba2 + J_alpha_bg_1_0*dbg0 + J_alpha_bg_1_1*dbg1 + J_alpha_bg_1_2*dbg2
-    tmp109 = -tmp7 + q_i_1*q_i_2
-    del tmp7
-    R_i01 = 2.0*tmp109
-    del tmp109
-    tmp55 = R_i01*tmp50
-    tmp11 = q_i_0*q_i_1
-    tmp114 = tmp11 + q_i_2*q_i_3
-    R_i21 = 2.0*tmp114
-    del tmp114
-    tmp56 = R_i21*tmp53
-    tmp116 = tmp55 + tmp56 - 2.0*alpha_c1 + R_i11*tmp51
-    del alpha_c1
-    R_i22 = 1.0 - tmp10 - tmp4
-    del tmp10, tmp4
-    alpha_c2 = alpha_2 + J_alpha_ba_2_0*dba0 + J_alpha_ba_2_1*dba1 + J_alpha_ba_2_2*dba2 + J_alpha_bg_2_0*dbg0 + J_alpha_bg_2_1*dbg1 + J_alpha_bg_2_2*dbg2
-    tmp110 = tmp8 + q_i_1*q_i_3
+    tmp11 = (q_i_1*q_i_1)
+    tmp12 = 2.0*tmp11
+    neg_R_i11 = tmp12 + tmp6
+    del tmp6
+    R_i01 = -tmp8 + 2.0*q_i_1*q_i_2
     del tmp8
-    R_i02 = 2.0*tmp110
-    del tmp110
-    tmp57 = R_i02*tmp50
-    tmp112 = -tmp11 + q_i_2*q_i_3
-    del tmp11
-    R_i12 = 2.0*tmp112
-    del tmp112
-    tmp58 = R_i12*tmp51
-    tmp117 = tmp57 + tmp58 - 2.0*alpha_c2 + R_i22*tmp53
-    del alpha_c2
+    tmp13 = tmp7*q_i_1
+    del tmp7
+    R_i21 = tmp13 + 2.0*q_i_2*q_i_3
+    tmp62 = R_i01*tmp58 + R_i21*tmp60
+    R_i22 = 1.0 - tmp12 - tmp4
+    del tmp12, tmp4
+    alpha_c2 = alpha_2 + J_alpha_ba_2_0*dba0 + J_alpha_ba_2_1*dba1 + J_alpha_ba_2_2*dba2 + J_alpha_bg_2_0*dbg0 + J_alpha_bg_2_1*dbg1 + J_alpha_bg_2_2*dbg2
+    R_i02 = tmp9 + tmp10*q_i_3
+    del tmp10, tmp9
+    R_i12 = -tmp13 + 2.0*q_i_2*q_i_3
+    del tmp13
+    tmp63 = R_i02*tmp58 + R_i12*tmp59
     phi_bg0 = J_gamma_bg_0_0*dbg0 + J_gamma_bg_0_1*dbg1 + J_gamma_bg_0_2*dbg2
     tmp0 = (phi_bg0*phi_bg0)
     phi_bg1 = J_gamma_bg_1_0*dbg0 + J_gamma_bg_1_1*dbg1 + J_gamma_bg_1_2*dbg2
@@ -1029,35 +1010,59 @@ def _imu_error_chunk(p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha
     gamma_c2 = dq_bg1*gamma_3 + dq_bg2*gamma_0 + f0*gamma_2 - dq_bg3*gamma_1
     gamma_c3 = dq_bg2*gamma_1 + dq_bg3*gamma_0 + f0*gamma_3 - dq_bg1*gamma_2
     del dq_bg1, dq_bg2, dq_bg3, f0
-    tmp12 = q_i_0*q_j_0 + q_i_1*q_j_1 + q_i_2*q_j_2 + q_i_3*q_j_3
-    tmp13 = q_i_0*q_j_1 + q_i_3*q_j_2 - q_i_1*q_j_0 - q_i_2*q_j_3
-    tmp14 = q_i_0*q_j_2 + q_i_1*q_j_3 - q_i_2*q_j_0 - q_i_3*q_j_1
-    tmp15 = q_i_0*q_j_3 + q_i_2*q_j_1 - q_i_1*q_j_2 - q_i_3*q_j_0
+    tmp18 = q_i_0*q_j_1
+    tmp19 = q_i_3*q_j_2
+    tmp20 = q_i_1*q_j_0
+    tmp21 = q_i_2*q_j_3
+    q_ij1 = tmp18 + tmp19 - tmp20 - tmp21
+    tmp64 = 2.0*q_ij1
+    del q_ij1
+    tmp14 = q_i_0*q_j_0
+    tmp15 = q_i_1*q_j_1
+    tmp16 = q_i_2*q_j_2
+    tmp17 = q_i_3*q_j_3
+    q_ij0 = tmp14 + tmp15 + tmp16 + tmp17
+    tmp65 = 2.0*q_ij0
+    del q_ij0
+    tmp26 = q_i_0*q_j_3
+    tmp27 = q_i_2*q_j_1
+    tmp28 = q_i_1*q_j_2
+    tmp29 = q_i_3*q_j_0
+    q_ij3 = tmp26 + tmp27 - tmp28 - tmp29
+    tmp66 = 2.0*q_ij3
+    del q_ij3
+    tmp22 = q_i_0*q_j_2
+    tmp23 = q_i_1*q_j_3
+    tmp24 = q_i_2*q_j_0
+    tmp25 = q_i_3*q_j_1
+    q_ij2 = tmp22 + tmp23 - tmp24 - tmp25
+    tmp67 = 2.0*q_ij2
+    del q_ij2
     beta_c0 = beta_0 + J_beta_ba_0_0*dba0 + J_beta_ba_0_1*dba1 + J_beta_ba_0_2*dba2 + J_beta_bg_0_0*dbg0 + J_beta_bg_0_1*dbg1 + J_beta_bg_0_2*dbg2
-    tmp59 = v_j_0 - v_i_0 + delta_t*gravity_0
-    tmp60 = v_j_1 - v_i_1 + delta_t*gravity_1
-    tmp61 = v_j_2 - v_i_2 + delta_t*gravity_2
-    tmp62 = R_i10*tmp60 + R_i20*tmp61
+    tmp68 = v_j_0 - v_i_0 + delta_t*gravity_0
+    tmp69 = v_j_1 - v_i_1 + delta_t*gravity_1
+    tmp70 = v_j_2 - v_i_2 + delta_t*gravity_2
+    tmp71 = R_i10*tmp69 + R_i20*tmp70
     beta_c1 = beta_1 + J_beta_ba_1_0*dba0 + J_beta_ba_1_1*dba1 + J_beta_ba_1_2*dba2 + J_beta_bg_1_0*dbg0 + J_beta_bg_1_1*dbg1 + J_beta_bg_1_2*dbg2
-    tmp63 = R_i01*tmp59 + R_i21*tmp61
+    tmp72 = R_i01*tmp68 + R_i21*tmp70
     beta_c2 = beta_2 + J_beta_ba_2_0*dba0 + J_beta_ba_2_1*dba1 + J_beta_ba_2_2*dba2 + J_beta_bg_2_0*dbg0 + J_beta_bg_2_1*dbg1 + J_beta_bg_2_2*dbg2
     del dba0, dba1, dba2, dbg0, dbg1, dbg2
-    tmp64 = R_i02*tmp59 + R_i12*tmp60
+    tmp73 = R_i02*tmp68 + R_i12*tmp69
     # e: the 15-dim IMU error [e_α; e_θ; e_β; e_ba; e_bg]
-    np.divide(tmp115, 2.0, out=e[..., 0])
-    del tmp115
-    np.divide(tmp116, 2.0, out=e[..., 1])
-    del tmp116
-    np.divide(tmp117, 2.0, out=e[..., 2])
-    del tmp117
-    np.multiply(2.0, gamma_c0*tmp13 + gamma_c3*tmp14 - gamma_c1*tmp12 - gamma_c2*tmp15, out=e[..., 3])
-    np.multiply(2.0, gamma_c0*tmp14 + gamma_c1*tmp15 - gamma_c2*tmp12 - gamma_c3*tmp13, out=e[..., 4])
-    np.multiply(2.0, gamma_c0*tmp15 + gamma_c2*tmp13 - gamma_c1*tmp14 - gamma_c3*tmp12, out=e[..., 5])
-    np.add(tmp62 - beta_c0, R_i00*tmp59, out=e[..., 6])
+    np.subtract(tmp61 - alpha_c0, neg_R_i00*tmp58, out=e[..., 0])
+    del alpha_c0
+    np.subtract(tmp62 - alpha_c1, neg_R_i11*tmp59, out=e[..., 1])
+    del alpha_c1
+    np.add(tmp63 - alpha_c2, R_i22*tmp60, out=e[..., 2])
+    del alpha_c2
+    np.subtract(gamma_c0*tmp64 + gamma_c3*tmp67 - gamma_c1*tmp65, gamma_c2*tmp66, out=e[..., 3])
+    np.subtract(gamma_c0*tmp67 + gamma_c1*tmp66 - gamma_c2*tmp65, gamma_c3*tmp64, out=e[..., 4])
+    np.subtract(gamma_c0*tmp66 + gamma_c2*tmp64 - gamma_c1*tmp67, gamma_c3*tmp65, out=e[..., 5])
+    np.subtract(tmp71 - beta_c0, neg_R_i00*tmp68, out=e[..., 6])
     del beta_c0
-    np.add(tmp63 - beta_c1, R_i11*tmp60, out=e[..., 7])
+    np.subtract(tmp72 - beta_c1, neg_R_i11*tmp69, out=e[..., 7])
     del beta_c1
-    np.add(tmp64 - beta_c2, R_i22*tmp61, out=e[..., 8])
+    np.add(tmp73 - beta_c2, R_i22*tmp70, out=e[..., 8])
     del beta_c2
     np.subtract(ba_j_0, ba_i_0, out=e[..., 9])
     np.subtract(ba_j_1, ba_i_1, out=e[..., 10])
@@ -1066,214 +1071,205 @@ def _imu_error_chunk(p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha
     np.subtract(bg_j_1, bg_i_1, out=e[..., 13])
     np.subtract(bg_j_2, bg_i_2, out=e[..., 14])
     if with_J_pose_i or with_J_speed_bias_i or with_J_pose_j:
-        tmp65 = -R_i00
-        tmp66 = -R_i10
-        tmp67 = -R_i20
-        tmp70 = -R_i01
-        tmp71 = -R_i11
-        tmp72 = -R_i21
-        tmp74 = -R_i02
-        tmp75 = -R_i12
-        tmp76 = -R_i22
-        tmp26 = tmp12/2.0
-        tmp23 = tmp13/2.0
-        tmp78 = gamma_c1*tmp23
-        tmp25 = tmp15/2.0
-        tmp79 = gamma_c3*tmp25
-        tmp30 = -tmp14/2.0
-        tmp80 = -gamma_c2*tmp30
-        tmp81 = tmp79 + tmp80
-        tmp24 = tmp14/2.0
-        tmp28 = -tmp15/2.0
-        tmp83 = -gamma_c2*tmp23
-        tmp84 = tmp83 + gamma_c0*tmp28
-        tmp85 = -gamma_c1*tmp25
-        tmp29 = -tmp13/2.0
-        tmp87 = gamma_c3*tmp29
-        tmp88 = tmp87 + gamma_c0*tmp24
-        tmp89 = gamma_c1*tmp30
-        tmp90 = tmp89 + gamma_c0*tmp25
-        tmp91 = gamma_c2*tmp24
-        tmp92 = -gamma_c3*tmp28
-        tmp93 = tmp78 + tmp92
-        tmp95 = -gamma_c3*tmp24
-        tmp96 = tmp95 + gamma_c0*tmp29
-        tmp97 = tmp85 + gamma_c0*tmp30
-        tmp98 = gamma_c2*tmp28
-        tmp99 = tmp98 + gamma_c0*tmp23
-        tmp100 = -gamma_c1*tmp29
-        tmp101 = tmp100 + tmp91
+        tmp74 = neg_R_i00
+        tmp75 = -R_i10
+        tmp76 = -R_i20
+        tmp77 = -R_i01
+        tmp78 = neg_R_i11
+        tmp79 = -R_i21
+        tmp80 = -R_i02
+        tmp81 = -R_i12
+        tmp82 = -R_i22
+        tmp125 = tmp26 + tmp27 - tmp28 - tmp29
+        del tmp26, tmp27, tmp28, tmp29
+        tmp39 = tmp125/2.0
+        del tmp125
+        tmp124 = tmp22 + tmp23 - tmp24 - tmp25
+        del tmp22, tmp23, tmp24, tmp25
+        tmp38 = tmp124/2.0
+        del tmp124
+        tmp84 = 2.0*gamma_c2
+        tmp86 = tmp38*tmp84
+        tmp123 = tmp18 + tmp19 - tmp20 - tmp21
+        del tmp18, tmp19, tmp20, tmp21
+        tmp37 = tmp123/2.0
+        del tmp123
+        tmp83 = 2.0*gamma_c1
+        tmp87 = tmp37*tmp83
+        tmp126 = tmp14 + tmp15 + tmp16 + tmp17
+        del tmp14, tmp15, tmp16, tmp17
+        tmp40 = tmp126/2.0
+        del tmp126
+        tmp88 = 2.0*gamma_c0
+        del gamma_c0
+        tmp89 = tmp40*tmp88
+        tmp90 = tmp87 + tmp89
+        tmp91 = tmp38*tmp83
+        tmp92 = 2.0*gamma_c3
+        tmp93 = tmp40*tmp92
+        tmp120 = tmp91 + tmp93
+        del tmp91, tmp93
+        tmp94 = tmp37*tmp84
+        tmp95 = tmp39*tmp88
+        tmp96 = tmp94 + tmp95
+        tmp99 = tmp38*tmp88
+        tmp100 = tmp99 - tmp37*tmp92
+        tmp97 = tmp40*tmp84
+        tmp98 = tmp39*tmp83
+        tmp85 = 2.0*gamma_c3
+        tmp101 = tmp40*tmp85
+        tmp102 = 2.0*gamma_c1
+        tmp103 = -tmp102*tmp38
+        tmp104 = tmp39*tmp85
+        tmp105 = tmp86 + tmp89
+        tmp108 = tmp38*tmp85
+        tmp109 = tmp37*tmp88
+        del tmp88
+        tmp110 = tmp108 + tmp109
+        tmp106 = tmp39*tmp84
+        del tmp84
+        tmp107 = tmp102*tmp40
+        tmp121 = tmp106 + tmp107
+        del tmp106, tmp107
+        tmp114 = tmp98 + tmp99
+        del tmp99
+        tmp111 = tmp37*tmp85
+        del tmp85
+        tmp112 = 2.0*gamma_c2
+        tmp113 = tmp112*tmp40
+        tmp122 = tmp111 + tmp113
+        del tmp111, tmp113
+        tmp115 = tmp40*tmp83
+        del tmp40, tmp83
+        tmp116 = -tmp112*tmp39
         if with_J_pose_i:
-            tmp16 = -tmp3
-            tmp17 = (q_i_0*q_i_0)
-            tmp20 = -tmp9
-            tmp22 = tmp16 + tmp17 + tmp20 + tmp5
-            dJ_pose_i_R_i20_4 = -tmp22
-            tmp68 = tmp57 + tmp58
-            del tmp57, tmp58
-            tmp18 = tmp17 - tmp5
-            del tmp17, tmp5
-            tmp21 = tmp18 + tmp20 + tmp3
-            del tmp20, tmp3
-            tmp69 = tmp55 + tmp56
-            del tmp55, tmp56
-            tmp19 = tmp16 + tmp18 + tmp9
-            del tmp16, tmp18, tmp9
-            dJ_pose_i_R_i01_5 = -tmp19
-            tmp73 = tmp52 + tmp54
-            del tmp52, tmp54
-            dJ_pose_i_R_i12_3 = -tmp21
-            tmp27 = -tmp26
-            tmp77 = gamma_c0*tmp27
-            tmp118 = tmp77 + tmp81 - tmp78
-            del tmp78
-            tmp82 = gamma_c3*tmp27
-            tmp119 = tmp82 + tmp84 - gamma_c1*tmp24
-            del tmp24
-            tmp86 = gamma_c2*tmp27
-            tmp120 = tmp85 + tmp88 - tmp86
-            del tmp85
-            tmp121 = tmp83 + tmp90 - tmp82
-            del tmp82, tmp83
-            tmp122 = tmp77 + tmp93 - tmp91
-            del tmp91
-            tmp94 = gamma_c1*tmp27
-            del tmp27
-            tmp123 = tmp94 + tmp96 - gamma_c2*tmp25
-            del tmp25
-            tmp124 = tmp86 + tmp97 - gamma_c3*tmp23
-            del tmp23, tmp86
-            tmp125 = tmp95 + tmp99 - tmp94
-            del tmp94, tmp95
-            tmp126 = tmp101 + tmp77 - tmp79
-            del tmp77, tmp79
+            tmp30 = -tmp3
+            tmp31 = (q_i_0*q_i_0)
+            tmp34 = -tmp11
+            tmp36 = tmp30 + tmp31 + tmp34 + tmp5
+            dJ_pose_i_R_i20_4 = -tmp36
+            tmp32 = tmp31 - tmp5
+            del tmp31, tmp5
+            tmp35 = tmp3 + tmp32 + tmp34
+            del tmp3, tmp34
+            tmp33 = tmp11 + tmp30 + tmp32
+            del tmp11, tmp30, tmp32
+            dJ_pose_i_R_i01_5 = -tmp33
+            dJ_pose_i_R_i12_3 = -tmp35
             # J_pose_i: ∂e/∂[δp_i, δθ_i] for p ← p + δp, q ← q ⊗ Exp(δθ) (J[0])
-            J_pose_i[..., 0, 0] = tmp65
-            J_pose_i[..., 0, 1] = tmp66
-            J_pose_i[..., 0, 2] = tmp67
-            np.divide(-tmp68 + dJ_pose_i_R_i20_4*tmp53, 2.0, out=J_pose_i[..., 0, 4])
-            np.divide(tmp69 + tmp21*tmp51, 2.0, out=J_pose_i[..., 0, 5])
-            J_pose_i[..., 1, 0] = tmp70
-            J_pose_i[..., 1, 1] = tmp71
-            J_pose_i[..., 1, 2] = tmp72
-            np.divide(tmp68 + tmp22*tmp53, 2.0, out=J_pose_i[..., 1, 3])
-            del tmp53, tmp68
-            np.divide(-tmp73 + dJ_pose_i_R_i01_5*tmp50, 2.0, out=J_pose_i[..., 1, 5])
-            J_pose_i[..., 2, 0] = tmp74
-            J_pose_i[..., 2, 1] = tmp75
-            J_pose_i[..., 2, 2] = tmp76
-            np.divide(-tmp69 + dJ_pose_i_R_i12_3*tmp51, 2.0, out=J_pose_i[..., 2, 3])
-            del tmp51, tmp69
-            np.divide(tmp73 + tmp19*tmp50, 2.0, out=J_pose_i[..., 2, 4])
-            del tmp50, tmp73
-            np.multiply(2.0, tmp118, out=J_pose_i[..., 3, 3])
-            del tmp118
-            np.multiply(2.0, tmp119, out=J_pose_i[..., 3, 4])
-            del tmp119
-            np.multiply(2.0, tmp120, out=J_pose_i[..., 3, 5])
-            del tmp120
-            np.multiply(2.0, tmp121, out=J_pose_i[..., 4, 3])
-            del tmp121
-            np.multiply(2.0, tmp122, out=J_pose_i[..., 4, 4])
-            del tmp122
-            np.multiply(2.0, tmp123, out=J_pose_i[..., 4, 5])
-            del tmp123
-            np.multiply(2.0, tmp124, out=J_pose_i[..., 5, 3])
-            del tmp124
-            np.multiply(2.0, tmp125, out=J_pose_i[..., 5, 4])
-            del tmp125
-            np.multiply(2.0, tmp126, out=J_pose_i[..., 5, 5])
-            del tmp126
-            np.add(-tmp64, dJ_pose_i_R_i20_4*tmp61, out=J_pose_i[..., 6, 4])
+            J_pose_i[..., 0, 0] = tmp74
+            J_pose_i[..., 0, 1] = tmp75
+            J_pose_i[..., 0, 2] = tmp76
+            np.add(-tmp63, dJ_pose_i_R_i20_4*tmp60, out=J_pose_i[..., 0, 4])
+            np.add(tmp62, tmp35*tmp59, out=J_pose_i[..., 0, 5])
+            J_pose_i[..., 1, 0] = tmp77
+            J_pose_i[..., 1, 1] = tmp78
+            J_pose_i[..., 1, 2] = tmp79
+            np.add(tmp63, tmp36*tmp60, out=J_pose_i[..., 1, 3])
+            del tmp60, tmp63
+            np.add(-tmp61, dJ_pose_i_R_i01_5*tmp58, out=J_pose_i[..., 1, 5])
+            J_pose_i[..., 2, 0] = tmp80
+            J_pose_i[..., 2, 1] = tmp81
+            J_pose_i[..., 2, 2] = tmp82
+            np.add(-tmp62, dJ_pose_i_R_i12_3*tmp59, out=J_pose_i[..., 2, 3])
+            del tmp59, tmp62
+            np.add(tmp61, tmp33*tmp58, out=J_pose_i[..., 2, 4])
+            del tmp58, tmp61
+            np.add(tmp86 - tmp90, 2.0*gamma_c3*tmp39, out=J_pose_i[..., 3, 3])
+            del gamma_c3
+            np.subtract(-tmp120, tmp96, out=J_pose_i[..., 3, 4])
+            np.subtract(tmp100 + tmp97, tmp98, out=J_pose_i[..., 3, 5])
+            np.subtract(tmp101 + tmp103 + tmp95, tmp94, out=J_pose_i[..., 4, 3])
+            del tmp94, tmp95
+            np.add(tmp104 - tmp105, 2.0*gamma_c1*tmp37, out=J_pose_i[..., 4, 4])
+            del gamma_c1
+            np.subtract(-tmp110, tmp121, out=J_pose_i[..., 4, 5])
+            np.subtract(-tmp114, tmp122, out=J_pose_i[..., 5, 3])
+            np.subtract(tmp109 + tmp115 + tmp116, tmp108, out=J_pose_i[..., 5, 4])
+            del tmp108, tmp109
+            np.add(tmp87 - tmp104 - tmp89, 2.0*gamma_c2*tmp38, out=J_pose_i[..., 5, 5])
+            del gamma_c2, tmp87, tmp89
+            np.add(-tmp73, dJ_pose_i_R_i20_4*tmp70, out=J_pose_i[..., 6, 4])
             del dJ_pose_i_R_i20_4
-            np.add(tmp63, tmp21*tmp60, out=J_pose_i[..., 6, 5])
-            del tmp21
-            np.add(tmp64, tmp22*tmp61, out=J_pose_i[..., 7, 3])
-            del tmp22, tmp61, tmp64
-            np.add(-tmp62, dJ_pose_i_R_i01_5*tmp59, out=J_pose_i[..., 7, 5])
+            np.add(tmp72, tmp35*tmp69, out=J_pose_i[..., 6, 5])
+            del tmp35
+            np.add(tmp73, tmp36*tmp70, out=J_pose_i[..., 7, 3])
+            del tmp36, tmp70, tmp73
+            np.add(-tmp71, dJ_pose_i_R_i01_5*tmp68, out=J_pose_i[..., 7, 5])
             del dJ_pose_i_R_i01_5
-            np.add(-tmp63, dJ_pose_i_R_i12_3*tmp60, out=J_pose_i[..., 8, 3])
-            del dJ_pose_i_R_i12_3, tmp60, tmp63
-            np.add(tmp62, tmp19*tmp59, out=J_pose_i[..., 8, 4])
-            del tmp19, tmp59, tmp62
+            np.add(-tmp72, dJ_pose_i_R_i12_3*tmp69, out=J_pose_i[..., 8, 3])
+            del dJ_pose_i_R_i12_3, tmp69, tmp72
+            np.add(tmp71, tmp33*tmp68, out=J_pose_i[..., 8, 4])
+            del tmp33, tmp68, tmp71
         if with_J_speed_bias_i:
-            tmp31 = J_gamma_bg_0_0*phi_bg0
-            tmp32 = J_gamma_bg_1_0*phi_bg1
-            tmp33 = J_gamma_bg_2_0*phi_bg2
             # d/dx of quat_half_angle_cos: cos(θ/2) as a function of θ²: Taylor series below 1, closed form above
             f1_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
             f1 = np.where(arg0 < 1.0, -0.125 + arg0*(0.005208333333333333 + arg0*(-6.510416666666667e-05 + arg0*(3.875248015873016e-07 + arg0*(-1.3455722277336862e-09 + arg0*(3.0581186993947412e-12 + arg0*(-4.900831249030033e-15 + arg0*(5.834322915511945e-18))))))), -np.sin(np.sqrt(f1_arg)/2.0)/(4.0*np.sqrt(f1_arg)))
             del f1_arg
-            tmp34 = 2.0*f1
+            tmp45 = 2.0*f1
             del f1
-            dJ_speed_bias_i_dq_bg0_6 = tmp34*(tmp31 + tmp32 + tmp33)
+            tmp46 = phi_bg0*tmp45
+            tmp47 = phi_bg1*tmp45
+            tmp48 = phi_bg2*tmp45
+            del tmp45
+            dJ_speed_bias_i_dq_bg0_6 = J_gamma_bg_0_0*tmp46 + J_gamma_bg_1_0*tmp47 + J_gamma_bg_2_0*tmp48
             # d/dx of quat_half_angle_sin_over_theta: sin(θ/2)/θ as a function of θ²: Taylor series below 1, closed form above
             f3_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
             f3 = np.where(arg0 < 1.0, -0.020833333333333332 + arg0*(0.0005208333333333333 + arg0*(-4.6502976190476195e-06 + arg0*(2.152915564373898e-08 + arg0*(-6.116237398789482e-11 + arg0*(1.176199499767208e-13 + arg0*(-1.6336104163433445e-16 + arg0*(1.7159773280917484e-19))))))), -np.sin(np.sqrt(f3_arg)/2.0)/(2.0*(np.sqrt(f3_arg)*f3_arg)) + np.cos(np.sqrt(f3_arg)/2.0)/(4.0*f3_arg))
             del arg0, f3_arg
-            tmp41 = 2.0*f3
+            tmp49 = 2.0*f3
             del f3
-            tmp43 = tmp0*tmp41
+            tmp53 = tmp0*tmp49
             del tmp0
-            tmp106 = f2 + tmp43
-            del tmp43
-            tmp42 = phi_bg0*tmp41
-            dJ_speed_bias_i_dq_bg1_6 = J_gamma_bg_0_0*tmp106 + tmp42*(tmp32 + tmp33)
-            tmp45 = tmp1*tmp41
+            tmp117 = f2 + tmp53
+            del tmp53
+            tmp50 = phi_bg0*tmp49
+            del phi_bg0
+            tmp51 = phi_bg1*tmp50
+            tmp52 = phi_bg2*tmp50
+            del tmp50
+            dJ_speed_bias_i_dq_bg1_6 = J_gamma_bg_0_0*tmp117 + J_gamma_bg_1_0*tmp51 + J_gamma_bg_2_0*tmp52
+            tmp55 = tmp1*tmp49
             del tmp1
-            tmp107 = f2 + tmp45
-            del tmp45
-            tmp44 = phi_bg1*tmp41
-            dJ_speed_bias_i_dq_bg2_6 = J_gamma_bg_1_0*tmp107 + tmp44*(tmp31 + tmp33)
-            del tmp33
-            tmp47 = tmp2*tmp41
-            del tmp2
-            tmp108 = f2 + tmp47
-            del f2, tmp47
-            tmp46 = phi_bg2*tmp41
-            del tmp41
-            dJ_speed_bias_i_dq_bg3_6 = J_gamma_bg_2_0*tmp108 + tmp46*(tmp31 + tmp32)
-            del tmp31, tmp32
+            tmp118 = f2 + tmp55
+            del tmp55
+            tmp54 = phi_bg1*phi_bg2*tmp49
+            del phi_bg1, phi_bg2
+            dJ_speed_bias_i_dq_bg2_6 = J_gamma_bg_0_0*tmp51 + J_gamma_bg_1_0*tmp118 + J_gamma_bg_2_0*tmp54
+            tmp56 = tmp2*tmp49
+            del tmp2, tmp49
+            tmp119 = f2 + tmp56
+            del f2, tmp56
+            dJ_speed_bias_i_dq_bg3_6 = J_gamma_bg_0_0*tmp52 + J_gamma_bg_1_0*tmp54 + J_gamma_bg_2_0*tmp119
             dJ_speed_bias_i_gamma_c0_6 = dJ_speed_bias_i_dq_bg0_6*gamma_0 - dJ_speed_bias_i_dq_bg1_6*gamma_1 - dJ_speed_bias_i_dq_bg2_6*gamma_2 - dJ_speed_bias_i_dq_bg3_6*gamma_3
             dJ_speed_bias_i_gamma_c1_6 = dJ_speed_bias_i_dq_bg0_6*gamma_1 + dJ_speed_bias_i_dq_bg1_6*gamma_0 + dJ_speed_bias_i_dq_bg3_6*gamma_2 - dJ_speed_bias_i_dq_bg2_6*gamma_3
             dJ_speed_bias_i_gamma_c2_6 = dJ_speed_bias_i_dq_bg0_6*gamma_2 + dJ_speed_bias_i_dq_bg1_6*gamma_3 + dJ_speed_bias_i_dq_bg2_6*gamma_0 - dJ_speed_bias_i_dq_bg3_6*gamma_1
             dJ_speed_bias_i_gamma_c3_6 = dJ_speed_bias_i_dq_bg0_6*gamma_3 + dJ_speed_bias_i_dq_bg2_6*gamma_1 + dJ_speed_bias_i_dq_bg3_6*gamma_0 - dJ_speed_bias_i_dq_bg1_6*gamma_2
             del dJ_speed_bias_i_dq_bg0_6, dJ_speed_bias_i_dq_bg1_6, dJ_speed_bias_i_dq_bg2_6, dJ_speed_bias_i_dq_bg3_6
-            tmp35 = J_gamma_bg_0_1*phi_bg0
-            tmp36 = J_gamma_bg_1_1*phi_bg1
-            tmp37 = J_gamma_bg_2_1*phi_bg2
-            dJ_speed_bias_i_dq_bg0_7 = tmp34*(tmp35 + tmp36 + tmp37)
-            dJ_speed_bias_i_dq_bg1_7 = J_gamma_bg_0_1*tmp106 + tmp42*(tmp36 + tmp37)
-            dJ_speed_bias_i_dq_bg2_7 = J_gamma_bg_1_1*tmp107 + tmp44*(tmp35 + tmp37)
-            del tmp37
-            dJ_speed_bias_i_dq_bg3_7 = J_gamma_bg_2_1*tmp108 + tmp46*(tmp35 + tmp36)
-            del tmp35, tmp36
+            dJ_speed_bias_i_dq_bg0_7 = J_gamma_bg_0_1*tmp46 + J_gamma_bg_1_1*tmp47 + J_gamma_bg_2_1*tmp48
+            dJ_speed_bias_i_dq_bg1_7 = J_gamma_bg_0_1*tmp117 + J_gamma_bg_1_1*tmp51 + J_gamma_bg_2_1*tmp52
+            dJ_speed_bias_i_dq_bg2_7 = J_gamma_bg_0_1*tmp51 + J_gamma_bg_1_1*tmp118 + J_gamma_bg_2_1*tmp54
+            dJ_speed_bias_i_dq_bg3_7 = J_gamma_bg_0_1*tmp52 + J_gamma_bg_1_1*tmp54 + J_gamma_bg_2_1*tmp119
             dJ_speed_bias_i_gamma_c0_7 = dJ_speed_bias_i_dq_bg0_7*gamma_0 - dJ_speed_bias_i_dq_bg1_7*gamma_1 - dJ_speed_bias_i_dq_bg2_7*gamma_2 - dJ_speed_bias_i_dq_bg3_7*gamma_3
             dJ_speed_bias_i_gamma_c1_7 = dJ_speed_bias_i_dq_bg0_7*gamma_1 + dJ_speed_bias_i_dq_bg1_7*gamma_0 + dJ_speed_bias_i_dq_bg3_7*gamma_2 - dJ_speed_bias_i_dq_bg2_7*gamma_3
             dJ_speed_bias_i_gamma_c2_7 = dJ_speed_bias_i_dq_bg0_7*gamma_2 + dJ_speed_bias_i_dq_bg1_7*gamma_3 + dJ_speed_bias_i_dq_bg2_7*gamma_0 - dJ_speed_bias_i_dq_bg3_7*gamma_1
             dJ_speed_bias_i_gamma_c3_7 = dJ_speed_bias_i_dq_bg0_7*gamma_3 + dJ_speed_bias_i_dq_bg2_7*gamma_1 + dJ_speed_bias_i_dq_bg3_7*gamma_0 - dJ_speed_bias_i_dq_bg1_7*gamma_2
             del dJ_speed_bias_i_dq_bg0_7, dJ_speed_bias_i_dq_bg1_7, dJ_speed_bias_i_dq_bg2_7, dJ_speed_bias_i_dq_bg3_7
-            tmp38 = J_gamma_bg_0_2*phi_bg0
-            del phi_bg0
-            tmp39 = J_gamma_bg_1_2*phi_bg1
-            del phi_bg1
-            tmp40 = J_gamma_bg_2_2*phi_bg2
-            del phi_bg2
-            dJ_speed_bias_i_dq_bg0_8 = tmp34*(tmp38 + tmp39 + tmp40)
-            del tmp34
-            dJ_speed_bias_i_dq_bg1_8 = J_gamma_bg_0_2*tmp106 + tmp42*(tmp39 + tmp40)
-            del tmp106, tmp42
-            dJ_speed_bias_i_dq_bg2_8 = J_gamma_bg_1_2*tmp107 + tmp44*(tmp38 + tmp40)
-            del tmp107, tmp40, tmp44
-            dJ_speed_bias_i_dq_bg3_8 = J_gamma_bg_2_2*tmp108 + tmp46*(tmp38 + tmp39)
-            del tmp108, tmp38, tmp39, tmp46
+            dJ_speed_bias_i_dq_bg0_8 = J_gamma_bg_0_2*tmp46 + J_gamma_bg_1_2*tmp47 + J_gamma_bg_2_2*tmp48
+            del tmp46, tmp47, tmp48
+            dJ_speed_bias_i_dq_bg1_8 = J_gamma_bg_0_2*tmp117 + J_gamma_bg_1_2*tmp51 + J_gamma_bg_2_2*tmp52
+            del tmp117
+            dJ_speed_bias_i_dq_bg2_8 = J_gamma_bg_0_2*tmp51 + J_gamma_bg_1_2*tmp118 + J_gamma_bg_2_2*tmp54
+            del tmp118, tmp51
+            dJ_speed_bias_i_dq_bg3_8 = J_gamma_bg_0_2*tmp52 + J_gamma_bg_1_2*tmp54 + J_gamma_bg_2_2*tmp119
+            del tmp119, tmp52, tmp54
             dJ_speed_bias_i_gamma_c0_8 = dJ_speed_bias_i_dq_bg0_8*gamma_0 - dJ_speed_bias_i_dq_bg1_8*gamma_1 - dJ_speed_bias_i_dq_bg2_8*gamma_2 - dJ_speed_bias_i_dq_bg3_8*gamma_3
             dJ_speed_bias_i_gamma_c1_8 = dJ_speed_bias_i_dq_bg0_8*gamma_1 + dJ_speed_bias_i_dq_bg1_8*gamma_0 + dJ_speed_bias_i_dq_bg3_8*gamma_2 - dJ_speed_bias_i_dq_bg2_8*gamma_3
             dJ_speed_bias_i_gamma_c2_8 = dJ_speed_bias_i_dq_bg0_8*gamma_2 + dJ_speed_bias_i_dq_bg1_8*gamma_3 + dJ_speed_bias_i_dq_bg2_8*gamma_0 - dJ_speed_bias_i_dq_bg3_8*gamma_1
             dJ_speed_bias_i_gamma_c3_8 = dJ_speed_bias_i_dq_bg0_8*gamma_3 + dJ_speed_bias_i_dq_bg2_8*gamma_1 + dJ_speed_bias_i_dq_bg3_8*gamma_0 - dJ_speed_bias_i_dq_bg1_8*gamma_2
             del dJ_speed_bias_i_dq_bg0_8, dJ_speed_bias_i_dq_bg1_8, dJ_speed_bias_i_dq_bg2_8, dJ_speed_bias_i_dq_bg3_8
             # J_speed_bias_i: ∂e/∂[δv_i, δb_ai, δb_gi] (J[1])
-            np.multiply(-R_i00, delta_t, out=J_speed_bias_i[..., 0, 0])
+            np.multiply(neg_R_i00, delta_t, out=J_speed_bias_i[..., 0, 0])
             np.multiply(-R_i10, delta_t, out=J_speed_bias_i[..., 0, 1])
             np.multiply(-R_i20, delta_t, out=J_speed_bias_i[..., 0, 2])
             np.negative(J_alpha_ba_0_0, out=J_speed_bias_i[..., 0, 3])
@@ -1283,7 +1279,7 @@ def _imu_error_chunk(p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha
             np.negative(J_alpha_bg_0_1, out=J_speed_bias_i[..., 0, 7])
             np.negative(J_alpha_bg_0_2, out=J_speed_bias_i[..., 0, 8])
             np.multiply(-R_i01, delta_t, out=J_speed_bias_i[..., 1, 0])
-            np.multiply(-R_i11, delta_t, out=J_speed_bias_i[..., 1, 1])
+            np.multiply(neg_R_i11, delta_t, out=J_speed_bias_i[..., 1, 1])
             np.multiply(-R_i21, delta_t, out=J_speed_bias_i[..., 1, 2])
             np.negative(J_alpha_ba_1_0, out=J_speed_bias_i[..., 1, 3])
             np.negative(J_alpha_ba_1_1, out=J_speed_bias_i[..., 1, 4])
@@ -1300,48 +1296,48 @@ def _imu_error_chunk(p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha
             np.negative(J_alpha_bg_2_0, out=J_speed_bias_i[..., 2, 6])
             np.negative(J_alpha_bg_2_1, out=J_speed_bias_i[..., 2, 7])
             np.negative(J_alpha_bg_2_2, out=J_speed_bias_i[..., 2, 8])
-            np.multiply(2.0, dJ_speed_bias_i_gamma_c0_6*tmp13 + dJ_speed_bias_i_gamma_c3_6*tmp14 - dJ_speed_bias_i_gamma_c1_6*tmp12 - dJ_speed_bias_i_gamma_c2_6*tmp15, out=J_speed_bias_i[..., 3, 6])
-            np.multiply(2.0, dJ_speed_bias_i_gamma_c0_7*tmp13 + dJ_speed_bias_i_gamma_c3_7*tmp14 - dJ_speed_bias_i_gamma_c1_7*tmp12 - dJ_speed_bias_i_gamma_c2_7*tmp15, out=J_speed_bias_i[..., 3, 7])
-            np.multiply(2.0, dJ_speed_bias_i_gamma_c0_8*tmp13 + dJ_speed_bias_i_gamma_c3_8*tmp14 - dJ_speed_bias_i_gamma_c1_8*tmp12 - dJ_speed_bias_i_gamma_c2_8*tmp15, out=J_speed_bias_i[..., 3, 8])
-            np.multiply(2.0, dJ_speed_bias_i_gamma_c0_6*tmp14 + dJ_speed_bias_i_gamma_c1_6*tmp15 - dJ_speed_bias_i_gamma_c2_6*tmp12 - dJ_speed_bias_i_gamma_c3_6*tmp13, out=J_speed_bias_i[..., 4, 6])
-            np.multiply(2.0, dJ_speed_bias_i_gamma_c0_7*tmp14 + dJ_speed_bias_i_gamma_c1_7*tmp15 - dJ_speed_bias_i_gamma_c2_7*tmp12 - dJ_speed_bias_i_gamma_c3_7*tmp13, out=J_speed_bias_i[..., 4, 7])
-            np.multiply(2.0, dJ_speed_bias_i_gamma_c0_8*tmp14 + dJ_speed_bias_i_gamma_c1_8*tmp15 - dJ_speed_bias_i_gamma_c2_8*tmp12 - dJ_speed_bias_i_gamma_c3_8*tmp13, out=J_speed_bias_i[..., 4, 8])
-            np.multiply(2.0, dJ_speed_bias_i_gamma_c0_6*tmp15 + dJ_speed_bias_i_gamma_c2_6*tmp13 - dJ_speed_bias_i_gamma_c1_6*tmp14 - dJ_speed_bias_i_gamma_c3_6*tmp12, out=J_speed_bias_i[..., 5, 6])
+            np.subtract(dJ_speed_bias_i_gamma_c0_6*tmp64 + dJ_speed_bias_i_gamma_c3_6*tmp67 - dJ_speed_bias_i_gamma_c1_6*tmp65, dJ_speed_bias_i_gamma_c2_6*tmp66, out=J_speed_bias_i[..., 3, 6])
+            np.subtract(dJ_speed_bias_i_gamma_c0_7*tmp64 + dJ_speed_bias_i_gamma_c3_7*tmp67 - dJ_speed_bias_i_gamma_c1_7*tmp65, dJ_speed_bias_i_gamma_c2_7*tmp66, out=J_speed_bias_i[..., 3, 7])
+            np.subtract(dJ_speed_bias_i_gamma_c0_8*tmp64 + dJ_speed_bias_i_gamma_c3_8*tmp67 - dJ_speed_bias_i_gamma_c1_8*tmp65, dJ_speed_bias_i_gamma_c2_8*tmp66, out=J_speed_bias_i[..., 3, 8])
+            np.subtract(dJ_speed_bias_i_gamma_c0_6*tmp67 + dJ_speed_bias_i_gamma_c1_6*tmp66 - dJ_speed_bias_i_gamma_c2_6*tmp65, dJ_speed_bias_i_gamma_c3_6*tmp64, out=J_speed_bias_i[..., 4, 6])
+            np.subtract(dJ_speed_bias_i_gamma_c0_7*tmp67 + dJ_speed_bias_i_gamma_c1_7*tmp66 - dJ_speed_bias_i_gamma_c2_7*tmp65, dJ_speed_bias_i_gamma_c3_7*tmp64, out=J_speed_bias_i[..., 4, 7])
+            np.subtract(dJ_speed_bias_i_gamma_c0_8*tmp67 + dJ_speed_bias_i_gamma_c1_8*tmp66 - dJ_speed_bias_i_gamma_c2_8*tmp65, dJ_speed_bias_i_gamma_c3_8*tmp64, out=J_speed_bias_i[..., 4, 8])
+            np.subtract(dJ_speed_bias_i_gamma_c0_6*tmp66 + dJ_speed_bias_i_gamma_c2_6*tmp64 - dJ_speed_bias_i_gamma_c1_6*tmp67, dJ_speed_bias_i_gamma_c3_6*tmp65, out=J_speed_bias_i[..., 5, 6])
             del dJ_speed_bias_i_gamma_c0_6, dJ_speed_bias_i_gamma_c1_6, dJ_speed_bias_i_gamma_c2_6, dJ_speed_bias_i_gamma_c3_6
-            np.multiply(2.0, dJ_speed_bias_i_gamma_c0_7*tmp15 + dJ_speed_bias_i_gamma_c2_7*tmp13 - dJ_speed_bias_i_gamma_c1_7*tmp14 - dJ_speed_bias_i_gamma_c3_7*tmp12, out=J_speed_bias_i[..., 5, 7])
+            np.subtract(dJ_speed_bias_i_gamma_c0_7*tmp66 + dJ_speed_bias_i_gamma_c2_7*tmp64 - dJ_speed_bias_i_gamma_c1_7*tmp67, dJ_speed_bias_i_gamma_c3_7*tmp65, out=J_speed_bias_i[..., 5, 7])
             del dJ_speed_bias_i_gamma_c0_7, dJ_speed_bias_i_gamma_c1_7, dJ_speed_bias_i_gamma_c2_7, dJ_speed_bias_i_gamma_c3_7
-            np.multiply(2.0, dJ_speed_bias_i_gamma_c0_8*tmp15 + dJ_speed_bias_i_gamma_c2_8*tmp13 - dJ_speed_bias_i_gamma_c1_8*tmp14 - dJ_speed_bias_i_gamma_c3_8*tmp12, out=J_speed_bias_i[..., 5, 8])
-            del dJ_speed_bias_i_gamma_c0_8, dJ_speed_bias_i_gamma_c1_8, dJ_speed_bias_i_gamma_c2_8, dJ_speed_bias_i_gamma_c3_8, tmp12, tmp13, tmp14, tmp15
-            J_speed_bias_i[..., 6, 0] = tmp65
-            del tmp65
-            J_speed_bias_i[..., 6, 1] = tmp66
-            del tmp66
-            J_speed_bias_i[..., 6, 2] = tmp67
-            del tmp67
+            np.subtract(dJ_speed_bias_i_gamma_c0_8*tmp66 + dJ_speed_bias_i_gamma_c2_8*tmp64 - dJ_speed_bias_i_gamma_c1_8*tmp67, dJ_speed_bias_i_gamma_c3_8*tmp65, out=J_speed_bias_i[..., 5, 8])
+            del dJ_speed_bias_i_gamma_c0_8, dJ_speed_bias_i_gamma_c1_8, dJ_speed_bias_i_gamma_c2_8, dJ_speed_bias_i_gamma_c3_8, tmp64, tmp65, tmp66, tmp67
+            J_speed_bias_i[..., 6, 0] = tmp74
+            del tmp74
+            J_speed_bias_i[..., 6, 1] = tmp75
+            del tmp75
+            J_speed_bias_i[..., 6, 2] = tmp76
+            del tmp76
             np.negative(J_beta_ba_0_0, out=J_speed_bias_i[..., 6, 3])
             np.negative(J_beta_ba_0_1, out=J_speed_bias_i[..., 6, 4])
             np.negative(J_beta_ba_0_2, out=J_speed_bias_i[..., 6, 5])
             np.negative(J_beta_bg_0_0, out=J_speed_bias_i[..., 6, 6])
             np.negative(J_beta_bg_0_1, out=J_speed_bias_i[..., 6, 7])
             np.negative(J_beta_bg_0_2, out=J_speed_bias_i[..., 6, 8])
-            J_speed_bias_i[..., 7, 0] = tmp70
-            del tmp70
-            J_speed_bias_i[..., 7, 1] = tmp71
-            del tmp71
-            J_speed_bias_i[..., 7, 2] = tmp72
-            del tmp72
+            J_speed_bias_i[..., 7, 0] = tmp77
+            del tmp77
+            J_speed_bias_i[..., 7, 1] = tmp78
+            del tmp78
+            J_speed_bias_i[..., 7, 2] = tmp79
+            del tmp79
             np.negative(J_beta_ba_1_0, out=J_speed_bias_i[..., 7, 3])
             np.negative(J_beta_ba_1_1, out=J_speed_bias_i[..., 7, 4])
             np.negative(J_beta_ba_1_2, out=J_speed_bias_i[..., 7, 5])
             np.negative(J_beta_bg_1_0, out=J_speed_bias_i[..., 7, 6])
             np.negative(J_beta_bg_1_1, out=J_speed_bias_i[..., 7, 7])
             np.negative(J_beta_bg_1_2, out=J_speed_bias_i[..., 7, 8])
-            J_speed_bias_i[..., 8, 0] = tmp74
-            del tmp74
-            J_speed_bias_i[..., 8, 1] = tmp75
-            del tmp75
-            J_speed_bias_i[..., 8, 2] = tmp76
-            del tmp76
+            J_speed_bias_i[..., 8, 0] = tmp80
+            del tmp80
+            J_speed_bias_i[..., 8, 1] = tmp81
+            del tmp81
+            J_speed_bias_i[..., 8, 2] = tmp82
+            del tmp82
             np.negative(J_beta_ba_2_0, out=J_speed_bias_i[..., 8, 3])
             np.negative(J_beta_ba_2_1, out=J_speed_bias_i[..., 8, 4])
             np.negative(J_beta_ba_2_2, out=J_speed_bias_i[..., 8, 5])
@@ -1355,70 +1351,46 @@ def _imu_error_chunk(p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha
             J_speed_bias_i[..., 13, 7] = -1.0
             J_speed_bias_i[..., 14, 8] = -1.0
         if with_J_pose_j:
-            tmp102 = gamma_c0*tmp26
-            del gamma_c0
-            tmp127 = tmp100 + tmp102 + tmp81
-            del tmp100, tmp81
-            tmp103 = gamma_c3*tmp26
-            tmp128 = tmp103 + tmp84 - tmp89
-            del tmp84, tmp89
-            tmp104 = gamma_c2*tmp26
-            tmp129 = tmp104 - tmp88 + gamma_c1*tmp28
-            del tmp28, tmp88
-            tmp130 = tmp103 - tmp90 + gamma_c2*tmp29
-            del gamma_c2, tmp103, tmp29, tmp90
-            tmp131 = tmp102 + tmp80 + tmp93
-            del tmp80, tmp93
-            tmp105 = gamma_c1*tmp26
-            del gamma_c1, tmp26
-            tmp132 = tmp105 + tmp96 - tmp98
-            del tmp96, tmp98
-            tmp133 = tmp104 + tmp97 - tmp87
-            del tmp104, tmp87, tmp97
-            tmp134 = tmp105 - tmp99 + gamma_c3*tmp30
-            del gamma_c3, tmp105, tmp30, tmp99
-            tmp135 = tmp101 + tmp102 + tmp92
-            del tmp101, tmp102, tmp92
             # J_pose_j: ∂e/∂[δp_j, δθ_j] for p ← p + δp, q ← q ⊗ Exp(δθ) (J[2])
-            J_pose_j[..., 0, 0] = R_i00
+            np.negative(neg_R_i00, out=J_pose_j[..., 0, 0])
             J_pose_j[..., 0, 1] = R_i10
             J_pose_j[..., 0, 2] = R_i20
             J_pose_j[..., 1, 0] = R_i01
-            J_pose_j[..., 1, 1] = R_i11
+            np.negative(neg_R_i11, out=J_pose_j[..., 1, 1])
             J_pose_j[..., 1, 2] = R_i21
             J_pose_j[..., 2, 0] = R_i02
             J_pose_j[..., 2, 1] = R_i12
             J_pose_j[..., 2, 2] = R_i22
-            np.multiply(2.0, tmp127, out=J_pose_j[..., 3, 3])
-            del tmp127
-            np.multiply(2.0, tmp128, out=J_pose_j[..., 3, 4])
-            del tmp128
-            np.multiply(-2.0, tmp129, out=J_pose_j[..., 3, 5])
-            del tmp129
-            np.multiply(-2.0, tmp130, out=J_pose_j[..., 4, 3])
-            del tmp130
-            np.multiply(2.0, tmp131, out=J_pose_j[..., 4, 4])
-            del tmp131
-            np.multiply(2.0, tmp132, out=J_pose_j[..., 4, 5])
-            del tmp132
-            np.multiply(2.0, tmp133, out=J_pose_j[..., 5, 3])
-            del tmp133
-            np.multiply(-2.0, tmp134, out=J_pose_j[..., 5, 4])
-            del tmp134
-            np.multiply(2.0, tmp135, out=J_pose_j[..., 5, 5])
-            del tmp135
+            np.add(tmp86 + tmp90, tmp39*tmp92, out=J_pose_j[..., 3, 3])
+            del tmp39, tmp86, tmp92
+            np.subtract(tmp120, tmp96, out=J_pose_j[..., 3, 4])
+            del tmp120
+            np.subtract(tmp100 + tmp98, tmp97, out=J_pose_j[..., 3, 5])
+            del tmp100, tmp97, tmp98
+            np.subtract(tmp103 + tmp96, tmp101, out=J_pose_j[..., 4, 3])
+            del tmp101, tmp103, tmp96
+            np.add(tmp104 + tmp105, tmp102*tmp37, out=J_pose_j[..., 4, 4])
+            del tmp102, tmp105, tmp37
+            np.subtract(tmp121, tmp110, out=J_pose_j[..., 4, 5])
+            del tmp121
+            np.subtract(tmp122, tmp114, out=J_pose_j[..., 5, 3])
+            del tmp114, tmp122
+            np.subtract(tmp110 + tmp116, tmp115, out=J_pose_j[..., 5, 4])
+            del tmp110, tmp115, tmp116
+            np.add(tmp104 + tmp90, tmp112*tmp38, out=J_pose_j[..., 5, 5])
+            del tmp104, tmp112, tmp38, tmp90
     if with_J_speed_bias_j:
         # J_speed_bias_j: ∂e/∂[δv_j, δb_aj, δb_gj] (J[3])
-        J_speed_bias_j[..., 6, 0] = R_i00
-        del R_i00
+        np.negative(neg_R_i00, out=J_speed_bias_j[..., 6, 0])
+        del neg_R_i00
         J_speed_bias_j[..., 6, 1] = R_i10
         del R_i10
         J_speed_bias_j[..., 6, 2] = R_i20
         del R_i20
         J_speed_bias_j[..., 7, 0] = R_i01
         del R_i01
-        J_speed_bias_j[..., 7, 1] = R_i11
-        del R_i11
+        np.negative(neg_R_i11, out=J_speed_bias_j[..., 7, 1])
+        del neg_R_i11
         J_speed_bias_j[..., 7, 2] = R_i21
         del R_i21
         J_speed_bias_j[..., 8, 0] = R_i02
@@ -1439,7 +1411,7 @@ def _imu_error_chunk(p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha
 def imu_error_weighted(sqrt_info, p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha, beta, gamma, ba_lin, bg_lin, J_alpha_ba, J_alpha_bg, J_beta_ba, J_beta_bg, J_gamma_bg, delta_t, gravity, *, with_J_pose_i=True, with_J_speed_bias_i=True, with_J_pose_j=True, with_J_speed_bias_j=True):
     """IMU measurement error weighted by a square-root information matrix, r = W·e, with Jacobians W·J[0]..W·J[3].
 
-    Notes §7.3, eqs 157, 158, 174. Op count: 5019 (after CSE).
+    Notes §7.3, eqs 157, 158, 174. Op count: 5013 (after CSE).
     r = W·e with W (15×15) a square-root information (e.g. Lᵀ of P⁻¹ = L·Lᵀ, as
     VINS-Mono applies it), e as ImuError: e = [e_α; e_θ; e_β; e_ba; e_bg] of eq 174 (15,
     error-state order [δα, δθ, δβ, δb_a, δb_g]), e_α = R_iᵀ(p_j − p_i − v_iΔt + ½g^wΔt²)
@@ -1860,8 +1832,8 @@ def _imu_error_weighted_chunk(sqrt_info, p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_
     tmp3 = (q_i_2*q_i_2)
     tmp4 = 2.0*tmp3
     tmp5 = (q_i_3*q_i_3)
-    tmp6 = -1.0 + 2.0*tmp5
-    R_i00 = -tmp4 - tmp6
+    tmp6 = 1.0 - 2.0*tmp5
+    R_i00 = tmp6 - tmp4
     tmp10 = 2.0*q_i_1
     tmp7 = 2.0*q_i_0
     tmp8 = tmp7*q_i_3
@@ -1893,7 +1865,7 @@ def _imu_error_weighted_chunk(sqrt_info, p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_
     del tmp8
     tmp11 = (q_i_1*q_i_1)
     tmp12 = 2.0*tmp11
-    R_i11 = -tmp12 - tmp6
+    R_i11 = tmp6 - tmp12
     del tmp6
     tmp13 = tmp7*q_i_1
     del tmp7
@@ -2095,10 +2067,10 @@ def _imu_error_weighted_chunk(sqrt_info, p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_
             tmp67 = R_i01*tmp181 + R_i21*tmp179
             dJ_pose_i_e2_3 = -tmp67 + dJ_pose_i_R_i12_3*(p_j_1 - tmp35 - p_i_1 + tmp177*gravity_1)
             del tmp35
-            tmp62 = -tmp61
-            dJ_pose_i_e3_3 = -tmp58*tmp69 - tmp65*tmp70 + 2.0*gamma_c0*tmp62 + 2.0*gamma_c3*tmp60
-            dJ_pose_i_e4_3 = -tmp58*tmp70 - tmp62*tmp71 + 2.0*gamma_c0*tmp60 + 2.0*gamma_c1*tmp65
-            dJ_pose_i_e5_3 = -tmp58*tmp71 - tmp60*tmp69 + 2.0*gamma_c0*tmp65 + 2.0*gamma_c2*tmp62
+            tmp62 = tmp61
+            dJ_pose_i_e3_3 = -tmp58*tmp69 - tmp65*tmp70 - 2.0*gamma_c0*tmp62 + 2.0*gamma_c3*tmp60
+            dJ_pose_i_e4_3 = tmp62*tmp71 - tmp58*tmp70 + 2.0*gamma_c0*tmp60 + 2.0*gamma_c1*tmp65
+            dJ_pose_i_e5_3 = -tmp58*tmp71 - tmp60*tmp69 - 2.0*gamma_c2*tmp62 + 2.0*gamma_c0*tmp65
             tmp182 = v_j_2 - v_i_2
             tmp185 = tmp182 + tmp49
             del tmp49
@@ -2123,9 +2095,9 @@ def _imu_error_weighted_chunk(sqrt_info, p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_
             del tmp179
             dJ_pose_i_e2_4 = tmp68 + tmp181*tmp54
             del tmp181
-            dJ_pose_i_e3_4 = -tmp58*tmp70 - tmp59*tmp69 + 2.0*gamma_c0*tmp63 + 2.0*gamma_c3*tmp62
-            dJ_pose_i_e4_4 = -tmp59*tmp70 - tmp63*tmp71 + 2.0*gamma_c0*tmp62 + 2.0*gamma_c1*tmp58
-            dJ_pose_i_e5_4 = -tmp59*tmp71 - tmp62*tmp69 + 2.0*gamma_c0*tmp58 + 2.0*gamma_c2*tmp63
+            dJ_pose_i_e3_4 = -tmp58*tmp70 - tmp59*tmp69 - 2.0*gamma_c3*tmp62 + 2.0*gamma_c0*tmp63
+            dJ_pose_i_e4_4 = -tmp59*tmp70 - tmp63*tmp71 - 2.0*gamma_c0*tmp62 + 2.0*gamma_c1*tmp58
+            dJ_pose_i_e5_4 = tmp62*tmp69 - tmp59*tmp71 + 2.0*gamma_c0*tmp58 + 2.0*gamma_c2*tmp63
             dJ_pose_i_e6_4 = -tmp72 + dJ_pose_i_R_i20_4*(tmp182 + delta_t*gravity_2)
             del dJ_pose_i_R_i20_4, tmp182, tmp72
             tmp74 = R_i10*tmp184 + R_i20*tmp185
@@ -2138,9 +2110,9 @@ def _imu_error_weighted_chunk(sqrt_info, p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_
             del tmp54
             dJ_pose_i_e1_5 = -tmp68 + dJ_pose_i_R_i01_5*(-tmp180 + tmp31*gravity_0/2.0)
             del tmp180, tmp31, tmp68
-            dJ_pose_i_e3_5 = -tmp60*tmp69 - tmp62*tmp70 + 2.0*gamma_c0*tmp59 + 2.0*gamma_c3*tmp64
-            dJ_pose_i_e4_5 = -tmp59*tmp71 - tmp60*tmp70 + 2.0*gamma_c0*tmp64 + 2.0*gamma_c1*tmp62
-            dJ_pose_i_e5_5 = -tmp60*tmp71 - tmp64*tmp69 + 2.0*gamma_c0*tmp62 + 2.0*gamma_c2*tmp59
+            dJ_pose_i_e3_5 = tmp62*tmp70 - tmp60*tmp69 + 2.0*gamma_c0*tmp59 + 2.0*gamma_c3*tmp64
+            dJ_pose_i_e4_5 = -tmp59*tmp71 - tmp60*tmp70 - 2.0*gamma_c1*tmp62 + 2.0*gamma_c0*tmp64
+            dJ_pose_i_e5_5 = -tmp60*tmp71 - tmp64*tmp69 - 2.0*gamma_c0*tmp62 + 2.0*gamma_c2*tmp59
             del tmp62
             dJ_pose_i_e6_5 = tmp73 + tmp184*tmp56
             del tmp184, tmp56, tmp73

@@ -50,7 +50,7 @@ def _evaluate(chunk, batch, inputs, trailing, outputs):
 def line_reprojection_error_se3_left(U, w, R, t, intrinsics, x_s, x_e, *, with_J_line=True, with_J_pose=True):
     """Line reprojection error of a Plücker line (orthonormal representation), pose Exp(δξ)·T_cw.
 
-    Notes §6.4.1, eqs 127, 128, 129, 130, 131, 134, 135, 143, 144. Op count: 312 (after CSE).
+    Notes §6.4.1, eqs 127, 128, 129, 130, 131, 134, 135, 143, 144. Op count: 305 (after CSE).
     Residual e = [x_sᵀl, x_eᵀl]/√(l1² + l2²) (eq 131), signed point-to-line distances in
     pixels, l = K_L·m_c. J_line = ∂e/∂[δθ; δφ] for U ← U·Exp(δθ), W ← W·R(δφ) (§6.3);
     J_pose = ∂e/∂δξ, δξ = [δω; δv], for T_cw ← Exp(δξ)·T_cw.
@@ -258,7 +258,7 @@ def _line_reprojection_error_se3_left_chunk(U, w, R, t, intrinsics, x_s, x_e, e,
             tmp58 = tmp78 + tmp76*t_1 - tmp73*t_0
             tmp64 = tmp58*tmp8
             del tmp58
-            tmp59 = tmp76 + tmp77*t_2 - tmp78*t_1
+            tmp59 = -tmp76 + tmp78*t_1 - tmp77*t_2
             del tmp76
             tmp60 = tmp73 + tmp78*t_0 - tmp75*t_2
             del tmp73, tmp78
@@ -270,47 +270,45 @@ def _line_reprojection_error_se3_left_chunk(U, w, R, t, intrinsics, x_s, x_e, e,
             np.multiply(-w_1, tmp62 + de0_dL_c0*tmp23 - de0_dL_c1*tmp28, out=J_line[..., 0, 0])
             np.multiply(-w_0, tmp63 + de0_dL_c0*tmp29 + de0_dL_c1*tmp30, out=J_line[..., 0, 1])
             np.add(tmp64 + de0_dL_c0*tmp47, de0_dL_c1*tmp54, out=J_line[..., 0, 2])
-            np.subtract(-tmp65 - de0_dL_c0*tmp59, de0_dL_c1*tmp60, out=J_line[..., 0, 3])
+            np.subtract(-tmp65 + de0_dL_c0*tmp59, de0_dL_c1*tmp60, out=J_line[..., 0, 3])
             np.multiply(-w_1, tmp62 + de1_dL_c0*tmp23 - de1_dL_c1*tmp28, out=J_line[..., 1, 0])
             del tmp23, tmp28, tmp62
             np.multiply(-w_0, tmp63 + de1_dL_c0*tmp29 + de1_dL_c1*tmp30, out=J_line[..., 1, 1])
             del tmp29, tmp30, tmp63
             np.add(tmp64 + de1_dL_c0*tmp47, de1_dL_c1*tmp54, out=J_line[..., 1, 2])
             del tmp47, tmp54, tmp64
-            np.subtract(-tmp65 - de1_dL_c0*tmp59, de1_dL_c1*tmp60, out=J_line[..., 1, 3])
+            np.subtract(-tmp65 + de1_dL_c0*tmp59, de1_dL_c1*tmp60, out=J_line[..., 1, 3])
             del tmp59, tmp60, tmp65
         if with_J_pose:
             tmp14 = inv_norm0*tmp1
             del tmp1
-            tmp66 = -tmp14*intrinsics_1
+            tmp66 = tmp14*intrinsics_1
             del tmp14
             tmp13 = inv_norm0*tmp0
             del inv_norm0, tmp0
             tmp67 = -tmp13*intrinsics_0
             del tmp13
             tmp68 = d_c1*tmp8
-            tmp79 = -tmp68
-            del tmp68
             tmp69 = d_c0*tmp8
             del tmp8
             tmp80 = -tmp69
             del tmp69
             # J_pose: ∂e/∂δξ
-            np.subtract(-tmp66, L_c2*de0_dL_c1, out=J_pose[..., 0, 0])
+            np.subtract(tmp66, L_c2*de0_dL_c1, out=J_pose[..., 0, 0])
             np.add(tmp67, L_c2*de0_dL_c0, out=J_pose[..., 0, 1])
             np.subtract(L_c0*de0_dL_c1, L_c1*de0_dL_c0, out=J_pose[..., 0, 2])
-            np.subtract(-tmp79, d_c2*de0_dL_c1, out=J_pose[..., 0, 3])
+            np.subtract(tmp68, d_c2*de0_dL_c1, out=J_pose[..., 0, 3])
             np.add(tmp80, d_c2*de0_dL_c0, out=J_pose[..., 0, 4])
             np.subtract(d_c0*de0_dL_c1, d_c1*de0_dL_c0, out=J_pose[..., 0, 5])
             del de0_dL_c0, de0_dL_c1
-            np.subtract(-tmp66, L_c2*de1_dL_c1, out=J_pose[..., 1, 0])
+            np.subtract(tmp66, L_c2*de1_dL_c1, out=J_pose[..., 1, 0])
             del tmp66
             np.add(tmp67, L_c2*de1_dL_c0, out=J_pose[..., 1, 1])
             del L_c2, tmp67
             np.subtract(L_c0*de1_dL_c1, L_c1*de1_dL_c0, out=J_pose[..., 1, 2])
             del L_c0, L_c1
-            np.subtract(-tmp79, d_c2*de1_dL_c1, out=J_pose[..., 1, 3])
-            del tmp79
+            np.subtract(tmp68, d_c2*de1_dL_c1, out=J_pose[..., 1, 3])
+            del tmp68
             np.add(tmp80, d_c2*de1_dL_c0, out=J_pose[..., 1, 4])
             del d_c2, tmp80
             np.subtract(d_c0*de1_dL_c1, d_c1*de1_dL_c0, out=J_pose[..., 1, 5])

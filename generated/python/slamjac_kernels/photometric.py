@@ -50,7 +50,7 @@ def _evaluate(chunk, batch, inputs, trailing, outputs):
 def host_to_target_warp(R, t, p1, rho, intrinsics, *, with_J_pose=True, with_J_rho=True, with_J_intrinsics=True):
     """Host pixel with inverse depth to target pixel, p2 = π(R·π⁻¹(p1, ρ) + t).
 
-    Notes §8.2, eqs 67, 77, 93, 190, 191, 196, 199, 200, 201. Op count: 95 (after CSE).
+    Notes §8.2, eqs 67, 77, 93, 190, 191, 196, 199, 200, 201. Op count: 89 (after CSE).
     Output p2 (the warped pixel; no measurement is subtracted). J_pose = ∂p2/∂δξ, δξ =
     [δω; δv], for the SE(3) left perturbation of the host → target pose T ← Exp(δξ)·T
     (eqs 77, 93); J_rho = ∂p2/∂ρ (eq 201); J_intrinsics = ∂p2/∂[fx, fy, cx, cy] with the
@@ -123,19 +123,20 @@ def _host_to_target_warp_chunk(R, t, p1, rho, intrinsics, p2, J_pose, J_rho, J_i
     intrinsics_1 = intrinsics[..., 1]
     intrinsics_2 = intrinsics[..., 2]
     intrinsics_3 = intrinsics[..., 3]
-    invintrinsics0 = 1.0/intrinsics_0
+    neg_invintrinsics0 = -1.0/intrinsics_0
     tmp0 = intrinsics_2 - p1_0
-    ray0 = -invintrinsics0*tmp0
-    invintrinsics1 = 1.0/intrinsics_1
+    ray0 = neg_invintrinsics0*tmp0
+    del tmp0
+    neg_invintrinsics1 = -1.0/intrinsics_1
     tmp1 = intrinsics_3 - p1_1
-    ray1 = -invintrinsics1*tmp1
+    ray1 = neg_invintrinsics1*tmp1
+    del tmp1
     X_s0 = R_0_2 + R_0_0*ray0 + R_0_1*ray1 + rho*t_0
     X_s2 = R_2_2 + R_2_0*ray0 + R_2_1*ray1 + rho*t_2
     inv_X_s2 = 1.0/X_s2
     del X_s2
     de0_dintrinsics0 = X_s0*inv_X_s2
     X_s1 = R_1_2 + R_1_0*ray0 + R_1_1*ray1 + rho*t_1
-    del ray0, ray1
     de1_dintrinsics1 = X_s1*inv_X_s2
     # p2: the target pixel [u2, v2]
     np.add(intrinsics_2, de0_dintrinsics0*intrinsics_0, out=p2[..., 0])
@@ -169,12 +170,12 @@ def _host_to_target_warp_chunk(R, t, p1, rho, intrinsics, p2, J_pose, J_rho, J_i
             tmp7 = R_2_0*de0_dX_s2
             tmp13 = tmp5 + tmp7
             del tmp5, tmp7
-            tmp6 = tmp0*(invintrinsics0*invintrinsics0)
-            del tmp0
+            tmp6 = neg_invintrinsics0*ray0
+            del ray0
             tmp8 = R_0_1*tmp2 + R_2_1*de0_dX_s2
             del de0_dX_s2, tmp2
-            tmp9 = tmp1*(invintrinsics1*invintrinsics1)
-            del tmp1
+            tmp9 = neg_invintrinsics1*ray1
+            del ray1
             tmp10 = R_1_0*tmp4 + R_2_0*de1_dX_s2
             tmp11 = R_1_1*tmp4
             del tmp4
@@ -186,25 +187,25 @@ def _host_to_target_warp_chunk(R, t, p1, rho, intrinsics, p2, J_pose, J_rho, J_i
             np.add(de0_dintrinsics0, tmp13*tmp6, out=J_intrinsics[..., 0, 0])
             del de0_dintrinsics0
             np.multiply(tmp8, tmp9, out=J_intrinsics[..., 0, 1])
-            np.subtract(1.0, invintrinsics0*tmp13, out=J_intrinsics[..., 0, 2])
+            np.add(1.0, neg_invintrinsics0*tmp13, out=J_intrinsics[..., 0, 2])
             del tmp13
-            np.multiply(-invintrinsics1, tmp8, out=J_intrinsics[..., 0, 3])
+            np.multiply(neg_invintrinsics1, tmp8, out=J_intrinsics[..., 0, 3])
             del tmp8
             np.multiply(tmp10, tmp6, out=J_intrinsics[..., 1, 0])
             del tmp6
             np.add(de1_dintrinsics1, tmp14*tmp9, out=J_intrinsics[..., 1, 1])
             del de1_dintrinsics1, tmp9
-            np.multiply(-invintrinsics0, tmp10, out=J_intrinsics[..., 1, 2])
-            del invintrinsics0, tmp10
-            np.subtract(1.0, invintrinsics1*tmp14, out=J_intrinsics[..., 1, 3])
-            del invintrinsics1, tmp14
+            np.multiply(neg_invintrinsics0, tmp10, out=J_intrinsics[..., 1, 2])
+            del neg_invintrinsics0, tmp10
+            np.add(1.0, neg_invintrinsics1*tmp14, out=J_intrinsics[..., 1, 3])
+            del neg_invintrinsics1, tmp14
 
 
 
 def photometric_error(R, t, p1, rho, intrinsics, I1, I2, grad_I2, *, with_J_pose=True, with_J_rho=True, with_J_intrinsics=True):
     """Photometric error e = I1(p1) − I2(p2) of a host pixel with inverse depth.
 
-    Notes §4.1, eqs 68, 79, 80, 81, 82, 83, 92, 96, 188, 197. Op count: 92 (after CSE).
+    Notes §4.1, eqs 68, 79, 80, 81, 82, 83, 92, 96, 188, 197. Op count: 88 (after CSE).
     Residual e = I1(p1) − I2(p2) (eq 68), host − target. The caller samples the target
     image at the current p2 (host_to_target_warp gives it) and passes I2 and its
     gradient; the Jacobians are −∇I2·∂p2/∂(·): J_pose for T ← Exp(δξ)·T, δξ = [δω; δv]
@@ -292,28 +293,29 @@ def _photometric_error_chunk(R, t, p1, rho, intrinsics, I1, I2, grad_I2, e, J_po
     # e: the residual
     np.subtract(I1, I2, out=e[..., 0])
     if with_J_pose or with_J_rho or with_J_intrinsics:
-        invintrinsics0 = 1.0/intrinsics_0
+        neg_invintrinsics0 = -1.0/intrinsics_0
         tmp0 = intrinsics_2 - p1_0
-        ray0 = -invintrinsics0*tmp0
-        invintrinsics1 = 1.0/intrinsics_1
+        ray0 = neg_invintrinsics0*tmp0
+        del tmp0
+        neg_invintrinsics1 = -1.0/intrinsics_1
         tmp1 = intrinsics_3 - p1_1
-        ray1 = -invintrinsics1*tmp1
+        ray1 = neg_invintrinsics1*tmp1
+        del tmp1
         X_s1 = R_1_2 + R_1_0*ray0 + R_1_1*ray1 + rho*t_1
         X_s0 = R_0_2 + R_0_0*ray0 + R_0_1*ray1 + rho*t_0
         X_s2 = R_2_2 + R_2_0*ray0 + R_2_1*ray1 + rho*t_2
-        del ray0, ray1
         inv_X_s2 = 1.0/X_s2
         del X_s2
-        tmp4 = grad_I2_0*intrinsics_0
+        tmp4 = -grad_I2_0*intrinsics_0
         tmp5 = grad_I2_1*intrinsics_1
-        de0_dX_s2 = (inv_X_s2*inv_X_s2)*(X_s0*tmp4 + X_s1*tmp5)
-        de0_dX_s0 = -inv_X_s2*tmp4
+        de0_dX_s2 = (inv_X_s2*inv_X_s2)*(X_s1*tmp5 - X_s0*tmp4)
+        de0_dX_s0 = inv_X_s2*tmp4
         de0_dX_s1 = -inv_X_s2*tmp5
         if with_J_pose:
             # J_pose: ∂/∂δξ for T ← Exp(δξ)·T (eqs 77, 93)
             np.add(tmp5, X_s1*de0_dX_s2, out=J_pose[..., 0, 0])
             del tmp5
-            np.subtract(-tmp4, X_s0*de0_dX_s2, out=J_pose[..., 0, 1])
+            np.subtract(tmp4, X_s0*de0_dX_s2, out=J_pose[..., 0, 1])
             del tmp4
             np.subtract(X_s0*de0_dX_s1, X_s1*de0_dX_s0, out=J_pose[..., 0, 2])
             np.multiply(de0_dX_s0, rho, out=J_pose[..., 0, 3])
@@ -325,21 +327,21 @@ def _photometric_error_chunk(R, t, p1, rho, intrinsics, I1, I2, grad_I2, e, J_po
         if with_J_intrinsics:
             tmp2 = X_s0*inv_X_s2
             del X_s0
-            de0_dintrinsics0 = -tmp2*grad_I2_0
+            neg_de0_dintrinsics0 = tmp2*grad_I2_0
             del tmp2
             tmp6 = R_0_0*de0_dX_s0
             tmp8 = R_1_0*de0_dX_s1
             tmp9 = R_2_0*de0_dX_s2
             tmp14 = tmp6 + tmp8 + tmp9
             del tmp6, tmp8, tmp9
-            tmp7 = tmp0*(invintrinsics0*invintrinsics0)
-            del tmp0
+            tmp7 = neg_invintrinsics0*ray0
+            del ray0
             tmp3 = X_s1*inv_X_s2
             del X_s1, inv_X_s2
-            de0_dintrinsics1 = -tmp3*grad_I2_1
+            neg_de0_dintrinsics1 = tmp3*grad_I2_1
             del tmp3
-            tmp11 = tmp1*(invintrinsics1*invintrinsics1)
-            del tmp1
+            tmp11 = neg_invintrinsics1*ray1
+            del ray1
             tmp10 = R_0_1*de0_dX_s0
             del de0_dX_s0
             tmp12 = R_1_1*de0_dX_s1
@@ -349,21 +351,21 @@ def _photometric_error_chunk(R, t, p1, rho, intrinsics, I1, I2, grad_I2, e, J_po
             tmp15 = tmp10 + tmp12 + tmp13
             del tmp10, tmp12, tmp13
             # J_intrinsics: ∂/∂[fx, fy, cx, cy] through back-projection and projection (eq 190)
-            np.add(de0_dintrinsics0, tmp14*tmp7, out=J_intrinsics[..., 0, 0])
-            del de0_dintrinsics0, tmp7
-            np.add(de0_dintrinsics1, tmp11*tmp15, out=J_intrinsics[..., 0, 1])
-            del de0_dintrinsics1, tmp11
-            np.subtract(-grad_I2_0, invintrinsics0*tmp14, out=J_intrinsics[..., 0, 2])
-            del invintrinsics0, tmp14
-            np.subtract(-grad_I2_1, invintrinsics1*tmp15, out=J_intrinsics[..., 0, 3])
-            del invintrinsics1, tmp15
+            np.add(-neg_de0_dintrinsics0, tmp14*tmp7, out=J_intrinsics[..., 0, 0])
+            del neg_de0_dintrinsics0, tmp7
+            np.add(-neg_de0_dintrinsics1, tmp11*tmp15, out=J_intrinsics[..., 0, 1])
+            del neg_de0_dintrinsics1, tmp11
+            np.add(-grad_I2_0, neg_invintrinsics0*tmp14, out=J_intrinsics[..., 0, 2])
+            del neg_invintrinsics0, tmp14
+            np.add(-grad_I2_1, neg_invintrinsics1*tmp15, out=J_intrinsics[..., 0, 3])
+            del neg_invintrinsics1, tmp15
 
 
 
 def photometric_error_bilinear(R, t, p1, rho, intrinsics, I1, corner, patch, *, with_J_pose=True, with_J_rho=True, with_J_intrinsics=True):
     """Photometric error e = I1(p1) − I2(p2) with I2 bilinearly interpolated from a 2×2 patch.
 
-    Notes §4.1, eqs 68, 96, 188, 197. Op count: 124 (after CSE).
+    Notes §4.1, eqs 68, 96, 188, 197. Op count: 121 (after CSE).
     Residual e = I1(p1) − I2(p2) (eq 68) with I2 the bilinear interpolation of the 2×2
     patch whose top-left pixel is corner = floor(p2) (the caller picks it from the
     current p2). The Jacobians are exact for the interpolated image: J_pose for T ←
@@ -449,38 +451,41 @@ def _photometric_error_bilinear_chunk(R, t, p1, rho, intrinsics, I1, corner, pat
     patch_1 = patch[..., 1]
     patch_2 = patch[..., 2]
     patch_3 = patch[..., 3]
-    invintrinsics0 = 1.0/intrinsics_0
+    neg_invintrinsics0 = -1.0/intrinsics_0
     tmp0 = intrinsics_2 - p1_0
-    ray0 = -invintrinsics0*tmp0
-    invintrinsics1 = 1.0/intrinsics_1
+    ray0 = neg_invintrinsics0*tmp0
+    del tmp0
+    neg_invintrinsics1 = -1.0/intrinsics_1
     tmp1 = intrinsics_3 - p1_1
-    ray1 = -invintrinsics1*tmp1
-    X_s0 = R_0_2 + R_0_0*ray0 + R_0_1*ray1 + rho*t_0
+    ray1 = neg_invintrinsics1*tmp1
+    del tmp1
+    X_s1 = R_1_2 + R_1_0*ray0 + R_1_1*ray1 + rho*t_1
     X_s2 = R_2_2 + R_2_0*ray0 + R_2_1*ray1 + rho*t_2
     inv_X_s2 = 1.0/X_s2
     del X_s2
-    tmp2 = X_s0*inv_X_s2
-    p20 = intrinsics_2 + tmp2*intrinsics_0
-    frac0 = p20 - corner_0
-    del p20
-    X_s1 = R_1_2 + R_1_0*ray0 + R_1_1*ray1 + rho*t_1
-    del ray0, ray1
     tmp3 = X_s1*inv_X_s2
     p21 = intrinsics_3 + tmp3*intrinsics_1
     frac1 = p21 - corner_1
     del p21
+    X_s0 = R_0_2 + R_0_0*ray0 + R_0_1*ray1 + rho*t_0
+    tmp2 = X_s0*inv_X_s2
+    p20 = intrinsics_2 + tmp2*intrinsics_0
+    frac0 = p20 - corner_0
+    del p20
+    neg_de0_dpatch3 = frac0*frac1
     tmp4 = patch_2 - patch_3
     tmp6 = patch_0 - patch_1
-    tmp5 = -patch_0
-    tmp7 = tmp5 + frac0*tmp6
-    tmp8 = -patch_2
+    tmp5 = patch_0
+    tmp7 = -tmp5 + frac0*tmp6
     # e: the residual
-    np.add(I1 + tmp7, frac1*(tmp8 + patch_0 + frac0*tmp4 - frac0*tmp6), out=e[..., 0])
+    np.subtract(I1 + tmp7 + frac1*(patch_0 - patch_2), neg_de0_dpatch3*(tmp6 - tmp4), out=e[..., 0])
+    del neg_de0_dpatch3
     if with_J_pose or with_J_rho or with_J_intrinsics:
         de0_dfrac1 = -tmp7 - patch_2 + frac0*tmp4
         del frac0, tmp4, tmp7
         tmp10 = de0_dfrac1*intrinsics_1
-        de0_dfrac0 = -tmp5 - patch_1 - frac1*(tmp6 + tmp8 + patch_3)
+        tmp8 = patch_2
+        de0_dfrac0 = tmp5 - patch_1 - frac1*(tmp6 + patch_3 - tmp8)
         del frac1, tmp5, tmp6, tmp8
         tmp9 = de0_dfrac0*intrinsics_0
         de0_dX_s2 = -(inv_X_s2*inv_X_s2)*(X_s0*tmp9 + X_s1*tmp10)
@@ -504,8 +509,8 @@ def _photometric_error_bilinear_chunk(R, t, p1, rho, intrinsics, I1, corner, pat
         if with_J_intrinsics:
             de0_dintrinsics0 = de0_dfrac0*tmp2
             del tmp2
-            tmp13 = tmp0*(invintrinsics0*invintrinsics0)
-            del tmp0
+            tmp13 = neg_invintrinsics0*ray0
+            del ray0
             tmp12 = R_0_0*de0_dX_s0
             tmp14 = R_1_0*de0_dX_s1
             tmp15 = R_2_0*de0_dX_s2
@@ -513,8 +518,8 @@ def _photometric_error_bilinear_chunk(R, t, p1, rho, intrinsics, I1, corner, pat
             del tmp12, tmp14, tmp15
             de0_dintrinsics1 = de0_dfrac1*tmp3
             del tmp3
-            tmp17 = tmp1*(invintrinsics1*invintrinsics1)
-            del tmp1
+            tmp17 = neg_invintrinsics1*ray1
+            del ray1
             tmp16 = R_0_1*de0_dX_s0
             del de0_dX_s0
             tmp18 = R_1_1*de0_dX_s1
@@ -528,8 +533,8 @@ def _photometric_error_bilinear_chunk(R, t, p1, rho, intrinsics, I1, corner, pat
             del de0_dintrinsics0, tmp13
             np.add(de0_dintrinsics1, tmp17*tmp21, out=J_intrinsics[..., 0, 1])
             del de0_dintrinsics1, tmp17
-            np.subtract(de0_dfrac0, invintrinsics0*tmp20, out=J_intrinsics[..., 0, 2])
-            del de0_dfrac0, invintrinsics0, tmp20
-            np.subtract(de0_dfrac1, invintrinsics1*tmp21, out=J_intrinsics[..., 0, 3])
-            del de0_dfrac1, invintrinsics1, tmp21
+            np.add(de0_dfrac0, neg_invintrinsics0*tmp20, out=J_intrinsics[..., 0, 2])
+            del de0_dfrac0, neg_invintrinsics0, tmp20
+            np.add(de0_dfrac1, neg_invintrinsics1*tmp21, out=J_intrinsics[..., 0, 3])
+            del de0_dfrac1, neg_invintrinsics1, tmp21
 

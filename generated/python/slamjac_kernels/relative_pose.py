@@ -50,7 +50,7 @@ def _evaluate(chunk, batch, inputs, trailing, outputs):
 def relative_pose_error_se3_left(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=True, with_J_j=True):
     """Relative pose error e = Log(z_ij⁻¹·x_i⁻¹·x_j) with 6×6 Jacobians for x ← Exp(δξ)·x.
 
-    Notes §5.1, eqs 97, 114, 116, 120, 124, 125. Op count: 670 (after CSE).
+    Notes §5.1, eqs 97, 114, 116, 120, 124, 125. Op count: 654 (after CSE).
     Tangent vectors rotation first, ξ = [ω; v]; x = [R t; 0 1]. J_i, J_j = ∂e/∂δξ for
     the left perturbation x ← Exp(δξ)·x of eqs 116–125 (eq 125: J_i =
     −J_r⁻¹(e)·Ad_{x_j⁻¹}, J_j = J_r⁻¹(e)·Ad_{x_j⁻¹}), exact J_r⁻¹.
@@ -143,53 +143,46 @@ def _relative_pose_error_se3_left_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i, 
     z_hat_R10 = R_i_0_1*R_j_0_0 + R_i_1_1*R_j_1_0 + R_i_2_1*R_j_2_0
     z_hat_R20 = R_i_0_2*R_j_0_0 + R_i_1_2*R_j_1_0 + R_i_2_2*R_j_2_0
     E_R00 = R_ij_0_0*z_hat_R00 + R_ij_1_0*z_hat_R10 + R_ij_2_0*z_hat_R20
-    z_hat_R01 = R_i_0_0*R_j_0_1 + R_i_1_0*R_j_1_1 + R_i_2_0*R_j_2_1
-    z_hat_R11 = R_i_0_1*R_j_0_1 + R_i_1_1*R_j_1_1 + R_i_2_1*R_j_2_1
-    z_hat_R21 = R_i_0_2*R_j_0_1 + R_i_1_2*R_j_1_1 + R_i_2_2*R_j_2_1
-    E_R21 = R_ij_0_2*z_hat_R01 + R_ij_1_2*z_hat_R11 + R_ij_2_2*z_hat_R21
     z_hat_R02 = R_i_0_0*R_j_0_2 + R_i_1_0*R_j_1_2 + R_i_2_0*R_j_2_2
     z_hat_R12 = R_i_0_1*R_j_0_2 + R_i_1_1*R_j_1_2 + R_i_2_1*R_j_2_2
     z_hat_R22 = R_i_0_2*R_j_0_2 + R_i_1_2*R_j_1_2 + R_i_2_2*R_j_2_2
     E_R12 = R_ij_0_1*z_hat_R02 + R_ij_1_1*z_hat_R12 + R_ij_2_1*z_hat_R22
-    tmp3 = E_R12/2.0
-    del E_R12
-    e_sin_axis0 = E_R21/2.0 - tmp3
+    z_hat_R01 = R_i_0_0*R_j_0_1 + R_i_1_0*R_j_1_1 + R_i_2_0*R_j_2_1
+    z_hat_R11 = R_i_0_1*R_j_0_1 + R_i_1_1*R_j_1_1 + R_i_2_1*R_j_2_1
+    z_hat_R21 = R_i_0_2*R_j_0_1 + R_i_1_2*R_j_1_1 + R_i_2_2*R_j_2_1
+    E_R21 = R_ij_0_2*z_hat_R01 + R_ij_1_2*z_hat_R11 + R_ij_2_2*z_hat_R21
+    e_sin_axis0 = (E_R21 - E_R12)/2.0
     E_R02 = R_ij_0_0*z_hat_R02 + R_ij_1_0*z_hat_R12 + R_ij_2_0*z_hat_R22
-    tmp4 = E_R02/2.0
-    del E_R02
     E_R20 = R_ij_0_2*z_hat_R00 + R_ij_1_2*z_hat_R10 + R_ij_2_2*z_hat_R20
-    tmp5 = E_R20/2.0
-    del E_R20
-    e_sin_axis1 = tmp4 - tmp5
+    e_sin_axis1 = (E_R02 - E_R20)/2.0
+    E_R01 = R_ij_0_0*z_hat_R01 + R_ij_1_0*z_hat_R11 + R_ij_2_0*z_hat_R21
     E_R10 = R_ij_0_1*z_hat_R00 + R_ij_1_1*z_hat_R10 + R_ij_2_1*z_hat_R20
     del z_hat_R00, z_hat_R10, z_hat_R20
-    E_R01 = R_ij_0_0*z_hat_R01 + R_ij_1_0*z_hat_R11 + R_ij_2_0*z_hat_R21
-    tmp6 = E_R01/2.0
-    del E_R01
-    e_sin_axis2 = E_R10/2.0 - tmp6
+    tmp122 = E_R01 + E_R10
+    tmp3 = tmp122/2.0
+    del tmp122
+    tmp4 = E_R02 + E_R20
+    del E_R02, E_R20
+    e_sin_axis2 = (E_R10 - E_R01)/2.0
+    del E_R01, E_R10
+    tmp5 = e_sin_axis2/2.0
     E_R11 = R_ij_0_1*z_hat_R01 + R_ij_1_1*z_hat_R11 + R_ij_2_1*z_hat_R21
     del z_hat_R01, z_hat_R11, z_hat_R21
     E_R22 = R_ij_0_2*z_hat_R02 + R_ij_1_2*z_hat_R12 + R_ij_2_2*z_hat_R22
     del z_hat_R02, z_hat_R12, z_hat_R22
-    tmp118 = -1.0 + E_R00 + E_R11 + E_R22
-    e_cos0 = tmp118/2.0
-    del tmp118
-    tmp7 = -e_cos0
-    tmp8 = tmp6 + E_R10/2.0
-    del E_R10, tmp6
-    tmp9 = tmp4 + tmp5
-    del tmp4, tmp5
-    e_axis_pi0 = e_sin_axis0*(E_R00 + tmp7) + e_sin_axis1*tmp8 + e_sin_axis2*tmp9
+    e_cos0 = (-1.0 + E_R00 + E_R11 + E_R22)/2.0
+    tmp6 = -e_cos0
+    e_axis_pi0 = e_sin_axis0*(E_R00 + tmp6) + e_sin_axis1*tmp3 + tmp4*tmp5
     del E_R00
     with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
         p0 = np.where(e_cos0 < 0.0, e_axis_pi0, e_sin_axis0)
     e_angle0 = np.atan2(np.sqrt((e_sin_axis0*e_sin_axis0) + (e_sin_axis1*e_sin_axis1) + (e_sin_axis2*e_sin_axis2)), e_cos0)
-    tmp10 = tmp3 + E_R21/2.0
-    del E_R21, tmp3
-    e_axis_pi1 = e_sin_axis0*tmp8 + e_sin_axis1*(E_R11 + tmp7) + e_sin_axis2*tmp10
-    del E_R11, tmp8
-    e_axis_pi2 = e_sin_axis0*tmp9 + e_sin_axis1*tmp10 + e_sin_axis2*(E_R22 + tmp7)
-    del E_R22, e_sin_axis0, tmp10, tmp7, tmp9
+    tmp7 = E_R12 + E_R21
+    del E_R12, E_R21
+    e_axis_pi1 = e_sin_axis0*tmp3 + e_sin_axis1*(E_R11 + tmp6) + tmp5*tmp7
+    del E_R11, tmp3, tmp5
+    e_axis_pi2 = e_sin_axis2*(E_R22 + tmp6) + e_sin_axis0*tmp4/2.0 + e_sin_axis1*tmp7/2.0
+    del E_R22, e_sin_axis0, tmp4, tmp6, tmp7
     arg2 = 1.0 - e_cos0
     # θ/sin θ as a function of u = 1 − cos θ: Taylor series below 0.1, closed form above
     f3_arg = np.maximum(arg2, 0.1)  # keeps the unused branch finite
@@ -210,42 +203,42 @@ def _relative_pose_error_se3_left_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i, 
     del e_axis_pi2, e_cos0, e_sin_axis2
     e_w2 = p2*p3
     del p2, p3
-    tmp115 = t_j_0 - t_i_0
-    tmp116 = t_j_1 - t_i_1
-    tmp117 = t_j_2 - t_i_2
-    z_hat_t0 = R_i_0_0*tmp115 + R_i_1_0*tmp116 + R_i_2_0*tmp117
-    tmp112 = z_hat_t0 - t_ij_0
+    tmp119 = t_j_0 - t_i_0
+    tmp120 = t_i_1 - t_j_1
+    tmp121 = t_i_2 - t_j_2
+    z_hat_t0 = R_i_0_0*tmp119 - R_i_1_0*tmp120 - R_i_2_0*tmp121
+    tmp116 = z_hat_t0 - t_ij_0
     del z_hat_t0
-    z_hat_t1 = R_i_0_1*tmp115 + R_i_1_1*tmp116 + R_i_2_1*tmp117
-    tmp113 = z_hat_t1 - t_ij_1
+    z_hat_t1 = R_i_0_1*tmp119 - R_i_1_1*tmp120 - R_i_2_1*tmp121
+    tmp117 = z_hat_t1 - t_ij_1
     del z_hat_t1
-    z_hat_t2 = R_i_0_2*tmp115 + R_i_1_2*tmp116 + R_i_2_2*tmp117
-    del tmp115, tmp116, tmp117
-    tmp114 = z_hat_t2 - t_ij_2
+    z_hat_t2 = R_i_0_2*tmp119 - R_i_1_2*tmp120 - R_i_2_2*tmp121
+    del tmp119, tmp120, tmp121
+    tmp118 = z_hat_t2 - t_ij_2
     del z_hat_t2
-    E_t0 = R_ij_0_0*tmp112 + R_ij_1_0*tmp113 + R_ij_2_0*tmp114
-    E_t2 = R_ij_0_2*tmp112 + R_ij_1_2*tmp113 + R_ij_2_2*tmp114
+    E_t0 = R_ij_0_0*tmp116 + R_ij_1_0*tmp117 + R_ij_2_0*tmp118
+    E_t2 = R_ij_0_2*tmp116 + R_ij_1_2*tmp117 + R_ij_2_2*tmp118
     arg1 = (e_w0*e_w0) + (e_w1*e_w1) + (e_w2*e_w2)
     # (1 − (θ/2)·cot(θ/2))/θ² as a function of θ²: Taylor series below 1, closed form above
     f1_arg = np.maximum(arg1, 1.0)  # keeps the unused branch finite
     f1 = np.where(arg1 < 1.0, 0.08333333333333333 + arg1*(0.001388888888888889 + arg1*(3.306878306878307e-05 + arg1*(8.267195767195768e-07 + arg1*(2.08767569878681e-08 + arg1*(5.284190138687493e-10 + arg1*(1.3382536530684679e-11 + arg1*(3.3896802963225827e-13 + arg1*(8.586062056277845e-15 + arg1*(2.174868698558062e-16 + arg1*(5.5090028283602295e-18 + arg1*(1.3954464685812522e-19))))))))))), (1.0 - np.sqrt(f1_arg)*(1.0/np.tan(np.sqrt(f1_arg)/2.0))/2.0)/f1_arg)
     del arg1, f1_arg
-    E_t1 = R_ij_0_1*tmp112 + R_ij_1_1*tmp113 + R_ij_2_1*tmp114
-    del tmp112, tmp113, tmp114
-    tmp11 = E_t1*e_w2
-    tmp12 = E_t0*e_w1
-    tmp13 = -tmp12 + E_t1*e_w0
-    tmp14 = E_t0*e_w2
-    tmp15 = E_t2*e_w0
-    tmp16 = tmp14 - tmp15
-    e3 = E_t0 + tmp11/2.0 + f1*(e_w1*tmp13 - e_w2*tmp16) - E_t2*e_w1/2.0
+    E_t1 = R_ij_0_1*tmp116 + R_ij_1_1*tmp117 + R_ij_2_1*tmp118
+    del tmp116, tmp117, tmp118
+    tmp10 = E_t1*e_w0
+    tmp9 = E_t0*e_w1
+    tmp11 = tmp9 - tmp10
+    tmp12 = E_t0*e_w2
+    tmp13 = tmp12 - E_t2*e_w0
+    tmp8 = E_t1*e_w2
+    e3 = E_t0 + tmp8/2.0 - f1*(e_w1*tmp11 + e_w2*tmp13) - E_t2*e_w1/2.0
     del E_t0
-    tmp17 = -tmp11 + E_t2*e_w1
-    del tmp11
-    e4 = E_t1 + tmp15/2.0 - tmp14/2.0 + f1*(e_w2*tmp17 - e_w0*tmp13)
-    del tmp13, tmp14, tmp15
-    e5 = E_t2 + tmp12/2.0 + f1*(e_w0*tmp16 - e_w1*tmp17) - E_t1*e_w0/2.0
-    del E_t1, E_t2, f1, tmp12, tmp16, tmp17
+    tmp14 = tmp8 - E_t2*e_w1
+    del tmp8
+    e4 = E_t1 - tmp12/2.0 + E_t2*e_w0/2.0 - f1*(e_w2*tmp14 - e_w0*tmp11)
+    del E_t1, tmp11, tmp12
+    e5 = E_t2 + tmp9/2.0 - tmp10/2.0 + f1*(e_w0*tmp13 + e_w1*tmp14)
+    del E_t2, f1, tmp10, tmp13, tmp14, tmp9
     # e: the residual
     e[..., 0] = e_w0
     e[..., 1] = e_w1
@@ -254,7 +247,6 @@ def _relative_pose_error_se3_left_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i, 
     e[..., 4] = e4
     e[..., 5] = e5
     if with_J_i or with_J_j:
-        tmp18 = e_w2/2.0
         tmp0 = (e_w0*e_w0)
         tmp1 = (e_w1*e_w1)
         tmp2 = (e_w2*e_w2)
@@ -263,223 +255,272 @@ def _relative_pose_error_se3_left_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i, 
         f0_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
         f0 = np.where(arg0 < 1.0, 0.08333333333333333 + arg0*(0.001388888888888889 + arg0*(3.306878306878307e-05 + arg0*(8.267195767195768e-07 + arg0*(2.08767569878681e-08 + arg0*(5.284190138687493e-10 + arg0*(1.3382536530684679e-11 + arg0*(3.3896802963225827e-13 + arg0*(8.586062056277845e-15 + arg0*(2.174868698558062e-16 + arg0*(5.5090028283602295e-18 + arg0*(1.3954464685812522e-19))))))))))), (1.0 - np.sqrt(f0_arg)*(1.0/np.tan(np.sqrt(f0_arg)/2.0))/2.0)/f0_arg)
         del f0_arg
-        tmp19 = e_w0*f0
-        tmp20 = e_w1*tmp19
-        tmp21 = tmp20 - tmp18
-        tmp22 = e_w1/2.0
-        tmp23 = e_w2*tmp19
+        tmp15 = 2.0*f0
+        tmp16 = e_w2*tmp15
+        tmp17 = e_w0*tmp16
+        tmp123 = e_w1 + tmp17
+        tmp18 = tmp123/2.0
+        del tmp123
+        tmp19 = e_w0*e_w1
+        tmp20 = tmp15*tmp19
+        tmp124 = tmp20 - e_w2
+        tmp21 = tmp124/2.0
+        del tmp124
+        tmp22 = f0*tmp1
+        tmp23 = -1.0 + f0*tmp2
         tmp24 = tmp22 + tmp23
-        tmp25 = f0*tmp1
-        tmp26 = -1.0 + f0*tmp2
-        tmp27 = -tmp25 - tmp26
-        tmp28 = R_j_0_0*tmp27 + R_j_0_1*tmp21 + R_j_0_2*tmp24
-        tmp30 = R_j_1_0*tmp27 + R_j_1_1*tmp21 + R_j_1_2*tmp24
-        tmp32 = R_j_2_0*tmp27 + R_j_2_1*tmp21 + R_j_2_2*tmp24
-        tmp34 = tmp18 + tmp20
-        del tmp18, tmp20
-        tmp35 = e_w0/2.0
-        tmp36 = -tmp35 + e_w1*e_w2*f0
-        tmp37 = f0*tmp0
-        tmp38 = -tmp26 - tmp37
-        del tmp26
-        tmp39 = R_j_0_0*tmp34 + R_j_0_1*tmp38 + R_j_0_2*tmp36
-        tmp41 = R_j_1_0*tmp34 + R_j_1_1*tmp38 + R_j_1_2*tmp36
-        tmp43 = R_j_2_0*tmp34 + R_j_2_1*tmp38 + R_j_2_2*tmp36
-        tmp45 = tmp23 - tmp22
-        del tmp22, tmp23
-        tmp46 = e_w1*f0
-        tmp47 = tmp35 + e_w2*tmp46
-        del tmp35
-        tmp48 = 1.0 - tmp25 - tmp37
-        del tmp25, tmp37
-        tmp49 = R_j_0_0*tmp45 + R_j_0_1*tmp47 + R_j_0_2*tmp48
-        tmp51 = R_j_1_0*tmp45 + R_j_1_1*tmp47 + R_j_1_2*tmp48
-        tmp53 = R_j_2_0*tmp45 + R_j_2_1*tmp47 + R_j_2_2*tmp48
-        tmp55 = R_j_0_1*t_j_0 + R_j_1_1*t_j_1 + R_j_2_1*t_j_2
-        tmp56 = R_j_0_0*t_j_0 + R_j_1_0*t_j_1 + R_j_2_0*t_j_2
-        tmp57 = -tmp56
-        tmp58 = R_j_0_0*tmp55 + R_j_0_1*tmp57
-        tmp60 = R_j_0_2*t_j_0 + R_j_1_2*t_j_1 + R_j_2_2*t_j_2
-        tmp61 = -tmp60
-        tmp62 = R_j_0_0*tmp61 + R_j_0_2*tmp56
-        tmp64 = -tmp55
-        tmp65 = R_j_0_1*tmp60 + R_j_0_2*tmp64
-        tmp69 = 2.0*e5*e_w2
+        tmp25 = R_j_0_1*tmp21 + R_j_0_2*tmp18 - R_j_0_0*tmp24
+        tmp27 = R_j_1_1*tmp21 + R_j_1_2*tmp18 - R_j_1_0*tmp24
+        tmp29 = R_j_2_1*tmp21 + R_j_2_2*tmp18 - R_j_2_0*tmp24
+        tmp125 = e_w2 + tmp20
+        del tmp20
+        tmp31 = tmp125/2.0
+        del tmp125
+        tmp32 = e_w1*tmp16
+        tmp126 = e_w0 - tmp32
+        tmp33 = tmp126/2.0
+        del tmp126
+        tmp34 = f0*tmp0
+        tmp35 = tmp23 + tmp34
+        del tmp23
+        tmp36 = R_j_0_1*tmp35 + R_j_0_2*tmp33 - R_j_0_0*tmp31
+        tmp37 = R_j_1_1*tmp35 + R_j_1_2*tmp33 - R_j_1_0*tmp31
+        tmp38 = R_j_2_1*tmp35 + R_j_2_2*tmp33 - R_j_2_0*tmp31
+        tmp127 = e_w0 + tmp32
+        del tmp32
+        tmp39 = tmp127/2.0
+        del tmp127
+        tmp128 = tmp17 - e_w1
+        del tmp17
+        tmp40 = tmp128/2.0
+        del tmp128
+        tmp41 = -1.0 + tmp22 + tmp34
+        del tmp22, tmp34
+        tmp42 = R_j_0_0*tmp40 + R_j_0_1*tmp39 - R_j_0_2*tmp41
+        tmp44 = R_j_1_0*tmp40 + R_j_1_1*tmp39 - R_j_1_2*tmp41
+        tmp46 = R_j_2_0*tmp40 + R_j_2_1*tmp39 - R_j_2_2*tmp41
+        tmp48 = e_w0*tmp15
         # d/dx of so3_inv_jacobian_coeff: (1 − (θ/2)·cot(θ/2))/θ² as a function of θ²: Taylor series below 1, closed form above
         f2_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
         f2 = np.where(arg0 < 1.0, 0.001388888888888889 + arg0*(6.613756613756614e-05 + arg0*(2.48015873015873e-06 + arg0*(8.35070279514724e-08 + arg0*(2.6420950693437467e-09 + arg0*(8.029521918410807e-11 + arg0*(2.372776207425808e-12 + arg0*(6.868849645022276e-14 + arg0*(1.9573818287022555e-15 + arg0*(5.5090028283602297e-17 + arg0*(1.5349911154393775e-18 + arg0*(4.241648447555361e-20))))))))))), (0.125 + (((1.0/np.tan(np.sqrt(f2_arg)/2.0)))*((1.0/np.tan(np.sqrt(f2_arg)/2.0))))/8.0 - (1.0/np.tan(np.sqrt(f2_arg)/2.0))/(4.0*np.sqrt(f2_arg)))/f2_arg - (1.0 - np.sqrt(f2_arg)*(1.0/np.tan(np.sqrt(f2_arg)/2.0))/2.0)/(f2_arg*f2_arg))
         del arg0, f2_arg
-        tmp67 = 2.0*e3
-        tmp68 = 2.0*e4
-        tmp70 = f2*(tmp69 + e_w0*tmp67 + e_w1*tmp68)
+        tmp49 = e3*e_w0
+        tmp50 = e4*e_w1
+        tmp51 = e5*e_w2
+        tmp52 = f2*(tmp49 + tmp50 + tmp51)
         del f2
-        tmp71 = f0*tmp69 + tmp2*tmp70
-        del tmp2, tmp69
-        tmp72 = tmp1*tmp70 + tmp46*tmp68
-        del tmp1, tmp68
-        tmp73 = -tmp71 - tmp72
-        tmp74 = e5/2.0
-        tmp75 = e_w0*tmp70
+        tmp53 = 4.0*tmp52
+        tmp54 = e_w2*tmp53
+        del e_w2
+        tmp55 = e3*tmp16 + e5*tmp48 + e_w0*tmp54
         del e_w0
-        tmp76 = e3*tmp46 + e4*tmp19 + e_w1*tmp75
-        tmp77 = tmp76 - tmp74
-        tmp78 = e4/2.0
-        tmp79 = e_w2*f0
-        del f0
-        tmp80 = e3*tmp79 + e5*tmp19 + e_w2*tmp75
-        del tmp75
-        tmp81 = tmp78 + tmp80
-        tmp82 = R_j_0_0*tmp73 + R_j_0_1*tmp77 + R_j_0_2*tmp81
-        tmp83 = R_j_1_0*tmp55 + R_j_1_1*tmp57
-        tmp85 = R_j_1_0*tmp61 + R_j_1_2*tmp56
-        tmp87 = R_j_1_1*tmp60 + R_j_1_2*tmp64
-        tmp89 = R_j_1_0*tmp73 + R_j_1_1*tmp77 + R_j_1_2*tmp81
-        tmp90 = R_j_2_0*tmp55 + R_j_2_1*tmp57
-        del tmp55, tmp57
-        tmp92 = R_j_2_0*tmp61 + R_j_2_2*tmp56
-        del tmp56, tmp61
-        tmp94 = R_j_2_1*tmp60 + R_j_2_2*tmp64
-        del tmp60, tmp64
-        tmp96 = R_j_2_0*tmp73 + R_j_2_1*tmp77 + R_j_2_2*tmp81
-        del tmp73, tmp77, tmp81
-        tmp100 = e3/2.0
-        del e3
-        tmp101 = e4*tmp79 + e5*tmp46 + e_w1*e_w2*tmp70
-        del e4, e5, e_w1, e_w2, tmp46, tmp79
-        tmp102 = tmp101 - tmp100
-        tmp97 = tmp74 + tmp76
-        del tmp74, tmp76
-        tmp98 = tmp0*tmp70 + tmp19*tmp67
-        del tmp0, tmp19, tmp67, tmp70
-        tmp99 = -tmp71 - tmp98
+        tmp129 = e4 + tmp55
+        tmp56 = tmp129/2.0
+        del tmp129
+        tmp57 = R_j_0_2*tmp56
+        tmp58 = e_w1*tmp15
+        del tmp15
+        tmp59 = e3*tmp58 + e4*tmp48 + tmp19*tmp53
+        del tmp19, tmp48, tmp53
+        tmp130 = tmp59 - e5
+        tmp60 = tmp130/2.0
+        del tmp130
+        tmp61 = R_j_0_1*tmp60
+        tmp62 = R_j_0_1*t_j_0 + R_j_1_1*t_j_1 + R_j_2_1*t_j_2
+        tmp63 = R_j_0_0*t_j_0 + R_j_1_0*t_j_1 + R_j_2_0*t_j_2
+        tmp64 = R_j_0_0*tmp62 - R_j_0_1*tmp63
+        tmp65 = tmp18*tmp64
+        tmp66 = R_j_0_2*t_j_0 + R_j_1_2*t_j_1 + R_j_2_2*t_j_2
+        tmp67 = R_j_0_2*tmp63 - R_j_0_0*tmp66
+        tmp69 = R_j_0_1*tmp66 - R_j_0_2*tmp62
+        tmp70 = tmp24*tmp69
+        tmp71 = f0*tmp51 + tmp2*tmp52
+        del tmp2, tmp51
+        tmp72 = f0*tmp50 + tmp1*tmp52
+        del tmp1, tmp50
+        tmp131 = tmp71 + tmp72
+        tmp73 = 2.0*tmp131
+        del tmp131
+        tmp74 = R_j_0_0*tmp73
+        tmp110 = tmp70 + tmp74 - tmp57 - tmp61 - tmp65 - tmp21*tmp67
+        del tmp57, tmp61, tmp65, tmp70, tmp74
+        tmp75 = R_j_1_2*tmp56
+        tmp76 = R_j_1_1*tmp60
+        tmp77 = R_j_1_0*tmp62 - R_j_1_1*tmp63
+        tmp78 = tmp18*tmp77
+        tmp79 = R_j_1_2*tmp63 - R_j_1_0*tmp66
+        tmp81 = R_j_1_1*tmp66 - R_j_1_2*tmp62
+        tmp82 = tmp24*tmp81
+        tmp83 = R_j_1_0*tmp73
+        tmp111 = tmp82 + tmp83 - tmp75 - tmp76 - tmp78 - tmp21*tmp79
+        del tmp75, tmp76, tmp78, tmp82, tmp83
+        tmp84 = R_j_2_2*tmp56
+        del tmp56
+        tmp85 = R_j_2_1*tmp60
+        del tmp60
+        tmp86 = R_j_2_0*tmp62 - R_j_2_1*tmp63
+        tmp87 = tmp18*tmp86
+        del tmp18
+        tmp88 = R_j_2_2*tmp63 - R_j_2_0*tmp66
+        del tmp63
+        tmp90 = R_j_2_1*tmp66 - R_j_2_2*tmp62
+        del tmp62, tmp66
+        tmp91 = tmp24*tmp90
+        del tmp24
+        tmp92 = R_j_2_0*tmp73
+        del tmp73
+        tmp112 = tmp91 + tmp92 - tmp84 - tmp85 - tmp87 - tmp21*tmp88
+        del tmp21, tmp84, tmp85, tmp87, tmp91, tmp92
+        tmp132 = e5 + tmp59
+        del tmp59
+        tmp93 = tmp132/2.0
+        del tmp132
+        tmp94 = e4*tmp16 + e5*tmp58 + e_w1*tmp54
+        del e5, e_w1, tmp16, tmp54, tmp58
+        tmp133 = tmp94 - e3
+        tmp95 = tmp133/2.0
+        del tmp133
+        tmp96 = f0*tmp49 + tmp0*tmp52
+        del f0, tmp0, tmp49, tmp52
+        tmp134 = tmp71 + tmp96
         del tmp71
-        tmp103 = R_j_0_0*tmp97 + R_j_0_1*tmp99 + R_j_0_2*tmp102
-        tmp104 = R_j_1_0*tmp97 + R_j_1_1*tmp99 + R_j_1_2*tmp102
-        tmp105 = R_j_2_0*tmp97 + R_j_2_1*tmp99 + R_j_2_2*tmp102
-        del tmp102, tmp97, tmp99
-        tmp106 = tmp80 - tmp78
-        del tmp78, tmp80
-        tmp107 = tmp100 + tmp101
-        del tmp100, tmp101
-        tmp108 = -tmp72 - tmp98
-        del tmp72, tmp98
-        tmp109 = R_j_0_0*tmp106 + R_j_0_1*tmp107 + R_j_0_2*tmp108
-        tmp110 = R_j_1_0*tmp106 + R_j_1_1*tmp107 + R_j_1_2*tmp108
-        tmp111 = R_j_2_0*tmp106 + R_j_2_1*tmp107 + R_j_2_2*tmp108
-        del tmp106, tmp107, tmp108
+        tmp97 = 2.0*tmp134
+        del tmp134
+        tmp98 = R_j_0_0*tmp93 + R_j_0_2*tmp95 + tmp31*tmp69 - R_j_0_1*tmp97 - tmp33*tmp64
+        tmp99 = R_j_1_0*tmp93 + R_j_1_2*tmp95 + tmp31*tmp81 - R_j_1_1*tmp97 - tmp33*tmp77
+        tmp100 = R_j_2_0*tmp93 + R_j_2_2*tmp95 + tmp31*tmp90 - R_j_2_1*tmp97 - tmp33*tmp86
+        del tmp31, tmp33, tmp93, tmp95, tmp97
+        tmp135 = tmp55 - e4
+        del e4, tmp55
+        tmp101 = tmp135/2.0
+        del tmp135
+        tmp136 = e3 + tmp94
+        del e3, tmp94
+        tmp102 = tmp136/2.0
+        del tmp136
+        tmp137 = tmp72 + tmp96
+        del tmp72, tmp96
+        tmp103 = 2.0*tmp137
+        del tmp137
+        tmp104 = R_j_0_0*tmp101 + R_j_0_1*tmp102 + tmp40*tmp69 - R_j_0_2*tmp103 - tmp41*tmp64
+        del tmp64, tmp69
+        tmp113 = tmp104 + tmp39*tmp67
+        del tmp104
+        tmp105 = R_j_1_0*tmp101 + R_j_1_1*tmp102 + tmp40*tmp81 - R_j_1_2*tmp103 - tmp41*tmp77
+        del tmp77, tmp81
+        tmp114 = tmp105 + tmp39*tmp79
+        del tmp105
+        tmp106 = R_j_2_0*tmp101 + R_j_2_1*tmp102 + tmp40*tmp90 - R_j_2_2*tmp103 - tmp41*tmp86
+        del tmp101, tmp102, tmp103, tmp40, tmp41, tmp86, tmp90
+        tmp115 = tmp106 + tmp39*tmp88
+        del tmp106, tmp39
         if with_J_i:
-            tmp29 = -tmp28
-            tmp31 = -tmp30
-            tmp33 = -tmp32
-            tmp40 = -tmp39
-            tmp42 = -tmp41
-            tmp44 = -tmp43
-            tmp50 = -tmp49
-            tmp52 = -tmp51
-            tmp54 = -tmp53
-            tmp59 = -tmp58
-            tmp63 = -tmp62
-            tmp66 = -tmp65
-            tmp84 = -tmp83
-            tmp86 = -tmp85
-            tmp88 = -tmp87
-            tmp91 = -tmp90
-            tmp93 = -tmp92
-            tmp95 = -tmp94
+            tmp26 = -tmp25
+            tmp28 = -tmp27
+            tmp30 = -tmp29
+            tmp43 = -tmp42
+            tmp45 = -tmp44
+            tmp47 = -tmp46
+            tmp68 = tmp67
+            tmp80 = tmp79
+            tmp89 = tmp88
             # J_i: ∂e/∂δξ_i, T ← Exp(δξ)·T, δξ = [δω; δv], T = [R t; 0 1] (notes eq 77)
-            J_i[..., 0, 0] = tmp29
-            J_i[..., 0, 1] = tmp31
-            J_i[..., 0, 2] = tmp33
-            J_i[..., 1, 0] = tmp40
-            J_i[..., 1, 1] = tmp42
-            J_i[..., 1, 2] = tmp44
-            J_i[..., 2, 0] = tmp50
-            J_i[..., 2, 1] = tmp52
-            J_i[..., 2, 2] = tmp54
-            np.add(-tmp82 + tmp21*tmp63 + tmp24*tmp59, tmp27*tmp66, out=J_i[..., 3, 0])
-            np.add(-tmp89 + tmp21*tmp86 + tmp24*tmp84, tmp27*tmp88, out=J_i[..., 3, 1])
-            np.add(-tmp96 + tmp21*tmp93 + tmp24*tmp91, tmp27*tmp95, out=J_i[..., 3, 2])
-            J_i[..., 3, 3] = tmp29
-            del tmp29
-            J_i[..., 3, 4] = tmp31
-            del tmp31
-            J_i[..., 3, 5] = tmp33
-            del tmp33
-            np.add(-tmp103 + tmp34*tmp66 + tmp36*tmp59, tmp38*tmp63, out=J_i[..., 4, 0])
-            np.add(-tmp104 + tmp34*tmp88 + tmp36*tmp84, tmp38*tmp86, out=J_i[..., 4, 1])
-            np.add(-tmp105 + tmp34*tmp95 + tmp36*tmp91, tmp38*tmp93, out=J_i[..., 4, 2])
-            J_i[..., 4, 3] = tmp40
-            del tmp40
-            J_i[..., 4, 4] = tmp42
-            del tmp42
-            J_i[..., 4, 5] = tmp44
-            del tmp44
-            np.add(-tmp109 + tmp45*tmp66 + tmp47*tmp63, tmp48*tmp59, out=J_i[..., 5, 0])
-            del tmp59, tmp63, tmp66
-            np.add(-tmp110 + tmp45*tmp88 + tmp47*tmp86, tmp48*tmp84, out=J_i[..., 5, 1])
-            del tmp84, tmp86, tmp88
-            np.add(-tmp111 + tmp45*tmp95 + tmp47*tmp93, tmp48*tmp91, out=J_i[..., 5, 2])
-            del tmp91, tmp93, tmp95
-            J_i[..., 5, 3] = tmp50
-            del tmp50
-            J_i[..., 5, 4] = tmp52
-            del tmp52
-            J_i[..., 5, 5] = tmp54
-            del tmp54
-        if with_J_j:
-            # J_j: ∂e/∂δξ_j, T ← Exp(δξ)·T, δξ = [δω; δv], T = [R t; 0 1] (notes eq 77)
-            J_j[..., 0, 0] = tmp28
-            J_j[..., 0, 1] = tmp30
-            J_j[..., 0, 2] = tmp32
-            J_j[..., 1, 0] = tmp39
-            J_j[..., 1, 1] = tmp41
-            J_j[..., 1, 2] = tmp43
-            J_j[..., 2, 0] = tmp49
-            J_j[..., 2, 1] = tmp51
-            J_j[..., 2, 2] = tmp53
-            np.add(tmp82 + tmp21*tmp62 + tmp24*tmp58, tmp27*tmp65, out=J_j[..., 3, 0])
-            del tmp82
-            np.add(tmp89 + tmp21*tmp85 + tmp24*tmp83, tmp27*tmp87, out=J_j[..., 3, 1])
-            del tmp89
-            np.add(tmp96 + tmp21*tmp92 + tmp24*tmp90, tmp27*tmp94, out=J_j[..., 3, 2])
-            del tmp21, tmp24, tmp27, tmp96
-            J_j[..., 3, 3] = tmp28
+            J_i[..., 0, 0] = tmp26
+            J_i[..., 0, 1] = tmp28
+            J_i[..., 0, 2] = tmp30
+            J_i[..., 1, 0] = tmp36
+            J_i[..., 1, 1] = tmp37
+            J_i[..., 1, 2] = tmp38
+            J_i[..., 2, 0] = tmp43
+            J_i[..., 2, 1] = tmp45
+            J_i[..., 2, 2] = tmp47
+            J_i[..., 3, 0] = tmp110
+            J_i[..., 3, 1] = tmp111
+            J_i[..., 3, 2] = tmp112
+            J_i[..., 3, 3] = tmp26
+            del tmp26
+            J_i[..., 3, 4] = tmp28
             del tmp28
-            J_j[..., 3, 4] = tmp30
+            J_i[..., 3, 5] = tmp30
             del tmp30
-            J_j[..., 3, 5] = tmp32
-            del tmp32
-            np.add(tmp103 + tmp34*tmp65 + tmp36*tmp58, tmp38*tmp62, out=J_j[..., 4, 0])
-            del tmp103
-            np.add(tmp104 + tmp34*tmp87 + tmp36*tmp83, tmp38*tmp85, out=J_j[..., 4, 1])
-            del tmp104
-            np.add(tmp105 + tmp34*tmp94 + tmp36*tmp90, tmp38*tmp92, out=J_j[..., 4, 2])
-            del tmp105, tmp34, tmp36, tmp38
-            J_j[..., 4, 3] = tmp39
-            del tmp39
-            J_j[..., 4, 4] = tmp41
-            del tmp41
-            J_j[..., 4, 5] = tmp43
+            np.add(-tmp98, tmp35*tmp68, out=J_i[..., 4, 0])
+            del tmp68
+            np.add(-tmp99, tmp35*tmp80, out=J_i[..., 4, 1])
+            del tmp80
+            np.add(-tmp100, tmp35*tmp89, out=J_i[..., 4, 2])
+            del tmp89
+            J_i[..., 4, 3] = tmp36
+            J_i[..., 4, 4] = tmp37
+            J_i[..., 4, 5] = tmp38
+            np.negative(tmp113, out=J_i[..., 5, 0])
+            np.negative(tmp114, out=J_i[..., 5, 1])
+            np.negative(tmp115, out=J_i[..., 5, 2])
+            J_i[..., 5, 3] = tmp43
             del tmp43
-            np.add(tmp109 + tmp45*tmp65 + tmp47*tmp62, tmp48*tmp58, out=J_j[..., 5, 0])
-            del tmp109, tmp58, tmp62, tmp65
-            np.add(tmp110 + tmp45*tmp87 + tmp47*tmp85, tmp48*tmp83, out=J_j[..., 5, 1])
-            del tmp110, tmp83, tmp85, tmp87
-            np.add(tmp111 + tmp45*tmp94 + tmp47*tmp92, tmp48*tmp90, out=J_j[..., 5, 2])
-            del tmp111, tmp45, tmp47, tmp48, tmp90, tmp92, tmp94
-            J_j[..., 5, 3] = tmp49
-            del tmp49
-            J_j[..., 5, 4] = tmp51
-            del tmp51
-            J_j[..., 5, 5] = tmp53
-            del tmp53
+            J_i[..., 5, 4] = tmp45
+            del tmp45
+            J_i[..., 5, 5] = tmp47
+            del tmp47
+        if with_J_j:
+            tmp107 = -tmp36
+            del tmp36
+            tmp108 = -tmp37
+            del tmp37
+            tmp109 = -tmp38
+            del tmp38
+            # J_j: ∂e/∂δξ_j, T ← Exp(δξ)·T, δξ = [δω; δv], T = [R t; 0 1] (notes eq 77)
+            J_j[..., 0, 0] = tmp25
+            J_j[..., 0, 1] = tmp27
+            J_j[..., 0, 2] = tmp29
+            J_j[..., 1, 0] = tmp107
+            J_j[..., 1, 1] = tmp108
+            J_j[..., 1, 2] = tmp109
+            J_j[..., 2, 0] = tmp42
+            J_j[..., 2, 1] = tmp44
+            J_j[..., 2, 2] = tmp46
+            np.negative(tmp110, out=J_j[..., 3, 0])
+            del tmp110
+            np.negative(tmp111, out=J_j[..., 3, 1])
+            del tmp111
+            np.negative(tmp112, out=J_j[..., 3, 2])
+            del tmp112
+            J_j[..., 3, 3] = tmp25
+            del tmp25
+            J_j[..., 3, 4] = tmp27
+            del tmp27
+            J_j[..., 3, 5] = tmp29
+            del tmp29
+            np.subtract(tmp98, tmp35*tmp67, out=J_j[..., 4, 0])
+            del tmp67, tmp98
+            np.subtract(tmp99, tmp35*tmp79, out=J_j[..., 4, 1])
+            del tmp79, tmp99
+            np.subtract(tmp100, tmp35*tmp88, out=J_j[..., 4, 2])
+            del tmp100, tmp35, tmp88
+            J_j[..., 4, 3] = tmp107
+            del tmp107
+            J_j[..., 4, 4] = tmp108
+            del tmp108
+            J_j[..., 4, 5] = tmp109
+            del tmp109
+            J_j[..., 5, 0] = tmp113
+            del tmp113
+            J_j[..., 5, 1] = tmp114
+            del tmp114
+            J_j[..., 5, 2] = tmp115
+            del tmp115
+            J_j[..., 5, 3] = tmp42
+            del tmp42
+            J_j[..., 5, 4] = tmp44
+            del tmp44
+            J_j[..., 5, 5] = tmp46
+            del tmp46
 
 
 
 def relative_pose_error_se3_right(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=True, with_J_j=True):
     """Relative pose error e = Log(z_ij⁻¹·x_i⁻¹·x_j) with 6×6 Jacobians for x ← x·Exp(δξ).
 
-    Notes §5.1, eqs 97, 105, 106, 114. Op count: 619 (after CSE).
+    Notes §5.1, eqs 97, 105, 106, 114. Op count: 610 (after CSE).
     Tangent vectors rotation first, ξ = [ω; v]; x = [R t; 0 1]. J_i, J_j = ∂e/∂δξ for
     the right perturbation x ← x·Exp(δξ) that eqs 105–106 state: J_i =
     −J_r⁻¹(e)·Ad_{x_j⁻¹·x_i}, J_j = J_r⁻¹(e), exact J_r⁻¹.
@@ -699,14 +740,14 @@ def _relative_pose_error_se3_right_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i,
         tmp33 = e_w2*tmp28
         tmp34 = tmp32 + tmp33
         tmp37 = f0*tmp1
-        tmp38 = -1.0 + f0*tmp2
-        tmp39 = -tmp37 - tmp38
+        tmp38 = 1.0 - f0*tmp2
+        tmp39 = tmp38 - tmp37
         tmp49 = e_w0/2.0
         tmp50 = -tmp49 + e_w1*e_w2*f0
         tmp51 = tmp27 + tmp29
         del tmp27, tmp29
         tmp52 = f0*tmp0
-        tmp53 = -tmp38 - tmp52
+        tmp53 = tmp38 - tmp52
         del tmp38
         tmp57 = e_w1*f0
         tmp58 = tmp49 + e_w2*tmp57
@@ -734,11 +775,11 @@ def _relative_pose_error_se3_right_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i,
         tmp74 = e3*tmp73 + e5*tmp28 + e_w2*tmp69
         del tmp69
         tmp75 = tmp72 + tmp74
-        tmp76 = f0*tmp67 + tmp2*tmp68
+        tmp76 = -f0*tmp67 - tmp2*tmp68
         del f0, tmp2, tmp67
         tmp77 = tmp1*tmp68 + tmp57*tmp66
         del tmp1, tmp66
-        tmp78 = -tmp76 - tmp77
+        tmp78 = tmp76 - tmp77
         tmp94 = tmp64 + tmp70
         del tmp64, tmp70
         tmp95 = e3/2.0
@@ -748,7 +789,7 @@ def _relative_pose_error_se3_right_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i,
         tmp97 = tmp96 - tmp95
         tmp98 = tmp0*tmp68 + tmp28*tmp65
         del tmp0, tmp28, tmp65, tmp68
-        tmp99 = -tmp76 - tmp98
+        tmp99 = tmp76 - tmp98
         del tmp76
         tmp100 = tmp74 - tmp72
         del tmp72, tmp74
@@ -775,28 +816,28 @@ def _relative_pose_error_se3_right_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i,
             tmp61 = tmp31*tmp58 + tmp35*tmp60 + tmp36*tmp59
             tmp62 = tmp41*tmp58 + tmp42*tmp60 + tmp43*tmp59
             tmp63 = tmp45*tmp58 + tmp46*tmp60 + tmp47*tmp59
-            tmp79 = R_j_0_1*tmp106 + R_j_1_1*tmp107 + R_j_2_1*tmp108
+            tmp79 = -R_j_0_1*tmp106 - R_j_1_1*tmp107 - R_j_2_1*tmp108
             tmp80 = -tmp79
             tmp81 = R_j_0_0*tmp106 + R_j_1_0*tmp107 + R_j_2_0*tmp108
-            tmp82 = -tmp3*tmp80 - tmp4*tmp81
-            tmp83 = R_j_0_2*tmp106 + R_j_1_2*tmp107 + R_j_2_2*tmp108
+            tmp82 = tmp3*tmp80 - tmp4*tmp81
+            tmp83 = -R_j_0_2*tmp106 - R_j_1_2*tmp107 - R_j_2_2*tmp108
             del tmp106, tmp107, tmp108
-            tmp84 = -tmp81
-            tmp85 = -tmp3*tmp83 - tmp5*tmp84
+            tmp84 = tmp81
+            tmp85 = tmp3*tmp83 + tmp5*tmp84
             del tmp3
-            tmp86 = -tmp83
-            tmp87 = -tmp4*tmp86 - tmp5*tmp79
+            tmp86 = tmp83
+            tmp87 = tmp5*tmp79 - tmp4*tmp86
             del tmp4, tmp5
-            tmp88 = -tmp6*tmp80 - tmp7*tmp81
-            tmp89 = -tmp6*tmp83 - tmp8*tmp84
+            tmp88 = tmp6*tmp80 - tmp7*tmp81
+            tmp89 = tmp6*tmp83 + tmp8*tmp84
             del tmp6
-            tmp90 = -tmp7*tmp86 - tmp79*tmp8
+            tmp90 = tmp79*tmp8 - tmp7*tmp86
             del tmp7, tmp8
-            tmp91 = -tmp10*tmp81 - tmp80*tmp9
+            tmp91 = tmp80*tmp9 - tmp10*tmp81
             del tmp80, tmp81
-            tmp92 = -tmp11*tmp84 - tmp83*tmp9
+            tmp92 = tmp11*tmp84 + tmp83*tmp9
             del tmp83, tmp84, tmp9
-            tmp93 = -tmp10*tmp86 - tmp11*tmp79
+            tmp93 = tmp11*tmp79 - tmp10*tmp86
             del tmp10, tmp11, tmp79, tmp86
             # J_i: ∂e/∂δξ_i, T ← T·Exp(δξ), δξ = [δω; δv], T = [R t; 0 1]
             J_i[..., 0, 0] = tmp40
@@ -891,7 +932,7 @@ def _relative_pose_error_se3_right_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i,
 def relative_pose_error_g2o(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=True, with_J_j=True):
     """Relative pose error in g2o's form e = Log(x_j⁻¹·z_ij·x_i) with 6×6 Jacobians for x ← Exp(δξ)·x.
 
-    Notes §5.2, eqs 5.2. Op count: 838 (after CSE).
+    Notes §5.2, eqs 5.2. Op count: 819 (after CSE).
     Tangent vectors rotation first, ξ = [ω; v]; x = [R t; 0 1]. Residual as g2o's
     EdgeSE3Expmap defines it (§5.2): e = Log(x_j⁻¹·z_ij·x_i). J_i, J_j = ∂e/∂δξ for the
     left update x ← Exp(δξ)·x; exact, equal to §5.2's J_l⁻¹(e)·Ad_{x_j⁻¹z_ij} and
@@ -1105,14 +1146,14 @@ def _relative_pose_error_g2o_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i, J_j):
         tmp32 = e_w2*tmp28
         tmp33 = tmp31 + tmp32
         tmp34 = f0*tmp1
-        tmp35 = -1.0 + f0*tmp2
-        tmp36 = -tmp34 - tmp35
+        tmp35 = 1.0 - f0*tmp2
+        tmp36 = tmp35 - tmp34
         tmp40 = tmp27 + tmp29
         del tmp27, tmp29
         tmp41 = e_w0/2.0
         tmp42 = -tmp41 + e_w1*e_w2*f0
         tmp43 = f0*tmp0
-        tmp44 = -tmp35 - tmp43
+        tmp44 = tmp35 - tmp43
         del tmp35
         tmp48 = tmp32 - tmp31
         del tmp31, tmp32
@@ -1143,11 +1184,11 @@ def _relative_pose_error_g2o_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i, J_j):
         tmp67 = R_i_0_1*t_i_0 + R_i_1_1*t_i_1 + R_i_2_1*t_i_2
         tmp68 = R_i_0_0*t_i_0 + R_i_1_0*t_i_1 + R_i_2_0*t_i_2
         tmp71 = R_i_0_2*t_i_0 + R_i_1_2*t_i_1 + R_i_2_2*t_i_2
-        tmp76 = f0*tmp58 + tmp2*tmp59
+        tmp76 = -f0*tmp58 - tmp2*tmp59
         del f0, tmp2, tmp58
         tmp77 = tmp1*tmp59 + tmp49*tmp57
         del tmp1, tmp57
-        tmp78 = -tmp76 - tmp77
+        tmp78 = tmp76 - tmp77
         tmp85 = tmp55 + tmp61
         del tmp55, tmp61
         tmp86 = e3/2.0
@@ -1157,7 +1198,7 @@ def _relative_pose_error_g2o_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i, J_j):
         tmp88 = tmp87 - tmp86
         tmp89 = tmp0*tmp59 + tmp28*tmp56
         del tmp0, tmp28, tmp56, tmp59
-        tmp90 = -tmp76 - tmp89
+        tmp90 = tmp76 - tmp89
         del tmp76
         tmp91 = tmp65 - tmp63
         del tmp63, tmp65
@@ -1249,33 +1290,33 @@ def _relative_pose_error_g2o_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i, J_j):
             tmp109 = tmp48*tmp96 + tmp50*tmp94 + tmp51*tmp95
             tmp110 = tmp100*tmp48 + tmp50*tmp98 + tmp51*tmp99
             tmp111 = tmp102*tmp50 + tmp103*tmp51 + tmp104*tmp48
-            tmp112 = -R_ij_0_0*t_ij_0 - R_ij_1_0*t_ij_1 - R_ij_2_0*t_ij_2
-            tmp113 = -R_ij_0_1*t_ij_0 - R_ij_1_1*t_ij_1 - R_ij_2_1*t_ij_2
-            tmp114 = -R_ij_0_2*t_ij_0 - R_ij_1_2*t_ij_1 - R_ij_2_2*t_ij_2
-            tmp115 = tmp67 - R_i_0_1*tmp112 - R_i_1_1*tmp113 - R_i_2_1*tmp114
+            tmp112 = R_ij_0_0*t_ij_0 + R_ij_1_0*t_ij_1 + R_ij_2_0*t_ij_2
+            tmp113 = R_ij_0_1*t_ij_0 + R_ij_1_1*t_ij_1 + R_ij_2_1*t_ij_2
+            tmp114 = R_ij_0_2*t_ij_0 + R_ij_1_2*t_ij_1 + R_ij_2_2*t_ij_2
+            tmp115 = -tmp67 - R_i_0_1*tmp112 - R_i_1_1*tmp113 - R_i_2_1*tmp114
             del tmp67
-            tmp116 = tmp68 - R_i_0_0*tmp112 - R_i_1_0*tmp113 - R_i_2_0*tmp114
+            tmp116 = -tmp68 - R_i_0_0*tmp112 - R_i_1_0*tmp113 - R_i_2_0*tmp114
             del tmp68
-            tmp117 = -tmp116
-            tmp118 = -tmp115*tmp3 - tmp117*tmp4
-            tmp119 = tmp71 - R_i_0_2*tmp112 - R_i_1_2*tmp113 - R_i_2_2*tmp114
+            tmp117 = tmp116
+            tmp118 = tmp115*tmp3 - tmp117*tmp4
+            tmp119 = -tmp71 - R_i_0_2*tmp112 - R_i_1_2*tmp113 - R_i_2_2*tmp114
             del tmp112, tmp113, tmp114, tmp71
-            tmp120 = -tmp119
-            tmp121 = -tmp116*tmp5 - tmp120*tmp3
+            tmp120 = tmp119
+            tmp121 = tmp116*tmp5 - tmp120*tmp3
             del tmp3
-            tmp122 = -tmp115
-            tmp123 = -tmp119*tmp4 - tmp122*tmp5
+            tmp122 = tmp115
+            tmp123 = tmp119*tmp4 - tmp122*tmp5
             del tmp4, tmp5
-            tmp124 = -tmp115*tmp6 - tmp117*tmp7
-            tmp125 = -tmp116*tmp8 - tmp120*tmp6
+            tmp124 = tmp115*tmp6 - tmp117*tmp7
+            tmp125 = tmp116*tmp8 - tmp120*tmp6
             del tmp6
-            tmp126 = -tmp119*tmp7 - tmp122*tmp8
+            tmp126 = tmp119*tmp7 - tmp122*tmp8
             del tmp7, tmp8
-            tmp127 = -tmp10*tmp117 - tmp115*tmp9
+            tmp127 = tmp115*tmp9 - tmp10*tmp117
             del tmp115, tmp117
-            tmp128 = -tmp11*tmp116 - tmp120*tmp9
+            tmp128 = tmp11*tmp116 - tmp120*tmp9
             del tmp116, tmp120, tmp9
-            tmp129 = -tmp10*tmp119 - tmp11*tmp122
+            tmp129 = tmp10*tmp119 - tmp11*tmp122
             del tmp10, tmp11, tmp119, tmp122
             # J_j: ∂e/∂δξ_j, T ← Exp(δξ)·T, δξ = [δω; δv], T = [R t; 0 1] (notes eq 77)
             J_j[..., 0, 0] = tmp97
@@ -1325,7 +1366,7 @@ def _relative_pose_error_g2o_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i, J_j):
 def relative_pose_error_se3_left_approximate1(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=True, with_J_j=True):
     """APPROXIMATE Jacobians: relative pose error e = Log(z_ij⁻¹·x_i⁻¹·x_j), T ← Exp(δξ)·T, J_r⁻¹ ≈ I + ½·ad_e.
 
-    Notes §5.1, eqs 125, 126. Op count: 503 (after CSE).
+    Notes §5.1, eqs 125, 126. Op count: 500 (after CSE).
     Tangent vectors rotation first, ξ = [ω; v]; x = [R t; 0 1]. APPROXIMATE: the exact
     residual, but in the Jacobians J_r(e)⁻¹ ≈ I + ½·ad_e = I + ½·[[ω]×, 0], [[v]×,
     [ω]×]] (eq 126 in the block order of ξ = [ω; v]; the notes print [v; ω]'s), first
@@ -1481,16 +1522,16 @@ def _relative_pose_error_se3_left_approximate1_chunk(R_i, t_i, R_j, t_j, R_ij, t
     del e_axis_pi2, e_cos0, e_sin_axis2
     e_w2 = p2*p3
     del p2, p3
-    tmp78 = t_i_0 - t_j_0
+    tmp78 = t_j_0 - t_i_0
     tmp79 = t_i_1 - t_j_1
     tmp80 = t_i_2 - t_j_2
-    z_hat_t0 = -R_i_0_0*tmp78 - R_i_1_0*tmp79 - R_i_2_0*tmp80
+    z_hat_t0 = R_i_0_0*tmp78 - R_i_1_0*tmp79 - R_i_2_0*tmp80
     tmp75 = z_hat_t0 - t_ij_0
     del z_hat_t0
-    z_hat_t1 = -R_i_0_1*tmp78 - R_i_1_1*tmp79 - R_i_2_1*tmp80
+    z_hat_t1 = R_i_0_1*tmp78 - R_i_1_1*tmp79 - R_i_2_1*tmp80
     tmp76 = z_hat_t1 - t_ij_1
     del z_hat_t1
-    z_hat_t2 = -R_i_0_2*tmp78 - R_i_1_2*tmp79 - R_i_2_2*tmp80
+    z_hat_t2 = R_i_0_2*tmp78 - R_i_1_2*tmp79 - R_i_2_2*tmp80
     del tmp78, tmp79, tmp80
     tmp77 = z_hat_t2 - t_ij_2
     del z_hat_t2
@@ -2018,7 +2059,7 @@ def _relative_pose_error_se3_left_approximate0_chunk(R_i, t_i, R_j, t_j, R_ij, t
 def se3_log(R, t, *, with_J_right=True, with_J_left=True):
     """SE(3) Log: ξ = [ω; v] = Log([R t; 0 1]) with its Jacobians J_r(ξ)⁻¹ and J_l(ξ)⁻¹.
 
-    Notes §5.1.1, eqs 113, 114. Op count: 454 (after CSE).
+    Notes §5.1.1, eqs 113, 114. Op count: 453 (after CSE).
     Tangent vectors rotation first, ξ = [ω; v]; x = [R t; 0 1]. ω = Log(R), v =
     J_l(ω)⁻¹·t. J_right = ∂ξ/∂δξ for T ← T·Exp(δξ) (= J_r(ξ)⁻¹), J_left = ∂ξ/∂δξ for T ←
     Exp(δξ)·T (= J_l(ξ)⁻¹, computed as J_r(ξ)⁻¹·Ad_{T⁻¹}).
@@ -2156,8 +2197,8 @@ def _se3_log_chunk(R, t, xi, J_right, J_left):
         f0 = np.where(arg0 < 1.0, 0.08333333333333333 + arg0*(0.001388888888888889 + arg0*(3.306878306878307e-05 + arg0*(8.267195767195768e-07 + arg0*(2.08767569878681e-08 + arg0*(5.284190138687493e-10 + arg0*(1.3382536530684679e-11 + arg0*(3.3896802963225827e-13 + arg0*(8.586062056277845e-15 + arg0*(2.174868698558062e-16 + arg0*(5.5090028283602295e-18 + arg0*(1.3954464685812522e-19))))))))))), (1.0 - np.sqrt(f0_arg)*(1.0/np.tan(np.sqrt(f0_arg)/2.0))/2.0)/f0_arg)
         del f0_arg
         tmp19 = f0*tmp1
-        tmp20 = -1.0 + f0*tmp2
-        tmp21 = -tmp19 - tmp20
+        tmp20 = 1.0 - f0*tmp2
+        tmp21 = tmp20 - tmp19
         tmp22 = xi_w2/2.0
         tmp23 = f0*xi_w0
         tmp24 = tmp23*xi_w1
@@ -2168,7 +2209,7 @@ def _se3_log_chunk(R, t, xi, J_right, J_left):
         tmp29 = tmp22 + tmp24
         del tmp22, tmp24
         tmp30 = f0*tmp0
-        tmp31 = -tmp20 - tmp30
+        tmp31 = tmp20 - tmp30
         del tmp20
         tmp32 = xi_w0/2.0
         tmp33 = f0*xi_w1
@@ -2189,11 +2230,11 @@ def _se3_log_chunk(R, t, xi, J_right, J_left):
         tmp40 = 2.0*xi4
         tmp42 = f2*(tmp41 + tmp39*xi_w0 + tmp40*xi_w1)
         del f2
-        tmp43 = f0*tmp41 + tmp2*tmp42
+        tmp43 = -f0*tmp41 - tmp2*tmp42
         del tmp2, tmp41
         tmp44 = tmp1*tmp42 + tmp33*tmp40
         del tmp1, tmp40
-        tmp45 = -tmp43 - tmp44
+        tmp45 = tmp43 - tmp44
         tmp46 = xi5/2.0
         tmp47 = tmp42*xi_w0
         del xi_w0
@@ -2209,7 +2250,7 @@ def _se3_log_chunk(R, t, xi, J_right, J_left):
         del tmp46, tmp48
         tmp55 = tmp0*tmp42 + tmp23*tmp39
         del tmp0, tmp23, tmp39
-        tmp56 = -tmp43 - tmp55
+        tmp56 = tmp43 - tmp55
         del tmp43
         tmp57 = xi3/2.0
         del xi3
@@ -2327,7 +2368,7 @@ def _se3_log_chunk(R, t, xi, J_right, J_left):
 def se3_exp(xi, *, with_t=True):
     """SE(3) Exp: T = [R t; 0 1] = Exp(ξ) for ξ = [ω; v], the update a solver applies.
 
-    Notes §5.1.1, eqs 111. Op count: 101 (after CSE).
+    Notes §5.1.1, eqs 111. Op count: 100 (after CSE).
     Tangent vectors rotation first, ξ = [ω; v]; x = [R t; 0 1]. R = Exp(ω) (Rodrigues),
     t = J_l(ω)·v. Apply a solver step as T ← Exp(δξ)·T (left) or T ← T·Exp(δξ) (right),
     matching the Jacobians' convention.
@@ -2377,7 +2418,7 @@ def _se3_exp_chunk(xi, R, t):
     f0 = np.where(arg0 < 1.0, 0.5 + arg0*(-0.041666666666666664 + arg0*(0.001388888888888889 + arg0*(-2.48015873015873e-05 + arg0*(2.755731922398589e-07 + arg0*(-2.08767569878681e-09 + arg0*(1.1470745597729725e-11 + arg0*(-4.779477332387385e-14 + arg0*(1.5619206968586225e-16)))))))), (1.0 - np.cos(np.sqrt(f0_arg)))/f0_arg)
     del f0_arg
     tmp3 = f0*tmp1
-    tmp4 = -1.0 + f0*tmp2
+    tmp4 = 1.0 - f0*tmp2
     # sin(θ)/θ as a function of θ²: Taylor series below 1, closed form above
     f1_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
     f1 = np.where(arg0 < 1.0, 1.0 + arg0*(-0.16666666666666666 + arg0*(0.008333333333333333 + arg0*(-0.0001984126984126984 + arg0*(2.7557319223985893e-06 + arg0*(-2.505210838544172e-08 + arg0*(1.6059043836821613e-10 + arg0*(-7.647163731819816e-13 + arg0*(2.8114572543455206e-15 + arg0*(-8.22063524662433e-18))))))))), np.sin(np.sqrt(f1_arg))/np.sqrt(f1_arg))
@@ -2393,12 +2434,12 @@ def _se3_exp_chunk(xi, R, t):
     del f1
     tmp13 = tmp6*xi_2
     # R: R = Exp(ω)
-    np.subtract(-tmp3, tmp4, out=R[..., 0, 0])
+    np.subtract(tmp4, tmp3, out=R[..., 0, 0])
     np.subtract(tmp7, tmp5, out=R[..., 0, 1])
     np.add(tmp10, tmp8, out=R[..., 0, 2])
     np.add(tmp5, tmp7, out=R[..., 1, 0])
     del tmp5, tmp7
-    np.subtract(-tmp11, tmp4, out=R[..., 1, 1])
+    np.subtract(tmp4, tmp11, out=R[..., 1, 1])
     del tmp4
     np.subtract(tmp13, tmp12, out=R[..., 1, 2])
     np.subtract(tmp10, tmp8, out=R[..., 2, 0])
@@ -2437,7 +2478,7 @@ def _se3_exp_chunk(xi, R, t):
 def se3_exp_jacobians(xi, *, with_J_l=True):
     """SE(3) right and left Jacobians J_r(ξ), J_l(ξ) of Exp, exact (6×6).
 
-    Notes §5.1.1, eqs 122. Op count: 173 (after CSE).
+    Notes §5.1.1, eqs 122. Op count: 172 (after CSE).
     Tangent vectors rotation first, ξ = [ω; v]; x = [R t; 0 1]. Exp(ξ + δ) ≈
     Exp(ξ)·Exp(J_r(ξ)·δ) ≈ Exp(J_l(ξ)·δ)·Exp(ξ) to first order in δ; J_l = [[J_l(ω), 0],
     [Q(ω, v), J_l(ω)]], J_r(ξ) = J_l(−ξ). Exact closed forms (no truncated series), the
@@ -2488,8 +2529,8 @@ def _se3_exp_jacobians_chunk(xi, J_r, J_l):
     f2 = np.where(arg0 < 1.0, 0.16666666666666666 + arg0*(-0.008333333333333333 + arg0*(0.0001984126984126984 + arg0*(-2.7557319223985893e-06 + arg0*(2.505210838544172e-08 + arg0*(-1.6059043836821613e-10 + arg0*(7.647163731819816e-13 + arg0*(-2.8114572543455206e-15 + arg0*(8.22063524662433e-18)))))))), (np.sqrt(f2_arg) - np.sin(np.sqrt(f2_arg)))/(np.sqrt(f2_arg)*f2_arg))
     del f2_arg
     tmp3 = f2*tmp1
-    tmp4 = -1.0 + f2*tmp2
-    tmp5 = -tmp3 - tmp4
+    tmp4 = 1.0 - f2*tmp2
+    tmp5 = tmp4 - tmp3
     # (1 − cos θ)/θ² as a function of θ²: Taylor series below 1, closed form above
     f0_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
     f0 = np.where(arg0 < 1.0, 0.5 + arg0*(-0.041666666666666664 + arg0*(0.001388888888888889 + arg0*(-2.48015873015873e-05 + arg0*(2.755731922398589e-07 + arg0*(-2.08767569878681e-09 + arg0*(1.1470745597729725e-11 + arg0*(-4.779477332387385e-14 + arg0*(1.5619206968586225e-16)))))))), (1.0 - np.cos(np.sqrt(f0_arg)))/f0_arg)
@@ -2502,7 +2543,7 @@ def _se3_exp_jacobians_chunk(xi, J_r, J_l):
     tmp11 = -tmp6 + f2*xi_0*xi_1
     del tmp6
     tmp12 = f2*tmp0
-    tmp13 = -tmp12 - tmp4
+    tmp13 = tmp4 - tmp12
     del tmp4
     tmp14 = f0*xi_0
     tmp15 = f2*xi_1

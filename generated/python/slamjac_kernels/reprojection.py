@@ -50,7 +50,7 @@ def _evaluate(chunk, batch, inputs, trailing, outputs):
 def reprojection_error_so3xr3_left(R, t, X, p, intrinsics, *, with_J_pose=True, with_J_point=True):
     """Reprojection error e = p − π(R·X + t) with pose Jacobian for R ← Exp(δw)·R, t ← t + δt.
 
-    Notes §3.1, eqs 33, 43, 46, 47, 48, 57, 63, 65. Op count: 70 (after CSE).
+    Notes §3.1, eqs 33, 43, 46, 47, 48, 57, 63, 65. Op count: 67 (after CSE).
     Residual measured − predicted (eq 33). J_pose = ∂e/∂[δw; δt] for the update of eq
     43: R ← Exp(δw)·R, t ← t + δt (rotation and translation perturbed independently).
     J_point = ∂e/∂X for X ← X + δX.
@@ -125,33 +125,35 @@ def _reprojection_error_so3xr3_left_chunk(R, t, X, p, intrinsics, e, J_pose, J_p
     X_cam2 = X_rot2 + t_2
     inv_X_cam2 = 1.0/X_cam2
     del X_cam2
-    tmp1 = inv_X_cam2*intrinsics_0
+    neg_de0_dintrinsics0 = X_cam0*inv_X_cam2
+    del X_cam0
     X_rot1 = R_1_0*X_0 + R_1_1*X_1 + R_1_2*X_2
     X_cam1 = X_rot1 + t_1
-    tmp2 = inv_X_cam2*intrinsics_1
+    neg_de1_dintrinsics1 = X_cam1*inv_X_cam2
+    del X_cam1
     # e: the residual
-    np.subtract(p_0 - intrinsics_2, X_cam0*tmp1, out=e[..., 0])
-    np.subtract(p_1 - intrinsics_3, X_cam1*tmp2, out=e[..., 1])
+    np.subtract(p_0 - intrinsics_2, neg_de0_dintrinsics0*intrinsics_0, out=e[..., 0])
+    np.subtract(p_1 - intrinsics_3, neg_de1_dintrinsics1*intrinsics_1, out=e[..., 1])
     if with_J_pose or with_J_point:
-        tmp0 = (inv_X_cam2*inv_X_cam2)
-        del inv_X_cam2
-        de0_dX_cam2 = X_cam0*tmp0*intrinsics_0
-        del X_cam0
+        tmp1 = inv_X_cam2*intrinsics_0
+        de0_dX_cam2 = neg_de0_dintrinsics0*tmp1
+        del neg_de0_dintrinsics0
         de0_dX_cam0 = -tmp1
-        del tmp1
+        tmp2 = inv_X_cam2*intrinsics_1
+        del inv_X_cam2
+        de1_dX_cam2 = neg_de1_dintrinsics1*tmp2
+        del neg_de1_dintrinsics1
         de1_dX_cam1 = -tmp2
-        del tmp2
-        de1_dX_cam2 = X_cam1*tmp0*intrinsics_1
-        del X_cam1, tmp0
         if with_J_pose:
             # J_pose: ∂e/∂[δw; δt]
             np.multiply(X_rot1, de0_dX_cam2, out=J_pose[..., 0, 0])
             np.subtract(X_rot2*de0_dX_cam0, X_rot0*de0_dX_cam2, out=J_pose[..., 0, 1])
-            np.multiply(-X_rot1, de0_dX_cam0, out=J_pose[..., 0, 2])
+            np.multiply(X_rot1, tmp1, out=J_pose[..., 0, 2])
+            del tmp1
             J_pose[..., 0, 3] = de0_dX_cam0
             J_pose[..., 0, 5] = de0_dX_cam2
-            np.subtract(X_rot1*de1_dX_cam2, X_rot2*de1_dX_cam1, out=J_pose[..., 1, 0])
-            del X_rot1, X_rot2
+            np.add(X_rot1*de1_dX_cam2, X_rot2*tmp2, out=J_pose[..., 1, 0])
+            del X_rot1, X_rot2, tmp2
             np.multiply(-X_rot0, de1_dX_cam2, out=J_pose[..., 1, 1])
             np.multiply(X_rot0, de1_dX_cam1, out=J_pose[..., 1, 2])
             del X_rot0
@@ -173,7 +175,7 @@ def _reprojection_error_so3xr3_left_chunk(R, t, X, p, intrinsics, e, J_pose, J_p
 def reprojection_error_se3_left(R, t, X, p, intrinsics, *, with_J_pose=True, with_J_point=True):
     """Reprojection error e = p − π(R·X + t) with pose Jacobian for T ← Exp(δξ)·T.
 
-    Notes §3.1.2, eqs 33, 46, 47, 59, 60, 63, 65. Op count: 68 (after CSE).
+    Notes §3.1.2, eqs 33, 46, 47, 59, 60, 63, 65. Op count: 65 (after CSE).
     Residual measured − predicted (eq 33). J_pose = ∂e/∂δξ, δξ = [δω; δv], for the SE(3)
     left perturbation T ← Exp(δξ)·T (the sense of eqs 59/60 and 77): the rotation block
     is built from −[X']×, X' = R·X + t. J_point = ∂e/∂X for X ← X + δX.
@@ -251,21 +253,22 @@ def _reprojection_error_se3_left_chunk(R, t, X, p, intrinsics, e, J_pose, J_poin
     inv_X_cam2 = 1.0/X_cam2
     del X_cam2
     tmp0 = inv_X_cam2*intrinsics_0
+    tmp4 = X_cam0*tmp0
     X_rot1 = R_1_0*X_0 + R_1_1*X_1 + R_1_2*X_2
     X_cam1 = X_rot1 + t_1
     del X_rot1
     tmp2 = inv_X_cam2*intrinsics_1
+    tmp6 = X_cam1*tmp2
     # e: the residual
-    np.subtract(p_0 - intrinsics_2, X_cam0*tmp0, out=e[..., 0])
-    np.subtract(p_1 - intrinsics_3, X_cam1*tmp2, out=e[..., 1])
+    np.subtract(p_0 - tmp4, intrinsics_2, out=e[..., 0])
+    np.subtract(p_1 - tmp6, intrinsics_3, out=e[..., 1])
     if with_J_pose or with_J_point:
-        tmp1 = (inv_X_cam2*inv_X_cam2)
-        del inv_X_cam2
-        de0_dX_cam2 = X_cam0*tmp1*intrinsics_0
+        de0_dX_cam2 = inv_X_cam2*tmp4
+        del tmp4
         de0_dX_cam0 = -tmp0
         del tmp0
-        de1_dX_cam2 = X_cam1*tmp1*intrinsics_1
-        del tmp1
+        de1_dX_cam2 = inv_X_cam2*tmp6
+        del inv_X_cam2, tmp6
         de1_dX_cam1 = -tmp2
         del tmp2
         if with_J_pose:
@@ -298,7 +301,7 @@ def _reprojection_error_se3_left_chunk(R, t, X, p, intrinsics, e, J_pose, J_poin
 def reprojection_error_rotvec(w, t, X, p, intrinsics, *, with_J_pose=True, with_J_point=True):
     """Reprojection error e = p − π(Exp(w)·X + t) with Jacobian w.r.t. the rotation vector w itself.
 
-    Notes §3.1.2, eqs 33, 52, 53, 54. Op count: 296 (after CSE).
+    Notes §3.1.2, eqs 33, 52, 53, 54. Op count: 290 (after CSE).
     Residual measured − predicted (eq 33). J_pose = ∂e/∂[w; t] for the additive update w
     ← w + δw, t ← t + δt (the Lie-algebra update [1] of eq 52); its rotation block
     involves the left Jacobian J_l(w) (eq 54). J_point = ∂e/∂X for X ← X + δX.
@@ -365,18 +368,15 @@ def _reprojection_error_rotvec_chunk(w, t, X, p, intrinsics, e, J_pose, J_point)
     tmp2 = (w_2*w_2)
     tmp3 = tmp1 + tmp2
     arg0 = tmp0 + tmp3
-    # (1 − cos θ)/θ² as a function of θ²: Taylor series below 1, closed form above
-    f0_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
-    f0 = np.where(arg0 < 1.0, 0.5 + arg0*(-0.041666666666666664 + arg0*(0.001388888888888889 + arg0*(-2.48015873015873e-05 + arg0*(2.755731922398589e-07 + arg0*(-2.08767569878681e-09 + arg0*(1.1470745597729725e-11 + arg0*(-4.779477332387385e-14 + arg0*(1.5619206968586225e-16)))))))), (1.0 - np.cos(np.sqrt(f0_arg)))/f0_arg)
-    del f0_arg
-    tmp4 = f0*tmp1
-    tmp5 = -1.0 + f0*tmp2
-    R00 = -tmp4 - tmp5
     # sin(θ)/θ as a function of θ²: Taylor series below 1, closed form above
     f2_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
     f2 = np.where(arg0 < 1.0, 1.0 + arg0*(-0.16666666666666666 + arg0*(0.008333333333333333 + arg0*(-0.0001984126984126984 + arg0*(2.7557319223985893e-06 + arg0*(-2.505210838544172e-08 + arg0*(1.6059043836821613e-10 + arg0*(-7.647163731819816e-13 + arg0*(2.8114572543455206e-15 + arg0*(-8.22063524662433e-18))))))))), np.sin(np.sqrt(f2_arg))/np.sqrt(f2_arg))
     del f2_arg
     tmp6 = f2*w_2
+    # (1 − cos θ)/θ² as a function of θ²: Taylor series below 1, closed form above
+    f0_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
+    f0 = np.where(arg0 < 1.0, 0.5 + arg0*(-0.041666666666666664 + arg0*(0.001388888888888889 + arg0*(-2.48015873015873e-05 + arg0*(2.755731922398589e-07 + arg0*(-2.08767569878681e-09 + arg0*(1.1470745597729725e-11 + arg0*(-4.779477332387385e-14 + arg0*(1.5619206968586225e-16)))))))), (1.0 - np.cos(np.sqrt(f0_arg)))/f0_arg)
+    del f0_arg
     tmp7 = f0*w_1
     tmp8 = tmp7*w_0
     R01 = tmp8 - tmp6
@@ -384,7 +384,10 @@ def _reprojection_error_rotvec_chunk(w, t, X, p, intrinsics, e, J_pose, J_point)
     tmp11 = tmp10*w_2
     tmp9 = f2*w_1
     R02 = tmp11 + tmp9
-    X_rot0 = X_0*R00 + X_1*R01 + X_2*R02
+    tmp4 = f0*tmp1
+    tmp5 = -1.0 + f0*tmp2
+    neg_R00 = tmp4 + tmp5
+    X_rot0 = X_1*R01 + X_2*R02 - X_0*neg_R00
     X_cam0 = X_rot0 + t_0
     del X_rot0
     R20 = tmp11 - tmp9
@@ -401,48 +404,46 @@ def _reprojection_error_rotvec_chunk(w, t, X, p, intrinsics, e, J_pose, J_point)
     inv_X_cam2 = 1.0/X_cam2
     del X_cam2
     tmp16 = inv_X_cam2*intrinsics_0
+    tmp50 = X_cam0*tmp16
+    del X_cam0
     R10 = tmp6 + tmp8
     del tmp6, tmp8
-    R11 = -tmp12 - tmp5
-    del tmp12, tmp5
     R12 = tmp14 - tmp13
     del tmp13, tmp14
-    X_rot1 = X_0*R10 + X_1*R11 + X_2*R12
+    neg_R11 = tmp12 + tmp5
+    del tmp12, tmp5
+    X_rot1 = X_0*R10 + X_2*R12 - X_1*neg_R11
     X_cam1 = X_rot1 + t_1
     del X_rot1
     tmp17 = inv_X_cam2*intrinsics_1
+    tmp51 = X_cam1*tmp17
+    del X_cam1
     # e: the residual
-    np.subtract(p_0 - intrinsics_2, X_cam0*tmp16, out=e[..., 0])
-    np.subtract(p_1 - intrinsics_3, X_cam1*tmp17, out=e[..., 1])
+    np.subtract(p_0 - tmp50, intrinsics_2, out=e[..., 0])
+    np.subtract(p_1 - tmp51, intrinsics_3, out=e[..., 1])
     if with_J_pose or with_J_point:
         de0_dX_cam0 = -tmp16
         del tmp16
-        tmp15 = (inv_X_cam2*inv_X_cam2)
-        del inv_X_cam2
-        de0_dX_cam2 = X_cam0*tmp15*intrinsics_0
-        del X_cam0
+        de0_dX_cam2 = inv_X_cam2*tmp50
+        del tmp50
         de1_dX_cam1 = -tmp17
         del tmp17
-        de1_dX_cam2 = X_cam1*tmp15*intrinsics_1
-        del X_cam1, tmp15
+        de1_dX_cam2 = inv_X_cam2*tmp51
+        del inv_X_cam2, tmp51
         if with_J_pose:
-            # d/dx of so3_one_minus_cos_over_theta2: (1 − cos θ)/θ² as a function of θ²: Taylor series below 1, closed form above
-            f1_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
-            f1 = np.where(arg0 < 1.0, -0.041666666666666664 + arg0*(0.002777777777777778 + arg0*(-7.440476190476191e-05 + arg0*(1.1022927689594355e-06 + arg0*(-1.043837849393405e-08 + arg0*(6.882447358637835e-11 + arg0*(-3.3456341326711696e-13 + arg0*(1.249536557486898e-15 + arg0*(-3.6992858609809485e-18)))))))), np.sin(np.sqrt(f1_arg))/(2.0*(np.sqrt(f1_arg)*f1_arg)) - (1.0 - np.cos(np.sqrt(f1_arg)))/(f1_arg*f1_arg))
-            del f1_arg
-            tmp18 = 2.0*w_0
-            tmp19 = f1*tmp18
-            dJ_pose_R00_0 = -tmp19*tmp3
-            del tmp3
             # d/dx of so3_sin_over_theta: sin(θ)/θ as a function of θ²: Taylor series below 1, closed form above
             f3_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
             f3 = np.where(arg0 < 1.0, -0.16666666666666666 + arg0*(0.016666666666666666 + arg0*(-0.0005952380952380953 + arg0*(1.1022927689594357e-05 + arg0*(-1.252605419272086e-07 + arg0*(9.635426302092969e-10 + arg0*(-5.353014612273871e-12 + arg0*(2.2491658034764165e-14 + arg0*(-7.398571721961897e-17 + arg0*(1.9572941063391261e-19))))))))), np.cos(np.sqrt(f3_arg))/(2.0*f3_arg) - np.sin(np.sqrt(f3_arg))/(2.0*(np.sqrt(f3_arg)*f3_arg)))
-            del arg0, f3_arg
+            del f3_arg
             tmp24 = 2.0*f3
             del f3
             tmp25 = tmp24*w_2
             tmp26 = tmp25*w_0
             tmp27 = -tmp26
+            # d/dx of so3_one_minus_cos_over_theta2: (1 − cos θ)/θ² as a function of θ²: Taylor series below 1, closed form above
+            f1_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
+            f1 = np.where(arg0 < 1.0, -0.041666666666666664 + arg0*(0.002777777777777778 + arg0*(-7.440476190476191e-05 + arg0*(1.1022927689594355e-06 + arg0*(-1.043837849393405e-08 + arg0*(6.882447358637835e-11 + arg0*(-3.3456341326711696e-13 + arg0*(1.249536557486898e-15 + arg0*(-3.6992858609809485e-18)))))))), np.sin(np.sqrt(f1_arg))/(2.0*(np.sqrt(f1_arg)*f1_arg)) - (1.0 - np.cos(np.sqrt(f1_arg)))/(f1_arg*f1_arg))
+            del arg0, f1_arg
             tmp28 = f1*tmp0
             tmp29 = 2.0*tmp28
             tmp30 = tmp7 + tmp29*w_1
@@ -452,8 +453,12 @@ def _reprojection_error_rotvec_chunk(w, t, X, p, intrinsics, e, J_pose, J_point)
             tmp38 = tmp37 + tmp29*w_2
             del tmp29
             dJ_pose_R02_0 = tmp36 + tmp38
-            dJ_pose_X_rot0_0 = X_0*dJ_pose_R00_0 + X_1*dJ_pose_R01_0 + X_2*dJ_pose_R02_0
-            del dJ_pose_R00_0, dJ_pose_R01_0, dJ_pose_R02_0
+            tmp18 = 2.0*w_0
+            tmp19 = f1*tmp18
+            neg_dJ_pose_R00_0 = tmp19*tmp3
+            del tmp3
+            dJ_pose_X_rot0_0 = X_1*dJ_pose_R01_0 + X_2*dJ_pose_R02_0 - X_0*neg_dJ_pose_R00_0
+            del dJ_pose_R01_0, dJ_pose_R02_0, neg_dJ_pose_R00_0
             tmp45 = -tmp36
             dJ_pose_R20_0 = tmp38 + tmp45
             del tmp38
@@ -462,19 +467,12 @@ def _reprojection_error_rotvec_chunk(w, t, X, p, intrinsics, e, J_pose, J_point)
             tmp44 = f2 + tmp0*tmp24
             dJ_pose_R21_0 = tmp39 + tmp44
             tmp20 = f1*tmp1
-            tmp52 = f0 + tmp20 + tmp28
-            tmp49 = 2.0*tmp52
-            del tmp52
-            dJ_pose_R22_0 = -tmp49*w_0
-            dJ_pose_X_rot2_0 = X_0*dJ_pose_R20_0 + X_1*dJ_pose_R21_0 + X_2*dJ_pose_R22_0
-            del dJ_pose_R20_0, dJ_pose_R21_0, dJ_pose_R22_0
-            tmp21 = f1*tmp2
-            tmp22 = f0 + tmp21
-            del f0
-            tmp50 = tmp20 + tmp22
-            tmp23 = 2.0*tmp50
-            del tmp50
-            dJ_pose_R00_1 = -tmp23*w_1
+            tmp54 = f0 + tmp20 + tmp28
+            tmp49 = 2.0*tmp54
+            del tmp54
+            neg_dJ_pose_R22_0 = tmp49*w_0
+            dJ_pose_X_rot2_0 = X_0*dJ_pose_R20_0 + X_1*dJ_pose_R21_0 - X_2*neg_dJ_pose_R22_0
+            del dJ_pose_R20_0, dJ_pose_R21_0, neg_dJ_pose_R22_0
             tmp31 = tmp25*w_1
             del tmp25
             tmp32 = -tmp31
@@ -482,67 +480,74 @@ def _reprojection_error_rotvec_chunk(w, t, X, p, intrinsics, e, J_pose, J_point)
             dJ_pose_R01_1 = tmp32 + tmp33
             tmp40 = f2 + tmp1*tmp24
             dJ_pose_R02_1 = tmp39 + tmp40
-            dJ_pose_X_rot0_1 = X_0*dJ_pose_R00_1 + X_1*dJ_pose_R01_1 + X_2*dJ_pose_R02_1
-            del dJ_pose_R00_1, dJ_pose_R01_1, dJ_pose_R02_1
-            tmp34 = -2.0*f1*w_0*w_1*w_2
-            dJ_pose_R20_1 = -tmp34 - tmp40
-            del tmp40
+            tmp21 = f1*tmp2
+            tmp22 = f0 + tmp21
+            del f0
+            tmp52 = tmp20 + tmp22
+            tmp23 = 2.0*tmp52
+            del tmp52
+            neg_dJ_pose_R00_1 = tmp23*w_1
+            dJ_pose_X_rot0_1 = X_1*dJ_pose_R01_1 + X_2*dJ_pose_R02_1 - X_0*neg_dJ_pose_R00_1
+            del dJ_pose_R01_1, dJ_pose_R02_1, neg_dJ_pose_R00_1
             tmp46 = 2.0*w_2
             tmp47 = tmp37 + tmp20*tmp46
             del tmp20, tmp37
             dJ_pose_R21_1 = tmp36 + tmp47
             del tmp36
-            dJ_pose_R22_1 = -tmp49*w_1
+            tmp34 = -2.0*f1*w_0*w_1*w_2
+            neg_dJ_pose_R20_1 = tmp34 + tmp40
+            del tmp40
+            neg_dJ_pose_R22_1 = tmp49*w_1
             del tmp49
-            dJ_pose_X_rot2_1 = X_0*dJ_pose_R20_1 + X_1*dJ_pose_R21_1 + X_2*dJ_pose_R22_1
-            del dJ_pose_R20_1, dJ_pose_R21_1, dJ_pose_R22_1
-            dJ_pose_R00_2 = -tmp23*w_2
-            del tmp23
-            tmp35 = f2 + tmp2*tmp24
-            del f2, tmp24
-            dJ_pose_R01_2 = -tmp34 - tmp35
+            dJ_pose_X_rot2_1 = X_1*dJ_pose_R21_1 - X_0*neg_dJ_pose_R20_1 - X_2*neg_dJ_pose_R22_1
+            del dJ_pose_R21_1, neg_dJ_pose_R20_1, neg_dJ_pose_R22_1
             tmp41 = tmp10 + tmp18*tmp21
             del tmp10, tmp18
             dJ_pose_R02_2 = tmp31 + tmp41
-            dJ_pose_X_rot0_2 = X_0*dJ_pose_R00_2 + X_1*dJ_pose_R01_2 + X_2*dJ_pose_R02_2
-            del dJ_pose_R00_2, dJ_pose_R01_2, dJ_pose_R02_2
+            neg_dJ_pose_R00_2 = tmp23*w_2
+            del tmp23
+            tmp35 = f2 + tmp2*tmp24
+            del f2, tmp24
+            neg_dJ_pose_R01_2 = tmp34 + tmp35
+            dJ_pose_X_rot0_2 = X_2*dJ_pose_R02_2 - X_0*neg_dJ_pose_R00_2 - X_1*neg_dJ_pose_R01_2
+            del dJ_pose_R02_2, neg_dJ_pose_R00_2, neg_dJ_pose_R01_2
             dJ_pose_R20_2 = tmp32 + tmp41
             del tmp32, tmp41
             tmp43 = 2.0*w_1
             tmp48 = tmp7 + tmp21*tmp43
             del tmp21, tmp7
             dJ_pose_R21_2 = tmp26 + tmp48
-            dJ_pose_R22_2 = -f1*tmp46*(tmp0 + tmp1)
+            neg_dJ_pose_R22_2 = f1*tmp46*(tmp0 + tmp1)
             del tmp1, tmp46
-            dJ_pose_X_rot2_2 = X_0*dJ_pose_R20_2 + X_1*dJ_pose_R21_2 + X_2*dJ_pose_R22_2
-            del dJ_pose_R20_2, dJ_pose_R21_2, dJ_pose_R22_2
+            dJ_pose_X_rot2_2 = X_0*dJ_pose_R20_2 + X_1*dJ_pose_R21_2 - X_2*neg_dJ_pose_R22_2
+            del dJ_pose_R20_2, dJ_pose_R21_2, neg_dJ_pose_R22_2
             dJ_pose_R10_0 = tmp26 + tmp30
             del tmp26, tmp30
-            tmp51 = tmp22 + tmp28
+            tmp53 = tmp22 + tmp28
             del tmp22, tmp28
-            tmp42 = 2.0*tmp51
-            del tmp51
-            dJ_pose_R11_0 = -tmp42*w_0
-            dJ_pose_R12_0 = -tmp34 - tmp44
+            tmp42 = 2.0*tmp53
+            del tmp53
+            neg_dJ_pose_R11_0 = tmp42*w_0
+            neg_dJ_pose_R12_0 = tmp34 + tmp44
             del tmp34, tmp44
-            dJ_pose_X_rot1_0 = X_0*dJ_pose_R10_0 + X_1*dJ_pose_R11_0 + X_2*dJ_pose_R12_0
-            del dJ_pose_R10_0, dJ_pose_R11_0, dJ_pose_R12_0
+            dJ_pose_X_rot1_0 = X_0*dJ_pose_R10_0 - X_1*neg_dJ_pose_R11_0 - X_2*neg_dJ_pose_R12_0
+            del dJ_pose_R10_0, neg_dJ_pose_R11_0, neg_dJ_pose_R12_0
             dJ_pose_R10_1 = tmp31 + tmp33
             del tmp31, tmp33
-            dJ_pose_R11_1 = -f1*tmp43*(tmp0 + tmp2)
-            del f1, tmp0, tmp2, tmp43
             dJ_pose_R12_1 = tmp45 + tmp47
             del tmp45, tmp47
-            dJ_pose_X_rot1_1 = X_0*dJ_pose_R10_1 + X_1*dJ_pose_R11_1 + X_2*dJ_pose_R12_1
-            del dJ_pose_R10_1, dJ_pose_R11_1, dJ_pose_R12_1
+            neg_dJ_pose_R11_1 = f1*tmp43*(tmp0 + tmp2)
+            del f1, tmp0, tmp2, tmp43
+            dJ_pose_X_rot1_1 = X_0*dJ_pose_R10_1 + X_2*dJ_pose_R12_1 - X_1*neg_dJ_pose_R11_1
+            del dJ_pose_R10_1, dJ_pose_R12_1, neg_dJ_pose_R11_1
             dJ_pose_R10_2 = tmp35 + tmp39
             del tmp35, tmp39
-            dJ_pose_R11_2 = -tmp42*w_2
-            del tmp42
             dJ_pose_R12_2 = tmp27 + tmp48
             del tmp27, tmp48
-            dJ_pose_X_rot1_2 = X_0*dJ_pose_R10_2 + X_1*dJ_pose_R11_2 + X_2*dJ_pose_R12_2
-            del dJ_pose_R10_2, dJ_pose_R11_2, dJ_pose_R12_2
+            neg_dJ_pose_R11_2 = tmp42*w_2
+            del tmp42
+            dJ_pose_X_rot1_2 = X_0*dJ_pose_R10_2 + X_2*dJ_pose_R12_2 - X_1*neg_dJ_pose_R11_2
+            del dJ_pose_R10_2, dJ_pose_R12_2, neg_dJ_pose_R11_2
             # J_pose: ∂e/∂[w; t]
             np.add(dJ_pose_X_rot0_0*de0_dX_cam0, dJ_pose_X_rot2_0*de0_dX_cam2, out=J_pose[..., 0, 0])
             del dJ_pose_X_rot0_0
@@ -562,16 +567,16 @@ def _reprojection_error_rotvec_chunk(w, t, X, p, intrinsics, e, J_pose, J_point)
             J_pose[..., 1, 5] = de1_dX_cam2
         if with_J_point:
             # J_point: ∂e/∂X, X ← X + δX (eq 65 without the sign convention)
-            np.add(R00*de0_dX_cam0, R20*de0_dX_cam2, out=J_point[..., 0, 0])
-            del R00
+            np.subtract(R20*de0_dX_cam2, de0_dX_cam0*neg_R00, out=J_point[..., 0, 0])
+            del neg_R00
             np.add(R01*de0_dX_cam0, R21*de0_dX_cam2, out=J_point[..., 0, 1])
             del R01
             np.add(R02*de0_dX_cam0, R22*de0_dX_cam2, out=J_point[..., 0, 2])
             del R02, de0_dX_cam0, de0_dX_cam2
             np.add(R10*de1_dX_cam1, R20*de1_dX_cam2, out=J_point[..., 1, 0])
             del R10, R20
-            np.add(R11*de1_dX_cam1, R21*de1_dX_cam2, out=J_point[..., 1, 1])
-            del R11, R21
+            np.subtract(R21*de1_dX_cam2, de1_dX_cam1*neg_R11, out=J_point[..., 1, 1])
+            del R21, neg_R11
             np.add(R12*de1_dX_cam1, R22*de1_dX_cam2, out=J_point[..., 1, 2])
             del R12, R22, de1_dX_cam1, de1_dX_cam2
 

@@ -1,0 +1,101 @@
+"""The intermediate form's rewriting passes keep every value and save the ops they claim.
+
+Each pass is run on a small kernel written out by hand in the shape the CSE leaves
+(temporaries _t<k> over inputs), then every output is expanded back to the inputs and
+compared with the original at random points. The generated kernels are checked against
+finite differences elsewhere (test_kernels_fd.py); these tests pin the passes down one
+by one, with the saving each one exists for.
+"""
+
+from __future__ import annotations
+
+import random
+
+import sympy as sp
+
+from derive.codegen import ir as ir_mod
+from derive.codegen.ir import Assignment
+from derive.codegen.opcount import count_printed
+
+a, b, c, d, u, x, y, z, fx, p = sp.symbols("a b c d u x y z fx p", real=True)
+t0, t1, t2 = sp.symbols("_t0 _t1 _t2", real=True)
+
+
+def _kernel(defs):
+    return {s: Assignment(s, e) for s, e in defs}
+
+
+def _expanded(e, candidates):
+    """e with every temporary replaced by its definition, recursively."""
+    table = {s: a.expr for s, a in candidates.items()}
+    while e.free_symbols & set(table):
+        e = e.xreplace(table)
+    return e
+
+
+def _assert_same_values(before, after):
+    (cands0, outs0), (cands1, outs1) = before, after
+    rng = random.Random(3)
+    for _ in range(5):
+        point = {s: sp.Float(rng.uniform(0.5, 2.0)) for s in (a, b, c, d, u, x, y, z, fx, p)}
+        for e0, e1 in zip(outs0, outs1):
+            v0 = _expanded(sp.sympify(e0), cands0).subs(point)
+            v1 = _expanded(sp.sympify(e1), cands1).subs(point)
+            assert abs(float(v0 - v1)) <= 1e-12 * (1 + abs(float(v0)))
+
+
+def _printed(candidates, outputs):
+    return (sum(count_printed(a.expr) for a in candidates.values())
+            + sum(count_printed(e) for e in outputs))
+
+
+def test_fold_signs_stores_a_temporary_negated_when_its_uses_become_subtractions():
+    # t0 = −a·b used as c − t0·x and −t0·y: stored as a·b, the uses are c + t0·x, t0·y.
+    cands = _kernel([(t0, -a * b)])
+    outs = [c - t0 * x, -t0 * y]
+    before = (dict(cands), list(outs))
+    outs = ir_mod._fold_signs(cands, outs)
+    assert cands[t0].expr == a * b
+    assert outs == [c + t0 * x, t0 * y]
+    assert _printed(cands, outs) == _printed(*before) - 2
+    _assert_same_values(before, (cands, outs))
+
+
+def test_fold_signs_leaves_a_temporary_whose_uses_would_gain_negations():
+    cands = _kernel([(t0, -a * b)])
+    outs = [t0 * x, t0 * y, t0 * z]          # three products: flipping would negate each
+    assert ir_mod._fold_signs(cands, list(outs)) == outs
+    assert cands[t0].expr == -a * b
+
+
+def test_an_inline_product_of_the_residual_is_reused_by_a_jacobian_entry():
+    # The residual p − x·t1 (t1 = fx/z) writes x·fx/z inline; the Jacobian entry
+    # x·fx/z² = (x·t1)·(1/z) can reuse it — what a hand writer does with x/z.
+    inv = sp.Symbol("_invz", real=True)
+    cands = _kernel([(inv, 1 / z), (t1, inv * fx), (t0, inv ** 2)])
+    outs = [p - x * t1, x * t0 * fx]
+    before = (dict(cands), list(outs))
+    total = ir_mod._total_ops(cands, outs)
+    outs = ir_mod._reuse_inline_products(cands, outs)
+    named = [s for s in cands if s not in before[0]]
+    assert len(named) == 1 and cands[named[0]].expr == x * t1
+    assert outs[1] == named[0] * inv
+    assert ir_mod._total_ops(cands, outs) == total - 2      # x·t0·fx and t0 = 1/z² gone
+    _assert_same_values(before, (cands, outs))
+
+
+def test_an_inline_product_used_once_stays_inline():
+    inv = sp.Symbol("_invz", real=True)
+    cands = _kernel([(inv, 1 / z), (t1, inv * fx)])
+    outs = [p - x * t1, y * t1]              # nothing else is built from x·t1
+    assert ir_mod._reuse_inline_products(dict(cands), list(outs)) == outs
+
+
+def test_a_negated_temporary_covers_a_product_with_the_sign_moved_to_the_sum():
+    # t0 = −a·b, t1 = t0·u; t1 − a·b·c·x is then t1 + t0·c·x: two products instead of three.
+    cands = _kernel([(t0, -a * b), (t1, t0 * u)])
+    outs = [t1 - a * b * c * x]
+    before = (dict(cands), list(outs))
+    outs = ir_mod._cover_products(cands, outs, ties=False)
+    assert outs == [t1 + t0 * c * x]
+    _assert_same_values(before, (cands, outs))
