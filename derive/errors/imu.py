@@ -152,8 +152,8 @@ def _perturbed_step(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_1, ba, bg, dt, 
     Rotations act through R(q ⊗ p) = R(q)·R(p). ψ is first order, so Exp(ψ) is written
     I + [ψ]× (quaternion [1, ψ/2]): the same derivative at 0, and a symbolic derivative
     that stays small (the exact Exp took 26 s to derive here, this 2.7 s). The earlier
-    derivation through Exp's own coefficients gave the same F and V in 1154 operations
-    (777 now);
+    derivation through Exp's own coefficients gave the same F and V in 1154 operations,
+    this one in 777 with the generator of that day (generated/kernels.json has today's);
     py_tests/test_imu.py checks F and V against finite differences of the step itself."""
     dt = dt[0]
     blk = lambda v, k: v[k:k + 3, 0]                                   # noqa: E731
