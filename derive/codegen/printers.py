@@ -21,6 +21,13 @@ class _Base(StrPrinter):
     def _print_Symbol(self, s):
         return self.names.get(s, s.name)
 
+    def _as_ordered_terms(self, expr, order=None):
+        # A sum leads with a term that prints without a minus sign, so it reads b − a, not
+        # −a + b: NumPy would evaluate the latter as two array passes (negate, then add).
+        terms = list(super()._as_ordered_terms(expr, order=order))
+        k = next((i for i, t in enumerate(terms) if not self._print(t).startswith("-")), 0)
+        return [terms[k]] + terms[:k] + terms[k + 1:]
+
     def _print_Pow(self, e, rational=False):
         base, exp = e.args
         b = self.parenthesize(base, 100, strict=False)

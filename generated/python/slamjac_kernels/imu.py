@@ -152,7 +152,7 @@ def _imu_preintegration_step_chunk(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_
     tmp5 = 1.0 - 2.0*(gamma_3*gamma_3)
     R_000 = tmp5 - tmp4
     tmp6 = gamma_0*gamma_3
-    tmp91 = -tmp6 + gamma_1*gamma_2
+    tmp91 = gamma_1*gamma_2 - tmp6
     R_001 = 2.0*tmp91
     del tmp91
     tmp7 = gamma_0*gamma_2
@@ -191,7 +191,7 @@ def _imu_preintegration_step_chunk(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_
     f0 = np.where(arg0 < 1.0, 1.0 + arg0*(-0.125 + arg0*(0.0026041666666666665 + arg0*(-2.170138888888889e-05 + arg0*(9.68812003968254e-08 + arg0*(-2.691144455467372e-10 + arg0*(5.096864498991235e-13 + arg0*(-7.001187498614334e-16))))))), np.cos(np.sqrt(f0_arg)/2.0))
     del f0_arg
     tmp13 = f0*q_inc3
-    tmp97 = -tmp13 + q_inc1*q_inc2
+    tmp97 = q_inc1*q_inc2 - tmp13
     R_inc01 = 2.0*tmp97
     del tmp97
     tmp14 = f0*q_inc2
@@ -213,11 +213,11 @@ def _imu_preintegration_step_chunk(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_
     R_inc11 = tmp12 - tmp15
     del tmp12
     tmp16 = f0*q_inc1
-    tmp100 = -tmp16 + q_inc2*q_inc3
+    tmp100 = q_inc2*q_inc3 - tmp16
     R_inc12 = 2.0*tmp100
     del tmp100
     b_11 = R_inc10*u_10 + R_inc11*u_11 + R_inc12*u_12
-    tmp101 = -tmp14 + q_inc1*q_inc3
+    tmp101 = q_inc1*q_inc3 - tmp14
     del tmp14
     R_inc20 = 2.0*tmp101
     del tmp101
@@ -240,14 +240,14 @@ def _imu_preintegration_step_chunk(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_
     R_011 = tmp5 - tmp8
     del tmp5
     tmp9 = gamma_0*gamma_1
-    tmp94 = -tmp9 + gamma_2*gamma_3
+    tmp94 = gamma_2*gamma_3 - tmp9
     R_012 = 2.0*tmp94
     del tmp94
     a_01 = R_010*u_00 + R_011*u_01 + R_012*u_02
     a_11 = R_010*b_10 + R_011*b_11 + R_012*b_12
     a_mid1 = (a_01 + a_11)/2.0
     del a_01, a_11
-    tmp95 = -tmp7 + gamma_1*gamma_3
+    tmp95 = gamma_1*gamma_3 - tmp7
     del tmp7
     R_020 = 2.0*tmp95
     del tmp95
@@ -300,7 +300,7 @@ def _imu_preintegration_step_chunk(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_
         tmp17 = f2*tmp0
         tmp18 = tmp17*tmp2
         del tmp2
-        tmp19 = -1.0 + tmp17*tmp3
+        tmp19 = tmp17*tmp3 - 1.0
         del tmp3
         J_r00 = -dt*(tmp18 + tmp19)
         tmp20 = f2*w_mid0*dt
@@ -314,34 +314,34 @@ def _imu_preintegration_step_chunk(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_
         del tmp20
         J_r20 = tmp0*(tmp24 + tmp25)
         tmp35 = R_inc11*u_12
-        tmp85 = -tmp35 + R_inc12*u_11
+        tmp85 = R_inc12*u_11 - tmp35
         del tmp35
         tmp36 = R_inc12*u_10
-        tmp86 = -tmp36 + R_inc10*u_12
+        tmp86 = R_inc10*u_12 - tmp36
         del tmp36
         tmp37 = R_inc10*u_11
-        tmp87 = -tmp37 + R_inc11*u_10
+        tmp87 = R_inc11*u_10 - tmp37
         del tmp37
         dJ_rho_b_11_15 = J_r00*tmp85 + J_r10*tmp86 + J_r20*tmp87
         tmp38 = R_inc21*u_12
-        tmp88 = -tmp38 + R_inc22*u_11
+        tmp88 = R_inc22*u_11 - tmp38
         del tmp38
         tmp39 = R_inc22*u_10
-        tmp89 = -tmp39 + R_inc20*u_12
+        tmp89 = R_inc20*u_12 - tmp39
         del tmp39
         tmp40 = R_inc20*u_11
-        tmp90 = -tmp40 + R_inc21*u_10
+        tmp90 = R_inc21*u_10 - tmp40
         del tmp40
         dJ_rho_b_12_15 = J_r00*tmp88 + J_r10*tmp89 + J_r20*tmp90
         tmp32 = R_inc01*u_12
         tmp82 = tmp32 - R_inc02*u_11
         del tmp32
         tmp33 = R_inc02*u_10
-        tmp83 = -tmp33 + R_inc00*u_12
+        tmp83 = R_inc00*u_12 - tmp33
         del tmp33, u_12
         tmp34 = R_inc00*u_11
         del u_11
-        tmp84 = -tmp34 + R_inc01*u_10
+        tmp84 = R_inc01*u_10 - tmp34
         del tmp34, u_10
         neg_dJ_rho_b_10_15 = J_r00*tmp82 - J_r10*tmp83 - J_r20*tmp84
         neg_dJ_rho_a_10_15 = R_000*neg_dJ_rho_b_10_15 - R_001*dJ_rho_b_11_15 - R_002*dJ_rho_b_12_15
@@ -364,7 +364,7 @@ def _imu_preintegration_step_chunk(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_
         del tmp24, tmp25
         J_r12 = tmp0*(tmp27 + tmp28)
         del tmp27, tmp28
-        J_r22 = -dt*(-1.0 + tmp18 + tmp26)
+        J_r22 = -dt*(tmp18 - 1.0 + tmp26)
         del tmp18, tmp26
         dJ_rho_b_11_17 = J_r02*tmp85 + J_r12*tmp86 + J_r22*tmp87
         del tmp85, tmp86, tmp87
@@ -954,7 +954,7 @@ def _imu_error_chunk(p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha
     tmp3 = (q_i_2*q_i_2)
     tmp4 = 2.0*tmp3
     tmp5 = (q_i_3*q_i_3)
-    tmp6 = -1.0 + 2.0*tmp5
+    tmp6 = 2.0*tmp5 - 1.0
     neg_R_i00 = tmp4 + tmp6
     tmp57 = (delta_t*delta_t)/2.0
     tmp58 = p_j_0 - p_i_0 + tmp57*gravity_0 - delta_t*v_i_0
@@ -963,7 +963,7 @@ def _imu_error_chunk(p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha
     tmp8 = tmp7*q_i_3
     R_i10 = tmp8 + tmp10*q_i_2
     tmp9 = tmp7*q_i_2
-    R_i20 = -tmp9 + 2.0*q_i_1*q_i_3
+    R_i20 = 2.0*q_i_1*q_i_3 - tmp9
     tmp59 = p_j_1 - p_i_1 + tmp57*gravity_1 - delta_t*v_i_1
     tmp60 = p_j_2 - p_i_2 + tmp57*gravity_2 - delta_t*v_i_2
     del tmp57
@@ -973,7 +973,7 @@ def _imu_error_chunk(p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha
     tmp12 = 2.0*tmp11
     neg_R_i11 = tmp12 + tmp6
     del tmp6
-    R_i01 = -tmp8 + 2.0*q_i_1*q_i_2
+    R_i01 = 2.0*q_i_1*q_i_2 - tmp8
     del tmp8
     tmp13 = tmp7*q_i_1
     del tmp7
@@ -984,7 +984,7 @@ def _imu_error_chunk(p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha
     alpha_c2 = alpha_2 + J_alpha_ba_2_0*dba0 + J_alpha_ba_2_1*dba1 + J_alpha_ba_2_2*dba2 + J_alpha_bg_2_0*dbg0 + J_alpha_bg_2_1*dbg1 + J_alpha_bg_2_2*dbg2
     R_i02 = tmp9 + tmp10*q_i_3
     del tmp10, tmp9
-    R_i12 = -tmp13 + 2.0*q_i_2*q_i_3
+    R_i12 = 2.0*q_i_2*q_i_3 - tmp13
     del tmp13
     tmp63 = R_i02*tmp58 + R_i12*tmp59
     phi_bg0 = J_gamma_bg_0_0*dbg0 + J_gamma_bg_0_1*dbg1 + J_gamma_bg_0_2*dbg2
@@ -1160,18 +1160,18 @@ def _imu_error_chunk(p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha
             J_pose_i[..., 0, 0] = tmp74
             J_pose_i[..., 0, 1] = tmp75
             J_pose_i[..., 0, 2] = tmp76
-            np.add(-tmp63, dJ_pose_i_R_i20_4*tmp60, out=J_pose_i[..., 0, 4])
+            np.subtract(dJ_pose_i_R_i20_4*tmp60, tmp63, out=J_pose_i[..., 0, 4])
             np.add(tmp62, tmp35*tmp59, out=J_pose_i[..., 0, 5])
             J_pose_i[..., 1, 0] = tmp77
             J_pose_i[..., 1, 1] = tmp78
             J_pose_i[..., 1, 2] = tmp79
             np.add(tmp63, tmp36*tmp60, out=J_pose_i[..., 1, 3])
             del tmp60, tmp63
-            np.add(-tmp61, dJ_pose_i_R_i01_5*tmp58, out=J_pose_i[..., 1, 5])
+            np.subtract(dJ_pose_i_R_i01_5*tmp58, tmp61, out=J_pose_i[..., 1, 5])
             J_pose_i[..., 2, 0] = tmp80
             J_pose_i[..., 2, 1] = tmp81
             J_pose_i[..., 2, 2] = tmp82
-            np.add(-tmp62, dJ_pose_i_R_i12_3*tmp59, out=J_pose_i[..., 2, 3])
+            np.subtract(dJ_pose_i_R_i12_3*tmp59, tmp62, out=J_pose_i[..., 2, 3])
             del tmp59, tmp62
             np.add(tmp61, tmp33*tmp58, out=J_pose_i[..., 2, 4])
             del tmp58, tmp61
@@ -1189,15 +1189,15 @@ def _imu_error_chunk(p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha
             del tmp108, tmp109
             np.add(tmp87 - tmp104 - tmp89, 2.0*gamma_c2*tmp38, out=J_pose_i[..., 5, 5])
             del gamma_c2, tmp87, tmp89
-            np.add(-tmp73, dJ_pose_i_R_i20_4*tmp70, out=J_pose_i[..., 6, 4])
+            np.subtract(dJ_pose_i_R_i20_4*tmp70, tmp73, out=J_pose_i[..., 6, 4])
             del dJ_pose_i_R_i20_4
             np.add(tmp72, tmp35*tmp69, out=J_pose_i[..., 6, 5])
             del tmp35
             np.add(tmp73, tmp36*tmp70, out=J_pose_i[..., 7, 3])
             del tmp36, tmp70, tmp73
-            np.add(-tmp71, dJ_pose_i_R_i01_5*tmp68, out=J_pose_i[..., 7, 5])
+            np.subtract(dJ_pose_i_R_i01_5*tmp68, tmp71, out=J_pose_i[..., 7, 5])
             del dJ_pose_i_R_i01_5
-            np.add(-tmp72, dJ_pose_i_R_i12_3*tmp69, out=J_pose_i[..., 8, 3])
+            np.subtract(dJ_pose_i_R_i12_3*tmp69, tmp72, out=J_pose_i[..., 8, 3])
             del dJ_pose_i_R_i12_3, tmp69, tmp72
             np.add(tmp71, tmp33*tmp68, out=J_pose_i[..., 8, 4])
             del tmp33, tmp68, tmp71
@@ -1215,7 +1215,7 @@ def _imu_error_chunk(p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha
             dJ_speed_bias_i_dq_bg0_6 = J_gamma_bg_0_0*tmp46 + J_gamma_bg_1_0*tmp47 + J_gamma_bg_2_0*tmp48
             # d/dx of quat_half_angle_sin_over_theta: sin(θ/2)/θ as a function of θ²: Taylor series below 1, closed form above
             f3_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
-            f3 = np.where(arg0 < 1.0, -0.020833333333333332 + arg0*(0.0005208333333333333 + arg0*(-4.6502976190476195e-06 + arg0*(2.152915564373898e-08 + arg0*(-6.116237398789482e-11 + arg0*(1.176199499767208e-13 + arg0*(-1.6336104163433445e-16 + arg0*(1.7159773280917484e-19))))))), -np.sin(np.sqrt(f3_arg)/2.0)/(2.0*(np.sqrt(f3_arg)*f3_arg)) + np.cos(np.sqrt(f3_arg)/2.0)/(4.0*f3_arg))
+            f3 = np.where(arg0 < 1.0, -0.020833333333333332 + arg0*(0.0005208333333333333 + arg0*(-4.6502976190476195e-06 + arg0*(2.152915564373898e-08 + arg0*(-6.116237398789482e-11 + arg0*(1.176199499767208e-13 + arg0*(-1.6336104163433445e-16 + arg0*(1.7159773280917484e-19))))))), np.cos(np.sqrt(f3_arg)/2.0)/(4.0*f3_arg) - np.sin(np.sqrt(f3_arg)/2.0)/(2.0*(np.sqrt(f3_arg)*f3_arg)))
             del arg0, f3_arg
             tmp49 = 2.0*f3
             del f3
@@ -1839,7 +1839,7 @@ def _imu_error_weighted_chunk(sqrt_info, p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_
     tmp8 = tmp7*q_i_3
     R_i10 = tmp8 + tmp10*q_i_2
     tmp9 = tmp7*q_i_2
-    R_i20 = -tmp9 + 2.0*q_i_1*q_i_3
+    R_i20 = 2.0*q_i_1*q_i_3 - tmp9
     dba0 = ba_i_0 - ba_lin_0
     dba1 = ba_i_1 - ba_lin_1
     dba2 = ba_i_2 - ba_lin_2
@@ -1859,9 +1859,9 @@ def _imu_error_weighted_chunk(sqrt_info, p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_
     tmp39 = tmp32*gravity_2
     del tmp32
     tmp40 = tmp39 + p_j_2 - tmp38 - p_i_2
-    e0 = -alpha_c0 + R_i00*tmp34 + R_i10*tmp37 + R_i20*tmp40
+    e0 = R_i00*tmp34 - alpha_c0 + R_i10*tmp37 + R_i20*tmp40
     del alpha_c0
-    R_i01 = -tmp8 + 2.0*q_i_1*q_i_2
+    R_i01 = 2.0*q_i_1*q_i_2 - tmp8
     del tmp8
     tmp11 = (q_i_1*q_i_1)
     tmp12 = 2.0*tmp11
@@ -1871,7 +1871,7 @@ def _imu_error_weighted_chunk(sqrt_info, p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_
     del tmp7
     R_i21 = tmp13 + 2.0*q_i_2*q_i_3
     alpha_c1 = alpha_1 + J_alpha_ba_1_0*dba0 + J_alpha_ba_1_1*dba1 + J_alpha_ba_1_2*dba2 + J_alpha_bg_1_0*dbg0 + J_alpha_bg_1_1*dbg1 + J_alpha_bg_1_2*dbg2
-    e1 = -alpha_c1 + R_i01*tmp34 + R_i11*tmp37 + R_i21*tmp40
+    e1 = R_i01*tmp34 - alpha_c1 + R_i11*tmp37 + R_i21*tmp40
     del alpha_c1
     e10 = ba_j_1 - ba_i_1
     e11 = ba_j_2 - ba_i_2
@@ -1880,12 +1880,12 @@ def _imu_error_weighted_chunk(sqrt_info, p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_
     e14 = bg_j_2 - bg_i_2
     R_i02 = tmp9 + tmp10*q_i_3
     del tmp10, tmp9
-    R_i12 = -tmp13 + 2.0*q_i_2*q_i_3
+    R_i12 = 2.0*q_i_2*q_i_3 - tmp13
     del tmp13
     R_i22 = 1.0 - tmp12 - tmp4
     del tmp12, tmp4
     alpha_c2 = alpha_2 + J_alpha_ba_2_0*dba0 + J_alpha_ba_2_1*dba1 + J_alpha_ba_2_2*dba2 + J_alpha_bg_2_0*dbg0 + J_alpha_bg_2_1*dbg1 + J_alpha_bg_2_2*dbg2
-    e2 = -alpha_c2 + R_i02*tmp34 + R_i12*tmp37 + R_i22*tmp40
+    e2 = R_i02*tmp34 - alpha_c2 + R_i12*tmp37 + R_i22*tmp40
     del alpha_c2, tmp34, tmp37, tmp40
     phi_bg0 = J_gamma_bg_0_0*dbg0 + J_gamma_bg_0_1*dbg1 + J_gamma_bg_0_2*dbg2
     tmp0 = (phi_bg0*phi_bg0)
@@ -1948,14 +1948,14 @@ def _imu_error_weighted_chunk(sqrt_info, p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_
     tmp48 = tmp47 + v_j_1 - v_i_1
     tmp49 = delta_t*gravity_2
     tmp50 = tmp49 + v_j_2 - v_i_2
-    e6 = -beta_c0 + R_i00*tmp46 + R_i10*tmp48 + R_i20*tmp50
+    e6 = R_i00*tmp46 - beta_c0 + R_i10*tmp48 + R_i20*tmp50
     del beta_c0
     beta_c1 = beta_1 + J_beta_ba_1_0*dba0 + J_beta_ba_1_1*dba1 + J_beta_ba_1_2*dba2 + J_beta_bg_1_0*dbg0 + J_beta_bg_1_1*dbg1 + J_beta_bg_1_2*dbg2
-    e7 = -beta_c1 + R_i01*tmp46 + R_i11*tmp48 + R_i21*tmp50
+    e7 = R_i01*tmp46 - beta_c1 + R_i11*tmp48 + R_i21*tmp50
     del beta_c1
     beta_c2 = beta_2 + J_beta_ba_2_0*dba0 + J_beta_ba_2_1*dba1 + J_beta_ba_2_2*dba2 + J_beta_bg_2_0*dbg0 + J_beta_bg_2_1*dbg1 + J_beta_bg_2_2*dbg2
     del dba0, dba1, dba2, dbg0, dbg1, dbg2
-    e8 = -beta_c2 + R_i02*tmp46 + R_i12*tmp48 + R_i22*tmp50
+    e8 = R_i02*tmp46 - beta_c2 + R_i12*tmp48 + R_i22*tmp50
     del beta_c2, tmp46, tmp48, tmp50
     e9 = ba_j_0 - ba_i_0
     # r: the weighted IMU error W·e
@@ -2065,12 +2065,12 @@ def _imu_error_weighted_chunk(sqrt_info, p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_
             dJ_pose_i_R_i12_3 = -tmp56
             tmp177 = tmp31/2.0
             tmp67 = R_i01*tmp181 + R_i21*tmp179
-            dJ_pose_i_e2_3 = -tmp67 + dJ_pose_i_R_i12_3*(p_j_1 - tmp35 - p_i_1 + tmp177*gravity_1)
+            dJ_pose_i_e2_3 = dJ_pose_i_R_i12_3*(p_j_1 - tmp35 - p_i_1 + tmp177*gravity_1) - tmp67
             del tmp35
             tmp62 = tmp61
-            dJ_pose_i_e3_3 = -tmp58*tmp69 - tmp65*tmp70 - 2.0*gamma_c0*tmp62 + 2.0*gamma_c3*tmp60
+            dJ_pose_i_e3_3 = 2.0*gamma_c3*tmp60 - tmp58*tmp69 - tmp65*tmp70 - 2.0*gamma_c0*tmp62
             dJ_pose_i_e4_3 = tmp62*tmp71 - tmp58*tmp70 + 2.0*gamma_c0*tmp60 + 2.0*gamma_c1*tmp65
-            dJ_pose_i_e5_3 = -tmp58*tmp71 - tmp60*tmp69 - 2.0*gamma_c2*tmp62 + 2.0*gamma_c0*tmp65
+            dJ_pose_i_e5_3 = 2.0*gamma_c0*tmp65 - tmp58*tmp71 - tmp60*tmp69 - 2.0*gamma_c2*tmp62
             tmp182 = v_j_2 - v_i_2
             tmp185 = tmp182 + tmp49
             del tmp49
@@ -2083,11 +2083,11 @@ def _imu_error_weighted_chunk(sqrt_info, p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_
             tmp72 = R_i02*tmp187 + R_i12*tmp184
             dJ_pose_i_e7_3 = tmp72 + tmp185*tmp57
             tmp73 = R_i01*tmp187 + R_i21*tmp185
-            dJ_pose_i_e8_3 = -tmp73 + dJ_pose_i_R_i12_3*(tmp183 + delta_t*gravity_1)
+            dJ_pose_i_e8_3 = dJ_pose_i_R_i12_3*(tmp183 + delta_t*gravity_1) - tmp73
             del dJ_pose_i_R_i12_3, tmp183
             dJ_pose_i_R_i20_4 = -tmp57
             del tmp57
-            dJ_pose_i_e0_4 = -tmp66 + dJ_pose_i_R_i20_4*(p_j_2 - tmp38 - p_i_2 + tmp177*gravity_2)
+            dJ_pose_i_e0_4 = dJ_pose_i_R_i20_4*(p_j_2 - tmp38 - p_i_2 + tmp177*gravity_2) - tmp66
             del tmp177, tmp38, tmp66
             tmp54 = tmp11 + tmp51 + tmp53
             del tmp11, tmp51, tmp53
@@ -2095,10 +2095,10 @@ def _imu_error_weighted_chunk(sqrt_info, p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_
             del tmp179
             dJ_pose_i_e2_4 = tmp68 + tmp181*tmp54
             del tmp181
-            dJ_pose_i_e3_4 = -tmp58*tmp70 - tmp59*tmp69 - 2.0*gamma_c3*tmp62 + 2.0*gamma_c0*tmp63
-            dJ_pose_i_e4_4 = -tmp59*tmp70 - tmp63*tmp71 - 2.0*gamma_c0*tmp62 + 2.0*gamma_c1*tmp58
+            dJ_pose_i_e3_4 = 2.0*gamma_c0*tmp63 - tmp58*tmp70 - tmp59*tmp69 - 2.0*gamma_c3*tmp62
+            dJ_pose_i_e4_4 = 2.0*gamma_c1*tmp58 - tmp59*tmp70 - tmp63*tmp71 - 2.0*gamma_c0*tmp62
             dJ_pose_i_e5_4 = tmp62*tmp69 - tmp59*tmp71 + 2.0*gamma_c0*tmp58 + 2.0*gamma_c2*tmp63
-            dJ_pose_i_e6_4 = -tmp72 + dJ_pose_i_R_i20_4*(tmp182 + delta_t*gravity_2)
+            dJ_pose_i_e6_4 = dJ_pose_i_R_i20_4*(tmp182 + delta_t*gravity_2) - tmp72
             del dJ_pose_i_R_i20_4, tmp182, tmp72
             tmp74 = R_i10*tmp184 + R_i20*tmp185
             del tmp185
@@ -2108,15 +2108,15 @@ def _imu_error_weighted_chunk(sqrt_info, p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_
             del tmp178, tmp67
             dJ_pose_i_R_i01_5 = -tmp54
             del tmp54
-            dJ_pose_i_e1_5 = -tmp68 + dJ_pose_i_R_i01_5*(-tmp180 + tmp31*gravity_0/2.0)
+            dJ_pose_i_e1_5 = dJ_pose_i_R_i01_5*(tmp31*gravity_0/2.0 - tmp180) - tmp68
             del tmp180, tmp31, tmp68
             dJ_pose_i_e3_5 = tmp62*tmp70 - tmp60*tmp69 + 2.0*gamma_c0*tmp59 + 2.0*gamma_c3*tmp64
-            dJ_pose_i_e4_5 = -tmp59*tmp71 - tmp60*tmp70 - 2.0*gamma_c1*tmp62 + 2.0*gamma_c0*tmp64
-            dJ_pose_i_e5_5 = -tmp60*tmp71 - tmp64*tmp69 - 2.0*gamma_c0*tmp62 + 2.0*gamma_c2*tmp59
+            dJ_pose_i_e4_5 = 2.0*gamma_c0*tmp64 - tmp59*tmp71 - tmp60*tmp70 - 2.0*gamma_c1*tmp62
+            dJ_pose_i_e5_5 = 2.0*gamma_c2*tmp59 - tmp60*tmp71 - tmp64*tmp69 - 2.0*gamma_c0*tmp62
             del tmp62
             dJ_pose_i_e6_5 = tmp73 + tmp184*tmp56
             del tmp184, tmp56, tmp73
-            dJ_pose_i_e7_5 = -tmp74 + dJ_pose_i_R_i01_5*(tmp186 + delta_t*gravity_0)
+            dJ_pose_i_e7_5 = dJ_pose_i_R_i01_5*(tmp186 + delta_t*gravity_0) - tmp74
             del dJ_pose_i_R_i01_5, tmp186, tmp74
             # J_pose_i: ∂e/∂[δp_i, δθ_i] for p ← p + δp, q ← q ⊗ Exp(δθ) (J[0]), times W
             np.negative(tmp87, out=J_pose_i[..., 0, 0])
@@ -2213,19 +2213,19 @@ def _imu_error_weighted_chunk(sqrt_info, p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_
             np.add(dJ_pose_i_e0_5*sqrt_info_14_0 + dJ_pose_i_e1_5*sqrt_info_14_1 + dJ_pose_i_e3_5*sqrt_info_14_3 + dJ_pose_i_e4_5*sqrt_info_14_4 + dJ_pose_i_e5_5*sqrt_info_14_5 + dJ_pose_i_e6_5*sqrt_info_14_6, dJ_pose_i_e7_5*sqrt_info_14_7, out=J_pose_i[..., 14, 5])
             del dJ_pose_i_e0_5, dJ_pose_i_e1_5, dJ_pose_i_e3_5, dJ_pose_i_e4_5, dJ_pose_i_e5_5, dJ_pose_i_e6_5, dJ_pose_i_e7_5
         if with_J_pose_j:
-            dJ_pose_j_e3_3 = -tmp64*tmp69 - tmp65*tmp70 + 2.0*gamma_c0*tmp61 + 2.0*gamma_c3*tmp60
-            dJ_pose_j_e4_3 = -tmp61*tmp71 - tmp64*tmp70 + 2.0*gamma_c0*tmp60 + 2.0*gamma_c1*tmp65
-            dJ_pose_j_e5_3 = -tmp60*tmp69 - tmp64*tmp71 + 2.0*gamma_c0*tmp65 + 2.0*gamma_c2*tmp61
+            dJ_pose_j_e3_3 = 2.0*gamma_c0*tmp61 - tmp64*tmp69 - tmp65*tmp70 + 2.0*gamma_c3*tmp60
+            dJ_pose_j_e4_3 = 2.0*gamma_c0*tmp60 - tmp61*tmp71 - tmp64*tmp70 + 2.0*gamma_c1*tmp65
+            dJ_pose_j_e5_3 = 2.0*gamma_c0*tmp65 - tmp60*tmp69 - tmp64*tmp71 + 2.0*gamma_c2*tmp61
             del tmp60
-            dJ_pose_j_e3_4 = -tmp58*tmp70 - tmp65*tmp69 + 2.0*gamma_c0*tmp63 + 2.0*gamma_c3*tmp61
-            dJ_pose_j_e4_4 = -tmp63*tmp71 - tmp65*tmp70 + 2.0*gamma_c0*tmp61 + 2.0*gamma_c1*tmp58
-            dJ_pose_j_e5_4 = -tmp61*tmp69 - tmp65*tmp71 + 2.0*gamma_c0*tmp58 + 2.0*gamma_c2*tmp63
+            dJ_pose_j_e3_4 = 2.0*gamma_c0*tmp63 - tmp58*tmp70 - tmp65*tmp69 + 2.0*gamma_c3*tmp61
+            dJ_pose_j_e4_4 = 2.0*gamma_c0*tmp61 - tmp63*tmp71 - tmp65*tmp70 + 2.0*gamma_c1*tmp58
+            dJ_pose_j_e5_4 = 2.0*gamma_c0*tmp58 - tmp61*tmp69 - tmp65*tmp71 + 2.0*gamma_c2*tmp63
             del tmp58, tmp65
-            dJ_pose_j_e3_5 = -tmp61*tmp70 - tmp63*tmp69 + 2.0*gamma_c0*tmp59 + 2.0*gamma_c3*tmp64
+            dJ_pose_j_e3_5 = 2.0*gamma_c0*tmp59 - tmp61*tmp70 - tmp63*tmp69 + 2.0*gamma_c3*tmp64
             del gamma_c3
-            dJ_pose_j_e4_5 = -tmp59*tmp71 - tmp63*tmp70 + 2.0*gamma_c0*tmp64 + 2.0*gamma_c1*tmp61
+            dJ_pose_j_e4_5 = 2.0*gamma_c0*tmp64 - tmp59*tmp71 - tmp63*tmp70 + 2.0*gamma_c1*tmp61
             del gamma_c1, tmp70
-            dJ_pose_j_e5_5 = -tmp63*tmp71 - tmp64*tmp69 + 2.0*gamma_c0*tmp61 + 2.0*gamma_c2*tmp59
+            dJ_pose_j_e5_5 = 2.0*gamma_c0*tmp61 - tmp63*tmp71 - tmp64*tmp69 + 2.0*gamma_c2*tmp59
             del gamma_c0, gamma_c2, tmp59, tmp61, tmp63, tmp64, tmp69, tmp71
             # J_pose_j: ∂e/∂[δp_j, δθ_j] for p ← p + δp, q ← q ⊗ Exp(δθ) (J[2]), times W
             J_pose_j[..., 0, 0] = tmp87
@@ -2444,7 +2444,7 @@ def _imu_error_weighted_chunk(sqrt_info, p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_
             dJ_speed_bias_i_dq_bg0_6 = J_gamma_bg_0_0*tmp76 + J_gamma_bg_1_0*tmp77 + J_gamma_bg_2_0*tmp78
             # d/dx of quat_half_angle_sin_over_theta: sin(θ/2)/θ as a function of θ²: Taylor series below 1, closed form above
             f3_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
-            f3 = np.where(arg0 < 1.0, -0.020833333333333332 + arg0*(0.0005208333333333333 + arg0*(-4.6502976190476195e-06 + arg0*(2.152915564373898e-08 + arg0*(-6.116237398789482e-11 + arg0*(1.176199499767208e-13 + arg0*(-1.6336104163433445e-16 + arg0*(1.7159773280917484e-19))))))), -np.sin(np.sqrt(f3_arg)/2.0)/(2.0*(np.sqrt(f3_arg)*f3_arg)) + np.cos(np.sqrt(f3_arg)/2.0)/(4.0*f3_arg))
+            f3 = np.where(arg0 < 1.0, -0.020833333333333332 + arg0*(0.0005208333333333333 + arg0*(-4.6502976190476195e-06 + arg0*(2.152915564373898e-08 + arg0*(-6.116237398789482e-11 + arg0*(1.176199499767208e-13 + arg0*(-1.6336104163433445e-16 + arg0*(1.7159773280917484e-19))))))), np.cos(np.sqrt(f3_arg)/2.0)/(4.0*f3_arg) - np.sin(np.sqrt(f3_arg)/2.0)/(2.0*(np.sqrt(f3_arg)*f3_arg)))
             del arg0, f3_arg
             tmp79 = 2.0*f3
             del f3
@@ -2510,146 +2510,146 @@ def _imu_error_weighted_chunk(sqrt_info, p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_
             dJ_speed_bias_i_e5_8 = dJ_speed_bias_i_gamma_c0_8*tmp43 + dJ_speed_bias_i_gamma_c2_8*tmp41 - dJ_speed_bias_i_gamma_c1_8*tmp44 - dJ_speed_bias_i_gamma_c3_8*tmp42
             del dJ_speed_bias_i_gamma_c0_8, dJ_speed_bias_i_gamma_c1_8, dJ_speed_bias_i_gamma_c2_8, dJ_speed_bias_i_gamma_c3_8, tmp41, tmp42, tmp43, tmp44
             # J_speed_bias_i: ∂e/∂[δv_i, δb_ai, δb_gi] (J[1]), times W
-            np.add(-tmp132 + dJ_speed_bias_i_e0_0*sqrt_info_0_0 + dJ_speed_bias_i_e1_0*sqrt_info_0_1, dJ_speed_bias_i_e2_0*sqrt_info_0_2, out=J_speed_bias_i[..., 0, 0])
-            np.add(-tmp133 + dJ_speed_bias_i_e0_1*sqrt_info_0_0 + dJ_speed_bias_i_e1_1*sqrt_info_0_1, dJ_speed_bias_i_e2_1*sqrt_info_0_2, out=J_speed_bias_i[..., 0, 1])
-            np.add(-tmp134 + dJ_speed_bias_i_e0_2*sqrt_info_0_0 + dJ_speed_bias_i_e1_2*sqrt_info_0_1, dJ_speed_bias_i_e2_2*sqrt_info_0_2, out=J_speed_bias_i[..., 0, 2])
+            np.add(dJ_speed_bias_i_e0_0*sqrt_info_0_0 - tmp132 + dJ_speed_bias_i_e1_0*sqrt_info_0_1, dJ_speed_bias_i_e2_0*sqrt_info_0_2, out=J_speed_bias_i[..., 0, 0])
+            np.add(dJ_speed_bias_i_e0_1*sqrt_info_0_0 - tmp133 + dJ_speed_bias_i_e1_1*sqrt_info_0_1, dJ_speed_bias_i_e2_1*sqrt_info_0_2, out=J_speed_bias_i[..., 0, 1])
+            np.add(dJ_speed_bias_i_e0_2*sqrt_info_0_0 - tmp134 + dJ_speed_bias_i_e1_2*sqrt_info_0_1, dJ_speed_bias_i_e2_2*sqrt_info_0_2, out=J_speed_bias_i[..., 0, 2])
             np.subtract(-sqrt_info_0_9 - J_alpha_ba_0_0*sqrt_info_0_0 - J_alpha_ba_1_0*sqrt_info_0_1 - J_alpha_ba_2_0*sqrt_info_0_2 - J_beta_ba_0_0*sqrt_info_0_6 - J_beta_ba_1_0*sqrt_info_0_7, J_beta_ba_2_0*sqrt_info_0_8, out=J_speed_bias_i[..., 0, 3])
             np.subtract(-sqrt_info_0_10 - J_alpha_ba_0_1*sqrt_info_0_0 - J_alpha_ba_1_1*sqrt_info_0_1 - J_alpha_ba_2_1*sqrt_info_0_2 - J_beta_ba_0_1*sqrt_info_0_6 - J_beta_ba_1_1*sqrt_info_0_7, J_beta_ba_2_1*sqrt_info_0_8, out=J_speed_bias_i[..., 0, 4])
             np.subtract(-sqrt_info_0_11 - J_alpha_ba_0_2*sqrt_info_0_0 - J_alpha_ba_1_2*sqrt_info_0_1 - J_alpha_ba_2_2*sqrt_info_0_2 - J_beta_ba_0_2*sqrt_info_0_6 - J_beta_ba_1_2*sqrt_info_0_7, J_beta_ba_2_2*sqrt_info_0_8, out=J_speed_bias_i[..., 0, 5])
-            np.subtract(-sqrt_info_0_12 + dJ_speed_bias_i_e3_6*sqrt_info_0_3 + dJ_speed_bias_i_e4_6*sqrt_info_0_4 + dJ_speed_bias_i_e5_6*sqrt_info_0_5 - J_alpha_bg_0_0*sqrt_info_0_0 - J_alpha_bg_1_0*sqrt_info_0_1 - J_alpha_bg_2_0*sqrt_info_0_2 - J_beta_bg_0_0*sqrt_info_0_6 - J_beta_bg_1_0*sqrt_info_0_7, J_beta_bg_2_0*sqrt_info_0_8, out=J_speed_bias_i[..., 0, 6])
-            np.subtract(-sqrt_info_0_13 + dJ_speed_bias_i_e3_7*sqrt_info_0_3 + dJ_speed_bias_i_e4_7*sqrt_info_0_4 + dJ_speed_bias_i_e5_7*sqrt_info_0_5 - J_alpha_bg_0_1*sqrt_info_0_0 - J_alpha_bg_1_1*sqrt_info_0_1 - J_alpha_bg_2_1*sqrt_info_0_2 - J_beta_bg_0_1*sqrt_info_0_6 - J_beta_bg_1_1*sqrt_info_0_7, J_beta_bg_2_1*sqrt_info_0_8, out=J_speed_bias_i[..., 0, 7])
-            np.subtract(-sqrt_info_0_14 + dJ_speed_bias_i_e3_8*sqrt_info_0_3 + dJ_speed_bias_i_e4_8*sqrt_info_0_4 + dJ_speed_bias_i_e5_8*sqrt_info_0_5 - J_alpha_bg_0_2*sqrt_info_0_0 - J_alpha_bg_1_2*sqrt_info_0_1 - J_alpha_bg_2_2*sqrt_info_0_2 - J_beta_bg_0_2*sqrt_info_0_6 - J_beta_bg_1_2*sqrt_info_0_7, J_beta_bg_2_2*sqrt_info_0_8, out=J_speed_bias_i[..., 0, 8])
-            np.add(-tmp135 + dJ_speed_bias_i_e0_0*sqrt_info_1_0 + dJ_speed_bias_i_e1_0*sqrt_info_1_1, dJ_speed_bias_i_e2_0*sqrt_info_1_2, out=J_speed_bias_i[..., 1, 0])
-            np.add(-tmp136 + dJ_speed_bias_i_e0_1*sqrt_info_1_0 + dJ_speed_bias_i_e1_1*sqrt_info_1_1, dJ_speed_bias_i_e2_1*sqrt_info_1_2, out=J_speed_bias_i[..., 1, 1])
-            np.add(-tmp137 + dJ_speed_bias_i_e0_2*sqrt_info_1_0 + dJ_speed_bias_i_e1_2*sqrt_info_1_1, dJ_speed_bias_i_e2_2*sqrt_info_1_2, out=J_speed_bias_i[..., 1, 2])
+            np.subtract(dJ_speed_bias_i_e3_6*sqrt_info_0_3 - sqrt_info_0_12 + dJ_speed_bias_i_e4_6*sqrt_info_0_4 + dJ_speed_bias_i_e5_6*sqrt_info_0_5 - J_alpha_bg_0_0*sqrt_info_0_0 - J_alpha_bg_1_0*sqrt_info_0_1 - J_alpha_bg_2_0*sqrt_info_0_2 - J_beta_bg_0_0*sqrt_info_0_6 - J_beta_bg_1_0*sqrt_info_0_7, J_beta_bg_2_0*sqrt_info_0_8, out=J_speed_bias_i[..., 0, 6])
+            np.subtract(dJ_speed_bias_i_e3_7*sqrt_info_0_3 - sqrt_info_0_13 + dJ_speed_bias_i_e4_7*sqrt_info_0_4 + dJ_speed_bias_i_e5_7*sqrt_info_0_5 - J_alpha_bg_0_1*sqrt_info_0_0 - J_alpha_bg_1_1*sqrt_info_0_1 - J_alpha_bg_2_1*sqrt_info_0_2 - J_beta_bg_0_1*sqrt_info_0_6 - J_beta_bg_1_1*sqrt_info_0_7, J_beta_bg_2_1*sqrt_info_0_8, out=J_speed_bias_i[..., 0, 7])
+            np.subtract(dJ_speed_bias_i_e3_8*sqrt_info_0_3 - sqrt_info_0_14 + dJ_speed_bias_i_e4_8*sqrt_info_0_4 + dJ_speed_bias_i_e5_8*sqrt_info_0_5 - J_alpha_bg_0_2*sqrt_info_0_0 - J_alpha_bg_1_2*sqrt_info_0_1 - J_alpha_bg_2_2*sqrt_info_0_2 - J_beta_bg_0_2*sqrt_info_0_6 - J_beta_bg_1_2*sqrt_info_0_7, J_beta_bg_2_2*sqrt_info_0_8, out=J_speed_bias_i[..., 0, 8])
+            np.add(dJ_speed_bias_i_e0_0*sqrt_info_1_0 - tmp135 + dJ_speed_bias_i_e1_0*sqrt_info_1_1, dJ_speed_bias_i_e2_0*sqrt_info_1_2, out=J_speed_bias_i[..., 1, 0])
+            np.add(dJ_speed_bias_i_e0_1*sqrt_info_1_0 - tmp136 + dJ_speed_bias_i_e1_1*sqrt_info_1_1, dJ_speed_bias_i_e2_1*sqrt_info_1_2, out=J_speed_bias_i[..., 1, 1])
+            np.add(dJ_speed_bias_i_e0_2*sqrt_info_1_0 - tmp137 + dJ_speed_bias_i_e1_2*sqrt_info_1_1, dJ_speed_bias_i_e2_2*sqrt_info_1_2, out=J_speed_bias_i[..., 1, 2])
             np.subtract(-sqrt_info_1_9 - J_alpha_ba_0_0*sqrt_info_1_0 - J_alpha_ba_1_0*sqrt_info_1_1 - J_alpha_ba_2_0*sqrt_info_1_2 - J_beta_ba_0_0*sqrt_info_1_6 - J_beta_ba_1_0*sqrt_info_1_7, J_beta_ba_2_0*sqrt_info_1_8, out=J_speed_bias_i[..., 1, 3])
             np.subtract(-sqrt_info_1_10 - J_alpha_ba_0_1*sqrt_info_1_0 - J_alpha_ba_1_1*sqrt_info_1_1 - J_alpha_ba_2_1*sqrt_info_1_2 - J_beta_ba_0_1*sqrt_info_1_6 - J_beta_ba_1_1*sqrt_info_1_7, J_beta_ba_2_1*sqrt_info_1_8, out=J_speed_bias_i[..., 1, 4])
             np.subtract(-sqrt_info_1_11 - J_alpha_ba_0_2*sqrt_info_1_0 - J_alpha_ba_1_2*sqrt_info_1_1 - J_alpha_ba_2_2*sqrt_info_1_2 - J_beta_ba_0_2*sqrt_info_1_6 - J_beta_ba_1_2*sqrt_info_1_7, J_beta_ba_2_2*sqrt_info_1_8, out=J_speed_bias_i[..., 1, 5])
-            np.subtract(-sqrt_info_1_12 + dJ_speed_bias_i_e3_6*sqrt_info_1_3 + dJ_speed_bias_i_e4_6*sqrt_info_1_4 + dJ_speed_bias_i_e5_6*sqrt_info_1_5 - J_alpha_bg_0_0*sqrt_info_1_0 - J_alpha_bg_1_0*sqrt_info_1_1 - J_alpha_bg_2_0*sqrt_info_1_2 - J_beta_bg_0_0*sqrt_info_1_6 - J_beta_bg_1_0*sqrt_info_1_7, J_beta_bg_2_0*sqrt_info_1_8, out=J_speed_bias_i[..., 1, 6])
-            np.subtract(-sqrt_info_1_13 + dJ_speed_bias_i_e3_7*sqrt_info_1_3 + dJ_speed_bias_i_e4_7*sqrt_info_1_4 + dJ_speed_bias_i_e5_7*sqrt_info_1_5 - J_alpha_bg_0_1*sqrt_info_1_0 - J_alpha_bg_1_1*sqrt_info_1_1 - J_alpha_bg_2_1*sqrt_info_1_2 - J_beta_bg_0_1*sqrt_info_1_6 - J_beta_bg_1_1*sqrt_info_1_7, J_beta_bg_2_1*sqrt_info_1_8, out=J_speed_bias_i[..., 1, 7])
-            np.subtract(-sqrt_info_1_14 + dJ_speed_bias_i_e3_8*sqrt_info_1_3 + dJ_speed_bias_i_e4_8*sqrt_info_1_4 + dJ_speed_bias_i_e5_8*sqrt_info_1_5 - J_alpha_bg_0_2*sqrt_info_1_0 - J_alpha_bg_1_2*sqrt_info_1_1 - J_alpha_bg_2_2*sqrt_info_1_2 - J_beta_bg_0_2*sqrt_info_1_6 - J_beta_bg_1_2*sqrt_info_1_7, J_beta_bg_2_2*sqrt_info_1_8, out=J_speed_bias_i[..., 1, 8])
-            np.add(-tmp138 + dJ_speed_bias_i_e0_0*sqrt_info_2_0 + dJ_speed_bias_i_e1_0*sqrt_info_2_1, dJ_speed_bias_i_e2_0*sqrt_info_2_2, out=J_speed_bias_i[..., 2, 0])
-            np.add(-tmp139 + dJ_speed_bias_i_e0_1*sqrt_info_2_0 + dJ_speed_bias_i_e1_1*sqrt_info_2_1, dJ_speed_bias_i_e2_1*sqrt_info_2_2, out=J_speed_bias_i[..., 2, 1])
-            np.add(-tmp140 + dJ_speed_bias_i_e0_2*sqrt_info_2_0 + dJ_speed_bias_i_e1_2*sqrt_info_2_1, dJ_speed_bias_i_e2_2*sqrt_info_2_2, out=J_speed_bias_i[..., 2, 2])
+            np.subtract(dJ_speed_bias_i_e3_6*sqrt_info_1_3 - sqrt_info_1_12 + dJ_speed_bias_i_e4_6*sqrt_info_1_4 + dJ_speed_bias_i_e5_6*sqrt_info_1_5 - J_alpha_bg_0_0*sqrt_info_1_0 - J_alpha_bg_1_0*sqrt_info_1_1 - J_alpha_bg_2_0*sqrt_info_1_2 - J_beta_bg_0_0*sqrt_info_1_6 - J_beta_bg_1_0*sqrt_info_1_7, J_beta_bg_2_0*sqrt_info_1_8, out=J_speed_bias_i[..., 1, 6])
+            np.subtract(dJ_speed_bias_i_e3_7*sqrt_info_1_3 - sqrt_info_1_13 + dJ_speed_bias_i_e4_7*sqrt_info_1_4 + dJ_speed_bias_i_e5_7*sqrt_info_1_5 - J_alpha_bg_0_1*sqrt_info_1_0 - J_alpha_bg_1_1*sqrt_info_1_1 - J_alpha_bg_2_1*sqrt_info_1_2 - J_beta_bg_0_1*sqrt_info_1_6 - J_beta_bg_1_1*sqrt_info_1_7, J_beta_bg_2_1*sqrt_info_1_8, out=J_speed_bias_i[..., 1, 7])
+            np.subtract(dJ_speed_bias_i_e3_8*sqrt_info_1_3 - sqrt_info_1_14 + dJ_speed_bias_i_e4_8*sqrt_info_1_4 + dJ_speed_bias_i_e5_8*sqrt_info_1_5 - J_alpha_bg_0_2*sqrt_info_1_0 - J_alpha_bg_1_2*sqrt_info_1_1 - J_alpha_bg_2_2*sqrt_info_1_2 - J_beta_bg_0_2*sqrt_info_1_6 - J_beta_bg_1_2*sqrt_info_1_7, J_beta_bg_2_2*sqrt_info_1_8, out=J_speed_bias_i[..., 1, 8])
+            np.add(dJ_speed_bias_i_e0_0*sqrt_info_2_0 - tmp138 + dJ_speed_bias_i_e1_0*sqrt_info_2_1, dJ_speed_bias_i_e2_0*sqrt_info_2_2, out=J_speed_bias_i[..., 2, 0])
+            np.add(dJ_speed_bias_i_e0_1*sqrt_info_2_0 - tmp139 + dJ_speed_bias_i_e1_1*sqrt_info_2_1, dJ_speed_bias_i_e2_1*sqrt_info_2_2, out=J_speed_bias_i[..., 2, 1])
+            np.add(dJ_speed_bias_i_e0_2*sqrt_info_2_0 - tmp140 + dJ_speed_bias_i_e1_2*sqrt_info_2_1, dJ_speed_bias_i_e2_2*sqrt_info_2_2, out=J_speed_bias_i[..., 2, 2])
             np.subtract(-sqrt_info_2_9 - J_alpha_ba_0_0*sqrt_info_2_0 - J_alpha_ba_1_0*sqrt_info_2_1 - J_alpha_ba_2_0*sqrt_info_2_2 - J_beta_ba_0_0*sqrt_info_2_6 - J_beta_ba_1_0*sqrt_info_2_7, J_beta_ba_2_0*sqrt_info_2_8, out=J_speed_bias_i[..., 2, 3])
             np.subtract(-sqrt_info_2_10 - J_alpha_ba_0_1*sqrt_info_2_0 - J_alpha_ba_1_1*sqrt_info_2_1 - J_alpha_ba_2_1*sqrt_info_2_2 - J_beta_ba_0_1*sqrt_info_2_6 - J_beta_ba_1_1*sqrt_info_2_7, J_beta_ba_2_1*sqrt_info_2_8, out=J_speed_bias_i[..., 2, 4])
             np.subtract(-sqrt_info_2_11 - J_alpha_ba_0_2*sqrt_info_2_0 - J_alpha_ba_1_2*sqrt_info_2_1 - J_alpha_ba_2_2*sqrt_info_2_2 - J_beta_ba_0_2*sqrt_info_2_6 - J_beta_ba_1_2*sqrt_info_2_7, J_beta_ba_2_2*sqrt_info_2_8, out=J_speed_bias_i[..., 2, 5])
-            np.subtract(-sqrt_info_2_12 + dJ_speed_bias_i_e3_6*sqrt_info_2_3 + dJ_speed_bias_i_e4_6*sqrt_info_2_4 + dJ_speed_bias_i_e5_6*sqrt_info_2_5 - J_alpha_bg_0_0*sqrt_info_2_0 - J_alpha_bg_1_0*sqrt_info_2_1 - J_alpha_bg_2_0*sqrt_info_2_2 - J_beta_bg_0_0*sqrt_info_2_6 - J_beta_bg_1_0*sqrt_info_2_7, J_beta_bg_2_0*sqrt_info_2_8, out=J_speed_bias_i[..., 2, 6])
-            np.subtract(-sqrt_info_2_13 + dJ_speed_bias_i_e3_7*sqrt_info_2_3 + dJ_speed_bias_i_e4_7*sqrt_info_2_4 + dJ_speed_bias_i_e5_7*sqrt_info_2_5 - J_alpha_bg_0_1*sqrt_info_2_0 - J_alpha_bg_1_1*sqrt_info_2_1 - J_alpha_bg_2_1*sqrt_info_2_2 - J_beta_bg_0_1*sqrt_info_2_6 - J_beta_bg_1_1*sqrt_info_2_7, J_beta_bg_2_1*sqrt_info_2_8, out=J_speed_bias_i[..., 2, 7])
-            np.subtract(-sqrt_info_2_14 + dJ_speed_bias_i_e3_8*sqrt_info_2_3 + dJ_speed_bias_i_e4_8*sqrt_info_2_4 + dJ_speed_bias_i_e5_8*sqrt_info_2_5 - J_alpha_bg_0_2*sqrt_info_2_0 - J_alpha_bg_1_2*sqrt_info_2_1 - J_alpha_bg_2_2*sqrt_info_2_2 - J_beta_bg_0_2*sqrt_info_2_6 - J_beta_bg_1_2*sqrt_info_2_7, J_beta_bg_2_2*sqrt_info_2_8, out=J_speed_bias_i[..., 2, 8])
-            np.add(-tmp141 + dJ_speed_bias_i_e0_0*sqrt_info_3_0 + dJ_speed_bias_i_e1_0*sqrt_info_3_1, dJ_speed_bias_i_e2_0*sqrt_info_3_2, out=J_speed_bias_i[..., 3, 0])
-            np.add(-tmp142 + dJ_speed_bias_i_e0_1*sqrt_info_3_0 + dJ_speed_bias_i_e1_1*sqrt_info_3_1, dJ_speed_bias_i_e2_1*sqrt_info_3_2, out=J_speed_bias_i[..., 3, 1])
-            np.add(-tmp143 + dJ_speed_bias_i_e0_2*sqrt_info_3_0 + dJ_speed_bias_i_e1_2*sqrt_info_3_1, dJ_speed_bias_i_e2_2*sqrt_info_3_2, out=J_speed_bias_i[..., 3, 2])
+            np.subtract(dJ_speed_bias_i_e3_6*sqrt_info_2_3 - sqrt_info_2_12 + dJ_speed_bias_i_e4_6*sqrt_info_2_4 + dJ_speed_bias_i_e5_6*sqrt_info_2_5 - J_alpha_bg_0_0*sqrt_info_2_0 - J_alpha_bg_1_0*sqrt_info_2_1 - J_alpha_bg_2_0*sqrt_info_2_2 - J_beta_bg_0_0*sqrt_info_2_6 - J_beta_bg_1_0*sqrt_info_2_7, J_beta_bg_2_0*sqrt_info_2_8, out=J_speed_bias_i[..., 2, 6])
+            np.subtract(dJ_speed_bias_i_e3_7*sqrt_info_2_3 - sqrt_info_2_13 + dJ_speed_bias_i_e4_7*sqrt_info_2_4 + dJ_speed_bias_i_e5_7*sqrt_info_2_5 - J_alpha_bg_0_1*sqrt_info_2_0 - J_alpha_bg_1_1*sqrt_info_2_1 - J_alpha_bg_2_1*sqrt_info_2_2 - J_beta_bg_0_1*sqrt_info_2_6 - J_beta_bg_1_1*sqrt_info_2_7, J_beta_bg_2_1*sqrt_info_2_8, out=J_speed_bias_i[..., 2, 7])
+            np.subtract(dJ_speed_bias_i_e3_8*sqrt_info_2_3 - sqrt_info_2_14 + dJ_speed_bias_i_e4_8*sqrt_info_2_4 + dJ_speed_bias_i_e5_8*sqrt_info_2_5 - J_alpha_bg_0_2*sqrt_info_2_0 - J_alpha_bg_1_2*sqrt_info_2_1 - J_alpha_bg_2_2*sqrt_info_2_2 - J_beta_bg_0_2*sqrt_info_2_6 - J_beta_bg_1_2*sqrt_info_2_7, J_beta_bg_2_2*sqrt_info_2_8, out=J_speed_bias_i[..., 2, 8])
+            np.add(dJ_speed_bias_i_e0_0*sqrt_info_3_0 - tmp141 + dJ_speed_bias_i_e1_0*sqrt_info_3_1, dJ_speed_bias_i_e2_0*sqrt_info_3_2, out=J_speed_bias_i[..., 3, 0])
+            np.add(dJ_speed_bias_i_e0_1*sqrt_info_3_0 - tmp142 + dJ_speed_bias_i_e1_1*sqrt_info_3_1, dJ_speed_bias_i_e2_1*sqrt_info_3_2, out=J_speed_bias_i[..., 3, 1])
+            np.add(dJ_speed_bias_i_e0_2*sqrt_info_3_0 - tmp143 + dJ_speed_bias_i_e1_2*sqrt_info_3_1, dJ_speed_bias_i_e2_2*sqrt_info_3_2, out=J_speed_bias_i[..., 3, 2])
             np.subtract(-sqrt_info_3_9 - J_alpha_ba_0_0*sqrt_info_3_0 - J_alpha_ba_1_0*sqrt_info_3_1 - J_alpha_ba_2_0*sqrt_info_3_2 - J_beta_ba_0_0*sqrt_info_3_6 - J_beta_ba_1_0*sqrt_info_3_7, J_beta_ba_2_0*sqrt_info_3_8, out=J_speed_bias_i[..., 3, 3])
             np.subtract(-sqrt_info_3_10 - J_alpha_ba_0_1*sqrt_info_3_0 - J_alpha_ba_1_1*sqrt_info_3_1 - J_alpha_ba_2_1*sqrt_info_3_2 - J_beta_ba_0_1*sqrt_info_3_6 - J_beta_ba_1_1*sqrt_info_3_7, J_beta_ba_2_1*sqrt_info_3_8, out=J_speed_bias_i[..., 3, 4])
             np.subtract(-sqrt_info_3_11 - J_alpha_ba_0_2*sqrt_info_3_0 - J_alpha_ba_1_2*sqrt_info_3_1 - J_alpha_ba_2_2*sqrt_info_3_2 - J_beta_ba_0_2*sqrt_info_3_6 - J_beta_ba_1_2*sqrt_info_3_7, J_beta_ba_2_2*sqrt_info_3_8, out=J_speed_bias_i[..., 3, 5])
-            np.subtract(-sqrt_info_3_12 + dJ_speed_bias_i_e3_6*sqrt_info_3_3 + dJ_speed_bias_i_e4_6*sqrt_info_3_4 + dJ_speed_bias_i_e5_6*sqrt_info_3_5 - J_alpha_bg_0_0*sqrt_info_3_0 - J_alpha_bg_1_0*sqrt_info_3_1 - J_alpha_bg_2_0*sqrt_info_3_2 - J_beta_bg_0_0*sqrt_info_3_6 - J_beta_bg_1_0*sqrt_info_3_7, J_beta_bg_2_0*sqrt_info_3_8, out=J_speed_bias_i[..., 3, 6])
-            np.subtract(-sqrt_info_3_13 + dJ_speed_bias_i_e3_7*sqrt_info_3_3 + dJ_speed_bias_i_e4_7*sqrt_info_3_4 + dJ_speed_bias_i_e5_7*sqrt_info_3_5 - J_alpha_bg_0_1*sqrt_info_3_0 - J_alpha_bg_1_1*sqrt_info_3_1 - J_alpha_bg_2_1*sqrt_info_3_2 - J_beta_bg_0_1*sqrt_info_3_6 - J_beta_bg_1_1*sqrt_info_3_7, J_beta_bg_2_1*sqrt_info_3_8, out=J_speed_bias_i[..., 3, 7])
-            np.subtract(-sqrt_info_3_14 + dJ_speed_bias_i_e3_8*sqrt_info_3_3 + dJ_speed_bias_i_e4_8*sqrt_info_3_4 + dJ_speed_bias_i_e5_8*sqrt_info_3_5 - J_alpha_bg_0_2*sqrt_info_3_0 - J_alpha_bg_1_2*sqrt_info_3_1 - J_alpha_bg_2_2*sqrt_info_3_2 - J_beta_bg_0_2*sqrt_info_3_6 - J_beta_bg_1_2*sqrt_info_3_7, J_beta_bg_2_2*sqrt_info_3_8, out=J_speed_bias_i[..., 3, 8])
-            np.add(-tmp144 + dJ_speed_bias_i_e0_0*sqrt_info_4_0 + dJ_speed_bias_i_e1_0*sqrt_info_4_1, dJ_speed_bias_i_e2_0*sqrt_info_4_2, out=J_speed_bias_i[..., 4, 0])
-            np.add(-tmp145 + dJ_speed_bias_i_e0_1*sqrt_info_4_0 + dJ_speed_bias_i_e1_1*sqrt_info_4_1, dJ_speed_bias_i_e2_1*sqrt_info_4_2, out=J_speed_bias_i[..., 4, 1])
-            np.add(-tmp146 + dJ_speed_bias_i_e0_2*sqrt_info_4_0 + dJ_speed_bias_i_e1_2*sqrt_info_4_1, dJ_speed_bias_i_e2_2*sqrt_info_4_2, out=J_speed_bias_i[..., 4, 2])
+            np.subtract(dJ_speed_bias_i_e3_6*sqrt_info_3_3 - sqrt_info_3_12 + dJ_speed_bias_i_e4_6*sqrt_info_3_4 + dJ_speed_bias_i_e5_6*sqrt_info_3_5 - J_alpha_bg_0_0*sqrt_info_3_0 - J_alpha_bg_1_0*sqrt_info_3_1 - J_alpha_bg_2_0*sqrt_info_3_2 - J_beta_bg_0_0*sqrt_info_3_6 - J_beta_bg_1_0*sqrt_info_3_7, J_beta_bg_2_0*sqrt_info_3_8, out=J_speed_bias_i[..., 3, 6])
+            np.subtract(dJ_speed_bias_i_e3_7*sqrt_info_3_3 - sqrt_info_3_13 + dJ_speed_bias_i_e4_7*sqrt_info_3_4 + dJ_speed_bias_i_e5_7*sqrt_info_3_5 - J_alpha_bg_0_1*sqrt_info_3_0 - J_alpha_bg_1_1*sqrt_info_3_1 - J_alpha_bg_2_1*sqrt_info_3_2 - J_beta_bg_0_1*sqrt_info_3_6 - J_beta_bg_1_1*sqrt_info_3_7, J_beta_bg_2_1*sqrt_info_3_8, out=J_speed_bias_i[..., 3, 7])
+            np.subtract(dJ_speed_bias_i_e3_8*sqrt_info_3_3 - sqrt_info_3_14 + dJ_speed_bias_i_e4_8*sqrt_info_3_4 + dJ_speed_bias_i_e5_8*sqrt_info_3_5 - J_alpha_bg_0_2*sqrt_info_3_0 - J_alpha_bg_1_2*sqrt_info_3_1 - J_alpha_bg_2_2*sqrt_info_3_2 - J_beta_bg_0_2*sqrt_info_3_6 - J_beta_bg_1_2*sqrt_info_3_7, J_beta_bg_2_2*sqrt_info_3_8, out=J_speed_bias_i[..., 3, 8])
+            np.add(dJ_speed_bias_i_e0_0*sqrt_info_4_0 - tmp144 + dJ_speed_bias_i_e1_0*sqrt_info_4_1, dJ_speed_bias_i_e2_0*sqrt_info_4_2, out=J_speed_bias_i[..., 4, 0])
+            np.add(dJ_speed_bias_i_e0_1*sqrt_info_4_0 - tmp145 + dJ_speed_bias_i_e1_1*sqrt_info_4_1, dJ_speed_bias_i_e2_1*sqrt_info_4_2, out=J_speed_bias_i[..., 4, 1])
+            np.add(dJ_speed_bias_i_e0_2*sqrt_info_4_0 - tmp146 + dJ_speed_bias_i_e1_2*sqrt_info_4_1, dJ_speed_bias_i_e2_2*sqrt_info_4_2, out=J_speed_bias_i[..., 4, 2])
             np.subtract(-sqrt_info_4_9 - J_alpha_ba_0_0*sqrt_info_4_0 - J_alpha_ba_1_0*sqrt_info_4_1 - J_alpha_ba_2_0*sqrt_info_4_2 - J_beta_ba_0_0*sqrt_info_4_6 - J_beta_ba_1_0*sqrt_info_4_7, J_beta_ba_2_0*sqrt_info_4_8, out=J_speed_bias_i[..., 4, 3])
             np.subtract(-sqrt_info_4_10 - J_alpha_ba_0_1*sqrt_info_4_0 - J_alpha_ba_1_1*sqrt_info_4_1 - J_alpha_ba_2_1*sqrt_info_4_2 - J_beta_ba_0_1*sqrt_info_4_6 - J_beta_ba_1_1*sqrt_info_4_7, J_beta_ba_2_1*sqrt_info_4_8, out=J_speed_bias_i[..., 4, 4])
             np.subtract(-sqrt_info_4_11 - J_alpha_ba_0_2*sqrt_info_4_0 - J_alpha_ba_1_2*sqrt_info_4_1 - J_alpha_ba_2_2*sqrt_info_4_2 - J_beta_ba_0_2*sqrt_info_4_6 - J_beta_ba_1_2*sqrt_info_4_7, J_beta_ba_2_2*sqrt_info_4_8, out=J_speed_bias_i[..., 4, 5])
-            np.subtract(-sqrt_info_4_12 + dJ_speed_bias_i_e3_6*sqrt_info_4_3 + dJ_speed_bias_i_e4_6*sqrt_info_4_4 + dJ_speed_bias_i_e5_6*sqrt_info_4_5 - J_alpha_bg_0_0*sqrt_info_4_0 - J_alpha_bg_1_0*sqrt_info_4_1 - J_alpha_bg_2_0*sqrt_info_4_2 - J_beta_bg_0_0*sqrt_info_4_6 - J_beta_bg_1_0*sqrt_info_4_7, J_beta_bg_2_0*sqrt_info_4_8, out=J_speed_bias_i[..., 4, 6])
-            np.subtract(-sqrt_info_4_13 + dJ_speed_bias_i_e3_7*sqrt_info_4_3 + dJ_speed_bias_i_e4_7*sqrt_info_4_4 + dJ_speed_bias_i_e5_7*sqrt_info_4_5 - J_alpha_bg_0_1*sqrt_info_4_0 - J_alpha_bg_1_1*sqrt_info_4_1 - J_alpha_bg_2_1*sqrt_info_4_2 - J_beta_bg_0_1*sqrt_info_4_6 - J_beta_bg_1_1*sqrt_info_4_7, J_beta_bg_2_1*sqrt_info_4_8, out=J_speed_bias_i[..., 4, 7])
-            np.subtract(-sqrt_info_4_14 + dJ_speed_bias_i_e3_8*sqrt_info_4_3 + dJ_speed_bias_i_e4_8*sqrt_info_4_4 + dJ_speed_bias_i_e5_8*sqrt_info_4_5 - J_alpha_bg_0_2*sqrt_info_4_0 - J_alpha_bg_1_2*sqrt_info_4_1 - J_alpha_bg_2_2*sqrt_info_4_2 - J_beta_bg_0_2*sqrt_info_4_6 - J_beta_bg_1_2*sqrt_info_4_7, J_beta_bg_2_2*sqrt_info_4_8, out=J_speed_bias_i[..., 4, 8])
-            np.add(-tmp147 + dJ_speed_bias_i_e0_0*sqrt_info_5_0 + dJ_speed_bias_i_e1_0*sqrt_info_5_1, dJ_speed_bias_i_e2_0*sqrt_info_5_2, out=J_speed_bias_i[..., 5, 0])
-            np.add(-tmp148 + dJ_speed_bias_i_e0_1*sqrt_info_5_0 + dJ_speed_bias_i_e1_1*sqrt_info_5_1, dJ_speed_bias_i_e2_1*sqrt_info_5_2, out=J_speed_bias_i[..., 5, 1])
-            np.add(-tmp149 + dJ_speed_bias_i_e0_2*sqrt_info_5_0 + dJ_speed_bias_i_e1_2*sqrt_info_5_1, dJ_speed_bias_i_e2_2*sqrt_info_5_2, out=J_speed_bias_i[..., 5, 2])
+            np.subtract(dJ_speed_bias_i_e3_6*sqrt_info_4_3 - sqrt_info_4_12 + dJ_speed_bias_i_e4_6*sqrt_info_4_4 + dJ_speed_bias_i_e5_6*sqrt_info_4_5 - J_alpha_bg_0_0*sqrt_info_4_0 - J_alpha_bg_1_0*sqrt_info_4_1 - J_alpha_bg_2_0*sqrt_info_4_2 - J_beta_bg_0_0*sqrt_info_4_6 - J_beta_bg_1_0*sqrt_info_4_7, J_beta_bg_2_0*sqrt_info_4_8, out=J_speed_bias_i[..., 4, 6])
+            np.subtract(dJ_speed_bias_i_e3_7*sqrt_info_4_3 - sqrt_info_4_13 + dJ_speed_bias_i_e4_7*sqrt_info_4_4 + dJ_speed_bias_i_e5_7*sqrt_info_4_5 - J_alpha_bg_0_1*sqrt_info_4_0 - J_alpha_bg_1_1*sqrt_info_4_1 - J_alpha_bg_2_1*sqrt_info_4_2 - J_beta_bg_0_1*sqrt_info_4_6 - J_beta_bg_1_1*sqrt_info_4_7, J_beta_bg_2_1*sqrt_info_4_8, out=J_speed_bias_i[..., 4, 7])
+            np.subtract(dJ_speed_bias_i_e3_8*sqrt_info_4_3 - sqrt_info_4_14 + dJ_speed_bias_i_e4_8*sqrt_info_4_4 + dJ_speed_bias_i_e5_8*sqrt_info_4_5 - J_alpha_bg_0_2*sqrt_info_4_0 - J_alpha_bg_1_2*sqrt_info_4_1 - J_alpha_bg_2_2*sqrt_info_4_2 - J_beta_bg_0_2*sqrt_info_4_6 - J_beta_bg_1_2*sqrt_info_4_7, J_beta_bg_2_2*sqrt_info_4_8, out=J_speed_bias_i[..., 4, 8])
+            np.add(dJ_speed_bias_i_e0_0*sqrt_info_5_0 - tmp147 + dJ_speed_bias_i_e1_0*sqrt_info_5_1, dJ_speed_bias_i_e2_0*sqrt_info_5_2, out=J_speed_bias_i[..., 5, 0])
+            np.add(dJ_speed_bias_i_e0_1*sqrt_info_5_0 - tmp148 + dJ_speed_bias_i_e1_1*sqrt_info_5_1, dJ_speed_bias_i_e2_1*sqrt_info_5_2, out=J_speed_bias_i[..., 5, 1])
+            np.add(dJ_speed_bias_i_e0_2*sqrt_info_5_0 - tmp149 + dJ_speed_bias_i_e1_2*sqrt_info_5_1, dJ_speed_bias_i_e2_2*sqrt_info_5_2, out=J_speed_bias_i[..., 5, 2])
             np.subtract(-sqrt_info_5_9 - J_alpha_ba_0_0*sqrt_info_5_0 - J_alpha_ba_1_0*sqrt_info_5_1 - J_alpha_ba_2_0*sqrt_info_5_2 - J_beta_ba_0_0*sqrt_info_5_6 - J_beta_ba_1_0*sqrt_info_5_7, J_beta_ba_2_0*sqrt_info_5_8, out=J_speed_bias_i[..., 5, 3])
             np.subtract(-sqrt_info_5_10 - J_alpha_ba_0_1*sqrt_info_5_0 - J_alpha_ba_1_1*sqrt_info_5_1 - J_alpha_ba_2_1*sqrt_info_5_2 - J_beta_ba_0_1*sqrt_info_5_6 - J_beta_ba_1_1*sqrt_info_5_7, J_beta_ba_2_1*sqrt_info_5_8, out=J_speed_bias_i[..., 5, 4])
             np.subtract(-sqrt_info_5_11 - J_alpha_ba_0_2*sqrt_info_5_0 - J_alpha_ba_1_2*sqrt_info_5_1 - J_alpha_ba_2_2*sqrt_info_5_2 - J_beta_ba_0_2*sqrt_info_5_6 - J_beta_ba_1_2*sqrt_info_5_7, J_beta_ba_2_2*sqrt_info_5_8, out=J_speed_bias_i[..., 5, 5])
-            np.subtract(-sqrt_info_5_12 + dJ_speed_bias_i_e3_6*sqrt_info_5_3 + dJ_speed_bias_i_e4_6*sqrt_info_5_4 + dJ_speed_bias_i_e5_6*sqrt_info_5_5 - J_alpha_bg_0_0*sqrt_info_5_0 - J_alpha_bg_1_0*sqrt_info_5_1 - J_alpha_bg_2_0*sqrt_info_5_2 - J_beta_bg_0_0*sqrt_info_5_6 - J_beta_bg_1_0*sqrt_info_5_7, J_beta_bg_2_0*sqrt_info_5_8, out=J_speed_bias_i[..., 5, 6])
-            np.subtract(-sqrt_info_5_13 + dJ_speed_bias_i_e3_7*sqrt_info_5_3 + dJ_speed_bias_i_e4_7*sqrt_info_5_4 + dJ_speed_bias_i_e5_7*sqrt_info_5_5 - J_alpha_bg_0_1*sqrt_info_5_0 - J_alpha_bg_1_1*sqrt_info_5_1 - J_alpha_bg_2_1*sqrt_info_5_2 - J_beta_bg_0_1*sqrt_info_5_6 - J_beta_bg_1_1*sqrt_info_5_7, J_beta_bg_2_1*sqrt_info_5_8, out=J_speed_bias_i[..., 5, 7])
-            np.subtract(-sqrt_info_5_14 + dJ_speed_bias_i_e3_8*sqrt_info_5_3 + dJ_speed_bias_i_e4_8*sqrt_info_5_4 + dJ_speed_bias_i_e5_8*sqrt_info_5_5 - J_alpha_bg_0_2*sqrt_info_5_0 - J_alpha_bg_1_2*sqrt_info_5_1 - J_alpha_bg_2_2*sqrt_info_5_2 - J_beta_bg_0_2*sqrt_info_5_6 - J_beta_bg_1_2*sqrt_info_5_7, J_beta_bg_2_2*sqrt_info_5_8, out=J_speed_bias_i[..., 5, 8])
-            np.add(-tmp150 + dJ_speed_bias_i_e0_0*sqrt_info_6_0 + dJ_speed_bias_i_e1_0*sqrt_info_6_1, dJ_speed_bias_i_e2_0*sqrt_info_6_2, out=J_speed_bias_i[..., 6, 0])
-            np.add(-tmp151 + dJ_speed_bias_i_e0_1*sqrt_info_6_0 + dJ_speed_bias_i_e1_1*sqrt_info_6_1, dJ_speed_bias_i_e2_1*sqrt_info_6_2, out=J_speed_bias_i[..., 6, 1])
-            np.add(-tmp152 + dJ_speed_bias_i_e0_2*sqrt_info_6_0 + dJ_speed_bias_i_e1_2*sqrt_info_6_1, dJ_speed_bias_i_e2_2*sqrt_info_6_2, out=J_speed_bias_i[..., 6, 2])
+            np.subtract(dJ_speed_bias_i_e3_6*sqrt_info_5_3 - sqrt_info_5_12 + dJ_speed_bias_i_e4_6*sqrt_info_5_4 + dJ_speed_bias_i_e5_6*sqrt_info_5_5 - J_alpha_bg_0_0*sqrt_info_5_0 - J_alpha_bg_1_0*sqrt_info_5_1 - J_alpha_bg_2_0*sqrt_info_5_2 - J_beta_bg_0_0*sqrt_info_5_6 - J_beta_bg_1_0*sqrt_info_5_7, J_beta_bg_2_0*sqrt_info_5_8, out=J_speed_bias_i[..., 5, 6])
+            np.subtract(dJ_speed_bias_i_e3_7*sqrt_info_5_3 - sqrt_info_5_13 + dJ_speed_bias_i_e4_7*sqrt_info_5_4 + dJ_speed_bias_i_e5_7*sqrt_info_5_5 - J_alpha_bg_0_1*sqrt_info_5_0 - J_alpha_bg_1_1*sqrt_info_5_1 - J_alpha_bg_2_1*sqrt_info_5_2 - J_beta_bg_0_1*sqrt_info_5_6 - J_beta_bg_1_1*sqrt_info_5_7, J_beta_bg_2_1*sqrt_info_5_8, out=J_speed_bias_i[..., 5, 7])
+            np.subtract(dJ_speed_bias_i_e3_8*sqrt_info_5_3 - sqrt_info_5_14 + dJ_speed_bias_i_e4_8*sqrt_info_5_4 + dJ_speed_bias_i_e5_8*sqrt_info_5_5 - J_alpha_bg_0_2*sqrt_info_5_0 - J_alpha_bg_1_2*sqrt_info_5_1 - J_alpha_bg_2_2*sqrt_info_5_2 - J_beta_bg_0_2*sqrt_info_5_6 - J_beta_bg_1_2*sqrt_info_5_7, J_beta_bg_2_2*sqrt_info_5_8, out=J_speed_bias_i[..., 5, 8])
+            np.add(dJ_speed_bias_i_e0_0*sqrt_info_6_0 - tmp150 + dJ_speed_bias_i_e1_0*sqrt_info_6_1, dJ_speed_bias_i_e2_0*sqrt_info_6_2, out=J_speed_bias_i[..., 6, 0])
+            np.add(dJ_speed_bias_i_e0_1*sqrt_info_6_0 - tmp151 + dJ_speed_bias_i_e1_1*sqrt_info_6_1, dJ_speed_bias_i_e2_1*sqrt_info_6_2, out=J_speed_bias_i[..., 6, 1])
+            np.add(dJ_speed_bias_i_e0_2*sqrt_info_6_0 - tmp152 + dJ_speed_bias_i_e1_2*sqrt_info_6_1, dJ_speed_bias_i_e2_2*sqrt_info_6_2, out=J_speed_bias_i[..., 6, 2])
             np.subtract(-sqrt_info_6_9 - J_alpha_ba_0_0*sqrt_info_6_0 - J_alpha_ba_1_0*sqrt_info_6_1 - J_alpha_ba_2_0*sqrt_info_6_2 - J_beta_ba_0_0*sqrt_info_6_6 - J_beta_ba_1_0*sqrt_info_6_7, J_beta_ba_2_0*sqrt_info_6_8, out=J_speed_bias_i[..., 6, 3])
             np.subtract(-sqrt_info_6_10 - J_alpha_ba_0_1*sqrt_info_6_0 - J_alpha_ba_1_1*sqrt_info_6_1 - J_alpha_ba_2_1*sqrt_info_6_2 - J_beta_ba_0_1*sqrt_info_6_6 - J_beta_ba_1_1*sqrt_info_6_7, J_beta_ba_2_1*sqrt_info_6_8, out=J_speed_bias_i[..., 6, 4])
             np.subtract(-sqrt_info_6_11 - J_alpha_ba_0_2*sqrt_info_6_0 - J_alpha_ba_1_2*sqrt_info_6_1 - J_alpha_ba_2_2*sqrt_info_6_2 - J_beta_ba_0_2*sqrt_info_6_6 - J_beta_ba_1_2*sqrt_info_6_7, J_beta_ba_2_2*sqrt_info_6_8, out=J_speed_bias_i[..., 6, 5])
-            np.subtract(-sqrt_info_6_12 + dJ_speed_bias_i_e3_6*sqrt_info_6_3 + dJ_speed_bias_i_e4_6*sqrt_info_6_4 + dJ_speed_bias_i_e5_6*sqrt_info_6_5 - J_alpha_bg_0_0*sqrt_info_6_0 - J_alpha_bg_1_0*sqrt_info_6_1 - J_alpha_bg_2_0*sqrt_info_6_2 - J_beta_bg_0_0*sqrt_info_6_6 - J_beta_bg_1_0*sqrt_info_6_7, J_beta_bg_2_0*sqrt_info_6_8, out=J_speed_bias_i[..., 6, 6])
-            np.subtract(-sqrt_info_6_13 + dJ_speed_bias_i_e3_7*sqrt_info_6_3 + dJ_speed_bias_i_e4_7*sqrt_info_6_4 + dJ_speed_bias_i_e5_7*sqrt_info_6_5 - J_alpha_bg_0_1*sqrt_info_6_0 - J_alpha_bg_1_1*sqrt_info_6_1 - J_alpha_bg_2_1*sqrt_info_6_2 - J_beta_bg_0_1*sqrt_info_6_6 - J_beta_bg_1_1*sqrt_info_6_7, J_beta_bg_2_1*sqrt_info_6_8, out=J_speed_bias_i[..., 6, 7])
-            np.subtract(-sqrt_info_6_14 + dJ_speed_bias_i_e3_8*sqrt_info_6_3 + dJ_speed_bias_i_e4_8*sqrt_info_6_4 + dJ_speed_bias_i_e5_8*sqrt_info_6_5 - J_alpha_bg_0_2*sqrt_info_6_0 - J_alpha_bg_1_2*sqrt_info_6_1 - J_alpha_bg_2_2*sqrt_info_6_2 - J_beta_bg_0_2*sqrt_info_6_6 - J_beta_bg_1_2*sqrt_info_6_7, J_beta_bg_2_2*sqrt_info_6_8, out=J_speed_bias_i[..., 6, 8])
-            np.add(-tmp153 + dJ_speed_bias_i_e0_0*sqrt_info_7_0 + dJ_speed_bias_i_e1_0*sqrt_info_7_1, dJ_speed_bias_i_e2_0*sqrt_info_7_2, out=J_speed_bias_i[..., 7, 0])
-            np.add(-tmp154 + dJ_speed_bias_i_e0_1*sqrt_info_7_0 + dJ_speed_bias_i_e1_1*sqrt_info_7_1, dJ_speed_bias_i_e2_1*sqrt_info_7_2, out=J_speed_bias_i[..., 7, 1])
-            np.add(-tmp155 + dJ_speed_bias_i_e0_2*sqrt_info_7_0 + dJ_speed_bias_i_e1_2*sqrt_info_7_1, dJ_speed_bias_i_e2_2*sqrt_info_7_2, out=J_speed_bias_i[..., 7, 2])
+            np.subtract(dJ_speed_bias_i_e3_6*sqrt_info_6_3 - sqrt_info_6_12 + dJ_speed_bias_i_e4_6*sqrt_info_6_4 + dJ_speed_bias_i_e5_6*sqrt_info_6_5 - J_alpha_bg_0_0*sqrt_info_6_0 - J_alpha_bg_1_0*sqrt_info_6_1 - J_alpha_bg_2_0*sqrt_info_6_2 - J_beta_bg_0_0*sqrt_info_6_6 - J_beta_bg_1_0*sqrt_info_6_7, J_beta_bg_2_0*sqrt_info_6_8, out=J_speed_bias_i[..., 6, 6])
+            np.subtract(dJ_speed_bias_i_e3_7*sqrt_info_6_3 - sqrt_info_6_13 + dJ_speed_bias_i_e4_7*sqrt_info_6_4 + dJ_speed_bias_i_e5_7*sqrt_info_6_5 - J_alpha_bg_0_1*sqrt_info_6_0 - J_alpha_bg_1_1*sqrt_info_6_1 - J_alpha_bg_2_1*sqrt_info_6_2 - J_beta_bg_0_1*sqrt_info_6_6 - J_beta_bg_1_1*sqrt_info_6_7, J_beta_bg_2_1*sqrt_info_6_8, out=J_speed_bias_i[..., 6, 7])
+            np.subtract(dJ_speed_bias_i_e3_8*sqrt_info_6_3 - sqrt_info_6_14 + dJ_speed_bias_i_e4_8*sqrt_info_6_4 + dJ_speed_bias_i_e5_8*sqrt_info_6_5 - J_alpha_bg_0_2*sqrt_info_6_0 - J_alpha_bg_1_2*sqrt_info_6_1 - J_alpha_bg_2_2*sqrt_info_6_2 - J_beta_bg_0_2*sqrt_info_6_6 - J_beta_bg_1_2*sqrt_info_6_7, J_beta_bg_2_2*sqrt_info_6_8, out=J_speed_bias_i[..., 6, 8])
+            np.add(dJ_speed_bias_i_e0_0*sqrt_info_7_0 - tmp153 + dJ_speed_bias_i_e1_0*sqrt_info_7_1, dJ_speed_bias_i_e2_0*sqrt_info_7_2, out=J_speed_bias_i[..., 7, 0])
+            np.add(dJ_speed_bias_i_e0_1*sqrt_info_7_0 - tmp154 + dJ_speed_bias_i_e1_1*sqrt_info_7_1, dJ_speed_bias_i_e2_1*sqrt_info_7_2, out=J_speed_bias_i[..., 7, 1])
+            np.add(dJ_speed_bias_i_e0_2*sqrt_info_7_0 - tmp155 + dJ_speed_bias_i_e1_2*sqrt_info_7_1, dJ_speed_bias_i_e2_2*sqrt_info_7_2, out=J_speed_bias_i[..., 7, 2])
             np.subtract(-sqrt_info_7_9 - J_alpha_ba_0_0*sqrt_info_7_0 - J_alpha_ba_1_0*sqrt_info_7_1 - J_alpha_ba_2_0*sqrt_info_7_2 - J_beta_ba_0_0*sqrt_info_7_6 - J_beta_ba_1_0*sqrt_info_7_7, J_beta_ba_2_0*sqrt_info_7_8, out=J_speed_bias_i[..., 7, 3])
             np.subtract(-sqrt_info_7_10 - J_alpha_ba_0_1*sqrt_info_7_0 - J_alpha_ba_1_1*sqrt_info_7_1 - J_alpha_ba_2_1*sqrt_info_7_2 - J_beta_ba_0_1*sqrt_info_7_6 - J_beta_ba_1_1*sqrt_info_7_7, J_beta_ba_2_1*sqrt_info_7_8, out=J_speed_bias_i[..., 7, 4])
             np.subtract(-sqrt_info_7_11 - J_alpha_ba_0_2*sqrt_info_7_0 - J_alpha_ba_1_2*sqrt_info_7_1 - J_alpha_ba_2_2*sqrt_info_7_2 - J_beta_ba_0_2*sqrt_info_7_6 - J_beta_ba_1_2*sqrt_info_7_7, J_beta_ba_2_2*sqrt_info_7_8, out=J_speed_bias_i[..., 7, 5])
-            np.subtract(-sqrt_info_7_12 + dJ_speed_bias_i_e3_6*sqrt_info_7_3 + dJ_speed_bias_i_e4_6*sqrt_info_7_4 + dJ_speed_bias_i_e5_6*sqrt_info_7_5 - J_alpha_bg_0_0*sqrt_info_7_0 - J_alpha_bg_1_0*sqrt_info_7_1 - J_alpha_bg_2_0*sqrt_info_7_2 - J_beta_bg_0_0*sqrt_info_7_6 - J_beta_bg_1_0*sqrt_info_7_7, J_beta_bg_2_0*sqrt_info_7_8, out=J_speed_bias_i[..., 7, 6])
-            np.subtract(-sqrt_info_7_13 + dJ_speed_bias_i_e3_7*sqrt_info_7_3 + dJ_speed_bias_i_e4_7*sqrt_info_7_4 + dJ_speed_bias_i_e5_7*sqrt_info_7_5 - J_alpha_bg_0_1*sqrt_info_7_0 - J_alpha_bg_1_1*sqrt_info_7_1 - J_alpha_bg_2_1*sqrt_info_7_2 - J_beta_bg_0_1*sqrt_info_7_6 - J_beta_bg_1_1*sqrt_info_7_7, J_beta_bg_2_1*sqrt_info_7_8, out=J_speed_bias_i[..., 7, 7])
-            np.subtract(-sqrt_info_7_14 + dJ_speed_bias_i_e3_8*sqrt_info_7_3 + dJ_speed_bias_i_e4_8*sqrt_info_7_4 + dJ_speed_bias_i_e5_8*sqrt_info_7_5 - J_alpha_bg_0_2*sqrt_info_7_0 - J_alpha_bg_1_2*sqrt_info_7_1 - J_alpha_bg_2_2*sqrt_info_7_2 - J_beta_bg_0_2*sqrt_info_7_6 - J_beta_bg_1_2*sqrt_info_7_7, J_beta_bg_2_2*sqrt_info_7_8, out=J_speed_bias_i[..., 7, 8])
-            np.add(-tmp156 + dJ_speed_bias_i_e0_0*sqrt_info_8_0 + dJ_speed_bias_i_e1_0*sqrt_info_8_1, dJ_speed_bias_i_e2_0*sqrt_info_8_2, out=J_speed_bias_i[..., 8, 0])
-            np.add(-tmp157 + dJ_speed_bias_i_e0_1*sqrt_info_8_0 + dJ_speed_bias_i_e1_1*sqrt_info_8_1, dJ_speed_bias_i_e2_1*sqrt_info_8_2, out=J_speed_bias_i[..., 8, 1])
-            np.add(-tmp158 + dJ_speed_bias_i_e0_2*sqrt_info_8_0 + dJ_speed_bias_i_e1_2*sqrt_info_8_1, dJ_speed_bias_i_e2_2*sqrt_info_8_2, out=J_speed_bias_i[..., 8, 2])
+            np.subtract(dJ_speed_bias_i_e3_6*sqrt_info_7_3 - sqrt_info_7_12 + dJ_speed_bias_i_e4_6*sqrt_info_7_4 + dJ_speed_bias_i_e5_6*sqrt_info_7_5 - J_alpha_bg_0_0*sqrt_info_7_0 - J_alpha_bg_1_0*sqrt_info_7_1 - J_alpha_bg_2_0*sqrt_info_7_2 - J_beta_bg_0_0*sqrt_info_7_6 - J_beta_bg_1_0*sqrt_info_7_7, J_beta_bg_2_0*sqrt_info_7_8, out=J_speed_bias_i[..., 7, 6])
+            np.subtract(dJ_speed_bias_i_e3_7*sqrt_info_7_3 - sqrt_info_7_13 + dJ_speed_bias_i_e4_7*sqrt_info_7_4 + dJ_speed_bias_i_e5_7*sqrt_info_7_5 - J_alpha_bg_0_1*sqrt_info_7_0 - J_alpha_bg_1_1*sqrt_info_7_1 - J_alpha_bg_2_1*sqrt_info_7_2 - J_beta_bg_0_1*sqrt_info_7_6 - J_beta_bg_1_1*sqrt_info_7_7, J_beta_bg_2_1*sqrt_info_7_8, out=J_speed_bias_i[..., 7, 7])
+            np.subtract(dJ_speed_bias_i_e3_8*sqrt_info_7_3 - sqrt_info_7_14 + dJ_speed_bias_i_e4_8*sqrt_info_7_4 + dJ_speed_bias_i_e5_8*sqrt_info_7_5 - J_alpha_bg_0_2*sqrt_info_7_0 - J_alpha_bg_1_2*sqrt_info_7_1 - J_alpha_bg_2_2*sqrt_info_7_2 - J_beta_bg_0_2*sqrt_info_7_6 - J_beta_bg_1_2*sqrt_info_7_7, J_beta_bg_2_2*sqrt_info_7_8, out=J_speed_bias_i[..., 7, 8])
+            np.add(dJ_speed_bias_i_e0_0*sqrt_info_8_0 - tmp156 + dJ_speed_bias_i_e1_0*sqrt_info_8_1, dJ_speed_bias_i_e2_0*sqrt_info_8_2, out=J_speed_bias_i[..., 8, 0])
+            np.add(dJ_speed_bias_i_e0_1*sqrt_info_8_0 - tmp157 + dJ_speed_bias_i_e1_1*sqrt_info_8_1, dJ_speed_bias_i_e2_1*sqrt_info_8_2, out=J_speed_bias_i[..., 8, 1])
+            np.add(dJ_speed_bias_i_e0_2*sqrt_info_8_0 - tmp158 + dJ_speed_bias_i_e1_2*sqrt_info_8_1, dJ_speed_bias_i_e2_2*sqrt_info_8_2, out=J_speed_bias_i[..., 8, 2])
             np.subtract(-sqrt_info_8_9 - J_alpha_ba_0_0*sqrt_info_8_0 - J_alpha_ba_1_0*sqrt_info_8_1 - J_alpha_ba_2_0*sqrt_info_8_2 - J_beta_ba_0_0*sqrt_info_8_6 - J_beta_ba_1_0*sqrt_info_8_7, J_beta_ba_2_0*sqrt_info_8_8, out=J_speed_bias_i[..., 8, 3])
             np.subtract(-sqrt_info_8_10 - J_alpha_ba_0_1*sqrt_info_8_0 - J_alpha_ba_1_1*sqrt_info_8_1 - J_alpha_ba_2_1*sqrt_info_8_2 - J_beta_ba_0_1*sqrt_info_8_6 - J_beta_ba_1_1*sqrt_info_8_7, J_beta_ba_2_1*sqrt_info_8_8, out=J_speed_bias_i[..., 8, 4])
             np.subtract(-sqrt_info_8_11 - J_alpha_ba_0_2*sqrt_info_8_0 - J_alpha_ba_1_2*sqrt_info_8_1 - J_alpha_ba_2_2*sqrt_info_8_2 - J_beta_ba_0_2*sqrt_info_8_6 - J_beta_ba_1_2*sqrt_info_8_7, J_beta_ba_2_2*sqrt_info_8_8, out=J_speed_bias_i[..., 8, 5])
-            np.subtract(-sqrt_info_8_12 + dJ_speed_bias_i_e3_6*sqrt_info_8_3 + dJ_speed_bias_i_e4_6*sqrt_info_8_4 + dJ_speed_bias_i_e5_6*sqrt_info_8_5 - J_alpha_bg_0_0*sqrt_info_8_0 - J_alpha_bg_1_0*sqrt_info_8_1 - J_alpha_bg_2_0*sqrt_info_8_2 - J_beta_bg_0_0*sqrt_info_8_6 - J_beta_bg_1_0*sqrt_info_8_7, J_beta_bg_2_0*sqrt_info_8_8, out=J_speed_bias_i[..., 8, 6])
-            np.subtract(-sqrt_info_8_13 + dJ_speed_bias_i_e3_7*sqrt_info_8_3 + dJ_speed_bias_i_e4_7*sqrt_info_8_4 + dJ_speed_bias_i_e5_7*sqrt_info_8_5 - J_alpha_bg_0_1*sqrt_info_8_0 - J_alpha_bg_1_1*sqrt_info_8_1 - J_alpha_bg_2_1*sqrt_info_8_2 - J_beta_bg_0_1*sqrt_info_8_6 - J_beta_bg_1_1*sqrt_info_8_7, J_beta_bg_2_1*sqrt_info_8_8, out=J_speed_bias_i[..., 8, 7])
-            np.subtract(-sqrt_info_8_14 + dJ_speed_bias_i_e3_8*sqrt_info_8_3 + dJ_speed_bias_i_e4_8*sqrt_info_8_4 + dJ_speed_bias_i_e5_8*sqrt_info_8_5 - J_alpha_bg_0_2*sqrt_info_8_0 - J_alpha_bg_1_2*sqrt_info_8_1 - J_alpha_bg_2_2*sqrt_info_8_2 - J_beta_bg_0_2*sqrt_info_8_6 - J_beta_bg_1_2*sqrt_info_8_7, J_beta_bg_2_2*sqrt_info_8_8, out=J_speed_bias_i[..., 8, 8])
-            np.add(-tmp159 + dJ_speed_bias_i_e0_0*sqrt_info_9_0 + dJ_speed_bias_i_e1_0*sqrt_info_9_1, dJ_speed_bias_i_e2_0*sqrt_info_9_2, out=J_speed_bias_i[..., 9, 0])
-            np.add(-tmp160 + dJ_speed_bias_i_e0_1*sqrt_info_9_0 + dJ_speed_bias_i_e1_1*sqrt_info_9_1, dJ_speed_bias_i_e2_1*sqrt_info_9_2, out=J_speed_bias_i[..., 9, 1])
-            np.add(-tmp161 + dJ_speed_bias_i_e0_2*sqrt_info_9_0 + dJ_speed_bias_i_e1_2*sqrt_info_9_1, dJ_speed_bias_i_e2_2*sqrt_info_9_2, out=J_speed_bias_i[..., 9, 2])
+            np.subtract(dJ_speed_bias_i_e3_6*sqrt_info_8_3 - sqrt_info_8_12 + dJ_speed_bias_i_e4_6*sqrt_info_8_4 + dJ_speed_bias_i_e5_6*sqrt_info_8_5 - J_alpha_bg_0_0*sqrt_info_8_0 - J_alpha_bg_1_0*sqrt_info_8_1 - J_alpha_bg_2_0*sqrt_info_8_2 - J_beta_bg_0_0*sqrt_info_8_6 - J_beta_bg_1_0*sqrt_info_8_7, J_beta_bg_2_0*sqrt_info_8_8, out=J_speed_bias_i[..., 8, 6])
+            np.subtract(dJ_speed_bias_i_e3_7*sqrt_info_8_3 - sqrt_info_8_13 + dJ_speed_bias_i_e4_7*sqrt_info_8_4 + dJ_speed_bias_i_e5_7*sqrt_info_8_5 - J_alpha_bg_0_1*sqrt_info_8_0 - J_alpha_bg_1_1*sqrt_info_8_1 - J_alpha_bg_2_1*sqrt_info_8_2 - J_beta_bg_0_1*sqrt_info_8_6 - J_beta_bg_1_1*sqrt_info_8_7, J_beta_bg_2_1*sqrt_info_8_8, out=J_speed_bias_i[..., 8, 7])
+            np.subtract(dJ_speed_bias_i_e3_8*sqrt_info_8_3 - sqrt_info_8_14 + dJ_speed_bias_i_e4_8*sqrt_info_8_4 + dJ_speed_bias_i_e5_8*sqrt_info_8_5 - J_alpha_bg_0_2*sqrt_info_8_0 - J_alpha_bg_1_2*sqrt_info_8_1 - J_alpha_bg_2_2*sqrt_info_8_2 - J_beta_bg_0_2*sqrt_info_8_6 - J_beta_bg_1_2*sqrt_info_8_7, J_beta_bg_2_2*sqrt_info_8_8, out=J_speed_bias_i[..., 8, 8])
+            np.add(dJ_speed_bias_i_e0_0*sqrt_info_9_0 - tmp159 + dJ_speed_bias_i_e1_0*sqrt_info_9_1, dJ_speed_bias_i_e2_0*sqrt_info_9_2, out=J_speed_bias_i[..., 9, 0])
+            np.add(dJ_speed_bias_i_e0_1*sqrt_info_9_0 - tmp160 + dJ_speed_bias_i_e1_1*sqrt_info_9_1, dJ_speed_bias_i_e2_1*sqrt_info_9_2, out=J_speed_bias_i[..., 9, 1])
+            np.add(dJ_speed_bias_i_e0_2*sqrt_info_9_0 - tmp161 + dJ_speed_bias_i_e1_2*sqrt_info_9_1, dJ_speed_bias_i_e2_2*sqrt_info_9_2, out=J_speed_bias_i[..., 9, 2])
             np.subtract(-sqrt_info_9_9 - J_alpha_ba_0_0*sqrt_info_9_0 - J_alpha_ba_1_0*sqrt_info_9_1 - J_alpha_ba_2_0*sqrt_info_9_2 - J_beta_ba_0_0*sqrt_info_9_6 - J_beta_ba_1_0*sqrt_info_9_7, J_beta_ba_2_0*sqrt_info_9_8, out=J_speed_bias_i[..., 9, 3])
             np.subtract(-sqrt_info_9_10 - J_alpha_ba_0_1*sqrt_info_9_0 - J_alpha_ba_1_1*sqrt_info_9_1 - J_alpha_ba_2_1*sqrt_info_9_2 - J_beta_ba_0_1*sqrt_info_9_6 - J_beta_ba_1_1*sqrt_info_9_7, J_beta_ba_2_1*sqrt_info_9_8, out=J_speed_bias_i[..., 9, 4])
             np.subtract(-sqrt_info_9_11 - J_alpha_ba_0_2*sqrt_info_9_0 - J_alpha_ba_1_2*sqrt_info_9_1 - J_alpha_ba_2_2*sqrt_info_9_2 - J_beta_ba_0_2*sqrt_info_9_6 - J_beta_ba_1_2*sqrt_info_9_7, J_beta_ba_2_2*sqrt_info_9_8, out=J_speed_bias_i[..., 9, 5])
-            np.subtract(-sqrt_info_9_12 + dJ_speed_bias_i_e3_6*sqrt_info_9_3 + dJ_speed_bias_i_e4_6*sqrt_info_9_4 + dJ_speed_bias_i_e5_6*sqrt_info_9_5 - J_alpha_bg_0_0*sqrt_info_9_0 - J_alpha_bg_1_0*sqrt_info_9_1 - J_alpha_bg_2_0*sqrt_info_9_2 - J_beta_bg_0_0*sqrt_info_9_6 - J_beta_bg_1_0*sqrt_info_9_7, J_beta_bg_2_0*sqrt_info_9_8, out=J_speed_bias_i[..., 9, 6])
-            np.subtract(-sqrt_info_9_13 + dJ_speed_bias_i_e3_7*sqrt_info_9_3 + dJ_speed_bias_i_e4_7*sqrt_info_9_4 + dJ_speed_bias_i_e5_7*sqrt_info_9_5 - J_alpha_bg_0_1*sqrt_info_9_0 - J_alpha_bg_1_1*sqrt_info_9_1 - J_alpha_bg_2_1*sqrt_info_9_2 - J_beta_bg_0_1*sqrt_info_9_6 - J_beta_bg_1_1*sqrt_info_9_7, J_beta_bg_2_1*sqrt_info_9_8, out=J_speed_bias_i[..., 9, 7])
-            np.subtract(-sqrt_info_9_14 + dJ_speed_bias_i_e3_8*sqrt_info_9_3 + dJ_speed_bias_i_e4_8*sqrt_info_9_4 + dJ_speed_bias_i_e5_8*sqrt_info_9_5 - J_alpha_bg_0_2*sqrt_info_9_0 - J_alpha_bg_1_2*sqrt_info_9_1 - J_alpha_bg_2_2*sqrt_info_9_2 - J_beta_bg_0_2*sqrt_info_9_6 - J_beta_bg_1_2*sqrt_info_9_7, J_beta_bg_2_2*sqrt_info_9_8, out=J_speed_bias_i[..., 9, 8])
-            np.add(-tmp162 + dJ_speed_bias_i_e0_0*sqrt_info_10_0 + dJ_speed_bias_i_e1_0*sqrt_info_10_1, dJ_speed_bias_i_e2_0*sqrt_info_10_2, out=J_speed_bias_i[..., 10, 0])
-            np.add(-tmp163 + dJ_speed_bias_i_e0_1*sqrt_info_10_0 + dJ_speed_bias_i_e1_1*sqrt_info_10_1, dJ_speed_bias_i_e2_1*sqrt_info_10_2, out=J_speed_bias_i[..., 10, 1])
-            np.add(-tmp164 + dJ_speed_bias_i_e0_2*sqrt_info_10_0 + dJ_speed_bias_i_e1_2*sqrt_info_10_1, dJ_speed_bias_i_e2_2*sqrt_info_10_2, out=J_speed_bias_i[..., 10, 2])
+            np.subtract(dJ_speed_bias_i_e3_6*sqrt_info_9_3 - sqrt_info_9_12 + dJ_speed_bias_i_e4_6*sqrt_info_9_4 + dJ_speed_bias_i_e5_6*sqrt_info_9_5 - J_alpha_bg_0_0*sqrt_info_9_0 - J_alpha_bg_1_0*sqrt_info_9_1 - J_alpha_bg_2_0*sqrt_info_9_2 - J_beta_bg_0_0*sqrt_info_9_6 - J_beta_bg_1_0*sqrt_info_9_7, J_beta_bg_2_0*sqrt_info_9_8, out=J_speed_bias_i[..., 9, 6])
+            np.subtract(dJ_speed_bias_i_e3_7*sqrt_info_9_3 - sqrt_info_9_13 + dJ_speed_bias_i_e4_7*sqrt_info_9_4 + dJ_speed_bias_i_e5_7*sqrt_info_9_5 - J_alpha_bg_0_1*sqrt_info_9_0 - J_alpha_bg_1_1*sqrt_info_9_1 - J_alpha_bg_2_1*sqrt_info_9_2 - J_beta_bg_0_1*sqrt_info_9_6 - J_beta_bg_1_1*sqrt_info_9_7, J_beta_bg_2_1*sqrt_info_9_8, out=J_speed_bias_i[..., 9, 7])
+            np.subtract(dJ_speed_bias_i_e3_8*sqrt_info_9_3 - sqrt_info_9_14 + dJ_speed_bias_i_e4_8*sqrt_info_9_4 + dJ_speed_bias_i_e5_8*sqrt_info_9_5 - J_alpha_bg_0_2*sqrt_info_9_0 - J_alpha_bg_1_2*sqrt_info_9_1 - J_alpha_bg_2_2*sqrt_info_9_2 - J_beta_bg_0_2*sqrt_info_9_6 - J_beta_bg_1_2*sqrt_info_9_7, J_beta_bg_2_2*sqrt_info_9_8, out=J_speed_bias_i[..., 9, 8])
+            np.add(dJ_speed_bias_i_e0_0*sqrt_info_10_0 - tmp162 + dJ_speed_bias_i_e1_0*sqrt_info_10_1, dJ_speed_bias_i_e2_0*sqrt_info_10_2, out=J_speed_bias_i[..., 10, 0])
+            np.add(dJ_speed_bias_i_e0_1*sqrt_info_10_0 - tmp163 + dJ_speed_bias_i_e1_1*sqrt_info_10_1, dJ_speed_bias_i_e2_1*sqrt_info_10_2, out=J_speed_bias_i[..., 10, 1])
+            np.add(dJ_speed_bias_i_e0_2*sqrt_info_10_0 - tmp164 + dJ_speed_bias_i_e1_2*sqrt_info_10_1, dJ_speed_bias_i_e2_2*sqrt_info_10_2, out=J_speed_bias_i[..., 10, 2])
             np.subtract(-sqrt_info_10_9 - J_alpha_ba_0_0*sqrt_info_10_0 - J_alpha_ba_1_0*sqrt_info_10_1 - J_alpha_ba_2_0*sqrt_info_10_2 - J_beta_ba_0_0*sqrt_info_10_6 - J_beta_ba_1_0*sqrt_info_10_7, J_beta_ba_2_0*sqrt_info_10_8, out=J_speed_bias_i[..., 10, 3])
             np.subtract(-sqrt_info_10_10 - J_alpha_ba_0_1*sqrt_info_10_0 - J_alpha_ba_1_1*sqrt_info_10_1 - J_alpha_ba_2_1*sqrt_info_10_2 - J_beta_ba_0_1*sqrt_info_10_6 - J_beta_ba_1_1*sqrt_info_10_7, J_beta_ba_2_1*sqrt_info_10_8, out=J_speed_bias_i[..., 10, 4])
             np.subtract(-sqrt_info_10_11 - J_alpha_ba_0_2*sqrt_info_10_0 - J_alpha_ba_1_2*sqrt_info_10_1 - J_alpha_ba_2_2*sqrt_info_10_2 - J_beta_ba_0_2*sqrt_info_10_6 - J_beta_ba_1_2*sqrt_info_10_7, J_beta_ba_2_2*sqrt_info_10_8, out=J_speed_bias_i[..., 10, 5])
-            np.subtract(-sqrt_info_10_12 + dJ_speed_bias_i_e3_6*sqrt_info_10_3 + dJ_speed_bias_i_e4_6*sqrt_info_10_4 + dJ_speed_bias_i_e5_6*sqrt_info_10_5 - J_alpha_bg_0_0*sqrt_info_10_0 - J_alpha_bg_1_0*sqrt_info_10_1 - J_alpha_bg_2_0*sqrt_info_10_2 - J_beta_bg_0_0*sqrt_info_10_6 - J_beta_bg_1_0*sqrt_info_10_7, J_beta_bg_2_0*sqrt_info_10_8, out=J_speed_bias_i[..., 10, 6])
-            np.subtract(-sqrt_info_10_13 + dJ_speed_bias_i_e3_7*sqrt_info_10_3 + dJ_speed_bias_i_e4_7*sqrt_info_10_4 + dJ_speed_bias_i_e5_7*sqrt_info_10_5 - J_alpha_bg_0_1*sqrt_info_10_0 - J_alpha_bg_1_1*sqrt_info_10_1 - J_alpha_bg_2_1*sqrt_info_10_2 - J_beta_bg_0_1*sqrt_info_10_6 - J_beta_bg_1_1*sqrt_info_10_7, J_beta_bg_2_1*sqrt_info_10_8, out=J_speed_bias_i[..., 10, 7])
-            np.subtract(-sqrt_info_10_14 + dJ_speed_bias_i_e3_8*sqrt_info_10_3 + dJ_speed_bias_i_e4_8*sqrt_info_10_4 + dJ_speed_bias_i_e5_8*sqrt_info_10_5 - J_alpha_bg_0_2*sqrt_info_10_0 - J_alpha_bg_1_2*sqrt_info_10_1 - J_alpha_bg_2_2*sqrt_info_10_2 - J_beta_bg_0_2*sqrt_info_10_6 - J_beta_bg_1_2*sqrt_info_10_7, J_beta_bg_2_2*sqrt_info_10_8, out=J_speed_bias_i[..., 10, 8])
-            np.add(-tmp165 + dJ_speed_bias_i_e0_0*sqrt_info_11_0 + dJ_speed_bias_i_e1_0*sqrt_info_11_1, dJ_speed_bias_i_e2_0*sqrt_info_11_2, out=J_speed_bias_i[..., 11, 0])
-            np.add(-tmp166 + dJ_speed_bias_i_e0_1*sqrt_info_11_0 + dJ_speed_bias_i_e1_1*sqrt_info_11_1, dJ_speed_bias_i_e2_1*sqrt_info_11_2, out=J_speed_bias_i[..., 11, 1])
-            np.add(-tmp167 + dJ_speed_bias_i_e0_2*sqrt_info_11_0 + dJ_speed_bias_i_e1_2*sqrt_info_11_1, dJ_speed_bias_i_e2_2*sqrt_info_11_2, out=J_speed_bias_i[..., 11, 2])
+            np.subtract(dJ_speed_bias_i_e3_6*sqrt_info_10_3 - sqrt_info_10_12 + dJ_speed_bias_i_e4_6*sqrt_info_10_4 + dJ_speed_bias_i_e5_6*sqrt_info_10_5 - J_alpha_bg_0_0*sqrt_info_10_0 - J_alpha_bg_1_0*sqrt_info_10_1 - J_alpha_bg_2_0*sqrt_info_10_2 - J_beta_bg_0_0*sqrt_info_10_6 - J_beta_bg_1_0*sqrt_info_10_7, J_beta_bg_2_0*sqrt_info_10_8, out=J_speed_bias_i[..., 10, 6])
+            np.subtract(dJ_speed_bias_i_e3_7*sqrt_info_10_3 - sqrt_info_10_13 + dJ_speed_bias_i_e4_7*sqrt_info_10_4 + dJ_speed_bias_i_e5_7*sqrt_info_10_5 - J_alpha_bg_0_1*sqrt_info_10_0 - J_alpha_bg_1_1*sqrt_info_10_1 - J_alpha_bg_2_1*sqrt_info_10_2 - J_beta_bg_0_1*sqrt_info_10_6 - J_beta_bg_1_1*sqrt_info_10_7, J_beta_bg_2_1*sqrt_info_10_8, out=J_speed_bias_i[..., 10, 7])
+            np.subtract(dJ_speed_bias_i_e3_8*sqrt_info_10_3 - sqrt_info_10_14 + dJ_speed_bias_i_e4_8*sqrt_info_10_4 + dJ_speed_bias_i_e5_8*sqrt_info_10_5 - J_alpha_bg_0_2*sqrt_info_10_0 - J_alpha_bg_1_2*sqrt_info_10_1 - J_alpha_bg_2_2*sqrt_info_10_2 - J_beta_bg_0_2*sqrt_info_10_6 - J_beta_bg_1_2*sqrt_info_10_7, J_beta_bg_2_2*sqrt_info_10_8, out=J_speed_bias_i[..., 10, 8])
+            np.add(dJ_speed_bias_i_e0_0*sqrt_info_11_0 - tmp165 + dJ_speed_bias_i_e1_0*sqrt_info_11_1, dJ_speed_bias_i_e2_0*sqrt_info_11_2, out=J_speed_bias_i[..., 11, 0])
+            np.add(dJ_speed_bias_i_e0_1*sqrt_info_11_0 - tmp166 + dJ_speed_bias_i_e1_1*sqrt_info_11_1, dJ_speed_bias_i_e2_1*sqrt_info_11_2, out=J_speed_bias_i[..., 11, 1])
+            np.add(dJ_speed_bias_i_e0_2*sqrt_info_11_0 - tmp167 + dJ_speed_bias_i_e1_2*sqrt_info_11_1, dJ_speed_bias_i_e2_2*sqrt_info_11_2, out=J_speed_bias_i[..., 11, 2])
             np.subtract(-sqrt_info_11_9 - J_alpha_ba_0_0*sqrt_info_11_0 - J_alpha_ba_1_0*sqrt_info_11_1 - J_alpha_ba_2_0*sqrt_info_11_2 - J_beta_ba_0_0*sqrt_info_11_6 - J_beta_ba_1_0*sqrt_info_11_7, J_beta_ba_2_0*sqrt_info_11_8, out=J_speed_bias_i[..., 11, 3])
             np.subtract(-sqrt_info_11_10 - J_alpha_ba_0_1*sqrt_info_11_0 - J_alpha_ba_1_1*sqrt_info_11_1 - J_alpha_ba_2_1*sqrt_info_11_2 - J_beta_ba_0_1*sqrt_info_11_6 - J_beta_ba_1_1*sqrt_info_11_7, J_beta_ba_2_1*sqrt_info_11_8, out=J_speed_bias_i[..., 11, 4])
             np.subtract(-sqrt_info_11_11 - J_alpha_ba_0_2*sqrt_info_11_0 - J_alpha_ba_1_2*sqrt_info_11_1 - J_alpha_ba_2_2*sqrt_info_11_2 - J_beta_ba_0_2*sqrt_info_11_6 - J_beta_ba_1_2*sqrt_info_11_7, J_beta_ba_2_2*sqrt_info_11_8, out=J_speed_bias_i[..., 11, 5])
-            np.subtract(-sqrt_info_11_12 + dJ_speed_bias_i_e3_6*sqrt_info_11_3 + dJ_speed_bias_i_e4_6*sqrt_info_11_4 + dJ_speed_bias_i_e5_6*sqrt_info_11_5 - J_alpha_bg_0_0*sqrt_info_11_0 - J_alpha_bg_1_0*sqrt_info_11_1 - J_alpha_bg_2_0*sqrt_info_11_2 - J_beta_bg_0_0*sqrt_info_11_6 - J_beta_bg_1_0*sqrt_info_11_7, J_beta_bg_2_0*sqrt_info_11_8, out=J_speed_bias_i[..., 11, 6])
-            np.subtract(-sqrt_info_11_13 + dJ_speed_bias_i_e3_7*sqrt_info_11_3 + dJ_speed_bias_i_e4_7*sqrt_info_11_4 + dJ_speed_bias_i_e5_7*sqrt_info_11_5 - J_alpha_bg_0_1*sqrt_info_11_0 - J_alpha_bg_1_1*sqrt_info_11_1 - J_alpha_bg_2_1*sqrt_info_11_2 - J_beta_bg_0_1*sqrt_info_11_6 - J_beta_bg_1_1*sqrt_info_11_7, J_beta_bg_2_1*sqrt_info_11_8, out=J_speed_bias_i[..., 11, 7])
-            np.subtract(-sqrt_info_11_14 + dJ_speed_bias_i_e3_8*sqrt_info_11_3 + dJ_speed_bias_i_e4_8*sqrt_info_11_4 + dJ_speed_bias_i_e5_8*sqrt_info_11_5 - J_alpha_bg_0_2*sqrt_info_11_0 - J_alpha_bg_1_2*sqrt_info_11_1 - J_alpha_bg_2_2*sqrt_info_11_2 - J_beta_bg_0_2*sqrt_info_11_6 - J_beta_bg_1_2*sqrt_info_11_7, J_beta_bg_2_2*sqrt_info_11_8, out=J_speed_bias_i[..., 11, 8])
-            np.add(-tmp168 + dJ_speed_bias_i_e0_0*sqrt_info_12_0 + dJ_speed_bias_i_e1_0*sqrt_info_12_1, dJ_speed_bias_i_e2_0*sqrt_info_12_2, out=J_speed_bias_i[..., 12, 0])
-            np.add(-tmp169 + dJ_speed_bias_i_e0_1*sqrt_info_12_0 + dJ_speed_bias_i_e1_1*sqrt_info_12_1, dJ_speed_bias_i_e2_1*sqrt_info_12_2, out=J_speed_bias_i[..., 12, 1])
-            np.add(-tmp170 + dJ_speed_bias_i_e0_2*sqrt_info_12_0 + dJ_speed_bias_i_e1_2*sqrt_info_12_1, dJ_speed_bias_i_e2_2*sqrt_info_12_2, out=J_speed_bias_i[..., 12, 2])
+            np.subtract(dJ_speed_bias_i_e3_6*sqrt_info_11_3 - sqrt_info_11_12 + dJ_speed_bias_i_e4_6*sqrt_info_11_4 + dJ_speed_bias_i_e5_6*sqrt_info_11_5 - J_alpha_bg_0_0*sqrt_info_11_0 - J_alpha_bg_1_0*sqrt_info_11_1 - J_alpha_bg_2_0*sqrt_info_11_2 - J_beta_bg_0_0*sqrt_info_11_6 - J_beta_bg_1_0*sqrt_info_11_7, J_beta_bg_2_0*sqrt_info_11_8, out=J_speed_bias_i[..., 11, 6])
+            np.subtract(dJ_speed_bias_i_e3_7*sqrt_info_11_3 - sqrt_info_11_13 + dJ_speed_bias_i_e4_7*sqrt_info_11_4 + dJ_speed_bias_i_e5_7*sqrt_info_11_5 - J_alpha_bg_0_1*sqrt_info_11_0 - J_alpha_bg_1_1*sqrt_info_11_1 - J_alpha_bg_2_1*sqrt_info_11_2 - J_beta_bg_0_1*sqrt_info_11_6 - J_beta_bg_1_1*sqrt_info_11_7, J_beta_bg_2_1*sqrt_info_11_8, out=J_speed_bias_i[..., 11, 7])
+            np.subtract(dJ_speed_bias_i_e3_8*sqrt_info_11_3 - sqrt_info_11_14 + dJ_speed_bias_i_e4_8*sqrt_info_11_4 + dJ_speed_bias_i_e5_8*sqrt_info_11_5 - J_alpha_bg_0_2*sqrt_info_11_0 - J_alpha_bg_1_2*sqrt_info_11_1 - J_alpha_bg_2_2*sqrt_info_11_2 - J_beta_bg_0_2*sqrt_info_11_6 - J_beta_bg_1_2*sqrt_info_11_7, J_beta_bg_2_2*sqrt_info_11_8, out=J_speed_bias_i[..., 11, 8])
+            np.add(dJ_speed_bias_i_e0_0*sqrt_info_12_0 - tmp168 + dJ_speed_bias_i_e1_0*sqrt_info_12_1, dJ_speed_bias_i_e2_0*sqrt_info_12_2, out=J_speed_bias_i[..., 12, 0])
+            np.add(dJ_speed_bias_i_e0_1*sqrt_info_12_0 - tmp169 + dJ_speed_bias_i_e1_1*sqrt_info_12_1, dJ_speed_bias_i_e2_1*sqrt_info_12_2, out=J_speed_bias_i[..., 12, 1])
+            np.add(dJ_speed_bias_i_e0_2*sqrt_info_12_0 - tmp170 + dJ_speed_bias_i_e1_2*sqrt_info_12_1, dJ_speed_bias_i_e2_2*sqrt_info_12_2, out=J_speed_bias_i[..., 12, 2])
             np.subtract(-sqrt_info_12_9 - J_alpha_ba_0_0*sqrt_info_12_0 - J_alpha_ba_1_0*sqrt_info_12_1 - J_alpha_ba_2_0*sqrt_info_12_2 - J_beta_ba_0_0*sqrt_info_12_6 - J_beta_ba_1_0*sqrt_info_12_7, J_beta_ba_2_0*sqrt_info_12_8, out=J_speed_bias_i[..., 12, 3])
             np.subtract(-sqrt_info_12_10 - J_alpha_ba_0_1*sqrt_info_12_0 - J_alpha_ba_1_1*sqrt_info_12_1 - J_alpha_ba_2_1*sqrt_info_12_2 - J_beta_ba_0_1*sqrt_info_12_6 - J_beta_ba_1_1*sqrt_info_12_7, J_beta_ba_2_1*sqrt_info_12_8, out=J_speed_bias_i[..., 12, 4])
             np.subtract(-sqrt_info_12_11 - J_alpha_ba_0_2*sqrt_info_12_0 - J_alpha_ba_1_2*sqrt_info_12_1 - J_alpha_ba_2_2*sqrt_info_12_2 - J_beta_ba_0_2*sqrt_info_12_6 - J_beta_ba_1_2*sqrt_info_12_7, J_beta_ba_2_2*sqrt_info_12_8, out=J_speed_bias_i[..., 12, 5])
-            np.subtract(-sqrt_info_12_12 + dJ_speed_bias_i_e3_6*sqrt_info_12_3 + dJ_speed_bias_i_e4_6*sqrt_info_12_4 + dJ_speed_bias_i_e5_6*sqrt_info_12_5 - J_alpha_bg_0_0*sqrt_info_12_0 - J_alpha_bg_1_0*sqrt_info_12_1 - J_alpha_bg_2_0*sqrt_info_12_2 - J_beta_bg_0_0*sqrt_info_12_6 - J_beta_bg_1_0*sqrt_info_12_7, J_beta_bg_2_0*sqrt_info_12_8, out=J_speed_bias_i[..., 12, 6])
-            np.subtract(-sqrt_info_12_13 + dJ_speed_bias_i_e3_7*sqrt_info_12_3 + dJ_speed_bias_i_e4_7*sqrt_info_12_4 + dJ_speed_bias_i_e5_7*sqrt_info_12_5 - J_alpha_bg_0_1*sqrt_info_12_0 - J_alpha_bg_1_1*sqrt_info_12_1 - J_alpha_bg_2_1*sqrt_info_12_2 - J_beta_bg_0_1*sqrt_info_12_6 - J_beta_bg_1_1*sqrt_info_12_7, J_beta_bg_2_1*sqrt_info_12_8, out=J_speed_bias_i[..., 12, 7])
-            np.subtract(-sqrt_info_12_14 + dJ_speed_bias_i_e3_8*sqrt_info_12_3 + dJ_speed_bias_i_e4_8*sqrt_info_12_4 + dJ_speed_bias_i_e5_8*sqrt_info_12_5 - J_alpha_bg_0_2*sqrt_info_12_0 - J_alpha_bg_1_2*sqrt_info_12_1 - J_alpha_bg_2_2*sqrt_info_12_2 - J_beta_bg_0_2*sqrt_info_12_6 - J_beta_bg_1_2*sqrt_info_12_7, J_beta_bg_2_2*sqrt_info_12_8, out=J_speed_bias_i[..., 12, 8])
-            np.add(-tmp171 + dJ_speed_bias_i_e0_0*sqrt_info_13_0 + dJ_speed_bias_i_e1_0*sqrt_info_13_1, dJ_speed_bias_i_e2_0*sqrt_info_13_2, out=J_speed_bias_i[..., 13, 0])
-            np.add(-tmp172 + dJ_speed_bias_i_e0_1*sqrt_info_13_0 + dJ_speed_bias_i_e1_1*sqrt_info_13_1, dJ_speed_bias_i_e2_1*sqrt_info_13_2, out=J_speed_bias_i[..., 13, 1])
-            np.add(-tmp173 + dJ_speed_bias_i_e0_2*sqrt_info_13_0 + dJ_speed_bias_i_e1_2*sqrt_info_13_1, dJ_speed_bias_i_e2_2*sqrt_info_13_2, out=J_speed_bias_i[..., 13, 2])
+            np.subtract(dJ_speed_bias_i_e3_6*sqrt_info_12_3 - sqrt_info_12_12 + dJ_speed_bias_i_e4_6*sqrt_info_12_4 + dJ_speed_bias_i_e5_6*sqrt_info_12_5 - J_alpha_bg_0_0*sqrt_info_12_0 - J_alpha_bg_1_0*sqrt_info_12_1 - J_alpha_bg_2_0*sqrt_info_12_2 - J_beta_bg_0_0*sqrt_info_12_6 - J_beta_bg_1_0*sqrt_info_12_7, J_beta_bg_2_0*sqrt_info_12_8, out=J_speed_bias_i[..., 12, 6])
+            np.subtract(dJ_speed_bias_i_e3_7*sqrt_info_12_3 - sqrt_info_12_13 + dJ_speed_bias_i_e4_7*sqrt_info_12_4 + dJ_speed_bias_i_e5_7*sqrt_info_12_5 - J_alpha_bg_0_1*sqrt_info_12_0 - J_alpha_bg_1_1*sqrt_info_12_1 - J_alpha_bg_2_1*sqrt_info_12_2 - J_beta_bg_0_1*sqrt_info_12_6 - J_beta_bg_1_1*sqrt_info_12_7, J_beta_bg_2_1*sqrt_info_12_8, out=J_speed_bias_i[..., 12, 7])
+            np.subtract(dJ_speed_bias_i_e3_8*sqrt_info_12_3 - sqrt_info_12_14 + dJ_speed_bias_i_e4_8*sqrt_info_12_4 + dJ_speed_bias_i_e5_8*sqrt_info_12_5 - J_alpha_bg_0_2*sqrt_info_12_0 - J_alpha_bg_1_2*sqrt_info_12_1 - J_alpha_bg_2_2*sqrt_info_12_2 - J_beta_bg_0_2*sqrt_info_12_6 - J_beta_bg_1_2*sqrt_info_12_7, J_beta_bg_2_2*sqrt_info_12_8, out=J_speed_bias_i[..., 12, 8])
+            np.add(dJ_speed_bias_i_e0_0*sqrt_info_13_0 - tmp171 + dJ_speed_bias_i_e1_0*sqrt_info_13_1, dJ_speed_bias_i_e2_0*sqrt_info_13_2, out=J_speed_bias_i[..., 13, 0])
+            np.add(dJ_speed_bias_i_e0_1*sqrt_info_13_0 - tmp172 + dJ_speed_bias_i_e1_1*sqrt_info_13_1, dJ_speed_bias_i_e2_1*sqrt_info_13_2, out=J_speed_bias_i[..., 13, 1])
+            np.add(dJ_speed_bias_i_e0_2*sqrt_info_13_0 - tmp173 + dJ_speed_bias_i_e1_2*sqrt_info_13_1, dJ_speed_bias_i_e2_2*sqrt_info_13_2, out=J_speed_bias_i[..., 13, 2])
             np.subtract(-sqrt_info_13_9 - J_alpha_ba_0_0*sqrt_info_13_0 - J_alpha_ba_1_0*sqrt_info_13_1 - J_alpha_ba_2_0*sqrt_info_13_2 - J_beta_ba_0_0*sqrt_info_13_6 - J_beta_ba_1_0*sqrt_info_13_7, J_beta_ba_2_0*sqrt_info_13_8, out=J_speed_bias_i[..., 13, 3])
             np.subtract(-sqrt_info_13_10 - J_alpha_ba_0_1*sqrt_info_13_0 - J_alpha_ba_1_1*sqrt_info_13_1 - J_alpha_ba_2_1*sqrt_info_13_2 - J_beta_ba_0_1*sqrt_info_13_6 - J_beta_ba_1_1*sqrt_info_13_7, J_beta_ba_2_1*sqrt_info_13_8, out=J_speed_bias_i[..., 13, 4])
             np.subtract(-sqrt_info_13_11 - J_alpha_ba_0_2*sqrt_info_13_0 - J_alpha_ba_1_2*sqrt_info_13_1 - J_alpha_ba_2_2*sqrt_info_13_2 - J_beta_ba_0_2*sqrt_info_13_6 - J_beta_ba_1_2*sqrt_info_13_7, J_beta_ba_2_2*sqrt_info_13_8, out=J_speed_bias_i[..., 13, 5])
-            np.subtract(-sqrt_info_13_12 + dJ_speed_bias_i_e3_6*sqrt_info_13_3 + dJ_speed_bias_i_e4_6*sqrt_info_13_4 + dJ_speed_bias_i_e5_6*sqrt_info_13_5 - J_alpha_bg_0_0*sqrt_info_13_0 - J_alpha_bg_1_0*sqrt_info_13_1 - J_alpha_bg_2_0*sqrt_info_13_2 - J_beta_bg_0_0*sqrt_info_13_6 - J_beta_bg_1_0*sqrt_info_13_7, J_beta_bg_2_0*sqrt_info_13_8, out=J_speed_bias_i[..., 13, 6])
-            np.subtract(-sqrt_info_13_13 + dJ_speed_bias_i_e3_7*sqrt_info_13_3 + dJ_speed_bias_i_e4_7*sqrt_info_13_4 + dJ_speed_bias_i_e5_7*sqrt_info_13_5 - J_alpha_bg_0_1*sqrt_info_13_0 - J_alpha_bg_1_1*sqrt_info_13_1 - J_alpha_bg_2_1*sqrt_info_13_2 - J_beta_bg_0_1*sqrt_info_13_6 - J_beta_bg_1_1*sqrt_info_13_7, J_beta_bg_2_1*sqrt_info_13_8, out=J_speed_bias_i[..., 13, 7])
-            np.subtract(-sqrt_info_13_14 + dJ_speed_bias_i_e3_8*sqrt_info_13_3 + dJ_speed_bias_i_e4_8*sqrt_info_13_4 + dJ_speed_bias_i_e5_8*sqrt_info_13_5 - J_alpha_bg_0_2*sqrt_info_13_0 - J_alpha_bg_1_2*sqrt_info_13_1 - J_alpha_bg_2_2*sqrt_info_13_2 - J_beta_bg_0_2*sqrt_info_13_6 - J_beta_bg_1_2*sqrt_info_13_7, J_beta_bg_2_2*sqrt_info_13_8, out=J_speed_bias_i[..., 13, 8])
-            np.add(-tmp174 + dJ_speed_bias_i_e0_0*sqrt_info_14_0 + dJ_speed_bias_i_e1_0*sqrt_info_14_1, dJ_speed_bias_i_e2_0*sqrt_info_14_2, out=J_speed_bias_i[..., 14, 0])
+            np.subtract(dJ_speed_bias_i_e3_6*sqrt_info_13_3 - sqrt_info_13_12 + dJ_speed_bias_i_e4_6*sqrt_info_13_4 + dJ_speed_bias_i_e5_6*sqrt_info_13_5 - J_alpha_bg_0_0*sqrt_info_13_0 - J_alpha_bg_1_0*sqrt_info_13_1 - J_alpha_bg_2_0*sqrt_info_13_2 - J_beta_bg_0_0*sqrt_info_13_6 - J_beta_bg_1_0*sqrt_info_13_7, J_beta_bg_2_0*sqrt_info_13_8, out=J_speed_bias_i[..., 13, 6])
+            np.subtract(dJ_speed_bias_i_e3_7*sqrt_info_13_3 - sqrt_info_13_13 + dJ_speed_bias_i_e4_7*sqrt_info_13_4 + dJ_speed_bias_i_e5_7*sqrt_info_13_5 - J_alpha_bg_0_1*sqrt_info_13_0 - J_alpha_bg_1_1*sqrt_info_13_1 - J_alpha_bg_2_1*sqrt_info_13_2 - J_beta_bg_0_1*sqrt_info_13_6 - J_beta_bg_1_1*sqrt_info_13_7, J_beta_bg_2_1*sqrt_info_13_8, out=J_speed_bias_i[..., 13, 7])
+            np.subtract(dJ_speed_bias_i_e3_8*sqrt_info_13_3 - sqrt_info_13_14 + dJ_speed_bias_i_e4_8*sqrt_info_13_4 + dJ_speed_bias_i_e5_8*sqrt_info_13_5 - J_alpha_bg_0_2*sqrt_info_13_0 - J_alpha_bg_1_2*sqrt_info_13_1 - J_alpha_bg_2_2*sqrt_info_13_2 - J_beta_bg_0_2*sqrt_info_13_6 - J_beta_bg_1_2*sqrt_info_13_7, J_beta_bg_2_2*sqrt_info_13_8, out=J_speed_bias_i[..., 13, 8])
+            np.add(dJ_speed_bias_i_e0_0*sqrt_info_14_0 - tmp174 + dJ_speed_bias_i_e1_0*sqrt_info_14_1, dJ_speed_bias_i_e2_0*sqrt_info_14_2, out=J_speed_bias_i[..., 14, 0])
             del dJ_speed_bias_i_e0_0, dJ_speed_bias_i_e1_0, dJ_speed_bias_i_e2_0
-            np.add(-tmp175 + dJ_speed_bias_i_e0_1*sqrt_info_14_0 + dJ_speed_bias_i_e1_1*sqrt_info_14_1, dJ_speed_bias_i_e2_1*sqrt_info_14_2, out=J_speed_bias_i[..., 14, 1])
+            np.add(dJ_speed_bias_i_e0_1*sqrt_info_14_0 - tmp175 + dJ_speed_bias_i_e1_1*sqrt_info_14_1, dJ_speed_bias_i_e2_1*sqrt_info_14_2, out=J_speed_bias_i[..., 14, 1])
             del dJ_speed_bias_i_e0_1, dJ_speed_bias_i_e1_1, dJ_speed_bias_i_e2_1
-            np.add(-tmp176 + dJ_speed_bias_i_e0_2*sqrt_info_14_0 + dJ_speed_bias_i_e1_2*sqrt_info_14_1, dJ_speed_bias_i_e2_2*sqrt_info_14_2, out=J_speed_bias_i[..., 14, 2])
+            np.add(dJ_speed_bias_i_e0_2*sqrt_info_14_0 - tmp176 + dJ_speed_bias_i_e1_2*sqrt_info_14_1, dJ_speed_bias_i_e2_2*sqrt_info_14_2, out=J_speed_bias_i[..., 14, 2])
             del dJ_speed_bias_i_e0_2, dJ_speed_bias_i_e1_2, dJ_speed_bias_i_e2_2
             np.subtract(-sqrt_info_14_9 - J_alpha_ba_0_0*sqrt_info_14_0 - J_alpha_ba_1_0*sqrt_info_14_1 - J_alpha_ba_2_0*sqrt_info_14_2 - J_beta_ba_0_0*sqrt_info_14_6 - J_beta_ba_1_0*sqrt_info_14_7, J_beta_ba_2_0*sqrt_info_14_8, out=J_speed_bias_i[..., 14, 3])
             np.subtract(-sqrt_info_14_10 - J_alpha_ba_0_1*sqrt_info_14_0 - J_alpha_ba_1_1*sqrt_info_14_1 - J_alpha_ba_2_1*sqrt_info_14_2 - J_beta_ba_0_1*sqrt_info_14_6 - J_beta_ba_1_1*sqrt_info_14_7, J_beta_ba_2_1*sqrt_info_14_8, out=J_speed_bias_i[..., 14, 4])
             np.subtract(-sqrt_info_14_11 - J_alpha_ba_0_2*sqrt_info_14_0 - J_alpha_ba_1_2*sqrt_info_14_1 - J_alpha_ba_2_2*sqrt_info_14_2 - J_beta_ba_0_2*sqrt_info_14_6 - J_beta_ba_1_2*sqrt_info_14_7, J_beta_ba_2_2*sqrt_info_14_8, out=J_speed_bias_i[..., 14, 5])
-            np.subtract(-sqrt_info_14_12 + dJ_speed_bias_i_e3_6*sqrt_info_14_3 + dJ_speed_bias_i_e4_6*sqrt_info_14_4 + dJ_speed_bias_i_e5_6*sqrt_info_14_5 - J_alpha_bg_0_0*sqrt_info_14_0 - J_alpha_bg_1_0*sqrt_info_14_1 - J_alpha_bg_2_0*sqrt_info_14_2 - J_beta_bg_0_0*sqrt_info_14_6 - J_beta_bg_1_0*sqrt_info_14_7, J_beta_bg_2_0*sqrt_info_14_8, out=J_speed_bias_i[..., 14, 6])
+            np.subtract(dJ_speed_bias_i_e3_6*sqrt_info_14_3 - sqrt_info_14_12 + dJ_speed_bias_i_e4_6*sqrt_info_14_4 + dJ_speed_bias_i_e5_6*sqrt_info_14_5 - J_alpha_bg_0_0*sqrt_info_14_0 - J_alpha_bg_1_0*sqrt_info_14_1 - J_alpha_bg_2_0*sqrt_info_14_2 - J_beta_bg_0_0*sqrt_info_14_6 - J_beta_bg_1_0*sqrt_info_14_7, J_beta_bg_2_0*sqrt_info_14_8, out=J_speed_bias_i[..., 14, 6])
             del dJ_speed_bias_i_e3_6, dJ_speed_bias_i_e4_6, dJ_speed_bias_i_e5_6
-            np.subtract(-sqrt_info_14_13 + dJ_speed_bias_i_e3_7*sqrt_info_14_3 + dJ_speed_bias_i_e4_7*sqrt_info_14_4 + dJ_speed_bias_i_e5_7*sqrt_info_14_5 - J_alpha_bg_0_1*sqrt_info_14_0 - J_alpha_bg_1_1*sqrt_info_14_1 - J_alpha_bg_2_1*sqrt_info_14_2 - J_beta_bg_0_1*sqrt_info_14_6 - J_beta_bg_1_1*sqrt_info_14_7, J_beta_bg_2_1*sqrt_info_14_8, out=J_speed_bias_i[..., 14, 7])
+            np.subtract(dJ_speed_bias_i_e3_7*sqrt_info_14_3 - sqrt_info_14_13 + dJ_speed_bias_i_e4_7*sqrt_info_14_4 + dJ_speed_bias_i_e5_7*sqrt_info_14_5 - J_alpha_bg_0_1*sqrt_info_14_0 - J_alpha_bg_1_1*sqrt_info_14_1 - J_alpha_bg_2_1*sqrt_info_14_2 - J_beta_bg_0_1*sqrt_info_14_6 - J_beta_bg_1_1*sqrt_info_14_7, J_beta_bg_2_1*sqrt_info_14_8, out=J_speed_bias_i[..., 14, 7])
             del dJ_speed_bias_i_e3_7, dJ_speed_bias_i_e4_7, dJ_speed_bias_i_e5_7
-            np.subtract(-sqrt_info_14_14 + dJ_speed_bias_i_e3_8*sqrt_info_14_3 + dJ_speed_bias_i_e4_8*sqrt_info_14_4 + dJ_speed_bias_i_e5_8*sqrt_info_14_5 - J_alpha_bg_0_2*sqrt_info_14_0 - J_alpha_bg_1_2*sqrt_info_14_1 - J_alpha_bg_2_2*sqrt_info_14_2 - J_beta_bg_0_2*sqrt_info_14_6 - J_beta_bg_1_2*sqrt_info_14_7, J_beta_bg_2_2*sqrt_info_14_8, out=J_speed_bias_i[..., 14, 8])
+            np.subtract(dJ_speed_bias_i_e3_8*sqrt_info_14_3 - sqrt_info_14_14 + dJ_speed_bias_i_e4_8*sqrt_info_14_4 + dJ_speed_bias_i_e5_8*sqrt_info_14_5 - J_alpha_bg_0_2*sqrt_info_14_0 - J_alpha_bg_1_2*sqrt_info_14_1 - J_alpha_bg_2_2*sqrt_info_14_2 - J_beta_bg_0_2*sqrt_info_14_6 - J_beta_bg_1_2*sqrt_info_14_7, J_beta_bg_2_2*sqrt_info_14_8, out=J_speed_bias_i[..., 14, 8])
             del dJ_speed_bias_i_e3_8, dJ_speed_bias_i_e4_8, dJ_speed_bias_i_e5_8
         if with_J_speed_bias_j:
             # J_speed_bias_j: ∂e/∂[δv_j, δb_aj, δb_gj] (J[3]), times W

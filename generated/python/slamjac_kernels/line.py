@@ -152,7 +152,7 @@ def _line_reprojection_error_se3_left_chunk(U, w, R, t, intrinsics, x_s, x_e, e,
     inv_norm0 = 1.0/np.sqrt(tmp2)
     L_c2 = R_2_0*L_w0 + R_2_1*L_w1 + R_2_2*L_w2 + d_c1*t_0 - d_c0*t_1
     del L_w0, L_w1, L_w2
-    l2 = -tmp0*intrinsics_2 - tmp1*intrinsics_3 + L_c2*intrinsics_0*intrinsics_1
+    l2 = L_c2*intrinsics_0*intrinsics_1 - tmp0*intrinsics_2 - tmp1*intrinsics_3
     tmp3 = l2 + tmp0*x_s_0 + tmp1*x_s_1
     tmp15 = l2 + tmp0*x_e_0 + tmp1*x_e_1
     del l2
@@ -258,7 +258,7 @@ def _line_reprojection_error_se3_left_chunk(U, w, R, t, intrinsics, x_s, x_e, e,
             tmp58 = tmp78 + tmp76*t_1 - tmp73*t_0
             tmp64 = tmp58*tmp8
             del tmp58
-            tmp59 = -tmp76 + tmp78*t_1 - tmp77*t_2
+            tmp59 = tmp78*t_1 - tmp76 - tmp77*t_2
             del tmp76
             tmp60 = tmp73 + tmp78*t_0 - tmp75*t_2
             del tmp73, tmp78
@@ -270,14 +270,14 @@ def _line_reprojection_error_se3_left_chunk(U, w, R, t, intrinsics, x_s, x_e, e,
             np.multiply(-w_1, tmp62 + de0_dL_c0*tmp23 - de0_dL_c1*tmp28, out=J_line[..., 0, 0])
             np.multiply(-w_0, tmp63 + de0_dL_c0*tmp29 + de0_dL_c1*tmp30, out=J_line[..., 0, 1])
             np.add(tmp64 + de0_dL_c0*tmp47, de0_dL_c1*tmp54, out=J_line[..., 0, 2])
-            np.subtract(-tmp65 + de0_dL_c0*tmp59, de0_dL_c1*tmp60, out=J_line[..., 0, 3])
+            np.subtract(de0_dL_c0*tmp59 - tmp65, de0_dL_c1*tmp60, out=J_line[..., 0, 3])
             np.multiply(-w_1, tmp62 + de1_dL_c0*tmp23 - de1_dL_c1*tmp28, out=J_line[..., 1, 0])
             del tmp23, tmp28, tmp62
             np.multiply(-w_0, tmp63 + de1_dL_c0*tmp29 + de1_dL_c1*tmp30, out=J_line[..., 1, 1])
             del tmp29, tmp30, tmp63
             np.add(tmp64 + de1_dL_c0*tmp47, de1_dL_c1*tmp54, out=J_line[..., 1, 2])
             del tmp47, tmp54, tmp64
-            np.subtract(-tmp65 + de1_dL_c0*tmp59, de1_dL_c1*tmp60, out=J_line[..., 1, 3])
+            np.subtract(de1_dL_c0*tmp59 - tmp65, de1_dL_c1*tmp60, out=J_line[..., 1, 3])
             del tmp59, tmp60, tmp65
         if with_J_pose:
             tmp14 = inv_norm0*tmp1
@@ -421,7 +421,7 @@ def _line_reprojection_error_se3_right_chunk(U, w, R, t, intrinsics, x_s, x_e, e
     tmp2 = (tmp0*tmp0) + (tmp1*tmp1)
     inv_norm0 = 1.0/np.sqrt(tmp2)
     L_c2 = R_2_0*L_w0 + R_2_1*L_w1 + R_2_2*L_w2 + d_c1*t_0 - d_c0*t_1
-    l2 = -tmp0*intrinsics_2 - tmp1*intrinsics_3 + L_c2*intrinsics_0*intrinsics_1
+    l2 = L_c2*intrinsics_0*intrinsics_1 - tmp0*intrinsics_2 - tmp1*intrinsics_3
     del L_c2
     tmp3 = l2 + tmp0*x_s_0 + tmp1*x_s_1
     tmp15 = l2 + tmp0*x_e_0 + tmp1*x_e_1

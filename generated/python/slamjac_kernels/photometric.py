@@ -154,7 +154,7 @@ def _host_to_target_warp_chunk(R, t, p1, rho, intrinsics, p2, J_pose, J_rho, J_i
             np.multiply(-de1_dintrinsics1, intrinsics_0, out=J_pose[..., 0, 2])
             np.multiply(tmp2, rho, out=J_pose[..., 0, 3])
             np.multiply(de0_dX_s2, rho, out=J_pose[..., 0, 5])
-            np.add(-intrinsics_1, X_s1*de1_dX_s2, out=J_pose[..., 1, 0])
+            np.subtract(X_s1*de1_dX_s2, intrinsics_1, out=J_pose[..., 1, 0])
             del X_s1
             np.multiply(-X_s0, de1_dX_s2, out=J_pose[..., 1, 1])
             del X_s0
@@ -351,13 +351,13 @@ def _photometric_error_chunk(R, t, p1, rho, intrinsics, I1, I2, grad_I2, e, J_po
             tmp15 = tmp10 + tmp12 + tmp13
             del tmp10, tmp12, tmp13
             # J_intrinsics: ∂/∂[fx, fy, cx, cy] through back-projection and projection (eq 190)
-            np.add(-neg_de0_dintrinsics0, tmp14*tmp7, out=J_intrinsics[..., 0, 0])
+            np.subtract(tmp14*tmp7, neg_de0_dintrinsics0, out=J_intrinsics[..., 0, 0])
             del neg_de0_dintrinsics0, tmp7
-            np.add(-neg_de0_dintrinsics1, tmp11*tmp15, out=J_intrinsics[..., 0, 1])
+            np.subtract(tmp11*tmp15, neg_de0_dintrinsics1, out=J_intrinsics[..., 0, 1])
             del neg_de0_dintrinsics1, tmp11
-            np.add(-grad_I2_0, neg_invintrinsics0*tmp14, out=J_intrinsics[..., 0, 2])
+            np.subtract(neg_invintrinsics0*tmp14, grad_I2_0, out=J_intrinsics[..., 0, 2])
             del neg_invintrinsics0, tmp14
-            np.add(-grad_I2_1, neg_invintrinsics1*tmp15, out=J_intrinsics[..., 0, 3])
+            np.subtract(neg_invintrinsics1*tmp15, grad_I2_1, out=J_intrinsics[..., 0, 3])
             del neg_invintrinsics1, tmp15
 
 
@@ -476,12 +476,12 @@ def _photometric_error_bilinear_chunk(R, t, p1, rho, intrinsics, I1, corner, pat
     tmp4 = patch_2 - patch_3
     tmp6 = patch_0 - patch_1
     tmp5 = patch_0
-    tmp7 = -tmp5 + frac0*tmp6
+    tmp7 = frac0*tmp6 - tmp5
     # e: the residual
     np.subtract(I1 + tmp7 + frac1*(patch_0 - patch_2), neg_de0_dpatch3*(tmp6 - tmp4), out=e[..., 0])
     del neg_de0_dpatch3
     if with_J_pose or with_J_rho or with_J_intrinsics:
-        de0_dfrac1 = -tmp7 - patch_2 + frac0*tmp4
+        de0_dfrac1 = frac0*tmp4 - tmp7 - patch_2
         del frac0, tmp4, tmp7
         tmp10 = de0_dfrac1*intrinsics_1
         tmp8 = patch_2
@@ -495,7 +495,7 @@ def _photometric_error_bilinear_chunk(R, t, p1, rho, intrinsics, I1, corner, pat
         del inv_X_s2
         if with_J_pose:
             # J_pose: ∂/∂δξ for T ← Exp(δξ)·T (eqs 77, 93)
-            np.add(-tmp10, X_s1*de0_dX_s2, out=J_pose[..., 0, 0])
+            np.subtract(X_s1*de0_dX_s2, tmp10, out=J_pose[..., 0, 0])
             del tmp10
             np.subtract(de0_dfrac0*intrinsics_0, X_s0*de0_dX_s2, out=J_pose[..., 0, 1])
             np.subtract(X_s0*de0_dX_s1, X_s1*de0_dX_s0, out=J_pose[..., 0, 2])

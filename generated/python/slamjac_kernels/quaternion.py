@@ -185,7 +185,7 @@ def _quaternion_rotate_point_chunk(q, X, X_rot, J_q, J_v, J_theta_left, J_theta_
         del tmp6
         tmp32 = tmp30 + tmp31
         if with_J_theta_left:
-            tmp33 = -tmp29 - tmp32 + tmp4*q_0
+            tmp33 = tmp4*q_0 - tmp29 - tmp32
             # J_theta_left: ∂X'/∂δθ for q ← Exp(δθ) ⊗ q
             J_theta_left[..., 0, 0] = tmp33
             J_theta_left[..., 0, 1] = tmp21
@@ -230,15 +230,15 @@ def _quaternion_rotate_point_chunk(q, X, X_rot, J_q, J_v, J_theta_left, J_theta_
         tmp40 = (q_3*q_3)
         tmp41 = tmp39 - tmp40
         tmp42 = q_0*q_3
-        tmp46 = -tmp42 + q_1*q_2
+        tmp46 = q_1*q_2 - tmp42
         tmp43 = q_0*q_2
         tmp47 = tmp43 + q_1*q_3
         tmp48 = tmp42 + q_1*q_2
         del tmp42
         tmp44 = -tmp36
         tmp45 = q_0*q_1
-        tmp49 = -tmp45 + q_2*q_3
-        tmp50 = -tmp43 + q_1*q_3
+        tmp49 = q_2*q_3 - tmp45
+        tmp50 = q_1*q_3 - tmp43
         del tmp43
         tmp51 = tmp45 + q_2*q_3
         del tmp45

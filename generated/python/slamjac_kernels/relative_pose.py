@@ -170,7 +170,7 @@ def _relative_pose_error_se3_left_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i, 
     del z_hat_R01, z_hat_R11, z_hat_R21
     E_R22 = R_ij_0_2*z_hat_R02 + R_ij_1_2*z_hat_R12 + R_ij_2_2*z_hat_R22
     del z_hat_R02, z_hat_R12, z_hat_R22
-    e_cos0 = (-1.0 + E_R00 + E_R11 + E_R22)/2.0
+    e_cos0 = (E_R00 - 1.0 + E_R11 + E_R22)/2.0
     tmp6 = -e_cos0
     e_axis_pi0 = e_sin_axis0*(E_R00 + tmp6) + e_sin_axis1*tmp3 + tmp4*tmp5
     del E_R00
@@ -267,7 +267,7 @@ def _relative_pose_error_se3_left_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i, 
         tmp21 = tmp124/2.0
         del tmp124
         tmp22 = f0*tmp1
-        tmp23 = -1.0 + f0*tmp2
+        tmp23 = f0*tmp2 - 1.0
         tmp24 = tmp22 + tmp23
         tmp25 = R_j_0_1*tmp21 + R_j_0_2*tmp18 - R_j_0_0*tmp24
         tmp27 = R_j_1_1*tmp21 + R_j_1_2*tmp18 - R_j_1_0*tmp24
@@ -294,7 +294,7 @@ def _relative_pose_error_se3_left_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i, 
         del tmp17
         tmp40 = tmp128/2.0
         del tmp128
-        tmp41 = -1.0 + tmp22 + tmp34
+        tmp41 = tmp22 - 1.0 + tmp34
         del tmp22, tmp34
         tmp42 = R_j_0_0*tmp40 + R_j_0_1*tmp39 - R_j_0_2*tmp41
         tmp44 = R_j_1_0*tmp40 + R_j_1_1*tmp39 - R_j_1_2*tmp41
@@ -443,11 +443,11 @@ def _relative_pose_error_se3_left_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i, 
             del tmp28
             J_i[..., 3, 5] = tmp30
             del tmp30
-            np.add(-tmp98, tmp35*tmp68, out=J_i[..., 4, 0])
+            np.subtract(tmp35*tmp68, tmp98, out=J_i[..., 4, 0])
             del tmp68
-            np.add(-tmp99, tmp35*tmp80, out=J_i[..., 4, 1])
+            np.subtract(tmp35*tmp80, tmp99, out=J_i[..., 4, 1])
             del tmp80
-            np.add(-tmp100, tmp35*tmp89, out=J_i[..., 4, 2])
+            np.subtract(tmp35*tmp89, tmp100, out=J_i[..., 4, 2])
             del tmp89
             J_i[..., 4, 3] = tmp36
             J_i[..., 4, 4] = tmp37
@@ -638,7 +638,7 @@ def _relative_pose_error_se3_right_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i,
     e_sin_axis2 = E_R10/2.0 - tmp15
     E_R11 = R_ij_0_1*tmp4 + R_ij_1_1*tmp7 + R_ij_2_1*tmp10
     E_R22 = R_ij_0_2*tmp5 + R_ij_1_2*tmp8 + R_ij_2_2*tmp11
-    tmp112 = -1.0 + E_R00 + E_R11 + E_R22
+    tmp112 = E_R00 - 1.0 + E_R11 + E_R22
     e_cos0 = tmp112/2.0
     del tmp112
     tmp16 = -e_cos0
@@ -704,13 +704,13 @@ def _relative_pose_error_se3_right_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i,
     del tmp103, tmp104, tmp105
     tmp20 = E_t1*e_w2
     tmp21 = E_t0*e_w1
-    tmp22 = -tmp21 + E_t1*e_w0
+    tmp22 = E_t1*e_w0 - tmp21
     tmp23 = E_t0*e_w2
     tmp24 = E_t2*e_w0
     tmp25 = tmp23 - tmp24
     e3 = E_t0 + tmp20/2.0 + f1*(e_w1*tmp22 - e_w2*tmp25) - E_t2*e_w1/2.0
     del E_t0
-    tmp26 = -tmp20 + E_t2*e_w1
+    tmp26 = E_t2*e_w1 - tmp20
     del tmp20
     e4 = E_t1 + tmp24/2.0 - tmp23/2.0 + f1*(e_w2*tmp26 - e_w0*tmp22)
     del tmp22, tmp23, tmp24
@@ -743,7 +743,7 @@ def _relative_pose_error_se3_right_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i,
         tmp38 = 1.0 - f0*tmp2
         tmp39 = tmp38 - tmp37
         tmp49 = e_w0/2.0
-        tmp50 = -tmp49 + e_w1*e_w2*f0
+        tmp50 = e_w1*e_w2*f0 - tmp49
         tmp51 = tmp27 + tmp29
         del tmp27, tmp29
         tmp52 = f0*tmp0
@@ -1051,7 +1051,7 @@ def _relative_pose_error_g2o_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i, J_j):
     e_sin_axis2 = E_R10/2.0 - tmp15
     E_R11 = R_j_0_1*tmp4 + R_j_1_1*tmp7 + R_j_2_1*tmp10
     E_R22 = R_j_0_2*tmp5 + R_j_1_2*tmp8 + R_j_2_2*tmp11
-    tmp133 = -1.0 + E_R00 + E_R11 + E_R22
+    tmp133 = E_R00 - 1.0 + E_R11 + E_R22
     e_cos0 = tmp133/2.0
     del tmp133
     tmp16 = -e_cos0
@@ -1110,13 +1110,13 @@ def _relative_pose_error_g2o_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i, J_j):
     del tmp130, tmp131, tmp132
     tmp20 = E_t1*e_w2
     tmp21 = E_t0*e_w1
-    tmp22 = -tmp21 + E_t1*e_w0
+    tmp22 = E_t1*e_w0 - tmp21
     tmp23 = E_t0*e_w2
     tmp24 = E_t2*e_w0
     tmp25 = tmp23 - tmp24
     e3 = E_t0 + tmp20/2.0 + f1*(e_w1*tmp22 - e_w2*tmp25) - E_t2*e_w1/2.0
     del E_t0
-    tmp26 = -tmp20 + E_t2*e_w1
+    tmp26 = E_t2*e_w1 - tmp20
     del tmp20
     e4 = E_t1 + tmp24/2.0 - tmp23/2.0 + f1*(e_w2*tmp26 - e_w0*tmp22)
     del tmp22, tmp23, tmp24
@@ -1151,7 +1151,7 @@ def _relative_pose_error_g2o_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i, J_j):
         tmp40 = tmp27 + tmp29
         del tmp27, tmp29
         tmp41 = e_w0/2.0
-        tmp42 = -tmp41 + e_w1*e_w2*f0
+        tmp42 = e_w1*e_w2*f0 - tmp41
         tmp43 = f0*tmp0
         tmp44 = tmp35 - tmp43
         del tmp35
@@ -1489,7 +1489,7 @@ def _relative_pose_error_se3_left_approximate1_chunk(R_i, t_i, R_j, t_j, R_ij, t
     del z_hat_R01, z_hat_R11, z_hat_R21
     E_R22 = R_ij_0_2*z_hat_R02 + R_ij_1_2*z_hat_R12 + R_ij_2_2*z_hat_R22
     del z_hat_R02, z_hat_R12, z_hat_R22
-    e_cos0 = (-1.0 + E_R00 + E_R11 + E_R22)/2.0
+    e_cos0 = (E_R00 - 1.0 + E_R11 + E_R22)/2.0
     tmp3 = -e_cos0
     e_axis_pi0 = e_sin_axis0*(E_R00 + tmp3) + e_sin_axis1*tmp0 + tmp1*tmp2
     del E_R00
@@ -1859,7 +1859,7 @@ def _relative_pose_error_se3_left_approximate0_chunk(R_i, t_i, R_j, t_j, R_ij, t
     del z_hat_R01, z_hat_R11, z_hat_R21
     E_R22 = R_ij_0_2*z_hat_R02 + R_ij_1_2*z_hat_R12 + R_ij_2_2*z_hat_R22
     del z_hat_R02, z_hat_R12, z_hat_R22
-    tmp45 = -1.0 + E_R00 + E_R11 + E_R22
+    tmp45 = E_R00 - 1.0 + E_R11 + E_R22
     e_cos0 = tmp45/2.0
     del tmp45
     tmp4 = -e_cos0
@@ -1921,14 +1921,14 @@ def _relative_pose_error_se3_left_approximate0_chunk(R_i, t_i, R_j, t_j, R_ij, t
     E_t1 = R_ij_0_1*tmp39 + R_ij_1_1*tmp40 + R_ij_2_1*tmp41
     del tmp39, tmp40, tmp41
     tmp9 = E_t0*e_w1
-    tmp10 = -tmp9 + E_t1*e_w0
+    tmp10 = E_t1*e_w0 - tmp9
     tmp11 = E_t0*e_w2
     tmp12 = E_t2*e_w0
     tmp13 = tmp11 - tmp12
     tmp8 = E_t1*e_w2
     e3 = E_t0 + tmp8/2.0 + f0*(e_w1*tmp10 - e_w2*tmp13) - E_t2*e_w1/2.0
     del E_t0
-    tmp14 = -tmp8 + E_t2*e_w1
+    tmp14 = E_t2*e_w1 - tmp8
     del tmp8
     e4 = E_t1 + tmp12/2.0 - tmp11/2.0 + f0*(e_w2*tmp14 - e_w0*tmp10)
     del tmp10, tmp11, tmp12
@@ -2116,7 +2116,7 @@ def _se3_log_chunk(R, t, xi, J_right, J_left):
     t_0 = t[..., 0]
     t_1 = t[..., 1]
     t_2 = t[..., 2]
-    tmp87 = -1.0 + R_0_0 + R_1_1 + R_2_2
+    tmp87 = R_0_0 - 1.0 + R_1_1 + R_2_2
     xi_cos0 = tmp87/2.0
     del tmp87
     tmp7 = -xi_cos0
@@ -2172,7 +2172,7 @@ def _se3_log_chunk(R, t, xi, J_right, J_left):
     tmp14 = xi_w1*t_0
     tmp15 = tmp13 - tmp14
     tmp16 = xi_w0*t_2
-    tmp17 = -tmp16 + xi_w2*t_0
+    tmp17 = xi_w2*t_0 - tmp16
     xi3 = t_0 + tmp12/2.0 - tmp11/2.0 + f1*(tmp15*xi_w1 - tmp17*xi_w2)
     tmp18 = tmp11 - tmp12
     del tmp11, tmp12
@@ -2459,7 +2459,7 @@ def _se3_exp_chunk(xi, R, t):
         del tmp14
         tmp17 = f2*tmp1
         del tmp1
-        tmp18 = -1.0 + f2*tmp2
+        tmp18 = f2*tmp2 - 1.0
         del tmp2
         tmp19 = f0*xi_0
         del f0
@@ -2470,7 +2470,7 @@ def _se3_exp_chunk(xi, R, t):
         np.subtract(xi_4*(tmp15 - tmp9) + xi_5*(tmp16 + tmp6), xi_3*(tmp17 + tmp18), out=t[..., 0])
         np.subtract(xi_3*(tmp15 + tmp9) - xi_4*(tmp18 + tmp21), xi_5*(tmp19 - tmp20), out=t[..., 1])
         del tmp15, tmp18, tmp9
-        np.subtract(xi_3*(tmp16 - tmp6) + xi_4*(tmp19 + tmp20), xi_5*(-1.0 + tmp17 + tmp21), out=t[..., 2])
+        np.subtract(xi_3*(tmp16 - tmp6) + xi_4*(tmp19 + tmp20), xi_5*(tmp17 - 1.0 + tmp21), out=t[..., 2])
         del tmp16, tmp17, tmp19, tmp20, tmp21, tmp6
 
 
@@ -2539,8 +2539,8 @@ def _se3_exp_jacobians_chunk(xi, J_r, J_l):
     tmp7 = f2*xi_0
     tmp8 = tmp6 + tmp7*xi_1
     tmp9 = f0*xi_1
-    tmp10 = -tmp9 + f2*xi_0*xi_2
-    tmp11 = -tmp6 + f2*xi_0*xi_1
+    tmp10 = f2*xi_0*xi_2 - tmp9
+    tmp11 = f2*xi_0*xi_1 - tmp6
     del tmp6
     tmp12 = f2*tmp0
     tmp13 = tmp4 - tmp12
@@ -2550,7 +2550,7 @@ def _se3_exp_jacobians_chunk(xi, J_r, J_l):
     tmp16 = tmp14 + tmp15*xi_2
     tmp17 = tmp9 + tmp7*xi_2
     del tmp9
-    tmp18 = -tmp14 + f2*xi_1*xi_2
+    tmp18 = f2*xi_1*xi_2 - tmp14
     del tmp14
     tmp19 = 1.0 - tmp12 - tmp3
     del tmp12, tmp3

@@ -385,7 +385,7 @@ def _reprojection_error_rotvec_chunk(w, t, X, p, intrinsics, e, J_pose, J_point)
     tmp9 = f2*w_1
     R02 = tmp11 + tmp9
     tmp4 = f0*tmp1
-    tmp5 = -1.0 + f0*tmp2
+    tmp5 = f0*tmp2 - 1.0
     neg_R00 = tmp4 + tmp5
     X_rot0 = X_1*R01 + X_2*R02 - X_0*neg_R00
     X_cam0 = X_rot0 + t_0

@@ -99,7 +99,7 @@ Eigen::Matrix<Scalar, 15, 1> ImuError(
   const Scalar tmp3 = (q_i.y()*q_i.y());
   const Scalar tmp4 = Scalar(2)*tmp3;
   const Scalar tmp5 = (q_i.z()*q_i.z());
-  const Scalar tmp6 = -Scalar(1) + Scalar(2)*tmp5;
+  const Scalar tmp6 = Scalar(2)*tmp5 - Scalar(1);
   const Scalar neg_R_i00 = tmp4 + tmp6;
   const Scalar tmp57 = (delta_t*delta_t)/Scalar(2);
   const Scalar tmp58 = p_j(0) - p_i(0) + tmp57*gravity(0) - delta_t*v_i(0);
@@ -108,7 +108,7 @@ Eigen::Matrix<Scalar, 15, 1> ImuError(
   const Scalar tmp8 = tmp7*q_i.z();
   const Scalar R_i10 = tmp8 + tmp10*q_i.y();
   const Scalar tmp9 = tmp7*q_i.y();
-  const Scalar R_i20 = -tmp9 + Scalar(2)*q_i.x()*q_i.z();
+  const Scalar R_i20 = Scalar(2)*q_i.x()*q_i.z() - tmp9;
   const Scalar tmp59 = p_j(1) - p_i(1) + tmp57*gravity(1) - delta_t*v_i(1);
   const Scalar tmp60 = p_j(2) - p_i(2) + tmp57*gravity(2) - delta_t*v_i(2);
   const Scalar tmp61 = R_i10*tmp59 + R_i20*tmp60;
@@ -116,14 +116,14 @@ Eigen::Matrix<Scalar, 15, 1> ImuError(
   const Scalar tmp11 = (q_i.x()*q_i.x());
   const Scalar tmp12 = Scalar(2)*tmp11;
   const Scalar neg_R_i11 = tmp12 + tmp6;
-  const Scalar R_i01 = -tmp8 + Scalar(2)*q_i.x()*q_i.y();
+  const Scalar R_i01 = Scalar(2)*q_i.x()*q_i.y() - tmp8;
   const Scalar tmp13 = tmp7*q_i.x();
   const Scalar R_i21 = tmp13 + Scalar(2)*q_i.y()*q_i.z();
   const Scalar tmp62 = R_i01*tmp58 + R_i21*tmp60;
   const Scalar R_i22 = Scalar(1) - tmp12 - tmp4;
   const Scalar alpha_c2 = alpha(2) + J_alpha_ba(2, 0)*dba0 + J_alpha_ba(2, 1)*dba1 + J_alpha_ba(2, 2)*dba2 + J_alpha_bg(2, 0)*dbg0 + J_alpha_bg(2, 1)*dbg1 + J_alpha_bg(2, 2)*dbg2;
   const Scalar R_i02 = tmp9 + tmp10*q_i.z();
-  const Scalar R_i12 = -tmp13 + Scalar(2)*q_i.y()*q_i.z();
+  const Scalar R_i12 = Scalar(2)*q_i.y()*q_i.z() - tmp13;
   const Scalar tmp63 = R_i02*tmp58 + R_i12*tmp59;
   const Scalar phi_bg0 = J_gamma_bg(0, 0)*dbg0 + J_gamma_bg(0, 1)*dbg1 + J_gamma_bg(0, 2)*dbg2;
   const Scalar tmp0 = (phi_bg0*phi_bg0);
@@ -273,18 +273,18 @@ Eigen::Matrix<Scalar, 15, 1> ImuError(
       (*J_pose_i)(0, 1) = tmp75;
       (*J_pose_i)(0, 2) = tmp76;
       (*J_pose_i)(0, 3) = Scalar(0);
-      (*J_pose_i)(0, 4) = -tmp63 + dJ_pose_i_R_i20_4*tmp60;
+      (*J_pose_i)(0, 4) = dJ_pose_i_R_i20_4*tmp60 - tmp63;
       (*J_pose_i)(0, 5) = tmp62 + tmp35*tmp59;
       (*J_pose_i)(1, 0) = tmp77;
       (*J_pose_i)(1, 1) = tmp78;
       (*J_pose_i)(1, 2) = tmp79;
       (*J_pose_i)(1, 3) = tmp63 + tmp36*tmp60;
       (*J_pose_i)(1, 4) = Scalar(0);
-      (*J_pose_i)(1, 5) = -tmp61 + dJ_pose_i_R_i01_5*tmp58;
+      (*J_pose_i)(1, 5) = dJ_pose_i_R_i01_5*tmp58 - tmp61;
       (*J_pose_i)(2, 0) = tmp80;
       (*J_pose_i)(2, 1) = tmp81;
       (*J_pose_i)(2, 2) = tmp82;
-      (*J_pose_i)(2, 3) = -tmp62 + dJ_pose_i_R_i12_3*tmp59;
+      (*J_pose_i)(2, 3) = dJ_pose_i_R_i12_3*tmp59 - tmp62;
       (*J_pose_i)(2, 4) = tmp61 + tmp33*tmp58;
       (*J_pose_i)(2, 5) = Scalar(0);
       (*J_pose_i)(3, 0) = Scalar(0);
@@ -309,18 +309,18 @@ Eigen::Matrix<Scalar, 15, 1> ImuError(
       (*J_pose_i)(6, 1) = Scalar(0);
       (*J_pose_i)(6, 2) = Scalar(0);
       (*J_pose_i)(6, 3) = Scalar(0);
-      (*J_pose_i)(6, 4) = -tmp73 + dJ_pose_i_R_i20_4*tmp70;
+      (*J_pose_i)(6, 4) = dJ_pose_i_R_i20_4*tmp70 - tmp73;
       (*J_pose_i)(6, 5) = tmp72 + tmp35*tmp69;
       (*J_pose_i)(7, 0) = Scalar(0);
       (*J_pose_i)(7, 1) = Scalar(0);
       (*J_pose_i)(7, 2) = Scalar(0);
       (*J_pose_i)(7, 3) = tmp73 + tmp36*tmp70;
       (*J_pose_i)(7, 4) = Scalar(0);
-      (*J_pose_i)(7, 5) = -tmp71 + dJ_pose_i_R_i01_5*tmp68;
+      (*J_pose_i)(7, 5) = dJ_pose_i_R_i01_5*tmp68 - tmp71;
       (*J_pose_i)(8, 0) = Scalar(0);
       (*J_pose_i)(8, 1) = Scalar(0);
       (*J_pose_i)(8, 2) = Scalar(0);
-      (*J_pose_i)(8, 3) = -tmp72 + dJ_pose_i_R_i12_3*tmp69;
+      (*J_pose_i)(8, 3) = dJ_pose_i_R_i12_3*tmp69 - tmp72;
       (*J_pose_i)(8, 4) = tmp71 + tmp33*tmp68;
       (*J_pose_i)(8, 5) = Scalar(0);
       (*J_pose_i)(9, 0) = Scalar(0);
@@ -378,7 +378,7 @@ Eigen::Matrix<Scalar, 15, 1> ImuError(
       if (arg0 < Scalar(1.0)) {
         f3 = Scalar(-0.020833333333333332) + arg0*(Scalar(0.0005208333333333333) + arg0*(Scalar(-4.6502976190476195e-06) + arg0*(Scalar(2.152915564373898e-08) + arg0*(Scalar(-6.116237398789482e-11) + arg0*(Scalar(1.176199499767208e-13) + arg0*(Scalar(-1.6336104163433445e-16) + arg0*(Scalar(1.7159773280917484e-19))))))));
       } else {
-        f3 = -sin(sqrt(arg0)/Scalar(2))/(Scalar(2)*(sqrt(arg0)*arg0)) + cos(sqrt(arg0)/Scalar(2))/(Scalar(4)*arg0);
+        f3 = cos(sqrt(arg0)/Scalar(2))/(Scalar(4)*arg0) - sin(sqrt(arg0)/Scalar(2))/(Scalar(2)*(sqrt(arg0)*arg0));
       }
       const Scalar tmp49 = Scalar(2)*f3;
       const Scalar tmp53 = tmp0*tmp49;

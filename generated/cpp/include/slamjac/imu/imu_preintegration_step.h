@@ -68,7 +68,7 @@ Eigen::Matrix<Scalar, 3, 1> ImuPreintegrationStep(
   const Scalar tmp5 = Scalar(1) - Scalar(2)*(gamma.z()*gamma.z());
   const Scalar R_000 = tmp5 - tmp4;
   const Scalar tmp6 = gamma.w()*gamma.z();
-  const Scalar tmp91 = -tmp6 + gamma.x()*gamma.y();
+  const Scalar tmp91 = gamma.x()*gamma.y() - tmp6;
   const Scalar R_001 = Scalar(2)*tmp91;
   const Scalar tmp7 = gamma.w()*gamma.y();
   const Scalar tmp92 = tmp7 + gamma.x()*gamma.z();
@@ -110,7 +110,7 @@ Eigen::Matrix<Scalar, 3, 1> ImuPreintegrationStep(
     f0 = cos(sqrt(arg0)/Scalar(2));
   }
   const Scalar tmp13 = f0*q_inc3;
-  const Scalar tmp97 = -tmp13 + q_inc1*q_inc2;
+  const Scalar tmp97 = q_inc1*q_inc2 - tmp13;
   const Scalar R_inc01 = Scalar(2)*tmp97;
   const Scalar tmp14 = f0*q_inc2;
   const Scalar tmp98 = tmp14 + q_inc1*q_inc3;
@@ -124,10 +124,10 @@ Eigen::Matrix<Scalar, 3, 1> ImuPreintegrationStep(
   const Scalar tmp15 = Scalar(2)*(q_inc1*q_inc1);
   const Scalar R_inc11 = tmp12 - tmp15;
   const Scalar tmp16 = f0*q_inc1;
-  const Scalar tmp100 = -tmp16 + q_inc2*q_inc3;
+  const Scalar tmp100 = q_inc2*q_inc3 - tmp16;
   const Scalar R_inc12 = Scalar(2)*tmp100;
   const Scalar b_11 = R_inc10*u_10 + R_inc11*u_11 + R_inc12*u_12;
-  const Scalar tmp101 = -tmp14 + q_inc1*q_inc3;
+  const Scalar tmp101 = q_inc1*q_inc3 - tmp14;
   const Scalar R_inc20 = Scalar(2)*tmp101;
   const Scalar tmp102 = tmp16 + q_inc2*q_inc3;
   const Scalar R_inc21 = Scalar(2)*tmp102;
@@ -141,12 +141,12 @@ Eigen::Matrix<Scalar, 3, 1> ImuPreintegrationStep(
   const Scalar tmp8 = Scalar(2)*(gamma.x()*gamma.x());
   const Scalar R_011 = tmp5 - tmp8;
   const Scalar tmp9 = gamma.w()*gamma.x();
-  const Scalar tmp94 = -tmp9 + gamma.y()*gamma.z();
+  const Scalar tmp94 = gamma.y()*gamma.z() - tmp9;
   const Scalar R_012 = Scalar(2)*tmp94;
   const Scalar a_01 = R_010*u_00 + R_011*u_01 + R_012*u_02;
   const Scalar a_11 = R_010*b_10 + R_011*b_11 + R_012*b_12;
   const Scalar a_mid1 = (a_01 + a_11)/Scalar(2);
-  const Scalar tmp95 = -tmp7 + gamma.x()*gamma.z();
+  const Scalar tmp95 = gamma.x()*gamma.z() - tmp7;
   const Scalar R_020 = Scalar(2)*tmp95;
   const Scalar tmp96 = tmp9 + gamma.y()*gamma.z();
   const Scalar R_021 = Scalar(2)*tmp96;
@@ -189,7 +189,7 @@ Eigen::Matrix<Scalar, 3, 1> ImuPreintegrationStep(
     }
     const Scalar tmp17 = f2*tmp0;
     const Scalar tmp18 = tmp17*tmp2;
-    const Scalar tmp19 = -Scalar(1) + tmp17*tmp3;
+    const Scalar tmp19 = tmp17*tmp3 - Scalar(1);
     const Scalar J_r00 = -dt*(tmp18 + tmp19);
     const Scalar tmp20 = f2*w_mid0*dt;
     const Scalar tmp21 = tmp20*w_mid1;
@@ -200,25 +200,25 @@ Eigen::Matrix<Scalar, 3, 1> ImuPreintegrationStep(
     const Scalar tmp25 = tmp20*w_mid2;
     const Scalar J_r20 = tmp0*(tmp24 + tmp25);
     const Scalar tmp35 = R_inc11*u_12;
-    const Scalar tmp85 = -tmp35 + R_inc12*u_11;
+    const Scalar tmp85 = R_inc12*u_11 - tmp35;
     const Scalar tmp36 = R_inc12*u_10;
-    const Scalar tmp86 = -tmp36 + R_inc10*u_12;
+    const Scalar tmp86 = R_inc10*u_12 - tmp36;
     const Scalar tmp37 = R_inc10*u_11;
-    const Scalar tmp87 = -tmp37 + R_inc11*u_10;
+    const Scalar tmp87 = R_inc11*u_10 - tmp37;
     const Scalar dJ_rho_b_11_15 = J_r00*tmp85 + J_r10*tmp86 + J_r20*tmp87;
     const Scalar tmp38 = R_inc21*u_12;
-    const Scalar tmp88 = -tmp38 + R_inc22*u_11;
+    const Scalar tmp88 = R_inc22*u_11 - tmp38;
     const Scalar tmp39 = R_inc22*u_10;
-    const Scalar tmp89 = -tmp39 + R_inc20*u_12;
+    const Scalar tmp89 = R_inc20*u_12 - tmp39;
     const Scalar tmp40 = R_inc20*u_11;
-    const Scalar tmp90 = -tmp40 + R_inc21*u_10;
+    const Scalar tmp90 = R_inc21*u_10 - tmp40;
     const Scalar dJ_rho_b_12_15 = J_r00*tmp88 + J_r10*tmp89 + J_r20*tmp90;
     const Scalar tmp32 = R_inc01*u_12;
     const Scalar tmp82 = tmp32 - R_inc02*u_11;
     const Scalar tmp33 = R_inc02*u_10;
-    const Scalar tmp83 = -tmp33 + R_inc00*u_12;
+    const Scalar tmp83 = R_inc00*u_12 - tmp33;
     const Scalar tmp34 = R_inc00*u_11;
-    const Scalar tmp84 = -tmp34 + R_inc01*u_10;
+    const Scalar tmp84 = R_inc01*u_10 - tmp34;
     const Scalar neg_dJ_rho_b_10_15 = J_r00*tmp82 - J_r10*tmp83 - J_r20*tmp84;
     const Scalar neg_dJ_rho_a_10_15 = R_000*neg_dJ_rho_b_10_15 - R_001*dJ_rho_b_11_15 - R_002*dJ_rho_b_12_15;
     const Scalar J_r01 = tmp0*(tmp21 + tmp23);
@@ -233,7 +233,7 @@ Eigen::Matrix<Scalar, 3, 1> ImuPreintegrationStep(
     const Scalar neg_dJ_rho_a_10_16 = R_000*neg_dJ_rho_b_10_16 - R_001*dJ_rho_b_11_16 - R_002*dJ_rho_b_12_16;
     const Scalar J_r02 = -tmp0*(tmp24 - tmp25);
     const Scalar J_r12 = tmp0*(tmp27 + tmp28);
-    const Scalar J_r22 = -dt*(-Scalar(1) + tmp18 + tmp26);
+    const Scalar J_r22 = -dt*(tmp18 - Scalar(1) + tmp26);
     const Scalar dJ_rho_b_11_17 = J_r02*tmp85 + J_r12*tmp86 + J_r22*tmp87;
     const Scalar dJ_rho_b_12_17 = J_r02*tmp88 + J_r12*tmp89 + J_r22*tmp90;
     const Scalar neg_dJ_rho_b_10_17 = J_r02*tmp82 - J_r12*tmp83 - J_r22*tmp84;

@@ -66,7 +66,7 @@ Eigen::Matrix<Scalar, 2, 1> LineReprojectionErrorSe3Left(
   const Scalar tmp2 = (tmp0*tmp0) + (tmp1*tmp1);
   const Scalar inv_norm0 = Scalar(1)/sqrt(tmp2);
   const Scalar L_c2 = R(2, 0)*L_w0 + R(2, 1)*L_w1 + R(2, 2)*L_w2 + d_c1*t(0) - d_c0*t(1);
-  const Scalar l2 = -tmp0*intrinsics(2) - tmp1*intrinsics(3) + L_c2*intrinsics(0)*intrinsics(1);
+  const Scalar l2 = L_c2*intrinsics(0)*intrinsics(1) - tmp0*intrinsics(2) - tmp1*intrinsics(3);
   const Scalar tmp3 = l2 + tmp0*x_s(0) + tmp1*x_s(1);
   const Scalar tmp15 = l2 + tmp0*x_e(0) + tmp1*x_e(1);
   // e: the residual
@@ -142,7 +142,7 @@ Eigen::Matrix<Scalar, 2, 1> LineReprojectionErrorSe3Left(
       const Scalar tmp78 = tmp55 + tmp56 + tmp57;
       const Scalar tmp58 = tmp78 + tmp76*t(1) - tmp73*t(0);
       const Scalar tmp64 = tmp58*tmp8;
-      const Scalar tmp59 = -tmp76 + tmp78*t(1) - tmp77*t(2);
+      const Scalar tmp59 = tmp78*t(1) - tmp76 - tmp77*t(2);
       const Scalar tmp60 = tmp73 + tmp78*t(0) - tmp75*t(2);
       const Scalar tmp61 = tmp74 + tmp75*t(1) - tmp77*t(0);
       const Scalar tmp65 = tmp61*tmp8;
@@ -150,11 +150,11 @@ Eigen::Matrix<Scalar, 2, 1> LineReprojectionErrorSe3Left(
       (*J_line)(0, 0) = -w(1)*(tmp62 + de0_dL_c0*tmp23 - de0_dL_c1*tmp28);
       (*J_line)(0, 1) = -w(0)*(tmp63 + de0_dL_c0*tmp29 + de0_dL_c1*tmp30);
       (*J_line)(0, 2) = tmp64 + de0_dL_c0*tmp47 + de0_dL_c1*tmp54;
-      (*J_line)(0, 3) = -tmp65 + de0_dL_c0*tmp59 - de0_dL_c1*tmp60;
+      (*J_line)(0, 3) = de0_dL_c0*tmp59 - tmp65 - de0_dL_c1*tmp60;
       (*J_line)(1, 0) = -w(1)*(tmp62 + de1_dL_c0*tmp23 - de1_dL_c1*tmp28);
       (*J_line)(1, 1) = -w(0)*(tmp63 + de1_dL_c0*tmp29 + de1_dL_c1*tmp30);
       (*J_line)(1, 2) = tmp64 + de1_dL_c0*tmp47 + de1_dL_c1*tmp54;
-      (*J_line)(1, 3) = -tmp65 + de1_dL_c0*tmp59 - de1_dL_c1*tmp60;
+      (*J_line)(1, 3) = de1_dL_c0*tmp59 - tmp65 - de1_dL_c1*tmp60;
     }
     if (J_pose != nullptr) {
       const Scalar tmp14 = inv_norm0*tmp1;

@@ -66,7 +66,7 @@ Eigen::Matrix<Scalar, 2, 1> LineReprojectionErrorSe3Right(
   const Scalar tmp2 = (tmp0*tmp0) + (tmp1*tmp1);
   const Scalar inv_norm0 = Scalar(1)/sqrt(tmp2);
   const Scalar L_c2 = R(2, 0)*L_w0 + R(2, 1)*L_w1 + R(2, 2)*L_w2 + d_c1*t(0) - d_c0*t(1);
-  const Scalar l2 = -tmp0*intrinsics(2) - tmp1*intrinsics(3) + L_c2*intrinsics(0)*intrinsics(1);
+  const Scalar l2 = L_c2*intrinsics(0)*intrinsics(1) - tmp0*intrinsics(2) - tmp1*intrinsics(3);
   const Scalar tmp3 = l2 + tmp0*x_s(0) + tmp1*x_s(1);
   const Scalar tmp15 = l2 + tmp0*x_e(0) + tmp1*x_e(1);
   // e: the residual

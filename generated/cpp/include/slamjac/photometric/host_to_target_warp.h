@@ -76,7 +76,7 @@ Eigen::Matrix<Scalar, 2, 1> HostToTargetWarp(
       (*J_pose)(0, 3) = tmp2*rho;
       (*J_pose)(0, 4) = Scalar(0);
       (*J_pose)(0, 5) = de0_dX_s2*rho;
-      (*J_pose)(1, 0) = -intrinsics(1) + X_s1*de1_dX_s2;
+      (*J_pose)(1, 0) = X_s1*de1_dX_s2 - intrinsics(1);
       (*J_pose)(1, 1) = -X_s0*de1_dX_s2;
       (*J_pose)(1, 2) = de0_dintrinsics0*intrinsics(1);
       (*J_pose)(1, 3) = Scalar(0);

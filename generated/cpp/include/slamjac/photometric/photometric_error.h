@@ -105,10 +105,10 @@ Eigen::Matrix<Scalar, 1, 1> PhotometricError(
       const Scalar tmp13 = R(2, 1)*de0_dX_s2;
       const Scalar tmp15 = tmp10 + tmp12 + tmp13;
       // J_intrinsics: ∂/∂[fx, fy, cx, cy] through back-projection and projection (eq 190)
-      (*J_intrinsics)(0, 0) = -neg_de0_dintrinsics0 + tmp14*tmp7;
-      (*J_intrinsics)(0, 1) = -neg_de0_dintrinsics1 + tmp11*tmp15;
-      (*J_intrinsics)(0, 2) = -grad_I2(0) + neg_invintrinsics0*tmp14;
-      (*J_intrinsics)(0, 3) = -grad_I2(1) + neg_invintrinsics1*tmp15;
+      (*J_intrinsics)(0, 0) = tmp14*tmp7 - neg_de0_dintrinsics0;
+      (*J_intrinsics)(0, 1) = tmp11*tmp15 - neg_de0_dintrinsics1;
+      (*J_intrinsics)(0, 2) = neg_invintrinsics0*tmp14 - grad_I2(0);
+      (*J_intrinsics)(0, 3) = neg_invintrinsics1*tmp15 - grad_I2(1);
     }
   }
   return e;

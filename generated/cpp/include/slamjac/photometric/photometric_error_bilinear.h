@@ -77,11 +77,11 @@ Eigen::Matrix<Scalar, 1, 1> PhotometricErrorBilinear(
   const Scalar tmp4 = patch(2) - patch(3);
   const Scalar tmp6 = patch(0) - patch(1);
   const Scalar tmp5 = patch(0);
-  const Scalar tmp7 = -tmp5 + frac0*tmp6;
+  const Scalar tmp7 = frac0*tmp6 - tmp5;
   // e: the residual
   e(0) = I1 + tmp7 + frac1*(patch(0) - patch(2)) - neg_de0_dpatch3*(tmp6 - tmp4);
   if (J_pose != nullptr || J_rho != nullptr || J_intrinsics != nullptr) {
-    const Scalar de0_dfrac1 = -tmp7 - patch(2) + frac0*tmp4;
+    const Scalar de0_dfrac1 = frac0*tmp4 - tmp7 - patch(2);
     const Scalar tmp10 = de0_dfrac1*intrinsics(1);
     const Scalar tmp8 = patch(2);
     const Scalar de0_dfrac0 = tmp5 - patch(1) - frac1*(tmp6 + patch(3) - tmp8);
@@ -91,7 +91,7 @@ Eigen::Matrix<Scalar, 1, 1> PhotometricErrorBilinear(
     const Scalar de0_dX_s1 = inv_X_s2*tmp10;
     if (J_pose != nullptr) {
       // J_pose: ∂/∂δξ for T ← Exp(δξ)·T (eqs 77, 93)
-      (*J_pose)(0, 0) = -tmp10 + X_s1*de0_dX_s2;
+      (*J_pose)(0, 0) = X_s1*de0_dX_s2 - tmp10;
       (*J_pose)(0, 1) = de0_dfrac0*intrinsics(0) - X_s0*de0_dX_s2;
       (*J_pose)(0, 2) = X_s0*de0_dX_s1 - X_s1*de0_dX_s0;
       (*J_pose)(0, 3) = de0_dX_s0*rho;

@@ -111,7 +111,7 @@ Eigen::Matrix<Scalar, 3, 1> QuaternionRotatePoint(
     const Scalar tmp31 = tmp6*q.z();
     const Scalar tmp32 = tmp30 + tmp31;
     if (J_theta_left != nullptr) {
-      const Scalar tmp33 = -tmp29 - tmp32 + tmp4*q.w();
+      const Scalar tmp33 = tmp4*q.w() - tmp29 - tmp32;
       // J_theta_left: ∂X'/∂δθ for q ← Exp(δθ) ⊗ q
       (*J_theta_left)(0, 0) = tmp33;
       (*J_theta_left)(0, 1) = tmp21;
@@ -146,14 +146,14 @@ Eigen::Matrix<Scalar, 3, 1> QuaternionRotatePoint(
     const Scalar tmp40 = (q.z()*q.z());
     const Scalar tmp41 = tmp39 - tmp40;
     const Scalar tmp42 = q.w()*q.z();
-    const Scalar tmp46 = -tmp42 + q.x()*q.y();
+    const Scalar tmp46 = q.x()*q.y() - tmp42;
     const Scalar tmp43 = q.w()*q.y();
     const Scalar tmp47 = tmp43 + q.x()*q.z();
     const Scalar tmp48 = tmp42 + q.x()*q.y();
     const Scalar tmp44 = -tmp36;
     const Scalar tmp45 = q.w()*q.x();
-    const Scalar tmp49 = -tmp45 + q.y()*q.z();
-    const Scalar tmp50 = -tmp43 + q.x()*q.z();
+    const Scalar tmp49 = q.y()*q.z() - tmp45;
+    const Scalar tmp50 = q.x()*q.z() - tmp43;
     const Scalar tmp51 = tmp45 + q.y()*q.z();
     // J_X: ∂X'/∂X = R(q)
     (*J_X)(0, 0) = tmp36 + tmp38 + tmp41;

@@ -79,7 +79,7 @@ Eigen::Matrix<Scalar, 6, 1> RelativePoseErrorG2o(
   const Scalar e_sin_axis2 = E_R10/Scalar(2) - tmp15;
   const Scalar E_R11 = R_j(0, 1)*tmp4 + R_j(1, 1)*tmp7 + R_j(2, 1)*tmp10;
   const Scalar E_R22 = R_j(0, 2)*tmp5 + R_j(1, 2)*tmp8 + R_j(2, 2)*tmp11;
-  const Scalar tmp133 = -Scalar(1) + E_R00 + E_R11 + E_R22;
+  const Scalar tmp133 = E_R00 - Scalar(1) + E_R11 + E_R22;
   const Scalar e_cos0 = tmp133/Scalar(2);
   const Scalar tmp16 = -e_cos0;
   const Scalar tmp17 = tmp15 + E_R10/Scalar(2);
@@ -143,12 +143,12 @@ Eigen::Matrix<Scalar, 6, 1> RelativePoseErrorG2o(
   const Scalar E_t1 = R_j(0, 1)*tmp130 + R_j(1, 1)*tmp131 + R_j(2, 1)*tmp132;
   const Scalar tmp20 = E_t1*e_w2;
   const Scalar tmp21 = E_t0*e_w1;
-  const Scalar tmp22 = -tmp21 + E_t1*e_w0;
+  const Scalar tmp22 = E_t1*e_w0 - tmp21;
   const Scalar tmp23 = E_t0*e_w2;
   const Scalar tmp24 = E_t2*e_w0;
   const Scalar tmp25 = tmp23 - tmp24;
   const Scalar e3 = E_t0 + tmp20/Scalar(2) + f1*(e_w1*tmp22 - e_w2*tmp25) - E_t2*e_w1/Scalar(2);
-  const Scalar tmp26 = -tmp20 + E_t2*e_w1;
+  const Scalar tmp26 = E_t2*e_w1 - tmp20;
   const Scalar e4 = E_t1 + tmp24/Scalar(2) - tmp23/Scalar(2) + f1*(e_w2*tmp26 - e_w0*tmp22);
   const Scalar e5 = E_t2 + tmp21/Scalar(2) + f1*(e_w0*tmp25 - e_w1*tmp26) - E_t1*e_w0/Scalar(2);
   // e: the residual
@@ -182,7 +182,7 @@ Eigen::Matrix<Scalar, 6, 1> RelativePoseErrorG2o(
     const Scalar tmp36 = tmp35 - tmp34;
     const Scalar tmp40 = tmp27 + tmp29;
     const Scalar tmp41 = e_w0/Scalar(2);
-    const Scalar tmp42 = -tmp41 + e_w1*e_w2*f0;
+    const Scalar tmp42 = e_w1*e_w2*f0 - tmp41;
     const Scalar tmp43 = f0*tmp0;
     const Scalar tmp44 = tmp35 - tmp43;
     const Scalar tmp48 = tmp32 - tmp31;

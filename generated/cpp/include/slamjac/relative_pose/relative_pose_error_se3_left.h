@@ -77,7 +77,7 @@ Eigen::Matrix<Scalar, 6, 1> RelativePoseErrorSe3Left(
   const Scalar tmp5 = e_sin_axis2/Scalar(2);
   const Scalar E_R11 = R_ij(0, 1)*z_hat_R01 + R_ij(1, 1)*z_hat_R11 + R_ij(2, 1)*z_hat_R21;
   const Scalar E_R22 = R_ij(0, 2)*z_hat_R02 + R_ij(1, 2)*z_hat_R12 + R_ij(2, 2)*z_hat_R22;
-  const Scalar e_cos0 = (-Scalar(1) + E_R00 + E_R11 + E_R22)/Scalar(2);
+  const Scalar e_cos0 = (E_R00 - Scalar(1) + E_R11 + E_R22)/Scalar(2);
   const Scalar tmp6 = -e_cos0;
   const Scalar e_axis_pi0 = e_sin_axis0*(E_R00 + tmp6) + e_sin_axis1*tmp3 + tmp4*tmp5;
   Scalar p0;
@@ -178,7 +178,7 @@ Eigen::Matrix<Scalar, 6, 1> RelativePoseErrorSe3Left(
     const Scalar tmp124 = tmp20 - e_w2;
     const Scalar tmp21 = tmp124/Scalar(2);
     const Scalar tmp22 = f0*tmp1;
-    const Scalar tmp23 = -Scalar(1) + f0*tmp2;
+    const Scalar tmp23 = f0*tmp2 - Scalar(1);
     const Scalar tmp24 = tmp22 + tmp23;
     const Scalar tmp25 = R_j(0, 1)*tmp21 + R_j(0, 2)*tmp18 - R_j(0, 0)*tmp24;
     const Scalar tmp27 = R_j(1, 1)*tmp21 + R_j(1, 2)*tmp18 - R_j(1, 0)*tmp24;
@@ -197,7 +197,7 @@ Eigen::Matrix<Scalar, 6, 1> RelativePoseErrorSe3Left(
     const Scalar tmp39 = tmp127/Scalar(2);
     const Scalar tmp128 = tmp17 - e_w1;
     const Scalar tmp40 = tmp128/Scalar(2);
-    const Scalar tmp41 = -Scalar(1) + tmp22 + tmp34;
+    const Scalar tmp41 = tmp22 - Scalar(1) + tmp34;
     const Scalar tmp42 = R_j(0, 0)*tmp40 + R_j(0, 1)*tmp39 - R_j(0, 2)*tmp41;
     const Scalar tmp44 = R_j(1, 0)*tmp40 + R_j(1, 1)*tmp39 - R_j(1, 2)*tmp41;
     const Scalar tmp46 = R_j(2, 0)*tmp40 + R_j(2, 1)*tmp39 - R_j(2, 2)*tmp41;
@@ -314,9 +314,9 @@ Eigen::Matrix<Scalar, 6, 1> RelativePoseErrorSe3Left(
       (*J_i)(3, 3) = tmp26;
       (*J_i)(3, 4) = tmp28;
       (*J_i)(3, 5) = tmp30;
-      (*J_i)(4, 0) = -tmp98 + tmp35*tmp68;
-      (*J_i)(4, 1) = -tmp99 + tmp35*tmp80;
-      (*J_i)(4, 2) = -tmp100 + tmp35*tmp89;
+      (*J_i)(4, 0) = tmp35*tmp68 - tmp98;
+      (*J_i)(4, 1) = tmp35*tmp80 - tmp99;
+      (*J_i)(4, 2) = tmp35*tmp89 - tmp100;
       (*J_i)(4, 3) = tmp36;
       (*J_i)(4, 4) = tmp37;
       (*J_i)(4, 5) = tmp38;

@@ -79,7 +79,7 @@ Eigen::Matrix<Scalar, 6, 1> RelativePoseErrorSe3LeftApproximate0(
   const Scalar e_sin_axis2 = E_R10/Scalar(2) - tmp3;
   const Scalar E_R11 = R_ij(0, 1)*z_hat_R01 + R_ij(1, 1)*z_hat_R11 + R_ij(2, 1)*z_hat_R21;
   const Scalar E_R22 = R_ij(0, 2)*z_hat_R02 + R_ij(1, 2)*z_hat_R12 + R_ij(2, 2)*z_hat_R22;
-  const Scalar tmp45 = -Scalar(1) + E_R00 + E_R11 + E_R22;
+  const Scalar tmp45 = E_R00 - Scalar(1) + E_R11 + E_R22;
   const Scalar e_cos0 = tmp45/Scalar(2);
   const Scalar tmp4 = -e_cos0;
   const Scalar tmp5 = tmp3 + E_R10/Scalar(2);
@@ -145,13 +145,13 @@ Eigen::Matrix<Scalar, 6, 1> RelativePoseErrorSe3LeftApproximate0(
   }
   const Scalar E_t1 = R_ij(0, 1)*tmp39 + R_ij(1, 1)*tmp40 + R_ij(2, 1)*tmp41;
   const Scalar tmp9 = E_t0*e_w1;
-  const Scalar tmp10 = -tmp9 + E_t1*e_w0;
+  const Scalar tmp10 = E_t1*e_w0 - tmp9;
   const Scalar tmp11 = E_t0*e_w2;
   const Scalar tmp12 = E_t2*e_w0;
   const Scalar tmp13 = tmp11 - tmp12;
   const Scalar tmp8 = E_t1*e_w2;
   const Scalar e3 = E_t0 + tmp8/Scalar(2) + f0*(e_w1*tmp10 - e_w2*tmp13) - E_t2*e_w1/Scalar(2);
-  const Scalar tmp14 = -tmp8 + E_t2*e_w1;
+  const Scalar tmp14 = E_t2*e_w1 - tmp8;
   const Scalar e4 = E_t1 + tmp12/Scalar(2) - tmp11/Scalar(2) + f0*(e_w2*tmp14 - e_w0*tmp10);
   const Scalar e5 = E_t2 + tmp9/Scalar(2) + f0*(e_w0*tmp13 - e_w1*tmp14) - E_t1*e_w0/Scalar(2);
   // e: the residual

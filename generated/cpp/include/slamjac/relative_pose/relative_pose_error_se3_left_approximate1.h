@@ -81,7 +81,7 @@ Eigen::Matrix<Scalar, 6, 1> RelativePoseErrorSe3LeftApproximate1(
   const Scalar tmp2 = e_sin_axis2/Scalar(2);
   const Scalar E_R11 = R_ij(0, 1)*z_hat_R01 + R_ij(1, 1)*z_hat_R11 + R_ij(2, 1)*z_hat_R21;
   const Scalar E_R22 = R_ij(0, 2)*z_hat_R02 + R_ij(1, 2)*z_hat_R12 + R_ij(2, 2)*z_hat_R22;
-  const Scalar e_cos0 = (-Scalar(1) + E_R00 + E_R11 + E_R22)/Scalar(2);
+  const Scalar e_cos0 = (E_R00 - Scalar(1) + E_R11 + E_R22)/Scalar(2);
   const Scalar tmp3 = -e_cos0;
   const Scalar e_axis_pi0 = e_sin_axis0*(E_R00 + tmp3) + e_sin_axis1*tmp0 + tmp1*tmp2;
   Scalar p0;

@@ -84,14 +84,14 @@ Eigen::Matrix<Scalar, 3, 3> Se3Exp(
     const Scalar tmp15 = tmp14*xi(1);
     const Scalar tmp16 = tmp14*xi(2);
     const Scalar tmp17 = f2*tmp1;
-    const Scalar tmp18 = -Scalar(1) + f2*tmp2;
+    const Scalar tmp18 = f2*tmp2 - Scalar(1);
     const Scalar tmp19 = f0*xi(0);
     const Scalar tmp20 = f2*xi(1)*xi(2);
     const Scalar tmp21 = f2*tmp0;
     // t: t = J_l(ω)·v
     (*t)(0) = xi(4)*(tmp15 - tmp9) + xi(5)*(tmp16 + tmp6) - xi(3)*(tmp17 + tmp18);
     (*t)(1) = xi(3)*(tmp15 + tmp9) - xi(4)*(tmp18 + tmp21) - xi(5)*(tmp19 - tmp20);
-    (*t)(2) = xi(3)*(tmp16 - tmp6) + xi(4)*(tmp19 + tmp20) - xi(5)*(-Scalar(1) + tmp17 + tmp21);
+    (*t)(2) = xi(3)*(tmp16 - tmp6) + xi(4)*(tmp19 + tmp20) - xi(5)*(tmp17 - Scalar(1) + tmp21);
   }
   return R;
 }

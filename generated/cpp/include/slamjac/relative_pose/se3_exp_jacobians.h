@@ -59,15 +59,15 @@ Eigen::Matrix<Scalar, 6, 6> Se3ExpJacobians(
   const Scalar tmp7 = f2*xi(0);
   const Scalar tmp8 = tmp6 + tmp7*xi(1);
   const Scalar tmp9 = f0*xi(1);
-  const Scalar tmp10 = -tmp9 + f2*xi(0)*xi(2);
-  const Scalar tmp11 = -tmp6 + f2*xi(0)*xi(1);
+  const Scalar tmp10 = f2*xi(0)*xi(2) - tmp9;
+  const Scalar tmp11 = f2*xi(0)*xi(1) - tmp6;
   const Scalar tmp12 = f2*tmp0;
   const Scalar tmp13 = tmp4 - tmp12;
   const Scalar tmp14 = f0*xi(0);
   const Scalar tmp15 = f2*xi(1);
   const Scalar tmp16 = tmp14 + tmp15*xi(2);
   const Scalar tmp17 = tmp9 + tmp7*xi(2);
-  const Scalar tmp18 = -tmp14 + f2*xi(1)*xi(2);
+  const Scalar tmp18 = f2*xi(1)*xi(2) - tmp14;
   const Scalar tmp19 = Scalar(1) - tmp12 - tmp3;
   const Scalar tmp20 = xi(2)*xi(5);
   // d/dx of so3_theta_minus_sin_over_theta3: (θ − sin θ)/θ³ as a function of θ²: Taylor series below 1, closed form above

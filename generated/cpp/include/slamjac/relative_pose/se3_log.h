@@ -44,7 +44,7 @@ Eigen::Matrix<Scalar, 6, 1> Se3Log(
   using std::sqrt;
   using std::tan;
   Eigen::Matrix<Scalar, 6, 1> xi;
-  const Scalar tmp87 = -Scalar(1) + R(0, 0) + R(1, 1) + R(2, 2);
+  const Scalar tmp87 = R(0, 0) - Scalar(1) + R(1, 1) + R(2, 2);
   const Scalar xi_cos0 = tmp87/Scalar(2);
   const Scalar tmp7 = -xi_cos0;
   const Scalar tmp6 = R(0, 1)/Scalar(2);
@@ -110,7 +110,7 @@ Eigen::Matrix<Scalar, 6, 1> Se3Log(
   const Scalar tmp14 = xi_w1*t(0);
   const Scalar tmp15 = tmp13 - tmp14;
   const Scalar tmp16 = xi_w0*t(2);
-  const Scalar tmp17 = -tmp16 + xi_w2*t(0);
+  const Scalar tmp17 = xi_w2*t(0) - tmp16;
   const Scalar xi3 = t(0) + tmp12/Scalar(2) - tmp11/Scalar(2) + f1*(tmp15*xi_w1 - tmp17*xi_w2);
   const Scalar tmp18 = tmp11 - tmp12;
   const Scalar xi4 = t(1) + tmp16/Scalar(2) + f1*(tmp18*xi_w2 - tmp15*xi_w0) - xi_w2*t(0)/Scalar(2);

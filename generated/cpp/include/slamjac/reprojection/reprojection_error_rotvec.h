@@ -73,7 +73,7 @@ Eigen::Matrix<Scalar, 2, 1> ReprojectionErrorRotvec(
   const Scalar tmp9 = f2*w(1);
   const Scalar R02 = tmp11 + tmp9;
   const Scalar tmp4 = f0*tmp1;
-  const Scalar tmp5 = -Scalar(1) + f0*tmp2;
+  const Scalar tmp5 = f0*tmp2 - Scalar(1);
   const Scalar neg_R00 = tmp4 + tmp5;
   const Scalar X_rot0 = X(1)*R01 + X(2)*R02 - X(0)*neg_R00;
   const Scalar X_cam0 = X_rot0 + t(0);
