@@ -11,7 +11,8 @@ Steps, each deterministic (SymPy's CSE is, given the same input and SymPy versio
    inline that another entry can be built from are named (x·fx/z for x·fx/z²);
 2c. numeric factors pulled out of sums; 2d. temporaries stored with the sign that saves
    negations at their uses (a named one renamed neg_<name>). Each rewrite is kept only
-   where it lowers the op count (2b, 2c) or the printed ops without raising it (2d);
+   where it lowers the op count (2b), the printed ops (2c), or the printed ops without
+   raising the op count (2d);
 3. a topological order, computed from the outputs so values are computed near use;
 4. each assignment is tagged with the outputs that need it, so the printers can
    skip work for a Jacobian the caller did not request.
@@ -209,19 +210,34 @@ def _fresh_temporaries(candidates: dict):
     return sp.numbered_symbols("_t", start=max(used, default=-1) + 1, real=True)
 
 
+def _in_atoms(monos: dict, signs: dict) -> dict:
+    """{product temporary: ± its monomial}, to write temporaries out in atoms."""
+    return {s: signs[s] * sp.Mul(*[b ** k for b, k in m.items()]) for s, m in monos.items()}
+
+
+def _expanded_terms(e, monos: dict, to_atoms: dict):
+    """The terms of entry e with its product temporaries written out in atoms, or None
+    when e uses none or the expansion is longer than the cover tries."""
+    if e.is_Atom or not e.free_symbols & set(monos):
+        return None
+    terms = sp.Add.make_args(sp.expand(e.xreplace(to_atoms)))
+    return terms if len(terms) <= _COVER_MAX_TERMS else None
+
+
 def _name_inline_products(candidates: dict, outputs: list) -> set:
     """Products written inline (fx·x·(1/z) inside the residual) become temporaries when
     the cover can build another entry from them (fx·x/z² = that·(1/z)): a hand writer
     reuses x/z from the residual in the Jacobian. Every inline product that divides some
     other product is offered to a trial cover; those it picks are added to candidates
     (returned, so that one ending up used once can be written back inline)."""
-    monos = _product_temporaries(candidates)
+    signs: dict = {}
+    monos = _product_temporaries(candidates, signs)
     known = {frozenset(m.items()) for m in monos.values()}
     inline: dict = {}
     needs: set = set()          # every product the cover will try to build
     sources = [a.expr for _, a in sorted(candidates.items(), key=lambda kv: sp.default_sort_key(kv[0]))
                if a.kind == "value"] + [sp.sympify(e) for e in outputs]
-    to_atoms = {s: sp.Mul(*[b ** k for b, k in m.items()]) for s, m in monos.items()}
+    to_atoms = _in_atoms(monos, signs)
     for e in sources:
         for node in sp.preorder_traversal(e):
             if not isinstance(node, sp.Mul):
@@ -236,15 +252,10 @@ def _name_inline_products(candidates: dict, outputs: list) -> set:
             if sum(flat.values()) >= 2 and key not in known and key not in inline:
                 inline[key] = rest
     for e in outputs:
-        e = sp.sympify(e)
-        if e.is_Atom or not e.free_symbols & set(monos):
-            continue
-        terms = sp.Add.make_args(sp.expand(e.xreplace(to_atoms)))
-        if len(terms) <= _COVER_MAX_TERMS:
-            for t in terms:
-                m = _monomial(t.as_coeff_Mul()[1])
-                if m is not None:
-                    needs.add(frozenset(m.items()))
+        for t in _expanded_terms(sp.sympify(e), monos, to_atoms) or ():
+            m = _monomial(t.as_coeff_Mul()[1])
+            if m is not None:
+                needs.add(frozenset(m.items()))
 
     need_list = [dict(n) for n in needs]
     containing: dict = {}            # atom → indices of the needs it appears in
@@ -318,7 +329,7 @@ def _cover_products(candidates: dict, outputs: list, ties: bool = True) -> list:
         same.setdefault(frozenset(monos[s].items()), s)
     usable = sorted(((s, monos[s]) for s in same.values() if sum(monos[s].values()) > 1),
                     key=lambda sm: (-sum(sm[1].values()), sp.default_sort_key(sm[0])))
-    to_atoms = {s: signs[s] * sp.Mul(*[b ** k for b, k in m.items()]) for s, m in monos.items()}
+    to_atoms = _in_atoms(monos, signs)
 
     def signed(coeff, factors):
         """coeff·Π factors, the sign of every signed temporary among them undone."""
@@ -382,16 +393,14 @@ def _cover_products(candidates: dict, outputs: list, ties: bool = True) -> list:
             hoisted = _hoist_factors(e)
             if count_expr(hoisted) < count_expr(e):
                 best = hoisted
-        if not e.is_Atom and e.free_symbols & set(monos):
-            expanded = sp.expand(e.xreplace(to_atoms))
-            terms = sp.Add.make_args(expanded)
-            if len(terms) <= _COVER_MAX_TERMS:
-                memo: dict = {}
-                covered = sp.Add(*[cover(t, memo) for t in terms])
-                for form in (covered, _hoist_factors(covered)):
-                    old, new = count_expr(best), count_expr(form)
-                    if new < old or (ties and new == old):   # a tie: the next CSE may share it
-                        best = form
+        terms = _expanded_terms(e, monos, to_atoms)
+        if terms is not None:
+            memo: dict = {}
+            covered = sp.Add(*[cover(t, memo) for t in terms])
+            for form in (covered, _hoist_factors(covered)):
+                old, new = count_expr(best), count_expr(form)
+                if new < old or (ties and new == old):   # a tie: the next CSE may share it
+                    best = form
         result.append(best)
     return result
 
@@ -483,8 +492,7 @@ def _factor_numbers(candidates: dict, outputs: list) -> list:
     """Every sum (at any depth) with a common numeric factor g becomes g·s, s a new
     temporary, where that prints with fewer ops."""
     from .opcount import count_printed
-    taken = [int(m.group(1)) for m in (re.match(r"^_t(\d+)$", x.name) for x in candidates) if m]
-    fresh = sp.numbered_symbols("_t", start=max(taken, default=-1) + 1, real=True)
+    fresh = _fresh_temporaries(candidates)
     made: dict = {}
 
     def visit(e):
