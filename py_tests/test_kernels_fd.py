@@ -306,6 +306,8 @@ def test_batched_equals_unbatched(case):
         single = call(fn, meta, {k: v[s] for k, v in inputs.items()})
         for b, o, spec in zip(batched, single, meta["outputs"]):
             assert o.shape == tuple(spec["shape"])
+            # A single point below every series threshold takes the series-only path of the
+            # generated code, the mixed batch np.where: this also checks that they agree.
             # Elementwise NumPy: the same operations on the same numbers (bit-identical on
             # the development machine). Allow 1e-12 relative in case a vectorised
             # transcendental (SIMD sin/cos loops) differs by an ulp on another CPU.

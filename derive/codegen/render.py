@@ -259,7 +259,6 @@ def python_body(ir: KernelIR) -> Body:
     pr = PythonPrinter(names)
     lines: list[str] = []
     temporaries = {names[a.target] for a in ir.assignments}
-    temporaries |= {f"{names[a.target]}_arg" for a in ir.assignments if a.kind == "series"}
     statements: list[tuple[int, str, list[str]]] = []     # (last line, indent, temporaries read)
 
     def statement(pad: str, *texts: str):
@@ -290,9 +289,17 @@ def python_body(ir: KernelIR) -> Body:
             safe = sp.Symbol(f"{target}_arg", real=True)
             names[safe] = f"{target}_arg"
             closed = pr.doprint(_series_closed(it, safe))
+            # Small arguments are the common case (a rotation's angle² between nearby
+            # poses), so a chunk whose points all take the series skips the closed form and
+            # its transcendentals. np.where picks elementwise, so both paths give every point
+            # the same bits.
             lines.append(f"{pad}# {fn.description}: Taylor series below {fn.threshold:g}, closed form above")
-            lines.append(f"{pad}{target}_arg = np.maximum({arg}, {thr})  # keeps the unused branch finite")
-            lines.append(f"{pad}{target} = np.where({arg} < {thr}, {series}, {closed})")
+            lines.append(f"{pad}if np.all({arg} < {thr}):")
+            lines.append(f"{pad}    {target} = {series}")
+            lines.append(f"{pad}else:")
+            lines.append(f"{pad}    {target}_arg = np.maximum({arg}, {thr})  # keeps the unused branch finite")
+            lines.append(f"{pad}    {target} = np.where({arg} < {thr}, {series}, {closed})")
+            lines.append(f"{pad}    del {target}_arg")
             statement(pad, arg, closed)
         elif it.kind == "select":
             text = None

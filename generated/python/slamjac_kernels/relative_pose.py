@@ -185,9 +185,13 @@ def _relative_pose_error_se3_left_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i, 
     del E_R22, e_sin_axis0, tmp4, tmp6, tmp7
     arg2 = 1.0 - e_cos0
     # θ/sin θ as a function of u = 1 − cos θ: Taylor series below 0.1, closed form above
-    f3_arg = np.maximum(arg2, 0.1)  # keeps the unused branch finite
-    f3 = np.where(arg2 < 0.1, 1.0 + arg2*(0.3333333333333333 + arg2*(0.13333333333333333 + arg2*(0.05714285714285714 + arg2*(0.025396825396825397 + arg2*(0.011544011544011544 + arg2*(0.005328005328005328 + arg2*(0.0024864024864024864 + arg2*(0.0011700717583070525 + arg2*(0.0005542445170928143 + arg2*(0.00026392596052038776 + arg2*(0.00012622545937931588 + arg2*(6.058822050207163e-05 + arg2*(2.9172106167664115e-05))))))))))))), np.acos(1.0 - f3_arg)/np.sqrt(f3_arg*(2.0 - f3_arg)))
-    del arg2, f3_arg
+    if np.all(arg2 < 0.1):
+        f3 = 1.0 + arg2*(0.3333333333333333 + arg2*(0.13333333333333333 + arg2*(0.05714285714285714 + arg2*(0.025396825396825397 + arg2*(0.011544011544011544 + arg2*(0.005328005328005328 + arg2*(0.0024864024864024864 + arg2*(0.0011700717583070525 + arg2*(0.0005542445170928143 + arg2*(0.00026392596052038776 + arg2*(0.00012622545937931588 + arg2*(6.058822050207163e-05 + arg2*(2.9172106167664115e-05)))))))))))))
+    else:
+        f3_arg = np.maximum(arg2, 0.1)  # keeps the unused branch finite
+        f3 = np.where(arg2 < 0.1, 1.0 + arg2*(0.3333333333333333 + arg2*(0.13333333333333333 + arg2*(0.05714285714285714 + arg2*(0.025396825396825397 + arg2*(0.011544011544011544 + arg2*(0.005328005328005328 + arg2*(0.0024864024864024864 + arg2*(0.0011700717583070525 + arg2*(0.0005542445170928143 + arg2*(0.00026392596052038776 + arg2*(0.00012622545937931588 + arg2*(6.058822050207163e-05 + arg2*(2.9172106167664115e-05))))))))))))), np.acos(1.0 - f3_arg)/np.sqrt(f3_arg*(2.0 - f3_arg)))
+        del f3_arg
+    del arg2
     with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
         p3 = np.where(e_cos0 < 0.0, e_angle0/np.sqrt((e_axis_pi0*e_axis_pi0) + (e_axis_pi1*e_axis_pi1) + (e_axis_pi2*e_axis_pi2)), f3)
     del e_angle0, e_axis_pi0, f3
@@ -220,9 +224,13 @@ def _relative_pose_error_se3_left_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i, 
     E_t2 = R_ij_0_2*tmp116 + R_ij_1_2*tmp117 + R_ij_2_2*tmp118
     arg1 = (e_w0*e_w0) + (e_w1*e_w1) + (e_w2*e_w2)
     # (1 − (θ/2)·cot(θ/2))/θ² as a function of θ²: Taylor series below 1, closed form above
-    f1_arg = np.maximum(arg1, 1.0)  # keeps the unused branch finite
-    f1 = np.where(arg1 < 1.0, 0.08333333333333333 + arg1*(0.001388888888888889 + arg1*(3.306878306878307e-05 + arg1*(8.267195767195768e-07 + arg1*(2.08767569878681e-08 + arg1*(5.284190138687493e-10 + arg1*(1.3382536530684679e-11 + arg1*(3.3896802963225827e-13 + arg1*(8.586062056277845e-15 + arg1*(2.174868698558062e-16 + arg1*(5.5090028283602295e-18 + arg1*(1.3954464685812522e-19))))))))))), (1.0 - np.sqrt(f1_arg)*(1.0/np.tan(np.sqrt(f1_arg)/2.0))/2.0)/f1_arg)
-    del arg1, f1_arg
+    if np.all(arg1 < 1.0):
+        f1 = 0.08333333333333333 + arg1*(0.001388888888888889 + arg1*(3.306878306878307e-05 + arg1*(8.267195767195768e-07 + arg1*(2.08767569878681e-08 + arg1*(5.284190138687493e-10 + arg1*(1.3382536530684679e-11 + arg1*(3.3896802963225827e-13 + arg1*(8.586062056277845e-15 + arg1*(2.174868698558062e-16 + arg1*(5.5090028283602295e-18 + arg1*(1.3954464685812522e-19)))))))))))
+    else:
+        f1_arg = np.maximum(arg1, 1.0)  # keeps the unused branch finite
+        f1 = np.where(arg1 < 1.0, 0.08333333333333333 + arg1*(0.001388888888888889 + arg1*(3.306878306878307e-05 + arg1*(8.267195767195768e-07 + arg1*(2.08767569878681e-08 + arg1*(5.284190138687493e-10 + arg1*(1.3382536530684679e-11 + arg1*(3.3896802963225827e-13 + arg1*(8.586062056277845e-15 + arg1*(2.174868698558062e-16 + arg1*(5.5090028283602295e-18 + arg1*(1.3954464685812522e-19))))))))))), (1.0 - np.sqrt(f1_arg)*(1.0/np.tan(np.sqrt(f1_arg)/2.0))/2.0)/f1_arg)
+        del f1_arg
+    del arg1
     E_t1 = R_ij_0_1*tmp116 + R_ij_1_1*tmp117 + R_ij_2_1*tmp118
     del tmp116, tmp117, tmp118
     tmp10 = E_t1*e_w0
@@ -252,9 +260,12 @@ def _relative_pose_error_se3_left_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i, 
         tmp2 = (e_w2*e_w2)
         arg0 = tmp0 + tmp1 + tmp2
         # (1 − (θ/2)·cot(θ/2))/θ² as a function of θ²: Taylor series below 1, closed form above
-        f0_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
-        f0 = np.where(arg0 < 1.0, 0.08333333333333333 + arg0*(0.001388888888888889 + arg0*(3.306878306878307e-05 + arg0*(8.267195767195768e-07 + arg0*(2.08767569878681e-08 + arg0*(5.284190138687493e-10 + arg0*(1.3382536530684679e-11 + arg0*(3.3896802963225827e-13 + arg0*(8.586062056277845e-15 + arg0*(2.174868698558062e-16 + arg0*(5.5090028283602295e-18 + arg0*(1.3954464685812522e-19))))))))))), (1.0 - np.sqrt(f0_arg)*(1.0/np.tan(np.sqrt(f0_arg)/2.0))/2.0)/f0_arg)
-        del f0_arg
+        if np.all(arg0 < 1.0):
+            f0 = 0.08333333333333333 + arg0*(0.001388888888888889 + arg0*(3.306878306878307e-05 + arg0*(8.267195767195768e-07 + arg0*(2.08767569878681e-08 + arg0*(5.284190138687493e-10 + arg0*(1.3382536530684679e-11 + arg0*(3.3896802963225827e-13 + arg0*(8.586062056277845e-15 + arg0*(2.174868698558062e-16 + arg0*(5.5090028283602295e-18 + arg0*(1.3954464685812522e-19)))))))))))
+        else:
+            f0_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
+            f0 = np.where(arg0 < 1.0, 0.08333333333333333 + arg0*(0.001388888888888889 + arg0*(3.306878306878307e-05 + arg0*(8.267195767195768e-07 + arg0*(2.08767569878681e-08 + arg0*(5.284190138687493e-10 + arg0*(1.3382536530684679e-11 + arg0*(3.3896802963225827e-13 + arg0*(8.586062056277845e-15 + arg0*(2.174868698558062e-16 + arg0*(5.5090028283602295e-18 + arg0*(1.3954464685812522e-19))))))))))), (1.0 - np.sqrt(f0_arg)*(1.0/np.tan(np.sqrt(f0_arg)/2.0))/2.0)/f0_arg)
+            del f0_arg
         tmp15 = 2.0*f0
         tmp16 = e_w2*tmp15
         tmp17 = e_w0*tmp16
@@ -301,9 +312,13 @@ def _relative_pose_error_se3_left_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i, 
         tmp46 = R_j_2_0*tmp40 + R_j_2_1*tmp39 - R_j_2_2*tmp41
         tmp48 = e_w0*tmp15
         # d/dx of so3_inv_jacobian_coeff: (1 − (θ/2)·cot(θ/2))/θ² as a function of θ²: Taylor series below 1, closed form above
-        f2_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
-        f2 = np.where(arg0 < 1.0, 0.001388888888888889 + arg0*(6.613756613756614e-05 + arg0*(2.48015873015873e-06 + arg0*(8.35070279514724e-08 + arg0*(2.6420950693437467e-09 + arg0*(8.029521918410807e-11 + arg0*(2.372776207425808e-12 + arg0*(6.868849645022276e-14 + arg0*(1.9573818287022555e-15 + arg0*(5.5090028283602297e-17 + arg0*(1.5349911154393775e-18 + arg0*(4.241648447555361e-20))))))))))), (0.125 + (((1.0/np.tan(np.sqrt(f2_arg)/2.0)))*((1.0/np.tan(np.sqrt(f2_arg)/2.0))))/8.0 - (1.0/np.tan(np.sqrt(f2_arg)/2.0))/(4.0*np.sqrt(f2_arg)))/f2_arg - (1.0 - np.sqrt(f2_arg)*(1.0/np.tan(np.sqrt(f2_arg)/2.0))/2.0)/(f2_arg*f2_arg))
-        del arg0, f2_arg
+        if np.all(arg0 < 1.0):
+            f2 = 0.001388888888888889 + arg0*(6.613756613756614e-05 + arg0*(2.48015873015873e-06 + arg0*(8.35070279514724e-08 + arg0*(2.6420950693437467e-09 + arg0*(8.029521918410807e-11 + arg0*(2.372776207425808e-12 + arg0*(6.868849645022276e-14 + arg0*(1.9573818287022555e-15 + arg0*(5.5090028283602297e-17 + arg0*(1.5349911154393775e-18 + arg0*(4.241648447555361e-20)))))))))))
+        else:
+            f2_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
+            f2 = np.where(arg0 < 1.0, 0.001388888888888889 + arg0*(6.613756613756614e-05 + arg0*(2.48015873015873e-06 + arg0*(8.35070279514724e-08 + arg0*(2.6420950693437467e-09 + arg0*(8.029521918410807e-11 + arg0*(2.372776207425808e-12 + arg0*(6.868849645022276e-14 + arg0*(1.9573818287022555e-15 + arg0*(5.5090028283602297e-17 + arg0*(1.5349911154393775e-18 + arg0*(4.241648447555361e-20))))))))))), (0.125 + (((1.0/np.tan(np.sqrt(f2_arg)/2.0)))*((1.0/np.tan(np.sqrt(f2_arg)/2.0))))/8.0 - (1.0/np.tan(np.sqrt(f2_arg)/2.0))/(4.0*np.sqrt(f2_arg)))/f2_arg - (1.0 - np.sqrt(f2_arg)*(1.0/np.tan(np.sqrt(f2_arg)/2.0))/2.0)/(f2_arg*f2_arg))
+            del f2_arg
+        del arg0
         tmp49 = e3*e_w0
         tmp50 = e4*e_w1
         tmp51 = e5*e_w2
@@ -659,9 +674,13 @@ def _relative_pose_error_se3_right_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i,
     del E_R22, e_sin_axis0, tmp16, tmp18, tmp19
     arg2 = 1.0 - e_cos0
     # θ/sin θ as a function of u = 1 − cos θ: Taylor series below 0.1, closed form above
-    f3_arg = np.maximum(arg2, 0.1)  # keeps the unused branch finite
-    f3 = np.where(arg2 < 0.1, 1.0 + arg2*(0.3333333333333333 + arg2*(0.13333333333333333 + arg2*(0.05714285714285714 + arg2*(0.025396825396825397 + arg2*(0.011544011544011544 + arg2*(0.005328005328005328 + arg2*(0.0024864024864024864 + arg2*(0.0011700717583070525 + arg2*(0.0005542445170928143 + arg2*(0.00026392596052038776 + arg2*(0.00012622545937931588 + arg2*(6.058822050207163e-05 + arg2*(2.9172106167664115e-05))))))))))))), np.acos(1.0 - f3_arg)/np.sqrt(f3_arg*(2.0 - f3_arg)))
-    del arg2, f3_arg
+    if np.all(arg2 < 0.1):
+        f3 = 1.0 + arg2*(0.3333333333333333 + arg2*(0.13333333333333333 + arg2*(0.05714285714285714 + arg2*(0.025396825396825397 + arg2*(0.011544011544011544 + arg2*(0.005328005328005328 + arg2*(0.0024864024864024864 + arg2*(0.0011700717583070525 + arg2*(0.0005542445170928143 + arg2*(0.00026392596052038776 + arg2*(0.00012622545937931588 + arg2*(6.058822050207163e-05 + arg2*(2.9172106167664115e-05)))))))))))))
+    else:
+        f3_arg = np.maximum(arg2, 0.1)  # keeps the unused branch finite
+        f3 = np.where(arg2 < 0.1, 1.0 + arg2*(0.3333333333333333 + arg2*(0.13333333333333333 + arg2*(0.05714285714285714 + arg2*(0.025396825396825397 + arg2*(0.011544011544011544 + arg2*(0.005328005328005328 + arg2*(0.0024864024864024864 + arg2*(0.0011700717583070525 + arg2*(0.0005542445170928143 + arg2*(0.00026392596052038776 + arg2*(0.00012622545937931588 + arg2*(6.058822050207163e-05 + arg2*(2.9172106167664115e-05))))))))))))), np.acos(1.0 - f3_arg)/np.sqrt(f3_arg*(2.0 - f3_arg)))
+        del f3_arg
+    del arg2
     with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
         p3 = np.where(e_cos0 < 0.0, e_angle0/np.sqrt((e_axis_pi0*e_axis_pi0) + (e_axis_pi1*e_axis_pi1) + (e_axis_pi2*e_axis_pi2)), f3)
     del e_angle0, e_axis_pi0, f3
@@ -697,9 +716,13 @@ def _relative_pose_error_se3_right_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i,
     E_t2 = R_ij_0_2*tmp103 + R_ij_1_2*tmp104 + R_ij_2_2*tmp105
     arg1 = (e_w0*e_w0) + (e_w1*e_w1) + (e_w2*e_w2)
     # (1 − (θ/2)·cot(θ/2))/θ² as a function of θ²: Taylor series below 1, closed form above
-    f1_arg = np.maximum(arg1, 1.0)  # keeps the unused branch finite
-    f1 = np.where(arg1 < 1.0, 0.08333333333333333 + arg1*(0.001388888888888889 + arg1*(3.306878306878307e-05 + arg1*(8.267195767195768e-07 + arg1*(2.08767569878681e-08 + arg1*(5.284190138687493e-10 + arg1*(1.3382536530684679e-11 + arg1*(3.3896802963225827e-13 + arg1*(8.586062056277845e-15 + arg1*(2.174868698558062e-16 + arg1*(5.5090028283602295e-18 + arg1*(1.3954464685812522e-19))))))))))), (1.0 - np.sqrt(f1_arg)*(1.0/np.tan(np.sqrt(f1_arg)/2.0))/2.0)/f1_arg)
-    del arg1, f1_arg
+    if np.all(arg1 < 1.0):
+        f1 = 0.08333333333333333 + arg1*(0.001388888888888889 + arg1*(3.306878306878307e-05 + arg1*(8.267195767195768e-07 + arg1*(2.08767569878681e-08 + arg1*(5.284190138687493e-10 + arg1*(1.3382536530684679e-11 + arg1*(3.3896802963225827e-13 + arg1*(8.586062056277845e-15 + arg1*(2.174868698558062e-16 + arg1*(5.5090028283602295e-18 + arg1*(1.3954464685812522e-19)))))))))))
+    else:
+        f1_arg = np.maximum(arg1, 1.0)  # keeps the unused branch finite
+        f1 = np.where(arg1 < 1.0, 0.08333333333333333 + arg1*(0.001388888888888889 + arg1*(3.306878306878307e-05 + arg1*(8.267195767195768e-07 + arg1*(2.08767569878681e-08 + arg1*(5.284190138687493e-10 + arg1*(1.3382536530684679e-11 + arg1*(3.3896802963225827e-13 + arg1*(8.586062056277845e-15 + arg1*(2.174868698558062e-16 + arg1*(5.5090028283602295e-18 + arg1*(1.3954464685812522e-19))))))))))), (1.0 - np.sqrt(f1_arg)*(1.0/np.tan(np.sqrt(f1_arg)/2.0))/2.0)/f1_arg)
+        del f1_arg
+    del arg1
     E_t1 = R_ij_0_1*tmp103 + R_ij_1_1*tmp104 + R_ij_2_1*tmp105
     del tmp103, tmp104, tmp105
     tmp20 = E_t1*e_w2
@@ -730,9 +753,12 @@ def _relative_pose_error_se3_right_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i,
         tmp2 = (e_w2*e_w2)
         arg0 = tmp0 + tmp1 + tmp2
         # (1 − (θ/2)·cot(θ/2))/θ² as a function of θ²: Taylor series below 1, closed form above
-        f0_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
-        f0 = np.where(arg0 < 1.0, 0.08333333333333333 + arg0*(0.001388888888888889 + arg0*(3.306878306878307e-05 + arg0*(8.267195767195768e-07 + arg0*(2.08767569878681e-08 + arg0*(5.284190138687493e-10 + arg0*(1.3382536530684679e-11 + arg0*(3.3896802963225827e-13 + arg0*(8.586062056277845e-15 + arg0*(2.174868698558062e-16 + arg0*(5.5090028283602295e-18 + arg0*(1.3954464685812522e-19))))))))))), (1.0 - np.sqrt(f0_arg)*(1.0/np.tan(np.sqrt(f0_arg)/2.0))/2.0)/f0_arg)
-        del f0_arg
+        if np.all(arg0 < 1.0):
+            f0 = 0.08333333333333333 + arg0*(0.001388888888888889 + arg0*(3.306878306878307e-05 + arg0*(8.267195767195768e-07 + arg0*(2.08767569878681e-08 + arg0*(5.284190138687493e-10 + arg0*(1.3382536530684679e-11 + arg0*(3.3896802963225827e-13 + arg0*(8.586062056277845e-15 + arg0*(2.174868698558062e-16 + arg0*(5.5090028283602295e-18 + arg0*(1.3954464685812522e-19)))))))))))
+        else:
+            f0_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
+            f0 = np.where(arg0 < 1.0, 0.08333333333333333 + arg0*(0.001388888888888889 + arg0*(3.306878306878307e-05 + arg0*(8.267195767195768e-07 + arg0*(2.08767569878681e-08 + arg0*(5.284190138687493e-10 + arg0*(1.3382536530684679e-11 + arg0*(3.3896802963225827e-13 + arg0*(8.586062056277845e-15 + arg0*(2.174868698558062e-16 + arg0*(5.5090028283602295e-18 + arg0*(1.3954464685812522e-19))))))))))), (1.0 - np.sqrt(f0_arg)*(1.0/np.tan(np.sqrt(f0_arg)/2.0))/2.0)/f0_arg)
+            del f0_arg
         tmp28 = e_w0*f0
         tmp29 = e_w1*tmp28
         tmp30 = tmp29 - tmp27
@@ -758,9 +784,13 @@ def _relative_pose_error_se3_right_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i,
         del tmp37, tmp52
         tmp64 = e5/2.0
         # d/dx of so3_inv_jacobian_coeff: (1 − (θ/2)·cot(θ/2))/θ² as a function of θ²: Taylor series below 1, closed form above
-        f2_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
-        f2 = np.where(arg0 < 1.0, 0.001388888888888889 + arg0*(6.613756613756614e-05 + arg0*(2.48015873015873e-06 + arg0*(8.35070279514724e-08 + arg0*(2.6420950693437467e-09 + arg0*(8.029521918410807e-11 + arg0*(2.372776207425808e-12 + arg0*(6.868849645022276e-14 + arg0*(1.9573818287022555e-15 + arg0*(5.5090028283602297e-17 + arg0*(1.5349911154393775e-18 + arg0*(4.241648447555361e-20))))))))))), (0.125 + (((1.0/np.tan(np.sqrt(f2_arg)/2.0)))*((1.0/np.tan(np.sqrt(f2_arg)/2.0))))/8.0 - (1.0/np.tan(np.sqrt(f2_arg)/2.0))/(4.0*np.sqrt(f2_arg)))/f2_arg - (1.0 - np.sqrt(f2_arg)*(1.0/np.tan(np.sqrt(f2_arg)/2.0))/2.0)/(f2_arg*f2_arg))
-        del arg0, f2_arg
+        if np.all(arg0 < 1.0):
+            f2 = 0.001388888888888889 + arg0*(6.613756613756614e-05 + arg0*(2.48015873015873e-06 + arg0*(8.35070279514724e-08 + arg0*(2.6420950693437467e-09 + arg0*(8.029521918410807e-11 + arg0*(2.372776207425808e-12 + arg0*(6.868849645022276e-14 + arg0*(1.9573818287022555e-15 + arg0*(5.5090028283602297e-17 + arg0*(1.5349911154393775e-18 + arg0*(4.241648447555361e-20)))))))))))
+        else:
+            f2_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
+            f2 = np.where(arg0 < 1.0, 0.001388888888888889 + arg0*(6.613756613756614e-05 + arg0*(2.48015873015873e-06 + arg0*(8.35070279514724e-08 + arg0*(2.6420950693437467e-09 + arg0*(8.029521918410807e-11 + arg0*(2.372776207425808e-12 + arg0*(6.868849645022276e-14 + arg0*(1.9573818287022555e-15 + arg0*(5.5090028283602297e-17 + arg0*(1.5349911154393775e-18 + arg0*(4.241648447555361e-20))))))))))), (0.125 + (((1.0/np.tan(np.sqrt(f2_arg)/2.0)))*((1.0/np.tan(np.sqrt(f2_arg)/2.0))))/8.0 - (1.0/np.tan(np.sqrt(f2_arg)/2.0))/(4.0*np.sqrt(f2_arg)))/f2_arg - (1.0 - np.sqrt(f2_arg)*(1.0/np.tan(np.sqrt(f2_arg)/2.0))/2.0)/(f2_arg*f2_arg))
+            del f2_arg
+        del arg0
         tmp65 = 2.0*e3
         tmp66 = 2.0*e4
         tmp67 = 2.0*e5*e_w2
@@ -1072,9 +1102,13 @@ def _relative_pose_error_g2o_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i, J_j):
     del E_R22, e_sin_axis0, tmp16, tmp18, tmp19
     arg2 = 1.0 - e_cos0
     # θ/sin θ as a function of u = 1 − cos θ: Taylor series below 0.1, closed form above
-    f3_arg = np.maximum(arg2, 0.1)  # keeps the unused branch finite
-    f3 = np.where(arg2 < 0.1, 1.0 + arg2*(0.3333333333333333 + arg2*(0.13333333333333333 + arg2*(0.05714285714285714 + arg2*(0.025396825396825397 + arg2*(0.011544011544011544 + arg2*(0.005328005328005328 + arg2*(0.0024864024864024864 + arg2*(0.0011700717583070525 + arg2*(0.0005542445170928143 + arg2*(0.00026392596052038776 + arg2*(0.00012622545937931588 + arg2*(6.058822050207163e-05 + arg2*(2.9172106167664115e-05))))))))))))), np.acos(1.0 - f3_arg)/np.sqrt(f3_arg*(2.0 - f3_arg)))
-    del arg2, f3_arg
+    if np.all(arg2 < 0.1):
+        f3 = 1.0 + arg2*(0.3333333333333333 + arg2*(0.13333333333333333 + arg2*(0.05714285714285714 + arg2*(0.025396825396825397 + arg2*(0.011544011544011544 + arg2*(0.005328005328005328 + arg2*(0.0024864024864024864 + arg2*(0.0011700717583070525 + arg2*(0.0005542445170928143 + arg2*(0.00026392596052038776 + arg2*(0.00012622545937931588 + arg2*(6.058822050207163e-05 + arg2*(2.9172106167664115e-05)))))))))))))
+    else:
+        f3_arg = np.maximum(arg2, 0.1)  # keeps the unused branch finite
+        f3 = np.where(arg2 < 0.1, 1.0 + arg2*(0.3333333333333333 + arg2*(0.13333333333333333 + arg2*(0.05714285714285714 + arg2*(0.025396825396825397 + arg2*(0.011544011544011544 + arg2*(0.005328005328005328 + arg2*(0.0024864024864024864 + arg2*(0.0011700717583070525 + arg2*(0.0005542445170928143 + arg2*(0.00026392596052038776 + arg2*(0.00012622545937931588 + arg2*(6.058822050207163e-05 + arg2*(2.9172106167664115e-05))))))))))))), np.acos(1.0 - f3_arg)/np.sqrt(f3_arg*(2.0 - f3_arg)))
+        del f3_arg
+    del arg2
     with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
         p3 = np.where(e_cos0 < 0.0, e_angle0/np.sqrt((e_axis_pi0*e_axis_pi0) + (e_axis_pi1*e_axis_pi1) + (e_axis_pi2*e_axis_pi2)), f3)
     del e_angle0, e_axis_pi0, f3
@@ -1103,9 +1137,13 @@ def _relative_pose_error_g2o_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i, J_j):
     E_t2 = R_j_0_2*tmp130 + R_j_1_2*tmp131 + R_j_2_2*tmp132
     arg1 = (e_w0*e_w0) + (e_w1*e_w1) + (e_w2*e_w2)
     # (1 − (θ/2)·cot(θ/2))/θ² as a function of θ²: Taylor series below 1, closed form above
-    f1_arg = np.maximum(arg1, 1.0)  # keeps the unused branch finite
-    f1 = np.where(arg1 < 1.0, 0.08333333333333333 + arg1*(0.001388888888888889 + arg1*(3.306878306878307e-05 + arg1*(8.267195767195768e-07 + arg1*(2.08767569878681e-08 + arg1*(5.284190138687493e-10 + arg1*(1.3382536530684679e-11 + arg1*(3.3896802963225827e-13 + arg1*(8.586062056277845e-15 + arg1*(2.174868698558062e-16 + arg1*(5.5090028283602295e-18 + arg1*(1.3954464685812522e-19))))))))))), (1.0 - np.sqrt(f1_arg)*(1.0/np.tan(np.sqrt(f1_arg)/2.0))/2.0)/f1_arg)
-    del arg1, f1_arg
+    if np.all(arg1 < 1.0):
+        f1 = 0.08333333333333333 + arg1*(0.001388888888888889 + arg1*(3.306878306878307e-05 + arg1*(8.267195767195768e-07 + arg1*(2.08767569878681e-08 + arg1*(5.284190138687493e-10 + arg1*(1.3382536530684679e-11 + arg1*(3.3896802963225827e-13 + arg1*(8.586062056277845e-15 + arg1*(2.174868698558062e-16 + arg1*(5.5090028283602295e-18 + arg1*(1.3954464685812522e-19)))))))))))
+    else:
+        f1_arg = np.maximum(arg1, 1.0)  # keeps the unused branch finite
+        f1 = np.where(arg1 < 1.0, 0.08333333333333333 + arg1*(0.001388888888888889 + arg1*(3.306878306878307e-05 + arg1*(8.267195767195768e-07 + arg1*(2.08767569878681e-08 + arg1*(5.284190138687493e-10 + arg1*(1.3382536530684679e-11 + arg1*(3.3896802963225827e-13 + arg1*(8.586062056277845e-15 + arg1*(2.174868698558062e-16 + arg1*(5.5090028283602295e-18 + arg1*(1.3954464685812522e-19))))))))))), (1.0 - np.sqrt(f1_arg)*(1.0/np.tan(np.sqrt(f1_arg)/2.0))/2.0)/f1_arg)
+        del f1_arg
+    del arg1
     E_t1 = R_j_0_1*tmp130 + R_j_1_1*tmp131 + R_j_2_1*tmp132
     del tmp130, tmp131, tmp132
     tmp20 = E_t1*e_w2
@@ -1136,9 +1174,12 @@ def _relative_pose_error_g2o_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i, J_j):
         tmp2 = (e_w2*e_w2)
         arg0 = tmp0 + tmp1 + tmp2
         # (1 − (θ/2)·cot(θ/2))/θ² as a function of θ²: Taylor series below 1, closed form above
-        f0_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
-        f0 = np.where(arg0 < 1.0, 0.08333333333333333 + arg0*(0.001388888888888889 + arg0*(3.306878306878307e-05 + arg0*(8.267195767195768e-07 + arg0*(2.08767569878681e-08 + arg0*(5.284190138687493e-10 + arg0*(1.3382536530684679e-11 + arg0*(3.3896802963225827e-13 + arg0*(8.586062056277845e-15 + arg0*(2.174868698558062e-16 + arg0*(5.5090028283602295e-18 + arg0*(1.3954464685812522e-19))))))))))), (1.0 - np.sqrt(f0_arg)*(1.0/np.tan(np.sqrt(f0_arg)/2.0))/2.0)/f0_arg)
-        del f0_arg
+        if np.all(arg0 < 1.0):
+            f0 = 0.08333333333333333 + arg0*(0.001388888888888889 + arg0*(3.306878306878307e-05 + arg0*(8.267195767195768e-07 + arg0*(2.08767569878681e-08 + arg0*(5.284190138687493e-10 + arg0*(1.3382536530684679e-11 + arg0*(3.3896802963225827e-13 + arg0*(8.586062056277845e-15 + arg0*(2.174868698558062e-16 + arg0*(5.5090028283602295e-18 + arg0*(1.3954464685812522e-19)))))))))))
+        else:
+            f0_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
+            f0 = np.where(arg0 < 1.0, 0.08333333333333333 + arg0*(0.001388888888888889 + arg0*(3.306878306878307e-05 + arg0*(8.267195767195768e-07 + arg0*(2.08767569878681e-08 + arg0*(5.284190138687493e-10 + arg0*(1.3382536530684679e-11 + arg0*(3.3896802963225827e-13 + arg0*(8.586062056277845e-15 + arg0*(2.174868698558062e-16 + arg0*(5.5090028283602295e-18 + arg0*(1.3954464685812522e-19))))))))))), (1.0 - np.sqrt(f0_arg)*(1.0/np.tan(np.sqrt(f0_arg)/2.0))/2.0)/f0_arg)
+            del f0_arg
         tmp28 = e_w0*f0
         tmp29 = e_w1*tmp28
         tmp30 = tmp29 - tmp27
@@ -1164,9 +1205,13 @@ def _relative_pose_error_g2o_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i, J_j):
         del tmp34, tmp43
         tmp55 = e5/2.0
         # d/dx of so3_inv_jacobian_coeff: (1 − (θ/2)·cot(θ/2))/θ² as a function of θ²: Taylor series below 1, closed form above
-        f2_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
-        f2 = np.where(arg0 < 1.0, 0.001388888888888889 + arg0*(6.613756613756614e-05 + arg0*(2.48015873015873e-06 + arg0*(8.35070279514724e-08 + arg0*(2.6420950693437467e-09 + arg0*(8.029521918410807e-11 + arg0*(2.372776207425808e-12 + arg0*(6.868849645022276e-14 + arg0*(1.9573818287022555e-15 + arg0*(5.5090028283602297e-17 + arg0*(1.5349911154393775e-18 + arg0*(4.241648447555361e-20))))))))))), (0.125 + (((1.0/np.tan(np.sqrt(f2_arg)/2.0)))*((1.0/np.tan(np.sqrt(f2_arg)/2.0))))/8.0 - (1.0/np.tan(np.sqrt(f2_arg)/2.0))/(4.0*np.sqrt(f2_arg)))/f2_arg - (1.0 - np.sqrt(f2_arg)*(1.0/np.tan(np.sqrt(f2_arg)/2.0))/2.0)/(f2_arg*f2_arg))
-        del arg0, f2_arg
+        if np.all(arg0 < 1.0):
+            f2 = 0.001388888888888889 + arg0*(6.613756613756614e-05 + arg0*(2.48015873015873e-06 + arg0*(8.35070279514724e-08 + arg0*(2.6420950693437467e-09 + arg0*(8.029521918410807e-11 + arg0*(2.372776207425808e-12 + arg0*(6.868849645022276e-14 + arg0*(1.9573818287022555e-15 + arg0*(5.5090028283602297e-17 + arg0*(1.5349911154393775e-18 + arg0*(4.241648447555361e-20)))))))))))
+        else:
+            f2_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
+            f2 = np.where(arg0 < 1.0, 0.001388888888888889 + arg0*(6.613756613756614e-05 + arg0*(2.48015873015873e-06 + arg0*(8.35070279514724e-08 + arg0*(2.6420950693437467e-09 + arg0*(8.029521918410807e-11 + arg0*(2.372776207425808e-12 + arg0*(6.868849645022276e-14 + arg0*(1.9573818287022555e-15 + arg0*(5.5090028283602297e-17 + arg0*(1.5349911154393775e-18 + arg0*(4.241648447555361e-20))))))))))), (0.125 + (((1.0/np.tan(np.sqrt(f2_arg)/2.0)))*((1.0/np.tan(np.sqrt(f2_arg)/2.0))))/8.0 - (1.0/np.tan(np.sqrt(f2_arg)/2.0))/(4.0*np.sqrt(f2_arg)))/f2_arg - (1.0 - np.sqrt(f2_arg)*(1.0/np.tan(np.sqrt(f2_arg)/2.0))/2.0)/(f2_arg*f2_arg))
+            del f2_arg
+        del arg0
         tmp56 = 2.0*e3
         tmp57 = 2.0*e4
         tmp58 = 2.0*e5*e_w2
@@ -1504,9 +1549,13 @@ def _relative_pose_error_se3_left_approximate1_chunk(R_i, t_i, R_j, t_j, R_ij, t
     del E_R22, e_sin_axis0, tmp1, tmp3, tmp4
     arg1 = 1.0 - e_cos0
     # θ/sin θ as a function of u = 1 − cos θ: Taylor series below 0.1, closed form above
-    f1_arg = np.maximum(arg1, 0.1)  # keeps the unused branch finite
-    f1 = np.where(arg1 < 0.1, 1.0 + arg1*(0.3333333333333333 + arg1*(0.13333333333333333 + arg1*(0.05714285714285714 + arg1*(0.025396825396825397 + arg1*(0.011544011544011544 + arg1*(0.005328005328005328 + arg1*(0.0024864024864024864 + arg1*(0.0011700717583070525 + arg1*(0.0005542445170928143 + arg1*(0.00026392596052038776 + arg1*(0.00012622545937931588 + arg1*(6.058822050207163e-05 + arg1*(2.9172106167664115e-05))))))))))))), np.acos(1.0 - f1_arg)/np.sqrt(f1_arg*(2.0 - f1_arg)))
-    del arg1, f1_arg
+    if np.all(arg1 < 0.1):
+        f1 = 1.0 + arg1*(0.3333333333333333 + arg1*(0.13333333333333333 + arg1*(0.05714285714285714 + arg1*(0.025396825396825397 + arg1*(0.011544011544011544 + arg1*(0.005328005328005328 + arg1*(0.0024864024864024864 + arg1*(0.0011700717583070525 + arg1*(0.0005542445170928143 + arg1*(0.00026392596052038776 + arg1*(0.00012622545937931588 + arg1*(6.058822050207163e-05 + arg1*(2.9172106167664115e-05)))))))))))))
+    else:
+        f1_arg = np.maximum(arg1, 0.1)  # keeps the unused branch finite
+        f1 = np.where(arg1 < 0.1, 1.0 + arg1*(0.3333333333333333 + arg1*(0.13333333333333333 + arg1*(0.05714285714285714 + arg1*(0.025396825396825397 + arg1*(0.011544011544011544 + arg1*(0.005328005328005328 + arg1*(0.0024864024864024864 + arg1*(0.0011700717583070525 + arg1*(0.0005542445170928143 + arg1*(0.00026392596052038776 + arg1*(0.00012622545937931588 + arg1*(6.058822050207163e-05 + arg1*(2.9172106167664115e-05))))))))))))), np.acos(1.0 - f1_arg)/np.sqrt(f1_arg*(2.0 - f1_arg)))
+        del f1_arg
+    del arg1
     with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
         p3 = np.where(e_cos0 < 0.0, e_angle0/np.sqrt((e_axis_pi0*e_axis_pi0) + (e_axis_pi1*e_axis_pi1) + (e_axis_pi2*e_axis_pi2)), f1)
     del e_angle0, e_axis_pi0, f1
@@ -1539,9 +1588,13 @@ def _relative_pose_error_se3_left_approximate1_chunk(R_i, t_i, R_j, t_j, R_ij, t
     E_t2 = R_ij_0_2*tmp75 + R_ij_1_2*tmp76 + R_ij_2_2*tmp77
     arg0 = (e_w0*e_w0) + (e_w1*e_w1) + (e_w2*e_w2)
     # (1 − (θ/2)·cot(θ/2))/θ² as a function of θ²: Taylor series below 1, closed form above
-    f0_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
-    f0 = np.where(arg0 < 1.0, 0.08333333333333333 + arg0*(0.001388888888888889 + arg0*(3.306878306878307e-05 + arg0*(8.267195767195768e-07 + arg0*(2.08767569878681e-08 + arg0*(5.284190138687493e-10 + arg0*(1.3382536530684679e-11 + arg0*(3.3896802963225827e-13 + arg0*(8.586062056277845e-15 + arg0*(2.174868698558062e-16 + arg0*(5.5090028283602295e-18 + arg0*(1.3954464685812522e-19))))))))))), (1.0 - np.sqrt(f0_arg)*(1.0/np.tan(np.sqrt(f0_arg)/2.0))/2.0)/f0_arg)
-    del arg0, f0_arg
+    if np.all(arg0 < 1.0):
+        f0 = 0.08333333333333333 + arg0*(0.001388888888888889 + arg0*(3.306878306878307e-05 + arg0*(8.267195767195768e-07 + arg0*(2.08767569878681e-08 + arg0*(5.284190138687493e-10 + arg0*(1.3382536530684679e-11 + arg0*(3.3896802963225827e-13 + arg0*(8.586062056277845e-15 + arg0*(2.174868698558062e-16 + arg0*(5.5090028283602295e-18 + arg0*(1.3954464685812522e-19)))))))))))
+    else:
+        f0_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
+        f0 = np.where(arg0 < 1.0, 0.08333333333333333 + arg0*(0.001388888888888889 + arg0*(3.306878306878307e-05 + arg0*(8.267195767195768e-07 + arg0*(2.08767569878681e-08 + arg0*(5.284190138687493e-10 + arg0*(1.3382536530684679e-11 + arg0*(3.3896802963225827e-13 + arg0*(8.586062056277845e-15 + arg0*(2.174868698558062e-16 + arg0*(5.5090028283602295e-18 + arg0*(1.3954464685812522e-19))))))))))), (1.0 - np.sqrt(f0_arg)*(1.0/np.tan(np.sqrt(f0_arg)/2.0))/2.0)/f0_arg)
+        del f0_arg
+    del arg0
     tmp9 = E_t0*e_w2
     tmp10 = tmp9 - E_t2*e_w0
     E_t1 = R_ij_0_1*tmp75 + R_ij_1_1*tmp76 + R_ij_2_1*tmp77
@@ -1880,9 +1933,13 @@ def _relative_pose_error_se3_left_approximate0_chunk(R_i, t_i, R_j, t_j, R_ij, t
     del E_R22, e_sin_axis0, tmp4, tmp6, tmp7
     arg1 = 1.0 - e_cos0
     # θ/sin θ as a function of u = 1 − cos θ: Taylor series below 0.1, closed form above
-    f1_arg = np.maximum(arg1, 0.1)  # keeps the unused branch finite
-    f1 = np.where(arg1 < 0.1, 1.0 + arg1*(0.3333333333333333 + arg1*(0.13333333333333333 + arg1*(0.05714285714285714 + arg1*(0.025396825396825397 + arg1*(0.011544011544011544 + arg1*(0.005328005328005328 + arg1*(0.0024864024864024864 + arg1*(0.0011700717583070525 + arg1*(0.0005542445170928143 + arg1*(0.00026392596052038776 + arg1*(0.00012622545937931588 + arg1*(6.058822050207163e-05 + arg1*(2.9172106167664115e-05))))))))))))), np.acos(1.0 - f1_arg)/np.sqrt(f1_arg*(2.0 - f1_arg)))
-    del arg1, f1_arg
+    if np.all(arg1 < 0.1):
+        f1 = 1.0 + arg1*(0.3333333333333333 + arg1*(0.13333333333333333 + arg1*(0.05714285714285714 + arg1*(0.025396825396825397 + arg1*(0.011544011544011544 + arg1*(0.005328005328005328 + arg1*(0.0024864024864024864 + arg1*(0.0011700717583070525 + arg1*(0.0005542445170928143 + arg1*(0.00026392596052038776 + arg1*(0.00012622545937931588 + arg1*(6.058822050207163e-05 + arg1*(2.9172106167664115e-05)))))))))))))
+    else:
+        f1_arg = np.maximum(arg1, 0.1)  # keeps the unused branch finite
+        f1 = np.where(arg1 < 0.1, 1.0 + arg1*(0.3333333333333333 + arg1*(0.13333333333333333 + arg1*(0.05714285714285714 + arg1*(0.025396825396825397 + arg1*(0.011544011544011544 + arg1*(0.005328005328005328 + arg1*(0.0024864024864024864 + arg1*(0.0011700717583070525 + arg1*(0.0005542445170928143 + arg1*(0.00026392596052038776 + arg1*(0.00012622545937931588 + arg1*(6.058822050207163e-05 + arg1*(2.9172106167664115e-05))))))))))))), np.acos(1.0 - f1_arg)/np.sqrt(f1_arg*(2.0 - f1_arg)))
+        del f1_arg
+    del arg1
     with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
         p3 = np.where(e_cos0 < 0.0, e_angle0/np.sqrt((e_axis_pi0*e_axis_pi0) + (e_axis_pi1*e_axis_pi1) + (e_axis_pi2*e_axis_pi2)), f1)
     del e_angle0, e_axis_pi0, f1
@@ -1915,9 +1972,13 @@ def _relative_pose_error_se3_left_approximate0_chunk(R_i, t_i, R_j, t_j, R_ij, t
     E_t2 = R_ij_0_2*tmp39 + R_ij_1_2*tmp40 + R_ij_2_2*tmp41
     arg0 = (e_w0*e_w0) + (e_w1*e_w1) + (e_w2*e_w2)
     # (1 − (θ/2)·cot(θ/2))/θ² as a function of θ²: Taylor series below 1, closed form above
-    f0_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
-    f0 = np.where(arg0 < 1.0, 0.08333333333333333 + arg0*(0.001388888888888889 + arg0*(3.306878306878307e-05 + arg0*(8.267195767195768e-07 + arg0*(2.08767569878681e-08 + arg0*(5.284190138687493e-10 + arg0*(1.3382536530684679e-11 + arg0*(3.3896802963225827e-13 + arg0*(8.586062056277845e-15 + arg0*(2.174868698558062e-16 + arg0*(5.5090028283602295e-18 + arg0*(1.3954464685812522e-19))))))))))), (1.0 - np.sqrt(f0_arg)*(1.0/np.tan(np.sqrt(f0_arg)/2.0))/2.0)/f0_arg)
-    del arg0, f0_arg
+    if np.all(arg0 < 1.0):
+        f0 = 0.08333333333333333 + arg0*(0.001388888888888889 + arg0*(3.306878306878307e-05 + arg0*(8.267195767195768e-07 + arg0*(2.08767569878681e-08 + arg0*(5.284190138687493e-10 + arg0*(1.3382536530684679e-11 + arg0*(3.3896802963225827e-13 + arg0*(8.586062056277845e-15 + arg0*(2.174868698558062e-16 + arg0*(5.5090028283602295e-18 + arg0*(1.3954464685812522e-19)))))))))))
+    else:
+        f0_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
+        f0 = np.where(arg0 < 1.0, 0.08333333333333333 + arg0*(0.001388888888888889 + arg0*(3.306878306878307e-05 + arg0*(8.267195767195768e-07 + arg0*(2.08767569878681e-08 + arg0*(5.284190138687493e-10 + arg0*(1.3382536530684679e-11 + arg0*(3.3896802963225827e-13 + arg0*(8.586062056277845e-15 + arg0*(2.174868698558062e-16 + arg0*(5.5090028283602295e-18 + arg0*(1.3954464685812522e-19))))))))))), (1.0 - np.sqrt(f0_arg)*(1.0/np.tan(np.sqrt(f0_arg)/2.0))/2.0)/f0_arg)
+        del f0_arg
+    del arg0
     E_t1 = R_ij_0_1*tmp39 + R_ij_1_1*tmp40 + R_ij_2_1*tmp41
     del tmp39, tmp40, tmp41
     tmp9 = E_t0*e_w1
@@ -2136,9 +2197,13 @@ def _se3_log_chunk(R, t, xi, J_right, J_left):
         p0 = np.where(xi_cos0 < 0.0, xi_axis_pi0, xi_sin_axis0)
     arg2 = 1.0 - xi_cos0
     # θ/sin θ as a function of u = 1 − cos θ: Taylor series below 0.1, closed form above
-    f3_arg = np.maximum(arg2, 0.1)  # keeps the unused branch finite
-    f3 = np.where(arg2 < 0.1, 1.0 + arg2*(0.3333333333333333 + arg2*(0.13333333333333333 + arg2*(0.05714285714285714 + arg2*(0.025396825396825397 + arg2*(0.011544011544011544 + arg2*(0.005328005328005328 + arg2*(0.0024864024864024864 + arg2*(0.0011700717583070525 + arg2*(0.0005542445170928143 + arg2*(0.00026392596052038776 + arg2*(0.00012622545937931588 + arg2*(6.058822050207163e-05 + arg2*(2.9172106167664115e-05))))))))))))), np.acos(1.0 - f3_arg)/np.sqrt(f3_arg*(2.0 - f3_arg)))
-    del arg2, f3_arg
+    if np.all(arg2 < 0.1):
+        f3 = 1.0 + arg2*(0.3333333333333333 + arg2*(0.13333333333333333 + arg2*(0.05714285714285714 + arg2*(0.025396825396825397 + arg2*(0.011544011544011544 + arg2*(0.005328005328005328 + arg2*(0.0024864024864024864 + arg2*(0.0011700717583070525 + arg2*(0.0005542445170928143 + arg2*(0.00026392596052038776 + arg2*(0.00012622545937931588 + arg2*(6.058822050207163e-05 + arg2*(2.9172106167664115e-05)))))))))))))
+    else:
+        f3_arg = np.maximum(arg2, 0.1)  # keeps the unused branch finite
+        f3 = np.where(arg2 < 0.1, 1.0 + arg2*(0.3333333333333333 + arg2*(0.13333333333333333 + arg2*(0.05714285714285714 + arg2*(0.025396825396825397 + arg2*(0.011544011544011544 + arg2*(0.005328005328005328 + arg2*(0.0024864024864024864 + arg2*(0.0011700717583070525 + arg2*(0.0005542445170928143 + arg2*(0.00026392596052038776 + arg2*(0.00012622545937931588 + arg2*(6.058822050207163e-05 + arg2*(2.9172106167664115e-05))))))))))))), np.acos(1.0 - f3_arg)/np.sqrt(f3_arg*(2.0 - f3_arg)))
+        del f3_arg
+    del arg2
     xi_angle0 = np.atan2(np.sqrt((xi_sin_axis0*xi_sin_axis0) + (xi_sin_axis1*xi_sin_axis1) + (xi_sin_axis2*xi_sin_axis2)), xi_cos0)
     tmp10 = tmp3 + R_2_1/2.0
     del tmp3
@@ -2163,9 +2228,13 @@ def _se3_log_chunk(R, t, xi, J_right, J_left):
     del p2, p3
     arg1 = (xi_w0*xi_w0) + (xi_w1*xi_w1) + (xi_w2*xi_w2)
     # (1 − (θ/2)·cot(θ/2))/θ² as a function of θ²: Taylor series below 1, closed form above
-    f1_arg = np.maximum(arg1, 1.0)  # keeps the unused branch finite
-    f1 = np.where(arg1 < 1.0, 0.08333333333333333 + arg1*(0.001388888888888889 + arg1*(3.306878306878307e-05 + arg1*(8.267195767195768e-07 + arg1*(2.08767569878681e-08 + arg1*(5.284190138687493e-10 + arg1*(1.3382536530684679e-11 + arg1*(3.3896802963225827e-13 + arg1*(8.586062056277845e-15 + arg1*(2.174868698558062e-16 + arg1*(5.5090028283602295e-18 + arg1*(1.3954464685812522e-19))))))))))), (1.0 - np.sqrt(f1_arg)*(1.0/np.tan(np.sqrt(f1_arg)/2.0))/2.0)/f1_arg)
-    del arg1, f1_arg
+    if np.all(arg1 < 1.0):
+        f1 = 0.08333333333333333 + arg1*(0.001388888888888889 + arg1*(3.306878306878307e-05 + arg1*(8.267195767195768e-07 + arg1*(2.08767569878681e-08 + arg1*(5.284190138687493e-10 + arg1*(1.3382536530684679e-11 + arg1*(3.3896802963225827e-13 + arg1*(8.586062056277845e-15 + arg1*(2.174868698558062e-16 + arg1*(5.5090028283602295e-18 + arg1*(1.3954464685812522e-19)))))))))))
+    else:
+        f1_arg = np.maximum(arg1, 1.0)  # keeps the unused branch finite
+        f1 = np.where(arg1 < 1.0, 0.08333333333333333 + arg1*(0.001388888888888889 + arg1*(3.306878306878307e-05 + arg1*(8.267195767195768e-07 + arg1*(2.08767569878681e-08 + arg1*(5.284190138687493e-10 + arg1*(1.3382536530684679e-11 + arg1*(3.3896802963225827e-13 + arg1*(8.586062056277845e-15 + arg1*(2.174868698558062e-16 + arg1*(5.5090028283602295e-18 + arg1*(1.3954464685812522e-19))))))))))), (1.0 - np.sqrt(f1_arg)*(1.0/np.tan(np.sqrt(f1_arg)/2.0))/2.0)/f1_arg)
+        del f1_arg
+    del arg1
     tmp11 = xi_w1*t_2
     tmp12 = xi_w2*t_1
     tmp13 = xi_w0*t_1
@@ -2193,9 +2262,12 @@ def _se3_log_chunk(R, t, xi, J_right, J_left):
         tmp2 = (xi_w2*xi_w2)
         arg0 = tmp0 + tmp1 + tmp2
         # (1 − (θ/2)·cot(θ/2))/θ² as a function of θ²: Taylor series below 1, closed form above
-        f0_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
-        f0 = np.where(arg0 < 1.0, 0.08333333333333333 + arg0*(0.001388888888888889 + arg0*(3.306878306878307e-05 + arg0*(8.267195767195768e-07 + arg0*(2.08767569878681e-08 + arg0*(5.284190138687493e-10 + arg0*(1.3382536530684679e-11 + arg0*(3.3896802963225827e-13 + arg0*(8.586062056277845e-15 + arg0*(2.174868698558062e-16 + arg0*(5.5090028283602295e-18 + arg0*(1.3954464685812522e-19))))))))))), (1.0 - np.sqrt(f0_arg)*(1.0/np.tan(np.sqrt(f0_arg)/2.0))/2.0)/f0_arg)
-        del f0_arg
+        if np.all(arg0 < 1.0):
+            f0 = 0.08333333333333333 + arg0*(0.001388888888888889 + arg0*(3.306878306878307e-05 + arg0*(8.267195767195768e-07 + arg0*(2.08767569878681e-08 + arg0*(5.284190138687493e-10 + arg0*(1.3382536530684679e-11 + arg0*(3.3896802963225827e-13 + arg0*(8.586062056277845e-15 + arg0*(2.174868698558062e-16 + arg0*(5.5090028283602295e-18 + arg0*(1.3954464685812522e-19)))))))))))
+        else:
+            f0_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
+            f0 = np.where(arg0 < 1.0, 0.08333333333333333 + arg0*(0.001388888888888889 + arg0*(3.306878306878307e-05 + arg0*(8.267195767195768e-07 + arg0*(2.08767569878681e-08 + arg0*(5.284190138687493e-10 + arg0*(1.3382536530684679e-11 + arg0*(3.3896802963225827e-13 + arg0*(8.586062056277845e-15 + arg0*(2.174868698558062e-16 + arg0*(5.5090028283602295e-18 + arg0*(1.3954464685812522e-19))))))))))), (1.0 - np.sqrt(f0_arg)*(1.0/np.tan(np.sqrt(f0_arg)/2.0))/2.0)/f0_arg)
+            del f0_arg
         tmp19 = f0*tmp1
         tmp20 = 1.0 - f0*tmp2
         tmp21 = tmp20 - tmp19
@@ -2223,9 +2295,13 @@ def _se3_log_chunk(R, t, xi, J_right, J_left):
         del tmp19, tmp30
         tmp41 = 2.0*xi5*xi_w2
         # d/dx of so3_inv_jacobian_coeff: (1 − (θ/2)·cot(θ/2))/θ² as a function of θ²: Taylor series below 1, closed form above
-        f2_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
-        f2 = np.where(arg0 < 1.0, 0.001388888888888889 + arg0*(6.613756613756614e-05 + arg0*(2.48015873015873e-06 + arg0*(8.35070279514724e-08 + arg0*(2.6420950693437467e-09 + arg0*(8.029521918410807e-11 + arg0*(2.372776207425808e-12 + arg0*(6.868849645022276e-14 + arg0*(1.9573818287022555e-15 + arg0*(5.5090028283602297e-17 + arg0*(1.5349911154393775e-18 + arg0*(4.241648447555361e-20))))))))))), (0.125 + (((1.0/np.tan(np.sqrt(f2_arg)/2.0)))*((1.0/np.tan(np.sqrt(f2_arg)/2.0))))/8.0 - (1.0/np.tan(np.sqrt(f2_arg)/2.0))/(4.0*np.sqrt(f2_arg)))/f2_arg - (1.0 - np.sqrt(f2_arg)*(1.0/np.tan(np.sqrt(f2_arg)/2.0))/2.0)/(f2_arg*f2_arg))
-        del arg0, f2_arg
+        if np.all(arg0 < 1.0):
+            f2 = 0.001388888888888889 + arg0*(6.613756613756614e-05 + arg0*(2.48015873015873e-06 + arg0*(8.35070279514724e-08 + arg0*(2.6420950693437467e-09 + arg0*(8.029521918410807e-11 + arg0*(2.372776207425808e-12 + arg0*(6.868849645022276e-14 + arg0*(1.9573818287022555e-15 + arg0*(5.5090028283602297e-17 + arg0*(1.5349911154393775e-18 + arg0*(4.241648447555361e-20)))))))))))
+        else:
+            f2_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
+            f2 = np.where(arg0 < 1.0, 0.001388888888888889 + arg0*(6.613756613756614e-05 + arg0*(2.48015873015873e-06 + arg0*(8.35070279514724e-08 + arg0*(2.6420950693437467e-09 + arg0*(8.029521918410807e-11 + arg0*(2.372776207425808e-12 + arg0*(6.868849645022276e-14 + arg0*(1.9573818287022555e-15 + arg0*(5.5090028283602297e-17 + arg0*(1.5349911154393775e-18 + arg0*(4.241648447555361e-20))))))))))), (0.125 + (((1.0/np.tan(np.sqrt(f2_arg)/2.0)))*((1.0/np.tan(np.sqrt(f2_arg)/2.0))))/8.0 - (1.0/np.tan(np.sqrt(f2_arg)/2.0))/(4.0*np.sqrt(f2_arg)))/f2_arg - (1.0 - np.sqrt(f2_arg)*(1.0/np.tan(np.sqrt(f2_arg)/2.0))/2.0)/(f2_arg*f2_arg))
+            del f2_arg
+        del arg0
         tmp39 = 2.0*xi3
         tmp40 = 2.0*xi4
         tmp42 = f2*(tmp41 + tmp39*xi_w0 + tmp40*xi_w1)
@@ -2414,15 +2490,21 @@ def _se3_exp_chunk(xi, R, t):
     tmp2 = (xi_2*xi_2)
     arg0 = tmp0 + tmp1 + tmp2
     # (1 − cos θ)/θ² as a function of θ²: Taylor series below 1, closed form above
-    f0_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
-    f0 = np.where(arg0 < 1.0, 0.5 + arg0*(-0.041666666666666664 + arg0*(0.001388888888888889 + arg0*(-2.48015873015873e-05 + arg0*(2.755731922398589e-07 + arg0*(-2.08767569878681e-09 + arg0*(1.1470745597729725e-11 + arg0*(-4.779477332387385e-14 + arg0*(1.5619206968586225e-16)))))))), (1.0 - np.cos(np.sqrt(f0_arg)))/f0_arg)
-    del f0_arg
+    if np.all(arg0 < 1.0):
+        f0 = 0.5 + arg0*(-0.041666666666666664 + arg0*(0.001388888888888889 + arg0*(-2.48015873015873e-05 + arg0*(2.755731922398589e-07 + arg0*(-2.08767569878681e-09 + arg0*(1.1470745597729725e-11 + arg0*(-4.779477332387385e-14 + arg0*(1.5619206968586225e-16))))))))
+    else:
+        f0_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
+        f0 = np.where(arg0 < 1.0, 0.5 + arg0*(-0.041666666666666664 + arg0*(0.001388888888888889 + arg0*(-2.48015873015873e-05 + arg0*(2.755731922398589e-07 + arg0*(-2.08767569878681e-09 + arg0*(1.1470745597729725e-11 + arg0*(-4.779477332387385e-14 + arg0*(1.5619206968586225e-16)))))))), (1.0 - np.cos(np.sqrt(f0_arg)))/f0_arg)
+        del f0_arg
     tmp3 = f0*tmp1
     tmp4 = 1.0 - f0*tmp2
     # sin(θ)/θ as a function of θ²: Taylor series below 1, closed form above
-    f1_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
-    f1 = np.where(arg0 < 1.0, 1.0 + arg0*(-0.16666666666666666 + arg0*(0.008333333333333333 + arg0*(-0.0001984126984126984 + arg0*(2.7557319223985893e-06 + arg0*(-2.505210838544172e-08 + arg0*(1.6059043836821613e-10 + arg0*(-7.647163731819816e-13 + arg0*(2.8114572543455206e-15 + arg0*(-8.22063524662433e-18))))))))), np.sin(np.sqrt(f1_arg))/np.sqrt(f1_arg))
-    del f1_arg
+    if np.all(arg0 < 1.0):
+        f1 = 1.0 + arg0*(-0.16666666666666666 + arg0*(0.008333333333333333 + arg0*(-0.0001984126984126984 + arg0*(2.7557319223985893e-06 + arg0*(-2.505210838544172e-08 + arg0*(1.6059043836821613e-10 + arg0*(-7.647163731819816e-13 + arg0*(2.8114572543455206e-15 + arg0*(-8.22063524662433e-18)))))))))
+    else:
+        f1_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
+        f1 = np.where(arg0 < 1.0, 1.0 + arg0*(-0.16666666666666666 + arg0*(0.008333333333333333 + arg0*(-0.0001984126984126984 + arg0*(2.7557319223985893e-06 + arg0*(-2.505210838544172e-08 + arg0*(1.6059043836821613e-10 + arg0*(-7.647163731819816e-13 + arg0*(2.8114572543455206e-15 + arg0*(-8.22063524662433e-18))))))))), np.sin(np.sqrt(f1_arg))/np.sqrt(f1_arg))
+        del f1_arg
     tmp5 = f1*xi_2
     tmp6 = f0*xi_1
     tmp7 = tmp6*xi_0
@@ -2450,9 +2532,13 @@ def _se3_exp_chunk(xi, R, t):
     del tmp11, tmp3
     if with_t:
         # (θ − sin θ)/θ³ as a function of θ²: Taylor series below 1, closed form above
-        f2_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
-        f2 = np.where(arg0 < 1.0, 0.16666666666666666 + arg0*(-0.008333333333333333 + arg0*(0.0001984126984126984 + arg0*(-2.7557319223985893e-06 + arg0*(2.505210838544172e-08 + arg0*(-1.6059043836821613e-10 + arg0*(7.647163731819816e-13 + arg0*(-2.8114572543455206e-15 + arg0*(8.22063524662433e-18)))))))), (np.sqrt(f2_arg) - np.sin(np.sqrt(f2_arg)))/(np.sqrt(f2_arg)*f2_arg))
-        del arg0, f2_arg
+        if np.all(arg0 < 1.0):
+            f2 = 0.16666666666666666 + arg0*(-0.008333333333333333 + arg0*(0.0001984126984126984 + arg0*(-2.7557319223985893e-06 + arg0*(2.505210838544172e-08 + arg0*(-1.6059043836821613e-10 + arg0*(7.647163731819816e-13 + arg0*(-2.8114572543455206e-15 + arg0*(8.22063524662433e-18))))))))
+        else:
+            f2_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
+            f2 = np.where(arg0 < 1.0, 0.16666666666666666 + arg0*(-0.008333333333333333 + arg0*(0.0001984126984126984 + arg0*(-2.7557319223985893e-06 + arg0*(2.505210838544172e-08 + arg0*(-1.6059043836821613e-10 + arg0*(7.647163731819816e-13 + arg0*(-2.8114572543455206e-15 + arg0*(8.22063524662433e-18)))))))), (np.sqrt(f2_arg) - np.sin(np.sqrt(f2_arg)))/(np.sqrt(f2_arg)*f2_arg))
+            del f2_arg
+        del arg0
         tmp14 = f2*xi_0
         tmp15 = tmp14*xi_1
         tmp16 = tmp14*xi_2
@@ -2525,16 +2611,22 @@ def _se3_exp_jacobians_chunk(xi, J_r, J_l):
     tmp2 = (xi_2*xi_2)
     arg0 = tmp0 + tmp1 + tmp2
     # (θ − sin θ)/θ³ as a function of θ²: Taylor series below 1, closed form above
-    f2_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
-    f2 = np.where(arg0 < 1.0, 0.16666666666666666 + arg0*(-0.008333333333333333 + arg0*(0.0001984126984126984 + arg0*(-2.7557319223985893e-06 + arg0*(2.505210838544172e-08 + arg0*(-1.6059043836821613e-10 + arg0*(7.647163731819816e-13 + arg0*(-2.8114572543455206e-15 + arg0*(8.22063524662433e-18)))))))), (np.sqrt(f2_arg) - np.sin(np.sqrt(f2_arg)))/(np.sqrt(f2_arg)*f2_arg))
-    del f2_arg
+    if np.all(arg0 < 1.0):
+        f2 = 0.16666666666666666 + arg0*(-0.008333333333333333 + arg0*(0.0001984126984126984 + arg0*(-2.7557319223985893e-06 + arg0*(2.505210838544172e-08 + arg0*(-1.6059043836821613e-10 + arg0*(7.647163731819816e-13 + arg0*(-2.8114572543455206e-15 + arg0*(8.22063524662433e-18))))))))
+    else:
+        f2_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
+        f2 = np.where(arg0 < 1.0, 0.16666666666666666 + arg0*(-0.008333333333333333 + arg0*(0.0001984126984126984 + arg0*(-2.7557319223985893e-06 + arg0*(2.505210838544172e-08 + arg0*(-1.6059043836821613e-10 + arg0*(7.647163731819816e-13 + arg0*(-2.8114572543455206e-15 + arg0*(8.22063524662433e-18)))))))), (np.sqrt(f2_arg) - np.sin(np.sqrt(f2_arg)))/(np.sqrt(f2_arg)*f2_arg))
+        del f2_arg
     tmp3 = f2*tmp1
     tmp4 = 1.0 - f2*tmp2
     tmp5 = tmp4 - tmp3
     # (1 − cos θ)/θ² as a function of θ²: Taylor series below 1, closed form above
-    f0_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
-    f0 = np.where(arg0 < 1.0, 0.5 + arg0*(-0.041666666666666664 + arg0*(0.001388888888888889 + arg0*(-2.48015873015873e-05 + arg0*(2.755731922398589e-07 + arg0*(-2.08767569878681e-09 + arg0*(1.1470745597729725e-11 + arg0*(-4.779477332387385e-14 + arg0*(1.5619206968586225e-16)))))))), (1.0 - np.cos(np.sqrt(f0_arg)))/f0_arg)
-    del f0_arg
+    if np.all(arg0 < 1.0):
+        f0 = 0.5 + arg0*(-0.041666666666666664 + arg0*(0.001388888888888889 + arg0*(-2.48015873015873e-05 + arg0*(2.755731922398589e-07 + arg0*(-2.08767569878681e-09 + arg0*(1.1470745597729725e-11 + arg0*(-4.779477332387385e-14 + arg0*(1.5619206968586225e-16))))))))
+    else:
+        f0_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
+        f0 = np.where(arg0 < 1.0, 0.5 + arg0*(-0.041666666666666664 + arg0*(0.001388888888888889 + arg0*(-2.48015873015873e-05 + arg0*(2.755731922398589e-07 + arg0*(-2.08767569878681e-09 + arg0*(1.1470745597729725e-11 + arg0*(-4.779477332387385e-14 + arg0*(1.5619206968586225e-16)))))))), (1.0 - np.cos(np.sqrt(f0_arg)))/f0_arg)
+        del f0_arg
     tmp6 = f0*xi_2
     tmp7 = f2*xi_0
     tmp8 = tmp6 + tmp7*xi_1
@@ -2556,9 +2648,12 @@ def _se3_exp_jacobians_chunk(xi, J_r, J_l):
     del tmp12, tmp3
     tmp20 = xi_2*xi_5
     # d/dx of so3_theta_minus_sin_over_theta3: (θ − sin θ)/θ³ as a function of θ²: Taylor series below 1, closed form above
-    f3_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
-    f3 = np.where(arg0 < 1.0, -0.008333333333333333 + arg0*(0.0003968253968253968 + arg0*(-8.267195767195768e-06 + arg0*(1.0020843354176688e-07 + arg0*(-8.029521918410807e-10 + arg0*(4.58829823909189e-12 + arg0*(-1.9680200780418645e-14 + arg0*(6.576508197299464e-17 + arg0*(-1.7615646957052136e-19)))))))), (1.0/(2.0*np.sqrt(f3_arg)) - np.cos(np.sqrt(f3_arg))/(2.0*np.sqrt(f3_arg)))/(np.sqrt(f3_arg)*f3_arg) - 3.0*(np.sqrt(f3_arg) - np.sin(np.sqrt(f3_arg)))/(2.0*(np.sqrt(f3_arg)*f3_arg*f3_arg)))
-    del f3_arg
+    if np.all(arg0 < 1.0):
+        f3 = -0.008333333333333333 + arg0*(0.0003968253968253968 + arg0*(-8.267195767195768e-06 + arg0*(1.0020843354176688e-07 + arg0*(-8.029521918410807e-10 + arg0*(4.58829823909189e-12 + arg0*(-1.9680200780418645e-14 + arg0*(6.576508197299464e-17 + arg0*(-1.7615646957052136e-19))))))))
+    else:
+        f3_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
+        f3 = np.where(arg0 < 1.0, -0.008333333333333333 + arg0*(0.0003968253968253968 + arg0*(-8.267195767195768e-06 + arg0*(1.0020843354176688e-07 + arg0*(-8.029521918410807e-10 + arg0*(4.58829823909189e-12 + arg0*(-1.9680200780418645e-14 + arg0*(6.576508197299464e-17 + arg0*(-1.7615646957052136e-19)))))))), (1.0/(2.0*np.sqrt(f3_arg)) - np.cos(np.sqrt(f3_arg))/(2.0*np.sqrt(f3_arg)))/(np.sqrt(f3_arg)*f3_arg) - 3.0*(np.sqrt(f3_arg) - np.sin(np.sqrt(f3_arg)))/(2.0*(np.sqrt(f3_arg)*f3_arg*f3_arg)))
+        del f3_arg
     tmp21 = xi_0*xi_3
     tmp22 = xi_1*xi_4
     tmp23 = tmp20 + tmp21 + tmp22
@@ -2574,9 +2669,13 @@ def _se3_exp_jacobians_chunk(xi, J_r, J_l):
     tmp28 = f0*xi_5
     tmp29 = 2.0*xi_2
     # d/dx of so3_one_minus_cos_over_theta2: (1 − cos θ)/θ² as a function of θ²: Taylor series below 1, closed form above
-    f1_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
-    f1 = np.where(arg0 < 1.0, -0.041666666666666664 + arg0*(0.002777777777777778 + arg0*(-7.440476190476191e-05 + arg0*(1.1022927689594355e-06 + arg0*(-1.043837849393405e-08 + arg0*(6.882447358637835e-11 + arg0*(-3.3456341326711696e-13 + arg0*(1.249536557486898e-15 + arg0*(-3.6992858609809485e-18)))))))), np.sin(np.sqrt(f1_arg))/(2.0*(np.sqrt(f1_arg)*f1_arg)) - (1.0 - np.cos(np.sqrt(f1_arg)))/(f1_arg*f1_arg))
-    del arg0, f1_arg
+    if np.all(arg0 < 1.0):
+        f1 = -0.041666666666666664 + arg0*(0.002777777777777778 + arg0*(-7.440476190476191e-05 + arg0*(1.1022927689594355e-06 + arg0*(-1.043837849393405e-08 + arg0*(6.882447358637835e-11 + arg0*(-3.3456341326711696e-13 + arg0*(1.249536557486898e-15 + arg0*(-3.6992858609809485e-18))))))))
+    else:
+        f1_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
+        f1 = np.where(arg0 < 1.0, -0.041666666666666664 + arg0*(0.002777777777777778 + arg0*(-7.440476190476191e-05 + arg0*(1.1022927689594355e-06 + arg0*(-1.043837849393405e-08 + arg0*(6.882447358637835e-11 + arg0*(-3.3456341326711696e-13 + arg0*(1.249536557486898e-15 + arg0*(-3.6992858609809485e-18)))))))), np.sin(np.sqrt(f1_arg))/(2.0*(np.sqrt(f1_arg)*f1_arg)) - (1.0 - np.cos(np.sqrt(f1_arg)))/(f1_arg*f1_arg))
+        del f1_arg
+    del arg0
     tmp30 = f1*tmp23
     del f1, tmp23
     tmp31 = tmp29*tmp30

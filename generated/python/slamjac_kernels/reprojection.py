@@ -369,14 +369,20 @@ def _reprojection_error_rotvec_chunk(w, t, X, p, intrinsics, e, J_pose, J_point)
     tmp3 = tmp1 + tmp2
     arg0 = tmp0 + tmp3
     # sin(θ)/θ as a function of θ²: Taylor series below 1, closed form above
-    f2_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
-    f2 = np.where(arg0 < 1.0, 1.0 + arg0*(-0.16666666666666666 + arg0*(0.008333333333333333 + arg0*(-0.0001984126984126984 + arg0*(2.7557319223985893e-06 + arg0*(-2.505210838544172e-08 + arg0*(1.6059043836821613e-10 + arg0*(-7.647163731819816e-13 + arg0*(2.8114572543455206e-15 + arg0*(-8.22063524662433e-18))))))))), np.sin(np.sqrt(f2_arg))/np.sqrt(f2_arg))
-    del f2_arg
+    if np.all(arg0 < 1.0):
+        f2 = 1.0 + arg0*(-0.16666666666666666 + arg0*(0.008333333333333333 + arg0*(-0.0001984126984126984 + arg0*(2.7557319223985893e-06 + arg0*(-2.505210838544172e-08 + arg0*(1.6059043836821613e-10 + arg0*(-7.647163731819816e-13 + arg0*(2.8114572543455206e-15 + arg0*(-8.22063524662433e-18)))))))))
+    else:
+        f2_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
+        f2 = np.where(arg0 < 1.0, 1.0 + arg0*(-0.16666666666666666 + arg0*(0.008333333333333333 + arg0*(-0.0001984126984126984 + arg0*(2.7557319223985893e-06 + arg0*(-2.505210838544172e-08 + arg0*(1.6059043836821613e-10 + arg0*(-7.647163731819816e-13 + arg0*(2.8114572543455206e-15 + arg0*(-8.22063524662433e-18))))))))), np.sin(np.sqrt(f2_arg))/np.sqrt(f2_arg))
+        del f2_arg
     tmp6 = f2*w_2
     # (1 − cos θ)/θ² as a function of θ²: Taylor series below 1, closed form above
-    f0_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
-    f0 = np.where(arg0 < 1.0, 0.5 + arg0*(-0.041666666666666664 + arg0*(0.001388888888888889 + arg0*(-2.48015873015873e-05 + arg0*(2.755731922398589e-07 + arg0*(-2.08767569878681e-09 + arg0*(1.1470745597729725e-11 + arg0*(-4.779477332387385e-14 + arg0*(1.5619206968586225e-16)))))))), (1.0 - np.cos(np.sqrt(f0_arg)))/f0_arg)
-    del f0_arg
+    if np.all(arg0 < 1.0):
+        f0 = 0.5 + arg0*(-0.041666666666666664 + arg0*(0.001388888888888889 + arg0*(-2.48015873015873e-05 + arg0*(2.755731922398589e-07 + arg0*(-2.08767569878681e-09 + arg0*(1.1470745597729725e-11 + arg0*(-4.779477332387385e-14 + arg0*(1.5619206968586225e-16))))))))
+    else:
+        f0_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
+        f0 = np.where(arg0 < 1.0, 0.5 + arg0*(-0.041666666666666664 + arg0*(0.001388888888888889 + arg0*(-2.48015873015873e-05 + arg0*(2.755731922398589e-07 + arg0*(-2.08767569878681e-09 + arg0*(1.1470745597729725e-11 + arg0*(-4.779477332387385e-14 + arg0*(1.5619206968586225e-16)))))))), (1.0 - np.cos(np.sqrt(f0_arg)))/f0_arg)
+        del f0_arg
     tmp7 = f0*w_1
     tmp8 = tmp7*w_0
     R01 = tmp8 - tmp6
@@ -432,18 +438,25 @@ def _reprojection_error_rotvec_chunk(w, t, X, p, intrinsics, e, J_pose, J_point)
         del inv_X_cam2, tmp51
         if with_J_pose:
             # d/dx of so3_sin_over_theta: sin(θ)/θ as a function of θ²: Taylor series below 1, closed form above
-            f3_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
-            f3 = np.where(arg0 < 1.0, -0.16666666666666666 + arg0*(0.016666666666666666 + arg0*(-0.0005952380952380953 + arg0*(1.1022927689594357e-05 + arg0*(-1.252605419272086e-07 + arg0*(9.635426302092969e-10 + arg0*(-5.353014612273871e-12 + arg0*(2.2491658034764165e-14 + arg0*(-7.398571721961897e-17 + arg0*(1.9572941063391261e-19))))))))), np.cos(np.sqrt(f3_arg))/(2.0*f3_arg) - np.sin(np.sqrt(f3_arg))/(2.0*(np.sqrt(f3_arg)*f3_arg)))
-            del f3_arg
+            if np.all(arg0 < 1.0):
+                f3 = -0.16666666666666666 + arg0*(0.016666666666666666 + arg0*(-0.0005952380952380953 + arg0*(1.1022927689594357e-05 + arg0*(-1.252605419272086e-07 + arg0*(9.635426302092969e-10 + arg0*(-5.353014612273871e-12 + arg0*(2.2491658034764165e-14 + arg0*(-7.398571721961897e-17 + arg0*(1.9572941063391261e-19)))))))))
+            else:
+                f3_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
+                f3 = np.where(arg0 < 1.0, -0.16666666666666666 + arg0*(0.016666666666666666 + arg0*(-0.0005952380952380953 + arg0*(1.1022927689594357e-05 + arg0*(-1.252605419272086e-07 + arg0*(9.635426302092969e-10 + arg0*(-5.353014612273871e-12 + arg0*(2.2491658034764165e-14 + arg0*(-7.398571721961897e-17 + arg0*(1.9572941063391261e-19))))))))), np.cos(np.sqrt(f3_arg))/(2.0*f3_arg) - np.sin(np.sqrt(f3_arg))/(2.0*(np.sqrt(f3_arg)*f3_arg)))
+                del f3_arg
             tmp24 = 2.0*f3
             del f3
             tmp25 = tmp24*w_2
             tmp26 = tmp25*w_0
             tmp27 = -tmp26
             # d/dx of so3_one_minus_cos_over_theta2: (1 − cos θ)/θ² as a function of θ²: Taylor series below 1, closed form above
-            f1_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
-            f1 = np.where(arg0 < 1.0, -0.041666666666666664 + arg0*(0.002777777777777778 + arg0*(-7.440476190476191e-05 + arg0*(1.1022927689594355e-06 + arg0*(-1.043837849393405e-08 + arg0*(6.882447358637835e-11 + arg0*(-3.3456341326711696e-13 + arg0*(1.249536557486898e-15 + arg0*(-3.6992858609809485e-18)))))))), np.sin(np.sqrt(f1_arg))/(2.0*(np.sqrt(f1_arg)*f1_arg)) - (1.0 - np.cos(np.sqrt(f1_arg)))/(f1_arg*f1_arg))
-            del arg0, f1_arg
+            if np.all(arg0 < 1.0):
+                f1 = -0.041666666666666664 + arg0*(0.002777777777777778 + arg0*(-7.440476190476191e-05 + arg0*(1.1022927689594355e-06 + arg0*(-1.043837849393405e-08 + arg0*(6.882447358637835e-11 + arg0*(-3.3456341326711696e-13 + arg0*(1.249536557486898e-15 + arg0*(-3.6992858609809485e-18))))))))
+            else:
+                f1_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
+                f1 = np.where(arg0 < 1.0, -0.041666666666666664 + arg0*(0.002777777777777778 + arg0*(-7.440476190476191e-05 + arg0*(1.1022927689594355e-06 + arg0*(-1.043837849393405e-08 + arg0*(6.882447358637835e-11 + arg0*(-3.3456341326711696e-13 + arg0*(1.249536557486898e-15 + arg0*(-3.6992858609809485e-18)))))))), np.sin(np.sqrt(f1_arg))/(2.0*(np.sqrt(f1_arg)*f1_arg)) - (1.0 - np.cos(np.sqrt(f1_arg)))/(f1_arg*f1_arg))
+                del f1_arg
+            del arg0
             tmp28 = f1*tmp0
             tmp29 = 2.0*tmp28
             tmp30 = tmp7 + tmp29*w_1
