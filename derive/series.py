@@ -19,6 +19,9 @@ import sympy as sp
 # Relative size of the first dropped Taylor term at the threshold. Smaller than
 # double's unit round-off (1.1e-16), so the series branch is exact in double and float.
 SERIES_TOLERANCE = 1e-18
+# The same margin below float's unit round-off (2⁻²⁴ against double's 2⁻⁵³): generated C++
+# instantiated with float evaluates this shorter series (5–7 terms instead of 8–14).
+FLOAT_SERIES_TOLERANCE = SERIES_TOLERANCE * 2.0 ** 29
 
 _X = sp.Symbol("x", real=True)
 
@@ -59,22 +62,22 @@ class SeriesFunction(sp.Function):
 
     # --- numeric helpers shared by the audit, the tests and the code generators ---
     @classmethod
-    def series_terms(cls) -> int:
-        """How many Taylor terms keep the truncation error below SERIES_TOLERANCE."""
+    def series_terms(cls, tolerance: float = SERIES_TOLERANCE) -> int:
+        """How many Taylor terms keep the truncation error below `tolerance`."""
         taylor = cls.taylor()
         scale = max(abs(float(c)) * cls.threshold ** k for k, c in enumerate(taylor))
         for n in range(1, len(taylor)):
             tail = max(abs(float(c)) * cls.threshold ** k for k, c in enumerate(taylor) if k >= n)
-            if tail < SERIES_TOLERANCE * scale:
+            if tail < tolerance * scale:
                 return n
         raise ValueError(
             f"series function {cls.__name__}: {len(taylor)} Taylor terms do not reach "
-            f"{SERIES_TOLERANCE:g} at threshold {cls.threshold}; lower the threshold"
+            f"{tolerance:g} at threshold {cls.threshold}; lower the threshold"
         )
 
     @classmethod
-    def series_coefficients(cls) -> tuple[sp.Rational, ...]:
-        return cls.taylor()[: cls.series_terms()]
+    def series_coefficients(cls, tolerance: float = SERIES_TOLERANCE) -> tuple[sp.Rational, ...]:
+        return cls.taylor()[: cls.series_terms(tolerance)]
 
     @classmethod
     def closed_form_of(cls, arg: sp.Expr) -> sp.Expr:

@@ -392,3 +392,50 @@ def test_series_branch_truncation_is_below_round_off():
             assert n < len(t)
             scale = max(abs(float(c)) * cls.threshold ** k for k, c in enumerate(t))
             assert abs(float(t[n])) * cls.threshold ** n < 1e-18 * scale
+
+
+# Float: generated C++ instantiated with float evaluates the shorter series of
+# series.FLOAT_SERIES_TOLERANCE (render.py picks it with std::is_same<Scalar, float>).
+EPS_FLOAT = 2.0 ** -23
+
+
+def test_float_series_truncation_is_below_float_round_off():
+    # The same margin as double's: the first omitted term, at the threshold, is below
+    # FLOAT_SERIES_TOLERANCE (5.4e-10, ~110× under float's unit round-off 6e-8).
+    assert series.FLOAT_SERIES_TOLERANCE < 2.0 ** -24 / 100
+    for name in REFERENCES:
+        for order in range(3):
+            cls = _series_classes()[name]
+            for _ in range(order):
+                cls = series.derivative(cls)
+            n = cls.series_terms(series.FLOAT_SERIES_TOLERANCE)
+            t = cls.taylor()
+            assert n <= cls.series_terms()
+            scale = max(abs(float(c)) * cls.threshold ** k for k, c in enumerate(t))
+            assert abs(float(t[n])) * cls.threshold ** n < series.FLOAT_SERIES_TOLERANCE * scale
+
+
+@pytest.mark.parametrize("order", [0, 1, 2])
+@pytest.mark.parametrize("name", sorted(REFERENCES))
+def test_float_series_in_float_arithmetic_matches_reference(name, order):
+    # The float series, evaluated by Horner in float32 as the C++ does, against the 80-digit
+    # reference at arguments below the threshold. Truncation is < 5.4e-10 (test above), so
+    # what is left is Horner's round-off and the rounding of the coefficients: the worst
+    # measured is 0.97 float ε (ε = 2⁻²³), so 4 ε. Two terms fewer measure 207 ε (fails).
+    cls = _series_classes()[name]
+    for _ in range(order):
+        cls = series.derivative(cls)
+    coeffs = [np.float32(float(c)) for c in cls.series_coefficients(series.FLOAT_SERIES_TOLERANCE)]
+    ref_f = REFERENCES[name]
+    thr = cls.threshold
+    for x in [1e-6, 1e-3, 0.1 * thr, 0.5 * thr, 0.9 * thr, thr * (1 - 1e-6)]:
+        xf = np.float32(x)
+        got = np.float32(0.0)
+        for c in reversed(coeffs):
+            got = np.float32(got * xf + c)
+        with mpmath.workdps(MP_DIGITS):
+            xm = mpmath.mpf(float(xf))
+            ref = ref_f(xm) if order == 0 else mpmath.diff(ref_f, xm, order)
+            ref = float(mpmath.re(ref))
+        rel = abs(float(got) - ref) / abs(ref)
+        assert rel <= 4 * EPS_FLOAT, (name, order, x, float(got), ref, rel / EPS_FLOAT)

@@ -17,6 +17,7 @@ import sympy as sp
 
 from ..kernel import SpecError
 from .ir import Assignment, KernelIR, Output
+from ..series import FLOAT_SERIES_TOLERANCE
 from .printers import CppPrinter, PythonPrinter, horner
 
 TEMPLATE_DIR = Path(__file__).resolve().parents[2] / "templates"
@@ -86,6 +87,17 @@ def _names(ir: KernelIR, lang: str) -> dict[sp.Symbol, str]:
 class Body:
     lines: list[str]
     functions: list[str]       # C++ math functions used (for using-declarations)
+
+
+def _series_terms_by_scalar(fn) -> tuple[tuple, tuple]:
+    """A series function's Taylor coefficients for double (and any other Scalar) and for float."""
+    return fn.series_coefficients(), fn.series_coefficients(FLOAT_SERIES_TOLERANCE)
+
+
+def _has_float_series(ir: KernelIR) -> bool:
+    """Whether the C++ body picks a shorter series for float (it then needs <type_traits>)."""
+    return any(a.kind == "series" and len(_series_terms_by_scalar(a.function)[1])
+               < len(_series_terms_by_scalar(a.function)[0]) for a in ir.assignments)
 
 
 def _functions_used(ir: KernelIR) -> list[str]:
@@ -208,12 +220,20 @@ def cpp_body(ir: KernelIR) -> Body:
         if it.kind == "series":
             fn = it.function
             arg = pr.doprint(it.expr)
-            series = horner([sp.Rational(c) for c in fn.series_coefficients()], arg, pr.number)
+            full, short = _series_terms_by_scalar(fn)
+            series = horner([sp.Rational(c) for c in full], arg, pr.number)
             closed = pr.doprint(_series_closed(it, it.expr))
             lines.append(f"{pad}// {fn.description}: Taylor series below {fn.threshold:g}, closed form above")
             lines.append(f"{pad}Scalar {target};")
             lines.append(f"{pad}if ({arg} < {pr.number(sp.Float(fn.threshold))}) {{")
-            lines.append(f"{pad}  {target} = {series};")
+            if len(short) < len(full):
+                # A compile-time choice: float needs fewer terms for the same relative margin.
+                lines.append(f"{pad}  // {len(short)} terms in float, {len(full)} in double (and any other Scalar)")
+                lines.append(f"{pad}  {target} = std::is_same<Scalar, float>::value")
+                lines.append(f"{pad}      ? {horner([sp.Rational(c) for c in short], arg, pr.number)}")
+                lines.append(f"{pad}      : {series};")
+            else:
+                lines.append(f"{pad}  {target} = {series};")
             lines.append(f"{pad}}} else {{")
             lines.append(f"{pad}  {target} = {closed};")
             lines.append(f"{pad}}}")
@@ -437,6 +457,7 @@ def kernel_context(ir: KernelIR) -> dict:
         "op_count": ir.op_count, "inputs": inputs, "outputs": outputs,
         "residual": next(o for o in outputs if o["is_residual"]),
         "needs_geometry": any(inp.kind == "quaternion" for inp in spec.inputs) or bool(output_kinds),
+        "needs_type_traits": _has_float_series(ir),
         "value_outputs": [o for o in outputs if o["role"] == "value"],
         "jacobians": [o for o in outputs if o["role"] == "jacobian"],
         "optional": [o for o in outputs if o["role"] != "residual"],

@@ -52,6 +52,7 @@
 #pragma once
 
 #include <cmath>
+#include <type_traits>
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
@@ -150,7 +151,10 @@ Eigen::Matrix<Scalar, 15, 1> ImuErrorWeighted(
   // sin(θ/2)/θ as a function of θ²: Taylor series below 1, closed form above
   Scalar f2;
   if (arg0 < Scalar(1.0)) {
-    f2 = Scalar(0.5) + arg0*(Scalar(-0.020833333333333332) + arg0*(Scalar(0.00026041666666666666) + arg0*(Scalar(-1.5500992063492063e-06) + arg0*(Scalar(5.382288910934745e-09) + arg0*(Scalar(-1.2232474797578965e-11) + arg0*(Scalar(1.9603324996120133e-14) + arg0*(Scalar(-2.333729166204778e-17))))))));
+    // 5 terms in float, 8 in double (and any other Scalar)
+    f2 = std::is_same<Scalar, float>::value
+        ? Scalar(0.5) + arg0*(Scalar(-0.020833333333333332) + arg0*(Scalar(0.00026041666666666666) + arg0*(Scalar(-1.5500992063492063e-06) + arg0*(Scalar(5.382288910934745e-09)))))
+        : Scalar(0.5) + arg0*(Scalar(-0.020833333333333332) + arg0*(Scalar(0.00026041666666666666) + arg0*(Scalar(-1.5500992063492063e-06) + arg0*(Scalar(5.382288910934745e-09) + arg0*(Scalar(-1.2232474797578965e-11) + arg0*(Scalar(1.9603324996120133e-14) + arg0*(Scalar(-2.333729166204778e-17))))))));
   } else {
     f2 = sin(sqrt(arg0)/Scalar(2))/sqrt(arg0);
   }
@@ -160,7 +164,10 @@ Eigen::Matrix<Scalar, 15, 1> ImuErrorWeighted(
   // cos(θ/2) as a function of θ²: Taylor series below 1, closed form above
   Scalar f0;
   if (arg0 < Scalar(1.0)) {
-    f0 = Scalar(1) + arg0*(Scalar(-0.125) + arg0*(Scalar(0.0026041666666666665) + arg0*(Scalar(-2.170138888888889e-05) + arg0*(Scalar(9.68812003968254e-08) + arg0*(Scalar(-2.691144455467372e-10) + arg0*(Scalar(5.096864498991235e-13) + arg0*(Scalar(-7.001187498614334e-16))))))));
+    // 5 terms in float, 8 in double (and any other Scalar)
+    f0 = std::is_same<Scalar, float>::value
+        ? Scalar(1) + arg0*(Scalar(-0.125) + arg0*(Scalar(0.0026041666666666665) + arg0*(Scalar(-2.170138888888889e-05) + arg0*(Scalar(9.68812003968254e-08)))))
+        : Scalar(1) + arg0*(Scalar(-0.125) + arg0*(Scalar(0.0026041666666666665) + arg0*(Scalar(-2.170138888888889e-05) + arg0*(Scalar(9.68812003968254e-08) + arg0*(Scalar(-2.691144455467372e-10) + arg0*(Scalar(5.096864498991235e-13) + arg0*(Scalar(-7.001187498614334e-16))))))));
   } else {
     f0 = cos(sqrt(arg0)/Scalar(2));
   }
@@ -588,7 +595,10 @@ Eigen::Matrix<Scalar, 15, 1> ImuErrorWeighted(
       // d/dx of quat_half_angle_cos: cos(θ/2) as a function of θ²: Taylor series below 1, closed form above
       Scalar f1;
       if (arg0 < Scalar(1.0)) {
-        f1 = Scalar(-0.125) + arg0*(Scalar(0.005208333333333333) + arg0*(Scalar(-6.510416666666667e-05) + arg0*(Scalar(3.875248015873016e-07) + arg0*(Scalar(-1.3455722277336862e-09) + arg0*(Scalar(3.0581186993947412e-12) + arg0*(Scalar(-4.900831249030033e-15) + arg0*(Scalar(5.834322915511945e-18))))))));
+        // 5 terms in float, 8 in double (and any other Scalar)
+        f1 = std::is_same<Scalar, float>::value
+            ? Scalar(-0.125) + arg0*(Scalar(0.005208333333333333) + arg0*(Scalar(-6.510416666666667e-05) + arg0*(Scalar(3.875248015873016e-07) + arg0*(Scalar(-1.3455722277336862e-09)))))
+            : Scalar(-0.125) + arg0*(Scalar(0.005208333333333333) + arg0*(Scalar(-6.510416666666667e-05) + arg0*(Scalar(3.875248015873016e-07) + arg0*(Scalar(-1.3455722277336862e-09) + arg0*(Scalar(3.0581186993947412e-12) + arg0*(Scalar(-4.900831249030033e-15) + arg0*(Scalar(5.834322915511945e-18))))))));
       } else {
         f1 = -sin(sqrt(arg0)/Scalar(2))/(Scalar(4)*sqrt(arg0));
       }
@@ -600,7 +610,10 @@ Eigen::Matrix<Scalar, 15, 1> ImuErrorWeighted(
       // d/dx of quat_half_angle_sin_over_theta: sin(θ/2)/θ as a function of θ²: Taylor series below 1, closed form above
       Scalar f3;
       if (arg0 < Scalar(1.0)) {
-        f3 = Scalar(-0.020833333333333332) + arg0*(Scalar(0.0005208333333333333) + arg0*(Scalar(-4.6502976190476195e-06) + arg0*(Scalar(2.152915564373898e-08) + arg0*(Scalar(-6.116237398789482e-11) + arg0*(Scalar(1.176199499767208e-13) + arg0*(Scalar(-1.6336104163433445e-16) + arg0*(Scalar(1.7159773280917484e-19))))))));
+        // 5 terms in float, 8 in double (and any other Scalar)
+        f3 = std::is_same<Scalar, float>::value
+            ? Scalar(-0.020833333333333332) + arg0*(Scalar(0.0005208333333333333) + arg0*(Scalar(-4.6502976190476195e-06) + arg0*(Scalar(2.152915564373898e-08) + arg0*(Scalar(-6.116237398789482e-11)))))
+            : Scalar(-0.020833333333333332) + arg0*(Scalar(0.0005208333333333333) + arg0*(Scalar(-4.6502976190476195e-06) + arg0*(Scalar(2.152915564373898e-08) + arg0*(Scalar(-6.116237398789482e-11) + arg0*(Scalar(1.176199499767208e-13) + arg0*(Scalar(-1.6336104163433445e-16) + arg0*(Scalar(1.7159773280917484e-19))))))));
       } else {
         f3 = cos(sqrt(arg0)/Scalar(2))/(Scalar(4)*arg0) - sin(sqrt(arg0)/Scalar(2))/(Scalar(2)*(sqrt(arg0)*arg0));
       }

@@ -37,6 +37,7 @@
 #pragma once
 
 #include <cmath>
+#include <type_traits>
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
@@ -91,7 +92,10 @@ Eigen::Matrix<Scalar, 3, 1> ImuPreintegrationStep(
   // sin(θ/2)/θ as a function of θ²: Taylor series below 1, closed form above
   Scalar f1;
   if (arg0 < Scalar(1.0)) {
-    f1 = Scalar(0.5) + arg0*(Scalar(-0.020833333333333332) + arg0*(Scalar(0.00026041666666666666) + arg0*(Scalar(-1.5500992063492063e-06) + arg0*(Scalar(5.382288910934745e-09) + arg0*(Scalar(-1.2232474797578965e-11) + arg0*(Scalar(1.9603324996120133e-14) + arg0*(Scalar(-2.333729166204778e-17))))))));
+    // 5 terms in float, 8 in double (and any other Scalar)
+    f1 = std::is_same<Scalar, float>::value
+        ? Scalar(0.5) + arg0*(Scalar(-0.020833333333333332) + arg0*(Scalar(0.00026041666666666666) + arg0*(Scalar(-1.5500992063492063e-06) + arg0*(Scalar(5.382288910934745e-09)))))
+        : Scalar(0.5) + arg0*(Scalar(-0.020833333333333332) + arg0*(Scalar(0.00026041666666666666) + arg0*(Scalar(-1.5500992063492063e-06) + arg0*(Scalar(5.382288910934745e-09) + arg0*(Scalar(-1.2232474797578965e-11) + arg0*(Scalar(1.9603324996120133e-14) + arg0*(Scalar(-2.333729166204778e-17))))))));
   } else {
     f1 = sin(sqrt(arg0)/Scalar(2))/sqrt(arg0);
   }
@@ -105,7 +109,10 @@ Eigen::Matrix<Scalar, 3, 1> ImuPreintegrationStep(
   // cos(θ/2) as a function of θ²: Taylor series below 1, closed form above
   Scalar f0;
   if (arg0 < Scalar(1.0)) {
-    f0 = Scalar(1) + arg0*(Scalar(-0.125) + arg0*(Scalar(0.0026041666666666665) + arg0*(Scalar(-2.170138888888889e-05) + arg0*(Scalar(9.68812003968254e-08) + arg0*(Scalar(-2.691144455467372e-10) + arg0*(Scalar(5.096864498991235e-13) + arg0*(Scalar(-7.001187498614334e-16))))))));
+    // 5 terms in float, 8 in double (and any other Scalar)
+    f0 = std::is_same<Scalar, float>::value
+        ? Scalar(1) + arg0*(Scalar(-0.125) + arg0*(Scalar(0.0026041666666666665) + arg0*(Scalar(-2.170138888888889e-05) + arg0*(Scalar(9.68812003968254e-08)))))
+        : Scalar(1) + arg0*(Scalar(-0.125) + arg0*(Scalar(0.0026041666666666665) + arg0*(Scalar(-2.170138888888889e-05) + arg0*(Scalar(9.68812003968254e-08) + arg0*(Scalar(-2.691144455467372e-10) + arg0*(Scalar(5.096864498991235e-13) + arg0*(Scalar(-7.001187498614334e-16))))))));
   } else {
     f0 = cos(sqrt(arg0)/Scalar(2));
   }
@@ -183,7 +190,10 @@ Eigen::Matrix<Scalar, 3, 1> ImuPreintegrationStep(
     // (θ − sin θ)/θ³ as a function of θ²: Taylor series below 1, closed form above
     Scalar f2;
     if (arg0 < Scalar(1.0)) {
-      f2 = Scalar(0.16666666666666666) + arg0*(Scalar(-0.008333333333333333) + arg0*(Scalar(0.0001984126984126984) + arg0*(Scalar(-2.7557319223985893e-06) + arg0*(Scalar(2.505210838544172e-08) + arg0*(Scalar(-1.6059043836821613e-10) + arg0*(Scalar(7.647163731819816e-13) + arg0*(Scalar(-2.8114572543455206e-15) + arg0*(Scalar(8.22063524662433e-18)))))))));
+      // 6 terms in float, 9 in double (and any other Scalar)
+      f2 = std::is_same<Scalar, float>::value
+          ? Scalar(0.16666666666666666) + arg0*(Scalar(-0.008333333333333333) + arg0*(Scalar(0.0001984126984126984) + arg0*(Scalar(-2.7557319223985893e-06) + arg0*(Scalar(2.505210838544172e-08) + arg0*(Scalar(-1.6059043836821613e-10))))))
+          : Scalar(0.16666666666666666) + arg0*(Scalar(-0.008333333333333333) + arg0*(Scalar(0.0001984126984126984) + arg0*(Scalar(-2.7557319223985893e-06) + arg0*(Scalar(2.505210838544172e-08) + arg0*(Scalar(-1.6059043836821613e-10) + arg0*(Scalar(7.647163731819816e-13) + arg0*(Scalar(-2.8114572543455206e-15) + arg0*(Scalar(8.22063524662433e-18)))))))));
     } else {
       f2 = (sqrt(arg0) - sin(sqrt(arg0)))/(sqrt(arg0)*arg0);
     }

@@ -31,6 +31,7 @@
 #pragma once
 
 #include <cmath>
+#include <type_traits>
 
 #include <Eigen/Core>
 
@@ -98,7 +99,10 @@ Eigen::Matrix<Scalar, 6, 1> RelativePoseErrorSe3Left(
     // θ/sin θ as a function of u = 1 − cos θ: Taylor series below 0.1, closed form above
     Scalar f3;
     if (arg2 < Scalar(0.1)) {
-      f3 = Scalar(1) + arg2*(Scalar(0.3333333333333333) + arg2*(Scalar(0.13333333333333333) + arg2*(Scalar(0.05714285714285714) + arg2*(Scalar(0.025396825396825397) + arg2*(Scalar(0.011544011544011544) + arg2*(Scalar(0.005328005328005328) + arg2*(Scalar(0.0024864024864024864) + arg2*(Scalar(0.0011700717583070525) + arg2*(Scalar(0.0005542445170928143) + arg2*(Scalar(0.00026392596052038776) + arg2*(Scalar(0.00012622545937931588) + arg2*(Scalar(6.058822050207163e-05) + arg2*(Scalar(2.9172106167664115e-05))))))))))))));
+      // 7 terms in float, 14 in double (and any other Scalar)
+      f3 = std::is_same<Scalar, float>::value
+          ? Scalar(1) + arg2*(Scalar(0.3333333333333333) + arg2*(Scalar(0.13333333333333333) + arg2*(Scalar(0.05714285714285714) + arg2*(Scalar(0.025396825396825397) + arg2*(Scalar(0.011544011544011544) + arg2*(Scalar(0.005328005328005328)))))))
+          : Scalar(1) + arg2*(Scalar(0.3333333333333333) + arg2*(Scalar(0.13333333333333333) + arg2*(Scalar(0.05714285714285714) + arg2*(Scalar(0.025396825396825397) + arg2*(Scalar(0.011544011544011544) + arg2*(Scalar(0.005328005328005328) + arg2*(Scalar(0.0024864024864024864) + arg2*(Scalar(0.0011700717583070525) + arg2*(Scalar(0.0005542445170928143) + arg2*(Scalar(0.00026392596052038776) + arg2*(Scalar(0.00012622545937931588) + arg2*(Scalar(6.058822050207163e-05) + arg2*(Scalar(2.9172106167664115e-05))))))))))))));
     } else {
       f3 = acos(Scalar(1) - arg2)/sqrt(arg2*(Scalar(2) - arg2));
     }
@@ -134,7 +138,10 @@ Eigen::Matrix<Scalar, 6, 1> RelativePoseErrorSe3Left(
   // (1 − (θ/2)·cot(θ/2))/θ² as a function of θ²: Taylor series below 1, closed form above
   Scalar f1;
   if (arg1 < Scalar(1.0)) {
-    f1 = Scalar(0.08333333333333333) + arg1*(Scalar(0.001388888888888889) + arg1*(Scalar(3.306878306878307e-05) + arg1*(Scalar(8.267195767195768e-07) + arg1*(Scalar(2.08767569878681e-08) + arg1*(Scalar(5.284190138687493e-10) + arg1*(Scalar(1.3382536530684679e-11) + arg1*(Scalar(3.3896802963225827e-13) + arg1*(Scalar(8.586062056277845e-15) + arg1*(Scalar(2.174868698558062e-16) + arg1*(Scalar(5.5090028283602295e-18) + arg1*(Scalar(1.3954464685812522e-19))))))))))));
+    // 6 terms in float, 12 in double (and any other Scalar)
+    f1 = std::is_same<Scalar, float>::value
+        ? Scalar(0.08333333333333333) + arg1*(Scalar(0.001388888888888889) + arg1*(Scalar(3.306878306878307e-05) + arg1*(Scalar(8.267195767195768e-07) + arg1*(Scalar(2.08767569878681e-08) + arg1*(Scalar(5.284190138687493e-10))))))
+        : Scalar(0.08333333333333333) + arg1*(Scalar(0.001388888888888889) + arg1*(Scalar(3.306878306878307e-05) + arg1*(Scalar(8.267195767195768e-07) + arg1*(Scalar(2.08767569878681e-08) + arg1*(Scalar(5.284190138687493e-10) + arg1*(Scalar(1.3382536530684679e-11) + arg1*(Scalar(3.3896802963225827e-13) + arg1*(Scalar(8.586062056277845e-15) + arg1*(Scalar(2.174868698558062e-16) + arg1*(Scalar(5.5090028283602295e-18) + arg1*(Scalar(1.3954464685812522e-19))))))))))));
   } else {
     f1 = (Scalar(1) - sqrt(arg1)*(Scalar(1)/tan(sqrt(arg1)/Scalar(2)))/Scalar(2))/arg1;
   }
@@ -164,7 +171,10 @@ Eigen::Matrix<Scalar, 6, 1> RelativePoseErrorSe3Left(
     // (1 − (θ/2)·cot(θ/2))/θ² as a function of θ²: Taylor series below 1, closed form above
     Scalar f0;
     if (arg0 < Scalar(1.0)) {
-      f0 = Scalar(0.08333333333333333) + arg0*(Scalar(0.001388888888888889) + arg0*(Scalar(3.306878306878307e-05) + arg0*(Scalar(8.267195767195768e-07) + arg0*(Scalar(2.08767569878681e-08) + arg0*(Scalar(5.284190138687493e-10) + arg0*(Scalar(1.3382536530684679e-11) + arg0*(Scalar(3.3896802963225827e-13) + arg0*(Scalar(8.586062056277845e-15) + arg0*(Scalar(2.174868698558062e-16) + arg0*(Scalar(5.5090028283602295e-18) + arg0*(Scalar(1.3954464685812522e-19))))))))))));
+      // 6 terms in float, 12 in double (and any other Scalar)
+      f0 = std::is_same<Scalar, float>::value
+          ? Scalar(0.08333333333333333) + arg0*(Scalar(0.001388888888888889) + arg0*(Scalar(3.306878306878307e-05) + arg0*(Scalar(8.267195767195768e-07) + arg0*(Scalar(2.08767569878681e-08) + arg0*(Scalar(5.284190138687493e-10))))))
+          : Scalar(0.08333333333333333) + arg0*(Scalar(0.001388888888888889) + arg0*(Scalar(3.306878306878307e-05) + arg0*(Scalar(8.267195767195768e-07) + arg0*(Scalar(2.08767569878681e-08) + arg0*(Scalar(5.284190138687493e-10) + arg0*(Scalar(1.3382536530684679e-11) + arg0*(Scalar(3.3896802963225827e-13) + arg0*(Scalar(8.586062056277845e-15) + arg0*(Scalar(2.174868698558062e-16) + arg0*(Scalar(5.5090028283602295e-18) + arg0*(Scalar(1.3954464685812522e-19))))))))))));
     } else {
       f0 = (Scalar(1) - sqrt(arg0)*(Scalar(1)/tan(sqrt(arg0)/Scalar(2)))/Scalar(2))/arg0;
     }
@@ -205,7 +215,10 @@ Eigen::Matrix<Scalar, 6, 1> RelativePoseErrorSe3Left(
     // d/dx of so3_inv_jacobian_coeff: (1 − (θ/2)·cot(θ/2))/θ² as a function of θ²: Taylor series below 1, closed form above
     Scalar f2;
     if (arg0 < Scalar(1.0)) {
-      f2 = Scalar(0.001388888888888889) + arg0*(Scalar(6.613756613756614e-05) + arg0*(Scalar(2.48015873015873e-06) + arg0*(Scalar(8.35070279514724e-08) + arg0*(Scalar(2.6420950693437467e-09) + arg0*(Scalar(8.029521918410807e-11) + arg0*(Scalar(2.372776207425808e-12) + arg0*(Scalar(6.868849645022276e-14) + arg0*(Scalar(1.9573818287022555e-15) + arg0*(Scalar(5.5090028283602297e-17) + arg0*(Scalar(1.5349911154393775e-18) + arg0*(Scalar(4.241648447555361e-20))))))))))));
+      // 7 terms in float, 12 in double (and any other Scalar)
+      f2 = std::is_same<Scalar, float>::value
+          ? Scalar(0.001388888888888889) + arg0*(Scalar(6.613756613756614e-05) + arg0*(Scalar(2.48015873015873e-06) + arg0*(Scalar(8.35070279514724e-08) + arg0*(Scalar(2.6420950693437467e-09) + arg0*(Scalar(8.029521918410807e-11) + arg0*(Scalar(2.372776207425808e-12)))))))
+          : Scalar(0.001388888888888889) + arg0*(Scalar(6.613756613756614e-05) + arg0*(Scalar(2.48015873015873e-06) + arg0*(Scalar(8.35070279514724e-08) + arg0*(Scalar(2.6420950693437467e-09) + arg0*(Scalar(8.029521918410807e-11) + arg0*(Scalar(2.372776207425808e-12) + arg0*(Scalar(6.868849645022276e-14) + arg0*(Scalar(1.9573818287022555e-15) + arg0*(Scalar(5.5090028283602297e-17) + arg0*(Scalar(1.5349911154393775e-18) + arg0*(Scalar(4.241648447555361e-20))))))))))));
     } else {
       f2 = (Scalar(0.125) + (((Scalar(1)/tan(sqrt(arg0)/Scalar(2))))*((Scalar(1)/tan(sqrt(arg0)/Scalar(2)))))/Scalar(8) - (Scalar(1)/tan(sqrt(arg0)/Scalar(2)))/(Scalar(4)*sqrt(arg0)))/arg0 - (Scalar(1) - sqrt(arg0)*(Scalar(1)/tan(sqrt(arg0)/Scalar(2)))/Scalar(2))/(arg0*arg0);
     }

@@ -33,6 +33,7 @@
 #pragma once
 
 #include <cmath>
+#include <type_traits>
 
 #include <Eigen/Core>
 
@@ -103,7 +104,10 @@ Eigen::Matrix<Scalar, 6, 1> RelativePoseErrorSe3LeftApproximate0(
     // θ/sin θ as a function of u = 1 − cos θ: Taylor series below 0.1, closed form above
     Scalar f1;
     if (arg1 < Scalar(0.1)) {
-      f1 = Scalar(1) + arg1*(Scalar(0.3333333333333333) + arg1*(Scalar(0.13333333333333333) + arg1*(Scalar(0.05714285714285714) + arg1*(Scalar(0.025396825396825397) + arg1*(Scalar(0.011544011544011544) + arg1*(Scalar(0.005328005328005328) + arg1*(Scalar(0.0024864024864024864) + arg1*(Scalar(0.0011700717583070525) + arg1*(Scalar(0.0005542445170928143) + arg1*(Scalar(0.00026392596052038776) + arg1*(Scalar(0.00012622545937931588) + arg1*(Scalar(6.058822050207163e-05) + arg1*(Scalar(2.9172106167664115e-05))))))))))))));
+      // 7 terms in float, 14 in double (and any other Scalar)
+      f1 = std::is_same<Scalar, float>::value
+          ? Scalar(1) + arg1*(Scalar(0.3333333333333333) + arg1*(Scalar(0.13333333333333333) + arg1*(Scalar(0.05714285714285714) + arg1*(Scalar(0.025396825396825397) + arg1*(Scalar(0.011544011544011544) + arg1*(Scalar(0.005328005328005328)))))))
+          : Scalar(1) + arg1*(Scalar(0.3333333333333333) + arg1*(Scalar(0.13333333333333333) + arg1*(Scalar(0.05714285714285714) + arg1*(Scalar(0.025396825396825397) + arg1*(Scalar(0.011544011544011544) + arg1*(Scalar(0.005328005328005328) + arg1*(Scalar(0.0024864024864024864) + arg1*(Scalar(0.0011700717583070525) + arg1*(Scalar(0.0005542445170928143) + arg1*(Scalar(0.00026392596052038776) + arg1*(Scalar(0.00012622545937931588) + arg1*(Scalar(6.058822050207163e-05) + arg1*(Scalar(2.9172106167664115e-05))))))))))))));
     } else {
       f1 = acos(Scalar(1) - arg1)/sqrt(arg1*(Scalar(2) - arg1));
     }
@@ -139,7 +143,10 @@ Eigen::Matrix<Scalar, 6, 1> RelativePoseErrorSe3LeftApproximate0(
   // (1 − (θ/2)·cot(θ/2))/θ² as a function of θ²: Taylor series below 1, closed form above
   Scalar f0;
   if (arg0 < Scalar(1.0)) {
-    f0 = Scalar(0.08333333333333333) + arg0*(Scalar(0.001388888888888889) + arg0*(Scalar(3.306878306878307e-05) + arg0*(Scalar(8.267195767195768e-07) + arg0*(Scalar(2.08767569878681e-08) + arg0*(Scalar(5.284190138687493e-10) + arg0*(Scalar(1.3382536530684679e-11) + arg0*(Scalar(3.3896802963225827e-13) + arg0*(Scalar(8.586062056277845e-15) + arg0*(Scalar(2.174868698558062e-16) + arg0*(Scalar(5.5090028283602295e-18) + arg0*(Scalar(1.3954464685812522e-19))))))))))));
+    // 6 terms in float, 12 in double (and any other Scalar)
+    f0 = std::is_same<Scalar, float>::value
+        ? Scalar(0.08333333333333333) + arg0*(Scalar(0.001388888888888889) + arg0*(Scalar(3.306878306878307e-05) + arg0*(Scalar(8.267195767195768e-07) + arg0*(Scalar(2.08767569878681e-08) + arg0*(Scalar(5.284190138687493e-10))))))
+        : Scalar(0.08333333333333333) + arg0*(Scalar(0.001388888888888889) + arg0*(Scalar(3.306878306878307e-05) + arg0*(Scalar(8.267195767195768e-07) + arg0*(Scalar(2.08767569878681e-08) + arg0*(Scalar(5.284190138687493e-10) + arg0*(Scalar(1.3382536530684679e-11) + arg0*(Scalar(3.3896802963225827e-13) + arg0*(Scalar(8.586062056277845e-15) + arg0*(Scalar(2.174868698558062e-16) + arg0*(Scalar(5.5090028283602295e-18) + arg0*(Scalar(1.3954464685812522e-19))))))))))));
   } else {
     f0 = (Scalar(1) - sqrt(arg0)*(Scalar(1)/tan(sqrt(arg0)/Scalar(2)))/Scalar(2))/arg0;
   }

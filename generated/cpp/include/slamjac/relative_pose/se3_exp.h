@@ -19,6 +19,7 @@
 #pragma once
 
 #include <cmath>
+#include <type_traits>
 
 #include <Eigen/Core>
 
@@ -40,7 +41,10 @@ Eigen::Matrix<Scalar, 3, 3> Se3Exp(
   // (1 − cos θ)/θ² as a function of θ²: Taylor series below 1, closed form above
   Scalar f0;
   if (arg0 < Scalar(1.0)) {
-    f0 = Scalar(0.5) + arg0*(Scalar(-0.041666666666666664) + arg0*(Scalar(0.001388888888888889) + arg0*(Scalar(-2.48015873015873e-05) + arg0*(Scalar(2.755731922398589e-07) + arg0*(Scalar(-2.08767569878681e-09) + arg0*(Scalar(1.1470745597729725e-11) + arg0*(Scalar(-4.779477332387385e-14) + arg0*(Scalar(1.5619206968586225e-16)))))))));
+    // 6 terms in float, 9 in double (and any other Scalar)
+    f0 = std::is_same<Scalar, float>::value
+        ? Scalar(0.5) + arg0*(Scalar(-0.041666666666666664) + arg0*(Scalar(0.001388888888888889) + arg0*(Scalar(-2.48015873015873e-05) + arg0*(Scalar(2.755731922398589e-07) + arg0*(Scalar(-2.08767569878681e-09))))))
+        : Scalar(0.5) + arg0*(Scalar(-0.041666666666666664) + arg0*(Scalar(0.001388888888888889) + arg0*(Scalar(-2.48015873015873e-05) + arg0*(Scalar(2.755731922398589e-07) + arg0*(Scalar(-2.08767569878681e-09) + arg0*(Scalar(1.1470745597729725e-11) + arg0*(Scalar(-4.779477332387385e-14) + arg0*(Scalar(1.5619206968586225e-16)))))))));
   } else {
     f0 = (Scalar(1) - cos(sqrt(arg0)))/arg0;
   }
@@ -49,7 +53,10 @@ Eigen::Matrix<Scalar, 3, 3> Se3Exp(
   // sin(θ)/θ as a function of θ²: Taylor series below 1, closed form above
   Scalar f1;
   if (arg0 < Scalar(1.0)) {
-    f1 = Scalar(1) + arg0*(Scalar(-0.16666666666666666) + arg0*(Scalar(0.008333333333333333) + arg0*(Scalar(-0.0001984126984126984) + arg0*(Scalar(2.7557319223985893e-06) + arg0*(Scalar(-2.505210838544172e-08) + arg0*(Scalar(1.6059043836821613e-10) + arg0*(Scalar(-7.647163731819816e-13) + arg0*(Scalar(2.8114572543455206e-15) + arg0*(Scalar(-8.22063524662433e-18))))))))));
+    // 6 terms in float, 10 in double (and any other Scalar)
+    f1 = std::is_same<Scalar, float>::value
+        ? Scalar(1) + arg0*(Scalar(-0.16666666666666666) + arg0*(Scalar(0.008333333333333333) + arg0*(Scalar(-0.0001984126984126984) + arg0*(Scalar(2.7557319223985893e-06) + arg0*(Scalar(-2.505210838544172e-08))))))
+        : Scalar(1) + arg0*(Scalar(-0.16666666666666666) + arg0*(Scalar(0.008333333333333333) + arg0*(Scalar(-0.0001984126984126984) + arg0*(Scalar(2.7557319223985893e-06) + arg0*(Scalar(-2.505210838544172e-08) + arg0*(Scalar(1.6059043836821613e-10) + arg0*(Scalar(-7.647163731819816e-13) + arg0*(Scalar(2.8114572543455206e-15) + arg0*(Scalar(-8.22063524662433e-18))))))))));
   } else {
     f1 = sin(sqrt(arg0))/sqrt(arg0);
   }
@@ -76,7 +83,10 @@ Eigen::Matrix<Scalar, 3, 3> Se3Exp(
     // (θ − sin θ)/θ³ as a function of θ²: Taylor series below 1, closed form above
     Scalar f2;
     if (arg0 < Scalar(1.0)) {
-      f2 = Scalar(0.16666666666666666) + arg0*(Scalar(-0.008333333333333333) + arg0*(Scalar(0.0001984126984126984) + arg0*(Scalar(-2.7557319223985893e-06) + arg0*(Scalar(2.505210838544172e-08) + arg0*(Scalar(-1.6059043836821613e-10) + arg0*(Scalar(7.647163731819816e-13) + arg0*(Scalar(-2.8114572543455206e-15) + arg0*(Scalar(8.22063524662433e-18)))))))));
+      // 6 terms in float, 9 in double (and any other Scalar)
+      f2 = std::is_same<Scalar, float>::value
+          ? Scalar(0.16666666666666666) + arg0*(Scalar(-0.008333333333333333) + arg0*(Scalar(0.0001984126984126984) + arg0*(Scalar(-2.7557319223985893e-06) + arg0*(Scalar(2.505210838544172e-08) + arg0*(Scalar(-1.6059043836821613e-10))))))
+          : Scalar(0.16666666666666666) + arg0*(Scalar(-0.008333333333333333) + arg0*(Scalar(0.0001984126984126984) + arg0*(Scalar(-2.7557319223985893e-06) + arg0*(Scalar(2.505210838544172e-08) + arg0*(Scalar(-1.6059043836821613e-10) + arg0*(Scalar(7.647163731819816e-13) + arg0*(Scalar(-2.8114572543455206e-15) + arg0*(Scalar(8.22063524662433e-18)))))))));
     } else {
       f2 = (sqrt(arg0) - sin(sqrt(arg0)))/(sqrt(arg0)*arg0);
     }

@@ -26,6 +26,7 @@
 #pragma once
 
 #include <cmath>
+#include <type_traits>
 
 #include <Eigen/Core>
 
@@ -53,7 +54,10 @@ Eigen::Matrix<Scalar, 2, 1> ReprojectionErrorRotvec(
   // sin(θ)/θ as a function of θ²: Taylor series below 1, closed form above
   Scalar f2;
   if (arg0 < Scalar(1.0)) {
-    f2 = Scalar(1) + arg0*(Scalar(-0.16666666666666666) + arg0*(Scalar(0.008333333333333333) + arg0*(Scalar(-0.0001984126984126984) + arg0*(Scalar(2.7557319223985893e-06) + arg0*(Scalar(-2.505210838544172e-08) + arg0*(Scalar(1.6059043836821613e-10) + arg0*(Scalar(-7.647163731819816e-13) + arg0*(Scalar(2.8114572543455206e-15) + arg0*(Scalar(-8.22063524662433e-18))))))))));
+    // 6 terms in float, 10 in double (and any other Scalar)
+    f2 = std::is_same<Scalar, float>::value
+        ? Scalar(1) + arg0*(Scalar(-0.16666666666666666) + arg0*(Scalar(0.008333333333333333) + arg0*(Scalar(-0.0001984126984126984) + arg0*(Scalar(2.7557319223985893e-06) + arg0*(Scalar(-2.505210838544172e-08))))))
+        : Scalar(1) + arg0*(Scalar(-0.16666666666666666) + arg0*(Scalar(0.008333333333333333) + arg0*(Scalar(-0.0001984126984126984) + arg0*(Scalar(2.7557319223985893e-06) + arg0*(Scalar(-2.505210838544172e-08) + arg0*(Scalar(1.6059043836821613e-10) + arg0*(Scalar(-7.647163731819816e-13) + arg0*(Scalar(2.8114572543455206e-15) + arg0*(Scalar(-8.22063524662433e-18))))))))));
   } else {
     f2 = sin(sqrt(arg0))/sqrt(arg0);
   }
@@ -61,7 +65,10 @@ Eigen::Matrix<Scalar, 2, 1> ReprojectionErrorRotvec(
   // (1 − cos θ)/θ² as a function of θ²: Taylor series below 1, closed form above
   Scalar f0;
   if (arg0 < Scalar(1.0)) {
-    f0 = Scalar(0.5) + arg0*(Scalar(-0.041666666666666664) + arg0*(Scalar(0.001388888888888889) + arg0*(Scalar(-2.48015873015873e-05) + arg0*(Scalar(2.755731922398589e-07) + arg0*(Scalar(-2.08767569878681e-09) + arg0*(Scalar(1.1470745597729725e-11) + arg0*(Scalar(-4.779477332387385e-14) + arg0*(Scalar(1.5619206968586225e-16)))))))));
+    // 6 terms in float, 9 in double (and any other Scalar)
+    f0 = std::is_same<Scalar, float>::value
+        ? Scalar(0.5) + arg0*(Scalar(-0.041666666666666664) + arg0*(Scalar(0.001388888888888889) + arg0*(Scalar(-2.48015873015873e-05) + arg0*(Scalar(2.755731922398589e-07) + arg0*(Scalar(-2.08767569878681e-09))))))
+        : Scalar(0.5) + arg0*(Scalar(-0.041666666666666664) + arg0*(Scalar(0.001388888888888889) + arg0*(Scalar(-2.48015873015873e-05) + arg0*(Scalar(2.755731922398589e-07) + arg0*(Scalar(-2.08767569878681e-09) + arg0*(Scalar(1.1470745597729725e-11) + arg0*(Scalar(-4.779477332387385e-14) + arg0*(Scalar(1.5619206968586225e-16)))))))));
   } else {
     f0 = (Scalar(1) - cos(sqrt(arg0)))/arg0;
   }
@@ -107,7 +114,10 @@ Eigen::Matrix<Scalar, 2, 1> ReprojectionErrorRotvec(
       // d/dx of so3_sin_over_theta: sin(θ)/θ as a function of θ²: Taylor series below 1, closed form above
       Scalar f3;
       if (arg0 < Scalar(1.0)) {
-        f3 = Scalar(-0.16666666666666666) + arg0*(Scalar(0.016666666666666666) + arg0*(Scalar(-0.0005952380952380953) + arg0*(Scalar(1.1022927689594357e-05) + arg0*(Scalar(-1.252605419272086e-07) + arg0*(Scalar(9.635426302092969e-10) + arg0*(Scalar(-5.353014612273871e-12) + arg0*(Scalar(2.2491658034764165e-14) + arg0*(Scalar(-7.398571721961897e-17) + arg0*(Scalar(1.9572941063391261e-19))))))))));
+        // 6 terms in float, 10 in double (and any other Scalar)
+        f3 = std::is_same<Scalar, float>::value
+            ? Scalar(-0.16666666666666666) + arg0*(Scalar(0.016666666666666666) + arg0*(Scalar(-0.0005952380952380953) + arg0*(Scalar(1.1022927689594357e-05) + arg0*(Scalar(-1.252605419272086e-07) + arg0*(Scalar(9.635426302092969e-10))))))
+            : Scalar(-0.16666666666666666) + arg0*(Scalar(0.016666666666666666) + arg0*(Scalar(-0.0005952380952380953) + arg0*(Scalar(1.1022927689594357e-05) + arg0*(Scalar(-1.252605419272086e-07) + arg0*(Scalar(9.635426302092969e-10) + arg0*(Scalar(-5.353014612273871e-12) + arg0*(Scalar(2.2491658034764165e-14) + arg0*(Scalar(-7.398571721961897e-17) + arg0*(Scalar(1.9572941063391261e-19))))))))));
       } else {
         f3 = cos(sqrt(arg0))/(Scalar(2)*arg0) - sin(sqrt(arg0))/(Scalar(2)*(sqrt(arg0)*arg0));
       }
@@ -118,7 +128,10 @@ Eigen::Matrix<Scalar, 2, 1> ReprojectionErrorRotvec(
       // d/dx of so3_one_minus_cos_over_theta2: (1 − cos θ)/θ² as a function of θ²: Taylor series below 1, closed form above
       Scalar f1;
       if (arg0 < Scalar(1.0)) {
-        f1 = Scalar(-0.041666666666666664) + arg0*(Scalar(0.002777777777777778) + arg0*(Scalar(-7.440476190476191e-05) + arg0*(Scalar(1.1022927689594355e-06) + arg0*(Scalar(-1.043837849393405e-08) + arg0*(Scalar(6.882447358637835e-11) + arg0*(Scalar(-3.3456341326711696e-13) + arg0*(Scalar(1.249536557486898e-15) + arg0*(Scalar(-3.6992858609809485e-18)))))))));
+        // 6 terms in float, 9 in double (and any other Scalar)
+        f1 = std::is_same<Scalar, float>::value
+            ? Scalar(-0.041666666666666664) + arg0*(Scalar(0.002777777777777778) + arg0*(Scalar(-7.440476190476191e-05) + arg0*(Scalar(1.1022927689594355e-06) + arg0*(Scalar(-1.043837849393405e-08) + arg0*(Scalar(6.882447358637835e-11))))))
+            : Scalar(-0.041666666666666664) + arg0*(Scalar(0.002777777777777778) + arg0*(Scalar(-7.440476190476191e-05) + arg0*(Scalar(1.1022927689594355e-06) + arg0*(Scalar(-1.043837849393405e-08) + arg0*(Scalar(6.882447358637835e-11) + arg0*(Scalar(-3.3456341326711696e-13) + arg0*(Scalar(1.249536557486898e-15) + arg0*(Scalar(-3.6992858609809485e-18)))))))));
       } else {
         f1 = sin(sqrt(arg0))/(Scalar(2)*(sqrt(arg0)*arg0)) - (Scalar(1) - cos(sqrt(arg0)))/(arg0*arg0);
       }
