@@ -99,3 +99,33 @@ def test_a_negated_temporary_covers_a_product_with_the_sign_moved_to_the_sum():
     outs = ir_mod._cover_products(cands, outs, ties=False)
     assert outs == [t1 + t0 * c * x]
     _assert_same_values(before, (cands, outs))
+
+
+def test_cpp_outputs_write_constant_entries_first_in_memory_order():
+    # render.cpp_body: an output's constant entries (zeros, ±1) come first, in Eigen's
+    # column-major memory order, so neighbouring constant stores can merge into wide ones.
+    import re
+    from pathlib import Path
+    store = re.compile(r"^ *(\(\*\w+\)|\w+)\((\d+), (\d+)\) = (.*);$")
+    constant = re.compile(r"^-?Scalar\([-0-9.e]+\)$")
+    headers = sorted(Path(__file__).resolve().parents[1].glob("generated/cpp/include/slamjac/*/*.h"))
+    assert headers
+    blocks_with_both = 0
+    for header in headers:
+        lines = header.read_text().split("\n")
+        k = 0
+        while k < len(lines):
+            m = store.match(lines[k])
+            if not m:
+                k += 1
+                continue
+            block = []
+            while k < len(lines) and (s := store.match(lines[k])) and s.group(1) == m.group(1):
+                block.append((int(s.group(2)), int(s.group(3)), bool(constant.match(s.group(4)))))
+                k += 1
+            flags = [c for _, _, c in block]
+            assert flags == sorted(flags, reverse=True), f"{header.name} {m.group(1)}: constant after computed"
+            consts = [(j, i) for i, j, c in block if c]
+            assert consts == sorted(consts), f"{header.name} {m.group(1)}: constants not in memory order"
+            blocks_with_both += any(flags) and not all(flags)
+    assert blocks_with_both > 10

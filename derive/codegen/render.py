@@ -258,11 +258,20 @@ def cpp_body(ir: KernelIR) -> Body:
         pad = "  " * depth
         ref = out.name if out.is_residual else f"(*{out.name})"
         lines.append(f"{pad}// {out.name}: {out.doc}")
-        for k, (idx, e) in enumerate(_entries(out)):
-            if out.name in quaternions:      # Eigen stores x, y, z, w: write by name
+        if out.name in quaternions:          # Eigen stores x, y, z, w: write by name
+            for k, (_, e) in enumerate(_entries(out)):
                 lines.append(f"{pad}{ref}.{'wxyz'[k]}() = {pr.doprint(e)};")
-            else:
-                lines.append(f"{pad}{ref}({idx}) = {pr.doprint(e)};")
+            return
+        # Constant entries (structural zeros, ±1, …) first and in memory order (Eigen's
+        # column-major), so that the compiler merges neighbours into wide stores; the computed
+        # entries follow in row-major order as before.
+        entries = list(_entries(out))
+        constant = [k for k, (_, e) in enumerate(entries) if sp.sympify(e).is_Number]
+        cols = len(out.entries[0]) if out.entries else 1
+        constant.sort(key=lambda k: (k % cols, k // cols))
+        for k in constant + [k for k in range(len(entries)) if k not in set(constant)]:
+            idx, e = entries[k]
+            lines.append(f"{pad}{ref}({idx}) = {pr.doprint(e)};")
 
     def block(conds, depth):
         pad = "  " * depth

@@ -47,27 +47,27 @@ Eigen::Matrix<Scalar, 6, 1> OrthonormalToPlucker(
     const Scalar tmp5 = -U(2, 0)*w(1);
     // J_line: ∂L/∂[δθ; δφ]
     (*J_line)(0, 0) = Scalar(0);
+    (*J_line)(1, 0) = Scalar(0);
+    (*J_line)(2, 0) = Scalar(0);
+    (*J_line)(3, 1) = Scalar(0);
+    (*J_line)(4, 1) = Scalar(0);
+    (*J_line)(5, 1) = Scalar(0);
     (*J_line)(0, 1) = -U(0, 2)*w(0);
     (*J_line)(0, 2) = tmp0;
     (*J_line)(0, 3) = tmp1;
-    (*J_line)(1, 0) = Scalar(0);
     (*J_line)(1, 1) = -U(1, 2)*w(0);
     (*J_line)(1, 2) = tmp2;
     (*J_line)(1, 3) = tmp3;
-    (*J_line)(2, 0) = Scalar(0);
     (*J_line)(2, 1) = -U(2, 2)*w(0);
     (*J_line)(2, 2) = tmp4;
     (*J_line)(2, 3) = tmp5;
     (*J_line)(3, 0) = U(0, 2)*w(1);
-    (*J_line)(3, 1) = Scalar(0);
     (*J_line)(3, 2) = tmp1;
     (*J_line)(3, 3) = tmp0;
     (*J_line)(4, 0) = U(1, 2)*w(1);
-    (*J_line)(4, 1) = Scalar(0);
     (*J_line)(4, 2) = tmp3;
     (*J_line)(4, 3) = tmp2;
     (*J_line)(5, 0) = U(2, 2)*w(1);
-    (*J_line)(5, 1) = Scalar(0);
     (*J_line)(5, 2) = tmp5;
     (*J_line)(5, 3) = tmp4;
   }

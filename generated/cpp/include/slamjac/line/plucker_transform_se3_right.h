@@ -47,6 +47,15 @@ Eigen::Matrix<Scalar, 6, 1> PluckerTransformSe3Right(
   L_c(5) = d_c2;
   if (J_L != nullptr) {
     // J_L: ∂L_c/∂L_w
+    (*J_L)(3, 0) = Scalar(0);
+    (*J_L)(4, 0) = Scalar(0);
+    (*J_L)(5, 0) = Scalar(0);
+    (*J_L)(3, 1) = Scalar(0);
+    (*J_L)(4, 1) = Scalar(0);
+    (*J_L)(5, 1) = Scalar(0);
+    (*J_L)(3, 2) = Scalar(0);
+    (*J_L)(4, 2) = Scalar(0);
+    (*J_L)(5, 2) = Scalar(0);
     (*J_L)(0, 0) = R(0, 0);
     (*J_L)(0, 1) = R(0, 1);
     (*J_L)(0, 2) = R(0, 2);
@@ -65,21 +74,12 @@ Eigen::Matrix<Scalar, 6, 1> PluckerTransformSe3Right(
     (*J_L)(2, 3) = R(1, 0)*t(0) - R(0, 0)*t(1);
     (*J_L)(2, 4) = R(1, 1)*t(0) - R(0, 1)*t(1);
     (*J_L)(2, 5) = R(1, 2)*t(0) - R(0, 2)*t(1);
-    (*J_L)(3, 0) = Scalar(0);
-    (*J_L)(3, 1) = Scalar(0);
-    (*J_L)(3, 2) = Scalar(0);
     (*J_L)(3, 3) = R(0, 0);
     (*J_L)(3, 4) = R(0, 1);
     (*J_L)(3, 5) = R(0, 2);
-    (*J_L)(4, 0) = Scalar(0);
-    (*J_L)(4, 1) = Scalar(0);
-    (*J_L)(4, 2) = Scalar(0);
     (*J_L)(4, 3) = R(1, 0);
     (*J_L)(4, 4) = R(1, 1);
     (*J_L)(4, 5) = R(1, 2);
-    (*J_L)(5, 0) = Scalar(0);
-    (*J_L)(5, 1) = Scalar(0);
-    (*J_L)(5, 2) = Scalar(0);
     (*J_L)(5, 3) = R(2, 0);
     (*J_L)(5, 4) = R(2, 1);
     (*J_L)(5, 5) = R(2, 2);
@@ -95,6 +95,15 @@ Eigen::Matrix<Scalar, 6, 1> PluckerTransformSe3Right(
     const Scalar tmp7 = L(5)*R(0, 0) - L(3)*R(0, 2);
     const Scalar tmp8 = L(3)*R(0, 1) - L(4)*R(0, 0);
     // J_pose: ∂L_c/∂δξ
+    (*J_pose)(3, 3) = Scalar(0);
+    (*J_pose)(4, 3) = Scalar(0);
+    (*J_pose)(5, 3) = Scalar(0);
+    (*J_pose)(3, 4) = Scalar(0);
+    (*J_pose)(4, 4) = Scalar(0);
+    (*J_pose)(5, 4) = Scalar(0);
+    (*J_pose)(3, 5) = Scalar(0);
+    (*J_pose)(4, 5) = Scalar(0);
+    (*J_pose)(5, 5) = Scalar(0);
     (*J_pose)(0, 0) = L(1)*R(0, 2) + tmp0*t(1) - L(2)*R(0, 1) - tmp1*t(2);
     (*J_pose)(0, 1) = L(2)*R(0, 0) + tmp3*t(1) - L(0)*R(0, 2) - tmp2*t(2);
     (*J_pose)(0, 2) = L(0)*R(0, 1) + tmp4*t(1) - L(1)*R(0, 0) - tmp5*t(2);
@@ -116,21 +125,12 @@ Eigen::Matrix<Scalar, 6, 1> PluckerTransformSe3Right(
     (*J_pose)(3, 0) = tmp6;
     (*J_pose)(3, 1) = tmp7;
     (*J_pose)(3, 2) = tmp8;
-    (*J_pose)(3, 3) = Scalar(0);
-    (*J_pose)(3, 4) = Scalar(0);
-    (*J_pose)(3, 5) = Scalar(0);
     (*J_pose)(4, 0) = tmp1;
     (*J_pose)(4, 1) = tmp2;
     (*J_pose)(4, 2) = tmp5;
-    (*J_pose)(4, 3) = Scalar(0);
-    (*J_pose)(4, 4) = Scalar(0);
-    (*J_pose)(4, 5) = Scalar(0);
     (*J_pose)(5, 0) = tmp0;
     (*J_pose)(5, 1) = tmp3;
     (*J_pose)(5, 2) = tmp4;
-    (*J_pose)(5, 3) = Scalar(0);
-    (*J_pose)(5, 4) = Scalar(0);
-    (*J_pose)(5, 5) = Scalar(0);
   }
   return L_c;
 }

@@ -70,16 +70,16 @@ Eigen::Matrix<Scalar, 2, 1> HostToTargetWarp(
     const Scalar de1_dX_s2 = -de1_dintrinsics1*tmp4;
     if (J_pose != nullptr) {
       // J_pose: ∂/∂δξ for T ← Exp(δξ)·T (eqs 77, 93)
+      (*J_pose)(1, 3) = Scalar(0);
+      (*J_pose)(0, 4) = Scalar(0);
       (*J_pose)(0, 0) = X_s1*de0_dX_s2;
       (*J_pose)(0, 1) = intrinsics(0) - X_s0*de0_dX_s2;
       (*J_pose)(0, 2) = -de1_dintrinsics1*intrinsics(0);
       (*J_pose)(0, 3) = tmp2*rho;
-      (*J_pose)(0, 4) = Scalar(0);
       (*J_pose)(0, 5) = de0_dX_s2*rho;
       (*J_pose)(1, 0) = X_s1*de1_dX_s2 - intrinsics(1);
       (*J_pose)(1, 1) = -X_s0*de1_dX_s2;
       (*J_pose)(1, 2) = de0_dintrinsics0*intrinsics(1);
-      (*J_pose)(1, 3) = Scalar(0);
       (*J_pose)(1, 4) = tmp4*rho;
       (*J_pose)(1, 5) = de1_dX_s2*rho;
     }

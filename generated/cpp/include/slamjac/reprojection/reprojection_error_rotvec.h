@@ -203,16 +203,16 @@ Eigen::Matrix<Scalar, 2, 1> ReprojectionErrorRotvec(
       const Scalar neg_dJ_pose_R11_2 = tmp42*w(2);
       const Scalar dJ_pose_X_rot1_2 = X(0)*dJ_pose_R10_2 + X(2)*dJ_pose_R12_2 - X(1)*neg_dJ_pose_R11_2;
       // J_pose: ∂e/∂[w; t]
+      (*J_pose)(1, 3) = Scalar(0);
+      (*J_pose)(0, 4) = Scalar(0);
       (*J_pose)(0, 0) = dJ_pose_X_rot0_0*de0_dX_cam0 + dJ_pose_X_rot2_0*de0_dX_cam2;
       (*J_pose)(0, 1) = dJ_pose_X_rot0_1*de0_dX_cam0 + dJ_pose_X_rot2_1*de0_dX_cam2;
       (*J_pose)(0, 2) = dJ_pose_X_rot0_2*de0_dX_cam0 + dJ_pose_X_rot2_2*de0_dX_cam2;
       (*J_pose)(0, 3) = de0_dX_cam0;
-      (*J_pose)(0, 4) = Scalar(0);
       (*J_pose)(0, 5) = de0_dX_cam2;
       (*J_pose)(1, 0) = dJ_pose_X_rot1_0*de1_dX_cam1 + dJ_pose_X_rot2_0*de1_dX_cam2;
       (*J_pose)(1, 1) = dJ_pose_X_rot1_1*de1_dX_cam1 + dJ_pose_X_rot2_1*de1_dX_cam2;
       (*J_pose)(1, 2) = dJ_pose_X_rot1_2*de1_dX_cam1 + dJ_pose_X_rot2_2*de1_dX_cam2;
-      (*J_pose)(1, 3) = Scalar(0);
       (*J_pose)(1, 4) = de1_dX_cam1;
       (*J_pose)(1, 5) = de1_dX_cam2;
     }

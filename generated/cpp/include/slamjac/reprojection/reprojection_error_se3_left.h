@@ -65,16 +65,16 @@ Eigen::Matrix<Scalar, 2, 1> ReprojectionErrorSe3Left(
     const Scalar de1_dX_cam1 = -tmp2;
     if (J_pose != nullptr) {
       // J_pose: ∂e/∂δξ
+      (*J_pose)(1, 3) = Scalar(0);
+      (*J_pose)(0, 4) = Scalar(0);
       (*J_pose)(0, 0) = X_cam1*de0_dX_cam2;
       (*J_pose)(0, 1) = -intrinsics(0) - X_cam0*de0_dX_cam2;
       (*J_pose)(0, 2) = -X_cam1*de0_dX_cam0;
       (*J_pose)(0, 3) = de0_dX_cam0;
-      (*J_pose)(0, 4) = Scalar(0);
       (*J_pose)(0, 5) = de0_dX_cam2;
       (*J_pose)(1, 0) = intrinsics(1) + X_cam1*de1_dX_cam2;
       (*J_pose)(1, 1) = -X_cam0*de1_dX_cam2;
       (*J_pose)(1, 2) = X_cam0*de1_dX_cam1;
-      (*J_pose)(1, 3) = Scalar(0);
       (*J_pose)(1, 4) = de1_dX_cam1;
       (*J_pose)(1, 5) = de1_dX_cam2;
     }

@@ -64,16 +64,16 @@ Eigen::Matrix<Scalar, 2, 1> ReprojectionErrorSo3xR3Left(
     const Scalar de1_dX_cam1 = -tmp2;
     if (J_pose != nullptr) {
       // J_pose: ∂e/∂[δw; δt]
+      (*J_pose)(1, 3) = Scalar(0);
+      (*J_pose)(0, 4) = Scalar(0);
       (*J_pose)(0, 0) = X_rot1*de0_dX_cam2;
       (*J_pose)(0, 1) = X_rot2*de0_dX_cam0 - X_rot0*de0_dX_cam2;
       (*J_pose)(0, 2) = X_rot1*tmp1;
       (*J_pose)(0, 3) = de0_dX_cam0;
-      (*J_pose)(0, 4) = Scalar(0);
       (*J_pose)(0, 5) = de0_dX_cam2;
       (*J_pose)(1, 0) = X_rot1*de1_dX_cam2 + X_rot2*tmp2;
       (*J_pose)(1, 1) = -X_rot0*de1_dX_cam2;
       (*J_pose)(1, 2) = X_rot0*de1_dX_cam1;
-      (*J_pose)(1, 3) = Scalar(0);
       (*J_pose)(1, 4) = de1_dX_cam1;
       (*J_pose)(1, 5) = de1_dX_cam2;
     }
