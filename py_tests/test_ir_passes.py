@@ -129,3 +129,13 @@ def test_cpp_outputs_write_constant_entries_first_in_memory_order():
             assert consts == sorted(consts), f"{header.name} {m.group(1)}: constants not in memory order"
             blocks_with_both += any(flags) and not all(flags)
     assert blocks_with_both > 10
+
+
+def test_only_anonymous_cse_temporaries_are_renamed_tmp():
+    # The CSE's _t<k> print as tmp<k>; a name given with let() keeps its spelling (let("t_ij")
+    # makes _t_ij0, which once printed as tmp_ij0).
+    from derive.codegen.render import _local_name
+    assert _local_name(sp.Symbol("_t12")) == "tmp12"
+    assert _local_name(sp.Symbol("_t_ij0")) == "t_ij0"
+    assert _local_name(sp.Symbol("_theta0")) == "theta0"
+    assert _local_name(sp.Symbol("_neg_R_i00")) == "neg_R_i00"

@@ -53,9 +53,14 @@ def template_environment() -> jinja2.Environment:
     return env
 
 
+_CSE_TEMPORARY = re.compile(r"^_t(\d+)$")
+
+
 def _local_name(sym: sp.Symbol) -> str:
-    # Leading underscores are for SymPy-side uniqueness; C++ reserves _X names.
-    return sym.name.lstrip("_").replace("t", "tmp", 1) if sym.name.startswith("_t") else sym.name.lstrip("_")
+    # Leading underscores are for SymPy-side uniqueness; C++ reserves _X names. The CSE's
+    # anonymous _t<k> print as tmp<k>; a named value (let("t_ij") is _t_ij0) keeps its name.
+    anonymous = _CSE_TEMPORARY.match(sym.name)
+    return f"tmp{anonymous.group(1)}" if anonymous else sym.name.lstrip("_")
 
 
 def _names(ir: KernelIR, lang: str) -> dict[sp.Symbol, str]:
