@@ -17,7 +17,7 @@ from typing import Callable
 import sympy as sp
 
 # Relative size of the first dropped Taylor term at the threshold. Smaller than
-# double's unit round-off (1.1e-16), so the series branch is exact in double and float.
+# double's unit round-off (1.1e-16), so the series branch is exact in double.
 SERIES_TOLERANCE = 1e-18
 # The same margin below float's unit round-off (2⁻²⁴ against double's 2⁻⁵³): generated C++
 # instantiated with float evaluates this shorter series (5–7 terms instead of 8–14).

@@ -16,8 +16,8 @@ import jinja2
 import sympy as sp
 
 from ..kernel import SpecError
-from .ir import Assignment, KernelIR, Output
 from ..series import FLOAT_SERIES_TOLERANCE
+from .ir import Assignment, KernelIR, Output
 from .printers import CppPrinter, PythonPrinter, horner
 
 TEMPLATE_DIR = Path(__file__).resolve().parents[2] / "templates"
@@ -274,7 +274,8 @@ def cpp_body(ir: KernelIR) -> Body:
         constant = [k for k, (_, e) in enumerate(entries) if sp.sympify(e).is_Number]
         cols = len(out.entries[0]) if out.entries else 1
         constant.sort(key=lambda k: (k % cols, k // cols))
-        for k in constant + [k for k in range(len(entries)) if k not in set(constant)]:
+        computed = [k for k in range(len(entries)) if k not in set(constant)]
+        for k in constant + computed:
             idx, e = entries[k]
             lines.append(f"{pad}{ref}({idx}) = {pr.doprint(e)};")
 
