@@ -4,7 +4,8 @@ Each pass is run on a small kernel written out by hand in the shape the CSE leav
 (temporaries _t<k> over inputs), then every output is expanded back to the inputs and
 compared with the original at random points. The generated kernels are checked against
 finite differences elsewhere (test_kernels_fd.py); these tests pin the passes down one
-by one, with the saving each one exists for.
+by one, with the saving each one exists for. The last two tests pin down what the C++
+renderer does after the passes: the order of an output's stores and the local names.
 """
 
 from __future__ import annotations

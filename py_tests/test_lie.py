@@ -260,6 +260,22 @@ def _series_classes():
             if isinstance(v, type) and issubclass(v, series.SeriesFunction)}
 
 
+def _series_class(name, order):
+    """The series function `name` of derive/lie.py, differentiated `order` times."""
+    cls = _series_classes()[name]
+    for _ in range(order):
+        cls = series.derivative(cls)
+    return cls
+
+
+def _reference(name, order, x):
+    """The order-th derivative of REFERENCES[name] at x, in 80 digits, as a float."""
+    with mpmath.workdps(MP_DIGITS):
+        xm = mpmath.mpf(x)
+        ref = REFERENCES[name](xm) if order == 0 else mpmath.diff(REFERENCES[name], xm, order)
+        return float(mpmath.re(ref))
+
+
 def test_every_lie_series_function_has_a_reference():
     # A new coefficient in lie.py needs an independent reference here.
     assert set(_series_classes()) == set(REFERENCES)
@@ -276,15 +292,10 @@ def _points(cls, name):
 @pytest.mark.parametrize("order", [0, 1, 2])
 @pytest.mark.parametrize("name", sorted(REFERENCES))
 def test_series_function_matches_closed_form_on_both_sides(name, order):
-    cls = _series_classes()[name]
-    for _ in range(order):
-        cls = series.derivative(cls)
+    cls = _series_class(name, order)
     impl = cls.numpy_impl()
-    ref_f = REFERENCES[name]
     for x in _points(cls, name):
-        with mpmath.workdps(MP_DIGITS):
-            ref = ref_f(mpmath.mpf(x)) if order == 0 else mpmath.diff(ref_f, mpmath.mpf(x), order)
-            ref = float(mpmath.re(ref))
+        ref = _reference(name, order, x)
         got = float(impl(x))
         rel = abs(got - ref) / abs(ref)
         assert rel <= ORDER_RTOL[order], (name, order, x, got, ref, rel)
@@ -296,9 +307,7 @@ def test_series_function_matches_closed_form_on_both_sides(name, order):
 @pytest.mark.parametrize("order", [0, 1, 2])
 @pytest.mark.parametrize("name", sorted(REFERENCES))
 def test_series_function_is_continuous_at_threshold(name, order):
-    cls = _series_classes()[name]
-    for _ in range(order):
-        cls = series.derivative(cls)
+    cls = _series_class(name, order)
     impl = cls.numpy_impl()
     thr = cls.threshold
     below = float(impl(np.nextafter(thr, 0.0)))     # last point of the series branch
@@ -384,9 +393,7 @@ def test_series_branch_truncation_is_below_round_off():
     # threshold, is < 1e-18 of the function's scale (series.SERIES_TOLERANCE).
     for name in REFERENCES:
         for order in range(3):
-            cls = _series_classes()[name]
-            for _ in range(order):
-                cls = series.derivative(cls)
+            cls = _series_class(name, order)
             n = cls.series_terms()
             t = cls.taylor()
             assert n < len(t)
@@ -405,9 +412,7 @@ def test_float_series_truncation_is_below_float_round_off():
     assert series.FLOAT_SERIES_TOLERANCE < 2.0 ** -24 / 100
     for name in REFERENCES:
         for order in range(3):
-            cls = _series_classes()[name]
-            for _ in range(order):
-                cls = series.derivative(cls)
+            cls = _series_class(name, order)
             n = cls.series_terms(series.FLOAT_SERIES_TOLERANCE)
             t = cls.taylor()
             assert n <= cls.series_terms()
@@ -422,20 +427,14 @@ def test_float_series_in_float_arithmetic_matches_reference(name, order):
     # reference at arguments below the threshold. Truncation is < 5.4e-10 (test above), so
     # what is left is Horner's round-off and the rounding of the coefficients: the worst
     # measured is 0.97 float ε (ε = 2⁻²³), so 4 ε. Two terms fewer measure 207 ε (fails).
-    cls = _series_classes()[name]
-    for _ in range(order):
-        cls = series.derivative(cls)
+    cls = _series_class(name, order)
     coeffs = [np.float32(float(c)) for c in cls.series_coefficients(series.FLOAT_SERIES_TOLERANCE)]
-    ref_f = REFERENCES[name]
     thr = cls.threshold
     for x in [1e-6, 1e-3, 0.1 * thr, 0.5 * thr, 0.9 * thr, thr * (1 - 1e-6)]:
         xf = np.float32(x)
         got = np.float32(0.0)
         for c in reversed(coeffs):
             got = np.float32(got * xf + c)
-        with mpmath.workdps(MP_DIGITS):
-            xm = mpmath.mpf(float(xf))
-            ref = ref_f(xm) if order == 0 else mpmath.diff(ref_f, xm, order)
-            ref = float(mpmath.re(ref))
+        ref = _reference(name, order, float(xf))
         rel = abs(float(got) - ref) / abs(ref)
         assert rel <= 4 * EPS_FLOAT, (name, order, x, float(got), ref, rel / EPS_FLOAT)

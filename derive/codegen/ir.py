@@ -205,8 +205,12 @@ def _flatten(m: dict, monos: dict) -> dict:
     return flat
 
 
+# The CSE's anonymous temporaries (_t<k>); every other name was given with let().
+ANONYMOUS_TEMPORARY = re.compile(r"^_t\d+$")
+
+
 def _fresh_temporaries(candidates: dict):
-    used = [int(s.name[2:]) for s in candidates if s.name.startswith("_t") and s.name[2:].isdigit()]
+    used = [int(s.name[2:]) for s in candidates if ANONYMOUS_TEMPORARY.match(s.name)]
     return sp.numbered_symbols("_t", start=max(used, default=-1) + 1, real=True)
 
 
@@ -518,7 +522,6 @@ def _factor_numbers(candidates: dict, outputs: list) -> list:
     return [visit(sp.sympify(e)) for e in outputs]
 
 
-_ANONYMOUS = re.compile(r"^_t\d+$")
 
 
 def _fold_signs(candidates: dict, outputs: list) -> list:
@@ -568,7 +571,7 @@ def _fold_signs(candidates: dict, outputs: list) -> list:
             continue
         keys = sorted(users[sym], key=lambda k: (k[0], sp.default_sort_key(k[1]) if k[0] == "t" else k[1]))
         new = sym
-        if not _ANONYMOUS.match(sym.name):
+        if not ANONYMOUS_TEMPORARY.match(sym.name):
             name = "_neg_" + sym.name.lstrip("_")
             if name in taken:
                 continue

@@ -17,7 +17,7 @@ import sympy as sp
 
 from ..kernel import SpecError
 from ..series import FLOAT_SERIES_TOLERANCE
-from .ir import Assignment, KernelIR, Output
+from .ir import ANONYMOUS_TEMPORARY, Assignment, KernelIR, Output
 from .printers import CppPrinter, PythonPrinter, horner
 
 TEMPLATE_DIR = Path(__file__).resolve().parents[2] / "templates"
@@ -53,14 +53,12 @@ def template_environment() -> jinja2.Environment:
     return env
 
 
-_CSE_TEMPORARY = re.compile(r"^_t(\d+)$")
-
-
 def _local_name(sym: sp.Symbol) -> str:
     # Leading underscores are for SymPy-side uniqueness; C++ reserves _X names. The CSE's
     # anonymous _t<k> print as tmp<k>; a named value (let("t_ij") is _t_ij0) keeps its name.
-    anonymous = _CSE_TEMPORARY.match(sym.name)
-    return f"tmp{anonymous.group(1)}" if anonymous else sym.name.lstrip("_")
+    if ANONYMOUS_TEMPORARY.match(sym.name):
+        return f"tmp{sym.name[2:]}"
+    return sym.name.lstrip("_")
 
 
 def _names(ir: KernelIR, lang: str) -> dict[sp.Symbol, str]:
@@ -101,8 +99,12 @@ def _series_terms_by_scalar(fn) -> tuple[tuple, tuple]:
 
 def _has_float_series(ir: KernelIR) -> bool:
     """Whether the C++ body picks a shorter series for float (it then needs <type_traits>)."""
-    return any(a.kind == "series" and len(_series_terms_by_scalar(a.function)[1])
-               < len(_series_terms_by_scalar(a.function)[0]) for a in ir.assignments)
+    for a in ir.assignments:
+        if a.kind == "series":
+            full, short = _series_terms_by_scalar(a.function)
+            if len(short) < len(full):
+                return True
+    return False
 
 
 def _functions_used(ir: KernelIR) -> list[str]:
@@ -271,11 +273,10 @@ def cpp_body(ir: KernelIR) -> Body:
         # column-major), so that the compiler merges neighbours into wide stores; the computed
         # entries follow in row-major order as before.
         entries = list(_entries(out))
-        constant = [k for k, (_, e) in enumerate(entries) if sp.sympify(e).is_Number]
         cols = len(out.entries[0]) if out.entries else 1
-        constant.sort(key=lambda k: (k % cols, k // cols))
-        computed = [k for k in range(len(entries)) if k not in set(constant)]
-        for k in constant + computed:
+        constant = [k for k, (_, e) in enumerate(entries) if sp.sympify(e).is_Number]
+        computed = [k for k, (_, e) in enumerate(entries) if not sp.sympify(e).is_Number]
+        for k in sorted(constant, key=lambda k: (k % cols, k // cols)) + computed:
             idx, e = entries[k]
             lines.append(f"{pad}{ref}({idx}) = {pr.doprint(e)};")
 
