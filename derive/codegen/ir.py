@@ -219,10 +219,20 @@ def _in_atoms(monos: dict, signs: dict) -> dict:
     return {s: signs[s] * sp.Mul(*[b ** k for b, k in m.items()]) for s, m in monos.items()}
 
 
-def _expanded_terms(e, monos: dict, to_atoms: dict):
+def _covers_inline(e, monos: dict) -> bool:
+    """Whether a term of e, a product written out in atoms, contains a product temporary."""
+    for term in sp.Add.make_args(e):
+        m = _monomial(term.as_coeff_Mul()[1])
+        if m and any(sum(mt.values()) > 1 and all(m.get(b, 0) >= k for b, k in mt.items())
+                     for mt in monos.values()):
+            return True
+    return False
+
+
+def _expanded_terms(e, monos: dict, to_atoms: dict, force: bool = False):
     """The terms of entry e with its product temporaries written out in atoms, or None
-    when e uses none or the expansion is longer than the cover tries."""
-    if e.is_Atom or not e.free_symbols & set(monos):
+    when e uses none (unless `force`) or the expansion is longer than the cover tries."""
+    if e.is_Atom or not (force or e.free_symbols & set(monos) or _covers_inline(e, monos)):
         return None
     terms = sp.Add.make_args(sp.expand(e.xreplace(to_atoms)))
     return terms if len(terms) <= _COVER_MAX_TERMS else None
@@ -311,7 +321,8 @@ def _inline_single_uses(candidates: dict, outputs: list, named: set) -> list:
     return [sp.sympify(e).xreplace(back) for e in outputs]
 
 
-def _cover_products(candidates: dict, outputs: list, ties: bool = True) -> list:
+def _cover_products(candidates: dict, outputs: list, ties: bool = True,
+                    exclude: frozenset = frozenset()) -> list:
     """Rewrite output entries as sums of products of existing temporaries where cheaper.
 
     A temporary whose definition is (recursively) a product of symbols — fx/z, x/z²·fx —
@@ -319,7 +330,8 @@ def _cover_products(candidates: dict, outputs: list, ties: bool = True) -> list:
     into such monomials (only if that stays short); each term is then covered by the
     fewest factors — temporaries that divide it, atoms for the rest (an exact search,
     memoised; ties go to the first found in a fixed order, so the result is deterministic).
-    The form with fewer ops wins.
+    The form with fewer ops wins. Temporaries in `exclude` are not offered, and an entry
+    that reads one gets it written out first.
     """
     from .opcount import count_expr
 
@@ -331,7 +343,8 @@ def _cover_products(candidates: dict, outputs: list, ties: bool = True) -> list:
     same: dict = {}
     for s in sorted(monos, key=lambda s: (signs[s] < 0, sp.default_sort_key(s))):
         same.setdefault(frozenset(monos[s].items()), s)
-    usable = sorted(((s, monos[s]) for s in same.values() if sum(monos[s].values()) > 1),
+    usable = sorted(((s, monos[s]) for s in same.values()
+                     if sum(monos[s].values()) > 1 and s not in exclude),
                     key=lambda sm: (-sum(sm[1].values()), sp.default_sort_key(sm[0])))
     to_atoms = _in_atoms(monos, signs)
 
@@ -389,15 +402,18 @@ def _cover_products(candidates: dict, outputs: list, ties: bool = True) -> list:
             candidates[sym] = Assignment(sym, form)
     usable = all_usable
 
+    written_out = {t: to_atoms[t] for t in exclude if t in to_atoms}
     result = []
     for e in outputs:
         e = sp.sympify(e)
+        rebuilt = e.free_symbols & set(written_out)
+        e = e.xreplace(written_out)
         best = e
         if isinstance(e, sp.Add):
             hoisted = _hoist_factors(e)
             if count_expr(hoisted) < count_expr(e):
                 best = hoisted
-        terms = _expanded_terms(e, monos, to_atoms)
+        terms = _expanded_terms(e, monos, to_atoms, force=bool(rebuilt))
         if terms is not None:
             memo: dict = {}
             covered = sp.Add(*[cover(t, memo) for t in terms])
@@ -461,15 +477,71 @@ def _recover_and_share(candidates: dict, outputs: list, rounds: int = 3, optimiz
     return _reuse_inline_products(candidates, outputs) if polish else outputs
 
 
+def _uses(candidates: dict, outputs: list) -> dict:
+    """{symbol: how often the live assignments and the outputs read it}."""
+    live, stack = set(), [s for e in outputs for s in sp.sympify(e).free_symbols]
+    while stack:
+        s = stack.pop()
+        if s in candidates and s not in live:
+            live.add(s)
+            a = candidates[s]
+            stack.extend(a.expr.free_symbols if a.kind != "series" else {a.expr})
+    counts: dict = {}
+    exprs = [sp.sympify(e) for e in outputs] + [
+        candidates[s].expr for s in sorted(live, key=sp.default_sort_key)]
+    for e in exprs:
+        for s in e.free_symbols:
+            counts[s] = counts.get(s, 0) + e.count(s)
+    return counts
+
+
+def _retire_single_uses(candidates: dict, outputs: list) -> list:
+    """An anonymous product temporary read by a single output entry is given up where
+    covering that entry without it costs no more: the cover breaks ties by the largest
+    temporary, so it keeps t = (1/f)·r for J = g·t while K = (1/f)·g is written inline;
+    without t, J = r·((1/f)·g) and the product it shares with K can be named next
+    (_name_inline_products). Ties are taken; the caller keeps the result only if the
+    kernel ends up cheaper."""
+    monos = _product_temporaries(candidates)
+    outputs = list(outputs)
+    tried: set = set()
+    while True:
+        uses = _uses(candidates, outputs)
+        single = sorted((s for s, n in uses.items() if n == 1 and s in monos and s not in tried
+                         and ANONYMOUS_TEMPORARY.match(s.name)), key=sp.default_sort_key)
+        if not single:
+            return outputs
+        for t in single:
+            tried.add(t)
+            users = [i for i, e in enumerate(outputs) if t in sp.sympify(e).free_symbols]
+            if len(users) != 1:
+                continue            # read by another temporary: not this pass
+            i = users[0]
+            trial = dict(candidates)
+            recovered = _cover_products(trial, [outputs[i]], exclude=frozenset({t}))[0]
+            trial_outputs = outputs[:i] + [recovered] + outputs[i + 1:]
+            if _total_ops(trial, trial_outputs) <= _total_ops(candidates, outputs):
+                definition = trial.pop(t).expr
+                for s, a in list(trial.items()):     # dead ones may still name it
+                    if a.kind == "value" and t in a.expr.free_symbols:
+                        trial[s] = Assignment(s, a.expr.xreplace({t: definition}))
+                candidates.clear()
+                candidates.update(trial)
+                outputs = trial_outputs
+                monos = _product_temporaries(candidates)
+                break               # uses changed: count again
+        else:
+            return outputs
+
+
 def _reuse_inline_products(candidates: dict, outputs: list) -> list:
     """Name the inline products another entry can be built from (see
     _name_inline_products) and cover again; kept only if the kernel got cheaper. A
     separate last step, so it can only improve on what the CSE rounds found."""
     trial = dict(candidates)
-    named = _name_inline_products(trial, outputs)
-    if not named:
-        return outputs
-    covered = _cover_products(trial, list(outputs), ties=False)
+    retired = _retire_single_uses(trial, outputs)
+    named = _name_inline_products(trial, retired)
+    covered = _cover_products(trial, retired, ties=False) if named else retired
     covered = _inline_single_uses(trial, covered, named)
     if _total_ops(trial, covered) < _total_ops(candidates, outputs):
         candidates.clear()

@@ -293,13 +293,13 @@ def _photometric_error_chunk(R, t, p1, rho, intrinsics, I1, I2, grad_I2, e, J_po
     # e: the residual
     np.subtract(I1, I2, out=e[..., 0])
     if with_J_pose or with_J_rho or with_J_intrinsics:
-        neg_invintrinsics0 = -1.0/intrinsics_0
-        tmp0 = intrinsics_2 - p1_0
-        ray0 = neg_invintrinsics0*tmp0
+        invintrinsics0 = 1.0/intrinsics_0
+        tmp0 = p1_0 - intrinsics_2
+        ray0 = invintrinsics0*tmp0
         del tmp0
-        neg_invintrinsics1 = -1.0/intrinsics_1
-        tmp1 = intrinsics_3 - p1_1
-        ray1 = neg_invintrinsics1*tmp1
+        invintrinsics1 = 1.0/intrinsics_1
+        tmp1 = p1_1 - intrinsics_3
+        ray1 = invintrinsics1*tmp1
         del tmp1
         X_s1 = R_1_2 + R_1_0*ray0 + R_1_1*ray1 + rho*t_1
         X_s0 = R_0_2 + R_0_0*ray0 + R_0_1*ray1 + rho*t_0
@@ -327,21 +327,19 @@ def _photometric_error_chunk(R, t, p1, rho, intrinsics, I1, I2, grad_I2, e, J_po
         if with_J_intrinsics:
             tmp2 = X_s0*inv_X_s2
             del X_s0
-            neg_de0_dintrinsics0 = tmp2*grad_I2_0
+            de0_dintrinsics0 = -tmp2*grad_I2_0
             del tmp2
             tmp6 = R_0_0*de0_dX_s0
             tmp8 = R_1_0*de0_dX_s1
             tmp9 = R_2_0*de0_dX_s2
             tmp14 = tmp6 + tmp8 + tmp9
             del tmp6, tmp8, tmp9
-            tmp7 = neg_invintrinsics0*ray0
-            del ray0
+            tmp16 = invintrinsics0*tmp14
+            del invintrinsics0, tmp14
             tmp3 = X_s1*inv_X_s2
             del X_s1, inv_X_s2
-            neg_de0_dintrinsics1 = tmp3*grad_I2_1
+            de0_dintrinsics1 = -tmp3*grad_I2_1
             del tmp3
-            tmp11 = neg_invintrinsics1*ray1
-            del ray1
             tmp10 = R_0_1*de0_dX_s0
             del de0_dX_s0
             tmp12 = R_1_1*de0_dX_s1
@@ -350,22 +348,24 @@ def _photometric_error_chunk(R, t, p1, rho, intrinsics, I1, I2, grad_I2, e, J_po
             del de0_dX_s2
             tmp15 = tmp10 + tmp12 + tmp13
             del tmp10, tmp12, tmp13
+            tmp17 = invintrinsics1*tmp15
+            del invintrinsics1, tmp15
             # J_intrinsics: ∂/∂[fx, fy, cx, cy] through back-projection and projection (eq 190)
-            np.subtract(tmp14*tmp7, neg_de0_dintrinsics0, out=J_intrinsics[..., 0, 0])
-            del neg_de0_dintrinsics0, tmp7
-            np.subtract(tmp11*tmp15, neg_de0_dintrinsics1, out=J_intrinsics[..., 0, 1])
-            del neg_de0_dintrinsics1, tmp11
-            np.subtract(neg_invintrinsics0*tmp14, grad_I2_0, out=J_intrinsics[..., 0, 2])
-            del neg_invintrinsics0, tmp14
-            np.subtract(neg_invintrinsics1*tmp15, grad_I2_1, out=J_intrinsics[..., 0, 3])
-            del neg_invintrinsics1, tmp15
+            np.subtract(de0_dintrinsics0, ray0*tmp16, out=J_intrinsics[..., 0, 0])
+            del de0_dintrinsics0, ray0
+            np.subtract(de0_dintrinsics1, ray1*tmp17, out=J_intrinsics[..., 0, 1])
+            del de0_dintrinsics1, ray1
+            np.subtract(-tmp16, grad_I2_0, out=J_intrinsics[..., 0, 2])
+            del tmp16
+            np.subtract(-tmp17, grad_I2_1, out=J_intrinsics[..., 0, 3])
+            del tmp17
 
 
 
 def photometric_error_bilinear(R, t, p1, rho, intrinsics, I1, corner, patch, *, with_J_pose=True, with_J_rho=True, with_J_intrinsics=True):
     """Photometric error e = I1(p1) − I2(p2) with I2 bilinearly interpolated from a 2×2 patch.
 
-    Notes §4.1, eqs 68, 96, 188, 197. Op count: 121 (after CSE).
+    Notes §4.1, eqs 68, 96, 188, 197. Op count: 120 (after CSE).
     Residual e = I1(p1) − I2(p2) (eq 68) with I2 the bilinear interpolation of the 2×2
     patch whose top-left pixel is corner = floor(p2) (the caller picks it from the
     current p2). The Jacobians are exact for the interpolated image: J_pose for T ←
@@ -451,13 +451,13 @@ def _photometric_error_bilinear_chunk(R, t, p1, rho, intrinsics, I1, corner, pat
     patch_1 = patch[..., 1]
     patch_2 = patch[..., 2]
     patch_3 = patch[..., 3]
-    neg_invintrinsics0 = -1.0/intrinsics_0
-    tmp0 = intrinsics_2 - p1_0
-    ray0 = neg_invintrinsics0*tmp0
+    invintrinsics0 = 1.0/intrinsics_0
+    tmp0 = p1_0 - intrinsics_2
+    ray0 = invintrinsics0*tmp0
     del tmp0
-    neg_invintrinsics1 = -1.0/intrinsics_1
-    tmp1 = intrinsics_3 - p1_1
-    ray1 = neg_invintrinsics1*tmp1
+    invintrinsics1 = 1.0/intrinsics_1
+    tmp1 = p1_1 - intrinsics_3
+    ray1 = invintrinsics1*tmp1
     del tmp1
     X_s1 = R_1_2 + R_1_0*ray0 + R_1_1*ray1 + rho*t_1
     X_s2 = R_2_2 + R_2_0*ray0 + R_2_1*ray1 + rho*t_2
@@ -490,14 +490,14 @@ def _photometric_error_bilinear_chunk(R, t, p1, rho, intrinsics, I1, corner, pat
         tmp9 = de0_dfrac0*intrinsics_0
         de0_dX_s2 = -(inv_X_s2*inv_X_s2)*(X_s0*tmp9 + X_s1*tmp10)
         de0_dX_s0 = inv_X_s2*tmp9
-        del tmp9
         de0_dX_s1 = inv_X_s2*tmp10
         del inv_X_s2
         if with_J_pose:
             # J_pose: ∂/∂δξ for T ← Exp(δξ)·T (eqs 77, 93)
             np.subtract(X_s1*de0_dX_s2, tmp10, out=J_pose[..., 0, 0])
             del tmp10
-            np.subtract(de0_dfrac0*intrinsics_0, X_s0*de0_dX_s2, out=J_pose[..., 0, 1])
+            np.subtract(tmp9, X_s0*de0_dX_s2, out=J_pose[..., 0, 1])
+            del tmp9
             np.subtract(X_s0*de0_dX_s1, X_s1*de0_dX_s0, out=J_pose[..., 0, 2])
             del X_s0, X_s1
             np.multiply(de0_dX_s0, rho, out=J_pose[..., 0, 3])
@@ -509,17 +509,15 @@ def _photometric_error_bilinear_chunk(R, t, p1, rho, intrinsics, I1, corner, pat
         if with_J_intrinsics:
             de0_dintrinsics0 = de0_dfrac0*tmp2
             del tmp2
-            tmp13 = neg_invintrinsics0*ray0
-            del ray0
             tmp12 = R_0_0*de0_dX_s0
             tmp14 = R_1_0*de0_dX_s1
             tmp15 = R_2_0*de0_dX_s2
             tmp20 = tmp12 + tmp14 + tmp15
             del tmp12, tmp14, tmp15
+            tmp24 = invintrinsics0*tmp20
+            del invintrinsics0, tmp20
             de0_dintrinsics1 = de0_dfrac1*tmp3
             del tmp3
-            tmp17 = neg_invintrinsics1*ray1
-            del ray1
             tmp16 = R_0_1*de0_dX_s0
             del de0_dX_s0
             tmp18 = R_1_1*de0_dX_s1
@@ -528,13 +526,15 @@ def _photometric_error_bilinear_chunk(R, t, p1, rho, intrinsics, I1, corner, pat
             del de0_dX_s2
             tmp21 = tmp16 + tmp18 + tmp19
             del tmp16, tmp18, tmp19
+            tmp25 = invintrinsics1*tmp21
+            del invintrinsics1, tmp21
             # J_intrinsics: ∂/∂[fx, fy, cx, cy] through back-projection and projection (eq 190)
-            np.add(de0_dintrinsics0, tmp13*tmp20, out=J_intrinsics[..., 0, 0])
-            del de0_dintrinsics0, tmp13
-            np.add(de0_dintrinsics1, tmp17*tmp21, out=J_intrinsics[..., 0, 1])
-            del de0_dintrinsics1, tmp17
-            np.add(de0_dfrac0, neg_invintrinsics0*tmp20, out=J_intrinsics[..., 0, 2])
-            del de0_dfrac0, neg_invintrinsics0, tmp20
-            np.add(de0_dfrac1, neg_invintrinsics1*tmp21, out=J_intrinsics[..., 0, 3])
-            del de0_dfrac1, neg_invintrinsics1, tmp21
+            np.subtract(de0_dintrinsics0, ray0*tmp24, out=J_intrinsics[..., 0, 0])
+            del de0_dintrinsics0, ray0
+            np.subtract(de0_dintrinsics1, ray1*tmp25, out=J_intrinsics[..., 0, 1])
+            del de0_dintrinsics1, ray1
+            np.subtract(de0_dfrac0, tmp24, out=J_intrinsics[..., 0, 2])
+            del de0_dfrac0, tmp24
+            np.subtract(de0_dfrac1, tmp25, out=J_intrinsics[..., 0, 3])
+            del de0_dfrac1, tmp25
 

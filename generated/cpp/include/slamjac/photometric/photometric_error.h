@@ -61,12 +61,12 @@ Eigen::Matrix<Scalar, 1, 1> PhotometricError(
   // e: the residual
   e(0) = I1 - I2;
   if (J_pose != nullptr || J_rho != nullptr || J_intrinsics != nullptr) {
-    const Scalar neg_invintrinsics0 = -Scalar(1)/intrinsics(0);
-    const Scalar tmp0 = intrinsics(2) - p1(0);
-    const Scalar ray0 = neg_invintrinsics0*tmp0;
-    const Scalar neg_invintrinsics1 = -Scalar(1)/intrinsics(1);
-    const Scalar tmp1 = intrinsics(3) - p1(1);
-    const Scalar ray1 = neg_invintrinsics1*tmp1;
+    const Scalar invintrinsics0 = Scalar(1)/intrinsics(0);
+    const Scalar tmp0 = p1(0) - intrinsics(2);
+    const Scalar ray0 = invintrinsics0*tmp0;
+    const Scalar invintrinsics1 = Scalar(1)/intrinsics(1);
+    const Scalar tmp1 = p1(1) - intrinsics(3);
+    const Scalar ray1 = invintrinsics1*tmp1;
     const Scalar X_s1 = R(1, 2) + R(1, 0)*ray0 + R(1, 1)*ray1 + rho*t(1);
     const Scalar X_s0 = R(0, 2) + R(0, 0)*ray0 + R(0, 1)*ray1 + rho*t(0);
     const Scalar X_s2 = R(2, 2) + R(2, 0)*ray0 + R(2, 1)*ray1 + rho*t(2);
@@ -91,24 +91,24 @@ Eigen::Matrix<Scalar, 1, 1> PhotometricError(
     }
     if (J_intrinsics != nullptr) {
       const Scalar tmp2 = X_s0*inv_X_s2;
-      const Scalar neg_de0_dintrinsics0 = tmp2*grad_I2(0);
+      const Scalar de0_dintrinsics0 = -tmp2*grad_I2(0);
       const Scalar tmp6 = R(0, 0)*de0_dX_s0;
       const Scalar tmp8 = R(1, 0)*de0_dX_s1;
       const Scalar tmp9 = R(2, 0)*de0_dX_s2;
       const Scalar tmp14 = tmp6 + tmp8 + tmp9;
-      const Scalar tmp7 = neg_invintrinsics0*ray0;
+      const Scalar tmp16 = invintrinsics0*tmp14;
       const Scalar tmp3 = X_s1*inv_X_s2;
-      const Scalar neg_de0_dintrinsics1 = tmp3*grad_I2(1);
-      const Scalar tmp11 = neg_invintrinsics1*ray1;
+      const Scalar de0_dintrinsics1 = -tmp3*grad_I2(1);
       const Scalar tmp10 = R(0, 1)*de0_dX_s0;
       const Scalar tmp12 = R(1, 1)*de0_dX_s1;
       const Scalar tmp13 = R(2, 1)*de0_dX_s2;
       const Scalar tmp15 = tmp10 + tmp12 + tmp13;
+      const Scalar tmp17 = invintrinsics1*tmp15;
       // J_intrinsics: ∂/∂[fx, fy, cx, cy] through back-projection and projection (eq 190)
-      (*J_intrinsics)(0, 0) = tmp14*tmp7 - neg_de0_dintrinsics0;
-      (*J_intrinsics)(0, 1) = tmp11*tmp15 - neg_de0_dintrinsics1;
-      (*J_intrinsics)(0, 2) = neg_invintrinsics0*tmp14 - grad_I2(0);
-      (*J_intrinsics)(0, 3) = neg_invintrinsics1*tmp15 - grad_I2(1);
+      (*J_intrinsics)(0, 0) = de0_dintrinsics0 - ray0*tmp16;
+      (*J_intrinsics)(0, 1) = de0_dintrinsics1 - ray1*tmp17;
+      (*J_intrinsics)(0, 2) = -tmp16 - grad_I2(0);
+      (*J_intrinsics)(0, 3) = -tmp17 - grad_I2(1);
     }
   }
   return e;
