@@ -425,9 +425,8 @@ def _cover_products(candidates: dict, outputs: list, ties: bool = True,
     return result
 
 
-def _total_ops(candidates: dict, outputs: list) -> int:
-    """Ops of the outputs and of the temporaries they reach (dead ones are never printed)."""
-    from .opcount import count_assignment, count_expr
+def _live(candidates: dict, outputs: list) -> set:
+    """The temporaries the outputs reach (dead ones are never printed)."""
     live, stack = set(), [s for e in outputs for s in sp.sympify(e).free_symbols]
     while stack:
         s = stack.pop()
@@ -435,7 +434,13 @@ def _total_ops(candidates: dict, outputs: list) -> int:
             live.add(s)
             a = candidates[s]
             stack.extend(a.expr.free_symbols if a.kind != "series" else {a.expr})
-    return (sum(count_assignment(candidates[s]) for s in live)
+    return live
+
+
+def _total_ops(candidates: dict, outputs: list) -> int:
+    """Ops of the outputs and of the temporaries they reach."""
+    from .opcount import count_assignment, count_expr
+    return (sum(count_assignment(candidates[s]) for s in _live(candidates, outputs))
             + sum(count_expr(e) for e in outputs))
 
 
@@ -479,16 +484,9 @@ def _recover_and_share(candidates: dict, outputs: list, rounds: int = 3, optimiz
 
 def _uses(candidates: dict, outputs: list) -> dict:
     """{symbol: how often the live assignments and the outputs read it}."""
-    live, stack = set(), [s for e in outputs for s in sp.sympify(e).free_symbols]
-    while stack:
-        s = stack.pop()
-        if s in candidates and s not in live:
-            live.add(s)
-            a = candidates[s]
-            stack.extend(a.expr.free_symbols if a.kind != "series" else {a.expr})
     counts: dict = {}
     exprs = [sp.sympify(e) for e in outputs] + [
-        candidates[s].expr for s in sorted(live, key=sp.default_sort_key)]
+        candidates[s].expr for s in sorted(_live(candidates, outputs), key=sp.default_sort_key)]
     for e in exprs:
         for s in e.free_symbols:
             counts[s] = counts.get(s, 0) + e.count(s)
@@ -535,9 +533,11 @@ def _retire_single_uses(candidates: dict, outputs: list) -> list:
 
 
 def _reuse_inline_products(candidates: dict, outputs: list) -> list:
-    """Name the inline products another entry can be built from (see
-    _name_inline_products) and cover again; kept only if the kernel got cheaper. A
-    separate last step, so it can only improve on what the CSE rounds found."""
+    """Give up the product temporaries that only one entry needs where a cover of that
+    entry without them is as cheap (_retire_single_uses), name the inline products
+    another entry can be built from (_name_inline_products) and cover again; kept only
+    if the kernel got cheaper. A separate last step, so it can only improve on what the
+    CSE rounds found."""
     trial = dict(candidates)
     retired = _retire_single_uses(trial, outputs)
     named = _name_inline_products(trial, retired)
