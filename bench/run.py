@@ -223,8 +223,11 @@ def build(prog: Program, scalar: str, mode: str) -> dict:
 
 # --------------------------------------------------------------------------- callgrind
 
-def callgrind_total(exe: Path, args: list[str], out: Path, toggle: str | None) -> int:
+def callgrind_total(exe: Path, args: list[str], out: Path, toggle: str | None,
+                    per_instruction: bool = False) -> int:
     cmd = ["valgrind", "--tool=callgrind", f"--callgrind-out-file={out}"]
+    if per_instruction:                 # same totals, plus the cost of every instruction
+        cmd += ["--dump-instr=yes"]
     if toggle:
         cmd += ["--collect-atstart=no", f"--toggle-collect={toggle}"]
     r = run(cmd + [str(exe), *args])
@@ -251,10 +254,12 @@ def measure_case(exe: Path, case: str, mode: str, calls: int) -> dict:
     res["loop"] = loop / calls
     if mode == "noinline":
         kern = callgrind_total(exe, ["run", case, str(calls)], cg / f"{stem}.kernel.out",
-                               f"kernel_{case}")
+                               f"kernel_{case}", per_instruction=True)
         if kern == 0:
             raise RuntimeError(f"{exe.name}: kernel_{case} never entered (was it inlined?)")
         res["kernel"] = kern / calls
+        res["mix"] = {k: v / calls for k, v in
+                      instruction_mix(exe, cg / f"{stem}.kernel.out").items()}
     full = callgrind_total(exe, ["run", case, str(calls)], cg / f"{stem}.full.out", None)
     zero = callgrind_total(exe, ["run", case, "0"], cg / f"{stem}.zero.out", None)
     res["baseline"] = (full - zero) / calls
@@ -282,6 +287,70 @@ def disassembly_stats(exe: Path, symbols: list[str]) -> dict:
             s["sqrt"] += mnem.startswith("sqrt")
             s["call"] += mnem.startswith("call")
     return stats
+
+
+# Classes of the instruction mix (diagnostic table): what a gap to the hand-written twin is
+# made of. "arithmetic": floating-point +, −, ×, ÷, √, and the and/xor that take an absolute
+# value or flip a sign; "copies": register-to-register moves; "memory": loads and stores
+# (rep stos counts once per element it writes, as callgrind counts it); "shuffles": lane
+# moves around packed operations; "other": calls, compares, branches, stack, and the
+# instructions of called library functions.
+MIX_CLASSES = ("arithmetic", "copies", "memory", "shuffles", "other")
+_ARITH = re.compile(r"^(v?(add|sub|mul|div|sqrt|min|max)(ss|sd|ps|pd)|v?(xor|and|andn|or)(ps|pd)|cvt\w+)$")
+_SHUFFLE = re.compile(r"^v?(unpck\w+|shufp\w|pshuf\w+|movlhps|movhlps|movddup|movsh?dup|insertps|blend\w*|perm\w*)$")
+
+
+def instruction_class(mnemonic: str, operands: str) -> str:
+    if _ARITH.match(mnemonic):
+        return "arithmetic"
+    if _SHUFFLE.match(mnemonic):
+        return "shuffles"
+    if mnemonic.startswith("rep") or mnemonic.startswith("stos"):
+        return "memory"
+    if mnemonic.startswith("mov") or mnemonic.startswith("vmov"):
+        if "(" in operands:
+            return "memory"
+        return "copies" if "$" not in operands else "other"
+    return "other"
+
+
+def instruction_mix(exe: Path, callgrind_out: Path) -> dict:
+    """Instructions executed, by class (MIX_CLASSES): callgrind's per-instruction costs
+    (--dump-instr=yes) joined with objdump's mnemonics of the executable."""
+    classes = {}
+    for line in run(["objdump", "-d", "--no-show-raw-insn", str(exe)]).stdout.splitlines():
+        m = re.match(r"^\s+([0-9a-f]+):\s+(\S+)\s*(.*)$", line)
+        if m:
+            mnemonic, operands = m.group(2), m.group(3)
+            if mnemonic in ("rep", "repz", "repnz") and operands:
+                mnemonic = operands.split()[0]
+            classes[int(m.group(1), 16)] = instruction_class(mnemonic, operands)
+    mix = dict.fromkeys(MIX_CLASSES, 0)
+    objects, current, addr, skip = {}, None, 0, False
+    position = re.compile(r"^(0x[0-9a-f]+|[+-]\d+|\*)$")
+    for line in callgrind_out.read_text().splitlines():
+        if line.startswith(("ob=", "cob=")):      # names are given once, by either
+            m = re.match(r"^c?ob=\((\d+)\)\s*(.*)$", line)
+            if m:
+                if m.group(2):
+                    objects[m.group(1)] = m.group(2)
+                if line.startswith("ob="):
+                    current = objects.get(m.group(1))
+            continue
+        if line.startswith("calls="):
+            skip = True                 # the next cost line is the call's inclusive cost
+            continue
+        toks = line.split()
+        if len(toks) < 3 or not position.match(toks[0]):
+            continue
+        a = toks[0]
+        addr = int(a, 16) if a.startswith("0x") else addr + int(a) if a[0] in "+-" else addr
+        if skip:
+            skip = False
+            continue
+        ours = current is not None and Path(current).name == exe.name
+        mix[classes.get(addr, "other") if ours else "other"] += int(toks[2])
+    return mix
 
 
 # --------------------------------------------------------------------------- timing
@@ -603,6 +672,30 @@ def render(results: dict) -> str:
         key = ("noslp", "kernel")
         A(f"| {g['kernel']} | {g['scalar']} | {fmt(ir_of(g, key))} | {fmt(ir_of(h, key))} | "
           f"{ratio_cell(ir_of(g, key), ir_of(h, key), HAND_RATIO)} | "
+          f"{ratio_cell(ir_of(g), ir_of(h), HAND_RATIO)} |")
+    A("")
+
+    A("### Diagnostic: where the instructions go")
+    A("")
+    A("Not a target. The *noinline* kernel's instructions per call by class, from callgrind's "
+      "per-instruction counts joined with `objdump`: *arith* floating-point +, −, ×, ÷, √ and the "
+      "sign/abs masks; *copies* register-to-register moves; *memory* loads and stores (`rep stos`, "
+      "Eigen's setZero, counts once per 8 bytes it writes); *shuffles* lane moves around packed "
+      "operations; *other* calls, compares, branches, stack, and called library code. Packed "
+      "arithmetic counts once per instruction, whatever its lanes do.")
+    A("")
+    A("| kernel | scalar | generated: arith / copies / memory / shuffles / other | "
+      "hand: arith / copies / memory / shuffles / other | gen / hand |")
+    A("| --- | --- | --- | --- | ---: |")
+    for r in rows:
+        g, h = r["gen"], r["hand"]
+        if not h:
+            continue
+        gm, hm = g.get("noinline", {}).get("mix"), h.get("noinline", {}).get("mix")
+        if not gm or not hm:
+            continue
+        cells = [" / ".join(fmt(m.get(k)) for k in MIX_CLASSES) for m in (gm, hm)]
+        A(f"| {g['kernel']} | {g['scalar']} | {cells[0]} | {cells[1]} | "
           f"{ratio_cell(ir_of(g), ir_of(h), HAND_RATIO)} |")
     A("")
 
