@@ -220,7 +220,8 @@ def _in_atoms(monos: dict, signs: dict) -> dict:
 
 
 def _covers_inline(e, monos: dict) -> bool:
-    """Whether a term of e, a product written out in atoms, contains a product temporary."""
+    """Whether some term of e that is a product of atoms is divisible by a product
+    temporary, so that a cover could use one."""
     for term in sp.Add.make_args(e):
         m = _monomial(term.as_coeff_Mul()[1])
         if m and any(sum(mt.values()) > 1 and all(m.get(b, 0) >= k for b, k in mt.items())
@@ -231,7 +232,8 @@ def _covers_inline(e, monos: dict) -> bool:
 
 def _expanded_terms(e, monos: dict, to_atoms: dict, force: bool = False):
     """The terms of entry e with its product temporaries written out in atoms, or None
-    when e uses none (unless `force`) or the expansion is longer than the cover tries."""
+    when no product temporary could cover a term (e reads none and no term is divisible
+    by one; `force` skips that test) or the expansion is longer than the cover tries."""
     if e.is_Atom or not (force or e.free_symbols & set(monos) or _covers_inline(e, monos)):
         return None
     terms = sp.Add.make_args(sp.expand(e.xreplace(to_atoms)))
