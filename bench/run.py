@@ -290,8 +290,8 @@ def disassembly_stats(exe: Path, symbols: list[str]) -> dict:
 
 
 # Classes of the instruction mix (diagnostic table): what a gap to the hand-written twin is
-# made of. "arithmetic": floating-point +, −, ×, ÷, √, and the and/xor that take an absolute
-# value or flip a sign; "copies": register-to-register moves; "memory": loads and stores
+# made of. "arithmetic": floating-point +, −, ×, ÷, √, and the bitwise and/xor on them (a
+# sign flip, an absolute value, or zeroing a register: xorps x, x); "copies": register-to-register moves; "memory": loads and stores
 # (rep stos counts once per element it writes, as callgrind counts it); "shuffles": lane
 # moves around packed operations; "other": calls, compares, branches, stack, and the
 # instructions of called library functions.
@@ -679,7 +679,7 @@ def render(results: dict) -> str:
     A("")
     A("Not a target. The *noinline* kernel's instructions per call by class, from callgrind's "
       "per-instruction counts joined with `objdump`: *arith* floating-point +, −, ×, ÷, √ and the "
-      "sign/abs masks; *copies* register-to-register moves; *memory* loads and stores (`rep stos`, "
+      "bitwise and/xor on them (sign flips, absolute values, zeroing a register); *copies* register-to-register moves; *memory* loads and stores (`rep stos`, "
       "Eigen's setZero, counts once per 8 bytes it writes); *shuffles* lane moves around packed "
       "operations; *other* calls, compares, branches, stack, and called library code. Packed "
       "arithmetic counts once per instruction, whatever its lanes do.")
