@@ -230,11 +230,11 @@ def _covers_inline(e, monos: dict) -> bool:
     return False
 
 
-def _expanded_terms(e, monos: dict, to_atoms: dict, force: bool = False):
+def _expanded_terms(e, monos: dict, to_atoms: dict):
     """The terms of entry e with its product temporaries written out in atoms, or None
     when no product temporary could cover a term (e reads none and no term is divisible
-    by one; `force` skips that test) or the expansion is longer than the cover tries."""
-    if e.is_Atom or not (force or e.free_symbols & set(monos) or _covers_inline(e, monos)):
+    by one) or the expansion is longer than the cover tries."""
+    if e.is_Atom or not (e.free_symbols & set(monos) or _covers_inline(e, monos)):
         return None
     terms = sp.Add.make_args(sp.expand(e.xreplace(to_atoms)))
     return terms if len(terms) <= _COVER_MAX_TERMS else None
@@ -407,15 +407,13 @@ def _cover_products(candidates: dict, outputs: list, ties: bool = True,
     written_out = {t: to_atoms[t] for t in exclude if t in to_atoms}
     result = []
     for e in outputs:
-        e = sp.sympify(e)
-        rebuilt = e.free_symbols & set(written_out)
-        e = e.xreplace(written_out)
+        e = sp.sympify(e).xreplace(written_out)
         best = e
         if isinstance(e, sp.Add):
             hoisted = _hoist_factors(e)
             if count_expr(hoisted) < count_expr(e):
                 best = hoisted
-        terms = _expanded_terms(e, monos, to_atoms, force=bool(rebuilt))
+        terms = _expanded_terms(e, monos, to_atoms)
         if terms is not None:
             memo: dict = {}
             covered = sp.Add(*[cover(t, memo) for t in terms])
