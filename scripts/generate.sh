@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# Install the generator and regenerate every kernel and the audit into generated/.
+# Install the generator (into .venv/, see install.sh) and regenerate every kernel and the
+# audit into generated/. Arguments go to `slamjac generate`.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/install.sh
-slamjac generate "$@"
+"${SLAMJAC_VENV:-.venv}/bin/slamjac" generate "$@"

@@ -5,9 +5,13 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/install.sh --test
+# everything below runs in the venv install.sh made (its python3, pytest and slamjac)
+venv="${SLAMJAC_VENV:-.venv}"
+export VIRTUAL_ENV="$(cd "$venv" && pwd)"
+export PATH="$VIRTUAL_ENV/bin:$PATH"
 jobs="$(nproc)"
 # the ctest bad-input test runs pytest: the same Python that install.sh installed into
-python="$(command -v python3)"
+python="$VIRTUAL_ENV/bin/python3"
 
 echo "== Python tests (pytest)"
 python3 -m pytest py_tests -q   # exits non-zero on failure, and 5 if it collected nothing
