@@ -16,15 +16,21 @@ python="$VIRTUAL_ENV/bin/python3"
 echo "== Python tests (pytest)"
 python3 -m pytest py_tests -q   # exits non-zero on failure, and 5 if it collected nothing
 
+# -- CMake options of the test builds ------------------------------------------------
+# The C++ tests and the Ceres examples are opt-in (a plain configure needs only Eigen):
+# ask for both. The ctest test slamjac_consumer_project then checks that plain configure.
+cmake_test_options=(-DSLAMJAC_BUILD_TESTS=ON -DSLAMJAC_BUILD_CERES_EXAMPLES=ON)
+# -------------------------------------------------------------------------------------
+
 echo "== C++ tests (CMake + GoogleTest + ctest)"
 build_dir="${SLAMJAC_BUILD_DIR:-build}"
-cmake -S . -B "$build_dir" -DCMAKE_BUILD_TYPE=Release -DPython3_EXECUTABLE="$python" >/dev/null
+cmake -S . -B "$build_dir" -DCMAKE_BUILD_TYPE=Release "${cmake_test_options[@]}" -DPython3_EXECUTABLE="$python" >/dev/null
 cmake --build "$build_dir" -j "$jobs"
 ctest --test-dir "$build_dir" --output-on-failure --no-tests=error -j "$jobs"
 
 echo "== C++ tests under -fsanitize=address,undefined (-O1)"
 asan_dir="${SLAMJAC_ASAN_BUILD_DIR:-${build_dir}-asan}"
-cmake -S . -B "$asan_dir" -DCMAKE_BUILD_TYPE=Release -DSLAMJAC_SANITIZE=ON -DPython3_EXECUTABLE="$python" >/dev/null
+cmake -S . -B "$asan_dir" -DCMAKE_BUILD_TYPE=Release -DSLAMJAC_SANITIZE=ON "${cmake_test_options[@]}" -DPython3_EXECUTABLE="$python" >/dev/null
 cmake --build "$asan_dir" -j "$jobs"
 ASAN_OPTIONS="detect_leaks=1:abort_on_error=1" UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1" \
   ctest --test-dir "$asan_dir" --output-on-failure --no-tests=error -j "$jobs"
