@@ -2,13 +2,15 @@
 
 Every fenced block of README.md is collected in document order and tested by its
 language. An HTML comment on the line before a fence (invisible when rendered) says
-what else to do with it: `<!-- readme-test: file NAME -->`, `run` or `paths`.
+what else to do with it: `<!-- readme-test: file NAME -->`, `run`, `paths` or `as-is`
+(several: separated by `;`).
 
 * ```python: run in a fresh interpreter (`python -I`) in a scratch folder that mirrors
   the repository root (symlinks), where `slamjac_kernels` can be imported only from this
-  checkout's generated/python (an installed copy is refused). A block that does not put
-  generated/python on sys.path itself gets it, as the README's `PYTHONPATH=generated/python`.
-  It must exit 0 and print something.
+  checkout's generated/python (an installed copy is refused). A block gets generated/python
+  on sys.path, as the README's `PYTHONPATH=generated/python`, unless it is marked `as-is`
+  (the no-install quick start: it must find the kernels by itself). It must exit 0 and
+  print something.
 * ```cpp: a complete program. Compiled with only generated/cpp/include and Eigen on the
   include path, at C++17 `-Wall -Wextra -Wpedantic -Werror`, run; must exit 0 and print.
 * ```sh: `run` runs it with bash in the scratch folder (cheap commands only); `paths`
@@ -114,7 +116,7 @@ class _OnlyThisCheckout(importlib.abc.MetaPathFinder):
         return spec
 sys.meta_path.insert(0, _OnlyThisCheckout())
 source = open(sys.argv[1], encoding="utf-8").read()
-if 'sys.path.insert(0, "generated/python")' not in source:
+if sys.argv[4] == "pythonpath":
     sys.path.insert(0, "generated/python")      # the README's PYTHONPATH=generated/python
 sys.argv = [sys.argv[2]]
 exec(compile(source, sys.argv[0], "exec"), {"__name__": "__main__"})
@@ -154,7 +156,8 @@ def _run_block(block: Block, scratch: Path, tmp_path: Path) -> str:
         (tmp_path / "runner.py").write_text(_RUNNER, encoding="utf-8")
         (tmp_path / "block.py").write_text(block.text, encoding="utf-8")
         cmd = [sys.executable, "-I", str(tmp_path / "runner.py"), str(tmp_path / "block.py"), where,
-               str(REPO / "generated" / "python")]
+               str(REPO / "generated" / "python"),
+               "as-is" if block.mark("as-is") is not None else "pythonpath"]
     elif block.lang == "cpp":
         (tmp_path / "block.cpp").write_text(block.text, encoding="utf-8")
         compiled = subprocess.run(
