@@ -22,6 +22,8 @@ import pytest
 
 from .test_kernels_fd import KERNEL_IDS, KERNELS, call, kernel_function, sample_inputs
 
+pytestmark = pytest.mark.numpy_only   # also run under the oldest NumPy: scripts/test_numpy_floor.sh
+
 
 PERIOD = 61
 

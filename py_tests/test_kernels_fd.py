@@ -187,6 +187,7 @@ def check_jacobians_fd(fn, meta, inputs, retraction_override=None):
 
 
 # --- metadata sanity ----------------------------------------------------------------------
+@pytest.mark.numpy_only
 def test_kernels_json_is_covered():
     assert KERNELS, "generated/kernels.json lists no kernels"
     for meta in KERNELS:
@@ -202,6 +203,7 @@ def test_kernels_json_is_covered():
 
 
 # --- the tests -----------------------------------------------------------------------------
+@pytest.mark.numpy_only
 def test_residual_matches_reference(case):
     meta, fn, inputs = case
     e = call(fn, meta, inputs, jacobians=False)[residual_index(meta)]
@@ -220,6 +222,7 @@ def _skip_without_jacobians(meta):
         pytest.skip(f"{meta['name']} has no Jacobian outputs")
 
 
+@pytest.mark.numpy_only
 def test_jacobians_against_finite_differences_on_the_manifold(case):
     meta, fn, inputs = case
     _skip_without_jacobians(meta)
@@ -228,6 +231,7 @@ def test_jacobians_against_finite_differences_on_the_manifold(case):
     assert np.all(np.isfinite(call(fn, meta, inputs)[1]))
 
 
+@pytest.mark.numpy_only
 def test_fd_error_is_well_below_tolerance(case):
     # Margin: the worst error stays under half the tolerance, so the FD test is not
     # passing at the edge (if this fails, revisit the scale model, don't just bump it).
@@ -278,6 +282,7 @@ RETRACTION_SWAPS = {"so3xr3_left": "se3_left", "se3_left": "so3xr3_left", "so3_l
                     "so3_right": "so3_left", "se3_right": "se3_left"}
 
 
+@pytest.mark.numpy_only
 def test_checker_distinguishes_retractions(case):
     # Checking a pose Jacobian against a different (wrong) perturbation must fail: the
     # check really depends on the retraction, it does not just test smoothness.
@@ -294,10 +299,12 @@ def test_checker_distinguishes_retractions(case):
             assert {f.jacobian for f in failures} == {out["name"]}
 
 
+@pytest.mark.numpy_only
 def test_some_kernel_has_a_manifold_retraction():
     assert any(o["retraction"] in RETRACTION_SWAPS for m in KERNELS for _, o in jacobian_outputs(m))
 
 
+@pytest.mark.numpy_only
 def test_batched_equals_unbatched(case):
     meta, fn, inputs = case
     batched = call(fn, meta, inputs)
@@ -314,6 +321,7 @@ def test_batched_equals_unbatched(case):
             np.testing.assert_allclose(o, b[s], rtol=1e-12, atol=1e-12 * np.abs(b[s]).max())
 
 
+@pytest.mark.numpy_only
 def test_broadcasting(case):
     meta, fn, inputs = case
     n = 24
@@ -346,6 +354,7 @@ def test_broadcasting(case):
             call(fn, meta, bad)
 
 
+@pytest.mark.numpy_only
 def test_unrequested_jacobians_are_none(case):
     meta, fn, inputs = case
     _skip_without_jacobians(meta)
@@ -362,6 +371,7 @@ def test_unrequested_jacobians_are_none(case):
                 assert got[idx] is None
 
 
+@pytest.mark.numpy_only
 def test_float32_in_float32_out(case):
     meta, fn, inputs = case
     sub = {k: v[:64] for k, v in inputs.items()}
@@ -389,6 +399,7 @@ def test_float32_in_float32_out(case):
     assert call(fn, meta, ints)[0].dtype == np.float64
 
 
+@pytest.mark.numpy_only
 def test_bad_shape_names_the_argument(case):
     meta, fn, inputs = case
     one = {k: v[0] for k, v in inputs.items()}
@@ -402,6 +413,7 @@ def test_bad_shape_names_the_argument(case):
                 call(fn, meta, dict(one, **{name: bad}))
 
 
+@pytest.mark.numpy_only
 def test_special_points_are_finite_and_accurate(case):
     # Rotation exactly 0 and at 1e-8, for every kernel; the FD check at these points.
     meta, fn, inputs = case

@@ -27,6 +27,8 @@ from .test_kernels_fd import check_jacobians_fd
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "generated" / "python"))
 from slamjac_kernels import line as K  # noqa: E402
 
+pytestmark = pytest.mark.numpy_only   # also run under the oldest NumPy: scripts/test_numpy_floor.sh
+
 EPS = N.EPS
 TOL = 64 * EPS
 KERNELS = {k["name"]: k for k in json.loads(

@@ -24,6 +24,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "generated" / "pyth
 from slamjac_kernels import photometric as P  # noqa: E402
 from slamjac_kernels import quaternion as Q  # noqa: E402
 
+pytestmark = pytest.mark.numpy_only   # also run under the oldest NumPy: scripts/test_numpy_floor.sh
+
 EPS = N.EPS
 TOL = 64 * EPS
 

@@ -32,6 +32,7 @@ SOLVERS = {"gauss_newton": gauss_newton.gauss_newton,
            "levenberg_marquardt": gauss_newton.levenberg_marquardt}
 
 
+@pytest.mark.numpy_only
 @pytest.mark.parametrize("solver", SOLVERS)
 @pytest.mark.parametrize("name", PROBLEMS)
 def test_solver_reaches_ground_truth_from_perturbed_start(name, solver):
@@ -56,6 +57,7 @@ def test_scipy_least_squares_with_generated_jacobians():
     assert result.njev <= 20
 
 
+@pytest.mark.numpy_only
 def test_mismatched_retraction_does_not_converge():
     """The pose graph's J_i, J_j are for x ← x·Exp(δξ); updating by x ← Exp(δξ)·x instead
     makes Gauss-Newton diverge (cost 1.9 → 5e2 in 5 iterations, measured); the bundle
@@ -70,6 +72,7 @@ def test_mismatched_retraction_does_not_converge():
         assert mismatched.final_cost > 1e-8, type(problem).__name__
 
 
+@pytest.mark.numpy_only
 def test_examples_print_iterations_cost_and_error(capsys):
     gauss_newton.main()
     out = capsys.readouterr().out.splitlines()

@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# Install the test needs and run every test: Python (pytest), C++ (GoogleTest via ctest),
+# Install the test needs and run every test: Python (pytest; the NumPy-only tests again
+# under the oldest NumPy declared, in .venv-numpy-floor/), C++ (GoogleTest via ctest),
 # the same C++ tests again under AddressSanitizer + UndefinedBehaviorSanitizer, and every
 # generated header compiled alone with g++ and clang++ at -Wconversion for float and double.
 set -euo pipefail
@@ -15,6 +16,9 @@ python="$VIRTUAL_ENV/bin/python3"
 
 echo "== Python tests (pytest)"
 python3 -m pytest py_tests -q   # exits non-zero on failure, and 5 if it collected nothing
+
+echo "== generated Python under the oldest NumPy pyproject.toml admits (tests marked numpy_only)"
+PYTHON="$python" bash scripts/test_numpy_floor.sh
 
 # -- CMake options of the test builds ------------------------------------------------
 # The C++ tests and the Ceres examples are opt-in (a plain configure needs only Eigen):

@@ -95,9 +95,25 @@ class CppPrinter(_Base):
 
 class PythonPrinter(_Base):
     """NumPy: functions as np.*; Python float literals (weakly typed, so float32
-    inputs stay float32 under NumPy's promotion rules)."""
+    inputs stay float32 under NumPy's promotion rules).
+
+    Every function prints under the name it has in each NumPy that pyproject.toml admits
+    (numpy>=1.24): arccos, not NumPy 2's alias acos. A function outside NUMPY_NAMES is an
+    error, not a guess."""
 
     func_prefix = "np."
+    # SymPy function → NumPy ufunc, each present in NumPy 1.24 (the inverse trigonometric
+    # ones under their arc* names: NumPy 2.0 added the acos/atan2/… aliases)
+    NUMPY_NAMES = {"sqrt": "sqrt", "sin": "sin", "cos": "cos", "tan": "tan",
+                   "asin": "arcsin", "acos": "arccos", "atan": "arctan", "atan2": "arctan2",
+                   "exp": "exp", "log": "log"}
+
+    def _print_Function(self, e):
+        name = type(e).__name__
+        if name not in self.NUMPY_NAMES:
+            raise ValueError(f"printer: function {name} has no NumPy counterpart here "
+                             f"(known: {', '.join(sorted(self.NUMPY_NAMES))})")
+        return f"np.{self.NUMPY_NAMES[name]}({', '.join(self._print(a) for a in e.args)})"
 
     def number(self, value) -> str:
         value = sp.sympify(value)

@@ -399,7 +399,7 @@ def _free_after_last_use(lines: list[str], statements) -> list[str]:
 
 
 _UFUNC_OPERATORS = {ast.Add: "np.add", ast.Sub: "np.subtract", ast.Mult: "np.multiply", ast.Div: "np.divide"}
-_UFUNC_CALLS = {f"np.{f}" for f in ("sqrt", "sin", "cos", "tan", "acos", "asin", "atan", "atan2", "exp", "log")}
+_UFUNC_CALLS = {f"np.{f}" for f in PythonPrinter.NUMPY_NAMES.values()}
 
 
 def _store(target: str, text: str, pad: str) -> str:

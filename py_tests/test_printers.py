@@ -1,0 +1,37 @@
+"""The expression printers: NumPy names that exist in every NumPy pyproject.toml admits."""
+
+from __future__ import annotations
+
+import pytest
+import sympy as sp
+
+from derive.codegen import render
+from derive.codegen.printers import CppPrinter, PythonPrinter
+
+x, y = sp.symbols("x y", real=True)
+
+
+@pytest.mark.parametrize("expr, numpy, cpp", [
+    (sp.acos(x), "np.arccos(x)", "acos(x)"),
+    (sp.asin(x), "np.arcsin(x)", "asin(x)"),
+    (sp.atan(x), "np.arctan(x)", "atan(x)"),
+    (sp.atan2(y, x), "np.arctan2(y, x)", "atan2(y, x)"),
+    (sp.cos(x), "np.cos(x)", "cos(x)"),
+    (sp.sqrt(x), "np.sqrt(x)", "sqrt(x)"),
+    (sp.cot(x), "(1.0/np.tan(x))", "(Scalar(1)/tan(x))"),
+])
+def test_function_names(expr, numpy, cpp):
+    assert PythonPrinter({}).doprint(expr) == numpy
+    assert CppPrinter({}).doprint(expr) == cpp
+
+
+@pytest.mark.parametrize("expr", [sp.sinh(x), sp.Function("f")(x), sp.erf(x)])
+def test_a_function_without_a_known_numpy_name_is_an_error(expr):
+    with pytest.raises(ValueError, match=rf"function {type(expr).__name__} has no NumPy counterpart"):
+        PythonPrinter({}).doprint(expr)
+
+
+def test_an_inverse_trigonometric_call_is_stored_through_out():
+    # the outermost ufunc writes straight into the output, under its NumPy 1 name too
+    line = render._store("e[..., 0]", PythonPrinter({}).doprint(sp.atan2(y, x)), "    ")
+    assert line == "    np.arctan2(y, x, out=e[..., 0])"
