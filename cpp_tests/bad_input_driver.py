@@ -8,7 +8,7 @@ is there without a list kept by hand.
 Protocol, one case per line:
     stdin:  <KernelName> <float|double> <x1> <x2> …   every input flattened in kernels.json
             order, matrices row-major, quaternions as w x y z; "nan", "inf", "-inf" allowed
-    stdout: every output (residual first, then the others in kernels.json order, all of
+    stdout: every output (the main one first, then the others in kernels.json order, all of
             them requested), flattened row-major, printed with %.17g (nan/inf as such)
 An unknown kernel or a wrong number of values prints "error: …" and exits 2.
 
@@ -66,8 +66,8 @@ def _write_output(name, shape) -> list[str]:
 
 
 def kernel_runner(k) -> str:
-    residual = next(o for o in k["outputs"] if o["role"] == "residual")
-    optional = [o for o in k["outputs"] if o["role"] != "residual"]
+    residual = next(o for o in k["outputs"] if o["main"])      # the returned value
+    optional = [o for o in k["outputs"] if not o["main"]]
     lines = [f"template <typename S>",
              f"void Run{k['name']}(const std::vector<double>& in, std::vector<double>& out) {{",
              "  std::size_t k = 0;"]

@@ -55,6 +55,13 @@ class Input:
         return sp.Matrix(rows, cols, lambda i, j: sp.Symbol(f"{self.name}{i}{sep}{j}", real=True))
 
 
+# The roles of a kernel's outputs in kernels.json: its main output is a "residual" or a
+# "value" (KernelSpec.main_role), further outputs computed alongside are "value"s, and
+# the derivatives of the main output are "jacobian"s.
+MAIN_ROLES = ("residual", "value")
+OUTPUT_ROLES = ("residual", "value", "jacobian")
+
+
 @dataclass(frozen=True)
 class JacobianSpec:
     name: str                 # e.g. "J_pose"
@@ -86,6 +93,15 @@ class KernelSpec:
     tangents: str = "cheapest"  # derivation strategy (derive()'s named_tangents): "named",
                               # "plain", or "cheapest" (the generator tries both); a family
                               # whose kernels are slow to derive fixes the one it measured
+    main_role: str = "residual"  # what the main output (residual_name) is: "residual", an
+                              # error term, zero when the measurement is met; or "value", the
+                              # result of a map (Exp, Log, a warp, a transform, a step).
+                              # kernels.json's output "role" (docs/conventions.md)
+
+    def __post_init__(self):
+        if self.main_role not in MAIN_ROLES:
+            raise SpecError(f"kernel {self.name}: main_role must be one of {', '.join(MAIN_ROLES)}, "
+                            f"got {self.main_role!r}")
 
     @property
     def python_name(self) -> str:

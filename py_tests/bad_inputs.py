@@ -79,9 +79,9 @@ def close(got, expected, rel64, f32):
 
 
 def ordered_outputs(meta):
-    """Residual first, then the others in kernels.json order (the Python return order)."""
-    res = [o for o in meta["outputs"] if o["role"] == "residual"]
-    return res + [o for o in meta["outputs"] if o["role"] != "residual"]
+    """The main output first, then the others in kernels.json order (the Python return order)."""
+    main = [o for o in meta["outputs"] if o["main"]]
+    return main + [o for o in meta["outputs"] if not o["main"]]
 
 
 def both(*checks):

@@ -194,8 +194,10 @@ def test_list_json(two_generations):
             assert inp["kind"] in ("vector", "rotation", "intrinsics", "scalar", "quaternion", "matrix")
             assert all(isinstance(n, int) and n > 0 for n in inp["shape"])
         input_names = {i["name"] for i in k["inputs"]}
-        residuals = [o for o in k["outputs"] if o["role"] == "residual"]
-        assert len(residuals) == 1
+        residuals = [o for o in k["outputs"] if o["main"]]
+        assert len(residuals) == 1 and residuals[0] is k["outputs"][0]
+        assert all(o["role"] in ("residual", "value", "jacobian") for o in k["outputs"])
+        assert all(o["role"] == "value" for o in k["outputs"] if not o["main"] and o["role"] != "jacobian")
         assert all((o["jacobian_of"] is None) == (o["role"] != "jacobian") for o in k["outputs"])
         for out in k["outputs"]:
             assert {"name", "shape", "wrt"} <= set(out), out

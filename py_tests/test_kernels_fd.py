@@ -39,7 +39,8 @@ def kernel_function(meta):
 
 
 def residual_index(meta):
-    (idx,) = [i for i, o in enumerate(meta["outputs"]) if o["role"] == "residual"]
+    """The main output (a residual, or a map's value: kernels.json "main")."""
+    (idx,) = [i for i, o in enumerate(meta["outputs"]) if o["main"]]
     return idx
 
 

@@ -358,7 +358,9 @@ def kernel_listing(results: list[FamilyResult]) -> list[dict]:
                             "retraction": i["retraction"]} for i in ctx["inputs"]],
                 # kind: "quaternion" for a unit-quaternion value ([w, x, y, z] in Python,
                 # Eigen::Quaternion in C++), else "array"
-                "outputs": [{"name": o["name"], "role": o["role"], "kind": o["kind"], "shape": o["shape"],
+                # role: "residual" | "value" | "jacobian"; main: the output every call returns
+                # first (never optional), the one the Jacobians differentiate (docs/conventions.md)
+                "outputs": [{"name": o["name"], "role": o["role"], "main": o["main"], "kind": o["kind"], "shape": o["shape"],
                              "jacobian_of": ctx["residual"]["name"] if o["role"] == "jacobian" else None,
                              "wrt": o["wrt"], "retraction": o["retraction"] or None,
                              "tangent_update": o["tangent_update"] or None}

@@ -45,8 +45,9 @@ class Output:
     name: str
     shape: tuple[int, int]
     entries: list[list[sp.Expr]]         # in terms of inputs and assignment targets
-    is_residual: bool
-    role: str = "jacobian"               # "residual", "value" (extra value) or "jacobian"
+    is_residual: bool                    # the main output (spec.residual_name), residual or not
+    role: str = "jacobian"               # "residual" or "value" (main: spec.main_role; extra
+                                         # values: "value") or "jacobian" (kernel.OUTPUT_ROLES)
     wrt: tuple[str, ...] = ()
     retraction: str = ""
     tangent_update: str = ""
@@ -769,7 +770,7 @@ def build(derived: DerivedKernel, optimizations: str | None = "basic",
         entries = [[reduced_outputs[pos + i * M.cols + j] for j in range(M.cols)] for i in range(M.rows)]
         pos += M.rows * M.cols
         if name == spec.residual_name:
-            out_list.append(Output(name, (M.rows, M.cols), entries, True, role="residual",
+            out_list.append(Output(name, (M.rows, M.cols), entries, True, role=spec.main_role,
                                    doc=dict(spec.output_docs).get(name, "the residual")))
         elif name in derived.values:
             out_list.append(Output(name, (M.rows, M.cols), entries, False, role="value",

@@ -458,7 +458,7 @@ def kernel_context(ir: KernelIR) -> dict:
     for o in ir.outputs:
         shape = _value_shape(o)
         outputs.append({
-            "name": o.name, "is_residual": o.is_residual, "role": o.role, "shape": list(shape),
+            "name": o.name, "is_residual": o.is_residual, "main": o.is_residual, "role": o.role, "shape": list(shape),
             "kind": output_kinds.get(o.name, "array"), "doc": o.doc,
             "cpp_type": _cpp_type(shape, output_kinds.get(o.name, "vector")),
             "py_shape": "(..., " + ", ".join(str(s) for s in shape) + ")",
@@ -474,9 +474,9 @@ def kernel_context(ir: KernelIR) -> dict:
         "residual": next(o for o in outputs if o["is_residual"]),
         "needs_geometry": any(inp.kind == "quaternion" for inp in spec.inputs) or bool(output_kinds),
         "needs_type_traits": _has_float_series(ir),
-        "value_outputs": [o for o in outputs if o["role"] == "value"],
+        "value_outputs": [o for o in outputs if o["role"] == "value" and not o["main"]],
         "jacobians": [o for o in outputs if o["role"] == "jacobian"],
-        "optional": [o for o in outputs if o["role"] != "residual"],
+        "optional": [o for o in outputs if not o["main"]],
         "cpp_header": f"slamjac/{spec.family}/{spec.python_name}.h",
         "python_module": f"slamjac_kernels.{spec.family}",
     }

@@ -268,12 +268,17 @@ STEP_KERNEL = KernelSpec(
         "noise n = [n_a0, n_g0, n_a1, n_g1, n_ba, n_bg] (eq 179), readings = true + noise, "
         "b_{t+1} = b_t + n_b·δt. F = ∂δx_{t+1}/∂δx_t (15×15), V = ∂δx_{t+1}/∂n (15×18) at zero, "
         "derived by perturbing the step. Propagate with slamjac/imu/imu_propagation.h: "
-        "J ← F·J, P ← F·P·Fᵀ + V·Q·Vᵀ."),
+        "J ← F·J, P ← F·P·Fᵀ + V·Q·Vᵀ. VINS-Mono's V (IntegrationBase::midPointIntegration) has "
+        "the opposite sign in the four reading-noise columns n_a0, n_g0, n_a1, n_g1: V = "
+        "V_VINS·diag(−I₁₂, I₆), exactly in the accelerometer-noise and bias-walk columns, to "
+        "leading order in δt in the gyroscope-noise ones (VINS-Mono keeps leading terms "
+        "there, as in its F). A diagonal Q makes V·Q·Vᵀ, hence P, blind to the sign."),
     section="7.2",
     equations=("153", "154", "179", "180"),
     inputs=STEP_INPUTS,
     residual=preintegration_step,
     residual_name="alpha_next",
+    main_role="value",
     output_docs=(("alpha_next", "α at t+1"),
                  ("beta_next", "β at t+1"),
                  ("gamma_next", "γ at t+1, unit quaternion γ ⊗ Exp(ω̄δt) ([w, x, y, z] in Python, "

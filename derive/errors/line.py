@@ -122,7 +122,7 @@ ORTHONORMAL_TO_PLUCKER_KERNEL = KernelSpec(
     summary="Plücker line L = [w1·u1; w2·u2] from its orthonormal representation (U, W)",
     conventions="J_line = ∂L/∂[δθ; δφ] for U ← U·Exp(δθ), W ← W·R(δφ) (eq 135).",
     section="6.3", equations=("133", "134", "135"),
-    inputs=(_U, _W), residual=_orthonormal_to_plucker, residual_name="L",
+    inputs=(_U, _W), residual=_orthonormal_to_plucker, residual_name="L", main_role="value",
     output_docs=(("L", "the Plücker line [m; d]"),),
     jacobians=(JacobianSpec("J_line", ("U", "w"), LINE_ORTHONORMAL, "∂L/∂[δθ; δφ]"),),
     preconditions="U a proper rotation, w a unit 2-vector; the result satisfies mᵀd = 0 and "
@@ -138,7 +138,7 @@ PLUCKER_TO_ORTHONORMAL_KERNEL = KernelSpec(
         "(m and d), so (U, w) and L agree in the sign of d."
     ),
     section="6.3", equations=("133", "134"),
-    inputs=(_L,), residual=_plucker_to_orthonormal, residual_name="U",
+    inputs=(_L,), residual=_plucker_to_orthonormal, residual_name="U", main_role="value",
     output_docs=(("U", "U = [m/|m|, d/|d|, m×d/|m×d|]"), ("w", "w = [|m|, |d|]/√(|m|² + |d|²)")),
     jacobians=(),
     preconditions="m ⊥ d (Klein constraint; not enforced: U is orthonormal only if it holds), "
@@ -156,7 +156,7 @@ def _transform_kernel(name, snake, retraction, side_text):
             f"∂L_c/∂δξ, δξ = [δω; δv], for T_cw ← {side_text}."
         ),
         section="6.1", equations=("128",),
-        inputs=(_L, _R, _T), residual=_plucker_transform, residual_name="L_c",
+        inputs=(_L, _R, _T), residual=_plucker_transform, residual_name="L_c", main_role="value",
         output_docs=(("L_c", "the line in the camera frame"),),
         jacobians=(JacobianSpec("J_L", ("L",), euclidean(6), "∂L_c/∂L_w"),
                    JacobianSpec("J_pose", ("R", "t"), retraction, "∂L_c/∂δξ")),

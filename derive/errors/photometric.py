@@ -96,6 +96,7 @@ WARP_KERNEL = KernelSpec(
     inputs=(_R, _T, _P1, _RHO, _K),
     residual=_warp_residual,
     residual_name="p2",
+    main_role="value",
     output_docs=(("p2", "the target pixel [u2, v2]"),),
     jacobians=(_J_POSE, _J_RHO, _J_K),
     preconditions=_PRECONDITIONS,

@@ -46,6 +46,7 @@ ROTATE_KERNEL = KernelSpec(
             Input("X", "vector", (3,), "the point X")),
     residual=rotate,
     residual_name="X_rot",
+    main_role="value",
     output_docs=(("X_rot", "the rotated point X' = q ⊗ X ⊗ q*"),),
     jacobians=(
         JacobianSpec("J_q", ("q",), euclidean(4), "∂X'/∂[w, x, y, z]"),

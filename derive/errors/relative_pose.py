@@ -11,10 +11,13 @@ which is ill-conditioned near a rotation of π.
   under: J_i = −J_r⁻¹(e)·Ad_{x_j⁻¹}, J_j = J_r⁻¹(e)·Ad_{x_j⁻¹} (eq 125).
 * ``RelativePoseErrorSe3Right`` — x ← x·Exp(δξ), the update eqs 105–106 state:
   J_i = −J_r⁻¹(e)·Ad_{x_j⁻¹x_i}, J_j = J_r⁻¹(e).
-* ``RelativePoseErrorG2o`` — g2o's form of §5.2, e = Log(x_j⁻¹·z_ij·x_i), with g2o's
-  left update x ← Exp(δξ)·x.
+* ``RelativePoseErrorG2o`` — g2o's EdgeSE3Expmap (§5.2), e = Log(x_j⁻¹·z_ij·x_i), with
+  g2o's left update x ← Exp(δξ)·x: x are g2o's VertexSE3Expmap poses (world → camera),
+  z_ij the edge's _measurement (the inverse of the pose a .g2o file stores for the edge).
 * ``…Approximate1`` / ``…Approximate0`` — the deployed approximations of eq 126:
   J_r⁻¹ ≈ I + ½·ad_e (first order, in the block order of ξ = [ω; v]) and J_r⁻¹ ≈ I.
+  Their Jacobians are (I + Δ)·J with ‖Δ‖₂ ≤ √3/16·|e|² ≈ |e|²/9.2 and ≤ |e|/√3 ≈
+  0.577·|e| to leading order (py_tests/test_documented_relations.py measures both).
 * ``Se3Log`` — the map itself, with its Jacobians J_r(ξ)⁻¹ and J_l(ξ)⁻¹.
 * ``Se3Exp`` — T = Exp(ξ), what a solver needs to apply an update; ``Se3ExpJacobians``
   — J_r(ξ) and J_l(ξ), the derivatives of Exp in the group's tangent
@@ -66,7 +69,7 @@ def relative_pose_residual(R_i, t_i, R_j, t_j, R_ij, t_ij, order=None):
 
 
 def g2o_residual(R_i, t_i, R_j, t_j, R_ij, t_ij):
-    """e_ij = Log(x_j⁻¹·z_ij·x_i) (§5.2, g2o's EdgeSE3Expmap)."""
+    """e_ij = Log(x_j⁻¹·z_ij·x_i) (§5.2, g2o's EdgeSE3Expmap: x_i, x_j its vertices 0, 1)."""
     x_i, x_j, z = _poses(R_i, t_i, R_j, t_j, R_ij, t_ij)
     zx = let_element("z_x_i", z * x_i)
     E = let_element("E", x_j.inverse() * zx)
@@ -106,18 +109,28 @@ G2O_KERNEL = KernelSpec(
     name="RelativePoseErrorG2o", family=FAMILY,
     summary="Relative pose error in g2o's form e = Log(x_j⁻¹·z_ij·x_i) with 6×6 Jacobians for x ← Exp(δξ)·x",
     conventions=_CONVENTIONS_COMMON + (
-        "Residual as g2o's EdgeSE3Expmap defines it (§5.2): e = Log(x_j⁻¹·z_ij·x_i). J_i, J_j = "
-        "∂e/∂δξ for the left update x ← Exp(δξ)·x; exact, equal to §5.2's J_l⁻¹(e)·Ad_{x_j⁻¹z_ij} "
-        "and −J_r⁻¹(e)·Ad_{x_i⁻¹z_ij⁻¹} (computed here as J_r⁻¹(e)·Ad_{x_i⁻¹} and the latter)."),
-    section="5.2", equations=("5.2",), inputs=_INPUTS, residual=g2o_residual, residual_name="e",
+        "Residual as g2o's EdgeSE3Expmap defines it (§5.2): e = Log(x_j⁻¹·z_ij·x_i), x_i and "
+        "x_j the estimates of the edge's vertices 0 and 1, g2o's VertexSE3Expmap poses: world → "
+        "camera (X_c = R·X_w + t); z_ij the edge's _measurement, which g2o's reader sets to "
+        "the inverse of the pose a .g2o file stores for the edge (the file's vertex poses are "
+        "camera → world, likewise inverted). At e = 0, z_ij = x_j·x_i⁻¹. J_i, J_j = ∂e/∂δξ for "
+        "g2o's update x ← Exp(δξ)·x (ξ = [ω; v], as g2o's SE3Quat); exact, equal to §5.2's "
+        "J_l⁻¹(e)·Ad_{x_j⁻¹z_ij} and −J_r⁻¹(e)·Ad_{x_i⁻¹z_ij⁻¹} (its unnumbered formulas, "
+        "labelled 5.2a in the audit; computed here as J_r⁻¹(e)·Ad_{x_i⁻¹} and the latter)."),
+    section="5.2", equations=("5.2a",), inputs=_INPUTS, residual=g2o_residual, residual_name="e",
     jacobians=_jacobians(SE3_LEFT, SE3_LEFT.update), preconditions=_PI)
 
 _APPROX = {
     1: ("Approximate1", "J_r(e)⁻¹ ≈ I + ½·ad_e = I + ½·[[ω]×, 0], [[v]×, [ω]×]] (eq 126 in the block "
-        "order of ξ = [ω; v]; the notes print [v; ω]'s), first order in e: the Jacobians' "
-        "relative error grows like |e|²/12"),
-    0: ("Approximate0", "J_r(e)⁻¹ ≈ I (the text after eq 126): the Jacobians' relative error "
-        "grows like |e|/2"),
+        "order of ξ = [ω; v]; the notes print [v; ω]'s), first order in e. Both Jacobians are "
+        "(I + Δ)·J of the exact J, for any poses, with ‖Δ‖₂ = ‖ad_e²‖₂/12 + O(|e|³) (2-norms; |e| "
+        "mixes rad and the poses' length unit): at most √3/16·|e|² ≈ |e|²/9.2 (ω ∥ v, |ω| = "
+        "√3/2·|e|), |e|²/12 for a pure rotation error, 0 for a pure translation (I + ½·ad_e is "
+        "then J_r(e)⁻¹ exactly)"),
+    0: ("Approximate0", "J_r(e)⁻¹ ≈ I (the text after eq 126). Both Jacobians are (I + Δ)·J of the "
+        "exact J, for any poses, with ‖Δ‖₂ = ½·‖ad_e‖₂ + O(|e|²) (2-norms; |e| mixes rad and the "
+        "poses' length unit): between |e|/2 (a pure rotation or pure translation error) and "
+        "|e|/√3 ≈ 0.577·|e| (ω ∥ v, |ω| = √(2/3)·|e|)"),
 }
 
 
@@ -128,7 +141,7 @@ def _approximate(base_name, retraction, order, equations):
         f"APPROXIMATE Jacobians: relative pose error e = Log(z_ij⁻¹·x_i⁻¹·x_j), "
         f"{retraction.update.split(',')[0]}, {'J_r⁻¹ ≈ I + ½·ad_e' if order else 'J_r⁻¹ ≈ I'}",
         f"APPROXIMATE: the exact residual, but in the Jacobians {what}. They equal the exact "
-        f"ones only at e = 0. Perturbation: {retraction.update}.",
+        f"ones at e = 0. Perturbation: {retraction.update}.",
         equations, order=order)
 
 
@@ -151,7 +164,8 @@ SE3_LOG_KERNEL = KernelSpec(
     section="5.1.1", equations=("113", "114"),
     inputs=(Input("R", "rotation", (3, 3), "rotation of T (a proper rotation matrix)"),
             Input("t", "vector", (3,), "translation of T")),
-    residual=_se3_log_residual, residual_name="xi",
+    residual=_se3_log_residual, residual_name="xi", main_role="value",
+    output_docs=(("xi", "ξ = [ω; v] = Log(T)"),),
     jacobians=(JacobianSpec("J_right", ("R", "t"), SE3_RIGHT, "∂ξ/∂δξ, T ← T·Exp(δξ)"),
                JacobianSpec("J_left", ("R", "t"), SE3_LEFT, "∂ξ/∂δξ, T ← Exp(δξ)·T")),
     preconditions=_PI.replace("of E", "of T").replace("E's rotation", "R"))
@@ -179,7 +193,7 @@ SE3_EXP_KERNEL = KernelSpec(
         "R = Exp(ω) (Rodrigues), t = J_l(ω)·v. Apply a solver step as T ← Exp(δξ)·T (left) or "
         "T ← T·Exp(δξ) (right), matching the Jacobians' convention."),
     section="5.1.1", equations=("111",),
-    inputs=(_XI,), residual=_se3_exp_residual, residual_name="R",
+    inputs=(_XI,), residual=_se3_exp_residual, residual_name="R", main_role="value",
     output_docs=(("R", "R = Exp(ω)"), ("t", "t = J_l(ω)·v")),
     jacobians=(), preconditions=_EXP_PRECONDITIONS)
 
@@ -191,7 +205,7 @@ SE3_EXP_JACOBIANS_KERNEL = KernelSpec(
         "J_l = [[J_l(ω), 0], [Q(ω, v), J_l(ω)]], J_r(ξ) = J_l(−ξ). Exact closed forms (no "
         "truncated series), the inverses are Se3Log's Jacobians."),
     section="5.1.1", equations=("122",),
-    inputs=(_XI,), residual=_se3_exp_jacobians_residual, residual_name="J_r",
+    inputs=(_XI,), residual=_se3_exp_jacobians_residual, residual_name="J_r", main_role="value",
     output_docs=(("J_r", "J_r(ξ), right Jacobian of Exp"), ("J_l", "J_l(ξ), left Jacobian of Exp")),
     jacobians=(), preconditions=_EXP_PRECONDITIONS)
 
