@@ -1,4 +1,5 @@
-"""The expression printers: NumPy names that exist in every NumPy pyproject.toml admits."""
+"""The expression printers: NumPy names that exist in every NumPy pyproject.toml admits;
+and the KernelSpec check of the main output's role that kernels.json reports."""
 
 from __future__ import annotations
 
@@ -35,3 +36,15 @@ def test_an_inverse_trigonometric_call_is_stored_through_out():
     # the outermost ufunc writes straight into the output, under its NumPy 1 name too
     line = render._store("e[..., 0]", PythonPrinter({}).doprint(sp.atan2(y, x)), "    ")
     assert line == "    np.arctan2(y, x, out=e[..., 0])"
+
+
+def test_a_kernel_spec_with_an_unknown_main_role_is_refused():
+    # kernels.json's roles are residual | value | jacobian; a spec names its main one
+    import dataclasses
+
+    from derive.errors import relative_pose
+    from derive.kernel import SpecError
+    assert relative_pose.SE3_EXP_KERNEL.main_role == "value"
+    assert relative_pose.SE3_LEFT_KERNEL.main_role == "residual"
+    with pytest.raises(SpecError, match=r"kernel Se3Exp: main_role must be one of residual, value, got 'output'"):
+        dataclasses.replace(relative_pose.SE3_EXP_KERNEL, main_role="output")
