@@ -20,14 +20,35 @@ _CHUNK = 4096
 
 
 def _input(value, trailing, name, kernel):
-    """As a floating-point array whose last dimensions are `trailing`."""
-    array = np.asarray(value)
+    """As a floating-point array whose last dimensions are `trailing` (an integer or
+    boolean array becomes float64); anything else is a ValueError naming the kernel, the
+    argument and what it got."""
+    try:
+        array = np.asarray(value)
+    except (ValueError, TypeError) as error:       # e.g. a ragged nested list
+        raise ValueError(f"{kernel}: {name} is not an array of numbers ({error})") from None
+    if array.dtype.kind not in "fiub":
+        raise ValueError(f"{kernel}: {name} must hold real numbers, got dtype {array.dtype}")
     if array.ndim < len(trailing) or array.shape[array.ndim - len(trailing):] != trailing:
         raise ValueError(
             f"{kernel}: {name} must have shape (..., {', '.join(map(str, trailing))}), got {array.shape}")
-    if not np.issubdtype(array.dtype, np.floating):
+    if array.dtype.kind != "f":
         array = array.astype(np.float64)
     return array
+
+
+def _batch(kernel, *inputs):
+    """The broadcast of the inputs' batch shapes (their leading dimensions; `inputs` holds
+    (name, array, number of trailing dimensions) for each), or a ValueError naming the
+    kernel and every argument with its shape and batch shape."""
+    shapes = [array.shape[:array.ndim - n] for _, array, n in inputs]
+    try:
+        return np.broadcast_shapes(*shapes)
+    except ValueError:
+        described = ", ".join(f"{name} {array.shape} has batch {shape}"
+                              for (name, array, _), shape in zip(inputs, shapes))
+        raise ValueError(f"{kernel}: the arguments' batch shapes (leading dimensions) do not "
+                         f"broadcast together: {described}") from None
 
 
 def _evaluate(chunk, batch, inputs, trailing, outputs):
@@ -58,7 +79,12 @@ def imu_preintegration_step(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_1, ba, 
     Exp(δθ); noise n = [n_a0, n_g0, n_a1, n_g1, n_ba, n_bg] (eq 179), readings = true +
     noise, b_{t+1} = b_t + n_b·δt. F = ∂δx_{t+1}/∂δx_t (15×15), V = ∂δx_{t+1}/∂n (15×18)
     at zero, derived by perturbing the step. Propagate with
-    slamjac/imu/imu_propagation.h: J ← F·J, P ← F·P·Fᵀ + V·Q·Vᵀ.
+    slamjac/imu/imu_propagation.h: J ← F·J, P ← F·P·Fᵀ + V·Q·Vᵀ. VINS-Mono's V
+    (IntegrationBase::midPointIntegration) has the opposite sign in the four
+    reading-noise columns n_a0, n_g0, n_a1, n_g1: V = V_VINS·diag(−I₁₂, I₆), exactly in
+    the accelerometer-noise and bias-walk columns, to leading order in δt in the
+    gyroscope-noise ones (VINS-Mono keeps leading terms there, as in its F). A diagonal
+    Q makes V·Q·Vᵀ, hence P, blind to the sign.
 
     Arguments:
         alpha (..., 3): preintegrated position α at t (body frame b_k).
@@ -102,7 +128,7 @@ def imu_preintegration_step(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_1, ba, 
     ba = _input(ba, (3,), "ba", "imu_preintegration_step")
     bg = _input(bg, (3,), "bg", "imu_preintegration_step")
     dt = _input(dt, (), "dt", "imu_preintegration_step")
-    batch = np.broadcast_shapes(alpha.shape[:alpha.ndim - 1], beta.shape[:beta.ndim - 1], gamma.shape[:gamma.ndim - 1], acc_0.shape[:acc_0.ndim - 1], gyr_0.shape[:gyr_0.ndim - 1], acc_1.shape[:acc_1.ndim - 1], gyr_1.shape[:gyr_1.ndim - 1], ba.shape[:ba.ndim - 1], bg.shape[:bg.ndim - 1], dt.shape[:dt.ndim - 0])
+    batch = _batch("imu_preintegration_step", ("alpha", alpha, 1), ("beta", beta, 1), ("gamma", gamma, 1), ("acc_0", acc_0, 1), ("gyr_0", gyr_0, 1), ("acc_1", acc_1, 1), ("gyr_1", gyr_1, 1), ("ba", ba, 1), ("bg", bg, 1), ("dt", dt, 0))
     dtype = np.result_type(alpha.dtype, beta.dtype, gamma.dtype, acc_0.dtype, gyr_0.dtype, acc_1.dtype, gyr_1.dtype, ba.dtype, bg.dtype, dt.dtype, np.float32)
     alpha_next = np.empty(batch + (3,), dtype=dtype)
     beta_next = np.empty(batch + (3,), dtype=dtype) if with_beta_next else None
@@ -840,7 +866,7 @@ def imu_error(p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha, beta,
     J_gamma_bg = _input(J_gamma_bg, (3, 3), "J_gamma_bg", "imu_error")
     delta_t = _input(delta_t, (), "delta_t", "imu_error")
     gravity = _input(gravity, (3,), "gravity", "imu_error")
-    batch = np.broadcast_shapes(p_i.shape[:p_i.ndim - 1], q_i.shape[:q_i.ndim - 1], v_i.shape[:v_i.ndim - 1], ba_i.shape[:ba_i.ndim - 1], bg_i.shape[:bg_i.ndim - 1], p_j.shape[:p_j.ndim - 1], q_j.shape[:q_j.ndim - 1], v_j.shape[:v_j.ndim - 1], ba_j.shape[:ba_j.ndim - 1], bg_j.shape[:bg_j.ndim - 1], alpha.shape[:alpha.ndim - 1], beta.shape[:beta.ndim - 1], gamma.shape[:gamma.ndim - 1], ba_lin.shape[:ba_lin.ndim - 1], bg_lin.shape[:bg_lin.ndim - 1], J_alpha_ba.shape[:J_alpha_ba.ndim - 2], J_alpha_bg.shape[:J_alpha_bg.ndim - 2], J_beta_ba.shape[:J_beta_ba.ndim - 2], J_beta_bg.shape[:J_beta_bg.ndim - 2], J_gamma_bg.shape[:J_gamma_bg.ndim - 2], delta_t.shape[:delta_t.ndim - 0], gravity.shape[:gravity.ndim - 1])
+    batch = _batch("imu_error", ("p_i", p_i, 1), ("q_i", q_i, 1), ("v_i", v_i, 1), ("ba_i", ba_i, 1), ("bg_i", bg_i, 1), ("p_j", p_j, 1), ("q_j", q_j, 1), ("v_j", v_j, 1), ("ba_j", ba_j, 1), ("bg_j", bg_j, 1), ("alpha", alpha, 1), ("beta", beta, 1), ("gamma", gamma, 1), ("ba_lin", ba_lin, 1), ("bg_lin", bg_lin, 1), ("J_alpha_ba", J_alpha_ba, 2), ("J_alpha_bg", J_alpha_bg, 2), ("J_beta_ba", J_beta_ba, 2), ("J_beta_bg", J_beta_bg, 2), ("J_gamma_bg", J_gamma_bg, 2), ("delta_t", delta_t, 0), ("gravity", gravity, 1))
     dtype = np.result_type(p_i.dtype, q_i.dtype, v_i.dtype, ba_i.dtype, bg_i.dtype, p_j.dtype, q_j.dtype, v_j.dtype, ba_j.dtype, bg_j.dtype, alpha.dtype, beta.dtype, gamma.dtype, ba_lin.dtype, bg_lin.dtype, J_alpha_ba.dtype, J_alpha_bg.dtype, J_beta_ba.dtype, J_beta_bg.dtype, J_gamma_bg.dtype, delta_t.dtype, gravity.dtype, np.float32)
     e = np.empty(batch + (15,), dtype=dtype)
     J_pose_i = np.zeros(batch + (15, 6), dtype=dtype) if with_J_pose_i else None
@@ -1513,7 +1539,7 @@ def imu_error_weighted(sqrt_info, p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j
     J_gamma_bg = _input(J_gamma_bg, (3, 3), "J_gamma_bg", "imu_error_weighted")
     delta_t = _input(delta_t, (), "delta_t", "imu_error_weighted")
     gravity = _input(gravity, (3,), "gravity", "imu_error_weighted")
-    batch = np.broadcast_shapes(sqrt_info.shape[:sqrt_info.ndim - 2], p_i.shape[:p_i.ndim - 1], q_i.shape[:q_i.ndim - 1], v_i.shape[:v_i.ndim - 1], ba_i.shape[:ba_i.ndim - 1], bg_i.shape[:bg_i.ndim - 1], p_j.shape[:p_j.ndim - 1], q_j.shape[:q_j.ndim - 1], v_j.shape[:v_j.ndim - 1], ba_j.shape[:ba_j.ndim - 1], bg_j.shape[:bg_j.ndim - 1], alpha.shape[:alpha.ndim - 1], beta.shape[:beta.ndim - 1], gamma.shape[:gamma.ndim - 1], ba_lin.shape[:ba_lin.ndim - 1], bg_lin.shape[:bg_lin.ndim - 1], J_alpha_ba.shape[:J_alpha_ba.ndim - 2], J_alpha_bg.shape[:J_alpha_bg.ndim - 2], J_beta_ba.shape[:J_beta_ba.ndim - 2], J_beta_bg.shape[:J_beta_bg.ndim - 2], J_gamma_bg.shape[:J_gamma_bg.ndim - 2], delta_t.shape[:delta_t.ndim - 0], gravity.shape[:gravity.ndim - 1])
+    batch = _batch("imu_error_weighted", ("sqrt_info", sqrt_info, 2), ("p_i", p_i, 1), ("q_i", q_i, 1), ("v_i", v_i, 1), ("ba_i", ba_i, 1), ("bg_i", bg_i, 1), ("p_j", p_j, 1), ("q_j", q_j, 1), ("v_j", v_j, 1), ("ba_j", ba_j, 1), ("bg_j", bg_j, 1), ("alpha", alpha, 1), ("beta", beta, 1), ("gamma", gamma, 1), ("ba_lin", ba_lin, 1), ("bg_lin", bg_lin, 1), ("J_alpha_ba", J_alpha_ba, 2), ("J_alpha_bg", J_alpha_bg, 2), ("J_beta_ba", J_beta_ba, 2), ("J_beta_bg", J_beta_bg, 2), ("J_gamma_bg", J_gamma_bg, 2), ("delta_t", delta_t, 0), ("gravity", gravity, 1))
     dtype = np.result_type(sqrt_info.dtype, p_i.dtype, q_i.dtype, v_i.dtype, ba_i.dtype, bg_i.dtype, p_j.dtype, q_j.dtype, v_j.dtype, ba_j.dtype, bg_j.dtype, alpha.dtype, beta.dtype, gamma.dtype, ba_lin.dtype, bg_lin.dtype, J_alpha_ba.dtype, J_alpha_bg.dtype, J_beta_ba.dtype, J_beta_bg.dtype, J_gamma_bg.dtype, delta_t.dtype, gravity.dtype, np.float32)
     r = np.empty(batch + (15,), dtype=dtype)
     J_pose_i = np.empty(batch + (15, 6), dtype=dtype) if with_J_pose_i else None

@@ -20,14 +20,35 @@ _CHUNK = 4096
 
 
 def _input(value, trailing, name, kernel):
-    """As a floating-point array whose last dimensions are `trailing`."""
-    array = np.asarray(value)
+    """As a floating-point array whose last dimensions are `trailing` (an integer or
+    boolean array becomes float64); anything else is a ValueError naming the kernel, the
+    argument and what it got."""
+    try:
+        array = np.asarray(value)
+    except (ValueError, TypeError) as error:       # e.g. a ragged nested list
+        raise ValueError(f"{kernel}: {name} is not an array of numbers ({error})") from None
+    if array.dtype.kind not in "fiub":
+        raise ValueError(f"{kernel}: {name} must hold real numbers, got dtype {array.dtype}")
     if array.ndim < len(trailing) or array.shape[array.ndim - len(trailing):] != trailing:
         raise ValueError(
             f"{kernel}: {name} must have shape (..., {', '.join(map(str, trailing))}), got {array.shape}")
-    if not np.issubdtype(array.dtype, np.floating):
+    if array.dtype.kind != "f":
         array = array.astype(np.float64)
     return array
+
+
+def _batch(kernel, *inputs):
+    """The broadcast of the inputs' batch shapes (their leading dimensions; `inputs` holds
+    (name, array, number of trailing dimensions) for each), or a ValueError naming the
+    kernel and every argument with its shape and batch shape."""
+    shapes = [array.shape[:array.ndim - n] for _, array, n in inputs]
+    try:
+        return np.broadcast_shapes(*shapes)
+    except ValueError:
+        described = ", ".join(f"{name} {array.shape} has batch {shape}"
+                              for (name, array, _), shape in zip(inputs, shapes))
+        raise ValueError(f"{kernel}: the arguments' batch shapes (leading dimensions) do not "
+                         f"broadcast together: {described}") from None
 
 
 def _evaluate(chunk, batch, inputs, trailing, outputs):
@@ -89,7 +110,7 @@ def line_reprojection_error_se3_left(U, w, R, t, intrinsics, x_s, x_e, *, with_J
     intrinsics = _input(intrinsics, (4,), "intrinsics", "line_reprojection_error_se3_left")
     x_s = _input(x_s, (2,), "x_s", "line_reprojection_error_se3_left")
     x_e = _input(x_e, (2,), "x_e", "line_reprojection_error_se3_left")
-    batch = np.broadcast_shapes(U.shape[:U.ndim - 2], w.shape[:w.ndim - 1], R.shape[:R.ndim - 2], t.shape[:t.ndim - 1], intrinsics.shape[:intrinsics.ndim - 1], x_s.shape[:x_s.ndim - 1], x_e.shape[:x_e.ndim - 1])
+    batch = _batch("line_reprojection_error_se3_left", ("U", U, 2), ("w", w, 1), ("R", R, 2), ("t", t, 1), ("intrinsics", intrinsics, 1), ("x_s", x_s, 1), ("x_e", x_e, 1))
     dtype = np.result_type(U.dtype, w.dtype, R.dtype, t.dtype, intrinsics.dtype, x_s.dtype, x_e.dtype, np.float32)
     e = np.empty(batch + (2,), dtype=dtype)
     J_line = np.empty(batch + (2, 4), dtype=dtype) if with_J_line else None
@@ -358,7 +379,7 @@ def line_reprojection_error_se3_right(U, w, R, t, intrinsics, x_s, x_e, *, with_
     intrinsics = _input(intrinsics, (4,), "intrinsics", "line_reprojection_error_se3_right")
     x_s = _input(x_s, (2,), "x_s", "line_reprojection_error_se3_right")
     x_e = _input(x_e, (2,), "x_e", "line_reprojection_error_se3_right")
-    batch = np.broadcast_shapes(U.shape[:U.ndim - 2], w.shape[:w.ndim - 1], R.shape[:R.ndim - 2], t.shape[:t.ndim - 1], intrinsics.shape[:intrinsics.ndim - 1], x_s.shape[:x_s.ndim - 1], x_e.shape[:x_e.ndim - 1])
+    batch = _batch("line_reprojection_error_se3_right", ("U", U, 2), ("w", w, 1), ("R", R, 2), ("t", t, 1), ("intrinsics", intrinsics, 1), ("x_s", x_s, 1), ("x_e", x_e, 1))
     dtype = np.result_type(U.dtype, w.dtype, R.dtype, t.dtype, intrinsics.dtype, x_s.dtype, x_e.dtype, np.float32)
     e = np.empty(batch + (2,), dtype=dtype)
     J_line = np.empty(batch + (2, 4), dtype=dtype) if with_J_line else None
@@ -582,7 +603,7 @@ def orthonormal_to_plucker(U, w, *, with_J_line=True):
     """
     U = _input(U, (3, 3), "U", "orthonormal_to_plucker")
     w = _input(w, (2,), "w", "orthonormal_to_plucker")
-    batch = np.broadcast_shapes(U.shape[:U.ndim - 2], w.shape[:w.ndim - 1])
+    batch = _batch("orthonormal_to_plucker", ("U", U, 2), ("w", w, 1))
     dtype = np.result_type(U.dtype, w.dtype, np.float32)
     L = np.empty(batch + (6,), dtype=dtype)
     J_line = np.zeros(batch + (6, 4), dtype=dtype) if with_J_line else None
@@ -673,7 +694,7 @@ def plucker_to_orthonormal(L, *, with_w=True):
     its defaults nothing raises).
     """
     L = _input(L, (6,), "L", "plucker_to_orthonormal")
-    batch = np.broadcast_shapes(L.shape[:L.ndim - 1])
+    batch = _batch("plucker_to_orthonormal", ("L", L, 1))
     dtype = np.result_type(L.dtype, np.float32)
     U = np.empty(batch + (3, 3), dtype=dtype)
     w = np.empty(batch + (2,), dtype=dtype) if with_w else None
@@ -754,7 +775,7 @@ def plucker_transform_se3_left(L, R, t, *, with_J_L=True, with_J_pose=True):
     L = _input(L, (6,), "L", "plucker_transform_se3_left")
     R = _input(R, (3, 3), "R", "plucker_transform_se3_left")
     t = _input(t, (3,), "t", "plucker_transform_se3_left")
-    batch = np.broadcast_shapes(L.shape[:L.ndim - 1], R.shape[:R.ndim - 2], t.shape[:t.ndim - 1])
+    batch = _batch("plucker_transform_se3_left", ("L", L, 1), ("R", R, 2), ("t", t, 1))
     dtype = np.result_type(L.dtype, R.dtype, t.dtype, np.float32)
     L_c = np.empty(batch + (6,), dtype=dtype)
     J_L = np.zeros(batch + (6, 6), dtype=dtype) if with_J_L else None
@@ -893,7 +914,7 @@ def plucker_transform_se3_right(L, R, t, *, with_J_L=True, with_J_pose=True):
     L = _input(L, (6,), "L", "plucker_transform_se3_right")
     R = _input(R, (3, 3), "R", "plucker_transform_se3_right")
     t = _input(t, (3,), "t", "plucker_transform_se3_right")
-    batch = np.broadcast_shapes(L.shape[:L.ndim - 1], R.shape[:R.ndim - 2], t.shape[:t.ndim - 1])
+    batch = _batch("plucker_transform_se3_right", ("L", L, 1), ("R", R, 2), ("t", t, 1))
     dtype = np.result_type(L.dtype, R.dtype, t.dtype, np.float32)
     L_c = np.empty(batch + (6,), dtype=dtype)
     J_L = np.zeros(batch + (6, 6), dtype=dtype) if with_J_L else None

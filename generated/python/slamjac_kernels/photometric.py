@@ -20,14 +20,35 @@ _CHUNK = 4096
 
 
 def _input(value, trailing, name, kernel):
-    """As a floating-point array whose last dimensions are `trailing`."""
-    array = np.asarray(value)
+    """As a floating-point array whose last dimensions are `trailing` (an integer or
+    boolean array becomes float64); anything else is a ValueError naming the kernel, the
+    argument and what it got."""
+    try:
+        array = np.asarray(value)
+    except (ValueError, TypeError) as error:       # e.g. a ragged nested list
+        raise ValueError(f"{kernel}: {name} is not an array of numbers ({error})") from None
+    if array.dtype.kind not in "fiub":
+        raise ValueError(f"{kernel}: {name} must hold real numbers, got dtype {array.dtype}")
     if array.ndim < len(trailing) or array.shape[array.ndim - len(trailing):] != trailing:
         raise ValueError(
             f"{kernel}: {name} must have shape (..., {', '.join(map(str, trailing))}), got {array.shape}")
-    if not np.issubdtype(array.dtype, np.floating):
+    if array.dtype.kind != "f":
         array = array.astype(np.float64)
     return array
+
+
+def _batch(kernel, *inputs):
+    """The broadcast of the inputs' batch shapes (their leading dimensions; `inputs` holds
+    (name, array, number of trailing dimensions) for each), or a ValueError naming the
+    kernel and every argument with its shape and batch shape."""
+    shapes = [array.shape[:array.ndim - n] for _, array, n in inputs]
+    try:
+        return np.broadcast_shapes(*shapes)
+    except ValueError:
+        described = ", ".join(f"{name} {array.shape} has batch {shape}"
+                              for (name, array, _), shape in zip(inputs, shapes))
+        raise ValueError(f"{kernel}: the arguments' batch shapes (leading dimensions) do not "
+                         f"broadcast together: {described}") from None
 
 
 def _evaluate(chunk, batch, inputs, trailing, outputs):
@@ -89,7 +110,7 @@ def host_to_target_warp(R, t, p1, rho, intrinsics, *, with_J_pose=True, with_J_r
     p1 = _input(p1, (2,), "p1", "host_to_target_warp")
     rho = _input(rho, (), "rho", "host_to_target_warp")
     intrinsics = _input(intrinsics, (4,), "intrinsics", "host_to_target_warp")
-    batch = np.broadcast_shapes(R.shape[:R.ndim - 2], t.shape[:t.ndim - 1], p1.shape[:p1.ndim - 1], rho.shape[:rho.ndim - 0], intrinsics.shape[:intrinsics.ndim - 1])
+    batch = _batch("host_to_target_warp", ("R", R, 2), ("t", t, 1), ("p1", p1, 1), ("rho", rho, 0), ("intrinsics", intrinsics, 1))
     dtype = np.result_type(R.dtype, t.dtype, p1.dtype, rho.dtype, intrinsics.dtype, np.float32)
     p2 = np.empty(batch + (2,), dtype=dtype)
     J_pose = np.zeros(batch + (2, 6), dtype=dtype) if with_J_pose else None
@@ -254,7 +275,7 @@ def photometric_error(R, t, p1, rho, intrinsics, I1, I2, grad_I2, *, with_J_pose
     I1 = _input(I1, (), "I1", "photometric_error")
     I2 = _input(I2, (), "I2", "photometric_error")
     grad_I2 = _input(grad_I2, (2,), "grad_I2", "photometric_error")
-    batch = np.broadcast_shapes(R.shape[:R.ndim - 2], t.shape[:t.ndim - 1], p1.shape[:p1.ndim - 1], rho.shape[:rho.ndim - 0], intrinsics.shape[:intrinsics.ndim - 1], I1.shape[:I1.ndim - 0], I2.shape[:I2.ndim - 0], grad_I2.shape[:grad_I2.ndim - 1])
+    batch = _batch("photometric_error", ("R", R, 2), ("t", t, 1), ("p1", p1, 1), ("rho", rho, 0), ("intrinsics", intrinsics, 1), ("I1", I1, 0), ("I2", I2, 0), ("grad_I2", grad_I2, 1))
     dtype = np.result_type(R.dtype, t.dtype, p1.dtype, rho.dtype, intrinsics.dtype, I1.dtype, I2.dtype, grad_I2.dtype, np.float32)
     e = np.empty(batch + (1,), dtype=dtype)
     J_pose = np.empty(batch + (1, 6), dtype=dtype) if with_J_pose else None
@@ -411,7 +432,7 @@ def photometric_error_bilinear(R, t, p1, rho, intrinsics, I1, corner, patch, *, 
     I1 = _input(I1, (), "I1", "photometric_error_bilinear")
     corner = _input(corner, (2,), "corner", "photometric_error_bilinear")
     patch = _input(patch, (4,), "patch", "photometric_error_bilinear")
-    batch = np.broadcast_shapes(R.shape[:R.ndim - 2], t.shape[:t.ndim - 1], p1.shape[:p1.ndim - 1], rho.shape[:rho.ndim - 0], intrinsics.shape[:intrinsics.ndim - 1], I1.shape[:I1.ndim - 0], corner.shape[:corner.ndim - 1], patch.shape[:patch.ndim - 1])
+    batch = _batch("photometric_error_bilinear", ("R", R, 2), ("t", t, 1), ("p1", p1, 1), ("rho", rho, 0), ("intrinsics", intrinsics, 1), ("I1", I1, 0), ("corner", corner, 1), ("patch", patch, 1))
     dtype = np.result_type(R.dtype, t.dtype, p1.dtype, rho.dtype, intrinsics.dtype, I1.dtype, corner.dtype, patch.dtype, np.float32)
     e = np.empty(batch + (1,), dtype=dtype)
     J_pose = np.empty(batch + (1, 6), dtype=dtype) if with_J_pose else None

@@ -20,14 +20,35 @@ _CHUNK = 4096
 
 
 def _input(value, trailing, name, kernel):
-    """As a floating-point array whose last dimensions are `trailing`."""
-    array = np.asarray(value)
+    """As a floating-point array whose last dimensions are `trailing` (an integer or
+    boolean array becomes float64); anything else is a ValueError naming the kernel, the
+    argument and what it got."""
+    try:
+        array = np.asarray(value)
+    except (ValueError, TypeError) as error:       # e.g. a ragged nested list
+        raise ValueError(f"{kernel}: {name} is not an array of numbers ({error})") from None
+    if array.dtype.kind not in "fiub":
+        raise ValueError(f"{kernel}: {name} must hold real numbers, got dtype {array.dtype}")
     if array.ndim < len(trailing) or array.shape[array.ndim - len(trailing):] != trailing:
         raise ValueError(
             f"{kernel}: {name} must have shape (..., {', '.join(map(str, trailing))}), got {array.shape}")
-    if not np.issubdtype(array.dtype, np.floating):
+    if array.dtype.kind != "f":
         array = array.astype(np.float64)
     return array
+
+
+def _batch(kernel, *inputs):
+    """The broadcast of the inputs' batch shapes (their leading dimensions; `inputs` holds
+    (name, array, number of trailing dimensions) for each), or a ValueError naming the
+    kernel and every argument with its shape and batch shape."""
+    shapes = [array.shape[:array.ndim - n] for _, array, n in inputs]
+    try:
+        return np.broadcast_shapes(*shapes)
+    except ValueError:
+        described = ", ".join(f"{name} {array.shape} has batch {shape}"
+                              for (name, array, _), shape in zip(inputs, shapes))
+        raise ValueError(f"{kernel}: the arguments' batch shapes (leading dimensions) do not "
+                         f"broadcast together: {described}") from None
 
 
 def _evaluate(chunk, batch, inputs, trailing, outputs):
@@ -83,7 +104,7 @@ def quaternion_rotate_point(q, X, *, with_J_q=True, with_J_v=True, with_J_theta_
     """
     q = _input(q, (4,), "q", "quaternion_rotate_point")
     X = _input(X, (3,), "X", "quaternion_rotate_point")
-    batch = np.broadcast_shapes(q.shape[:q.ndim - 1], X.shape[:X.ndim - 1])
+    batch = _batch("quaternion_rotate_point", ("q", q, 1), ("X", X, 1))
     dtype = np.result_type(q.dtype, X.dtype, np.float32)
     X_rot = np.empty(batch + (3,), dtype=dtype)
     J_q = np.empty(batch + (3, 4), dtype=dtype) if with_J_q else None

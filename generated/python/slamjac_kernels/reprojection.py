@@ -20,14 +20,35 @@ _CHUNK = 4096
 
 
 def _input(value, trailing, name, kernel):
-    """As a floating-point array whose last dimensions are `trailing`."""
-    array = np.asarray(value)
+    """As a floating-point array whose last dimensions are `trailing` (an integer or
+    boolean array becomes float64); anything else is a ValueError naming the kernel, the
+    argument and what it got."""
+    try:
+        array = np.asarray(value)
+    except (ValueError, TypeError) as error:       # e.g. a ragged nested list
+        raise ValueError(f"{kernel}: {name} is not an array of numbers ({error})") from None
+    if array.dtype.kind not in "fiub":
+        raise ValueError(f"{kernel}: {name} must hold real numbers, got dtype {array.dtype}")
     if array.ndim < len(trailing) or array.shape[array.ndim - len(trailing):] != trailing:
         raise ValueError(
             f"{kernel}: {name} must have shape (..., {', '.join(map(str, trailing))}), got {array.shape}")
-    if not np.issubdtype(array.dtype, np.floating):
+    if array.dtype.kind != "f":
         array = array.astype(np.float64)
     return array
+
+
+def _batch(kernel, *inputs):
+    """The broadcast of the inputs' batch shapes (their leading dimensions; `inputs` holds
+    (name, array, number of trailing dimensions) for each), or a ValueError naming the
+    kernel and every argument with its shape and batch shape."""
+    shapes = [array.shape[:array.ndim - n] for _, array, n in inputs]
+    try:
+        return np.broadcast_shapes(*shapes)
+    except ValueError:
+        described = ", ".join(f"{name} {array.shape} has batch {shape}"
+                              for (name, array, _), shape in zip(inputs, shapes))
+        raise ValueError(f"{kernel}: the arguments' batch shapes (leading dimensions) do not "
+                         f"broadcast together: {described}") from None
 
 
 def _evaluate(chunk, batch, inputs, trailing, outputs):
@@ -84,7 +105,7 @@ def reprojection_error_so3xr3_left(R, t, X, p, intrinsics, *, with_J_pose=True, 
     X = _input(X, (3,), "X", "reprojection_error_so3xr3_left")
     p = _input(p, (2,), "p", "reprojection_error_so3xr3_left")
     intrinsics = _input(intrinsics, (4,), "intrinsics", "reprojection_error_so3xr3_left")
-    batch = np.broadcast_shapes(R.shape[:R.ndim - 2], t.shape[:t.ndim - 1], X.shape[:X.ndim - 1], p.shape[:p.ndim - 1], intrinsics.shape[:intrinsics.ndim - 1])
+    batch = _batch("reprojection_error_so3xr3_left", ("R", R, 2), ("t", t, 1), ("X", X, 1), ("p", p, 1), ("intrinsics", intrinsics, 1))
     dtype = np.result_type(R.dtype, t.dtype, X.dtype, p.dtype, intrinsics.dtype, np.float32)
     e = np.empty(batch + (2,), dtype=dtype)
     J_pose = np.zeros(batch + (2, 6), dtype=dtype) if with_J_pose else None
@@ -209,7 +230,7 @@ def reprojection_error_se3_left(R, t, X, p, intrinsics, *, with_J_pose=True, wit
     X = _input(X, (3,), "X", "reprojection_error_se3_left")
     p = _input(p, (2,), "p", "reprojection_error_se3_left")
     intrinsics = _input(intrinsics, (4,), "intrinsics", "reprojection_error_se3_left")
-    batch = np.broadcast_shapes(R.shape[:R.ndim - 2], t.shape[:t.ndim - 1], X.shape[:X.ndim - 1], p.shape[:p.ndim - 1], intrinsics.shape[:intrinsics.ndim - 1])
+    batch = _batch("reprojection_error_se3_left", ("R", R, 2), ("t", t, 1), ("X", X, 1), ("p", p, 1), ("intrinsics", intrinsics, 1))
     dtype = np.result_type(R.dtype, t.dtype, X.dtype, p.dtype, intrinsics.dtype, np.float32)
     e = np.empty(batch + (2,), dtype=dtype)
     J_pose = np.zeros(batch + (2, 6), dtype=dtype) if with_J_pose else None
@@ -334,7 +355,7 @@ def reprojection_error_rotvec(w, t, X, p, intrinsics, *, with_J_pose=True, with_
     X = _input(X, (3,), "X", "reprojection_error_rotvec")
     p = _input(p, (2,), "p", "reprojection_error_rotvec")
     intrinsics = _input(intrinsics, (4,), "intrinsics", "reprojection_error_rotvec")
-    batch = np.broadcast_shapes(w.shape[:w.ndim - 1], t.shape[:t.ndim - 1], X.shape[:X.ndim - 1], p.shape[:p.ndim - 1], intrinsics.shape[:intrinsics.ndim - 1])
+    batch = _batch("reprojection_error_rotvec", ("w", w, 1), ("t", t, 1), ("X", X, 1), ("p", p, 1), ("intrinsics", intrinsics, 1))
     dtype = np.result_type(w.dtype, t.dtype, X.dtype, p.dtype, intrinsics.dtype, np.float32)
     e = np.empty(batch + (2,), dtype=dtype)
     J_pose = np.zeros(batch + (2, 6), dtype=dtype) if with_J_pose else None
