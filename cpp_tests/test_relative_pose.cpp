@@ -2,8 +2,8 @@
 // finite differences under the perturbation each header documents, against an
 // independent residual, and for consistency across requested-Jacobian subsets
 // (kernel_harness.h); then, on purpose, at the angles where Log is delicate: exactly 0,
-// 1e-9, 1e-5 rad, and π − 1e-3 … π − 1e-6, in double and float, against a long double
-// reference.
+// 1e-9, 1e-5 rad, π − 1e-3 … π − 1e-6 and exactly π, in double and float, against a
+// long double reference.
 //
 // Independent references: SE(3) Exp is the matrix exponential of the twist
 // (manifold_fd.h); Log's rotation is Eigen::AngleAxis of the matrix (Eigen's quaternion
@@ -14,8 +14,11 @@
 #include <cstddef>
 #include <cstdio>
 #include <tuple>
+#include <type_traits>
+#include <vector>
 
 #include <Eigen/Core>
+#include <Eigen/Eigenvalues>
 #include <Eigen/Geometry>
 #include <Eigen/LU>
 #include <gtest/gtest.h>
@@ -383,3 +386,151 @@ void CheckExpKernels() {
 
 TEST(Se3ExpKernels, Double) { slamjac_test::relative_pose::CheckExpKernels<double>(); }
 TEST(Se3ExpKernels, Float) { slamjac_test::relative_pose::CheckExpKernels<float>(); }
+
+// ---------------------------------------------------------------------------------------
+// Log at a rotation of exactly π and just below it: Se3Log and the exact relative-pose
+// kernels, double and float. At θ = π, ω and −ω are the same rotation; the kernels
+// return ω = π·n with n's component of largest magnitude positive (derive/lie.py,
+// so3_log_stable). The poses other than the one carrying E are the identity, so each
+// kernel's Log(E) is E's, and its Jacobians are ±J_r(e)⁻¹ times I or Ad_{E⁻¹} (the
+// Lie-group rule's identities; J_r from the matrix exponential, in long double, at the
+// kernel's own e). References share no formula with the kernels: at π the axis is the
+// unit eigenvector of (R + Rᵀ)/2 for its largest eigenvalue (SelfAdjointEigenSolver),
+// v = J_l(ω)⁻¹·t by a linear solve with J_l from the matrix exponential.
+// ---------------------------------------------------------------------------------------
+namespace slamjac_test {
+namespace relative_pose {
+
+// E = (R, t) placed as each kernel's Log argument; J_i, J_j as ±J_r⁻¹·(I or Ad_{E⁻¹}).
+enum class AtPi { kSe3Log, kRight, kLeft, kG2o };
+
+template <typename S>
+void CallAtPi(AtPi which, const Pose<S>& E, Vec6<S>* r, Mat6<S>* J1, Mat6<S>* J2) {
+  const Mat3<S> I = Mat3<S>::Identity();
+  const Vec3<S> z = Vec3<S>::Zero();
+  switch (which) {
+    case AtPi::kSe3Log: *r = slamjac::Se3Log<S>(E.R, E.t, J1, J2); break;
+    case AtPi::kRight: *r = slamjac::RelativePoseErrorSe3Right<S>(I, z, E.R, E.t, I, z, J1, J2); break;
+    case AtPi::kLeft: *r = slamjac::RelativePoseErrorSe3Left<S>(I, z, E.R, E.t, I, z, J1, J2); break;
+    case AtPi::kG2o: *r = slamjac::RelativePoseErrorG2o<S>(I, z, I, z, E.R, E.t, J1, J2); break;
+  }
+}
+
+// The two Jacobians each kernel returns, from J_r(e)⁻¹ and Ad_{E⁻¹} (see above):
+// Se3Log: J_right = J_r⁻¹, J_left = J_l⁻¹ = J_r⁻¹·Ad_{E⁻¹}; Right (x_j = E):
+// J_i = −J_r⁻¹·Ad_{E⁻¹}, J_j = J_r⁻¹; Left (x_j = E): J_i = −J_r⁻¹·Ad_{E⁻¹},
+// J_j = J_r⁻¹·Ad_{E⁻¹}; g2o (z = E, Log(x_j⁻¹·z·x_i), left): J_i = J_r⁻¹,
+// J_j = −J_r⁻¹·Ad_{E⁻¹}.
+inline void ReferenceJacobiansAtPi(AtPi which, const Mat6<LD>& Jr_inv, const Mat6<LD>& Ad_inv,
+                                   Mat6<LD>* J1, Mat6<LD>* J2) {
+  switch (which) {
+    case AtPi::kSe3Log: *J1 = Jr_inv; *J2 = Jr_inv * Ad_inv; break;
+    case AtPi::kRight: *J1 = -Jr_inv * Ad_inv; *J2 = Jr_inv; break;
+    case AtPi::kLeft: *J1 = -Jr_inv * Ad_inv; *J2 = Jr_inv * Ad_inv; break;
+    case AtPi::kG2o: *J1 = Jr_inv; *J2 = -Jr_inv * Ad_inv; break;
+  }
+}
+
+template <typename S>
+Mat3<S> RotationAbout(const Vec3<S>& n, S angle) {    // Rodrigues
+  const Mat3<S> K = Hat<S>(n);
+  return Mat3<S>::Identity() + std::sin(angle) * K + (S(1) - std::cos(angle)) * (K * K);
+}
+
+// Tolerances (relative to max(1, max|reference|)). At π the axis has a direction error
+// ≈ ε and θ is exact: measured worst residual 2.3e-16 / 1.1e-7 and Jacobians 2.8e-16 /
+// 1.3e-7 (double / float, GCC 12 -O2); tolerances about 15× above. Below π in float the
+// matrix is within rounding of one at π: checked through Exp(ω) = R and |ω| instead of
+// the sign.
+template <typename S>
+struct PiTolerance;
+template <>
+struct PiTolerance<double> {
+  static constexpr double kResidual = 4e-15, kJacobian = 4e-15;
+};
+template <>
+struct PiTolerance<float> {
+  static constexpr double kResidual = 2e-6, kJacobian = 2e-6;
+};
+
+template <typename S>
+void CheckLogAtPi(AtPi which) {
+  Sampler sampler(31u);
+  std::vector<Vec3<double>> axes = {Vec3<double>::UnitX(), Vec3<double>::UnitY(), Vec3<double>::UnitZ()};
+  for (int k = 0; k < 12; ++k) axes.push_back(sampler.UnitVector());
+  const Vec3<S> t(S(0.3), S(-0.7), S(0.45));
+  double worst_r = 0, worst_j = 0;
+  for (const double delta : {0.0, 1e-12, 1e-9}) {
+    for (const Vec3<double>& n : axes) {
+      // Exactly π: R = 2·n·nᵀ − I, exactly symmetric in S (n_i·n_j = n_j·n_i).
+      const Vec3<S> n_s = n.cast<S>();
+      const Mat3<S> R = delta == 0.0 ? Mat3<S>(S(2) * n_s * n_s.transpose() - Mat3<S>::Identity())
+                                     : RotationAbout<long double>(n.cast<LD>(), LD(kPi) - LD(delta)).cast<S>();
+      const Pose<S> E{R, t};
+      Vec6<S> r;
+      Mat6<S> J1, J2;
+      CallAtPi<S>(which, E, &r, &J1, &J2);
+      ASSERT_TRUE(r.allFinite() && J1.allFinite() && J2.allFinite()) << "delta " << delta << " axis " << n.transpose();
+      const Pose<LD> E_ld{R.template cast<LD>(), t.template cast<LD>()};
+      Vec3<LD> w_ref;
+      if (delta == 0.0 || std::is_same<S, float>::value) {
+        // ±n from the symmetric part; at π the documented sign, else the kernel's own
+        // (in float, below π is within rounding of π: either sign is a Log of R)
+        const Eigen::SelfAdjointEigenSolver<Mat3<LD>> eig((E_ld.R + E_ld.R.transpose()) / LD(2));
+        Vec3<LD> axis = eig.eigenvectors().col(2);
+        int k = 0;
+        axis.cwiseAbs().maxCoeff(&k);
+        if (delta == 0.0) {
+          if (axis(k) < 0) axis = -axis;
+        } else if (axis.dot(r.template head<3>().template cast<LD>()) < 0) {
+          axis = -axis;
+        }
+        const LD angle = delta == 0.0 ? LD(kPi) : r.template head<3>().template cast<LD>().norm();
+        w_ref = angle * axis;
+        if (delta != 0.0) {   // float below π: |ω| and Exp(ω) = R instead
+          EXPECT_NEAR(double(angle), kPi - delta, 1e-6);
+          const Mat3<LD> back = So3Exp<LD>(r.template head<3>().template cast<LD>());
+          EXPECT_LE(double((back - E_ld.R).cwiseAbs().maxCoeff()), 1e-6);
+        }
+      } else {
+        w_ref = ReferenceLog<LD>(E_ld).template head<3>();
+      }
+      Vec6<LD> r_ref;
+      r_ref << w_ref, LeftJacobianFromExpm<LD>(w_ref).lu().solve(E_ld.t);
+      const double err_r = double((r.template cast<LD>() - r_ref).cwiseAbs().maxCoeff() /
+                                  std::max<LD>(1, r_ref.cwiseAbs().maxCoeff()));
+      EXPECT_LE(err_r, PiTolerance<S>::kResidual) << "delta " << delta << " axis " << n.transpose()
+                                                   << "\n r " << r.transpose() << "\n ref " << r_ref.transpose();
+      worst_r = std::max(worst_r, err_r);
+      // Jacobians at the kernel's own e (its sign), in long double
+      const Mat6<LD> Jr_inv = RightJacobianFromExpm<LD>(r.template cast<LD>()).inverse();
+      const Mat6<LD> Ad_inv = Adjoint<LD>(Inverse(E_ld));
+      Mat6<LD> ref1, ref2;
+      ReferenceJacobiansAtPi(which, Jr_inv, Ad_inv, &ref1, &ref2);
+      for (const auto& pair : {std::make_pair(&J1, &ref1), std::make_pair(&J2, &ref2)}) {
+        const double err_j = double((pair.first->template cast<LD>() - *pair.second).cwiseAbs().maxCoeff() /
+                                    std::max<LD>(1, pair.second->cwiseAbs().maxCoeff()));
+        EXPECT_LE(err_j, PiTolerance<S>::kJacobian) << "delta " << delta << " axis " << n.transpose();
+        worst_j = std::max(worst_j, err_j);
+      }
+    }
+  }
+  std::printf("[ accuracy ] %s Log at and just below π (kernel %d): residual %.2g, Jacobians %.2g\n",
+              Precision<S>::kName, static_cast<int>(which), worst_r, worst_j);
+}
+
+}  // namespace relative_pose
+}  // namespace slamjac_test
+
+namespace {
+using slamjac_test::relative_pose::AtPi;
+using slamjac_test::relative_pose::CheckLogAtPi;
+}  // namespace
+TEST(LogAtPi, Se3LogDouble) { CheckLogAtPi<double>(AtPi::kSe3Log); }
+TEST(LogAtPi, Se3LogFloat) { CheckLogAtPi<float>(AtPi::kSe3Log); }
+TEST(LogAtPi, RightDouble) { CheckLogAtPi<double>(AtPi::kRight); }
+TEST(LogAtPi, RightFloat) { CheckLogAtPi<float>(AtPi::kRight); }
+TEST(LogAtPi, LeftDouble) { CheckLogAtPi<double>(AtPi::kLeft); }
+TEST(LogAtPi, LeftFloat) { CheckLogAtPi<float>(AtPi::kLeft); }
+TEST(LogAtPi, G2oDouble) { CheckLogAtPi<double>(AtPi::kG2o); }
+TEST(LogAtPi, G2oFloat) { CheckLogAtPi<float>(AtPi::kG2o); }

@@ -343,35 +343,47 @@ def _no_let(name, value):
 
 
 def so3_log_stable(R, let=_no_let) -> sp.Matrix:
-    """Log(R) for |ω| ∈ [0, π), accurate on the whole range (so3_log loses digits near π).
+    """Log(R) for every proper rotation, |ω| ∈ [0, π], accurate on the whole range.
 
     With c = (tr R − 1)/2 = cos θ and a = vee(R − Rᵀ)/2 = sin θ·n:
     * c ≥ 0 (θ ≤ π/2): ω = (θ/sin θ)·a, the coefficient a SeriesFunction of u = 1 − c
       (θ/sin θ ≤ π/2 here, and acos is well conditioned);
     * c < 0 (θ > π/2): a = sin θ·n is small near π, but B = (R + Rᵀ)/2 − c·I =
-      (1 − c)·n nᵀ, so B·a = (1 − c)(nᵀa)·n points along ±n with the sign of a and a
-      direction error of only ≈ ε·|a|/|a| = ε (B kills the error of a across n);
-      θ = atan2(|a|, c) has an absolute error ≈ ε. So ω = θ·(B·a)/|B·a|.
-    At θ = π exactly, a = 0: Log is not unique (±π·n) and this branch is 0/0 (NaN).
+      (1 − c)·n nᵀ, and its column b = B·e_k with the largest diagonal B_kk is
+      (1 − c)·n_k·n with |n_k| ≥ 1/√3: b/|b| = ±n with a direction error ≈ ε, down to
+      θ = π exactly, where a = 0. The sign s = ±1 makes bᵀa ≥ 0 (s·b points along
+      sin θ·n, i.e. along n), and θ = atan2(|a|, c) has an absolute error ≈ ε. So
+      ω = θ·s·b/|b|.
+    At θ = π, ω and −ω are the same rotation. There a = 0 (or rounding noise), and the
+    sign chosen is deterministic: s = +1 where bᵀa = 0, i.e. ω = π·n with n_k > 0 for
+    the first k of largest B_kk (the largest |n_k|). Where rounding leaves a ≠ 0 at a
+    rotation within rounding of π, s follows the sign of that noise: either answer is a
+    Log of R to rounding.
     ``let(name, value)`` names the intermediate quantities (kernel.let inside a kernel).
     """
     R = sp.Matrix(R)
     c = let("cos", sp.Matrix([(R[0, 0] + R[1, 1] + R[2, 2] - 1) / 2]))[0]
     a = let("sin_axis", vee(R - R.T) / 2)
     B = (R + R.T) / 2 - c * sp.eye(3)
-    Ba = let("axis_pi", B * a)
+    # b: the column of B with the largest diagonal entry B_kk = R_kk − c (the first on
+    # ties), chosen by comparing R's diagonal
+    largest = ((R[0, 0] >= R[1, 1]) & (R[0, 0] >= R[2, 2]), R[1, 1] >= R[2, 2], True)
+    b = let("axis_pi", sp.Matrix([sp.Piecewise(*[(B[k, j], largest[j]) for j in range(3)])
+                                  for k in range(3)]))
+    sign = let("axis_sign", sp.Matrix([sp.Piecewise((-1, b.dot(a) < 0), (1, True))]))[0]
     theta = let("angle", sp.Matrix([sp.atan2(sp.sqrt(a.dot(a)), c)]))[0]
     near_pi = c < 0
-    scale = sp.Piecewise((theta / sp.sqrt(Ba.dot(Ba)), near_pi), (ThetaOverSinOfU(1 - c), True))
-    direction = [sp.Piecewise((Ba[k], near_pi), (a[k], True)) for k in range(3)]
+    scale = sp.Piecewise((sign * theta / sp.sqrt(b.dot(b)), near_pi), (ThetaOverSinOfU(1 - c), True))
+    direction = [sp.Piecewise((b[k], near_pi), (a[k], True)) for k in range(3)]
     return sp.Matrix([scale * d for d in direction])
 
 
 def se3_log(R, t, let=_no_let) -> sp.Matrix:
-    """Log(R, t) = [ω; J_l(ω)⁻¹·t] with ω = so3_log_stable(R), for |ω| < π (see there).
+    """Log(R, t) = [ω; J_l(ω)⁻¹·t] with ω = so3_log_stable(R), for |ω| ∈ [0, π] (see
+    there, also for the sign chosen at θ = π).
 
-    J_l(ω)⁻¹ = I − ½[ω]× + k(θ²)[ω]×², k = (1 − (θ/2)cot(θ/2))/θ², is finite up to
-    |ω| = 2π, so the translation part is as accurate as ω.
+    J_l(ω)⁻¹ = I − ½[ω]× + k(θ²)[ω]×², k = (1 − (θ/2)cot(θ/2))/θ², is finite for
+    |ω| < 2π (k = 1/π² at |ω| = π), so the translation part is as accurate as ω.
     """
     w = let("w", so3_log_stable(R, let))
     t = sp.Matrix(t)

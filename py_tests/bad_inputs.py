@@ -9,9 +9,9 @@ come from generated/kernels.json alone, so every kernel of every family gets the
 * +Inf and −Inf in each input entry: no exception and outputs of the documented shapes
   (what they hold is unspecified; the C++ run must agree with NumPy entry by entry);
 * each rotation input set to the identity (angle 0) and to exact rotations by π about
-  x, y and z, and to π − 1e-6 about a generic axis: every output finite — except where the
-  family documents otherwise (the SE(3) Log at a relative angle of exactly π: NaN); and
-  pushed off orthonormal by noise of 1e-6 and 1e-2 per entry: every output finite.
+  x, y and z, and to π − 1e-6 about a generic axis: every output finite (a Log at a
+  relative angle of exactly π included); and pushed off orthonormal by noise of 1e-6 and
+  1e-2 per entry: every output finite.
 
 Family cases (FAMILY_CASES) add what each family's preconditions name: zero and negative
 depth, points at infinity, degenerate lines, non-unit quaternions, an exact π in a Log.
@@ -132,7 +132,7 @@ def dependence(evaluate, meta, inputs, name, index):
     return masks
 
 
-def generic_cases(meta, inputs, evaluate, documented_log_at_pi=None):
+def generic_cases(meta, inputs, evaluate):
     cases = []
     for name, index in _entries(inputs, meta):
         where = f"{name}{list(index) if index else ''}"
@@ -154,11 +154,9 @@ def generic_cases(meta, inputs, evaluate, documented_log_at_pi=None):
                               kind="rotation"))
         for label, R in specials.items():
             x = dict(inputs, **{rot: R.copy()})
-            nonfinite = documented_log_at_pi is not None and documented_log_at_pi(meta, x)
             # (no FD check here: a rotation swapped in breaks the geometry the family's
             # FD scale model assumes; the family cases below place their points for it)
-            cases.append(Case(meta["name"], f"{rot} at {label}", x,
-                              residual_not_finite if nonfinite else all_finite, kind="rotation"))
+            cases.append(Case(meta["name"], f"{rot} at {label}", x, all_finite, kind="rotation"))
     return cases
 
 
@@ -206,15 +204,25 @@ def _photometric(meta, base):
     return cases
 
 
-def _relative_rotation_is_pi(meta, x):
-    """The rotation whose Log the kernel takes, at an angle of exactly π (trace −1)?"""
+def _log_at_pi(meta, inputs, outputs, f32=False):
+    """At a relative rotation of exactly π about x (diag(1, −1, −1); the other rotations the
+    identity): finite, and the documented Log ω = (π, 0, 0) (its largest component
+    positive), v = J_l(ω)⁻¹·t_E for the translation t_E of the pose E whose Log the kernel
+    takes (numeric.py's SE(3) products and J_l)."""
+    all_finite(meta, inputs, outputs)
+    x = {k: (np.asarray(v, np.float32).astype(float) if f32 else np.asarray(v, dtype=float))
+         for k, v in inputs.items()}
     if meta["name"] == "Se3Log":
-        E = x["R"]
-    elif meta["name"] == "RelativePoseErrorG2o":
-        E = x["R_j"].T @ x["R_ij"] @ x["R_i"]
+        E = (x["R"], x["t"])
     else:
-        E = x["R_ij"].T @ x["R_i"].T @ x["R_j"]
-    return bool(np.trace(E) == -1.0)
+        xi, xj, z = (x["R_i"], x["t_i"]), (x["R_j"], x["t_j"]), (x["R_ij"], x["t_ij"])
+        if meta["name"] == "RelativePoseErrorG2o":       # Log(x_j⁻¹·z·x_i)
+            E = N.se3_compose(N.se3_inverse(xj), N.se3_compose(z, xi))
+        else:                                           # Log(z⁻¹·x_i⁻¹·x_j)
+            E = N.se3_compose(N.se3_inverse(z), N.se3_compose(N.se3_inverse(xi), xj))
+    assert np.trace(E[0]) == -1.0 and E[0][0, 0] == 1.0        # exactly π about x
+    w = np.array([math.pi, 0.0, 0.0])
+    close(outputs[0], np.concatenate([w, np.linalg.solve(N.so3_left_jacobian(w), E[1])]), 1e-13, f32)
 
 
 def _se3_exp(meta, base):
@@ -250,7 +258,7 @@ def _relative_pose(meta, base):
     # not for the kernels whose Jacobians are documented approximations
     exact = "Approximate" not in meta["name"]
     for label, R, check, fd in (
-            ("relative angle exactly pi", PI_ROTATIONS["pi_x"], residual_not_finite, False),
+            ("relative angle exactly pi", PI_ROTATIONS["pi_x"], _log_at_pi, False),
             ("relative angle pi - 1e-6", N.so3_exp((math.pi - 1e-6) * GENERIC_AXIS), "accurate", False),
             ("relative angle pi - 1e-2", N.so3_exp((math.pi - 1e-2) * GENERIC_AXIS), "accurate", exact),
             ("relative angle 0", np.eye(3), "accurate", exact)):
@@ -362,4 +370,3 @@ def _imu(meta, base):
 FAMILY_CASES = {"reprojection": _reprojection, "photometric": _photometric,
                 "relative_pose": _relative_pose, "line": _line, "quaternion": _quaternion,
                 "imu": _imu}
-DOCUMENTED_LOG_AT_PI = {"relative_pose": _relative_rotation_is_pi}

@@ -68,8 +68,7 @@ def base_sample(meta):
 
 def cases_for(meta):
     base = base_sample(meta)
-    log_at_pi = B.DOCUMENTED_LOG_AT_PI.get(meta["family"])
-    cases = B.generic_cases(meta, base, python_evaluate, log_at_pi)
+    cases = B.generic_cases(meta, base, python_evaluate)
     family = B.FAMILY_CASES.get(meta["family"])
     if family is not None:
         cases += family(meta, base)

@@ -232,17 +232,6 @@ def test_delicate_angles_against_finite_differences(name, angle):
         assert np.abs(J - fd).max() <= 1e-6 * np.abs(fd).max(), (angle, np.abs(J - fd).max())
 
 
-def test_python_kernel_at_exactly_pi_is_nan_as_documented():
-    # x_i = x_j = I and z = a rotation by exactly π about x (diag(1, −1, −1), exact in
-    # binary): Log is not unique there and the kernels document NaN.
-    I, zero = np.eye(3), np.zeros(3)
-    Rz = np.diag([1.0, -1.0, -1.0])
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)
-        r = _kernel("RelativePoseErrorSe3Left")(I, zero, I, zero, Rz, np.array([0.3, 0.2, 0.1]))[0]
-    assert not np.all(np.isfinite(r))
-
-
 @pytest.mark.parametrize("order, exponent", [(1, 2), (0, 1)])
 def test_approximate_jacobians_error_grows_as_stated(order, exponent):
     # J_r⁻¹ = I + ½ad_e + (1/12)ad_e² + O(|e|⁴): dropping from order 1 leaves (1/12)ad_e²·A,

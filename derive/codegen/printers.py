@@ -86,6 +86,9 @@ class CppPrinter(_Base):
     """Scalar-templated C++: literals as Scalar(...), unqualified math (std:: brought in
     with using-declarations so argument-dependent lookup also finds e.g. Jet overloads)."""
 
+    def _print_And(self, e):
+        return " && ".join(f"({self._print(a)})" for a in e.args)
+
     def number(self, value) -> str:
         value = sp.sympify(value)
         if value.is_Integer:
@@ -98,6 +101,10 @@ class PythonPrinter(_Base):
     inputs stay float32 under NumPy's promotion rules)."""
 
     func_prefix = "np."
+
+    def _print_And(self, e):
+        # elementwise over a batch (Python's `and` is not); & binds tighter than >=
+        return " & ".join(f"({self._print(a)})" for a in e.args)
 
     def number(self, value) -> str:
         value = sp.sympify(value)

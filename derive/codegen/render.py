@@ -334,7 +334,10 @@ def python_body(ir: KernelIR) -> Body:
             lines.append(f"{pad}    {target} = {series}")
             lines.append(f"{pad}else:")
             lines.append(f"{pad}    {target}_arg = np.maximum({arg}, {thr})  # keeps the unused branch finite")
-            lines.append(f"{pad}    {target} = np.where({arg} < {thr}, {series}, {closed})")
+            # errstate: a point whose select takes another branch may sit at this
+            # function's singularity (θ/sin θ of u at θ = π), and np.where evaluates both
+            lines.append(f"{pad}    with np.errstate(divide=\"ignore\", invalid=\"ignore\"):")
+            lines.append(f"{pad}        {target} = np.where({arg} < {thr}, {series}, {closed})")
             lines.append(f"{pad}    del {target}_arg")
             statement(pad, arg, closed)
         elif it.kind == "select":

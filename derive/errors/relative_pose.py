@@ -39,12 +39,15 @@ _T_Z = Input("t_ij", "vector", (3,), "translation of the measurement z_ij")
 _INPUTS = (_R_I, _T_I, _R_J, _T_J, _R_Z, _T_Z)
 
 _PI = (
-    "Finite and accurate for every relative rotation angle θ of E in [0, π): at θ = 0 and "
-    "near it the coefficients switch to Taylor series; for θ > π/2 the rotation axis is "
-    "read from the symmetric part of E's rotation (accurate to rounding up to π − 1e-6 "
-    "in double and float). At θ = π exactly Log is not unique (±π·n) and the residual is "
-    "NaN; J_r⁻¹(e) itself stays finite up to |ω| = 2π. Rotations must be proper "
-    "(RᵀR = I, det R = 1)."
+    "Finite and accurate for every relative rotation angle θ of E in [0, π], π included, "
+    "in double and float: at θ = 0 and near it the coefficients switch to Taylor series; "
+    "for θ > π/2 the rotation axis is read from the symmetric part of E's rotation (its "
+    "column with the largest diagonal entry), accurate to rounding up to and at θ = π. "
+    "At θ = π, where ω and −ω are the same rotation, ω = π·n with the component n_k of "
+    "largest magnitude positive (the first k of largest R_kk), and the Jacobians are the "
+    "limit from below on that side (J_r⁻¹ is finite for |ω| < 2π; here |ω| ≤ π). Within "
+    "rounding of π the sign follows the rotation's rounded antisymmetric part. Rotations "
+    "must be proper (RᵀR = I, det R = 1)."
 )
 
 _CONVENTIONS_COMMON = (
