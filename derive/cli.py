@@ -79,11 +79,17 @@ def _parser() -> argparse.ArgumentParser:
                    help="derive and audit the families in N parallel processes (default: the "
                         f"CPUs available, at most {driver.MAX_DEFAULT_JOBS}; the output is the "
                         "same for every N)")
+    g.add_argument("--no-cache", action="store_true",
+                   help="derive everything from scratch: neither read nor write the "
+                        "derivation cache (.slamjac-cache/ in the source tree, or "
+                        "SLAMJAC_CACHE_DIR)")
     c = sub.add_parser("check", help="fail if generated/ is not what derive/ and templates/ produce")
     c.add_argument("--out", type=Path, default=DEFAULT_OUT, help="folder to check (default: generated)")
     c.add_argument("-j", "--jobs", type=_jobs, default=None, metavar="N",
                    help="derive and audit the families in N parallel processes (default: as "
                         "for generate)")
+    c.add_argument("--no-cache", action="store_true",
+                   help="derive everything from scratch (as CI does), not from the cache")
     a = sub.add_parser("audit", help="print the audit of the notes' hand formulas")
     a.add_argument("--json", action="store_true", help="print audit.json instead of a table")
     l = sub.add_parser("list", help="list the kernels")
@@ -118,12 +124,13 @@ def main(argv=None) -> int:
     try:
         if args.command == "generate":
             start = time.perf_counter()
-            files = driver.generate(args.out, args.only, progress, args.jobs)
+            files = driver.generate(args.out, args.only, progress, args.jobs,
+                                   use_cache=not args.no_cache)
             if progress:
                 progress.say(f"wrote {len(files)} files to {args.out} in {time.perf_counter() - start:.1f} s")
             return 0
         if args.command == "check":
-            stale = driver.check(args.out, jobs=args.jobs)
+            stale = driver.check(args.out, jobs=args.jobs, use_cache=not args.no_cache)
             if stale:
                 print(f"slamjac check: {len(stale)} file(s) out of date in {args.out} "
                       f"(run 'slamjac generate'):")

@@ -284,44 +284,81 @@ def _run_job_here(job, with_audit):
     return job, JobResult(audits=[audit.audit_family(name, part, AUDIT_PARTS.get(name, 1))])
 
 
-def _job_text(job, result: JobResult) -> str:
+def _job_text(job, result: JobResult, cached: bool = False) -> str:
     parts = []
     if result.family is not None:
-        parts.append(f"{result.family.name}: {result.family.kernels} kernels derived in "
-                     f"{result.family.seconds:.1f} s")
+        how = "from the cache" if cached else f"derived in {result.family.seconds:.1f} s"
+        parts.append(f"{result.family.name}: {result.family.kernels} kernels {how}")
     for a in result.audits:
         split = AUDIT_PARTS.get(a.family, 1)
         which = f"audit of {a.family}" + (f" (part {job[2] + 1}/{split})" if job[0] == "audit" and split > 1 else "")
-        parts.append(f"{which}: {len(a.findings)} formulas in {a.seconds:.1f} s")
+        how = "from the cache" if cached else f"in {a.seconds:.1f} s"
+        parts.append(f"{which}: {len(a.findings)} formulas {how}")
     return "; ".join(parts)
 
 
-def build_outputs(names: list[str], with_audit: bool, jobs: int | None = None, progress=None):
+def job_modules(job: tuple, with_audit: bool) -> list[str]:
+    """The derive/ modules (dotted, relative to the package) a job's code starts from: the
+    pipeline's, the family's kernel definitions and, if it audits, the audit and the
+    family's transcription. cache.job_key follows their imports from there."""
+    name = job[1]
+    modules = ["codegen.driver", f"errors.{name}"]
+    if job[0] == "audit" or _audited_in_family_job(name, with_audit):
+        modules += ["audit", f"notes.{name}"]
+    return modules
+
+
+def _open_cache(use_cache: bool):
+    if not use_cache:
+        return None
+    from ..cache import JobCache, default_dir
+    return JobCache(default_dir())
+
+
+def _key(job: tuple, with_audit: bool) -> str:
+    from ..cache import job_key
+    from .render import template_dir
+    return job_key(job, with_audit, job_modules(job, with_audit), template_dir())
+
+
+def build_outputs(names: list[str], with_audit: bool, jobs: int | None = None, progress=None,
+                  use_cache: bool = True):
     """{family: FamilyOutput} (and the audit's files) for `names`, `jobs` processes at a time.
 
-    The jobs (see _job_list) run in one pool, longest first. Results are keyed by job and
-    assembled in the notes' order, so the order in which workers finish changes nothing
-    but the progress lines."""
+    The jobs (see _job_list) run in one pool, longest first; a job whose result the
+    derivation cache holds (derive/cache.py; use_cache=False: neither read nor written)
+    is not run. Results are keyed by job and assembled in the notes' order, so the order
+    in which workers finish, and which results came from the cache, change nothing but
+    the progress lines."""
     jobs = default_jobs() if jobs is None else jobs
     work = _job_list(names, with_audit)
     tick = progress.step if hasattr(progress, "step") else None
     results: dict = {}
+    cache = _open_cache(use_cache)
+    keys = {job: _key(job, with_audit) for job in work} if cache else {}
 
-    def report(job, result):
+    def report(job, result, cached=False):
         results[job] = result
-        text = _job_text(job, result)
+        if cache and not cached:
+            cache.put(keys[job], result)
+        text = _job_text(job, result, cached)
         if tick:
             tick(len(results), len(work), text)
         elif progress:
             progress(f"[{len(results)}/{len(work)}] {text}")
 
+    for job in work if cache else ():
+        hit = cache.get(keys[job])
+        if isinstance(hit, JobResult):
+            report(job, hit, cached=True)
+    todo = [job for job in work if job not in results]
     if jobs <= 1:
-        for job in work:
+        for job in todo:
             report(*_run_job((job, with_audit)))
     else:
-        pool = _pool_context().Pool(processes=min(jobs, len(work)), initializer=_worker_init)
+        pool = _pool_context().Pool(processes=min(jobs, len(todo)), initializer=_worker_init)
         try:
-            for job, result in pool.imap_unordered(_run_job, [(j, with_audit) for j in _longest_first(work)]):
+            for job, result in pool.imap_unordered(_run_job, [(j, with_audit) for j in _longest_first(todo)]):
                 report(job, result)
             pool.close()
         except BaseException:
@@ -424,20 +461,22 @@ def write_tree(files: dict[Path, str], root: Path) -> None:
             fh.write(text)
 
 
-def generate(out: Path, only: list[str] | None = None, progress=None, jobs: int | None = None) -> dict[Path, str]:
+def generate(out: Path, only: list[str] | None = None, progress=None, jobs: int | None = None,
+             use_cache: bool = True) -> dict[Path, str]:
     _check_writable(out)
     selected = select_families(only)
     everything = selected == list(families())
     # The staging folder is made first: an unwritable place fails before the work.
     staging = _staging_dir(out)
     try:
-        return _generate_into(out, staging, selected, everything, progress, jobs)
+        return _generate_into(out, staging, selected, everything, progress, jobs, use_cache)
     finally:
         shutil.rmtree(staging, ignore_errors=True)
 
 
-def _generate_into(out: Path, staging: Path, selected, everything, progress, jobs) -> dict[Path, str]:
-    outputs, audit_files = build_outputs(selected, everything, jobs, progress)
+def _generate_into(out: Path, staging: Path, selected, everything, progress, jobs,
+                   use_cache: bool = True) -> dict[Path, str]:
+    outputs, audit_files = build_outputs(selected, everything, jobs, progress, use_cache)
     files = render_files([outputs[name] for name in selected], audit_files)
     if not everything:
         # Partial run: only the selected families' files change; the index files (which
@@ -511,12 +550,13 @@ def _swap_in(staging: Path, out: Path) -> None:
             signal.pthread_sigmask(signal.SIG_SETMASK, old_mask)
 
 
-def check(out: Path, progress=None, jobs: int | None = None) -> list[str]:
-    """Names of files in `out` that differ from a fresh generation (or are missing/extra)."""
+def check(out: Path, progress=None, jobs: int | None = None, use_cache: bool = True) -> list[str]:
+    """Names of files in `out` that differ from a fresh generation (or are missing/extra);
+    use_cache=False derives everything from scratch (as CI does)."""
     if not out.is_dir():
         raise PipelineError(f"nothing to check: {out} is not a folder (run 'slamjac generate')")
     names = list(families())
-    outputs, audit_files = build_outputs(names, True, jobs, progress)
+    outputs, audit_files = build_outputs(names, True, jobs, progress, use_cache)
     fresh = render_files([outputs[n] for n in names], audit_files)
     stale = []
     for rel, text in sorted(fresh.items()):
