@@ -83,7 +83,9 @@ foreach(source IN LISTS SLAMJAC_TEST_SOURCES)
   target_include_directories(${target} PRIVATE "${CMAKE_CURRENT_SOURCE_DIR}")
   target_link_libraries(${target} PRIVATE slamjac::kernels GTest::gtest_main)
   slamjac_test_target_options(${target})
-  gtest_discover_tests(${target} DISCOVERY_TIMEOUT 60)
+  # listing the tests takes well under a second; the limit is only a safety net for a
+  # slow, loaded machine running the sanitizer build (a slow run must pass, not error)
+  gtest_discover_tests(${target} DISCOVERY_TIMEOUT 600)
 endforeach()
 
 # Every generated header must compile on its own (it includes what it uses, and only

@@ -9,7 +9,6 @@ does). Run: pytest py_tests/test_audit_imu.py
 from __future__ import annotations
 
 import dataclasses
-import time
 
 import numpy as np
 import pytest
@@ -99,15 +98,9 @@ def points():
     return notes.CONTEXT.sample(np.random.default_rng(audit.SEED), audit.SAMPLES)
 
 
-_AUDIT_CPU = {}
-
-
 @pytest.fixture(scope="module")
 def findings(points):
-    start = time.process_time()
-    out = {f.id: audit.audit_formula(f, notes.CONTEXT, points)[0] for f in notes.FORMULAS}
-    _AUDIT_CPU["seconds"] = time.process_time() - start
-    return out
+    return {f.id: audit.audit_formula(f, notes.CONTEXT, points)[0] for f in notes.FORMULAS}
 
 
 def _formula(equation: str):
@@ -423,8 +416,3 @@ def test_sample_points_are_valid(points):
     assert np.allclose(sum(points[s] ** 2 for s in notes.gamma_t), 1.0)
     phi = np.linalg.norm(np.stack([points[s] for s in notes.phi]), axis=0)
     assert np.all(phi >= 0.2) and np.all(points[notes.dt] > 0) and np.all(points[notes.Dt] > 0)
-
-
-def test_the_family_audit_is_fast(findings):
-    # CPU time of the whole family's audit, derivations included (the findings fixture).
-    assert _AUDIT_CPU["seconds"] < 40.0

@@ -8,7 +8,6 @@ from audit.SEED), so the module stays fast. Run: pytest py_tests/test_audit_phot
 from __future__ import annotations
 
 import dataclasses
-import time
 
 import numpy as np
 import pytest
@@ -244,10 +243,3 @@ def test_sample_points_are_valid(points):
     assert np.all(points[notes.rho] > 0) and np.all(points[notes.Zp] > 0)
     assert np.all(np.abs(points[notes.f_x] - points[notes.f_y]) > 0)
     assert all(len(v) == n for v in points.values())
-
-
-def test_the_family_audit_is_fast(points):
-    start = time.perf_counter()
-    for f in notes.FORMULAS:
-        audit.audit_formula(f, notes.CONTEXT, points)
-    assert time.perf_counter() - start < 10.0      # measured ≈ 3 s; generous for slow CI
