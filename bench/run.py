@@ -409,6 +409,21 @@ driver.eprint(f"rendered {len(files)} files in {time.perf_counter() - start:.1f}
 """
 
 
+REFERENCE = BENCH / "reference_workload.py"
+REFERENCE_LINE = re.compile(r"reference workload \d+/\d+: ([\d.]+) s wall, ([\d.]+) s CPU")
+
+
+def time_reference_workload() -> dict | None:
+    """bench/reference_workload.py (a fixed SymPy workload, 3 repetitions) run right after
+    a generation, so both see the same machine and load: {"wall_s", "cpu_s"} summed."""
+    r = run([sys.executable, str(REFERENCE)], cwd=ROOT)
+    found = [REFERENCE_LINE.search(line) for line in r.stdout.splitlines()]
+    found = [m for m in found if m]
+    if r.returncode or not found:
+        return None
+    return {"wall_s": sum(float(m.group(1)) for m in found), "cpu_s": sum(float(m.group(2)) for m in found)}
+
+
 def time_generation(repeats: int, no_audit: bool = False) -> list[dict]:
     """no_audit: time derive + render without the audit (NO_AUDIT) instead of `generate`."""
     gen = OUT / "gen"
@@ -419,7 +434,8 @@ def time_generation(repeats: int, no_audit: bool = False) -> list[dict]:
         target = gen / f"run{i}"
         shutil.rmtree(target, ignore_errors=True)
         timefile = gen / f"run{i}.time.txt"
-        base = [sys.executable, "-m", "derive", "generate", "--out", str(target)]
+        # --no-cache: a full derivation every time (the derivation cache would time hits)
+        base = [sys.executable, "-m", "derive", "generate", "--no-cache", "--out", str(target)]
         if no_audit:
             base = [sys.executable, "-c", NO_AUDIT, str(target)]
         if have_time:
@@ -443,15 +459,20 @@ def time_generation(repeats: int, no_audit: bool = False) -> list[dict]:
                 audits[m.group(1)] = audits.get(m.group(1), 0.0) + float(m.group(2))
             if m := RENDER_LINE.match(line.strip()):
                 render = float(m.group(2))
-        rss_kb = None
+        rss_kb, cpu_s = None, None
         try:
-            if m := re.search(r"Maximum resident set size \(kbytes\): (\d+)", timefile.read_text()):
+            text = timefile.read_text()
+            if m := re.search(r"Maximum resident set size \(kbytes\): (\d+)", text):
                 rss_kb = int(m.group(1))
+            times = [float(m.group(1)) for m in re.finditer(r"(?:User|System) time \(seconds\): ([\d.]+)", text)]
+            cpu_s = sum(times) if len(times) == 2 else None
         except OSError:
             pass
+        reference = time_reference_workload()
         files = sum(1 for p in target.rglob("*") if p.is_file()) if target.exists() else 0
         runs.append({"run": i + 1, "no_audit": no_audit, "wall_s": wall, "exit": r.returncode,
                      "load": load, "families": families, "audits": audits, "render_s": render, "peak_rss_kb": rss_kb, "files": files,
+                     "cpu_s": cpu_s, "reference": reference,
                      "stderr_tail": r.stderr.strip().splitlines()[-3:] if r.returncode else []})
         shutil.rmtree(target, ignore_errors=True)
     return runs
@@ -482,9 +503,9 @@ def generation_table(runs: list[dict], have_time: bool, target: bool) -> list[st
     fams = sorted({f for r in runs for f in r["families"]} | {f for r in runs for f in r.get("audits", {})})
     with_audit = any(r.get("audits") for r in runs)
     cols = [f"{f} derive{' / audit' if with_audit else ''} (s)" for f in fams]
-    L.append("| run | wall (s) | " + " | ".join(cols) +
-             " | render (s) | peak RSS (MiB) | files | exit | load before |")
-    L.append("| ---: | ---: | " + " | ".join("---:" for _ in fams) +
+    L.append("| run | wall (s) | CPU (s) | reference wall / CPU (s) | wall ÷ reference wall | " +
+             " | ".join(cols) + " | render (s) | peak RSS (MiB) | files | exit | load before |")
+    L.append("| ---: | ---: | ---: | ---: | ---: | " + " | ".join("---:" for _ in fams) +
              " | ---: | ---: | ---: | ---: | ---: |")
 
     def cell(r, f):
@@ -497,7 +518,11 @@ def generation_table(runs: list[dict], have_time: bool, target: bool) -> list[st
     for r in runs:
         rss = f"{r['peak_rss_kb'] / 1024:.0f}" if r["peak_rss_kb"] else "—"
         render_s = f"{r['render_s']:.1f}" if r["render_s"] is not None else "—"
-        L.append(f"| {r['run']} | {r['wall_s']:.2f} | " +
+        ref = r.get("reference")
+        ref_cell = f"{ref['wall_s']:.2f} / {ref['cpu_s']:.2f}" if ref else "—"
+        ratio = f"{r['wall_s'] / ref['wall_s']:.2f}" if ref else "—"
+        cpu = f"{r['cpu_s']:.1f}" if r.get("cpu_s") is not None else "—"
+        L.append(f"| {r['run']} | {r['wall_s']:.2f} | {cpu} | {ref_cell} | {ratio} | " +
                  " | ".join(cell(r, f) for f in fams) +
                  f" | {render_s} | {rss} | {r['files']} | {r['exit']} | "
                  f"{'—' if r['load'] is None else format(r['load'], '.1f')} |")
@@ -509,7 +534,15 @@ def generation_table(runs: list[dict], have_time: bool, target: bool) -> list[st
         verdict = (f"; target ≤ {GEN_TIME_TARGET_S:g} s: "
                    f"{'✓' if ok and med <= GEN_TIME_TARGET_S else '✗'}"
                    f"{'' if ok else ' (generation FAILED, see Problems)'}")
+    refs = [r["reference"]["wall_s"] for r in runs if r.get("reference")]
     L.append("")
+    if refs:
+        L.append(f"As a ratio to the reference workload (bench/reference_workload.py, a fixed "
+                 f"SymPy job timed right after each run on the same machine): median "
+                 f"{statistics.median(r['wall_s'] / r['reference']['wall_s'] for r in runs if r.get('reference')):.2f}× "
+                 f"its wall time (reference median {statistics.median(refs):.2f} s). The ratio, "
+                 f"not the seconds, is what compares across machines.")
+        L.append("")
     L.append(f"Median wall time {med:.2f} s (min {min(walls):.2f}, max {max(walls):.2f}) over "
              f"{len(runs)} runs{verdict}. Peak RSS "
              f"{max((r['peak_rss_kb'] or 0) for r in runs) / 1024:.0f} MiB "
