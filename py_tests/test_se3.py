@@ -159,15 +159,26 @@ def test_log_rule_equals_plain_differentiation(retraction):
     args = list(ruled.symbols["R"]) + list(ruled.symbols["t"])
     # cse=True: the plain chain rule's expression is large; lambdify shares its subterms.
     modules = [series.numeric_namespace(), "numpy"]
-    f_rule = sp.lambdify(args, ruled.expand_intermediates(ruled.jacobians["J"]), modules=modules, cse=True)
     f_plain = sp.lambdify(args, plain.expand_intermediates(plain.jacobians["J"]), modules=modules, cse=True)
     for x in _twists(12, 11, 3.0)[-6:]:              # generic angles in (0, 3]
         R, t = N.se3_exp(x)
         a = [*R.ravel(), *t]
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)
-            np.testing.assert_allclose(np.array(f_rule(*a), float), np.array(f_plain(*a), float),
-                                       rtol=1e-9, atol=1e-9)
+            np.testing.assert_allclose(_evaluate_in_order(ruled, ruled.jacobians["J"], dict(zip(args, a))),
+                                       np.array(f_plain(*a), float), rtol=1e-9, atol=1e-9)
+
+
+def _evaluate_in_order(derived, M, values):
+    """M of a derivation at one point, its intermediates evaluated one by one in their
+    order (the kernel's own evaluation order) rather than substituted into one tree."""
+    values = dict(values)
+    modules = [series.numeric_namespace(), "numpy"]
+    for sym, expr in derived.intermediates:
+        free = sorted(sp.sympify(expr).free_symbols, key=sp.default_sort_key)
+        values[sym] = float(sp.lambdify(free, expr, modules=modules)(*[values[s] for s in free]))
+    free = sorted(sp.Matrix(M).free_symbols, key=sp.default_sort_key)
+    return np.array(sp.lambdify(free, sp.Matrix(M), modules=modules)(*[values[s] for s in free]), float)
 
 
 @pytest.mark.parametrize("name, side", sorted(GROUP_RETRACTIONS.items()))
