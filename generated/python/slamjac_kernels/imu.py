@@ -179,7 +179,8 @@ def _imu_preintegration_step_chunk(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_
         f1 = 0.5 + arg0*(-0.020833333333333332 + arg0*(0.00026041666666666666 + arg0*(-1.5500992063492063e-06 + arg0*(5.382288910934745e-09 + arg0*(-1.2232474797578965e-11 + arg0*(1.9603324996120133e-14 + arg0*(-2.333729166204778e-17)))))))
     else:
         f1_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
-        f1 = np.where(arg0 < 1.0, 0.5 + arg0*(-0.020833333333333332 + arg0*(0.00026041666666666666 + arg0*(-1.5500992063492063e-06 + arg0*(5.382288910934745e-09 + arg0*(-1.2232474797578965e-11 + arg0*(1.9603324996120133e-14 + arg0*(-2.333729166204778e-17))))))), np.sin(np.sqrt(f1_arg)/2.0)/np.sqrt(f1_arg))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            f1 = np.where(arg0 < 1.0, 0.5 + arg0*(-0.020833333333333332 + arg0*(0.00026041666666666666 + arg0*(-1.5500992063492063e-06 + arg0*(5.382288910934745e-09 + arg0*(-1.2232474797578965e-11 + arg0*(1.9603324996120133e-14 + arg0*(-2.333729166204778e-17))))))), np.sin(np.sqrt(f1_arg)/2.0)/np.sqrt(f1_arg))
         del f1_arg
     tmp10 = f1*dt
     q_inc2 = tmp10*w_mid1
@@ -194,7 +195,8 @@ def _imu_preintegration_step_chunk(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_
         f0 = 1.0 + arg0*(-0.125 + arg0*(0.0026041666666666665 + arg0*(-2.170138888888889e-05 + arg0*(9.68812003968254e-08 + arg0*(-2.691144455467372e-10 + arg0*(5.096864498991235e-13 + arg0*(-7.001187498614334e-16)))))))
     else:
         f0_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
-        f0 = np.where(arg0 < 1.0, 1.0 + arg0*(-0.125 + arg0*(0.0026041666666666665 + arg0*(-2.170138888888889e-05 + arg0*(9.68812003968254e-08 + arg0*(-2.691144455467372e-10 + arg0*(5.096864498991235e-13 + arg0*(-7.001187498614334e-16))))))), np.cos(np.sqrt(f0_arg)/2.0))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            f0 = np.where(arg0 < 1.0, 1.0 + arg0*(-0.125 + arg0*(0.0026041666666666665 + arg0*(-2.170138888888889e-05 + arg0*(9.68812003968254e-08 + arg0*(-2.691144455467372e-10 + arg0*(5.096864498991235e-13 + arg0*(-7.001187498614334e-16))))))), np.cos(np.sqrt(f0_arg)/2.0))
         del f0_arg
     tmp13 = f0*q_inc3
     tmp97 = q_inc1*q_inc2 - tmp13
@@ -304,7 +306,8 @@ def _imu_preintegration_step_chunk(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_
             f2 = 0.16666666666666666 + arg0*(-0.008333333333333333 + arg0*(0.0001984126984126984 + arg0*(-2.7557319223985893e-06 + arg0*(2.505210838544172e-08 + arg0*(-1.6059043836821613e-10 + arg0*(7.647163731819816e-13 + arg0*(-2.8114572543455206e-15 + arg0*(8.22063524662433e-18))))))))
         else:
             f2_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
-            f2 = np.where(arg0 < 1.0, 0.16666666666666666 + arg0*(-0.008333333333333333 + arg0*(0.0001984126984126984 + arg0*(-2.7557319223985893e-06 + arg0*(2.505210838544172e-08 + arg0*(-1.6059043836821613e-10 + arg0*(7.647163731819816e-13 + arg0*(-2.8114572543455206e-15 + arg0*(8.22063524662433e-18)))))))), (np.sqrt(f2_arg) - np.sin(np.sqrt(f2_arg)))/(np.sqrt(f2_arg)*f2_arg))
+            with np.errstate(divide="ignore", invalid="ignore"):
+                f2 = np.where(arg0 < 1.0, 0.16666666666666666 + arg0*(-0.008333333333333333 + arg0*(0.0001984126984126984 + arg0*(-2.7557319223985893e-06 + arg0*(2.505210838544172e-08 + arg0*(-1.6059043836821613e-10 + arg0*(7.647163731819816e-13 + arg0*(-2.8114572543455206e-15 + arg0*(8.22063524662433e-18)))))))), (np.sqrt(f2_arg) - np.sin(np.sqrt(f2_arg)))/(np.sqrt(f2_arg)*f2_arg))
             del f2_arg
         del arg0
         tmp17 = f2*tmp0
@@ -1009,7 +1012,8 @@ def _imu_error_chunk(p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha
         f2 = 0.5 + arg0*(-0.020833333333333332 + arg0*(0.00026041666666666666 + arg0*(-1.5500992063492063e-06 + arg0*(5.382288910934745e-09 + arg0*(-1.2232474797578965e-11 + arg0*(1.9603324996120133e-14 + arg0*(-2.333729166204778e-17)))))))
     else:
         f2_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
-        f2 = np.where(arg0 < 1.0, 0.5 + arg0*(-0.020833333333333332 + arg0*(0.00026041666666666666 + arg0*(-1.5500992063492063e-06 + arg0*(5.382288910934745e-09 + arg0*(-1.2232474797578965e-11 + arg0*(1.9603324996120133e-14 + arg0*(-2.333729166204778e-17))))))), np.sin(np.sqrt(f2_arg)/2.0)/np.sqrt(f2_arg))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            f2 = np.where(arg0 < 1.0, 0.5 + arg0*(-0.020833333333333332 + arg0*(0.00026041666666666666 + arg0*(-1.5500992063492063e-06 + arg0*(5.382288910934745e-09 + arg0*(-1.2232474797578965e-11 + arg0*(1.9603324996120133e-14 + arg0*(-2.333729166204778e-17))))))), np.sin(np.sqrt(f2_arg)/2.0)/np.sqrt(f2_arg))
         del f2_arg
     dq_bg1 = f2*phi_bg0
     dq_bg2 = f2*phi_bg1
@@ -1019,7 +1023,8 @@ def _imu_error_chunk(p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha
         f0 = 1.0 + arg0*(-0.125 + arg0*(0.0026041666666666665 + arg0*(-2.170138888888889e-05 + arg0*(9.68812003968254e-08 + arg0*(-2.691144455467372e-10 + arg0*(5.096864498991235e-13 + arg0*(-7.001187498614334e-16)))))))
     else:
         f0_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
-        f0 = np.where(arg0 < 1.0, 1.0 + arg0*(-0.125 + arg0*(0.0026041666666666665 + arg0*(-2.170138888888889e-05 + arg0*(9.68812003968254e-08 + arg0*(-2.691144455467372e-10 + arg0*(5.096864498991235e-13 + arg0*(-7.001187498614334e-16))))))), np.cos(np.sqrt(f0_arg)/2.0))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            f0 = np.where(arg0 < 1.0, 1.0 + arg0*(-0.125 + arg0*(0.0026041666666666665 + arg0*(-2.170138888888889e-05 + arg0*(9.68812003968254e-08 + arg0*(-2.691144455467372e-10 + arg0*(5.096864498991235e-13 + arg0*(-7.001187498614334e-16))))))), np.cos(np.sqrt(f0_arg)/2.0))
         del f0_arg
     gamma_c0 = f0*gamma_0 - dq_bg1*gamma_1 - dq_bg2*gamma_2 - dq_bg3*gamma_3
     gamma_c1 = dq_bg1*gamma_0 + dq_bg3*gamma_2 + f0*gamma_1 - dq_bg2*gamma_3
@@ -1223,7 +1228,8 @@ def _imu_error_chunk(p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha
                 f1 = -0.125 + arg0*(0.005208333333333333 + arg0*(-6.510416666666667e-05 + arg0*(3.875248015873016e-07 + arg0*(-1.3455722277336862e-09 + arg0*(3.0581186993947412e-12 + arg0*(-4.900831249030033e-15 + arg0*(5.834322915511945e-18)))))))
             else:
                 f1_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
-                f1 = np.where(arg0 < 1.0, -0.125 + arg0*(0.005208333333333333 + arg0*(-6.510416666666667e-05 + arg0*(3.875248015873016e-07 + arg0*(-1.3455722277336862e-09 + arg0*(3.0581186993947412e-12 + arg0*(-4.900831249030033e-15 + arg0*(5.834322915511945e-18))))))), -np.sin(np.sqrt(f1_arg)/2.0)/(4.0*np.sqrt(f1_arg)))
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    f1 = np.where(arg0 < 1.0, -0.125 + arg0*(0.005208333333333333 + arg0*(-6.510416666666667e-05 + arg0*(3.875248015873016e-07 + arg0*(-1.3455722277336862e-09 + arg0*(3.0581186993947412e-12 + arg0*(-4.900831249030033e-15 + arg0*(5.834322915511945e-18))))))), -np.sin(np.sqrt(f1_arg)/2.0)/(4.0*np.sqrt(f1_arg)))
                 del f1_arg
             tmp45 = 2.0*f1
             del f1
@@ -1237,7 +1243,8 @@ def _imu_error_chunk(p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_j, ba_j, bg_j, alpha
                 f3 = -0.020833333333333332 + arg0*(0.0005208333333333333 + arg0*(-4.6502976190476195e-06 + arg0*(2.152915564373898e-08 + arg0*(-6.116237398789482e-11 + arg0*(1.176199499767208e-13 + arg0*(-1.6336104163433445e-16 + arg0*(1.7159773280917484e-19)))))))
             else:
                 f3_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
-                f3 = np.where(arg0 < 1.0, -0.020833333333333332 + arg0*(0.0005208333333333333 + arg0*(-4.6502976190476195e-06 + arg0*(2.152915564373898e-08 + arg0*(-6.116237398789482e-11 + arg0*(1.176199499767208e-13 + arg0*(-1.6336104163433445e-16 + arg0*(1.7159773280917484e-19))))))), np.cos(np.sqrt(f3_arg)/2.0)/(4.0*f3_arg) - np.sin(np.sqrt(f3_arg)/2.0)/(2.0*(np.sqrt(f3_arg)*f3_arg)))
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    f3 = np.where(arg0 < 1.0, -0.020833333333333332 + arg0*(0.0005208333333333333 + arg0*(-4.6502976190476195e-06 + arg0*(2.152915564373898e-08 + arg0*(-6.116237398789482e-11 + arg0*(1.176199499767208e-13 + arg0*(-1.6336104163433445e-16 + arg0*(1.7159773280917484e-19))))))), np.cos(np.sqrt(f3_arg)/2.0)/(4.0*f3_arg) - np.sin(np.sqrt(f3_arg)/2.0)/(2.0*(np.sqrt(f3_arg)*f3_arg)))
                 del f3_arg
             del arg0
             tmp49 = 2.0*f3
@@ -1922,7 +1929,8 @@ def _imu_error_weighted_chunk(sqrt_info, p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_
         f2 = 0.5 + arg0*(-0.020833333333333332 + arg0*(0.00026041666666666666 + arg0*(-1.5500992063492063e-06 + arg0*(5.382288910934745e-09 + arg0*(-1.2232474797578965e-11 + arg0*(1.9603324996120133e-14 + arg0*(-2.333729166204778e-17)))))))
     else:
         f2_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
-        f2 = np.where(arg0 < 1.0, 0.5 + arg0*(-0.020833333333333332 + arg0*(0.00026041666666666666 + arg0*(-1.5500992063492063e-06 + arg0*(5.382288910934745e-09 + arg0*(-1.2232474797578965e-11 + arg0*(1.9603324996120133e-14 + arg0*(-2.333729166204778e-17))))))), np.sin(np.sqrt(f2_arg)/2.0)/np.sqrt(f2_arg))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            f2 = np.where(arg0 < 1.0, 0.5 + arg0*(-0.020833333333333332 + arg0*(0.00026041666666666666 + arg0*(-1.5500992063492063e-06 + arg0*(5.382288910934745e-09 + arg0*(-1.2232474797578965e-11 + arg0*(1.9603324996120133e-14 + arg0*(-2.333729166204778e-17))))))), np.sin(np.sqrt(f2_arg)/2.0)/np.sqrt(f2_arg))
         del f2_arg
     dq_bg1 = f2*phi_bg0
     dq_bg2 = f2*phi_bg1
@@ -1932,7 +1940,8 @@ def _imu_error_weighted_chunk(sqrt_info, p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_
         f0 = 1.0 + arg0*(-0.125 + arg0*(0.0026041666666666665 + arg0*(-2.170138888888889e-05 + arg0*(9.68812003968254e-08 + arg0*(-2.691144455467372e-10 + arg0*(5.096864498991235e-13 + arg0*(-7.001187498614334e-16)))))))
     else:
         f0_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
-        f0 = np.where(arg0 < 1.0, 1.0 + arg0*(-0.125 + arg0*(0.0026041666666666665 + arg0*(-2.170138888888889e-05 + arg0*(9.68812003968254e-08 + arg0*(-2.691144455467372e-10 + arg0*(5.096864498991235e-13 + arg0*(-7.001187498614334e-16))))))), np.cos(np.sqrt(f0_arg)/2.0))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            f0 = np.where(arg0 < 1.0, 1.0 + arg0*(-0.125 + arg0*(0.0026041666666666665 + arg0*(-2.170138888888889e-05 + arg0*(9.68812003968254e-08 + arg0*(-2.691144455467372e-10 + arg0*(5.096864498991235e-13 + arg0*(-7.001187498614334e-16))))))), np.cos(np.sqrt(f0_arg)/2.0))
         del f0_arg
     gamma_c0 = f0*gamma_0 - dq_bg1*gamma_1 - dq_bg2*gamma_2 - dq_bg3*gamma_3
     gamma_c1 = dq_bg1*gamma_0 + dq_bg3*gamma_2 + f0*gamma_1 - dq_bg2*gamma_3
@@ -2465,7 +2474,8 @@ def _imu_error_weighted_chunk(sqrt_info, p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_
                 f1 = -0.125 + arg0*(0.005208333333333333 + arg0*(-6.510416666666667e-05 + arg0*(3.875248015873016e-07 + arg0*(-1.3455722277336862e-09 + arg0*(3.0581186993947412e-12 + arg0*(-4.900831249030033e-15 + arg0*(5.834322915511945e-18)))))))
             else:
                 f1_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
-                f1 = np.where(arg0 < 1.0, -0.125 + arg0*(0.005208333333333333 + arg0*(-6.510416666666667e-05 + arg0*(3.875248015873016e-07 + arg0*(-1.3455722277336862e-09 + arg0*(3.0581186993947412e-12 + arg0*(-4.900831249030033e-15 + arg0*(5.834322915511945e-18))))))), -np.sin(np.sqrt(f1_arg)/2.0)/(4.0*np.sqrt(f1_arg)))
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    f1 = np.where(arg0 < 1.0, -0.125 + arg0*(0.005208333333333333 + arg0*(-6.510416666666667e-05 + arg0*(3.875248015873016e-07 + arg0*(-1.3455722277336862e-09 + arg0*(3.0581186993947412e-12 + arg0*(-4.900831249030033e-15 + arg0*(5.834322915511945e-18))))))), -np.sin(np.sqrt(f1_arg)/2.0)/(4.0*np.sqrt(f1_arg)))
                 del f1_arg
             tmp75 = 2.0*f1
             del f1
@@ -2479,7 +2489,8 @@ def _imu_error_weighted_chunk(sqrt_info, p_i, q_i, v_i, ba_i, bg_i, p_j, q_j, v_
                 f3 = -0.020833333333333332 + arg0*(0.0005208333333333333 + arg0*(-4.6502976190476195e-06 + arg0*(2.152915564373898e-08 + arg0*(-6.116237398789482e-11 + arg0*(1.176199499767208e-13 + arg0*(-1.6336104163433445e-16 + arg0*(1.7159773280917484e-19)))))))
             else:
                 f3_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
-                f3 = np.where(arg0 < 1.0, -0.020833333333333332 + arg0*(0.0005208333333333333 + arg0*(-4.6502976190476195e-06 + arg0*(2.152915564373898e-08 + arg0*(-6.116237398789482e-11 + arg0*(1.176199499767208e-13 + arg0*(-1.6336104163433445e-16 + arg0*(1.7159773280917484e-19))))))), np.cos(np.sqrt(f3_arg)/2.0)/(4.0*f3_arg) - np.sin(np.sqrt(f3_arg)/2.0)/(2.0*(np.sqrt(f3_arg)*f3_arg)))
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    f3 = np.where(arg0 < 1.0, -0.020833333333333332 + arg0*(0.0005208333333333333 + arg0*(-4.6502976190476195e-06 + arg0*(2.152915564373898e-08 + arg0*(-6.116237398789482e-11 + arg0*(1.176199499767208e-13 + arg0*(-1.6336104163433445e-16 + arg0*(1.7159773280917484e-19))))))), np.cos(np.sqrt(f3_arg)/2.0)/(4.0*f3_arg) - np.sin(np.sqrt(f3_arg)/2.0)/(2.0*(np.sqrt(f3_arg)*f3_arg)))
                 del f3_arg
             del arg0
             tmp79 = 2.0*f3

@@ -50,7 +50,7 @@ def _evaluate(chunk, batch, inputs, trailing, outputs):
 def relative_pose_error_se3_left(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=True, with_J_j=True):
     """Relative pose error e = Log(z_ij⁻¹·x_i⁻¹·x_j) with 6×6 Jacobians for x ← Exp(δξ)·x.
 
-    Notes §5.1, eqs 97, 114, 116, 120, 124, 125. Op count: 654 (after CSE).
+    Notes §5.1, eqs 97, 114, 116, 120, 124, 125. Op count: 663 (after CSE).
     Tangent vectors rotation first, ξ = [ω; v]; x = [R t; 0 1]. J_i, J_j = ∂e/∂δξ for
     the left perturbation x ← Exp(δξ)·x of eqs 116–125 (eq 125: J_i =
     −J_r⁻¹(e)·Ad_{x_j⁻¹}, J_j = J_r⁻¹(e)·Ad_{x_j⁻¹}), exact J_r⁻¹.
@@ -71,11 +71,14 @@ def relative_pose_error_se3_left(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=Tru
         J_j (..., 6, 6): d e/d delta for T ← Exp(δξ)·T, δξ = [δω; δv], T = [R t; 0 1] (notes eq 77).
 
     Preconditions: Finite and accurate for every relative rotation angle θ of E in [0,
-    π): at θ = 0 and near it the coefficients switch to Taylor series; for θ > π/2 the
-    rotation axis is read from the symmetric part of E's rotation (accurate to rounding
-    up to π − 1e-6 in double and float). At θ = π exactly Log is not unique (±π·n) and
-    the residual is NaN; J_r⁻¹(e) itself stays finite up to |ω| = 2π. Rotations must be
-    proper (RᵀR = I, det R = 1).
+    π], π included, in double and float: at θ = 0 and near it the coefficients switch to
+    Taylor series; for θ > π/2 the rotation axis is read from the symmetric part of E's
+    rotation (its column with the largest diagonal entry), accurate to rounding up to
+    and at θ = π. At θ = π, where ω and −ω are the same rotation, ω = π·n with the
+    component n_k of largest magnitude positive (the first k of largest R_kk), and the
+    Jacobians are the limit from below on that side (J_r⁻¹ is finite for |ω| < 2π; here
+    |ω| ≤ π). Within rounding of π the sign follows the rotation's rounded antisymmetric
+    part. Rotations must be proper (RᵀR = I, det R = 1).
 
     Non-finite inputs: a NaN in an input entry makes NaN every output entry that depends
     on it; ±Inf gives unspecified, possibly non-finite values. No input raises, traps or
@@ -143,110 +146,107 @@ def _relative_pose_error_se3_left_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i, 
     z_hat_R10 = R_i_0_1*R_j_0_0 + R_i_1_1*R_j_1_0 + R_i_2_1*R_j_2_0
     z_hat_R20 = R_i_0_2*R_j_0_0 + R_i_1_2*R_j_1_0 + R_i_2_2*R_j_2_0
     E_R00 = R_ij_0_0*z_hat_R00 + R_ij_1_0*z_hat_R10 + R_ij_2_0*z_hat_R20
-    z_hat_R02 = R_i_0_0*R_j_0_2 + R_i_1_0*R_j_1_2 + R_i_2_0*R_j_2_2
-    z_hat_R12 = R_i_0_1*R_j_0_2 + R_i_1_1*R_j_1_2 + R_i_2_1*R_j_2_2
-    z_hat_R22 = R_i_0_2*R_j_0_2 + R_i_1_2*R_j_1_2 + R_i_2_2*R_j_2_2
-    E_R12 = R_ij_0_1*z_hat_R02 + R_ij_1_1*z_hat_R12 + R_ij_2_1*z_hat_R22
     z_hat_R01 = R_i_0_0*R_j_0_1 + R_i_1_0*R_j_1_1 + R_i_2_0*R_j_2_1
     z_hat_R11 = R_i_0_1*R_j_0_1 + R_i_1_1*R_j_1_1 + R_i_2_1*R_j_2_1
     z_hat_R21 = R_i_0_2*R_j_0_1 + R_i_1_2*R_j_1_1 + R_i_2_2*R_j_2_1
+    E_R11 = R_ij_0_1*z_hat_R01 + R_ij_1_1*z_hat_R11 + R_ij_2_1*z_hat_R21
+    z_hat_R02 = R_i_0_0*R_j_0_2 + R_i_1_0*R_j_1_2 + R_i_2_0*R_j_2_2
+    z_hat_R12 = R_i_0_1*R_j_0_2 + R_i_1_1*R_j_1_2 + R_i_2_1*R_j_2_2
+    z_hat_R22 = R_i_0_2*R_j_0_2 + R_i_1_2*R_j_1_2 + R_i_2_2*R_j_2_2
+    E_R22 = R_ij_0_2*z_hat_R02 + R_ij_1_2*z_hat_R12 + R_ij_2_2*z_hat_R22
+    e_cos0 = (E_R00 - 1.0 + E_R11 + E_R22)/2.0
+    E_R12 = R_ij_0_1*z_hat_R02 + R_ij_1_1*z_hat_R12 + R_ij_2_1*z_hat_R22
     E_R21 = R_ij_0_2*z_hat_R01 + R_ij_1_2*z_hat_R11 + R_ij_2_2*z_hat_R21
     e_sin_axis0 = (E_R21 - E_R12)/2.0
-    E_R02 = R_ij_0_0*z_hat_R02 + R_ij_1_0*z_hat_R12 + R_ij_2_0*z_hat_R22
-    E_R20 = R_ij_0_2*z_hat_R00 + R_ij_1_2*z_hat_R10 + R_ij_2_2*z_hat_R20
-    e_sin_axis1 = (E_R02 - E_R20)/2.0
     E_R01 = R_ij_0_0*z_hat_R01 + R_ij_1_0*z_hat_R11 + R_ij_2_0*z_hat_R21
-    E_R10 = R_ij_0_1*z_hat_R00 + R_ij_1_1*z_hat_R10 + R_ij_2_1*z_hat_R20
-    del z_hat_R00, z_hat_R10, z_hat_R20
-    tmp122 = E_R01 + E_R10
-    tmp3 = tmp122/2.0
-    del tmp122
-    tmp4 = E_R02 + E_R20
-    del E_R02, E_R20
-    e_sin_axis2 = (E_R10 - E_R01)/2.0
-    del E_R01, E_R10
-    tmp5 = e_sin_axis2/2.0
-    E_R11 = R_ij_0_1*z_hat_R01 + R_ij_1_1*z_hat_R11 + R_ij_2_1*z_hat_R21
     del z_hat_R01, z_hat_R11, z_hat_R21
-    E_R22 = R_ij_0_2*z_hat_R02 + R_ij_1_2*z_hat_R12 + R_ij_2_2*z_hat_R22
+    E_R02 = R_ij_0_0*z_hat_R02 + R_ij_1_0*z_hat_R12 + R_ij_2_0*z_hat_R22
     del z_hat_R02, z_hat_R12, z_hat_R22
-    e_cos0 = (E_R00 - 1.0 + E_R11 + E_R22)/2.0
-    tmp6 = -e_cos0
-    e_axis_pi0 = e_sin_axis0*(E_R00 + tmp6) + e_sin_axis1*tmp3 + tmp4*tmp5
-    del E_R00
+    E_R10 = R_ij_0_1*z_hat_R00 + R_ij_1_1*z_hat_R10 + R_ij_2_1*z_hat_R20
+    E_R20 = R_ij_0_2*z_hat_R00 + R_ij_1_2*z_hat_R10 + R_ij_2_2*z_hat_R20
+    del z_hat_R00, z_hat_R10, z_hat_R20
     with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
-        p0 = np.where(e_cos0 < 0.0, e_axis_pi0, e_sin_axis0)
+        p5 = np.where((E_R00 >= E_R11) & (E_R00 >= E_R22), E_R00 - e_cos0, np.where(E_R11 >= E_R22, E_R01/2.0 + E_R10/2.0, E_R02/2.0 + E_R20/2.0))
+    with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
+        p1 = np.where(e_cos0 < 0.0, p5, e_sin_axis0)
+    e_sin_axis1 = (E_R02 - E_R20)/2.0
+    e_sin_axis2 = (E_R10 - E_R01)/2.0
     e_angle0 = np.atan2(np.sqrt((e_sin_axis0*e_sin_axis0) + (e_sin_axis1*e_sin_axis1) + (e_sin_axis2*e_sin_axis2)), e_cos0)
-    tmp7 = E_R12 + E_R21
-    del E_R12, E_R21
-    e_axis_pi1 = e_sin_axis0*tmp3 + e_sin_axis1*(E_R11 + tmp6) + tmp5*tmp7
-    del E_R11, tmp3, tmp5
-    e_axis_pi2 = e_sin_axis2*(E_R22 + tmp6) + e_sin_axis0*tmp4/2.0 + e_sin_axis1*tmp7/2.0
-    del E_R22, e_sin_axis0, tmp4, tmp6, tmp7
     arg2 = 1.0 - e_cos0
     # θ/sin θ as a function of u = 1 − cos θ: Taylor series below 0.1, closed form above
     if np.all(arg2 < 0.1):
         f3 = 1.0 + arg2*(0.3333333333333333 + arg2*(0.13333333333333333 + arg2*(0.05714285714285714 + arg2*(0.025396825396825397 + arg2*(0.011544011544011544 + arg2*(0.005328005328005328 + arg2*(0.0024864024864024864 + arg2*(0.0011700717583070525 + arg2*(0.0005542445170928143 + arg2*(0.00026392596052038776 + arg2*(0.00012622545937931588 + arg2*(6.058822050207163e-05 + arg2*(2.9172106167664115e-05)))))))))))))
     else:
         f3_arg = np.maximum(arg2, 0.1)  # keeps the unused branch finite
-        f3 = np.where(arg2 < 0.1, 1.0 + arg2*(0.3333333333333333 + arg2*(0.13333333333333333 + arg2*(0.05714285714285714 + arg2*(0.025396825396825397 + arg2*(0.011544011544011544 + arg2*(0.005328005328005328 + arg2*(0.0024864024864024864 + arg2*(0.0011700717583070525 + arg2*(0.0005542445170928143 + arg2*(0.00026392596052038776 + arg2*(0.00012622545937931588 + arg2*(6.058822050207163e-05 + arg2*(2.9172106167664115e-05))))))))))))), np.acos(1.0 - f3_arg)/np.sqrt(f3_arg*(2.0 - f3_arg)))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            f3 = np.where(arg2 < 0.1, 1.0 + arg2*(0.3333333333333333 + arg2*(0.13333333333333333 + arg2*(0.05714285714285714 + arg2*(0.025396825396825397 + arg2*(0.011544011544011544 + arg2*(0.005328005328005328 + arg2*(0.0024864024864024864 + arg2*(0.0011700717583070525 + arg2*(0.0005542445170928143 + arg2*(0.00026392596052038776 + arg2*(0.00012622545937931588 + arg2*(6.058822050207163e-05 + arg2*(2.9172106167664115e-05))))))))))))), np.acos(1.0 - f3_arg)/np.sqrt(f3_arg*(2.0 - f3_arg)))
         del f3_arg
     del arg2
     with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
-        p3 = np.where(e_cos0 < 0.0, e_angle0/np.sqrt((e_axis_pi0*e_axis_pi0) + (e_axis_pi1*e_axis_pi1) + (e_axis_pi2*e_axis_pi2)), f3)
-    del e_angle0, e_axis_pi0, f3
-    e_w0 = p0*p3
-    del p0
+        p6 = np.where((E_R00 >= E_R11) & (E_R00 >= E_R22), E_R01/2.0 + E_R10/2.0, np.where(E_R11 >= E_R22, E_R11 - e_cos0, E_R12/2.0 + E_R21/2.0))
+    del E_R01, E_R10
     with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
-        p1 = np.where(e_cos0 < 0.0, e_axis_pi1, e_sin_axis1)
-    del e_axis_pi1, e_sin_axis1
-    e_w1 = p1*p3
+        p7 = np.where((E_R00 >= E_R11) & (E_R00 >= E_R22), E_R02/2.0 + E_R20/2.0, np.where(E_R11 >= E_R22, E_R12/2.0 + E_R21/2.0, E_R22 - e_cos0))
+    del E_R00, E_R02, E_R11, E_R12, E_R20, E_R21, E_R22
+    with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
+        p0 = np.where(e_sin_axis0*p5 + e_sin_axis1*p6 + e_sin_axis2*p7 < 0.0, -1.0, 1.0)
+    del e_sin_axis0
+    with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
+        p4 = np.where(e_cos0 < 0.0, e_angle0*p0/np.sqrt((p5*p5) + (p6*p6) + (p7*p7)), f3)
+    del e_angle0, f3, p0, p5
+    e_w0 = p1*p4
     del p1
     with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
-        p2 = np.where(e_cos0 < 0.0, e_axis_pi2, e_sin_axis2)
-    del e_axis_pi2, e_cos0, e_sin_axis2
-    e_w2 = p2*p3
-    del p2, p3
-    tmp119 = t_j_0 - t_i_0
-    tmp120 = t_i_1 - t_j_1
-    tmp121 = t_i_2 - t_j_2
-    z_hat_t0 = R_i_0_0*tmp119 - R_i_1_0*tmp120 - R_i_2_0*tmp121
-    tmp116 = z_hat_t0 - t_ij_0
+        p2 = np.where(e_cos0 < 0.0, p6, e_sin_axis1)
+    del e_sin_axis1, p6
+    e_w1 = p2*p4
+    del p2
+    with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
+        p3 = np.where(e_cos0 < 0.0, p7, e_sin_axis2)
+    del e_cos0, e_sin_axis2, p7
+    e_w2 = p3*p4
+    del p3, p4
+    tmp114 = t_j_0 - t_i_0
+    tmp115 = t_i_1 - t_j_1
+    tmp116 = t_i_2 - t_j_2
+    z_hat_t0 = R_i_0_0*tmp114 - R_i_1_0*tmp115 - R_i_2_0*tmp116
+    tmp111 = z_hat_t0 - t_ij_0
     del z_hat_t0
-    z_hat_t1 = R_i_0_1*tmp119 - R_i_1_1*tmp120 - R_i_2_1*tmp121
-    tmp117 = z_hat_t1 - t_ij_1
+    z_hat_t1 = R_i_0_1*tmp114 - R_i_1_1*tmp115 - R_i_2_1*tmp116
+    tmp112 = z_hat_t1 - t_ij_1
     del z_hat_t1
-    z_hat_t2 = R_i_0_2*tmp119 - R_i_1_2*tmp120 - R_i_2_2*tmp121
-    del tmp119, tmp120, tmp121
-    tmp118 = z_hat_t2 - t_ij_2
+    z_hat_t2 = R_i_0_2*tmp114 - R_i_1_2*tmp115 - R_i_2_2*tmp116
+    del tmp114, tmp115, tmp116
+    tmp113 = z_hat_t2 - t_ij_2
     del z_hat_t2
-    E_t0 = R_ij_0_0*tmp116 + R_ij_1_0*tmp117 + R_ij_2_0*tmp118
-    E_t2 = R_ij_0_2*tmp116 + R_ij_1_2*tmp117 + R_ij_2_2*tmp118
+    E_t0 = R_ij_0_0*tmp111 + R_ij_1_0*tmp112 + R_ij_2_0*tmp113
+    E_t2 = R_ij_0_2*tmp111 + R_ij_1_2*tmp112 + R_ij_2_2*tmp113
     arg1 = (e_w0*e_w0) + (e_w1*e_w1) + (e_w2*e_w2)
     # (1 − (θ/2)·cot(θ/2))/θ² as a function of θ²: Taylor series below 1, closed form above
     if np.all(arg1 < 1.0):
         f1 = 0.08333333333333333 + arg1*(0.001388888888888889 + arg1*(3.306878306878307e-05 + arg1*(8.267195767195768e-07 + arg1*(2.08767569878681e-08 + arg1*(5.284190138687493e-10 + arg1*(1.3382536530684679e-11 + arg1*(3.3896802963225827e-13 + arg1*(8.586062056277845e-15 + arg1*(2.174868698558062e-16 + arg1*(5.5090028283602295e-18 + arg1*(1.3954464685812522e-19)))))))))))
     else:
         f1_arg = np.maximum(arg1, 1.0)  # keeps the unused branch finite
-        f1 = np.where(arg1 < 1.0, 0.08333333333333333 + arg1*(0.001388888888888889 + arg1*(3.306878306878307e-05 + arg1*(8.267195767195768e-07 + arg1*(2.08767569878681e-08 + arg1*(5.284190138687493e-10 + arg1*(1.3382536530684679e-11 + arg1*(3.3896802963225827e-13 + arg1*(8.586062056277845e-15 + arg1*(2.174868698558062e-16 + arg1*(5.5090028283602295e-18 + arg1*(1.3954464685812522e-19))))))))))), (1.0 - np.sqrt(f1_arg)*(1.0/np.tan(np.sqrt(f1_arg)/2.0))/2.0)/f1_arg)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            f1 = np.where(arg1 < 1.0, 0.08333333333333333 + arg1*(0.001388888888888889 + arg1*(3.306878306878307e-05 + arg1*(8.267195767195768e-07 + arg1*(2.08767569878681e-08 + arg1*(5.284190138687493e-10 + arg1*(1.3382536530684679e-11 + arg1*(3.3896802963225827e-13 + arg1*(8.586062056277845e-15 + arg1*(2.174868698558062e-16 + arg1*(5.5090028283602295e-18 + arg1*(1.3954464685812522e-19))))))))))), (1.0 - np.sqrt(f1_arg)*(1.0/np.tan(np.sqrt(f1_arg)/2.0))/2.0)/f1_arg)
         del f1_arg
     del arg1
-    E_t1 = R_ij_0_1*tmp116 + R_ij_1_1*tmp117 + R_ij_2_1*tmp118
-    del tmp116, tmp117, tmp118
-    tmp10 = E_t1*e_w0
-    tmp9 = E_t0*e_w1
-    tmp11 = tmp9 - tmp10
-    tmp12 = E_t0*e_w2
-    tmp13 = tmp12 - E_t2*e_w0
-    tmp8 = E_t1*e_w2
-    e3 = E_t0 + tmp8/2.0 - f1*(e_w1*tmp11 + e_w2*tmp13) - E_t2*e_w1/2.0
+    E_t1 = R_ij_0_1*tmp111 + R_ij_1_1*tmp112 + R_ij_2_1*tmp113
+    del tmp111, tmp112, tmp113
+    tmp3 = E_t1*e_w2
+    tmp4 = E_t0*e_w1
+    tmp5 = E_t1*e_w0
+    tmp6 = tmp4 - tmp5
+    tmp7 = E_t0*e_w2
+    tmp8 = tmp7 - E_t2*e_w0
+    e3 = E_t0 + tmp3/2.0 - f1*(e_w1*tmp6 + e_w2*tmp8) - E_t2*e_w1/2.0
     del E_t0
-    tmp14 = tmp8 - E_t2*e_w1
-    del tmp8
-    e4 = E_t1 - tmp12/2.0 + E_t2*e_w0/2.0 - f1*(e_w2*tmp14 - e_w0*tmp11)
-    del E_t1, tmp11, tmp12
-    e5 = E_t2 + tmp9/2.0 - tmp10/2.0 + f1*(e_w0*tmp13 + e_w1*tmp14)
-    del E_t2, f1, tmp10, tmp13, tmp14, tmp9
+    tmp9 = tmp3 - E_t2*e_w1
+    del tmp3
+    e4 = E_t1 - tmp7/2.0 + E_t2*e_w0/2.0 - f1*(e_w2*tmp9 - e_w0*tmp6)
+    del E_t1, tmp6, tmp7
+    e5 = E_t2 + tmp4/2.0 - tmp5/2.0 + f1*(e_w0*tmp8 + e_w1*tmp9)
+    del E_t2, f1, tmp4, tmp5, tmp8, tmp9
     # e: the residual
     e[..., 0] = e_w0
     e[..., 1] = e_w1
@@ -264,278 +264,280 @@ def _relative_pose_error_se3_left_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i, 
             f0 = 0.08333333333333333 + arg0*(0.001388888888888889 + arg0*(3.306878306878307e-05 + arg0*(8.267195767195768e-07 + arg0*(2.08767569878681e-08 + arg0*(5.284190138687493e-10 + arg0*(1.3382536530684679e-11 + arg0*(3.3896802963225827e-13 + arg0*(8.586062056277845e-15 + arg0*(2.174868698558062e-16 + arg0*(5.5090028283602295e-18 + arg0*(1.3954464685812522e-19)))))))))))
         else:
             f0_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
-            f0 = np.where(arg0 < 1.0, 0.08333333333333333 + arg0*(0.001388888888888889 + arg0*(3.306878306878307e-05 + arg0*(8.267195767195768e-07 + arg0*(2.08767569878681e-08 + arg0*(5.284190138687493e-10 + arg0*(1.3382536530684679e-11 + arg0*(3.3896802963225827e-13 + arg0*(8.586062056277845e-15 + arg0*(2.174868698558062e-16 + arg0*(5.5090028283602295e-18 + arg0*(1.3954464685812522e-19))))))))))), (1.0 - np.sqrt(f0_arg)*(1.0/np.tan(np.sqrt(f0_arg)/2.0))/2.0)/f0_arg)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                f0 = np.where(arg0 < 1.0, 0.08333333333333333 + arg0*(0.001388888888888889 + arg0*(3.306878306878307e-05 + arg0*(8.267195767195768e-07 + arg0*(2.08767569878681e-08 + arg0*(5.284190138687493e-10 + arg0*(1.3382536530684679e-11 + arg0*(3.3896802963225827e-13 + arg0*(8.586062056277845e-15 + arg0*(2.174868698558062e-16 + arg0*(5.5090028283602295e-18 + arg0*(1.3954464685812522e-19))))))))))), (1.0 - np.sqrt(f0_arg)*(1.0/np.tan(np.sqrt(f0_arg)/2.0))/2.0)/f0_arg)
             del f0_arg
-        tmp15 = 2.0*f0
-        tmp16 = e_w2*tmp15
-        tmp17 = e_w0*tmp16
-        tmp123 = e_w1 + tmp17
-        tmp18 = tmp123/2.0
-        del tmp123
-        tmp19 = e_w0*e_w1
-        tmp20 = tmp15*tmp19
-        tmp124 = tmp20 - e_w2
-        tmp21 = tmp124/2.0
-        del tmp124
-        tmp22 = f0*tmp1
-        tmp23 = f0*tmp2 - 1.0
-        tmp24 = tmp22 + tmp23
-        tmp25 = R_j_0_1*tmp21 + R_j_0_2*tmp18 - R_j_0_0*tmp24
-        tmp27 = R_j_1_1*tmp21 + R_j_1_2*tmp18 - R_j_1_0*tmp24
-        tmp29 = R_j_2_1*tmp21 + R_j_2_2*tmp18 - R_j_2_0*tmp24
-        tmp125 = e_w2 + tmp20
-        del tmp20
-        tmp31 = tmp125/2.0
-        del tmp125
-        tmp32 = e_w1*tmp16
-        tmp126 = e_w0 - tmp32
-        tmp33 = tmp126/2.0
-        del tmp126
-        tmp34 = f0*tmp0
-        tmp35 = tmp23 + tmp34
-        del tmp23
-        tmp36 = R_j_0_1*tmp35 + R_j_0_2*tmp33 - R_j_0_0*tmp31
-        tmp37 = R_j_1_1*tmp35 + R_j_1_2*tmp33 - R_j_1_0*tmp31
-        tmp38 = R_j_2_1*tmp35 + R_j_2_2*tmp33 - R_j_2_0*tmp31
-        tmp127 = e_w0 + tmp32
-        del tmp32
-        tmp39 = tmp127/2.0
-        del tmp127
-        tmp128 = tmp17 - e_w1
-        del tmp17
-        tmp40 = tmp128/2.0
-        del tmp128
-        tmp41 = tmp22 - 1.0 + tmp34
-        del tmp22, tmp34
-        tmp42 = R_j_0_0*tmp40 + R_j_0_1*tmp39 - R_j_0_2*tmp41
-        tmp44 = R_j_1_0*tmp40 + R_j_1_1*tmp39 - R_j_1_2*tmp41
-        tmp46 = R_j_2_0*tmp40 + R_j_2_1*tmp39 - R_j_2_2*tmp41
-        tmp48 = e_w0*tmp15
+        tmp10 = 2.0*f0
+        tmp11 = e_w2*tmp10
+        tmp12 = e_w0*tmp11
+        tmp117 = e_w1 + tmp12
+        tmp13 = tmp117/2.0
+        del tmp117
+        tmp14 = e_w0*e_w1
+        tmp15 = tmp10*tmp14
+        tmp118 = tmp15 - e_w2
+        tmp16 = tmp118/2.0
+        del tmp118
+        tmp17 = f0*tmp1
+        tmp18 = f0*tmp2 - 1.0
+        tmp19 = tmp17 + tmp18
+        tmp20 = R_j_0_1*tmp16 + R_j_0_2*tmp13 - R_j_0_0*tmp19
+        tmp22 = R_j_1_1*tmp16 + R_j_1_2*tmp13 - R_j_1_0*tmp19
+        tmp24 = R_j_2_1*tmp16 + R_j_2_2*tmp13 - R_j_2_0*tmp19
+        tmp119 = e_w2 + tmp15
+        del tmp15
+        tmp26 = tmp119/2.0
+        del tmp119
+        tmp27 = e_w1*tmp11
+        tmp120 = e_w0 - tmp27
+        tmp28 = tmp120/2.0
+        del tmp120
+        tmp29 = f0*tmp0
+        tmp30 = tmp18 + tmp29
+        del tmp18
+        tmp31 = R_j_0_1*tmp30 + R_j_0_2*tmp28 - R_j_0_0*tmp26
+        tmp32 = R_j_1_1*tmp30 + R_j_1_2*tmp28 - R_j_1_0*tmp26
+        tmp33 = R_j_2_1*tmp30 + R_j_2_2*tmp28 - R_j_2_0*tmp26
+        tmp121 = e_w0 + tmp27
+        del tmp27
+        tmp34 = tmp121/2.0
+        del tmp121
+        tmp122 = tmp12 - e_w1
+        del tmp12
+        tmp35 = tmp122/2.0
+        del tmp122
+        tmp36 = tmp17 - 1.0 + tmp29
+        del tmp17, tmp29
+        tmp37 = R_j_0_0*tmp35 + R_j_0_1*tmp34 - R_j_0_2*tmp36
+        tmp39 = R_j_1_0*tmp35 + R_j_1_1*tmp34 - R_j_1_2*tmp36
+        tmp41 = R_j_2_0*tmp35 + R_j_2_1*tmp34 - R_j_2_2*tmp36
+        tmp43 = e_w0*tmp10
         # d/dx of so3_inv_jacobian_coeff: (1 − (θ/2)·cot(θ/2))/θ² as a function of θ²: Taylor series below 1, closed form above
         if np.all(arg0 < 1.0):
             f2 = 0.001388888888888889 + arg0*(6.613756613756614e-05 + arg0*(2.48015873015873e-06 + arg0*(8.35070279514724e-08 + arg0*(2.6420950693437467e-09 + arg0*(8.029521918410807e-11 + arg0*(2.372776207425808e-12 + arg0*(6.868849645022276e-14 + arg0*(1.9573818287022555e-15 + arg0*(5.5090028283602297e-17 + arg0*(1.5349911154393775e-18 + arg0*(4.241648447555361e-20)))))))))))
         else:
             f2_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
-            f2 = np.where(arg0 < 1.0, 0.001388888888888889 + arg0*(6.613756613756614e-05 + arg0*(2.48015873015873e-06 + arg0*(8.35070279514724e-08 + arg0*(2.6420950693437467e-09 + arg0*(8.029521918410807e-11 + arg0*(2.372776207425808e-12 + arg0*(6.868849645022276e-14 + arg0*(1.9573818287022555e-15 + arg0*(5.5090028283602297e-17 + arg0*(1.5349911154393775e-18 + arg0*(4.241648447555361e-20))))))))))), (0.125 + (((1.0/np.tan(np.sqrt(f2_arg)/2.0)))*((1.0/np.tan(np.sqrt(f2_arg)/2.0))))/8.0 - (1.0/np.tan(np.sqrt(f2_arg)/2.0))/(4.0*np.sqrt(f2_arg)))/f2_arg - (1.0 - np.sqrt(f2_arg)*(1.0/np.tan(np.sqrt(f2_arg)/2.0))/2.0)/(f2_arg*f2_arg))
+            with np.errstate(divide="ignore", invalid="ignore"):
+                f2 = np.where(arg0 < 1.0, 0.001388888888888889 + arg0*(6.613756613756614e-05 + arg0*(2.48015873015873e-06 + arg0*(8.35070279514724e-08 + arg0*(2.6420950693437467e-09 + arg0*(8.029521918410807e-11 + arg0*(2.372776207425808e-12 + arg0*(6.868849645022276e-14 + arg0*(1.9573818287022555e-15 + arg0*(5.5090028283602297e-17 + arg0*(1.5349911154393775e-18 + arg0*(4.241648447555361e-20))))))))))), (0.125 + (((1.0/np.tan(np.sqrt(f2_arg)/2.0)))*((1.0/np.tan(np.sqrt(f2_arg)/2.0))))/8.0 - (1.0/np.tan(np.sqrt(f2_arg)/2.0))/(4.0*np.sqrt(f2_arg)))/f2_arg - (1.0 - np.sqrt(f2_arg)*(1.0/np.tan(np.sqrt(f2_arg)/2.0))/2.0)/(f2_arg*f2_arg))
             del f2_arg
         del arg0
-        tmp49 = e3*e_w0
-        tmp50 = e4*e_w1
-        tmp51 = e5*e_w2
-        tmp52 = f2*(tmp49 + tmp50 + tmp51)
+        tmp44 = e3*e_w0
+        tmp45 = e4*e_w1
+        tmp46 = e5*e_w2
+        tmp47 = f2*(tmp44 + tmp45 + tmp46)
         del f2
-        tmp53 = 4.0*tmp52
-        tmp54 = e_w2*tmp53
+        tmp48 = 4.0*tmp47
+        tmp49 = e_w2*tmp48
         del e_w2
-        tmp55 = e3*tmp16 + e5*tmp48 + e_w0*tmp54
+        tmp50 = e3*tmp11 + e5*tmp43 + e_w0*tmp49
         del e_w0
-        tmp129 = e4 + tmp55
-        tmp56 = tmp129/2.0
+        tmp123 = e4 + tmp50
+        tmp51 = tmp123/2.0
+        del tmp123
+        tmp52 = R_j_0_2*tmp51
+        tmp53 = e_w1*tmp10
+        del tmp10
+        tmp54 = e3*tmp53 + e4*tmp43 + tmp14*tmp48
+        del tmp14, tmp43, tmp48
+        tmp124 = tmp54 - e5
+        tmp55 = tmp124/2.0
+        del tmp124
+        tmp56 = R_j_0_1*tmp55
+        tmp57 = R_j_0_1*t_j_0 + R_j_1_1*t_j_1 + R_j_2_1*t_j_2
+        tmp58 = R_j_0_0*t_j_0 + R_j_1_0*t_j_1 + R_j_2_0*t_j_2
+        tmp59 = R_j_0_0*tmp57 - R_j_0_1*tmp58
+        tmp60 = tmp13*tmp59
+        tmp61 = R_j_0_2*t_j_0 + R_j_1_2*t_j_1 + R_j_2_2*t_j_2
+        tmp62 = R_j_0_0*tmp61 - R_j_0_2*tmp58
+        tmp64 = R_j_0_1*tmp61 - R_j_0_2*tmp57
+        tmp65 = tmp19*tmp64
+        tmp66 = f0*tmp46 + tmp2*tmp47
+        del tmp2, tmp46
+        tmp67 = f0*tmp45 + tmp1*tmp47
+        del tmp1, tmp45
+        tmp125 = tmp66 + tmp67
+        tmp68 = 2.0*tmp125
+        del tmp125
+        tmp69 = R_j_0_0*tmp68
+        tmp105 = tmp65 + tmp69 - tmp52 - tmp56 - tmp60 + tmp16*tmp62
+        del tmp52, tmp56, tmp60, tmp65, tmp69
+        tmp70 = R_j_1_2*tmp51
+        tmp71 = R_j_1_1*tmp55
+        tmp72 = R_j_1_0*tmp57 - R_j_1_1*tmp58
+        tmp73 = tmp13*tmp72
+        tmp74 = R_j_1_2*tmp58 - R_j_1_0*tmp61
+        tmp76 = R_j_1_1*tmp61 - R_j_1_2*tmp57
+        tmp77 = tmp19*tmp76
+        tmp78 = R_j_1_0*tmp68
+        tmp106 = tmp77 + tmp78 - tmp70 - tmp71 - tmp73 - tmp16*tmp74
+        del tmp70, tmp71, tmp73, tmp77, tmp78
+        tmp79 = R_j_2_2*tmp51
+        del tmp51
+        tmp80 = R_j_2_1*tmp55
+        del tmp55
+        tmp81 = R_j_2_0*tmp57 - R_j_2_1*tmp58
+        tmp82 = tmp13*tmp81
+        del tmp13
+        tmp83 = R_j_2_2*tmp58 - R_j_2_0*tmp61
+        del tmp58
+        tmp85 = R_j_2_1*tmp61 - R_j_2_2*tmp57
+        del tmp57, tmp61
+        tmp86 = tmp19*tmp85
+        del tmp19
+        tmp87 = R_j_2_0*tmp68
+        del tmp68
+        tmp107 = tmp86 + tmp87 - tmp79 - tmp80 - tmp82 - tmp16*tmp83
+        del tmp16, tmp79, tmp80, tmp82, tmp86, tmp87
+        tmp126 = e5 + tmp54
+        del tmp54
+        tmp88 = tmp126/2.0
+        del tmp126
+        tmp89 = e4*tmp11 + e5*tmp53 + e_w1*tmp49
+        del e5, e_w1, tmp11, tmp49, tmp53
+        tmp127 = tmp89 - e3
+        tmp90 = tmp127/2.0
+        del tmp127
+        tmp91 = f0*tmp44 + tmp0*tmp47
+        del f0, tmp0, tmp44, tmp47
+        tmp128 = tmp66 + tmp91
+        del tmp66
+        tmp92 = 2.0*tmp128
+        del tmp128
+        tmp93 = R_j_0_0*tmp88 + R_j_0_2*tmp90 + tmp26*tmp64 - R_j_0_1*tmp92 - tmp28*tmp59
+        tmp94 = R_j_1_0*tmp88 + R_j_1_2*tmp90 + tmp26*tmp76 - R_j_1_1*tmp92 - tmp28*tmp72
+        tmp95 = R_j_2_0*tmp88 + R_j_2_2*tmp90 + tmp26*tmp85 - R_j_2_1*tmp92 - tmp28*tmp81
+        del tmp26, tmp28, tmp88, tmp90, tmp92
+        tmp129 = tmp50 - e4
+        del e4, tmp50
+        tmp96 = tmp129/2.0
         del tmp129
-        tmp57 = R_j_0_2*tmp56
-        tmp58 = e_w1*tmp15
-        del tmp15
-        tmp59 = e3*tmp58 + e4*tmp48 + tmp19*tmp53
-        del tmp19, tmp48, tmp53
-        tmp130 = tmp59 - e5
-        tmp60 = tmp130/2.0
+        tmp130 = e3 + tmp89
+        del e3, tmp89
+        tmp97 = tmp130/2.0
         del tmp130
-        tmp61 = R_j_0_1*tmp60
-        tmp62 = R_j_0_1*t_j_0 + R_j_1_1*t_j_1 + R_j_2_1*t_j_2
-        tmp63 = R_j_0_0*t_j_0 + R_j_1_0*t_j_1 + R_j_2_0*t_j_2
-        tmp64 = R_j_0_0*tmp62 - R_j_0_1*tmp63
-        tmp65 = tmp18*tmp64
-        tmp66 = R_j_0_2*t_j_0 + R_j_1_2*t_j_1 + R_j_2_2*t_j_2
-        tmp67 = R_j_0_2*tmp63 - R_j_0_0*tmp66
-        tmp69 = R_j_0_1*tmp66 - R_j_0_2*tmp62
-        tmp70 = tmp24*tmp69
-        tmp71 = f0*tmp51 + tmp2*tmp52
-        del tmp2, tmp51
-        tmp72 = f0*tmp50 + tmp1*tmp52
-        del tmp1, tmp50
-        tmp131 = tmp71 + tmp72
-        tmp73 = 2.0*tmp131
+        tmp131 = tmp67 + tmp91
+        del tmp67, tmp91
+        tmp98 = 2.0*tmp131
         del tmp131
-        tmp74 = R_j_0_0*tmp73
-        tmp110 = tmp70 + tmp74 - tmp57 - tmp61 - tmp65 - tmp21*tmp67
-        del tmp57, tmp61, tmp65, tmp70, tmp74
-        tmp75 = R_j_1_2*tmp56
-        tmp76 = R_j_1_1*tmp60
-        tmp77 = R_j_1_0*tmp62 - R_j_1_1*tmp63
-        tmp78 = tmp18*tmp77
-        tmp79 = R_j_1_2*tmp63 - R_j_1_0*tmp66
-        tmp81 = R_j_1_1*tmp66 - R_j_1_2*tmp62
-        tmp82 = tmp24*tmp81
-        tmp83 = R_j_1_0*tmp73
-        tmp111 = tmp82 + tmp83 - tmp75 - tmp76 - tmp78 - tmp21*tmp79
-        del tmp75, tmp76, tmp78, tmp82, tmp83
-        tmp84 = R_j_2_2*tmp56
-        del tmp56
-        tmp85 = R_j_2_1*tmp60
-        del tmp60
-        tmp86 = R_j_2_0*tmp62 - R_j_2_1*tmp63
-        tmp87 = tmp18*tmp86
-        del tmp18
-        tmp88 = R_j_2_2*tmp63 - R_j_2_0*tmp66
-        del tmp63
-        tmp90 = R_j_2_1*tmp66 - R_j_2_2*tmp62
-        del tmp62, tmp66
-        tmp91 = tmp24*tmp90
-        del tmp24
-        tmp92 = R_j_2_0*tmp73
-        del tmp73
-        tmp112 = tmp91 + tmp92 - tmp84 - tmp85 - tmp87 - tmp21*tmp88
-        del tmp21, tmp84, tmp85, tmp87, tmp91, tmp92
-        tmp132 = e5 + tmp59
-        del tmp59
-        tmp93 = tmp132/2.0
-        del tmp132
-        tmp94 = e4*tmp16 + e5*tmp58 + e_w1*tmp54
-        del e5, e_w1, tmp16, tmp54, tmp58
-        tmp133 = tmp94 - e3
-        tmp95 = tmp133/2.0
-        del tmp133
-        tmp96 = f0*tmp49 + tmp0*tmp52
-        del f0, tmp0, tmp49, tmp52
-        tmp134 = tmp71 + tmp96
-        del tmp71
-        tmp97 = 2.0*tmp134
-        del tmp134
-        tmp98 = R_j_0_0*tmp93 + R_j_0_2*tmp95 + tmp31*tmp69 - R_j_0_1*tmp97 - tmp33*tmp64
-        tmp99 = R_j_1_0*tmp93 + R_j_1_2*tmp95 + tmp31*tmp81 - R_j_1_1*tmp97 - tmp33*tmp77
-        tmp100 = R_j_2_0*tmp93 + R_j_2_2*tmp95 + tmp31*tmp90 - R_j_2_1*tmp97 - tmp33*tmp86
-        del tmp31, tmp33, tmp93, tmp95, tmp97
-        tmp135 = tmp55 - e4
-        del e4, tmp55
-        tmp101 = tmp135/2.0
-        del tmp135
-        tmp136 = e3 + tmp94
-        del e3, tmp94
-        tmp102 = tmp136/2.0
-        del tmp136
-        tmp137 = tmp72 + tmp96
-        del tmp72, tmp96
-        tmp103 = 2.0*tmp137
-        del tmp137
-        tmp104 = R_j_0_0*tmp101 + R_j_0_1*tmp102 + tmp40*tmp69 - R_j_0_2*tmp103 - tmp41*tmp64
-        del tmp64, tmp69
-        tmp113 = tmp104 + tmp39*tmp67
-        del tmp104
-        tmp105 = R_j_1_0*tmp101 + R_j_1_1*tmp102 + tmp40*tmp81 - R_j_1_2*tmp103 - tmp41*tmp77
-        del tmp77, tmp81
-        tmp114 = tmp105 + tmp39*tmp79
-        del tmp105
-        tmp106 = R_j_2_0*tmp101 + R_j_2_1*tmp102 + tmp40*tmp90 - R_j_2_2*tmp103 - tmp41*tmp86
-        del tmp101, tmp102, tmp103, tmp40, tmp41, tmp86, tmp90
-        tmp115 = tmp106 + tmp39*tmp88
-        del tmp106, tmp39
+        tmp99 = R_j_0_0*tmp96 + R_j_0_1*tmp97 + tmp35*tmp64 - R_j_0_2*tmp98 - tmp36*tmp59
+        del tmp59, tmp64
+        tmp108 = tmp34*tmp62 - tmp99
+        del tmp99
+        tmp100 = R_j_1_0*tmp96 + R_j_1_1*tmp97 + tmp35*tmp76 - R_j_1_2*tmp98 - tmp36*tmp72
+        del tmp72, tmp76
+        tmp109 = tmp100 + tmp34*tmp74
+        del tmp100
+        tmp101 = R_j_2_0*tmp96 + R_j_2_1*tmp97 + tmp35*tmp85 - R_j_2_2*tmp98 - tmp36*tmp81
+        del tmp35, tmp36, tmp81, tmp85, tmp96, tmp97, tmp98
+        tmp110 = tmp101 + tmp34*tmp83
+        del tmp101, tmp34
         if with_J_i:
-            tmp26 = -tmp25
-            tmp28 = -tmp27
-            tmp30 = -tmp29
-            tmp43 = -tmp42
-            tmp45 = -tmp44
-            tmp47 = -tmp46
-            tmp68 = tmp67
-            tmp80 = tmp79
-            tmp89 = tmp88
+            tmp21 = -tmp20
+            tmp23 = -tmp22
+            tmp25 = -tmp24
+            tmp38 = -tmp37
+            tmp40 = -tmp39
+            tmp42 = -tmp41
+            tmp63 = -tmp62
+            tmp75 = tmp74
+            tmp84 = tmp83
             # J_i: ∂e/∂δξ_i, T ← Exp(δξ)·T, δξ = [δω; δv], T = [R t; 0 1] (notes eq 77)
-            J_i[..., 0, 0] = tmp26
-            J_i[..., 0, 1] = tmp28
-            J_i[..., 0, 2] = tmp30
-            J_i[..., 1, 0] = tmp36
-            J_i[..., 1, 1] = tmp37
-            J_i[..., 1, 2] = tmp38
-            J_i[..., 2, 0] = tmp43
-            J_i[..., 2, 1] = tmp45
-            J_i[..., 2, 2] = tmp47
-            J_i[..., 3, 0] = tmp110
-            J_i[..., 3, 1] = tmp111
-            J_i[..., 3, 2] = tmp112
-            J_i[..., 3, 3] = tmp26
-            del tmp26
-            J_i[..., 3, 4] = tmp28
-            del tmp28
-            J_i[..., 3, 5] = tmp30
-            del tmp30
-            np.subtract(tmp35*tmp68, tmp98, out=J_i[..., 4, 0])
-            del tmp68
-            np.subtract(tmp35*tmp80, tmp99, out=J_i[..., 4, 1])
-            del tmp80
-            np.subtract(tmp35*tmp89, tmp100, out=J_i[..., 4, 2])
-            del tmp89
-            J_i[..., 4, 3] = tmp36
-            J_i[..., 4, 4] = tmp37
-            J_i[..., 4, 5] = tmp38
-            np.negative(tmp113, out=J_i[..., 5, 0])
-            np.negative(tmp114, out=J_i[..., 5, 1])
-            np.negative(tmp115, out=J_i[..., 5, 2])
-            J_i[..., 5, 3] = tmp43
-            del tmp43
-            J_i[..., 5, 4] = tmp45
-            del tmp45
-            J_i[..., 5, 5] = tmp47
-            del tmp47
-        if with_J_j:
-            tmp107 = -tmp36
-            del tmp36
-            tmp108 = -tmp37
-            del tmp37
-            tmp109 = -tmp38
-            del tmp38
-            # J_j: ∂e/∂δξ_j, T ← Exp(δξ)·T, δξ = [δω; δv], T = [R t; 0 1] (notes eq 77)
-            J_j[..., 0, 0] = tmp25
-            J_j[..., 0, 1] = tmp27
-            J_j[..., 0, 2] = tmp29
-            J_j[..., 1, 0] = tmp107
-            J_j[..., 1, 1] = tmp108
-            J_j[..., 1, 2] = tmp109
-            J_j[..., 2, 0] = tmp42
-            J_j[..., 2, 1] = tmp44
-            J_j[..., 2, 2] = tmp46
-            np.negative(tmp110, out=J_j[..., 3, 0])
-            del tmp110
-            np.negative(tmp111, out=J_j[..., 3, 1])
-            del tmp111
-            np.negative(tmp112, out=J_j[..., 3, 2])
-            del tmp112
-            J_j[..., 3, 3] = tmp25
+            J_i[..., 0, 0] = tmp21
+            J_i[..., 0, 1] = tmp23
+            J_i[..., 0, 2] = tmp25
+            J_i[..., 1, 0] = tmp31
+            J_i[..., 1, 1] = tmp32
+            J_i[..., 1, 2] = tmp33
+            J_i[..., 2, 0] = tmp38
+            J_i[..., 2, 1] = tmp40
+            J_i[..., 2, 2] = tmp42
+            J_i[..., 3, 0] = tmp105
+            J_i[..., 3, 1] = tmp106
+            J_i[..., 3, 2] = tmp107
+            J_i[..., 3, 3] = tmp21
+            del tmp21
+            J_i[..., 3, 4] = tmp23
+            del tmp23
+            J_i[..., 3, 5] = tmp25
             del tmp25
-            J_j[..., 3, 4] = tmp27
-            del tmp27
-            J_j[..., 3, 5] = tmp29
-            del tmp29
-            np.subtract(tmp98, tmp35*tmp67, out=J_j[..., 4, 0])
-            del tmp67, tmp98
-            np.subtract(tmp99, tmp35*tmp79, out=J_j[..., 4, 1])
-            del tmp79, tmp99
-            np.subtract(tmp100, tmp35*tmp88, out=J_j[..., 4, 2])
-            del tmp100, tmp35, tmp88
-            J_j[..., 4, 3] = tmp107
-            del tmp107
-            J_j[..., 4, 4] = tmp108
-            del tmp108
-            J_j[..., 4, 5] = tmp109
-            del tmp109
-            J_j[..., 5, 0] = tmp113
-            del tmp113
-            J_j[..., 5, 1] = tmp114
-            del tmp114
-            J_j[..., 5, 2] = tmp115
-            del tmp115
-            J_j[..., 5, 3] = tmp42
+            np.subtract(tmp30*tmp63, tmp93, out=J_i[..., 4, 0])
+            del tmp63
+            np.subtract(tmp30*tmp75, tmp94, out=J_i[..., 4, 1])
+            del tmp75
+            np.subtract(tmp30*tmp84, tmp95, out=J_i[..., 4, 2])
+            del tmp84
+            J_i[..., 4, 3] = tmp31
+            J_i[..., 4, 4] = tmp32
+            J_i[..., 4, 5] = tmp33
+            J_i[..., 5, 0] = tmp108
+            np.negative(tmp109, out=J_i[..., 5, 1])
+            np.negative(tmp110, out=J_i[..., 5, 2])
+            J_i[..., 5, 3] = tmp38
+            del tmp38
+            J_i[..., 5, 4] = tmp40
+            del tmp40
+            J_i[..., 5, 5] = tmp42
             del tmp42
-            J_j[..., 5, 4] = tmp44
-            del tmp44
-            J_j[..., 5, 5] = tmp46
-            del tmp46
+        if with_J_j:
+            tmp102 = -tmp31
+            del tmp31
+            tmp103 = -tmp32
+            del tmp32
+            tmp104 = -tmp33
+            del tmp33
+            # J_j: ∂e/∂δξ_j, T ← Exp(δξ)·T, δξ = [δω; δv], T = [R t; 0 1] (notes eq 77)
+            J_j[..., 0, 0] = tmp20
+            J_j[..., 0, 1] = tmp22
+            J_j[..., 0, 2] = tmp24
+            J_j[..., 1, 0] = tmp102
+            J_j[..., 1, 1] = tmp103
+            J_j[..., 1, 2] = tmp104
+            J_j[..., 2, 0] = tmp37
+            J_j[..., 2, 1] = tmp39
+            J_j[..., 2, 2] = tmp41
+            np.negative(tmp105, out=J_j[..., 3, 0])
+            del tmp105
+            np.negative(tmp106, out=J_j[..., 3, 1])
+            del tmp106
+            np.negative(tmp107, out=J_j[..., 3, 2])
+            del tmp107
+            J_j[..., 3, 3] = tmp20
+            del tmp20
+            J_j[..., 3, 4] = tmp22
+            del tmp22
+            J_j[..., 3, 5] = tmp24
+            del tmp24
+            np.add(tmp93, tmp30*tmp62, out=J_j[..., 4, 0])
+            del tmp62, tmp93
+            np.subtract(tmp94, tmp30*tmp74, out=J_j[..., 4, 1])
+            del tmp74, tmp94
+            np.subtract(tmp95, tmp30*tmp83, out=J_j[..., 4, 2])
+            del tmp30, tmp83, tmp95
+            J_j[..., 4, 3] = tmp102
+            del tmp102
+            J_j[..., 4, 4] = tmp103
+            del tmp103
+            J_j[..., 4, 5] = tmp104
+            del tmp104
+            np.negative(tmp108, out=J_j[..., 5, 0])
+            del tmp108
+            J_j[..., 5, 1] = tmp109
+            del tmp109
+            J_j[..., 5, 2] = tmp110
+            del tmp110
+            J_j[..., 5, 3] = tmp37
+            del tmp37
+            J_j[..., 5, 4] = tmp39
+            del tmp39
+            J_j[..., 5, 5] = tmp41
+            del tmp41
 
 
 
 def relative_pose_error_se3_right(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=True, with_J_j=True):
     """Relative pose error e = Log(z_ij⁻¹·x_i⁻¹·x_j) with 6×6 Jacobians for x ← x·Exp(δξ).
 
-    Notes §5.1, eqs 97, 105, 106, 114. Op count: 610 (after CSE).
+    Notes §5.1, eqs 97, 105, 106, 114. Op count: 614 (after CSE).
     Tangent vectors rotation first, ξ = [ω; v]; x = [R t; 0 1]. J_i, J_j = ∂e/∂δξ for
     the right perturbation x ← x·Exp(δξ) that eqs 105–106 state: J_i =
     −J_r⁻¹(e)·Ad_{x_j⁻¹·x_i}, J_j = J_r⁻¹(e), exact J_r⁻¹.
@@ -556,11 +558,14 @@ def relative_pose_error_se3_right(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=Tr
         J_j (..., 6, 6): d e/d delta for T ← T·Exp(δξ), δξ = [δω; δv], T = [R t; 0 1].
 
     Preconditions: Finite and accurate for every relative rotation angle θ of E in [0,
-    π): at θ = 0 and near it the coefficients switch to Taylor series; for θ > π/2 the
-    rotation axis is read from the symmetric part of E's rotation (accurate to rounding
-    up to π − 1e-6 in double and float). At θ = π exactly Log is not unique (±π·n) and
-    the residual is NaN; J_r⁻¹(e) itself stays finite up to |ω| = 2π. Rotations must be
-    proper (RᵀR = I, det R = 1).
+    π], π included, in double and float: at θ = 0 and near it the coefficients switch to
+    Taylor series; for θ > π/2 the rotation axis is read from the symmetric part of E's
+    rotation (its column with the largest diagonal entry), accurate to rounding up to
+    and at θ = π. At θ = π, where ω and −ω are the same rotation, ω = π·n with the
+    component n_k of largest magnitude positive (the first k of largest R_kk), and the
+    Jacobians are the limit from below on that side (J_r⁻¹ is finite for |ω| < 2π; here
+    |ω| ≤ π). Within rounding of π the sign follows the rotation's rounded antisymmetric
+    part. Rotations must be proper (RᵀR = I, det R = 1).
 
     Non-finite inputs: a NaN in an input entry makes NaN every output entry that depends
     on it; ±Inf gives unspecified, possibly non-finite values. No input raises, traps or
@@ -631,114 +636,112 @@ def _relative_pose_error_se3_right_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i,
     tmp10 = R_i_0_2*R_j_0_1 + R_i_1_2*R_j_1_1 + R_i_2_2*R_j_2_1
     tmp4 = R_i_0_0*R_j_0_1 + R_i_1_0*R_j_1_1 + R_i_2_0*R_j_2_1
     tmp7 = R_i_0_1*R_j_0_1 + R_i_1_1*R_j_1_1 + R_i_2_1*R_j_2_1
-    E_R21 = R_ij_0_2*tmp4 + R_ij_1_2*tmp7 + R_ij_2_2*tmp10
+    E_R11 = R_ij_0_1*tmp4 + R_ij_1_1*tmp7 + R_ij_2_1*tmp10
     tmp11 = R_i_0_2*R_j_0_2 + R_i_1_2*R_j_1_2 + R_i_2_2*R_j_2_2
     tmp5 = R_i_0_0*R_j_0_2 + R_i_1_0*R_j_1_2 + R_i_2_0*R_j_2_2
     tmp8 = R_i_0_1*R_j_0_2 + R_i_1_1*R_j_1_2 + R_i_2_1*R_j_2_2
-    E_R12 = R_ij_0_1*tmp5 + R_ij_1_1*tmp8 + R_ij_2_1*tmp11
-    tmp12 = E_R12/2.0
-    del E_R12
-    e_sin_axis0 = E_R21/2.0 - tmp12
-    E_R02 = R_ij_0_0*tmp5 + R_ij_1_0*tmp8 + R_ij_2_0*tmp11
-    tmp13 = E_R02/2.0
-    del E_R02
-    E_R20 = R_ij_0_2*tmp3 + R_ij_1_2*tmp6 + R_ij_2_2*tmp9
-    tmp14 = E_R20/2.0
-    del E_R20
-    e_sin_axis1 = tmp13 - tmp14
-    E_R10 = R_ij_0_1*tmp3 + R_ij_1_1*tmp6 + R_ij_2_1*tmp9
-    E_R01 = R_ij_0_0*tmp4 + R_ij_1_0*tmp7 + R_ij_2_0*tmp10
-    tmp15 = E_R01/2.0
-    del E_R01
-    e_sin_axis2 = E_R10/2.0 - tmp15
-    E_R11 = R_ij_0_1*tmp4 + R_ij_1_1*tmp7 + R_ij_2_1*tmp10
     E_R22 = R_ij_0_2*tmp5 + R_ij_1_2*tmp8 + R_ij_2_2*tmp11
-    tmp112 = E_R00 - 1.0 + E_R11 + E_R22
-    e_cos0 = tmp112/2.0
-    del tmp112
-    tmp16 = -e_cos0
-    tmp17 = tmp15 + E_R10/2.0
-    del E_R10, tmp15
-    tmp18 = tmp13 + tmp14
-    del tmp13, tmp14
-    e_axis_pi0 = e_sin_axis0*(E_R00 + tmp16) + e_sin_axis1*tmp17 + e_sin_axis2*tmp18
-    del E_R00
+    tmp104 = E_R00 - 1.0 + E_R11 + E_R22
+    e_cos0 = tmp104/2.0
+    del tmp104
+    E_R12 = R_ij_0_1*tmp5 + R_ij_1_1*tmp8 + R_ij_2_1*tmp11
+    E_R21 = R_ij_0_2*tmp4 + R_ij_1_2*tmp7 + R_ij_2_2*tmp10
+    tmp105 = E_R21 - E_R12
+    e_sin_axis0 = tmp105/2.0
+    del tmp105
+    E_R01 = R_ij_0_0*tmp4 + R_ij_1_0*tmp7 + R_ij_2_0*tmp10
+    E_R02 = R_ij_0_0*tmp5 + R_ij_1_0*tmp8 + R_ij_2_0*tmp11
+    E_R10 = R_ij_0_1*tmp3 + R_ij_1_1*tmp6 + R_ij_2_1*tmp9
+    E_R20 = R_ij_0_2*tmp3 + R_ij_1_2*tmp6 + R_ij_2_2*tmp9
     with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
-        p0 = np.where(e_cos0 < 0.0, e_axis_pi0, e_sin_axis0)
+        p5 = np.where((E_R00 >= E_R11) & (E_R00 >= E_R22), E_R00 - e_cos0, np.where(E_R11 >= E_R22, E_R01/2.0 + E_R10/2.0, E_R02/2.0 + E_R20/2.0))
+    with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
+        p1 = np.where(e_cos0 < 0.0, p5, e_sin_axis0)
+    tmp106 = E_R02 - E_R20
+    e_sin_axis1 = tmp106/2.0
+    del tmp106
+    tmp107 = E_R10 - E_R01
+    e_sin_axis2 = tmp107/2.0
+    del tmp107
     e_angle0 = np.atan2(np.sqrt((e_sin_axis0*e_sin_axis0) + (e_sin_axis1*e_sin_axis1) + (e_sin_axis2*e_sin_axis2)), e_cos0)
-    tmp19 = tmp12 + E_R21/2.0
-    del E_R21, tmp12
-    e_axis_pi1 = e_sin_axis0*tmp17 + e_sin_axis1*(E_R11 + tmp16) + e_sin_axis2*tmp19
-    del E_R11, tmp17
-    e_axis_pi2 = e_sin_axis0*tmp18 + e_sin_axis1*tmp19 + e_sin_axis2*(E_R22 + tmp16)
-    del E_R22, e_sin_axis0, tmp16, tmp18, tmp19
     arg2 = 1.0 - e_cos0
     # θ/sin θ as a function of u = 1 − cos θ: Taylor series below 0.1, closed form above
     if np.all(arg2 < 0.1):
         f3 = 1.0 + arg2*(0.3333333333333333 + arg2*(0.13333333333333333 + arg2*(0.05714285714285714 + arg2*(0.025396825396825397 + arg2*(0.011544011544011544 + arg2*(0.005328005328005328 + arg2*(0.0024864024864024864 + arg2*(0.0011700717583070525 + arg2*(0.0005542445170928143 + arg2*(0.00026392596052038776 + arg2*(0.00012622545937931588 + arg2*(6.058822050207163e-05 + arg2*(2.9172106167664115e-05)))))))))))))
     else:
         f3_arg = np.maximum(arg2, 0.1)  # keeps the unused branch finite
-        f3 = np.where(arg2 < 0.1, 1.0 + arg2*(0.3333333333333333 + arg2*(0.13333333333333333 + arg2*(0.05714285714285714 + arg2*(0.025396825396825397 + arg2*(0.011544011544011544 + arg2*(0.005328005328005328 + arg2*(0.0024864024864024864 + arg2*(0.0011700717583070525 + arg2*(0.0005542445170928143 + arg2*(0.00026392596052038776 + arg2*(0.00012622545937931588 + arg2*(6.058822050207163e-05 + arg2*(2.9172106167664115e-05))))))))))))), np.acos(1.0 - f3_arg)/np.sqrt(f3_arg*(2.0 - f3_arg)))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            f3 = np.where(arg2 < 0.1, 1.0 + arg2*(0.3333333333333333 + arg2*(0.13333333333333333 + arg2*(0.05714285714285714 + arg2*(0.025396825396825397 + arg2*(0.011544011544011544 + arg2*(0.005328005328005328 + arg2*(0.0024864024864024864 + arg2*(0.0011700717583070525 + arg2*(0.0005542445170928143 + arg2*(0.00026392596052038776 + arg2*(0.00012622545937931588 + arg2*(6.058822050207163e-05 + arg2*(2.9172106167664115e-05))))))))))))), np.acos(1.0 - f3_arg)/np.sqrt(f3_arg*(2.0 - f3_arg)))
         del f3_arg
     del arg2
     with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
-        p3 = np.where(e_cos0 < 0.0, e_angle0/np.sqrt((e_axis_pi0*e_axis_pi0) + (e_axis_pi1*e_axis_pi1) + (e_axis_pi2*e_axis_pi2)), f3)
-    del e_angle0, e_axis_pi0, f3
-    e_w0 = p0*p3
-    del p0
+        p6 = np.where((E_R00 >= E_R11) & (E_R00 >= E_R22), E_R01/2.0 + E_R10/2.0, np.where(E_R11 >= E_R22, E_R11 - e_cos0, E_R12/2.0 + E_R21/2.0))
+    del E_R01, E_R10
     with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
-        p1 = np.where(e_cos0 < 0.0, e_axis_pi1, e_sin_axis1)
-    del e_axis_pi1, e_sin_axis1
-    e_w1 = p1*p3
+        p7 = np.where((E_R00 >= E_R11) & (E_R00 >= E_R22), E_R02/2.0 + E_R20/2.0, np.where(E_R11 >= E_R22, E_R12/2.0 + E_R21/2.0, E_R22 - e_cos0))
+    del E_R00, E_R02, E_R11, E_R12, E_R20, E_R21, E_R22
+    with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
+        p0 = np.where(e_sin_axis0*p5 + e_sin_axis1*p6 + e_sin_axis2*p7 < 0.0, -1.0, 1.0)
+    del e_sin_axis0
+    with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
+        p4 = np.where(e_cos0 < 0.0, e_angle0*p0/np.sqrt((p5*p5) + (p6*p6) + (p7*p7)), f3)
+    del e_angle0, f3, p0, p5
+    e_w0 = p1*p4
     del p1
     with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
-        p2 = np.where(e_cos0 < 0.0, e_axis_pi2, e_sin_axis2)
-    del e_axis_pi2, e_cos0, e_sin_axis2
-    e_w2 = p2*p3
-    del p2, p3
-    tmp106 = t_i_0 - t_j_0
-    tmp109 = -tmp106
-    tmp107 = t_i_1 - t_j_1
-    tmp110 = -tmp107
-    tmp108 = t_i_2 - t_j_2
-    tmp111 = -tmp108
-    z_hat_t0 = R_i_0_0*tmp109 + R_i_1_0*tmp110 + R_i_2_0*tmp111
-    tmp103 = z_hat_t0 - t_ij_0
+        p2 = np.where(e_cos0 < 0.0, p6, e_sin_axis1)
+    del e_sin_axis1, p6
+    e_w1 = p2*p4
+    del p2
+    with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
+        p3 = np.where(e_cos0 < 0.0, p7, e_sin_axis2)
+    del e_cos0, e_sin_axis2, p7
+    e_w2 = p3*p4
+    del p3, p4
+    tmp98 = t_j_0 - t_i_0
+    tmp101 = tmp98
+    tmp99 = t_j_1 - t_i_1
+    tmp102 = tmp99
+    tmp100 = t_i_2 - t_j_2
+    tmp103 = -tmp100
+    z_hat_t0 = R_i_0_0*tmp101 + R_i_1_0*tmp102 + R_i_2_0*tmp103
+    tmp95 = z_hat_t0 - t_ij_0
     del z_hat_t0
-    z_hat_t1 = R_i_0_1*tmp109 + R_i_1_1*tmp110 + R_i_2_1*tmp111
-    tmp104 = z_hat_t1 - t_ij_1
+    z_hat_t1 = R_i_0_1*tmp101 + R_i_1_1*tmp102 + R_i_2_1*tmp103
+    tmp96 = z_hat_t1 - t_ij_1
     del z_hat_t1
-    z_hat_t2 = R_i_0_2*tmp109 + R_i_1_2*tmp110 + R_i_2_2*tmp111
-    del tmp109, tmp110, tmp111
-    tmp105 = z_hat_t2 - t_ij_2
+    z_hat_t2 = R_i_0_2*tmp101 + R_i_1_2*tmp102 + R_i_2_2*tmp103
+    del tmp101, tmp102, tmp103
+    tmp97 = z_hat_t2 - t_ij_2
     del z_hat_t2
-    E_t0 = R_ij_0_0*tmp103 + R_ij_1_0*tmp104 + R_ij_2_0*tmp105
-    E_t2 = R_ij_0_2*tmp103 + R_ij_1_2*tmp104 + R_ij_2_2*tmp105
+    E_t0 = R_ij_0_0*tmp95 + R_ij_1_0*tmp96 + R_ij_2_0*tmp97
+    E_t2 = R_ij_0_2*tmp95 + R_ij_1_2*tmp96 + R_ij_2_2*tmp97
     arg1 = (e_w0*e_w0) + (e_w1*e_w1) + (e_w2*e_w2)
     # (1 − (θ/2)·cot(θ/2))/θ² as a function of θ²: Taylor series below 1, closed form above
     if np.all(arg1 < 1.0):
         f1 = 0.08333333333333333 + arg1*(0.001388888888888889 + arg1*(3.306878306878307e-05 + arg1*(8.267195767195768e-07 + arg1*(2.08767569878681e-08 + arg1*(5.284190138687493e-10 + arg1*(1.3382536530684679e-11 + arg1*(3.3896802963225827e-13 + arg1*(8.586062056277845e-15 + arg1*(2.174868698558062e-16 + arg1*(5.5090028283602295e-18 + arg1*(1.3954464685812522e-19)))))))))))
     else:
         f1_arg = np.maximum(arg1, 1.0)  # keeps the unused branch finite
-        f1 = np.where(arg1 < 1.0, 0.08333333333333333 + arg1*(0.001388888888888889 + arg1*(3.306878306878307e-05 + arg1*(8.267195767195768e-07 + arg1*(2.08767569878681e-08 + arg1*(5.284190138687493e-10 + arg1*(1.3382536530684679e-11 + arg1*(3.3896802963225827e-13 + arg1*(8.586062056277845e-15 + arg1*(2.174868698558062e-16 + arg1*(5.5090028283602295e-18 + arg1*(1.3954464685812522e-19))))))))))), (1.0 - np.sqrt(f1_arg)*(1.0/np.tan(np.sqrt(f1_arg)/2.0))/2.0)/f1_arg)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            f1 = np.where(arg1 < 1.0, 0.08333333333333333 + arg1*(0.001388888888888889 + arg1*(3.306878306878307e-05 + arg1*(8.267195767195768e-07 + arg1*(2.08767569878681e-08 + arg1*(5.284190138687493e-10 + arg1*(1.3382536530684679e-11 + arg1*(3.3896802963225827e-13 + arg1*(8.586062056277845e-15 + arg1*(2.174868698558062e-16 + arg1*(5.5090028283602295e-18 + arg1*(1.3954464685812522e-19))))))))))), (1.0 - np.sqrt(f1_arg)*(1.0/np.tan(np.sqrt(f1_arg)/2.0))/2.0)/f1_arg)
         del f1_arg
     del arg1
-    E_t1 = R_ij_0_1*tmp103 + R_ij_1_1*tmp104 + R_ij_2_1*tmp105
-    del tmp103, tmp104, tmp105
-    tmp20 = E_t1*e_w2
-    tmp21 = E_t0*e_w1
-    tmp22 = E_t1*e_w0 - tmp21
-    tmp23 = E_t0*e_w2
-    tmp24 = E_t2*e_w0
-    tmp25 = tmp23 - tmp24
-    e3 = E_t0 + tmp20/2.0 + f1*(e_w1*tmp22 - e_w2*tmp25) - E_t2*e_w1/2.0
+    E_t1 = R_ij_0_1*tmp95 + R_ij_1_1*tmp96 + R_ij_2_1*tmp97
+    del tmp95, tmp96, tmp97
+    tmp12 = E_t1*e_w2
+    tmp13 = E_t0*e_w1
+    tmp14 = E_t1*e_w0 - tmp13
+    tmp15 = E_t0*e_w2
+    tmp16 = E_t2*e_w0
+    tmp17 = tmp15 - tmp16
+    e3 = E_t0 + tmp12/2.0 + f1*(e_w1*tmp14 - e_w2*tmp17) - E_t2*e_w1/2.0
     del E_t0
-    tmp26 = E_t2*e_w1 - tmp20
-    del tmp20
-    e4 = E_t1 + tmp24/2.0 - tmp23/2.0 + f1*(e_w2*tmp26 - e_w0*tmp22)
-    del tmp22, tmp23, tmp24
-    e5 = E_t2 + tmp21/2.0 + f1*(e_w0*tmp25 - e_w1*tmp26) - E_t1*e_w0/2.0
-    del E_t1, E_t2, f1, tmp21, tmp25, tmp26
+    tmp18 = E_t2*e_w1 - tmp12
+    del tmp12
+    e4 = E_t1 + tmp16/2.0 - tmp15/2.0 + f1*(e_w2*tmp18 - e_w0*tmp14)
+    del tmp14, tmp15, tmp16
+    e5 = E_t2 + tmp13/2.0 + f1*(e_w0*tmp17 - e_w1*tmp18) - E_t1*e_w0/2.0
+    del E_t1, E_t2, f1, tmp13, tmp17, tmp18
     # e: the residual
     e[..., 0] = e_w0
     e[..., 1] = e_w1
@@ -747,7 +750,7 @@ def _relative_pose_error_se3_right_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i,
     e[..., 4] = e4
     e[..., 5] = e5
     if with_J_i or with_J_j:
-        tmp27 = e_w2/2.0
+        tmp19 = e_w2/2.0
         tmp0 = (e_w0*e_w0)
         tmp1 = (e_w1*e_w1)
         tmp2 = (e_w2*e_w2)
@@ -757,212 +760,214 @@ def _relative_pose_error_se3_right_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i,
             f0 = 0.08333333333333333 + arg0*(0.001388888888888889 + arg0*(3.306878306878307e-05 + arg0*(8.267195767195768e-07 + arg0*(2.08767569878681e-08 + arg0*(5.284190138687493e-10 + arg0*(1.3382536530684679e-11 + arg0*(3.3896802963225827e-13 + arg0*(8.586062056277845e-15 + arg0*(2.174868698558062e-16 + arg0*(5.5090028283602295e-18 + arg0*(1.3954464685812522e-19)))))))))))
         else:
             f0_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
-            f0 = np.where(arg0 < 1.0, 0.08333333333333333 + arg0*(0.001388888888888889 + arg0*(3.306878306878307e-05 + arg0*(8.267195767195768e-07 + arg0*(2.08767569878681e-08 + arg0*(5.284190138687493e-10 + arg0*(1.3382536530684679e-11 + arg0*(3.3896802963225827e-13 + arg0*(8.586062056277845e-15 + arg0*(2.174868698558062e-16 + arg0*(5.5090028283602295e-18 + arg0*(1.3954464685812522e-19))))))))))), (1.0 - np.sqrt(f0_arg)*(1.0/np.tan(np.sqrt(f0_arg)/2.0))/2.0)/f0_arg)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                f0 = np.where(arg0 < 1.0, 0.08333333333333333 + arg0*(0.001388888888888889 + arg0*(3.306878306878307e-05 + arg0*(8.267195767195768e-07 + arg0*(2.08767569878681e-08 + arg0*(5.284190138687493e-10 + arg0*(1.3382536530684679e-11 + arg0*(3.3896802963225827e-13 + arg0*(8.586062056277845e-15 + arg0*(2.174868698558062e-16 + arg0*(5.5090028283602295e-18 + arg0*(1.3954464685812522e-19))))))))))), (1.0 - np.sqrt(f0_arg)*(1.0/np.tan(np.sqrt(f0_arg)/2.0))/2.0)/f0_arg)
             del f0_arg
-        tmp28 = e_w0*f0
-        tmp29 = e_w1*tmp28
-        tmp30 = tmp29 - tmp27
-        tmp32 = e_w1/2.0
-        tmp33 = e_w2*tmp28
-        tmp34 = tmp32 + tmp33
-        tmp37 = f0*tmp1
-        tmp38 = 1.0 - f0*tmp2
-        tmp39 = tmp38 - tmp37
-        tmp49 = e_w0/2.0
-        tmp50 = e_w1*e_w2*f0 - tmp49
-        tmp51 = tmp27 + tmp29
-        del tmp27, tmp29
-        tmp52 = f0*tmp0
-        tmp53 = tmp38 - tmp52
-        del tmp38
-        tmp57 = e_w1*f0
-        tmp58 = tmp49 + e_w2*tmp57
-        del tmp49
-        tmp59 = tmp33 - tmp32
-        del tmp32, tmp33
-        tmp60 = 1.0 - tmp37 - tmp52
-        del tmp37, tmp52
-        tmp64 = e5/2.0
+        tmp20 = e_w0*f0
+        tmp21 = e_w1*tmp20
+        tmp22 = tmp21 - tmp19
+        tmp24 = e_w1/2.0
+        tmp25 = e_w2*tmp20
+        tmp26 = tmp24 + tmp25
+        tmp29 = f0*tmp1
+        tmp30 = 1.0 - f0*tmp2
+        tmp31 = tmp30 - tmp29
+        tmp41 = e_w0/2.0
+        tmp42 = e_w1*e_w2*f0 - tmp41
+        tmp43 = tmp19 + tmp21
+        del tmp19, tmp21
+        tmp44 = f0*tmp0
+        tmp45 = tmp30 - tmp44
+        del tmp30
+        tmp49 = e_w1*f0
+        tmp50 = tmp41 + e_w2*tmp49
+        del tmp41
+        tmp51 = tmp25 - tmp24
+        del tmp24, tmp25
+        tmp52 = 1.0 - tmp29 - tmp44
+        del tmp29, tmp44
+        tmp56 = e5/2.0
         # d/dx of so3_inv_jacobian_coeff: (1 − (θ/2)·cot(θ/2))/θ² as a function of θ²: Taylor series below 1, closed form above
         if np.all(arg0 < 1.0):
             f2 = 0.001388888888888889 + arg0*(6.613756613756614e-05 + arg0*(2.48015873015873e-06 + arg0*(8.35070279514724e-08 + arg0*(2.6420950693437467e-09 + arg0*(8.029521918410807e-11 + arg0*(2.372776207425808e-12 + arg0*(6.868849645022276e-14 + arg0*(1.9573818287022555e-15 + arg0*(5.5090028283602297e-17 + arg0*(1.5349911154393775e-18 + arg0*(4.241648447555361e-20)))))))))))
         else:
             f2_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
-            f2 = np.where(arg0 < 1.0, 0.001388888888888889 + arg0*(6.613756613756614e-05 + arg0*(2.48015873015873e-06 + arg0*(8.35070279514724e-08 + arg0*(2.6420950693437467e-09 + arg0*(8.029521918410807e-11 + arg0*(2.372776207425808e-12 + arg0*(6.868849645022276e-14 + arg0*(1.9573818287022555e-15 + arg0*(5.5090028283602297e-17 + arg0*(1.5349911154393775e-18 + arg0*(4.241648447555361e-20))))))))))), (0.125 + (((1.0/np.tan(np.sqrt(f2_arg)/2.0)))*((1.0/np.tan(np.sqrt(f2_arg)/2.0))))/8.0 - (1.0/np.tan(np.sqrt(f2_arg)/2.0))/(4.0*np.sqrt(f2_arg)))/f2_arg - (1.0 - np.sqrt(f2_arg)*(1.0/np.tan(np.sqrt(f2_arg)/2.0))/2.0)/(f2_arg*f2_arg))
+            with np.errstate(divide="ignore", invalid="ignore"):
+                f2 = np.where(arg0 < 1.0, 0.001388888888888889 + arg0*(6.613756613756614e-05 + arg0*(2.48015873015873e-06 + arg0*(8.35070279514724e-08 + arg0*(2.6420950693437467e-09 + arg0*(8.029521918410807e-11 + arg0*(2.372776207425808e-12 + arg0*(6.868849645022276e-14 + arg0*(1.9573818287022555e-15 + arg0*(5.5090028283602297e-17 + arg0*(1.5349911154393775e-18 + arg0*(4.241648447555361e-20))))))))))), (0.125 + (((1.0/np.tan(np.sqrt(f2_arg)/2.0)))*((1.0/np.tan(np.sqrt(f2_arg)/2.0))))/8.0 - (1.0/np.tan(np.sqrt(f2_arg)/2.0))/(4.0*np.sqrt(f2_arg)))/f2_arg - (1.0 - np.sqrt(f2_arg)*(1.0/np.tan(np.sqrt(f2_arg)/2.0))/2.0)/(f2_arg*f2_arg))
             del f2_arg
         del arg0
-        tmp65 = 2.0*e3
-        tmp66 = 2.0*e4
-        tmp67 = 2.0*e5*e_w2
-        tmp68 = f2*(tmp67 + e_w0*tmp65 + e_w1*tmp66)
+        tmp57 = 2.0*e3
+        tmp58 = 2.0*e4
+        tmp59 = 2.0*e5*e_w2
+        tmp60 = f2*(tmp59 + e_w0*tmp57 + e_w1*tmp58)
         del f2
-        tmp69 = e_w0*tmp68
+        tmp61 = e_w0*tmp60
         del e_w0
-        tmp70 = e3*tmp57 + e4*tmp28 + e_w1*tmp69
-        tmp71 = tmp70 - tmp64
-        tmp72 = e4/2.0
-        tmp73 = e_w2*f0
-        tmp74 = e3*tmp73 + e5*tmp28 + e_w2*tmp69
-        del tmp69
-        tmp75 = tmp72 + tmp74
-        tmp76 = -f0*tmp67 - tmp2*tmp68
-        del f0, tmp2, tmp67
-        tmp77 = tmp1*tmp68 + tmp57*tmp66
-        del tmp1, tmp66
-        tmp78 = tmp76 - tmp77
-        tmp94 = tmp64 + tmp70
-        del tmp64, tmp70
-        tmp95 = e3/2.0
+        tmp62 = e3*tmp49 + e4*tmp20 + e_w1*tmp61
+        tmp63 = tmp62 - tmp56
+        tmp64 = e4/2.0
+        tmp65 = e_w2*f0
+        tmp66 = e3*tmp65 + e5*tmp20 + e_w2*tmp61
+        del tmp61
+        tmp67 = tmp64 + tmp66
+        tmp68 = -f0*tmp59 - tmp2*tmp60
+        del f0, tmp2, tmp59
+        tmp69 = tmp1*tmp60 + tmp49*tmp58
+        del tmp1, tmp58
+        tmp70 = tmp68 - tmp69
+        tmp86 = tmp56 + tmp62
+        del tmp56, tmp62
+        tmp87 = e3/2.0
         del e3
-        tmp96 = e4*tmp73 + e5*tmp57 + e_w1*e_w2*tmp68
-        del e4, e5, e_w1, e_w2, tmp57, tmp73
-        tmp97 = tmp96 - tmp95
-        tmp98 = tmp0*tmp68 + tmp28*tmp65
-        del tmp0, tmp28, tmp65, tmp68
-        tmp99 = tmp76 - tmp98
-        del tmp76
-        tmp100 = tmp74 - tmp72
-        del tmp72, tmp74
-        tmp101 = tmp95 + tmp96
-        del tmp95, tmp96
-        tmp102 = -tmp77 - tmp98
-        del tmp77, tmp98
+        tmp88 = e4*tmp65 + e5*tmp49 + e_w1*e_w2*tmp60
+        del e4, e5, e_w1, e_w2, tmp49, tmp65
+        tmp89 = tmp88 - tmp87
+        tmp90 = tmp0*tmp60 + tmp20*tmp57
+        del tmp0, tmp20, tmp57, tmp60
+        tmp91 = tmp68 - tmp90
+        del tmp68
+        tmp92 = tmp66 - tmp64
+        del tmp64, tmp66
+        tmp93 = tmp87 + tmp88
+        del tmp87, tmp88
+        tmp94 = -tmp69 - tmp90
+        del tmp69, tmp90
         if with_J_i:
-            tmp31 = -tmp4
-            tmp35 = -tmp5
-            tmp36 = -tmp3
-            tmp40 = tmp30*tmp31 + tmp34*tmp35 + tmp36*tmp39
-            tmp41 = -tmp7
-            tmp42 = -tmp8
-            tmp43 = -tmp6
-            tmp44 = tmp30*tmp41 + tmp34*tmp42 + tmp39*tmp43
-            tmp45 = -tmp10
-            tmp46 = -tmp11
-            tmp47 = -tmp9
-            tmp48 = tmp30*tmp45 + tmp34*tmp46 + tmp39*tmp47
-            tmp54 = tmp31*tmp53 + tmp35*tmp50 + tmp36*tmp51
-            tmp55 = tmp41*tmp53 + tmp42*tmp50 + tmp43*tmp51
-            tmp56 = tmp45*tmp53 + tmp46*tmp50 + tmp47*tmp51
-            tmp61 = tmp31*tmp58 + tmp35*tmp60 + tmp36*tmp59
-            tmp62 = tmp41*tmp58 + tmp42*tmp60 + tmp43*tmp59
-            tmp63 = tmp45*tmp58 + tmp46*tmp60 + tmp47*tmp59
-            tmp79 = -R_j_0_1*tmp106 - R_j_1_1*tmp107 - R_j_2_1*tmp108
-            tmp80 = -tmp79
-            tmp81 = R_j_0_0*tmp106 + R_j_1_0*tmp107 + R_j_2_0*tmp108
-            tmp82 = tmp3*tmp80 - tmp4*tmp81
-            tmp83 = -R_j_0_2*tmp106 - R_j_1_2*tmp107 - R_j_2_2*tmp108
-            del tmp106, tmp107, tmp108
-            tmp84 = tmp81
-            tmp85 = tmp3*tmp83 + tmp5*tmp84
+            tmp23 = -tmp4
+            tmp27 = -tmp5
+            tmp28 = -tmp3
+            tmp32 = tmp22*tmp23 + tmp26*tmp27 + tmp28*tmp31
+            tmp33 = -tmp7
+            tmp34 = -tmp8
+            tmp35 = -tmp6
+            tmp36 = tmp22*tmp33 + tmp26*tmp34 + tmp31*tmp35
+            tmp37 = -tmp10
+            tmp38 = -tmp11
+            tmp39 = -tmp9
+            tmp40 = tmp22*tmp37 + tmp26*tmp38 + tmp31*tmp39
+            tmp46 = tmp23*tmp45 + tmp27*tmp42 + tmp28*tmp43
+            tmp47 = tmp33*tmp45 + tmp34*tmp42 + tmp35*tmp43
+            tmp48 = tmp37*tmp45 + tmp38*tmp42 + tmp39*tmp43
+            tmp53 = tmp23*tmp50 + tmp27*tmp52 + tmp28*tmp51
+            tmp54 = tmp33*tmp50 + tmp34*tmp52 + tmp35*tmp51
+            tmp55 = tmp37*tmp50 + tmp38*tmp52 + tmp39*tmp51
+            tmp71 = R_j_0_1*tmp98 + R_j_1_1*tmp99 - R_j_2_1*tmp100
+            tmp72 = -tmp71
+            tmp73 = R_j_2_0*tmp100 - R_j_0_0*tmp98 - R_j_1_0*tmp99
+            tmp74 = tmp3*tmp72 - tmp4*tmp73
+            tmp75 = R_j_0_2*tmp98 + R_j_1_2*tmp99 - R_j_2_2*tmp100
+            del tmp100, tmp98, tmp99
+            tmp76 = tmp73
+            tmp77 = tmp3*tmp75 + tmp5*tmp76
             del tmp3
-            tmp86 = tmp83
-            tmp87 = tmp5*tmp79 - tmp4*tmp86
+            tmp78 = tmp75
+            tmp79 = tmp5*tmp71 - tmp4*tmp78
             del tmp4, tmp5
-            tmp88 = tmp6*tmp80 - tmp7*tmp81
-            tmp89 = tmp6*tmp83 + tmp8*tmp84
+            tmp80 = tmp6*tmp72 - tmp7*tmp73
+            tmp81 = tmp6*tmp75 + tmp76*tmp8
             del tmp6
-            tmp90 = tmp79*tmp8 - tmp7*tmp86
+            tmp82 = tmp71*tmp8 - tmp7*tmp78
             del tmp7, tmp8
-            tmp91 = tmp80*tmp9 - tmp10*tmp81
-            del tmp80, tmp81
-            tmp92 = tmp11*tmp84 + tmp83*tmp9
-            del tmp83, tmp84, tmp9
-            tmp93 = tmp11*tmp79 - tmp10*tmp86
-            del tmp10, tmp11, tmp79, tmp86
+            tmp83 = tmp72*tmp9 - tmp10*tmp73
+            del tmp72, tmp73
+            tmp84 = tmp11*tmp76 + tmp75*tmp9
+            del tmp75, tmp76, tmp9
+            tmp85 = tmp11*tmp71 - tmp10*tmp78
+            del tmp10, tmp11, tmp71, tmp78
             # J_i: ∂e/∂δξ_i, T ← T·Exp(δξ), δξ = [δω; δv], T = [R t; 0 1]
-            J_i[..., 0, 0] = tmp40
-            J_i[..., 0, 1] = tmp44
-            J_i[..., 0, 2] = tmp48
-            J_i[..., 1, 0] = tmp54
-            J_i[..., 1, 1] = tmp55
-            J_i[..., 1, 2] = tmp56
-            J_i[..., 2, 0] = tmp61
-            J_i[..., 2, 1] = tmp62
-            J_i[..., 2, 2] = tmp63
-            np.add(tmp30*tmp85 + tmp31*tmp71 + tmp34*tmp82 + tmp35*tmp75 + tmp36*tmp78, tmp39*tmp87, out=J_i[..., 3, 0])
-            np.add(tmp30*tmp89 + tmp34*tmp88 + tmp39*tmp90 + tmp41*tmp71 + tmp42*tmp75, tmp43*tmp78, out=J_i[..., 3, 1])
-            np.add(tmp30*tmp92 + tmp34*tmp91 + tmp39*tmp93 + tmp45*tmp71 + tmp46*tmp75, tmp47*tmp78, out=J_i[..., 3, 2])
-            J_i[..., 3, 3] = tmp40
+            J_i[..., 0, 0] = tmp32
+            J_i[..., 0, 1] = tmp36
+            J_i[..., 0, 2] = tmp40
+            J_i[..., 1, 0] = tmp46
+            J_i[..., 1, 1] = tmp47
+            J_i[..., 1, 2] = tmp48
+            J_i[..., 2, 0] = tmp53
+            J_i[..., 2, 1] = tmp54
+            J_i[..., 2, 2] = tmp55
+            np.add(tmp22*tmp77 + tmp23*tmp63 + tmp26*tmp74 + tmp27*tmp67 + tmp28*tmp70, tmp31*tmp79, out=J_i[..., 3, 0])
+            np.add(tmp22*tmp81 + tmp26*tmp80 + tmp31*tmp82 + tmp33*tmp63 + tmp34*tmp67, tmp35*tmp70, out=J_i[..., 3, 1])
+            np.add(tmp22*tmp84 + tmp26*tmp83 + tmp31*tmp85 + tmp37*tmp63 + tmp38*tmp67, tmp39*tmp70, out=J_i[..., 3, 2])
+            J_i[..., 3, 3] = tmp32
+            del tmp32
+            J_i[..., 3, 4] = tmp36
+            del tmp36
+            J_i[..., 3, 5] = tmp40
             del tmp40
-            J_i[..., 3, 4] = tmp44
-            del tmp44
-            J_i[..., 3, 5] = tmp48
+            np.add(tmp23*tmp91 + tmp27*tmp89 + tmp28*tmp86 + tmp42*tmp74 + tmp43*tmp79, tmp45*tmp77, out=J_i[..., 4, 0])
+            np.add(tmp33*tmp91 + tmp34*tmp89 + tmp35*tmp86 + tmp42*tmp80 + tmp43*tmp82, tmp45*tmp81, out=J_i[..., 4, 1])
+            np.add(tmp37*tmp91 + tmp38*tmp89 + tmp39*tmp86 + tmp42*tmp83 + tmp43*tmp85, tmp45*tmp84, out=J_i[..., 4, 2])
+            J_i[..., 4, 3] = tmp46
+            del tmp46
+            J_i[..., 4, 4] = tmp47
+            del tmp47
+            J_i[..., 4, 5] = tmp48
             del tmp48
-            np.add(tmp31*tmp99 + tmp35*tmp97 + tmp36*tmp94 + tmp50*tmp82 + tmp51*tmp87, tmp53*tmp85, out=J_i[..., 4, 0])
-            np.add(tmp41*tmp99 + tmp42*tmp97 + tmp43*tmp94 + tmp50*tmp88 + tmp51*tmp90, tmp53*tmp89, out=J_i[..., 4, 1])
-            np.add(tmp45*tmp99 + tmp46*tmp97 + tmp47*tmp94 + tmp50*tmp91 + tmp51*tmp93, tmp53*tmp92, out=J_i[..., 4, 2])
-            J_i[..., 4, 3] = tmp54
+            np.add(tmp23*tmp93 + tmp27*tmp94 + tmp28*tmp92 + tmp50*tmp77 + tmp51*tmp79, tmp52*tmp74, out=J_i[..., 5, 0])
+            del tmp23, tmp27, tmp28, tmp74, tmp77, tmp79
+            np.add(tmp33*tmp93 + tmp34*tmp94 + tmp35*tmp92 + tmp50*tmp81 + tmp51*tmp82, tmp52*tmp80, out=J_i[..., 5, 1])
+            del tmp33, tmp34, tmp35, tmp80, tmp81, tmp82
+            np.add(tmp37*tmp93 + tmp38*tmp94 + tmp39*tmp92 + tmp50*tmp84 + tmp51*tmp85, tmp52*tmp83, out=J_i[..., 5, 2])
+            del tmp37, tmp38, tmp39, tmp83, tmp84, tmp85
+            J_i[..., 5, 3] = tmp53
+            del tmp53
+            J_i[..., 5, 4] = tmp54
             del tmp54
-            J_i[..., 4, 4] = tmp55
+            J_i[..., 5, 5] = tmp55
             del tmp55
-            J_i[..., 4, 5] = tmp56
-            del tmp56
-            np.add(tmp100*tmp36 + tmp101*tmp31 + tmp102*tmp35 + tmp58*tmp85 + tmp59*tmp87, tmp60*tmp82, out=J_i[..., 5, 0])
-            del tmp31, tmp35, tmp36, tmp82, tmp85, tmp87
-            np.add(tmp100*tmp43 + tmp101*tmp41 + tmp102*tmp42 + tmp58*tmp89 + tmp59*tmp90, tmp60*tmp88, out=J_i[..., 5, 1])
-            del tmp41, tmp42, tmp43, tmp88, tmp89, tmp90
-            np.add(tmp100*tmp47 + tmp101*tmp45 + tmp102*tmp46 + tmp58*tmp92 + tmp59*tmp93, tmp60*tmp91, out=J_i[..., 5, 2])
-            del tmp45, tmp46, tmp47, tmp91, tmp92, tmp93
-            J_i[..., 5, 3] = tmp61
-            del tmp61
-            J_i[..., 5, 4] = tmp62
-            del tmp62
-            J_i[..., 5, 5] = tmp63
-            del tmp63
         if with_J_j:
             # J_j: ∂e/∂δξ_j, T ← T·Exp(δξ), δξ = [δω; δv], T = [R t; 0 1]
-            J_j[..., 0, 0] = tmp39
-            J_j[..., 0, 1] = tmp30
-            J_j[..., 0, 2] = tmp34
-            J_j[..., 1, 0] = tmp51
-            J_j[..., 1, 1] = tmp53
-            J_j[..., 1, 2] = tmp50
-            J_j[..., 2, 0] = tmp59
-            J_j[..., 2, 1] = tmp58
-            J_j[..., 2, 2] = tmp60
-            J_j[..., 3, 0] = tmp78
-            del tmp78
-            J_j[..., 3, 1] = tmp71
-            del tmp71
-            J_j[..., 3, 2] = tmp75
-            del tmp75
-            J_j[..., 3, 3] = tmp39
-            del tmp39
-            J_j[..., 3, 4] = tmp30
-            del tmp30
-            J_j[..., 3, 5] = tmp34
-            del tmp34
-            J_j[..., 4, 0] = tmp94
+            J_j[..., 0, 0] = tmp31
+            J_j[..., 0, 1] = tmp22
+            J_j[..., 0, 2] = tmp26
+            J_j[..., 1, 0] = tmp43
+            J_j[..., 1, 1] = tmp45
+            J_j[..., 1, 2] = tmp42
+            J_j[..., 2, 0] = tmp51
+            J_j[..., 2, 1] = tmp50
+            J_j[..., 2, 2] = tmp52
+            J_j[..., 3, 0] = tmp70
+            del tmp70
+            J_j[..., 3, 1] = tmp63
+            del tmp63
+            J_j[..., 3, 2] = tmp67
+            del tmp67
+            J_j[..., 3, 3] = tmp31
+            del tmp31
+            J_j[..., 3, 4] = tmp22
+            del tmp22
+            J_j[..., 3, 5] = tmp26
+            del tmp26
+            J_j[..., 4, 0] = tmp86
+            del tmp86
+            J_j[..., 4, 1] = tmp91
+            del tmp91
+            J_j[..., 4, 2] = tmp89
+            del tmp89
+            J_j[..., 4, 3] = tmp43
+            del tmp43
+            J_j[..., 4, 4] = tmp45
+            del tmp45
+            J_j[..., 4, 5] = tmp42
+            del tmp42
+            J_j[..., 5, 0] = tmp92
+            del tmp92
+            J_j[..., 5, 1] = tmp93
+            del tmp93
+            J_j[..., 5, 2] = tmp94
             del tmp94
-            J_j[..., 4, 1] = tmp99
-            del tmp99
-            J_j[..., 4, 2] = tmp97
-            del tmp97
-            J_j[..., 4, 3] = tmp51
+            J_j[..., 5, 3] = tmp51
             del tmp51
-            J_j[..., 4, 4] = tmp53
-            del tmp53
-            J_j[..., 4, 5] = tmp50
+            J_j[..., 5, 4] = tmp50
             del tmp50
-            J_j[..., 5, 0] = tmp100
-            del tmp100
-            J_j[..., 5, 1] = tmp101
-            del tmp101
-            J_j[..., 5, 2] = tmp102
-            del tmp102
-            J_j[..., 5, 3] = tmp59
-            del tmp59
-            J_j[..., 5, 4] = tmp58
-            del tmp58
-            J_j[..., 5, 5] = tmp60
-            del tmp60
+            J_j[..., 5, 5] = tmp52
+            del tmp52
 
 
 
 def relative_pose_error_g2o(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=True, with_J_j=True):
     """Relative pose error in g2o's form e = Log(x_j⁻¹·z_ij·x_i) with 6×6 Jacobians for x ← Exp(δξ)·x.
 
-    Notes §5.2, eqs 5.2. Op count: 819 (after CSE).
+    Notes §5.2, eqs 5.2. Op count: 827 (after CSE).
     Tangent vectors rotation first, ξ = [ω; v]; x = [R t; 0 1]. Residual as g2o's
     EdgeSE3Expmap defines it (§5.2): e = Log(x_j⁻¹·z_ij·x_i). J_i, J_j = ∂e/∂δξ for the
     left update x ← Exp(δξ)·x; exact, equal to §5.2's J_l⁻¹(e)·Ad_{x_j⁻¹z_ij} and
@@ -984,11 +989,14 @@ def relative_pose_error_g2o(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=True, wi
         J_j (..., 6, 6): d e/d delta for T ← Exp(δξ)·T, δξ = [δω; δv], T = [R t; 0 1] (notes eq 77).
 
     Preconditions: Finite and accurate for every relative rotation angle θ of E in [0,
-    π): at θ = 0 and near it the coefficients switch to Taylor series; for θ > π/2 the
-    rotation axis is read from the symmetric part of E's rotation (accurate to rounding
-    up to π − 1e-6 in double and float). At θ = π exactly Log is not unique (±π·n) and
-    the residual is NaN; J_r⁻¹(e) itself stays finite up to |ω| = 2π. Rotations must be
-    proper (RᵀR = I, det R = 1).
+    π], π included, in double and float: at θ = 0 and near it the coefficients switch to
+    Taylor series; for θ > π/2 the rotation axis is read from the symmetric part of E's
+    rotation (its column with the largest diagonal entry), accurate to rounding up to
+    and at θ = π. At θ = π, where ω and −ω are the same rotation, ω = π·n with the
+    component n_k of largest magnitude positive (the first k of largest R_kk), and the
+    Jacobians are the limit from below on that side (J_r⁻¹ is finite for |ω| < 2π; here
+    |ω| ≤ π). Within rounding of π the sign follows the rotation's rounded antisymmetric
+    part. Rotations must be proper (RᵀR = I, det R = 1).
 
     Non-finite inputs: a NaN in an input entry makes NaN every output entry that depends
     on it; ±Inf gives unspecified, possibly non-finite values. No input raises, traps or
@@ -1059,107 +1067,105 @@ def _relative_pose_error_g2o_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i, J_j):
     tmp10 = R_i_0_1*R_ij_2_0 + R_i_1_1*R_ij_2_1 + R_i_2_1*R_ij_2_2
     tmp4 = R_i_0_1*R_ij_0_0 + R_i_1_1*R_ij_0_1 + R_i_2_1*R_ij_0_2
     tmp7 = R_i_0_1*R_ij_1_0 + R_i_1_1*R_ij_1_1 + R_i_2_1*R_ij_1_2
-    E_R21 = R_j_0_2*tmp4 + R_j_1_2*tmp7 + R_j_2_2*tmp10
+    E_R11 = R_j_0_1*tmp4 + R_j_1_1*tmp7 + R_j_2_1*tmp10
     tmp11 = R_i_0_2*R_ij_2_0 + R_i_1_2*R_ij_2_1 + R_i_2_2*R_ij_2_2
     tmp5 = R_i_0_2*R_ij_0_0 + R_i_1_2*R_ij_0_1 + R_i_2_2*R_ij_0_2
     tmp8 = R_i_0_2*R_ij_1_0 + R_i_1_2*R_ij_1_1 + R_i_2_2*R_ij_1_2
-    E_R12 = R_j_0_1*tmp5 + R_j_1_1*tmp8 + R_j_2_1*tmp11
-    tmp12 = E_R12/2.0
-    del E_R12
-    e_sin_axis0 = E_R21/2.0 - tmp12
-    E_R02 = R_j_0_0*tmp5 + R_j_1_0*tmp8 + R_j_2_0*tmp11
-    tmp13 = E_R02/2.0
-    del E_R02
-    E_R20 = R_j_0_2*tmp3 + R_j_1_2*tmp6 + R_j_2_2*tmp9
-    tmp14 = E_R20/2.0
-    del E_R20
-    e_sin_axis1 = tmp13 - tmp14
-    E_R10 = R_j_0_1*tmp3 + R_j_1_1*tmp6 + R_j_2_1*tmp9
-    E_R01 = R_j_0_0*tmp4 + R_j_1_0*tmp7 + R_j_2_0*tmp10
-    tmp15 = E_R01/2.0
-    del E_R01
-    e_sin_axis2 = E_R10/2.0 - tmp15
-    E_R11 = R_j_0_1*tmp4 + R_j_1_1*tmp7 + R_j_2_1*tmp10
     E_R22 = R_j_0_2*tmp5 + R_j_1_2*tmp8 + R_j_2_2*tmp11
-    tmp133 = E_R00 - 1.0 + E_R11 + E_R22
-    e_cos0 = tmp133/2.0
-    del tmp133
-    tmp16 = -e_cos0
-    tmp17 = tmp15 + E_R10/2.0
-    del E_R10, tmp15
-    tmp18 = tmp13 + tmp14
-    del tmp13, tmp14
-    e_axis_pi0 = e_sin_axis0*(E_R00 + tmp16) + e_sin_axis1*tmp17 + e_sin_axis2*tmp18
-    del E_R00
+    tmp125 = E_R00 - 1.0 + E_R11 + E_R22
+    e_cos0 = tmp125/2.0
+    del tmp125
+    E_R12 = R_j_0_1*tmp5 + R_j_1_1*tmp8 + R_j_2_1*tmp11
+    E_R21 = R_j_0_2*tmp4 + R_j_1_2*tmp7 + R_j_2_2*tmp10
+    tmp126 = E_R21 - E_R12
+    e_sin_axis0 = tmp126/2.0
+    del tmp126
+    E_R01 = R_j_0_0*tmp4 + R_j_1_0*tmp7 + R_j_2_0*tmp10
+    E_R02 = R_j_0_0*tmp5 + R_j_1_0*tmp8 + R_j_2_0*tmp11
+    E_R10 = R_j_0_1*tmp3 + R_j_1_1*tmp6 + R_j_2_1*tmp9
+    E_R20 = R_j_0_2*tmp3 + R_j_1_2*tmp6 + R_j_2_2*tmp9
     with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
-        p0 = np.where(e_cos0 < 0.0, e_axis_pi0, e_sin_axis0)
+        p5 = np.where((E_R00 >= E_R11) & (E_R00 >= E_R22), E_R00 - e_cos0, np.where(E_R11 >= E_R22, E_R01/2.0 + E_R10/2.0, E_R02/2.0 + E_R20/2.0))
+    with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
+        p1 = np.where(e_cos0 < 0.0, p5, e_sin_axis0)
+    tmp127 = E_R02 - E_R20
+    e_sin_axis1 = tmp127/2.0
+    del tmp127
+    tmp128 = E_R10 - E_R01
+    e_sin_axis2 = tmp128/2.0
+    del tmp128
     e_angle0 = np.atan2(np.sqrt((e_sin_axis0*e_sin_axis0) + (e_sin_axis1*e_sin_axis1) + (e_sin_axis2*e_sin_axis2)), e_cos0)
-    tmp19 = tmp12 + E_R21/2.0
-    del E_R21, tmp12
-    e_axis_pi1 = e_sin_axis0*tmp17 + e_sin_axis1*(E_R11 + tmp16) + e_sin_axis2*tmp19
-    del E_R11, tmp17
-    e_axis_pi2 = e_sin_axis0*tmp18 + e_sin_axis1*tmp19 + e_sin_axis2*(E_R22 + tmp16)
-    del E_R22, e_sin_axis0, tmp16, tmp18, tmp19
     arg2 = 1.0 - e_cos0
     # θ/sin θ as a function of u = 1 − cos θ: Taylor series below 0.1, closed form above
     if np.all(arg2 < 0.1):
         f3 = 1.0 + arg2*(0.3333333333333333 + arg2*(0.13333333333333333 + arg2*(0.05714285714285714 + arg2*(0.025396825396825397 + arg2*(0.011544011544011544 + arg2*(0.005328005328005328 + arg2*(0.0024864024864024864 + arg2*(0.0011700717583070525 + arg2*(0.0005542445170928143 + arg2*(0.00026392596052038776 + arg2*(0.00012622545937931588 + arg2*(6.058822050207163e-05 + arg2*(2.9172106167664115e-05)))))))))))))
     else:
         f3_arg = np.maximum(arg2, 0.1)  # keeps the unused branch finite
-        f3 = np.where(arg2 < 0.1, 1.0 + arg2*(0.3333333333333333 + arg2*(0.13333333333333333 + arg2*(0.05714285714285714 + arg2*(0.025396825396825397 + arg2*(0.011544011544011544 + arg2*(0.005328005328005328 + arg2*(0.0024864024864024864 + arg2*(0.0011700717583070525 + arg2*(0.0005542445170928143 + arg2*(0.00026392596052038776 + arg2*(0.00012622545937931588 + arg2*(6.058822050207163e-05 + arg2*(2.9172106167664115e-05))))))))))))), np.acos(1.0 - f3_arg)/np.sqrt(f3_arg*(2.0 - f3_arg)))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            f3 = np.where(arg2 < 0.1, 1.0 + arg2*(0.3333333333333333 + arg2*(0.13333333333333333 + arg2*(0.05714285714285714 + arg2*(0.025396825396825397 + arg2*(0.011544011544011544 + arg2*(0.005328005328005328 + arg2*(0.0024864024864024864 + arg2*(0.0011700717583070525 + arg2*(0.0005542445170928143 + arg2*(0.00026392596052038776 + arg2*(0.00012622545937931588 + arg2*(6.058822050207163e-05 + arg2*(2.9172106167664115e-05))))))))))))), np.acos(1.0 - f3_arg)/np.sqrt(f3_arg*(2.0 - f3_arg)))
         del f3_arg
     del arg2
     with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
-        p3 = np.where(e_cos0 < 0.0, e_angle0/np.sqrt((e_axis_pi0*e_axis_pi0) + (e_axis_pi1*e_axis_pi1) + (e_axis_pi2*e_axis_pi2)), f3)
-    del e_angle0, e_axis_pi0, f3
-    e_w0 = p0*p3
-    del p0
+        p6 = np.where((E_R00 >= E_R11) & (E_R00 >= E_R22), E_R01/2.0 + E_R10/2.0, np.where(E_R11 >= E_R22, E_R11 - e_cos0, E_R12/2.0 + E_R21/2.0))
+    del E_R01, E_R10
     with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
-        p1 = np.where(e_cos0 < 0.0, e_axis_pi1, e_sin_axis1)
-    del e_axis_pi1, e_sin_axis1
-    e_w1 = p1*p3
+        p7 = np.where((E_R00 >= E_R11) & (E_R00 >= E_R22), E_R02/2.0 + E_R20/2.0, np.where(E_R11 >= E_R22, E_R12/2.0 + E_R21/2.0, E_R22 - e_cos0))
+    del E_R00, E_R02, E_R11, E_R12, E_R20, E_R21, E_R22
+    with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
+        p0 = np.where(e_sin_axis0*p5 + e_sin_axis1*p6 + e_sin_axis2*p7 < 0.0, -1.0, 1.0)
+    del e_sin_axis0
+    with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
+        p4 = np.where(e_cos0 < 0.0, e_angle0*p0/np.sqrt((p5*p5) + (p6*p6) + (p7*p7)), f3)
+    del e_angle0, f3, p0, p5
+    e_w0 = p1*p4
     del p1
     with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
-        p2 = np.where(e_cos0 < 0.0, e_axis_pi2, e_sin_axis2)
-    del e_axis_pi2, e_cos0, e_sin_axis2
-    e_w2 = p2*p3
-    del p2, p3
+        p2 = np.where(e_cos0 < 0.0, p6, e_sin_axis1)
+    del e_sin_axis1, p6
+    e_w1 = p2*p4
+    del p2
+    with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
+        p3 = np.where(e_cos0 < 0.0, p7, e_sin_axis2)
+    del e_cos0, e_sin_axis2, p7
+    e_w2 = p3*p4
+    del p3, p4
     z_x_i_t0 = t_ij_0 + R_ij_0_0*t_i_0 + R_ij_0_1*t_i_1 + R_ij_0_2*t_i_2
-    tmp130 = z_x_i_t0 - t_j_0
+    tmp122 = z_x_i_t0 - t_j_0
     del z_x_i_t0
     z_x_i_t1 = t_ij_1 + R_ij_1_0*t_i_0 + R_ij_1_1*t_i_1 + R_ij_1_2*t_i_2
-    tmp131 = z_x_i_t1 - t_j_1
+    tmp123 = z_x_i_t1 - t_j_1
     del z_x_i_t1
     z_x_i_t2 = t_ij_2 + R_ij_2_0*t_i_0 + R_ij_2_1*t_i_1 + R_ij_2_2*t_i_2
-    tmp132 = z_x_i_t2 - t_j_2
+    tmp124 = z_x_i_t2 - t_j_2
     del z_x_i_t2
-    E_t0 = R_j_0_0*tmp130 + R_j_1_0*tmp131 + R_j_2_0*tmp132
-    E_t2 = R_j_0_2*tmp130 + R_j_1_2*tmp131 + R_j_2_2*tmp132
+    E_t0 = R_j_0_0*tmp122 + R_j_1_0*tmp123 + R_j_2_0*tmp124
+    E_t2 = R_j_0_2*tmp122 + R_j_1_2*tmp123 + R_j_2_2*tmp124
     arg1 = (e_w0*e_w0) + (e_w1*e_w1) + (e_w2*e_w2)
     # (1 − (θ/2)·cot(θ/2))/θ² as a function of θ²: Taylor series below 1, closed form above
     if np.all(arg1 < 1.0):
         f1 = 0.08333333333333333 + arg1*(0.001388888888888889 + arg1*(3.306878306878307e-05 + arg1*(8.267195767195768e-07 + arg1*(2.08767569878681e-08 + arg1*(5.284190138687493e-10 + arg1*(1.3382536530684679e-11 + arg1*(3.3896802963225827e-13 + arg1*(8.586062056277845e-15 + arg1*(2.174868698558062e-16 + arg1*(5.5090028283602295e-18 + arg1*(1.3954464685812522e-19)))))))))))
     else:
         f1_arg = np.maximum(arg1, 1.0)  # keeps the unused branch finite
-        f1 = np.where(arg1 < 1.0, 0.08333333333333333 + arg1*(0.001388888888888889 + arg1*(3.306878306878307e-05 + arg1*(8.267195767195768e-07 + arg1*(2.08767569878681e-08 + arg1*(5.284190138687493e-10 + arg1*(1.3382536530684679e-11 + arg1*(3.3896802963225827e-13 + arg1*(8.586062056277845e-15 + arg1*(2.174868698558062e-16 + arg1*(5.5090028283602295e-18 + arg1*(1.3954464685812522e-19))))))))))), (1.0 - np.sqrt(f1_arg)*(1.0/np.tan(np.sqrt(f1_arg)/2.0))/2.0)/f1_arg)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            f1 = np.where(arg1 < 1.0, 0.08333333333333333 + arg1*(0.001388888888888889 + arg1*(3.306878306878307e-05 + arg1*(8.267195767195768e-07 + arg1*(2.08767569878681e-08 + arg1*(5.284190138687493e-10 + arg1*(1.3382536530684679e-11 + arg1*(3.3896802963225827e-13 + arg1*(8.586062056277845e-15 + arg1*(2.174868698558062e-16 + arg1*(5.5090028283602295e-18 + arg1*(1.3954464685812522e-19))))))))))), (1.0 - np.sqrt(f1_arg)*(1.0/np.tan(np.sqrt(f1_arg)/2.0))/2.0)/f1_arg)
         del f1_arg
     del arg1
-    E_t1 = R_j_0_1*tmp130 + R_j_1_1*tmp131 + R_j_2_1*tmp132
-    del tmp130, tmp131, tmp132
-    tmp20 = E_t1*e_w2
-    tmp21 = E_t0*e_w1
-    tmp22 = E_t1*e_w0 - tmp21
-    tmp23 = E_t0*e_w2
-    tmp24 = E_t2*e_w0
-    tmp25 = tmp23 - tmp24
-    e3 = E_t0 + tmp20/2.0 + f1*(e_w1*tmp22 - e_w2*tmp25) - E_t2*e_w1/2.0
+    E_t1 = R_j_0_1*tmp122 + R_j_1_1*tmp123 + R_j_2_1*tmp124
+    del tmp122, tmp123, tmp124
+    tmp12 = E_t1*e_w2
+    tmp13 = E_t0*e_w1
+    tmp14 = E_t1*e_w0 - tmp13
+    tmp15 = E_t0*e_w2
+    tmp16 = E_t2*e_w0
+    tmp17 = tmp15 - tmp16
+    e3 = E_t0 + tmp12/2.0 + f1*(e_w1*tmp14 - e_w2*tmp17) - E_t2*e_w1/2.0
     del E_t0
-    tmp26 = E_t2*e_w1 - tmp20
-    del tmp20
-    e4 = E_t1 + tmp24/2.0 - tmp23/2.0 + f1*(e_w2*tmp26 - e_w0*tmp22)
-    del tmp22, tmp23, tmp24
-    e5 = E_t2 + tmp21/2.0 + f1*(e_w0*tmp25 - e_w1*tmp26) - E_t1*e_w0/2.0
-    del E_t1, E_t2, f1, tmp21, tmp25, tmp26
+    tmp18 = E_t2*e_w1 - tmp12
+    del tmp12
+    e4 = E_t1 + tmp16/2.0 - tmp15/2.0 + f1*(e_w2*tmp18 - e_w0*tmp14)
+    del tmp14, tmp15, tmp16
+    e5 = E_t2 + tmp13/2.0 + f1*(e_w0*tmp17 - e_w1*tmp18) - E_t1*e_w0/2.0
+    del E_t1, E_t2, f1, tmp13, tmp17, tmp18
     # e: the residual
     e[..., 0] = e_w0
     e[..., 1] = e_w1
@@ -1168,7 +1174,7 @@ def _relative_pose_error_g2o_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i, J_j):
     e[..., 4] = e4
     e[..., 5] = e5
     if with_J_i or with_J_j:
-        tmp27 = e_w2/2.0
+        tmp19 = e_w2/2.0
         tmp0 = (e_w0*e_w0)
         tmp1 = (e_w1*e_w1)
         tmp2 = (e_w2*e_w2)
@@ -1178,233 +1184,235 @@ def _relative_pose_error_g2o_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i, J_j):
             f0 = 0.08333333333333333 + arg0*(0.001388888888888889 + arg0*(3.306878306878307e-05 + arg0*(8.267195767195768e-07 + arg0*(2.08767569878681e-08 + arg0*(5.284190138687493e-10 + arg0*(1.3382536530684679e-11 + arg0*(3.3896802963225827e-13 + arg0*(8.586062056277845e-15 + arg0*(2.174868698558062e-16 + arg0*(5.5090028283602295e-18 + arg0*(1.3954464685812522e-19)))))))))))
         else:
             f0_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
-            f0 = np.where(arg0 < 1.0, 0.08333333333333333 + arg0*(0.001388888888888889 + arg0*(3.306878306878307e-05 + arg0*(8.267195767195768e-07 + arg0*(2.08767569878681e-08 + arg0*(5.284190138687493e-10 + arg0*(1.3382536530684679e-11 + arg0*(3.3896802963225827e-13 + arg0*(8.586062056277845e-15 + arg0*(2.174868698558062e-16 + arg0*(5.5090028283602295e-18 + arg0*(1.3954464685812522e-19))))))))))), (1.0 - np.sqrt(f0_arg)*(1.0/np.tan(np.sqrt(f0_arg)/2.0))/2.0)/f0_arg)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                f0 = np.where(arg0 < 1.0, 0.08333333333333333 + arg0*(0.001388888888888889 + arg0*(3.306878306878307e-05 + arg0*(8.267195767195768e-07 + arg0*(2.08767569878681e-08 + arg0*(5.284190138687493e-10 + arg0*(1.3382536530684679e-11 + arg0*(3.3896802963225827e-13 + arg0*(8.586062056277845e-15 + arg0*(2.174868698558062e-16 + arg0*(5.5090028283602295e-18 + arg0*(1.3954464685812522e-19))))))))))), (1.0 - np.sqrt(f0_arg)*(1.0/np.tan(np.sqrt(f0_arg)/2.0))/2.0)/f0_arg)
             del f0_arg
-        tmp28 = e_w0*f0
-        tmp29 = e_w1*tmp28
-        tmp30 = tmp29 - tmp27
-        tmp31 = e_w1/2.0
-        tmp32 = e_w2*tmp28
-        tmp33 = tmp31 + tmp32
-        tmp34 = f0*tmp1
-        tmp35 = 1.0 - f0*tmp2
-        tmp36 = tmp35 - tmp34
-        tmp40 = tmp27 + tmp29
-        del tmp27, tmp29
-        tmp41 = e_w0/2.0
-        tmp42 = e_w1*e_w2*f0 - tmp41
-        tmp43 = f0*tmp0
-        tmp44 = tmp35 - tmp43
-        del tmp35
-        tmp48 = tmp32 - tmp31
-        del tmp31, tmp32
-        tmp49 = e_w1*f0
-        tmp50 = tmp41 + e_w2*tmp49
-        del tmp41
-        tmp51 = 1.0 - tmp34 - tmp43
-        del tmp34, tmp43
-        tmp55 = e5/2.0
+        tmp20 = e_w0*f0
+        tmp21 = e_w1*tmp20
+        tmp22 = tmp21 - tmp19
+        tmp23 = e_w1/2.0
+        tmp24 = e_w2*tmp20
+        tmp25 = tmp23 + tmp24
+        tmp26 = f0*tmp1
+        tmp27 = 1.0 - f0*tmp2
+        tmp28 = tmp27 - tmp26
+        tmp32 = tmp19 + tmp21
+        del tmp19, tmp21
+        tmp33 = e_w0/2.0
+        tmp34 = e_w1*e_w2*f0 - tmp33
+        tmp35 = f0*tmp0
+        tmp36 = tmp27 - tmp35
+        del tmp27
+        tmp40 = tmp24 - tmp23
+        del tmp23, tmp24
+        tmp41 = e_w1*f0
+        tmp42 = tmp33 + e_w2*tmp41
+        del tmp33
+        tmp43 = 1.0 - tmp26 - tmp35
+        del tmp26, tmp35
+        tmp47 = e5/2.0
         # d/dx of so3_inv_jacobian_coeff: (1 − (θ/2)·cot(θ/2))/θ² as a function of θ²: Taylor series below 1, closed form above
         if np.all(arg0 < 1.0):
             f2 = 0.001388888888888889 + arg0*(6.613756613756614e-05 + arg0*(2.48015873015873e-06 + arg0*(8.35070279514724e-08 + arg0*(2.6420950693437467e-09 + arg0*(8.029521918410807e-11 + arg0*(2.372776207425808e-12 + arg0*(6.868849645022276e-14 + arg0*(1.9573818287022555e-15 + arg0*(5.5090028283602297e-17 + arg0*(1.5349911154393775e-18 + arg0*(4.241648447555361e-20)))))))))))
         else:
             f2_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
-            f2 = np.where(arg0 < 1.0, 0.001388888888888889 + arg0*(6.613756613756614e-05 + arg0*(2.48015873015873e-06 + arg0*(8.35070279514724e-08 + arg0*(2.6420950693437467e-09 + arg0*(8.029521918410807e-11 + arg0*(2.372776207425808e-12 + arg0*(6.868849645022276e-14 + arg0*(1.9573818287022555e-15 + arg0*(5.5090028283602297e-17 + arg0*(1.5349911154393775e-18 + arg0*(4.241648447555361e-20))))))))))), (0.125 + (((1.0/np.tan(np.sqrt(f2_arg)/2.0)))*((1.0/np.tan(np.sqrt(f2_arg)/2.0))))/8.0 - (1.0/np.tan(np.sqrt(f2_arg)/2.0))/(4.0*np.sqrt(f2_arg)))/f2_arg - (1.0 - np.sqrt(f2_arg)*(1.0/np.tan(np.sqrt(f2_arg)/2.0))/2.0)/(f2_arg*f2_arg))
+            with np.errstate(divide="ignore", invalid="ignore"):
+                f2 = np.where(arg0 < 1.0, 0.001388888888888889 + arg0*(6.613756613756614e-05 + arg0*(2.48015873015873e-06 + arg0*(8.35070279514724e-08 + arg0*(2.6420950693437467e-09 + arg0*(8.029521918410807e-11 + arg0*(2.372776207425808e-12 + arg0*(6.868849645022276e-14 + arg0*(1.9573818287022555e-15 + arg0*(5.5090028283602297e-17 + arg0*(1.5349911154393775e-18 + arg0*(4.241648447555361e-20))))))))))), (0.125 + (((1.0/np.tan(np.sqrt(f2_arg)/2.0)))*((1.0/np.tan(np.sqrt(f2_arg)/2.0))))/8.0 - (1.0/np.tan(np.sqrt(f2_arg)/2.0))/(4.0*np.sqrt(f2_arg)))/f2_arg - (1.0 - np.sqrt(f2_arg)*(1.0/np.tan(np.sqrt(f2_arg)/2.0))/2.0)/(f2_arg*f2_arg))
             del f2_arg
         del arg0
-        tmp56 = 2.0*e3
-        tmp57 = 2.0*e4
-        tmp58 = 2.0*e5*e_w2
-        tmp59 = f2*(tmp58 + e_w0*tmp56 + e_w1*tmp57)
+        tmp48 = 2.0*e3
+        tmp49 = 2.0*e4
+        tmp50 = 2.0*e5*e_w2
+        tmp51 = f2*(tmp50 + e_w0*tmp48 + e_w1*tmp49)
         del f2
-        tmp60 = e_w0*tmp59
+        tmp52 = e_w0*tmp51
         del e_w0
-        tmp61 = e3*tmp49 + e4*tmp28 + e_w1*tmp60
-        tmp62 = tmp61 - tmp55
-        tmp63 = e4/2.0
-        tmp64 = e_w2*f0
-        tmp65 = e3*tmp64 + e5*tmp28 + e_w2*tmp60
-        del tmp60
-        tmp66 = tmp63 + tmp65
-        tmp67 = R_i_0_1*t_i_0 + R_i_1_1*t_i_1 + R_i_2_1*t_i_2
-        tmp68 = R_i_0_0*t_i_0 + R_i_1_0*t_i_1 + R_i_2_0*t_i_2
-        tmp71 = R_i_0_2*t_i_0 + R_i_1_2*t_i_1 + R_i_2_2*t_i_2
-        tmp76 = -f0*tmp58 - tmp2*tmp59
-        del f0, tmp2, tmp58
-        tmp77 = tmp1*tmp59 + tmp49*tmp57
-        del tmp1, tmp57
-        tmp78 = tmp76 - tmp77
-        tmp85 = tmp55 + tmp61
-        del tmp55, tmp61
-        tmp86 = e3/2.0
+        tmp53 = e3*tmp41 + e4*tmp20 + e_w1*tmp52
+        tmp54 = tmp53 - tmp47
+        tmp55 = e4/2.0
+        tmp56 = e_w2*f0
+        tmp57 = e3*tmp56 + e5*tmp20 + e_w2*tmp52
+        del tmp52
+        tmp58 = tmp55 + tmp57
+        tmp59 = R_i_0_1*t_i_0 + R_i_1_1*t_i_1 + R_i_2_1*t_i_2
+        tmp60 = R_i_0_0*t_i_0 + R_i_1_0*t_i_1 + R_i_2_0*t_i_2
+        tmp63 = R_i_0_2*t_i_0 + R_i_1_2*t_i_1 + R_i_2_2*t_i_2
+        tmp68 = -f0*tmp50 - tmp2*tmp51
+        del f0, tmp2, tmp50
+        tmp69 = tmp1*tmp51 + tmp41*tmp49
+        del tmp1, tmp49
+        tmp70 = tmp68 - tmp69
+        tmp77 = tmp47 + tmp53
+        del tmp47, tmp53
+        tmp78 = e3/2.0
         del e3
-        tmp87 = e4*tmp64 + e5*tmp49 + e_w1*e_w2*tmp59
-        del e4, e5, e_w1, e_w2, tmp49, tmp64
-        tmp88 = tmp87 - tmp86
-        tmp89 = tmp0*tmp59 + tmp28*tmp56
-        del tmp0, tmp28, tmp56, tmp59
-        tmp90 = tmp76 - tmp89
-        del tmp76
-        tmp91 = tmp65 - tmp63
-        del tmp63, tmp65
-        tmp92 = tmp86 + tmp87
-        del tmp86, tmp87
-        tmp93 = -tmp77 - tmp89
-        del tmp77, tmp89
+        tmp79 = e4*tmp56 + e5*tmp41 + e_w1*e_w2*tmp51
+        del e4, e5, e_w1, e_w2, tmp41, tmp56
+        tmp80 = tmp79 - tmp78
+        tmp81 = tmp0*tmp51 + tmp20*tmp48
+        del tmp0, tmp20, tmp48, tmp51
+        tmp82 = tmp68 - tmp81
+        del tmp68
+        tmp83 = tmp57 - tmp55
+        del tmp55, tmp57
+        tmp84 = tmp78 + tmp79
+        del tmp78, tmp79
+        tmp85 = -tmp69 - tmp81
+        del tmp69, tmp81
         if with_J_i:
-            tmp37 = R_i_0_0*tmp36 + R_i_0_1*tmp30 + R_i_0_2*tmp33
-            tmp38 = R_i_1_0*tmp36 + R_i_1_1*tmp30 + R_i_1_2*tmp33
-            tmp39 = R_i_2_0*tmp36 + R_i_2_1*tmp30 + R_i_2_2*tmp33
-            tmp45 = R_i_0_0*tmp40 + R_i_0_1*tmp44 + R_i_0_2*tmp42
-            tmp46 = R_i_1_0*tmp40 + R_i_1_1*tmp44 + R_i_1_2*tmp42
-            tmp47 = R_i_2_0*tmp40 + R_i_2_1*tmp44 + R_i_2_2*tmp42
-            tmp52 = R_i_0_0*tmp48 + R_i_0_1*tmp50 + R_i_0_2*tmp51
-            tmp53 = R_i_1_0*tmp48 + R_i_1_1*tmp50 + R_i_1_2*tmp51
-            tmp54 = R_i_2_0*tmp48 + R_i_2_1*tmp50 + R_i_2_2*tmp51
-            tmp69 = -tmp68
-            tmp70 = R_i_0_0*tmp67 + R_i_0_1*tmp69
-            tmp72 = -tmp71
-            tmp73 = R_i_0_0*tmp72 + R_i_0_2*tmp68
-            tmp74 = -tmp67
-            tmp75 = R_i_0_1*tmp71 + R_i_0_2*tmp74
-            tmp79 = R_i_1_0*tmp67 + R_i_1_1*tmp69
-            tmp80 = R_i_1_0*tmp72 + R_i_1_2*tmp68
-            tmp81 = R_i_1_1*tmp71 + R_i_1_2*tmp74
-            tmp82 = R_i_2_0*tmp67 + R_i_2_1*tmp69
-            del tmp69
-            tmp83 = R_i_2_0*tmp72 + R_i_2_2*tmp68
-            del tmp72
-            tmp84 = R_i_2_1*tmp71 + R_i_2_2*tmp74
-            del tmp74
+            tmp29 = R_i_0_0*tmp28 + R_i_0_1*tmp22 + R_i_0_2*tmp25
+            tmp30 = R_i_1_0*tmp28 + R_i_1_1*tmp22 + R_i_1_2*tmp25
+            tmp31 = R_i_2_0*tmp28 + R_i_2_1*tmp22 + R_i_2_2*tmp25
+            tmp37 = R_i_0_0*tmp32 + R_i_0_1*tmp36 + R_i_0_2*tmp34
+            tmp38 = R_i_1_0*tmp32 + R_i_1_1*tmp36 + R_i_1_2*tmp34
+            tmp39 = R_i_2_0*tmp32 + R_i_2_1*tmp36 + R_i_2_2*tmp34
+            tmp44 = R_i_0_0*tmp40 + R_i_0_1*tmp42 + R_i_0_2*tmp43
+            tmp45 = R_i_1_0*tmp40 + R_i_1_1*tmp42 + R_i_1_2*tmp43
+            tmp46 = R_i_2_0*tmp40 + R_i_2_1*tmp42 + R_i_2_2*tmp43
+            tmp61 = -tmp60
+            tmp62 = R_i_0_0*tmp59 + R_i_0_1*tmp61
+            tmp64 = -tmp63
+            tmp65 = R_i_0_0*tmp64 + R_i_0_2*tmp60
+            tmp66 = -tmp59
+            tmp67 = R_i_0_1*tmp63 + R_i_0_2*tmp66
+            tmp71 = R_i_1_0*tmp59 + R_i_1_1*tmp61
+            tmp72 = R_i_1_0*tmp64 + R_i_1_2*tmp60
+            tmp73 = R_i_1_1*tmp63 + R_i_1_2*tmp66
+            tmp74 = R_i_2_0*tmp59 + R_i_2_1*tmp61
+            del tmp61
+            tmp75 = R_i_2_0*tmp64 + R_i_2_2*tmp60
+            del tmp64
+            tmp76 = R_i_2_1*tmp63 + R_i_2_2*tmp66
+            del tmp66
             # J_i: ∂e/∂δξ_i, T ← Exp(δξ)·T, δξ = [δω; δv], T = [R t; 0 1] (notes eq 77)
-            J_i[..., 0, 0] = tmp37
-            J_i[..., 0, 1] = tmp38
-            J_i[..., 0, 2] = tmp39
-            J_i[..., 1, 0] = tmp45
-            J_i[..., 1, 1] = tmp46
-            J_i[..., 1, 2] = tmp47
-            J_i[..., 2, 0] = tmp52
-            J_i[..., 2, 1] = tmp53
-            J_i[..., 2, 2] = tmp54
-            np.add(R_i_0_0*tmp78 + R_i_0_1*tmp62 + R_i_0_2*tmp66 + tmp30*tmp73 + tmp33*tmp70, tmp36*tmp75, out=J_i[..., 3, 0])
-            np.add(R_i_1_0*tmp78 + R_i_1_1*tmp62 + R_i_1_2*tmp66 + tmp30*tmp80 + tmp33*tmp79, tmp36*tmp81, out=J_i[..., 3, 1])
-            np.add(R_i_2_0*tmp78 + R_i_2_1*tmp62 + R_i_2_2*tmp66 + tmp30*tmp83 + tmp33*tmp82, tmp36*tmp84, out=J_i[..., 3, 2])
-            J_i[..., 3, 3] = tmp37
+            J_i[..., 0, 0] = tmp29
+            J_i[..., 0, 1] = tmp30
+            J_i[..., 0, 2] = tmp31
+            J_i[..., 1, 0] = tmp37
+            J_i[..., 1, 1] = tmp38
+            J_i[..., 1, 2] = tmp39
+            J_i[..., 2, 0] = tmp44
+            J_i[..., 2, 1] = tmp45
+            J_i[..., 2, 2] = tmp46
+            np.add(R_i_0_0*tmp70 + R_i_0_1*tmp54 + R_i_0_2*tmp58 + tmp22*tmp65 + tmp25*tmp62, tmp28*tmp67, out=J_i[..., 3, 0])
+            np.add(R_i_1_0*tmp70 + R_i_1_1*tmp54 + R_i_1_2*tmp58 + tmp22*tmp72 + tmp25*tmp71, tmp28*tmp73, out=J_i[..., 3, 1])
+            np.add(R_i_2_0*tmp70 + R_i_2_1*tmp54 + R_i_2_2*tmp58 + tmp22*tmp75 + tmp25*tmp74, tmp28*tmp76, out=J_i[..., 3, 2])
+            J_i[..., 3, 3] = tmp29
+            del tmp29
+            J_i[..., 3, 4] = tmp30
+            del tmp30
+            J_i[..., 3, 5] = tmp31
+            del tmp31
+            np.add(R_i_0_0*tmp77 + R_i_0_1*tmp82 + R_i_0_2*tmp80 + tmp32*tmp67 + tmp34*tmp62, tmp36*tmp65, out=J_i[..., 4, 0])
+            np.add(R_i_1_0*tmp77 + R_i_1_1*tmp82 + R_i_1_2*tmp80 + tmp32*tmp73 + tmp34*tmp71, tmp36*tmp72, out=J_i[..., 4, 1])
+            np.add(R_i_2_0*tmp77 + R_i_2_1*tmp82 + R_i_2_2*tmp80 + tmp32*tmp76 + tmp34*tmp74, tmp36*tmp75, out=J_i[..., 4, 2])
+            J_i[..., 4, 3] = tmp37
             del tmp37
-            J_i[..., 3, 4] = tmp38
+            J_i[..., 4, 4] = tmp38
             del tmp38
-            J_i[..., 3, 5] = tmp39
+            J_i[..., 4, 5] = tmp39
             del tmp39
-            np.add(R_i_0_0*tmp85 + R_i_0_1*tmp90 + R_i_0_2*tmp88 + tmp40*tmp75 + tmp42*tmp70, tmp44*tmp73, out=J_i[..., 4, 0])
-            np.add(R_i_1_0*tmp85 + R_i_1_1*tmp90 + R_i_1_2*tmp88 + tmp40*tmp81 + tmp42*tmp79, tmp44*tmp80, out=J_i[..., 4, 1])
-            np.add(R_i_2_0*tmp85 + R_i_2_1*tmp90 + R_i_2_2*tmp88 + tmp40*tmp84 + tmp42*tmp82, tmp44*tmp83, out=J_i[..., 4, 2])
-            J_i[..., 4, 3] = tmp45
+            np.add(R_i_0_0*tmp83 + R_i_0_1*tmp84 + R_i_0_2*tmp85 + tmp40*tmp67 + tmp42*tmp65, tmp43*tmp62, out=J_i[..., 5, 0])
+            del tmp62, tmp65, tmp67
+            np.add(R_i_1_0*tmp83 + R_i_1_1*tmp84 + R_i_1_2*tmp85 + tmp40*tmp73 + tmp42*tmp72, tmp43*tmp71, out=J_i[..., 5, 1])
+            del tmp71, tmp72, tmp73
+            np.add(R_i_2_0*tmp83 + R_i_2_1*tmp84 + R_i_2_2*tmp85 + tmp40*tmp76 + tmp42*tmp75, tmp43*tmp74, out=J_i[..., 5, 2])
+            del tmp74, tmp75, tmp76
+            J_i[..., 5, 3] = tmp44
+            del tmp44
+            J_i[..., 5, 4] = tmp45
             del tmp45
-            J_i[..., 4, 4] = tmp46
+            J_i[..., 5, 5] = tmp46
             del tmp46
-            J_i[..., 4, 5] = tmp47
-            del tmp47
-            np.add(R_i_0_0*tmp91 + R_i_0_1*tmp92 + R_i_0_2*tmp93 + tmp48*tmp75 + tmp50*tmp73, tmp51*tmp70, out=J_i[..., 5, 0])
-            del tmp70, tmp73, tmp75
-            np.add(R_i_1_0*tmp91 + R_i_1_1*tmp92 + R_i_1_2*tmp93 + tmp48*tmp81 + tmp50*tmp80, tmp51*tmp79, out=J_i[..., 5, 1])
-            del tmp79, tmp80, tmp81
-            np.add(R_i_2_0*tmp91 + R_i_2_1*tmp92 + R_i_2_2*tmp93 + tmp48*tmp84 + tmp50*tmp83, tmp51*tmp82, out=J_i[..., 5, 2])
-            del tmp82, tmp83, tmp84
-            J_i[..., 5, 3] = tmp52
-            del tmp52
-            J_i[..., 5, 4] = tmp53
-            del tmp53
-            J_i[..., 5, 5] = tmp54
-            del tmp54
         if with_J_j:
-            tmp94 = -tmp4
-            tmp95 = -tmp5
-            tmp96 = -tmp3
-            tmp97 = tmp30*tmp94 + tmp33*tmp95 + tmp36*tmp96
-            tmp100 = -tmp6
-            tmp98 = -tmp7
-            tmp99 = -tmp8
-            tmp101 = tmp100*tmp36 + tmp30*tmp98 + tmp33*tmp99
-            tmp102 = -tmp10
-            tmp103 = -tmp11
-            tmp104 = -tmp9
-            tmp105 = tmp102*tmp30 + tmp103*tmp33 + tmp104*tmp36
-            tmp106 = tmp40*tmp96 + tmp42*tmp95 + tmp44*tmp94
-            tmp107 = tmp100*tmp40 + tmp42*tmp99 + tmp44*tmp98
-            tmp108 = tmp102*tmp44 + tmp103*tmp42 + tmp104*tmp40
-            tmp109 = tmp48*tmp96 + tmp50*tmp94 + tmp51*tmp95
-            tmp110 = tmp100*tmp48 + tmp50*tmp98 + tmp51*tmp99
-            tmp111 = tmp102*tmp50 + tmp103*tmp51 + tmp104*tmp48
-            tmp112 = R_ij_0_0*t_ij_0 + R_ij_1_0*t_ij_1 + R_ij_2_0*t_ij_2
-            tmp113 = R_ij_0_1*t_ij_0 + R_ij_1_1*t_ij_1 + R_ij_2_1*t_ij_2
-            tmp114 = R_ij_0_2*t_ij_0 + R_ij_1_2*t_ij_1 + R_ij_2_2*t_ij_2
-            tmp115 = -tmp67 - R_i_0_1*tmp112 - R_i_1_1*tmp113 - R_i_2_1*tmp114
-            del tmp67
-            tmp116 = -tmp68 - R_i_0_0*tmp112 - R_i_1_0*tmp113 - R_i_2_0*tmp114
-            del tmp68
-            tmp117 = tmp116
-            tmp118 = tmp115*tmp3 - tmp117*tmp4
-            tmp119 = -tmp71 - R_i_0_2*tmp112 - R_i_1_2*tmp113 - R_i_2_2*tmp114
-            del tmp112, tmp113, tmp114, tmp71
-            tmp120 = tmp119
-            tmp121 = tmp116*tmp5 - tmp120*tmp3
+            tmp86 = -tmp4
+            tmp87 = -tmp5
+            tmp88 = -tmp3
+            tmp89 = tmp22*tmp86 + tmp25*tmp87 + tmp28*tmp88
+            tmp90 = -tmp7
+            tmp91 = -tmp8
+            tmp92 = -tmp6
+            tmp93 = tmp22*tmp90 + tmp25*tmp91 + tmp28*tmp92
+            tmp94 = -tmp10
+            tmp95 = -tmp11
+            tmp96 = -tmp9
+            tmp97 = tmp22*tmp94 + tmp25*tmp95 + tmp28*tmp96
+            tmp98 = tmp32*tmp88 + tmp34*tmp87 + tmp36*tmp86
+            tmp99 = tmp32*tmp92 + tmp34*tmp91 + tmp36*tmp90
+            tmp100 = tmp32*tmp96 + tmp34*tmp95 + tmp36*tmp94
+            tmp101 = tmp40*tmp88 + tmp42*tmp86 + tmp43*tmp87
+            tmp102 = tmp40*tmp92 + tmp42*tmp90 + tmp43*tmp91
+            tmp103 = tmp40*tmp96 + tmp42*tmp94 + tmp43*tmp95
+            tmp104 = R_ij_0_0*t_ij_0 + R_ij_1_0*t_ij_1 + R_ij_2_0*t_ij_2
+            tmp105 = R_ij_0_1*t_ij_0 + R_ij_1_1*t_ij_1 + R_ij_2_1*t_ij_2
+            tmp106 = R_ij_0_2*t_ij_0 + R_ij_1_2*t_ij_1 + R_ij_2_2*t_ij_2
+            tmp107 = -tmp59 - R_i_0_1*tmp104 - R_i_1_1*tmp105 - R_i_2_1*tmp106
+            del tmp59
+            tmp108 = -tmp60 - R_i_0_0*tmp104 - R_i_1_0*tmp105 - R_i_2_0*tmp106
+            del tmp60
+            tmp109 = tmp108
+            tmp110 = tmp107*tmp3 - tmp109*tmp4
+            tmp111 = -tmp63 - R_i_0_2*tmp104 - R_i_1_2*tmp105 - R_i_2_2*tmp106
+            del tmp104, tmp105, tmp106, tmp63
+            tmp112 = tmp111
+            tmp113 = tmp108*tmp5 - tmp112*tmp3
             del tmp3
-            tmp122 = tmp115
-            tmp123 = tmp119*tmp4 - tmp122*tmp5
+            tmp114 = tmp107
+            tmp115 = tmp111*tmp4 - tmp114*tmp5
             del tmp4, tmp5
-            tmp124 = tmp115*tmp6 - tmp117*tmp7
-            tmp125 = tmp116*tmp8 - tmp120*tmp6
+            tmp116 = tmp107*tmp6 - tmp109*tmp7
+            tmp117 = tmp108*tmp8 - tmp112*tmp6
             del tmp6
-            tmp126 = tmp119*tmp7 - tmp122*tmp8
+            tmp118 = tmp111*tmp7 - tmp114*tmp8
             del tmp7, tmp8
-            tmp127 = tmp115*tmp9 - tmp10*tmp117
-            del tmp115, tmp117
-            tmp128 = tmp11*tmp116 - tmp120*tmp9
-            del tmp116, tmp120, tmp9
-            tmp129 = tmp10*tmp119 - tmp11*tmp122
-            del tmp10, tmp11, tmp119, tmp122
+            tmp119 = tmp107*tmp9 - tmp10*tmp109
+            del tmp107, tmp109
+            tmp120 = tmp108*tmp11 - tmp112*tmp9
+            del tmp108, tmp112, tmp9
+            tmp121 = tmp10*tmp111 - tmp11*tmp114
+            del tmp10, tmp11, tmp111, tmp114
             # J_j: ∂e/∂δξ_j, T ← Exp(δξ)·T, δξ = [δω; δv], T = [R t; 0 1] (notes eq 77)
-            J_j[..., 0, 0] = tmp97
-            J_j[..., 0, 1] = tmp101
-            J_j[..., 0, 2] = tmp105
-            J_j[..., 1, 0] = tmp106
-            J_j[..., 1, 1] = tmp107
-            J_j[..., 1, 2] = tmp108
-            J_j[..., 2, 0] = tmp109
-            J_j[..., 2, 1] = tmp110
-            J_j[..., 2, 2] = tmp111
-            np.add(tmp118*tmp33 + tmp121*tmp30 + tmp123*tmp36 + tmp62*tmp94 + tmp66*tmp95, tmp78*tmp96, out=J_j[..., 3, 0])
-            np.add(tmp100*tmp78 + tmp124*tmp33 + tmp125*tmp30 + tmp126*tmp36 + tmp62*tmp98, tmp66*tmp99, out=J_j[..., 3, 1])
-            np.add(tmp102*tmp62 + tmp103*tmp66 + tmp104*tmp78 + tmp127*tmp33 + tmp128*tmp30, tmp129*tmp36, out=J_j[..., 3, 2])
-            del tmp30, tmp33, tmp36, tmp62, tmp66, tmp78
-            J_j[..., 3, 3] = tmp97
+            J_j[..., 0, 0] = tmp89
+            J_j[..., 0, 1] = tmp93
+            J_j[..., 0, 2] = tmp97
+            J_j[..., 1, 0] = tmp98
+            J_j[..., 1, 1] = tmp99
+            J_j[..., 1, 2] = tmp100
+            J_j[..., 2, 0] = tmp101
+            J_j[..., 2, 1] = tmp102
+            J_j[..., 2, 2] = tmp103
+            np.add(tmp110*tmp25 + tmp113*tmp22 + tmp115*tmp28 + tmp54*tmp86 + tmp58*tmp87, tmp70*tmp88, out=J_j[..., 3, 0])
+            np.add(tmp116*tmp25 + tmp117*tmp22 + tmp118*tmp28 + tmp54*tmp90 + tmp58*tmp91, tmp70*tmp92, out=J_j[..., 3, 1])
+            np.add(tmp119*tmp25 + tmp120*tmp22 + tmp121*tmp28 + tmp54*tmp94 + tmp58*tmp95, tmp70*tmp96, out=J_j[..., 3, 2])
+            del tmp22, tmp25, tmp28, tmp54, tmp58, tmp70
+            J_j[..., 3, 3] = tmp89
+            del tmp89
+            J_j[..., 3, 4] = tmp93
+            del tmp93
+            J_j[..., 3, 5] = tmp97
             del tmp97
-            J_j[..., 3, 4] = tmp101
+            np.add(tmp110*tmp34 + tmp113*tmp36 + tmp115*tmp32 + tmp77*tmp88 + tmp80*tmp87, tmp82*tmp86, out=J_j[..., 4, 0])
+            np.add(tmp116*tmp34 + tmp117*tmp36 + tmp118*tmp32 + tmp77*tmp92 + tmp80*tmp91, tmp82*tmp90, out=J_j[..., 4, 1])
+            np.add(tmp119*tmp34 + tmp120*tmp36 + tmp121*tmp32 + tmp77*tmp96 + tmp80*tmp95, tmp82*tmp94, out=J_j[..., 4, 2])
+            del tmp32, tmp34, tmp36, tmp77, tmp80, tmp82
+            J_j[..., 4, 3] = tmp98
+            del tmp98
+            J_j[..., 4, 4] = tmp99
+            del tmp99
+            J_j[..., 4, 5] = tmp100
+            del tmp100
+            np.add(tmp110*tmp43 + tmp113*tmp42 + tmp115*tmp40 + tmp83*tmp88 + tmp84*tmp86, tmp85*tmp87, out=J_j[..., 5, 0])
+            del tmp110, tmp113, tmp115, tmp86, tmp87, tmp88
+            np.add(tmp116*tmp43 + tmp117*tmp42 + tmp118*tmp40 + tmp83*tmp92 + tmp84*tmp90, tmp85*tmp91, out=J_j[..., 5, 1])
+            del tmp116, tmp117, tmp118, tmp90, tmp91, tmp92
+            np.add(tmp119*tmp43 + tmp120*tmp42 + tmp121*tmp40 + tmp83*tmp96 + tmp84*tmp94, tmp85*tmp95, out=J_j[..., 5, 2])
+            del tmp119, tmp120, tmp121, tmp40, tmp42, tmp43, tmp83, tmp84, tmp85, tmp94, tmp95, tmp96
+            J_j[..., 5, 3] = tmp101
             del tmp101
-            J_j[..., 3, 5] = tmp105
-            del tmp105
-            np.add(tmp118*tmp42 + tmp121*tmp44 + tmp123*tmp40 + tmp85*tmp96 + tmp88*tmp95, tmp90*tmp94, out=J_j[..., 4, 0])
-            np.add(tmp100*tmp85 + tmp124*tmp42 + tmp125*tmp44 + tmp126*tmp40 + tmp88*tmp99, tmp90*tmp98, out=J_j[..., 4, 1])
-            np.add(tmp102*tmp90 + tmp103*tmp88 + tmp104*tmp85 + tmp127*tmp42 + tmp128*tmp44, tmp129*tmp40, out=J_j[..., 4, 2])
-            del tmp40, tmp42, tmp44, tmp85, tmp88, tmp90
-            J_j[..., 4, 3] = tmp106
-            del tmp106
-            J_j[..., 4, 4] = tmp107
-            del tmp107
-            J_j[..., 4, 5] = tmp108
-            del tmp108
-            np.add(tmp118*tmp51 + tmp121*tmp50 + tmp123*tmp48 + tmp91*tmp96 + tmp92*tmp94, tmp93*tmp95, out=J_j[..., 5, 0])
-            del tmp118, tmp121, tmp123, tmp94, tmp95, tmp96
-            np.add(tmp100*tmp91 + tmp124*tmp51 + tmp125*tmp50 + tmp126*tmp48 + tmp92*tmp98, tmp93*tmp99, out=J_j[..., 5, 1])
-            del tmp100, tmp124, tmp125, tmp126, tmp98, tmp99
-            np.add(tmp102*tmp92 + tmp103*tmp93 + tmp104*tmp91 + tmp127*tmp51 + tmp128*tmp50, tmp129*tmp48, out=J_j[..., 5, 2])
-            del tmp102, tmp103, tmp104, tmp127, tmp128, tmp129, tmp48, tmp50, tmp51, tmp91, tmp92, tmp93
-            J_j[..., 5, 3] = tmp109
-            del tmp109
-            J_j[..., 5, 4] = tmp110
-            del tmp110
-            J_j[..., 5, 5] = tmp111
-            del tmp111
+            J_j[..., 5, 4] = tmp102
+            del tmp102
+            J_j[..., 5, 5] = tmp103
+            del tmp103
 
 
 
@@ -1435,11 +1443,14 @@ def relative_pose_error_se3_left_approximate1(R_i, t_i, R_j, t_j, R_ij, t_ij, *,
         J_j (..., 6, 6): d e/d delta for T ← Exp(δξ)·T, δξ = [δω; δv], T = [R t; 0 1] (notes eq 77).
 
     Preconditions: Finite and accurate for every relative rotation angle θ of E in [0,
-    π): at θ = 0 and near it the coefficients switch to Taylor series; for θ > π/2 the
-    rotation axis is read from the symmetric part of E's rotation (accurate to rounding
-    up to π − 1e-6 in double and float). At θ = π exactly Log is not unique (±π·n) and
-    the residual is NaN; J_r⁻¹(e) itself stays finite up to |ω| = 2π. Rotations must be
-    proper (RᵀR = I, det R = 1).
+    π], π included, in double and float: at θ = 0 and near it the coefficients switch to
+    Taylor series; for θ > π/2 the rotation axis is read from the symmetric part of E's
+    rotation (its column with the largest diagonal entry), accurate to rounding up to
+    and at θ = π. At θ = π, where ω and −ω are the same rotation, ω = π·n with the
+    component n_k of largest magnitude positive (the first k of largest R_kk), and the
+    Jacobians are the limit from below on that side (J_r⁻¹ is finite for |ω| < 2π; here
+    |ω| ≤ π). Within rounding of π the sign follows the rotation's rounded antisymmetric
+    part. Rotations must be proper (RᵀR = I, det R = 1).
 
     Non-finite inputs: a NaN in an input entry makes NaN every output entry that depends
     on it; ±Inf gives unspecified, possibly non-finite values. No input raises, traps or
@@ -1507,110 +1518,115 @@ def _relative_pose_error_se3_left_approximate1_chunk(R_i, t_i, R_j, t_j, R_ij, t
     z_hat_R10 = R_i_0_1*R_j_0_0 + R_i_1_1*R_j_1_0 + R_i_2_1*R_j_2_0
     z_hat_R20 = R_i_0_2*R_j_0_0 + R_i_1_2*R_j_1_0 + R_i_2_2*R_j_2_0
     E_R00 = R_ij_0_0*z_hat_R00 + R_ij_1_0*z_hat_R10 + R_ij_2_0*z_hat_R20
-    z_hat_R02 = R_i_0_0*R_j_0_2 + R_i_1_0*R_j_1_2 + R_i_2_0*R_j_2_2
-    z_hat_R12 = R_i_0_1*R_j_0_2 + R_i_1_1*R_j_1_2 + R_i_2_1*R_j_2_2
-    z_hat_R22 = R_i_0_2*R_j_0_2 + R_i_1_2*R_j_1_2 + R_i_2_2*R_j_2_2
-    E_R12 = R_ij_0_1*z_hat_R02 + R_ij_1_1*z_hat_R12 + R_ij_2_1*z_hat_R22
     z_hat_R01 = R_i_0_0*R_j_0_1 + R_i_1_0*R_j_1_1 + R_i_2_0*R_j_2_1
     z_hat_R11 = R_i_0_1*R_j_0_1 + R_i_1_1*R_j_1_1 + R_i_2_1*R_j_2_1
     z_hat_R21 = R_i_0_2*R_j_0_1 + R_i_1_2*R_j_1_1 + R_i_2_2*R_j_2_1
-    E_R21 = R_ij_0_2*z_hat_R01 + R_ij_1_2*z_hat_R11 + R_ij_2_2*z_hat_R21
-    e_sin_axis0 = (E_R21 - E_R12)/2.0
-    E_R02 = R_ij_0_0*z_hat_R02 + R_ij_1_0*z_hat_R12 + R_ij_2_0*z_hat_R22
-    E_R20 = R_ij_0_2*z_hat_R00 + R_ij_1_2*z_hat_R10 + R_ij_2_2*z_hat_R20
-    e_sin_axis1 = (E_R02 - E_R20)/2.0
-    E_R01 = R_ij_0_0*z_hat_R01 + R_ij_1_0*z_hat_R11 + R_ij_2_0*z_hat_R21
-    E_R10 = R_ij_0_1*z_hat_R00 + R_ij_1_1*z_hat_R10 + R_ij_2_1*z_hat_R20
-    del z_hat_R00, z_hat_R10, z_hat_R20
-    tmp81 = E_R01 + E_R10
-    tmp0 = tmp81/2.0
-    del tmp81
-    tmp1 = E_R02 + E_R20
-    del E_R02, E_R20
-    e_sin_axis2 = (E_R10 - E_R01)/2.0
-    del E_R01, E_R10
-    tmp2 = e_sin_axis2/2.0
     E_R11 = R_ij_0_1*z_hat_R01 + R_ij_1_1*z_hat_R11 + R_ij_2_1*z_hat_R21
-    del z_hat_R01, z_hat_R11, z_hat_R21
+    z_hat_R02 = R_i_0_0*R_j_0_2 + R_i_1_0*R_j_1_2 + R_i_2_0*R_j_2_2
+    z_hat_R12 = R_i_0_1*R_j_0_2 + R_i_1_1*R_j_1_2 + R_i_2_1*R_j_2_2
+    z_hat_R22 = R_i_0_2*R_j_0_2 + R_i_1_2*R_j_1_2 + R_i_2_2*R_j_2_2
     E_R22 = R_ij_0_2*z_hat_R02 + R_ij_1_2*z_hat_R12 + R_ij_2_2*z_hat_R22
+    tmp82 = E_R00 - 1.0 + E_R11 + E_R22
+    e_cos0 = tmp82/2.0
+    del tmp82
+    E_R12 = R_ij_0_1*z_hat_R02 + R_ij_1_1*z_hat_R12 + R_ij_2_1*z_hat_R22
+    E_R21 = R_ij_0_2*z_hat_R01 + R_ij_1_2*z_hat_R11 + R_ij_2_2*z_hat_R21
+    tmp83 = E_R21 - E_R12
+    e_sin_axis0 = tmp83/2.0
+    del tmp83
+    E_R01 = R_ij_0_0*z_hat_R01 + R_ij_1_0*z_hat_R11 + R_ij_2_0*z_hat_R21
+    del z_hat_R01, z_hat_R11, z_hat_R21
+    E_R02 = R_ij_0_0*z_hat_R02 + R_ij_1_0*z_hat_R12 + R_ij_2_0*z_hat_R22
     del z_hat_R02, z_hat_R12, z_hat_R22
-    e_cos0 = (E_R00 - 1.0 + E_R11 + E_R22)/2.0
-    tmp3 = -e_cos0
-    e_axis_pi0 = e_sin_axis0*(E_R00 + tmp3) + e_sin_axis1*tmp0 + tmp1*tmp2
-    del E_R00
+    E_R10 = R_ij_0_1*z_hat_R00 + R_ij_1_1*z_hat_R10 + R_ij_2_1*z_hat_R20
+    E_R20 = R_ij_0_2*z_hat_R00 + R_ij_1_2*z_hat_R10 + R_ij_2_2*z_hat_R20
+    del z_hat_R00, z_hat_R10, z_hat_R20
     with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
-        p0 = np.where(e_cos0 < 0.0, e_axis_pi0, e_sin_axis0)
+        p5 = np.where((E_R00 >= E_R11) & (E_R00 >= E_R22), E_R00 - e_cos0, np.where(E_R11 >= E_R22, E_R01/2.0 + E_R10/2.0, E_R02/2.0 + E_R20/2.0))
+    with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
+        p1 = np.where(e_cos0 < 0.0, p5, e_sin_axis0)
+    tmp84 = E_R02 - E_R20
+    e_sin_axis1 = tmp84/2.0
+    del tmp84
+    tmp85 = E_R10 - E_R01
+    e_sin_axis2 = tmp85/2.0
+    del tmp85
     e_angle0 = np.atan2(np.sqrt((e_sin_axis0*e_sin_axis0) + (e_sin_axis1*e_sin_axis1) + (e_sin_axis2*e_sin_axis2)), e_cos0)
-    tmp4 = E_R12 + E_R21
-    del E_R12, E_R21
-    e_axis_pi1 = e_sin_axis0*tmp0 + e_sin_axis1*(E_R11 + tmp3) + tmp2*tmp4
-    del E_R11, tmp0, tmp2
-    e_axis_pi2 = e_sin_axis2*(E_R22 + tmp3) + e_sin_axis0*tmp1/2.0 + e_sin_axis1*tmp4/2.0
-    del E_R22, e_sin_axis0, tmp1, tmp3, tmp4
     arg1 = 1.0 - e_cos0
     # θ/sin θ as a function of u = 1 − cos θ: Taylor series below 0.1, closed form above
     if np.all(arg1 < 0.1):
         f1 = 1.0 + arg1*(0.3333333333333333 + arg1*(0.13333333333333333 + arg1*(0.05714285714285714 + arg1*(0.025396825396825397 + arg1*(0.011544011544011544 + arg1*(0.005328005328005328 + arg1*(0.0024864024864024864 + arg1*(0.0011700717583070525 + arg1*(0.0005542445170928143 + arg1*(0.00026392596052038776 + arg1*(0.00012622545937931588 + arg1*(6.058822050207163e-05 + arg1*(2.9172106167664115e-05)))))))))))))
     else:
         f1_arg = np.maximum(arg1, 0.1)  # keeps the unused branch finite
-        f1 = np.where(arg1 < 0.1, 1.0 + arg1*(0.3333333333333333 + arg1*(0.13333333333333333 + arg1*(0.05714285714285714 + arg1*(0.025396825396825397 + arg1*(0.011544011544011544 + arg1*(0.005328005328005328 + arg1*(0.0024864024864024864 + arg1*(0.0011700717583070525 + arg1*(0.0005542445170928143 + arg1*(0.00026392596052038776 + arg1*(0.00012622545937931588 + arg1*(6.058822050207163e-05 + arg1*(2.9172106167664115e-05))))))))))))), np.acos(1.0 - f1_arg)/np.sqrt(f1_arg*(2.0 - f1_arg)))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            f1 = np.where(arg1 < 0.1, 1.0 + arg1*(0.3333333333333333 + arg1*(0.13333333333333333 + arg1*(0.05714285714285714 + arg1*(0.025396825396825397 + arg1*(0.011544011544011544 + arg1*(0.005328005328005328 + arg1*(0.0024864024864024864 + arg1*(0.0011700717583070525 + arg1*(0.0005542445170928143 + arg1*(0.00026392596052038776 + arg1*(0.00012622545937931588 + arg1*(6.058822050207163e-05 + arg1*(2.9172106167664115e-05))))))))))))), np.acos(1.0 - f1_arg)/np.sqrt(f1_arg*(2.0 - f1_arg)))
         del f1_arg
     del arg1
     with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
-        p3 = np.where(e_cos0 < 0.0, e_angle0/np.sqrt((e_axis_pi0*e_axis_pi0) + (e_axis_pi1*e_axis_pi1) + (e_axis_pi2*e_axis_pi2)), f1)
-    del e_angle0, e_axis_pi0, f1
-    e_w0 = p0*p3
-    del p0
+        p6 = np.where((E_R00 >= E_R11) & (E_R00 >= E_R22), E_R01/2.0 + E_R10/2.0, np.where(E_R11 >= E_R22, E_R11 - e_cos0, E_R12/2.0 + E_R21/2.0))
+    del E_R01, E_R10
     with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
-        p1 = np.where(e_cos0 < 0.0, e_axis_pi1, e_sin_axis1)
-    del e_axis_pi1, e_sin_axis1
-    e_w1 = p1*p3
+        p7 = np.where((E_R00 >= E_R11) & (E_R00 >= E_R22), E_R02/2.0 + E_R20/2.0, np.where(E_R11 >= E_R22, E_R12/2.0 + E_R21/2.0, E_R22 - e_cos0))
+    del E_R00, E_R02, E_R11, E_R12, E_R20, E_R21, E_R22
+    with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
+        p0 = np.where(e_sin_axis0*p5 + e_sin_axis1*p6 + e_sin_axis2*p7 < 0.0, -1.0, 1.0)
+    del e_sin_axis0
+    with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
+        p4 = np.where(e_cos0 < 0.0, e_angle0*p0/np.sqrt((p5*p5) + (p6*p6) + (p7*p7)), f1)
+    del e_angle0, f1, p0, p5
+    e_w0 = p1*p4
     del p1
     with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
-        p2 = np.where(e_cos0 < 0.0, e_axis_pi2, e_sin_axis2)
-    del e_axis_pi2, e_cos0, e_sin_axis2
-    e_w2 = p2*p3
-    del p2, p3
-    tmp78 = t_j_0 - t_i_0
-    tmp79 = t_i_1 - t_j_1
-    tmp80 = t_i_2 - t_j_2
-    z_hat_t0 = R_i_0_0*tmp78 - R_i_1_0*tmp79 - R_i_2_0*tmp80
-    tmp75 = z_hat_t0 - t_ij_0
+        p2 = np.where(e_cos0 < 0.0, p6, e_sin_axis1)
+    del e_sin_axis1, p6
+    e_w1 = p2*p4
+    del p2
+    with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
+        p3 = np.where(e_cos0 < 0.0, p7, e_sin_axis2)
+    del e_cos0, e_sin_axis2, p7
+    e_w2 = p3*p4
+    del p3, p4
+    tmp79 = t_j_0 - t_i_0
+    tmp80 = t_j_1 - t_i_1
+    tmp81 = t_j_2 - t_i_2
+    z_hat_t0 = R_i_0_0*tmp79 + R_i_1_0*tmp80 + R_i_2_0*tmp81
+    tmp76 = z_hat_t0 - t_ij_0
     del z_hat_t0
-    z_hat_t1 = R_i_0_1*tmp78 - R_i_1_1*tmp79 - R_i_2_1*tmp80
-    tmp76 = z_hat_t1 - t_ij_1
+    z_hat_t1 = R_i_0_1*tmp79 + R_i_1_1*tmp80 + R_i_2_1*tmp81
+    tmp77 = z_hat_t1 - t_ij_1
     del z_hat_t1
-    z_hat_t2 = R_i_0_2*tmp78 - R_i_1_2*tmp79 - R_i_2_2*tmp80
-    del tmp78, tmp79, tmp80
-    tmp77 = z_hat_t2 - t_ij_2
+    z_hat_t2 = R_i_0_2*tmp79 + R_i_1_2*tmp80 + R_i_2_2*tmp81
+    del tmp79, tmp80, tmp81
+    tmp78 = z_hat_t2 - t_ij_2
     del z_hat_t2
-    E_t0 = R_ij_0_0*tmp75 + R_ij_1_0*tmp76 + R_ij_2_0*tmp77
-    E_t2 = R_ij_0_2*tmp75 + R_ij_1_2*tmp76 + R_ij_2_2*tmp77
+    E_t0 = R_ij_0_0*tmp76 + R_ij_1_0*tmp77 + R_ij_2_0*tmp78
+    E_t2 = R_ij_0_2*tmp76 + R_ij_1_2*tmp77 + R_ij_2_2*tmp78
     arg0 = (e_w0*e_w0) + (e_w1*e_w1) + (e_w2*e_w2)
     # (1 − (θ/2)·cot(θ/2))/θ² as a function of θ²: Taylor series below 1, closed form above
     if np.all(arg0 < 1.0):
         f0 = 0.08333333333333333 + arg0*(0.001388888888888889 + arg0*(3.306878306878307e-05 + arg0*(8.267195767195768e-07 + arg0*(2.08767569878681e-08 + arg0*(5.284190138687493e-10 + arg0*(1.3382536530684679e-11 + arg0*(3.3896802963225827e-13 + arg0*(8.586062056277845e-15 + arg0*(2.174868698558062e-16 + arg0*(5.5090028283602295e-18 + arg0*(1.3954464685812522e-19)))))))))))
     else:
         f0_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
-        f0 = np.where(arg0 < 1.0, 0.08333333333333333 + arg0*(0.001388888888888889 + arg0*(3.306878306878307e-05 + arg0*(8.267195767195768e-07 + arg0*(2.08767569878681e-08 + arg0*(5.284190138687493e-10 + arg0*(1.3382536530684679e-11 + arg0*(3.3896802963225827e-13 + arg0*(8.586062056277845e-15 + arg0*(2.174868698558062e-16 + arg0*(5.5090028283602295e-18 + arg0*(1.3954464685812522e-19))))))))))), (1.0 - np.sqrt(f0_arg)*(1.0/np.tan(np.sqrt(f0_arg)/2.0))/2.0)/f0_arg)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            f0 = np.where(arg0 < 1.0, 0.08333333333333333 + arg0*(0.001388888888888889 + arg0*(3.306878306878307e-05 + arg0*(8.267195767195768e-07 + arg0*(2.08767569878681e-08 + arg0*(5.284190138687493e-10 + arg0*(1.3382536530684679e-11 + arg0*(3.3896802963225827e-13 + arg0*(8.586062056277845e-15 + arg0*(2.174868698558062e-16 + arg0*(5.5090028283602295e-18 + arg0*(1.3954464685812522e-19))))))))))), (1.0 - np.sqrt(f0_arg)*(1.0/np.tan(np.sqrt(f0_arg)/2.0))/2.0)/f0_arg)
         del f0_arg
     del arg0
-    tmp9 = E_t0*e_w2
-    tmp10 = tmp9 - E_t2*e_w0
-    E_t1 = R_ij_0_1*tmp75 + R_ij_1_1*tmp76 + R_ij_2_1*tmp77
-    del tmp75, tmp76, tmp77
-    tmp5 = E_t1*e_w2
-    tmp6 = E_t0*e_w1
-    tmp7 = E_t1*e_w0
-    tmp8 = tmp6 - tmp7
-    e3 = E_t0 + tmp5/2.0 - f0*(e_w1*tmp8 + e_w2*tmp10) - E_t2*e_w1/2.0
+    E_t1 = R_ij_0_1*tmp76 + R_ij_1_1*tmp77 + R_ij_2_1*tmp78
+    del tmp76, tmp77, tmp78
+    tmp0 = E_t1*e_w2
+    tmp1 = E_t0*e_w1
+    tmp2 = E_t1*e_w0 - tmp1
+    tmp3 = E_t0*e_w2
+    tmp4 = E_t2*e_w0
+    tmp5 = tmp3 - tmp4
+    e3 = E_t0 + tmp0/2.0 + f0*(e_w1*tmp2 - e_w2*tmp5) - E_t2*e_w1/2.0
     del E_t0
-    tmp11 = tmp5 - E_t2*e_w1
-    del tmp5
-    e4 = E_t1 - tmp9/2.0 + E_t2*e_w0/2.0 - f0*(e_w2*tmp11 - e_w0*tmp8)
-    del E_t1, tmp8, tmp9
-    e5 = E_t2 + tmp6/2.0 - tmp7/2.0 + f0*(e_w0*tmp10 + e_w1*tmp11)
-    del E_t2, f0, tmp10, tmp11, tmp6, tmp7
+    tmp6 = E_t2*e_w1 - tmp0
+    del tmp0
+    e4 = E_t1 + tmp4/2.0 - tmp3/2.0 + f0*(e_w2*tmp6 - e_w0*tmp2)
+    del tmp2, tmp3, tmp4
+    e5 = E_t2 + tmp1/2.0 + f0*(e_w0*tmp5 - e_w1*tmp6) - E_t1*e_w0/2.0
+    del E_t1, E_t2, f0, tmp1, tmp5, tmp6
     # e: the residual
     e[..., 0] = e_w0
     e[..., 1] = e_w1
@@ -1619,178 +1635,181 @@ def _relative_pose_error_se3_left_approximate1_chunk(R_i, t_i, R_j, t_j, R_ij, t
     e[..., 4] = e4
     e[..., 5] = e5
     if with_J_i or with_J_j:
-        tmp12 = e_w1/2.0
-        tmp13 = R_j_0_0 + R_j_0_2*tmp12 - R_j_0_1*e_w2/2.0
-        tmp15 = R_j_1_0 + R_j_1_2*tmp12 - R_j_1_1*e_w2/2.0
-        tmp17 = R_j_2_0 + R_j_2_2*tmp12 - R_j_2_1*e_w2/2.0
-        tmp19 = e_w2/2.0
-        del e_w2
-        tmp20 = R_j_0_1 + R_j_0_0*tmp19 - R_j_0_2*e_w0/2.0
-        tmp22 = R_j_1_1 + R_j_1_0*tmp19 - R_j_1_2*e_w0/2.0
-        tmp24 = R_j_2_1 + R_j_2_0*tmp19 - R_j_2_2*e_w0/2.0
-        tmp26 = e_w0/2.0
-        tmp27 = R_j_0_2 + R_j_0_1*tmp26 - R_j_0_0*e_w1/2.0
-        tmp29 = R_j_1_2 + R_j_1_1*tmp26 - R_j_1_0*e_w1/2.0
-        tmp31 = R_j_2_2 + R_j_2_1*tmp26 - R_j_2_0*e_w1/2.0
-        del e_w1
-        tmp33 = e5/2.0
-        del e5
-        tmp34 = e4/2.0
+        tmp7 = e_w1/2.0
+        tmp8 = R_j_0_0 + R_j_0_2*tmp7 - R_j_0_1*e_w2/2.0
+        tmp10 = R_j_1_0 + R_j_1_2*tmp7 - R_j_1_1*e_w2/2.0
+        tmp12 = R_j_2_0 + R_j_2_2*tmp7 - R_j_2_1*e_w2/2.0
+        tmp14 = e_w2/2.0
+        tmp15 = R_j_0_1 + R_j_0_0*tmp14 - R_j_0_2*e_w0/2.0
+        tmp17 = R_j_1_1 + R_j_1_0*tmp14 - R_j_1_2*e_w0/2.0
+        tmp19 = R_j_2_1 + R_j_2_0*tmp14 - R_j_2_2*e_w0/2.0
+        tmp21 = e_w0/2.0
+        tmp22 = R_j_0_2 + R_j_0_1*tmp21 - R_j_0_0*e_w1/2.0
+        tmp24 = R_j_1_2 + R_j_1_1*tmp21 - R_j_1_0*e_w1/2.0
+        tmp26 = R_j_2_2 + R_j_2_1*tmp21 - R_j_2_0*e_w1/2.0
+        tmp33 = R_j_0_1*t_j_0 + R_j_1_1*t_j_1 + R_j_2_1*t_j_2
+        tmp28 = R_j_0_0*t_j_0 + R_j_1_0*t_j_1 + R_j_2_0*t_j_2
+        tmp34 = -tmp28
+        tmp35 = R_j_0_0*tmp33 + R_j_0_1*tmp34
+        tmp29 = R_j_0_2*t_j_0 + R_j_1_2*t_j_1 + R_j_2_2*t_j_2
+        tmp30 = -tmp29
+        tmp31 = R_j_0_0*tmp30 + R_j_0_2*tmp28
+        tmp37 = e4/2.0
         del e4
-        tmp35 = R_j_0_1*t_j_0 + R_j_1_1*t_j_1 + R_j_2_1*t_j_2
-        tmp36 = R_j_0_2*tmp35
-        tmp37 = R_j_0_2*t_j_0 + R_j_1_2*t_j_1 + R_j_2_2*t_j_2
-        tmp38 = R_j_0_1*tmp37
-        tmp39 = R_j_0_0*tmp35
-        tmp40 = R_j_0_0*t_j_0 + R_j_1_0*t_j_1 + R_j_2_0*t_j_2
-        tmp41 = R_j_0_1*tmp40
-        tmp42 = tmp39 - tmp41
-        tmp43 = R_j_0_0*tmp37
-        tmp44 = R_j_0_2*tmp40
-        tmp45 = tmp44 - tmp43
-        tmp46 = tmp36 - tmp38 + R_j_0_1*tmp33 + tmp19*tmp45 - R_j_0_2*tmp34 - tmp12*tmp42
-        tmp47 = R_j_1_2*tmp35
-        tmp48 = R_j_1_1*tmp37
-        tmp49 = R_j_1_0*tmp35
-        tmp50 = R_j_1_1*tmp40
-        tmp51 = tmp49 - tmp50
-        tmp52 = R_j_1_0*tmp37
-        tmp53 = R_j_1_2*tmp40
-        tmp54 = tmp53 - tmp52
-        tmp55 = tmp47 - tmp48 + R_j_1_1*tmp33 + tmp19*tmp54 - R_j_1_2*tmp34 - tmp12*tmp51
-        tmp56 = R_j_2_2*tmp35
-        tmp57 = R_j_2_1*tmp37
-        tmp58 = R_j_2_0*tmp35
-        del tmp35
-        tmp59 = R_j_2_1*tmp40
-        tmp60 = tmp58 - tmp59
-        tmp61 = R_j_2_0*tmp37
-        del tmp37
-        tmp62 = R_j_2_2*tmp40
-        del tmp40
-        tmp63 = tmp62 - tmp61
-        tmp64 = tmp56 - tmp57 + R_j_2_1*tmp33 + tmp19*tmp63 - R_j_2_2*tmp34 - tmp12*tmp60
-        tmp65 = tmp38 - tmp36
-        del tmp36, tmp38
-        tmp66 = tmp44 - tmp43 + R_j_0_0*tmp33 + tmp19*tmp65 - R_j_0_2*e3/2.0 - e_w0*tmp42/2.0
-        del tmp42, tmp43, tmp44
-        tmp67 = tmp48 - tmp47
-        del tmp47, tmp48
-        tmp68 = tmp53 - tmp52 + R_j_1_0*tmp33 + tmp19*tmp67 - R_j_1_2*e3/2.0 - e_w0*tmp51/2.0
-        del tmp51, tmp52, tmp53
-        tmp69 = tmp57 - tmp56
-        del tmp56, tmp57
-        tmp70 = tmp62 - tmp61 + R_j_2_0*tmp33 + tmp19*tmp69 - R_j_2_2*e3/2.0 - e_w0*tmp60/2.0
-        del e_w0, tmp19, tmp33, tmp60, tmp61, tmp62
-        tmp71 = e3/2.0
+        tmp38 = e5/2.0
+        del e5
+        tmp39 = -tmp33
+        tmp40 = R_j_0_1*tmp29 + R_j_0_2*tmp39
+        tmp41 = tmp40 + R_j_0_2*tmp37 - R_j_0_1*tmp38
+        tmp65 = tmp41 - tmp14*tmp31
+        del tmp41
+        tmp44 = R_j_1_0*tmp33 + R_j_1_1*tmp34
+        tmp42 = R_j_1_0*tmp30 + R_j_1_2*tmp28
+        tmp46 = R_j_1_1*tmp29 + R_j_1_2*tmp39
+        tmp47 = tmp46 + R_j_1_2*tmp37 - R_j_1_1*tmp38
+        tmp66 = tmp47 - tmp14*tmp42
+        del tmp47
+        tmp50 = R_j_2_0*tmp33 + R_j_2_1*tmp34
+        del tmp33, tmp34
+        tmp48 = R_j_2_0*tmp30 + R_j_2_2*tmp28
+        del tmp28, tmp30
+        tmp52 = R_j_2_1*tmp29 + R_j_2_2*tmp39
+        del tmp29, tmp39
+        tmp53 = tmp52 + R_j_2_2*tmp37 - R_j_2_1*tmp38
+        tmp67 = tmp53 - tmp14*tmp48
+        del tmp53
+        tmp55 = e3/2.0
         del e3
-        tmp72 = tmp41 - tmp39 + R_j_0_0*tmp34 + tmp12*tmp65 - R_j_0_1*tmp71 - tmp26*tmp45
-        del tmp39, tmp41, tmp45, tmp65
-        tmp73 = tmp50 - tmp49 + R_j_1_0*tmp34 + tmp12*tmp67 - R_j_1_1*tmp71 - tmp26*tmp54
-        del tmp49, tmp50, tmp54, tmp67
-        tmp74 = tmp59 - tmp58 + R_j_2_0*tmp34 + tmp12*tmp69 - R_j_2_1*tmp71 - tmp26*tmp63
-        del tmp12, tmp26, tmp34, tmp58, tmp59, tmp63, tmp69, tmp71
+        tmp56 = tmp31 + R_j_0_0*tmp38 - R_j_0_2*tmp55
+        tmp69 = tmp56 - tmp21*tmp35
+        del tmp56
+        tmp58 = tmp42 + R_j_1_0*tmp38 - R_j_1_2*tmp55
+        tmp70 = tmp58 - tmp21*tmp44
+        del tmp58
+        tmp60 = tmp48 + R_j_2_0*tmp38 - R_j_2_2*tmp55
+        del tmp38
+        tmp71 = tmp60 - tmp21*tmp50
+        del tmp60
+        tmp61 = tmp35 + R_j_0_1*tmp55 - R_j_0_0*tmp37
+        tmp73 = tmp61 - tmp40*tmp7
+        del tmp61
+        tmp62 = tmp44 + R_j_1_1*tmp55 - R_j_1_0*tmp37
+        tmp74 = tmp62 - tmp46*tmp7
+        del tmp62
+        tmp63 = tmp50 + R_j_2_1*tmp55 - R_j_2_0*tmp37
+        del tmp37, tmp55
+        tmp75 = tmp63 - tmp52*tmp7
+        del tmp63
         if with_J_i:
-            tmp14 = -tmp13
+            tmp9 = -tmp8
+            tmp11 = -tmp10
+            tmp13 = -tmp12
             tmp16 = -tmp15
             tmp18 = -tmp17
-            tmp21 = -tmp20
+            tmp20 = -tmp19
             tmp23 = -tmp22
             tmp25 = -tmp24
-            tmp28 = -tmp27
-            tmp30 = -tmp29
-            tmp32 = -tmp31
+            tmp27 = -tmp26
+            tmp64 = -e_w1/2.0
+            del e_w1
+            tmp68 = -e_w2/2.0
+            del e_w2
+            tmp72 = -e_w0/2.0
+            del e_w0
             # J_i: ∂e/∂δξ_i, T ← Exp(δξ)·T, δξ = [δω; δv], T = [R t; 0 1] (notes eq 77)
-            J_i[..., 0, 0] = tmp14
-            J_i[..., 0, 1] = tmp16
-            J_i[..., 0, 2] = tmp18
-            J_i[..., 1, 0] = tmp21
-            J_i[..., 1, 1] = tmp23
-            J_i[..., 1, 2] = tmp25
-            J_i[..., 2, 0] = tmp28
-            J_i[..., 2, 1] = tmp30
-            J_i[..., 2, 2] = tmp32
-            J_i[..., 3, 0] = tmp46
-            J_i[..., 3, 1] = tmp55
-            J_i[..., 3, 2] = tmp64
-            J_i[..., 3, 3] = tmp14
-            del tmp14
-            J_i[..., 3, 4] = tmp16
+            J_i[..., 0, 0] = tmp9
+            J_i[..., 0, 1] = tmp11
+            J_i[..., 0, 2] = tmp13
+            J_i[..., 1, 0] = tmp16
+            J_i[..., 1, 1] = tmp18
+            J_i[..., 1, 2] = tmp20
+            J_i[..., 2, 0] = tmp23
+            J_i[..., 2, 1] = tmp25
+            J_i[..., 2, 2] = tmp27
+            np.subtract(tmp35*tmp64, tmp65, out=J_i[..., 3, 0])
+            np.subtract(tmp44*tmp64, tmp66, out=J_i[..., 3, 1])
+            np.subtract(tmp50*tmp64, tmp67, out=J_i[..., 3, 2])
+            del tmp64
+            J_i[..., 3, 3] = tmp9
+            del tmp9
+            J_i[..., 3, 4] = tmp11
+            del tmp11
+            J_i[..., 3, 5] = tmp13
+            del tmp13
+            np.subtract(tmp40*tmp68, tmp69, out=J_i[..., 4, 0])
+            np.subtract(tmp46*tmp68, tmp70, out=J_i[..., 4, 1])
+            np.subtract(tmp52*tmp68, tmp71, out=J_i[..., 4, 2])
+            del tmp68
+            J_i[..., 4, 3] = tmp16
             del tmp16
-            J_i[..., 3, 5] = tmp18
+            J_i[..., 4, 4] = tmp18
             del tmp18
-            np.negative(tmp66, out=J_i[..., 4, 0])
-            np.negative(tmp68, out=J_i[..., 4, 1])
-            np.negative(tmp70, out=J_i[..., 4, 2])
-            J_i[..., 4, 3] = tmp21
-            del tmp21
-            J_i[..., 4, 4] = tmp23
+            J_i[..., 4, 5] = tmp20
+            del tmp20
+            np.subtract(tmp31*tmp72, tmp73, out=J_i[..., 5, 0])
+            np.subtract(tmp42*tmp72, tmp74, out=J_i[..., 5, 1])
+            np.subtract(tmp48*tmp72, tmp75, out=J_i[..., 5, 2])
+            del tmp72
+            J_i[..., 5, 3] = tmp23
             del tmp23
-            J_i[..., 4, 5] = tmp25
+            J_i[..., 5, 4] = tmp25
             del tmp25
-            J_i[..., 5, 0] = tmp72
-            J_i[..., 5, 1] = tmp73
-            J_i[..., 5, 2] = tmp74
-            J_i[..., 5, 3] = tmp28
-            del tmp28
-            J_i[..., 5, 4] = tmp30
-            del tmp30
-            J_i[..., 5, 5] = tmp32
-            del tmp32
+            J_i[..., 5, 5] = tmp27
+            del tmp27
         if with_J_j:
             # J_j: ∂e/∂δξ_j, T ← Exp(δξ)·T, δξ = [δω; δv], T = [R t; 0 1] (notes eq 77)
-            J_j[..., 0, 0] = tmp13
-            J_j[..., 0, 1] = tmp15
-            J_j[..., 0, 2] = tmp17
-            J_j[..., 1, 0] = tmp20
-            J_j[..., 1, 1] = tmp22
-            J_j[..., 1, 2] = tmp24
-            J_j[..., 2, 0] = tmp27
-            J_j[..., 2, 1] = tmp29
-            J_j[..., 2, 2] = tmp31
-            np.negative(tmp46, out=J_j[..., 3, 0])
-            del tmp46
-            np.negative(tmp55, out=J_j[..., 3, 1])
-            del tmp55
-            np.negative(tmp64, out=J_j[..., 3, 2])
-            del tmp64
-            J_j[..., 3, 3] = tmp13
-            del tmp13
-            J_j[..., 3, 4] = tmp15
+            J_j[..., 0, 0] = tmp8
+            J_j[..., 0, 1] = tmp10
+            J_j[..., 0, 2] = tmp12
+            J_j[..., 1, 0] = tmp15
+            J_j[..., 1, 1] = tmp17
+            J_j[..., 1, 2] = tmp19
+            J_j[..., 2, 0] = tmp22
+            J_j[..., 2, 1] = tmp24
+            J_j[..., 2, 2] = tmp26
+            np.add(tmp65, tmp35*tmp7, out=J_j[..., 3, 0])
+            del tmp35, tmp65
+            np.add(tmp66, tmp44*tmp7, out=J_j[..., 3, 1])
+            del tmp44, tmp66
+            np.add(tmp67, tmp50*tmp7, out=J_j[..., 3, 2])
+            del tmp50, tmp67, tmp7
+            J_j[..., 3, 3] = tmp8
+            del tmp8
+            J_j[..., 3, 4] = tmp10
+            del tmp10
+            J_j[..., 3, 5] = tmp12
+            del tmp12
+            np.add(tmp69, tmp14*tmp40, out=J_j[..., 4, 0])
+            del tmp40, tmp69
+            np.add(tmp70, tmp14*tmp46, out=J_j[..., 4, 1])
+            del tmp46, tmp70
+            np.add(tmp71, tmp14*tmp52, out=J_j[..., 4, 2])
+            del tmp14, tmp52, tmp71
+            J_j[..., 4, 3] = tmp15
             del tmp15
-            J_j[..., 3, 5] = tmp17
+            J_j[..., 4, 4] = tmp17
             del tmp17
-            J_j[..., 4, 0] = tmp66
-            del tmp66
-            J_j[..., 4, 1] = tmp68
-            del tmp68
-            J_j[..., 4, 2] = tmp70
-            del tmp70
-            J_j[..., 4, 3] = tmp20
-            del tmp20
-            J_j[..., 4, 4] = tmp22
+            J_j[..., 4, 5] = tmp19
+            del tmp19
+            np.add(tmp73, tmp21*tmp31, out=J_j[..., 5, 0])
+            del tmp31, tmp73
+            np.add(tmp74, tmp21*tmp42, out=J_j[..., 5, 1])
+            del tmp42, tmp74
+            np.add(tmp75, tmp21*tmp48, out=J_j[..., 5, 2])
+            del tmp21, tmp48, tmp75
+            J_j[..., 5, 3] = tmp22
             del tmp22
-            J_j[..., 4, 5] = tmp24
+            J_j[..., 5, 4] = tmp24
             del tmp24
-            np.negative(tmp72, out=J_j[..., 5, 0])
-            del tmp72
-            np.negative(tmp73, out=J_j[..., 5, 1])
-            del tmp73
-            np.negative(tmp74, out=J_j[..., 5, 2])
-            del tmp74
-            J_j[..., 5, 3] = tmp27
-            del tmp27
-            J_j[..., 5, 4] = tmp29
-            del tmp29
-            J_j[..., 5, 5] = tmp31
-            del tmp31
+            J_j[..., 5, 5] = tmp26
+            del tmp26
 
 
 
 def relative_pose_error_se3_left_approximate0(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=True, with_J_j=True):
     """APPROXIMATE Jacobians: relative pose error e = Log(z_ij⁻¹·x_i⁻¹·x_j), T ← Exp(δξ)·T, J_r⁻¹ ≈ I.
 
-    Notes §5.1, eqs 125, 126. Op count: 330 (after CSE).
+    Notes §5.1, eqs 125, 126. Op count: 338 (after CSE).
     Tangent vectors rotation first, ξ = [ω; v]; x = [R t; 0 1]. APPROXIMATE: the exact
     residual, but in the Jacobians J_r(e)⁻¹ ≈ I (the text after eq 126): the Jacobians'
     relative error grows like |e|/2. They equal the exact ones only at e = 0.
@@ -1812,11 +1831,14 @@ def relative_pose_error_se3_left_approximate0(R_i, t_i, R_j, t_j, R_ij, t_ij, *,
         J_j (..., 6, 6): d e/d delta for T ← Exp(δξ)·T, δξ = [δω; δv], T = [R t; 0 1] (notes eq 77).
 
     Preconditions: Finite and accurate for every relative rotation angle θ of E in [0,
-    π): at θ = 0 and near it the coefficients switch to Taylor series; for θ > π/2 the
-    rotation axis is read from the symmetric part of E's rotation (accurate to rounding
-    up to π − 1e-6 in double and float). At θ = π exactly Log is not unique (±π·n) and
-    the residual is NaN; J_r⁻¹(e) itself stays finite up to |ω| = 2π. Rotations must be
-    proper (RᵀR = I, det R = 1).
+    π], π included, in double and float: at θ = 0 and near it the coefficients switch to
+    Taylor series; for θ > π/2 the rotation axis is read from the symmetric part of E's
+    rotation (its column with the largest diagonal entry), accurate to rounding up to
+    and at θ = π. At θ = π, where ω and −ω are the same rotation, ω = π·n with the
+    component n_k of largest magnitude positive (the first k of largest R_kk), and the
+    Jacobians are the limit from below on that side (J_r⁻¹ is finite for |ω| < 2π; here
+    |ω| ≤ π). Within rounding of π the sign follows the rotation's rounded antisymmetric
+    part. Rotations must be proper (RᵀR = I, det R = 1).
 
     Non-finite inputs: a NaN in an input entry makes NaN every output entry that depends
     on it; ±Inf gives unspecified, possibly non-finite values. No input raises, traps or
@@ -1887,114 +1909,112 @@ def _relative_pose_error_se3_left_approximate0_chunk(R_i, t_i, R_j, t_j, R_ij, t
     z_hat_R01 = R_i_0_0*R_j_0_1 + R_i_1_0*R_j_1_1 + R_i_2_0*R_j_2_1
     z_hat_R11 = R_i_0_1*R_j_0_1 + R_i_1_1*R_j_1_1 + R_i_2_1*R_j_2_1
     z_hat_R21 = R_i_0_2*R_j_0_1 + R_i_1_2*R_j_1_1 + R_i_2_2*R_j_2_1
-    E_R21 = R_ij_0_2*z_hat_R01 + R_ij_1_2*z_hat_R11 + R_ij_2_2*z_hat_R21
+    E_R11 = R_ij_0_1*z_hat_R01 + R_ij_1_1*z_hat_R11 + R_ij_2_1*z_hat_R21
     z_hat_R02 = R_i_0_0*R_j_0_2 + R_i_1_0*R_j_1_2 + R_i_2_0*R_j_2_2
     z_hat_R12 = R_i_0_1*R_j_0_2 + R_i_1_1*R_j_1_2 + R_i_2_1*R_j_2_2
     z_hat_R22 = R_i_0_2*R_j_0_2 + R_i_1_2*R_j_1_2 + R_i_2_2*R_j_2_2
-    E_R12 = R_ij_0_1*z_hat_R02 + R_ij_1_1*z_hat_R12 + R_ij_2_1*z_hat_R22
-    tmp0 = E_R12/2.0
-    del E_R12
-    e_sin_axis0 = E_R21/2.0 - tmp0
-    E_R02 = R_ij_0_0*z_hat_R02 + R_ij_1_0*z_hat_R12 + R_ij_2_0*z_hat_R22
-    tmp1 = E_R02/2.0
-    del E_R02
-    E_R20 = R_ij_0_2*z_hat_R00 + R_ij_1_2*z_hat_R10 + R_ij_2_2*z_hat_R20
-    tmp2 = E_R20/2.0
-    del E_R20
-    e_sin_axis1 = tmp1 - tmp2
-    E_R10 = R_ij_0_1*z_hat_R00 + R_ij_1_1*z_hat_R10 + R_ij_2_1*z_hat_R20
-    del z_hat_R00, z_hat_R10, z_hat_R20
-    E_R01 = R_ij_0_0*z_hat_R01 + R_ij_1_0*z_hat_R11 + R_ij_2_0*z_hat_R21
-    tmp3 = E_R01/2.0
-    del E_R01
-    e_sin_axis2 = E_R10/2.0 - tmp3
-    E_R11 = R_ij_0_1*z_hat_R01 + R_ij_1_1*z_hat_R11 + R_ij_2_1*z_hat_R21
-    del z_hat_R01, z_hat_R11, z_hat_R21
     E_R22 = R_ij_0_2*z_hat_R02 + R_ij_1_2*z_hat_R12 + R_ij_2_2*z_hat_R22
+    tmp37 = E_R00 - 1.0 + E_R11 + E_R22
+    e_cos0 = tmp37/2.0
+    del tmp37
+    E_R12 = R_ij_0_1*z_hat_R02 + R_ij_1_1*z_hat_R12 + R_ij_2_1*z_hat_R22
+    E_R21 = R_ij_0_2*z_hat_R01 + R_ij_1_2*z_hat_R11 + R_ij_2_2*z_hat_R21
+    tmp38 = E_R21 - E_R12
+    e_sin_axis0 = tmp38/2.0
+    del tmp38
+    E_R01 = R_ij_0_0*z_hat_R01 + R_ij_1_0*z_hat_R11 + R_ij_2_0*z_hat_R21
+    del z_hat_R01, z_hat_R11, z_hat_R21
+    E_R02 = R_ij_0_0*z_hat_R02 + R_ij_1_0*z_hat_R12 + R_ij_2_0*z_hat_R22
     del z_hat_R02, z_hat_R12, z_hat_R22
-    tmp45 = E_R00 - 1.0 + E_R11 + E_R22
-    e_cos0 = tmp45/2.0
-    del tmp45
-    tmp4 = -e_cos0
-    tmp5 = tmp3 + E_R10/2.0
-    del E_R10, tmp3
-    tmp6 = tmp1 + tmp2
-    del tmp1, tmp2
-    e_axis_pi0 = e_sin_axis0*(E_R00 + tmp4) + e_sin_axis1*tmp5 + e_sin_axis2*tmp6
-    del E_R00
+    E_R10 = R_ij_0_1*z_hat_R00 + R_ij_1_1*z_hat_R10 + R_ij_2_1*z_hat_R20
+    E_R20 = R_ij_0_2*z_hat_R00 + R_ij_1_2*z_hat_R10 + R_ij_2_2*z_hat_R20
+    del z_hat_R00, z_hat_R10, z_hat_R20
     with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
-        p0 = np.where(e_cos0 < 0.0, e_axis_pi0, e_sin_axis0)
+        p5 = np.where((E_R00 >= E_R11) & (E_R00 >= E_R22), E_R00 - e_cos0, np.where(E_R11 >= E_R22, E_R01/2.0 + E_R10/2.0, E_R02/2.0 + E_R20/2.0))
+    with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
+        p1 = np.where(e_cos0 < 0.0, p5, e_sin_axis0)
+    tmp39 = E_R02 - E_R20
+    e_sin_axis1 = tmp39/2.0
+    del tmp39
+    tmp40 = E_R10 - E_R01
+    e_sin_axis2 = tmp40/2.0
+    del tmp40
     e_angle0 = np.atan2(np.sqrt((e_sin_axis0*e_sin_axis0) + (e_sin_axis1*e_sin_axis1) + (e_sin_axis2*e_sin_axis2)), e_cos0)
-    tmp7 = tmp0 + E_R21/2.0
-    del E_R21, tmp0
-    e_axis_pi1 = e_sin_axis0*tmp5 + e_sin_axis1*(E_R11 + tmp4) + e_sin_axis2*tmp7
-    del E_R11, tmp5
-    e_axis_pi2 = e_sin_axis0*tmp6 + e_sin_axis1*tmp7 + e_sin_axis2*(E_R22 + tmp4)
-    del E_R22, e_sin_axis0, tmp4, tmp6, tmp7
     arg1 = 1.0 - e_cos0
     # θ/sin θ as a function of u = 1 − cos θ: Taylor series below 0.1, closed form above
     if np.all(arg1 < 0.1):
         f1 = 1.0 + arg1*(0.3333333333333333 + arg1*(0.13333333333333333 + arg1*(0.05714285714285714 + arg1*(0.025396825396825397 + arg1*(0.011544011544011544 + arg1*(0.005328005328005328 + arg1*(0.0024864024864024864 + arg1*(0.0011700717583070525 + arg1*(0.0005542445170928143 + arg1*(0.00026392596052038776 + arg1*(0.00012622545937931588 + arg1*(6.058822050207163e-05 + arg1*(2.9172106167664115e-05)))))))))))))
     else:
         f1_arg = np.maximum(arg1, 0.1)  # keeps the unused branch finite
-        f1 = np.where(arg1 < 0.1, 1.0 + arg1*(0.3333333333333333 + arg1*(0.13333333333333333 + arg1*(0.05714285714285714 + arg1*(0.025396825396825397 + arg1*(0.011544011544011544 + arg1*(0.005328005328005328 + arg1*(0.0024864024864024864 + arg1*(0.0011700717583070525 + arg1*(0.0005542445170928143 + arg1*(0.00026392596052038776 + arg1*(0.00012622545937931588 + arg1*(6.058822050207163e-05 + arg1*(2.9172106167664115e-05))))))))))))), np.acos(1.0 - f1_arg)/np.sqrt(f1_arg*(2.0 - f1_arg)))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            f1 = np.where(arg1 < 0.1, 1.0 + arg1*(0.3333333333333333 + arg1*(0.13333333333333333 + arg1*(0.05714285714285714 + arg1*(0.025396825396825397 + arg1*(0.011544011544011544 + arg1*(0.005328005328005328 + arg1*(0.0024864024864024864 + arg1*(0.0011700717583070525 + arg1*(0.0005542445170928143 + arg1*(0.00026392596052038776 + arg1*(0.00012622545937931588 + arg1*(6.058822050207163e-05 + arg1*(2.9172106167664115e-05))))))))))))), np.acos(1.0 - f1_arg)/np.sqrt(f1_arg*(2.0 - f1_arg)))
         del f1_arg
     del arg1
     with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
-        p3 = np.where(e_cos0 < 0.0, e_angle0/np.sqrt((e_axis_pi0*e_axis_pi0) + (e_axis_pi1*e_axis_pi1) + (e_axis_pi2*e_axis_pi2)), f1)
-    del e_angle0, e_axis_pi0, f1
-    e_w0 = p0*p3
-    del p0
+        p6 = np.where((E_R00 >= E_R11) & (E_R00 >= E_R22), E_R01/2.0 + E_R10/2.0, np.where(E_R11 >= E_R22, E_R11 - e_cos0, E_R12/2.0 + E_R21/2.0))
+    del E_R01, E_R10
     with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
-        p1 = np.where(e_cos0 < 0.0, e_axis_pi1, e_sin_axis1)
-    del e_axis_pi1, e_sin_axis1
-    e_w1 = p1*p3
+        p7 = np.where((E_R00 >= E_R11) & (E_R00 >= E_R22), E_R02/2.0 + E_R20/2.0, np.where(E_R11 >= E_R22, E_R12/2.0 + E_R21/2.0, E_R22 - e_cos0))
+    del E_R00, E_R02, E_R11, E_R12, E_R20, E_R21, E_R22
+    with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
+        p0 = np.where(e_sin_axis0*p5 + e_sin_axis1*p6 + e_sin_axis2*p7 < 0.0, -1.0, 1.0)
+    del e_sin_axis0
+    with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
+        p4 = np.where(e_cos0 < 0.0, e_angle0*p0/np.sqrt((p5*p5) + (p6*p6) + (p7*p7)), f1)
+    del e_angle0, f1, p0, p5
+    e_w0 = p1*p4
     del p1
     with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
-        p2 = np.where(e_cos0 < 0.0, e_axis_pi2, e_sin_axis2)
-    del e_axis_pi2, e_cos0, e_sin_axis2
-    e_w2 = p2*p3
-    del p2, p3
-    tmp42 = t_j_0 - t_i_0
-    tmp43 = t_j_1 - t_i_1
-    tmp44 = t_j_2 - t_i_2
-    z_hat_t0 = R_i_0_0*tmp42 + R_i_1_0*tmp43 + R_i_2_0*tmp44
-    tmp39 = z_hat_t0 - t_ij_0
+        p2 = np.where(e_cos0 < 0.0, p6, e_sin_axis1)
+    del e_sin_axis1, p6
+    e_w1 = p2*p4
+    del p2
+    with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
+        p3 = np.where(e_cos0 < 0.0, p7, e_sin_axis2)
+    del e_cos0, e_sin_axis2, p7
+    e_w2 = p3*p4
+    del p3, p4
+    tmp34 = t_j_0 - t_i_0
+    tmp35 = t_j_1 - t_i_1
+    tmp36 = t_j_2 - t_i_2
+    z_hat_t0 = R_i_0_0*tmp34 + R_i_1_0*tmp35 + R_i_2_0*tmp36
+    tmp31 = z_hat_t0 - t_ij_0
     del z_hat_t0
-    z_hat_t1 = R_i_0_1*tmp42 + R_i_1_1*tmp43 + R_i_2_1*tmp44
-    tmp40 = z_hat_t1 - t_ij_1
+    z_hat_t1 = R_i_0_1*tmp34 + R_i_1_1*tmp35 + R_i_2_1*tmp36
+    tmp32 = z_hat_t1 - t_ij_1
     del z_hat_t1
-    z_hat_t2 = R_i_0_2*tmp42 + R_i_1_2*tmp43 + R_i_2_2*tmp44
-    del tmp42, tmp43, tmp44
-    tmp41 = z_hat_t2 - t_ij_2
+    z_hat_t2 = R_i_0_2*tmp34 + R_i_1_2*tmp35 + R_i_2_2*tmp36
+    del tmp34, tmp35, tmp36
+    tmp33 = z_hat_t2 - t_ij_2
     del z_hat_t2
-    E_t0 = R_ij_0_0*tmp39 + R_ij_1_0*tmp40 + R_ij_2_0*tmp41
-    E_t2 = R_ij_0_2*tmp39 + R_ij_1_2*tmp40 + R_ij_2_2*tmp41
+    E_t0 = R_ij_0_0*tmp31 + R_ij_1_0*tmp32 + R_ij_2_0*tmp33
+    E_t2 = R_ij_0_2*tmp31 + R_ij_1_2*tmp32 + R_ij_2_2*tmp33
     arg0 = (e_w0*e_w0) + (e_w1*e_w1) + (e_w2*e_w2)
     # (1 − (θ/2)·cot(θ/2))/θ² as a function of θ²: Taylor series below 1, closed form above
     if np.all(arg0 < 1.0):
         f0 = 0.08333333333333333 + arg0*(0.001388888888888889 + arg0*(3.306878306878307e-05 + arg0*(8.267195767195768e-07 + arg0*(2.08767569878681e-08 + arg0*(5.284190138687493e-10 + arg0*(1.3382536530684679e-11 + arg0*(3.3896802963225827e-13 + arg0*(8.586062056277845e-15 + arg0*(2.174868698558062e-16 + arg0*(5.5090028283602295e-18 + arg0*(1.3954464685812522e-19)))))))))))
     else:
         f0_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
-        f0 = np.where(arg0 < 1.0, 0.08333333333333333 + arg0*(0.001388888888888889 + arg0*(3.306878306878307e-05 + arg0*(8.267195767195768e-07 + arg0*(2.08767569878681e-08 + arg0*(5.284190138687493e-10 + arg0*(1.3382536530684679e-11 + arg0*(3.3896802963225827e-13 + arg0*(8.586062056277845e-15 + arg0*(2.174868698558062e-16 + arg0*(5.5090028283602295e-18 + arg0*(1.3954464685812522e-19))))))))))), (1.0 - np.sqrt(f0_arg)*(1.0/np.tan(np.sqrt(f0_arg)/2.0))/2.0)/f0_arg)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            f0 = np.where(arg0 < 1.0, 0.08333333333333333 + arg0*(0.001388888888888889 + arg0*(3.306878306878307e-05 + arg0*(8.267195767195768e-07 + arg0*(2.08767569878681e-08 + arg0*(5.284190138687493e-10 + arg0*(1.3382536530684679e-11 + arg0*(3.3896802963225827e-13 + arg0*(8.586062056277845e-15 + arg0*(2.174868698558062e-16 + arg0*(5.5090028283602295e-18 + arg0*(1.3954464685812522e-19))))))))))), (1.0 - np.sqrt(f0_arg)*(1.0/np.tan(np.sqrt(f0_arg)/2.0))/2.0)/f0_arg)
         del f0_arg
     del arg0
-    E_t1 = R_ij_0_1*tmp39 + R_ij_1_1*tmp40 + R_ij_2_1*tmp41
-    del tmp39, tmp40, tmp41
-    tmp9 = E_t0*e_w1
-    tmp10 = E_t1*e_w0 - tmp9
-    tmp11 = E_t0*e_w2
-    tmp12 = E_t2*e_w0
-    tmp13 = tmp11 - tmp12
-    tmp8 = E_t1*e_w2
-    e3 = E_t0 + tmp8/2.0 + f0*(e_w1*tmp10 - e_w2*tmp13) - E_t2*e_w1/2.0
+    E_t1 = R_ij_0_1*tmp31 + R_ij_1_1*tmp32 + R_ij_2_1*tmp33
+    del tmp31, tmp32, tmp33
+    tmp0 = E_t1*e_w2
+    tmp1 = E_t0*e_w1
+    tmp2 = E_t1*e_w0 - tmp1
+    tmp3 = E_t0*e_w2
+    tmp4 = E_t2*e_w0
+    tmp5 = tmp3 - tmp4
+    e3 = E_t0 + tmp0/2.0 + f0*(e_w1*tmp2 - e_w2*tmp5) - E_t2*e_w1/2.0
     del E_t0
-    tmp14 = E_t2*e_w1 - tmp8
-    del tmp8
-    e4 = E_t1 + tmp12/2.0 - tmp11/2.0 + f0*(e_w2*tmp14 - e_w0*tmp10)
-    del tmp10, tmp11, tmp12
-    e5 = E_t2 + tmp9/2.0 + f0*(e_w0*tmp13 - e_w1*tmp14) - E_t1*e_w0/2.0
-    del E_t1, E_t2, f0, tmp13, tmp14, tmp9
+    tmp6 = E_t2*e_w1 - tmp0
+    del tmp0
+    e4 = E_t1 + tmp4/2.0 - tmp3/2.0 + f0*(e_w2*tmp6 - e_w0*tmp2)
+    del tmp2, tmp3, tmp4
+    e5 = E_t2 + tmp1/2.0 + f0*(e_w0*tmp5 - e_w1*tmp6) - E_t1*e_w0/2.0
+    del E_t1, E_t2, f0, tmp1, tmp5, tmp6
     # e: the residual
     e[..., 0] = e_w0
     del e_w0
@@ -2009,73 +2029,73 @@ def _relative_pose_error_se3_left_approximate0_chunk(R_i, t_i, R_j, t_j, R_ij, t
     e[..., 5] = e5
     del e5
     if with_J_i or with_J_j:
-        tmp24 = R_j_0_2*t_j_0 + R_j_1_2*t_j_1 + R_j_2_2*t_j_2
-        tmp25 = R_j_0_1*t_j_0 + R_j_1_1*t_j_1 + R_j_2_1*t_j_2
-        tmp26 = -tmp25
-        tmp27 = R_j_0_1*tmp24 + R_j_0_2*tmp26
-        tmp28 = R_j_1_1*tmp24 + R_j_1_2*tmp26
-        tmp29 = R_j_2_1*tmp24 + R_j_2_2*tmp26
-        del tmp26
-        tmp30 = R_j_0_0*t_j_0 + R_j_1_0*t_j_1 + R_j_2_0*t_j_2
-        tmp31 = -tmp24
-        del tmp24
-        tmp32 = R_j_0_0*tmp31 + R_j_0_2*tmp30
-        tmp33 = R_j_1_0*tmp31 + R_j_1_2*tmp30
-        tmp34 = R_j_2_0*tmp31 + R_j_2_2*tmp30
-        del tmp31
-        tmp35 = -tmp30
-        del tmp30
-        tmp36 = R_j_0_0*tmp25 + R_j_0_1*tmp35
-        tmp37 = R_j_1_0*tmp25 + R_j_1_1*tmp35
-        tmp38 = R_j_2_0*tmp25 + R_j_2_1*tmp35
-        del tmp25, tmp35
+        tmp16 = R_j_0_2*t_j_0 + R_j_1_2*t_j_1 + R_j_2_2*t_j_2
+        tmp17 = R_j_0_1*t_j_0 + R_j_1_1*t_j_1 + R_j_2_1*t_j_2
+        tmp18 = -tmp17
+        tmp19 = R_j_0_1*tmp16 + R_j_0_2*tmp18
+        tmp20 = R_j_1_1*tmp16 + R_j_1_2*tmp18
+        tmp21 = R_j_2_1*tmp16 + R_j_2_2*tmp18
+        del tmp18
+        tmp22 = R_j_0_0*t_j_0 + R_j_1_0*t_j_1 + R_j_2_0*t_j_2
+        tmp23 = -tmp16
+        del tmp16
+        tmp24 = R_j_0_0*tmp23 + R_j_0_2*tmp22
+        tmp25 = R_j_1_0*tmp23 + R_j_1_2*tmp22
+        tmp26 = R_j_2_0*tmp23 + R_j_2_2*tmp22
+        del tmp23
+        tmp27 = -tmp22
+        del tmp22
+        tmp28 = R_j_0_0*tmp17 + R_j_0_1*tmp27
+        tmp29 = R_j_1_0*tmp17 + R_j_1_1*tmp27
+        tmp30 = R_j_2_0*tmp17 + R_j_2_1*tmp27
+        del tmp17, tmp27
         if with_J_i:
-            tmp15 = -R_j_0_0
-            tmp16 = -R_j_1_0
-            tmp17 = -R_j_2_0
-            tmp18 = -R_j_0_1
-            tmp19 = -R_j_1_1
-            tmp20 = -R_j_2_1
-            tmp21 = -R_j_0_2
-            tmp22 = -R_j_1_2
-            tmp23 = -R_j_2_2
+            tmp7 = -R_j_0_0
+            tmp8 = -R_j_1_0
+            tmp9 = -R_j_2_0
+            tmp10 = -R_j_0_1
+            tmp11 = -R_j_1_1
+            tmp12 = -R_j_2_1
+            tmp13 = -R_j_0_2
+            tmp14 = -R_j_1_2
+            tmp15 = -R_j_2_2
             # J_i: ∂e/∂δξ_i, T ← Exp(δξ)·T, δξ = [δω; δv], T = [R t; 0 1] (notes eq 77)
-            J_i[..., 0, 0] = tmp15
-            J_i[..., 0, 1] = tmp16
-            J_i[..., 0, 2] = tmp17
-            J_i[..., 1, 0] = tmp18
-            J_i[..., 1, 1] = tmp19
-            J_i[..., 1, 2] = tmp20
-            J_i[..., 2, 0] = tmp21
-            J_i[..., 2, 1] = tmp22
-            J_i[..., 2, 2] = tmp23
-            np.negative(tmp27, out=J_i[..., 3, 0])
-            np.negative(tmp28, out=J_i[..., 3, 1])
-            np.negative(tmp29, out=J_i[..., 3, 2])
-            J_i[..., 3, 3] = tmp15
+            J_i[..., 0, 0] = tmp7
+            J_i[..., 0, 1] = tmp8
+            J_i[..., 0, 2] = tmp9
+            J_i[..., 1, 0] = tmp10
+            J_i[..., 1, 1] = tmp11
+            J_i[..., 1, 2] = tmp12
+            J_i[..., 2, 0] = tmp13
+            J_i[..., 2, 1] = tmp14
+            J_i[..., 2, 2] = tmp15
+            np.negative(tmp19, out=J_i[..., 3, 0])
+            np.negative(tmp20, out=J_i[..., 3, 1])
+            np.negative(tmp21, out=J_i[..., 3, 2])
+            J_i[..., 3, 3] = tmp7
+            del tmp7
+            J_i[..., 3, 4] = tmp8
+            del tmp8
+            J_i[..., 3, 5] = tmp9
+            del tmp9
+            np.negative(tmp24, out=J_i[..., 4, 0])
+            np.negative(tmp25, out=J_i[..., 4, 1])
+            np.negative(tmp26, out=J_i[..., 4, 2])
+            J_i[..., 4, 3] = tmp10
+            del tmp10
+            J_i[..., 4, 4] = tmp11
+            del tmp11
+            J_i[..., 4, 5] = tmp12
+            del tmp12
+            np.negative(tmp28, out=J_i[..., 5, 0])
+            np.negative(tmp29, out=J_i[..., 5, 1])
+            np.negative(tmp30, out=J_i[..., 5, 2])
+            J_i[..., 5, 3] = tmp13
+            del tmp13
+            J_i[..., 5, 4] = tmp14
+            del tmp14
+            J_i[..., 5, 5] = tmp15
             del tmp15
-            J_i[..., 3, 4] = tmp16
-            del tmp16
-            J_i[..., 3, 5] = tmp17
-            del tmp17
-            np.negative(tmp32, out=J_i[..., 4, 0])
-            np.negative(tmp33, out=J_i[..., 4, 1])
-            np.negative(tmp34, out=J_i[..., 4, 2])
-            J_i[..., 4, 3] = tmp18
-            del tmp18
-            J_i[..., 4, 4] = tmp19
-            del tmp19
-            J_i[..., 4, 5] = tmp20
-            del tmp20
-            np.negative(tmp36, out=J_i[..., 5, 0])
-            np.negative(tmp37, out=J_i[..., 5, 1])
-            np.negative(tmp38, out=J_i[..., 5, 2])
-            J_i[..., 5, 3] = tmp21
-            del tmp21
-            J_i[..., 5, 4] = tmp22
-            del tmp22
-            J_i[..., 5, 5] = tmp23
-            del tmp23
         if with_J_j:
             # J_j: ∂e/∂δξ_j, T ← Exp(δξ)·T, δξ = [δω; δv], T = [R t; 0 1] (notes eq 77)
             J_j[..., 0, 0] = R_j_0_0
@@ -2087,30 +2107,30 @@ def _relative_pose_error_se3_left_approximate0_chunk(R_i, t_i, R_j, t_j, R_ij, t
             J_j[..., 2, 0] = R_j_0_2
             J_j[..., 2, 1] = R_j_1_2
             J_j[..., 2, 2] = R_j_2_2
-            J_j[..., 3, 0] = tmp27
-            del tmp27
-            J_j[..., 3, 1] = tmp28
-            del tmp28
-            J_j[..., 3, 2] = tmp29
-            del tmp29
+            J_j[..., 3, 0] = tmp19
+            del tmp19
+            J_j[..., 3, 1] = tmp20
+            del tmp20
+            J_j[..., 3, 2] = tmp21
+            del tmp21
             J_j[..., 3, 3] = R_j_0_0
             J_j[..., 3, 4] = R_j_1_0
             J_j[..., 3, 5] = R_j_2_0
-            J_j[..., 4, 0] = tmp32
-            del tmp32
-            J_j[..., 4, 1] = tmp33
-            del tmp33
-            J_j[..., 4, 2] = tmp34
-            del tmp34
+            J_j[..., 4, 0] = tmp24
+            del tmp24
+            J_j[..., 4, 1] = tmp25
+            del tmp25
+            J_j[..., 4, 2] = tmp26
+            del tmp26
             J_j[..., 4, 3] = R_j_0_1
             J_j[..., 4, 4] = R_j_1_1
             J_j[..., 4, 5] = R_j_2_1
-            J_j[..., 5, 0] = tmp36
-            del tmp36
-            J_j[..., 5, 1] = tmp37
-            del tmp37
-            J_j[..., 5, 2] = tmp38
-            del tmp38
+            J_j[..., 5, 0] = tmp28
+            del tmp28
+            J_j[..., 5, 1] = tmp29
+            del tmp29
+            J_j[..., 5, 2] = tmp30
+            del tmp30
             J_j[..., 5, 3] = R_j_0_2
             J_j[..., 5, 4] = R_j_1_2
             J_j[..., 5, 5] = R_j_2_2
@@ -2120,7 +2140,7 @@ def _relative_pose_error_se3_left_approximate0_chunk(R_i, t_i, R_j, t_j, R_ij, t
 def se3_log(R, t, *, with_J_right=True, with_J_left=True):
     """SE(3) Log: ξ = [ω; v] = Log([R t; 0 1]) with its Jacobians J_r(ξ)⁻¹ and J_l(ξ)⁻¹.
 
-    Notes §5.1.1, eqs 113, 114. Op count: 453 (after CSE).
+    Notes §5.1.1, eqs 113, 114. Op count: 461 (after CSE).
     Tangent vectors rotation first, ξ = [ω; v]; x = [R t; 0 1]. ω = Log(R), v =
     J_l(ω)⁻¹·t. J_right = ∂ξ/∂δξ for T ← T·Exp(δξ) (= J_r(ξ)⁻¹), J_left = ∂ξ/∂δξ for T ←
     Exp(δξ)·T (= J_l(ξ)⁻¹, computed as J_r(ξ)⁻¹·Ad_{T⁻¹}).
@@ -2137,11 +2157,14 @@ def se3_log(R, t, *, with_J_right=True, with_J_left=True):
         J_left (..., 6, 6): d xi/d delta for T ← Exp(δξ)·T, δξ = [δω; δv], T = [R t; 0 1] (notes eq 77).
 
     Preconditions: Finite and accurate for every relative rotation angle θ of T in [0,
-    π): at θ = 0 and near it the coefficients switch to Taylor series; for θ > π/2 the
-    rotation axis is read from the symmetric part of T's rotation (accurate to rounding
-    up to π − 1e-6 in double and float). At θ = π exactly Log is not unique (±π·n) and
-    the residual is NaN; J_r⁻¹(e) itself stays finite up to |ω| = 2π. Rotations must be
-    proper (RᵀR = I, det R = 1).
+    π], π included, in double and float: at θ = 0 and near it the coefficients switch to
+    Taylor series; for θ > π/2 the rotation axis is read from the symmetric part of T's
+    rotation (its column with the largest diagonal entry), accurate to rounding up to
+    and at θ = π. At θ = π, where ω and −ω are the same rotation, ω = π·n with the
+    component n_k of largest magnitude positive (the first k of largest R_kk), and the
+    Jacobians are the limit from below on that side (J_r⁻¹ is finite for |ω| < 2π; here
+    |ω| ≤ π). Within rounding of π the sign follows the rotation's rounded antisymmetric
+    part. Rotations must be proper (RᵀR = I, det R = 1).
 
     Non-finite inputs: a NaN in an input entry makes NaN every output entry that depends
     on it; ±Inf gives unspecified, possibly non-finite values. No input raises, traps or
@@ -2177,78 +2200,79 @@ def _se3_log_chunk(R, t, xi, J_right, J_left):
     t_0 = t[..., 0]
     t_1 = t[..., 1]
     t_2 = t[..., 2]
-    tmp87 = R_0_0 - 1.0 + R_1_1 + R_2_2
-    xi_cos0 = tmp87/2.0
-    del tmp87
-    tmp7 = -xi_cos0
-    tmp6 = R_0_1/2.0
-    tmp8 = tmp6 + R_1_0/2.0
-    tmp4 = R_0_2/2.0
-    tmp5 = R_2_0/2.0
-    tmp9 = tmp4 + tmp5
-    tmp3 = R_1_2/2.0
-    xi_sin_axis0 = R_2_1/2.0 - tmp3
-    xi_sin_axis1 = tmp4 - tmp5
-    del tmp4, tmp5
-    xi_sin_axis2 = R_1_0/2.0 - tmp6
-    del tmp6
-    xi_axis_pi0 = tmp8*xi_sin_axis1 + tmp9*xi_sin_axis2 + xi_sin_axis0*(R_0_0 + tmp7)
+    tmp79 = R_0_0 - 1.0 + R_1_1 + R_2_2
+    xi_cos0 = tmp79/2.0
+    del tmp79
     with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
-        p0 = np.where(xi_cos0 < 0.0, xi_axis_pi0, xi_sin_axis0)
+        p5 = np.where((R_0_0 >= R_1_1) & (R_0_0 >= R_2_2), R_0_0 - xi_cos0, np.where(R_1_1 >= R_2_2, R_0_1/2.0 + R_1_0/2.0, R_0_2/2.0 + R_2_0/2.0))
+    tmp80 = R_2_1 - R_1_2
+    xi_sin_axis0 = tmp80/2.0
+    del tmp80
+    with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
+        p1 = np.where(xi_cos0 < 0.0, p5, xi_sin_axis0)
     arg2 = 1.0 - xi_cos0
     # θ/sin θ as a function of u = 1 − cos θ: Taylor series below 0.1, closed form above
     if np.all(arg2 < 0.1):
         f3 = 1.0 + arg2*(0.3333333333333333 + arg2*(0.13333333333333333 + arg2*(0.05714285714285714 + arg2*(0.025396825396825397 + arg2*(0.011544011544011544 + arg2*(0.005328005328005328 + arg2*(0.0024864024864024864 + arg2*(0.0011700717583070525 + arg2*(0.0005542445170928143 + arg2*(0.00026392596052038776 + arg2*(0.00012622545937931588 + arg2*(6.058822050207163e-05 + arg2*(2.9172106167664115e-05)))))))))))))
     else:
         f3_arg = np.maximum(arg2, 0.1)  # keeps the unused branch finite
-        f3 = np.where(arg2 < 0.1, 1.0 + arg2*(0.3333333333333333 + arg2*(0.13333333333333333 + arg2*(0.05714285714285714 + arg2*(0.025396825396825397 + arg2*(0.011544011544011544 + arg2*(0.005328005328005328 + arg2*(0.0024864024864024864 + arg2*(0.0011700717583070525 + arg2*(0.0005542445170928143 + arg2*(0.00026392596052038776 + arg2*(0.00012622545937931588 + arg2*(6.058822050207163e-05 + arg2*(2.9172106167664115e-05))))))))))))), np.acos(1.0 - f3_arg)/np.sqrt(f3_arg*(2.0 - f3_arg)))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            f3 = np.where(arg2 < 0.1, 1.0 + arg2*(0.3333333333333333 + arg2*(0.13333333333333333 + arg2*(0.05714285714285714 + arg2*(0.025396825396825397 + arg2*(0.011544011544011544 + arg2*(0.005328005328005328 + arg2*(0.0024864024864024864 + arg2*(0.0011700717583070525 + arg2*(0.0005542445170928143 + arg2*(0.00026392596052038776 + arg2*(0.00012622545937931588 + arg2*(6.058822050207163e-05 + arg2*(2.9172106167664115e-05))))))))))))), np.acos(1.0 - f3_arg)/np.sqrt(f3_arg*(2.0 - f3_arg)))
         del f3_arg
     del arg2
+    with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
+        p6 = np.where((R_0_0 >= R_1_1) & (R_0_0 >= R_2_2), R_0_1/2.0 + R_1_0/2.0, np.where(R_1_1 >= R_2_2, R_1_1 - xi_cos0, R_1_2/2.0 + R_2_1/2.0))
+    with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
+        p7 = np.where((R_0_0 >= R_1_1) & (R_0_0 >= R_2_2), R_0_2/2.0 + R_2_0/2.0, np.where(R_1_1 >= R_2_2, R_1_2/2.0 + R_2_1/2.0, R_2_2 - xi_cos0))
+    tmp81 = R_0_2 - R_2_0
+    xi_sin_axis1 = tmp81/2.0
+    del tmp81
+    tmp82 = R_1_0 - R_0_1
+    xi_sin_axis2 = tmp82/2.0
+    del tmp82
+    with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
+        p0 = np.where(p5*xi_sin_axis0 + p6*xi_sin_axis1 + p7*xi_sin_axis2 < 0.0, -1.0, 1.0)
     xi_angle0 = np.atan2(np.sqrt((xi_sin_axis0*xi_sin_axis0) + (xi_sin_axis1*xi_sin_axis1) + (xi_sin_axis2*xi_sin_axis2)), xi_cos0)
-    tmp10 = tmp3 + R_2_1/2.0
-    del tmp3
-    xi_axis_pi1 = tmp10*xi_sin_axis2 + tmp8*xi_sin_axis0 + xi_sin_axis1*(R_1_1 + tmp7)
-    del tmp8
-    xi_axis_pi2 = tmp10*xi_sin_axis1 + tmp9*xi_sin_axis0 + xi_sin_axis2*(R_2_2 + tmp7)
-    del tmp10, tmp7, tmp9, xi_sin_axis0
+    del xi_sin_axis0
     with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
-        p3 = np.where(xi_cos0 < 0.0, xi_angle0/np.sqrt((xi_axis_pi0*xi_axis_pi0) + (xi_axis_pi1*xi_axis_pi1) + (xi_axis_pi2*xi_axis_pi2)), f3)
-    del f3, xi_angle0, xi_axis_pi0
-    xi_w0 = p0*p3
-    del p0
-    with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
-        p1 = np.where(xi_cos0 < 0.0, xi_axis_pi1, xi_sin_axis1)
-    del xi_axis_pi1, xi_sin_axis1
-    xi_w1 = p1*p3
+        p4 = np.where(xi_cos0 < 0.0, p0*xi_angle0/np.sqrt((p5*p5) + (p6*p6) + (p7*p7)), f3)
+    del f3, p0, p5, xi_angle0
+    xi_w0 = p1*p4
     del p1
     with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
-        p2 = np.where(xi_cos0 < 0.0, xi_axis_pi2, xi_sin_axis2)
-    del xi_axis_pi2, xi_cos0, xi_sin_axis2
-    xi_w2 = p2*p3
-    del p2, p3
+        p2 = np.where(xi_cos0 < 0.0, p6, xi_sin_axis1)
+    del p6, xi_sin_axis1
+    xi_w1 = p2*p4
+    del p2
+    with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
+        p3 = np.where(xi_cos0 < 0.0, p7, xi_sin_axis2)
+    del p7, xi_cos0, xi_sin_axis2
+    xi_w2 = p3*p4
+    del p3, p4
     arg1 = (xi_w0*xi_w0) + (xi_w1*xi_w1) + (xi_w2*xi_w2)
     # (1 − (θ/2)·cot(θ/2))/θ² as a function of θ²: Taylor series below 1, closed form above
     if np.all(arg1 < 1.0):
         f1 = 0.08333333333333333 + arg1*(0.001388888888888889 + arg1*(3.306878306878307e-05 + arg1*(8.267195767195768e-07 + arg1*(2.08767569878681e-08 + arg1*(5.284190138687493e-10 + arg1*(1.3382536530684679e-11 + arg1*(3.3896802963225827e-13 + arg1*(8.586062056277845e-15 + arg1*(2.174868698558062e-16 + arg1*(5.5090028283602295e-18 + arg1*(1.3954464685812522e-19)))))))))))
     else:
         f1_arg = np.maximum(arg1, 1.0)  # keeps the unused branch finite
-        f1 = np.where(arg1 < 1.0, 0.08333333333333333 + arg1*(0.001388888888888889 + arg1*(3.306878306878307e-05 + arg1*(8.267195767195768e-07 + arg1*(2.08767569878681e-08 + arg1*(5.284190138687493e-10 + arg1*(1.3382536530684679e-11 + arg1*(3.3896802963225827e-13 + arg1*(8.586062056277845e-15 + arg1*(2.174868698558062e-16 + arg1*(5.5090028283602295e-18 + arg1*(1.3954464685812522e-19))))))))))), (1.0 - np.sqrt(f1_arg)*(1.0/np.tan(np.sqrt(f1_arg)/2.0))/2.0)/f1_arg)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            f1 = np.where(arg1 < 1.0, 0.08333333333333333 + arg1*(0.001388888888888889 + arg1*(3.306878306878307e-05 + arg1*(8.267195767195768e-07 + arg1*(2.08767569878681e-08 + arg1*(5.284190138687493e-10 + arg1*(1.3382536530684679e-11 + arg1*(3.3896802963225827e-13 + arg1*(8.586062056277845e-15 + arg1*(2.174868698558062e-16 + arg1*(5.5090028283602295e-18 + arg1*(1.3954464685812522e-19))))))))))), (1.0 - np.sqrt(f1_arg)*(1.0/np.tan(np.sqrt(f1_arg)/2.0))/2.0)/f1_arg)
         del f1_arg
     del arg1
-    tmp11 = xi_w1*t_2
-    tmp12 = xi_w2*t_1
-    tmp13 = xi_w0*t_1
-    tmp14 = xi_w1*t_0
-    tmp15 = tmp13 - tmp14
-    tmp16 = xi_w0*t_2
-    tmp17 = xi_w2*t_0 - tmp16
-    xi3 = t_0 + tmp12/2.0 - tmp11/2.0 + f1*(tmp15*xi_w1 - tmp17*xi_w2)
-    tmp18 = tmp11 - tmp12
-    del tmp11, tmp12
-    xi4 = t_1 + tmp16/2.0 + f1*(tmp18*xi_w2 - tmp15*xi_w0) - xi_w2*t_0/2.0
-    del tmp15, tmp16
-    xi5 = t_2 + tmp14/2.0 - tmp13/2.0 + f1*(tmp17*xi_w0 - tmp18*xi_w1)
-    del f1, tmp13, tmp14, tmp17, tmp18
+    tmp3 = xi_w1*t_2
+    tmp4 = xi_w2*t_1
+    tmp5 = xi_w0*t_1
+    tmp6 = xi_w1*t_0
+    tmp7 = tmp5 - tmp6
+    tmp8 = xi_w0*t_2
+    tmp9 = xi_w2*t_0 - tmp8
+    xi3 = t_0 + tmp4/2.0 - tmp3/2.0 + f1*(tmp7*xi_w1 - tmp9*xi_w2)
+    tmp10 = tmp3 - tmp4
+    del tmp3, tmp4
+    xi4 = t_1 + tmp8/2.0 + f1*(tmp10*xi_w2 - tmp7*xi_w0) - xi_w2*t_0/2.0
+    del tmp7, tmp8
+    xi5 = t_2 + tmp6/2.0 - tmp5/2.0 + f1*(tmp9*xi_w0 - tmp10*xi_w1)
+    del f1, tmp10, tmp5, tmp6, tmp9
     # xi: the residual
     xi[..., 0] = xi_w0
     xi[..., 1] = xi_w1
@@ -2266,178 +2290,180 @@ def _se3_log_chunk(R, t, xi, J_right, J_left):
             f0 = 0.08333333333333333 + arg0*(0.001388888888888889 + arg0*(3.306878306878307e-05 + arg0*(8.267195767195768e-07 + arg0*(2.08767569878681e-08 + arg0*(5.284190138687493e-10 + arg0*(1.3382536530684679e-11 + arg0*(3.3896802963225827e-13 + arg0*(8.586062056277845e-15 + arg0*(2.174868698558062e-16 + arg0*(5.5090028283602295e-18 + arg0*(1.3954464685812522e-19)))))))))))
         else:
             f0_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
-            f0 = np.where(arg0 < 1.0, 0.08333333333333333 + arg0*(0.001388888888888889 + arg0*(3.306878306878307e-05 + arg0*(8.267195767195768e-07 + arg0*(2.08767569878681e-08 + arg0*(5.284190138687493e-10 + arg0*(1.3382536530684679e-11 + arg0*(3.3896802963225827e-13 + arg0*(8.586062056277845e-15 + arg0*(2.174868698558062e-16 + arg0*(5.5090028283602295e-18 + arg0*(1.3954464685812522e-19))))))))))), (1.0 - np.sqrt(f0_arg)*(1.0/np.tan(np.sqrt(f0_arg)/2.0))/2.0)/f0_arg)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                f0 = np.where(arg0 < 1.0, 0.08333333333333333 + arg0*(0.001388888888888889 + arg0*(3.306878306878307e-05 + arg0*(8.267195767195768e-07 + arg0*(2.08767569878681e-08 + arg0*(5.284190138687493e-10 + arg0*(1.3382536530684679e-11 + arg0*(3.3896802963225827e-13 + arg0*(8.586062056277845e-15 + arg0*(2.174868698558062e-16 + arg0*(5.5090028283602295e-18 + arg0*(1.3954464685812522e-19))))))))))), (1.0 - np.sqrt(f0_arg)*(1.0/np.tan(np.sqrt(f0_arg)/2.0))/2.0)/f0_arg)
             del f0_arg
-        tmp19 = f0*tmp1
-        tmp20 = 1.0 - f0*tmp2
-        tmp21 = tmp20 - tmp19
-        tmp22 = xi_w2/2.0
-        tmp23 = f0*xi_w0
-        tmp24 = tmp23*xi_w1
-        tmp25 = tmp24 - tmp22
-        tmp26 = xi_w1/2.0
-        tmp27 = tmp23*xi_w2
-        tmp28 = tmp26 + tmp27
-        tmp29 = tmp22 + tmp24
-        del tmp22, tmp24
-        tmp30 = f0*tmp0
-        tmp31 = tmp20 - tmp30
-        del tmp20
-        tmp32 = xi_w0/2.0
-        tmp33 = f0*xi_w1
-        tmp34 = tmp33*xi_w2
-        tmp35 = tmp34 - tmp32
-        tmp36 = tmp27 - tmp26
-        del tmp26, tmp27
-        tmp37 = tmp32 + tmp34
-        del tmp32, tmp34
-        tmp38 = 1.0 - tmp19 - tmp30
-        del tmp19, tmp30
-        tmp41 = 2.0*xi5*xi_w2
+        tmp11 = f0*tmp1
+        tmp12 = 1.0 - f0*tmp2
+        tmp13 = tmp12 - tmp11
+        tmp14 = xi_w2/2.0
+        tmp15 = f0*xi_w0
+        tmp16 = tmp15*xi_w1
+        tmp17 = tmp16 - tmp14
+        tmp18 = xi_w1/2.0
+        tmp19 = tmp15*xi_w2
+        tmp20 = tmp18 + tmp19
+        tmp21 = tmp14 + tmp16
+        del tmp14, tmp16
+        tmp22 = f0*tmp0
+        tmp23 = tmp12 - tmp22
+        del tmp12
+        tmp24 = xi_w0/2.0
+        tmp25 = f0*xi_w1
+        tmp26 = tmp25*xi_w2
+        tmp27 = tmp26 - tmp24
+        tmp28 = tmp19 - tmp18
+        del tmp18, tmp19
+        tmp29 = tmp24 + tmp26
+        del tmp24, tmp26
+        tmp30 = 1.0 - tmp11 - tmp22
+        del tmp11, tmp22
+        tmp33 = 2.0*xi5*xi_w2
         # d/dx of so3_inv_jacobian_coeff: (1 − (θ/2)·cot(θ/2))/θ² as a function of θ²: Taylor series below 1, closed form above
         if np.all(arg0 < 1.0):
             f2 = 0.001388888888888889 + arg0*(6.613756613756614e-05 + arg0*(2.48015873015873e-06 + arg0*(8.35070279514724e-08 + arg0*(2.6420950693437467e-09 + arg0*(8.029521918410807e-11 + arg0*(2.372776207425808e-12 + arg0*(6.868849645022276e-14 + arg0*(1.9573818287022555e-15 + arg0*(5.5090028283602297e-17 + arg0*(1.5349911154393775e-18 + arg0*(4.241648447555361e-20)))))))))))
         else:
             f2_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
-            f2 = np.where(arg0 < 1.0, 0.001388888888888889 + arg0*(6.613756613756614e-05 + arg0*(2.48015873015873e-06 + arg0*(8.35070279514724e-08 + arg0*(2.6420950693437467e-09 + arg0*(8.029521918410807e-11 + arg0*(2.372776207425808e-12 + arg0*(6.868849645022276e-14 + arg0*(1.9573818287022555e-15 + arg0*(5.5090028283602297e-17 + arg0*(1.5349911154393775e-18 + arg0*(4.241648447555361e-20))))))))))), (0.125 + (((1.0/np.tan(np.sqrt(f2_arg)/2.0)))*((1.0/np.tan(np.sqrt(f2_arg)/2.0))))/8.0 - (1.0/np.tan(np.sqrt(f2_arg)/2.0))/(4.0*np.sqrt(f2_arg)))/f2_arg - (1.0 - np.sqrt(f2_arg)*(1.0/np.tan(np.sqrt(f2_arg)/2.0))/2.0)/(f2_arg*f2_arg))
+            with np.errstate(divide="ignore", invalid="ignore"):
+                f2 = np.where(arg0 < 1.0, 0.001388888888888889 + arg0*(6.613756613756614e-05 + arg0*(2.48015873015873e-06 + arg0*(8.35070279514724e-08 + arg0*(2.6420950693437467e-09 + arg0*(8.029521918410807e-11 + arg0*(2.372776207425808e-12 + arg0*(6.868849645022276e-14 + arg0*(1.9573818287022555e-15 + arg0*(5.5090028283602297e-17 + arg0*(1.5349911154393775e-18 + arg0*(4.241648447555361e-20))))))))))), (0.125 + (((1.0/np.tan(np.sqrt(f2_arg)/2.0)))*((1.0/np.tan(np.sqrt(f2_arg)/2.0))))/8.0 - (1.0/np.tan(np.sqrt(f2_arg)/2.0))/(4.0*np.sqrt(f2_arg)))/f2_arg - (1.0 - np.sqrt(f2_arg)*(1.0/np.tan(np.sqrt(f2_arg)/2.0))/2.0)/(f2_arg*f2_arg))
             del f2_arg
         del arg0
-        tmp39 = 2.0*xi3
-        tmp40 = 2.0*xi4
-        tmp42 = f2*(tmp41 + tmp39*xi_w0 + tmp40*xi_w1)
+        tmp31 = 2.0*xi3
+        tmp32 = 2.0*xi4
+        tmp34 = f2*(tmp33 + tmp31*xi_w0 + tmp32*xi_w1)
         del f2
-        tmp43 = -f0*tmp41 - tmp2*tmp42
-        del tmp2, tmp41
-        tmp44 = tmp1*tmp42 + tmp33*tmp40
-        del tmp1, tmp40
-        tmp45 = tmp43 - tmp44
-        tmp46 = xi5/2.0
-        tmp47 = tmp42*xi_w0
+        tmp35 = -f0*tmp33 - tmp2*tmp34
+        del tmp2, tmp33
+        tmp36 = tmp1*tmp34 + tmp25*tmp32
+        del tmp1, tmp32
+        tmp37 = tmp35 - tmp36
+        tmp38 = xi5/2.0
+        tmp39 = tmp34*xi_w0
         del xi_w0
-        tmp48 = tmp23*xi4 + tmp33*xi3 + tmp47*xi_w1
-        tmp49 = tmp48 - tmp46
-        tmp50 = xi4/2.0
-        tmp51 = f0*xi_w2
+        tmp40 = tmp15*xi4 + tmp25*xi3 + tmp39*xi_w1
+        tmp41 = tmp40 - tmp38
+        tmp42 = xi4/2.0
+        tmp43 = f0*xi_w2
         del f0
-        tmp52 = tmp23*xi5 + tmp47*xi_w2 + tmp51*xi3
-        del tmp47
-        tmp53 = tmp50 + tmp52
-        tmp54 = tmp46 + tmp48
-        del tmp46, tmp48
-        tmp55 = tmp0*tmp42 + tmp23*tmp39
-        del tmp0, tmp23, tmp39
-        tmp56 = tmp43 - tmp55
-        del tmp43
-        tmp57 = xi3/2.0
+        tmp44 = tmp15*xi5 + tmp39*xi_w2 + tmp43*xi3
+        del tmp39
+        tmp45 = tmp42 + tmp44
+        tmp46 = tmp38 + tmp40
+        del tmp38, tmp40
+        tmp47 = tmp0*tmp34 + tmp15*tmp31
+        del tmp0, tmp15, tmp31
+        tmp48 = tmp35 - tmp47
+        del tmp35
+        tmp49 = xi3/2.0
         del xi3
-        tmp58 = tmp33*xi5 + tmp51*xi4 + tmp42*xi_w1*xi_w2
-        del tmp33, tmp42, tmp51, xi4, xi5, xi_w1, xi_w2
-        tmp59 = tmp58 - tmp57
-        tmp60 = tmp52 - tmp50
-        del tmp50, tmp52
-        tmp61 = tmp57 + tmp58
-        del tmp57, tmp58
-        tmp62 = -tmp44 - tmp55
-        del tmp44, tmp55
+        tmp50 = tmp25*xi5 + tmp43*xi4 + tmp34*xi_w1*xi_w2
+        del tmp25, tmp34, tmp43, xi4, xi5, xi_w1, xi_w2
+        tmp51 = tmp50 - tmp49
+        tmp52 = tmp44 - tmp42
+        del tmp42, tmp44
+        tmp53 = tmp49 + tmp50
+        del tmp49, tmp50
+        tmp54 = -tmp36 - tmp47
+        del tmp36, tmp47
         if with_J_right:
             # J_right: ∂ξ/∂δξ, T ← T·Exp(δξ)
-            J_right[..., 0, 0] = tmp21
-            J_right[..., 0, 1] = tmp25
-            J_right[..., 0, 2] = tmp28
-            J_right[..., 1, 0] = tmp29
-            J_right[..., 1, 1] = tmp31
-            J_right[..., 1, 2] = tmp35
-            J_right[..., 2, 0] = tmp36
-            J_right[..., 2, 1] = tmp37
-            J_right[..., 2, 2] = tmp38
-            J_right[..., 3, 0] = tmp45
-            J_right[..., 3, 1] = tmp49
-            J_right[..., 3, 2] = tmp53
-            J_right[..., 3, 3] = tmp21
-            J_right[..., 3, 4] = tmp25
-            J_right[..., 3, 5] = tmp28
-            J_right[..., 4, 0] = tmp54
-            J_right[..., 4, 1] = tmp56
-            J_right[..., 4, 2] = tmp59
-            J_right[..., 4, 3] = tmp29
-            J_right[..., 4, 4] = tmp31
-            J_right[..., 4, 5] = tmp35
-            J_right[..., 5, 0] = tmp60
-            J_right[..., 5, 1] = tmp61
-            J_right[..., 5, 2] = tmp62
-            J_right[..., 5, 3] = tmp36
-            J_right[..., 5, 4] = tmp37
-            J_right[..., 5, 5] = tmp38
+            J_right[..., 0, 0] = tmp13
+            J_right[..., 0, 1] = tmp17
+            J_right[..., 0, 2] = tmp20
+            J_right[..., 1, 0] = tmp21
+            J_right[..., 1, 1] = tmp23
+            J_right[..., 1, 2] = tmp27
+            J_right[..., 2, 0] = tmp28
+            J_right[..., 2, 1] = tmp29
+            J_right[..., 2, 2] = tmp30
+            J_right[..., 3, 0] = tmp37
+            J_right[..., 3, 1] = tmp41
+            J_right[..., 3, 2] = tmp45
+            J_right[..., 3, 3] = tmp13
+            J_right[..., 3, 4] = tmp17
+            J_right[..., 3, 5] = tmp20
+            J_right[..., 4, 0] = tmp46
+            J_right[..., 4, 1] = tmp48
+            J_right[..., 4, 2] = tmp51
+            J_right[..., 4, 3] = tmp21
+            J_right[..., 4, 4] = tmp23
+            J_right[..., 4, 5] = tmp27
+            J_right[..., 5, 0] = tmp52
+            J_right[..., 5, 1] = tmp53
+            J_right[..., 5, 2] = tmp54
+            J_right[..., 5, 3] = tmp28
+            J_right[..., 5, 4] = tmp29
+            J_right[..., 5, 5] = tmp30
         if with_J_left:
-            tmp63 = R_0_0*tmp21 + R_0_1*tmp25 + R_0_2*tmp28
-            tmp64 = R_1_0*tmp21 + R_1_1*tmp25 + R_1_2*tmp28
-            tmp65 = R_2_0*tmp21 + R_2_1*tmp25 + R_2_2*tmp28
-            tmp66 = R_0_0*tmp29 + R_0_1*tmp31 + R_0_2*tmp35
-            tmp67 = R_1_0*tmp29 + R_1_1*tmp31 + R_1_2*tmp35
-            tmp68 = R_2_0*tmp29 + R_2_1*tmp31 + R_2_2*tmp35
-            tmp69 = R_0_0*tmp36 + R_0_1*tmp37 + R_0_2*tmp38
-            tmp70 = R_1_0*tmp36 + R_1_1*tmp37 + R_1_2*tmp38
-            tmp71 = R_2_0*tmp36 + R_2_1*tmp37 + R_2_2*tmp38
-            tmp72 = R_0_1*t_0 + R_1_1*t_1 + R_2_1*t_2
-            tmp73 = R_0_0*t_0 + R_1_0*t_1 + R_2_0*t_2
-            tmp74 = -tmp73
-            tmp75 = R_0_0*tmp72 + R_0_1*tmp74
-            tmp76 = R_0_2*t_0 + R_1_2*t_1 + R_2_2*t_2
-            tmp77 = -tmp76
-            tmp78 = R_0_0*tmp77 + R_0_2*tmp73
-            tmp79 = -tmp72
-            tmp80 = R_0_1*tmp76 + R_0_2*tmp79
-            tmp81 = R_1_0*tmp72 + R_1_1*tmp74
-            tmp82 = R_1_0*tmp77 + R_1_2*tmp73
-            tmp83 = R_1_1*tmp76 + R_1_2*tmp79
-            tmp84 = R_2_0*tmp72 + R_2_1*tmp74
-            del tmp72, tmp74
-            tmp85 = R_2_0*tmp77 + R_2_2*tmp73
-            del tmp73, tmp77
-            tmp86 = R_2_1*tmp76 + R_2_2*tmp79
-            del tmp76, tmp79
+            tmp55 = R_0_0*tmp13 + R_0_1*tmp17 + R_0_2*tmp20
+            tmp56 = R_1_0*tmp13 + R_1_1*tmp17 + R_1_2*tmp20
+            tmp57 = R_2_0*tmp13 + R_2_1*tmp17 + R_2_2*tmp20
+            tmp58 = R_0_0*tmp21 + R_0_1*tmp23 + R_0_2*tmp27
+            tmp59 = R_1_0*tmp21 + R_1_1*tmp23 + R_1_2*tmp27
+            tmp60 = R_2_0*tmp21 + R_2_1*tmp23 + R_2_2*tmp27
+            tmp61 = R_0_0*tmp28 + R_0_1*tmp29 + R_0_2*tmp30
+            tmp62 = R_1_0*tmp28 + R_1_1*tmp29 + R_1_2*tmp30
+            tmp63 = R_2_0*tmp28 + R_2_1*tmp29 + R_2_2*tmp30
+            tmp64 = R_0_1*t_0 + R_1_1*t_1 + R_2_1*t_2
+            tmp65 = R_0_0*t_0 + R_1_0*t_1 + R_2_0*t_2
+            tmp66 = -tmp65
+            tmp67 = R_0_0*tmp64 + R_0_1*tmp66
+            tmp68 = R_0_2*t_0 + R_1_2*t_1 + R_2_2*t_2
+            tmp69 = -tmp68
+            tmp70 = R_0_0*tmp69 + R_0_2*tmp65
+            tmp71 = -tmp64
+            tmp72 = R_0_1*tmp68 + R_0_2*tmp71
+            tmp73 = R_1_0*tmp64 + R_1_1*tmp66
+            tmp74 = R_1_0*tmp69 + R_1_2*tmp65
+            tmp75 = R_1_1*tmp68 + R_1_2*tmp71
+            tmp76 = R_2_0*tmp64 + R_2_1*tmp66
+            del tmp64, tmp66
+            tmp77 = R_2_0*tmp69 + R_2_2*tmp65
+            del tmp65, tmp69
+            tmp78 = R_2_1*tmp68 + R_2_2*tmp71
+            del tmp68, tmp71
             # J_left: ∂ξ/∂δξ, T ← Exp(δξ)·T
-            J_left[..., 0, 0] = tmp63
-            J_left[..., 0, 1] = tmp64
-            J_left[..., 0, 2] = tmp65
-            J_left[..., 1, 0] = tmp66
-            J_left[..., 1, 1] = tmp67
-            J_left[..., 1, 2] = tmp68
-            J_left[..., 2, 0] = tmp69
-            J_left[..., 2, 1] = tmp70
-            J_left[..., 2, 2] = tmp71
-            np.add(R_0_0*tmp45 + R_0_1*tmp49 + R_0_2*tmp53 + tmp21*tmp80 + tmp25*tmp78, tmp28*tmp75, out=J_left[..., 3, 0])
-            np.add(R_1_0*tmp45 + R_1_1*tmp49 + R_1_2*tmp53 + tmp21*tmp83 + tmp25*tmp82, tmp28*tmp81, out=J_left[..., 3, 1])
-            np.add(R_2_0*tmp45 + R_2_1*tmp49 + R_2_2*tmp53 + tmp21*tmp86 + tmp25*tmp85, tmp28*tmp84, out=J_left[..., 3, 2])
-            del tmp21, tmp25, tmp28, tmp45, tmp49, tmp53
-            J_left[..., 3, 3] = tmp63
+            J_left[..., 0, 0] = tmp55
+            J_left[..., 0, 1] = tmp56
+            J_left[..., 0, 2] = tmp57
+            J_left[..., 1, 0] = tmp58
+            J_left[..., 1, 1] = tmp59
+            J_left[..., 1, 2] = tmp60
+            J_left[..., 2, 0] = tmp61
+            J_left[..., 2, 1] = tmp62
+            J_left[..., 2, 2] = tmp63
+            np.add(R_0_0*tmp37 + R_0_1*tmp41 + R_0_2*tmp45 + tmp13*tmp72 + tmp17*tmp70, tmp20*tmp67, out=J_left[..., 3, 0])
+            np.add(R_1_0*tmp37 + R_1_1*tmp41 + R_1_2*tmp45 + tmp13*tmp75 + tmp17*tmp74, tmp20*tmp73, out=J_left[..., 3, 1])
+            np.add(R_2_0*tmp37 + R_2_1*tmp41 + R_2_2*tmp45 + tmp13*tmp78 + tmp17*tmp77, tmp20*tmp76, out=J_left[..., 3, 2])
+            del tmp13, tmp17, tmp20, tmp37, tmp41, tmp45
+            J_left[..., 3, 3] = tmp55
+            del tmp55
+            J_left[..., 3, 4] = tmp56
+            del tmp56
+            J_left[..., 3, 5] = tmp57
+            del tmp57
+            np.add(R_0_0*tmp46 + R_0_1*tmp48 + R_0_2*tmp51 + tmp21*tmp72 + tmp23*tmp70, tmp27*tmp67, out=J_left[..., 4, 0])
+            np.add(R_1_0*tmp46 + R_1_1*tmp48 + R_1_2*tmp51 + tmp21*tmp75 + tmp23*tmp74, tmp27*tmp73, out=J_left[..., 4, 1])
+            np.add(R_2_0*tmp46 + R_2_1*tmp48 + R_2_2*tmp51 + tmp21*tmp78 + tmp23*tmp77, tmp27*tmp76, out=J_left[..., 4, 2])
+            del tmp21, tmp23, tmp27, tmp46, tmp48, tmp51
+            J_left[..., 4, 3] = tmp58
+            del tmp58
+            J_left[..., 4, 4] = tmp59
+            del tmp59
+            J_left[..., 4, 5] = tmp60
+            del tmp60
+            np.add(R_0_0*tmp52 + R_0_1*tmp53 + R_0_2*tmp54 + tmp28*tmp72 + tmp29*tmp70, tmp30*tmp67, out=J_left[..., 5, 0])
+            del tmp67, tmp70, tmp72
+            np.add(R_1_0*tmp52 + R_1_1*tmp53 + R_1_2*tmp54 + tmp28*tmp75 + tmp29*tmp74, tmp30*tmp73, out=J_left[..., 5, 1])
+            del tmp73, tmp74, tmp75
+            np.add(R_2_0*tmp52 + R_2_1*tmp53 + R_2_2*tmp54 + tmp28*tmp78 + tmp29*tmp77, tmp30*tmp76, out=J_left[..., 5, 2])
+            del tmp28, tmp29, tmp30, tmp52, tmp53, tmp54, tmp76, tmp77, tmp78
+            J_left[..., 5, 3] = tmp61
+            del tmp61
+            J_left[..., 5, 4] = tmp62
+            del tmp62
+            J_left[..., 5, 5] = tmp63
             del tmp63
-            J_left[..., 3, 4] = tmp64
-            del tmp64
-            J_left[..., 3, 5] = tmp65
-            del tmp65
-            np.add(R_0_0*tmp54 + R_0_1*tmp56 + R_0_2*tmp59 + tmp29*tmp80 + tmp31*tmp78, tmp35*tmp75, out=J_left[..., 4, 0])
-            np.add(R_1_0*tmp54 + R_1_1*tmp56 + R_1_2*tmp59 + tmp29*tmp83 + tmp31*tmp82, tmp35*tmp81, out=J_left[..., 4, 1])
-            np.add(R_2_0*tmp54 + R_2_1*tmp56 + R_2_2*tmp59 + tmp29*tmp86 + tmp31*tmp85, tmp35*tmp84, out=J_left[..., 4, 2])
-            del tmp29, tmp31, tmp35, tmp54, tmp56, tmp59
-            J_left[..., 4, 3] = tmp66
-            del tmp66
-            J_left[..., 4, 4] = tmp67
-            del tmp67
-            J_left[..., 4, 5] = tmp68
-            del tmp68
-            np.add(R_0_0*tmp60 + R_0_1*tmp61 + R_0_2*tmp62 + tmp36*tmp80 + tmp37*tmp78, tmp38*tmp75, out=J_left[..., 5, 0])
-            del tmp75, tmp78, tmp80
-            np.add(R_1_0*tmp60 + R_1_1*tmp61 + R_1_2*tmp62 + tmp36*tmp83 + tmp37*tmp82, tmp38*tmp81, out=J_left[..., 5, 1])
-            del tmp81, tmp82, tmp83
-            np.add(R_2_0*tmp60 + R_2_1*tmp61 + R_2_2*tmp62 + tmp36*tmp86 + tmp37*tmp85, tmp38*tmp84, out=J_left[..., 5, 2])
-            del tmp36, tmp37, tmp38, tmp60, tmp61, tmp62, tmp84, tmp85, tmp86
-            J_left[..., 5, 3] = tmp69
-            del tmp69
-            J_left[..., 5, 4] = tmp70
-            del tmp70
-            J_left[..., 5, 5] = tmp71
-            del tmp71
 
 
 
@@ -2494,7 +2520,8 @@ def _se3_exp_chunk(xi, R, t):
         f0 = 0.5 + arg0*(-0.041666666666666664 + arg0*(0.001388888888888889 + arg0*(-2.48015873015873e-05 + arg0*(2.755731922398589e-07 + arg0*(-2.08767569878681e-09 + arg0*(1.1470745597729725e-11 + arg0*(-4.779477332387385e-14 + arg0*(1.5619206968586225e-16))))))))
     else:
         f0_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
-        f0 = np.where(arg0 < 1.0, 0.5 + arg0*(-0.041666666666666664 + arg0*(0.001388888888888889 + arg0*(-2.48015873015873e-05 + arg0*(2.755731922398589e-07 + arg0*(-2.08767569878681e-09 + arg0*(1.1470745597729725e-11 + arg0*(-4.779477332387385e-14 + arg0*(1.5619206968586225e-16)))))))), (1.0 - np.cos(np.sqrt(f0_arg)))/f0_arg)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            f0 = np.where(arg0 < 1.0, 0.5 + arg0*(-0.041666666666666664 + arg0*(0.001388888888888889 + arg0*(-2.48015873015873e-05 + arg0*(2.755731922398589e-07 + arg0*(-2.08767569878681e-09 + arg0*(1.1470745597729725e-11 + arg0*(-4.779477332387385e-14 + arg0*(1.5619206968586225e-16)))))))), (1.0 - np.cos(np.sqrt(f0_arg)))/f0_arg)
         del f0_arg
     tmp3 = f0*tmp1
     tmp4 = 1.0 - f0*tmp2
@@ -2503,7 +2530,8 @@ def _se3_exp_chunk(xi, R, t):
         f1 = 1.0 + arg0*(-0.16666666666666666 + arg0*(0.008333333333333333 + arg0*(-0.0001984126984126984 + arg0*(2.7557319223985893e-06 + arg0*(-2.505210838544172e-08 + arg0*(1.6059043836821613e-10 + arg0*(-7.647163731819816e-13 + arg0*(2.8114572543455206e-15 + arg0*(-8.22063524662433e-18)))))))))
     else:
         f1_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
-        f1 = np.where(arg0 < 1.0, 1.0 + arg0*(-0.16666666666666666 + arg0*(0.008333333333333333 + arg0*(-0.0001984126984126984 + arg0*(2.7557319223985893e-06 + arg0*(-2.505210838544172e-08 + arg0*(1.6059043836821613e-10 + arg0*(-7.647163731819816e-13 + arg0*(2.8114572543455206e-15 + arg0*(-8.22063524662433e-18))))))))), np.sin(np.sqrt(f1_arg))/np.sqrt(f1_arg))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            f1 = np.where(arg0 < 1.0, 1.0 + arg0*(-0.16666666666666666 + arg0*(0.008333333333333333 + arg0*(-0.0001984126984126984 + arg0*(2.7557319223985893e-06 + arg0*(-2.505210838544172e-08 + arg0*(1.6059043836821613e-10 + arg0*(-7.647163731819816e-13 + arg0*(2.8114572543455206e-15 + arg0*(-8.22063524662433e-18))))))))), np.sin(np.sqrt(f1_arg))/np.sqrt(f1_arg))
         del f1_arg
     tmp5 = f1*xi_2
     tmp6 = f0*xi_1
@@ -2536,7 +2564,8 @@ def _se3_exp_chunk(xi, R, t):
             f2 = 0.16666666666666666 + arg0*(-0.008333333333333333 + arg0*(0.0001984126984126984 + arg0*(-2.7557319223985893e-06 + arg0*(2.505210838544172e-08 + arg0*(-1.6059043836821613e-10 + arg0*(7.647163731819816e-13 + arg0*(-2.8114572543455206e-15 + arg0*(8.22063524662433e-18))))))))
         else:
             f2_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
-            f2 = np.where(arg0 < 1.0, 0.16666666666666666 + arg0*(-0.008333333333333333 + arg0*(0.0001984126984126984 + arg0*(-2.7557319223985893e-06 + arg0*(2.505210838544172e-08 + arg0*(-1.6059043836821613e-10 + arg0*(7.647163731819816e-13 + arg0*(-2.8114572543455206e-15 + arg0*(8.22063524662433e-18)))))))), (np.sqrt(f2_arg) - np.sin(np.sqrt(f2_arg)))/(np.sqrt(f2_arg)*f2_arg))
+            with np.errstate(divide="ignore", invalid="ignore"):
+                f2 = np.where(arg0 < 1.0, 0.16666666666666666 + arg0*(-0.008333333333333333 + arg0*(0.0001984126984126984 + arg0*(-2.7557319223985893e-06 + arg0*(2.505210838544172e-08 + arg0*(-1.6059043836821613e-10 + arg0*(7.647163731819816e-13 + arg0*(-2.8114572543455206e-15 + arg0*(8.22063524662433e-18)))))))), (np.sqrt(f2_arg) - np.sin(np.sqrt(f2_arg)))/(np.sqrt(f2_arg)*f2_arg))
             del f2_arg
         del arg0
         tmp14 = f2*xi_0
@@ -2615,7 +2644,8 @@ def _se3_exp_jacobians_chunk(xi, J_r, J_l):
         f2 = 0.16666666666666666 + arg0*(-0.008333333333333333 + arg0*(0.0001984126984126984 + arg0*(-2.7557319223985893e-06 + arg0*(2.505210838544172e-08 + arg0*(-1.6059043836821613e-10 + arg0*(7.647163731819816e-13 + arg0*(-2.8114572543455206e-15 + arg0*(8.22063524662433e-18))))))))
     else:
         f2_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
-        f2 = np.where(arg0 < 1.0, 0.16666666666666666 + arg0*(-0.008333333333333333 + arg0*(0.0001984126984126984 + arg0*(-2.7557319223985893e-06 + arg0*(2.505210838544172e-08 + arg0*(-1.6059043836821613e-10 + arg0*(7.647163731819816e-13 + arg0*(-2.8114572543455206e-15 + arg0*(8.22063524662433e-18)))))))), (np.sqrt(f2_arg) - np.sin(np.sqrt(f2_arg)))/(np.sqrt(f2_arg)*f2_arg))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            f2 = np.where(arg0 < 1.0, 0.16666666666666666 + arg0*(-0.008333333333333333 + arg0*(0.0001984126984126984 + arg0*(-2.7557319223985893e-06 + arg0*(2.505210838544172e-08 + arg0*(-1.6059043836821613e-10 + arg0*(7.647163731819816e-13 + arg0*(-2.8114572543455206e-15 + arg0*(8.22063524662433e-18)))))))), (np.sqrt(f2_arg) - np.sin(np.sqrt(f2_arg)))/(np.sqrt(f2_arg)*f2_arg))
         del f2_arg
     tmp3 = f2*tmp1
     tmp4 = 1.0 - f2*tmp2
@@ -2625,7 +2655,8 @@ def _se3_exp_jacobians_chunk(xi, J_r, J_l):
         f0 = 0.5 + arg0*(-0.041666666666666664 + arg0*(0.001388888888888889 + arg0*(-2.48015873015873e-05 + arg0*(2.755731922398589e-07 + arg0*(-2.08767569878681e-09 + arg0*(1.1470745597729725e-11 + arg0*(-4.779477332387385e-14 + arg0*(1.5619206968586225e-16))))))))
     else:
         f0_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
-        f0 = np.where(arg0 < 1.0, 0.5 + arg0*(-0.041666666666666664 + arg0*(0.001388888888888889 + arg0*(-2.48015873015873e-05 + arg0*(2.755731922398589e-07 + arg0*(-2.08767569878681e-09 + arg0*(1.1470745597729725e-11 + arg0*(-4.779477332387385e-14 + arg0*(1.5619206968586225e-16)))))))), (1.0 - np.cos(np.sqrt(f0_arg)))/f0_arg)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            f0 = np.where(arg0 < 1.0, 0.5 + arg0*(-0.041666666666666664 + arg0*(0.001388888888888889 + arg0*(-2.48015873015873e-05 + arg0*(2.755731922398589e-07 + arg0*(-2.08767569878681e-09 + arg0*(1.1470745597729725e-11 + arg0*(-4.779477332387385e-14 + arg0*(1.5619206968586225e-16)))))))), (1.0 - np.cos(np.sqrt(f0_arg)))/f0_arg)
         del f0_arg
     tmp6 = f0*xi_2
     tmp7 = f2*xi_0
@@ -2652,7 +2683,8 @@ def _se3_exp_jacobians_chunk(xi, J_r, J_l):
         f3 = -0.008333333333333333 + arg0*(0.0003968253968253968 + arg0*(-8.267195767195768e-06 + arg0*(1.0020843354176688e-07 + arg0*(-8.029521918410807e-10 + arg0*(4.58829823909189e-12 + arg0*(-1.9680200780418645e-14 + arg0*(6.576508197299464e-17 + arg0*(-1.7615646957052136e-19))))))))
     else:
         f3_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
-        f3 = np.where(arg0 < 1.0, -0.008333333333333333 + arg0*(0.0003968253968253968 + arg0*(-8.267195767195768e-06 + arg0*(1.0020843354176688e-07 + arg0*(-8.029521918410807e-10 + arg0*(4.58829823909189e-12 + arg0*(-1.9680200780418645e-14 + arg0*(6.576508197299464e-17 + arg0*(-1.7615646957052136e-19)))))))), (1.0/(2.0*np.sqrt(f3_arg)) - np.cos(np.sqrt(f3_arg))/(2.0*np.sqrt(f3_arg)))/(np.sqrt(f3_arg)*f3_arg) - 3.0*(np.sqrt(f3_arg) - np.sin(np.sqrt(f3_arg)))/(2.0*(np.sqrt(f3_arg)*f3_arg*f3_arg)))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            f3 = np.where(arg0 < 1.0, -0.008333333333333333 + arg0*(0.0003968253968253968 + arg0*(-8.267195767195768e-06 + arg0*(1.0020843354176688e-07 + arg0*(-8.029521918410807e-10 + arg0*(4.58829823909189e-12 + arg0*(-1.9680200780418645e-14 + arg0*(6.576508197299464e-17 + arg0*(-1.7615646957052136e-19)))))))), (1.0/(2.0*np.sqrt(f3_arg)) - np.cos(np.sqrt(f3_arg))/(2.0*np.sqrt(f3_arg)))/(np.sqrt(f3_arg)*f3_arg) - 3.0*(np.sqrt(f3_arg) - np.sin(np.sqrt(f3_arg)))/(2.0*(np.sqrt(f3_arg)*f3_arg*f3_arg)))
         del f3_arg
     tmp21 = xi_0*xi_3
     tmp22 = xi_1*xi_4
@@ -2673,7 +2705,8 @@ def _se3_exp_jacobians_chunk(xi, J_r, J_l):
         f1 = -0.041666666666666664 + arg0*(0.002777777777777778 + arg0*(-7.440476190476191e-05 + arg0*(1.1022927689594355e-06 + arg0*(-1.043837849393405e-08 + arg0*(6.882447358637835e-11 + arg0*(-3.3456341326711696e-13 + arg0*(1.249536557486898e-15 + arg0*(-3.6992858609809485e-18))))))))
     else:
         f1_arg = np.maximum(arg0, 1.0)  # keeps the unused branch finite
-        f1 = np.where(arg0 < 1.0, -0.041666666666666664 + arg0*(0.002777777777777778 + arg0*(-7.440476190476191e-05 + arg0*(1.1022927689594355e-06 + arg0*(-1.043837849393405e-08 + arg0*(6.882447358637835e-11 + arg0*(-3.3456341326711696e-13 + arg0*(1.249536557486898e-15 + arg0*(-3.6992858609809485e-18)))))))), np.sin(np.sqrt(f1_arg))/(2.0*(np.sqrt(f1_arg)*f1_arg)) - (1.0 - np.cos(np.sqrt(f1_arg)))/(f1_arg*f1_arg))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            f1 = np.where(arg0 < 1.0, -0.041666666666666664 + arg0*(0.002777777777777778 + arg0*(-7.440476190476191e-05 + arg0*(1.1022927689594355e-06 + arg0*(-1.043837849393405e-08 + arg0*(6.882447358637835e-11 + arg0*(-3.3456341326711696e-13 + arg0*(1.249536557486898e-15 + arg0*(-3.6992858609809485e-18)))))))), np.sin(np.sqrt(f1_arg))/(2.0*(np.sqrt(f1_arg)*f1_arg)) - (1.0 - np.cos(np.sqrt(f1_arg)))/(f1_arg*f1_arg))
         del f1_arg
     del arg0
     tmp30 = f1*tmp23

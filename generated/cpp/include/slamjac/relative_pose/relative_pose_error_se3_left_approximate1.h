@@ -21,12 +21,16 @@
 //   J_i (6×6): d e / d delta, delta ∈ R^6, perturbing R_i, t_i by se3_left: T ← Exp(δξ)·T, δξ = [δω; δv], T = [R t; 0 1] (notes eq 77); nullptr: not computed
 //   J_j (6×6): d e / d delta, delta ∈ R^6, perturbing R_j, t_j by se3_left: T ← Exp(δξ)·T, δξ = [δω; δv], T = [R t; 0 1] (notes eq 77); nullptr: not computed
 // Preconditions: Finite and accurate for every relative rotation angle θ of E in [0,
-//                π): at θ = 0 and near it the coefficients switch to Taylor series; for
-//                θ > π/2 the rotation axis is read from the symmetric part of E's
-//                rotation (accurate to rounding up to π − 1e-6 in double and float). At
-//                θ = π exactly Log is not unique (±π·n) and the residual is NaN;
-//                J_r⁻¹(e) itself stays finite up to |ω| = 2π. Rotations must be proper
-//                (RᵀR = I, det R = 1).
+//                π], π included, in double and float: at θ = 0 and near it the
+//                coefficients switch to Taylor series; for θ > π/2 the rotation axis is
+//                read from the symmetric part of E's rotation (its column with the
+//                largest diagonal entry), accurate to rounding up to and at θ = π. At θ
+//                = π, where ω and −ω are the same rotation, ω = π·n with the component
+//                n_k of largest magnitude positive (the first k of largest R_kk), and
+//                the Jacobians are the limit from below on that side (J_r⁻¹ is finite
+//                for |ω| < 2π; here |ω| ≤ π). Within rounding of π the sign follows the
+//                rotation's rounded antisymmetric part. Rotations must be proper (RᵀR =
+//                I, det R = 1).
 // Non-finite inputs: a NaN in an input entry makes NaN every output entry that depends
 //                    on it; ±Inf gives unspecified, possibly non-finite values. No
 //                    input raises, traps or is undefined behaviour. A rotation input
@@ -61,43 +65,68 @@ Eigen::Matrix<Scalar, 6, 1> RelativePoseErrorSe3LeftApproximate1(
   const Scalar z_hat_R10 = R_i(0, 1)*R_j(0, 0) + R_i(1, 1)*R_j(1, 0) + R_i(2, 1)*R_j(2, 0);
   const Scalar z_hat_R20 = R_i(0, 2)*R_j(0, 0) + R_i(1, 2)*R_j(1, 0) + R_i(2, 2)*R_j(2, 0);
   const Scalar E_R00 = R_ij(0, 0)*z_hat_R00 + R_ij(1, 0)*z_hat_R10 + R_ij(2, 0)*z_hat_R20;
-  const Scalar z_hat_R02 = R_i(0, 0)*R_j(0, 2) + R_i(1, 0)*R_j(1, 2) + R_i(2, 0)*R_j(2, 2);
-  const Scalar z_hat_R12 = R_i(0, 1)*R_j(0, 2) + R_i(1, 1)*R_j(1, 2) + R_i(2, 1)*R_j(2, 2);
-  const Scalar z_hat_R22 = R_i(0, 2)*R_j(0, 2) + R_i(1, 2)*R_j(1, 2) + R_i(2, 2)*R_j(2, 2);
-  const Scalar E_R12 = R_ij(0, 1)*z_hat_R02 + R_ij(1, 1)*z_hat_R12 + R_ij(2, 1)*z_hat_R22;
   const Scalar z_hat_R01 = R_i(0, 0)*R_j(0, 1) + R_i(1, 0)*R_j(1, 1) + R_i(2, 0)*R_j(2, 1);
   const Scalar z_hat_R11 = R_i(0, 1)*R_j(0, 1) + R_i(1, 1)*R_j(1, 1) + R_i(2, 1)*R_j(2, 1);
   const Scalar z_hat_R21 = R_i(0, 2)*R_j(0, 1) + R_i(1, 2)*R_j(1, 1) + R_i(2, 2)*R_j(2, 1);
-  const Scalar E_R21 = R_ij(0, 2)*z_hat_R01 + R_ij(1, 2)*z_hat_R11 + R_ij(2, 2)*z_hat_R21;
-  const Scalar e_sin_axis0 = (E_R21 - E_R12)/Scalar(2);
-  const Scalar E_R02 = R_ij(0, 0)*z_hat_R02 + R_ij(1, 0)*z_hat_R12 + R_ij(2, 0)*z_hat_R22;
-  const Scalar E_R20 = R_ij(0, 2)*z_hat_R00 + R_ij(1, 2)*z_hat_R10 + R_ij(2, 2)*z_hat_R20;
-  const Scalar e_sin_axis1 = (E_R02 - E_R20)/Scalar(2);
-  const Scalar E_R01 = R_ij(0, 0)*z_hat_R01 + R_ij(1, 0)*z_hat_R11 + R_ij(2, 0)*z_hat_R21;
-  const Scalar E_R10 = R_ij(0, 1)*z_hat_R00 + R_ij(1, 1)*z_hat_R10 + R_ij(2, 1)*z_hat_R20;
-  const Scalar tmp81 = E_R01 + E_R10;
-  const Scalar tmp0 = tmp81/Scalar(2);
-  const Scalar tmp1 = E_R02 + E_R20;
-  const Scalar e_sin_axis2 = (E_R10 - E_R01)/Scalar(2);
-  const Scalar tmp2 = e_sin_axis2/Scalar(2);
   const Scalar E_R11 = R_ij(0, 1)*z_hat_R01 + R_ij(1, 1)*z_hat_R11 + R_ij(2, 1)*z_hat_R21;
+  const Scalar z_hat_R02 = R_i(0, 0)*R_j(0, 2) + R_i(1, 0)*R_j(1, 2) + R_i(2, 0)*R_j(2, 2);
+  const Scalar z_hat_R12 = R_i(0, 1)*R_j(0, 2) + R_i(1, 1)*R_j(1, 2) + R_i(2, 1)*R_j(2, 2);
+  const Scalar z_hat_R22 = R_i(0, 2)*R_j(0, 2) + R_i(1, 2)*R_j(1, 2) + R_i(2, 2)*R_j(2, 2);
   const Scalar E_R22 = R_ij(0, 2)*z_hat_R02 + R_ij(1, 2)*z_hat_R12 + R_ij(2, 2)*z_hat_R22;
-  const Scalar e_cos0 = (E_R00 - Scalar(1) + E_R11 + E_R22)/Scalar(2);
-  const Scalar tmp3 = -e_cos0;
-  const Scalar e_axis_pi0 = e_sin_axis0*(E_R00 + tmp3) + e_sin_axis1*tmp0 + tmp1*tmp2;
-  Scalar p0;
-  if (e_cos0 < Scalar(0)) {
-    p0 = e_axis_pi0;
+  const Scalar tmp82 = E_R00 - Scalar(1) + E_R11 + E_R22;
+  const Scalar e_cos0 = tmp82/Scalar(2);
+  const Scalar E_R12 = R_ij(0, 1)*z_hat_R02 + R_ij(1, 1)*z_hat_R12 + R_ij(2, 1)*z_hat_R22;
+  const Scalar E_R21 = R_ij(0, 2)*z_hat_R01 + R_ij(1, 2)*z_hat_R11 + R_ij(2, 2)*z_hat_R21;
+  const Scalar tmp83 = E_R21 - E_R12;
+  const Scalar e_sin_axis0 = tmp83/Scalar(2);
+  const Scalar E_R01 = R_ij(0, 0)*z_hat_R01 + R_ij(1, 0)*z_hat_R11 + R_ij(2, 0)*z_hat_R21;
+  const Scalar E_R02 = R_ij(0, 0)*z_hat_R02 + R_ij(1, 0)*z_hat_R12 + R_ij(2, 0)*z_hat_R22;
+  const Scalar E_R10 = R_ij(0, 1)*z_hat_R00 + R_ij(1, 1)*z_hat_R10 + R_ij(2, 1)*z_hat_R20;
+  const Scalar E_R20 = R_ij(0, 2)*z_hat_R00 + R_ij(1, 2)*z_hat_R10 + R_ij(2, 2)*z_hat_R20;
+  Scalar p5;
+  if ((E_R00 >= E_R11) && (E_R00 >= E_R22)) {
+    p5 = E_R00 - e_cos0;
+  } else if (E_R11 >= E_R22) {
+    p5 = E_R01/Scalar(2) + E_R10/Scalar(2);
   } else {
-    p0 = e_sin_axis0;
+    p5 = E_R02/Scalar(2) + E_R20/Scalar(2);
   }
-  const Scalar tmp4 = E_R12 + E_R21;
-  const Scalar e_axis_pi1 = e_sin_axis0*tmp0 + e_sin_axis1*(E_R11 + tmp3) + tmp2*tmp4;
-  const Scalar e_axis_pi2 = e_sin_axis2*(E_R22 + tmp3) + e_sin_axis0*tmp1/Scalar(2) + e_sin_axis1*tmp4/Scalar(2);
-  Scalar p3;
+  Scalar p1;
+  if (e_cos0 < Scalar(0)) {
+    p1 = p5;
+  } else {
+    p1 = e_sin_axis0;
+  }
+  const Scalar tmp84 = E_R02 - E_R20;
+  const Scalar e_sin_axis1 = tmp84/Scalar(2);
+  const Scalar tmp85 = E_R10 - E_R01;
+  const Scalar e_sin_axis2 = tmp85/Scalar(2);
+  Scalar p6;
+  if ((E_R00 >= E_R11) && (E_R00 >= E_R22)) {
+    p6 = E_R01/Scalar(2) + E_R10/Scalar(2);
+  } else if (E_R11 >= E_R22) {
+    p6 = E_R11 - e_cos0;
+  } else {
+    p6 = E_R12/Scalar(2) + E_R21/Scalar(2);
+  }
+  Scalar p7;
+  if ((E_R00 >= E_R11) && (E_R00 >= E_R22)) {
+    p7 = E_R02/Scalar(2) + E_R20/Scalar(2);
+  } else if (E_R11 >= E_R22) {
+    p7 = E_R12/Scalar(2) + E_R21/Scalar(2);
+  } else {
+    p7 = E_R22 - e_cos0;
+  }
+  Scalar p0;
+  if (e_sin_axis0*p5 + e_sin_axis1*p6 + e_sin_axis2*p7 < Scalar(0)) {
+    p0 = -Scalar(1);
+  } else {
+    p0 = Scalar(1);
+  }
+  Scalar p4;
   if (e_cos0 < Scalar(0)) {
     const Scalar e_angle0 = atan2(sqrt((e_sin_axis0*e_sin_axis0) + (e_sin_axis1*e_sin_axis1) + (e_sin_axis2*e_sin_axis2)), e_cos0);
-    p3 = e_angle0/sqrt((e_axis_pi0*e_axis_pi0) + (e_axis_pi1*e_axis_pi1) + (e_axis_pi2*e_axis_pi2));
+    p4 = e_angle0*p0/sqrt((p5*p5) + (p6*p6) + (p7*p7));
   } else {
     const Scalar arg1 = Scalar(1) - e_cos0;
     // θ/sin θ as a function of u = 1 − cos θ: Taylor series below 0.1, closed form above
@@ -110,34 +139,34 @@ Eigen::Matrix<Scalar, 6, 1> RelativePoseErrorSe3LeftApproximate1(
     } else {
       f1 = acos(Scalar(1) - arg1)/sqrt(arg1*(Scalar(2) - arg1));
     }
-    p3 = f1;
+    p4 = f1;
   }
-  const Scalar e_w0 = p0*p3;
-  Scalar p1;
-  if (e_cos0 < Scalar(0)) {
-    p1 = e_axis_pi1;
-  } else {
-    p1 = e_sin_axis1;
-  }
-  const Scalar e_w1 = p1*p3;
+  const Scalar e_w0 = p1*p4;
   Scalar p2;
   if (e_cos0 < Scalar(0)) {
-    p2 = e_axis_pi2;
+    p2 = p6;
   } else {
-    p2 = e_sin_axis2;
+    p2 = e_sin_axis1;
   }
-  const Scalar e_w2 = p2*p3;
-  const Scalar tmp78 = t_j(0) - t_i(0);
-  const Scalar tmp79 = t_i(1) - t_j(1);
-  const Scalar tmp80 = t_i(2) - t_j(2);
-  const Scalar z_hat_t0 = R_i(0, 0)*tmp78 - R_i(1, 0)*tmp79 - R_i(2, 0)*tmp80;
-  const Scalar tmp75 = z_hat_t0 - t_ij(0);
-  const Scalar z_hat_t1 = R_i(0, 1)*tmp78 - R_i(1, 1)*tmp79 - R_i(2, 1)*tmp80;
-  const Scalar tmp76 = z_hat_t1 - t_ij(1);
-  const Scalar z_hat_t2 = R_i(0, 2)*tmp78 - R_i(1, 2)*tmp79 - R_i(2, 2)*tmp80;
-  const Scalar tmp77 = z_hat_t2 - t_ij(2);
-  const Scalar E_t0 = R_ij(0, 0)*tmp75 + R_ij(1, 0)*tmp76 + R_ij(2, 0)*tmp77;
-  const Scalar E_t2 = R_ij(0, 2)*tmp75 + R_ij(1, 2)*tmp76 + R_ij(2, 2)*tmp77;
+  const Scalar e_w1 = p2*p4;
+  Scalar p3;
+  if (e_cos0 < Scalar(0)) {
+    p3 = p7;
+  } else {
+    p3 = e_sin_axis2;
+  }
+  const Scalar e_w2 = p3*p4;
+  const Scalar tmp79 = t_j(0) - t_i(0);
+  const Scalar tmp80 = t_j(1) - t_i(1);
+  const Scalar tmp81 = t_j(2) - t_i(2);
+  const Scalar z_hat_t0 = R_i(0, 0)*tmp79 + R_i(1, 0)*tmp80 + R_i(2, 0)*tmp81;
+  const Scalar tmp76 = z_hat_t0 - t_ij(0);
+  const Scalar z_hat_t1 = R_i(0, 1)*tmp79 + R_i(1, 1)*tmp80 + R_i(2, 1)*tmp81;
+  const Scalar tmp77 = z_hat_t1 - t_ij(1);
+  const Scalar z_hat_t2 = R_i(0, 2)*tmp79 + R_i(1, 2)*tmp80 + R_i(2, 2)*tmp81;
+  const Scalar tmp78 = z_hat_t2 - t_ij(2);
+  const Scalar E_t0 = R_ij(0, 0)*tmp76 + R_ij(1, 0)*tmp77 + R_ij(2, 0)*tmp78;
+  const Scalar E_t2 = R_ij(0, 2)*tmp76 + R_ij(1, 2)*tmp77 + R_ij(2, 2)*tmp78;
   const Scalar arg0 = (e_w0*e_w0) + (e_w1*e_w1) + (e_w2*e_w2);
   // (1 − (θ/2)·cot(θ/2))/θ² as a function of θ²: Taylor series below 1, closed form above
   Scalar f0;
@@ -149,17 +178,17 @@ Eigen::Matrix<Scalar, 6, 1> RelativePoseErrorSe3LeftApproximate1(
   } else {
     f0 = (Scalar(1) - sqrt(arg0)*(Scalar(1)/tan(sqrt(arg0)/Scalar(2)))/Scalar(2))/arg0;
   }
-  const Scalar tmp9 = E_t0*e_w2;
-  const Scalar tmp10 = tmp9 - E_t2*e_w0;
-  const Scalar E_t1 = R_ij(0, 1)*tmp75 + R_ij(1, 1)*tmp76 + R_ij(2, 1)*tmp77;
-  const Scalar tmp5 = E_t1*e_w2;
-  const Scalar tmp6 = E_t0*e_w1;
-  const Scalar tmp7 = E_t1*e_w0;
-  const Scalar tmp8 = tmp6 - tmp7;
-  const Scalar e3 = E_t0 + tmp5/Scalar(2) - f0*(e_w1*tmp8 + e_w2*tmp10) - E_t2*e_w1/Scalar(2);
-  const Scalar tmp11 = tmp5 - E_t2*e_w1;
-  const Scalar e4 = E_t1 - tmp9/Scalar(2) + E_t2*e_w0/Scalar(2) - f0*(e_w2*tmp11 - e_w0*tmp8);
-  const Scalar e5 = E_t2 + tmp6/Scalar(2) - tmp7/Scalar(2) + f0*(e_w0*tmp10 + e_w1*tmp11);
+  const Scalar E_t1 = R_ij(0, 1)*tmp76 + R_ij(1, 1)*tmp77 + R_ij(2, 1)*tmp78;
+  const Scalar tmp0 = E_t1*e_w2;
+  const Scalar tmp1 = E_t0*e_w1;
+  const Scalar tmp2 = E_t1*e_w0 - tmp1;
+  const Scalar tmp3 = E_t0*e_w2;
+  const Scalar tmp4 = E_t2*e_w0;
+  const Scalar tmp5 = tmp3 - tmp4;
+  const Scalar e3 = E_t0 + tmp0/Scalar(2) + f0*(e_w1*tmp2 - e_w2*tmp5) - E_t2*e_w1/Scalar(2);
+  const Scalar tmp6 = E_t2*e_w1 - tmp0;
+  const Scalar e4 = E_t1 + tmp4/Scalar(2) - tmp3/Scalar(2) + f0*(e_w2*tmp6 - e_w0*tmp2);
+  const Scalar e5 = E_t2 + tmp1/Scalar(2) + f0*(e_w0*tmp5 - e_w1*tmp6) - E_t1*e_w0/Scalar(2);
   // e: the residual
   e(0) = e_w0;
   e(1) = e_w1;
@@ -168,70 +197,67 @@ Eigen::Matrix<Scalar, 6, 1> RelativePoseErrorSe3LeftApproximate1(
   e(4) = e4;
   e(5) = e5;
   if (J_i != nullptr || J_j != nullptr) {
-    const Scalar tmp12 = e_w1/Scalar(2);
-    const Scalar tmp13 = R_j(0, 0) + R_j(0, 2)*tmp12 - R_j(0, 1)*e_w2/Scalar(2);
-    const Scalar tmp15 = R_j(1, 0) + R_j(1, 2)*tmp12 - R_j(1, 1)*e_w2/Scalar(2);
-    const Scalar tmp17 = R_j(2, 0) + R_j(2, 2)*tmp12 - R_j(2, 1)*e_w2/Scalar(2);
-    const Scalar tmp19 = e_w2/Scalar(2);
-    const Scalar tmp20 = R_j(0, 1) + R_j(0, 0)*tmp19 - R_j(0, 2)*e_w0/Scalar(2);
-    const Scalar tmp22 = R_j(1, 1) + R_j(1, 0)*tmp19 - R_j(1, 2)*e_w0/Scalar(2);
-    const Scalar tmp24 = R_j(2, 1) + R_j(2, 0)*tmp19 - R_j(2, 2)*e_w0/Scalar(2);
-    const Scalar tmp26 = e_w0/Scalar(2);
-    const Scalar tmp27 = R_j(0, 2) + R_j(0, 1)*tmp26 - R_j(0, 0)*e_w1/Scalar(2);
-    const Scalar tmp29 = R_j(1, 2) + R_j(1, 1)*tmp26 - R_j(1, 0)*e_w1/Scalar(2);
-    const Scalar tmp31 = R_j(2, 2) + R_j(2, 1)*tmp26 - R_j(2, 0)*e_w1/Scalar(2);
-    const Scalar tmp33 = e5/Scalar(2);
-    const Scalar tmp34 = e4/Scalar(2);
-    const Scalar tmp35 = R_j(0, 1)*t_j(0) + R_j(1, 1)*t_j(1) + R_j(2, 1)*t_j(2);
-    const Scalar tmp36 = R_j(0, 2)*tmp35;
-    const Scalar tmp37 = R_j(0, 2)*t_j(0) + R_j(1, 2)*t_j(1) + R_j(2, 2)*t_j(2);
-    const Scalar tmp38 = R_j(0, 1)*tmp37;
-    const Scalar tmp39 = R_j(0, 0)*tmp35;
-    const Scalar tmp40 = R_j(0, 0)*t_j(0) + R_j(1, 0)*t_j(1) + R_j(2, 0)*t_j(2);
-    const Scalar tmp41 = R_j(0, 1)*tmp40;
-    const Scalar tmp42 = tmp39 - tmp41;
-    const Scalar tmp43 = R_j(0, 0)*tmp37;
-    const Scalar tmp44 = R_j(0, 2)*tmp40;
-    const Scalar tmp45 = tmp44 - tmp43;
-    const Scalar tmp46 = tmp36 - tmp38 + R_j(0, 1)*tmp33 + tmp19*tmp45 - R_j(0, 2)*tmp34 - tmp12*tmp42;
-    const Scalar tmp47 = R_j(1, 2)*tmp35;
-    const Scalar tmp48 = R_j(1, 1)*tmp37;
-    const Scalar tmp49 = R_j(1, 0)*tmp35;
-    const Scalar tmp50 = R_j(1, 1)*tmp40;
-    const Scalar tmp51 = tmp49 - tmp50;
-    const Scalar tmp52 = R_j(1, 0)*tmp37;
-    const Scalar tmp53 = R_j(1, 2)*tmp40;
-    const Scalar tmp54 = tmp53 - tmp52;
-    const Scalar tmp55 = tmp47 - tmp48 + R_j(1, 1)*tmp33 + tmp19*tmp54 - R_j(1, 2)*tmp34 - tmp12*tmp51;
-    const Scalar tmp56 = R_j(2, 2)*tmp35;
-    const Scalar tmp57 = R_j(2, 1)*tmp37;
-    const Scalar tmp58 = R_j(2, 0)*tmp35;
-    const Scalar tmp59 = R_j(2, 1)*tmp40;
-    const Scalar tmp60 = tmp58 - tmp59;
-    const Scalar tmp61 = R_j(2, 0)*tmp37;
-    const Scalar tmp62 = R_j(2, 2)*tmp40;
-    const Scalar tmp63 = tmp62 - tmp61;
-    const Scalar tmp64 = tmp56 - tmp57 + R_j(2, 1)*tmp33 + tmp19*tmp63 - R_j(2, 2)*tmp34 - tmp12*tmp60;
-    const Scalar tmp65 = tmp38 - tmp36;
-    const Scalar tmp66 = tmp44 - tmp43 + R_j(0, 0)*tmp33 + tmp19*tmp65 - R_j(0, 2)*e3/Scalar(2) - e_w0*tmp42/Scalar(2);
-    const Scalar tmp67 = tmp48 - tmp47;
-    const Scalar tmp68 = tmp53 - tmp52 + R_j(1, 0)*tmp33 + tmp19*tmp67 - R_j(1, 2)*e3/Scalar(2) - e_w0*tmp51/Scalar(2);
-    const Scalar tmp69 = tmp57 - tmp56;
-    const Scalar tmp70 = tmp62 - tmp61 + R_j(2, 0)*tmp33 + tmp19*tmp69 - R_j(2, 2)*e3/Scalar(2) - e_w0*tmp60/Scalar(2);
-    const Scalar tmp71 = e3/Scalar(2);
-    const Scalar tmp72 = tmp41 - tmp39 + R_j(0, 0)*tmp34 + tmp12*tmp65 - R_j(0, 1)*tmp71 - tmp26*tmp45;
-    const Scalar tmp73 = tmp50 - tmp49 + R_j(1, 0)*tmp34 + tmp12*tmp67 - R_j(1, 1)*tmp71 - tmp26*tmp54;
-    const Scalar tmp74 = tmp59 - tmp58 + R_j(2, 0)*tmp34 + tmp12*tmp69 - R_j(2, 1)*tmp71 - tmp26*tmp63;
+    const Scalar tmp7 = e_w1/Scalar(2);
+    const Scalar tmp8 = R_j(0, 0) + R_j(0, 2)*tmp7 - R_j(0, 1)*e_w2/Scalar(2);
+    const Scalar tmp10 = R_j(1, 0) + R_j(1, 2)*tmp7 - R_j(1, 1)*e_w2/Scalar(2);
+    const Scalar tmp12 = R_j(2, 0) + R_j(2, 2)*tmp7 - R_j(2, 1)*e_w2/Scalar(2);
+    const Scalar tmp14 = e_w2/Scalar(2);
+    const Scalar tmp15 = R_j(0, 1) + R_j(0, 0)*tmp14 - R_j(0, 2)*e_w0/Scalar(2);
+    const Scalar tmp17 = R_j(1, 1) + R_j(1, 0)*tmp14 - R_j(1, 2)*e_w0/Scalar(2);
+    const Scalar tmp19 = R_j(2, 1) + R_j(2, 0)*tmp14 - R_j(2, 2)*e_w0/Scalar(2);
+    const Scalar tmp21 = e_w0/Scalar(2);
+    const Scalar tmp22 = R_j(0, 2) + R_j(0, 1)*tmp21 - R_j(0, 0)*e_w1/Scalar(2);
+    const Scalar tmp24 = R_j(1, 2) + R_j(1, 1)*tmp21 - R_j(1, 0)*e_w1/Scalar(2);
+    const Scalar tmp26 = R_j(2, 2) + R_j(2, 1)*tmp21 - R_j(2, 0)*e_w1/Scalar(2);
+    const Scalar tmp33 = R_j(0, 1)*t_j(0) + R_j(1, 1)*t_j(1) + R_j(2, 1)*t_j(2);
+    const Scalar tmp28 = R_j(0, 0)*t_j(0) + R_j(1, 0)*t_j(1) + R_j(2, 0)*t_j(2);
+    const Scalar tmp34 = -tmp28;
+    const Scalar tmp35 = R_j(0, 0)*tmp33 + R_j(0, 1)*tmp34;
+    const Scalar tmp29 = R_j(0, 2)*t_j(0) + R_j(1, 2)*t_j(1) + R_j(2, 2)*t_j(2);
+    const Scalar tmp30 = -tmp29;
+    const Scalar tmp31 = R_j(0, 0)*tmp30 + R_j(0, 2)*tmp28;
+    const Scalar tmp37 = e4/Scalar(2);
+    const Scalar tmp38 = e5/Scalar(2);
+    const Scalar tmp39 = -tmp33;
+    const Scalar tmp40 = R_j(0, 1)*tmp29 + R_j(0, 2)*tmp39;
+    const Scalar tmp41 = tmp40 + R_j(0, 2)*tmp37 - R_j(0, 1)*tmp38;
+    const Scalar tmp65 = tmp41 - tmp14*tmp31;
+    const Scalar tmp44 = R_j(1, 0)*tmp33 + R_j(1, 1)*tmp34;
+    const Scalar tmp42 = R_j(1, 0)*tmp30 + R_j(1, 2)*tmp28;
+    const Scalar tmp46 = R_j(1, 1)*tmp29 + R_j(1, 2)*tmp39;
+    const Scalar tmp47 = tmp46 + R_j(1, 2)*tmp37 - R_j(1, 1)*tmp38;
+    const Scalar tmp66 = tmp47 - tmp14*tmp42;
+    const Scalar tmp50 = R_j(2, 0)*tmp33 + R_j(2, 1)*tmp34;
+    const Scalar tmp48 = R_j(2, 0)*tmp30 + R_j(2, 2)*tmp28;
+    const Scalar tmp52 = R_j(2, 1)*tmp29 + R_j(2, 2)*tmp39;
+    const Scalar tmp53 = tmp52 + R_j(2, 2)*tmp37 - R_j(2, 1)*tmp38;
+    const Scalar tmp67 = tmp53 - tmp14*tmp48;
+    const Scalar tmp55 = e3/Scalar(2);
+    const Scalar tmp56 = tmp31 + R_j(0, 0)*tmp38 - R_j(0, 2)*tmp55;
+    const Scalar tmp69 = tmp56 - tmp21*tmp35;
+    const Scalar tmp58 = tmp42 + R_j(1, 0)*tmp38 - R_j(1, 2)*tmp55;
+    const Scalar tmp70 = tmp58 - tmp21*tmp44;
+    const Scalar tmp60 = tmp48 + R_j(2, 0)*tmp38 - R_j(2, 2)*tmp55;
+    const Scalar tmp71 = tmp60 - tmp21*tmp50;
+    const Scalar tmp61 = tmp35 + R_j(0, 1)*tmp55 - R_j(0, 0)*tmp37;
+    const Scalar tmp73 = tmp61 - tmp40*tmp7;
+    const Scalar tmp62 = tmp44 + R_j(1, 1)*tmp55 - R_j(1, 0)*tmp37;
+    const Scalar tmp74 = tmp62 - tmp46*tmp7;
+    const Scalar tmp63 = tmp50 + R_j(2, 1)*tmp55 - R_j(2, 0)*tmp37;
+    const Scalar tmp75 = tmp63 - tmp52*tmp7;
     if (J_i != nullptr) {
-      const Scalar tmp14 = -tmp13;
+      const Scalar tmp9 = -tmp8;
+      const Scalar tmp11 = -tmp10;
+      const Scalar tmp13 = -tmp12;
       const Scalar tmp16 = -tmp15;
       const Scalar tmp18 = -tmp17;
-      const Scalar tmp21 = -tmp20;
+      const Scalar tmp20 = -tmp19;
       const Scalar tmp23 = -tmp22;
       const Scalar tmp25 = -tmp24;
-      const Scalar tmp28 = -tmp27;
-      const Scalar tmp30 = -tmp29;
-      const Scalar tmp32 = -tmp31;
+      const Scalar tmp27 = -tmp26;
+      const Scalar tmp64 = -e_w1/Scalar(2);
+      const Scalar tmp68 = -e_w2/Scalar(2);
+      const Scalar tmp72 = -e_w0/Scalar(2);
       // J_i: ∂e/∂δξ_i, T ← Exp(δξ)·T, δξ = [δω; δv], T = [R t; 0 1] (notes eq 77)
       (*J_i)(0, 3) = Scalar(0);
       (*J_i)(1, 3) = Scalar(0);
@@ -242,33 +268,33 @@ Eigen::Matrix<Scalar, 6, 1> RelativePoseErrorSe3LeftApproximate1(
       (*J_i)(0, 5) = Scalar(0);
       (*J_i)(1, 5) = Scalar(0);
       (*J_i)(2, 5) = Scalar(0);
-      (*J_i)(0, 0) = tmp14;
-      (*J_i)(0, 1) = tmp16;
-      (*J_i)(0, 2) = tmp18;
-      (*J_i)(1, 0) = tmp21;
-      (*J_i)(1, 1) = tmp23;
-      (*J_i)(1, 2) = tmp25;
-      (*J_i)(2, 0) = tmp28;
-      (*J_i)(2, 1) = tmp30;
-      (*J_i)(2, 2) = tmp32;
-      (*J_i)(3, 0) = tmp46;
-      (*J_i)(3, 1) = tmp55;
-      (*J_i)(3, 2) = tmp64;
-      (*J_i)(3, 3) = tmp14;
-      (*J_i)(3, 4) = tmp16;
-      (*J_i)(3, 5) = tmp18;
-      (*J_i)(4, 0) = -tmp66;
-      (*J_i)(4, 1) = -tmp68;
-      (*J_i)(4, 2) = -tmp70;
-      (*J_i)(4, 3) = tmp21;
-      (*J_i)(4, 4) = tmp23;
-      (*J_i)(4, 5) = tmp25;
-      (*J_i)(5, 0) = tmp72;
-      (*J_i)(5, 1) = tmp73;
-      (*J_i)(5, 2) = tmp74;
-      (*J_i)(5, 3) = tmp28;
-      (*J_i)(5, 4) = tmp30;
-      (*J_i)(5, 5) = tmp32;
+      (*J_i)(0, 0) = tmp9;
+      (*J_i)(0, 1) = tmp11;
+      (*J_i)(0, 2) = tmp13;
+      (*J_i)(1, 0) = tmp16;
+      (*J_i)(1, 1) = tmp18;
+      (*J_i)(1, 2) = tmp20;
+      (*J_i)(2, 0) = tmp23;
+      (*J_i)(2, 1) = tmp25;
+      (*J_i)(2, 2) = tmp27;
+      (*J_i)(3, 0) = tmp35*tmp64 - tmp65;
+      (*J_i)(3, 1) = tmp44*tmp64 - tmp66;
+      (*J_i)(3, 2) = tmp50*tmp64 - tmp67;
+      (*J_i)(3, 3) = tmp9;
+      (*J_i)(3, 4) = tmp11;
+      (*J_i)(3, 5) = tmp13;
+      (*J_i)(4, 0) = tmp40*tmp68 - tmp69;
+      (*J_i)(4, 1) = tmp46*tmp68 - tmp70;
+      (*J_i)(4, 2) = tmp52*tmp68 - tmp71;
+      (*J_i)(4, 3) = tmp16;
+      (*J_i)(4, 4) = tmp18;
+      (*J_i)(4, 5) = tmp20;
+      (*J_i)(5, 0) = tmp31*tmp72 - tmp73;
+      (*J_i)(5, 1) = tmp42*tmp72 - tmp74;
+      (*J_i)(5, 2) = tmp48*tmp72 - tmp75;
+      (*J_i)(5, 3) = tmp23;
+      (*J_i)(5, 4) = tmp25;
+      (*J_i)(5, 5) = tmp27;
     }
     if (J_j != nullptr) {
       // J_j: ∂e/∂δξ_j, T ← Exp(δξ)·T, δξ = [δω; δv], T = [R t; 0 1] (notes eq 77)
@@ -281,33 +307,33 @@ Eigen::Matrix<Scalar, 6, 1> RelativePoseErrorSe3LeftApproximate1(
       (*J_j)(0, 5) = Scalar(0);
       (*J_j)(1, 5) = Scalar(0);
       (*J_j)(2, 5) = Scalar(0);
-      (*J_j)(0, 0) = tmp13;
-      (*J_j)(0, 1) = tmp15;
-      (*J_j)(0, 2) = tmp17;
-      (*J_j)(1, 0) = tmp20;
-      (*J_j)(1, 1) = tmp22;
-      (*J_j)(1, 2) = tmp24;
-      (*J_j)(2, 0) = tmp27;
-      (*J_j)(2, 1) = tmp29;
-      (*J_j)(2, 2) = tmp31;
-      (*J_j)(3, 0) = -tmp46;
-      (*J_j)(3, 1) = -tmp55;
-      (*J_j)(3, 2) = -tmp64;
-      (*J_j)(3, 3) = tmp13;
-      (*J_j)(3, 4) = tmp15;
-      (*J_j)(3, 5) = tmp17;
-      (*J_j)(4, 0) = tmp66;
-      (*J_j)(4, 1) = tmp68;
-      (*J_j)(4, 2) = tmp70;
-      (*J_j)(4, 3) = tmp20;
-      (*J_j)(4, 4) = tmp22;
-      (*J_j)(4, 5) = tmp24;
-      (*J_j)(5, 0) = -tmp72;
-      (*J_j)(5, 1) = -tmp73;
-      (*J_j)(5, 2) = -tmp74;
-      (*J_j)(5, 3) = tmp27;
-      (*J_j)(5, 4) = tmp29;
-      (*J_j)(5, 5) = tmp31;
+      (*J_j)(0, 0) = tmp8;
+      (*J_j)(0, 1) = tmp10;
+      (*J_j)(0, 2) = tmp12;
+      (*J_j)(1, 0) = tmp15;
+      (*J_j)(1, 1) = tmp17;
+      (*J_j)(1, 2) = tmp19;
+      (*J_j)(2, 0) = tmp22;
+      (*J_j)(2, 1) = tmp24;
+      (*J_j)(2, 2) = tmp26;
+      (*J_j)(3, 0) = tmp65 + tmp35*tmp7;
+      (*J_j)(3, 1) = tmp66 + tmp44*tmp7;
+      (*J_j)(3, 2) = tmp67 + tmp50*tmp7;
+      (*J_j)(3, 3) = tmp8;
+      (*J_j)(3, 4) = tmp10;
+      (*J_j)(3, 5) = tmp12;
+      (*J_j)(4, 0) = tmp69 + tmp14*tmp40;
+      (*J_j)(4, 1) = tmp70 + tmp14*tmp46;
+      (*J_j)(4, 2) = tmp71 + tmp14*tmp52;
+      (*J_j)(4, 3) = tmp15;
+      (*J_j)(4, 4) = tmp17;
+      (*J_j)(4, 5) = tmp19;
+      (*J_j)(5, 0) = tmp73 + tmp21*tmp31;
+      (*J_j)(5, 1) = tmp74 + tmp21*tmp42;
+      (*J_j)(5, 2) = tmp75 + tmp21*tmp48;
+      (*J_j)(5, 3) = tmp22;
+      (*J_j)(5, 4) = tmp24;
+      (*J_j)(5, 5) = tmp26;
     }
   }
   return e;
