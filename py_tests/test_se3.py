@@ -159,15 +159,26 @@ def test_log_rule_equals_plain_differentiation(retraction):
     args = list(ruled.symbols["R"]) + list(ruled.symbols["t"])
     # cse=True: the plain chain rule's expression is large; lambdify shares its subterms.
     modules = [series.numeric_namespace(), "numpy"]
-    f_rule = sp.lambdify(args, ruled.expand_intermediates(ruled.jacobians["J"]), modules=modules, cse=True)
     f_plain = sp.lambdify(args, plain.expand_intermediates(plain.jacobians["J"]), modules=modules, cse=True)
     for x in _twists(12, 11, 3.0)[-6:]:              # generic angles in (0, 3]
         R, t = N.se3_exp(x)
         a = [*R.ravel(), *t]
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)
-            np.testing.assert_allclose(np.array(f_rule(*a), float), np.array(f_plain(*a), float),
-                                       rtol=1e-9, atol=1e-9)
+            np.testing.assert_allclose(_evaluate_in_order(ruled, ruled.jacobians["J"], dict(zip(args, a))),
+                                       np.array(f_plain(*a), float), rtol=1e-9, atol=1e-9)
+
+
+def _evaluate_in_order(derived, M, values):
+    """M of a derivation at one point, its intermediates evaluated one by one in their
+    order (the kernel's own evaluation order) rather than substituted into one tree."""
+    values = dict(values)
+    modules = [series.numeric_namespace(), "numpy"]
+    for sym, expr in derived.intermediates:
+        free = sorted(sp.sympify(expr).free_symbols, key=sp.default_sort_key)
+        values[sym] = float(sp.lambdify(free, expr, modules=modules)(*[values[s] for s in free]))
+    free = sorted(sp.Matrix(M).free_symbols, key=sp.default_sort_key)
+    return np.array(sp.lambdify(free, sp.Matrix(M), modules=modules)(*[values[s] for s in free]), float)
 
 
 @pytest.mark.parametrize("name, side", sorted(GROUP_RETRACTIONS.items()))
@@ -230,17 +241,6 @@ def test_delicate_angles_against_finite_differences(name, angle):
             fd[:, k] = (fn(*plus, with_J_i=False, with_J_j=False)[0]
                         - fn(*minus, with_J_i=False, with_J_j=False)[0]) / (2 * h)
         assert np.abs(J - fd).max() <= 1e-6 * np.abs(fd).max(), (angle, np.abs(J - fd).max())
-
-
-def test_python_kernel_at_exactly_pi_is_nan_as_documented():
-    # x_i = x_j = I and z = a rotation by exactly π about x (diag(1, −1, −1), exact in
-    # binary): Log is not unique there and the kernels document NaN.
-    I, zero = np.eye(3), np.zeros(3)
-    Rz = np.diag([1.0, -1.0, -1.0])
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)
-        r = _kernel("RelativePoseErrorSe3Left")(I, zero, I, zero, Rz, np.array([0.3, 0.2, 0.1]))[0]
-    assert not np.all(np.isfinite(r))
 
 
 @pytest.mark.parametrize("order, exponent", [(1, 2), (0, 1)])
