@@ -20,14 +20,35 @@ _CHUNK = 4096
 
 
 def _input(value, trailing, name, kernel):
-    """As a floating-point array whose last dimensions are `trailing`."""
-    array = np.asarray(value)
+    """As a floating-point array whose last dimensions are `trailing` (an integer or
+    boolean array becomes float64); anything else is a ValueError naming the kernel, the
+    argument and what it got."""
+    try:
+        array = np.asarray(value)
+    except (ValueError, TypeError) as error:       # e.g. a ragged nested list
+        raise ValueError(f"{kernel}: {name} is not an array of numbers ({error})") from None
+    if array.dtype.kind not in "fiub":
+        raise ValueError(f"{kernel}: {name} must hold real numbers, got dtype {array.dtype}")
     if array.ndim < len(trailing) or array.shape[array.ndim - len(trailing):] != trailing:
         raise ValueError(
             f"{kernel}: {name} must have shape (..., {', '.join(map(str, trailing))}), got {array.shape}")
-    if not np.issubdtype(array.dtype, np.floating):
+    if array.dtype.kind != "f":
         array = array.astype(np.float64)
     return array
+
+
+def _batch(kernel, *inputs):
+    """The broadcast of the inputs' batch shapes (their leading dimensions; `inputs` holds
+    (name, array, number of trailing dimensions) for each), or a ValueError naming the
+    kernel and every argument with its shape and batch shape."""
+    shapes = [array.shape[:array.ndim - n] for _, array, n in inputs]
+    try:
+        return np.broadcast_shapes(*shapes)
+    except ValueError:
+        described = ", ".join(f"{name} {array.shape} has batch {shape}"
+                              for (name, array, _), shape in zip(inputs, shapes))
+        raise ValueError(f"{kernel}: the arguments' batch shapes (leading dimensions) do not "
+                         f"broadcast together: {described}") from None
 
 
 def _evaluate(chunk, batch, inputs, trailing, outputs):
@@ -92,7 +113,7 @@ def relative_pose_error_se3_left(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=Tru
     t_j = _input(t_j, (3,), "t_j", "relative_pose_error_se3_left")
     R_ij = _input(R_ij, (3, 3), "R_ij", "relative_pose_error_se3_left")
     t_ij = _input(t_ij, (3,), "t_ij", "relative_pose_error_se3_left")
-    batch = np.broadcast_shapes(R_i.shape[:R_i.ndim - 2], t_i.shape[:t_i.ndim - 1], R_j.shape[:R_j.ndim - 2], t_j.shape[:t_j.ndim - 1], R_ij.shape[:R_ij.ndim - 2], t_ij.shape[:t_ij.ndim - 1])
+    batch = _batch("relative_pose_error_se3_left", ("R_i", R_i, 2), ("t_i", t_i, 1), ("R_j", R_j, 2), ("t_j", t_j, 1), ("R_ij", R_ij, 2), ("t_ij", t_ij, 1))
     dtype = np.result_type(R_i.dtype, t_i.dtype, R_j.dtype, t_j.dtype, R_ij.dtype, t_ij.dtype, np.float32)
     e = np.empty(batch + (6,), dtype=dtype)
     J_i = np.zeros(batch + (6, 6), dtype=dtype) if with_J_i else None
@@ -171,7 +192,7 @@ def _relative_pose_error_se3_left_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i, 
         p1 = np.where(e_cos0 < 0.0, p5, e_sin_axis0)
     e_sin_axis1 = (E_R02 - E_R20)/2.0
     e_sin_axis2 = (E_R10 - E_R01)/2.0
-    e_angle0 = np.atan2(np.sqrt((e_sin_axis0*e_sin_axis0) + (e_sin_axis1*e_sin_axis1) + (e_sin_axis2*e_sin_axis2)), e_cos0)
+    e_angle0 = np.arctan2(np.sqrt((e_sin_axis0*e_sin_axis0) + (e_sin_axis1*e_sin_axis1) + (e_sin_axis2*e_sin_axis2)), e_cos0)
     arg2 = 1.0 - e_cos0
     # θ/sin θ as a function of u = 1 − cos θ: Taylor series below 0.1, closed form above
     if np.all(arg2 < 0.1):
@@ -179,7 +200,7 @@ def _relative_pose_error_se3_left_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i, 
     else:
         f3_arg = np.maximum(arg2, 0.1)  # keeps the unused branch finite
         with np.errstate(divide="ignore", invalid="ignore"):
-            f3 = np.where(arg2 < 0.1, 1.0 + arg2*(0.3333333333333333 + arg2*(0.13333333333333333 + arg2*(0.05714285714285714 + arg2*(0.025396825396825397 + arg2*(0.011544011544011544 + arg2*(0.005328005328005328 + arg2*(0.0024864024864024864 + arg2*(0.0011700717583070525 + arg2*(0.0005542445170928143 + arg2*(0.00026392596052038776 + arg2*(0.00012622545937931588 + arg2*(6.058822050207163e-05 + arg2*(2.9172106167664115e-05))))))))))))), np.acos(1.0 - f3_arg)/np.sqrt(f3_arg*(2.0 - f3_arg)))
+            f3 = np.where(arg2 < 0.1, 1.0 + arg2*(0.3333333333333333 + arg2*(0.13333333333333333 + arg2*(0.05714285714285714 + arg2*(0.025396825396825397 + arg2*(0.011544011544011544 + arg2*(0.005328005328005328 + arg2*(0.0024864024864024864 + arg2*(0.0011700717583070525 + arg2*(0.0005542445170928143 + arg2*(0.00026392596052038776 + arg2*(0.00012622545937931588 + arg2*(6.058822050207163e-05 + arg2*(2.9172106167664115e-05))))))))))))), np.arccos(1.0 - f3_arg)/np.sqrt(f3_arg*(2.0 - f3_arg)))
         del f3_arg
     del arg2
     with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
@@ -579,7 +600,7 @@ def relative_pose_error_se3_right(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=Tr
     t_j = _input(t_j, (3,), "t_j", "relative_pose_error_se3_right")
     R_ij = _input(R_ij, (3, 3), "R_ij", "relative_pose_error_se3_right")
     t_ij = _input(t_ij, (3,), "t_ij", "relative_pose_error_se3_right")
-    batch = np.broadcast_shapes(R_i.shape[:R_i.ndim - 2], t_i.shape[:t_i.ndim - 1], R_j.shape[:R_j.ndim - 2], t_j.shape[:t_j.ndim - 1], R_ij.shape[:R_ij.ndim - 2], t_ij.shape[:t_ij.ndim - 1])
+    batch = _batch("relative_pose_error_se3_right", ("R_i", R_i, 2), ("t_i", t_i, 1), ("R_j", R_j, 2), ("t_j", t_j, 1), ("R_ij", R_ij, 2), ("t_ij", t_ij, 1))
     dtype = np.result_type(R_i.dtype, t_i.dtype, R_j.dtype, t_j.dtype, R_ij.dtype, t_ij.dtype, np.float32)
     e = np.empty(batch + (6,), dtype=dtype)
     J_i = np.zeros(batch + (6, 6), dtype=dtype) if with_J_i else None
@@ -663,7 +684,7 @@ def _relative_pose_error_se3_right_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i,
     tmp107 = E_R10 - E_R01
     e_sin_axis2 = tmp107/2.0
     del tmp107
-    e_angle0 = np.atan2(np.sqrt((e_sin_axis0*e_sin_axis0) + (e_sin_axis1*e_sin_axis1) + (e_sin_axis2*e_sin_axis2)), e_cos0)
+    e_angle0 = np.arctan2(np.sqrt((e_sin_axis0*e_sin_axis0) + (e_sin_axis1*e_sin_axis1) + (e_sin_axis2*e_sin_axis2)), e_cos0)
     arg2 = 1.0 - e_cos0
     # θ/sin θ as a function of u = 1 − cos θ: Taylor series below 0.1, closed form above
     if np.all(arg2 < 0.1):
@@ -671,7 +692,7 @@ def _relative_pose_error_se3_right_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i,
     else:
         f3_arg = np.maximum(arg2, 0.1)  # keeps the unused branch finite
         with np.errstate(divide="ignore", invalid="ignore"):
-            f3 = np.where(arg2 < 0.1, 1.0 + arg2*(0.3333333333333333 + arg2*(0.13333333333333333 + arg2*(0.05714285714285714 + arg2*(0.025396825396825397 + arg2*(0.011544011544011544 + arg2*(0.005328005328005328 + arg2*(0.0024864024864024864 + arg2*(0.0011700717583070525 + arg2*(0.0005542445170928143 + arg2*(0.00026392596052038776 + arg2*(0.00012622545937931588 + arg2*(6.058822050207163e-05 + arg2*(2.9172106167664115e-05))))))))))))), np.acos(1.0 - f3_arg)/np.sqrt(f3_arg*(2.0 - f3_arg)))
+            f3 = np.where(arg2 < 0.1, 1.0 + arg2*(0.3333333333333333 + arg2*(0.13333333333333333 + arg2*(0.05714285714285714 + arg2*(0.025396825396825397 + arg2*(0.011544011544011544 + arg2*(0.005328005328005328 + arg2*(0.0024864024864024864 + arg2*(0.0011700717583070525 + arg2*(0.0005542445170928143 + arg2*(0.00026392596052038776 + arg2*(0.00012622545937931588 + arg2*(6.058822050207163e-05 + arg2*(2.9172106167664115e-05))))))))))))), np.arccos(1.0 - f3_arg)/np.sqrt(f3_arg*(2.0 - f3_arg)))
         del f3_arg
     del arg2
     with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
@@ -967,11 +988,16 @@ def _relative_pose_error_se3_right_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i,
 def relative_pose_error_g2o(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=True, with_J_j=True):
     """Relative pose error in g2o's form e = Log(x_j⁻¹·z_ij·x_i) with 6×6 Jacobians for x ← Exp(δξ)·x.
 
-    Notes §5.2, eqs 5.2. Op count: 827 (after CSE).
+    Notes §5.2, eqs 5.2a. Op count: 827 (after CSE).
     Tangent vectors rotation first, ξ = [ω; v]; x = [R t; 0 1]. Residual as g2o's
-    EdgeSE3Expmap defines it (§5.2): e = Log(x_j⁻¹·z_ij·x_i). J_i, J_j = ∂e/∂δξ for the
-    left update x ← Exp(δξ)·x; exact, equal to §5.2's J_l⁻¹(e)·Ad_{x_j⁻¹z_ij} and
-    −J_r⁻¹(e)·Ad_{x_i⁻¹z_ij⁻¹} (computed here as J_r⁻¹(e)·Ad_{x_i⁻¹} and the latter).
+    EdgeSE3Expmap defines it (§5.2): e = Log(x_j⁻¹·z_ij·x_i), x_i and x_j the estimates
+    of the edge's vertices 0 and 1, g2o's VertexSE3Expmap poses: world → camera (X_c =
+    R·X_w + t); z_ij the edge's _measurement, which g2o's reader sets to the inverse of
+    the pose a .g2o file stores for the edge (the file's vertex poses are camera →
+    world, likewise inverted). At e = 0, z_ij = x_j·x_i⁻¹. J_i, J_j = ∂e/∂δξ for g2o's
+    update x ← Exp(δξ)·x (ξ = [ω; v], as g2o's SE3Quat); exact, equal to §5.2's
+    J_l⁻¹(e)·Ad_{x_j⁻¹z_ij} and −J_r⁻¹(e)·Ad_{x_i⁻¹z_ij⁻¹} (its unnumbered formulas,
+    labelled 5.2a in the audit; computed here as J_r⁻¹(e)·Ad_{x_i⁻¹} and the latter).
 
     Arguments:
         R_i (..., 3, 3): rotation of node x_i (a proper rotation matrix).
@@ -1010,7 +1036,7 @@ def relative_pose_error_g2o(R_i, t_i, R_j, t_j, R_ij, t_ij, *, with_J_i=True, wi
     t_j = _input(t_j, (3,), "t_j", "relative_pose_error_g2o")
     R_ij = _input(R_ij, (3, 3), "R_ij", "relative_pose_error_g2o")
     t_ij = _input(t_ij, (3,), "t_ij", "relative_pose_error_g2o")
-    batch = np.broadcast_shapes(R_i.shape[:R_i.ndim - 2], t_i.shape[:t_i.ndim - 1], R_j.shape[:R_j.ndim - 2], t_j.shape[:t_j.ndim - 1], R_ij.shape[:R_ij.ndim - 2], t_ij.shape[:t_ij.ndim - 1])
+    batch = _batch("relative_pose_error_g2o", ("R_i", R_i, 2), ("t_i", t_i, 1), ("R_j", R_j, 2), ("t_j", t_j, 1), ("R_ij", R_ij, 2), ("t_ij", t_ij, 1))
     dtype = np.result_type(R_i.dtype, t_i.dtype, R_j.dtype, t_j.dtype, R_ij.dtype, t_ij.dtype, np.float32)
     e = np.empty(batch + (6,), dtype=dtype)
     J_i = np.zeros(batch + (6, 6), dtype=dtype) if with_J_i else None
@@ -1094,7 +1120,7 @@ def _relative_pose_error_g2o_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i, J_j):
     tmp128 = E_R10 - E_R01
     e_sin_axis2 = tmp128/2.0
     del tmp128
-    e_angle0 = np.atan2(np.sqrt((e_sin_axis0*e_sin_axis0) + (e_sin_axis1*e_sin_axis1) + (e_sin_axis2*e_sin_axis2)), e_cos0)
+    e_angle0 = np.arctan2(np.sqrt((e_sin_axis0*e_sin_axis0) + (e_sin_axis1*e_sin_axis1) + (e_sin_axis2*e_sin_axis2)), e_cos0)
     arg2 = 1.0 - e_cos0
     # θ/sin θ as a function of u = 1 − cos θ: Taylor series below 0.1, closed form above
     if np.all(arg2 < 0.1):
@@ -1102,7 +1128,7 @@ def _relative_pose_error_g2o_chunk(R_i, t_i, R_j, t_j, R_ij, t_ij, e, J_i, J_j):
     else:
         f3_arg = np.maximum(arg2, 0.1)  # keeps the unused branch finite
         with np.errstate(divide="ignore", invalid="ignore"):
-            f3 = np.where(arg2 < 0.1, 1.0 + arg2*(0.3333333333333333 + arg2*(0.13333333333333333 + arg2*(0.05714285714285714 + arg2*(0.025396825396825397 + arg2*(0.011544011544011544 + arg2*(0.005328005328005328 + arg2*(0.0024864024864024864 + arg2*(0.0011700717583070525 + arg2*(0.0005542445170928143 + arg2*(0.00026392596052038776 + arg2*(0.00012622545937931588 + arg2*(6.058822050207163e-05 + arg2*(2.9172106167664115e-05))))))))))))), np.acos(1.0 - f3_arg)/np.sqrt(f3_arg*(2.0 - f3_arg)))
+            f3 = np.where(arg2 < 0.1, 1.0 + arg2*(0.3333333333333333 + arg2*(0.13333333333333333 + arg2*(0.05714285714285714 + arg2*(0.025396825396825397 + arg2*(0.011544011544011544 + arg2*(0.005328005328005328 + arg2*(0.0024864024864024864 + arg2*(0.0011700717583070525 + arg2*(0.0005542445170928143 + arg2*(0.00026392596052038776 + arg2*(0.00012622545937931588 + arg2*(6.058822050207163e-05 + arg2*(2.9172106167664115e-05))))))))))))), np.arccos(1.0 - f3_arg)/np.sqrt(f3_arg*(2.0 - f3_arg)))
         del f3_arg
     del arg2
     with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
@@ -1423,9 +1449,12 @@ def relative_pose_error_se3_left_approximate1(R_i, t_i, R_j, t_j, R_ij, t_ij, *,
     Tangent vectors rotation first, ξ = [ω; v]; x = [R t; 0 1]. APPROXIMATE: the exact
     residual, but in the Jacobians J_r(e)⁻¹ ≈ I + ½·ad_e = I + ½·[[ω]×, 0], [[v]×,
     [ω]×]] (eq 126 in the block order of ξ = [ω; v]; the notes print [v; ω]'s), first
-    order in e: the Jacobians' relative error grows like |e|²/12. They equal the exact
-    ones only at e = 0. Perturbation: T ← Exp(δξ)·T, δξ = [δω; δv], T = [R t; 0 1]
-    (notes eq 77).
+    order in e. Both Jacobians are (I + Δ)·J of the exact J, for any poses, with ‖Δ‖₂ =
+    ‖ad_e²‖₂/12 + O(|e|³) (2-norms; |e| mixes rad and the poses' length unit): at most
+    √3/16·|e|² ≈ |e|²/9.2 (ω ∥ v, |ω| = √3/2·|e|), |e|²/12 for a pure rotation error, 0
+    for a pure translation (I + ½·ad_e is then J_r(e)⁻¹ exactly). They equal the exact
+    ones at e = 0. Perturbation: T ← Exp(δξ)·T, δξ = [δω; δv], T = [R t; 0 1] (notes eq
+    77).
 
     Arguments:
         R_i (..., 3, 3): rotation of node x_i (a proper rotation matrix).
@@ -1464,7 +1493,7 @@ def relative_pose_error_se3_left_approximate1(R_i, t_i, R_j, t_j, R_ij, t_ij, *,
     t_j = _input(t_j, (3,), "t_j", "relative_pose_error_se3_left_approximate1")
     R_ij = _input(R_ij, (3, 3), "R_ij", "relative_pose_error_se3_left_approximate1")
     t_ij = _input(t_ij, (3,), "t_ij", "relative_pose_error_se3_left_approximate1")
-    batch = np.broadcast_shapes(R_i.shape[:R_i.ndim - 2], t_i.shape[:t_i.ndim - 1], R_j.shape[:R_j.ndim - 2], t_j.shape[:t_j.ndim - 1], R_ij.shape[:R_ij.ndim - 2], t_ij.shape[:t_ij.ndim - 1])
+    batch = _batch("relative_pose_error_se3_left_approximate1", ("R_i", R_i, 2), ("t_i", t_i, 1), ("R_j", R_j, 2), ("t_j", t_j, 1), ("R_ij", R_ij, 2), ("t_ij", t_ij, 1))
     dtype = np.result_type(R_i.dtype, t_i.dtype, R_j.dtype, t_j.dtype, R_ij.dtype, t_ij.dtype, np.float32)
     e = np.empty(batch + (6,), dtype=dtype)
     J_i = np.zeros(batch + (6, 6), dtype=dtype) if with_J_i else None
@@ -1551,7 +1580,7 @@ def _relative_pose_error_se3_left_approximate1_chunk(R_i, t_i, R_j, t_j, R_ij, t
     tmp85 = E_R10 - E_R01
     e_sin_axis2 = tmp85/2.0
     del tmp85
-    e_angle0 = np.atan2(np.sqrt((e_sin_axis0*e_sin_axis0) + (e_sin_axis1*e_sin_axis1) + (e_sin_axis2*e_sin_axis2)), e_cos0)
+    e_angle0 = np.arctan2(np.sqrt((e_sin_axis0*e_sin_axis0) + (e_sin_axis1*e_sin_axis1) + (e_sin_axis2*e_sin_axis2)), e_cos0)
     arg1 = 1.0 - e_cos0
     # θ/sin θ as a function of u = 1 − cos θ: Taylor series below 0.1, closed form above
     if np.all(arg1 < 0.1):
@@ -1559,7 +1588,7 @@ def _relative_pose_error_se3_left_approximate1_chunk(R_i, t_i, R_j, t_j, R_ij, t
     else:
         f1_arg = np.maximum(arg1, 0.1)  # keeps the unused branch finite
         with np.errstate(divide="ignore", invalid="ignore"):
-            f1 = np.where(arg1 < 0.1, 1.0 + arg1*(0.3333333333333333 + arg1*(0.13333333333333333 + arg1*(0.05714285714285714 + arg1*(0.025396825396825397 + arg1*(0.011544011544011544 + arg1*(0.005328005328005328 + arg1*(0.0024864024864024864 + arg1*(0.0011700717583070525 + arg1*(0.0005542445170928143 + arg1*(0.00026392596052038776 + arg1*(0.00012622545937931588 + arg1*(6.058822050207163e-05 + arg1*(2.9172106167664115e-05))))))))))))), np.acos(1.0 - f1_arg)/np.sqrt(f1_arg*(2.0 - f1_arg)))
+            f1 = np.where(arg1 < 0.1, 1.0 + arg1*(0.3333333333333333 + arg1*(0.13333333333333333 + arg1*(0.05714285714285714 + arg1*(0.025396825396825397 + arg1*(0.011544011544011544 + arg1*(0.005328005328005328 + arg1*(0.0024864024864024864 + arg1*(0.0011700717583070525 + arg1*(0.0005542445170928143 + arg1*(0.00026392596052038776 + arg1*(0.00012622545937931588 + arg1*(6.058822050207163e-05 + arg1*(2.9172106167664115e-05))))))))))))), np.arccos(1.0 - f1_arg)/np.sqrt(f1_arg*(2.0 - f1_arg)))
         del f1_arg
     del arg1
     with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
@@ -1811,9 +1840,12 @@ def relative_pose_error_se3_left_approximate0(R_i, t_i, R_j, t_j, R_ij, t_ij, *,
 
     Notes §5.1, eqs 125, 126. Op count: 338 (after CSE).
     Tangent vectors rotation first, ξ = [ω; v]; x = [R t; 0 1]. APPROXIMATE: the exact
-    residual, but in the Jacobians J_r(e)⁻¹ ≈ I (the text after eq 126): the Jacobians'
-    relative error grows like |e|/2. They equal the exact ones only at e = 0.
-    Perturbation: T ← Exp(δξ)·T, δξ = [δω; δv], T = [R t; 0 1] (notes eq 77).
+    residual, but in the Jacobians J_r(e)⁻¹ ≈ I (the text after eq 126). Both Jacobians
+    are (I + Δ)·J of the exact J, for any poses, with ‖Δ‖₂ = ½·‖ad_e‖₂ + O(|e|²)
+    (2-norms; |e| mixes rad and the poses' length unit): between |e|/2 (a pure rotation
+    or pure translation error) and |e|/√3 ≈ 0.577·|e| (ω ∥ v, |ω| = √(2/3)·|e|). They
+    equal the exact ones at e = 0. Perturbation: T ← Exp(δξ)·T, δξ = [δω; δv], T = [R t;
+    0 1] (notes eq 77).
 
     Arguments:
         R_i (..., 3, 3): rotation of node x_i (a proper rotation matrix).
@@ -1852,7 +1884,7 @@ def relative_pose_error_se3_left_approximate0(R_i, t_i, R_j, t_j, R_ij, t_ij, *,
     t_j = _input(t_j, (3,), "t_j", "relative_pose_error_se3_left_approximate0")
     R_ij = _input(R_ij, (3, 3), "R_ij", "relative_pose_error_se3_left_approximate0")
     t_ij = _input(t_ij, (3,), "t_ij", "relative_pose_error_se3_left_approximate0")
-    batch = np.broadcast_shapes(R_i.shape[:R_i.ndim - 2], t_i.shape[:t_i.ndim - 1], R_j.shape[:R_j.ndim - 2], t_j.shape[:t_j.ndim - 1], R_ij.shape[:R_ij.ndim - 2], t_ij.shape[:t_ij.ndim - 1])
+    batch = _batch("relative_pose_error_se3_left_approximate0", ("R_i", R_i, 2), ("t_i", t_i, 1), ("R_j", R_j, 2), ("t_j", t_j, 1), ("R_ij", R_ij, 2), ("t_ij", t_ij, 1))
     dtype = np.result_type(R_i.dtype, t_i.dtype, R_j.dtype, t_j.dtype, R_ij.dtype, t_ij.dtype, np.float32)
     e = np.empty(batch + (6,), dtype=dtype)
     J_i = np.zeros(batch + (6, 6), dtype=dtype) if with_J_i else None
@@ -1939,7 +1971,7 @@ def _relative_pose_error_se3_left_approximate0_chunk(R_i, t_i, R_j, t_j, R_ij, t
     tmp40 = E_R10 - E_R01
     e_sin_axis2 = tmp40/2.0
     del tmp40
-    e_angle0 = np.atan2(np.sqrt((e_sin_axis0*e_sin_axis0) + (e_sin_axis1*e_sin_axis1) + (e_sin_axis2*e_sin_axis2)), e_cos0)
+    e_angle0 = np.arctan2(np.sqrt((e_sin_axis0*e_sin_axis0) + (e_sin_axis1*e_sin_axis1) + (e_sin_axis2*e_sin_axis2)), e_cos0)
     arg1 = 1.0 - e_cos0
     # θ/sin θ as a function of u = 1 − cos θ: Taylor series below 0.1, closed form above
     if np.all(arg1 < 0.1):
@@ -1947,7 +1979,7 @@ def _relative_pose_error_se3_left_approximate0_chunk(R_i, t_i, R_j, t_j, R_ij, t
     else:
         f1_arg = np.maximum(arg1, 0.1)  # keeps the unused branch finite
         with np.errstate(divide="ignore", invalid="ignore"):
-            f1 = np.where(arg1 < 0.1, 1.0 + arg1*(0.3333333333333333 + arg1*(0.13333333333333333 + arg1*(0.05714285714285714 + arg1*(0.025396825396825397 + arg1*(0.011544011544011544 + arg1*(0.005328005328005328 + arg1*(0.0024864024864024864 + arg1*(0.0011700717583070525 + arg1*(0.0005542445170928143 + arg1*(0.00026392596052038776 + arg1*(0.00012622545937931588 + arg1*(6.058822050207163e-05 + arg1*(2.9172106167664115e-05))))))))))))), np.acos(1.0 - f1_arg)/np.sqrt(f1_arg*(2.0 - f1_arg)))
+            f1 = np.where(arg1 < 0.1, 1.0 + arg1*(0.3333333333333333 + arg1*(0.13333333333333333 + arg1*(0.05714285714285714 + arg1*(0.025396825396825397 + arg1*(0.011544011544011544 + arg1*(0.005328005328005328 + arg1*(0.0024864024864024864 + arg1*(0.0011700717583070525 + arg1*(0.0005542445170928143 + arg1*(0.00026392596052038776 + arg1*(0.00012622545937931588 + arg1*(6.058822050207163e-05 + arg1*(2.9172106167664115e-05))))))))))))), np.arccos(1.0 - f1_arg)/np.sqrt(f1_arg*(2.0 - f1_arg)))
         del f1_arg
     del arg1
     with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
@@ -2152,7 +2184,7 @@ def se3_log(R, t, *, with_J_right=True, with_J_left=True):
         with_J_left: compute J_left (False: None is returned in its place).
 
     Returns (xi, J_right, J_left):
-        xi (..., 6): the residual.
+        xi (..., 6): ξ = [ω; v] = Log(T).
         J_right (..., 6, 6): d xi/d delta for T ← T·Exp(δξ), δξ = [δω; δv], T = [R t; 0 1].
         J_left (..., 6, 6): d xi/d delta for T ← Exp(δξ)·T, δξ = [δω; δv], T = [R t; 0 1] (notes eq 77).
 
@@ -2174,7 +2206,7 @@ def se3_log(R, t, *, with_J_right=True, with_J_left=True):
     """
     R = _input(R, (3, 3), "R", "se3_log")
     t = _input(t, (3,), "t", "se3_log")
-    batch = np.broadcast_shapes(R.shape[:R.ndim - 2], t.shape[:t.ndim - 1])
+    batch = _batch("se3_log", ("R", R, 2), ("t", t, 1))
     dtype = np.result_type(R.dtype, t.dtype, np.float32)
     xi = np.empty(batch + (6,), dtype=dtype)
     J_right = np.zeros(batch + (6, 6), dtype=dtype) if with_J_right else None
@@ -2217,7 +2249,7 @@ def _se3_log_chunk(R, t, xi, J_right, J_left):
     else:
         f3_arg = np.maximum(arg2, 0.1)  # keeps the unused branch finite
         with np.errstate(divide="ignore", invalid="ignore"):
-            f3 = np.where(arg2 < 0.1, 1.0 + arg2*(0.3333333333333333 + arg2*(0.13333333333333333 + arg2*(0.05714285714285714 + arg2*(0.025396825396825397 + arg2*(0.011544011544011544 + arg2*(0.005328005328005328 + arg2*(0.0024864024864024864 + arg2*(0.0011700717583070525 + arg2*(0.0005542445170928143 + arg2*(0.00026392596052038776 + arg2*(0.00012622545937931588 + arg2*(6.058822050207163e-05 + arg2*(2.9172106167664115e-05))))))))))))), np.acos(1.0 - f3_arg)/np.sqrt(f3_arg*(2.0 - f3_arg)))
+            f3 = np.where(arg2 < 0.1, 1.0 + arg2*(0.3333333333333333 + arg2*(0.13333333333333333 + arg2*(0.05714285714285714 + arg2*(0.025396825396825397 + arg2*(0.011544011544011544 + arg2*(0.005328005328005328 + arg2*(0.0024864024864024864 + arg2*(0.0011700717583070525 + arg2*(0.0005542445170928143 + arg2*(0.00026392596052038776 + arg2*(0.00012622545937931588 + arg2*(6.058822050207163e-05 + arg2*(2.9172106167664115e-05))))))))))))), np.arccos(1.0 - f3_arg)/np.sqrt(f3_arg*(2.0 - f3_arg)))
         del f3_arg
     del arg2
     with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
@@ -2232,7 +2264,7 @@ def _se3_log_chunk(R, t, xi, J_right, J_left):
     del tmp82
     with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
         p0 = np.where(p5*xi_sin_axis0 + p6*xi_sin_axis1 + p7*xi_sin_axis2 < 0.0, -1.0, 1.0)
-    xi_angle0 = np.atan2(np.sqrt((xi_sin_axis0*xi_sin_axis0) + (xi_sin_axis1*xi_sin_axis1) + (xi_sin_axis2*xi_sin_axis2)), xi_cos0)
+    xi_angle0 = np.arctan2(np.sqrt((xi_sin_axis0*xi_sin_axis0) + (xi_sin_axis1*xi_sin_axis1) + (xi_sin_axis2*xi_sin_axis2)), xi_cos0)
     del xi_sin_axis0
     with np.errstate(divide="ignore", invalid="ignore"):  # both branches are evaluated
         p4 = np.where(xi_cos0 < 0.0, p0*xi_angle0/np.sqrt((p5*p5) + (p6*p6) + (p7*p7)), f3)
@@ -2273,7 +2305,7 @@ def _se3_log_chunk(R, t, xi, J_right, J_left):
     del tmp7, tmp8
     xi5 = t_2 + tmp6/2.0 - tmp5/2.0 + f1*(tmp9*xi_w0 - tmp10*xi_w1)
     del f1, tmp10, tmp5, tmp6, tmp9
-    # xi: the residual
+    # xi: ξ = [ω; v] = Log(T)
     xi[..., 0] = xi_w0
     xi[..., 1] = xi_w1
     xi[..., 2] = xi_w2
@@ -2493,7 +2525,7 @@ def se3_exp(xi, *, with_t=True):
     its defaults nothing raises).
     """
     xi = _input(xi, (6,), "xi", "se3_exp")
-    batch = np.broadcast_shapes(xi.shape[:xi.ndim - 1])
+    batch = _batch("se3_exp", ("xi", xi, 1))
     dtype = np.result_type(xi.dtype, np.float32)
     R = np.empty(batch + (3, 3), dtype=dtype)
     t = np.empty(batch + (3,), dtype=dtype) if with_t else None
@@ -2617,7 +2649,7 @@ def se3_exp_jacobians(xi, *, with_J_l=True):
     its defaults nothing raises).
     """
     xi = _input(xi, (6,), "xi", "se3_exp_jacobians")
-    batch = np.broadcast_shapes(xi.shape[:xi.ndim - 1])
+    batch = _batch("se3_exp_jacobians", ("xi", xi, 1))
     dtype = np.result_type(xi.dtype, np.float32)
     J_r = np.zeros(batch + (6, 6), dtype=dtype)
     J_l = np.zeros(batch + (6, 6), dtype=dtype) if with_J_l else None

@@ -9,7 +9,7 @@
 //   R (rotation, 3×3): rotation of T (a proper rotation matrix); perturbation: se3_left (J_left), se3_right (J_right)
 //   t (vector, 3): translation of T; perturbation: se3_left (J_left), se3_right (J_right)
 // Outputs:
-//   returns xi (6): the residual
+//   returns xi (6): ξ = [ω; v] = Log(T)
 //   J_right (6×6): d xi / d delta, delta ∈ R^6, perturbing R, t by se3_right: T ← T·Exp(δξ), δξ = [δω; δv], T = [R t; 0 1]; nullptr: not computed
 //   J_left (6×6): d xi / d delta, delta ∈ R^6, perturbing R, t by se3_left: T ← Exp(δξ)·T, δξ = [δω; δv], T = [R t; 0 1] (notes eq 77); nullptr: not computed
 // Preconditions: Finite and accurate for every relative rotation angle θ of T in [0,
@@ -148,7 +148,7 @@ Eigen::Matrix<Scalar, 6, 1> Se3Log(
   const Scalar tmp10 = tmp3 - tmp4;
   const Scalar xi4 = t(1) + tmp8/Scalar(2) + f1*(tmp10*xi_w2 - tmp7*xi_w0) - xi_w2*t(0)/Scalar(2);
   const Scalar xi5 = t(2) + tmp6/Scalar(2) - tmp5/Scalar(2) + f1*(tmp9*xi_w0 - tmp10*xi_w1);
-  // xi: the residual
+  // xi: ξ = [ω; v] = Log(T)
   xi(0) = xi_w0;
   xi(1) = xi_w1;
   xi(2) = xi_w2;
