@@ -29,7 +29,6 @@ from __future__ import annotations
 import contextlib
 import functools
 import json
-import re
 import signal
 import threading
 import time
@@ -47,10 +46,10 @@ from sympy.polys.rings import ring as polynomial_ring
 from . import series
 from .notes import (HandFormula, NotesContext, Part, Reading, TranscriptionError, families,
                     lambdify_closed_form)
+from .report import VERDICTS, first_sentence, render_table
 from .series import SeriesFunction
 
 SOURCE = "Notes on Various Errors and Jacobian Derivations for SLAM"
-VERDICTS = ("correct", "typo", "dimension", "convention", "inconsistent", "unverifiable")
 SAMPLES = 50
 SEED = 20240402                 # the notes' date; any fixed value keeps the output stable
 MATCH_TOL = 1e-9                # relative: |a − b| ≤ tol·(1 + |b|) counts as equal
@@ -1085,27 +1084,6 @@ def run_audit(samples: int = SAMPLES, seed: int = SEED) -> AuditReport:
 def render_json(report: Mapping) -> str:
     data = {"source": report["source"], "findings": list(report["findings"])}
     return json.dumps(data, indent=2, ensure_ascii=False) + "\n"
-
-
-def first_sentence(text: str) -> str:
-    match = re.search(r"(?<=[.])\s+(?=[A-Z])", text)
-    return text[: match.start()] if match else text
-
-
-def render_table(report: Mapping) -> str:
-    """Plain-text table for `slamjac audit`."""
-    header = ("id", "eq", "quantity", "verdict", "explanation")
-    rows = [(f["id"], f["equation"], f["quantity"], f["verdict"], first_sentence(f["explanation"]))
-            for f in report["findings"]]
-    widths = [max(len(r[k]) for r in [header, *rows]) for k in range(4)]
-    lines = []
-    for r in [header, *rows]:
-        lines.append("  ".join(r[k].ljust(widths[k]) for k in range(4)) + "  " + r[4])
-    lines.insert(1, "  ".join("-" * w for w in widths) + "  " + "-" * len(header[4]))
-    counts = {v: sum(f["verdict"] == v for f in report["findings"]) for v in VERDICTS}
-    lines.append("")
-    lines.append(", ".join(f"{n} {v}" for v, n in counts.items() if n))
-    return "\n".join(lines) + "\n"
 
 
 def _md_cell(text: str) -> str:

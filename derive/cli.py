@@ -1,19 +1,91 @@
-"""Command line: slamjac generate | check | audit | list (see DESIGN.md, "Command line")."""
+"""Command line: slamjac generate | check | list | audit (see DESIGN.md, "Command line",
+and docs/command-line.md).
+
+`list` and `audit` print an output folder's kernels.json and audit.json without deriving
+anything (nor importing SymPy), so they answer at once; `--fresh` derives instead. The
+pipeline (SymPy, Jinja2) is imported only by the commands that need it.
+"""
 
 from __future__ import annotations
 
 import argparse
 import json
+import re
 import sys
 import time
 from pathlib import Path
 
-import jinja2
+# An output folder is recognised by this file, which lists what slamjac wrote there
+# (derive/codegen/driver.py: MARKER, previous_output).
+MARKER_NAME = ".slamjac-output"
+_PACKAGE = Path(__file__).resolve().parent
 
-from .codegen import driver
-from .kernel import SpecError
 
-DEFAULT_OUT = Path("generated")
+class UsageError(Exception):
+    """A bad command line the parser cannot see (no --out outside the repository, a
+    folder without kernels.json): one line, exit 2."""
+
+
+def find_repository(start: Path | None = None) -> Path | None:
+    """The slamjac repository `start` (default: the current folder) is in: the nearest
+    folder upwards that holds derive/ and a pyproject.toml naming the project "slamjac";
+    None outside one."""
+    here = (start or Path.cwd()).resolve()
+    for folder in (here, *here.parents):
+        project = folder / "pyproject.toml"
+        if (folder / "derive").is_dir() and project.is_file():
+            try:
+                text = project.read_text(encoding="utf-8")
+            except (OSError, UnicodeError):
+                continue
+            if re.search(r'^\s*name\s*=\s*["\']slamjac["\']', text, re.MULTILINE):
+                return folder
+    return None
+
+
+def default_output() -> Path:
+    """generate's and check's folder when --out is not given: the repository's generated/."""
+    repo = find_repository()
+    if repo is None:
+        raise UsageError("no --out given, and the current folder is not inside the slamjac repository "
+                         "(whose generated/ is the default): give --out DIR")
+    return repo / "generated"
+
+
+def query_folder(out: Path | None) -> Path:
+    """Where list and audit read kernels.json and audit.json: --out, else the repository's
+    generated/ (when the current folder is inside it), else the copy that comes with the
+    generator (an installed package's slamjac/generated/, or generated/ next to derive/)."""
+    if out is not None:
+        return out
+    repo = find_repository()
+    if repo is not None:
+        return repo / "generated"
+    for folder in (_PACKAGE / "generated", _PACKAGE.parent / "generated"):
+        if (folder / "kernels.json").is_file():
+            return folder
+    raise UsageError("no kernels.json found (not inside the slamjac repository, and none came with "
+                     "this installation): give --out DIR, or --fresh to derive")
+
+
+def _read_output_file(folder: Path, name: str) -> str:
+    path = folder / name
+    try:
+        return path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        hint = (" (a partial run writes no audit; run a full 'slamjac generate', or use --fresh)"
+                if name == "audit.json" else " (not a slamjac output folder?; --fresh derives instead)")
+        raise UsageError(f"{path} not found{hint}") from None
+    except (OSError, UnicodeError) as exc:
+        raise UsageError(f"cannot read {path}: {getattr(exc, 'strerror', None) or exc}") from None
+
+
+def _parsed(folder: Path, name: str):
+    text = _read_output_file(folder, name)
+    try:
+        return text, json.loads(text)
+    except ValueError as exc:
+        raise UsageError(f"{folder / name} is not valid JSON ({exc})") from None
 
 
 class Progress:
@@ -68,26 +140,64 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"slamjac: error: {message}\n")
 
 
+MAX_DEFAULT_JOBS = 4      # driver.MAX_DEFAULT_JOBS, not imported: `list` and `audit` stay light
+
+EPILOG = f"""\
+output folders:
+  generate and check default to generated/ of the slamjac repository the current
+  folder is in; anywhere else --out is required. generate writes only into a new or
+  empty folder or into a slamjac output folder, recognised by its {MARKER_NAME} file
+  (the list of files slamjac wrote there); a folder that is not empty and has no such
+  file is refused and left untouched. Files slamjac did not write are kept.
+
+list and audit print the output folder's kernels.json and audit.json at once (--out
+DIR, else as above, else the copy that came with slamjac); --fresh derives instead.
+'slamjac' alone prints this help (exit 0). docs/command-line.md has the details."""
+
+
+def _jobs_option(parser, what: str) -> None:
+    parser.add_argument("-j", "--jobs", type=_jobs, default=None, metavar="N",
+                        help=f"{what} in N parallel processes (default: the CPUs available, at "
+                             f"most {MAX_DEFAULT_JOBS}; the output is the same for every N)")
+
+
 def _parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="slamjac", description="Derive, audit and generate SLAM error kernels.")
-    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
-    g = sub.add_parser("generate", help="derive, audit and emit everything")
-    g.add_argument("--out", type=Path, default=DEFAULT_OUT, help="output folder (default: generated)")
-    g.add_argument("--only", nargs="+", metavar="NAME", help="only these kernels or families")
+    p = _Parser(prog="slamjac", description="Derive, audit and generate SLAM error kernels.",
+                epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    g = sub.add_parser("generate", help="derive, audit and emit everything (or --only some families)",
+                       description="Derive, audit and emit every kernel, or --only some.")
+    g.add_argument("--out", type=Path, default=None,
+                   help="output folder: new, empty, or a slamjac output folder (it has "
+                        f"{MARKER_NAME}); files slamjac did not write there are kept (default: "
+                        "generated/ of the slamjac repository the current folder is in; "
+                        "required elsewhere)")
+    g.add_argument("--only", nargs="+", metavar="NAME",
+                   help="only these kernels or families; kernels.json, the umbrella header and "
+                        "__init__ then list their new entries next to the folder's others, and "
+                        "the audit's files are left as they were")
     g.add_argument("--quiet", action="store_true", help="no progress on stderr")
-    g.add_argument("-j", "--jobs", type=_jobs, default=None, metavar="N",
-                   help="derive and audit the families in N parallel processes (default: the "
-                        f"CPUs available, at most {driver.MAX_DEFAULT_JOBS}; the output is the "
-                        "same for every N)")
-    c = sub.add_parser("check", help="fail if generated/ is not what derive/ and templates/ produce")
-    c.add_argument("--out", type=Path, default=DEFAULT_OUT, help="folder to check (default: generated)")
-    c.add_argument("-j", "--jobs", type=_jobs, default=None, metavar="N",
-                   help="derive and audit the families in N parallel processes (default: as "
-                        "for generate)")
-    a = sub.add_parser("audit", help="print the audit of the notes' hand formulas")
-    a.add_argument("--json", action="store_true", help="print audit.json instead of a table")
-    l = sub.add_parser("list", help="list the kernels")
-    l.add_argument("--json", action="store_true", help="one JSON object per kernel")
+    _jobs_option(g, "derive and audit the families")
+    c = sub.add_parser("check", help="compare an output folder with a fresh generation",
+                       description="Regenerate in memory and compare with an output folder byte for "
+                                   "byte; exit 1 listing the files that differ, are missing or extra.")
+    c.add_argument("--out", type=Path, default=None,
+                   help="folder to check (default: generated/ of the slamjac repository the "
+                        "current folder is in; required elsewhere)")
+    _jobs_option(c, "derive and audit the families")
+    for name, text, json_text in (
+            ("list", "list the kernels (kernels.json)", "print kernels.json (one JSON object per kernel)"),
+            ("audit", "print the audit of the notes' hand formulas (audit.json)",
+             "print audit.json instead of a table")):
+        q = sub.add_parser(name, help=text, description=text[0].upper() + text[1:] + ".")
+        q.add_argument("--json", action="store_true", help=json_text)
+        q.add_argument("--out", type=Path, default=None, metavar="DIR",
+                       help="read this output folder's file (default: generated/ of the slamjac "
+                            "repository the current folder is in, else the copy that came with slamjac)")
+        q.add_argument("--fresh", action="store_true",
+                       help="derive now instead of reading the file (takes a minute or more)")
+        q.add_argument("--quiet", action="store_true", help="no progress on stderr (with --fresh)")
+        _jobs_option(q, "with --fresh: derive")
     return p
 
 
@@ -112,46 +222,83 @@ def _template_location(exc: Exception) -> str:
     return f"{where}:{line}" if line else where
 
 
+def _print_listing(listing: list, as_json: str | None) -> None:
+    if as_json is not None:
+        sys.stdout.write(as_json)
+        return
+    for k in listing:
+        outs = ", ".join(f"{o['name']} {'×'.join(map(str, o['shape']))}" for o in k["outputs"])
+        print(f"{k['name']:<32} {k['family']:<14} ops {k['op_count']:>5}  {outs}")
+
+
+def _run(args, progress) -> int:
+    if args.command in ("list", "audit") and not args.fresh:
+        folder = query_folder(args.out)
+        if args.command == "list":
+            text, listing = _parsed(folder, "kernels.json")
+            _print_listing(listing, text if args.json else None)
+        else:
+            text, report = _parsed(folder, "audit.json")
+            from .report import render_table
+            sys.stdout.write(text if args.json else render_table(report))
+        return 0
+    from .codegen import driver          # the pipeline: SymPy, Jinja2, every family
+    if args.command == "generate":
+        out = args.out if args.out is not None else default_output()
+        start = time.perf_counter()
+        files = driver.generate(out, args.only, progress, args.jobs)
+        if progress:
+            progress.say(f"wrote {len(files)} files to {out} in {time.perf_counter() - start:.1f} s")
+        return 0
+    if args.command == "check":
+        out = args.out if args.out is not None else default_output()
+        stale = driver.check(out, jobs=args.jobs)
+        if stale:
+            print(f"slamjac check: {len(stale)} file(s) out of date in {out} "
+                  f"(run 'slamjac generate'):")
+            for name in stale:
+                print(f"  {name}")
+            return 1
+        print(f"slamjac check: {out} is up to date")
+        return 0
+    names = driver.select_families(None)
+    if args.command == "list":            # --fresh
+        driver.check_templates(names)
+        outputs, _ = driver.build_outputs(names, False, args.jobs, progress)
+        listing = [entry for name in names for entry in outputs[name].listing]
+        _print_listing(listing, json.dumps(listing, indent=2, ensure_ascii=False) + "\n" if args.json else None)
+        return 0
+    # audit --fresh: the audit's jobs alone (each derives what its formulas need)
+    _, audit_files = driver.build_outputs([], True, args.jobs, progress)
+    text = audit_files[Path("audit.json")]
+    from .report import render_table
+    sys.stdout.write(text if args.json else render_table(json.loads(text)))
+    return 0
+
+
+def _pipeline_error(exc: BaseException) -> str | None:
+    """The one line for an error of the pipeline the user can fix, or None. Looked up only
+    once an exception arrives, so that `list` and `audit` never import the pipeline."""
+    if "jinja2" in sys.modules and isinstance(exc, sys.modules["jinja2"].TemplateError):
+        return f"slamjac: error: template {_template_location(exc)}: {exc.message}"
+    from .codegen.driver import PipelineError
+    from .kernel import SpecError
+    if isinstance(exc, (PipelineError, SpecError)):
+        return f"slamjac: error: {exc}"
+    return None
+
+
 def main(argv=None) -> int:
-    args = _parser().parse_args(argv)
+    parser = _parser()
+    args = parser.parse_args(argv)
+    if args.command is None:              # bare `slamjac`: what it can do
+        parser.print_help()
+        return 0
     progress = None if getattr(args, "quiet", False) else Progress()
     try:
-        if args.command == "generate":
-            start = time.perf_counter()
-            files = driver.generate(args.out, args.only, progress, args.jobs)
-            if progress:
-                progress.say(f"wrote {len(files)} files to {args.out} in {time.perf_counter() - start:.1f} s")
-            return 0
-        if args.command == "check":
-            stale = driver.check(args.out, jobs=args.jobs)
-            if stale:
-                print(f"slamjac check: {len(stale)} file(s) out of date in {args.out} "
-                      f"(run 'slamjac generate'):")
-                for name in stale:
-                    print(f"  {name}")
-                return 1
-            print(f"slamjac check: {args.out} is up to date")
-            return 0
-        if args.command == "audit":
-            from . import audit
-            report = audit.run_audit()
-            sys.stdout.write(audit.render_json(report) if args.json else audit.render_table(report))
-            return 0
-        if args.command == "list":
-            results = [driver.build_family(f) for f in driver.select_families(None)]
-            listing = driver.kernel_listing(results)
-            if args.json:
-                sys.stdout.write(json.dumps(listing, indent=2, ensure_ascii=False) + "\n")
-            else:
-                for k in listing:
-                    outs = ", ".join(f"{o['name']} {'×'.join(map(str, o['shape']))}" for o in k["outputs"])
-                    print(f"{k['name']:<32} {k['family']:<14} ops {k['op_count']:>5}  {outs}")
-            return 0
-    except (driver.PipelineError, SpecError) as exc:
+        return _run(args, progress)
+    except UsageError as exc:
         print(f"slamjac: error: {exc}", file=sys.stderr)
-        return 2
-    except jinja2.TemplateError as exc:
-        print(f"slamjac: error: template {_template_location(exc)}: {exc.message}", file=sys.stderr)
         return 2
     except BrokenPipeError:              # e.g. `slamjac list | head`
         sys.stderr.close()
@@ -159,9 +306,17 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         if isinstance(progress, Progress):
             progress._end_line()
-        print("slamjac: interrupted; the output folder was left as it was", file=sys.stderr)
+        print("slamjac: interrupted; the output folder was left as it was" if args.command == "generate"
+              else "slamjac: interrupted", file=sys.stderr)
         return 130
-    return 2
+    except Exception as exc:
+        line = _pipeline_error(exc)
+        if line is None:
+            raise
+        if isinstance(progress, Progress):
+            progress._end_line()
+        print(line, file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

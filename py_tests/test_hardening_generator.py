@@ -1,11 +1,13 @@
 """The generator under stress: byte-reproducibility with -j parallelism and other hash
 seeds, one clear line for a broken template, progress on stderr (plain lines, a bar on a
-terminal, nothing with --quiet), and interruptions (Ctrl-C, a crash mid-write) that leave
-the output folder exactly as it was.
+terminal, nothing with --quiet), interruptions (Ctrl-C, a crash mid-write) that leave
+the output folder exactly as it was, and the user's files in an output folder (files
+its .slamjac-output does not list), which survive every path: a full run, --only, -j,
+Ctrl-C and a crash.
 
 Every run writes into a temporary copy of generated/ or a temporary --out; nothing here
-touches generated/ itself. (test_cli.py already compares two full runs under two hash
-seeds and runs `check`; the full run here adds -j 2 under a third seed.)
+touches generated/ itself. (test_cli.py compares a full run under PYTHONHASHSEED=0 with
+the committed tree and runs `check`; the full run here adds -j 2 under another seed.)
 """
 
 from __future__ import annotations
@@ -71,6 +73,18 @@ def copy_of_generated(tmp_path):
     return out
 
 
+# Files a user put into an output folder, at its top and next to generated files.
+USER_FILES = {"NOTES.txt": b"my notes\n", "cpp/include/slamjac/mine/extra.h": b"// mine\n",
+              "python/slamjac_kernels/my_helper.py": b"x = 1\n"}
+
+
+def add_user_files(out: Path) -> dict[str, bytes]:
+    for rel, data in USER_FILES.items():
+        (out / rel).parent.mkdir(parents=True, exist_ok=True)
+        (out / rel).write_bytes(data)
+    return dict(USER_FILES)
+
+
 def leftovers(out: Path) -> list[str]:
     return sorted(p.name for p in out.parent.iterdir() if p.name.startswith(f".{out.name}"))
 
@@ -85,18 +99,33 @@ def one_error_line(proc, *needles):
 
 
 # --- reproducibility ----------------------------------------------------------------------
+STALE = "cpp/include/slamjac/quaternion/a_kernel_since_removed.h"
+
+
 @pytest.fixture(scope="module")
 def parallel_run(tmp_path_factory):
     """One full `generate -j 2` under PYTHONHASHSEED=777 (the committed tree was made with
-    -j 1; `check` in CI redoes -j 1 under a random seed)."""
+    -j 1; `check` in CI redoes -j 1 under a random seed), into a copy of generated/ that
+    a user has added files to, with one generated file edited and one file slamjac wrote
+    once (its marker lists it) that no kernel produces any more."""
     out = tmp_path_factory.mktemp("parallel") / "gen"
-    return out, run("generate", "-j", "2", "--out", out, hashseed=777)
+    shutil.copytree(GENERATED, out, ignore=shutil.ignore_patterns("__pycache__"))
+    user = add_user_files(out)
+    (out / STALE).write_text("// an old kernel\n", encoding="utf-8")
+    with open(out / ".slamjac-output", "a", encoding="utf-8") as fh:
+        fh.write(STALE + "\n")
+    edited = out / "python" / "slamjac_kernels" / f"{SMALLEST}.py"
+    edited.write_text(edited.read_text(encoding="utf-8") + "# a hand edit\n", encoding="utf-8")
+    return out, user, run("generate", "-j", "2", "--out", out, hashseed=777)
 
 
 def test_parallel_full_run_is_byte_identical_to_the_committed_tree(parallel_run):
-    out, proc = parallel_run
+    # what slamjac wrote is the committed tree again (the edit undone, the stale file
+    # removed), and the user's files are still there
+    out, user, proc = parallel_run
     assert proc.returncode == 0, describe(proc)
     fresh, committed = tree(out), tree(GENERATED)
+    assert {name: fresh.pop(name, None) for name in user} == user
     assert fresh, "generate -j 2 wrote nothing"
     assert differing(fresh, committed) == []
     assert leftovers(out) == []
@@ -105,7 +134,7 @@ def test_parallel_full_run_is_byte_identical_to_the_committed_tree(parallel_run)
 def test_progress_lines_name_every_family_and_its_audit(parallel_run):
     # stderr is a pipe here: one plain line per family's derivation and one per family's
     # audit (each a job of its own), each timed
-    _, proc = parallel_run
+    _, _, proc = parallel_run
     assert proc.returncode == 0, describe(proc)
     steps = [line for line in proc.stderr.splitlines() if line.startswith("slamjac: [")]
     audited = list(notes.families())
@@ -125,13 +154,42 @@ def test_progress_lines_name_every_family_and_its_audit(parallel_run):
     assert proc.stdout == ""
 
 
+def _without_family(out: Path, family: str) -> None:
+    """`out` as if `family` had just been added to derive/ and not generated yet: its files
+    gone, and no trace of it in the index files or the marker."""
+    gone = {str(driver.CPP_ROOT / k["cpp_header"]) for k in KERNELS if k["family"] == family}
+    gone.add(str(driver.PY_ROOT / f"{family}.py"))
+    for rel in gone:
+        (out / rel).unlink()
+    listing = [k for k in KERNELS if k["family"] != family]
+    (out / "kernels.json").write_text(json.dumps(listing, indent=2, ensure_ascii=False) + "\n", encoding="utf-8")
+    for rel, dropped in ((driver.CPP_ROOT / "slamjac/slamjac.h", f"/{family}/"),
+                         (driver.PY_ROOT / "__init__.py", f" {family}\n"),
+                         (Path(".slamjac-output"), f"/{family}/")):
+        lines = (out / rel).read_text(encoding="utf-8").splitlines(keepends=True)
+        kept = [line for line in lines if dropped not in line and line.strip() not in gone]
+        if rel.name == "__init__.py":
+            kept = [line.replace(f'"{family}", ', "").replace(f', "{family}"', "") for line in kept]
+        assert kept != lines, rel
+        (out / rel).write_text("".join(kept), encoding="utf-8")
+
+
 @pytest.mark.parametrize("hashseed,jobs", [(1, 1), (31337, 2)])
 def test_partial_run_reproduces_the_committed_files(copy_of_generated, hashseed, jobs):
-    # Regenerating two families in place (-j 1 and -j 2, two hash seeds) changes no byte.
+    # Regenerating two families in place (-j 1 and -j 2, two hash seeds), one of which the
+    # folder does not have yet: the folder is the committed tree again (kernels.json, the
+    # umbrella header, __init__ and the marker list the new family at its place), and the
+    # user's files are untouched.
     two = [FAMILIES[0], SMALLEST] if SMALLEST != FAMILIES[0] else FAMILIES[:2]
+    _without_family(copy_of_generated, SMALLEST)
+    assert differing(tree(copy_of_generated), tree(GENERATED)) != []
+    user = add_user_files(copy_of_generated)
     proc = run("generate", "--only", *two, "-j", jobs, "--out", copy_of_generated, hashseed=hashseed)
     assert proc.returncode == 0, describe(proc)
-    assert differing(tree(copy_of_generated), tree(GENERATED)) == []
+    assert "audit (audit.json, AUDIT.md) is rewritten by a full run only" in proc.stderr
+    after = tree(copy_of_generated)
+    assert {name: after.pop(name, None) for name in user} == user
+    assert differing(after, tree(GENERATED)) == []
     assert leftovers(copy_of_generated) == []
 
 
@@ -168,8 +226,26 @@ def test_missing_template_is_one_line(copy_of_generated, tmp_path):
     templates = tmp_path / "templates"
     shutil.copytree(REPO / "templates", templates)
     (templates / "cpp" / "kernel.h.j2").unlink()
+    before = tree(copy_of_generated)
     proc = run("generate", "--only", SMALLEST, "--out", copy_of_generated, SLAMJAC_TEMPLATES=str(templates))
-    one_error_line(proc, "kernel.h.j2")
+    one_error_line(proc, "kernel.h.j2", "SLAMJAC_TEMPLATES")
+    assert "derived" not in proc.stderr            # found missing before any derivation
+    assert tree(copy_of_generated) == before
+
+
+@pytest.mark.parametrize("command", ["generate", "check"])
+def test_templates_are_looked_for_before_deriving(tmp_path, monkeypatch, command):
+    # an empty template folder: the error names the first missing template, and nothing
+    # was derived (build_outputs would fail the test)
+    def no_derivation(*args, **kwargs):
+        raise AssertionError("derived before looking for the templates")
+
+    monkeypatch.setattr(driver, "build_outputs", no_derivation)
+    monkeypatch.setenv("SLAMJAC_TEMPLATES", str(tmp_path))
+    out = tmp_path / "out"
+    with pytest.raises(driver.PipelineError, match=r"templates not found: .* has no cpp/kernel\.h\.j2"):
+        driver.generate(out, [SMALLEST]) if command == "generate" else driver.check(GENERATED)
+    assert not out.exists()
 
 
 def test_unknown_name_among_known_ones(copy_of_generated):
@@ -267,6 +343,7 @@ def _fake_outputs(names, with_audit, jobs=1, progress=None):
 def test_interrupted_mid_write_leaves_the_folder_as_it_was(copy_of_generated, monkeypatch, only, exc):
     monkeypatch.setattr(driver, "build_outputs", _fake_outputs)
     monkeypatch.setattr(driver, "write_tree", _half_then(exc("mid-write")))
+    add_user_files(copy_of_generated)
     before = tree(copy_of_generated)
     with pytest.raises(exc):
         driver.generate(copy_of_generated, [SMALLEST] if only else None)
@@ -279,7 +356,19 @@ def test_the_same_run_uninterrupted_does_replace_the_files(copy_of_generated, mo
     # The control for the test above: the altered files do reach the folder when nothing
     # fails (the index files, rendered from the unchanged listing, stay the same).
     monkeypatch.setattr(driver, "build_outputs", _fake_outputs)
+    user = add_user_files(copy_of_generated)
+    (copy_of_generated / "empty folder").mkdir()
+    os.symlink("NOTES.txt", copy_of_generated / "a link")
     driver.generate(copy_of_generated, [SMALLEST] if only else None)
+    # the user's files, folder and link are kept
+    assert (copy_of_generated / "empty folder").is_dir()
+    assert os.readlink(copy_of_generated / "a link") == "NOTES.txt"
+    (copy_of_generated / "empty folder").rmdir()
+    (copy_of_generated / "a link").unlink()
+    after = tree(copy_of_generated)
+    assert {name: after.pop(name, None) for name in user} == user
+    for name in user:
+        (copy_of_generated / name).unlink()
     families = [SMALLEST] if only else FAMILIES
     expected = {str(driver.CPP_ROOT / k["cpp_header"]) for k in KERNELS if k["family"] in families}
     expected |= {str(driver.PY_ROOT / f"{f}.py") for f in families}
@@ -294,6 +383,7 @@ def test_ctrl_c_during_a_real_run(copy_of_generated, jobs):
     # A real process, Ctrl-C delivered to its whole process group (as a terminal does)
     # while it derives (the largest family: seconds of work, so it is still running):
     # exit 130, one line, the folder untouched, no staging folder left.
+    add_user_files(copy_of_generated)
     before = tree(copy_of_generated)
     proc = subprocess.Popen([sys.executable, "-m", "derive", "generate", "--only", LARGEST,
                              "-j", str(jobs), "--out", str(copy_of_generated)], cwd=REPO, env=_env(),
@@ -311,3 +401,36 @@ def test_ctrl_c_during_a_real_run(copy_of_generated, jobs):
     assert stderr.rstrip().splitlines()[-1] == "slamjac: interrupted; the output folder was left as it was"
     assert tree(copy_of_generated) == before
     assert leftovers(copy_of_generated) == []
+
+
+def test_a_user_file_where_slamjac_would_write_is_refused(copy_of_generated, monkeypatch):
+    # A file the marker does not list, at the path of a file the run would write (a family
+    # the folder does not have yet): refused, one line naming it, nothing written.
+    monkeypatch.setattr(driver, "build_outputs", _fake_outputs)
+    _without_family(copy_of_generated, SMALLEST)
+    mine = copy_of_generated / driver.PY_ROOT / f"{SMALLEST}.py"
+    mine.write_text("# my own module of that name\n", encoding="utf-8")
+    before = tree(copy_of_generated)
+    for only in ([SMALLEST], None):
+        with pytest.raises(driver.PipelineError, match=rf"refusing to overwrite .*{SMALLEST}\.py: slamjac did not write it"):
+            driver.generate(copy_of_generated, only)
+        assert tree(copy_of_generated) == before
+        assert leftovers(copy_of_generated) == []
+
+
+def test_the_folder_is_read_through_its_marker(tmp_path):
+    # previous_output: a new or empty folder is fine; a non-empty one needs the marker,
+    # whose list decides what is the user's (the marker, __pycache__ are not)
+    assert driver.previous_output(tmp_path / "new").written == set()
+    assert driver.previous_output(tmp_path).user_entries == []
+    (tmp_path / "a.txt").write_text("a", encoding="utf-8")
+    with pytest.raises(driver.PipelineError, match="not a slamjac output folder"):
+        driver.previous_output(tmp_path)
+    (tmp_path / "sub" / "__pycache__").mkdir(parents=True)
+    (tmp_path / "sub" / "__pycache__" / "m.pyc").write_bytes(b"")
+    (tmp_path / "sub" / "b.txt").write_text("b", encoding="utf-8")
+    (tmp_path / "sub" / "c.txt").write_text("c", encoding="utf-8")
+    (tmp_path / ".slamjac-output").write_text(driver.marker_text({Path("sub/b.txt")}), encoding="utf-8")
+    found = driver.previous_output(tmp_path)
+    assert found.written == {Path("sub/b.txt")}
+    assert found.user_entries == [Path("a.txt"), Path("sub/c.txt")]

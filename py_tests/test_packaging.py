@@ -8,9 +8,17 @@
 * For every kernel of generated/kernels.json the two vendored copies, fed the same valid
   inputs (the family samplers of py_tests/families/), must agree — a value check of what
   ran, not only that it ran.
-* `pip install .` (non-editable, into a temporary --target) gives an importable
-  slamjac_kernels whose kernels run, again with SymPy and Jinja2 blocked, and return
-  what generated/python returns.
+* The wheel (built offline from a copy of the repository) holds the generator as the
+  package slamjac (no top-level derive), the templates and the committed kernels.json
+  and audit.json as its package data, and slamjac_kernels.
+* Installed into a temporary --target, it gives an importable slamjac_kernels whose
+  kernels run, again with SymPy and Jinja2 blocked, and return what generated/python
+  returns.
+* Installed into a fresh venv, its `slamjac` script, run from an unrelated folder,
+  answers list/audit from its own copy of the JSON, refuses a missing --out, honours
+  SLAMJAC_TEMPLATES, says in one line when its templates are missing, and a full
+  `slamjac generate --out DIR` (the one full run of this file) gives generated/ byte for
+  byte, keeping a file the user had put into DIR.
 
 Everything is driven by generated/kernels.json and the files on disk, so a new family is
 covered without editing this file.
@@ -27,6 +35,7 @@ import shutil
 import subprocess
 import sys
 import textwrap
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -267,27 +276,59 @@ def test_vendored_header_and_module_compile_run_and_agree(meta, vendored_cpp, tm
         assert np.all(np.abs(c - p) <= 1e-10 * size), f"{out['name']}: C++ and Python differ by {worst:.3g}"
 
 
-# --- pip install . --------------------------------------------------------------------
+# --- the wheel --------------------------------------------------------------------------
 
 @pytest.fixture(scope="module")
-def pip_target(tmp_path_factory):
-    """`pip install .` (non-editable) of a copy of the repository into a --target folder.
-    The copy keeps pip's build files out of this checkout; --no-build-isolation and
-    --no-index use the installed setuptools, without the network."""
-    root = tmp_path_factory.mktemp("pip")
+def wheel(tmp_path_factory) -> Path:
+    """The wheel of a copy of the repository (the top-level files, derive/, templates/ and
+    generated/; the copy keeps pip's build files out of this checkout), built offline:
+    --no-build-isolation and --no-index use the installed setuptools, without the network."""
+    root = tmp_path_factory.mktemp("wheel")
     source = root / "source"
     ignore = shutil.ignore_patterns("__pycache__", "*.egg-info", "build*", ".git", "out")
     source.mkdir()
-    for name in ("pyproject.toml", "README.md"):
-        shutil.copy(REPO / name, source)
+    for path in REPO.iterdir():
+        if path.is_file():
+            shutil.copy(path, source)
     for name in ("derive", "templates", "generated"):
         shutil.copytree(REPO / name, source / name, ignore=ignore)
-    target = root / "target"
-    result = subprocess.run([sys.executable, "-m", "pip", "install", "--quiet", "--no-deps",
+    result = subprocess.run([sys.executable, "-m", "pip", "wheel", "--quiet", "--no-deps",
                              "--no-build-isolation", "--no-index", "--disable-pip-version-check",
-                             "--target", str(target), str(source)],
+                             "--wheel-dir", str(root / "dist"), str(source)],
                             capture_output=True, text=True, timeout=300)
-    assert result.returncode == 0, f"pip install . failed:\n{result.stdout}\n{result.stderr}"
+    assert result.returncode == 0, f"building the wheel failed:\n{result.stdout}\n{result.stderr}"
+    (built,) = (root / "dist").glob("slamjac-*.whl")
+    return built
+
+
+def test_the_wheel_holds_the_generator_and_what_it_reads(wheel):
+    with zipfile.ZipFile(wheel) as z:
+        names = set(z.namelist())
+        read = z.read
+        top = {n.split("/")[0] for n in names if ".dist-info/" not in n}
+        assert top == {"slamjac", "slamjac_kernels"}           # no top-level derive
+        for path in sorted((REPO / "derive").rglob("*.py")):
+            assert f"slamjac/{path.relative_to(REPO / 'derive').as_posix()}" in names, path
+        templates = [p for p in sorted((REPO / "templates").rglob("*")) if p.is_file()]
+        assert templates
+        for path in templates:
+            name = f"slamjac/templates/{path.relative_to(REPO / 'templates').as_posix()}"
+            assert name in names and read(name) == path.read_bytes(), name
+        for json_file in ("kernels.json", "audit.json"):
+            assert read(f"slamjac/generated/{json_file}") == (GENERATED / json_file).read_bytes()
+        entry_points = next(n for n in names if n.endswith(".dist-info/entry_points.txt"))
+        assert "slamjac = slamjac.cli:main" in read(entry_points).decode("utf-8")
+
+
+@pytest.fixture(scope="module")
+def pip_target(wheel, tmp_path_factory):
+    """The wheel installed (offline) into a --target folder."""
+    target = tmp_path_factory.mktemp("pip") / "target"
+    result = subprocess.run([sys.executable, "-m", "pip", "install", "--quiet", "--no-deps",
+                             "--no-index", "--disable-pip-version-check", "--target", str(target),
+                             str(wheel)],
+                            capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, f"pip install of the wheel failed:\n{result.stdout}\n{result.stderr}"
     return target
 
 
@@ -327,3 +368,123 @@ def test_pip_installed_kernels_run_without_sympy_or_jinja2(pip_target, tmp_path)
                                                   err_msg=f"{meta['name']} output {i}")
     finally:
         sys.path.remove(str(GENERATED / "python"))
+
+
+# --- the installed generator -------------------------------------------------------------
+
+GENERATOR_NEEDS = ("sympy", "mpmath", "jinja2", "markupsafe", "numpy")
+
+
+@pytest.fixture(scope="module")
+def venv(wheel, tmp_path_factory) -> Path:
+    """A fresh venv with the wheel installed (offline: pip of this interpreter installs into
+    it). Its dependencies are this environment's, put on its path by a .pth file that names
+    the folders holding them (a plain path: no .pth file of theirs runs, so an editable
+    install of this checkout is not seen)."""
+    venv = tmp_path_factory.mktemp("venv") / "venv"
+    subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(venv)], check=True, timeout=300)
+    python = venv / "bin" / "python"
+    site = Path(subprocess.run([str(python), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
+                               capture_output=True, text=True, check=True, timeout=60).stdout.strip())
+    needs = sorted({str(Path(importlib.import_module(m).__file__).resolve().parents[1]) for m in GENERATOR_NEEDS})
+    (site / "generator_needs.pth").write_text("\n".join(needs) + "\n", encoding="utf-8")
+    result = subprocess.run([sys.executable, "-m", "pip", "--python", str(python), "install", "--quiet",
+                             "--no-deps", "--no-index", "--disable-pip-version-check", str(wheel)],
+                            capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, f"installing the wheel into a venv failed:\n{result.stdout}\n{result.stderr}"
+    return venv
+
+
+def _installed(venv: Path, cwd: Path, *args, timeout=300, **env):
+    """The venv's `slamjac` script, run in `cwd` with no PYTHONPATH (nothing of this checkout)."""
+    environ = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "SLAMJAC_TEMPLATES", "PYTHONHASHSEED")}
+    environ.update(env)
+    return subprocess.run([str(venv / "bin" / "slamjac"), *map(str, args)], cwd=cwd, env=environ,
+                          capture_output=True, text=True, timeout=timeout)
+
+
+def _files(root: Path) -> dict[str, bytes]:
+    return {p.relative_to(root).as_posix(): p.read_bytes() for p in sorted(root.rglob("*"))
+            if p.is_file() and "__pycache__" not in p.parts}
+
+
+def _one_error(proc, *needles):
+    assert proc.returncode == 2, (proc.returncode, proc.stdout, proc.stderr)
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("slamjac: error: "), proc.stderr
+    for needle in needles:
+        assert needle in lines[0], (needle, lines[0])
+
+
+def test_the_installed_generator_runs_from_its_own_files(venv, tmp_path):
+    code = ("import slamjac, slamjac.codegen.render as r; print(slamjac.__file__); print(r.template_dir()); "
+            "import importlib.util; print(importlib.util.find_spec('derive'))")
+    where = subprocess.run([str(venv / "bin" / "python"), "-c", code], cwd=tmp_path, capture_output=True,
+                           text=True, timeout=60, env={k: v for k, v in os.environ.items() if k != "PYTHONPATH"})
+    package, templates, derive = where.stdout.split("\n")[:3]
+    assert Path(package).is_relative_to(venv) and Path(templates).is_relative_to(venv), where.stdout
+    assert derive == "None", derive                      # the wheel installs no package named derive
+
+
+def test_the_installed_queries_and_errors(venv, tmp_path):
+    # All quick: nothing here derives more than the one-kernel family.
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    bare = _installed(venv, elsewhere)
+    assert bare.returncode == 0 and "generate" in bare.stdout and "list" in bare.stdout, bare
+    _one_error(_installed(venv, elsewhere, "generate", "--only", "quaternion"), "--out")
+    assert list(elsewhere.iterdir()) == []
+    for command, name in (("list", "kernels.json"), ("audit", "audit.json")):
+        proc = _installed(venv, elsewhere, command, "--json")
+        assert proc.returncode == 0, proc.stderr
+        assert proc.stdout == (GENERATED / name).read_text(encoding="utf-8"), command
+    # SLAMJAC_TEMPLATES still chooses the templates: an edited set shows in the output …
+    templates = tmp_path / "templates"
+    shutil.copytree(REPO / "templates", templates)
+    umbrella = templates / "cpp" / "umbrella.h.j2"
+    umbrella.write_text(umbrella.read_text(encoding="utf-8") + "// edited umbrella\n", encoding="utf-8")
+    proc = _installed(venv, elsewhere, "generate", "--only", "quaternion", "--quiet", "--out", "edited",
+                      SLAMJAC_TEMPLATES=str(templates))
+    assert proc.returncode == 0, proc.stderr
+    assert (elsewhere / "edited/cpp/include/slamjac/slamjac.h").read_text(encoding="utf-8").endswith("// edited umbrella\n")
+    # … and an incomplete one is one line, before any derivation
+    (templates / "python" / "family.py.j2").unlink()
+    proc = _installed(venv, elsewhere, "generate", "--only", "quaternion", "--out", "incomplete",
+                      SLAMJAC_TEMPLATES=str(templates))
+    _one_error(proc, "python/family.py.j2", "SLAMJAC_TEMPLATES")
+    assert not (elsewhere / "incomplete").exists()
+
+
+def test_the_installed_generator_reproduces_generated(venv, tmp_path):
+    # From an unrelated folder: a partial run into a new folder, a file of the user's added
+    # there, then the full run (-j 2, PYTHONHASHSEED=12345): generated/ byte for byte, and
+    # the user's file kept.
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    out = elsewhere / "kernels"
+    partial = _installed(venv, elsewhere, "generate", "--only", "quaternion", "--quiet", "--out", "kernels")
+    assert partial.returncode == 0, partial.stderr
+    (out / "README.mine").write_text("my notes on these kernels\n", encoding="utf-8")
+    full = _installed(venv, elsewhere, "generate", "-j", "2", "--quiet", "--out", "kernels",
+                      timeout=3000, PYTHONHASHSEED="12345")
+    assert full.returncode == 0, full.stderr
+    produced = _files(out)
+    assert produced.pop("README.mine") == b"my notes on these kernels\n"
+    committed = _files(GENERATED)
+    assert sorted(set(produced) ^ set(committed)) == []
+    assert [name for name in committed if produced[name] != committed[name]] == []
+    assert sorted(p.name for p in elsewhere.iterdir()) == ["kernels"]      # no staging folder left
+
+
+def test_the_installed_generator_without_its_templates(venv, tmp_path):
+    # The original failure (templates missing from the install), made on purpose: one
+    # line, before any derivation. (Last in this file: it breaks the install, then mends it.)
+    template = next(venv.glob("lib/python*/site-packages/slamjac/templates/cpp/kernel.h.j2"))
+    saved = template.read_bytes()
+    template.unlink()
+    try:
+        proc = _installed(venv, tmp_path, "generate", "--only", "quaternion", "--out", "x")
+    finally:
+        template.write_bytes(saved)
+    _one_error(proc, "templates not found", "cpp/kernel.h.j2", "reinstall")
+    assert not (tmp_path / "x").exists()

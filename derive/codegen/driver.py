@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import ctypes
 import ctypes.util
+import difflib
 import json
 import multiprocessing
 import os
@@ -32,8 +33,8 @@ from ..errors import families
 from ..kernel import KernelSpec, derive
 from . import ir as ir_mod
 from .opcount import count_for
-from .render import (kernel_context, render_cpp_header, render_extra, render_python_init,
-                     render_python_module, render_umbrella)
+from .render import (CORE_TEMPLATES, kernel_context, render_cpp_header, render_extra,
+                     render_python_init, render_python_module, render_umbrella, template_dir)
 
 CPP_ROOT = Path("cpp/include")
 PY_ROOT = Path("python/slamjac_kernels")
@@ -59,6 +60,9 @@ def all_kernels() -> dict[str, KernelSpec]:
 
 
 def select_families(only: list[str] | None) -> list[str]:
+    """The families to generate, in the notes' order: all of them, or those of the
+    kernels and families named in `only` (a family, a kernel's C++ or Python name).
+    An unknown name is a PipelineError that suggests the closest known names."""
     fams = families()
     if not only:
         return list(fams)
@@ -72,10 +76,28 @@ def select_families(only: list[str] | None) -> list[str]:
     for name in only:
         if name not in by_name:
             known = ", ".join(sorted(fams))
-            raise PipelineError(f"unknown kernel or family {name!r} (families: {known}; "
-                                f"'slamjac list' shows the kernels)")
+            raise PipelineError(f"unknown kernel or family {name!r} ({_did_you_mean(name, fams)}"
+                                f"families: {known}; 'slamjac list' shows the kernels)")
         chosen.add(by_name[name])
     return [f for f in fams if f in chosen]
+
+
+def _did_you_mean(name: str, fams: dict) -> str:
+    """'did you mean …? ' with up to three known names close to `name` (difflib, ignoring
+    case), or "". A name written with capitals is compared with the families and the C++
+    kernel names, else with the families and the Python ones, so one kernel is not
+    suggested twice."""
+    cpp = [spec.name for mod in fams.values() for spec in mod.KERNELS]
+    python = [spec.python_name for mod in fams.values() for spec in mod.KERNELS]
+    pools = [list(fams) + (cpp if name != name.lower() else python), list(fams) + cpp + python]
+    for pool in pools:
+        by_lower = {}
+        for candidate in pool:
+            by_lower.setdefault(candidate.lower(), candidate)
+        close = difflib.get_close_matches(name.lower(), list(by_lower), n=3, cutoff=0.6)
+        if close:
+            return f"did you mean {' or '.join(repr(by_lower[c]) for c in close)}? "
+    return ""
 
 
 def build_family(name: str, progress=None) -> FamilyResult:
@@ -374,24 +396,168 @@ def kernel_listing(results: list[FamilyResult]) -> list[dict]:
     return listing
 
 
-def render_files(outputs: list, audit_files: dict | None = None, with_audit: bool = False) -> dict[Path, str]:
-    """Every output file: the families' own (in the order given) and the index files over
-    them; the audit's files when given (or, with_audit, computed here). `outputs` may
-    also be FamilyResults of build_family (rendered here)."""
+def render_files(outputs: list, audit_files: dict | None = None, with_audit: bool = False,
+                 previous: "PreviousOutput | None" = None) -> dict[Path, str]:
+    """Every output file: the families' own (in the order given), the index files over
+    them (umbrella header, Python __init__, kernels.json) and the marker (MARKER); the
+    audit's files when given (or, with_audit, computed here). `outputs` may also be
+    FamilyResults of build_family (rendered here).
+
+    A partial run passes the folder it updates as `previous`: the index files then list
+    the families given with their new entries and every other family of previous's
+    kernels.json as it was, in the notes' order (a family no longer in derive/ last), and
+    the marker lists what previous's did as well as the new files."""
     outputs = [_rendered(o) if isinstance(o, FamilyResult) else o for o in outputs]
     if with_audit and audit_files is None:
         audit_files = _audit_files()
     files: dict[Path, str] = {}
-    headers, listing = [], []
     for out in outputs:
         files.update(out.files)
-        headers += out.headers
-        listing += out.listing
+    new = {out.name: out for out in outputs}
+    kept: dict[str, list] = {}
+    if previous is not None:
+        for entry in previous.listing:
+            if entry["family"] not in new:
+                kept.setdefault(entry["family"], []).append(entry)
+    known = list(families())
+    order = [f for f in known if f in new or f in kept] + [f for f in new if f not in known]
+    order += [f for f in kept if f not in order]
+    headers, listing = [], []
+    for name in order:
+        if name in new:
+            headers += new[name].headers
+            listing += new[name].listing
+        else:                             # a kept family: its kernels and helpers as a full run has them
+            headers += [entry["cpp_header"] for entry in kept[name]]
+            if name in known:
+                headers += [t for _, t in getattr(families()[name], "EXTRA_TEMPLATES", ()) if t.endswith(".h")]
+            listing += kept[name]
     files[CPP_ROOT / "slamjac/slamjac.h"] = render_umbrella(sorted(headers))
-    files[PY_ROOT / "__init__.py"] = render_python_init([o.name for o in outputs])
+    files[PY_ROOT / "__init__.py"] = render_python_init(order)
     files[Path("kernels.json")] = json.dumps(listing, indent=2, ensure_ascii=False) + "\n"
     files.update(audit_files or {})
+    written = set(files) | (previous.written if previous is not None else set())
+    files[MARKER] = marker_text(written)
     return files
+
+
+# --- the output folder: what slamjac wrote there, and everything else ------------------------
+
+MARKER = Path(".slamjac-output")
+_MARKER_HEAD = (
+    "# A slamjac output folder. `slamjac generate` wrote the files listed below: it replaces\n"
+    "# and removes only these (and __pycache__/), keeps every other file in this folder, and\n"
+    "# refuses to write into a folder that is not empty and has no such list. Generated by\n"
+    "# slamjac — do not edit.\n")
+
+
+def marker_text(written) -> str:
+    """The marker file: a comment, then every file slamjac wrote in the folder (relative,
+    with /, sorted), the marker itself excepted."""
+    names = sorted({Path(p).as_posix() for p in written} - {MARKER.as_posix()})
+    return _MARKER_HEAD + "".join(f"{name}\n" for name in names)
+
+
+@dataclass
+class PreviousOutput:
+    """An output folder as a run finds it: what its marker says slamjac wrote there, the
+    entries nothing wrote (user files, folders and symbolic links; __pycache__/ aside) and
+    its kernels.json (read for a partial run only; [] when it has none)."""
+    path: Path
+    written: set = field(default_factory=set)
+    user_entries: list = field(default_factory=list)
+    listing: list = field(default_factory=list)
+
+
+def previous_output(out: Path, partial: bool = False) -> PreviousOutput:
+    """What `out` holds (nothing if it does not exist or is empty). A folder that is not
+    empty and has no marker is not slamjac's: PipelineError, before anything is written."""
+    previous = PreviousOutput(out)
+    try:
+        if not out.is_dir() or not any(out.iterdir()):
+            return previous
+    except OSError as exc:
+        raise PipelineError(f"cannot read output folder {out}: {exc.strerror or exc}") from None
+    marker = out / MARKER
+    if not marker.is_file():
+        raise PipelineError(f"refusing to write into {out}: it is not empty and not a slamjac output "
+                            f"folder (it has no {MARKER}); give a new or empty folder")
+    try:
+        lines = marker.read_text(encoding="utf-8").splitlines()
+    except (OSError, UnicodeError) as exc:
+        raise PipelineError(f"cannot read {marker}: {getattr(exc, 'strerror', None) or exc}") from None
+    previous.written = {Path(line) for line in lines if line.strip() and not line.startswith("#")}
+    try:
+        previous.user_entries = _user_entries(out, previous.written)
+    except OSError as exc:
+        raise PipelineError(f"cannot read output folder {out}: {exc.strerror or exc}") from None
+    if partial and Path("kernels.json") in previous.written and (out / "kernels.json").exists():
+        try:
+            previous.listing = json.loads((out / "kernels.json").read_text(encoding="utf-8"))
+            if not all(isinstance(e, dict) and {"family", "cpp_header"} <= set(e) for e in previous.listing):
+                raise ValueError("not a list of kernels")
+        except (OSError, UnicodeError, ValueError, TypeError) as exc:
+            raise PipelineError(f"cannot merge the new kernels into {out / 'kernels.json'} ({exc}); "
+                                f"run a full 'slamjac generate'") from None
+    return previous
+
+
+def _user_entries(out: Path, written: set) -> list[Path]:
+    """The files, symbolic links and empty folders in `out` (relative) that slamjac did
+    not write: neither listed in the marker nor the marker, nor inside __pycache__/."""
+    found = []
+
+    def unreadable(exc):               # a folder not listed would not be kept: stop instead
+        raise exc
+
+    for folder, dirs, names in os.walk(out, onerror=unreadable):
+        rel = Path(folder).relative_to(out)
+        dirs[:] = [d for d in dirs if d != "__pycache__"]
+        for d in list(dirs):
+            if os.path.islink(os.path.join(folder, d)):   # not followed: kept as a link
+                dirs.remove(d)
+                names.append(d)
+        if not dirs and not names and rel != Path("."):
+            found.append(rel)
+        for name in names:
+            path = rel / name
+            if path not in written and path != MARKER:
+                found.append(path)
+    return sorted(found)
+
+
+def _carry_user_entries(previous: PreviousOutput, staging: Path) -> None:
+    """Copy into the staging tree what slamjac did not write in the previous folder (a full
+    run's tree starts empty), so that the swap keeps it."""
+    for rel in previous.user_entries:
+        source, target = previous.path / rel, staging / rel
+        if source.is_dir() and not source.is_symlink():
+            target.mkdir(parents=True, exist_ok=True)
+            continue
+        target.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(source, target, follow_symlinks=False)
+
+
+def _refuse_overwriting_user_files(previous: PreviousOutput, files: dict) -> None:
+    clash = sorted(str(rel) for rel in previous.user_entries if rel in files)
+    if clash:
+        raise PipelineError(f"refusing to overwrite {previous.path / clash[0]}: slamjac did not write it "
+                            f"(it is not in {MARKER}); move it away"
+                            + (f" ({len(clash) - 1} more such file(s))" if len(clash) > 1 else ""))
+
+
+def check_templates(names: list[str]) -> None:
+    """Fail before any derivation if a template the families `names` need is missing."""
+    folder = template_dir()
+    needed = list(CORE_TEMPLATES) + [t for n in names for t, _ in getattr(families()[n], "EXTRA_TEMPLATES", ())]
+    missing = [t for t in needed if not (folder / t).is_file()]
+    if missing:
+        where = (f"SLAMJAC_TEMPLATES={folder}" if os.environ.get("SLAMJAC_TEMPLATES")
+                 else f"the template folder {folder}")
+        raise PipelineError(f"templates not found: {where} has no {missing[0]}"
+                            + (f" (nor {len(missing) - 1} more)" if len(missing) > 1 else "")
+                            + ("" if os.environ.get("SLAMJAC_TEMPLATES") else
+                               "; reinstall slamjac, or set SLAMJAC_TEMPLATES to a folder with them"))
 
 
 def _check_writable(out: Path) -> None:
@@ -425,39 +591,52 @@ def write_tree(files: dict[Path, str], root: Path) -> None:
 
 
 def generate(out: Path, only: list[str] | None = None, progress=None, jobs: int | None = None) -> dict[Path, str]:
+    """Derive and write the families `only` names (all: a full run) into `out`.
+
+    `out` must be new, empty, or a slamjac output folder (it has MARKER); anything else is
+    refused before any work. Files the marker does not list (the user's) are kept, in
+    every run. A full run replaces every file slamjac wrote; a partial run writes the
+    selected families' files and merges their entries into the index files, keeping the
+    audit's files as they were."""
     _check_writable(out)
     selected = select_families(only)
     everything = selected == list(families())
+    check_templates(selected)
+    previous = previous_output(out, partial=not everything)
     # The staging folder is made first: an unwritable place fails before the work.
     staging = _staging_dir(out)
     try:
-        return _generate_into(out, staging, selected, everything, progress, jobs)
+        return _generate_into(out, staging, selected, everything, progress, jobs, previous)
     finally:
         shutil.rmtree(staging, ignore_errors=True)
 
 
-def _generate_into(out: Path, staging: Path, selected, everything, progress, jobs) -> dict[Path, str]:
+def _generate_into(out: Path, staging: Path, selected, everything, progress, jobs,
+                   previous: PreviousOutput | None = None) -> dict[Path, str]:
+    previous = previous if previous is not None else PreviousOutput(out)
     outputs, audit_files = build_outputs(selected, everything, jobs, progress)
-    files = render_files([outputs[name] for name in selected], audit_files)
-    if not everything:
-        # Partial run: only the selected families' files change; the index files (which
-        # would list only the selected families) and the audit are kept as they were.
-        index = {CPP_ROOT / "slamjac/slamjac.h", PY_ROOT / "__init__.py", Path("kernels.json")}
-        files = {k: v for k, v in files.items() if k not in index}
+    # A partial run merges its families into the folder's index files; the audit's files
+    # (audit_files is empty) are kept as they were.
+    files = render_files([outputs[name] for name in selected], audit_files,
+                         previous=None if everything else previous)
+    _refuse_overwriting_user_files(previous, files)
     try:
         if not everything and out.exists():
-            # the staging tree starts as a copy of the current one, so the swap below
-            # replaces it whole, as a full run does
+            # the staging tree starts as a copy of the current one (the user's files too),
+            # so the swap below replaces it whole, as a full run does
             os.rmdir(staging)
             shutil.copytree(out, staging, symlinks=True,
                             ignore=shutil.ignore_patterns("__pycache__"))
+        elif out.exists():
+            _carry_user_entries(previous, staging)
         write_tree(files, staging)
         _swap_in(staging, out)
     except OSError as exc:
         raise PipelineError(f"cannot write output folder {out}: {exc.strerror or exc}") from None
     if progress and not everything:
-        _say(progress, "partial run: index files (umbrella header, __init__, kernels.json) "
-                       "and the audit left as they were")
+        _say(progress, "partial run: kernels.json, the umbrella header and __init__ list the new "
+                       "kernels next to the others; the audit (audit.json, AUDIT.md) is rewritten "
+                       "by a full run only")
     return files
 
 
@@ -516,6 +695,7 @@ def check(out: Path, progress=None, jobs: int | None = None) -> list[str]:
     if not out.is_dir():
         raise PipelineError(f"nothing to check: {out} is not a folder (run 'slamjac generate')")
     names = list(families())
+    check_templates(names)
     outputs, audit_files = build_outputs(names, True, jobs, progress)
     fresh = render_files([outputs[n] for n in names], audit_files)
     stale = []

@@ -20,7 +20,14 @@ from ..series import FLOAT_SERIES_TOLERANCE
 from .ir import ANONYMOUS_TEMPORARY, Assignment, KernelIR, Output
 from .printers import CppPrinter, PythonPrinter, horner
 
-TEMPLATE_DIR = Path(__file__).resolve().parents[2] / "templates"
+# The templates: slamjac/templates/ inside an installed package (package data, see
+# pyproject.toml), else templates/ at the root of the source tree this file belongs to.
+_PACKAGE = Path(__file__).resolve().parents[1]
+TEMPLATE_DIR = next((d for d in (_PACKAGE / "templates", _PACKAGE.parent / "templates") if d.is_dir()),
+                    _PACKAGE.parent / "templates")
+# What every run reads (a family's EXTRA_TEMPLATES come on top); driver.check_templates
+# looks for them before any derivation.
+CORE_TEMPLATES = ("cpp/kernel.h.j2", "cpp/umbrella.h.j2", "python/family.py.j2", "python/__init__.py.j2")
 
 
 # What every kernel does with non-finite inputs (py_tests/test_hardening_bad_input.py
@@ -35,8 +42,9 @@ ROTATION_DRIFT = (" A rotation input slightly off orthonormal (an estimator's dr
 
 
 def template_dir() -> Path:
-    """templates/ of the repository, or the folder SLAMJAC_TEMPLATES names (to try out
-    an edited template set without touching the repository)."""
+    """The folder SLAMJAC_TEMPLATES names (to try out an edited template set without
+    touching the repository), else the installed package's templates or the source tree's
+    templates/ (TEMPLATE_DIR)."""
     return Path(os.environ.get("SLAMJAC_TEMPLATES") or TEMPLATE_DIR)
 
 _CPP_MATH = ("sqrt", "sin", "cos", "tan", "acos", "asin", "atan", "atan2", "exp", "log")
