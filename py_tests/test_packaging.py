@@ -422,7 +422,8 @@ def test_the_installed_generator_runs_from_its_own_files(venv, tmp_path):
     where = subprocess.run([str(venv / "bin" / "python"), "-c", code], cwd=tmp_path, capture_output=True,
                            text=True, timeout=60, env={k: v for k, v in os.environ.items() if k != "PYTHONPATH"})
     package, templates, derive = where.stdout.split("\n")[:3]
-    assert Path(package).is_relative_to(venv) and Path(templates).is_relative_to(venv), where.stdout
+    assert Path(package).is_relative_to(venv), where.stdout
+    assert Path(templates) == Path(package).parent / "templates", where.stdout
     assert derive == "None", derive                      # the wheel installs no package named derive
 
 
@@ -438,6 +439,12 @@ def test_the_installed_queries_and_errors(venv, tmp_path):
         proc = _installed(venv, elsewhere, command, "--json")
         assert proc.returncode == 0, proc.stderr
         assert proc.stdout == (GENERATED / name).read_text(encoding="utf-8"), command
+    # the installed templates: a partial run gives the committed family's files
+    proc = _installed(venv, elsewhere, "generate", "--only", "quaternion", "--quiet", "--out", "plain")
+    assert proc.returncode == 0, proc.stderr
+    quaternion = [f"cpp/include/{k['cpp_header']}" for k in KERNELS if k["family"] == "quaternion"]
+    for rel in quaternion + ["python/slamjac_kernels/quaternion.py"]:
+        assert (elsewhere / "plain" / rel).read_bytes() == (GENERATED / rel).read_bytes(), rel
     # SLAMJAC_TEMPLATES still chooses the templates: an edited set shows in the output …
     templates = tmp_path / "templates"
     shutil.copytree(REPO / "templates", templates)
