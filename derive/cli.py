@@ -73,8 +73,8 @@ def _read_output_file(folder: Path, name: str) -> str:
     try:
         return path.read_text(encoding="utf-8")
     except FileNotFoundError:
-        hint = (" (a partial run writes no audit; run a full 'slamjac generate', or use --fresh)"
-                if name == "audit.json" else " (not a slamjac output folder?; --fresh derives instead)")
+        hint = (" (a partial run writes no audit: run a full 'slamjac generate', or use --fresh)"
+                if name == "audit.json" else f" ({folder} is not a slamjac output folder; --fresh derives instead)")
         raise UsageError(f"{path} not found{hint}") from None
     except (OSError, UnicodeError) as exc:
         raise UsageError(f"cannot read {path}: {getattr(exc, 'strerror', None) or exc}") from None
