@@ -120,9 +120,11 @@ def test_cached_and_uncached_output_are_byte_identical(tmp_path):
     assert not (tmp_path / "unused").exists(), "--no-cache wrote a cache"
     a, b, c = (_files(tmp_path / d) for d in ("miss", "hit", "fresh"))
     assert a and a == b == c
-    # and equal to the committed files of that family
+    # and the family's own files equal the committed ones (the index files and the marker
+    # of a new folder list this family only)
     committed = _files(REPO / "generated")
-    assert {k: v for k, v in committed.items() if k in a} == a
+    own = {k: v for k, v in a.items() if f"/{SMALL}" in k}
+    assert own and {k: committed[k] for k in own} == own
 
 
 def test_an_unreadable_entry_is_a_miss(tmp_path):

@@ -25,7 +25,9 @@ import pytest
 
 REPO = Path(__file__).resolve().parents[1]
 GENERATED = REPO / "generated"
-TIMEOUT = 600      # a full generate takes ~45 s alone, several times that on a loaded machine
+# A safety net only (≥ 10× the expected time): a full generate from scratch takes 45–110 s
+# alone on this kind of machine, several times that on a loaded one.
+TIMEOUT = 3600
 
 
 def _env(hashseed=None):
@@ -83,9 +85,12 @@ def background(tmp_path_factory):
     root = tmp_path_factory.mktemp("cli")
     bg = _Background()
     bg.outs = {seed: root / f"seed{seed}" for seed in (0,)}
+    # The one full generation of this file (through the session's derivation cache, which
+    # it fills for the files after it: conftest.py). `check` runs after it, from the cache;
+    # determinism across hash seeds and -j is proved without the cache, on a subset of the
+    # families (test_hardening_generator.py), and from scratch by CI's `check --no-cache`.
     for seed, out in bg.outs.items():
         bg.start(("generate", seed), "generate", "--out", out, hashseed=seed)
-    bg.start("check", "check")
     bg.start("proc", "generate", "--out", "/proc/x")
     blocker = root / "a_file"
     blocker.write_text("I am a file\n", encoding="utf-8")
@@ -130,8 +135,8 @@ def test_generate_writes_the_documented_layout(two_generations):
     assert not leftovers, leftovers
 
 
-def test_check_passes_on_the_committed_tree(background):
-    proc = background.result("check")
+def test_check_passes_on_the_committed_tree(two_generations):
+    proc = run("check")
     assert proc.returncode == 0, _describe(proc)
     assert "Traceback" not in proc.stderr
 
@@ -299,7 +304,7 @@ def test_list_and_audit_fresh_derive(tmp_path, monkeypatch, capsys):
     listing, report = _hand_made_output(tmp_path / "out")
     calls = []
 
-    def fake_build_outputs(names, with_audit, jobs=None, progress=None):
+    def fake_build_outputs(names, with_audit, jobs=None, progress=None, use_cache=True):
         calls.append((list(names), with_audit, jobs))
         outputs = {name: driver.FamilyOutput(name, listing=listing if k == 0 else []) for k, name in enumerate(names)}
         audit = {Path("audit.json"): json.dumps(report) + "\n"} if with_audit else {}

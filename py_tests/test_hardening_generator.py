@@ -31,7 +31,7 @@ from derive.codegen import driver
 
 REPO = Path(__file__).resolve().parents[1]
 GENERATED = REPO / "generated"
-TIMEOUT = 900          # a full run on a loaded 2-core machine
+TIMEOUT = 3600         # a safety net (≥ 10× a full run from scratch on a slow machine)
 KERNELS = json.loads((GENERATED / "kernels.json").read_text(encoding="utf-8"))
 FAMILIES = list(dict.fromkeys(k["family"] for k in KERNELS))
 SMALLEST = min(FAMILIES, key=lambda f: sum(k["family"] == f for k in KERNELS))
@@ -141,13 +141,16 @@ def test_progress_lines_name_every_family_and_its_audit(parallel_run):
     total = len(FAMILIES) + sum(driver.AUDIT_PARTS.values())   # a job per family and per audit slice
     assert len(steps) == total, proc.stderr
     assert sorted(int(line.split("[")[1].split("/")[0]) for line in steps) == list(range(1, total + 1))
+    # (a job the session's derivation cache holds says "from the cache" instead of its time)
     for fam in FAMILIES:
         n = sum(k["family"] == fam for k in KERNELS)
-        assert any(f"] {fam}: {n} kernels derived in " in line and line.endswith(" s") for line in steps), fam
+        assert any(re.search(rf"\] {fam}: {n} kernels (derived in \d+\.\d s|from the cache)($|;)", line)
+                   for line in steps), fam
     for fam in audited:
         # all its formulas, in one job or in parts ("audit of imu (part 1/2): 34 formulas in …")
         counts = [int(m.group(1)) for line in steps
-                  for m in re.finditer(rf"audit of {fam}(?: \(part \d+/\d+\))?: (\d+) formulas in \d+\.\d s", line)]
+                  for m in re.finditer(rf"audit of {fam}(?: \(part \d+/\d+\))?: (\d+) formulas "
+                                       rf"(?:in \d+\.\d s|from the cache)", line)]
         assert counts and sum(counts) == len(notes.families()[fam].FORMULAS), (fam, proc.stderr)
     assert "\r" not in proc.stderr and "\x1b" not in proc.stderr     # no bar in a log
     assert proc.stderr.rstrip().splitlines()[-1].startswith("slamjac: wrote ")
@@ -174,17 +177,23 @@ def _without_family(out: Path, family: str) -> None:
         (out / rel).write_text("".join(kept), encoding="utf-8")
 
 
+# Determinism, derived from scratch (--no-cache) on a representative subset: reprojection
+# (its derivation strategies include reverse mode), relative_pose (Lie-group rule, series
+# functions, branches) and the smallest family, removed first so the run must add it back.
+DETERMINISM_SUBSET = list(dict.fromkeys([FAMILIES[0], "relative_pose", SMALLEST]))
+
+
 @pytest.mark.parametrize("hashseed,jobs", [(1, 1), (31337, 2)])
 def test_partial_run_reproduces_the_committed_files(copy_of_generated, hashseed, jobs):
-    # Regenerating two families in place (-j 1 and -j 2, two hash seeds), one of which the
-    # folder does not have yet: the folder is the committed tree again (kernels.json, the
-    # umbrella header, __init__ and the marker list the new family at its place), and the
-    # user's files are untouched.
-    two = [FAMILIES[0], SMALLEST] if SMALLEST != FAMILIES[0] else FAMILIES[:2]
+    # Regenerating three families in place from scratch (-j 1 and -j 2, two hash seeds),
+    # one of which the folder does not have yet: the folder is the committed tree again
+    # (kernels.json, the umbrella header, __init__ and the marker list the new family at
+    # its place), and the user's files are untouched.
     _without_family(copy_of_generated, SMALLEST)
     assert differing(tree(copy_of_generated), tree(GENERATED)) != []
     user = add_user_files(copy_of_generated)
-    proc = run("generate", "--only", *two, "-j", jobs, "--out", copy_of_generated, hashseed=hashseed)
+    proc = run("generate", "--only", *DETERMINISM_SUBSET, "-j", jobs, "--no-cache",
+               "--out", copy_of_generated, hashseed=hashseed)
     assert proc.returncode == 0, describe(proc)
     assert "audit (audit.json, AUDIT.md) is rewritten by a full run only" in proc.stderr
     after = tree(copy_of_generated)
@@ -315,7 +324,7 @@ def _half_then(exc):
     return write_tree
 
 
-def _fake_outputs(names, with_audit, jobs=1, progress=None):
+def _fake_outputs(names, with_audit, jobs=1, progress=None, use_cache=True):
     """build_outputs without the derivation: every family's committed files, altered."""
     outputs = {}
     for name in names:

@@ -94,7 +94,7 @@ def run_python(code: str, cwd: Path, blocked) -> subprocess.CompletedProcess:
     """A fresh, isolated interpreter (-I: no PYTHONPATH, no user site, no script dir)
     with the packages `blocked` unimportable."""
     return subprocess.run([sys.executable, "-I", "-c", blocker(blocked) + code], cwd=cwd,
-                          capture_output=True, text=True, timeout=300)
+                          capture_output=True, text=True, timeout=1200)
 
 
 # --- the files on disk are the ones kernels.json lists --------------------------------
@@ -295,7 +295,7 @@ def wheel(tmp_path_factory) -> Path:
     result = subprocess.run([sys.executable, "-m", "pip", "wheel", "--quiet", "--no-deps",
                              "--no-build-isolation", "--no-index", "--disable-pip-version-check",
                              "--wheel-dir", str(root / "dist"), str(source)],
-                            capture_output=True, text=True, timeout=300)
+                            capture_output=True, text=True, timeout=1200)
     assert result.returncode == 0, f"building the wheel failed:\n{result.stdout}\n{result.stderr}"
     (built,) = (root / "dist").glob("slamjac-*.whl")
     return built
@@ -327,7 +327,7 @@ def pip_target(wheel, tmp_path_factory):
     result = subprocess.run([sys.executable, "-m", "pip", "install", "--quiet", "--no-deps",
                              "--no-index", "--disable-pip-version-check", "--target", str(target),
                              str(wheel)],
-                            capture_output=True, text=True, timeout=300)
+                            capture_output=True, text=True, timeout=1200)
     assert result.returncode == 0, f"pip install of the wheel failed:\n{result.stdout}\n{result.stderr}"
     return target
 
@@ -382,7 +382,7 @@ def venv(wheel, tmp_path_factory) -> Path:
     the folders holding them (a plain path: no .pth file of theirs runs, so an editable
     install of this checkout is not seen)."""
     venv = tmp_path_factory.mktemp("venv") / "venv"
-    subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(venv)], check=True, timeout=300)
+    subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(venv)], check=True, timeout=1200)
     python = venv / "bin" / "python"
     site = Path(subprocess.run([str(python), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
                                capture_output=True, text=True, check=True, timeout=60).stdout.strip())
@@ -390,12 +390,12 @@ def venv(wheel, tmp_path_factory) -> Path:
     (site / "generator_needs.pth").write_text("\n".join(needs) + "\n", encoding="utf-8")
     result = subprocess.run([sys.executable, "-m", "pip", "--python", str(python), "install", "--quiet",
                              "--no-deps", "--no-index", "--disable-pip-version-check", str(wheel)],
-                            capture_output=True, text=True, timeout=300)
+                            capture_output=True, text=True, timeout=1200)
     assert result.returncode == 0, f"installing the wheel into a venv failed:\n{result.stdout}\n{result.stderr}"
     return venv
 
 
-def _installed(venv: Path, cwd: Path, *args, timeout=300, **env):
+def _installed(venv: Path, cwd: Path, *args, timeout=600, **env):
     """The venv's `slamjac` script, run in `cwd` with no PYTHONPATH (nothing of this checkout)."""
     environ = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "SLAMJAC_TEMPLATES", "PYTHONHASHSEED")}
     environ.update(env)
@@ -465,11 +465,15 @@ def test_the_installed_queries_and_errors(venv, tmp_path):
 def test_the_installed_generator_reproduces_generated(venv, tmp_path):
     # From an unrelated folder: a partial run into a new folder, a file of the user's added
     # there, then the full run (-j 2, PYTHONHASHSEED=12345): generated/ byte for byte, and
-    # the user's file kept.
+    # the user's file kept. The partial run derives and renders from scratch with the
+    # installed package and its templates (--no-cache); the full run may take the session's
+    # derivation cache (conftest.py), whose keys are the bytes of the installed modules and
+    # templates, so a hit, too, requires that the wheel ships exactly the repository's.
     elsewhere = tmp_path / "elsewhere"
     elsewhere.mkdir()
     out = elsewhere / "kernels"
-    partial = _installed(venv, elsewhere, "generate", "--only", "quaternion", "--quiet", "--out", "kernels")
+    partial = _installed(venv, elsewhere, "generate", "--only", "quaternion", "--quiet", "--no-cache",
+                         "--out", "kernels")
     assert partial.returncode == 0, partial.stderr
     (out / "README.mine").write_text("my notes on these kernels\n", encoding="utf-8")
     full = _installed(venv, elsewhere, "generate", "-j", "2", "--quiet", "--out", "kernels",

@@ -5,7 +5,11 @@
 # generated header compiled alone with g++ and clang++ at -Wconversion for float and double.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+# Each stage's wall time, printed as one summary line at the end (and by .ci/run).
+stage_names=(); stage_seconds=(); stage_start=$(date +%s)
+stage_done() { stage_names+=("$1"); stage_seconds+=($(( $(date +%s) - stage_start ))); stage_start=$(date +%s); }
 bash scripts/install.sh --test
+stage_done install
 # everything below runs in the venv install.sh made (its python3, pytest and slamjac)
 venv="${SLAMJAC_VENV:-.venv}"
 export VIRTUAL_ENV="$(cd "$venv" && pwd)"
@@ -16,9 +20,11 @@ python="$VIRTUAL_ENV/bin/python3"
 
 echo "== Python tests (pytest)"
 python3 -m pytest py_tests -q   # exits non-zero on failure, and 5 if it collected nothing
+stage_done pytest
 
 echo "== generated Python under the oldest NumPy pyproject.toml admits (tests marked numpy_only)"
 PYTHON="$python" bash scripts/test_numpy_floor.sh
+stage_done numpy-floor
 
 # -- CMake options of the test builds ------------------------------------------------
 # The C++ tests and the Ceres examples are opt-in (a plain configure needs only Eigen):
@@ -30,14 +36,23 @@ echo "== C++ tests (CMake + GoogleTest + ctest)"
 build_dir="${SLAMJAC_BUILD_DIR:-build}"
 cmake -S . -B "$build_dir" -DCMAKE_BUILD_TYPE=Release "${cmake_test_options[@]}" -DPython3_EXECUTABLE="$python" >/dev/null
 cmake --build "$build_dir" -j "$jobs"
+stage_done c++-build
 ctest --test-dir "$build_dir" --output-on-failure --no-tests=error -j "$jobs"
+stage_done ctest
 
 echo "== C++ tests under -fsanitize=address,undefined (-O1)"
 asan_dir="${SLAMJAC_ASAN_BUILD_DIR:-${build_dir}-asan}"
 cmake -S . -B "$asan_dir" -DCMAKE_BUILD_TYPE=Release -DSLAMJAC_SANITIZE=ON "${cmake_test_options[@]}" -DPython3_EXECUTABLE="$python" >/dev/null
 cmake --build "$asan_dir" -j "$jobs"
+stage_done sanitizer-build
 ASAN_OPTIONS="detect_leaks=1:abort_on_error=1" UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1" \
   ctest --test-dir "$asan_dir" --output-on-failure --no-tests=error -j "$jobs"
+stage_done sanitizer-ctest
 
 echo "== generated headers: g++ and clang++, float and double, -Wall -Wextra -Wpedantic -Wconversion -Werror"
 python3 scripts/check_generated_cpp.py --cxx g++ --cxx clang++ -j "$jobs"
+stage_done header-compiles
+
+summary=""
+for k in "${!stage_names[@]}"; do summary+="${stage_names[$k]} ${stage_seconds[$k]} s, "; done
+echo "== stage times: ${summary%, }"

@@ -374,7 +374,7 @@ def build_outputs(names: list[str], with_audit: bool, jobs: int | None = None, p
         if isinstance(hit, JobResult):
             report(job, hit, cached=True)
     todo = [job for job in work if job not in results]
-    if jobs <= 1:
+    if jobs <= 1 or not todo:
         for job in todo:
             report(*_run_job((job, with_audit)))
     else:
