@@ -68,8 +68,23 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"slamjac: error: {message}\n")
 
 
+class _Version(argparse.Action):
+    """--version: the version and the hash of the sources (derive/provenance.py), computed
+    only when asked for."""
+
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, default=argparse.SUPPRESS, help=None):
+        super().__init__(option_strings, dest=dest, default=default, nargs=0, help=help)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        from .provenance import provenance
+        sys.stdout.write(provenance() + "\n")
+        parser.exit(0)
+
+
 def _parser() -> argparse.ArgumentParser:
     p = _Parser(prog="slamjac", description="Derive, audit and generate SLAM error kernels.")
+    p.add_argument("--version", action=_Version,
+                   help="print the version and the hash of the sources generation reads, and exit")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
     g = sub.add_parser("generate", help="derive, audit and emit everything")
     g.add_argument("--out", type=Path, default=DEFAULT_OUT, help="output folder (default: generated)")

@@ -30,6 +30,7 @@ import jinja2
 
 from ..errors import families
 from ..kernel import KernelSpec, derive
+from .. import provenance
 from . import ir as ir_mod
 from .opcount import count_for
 from .render import (kernel_context, render_cpp_header, render_extra, render_python_init,
@@ -377,7 +378,9 @@ def kernel_listing(results: list[FamilyResult]) -> list[dict]:
 def render_files(outputs: list, audit_files: dict | None = None, with_audit: bool = False) -> dict[Path, str]:
     """Every output file: the families' own (in the order given) and the index files over
     them; the audit's files when given (or, with_audit, computed here). `outputs` may
-    also be FamilyResults of build_family (rendered here)."""
+    also be FamilyResults of build_family (rendered here). The provenance line is put in
+    here, over all files at once (provenance.stamp): `generate` and `check` both see it,
+    and nothing rendered per family holds it."""
     outputs = [_rendered(o) if isinstance(o, FamilyResult) else o for o in outputs]
     if with_audit and audit_files is None:
         audit_files = _audit_files()
@@ -391,7 +394,7 @@ def render_files(outputs: list, audit_files: dict | None = None, with_audit: boo
     files[PY_ROOT / "__init__.py"] = render_python_init([o.name for o in outputs])
     files[Path("kernels.json")] = json.dumps(listing, indent=2, ensure_ascii=False) + "\n"
     files.update(audit_files or {})
-    return files
+    return provenance.stamp(files, provenance.provenance())
 
 
 def _check_writable(out: Path) -> None:
