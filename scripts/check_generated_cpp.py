@@ -3,10 +3,13 @@
 each compiler given (default: g++ and clang++) at the strictest warning level the
 project promises: -Wall -Wextra -Wpedantic -Wconversion -Werror, C++17.
 
--fsyntax-only instantiates the templates (taking a kernel's address odr-uses it) without
-generating code, so this costs about a second per header and compiler. The list of
-headers comes from generated/kernels.json (one header per kernel) plus the umbrella
-header, so a new family is covered without touching this script.
+-fsyntax-only instantiates the templates without generating code, so this costs about a
+second per header and compiler. Each kernel is instantiated by two calls with plain Eigen
+arguments (every Jacobian requested): one naming the scalar type (Kernel<float>(…)) and
+one deducing it. The list of headers comes from generated/kernels.json (one header per
+kernel) plus the umbrella header, so a new family is covered without touching this
+script. (The other argument forms — Map, blocks, nullptr, expressions — are compiled by
+cpp_tests/test_call_forms.cpp, also at -Wconversion by py_tests/test_cpp_call_forms.py.)
 
 Usage: python3 scripts/check_generated_cpp.py [--cxx g++ --cxx clang++] [--gen generated]
 Exit 1 naming every header × compiler × scalar that failed.
@@ -40,6 +43,28 @@ def eigen_include() -> str:
     return "/usr/include/eigen3"
 
 
+def _type(shape, kind: str, scalar: str) -> str:
+    if kind == "quaternion":
+        return f"Eigen::Quaternion<{scalar}>"
+    if not shape:
+        return scalar
+    rows, cols = (list(shape) + [1])[:2]
+    return f"Eigen::Matrix<{scalar}, {rows}, {cols}>"
+
+
+def instantiation(k: dict, scalar: str, tag: str) -> str:
+    """A function that calls kernel `k` twice (explicit and deduced scalar) with plain
+    arguments and every optional output requested: both instantiate its whole body."""
+    params = [f"const {_type(i['shape'], i['kind'], scalar)}& {i['name']}" for i in k["inputs"]]
+    optional = [o for o in k["outputs"] if o["role"] != "residual"]
+    params += [f"{_type(o['shape'], o['kind'], scalar)}* {o['name']}" for o in optional]
+    args = ", ".join([i["name"] for i in k["inputs"]] + [o["name"] for o in optional])
+    return (f"[[maybe_unused]] static void {tag}_{k['name']}_{scalar}({', '.join(params)}) {{\n"
+            f"  (void)slamjac::{k['name']}<{scalar}>({args});\n"
+            f"  (void)slamjac::{k['name']}({args});\n"
+            f"}}")
+
+
 def translation_units(kernels: list[dict]) -> dict[str, str]:
     """{header: source} — the header included twice (#pragma once) and every kernel it
     defines instantiated for each scalar type."""
@@ -47,11 +72,8 @@ def translation_units(kernels: list[dict]) -> dict[str, str]:
     for k in kernels:
         lines = units.setdefault(k["cpp_header"], [f'#include "{k["cpp_header"]}"'] * 2)
         for scalar in SCALARS:
-            lines.append(f"[[maybe_unused]] static auto* const use_{k['name']}_{scalar} = "
-                         f"&slamjac::{k['name']}<{scalar}>;")
-    umbrella = ['#include "slamjac/slamjac.h"'] + [
-        f"[[maybe_unused]] static auto* const all_{k['name']}_{s} = &slamjac::{k['name']}<{s}>;"
-        for k in kernels for s in SCALARS]
+            lines.append(instantiation(k, scalar, "use"))
+    umbrella = ['#include "slamjac/slamjac.h"'] + [instantiation(k, s, "all") for k in kernels for s in SCALARS]
     units["slamjac/slamjac.h"] = umbrella
     return {h: "\n".join(lines) + "\n" for h, lines in units.items()}
 

@@ -71,12 +71,15 @@ def _names(ir: KernelIR, lang: str) -> dict[sp.Symbol, str]:
             # Eigen stores x, y, z, w: read through the named accessors, never coeffs().
             names[sym] = f"{inp}.{'wxyz'[index[0]]}()"
         elif lang == "cpp":
-            names[sym] = f"{inp}({', '.join(str(i) for i in index)})"
+            # the input as read (cpp_argument): the argument itself, or its evaluation
+            names[sym] = f"{cpp_local(inp)}({', '.join(str(i) for i in index)})"
         else:
             names[sym] = f"{inp}_{'_'.join(str(i) for i in index)}"
     for a in ir.assignments:
         names[a.target] = _local_name(a.target)
     reserved = {inp.name for inp in ir.spec.inputs} | {o.name for o in ir.outputs}
+    if lang == "cpp":
+        reserved |= {n for inp in ir.spec.inputs for n in (cpp_local(inp.name), cpp_template_name(inp.name))}
     locals_ = [names[a.target] for a in ir.assignments]
     if lang == "python":
         locals_ += [names[s] for s, (_, index) in ir.inputs.items() if index]
@@ -90,21 +93,54 @@ def _names(ir: KernelIR, lang: str) -> dict[sp.Symbol, str]:
 class Body:
     lines: list[str]
     functions: list[str]       # C++ math functions used (for using-declarations)
+    inputs_read: frozenset = frozenset()   # the inputs the body reads
+
+
+def cpp_local(name: str) -> str:
+    """The C++ body's name for an Eigen matrix or vector input `name` as it is read."""
+    return f"{name}_"
+
+
+def cpp_template_name(name: str) -> str:
+    """The template parameter that is the C++ type of input `name`'s argument."""
+    return f"{name}_Type"
+
+
+def cpp_argument(name: str, kind: str, shape) -> dict:
+    """How a C++ kernel takes input `name` (see templates/cpp/arguments.h.j2).
+
+    Scalars are `const Scalar&`, not deduced (0.5 converts). A quaternion is any
+    `Eigen::QuaternionBase` of Scalar (Quaternion, Map<Quaternion>); the body reads it by
+    name. A matrix or vector is any `Eigen::MatrixBase` of Scalar and of the right size
+    (Matrix, Map, block, column, segment, transpose, expression), read through
+    `detail::ReadMatrix/ReadVector` into `cpp_local(name)`: the argument itself when its
+    coefficients are in memory, else its evaluation. Keys: `template` (the type parameter,
+    None for a scalar), `param` (the parameter's type), `check` and `message` (the
+    static_assert, None for a scalar), `read` (the line binding the local, None when the
+    body reads the parameter itself)."""
+    if not shape:
+        return {"template": None, "param": "const detail::NotDeduced<Scalar>&", "check": None,
+                "message": None, "read": None}
+    t = cpp_template_name(name)
+    if kind == "quaternion":
+        return {"template": t, "param": f"const Eigen::QuaternionBase<{t}>&",
+                "check": f"detail::IsQuaternionInput<{t}, Scalar>::value",
+                "message": f"{name}: expected an Eigen quaternion (Quaternion, Map) of the kernel's Scalar",
+                "read": None}
+    if len(shape) == 1:
+        return {"template": t, "param": f"const Eigen::MatrixBase<{t}>&",
+                "check": f"detail::IsVectorInput<{t}, Scalar, {shape[0]}>::value",
+                "message": f"{name}: expected an Eigen vector of {shape[0]} entries of the kernel's Scalar",
+                "read": f"const auto& {cpp_local(name)} = detail::ReadVector<{shape[0]}>({name});"}
+    return {"template": t, "param": f"const Eigen::MatrixBase<{t}>&",
+            "check": f"detail::IsMatrixInput<{t}, Scalar, {shape[0]}, {shape[1]}>::value",
+            "message": f"{name}: expected a {shape[0]}x{shape[1]} Eigen matrix of the kernel's Scalar",
+            "read": f"const auto& {cpp_local(name)} = detail::ReadMatrix<{shape[0]}, {shape[1]}>({name});"}
 
 
 def _series_terms_by_scalar(fn) -> tuple[tuple, tuple]:
     """A series function's Taylor coefficients for double (and any other Scalar) and for float."""
     return fn.series_coefficients(), fn.series_coefficients(FLOAT_SERIES_TOLERANCE)
-
-
-def _has_float_series(ir: KernelIR) -> bool:
-    """Whether the C++ body picks a shorter series for float (it then needs <type_traits>)."""
-    for a in ir.assignments:
-        if a.kind == "series":
-            full, short = _series_terms_by_scalar(a.function)
-            if len(short) < len(full):
-                return True
-    return False
 
 
 def _functions_used(ir: KernelIR) -> list[str]:
@@ -287,7 +323,13 @@ def cpp_body(ir: KernelIR) -> Body:
 
 
     _walk(ir.blocks, 1, assignment, output, block)
-    return Body(lines, _functions_used(ir))
+    return Body(lines, _functions_used(ir), _inputs_read(ir))
+
+
+def _inputs_read(ir: KernelIR) -> frozenset:
+    exprs = [a.expr for a in ir.assignments] + [e for o in ir.outputs for row in o.entries for e in row]
+    symbols = set().union(*(sp.sympify(e).free_symbols for e in exprs)) if exprs else set()
+    return frozenset(ir.inputs[s][0] for s in symbols if s in ir.inputs)
 
 
 def python_body(ir: KernelIR) -> Body:
@@ -450,6 +492,7 @@ def kernel_context(ir: KernelIR) -> dict:
         inputs.append({
             "name": inp.name, "kind": inp.kind, "shape": list(inp.shape), "doc": inp.doc,
             "cpp_type": _cpp_type(inp.shape, inp.kind),
+            "cpp": cpp_argument(inp.name, inp.kind, inp.shape),
             "py_shape": "(..., " + ", ".join(str(s) for s in inp.shape) + ")" if inp.shape else "(...)",
             "retraction": ", ".join(retractions) if retractions else "none (not differentiated)",
         })
@@ -472,8 +515,9 @@ def kernel_context(ir: KernelIR) -> dict:
         "non_finite": NON_FINITE + (ROTATION_DRIFT if any(i.kind == "rotation" for i in spec.inputs) else ""),
         "op_count": ir.op_count, "inputs": inputs, "outputs": outputs,
         "residual": next(o for o in outputs if o["is_residual"]),
+        # the input whose Eigen type gives Scalar when the call does not name it
+        "scalar_from": next((i["cpp"]["template"] for i in inputs if i["cpp"]["template"]), None),
         "needs_geometry": any(inp.kind == "quaternion" for inp in spec.inputs) or bool(output_kinds),
-        "needs_type_traits": _has_float_series(ir),
         "value_outputs": [o for o in outputs if o["role"] == "value"],
         "jacobians": [o for o in outputs if o["role"] == "jacobian"],
         "optional": [o for o in outputs if o["role"] != "residual"],
@@ -492,7 +536,11 @@ def render_cpp_header(ir: KernelIR) -> str:
     env.filters["wrap"] = wrap
     body = cpp_body(ir)
     ctx = kernel_context(ir)
-    return env.get_template("cpp/kernel.h.j2").render(k=ctx, body=body.lines, functions=body.functions)
+    if ctx["scalar_from"] is None:
+        raise SpecError(f"kernel {ir.spec.name}: a C++ kernel needs a matrix, vector or quaternion "
+                        f"input (its Scalar is deduced from one)")
+    return env.get_template("cpp/kernel.h.j2").render(k=ctx, body=body.lines, functions=body.functions,
+                                                      inputs_read=body.inputs_read)
 
 
 def render_python_module(family: str, irs: list[KernelIR], summary: str) -> str:

@@ -27,8 +27,8 @@ int main() {
   const Eigen::Vector2d p(372.0, 259.0);
   const Eigen::Vector4d K(500.0, 400.0, 320.0, 240.0);
   Eigen::Matrix<double, 2, 3> J_point;
-  // An explicit nullptr cannot deduce Scalar: name it, <double>.
-  const Eigen::Vector2d e = slamjac::ReprojectionErrorSe3Left<double>(R, t, X, p, K, nullptr, &J_point);
+  // nullptr skips J_pose; Scalar (double) comes from the Eigen arguments.
+  const Eigen::Vector2d e = slamjac::ReprojectionErrorSe3Left(R, t, X, p, K, nullptr, &J_point);
   Expect("e[0]", e(0), 2.0);
   Expect("e[1]", e(1), -1.0);
   Expect("J_point[0,0]", J_point(0, 0), -125.0);
