@@ -155,6 +155,19 @@ DIR, else as above, else the copy that came with slamjac); --fresh derives inste
 'slamjac' alone prints this help (exit 0). docs/command-line.md has the details."""
 
 
+class _Version(argparse.Action):
+    """--version: the version and the hash of the sources (derive/provenance.py), computed
+    only when asked for."""
+
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, default=argparse.SUPPRESS, help=None):
+        super().__init__(option_strings, dest=dest, default=default, nargs=0, help=help)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        from .provenance import provenance
+        sys.stdout.write(provenance() + "\n")
+        parser.exit(0)
+
+
 def _jobs_option(parser, what: str) -> None:
     parser.add_argument("-j", "--jobs", type=_jobs, default=None, metavar="N",
                         help=f"{what} in N parallel processes (default: the CPUs available, at "
@@ -171,6 +184,8 @@ def _no_cache_option(parser) -> None:
 def _parser() -> argparse.ArgumentParser:
     p = _Parser(prog="slamjac", description="Derive, audit and generate SLAM error kernels.",
                 epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--version", action=_Version,
+                   help="print the version and the hash of the sources generation reads, and exit")
     sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     g = sub.add_parser("generate", help="derive, audit and emit everything (or --only some families)",
                        description="Derive, audit and emit every kernel, or --only some.")

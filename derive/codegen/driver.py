@@ -31,6 +31,7 @@ import jinja2
 
 from ..errors import families
 from ..kernel import KernelSpec, derive
+from .. import provenance
 from . import ir as ir_mod
 from .opcount import count_for
 from .render import (CORE_TEMPLATES, kernel_context, render_cpp_header, render_extra,
@@ -445,7 +446,10 @@ def render_files(outputs: list, audit_files: dict | None = None, with_audit: boo
     A partial run passes the folder it updates as `previous`: the index files then list
     the families given with their new entries and every other family of previous's
     kernels.json as it was, in the notes' order (a family no longer in derive/ last), and
-    the marker lists what previous's did as well as the new files."""
+    the marker lists what previous's did as well as the new files.
+
+    The provenance line is put in here, over all files at once (provenance.stamp):
+    `generate` and `check` both see it, and nothing rendered per family holds it."""
     outputs = [_rendered(o) if isinstance(o, FamilyResult) else o for o in outputs]
     if with_audit and audit_files is None:
         audit_files = _audit_files()
@@ -477,7 +481,7 @@ def render_files(outputs: list, audit_files: dict | None = None, with_audit: boo
     files.update(audit_files or {})
     written = set(files) | (previous.written if previous is not None else set())
     files[MARKER] = marker_text(written)
-    return files
+    return provenance.stamp(files, provenance.provenance())
 
 
 # --- the output folder: what slamjac wrote there, and everything else ------------------------
