@@ -5,7 +5,7 @@ the suite starts from an empty cache (what it proves does not depend on what a d
 generated before) and leaves no entries in the work tree. Within the session, every
 `generate`/`check` after the first reuses the derivations of the jobs it shares with
 earlier ones; a test that proves something about derivation itself (determinism across
-hash seeds and -j) passes --no-cache.
+hash seeds and -j) passes --no-cache. With pytest-xdist the workers share one cache.
 """
 
 from __future__ import annotations
@@ -17,7 +17,13 @@ import pytest
 
 @pytest.fixture(scope="session", autouse=True)
 def _session_derivation_cache(tmp_path_factory):
-    folder = tmp_path_factory.mktemp("derivation-cache")
+    # Under pytest-xdist (scripts/test.sh: -n, one worker per CPU) the workers' temporary
+    # folders share a parent: they share one cache there (entries are written atomically).
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        folder = tmp_path_factory.getbasetemp().parent / "derivation-cache"
+        folder.mkdir(exist_ok=True)
+    else:
+        folder = tmp_path_factory.mktemp("derivation-cache")
     old = os.environ.get("SLAMJAC_CACHE_DIR")
     os.environ["SLAMJAC_CACHE_DIR"] = str(folder)
     yield folder

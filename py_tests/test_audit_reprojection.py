@@ -44,14 +44,28 @@ ENTRY_KEYS = {"index", "notes", "derived", "max_abs_diff"}
 EVIDENCE_KEYS = {"symbolic_zero", "samples", "max_abs_diff"}
 
 
+def _this_family():
+    return audit.merge_audits([audit.audit_family("reprojection")])
+
+
 @pytest.fixture(scope="module")
 def report():
-    return audit.run_audit()
+    """A report audited now, of this family only: the pins, and the report's rendering and
+    determinism (every family's audit is derived afresh once per session by the full
+    generation of test_cli.py, compared there with the committed audit.json)."""
+    return _this_family()
+
+
+@pytest.fixture(scope="module")
+def committed():
+    """generated/audit.json, every family's findings: what the contract tests check is
+    the shipped file (test_cli.py and CI's `check --no-cache` prove it is a fresh audit)."""
+    return json.loads((ROOT / "generated" / "audit.json").read_text(encoding="utf-8"))
 
 
 @pytest.fixture(scope="module")
 def findings(report):
-    """This family's findings (the report holds every family's)."""
+    """This family's findings."""
     return {f["id"]: f for f in report["findings"] if f["id"].startswith("reprojection.")}
 
 
@@ -113,9 +127,10 @@ def test_eq62_names_the_wrong_factor(findings):
 
 
 # --- the contract of audit.json -----------------------------------------------------
-def test_findings_have_the_contract_fields(report):
-    assert report["source"] == "Notes on Various Errors and Jacobian Derivations for SLAM"
-    for f in report["findings"]:
+def test_findings_have_the_contract_fields(committed):
+    assert committed["source"] == "Notes on Various Errors and Jacobian Derivations for SLAM"
+    assert {f["id"].split(".")[0] for f in committed["findings"]} == set(families())
+    for f in committed["findings"]:
         assert set(f) == FINDING_KEYS, f["id"]
         assert f["verdict"] in audit.VERDICTS
         family = f["id"].split(".")[0]
@@ -128,8 +143,8 @@ def test_findings_have_the_contract_fields(report):
             assert len(e["index"]) == 2 and all(isinstance(i, int) and i >= 0 for i in e["index"])
 
 
-def test_non_correct_verdicts_carry_both_kinds_of_evidence(report):
-    for f in report["findings"]:
+def test_non_correct_verdicts_carry_both_kinds_of_evidence(committed):
+    for f in committed["findings"]:
         ev = f["evidence"]
         if f["verdict"] == "correct":
             # symbolically zero, or a formula declared numeric-only (its explanation says so)
@@ -205,11 +220,14 @@ def test_symbolic_zero_decides_rational_functions():
 def test_json_is_deterministic(report):
     first = audit.render_json(report)
     assert first.endswith("\n") and json.loads(first)["findings"]
-    assert audit.render_json(audit.run_audit()) == first
+    assert audit.render_json(_this_family()) == first
 
 
 def test_output_does_not_depend_on_the_hash_seed(report):
-    code = ("from derive import audit; import sys; r = audit.run_audit(); "
+    # this family (every family: test_cli.py's full run under seed 0 against the committed
+    # files, made under a random seed)
+    code = ("from derive import audit; import sys; "
+            "r = audit.merge_audits([audit.audit_family('reprojection')]); "
             "sys.stdout.write(audit.render_json(r) + '\\0' + audit.render_markdown(r))")
     env = {**os.environ, "PYTHONHASHSEED": "12345"}
     out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, env=env, capture_output=True,

@@ -43,7 +43,9 @@ def _fn(name):
     if name == "exp":
         f = series.lambdify(list(_xi), lie.se3_matrix(*lie.se3_exp(_xi)))
     elif name == "log":
-        g = series.lambdify(list(_R) + list(_t), lie.se3_log(_R, _t))
+        # cse=True: Log's branches repeat large subtrees; printing them once is ~10× faster
+        g = sp.lambdify(list(_R) + list(_t), lie.se3_log(_R, _t),
+                        modules=[series.numeric_namespace(), "numpy"], cse=True)
         return lambda R, t: np.array(g(*np.ravel(R), *t), dtype=float).reshape(6)
     else:
         f = series.lambdify(list(_xi), exprs[name](_xi))

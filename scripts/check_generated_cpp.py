@@ -56,7 +56,7 @@ def instantiation(k: dict, scalar: str, tag: str) -> str:
     """A function that calls kernel `k` twice (explicit and deduced scalar) with plain
     arguments and every optional output requested: both instantiate its whole body."""
     params = [f"const {_type(i['shape'], i['kind'], scalar)}& {i['name']}" for i in k["inputs"]]
-    optional = [o for o in k["outputs"] if o["role"] != "residual"]
+    optional = [o for o in k["outputs"] if not o["main"]]       # the main output is returned
     params += [f"{_type(o['shape'], o['kind'], scalar)}* {o['name']}" for o in optional]
     args = ", ".join([i["name"] for i in k["inputs"]] + [o["name"] for o in optional])
     return (f"[[maybe_unused]] static void {tag}_{k['name']}_{scalar}({', '.join(params)}) {{\n"

@@ -19,7 +19,9 @@ jobs="$(nproc)"
 python="$VIRTUAL_ENV/bin/python3"
 
 echo "== Python tests (pytest)"
-python3 -m pytest py_tests -q   # exits non-zero on failure, and 5 if it collected nothing
+# one worker per CPU, whole files per worker (module fixtures are set up once); exits
+# non-zero on failure, and 5 if it collected nothing
+python3 -m pytest py_tests -q -n "$jobs" --dist loadfile
 stage_done pytest
 
 echo "== generated Python under the oldest NumPy pyproject.toml admits (tests marked numpy_only)"
