@@ -6,9 +6,10 @@ include(GoogleTest)
 # UndefinedBehaviorSanitizer (any report aborts the test), at -O1: scripts/test.sh runs
 # them in a second build folder.
 option(SLAMJAC_SANITIZE "Build the C++ tests with -fsanitize=address,undefined" OFF)
-# -O1: the usual sanitizer level. -O0 compiles ~2× faster with UBSan (measured on
-# test_quaternion.cpp: 9 s against 17 s) if CI time gets short.
-set(SLAMJAC_SANITIZE_OPT "-O1" CACHE STRING "Optimisation level of the sanitizer build")
+# -O0: the sanitizer build's compile was 553 s of a 23-minute CI run at -O1 on this kind of
+# machine (GCC at -O1 optimises the instrumented code, which costs most for the largest
+# kernels); -O0 compiles about twice as fast and instruments every access the source makes.
+set(SLAMJAC_SANITIZE_OPT "-O0" CACHE STRING "Optimisation level of the sanitizer build")
 set(SLAMJAC_SANITIZER_FLAGS -fsanitize=address,undefined -fno-sanitize-recover=all
     -fno-omit-frame-pointer)
 # GCC's points-to analysis ("tree PTA" in -ftime-report) is superlinear in the size of a

@@ -31,3 +31,41 @@ def _session_derivation_cache(tmp_path_factory):
         os.environ.pop("SLAMJAC_CACHE_DIR", None)
     else:
         os.environ["SLAMJAC_CACHE_DIR"] = old
+
+
+def _session_folder(tmp_path_factory):
+    """A folder of this test session that every xdist worker sees (their temporary
+    folders' common parent), or this process's own when there are no workers."""
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        return tmp_path_factory.getbasetemp().parent
+    return tmp_path_factory.getbasetemp()
+
+
+@pytest.fixture(scope="session")
+def full_generation(_session_derivation_cache, tmp_path_factory):
+    """(output folder, CompletedProcess) of the session's one full `generate` (PYTHONHASHSEED
+    0, the default -j), run by the first worker that asks, under a file lock; the others
+    wait for it and read its result. It fills the session's derivation cache, so every
+    later full run of the session takes its jobs from there."""
+    import fcntl
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    repo = Path(__file__).resolve().parents[1]
+    root = _session_folder(tmp_path_factory)
+    out, result = root / "full-generation" / "generated", root / "full-generation.json"
+    env = dict(os.environ, PYTHONHASHSEED="0")
+    env["PYTHONPATH"] = str(repo) + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+    with open(root / "full-generation.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if not result.exists():
+            out.parent.mkdir(exist_ok=True)
+            # a safety net only: a full run from scratch takes 45–110 s on this kind of machine
+            proc = subprocess.run([sys.executable, "-m", "derive", "generate", "--out", str(out)],
+                                  cwd=repo, env=env, capture_output=True, text=True, timeout=3600)
+            result.write_text(json.dumps([proc.args, proc.returncode, proc.stdout, proc.stderr]),
+                              encoding="utf-8")
+        args, rc, stdout, stderr = json.loads(result.read_text(encoding="utf-8"))
+    return out, subprocess.CompletedProcess(args, rc, stdout, stderr)

@@ -84,13 +84,6 @@ class _Background:
 def background(tmp_path_factory):
     root = tmp_path_factory.mktemp("cli")
     bg = _Background()
-    bg.outs = {seed: root / f"seed{seed}" for seed in (0,)}
-    # The one full generation of this file (through the session's derivation cache, which
-    # it fills for the files after it: conftest.py). `check` runs after it, from the cache;
-    # determinism across hash seeds and -j is proved without the cache, on a subset of the
-    # families (test_hardening_generator.py), and from scratch by CI's `check --no-cache`.
-    for seed, out in bg.outs.items():
-        bg.start(("generate", seed), "generate", "--out", out, hashseed=seed)
     bg.start("proc", "generate", "--out", "/proc/x")
     blocker = root / "a_file"
     blocker.write_text("I am a file\n", encoding="utf-8")
@@ -102,15 +95,14 @@ def background(tmp_path_factory):
 
 
 @pytest.fixture(scope="module")
-def two_generations(background):
-    """A full `generate --out` run under PYTHONHASHSEED=0 (the name is from when there
-    were two: the committed tree, made under a random seed, is the other side now)."""
-    results = {}
-    for seed in background.outs:
-        proc = background.result(("generate", seed))
-        assert proc.returncode == 0, f"generate (PYTHONHASHSEED={seed}) failed: {_describe(proc)}"
-        results[seed] = (proc.returncode, proc.stdout, proc.stderr)
-    return background.outs, results
+def two_generations(full_generation):
+    """The session's one full `generate --out` run, under PYTHONHASHSEED=0 (conftest.py;
+    the name is from when there were two: the committed tree, made under a random seed,
+    is the other side now). Determinism across hash seeds and -j is proved without the
+    cache on a subset (test_hardening_generator.py), and from scratch by CI's check."""
+    out, proc = full_generation
+    assert proc.returncode == 0, f"generate (PYTHONHASHSEED=0) failed: {_describe(proc)}"
+    return {0: out}, {0: (proc.returncode, proc.stdout, proc.stderr)}
 
 
 # --- generate / check -----------------------------------------------------------------

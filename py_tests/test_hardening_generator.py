@@ -103,7 +103,7 @@ STALE = "cpp/include/slamjac/quaternion/a_kernel_since_removed.h"
 
 
 @pytest.fixture(scope="module")
-def parallel_run(tmp_path_factory):
+def parallel_run(tmp_path_factory, full_generation):      # (after the session's full run)
     """One full `generate -j 2` under PYTHONHASHSEED=777 (the committed tree was made with
     -j 1; `check` in CI redoes -j 1 under a random seed), into a copy of generated/ that
     a user has added files to, with one generated file edited and one file slamjac wrote

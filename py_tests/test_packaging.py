@@ -462,7 +462,7 @@ def test_the_installed_queries_and_errors(venv, tmp_path):
     assert not (elsewhere / "incomplete").exists()
 
 
-def test_the_installed_generator_reproduces_generated(venv, tmp_path):
+def test_the_installed_generator_reproduces_generated(venv, tmp_path, full_generation):
     # From an unrelated folder: a partial run into a new folder, a file of the user's added
     # there, then the full run (-j 2, PYTHONHASHSEED=12345): generated/ byte for byte, and
     # the user's file kept. The partial run derives and renders from scratch with the

@@ -42,7 +42,7 @@ stage_done c++-build
 ctest --test-dir "$build_dir" --output-on-failure --no-tests=error -j "$jobs"
 stage_done ctest
 
-echo "== C++ tests under -fsanitize=address,undefined (-O1)"
+echo "== C++ tests under -fsanitize=address,undefined (-O0)"
 asan_dir="${SLAMJAC_ASAN_BUILD_DIR:-${build_dir}-asan}"
 cmake -S . -B "$asan_dir" -DCMAKE_BUILD_TYPE=Release -DSLAMJAC_SANITIZE=ON "${cmake_test_options[@]}" -DPython3_EXECUTABLE="$python" >/dev/null
 cmake --build "$asan_dir" -j "$jobs"
