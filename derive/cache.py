@@ -135,6 +135,21 @@ def job_key(job: tuple, with_audit: bool, modules: list[str], template_dir: Path
     return h.hexdigest()
 
 
+# The package is `derive` in a checkout and `slamjac` when installed, with the same files:
+# the key (job_key) is the same for both, so an entry one wrote the other reads, its
+# classes found under this package's name.
+_OWN_ROOT = __name__.split(".")[0]
+_PACKAGE_ROOTS = {"derive", "slamjac"}
+
+
+class _Unpickler(pickle.Unpickler):
+    def find_class(self, module: str, name: str):
+        root, dot, rest = module.partition(".")
+        if root in _PACKAGE_ROOTS:
+            module = _OWN_ROOT + dot + rest
+        return super().find_class(module, name)
+
+
 class JobCache:
     """get/put of pickled job results under their keys, in `folder` (made on first put)."""
 
@@ -148,7 +163,7 @@ class JobCache:
     def get(self, key: str):
         try:
             with open(self._path(key), "rb") as fh:
-                value = pickle.load(fh)
+                value = _Unpickler(fh).load()
         except Exception:               # missing, truncated or from another format: a miss
             self.misses += 1
             return None

@@ -6,6 +6,9 @@ generated before) and leaves no entries in the work tree. Within the session, ev
 `generate`/`check` after the first reuses the derivations of the jobs it shares with
 earlier ones; a test that proves something about derivation itself (determinism across
 hash seeds and -j) passes --no-cache. With pytest-xdist the workers share one cache.
+
+Several tests need one full `generate` (the `full_generation` fixture); with
+--full-generation-first (scripts/test.sh) it is made before the first test.
 """
 
 from __future__ import annotations
@@ -17,13 +20,10 @@ import pytest
 
 @pytest.fixture(scope="session", autouse=True)
 def _session_derivation_cache(tmp_path_factory):
-    # Under pytest-xdist (scripts/test.sh: -n, one worker per CPU) the workers' temporary
-    # folders share a parent: they share one cache there (entries are written atomically).
-    if os.environ.get("PYTEST_XDIST_WORKER"):
-        folder = tmp_path_factory.getbasetemp().parent / "derivation-cache"
-        folder.mkdir(exist_ok=True)
-    else:
-        folder = tmp_path_factory.mktemp("derivation-cache")
+    # Under pytest-xdist (scripts/test.sh: -n, one worker per CPU) the workers share one
+    # cache in their temporary folders' parent (entries are written atomically).
+    folder = _session_folder(tmp_path_factory) / "derivation-cache"
+    folder.mkdir(exist_ok=True)
     old = os.environ.get("SLAMJAC_CACHE_DIR")
     os.environ["SLAMJAC_CACHE_DIR"] = str(folder)
     yield folder
@@ -41,31 +41,65 @@ def _session_folder(tmp_path_factory):
     return tmp_path_factory.getbasetemp()
 
 
-@pytest.fixture(scope="session")
-def full_generation(_session_derivation_cache, tmp_path_factory):
-    """(output folder, CompletedProcess) of the session's one full `generate` (PYTHONHASHSEED
-    0, the default -j), run by the first worker that asks, under a file lock; the others
-    wait for it and read its result. It fills the session's derivation cache, so every
-    later full run of the session takes its jobs from there."""
-    import fcntl
+def _run_full_generation(root):
+    """Run the session's one full `generate` (PYTHONHASHSEED 0, the default -j) into
+    root/full-generation/generated, with the session's derivation cache, and record its
+    exit status and output in root/full-generation.json. Does nothing if that record exists."""
     import json
     import subprocess
     import sys
     from pathlib import Path
 
+    result = root / "full-generation.json"
+    if result.exists():
+        return
     repo = Path(__file__).resolve().parents[1]
-    root = _session_folder(tmp_path_factory)
-    out, result = root / "full-generation" / "generated", root / "full-generation.json"
-    env = dict(os.environ, PYTHONHASHSEED="0")
+    out = root / "full-generation" / "generated"
+    out.parent.mkdir(exist_ok=True)
+    env = dict(os.environ, PYTHONHASHSEED="0", SLAMJAC_CACHE_DIR=str(root / "derivation-cache"))
     env["PYTHONPATH"] = str(repo) + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+    # a safety net only: a full run from scratch takes 45–110 s on this kind of machine
+    proc = subprocess.run([sys.executable, "-m", "derive", "generate", "--out", str(out)],
+                          cwd=repo, env=env, capture_output=True, text=True, timeout=3600)
+    result.write_text(json.dumps([proc.args, proc.returncode, proc.stdout, proc.stderr]),
+                      encoding="utf-8")
+
+
+def pytest_addoption(parser):
+    parser.addoption(
+        "--full-generation-first", action="store_true",
+        help="run the session's full `generate` once before any test starts (with -n, in "
+             "the controlling process, before the workers). scripts/test.sh passes it: the "
+             "whole suite needs that run, and made first it uses every CPU while no worker "
+             "waits for it; a partial run leaves it to the first test that needs it")
+
+
+def pytest_sessionstart(session):
+    # Under xdist this hook runs in the controller before its own (trylast) one starts the
+    # workers, whose temporary folders it then places inside this basetemp.
+    if session.config.getoption("full_generation_first") and not os.environ.get("PYTEST_XDIST_WORKER"):
+        root = session.config._tmp_path_factory.getbasetemp()
+        (root / "derivation-cache").mkdir(exist_ok=True)
+        reporter = session.config.pluginmanager.get_plugin("terminalreporter")
+        if reporter is not None:
+            reporter.write_line("the session's full generation first (--full-generation-first) …")
+        _run_full_generation(root)
+
+
+@pytest.fixture(scope="session")
+def full_generation(_session_derivation_cache, tmp_path_factory):
+    """(output folder, CompletedProcess) of the session's one full `generate`
+    (_run_full_generation). Made before the session with --full-generation-first;
+    otherwise by the first worker that asks, under a file lock, while the others wait for
+    it. It fills the session's derivation cache, so every later full run of the session
+    takes its jobs from there."""
+    import fcntl
+    import json
+    import subprocess
+
+    root = _session_folder(tmp_path_factory)
     with open(root / "full-generation.lock", "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
-        if not result.exists():
-            out.parent.mkdir(exist_ok=True)
-            # a safety net only: a full run from scratch takes 45–110 s on this kind of machine
-            proc = subprocess.run([sys.executable, "-m", "derive", "generate", "--out", str(out)],
-                                  cwd=repo, env=env, capture_output=True, text=True, timeout=3600)
-            result.write_text(json.dumps([proc.args, proc.returncode, proc.stdout, proc.stderr]),
-                              encoding="utf-8")
-        args, rc, stdout, stderr = json.loads(result.read_text(encoding="utf-8"))
-    return out, subprocess.CompletedProcess(args, rc, stdout, stderr)
+        _run_full_generation(root)
+        args, rc, stdout, stderr = json.loads((root / "full-generation.json").read_text(encoding="utf-8"))
+    return root / "full-generation" / "generated", subprocess.CompletedProcess(args, rc, stdout, stderr)

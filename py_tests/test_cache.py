@@ -144,3 +144,28 @@ def test_an_unwritable_cache_only_costs_time(tmp_path):
     store.put("cd" * 32, 1)                          # no exception
     assert store.get("cd" * 32) is None
     assert blocker.read_text(encoding="utf-8") == "not a folder\n"
+
+
+def test_an_entry_written_by_the_installed_package_is_read_by_the_checkout(tmp_path, monkeypatch):
+    # Installed, the package is `slamjac`; in a checkout, `derive`; same files, same keys.
+    # An entry whose classes the installed package pickled (as slamjac.cache.JobCache, made
+    # here by aliasing the module under that name while pickling) loads in the checkout.
+    import pickle
+    written = cache.JobCache(Path("/nowhere"))
+    written.hits = 7
+    for name in ("slamjac", "slamjac.cache"):
+        monkeypatch.setitem(sys.modules, name, cache)
+    monkeypatch.setattr(cache.JobCache, "__module__", "slamjac.cache")
+    data = pickle.dumps(written)
+    monkeypatch.undo()
+    assert b"slamjac.cache" in data and cache._OWN_ROOT == "derive"
+    for name in ("slamjac", "slamjac.cache"):         # as where only the checkout is importable
+        monkeypatch.setitem(sys.modules, name, None)
+    key = "ef" * 32
+    path = tmp_path / key[:2] / f"{key}.pickle"
+    path.parent.mkdir()
+    path.write_bytes(data)
+    with pytest.raises(ModuleNotFoundError):
+        pickle.loads(data)                            # what a plain unpickler does
+    read = cache.JobCache(tmp_path).get(key)
+    assert type(read) is cache.JobCache and read.hits == 7

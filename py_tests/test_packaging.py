@@ -31,6 +31,7 @@ import functools
 import importlib
 import json
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -466,9 +467,11 @@ def test_the_installed_generator_reproduces_generated(venv, tmp_path, full_gener
     # From an unrelated folder: a partial run into a new folder, a file of the user's added
     # there, then the full run (-j 2, PYTHONHASHSEED=12345): generated/ byte for byte, and
     # the user's file kept. The partial run derives and renders from scratch with the
-    # installed package and its templates (--no-cache); the full run may take the session's
-    # derivation cache (conftest.py), whose keys are the bytes of the installed modules and
-    # templates, so a hit, too, requires that the wheel ships exactly the repository's.
+    # installed package and its templates (--no-cache); the full run takes every job from
+    # the session's derivation cache (conftest.py: the checkout's full generation filled
+    # it), whose keys are the bytes of the modules and templates: a hit requires that the
+    # wheel ships exactly the repository's, and that the installed `slamjac` reads entries
+    # the checkout's `derive` wrote.
     elsewhere = tmp_path / "elsewhere"
     elsewhere.mkdir()
     out = elsewhere / "kernels"
@@ -476,9 +479,12 @@ def test_the_installed_generator_reproduces_generated(venv, tmp_path, full_gener
                          "--out", "kernels")
     assert partial.returncode == 0, partial.stderr
     (out / "README.mine").write_text("my notes on these kernels\n", encoding="utf-8")
-    full = _installed(venv, elsewhere, "generate", "-j", "2", "--quiet", "--out", "kernels",
+    full = _installed(venv, elsewhere, "generate", "-j", "2", "--out", "kernels",
                       timeout=3000, PYTHONHASHSEED="12345")
     assert full.returncode == 0, full.stderr
+    steps = [line for line in full.stderr.splitlines() if line.startswith("slamjac: [")]
+    derived = [step for step in steps if re.search(r"in \d+\.\d s", step)]   # not from the cache
+    assert steps and derived == [], full.stderr
     produced = _files(out)
     assert produced.pop("README.mine") == b"my notes on these kernels\n"
     committed = _files(GENERATED)

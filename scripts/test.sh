@@ -19,9 +19,10 @@ jobs="$(nproc)"
 python="$VIRTUAL_ENV/bin/python3"
 
 echo "== Python tests (pytest)"
-# one worker per CPU, whole files per worker (module fixtures are set up once); exits
-# non-zero on failure, and 5 if it collected nothing
-python3 -m pytest py_tests -q -n "$jobs" --dist loadfile
+# one worker per CPU, whole files per worker (module fixtures are set up once), after the
+# one full generation that several tests share (py_tests/conftest.py); exits non-zero on
+# failure, and 5 if it collected nothing
+python3 -m pytest py_tests -q -n "$jobs" --dist loadfile --full-generation-first
 stage_done pytest
 
 echo "== generated Python under the oldest NumPy pyproject.toml admits (tests marked numpy_only)"
