@@ -87,8 +87,9 @@ def test_the_default_versions_name_sympy_and_jinja2():
 def test_module_closure_follows_imports_only():
     files = {p.relative_to(REPO / "derive").as_posix()
              for p in cache.module_closure(driver.job_modules(("family", SMALL), True))}
-    assert {f"errors/{SMALL}.py", f"notes/{SMALL}.py", "lie.py", "kernel.py", "audit.py",
-            "codegen/ir.py", "codegen/render.py", "series.py"} <= files
+    assert {f"errors/{SMALL}.py", f"notes/{SMALL}.py", "lie.py", "kernel.py", "audit/__init__.py",
+            "audit/symbolic.py", "audit/verdict.py", "codegen/ir.py", "codegen/render.py",
+            "series.py"} <= files
     others = {f"errors/{f}.py" for f in ("imu", "line", "relative_pose")}
     assert not files & others, files & others
 
