@@ -8,7 +8,8 @@ Jacobian is then *derived*, never typed in:
     J = d r(x ⊞ δ) / dδ |_{δ=0} = Σ_k ∂r/∂x_k · ∂(x ⊞ δ)_k/∂δ |_{δ=0}
 
 The chain-rule form keeps the expressions as small as r itself; both factors are
-computed by SymPy from the residual and the retraction.
+computed by SymPy from the residual and the retraction (the pieces, forward and reverse
+mode and the Lie-group rule for Log of a product of poses: derive/chain_rule.py).
 
 A residual may name intermediate quantities with :func:`let` (X' = R·X + t, say).
 Inside a derivation they become symbols, differentiated by the chain rule, so the
@@ -22,10 +23,12 @@ import contextvars
 import functools
 import re
 from dataclasses import dataclass, field
-from typing import Callable, Mapping, Sequence
+from typing import Callable, Mapping
 
 import sympy as sp
 
+from .chain_rule import (GroupElement, LogRule, forward_tangent, is_simple, needed_intermediates,
+                         pull_back, reverse_adjoints, tangent_map)
 from .retractions import Retraction
 
 KINDS = ("vector", "rotation", "intrinsics", "scalar", "quaternion", "matrix")
@@ -128,6 +131,9 @@ class _Scope:
 
 _SCOPE: contextvars.ContextVar[_Scope | None] = contextvars.ContextVar("slamjac_scope", default=None)
 
+# Tangent rules of the current derivation: symbol → (rule, row). Set by derive().
+_RULES: contextvars.ContextVar[dict | None] = contextvars.ContextVar("slamjac_rules", default=None)
+
 
 def let(name: str, value) -> sp.Matrix:
     """Name an intermediate quantity of a residual (see module doc)."""
@@ -218,31 +224,6 @@ def _validate(spec: KernelSpec) -> None:
             spec.input(w)
 
 
-_TANGENT_MAPS: dict = {}
-
-
-def tangent_map(retraction: Retraction, values: Sequence[sp.Matrix]) -> list[sp.Matrix]:
-    """∂(x ⊞ δ)/∂δ at δ = 0, one (entries of x_k) × dim matrix per perturbed input."""
-    # Cached: a pose retraction is differentiated through Exp's series coefficients,
-    # which is slow, and the same (retraction, inputs) recurs across a family's kernels.
-    key = (retraction, tuple(sp.ImmutableMatrix(v) for v in values))
-    if key not in _TANGENT_MAPS:
-        _TANGENT_MAPS[key] = _tangent_map(retraction, values)
-    return [sp.Matrix(m) for m in _TANGENT_MAPS[key]]
-
-
-def _tangent_map(retraction: Retraction, values: Sequence[sp.Matrix]) -> list[sp.Matrix]:
-    delta = sp.Matrix(retraction.dim, 1, lambda i, _: sp.Symbol(f"_delta{i}", real=True))
-    perturbed = retraction.apply(list(values), delta)
-    at_zero = {d: 0 for d in delta}
-    maps = []
-    for x_new in perturbed:
-        flat = sp.Matrix(list(x_new))          # row-major entries
-        M = flat.jacobian(delta).xreplace(at_zero)
-        maps.append(M.applyfunc(lambda e: sp.expand(sp.sympify(e).doit())))
-    return maps
-
-
 class SampledFunction(sp.Function):
     """A function known only by its value and gradient at the current argument.
 
@@ -291,23 +272,6 @@ def evaluate_residual(spec: KernelSpec, symbols: Mapping[str, sp.Matrix]):
     return residual, scope.definitions, values, tuple(scope.group_starts)
 
 
-def _tangent(expr_row: sp.Matrix, inputs: Sequence[sp.Symbol], input_tangent: sp.Matrix,
-             inter_tangents: Mapping[sp.Symbol, sp.Matrix]) -> sp.Matrix:
-    """Tangent (1 × dim) of a scalar expression: ∂/∂inputs·T + Σ ∂/∂y·T_y (chain rule)."""
-    (expr,) = expr_row
-    out = sp.Matrix(expr_row).jacobian(list(inputs)) * input_tangent
-    for y in sorted(expr.free_symbols & set(inter_tangents), key=sp.default_sort_key):
-        out += sp.diff(expr, y) * inter_tangents[y]
-    return out
-
-
-def _is_simple(e) -> bool:
-    """Cheap enough to repeat inline: a number, a symbol, or a number times a symbol."""
-    e = sp.sympify(e)
-    if e.is_Atom:
-        return True
-    coeff, rest = e.as_coeff_Mul()
-    return coeff.is_Number and rest.is_Atom
 
 
 @functools.cache      # the code generator and the audit ask for the same kernels
@@ -355,8 +319,9 @@ def derive(spec: KernelSpec, named_tangents: bool = False,
         if not value.is_Atom:
             fold[sp.expand(value)] = sym
             fold[sp.expand(-value)] = -sym
-    needed = _needed(residual, definitions, rules)
-    adjoints, monomials = (None, {}) if reverse_from is None else _adjoints(derived, definitions, cut)
+    needed = needed_intermediates(residual, definitions, rules)
+    adjoints, monomials = (None, {}) if reverse_from is None else reverse_adjoints(
+        residual, definitions, cut, derived.intermediates)
     for jac in spec.jacobians:
         values = [symbols[w] for w in jac.wrt]
         maps = tangent_map(jac.retraction, values)
@@ -371,20 +336,20 @@ def derive(spec: KernelSpec, named_tangents: bool = False,
                 inter_tangents[sym] = rule.tangent(jac, symbols, flat_inputs, input_tangent,
                                                    inter_tangents)[row:row + 1, :]
                 continue
-            T = _tangent(sp.Matrix([value]), flat_inputs, input_tangent, inter_tangents)
+            T = forward_tangent(sp.Matrix([value]), flat_inputs, input_tangent, inter_tangents)
             T = T.applyfunc(lambda e: sp.expand(e).xreplace(fold))
             if named_tangents:
                 for k in range(T.cols):
-                    if not _is_simple(T[0, k]):
+                    if not is_simple(T[0, k]):
                         d = sp.Symbol(f"_d{jac.name}_{sym.name.lstrip('_')}_{k}", real=True)
                         derived.intermediates.append((d, T[0, k]))
                         T[0, k] = d
             inter_tangents[sym] = T
         if adjoints is None:
-            rows = [_tangent(sp.Matrix([r]), flat_inputs, input_tangent, inter_tangents)
+            rows = [forward_tangent(sp.Matrix([r]), flat_inputs, input_tangent, inter_tangents)
                     for r in residual]
         else:
-            rows = [_pull_back(adj, monomials, flat_inputs, input_tangent, inter_tangents,
+            rows = [pull_back(adj, monomials, flat_inputs, input_tangent, inter_tangents,
                                jac.retraction.dim)
                     for adj in adjoints]
         derived.jacobians[jac.name] = sp.Matrix.vstack(*rows)
@@ -396,251 +361,22 @@ def derive(spec: KernelSpec, named_tangents: bool = False,
     return derived
 
 
-def _adjoints(derived: DerivedKernel, definitions, cut: int) -> tuple[list[dict], dict]:
-    """Per residual row i: {x: ∂r_i/∂x} for the inputs and the intermediates before the
-    cut, by one reverse sweep over the definitions from the cut on. Every adjoint that is
-    more than a (scaled) symbol is named (``_de<i>_d<y>``), so each is computed once; the
-    second result maps the named adjoints that are monomials to their values (_times)."""
-    later = dict(definitions[cut:])
-    order = [sym for sym, _ in definitions[cut:]]
-    monomials: dict = {}
-    out = []
-    for i, r in enumerate(derived.residual):
-        adj: dict[sp.Symbol, sp.Expr] = {}
-
-        def add(expr, weight):
-            for z in sorted(sp.sympify(expr).free_symbols, key=sp.default_sort_key):
-                d = sp.diff(expr, z)
-                if d != 0:
-                    adj[z] = adj.get(z, sp.Integer(0)) + _times(weight, d, monomials)
-
-        add(r, sp.Integer(1))
-        for sym in reversed(order):
-            a = adj.pop(sym, None)
-            if a is None or a == 0:
-                continue
-            add(later[sym], _name_adjoint(derived, i, sym, a, monomials))
-        out.append({z: _name_adjoint(derived, i, z, a, monomials) for z, a in
-                    sorted(adj.items(), key=lambda kv: sp.default_sort_key(kv[0])) if a != 0})
-    return out, monomials
-
-
-def _name_adjoint(derived: DerivedKernel, row: int, sym: sp.Symbol, a, monomials: dict):
-    if _is_simple(a):
-        return a
-    d = sp.Symbol(f"_de{row}_d{sym.name.lstrip('_')}", real=True)
-    derived.intermediates.append((d, a))
-    if _is_monomial(a):
-        monomials[d] = a
-    return d
-
-
-def _is_monomial(e) -> bool:
-    """c·Πx^k with symbols x and integer k (e.g. −fx·z⁻¹)."""
-    return all(f.is_Number or f.is_Symbol or (f.is_Pow and f.base.is_Symbol and f.exp.is_Integer)
-               for f in sp.Mul.make_args(sp.sympify(e)))
-
-
-def _times(a, t, monomials: dict):
-    """a·t, where a named monomial adjoint is written out in the terms of t that cancel
-    its denominator (z·(fx/z) = fx: what a hand derivation simplifies, and CSE cannot)."""
-    if a not in monomials or _denominator_free(monomials[a]):
-        return a * t
-    m = monomials[a]
-    terms = sp.Add.make_args(sp.expand(t))
-    cancels = [_denominator_free(m * u) for u in terms]
-    if not any(cancels):
-        return a * t
-    return sp.Add(*[m * u if c else a * u for u, c in zip(terms, cancels)])
-
-
-def _denominator_free(e) -> bool:
-    return not any(f.is_Pow and f.exp.is_negative for f in sp.Mul.make_args(e))
-
-
-def _pull_back(adj: dict, monomials: dict, flat_inputs, input_tangent: sp.Matrix, inter_tangents,
-               dim: int) -> sp.Matrix:
-    """One Jacobian row: Σ_x ∂r/∂x·T_x over the perturbed inputs and the forward-mode
-    intermediates (T_x a row of the tangent map, T_y an intermediate's tangent)."""
-    row = [sp.Integer(0)] * dim
-    for k, x in enumerate(flat_inputs):
-        if x in adj:
-            row = [row[c] + _times(adj[x], input_tangent[k, c], monomials) for c in range(dim)]
-    for y, T in inter_tangents.items():
-        if y in adj:
-            row = [row[c] + _times(adj[y], T[0, c], monomials) for c in range(dim)]
-    return sp.Matrix([row])
-
-
 def numeric_point_names(spec: KernelSpec) -> Mapping[str, tuple[int, ...]]:
     return {inp.name: inp.shape for inp in spec.inputs}
 
 
 # ======================================================================================
-# Group-valued intermediates and the Lie-group chain rule
+# Group-valued intermediates (the Lie-group rule itself: chain_rule.py)
 # ======================================================================================
-# A residual such as Log(z⁻¹·x_i⁻¹·x_j) differentiated through the entries of the
-# product and of Log's closed form gives large expressions that are ill-conditioned near
-# a rotation of π (Log's coefficients blow up there while their product stays finite).
-# Instead, a group-valued quantity is built from group-valued inputs ("letters") by
-# products and inverses, and keeps the word it was built from. Its tangent is then the
-# right-trivialised one, η with E(δ) ≈ E·Exp(η), written once from two identities:
-#
-#   (a·b)·Exp(η) :  a·Exp(η_a)·b·Exp(η_b) = a·b·Exp(Ad_{b⁻¹}·η_a + η_b)
-#   x⁻¹         :  (x·Exp(η_x))⁻¹ = x⁻¹·Exp(−Ad_x·η_x)
-#
-# so for E = ℓ_1·…·ℓ_n each occurrence ℓ_k = x^{±1} of a perturbed input contributes
-# ±Ad_{w}·η_x, w the reduced word (ℓ_{k+1}…ℓ_n)⁻¹ (times x when ℓ_k = x⁻¹). A group
-# retraction gives η_x directly: δ for x ← x·Exp(δ), Ad_{x⁻¹}·δ for x ← Exp(δ)·x; any
-# other retraction gets η_x = vee(x⁻¹·dx) by the plain chain rule. And
-#
-#   Log(E·Exp(η)) = Log(E) + J_r(Log E)⁻¹·η + O(|η|²)
-#
-# gives the tangent of e = Log(E) without differentiating Log. Jacobians come out as
-# J_r⁻¹(e)·Σ ±Ad_w: products of small structured matrices, finite wherever J_r⁻¹ is.
-
-@dataclass(frozen=True)
-class Letter:
-    """A group-valued input: the tuple of input matrices that make the element."""
-
-    group_name: str
-    value: tuple              # of sp.ImmutableMatrix, e.g. (R_i, t_i)
-
-
-class GroupElement:
-    """An element of a Lie group (lie.LieGroup) with the word of letters it is made of."""
-
-    def __init__(self, group, value, word):
-        self.group = group
-        self.value = tuple(sp.Matrix(v) for v in value)
-        self.word = _reduce_word(word)
-
-    def __mul__(self, other: "GroupElement") -> "GroupElement":
-        if other.group is not self.group:
-            raise SpecError(f"cannot multiply elements of {self.group} and {other.group}")
-        return GroupElement(self.group, self.group.compose(self.value, other.value),
-                            self.word + other.word)
-
-    def inverse(self) -> "GroupElement":
-        return GroupElement(self.group, self.group.inverse(self.value), _invert_word(self.word))
-
-
-def group_element(group, *value) -> GroupElement:
-    """The element made of input matrices (e.g. a pose (R, t)): one letter."""
-    letter = Letter(group.name, tuple(sp.ImmutableMatrix(v) for v in value))
-    return GroupElement(group, value, ((letter, 1),))
-
-
-def _invert_word(word):
-    return tuple((letter, -s) for letter, s in reversed(word))
-
-
-def _reduce_word(word):
-    out: list = []
-    for letter, s in word:
-        if out and out[-1][0] == letter and out[-1][1] == -s:
-            out.pop()
-        else:
-            out.append((letter, s))
-    return tuple(out)
-
-
 def let_element(name: str, element: GroupElement) -> GroupElement:
     """Name the matrices of a group element (each with ``let``); the word is kept."""
     value = tuple(let(f"{name}_{k}", v) for k, v in zip("Rtxyz", element.value))
     return GroupElement(element.group, value, element.word)
 
 
-# Tangent rules of the current derivation: symbol → (rule, row). Set by derive().
-_RULES: contextvars.ContextVar[dict | None] = contextvars.ContextVar("slamjac_rules", default=None)
-
-# Retractions that are a group multiplication: name → (group, side). Declared here once;
-# py_tests/test_se3.py checks each against vee(x⁻¹·dx) of the retraction itself.
-GROUP_RETRACTIONS = {"se3_left": ("se3", "left"), "se3_right": ("se3", "right")}
-
-
-@dataclass
-class _LogRule:
-    """e = Log(E): its tangent is J_r⁻¹(e)·η_E (or a truncation, see let_log)."""
-
-    symbols: tuple            # the intermediate symbols of e
-    element: GroupElement
-    jacobian_order: int | None
-    cache: dict = field(default_factory=dict)
-
-    def tangent(self, jac: JacobianSpec, symbols: Mapping[str, sp.Matrix], flat_inputs,
-                input_tangent, inter_tangents) -> sp.Matrix:
-        if jac.name in self.cache:
-            return self.cache[jac.name]
-        group = self.element.group
-        if "Jinv" not in self.cache:
-            e = sp.Matrix(self.symbols)
-            if self.jacobian_order is None:
-                self.cache["Jinv"] = group.right_jacobian_inverse(e)
-            else:
-                from .lie import truncated_in_scale
-                self.cache["Jinv"] = truncated_in_scale(group.right_jacobian_inverse, e,
-                                                        self.jacobian_order)
-        eta = _right_tangent(self.element, jac, symbols, flat_inputs, input_tangent, inter_tangents)
-        T = _matmul(self.cache["Jinv"], eta)
-        self.cache[jac.name] = T
-        return T
-
-
-def _matmul(A: sp.Matrix, B: sp.Matrix) -> sp.Matrix:
-    """A·B term by term, skipping zeros (SymPy's matrix product is slow on large entries)."""
-    return sp.Matrix(A.rows, B.cols, lambda i, j: sp.Add(*[
-        A[i, k] * B[k, j] for k in range(A.cols) if A[i, k] != 0 and B[k, j] != 0]))
-
-
-def _word_adjoint(group, word) -> sp.Matrix:
-    if not word:
-        return sp.eye(group.dim)
-    value = None
-    for letter, s in word:
-        v = tuple(sp.Matrix(m) for m in letter.value)
-        v = v if s > 0 else group.inverse(v)
-        value = v if value is None else group.compose(value, v)
-    return group.adjoint(value)
-
-
-def _right_tangent(element: GroupElement, jac: JacobianSpec, symbols, flat_inputs,
-                   input_tangent, inter_tangents) -> sp.Matrix:
-    """η (group dim × tangent dim) with E(x ⊞ δ) ≈ E·Exp(η·δ) (section comment)."""
-    group = element.group
-    wrt = tuple(sp.ImmutableMatrix(symbols[w]) for w in jac.wrt)
-    wrt_symbols = {s for m in wrt for s in m}
-    side = GROUP_RETRACTIONS.get(jac.retraction.name)
-    eta = sp.zeros(group.dim, jac.retraction.dim)
-    word = element.word
-    for k, (letter, s) in enumerate(word):
-        letter_symbols = {x for m in letter.value for x in m.free_symbols}
-        if not letter_symbols & wrt_symbols and not letter_symbols & set(inter_tangents):
-            continue                                   # a constant letter
-        suffix_inverse = _invert_word(word[k + 1:])
-        if letter.value == wrt and side is not None and side[0] == group.name:
-            w = suffix_inverse + (((letter, 1),) if s < 0 else ())
-            if side[1] == "left":
-                w = w + ((letter, -1),)                # η_x = Ad_{x⁻¹}·δ
-            eta += s * _word_adjoint(group, _reduce_word(w))
-            continue
-        # Any other retraction: η_x = vee(x⁻¹·dx), dx by the chain rule, column by column.
-        columns = []
-        value = tuple(sp.Matrix(m) for m in letter.value)
-        d_entries = [[_tangent(sp.Matrix([x]), flat_inputs, input_tangent, inter_tangents)
-                      for x in m] for m in value]
-        for c in range(jac.retraction.dim):
-            d_value = tuple(sp.Matrix(m.rows, m.cols, [row[0, c] for row in d])
-                            for m, d in zip(value, d_entries))
-            columns.append(group.right_tangent(value, d_value))
-        eta_x = sp.Matrix.hstack(*columns)
-        w = suffix_inverse + (((letter, 1),) if s < 0 else ())
-        eta += s * _matmul(_word_adjoint(group, _reduce_word(w)), eta_x)
-    return eta
-
-
 def let_log(name: str, element: GroupElement, jacobian_order: int | None = None) -> sp.Matrix:
-    """e = Log(element), named like ``let``; its tangent comes from the Lie-group rule.
+    """e = Log(element), named like ``let``; its tangent comes from the Lie-group rule
+    (chain_rule.LogRule: J_r(e)⁻¹·η, never differentiated through Log's closed form).
 
     jacobian_order: None for the exact J_r(e)⁻¹; k for its Taylor polynomial of degree k
     in e (0: I, 1: I + ½·ad_e) — for the approximate kernels users deploy.
@@ -650,27 +386,7 @@ def let_log(name: str, element: GroupElement, jacobian_order: int | None = None)
     e = let(name, value)
     rules = _RULES.get()
     if rules is not None and _SCOPE.get() is not None:
-        rule = _LogRule(tuple(e), element, jacobian_order)
+        rule = LogRule(tuple(e), element, jacobian_order)
         for row, sym in enumerate(e):
             rules[sym] = (rule, row)
     return e
-
-
-def _needed(residual: sp.Matrix, definitions, rules) -> set:
-    """Intermediates whose tangent the residual's needs: reachable from it, where a rule
-    symbol stands for its letters (its own definition is never differentiated)."""
-    value_of = dict(definitions)
-    needed: set = set()
-    stack = [s for s in residual.free_symbols if s in value_of]
-    while stack:
-        sym = stack.pop()
-        if sym in needed:
-            continue
-        needed.add(sym)
-        if sym in rules:
-            rule, _ = rules[sym]
-            deps = {x for letter, _ in rule.element.word for m in letter.value for x in m.free_symbols}
-        else:
-            deps = sp.sympify(value_of[sym]).free_symbols
-        stack.extend(s for s in deps if s in value_of and s not in needed)
-    return needed

@@ -402,7 +402,7 @@ def se3_right_tangent(value, d_value) -> sp.Matrix:
 
 
 class LieGroup:
-    """What kernel.py's Lie-group rule needs to know about a group (see kernel.let_log)."""
+    """What the Lie-group rule (derive/chain_rule.py) needs to know about a group."""
 
     def __init__(self, name, dim, identity, compose, inverse, adjoint, log,
                  right_jacobian_inverse, right_tangent):

@@ -181,7 +181,7 @@ def test_propagation_helper_equals_dense_products(step_samples):
 
 # --- exact Exp(δθ) vs the small-angle δq = [1, δθ/2] ---------------------------------------
 def test_small_angle_and_exact_dq_have_the_same_tangent_map():
-    from derive.kernel import tangent_map
+    from derive.chain_rule import tangent_map
     from derive.retractions import R3_QUAT_RIGHT, R3_QUAT_RIGHT_SMALL_ANGLE
     p = sp.Matrix(sp.symbols("p0:3", real=True))
     q = sp.Matrix(sp.symbols("q0:4", real=True))

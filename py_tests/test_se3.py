@@ -21,7 +21,8 @@ import pytest
 import sympy as sp
 
 from derive import lie, series
-from derive.kernel import GROUP_RETRACTIONS, JacobianSpec, KernelSpec, Input, derive, group_element, _right_tangent
+from derive.chain_rule import GROUP_RETRACTIONS, group_element, right_tangent
+from derive.kernel import JacobianSpec, KernelSpec, Input, derive
 from derive.retractions import SE3_LEFT, SE3_RIGHT, Retraction
 
 from . import numeric as N
@@ -187,16 +188,16 @@ def _evaluate_in_order(derived, M, values):
 def test_declared_group_retractions_agree_with_the_chain_rule(name, side):
     # kernel.py's fast path (η = δ or Ad_{x⁻¹}δ) against the generic η = vee(x⁻¹·dx) of the
     # retraction itself (a copy under another name takes the generic path).
-    from derive.kernel import tangent_map
+    from derive.chain_rule import tangent_map
     retraction = {"se3_left": SE3_LEFT, "se3_right": SE3_RIGHT}[name]
     anonymous = Retraction(name="anonymous", dim=6, arity=2, update="", apply=retraction.apply)
     x = group_element(lie.SE3, _R, _t)
     symbols = {"R": _R, "t": _t}
     jac = JacobianSpec("J", ("R", "t"), retraction, "")
-    fast = _right_tangent(x, jac, symbols, [], sp.zeros(0, 6), {})
+    fast = right_tangent(x, jac, symbols, [], sp.zeros(0, 6), {})
     maps = tangent_map(anonymous, [_R, _t])
     flat = list(_R) + list(_t)
-    generic = _right_tangent(x, JacobianSpec("J", ("R", "t"), anonymous, ""), symbols, flat,
+    generic = right_tangent(x, JacobianSpec("J", ("R", "t"), anonymous, ""), symbols, flat,
                              sp.Matrix.vstack(*maps), {})
     f = series.lambdify(flat, fast - generic)
     for y in _twists(5, 12):

@@ -2,7 +2,7 @@
 
 Poses are SE(3) elements x = [R t; 0 1] given as (R, t), tangent vectors put rotation
 first, ξ = [ω; v]. The Jacobians are derived by the Lie-group chain rule of
-derive/kernel.py (let_log): the tangent of Log(E) under E ← E·Exp(η) is J_r(e)⁻¹·η, and
+derive/chain_rule.py (named by kernel.let_log): the tangent of Log(E) under E ← E·Exp(η) is J_r(e)⁻¹·η, and
 the η of a product of poses follows from two adjoint identities, so the 6×6 Jacobians
 come out as J_r(e)⁻¹ times adjoints — never by differentiating Log's closed form,
 which is ill-conditioned near a rotation of π.
@@ -27,7 +27,8 @@ which is ill-conditioned near a rotation of π.
 from __future__ import annotations
 
 from .. import lie
-from ..kernel import (Input, JacobianSpec, KernelSpec, group_element, let_element, let_log)
+from ..chain_rule import group_element
+from ..kernel import Input, JacobianSpec, KernelSpec, let_element, let_log
 from ..retractions import SE3_LEFT, SE3_RIGHT
 
 FAMILY = "relative_pose"

@@ -33,7 +33,8 @@ import sympy as sp
 
 from .. import camera, lie
 from ..errors import line as kernels
-from ..kernel import DerivedKernel, JacobianSpec, KernelSpec, derive, tangent_map
+from ..chain_rule import tangent_map
+from ..kernel import DerivedKernel, JacobianSpec, KernelSpec, derive
 from ..retractions import LINE_ORTHONORMAL, SE3_LEFT, Retraction
 from . import Factor, HandFormula, Interpretation, LazyBindings, NotesContext, Part, Reading, Step
 

@@ -33,7 +33,8 @@ import sympy as sp
 
 from .. import camera, lie
 from ..errors import photometric as kernels
-from ..kernel import DerivedKernel, Input, JacobianSpec, KernelSpec, derive, sampled_function, tangent_map
+from ..chain_rule import tangent_map
+from ..kernel import DerivedKernel, Input, JacobianSpec, KernelSpec, derive, sampled_function
 from ..retractions import SE3_LEFT, euclidean
 from ..series import series_functions_in
 from . import (Factor, HandFormula, Interpretation, NotesContext, Reading, Step,
@@ -297,7 +298,7 @@ def _limit_jacobian(numerator: sp.Matrix) -> sp.Matrix:
 
 def _eq92_line1() -> sp.Matrix:
     """lim (exp([Δξ]×)·X' − X')/Δξ, exp the SE(3) exponential: the derivative at Δξ = 0 of
-    Exp(Δξ)·[X'; 1], through kernel.tangent_map of SE3_LEFT at T = I (rows: the entries of
+    Exp(Δξ)·[X'; 1], through chain_rule.tangent_map of SE3_LEFT at T = I (rows: the entries of
     Exp(Δξ)'s rotation, row-major, then its translation)."""
     d_rotation, d_translation = tangent_map(SE3_LEFT, [sp.eye(3), sp.zeros(3, 1)])
     J = sp.Matrix(d_translation)

@@ -134,13 +134,14 @@ def _right_update(x, d):
 
 def _eq120_reference() -> sp.Matrix:
     """[η_i | η_j] of E = z⁻¹·x_i⁻¹·x_j under x ← Exp(Δξ)·x, from the word rule of
-    derive/kernel.py (py_tests/test_se3.py checks that rule against differentiating
+    derive/chain_rule.py (py_tests/test_se3.py checks that rule against differentiating
     E's entries and against finite differences)."""
-    from ..kernel import JacobianSpec, _right_tangent, group_element
+    from ..chain_rule import group_element, right_tangent
+    from ..kernel import JacobianSpec
     x_i, x_j, z = (group_element(lie.SE3, *x) for x in (X_I, X_J, Z))
     E = z.inverse() * (x_i.inverse() * x_j)
     symbols = {"R_i": R_i, "t_i": t_i, "R_j": R_j, "t_j": t_j}
-    cols = [_right_tangent(E, JacobianSpec(n, w, SE3_LEFT, ""), symbols, [], sp.zeros(0, 6), {})
+    cols = [right_tangent(E, JacobianSpec(n, w, SE3_LEFT, ""), symbols, [], sp.zeros(0, 6), {})
             for n, w in (("J_i", ("R_i", "t_i")), ("J_j", ("R_j", "t_j")))]
     return sp.Matrix.hstack(*cols)
 
