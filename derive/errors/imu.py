@@ -294,6 +294,86 @@ STEP_KERNEL = KernelSpec(
 
 
 # ======================================================================================
+# The same transition in rotation-matrix form (the audit's reference, eqs 179 and 180)
+# ======================================================================================
+# error_state_transition's F and V come from the kernel's quaternion program: too large
+# for the audit's exact check (10⁵ operations). The same definitions (module doc) with the
+# rotations given as matrices (R_t = R(γ_t), E = Exp(φ), J_r = J_r(φ), φ = ω̄·δt) give a
+# compact form; py_tests/test_audit_imu.py checks it against the kernel's F and V.
+_X3 = sp.Matrix([sp.Symbol(f"_x_{c}", real=True) for c in "xyz"])
+
+
+def _expanded(M: sp.Matrix) -> sp.Matrix:
+    return M.applyfunc(lambda e: sp.expand(sp.sympify(e).doit()))
+
+
+def _blocks(x, k):
+    return x[k:k + 3, 0]
+
+
+@functools.cache
+def _exp_first_order() -> sp.Matrix:
+    """Exp(x) to first order, I + [x]× (lie.truncated_in_scale of lie.so3_exp): all that a first
+    derivative at x = 0 sees, and much smaller to differentiate than the closed form."""
+    return lie.truncated_in_scale(lie.so3_exp, _X3, 1)
+
+
+def _exp1(x) -> sp.Matrix:
+    return _exp_first_order().xreplace(dict(zip(_X3, x)))
+
+
+def transition_in_rotation_form(R_t, E, Jr, acc_0, acc_1, ba, dt) -> tuple[sp.Matrix, sp.Matrix]:
+    """(F, V) of one mid-point step (15×15, 15×18) from the error-state definition (module
+    doc), given R_t = R(γ_t), E = Exp(φ) and Jr = J_r(φ) (3×3, any expressions: symbols for
+    the audit), the readings acc_0, acc_1, the bias ba and δt: R_true = R_t·Exp(δθ),
+    R_t+1(δ) = R_true·Exp(φ + ε) ≈ R_true·E·Exp(J_r·ε) with ε = −(δb_g + ½(n_g0 + n_g1))·δt,
+    δθ_t+1 = vee(R_t+1ᵀ·R_t+1(δ)) = vee(Eᵀ·Exp(δθ)·E·Exp(J_r·ε)) (R_tᵀR_t = I), readings
+    â − n, b_t+1 = b_t + δb + n_b·δt. Entries expanded."""
+    d = sp.Matrix(15, 1, lambda i, _: sp.Symbol(f"_dx{i}", real=True))
+    n = sp.Matrix(18, 1, lambda i, _: sp.Symbol(f"_n{i}", real=True))
+    d_a, d_th, d_b, d_ba, d_bg = (_blocks(d, k) for k in (0, 3, 6, 9, 12))
+    na0, ng0, na1, ng1, nba, nbg = (_blocks(n, k) for k in (0, 3, 6, 9, 12, 15))
+    eps = -(d_bg + (ng0 + ng1) / 2) * dt
+    exp_dth = _exp1(d_th)
+    R_true = R_t * exp_dth
+    R_next = R_true * E * _exp1(Jr * eps)
+    acc = (R_true * (acc_0 - na0 - ba - d_ba) + R_next * (acc_1 - na1 - ba - d_ba)) / 2
+    nominal_acc = (R_t * (acc_0 - ba) + R_t * E * (acc_1 - ba)) / 2
+    d_acc = acc - nominal_acc
+    err = sp.Matrix.vstack(
+        d_a + d_b * dt + d_acc * dt**2 / 2,
+        lie.vee(E.T * exp_dth * E * _exp1(Jr * eps)),
+        d_b + d_acc * dt,
+        d_ba + nba * dt,
+        d_bg + nbg * dt)
+    zero = {s: 0 for s in list(d) + list(n)}
+    F = _expanded(err.jacobian(list(d)).xreplace(zero))
+    V = _expanded(err.jacobian(list(n)).xreplace(zero))
+    return F, V
+
+
+def continuous_transition(R_t, acc, gyr, ba, bg) -> sp.Matrix:
+    """F_c (15×15): δẋ = F_c·δx for α̇ = β, β̇ = R(â − b_a), Ṙ = R[ω̂ − b_g]×, ḃ = 0 on the
+    error state of the module doc, at R = R_t, readings acc, gyr and biases ba, bg; as
+    ∂²/∂h∂δ at 0 of x_true(h) ⊟ x(h) after an Euler step h (exact to first order in h,
+    which is all F_c is). Entries expanded."""
+    h = sp.Symbol("_h", real=True)
+    d = sp.Matrix(15, 1, lambda i, _: sp.Symbol(f"_dx{i}", real=True))
+    d_a, d_th, d_b, d_ba, d_bg = (_blocks(d, k) for k in (0, 3, 6, 9, 12))
+    rate = gyr - bg
+    eye = sp.eye(3)
+    # R(h)ᵀ·R_true(h) with R_tᵀR_t = I: (I − h[ω]×)·Exp(δθ)·(I + h[ω − δb_g]×).
+    M = (eye - h * lie.hat(rate)) * _exp1(d_th) * (eye + h * lie.hat(rate - d_bg))
+    err = sp.Matrix.vstack(
+        d_a + h * d_b,
+        lie.vee((M - M.T) / 2),
+        d_b + h * (R_t * _exp1(d_th) * (acc - ba - d_ba) - R_t * (acc - ba)),
+        d_ba, d_bg)
+    zero = {s: 0 for s in list(d) + [h]}
+    return _expanded(err.jacobian(list(d)).diff(h).xreplace(zero))
+
+
+# ======================================================================================
 # IMU measurement error (eq 174)
 # ======================================================================================
 

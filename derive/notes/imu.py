@@ -18,14 +18,14 @@ References are derived, never typed in:
   the two agree and the Jacobians still carry the correction's derivative (J[1]'s
   −J^α_ba, …);
 * the mid-point step (eqs 153, 154): the kernel's ``midpoint_step``;
-* the error-state transition F and noise matrix V (eqs 179, 180): the kernel derives them
-  by perturbing its quaternion step, which is too large for the audit's exact check
-  (10⁵ operations); they are derived here again from the same definitions (module doc of
-  derive/errors/imu.py: γ_true = γ ⊗ Exp(δθ), readings = true + noise, b_{t+1} = b_t +
-  n_b·δt) in rotation-matrix form, with Exp(φ + ε) ≈ Exp(φ)·Exp(J_r(φ)·ε) from lie.py, and
-  py_tests/test_audit_imu.py checks them against the kernel's F and V at numeric points;
-* the continuous-time error-state matrix F_c (eq 180's F_t): derived from the continuous
-  dynamics α̇ = β, β̇ = R(a − b_a), Ṙ = R[ω − b_g]×, ḃ = 0 on the same error state.
+* the error-state transition F and noise matrix V (eqs 179, 180): derive/errors/imu.py's
+  ``transition_in_rotation_form`` (the kernel's F and V, from its quaternion step, are too
+  large for the audit's exact check, 10⁵ operations; this form comes from the same
+  definitions with the rotations as matrices, and py_tests/test_audit_imu.py checks the
+  two against each other at numeric points);
+* the continuous-time error-state matrix F_c (eq 180's F_t): derive/errors/imu.py's
+  ``continuous_transition``, from the dynamics α̇ = β, β̇ = R(a − b_a), Ṙ = R[ω − b_g]×,
+  ḃ = 0 on the same error state.
 
 Sampling keeps every check exact: rotations R_t are Cayley (rational, exactly
 orthogonal), quaternions are unit vectors, and every series coefficient has the one
@@ -438,73 +438,19 @@ def _eq153_rates() -> sp.Matrix:
                             omega_R * gamma_t / 2)
 
 
-# --- error-state transition (eqs 179, 180), derived in rotation-matrix form ----------------
-def _blocks(x, k):
-    return x[k:k + 3, 0]
-
-
-_X3 = _vec("_x")
-
-
-@functools.cache
-def _exp_first_order() -> sp.Matrix:
-    """Exp(x) to first order, I + [x]× (lie.truncated_in_scale of lie.so3_exp): all that a first
-    derivative at x = 0 sees, and much smaller to differentiate than the closed form."""
-    return lie.truncated_in_scale(lie.so3_exp, _X3, 1)
-
-
-def _exp1(x) -> sp.Matrix:
-    return _exp_first_order().xreplace(dict(zip(_X3, x)))
-
-
+# --- error-state transition (eqs 179, 180): derived in derive/errors/imu.py ---------------
 @functools.cache
 def discrete_transition() -> tuple[sp.Matrix, sp.Matrix]:
-    """(F, V) of one mid-point step (15×15, 15×18), derived from the error-state definition
-    (module doc) with R_t = R{γ̂_t}, E = Exp(φ), J_r = J_r(φ) as symbol matrices: R_true =
-    R_t·Exp(δθ), R_t+1(δ) = R_true·Exp(φ + ε) ≈ R_true·E·Exp(J_r·ε) with ε = −(δb_g +
-    ½(n_g0 + n_g1))·δt, δθ_t+1 = vee(R_t+1ᵀ·R_t+1(δ)) = vee(Eᵀ·Exp(δθ)·E·Exp(J_r·ε)) (R_tᵀR_t
-    = I), readings â − n, b_t+1 = b_t + δb + n_b·δt."""
-    d = sp.Matrix(15, 1, lambda i, _: sp.Symbol(f"_dx{i}", real=True))
-    n = sp.Matrix(18, 1, lambda i, _: sp.Symbol(f"_n{i}", real=True))
-    d_a, d_th, d_b, d_ba, d_bg = (_blocks(d, k) for k in (0, 3, 6, 9, 12))
-    na0, ng0, na1, ng1, nba, nbg = (_blocks(n, k) for k in (0, 3, 6, 9, 12, 15))
-    eps = -(d_bg + (ng0 + ng1) / 2) * dt
-    exp_dth = _exp1(d_th)
-    R_true = R_t * exp_dth
-    R_next = R_true * E_phi * _exp1(Jr_phi * eps)
-    acc = (R_true * (a_t - na0 - b_at - d_ba) + R_next * (a_t1 - na1 - b_at - d_ba)) / 2
-    nominal_acc = (R_t * (a_t - b_at) + R_t * E_phi * (a_t1 - b_at)) / 2
-    d_acc = acc - nominal_acc
-    err = sp.Matrix.vstack(
-        d_a + d_b * dt + d_acc * dt**2 / 2,
-        lie.vee(E_phi.T * exp_dth * E_phi * _exp1(Jr_phi * eps)),
-        d_b + d_acc * dt,
-        d_ba + nba * dt,
-        d_bg + nbg * dt)
-    zero = {s: 0 for s in list(d) + list(n)}
-    F = _doit(err.jacobian(list(d)).xreplace(zero))
-    V = _doit(err.jacobian(list(n)).xreplace(zero))
-    return F, V
+    """(F, V) of one mid-point step (15×15, 15×18) in the notes' symbols: the kernel
+    module's transition_in_rotation_form with R_t = R{γ̂_t}, E = Exp(φ), J_r = J_r(φ) as
+    symbol matrices (bound in the context)."""
+    return kernels.transition_in_rotation_form(R_t, E_phi, Jr_phi, a_t, a_t1, b_at, dt)
 
 
 @functools.cache
 def continuous_transition() -> sp.Matrix:
-    """F_c (15×15): δẋ = F_c·δx for α̇ = β, β̇ = R(â − b_a), Ṙ = R[ω̂ − b_g]×, ḃ = 0 on the error
-    state of the module doc, as ∂²/∂h∂δ at 0 of x_true(h) ⊟ x(h) after an Euler step h
-    (exact to first order in h, which is all F_c is)."""
-    h = sp.Symbol("_h", real=True)
-    d = sp.Matrix(15, 1, lambda i, _: sp.Symbol(f"_dx{i}", real=True))
-    d_a, d_th, d_b, d_ba, d_bg = (_blocks(d, k) for k in (0, 3, 6, 9, 12))
-    rate = w_t - b_gt
-    # R(h)ᵀ·R_true(h) with R_tᵀR_t = I: (I − h[ω]×)·Exp(δθ)·(I + h[ω − δb_g]×).
-    M = (_I3 - h * lie.hat(rate)) * _exp1(d_th) * (_I3 + h * lie.hat(rate - d_bg))
-    err = sp.Matrix.vstack(
-        d_a + h * d_b,
-        lie.vee((M - M.T) / 2),
-        d_b + h * (R_t * _exp1(d_th) * (a_t - b_at - d_ba) - R_t * (a_t - b_at)),
-        d_ba, d_bg)
-    zero = {s: 0 for s in list(d) + [h]}
-    return _doit(err.jacobian(list(d)).diff(h).xreplace(zero))
+    """F_c (15×15) in the notes' symbols: the kernel module's continuous_transition."""
+    return kernels.continuous_transition(R_t, a_t, w_t, b_at, b_gt)
 
 
 def _first_order_in_dt(M: sp.Matrix) -> sp.Matrix:
