@@ -361,10 +361,6 @@ def derive(spec: KernelSpec, named_tangents: bool = False,
     return derived
 
 
-def numeric_point_names(spec: KernelSpec) -> Mapping[str, tuple[int, ...]]:
-    return {inp.name: inp.shape for inp in spec.inputs}
-
-
 # ======================================================================================
 # Group-valued intermediates (the Lie-group rule itself: chain_rule.py)
 # ======================================================================================

@@ -26,8 +26,6 @@ def count_expr(e) -> int:
             n += 1
         elif coeff != 1:
             n += 1 + (1 if coeff.is_Rational and not coeff.is_Integer and coeff.p not in (1, -1) else 0)
-            if coeff.is_negative and not coeff.is_Integer:
-                pass
         return n
     if isinstance(e, sp.Pow):
         base, exp = e.args

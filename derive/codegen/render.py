@@ -512,7 +512,7 @@ def kernel_context(ir: KernelIR) -> dict:
     for o in ir.outputs:
         shape = _value_shape(o)
         outputs.append({
-            "name": o.name, "is_residual": o.is_residual, "main": o.is_residual, "role": o.role, "shape": list(shape),
+            "name": o.name, "main": o.is_residual, "role": o.role, "shape": list(shape),
             "kind": output_kinds.get(o.name, "array"), "doc": o.doc,
             "cpp_type": _cpp_type(shape, output_kinds.get(o.name, "vector")),
             "py_shape": "(..., " + ", ".join(str(s) for s in shape) + ")",
@@ -525,7 +525,7 @@ def kernel_context(ir: KernelIR) -> dict:
         "equations": list(spec.equations), "preconditions": spec.preconditions,
         "non_finite": NON_FINITE + (ROTATION_DRIFT if any(i.kind == "rotation" for i in spec.inputs) else ""),
         "op_count": ir.op_count, "inputs": inputs, "outputs": outputs,
-        "residual": next(o for o in outputs if o["is_residual"]),
+        "residual": next(o for o in outputs if o["main"]),
         # the input whose Eigen type gives Scalar when the call does not name it
         "scalar_from": next((i["cpp"]["template"] for i in inputs if i["cpp"]["template"]), None),
         "needs_geometry": any(inp.kind == "quaternion" for inp in spec.inputs) or bool(output_kinds),
