@@ -29,6 +29,7 @@ context (the ``let`` scope and the Log rules of kernel.py): the caller passes wh
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Mapping, Sequence
 
@@ -44,17 +45,20 @@ if TYPE_CHECKING:
 # ======================================================================================
 # Tangent maps of the retractions
 # ======================================================================================
-_TANGENT_MAPS: dict = {}
-
-
 def tangent_map(retraction: Retraction, values: Sequence[sp.Matrix]) -> list[sp.Matrix]:
-    """∂(x ⊞ δ)/∂δ at δ = 0, one (entries of x_k) × dim matrix per perturbed input."""
-    # Cached: a pose retraction is differentiated through Exp's series coefficients,
-    # which is slow, and the same (retraction, inputs) recurs across a family's kernels.
-    key = (retraction, tuple(sp.ImmutableMatrix(v) for v in values))
-    if key not in _TANGENT_MAPS:
-        _TANGENT_MAPS[key] = _tangent_map(retraction, values)
-    return [sp.Matrix(m) for m in _TANGENT_MAPS[key]]
+    """∂(x ⊞ δ)/∂δ at δ = 0, one (entries of x_k) × dim matrix per perturbed input (new
+    mutable matrices: the caller may change them)."""
+    return [sp.Matrix(m) for m in _cached_tangent_map(
+        retraction, tuple(sp.ImmutableMatrix(v) for v in values))]
+
+
+@functools.cache
+def _cached_tangent_map(retraction: Retraction, values: tuple) -> tuple:
+    """tangent_map as immutable matrices, a pure function of its (hashable, immutable)
+    arguments: a pose retraction is differentiated through Exp's series coefficients,
+    which is slow, and the same (retraction, inputs) recurs across a family's kernels."""
+    maps = _tangent_map(retraction, [sp.Matrix(v) for v in values])
+    return tuple(sp.ImmutableMatrix(m) for m in maps)
 
 
 def _tangent_map(retraction: Retraction, values: Sequence[sp.Matrix]) -> list[sp.Matrix]:

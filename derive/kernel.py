@@ -123,16 +123,19 @@ def camel_to_snake(name: str) -> str:
 
 
 class _Scope:
+    """What one run of a residual function collects (evaluate_residual)."""
+
     def __init__(self) -> None:
         self.definitions: list[tuple[sp.Symbol, sp.Expr]] = []
         self.names: set[str] = set()
         self.group_starts: list[int] = []   # index of each let()'s first definition
+        self.rules: dict = {}               # Lie-group tangent rules (let_log): symbol → (rule, row)
 
 
+# The residual function being run, if any: set by evaluate_residual only, read by let,
+# adopt and let_log (a residual function's signature is its inputs, so it cannot be
+# handed the scope).
 _SCOPE: contextvars.ContextVar[_Scope | None] = contextvars.ContextVar("slamjac_scope", default=None)
-
-# Tangent rules of the current derivation: symbol → (rule, row). Set by derive().
-_RULES: contextvars.ContextVar[dict | None] = contextvars.ContextVar("slamjac_rules", default=None)
 
 
 def let(name: str, value) -> sp.Matrix:
@@ -252,7 +255,9 @@ def _evaluate_samples(expr):
 
 
 def evaluate_residual(spec: KernelSpec, symbols: Mapping[str, sp.Matrix]):
-    """Run the residual function, collecting its ``let`` intermediates."""
+    """Run the residual function: (residual, its ``let`` intermediates [(symbol, value), …],
+    its extra values {name: Matrix}, where each let() group starts, the Log rules of its
+    let_log quantities {symbol: (rule, row)})."""
     scope = _Scope()
     token = _SCOPE.set(scope)
     try:
@@ -269,7 +274,7 @@ def evaluate_residual(spec: KernelSpec, symbols: Mapping[str, sp.Matrix]):
         residual = values.pop(spec.residual_name)
     else:
         residual = sp.Matrix(result)
-    return residual, scope.definitions, values, tuple(scope.group_starts)
+    return residual, scope.definitions, values, tuple(scope.group_starts), scope.rules
 
 
 
@@ -296,12 +301,7 @@ def derive(spec: KernelSpec, named_tangents: bool = False,
     """
     _validate(spec)
     symbols = {inp.name: inp.symbols() for inp in spec.inputs}
-    rules: dict = {}                      # Lie-group tangent rules (let_log)
-    token = _RULES.set(rules)
-    try:
-        residual, definitions, values, group_starts = evaluate_residual(spec, symbols)
-    finally:
-        _RULES.reset(token)
+    residual, definitions, values, group_starts, rules = evaluate_residual(spec, symbols)
     if residual.shape[1] != 1 and spec.jacobians:
         raise SpecError(f"kernel {spec.name}: a residual with Jacobians must be a column vector, "
                         f"got {residual.shape}")
@@ -380,9 +380,9 @@ def let_log(name: str, element: GroupElement, jacobian_order: int | None = None)
     group = element.group
     value = group.log(element.value, lambda n, v: let(f"{name}_{n}", v))
     e = let(name, value)
-    rules = _RULES.get()
-    if rules is not None and _SCOPE.get() is not None:
+    scope = _SCOPE.get()
+    if scope is not None:
         rule = LogRule(tuple(e), element, jacobian_order)
         for row, sym in enumerate(e):
-            rules[sym] = (rule, row)
+            scope.rules[sym] = (rule, row)
     return e
