@@ -1,4 +1,5 @@
-"""Every kernel fed its boundary and bad inputs (py_tests/bad_inputs.py), checked against
+"""Every kernel fed its boundary and bad inputs (py_tests/bad_inputs.py: the generic cases;
+py_tests/families/<family>.py: boundary_cases, the family's own), checked against
 the behaviour its doc comment promises — NumPy always, and the C++ kernels (double and
 float) when SLAMJAC_CPP_DRIVER names the driver program CMake builds from kernels.json
 (cpp_tests/bad_input_driver.py; ctest runs this file that way, in the plain and the
@@ -20,8 +21,8 @@ import numpy as np
 import pytest
 
 from . import bad_inputs as B
-from .test_kernels_fd import (KERNELS, SEED, call, check_jacobians_fd, kernel_function,
-                              sample_inputs)
+from .test_kernels_fd import (KERNELS, SEED, call, check_jacobians_fd, family_module,
+                              kernel_function, sample_inputs)
 
 DRIVER = os.environ.get("SLAMJAC_CPP_DRIVER")
 BACKENDS = ["python"] + (["cpp-double", "cpp-float"] if DRIVER else [])
@@ -69,7 +70,7 @@ def base_sample(meta):
 def cases_for(meta):
     base = base_sample(meta)
     cases = B.generic_cases(meta, base, python_evaluate)
-    family = B.FAMILY_CASES.get(meta["family"])
+    family = getattr(family_module(meta["family"]), "boundary_cases", None)
     if family is not None:
         cases += family(meta, base)
     return cases
@@ -85,8 +86,8 @@ def cached_cases(meta):
 
 
 def test_every_family_has_boundary_cases():
-    missing = [f for f in FAMILIES if f not in B.FAMILY_CASES]
-    assert not missing, (f"no boundary cases for {missing} in py_tests/bad_inputs.py FAMILY_CASES "
+    missing = [f for f in FAMILIES if not callable(getattr(family_module(f), "boundary_cases", None))]
+    assert not missing, (f"no boundary_cases(meta, base) in py_tests/families/ for {missing} "
                          "(the cases its preconditions name: depth, degeneracies, …)")
 
 

@@ -61,7 +61,7 @@ def call(fn, meta, inputs, jacobians=True):
 # --- per-family pieces: py_tests/families/<family>.py ---------------------------------
 # Each defines sample(meta, n, rng) -> {input: array}, reference(meta, inputs) -> residual
 # (from numeric.py only) and scale(meta, inputs) -> S per sample (see the tolerance below).
-def _family(name):
+def family_module(name):
     try:
         return importlib.import_module(f"{__package__}.families.{name}")
     except ModuleNotFoundError:
@@ -69,7 +69,7 @@ def _family(name):
 
 
 def sample_inputs(meta, n, rng):
-    return _family(meta["family"]).sample(meta, n, rng)
+    return family_module(meta["family"]).sample(meta, n, rng)
 
 
 @pytest.fixture(scope="module", params=KERNELS, ids=KERNEL_IDS)
@@ -110,7 +110,7 @@ def _resampled(meta, inputs, moved):
     """Inputs the caller derives from the others — a target image sampled at the warped
     pixel — re-evaluated at the perturbed inputs `moved` (optional family hook
     resample(meta, inputs, moved))."""
-    hook = getattr(_family(meta["family"]), "resample", None)
+    hook = getattr(family_module(meta["family"]), "resample", None)
     return moved if hook is None else hook(meta, inputs, moved)
 
 
@@ -146,7 +146,7 @@ def fd_jacobian(fn, meta, inputs, out, step=FD_STEP):
 
 def residual_scale(meta, inputs):
     """S per sample: the size of the terms the residual is computed from."""
-    return _family(meta["family"]).scale(meta, inputs)
+    return family_module(meta["family"]).scale(meta, inputs)
 
 
 @dataclass
@@ -192,7 +192,7 @@ def check_jacobians_fd(fn, meta, inputs, retraction_override=None):
 def test_kernels_json_is_covered():
     assert KERNELS, "generated/kernels.json lists no kernels"
     for meta in KERNELS:
-        family = _family(meta["family"])
+        family = family_module(meta["family"])
         for piece in ("sample", "reference", "scale"):
             assert hasattr(family, piece), f"py_tests/families/{meta['family']}.py lacks {piece}()"
         for _, out in jacobian_outputs(meta):
@@ -208,7 +208,7 @@ def test_kernels_json_is_covered():
 def test_residual_matches_reference(case):
     meta, fn, inputs = case
     e = call(fn, meta, inputs, jacobians=False)[residual_index(meta)]
-    ref = _family(meta["family"]).reference(meta, inputs)
+    ref = family_module(meta["family"]).reference(meta, inputs)
     # Same formula, different order of operations: round-off ≲ ε·S (measured worst
     # 0.65·ε·S, S = residual_scale); tolerance 8·ε·S.
     scale = residual_scale(meta, inputs)
@@ -389,7 +389,7 @@ def test_float32_in_float32_out(case):
         axes = tuple(range(1, g.ndim))
         # a Jacobian whose entries are differences of larger terms (e.g. ∂p2/∂fx) adds its
         # term scale (optional family hook jacobian_scale(meta, inputs, name), default 0)
-        hook = getattr(_family(meta["family"]), "jacobian_scale", None)
+        hook = getattr(family_module(meta["family"]), "jacobian_scale", None)
         terms = scale if spec["jacobian_of"] is None else (hook(meta, sub, spec["name"]) if hook else 0)
         tol = 64 * eps32 * (np.abs(r).max(axis=axes) + terms)
         err = np.abs(g.astype(np.float64) - r).max(axis=axes)
@@ -428,7 +428,7 @@ def test_special_points_are_finite_and_accurate(case):
     if "q" in sub:
         sub["q"] = np.stack([N.quat_exp(v) for v in w])
     # keep the points in front of the camera for the new rotations
-    keep_in_front = getattr(_family(meta["family"]), "keep_in_front", None)
+    keep_in_front = getattr(family_module(meta["family"]), "keep_in_front", None)
     if keep_in_front is not None:       # families whose point is not an input X
         sub = keep_in_front(meta, sub)
     elif "X" in sub and ("R" in sub or "w" in sub):

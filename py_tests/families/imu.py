@@ -11,6 +11,7 @@ moving IMU (|a| ≲ 20 m/s², |ω| ≲ 3 rad/s), δt from 1 ms to 0.1 s, γ rand
 
 import numpy as np
 
+from .. import bad_inputs as B
 from .. import numeric as N
 
 GRAVITY = 9.81
@@ -123,3 +124,44 @@ def scale(meta, inputs):
     if meta["name"] == "ImuErrorWeighted":
         S = S * np.abs(inputs["sqrt_info"]).sum(axis=-1).max(axis=-1)
     return S
+
+
+# --- boundary and bad inputs (py_tests/test_hardening_bad_input.py) ----------------------
+# boundary_cases(meta, base): what the preconditions of the family's kernels name, for
+# one valid sample `base` (py_tests/bad_inputs.py: the Case type, the checks, the generic cases).
+def boundary_cases(meta, base):
+    # Documented: every input gives a finite result; nothing is normalised.
+    name, cases = meta["name"], []
+    identity_q = np.array([1.0, 0.0, 0.0, 0.0])
+    if name == "ImuPreintegrationStep":
+        def nothing_moves(meta, inputs, outputs, f32=False):
+            # δt = 0: the state is unchanged, F = I and V = 0 (every noise enters with δt)
+            B.all_finite(meta, inputs, outputs)
+            a, b, g, F, V = outputs
+            for got, want in ((a, inputs["alpha"]), (b, inputs["beta"]), (g, inputs["gamma"]),
+                              (F, np.eye(15)), (V, np.zeros((15, 18)))):
+                B.close(got, want, 1e-15, f32)
+
+        def no_turn(meta, inputs, outputs, f32=False):
+            B.all_finite(meta, inputs, outputs)       # ω̄ = 0: Exp's series branch at exactly 0
+            B.close(outputs[2], inputs["gamma"], 1e-15, f32)
+        cases += [B.Case(name, "dt = 0", dict(base, dt=np.array(0.0)), nothing_moves),
+                  B.Case(name, "gyro readings equal to the bias (no rotation)",
+                       dict(base, gyr_0=base["bg"].copy(), gyr_1=base["bg"].copy()), no_turn, fd=True),
+                  B.Case(name, "gamma scaled by 2 (not unit)", dict(base, gamma=2.0 * base["gamma"]),
+                       B.all_finite)]
+    else:
+        def at_rest(meta, inputs, outputs, f32=False):
+            # Both states at the origin, at rest, biases at their linearisation point, the
+            # preintegration the identity, no gravity: e = 0 exactly (r = W·0 likewise).
+            B.all_finite(meta, inputs, outputs)
+            B.close(outputs[0], np.zeros(15), 1e-15, f32)
+        rest = dict(base, p_i=np.zeros(3), p_j=np.zeros(3), v_i=np.zeros(3), v_j=np.zeros(3),
+                    q_i=identity_q, q_j=identity_q, gamma=identity_q, alpha=np.zeros(3), beta=np.zeros(3),
+                    ba_i=base["ba_lin"].copy(), ba_j=base["ba_lin"].copy(),
+                    bg_i=base["bg_lin"].copy(), bg_j=base["bg_lin"].copy(), gravity=np.zeros(3))
+        cases += [B.Case(name, "both states at rest, identity preintegration", rest, at_rest, fd=True),
+                  B.Case(name, "delta_t = 0", dict(base, delta_t=np.array(0.0)), B.all_finite),
+                  B.Case(name, "q_j = -q_j (same rotation, other sign)", dict(base, q_j=-base["q_j"]), B.all_finite),
+                  B.Case(name, "q_i scaled by 2 (not unit)", dict(base, q_i=2.0 * base["q_i"]), B.all_finite)]
+    return cases

@@ -13,8 +13,11 @@ Written again by hand, independently of derive/ and of the kernels' formulas:
 * The reference Plücker transform is the same construction: L_c = [P × δ; δ].
 """
 
+import math
+
 import numpy as np
 
+from .. import bad_inputs as B
 from .. import numeric as N
 
 # --- independent conversions (batched over the first axis) -------------------------------
@@ -212,3 +215,39 @@ def scale(meta, inputs):
     gain = k[:, 1] * (x[:, 0] + np.abs(k[:, 2])) + k[:, 0] * (x[:, 1] + np.abs(k[:, 3])) + k[:, 0] * k[:, 1]
     return M * gain / np.hypot(l[:, 0], l[:, 1])
 
+
+# --- boundary and bad inputs (py_tests/test_hardening_bad_input.py) ----------------------
+# boundary_cases(meta, base): what the preconditions of the family's kernels name, for
+# one valid sample `base` (py_tests/bad_inputs.py: the Case type, the checks, the generic cases).
+def boundary_cases(meta, base):
+    name = meta["name"]
+    cases = []
+    if name.startswith("LineReprojection"):
+        # through the camera centre: m = 0 (w = (0, 1)), camera at the world origin
+        x = dict(base, U=np.eye(3), w=np.array([0.0, 1.0]), R=np.eye(3), t=np.zeros(3))
+        cases.append(B.Case(name, "line through the camera centre", x, B.residual_not_finite))
+        # in the principal plane Z = 0, missing the centre: m = (0, 0, −1), d = (1, 0, 0)
+        U = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, -1.0], [-1.0, 0.0, 0.0]])   # [m̂, d̂, m̂ × d̂]
+        x = dict(base, U=U, w=np.array([1.0, 1.0]) / math.sqrt(2.0), R=np.eye(3), t=np.zeros(3))
+        cases.append(B.Case(name, "line in the principal plane", x, B.residual_not_finite))
+    elif name == "PluckerToOrthonormal":
+        def u_nan_w_finite(meta, inputs, outputs, f32=False):
+            U, w = outputs
+            assert np.isnan(U).any(), U
+            assert np.all(np.isfinite(w)), w
+        for label, L in (("m = 0 (line through the origin)", [0, 0, 0, 0.3, -0.4, 1.2]),
+                         ("d = 0", [0.3, -0.4, 1.2, 0, 0, 0])):
+            cases.append(B.Case(name, label, dict(base, L=np.array(L, dtype=float)), u_nan_w_finite))
+
+        def w_not_finite(meta, inputs, outputs, f32=False):
+            assert not np.all(np.isfinite(outputs[1])), outputs[1]
+        cases.append(B.Case(name, "L = 0", dict(base, L=np.zeros(6)), w_not_finite))
+    elif name == "OrthonormalToPlucker":
+        U = np.array([[2.0, 0.5, -1.0], [0.3, 3.0, 0.2], [-0.7, 0.1, 1.5]])     # not a rotation
+        cases.append(B.Case(name, "U not a rotation, w not unit", dict(base, U=U, w=np.array([3.0, -4.0])),
+                          B.all_finite))
+    elif name.startswith("PluckerTransform"):
+        R = np.array([[2.0, 0.5, -1.0], [0.3, 3.0, 0.2], [-0.7, 0.1, 1.5]])
+        L = np.array([1.0, 2.0, 3.0, 0.5, 0.5, 0.5])                           # m not ⊥ d
+        cases.append(B.Case(name, "R not a rotation, L off the Klein quadric", dict(base, R=R, L=L), B.all_finite))
+    return cases

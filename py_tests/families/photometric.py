@@ -13,6 +13,7 @@ Everything here is computed with numeric.py and by hand, independently of derive
 
 import numpy as np
 
+from .. import bad_inputs as B
 from .. import numeric as N
 
 # --- the synthetic target image ------------------------------------------------------------
@@ -256,3 +257,23 @@ def jacobian_scale(meta, inputs, name):
     patch = inputs["patch"]
     second = np.abs(patch[:, 0] - patch[:, 1] - patch[:, 2] + patch[:, 3])
     return (2 * np.abs(patch).max(axis=1) + second * warp_scale(inputs)) * sizes[name]
+
+
+# --- boundary and bad inputs (py_tests/test_hardening_bad_input.py) ----------------------
+# boundary_cases(meta, base): what the preconditions of the family's kernels name, for
+# one valid sample `base` (py_tests/bad_inputs.py: the Case type, the checks, the generic cases).
+def boundary_cases(meta, base):
+    cases = []
+    k = np.array([500.0, 480.0, 320.0, 240.0])
+    p1 = np.array([k[2], k[3]])          # the principal point: K⁻¹[p1; 1] = (0, 0, 1) exactly
+    for label, rho, tz, check in (("point at infinity rho = 0", 0.0, 0.5, B.all_finite),
+                                  ("zero target depth", 0.5, -2.0,
+                                   # e = I1 − I2 (I2 sampled by the caller) holds no warp
+                                   B.jacobians_not_finite if "I2" in base else B.residual_not_finite),
+                                  ("negative target depth", 0.5, -4.0, B.all_finite)):
+        # R = I: the target depth is 1 + ρ·t_z, exactly 0 for ρ = 0.5, t_z = −2
+        x = dict(base, R=np.eye(3), t=np.array([0.1, -0.05, tz]), p1=p1, rho=np.array(rho), intrinsics=k)
+        if "corner" in x:
+            x["corner"] = np.array([300.0, 200.0])
+        cases.append(B.Case(meta["name"], label, x, check, fd=check is B.all_finite))
+    return cases

@@ -6,6 +6,7 @@ property tests use as a second route)."""
 
 import numpy as np
 
+from .. import bad_inputs as B
 from .. import numeric as N
 
 
@@ -52,3 +53,24 @@ def scale(meta, inputs):
     rounding of Exp(δθ) ⊗ q enters through ∂X'/∂q ≈ 2|q||X| per coefficient.)"""
     q, X = inputs["q"], inputs["X"]
     return np.abs(q).sum(axis=1) ** 2 * np.abs(X).sum(axis=1)
+
+
+# --- boundary and bad inputs (py_tests/test_hardening_bad_input.py) ----------------------
+# boundary_cases(meta, base): what the preconditions of the family's kernels name, for
+# one valid sample `base` (py_tests/bad_inputs.py: the Case type, the checks, the generic cases).
+def boundary_cases(meta, base):
+    cases = []
+    q_unit = N.quat_exp(1.3 * B.GENERIC_AXIS)
+    X = np.array([0.7, -1.1, 2.3])
+    for label, q in (("q scaled by 2", 2.0 * q_unit), ("q scaled by 0.5", 0.5 * q_unit),
+                     ("q scaled by 1e-3", 1e-3 * q_unit), ("q = -q (same rotation)", -q_unit),
+                     ("q = 0", np.zeros(4)), ("angle 0", np.array([1.0, 0, 0, 0])),
+                     ("angle pi", np.concatenate([[0.0], B.GENERIC_AXIS]))):
+        expected = N.quat_rotate(q, X)           # |q|²·R(q/|q|)·X: exact for any q
+
+        def check(meta, inputs, outputs, f32=False, expected=expected):
+            B.all_finite(meta, inputs, outputs)
+            B.close(outputs[0], expected, 1e-13, f32)
+        # (no FD at q = 0: every Jacobian is 0 there and so is the FD tolerance's scale)
+        cases.append(B.Case(meta["name"], label, dict(base, q=q, X=X), check, fd=bool(np.any(q))))
+    return cases

@@ -13,8 +13,11 @@ e = 0: there the generic FD check applies exactly; how their error grows with |e
 py_tests/test_se3.py's job.
 """
 
+import math
+
 import numpy as np
 
+from .. import bad_inputs as B
 from .. import numeric as N
 
 ANGLES = [0.0, 1e-9, 1e-5, 1e-3, 0.3, 0.447, 0.448, 0.9, 1.0 - 1e-9, 1.0, 1.0 + 1e-9, 2.0, 3.0,
@@ -85,3 +88,78 @@ def scale(meta, inputs):
     if "xi" in inputs:                      # Exp: R's entries are O(1), J_r's O(1 + |v|)
         t = t + np.linalg.norm(inputs["xi"][:, 3:], axis=1)
     return np.pi + t
+
+
+# --- boundary and bad inputs (py_tests/test_hardening_bad_input.py) ----------------------
+# boundary_cases(meta, base): what the preconditions of the family's kernels name, for
+# one valid sample `base` (py_tests/bad_inputs.py: the Case type, the checks, the generic cases).
+def _log_at_pi(meta, inputs, outputs, f32=False):
+    """At a relative rotation of exactly π about x (diag(1, −1, −1); the other rotations the
+    identity): finite, and the documented Log ω = (π, 0, 0) (its largest component
+    positive), v = J_l(ω)⁻¹·t_E for the translation t_E of the pose E whose Log the kernel
+    takes (numeric.py's SE(3) products and J_l)."""
+    B.all_finite(meta, inputs, outputs)
+    x = {k: (np.asarray(v, np.float32).astype(float) if f32 else np.asarray(v, dtype=float))
+         for k, v in inputs.items()}
+    if meta["name"] == "Se3Log":
+        E = (x["R"], x["t"])
+    else:
+        xi, xj, z = (x["R_i"], x["t_i"]), (x["R_j"], x["t_j"]), (x["R_ij"], x["t_ij"])
+        if meta["name"] == "RelativePoseErrorG2o":       # Log(x_j⁻¹·z·x_i)
+            E = N.se3_compose(N.se3_inverse(xj), N.se3_compose(z, xi))
+        else:                                           # Log(z⁻¹·x_i⁻¹·x_j)
+            E = N.se3_compose(N.se3_inverse(z), N.se3_compose(N.se3_inverse(xi), xj))
+    assert np.trace(E[0]) == -1.0 and E[0][0, 0] == 1.0        # exactly π about x
+    w = np.array([math.pi, 0.0, 0.0])
+    B.close(outputs[0], np.concatenate([w, np.linalg.solve(N.so3_left_jacobian(w), E[1])]), 1e-13, f32)
+
+
+def _se3_exp(meta, base):
+    # Exp has no singularity: finite and accurate at |ω| = 0, 1e-9, exactly π, 2π and 10
+    # (references: numeric.py's matrix exponential and the power series of J_r, J_l).
+    cases = []
+    for label, angle in (("xi = 0", 0.0), ("angle 1e-9", 1e-9), ("angle exactly pi", math.pi),
+                         ("angle 2 pi", 2 * math.pi), ("angle 10", 10.0)):
+        xi = np.concatenate([angle * B.GENERIC_AXIS, [0.3, -1.2, 0.8]])
+        # the series reference sums terms up to |ad_ξ|^k/k! ≈ 3e3 at |ω| = 10: ~1e-12 there
+        rel = 1e-13 if angle < 4 else 1e-11
+
+        def check(meta, inputs, outputs, f32=False, rel=rel):
+            B.all_finite(meta, inputs, outputs)
+            x = np.asarray(inputs["xi"], np.float32).astype(float) if f32 else inputs["xi"]
+            if meta["name"] == "Se3Exp":
+                refs = N.se3_exp(x)
+            else:
+                refs = (N.se3_jacobian_by_series(x, "right"), N.se3_jacobian_by_series(x, "left"))
+            for got, ref in zip(outputs, refs):
+                B.close(got, ref, rel, f32)
+        cases.append(B.Case(meta["name"], label, dict(base, xi=xi), check))
+    return cases
+
+
+def boundary_cases(meta, base):
+    if meta["name"].startswith("Se3Exp"):
+        return _se3_exp(meta, base)
+    cases = []
+    rots = [i["name"] for i in meta["inputs"] if i["kind"] == "rotation"]
+    target = "R" if meta["name"] == "Se3Log" else "R_ij"
+    # FD: not across the branch cut at π (a step of 1e-5 from π − 1e-6 crosses it), and
+    # not for the kernels whose Jacobians are documented approximations
+    exact = "Approximate" not in meta["name"]
+    for label, R, check, fd in (
+            ("relative angle exactly pi", B.PI_ROTATIONS["pi_x"], _log_at_pi, False),
+            ("relative angle pi - 1e-6", N.so3_exp((math.pi - 1e-6) * B.GENERIC_AXIS), "accurate", False),
+            ("relative angle pi - 1e-2", N.so3_exp((math.pi - 1e-2) * B.GENERIC_AXIS), "accurate", exact),
+            ("relative angle 0", np.eye(3), "accurate", exact)):
+        x = dict(base, **{r: np.eye(3) for r in rots})
+        x[target] = R.copy()
+        if check == "accurate":
+            def check(meta, inputs, outputs, f32=False):
+                B.all_finite(meta, inputs, outputs)
+                if f32:      # the reference at the inputs the float kernel really saw
+                    inputs = {k: np.asarray(v, np.float32).astype(float) for k, v in inputs.items()}
+                ref = reference(meta, {k: np.asarray(v)[None] for k, v in inputs.items()})[0]
+                # documented: accurate to rounding up to π − 1e-6, in double and float
+                B.close(outputs[0], ref, 1e-10, f32)
+        cases.append(B.Case(meta["name"], label, x, check, fd=fd))
+    return cases

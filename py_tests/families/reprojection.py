@@ -1,7 +1,10 @@
 """Reprojection family (notes §3): valid inputs, an independent residual, its scale."""
 
+import math
+
 import numpy as np
 
+from .. import bad_inputs as B
 from .. import numeric as N
 
 
@@ -40,3 +43,32 @@ def scale(meta, inputs):
             + np.linalg.norm(Xc, axis=1))
     return (np.abs(inputs["p"]).max(axis=1) + np.abs(k[:, 2:]).max(axis=1)
             + np.abs(k[:, :2]).max(axis=1) * size / np.abs(Xc[:, 2]))
+
+
+# --- boundary and bad inputs (py_tests/test_hardening_bad_input.py) ----------------------
+# boundary_cases(meta, base): what the preconditions of the family's kernels name, for
+# one valid sample `base` (py_tests/bad_inputs.py: the Case type, the checks, the generic cases).
+def boundary_cases(meta, base):
+    cases = []
+    rot = "R" if "R" in base else "w"
+    identity = np.eye(3) if rot == "R" else np.zeros(3)
+    t = np.array([0.4, -0.3, 1.5])
+    for label, Xc, check in (("zero depth Z' = 0", [0.3, -0.2, 0.0], B.residual_not_finite),
+                             ("negative depth Z' = -2", [0.3, -0.2, -2.0], None)):
+        # R = I exactly and X = X' − t: the kernel's X' = R·X + t is X' to the last bit
+        x = dict(base, **{rot: identity, "t": t, "X": np.array(Xc) - t})
+        if check is None:
+            p, k = x["p"], x["intrinsics"]
+            expected = p - N.project(np.array(Xc), k)      # the projection of a point behind
+
+            def check(meta, inputs, outputs, f32=False, expected=expected):
+                B.all_finite(meta, inputs, outputs)
+                B.close(outputs[0], expected, 1e-12, f32)
+        cases.append(B.Case(meta["name"], label, x, check, fd=check is not B.residual_not_finite))
+    if rot == "w":
+        for label, angle in (("|w| = 0", 0.0), ("|w| = pi", math.pi), ("|w| = 2 pi (J_l singular)", 2 * math.pi)):
+            x = dict(base, w=angle * B.GENERIC_AXIS)
+            Xc = np.array([0.3, -0.2, 2.0])
+            x["X"] = N.so3_exp(x["w"]).T @ (Xc - x["t"])
+            cases.append(B.Case(meta["name"], label, x, B.all_finite, fd=True))
+    return cases
