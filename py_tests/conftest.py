@@ -69,3 +69,29 @@ def full_generation(_session_derivation_cache, tmp_path_factory):
                               encoding="utf-8")
         args, rc, stdout, stderr = json.loads(result.read_text(encoding="utf-8"))
     return out, subprocess.CompletedProcess(args, rc, stdout, stderr)
+
+
+# Files scheduled family by family under `--dist loadfile` (scripts/test.sh): each of
+# their test ids starts with a family's name ("test_verdict[imu-imu.eq150]"), and the tests
+# of one family go to one worker as a unit, as a file's do. So the families' audits spread
+# over the workers, and each family is audited once in the session.
+BY_FAMILY = ("py_tests/test_audit_families.py",)
+
+
+@pytest.hookimpl(optionalhook=True)          # (xdist may be absent or disabled)
+def pytest_xdist_make_scheduler(config, log):
+    if config.getvalue("dist") != "loadfile":
+        return None
+    import re
+
+    from xdist.scheduler import LoadFileScheduling
+
+    class FamilyScheduling(LoadFileScheduling):
+        def _split_scope(self, nodeid):
+            file, _, rest = nodeid.partition("::")
+            if file in BY_FAMILY and "[" in rest:
+                family = re.match(r"\w*", rest.split("[", 1)[1]).group(0)
+                return f"{file}::{family}"
+            return super()._split_scope(nodeid)
+
+    return FamilyScheduling(config, log)

@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from derive import audit, cli
-from derive.notes import HandFormula, NotesContext, Reading, TranscriptionError
+from derive import audit, cli, lie
+from derive.notes import HandFormula, NotesContext, Part, Reading, TranscriptionError
 
 x, y = sp.symbols("x y", real=True)
 CONTEXT = NotesContext(bindings=lambda: {}, sample=lambda rng, n: {x: rng.uniform(1.0, 2.0, n)})
@@ -142,3 +142,50 @@ def test_a_family_audited_in_parts_merges_to_the_whole():
     assert audit.render_json(merged) == audit.render_json(alone)
     assert audit.render_markdown(merged) == audit.render_markdown(alone)
     assert merged.sections and set(merged.sections) == set(alone.sections)   # a section to compare
+
+
+# --- the engine's decisions on SO(3) identities, rational functions and square roots -----
+def test_inconclusive_checks_are_never_a_pass():
+    # Numerics in the grey zone and no symbolic decision: undecided, neither right nor wrong.
+    e = audit.EntryCheck(index=(0, 0), printed=sp.S(1), derived=sp.S(1), difference=sp.S(0),
+                         max_abs=1e-7, max_rel=1e-7, max_rel_negated=1.0, finite=True)
+    assert e.undecided and not e.wrong
+    e.symbolic, e.symbolic_done = None, True
+    assert e.undecided
+    e.symbolic = False
+    assert not e.undecided and e.wrong
+    e.symbolic = True
+    assert not e.undecided and not e.wrong and not e.conflict
+
+
+def test_symbolic_zero_decides_so3_identities():
+    w = lie.vector_symbols("w", 3)
+    identity = lie.so3_left_jacobian(w) * lie.so3_left_jacobian_inverse(w) - sp.eye(3)
+    assert all(audit.symbolic_zero(e) is True for e in identity)
+    R = lie.so3_exp(w)
+    assert all(audit.symbolic_zero(e) is True for e in R * R.T - sp.eye(3))
+    assert audit.symbolic_zero((R * R.T)[0, 0] - sp.Rational(1, 2)) is False
+
+
+def test_symbolic_zero_decides_rational_functions():
+    x, y = sp.symbols("x y", real=True)
+    assert audit.symbolic_zero((x**2 - y**2) / (x - y) - x - y) is True
+    assert audit.symbolic_zero(x / y - 1) is False
+
+
+def test_symbolic_zero_decides_square_roots():
+    x, y, z = sp.symbols("x y z", real=True)
+    n = sp.sqrt(x**2 + y**2)
+    assert audit.symbolic_zero(x / n - x * n / (x**2 + y**2)) is True
+    assert audit.symbolic_zero(1 / (x**2 * n + y**2 * n) - n**-3) is True
+    assert audit.symbolic_zero(x / n - x / (x**2 + y**2)) is False
+    assert audit.symbolic_zero(2 * n / sp.sqrt(x**2 + y**2 + z**2)) is False
+    # Dependent radicands (√(2(x²+1))·√2 = 2√(x²+1)): zero is proved, non-zero is not claimed.
+    m = sp.sqrt(x**2 + 1)
+    assert audit.symbolic_zero(sp.sqrt(2 * x**2 + 2) * sp.sqrt(2) - 2 * m) is True
+    assert audit._independent_modulo_squares([x**2 + 1, 4 * x**2 + 4]) is False
+    assert audit._independent_modulo_squares([x**2 + 1, 2 * x**2 + 2]) is True
+
+
+def test_part_is_exported():
+    assert Part.__name__ == "Part" and "Part" in __import__("derive.notes", fromlist=["x"]).__all__

@@ -7,7 +7,10 @@ Jacobian blocks of ImuError / ImuErrorWeighted, batched, unbatched and float32):
 * exact Exp(δθ) and the small-angle δq = [1, δθ/2] give the same Jacobians;
 * a spiral with analytic IMU readings: preintegration converges to the true relative
   motion at the mid-point rule's order, and the residual at the true states is ≈ 0;
-* the first-order bias correction against re-integration: error second order.
+* the first-order bias correction against re-integration: error second order;
+* what the audit of the notes' §7 rests on, numerically and without the audit engine
+  (eq 175's rotation and β blocks, eq 177, eq 150, eq 154; the audit's compact F, V equal
+  the generated kernel's; F is the first-order step of the continuous-time matrix).
 """
 
 from __future__ import annotations
@@ -18,6 +21,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 import sympy as sp
+
+from derive import lie
+from derive.notes import imu as notes
+from derive.notes import lambdify_closed_form
 
 from . import numeric as N
 from .families import imu as fam
@@ -318,3 +325,185 @@ def test_first_order_bias_correction_error_is_second_order():
     ratios = [errs[0] / errs[1], errs[1] / errs[2]]
     assert all(3.6 < r < 4.4 for r in ratios), (errs, ratios)
     assert errs[0] < 0.05 * changes[0], (errs, changes)       # first order captured
+
+
+# --- the notes' §7 claims numerically, independent of the audit engine (derive/notes/imu.py) -
+def _qmul(a, b):
+    w1, x1, y1, z1 = a
+    w2, x2, y2, z2 = b
+    return np.array([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2, w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+                     w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2, w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2])
+
+
+def _qconj(q):
+    return np.array([q[0], -q[1], -q[2], -q[3]])
+
+
+def _qexp(v):
+    th = np.linalg.norm(v)
+    return np.concatenate([[np.cos(th / 2)], np.sin(th / 2) / th * v]) if th > 0 else np.array([1.0, 0, 0, 0])
+
+
+def _rot(q):
+    w, x, y, z = q
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+
+
+def _hat(v):
+    return np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
+
+
+def _qL(q):
+    return np.stack([_qmul(q, e) for e in np.eye(4)], axis=1)
+
+
+def _qR(q):
+    return np.stack([_qmul(e, q) for e in np.eye(4)], axis=1)
+
+
+@pytest.fixture(scope="module")
+def state():
+    rng = np.random.default_rng(7)
+    unit = lambda: (lambda v: v / np.linalg.norm(v))(rng.normal(size=4))  # noqa: E731
+    return dict(qk=unit(), qk1=unit(), gh=unit(), pk=rng.normal(size=3), pk1=rng.normal(size=3),
+                vk=rng.normal(size=3), vk1=rng.normal(size=3), g=rng.normal(size=3), Dt=0.7)
+
+
+def _e_theta(s, qk):
+    return 2 * _qmul(_qmul(_qconj(s["gh"]), _qconj(qk)), s["qk1"])[1:]
+
+
+def _e_beta(s, qk):
+    return _rot(qk).T @ (s["vk1"] - s["vk"] + s["g"] * s["Dt"])
+
+
+def _fd_q(f, s, h=1e-6):
+    """Central differences of f(q_k ⊗ Exp(δ)) in δ (the kernels' local update)."""
+    cols = []
+    for k in range(3):
+        d = np.zeros(3)
+        d[k] = h
+        cols.append((f(s, _qmul(s["qk"], _qexp(d))) - f(s, _qmul(s["qk"], _qexp(-d)))) / (2 * h))
+    return np.stack(cols, axis=1)
+
+
+def test_eq175_rotation_block_numerically(state):
+    """FD of e_θ in δθ_k equals −br([q_k+1⁻¹ ⊗ q_k]_L[γ̂]_R), not the printed product."""
+    s = state
+    J = _fd_q(_e_theta, s)
+    derived = -(_qL(_qmul(_qconj(s["qk1"]), s["qk"])) @ _qR(s["gh"]))[1:, 1:]
+    assert np.allclose(J, derived, atol=1e-8)
+    gamma = _qmul(_qconj(s["qk"]), s["qk1"])
+    printed = (_qR(gamma) @ _qL(_qmul(_qconj(s["qk1"]), _qconj(s["qk"]))))[1:, 1:]
+    assert np.max(np.abs(printed - J)) > 0.1
+
+
+def test_eq175_beta_row_numerically(state):
+    s = state
+    J = _fd_q(_e_beta, s)
+    Rt = _rot(s["qk"]).T
+    assert np.allclose(J, _hat(Rt @ (s["vk1"] - s["vk"] + s["g"] * s["Dt"])), atol=1e-8)
+    assert np.max(np.abs(J - _hat(Rt @ (s["pk1"] - s["pk"] + s["g"] * s["Dt"])))) > 0.1
+
+
+def test_eq177_block_is_the_lower_right_of_the_printed_4x4(state):
+    s = state
+
+    def e_theta_j(s_, qk1):
+        return 2 * _qmul(_qmul(_qconj(s_["gh"]), _qconj(s_["qk"])), qk1)[1:]
+
+    cols = []
+    for k in range(3):
+        d = np.zeros(3)
+        d[k] = 1e-6
+        cols.append((e_theta_j(s, _qmul(s["qk1"], _qexp(d))) - e_theta_j(s, _qmul(s["qk1"], _qexp(-d)))) / 2e-6)
+    C = _qmul(_qmul(_qconj(s["gh"]), _qconj(s["qk"])), s["qk1"])
+    assert np.allclose(np.stack(cols, axis=1), _qL(C)[1:, 1:], atol=1e-8)
+
+
+def test_eq150_rotation_row_is_not_a_difference(state):
+    g = state["gh"]
+    assert not np.allclose(_qmul(g, g), [1, 0, 0, 0])                  # γ ⊗ γ̂ at γ = γ̂
+    assert np.allclose(_qmul(_qconj(g), g), [1, 0, 0, 0])              # γ̂⁻¹ ⊗ γ at γ = γ̂
+
+
+def test_eq154_increment_differs_from_exp_at_second_order():
+    v = np.array([0.3, -0.2, 0.5])
+    errs = [np.linalg.norm(np.concatenate([[1.0], v * s / 2]) - _qexp(v * s)) for s in (0.2, 0.1)]
+    assert 3.5 < errs[0] / errs[1] < 4.5                                # O(|x|²)
+
+
+def _numeric_step_inputs(rng):
+    gamma = rng.normal(size=4)
+    gamma /= np.linalg.norm(gamma)
+    return dict(alpha=rng.normal(size=3), beta=rng.normal(size=3), gamma=gamma,
+                acc_0=rng.normal(size=3), gyr_0=rng.normal(size=3), acc_1=rng.normal(size=3),
+                gyr_1=rng.normal(size=3), ba=0.1 * rng.normal(size=3), bg=0.1 * rng.normal(size=3))
+
+
+def _generated_step():
+    """The generated NumPy kernel ImuPreintegrationStep (generated/python)."""
+    import sys
+    from pathlib import Path
+    path = str(Path(__file__).resolve().parents[1] / "generated" / "python")
+    if path not in sys.path:
+        sys.path.insert(0, path)
+    from slamjac_kernels import imu
+    return imu.imu_preintegration_step
+
+
+def _numbers(M) -> np.ndarray:
+    """A matrix of numbers and series coefficients (SeriesFunction of a number) as floats."""
+    return np.array(lambdify_closed_form([], list(M))(), dtype=float).reshape(M.shape)
+
+
+def _notes_values(vals, dt):
+    """The audit's symbols for one numeric step: R_t = R(γ), φ = ω̄δt, E = Exp(φ), J_r(φ)."""
+    phi = ((vals["gyr_0"] + vals["gyr_1"]) / 2 - vals["bg"]) * dt
+    sub = {}
+    sub.update(zip(notes.R_t, _rot(vals["gamma"]).ravel()))
+    sub.update(zip(notes.E_phi, _numbers(lie.so3_exp(sp.Matrix(phi))).ravel()))
+    sub.update(zip(notes.Jr_phi, _numbers(lie.so3_right_jacobian(sp.Matrix(phi))).ravel()))
+    for symbols, key in ((notes.a_t, "acc_0"), (notes.a_t1, "acc_1"), (notes.b_at, "ba"),
+                         (notes.w_t, "gyr_0"), (notes.b_gt, "bg")):
+        sub.update(zip(symbols, vals[key]))
+    sub[notes.dt] = dt
+    return sub
+
+
+def _evaluate(M, sub):
+    return _numbers(M.xreplace({k: sp.Float(v) for k, v in sub.items()}))
+
+
+def test_audit_transition_equals_the_generated_kernels():
+    """The audit's compact F, V (rotation-matrix form) equal the generated kernel's at points."""
+    step = _generated_step()
+    F, V = notes.discrete_transition()
+    rng = np.random.default_rng(3)
+    for _ in range(3):
+        vals = _numeric_step_inputs(rng)
+        dt = rng.uniform(0.05, 0.5)
+        *_, F_kernel, V_kernel = step(**vals, dt=np.array(dt))
+        sub = _notes_values(vals, dt)
+        assert np.allclose(_evaluate(F, sub), F_kernel, atol=1e-10)
+        assert np.allclose(_evaluate(V, sub), V_kernel, atol=1e-10)
+        # the bias rows: I on the diagonal, where eq 179 prints it one block column left
+        assert np.allclose(F_kernel[9:15, 9:15], np.eye(6)) and np.allclose(F_kernel[9:15, 6:9], 0)
+        assert np.allclose(F_kernel[12:15, 9:12], 0)
+
+
+def test_continuous_matrix_is_the_first_order_of_the_step():
+    """‖F(δt) − (I + F_c δt)‖ = O(δt²) with readings constant over the step (F from the
+    generated kernel, F_c derived in derive/notes/imu.py)."""
+    step = _generated_step()
+    rng = np.random.default_rng(5)
+    vals = _numeric_step_inputs(rng)
+    vals["acc_1"], vals["gyr_1"] = vals["acc_0"], vals["gyr_0"]
+    Fc = notes.continuous_transition()
+    errs = []
+    for dt in (0.02, 0.01):
+        *_, F, _ = step(**vals, dt=np.array(dt))
+        errs.append(np.max(np.abs(F - (np.eye(15) + _evaluate(Fc, _notes_values(vals, dt)) * dt))))
+    assert 3.5 < errs[0] / errs[1] < 4.5

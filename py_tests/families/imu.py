@@ -165,3 +165,171 @@ def boundary_cases(meta, base):
                   B.Case(name, "q_j = -q_j (same rotation, other sign)", dict(base, q_j=-base["q_j"]), B.all_finite),
                   B.Case(name, "q_i scaled by 2 (not unit)", dict(base, q_i=2.0 * base["q_i"]), B.all_finite)]
     return cases
+
+
+# --- the audit of the notes' §7 (py_tests/test_audit_families.py; py_tests/audit_pins.py) ---
+AUDIT_PINS = (
+    ("imu.eq150", "inconsistent", "γ ⊗ γ̂ is not a difference (≠ 1 at γ = γ̂) and b_ak − b̂_a is not z's b_ak+1 − b_ak; eq 156 has γ̂⁻¹ ⊗ γ"),
+    ("imu.eq151", "correct", "solving each line for α, β, γ gives eq 152's observation"),
+    ("imu.eq152", "correct", "α = R_kᵀ(p_k+1 − p_k − v_kΔt + ½gΔt²), β = R_kᵀ(v_k+1 − v_k + gΔt), γ = q_k⁻¹ ⊗ q_k+1 are the kernel's observation"),
+    ("imu.eq153", "correct", "the integrands are β̂, R_t(â − b − n) and ½γ ⊗ [0, ω̂ − b_g − n_g], the step's rates at δt = 0"),
+    ("imu.eq154", "convention", "the printed increment [1, ¼(ω_t + ω_t+1 − 2b_g)δt] is the first-order form of Exp(ω̄δt)"),
+    ("imu.eq155", "correct", "ẑ's bias rows are 0: z − e = (b_k+1 − b_k) − (b_k+1 − b_k)"),
+    ("imu.eq156", "correct", "z ⊖ ẑ with eq 152's z and eq 155's ẑ, rotation as γ̂⁻¹ ⊗ q_k⁻¹ ⊗ q_k+1"),
+    ("imu.eq169", "dimension", "the printed e has a 4-row quaternion: its Jacobian is 16×32, not 15×32"),
+    ("imu.eq170", "correct", "q ⊗ [1, ½δθ] and q ⊗ Exp(δθ) have the same derivative at δθ = 0"),
+    ("imu.eq171", "correct", "[cos(θ/2), u sin(θ/2)] is the quaternion of exp([θ]×)"),
+    ("imu.eq172", "correct", "[1, θ/2] is Exp(θ)'s first-order Taylor polynomial"),
+    ("imu.eq173", "correct", "2 sin(θ/2)u = θ to first order; 2[·]_xyz is the kernel's e_θ"),
+    ("imu.eq174", "correct", "the kernel's e, row for row (β and γ swapped as the text says)"),
+    ("imu.eq175[0,0]", "correct", "∂(R_kᵀp_k+1 − R_kᵀp_k)/∂p_k = −R_kᵀ"),
+    ("imu.eq175[0,1]", "correct", "R_kᵀ ← Exp(−δθ)R_kᵀ: δ(R_kᵀu) = [R_kᵀu]×δθ"),
+    ("imu.eq175[1,0]", "correct", "e_θ does not depend on p_k"),
+    ("imu.eq175[1,1]", "typo", "−[q_k+1⁻¹ ⊗ q_k]_L[γ̂]_R belongs: printed has no minus, γ for γ̂, q_k⁻¹ for q_k"),
+    ("imu.eq175[2,0]", "correct", "e_β does not depend on p_k"),
+    ("imu.eq175[2,1]", "typo", "[R_kᵀ(v_k+1 − v_k + gΔt)]× belongs; p_k+1 − p_k printed for v_k+1 − v_k"),
+    ("imu.eq175[3,0]", "correct", "bias rows do not depend on the pose"),
+    ("imu.eq175[3,1]", "correct", "the same"),
+    ("imu.eq175[4,0]", "correct", "the same"),
+    ("imu.eq175[4,1]", "correct", "the same"),
+    ("imu.eq176[0,0]", "correct", "∂(−R_kᵀv_kΔt)/∂v_k = −R_kᵀΔt"),
+    ("imu.eq176[0,1]", "correct", "α̂_c = α̂ + J^α_ba δb_a: −J^α_ba"),
+    ("imu.eq176[0,2]", "correct", "−J^α_bg likewise"),
+    ("imu.eq176[1,0]", "correct", "e_θ does not depend on v_k"),
+    ("imu.eq176[1,1]", "correct", "γ̂ does not depend on b_a"),
+    ("imu.eq176[1,2]", "correct", "2vec(Exp(−Jδb) ⊗ C) → −[C]_R,3×3·J at δb = 0"),
+    ("imu.eq176[2,0]", "correct", "∂(−R_kᵀv_k)/∂v_k = −R_kᵀ"),
+    ("imu.eq176[2,1]", "correct", "−J^β_ba"),
+    ("imu.eq176[2,2]", "correct", "−J^β_bg"),
+    ("imu.eq176[3,0]", "correct", "e_ba = b_ak+1 − b_ak"),
+    ("imu.eq176[3,1]", "correct", "∂e_ba/∂b_ak = −I"),
+    ("imu.eq176[3,2]", "correct", "e_ba does not depend on b_g"),
+    ("imu.eq176[4,0]", "correct", "e_bg does not depend on v_k"),
+    ("imu.eq176[4,1]", "correct", "nor on b_a"),
+    ("imu.eq176[4,2]", "correct", "∂e_bg/∂b_gk = −I"),
+    ("imu.eq177[0,0]", "correct", "∂(R_kᵀp_k+1)/∂p_k+1 = R_kᵀ"),
+    ("imu.eq177[0,1]", "correct", "e_α does not depend on q_k+1"),
+    ("imu.eq177[1,0]", "correct", "e_θ does not depend on p_k+1"),
+    ("imu.eq177[1,1]", "dimension", "[C]_L is 4×4 in a 3×3 slot; its lower-right 3×3 block is right"),
+    ("imu.eq177[2,0]", "correct", "e_β does not depend on p_k+1"),
+    ("imu.eq177[2,1]", "correct", "nor on q_k+1"),
+    ("imu.eq177[3,0]", "correct", "bias rows"),
+    ("imu.eq177[3,1]", "correct", "bias rows"),
+    ("imu.eq177[4,0]", "correct", "bias rows"),
+    ("imu.eq177[4,1]", "correct", "bias rows"),
+    ("imu.eq178[0,0]", "correct", "e_α does not depend on v_k+1"),
+    ("imu.eq178[0,1]", "correct", "nor on b_ak+1"),
+    ("imu.eq178[0,2]", "correct", "nor on b_gk+1"),
+    ("imu.eq178[1,0]", "correct", "e_θ: only q's and b_gk (through γ̂_c)"),
+    ("imu.eq178[1,1]", "correct", "the same"),
+    ("imu.eq178[1,2]", "correct", "the correction uses b_gk, not b_gk+1"),
+    ("imu.eq178[2,0]", "correct", "∂(R_kᵀv_k+1)/∂v_k+1 = R_kᵀ"),
+    ("imu.eq178[2,1]", "correct", "e_β's α̂/β̂ correction uses b_k"),
+    ("imu.eq178[2,2]", "correct", "the same"),
+    ("imu.eq178[3,0]", "correct", "bias rows"),
+    ("imu.eq178[3,1]", "correct", "∂e_ba/∂b_ak+1 = I"),
+    ("imu.eq178[3,2]", "correct", "bias rows"),
+    ("imu.eq178[4,0]", "correct", "bias rows"),
+    ("imu.eq178[4,1]", "correct", "bias rows"),
+    ("imu.eq178[4,2]", "correct", "∂e_bg/∂b_gk+1 = I"),
+    ("imu.eq179.F", "unverifiable", "F_01, F_03, F_04, F_11, F_21, F_23, F_24 are named, never given"),
+    ("imu.eq179.F_printed", "typo", "rows δb_a, δb_g print their I under δβ, δb_a instead of on the diagonal"),
+    ("imu.eq179.V", "unverifiable", "two block rows of five, four block columns of six, G_ij never given"),
+    ("imu.eq179.V_printed", "correct", "∂β_t+1/∂n_a = −½R δt at both ends (readings = true + noise)"),
+    ("imu.eq180", "convention", "I + F_tδt is the first-order transition only for a continuous-time F_t; eq 179's F is already the transition"),
+)
+
+AUDIT_ENTRIES = {
+    # eq 179: the four misplaced identity blocks, diagonal entries only (12 entries)
+    "imu.eq179.F_printed": sorted([[9 + i, 6 + i] for i in range(3)] + [[9 + i, 9 + i] for i in range(3)]
+                                  + [[12 + i, 9 + i] for i in range(3)] + [[12 + i, 12 + i] for i in range(3)]),
+    # eq 175 (δβ, θ_k): [u]× has 6 non-zero entries, all wrong; the diagonal zeros agree
+    "imu.eq175[2,1]": [[i, j] for i in range(3) for j in range(3) if i != j],
+}
+
+AUDIT_EXPLAINS = {
+    "imu.eq179.F": ("never given",),                       # unverifiable: what is missing
+    "imu.eq179.V": ("two block rows", "n_ba, n_bg", "G_21"),
+    "imu.eq154": ("[1, ½ω̄δt]", "line 4, middle: γ̂_t ⊗ γ̂_t+1 differs",   # both increments
+                  "line 1, α̂_t + ½(β̂_t + β̂_t+1)δt"),
+    "imu.eq169": ("stated R^{15×32} but is 16×32",),         # the shape
+    "imu.eq177[1,1]": ("printed expression is 4×4, the derived 3×3", "values are right"),
+}
+
+AUDIT_MUTATIONS = (("175[0,0]", (1, 2)), ("176[0,1]", (0, 1)), ("178[2,0]", (2, 2)), ("174", (4, 0)))
+
+
+def AUDIT_MUTATE(value):
+    """The change of one printed entry: 1 − value (never the value itself)."""
+    return -value + 1
+
+
+def audit_eq175_rotation_block_lists_every_entry(findings):
+    assert len(findings["imu.eq175[1,1]"]["entries"]) == 9
+
+
+def audit_eq150_flags_the_rotation_and_bias_rows_only(findings):
+    rows = sorted({e["index"][0] for e in findings["imu.eq150"]["entries"]})
+    assert rows == [6, 7, 8, 9, 10, 11, 12, 13, 14, 15]
+
+
+def audit_correcting_the_three_misprints_of_eq175_rotation_block(notes, points, formula):
+    """−br([γ̂]_R[q_k+1⁻¹ ⊗ q_k]_L) is right; each single fix alone leaves a typo."""
+    import dataclasses
+    from derive import audit
+    f = formula("175[1,1]")
+    gamma_hat, q_k, q_k1 = notes.gamma_h, notes.q_k, notes.q_k1
+
+    def block(sign, gamma, inner):
+        return lambda: sign * notes._br(notes.q_right(gamma) * notes.q_left(notes._mul(notes._conj(q_k1), inner)))
+
+    fixed = dataclasses.replace(f, notes=block(-1, gamma_hat, q_k))
+    assert audit.audit_formula(fixed, notes.CONTEXT, points)[0]["verdict"] == "correct"
+    for partial in (block(-1, notes.gamma_o, notes.q_wb), block(1, gamma_hat, notes.q_wb),
+                    block(1, notes.gamma_o, q_k)):
+        assert audit.audit_formula(dataclasses.replace(f, notes=partial), notes.CONTEXT, points)[0]["verdict"] == "typo"
+
+
+def audit_correcting_eq179_bias_rows_makes_it_a_first_order_convention(notes, points, formula):
+    import dataclasses
+    import sympy as sp
+    from derive import audit
+    f = formula("179.F_printed")
+
+    def fixed():
+        M = sp.Matrix(f.notes())
+        M[9:15, 6:15] = sp.zeros(6, 9)
+        M[9:15, 9:15] = sp.eye(6)
+        return M
+    finding, _ = audit.audit_formula(dataclasses.replace(f, notes=fixed), notes.CONTEXT, points)
+    assert finding["verdict"] == "convention" and "first order in δt" in finding["explanation"]
+
+
+def audit_the_literal_eq175_product_cannot_be_formed(notes):
+    import pytest
+    import sympy as sp
+    gamma = notes.gamma_o
+    with pytest.raises(sp.ShapeError):
+        notes.q_right(gamma) * notes._br(notes.q_left(notes._mul(notes._conj(notes.q_k1), notes.q_wb)))
+
+
+def audit_small_angle_truncation_is_the_first_order_taylor(notes):
+    import sympy as sp
+    from derive import lie
+    x = lie.vector_symbols("x", 3)
+    assert lie.truncated_in_scale(lie.quat_exp, x, 1) == sp.Matrix([1]).col_join(x / 2)
+    assert notes._first_order_increment(lie.quat_exp(x)) == sp.Matrix([1]).col_join(x / 2)
+
+
+def audit_sample_points_are_valid(notes, points):
+    import sympy as sp
+    bound = notes.CONTEXT.bindings()
+    for q in (notes.q_k, notes.q_k1, notes.gamma_h):
+        fn = sp.lambdify(sorted(sp.Matrix(q).xreplace(bound).free_symbols, key=sp.default_sort_key),
+                         list(sp.Matrix(q).xreplace(bound)))
+        args = sorted(sp.Matrix(q).xreplace(bound).free_symbols, key=sp.default_sort_key)
+        vals = np.array(fn(*[points[a] for a in args]))
+        assert np.allclose(np.sum(vals**2, axis=0), 1.0)
+    assert np.allclose(sum(points[s] ** 2 for s in notes.gamma_t), 1.0)
+    phi = np.linalg.norm(np.stack([points[s] for s in notes.phi]), axis=0)
+    assert np.all(phi >= 0.2) and np.all(points[notes.dt] > 0) and np.all(points[notes.Dt] > 0)

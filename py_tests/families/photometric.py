@@ -277,3 +277,168 @@ def boundary_cases(meta, base):
             x["corner"] = np.array([300.0, 200.0])
         cases.append(B.Case(meta["name"], label, x, check, fd=check is B.all_finite))
     return cases
+
+
+# --- the audit of §4 and §8.2–8.3 (py_tests/test_audit_families.py; py_tests/audit_pins.py) --
+AUDIT_PINS = (
+    ("photometric.eq79", "correct", "I1(p1) does not depend on T: ∂e/∂T = ∂(−I2(π(X')))/∂T"),
+    ("photometric.eq80", "convention", "the chain starts with +∂I/∂p2, eq 79 has −I2: ∇I·∂p2/∂ξ = −∂e/∂ξ"),
+    ("photometric.eq81", "correct", "∂I2/∂p2 is the image gradient [∇I_u, ∇I_v]"),
+    ("photometric.eq82", "correct", "∂(K̃p̃)/∂p̃ = K̃ = [[f, 0, c_x], [0, f, c_y]]"),
+    ("photometric.eq83", "correct", "∂(X'/Z')/∂Z' = −X'/Z'², the constant 1 and W give zero row/column"),
+    ("photometric.eq92", "correct", "X' ← Exp(δξ)X' gives [−[X']× I; 0 0], every printed line agrees"),
+    ("photometric.eq94", "correct", "[ξ]×ᵏ = [[w]×ᵏ, [w]×ᵏ⁻¹v; 0, 0]: the 1/3! block is [w]×²v, as printed"),
+    ("photometric.eq96", "typo", "f(1+X'²)/Z'² and −f(1+Y'²)/Z'² need Z'² for the 1 (eq 60's misprint)"),
+    ("photometric.eq188", "inconsistent", "the chain misses π_k's direct dependence on c, as eq 190's text says"),
+    ("photometric.eq190", "correct", "π_h then K̃ is linear on [ũ, ṽ, 1]: (Z/Z')K̃RK⁻¹p1 + K̃t/Z'"),
+    ("photometric.eq191", "typo", "row 2's '+1' belongs under ∂/∂c_y, not ∂/∂c_x"),
+    ("photometric.eq193", "correct", "(Z/Z')·R·K⁻¹p1 + t/Z' = X'/Z'; the garbled K⁻¹ line is not compared"),
+    ("photometric.eq194", "typo", "dividing by Z/Z' turns t/Z' into t/Z = ρt, not t/Z'"),
+    ("photometric.eq195", "correct", "∂(A/C)/∂f_x = (r31ũ2 − r11)(u1 − c_x)/f_x²/C with 1/C = Z/Z'"),
+    ("photometric.eq196", "typo", "[0,3] has a spurious '+1', [1,3] copies ũ_2, r_12 for ṽ_2, r_22"),
+    ("photometric.eq197", "convention", "the chain starts with +∂I/∂p2: ∇I·∂p2/∂ρ = −∂e/∂ρ"),
+    ("photometric.eq198", "correct", "eq 83 with ρ' = 1/Z'"),
+    ("photometric.eq199", "correct", "X' = R·K⁻¹[u1, v1, 1]/ρ + t, reading K⁻¹X̃ as K⁻¹ of the host pixel"),
+    ("photometric.eq200", "correct", "∂(R·K⁻¹p̃1/ρ + t)/∂ρ = −R·K⁻¹p̃1/ρ² = −(X' − t)/ρ"),
+    ("photometric.eq201", "correct", "f_x(ρ'(X'−t_x)·… ) collapses to −ρ⁻¹ρ'f_x(ũ2t_z − t_x)"),
+)
+
+# the misprinted entries, and only those
+AUDIT_ENTRIES = {
+    "photometric.eq96": [[0, 0], [0, 1]],
+    "photometric.eq191": [[1, 2], [1, 3]],
+    "photometric.eq194": [[0, 0], [1, 0]],
+    "photometric.eq196": [[0, 3], [1, 3]],
+    "photometric.eq188": [[0, 0], [0, 1], [0, 2], [0, 3]],
+}
+
+AUDIT_EXPLAINS = {
+    "photometric.eq191": ("Eq 196's second line",),
+    "photometric.eq196": ("line 2, in the partials of ũ_2, ṽ_2 (eq 192) equals it",),
+    "photometric.eq96": ("sign", "line 2, the product of eqs 81, 82, 83 and 92 equals it"),
+    "photometric.eq188": ("eq 191",),
+    "photometric.eq80": ("every entry has the opposite sign",),      # sign-only conventions
+    "photometric.eq197": ("every entry has the opposite sign",),
+    # the K⁻¹ line is garbled in the notes
+    "photometric.eq193": ("garbled", "3×2", "not compared",
+                          "line 6, (Z/Z')·R·[f_x⁻¹(u_1 − c_x); f_y⁻¹(v_1 − c_y); 1] + t/Z' equals it"),
+    # X̃ in K⁻¹X̃ is read as the host pixel
+    "photometric.eq199": ("X̃_0 is read as u_1",),
+    "photometric.eq200": ("X̃_0 is read as u_1",),
+}
+
+AUDIT_MUTATIONS = (("195", (1, 2)), ("198", (1, 2)), ("201", (1, 0)), ("83", (0, 2)), ("200", (2, 0)))
+
+AUDIT_UNREAD = (("199", "X̃_0"),)    # without reading X̃ inside K⁻¹X̃ as the host pixel
+
+
+def audit_eq191_plus_one_is_in_the_wrong_column(findings):
+    from ..audit_pins import entry
+    f = findings["photometric.eq191"]
+    # [1,2] carries a +1 it should not have, [1,3] lacks one: both off by exactly 1.
+    assert entry(f, [1, 2])["notes"].endswith("+ 1") and entry(f, [1, 2])["max_abs_diff"] == 1.0
+    assert "+ 1" not in entry(f, [1, 3])["notes"] and entry(f, [1, 3])["max_abs_diff"] == 1.0
+
+
+def audit_eq196_entries(findings):
+    from ..audit_pins import entry
+    f = findings["photometric.eq196"]
+    assert entry(f, [0, 3])["max_abs_diff"] == 1.0            # a spurious +1, nothing else
+    e13 = entry(f, [1, 3])
+    assert "ũ_2" in e13["notes"] and "r_12" in e13["notes"]     # printed: the u row's terms
+    assert "ṽ_2" in e13["derived"] and "r_22" in e13["derived"]  # derived: the v row's
+
+
+def audit_eq194_has_t_over_z_prime_where_rho_t_belongs(findings):
+    from ..audit_pins import entry
+    f = findings["photometric.eq194"]
+    for index in ([0, 0], [1, 0]):
+        e = entry(f, index)
+        assert "/Z'" in e["notes"] and "ρ" in e["derived"] and "Z'" not in e["derived"]
+
+
+def audit_eq96_is_the_gradient_times_eq60s_matrix(findings):
+    from ..audit_pins import entry
+    f = findings["photometric.eq96"]
+    assert "(X'**2 + 1)" in entry(f, [0, 1])["notes"] and "Z'**2" in entry(f, [0, 1])["derived"]
+
+
+def audit_eq188_misses_exactly_the_direct_term(notes, points, formula):
+    """Under the sign reading, notes − derived = −∇I·∂π_k/∂c|_p̃ = −∇I·[[ũ2, 0, 1, 0], [0, ṽ2, 0, 1]]."""
+    import sympy as sp
+    from derive import audit
+    f = formula("188")
+    sign = f.alternatives[0]
+    c = audit.compare(f, sign, sp.Matrix(f.notes()), notes.CONTEXT, points)
+    direct = sp.Matrix([[notes.g_u * notes.u_2t, notes.g_v * notes.v_2t, notes.g_u, notes.g_v]])
+    bindings = audit._bindings(notes.CONTEXT, f, sign)
+    direct, unbound = audit._resolve(direct, bindings, points)
+    assert not unbound
+    difference = c.resolve()                    # notes − derived, in the sampled variables
+    for e, d in zip(c.entries, direct):
+        assert audit.symbolic_zero(difference[e.index] + d) is True, e.index
+
+
+def audit_eq80_and_eq188_check_the_stated_factor_shapes(notes, points, formula):
+    # A wrong stated factor shape is a dimension finding.
+    import dataclasses
+    from derive import audit
+    f = formula("188")
+    factors = (f.factors[0], f.factors[1], f.factors[2],
+               dataclasses.replace(f.factors[3], stated_shape=(4, 3)))
+    finding, _ = audit.audit_formula(dataclasses.replace(f, factors=factors), notes.CONTEXT, points)
+    assert finding["verdict"] == "dimension" and "∂X'/∂c is stated R^{4×3} but is 4×4" in finding["explanation"]
+
+
+def audit_eq92_and_eq94_every_line_agrees(findings):
+    for fid in ("photometric.eq92", "photometric.eq94"):
+        text = findings[fid]["explanation"]
+        assert "differs" not in text and text.count("equals it") >= 1
+
+
+def audit_a_dropped_factor_is_caught(notes, points, formula):
+    # Eq 195 [0,0] without its f_x⁻² (a plausible slip): caught, alone.
+    from derive import audit
+    from ..audit_pins import indices, with_entry
+    broken = with_entry(formula("195"), (0, 0), lambda e: e * notes.f_x**2)
+    finding, _ = audit.audit_formula(broken, notes.CONTEXT, points)
+    assert finding["verdict"] == "typo" and indices(finding) == [[0, 0]]
+
+
+def audit_correcting_one_misprint_leaves_only_the_other(notes, points, formula):
+    # Eq 196 with [1,3] as it should read: only [0,3] is left, the right entries stay unflagged.
+    from derive import audit
+    from ..audit_pins import indices, with_entry
+    k = notes.Z / notes.Zp
+    fixed = with_entry(formula("196"), (1, 3), lambda _: k * (notes.r[2, 1] * notes.v_2t - notes.r[1, 1]) + 1)
+    finding, _ = audit.audit_formula(fixed, notes.CONTEXT, points)
+    assert finding["verdict"] == "typo" and indices(finding) == [[0, 3]]
+
+
+def audit_a_wrong_series_block_is_caught(notes, points, formula):
+    # Eq 94's 1/3! term with [w]×³v in its top-right block instead of [w]×²v.
+    import dataclasses
+    import sympy as sp
+    from derive import audit, lie
+    from ..audit_pins import indices
+    f = formula("94")
+    W = lie.hat(notes.w)
+    wrong = (W * W * W * notes.v) / 6
+
+    def builder():
+        M = sp.Matrix(f.notes())
+        M[12:15, 3] = wrong
+        return M
+    finding, _ = audit.audit_formula(dataclasses.replace(f, notes=builder), notes.CONTEXT, points)
+    assert finding["verdict"] == "typo" and indices(finding) == [[12, 3], [13, 3], [14, 3]]
+
+
+def audit_sample_points_are_valid(notes, points):
+    from derive import audit
+    n = audit.SAMPLES
+    R = np.stack([[points[notes.r[i, j]] for j in range(3)] for i in range(3)]).transpose(2, 0, 1)
+    assert np.allclose(np.einsum("nji,njk->nik", R, R), np.eye(3), atol=1e-12)
+    assert np.allclose(np.linalg.det(R), 1.0)
+    assert np.all(points[notes.rho] > 0) and np.all(points[notes.Zp] > 0)
+    assert np.all(np.abs(points[notes.f_x] - points[notes.f_y]) > 0)
+    assert all(len(v) == n for v in points.values())

@@ -74,3 +74,65 @@ def boundary_cases(meta, base):
         # (no FD at q = 0: every Jacobian is 0 there and so is the FD tolerance's scale)
         cases.append(B.Case(meta["name"], label, dict(base, q=q, X=X), check, fd=bool(np.any(q))))
     return cases
+
+
+# --- the audit of the notes' §8.1 (py_tests/test_audit_families.py; py_tests/audit_pins.py) --
+AUDIT_PINS = (
+    ("quaternion.eq183", "correct", "q⊗X⊗q* = (w² − vᵀv)X + 2(vᵀX)v + 2w(v × X); every printed line agrees"),
+    ("quaternion.eq184", "correct", "differentiating eq 183: ∂/∂w = 2(wX + v × X), ∂/∂v = 2(vᵀX I + vXᵀ − Xvᵀ − w[X]×)"),
+    ("quaternion.eq186", "correct", "at q1 = [1, 0, 0, 0] eq 184's ∂/∂v is −2[X]×"),
+    ("quaternion.eq187", "convention", "−2[X]× only at q = q1: the box drops eq 186's condition"),
+)
+
+AUDIT_EXPLAINS = {"quaternion.eq187": ("at q = q1", "drops")}
+
+AUDIT_MUTATIONS = (("183", (1, 0)), ("184", (0, 0)), ("184", (2, 3)))
+
+
+def audit_eq183_every_printed_line_agrees(findings):
+    text = findings["quaternion.eq183"]["explanation"]
+    assert text.count("equals it") == 5 and "differs" not in text and "Line 6" in text
+
+
+def audit_eq186_names_the_factor_two_against_j_theta(findings):
+    text = findings["quaternion.eq186"]["explanation"]
+    assert text.count("would not hold under ∂X̃'/∂δθ") == 2 and "6 of 9 entries differ" in text
+
+
+def audit_eq187_holds_only_at_the_identity(findings):
+    f = findings["quaternion.eq187"]
+    assert len(f["entries"]) == 9                    # at a general q every entry differs
+    assert f["evidence"]["symbolic_zero"] is False
+
+
+def audit_j_v_is_twice_j_theta_at_the_identity(notes):
+    # The relation the notes rely on (δq = [1, δθ/2]), from the derivation itself.
+    import sympy as sp
+    from derive import lie
+    at_q1 = notes._IDENTITY
+    J_v = notes._output("J_v").xreplace(at_q1)
+    for name in ("J_theta_left", "J_theta_right"):
+        assert (J_v - 2 * notes._output(name).xreplace(at_q1)).expand() == sp.zeros(3, 3)
+    assert (J_v + 2 * lie.hat(notes.X_t)).expand() == sp.zeros(3, 3)
+
+
+def audit_a_sign_error_in_the_box_is_caught(notes, points, formula):
+    # +2[X̃]× matches no reading (J_v at q1 is −2[X̃]×, J_theta −[X̃]×).
+    import dataclasses
+    from derive import audit, lie
+    broken = dataclasses.replace(formula("187"), notes=lambda: 2 * lie.hat(notes.X_t))
+    assert audit.audit_formula(broken, notes.CONTEXT, points)[0]["verdict"] == "typo"
+
+
+def audit_a_missing_factor_two_is_caught(notes, points, formula):
+    # −[X̃]× in eq 186 would be J_theta, not the stated ∂X̃'/∂v.
+    import dataclasses
+    from derive import audit, lie
+    broken = dataclasses.replace(formula("186"), notes=lambda: -lie.hat(notes.X_t))
+    finding, _ = audit.audit_formula(broken, notes.CONTEXT, points)
+    assert finding["verdict"] == "convention" and "rotation-vector perturbation" in finding["explanation"]
+
+
+def audit_sample_quaternions_are_unit(notes, points):
+    q = np.stack([points[s] for s in notes.q], axis=1)
+    assert np.allclose(np.linalg.norm(q, axis=1), 1.0)

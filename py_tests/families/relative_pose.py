@@ -163,3 +163,61 @@ def boundary_cases(meta, base):
                 B.close(outputs[0], ref, 1e-10, f32)
         cases.append(B.Case(meta["name"], label, x, check, fd=fd))
     return cases
+
+
+# --- the audit of the notes' §5 (py_tests/test_audit_families.py; py_tests/audit_pins.py) ---
+AUDIT_FROM_COMMITTED = ("four numeric-only formulas (eqs 114, 122, 123, 5.2a) take minutes to audit: "
+                        "the pins read generated/audit.json, which `slamjac check` keeps fresh")
+
+AUDIT_PINS = (
+    ("relative_pose.eq97", "correct", "z⁻¹·x_i⁻¹·x_j is the group element whose Log is e (4×4, before eq 114's Log)"),
+    ("relative_pose.eq104", "correct", "H = JᵀJ and b = Jᵀe are the Hessian and gradient of ½|e + JΔ|²"),
+    ("relative_pose.eq105", "inconsistent", "x ⊕ Δx = x·exp(Δξ) (right) contradicts eq 111's exp(Δξ)·x and eq 116's left perturbation"),
+    ("relative_pose.eq106", "inconsistent", "the same right update, while eqs 116–125 are derived under the left one"),
+    ("relative_pose.eq111", "correct", "x ← exp(Δξ)·x is the left perturbation eqs 116–125 use"),
+    ("relative_pose.eq114", "correct", "Log(z_ij⁻¹·ẑ_ij) with ẑ_ij = x_i⁻¹·x_j is exactly the kernels' e (numeric evidence only)"),
+    ("relative_pose.eq115", "typo", "line 3 prints exp(−ξ_i)exp(−ξ_j)exp(ξ_j) = x_i⁻¹ where exp(−ξ_ij)exp(−ξ_i)exp(ξ_j) belongs"),
+    ("relative_pose.eq116", "typo", "ẑ_ij⁻¹ (the prediction) printed for z_ij⁻¹: the argument becomes ẑ⁻¹ẑ = I"),
+    ("relative_pose.eq117", "correct", "Ad_T = [[R, 0], [[t]×R, R]] conjugates ξ^ (first order)"),
+    ("relative_pose.eq118", "correct", "the same with T⁻¹"),
+    ("relative_pose.eq119", "correct", "exp(ξ)·T = T·exp(Ad_{T⁻¹}ξ) to first order"),
+    ("relative_pose.eq120", "correct", "left-perturbing x_i, x_j moves E by E·exp(∓Ad_{x_j⁻¹}Δξ)"),
+    ("relative_pose.eq122", "correct", "exp(ξ)exp(Δξ) ≈ exp(ξ + J_r⁻¹Δξ) and exp(ξ + Δξ) ≈ exp(ξ)exp(J_rΔξ): the right BCH forms"),
+    ("relative_pose.eq123", "correct", "the same first-order BCH statement as eq 122's first line, with a and b"),
+    ("relative_pose.eq124", "correct", "e − J_r⁻¹Ad_{x_j⁻¹}Δξ_i + J_r⁻¹Ad_{x_j⁻¹}Δξ_j is the left-perturbation expansion"),
+    ("relative_pose.eq125", "correct", "∓J_r⁻¹(e)·Ad_{x_j⁻¹} under x ← exp(Δξ)·x (right update: −J_r⁻¹Ad_{x_j⁻¹x_i}, J_r⁻¹)"),
+    ("relative_pose.eq126", "convention", "I + ½[[w^, v^], [0, w^]] is I + ½ad for ξ = [v; w]; for [w; v] it is [[w^, 0], [v^, w^]]"),
+    ("relative_pose.eq5.2a", "correct", "J_l⁻¹(e)Ad_{x_j⁻¹z} and −J_r⁻¹(e)Ad_{x_i⁻¹z⁻¹} are g2o's exact left-update Jacobians"),
+    ("relative_pose.eq5.2b", "correct", "g2o's Ad_{x_j⁻¹z}, −Ad_{x_i⁻¹z⁻¹} are the exact Jacobians at e = 0 only"),
+)
+
+# the update findings give the formulas under each perturbation
+AUDIT_EXPLAINS = {
+    **{f"relative_pose.eq{eq}": ("Ad_{x_j⁻¹·x_i}", "J_r⁻¹(e)·Ad_{x_j⁻¹}") for eq in ("105", "106", "125")},
+    "relative_pose.eq116": ("ẑ⁻¹ẑ = I",),          # the identity, as printed
+}
+
+# numeric evidence alone must still catch one wrong entry (and name it)
+AUDIT_MUTATIONS = (("5.2a", (4, 7)), ("123", (2, 2)))
+
+NUMERIC_ONLY = ("114", "122", "123", "5.2a")
+
+
+def audit_eq126_lists_the_off_diagonal_blocks(findings):
+    # The stated [w; v] reading differs exactly in the upper-right (printed ½[v]×, should be
+    # 0) and lower-left (printed 0, should be ½[v]×) blocks: 6 + 6 entries.
+    idx = [tuple(e["index"]) for e in findings["relative_pose.eq126"]["entries"]]
+    assert len(idx) == 12
+    assert all((r < 3 <= c) or (c < 3 <= r) for r, c in idx)
+
+
+def audit_numeric_only_formulas_say_so(findings, notes):
+    # Their exact symbolic check takes minutes (HandFormula.numeric_only gives why): the
+    # finding must say that its verdict rests on numbers, at the larger sample count.
+    from derive import audit
+    assert sorted(f.equation for f in notes.FORMULAS if f.numeric_only) == sorted(NUMERIC_ONLY)
+    for eq in NUMERIC_ONLY:
+        f = findings[f"relative_pose.eq{eq}"]
+        assert f["evidence"]["symbolic_zero"] is None
+        assert f["evidence"]["samples"] == audit.NUMERIC_ONLY_SAMPLES
+        assert "Numeric evidence only" in f["explanation"]

@@ -72,3 +72,50 @@ def boundary_cases(meta, base):
             x["X"] = N.so3_exp(x["w"]).T @ (Xc - x["t"])
             cases.append(B.Case(meta["name"], label, x, B.all_finite, fd=True))
     return cases
+
+
+# --- the audit of the notes' §3 (py_tests/test_audit_families.py; py_tests/audit_pins.py) ---
+AUDIT_PINS = (
+    ("reprojection.eq46", "correct", "∂(K̃p̃)/∂p̃ = K̃ = [[f, 0, c_x], [0, f, c_y]]"),
+    ("reprojection.eq47", "correct", "∂(X'/Z')/∂Z' = −X'/Z'², the constant 1 and W give zero row/column"),
+    ("reprojection.eq48", "correct", "∂(R·X + t)/∂t = I, the homogeneous 1 gives a zero row"),
+    ("reprojection.eq50", "inconsistent", "R·(X + t) = R·X + R·t, not eq 33's R·X + t"),
+    ("reprojection.eq53", "correct", "both BCH lines hold to first order in Δw (J_l·J_l⁻¹ = I)"),
+    ("reprojection.eq54", "correct", "−[R·X_t]×·J_l is ∂(Exp(w)X_t)/∂w; the printed '(…X_t − …X_t)' line is 0"),
+    ("reprojection.eq57", "correct", "−[R·X_t]× under R ← Exp(Δw)R, with eq 50's X' = R·X_t"),
+    ("reprojection.eq59", "convention", "−[X']× is the SE(3)-left block; eq 43's update gives −[R·X]×"),
+    ("reprojection.eq60", "typo", "[0,1] f(1+X'²)/Z'² and [1,0] −f(1+y'²)/Z'² should have Z'² for the 1"),
+    ("reprojection.eq62", "dimension", "∂X'/∂X = [R; 0] is 4×3, so J_p is 2×3, not 2×4"),
+    ("reprojection.eq63", "correct", "∂[R·X + t; 1]/∂X = [R; 0]"),
+    ("reprojection.eq64", "dimension", "the product with [R; 0] is 2×3, stated ∈ R^{2×4}"),
+    ("reprojection.eq65", "convention", "it is ∂p̂/∂X = −∂e/∂X, the '+ sign' announced after eq 45"),
+)
+
+AUDIT_ENTRIES = {
+    "reprojection.eq60": [[0, 1], [1, 0]],          # exactly the two misprinted entries
+    # under eq 43's update the rotation block is −[R·X]×: its six off-diagonal entries
+    "reprojection.eq59": [[0, 1], [0, 2], [1, 0], [1, 2], [2, 0], [2, 1]],
+    "reprojection.eq50": [[0, 0], [1, 0], [2, 0]],  # all three rows
+}
+
+AUDIT_EXPLAINS = {
+    "reprojection.eq60": ("SE(3)", "sign", "3×6"),  # line 1's ∂p̃/∂p̃ makes it 3×6
+    "reprojection.eq65": ("opposite sign",),
+    "reprojection.eq50": ("eq 33",),
+    "reprojection.eq54": ("identically zero",),     # the misplaced parenthesis
+    "reprojection.eq62": ("∂X'/∂X is stated R^{4×4} but is 4×3",),
+}
+
+AUDIT_MUTATIONS = (("47", (0, 2)), ("63", (1, 2)), ("65", (0, 0)))
+
+AUDIT_UNREAD = (("60", "y'"),)      # without reading y' as Y'
+
+
+def audit_eq60_entries_are_transcribed_as_printed(findings):
+    f = findings["reprojection.eq60"]
+    assert "y'" in f["entries"][1]["notes"]
+    assert "Z'**2" in f["entries"][0]["derived"]
+
+
+def audit_eq65_is_a_pure_sign_flip(findings):
+    assert len(findings["reprojection.eq65"]["entries"]) == 6

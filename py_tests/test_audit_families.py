@@ -1,0 +1,299 @@
+"""The audit of every family's hand formulas, pinned: each verdict with why, the entries and
+explanations a finding must give, and proof that a broken transcription flips a verdict.
+
+Driven by the pin tables of py_tests/families/<family>.py (their format:
+py_tests/audit_pins.py), for every family that has hand formulas (derive/notes/<family>.py).
+Every test's id starts with its family; under pytest-xdist's --dist loadfile,
+py_tests/conftest.py schedules this file family by family, so the families' audits run on
+different workers, each once.
+
+Also here: the contract of the committed generated/audit.json, and the report's rendering
+(JSON, Markdown, table, hash-seed independence) on one family audited now.
+
+Run: pytest py_tests/test_audit_families.py [-k imu]
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import importlib
+import inspect
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from derive import audit
+from derive.notes import all_formulas, families
+
+from . import audit_pins as P
+
+ROOT = Path(__file__).resolve().parents[1]
+AUDITED = list(families())                  # the notes' order
+
+FINDING_KEYS = {"id", "equation", "section", "quantity", "verdict", "entries", "explanation", "evidence"}
+ENTRY_KEYS = {"index", "notes", "derived", "max_abs_diff"}
+EVIDENCE_KEYS = {"symbolic_zero", "samples", "max_abs_diff"}
+
+
+def pins(family):
+    """The family's py_tests/families module (its pin tables), or None."""
+    try:
+        return importlib.import_module(f"{__package__}.families.{family}")
+    except ModuleNotFoundError:
+        return None
+
+
+def _table(family, name, default=()):
+    return getattr(pins(family), name, default) if pins(family) else default
+
+
+FRESH = [f for f in AUDITED if not _table(f, "AUDIT_FROM_COMMITTED", None)]
+# the family whose report the rendering tests render (audited now, first in the notes)
+FORMAT_FAMILY = FRESH[0] if FRESH else None
+
+
+@dataclasses.dataclass
+class Audited:
+    findings: dict           # {id: finding}
+    points: dict             # the audit's sample points of the family
+    report: object = None    # the merged report (FORMAT_FAMILY only)
+
+
+@functools.cache
+def audited(family) -> Audited:
+    """The family's findings: audited now (once per process), or the committed ones."""
+    notes = families()[family]
+    points = notes.CONTEXT.sample(np.random.default_rng(audit.SEED), audit.SAMPLES)
+    if family not in FRESH:
+        data = json.loads((ROOT / "generated" / "audit.json").read_text(encoding="utf-8"))
+        return Audited({f["id"]: f for f in data["findings"] if f["id"].startswith(family + ".")}, points)
+    if family == FORMAT_FAMILY:
+        report = audit.merge_audits([audit.audit_family(family)])
+        return Audited({f["id"]: f for f in report["findings"]}, points, report)
+    # what audit_family computes, without rendering the AUDIT.md sections
+    findings = {}
+    for f in notes.FORMULAS:
+        at = audit._numeric_only_points(notes.CONTEXT, f, audit.SEED) if f.numeric_only else points
+        findings[f.id] = audit.audit_formula(f, notes.CONTEXT, at)[0]
+    return Audited(findings, points)
+
+
+def _formula(family, equation):
+    return next(f for f in families()[family].FORMULAS if f.equation == equation)
+
+
+def _cases(name, make):
+    """[(id, value)] over the audited families: make(family) gives (suffix, value) pairs."""
+    out = []
+    for family in AUDITED:
+        for suffix, value in make(family):
+            out.append((f"{family}{suffix}", (family, *value) if isinstance(value, tuple) else (family, value)))
+    return out
+
+
+def _checks(family):
+    module = pins(family)
+    if module is None:
+        return []
+    return [(f"-{n}", (fn,)) for n, fn in vars(module).items() if n.startswith("audit_") and callable(fn)]
+
+
+CASES = {
+    "family": lambda f: [("", ())],
+    "pin": lambda f: [(f"-{fid}", (fid, verdict, why)) for fid, verdict, why in _table(f, "AUDIT_PINS")],
+    "listed": lambda f: [(f"-{fid}", (fid, tuple(map(tuple, idx))))
+                         for fid, idx in sorted(_table(f, "AUDIT_ENTRIES", {}).items())],
+    "explained": lambda f: [(f"-{fid}", (fid, phrases))
+                            for fid, phrases in sorted(_table(f, "AUDIT_EXPLAINS", {}).items())],
+    "mutation": lambda f: [(f"-eq{m[0]}-{list(m[1])}", (m[0], m[1], m[2] if len(m) > 2 else None))
+                           for m in _table(f, "AUDIT_MUTATIONS")],
+    "unread": lambda f: [(f"-eq{eq}", (eq, symbol)) for eq, symbol in _table(f, "AUDIT_UNREAD")],
+    "check": _checks,
+}
+
+
+def pytest_generate_tests(metafunc):
+    # one argument per test, a tuple starting with the family; its id starts with the
+    # family's name (py_tests/conftest.py schedules by it)
+    for name, make in CASES.items():
+        if name in metafunc.fixturenames:
+            cases = _cases(name, make)
+            metafunc.parametrize(name, [v for _, v in cases], ids=[i for i, _ in cases])
+
+
+# --- every family is pinned -------------------------------------------------------------
+def test_every_audited_family_has_pins():
+    missing = [f for f in AUDITED if not _table(f, "AUDIT_PINS")]
+    assert not missing, f"no AUDIT_PINS in py_tests/families/ for {missing} (see py_tests/audit_pins.py)"
+
+
+def test_families_are_in_the_notes_order():
+    def key(family):
+        return tuple(int(p) for p in families()[family].SECTION.split("."))
+    assert AUDITED == sorted(AUDITED, key=key)
+
+
+def test_verdict(pin):
+    family, fid, verdict, why = pin
+    assert audited(family).findings[fid]["verdict"] == verdict, f"{fid} should be {verdict}: {why}"
+
+
+def test_every_formula_is_pinned_in_the_notes_order(family):
+    (family,) = family
+    ids = [p[0] for p in _table(family, "AUDIT_PINS")]
+    assert [f.id for f in all_formulas() if f.family == family] == ids
+    assert sorted(audited(family).findings) == sorted(ids)
+
+
+def test_findings_carry_the_evidence_of_their_verdict(family):
+    (family,) = family
+    numeric_only = {f.id for f in families()[family].FORMULAS if f.numeric_only}
+    for fid, f in audited(family).findings.items():
+        ev = f["evidence"]
+        if f["verdict"] == "correct":
+            assert f["entries"] == [] and ev["max_abs_diff"] == 0, fid
+            if fid in numeric_only:
+                assert ev["symbolic_zero"] is None and "Numeric evidence only" in f["explanation"], fid
+            else:
+                assert ev["symbolic_zero"] is True, fid
+        elif f["verdict"] in ("typo", "inconsistent", "convention"):
+            assert ev["symbolic_zero"] is False and ev["max_abs_diff"] > 1e-3 and f["entries"], fid
+        elif f["verdict"] == "dimension":
+            assert ev["max_abs_diff"] is not None and ev["symbolic_zero"] is not None, fid
+
+
+def test_listed_entries(listed):
+    family, fid, expected = listed
+    assert P.indices(audited(family).findings[fid]) == [list(i) for i in expected]
+
+
+def test_explanation(explained):
+    family, fid, phrases = explained
+    text = audited(family).findings[fid]["explanation"]
+    for phrase in phrases:
+        assert phrase in text, (fid, phrase)
+
+
+def test_a_broken_transcription_is_caught(mutation):
+    # One changed entry must be a typo naming it (alone, unless the pin says why not);
+    # a formula judged on numbers alone is checked at its own, larger set of points.
+    family, equation, index, others = mutation
+    notes = families()[family]
+    formula = _formula(family, equation)
+    broken = P.with_entry(formula, index, getattr(pins(family), "AUDIT_MUTATE", P.flip))
+    points = (audit._numeric_only_points(notes.CONTEXT, broken, audit.SEED) if formula.numeric_only
+              else audited(family).points)
+    finding, _ = audit.audit_formula(broken, notes.CONTEXT, points)
+    assert finding["verdict"] == "typo", finding["explanation"]
+    wrong = P.indices(finding)
+    assert list(index) in wrong and (others is not None or wrong == [list(index)]), wrong
+    assert finding["evidence"]["symbolic_zero"] is (None if formula.numeric_only else False)
+
+
+def test_an_unread_symbol_is_unverifiable(unread):
+    # Without its interpretations (the printed symbols declared undefined; undeclared, they
+    # are a transcription error) the formula has symbols the notes never define.
+    family, equation, symbol = unread
+    formula = _formula(family, equation)
+    formula = dataclasses.replace(formula, interpretations=(),
+                                  undefined=tuple(i.printed for i in formula.interpretations))
+    finding, _ = audit.audit_formula(formula, families()[family].CONTEXT, audited(family).points)
+    assert finding["verdict"] == "unverifiable" and symbol in finding["explanation"]
+
+
+def test_family_check(check):
+    family, fn = check
+    available = {"findings": lambda: audited(family).findings, "points": lambda: audited(family).points,
+                 "notes": lambda: families()[family], "formula": lambda: functools.partial(_formula, family)}
+    fn(**{name: available[name]() for name in inspect.signature(fn).parameters})
+
+
+# --- the contract of audit.json (every family's findings, as shipped) ------------------
+@pytest.fixture(scope="module")
+def committed():
+    """generated/audit.json: what the contract tests check is the shipped file (test_cli.py
+    and CI's `check --no-cache` prove it is a fresh audit)."""
+    return json.loads((ROOT / "generated" / "audit.json").read_text(encoding="utf-8"))
+
+
+def test_findings_have_the_contract_fields(committed):
+    assert committed["source"] == "Notes on Various Errors and Jacobian Derivations for SLAM"
+    assert {f["id"].split(".")[0] for f in committed["findings"]} == set(families())
+    for f in committed["findings"]:
+        assert set(f) == FINDING_KEYS, f["id"]
+        assert f["verdict"] in audit.VERDICTS
+        family = f["id"].split(".")[0]
+        assert family in families() and f["id"] == f"{family}.eq{f['equation']}"
+        assert isinstance(f["explanation"], str) and f["explanation"]
+        assert set(f["evidence"]) == EVIDENCE_KEYS
+        assert f["evidence"]["samples"] >= 20
+        for e in f["entries"]:
+            assert set(e) == ENTRY_KEYS
+            assert len(e["index"]) == 2 and all(isinstance(i, int) and i >= 0 for i in e["index"])
+
+
+def test_committed_findings_carry_both_kinds_of_evidence(committed):
+    for f in committed["findings"]:
+        ev = f["evidence"]
+        if f["verdict"] == "correct":
+            # symbolically zero, or a formula declared numeric-only (its explanation says so)
+            assert f["entries"] == [], f["id"]
+            assert ev["symbolic_zero"] is True or "Numeric evidence only" in f["explanation"], f["id"]
+            continue
+        if f["verdict"] == "unverifiable" and "are not defined in the notes" in f["explanation"]:
+            continue                  # nothing to evaluate: the explanation names what is missing
+        assert ev["max_abs_diff"] is not None, f["id"]
+        assert ev["symbolic_zero"] is not None or "could not simplify" in f["explanation"], f["id"]
+        if f["verdict"] in ("typo", "convention", "inconsistent"):
+            assert ev["symbolic_zero"] is False and ev["max_abs_diff"] > 0 and f["entries"], f["id"]
+
+
+# --- the report's rendering, on FORMAT_FAMILY audited now ------------------------------
+# (parametrised by that family only: their ids start with it, so they run where its audit is)
+@pytest.fixture(params=[FORMAT_FAMILY] if FORMAT_FAMILY else [], ids=str)
+def report(request):
+    return audited(request.param).report
+
+
+def _audit_now(family):
+    return audit.merge_audits([audit.audit_family(family)])
+
+
+def test_json_is_deterministic(report):
+    first = audit.render_json(report)
+    assert first.endswith("\n") and json.loads(first)["findings"]
+    assert audit.render_json(_audit_now(FORMAT_FAMILY)) == first
+
+
+def test_output_does_not_depend_on_the_hash_seed(report):
+    # this family (every family: test_cli.py's full run under seed 0 against the committed
+    # files, made under a random seed)
+    code = ("from derive import audit; import sys; "
+            f"r = audit.merge_audits([audit.audit_family({FORMAT_FAMILY!r})]); "
+            "sys.stdout.write(audit.render_json(r) + '\\0' + audit.render_markdown(r))")
+    env = {**os.environ, "PYTHONHASHSEED": "12345"}
+    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, env=env, capture_output=True,
+                         text=True, check=True, timeout=3600).stdout
+    assert out == audit.render_json(report) + "\0" + audit.render_markdown(report)
+
+
+def test_markdown_has_the_table_and_a_section_per_problem(report):
+    md = audit.render_markdown(report)
+    assert "| id | eq | quantity | verdict | explanation |" in md
+    for f in report["findings"]:
+        assert f"| {f['id']} |" in md
+        heading = f"## {f['id']} —"
+        assert (heading in md) == (f["verdict"] != "correct"), f["id"]
+    assert "$$" in md and md.endswith("\n") and audit.render_markdown(report) == md
+
+
+def test_table_lists_every_finding(report):
+    table = audit.render_table(report)
+    for f in report["findings"]:
+        assert f["id"] in table and f["verdict"] in table
