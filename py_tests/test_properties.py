@@ -27,7 +27,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from . import numeric as N
-from .test_kernels_fd import (KERNELS, _family, call, check_jacobians_fd, kernel_function,
+from .test_kernels_fd import (KERNELS, family_module, call, check_jacobians_fd, kernel_function,
                               residual_scale, sample_inputs)
 
 COMMON = dict(deadline=None, database=None, suppress_health_check=[HealthCheck.too_slow])
@@ -95,7 +95,7 @@ def test_batched_equals_unbatched(meta):
 def test_float32_agrees_with_float64(meta):
     fn, checked = kernel_function(meta), []
     eps32 = float(np.finfo(np.float32).eps)
-    hook = getattr(_family(meta["family"]), "jacobian_scale", None)
+    hook = getattr(family_module(meta["family"]), "jacobian_scale", None)
 
     @settings(max_examples=F32_EXAMPLES)
     @given(seed=seeds, n=st.integers(MIN_BATCH, 64))
