@@ -1,5 +1,6 @@
 # C++ kernel tests. Every cpp_tests/test_*.cpp becomes one GoogleTest executable whose
-# tests ctest runs individually; a new error family only adds its test_<family>.cpp.
+# tests ctest runs individually; a new error family needs none (the driver and the header
+# checks below cover every kernel of kernels.json), and may add its test_<family>.cpp.
 include(GoogleTest)
 
 # SLAMJAC_SANITIZE=ON builds the same tests under AddressSanitizer and
@@ -76,12 +77,25 @@ add_test(NAME bad_input_cpp
 set_tests_properties(bad_input_cpp PROPERTIES
   ENVIRONMENT "SLAMJAC_CPP_DRIVER=$<TARGET_FILE:slamjac_kernel_driver>")
 
+# kernel_traits/<family>.h: every kernel's names, input and Jacobian types and call, from
+# kernels.json (cpp_tests/kernel_traits.py), so a test descriptor does not repeat them.
+# Written at configure time; a change of kernels.json or of the script re-runs CMake.
+set(traits_script "${CMAKE_CURRENT_SOURCE_DIR}/kernel_traits.py")
+set(traits_dir "${CMAKE_CURRENT_BINARY_DIR}/traits")
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS "${traits_script}")
+execute_process(
+  COMMAND "${Python3_EXECUTABLE}" "${traits_script}" "${SLAMJAC_KERNELS_JSON}" "${traits_dir}"
+  ERROR_VARIABLE traits_error RESULT_VARIABLE traits_result)
+if(NOT traits_result EQUAL 0)
+  message(FATAL_ERROR "cpp_tests/kernel_traits.py failed: ${traits_error}")
+endif()
+
 file(GLOB SLAMJAC_TEST_SOURCES CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/test_*.cpp")
 foreach(source IN LISTS SLAMJAC_TEST_SOURCES)
   get_filename_component(name "${source}" NAME_WE)
   set(target "slamjac_${name}")
   add_executable(${target} "${source}")
-  target_include_directories(${target} PRIVATE "${CMAKE_CURRENT_SOURCE_DIR}")
+  target_include_directories(${target} PRIVATE "${CMAKE_CURRENT_SOURCE_DIR}" "${traits_dir}")
   target_link_libraries(${target} PRIVATE slamjac::kernels GTest::gtest_main)
   slamjac_test_target_options(${target})
   # listing the tests takes well under a second; the limit is only a safety net for a

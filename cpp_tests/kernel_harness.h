@@ -1,8 +1,9 @@
 // Generic GoogleTest checks for a generated slamjac kernel, driven by a small
-// "kernel descriptor" struct. A new error family needs only descriptors (one per
+// "kernel descriptor" struct. A family's C++ test needs only descriptors (one per
 // kernel) and one SLAMJAC_KERNEL_TYPED_TESTS(...) line; see test_reprojection.cpp.
 //
-// A descriptor K provides:
+// A descriptor K provides (the first six, from kernels.json, by deriving from the
+// kernel's slamjac_test::traits::<Kernel> of kernel_traits/<family>.h):
 //
 //   static constexpr const char* kName;                 // short name for test names
 //   template <typename S> using Inputs = std::tuple<...>;     // the kernel's inputs, in order

@@ -9,6 +9,7 @@
 #include <cmath>
 #include <cstddef>
 #include <tuple>
+#include <type_traits>
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
@@ -20,6 +21,7 @@
 #include "slamjac/imu/imu_propagation.h"
 
 #include "kernel_harness.h"
+#include "kernel_traits/imu.h"
 #include "manifold_fd.h"
 
 namespace slamjac_test {
@@ -40,11 +42,6 @@ using ErrorInputs = std::tuple<Vec3<S>, Quat<S>, Vec3<S>, Vec3<S>, Vec3<S>,    /
                                S, Vec3<S>>;                                    // Δt, g^w
 enum : std::size_t { kPi_ = 0, kQi, kVi, kBai, kBgi, kPj, kQj, kVj, kBaj, kBgj, kAlpha, kBeta,
                      kGamma, kBaLin, kBgLin, kJaBa, kJaBg, kJbBa, kJbBg, kJgBg, kDt, kG };
-
-constexpr std::array<const char*, 22> kErrorInputNames = {
-    "p_i", "q_i", "v_i", "ba_i", "bg_i", "p_j", "q_j", "v_j", "ba_j", "bg_j", "alpha",
-    "beta", "gamma", "ba_lin", "bg_lin", "J_alpha_ba", "J_alpha_bg", "J_beta_ba",
-    "J_beta_bg", "J_gamma_bg", "delta_t", "gravity"};
 
 Mat3<double> UniformMat3(Sampler& s, double lo, double hi) {
   Mat3<double> M;
@@ -136,20 +133,7 @@ void RetractError(Tuple& x, const D& d) {
   }
 }
 
-struct Error {
-  static constexpr const char* kName = "ImuError";
-  static constexpr std::array<const char*, 4> kJacobianNames = {"J_pose_i", "J_speed_bias_i",
-                                                                "J_pose_j", "J_speed_bias_j"};
-  static constexpr std::array<const char*, 22> kInputNames = kErrorInputNames;
-  template <typename S>
-  using Inputs = ErrorInputs<S>;
-  template <typename S>
-  using Jacobians = std::tuple<Eigen::Matrix<S, 15, 6>, Eigen::Matrix<S, 15, 9>,
-                               Eigen::Matrix<S, 15, 6>, Eigen::Matrix<S, 15, 9>>;
-  template <typename S, typename... P>
-  static Vec15<S> Call(const Inputs<S>& x, P... jacobians) {
-    return std::apply([&](const auto&... in) { return slamjac::ImuError<S>(in..., jacobians...); }, x);
-  }
+struct Error : traits::ImuError {
   template <std::size_t I, typename D>
   static Inputs<double> Retract(Inputs<double> x, const D& d) {
     RetractError<I, 0>(x, d);
@@ -160,26 +144,10 @@ struct Error {
   static double ResidualScale(const Inputs<double>& x) { return ErrorScale(x); }
 };
 
-template <typename S>
-using WeightedInputs = decltype(std::tuple_cat(std::declval<std::tuple<Mat15<S>>>(),
-                                               std::declval<ErrorInputs<S>>()));
+// (the helpers above take ErrorInputs: the kernels.json types must be those)
+static_assert(std::is_same_v<Error::Inputs<double>, ErrorInputs<double>>);
 
-struct Weighted {
-  static constexpr const char* kName = "ImuErrorWeighted";
-  static constexpr std::array<const char*, 4> kJacobianNames = Error::kJacobianNames;
-  static constexpr std::array<const char*, 23> kInputNames = {
-      "sqrt_info", "p_i", "q_i", "v_i", "ba_i", "bg_i", "p_j", "q_j", "v_j", "ba_j", "bg_j",
-      "alpha", "beta", "gamma", "ba_lin", "bg_lin", "J_alpha_ba", "J_alpha_bg", "J_beta_ba",
-      "J_beta_bg", "J_gamma_bg", "delta_t", "gravity"};
-  template <typename S>
-  using Inputs = WeightedInputs<S>;
-  template <typename S>
-  using Jacobians = Error::Jacobians<S>;
-  template <typename S, typename... P>
-  static Vec15<S> Call(const Inputs<S>& x, P... jacobians) {
-    return std::apply(
-        [&](const auto&... in) { return slamjac::ImuErrorWeighted<S>(in..., jacobians...); }, x);
-  }
+struct Weighted : traits::ImuErrorWeighted {
   template <std::size_t I, typename D>
   static Inputs<double> Retract(Inputs<double> x, const D& d) {
     RetractError<I, 1>(x, d);

@@ -25,6 +25,7 @@
 #include "slamjac/slamjac.h"
 
 #include "kernel_harness.h"
+#include "kernel_traits/line.h"
 #include "manifold_fd.h"
 
 namespace slamjac_test {
@@ -214,19 +215,7 @@ struct LineResidual {
 };
 
 // OrthonormalToPlucker: L = [w1·u1; w2·u2], J_line for U ← U·Exp(δθ), W ← W·R(δφ).
-struct ToPlucker {
-  static constexpr const char* kName = "OrthonormalToPlucker";
-  static constexpr std::array<const char*, 1> kJacobianNames = {"J_line"};
-  static constexpr std::array<const char*, 2> kInputNames = {"U", "w"};
-  template <typename S>
-  using Inputs = std::tuple<Mat3<S>, Vec2<S>>;
-  template <typename S>
-  using Jacobians = std::tuple<Mat<S, 6, 4>>;
-
-  template <typename S, typename... P>
-  static Vec6<S> Call(const Inputs<S>& x, P... jacobians) {
-    return slamjac::OrthonormalToPlucker<S>(std::get<0>(x), std::get<1>(x), jacobians...);
-  }
+struct ToPlucker : traits::OrthonormalToPlucker {
   template <std::size_t I, typename D>
   static Inputs<double> Retract(Inputs<double> x, const D& d) {
     LineOrthonormalRetract<double>(std::get<0>(x), std::get<1>(x), Vec4<double>(d));

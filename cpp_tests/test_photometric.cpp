@@ -23,6 +23,7 @@
 #include "slamjac/photometric/photometric_error_bilinear.h"
 
 #include "kernel_harness.h"
+#include "kernel_traits/photometric.h"
 #include "manifold_fd.h"
 
 namespace slamjac_test {
@@ -214,27 +215,13 @@ double WarpJacobianSize(const Tuple& x) {
   }
 }
 
-template <typename S>
-using PhotometricJacobians =
-    std::tuple<Eigen::Matrix<S, 1, 6>, Eigen::Matrix<S, 1, 1>, Eigen::Matrix<S, 1, 4>>;
-
 // HostToTargetWarp: p2; J_pose for T ← Exp(δξ)·T, J_rho for ρ ← ρ + δρ, J_intrinsics for
 // c ← c + δc.
-struct Warp {
-  static constexpr const char* kName = "HostToTargetWarp";
-  static constexpr std::array<const char*, 3> kJacobianNames = {"J_pose", "J_rho", "J_intrinsics"};
-  static constexpr std::array<const char*, 5> kInputNames = {"R", "t", "p1", "rho", "intrinsics"};
-  template <typename S>
-  using Inputs = std::tuple<Mat3<S>, Vec3<S>, Vec2<S>, S, Vec4<S>>;
+struct Warp : traits::HostToTargetWarp {
   template <typename S>
   using Jacobians =
       std::tuple<Eigen::Matrix<S, 2, 6>, Eigen::Matrix<S, 2, 1>, Eigen::Matrix<S, 2, 4>>;
 
-  template <typename S, typename... P>
-  static Vec2<S> Call(const Inputs<S>& x, P... jacobians) {
-    return std::apply(
-        [&](const auto&... a) { return slamjac::HostToTargetWarp<S>(a..., jacobians...); }, x);
-  }
   template <std::size_t I, typename D>
   static Inputs<double> Retract(Inputs<double> x, const D& d) {
     RetractShared<I>(x, d);
@@ -253,21 +240,7 @@ struct Warp {
 // the FD evaluates e at x ⊞ δ with I2 ← I2 + ∇I2·(p2(x ⊞ δ) − p2(x)), ∇I2 kept, p2 from
 // the reference warp: its derivative is −∇I2·∂p2/∂δ, the contract. (Re-sampling the
 // synthetic image instead would add the image's own curvature to the FD error.)
-struct Photometric {
-  static constexpr const char* kName = "PhotometricError";
-  static constexpr std::array<const char*, 3> kJacobianNames = {"J_pose", "J_rho", "J_intrinsics"};
-  static constexpr std::array<const char*, 8> kInputNames = {"R",  "t",  "p1",     "rho",
-                                                             "intrinsics", "I1", "I2", "grad_I2"};
-  template <typename S>
-  using Inputs = std::tuple<Mat3<S>, Vec3<S>, Vec2<S>, S, Vec4<S>, S, S, Vec2<S>>;
-  template <typename S>
-  using Jacobians = PhotometricJacobians<S>;
-
-  template <typename S, typename... P>
-  static Eigen::Matrix<S, 1, 1> Call(const Inputs<S>& x, P... jacobians) {
-    return std::apply(
-        [&](const auto&... a) { return slamjac::PhotometricError<S>(a..., jacobians...); }, x);
-  }
+struct Photometric : traits::PhotometricError {
   template <std::size_t I, typename D>
   static Inputs<double> Retract(Inputs<double> x, const D& d) {
     const Vec2<double> before = WarpOf(x);
@@ -295,22 +268,7 @@ struct Photometric {
 
 // PhotometricErrorBilinear: e = I1 − bilinear(patch at corner, p2); corner and patch are
 // inputs (the kernel extrapolates linearly outside the cell), fixed under δ.
-struct PhotometricBilinear {
-  static constexpr const char* kName = "PhotometricErrorBilinear";
-  static constexpr std::array<const char*, 3> kJacobianNames = {"J_pose", "J_rho", "J_intrinsics"};
-  static constexpr std::array<const char*, 8> kInputNames = {"R",  "t",  "p1",     "rho",
-                                                             "intrinsics", "I1", "corner", "patch"};
-  template <typename S>
-  using Inputs = std::tuple<Mat3<S>, Vec3<S>, Vec2<S>, S, Vec4<S>, S, Vec2<S>, Vec4<S>>;
-  template <typename S>
-  using Jacobians = PhotometricJacobians<S>;
-
-  template <typename S, typename... P>
-  static Eigen::Matrix<S, 1, 1> Call(const Inputs<S>& x, P... jacobians) {
-    return std::apply(
-        [&](const auto&... a) { return slamjac::PhotometricErrorBilinear<S>(a..., jacobians...); },
-        x);
-  }
+struct PhotometricBilinear : traits::PhotometricErrorBilinear {
   template <std::size_t I, typename D>
   static Inputs<double> Retract(Inputs<double> x, const D& d) {
     RetractShared<I>(x, d);

@@ -24,6 +24,7 @@
 #include "slamjac/quaternion/quaternion_rotate_point.h"
 
 #include "kernel_harness.h"
+#include "kernel_traits/quaternion.h"
 #include "manifold_fd.h"
 
 namespace slamjac_test {
@@ -43,20 +44,7 @@ std::tuple<Eigen::Quaterniond, Vec3<double>> SampleQuaternion(Sampler& s, int i)
   return {q, X};
 }
 
-struct RotatePoint {
-  static constexpr const char* kName = "QuaternionRotatePoint";
-  static constexpr std::array<const char*, 5> kJacobianNames = {"J_q", "J_v", "J_theta_left",
-                                                                "J_theta_right", "J_X"};
-  static constexpr std::array<const char*, 2> kInputNames = {"q", "X"};
-  template <typename S>
-  using Inputs = std::tuple<Eigen::Quaternion<S>, Vec3<S>>;
-  template <typename S>
-  using Jacobians = std::tuple<Eigen::Matrix<S, 3, 4>, Mat3<S>, Mat3<S>, Mat3<S>, Mat3<S>>;
-
-  template <typename S, typename... P>
-  static Vec3<S> Call(const Inputs<S>& x, P... jacobians) {
-    return slamjac::QuaternionRotatePoint<S>(std::get<kQ>(x), std::get<kX>(x), jacobians...);
-  }
+struct RotatePoint : traits::QuaternionRotatePoint {
   template <std::size_t I, typename D>
   static Inputs<double> Retract(Inputs<double> x, const D& d) {
     Eigen::Quaterniond& q = std::get<kQ>(x);

@@ -26,6 +26,7 @@
 #include "slamjac/slamjac.h"
 
 #include "kernel_harness.h"
+#include "kernel_traits/relative_pose.h"
 #include "manifold_fd.h"
 
 namespace slamjac_test {
@@ -106,8 +107,6 @@ Vec6<double> RandomError(Sampler& s, int i) {
 enum : std::size_t { kRi = 0, kTi = 1, kRj = 2, kTj = 3, kRz = 4, kTz = 5 };
 template <typename S>
 using PoseInputs = std::tuple<Mat3<S>, Vec3<S>, Mat3<S>, Vec3<S>, Mat3<S>, Vec3<S>>;
-template <typename S>
-using PoseJacobians = std::tuple<Mat6<S>, Mat6<S>>;
 
 // Which relative pose: E = z⁻¹·x_i⁻¹·x_j (eqs 97, 114) or g2o's E = x_j⁻¹·z·x_i (§5.2).
 enum class Form { kNotes, kG2o };
@@ -147,20 +146,7 @@ double TranslationScale(const PoseInputs<double>& x) {
 }
 
 #define SLAMJAC_POSE_KERNEL(Desc, Kernel, kLeftRetraction, FormValue, ZeroError)               \
-  struct Desc {                                                                              \
-    static constexpr const char* kName = #Desc;                                              \
-    static constexpr std::array<const char*, 2> kJacobianNames = {"J_i", "J_j"};             \
-    static constexpr std::array<const char*, 6> kInputNames = {"R_i", "t_i", "R_j",          \
-                                                               "t_j", "R_ij", "t_ij"};       \
-    template <typename S>                                                                    \
-    using Inputs = PoseInputs<S>;                                                            \
-    template <typename S>                                                                    \
-    using Jacobians = PoseJacobians<S>;                                                      \
-    template <typename S, typename... P>                                                     \
-    static Vec6<S> Call(const Inputs<S>& x, P... jacobians) {                                \
-      return std::apply(                                                                     \
-          [&](const auto&... a) { return slamjac::Kernel<S>(a..., jacobians...); }, x);      \
-    }                                                                                        \
+  struct Desc : traits::Kernel {                                                             \
     template <std::size_t I, typename D>                                                     \
     static Inputs<double> Retract(Inputs<double> x, const D& d) {                            \
       return RetractPose<kLeftRetraction, I>(x, d);                                          \
@@ -186,18 +172,7 @@ SLAMJAC_POSE_KERNEL(Approx1, RelativePoseErrorSe3LeftApproximate1, true, Form::k
 SLAMJAC_POSE_KERNEL(Approx0, RelativePoseErrorSe3LeftApproximate0, true, Form::kNotes, true);
 
 // Se3Log: ξ = Log(R, t); J_right for T ← T·Exp(δ), J_left for T ← Exp(δ)·T.
-struct Log {
-  static constexpr const char* kName = "Se3Log";
-  static constexpr std::array<const char*, 2> kJacobianNames = {"J_right", "J_left"};
-  static constexpr std::array<const char*, 2> kInputNames = {"R", "t"};
-  template <typename S>
-  using Inputs = std::tuple<Mat3<S>, Vec3<S>>;
-  template <typename S>
-  using Jacobians = std::tuple<Mat6<S>, Mat6<S>>;
-  template <typename S, typename... P>
-  static Vec6<S> Call(const Inputs<S>& x, P... jacobians) {
-    return slamjac::Se3Log<S>(std::get<0>(x), std::get<1>(x), jacobians...);
-  }
+struct Log : traits::Se3Log {
   template <std::size_t I, typename D>
   static Inputs<double> Retract(Inputs<double> x, const D& d) {
     const Pose<double> T{std::get<0>(x), std::get<1>(x)};

@@ -14,6 +14,7 @@
 #include "slamjac/slamjac.h"
 
 #include "kernel_harness.h"
+#include "kernel_traits/reprojection.h"
 #include "manifold_fd.h"
 
 namespace slamjac_test {
@@ -67,25 +68,8 @@ double ReprojectionScale(const Mat3<double>& R, const Vec3<double>& t, const Vec
 
 enum : std::size_t { kRot = 0, kT = 1, kX = 2, kP = 3, kK = 4 };
 
-template <typename S>
-using ReprojectionJacobians = std::tuple<Eigen::Matrix<S, 2, 6>, Eigen::Matrix<S, 2, 3>>;
-
 // ReprojectionErrorSo3xR3Left: J_pose for R ← Exp(δw)·R, t ← t + δt; J_point for X ← X + δX.
-struct So3xR3Left {
-  static constexpr const char* kName = "So3xR3Left";
-  static constexpr std::array<const char*, 2> kJacobianNames = {"J_pose", "J_point"};
-  static constexpr std::array<const char*, 5> kInputNames = {"R", "t", "X", "p", "intrinsics"};
-  template <typename S>
-  using Inputs = std::tuple<Mat3<S>, Vec3<S>, Vec3<S>, Vec2<S>, Vec4<S>>;
-  template <typename S>
-  using Jacobians = ReprojectionJacobians<S>;
-
-  template <typename S, typename... P>
-  static Vec2<S> Call(const Inputs<S>& x, P... jacobians) {
-    return std::apply(
-        [&](const auto&... a) { return slamjac::ReprojectionErrorSo3xR3Left<S>(a..., jacobians...); },
-        x);
-  }
+struct So3xR3Left : traits::ReprojectionErrorSo3xR3Left {
   template <std::size_t I, typename D>
   static Inputs<double> Retract(Inputs<double> x, const D& d) {
     if constexpr (I == 0) {
@@ -108,21 +92,7 @@ struct So3xR3Left {
 
 // ReprojectionErrorSe3Left: J_pose for T ← Exp(δξ)·T, δξ = [δω; δv], applied through the
 // 4×4 matrix exponential (so t ← Exp(δω)t + J_l(δω)δv); J_point for X ← X + δX.
-struct Se3Left {
-  static constexpr const char* kName = "Se3Left";
-  static constexpr std::array<const char*, 2> kJacobianNames = {"J_pose", "J_point"};
-  static constexpr std::array<const char*, 5> kInputNames = {"R", "t", "X", "p", "intrinsics"};
-  template <typename S>
-  using Inputs = std::tuple<Mat3<S>, Vec3<S>, Vec3<S>, Vec2<S>, Vec4<S>>;
-  template <typename S>
-  using Jacobians = ReprojectionJacobians<S>;
-
-  template <typename S, typename... P>
-  static Vec2<S> Call(const Inputs<S>& x, P... jacobians) {
-    return std::apply(
-        [&](const auto&... a) { return slamjac::ReprojectionErrorSe3Left<S>(a..., jacobians...); },
-        x);
-  }
+struct Se3Left : traits::ReprojectionErrorSe3Left {
   template <std::size_t I, typename D>
   static Inputs<double> Retract(Inputs<double> x, const D& d) {
     if constexpr (I == 0) {
@@ -148,21 +118,7 @@ struct Se3Left {
 // ReprojectionErrorRotvec: R = Exp(w); J_pose for the additive w ← w + δw, t ← t + δt;
 // J_point for X ← X + δX. Every sample's |w| is stratified (0, 1e-8, 1e-4, small, just
 // under/over 1 rad where the kernel's series/closed-form branches switch, up to π).
-struct Rotvec {
-  static constexpr const char* kName = "Rotvec";
-  static constexpr std::array<const char*, 2> kJacobianNames = {"J_pose", "J_point"};
-  static constexpr std::array<const char*, 5> kInputNames = {"w", "t", "X", "p", "intrinsics"};
-  template <typename S>
-  using Inputs = std::tuple<Vec3<S>, Vec3<S>, Vec3<S>, Vec2<S>, Vec4<S>>;
-  template <typename S>
-  using Jacobians = ReprojectionJacobians<S>;
-
-  template <typename S, typename... P>
-  static Vec2<S> Call(const Inputs<S>& x, P... jacobians) {
-    return std::apply(
-        [&](const auto&... a) { return slamjac::ReprojectionErrorRotvec<S>(a..., jacobians...); },
-        x);
-  }
+struct Rotvec : traits::ReprojectionErrorRotvec {
   template <std::size_t I, typename D>
   static Inputs<double> Retract(Inputs<double> x, const D& d) {
     if constexpr (I == 0) {
