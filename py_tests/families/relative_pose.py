@@ -13,8 +13,11 @@ e = 0: there the generic FD check applies exactly; how their error grows with |e
 py_tests/test_se3.py's job.
 """
 
+import math
+
 import numpy as np
 
+from .. import bad_inputs as B
 from .. import numeric as N
 
 ANGLES = [0.0, 1e-9, 1e-5, 1e-3, 0.3, 0.447, 0.448, 0.9, 1.0 - 1e-9, 1.0, 1.0 + 1e-9, 2.0, 3.0,
@@ -85,3 +88,136 @@ def scale(meta, inputs):
     if "xi" in inputs:                      # Exp: R's entries are O(1), J_r's O(1 + |v|)
         t = t + np.linalg.norm(inputs["xi"][:, 3:], axis=1)
     return np.pi + t
+
+
+# --- boundary and bad inputs (py_tests/test_hardening_bad_input.py) ----------------------
+# boundary_cases(meta, base): what the preconditions of the family's kernels name, for
+# one valid sample `base` (py_tests/bad_inputs.py: the Case type, the checks, the generic cases).
+def _log_at_pi(meta, inputs, outputs, f32=False):
+    """At a relative rotation of exactly π about x (diag(1, −1, −1); the other rotations the
+    identity): finite, and the documented Log ω = (π, 0, 0) (its largest component
+    positive), v = J_l(ω)⁻¹·t_E for the translation t_E of the pose E whose Log the kernel
+    takes (numeric.py's SE(3) products and J_l)."""
+    B.all_finite(meta, inputs, outputs)
+    x = {k: (np.asarray(v, np.float32).astype(float) if f32 else np.asarray(v, dtype=float))
+         for k, v in inputs.items()}
+    if meta["name"] == "Se3Log":
+        E = (x["R"], x["t"])
+    else:
+        xi, xj, z = (x["R_i"], x["t_i"]), (x["R_j"], x["t_j"]), (x["R_ij"], x["t_ij"])
+        if meta["name"] == "RelativePoseErrorG2o":       # Log(x_j⁻¹·z·x_i)
+            E = N.se3_compose(N.se3_inverse(xj), N.se3_compose(z, xi))
+        else:                                           # Log(z⁻¹·x_i⁻¹·x_j)
+            E = N.se3_compose(N.se3_inverse(z), N.se3_compose(N.se3_inverse(xi), xj))
+    assert np.trace(E[0]) == -1.0 and E[0][0, 0] == 1.0        # exactly π about x
+    w = np.array([math.pi, 0.0, 0.0])
+    B.close(outputs[0], np.concatenate([w, np.linalg.solve(N.so3_left_jacobian(w), E[1])]), 1e-13, f32)
+
+
+def _se3_exp(meta, base):
+    # Exp has no singularity: finite and accurate at |ω| = 0, 1e-9, exactly π, 2π and 10
+    # (references: numeric.py's matrix exponential and the power series of J_r, J_l).
+    cases = []
+    for label, angle in (("xi = 0", 0.0), ("angle 1e-9", 1e-9), ("angle exactly pi", math.pi),
+                         ("angle 2 pi", 2 * math.pi), ("angle 10", 10.0)):
+        xi = np.concatenate([angle * B.GENERIC_AXIS, [0.3, -1.2, 0.8]])
+        # the series reference sums terms up to |ad_ξ|^k/k! ≈ 3e3 at |ω| = 10: ~1e-12 there
+        rel = 1e-13 if angle < 4 else 1e-11
+
+        def check(meta, inputs, outputs, f32=False, rel=rel):
+            B.all_finite(meta, inputs, outputs)
+            x = np.asarray(inputs["xi"], np.float32).astype(float) if f32 else inputs["xi"]
+            if meta["name"] == "Se3Exp":
+                refs = N.se3_exp(x)
+            else:
+                refs = (N.se3_jacobian_by_series(x, "right"), N.se3_jacobian_by_series(x, "left"))
+            for got, ref in zip(outputs, refs):
+                B.close(got, ref, rel, f32)
+        cases.append(B.Case(meta["name"], label, dict(base, xi=xi), check))
+    return cases
+
+
+def boundary_cases(meta, base):
+    if meta["name"].startswith("Se3Exp"):
+        return _se3_exp(meta, base)
+    cases = []
+    rots = [i["name"] for i in meta["inputs"] if i["kind"] == "rotation"]
+    target = "R" if meta["name"] == "Se3Log" else "R_ij"
+    # FD: not across the branch cut at π (a step of 1e-5 from π − 1e-6 crosses it), and
+    # not for the kernels whose Jacobians are documented approximations
+    exact = "Approximate" not in meta["name"]
+    for label, R, check, fd in (
+            ("relative angle exactly pi", B.PI_ROTATIONS["pi_x"], _log_at_pi, False),
+            ("relative angle pi - 1e-6", N.so3_exp((math.pi - 1e-6) * B.GENERIC_AXIS), "accurate", False),
+            ("relative angle pi - 1e-2", N.so3_exp((math.pi - 1e-2) * B.GENERIC_AXIS), "accurate", exact),
+            ("relative angle 0", np.eye(3), "accurate", exact)):
+        x = dict(base, **{r: np.eye(3) for r in rots})
+        x[target] = R.copy()
+        if check == "accurate":
+            def check(meta, inputs, outputs, f32=False):
+                B.all_finite(meta, inputs, outputs)
+                if f32:      # the reference at the inputs the float kernel really saw
+                    inputs = {k: np.asarray(v, np.float32).astype(float) for k, v in inputs.items()}
+                ref = reference(meta, {k: np.asarray(v)[None] for k, v in inputs.items()})[0]
+                # documented: accurate to rounding up to π − 1e-6, in double and float
+                B.close(outputs[0], ref, 1e-10, f32)
+        cases.append(B.Case(meta["name"], label, x, check, fd=fd))
+    return cases
+
+
+# --- the audit of the notes' §5 (py_tests/test_audit_families.py; py_tests/audit_pins.py) ---
+AUDIT_FROM_COMMITTED = ("four numeric-only formulas (eqs 114, 122, 123, 5.2a) take minutes to audit: "
+                        "the pins read generated/audit.json, which `slamjac check` keeps fresh")
+
+AUDIT_PINS = (
+    ("relative_pose.eq97", "correct", "z⁻¹·x_i⁻¹·x_j is the group element whose Log is e (4×4, before eq 114's Log)"),
+    ("relative_pose.eq104", "correct", "H = JᵀJ and b = Jᵀe are the Hessian and gradient of ½|e + JΔ|²"),
+    ("relative_pose.eq105", "inconsistent", "x ⊕ Δx = x·exp(Δξ) (right) contradicts eq 111's exp(Δξ)·x and eq 116's left perturbation"),
+    ("relative_pose.eq106", "inconsistent", "the same right update, while eqs 116–125 are derived under the left one"),
+    ("relative_pose.eq111", "correct", "x ← exp(Δξ)·x is the left perturbation eqs 116–125 use"),
+    ("relative_pose.eq114", "correct", "Log(z_ij⁻¹·ẑ_ij) with ẑ_ij = x_i⁻¹·x_j is exactly the kernels' e (numeric evidence only)"),
+    ("relative_pose.eq115", "typo", "line 3 prints exp(−ξ_i)exp(−ξ_j)exp(ξ_j) = x_i⁻¹ where exp(−ξ_ij)exp(−ξ_i)exp(ξ_j) belongs"),
+    ("relative_pose.eq116", "typo", "ẑ_ij⁻¹ (the prediction) printed for z_ij⁻¹: the argument becomes ẑ⁻¹ẑ = I"),
+    ("relative_pose.eq117", "correct", "Ad_T = [[R, 0], [[t]×R, R]] conjugates ξ^ (first order)"),
+    ("relative_pose.eq118", "correct", "the same with T⁻¹"),
+    ("relative_pose.eq119", "correct", "exp(ξ)·T = T·exp(Ad_{T⁻¹}ξ) to first order"),
+    ("relative_pose.eq120", "correct", "left-perturbing x_i, x_j moves E by E·exp(∓Ad_{x_j⁻¹}Δξ)"),
+    ("relative_pose.eq122", "correct", "exp(ξ)exp(Δξ) ≈ exp(ξ + J_r⁻¹Δξ) and exp(ξ + Δξ) ≈ exp(ξ)exp(J_rΔξ): the right BCH forms"),
+    ("relative_pose.eq123", "correct", "the same first-order BCH statement as eq 122's first line, with a and b"),
+    ("relative_pose.eq124", "correct", "e − J_r⁻¹Ad_{x_j⁻¹}Δξ_i + J_r⁻¹Ad_{x_j⁻¹}Δξ_j is the left-perturbation expansion"),
+    ("relative_pose.eq125", "correct", "∓J_r⁻¹(e)·Ad_{x_j⁻¹} under x ← exp(Δξ)·x (right update: −J_r⁻¹Ad_{x_j⁻¹x_i}, J_r⁻¹)"),
+    ("relative_pose.eq126", "convention", "I + ½[[w^, v^], [0, w^]] is I + ½ad for ξ = [v; w]; for [w; v] it is [[w^, 0], [v^, w^]]"),
+    ("relative_pose.eq5.2a", "correct", "J_l⁻¹(e)Ad_{x_j⁻¹z} and −J_r⁻¹(e)Ad_{x_i⁻¹z⁻¹} are g2o's exact left-update Jacobians"),
+    ("relative_pose.eq5.2b", "correct", "g2o's Ad_{x_j⁻¹z}, −Ad_{x_i⁻¹z⁻¹} are the exact Jacobians at e = 0 only"),
+)
+
+# the update findings give the formulas under each perturbation
+AUDIT_EXPLAINS = {
+    **{f"relative_pose.eq{eq}": ("Ad_{x_j⁻¹·x_i}", "J_r⁻¹(e)·Ad_{x_j⁻¹}") for eq in ("105", "106", "125")},
+    "relative_pose.eq116": ("ẑ⁻¹ẑ = I",),          # the identity, as printed
+}
+
+# numeric evidence alone must still catch one wrong entry (and name it)
+AUDIT_MUTATIONS = (("5.2a", (4, 7)), ("123", (2, 2)))
+
+NUMERIC_ONLY = ("114", "122", "123", "5.2a")
+
+
+def audit_eq126_lists_the_off_diagonal_blocks(findings):
+    # The stated [w; v] reading differs exactly in the upper-right (printed ½[v]×, should be
+    # 0) and lower-left (printed 0, should be ½[v]×) blocks: 6 + 6 entries.
+    idx = [tuple(e["index"]) for e in findings["relative_pose.eq126"]["entries"]]
+    assert len(idx) == 12
+    assert all((r < 3 <= c) or (c < 3 <= r) for r, c in idx)
+
+
+def audit_numeric_only_formulas_say_so(findings, notes):
+    # Their exact symbolic check takes minutes (HandFormula.numeric_only gives why): the
+    # finding must say that its verdict rests on numbers, at the larger sample count.
+    from derive import audit
+    assert sorted(f.equation for f in notes.FORMULAS if f.numeric_only) == sorted(NUMERIC_ONLY)
+    for eq in NUMERIC_ONLY:
+        f = findings[f"relative_pose.eq{eq}"]
+        assert f["evidence"]["symbolic_zero"] is None
+        assert f["evidence"]["samples"] == audit.NUMERIC_ONLY_SAMPLES
+        assert "Numeric evidence only" in f["explanation"]
