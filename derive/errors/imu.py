@@ -299,7 +299,7 @@ STEP_KERNEL = KernelSpec(
 # error_state_transition's F and V come from the kernel's quaternion program: too large
 # for the audit's exact check (10⁵ operations). The same definitions (module doc) with the
 # rotations given as matrices (R_t = R(γ_t), E = Exp(φ), J_r = J_r(φ), φ = ω̄·δt) give a
-# compact form; py_tests/test_audit_imu.py checks it against the kernel's F and V.
+# compact form; py_tests/test_imu.py checks it against the kernel's F and V.
 _X3 = sp.Matrix([sp.Symbol(f"_x_{c}", real=True) for c in "xyz"])
 
 

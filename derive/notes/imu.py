@@ -21,7 +21,7 @@ References are derived, never typed in:
 * the error-state transition F and noise matrix V (eqs 179, 180): derive/errors/imu.py's
   ``transition_in_rotation_form`` (the kernel's F and V, from its quaternion step, are too
   large for the audit's exact check, 10⁵ operations; this form comes from the same
-  definitions with the rotations as matrices, and py_tests/test_audit_imu.py checks the
+  definitions with the rotations as matrices, and py_tests/test_imu.py checks the
   two against each other at numeric points);
 * the continuous-time error-state matrix F_c (eq 180's F_t): derive/errors/imu.py's
   ``continuous_transition``, from the dynamics α̇ = β, β̇ = R(a − b_a), Ṙ = R[ω − b_g]×,
@@ -734,7 +734,7 @@ _ALL_FORMULAS = (
         index_note=("The matrix multiplying J_t, 15×15, in the error-state order, on the blocks eq 179 "
                     "prints explicitly: the named blocks (0,1), (0,3), (0,4), (1,1), (2,1), (2,3), (2,4) are "
                     "set to 0 on both sides (the exact check of their first-order agreement is too slow "
-                    "here; py_tests/test_audit_imu.py checks I + F_cδt against F numerically, error O(δt²))."),),
+                    "here; py_tests/test_imu.py checks I + F_cδt against F numerically, error O(δt²))."),),
 )
 
 
