@@ -394,18 +394,22 @@ AUDIT_LINE = re.compile(r"audit of (\w+)(?: \(part \d+/\d+\))?: \d+ formulas? in
 RENDER_LINE = re.compile(r"^rendered (\d+) files.* in ([\d.]+) s$")
 
 
-# The same driver steps as `generate` minus the audit, through the driver's functions (an
-# internal API: if it changes, this run reports its own failure). Separates the audit's cost
+# The same pipeline steps as `generate` minus the audit, through derive.pipeline's functions
+# (an internal API: if it changes, this run reports its own failure). Separates the audit's cost
 # and still gives a timing when `generate` fails.
 NO_AUDIT = """
 import sys, time
 from pathlib import Path
-from derive.codegen import driver
-results = [driver.build_family(f, driver.eprint) for f in driver.select_families(None)]
+from derive import output, pipeline
+results = []
+for f in pipeline.select_families(None):
+    results.append(pipeline.build_family(f))
+    print(f"{f}: {len(results[-1].irs)} kernels derived in {results[-1].seconds:.1f} s",
+          file=sys.stderr, flush=True)
 start = time.perf_counter()
-files = driver.render_files(results, with_audit=False)
-driver.write_tree(files, Path(sys.argv[1]))
-driver.eprint(f"rendered {len(files)} files in {time.perf_counter() - start:.1f} s")
+files = pipeline.render_files([pipeline.render_family(r) for r in results])
+output.write_tree(files, Path(sys.argv[1]))
+print(f"rendered {len(files)} files in {time.perf_counter() - start:.1f} s", file=sys.stderr, flush=True)
 """
 
 
@@ -808,8 +812,8 @@ def render(results: dict) -> str:
     if results.get("generation_noaudit"):
         A("### Breakdown: the same without the audit")
         A("")
-        A("Every family's `driver.build_family`, then `driver.render_files(with_audit=False)` "
-          "and `driver.write_tree`, in a fresh process (NO_AUDIT in bench/run.py). The "
+        A("Every family's `pipeline.build_family`, then `pipeline.render_family` and "
+          "`pipeline.render_files` (no audit) and `output.write_tree`, in a fresh process (NO_AUDIT in bench/run.py). The "
           "difference from the table above is the audit's cost.")
         A("")
         L += generation_table(results["generation_noaudit"], results["have_time"], target=False)

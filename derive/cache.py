@@ -1,6 +1,6 @@
 """A content-addressed cache of the pipeline's jobs (derive, render and audit a family).
 
-A job's result (driver.JobResult: rendered files, kernels.json entries, audit findings, all
+A job's result (pipeline.JobResult: rendered files, kernels.json entries, audit findings, all
 plain data) is stored under a key that is a SHA-256 of everything the result depends on:
 
 * the job itself: its kind, family and audit slice, and whether it audits;
@@ -123,8 +123,8 @@ def _versions() -> bytes:
 
 def job_key(job: tuple, with_audit: bool, modules: list[str], template_dir: Path,
             root: Path = PACKAGE_ROOT, versions: bytes | None = None) -> str:
-    """The cache key of one job: `job` (driver's job tuple), whether it audits, the
-    dotted modules its code starts from (driver lists them), the template folder."""
+    """The cache key of one job: `job` (pipeline's job tuple), whether it audits, the
+    dotted modules its code starts from (pipeline.job_modules lists them), the template folder."""
     h = hashlib.sha256()
     h.update(versions if versions is not None else _versions())
     h.update(repr((tuple(job), bool(with_audit))).encode())

@@ -16,7 +16,7 @@ import time
 from pathlib import Path
 
 # An output folder is recognised by this file, which lists what slamjac wrote there
-# (derive/codegen/driver.py: MARKER, previous_output).
+# (derive/output.py: MARKER, previous_output).
 MARKER_NAME = ".slamjac-output"
 _PACKAGE = Path(__file__).resolve().parent
 
@@ -90,7 +90,7 @@ def _parsed(folder: Path, name: str):
 
 class Progress:
     """Per-family progress and timing on stderr: a bar redrawn in place on a terminal,
-    one plain line per step otherwise (logs, CI). driver.build_outputs calls step()."""
+    one plain line per step otherwise (logs, CI). pipeline.build_outputs calls step()."""
 
     WIDTH = 24
 
@@ -140,7 +140,7 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"slamjac: error: {message}\n")
 
 
-MAX_DEFAULT_JOBS = 4      # driver.MAX_DEFAULT_JOBS, not imported: `list` and `audit` stay light
+MAX_DEFAULT_JOBS = 4      # pipeline.MAX_DEFAULT_JOBS, not imported: `list` and `audit` stay light
 
 EPILOG = f"""\
 output folders:
@@ -267,17 +267,17 @@ def _run(args, progress) -> int:
             from .report import render_table
             sys.stdout.write(text if args.json else render_table(report))
         return 0
-    from .codegen import driver          # the pipeline: SymPy, Jinja2, every family
+    from . import pipeline               # SymPy, Jinja2, every family
     if args.command == "generate":
         out = args.out if args.out is not None else default_output()
         start = time.perf_counter()
-        files = driver.generate(out, args.only, progress, args.jobs, use_cache=not args.no_cache)
+        files = pipeline.generate(out, args.only, progress, args.jobs, use_cache=not args.no_cache)
         if progress:
             progress.say(f"wrote {len(files)} files to {out} in {time.perf_counter() - start:.1f} s")
         return 0
     if args.command == "check":
         out = args.out if args.out is not None else default_output()
-        stale = driver.check(out, jobs=args.jobs, use_cache=not args.no_cache)
+        stale = pipeline.check(out, jobs=args.jobs, use_cache=not args.no_cache)
         if stale:
             print(f"slamjac check: {len(stale)} file(s) out of date in {out} "
                   f"(run 'slamjac generate'):")
@@ -286,15 +286,15 @@ def _run(args, progress) -> int:
             return 1
         print(f"slamjac check: {out} is up to date")
         return 0
-    names = driver.select_families(None)
+    names = pipeline.select_families(None)
     if args.command == "list":            # --fresh
-        driver.check_templates(names)
-        outputs, _ = driver.build_outputs(names, False, args.jobs, progress, not args.no_cache)
+        pipeline.check_templates(names)
+        outputs, _ = pipeline.build_outputs(names, False, args.jobs, progress, not args.no_cache)
         listing = [entry for name in names for entry in outputs[name].listing]
         _print_listing(listing, json.dumps(listing, indent=2, ensure_ascii=False) + "\n" if args.json else None)
         return 0
     # audit --fresh: the audit's jobs alone (each derives what its formulas need)
-    _, audit_files = driver.build_outputs([], True, args.jobs, progress, not args.no_cache)
+    _, audit_files = pipeline.build_outputs([], True, args.jobs, progress, not args.no_cache)
     text = audit_files[Path("audit.json")]
     from .report import render_table
     sys.stdout.write(text if args.json else render_table(json.loads(text)))
@@ -306,7 +306,7 @@ def _pipeline_error(exc: BaseException) -> str | None:
     once an exception arrives, so that `list` and `audit` never import the pipeline."""
     if "jinja2" in sys.modules and isinstance(exc, sys.modules["jinja2"].TemplateError):
         return f"slamjac: error: template {_template_location(exc)}: {exc.message}"
-    from .codegen.driver import PipelineError
+    from .output import PipelineError
     from .kernel import SpecError
     if isinstance(exc, (PipelineError, SpecError)):
         return f"slamjac: error: {exc}"

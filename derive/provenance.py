@@ -15,7 +15,7 @@ Contract:
 * ``provenance()`` is the line every generated file carries:
   ``slamjac <version> (sources <hash>)``, also what ``slamjac --version`` prints.
 * Templates write ``TOKEN`` where that line goes; ``stamp()`` replaces it in one final
-  step over every rendered file (``codegen.driver.render_files``, which ``generate`` and
+  step over every rendered file (``pipeline.render_files``, which ``generate`` and
   ``check`` both use), so what is rendered per family — and may be cached — never holds
   a hash.
 """

@@ -86,8 +86,8 @@ def test_the_cli_reports_a_transcription_error_in_one_line(monkeypatch, capsys):
     import types
     module = types.SimpleNamespace(FORMULAS=(_formula(x + y, x),), CONTEXT=CONTEXT)
     monkeypatch.setattr(audit, "families", lambda: {"toy": module})
-    from derive.codegen import driver
-    monkeypatch.setattr(driver, "audited_families", lambda: ["toy"])
+    from derive import pipeline
+    monkeypatch.setattr(pipeline, "audited_families", lambda: ["toy"])
     # --fresh: audit now (a bare `audit` prints the committed audit.json); in this process
     assert cli.main(["audit", "--fresh", "-j", "1", "--no-cache", "--quiet"]) == 2
     err = capsys.readouterr().err.strip().splitlines()

@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from derive import cache
-from derive.codegen import driver
+from derive import pipeline
 
 REPO = Path(__file__).resolve().parents[1]
 SMALL = "quaternion"          # the smallest family: one kernel, a few seconds
@@ -27,7 +27,7 @@ def tree(tmp_path):
 
 
 def _key(tree, job=("family", SMALL), with_audit=True, versions=b"v"):
-    return cache.job_key(job, with_audit, driver.job_modules(job, with_audit),
+    return cache.job_key(job, with_audit, pipeline.job_modules(job, with_audit),
                          tree / "templates", root=tree / "derive", versions=versions)
 
 
@@ -86,9 +86,10 @@ def test_the_default_versions_name_sympy_and_jinja2():
 
 def test_module_closure_follows_imports_only():
     files = {p.relative_to(REPO / "derive").as_posix()
-             for p in cache.module_closure(driver.job_modules(("family", SMALL), True))}
+             for p in cache.module_closure(pipeline.job_modules(("family", SMALL), True))}
     assert {f"errors/{SMALL}.py", f"notes/{SMALL}.py", "lie.py", "kernel.py", "audit.py",
-            "codegen/ir.py", "codegen/render.py", "series.py"} <= files
+            "codegen/ir.py", "codegen/render.py", "series.py", "pipeline.py", "output.py",
+            "strategy.py"} <= files
     others = {f"errors/{f}.py" for f in ("imu", "line", "relative_pose")}
     assert not files & others, files & others
 

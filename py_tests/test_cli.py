@@ -292,21 +292,21 @@ def test_list_and_audit_fresh_derive(tmp_path, monkeypatch, capsys):
     # --fresh goes through the pipeline (here a stand-in for build_outputs that returns
     # one made-up family), not through the folder's files.
     from derive import cli
-    from derive.codegen import driver
+    from derive import pipeline
     listing, report = _hand_made_output(tmp_path / "out")
     calls = []
 
     def fake_build_outputs(names, with_audit, jobs=None, progress=None, use_cache=True):
         calls.append((list(names), with_audit, jobs))
-        outputs = {name: driver.FamilyOutput(name, listing=listing if k == 0 else []) for k, name in enumerate(names)}
+        outputs = {name: pipeline.FamilyOutput(name, listing=listing if k == 0 else []) for k, name in enumerate(names)}
         audit = {Path("audit.json"): json.dumps(report) + "\n"} if with_audit else {}
         return outputs, audit
 
-    monkeypatch.setattr(driver, "build_outputs", fake_build_outputs)
+    monkeypatch.setattr(pipeline, "build_outputs", fake_build_outputs)
     monkeypatch.chdir(tmp_path)
     assert cli.main(["list", "--fresh", "--json", "-j", "3", "--quiet"]) == 0
     assert json.loads(capsys.readouterr().out) == listing
-    assert calls == [(list(driver.families()), False, 3)]
+    assert calls == [(list(pipeline.families()), False, 3)]
     assert cli.main(["audit", "--fresh", "--quiet"]) == 0
     assert capsys.readouterr().out.splitlines()[-1] == "1 typo"
     assert calls[1] == ([], True, None)        # the audit's jobs alone
@@ -321,11 +321,10 @@ def test_bare_slamjac_lists_the_subcommands():
     assert ".slamjac-output" in proc.stdout            # how an output folder is recognised
 
 
-def test_the_help_and_the_marker_agree_with_the_driver():
-    from derive import cli
-    from derive.codegen import driver
-    assert cli.MARKER_NAME == str(driver.MARKER)
-    assert cli.MAX_DEFAULT_JOBS == driver.MAX_DEFAULT_JOBS
+def test_the_help_and_the_marker_agree_with_the_pipeline():
+    from derive import cli, output, pipeline
+    assert cli.MARKER_NAME == str(output.MARKER)
+    assert cli.MAX_DEFAULT_JOBS == pipeline.MAX_DEFAULT_JOBS
 
 
 def test_the_default_output_is_the_repositorys_generated(tmp_path, monkeypatch):

@@ -21,7 +21,9 @@ import pytest
 
 from derive import kernel as K
 from derive import series
-from derive.codegen import driver, ir as ir_mod
+from derive import strategy
+from derive.codegen import ir as ir_mod
+from derive.errors import families
 
 KERNELS = {k["name"]: k for k in json.loads(
     (Path(__file__).resolve().parents[1] / "generated" / "kernels.json").read_text(encoding="utf-8"))}
@@ -32,7 +34,7 @@ N_POINTS = 12
 
 def _spec(name):
     meta = KERNELS[name]
-    return next(s for s in driver.families()[meta["family"]].KERNELS if s.name == name)
+    return next(s for s in families()[meta["family"]].KERNELS if s.name == name)
 
 
 def _evaluate(derived, inputs, n):
@@ -55,7 +57,7 @@ def test_every_strategy_agrees_with_forward_mode(name):
     spec = _spec(name)
     family = importlib.import_module(f"py_tests.families.{KERNELS[name]['family']}")
     inputs = family.sample(KERNELS[name], N_POINTS, np.random.default_rng(7))
-    candidates = driver.strategies(spec)
+    candidates = strategy.strategies(spec)
     assert len(candidates) > 2, f"{name}: no reverse-mode strategy was compared"
     want = _evaluate(candidates[0], inputs, N_POINTS)
     for d in candidates[1:]:
@@ -67,8 +69,8 @@ def test_every_strategy_agrees_with_forward_mode(name):
 
 def test_the_generator_keeps_the_cheapest():
     spec = _spec("PhotometricError")
-    counts = [ir_mod.build(d).op_count for d in driver.strategies(spec)]
-    assert driver._cheapest(spec).op_count == min(counts)
+    counts = [ir_mod.build(d).op_count for d in strategy.strategies(spec)]
+    assert strategy.cheapest(spec).op_count == min(counts)
     assert min(counts) < counts[0]         # reverse mode beats forward mode here
 
 

@@ -27,7 +27,7 @@ from pathlib import Path
 import pytest
 
 from derive import notes
-from derive.codegen import driver
+from derive import output, pipeline
 
 REPO = Path(__file__).resolve().parents[1]
 GENERATED = REPO / "generated"
@@ -138,7 +138,8 @@ def test_progress_lines_name_every_family_and_its_audit(parallel_run):
     assert proc.returncode == 0, describe(proc)
     steps = [line for line in proc.stderr.splitlines() if line.startswith("slamjac: [")]
     audited = list(notes.families())
-    total = len(FAMILIES) + sum(driver.AUDIT_PARTS.values())   # a job per family and per audit slice
+    split = [pipeline.audit_parts(f) for f in audited]
+    total = len(FAMILIES) + sum(n for n in split if n > 1)   # a job per family and per audit slice
     assert len(steps) == total, proc.stderr
     assert sorted(int(line.split("[")[1].split("/")[0]) for line in steps) == list(range(1, total + 1))
     # (a job the session's derivation cache holds says "from the cache" instead of its time)
@@ -160,14 +161,14 @@ def test_progress_lines_name_every_family_and_its_audit(parallel_run):
 def _without_family(out: Path, family: str) -> None:
     """`out` as if `family` had just been added to derive/ and not generated yet: its files
     gone, and no trace of it in the index files or the marker."""
-    gone = {str(driver.CPP_ROOT / k["cpp_header"]) for k in KERNELS if k["family"] == family}
-    gone.add(str(driver.PY_ROOT / f"{family}.py"))
+    gone = {str(pipeline.CPP_ROOT / k["cpp_header"]) for k in KERNELS if k["family"] == family}
+    gone.add(str(pipeline.PY_ROOT / f"{family}.py"))
     for rel in gone:
         (out / rel).unlink()
     listing = [k for k in KERNELS if k["family"] != family]
     (out / "kernels.json").write_text(json.dumps(listing, indent=2, ensure_ascii=False) + "\n", encoding="utf-8")
-    for rel, dropped in ((driver.CPP_ROOT / "slamjac/slamjac.h", f"/{family}/"),
-                         (driver.PY_ROOT / "__init__.py", f" {family}\n"),
+    for rel, dropped in ((pipeline.CPP_ROOT / "slamjac/slamjac.h", f"/{family}/"),
+                         (pipeline.PY_ROOT / "__init__.py", f" {family}\n"),
                          (Path(".slamjac-output"), f"/{family}/")):
         lines = (out / rel).read_text(encoding="utf-8").splitlines(keepends=True)
         kept = [line for line in lines if dropped not in line and line.strip() not in gone]
@@ -249,11 +250,11 @@ def test_templates_are_looked_for_before_deriving(tmp_path, monkeypatch, command
     def no_derivation(*args, **kwargs):
         raise AssertionError("derived before looking for the templates")
 
-    monkeypatch.setattr(driver, "build_outputs", no_derivation)
+    monkeypatch.setattr(pipeline, "build_outputs", no_derivation)
     monkeypatch.setenv("SLAMJAC_TEMPLATES", str(tmp_path))
     out = tmp_path / "out"
-    with pytest.raises(driver.PipelineError, match=r"templates not found: .* has no cpp/kernel\.h\.j2"):
-        driver.generate(out, [SMALLEST]) if command == "generate" else driver.check(GENERATED)
+    with pytest.raises(output.PipelineError, match=r"templates not found: .* has no cpp/kernel\.h\.j2"):
+        pipeline.generate(out, [SMALLEST]) if command == "generate" else pipeline.check(GENERATED)
     assert not out.exists()
 
 
@@ -314,7 +315,7 @@ def test_progress_is_a_bar_on_a_terminal(tmp_path):
 # --- interruptions -----------------------------------------------------------------------------
 def _half_then(exc):
     """A write_tree that writes half of the files, then raises `exc` (a crash mid-write)."""
-    real = driver.write_tree
+    real = output.write_tree
 
     def write_tree(files, root):
         items = sorted(files.items())
@@ -331,31 +332,31 @@ def _fake_outputs(names, with_audit, jobs=1, progress=None, use_cache=True):
         files = {}
         for k in KERNELS:
             if k["family"] == name:
-                rel = driver.CPP_ROOT / k["cpp_header"]
+                rel = pipeline.CPP_ROOT / k["cpp_header"]
                 files[rel] = (GENERATED / rel).read_text(encoding="utf-8") + "// new\n"
-        rel = driver.PY_ROOT / f"{name}.py"
+        rel = pipeline.PY_ROOT / f"{name}.py"
         files[rel] = (GENERATED / rel).read_text(encoding="utf-8") + "# new\n"
         headers = [k["cpp_header"] for k in KERNELS if k["family"] == name]
         # a family's helpers next to its kernels (EXTRA_TEMPLATES), unchanged
-        for _, target in getattr(driver.families()[name], "EXTRA_TEMPLATES", ()):
-            rel = (driver.CPP_ROOT if target.endswith(".h") else driver.PY_ROOT) / target
+        for _, target in getattr(pipeline.families()[name], "EXTRA_TEMPLATES", ()):
+            rel = (pipeline.CPP_ROOT if target.endswith(".h") else pipeline.PY_ROOT) / target
             files[rel] = (GENERATED / rel).read_text(encoding="utf-8")
             headers += [target] if target.endswith(".h") else []
-        outputs[name] = driver.FamilyOutput(name, files, headers,
+        outputs[name] = pipeline.FamilyOutput(name, files, headers,
                                             [k for k in KERNELS if k["family"] == name], 1, 0.0)
-    audit = {driver.Path("audit.json"): "{}\n", driver.Path("AUDIT.md"): "new\n"} if with_audit else {}
+    audit = {Path("audit.json"): "{}\n", Path("AUDIT.md"): "new\n"} if with_audit else {}
     return outputs, audit
 
 
 @pytest.mark.parametrize("only", [None, "partial"], ids=["full", "only"])
 @pytest.mark.parametrize("exc", [KeyboardInterrupt, RuntimeError], ids=["ctrl-c", "crash"])
 def test_interrupted_mid_write_leaves_the_folder_as_it_was(copy_of_generated, monkeypatch, only, exc):
-    monkeypatch.setattr(driver, "build_outputs", _fake_outputs)
-    monkeypatch.setattr(driver, "write_tree", _half_then(exc("mid-write")))
+    monkeypatch.setattr(pipeline, "build_outputs", _fake_outputs)
+    monkeypatch.setattr(output, "write_tree", _half_then(exc("mid-write")))
     add_user_files(copy_of_generated)
     before = tree(copy_of_generated)
     with pytest.raises(exc):
-        driver.generate(copy_of_generated, [SMALLEST] if only else None)
+        pipeline.generate(copy_of_generated, [SMALLEST] if only else None)
     assert tree(copy_of_generated) == before
     assert leftovers(copy_of_generated) == []
 
@@ -364,11 +365,11 @@ def test_interrupted_mid_write_leaves_the_folder_as_it_was(copy_of_generated, mo
 def test_the_same_run_uninterrupted_does_replace_the_files(copy_of_generated, monkeypatch, only):
     # The control for the test above: the altered files do reach the folder when nothing
     # fails (the index files, rendered from the unchanged listing, stay the same).
-    monkeypatch.setattr(driver, "build_outputs", _fake_outputs)
+    monkeypatch.setattr(pipeline, "build_outputs", _fake_outputs)
     user = add_user_files(copy_of_generated)
     (copy_of_generated / "empty folder").mkdir()
     os.symlink("NOTES.txt", copy_of_generated / "a link")
-    driver.generate(copy_of_generated, [SMALLEST] if only else None)
+    pipeline.generate(copy_of_generated, [SMALLEST] if only else None)
     # the user's files, folder and link are kept
     assert (copy_of_generated / "empty folder").is_dir()
     assert os.readlink(copy_of_generated / "a link") == "NOTES.txt"
@@ -379,8 +380,8 @@ def test_the_same_run_uninterrupted_does_replace_the_files(copy_of_generated, mo
     for name in user:
         (copy_of_generated / name).unlink()
     families = [SMALLEST] if only else FAMILIES
-    expected = {str(driver.CPP_ROOT / k["cpp_header"]) for k in KERNELS if k["family"] in families}
-    expected |= {str(driver.PY_ROOT / f"{f}.py") for f in families}
+    expected = {str(pipeline.CPP_ROOT / k["cpp_header"]) for k in KERNELS if k["family"] in families}
+    expected |= {str(pipeline.PY_ROOT / f"{f}.py") for f in families}
     if not only:
         expected |= {"audit.json", "AUDIT.md"}
     assert set(differing(tree(copy_of_generated), tree(GENERATED))) == expected
@@ -415,14 +416,14 @@ def test_ctrl_c_during_a_real_run(copy_of_generated, jobs):
 def test_a_user_file_where_slamjac_would_write_is_refused(copy_of_generated, monkeypatch):
     # A file the marker does not list, at the path of a file the run would write (a family
     # the folder does not have yet): refused, one line naming it, nothing written.
-    monkeypatch.setattr(driver, "build_outputs", _fake_outputs)
+    monkeypatch.setattr(pipeline, "build_outputs", _fake_outputs)
     _without_family(copy_of_generated, SMALLEST)
-    mine = copy_of_generated / driver.PY_ROOT / f"{SMALLEST}.py"
+    mine = copy_of_generated / pipeline.PY_ROOT / f"{SMALLEST}.py"
     mine.write_text("# my own module of that name\n", encoding="utf-8")
     before = tree(copy_of_generated)
     for only in ([SMALLEST], None):
-        with pytest.raises(driver.PipelineError, match=rf"refusing to overwrite .*{SMALLEST}\.py: slamjac did not write it"):
-            driver.generate(copy_of_generated, only)
+        with pytest.raises(output.PipelineError, match=rf"refusing to overwrite .*{SMALLEST}\.py: slamjac did not write it"):
+            pipeline.generate(copy_of_generated, only)
         assert tree(copy_of_generated) == before
         assert leftovers(copy_of_generated) == []
 
@@ -430,16 +431,16 @@ def test_a_user_file_where_slamjac_would_write_is_refused(copy_of_generated, mon
 def test_the_folder_is_read_through_its_marker(tmp_path):
     # previous_output: a new or empty folder is fine; a non-empty one needs the marker,
     # whose list decides what is the user's (the marker, __pycache__ are not)
-    assert driver.previous_output(tmp_path / "new").written == set()
-    assert driver.previous_output(tmp_path).user_entries == []
+    assert output.previous_output(tmp_path / "new").written == set()
+    assert output.previous_output(tmp_path).user_entries == []
     (tmp_path / "a.txt").write_text("a", encoding="utf-8")
-    with pytest.raises(driver.PipelineError, match="not a slamjac output folder"):
-        driver.previous_output(tmp_path)
+    with pytest.raises(output.PipelineError, match="not a slamjac output folder"):
+        output.previous_output(tmp_path)
     (tmp_path / "sub" / "__pycache__").mkdir(parents=True)
     (tmp_path / "sub" / "__pycache__" / "m.pyc").write_bytes(b"")
     (tmp_path / "sub" / "b.txt").write_text("b", encoding="utf-8")
     (tmp_path / "sub" / "c.txt").write_text("c", encoding="utf-8")
-    (tmp_path / ".slamjac-output").write_text(driver.marker_text({Path("sub/b.txt")}), encoding="utf-8")
-    found = driver.previous_output(tmp_path)
+    (tmp_path / ".slamjac-output").write_text(output.marker_text({Path("sub/b.txt")}), encoding="utf-8")
+    found = output.previous_output(tmp_path)
     assert found.written == {Path("sub/b.txt")}
     assert found.user_entries == [Path("a.txt"), Path("sub/c.txt")]

@@ -27,7 +27,7 @@ import pytest
 
 import derive
 from derive import provenance
-from derive.codegen import driver
+from derive import pipeline
 from derive.codegen.render import TEMPLATE_DIR
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -105,10 +105,10 @@ def test_stamp_replaces_the_token_in_every_file_and_leaves_the_rest():
 
 def test_family_rendering_holds_the_token_and_render_files_the_line():
     # what a per-family cache would keep must not depend on the sources' hash
-    family = driver.family_output("quaternion")
+    family = pipeline.family_output("quaternion")
     line = provenance.provenance()
     assert all(provenance.TOKEN in text and line not in text for text in family.files.values())
-    files = driver.render_files([family])
+    files = pipeline.render_files([family])
     for rel, text in files.items():
         assert provenance.TOKEN not in text, rel
         if rel.suffix != ".json":

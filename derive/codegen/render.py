@@ -25,7 +25,7 @@ from .printers import CppPrinter, PythonPrinter, horner
 _PACKAGE = Path(__file__).resolve().parents[1]
 TEMPLATE_DIR = next((d for d in (_PACKAGE / "templates", _PACKAGE.parent / "templates") if d.is_dir()),
                     _PACKAGE.parent / "templates")
-# What every run reads (a family's EXTRA_TEMPLATES come on top); driver.check_templates
+# What every run reads (a family's EXTRA_TEMPLATES come on top); pipeline.check_templates
 # looks for them before any derivation.
 CORE_TEMPLATES = ("cpp/kernel.h.j2", "cpp/umbrella.h.j2", "python/family.py.j2", "python/__init__.py.j2")
 
