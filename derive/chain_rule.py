@@ -37,6 +37,7 @@ import sympy as sp
 
 from .lie import truncated_in_scale
 from .retractions import Retraction
+from .spec import SpecError
 
 if TYPE_CHECKING:
     from .kernel import JacobianSpec
@@ -214,7 +215,6 @@ class GroupElement:
 
     def __mul__(self, other: "GroupElement") -> "GroupElement":
         if other.group is not self.group:
-            from .kernel import SpecError       # kernel.py imports this module
             raise SpecError(f"cannot multiply elements of {self.group} and {other.group}")
         return GroupElement(self.group, self.group.compose(self.value, other.value),
                             self.word + other.word)

@@ -30,13 +30,10 @@ import sympy as sp
 from .chain_rule import (GroupElement, LogRule, forward_tangent, is_simple, needed_intermediates,
                          pull_back, reverse_adjoints, tangent_map)
 from .retractions import Retraction
+from .spec import SpecError
 
 KINDS = ("vector", "rotation", "intrinsics", "scalar", "quaternion", "matrix")
 _NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
-
-
-class SpecError(ValueError):
-    """A kernel or formula definition is malformed (reported as one clear line)."""
 
 
 @dataclass(frozen=True)

@@ -3,7 +3,7 @@
 * derive/codegen/ turns a derived kernel into text: it imports nothing from the audit,
   the notes' transcriptions, the pipeline, the output folder's module or the CLI.
 * No import cycle among derive/'s modules, counting imports inside functions too (a lazy
-  import is still a dependency).
+  import is still a dependency), but not those under `if TYPE_CHECKING:` (never run).
 """
 
 from __future__ import annotations
@@ -53,6 +53,17 @@ def _targets(node: ast.AST, module: str, is_package: bool, known: set[str]) -> s
     return found
 
 
+def _type_checking_only(tree: ast.AST) -> set[int]:
+    """ids of the nodes under `if TYPE_CHECKING:` (annotations only: never run)."""
+    found = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.If) and (
+                (isinstance(node.test, ast.Name) and node.test.id == "TYPE_CHECKING")
+                or (isinstance(node.test, ast.Attribute) and node.test.attr == "TYPE_CHECKING")):
+            found |= {id(n) for stmt in node.body for n in ast.walk(stmt)}
+    return found
+
+
 def import_graph(root: Path = PACKAGE) -> dict[str, set[str]]:
     """{module: the package modules it imports}, module names dotted relative to `root`
     ("" is the package itself)."""
@@ -61,9 +72,9 @@ def import_graph(root: Path = PACKAGE) -> dict[str, set[str]]:
     graph = {}
     for name, path in files.items():
         tree = ast.parse(path.read_bytes(), filename=str(path))
-        edges = set()
+        edges, annotations_only = set(), _type_checking_only(tree)
         for node in ast.walk(tree):
-            if isinstance(node, (ast.Import, ast.ImportFrom)):
+            if isinstance(node, (ast.Import, ast.ImportFrom)) and id(node) not in annotations_only:
                 edges |= _targets(node, name, path.name == "__init__.py", known)
         graph[name] = edges - {name}
     return graph
@@ -138,4 +149,8 @@ def test_the_cycle_check_sees_a_cycle(tmp_path):
     (tmp_path / "a.py").write_text("from . import b\n", encoding="utf-8")
     (tmp_path / "b.py").write_text("def f():\n    from .a import g\n", encoding="utf-8")
     (tmp_path / "c.py").write_text("from .a import g\n", encoding="utf-8")
+    # an import for annotations only is no dependency: d → e and e ⇢ d is no cycle
+    (tmp_path / "d.py").write_text("from . import e\n", encoding="utf-8")
+    (tmp_path / "e.py").write_text("from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n"
+                                   "    from .d import h\n", encoding="utf-8")
     assert cycles(import_graph(tmp_path)) == [["a", "b"]]
