@@ -18,7 +18,7 @@ import sympy as sp
 from ..kernel import SpecError
 from ..series import FLOAT_SERIES_TOLERANCE
 from .ir import ANONYMOUS_TEMPORARY, Assignment, KernelIR, Output
-from .printers import CppPrinter, PythonPrinter, horner
+from .printers import CppPrinter, PythonPrinter, WIDTH, break_expression, break_lines, horner, reflow
 
 # The templates: slamjac/templates/ inside an installed package (package data, see
 # pyproject.toml), else templates/ at the root of the source tree this file belongs to.
@@ -58,7 +58,20 @@ def template_environment() -> jinja2.Environment:
         trim_blocks=True,
         lstrip_blocks=True,
     )
+    env.filters["code"] = _code_filter
+    env.filters["reflow"] = _reflow_filter
     return env
+
+
+def _code_filter(text: str, lang: str) -> str:
+    """Block filter: each line of `text` (one whole statement or comment a line) laid
+    out within WIDTH columns by printers.break_line."""
+    return "\n".join(break_lines(text.split("\n"), lang))
+
+
+def _reflow_filter(text: str, extra: int = 2, marker: str = "") -> str:
+    """Block filter: each line of prose in `text` wrapped within WIDTH columns."""
+    return "\n".join(piece for line in text.split("\n") for piece in reflow(line, extra, marker))
 
 
 def _local_name(sym: sp.Symbol) -> str:
@@ -281,8 +294,10 @@ def cpp_body(ir: KernelIR) -> Body:
                 # A compile-time choice: float needs fewer terms for the same relative margin.
                 lines.append(f"{pad}  // {len(short)} terms in float, {len(full)} in double (and any other Scalar)")
                 lines.append(f"{pad}  {target} = std::is_same<Scalar, float>::value")
-                lines.append(f"{pad}      ? {horner([sp.Rational(c) for c in short], arg, pr.number)}")
-                lines.append(f"{pad}      : {series};")
+                lines.extend(break_expression(f"{pad}      ? ",
+                                              horner([sp.Rational(c) for c in short], arg, pr.number),
+                                              "cpp"))
+                lines.extend(break_expression(f"{pad}      : ", f"{series};", "cpp"))
             else:
                 lines.append(f"{pad}  {target} = {series};")
             lines.append(f"{pad}}} else {{")
@@ -331,7 +346,7 @@ def cpp_body(ir: KernelIR) -> Body:
 
 
     _walk(ir.blocks, 1, assignment, output, block)
-    return Body(lines, _functions_used(ir), _inputs_read(ir))
+    return Body(break_lines(lines, "cpp"), _functions_used(ir), _inputs_read(ir))
 
 
 def _inputs_read(ir: KernelIR) -> frozenset:
@@ -422,7 +437,7 @@ def python_body(ir: KernelIR) -> Body:
 
 
     _walk(ir.blocks, 1, assignment, output, block)
-    return Body(_free_after_last_use(lines, statements), [])
+    return Body(break_lines(_free_after_last_use(lines, statements), "python"), [])
 
 
 _IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z_0-9]*")
@@ -447,7 +462,14 @@ def _free_after_last_use(lines: list[str], statements) -> list[str]:
         out.append(line)
         if i in dels:
             pad, dead = dels[i]
-            out.append(f"{pad}del {', '.join(dead)}")
+            # one del per line-full of names (a del target list cannot span lines unbracketed)
+            names = [dead[0]]
+            for name in dead[1:]:
+                if len(f"{pad}del {', '.join(names + [name])}") > WIDTH:
+                    out.append(f"{pad}del {', '.join(names)}")
+                    names = []
+                names.append(name)
+            out.append(f"{pad}del {', '.join(names)}")
     return out
 
 
