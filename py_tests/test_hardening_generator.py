@@ -388,6 +388,14 @@ def test_the_same_run_uninterrupted_does_replace_the_files(copy_of_generated, mo
     assert leftovers(copy_of_generated) == []
 
 
+def _default_sigint():
+    # A process started in the background of a non-interactive shell (`cmd &`, as a CI
+    # runner or nohup may start the suite) inherits SIGINT ignored, and a program that
+    # inherits it ignored rightly keeps ignoring it: give the run under test the
+    # terminal's default, as a user's foreground `slamjac generate` has.
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 @pytest.mark.parametrize("jobs", [1, 2])
 def test_ctrl_c_during_a_real_run(copy_of_generated, jobs):
     # A real process, Ctrl-C delivered to its whole process group (as a terminal does)
@@ -398,7 +406,7 @@ def test_ctrl_c_during_a_real_run(copy_of_generated, jobs):
     proc = subprocess.Popen([sys.executable, "-m", "derive", "generate", "--only", LARGEST,
                              "-j", str(jobs), "--out", str(copy_of_generated)], cwd=REPO, env=_env(),
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True)
+                            start_new_session=True, preexec_fn=_default_sigint)
     deadline = time.monotonic() + 120
     while not leftovers(copy_of_generated) and proc.poll() is None and time.monotonic() < deadline:
         time.sleep(0.02)                     # the staging folder exists: the run has started
