@@ -156,3 +156,98 @@ def test_only_anonymous_cse_temporaries_are_renamed_tmp():
     assert _local_name(sp.Symbol("_t_ij0")) == "t_ij0"
     assert _local_name(sp.Symbol("_theta0")) == "theta0"
     assert _local_name(sp.Symbol("_neg_R_i00")) == "neg_R_i00"
+
+
+# --- aliases before series lifting, merged selects ------------------------------------
+
+def test_named_aliases_are_resolved_so_one_series_application_remains():
+    # x0 := w names the value a value output returns; f(x0²) and f(w²) are then f(w²)
+    # twice, and lifting sees one application (computed once) instead of two.
+    from derive.lie import SinOverTheta
+    from derive.series import series_functions_in
+    w, x0 = sp.symbols("_w _x0", real=True)
+    named = [(w, a + b), (x0, w)]
+    outputs = [("r", sp.Matrix([SinOverTheta(x0 ** 2) * c, SinOverTheta(w ** 2) + x0]))]
+    assert len(series_functions_in([e for _, M in outputs for e in M])) == 2
+    kept, resolved = ir_mod.resolve_named_aliases(named, outputs)
+    assert kept == [(w, a + b)]
+    (_, M), = resolved
+    assert list(M) == [SinOverTheta(w ** 2) * c, SinOverTheta(w ** 2) + w]
+    assert len(series_functions_in(list(M))) == 1
+
+
+def test_named_aliases_of_aliases_and_numbers_are_resolved_through():
+    w, x0, x1, k = sp.symbols("_w _x0 _x1 _k", real=True)
+    named = [(w, a * b), (x0, w), (x1, x0), (k, sp.Integer(2))]
+    kept, resolved = ir_mod.resolve_named_aliases(named, [("r", sp.Matrix([x1 * k]))])
+    assert kept == [(w, a * b)]
+    assert list(resolved[0][1]) == [2 * w]
+
+
+def _select(target, *pairs, needed_by=("r",)):
+    return Assignment(target, sp.Piecewise(*pairs), kind="select", needed_by=frozenset(needed_by))
+
+
+def test_selects_on_the_same_conditions_become_one_branch():
+    s1, s2, s3, s4, t = sp.symbols("_p1 _p2 _p3 _p4 _t9", real=True)
+    order = [
+        _select(s1, (a, x < 0), (b, True)),
+        Assignment(t, s1 + c, needed_by=frozenset({"r"})),
+        _select(s3, (a, y < 0), (b, True)),                      # another condition
+        _select(s2, (a * b, x < 0), (c, True)),
+        _select(s4, (t, x < 0), (b, True)),                      # reads s1 through t
+        _select(u, (a, x < 0), (d, True), needed_by=("r", "J")),  # needed by more outputs
+    ]
+    merged = ir_mod.merge_selects(list(order))
+    targets = [m.target for m in merged]
+    groups = {m.target: m.group for m in merged}
+    assert groups[s1] == groups[s2] == (s1, s2)
+    assert abs(targets.index(s1) - targets.index(s2)) == 1          # contiguous
+    assert groups[s3] == groups[s4] == groups[u] == ()
+    # Still a topological order: every assignment after what it reads.
+    seen = set()
+    for m in merged:
+        assert m.expr.free_symbols & set(targets) <= seen
+        seen.add(m.target)
+    # The conditions are tested (and counted) once per branch: by its leader.
+    from derive.codegen.opcount import count_assignment
+    assert count_assignment(merged[targets.index(s1)]) == 1 + 1       # a·b, x < 0
+    assert count_assignment(merged[targets.index(s2)]) == 1            # a·b only
+
+
+def test_no_merge_leaves_the_order_as_it_was():
+    s1, s2 = sp.symbols("_p1 _p2", real=True)
+    order = [_select(s1, (a, x < 0), (b, True)), _select(s2, (a, y < 0), (b, True))]
+    assert ir_mod.merge_selects(list(order)) == order
+    assert all(m.group == () for m in order)
+
+
+def test_exact_log_kernels_compute_each_series_coefficient_once_and_branch_once():
+    # Se3Log names ξ's rotation part both ξ_w and ξ_0..2; before the aliases were
+    # resolved ahead of the lifting, so3_inv_jacobian_coeff of the same θ² was computed
+    # twice, and the near-π Log had one `if` per component on the same test.
+    import numpy as np
+    from derive.codegen import driver
+    from derive.errors import relative_pose as rp
+    spec = next(s for s in rp.KERNELS if s.name == "Se3Log")
+    kernel = driver._cheapest(spec)
+    rng = np.random.default_rng(5)
+    w = rng.uniform(-1, 1, 3)                      # a rotation of about 1 rad, Rodrigues
+    th, K = np.linalg.norm(w), np.array([[0, -w[2], w[1]], [w[2], 0, -w[0]], [-w[1], w[0], 0]])
+    R = np.eye(3) + np.sin(th) / th * K + (1 - np.cos(th)) / th ** 2 * K @ K
+    values = {"R": R, "t": rng.uniform(-1, 1, 3)}
+    env = {s: sp.Float(values[name][index]) for s, (name, index) in kernel.inputs.items()}
+    seen = {}
+    for a in kernel.assignments:          # evaluated in program order at one point
+        if a.kind == "series":
+            arg = sp.Float(sp.sympify(a.expr).xreplace(env))
+            key = (a.function, round(float(arg), 12))
+            assert key not in seen, f"{a.function.__name__} computed twice ({seen.get(key)}, {a.target})"
+            seen[key] = a.target
+            env[a.target] = sp.Float(a.function.closed_form_of(arg).evalf(30))
+        else:
+            env[a.target] = sp.Float(sp.sympify(a.expr).xreplace(env).evalf(30))
+    assert sum(a.kind == "series" for a in kernel.assignments) == len(seen) >= 3
+    conditions = [tuple(c for _, c in a.expr.args) for a in kernel.assignments
+                  if a.kind == "select" and (not a.group or a.group[0] == a.target)]
+    assert len(conditions) == len(set(conditions))

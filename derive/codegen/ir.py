@@ -38,6 +38,7 @@ class Assignment:
     kind: str = "value"                 # "value", "series" or "select" (a Piecewise)
     function: type[SeriesFunction] | None = None
     needed_by: frozenset[str] = frozenset()   # names of outputs that use it
+    group: tuple[sp.Symbol, ...] = ()   # select: the targets of its merged branch, leader first
 
 
 @dataclass
@@ -672,6 +673,22 @@ def _fold_signs(candidates: dict, outputs: list) -> list:
     return outputs
 
 
+def resolve_named_aliases(named: list, outputs: list) -> tuple[list, list]:
+    """Named intermediates that are another symbol or a number (x := y, as a value output
+    names the quantity it returns) are substituted away in every definition and output.
+
+    Runs before series functions are lifted: f(x²) and f(y²) are then one application,
+    computed once. `named` is [(symbol, value)], `outputs` [(name, Matrix)]; returns both
+    without the aliases."""
+    alias = {s: sp.sympify(e) for s, e in named if sp.sympify(e).is_Atom}
+    if not alias:
+        return named, outputs
+    while any(e.free_symbols & alias.keys() for e in alias.values()):
+        alias = {s: e.xreplace(alias) for s, e in alias.items()}
+    kept = [(s, sp.sympify(e).xreplace(alias)) for s, e in named if s not in alias]
+    return kept, [(name, M.xreplace(alias)) for name, M in outputs]
+
+
 def build(derived: DerivedKernel, optimizations: str | None = "basic",
           polish: bool | None = None) -> KernelIR:
     """The intermediate form of a derived kernel. `polish` (default: with optimizations)
@@ -680,8 +697,8 @@ def build(derived: DerivedKernel, optimizations: str | None = "basic",
     if polish is None:
         polish = optimizations is not None
     spec = derived.spec
-    named = list(derived.intermediates)
     outputs = derived.outputs()
+    named, outputs = resolve_named_aliases(list(derived.intermediates), outputs)
 
     # 1. Lift series-function applications into their own assignments.
     everything = [e for _, e in named] + [e for _, M in outputs for e in M]
@@ -815,11 +832,101 @@ def build(derived: DerivedKernel, optimizations: str | None = "basic",
                     if s in candidates:
                         visit(s, out.name)
 
+    order = merge_selects(order)
     ir = KernelIR(derived=derived, inputs=_input_symbols(derived), assignments=order, outputs=out_list)
     from .opcount import count_kernel
     ir.op_count = count_kernel(ir)
     ir.blocks = build_blocks(ir)
     return ir
+
+
+def _dependencies(a: Assignment, known) -> set:
+    return {s for s in sp.sympify(a.expr).free_symbols if s in known}
+
+
+def _has_cycle(units: dict, deps: dict) -> bool:
+    """Whether the graph of units (unit → its members) with edges from each member's
+    dependencies has a cycle other than a unit's own members."""
+    unit_of = {m: u for u, members in units.items() for m in members}
+    edges = {u: {unit_of[d] for m in members for d in deps[m]} - {u} for u, members in units.items()}
+    state: dict = {}
+    for start in units:
+        if start in state:
+            continue
+        stack = [(start, iter(sorted(edges[start], key=sp.default_sort_key)))]
+        state[start] = 1
+        while stack:
+            node, it = stack[-1]
+            nxt = next(it, None)
+            if nxt is None:
+                state[node] = 2
+                stack.pop()
+            elif state.get(nxt) == 1:
+                return True
+            elif nxt not in state:
+                state[nxt] = 1
+                stack.append((nxt, iter(sorted(edges[nxt], key=sp.default_sort_key))))
+    return False
+
+
+def merge_selects(order: list[Assignment]) -> list[Assignment]:
+    """Selects on the same conditions, needed by the same outputs, become one branch.
+
+    Each such select gets `group` = the targets of its branch (leader first, in program
+    order); the printers test the conditions once and assign every member inside one
+    if/else chain. A select joins a group only if no member then depends on another through
+    the rest of the program (the group must be one node of an acyclic graph). Returns the
+    assignments in a topological order with each group's members contiguous, otherwise as
+    close to `order` as it allows (program order is kept where nothing is merged)."""
+    known = {a.target for a in order}
+    deps = {a.target: _dependencies(a, known) for a in order}
+    units: dict = {a.target: [a.target] for a in order}
+    buckets: dict = {}
+    for a in order:
+        if a.kind == "select":
+            key = (tuple(c for _, c in a.expr.args), a.needed_by)
+            buckets.setdefault(key, []).append(a.target)
+    merged = False
+    for members in buckets.values():
+        groups: list = []
+        for m in members:
+            for g in groups:
+                trial = {u: ms for u, ms in units.items() if u != m}
+                trial[g] = units[g] + [m]
+                if not _has_cycle(trial, deps):
+                    units = trial
+                    merged = True
+                    break
+            else:
+                groups.append(m)
+    if not merged:
+        return order
+    position = {a.target: k for k, a in enumerate(order)}
+    by_target = {a.target: a for a in order}
+    unit_of = {m: u for u, ms in units.items() for m in ms}
+    # Kahn's algorithm over the units, the earliest (by `order`) ready unit first.
+    import heapq
+    waiting = {u: {unit_of[d] for m in ms for d in deps[m]} - {u} for u, ms in units.items()}
+    users: dict = {}
+    for u, ds in waiting.items():
+        for d in ds:
+            users.setdefault(d, set()).add(u)
+    ready = [(min(position[m] for m in ms), u.name, u) for u, ms in units.items() if not waiting[u]]
+    heapq.heapify(ready)
+    result: list[Assignment] = []
+    while ready:
+        _, _, u = heapq.heappop(ready)
+        members = sorted(units[u], key=position.get)
+        group = tuple(members) if len(members) > 1 else ()
+        for m in members:
+            by_target[m].group = group
+            result.append(by_target[m])
+        for v in sorted(users.get(u, ()), key=sp.default_sort_key):
+            waiting[v].discard(u)
+            if not waiting[v]:
+                heapq.heappush(ready, (min(position[m] for m in units[v]), v.name, v))
+    assert len(result) == len(order)
+    return result
 
 
 def build_blocks(ir: KernelIR):
@@ -857,6 +964,14 @@ def build_blocks(ir: KernelIR):
             if changed:
                 break
         by_target = {a.target: a for a in ir.assignments}
+        for a in ir.assignments:        # a merged branch's members share one mask
+            if a.group and a.target == a.group[0]:
+                ms = [masks[t] for t in a.group]
+                joined = None if None in ms else frozenset().union(*ms)
+                for t in a.group:
+                    if masks[t] != joined:
+                        masks[t] = joined
+                        changed = True
         for a in reversed(ir.assignments):
             m = masks[a.target]
             for s in a.expr.free_symbols:

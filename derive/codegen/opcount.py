@@ -73,10 +73,13 @@ def count_printed(e) -> int:
 
 
 def count_assignment(a) -> int:
-    """Series: the closed form + the comparison; select: the dearest branch + its test."""
+    """Series: the closed form + the comparison; select: the dearest branch + its test
+    (tested once per merged branch: by its leader)."""
     if a.kind == "series":
         return count_expr(a.function.closed_form) + 1
     if a.kind == "select":
+        if a.group and a.target != a.group[0]:     # its branch's leader tests the conditions
+            return max(count_expr(v) for v, _ in a.expr.args)
         return max(count_expr(v) for v, _ in a.expr.args) + sum(
             count_expr(c) + 1 for _, c in a.expr.args if c is not sp.true)
     return count_expr(a.expr)

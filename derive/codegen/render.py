@@ -211,12 +211,13 @@ def _branch_locals(ir: KernelIR) -> dict[tuple[sp.Symbol, int], list[Assignment]
     the branch, so the branch not taken costs nothing (Log's near-π atan2, say); NumPy
     evaluates both branches anyway. Selects and the conditions stay where they are."""
     by_target = {a.target: a for a in ir.assignments}
+    leader = {a.target: a.group[0] if a.group else a.target for a in ir.assignments}
     consumers: dict[sp.Symbol, set] = {a.target: set() for a in ir.assignments}
     for a in ir.assignments:
         if a.kind == "select":
             for k, (value, cond) in enumerate(a.expr.args):
                 for x in value.free_symbols & consumers.keys():
-                    consumers[x].add((a.target, k))
+                    consumers[x].add((leader[a.target], k))
                 for x in sp.sympify(cond).free_symbols & consumers.keys():
                     consumers[x].add(a.target)
         else:
@@ -231,12 +232,14 @@ def _branch_locals(ir: KernelIR) -> dict[tuple[sp.Symbol, int], list[Assignment]
     local: dict[tuple[sp.Symbol, int], list[Assignment]] = {}
     taken: set = set()
     for a in ir.assignments:
-        if a.kind != "select":
+        if a.kind != "select" or leader[a.target] != a.target:
             continue
-        for k, (value, _) in enumerate(a.expr.args):
+        members = [by_target[t] for t in a.group] if a.group else [a]
+        for k in range(len(a.expr.args)):
             # Everything this branch reaches, then drop (to a fixpoint) what is also used
             # outside it; selects are not moved (their own branches are theirs).
-            reach, todo = set(), [x for x in value.free_symbols if x in by_target]
+            reach = set()
+            todo = [x for m in members for x in m.expr.args[k][0].free_symbols if x in by_target]
             while todo:
                 x = todo.pop()
                 if x in reach or by_target[x].kind == "select" or x in taken:
@@ -262,6 +265,7 @@ def cpp_body(ir: KernelIR) -> Body:
     lines: list[str] = []
     branch_locals = _branch_locals(ir)
     moved = {b.target for bs in branch_locals.values() for b in bs}
+    by_target = {a.target: a for a in ir.assignments}
 
     def assignment(it: Assignment, depth, inside_branch=False):
         if it.target in moved and not inside_branch:
@@ -289,16 +293,20 @@ def cpp_body(ir: KernelIR) -> Body:
             lines.append(f"{pad}  {target} = {closed};")
             lines.append(f"{pad}}}")
         elif it.kind == "select":
-            lines.append(f"{pad}Scalar {target};")
-            branches = it.expr.args
-            for k, (value, cond) in enumerate(branches):
+            if it.group and it.group[0] != it.target:
+                return                   # assigned in its leader's branch
+            members = [by_target[t] for t in it.group] if it.group else [it]
+            for m in members:
+                lines.append(f"{pad}Scalar {names[m.target]};")
+            for k, (_, cond) in enumerate(it.expr.args):
                 if cond is sp.true:
                     lines.append(f"{pad}}} else {{")
                 else:
                     lines.append(f"{pad}{'} else if' if k else 'if'} ({pr.doprint(cond)}) {{")
                 for b in branch_locals.get((it.target, k), ()):
                     assignment(b, depth + 1, inside_branch=True)
-                lines.append(f"{pad}  {target} = {pr.doprint(value)};")
+                for m in members:
+                    lines.append(f"{pad}  {names[m.target]} = {pr.doprint(m.expr.args[k][0])};")
             lines.append(f"{pad}}}")
         else:
             lines.append(f"{pad}const Scalar {target} = {pr.doprint(it.expr)};")
@@ -345,6 +353,7 @@ def python_body(ir: KernelIR) -> Body:
     pr = PythonPrinter(names)
     lines: list[str] = []
     temporaries = {names[a.target] for a in ir.assignments}
+    by_target = {a.target: a for a in ir.assignments}
     statements: list[tuple[int, str, list[str]]] = []     # (last line, indent, temporaries read)
 
     def statement(pad: str, *texts: str):
@@ -391,15 +400,27 @@ def python_body(ir: KernelIR) -> Body:
             lines.append(f"{pad}    del {target}_arg")
             statement(pad, arg, closed)
         elif it.kind == "select":
-            text = None
-            for value, cond in reversed(it.expr.args):
-                v = pr.doprint(value)
-                text = v if text is None else f"np.where({pr.doprint(cond)}, {v}, {text})"
+            if it.group and it.group[0] != it.target:
+                return                   # assigned with its leader, on the same conditions
             if it.expr.args[-1][1] is not sp.true:
                 raise SpecError(f"kernel {ir.spec.name}: a branch needs an 'otherwise' case")
+            members = [by_target[t] for t in it.group] if it.group else [it]
             lines.append(f"{pad}with np.errstate(divide=\"ignore\", invalid=\"ignore\"):  # both branches are evaluated")
-            lines.append(f"{pad}    {target} = {text}")
-            statement(pad, text)
+            conds = [pr.doprint(cond) for _, cond in it.expr.args[:-1]]
+            if len(members) > 1:         # a merged branch: each condition is evaluated once
+                for k, cond in enumerate(conds):
+                    name = f"{target}_if{k}"
+                    temporaries.add(name)
+                    lines.append(f"{pad}    {name} = {cond}")
+                    statement(pad + "    ", cond)
+                    conds[k] = name
+            for m in members:
+                text = None
+                for k in reversed(range(len(m.expr.args))):
+                    v = pr.doprint(m.expr.args[k][0])
+                    text = v if text is None else f"np.where({conds[k]}, {v}, {text})"
+                lines.append(f"{pad}    {names[m.target]} = {text}")
+                statement(pad + "    ", text)
         else:
             text = pr.doprint(it.expr)
             lines.append(f"{pad}{target} = {text}")
