@@ -41,7 +41,7 @@ def _append(path: Path, text="\n# an edit\n"):
     f"derive/notes/{SMALL}.py",           # its transcription (the job audits it)
     "derive/lie.py",                      # a shared module its kernels import
     "derive/kernel.py",                   # the derivation
-    "derive/codegen/ir.py",               # the code generator
+    "derive/codegen/ir/passes.py",        # the code generator
     "derive/audit.py",                    # the audit engine
     "derive/errors/__init__.py",          # family discovery
     "templates/cpp/kernel.h.j2",          # a template
@@ -88,7 +88,8 @@ def test_module_closure_follows_imports_only():
     files = {p.relative_to(REPO / "derive").as_posix()
              for p in cache.module_closure(driver.job_modules(("family", SMALL), True))}
     assert {f"errors/{SMALL}.py", f"notes/{SMALL}.py", "lie.py", "kernel.py", "audit.py",
-            "codegen/ir.py", "codegen/render.py", "series.py"} <= files
+            "codegen/ir/__init__.py", "codegen/ir/passes.py", "codegen/render.py",
+            "series.py"} <= files
     others = {f"errors/{f}.py" for f in ("imu", "line", "relative_pose")}
     assert not files & others, files & others
 

@@ -1,8 +1,9 @@
-"""The intermediate form's rewriting passes keep every value and save the ops they claim.
+"""The intermediate form's passes keep every value and save the ops they claim.
 
-Each pass is run on a small kernel written out by hand in the shape the CSE leaves
-(temporaries _t<k> over inputs), then every output is expanded back to the inputs and
-compared with the original at random points. The generated kernels are checked against
+Each pass of derive.codegen.ir.PASSES (and the lowering's alias step) is run on a small
+program written out by hand in the shape the CSE leaves (temporaries _t<k> over inputs),
+then every output is expanded back to the inputs and compared with the original at random
+points; the pass driver's acceptance rule has its own test. The generated kernels are checked against
 finite differences elsewhere (test_kernels_fd.py); these tests pin the passes down one
 by one, with the saving each one exists for. The last two tests pin down what the C++
 renderer does after the passes: the order of an output's stores and the local names.
@@ -15,7 +16,8 @@ import random
 import sympy as sp
 
 from derive.codegen import ir as ir_mod
-from derive.codegen.ir import Assignment
+from derive.codegen.ir import Assignment, passes, products
+from derive.codegen.ir.cost import total_ops
 from derive.codegen.opcount import count_printed
 
 a, b, c, d, u, x, y, z, fx, p = sp.symbols("a b c d u x y z fx p", real=True)
@@ -55,7 +57,7 @@ def test_fold_signs_stores_a_temporary_negated_when_its_uses_become_subtractions
     cands = _kernel([(t0, -a * b)])
     outs = [c - t0 * x, -t0 * y]
     before = (dict(cands), list(outs))
-    outs = ir_mod._fold_signs(cands, outs)
+    outs = passes.fold_signs(cands, outs)
     assert cands[t0].expr == a * b
     assert outs == [c + t0 * x, t0 * y]
     assert _printed(cands, outs) == _printed(*before) - 2
@@ -65,7 +67,7 @@ def test_fold_signs_stores_a_temporary_negated_when_its_uses_become_subtractions
 def test_fold_signs_leaves_a_temporary_whose_uses_would_gain_negations():
     cands = _kernel([(t0, -a * b)])
     outs = [t0 * x, t0 * y, t0 * z]          # three products: flipping would negate each
-    assert ir_mod._fold_signs(cands, list(outs)) == outs
+    assert passes.fold_signs(cands, list(outs)) == outs
     assert cands[t0].expr == -a * b
 
 
@@ -76,12 +78,12 @@ def test_an_inline_product_of_the_residual_is_reused_by_a_jacobian_entry():
     cands = _kernel([(inv, 1 / z), (t1, inv * fx), (t0, inv ** 2)])
     outs = [p - x * t1, x * t0 * fx]
     before = (dict(cands), list(outs))
-    total = ir_mod._total_ops(cands, outs)
-    outs = ir_mod._reuse_inline_products(cands, outs)
+    total = total_ops(cands, outs)
+    outs = passes.reuse_inline_products(cands, outs)
     named = [s for s in cands if s not in before[0]]
     assert len(named) == 1 and cands[named[0]].expr == x * t1
     assert outs[1] == named[0] * inv
-    assert ir_mod._total_ops(cands, outs) == total - 2      # x·t0·fx and t0 = 1/z² gone
+    assert total_ops(cands, outs) == total - 2      # x·t0·fx and t0 = 1/z² gone
     _assert_same_values(before, (cands, outs))
 
 
@@ -89,23 +91,7 @@ def test_an_inline_product_used_once_stays_inline():
     inv = sp.Symbol("_invz", real=True)
     cands = _kernel([(inv, 1 / z), (t1, inv * fx)])
     outs = [p - x * t1, y * t1]              # nothing else is built from x·t1
-    assert ir_mod._reuse_inline_products(dict(cands), list(outs)) == outs
-
-
-def test_a_single_use_product_gives_way_to_one_two_entries_share():
-    # t1 = (1/f)·ray is read by J only; K writes (1/f)·s inline. Covered again without t1,
-    # J = ray·((1/f)·s) and K = (1/f)·s − y share that product: one multiplication less.
-    inv, ray = sp.symbols("_invf _ray", real=True)
-    cands = _kernel([(inv, 1 / fx), (ray, inv * x), (t0, a + b), (t1, inv * ray)])
-    outs = [p + t0 * t1, inv * t0 - y]
-    before = (dict(cands), list(outs))
-    total = ir_mod._total_ops(cands, outs)
-    outs = ir_mod._reuse_inline_products(cands, outs)
-    assert all(a.expr != inv * ray for a in cands.values())     # t1 as it was is gone
-    (shared,) = [s for s, a in cands.items() if a.expr == inv * t0]
-    assert outs == [p + ray * shared, shared - y]
-    assert ir_mod._total_ops(cands, outs) == total - 1
-    _assert_same_values(before, (cands, outs))
+    assert passes.reuse_inline_products(dict(cands), list(outs)) == outs
 
 
 def test_a_negated_temporary_covers_a_product_with_the_sign_moved_to_the_sum():
@@ -113,9 +99,50 @@ def test_a_negated_temporary_covers_a_product_with_the_sign_moved_to_the_sum():
     cands = _kernel([(t0, -a * b), (t1, t0 * u)])
     outs = [t1 - a * b * c * x]
     before = (dict(cands), list(outs))
-    outs = ir_mod._cover_products(cands, outs, ties=False)
+    outs = products.cover_products(cands, outs, ties=False)
     assert outs == [t1 + t0 * c * x]
     _assert_same_values(before, (cands, outs))
+
+
+def test_cover_and_share_builds_entries_from_an_existing_product():
+    # t1 = fx·x/z² exists; a·x·fx/z² and b·x·fx/z² + c are a·t1 and b·t1 + c.
+    inv = sp.Symbol("_invz", real=True)
+    cands = _kernel([(inv, 1 / z), (t0, inv * fx), (t1, t0 * inv * x)])
+    outs = [t1 + c, a * x * inv ** 2 * fx, b * x * inv ** 2 * fx + c]
+    before = (dict(cands), list(outs))
+    outs = passes.cover_and_share(cands, outs)
+    assert outs == [t1 + c, a * t1, b * t1 + c]
+    assert total_ops(cands, outs) == total_ops(*before) - 6
+    _assert_same_values(before, (cands, outs))
+
+
+def test_factor_numbers_scales_a_sum_once():
+    # 2·a·b + 2·c·x (4 ops as printed) → 2·t, t = a·b + c·x (3 + 1).
+    cands: dict = {}
+    outs = passes.factor_numbers(cands, [2 * a * b + 2 * c * x, -4 * a + 6 * b])
+    (t,) = cands
+    assert cands[t].expr == a * b + c * x
+    assert outs == [2 * t, -4 * a + 6 * b]       # 2·(3b − 2a) prints no shorter: left
+    _assert_same_values(({}, [2 * a * b + 2 * c * x]), (cands, outs[:1]))
+
+
+def test_the_pass_driver_keeps_a_result_only_if_the_cost_falls():
+    def expand(cands, outs, ctx):             # a rewrite that costs more
+        return [sp.expand(e * (a + 1)) - sp.expand(e * a) for e in outs]
+
+    def share(cands, outs, ctx):              # names a·b, read twice
+        cands[t2] = Assignment(t2, a * b)
+        return [e.subs(a * b, t2) for e in outs]
+    cands = _kernel([])
+    outs = [a * b * c + 1, a * b * x]
+    plan = [ir_mod.Pass("expand", expand), ir_mod.Pass("share", share),
+            ir_mod.Pass("polish", share, polish=True)]
+    new_cands, new_outs, log = passes.run(cands, outs, plan, polish=False)
+    assert [(r.name, r.kept) for r in log] == [("expand", False), ("share", True)]
+    assert new_outs == [t2 * c + 1, t2 * x] and log[1].after[0] == log[1].before[0] - 1
+    assert cands == {} and outs == [a * b * c + 1, a * b * x]     # the input is left alone
+    assert [p.name for p in ir_mod.PASSES] == ["cover_and_share", "reuse_inline_products",
+                                               "factor_numbers", "fold_signs", "merge_selects"]
 
 
 def test_cpp_outputs_write_constant_entries_first_in_memory_order():
@@ -184,42 +211,55 @@ def test_named_aliases_of_aliases_and_numbers_are_resolved_through():
     assert list(resolved[0][1]) == [2 * w]
 
 
-def _select(target, *pairs, needed_by=("r",)):
-    return Assignment(target, sp.Piecewise(*pairs), kind="select", needed_by=frozenset(needed_by))
+def _select(target, *pairs):
+    return Assignment(target, sp.Piecewise(*pairs), kind="select")
 
 
 def test_selects_on_the_same_conditions_become_one_branch():
-    s1, s2, s3, s4, t = sp.symbols("_p1 _p2 _p3 _p4 _t9", real=True)
-    order = [
+    s1, s2, s3, s4, s5, t = sp.symbols("_p1 _p2 _p3 _p4 _p5 _t9", real=True)
+    cands = _kernel([(t, s1 + c)])
+    cands.update({s.target: s for s in [
         _select(s1, (a, x < 0), (b, True)),
-        Assignment(t, s1 + c, needed_by=frozenset({"r"})),
-        _select(s3, (a, y < 0), (b, True)),                      # another condition
+        _select(s3, (a, y < 0), (b, True)),          # another condition
         _select(s2, (a * b, x < 0), (c, True)),
-        _select(s4, (t, x < 0), (b, True)),                      # reads s1 through t
-        _select(u, (a, x < 0), (d, True), needed_by=("r", "J")),  # needed by more outputs
-    ]
-    merged = ir_mod.merge_selects(list(order))
-    targets = [m.target for m in merged]
-    groups = {m.target: m.group for m in merged}
-    assert groups[s1] == groups[s2] == (s1, s2)
-    assert abs(targets.index(s1) - targets.index(s2)) == 1          # contiguous
-    assert groups[s3] == groups[s4] == groups[u] == ()
-    # Still a topological order: every assignment after what it reads.
-    seen = set()
-    for m in merged:
-        assert m.expr.free_symbols & set(targets) <= seen
-        seen.add(m.target)
+        _select(s4, (t, x < 0), (b, True)),          # reads s1 through t: not with s1
+        _select(s5, (a, x < 0), (d, True)),          # needed by another output too
+    ]})
+    outs = [s2 + s4 + s3 + t + s5, s5]
+    ctx = passes.Context(owners=("r", "J"))
+    before = total_ops(cands, outs)
+    passes.merge_selects(cands, outs, ctx)
+    assert cands[s1].group == cands[s2].group == (s1, s2)
+    assert cands[s3].group == cands[s4].group == cands[s5].group == ()
     # The conditions are tested (and counted) once per branch: by its leader.
     from derive.codegen.opcount import count_assignment
-    assert count_assignment(merged[targets.index(s1)]) == 1 + 1       # a·b, x < 0
-    assert count_assignment(merged[targets.index(s2)]) == 1            # a·b only
+    test = 2                                            # x < 0, and the branch on it
+    assert count_assignment(cands[s1]) == 0 + test      # a or b, then the test
+    assert count_assignment(cands[s2]) == 1             # a·b only
+    assert total_ops(cands, outs) == before - test
 
 
-def test_no_merge_leaves_the_order_as_it_was():
+def test_a_merged_branch_is_scheduled_in_one_place():
+    # s2's value reads u, which reads s1's sibling s3 — the group {s1, s2} goes after u.
+    from derive.codegen.ir.schedule import schedule
+    from derive.codegen.ir import Output
+    s1, s2, s3 = sp.symbols("_p1 _p2 _p3", real=True)
+    cands = _kernel([(u, s3 * a)])
+    cands.update({s.target: s for s in [
+        _select(s1, (a, x < 0), (b, True)), _select(s2, (u, x < 0), (c, True)),
+        _select(s3, (a, y < 0), (d, True))]})
+    passes.merge_selects(cands, [s1 + s2])
+    assert cands[s1].group == (s1, s2)
+    order = [a.target for a in schedule(cands, [Output("r", (1, 1), [[s1 + s2]], True)])]
+    assert order == [s3, u, s1, s2]
+
+
+def test_selects_that_read_each_other_stay_apart():
     s1, s2 = sp.symbols("_p1 _p2", real=True)
-    order = [_select(s1, (a, x < 0), (b, True)), _select(s2, (a, y < 0), (b, True))]
-    assert ir_mod.merge_selects(list(order)) == order
-    assert all(m.group == () for m in order)
+    cands = {s.target: s for s in [_select(s1, (a, x < 0), (b, True)),
+                                   _select(s2, (s1, x < 0), (b, True))]}
+    passes.merge_selects(cands, [s2])
+    assert cands[s1].group == cands[s2].group == ()
 
 
 def test_exact_log_kernels_compute_each_series_coefficient_once_and_branch_once():
