@@ -34,7 +34,10 @@ def table(rows) -> str:
     from derive.codegen.ir import PASSES
     total = sum(ops for _, ops, _, _ in rows)
     lowered = sum(ops for _, _, _, ops in rows)
-    lines = [f"{len(rows)} kernels: {lowered} ops after lowering (CSE), {total} after the passes.",
+    lines = ["# IR passes: ops saved per pass", "",
+             "`python bench/ir_passes.py -j 2 --out bench/IR_PASSES.md` (each pass in list order, after",
+             "the passes before it; see the script's docstring).", "",
+             f"{len(rows)} kernels: {lowered} ops after lowering (CSE), {total} after the passes.",
              "", "| pass | kernels where kept | ops saved | % of total ops | printed ops saved |",
              "| --- | ---: | ---: | ---: | ---: |"]
     for p in PASSES:
