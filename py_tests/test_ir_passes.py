@@ -94,6 +94,24 @@ def test_an_inline_product_used_once_stays_inline():
     assert passes.reuse_inline_products(dict(cands), list(outs)) == outs
 
 
+def test_a_single_use_product_gives_way_to_one_two_entries_share():
+    # products.retire_single_uses: kept for PhotometricError (141 instead of 162
+    # instructions per call, double, callgrind).
+    # t1 = (1/f)·ray is read by J only; K writes (1/f)·s inline. Covered again without t1,
+    # J = ray·((1/f)·s) and K = (1/f)·s − y share that product: one multiplication less.
+    inv, ray = sp.symbols("_invf _ray", real=True)
+    cands = _kernel([(inv, 1 / fx), (ray, inv * x), (t0, a + b), (t1, inv * ray)])
+    outs = [p + t0 * t1, inv * t0 - y]
+    before = (dict(cands), list(outs))
+    total = total_ops(cands, outs)
+    outs = passes.reuse_inline_products(cands, outs)
+    assert all(a.expr != inv * ray for a in cands.values())     # t1 as it was is gone
+    (shared,) = [s for s, a in cands.items() if a.expr == inv * t0]
+    assert outs == [p + ray * shared, shared - y]
+    assert total_ops(cands, outs) == total - 1
+    _assert_same_values(before, (cands, outs))
+
+
 def test_a_negated_temporary_covers_a_product_with_the_sign_moved_to_the_sum():
     # t0 = −a·b, t1 = t0·u; t1 − a·b·c·x is then t1 + t0·c·x: two products instead of three.
     cands = _kernel([(t0, -a * b), (t1, t0 * u)])

@@ -19,7 +19,8 @@ import sympy as sp
 from ..opcount import count_expr, count_printed
 from . import cost as cost_model
 from .model import ANONYMOUS_TEMPORARY, Assignment, copy_program, fresh_temporaries
-from .products import cover_products, hoist_factors, inline_single_uses, name_inline_products
+from .products import (cover_products, hoist_factors, inline_single_uses, name_inline_products,
+                       retire_single_uses)
 
 
 @dataclass(frozen=True)
@@ -66,11 +67,14 @@ def cover_and_share(candidates: dict, outputs: list, ctx: Context = Context(), r
 
 
 def reuse_inline_products(candidates: dict, outputs: list, ctx: Context = Context()) -> list:
-    """Products a hand writer would reuse: the inline products another entry can be built
-    from are named (products.name_inline_products), the entries covered again, and a named
-    product that ended up used once written back inline."""
-    named = name_inline_products(candidates, outputs)
-    covered = cover_products(candidates, outputs, ties=False) if named else outputs
+    """Products a hand writer would reuse: the product temporaries only one entry needs
+    are given up where a cover of that entry without them is as cheap
+    (products.retire_single_uses), the inline products another entry can be built from are
+    named (products.name_inline_products), the entries covered again, and a named product
+    that ended up used once written back inline."""
+    retired = retire_single_uses(candidates, outputs)
+    named = name_inline_products(candidates, retired)
+    covered = cover_products(candidates, retired, ties=False) if named else retired
     return inline_single_uses(candidates, covered, named)
 
 

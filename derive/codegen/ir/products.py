@@ -12,7 +12,8 @@ from __future__ import annotations
 import sympy as sp
 
 from ..opcount import count_expr
-from .model import Assignment, fresh_temporaries
+from .cost import live, total_ops
+from .model import ANONYMOUS_TEMPORARY, Assignment, fresh_temporaries
 
 
 _COVER_MAX_TERMS = 16        # expanded forms longer than this are not tried (cost, no gain)
@@ -305,3 +306,53 @@ def inline_single_uses(candidates: dict, outputs: list, named: set) -> list:
         if a.kind == "value" and a.expr.free_symbols & set(back):
             candidates[s] = Assignment(s, a.expr.xreplace(back))
     return [sp.sympify(e).xreplace(back) for e in outputs]
+
+
+def use_counts(candidates: dict, outputs: list) -> dict:
+    """{symbol: how often the live assignments and the outputs read it}."""
+    counts: dict = {}
+    exprs = [sp.sympify(e) for e in outputs] + [
+        candidates[s].expr for s in sorted(live(candidates, outputs), key=sp.default_sort_key)]
+    for e in exprs:
+        for s in e.free_symbols:
+            counts[s] = counts.get(s, 0) + e.count(s)
+    return counts
+
+
+def retire_single_uses(candidates: dict, outputs: list) -> list:
+    """An anonymous product temporary read by a single output entry is given up where
+    covering that entry without it costs no more: the cover breaks ties by the largest
+    temporary, so it keeps t = (1/f)·r for J = g·t while K = (1/f)·g is written inline;
+    without t, J = r·((1/f)·g) and the product it shares with K can be named next
+    (name_inline_products). Ties are taken; the caller keeps the result only if the
+    kernel ends up cheaper."""
+    monos = product_temporaries(candidates)
+    outputs = list(outputs)
+    tried: set = set()
+    while True:
+        uses = use_counts(candidates, outputs)
+        single = sorted((s for s, n in uses.items() if n == 1 and s in monos and s not in tried
+                         and ANONYMOUS_TEMPORARY.match(s.name)), key=sp.default_sort_key)
+        if not single:
+            return outputs
+        for t in single:
+            tried.add(t)
+            users = [i for i, e in enumerate(outputs) if t in sp.sympify(e).free_symbols]
+            if len(users) != 1:
+                continue            # read by another temporary: not this pass
+            i = users[0]
+            trial = dict(candidates)
+            recovered = cover_products(trial, [outputs[i]], exclude=frozenset({t}))[0]
+            trial_outputs = outputs[:i] + [recovered] + outputs[i + 1:]
+            if total_ops(trial, trial_outputs) <= total_ops(candidates, outputs):
+                definition = trial.pop(t).expr
+                for s, a in list(trial.items()):     # dead ones may still name it
+                    if a.kind == "value" and t in a.expr.free_symbols:
+                        trial[s] = Assignment(s, a.expr.xreplace({t: definition}))
+                candidates.clear()
+                candidates.update(trial)
+                outputs = trial_outputs
+                monos = product_temporaries(candidates)
+                break               # uses changed: count again
+        else:
+            return outputs
