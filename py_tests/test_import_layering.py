@@ -26,7 +26,8 @@ def _module_name(path: Path, root: Path) -> str:
 
 def _targets(node: ast.AST, module: str, is_package: bool, known: set[str]) -> set[str]:
     """The package modules (dotted, relative to derive/) that one import statement names;
-    `from . import x` counts as importing x when x is a module."""
+    `from . import x` counts as importing x when x is a module (and then, from inside the
+    package, not as importing the package itself)."""
     package = module.split(".") if module else []
     if not is_package:
         package = package[:-1]
@@ -45,11 +46,13 @@ def _targets(node: ast.AST, module: str, is_package: bool, known: set[str]) -> s
     if not node.level:
         named = named[1:]
     target = ".".join(base + named)
-    found = {target} if target in known else set()
-    for alias in node.names:
-        sub = ".".join(base + named + [alias.name])
-        if sub in known:
-            found.add(sub)
+    subs = {".".join(base + named + [alias.name]) for alias in node.names}
+    found = subs & known
+    # `from . import x` (x a sibling module) needs only x: the package holding the importer
+    # is always initialised first. A name that is not a module is the package's own.
+    ancestor = target == "" or module.startswith(target + ".")
+    if target in known and not (ancestor and subs <= known):
+        found.add(target)
     return found
 
 
@@ -153,4 +156,12 @@ def test_the_cycle_check_sees_a_cycle(tmp_path):
     (tmp_path / "d.py").write_text("from . import e\n", encoding="utf-8")
     (tmp_path / "e.py").write_text("from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n"
                                    "    from .d import h\n", encoding="utf-8")
-    assert cycles(import_graph(tmp_path)) == [["a", "b"]]
+    # inside a subpackage p, `from . import q` needs the module q only, but a name of p's
+    # own __init__ (which imports t) closes the cycle p → t → p
+    (tmp_path / "p").mkdir()
+    (tmp_path / "p" / "__init__.py").write_text("from .q import r\nfrom .t import u\nv = 1\n",
+                                                encoding="utf-8")
+    (tmp_path / "p" / "q.py").write_text("from . import s\nr = 1\n", encoding="utf-8")
+    (tmp_path / "p" / "s.py").write_text("", encoding="utf-8")
+    (tmp_path / "p" / "t.py").write_text("from . import v\nu = 1\n", encoding="utf-8")
+    assert sorted(cycles(import_graph(tmp_path))) == [["a", "b"], ["p", "p.t"]]
