@@ -164,7 +164,7 @@ def test_the_pass_driver_keeps_a_result_only_if_the_cost_falls():
 
 
 def test_cpp_outputs_write_constant_entries_first_in_memory_order():
-    # render.cpp_body: an output's constant entries (zeros, ±1) come first, in Eigen's
+    # body.cpp_body: an output's constant entries (zeros, ±1) come first, in Eigen's
     # column-major memory order, so neighbouring constant stores can merge into wide ones.
     import re
     from pathlib import Path
@@ -196,7 +196,7 @@ def test_cpp_outputs_write_constant_entries_first_in_memory_order():
 def test_only_anonymous_cse_temporaries_are_renamed_tmp():
     # The CSE's _t<k> print as tmp<k>; a name given with let() keeps its spelling (let("t_ij")
     # makes _t_ij0, which once printed as tmp_ij0).
-    from derive.codegen.render import _local_name
+    from derive.codegen.body import _local_name
     assert _local_name(sp.Symbol("_t12")) == "tmp12"
     assert _local_name(sp.Symbol("_t_ij0")) == "t_ij0"
     assert _local_name(sp.Symbol("_theta0")) == "theta0"

@@ -6,7 +6,7 @@ from __future__ import annotations
 import pytest
 import sympy as sp
 
-from derive.codegen import render
+from derive.codegen import body
 from derive.codegen.printers import CppPrinter, PythonPrinter
 
 x, y = sp.symbols("x y", real=True)
@@ -34,7 +34,7 @@ def test_a_function_without_a_known_numpy_name_is_an_error(expr):
 
 def test_an_inverse_trigonometric_call_is_stored_through_out():
     # the outermost ufunc writes straight into the output, under its NumPy 1 name too
-    line = render._store("e[..., 0]", PythonPrinter({}).doprint(sp.atan2(y, x)), "    ")
+    line = body._store("e[..., 0]", PythonPrinter({}).doprint(sp.atan2(y, x)), "    ")
     assert line == "    np.arctan2(y, x, out=e[..., 0])"
 
 
