@@ -399,11 +399,12 @@ def _default_sigint():
 @pytest.mark.parametrize("jobs", [1, 2])
 def test_ctrl_c_during_a_real_run(copy_of_generated, jobs):
     # A real process, Ctrl-C delivered to its whole process group (as a terminal does)
-    # while it derives (the largest family: seconds of work, so it is still running):
+    # while it derives (the largest family, --no-cache: seconds of work even when the
+    # session's cache holds it, so it is still running):
     # exit 130, one line, the folder untouched, no staging folder left.
     add_user_files(copy_of_generated)
     before = tree(copy_of_generated)
-    proc = subprocess.Popen([sys.executable, "-m", "derive", "generate", "--only", LARGEST,
+    proc = subprocess.Popen([sys.executable, "-m", "derive", "generate", "--only", LARGEST, "--no-cache",
                              "-j", str(jobs), "--out", str(copy_of_generated)], cwd=REPO, env=_env(),
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             start_new_session=True, preexec_fn=_default_sigint)
