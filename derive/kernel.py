@@ -173,14 +173,33 @@ def adopt(definitions) -> bool:
     return True
 
 
-@dataclass
+class FrozenDict(dict):
+    """A dict that refuses to change after it is made (and pickles as one)."""
+
+    def _refuse(self, *args, **kwargs):
+        raise TypeError("a derived kernel is immutable")
+
+    __setitem__ = __delitem__ = clear = pop = popitem = setdefault = update = _refuse
+    __ior__ = _refuse
+
+    def __reduce__(self):
+        return FrozenDict, (dict(self),)
+
+
+def _frozen_matrices(matrices: Mapping[str, sp.MatrixBase]) -> FrozenDict:
+    return FrozenDict((name, sp.ImmutableMatrix(M)) for name, M in matrices.items())
+
+
+@dataclass(frozen=True)
 class DerivedKernel:
+    """What derive() returns: immutable (its matrices are sp.ImmutableMatrix, its
+    mappings FrozenDict, its lists tuples), so the cached result can be shared."""
     spec: KernelSpec
-    symbols: dict[str, sp.Matrix]            # input name → symbol matrix
-    residual: sp.Matrix                      # (m, 1), may contain intermediate symbols
-    jacobians: dict[str, sp.Matrix] = field(default_factory=dict)   # name → (m, n)
-    values: dict[str, sp.Matrix] = field(default_factory=dict)      # extra values, any shape
-    intermediates: list[tuple[sp.Symbol, sp.Expr]] = field(default_factory=list)
+    symbols: Mapping[str, sp.ImmutableMatrix]            # input name → symbol matrix
+    residual: sp.ImmutableMatrix                         # (m, 1), may contain intermediate symbols
+    jacobians: Mapping[str, sp.ImmutableMatrix] = field(default_factory=FrozenDict)  # name → (m, n)
+    values: Mapping[str, sp.ImmutableMatrix] = field(default_factory=FrozenDict)  # extra values
+    intermediates: tuple[tuple[sp.Symbol, sp.Expr], ...] = ()
     group_starts: tuple[int, ...] = ()       # where each named quantity's definitions start
     has_group_rules: bool = False            # a let_log tangent (forward-only) is used
 
@@ -276,10 +295,10 @@ def evaluate_residual(spec: KernelSpec, symbols: Mapping[str, sp.Matrix]):
 
 
 
-@functools.cache      # the code generator and the audit ask for the same kernels
-def derive(spec: KernelSpec, named_tangents: bool = False,
-           reverse_from: int | None = None) -> DerivedKernel:
-    """Residual and every Jacobian of `spec` (cached: treat the result as read-only).
+@functools.cache      # a pure function of immutable arguments, with an immutable result:
+def derive(spec: KernelSpec, named_tangents: bool = False,      # the code generator and the
+           reverse_from: int | None = None) -> DerivedKernel:  # audit share the kernels
+    """Residual and every Jacobian of `spec`, as an immutable DerivedKernel.
 
     named_tangents: also name each intermediate's tangent entries (forward-mode
     differentiation: dy = ∂y/∂x·dx + Σ ∂y/∂z·dz with every dz a symbol). Long chains of
@@ -302,8 +321,8 @@ def derive(spec: KernelSpec, named_tangents: bool = False,
     if residual.shape[1] != 1 and spec.jacobians:
         raise SpecError(f"kernel {spec.name}: a residual with Jacobians must be a column vector, "
                         f"got {residual.shape}")
-    derived = DerivedKernel(spec=spec, symbols=symbols, residual=residual, intermediates=definitions,
-                            values=values, group_starts=group_starts, has_group_rules=bool(rules))
+    intermediates = list(definitions)     # and the named tangents, appended below
+    jacobians: dict[str, sp.Matrix] = {}
     cut = len(definitions) if reverse_from is None else reverse_from
     if not 0 <= cut <= len(definitions):
         raise SpecError(f"kernel {spec.name}: reverse_from={reverse_from} is outside 0…{len(definitions)}")
@@ -318,11 +337,11 @@ def derive(spec: KernelSpec, named_tangents: bool = False,
             fold[sp.expand(-value)] = -sym
     needed = needed_intermediates(residual, definitions, rules)
     adjoints, monomials = (None, {}) if reverse_from is None else reverse_adjoints(
-        residual, definitions, cut, derived.intermediates)
+        residual, definitions, cut, intermediates)
     for jac in spec.jacobians:
-        values = [symbols[w] for w in jac.wrt]
-        maps = tangent_map(jac.retraction, values)
-        flat_inputs = [x for v in values for x in v]
+        perturbed = [symbols[w] for w in jac.wrt]
+        maps = tangent_map(jac.retraction, perturbed)
+        flat_inputs = [x for v in perturbed for x in v]
         input_tangent = sp.Matrix.vstack(*maps)
         inter_tangents: dict[sp.Symbol, sp.Matrix] = {}
         for sym, value in definitions[:cut]:
@@ -339,7 +358,7 @@ def derive(spec: KernelSpec, named_tangents: bool = False,
                 for k in range(T.cols):
                     if not is_simple(T[0, k]):
                         d = sp.Symbol(f"_d{jac.name}_{sym.name.lstrip('_')}_{k}", real=True)
-                        derived.intermediates.append((d, T[0, k]))
+                        intermediates.append((d, T[0, k]))
                         T[0, k] = d
             inter_tangents[sym] = T
         if adjoints is None:
@@ -349,13 +368,15 @@ def derive(spec: KernelSpec, named_tangents: bool = False,
             rows = [pull_back(adj, monomials, flat_inputs, input_tangent, inter_tangents,
                                jac.retraction.dim)
                     for adj in adjoints]
-        derived.jacobians[jac.name] = sp.Matrix.vstack(*rows)
+        jacobians[jac.name] = sp.Matrix.vstack(*rows)
     # Sampled functions have served the differentiation; from here on they are values.
-    derived.residual = _evaluate_samples(derived.residual)
-    derived.values = {k: _evaluate_samples(V) for k, V in derived.values.items()}
-    derived.jacobians = {k: _evaluate_samples(J) for k, J in derived.jacobians.items()}
-    derived.intermediates = [(s, _evaluate_samples(v)) for s, v in derived.intermediates]
-    return derived
+    return DerivedKernel(
+        spec=spec, symbols=_frozen_matrices(symbols),
+        residual=sp.ImmutableMatrix(_evaluate_samples(residual)),
+        jacobians=_frozen_matrices({k: _evaluate_samples(J) for k, J in jacobians.items()}),
+        values=_frozen_matrices({k: _evaluate_samples(V) for k, V in values.items()}),
+        intermediates=tuple((s, _evaluate_samples(v)) for s, v in intermediates),
+        group_starts=group_starts, has_group_rules=bool(rules))
 
 
 # ======================================================================================

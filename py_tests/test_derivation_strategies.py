@@ -84,3 +84,32 @@ def test_reverse_mode_rejects_a_cut_outside_the_definitions():
     spec = _spec("PhotometricError")
     with pytest.raises(K.SpecError, match="outside"):
         K.derive(spec, reverse_from=10_000)
+
+
+def test_derived_kernel_is_immutable():
+    """derive() is cached and its result shared by the code generator and the audit, so
+    nothing may change it: every field, matrix and mapping refuses a write (and a pickled
+    copy, as the cache stores it, stays equal and immutable)."""
+    import dataclasses
+    import pickle
+
+    derived = K.derive(_spec("ReprojectionErrorSe3Left"))
+    assert derived is K.derive(_spec("ReprojectionErrorSe3Left"))
+    name = next(iter(derived.jacobians))
+    attempts = [
+        lambda: setattr(derived, "residual", derived.residual),
+        lambda: derived.residual.__setitem__((0, 0), 0),
+        lambda: derived.jacobians[name].__setitem__((0, 0), 0),
+        lambda: derived.jacobians.__setitem__(name, derived.residual),
+        lambda: derived.jacobians.pop(name),
+        lambda: derived.values.update({}),
+        lambda: derived.symbols["R"].__setitem__((0, 0), 0),
+        lambda: derived.intermediates.append(derived.intermediates[0]),
+    ]
+    for attempt in attempts:
+        with pytest.raises((TypeError, AttributeError, dataclasses.FrozenInstanceError)):
+            attempt()
+    copy = pickle.loads(pickle.dumps(derived.jacobians))
+    assert copy == derived.jacobians
+    with pytest.raises(TypeError):
+        copy[name] = derived.residual
