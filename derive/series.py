@@ -20,8 +20,7 @@ import sympy as sp
 # double's unit round-off (1.1e-16), so the series branch is exact in double.
 SERIES_TOLERANCE = 1e-18
 # The same margin below float's unit round-off (2⁻²⁴ against double's 2⁻⁵³): generated C++
-# instantiated with float evaluates this shorter series (5–7 terms instead of 8–14 in
-# today's kernels).
+# instantiated with float evaluates this shorter series (about half the terms of double's).
 FLOAT_SERIES_TOLERANCE = SERIES_TOLERANCE * 2.0 ** 29
 
 _X = sp.Symbol("x", real=True)

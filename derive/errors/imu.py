@@ -151,10 +151,9 @@ def _perturbed_step(alpha, beta, gamma, acc_0, gyr_0, acc_1, gyr_1, ba, bg, dt, 
       γ'⁻¹ ⊗ γ'(ρ) = Exp(R(q_inc)ᵀ·δθ) ⊗ Exp(ψ) for unit quaternions (conjugation).
     Rotations act through R(q ⊗ p) = R(q)·R(p). ψ is first order, so Exp(ψ) is written
     I + [ψ]× (quaternion [1, ψ/2]): the same derivative at 0, and a symbolic derivative
-    that stays small (the exact Exp took 26 s to derive here, this 2.7 s). The earlier
-    derivation through Exp's own coefficients gave the same F and V in 1154 operations,
-    this one in 777 with the generator of that day (generated/kernels.json has today's);
-    py_tests/test_imu.py checks F and V against finite differences of the step itself."""
+    that stays much smaller than through Exp's own coefficients (fewer operations, and
+    derived in a fraction of the time). py_tests/test_imu.py checks F and V against finite
+    differences of the step itself."""
     dt = dt[0]
     blk = lambda v, k: v[k:k + 3, 0]                                   # noqa: E731
     R_0 = let("R_0", lie.quat_to_rotation(gamma)) * lie.so3_exp(blk(rho, 3))
@@ -491,7 +490,7 @@ ERROR_KERNEL = KernelSpec(
     output_docs=(("e", "the 15-dim IMU error [e_α; e_θ; e_β; e_ba; e_bg]"),),
     jacobians=_error_jacobians(),
     preconditions=_ERROR_PRECONDITIONS,
-    tangents="named",          # measured: 1003 ops in 4 s (plain: 1127 ops, 9 s)
+    tangents="named",          # fewer ops, and derived faster, than "plain"; fixed, not searched
 )
 
 ERROR_WEIGHTED_KERNEL = KernelSpec(
@@ -511,7 +510,7 @@ ERROR_WEIGHTED_KERNEL = KernelSpec(
     output_docs=(("r", "the weighted IMU error W·e"),),
     jacobians=_error_jacobians(", times W"),
     preconditions=_ERROR_PRECONDITIONS,
-    tangents="named",          # measured: 5158 ops in 14 s (plain: 6961 ops, 62 s)
+    tangents="named",          # as ImuError (the strategy search would take minutes)
 )
 
 KERNELS = (STEP_KERNEL, ERROR_KERNEL, ERROR_WEIGHTED_KERNEL)
