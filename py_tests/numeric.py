@@ -1,7 +1,9 @@
 """Independent NumPy reference implementations shared by the tests.
 
-Nothing here imports derive/: these are the textbook formulas written again, by hand,
-so that a test comparing derive/ or generated/ against them is a real cross-check.
+Nothing here imports derive/'s derivation: these are the textbook formulas written again,
+by hand, so that a test comparing derive/ or generated/ against them is a real cross-check
+(the retractions and the few formulas they need come from derive/verify/manifold.py, NumPy
+code shared with `slamjac verify` and written separately from derive/'s SymPy).
 
 Conventions (DESIGN.md): tangent vectors put rotation first, ξ = [ω; v];
 Exp(w) = exp([w]×); J_l: Exp(w + δ) ≈ Exp(J_l(w)·δ)·Exp(w); J_r(w) = J_l(−w).
@@ -14,46 +16,20 @@ import math
 
 import numpy as np
 
+# The Lie-group pieces the retractions need, and the retractions themselves (x ⊞ δ by the
+# names kernels.json uses), are NumPy code of derive/verify/manifold.py, shared with
+# `slamjac verify`; written there by hand, separately from derive/'s SymPy (derive/lie.py,
+# derive/retractions.py), so they are still a cross-check of the generated kernels.
+from derive.verify.manifold import (RETRACTIONS, hat, quat_exp, quat_multiply, retract,  # noqa: F401
+                                    so2, so3_exp, so3_left_jacobian)
+
 EPS = np.finfo(np.float64).eps
 
 
 # --- SO(3) -----------------------------------------------------------------------------
-def hat(w) -> np.ndarray:
-    w = np.asarray(w, dtype=float)
-    return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
-
-
 def vee(M) -> np.ndarray:
     M = np.asarray(M, dtype=float)
     return np.array([M[2, 1], M[0, 2], M[1, 0]])
-
-
-def _coeff(kind: str, th: float) -> float:
-    """sin θ/θ ("a"), (1 − cos θ)/θ² ("b") or (θ − sin θ)/θ³ ("c").
-
-    Below θ = 0.5 the alternating Taylor series in θ² with 8 terms (first omitted term
-    θ¹⁶/17! < 5e-20, below double round-off); above, the closed form, whose
-    cancellation there costs at most ~25ε relative (θ − sin θ at θ = 0.5)."""
-    if th < 0.5:
-        start = {"a": 1, "b": 2, "c": 3}[kind]
-        th2, total, term = th * th, 0.0, 1.0
-        for k in range(8):
-            total += term / math.factorial(2 * k + start)
-            term *= -th2
-        return total
-    if kind == "a":
-        return math.sin(th) / th
-    if kind == "b":
-        return (1.0 - math.cos(th)) / (th * th)
-    return (th - math.sin(th)) / (th * th * th)
-
-
-def so3_exp(w) -> np.ndarray:
-    """Rodrigues: Exp(w) = I + (sin θ/θ)[w]× + ((1 − cos θ)/θ²)[w]×²."""
-    w = np.asarray(w, dtype=float)
-    th = math.sqrt(float(w @ w))
-    W = hat(w)
-    return np.eye(3) + _coeff("a", th) * W + _coeff("b", th) * (W @ W)
 
 
 def so3_log(R) -> np.ndarray:
@@ -79,14 +55,6 @@ def so3_log(R) -> np.ndarray:
     if n @ a < 0:
         n = -n
     return th * n
-
-
-def so3_left_jacobian(w) -> np.ndarray:
-    """J_l(w) = I + ((1 − cos θ)/θ²)[w]× + ((θ − sin θ)/θ³)[w]×²."""
-    w = np.asarray(w, dtype=float)
-    th = math.sqrt(float(w @ w))
-    W = hat(w)
-    return np.eye(3) + _coeff("b", th) * W + _coeff("c", th) * (W @ W)
 
 
 def so3_right_jacobian(w) -> np.ndarray:
@@ -116,63 +84,6 @@ def rotation_vectors(rng: np.random.Generator, n: int, max_angle: float = 3.0) -
     return axes * angles[:, None]
 
 
-# --- retractions: x ⊞ δ, exactly as kernels.json names them ----------------------------
-# Each takes the list of the perturbed inputs (one sample, no batch dimension) and a
-# tangent vector δ, and returns the perturbed inputs. Rotation comes first in δ.
-def _euclidean(xs, d):
-    out, k = [], 0
-    for x in xs:
-        x = np.asarray(x, dtype=float)
-        out.append(x + d[k:k + x.size].reshape(x.shape))
-        k += x.size
-    assert k == d.size, "tangent dimension does not match the inputs"
-    return out
-
-
-def _so3_left(xs, d):
-    (R,) = xs
-    return [so3_exp(d) @ R]
-
-
-def _so3_right(xs, d):
-    (R,) = xs
-    return [R @ so3_exp(d)]
-
-
-def _so3xr3_left(xs, d):
-    R, t = xs
-    return [so3_exp(d[:3]) @ R, t + d[3:]]
-
-
-def _se3_left(xs, d):
-    # Exp(δξ) = [Exp(δω), J_l(δω)·δv; 0, 1];  Exp(δξ)·[R t; 0 1] = [E·R, E·t + J_l·δv]
-    R, t = xs
-    E = so3_exp(d[:3])
-    return [E @ R, E @ t + so3_left_jacobian(d[:3]) @ d[3:]]
-
-
-def _se3_right(xs, d):
-    # [R t; 0 1]·Exp(δξ) = [R·E, t + R·J_l(δω)·δv]
-    R, t = xs
-    return [R @ so3_exp(d[:3]), t + R @ (so3_left_jacobian(d[:3]) @ d[3:])]
-
-
-RETRACTIONS = {
-    "euclidean": _euclidean,
-    "so3_left": _so3_left,
-    "so3_right": _so3_right,
-    "so3xr3_left": _so3xr3_left,
-    "se3_left": _se3_left,
-    "se3_right": _se3_right,
-}
-
-
-def retract(name: str, xs, d):
-    if name not in RETRACTIONS:
-        raise KeyError(f"no numeric retraction {name!r} in py_tests/numeric.py; add one")
-    return RETRACTIONS[name](xs, np.asarray(d, dtype=float))
-
-
 # --- pinhole -------------------------------------------------------------------------
 def project(Xc, intrinsics):
     """π(X') for points X' (..., 3) and [fx, fy, cx, cy] (..., 4)."""
@@ -198,33 +109,14 @@ def expm(A) -> np.ndarray:
     return out
 
 
-# --- unit quaternions (Hamilton, [w, x, y, z]) and their retractions --------------------
-# Written again by hand (not from derive/lie.py): the Hamilton product, the exact
-# Exp(δθ) = [cos(θ/2), sin(θ/2)/θ·δθ], and R(q) from the product definition
+# --- unit quaternions (Hamilton, [w, x, y, z]) ------------------------------------------
+# Written again by hand (not from derive/lie.py; the Hamilton product and the exact
+# Exp(δθ) = [cos(θ/2), sin(θ/2)/θ·δθ] are manifold.py's, imported above), and R(q) from the product definition
 # q ⊗ [0; X] ⊗ q* applied to the basis vectors, so it is also exact for non-unit q
 # (where it is |q|²·R(q/|q|)).
-def quat_multiply(q, r) -> np.ndarray:
-    """Hamilton product q ⊗ r of [w, x, y, z] quaternions."""
-    w1, x1, y1, z1 = (float(c) for c in q)
-    w2, x2, y2, z2 = (float(c) for c in r)
-    return np.array([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
-                     w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
-                     w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
-                     w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2])
-
-
 def quat_conjugate(q) -> np.ndarray:
     q = np.asarray(q, dtype=float)
     return np.array([q[0], -q[1], -q[2], -q[3]])
-
-
-def quat_exp(d) -> np.ndarray:
-    """Unit quaternion of rotation vector δθ, [cos(θ/2), sin(θ/2)/θ·δθ], exact for every θ:
-    sin(θ/2)/θ is evaluated directly (no cancellation; → 1/2 at θ = 0)."""
-    d = np.asarray(d, dtype=float)
-    th = math.sqrt(float(d @ d))
-    s = 0.5 if th == 0.0 else math.sin(th / 2.0) / th
-    return np.concatenate([[math.cos(th / 2.0)], s * d])
 
 
 def quat_rotate(q, X) -> np.ndarray:
@@ -236,40 +128,6 @@ def quat_rotate(q, X) -> np.ndarray:
 def quat_to_rotation(q) -> np.ndarray:
     """The matrix of X ↦ q ⊗ X ⊗ q*, column by column (R(q) for a unit q)."""
     return np.stack([quat_rotate(q, e) for e in np.eye(3)], axis=1)
-
-
-def _quat_left(xs, d):
-    (q,) = xs
-    return [quat_multiply(quat_exp(d), q)]         # q ← Exp(δθ) ⊗ q
-
-
-def _quat_right(xs, d):
-    (q,) = xs
-    return [quat_multiply(q, quat_exp(d))]         # q ← q ⊗ Exp(δθ)
-
-
-def _quat_vector_additive(xs, d):
-    (q,) = xs
-    q = np.asarray(q, dtype=float)
-    return [np.concatenate([q[:1], q[1:] + d])]    # [w, v] ← [w, v + δv]
-
-
-RETRACTIONS.update({"quat_left": _quat_left, "quat_right": _quat_right,
-                    "quat_vector_additive": _quat_vector_additive})
-
-
-def _r3_quat_right(xs, d):
-    p, q = xs                                      # δ = [δp; δθ]
-    return [np.asarray(p, dtype=float) + d[:3], quat_multiply(q, quat_exp(d[3:]))]
-
-
-def _r3_quat_right_small_angle(xs, d):
-    p, q = xs                                      # q ← q ⊗ [1, δθ/2] (not unit)
-    return [np.asarray(p, dtype=float) + d[:3], quat_multiply(q, np.concatenate([[1.0], d[3:] / 2]))]
-
-
-RETRACTIONS.update({"r3_quat_right": _r3_quat_right,
-                    "r3_quat_right_small_angle": _r3_quat_right_small_angle})
 
 
 # --- SE(3) (ξ = [ω; v], poses as (R, t)) ----------------------------------------------
@@ -367,21 +225,3 @@ def so3_log_via_quaternion(R) -> np.ndarray:
 def se3_log_via_quaternion(R, t) -> np.ndarray:
     w = so3_log_via_quaternion(R)
     return np.concatenate([w, np.linalg.solve(so3_left_jacobian(w), np.asarray(t, dtype=float))])
-
-
-# --- 3D lines in orthonormal representation (U, W) ∈ SO(3) × SO(2) -------------------------
-# W = [[w1, −w2], [w2, w1]] is stored as its first column w; δ = [δθ; δφ] ∈ R⁴. Written
-# again by hand: U·Exp(δθ) with Rodrigues above, and W·R(δφ) as the 2×2 matrix product.
-def so2(phi) -> np.ndarray:
-    c, s = math.cos(phi), math.sin(phi)
-    return np.array([[c, -s], [s, c]])
-
-
-def _line_orthonormal(xs, d):
-    # U ← U·Exp(δθ), W ← W·R(δφ) (notes §6.3)
-    U, w = (np.asarray(x, dtype=float) for x in xs)
-    W = np.array([[w[0], -w[1]], [w[1], w[0]]])
-    return [U @ so3_exp(d[:3]), (W @ so2(d[3]))[:, 0]]
-
-
-RETRACTIONS.update({"line_orthonormal": _line_orthonormal})

@@ -3,8 +3,9 @@
 Driven by generated/kernels.json: for each kernel, random valid inputs come from its
 family's sampler (py_tests/families/<family>.py), and every Jacobian output is compared with a
 central difference of the residual, perturbing the inputs it is taken w.r.t. exactly
-as its "retraction" says (py_tests/numeric.py implements the retractions again,
-independently of derive/). A new family needs one module there (sampler, reference residual, scale); a new retraction needs one function in numeric.RETRACTIONS — the tests below
+as its "retraction" says (derive/verify/manifold.py implements the retractions again in
+NumPy, independently of derive/'s SymPy; the finite differences are derive/verify/fd.py's,
+shared with `slamjac verify`). A new family needs one module there (sampler, reference residual, scale); a new retraction needs one function in derive/verify/manifold.py's RETRACTIONS — the tests below
 fail, naming what is missing, until they exist. Optional family hooks (absent: no effect):
 resample(meta, inputs, moved) for inputs derived from others (an image sampled at the
 warped pixel), keep_in_front(meta, inputs) for the special-points test, and
@@ -21,6 +22,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
+from derive.verify import fd as verify_fd
 
 from . import numeric as N
 
@@ -114,34 +117,15 @@ def _resampled(meta, inputs, moved):
     return moved if hook is None else hook(meta, inputs, moved)
 
 
-def _perturbed_residuals(fn, meta, inputs, out, step):
-    """Residuals at x ⊞ (±step·e_k) for every tangent coordinate k: (n, 2, dim, m)."""
-    wrt, retraction, dim = out["wrt"], out["retraction"], out["shape"][-1]
-    n = len(next(iter(inputs.values())))
-    res = []
-    for sign in (1.0, -1.0):
-        cols = []
-        for k in range(dim):
-            d = np.zeros(dim)
-            d[k] = sign * step
-            moved = dict(inputs)
-            new = [np.empty_like(inputs[name]) for name in wrt]
-            for s in range(n):
-                for slot, value in zip(new, N.retract(retraction, [inputs[name][s] for name in wrt], d)):
-                    slot[s] = value
-            moved.update(zip(wrt, new))
-            cols.append(call(fn, meta, _resampled(meta, inputs, moved), jacobians=False)[residual_index(meta)])
-        res.append(np.stack(cols, axis=1))
-    return np.stack(res, axis=1)
-
-
 def fd_jacobian(fn, meta, inputs, out, step=FD_STEP):
-    """Central difference with one Richardson step: (n, m, dim)."""
-    c_h = _perturbed_residuals(fn, meta, inputs, out, step)
-    c_h2 = _perturbed_residuals(fn, meta, inputs, out, step / 2)
-    d_h = (c_h[:, 0] - c_h[:, 1]) / (2 * step)
-    d_h2 = (c_h2[:, 0] - c_h2[:, 1]) / step
-    return np.swapaxes((4 * d_h2 - d_h) / 3, 1, 2)
+    """Central difference with one Richardson step: (n, m, dim) — derive/verify/fd.py's, the
+    one `slamjac verify` uses, with this family's resample hook for derived inputs."""
+    def residual(x):
+        return call(fn, meta, x, jacobians=False)[residual_index(meta)]
+
+    D, _ = verify_fd.fd_jacobian(residual, inputs, out["wrt"], out["retraction"], out["shape"][-1], step,
+                                 derived=lambda moved: _resampled(meta, inputs, moved))
+    return D
 
 
 def residual_scale(meta, inputs):
