@@ -31,6 +31,7 @@ from .chain_rule import (GroupElement, LogRule, forward_tangent, is_simple, need
                          pull_back, reverse_adjoints, tangent_map)
 from .retractions import Retraction
 from .spec import SpecError
+from .verify.samplers import check_domain
 
 KINDS = ("vector", "rotation", "intrinsics", "scalar", "quaternion", "matrix")
 _NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
@@ -43,6 +44,8 @@ class Input:
                               # "matrix": any rows×cols matrix (a Jacobian block, a weight)
     shape: tuple[int, ...]    # (n,) for vectors, (3, 3) for rotations, (4,) for quaternions
     doc: str
+    domain: object = None     # where `slamjac verify` samples it (derive/verify/samplers.py):
+                              # None (the kind's default), "positive", "unit" or (lo, hi)
 
     def symbols(self) -> sp.Matrix:
         if len(self.shape) == 0:          # a scalar: one symbol named like the input
@@ -97,6 +100,10 @@ class KernelSpec:
                               # error term, zero when the measurement is met; or "value", the
                               # result of a map (Exp, Log, a warp, a transform, a step).
                               # kernels.json's output "role" (docs/conventions.md)
+    domain: tuple = ()        # where the kernel is valid, for `slamjac verify`'s rejection
+                              # sampling: SymPy relations over the inputs and the residual's
+                              # let() names, as text ("X_cam[2] > 0.1") or a function of
+                              # {name: Matrix} returning one (derive/verify/domain.py)
 
     def __post_init__(self):
         if self.main_role not in MAIN_ROLES:
@@ -127,6 +134,7 @@ class _Scope:
         self.names: set[str] = set()
         self.group_starts: list[int] = []   # index of each let()'s first definition
         self.rules: dict = {}               # Lie-group tangent rules (let_log): symbol → (rule, row)
+        self.named: dict[str, sp.Matrix] = {}   # let() name → its matrix of symbols
 
 
 # The residual function being run, if any: set by evaluate_residual only, read by let,
@@ -153,6 +161,7 @@ def let(name: str, value) -> sp.Matrix:
             sym = sp.Symbol(f"_{name}{suffix}", real=True)
             scope.definitions.append((sym, sp.sympify(value[i, j])))
             out[i, j] = sym
+    scope.named[name] = out
     return out
 
 
@@ -211,6 +220,10 @@ def _validate(spec: KernelSpec) -> None:
             raise SpecError(f"kernel {spec.name}: input name {inp.name!r} is invalid or repeated")
         if inp.kind not in KINDS:
             raise SpecError(f"kernel {spec.name}: input {inp.name} has unknown kind {inp.kind!r}")
+        try:
+            check_domain(inp.kind, inp.shape, inp.domain)
+        except ValueError as exc:
+            raise SpecError(f"kernel {spec.name}: input {inp.name}: {exc}") from None
         seen.add(inp.name)
     for out, kind in spec.output_kinds:
         if kind != "quaternion":
@@ -251,16 +264,19 @@ def _evaluate_samples(expr):
     return expr.replace(lambda e: isinstance(e, SampledFunction), lambda e: type(e).value)
 
 
-def evaluate_residual(spec: KernelSpec, symbols: Mapping[str, sp.Matrix]):
+def evaluate_residual(spec: KernelSpec, symbols: Mapping[str, sp.Matrix], named: dict | None = None):
     """Run the residual function: (residual, its ``let`` intermediates [(symbol, value), …],
     its extra values {name: Matrix}, where each let() group starts, the Log rules of its
-    let_log quantities {symbol: (rule, row)})."""
+    let_log quantities {symbol: (rule, row)}). A dict `named` receives {let() name: its
+    matrix of symbols}."""
     scope = _Scope()
     token = _SCOPE.set(scope)
     try:
         result = spec.residual(**symbols)
     finally:
         _SCOPE.reset(token)
+    if named is not None:
+        named.update(scope.named)
     values: dict[str, sp.Matrix] = {}
     if isinstance(result, dict):
         names = list(result)

@@ -110,7 +110,7 @@ STEP_INPUTS = (
     _V3("gyr_1", "gyroscope reading ω_{t+1}"),
     _V3("ba", "accelerometer bias b_a (held over the step)"),
     _V3("bg", "gyroscope bias b_g (held over the step)"),
-    Input("dt", "scalar", (), "time step δt between the two readings (s)"),
+    Input("dt", "scalar", (), "time step δt between the two readings (s)", domain="positive"),
 )
 
 
@@ -443,7 +443,7 @@ ERROR_INPUTS = (
     _M3("J_beta_ba", "∂β/∂b_a, block J[6:9, 9:12]"),
     _M3("J_beta_bg", "∂β/∂b_g, block J[6:9, 12:15]"),
     _M3("J_gamma_bg", "∂δθ/∂b_g, block J[3:6, 12:15]"),
-    Input("delta_t", "scalar", (), "preintegration interval Δt_k = t_j − t_i (s)"),
+    Input("delta_t", "scalar", (), "preintegration interval Δt_k = t_j − t_i (s)", domain="positive"),
     _V3("gravity", "g^w with f = R_wbᵀ(a^w + g^w): [0, 0, 9.81] for a z-up world (eq 174's sign)"),
 )
 

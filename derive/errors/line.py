@@ -28,7 +28,7 @@ FAMILY = "line"
 SECTION = "6"
 
 _U = Input("U", "rotation", (3, 3), "line rotation U ∈ SO(3) of the orthonormal representation")
-_W = Input("w", "vector", (2,), "first column [w1, w2] = [cos φ, sin φ] of W ∈ SO(2)")
+_W = Input("w", "vector", (2,), "first column [w1, w2] = [cos φ, sin φ] of W ∈ SO(2)", domain="unit")
 _R = Input("R", "rotation", (3, 3), "camera rotation R_cw (world → camera)")
 _T = Input("t", "vector", (3,), "camera translation t_cw (world → camera)")
 _K = Input("intrinsics", "intrinsics", (4,), "pinhole intrinsics [fx, fy, cx, cy]")

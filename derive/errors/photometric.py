@@ -26,7 +26,8 @@ SECTION = "4"
 _R = Input("R", "rotation", (3, 3), "rotation of the host → target transform, a proper rotation")
 _T = Input("t", "vector", (3,), "translation of the host → target transform")
 _P1 = Input("p1", "vector", (2,), "host pixel p1 = [u1, v1]")
-_RHO = Input("rho", "scalar", (), "inverse depth ρ = 1/Z of the point in the host camera")
+_RHO = Input("rho", "scalar", (), "inverse depth ρ = 1/Z of the point in the host camera",
+             domain="positive")
 _K = Input("intrinsics", "intrinsics", (4,), "pinhole intrinsics [fx, fy, cx, cy], shared by both cameras")
 _I1 = Input("I1", "scalar", (), "host intensity I1(p1)")
 _I2 = Input("I2", "scalar", (), "target intensity I2 sampled by the caller at the current p2")
@@ -38,6 +39,9 @@ _PRECONDITIONS = (
     "target depth the result is not finite (division by zero); a negative one gives the finite "
     "but meaningless warp of a point behind the target camera."
 )
+
+# Where `slamjac verify` samples: the point in front of the target camera, ρ·Z' > 0.1.
+_DOMAIN = ("X_s[2] > 0.1",)
 
 _J_POSE = JacobianSpec("J_pose", ("R", "t"), SE3_LEFT, "∂/∂δξ for T ← Exp(δξ)·T (eqs 77, 93)")
 _J_RHO = JacobianSpec("J_rho", ("rho",), euclidean(1), "∂/∂ρ for ρ ← ρ + δρ (eq 201)")
@@ -100,6 +104,7 @@ WARP_KERNEL = KernelSpec(
     output_docs=(("p2", "the target pixel [u2, v2]"),),
     jacobians=(_J_POSE, _J_RHO, _J_K),
     preconditions=_PRECONDITIONS,
+    domain=_DOMAIN,
 )
 
 PHOTOMETRIC_KERNEL = KernelSpec(
@@ -123,6 +128,7 @@ PHOTOMETRIC_KERNEL = KernelSpec(
     "so at a zero target depth it stays finite and the Jacobians are not finite. The gradient "
     "is that of the image as the caller interpolates it; the Jacobians are exact for that "
     "local linear model of I2.",
+    domain=_DOMAIN,
 )
 
 PHOTOMETRIC_BILINEAR_KERNEL = KernelSpec(
@@ -144,6 +150,7 @@ PHOTOMETRIC_BILINEAR_KERNEL = KernelSpec(
     jacobians=(_J_POSE, _J_RHO, _J_K),
     preconditions=_PRECONDITIONS + " The interpolation is exact for corner ≤ p2 < corner + 1; "
     "outside that cell it extrapolates linearly (the derivative is then that of the extrapolation).",
+    domain=_DOMAIN,
 )
 
 KERNELS = (WARP_KERNEL, PHOTOMETRIC_KERNEL, PHOTOMETRIC_BILINEAR_KERNEL)

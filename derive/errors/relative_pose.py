@@ -85,6 +85,11 @@ def _jacobians(retraction, what):
             JacobianSpec("J_j", ("R_j", "t_j"), retraction, f"∂e/∂δξ_j, {what}"))
 
 
+# Where `slamjac verify` samples: the error's rotation angle θ below 3.1 rad, tr E_R > 1 + 2·cos 3.1
+# (a finite-difference step must not cross θ = π, where Log jumps to −ω).
+_DOMAIN = ("E_R[0, 0] + E_R[1, 1] + E_R[2, 2] > 1 + 2*cos(3.1)",)
+
+
 def _relative(name, retraction, summary, conventions, equations, order=None, residual=None):
     return KernelSpec(
         name=name, family=FAMILY, summary=summary,
@@ -92,7 +97,8 @@ def _relative(name, retraction, summary, conventions, equations, order=None, res
         inputs=_INPUTS,
         residual=residual or (relative_pose_residual if order is None else
                               (lambda order=order, **kw: relative_pose_residual(**kw, order=order))),
-        residual_name="e", jacobians=_jacobians(retraction, retraction.update), preconditions=_PI)
+        residual_name="e", jacobians=_jacobians(retraction, retraction.update), preconditions=_PI,
+        domain=_DOMAIN)
 
 
 SE3_LEFT_KERNEL = _relative(
@@ -122,7 +128,7 @@ G2O_KERNEL = KernelSpec(
         "J_l⁻¹(e)·Ad_{x_j⁻¹z_ij} and −J_r⁻¹(e)·Ad_{x_i⁻¹z_ij⁻¹} (its unnumbered formulas, "
         "labelled 5.2a in the audit; computed here as J_r⁻¹(e)·Ad_{x_i⁻¹} and the latter)."),
     section="5.2", equations=("5.2a",), inputs=_INPUTS, residual=g2o_residual, residual_name="e",
-    jacobians=_jacobians(SE3_LEFT, SE3_LEFT.update), preconditions=_PI)
+    jacobians=_jacobians(SE3_LEFT, SE3_LEFT.update), preconditions=_PI, domain=_DOMAIN)
 
 _APPROX = {
     1: ("Approximate1", "J_r(e)⁻¹ ≈ I + ½·ad_e = I + ½·[[ω]×, 0], [[v]×, [ω]×]] (eq 126 in the block "
@@ -172,7 +178,8 @@ SE3_LOG_KERNEL = KernelSpec(
     output_docs=(("xi", "ξ = [ω; v] = Log(T)"),),
     jacobians=(JacobianSpec("J_right", ("R", "t"), SE3_RIGHT, "∂ξ/∂δξ, T ← T·Exp(δξ)"),
                JacobianSpec("J_left", ("R", "t"), SE3_LEFT, "∂ξ/∂δξ, T ← Exp(δξ)·T")),
-    preconditions=_PI.replace("of E", "of T").replace("E's rotation", "R"))
+    preconditions=_PI.replace("of E", "of T").replace("E's rotation", "R"),
+    domain=("R[0, 0] + R[1, 1] + R[2, 2] > 1 + 2*cos(3.1)",))
 
 _XI = Input("xi", "vector", (6,), "the tangent vector ξ = [ω; v] (rotation first)")
 _EXP_PRECONDITIONS = (
@@ -215,3 +222,15 @@ SE3_EXP_JACOBIANS_KERNEL = KernelSpec(
 
 KERNELS = ((SE3_LEFT_KERNEL, SE3_RIGHT_KERNEL, G2O_KERNEL) + APPROXIMATE_KERNELS
            + (SE3_LOG_KERNEL, SE3_EXP_KERNEL, SE3_EXP_JACOBIANS_KERNEL))
+
+
+def verify_sample(spec, inputs, rng):
+    """`slamjac verify`'s hook: the approximate kernels' Jacobians equal the exact ones only
+    at e = 0, so their samples take the measurement z_ij = x_i⁻¹·x_j (e = 0 to rounding);
+    the other kernels keep the generic samples."""
+    if spec.name not in {k.name for k in APPROXIMATE_KERNELS}:
+        return inputs
+    import numpy as np
+    R_iT = np.swapaxes(inputs["R_i"], -1, -2)
+    return dict(inputs, R_ij=R_iT @ inputs["R_j"],
+                t_ij=np.einsum("nij,nj->ni", R_iT, inputs["t_j"] - inputs["t_i"]))

@@ -34,6 +34,10 @@ _PRECONDITIONS = (
 )
 
 
+# Where `slamjac verify` samples: in front of the camera, Z' = (R·X + t)_z > 0.1.
+_DOMAIN = ("X_cam[2] > 0.1",)
+
+
 def reprojection_residual(R, t, X, p, intrinsics):
     """e = p − π_k(π_h(R·X + t)) (eq 33), with X_rot = R·X and X' = X_rot + t named."""
     X_rot = let("X_rot", R * X)
@@ -67,6 +71,7 @@ SO3xR3_LEFT_KERNEL = KernelSpec(
         _J_POINT,
     ),
     preconditions=_PRECONDITIONS,
+    domain=_DOMAIN,
 )
 
 SE3_LEFT_KERNEL = KernelSpec(
@@ -89,6 +94,7 @@ SE3_LEFT_KERNEL = KernelSpec(
         _J_POINT,
     ),
     preconditions=_PRECONDITIONS,
+    domain=_DOMAIN,
 )
 
 ROTVEC_KERNEL = KernelSpec(
@@ -115,6 +121,7 @@ ROTVEC_KERNEL = KernelSpec(
         "series below 1 rad); Z' > 0 as for the other reprojection kernels. The map w → Exp(w) "
         "is not injective beyond |w| = π; J_l(w) is singular at |w| = 2π."
     ),
+    domain=_DOMAIN,
 )
 
 KERNELS = (SO3xR3_LEFT_KERNEL, SE3_LEFT_KERNEL, ROTVEC_KERNEL)
