@@ -1,4 +1,4 @@
-"""Command line: slamjac generate | check | list | audit (see DESIGN.md, "Command line",
+"""Command line: slamjac generate | check | list | audit | verify (see DESIGN.md, "Command line",
 and docs/command-line.md).
 
 `list` and `audit` print an output folder's kernels.json and audit.json without deriving
@@ -223,7 +223,72 @@ def _parser() -> argparse.ArgumentParser:
         q.add_argument("--quiet", action="store_true", help="no progress on stderr (with --fresh)")
         _jobs_option(q, "with --fresh: derive")
         _no_cache_option(q)
+    v = sub.add_parser("verify", help="check the generated kernels of families numerically",
+                       description="Check generated kernels on random samples: every Jacobian against "
+                                   "finite differences on the manifold, batched against per-sample "
+                                   "calls, float32 against float64, and with --cpp the C++ headers "
+                                   "(compiled alone at -Werror, and against NumPy). Exit 1 on a failure.")
+    v.add_argument("--family", nargs="+", metavar="NAME",
+                   help="the families to verify (default: every family in the output folder)")
+    v.add_argument("--out", type=Path, default=None, metavar="DIR",
+                   help="the output folder generation wrote (default: generated/ of the slamjac "
+                        "repository the current folder is in; required elsewhere)")
+    v.add_argument("--cpp", action="store_true",
+                   help="also compile each C++ header alone and compare C++ with NumPy "
+                        "(needs a C++17 compiler, $CXX or g++ or clang++, and Eigen 3)")
+    v.add_argument("--samples", type=_samples, default=20, metavar="N",
+                   help="random samples per kernel (default 20)")
+    v.add_argument("--seed", type=_seed, default=0, metavar="N",
+                   help="seed of the samples (default 0; the same seed gives the same samples)")
     return p
+
+
+def _samples(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"invalid sample count {text!r} (a whole number ≥ 2)") from None
+    if value < 2:
+        raise argparse.ArgumentTypeError(f"invalid sample count {value} (a whole number ≥ 2)")
+    return value
+
+
+def _seed(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"invalid seed {text!r} (a whole number ≥ 0)") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"invalid seed {value} (a whole number ≥ 0)")
+    return value
+
+
+def _verify(args, progress) -> int:
+    """slamjac verify: the table of derive/verify/run.py, exit 1 if any check failed."""
+    from .verify import run
+    out = args.out if args.out is not None else default_output()
+    start = time.perf_counter()
+    try:
+        families = run.select_families(args.family, out)
+        results = []
+        for family in families:
+            results += run.verify_family(family, out, samples=args.samples, seed=args.seed, cpp=args.cpp)
+    except run.VerifyError as exc:
+        raise UsageError(str(exc)) from None
+    sys.stdout.write(run.render_table(results))
+    failed = [r.name for r in results if not r.ok]
+    skipped = sorted({r.checks.get("C++", "") for r in results} - {"ok", "-", ""})
+    for note in skipped:
+        if note.startswith("skipped"):
+            print(f"slamjac verify: C++ checks {note}", file=sys.stderr)
+    took = time.perf_counter() - start
+    if failed:
+        print(f"slamjac verify: {len(failed)} of {len(results)} kernels FAILED ({', '.join(failed)}) "
+              f"in {took:.1f} s")
+        return 1
+    print(f"slamjac verify: {len(results)} kernels of {', '.join(f.FAMILY for f in families)} passed "
+          f"in {took:.1f} s")
+    return 0
 
 
 def _template_location(exc: Exception) -> str:
@@ -267,6 +332,8 @@ def _run(args, progress) -> int:
             from .report import render_table
             sys.stdout.write(text if args.json else render_table(report))
         return 0
+    if args.command == "verify":
+        return _verify(args, progress)
     from . import pipeline               # SymPy, Jinja2, every family
     if args.command == "generate":
         out = args.out if args.out is not None else default_output()

@@ -317,7 +317,7 @@ def test_bare_slamjac_lists_the_subcommands():
     assert proc.returncode == 0, _describe(proc)
     assert proc.stderr == ""
     listed = [m.group(1) for m in re.finditer(r"^    (\S+)  +\S", proc.stdout, re.MULTILINE)]
-    assert listed == ["generate", "check", "list", "audit"], proc.stdout
+    assert listed == ["generate", "check", "list", "audit", "verify"], proc.stdout
     assert ".slamjac-output" in proc.stdout            # how an output folder is recognised
 
 

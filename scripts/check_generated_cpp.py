@@ -28,7 +28,11 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
-FLAGS = ["-std=c++17", "-fsyntax-only", "-Wall", "-Wextra", "-Wpedantic", "-Wconversion", "-Werror"]
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))   # derive/, for its C++ checks
+from derive.verify.cpp import FLAGS as STRICT, header_units, instantiation  # noqa: E402
+
+# The per-header units and the instantiation are `slamjac verify --cpp`'s (derive/verify/cpp.py).
+FLAGS = [STRICT[0], "-fsyntax-only", *STRICT[1:]]
 SCALARS = ("float", "double")
 
 
@@ -43,39 +47,13 @@ def eigen_include() -> str:
     return "/usr/include/eigen3"
 
 
-def _type(shape, kind: str, scalar: str) -> str:
-    if kind == "quaternion":
-        return f"Eigen::Quaternion<{scalar}>"
-    if not shape:
-        return scalar
-    rows, cols = (list(shape) + [1])[:2]
-    return f"Eigen::Matrix<{scalar}, {rows}, {cols}>"
-
-
-def instantiation(k: dict, scalar: str, tag: str) -> str:
-    """A function that calls kernel `k` twice (explicit and deduced scalar) with plain
-    arguments and every optional output requested: both instantiate its whole body."""
-    params = [f"const {_type(i['shape'], i['kind'], scalar)}& {i['name']}" for i in k["inputs"]]
-    optional = [o for o in k["outputs"] if not o["main"]]       # the main output is returned
-    params += [f"{_type(o['shape'], o['kind'], scalar)}* {o['name']}" for o in optional]
-    args = ", ".join([i["name"] for i in k["inputs"]] + [o["name"] for o in optional])
-    return (f"[[maybe_unused]] static void {tag}_{k['name']}_{scalar}({', '.join(params)}) {{\n"
-            f"  (void)slamjac::{k['name']}<{scalar}>({args});\n"
-            f"  (void)slamjac::{k['name']}({args});\n"
-            f"}}")
-
-
 def translation_units(kernels: list[dict]) -> dict[str, str]:
-    """{header: source} — the header included twice (#pragma once) and every kernel it
-    defines instantiated for each scalar type."""
-    units: dict[str, list[str]] = {}
-    for k in kernels:
-        lines = units.setdefault(k["cpp_header"], [f'#include "{k["cpp_header"]}"'] * 2)
-        for scalar in SCALARS:
-            lines.append(instantiation(k, scalar, "use"))
+    """{header: source} — each header included twice (#pragma once) and every kernel it
+    defines instantiated for each scalar type, plus the umbrella header with every kernel."""
+    units = header_units(kernels)
     umbrella = ['#include "slamjac/slamjac.h"'] + [instantiation(k, s, "all") for k in kernels for s in SCALARS]
-    units["slamjac/slamjac.h"] = umbrella
-    return {h: "\n".join(lines) + "\n" for h, lines in units.items()}
+    units["slamjac/slamjac.h"] = "\n".join(umbrella) + "\n"
+    return units
 
 
 def main(argv=None) -> int:
