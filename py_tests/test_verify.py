@@ -268,3 +268,19 @@ def test_cpp_checks_pass_and_catch_a_broken_header(capsys, tmp_path):
     rc, out, err = verify(capsys, "--family", "quaternion", "--out", str(broken), "--cpp")
     assert rc == 1, out + err
     assert "FAIL QuaternionRotatePoint C++: J_X: C++ differs from NumPy" in out
+
+
+@needs_cpp
+def test_cpp_header_that_needs_another_include_fails_alone(capsys, tmp_path):
+    # The driver includes <Eigen/Geometry> itself, so only the header compiled alone notices
+    # that the header no longer does.
+    broken = _copy_output(tmp_path)
+    shutil.copytree(GENERATED / "cpp", broken / "cpp")
+    header = broken / "cpp" / "include" / "slamjac" / "quaternion" / "quaternion_rotate_point.h"
+    text = header.read_text(encoding="utf-8")
+    assert text.count("#include <Eigen/Geometry>\n") == 1
+    header.write_text(text.replace("#include <Eigen/Geometry>\n", ""), encoding="utf-8")
+    rc, out, err = verify(capsys, "--family", "quaternion", "--out", str(broken), "--cpp")
+    assert rc == 1, out + err
+    assert ("FAIL QuaternionRotatePoint C++: header slamjac/quaternion/quaternion_rotate_point.h "
+            "does not compile alone") in out
