@@ -152,6 +152,8 @@ output folders:
 
 list and audit print the output folder's kernels.json and audit.json at once (--out
 DIR, else as above, else the copy that came with slamjac); --fresh derives instead.
+verify checks the kernels of an output folder (--out DIR, else as for generate) on random
+samples: Jacobians against finite differences, float32, and with --cpp the C++ headers.
 'slamjac' alone prints this help (exit 0). docs/command-line.md has the details."""
 
 

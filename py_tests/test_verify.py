@@ -284,3 +284,12 @@ def test_cpp_header_that_needs_another_include_fails_alone(capsys, tmp_path):
     assert rc == 1, out + err
     assert ("FAIL QuaternionRotatePoint C++: header slamjac/quaternion/quaternion_rotate_point.h "
             "does not compile alone") in out
+
+
+def test_cpp_without_a_compiler_is_skipped_and_said(capsys, monkeypatch):
+    monkeypatch.setattr(cpp, "find_compiler", lambda: None)
+    rc, out, err = verify(capsys, "--family", "quaternion", "--out", str(GENERATED), "--cpp")
+    assert rc == 0, out + err
+    assert out.splitlines()[1].split()[8] == "skip"
+    assert err.strip() == ("slamjac verify: C++ checks skipped: no C++ compiler found "
+                           "(set CXX, or install g++ or clang++)")
