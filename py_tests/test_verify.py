@@ -2,9 +2,10 @@
 one naming the kernel and the Jacobian, its samplers respect their kinds and domains, and bad
 arguments get one line and exit 2.
 
-The families run here are the cheap ones (reprojection, quaternion: ~1 s together); every
-family passes (measured: 200 samples × 3 seeds, worst error/tolerance 0.21), but the others
-add seconds each for nothing these tests need.
+The table is checked row by row on two cheap families (reprojection, quaternion), and every
+family of generated/ must pass at the default 20 samples (~3 s of CPU; measured with 200
+samples × seeds 0–2: worst error/tolerance 0.21). The C++ tests use the quaternion family
+(one header: two compiles).
 """
 
 from __future__ import annotations
@@ -48,6 +49,14 @@ def test_verify_passes_on_project_families(capsys):
         assert 0 < ratio <= 1.0 and r[5] == "20" and r[6:9] == ["ok", "ok", "-"] and r[9] == "pass", r
     assert "FAIL" not in out
     assert "4 kernels of reprojection, quaternion passed" in out
+
+
+def test_verify_passes_on_every_family(capsys):
+    # every family of the folder (no --family): ~3 s of CPU for all 24 kernels
+    rc, out, err = verify(capsys, "--out", str(GENERATED))
+    assert rc == 0, out + err
+    listed = {line.split()[0] for line in out.splitlines()[1:] if line and not line.startswith("slamjac")}
+    assert listed == {k["name"] for k in json.loads((GENERATED / "kernels.json").read_text(encoding="utf-8"))}
 
 
 def test_kernels_without_jacobians_are_listed(capsys):
