@@ -8,6 +8,9 @@ from __future__ import annotations
 
 import sympy as sp
 
+# docs/api.md: `from slamjac import camera`
+__all__ = ["pi_h", "pi_k", "project", "intrinsics_matrix", "unproject"]
+
 
 def pi_h(X_c) -> sp.Matrix:
     """π_h: camera-frame point [X', Y', Z'] → normalised image point [X'/Z', Y'/Z'].
@@ -30,7 +33,7 @@ def pi_k(p_tilde, intrinsics) -> sp.Matrix:
 
 
 def project(X_c, intrinsics) -> sp.Matrix:
-    """π = π_k ∘ π_h."""
+    """π = π_k ∘ π_h: camera-frame point X_c → pixel [u, v] for intrinsics [fx, fy, cx, cy]."""
     return pi_k(pi_h(X_c), intrinsics)
 
 

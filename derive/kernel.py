@@ -38,6 +38,14 @@ _NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
 
 @dataclass(frozen=True)
 class Input:
+    """One input of a kernel: `name` (an identifier, the residual function's parameter
+    name and the generated argument's), `kind` (one of KINDS: "vector", "rotation",
+    "intrinsics", "scalar", "quaternion" [w, x, y, z], "matrix"), `shape` ((n,) for a
+    vector, (3, 3) for a rotation, (4,) for intrinsics [fx, fy, cx, cy] or a quaternion,
+    () for a scalar, (rows, cols) for a matrix) and `doc` (one phrase for the generated
+    docs). The residual function receives it as a SymPy Matrix of symbols; a scalar is
+    a 1×1 Matrix: write s[0] to use it as a number."""
+
     name: str
     kind: str                 # one of KINDS; "quaternion": [w, x, y, z], Eigen::Quaternion in C++;
                               # "matrix": any rows×cols matrix (a Jacobian block, a weight)
@@ -64,6 +72,11 @@ OUTPUT_ROLES = ("residual", "value", "jacobian")
 
 @dataclass(frozen=True)
 class JacobianSpec:
+    """One Jacobian to generate: `name` (e.g. "J_pose"), the inputs `wrt` perturbed
+    together (their names, in tangent order), the Retraction that applies the
+    perturbation (its arity must equal len(wrt)) and a `doc` phrase. The result is
+    d residual(x ⊞ δ)/dδ at δ = 0, derived by SymPy, never typed in."""
+
     name: str                 # e.g. "J_pose"
     wrt: tuple[str, ...]      # the inputs perturbed together, in tangent order
     retraction: Retraction
@@ -72,18 +85,34 @@ class JacobianSpec:
 
 @dataclass(frozen=True)
 class KernelSpec:
+    """A kernel definition: the residual function over typed inputs and the Jacobians to
+    derive. `name` is the CamelCase C++ name (Python: snake_case, or `snake_name`),
+    `family` the family it belongs to (its module's FAMILY), `summary` one line,
+    `conventions` the signs, orderings and perturbations in a few sentences. `residual`
+    takes one keyword per input (a SymPy Matrix each) and returns a Matrix (a column
+    vector when there are Jacobians) or {residual_name: Matrix, other value: Matrix, …}.
+    `section` and `equations` cite the notes (the project's families); a kernel from
+    elsewhere leaves them empty and may give `references` (free text: a paper, a
+    document), shown in the generated docs instead. `residual_name` (default "r") names
+    the main output. The other fields have defaults (see their comments); `section`,
+    `equations` and `residual_name` are keyword-only."""
+
     name: str                 # CamelCase C++ name; Python uses snake_case of it
     family: str               # module name under derive/errors/
     summary: str              # one line: what it computes
     conventions: str          # perturbations, signs, orderings, in a few sentences
-    section: str              # notes section, e.g. "3.1"
-    equations: tuple[str, ...]
+    # notes section, e.g. "3.1", and its equations; "" and () for a kernel not in the notes
+    section: str = field(default="", kw_only=True)
+    equations: tuple[str, ...] = field(default=(), kw_only=True)
     inputs: tuple[Input, ...]
     residual: Callable[..., sp.Matrix]   # residual(**{input name: symbol matrix})
-    residual_name: str        # a residual function may also return {name: Matrix, …}: the
+    residual_name: str = field(default="r", kw_only=True)
+                              # a residual function may also return {name: Matrix, …}: the
                               # first entry (named residual_name) is the residual, the
                               # others extra values computed alongside (no Jacobians)
     jacobians: tuple[JacobianSpec, ...]
+    references: str = ""      # where the formula comes from, for a kernel not in the notes
+                              # (shown in the generated docs in place of the notes citation)
     preconditions: str = ""
     output_docs: tuple[tuple[str, str], ...] = ()   # (output name, what it is) for docs;
                                                    # default: "the residual" / "computed alongside"
@@ -136,7 +165,10 @@ _SCOPE: contextvars.ContextVar[_Scope | None] = contextvars.ContextVar("slamjac_
 
 
 def let(name: str, value) -> sp.Matrix:
-    """Name an intermediate quantity of a residual (see module doc)."""
+    """Name an intermediate quantity of a residual (X' = R·X + t, say): inside a derivation,
+    a Matrix of symbols of value's shape that stand for it (differentiated by the chain
+    rule, computed once by the generated code); outside one, `value` as a Matrix. Each
+    name may be used once per residual (SpecError otherwise)."""
     value = sp.Matrix(value)
     scope = _SCOPE.get()
     if scope is None:

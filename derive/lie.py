@@ -17,6 +17,19 @@ import sympy as sp
 
 from .series import series_function
 
+# The building blocks kernel definitions use (docs/api.md: `from slamjac import lie`).
+__all__ = [
+    "vector", "hat", "vee", "matrix_symbols", "vector_symbols",
+    "so3_exp", "so3_log", "so3_log_stable", "so3_left_jacobian", "so3_right_jacobian",
+    "so3_right_jacobian_from_half_angle", "so3_left_jacobian_inverse", "so3_right_jacobian_inverse",
+    "quat_multiply", "quat_conjugate", "quat_exp", "quat_small_angle", "quat_rotate",
+    "quat_to_rotation",
+    "se3_tangent", "se3_hat", "se3_matrix", "se3_compose", "se3_inverse", "se3_exp", "se3_log",
+    "se3_adjoint", "se3_ad", "se3_left_jacobian", "se3_right_jacobian", "se3_left_jacobian_inverse",
+    "se3_right_jacobian_inverse", "se3_right_tangent", "directional_derivative", "truncated_in_scale",
+    "LieGroup", "SE3",
+]
+
 # --- scalar coefficients, functions of s = θ² -----------------------------------
 # Threshold s < 1 (θ < 1 rad): the Taylor branch is used wherever the closed forms
 # lose digits to cancellation (their derivatives divide by high powers of θ).
@@ -67,6 +80,7 @@ ThetaOverSinOfU = series_function(
 
 
 def vector(values) -> sp.Matrix:
+    """A column matrix of `values` (any iterable of numbers or expressions)."""
     return sp.Matrix(list(values))
 
 
@@ -107,7 +121,7 @@ def so3_left_jacobian(w) -> sp.Matrix:
 
 
 def so3_right_jacobian(w) -> sp.Matrix:
-    """J_r(w) = J_l(−w)."""
+    """J_r(w) = J_l(−w): Exp(w + δ) ≈ Exp(w)·Exp(J_r(w)·δ)."""
     return so3_left_jacobian(-sp.Matrix(w))
 
 
@@ -152,6 +166,7 @@ def matrix_symbols(name: str, rows: int, cols: int) -> sp.Matrix:
 
 
 def vector_symbols(name: str, n: int) -> sp.Matrix:
+    """An n×1 column of real symbols name0, name1, …"""
     return sp.Matrix(n, 1, lambda i, _: sp.Symbol(f"{name}{i}", real=True))
 
 
@@ -177,6 +192,7 @@ def quat_multiply(q, r) -> sp.Matrix:
 
 
 def quat_conjugate(q) -> sp.Matrix:
+    """q* = [w, −x, −y, −z] (the inverse of a unit quaternion)."""
     w, x, y, z = list(q)
     return sp.Matrix([w, -x, -y, -z])
 
@@ -258,7 +274,7 @@ def se3_compose(a, b):
 
 
 def se3_inverse(a):
-    """(Rᵀ, −Rᵀt)."""
+    """The inverse pose of a = (R, t): (Rᵀ, −Rᵀt)."""
     R, t = sp.Matrix(a[0]), sp.Matrix(a[1])
     return R.T, -(R.T * t)
 
@@ -415,6 +431,7 @@ class LieGroup:
         return f"LieGroup({self.name})"
 
 
+# SE(3) as pairs (R, t), tangent ξ = [ω; v]: the group of a pose for group_element and let_log.
 SE3 = LieGroup(
     name="se3", dim=6, identity=lambda: (sp.eye(3), sp.zeros(3, 1)),
     compose=se3_compose, inverse=se3_inverse,

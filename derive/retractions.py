@@ -17,6 +17,12 @@ from . import lie
 
 @dataclass(frozen=True)
 class Retraction:
+    """How a Jacobian's perturbation δ ∈ R^dim is applied to the `arity` inputs it names:
+    apply(values, δ) returns the perturbed values, (x ⊞ δ). The Jacobian is
+    d r(x ⊞ δ)/dδ at δ = 0; `name` and `update` appear in kernels.json and the docs.
+    Use the predefined ones or euclidean/euclidean_stack; a custom one needs a stable
+    `name` and an `apply` that is the identity at δ = 0."""
+
     name: str                 # stable identifier used in list --json and docs
     dim: int                  # tangent dimension
     arity: int                # how many inputs it acts on jointly (R and t: 2)
@@ -34,6 +40,7 @@ EUCLIDEAN = {n: _euclidean(n) for n in range(1, 10)}
 
 
 def euclidean(n: int) -> Retraction:
+    """One n-vector input (or n-entry input) perturbed additively: x ← x + δ, δ ∈ Rⁿ."""
     return EUCLIDEAN[n] if n in EUCLIDEAN else _euclidean(n)
 
 

@@ -67,9 +67,8 @@ import functools
 
 import sympy as sp
 
-from .. import lie
-from ..kernel import Input, JacobianSpec, KernelSpec, adopt, derive, let
-from ..retractions import R3_QUAT_RIGHT, euclidean, euclidean_stack
+from .. import (R3_QUAT_RIGHT, Input, JacobianSpec, KernelSpec, adopt, derive, euclidean,
+                euclidean_stack, let, lie)
 
 _V3 = lambda name, doc: Input(name, "vector", (3,), doc)               # noqa: E731
 

@@ -20,9 +20,8 @@ from __future__ import annotations
 
 import sympy as sp
 
-from .. import lie
-from ..kernel import Input, JacobianSpec, KernelSpec, let
-from ..retractions import LINE_ORTHONORMAL, SE3_LEFT, SE3_RIGHT, euclidean
+from .. import (LINE_ORTHONORMAL, SE3_LEFT, SE3_RIGHT, Input, JacobianSpec, KernelSpec, camera,
+                euclidean, let, lie)
 
 FAMILY = "line"
 SECTION = "6"
@@ -45,8 +44,7 @@ _DEGENERATE = (
 
 def line_intrinsics(intrinsics) -> sp.Matrix:
     """K_L = det(K)·K⁻ᵀ = [[fy, 0, 0], [0, fx, 0], [−fy·cx, −fx·cy, fx·fy]] (eq 130)."""
-    from ..camera import intrinsics_matrix
-    K = intrinsics_matrix(intrinsics)
+    K = camera.intrinsics_matrix(intrinsics)
     return (K.det() * K.inv().T).applyfunc(sp.simplify)
 
 

@@ -16,9 +16,8 @@ from __future__ import annotations
 
 import sympy as sp
 
-from .. import camera
-from ..kernel import Input, JacobianSpec, KernelSpec, let, sampled_function
-from ..retractions import SE3_LEFT, euclidean
+from .. import (SE3_LEFT, Input, JacobianSpec, KernelSpec, camera, euclidean, let,
+                sampled_function)
 
 FAMILY = "photometric"
 SECTION = "4"

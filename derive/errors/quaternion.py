@@ -16,9 +16,8 @@ At q = identity, Exp(δθ) = [1, δθ/2] + O(|δθ|²), so J_v = 2·J_theta_left
 
 from __future__ import annotations
 
-from .. import lie
-from ..kernel import Input, JacobianSpec, KernelSpec
-from ..retractions import QUAT_LEFT, QUAT_RIGHT, QUAT_VECTOR_ADDITIVE, euclidean
+from .. import (QUAT_LEFT, QUAT_RIGHT, QUAT_VECTOR_ADDITIVE, Input, JacobianSpec, KernelSpec,
+                euclidean, lie)
 
 FAMILY = "quaternion"
 SECTION = "8.1"

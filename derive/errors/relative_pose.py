@@ -26,10 +26,8 @@ which is ill-conditioned near a rotation of π.
 
 from __future__ import annotations
 
-from .. import lie
-from ..chain_rule import group_element
-from ..kernel import Input, JacobianSpec, KernelSpec, let_element, let_log
-from ..retractions import SE3_LEFT, SE3_RIGHT
+from .. import (SE3_LEFT, SE3_RIGHT, Input, JacobianSpec, KernelSpec, group_element,
+                let_element, let_log, lie)
 
 FAMILY = "relative_pose"
 SECTION = "5"

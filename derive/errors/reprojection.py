@@ -13,9 +13,8 @@ Three kernels share the residual and differ only in how the pose is perturbed:
 
 from __future__ import annotations
 
-from .. import camera, lie
-from ..kernel import Input, JacobianSpec, KernelSpec, let
-from ..retractions import SE3_LEFT, SO3xR3_LEFT, euclidean, euclidean_stack
+from .. import (SE3_LEFT, Input, JacobianSpec, KernelSpec, SO3xR3_LEFT, camera, euclidean,
+                euclidean_stack, let, lie)
 
 FAMILY = "reprojection"
 SECTION = "3"
