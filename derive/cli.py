@@ -9,6 +9,7 @@ pipeline (SymPy, Jinja2) is imported only by the commands that need it.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import re
 import sys
@@ -174,6 +175,17 @@ def _jobs_option(parser, what: str) -> None:
                              f"most {MAX_DEFAULT_JOBS}; the output is the same for every N)")
 
 
+def _family_options(parser) -> None:
+    parser.add_argument("--family", action="append", metavar="FILE",
+                        help="a family file of your own (a .py file setting FAMILY and KERNELS, "
+                             "docs/first-error-term.md), or a project family's name; repeat for "
+                             "several. Only these families are generated, without the notes' "
+                             "audit; --out is then required")
+    parser.add_argument("--config", type=Path, default=None, metavar="FILE",
+                        help="read the families (and --out) from this slamjac.toml (default: "
+                             "./slamjac.toml when it exists and no --family is given)")
+
+
 def _no_cache_option(parser) -> None:
     parser.add_argument("--no-cache", action="store_true",
                         help="derive everything from scratch: neither read nor write the "
@@ -199,6 +211,7 @@ def _parser() -> argparse.ArgumentParser:
                         "__init__ then list their new entries next to the folder's others, and "
                         "the audit's files are left as they were")
     g.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    _family_options(g)
     _jobs_option(g, "derive and audit the families")
     _no_cache_option(g)
     c = sub.add_parser("check", help="compare an output folder with a fresh generation",
@@ -207,6 +220,7 @@ def _parser() -> argparse.ArgumentParser:
     c.add_argument("--out", type=Path, default=None,
                    help="folder to check (default: generated/ of the slamjac repository the "
                         "current folder is in; required elsewhere)")
+    _family_options(c)
     _jobs_option(c, "derive and audit the families")
     _no_cache_option(c)
     for name, text, json_text in (
@@ -267,25 +281,9 @@ def _run(args, progress) -> int:
             from .report import render_table
             sys.stdout.write(text if args.json else render_table(report))
         return 0
+    if args.command in ("generate", "check"):
+        return _generate_or_check(args, progress)
     from . import pipeline               # SymPy, Jinja2, every family
-    if args.command == "generate":
-        out = args.out if args.out is not None else default_output()
-        start = time.perf_counter()
-        files = pipeline.generate(out, args.only, progress, args.jobs, use_cache=not args.no_cache)
-        if progress:
-            progress.say(f"wrote {len(files)} files to {out} in {time.perf_counter() - start:.1f} s")
-        return 0
-    if args.command == "check":
-        out = args.out if args.out is not None else default_output()
-        stale = pipeline.check(out, jobs=args.jobs, use_cache=not args.no_cache)
-        if stale:
-            print(f"slamjac check: {len(stale)} file(s) out of date in {out} "
-                  f"(run 'slamjac generate'):")
-            for name in stale:
-                print(f"  {name}")
-            return 1
-        print(f"slamjac check: {out} is up to date")
-        return 0
     names = pipeline.select_families(None)
     if args.command == "list":            # --fresh
         pipeline.check_templates(names)
@@ -298,6 +296,55 @@ def _run(args, progress) -> int:
     text = audit_files[Path("audit.json")]
     from .report import render_table
     sys.stdout.write(text if args.json else render_table(json.loads(text)))
+    return 0
+
+
+def _user_families(args):
+    """(the families' modules or None, the output folder or None) a generate or check run
+    names: --family, else --config, else ./slamjac.toml when it exists; None: the
+    project's families."""
+    from . import families
+    names, out = args.family, args.out
+    config = args.config
+    if config is None and not names and (Path.cwd() / families.CONFIG_NAME).is_file():
+        config = Path(families.CONFIG_NAME)
+    if config is not None and not names:
+        if not config.is_file():
+            raise UsageError(f"--config {config}: no such file")
+        names, configured = families.read_config(config)
+        out = out if out is not None else configured
+    if not names:
+        return None, out
+    if out is None:
+        raise UsageError("--family given without --out (or an 'out' in slamjac.toml): say where "
+                         "the kernels go")
+    return families.load_all(names), out
+
+
+def _generate_or_check(args, progress) -> int:
+    from . import families
+    modules, out = _user_families(args)
+    if modules is not None and getattr(args, "only", None):
+        raise UsageError("--only selects among the project's families; with --family, name only "
+                         "the files you want")
+    from . import pipeline               # SymPy, Jinja2, every family
+    with families.use(modules) if modules is not None else contextlib.nullcontext():
+        if args.command == "generate":
+            out = out if out is not None else default_output()
+            start = time.perf_counter()
+            files = pipeline.generate(out, args.only, progress, args.jobs, use_cache=not args.no_cache)
+            if progress:
+                progress.say(f"wrote {len(files)} files to {out} in {time.perf_counter() - start:.1f} s")
+            return 0
+        out = out if out is not None else default_output()
+        stale = pipeline.check(out, jobs=args.jobs, use_cache=not args.no_cache)
+    if stale:
+        print(f"slamjac check: {len(stale)} file(s) out of date in {out} "
+              f"(run 'slamjac generate'):")
+        for name in stale:
+            print(f"  {name}")
+        return 1
+    print(f"slamjac check: {out} is up to date")
     return 0
 
 

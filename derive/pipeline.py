@@ -35,8 +35,9 @@ from . import output, provenance
 from .codegen.opcount import count_for
 from .codegen.render import (CORE_TEMPLATES, kernel_context, render_cpp_header, render_extra,
                              render_python_init, render_python_module, render_umbrella, template_dir)
-from .errors import families
+from .errors import families, selected
 from .output import MARKER, PipelineError, PreviousOutput, marker_text
+from .spec import SpecError
 from .strategy import cheapest
 
 CPP_ROOT = Path("cpp/include")
@@ -97,7 +98,16 @@ def _did_you_mean(name: str, fams: dict) -> str:
 def build_family(name: str) -> FamilyResult:
     """Derive every kernel of family `name` by its cheapest strategy (strategy.cheapest)."""
     start = time.perf_counter()
-    irs = [cheapest(spec) for spec in families()[name].KERNELS]
+    module = families()[name]
+    irs = []
+    for spec in module.KERNELS:
+        try:
+            irs.append(cheapest(spec))
+        except Exception as exc:
+            if not selected() or isinstance(exc, SpecError) and str(exc).startswith(module.__file__):
+                raise
+            # a user's family (derive/families.py checked it): one line naming its file
+            raise SpecError(f"{module.__file__}: kernel {spec.name}: {exc}") from None
     return FamilyResult(name, irs, time.perf_counter() - start)
 
 
@@ -145,6 +155,10 @@ def _audit_files(parts: list) -> dict:
 
 
 def audited_families() -> list[str]:
+    """The families whose notes formulas a full run audits: none in a run of the user's
+    own families (derive/families.py)."""
+    if selected():
+        return []
     from .notes import families as notes_families
     return list(notes_families())
 
@@ -300,7 +314,7 @@ def build_outputs(names: list[str], with_audit: bool, jobs: int | None = None, p
     work = job_list(names, with_audit)
     tick = progress.step if hasattr(progress, "step") else None
     results: dict = {}
-    cache = _open_cache(use_cache)
+    cache = _open_cache(use_cache and not selected())   # a user's family: not cached
     keys = {job: _key(job, with_audit) for job in work} if cache else {}
 
     def report(job, result, cached=False):
@@ -447,15 +461,17 @@ def generate(out: Path, only: list[str] | None = None, progress=None, jobs: int 
     the selected families' files and merges their entries into the index files, keeping
     the audit's files as they were. use_cache=False: derive every job afresh."""
     output.check_writable(out)
-    selected = select_families(only)
-    everything = selected == list(families())
-    check_templates(selected)
+    chosen = select_families(only)
+    everything = chosen == list(families())
+    check_templates(chosen)
     previous = output.previous_output(out, partial=not everything)
     with output.staging(out) as staging:      # made first: an unwritable place fails now
-        outputs, audit_files = build_outputs(selected, everything, jobs, progress, use_cache)
+        # a run of the user's own families (derive/families.py) has no notes to audit
+        outputs, audit_files = build_outputs(chosen, everything and not selected(), jobs, progress,
+                                             use_cache)
         # a partial run merges its families into the folder's index files; the audit's
         # files (audit_files is empty) are kept as they were
-        files = render_files([outputs[name] for name in selected], audit_files,
+        files = render_files([outputs[name] for name in chosen], audit_files,
                              previous=None if everything else previous)
         output.install(out, staging, files, previous, partial=not everything)
     if progress and not everything:
@@ -476,5 +492,5 @@ def check(out: Path, progress=None, jobs: int | None = None, use_cache: bool = T
         raise PipelineError(f"nothing to check: {out} is not a folder (run 'slamjac generate')")
     names = list(families())
     check_templates(names)
-    outputs, audit_files = build_outputs(names, True, jobs, progress, use_cache)
+    outputs, audit_files = build_outputs(names, not selected(), jobs, progress, use_cache)
     return output.check(out, render_files([outputs[n] for n in names], audit_files))

@@ -8,6 +8,7 @@ the templates own everything around them (doc comments, signatures, includes, la
 from __future__ import annotations
 
 import os
+import re
 from pathlib import Path
 
 import jinja2
@@ -93,13 +94,15 @@ def kernel_context(ir: KernelIR) -> dict:
             "kind": output_kinds.get(o.name, "array"), "doc": o.doc,
             "cpp_type": _cpp_type(shape, output_kinds.get(o.name, "vector")),
             "py_shape": "(..., " + ", ".join(str(s) for s in shape) + ")",
-            "wrt": list(o.wrt), "retraction": o.retraction, "tangent_update": o.tangent_update,
+            "wrt": list(o.wrt), "retraction": o.retraction,
+            "tangent_update": o.tangent_update if spec.section else without_notes(o.tangent_update),
             "has_zeros": any(_is_zero(e) for _, e in _entries(o)),
         })
     return {
         "family": spec.family, "cpp_name": spec.name, "python_name": spec.python_name,
         "summary": spec.summary, "conventions": spec.conventions, "section": spec.section,
         "equations": list(spec.equations), "preconditions": spec.preconditions,
+        "cpp_citation": citation(spec, "cpp"), "py_citation": citation(spec, "python"),
         "non_finite": NON_FINITE + (ROTATION_DRIFT if any(i.kind == "rotation" for i in spec.inputs) else ""),
         "op_count": ir.op_count, "inputs": inputs, "outputs": outputs,
         "residual": next(o for o in outputs if o["main"]),
@@ -112,6 +115,33 @@ def kernel_context(ir: KernelIR) -> dict:
         "cpp_header": f"slamjac/{spec.family}/{spec.python_name}.h",
         "python_module": f"slamjac_kernels.{spec.family}",
     }
+
+
+def citation(spec, lang: str) -> str:
+    """Where a kernel's formula comes from, as its generated docs say it right after the
+    summary (C++, "; notes §3.1, eqs (33), (43)") or before the op count (Python, "Notes
+    §3.1, eqs 33, 43. ", or "References: ….\n    "): the notes' section and equations when it has a section, else its
+    `references` text, else nothing (a kernel from outside the notes cites no notes)."""
+    if spec.section:
+        if lang == "cpp":
+            eqs = ", ".join(f"({e})" for e in spec.equations)
+            return f"; notes §{spec.section}" + (f", eqs {eqs}" if eqs else "")
+        eqs = ", ".join(spec.equations)
+        return f"Notes §{spec.section}" + (f", eqs {eqs}" if eqs else "") + ". "
+    if spec.references:
+        text = spec.references.strip().rstrip(".")
+        # Python: a line of its own (the docstring's next line starts "Op count")
+        return f"; references: {text}" if lang == "cpp" else f"References: {text}.\n    "
+    return ""
+
+
+def without_notes(text: str) -> str:
+    """A retraction's update text without its citations of the notes (" (notes eq 77)",
+    ", notes eq 43", "the notes' small-angle δq, eq 172"), for a kernel that is not in the
+    notes: its docs cite nothing it does not come from."""
+    text = re.sub(r"\s*\(notes eqs? [0-9][0-9, ]*\)", "", text)
+    text = re.sub(r",\s*notes eqs? [0-9][0-9, ]*(?=\))", "", text)
+    return re.sub(r"the notes' ([^,()]*), eqs? [0-9]+", r"the \1", text)
 
 
 def wrap(text: str, width: int = 88, prefix: str = "") -> list[str]:

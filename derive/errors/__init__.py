@@ -21,6 +21,20 @@ def discover(package_name: str, package_path) -> dict:
     return {m.FAMILY: m for m in modules}
 
 
+# The families of a run that names its own (generate --family: derive.families.use), or
+# None: the project's.
+_SELECTED: dict | None = None
+
+
 def families():
-    """{family name: module}, in the notes' order."""
+    """{family name: module}: the project's, in the notes' order, or those a run named
+    (derive.families.use), in the order named."""
+    if _SELECTED is not None:
+        return dict(_SELECTED)
     return discover(__name__, __path__)
+
+
+def selected() -> bool:
+    """Whether the run's families were named by the user (derive.families.use): such a run
+    has no notes audit and does not use the derivation cache."""
+    return _SELECTED is not None
