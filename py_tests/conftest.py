@@ -13,9 +13,16 @@ Several tests need one full `generate` (the `full_generation` fixture); with
 
 from __future__ import annotations
 
+import importlib
 import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
 
 import pytest
+
+_REPO = Path(__file__).resolve().parents[1]
 
 
 @pytest.fixture(scope="session", autouse=True)
@@ -129,3 +136,53 @@ def pytest_xdist_make_scheduler(config, log):
             return super()._split_scope(nodeid)
 
     return FamilyScheduling(config, log)
+
+
+# --- the wheel and a venv with it (test_packaging.py, test_own_error_terms.py) ----------
+# Session-wide: building the wheel and the venv takes a while, and both test files use
+# the same ones.
+
+@pytest.fixture(scope="session")
+def wheel(tmp_path_factory) -> Path:
+    """The wheel of a copy of the repository (the top-level files, derive/, templates/ and
+    generated/; the copy keeps pip's build files out of this checkout), built offline:
+    --no-build-isolation and --no-index use the installed setuptools, without the network."""
+    root = tmp_path_factory.mktemp("wheel")
+    source = root / "source"
+    ignore = shutil.ignore_patterns("__pycache__", "*.egg-info", "build*", ".git", "out")
+    source.mkdir()
+    for path in _REPO.iterdir():
+        if path.is_file():
+            shutil.copy(path, source)
+    for name in ("derive", "templates", "generated"):
+        shutil.copytree(_REPO / name, source / name, ignore=ignore)
+    result = subprocess.run([sys.executable, "-m", "pip", "wheel", "--quiet", "--no-deps",
+                             "--no-build-isolation", "--no-index", "--disable-pip-version-check",
+                             "--wheel-dir", str(root / "dist"), str(source)],
+                            capture_output=True, text=True, timeout=1200)
+    assert result.returncode == 0, f"building the wheel failed:\n{result.stdout}\n{result.stderr}"
+    (built,) = (root / "dist").glob("slamjac-*.whl")
+    return built
+
+
+GENERATOR_NEEDS = ("sympy", "mpmath", "jinja2", "markupsafe", "numpy")
+
+
+@pytest.fixture(scope="session")
+def venv(wheel, tmp_path_factory) -> Path:
+    """A fresh venv with the wheel installed (offline: pip of this interpreter installs into
+    it). Its dependencies are this environment's, put on its path by a .pth file that names
+    the folders holding them (a plain path: no .pth file of theirs runs, so an editable
+    install of this checkout is not seen)."""
+    venv = tmp_path_factory.mktemp("venv") / "venv"
+    subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(venv)], check=True, timeout=1200)
+    python = venv / "bin" / "python"
+    site = Path(subprocess.run([str(python), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
+                               capture_output=True, text=True, check=True, timeout=60).stdout.strip())
+    needs = sorted({str(Path(importlib.import_module(m).__file__).resolve().parents[1]) for m in GENERATOR_NEEDS})
+    (site / "generator_needs.pth").write_text("\n".join(needs) + "\n", encoding="utf-8")
+    result = subprocess.run([sys.executable, "-m", "pip", "--python", str(python), "install", "--quiet",
+                             "--no-deps", "--no-index", "--disable-pip-version-check", str(wheel)],
+                            capture_output=True, text=True, timeout=1200)
+    assert result.returncode == 0, f"installing the wheel into a venv failed:\n{result.stdout}\n{result.stderr}"
+    return venv

@@ -279,27 +279,7 @@ def test_vendored_header_and_module_compile_run_and_agree(meta, vendored_cpp, tm
 
 # --- the wheel --------------------------------------------------------------------------
 
-@pytest.fixture(scope="module")
-def wheel(tmp_path_factory) -> Path:
-    """The wheel of a copy of the repository (the top-level files, derive/, templates/ and
-    generated/; the copy keeps pip's build files out of this checkout), built offline:
-    --no-build-isolation and --no-index use the installed setuptools, without the network."""
-    root = tmp_path_factory.mktemp("wheel")
-    source = root / "source"
-    ignore = shutil.ignore_patterns("__pycache__", "*.egg-info", "build*", ".git", "out")
-    source.mkdir()
-    for path in REPO.iterdir():
-        if path.is_file():
-            shutil.copy(path, source)
-    for name in ("derive", "templates", "generated"):
-        shutil.copytree(REPO / name, source / name, ignore=ignore)
-    result = subprocess.run([sys.executable, "-m", "pip", "wheel", "--quiet", "--no-deps",
-                             "--no-build-isolation", "--no-index", "--disable-pip-version-check",
-                             "--wheel-dir", str(root / "dist"), str(source)],
-                            capture_output=True, text=True, timeout=1200)
-    assert result.returncode == 0, f"building the wheel failed:\n{result.stdout}\n{result.stderr}"
-    (built,) = (root / "dist").glob("slamjac-*.whl")
-    return built
+# the `wheel` and `venv` fixtures are session-wide: py_tests/conftest.py
 
 
 def test_the_wheel_holds_the_generator_and_what_it_reads(wheel):
@@ -372,29 +352,6 @@ def test_pip_installed_kernels_run_without_sympy_or_jinja2(pip_target, tmp_path)
 
 
 # --- the installed generator -------------------------------------------------------------
-
-GENERATOR_NEEDS = ("sympy", "mpmath", "jinja2", "markupsafe", "numpy")
-
-
-@pytest.fixture(scope="module")
-def venv(wheel, tmp_path_factory) -> Path:
-    """A fresh venv with the wheel installed (offline: pip of this interpreter installs into
-    it). Its dependencies are this environment's, put on its path by a .pth file that names
-    the folders holding them (a plain path: no .pth file of theirs runs, so an editable
-    install of this checkout is not seen)."""
-    venv = tmp_path_factory.mktemp("venv") / "venv"
-    subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(venv)], check=True, timeout=1200)
-    python = venv / "bin" / "python"
-    site = Path(subprocess.run([str(python), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
-                               capture_output=True, text=True, check=True, timeout=60).stdout.strip())
-    needs = sorted({str(Path(importlib.import_module(m).__file__).resolve().parents[1]) for m in GENERATOR_NEEDS})
-    (site / "generator_needs.pth").write_text("\n".join(needs) + "\n", encoding="utf-8")
-    result = subprocess.run([sys.executable, "-m", "pip", "--python", str(python), "install", "--quiet",
-                             "--no-deps", "--no-index", "--disable-pip-version-check", str(wheel)],
-                            capture_output=True, text=True, timeout=1200)
-    assert result.returncode == 0, f"installing the wheel into a venv failed:\n{result.stdout}\n{result.stderr}"
-    return venv
-
 
 def _installed(venv: Path, cwd: Path, *args, timeout=600, **env):
     """The venv's `slamjac` script, run in `cwd` with no PYTHONPATH (nothing of this checkout)."""
