@@ -165,3 +165,18 @@ def test_family_needs_out_and_a_real_file(tmp_path):
                     ["missing.py", "no such file"])
     (tmp_path / "slamjac.toml").write_text('families = ["toy.py"]\ncolour = "red"\n', encoding="utf-8")
     _one_line_error(slamjac("generate", cwd=tmp_path), ["slamjac.toml", "'colour'"])
+
+
+def test_load_names_a_project_family_or_a_file(tmp_path):
+    from derive import errors, families
+    from derive.spec import SpecError
+    assert families.load("quaternion") is errors.families()["quaternion"]
+    with pytest.raises(SpecError, match="not a project family"):
+        families.load("quaternions")
+    (tmp_path / "toy.py").write_text(family_text(), encoding="utf-8")
+    module = families.load(tmp_path / "toy.py")
+    assert module.FAMILY == "toy" and [k.name for k in module.KERNELS] == ["ToyError"]
+    assert module.KERNELS[0].references == "a toy scaling factor"      # the file's REFERENCES
+    with families.use({"toy": module}):
+        assert list(errors.families()) == ["toy"] and errors.selected()
+    assert not errors.selected() and "toy" not in errors.families()
