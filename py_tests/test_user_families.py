@@ -50,8 +50,8 @@ def family_text(family="toy", name="ToyError", section="", **replace) -> str:
     return textwrap.dedent(text)
 
 
-def slamjac(*args, cwd: Path) -> subprocess.CompletedProcess:
-    env = dict(os.environ, PYTHONPATH=str(REPO))
+def slamjac(*args, cwd: Path, **extra) -> subprocess.CompletedProcess:
+    env = dict(os.environ, PYTHONPATH=str(REPO), **extra)
     return subprocess.run([sys.executable, "-m", "derive", *map(str, args)], cwd=cwd, env=env,
                           capture_output=True, text=True, timeout=600)
 
@@ -62,7 +62,8 @@ def _files(folder: Path) -> dict[str, bytes]:
 
 def test_a_user_family_is_generated_alone_and_checked(tmp_path):
     (tmp_path / "toy.py").write_text(family_text(), encoding="utf-8")
-    proc = slamjac("generate", "--family", "toy.py", "--out", "out", "--quiet", cwd=tmp_path)
+    proc = slamjac("generate", "--family", "toy.py", "--out", "out", "--quiet", cwd=tmp_path,
+                   PYTHONHASHSEED="1")
     assert proc.returncode == 0, proc.stderr
     files = _files(tmp_path / "out")
     assert set(files) == {".slamjac-output", "kernels.json", "cpp/include/slamjac/slamjac.h",
@@ -75,8 +76,9 @@ def test_a_user_family_is_generated_alone_and_checked(tmp_path):
         assert "eferences: a toy scaling factor" in text
     assert "// Scaled difference r = a·x − y; references: a toy scaling factor\n" in header
     assert "a (scalar): the scale" in header
-    # deterministic: again, and from a slamjac.toml, byte for byte
-    again = slamjac("generate", "--family", "toy.py", "--out", "again", "--quiet", "-j", "2", cwd=tmp_path)
+    # deterministic: again (another hash seed, -j 2), and from a slamjac.toml, byte for byte
+    again = slamjac("generate", "--family", "toy.py", "--out", "again", "--quiet", "-j", "2", cwd=tmp_path,
+                    PYTHONHASHSEED="2")
     assert again.returncode == 0, again.stderr
     (tmp_path / "slamjac.toml").write_text('families = ["toy.py"]\nout = "configured"\n', encoding="utf-8")
     configured = slamjac("generate", "--quiet", cwd=tmp_path)
