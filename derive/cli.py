@@ -9,6 +9,7 @@ pipeline (SymPy, Jinja2) is imported only by the commands that need it.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import re
 import sys
@@ -176,6 +177,17 @@ def _jobs_option(parser, what: str) -> None:
                              f"most {MAX_DEFAULT_JOBS}; the output is the same for every N)")
 
 
+def _family_options(parser) -> None:
+    parser.add_argument("--family", action="append", metavar="FILE",
+                        help="a family file of your own (a .py file setting FAMILY and KERNELS, "
+                             "docs/first-error-term.md), or a project family's name; repeat for "
+                             "several. Only these families are generated, without the notes' "
+                             "audit; --out is then required")
+    parser.add_argument("--config", type=Path, default=None, metavar="FILE",
+                        help="read the families (and --out) from this slamjac.toml (default: "
+                             "./slamjac.toml when it exists and no --family is given)")
+
+
 def _no_cache_option(parser) -> None:
     parser.add_argument("--no-cache", action="store_true",
                         help="derive everything from scratch: neither read nor write the "
@@ -201,6 +213,7 @@ def _parser() -> argparse.ArgumentParser:
                         "__init__ then list their new entries next to the folder's others, and "
                         "the audit's files are left as they were")
     g.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    _family_options(g)
     _jobs_option(g, "derive and audit the families")
     _no_cache_option(g)
     c = sub.add_parser("check", help="compare an output folder with a fresh generation",
@@ -209,6 +222,7 @@ def _parser() -> argparse.ArgumentParser:
     c.add_argument("--out", type=Path, default=None,
                    help="folder to check (default: generated/ of the slamjac repository the "
                         "current folder is in; required elsewhere)")
+    _family_options(c)
     _jobs_option(c, "derive and audit the families")
     _no_cache_option(c)
     for name, text, json_text in (
@@ -230,8 +244,13 @@ def _parser() -> argparse.ArgumentParser:
                                    "finite differences on the manifold, batched against per-sample "
                                    "calls, float32 against float64, and with --cpp the C++ headers "
                                    "(compiled alone at -Werror, and against NumPy). Exit 1 on a failure.")
-    v.add_argument("--family", nargs="+", metavar="NAME",
-                   help="the families to verify (default: every family in the output folder)")
+    v.add_argument("--family", action="extend", nargs="+", metavar="NAME_OR_FILE",
+                   help="the families to verify: a project family's name or a family file of "
+                        "your own, as generate took it (default: the families of --config or "
+                        "./slamjac.toml, else every project family in the output folder)")
+    v.add_argument("--config", type=Path, default=None, metavar="FILE",
+                   help="read the families (and --out) from this slamjac.toml (default: "
+                        "./slamjac.toml when it exists and no --family is given)")
     v.add_argument("--out", type=Path, default=None, metavar="DIR",
                    help="the output folder generation wrote (default: generated/ of the slamjac "
                         "repository the current folder is in; required elsewhere)")
@@ -268,10 +287,11 @@ def _seed(text: str) -> int:
 def _verify(args, progress) -> int:
     """slamjac verify: the table of derive/verify/run.py, exit 1 if any check failed."""
     from .verify import run
-    out = args.out if args.out is not None else default_output()
+    modules, out = _user_families(args, out_required=False)
+    out = out if out is not None else default_output()
     start = time.perf_counter()
     try:
-        families = run.select_families(args.family, out)
+        families = list(modules.values()) if modules is not None else run.select_families(None, out)
         results = []
         for family in families:
             results += run.verify_family(family, out, samples=args.samples, seed=args.seed, cpp=args.cpp)
@@ -288,7 +308,8 @@ def _verify(args, progress) -> int:
         print(f"slamjac verify: {len(failed)} of {len(results)} kernels FAILED ({', '.join(failed)}) "
               f"in {took:.1f} s")
         return 1
-    print(f"slamjac verify: {len(results)} kernels of {', '.join(f.FAMILY for f in families)} passed "
+    print(f"slamjac verify: {len(results)} kernel{'' if len(results) == 1 else 's'} of "
+          f"{', '.join(f.FAMILY for f in families)} passed "
           f"in {took:.1f} s")
     return 0
 
@@ -336,25 +357,9 @@ def _run(args, progress) -> int:
         return 0
     if args.command == "verify":
         return _verify(args, progress)
+    if args.command in ("generate", "check"):
+        return _generate_or_check(args, progress)
     from . import pipeline               # SymPy, Jinja2, every family
-    if args.command == "generate":
-        out = args.out if args.out is not None else default_output()
-        start = time.perf_counter()
-        files = pipeline.generate(out, args.only, progress, args.jobs, use_cache=not args.no_cache)
-        if progress:
-            progress.say(f"wrote {len(files)} files to {out} in {time.perf_counter() - start:.1f} s")
-        return 0
-    if args.command == "check":
-        out = args.out if args.out is not None else default_output()
-        stale = pipeline.check(out, jobs=args.jobs, use_cache=not args.no_cache)
-        if stale:
-            print(f"slamjac check: {len(stale)} file(s) out of date in {out} "
-                  f"(run 'slamjac generate'):")
-            for name in stale:
-                print(f"  {name}")
-            return 1
-        print(f"slamjac check: {out} is up to date")
-        return 0
     names = pipeline.select_families(None)
     if args.command == "list":            # --fresh
         pipeline.check_templates(names)
@@ -367,6 +372,55 @@ def _run(args, progress) -> int:
     text = audit_files[Path("audit.json")]
     from .report import render_table
     sys.stdout.write(text if args.json else render_table(json.loads(text)))
+    return 0
+
+
+def _user_families(args, out_required: bool = True):
+    """(the families' modules or None, the output folder or None) a generate, check or
+    verify run names: --family, else --config, else ./slamjac.toml when it exists; None:
+    the project's families. out_required: --family without an output folder is an error."""
+    from . import families
+    names, out = args.family, args.out
+    config = args.config
+    if config is None and not names and (Path.cwd() / families.CONFIG_NAME).is_file():
+        config = Path(families.CONFIG_NAME)
+    if config is not None and not names:
+        if not config.is_file():
+            raise UsageError(f"--config {config}: no such file")
+        names, configured = families.read_config(config)
+        out = out if out is not None else configured
+    if not names:
+        return None, out
+    if out is None and out_required:
+        raise UsageError("--family given without --out (or an 'out' in slamjac.toml): say where "
+                         "the kernels go")
+    return families.load_all(names), out
+
+
+def _generate_or_check(args, progress) -> int:
+    from . import families
+    modules, out = _user_families(args)
+    if modules is not None and getattr(args, "only", None):
+        raise UsageError("--only selects among the project's families; with --family, name only "
+                         "the files you want")
+    from . import pipeline               # SymPy, Jinja2, every family
+    with families.use(modules) if modules is not None else contextlib.nullcontext():
+        if args.command == "generate":
+            out = out if out is not None else default_output()
+            start = time.perf_counter()
+            files = pipeline.generate(out, args.only, progress, args.jobs, use_cache=not args.no_cache)
+            if progress:
+                progress.say(f"wrote {len(files)} files to {out} in {time.perf_counter() - start:.1f} s")
+            return 0
+        out = out if out is not None else default_output()
+        stale = pipeline.check(out, jobs=args.jobs, use_cache=not args.no_cache)
+    if stale:
+        print(f"slamjac check: {len(stale)} file(s) out of date in {out} "
+              f"(run 'slamjac generate'):")
+        for name in stale:
+            print(f"  {name}")
+        return 1
+    print(f"slamjac check: {out} is up to date")
     return 0
 
 
