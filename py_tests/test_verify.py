@@ -238,7 +238,7 @@ def test_unmet_domain_is_a_verify_error():
 
 # --- bad arguments: one line, exit 2 ------------------------------------------------------
 @pytest.mark.parametrize("args,message", [
-    (["--family", "nosuch"], "unknown family 'nosuch'"),
+    (["--family", "nosuch"], "--family nosuch: not a project family"),
     (["--samples", "1"], "invalid sample count 1"),
     (["--samples", "many"], "invalid sample count 'many'"),
     (["--seed", "-3"], "invalid seed"),
