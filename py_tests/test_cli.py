@@ -181,7 +181,8 @@ def test_list_json(two_generations):
                     "inputs", "outputs", "op_count", "equations"):
             assert key in k, f"{k.get('name')}: no {key!r}"
         assert isinstance(k["op_count"], int) and k["op_count"] > 0
-        assert k["equations"] and all(isinstance(e, str) for e in k["equations"])
+        # a kernel cites the notes' equations, or no section at all (a family the notes lack)
+        assert (k["equations"] or not k["section"]) and all(isinstance(e, str) for e in k["equations"])
         assert k["cpp_header"].endswith(".h") and k["cpp_header"].startswith(f"slamjac/{k['family']}/")
         for inp in k["inputs"]:
             assert {"name", "kind", "shape", "retraction"} <= set(inp), inp
