@@ -1,10 +1,11 @@
 # Worked Ceres solvers (Debian: libceres-dev): bundle adjustment with the generated
-# reprojection kernel, a pose graph with the generated relative pose kernel. Each
-# executable solves its problem with the analytic (generated) Jacobians and with numeric
-# differentiation, checks both and exits non-zero on failure; ctest runs them.
+# reprojection kernel, a pose graph with the generated relative pose kernel (each solved
+# with the analytic (generated) Jacobians and with numeric differentiation), and a VIO
+# window with the generated IMU and VIO projection kernels. Each checks its result and
+# exits non-zero on failure; ctest runs them.
 find_package(Ceres 2.1 REQUIRED)   # ceres::Manifold appeared in 2.1
 
-foreach(example bundle_adjustment pose_graph)
+foreach(example bundle_adjustment pose_graph vio_window)
   set(target "slamjac_example_ceres_${example}")
   add_executable(${target} "${example}.cpp")
   target_link_libraries(${target} PRIVATE slamjac::kernels Ceres::ceres)
