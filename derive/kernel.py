@@ -92,7 +92,9 @@ class KernelSpec:
                               # [w, x, y, z] returned as Eigen::Quaternion in C++ (Python: (…, 4))
     tangents: str = "cheapest"  # derivation strategy (derive()'s named_tangents): "named",
                               # "plain", or "cheapest" (the generator tries both); a family
-                              # whose kernels are slow to derive fixes the one it measured
+                              # whose kernels are slow to derive fixes the one it measured;
+                              # "reverse:<name>": reverse mode from the let() named <name> on
+                              # (derive()'s reverse_from; plain and named, the cheaper kept)
     main_role: str = "residual"  # what the main output (residual_name) is: "residual", an
                               # error term, zero when the measurement is met; or "value", the
                               # result of a map (Exp, Log, a warp, a transform, a step).
@@ -202,9 +204,10 @@ class DerivedKernel:
 def _validate(spec: KernelSpec) -> None:
     if not _NAME.match(spec.name):
         raise SpecError(f"kernel name {spec.name!r} is not an identifier")
-    if spec.tangents not in ("cheapest", "named", "plain"):
-        raise SpecError(f"kernel {spec.name}: tangents must be 'cheapest', 'named' or 'plain', "
-                        f"got {spec.tangents!r}")
+    if spec.tangents not in ("cheapest", "named", "plain") and not (
+            spec.tangents.startswith("reverse:") and _NAME.match(spec.tangents[len("reverse:"):])):
+        raise SpecError(f"kernel {spec.name}: tangents must be 'cheapest', 'named', 'plain' or "
+                        f"'reverse:<a let name>', got {spec.tangents!r}")
     seen = set()
     for inp in spec.inputs:
         if not _NAME.match(inp.name) or inp.name in seen:

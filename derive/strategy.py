@@ -10,7 +10,8 @@ but the spec.
 from __future__ import annotations
 
 from .codegen import ir as ir_mod
-from .kernel import KernelSpec, derive
+from .kernel import KernelSpec, derive, evaluate_residual
+from .spec import SpecError
 
 BASIC_RECHECKS = 3        # large kernels: rebuild only this many best fast candidates
 SMALL_KERNEL_OPS = 300    # a kernel whose best fast build has at most this many ops is small
@@ -38,9 +39,26 @@ def strategies(spec: KernelSpec) -> list:
     return out
 
 
+def reverse_cut(spec: KernelSpec, name: str) -> int:
+    """The index of the definitions where the let() named `name` starts (its first
+    entry is _<name>0 or _<name>00): the cut of KernelSpec(tangents="reverse:<name>")."""
+    symbols = {inp.name: inp.symbols() for inp in spec.inputs}
+    _, definitions, _, group_starts, rules = evaluate_residual(spec, symbols)
+    starts = [k for k in group_starts if k < len(definitions)
+              and definitions[k][0].name in (f"_{name}0", f"_{name}00")]
+    if len(starts) != 1:
+        raise SpecError(f"kernel {spec.name}: tangents='reverse:{name}' names no single let() "
+                        f"quantity of its residual")
+    if rules:
+        raise SpecError(f"kernel {spec.name}: tangents='reverse:{name}' with a Lie-group rule "
+                        f"tangent (let_log), which is forward-only")
+    return starts[0]
+
+
 def cheapest(spec: KernelSpec):
     """The IR with the fewest ops of the derivation strategies (same values; see
-    derive()), or of the forward one the spec fixes (KernelSpec.tangents).
+    derive()), or of the forward one the spec fixes (KernelSpec.tangents), or of the two
+    reverse ones (plain, named) from the cut it names (tangents="reverse:<name>").
 
     Every strategy is first compiled with the fast CSE (no pre-optimisations), then again
     with SymPy's "basic" ones, which often save more but cost several times the time on
@@ -50,6 +68,9 @@ def cheapest(spec: KernelSpec):
     (ir.build); a fast build that wins gets them."""
     if spec.tangents in ("named", "plain"):
         derivations = [derive(spec, named_tangents=spec.tangents == "named")]
+    elif spec.tangents.startswith("reverse:"):
+        cut = reverse_cut(spec, spec.tangents[len("reverse:"):])
+        derivations = [derive(spec, reverse_from=cut), derive(spec, named_tangents=True, reverse_from=cut)]
     else:
         derivations = strategies(spec)
     fast = [ir_mod.build(d, optimizations=None) for d in derivations]

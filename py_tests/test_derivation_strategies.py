@@ -84,3 +84,24 @@ def test_reverse_mode_rejects_a_cut_outside_the_definitions():
     spec = _spec("PhotometricError")
     with pytest.raises(K.SpecError, match="outside"):
         K.derive(spec, reverse_from=10_000)
+
+
+# --- a pinned reverse cut: KernelSpec(tangents="reverse:<let name>") --------------------
+def test_a_pinned_reverse_cut_is_the_named_quantitys_start():
+    from derive.errors import vio
+    spec = vio.PROJECTION_KERNEL
+    assert spec.tangents == "reverse:f_bi"
+    derived = K.derive(spec)
+    cut = strategy.reverse_cut(spec, "f_bi")
+    assert cut in derived.group_starts and derived.intermediates[cut][0].name == "_f_bi0"
+    assert derived.intermediates[cut - 1][0].name.startswith("_R_bc")   # the let before it
+
+
+def test_a_pinned_reverse_cut_must_name_a_let():
+    import dataclasses
+    from derive.errors import vio
+    from derive.spec import SpecError
+    with pytest.raises(SpecError, match=r"VioProjectionError: tangents='reverse:f_nowhere' names no"):
+        strategy.cheapest(dataclasses.replace(vio.PROJECTION_KERNEL, tangents="reverse:f_nowhere"))
+    with pytest.raises(SpecError, match=r"tangents must be .* got 'reverse:1x'"):
+        K.derive(dataclasses.replace(vio.PROJECTION_KERNEL, tangents="reverse:1x"))

@@ -155,6 +155,11 @@ _PRECONDITIONS = (
     "The point is in front of camera j: f_z = ρ·Z_cj > 0 for ρ > 0 (at f_z = 0 the result is "
     "not finite). ρ = 0 is allowed (a point at infinity).")
 
+# Measured once with every strategy (tangents="cheapest"): reverse mode from f_bi won for
+# all three kernels (VioProjectionError 732 ops; the next best cut, f_w, 789 before
+# polishing), at 17 derivations each; pinned, 2.
+_TANGENTS = "reverse:f_bi"
+
 PROJECTION_KERNEL = KernelSpec(
     name="VioProjectionError",
     snake_name="vio_projection_error",
@@ -171,6 +176,7 @@ PROJECTION_KERNEL = KernelSpec(
     output_docs=(("r", "the normalised-plane residual, predicted − observed"),),
     jacobians=_jacobians(),
     preconditions=_PRECONDITIONS,
+    tangents=_TANGENTS,
 )
 
 PIXEL_KERNEL = KernelSpec(
@@ -196,6 +202,7 @@ PIXEL_KERNEL = KernelSpec(
     jacobians=_jacobians((JacobianSpec("J_intrinsics", ("intrinsics",), euclidean(4),
                                        "∂r/∂[fx, fy, cx, cy] (projection in j and unprojection in i)"),)),
     preconditions=_PRECONDITIONS.replace("ρ = 0 is allowed", "fx, fy ≠ 0; ρ = 0 is allowed"),
+    tangents=_TANGENTS,
 )
 
 TD_KERNEL = KernelSpec(
@@ -224,6 +231,7 @@ TD_KERNEL = KernelSpec(
     jacobians=_jacobians((JacobianSpec("J_td", ("td",), euclidean(1),
                                        "∂r/∂t_d (VINS-Mono's jacobians[4])"),)),
     preconditions=_PRECONDITIONS,
+    tangents=_TANGENTS,
 )
 
 KERNELS = (PROJECTION_KERNEL, PIXEL_KERNEL, TD_KERNEL)
