@@ -215,6 +215,10 @@ def _parser() -> argparse.ArgumentParser:
              "print audit.json instead of a table")):
         q = sub.add_parser(name, help=text, description=text[0].upper() + text[1:] + ".")
         q.add_argument("--json", action="store_true", help=json_text)
+        if name == "audit":
+            q.add_argument("--wrong", action="store_true",
+                           help="print only the errata: the findings that are not correct, with the "
+                                "wrong lines and the fix (lines of at most 160 characters)")
         q.add_argument("--out", type=Path, default=None, metavar="DIR",
                        help="read this output folder's file (default: generated/ of the slamjac "
                             "repository the current folder is in, else the copy that came with slamjac)")
@@ -256,7 +260,15 @@ def _print_listing(listing: list, as_json: str | None) -> None:
         print(f"{k['name']:<32} {k['family']:<14} ops {k['op_count']:>5}  {outs}")
 
 
+def _audit_text(args, report) -> str:
+    """`slamjac audit`'s table, or with --wrong the errata (derive/report.py)."""
+    from .report import render_errata, render_table
+    return render_errata(report) if args.wrong else render_table(report)
+
+
 def _run(args, progress) -> int:
+    if args.command == "audit" and args.json and args.wrong:
+        raise UsageError("audit: --json prints every finding, --wrong the errata only: give one")
     if args.command in ("list", "audit") and not args.fresh:
         folder = query_folder(args.out)
         if args.command == "list":
@@ -264,8 +276,7 @@ def _run(args, progress) -> int:
             _print_listing(listing, text if args.json else None)
         else:
             text, report = _parsed(folder, "audit.json")
-            from .report import render_table
-            sys.stdout.write(text if args.json else render_table(report))
+            sys.stdout.write(text if args.json else _audit_text(args, report))
         return 0
     from . import pipeline               # SymPy, Jinja2, every family
     if args.command == "generate":
@@ -296,8 +307,7 @@ def _run(args, progress) -> int:
     # audit --fresh: the audit's jobs alone (each derives what its formulas need)
     _, audit_files = pipeline.build_outputs([], True, args.jobs, progress, not args.no_cache)
     text = audit_files[Path("audit.json")]
-    from .report import render_table
-    sys.stdout.write(text if args.json else render_table(json.loads(text)))
+    sys.stdout.write(text if args.json else _audit_text(args, json.loads(text)))
     return 0
 
 

@@ -138,10 +138,11 @@ def render_family(res: FamilyResult) -> FamilyOutput:
 
 
 def _audit_files(parts: list) -> dict:
-    """audit.json and AUDIT.md from the families' audits (FamilyAudit, in the notes' order)."""
+    """audit.json, AUDIT.md and audit/<family>.md from the families' audits (FamilyAudit, in
+    the notes' order)."""
     from . import audit
     report = audit.merge_audits(parts)
-    return {Path("audit.json"): audit.render_json(report), Path("AUDIT.md"): audit.render_markdown(report)}
+    return {Path("audit.json"): audit.render_json(report), **audit.render_markdown_files(report)}
 
 
 def audited_families() -> list[str]:

@@ -14,7 +14,8 @@ import pytest
 import sympy as sp
 
 from derive import audit, cli, lie
-from derive.notes import HandFormula, NotesContext, Part, Reading, TranscriptionError
+from derive.notes import (HandFormula, Interpretation, Misprint, NotesContext, Part, Reading, Step,
+                          TranscriptionError)
 
 x, y = sp.symbols("x y", real=True)
 CONTEXT = NotesContext(bindings=lambda: {}, sample=lambda rng, n: {x: rng.uniform(1.0, 2.0, n)})
@@ -140,7 +141,7 @@ def test_a_family_audited_in_parts_merges_to_the_whole():
     assert sum(len(p.findings) for p in parts) == len(whole.findings) > 3
     merged, alone = audit.merge_audits(parts), audit.merge_audits([whole])
     assert audit.render_json(merged) == audit.render_json(alone)
-    assert audit.render_markdown(merged) == audit.render_markdown(alone)
+    assert audit.render_markdown_files(merged) == audit.render_markdown_files(alone)
     assert merged.sections and set(merged.sections) == set(alone.sections)   # a section to compare
 
 
@@ -189,3 +190,121 @@ def test_symbolic_zero_decides_square_roots():
 
 def test_part_is_exported():
     assert Part.__name__ == "Part" and "Part" in __import__("derive.notes", fromlist=["x"]).__all__
+
+
+# --- every printed line has its own verdict (issue 19) -----------------------------------
+LINE_KEYS = {"index", "expression", "verdict", "max_abs_diff", "explanation", "final"}
+
+
+def _lines(notes, reference, steps, **kw):
+    return _audit(_formula(notes, reference, steps=steps, **kw))
+
+
+def test_each_printed_line_has_an_entry_in_print_order():
+    # line 1 right, line 2 wrong by (x + 1)² − (x² + 1) = 2x, the final line 3 right
+    f = _lines((x + 1)**2, x**2 + 2 * x + 1,
+               (Step("line 2, x² + 1", lambda: sp.Matrix([x**2 + 1])),
+                Step("line 1, (x + 1)(x + 1)", lambda: sp.Matrix([(x + 1) * (x + 1)]))))
+    assert [l["index"] for l in f["lines"]] == [1, 2, 3]
+    for line in f["lines"]:
+        assert set(line) == LINE_KEYS and line["verdict"] in audit.VERDICTS
+        assert isinstance(line["expression"], str) and line["expression"]
+        assert isinstance(line["explanation"], str) and line["explanation"].endswith(".")
+    assert [l["verdict"] for l in f["lines"]] == ["correct", "typo", "correct"]
+    assert [l["final"] for l in f["lines"]] == [False, False, True]
+    assert f["lines"][1]["expression"] == "x² + 1" and f["lines"][1]["max_abs_diff"] > 1
+    assert f["lines"][0]["max_abs_diff"] == 0
+    # the finding: the worst line's verdict, the final line's evidence
+    assert f["verdict"] == "typo" and f["final_line_correct"] is True
+    assert f["entries"] == [] and f["evidence"]["symbolic_zero"] is True
+    assert f["explanation"].startswith("Not every printed line holds: line 2")
+    assert "line 2" in f["fix"]
+
+
+def test_the_worst_line_decides_in_the_documented_order():
+    assert audit.BADNESS == ("correct", "convention", "unverifiable", "dimension",
+                                     "inconsistent", "typo")
+    assert audit.worst(["correct", "dimension", "convention"]) == "dimension"
+    assert audit.worst(["unverifiable", "typo"]) == "typo"
+    assert audit.worst([]) == "correct"
+
+
+def test_a_line_that_cannot_be_formed_is_a_finding_about_that_line():
+    unformable = Step("line 1, [x, x]·[x, x]", lambda: sp.Matrix([[x, x]]) * sp.Matrix([[x, x]]),
+                      garbled="a 1×2 row times a 1×2 row")
+    garbled = Step("line 2, [x 1]", None, garbled="the second entry is illegible", garbled_verdict="typo")
+    f = _lines(x, x, (unformable, garbled))
+    one, two, final = f["lines"]
+    assert one["verdict"] == "dimension" and "Cannot be formed as printed" in one["explanation"]
+    assert "1×2 row" in one["explanation"]
+    assert two["verdict"] == "typo" and "illegible" in two["explanation"]
+    assert final["verdict"] == "correct" and f["final_line_correct"]
+    assert f["verdict"] == "typo"
+
+
+def test_a_suggested_fix_of_a_line_is_checked():
+    step = Step("line 1 as printed, x − x", lambda: sp.Matrix([x - x]),
+                fix_label="x alone", fix=lambda: sp.Matrix([x]))
+    line = _lines(x, x, (step,))["lines"][0]
+    assert line["verdict"] == "typo" and "identically zero" in line["explanation"]
+    assert "with x alone it holds (correct)" in line["explanation"]
+    assert line["expression"] == "x − x"
+
+
+def test_a_reading_against_the_nomenclature_is_not_correct():
+    # X̃ printed where the nomenclature defines a point, read as x so that the line holds
+    X = sp.Symbol("X̃", real=True)
+    read = Interpretation(X, x, "only x fits", against="the nomenclature's X̃, a point",
+                          verdict="typo")
+    f = _lines(X, x, (), interpretations=(read,))
+    line = f["lines"][0]
+    assert f["verdict"] == line["verdict"] == "typo" and f["final_line_correct"] is False
+    assert "X̃ read as x, against the nomenclature's X̃, a point" in line["explanation"]
+    assert f["fix"] == "line 1: x in place of X̃"
+    # without `against` the same reading is a remark only
+    plain = Interpretation(X, x, "the notes never define X̃")
+    assert _lines(X, x, (), interpretations=(plain,))["verdict"] == "correct"
+
+
+def test_a_misprint_of_a_line_sets_its_verdict():
+    f = _lines(x, x, (), misprints=(Misprint(1, "inconsistent", "its x is eq 2's y"),))
+    assert f["verdict"] == "inconsistent" and "eq 2's y" in f["lines"][0]["explanation"]
+
+
+@pytest.mark.parametrize("kw, message", [
+    (dict(steps=(Step("line 1, x", lambda: sp.Matrix([x])), Step("line 1, x", lambda: sp.Matrix([x])))),
+     "two transcriptions of one printed line"),
+    (dict(misprints=(Misprint(5, "typo", "?"),)), "misprint of line"),
+])
+def test_malformed_lines_are_rejected_at_once(kw, message):
+    with pytest.raises(TranscriptionError, match=message):
+        _formula(x, x, **kw)
+
+
+def test_malformed_steps_are_rejected_at_once():
+    with pytest.raises(TranscriptionError, match="give its printed index"):
+        Step("the middle form", lambda: sp.Matrix([x]))
+    with pytest.raises(TranscriptionError, match="must say why"):
+        Step("line 1, x", None)
+    with pytest.raises(TranscriptionError, match="garbled_verdict"):
+        Step("line 1, x", None, garbled="?", garbled_verdict="convention")
+    with pytest.raises(TranscriptionError, match="against"):
+        Interpretation(x, y, "?", verdict="typo")
+
+
+def test_changing_an_intermediate_line_changes_the_verdict_not_the_final_line():
+    # eq 57 (reprojection) is right on every line; break line 2 of its derivation only
+    from derive.notes import families
+    notes = families()["reprojection"]
+    formula = next(f for f in notes.FORMULAS if f.equation == "57")
+    points = notes.CONTEXT.sample(np.random.default_rng(audit.SEED), audit.SAMPLES)
+    before = audit.audit_formula(formula, notes.CONTEXT, points)[0]
+    assert before["verdict"] == "correct" and before["final_line_correct"]
+    step = formula.steps[0]
+    assert step.line == 2
+    broken = dataclasses.replace(step, notes=lambda: 2 * sp.Matrix(step.notes()))
+    formula = dataclasses.replace(formula, steps=(broken,) + formula.steps[1:])
+    after = audit.audit_formula(formula, notes.CONTEXT, points)[0]
+    assert after["verdict"] == "typo" and after["final_line_correct"] is True
+    assert [l["verdict"] for l in after["lines"] if l["index"] == 2] == ["typo"]
+    assert [l["verdict"] for l in after["lines"] if l["final"]] == ["correct"]

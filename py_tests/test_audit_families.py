@@ -36,7 +36,9 @@ from . import audit_pins as P
 ROOT = Path(__file__).resolve().parents[1]
 AUDITED = list(families())                  # the notes' order
 
-FINDING_KEYS = {"id", "equation", "section", "quantity", "verdict", "entries", "explanation", "evidence"}
+FINDING_KEYS = {"id", "equation", "section", "quantity", "verdict", "entries", "explanation", "evidence",
+                "lines", "final_line_correct", "fix"}
+LINE_KEYS = {"index", "expression", "verdict", "max_abs_diff", "explanation", "final"}
 ENTRY_KEYS = {"index", "notes", "derived", "max_abs_diff"}
 EVIDENCE_KEYS = {"symbolic_zero", "samples", "max_abs_diff"}
 
@@ -151,20 +153,28 @@ def test_every_formula_is_pinned_in_the_notes_order(family):
     assert sorted(audited(family).findings) == sorted(ids)
 
 
+def _final_comparison(f) -> str:
+    """The verdict of the final line's comparison, which the finding's entries and evidence
+    describe ("" when a reading against the notes or a misprint changed it)."""
+    final = next(l for l in f["lines"] if l["final"])
+    return "" if "; but " in final["explanation"] else final["verdict"]
+
+
 def test_findings_carry_the_evidence_of_their_verdict(family):
     (family,) = family
     numeric_only = {f.id for f in families()[family].FORMULAS if f.numeric_only}
     for fid, f in audited(family).findings.items():
         ev = f["evidence"]
-        if f["verdict"] == "correct":
+        verdict = _final_comparison(f)
+        if verdict == "correct":
             assert f["entries"] == [] and ev["max_abs_diff"] == 0, fid
             if fid in numeric_only:
                 assert ev["symbolic_zero"] is None and "Numeric evidence only" in f["explanation"], fid
             else:
                 assert ev["symbolic_zero"] is True, fid
-        elif f["verdict"] in ("typo", "inconsistent", "convention"):
+        elif verdict in ("typo", "inconsistent", "convention"):
             assert ev["symbolic_zero"] is False and ev["max_abs_diff"] > 1e-3 and f["entries"], fid
-        elif f["verdict"] == "dimension":
+        elif verdict == "dimension":
             assert ev["max_abs_diff"] is not None and ev["symbolic_zero"] is not None, fid
 
 
@@ -204,7 +214,8 @@ def test_an_unread_symbol_is_unverifiable(unread):
     formula = dataclasses.replace(formula, interpretations=(),
                                   undefined=tuple(i.printed for i in formula.interpretations))
     finding, _ = audit.audit_formula(formula, families()[family].CONTEXT, audited(family).points)
-    assert finding["verdict"] == "unverifiable" and symbol in finding["explanation"]
+    final = next(l for l in finding["lines"] if l["final"])    # another line may be worse
+    assert final["verdict"] == "unverifiable" and symbol in finding["explanation"]
 
 
 def test_family_check(check):
@@ -236,21 +247,47 @@ def test_findings_have_the_contract_fields(committed):
         for e in f["entries"]:
             assert set(e) == ENTRY_KEYS
             assert len(e["index"]) == 2 and all(isinstance(i, int) and i >= 0 for i in e["index"])
+        lines = f["lines"]
+        assert lines and all(set(l) == LINE_KEYS and l["verdict"] in audit.VERDICTS for l in lines), f["id"]
+        assert [l["index"] for l in lines] == sorted({l["index"] for l in lines}), f["id"]
+        assert all(isinstance(l["index"], int) and l["index"] >= 1 for l in lines), f["id"]
+        assert all(l["expression"] and l["explanation"] for l in lines), f["id"]
+        assert sum(l["final"] for l in lines) == 1, f["id"]
+        assert f["verdict"] == audit.worst(l["verdict"] for l in lines), f["id"]
+        final = next(l for l in lines if l["final"])
+        assert f["final_line_correct"] is (final["verdict"] == "correct"), f["id"]
+        assert bool(f["fix"]) is (f["verdict"] != "correct"), f["id"]
+
+
+def test_no_line_called_wrong_is_correct(committed):
+    # issue 19's done-when: a finding whose explanation calls a printed line wrong, garbled,
+    # not compared or read against the nomenclature is not `correct`
+    # ("not compared" alone also names what the audit leaves out, e.g. eq 153's integral
+    # limits; a line left out was "it is not compared" / "the line is not compared")
+    words = ("garbled", "identically zero", "it is not compared", "line is not compared",
+             "against the nomenclature", "as printed it", "misprint")
+    for f in committed["findings"]:
+        if f["verdict"] == "correct":
+            text = f["explanation"].lower()
+            assert not [w for w in words if w in text], (f["id"], f["explanation"])
 
 
 def test_committed_findings_carry_both_kinds_of_evidence(committed):
     for f in committed["findings"]:
         ev = f["evidence"]
-        if f["verdict"] == "correct":
+        verdict = _final_comparison(f)
+        if verdict == "correct":
             # symbolically zero, or a formula declared numeric-only (its explanation says so)
             assert f["entries"] == [], f["id"]
             assert ev["symbolic_zero"] is True or "Numeric evidence only" in f["explanation"], f["id"]
             continue
-        if f["verdict"] == "unverifiable" and "are not defined in the notes" in f["explanation"]:
+        if verdict in ("", "unverifiable") and "are not defined in the notes" in f["explanation"]:
             continue                  # nothing to evaluate: the explanation names what is missing
+        if not verdict:
+            continue                  # a reading or misprint decided the final line
         assert ev["max_abs_diff"] is not None, f["id"]
         assert ev["symbolic_zero"] is not None or "could not simplify" in f["explanation"], f["id"]
-        if f["verdict"] in ("typo", "convention", "inconsistent"):
+        if verdict in ("typo", "convention", "inconsistent"):
             assert ev["symbolic_zero"] is False and ev["max_abs_diff"] > 0 and f["entries"], f["id"]
 
 
@@ -276,24 +313,108 @@ def test_output_does_not_depend_on_the_hash_seed(report):
     # files, made under a random seed)
     code = ("from derive import audit; import sys; "
             f"r = audit.merge_audits([audit.audit_family({FORMAT_FAMILY!r})]); "
-            "sys.stdout.write(audit.render_json(r) + '\\0' + audit.render_markdown(r))")
+            "sys.stdout.write(audit.render_json(r) + '\\0' + "
+            "'\\0'.join(audit.render_markdown_files(r).values()))")
     env = {**os.environ, "PYTHONHASHSEED": "12345"}
     out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, env=env, capture_output=True,
                          text=True, check=True, timeout=3600).stdout
-    assert out == audit.render_json(report) + "\0" + audit.render_markdown(report)
+    assert out == audit.render_json(report) + "\0" + "\0".join(audit.render_markdown_files(report).values())
 
 
 def test_markdown_has_the_table_and_a_section_per_problem(report):
-    md = audit.render_markdown(report)
+    files = audit.render_markdown_files(report)
+    md, page = files[Path("AUDIT.md")], files[Path(f"audit/{FORMAT_FAMILY}.md")]
+    assert set(files) == {Path("AUDIT.md"), Path(f"audit/{FORMAT_FAMILY}.md")}
     assert "| id | eq | quantity | verdict | explanation |" in md
     for f in report["findings"]:
-        assert f"| {f['id']} |" in md
+        assert f"| {f['id']} |" in md or f"| [{f['id']}](audit/{FORMAT_FAMILY}.md#" in md
         heading = f"## {f['id']} —"
-        assert (heading in md) == (f["verdict"] != "correct"), f["id"]
-    assert "$$" in md and md.endswith("\n") and audit.render_markdown(report) == md
+        assert (heading in page) == (f["verdict"] != "correct"), f["id"]
+        assert heading not in md
+    assert "$$" in page and md.endswith("\n") and audit.render_markdown_files(report) == files
 
 
 def test_table_lists_every_finding(report):
     table = audit.render_table(report)
     for f in report["findings"]:
         assert f["id"] in table and f["verdict"] in table
+
+
+PROSE_KEYS = {"id", "kind", "section", "says", "explanation", "fix"}
+
+
+def test_prose_findings_are_apart_from_the_equations(committed):
+    prose = committed["prose"]
+    assert prose, "the notes' prose misstatements (PROSE in derive/notes/<family>.py)"
+    ids = [p["id"] for p in prose]
+    assert len(set(ids)) == len(ids)
+    equations = {f["id"] for f in committed["findings"]}
+    for p in prose:
+        assert set(p) == PROSE_KEYS and p["kind"] == "prose", p
+        family, kind, _ = p["id"].split(".", 2)
+        assert family in families() and kind == "prose" and p["id"] not in equations
+        assert all(isinstance(p[k], str) and p[k] for k in PROSE_KEYS)
+
+
+# --- AUDIT.md and `slamjac audit` as shipped ----------------------------------------------
+@pytest.fixture(scope="module")
+def committed_md():
+    return (ROOT / "generated" / "AUDIT.md").read_text(encoding="utf-8")
+
+
+def test_audit_md_opens_with_the_errata(committed, committed_md):
+    assert len(committed_md.encode()) <= 150_000, "AUDIT.md must stay within 150 KB"
+    pages = sorted((ROOT / "generated" / "audit").glob("*.md"))
+    assert [p.stem for p in pages] == sorted(families())
+    for page in pages:                            # each family's details page, linked from AUDIT.md
+        assert f"](audit/{page.name})" in committed_md
+        assert len(page.read_bytes()) <= 150_000, page.name
+    head = committed_md.split("\n## ")
+    assert head[1].startswith("Errata\n")                  # the first section
+    errata = head[1].splitlines()
+    rows = [r for r in errata if r.startswith("| [")]
+    for row in rows:                              # each row links to its section
+        fid = row[3:].split("](")[0]
+        page, anchor = row.split("](", 1)[1].split(")", 1)[0].split("#")
+        assert f'<a id="{anchor}"></a>' in (ROOT / "generated" / page).read_text(encoding="utf-8"), fid
+    wrong = [f["id"] for f in committed["findings"] if f["verdict"] != "correct"]
+    assert [r[3:].split("](")[0] for r in rows] == wrong
+    for f, row in zip((f for f in committed["findings"] if f["verdict"] != "correct"), rows):
+        assert f"| {f['verdict']} |" in row, row
+    assert "\n## Verdicts\n" in committed_md
+    for verdict in audit.VERDICTS:
+        assert f"| `{verdict}` |" in committed_md
+    # a matrix larger than 3×3 is folded, in the family pages
+    assert "<details><summary>" in (ROOT / "generated" / "audit" / "imu.md").read_text(encoding="utf-8")
+
+
+def _cli_lines(capsys, *args):
+    from derive import cli
+    assert cli.main(["audit", "--out", str(ROOT / "generated"), *args]) == 0
+    return capsys.readouterr().out.splitlines()
+
+
+def test_audit_wrong_prints_the_errata_only(committed, capsys):
+    out = _cli_lines(capsys, "--wrong")
+    assert max(len(line) for line in out) <= 160
+    wrong = [f["id"] for f in committed["findings"] if f["verdict"] != "correct"]
+    rows = out[2:2 + 2 * len(wrong)]
+    assert [line.split()[0] for line in rows[::2]] == wrong
+    assert all(line.startswith("    fix: ") for line in rows[1::2])
+    correct = {f["id"] for f in committed["findings"] if f["verdict"] == "correct"}
+    assert not [line for line in out if line.split() and line.split()[0] in correct]
+
+
+def test_audit_table_keeps_to_160_characters(committed, capsys):
+    out = _cli_lines(capsys)
+    assert max(len(line) for line in out) <= 160
+    assert any("slamjac audit --json" in line for line in out)      # a cut explanation says where
+    for f in committed["findings"]:
+        assert any(line.startswith(f["id"] + " ") for line in out), f["id"]
+
+
+def test_audit_wrong_and_json_exclude_each_other(capsys):
+    from derive import cli
+    assert cli.main(["audit", "--out", str(ROOT / "generated"), "--wrong", "--json"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--wrong" in err[0] and "--json" in err[0]

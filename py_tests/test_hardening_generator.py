@@ -344,7 +344,9 @@ def _fake_outputs(names, with_audit, jobs=1, progress=None, use_cache=True):
             headers += [target] if target.endswith(".h") else []
         outputs[name] = pipeline.FamilyOutput(name, files, headers,
                                             [k for k in KERNELS if k["family"] == name], 1, 0.0)
-    audit = {Path("audit.json"): "{}\n", Path("AUDIT.md"): "new\n"} if with_audit else {}
+    audit = {Path("audit.json"): "{}\n", Path("AUDIT.md"): "new\n",
+             **{p.relative_to(GENERATED): "new\n" for p in (GENERATED / "audit").glob("*.md")}
+             } if with_audit else {}
     return outputs, audit
 
 
@@ -383,7 +385,8 @@ def test_the_same_run_uninterrupted_does_replace_the_files(copy_of_generated, mo
     expected = {str(pipeline.CPP_ROOT / k["cpp_header"]) for k in KERNELS if k["family"] in families}
     expected |= {str(pipeline.PY_ROOT / f"{f}.py") for f in families}
     if not only:
-        expected |= {"audit.json", "AUDIT.md"}
+        expected |= {"audit.json", "AUDIT.md"} | {str(p.relative_to(GENERATED))
+                                                  for p in (GENERATED / "audit").glob("*.md")}
     assert set(differing(tree(copy_of_generated), tree(GENERATED))) == expected
     assert leftovers(copy_of_generated) == []
 

@@ -30,9 +30,10 @@ from ..report import VERDICTS, render_table
 from .compare import Comparison, EntryCheck, compare
 from .parameters import (FALLBACK_SECONDS, MATCH_TOL, MISMATCH_TOL, NUMERIC_ONLY_SAMPLES,
                          SAMPLES, SEED, SOURCE)
-from .render import _finding_section, render_json, render_markdown
+from .render import (_finding_section, render_family_markdown, render_json, render_markdown,
+                     render_markdown_files)
 from .symbolic import symbolic_zero
-from .verdict import audit_formula
+from .verdict import BADNESS, audit_formula, worst
 
 # Private helpers some tests call directly; their home is the module named.
 from .compare import _bindings, _resolve  # noqa: F401
@@ -55,6 +56,7 @@ class FamilyAudit:
     findings: list = field(default_factory=list)
     sections: dict = field(default_factory=dict)
     seconds: float = 0.0
+    prose: list = field(default_factory=list)      # the family's PROSE findings (part 0 only)
 
 
 def _numeric_only_points(context: NotesContext, formula: HandFormula, seed: int):
@@ -76,6 +78,8 @@ def audit_family(name: str, part: int = 0, parts: int = 1, samples: int = SAMPLE
     formulas = formulas[part * len(formulas) // parts:(part + 1) * len(formulas) // parts]
     points = module.CONTEXT.sample(np.random.default_rng(seed), samples)
     out = FamilyAudit(name)
+    if part == 0:
+        out.prose = [prose_finding(name, p) for p in getattr(module, "PROSE", ())]
     for formula in formulas:
         finding, extra = audit_formula(formula, module.CONTEXT,
                                        _numeric_only_points(module.CONTEXT, formula, seed)
@@ -88,13 +92,20 @@ def audit_family(name: str, part: int = 0, parts: int = 1, samples: int = SAMPLE
     return out
 
 
+def prose_finding(family: str, prose) -> dict:
+    """A Prose misstatement as audit.json's `prose` entry (never an equation's finding)."""
+    return {"id": f"{family}.prose.{prose.key}", "kind": "prose", "section": prose.section,
+            "says": prose.says, "explanation": prose.explanation, "fix": prose.fix}
+
+
 def merge_audits(parts: Iterable[FamilyAudit]) -> AuditReport:
     """The whole report from the families' shares, in the order given (the notes')."""
-    findings, sections = [], {}
+    findings, sections, prose = [], {}, []
     for part in parts:
         findings += part.findings
         sections.update(part.sections)
-    report = AuditReport(source=SOURCE, findings=findings)
+        prose += part.prose
+    report = AuditReport(source=SOURCE, findings=findings, prose=prose)
     report.sections = sections
     return report
 
@@ -107,5 +118,5 @@ __all__ = [
     "SOURCE", "VERDICTS", "SAMPLES", "SEED", "NUMERIC_ONLY_SAMPLES", "MATCH_TOL", "MISMATCH_TOL",
     "FALLBACK_SECONDS", "symbolic_zero", "compare", "Comparison", "EntryCheck", "audit_formula",
     "audit_family", "merge_audits", "FamilyAudit", "run_audit", "render_json", "render_markdown",
-    "render_table", "AuditReport",
+    "render_table", "render_family_markdown", "render_markdown_files", "AuditReport", "BADNESS", "worst", "prose_finding",
 ]

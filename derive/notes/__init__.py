@@ -10,7 +10,9 @@ Each family module exposes
 * ``FAMILY`` (name, as in derive/errors/), ``SECTION`` (the notes' section);
 * ``FORMULAS``: a tuple of :class:`HandFormula`, in the notes' order;
 * ``CONTEXT``: a :class:`NotesContext` — what the notes' symbols mean in terms of
-  sampled variables, and how to sample valid points.
+  sampled variables, and how to sample valid points;
+* optionally ``PROSE``: a tuple of :class:`Prose`, the misstatements of the family's text
+  outside its numbered equations.
 
 Symbols. A formula is a SymPy matrix in the notes' own symbols (f, c_x, X', …).
 ``NotesContext.bindings()`` maps every such symbol to an expression in other symbols,
@@ -24,6 +26,7 @@ References are written in symbols whose meaning no reading rebinds (for instance
 from __future__ import annotations
 
 import functools
+import re
 from dataclasses import dataclass, field
 from types import ModuleType
 from typing import Callable, Mapping
@@ -57,12 +60,49 @@ class Reading:
     bindings: Bindings = field(default_factory=dict)   # meaning of the notes' symbols here
 
 
+_LINE_LABEL = re.compile(r"^line (\d+)\b")
+LINE_VERDICTS = ("typo", "dimension")       # what a line that cannot be formed can be
+
+
 @dataclass(frozen=True)
 class Step:
-    """Another printed line of the same equation (an intermediate of a derivation)."""
+    """Another printed line of the same equation (an intermediate of a derivation).
+
+    Every printed line gets its own verdict (see derive/audit/verdict.py): it is compared
+    with the readings of its formula like the final line. ``line`` is its index as
+    printed, 1-based (0: taken from a label that starts "line N"). A line that cannot be
+    formed as printed (a garbled matrix) has ``notes=None`` and says why in ``garbled``;
+    its verdict is ``garbled_verdict``. ``fix``, with ``fix_label``, is what a wrong line
+    probably meant: it is compared too, and the explanation says whether it holds.
+    """
 
     label: str                     # which line, as a reader finds it
-    notes: MatrixBuilder           # that line, as printed, in the notes' symbols
+    notes: MatrixBuilder | None    # that line, as printed, in the notes' symbols
+    line: int = 0
+    fix: MatrixBuilder | None = None
+    fix_label: str = ""
+    garbled: str = ""
+    garbled_verdict: str = "typo"
+
+    def __post_init__(self):
+        if not self.line:
+            match = _LINE_LABEL.match(self.label)
+            if not match:
+                raise TranscriptionError(f"step {self.label!r}: give its printed index (line=N)")
+            object.__setattr__(self, "line", int(match.group(1)))
+        if self.notes is None and not self.garbled:
+            raise TranscriptionError(f"step {self.label!r}: a line without a matrix must say why "
+                                     "(garbled=...)")
+        if self.garbled_verdict not in LINE_VERDICTS:
+            raise TranscriptionError(f"step {self.label!r}: garbled_verdict must be one of "
+                                     f"{LINE_VERDICTS}, not {self.garbled_verdict!r}")
+        if (self.fix is None) != (not self.fix_label):
+            raise TranscriptionError(f"step {self.label!r}: a fix needs both fix and fix_label")
+
+    @property
+    def expression(self) -> str:
+        """The line as printed, in words: the label without its leading "line N, "."""
+        return re.sub(r"^line \d+( as printed)?,\s*", "", self.label)
 
 
 @dataclass(frozen=True)
@@ -90,11 +130,65 @@ class Part:
 
 @dataclass(frozen=True)
 class Interpretation:
-    """A printed symbol the notes never define, and how the audit reads it."""
+    """A printed symbol read as something else so that the formula can be evaluated.
+
+    ``reason`` is the evidence for the reading. If the reading contradicts the notes'
+    own nomenclature or an earlier definition of the symbol, ``against`` names that
+    definition and ``verdict`` ("typo" or "inconsistent") is the verdict of every printed
+    line that holds only under the reading: the notes as printed are wrong there, and the
+    reading is the suggested fix. Without ``against`` (a symbol the notes never define,
+    read in the only way that fits) the reading is a remark only.
+    """
 
     printed: sp.Symbol
     read_as: sp.Expr
     reason: str
+    against: str = ""
+    verdict: str = ""
+
+    def __post_init__(self):
+        if bool(self.against) != bool(self.verdict) or self.verdict not in ("", "typo", "inconsistent"):
+            raise TranscriptionError(f"interpretation of {self.printed}: a reading against the notes "
+                                     "needs both `against` and a verdict 'typo' or 'inconsistent'")
+
+
+@dataclass(frozen=True)
+class Prose:
+    """A misstatement of the notes outside the numbered equations (a sentence of the text,
+    a nomenclature entry): reported as a finding of kind `prose`, apart from the
+    equations' verdicts. ``key`` names it within its family (its id is
+    ``<family>.prose.<key>``); ``says`` quotes (or translates) what the notes write,
+    ``explanation`` says why it is wrong (with the evidence), ``fix`` what it should say."""
+
+    key: str
+    section: str
+    says: str
+    explanation: str
+    fix: str
+
+    def __post_init__(self):
+        if not re.fullmatch(r"[a-z0-9][a-z0-9-]*", self.key):
+            raise TranscriptionError(f"prose key {self.key!r}: lowercase letters, digits and '-'")
+        if not (self.says and self.explanation and self.fix):
+            raise TranscriptionError(f"prose {self.key!r}: say what the notes write, why it is "
+                                     "wrong and the fix")
+
+
+@dataclass(frozen=True)
+class Misprint:
+    """A printed line that holds only under a reading of what it prints that the notes'
+    own definitions contradict, where no symbol substitution (Interpretation) expresses
+    the reading: that line's verdict is at least ``verdict``, and ``text`` (what is
+    printed, what is meant, the evidence) joins its explanation."""
+
+    line: int                      # the printed index of the line (a Step's or the final)
+    verdict: str                   # "typo" or "inconsistent"
+    text: str
+
+    def __post_init__(self):
+        if self.verdict not in ("typo", "inconsistent"):
+            raise TranscriptionError(f"misprint of line {self.line}: verdict must be 'typo' or "
+                                     f"'inconsistent', not {self.verdict!r}")
 
 
 @dataclass(frozen=True)
@@ -128,8 +222,24 @@ class HandFormula:
     # Exp's, say) the decision procedure takes minutes; the verdict then rests on the
     # numeric check alone, at NUMERIC_ONLY_SAMPLES points, and the finding says so.
     numeric_only: str = ""
+    # The printed index (1-based) of the line `notes` transcribes (0: the line after the
+    # last step, or 1 without steps), the line in words (default: the printed matrix), and
+    # the suggested fix in one short expression or sentence for the errata table ("":
+    # made from the entries and readings).
+    line: int = 0
+    printed_text: str = ""
+    fix: str = ""
+    misprints: tuple[Misprint, ...] = ()
 
     def __post_init__(self):
+        lines = [s.line for s in self.steps] + [self.final_line]
+        if len(set(lines)) != len(lines):
+            raise TranscriptionError(f"{self.id}: two transcriptions of one printed line "
+                                     f"(lines {sorted(lines)}): merge them (Step.fix)")
+        unknown = [m.line for m in self.misprints if m.line not in lines]
+        if unknown:
+            raise TranscriptionError(f"{self.id}: misprint of line(s) {unknown}, which no step or the "
+                                     "final line transcribes")
         if self.on_mismatch not in ("typo", "inconsistent"):
             raise TranscriptionError(f"{self.id}: on_mismatch must be 'typo' or 'inconsistent', "
                                      f"not {self.on_mismatch!r}")
@@ -143,6 +253,13 @@ class HandFormula:
     @property
     def id(self) -> str:
         return f"{self.family}.eq{self.equation}"
+
+    @property
+    def final_line(self) -> int:
+        """The printed index of the line `notes` transcribes."""
+        if self.line:
+            return self.line
+        return max((s.line for s in self.steps), default=0) + 1
 
     @property
     def readings(self) -> tuple[Reading, ...]:
@@ -232,6 +349,6 @@ def all_formulas() -> tuple[HandFormula, ...]:
 
 
 __all__ = [
-    "TranscriptionError", "LazyBindings", "Reading", "Step", "Factor", "Part", "Interpretation", "HandFormula",
+    "TranscriptionError", "LazyBindings", "Reading", "Step", "Misprint", "Prose", "Factor", "Part", "Interpretation", "HandFormula",
     "NotesContext", "families", "all_formulas", "lambdify_closed_form",
 ]

@@ -43,7 +43,8 @@ import sympy as sp
 from .. import lie
 from ..errors import imu as kernels
 from ..retractions import QUAT_RIGHT, QUAT_RIGHT_SMALL_ANGLE
-from . import Factor, HandFormula, Interpretation, LazyBindings, NotesContext, Reading, Step
+from . import (Factor, HandFormula, Interpretation, LazyBindings, NotesContext, Prose, Reading,
+               Step)
 
 FAMILY = "imu"
 SECTION = "7"
@@ -579,6 +580,8 @@ _ALL_FORMULAS = (
             "not normalised", lambda: _first_order_increment(kernel_step()),
             convention="the small-angle quaternion increment [1, ½ω̄δt] (VINS-Mono normalises it "
                        "afterwards)"),),
+        line=2, printed_text=("lines 2–4 stacked: α̂_t+1 (line 2's form), β̂_t+1 (line 3), γ̂_t+1 "
+                              "(line 4's last form, γ̂_t ⊗ [1; ¼(ω̂_t + ω̂_t+1 − 2b_gt)δt])"),
         steps=(Step("line 1, α̂_t + ½(β̂_t + β̂_t+1)δt", lambda: _eq154(beta_form=True)),
                Step("line 4, middle: γ̂_t ⊗ γ̂_t+1", lambda: _eq154(middle_gamma=True))),
         index_note="Rows 0–2 α̂_t+1, 3–5 β̂_t+1, 6–9 γ̂_t+1 [w, x, y, z]. R{γ̂} is R(γ̂) of q ⊗ X ⊗ q*.",
@@ -810,3 +813,12 @@ def sample(rng: np.random.Generator, n: int) -> dict[sp.Symbol, np.ndarray]:
 
 
 CONTEXT = NotesContext(bindings=functools.cache(_bindings), sample=sample)
+
+# --- misstatements outside the numbered equations ------------------------------------
+PROSE = (
+    Prose("theta-angular-velocity", "7.2.1",
+          "이 때, θ ∈ R³ 는 각속도 벡터를 의미한다 (here θ ∈ R³ means the angular velocity vector)",
+          "θ is the rotation vector of the local update q ← q ⊗ Exp(θ) (eqs 168, 171, 172), an "
+          "angle times an axis; the angular velocity is ω̂ − b_g, which eq 153 integrates",
+          "θ ∈ R³ is a rotation vector (axis-angle) of the local update"),
+)

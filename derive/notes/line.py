@@ -36,7 +36,8 @@ from ..errors import line as kernels
 from ..chain_rule import tangent_map
 from ..kernel import DerivedKernel, JacobianSpec, KernelSpec, derive
 from ..retractions import LINE_ORTHONORMAL, SE3_LEFT, Retraction
-from . import Factor, HandFormula, Interpretation, LazyBindings, NotesContext, Part, Reading, Step
+from . import (Factor, HandFormula, Interpretation, LazyBindings, NotesContext, Part, Prose, Reading,
+               Step)
 
 FAMILY = "line"
 SECTION = "6"
@@ -388,7 +389,7 @@ FORMULAS = (
         bindings=dict(zip((m_x, m_y, m_z), m_c)),
         claim=Reading("l = K_L·m_c as the line kernel computes it", lambda: _definition("l", 3)
                       .xreplace({**_LEVELS, **_TO_NOTES})),
-        steps=(Step("the middle term K_L·m_c with camera.py's K_L = det(K)·K⁻ᵀ",
+        steps=(Step("form 1, the middle term K_L·m_c with camera.py's K_L = det(K)·K⁻ᵀ", line=1, notes=
                     lambda: _line_intrinsics() * m_c),),
         remarks=("The printed components m_x, m_y, m_z are m_c's, as the middle term K_L·m_c says.",)),
     HandFormula(
@@ -397,9 +398,9 @@ FORMULAS = (
         notes=_eq129_K_L, stated_shape=(3, 3),
         claim=Reading("det(K)·K⁻ᵀ for camera.py's K = [[f_x, 0, c_x], [0, f_y, c_y], [0, 0, 1]]",
                       _line_intrinsics),
-        remarks=("The text before it prints K as [[f_x, c_x], [f_y, c_y], [1]] — a garbled extraction "
-                 "of [[f_x, 0, c_x], [0, f_y, c_y], [0, 0, 1]] (as printed it is not square and has no "
-                 "inverse); the formula is audited with camera.py's K.",
+        remarks=("The K of the text before it is not square (prose finding line.prose.k-before-130); "
+                 "the formula is audited with camera.py's K, the intrinsic matrix eq 130's entries "
+                 "belong to.",
                  "The text's 𝒫 = [det(N)N⁻ᵀ | n^∧N] for P = K[I | 0] gives [det(K)K⁻ᵀ | 0], so d drops "
                  "out of l, as eq 146's zero block says.")),
     HandFormula(
@@ -427,8 +428,8 @@ FORMULAS = (
         bindings=LazyBindings(_orthonormal_w_bindings),
         claim=Reading("diag(U, W) of PluckerToOrthonormal(L_w), W = [[w_1, −w_2], [w_2, w_1]] as eq 133 "
                       "sets it", _orthonormal_from_plucker),
-        steps=(Step("W's first form [[w_1, −w_2], [w_2, w_1]] (w_1, w_2 as PluckerToOrthonormal "
-                    "computes them)", lambda: sp.diag(_eq134_U(), _W)),),
+        line=3, steps=(Step("W's first form [[w_1, −w_2], [w_2, w_1]] (w_1, w_2 as PluckerToOrthonormal "
+                    "computes them)", line=2, notes=lambda: sp.diag(_eq134_U(), _W)),),
         index_note=("U and W are compared as one 5×5 matrix diag(U, W): W's entries are [3,3]–[4,4]; W "
                     "is compared in its last printed form, in |m_w| and |d_w|."),
         remarks=("The last form is Wᵀ = R(−θ): its off-diagonal signs are swapped against the "
@@ -629,4 +630,27 @@ CONTEXT = NotesContext(
         y_e: "y_e", w_1: "w_1", w_2: "w_2", theta: r"\theta", x_c: "x_c", y_c: "y_c",
         xs_l: r"\mathbf{x}_s l", xe_l: r"\mathbf{x}_e l",
     },
+)
+
+# --- misstatements outside the numbered equations ------------------------------------
+PROSE = (
+    Prose("plucker-dof", "6",
+          "This line representation has scale ambiguity (up to scale), so it has 5 degrees of "
+          "freedom (and §6.3: the Klein quadric constraint mᵀd = 0 \"implies 5 degrees of "
+          "freedom\")",
+          "a line in space has 4 degrees of freedom: the 6 Plücker coordinates less 1 for the scale "
+          "and 1 for the Klein constraint mᵀd = 0 (§6.3 itself calls 4 the minimum, and the "
+          "orthonormal update (U, W) ← (U·Exp(δθ), W·R(δφ)) has 3 + 1)",
+          "up to scale, [m; d] has 5 parameters; with mᵀd = 0 a line has 4 degrees of freedom"),
+    Prose("k-before-130", "6.1",
+          "when K = [[f_x, c_x], [f_y, c_y], [1]], the following equation is derived",
+          "as printed K is not square (rows of 2, 2 and 1 entries) and has no inverse; eq 130's "
+          "det(K)·K⁻ᵀ needs the intrinsic matrix of the nomenclature (the zeros are missing)",
+          "K = [[f_x, 0, c_x], [0, f_y, c_y], [0, 0, 1]]"),
+    Prose("qr-yields", "6.3",
+          "When a line L_w = [m_wᵀ : d_wᵀ]ᵀ in the world is given, L_w can be obtained through QR "
+          "decomposition as follows",
+          "L_w is what is given; the QR decomposition of [m_w | d_w] (eq 133) yields its "
+          "orthonormal representation (U, W)",
+          "(U, W) can be obtained from L_w through QR decomposition"),
 )

@@ -37,7 +37,7 @@ from ..chain_rule import tangent_map
 from ..kernel import DerivedKernel, Input, JacobianSpec, KernelSpec, derive, sampled_function
 from ..retractions import SE3_LEFT, euclidean
 from ..series import series_functions_in
-from . import (Factor, HandFormula, Interpretation, NotesContext, Reading, Step,
+from . import (Factor, HandFormula, Interpretation, NotesContext, Prose, Reading, Step,
                numeric_so3_exp, random_rotation_vectors)
 
 FAMILY = "photometric"
@@ -391,8 +391,12 @@ _INV_DEPTH = ("ρ", "ρ ← ρ + δρ")
 _X_TILDE_READ = ("inside K⁻¹X̃ only the homogeneous host pixel fits: Z·K⁻¹·[u_1, v_1, 1] is the "
                  "back-projection eq 190 writes Z·K⁻¹·p1, while the nomenclature's X̃ = [X, Y, Z] "
                  "is a point, not a pixel")
+# the homogeneous host pixel p̃1 = [u_1, v_1, 1] is meant where X̃ is printed inside K⁻¹X̃
+_X_TILDE_AGAINST = ("the nomenclature's X̃ = [X, Y, Z], a point, not a pixel (as eq 199's line 1 "
+                    "uses it)")
 _X_TILDE_INTERPRETATIONS = tuple(
-    Interpretation(s, e, _X_TILDE_READ if k == 0 else f"likewise (component {k})")
+    Interpretation(s, e, _X_TILDE_READ if k == 0 else f"likewise (component {k})",
+                   against=_X_TILDE_AGAINST, verdict="typo")
     for k, (s, e) in enumerate(zip(X_tilde_printed, p1_h)))
 
 
@@ -454,6 +458,8 @@ FORMULAS = (
             Step("line 2, ((I + [Δξ]×)X' − X')/Δξ",
                  lambda: _limit_jacobian((sp.eye(4) + _hat4(dxi)) * X_c.col_join(sp.Matrix([1]))
                                          - X_c.col_join(sp.Matrix([1])))),
+            Step("line 3, [Δξ]×X'/Δξ",
+                 lambda: _limit_jacobian(_hat4(dxi) * X_c.col_join(sp.Matrix([1])))),
             Step("line 4, [[Δw]× Δv; 0ᵀ 0][X̃'; 1]/Δξ",
                  lambda: _limit_jacobian(_hat4(dxi) * X_c.col_join(sp.Matrix([1])))),
             Step("line 5, [[Δw]×X̃' + Δv; 0ᵀ]/[Δw, Δv]",
@@ -536,15 +542,18 @@ FORMULAS = (
             Step("line 2, X̃'/Z'", lambda: X_c / Zp),
             Step("line 3, (R·X̃ + t)/Z'", lambda: (r * X_host + t) / Zp),
             Step("line 4, (Z/Z')·R·K⁻¹·p1 + t/Z'", lambda: (Z / Zp) * r * _K_inv() * p1_h + t / Zp),
+            Step("line 5, (Z/Z')·R·[[f_x⁻¹, −f_x⁻¹c_x], [f_y⁻¹, −f_y⁻¹c_y], [1, 1]]·[u_1, v_1, 1] + t/Z'",
+                 lambda: (Z / Zp) * r * sp.Matrix([[1 / f_x, -c_x / f_x], [1 / f_y, -c_y / f_y], [1, 1]])
+                 * p1_h + t / Zp,
+                 garbled="K⁻¹ prints as a 3×2 matrix (the zeros of the nomenclature's K⁻¹ are missing "
+                         "and a stray 1 is added), which cannot multiply [u_1, v_1, 1]; line 6's "
+                         "[f_x⁻¹(u_1 − c_x); f_y⁻¹(v_1 − c_y); 1] is the product with the nomenclature's K⁻¹",
+                 fix_label="the nomenclature's K⁻¹ = [[f_x⁻¹, 0, −f_x⁻¹c_x], [0, f_y⁻¹, −f_y⁻¹c_y], [0, 0, 1]]",
+                 fix=lambda: (Z / Zp) * r * _K_inv() * p1_h + t / Zp),
             Step("line 6, (Z/Z')·R·[f_x⁻¹(u_1 − c_x); f_y⁻¹(v_1 − c_y); 1] + t/Z'",
                  lambda: (Z / Zp) * r * sp.Matrix([(u_1 - c_x) / f_x, (v_1 - c_y) / f_y, 1]) + t / Zp),
         ),
-        remarks=("The last line is the one compared.",
-                 "Line 5 is garbled in the text: K⁻¹ prints as a 3×2 matrix [[f_x⁻¹, −f_x⁻¹c_x], "
-                 "[f_y⁻¹, −f_y⁻¹c_y], [1, 1]] (the zeros of the nomenclature's K⁻¹ are missing and a "
-                 "stray 1 is added), which cannot multiply [u_1, v_1, 1]; it is not compared. Line 6 "
-                 "gives the product explicitly, K⁻¹·[u_1, v_1, 1] = [f_x⁻¹(u_1 − c_x); "
-                 "f_y⁻¹(v_1 − c_y); 1], and is compared.")),
+        remarks=("The last line is the one compared.",)),
     HandFormula(
         family=FAMILY, equation="194", section="8.2", quantity="p_tilde2",
         notes_name=r"[\tilde{u}_2, \tilde{v}_2, 1]^\top",
@@ -696,4 +705,14 @@ CONTEXT = NotesContext(
         **{s: rf"\partial\tilde{{u}}_2/\partial {n}" for s, n in zip(du, _C_NAMES)},
         **{s: rf"\partial\tilde{{v}}_2/\partial {n}" for s, n in zip(dv, _C_NAMES)},
     },
+)
+
+# --- misstatements outside the numbered equations ------------------------------------
+PROSE = (
+    Prose("x-prime-components", "4",
+          "X' = [X, Y, Z, 1]ᵀ = [X̃', 1]ᵀ = T·X",
+          "the components of the transformed point are X', Y', Z' (the next entry of the same "
+          "nomenclature: X' = [X', Y', Z', 1]ᵀ, and eqs 83 and 92 use them); X, Y, Z are those "
+          "of the point before the transformation",
+          "X' = [X', Y', Z', 1]ᵀ = [X̃', 1]ᵀ = T·X"),
 )

@@ -99,6 +99,7 @@ FORMULAS = (
         notes=_eq183,
         claim=Reading("X̃' = q ⊗ X̃ ⊗ q* (vector part) of the rotation kernel", lambda: _output("X_rot")),
         steps=(
+            Step("line 1, q ⊗ X̃ ⊗ q*", lambda: _vec(_mul(q, _pure(X_t), lie.quat_conjugate(q)))),
             Step("line 2, (w + v) ⊗ X̃ ⊗ (w − v)", lambda: _vec(_mul(q, _pure(X_t), lie.quat_conjugate(q)))),
             Step("line 3, w²X̃ + w(v ⊗ X̃ − X̃ ⊗ v) − v ⊗ X̃ ⊗ v",
                  lambda: w**2 * X_t + w * _vec(_mul(_pure(v), _pure(X_t)) - _mul(_pure(X_t), _pure(v)))
@@ -109,14 +110,18 @@ FORMULAS = (
             Step("line 5, w²X̃ + 2w(v × X̃) − [(−vᵀX̃)v + (v × X̃) ⊗ v]",
                  lambda: w**2 * X_t + 2 * w * v.cross(X_t)
                  - (-v.dot(X_t) * v + _vec(_mul(_pure(v.cross(X_t)), _pure(v))))),
+            Step("line 6, w²X̃ + 2w(v × X̃) − [(−vᵀX̃)v − (v × X̃)ᵀv + (v × X̃) × v]", None,
+                 garbled="cannot be formed as printed: it adds the scalar (v × X̃)ᵀv, the scalar part "
+                         "of (v × X̃) ⊗ v, to 3-vectors (the scalar is identically 0)",
+                 garbled_verdict="dimension", fix_label="the scalar (v × X̃)ᵀv dropped",
+                 fix=lambda: w**2 * X_t + 2 * w * v.cross(X_t)
+                 - (-v.dot(X_t) * v + v.cross(X_t).cross(v))),
             Step("line 7, w²X̃ + 2w(v × X̃) − [(−vᵀX̃)v + (vᵀv)X̃ − (vᵀX̃)v]",
                  lambda: w**2 * X_t + 2 * w * v.cross(X_t)
                  - (-v.dot(X_t) * v + v.dot(v) * X_t - v.dot(X_t) * v)),
         ),
         remarks=("The last line is the one compared; the quaternion products of lines 2–5 are "
-                 "evaluated with lie.quat_multiply on pure quaternions and their vector parts kept.",
-                 "Line 6 adds the scalar (v × X̃)ᵀv, the scalar part of (v × X̃) ⊗ v, to vectors; it is "
-                 "identically 0, and the line is not compared.")),
+                 "evaluated with lie.quat_multiply on pure quaternions and their vector parts kept.",)),
     HandFormula(
         family=FAMILY, equation="184", section="8.1", quantity="J_q",
         notes_name=r"\partial\tilde{\mathbf{X}}'/\partial\mathbf{q}",
@@ -149,7 +154,7 @@ FORMULAS = (
             _at_identity("∂X̃'/∂v (w held fixed) at q = q1 = [1, 0, 0, 0], eq 186's condition",
                          "J_v", convention="linearised at q = q1, the condition of eq 186 the box drops"),
         ) + _J_THETA_AT_Q1,
-        steps=(Step("−2[X̃]×, the box's first form", lambda: -2 * lie.hat(X_t)),),
+        steps=(Step("−2[X̃]×, the box's first form", line=1, notes=lambda: -2 * lie.hat(X_t)),),
         remarks=("The box names the result ∂X̃'/∂q; it is eq 186's ∂X̃'/∂v at q ≈ q1.",)),
 )
 

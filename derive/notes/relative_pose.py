@@ -226,6 +226,7 @@ FORMULAS = (
         index_note="Columns 0–11 are H = JᵀJ, column 12 is b = Jᵀe."),
     HandFormula(
         family=FAMILY, equation="105", section="5", quantity="update",
+        fix="x ⊕ Δx* = exp([Δξ*]×)·x, the left update of eq 111 under which eqs 116–125 are derived",
         notes_name=r"\mathbf{x}\oplus\Delta\mathbf{x}^*",
         # ⊕ is composition (nomenclature), on the right ("right multiplication … is
         # applied", the sentence before), and Δx* = exp([Δξ*]×) (eq 112).
@@ -237,6 +238,7 @@ FORMULAS = (
                  "sentence before says, with Δx* = exp([Δξ*]×) (eq 112).", _RIGHT_FORMS)),
     HandFormula(
         family=FAMILY, equation="106", section="5", quantity="update",
+        fix="x·Δx* → exp([Δξ*]×)·x (both lines), the left update of eq 111",
         notes_name=r"\mathbf{x}\exp([\Delta\xi^*]_\times)",
         notes=lambda: _matrix(_mul(X_I, _exp(dxi))),
         claim=_STATED_LEFT, on_mismatch="inconsistent",
@@ -318,12 +320,18 @@ FORMULAS = (
         # Line 2 of [1] and of [2]: E·exp(∓Ad_{x_j⁻¹}Δξ): the increments on the right.
         notes=lambda: (-_ad(_inv(X_J))).row_join(_ad(_inv(X_J))),
         claim=Reading("the right tangent η of E = z_ij⁻¹·x_i⁻¹·x_j under x ← Exp(Δξ)·x "
-                      "(E(Δξ) ≈ E·Exp(η_i·Δξ_i + η_j·Δξ_j)), by kernel.py's Lie-group rule",
+                      "(E(Δξ) ≈ E·Exp(η_i·Δξ_i + η_j·Δξ_j)), by derive/chain_rule.py's Lie-group rule",
                       _eq120_reference),
         index_note=("Lines [1] and [2] say E(Δξ) = E·exp([−Ad_{x_j⁻¹}Δξ_i]×) and "
                     "E·exp([Ad_{x_j⁻¹}Δξ_j]×); columns 0–5 are Δξ_i, 6–11 Δξ_j."),
-        remarks=("The first line of [1] and of [2] prints ẑ_ij⁻¹ again (see eq 116); the second "
-                 "line's z_ij⁻¹ is checked.",)),
+        line=2, printed_text=("lines 2 and 4, the second lines of [1] and [2]: "
+                              "Log(z_ij⁻¹x_i⁻¹x_j·exp(∓Ad_{x_j⁻¹}Δξ)×)"),
+        steps=tuple(Step(f"line {n}, Log(ẑ_ij⁻¹x_i⁻¹{inc}x_j), the first line of [{k}]", None, garbled=(
+            "prints ẑ_ij⁻¹ (the prediction x_i⁻¹·x_j) where the measurement's z_ij⁻¹ belongs, as eq "
+            "116 does: at Δξ = 0 its argument is ẑ_ij⁻¹·ẑ_ij = I, not E_ij = z_ij⁻¹x_i⁻¹x_j; its "
+            "increment is the left perturbation the next line moves to the right"))
+            for n, k, inc in ((1, 1, "exp(−[Δξ_i]×)"), (3, 2, "exp([Δξ_j]×)"))),
+        remarks=("The second lines of [1] and [2] print z_ij⁻¹; they are the ones compared.",)),
     HandFormula(
         family=FAMILY, equation="122", section="5.1.1", quantity="bch_right",
         numeric_only=("the right tangent of Exp(a + J_r⁻¹(a)·Δξ) involves the derivative of Exp's closed form composed with J_r⁻¹'s; the reduction takes tens of seconds to minutes"),

@@ -25,7 +25,7 @@ from .. import camera, lie
 from ..errors import reprojection as kernels
 from ..kernel import DerivedKernel, Input, JacobianSpec, KernelSpec, derive, let
 from ..retractions import SE3_LEFT, SO3_LEFT, SO3xR3_LEFT, euclidean
-from . import (Factor, HandFormula, Interpretation, NotesContext, Reading, Step,
+from . import (Factor, HandFormula, Interpretation, NotesContext, Prose, Reading, Step,
                numeric_so3_exp, random_rotation_vectors)
 
 FAMILY = "reprojection"
@@ -321,6 +321,7 @@ FORMULAS = (
         family=FAMILY, equation="50", section="3.1.2", quantity="X_cam",
         notes_name=r"\mathbf{X}'",
         notes=lambda: R * (X + t),             # X_t = X + t, X' = R·X_t
+        fix="X' = R·X + t, as eq 33 and the nomenclature define it (R·(X + t) adds R·t, not t)",
         claim=Reading("X' = R·X + t as eq 33 and the nomenclature define it", _camera_point),
         on_mismatch="inconsistent",
         contradicts="eq 33 and the nomenclature, which define X' = T·X = [R·X + t; 1]"),
@@ -352,9 +353,15 @@ FORMULAS = (
         steps=(
             # exp([J_l Δw]×)·(…): the first factor is a rotation curve, the rest is free of Δw.
             Step("line 2 as printed, (exp([w]×)X_t − exp([w]×)X_t) in one parenthesis",
-                 lambda: _limit_jacobian_exp(J_l * dw, lie.so3_exp(w) * X_t - lie.so3_exp(w) * X_t)),
-            Step("line 2 with the parenthesis closed after the first exp([w]×)X_t",
-                 lambda: _limit_jacobian_exp(J_l * dw, lie.so3_exp(w) * X_t)),
+                 lambda: _limit_jacobian_exp(J_l * dw, lie.so3_exp(w) * X_t - lie.so3_exp(w) * X_t),
+                 fix_label="the parenthesis closed after the first exp([w]×)X_t",
+                 fix=lambda: _limit_jacobian_exp(J_l * dw, lie.so3_exp(w) * X_t)),
+            Step("line 3 as printed, (I + [J_lΔw]×)(exp([w]×)X_t − exp([w]×)X_t) in one parenthesis",
+                 lambda: _limit_jacobian((sp.eye(3) + lie.hat(J_l * dw)) * (R * X_t - R * X_t)),
+                 fix_label="the parenthesis closed after the first exp([w]×)X_t",
+                 fix=lambda: _limit_jacobian((sp.eye(3) + lie.hat(J_l * dw)) * R * X_t - R * X_t)),
+            Step("line 4, [J_lΔw]×R X_t/Δw", lambda: _limit_jacobian(lie.hat(J_l * dw) * R * X_t)),
+            Step("line 5, −[R X_t]×J_lΔw/Δw", lambda: _limit_jacobian(-lie.hat(R * X_t) * J_l * dw)),
             Step("line 6, −[R X_t]× J_l", lambda: -lie.hat(R * X_t) * J_l),
         )),
     HandFormula(
@@ -371,6 +378,10 @@ FORMULAS = (
             Step("line 2, (I + [Δw]×)exp([w]×)X_t − exp([w]×)X_t",
                  lambda: _limit_jacobian((sp.eye(3) + lie.hat(dw)) * R * X_t - R * X_t)),
             Step("line 5, −[R X_t]×", lambda: -lie.hat(R * X_t)),
+            Step("line 1, (exp([Δw]×)exp([w]×)X_t − exp([w]×)X_t)/Δw",
+                 lambda: _limit_jacobian_exp(dw, R * X_t)),
+            Step("line 3, [Δw]×R X_t/Δw", lambda: _limit_jacobian(lie.hat(dw) * R * X_t)),
+            Step("line 4, −[R X_t]×Δw/Δw", lambda: _limit_jacobian(-lie.hat(R * X_t) * dw)),
         )),
     HandFormula(
         family=FAMILY, equation="59", section="3.1.2", quantity="dXc_dpose",
@@ -397,7 +408,9 @@ FORMULAS = (
                  "−f(1 + y²); the print looks like that form with the 1 put over Z'² as well.",),
         steps=(
             Step("line 1 as printed, ∂p̃/∂p̃ (= I₃) · ∂p̃/∂X' · ∂X'/∂[Δw, t]",
-                 lambda: sp.eye(3) * _eq47() * _eq59()),
+                 lambda: sp.eye(3) * _eq47() * _eq59(),
+                 fix_label="∂p̂/∂p̃ (eq 46) as the first factor",
+                 fix=lambda: _eq46() * _eq47() * _eq59()),
             Step("line 2, the product of eqs 46, 47 and 59", lambda: _eq46() * _eq47() * _eq59()),
         )),
     HandFormula(
@@ -481,4 +494,27 @@ CONTEXT = NotesContext(
         **{s: rf"(\mathbf{{R}}\mathbf{{X}}_t)_{a}" for s, a in zip(RX_t, "xyz")},
         **{s: rf"X_{{t,{i}}}" for i, s in enumerate(X_t)},
     },
+)
+
+# --- misstatements outside the numbered equations ------------------------------------
+PROSE = (
+    Prose("k-tilde-shape", "3",
+          "K̃ = [[f, 0, c_x], [0, f, c_y], [0, 0, 1]]: omitting the last row of the intrinsic "
+          "parameters for projection from P² → R²",
+          "the matrix printed keeps the last row it says it omits: it is K itself (3×3), while "
+          "K̃ must be 2×3 to map p̃ ∈ P² to a pixel in R² (eq 46 and §4's nomenclature print it "
+          "2×3)",
+          "K̃ = [[f, 0, c_x], [0, f, c_y]] (2×3)"),
+    Prose("w-angular-velocity", "3",
+          "w = [w_x w_y w_z]ᵀ: angular velocity (also §3.1.2: \"w ∈ R³ denotes the angular "
+          "velocity vector\", and exp([w]×) converts it to R)",
+          "w is the rotation vector (axis times angle) whose exponential is R = exp([w]×) (eq 51); "
+          "an angular velocity is a rate (rad/s) and has no exponential that is a rotation",
+          "w: rotation vector (axis-angle), R = exp([w]×)"),
+    Prose("jp-zero-column", "3.2",
+          "Typically, the last column of J_p is always 0, so it is often omitted and represented "
+          "in non-homogeneous form",
+          "J_p = ∂e/∂X is 2×3 (eq 64, derived); the zero column belongs to the 2×4 left factor "
+          "K̃·∂p̃/∂X', whose fourth column multiplies the homogeneous 1 of X'",
+          "the last column of K̃·∂p̃/∂X' (2×4) is 0; J_p itself is 2×3"),
 )

@@ -173,7 +173,7 @@ AUDIT_PINS = (
     ("imu.eq151", "correct", "solving each line for α, β, γ gives eq 152's observation"),
     ("imu.eq152", "correct", "α = R_kᵀ(p_k+1 − p_k − v_kΔt + ½gΔt²), β = R_kᵀ(v_k+1 − v_k + gΔt), γ = q_k⁻¹ ⊗ q_k+1 are the kernel's observation"),
     ("imu.eq153", "correct", "the integrands are β̂, R_t(â − b − n) and ½γ ⊗ [0, ω̂ − b_g − n_g], the step's rates at δt = 0"),
-    ("imu.eq154", "convention", "the printed increment [1, ¼(ω_t + ω_t+1 − 2b_g)δt] is the first-order form of Exp(ω̄δt)"),
+    ("imu.eq154", "typo", "line 4's middle γ̂_t ⊗ γ̂_t+1 has γ̂_t+1 on both sides; the rest is the first-order form of Exp(ω̄δt)"),
     ("imu.eq155", "correct", "ẑ's bias rows are 0: z − e = (b_k+1 − b_k) − (b_k+1 − b_k)"),
     ("imu.eq156", "correct", "z ⊖ ẑ with eq 152's z and eq 155's ẑ, rotation as γ̂⁻¹ ⊗ q_k⁻¹ ⊗ q_k+1"),
     ("imu.eq169", "dimension", "the printed e has a 4-row quaternion: its Jacobian is 16×32, not 15×32"),
@@ -250,8 +250,8 @@ AUDIT_ENTRIES = {
 AUDIT_EXPLAINS = {
     "imu.eq179.F": ("never given",),                       # unverifiable: what is missing
     "imu.eq179.V": ("two block rows", "n_ba, n_bg", "G_21"),
-    "imu.eq154": ("[1, ½ω̄δt]", "line 4, middle: γ̂_t ⊗ γ̂_t+1 differs",   # both increments
-                  "line 1, α̂_t + ½(β̂_t + β̂_t+1)δt"),
+    "imu.eq154": ("[1, ½ω̄δt]", "line 4 (middle: γ̂_t ⊗ γ̂_t+1) is typo",   # both increments
+                  "line 1 (α̂_t + ½(β̂_t + β̂_t+1)δt) is convention"),
     "imu.eq169": ("stated R^{15×32} but is 16×32",),         # the shape
     "imu.eq177[1,1]": ("printed expression is 4×4, the derived 3×3", "values are right"),
 }

@@ -281,7 +281,6 @@ AUDIT_ENTRIES = {
 }
 
 AUDIT_EXPLAINS = {
-    "line.eq134": ("first form", "equals it"),
     "line.eq146": ("3×4, the derived 3×6",),
     "line.eq147": ("R^{3×3}", "6×6", "x_c is read as t0"),   # compared with the top-left block
     "line.eq148": ("cannot be formed", "R^{2×4}", "6×4", "4×4"),
@@ -304,6 +303,8 @@ AUDIT_UNREAD = (("147", "x_c"),)     # without reading x_c, y_c
 def audit_eq134_signs_and_the_first_form(findings):
     f = findings["line.eq134"]
     assert f["entries"][0]["derived"].startswith("-") and not f["entries"][0]["notes"].startswith("-")
+    # W's first form (line 2) is right, its last form (line 3) has the swapped signs
+    assert [(l["index"], l["verdict"]) for l in f["lines"]] == [(2, "correct"), (3, "typo")]
 
 
 def audit_eq134_last_form_is_the_transpose(notes):

@@ -292,14 +292,14 @@ AUDIT_PINS = (
     ("photometric.eq188", "inconsistent", "the chain misses π_k's direct dependence on c, as eq 190's text says"),
     ("photometric.eq190", "correct", "π_h then K̃ is linear on [ũ, ṽ, 1]: (Z/Z')K̃RK⁻¹p1 + K̃t/Z'"),
     ("photometric.eq191", "typo", "row 2's '+1' belongs under ∂/∂c_y, not ∂/∂c_x"),
-    ("photometric.eq193", "correct", "(Z/Z')·R·K⁻¹p1 + t/Z' = X'/Z'; the garbled K⁻¹ line is not compared"),
+    ("photometric.eq193", "dimension", "line 5 prints K⁻¹ 3×2, which cannot multiply [u_1, v_1, 1]; every other line is right"),
     ("photometric.eq194", "typo", "dividing by Z/Z' turns t/Z' into t/Z = ρt, not t/Z'"),
     ("photometric.eq195", "correct", "∂(A/C)/∂f_x = (r31ũ2 − r11)(u1 − c_x)/f_x²/C with 1/C = Z/Z'"),
     ("photometric.eq196", "typo", "[0,3] has a spurious '+1', [1,3] copies ũ_2, r_12 for ṽ_2, r_22"),
     ("photometric.eq197", "convention", "the chain starts with +∂I/∂p2: ∇I·∂p2/∂ρ = −∂e/∂ρ"),
     ("photometric.eq198", "correct", "eq 83 with ρ' = 1/Z'"),
-    ("photometric.eq199", "correct", "X' = R·K⁻¹[u1, v1, 1]/ρ + t, reading K⁻¹X̃ as K⁻¹ of the host pixel"),
-    ("photometric.eq200", "correct", "∂(R·K⁻¹p̃1/ρ + t)/∂ρ = −R·K⁻¹p̃1/ρ² = −(X' − t)/ρ"),
+    ("photometric.eq199", "typo", "lines 2–3 hold only with K⁻¹X̃'s X̃ (the nomenclature's point) read as the pixel p̃1"),
+    ("photometric.eq200", "typo", "line 1's K⁻¹X̃ needs X̃ read as the pixel p̃1; −(X' − t)/ρ and the final line are right"),
     ("photometric.eq201", "correct", "f_x(ρ'(X'−t_x)·… ) collapses to −ρ⁻¹ρ'f_x(ũ2t_z − t_x)"),
 )
 
@@ -314,17 +314,16 @@ AUDIT_ENTRIES = {
 
 AUDIT_EXPLAINS = {
     "photometric.eq191": ("Eq 196's second line",),
-    "photometric.eq196": ("line 2, in the partials of ũ_2, ṽ_2 (eq 192) equals it",),
-    "photometric.eq96": ("sign", "line 2, the product of eqs 81, 82, 83 and 92 equals it"),
+    "photometric.eq96": ("sign",),
     "photometric.eq188": ("eq 191",),
     "photometric.eq80": ("every entry has the opposite sign",),      # sign-only conventions
     "photometric.eq197": ("every entry has the opposite sign",),
     # the K⁻¹ line is garbled in the notes
-    "photometric.eq193": ("garbled", "3×2", "not compared",
-                          "line 6, (Z/Z')·R·[f_x⁻¹(u_1 − c_x); f_y⁻¹(v_1 − c_y); 1] + t/Z' equals it"),
+    "photometric.eq193": ("3×2", "cannot multiply [u_1, v_1, 1]",
+                          "with the nomenclature's K⁻¹ = [[f_x⁻¹, 0, −f_x⁻¹c_x]"),
     # X̃ in K⁻¹X̃ is read as the host pixel
-    "photometric.eq199": ("X̃_0 is read as u_1",),
-    "photometric.eq200": ("X̃_0 is read as u_1",),
+    "photometric.eq199": ("X̃_0 is read as u_1", "against the nomenclature's X̃ = [X, Y, Z]"),
+    "photometric.eq200": ("X̃_0 is read as u_1", "against the nomenclature's X̃ = [X, Y, Z]"),
 }
 
 AUDIT_MUTATIONS = (("195", (1, 2)), ("198", (1, 2)), ("201", (1, 0)), ("83", (0, 2)), ("200", (2, 0)))
@@ -391,9 +390,29 @@ def audit_eq80_and_eq188_check_the_stated_factor_shapes(notes, points, formula):
 
 
 def audit_eq92_and_eq94_every_line_agrees(findings):
-    for fid in ("photometric.eq92", "photometric.eq94"):
-        text = findings[fid]["explanation"]
-        assert "differs" not in text and text.count("equals it") >= 1
+    for fid, count in (("photometric.eq92", 6), ("photometric.eq94", 2)):
+        lines = findings[fid]["lines"]
+        assert len(lines) == count and all(l["verdict"] == "correct" for l in lines), lines
+
+
+def audit_eq96_line2_is_the_product_of_its_factors(findings):
+    # the product of eqs 81, 82, 83 and 92 is right (∇I·∂p2/∂δξ); the printed 1×6 is not
+    lines = findings["photometric.eq96"]["lines"]
+    assert [(l["index"], l["verdict"]) for l in lines] == [(2, "convention"), (3, "typo")]
+
+
+def audit_eq196_line2_in_the_partials_is_right(findings):
+    lines = findings["photometric.eq196"]["lines"]
+    assert [(l["index"], l["verdict"]) for l in lines] == [(2, "correct"), (3, "typo")]
+
+
+def audit_eq199_and_eq200_name_the_lines_that_misread_x_tilde(findings):
+    verdicts = {fid: [(l["index"], l["verdict"]) for l in findings[fid]["lines"]]
+                for fid in ("photometric.eq199", "photometric.eq200")}
+    # eq 199: line 1 uses X̃ as the nomenclature's point; eq 200: line 2 and 3 have no X̃
+    assert verdicts["photometric.eq199"] == [(1, "correct"), (2, "typo"), (3, "typo")]
+    assert verdicts["photometric.eq200"] == [(1, "typo"), (2, "correct"), (3, "correct")]
+    assert findings["photometric.eq200"]["final_line_correct"] is True
 
 
 def audit_a_dropped_factor_is_caught(notes, points, formula):

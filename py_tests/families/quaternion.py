@@ -78,7 +78,7 @@ def boundary_cases(meta, base):
 
 # --- the audit of the notes' §8.1 (py_tests/test_audit_families.py; py_tests/audit_pins.py) --
 AUDIT_PINS = (
-    ("quaternion.eq183", "correct", "q⊗X⊗q* = (w² − vᵀv)X + 2(vᵀX)v + 2w(v × X); every printed line agrees"),
+    ("quaternion.eq183", "dimension", "line 6 adds the scalar (v × X̃)ᵀv to 3-vectors; every other line gives q⊗X⊗q*"),
     ("quaternion.eq184", "correct", "differentiating eq 183: ∂/∂w = 2(wX + v × X), ∂/∂v = 2(vᵀX I + vXᵀ − Xvᵀ − w[X]×)"),
     ("quaternion.eq186", "correct", "at q1 = [1, 0, 0, 0] eq 184's ∂/∂v is −2[X]×"),
     ("quaternion.eq187", "convention", "−2[X]× only at q = q1: the box drops eq 186's condition"),
@@ -89,9 +89,13 @@ AUDIT_EXPLAINS = {"quaternion.eq187": ("at q = q1", "drops")}
 AUDIT_MUTATIONS = (("183", (1, 0)), ("184", (0, 0)), ("184", (2, 3)))
 
 
-def audit_eq183_every_printed_line_agrees(findings):
-    text = findings["quaternion.eq183"]["explanation"]
-    assert text.count("equals it") == 5 and "differs" not in text and "Line 6" in text
+def audit_eq183_every_printed_line_but_the_sixth_agrees(findings):
+    f = findings["quaternion.eq183"]
+    verdicts = [(l["index"], l["verdict"]) for l in f["lines"]]
+    assert verdicts == [(i, "dimension" if i == 6 else "correct") for i in range(1, 9)]
+    six = f["lines"][5]
+    assert "scalar" in six["explanation"] and "dropped it holds (correct)" in six["explanation"]
+    assert f["final_line_correct"] is True
 
 
 def audit_eq186_names_the_factor_two_against_j_theta(findings):

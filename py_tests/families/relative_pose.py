@@ -181,7 +181,7 @@ AUDIT_PINS = (
     ("relative_pose.eq117", "correct", "Ad_T = [[R, 0], [[t]×R, R]] conjugates ξ^ (first order)"),
     ("relative_pose.eq118", "correct", "the same with T⁻¹"),
     ("relative_pose.eq119", "correct", "exp(ξ)·T = T·exp(Ad_{T⁻¹}ξ) to first order"),
-    ("relative_pose.eq120", "correct", "left-perturbing x_i, x_j moves E by E·exp(∓Ad_{x_j⁻¹}Δξ)"),
+    ("relative_pose.eq120", "typo", "lines 1 and 3 print ẑ_ij⁻¹ for z_ij⁻¹; the tangents exp(∓Ad_{x_j⁻¹}Δξ) are right"),
     ("relative_pose.eq122", "correct", "exp(ξ)exp(Δξ) ≈ exp(ξ + J_r⁻¹Δξ) and exp(ξ + Δξ) ≈ exp(ξ)exp(J_rΔξ): the right BCH forms"),
     ("relative_pose.eq123", "correct", "the same first-order BCH statement as eq 122's first line, with a and b"),
     ("relative_pose.eq124", "correct", "e − J_r⁻¹Ad_{x_j⁻¹}Δξ_i + J_r⁻¹Ad_{x_j⁻¹}Δξ_j is the left-perturbation expansion"),

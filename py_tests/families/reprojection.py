@@ -81,7 +81,7 @@ AUDIT_PINS = (
     ("reprojection.eq48", "correct", "∂(R·X + t)/∂t = I, the homogeneous 1 gives a zero row"),
     ("reprojection.eq50", "inconsistent", "R·(X + t) = R·X + R·t, not eq 33's R·X + t"),
     ("reprojection.eq53", "correct", "both BCH lines hold to first order in Δw (J_l·J_l⁻¹ = I)"),
-    ("reprojection.eq54", "correct", "−[R·X_t]×·J_l is ∂(Exp(w)X_t)/∂w; the printed '(…X_t − …X_t)' line is 0"),
+    ("reprojection.eq54", "typo", "line 2's '(exp([w]×)X_t − exp([w]×)X_t)' in one parenthesis is 0; −[R·X_t]×·J_l is right"),
     ("reprojection.eq57", "correct", "−[R·X_t]× under R ← Exp(Δw)R, with eq 50's X' = R·X_t"),
     ("reprojection.eq59", "convention", "−[X']× is the SE(3)-left block; eq 43's update gives −[R·X]×"),
     ("reprojection.eq60", "typo", "[0,1] f(1+X'²)/Z'² and [1,0] −f(1+y'²)/Z'² should have Z'² for the 1"),
