@@ -247,6 +247,11 @@ def _se3_exp_terms(order: int = 3) -> sp.Matrix:
 
 
 # --- the printed matrices reused across equations ----------------------------------------
+def _pi_h(X: sp.Matrix) -> sp.Matrix:
+    """π_h of the notes: [X, Y, Z] ↦ [X/Z, Y/Z, 1]."""
+    return sp.Matrix([X[0] / X[2], X[1] / X[2], 1])
+
+
 def _K_tilde(fx, fy) -> sp.Matrix:
     return sp.Matrix([[fx, 0, c_x], [0, fy, c_y]])
 
@@ -409,12 +414,18 @@ FORMULAS = (
         notes=lambda: _output("Eq79Line4", "d_pose", single_f=True),
         claim=_e_reading(*_POSE, "J_pose", True),
         bindings=_SINGLE_FOCAL,
-        steps=(Step("line 2, ∂/∂T of I1(π_k(π_h(X))) − I2(π_k(π_h(TX)))",
-                    lambda: _output("Eq79Line2", "d_pose", single_f=True)),),
+        line=4,
+        steps=(Step("line 1, ∂/∂T of I1(p1) − I2(p2), p1 = π_k(π_h(X)), p2 = π_k(π_h(TX)) (eq 68)",
+                    lambda: _output("Eq79Line2", "d_pose", single_f=True)),
+               Step("line 2, ∂/∂T of I1(π_k(π_h(X))) − I2(π_k(π_h(TX)))",
+                    lambda: _output("Eq79Line2", "d_pose", single_f=True)),
+               Step("line 3, ∂/∂T of −I2(π_k(π_h(TX)))",
+                    lambda: _output("Eq79Line4", "d_pose", single_f=True))),
         index_note="Each printed line is an expression; it is compared by its Jacobian.",
         remarks=("Each line is differentiated as ∂/∂δξ for T ← Exp(δξ)·T, the perturbation the "
                  "notes adopt in eqs 77 and 93; the last line, −I2(π_k(π_h(X'))) with X' = T·X, is "
-                 "the one compared, line 2 as a step.",)),
+                 "the final one; line 1 is line 2 before p1, p2 are written out, line 3 the final "
+                 "line before X' = TX is named.",)),
     HandFormula(
         family=FAMILY, equation="80", section="4.1", quantity="J_pose",
         notes_name=r"\partial\mathbf{e}/\partial\xi",
@@ -467,6 +478,7 @@ FORMULAS = (
         )),
     HandFormula(
         family=FAMILY, equation="94", section="4.1.1", quantity="se3_exp_series",
+        line=1,
         notes_name=r"\exp([\xi]_\times)",
         notes=_eq94_line1,
         claim=Reading("the terms of order 0–3 in ξ of lie.py's SE(3) exponential "
@@ -482,7 +494,9 @@ FORMULAS = (
         claim=_e_reading(*_POSE, "J_pose", True),
         alternatives=(_sign_reading(*_POSE, "J_pose", True),),
         bindings=_SINGLE_FOCAL,
-        steps=(Step("line 2, the product of eqs 81, 82, 83 and 92",
+        steps=(Step("line 1, the chain ∂I/∂p2·∂p2/∂p̃2·∂p̃2/∂X'·∂X'/∂Δξ with eqs 81, 82, 83 and 92",
+                    lambda: grad * _K_tilde(f, f) * _eq83() * _eq92()),
+               Step("line 2, the product of eqs 81, 82, 83 and 92",
                     lambda: grad * _K_tilde(f, f) * _eq83() * _eq92()),),
         index_note=("The 1×6 is [∇I_u ∇I_v]·M for the printed 2×6 M: entry [0,k] = "
                     "∇I_u·M[0,k] + ∇I_v·M[1,k], so a wrong M[1,0] shows in [0,0] and a wrong "
@@ -491,6 +505,7 @@ FORMULAS = (
     # ---- §8.2 ----
     HandFormula(
         family=FAMILY, equation="188", section="8.2", quantity="J_intrinsics",
+        line=2,
         notes_name=r"\mathbf{J}_c = \partial\mathbf{e}/\partial\mathbf{c}",
         notes=lambda: grad * _K_tilde(f_x, f_y) * _eq83() * _output("TargetPointH", "d_K"),
         stated_shape=(1, 4),
@@ -515,7 +530,12 @@ FORMULAS = (
         claim=Reading("p2 = π(R·π⁻¹(p1, ρ) + t) of the warp kernel",
                       lambda: _output("HostToTargetWarp", "p2")),
         steps=(
+            Step("line 1, π(X')", lambda: camera.project(X_c, (f_x, f_y, c_x, c_y))),
             Step("line 2, π(R·X + t)", lambda: camera.project(r * X_host + t, (f_x, f_y, c_x, c_y))),
+            Step("line 3, π(R·π⁻¹(p1) + t), the back-projection π⁻¹(p1) = Z·K⁻¹·p1 (line 4)",
+                 lambda: camera.project(r * (Z * _K_inv() * p1_h) + t, (f_x, f_y, c_x, c_y))),
+            Step("line 5, π_k(π_h(R(Z·K⁻¹·p1) + t)), π = π_k∘π_h with π_k(·) = K̃(·)",
+                 lambda: _K_tilde(f_x, f_y) * _pi_h(r * (Z * _K_inv() * p1_h) + t)),
             Step("line 4, π(R(Z·K⁻¹·p1) + t)",
                  lambda: camera.project(r * (Z * _K_inv() * p1_h) + t, (f_x, f_y, c_x, c_y))),
             Step("line 6, π_k((Z/Z')·R·K⁻¹·p1 + t/Z') with π_k(·) = K̃(·)",
@@ -539,6 +559,7 @@ FORMULAS = (
         claim=Reading("p̃2 = [ũ_2, ṽ_2, 1] = [π_h(X'); 1] for the warp's X'",
                       lambda: _output("NormalisedTarget", "y")),
         steps=(
+            Step("line 1, [ũ_2, ṽ_2, 1]", lambda: sp.Matrix([u_2t, v_2t, 1])),
             Step("line 2, X̃'/Z'", lambda: X_c / Zp),
             Step("line 3, (R·X̃ + t)/Z'", lambda: (r * X_host + t) / Zp),
             Step("line 4, (Z/Z')·R·K⁻¹·p1 + t/Z'", lambda: (Z / Zp) * r * _K_inv() * p1_h + t / Zp),
@@ -579,6 +600,7 @@ FORMULAS = (
     # ---- §8.3 ----
     HandFormula(
         family=FAMILY, equation="197", section="8.3.2", quantity="J_rho",
+        line=2,
         notes_name=r"\mathbf{J}_\rho = \partial\mathbf{e}/\partial\rho",
         # Eq 197 prints only the chain and its shapes; its factors are eqs 81, 201's K̃, 198, 200.
         notes=lambda: grad * _K_tilde(f_x, f_y) * _eq198() * _eq200(), stated_shape=(1, 1),
@@ -594,6 +616,7 @@ FORMULAS = (
                  "K̃ of eq 201.",)),
     HandFormula(
         family=FAMILY, equation="198", section="8.3.2", quantity="dptilde_dXc",
+        line=2,
         notes_name=r"\partial\tilde{\mathbf{p}}_2/\partial\mathbf{X}'",
         notes=_eq198, stated_shape=(3, 4),
         claim=Reading("∂[X'/Z', Y'/Z', 1]/∂[X', Y', Z', 1] (π_h of camera.py), ρ' = 1/Z'",
@@ -632,7 +655,9 @@ FORMULAS = (
         stated_shape=(2, 1),
         claim=Reading("∂p2/∂ρ, ρ ← ρ + δρ, of the warp kernel",
                       lambda: _output("HostToTargetWarp", "J_rho", display="normalised")),
-        steps=(Step("line 2, the product of K̃ and eqs 198 and 200",
+        steps=(Step("line 1, the chain ∂p2/∂p̃2·∂p̃2/∂X'·∂X'/∂ρ with eqs 82 (§8.2's K̃), 198, 200",
+                    lambda: _K_tilde(f_x, f_y) * _eq198() * _eq200()),
+               Step("line 2, the product of K̃ and eqs 198 and 200",
                     lambda: _K_tilde(f_x, f_y) * _eq198() * _eq200()),)),
 )
 

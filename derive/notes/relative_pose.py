@@ -249,6 +249,7 @@ FORMULAS = (
         remarks=(_RIGHT_FORMS,)),
     HandFormula(
         family=FAMILY, equation="111", section="5.1.1", quantity="update",
+        line=5, printed_text='x ← exp([Δξ*]×)·x, the update (lines 1–4 rename the variables)',
         notes_name=r"\exp([\Delta\xi^*]_\times)\mathbf{x}",
         notes=lambda: _matrix(_mul(_exp(dxi), X_I)),
         claim=_STATED_LEFT,
@@ -277,7 +278,9 @@ FORMULAS = (
         index_note=("The argument of Log is compared, 4×4; exp([ξ_k]×) is the node x_k. Line 3 "
                     "prints exp(−[ξ_i]×)exp(−[ξ_j]×)exp([ξ_j]×) = x_i⁻¹, where "
                     "z_ij⁻¹·x_i⁻¹·x_j = exp(−[ξ_ij]×)exp(−[ξ_i]×)exp([ξ_j]×) belongs."),
-        steps=(Step("line 2, z_ij⁻¹·x_i⁻¹·x_j", lambda: _matrix(_mul(_inv(Z), _inv(X_I), X_J))),)),
+        steps=(Step("line 1, z_ij⁻¹·ẑ_ij with the prediction ẑ_ij = x_i⁻¹·x_j (eq 97)",
+                    lambda: _matrix(_mul(_inv(Z), _inv(X_I), X_J))),
+               Step("line 2, z_ij⁻¹·x_i⁻¹·x_j", lambda: _matrix(_mul(_inv(Z), _inv(X_I), X_J))),)),
     HandFormula(
         family=FAMILY, equation="116", section="5.1.1", quantity="E_ij",
         notes_name=r"\hat{\mathbf{z}}_{ij}^{-1}\mathbf{x}_i^{-1}\mathbf{x}_j",
@@ -358,6 +361,7 @@ FORMULAS = (
                     "line 1); [1] and [2] are the same statement with b and c.")),
     HandFormula(
         family=FAMILY, equation="124", section="5.1.1", quantity="J",
+        line=2,
         notes_name=r"[-\mathcal{J}_r^{-1}\mathrm{Ad}_{\mathbf{x}_j^{-1}}\,|\,\mathcal{J}_r^{-1}\mathrm{Ad}_{\mathbf{x}_j^{-1}}]",
         notes=lambda: (-Jr_inv * _ad(_inv(X_J))).row_join(Jr_inv * _ad(_inv(X_J))),
         claim=Reading("[∂e/∂Δξ_i | ∂e/∂Δξ_j] for x ← Exp(Δξ)·x (RelativePoseErrorSe3Left)",

@@ -396,9 +396,9 @@ def audit_eq92_and_eq94_every_line_agrees(findings):
 
 
 def audit_eq96_line2_is_the_product_of_its_factors(findings):
-    # the product of eqs 81, 82, 83 and 92 is right (∇I·∂p2/∂δξ); the printed 1×6 is not
+    # the chain and the product of eqs 81, 82, 83 and 92 are right (∇I·∂p2/∂δξ); the 1×6 is not
     lines = findings["photometric.eq96"]["lines"]
-    assert [(l["index"], l["verdict"]) for l in lines] == [(2, "convention"), (3, "typo")]
+    assert [(l["index"], l["verdict"]) for l in lines] == [(1, "convention"), (2, "convention"), (3, "typo")]
 
 
 def audit_eq196_line2_in_the_partials_is_right(findings):
