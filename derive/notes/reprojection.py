@@ -356,6 +356,8 @@ FORMULAS = (
                  lambda: _limit_jacobian_exp(J_l * dw, lie.so3_exp(w) * X_t - lie.so3_exp(w) * X_t),
                  fix_label="the parenthesis closed after the first exp([w]×)X_t",
                  fix=lambda: _limit_jacobian_exp(J_l * dw, lie.so3_exp(w) * X_t)),
+            Step("line 1, (exp([w + Δw]×)X_t − exp([w]×)X_t)/Δw",
+                 lambda: (lie.so3_exp(w + dw) * X_t).jacobian(dw).xreplace(_ZERO_DW)),
             Step("line 3 as printed, (I + [J_lΔw]×)(exp([w]×)X_t − exp([w]×)X_t) in one parenthesis",
                  lambda: _limit_jacobian((sp.eye(3) + lie.hat(J_l * dw)) * (R * X_t - R * X_t)),
                  fix_label="the parenthesis closed after the first exp([w]×)X_t",
