@@ -226,6 +226,7 @@ FORMULAS = (
         index_note="Columns 0–11 are H = JᵀJ, column 12 is b = Jᵀe."),
     HandFormula(
         family=FAMILY, equation="105", section="5", quantity="update",
+        fix="x ⊕ Δx* = exp([Δξ*]×)·x, the left update of eq 111 under which eqs 116–125 are derived",
         notes_name=r"\mathbf{x}\oplus\Delta\mathbf{x}^*",
         # ⊕ is composition (nomenclature), on the right ("right multiplication … is
         # applied", the sentence before), and Δx* = exp([Δξ*]×) (eq 112).
@@ -237,6 +238,7 @@ FORMULAS = (
                  "sentence before says, with Δx* = exp([Δξ*]×) (eq 112).", _RIGHT_FORMS)),
     HandFormula(
         family=FAMILY, equation="106", section="5", quantity="update",
+        fix="x·Δx* → exp([Δξ*]×)·x (both lines), the left update of eq 111",
         notes_name=r"\mathbf{x}\exp([\Delta\xi^*]_\times)",
         notes=lambda: _matrix(_mul(X_I, _exp(dxi))),
         claim=_STATED_LEFT, on_mismatch="inconsistent",
@@ -247,6 +249,7 @@ FORMULAS = (
         remarks=(_RIGHT_FORMS,)),
     HandFormula(
         family=FAMILY, equation="111", section="5.1.1", quantity="update",
+        line=5, printed_text='x ← exp([Δξ*]×)·x, the update (lines 1–4 rename the variables)',
         notes_name=r"\exp([\Delta\xi^*]_\times)\mathbf{x}",
         notes=lambda: _matrix(_mul(_exp(dxi), X_I)),
         claim=_STATED_LEFT,
@@ -275,7 +278,9 @@ FORMULAS = (
         index_note=("The argument of Log is compared, 4×4; exp([ξ_k]×) is the node x_k. Line 3 "
                     "prints exp(−[ξ_i]×)exp(−[ξ_j]×)exp([ξ_j]×) = x_i⁻¹, where "
                     "z_ij⁻¹·x_i⁻¹·x_j = exp(−[ξ_ij]×)exp(−[ξ_i]×)exp([ξ_j]×) belongs."),
-        steps=(Step("line 2, z_ij⁻¹·x_i⁻¹·x_j", lambda: _matrix(_mul(_inv(Z), _inv(X_I), X_J))),)),
+        steps=(Step("line 1, z_ij⁻¹·ẑ_ij with the prediction ẑ_ij = x_i⁻¹·x_j (eq 97)",
+                    lambda: _matrix(_mul(_inv(Z), _inv(X_I), X_J))),
+               Step("line 2, z_ij⁻¹·x_i⁻¹·x_j", lambda: _matrix(_mul(_inv(Z), _inv(X_I), X_J))),)),
     HandFormula(
         family=FAMILY, equation="116", section="5.1.1", quantity="E_ij",
         notes_name=r"\hat{\mathbf{z}}_{ij}^{-1}\mathbf{x}_i^{-1}\mathbf{x}_j",
@@ -318,12 +323,18 @@ FORMULAS = (
         # Line 2 of [1] and of [2]: E·exp(∓Ad_{x_j⁻¹}Δξ): the increments on the right.
         notes=lambda: (-_ad(_inv(X_J))).row_join(_ad(_inv(X_J))),
         claim=Reading("the right tangent η of E = z_ij⁻¹·x_i⁻¹·x_j under x ← Exp(Δξ)·x "
-                      "(E(Δξ) ≈ E·Exp(η_i·Δξ_i + η_j·Δξ_j)), by kernel.py's Lie-group rule",
+                      "(E(Δξ) ≈ E·Exp(η_i·Δξ_i + η_j·Δξ_j)), by derive/chain_rule.py's Lie-group rule",
                       _eq120_reference),
         index_note=("Lines [1] and [2] say E(Δξ) = E·exp([−Ad_{x_j⁻¹}Δξ_i]×) and "
                     "E·exp([Ad_{x_j⁻¹}Δξ_j]×); columns 0–5 are Δξ_i, 6–11 Δξ_j."),
-        remarks=("The first line of [1] and of [2] prints ẑ_ij⁻¹ again (see eq 116); the second "
-                 "line's z_ij⁻¹ is checked.",)),
+        line=2, printed_text=("lines 2 and 4, the second lines of [1] and [2]: "
+                              "Log(z_ij⁻¹x_i⁻¹x_j·exp(∓Ad_{x_j⁻¹}Δξ)×)"),
+        steps=tuple(Step(f"line {n}, Log(ẑ_ij⁻¹x_i⁻¹{inc}x_j), the first line of [{k}]", None, garbled=(
+            "prints ẑ_ij⁻¹ (the prediction x_i⁻¹·x_j) where the measurement's z_ij⁻¹ belongs, as eq "
+            "116 does: at Δξ = 0 its argument is ẑ_ij⁻¹·ẑ_ij = I, not E_ij = z_ij⁻¹x_i⁻¹x_j; its "
+            "increment is the left perturbation the next line moves to the right"))
+            for n, k, inc in ((1, 1, "exp(−[Δξ_i]×)"), (3, 2, "exp([Δξ_j]×)"))),
+        remarks=("The second lines of [1] and [2] print z_ij⁻¹; they are the ones compared.",)),
     HandFormula(
         family=FAMILY, equation="122", section="5.1.1", quantity="bch_right",
         numeric_only=("the right tangent of Exp(a + J_r⁻¹(a)·Δξ) involves the derivative of Exp's closed form composed with J_r⁻¹'s; the reduction takes tens of seconds to minutes"),
@@ -350,6 +361,7 @@ FORMULAS = (
                     "line 1); [1] and [2] are the same statement with b and c.")),
     HandFormula(
         family=FAMILY, equation="124", section="5.1.1", quantity="J",
+        line=2,
         notes_name=r"[-\mathcal{J}_r^{-1}\mathrm{Ad}_{\mathbf{x}_j^{-1}}\,|\,\mathcal{J}_r^{-1}\mathrm{Ad}_{\mathbf{x}_j^{-1}}]",
         notes=lambda: (-Jr_inv * _ad(_inv(X_J))).row_join(Jr_inv * _ad(_inv(X_J))),
         claim=Reading("[∂e/∂Δξ_i | ∂e/∂Δξ_j] for x ← Exp(Δξ)·x (RelativePoseErrorSe3Left)",
