@@ -34,6 +34,7 @@ from .spec import SpecError
 
 KINDS = ("vector", "rotation", "intrinsics", "scalar", "quaternion", "matrix")
 _NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
+_REVERSE = re.compile(r"^reverse(-named)?:[A-Za-z][A-Za-z0-9_]*$")
 
 
 @dataclass(frozen=True)
@@ -91,8 +92,11 @@ class KernelSpec:
     output_kinds: tuple[tuple[str, str], ...] = ()  # (value output, "quaternion"): a 4-vector
                               # [w, x, y, z] returned as Eigen::Quaternion in C++ (Python: (…, 4))
     tangents: str = "cheapest"  # derivation strategy (derive()'s named_tangents): "named",
-                              # "plain", or "cheapest" (the generator tries both); a family
-                              # whose kernels are slow to derive fixes the one it measured
+                              # "plain", or "cheapest" (the generator tries them all); or
+                              # reverse mode from the let() quantity <name> on,
+                              # "reverse:<name>" ("reverse-named:<name>": the tangents before
+                              # it named; <name> "residual": only the residual reversed). A
+                              # family whose kernels are slow to derive fixes the one it measured
     main_role: str = "residual"  # what the main output (residual_name) is: "residual", an
                               # error term, zero when the measurement is met; or "value", the
                               # result of a map (Exp, Log, a warp, a transform, a step).
@@ -202,9 +206,9 @@ class DerivedKernel:
 def _validate(spec: KernelSpec) -> None:
     if not _NAME.match(spec.name):
         raise SpecError(f"kernel name {spec.name!r} is not an identifier")
-    if spec.tangents not in ("cheapest", "named", "plain"):
-        raise SpecError(f"kernel {spec.name}: tangents must be 'cheapest', 'named' or 'plain', "
-                        f"got {spec.tangents!r}")
+    if spec.tangents not in ("cheapest", "named", "plain") and not _REVERSE.match(spec.tangents):
+        raise SpecError(f"kernel {spec.name}: tangents must be 'cheapest', 'named', 'plain', "
+                        f"'reverse:<let name>' or 'reverse-named:<let name>', got {spec.tangents!r}")
     seen = set()
     for inp in spec.inputs:
         if not _NAME.match(inp.name) or inp.name in seen:

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from .codegen import ir as ir_mod
 from .kernel import KernelSpec, derive
+from .spec import SpecError
 
 BASIC_RECHECKS = 3        # large kernels: rebuild only this many best fast candidates
 SMALL_KERNEL_OPS = 300    # a kernel whose best fast build has at most this many ops is small
@@ -38,6 +39,30 @@ def strategies(spec: KernelSpec) -> list:
     return out
 
 
+def reverse_cut(spec: KernelSpec) -> int:
+    """The reverse_from index of a spec whose tangents are "reverse[-named]:<name>": where
+    the let() quantity <name> starts among the definitions ("residual": after them all)."""
+    name = spec.tangents.split(":", 1)[1]
+    plain = derive(spec)
+    for k in plain.group_starts:
+        sym = plain.intermediates[k][0].name
+        if sym in (f"_{name}0", f"_{name}00"):
+            return k
+    if name == "residual":
+        return len(plain.intermediates)
+    raise SpecError(f"kernel {spec.name}: tangents={spec.tangents!r} names no let() quantity")
+
+
+def fixed_derivations(spec: KernelSpec) -> list:
+    """The one derivation a spec's tangents fixes (none for "cheapest")."""
+    if spec.tangents in ("named", "plain"):
+        return [derive(spec, named_tangents=spec.tangents == "named")]
+    if spec.tangents.startswith("reverse"):
+        return [derive(spec, named_tangents=spec.tangents.startswith("reverse-named"),
+                       reverse_from=reverse_cut(spec))]
+    return []
+
+
 def cheapest(spec: KernelSpec):
     """The IR with the fewest ops of the derivation strategies (same values; see
     derive()), or of the forward one the spec fixes (KernelSpec.tangents).
@@ -48,10 +73,7 @@ def cheapest(spec: KernelSpec):
     BASIC_RECHECKS best for a large one (the fast count ranks them only roughly). Ties
     keep the earlier candidate. The fast builds skip the last, polishing passes
     (ir.build); a fast build that wins gets them."""
-    if spec.tangents in ("named", "plain"):
-        derivations = [derive(spec, named_tangents=spec.tangents == "named")]
-    else:
-        derivations = strategies(spec)
+    derivations = fixed_derivations(spec) or strategies(spec)
     fast = [ir_mod.build(d, optimizations=None) for d in derivations]
     ranked = sorted(range(len(fast)), key=lambda k: (fast[k].op_count, k))
     if fast[ranked[0]].op_count > SMALL_KERNEL_OPS:

@@ -84,3 +84,21 @@ def test_reverse_mode_rejects_a_cut_outside_the_definitions():
     spec = _spec("PhotometricError")
     with pytest.raises(K.SpecError, match="outside"):
         K.derive(spec, reverse_from=10_000)
+
+
+def test_a_fixed_reverse_cut_is_the_one_the_search_would_build():
+    # KernelSpec(tangents="reverse:<let name>") builds exactly derive(reverse_from=<where that
+    # quantity starts>), without the search; a name that is no let() quantity is refused.
+    import dataclasses
+    spec = _spec("PhotometricError")
+    plain = K.derive(spec)
+    first = plain.intermediates[plain.group_starts[1]][0].name.lstrip("_")[:-1]   # "_X_cam0" → "X_cam"
+    fixed = dataclasses.replace(spec, tangents=f"reverse:{first}")
+    assert strategy.reverse_cut(fixed) == plain.group_starts[1]
+    got = strategy.fixed_derivations(fixed)[0].jacobians
+    assert got == K.derive(spec, reverse_from=plain.group_starts[1]).jacobians
+    assert got != K.derive(spec).jacobians           # not forward mode
+    with pytest.raises(K.SpecError, match="names no let"):
+        strategy.reverse_cut(dataclasses.replace(spec, tangents="reverse:no_such_quantity"))
+    with pytest.raises(K.SpecError, match="tangents must be"):
+        K.derive(dataclasses.replace(spec, tangents="backwards"))
