@@ -1,0 +1,297 @@
+"""Camera models with lens distortion (notes §8.2: intrinsics c and distortion d).
+
+Every model maps a point X_c = [x, y, z] in the camera frame to a pixel [u, v] through
+c = [fx, fy, cx, cy] and a model-specific distortion vector d:
+
+* **Radial-tangential** (OpenCV's ``projectPoints``), d = [k1, k2, p1, p2, k3] in OpenCV's
+  order (k3 = 0 gives the four-parameter model of ORB-SLAM3 and VINS):
+  a = x/z, b = y/z, r² = a² + b², ρ = 1 + k1·r² + k2·r⁴ + k3·r⁶,
+  a' = a·ρ + 2·p1·a·b + p2·(r² + 2a²), b' = b·ρ + p1·(r² + 2b²) + 2·p2·a·b,
+  [u, v] = [fx·a' + cx, fy·b' + cy].
+* **Equidistant / Kannala-Brandt** (OpenCV's ``fisheye.projectPoints``), d = [k1, k2, k3, k4]:
+  θ = atan(r) (= atan2(√(x² + y²), z) for z > 0), θ_d = θ·(1 + k1·θ² + k2·θ⁴ + k3·θ⁶ + k4·θ⁸),
+  [a', b'] = (θ_d/r)·[a, b]. θ/r = atan(r)/r is a series function of r² (its Taylor branch
+  below r² = 0.01), so the optical axis r = 0 is an ordinary point (no 0/0).
+* **Double sphere** (Usenko, Demmel, Cremers 2018), d = [ξ, α]:
+  d1 = |X_c|, ζ = ξ·d1 + z, d2 = √(x² + y² + ζ²), m = α·d2 + (1 − α)·ζ,
+  [u, v] = [fx·x/m + cx, fy·y/m + cy]. The model is defined on z > −w2·d1 with
+  w1 = α/(1 − α) for α ≤ ½ and (1 − α)/α otherwise, w2 = (w1 + ξ)/√(2·w1·ξ + ξ² + 1);
+  the kernels return validity = z + w2·d1 alongside (valid iff > 0), never NaN.
+  Its unprojection is closed-form (UnprojectDoubleSphere).
+
+Reprojection errors e = p − π(X_c) come in both pose conventions for the pinhole and each
+model: T_cw (world → camera, X_c = R·X + t) with the left perturbation T_cw ← Exp(δξ)·T_cw,
+and T_wc (camera → world, X_c = Rᵀ·(X − t)) with the right perturbation
+T_wc ← T_wc·Exp(δξ). Since (T_wc·Exp(δξ))⁻¹ = Exp(−δξ)·T_cw, the two pose Jacobians are
+exactly opposite at the same physical pose: J_pose(TwcRight at T_wc) = −J_pose(TcwLeft at
+T_wc⁻¹) (py_tests/test_camera_models.py checks it).
+"""
+
+from __future__ import annotations
+
+import sympy as sp
+
+from ..kernel import Input, JacobianSpec, KernelSpec, let
+from ..retractions import SE3_LEFT, SE3_RIGHT, euclidean
+from ..series import series_function
+
+FAMILY = "cameras"
+SECTION = "8.2"
+
+# atan(s)/s as a function of x = s² (s = r, the normalised radius): Σ (−1)^k x^k/(2k + 1).
+# Below x = 0.01 (θ < 5.7°) nine terms reach double precision; above it the closed form
+# loses nothing (atan(s)/s ≥ 0.99 there and its derivative cancels at most two digits).
+AtanOverS = series_function(
+    "cam_atan_over_s", lambda x: sp.atan(sp.sqrt(x)) / sp.sqrt(x), 0.01,
+    "atan(s)/s as a function of s²", terms=24,
+    taylor=lambda n: [sp.Rational((-1) ** k, 2 * k + 1) for k in range(n)])
+
+
+# --- the models: point in the camera frame → pixel ------------------------------------
+def _normalised(X_c):
+    inv_z = let("inv_z", sp.Matrix([1 / X_c[2]]))[0]
+    return let("m", sp.Matrix([X_c[0] * inv_z, X_c[1] * inv_z]))
+
+
+def _pixel(md, intrinsics):
+    fx, fy, cx, cy = list(intrinsics)
+    return sp.Matrix([fx * md[0] + cx, fy * md[1] + cy])
+
+
+def project_pinhole(X_c, intrinsics):
+    return _pixel(_normalised(X_c), intrinsics)
+
+
+def project_radtan(X_c, intrinsics, distortion):
+    """OpenCV's radial-tangential model (module doc), d = [k1, k2, p1, p2, k3]."""
+    k1, k2, p1, p2, k3 = list(distortion)
+    m = _normalised(X_c)
+    a, b = m[0], m[1]
+    r2 = let("r2", sp.Matrix([a**2 + b**2]))[0]
+    radial = let("radial", sp.Matrix([1 + r2 * (k1 + r2 * (k2 + r2 * k3))]))[0]
+    ab = let("ab", sp.Matrix([2 * a * b]))[0]
+    md = let("m_d", sp.Matrix([a * radial + p1 * ab + p2 * (r2 + 2 * a**2),
+                               b * radial + p1 * (r2 + 2 * b**2) + p2 * ab]))
+    return _pixel(md, intrinsics)
+
+
+def project_equidistant(X_c, intrinsics, distortion):
+    """OpenCV's fisheye (Kannala-Brandt) model (module doc), d = [k1, k2, k3, k4]."""
+    k1, k2, k3, k4 = list(distortion)
+    m = _normalised(X_c)
+    r2 = let("r2", sp.Matrix([m[0]**2 + m[1]**2]))[0]
+    theta_over_r = let("theta_over_r", sp.Matrix([AtanOverS(r2)]))[0]
+    th2 = let("theta2", sp.Matrix([r2 * theta_over_r**2]))[0]
+    scale = let("theta_d_over_r", sp.Matrix(
+        [theta_over_r * (1 + th2 * (k1 + th2 * (k2 + th2 * (k3 + th2 * k4))))]))[0]
+    return _pixel(sp.Matrix([scale * m[0], scale * m[1]]), intrinsics)
+
+
+def double_sphere_validity(X_c, distortion):
+    """z + w2·d1 (> 0 inside the model's domain, Usenko et al. eq. 43–45)."""
+    xi, alpha = list(distortion)
+    w1 = sp.Piecewise((alpha / (1 - alpha), alpha <= sp.Rational(1, 2)), ((1 - alpha) / alpha, True))
+    w2 = (w1 + xi) / sp.sqrt(2 * w1 * xi + xi**2 + 1)
+    d1 = sp.sqrt(X_c[0]**2 + X_c[1]**2 + X_c[2]**2)
+    return sp.Matrix([X_c[2] + w2 * d1])
+
+
+def project_double_sphere(X_c, intrinsics, distortion):
+    """Double sphere (module doc), d = [ξ, α]."""
+    xi, alpha = list(distortion)
+    x, y, z = X_c[0], X_c[1], X_c[2]
+    xy2 = let("xy2", sp.Matrix([x**2 + y**2]))[0]
+    d1 = let("d1", sp.Matrix([sp.sqrt(xy2 + z**2)]))[0]
+    zeta = let("zeta", sp.Matrix([xi * d1 + z]))[0]
+    d2 = let("d2", sp.Matrix([sp.sqrt(xy2 + zeta**2)]))[0]
+    inv_m = let("inv_m", sp.Matrix([1 / (alpha * d2 + (1 - alpha) * zeta)]))[0]
+    return _pixel(sp.Matrix([x * inv_m, y * inv_m]), intrinsics)
+
+
+def unproject_double_sphere(p, intrinsics, distortion):
+    """Closed-form inverse of the double sphere (Usenko et al. eqs. 46–51): the unit bearing.
+
+    Returns {"bearing": unit vector, "validity": 1 − (2α − 1)·r²}; the pixel is in the
+    image of the model iff validity ≥ 0 (always for α ≤ ½). Outside, √q is taken as 0
+    and its derivative as 0 (finite, meaningless result, never NaN).
+    """
+    fx, fy, cx, cy = list(intrinsics)
+    xi, alpha = list(distortion)
+    m = let("m", sp.Matrix([(p[0] - cx) / fx, (p[1] - cy) / fy]))
+    r2 = let("r2", sp.Matrix([m[0]**2 + m[1]**2]))[0]
+    q = 1 - (2 * alpha - 1) * r2
+    q = let("q", sp.Matrix([q]))[0]
+    sqrt_q = let("sqrt_q", sp.Matrix([sp.Piecewise((sp.sqrt(q), q > 0), (0, True))]))[0]
+    mz = let("m_z", sp.Matrix([(1 - alpha**2 * r2) / (alpha * sqrt_q + 1 - alpha)]))[0]
+    s = let("s", sp.Matrix([(mz * xi + sp.sqrt(mz**2 + (1 - xi**2) * r2)) / (mz**2 + r2)]))[0]
+    bearing = sp.Matrix([s * m[0], s * m[1], s * mz - xi])
+    return {"bearing": bearing, "validity": sp.Matrix([q])}
+
+
+# --- kernels ---------------------------------------------------------------------------
+_XC = Input("X_c", "vector", (3,), "point X_c = [x, y, z] in the camera frame")
+_K = Input("intrinsics", "intrinsics", (4,), "intrinsics [fx, fy, cx, cy]")
+_PIXEL = Input("p", "vector", (2,), "pixel [u, v]")
+_POINT = Input("X", "vector", (3,), "world point X")
+_OBS = Input("p", "vector", (2,), "observed pixel [u, v]")
+_R_CW = Input("R", "rotation", (3, 3), "rotation R_cw (world → camera), a proper rotation matrix")
+_T_CW = Input("t", "vector", (3,), "translation t_cw (world → camera)")
+_R_WC = Input("R", "rotation", (3, 3), "rotation R_wc (camera → world), a proper rotation matrix")
+_T_WC = Input("t", "vector", (3,), "translation t_wc (camera → world: the camera centre)")
+
+
+class _Model:
+    def __init__(self, name, title, project, dist, dist_doc, precondition, validity=None,
+                 project_tangents="cheapest"):
+        self.name, self.title, self.project = name, title, project
+        self.project_tangents = project_tangents    # Project<Model>'s strategy, measured once
+        self.dist, self.dist_doc, self.precondition, self.validity = dist, dist_doc, precondition, validity
+
+    def input(self):
+        if self.dist == 0:
+            return ()
+        return (Input("distortion", "vector", (self.dist,), self.dist_doc),)
+
+    def jacobians(self, point_doc):
+        js = (JacobianSpec("J_intrinsics", ("intrinsics",), euclidean(4), "∂/∂[fx, fy, cx, cy]"),)
+        if self.dist:
+            js += (JacobianSpec("J_distortion", ("distortion",), euclidean(self.dist),
+                                f"∂/∂d, d = {self.dist_doc}"),)
+        return js
+
+    def call(self, X_c, intrinsics, distortion=None):
+        if self.dist == 0:
+            return self.project(X_c, intrinsics)
+        return self.project(X_c, intrinsics, distortion)
+
+
+_Z_POSITIVE = ("z > 0 (the model divides by z); at z = 0 the result is not finite. "
+               "The optical axis x = y = 0 is an ordinary point.")
+PINHOLE = _Model("Pinhole", "pinhole", project_pinhole, 0, "", _Z_POSITIVE)
+RADTAN = _Model("Radtan", "radial-tangential (OpenCV)", project_radtan, 5,
+                "[k1, k2, p1, p2, k3] (OpenCV's order; k3 = 0 for the four-parameter model)",
+                _Z_POSITIVE + " The polynomial is not monotonic for every d: far off-axis points "
+                "may fold back (the model's own limit, as in OpenCV).", project_tangents="reverse:m")
+EQUIDISTANT = _Model("Equidistant", "equidistant / Kannala-Brandt (OpenCV fisheye)",
+                     project_equidistant, 4, "[k1, k2, k3, k4]",
+                     "z > 0 (θ = atan(r) < 90°, OpenCV fisheye's domain); at z = 0 the result is "
+                     "not finite. The optical axis x = y = 0 is an ordinary point (θ/r by its "
+                     "Taylor series below r² = 0.01).", project_tangents="reverse:m")
+DOUBLE_SPHERE = _Model("DoubleSphere", "double sphere (Usenko et al. 2018)", project_double_sphere, 2,
+                       "[ξ, α]",
+                       "X_c ≠ 0, α ∈ [0, 1], ξ > −1. The projection is meaningful iff validity = "
+                       "z + w2·d1 > 0 (returned alongside, see the module doc); outside it the "
+                       "result is finite but meaningless, and on the boundary the denominator "
+                       "α·d2 + (1 − α)·ζ may vanish (not finite).",
+                       validity=double_sphere_validity, project_tangents="reverse:d2")
+MODELS = (RADTAN, EQUIDISTANT, DOUBLE_SPHERE)
+
+
+def _project_kernel(model):
+    def residual(X_c, intrinsics, distortion=None):
+        pixel = model.call(X_c, intrinsics, distortion)
+        if model.validity is None:
+            return pixel
+        return {"pixel": pixel, "validity": model.validity(X_c, distortion)}
+
+    inputs = (_XC, _K) + model.input()
+    docs = (("pixel", "the pixel [u, v]"),)
+    if model.validity is not None:
+        docs += (("validity", "z + w2·d1: the point is in the model's domain iff > 0"),)
+    return KernelSpec(
+        name=f"Project{model.name}", family=FAMILY,
+        summary=f"Pixel of a camera-frame point under the {model.title} model, with its Jacobians",
+        conventions=("[u, v] = π(X_c; c, d) (module doc of derive/errors/cameras.py). J_point = "
+                     "∂[u, v]/∂X_c, J_intrinsics = ∂/∂[fx, fy, cx, cy], J_distortion = ∂/∂d, all "
+                     "for additive updates."),
+        section="8.2", equations=(),
+        inputs=inputs, residual=residual, residual_name="pixel", main_role="value",
+        output_docs=docs,
+        jacobians=(JacobianSpec("J_point", ("X_c",), euclidean(3), "∂[u, v]/∂X_c"),)
+        + model.jacobians("X_c"),
+        preconditions=model.precondition,
+        tangents=model.project_tangents)
+
+
+# The derivation each reprojection kernel is built from (KernelSpec.tangents), fixed after
+# measuring every strategy once: reverse mode from X_c (TcwLeft) or from the first quantity
+# after it (TwcRight), the pull-back a hand-written kernel does.
+_TANGENTS = {("Pinhole", "TwcRight"): "plain",
+             ("Radtan", "TcwLeft"): "reverse:X_cam", ("Radtan", "TwcRight"): "reverse:inv_z",
+             ("Equidistant", "TcwLeft"): "reverse:X_cam", ("Equidistant", "TwcRight"): "reverse:inv_z",
+             ("DoubleSphere", "TcwLeft"): "reverse:X_cam", ("DoubleSphere", "TwcRight"): "reverse:xy2"}
+
+
+def _reprojection_kernel(model, convention):
+    tcw = convention == "TcwLeft"
+
+    def residual(R, t, X, p, intrinsics, distortion=None):
+        if tcw:
+            X_cam = let("X_cam", let("X_rot", R * X) + t)
+        else:
+            X_cam = let("X_cam", R.T * let("X_rel", X - t))
+        e = p - model.call(X_cam, intrinsics, distortion)
+        if model.validity is None:
+            return e
+        return {"e": e, "validity": model.validity(X_cam, distortion)}
+
+    if tcw:
+        pose = (_R_CW, _T_CW)
+        jpose = JacobianSpec("J_pose", ("R", "t"), SE3_LEFT,
+                             "∂e/∂δξ, δξ = [δω; δv], T_cw ← Exp(δξ)·T_cw")
+        text = ("X_c = R·X + t with T_cw = [R t; 0 1] world → camera. J_pose = ∂e/∂δξ, "
+                "δξ = [δω; δv], for the left perturbation T_cw ← Exp(δξ)·T_cw.")
+    else:
+        pose = (_R_WC, _T_WC)
+        jpose = JacobianSpec("J_pose", ("R", "t"), SE3_RIGHT,
+                             "∂e/∂δξ, δξ = [δω; δv], T_wc ← T_wc·Exp(δξ)")
+        text = ("X_c = Rᵀ·(X − t) with T_wc = [R t; 0 1] camera → world (GTSAM's PinholeCamera "
+                "pose). J_pose = ∂e/∂δξ, δξ = [δω; δv], for the right perturbation "
+                "T_wc ← T_wc·Exp(δξ); it equals −J_pose of the TcwLeft kernel at T_cw = T_wc⁻¹.")
+    docs = (("e", "the reprojection error p − π(X_c)"),)
+    if model.validity is not None:
+        docs += (("validity", "z + w2·d1 of X_c: the point is in the model's domain iff > 0"),)
+    model_name = "" if model is PINHOLE else model.name
+    return KernelSpec(
+        name=f"ReprojectionError{model_name}{convention}", family=FAMILY,
+        summary=(f"Reprojection error e = p − π(X_c) through the {model.title} model, pose "
+                 f"{'T_cw, left' if tcw else 'T_wc, right'} perturbation"),
+        conventions=("Residual measured − predicted. " + text + " J_point = ∂e/∂X, J_intrinsics "
+                     "= ∂e/∂[fx, fy, cx, cy]" + (", J_distortion = ∂e/∂d" if model.dist else "")
+                     + ", additive updates."),
+        section="8.2", equations=(),
+        inputs=pose + (_POINT, _OBS, _K) + model.input(), residual=residual, residual_name="e",
+        output_docs=docs,
+        jacobians=(jpose, JacobianSpec("J_point", ("X",), euclidean(3), "∂e/∂X"))
+        + model.jacobians("X"),
+        preconditions="R is a proper rotation. " + model.precondition,
+        tangents=_TANGENTS[model.name, convention])
+
+
+UNPROJECT_DOUBLE_SPHERE = KernelSpec(
+    name="UnprojectDoubleSphere", family=FAMILY,
+    summary="Unit bearing of a pixel under the double sphere model (closed form), with its Jacobians",
+    conventions=("bearing = unit vector b with π(b) = p (Usenko et al. eqs. 46–51): m = [(u − cx)/fx, "
+                 "(v − cy)/fy], r² = |m|², m_z = (1 − α²r²)/(α·√(1 − (2α − 1)r²) + 1 − α), "
+                 "b = (m_z·ξ + √(m_z² + (1 − ξ²)r²))/(m_z² + r²)·[m; m_z] − [0; 0; ξ]. "
+                 "J_pixel = ∂b/∂[u, v], J_intrinsics = ∂b/∂[fx, fy, cx, cy], J_distortion = "
+                 "∂b/∂[ξ, α], additive updates."),
+    section="8.2", equations=(),
+    inputs=(_PIXEL, _K, Input("distortion", "vector", (2,), "[ξ, α]")),
+    residual=unproject_double_sphere, residual_name="bearing", main_role="value",
+    output_docs=(("bearing", "the unit bearing [x, y, z] of the pixel"),
+                 ("validity", "1 − (2α − 1)·r²: the pixel is in the model's image iff ≥ 0")),
+    jacobians=(JacobianSpec("J_pixel", ("p",), euclidean(2), "∂b/∂[u, v]"),
+               JacobianSpec("J_intrinsics", ("intrinsics",), euclidean(4), "∂b/∂[fx, fy, cx, cy]"),
+               JacobianSpec("J_distortion", ("distortion",), euclidean(2), "∂b/∂[ξ, α]")),
+    preconditions=("fx, fy ≠ 0, α ∈ [0, 1], |ξ| ≤ 1. The result is the model's inverse iff "
+                   "validity ≥ 0 (always for α ≤ ½); outside, √ of the negative argument is taken "
+                   "as 0 (finite, meaningless)."),
+    tangents="reverse:m")       # measured: 191 ops (forward with named tangents: 327)
+
+KERNELS = (
+    tuple(_project_kernel(m) for m in MODELS)
+    + (UNPROJECT_DOUBLE_SPHERE,)
+    + (_reprojection_kernel(PINHOLE, "TwcRight"),)
+    + tuple(_reprojection_kernel(m, c) for m in MODELS for c in ("TcwLeft", "TwcRight"))
+)

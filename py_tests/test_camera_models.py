@@ -1,0 +1,158 @@
+"""The camera-model kernels (derive/errors/cameras.py) against external oracles.
+
+* OpenCV (opencv-python-headless): ``cv2.projectPoints`` (radial-tangential) and
+  ``cv2.fisheye.projectPoints`` (equidistant) give pixels and Jacobians w.r.t. the rotation
+  vector w, the translation t, [fx, fy], [cx, cy] and the distortion. The mapping to ours,
+  for X_c = Exp(w)·X + t and e = p − π(X_c):
+    Project<Model>:   rvec = 0, tvec = 0, the point X_c: J_point = ∂π/∂tvec.
+    Reprojection TcwLeft (δξ = [δω; δv], T ← Exp(δξ)·T, so δX_c = δω × X_c + δv):
+      J_tvec = −J_v,  J_rvec = (−J_ω − J_v·[t]×)·J_l(w)   (R·X = X_c − t),
+      J_point = −J_tvec·R, J_intrinsics = −J_(f, c), J_distortion = −J_dist.
+  Column layouts (checked in OpenCV 5.1): projectPoints [w, t, f, c, dist];
+  fisheye.projectPoints [f, c, dist, w, t, skew].
+* Double sphere: project∘unproject = id over the valid region, |bearing| = 1.
+* The two pose conventions: J_pose(TwcRight at T_wc) = −J_pose(TcwLeft at T_wc⁻¹).
+"""
+
+from __future__ import annotations
+
+import importlib
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from . import numeric as N
+from .families import cameras as F
+
+cv2 = pytest.importorskip("cv2", reason="opencv-python-headless (the test extras) is not installed")
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "generated" / "python"))
+K = importlib.import_module("slamjac_kernels.cameras")
+
+# Agreement target of issue 23: 1e-9 relative per Jacobian block. Measured worst ratio of
+# error to that tolerance: see the commit that added this file.
+RTOL = 1e-9
+WORST: dict = {}      # worst error/tolerance per quantity, for the record (pytest -s)
+
+
+_KERNELS = {m["name"]: m for m in json.loads(
+    (Path(__file__).resolve().parents[1] / "generated" / "kernels.json").read_text(encoding="utf-8"))}
+
+
+def _sample(name, n, seed):
+    return F.sample(_KERNELS[name], n, np.random.default_rng(seed))
+
+
+def _camera_matrix(k):
+    return np.array([[k[0], 0, k[2]], [0, k[1], k[3]], [0, 0, 1.0]])
+
+
+def _cv_project(model, X, k, d, rvec, tvec):
+    """OpenCV's pixels (n, 2) and Jacobian blocks {w, t, f, c, dist} (n, 2, ·)."""
+    X = np.asarray(X, float).reshape(-1, 1, 3)
+    if model == "Radtan":
+        p, J = cv2.projectPoints(X, rvec, tvec, _camera_matrix(k), d)
+        cols = {"w": (0, 3), "t": (3, 6), "f": (6, 8), "c": (8, 10), "dist": (10, 15)}
+    else:
+        p, J = cv2.fisheye.projectPoints(X, rvec, tvec, _camera_matrix(k), d)
+        cols = {"f": (0, 2), "c": (2, 4), "dist": (4, 8), "w": (8, 11), "t": (11, 14)}
+    J = J.reshape(-1, 2, J.shape[1])
+    return p.reshape(-1, 2), {b: J[:, :, i:j] for b, (i, j) in cols.items()}
+
+
+def _close(got, expected, what):
+    got, expected = np.asarray(got), np.asarray(expected)
+    tol = RTOL * max(np.abs(expected).max(), 1e-300)
+    err = np.abs(got - expected).max()
+    assert err <= tol, f"{what}: off by {err:.3g} (tolerance {tol:.3g})"
+    WORST[what] = max(WORST.get(what, 0.0), err / tol)
+
+
+@pytest.mark.parametrize("model", ["Radtan", "Equidistant"])
+def test_project_matches_opencv(model):
+    fn = getattr(K, f"project_{model.lower()}")
+    x = _sample(f"Project{model}", 240, 7)
+    for s in range(0, 240, 40):          # 6 calibrations × 40 points (OpenCV shares K, d per call)
+        sl = slice(s, s + 40)
+        k, d = x["intrinsics"][s], x["distortion"][s]
+        pixel, J_point, J_k, J_d = fn(x["X_c"][sl], k, d)
+        p_cv, J_cv = _cv_project(model, x["X_c"][sl], k, d, np.zeros(3), np.zeros(3))
+        _close(pixel, p_cv, "pixel")
+        _close(J_point, J_cv["t"], "J_point")
+        _close(J_k, np.concatenate([J_cv["f"], J_cv["c"]], axis=2), "J_intrinsics")
+        _close(J_d, J_cv["dist"], "J_distortion")
+        # rvec = 0: ∂π/∂w = ∂π/∂X_c·(−[X_c]×), a second use of J_point
+        _close(-np.einsum("nij,njk->nik", J_point, np.stack([N.hat(v) for v in x["X_c"][sl]])),
+               J_cv["w"], "J_rvec")
+
+
+@pytest.mark.parametrize("model", ["Radtan", "Equidistant"])
+def test_reprojection_tcw_left_matches_opencv(model):
+    name = f"ReprojectionError{model}TcwLeft"
+    fn = getattr(K, f"reprojection_error_{model.lower()}_tcw_left")
+    x = _sample(name, 60, 8)
+    # OpenCV's Rodrigues Jacobian loses digits like ε/θ at small nonzero angles (4e-9
+    # relative at θ = 1e-8, measured): compare at θ = 0 exactly and θ ≥ 1e-3 only
+    # (our small-angle accuracy is the FD tests' business).
+    angle = np.array([np.linalg.norm(N.so3_log(R)) for R in x["R"]])
+    keep = (angle == 0) | (angle >= 1e-3)
+    x = {k: v[keep] for k, v in x.items()}
+    e, J_pose, J_point, J_k, J_d = fn(x["R"], x["t"], x["X"], x["p"], x["intrinsics"], x["distortion"])
+    for s in range(len(x["R"])):
+        R, t = x["R"][s], x["t"][s]
+        w = N.so3_log(R)
+        p_cv, J = _cv_project(model, x["X"][s], x["intrinsics"][s], x["distortion"][s], w, t)
+        J = {b: v[0] for b, v in J.items()}
+        J_w, J_v = J_pose[s][:, :3], J_pose[s][:, 3:]
+        _close(e[s], x["p"][s] - p_cv[0], "e")
+        _close(-J_v, J["t"], "J_pose translation block")
+        _close((-J_w - J_v @ N.hat(t)) @ N.so3_left_jacobian(w), J["w"], "J_pose rotation block")
+        _close(J_point[s], -J["t"] @ R, "J_point")
+        _close(J_k[s], -np.concatenate([J["f"], J["c"]], axis=1), "J_intrinsics")
+        _close(J_d[s], -J["dist"], "J_distortion")
+
+
+@pytest.mark.parametrize("model", ["", "Radtan", "Equidistant", "DoubleSphere"])
+def test_twc_right_pose_jacobian_is_minus_the_tcw_left_one(model):
+    # (T_wc·Exp(δξ))⁻¹ = Exp(−δξ)·T_wc⁻¹: the same residual, J_pose exactly opposite.
+    lower = {"": "", "Radtan": "radtan", "Equidistant": "equidistant", "DoubleSphere": "double_sphere"}[model]
+    x = _sample(f"ReprojectionError{model}TwcRight", 50, 9)
+    right = getattr(K, f"reprojection_error{'_' + lower if model else ''}_twc_right")
+    extra = (x["distortion"],) if model else ()
+    out_r = right(x["R"], x["t"], x["X"], x["p"], x["intrinsics"], *extra)
+    if model:
+        left = getattr(K, f"reprojection_error_{lower}_tcw_left")
+    else:
+        left = importlib.import_module("slamjac_kernels.reprojection").reprojection_error_se3_left
+    R_cw = np.swapaxes(x["R"], 1, 2)
+    t_cw = -np.einsum("nij,nj->ni", R_cw, x["t"])
+    out_l = left(R_cw, t_cw, x["X"], x["p"], x["intrinsics"], *extra)
+    # outputs: e, [validity (double sphere)], J_pose, J_point, J_intrinsics, [J_distortion]
+    off = 1 if model == "DoubleSphere" else 0
+    np.testing.assert_allclose(out_r[0], out_l[0], rtol=0, atol=1e-9)
+    J_r, J_l = out_r[1 + off], out_l[1 + off]
+    np.testing.assert_allclose(J_r, -J_l, rtol=0, atol=1e-10 * np.abs(J_l).max())
+    for a, b in zip(out_r[2 + off:], out_l[2 + off:]):        # J_point, J_intrinsics, J_distortion
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-10 * np.abs(b).max())
+
+
+def test_double_sphere_round_trip():
+    x = _sample("ProjectDoubleSphere", 400, 10)
+    pixel, validity, *_ = K.project_double_sphere(x["X_c"], x["intrinsics"], x["distortion"])
+    assert np.all(validity > 0)
+    bearing, q, *_ = K.unproject_double_sphere(pixel, x["intrinsics"], x["distortion"])
+    assert np.all(q >= 0)
+    unit = x["X_c"] / np.linalg.norm(x["X_c"], axis=1, keepdims=True)
+    np.testing.assert_allclose(np.linalg.norm(bearing, axis=1), 1.0, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(bearing, unit, rtol=0, atol=1e-12)
+    again = K.project_double_sphere(bearing, x["intrinsics"], x["distortion"])[0]
+    np.testing.assert_allclose(again, pixel, rtol=0, atol=1e-12 * np.abs(pixel).max())
+    # and J_pixel·J_point = I on the unit sphere's tangent: ∂(unproject)/∂p·∂π/∂X_c projects
+    # onto the bearing's orthogonal complement for a unit X_c
+    _, _, J_point, *_ = K.project_double_sphere(unit, x["intrinsics"], x["distortion"])
+    _, _, J_pixel, *_ = K.unproject_double_sphere(pixel, x["intrinsics"], x["distortion"])
+    eye = np.einsum("nij,njk->nik", J_point, J_pixel)
+    np.testing.assert_allclose(eye, np.broadcast_to(np.eye(2), eye.shape), rtol=0, atol=1e-9)
