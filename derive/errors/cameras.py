@@ -31,9 +31,9 @@ from __future__ import annotations
 
 import sympy as sp
 
-from ..kernel import Input, JacobianSpec, KernelSpec, let
+from ..kernel import Input, JacobianSpec, KernelSpec, let, sampled_function
 from ..retractions import SE3_LEFT, SE3_RIGHT, euclidean
-from ..series import series_function
+from ..series import derivative, series_function
 
 FAMILY = "cameras"
 SECTION = "8.2"
@@ -45,6 +45,30 @@ AtanOverS = series_function(
     "cam_atan_over_s", lambda x: sp.atan(sp.sqrt(x)) / sp.sqrt(x), 0.01,
     "atan(s)/s as a function of s²", terms=24,
     taylor=lambda n: [sp.Rational((-1) ** k, 2 * k + 1) for k in range(n)])
+
+
+def _horner(coeffs, x):
+    out = sp.Integer(0)
+    for c in reversed(coeffs):
+        out = out * x + c
+    return out
+
+
+def _atan_over_s(x, name):
+    """atan(√x)/√x, differentiated through its own value g: dg/dx = (1/(1 + x) − g)/(2x).
+
+    AtanOverS's Taylor polynomial below its threshold, the closed form above (a branch).
+    The closed form of the derivative reuses g (the let() quantity `name` names) instead
+    of calling atan again, as SymPy's derivative of atan(√x)/√x would; below the threshold
+    both are AtanOverS's exact Taylor polynomials."""
+    g = sp.Symbol(name, real=True)
+    thr = AtanOverS.threshold
+    value = sp.Piecewise((_horner(AtanOverS.series_coefficients(), x), x < thr),
+                         (sp.atan(sp.sqrt(x)) / sp.sqrt(x), True))
+    d = derivative(AtanOverS)
+    slope = sp.Piecewise((_horner(d.series_coefficients(), x), x < thr),
+                         ((1 / (1 + x) - g) / (2 * x), True))
+    return sampled_function("cam_atan_over_s_value", value, [slope])(x)
 
 
 # --- the models: point in the camera frame → pixel ------------------------------------
@@ -80,7 +104,7 @@ def project_equidistant(X_c, intrinsics, distortion):
     k1, k2, k3, k4 = list(distortion)
     m = _normalised(X_c)
     r2 = let("r2", sp.Matrix([m[0]**2 + m[1]**2]))[0]
-    theta_over_r = let("theta_over_r", sp.Matrix([AtanOverS(r2)]))[0]
+    theta_over_r = let("theta_over_r", sp.Matrix([_atan_over_s(r2, "_theta_over_r0")]))[0]
     th2 = let("theta2", sp.Matrix([r2 * theta_over_r**2]))[0]
     scale = let("theta_d_over_r", sp.Matrix(
         [theta_over_r * (1 + th2 * (k1 + th2 * (k2 + th2 * (k3 + th2 * k4))))]))[0]
