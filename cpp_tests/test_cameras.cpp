@@ -241,9 +241,56 @@ struct UnprojectCase : Traits {
   }
 };
 
+// UnprojectRadtan: inputs (p, intrinsics, distortion); the reference solves radtan(u) = m
+// by 30 Newton steps written out here; pixels are projections of the sampler's points.
+template <class Traits>
+struct UnprojectRadtanCase : Traits {
+  template <typename S>
+  using Inputs = typename Traits::template Inputs<S>;
+  template <std::size_t I, typename D>
+  static Inputs<double> Retract(Inputs<double> x, const D& d) {
+    std::get<I>(x) += d;
+    return x;
+  }
+  static Inputs<double> Sample(Sampler& s, int) {
+    const auto [X, d] = PointAndDistortion<Model::kRadtan>(s);
+    const Vec4<double> k = CameraIntrinsics(s, false);
+    return {Project<Model::kRadtan>(X, k, d), k, d};
+  }
+  static Vec2<double> ReferenceResidual(const Inputs<double>& x) {
+    const Vec2<double>& p = std::get<0>(x);
+    const Vec4<double>& k = std::get<1>(x);
+    const Eigen::Matrix<double, 5, 1>& d = std::get<2>(x);
+    const Vec2<double> m((p(0) - k(2)) / k(0), (p(1) - k(3)) / k(1));
+    Vec2<double> u = m;
+    for (int it = 0; it < 30; ++it) {
+      const double a = u(0), b = u(1), r2 = a * a + b * b;
+      const double rho = 1 + d(0) * r2 + d(1) * r2 * r2 + d(4) * r2 * r2 * r2;
+      const double drho = d(0) + 2 * d(1) * r2 + 3 * d(4) * r2 * r2;
+      const Vec2<double> f(a * rho + 2 * d(2) * a * b + d(3) * (r2 + 2 * a * a) - m(0),
+                           b * rho + d(2) * (r2 + 2 * b * b) + 2 * d(3) * a * b - m(1));
+      Eigen::Matrix2d J;
+      J << rho + 2 * a * a * drho + 2 * d(2) * b + 6 * d(3) * a, 2 * a * b * drho + 2 * d(2) * a + 2 * d(3) * b,
+          2 * a * b * drho + 2 * d(2) * a + 2 * d(3) * b, rho + 2 * b * b * drho + 6 * d(2) * b + 2 * d(3) * a;
+      u -= J.inverse() * f;
+    }
+    return u;
+  }
+  static double ResidualScale(const Inputs<double>& x) {
+    const Vec4<double>& k = std::get<1>(x);
+    const double m = std::max((std::abs(std::get<0>(x)(0)) + std::abs(k(2))) / std::abs(k(0)),
+                              (std::abs(std::get<0>(x)(1)) + std::abs(k(3))) / std::abs(k(1)));
+    return 1.0 + 4.0 * m * m;
+  }
+};
+
 }  // namespace cameras
 
 namespace traits {
+struct UnprojectRadtanCall : UnprojectRadtan {
+  template <typename S, typename... A>
+  static auto Kernel(A&&... a) { return slamjac::UnprojectRadtan<S>(std::forward<A>(a)...); }
+};
 // The double-sphere kernels' plain call (kernel_traits.py gives kernels with a value
 // output no Call), for WithValidity.
 struct ProjectDoubleSphereCall : ProjectDoubleSphere {
@@ -272,6 +319,7 @@ using Radtan = cam::ProjectCase<tr::ProjectRadtan, Model::kRadtan>;
 using Equidistant = cam::ProjectCase<tr::ProjectEquidistant, Model::kEquidistant>;
 using DoubleSphere = cam::WithValidity<cam::ProjectCase<tr::ProjectDoubleSphereCall, Model::kDoubleSphere>>;
 using UnprojectDS = cam::WithValidity<cam::UnprojectCase<tr::UnprojectDoubleSphereCall>>;
+using UnprojectRT = cam::WithValidity<cam::UnprojectRadtanCase<tr::UnprojectRadtanCall>>;
 using PinholeTwc = cam::ReprojectionCase<tr::ReprojectionErrorTwcRight, Model::kPinhole, true>;
 using RadtanTcw = cam::ReprojectionCase<tr::ReprojectionErrorRadtanTcwLeft, Model::kRadtan, false>;
 using RadtanTwc = cam::ReprojectionCase<tr::ReprojectionErrorRadtanTwcRight, Model::kRadtan, true>;
@@ -283,7 +331,7 @@ using DoubleSphereTwc = cam::WithValidity<
     cam::ReprojectionCase<tr::ReprojectionErrorDoubleSphereTwcRightCall, Model::kDoubleSphere, true>>;
 
 #define CAMERA_CASES(X) \
-  X(Radtan) X(Equidistant) X(DoubleSphere) X(UnprojectDS) X(PinholeTwc) X(RadtanTcw) X(RadtanTwc) \
+  X(Radtan) X(Equidistant) X(DoubleSphere) X(UnprojectDS) X(UnprojectRT) X(PinholeTwc) X(RadtanTcw) X(RadtanTwc) \
   X(EquidistantTcw) X(EquidistantTwc) X(DoubleSphereTcw) X(DoubleSphereTwc)
 #define CAMERA_CASE(K)                            \
   SLAMJAC_KERNEL_CASE(K##_double, K, double); \
@@ -292,7 +340,7 @@ CAMERA_CASES(CAMERA_CASE)
 
 using CameraCases = ::testing::Types<
     Radtan_double, Radtan_float, Equidistant_double, Equidistant_float, DoubleSphere_double, DoubleSphere_float,
-    UnprojectDS_double, UnprojectDS_float, PinholeTwc_double, PinholeTwc_float, RadtanTcw_double, RadtanTcw_float,
+    UnprojectDS_double, UnprojectDS_float, UnprojectRT_double, UnprojectRT_float, PinholeTwc_double, PinholeTwc_float, RadtanTcw_double, RadtanTcw_float,
     RadtanTwc_double, RadtanTwc_float, EquidistantTcw_double, EquidistantTcw_float, EquidistantTwc_double,
     EquidistantTwc_float, DoubleSphereTcw_double, DoubleSphereTcw_float, DoubleSphereTwc_double,
     DoubleSphereTwc_float>;

@@ -139,6 +139,27 @@ def test_twc_right_pose_jacobian_is_minus_the_tcw_left_one(model):
         np.testing.assert_allclose(a, b, rtol=0, atol=1e-10 * np.abs(b).max())
 
 
+def test_unproject_radtan_matches_opencv_undistort_points():
+    # Inside the stated convergence range (the sampler's: undistorted points up to 0.6 rad
+    # off the axis, OpenCV-typical distortion). cv2.undistortPoints iterates a fixed point
+    # (5 steps by default, 1e-4 off here); asked for 1000 steps it converges, and then
+    # agrees with our 5 Newton steps. R = P = I: the output is the normalised point.
+    x = _sample("UnprojectRadtan", 120, 11)
+    u, newton_residual, J_pixel, J_k, J_d = K.unproject_radtan(x["p"], x["intrinsics"], x["distortion"])
+    assert np.all(newton_residual < 1e-28)
+    criteria = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 1000, 1e-300)
+    for s in range(120):
+        got = cv2.undistortPoints(x["p"][s].reshape(1, 1, 2), _camera_matrix(x["intrinsics"][s]),
+                                  x["distortion"][s], R=np.eye(3), P=np.eye(3), criteria=criteria)
+        _close(u[s], got.reshape(2), "undistorted point")
+    # the implicit-function Jacobian inverts Project's: J_pixel·(∂pixel/∂u) = I, with
+    # ∂pixel/∂u = ∂pixel/∂X_c at X_c = [u, 1] restricted to its first two columns
+    Xc = np.concatenate([u, np.ones((120, 1))], axis=1)
+    J_point = K.project_radtan(Xc, x["intrinsics"], x["distortion"])[1][:, :, :2]
+    eye = np.einsum("nij,njk->nik", J_pixel, J_point)
+    np.testing.assert_allclose(eye, np.broadcast_to(np.eye(2), eye.shape), rtol=0, atol=1e-12)
+
+
 def test_double_sphere_round_trip():
     x = _sample("ProjectDoubleSphere", 400, 10)
     pixel, validity, *_ = K.project_double_sphere(x["X_c"], x["intrinsics"], x["distortion"])

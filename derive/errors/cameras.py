@@ -313,9 +313,101 @@ UNPROJECT_DOUBLE_SPHERE = KernelSpec(
                    "as 0 (finite, meaningless)."),
     tangents="reverse:m")       # measured: 191 ops (forward with named tangents: 327)
 
+# --- radial-tangential unprojection: fixed-iteration Newton, Jacobian by the implicit-
+# function theorem ---------------------------------------------------------------------
+NEWTON_ITERATIONS = 5
+
+
+def _radtan_map(u, distortion):
+    """D(u) (the distorted normalised point) and its 2×2 Jacobian entries A00, A01 = A10, A11."""
+    k1, k2, p1, p2, k3 = list(distortion)
+    a, b = u[0], u[1]
+    r2 = a**2 + b**2
+    rho = 1 + r2 * (k1 + r2 * (k2 + r2 * k3))
+    drho = k1 + r2 * (2 * k2 + 3 * k3 * r2)
+    D = (a * rho + 2 * p1 * a * b + p2 * (r2 + 2 * a**2), b * rho + p1 * (r2 + 2 * b**2) + 2 * p2 * a * b)
+    A = (rho + 2 * a**2 * drho + 2 * p1 * b + 6 * p2 * a, 2 * a * b * drho + 2 * p1 * a + 2 * p2 * b,
+         rho + 2 * b**2 * drho + 6 * p1 * b + 2 * p2 * a)
+    return D, A, r2
+
+
+def unproject_radtan(p, intrinsics, distortion):
+    """The undistorted normalised point u with D(u) = m = [(u − cx)/fx, (v − cy)/fy].
+
+    NEWTON_ITERATIONS Newton steps u ← u − A(u)⁻¹·(D(u) − m) from u = m, unrolled (each
+    iterate a let). The Jacobian is the implicit-function theorem's at the result, never the
+    iterations' derivative: ∂u/∂m = A⁻¹, ∂u/∂d = −A⁻¹·∂D/∂d. Returned alongside:
+    newton_residual = |D(u) − m|² (≈ 1e-32 when converged)."""
+    fx, fy, cx, cy = list(intrinsics)
+    m = let("m", sp.Matrix([(p[0] - cx) / fx, (p[1] - cy) / fy]))
+    k1, k2, p1, p2, k3 = list(distortion)
+    u = m
+    for k in range(NEWTON_ITERATIONS):
+        a, b = u[0], u[1]
+        n = k + 1
+        r2 = let(f"r2_{n}", sp.Matrix([a**2 + b**2]))[0]
+        rho = let(f"rho_{n}", sp.Matrix([1 + r2 * (k1 + r2 * (k2 + r2 * k3))]))[0]
+        drho2 = let(f"drho_{n}", sp.Matrix([2 * (k1 + r2 * (2 * k2 + 3 * k3 * r2))]))[0]
+        e = let(f"e_{n}", sp.Matrix([a * rho + 2 * p1 * a * b + p2 * (r2 + 2 * a**2) - m[0],
+                                     b * rho + p1 * (r2 + 2 * b**2) + 2 * p2 * a * b - m[1]]))
+        A = let(f"A_{n}", sp.Matrix([rho + a**2 * drho2 + 2 * p1 * b + 6 * p2 * a,
+                                     a * b * drho2 + 2 * p1 * a + 2 * p2 * b,
+                                     rho + b**2 * drho2 + 6 * p1 * b + 2 * p2 * a]))
+        inv_det = let(f"inv_det_{n}", sp.Matrix([1 / (A[0] * A[2] - A[1]**2)]))[0]
+        u = let(f"newton{n}", sp.Matrix([a - (A[2] * e[0] - A[1] * e[1]) * inv_det,
+                                         b - (A[0] * e[1] - A[1] * e[0]) * inv_det]))
+    # the result, differentiated by the implicit-function theorem at itself: the gradient
+    # refers to the quantities A* = A(u*), 1/det A* and ∂D/∂d at u*, named (let) after u*
+    # (only the Jacobians use them, so they are computed after the value).
+    def sym(name):
+        return sp.Symbol(f"_{name}", real=True)
+    A = [sym(f"A_star{i}") for i in range(3)]
+    inv_det = sym("inv_det_star0")
+    dD = [(sym(f"dD_star{2 * j}"), sym(f"dD_star{2 * j + 1}")) for j in range(5)]
+    rows = []
+    for i in range(2):
+        # row i of A⁻¹ = [[A11, −A01], [−A01, A00]]/det
+        inv = (A[2] * inv_det, -A[1] * inv_det) if i == 0 else (-A[1] * inv_det, A[0] * inv_det)
+        grad = [inv[0], inv[1]] + [-(inv[0] * g0 + inv[1] * g1) for g0, g1 in dD]
+        rows.append(sampled_function(f"cam_radtan_newton_{i}", u[i], grad)(m[0], m[1], *list(distortion)))
+    u_star = let("u", sp.Matrix(rows))
+    (D0, D1), (A00, A01, A11), r2 = _radtan_map(u_star, distortion)
+    r2 = let("r2_star", sp.Matrix([r2]))[0]
+    let("A_star", sp.Matrix([A00, A01, A11]).xreplace({u_star[0]**2 + u_star[1]**2: r2}))
+    let("inv_det_star", sp.Matrix([1 / (A[0] * A[2] - A[1]**2)]))
+    a, b = u_star[0], u_star[1]
+    let("dD_star", sp.Matrix([a * r2, b * r2, a * r2**2, b * r2**2, 2 * a * b, r2 + 2 * b**2,
+                              r2 + 2 * a**2, 2 * a * b, a * r2**3, b * r2**3]))
+    return {"u": u_star, "newton_residual": sp.Matrix([(D0 - m[0])**2 + (D1 - m[1])**2])}
+
+
+UNPROJECT_RADTAN = KernelSpec(
+    name="UnprojectRadtan", family=FAMILY,
+    summary="Undistorted normalised point of a pixel under OpenCV's radial-tangential model (Newton)",
+    conventions=(f"u = [a, b] with D(u) = m = [(u − cx)/fx, (v − cy)/fy] (the bearing is [a, b, 1]); "
+                 f"{NEWTON_ITERATIONS} Newton steps from u = m, emitted unrolled. J_pixel = ∂u/∂[u, v], "
+                 "J_intrinsics = ∂u/∂[fx, fy, cx, cy], J_distortion = ∂u/∂[k1, k2, p1, p2, k3], by the "
+                 "implicit-function theorem at the result (∂u/∂m = A⁻¹, ∂u/∂d = −A⁻¹·∂D/∂d, "
+                 "A = ∂D/∂u), additive updates."),
+    section="8.2", equations=(),
+    inputs=(_PIXEL, _K, Input("distortion", "vector", (5,), "[k1, k2, p1, p2, k3] (OpenCV's order)")),
+    residual=unproject_radtan, residual_name="u", main_role="value",
+    output_docs=(("u", "the undistorted normalised point [a, b] (bearing [a, b, 1])"),
+                 ("newton_residual", "|D(u) − m|²: ≈ 1e-32 when Newton has converged")),
+    jacobians=(JacobianSpec("J_pixel", ("p",), euclidean(2), "∂u/∂[u, v]"),
+               JacobianSpec("J_intrinsics", ("intrinsics",), euclidean(4), "∂u/∂[fx, fy, cx, cy]"),
+               JacobianSpec("J_distortion", ("distortion",), euclidean(5), "∂u/∂[k1, k2, p1, p2, k3]")),
+    preconditions=(f"fx, fy ≠ 0. Convergence range (tested): undistorted points up to 0.6 rad "
+                   f"(34°) off the axis with k1 ∈ [−0.3, 0.1], k2 ∈ [−0.05, 0.1], |p1|, |p2| ≤ 2e-3, "
+                   f"|k3| ≤ 0.02: {NEWTON_ITERATIONS} steps reach 2e-16 (4 reach 1e-15). Outside it "
+                   "check newton_residual; where A is singular (the model folds back) the result "
+                   "is not finite."),
+    tangents="plain")
+
+
 KERNELS = (
     tuple(_project_kernel(m) for m in MODELS)
-    + (UNPROJECT_DOUBLE_SPHERE,)
+    + (UNPROJECT_DOUBLE_SPHERE, UNPROJECT_RADTAN)
     + (_reprojection_kernel(PINHOLE, "TwcRight"),)
     + tuple(_reprojection_kernel(m, c) for m in MODELS for c in ("TcwLeft", "TwcRight"))
 )

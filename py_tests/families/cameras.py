@@ -70,6 +70,27 @@ def unproject_double_sphere(p, k, d):
     return np.stack([s * mx, s * my, s * mz - xi], axis=-1), q
 
 
+def undistort_radtan(p, k, d, iterations=30):
+    """The normalised point u with radtan(u) = m = [(u − cx)/fx, (v − cy)/fy]: 30 Newton
+    steps on the forward model (its 2×2 Jacobian written out here), from u = m."""
+    m = np.stack([(p[..., 0] - k[..., 2]) / k[..., 0], (p[..., 1] - k[..., 3]) / k[..., 1]], axis=-1)
+    k1, k2, p1, p2, k3 = np.moveaxis(np.asarray(d, float), -1, 0)
+    u = m.copy()
+    for _ in range(iterations):
+        a, b = u[..., 0], u[..., 1]
+        r2 = a * a + b * b
+        rho = 1 + k1 * r2 + k2 * r2**2 + k3 * r2**3
+        drho = k1 + 2 * k2 * r2 + 3 * k3 * r2**2
+        f0 = a * rho + 2 * p1 * a * b + p2 * (r2 + 2 * a * a) - m[..., 0]
+        f1 = b * rho + p1 * (r2 + 2 * b * b) + 2 * p2 * a * b - m[..., 1]
+        j00 = rho + 2 * a * a * drho + 2 * p1 * b + 6 * p2 * a
+        j01 = 2 * a * b * drho + 2 * p1 * a + 2 * p2 * b
+        j11 = rho + 2 * b * b * drho + 6 * p1 * b + 2 * p2 * a
+        det = j00 * j11 - j01 * j01
+        u = u - np.stack([(j11 * f0 - j01 * f1) / det, (j00 * f1 - j01 * f0) / det], axis=-1)
+    return u
+
+
 # --- sampling ----------------------------------------------------------------------------
 def _directions(rng, n, max_angle):
     """Unit directions at angles from the optical axis covering the equidistant series
@@ -138,7 +159,7 @@ def sample(meta, n, rng):
                   rng.uniform(200, 700, n), rng.uniform(150, 500, n)], axis=1)
     Xc = camera_points(model, rng, n, d)
     values = {"intrinsics": k, "distortion": d, "X_c": Xc}
-    if meta["name"] == "UnprojectDoubleSphere":
+    if meta["name"].startswith("Unproject"):
         values["p"] = project(model, Xc, k, d)
     elif "R" in {i["name"] for i in meta["inputs"]}:
         w = N.rotation_vectors(rng, n, 3.0)
@@ -163,6 +184,8 @@ def reference(meta, inputs):
     d = inputs.get("distortion")
     if meta["name"] == "UnprojectDoubleSphere":
         return unproject_double_sphere(inputs["p"], inputs["intrinsics"], d)[0]
+    if meta["name"] == "UnprojectRadtan":
+        return undistort_radtan(inputs["p"], inputs["intrinsics"], d)
     pixel = project(model, camera_point(meta, inputs), inputs["intrinsics"], d)
     return pixel if "X_c" in inputs else inputs["p"] - pixel
 
@@ -171,7 +194,7 @@ def scale(meta, inputs):
     """S per sample: pixels, principal point and f·|X|/|z|-sized terms (a bearing: 1 plus
     the normalised coordinates' magnitude)."""
     k = inputs["intrinsics"]
-    if meta["name"] == "UnprojectDoubleSphere":
+    if meta["name"].startswith("Unproject"):
         m = (np.abs(inputs["p"]) + np.abs(k[:, 2:])) / np.abs(k[:, :2])
         return 1.0 + 4 * m.max(axis=1) ** 2
     Xc = camera_point(meta, inputs)
@@ -189,7 +212,7 @@ def jacobian_scale(meta, inputs, name):
     """Float32 term scale of J_distortion: its entries are f·θ^(2k+1)-sized powers of θ
     (r²), whose float32 relative error is (2k + 1)× that of X_c — itself ε·|X|/|X_c| from
     the cancellation in R·X + t. So 10·max|J_distortion|·(|X| + |t| + |X_c|)/|X_c|."""
-    if name != "J_distortion" or meta["name"] == "UnprojectDoubleSphere":
+    if name != "J_distortion" or meta["name"].startswith("Unproject"):
         return 0.0
     Xc = camera_point(meta, inputs)
     size = np.linalg.norm(Xc, axis=1)
@@ -216,6 +239,17 @@ def boundary_cases(meta, base):
     model = _model(meta)
     name = meta["name"]
     cases = []
+    if name == "UnprojectRadtan":
+        k = base["intrinsics"]
+        for label, m in (("principal point", [0.0, 0.0]), ("1e-300 off the principal point", [1e-300, 0.0]),
+                         ("distorted radius 0.39", [0.3, 0.25])):
+            x = dict(base, p=k[2:] + k[:2] * np.array(m))
+
+            def check(meta, inputs, outputs, f32=False):
+                B.all_finite(meta, inputs, outputs)
+                assert outputs[1][0] <= (1e-10 if f32 else 1e-28), outputs[1]   # Newton converged
+            cases.append(B.Case(name, label, x, check, fd=True))
+        return cases
     if name == "UnprojectDoubleSphere":
         k, d = base["intrinsics"], np.array([0.2, 0.7])    # α > ½: the image is a disc
         radius = 1 / np.sqrt(2 * 0.7 - 1)                    # r² = 1/(2α − 1)
