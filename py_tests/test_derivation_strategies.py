@@ -135,3 +135,23 @@ def test_a_pinned_reverse_cut_must_name_a_let():
     with pytest.raises(SpecError, match=r"tangents must be .* got 'reverse:1x'"):
         K.derive(dataclasses.replace(vio.PROJECTION_KERNEL, tangents="reverse:1x"))
 
+
+def test_a_fixed_reverse_cut_is_the_one_the_search_would_build():
+    # KernelSpec(tangents="reverse:<let name>") builds exactly derive(reverse_from=<where that
+    # quantity starts>), without the search; a name that is no let() quantity is refused.
+    import dataclasses
+    spec = _spec("PhotometricError")
+    plain = K.derive(spec)
+    first = plain.intermediates[plain.group_starts[1]][0].name.lstrip("_")[:-1]   # "_X_cam0" → "X_cam"
+    fixed = dataclasses.replace(spec, tangents=f"reverse:{first}")
+    assert strategy.reverse_cut(fixed, first) == plain.group_starts[1]
+    got = K.derive(spec, reverse_from=strategy.reverse_cut(fixed, first)).jacobians
+    assert got != K.derive(spec).jacobians           # not forward mode
+    assert strategy.cheapest(fixed).op_count == min(
+        ir_mod.build(K.derive(spec, named_tangents=named, reverse_from=plain.group_starts[1])).op_count
+        for named in (False, True))
+    with pytest.raises(K.SpecError, match="names no single let"):
+        strategy.reverse_cut(dataclasses.replace(spec, tangents="reverse:no_such_quantity"), "no_such_quantity")
+    with pytest.raises(K.SpecError, match="tangents must be"):
+        K.derive(dataclasses.replace(spec, tangents="backwards"))
+
