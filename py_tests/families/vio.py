@@ -137,17 +137,28 @@ def scale(meta, inputs):
 
 
 def jacobian_scale(meta, inputs, name):
-    """The term scale of J_rho (float32 test): ∂(f_xy/f_z)/∂ρ = B_xy/f_z − f_xy·B_z/f_z²
-    with B = ∂f/∂ρ, the translations rotated into camera j: |p|/|f_z|·(1 + |f|/|f_z|)
-    (times f in pixels). Other Jacobians: 0 (the largest entry is the scale)."""
-    if name != "J_rho":
+    """The term scale of a Jacobian whose entries cancel (float32 test).
+
+    J_rho: ∂(f_xy/f_z)/∂ρ = B_xy/f_z − f_xy·B_z/f_z² with B = ∂f/∂ρ, the translations
+    rotated into camera j: |p|/|f_z|·(1 + |f|/|f_z|) (times f in pixels).
+    J_intrinsics (the pixel kernel): the anchor bearing b = K⁻¹·u_i depends on K too, so
+    ∂r/∂c = 1 − f·∂π/∂b·(1/f) and ∂r/∂f = π − f·∂π/∂b·(b/f): differences of terms of size
+    1 + |∂π/∂b|·(1 + |b|) and |π|, with |∂π/∂b| ≤ (1 + |f|/|f_z|)/|f_z| (f = ρ·X_cj, as
+    for J_rho); they cancel to 0 when both cameras see the point alike.
+    Other Jacobians: 0 (the largest entry is the scale)."""
+    if name not in ("J_rho", "J_intrinsics"):
         return 0
     n = len(next(iter(inputs.values())))
     out = np.empty(n)
     for s in range(n):
         x = _one(inputs, s)
-        f = scaled_point(x, _bearing(meta, x))
-        out[s] = _translations(x) / abs(f[2]) * (1 + np.abs(f).sum() / abs(f[2]))
+        bearing = _bearing(meta, x)
+        f = scaled_point(x, bearing)
+        d_projection = (1 + np.abs(f).sum() / abs(f[2])) / abs(f[2])
+        if name == "J_intrinsics":
+            out[s] = 1 + d_projection * (1 + np.abs(bearing).sum()) + np.abs(f[:2]).sum() / abs(f[2])
+            continue
+        out[s] = _translations(x) * d_projection
         if meta["name"] == "VioProjectionErrorPixel":
             out[s] *= np.abs(x["intrinsics"][:2]).max()
     return out
