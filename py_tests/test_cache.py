@@ -88,7 +88,8 @@ def test_module_closure_follows_imports_only():
     files = {p.relative_to(REPO / "derive").as_posix()
              for p in cache.module_closure(pipeline.job_modules(("family", SMALL), True))}
     assert {f"errors/{SMALL}.py", f"notes/{SMALL}.py", "lie.py", "kernel.py", "audit/__init__.py",
-            "audit/symbolic.py", "audit/verdict.py", "codegen/ir/__init__.py",
+            "audit/symbolic.py", "audit/verdict.py", "audit/lines.py", "audit/describe.py",
+            "codegen/ir/__init__.py",
             "codegen/ir/passes.py", "codegen/render.py", "series.py", "pipeline.py", "output.py",
             "strategy.py"} <= files
     others = {f"errors/{f}.py" for f in ("imu", "line", "relative_pose")}

@@ -28,12 +28,13 @@ import numpy as np
 from ..notes import HandFormula, NotesContext, families
 from ..report import VERDICTS, render_table
 from .compare import Comparison, EntryCheck, compare
+from .lines import BADNESS, worst
 from .parameters import (FALLBACK_SECONDS, MATCH_TOL, MISMATCH_TOL, NUMERIC_ONLY_SAMPLES,
                          SAMPLES, SEED, SOURCE)
 from .render import (_finding_section, render_family_markdown, render_json, render_markdown,
                      render_markdown_files)
 from .symbolic import symbolic_zero
-from .verdict import BADNESS, audit_formula, worst
+from .verdict import audit_formula
 
 # Private helpers some tests call directly; their home is the module named.
 from .compare import _bindings, _resolve  # noqa: F401

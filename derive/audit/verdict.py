@@ -28,8 +28,6 @@ platform's last bits.
 
 from __future__ import annotations
 
-import functools
-import re
 from dataclasses import dataclass
 from typing import Mapping, Sequence
 
@@ -38,59 +36,12 @@ import sympy as sp
 from sympy.matrices.exceptions import ShapeError
 
 from ..notes import HandFormula, NotesContext, Part, Reading, TranscriptionError
-from .compare import Comparison, EntryCheck, _reported_diff, compare
-from .parameters import MATCH_TOL, MISMATCH_TOL, NUMERIC_ONLY_SAMPLES
 from ..report import first_sentence
-from .symbolic import _square_roots
-
-BADNESS = ("correct", "convention", "unverifiable", "dimension", "inconsistent", "typo")
-_DESCRIBE_MAX = 160               # characters of an expression quoted in an explanation
-_FIX_ENTRY_MAX = 60               # an entry longer than this is not spelt out in a fix
-
-
-def worst(verdicts) -> str:
-    """The worst of some verdicts (BADNESS); "correct" for none."""
-    return max(verdicts, key=BADNESS.index, default="correct")
-
-
-def _short(expr) -> str:
-    """An expression as quoted in an explanation: cut at _DESCRIBE_MAX characters (the
-    finding's entries hold it in full)."""
-    text = str(expr)
-    return text if len(text) <= _DESCRIBE_MAX else text[:_DESCRIBE_MAX] + " …"
-
-
-def _shape(s: Sequence[int]) -> str:
-    return f"{s[0]}×{s[1]}"
-
-
-def _index(e: EntryCheck) -> str:
-    return f"[{e.index[0]},{e.index[1]}]"
-
-
-def _number(x: float):
-    """Fixed precision, so the JSON does not depend on the last bits of a platform."""
-    if x is None or not np.isfinite(x):
-        return None
-    return float(f"{x:.6g}")
-
-
-@functools.lru_cache(maxsize=4096)
-def _display(expr: sp.Expr) -> sp.Expr:
-    """A derived entry in a readable form: factored when it is rational (cached: a finding
-    shows the same entries in its table and its matrices)."""
-    expr = sp.sympify(expr)
-    if expr.atoms(sp.Function) or expr.is_Atom:
-        return expr
-    ops = sp.count_ops(expr)
-    if ops > _DISPLAY_MAX_OPS or (_square_roots(expr) and ops > _DISPLAY_MAX_OPS_RADICAL):
-        return expr       # factoring a large expression costs seconds (a radical one: minutes)
-    return sp.factor(expr)
-
-
-_DISPLAY_MAX_OPS = 100            # every family's entries but a few IMU ones are below
-_DISPLAY_MAX_OPS_RADICAL = 200
-
+from .compare import Comparison, EntryCheck, _reported_diff, compare
+from .describe import (_convention_clause, _describe_entries, _display, _index, _notes_sentences,
+                       _number, _printed_text, _shape)
+from .lines import _against_nomenclature, _line, _reading_status, _with_lines
+from .parameters import MATCH_TOL, MISMATCH_TOL, NUMERIC_ONLY_SAMPLES
 
 def _shape_problems(formula: HandFormula, printed: sp.Matrix, stated: Comparison) -> list[str]:
     problems = []
@@ -113,223 +64,6 @@ def _closest(comparisons: Sequence[Comparison]) -> Comparison | None:
     """The comparable reading with the fewest wrong entries (the first on a tie)."""
     candidates = [c for c in comparisons if c.comparable]
     return min(candidates, key=lambda c: len(c.wrong)) if candidates else None
-
-
-def _describe_entries(entries: Sequence[EntryCheck], limit: int = 4, difference: bool = False) -> str:
-    parts = []
-    for e in entries[:limit]:
-        text = f"{_index(e)} printed {_short(e.printed)}, derived {_short(_display(e.derived))}"
-        if difference:
-            text += f", a difference of {_short(sp.expand(e.printed - e.derived))}"
-        parts.append(text)
-    if len(entries) > limit:
-        parts.append(f"and {len(entries) - limit} more")
-    return "; ".join(parts)
-
-
-def _convention_clause(reading: Reading) -> str:
-    return f" (convention: {reading.convention})" if reading.convention else ""
-
-
-def _line(index: int, expression: str, verdict: str, max_abs, explanation: str,
-          final: bool = False) -> dict:
-    return {"index": index, "expression": expression, "verdict": verdict,
-            "max_abs_diff": _number(max_abs) if max_abs is not None else None,
-            "explanation": explanation, "final": final}
-
-
-def _compare_line(formula: HandFormula, printed: sp.Matrix, decisive: Reading | None, context,
-                  points) -> tuple[str, float | None, str]:
-    """(verdict, max_abs_diff, sentence) of one printed line against the formula's readings:
-    correct under the stated one, convention under another, else what the decisive reading
-    (the final line's) finds wrong: a typo, or an inconsistency for a formula that is a
-    definition contradicting another statement (HandFormula.on_mismatch)."""
-    readings = list(formula.readings)
-    if decisive is not None and decisive in readings:      # the final line's reading first
-        readings.remove(decisive)
-        readings.insert(0, decisive)
-    decided = None
-    for reading in readings:
-        c = compare(formula, reading, printed, context, points)
-        if c.unbound:
-            return ("unverifiable", None, f"the symbol(s) {', '.join(c.unbound)} are not defined "
-                    "in the notes")
-        if c.comparable and c.matches and c.run_symbolic().matches:
-            if reading is formula.claim:
-                return "correct", 0.0, f"equals {reading.label}"
-            return ("convention", 0.0, f"equals {reading.label}{_convention_clause(reading)}, not "
-                    f"the stated {formula.claim.label}")
-        if reading is (decisive or formula.claim):
-            decided = c
-    if decided is None or not decided.comparable:
-        want = decided.derived_shape if decided is not None else None
-        return ("dimension", None, f"it is {_shape(printed.shape)}" +
-                (f", not {_shape(want)}" if want else ""))
-    decided.run_symbolic()
-    if decided.conflicts or decided.undecided:
-        return ("unverifiable", decided.max_abs(), f"the checks are inconclusive or disagree under "
-                f"{decided.reading.label}")
-    zero = " (it is identically zero)" if printed.is_zero_matrix else ""
-    wrong = decided.wrong
-    return (formula.on_mismatch, decided.max_abs(), f"{len(wrong)} of {len(decided.entries)} entries differ under "
-            f"{decided.reading.label}{zero}: {', '.join(_index(e) for e in wrong[:8])}"
-            + (" …" if len(wrong) > 8 else ""))
-
-
-def _fixed(formula: HandFormula, step, decisive: Reading | None, context, points) -> str:
-    """"; with <fix> it holds (…)" for a step with a suggested fix, else ""."""
-    if step.fix is None:
-        return ""
-    v, _, _ = _compare_line(formula, sp.Matrix(step.fix()), decisive, context, points)
-    return (f"; with {step.fix_label} it holds ({v})" if v in ("correct", "convention")
-            else f"; with {step.fix_label} it still does not hold ({v})")
-
-
-def _step_line(formula: HandFormula, step, decisive: Reading | None, context, points) -> dict:
-    """The entry of `lines` for one Step."""
-    if step.notes is None:
-        return _line(step.line, step.expression, step.garbled_verdict, None,
-                     f"{step.garbled[:1].upper()}{step.garbled[1:]}{_fixed(formula, step, decisive, context, points)}.")
-    try:
-        printed = sp.Matrix(step.notes())
-    except ShapeError as exc:
-        reason = f" ({step.garbled})" if step.garbled else ""
-        return _line(step.line, step.expression, "dimension", None,
-                     f"Cannot be formed as printed: {str(exc).rstrip('.')}{reason}"
-                     f"{_fixed(formula, step, decisive, context, points)}.")
-    verdict, max_abs, sentence = _compare_line(formula, printed, decisive, context, points)
-    sentence = f"As printed, {sentence}"
-    if verdict != "correct":
-        sentence += _fixed(formula, step, decisive, context, points)
-    if step.garbled:
-        sentence += f"; {step.garbled}"
-    line = _line(step.line, step.expression, verdict, max_abs, sentence + ".")
-    return _against_nomenclature(formula, printed, line)
-
-
-def _against_nomenclature(formula: HandFormula, printed: sp.Matrix, line: dict) -> dict:
-    """A line that holds only under a reading contradicting the notes' own definitions
-    (Interpretation.against) takes that reading's verdict, naming symbol, readings and
-    evidence; the reading stays as the suggested fix."""
-    if line["verdict"] not in ("correct", "convention"):
-        return line
-    used = [i for i in formula.interpretations if i.against and i.printed in printed.free_symbols]
-    if not used:
-        return line
-    groups: dict[str, list] = {}
-    for i in used:
-        groups.setdefault(i.against, []).append(i)
-    parts = []
-    for against, group in groups.items():
-        names = ", ".join(str(i.printed) for i in group)
-        reads = ", ".join(str(i.read_as) for i in group)
-        parts.append(f"it holds only with {names} read as {reads}, against {against}")
-    line = dict(line)
-    line["verdict"] = worst([line["verdict"]] + [i.verdict for i in used])
-    line["explanation"] = line["explanation"].rstrip(".") + "; but " + "; ".join(parts) + "."
-    return line
-
-
-def _misprinted(formula: HandFormula, line: dict) -> dict:
-    """The line with the formula's Misprints of it applied (verdict, explanation)."""
-    found = [m for m in formula.misprints if m.line == line["index"]]
-    if not found:
-        return line
-    line = dict(line)
-    line["verdict"] = worst([line["verdict"]] + [m.verdict for m in found])
-    line["explanation"] = line["explanation"].rstrip(".") + "; but " + "; ".join(m.text for m in found) + "."
-    return line
-
-
-def _with_lines(formula: HandFormula, finding: dict, final: dict, decisive: Reading | None,
-                context, points) -> dict:
-    """The finding with `lines` (print order), `final_line_correct`, its verdict the worst
-    over the lines and, when an intermediate line is the worse, a first sentence saying so."""
-    lines = [_step_line(formula, step, decisive, context, points) for step in formula.steps]
-    lines.append(final)
-    lines = [_misprinted(formula, l) for l in lines]
-    final = next(l for l in lines if l["final"])
-    lines.sort(key=lambda l: l["index"])
-    verdict = worst(l["verdict"] for l in lines)
-    finding = dict(finding)
-    worse = [l for l in lines if not l["final"] and BADNESS.index(l["verdict"]) > BADNESS.index(final["verdict"])]
-    if worse:
-        lead = "; ".join(f"line {l['index']} ({l['expression']}) is {l['verdict']}: "
-                         f"{l['explanation'].rstrip('.')}" for l in worse)
-        finding["explanation"] = (f"Not every printed line holds: {lead}. The final line, line "
-                                  f"{final['index']}: {finding['explanation']}")
-    elif final["verdict"] != finding["verdict"]:
-        finding["explanation"] = (f"Line {final['index']}: {final['explanation'].rstrip('.')}. "
-                                  f"{finding['explanation']}")
-    others = [l for l in lines if not l["final"] and l not in worse and l["verdict"] != "correct"]
-    if others:
-        finding["explanation"] += " Other printed lines: " + "; ".join(
-            f"line {l['index']} ({l['expression']}) is {l['verdict']}: {l['explanation'].rstrip('.')}"
-            for l in others) + "."
-    finding["verdict"] = verdict
-    finding["final_line_correct"] = final["verdict"] == "correct"
-    finding["lines"] = lines
-    finding["fix"] = _fix(formula, finding, lines)
-    return finding
-
-
-def _fix(formula: HandFormula, finding: dict, lines: list[dict]) -> str:
-    """The suggested fix in one short expression or sentence ("" for a correct finding):
-    HandFormula.fix if given, else per non-correct line its Step.fix, a reading against
-    the nomenclature, the derived entries of a wrong final line, or the convention."""
-    if finding["verdict"] == "correct":
-        return ""
-    if formula.fix:
-        return formula.fix
-    steps = {s.line: s for s in formula.steps}
-    error = finding["verdict"] in ("typo", "inconsistent", "dimension")
-    parts = []
-    for l in lines:
-        step = steps.get(l["index"]) if not l["final"] else None
-        text = l["explanation"].rstrip(".")
-        if l["verdict"] == "correct":
-            continue
-        if l["verdict"] in ("convention", "unverifiable") and error:
-            continue                  # the errors are the fix; the rest is in the explanation
-        reading = re.search(r"; but it holds only with (.*?) read as (.*?), against", text)
-        if reading:
-            parts.append(f"line {l['index']}: {reading.group(2)} in place of {reading.group(1)}")
-        elif "; but " in text and l["verdict"] in ("typo", "inconsistent") and not (l["final"] and finding["entries"]):
-            parts.append(f"line {l['index']}: " + _short(text.split("; but ", 1)[1]))
-        elif step is not None and step.fix is not None:
-            parts.append(f"line {l['index']}: {step.fix_label}")
-        elif l["final"] and finding["entries"] and l["verdict"] in ("typo", "inconsistent"):
-            entries = finding["entries"]
-            if len(entries) <= 2 and all(len(e["derived"]) <= _FIX_ENTRY_MAX for e in entries):
-                parts.append(f"line {l['index']}: " + "; ".join(
-                    f"[{e['index'][0]},{e['index'][1]}] → {e['derived']}" for e in entries))
-            else:
-                shown = ", ".join(f"[{e['index'][0]},{e['index'][1]}]" for e in entries[:6])
-                parts.append(f"line {l['index']}: entries {shown}{' …' if len(entries) > 6 else ''} "
-                             "as derived (listed in the finding)")
-        elif l["verdict"] == "convention":
-            match = re.search(r"\(convention: (.*?)\), not the stated", text)
-            parts.append(f"line {l['index']}: right only under another convention ("
-                         f"{match.group(1) if match else 'see the explanation'})")
-        else:
-            parts.append(f"line {l['index']}: {_short(re.sub(r'^As printed, ', '', text))}")
-    return "; ".join(parts)
-
-
-def _notes_sentences(formula: HandFormula) -> list[str]:
-    out = [f"{i.printed} is read as {i.read_as}: {i.reason}." for i in formula.interpretations]
-    return out + list(formula.remarks)
-
-
-def _reading_status(c: Comparison) -> str:
-    """One line per reading tried, for AUDIT.md."""
-    if c.unbound:
-        return f"{c.reading.label}: undefined symbol(s) {', '.join(c.unbound)}"
-    if not c.comparable:
-        return f"{c.reading.label}: {_shape(c.derived_shape)}, not comparable"
-    if c.matches:
-        return f"{c.reading.label}: equal"
-    return f"{c.reading.label}: {len(c.wrong)} of {len(c.entries)} entries differ"
 
 
 @dataclass
@@ -516,20 +250,6 @@ def audit_formula(formula: HandFormula, context: NotesContext,
         "readings": [_reading_status(c) for c in comparisons],
     }
     return finding, details
-
-
-_PRINTED_TEXT_MAX = 300
-
-
-def _printed_text(formula: HandFormula, printed: sp.Matrix | None) -> str:
-    """The final line as printed, in one line of text."""
-    if formula.printed_text:
-        return formula.printed_text
-    text = str(printed.tolist() if printed.shape[1] > 1 else list(printed)) if printed is not None else ""
-    if printed is None or len(text) > _PRINTED_TEXT_MAX:
-        shape = f" ({_shape(printed.shape)})" if printed is not None else ""
-        return f"{formula.notes_name}{shape}, as printed (entries: see `entries` and AUDIT.md)"
-    return text
 
 
 def _final_sentence(formula: HandFormula, outcome: _Outcome) -> str:
