@@ -12,6 +12,7 @@ __all__ = [
     "KernelSpec", "Input", "JacobianSpec", "KINDS", "SpecError",
     "let", "let_element", "let_log", "adopt", "derive", "group_element", "GroupElement",
     "sampled_function", "SampledFunction", "series_function", "SeriesFunction",
+    "series_derivative",
     "Retraction", "euclidean", "euclidean_stack", "SO3_LEFT", "SO3_RIGHT", "SO3xR3_LEFT",
     "SE3_LEFT", "SE3_RIGHT", "QUAT_LEFT", "QUAT_RIGHT", "QUAT_RIGHT_SMALL_ANGLE",
     "QUAT_VECTOR_ADDITIVE", "R3_QUAT_RIGHT", "R3_QUAT_RIGHT_SMALL_ANGLE", "LINE_ORTHONORMAL",

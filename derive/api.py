@@ -19,6 +19,7 @@ from .retractions import (LINE_ORTHONORMAL, QUAT_LEFT, QUAT_RIGHT, QUAT_RIGHT_SM
                           SE3_RIGHT, SO3_LEFT, SO3_RIGHT, Retraction, SO3xR3_LEFT, euclidean,
                           euclidean_stack)
 from .series import SeriesFunction, series_function
+from .series import derivative as series_derivative
 from .spec import SpecError
 
 # The order docs/api.md follows: defining a kernel, naming intermediates, retractions,
@@ -27,6 +28,7 @@ __all__ = [
     "KernelSpec", "Input", "JacobianSpec", "KINDS", "SpecError",
     "let", "let_element", "let_log", "adopt", "derive", "group_element", "GroupElement",
     "sampled_function", "SampledFunction", "series_function", "SeriesFunction",
+    "series_derivative",
     "Retraction", "euclidean", "euclidean_stack", "SO3_LEFT", "SO3_RIGHT", "SO3xR3_LEFT",
     "SE3_LEFT", "SE3_RIGHT", "QUAT_LEFT", "QUAT_RIGHT", "QUAT_RIGHT_SMALL_ANGLE",
     "QUAT_VECTOR_ADDITIVE", "R3_QUAT_RIGHT", "R3_QUAT_RIGHT_SMALL_ANGLE", "LINE_ORTHONORMAL",

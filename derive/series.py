@@ -167,7 +167,10 @@ def series_function(
 
 @functools.cache
 def derivative(cls: type[SeriesFunction]) -> type[SeriesFunction]:
-    """d f / d x as another SeriesFunction (Taylor coefficients shifted, exactly)."""
+    """df/dx of the series function `cls`, as another SeriesFunction (public as
+    ``series_derivative``): its Taylor coefficients are cls's, shifted exactly, its closed
+    form SymPy's derivative of cls's, its threshold cls's. For a residual that needs the
+    derivative of a series function as a value of its own (derive/errors/cameras.py)."""
     name = f"{cls.base_name}_d{cls.derivative_order + 1}"
     if name in _REGISTRY:
         return _REGISTRY[name]

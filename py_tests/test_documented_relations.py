@@ -231,7 +231,8 @@ def test_output_roles_say_what_each_output_is():
     maps = {"HostToTargetWarp": "p2", "Se3Log": "xi", "Se3Exp": "R", "Se3ExpJacobians": "J_r",
             "OrthonormalToPlucker": "L", "PluckerToOrthonormal": "U", "PluckerTransformSe3Left": "L_c",
             "PluckerTransformSe3Right": "L_c", "ImuPreintegrationStep": "alpha_next",
-            "QuaternionRotatePoint": "X_rot"}
+            "QuaternionRotatePoint": "X_rot", "ProjectRadtan": "pixel", "ProjectEquidistant": "pixel",
+            "ProjectDoubleSphere": "pixel", "UnprojectDoubleSphere": "bearing", "UnprojectRadtan": "u"}
     assert set(maps) <= set(KERNELS)
     for name, k in KERNELS.items():
         main = [o for o in k["outputs"] if o["main"]]

@@ -31,12 +31,14 @@ from __future__ import annotations
 
 import sympy as sp
 
-from ..kernel import Input, JacobianSpec, KernelSpec, let, sampled_function
-from ..retractions import SE3_LEFT, SE3_RIGHT, euclidean
-from ..series import derivative, series_function
+from .. import (SE3_LEFT, SE3_RIGHT, Input, JacobianSpec, KernelSpec, euclidean, let,
+               sampled_function, series_derivative, series_function)
 
 FAMILY = "cameras"
-SECTION = "8.2"
+SECTION = "8.2"   # orders the family after §8.2 (intrinsics c, distortion d); the notes give
+                  # no formula for these models, so the kernels cite none
+REFERENCES = ("OpenCV's projectPoints and fisheye models; Usenko, Demmel, Cremers, "
+              "The Double Sphere Camera Model, 3DV 2018")
 
 # atan(s)/s as a function of x = s² (s = r, the normalised radius): Σ (−1)^k x^k/(2k + 1).
 # Below x = 0.01 (θ < 5.7°) nine terms reach double precision; above it the closed form
@@ -65,7 +67,7 @@ def _atan_over_s(x, name):
     thr = AtanOverS.threshold
     value = sp.Piecewise((_horner(AtanOverS.series_coefficients(), x), x < thr),
                          (sp.atan(sp.sqrt(x)) / sp.sqrt(x), True))
-    d = derivative(AtanOverS)
+    d = series_derivative(AtanOverS)
     slope = sp.Piecewise((_horner(d.series_coefficients(), x), x < thr),
                          ((1 / (1 + x) - g) / (2 * x), True))
     return sampled_function("cam_atan_over_s_value", value, [slope])(x)
@@ -228,7 +230,7 @@ def _project_kernel(model):
         conventions=("[u, v] = π(X_c; c, d) (module doc of derive/errors/cameras.py). J_point = "
                      "∂[u, v]/∂X_c, J_intrinsics = ∂/∂[fx, fy, cx, cy], J_distortion = ∂/∂d, all "
                      "for additive updates."),
-        section="8.2", equations=(),
+        section="", references=REFERENCES,
         inputs=inputs, residual=residual, residual_name="pixel", main_role="value",
         output_docs=docs,
         jacobians=(JacobianSpec("J_point", ("X_c",), euclidean(3), "∂[u, v]/∂X_c"),)
@@ -283,7 +285,7 @@ def _reprojection_kernel(model, convention):
         conventions=("Residual measured − predicted. " + text + " J_point = ∂e/∂X, J_intrinsics "
                      "= ∂e/∂[fx, fy, cx, cy]" + (", J_distortion = ∂e/∂d" if model.dist else "")
                      + ", additive updates."),
-        section="8.2", equations=(),
+        section="", references=REFERENCES,
         inputs=pose + (_POINT, _OBS, _K) + model.input(), residual=residual, residual_name="e",
         output_docs=docs,
         jacobians=(jpose, JacobianSpec("J_point", ("X",), euclidean(3), "∂e/∂X"))
@@ -300,7 +302,7 @@ UNPROJECT_DOUBLE_SPHERE = KernelSpec(
                  "b = (m_z·ξ + √(m_z² + (1 − ξ²)r²))/(m_z² + r²)·[m; m_z] − [0; 0; ξ]. "
                  "J_pixel = ∂b/∂[u, v], J_intrinsics = ∂b/∂[fx, fy, cx, cy], J_distortion = "
                  "∂b/∂[ξ, α], additive updates."),
-    section="8.2", equations=(),
+    section="", references=REFERENCES,
     inputs=(_PIXEL, _K, Input("distortion", "vector", (2,), "[ξ, α]")),
     residual=unproject_double_sphere, residual_name="bearing", main_role="value",
     output_docs=(("bearing", "the unit bearing [x, y, z] of the pixel"),
@@ -389,7 +391,7 @@ UNPROJECT_RADTAN = KernelSpec(
                  "J_intrinsics = ∂u/∂[fx, fy, cx, cy], J_distortion = ∂u/∂[k1, k2, p1, p2, k3], by the "
                  "implicit-function theorem at the result (∂u/∂m = A⁻¹, ∂u/∂d = −A⁻¹·∂D/∂d, "
                  "A = ∂D/∂u), additive updates."),
-    section="8.2", equations=(),
+    section="", references=REFERENCES,
     inputs=(_PIXEL, _K, Input("distortion", "vector", (5,), "[k1, k2, p1, p2, k3] (OpenCV's order)")),
     residual=unproject_radtan, residual_name="u", main_role="value",
     output_docs=(("u", "the undistorted normalised point [a, b] (bearing [a, b, 1])"),
@@ -411,3 +413,37 @@ KERNELS = (
     + (_reprojection_kernel(PINHOLE, "TwcRight"),)
     + tuple(_reprojection_kernel(m, c) for m in MODELS for c in ("TcwLeft", "TwcRight"))
 )
+
+
+def verify_sample(spec, inputs, rng):
+    """`slamjac verify`'s hook: an unprojection's pixel is the projection of a point where
+    its kernel is documented to hold — UnprojectRadtan's convergence range (its
+    preconditions), UnprojectDoubleSphere's valid region with α ∈ [0.3, 0.7], ξ ∈ [−0.2, 0.8]
+    — and its distortion is drawn there; the other kernels keep the generic samples."""
+    if spec.name not in ("UnprojectRadtan", "UnprojectDoubleSphere"):
+        return inputs
+    import numpy as np
+    K = inputs["intrinsics"]
+    n = len(K)
+    angle, phi = rng.uniform(0.0, 0.6, n), rng.uniform(0.0, 2 * np.pi, n)
+    if spec.name == "UnprojectRadtan":
+        d = np.stack([rng.uniform(-0.3, 0.1, n), rng.uniform(-0.05, 0.1, n), rng.uniform(-2e-3, 2e-3, n),
+                      rng.uniform(-2e-3, 2e-3, n), rng.uniform(-0.02, 0.02, n)], axis=1)
+        a, b = np.tan(angle) * np.cos(phi), np.tan(angle) * np.sin(phi)
+        r2 = a * a + b * b
+        radial = 1 + d[:, 0] * r2 + d[:, 1] * r2**2 + d[:, 4] * r2**3
+        m = np.stack([a * radial + 2 * d[:, 2] * a * b + d[:, 3] * (r2 + 2 * a * a),
+                      b * radial + d[:, 2] * (r2 + 2 * b * b) + 2 * d[:, 3] * a * b], axis=1)
+    else:
+        xi, alpha = rng.uniform(-0.2, 0.8, n), rng.uniform(0.3, 0.7, n)
+        angle = 2.5 * angle                              # up to 1.5 rad off the axis
+        X = np.stack([np.sin(angle) * np.cos(phi), np.sin(angle) * np.sin(phi), np.cos(angle)], axis=1)
+        zeta = xi * 1.0 + X[:, 2]                        # |X| = 1
+        denominator = alpha * np.sqrt(X[:, 0]**2 + X[:, 1]**2 + zeta**2) + (1 - alpha) * zeta
+        m = X[:, :2] / denominator[:, None]
+        # the unprojection's own domain: 1 − (2α − 1)·r² > 0; α = ½ where it is not (always valid)
+        alpha = np.where(1 - (2 * alpha - 1) * (m**2).sum(axis=1) > 0.05, alpha, 0.5)
+        d = np.stack([xi, alpha], axis=1)
+        denominator = alpha * np.sqrt(X[:, 0]**2 + X[:, 1]**2 + zeta**2) + (1 - alpha) * zeta
+        m = X[:, :2] / denominator[:, None]
+    return dict(inputs, distortion=d, p=K[:, :2] * m + K[:, 2:])

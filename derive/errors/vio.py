@@ -50,9 +50,7 @@ from __future__ import annotations
 
 import sympy as sp
 
-from .. import camera
-from ..kernel import Input, JacobianSpec, KernelSpec, let
-from ..retractions import R3_QUAT_RIGHT, euclidean
+from .. import R3_QUAT_RIGHT, Input, JacobianSpec, KernelSpec, camera, euclidean, let
 
 FAMILY = "vio"
 SECTION = "7"

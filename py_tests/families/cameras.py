@@ -203,7 +203,13 @@ def scale(meta, inputs):
         size = size + np.linalg.norm(inputs["X"], axis=1) + np.linalg.norm(inputs["t"], axis=1)
     depth = np.abs(Xc[:, 2])
     if _model(meta) == "DoubleSphere":
-        depth = np.maximum(depth, 0.2 * np.linalg.norm(Xc, axis=1))
+        # the projection divides by m = α·d2 + (1 − α)·ζ, not by z: near the model's fold
+        # (z < 0 with ξ < 0) m is several times smaller than |X_c|, and the terms f·X/m
+        # that large
+        xi, alpha = inputs["distortion"][:, 0], inputs["distortion"][:, 1]
+        d1 = np.linalg.norm(Xc, axis=1)
+        zeta = xi * d1 + Xc[:, 2]
+        depth = np.abs(alpha * np.sqrt(Xc[:, 0]**2 + Xc[:, 1]**2 + zeta**2) + (1 - alpha) * zeta)
     obs = np.abs(inputs["p"]).max(axis=1) if "p" in inputs else 0.0
     return obs + np.abs(k[:, 2:]).max(axis=1) + np.abs(k[:, :2]).max(axis=1) * size / depth
 
