@@ -313,7 +313,7 @@ UNPROJECT_DOUBLE_SPHERE = KernelSpec(
     preconditions=("fx, fy ≠ 0, α ∈ [0, 1], |ξ| ≤ 1. The result is the model's inverse iff "
                    "validity ≥ 0 (always for α ≤ ½); outside, √ of the negative argument is taken "
                    "as 0 (finite, meaningless)."),
-    tangents="reverse:m")       # measured: 191 ops (forward with named tangents: 327)
+    tangents="reverse:m")       # the search's choice, pinned (far fewer ops than forward mode)
 
 # --- radial-tangential unprojection: fixed-iteration Newton, Jacobian by the implicit-
 # function theorem ---------------------------------------------------------------------

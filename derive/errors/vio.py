@@ -153,9 +153,8 @@ _PRECONDITIONS = (
     "The point is in front of camera j: f_z = ρ·Z_cj > 0 for ρ > 0 (at f_z = 0 the result is "
     "not finite). ρ = 0 is allowed (a point at infinity).")
 
-# Measured once with every strategy (tangents="cheapest"): reverse mode from f_bi won for
-# all three kernels (VioProjectionError 732 ops; the next best cut, f_w, 789 before
-# polishing), at 17 derivations each; pinned, 2.
+# The strategy the search picks for all three kernels, pinned so that generation builds two
+# derivations instead of every cut's (docs/adding-a-family.md, tangents="reverse:<name>").
 _TANGENTS = "reverse:f_bi"
 
 PROJECTION_KERNEL = KernelSpec(
