@@ -126,14 +126,23 @@ class Progress:
             self.drawn = False
 
 
-def _jobs(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"invalid job count {text!r} (a whole number ≥ 1)") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"invalid job count {value} (a whole number ≥ 1)")
-    return value
+def _whole_number(what: str, minimum: int):
+    """An argparse type: a whole number ≥ minimum, else one line "invalid <what> …"."""
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"invalid {what} {text!r} (a whole number ≥ {minimum})") from None
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f"invalid {what} {value} (a whole number ≥ {minimum})")
+        return value
+    return parse
+
+
+_jobs = _whole_number("job count", 1)
+_samples = _whole_number("sample count", 2)
+_seed = _whole_number("seed", 0)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -266,26 +275,6 @@ def _parser() -> argparse.ArgumentParser:
     v.add_argument("--seed", type=_seed, default=0, metavar="N",
                    help="seed of the samples (default 0; the same seed gives the same samples)")
     return p
-
-
-def _samples(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"invalid sample count {text!r} (a whole number ≥ 2)") from None
-    if value < 2:
-        raise argparse.ArgumentTypeError(f"invalid sample count {value} (a whole number ≥ 2)")
-    return value
-
-
-def _seed(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"invalid seed {text!r} (a whole number ≥ 0)") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"invalid seed {value} (a whole number ≥ 0)")
-    return value
 
 
 def _verify(args, progress) -> int:
