@@ -28,6 +28,9 @@ function(slamjac_test_target_options target)
   if(SLAMJAC_SANITIZE)
     set(opt ${SLAMJAC_SANITIZE_OPT} ${SLAMJAC_SANITIZE_COMPILE_SPEED} ${SLAMJAC_SANITIZER_FLAGS})
     target_link_options(${target} PRIVATE ${SLAMJAC_SANITIZER_FLAGS})
+    # kernel_harness.h: the first 200 of each check's 1000 seeded samples (the Release
+    # build checks accuracy on all of them; this one looks for memory errors and UB)
+    target_compile_definitions(${target} PRIVATE SLAMJAC_TEST_SAMPLES=200)
   else()
     set(opt $<$<CONFIG:Release>:-O2>)   # override CMake's -O3: faster to compile, same checks
   endif()
@@ -98,26 +101,16 @@ foreach(source IN LISTS SLAMJAC_TEST_SOURCES)
   target_include_directories(${target} PRIVATE "${CMAKE_CURRENT_SOURCE_DIR}" "${traits_dir}")
   target_link_libraries(${target} PRIVATE slamjac::kernels GTest::gtest_main)
   slamjac_test_target_options(${target})
+  if(name STREQUAL "test_call_forms")
+    # the argument forms add no warning at the generated code's own level (with g++ here;
+    # py_tests/test_cpp_call_forms.py compiles the file with clang++)
+    target_compile_options(${target} PRIVATE -Wconversion)
+  endif()
   # listing the tests takes well under a second; the limit is only a safety net for a
   # slow, loaded machine running the sanitizer build (a slow run must pass, not error)
   gtest_discover_tests(${target} DISCOVERY_TIMEOUT 600)
 endforeach()
 
-# Every generated header must compile on its own (it includes what it uses, and only
-# Eigen) and twice (#pragma once), warning-free: one tiny translation unit per header.
-# (Compile-only, so not again in the sanitizer build.)
-if(NOT SLAMJAC_SANITIZE)
-file(GLOB_RECURSE SLAMJAC_KERNEL_HEADERS CONFIGURE_DEPENDS
-     RELATIVE "${SLAMJAC_KERNEL_INCLUDE_DIR}" "${SLAMJAC_KERNEL_INCLUDE_DIR}/slamjac/*.h")
-set(header_check_sources "")
-foreach(header IN LISTS SLAMJAC_KERNEL_HEADERS)
-  string(MAKE_C_IDENTIFIER "${header}" id)
-  set(check "${CMAKE_CURRENT_BINARY_DIR}/header_checks/${id}.cpp")
-  file(CONFIGURE OUTPUT "${check}"
-       CONTENT "#include \"${header}\"\n#include \"${header}\"\n")
-  list(APPEND header_check_sources "${check}")
-endforeach()
-add_library(slamjac_header_checks OBJECT ${header_check_sources})
-target_link_libraries(slamjac_header_checks PRIVATE slamjac::kernels)
-slamjac_test_target_options(slamjac_header_checks)
-endif()
+# (That every generated header compiles on its own, twice, warning-free, is checked by
+# scripts/check_generated_cpp.py: g++ and clang++, float and double, at -Wconversion,
+# every kernel instantiated. scripts/test.sh runs it after these tests.)

@@ -139,7 +139,14 @@ double JacobianTermScale(const In& x) {
   }
 }
 
-constexpr int kDefaultSamples = 1000;
+// Seeded samples per check. The sanitizer build (cpp_tests/CMakeLists.txt) sets
+// SLAMJAC_TEST_SAMPLES=200: it looks for memory errors and undefined behaviour on the first
+// 200 of the same samples, at -O0 under ASan where each costs tens of times more; the
+// accuracy checks over all 1000 are the Release build's.
+#ifndef SLAMJAC_TEST_SAMPLES
+#define SLAMJAC_TEST_SAMPLES 1000
+#endif
+constexpr int kDefaultSamples = SLAMJAC_TEST_SAMPLES;
 
 // ---------------------------------------------------------------------------
 // Tuple utilities

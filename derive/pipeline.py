@@ -356,6 +356,27 @@ def build_outputs(names: list[str], with_audit: bool, jobs: int | None = None, p
     return outputs, audit_files
 
 
+def family_audit(name: str, use_cache: bool = True) -> list:
+    """Family `name`'s audit (its audit.FamilyAudit parts, in order), computed by the very
+    jobs a full run audits it in, so a full run's derivation cache answers at once
+    (use_cache=False, or a miss: derived here, in this process, and stored)."""
+    if audit_parts(name) == 1:
+        work = [("family", name)]
+    else:
+        work = [("audit", name, part) for part in range(audit_parts(name))]
+    cache = _open_cache(use_cache)
+    parts = []
+    for job in work:
+        key = _key(job, True) if cache else None
+        result = cache.get(key) if cache else None
+        if not isinstance(result, JobResult):
+            _, result = _run_job_here(job, True)
+            if cache:
+                cache.put(key, result)
+        parts += [a for a in result.audits if a.family == name]
+    return parts
+
+
 def family_summary(name: str) -> str:
     doc = families()[name].__doc__ or name
     return doc.strip().splitlines()[0]

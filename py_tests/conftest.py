@@ -6,6 +6,10 @@ generated before) and leaves no entries in the work tree. Within the session, ev
 `generate`/`check` after the first reuses the derivations of the jobs it shares with
 earlier ones; a test that proves something about derivation itself (determinism across
 hash seeds and -j) passes --no-cache. With pytest-xdist the workers share one cache.
+SLAMJAC_TEST_CACHE_DIR names that folder instead of one in the session's temporary
+folder; it must be new or empty (.ci/run: a fresh folder, which its `slamjac check` then
+reads, so that check costs no second derivation of what this session derived from
+scratch).
 
 Several tests need one full `generate` (the `full_generation` fixture); with
 --full-generation-first (scripts/test.sh) it is made before the first test.
@@ -29,8 +33,7 @@ _REPO = Path(__file__).resolve().parents[1]
 def _session_derivation_cache(tmp_path_factory):
     # Under pytest-xdist (scripts/test.sh: -n, one worker per CPU) the workers share one
     # cache in their temporary folders' parent (entries are written atomically).
-    folder = _session_folder(tmp_path_factory) / "derivation-cache"
-    folder.mkdir(exist_ok=True)
+    folder = _cache_folder(_session_folder(tmp_path_factory))
     old = os.environ.get("SLAMJAC_CACHE_DIR")
     os.environ["SLAMJAC_CACHE_DIR"] = str(folder)
     yield folder
@@ -48,6 +51,14 @@ def _session_folder(tmp_path_factory):
     return tmp_path_factory.getbasetemp()
 
 
+def _cache_folder(root):
+    """The session's derivation cache (made if missing): $SLAMJAC_TEST_CACHE_DIR when set,
+    else root/derivation-cache (root: the session folder every xdist worker sees)."""
+    folder = Path(os.environ.get("SLAMJAC_TEST_CACHE_DIR") or root / "derivation-cache")
+    folder.mkdir(parents=True, exist_ok=True)
+    return folder
+
+
 def _run_full_generation(root):
     """Run the session's one full `generate` (PYTHONHASHSEED 0, the default -j) into
     root/full-generation/generated, with the session's derivation cache, and record its
@@ -63,7 +74,7 @@ def _run_full_generation(root):
     repo = Path(__file__).resolve().parents[1]
     out = root / "full-generation" / "generated"
     out.parent.mkdir(exist_ok=True)
-    env = dict(os.environ, PYTHONHASHSEED="0", SLAMJAC_CACHE_DIR=str(root / "derivation-cache"))
+    env = dict(os.environ, PYTHONHASHSEED="0", SLAMJAC_CACHE_DIR=str(_cache_folder(root)))
     env["PYTHONPATH"] = str(repo) + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
     # a safety net only: a full run from scratch takes 45–110 s on this kind of machine
     proc = subprocess.run([sys.executable, "-m", "derive", "generate", "--out", str(out)],
@@ -86,7 +97,7 @@ def pytest_sessionstart(session):
     # workers, whose temporary folders it then places inside this basetemp.
     if session.config.getoption("full_generation_first") and not os.environ.get("PYTEST_XDIST_WORKER"):
         root = session.config._tmp_path_factory.getbasetemp()
-        (root / "derivation-cache").mkdir(exist_ok=True)
+        _cache_folder(root)
         reporter = session.config.pluginmanager.get_plugin("terminalreporter")
         if reporter is not None:
             reporter.write_line("the session's full generation first (--full-generation-first) …")

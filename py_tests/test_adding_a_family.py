@@ -87,6 +87,10 @@ def _snapshot(root: Path) -> dict[str, bytes]:
 
 def _run(args, cwd, **kw):
     env = dict(os.environ, PYTHONPATH=str(cwd))
+    # a pytest run in the tree shares this session's derivation cache (conftest.py): the
+    # project's families are the same files there, so their audits are not made again
+    if os.environ.get("SLAMJAC_CACHE_DIR"):
+        env["SLAMJAC_TEST_CACHE_DIR"] = os.environ["SLAMJAC_CACHE_DIR"]
     # safety net only: each step takes seconds
     return subprocess.run([sys.executable, *args], cwd=cwd, env=env, capture_output=True, text=True,
                           timeout=1200, **kw)

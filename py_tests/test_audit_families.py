@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from derive import audit
+from derive import audit, pipeline
 from derive.notes import all_formulas, families
 
 from . import audit_pins as P
@@ -69,21 +69,21 @@ class Audited:
 
 @functools.cache
 def audited(family) -> Audited:
-    """The family's findings: audited now (once per process), or the committed ones."""
+    """The family's findings: this session's audit (once per process), or the committed ones.
+
+    This session's audit is the one its full generation made (conftest.py), read from the
+    session's derivation cache, which starts empty (so it was computed from scratch in this
+    session; pipeline.family_audit runs the same jobs when they are not there yet).
+    test_json_is_deterministic and test_output_does_not_depend_on_the_hash_seed audit
+    FORMAT_FAMILY again, in this process and in another."""
     notes = families()[family]
     points = notes.CONTEXT.sample(np.random.default_rng(audit.SEED), audit.SAMPLES)
     if family not in FRESH:
         data = json.loads((ROOT / "generated" / "audit.json").read_text(encoding="utf-8"))
         return Audited({f["id"]: f for f in data["findings"] if f["id"].startswith(family + ".")}, points)
-    if family == FORMAT_FAMILY:
-        report = audit.merge_audits([audit.audit_family(family)])
-        return Audited({f["id"]: f for f in report["findings"]}, points, report)
-    # what audit_family computes, without rendering the AUDIT.md sections
-    findings = {}
-    for f in notes.FORMULAS:
-        at = audit._numeric_only_points(notes.CONTEXT, f, audit.SEED) if f.numeric_only else points
-        findings[f.id] = audit.audit_formula(f, notes.CONTEXT, at)[0]
-    return Audited(findings, points)
+    report = audit.merge_audits(pipeline.family_audit(family))
+    return Audited({f["id"]: f for f in report["findings"]}, points,
+                   report if family == FORMAT_FAMILY else None)
 
 
 def _formula(family, equation):

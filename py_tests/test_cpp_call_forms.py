@@ -4,7 +4,8 @@ cpp_tests/test_call_forms.cpp (built and run by ctest) proves that the natural a
 forms compile without naming the scalar and give the plain call's bits. Here:
 
 * the same file compiles warning-free at the generated code's own level (-Wall -Wextra
-  -Wpedantic -Wconversion -Werror) with g++ and clang++: the argument helpers in every
+  -Wpedantic -Wconversion -Werror) with clang++ (and with g++ in the CMake build, which
+  adds -Wconversion for it: cpp_tests/CMakeLists.txt): the argument helpers in every
   header add no warning for Maps, blocks, dynamic sizes or expressions;
 * a wrong argument is rejected by the kernel's static_assert, whose message names the
   input and what it must be (a wrong size, a mixed scalar type, a float quaternion in a
@@ -39,8 +40,8 @@ def compile_source(cxx: str, source: str, tmp_path: Path, name: str = "unit.cpp"
                           capture_output=True, text=True, timeout=600)
 
 
-@pytest.mark.skipif(not COMPILERS, reason="no C++ compiler")
-@pytest.mark.parametrize("cxx", COMPILERS)
+@pytest.mark.skipif(shutil.which("clang++") is None, reason="no clang++")
+@pytest.mark.parametrize("cxx", ["clang++"])
 def test_call_forms_compile_at_wconversion(cxx, tmp_path):
     if not Path("/usr/include/gtest/gtest.h").exists():
         pytest.skip("GoogleTest headers not found")

@@ -184,10 +184,13 @@ def _without_family(out: Path, family: str) -> None:
 DETERMINISM_SUBSET = list(dict.fromkeys([FAMILIES[0], "relative_pose", SMALLEST]))
 
 
-@pytest.mark.parametrize("hashseed,jobs", [(1, 1), (31337, 2)])
+# One run, at -j 1 under hash seed 1: the committed tree (made at -j 2 under a random seed)
+# is the other side, and the session's full run (conftest.py: -j 2 by default here, seed
+# 0, from scratch) is compared with it too (test_cli.py).
+@pytest.mark.parametrize("hashseed,jobs", [(1, 1)])
 def test_partial_run_reproduces_the_committed_files(copy_of_generated, hashseed, jobs):
-    # Regenerating three families in place from scratch (-j 1 and -j 2, two hash seeds),
-    # one of which the folder does not have yet: the folder is the committed tree again
+    # Regenerating three families in place from scratch (-j 1, hash seed 1), one of
+    # which the folder does not have yet: the folder is the committed tree again
     # (kernels.json, the umbrella header, __init__ and the marker list the new family at
     # its place), and the user's files are untouched.
     _without_family(copy_of_generated, SMALLEST)

@@ -45,7 +45,10 @@ stage_done ctest
 
 echo "== C++ tests under -fsanitize=address,undefined (-O0)"
 asan_dir="${SLAMJAC_ASAN_BUILD_DIR:-${build_dir}-asan}"
-cmake -S . -B "$asan_dir" -DCMAKE_BUILD_TYPE=Release -DSLAMJAC_SANITIZE=ON "${cmake_test_options[@]}" -DPython3_EXECUTABLE="$python" >/dev/null
+# The tests only: the Ceres examples are not instrumented (examples/ceres builds them alike
+# in both folders), so building and running them again would check nothing new.
+cmake -S . -B "$asan_dir" -DCMAKE_BUILD_TYPE=Release -DSLAMJAC_SANITIZE=ON \
+  -DSLAMJAC_BUILD_TESTS=ON -DSLAMJAC_BUILD_CERES_EXAMPLES=OFF -DPython3_EXECUTABLE="$python" >/dev/null
 cmake --build "$asan_dir" -j "$jobs"
 stage_done sanitizer-build
 ASAN_OPTIONS="detect_leaks=1:abort_on_error=1" UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1" \
