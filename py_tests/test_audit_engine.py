@@ -14,8 +14,8 @@ import pytest
 import sympy as sp
 
 from derive import audit, cli, lie
-from derive.notes import (HandFormula, Interpretation, Misprint, NotesContext, Part, Reading, Step,
-                          TranscriptionError)
+from derive.notes import (Factor, HandFormula, Interpretation, Misprint, NotesContext, Part, Reading,
+                          Step, TranscriptionError)
 
 x, y = sp.symbols("x y", real=True)
 CONTEXT = NotesContext(bindings=lambda: {}, sample=lambda rng, n: {x: rng.uniform(1.0, 2.0, n)})
@@ -251,6 +251,44 @@ def test_a_suggested_fix_of_a_line_is_checked():
     assert line["expression"] == "x − x"
 
 
+def _stacked(line1, line2_of_final):
+    """A formula stacking two printed lines, [line 1; line 2], with line 1 also on its own."""
+    f = HandFormula(family="toy", equation="1", section="0", quantity="q", notes_name="q",
+                    notes=lambda: sp.Matrix([line1, line2_of_final]),
+                    claim=Reading("q", lambda: sp.Matrix([(x + 1)**2, x**2 - 1])), line=2,
+                    steps=(Step("line 1, x² + 2x + 1", lambda: sp.Matrix([line1]), rows=(0, 1)),))
+    return _audit(f)
+
+
+def test_a_line_that_prints_a_block_is_compared_with_that_block():
+    f = _stacked(x**2 + 2 * x + 1, (x - 1) * (x + 1))
+    assert [(l["index"], l["verdict"]) for l in f["lines"]] == [(1, "correct"), (2, "correct")]
+    assert "(as row 0 of the whole)" in f["lines"][0]["explanation"]
+    # a wrong line 1 is its own finding, [0,0] of its block; with the other row it would be 1×1 vs 2×1
+    f = _stacked(x**2 + 1, (x - 1) * (x + 1))
+    assert f["lines"][0]["verdict"] == "typo" and "[0,0]" in f["lines"][0]["explanation"]
+
+
+def test_a_line_that_only_names_is_correct_and_says_so():
+    f = _lines(x, x, (Step("line 1, q = x", None, renames="q, the quantity x"),))
+    one = f["lines"][0]
+    assert one["verdict"] == "correct" and one["max_abs_diff"] is None
+    assert one["explanation"] == "It only names q, the quantity x: a definition, nothing to compare."
+
+
+def test_a_line_of_factor_shapes_is_dimension_when_a_stated_shape_is_wrong():
+    def shaped(stated):
+        f = HandFormula(family="toy", equation="1", section="0", quantity="q", notes_name="q",
+                        notes=lambda: sp.Matrix([[x, x]]), claim=Reading("q", lambda: sp.Matrix([[x, x]])),
+                        stated_shape=(1, 2), line=1,
+                        factors=(Factor("∂a/∂b", stated, lambda: sp.zeros(3, 2)),),
+                        steps=(Step("line 2, R^{1×3}·R^{3×2} = R^{1×2}", None, factor_shapes=True),))
+        return _audit(f)["lines"][1]
+    assert shaped((3, 2))["verdict"] == "correct"
+    wrong = shaped((3, 3))
+    assert wrong["verdict"] == "dimension" and "∂a/∂b is stated R^{3×3} but is 3×2" in wrong["explanation"]
+
+
 def test_a_reading_against_the_nomenclature_is_not_correct():
     # X̃ printed where the nomenclature defines a point, read as x so that the line holds
     X = sp.Symbol("X̃", real=True)
@@ -288,6 +326,12 @@ def test_malformed_steps_are_rejected_at_once():
         Step("line 1, x", None)
     with pytest.raises(TranscriptionError, match="garbled_verdict"):
         Step("line 1, x", None, garbled="?", garbled_verdict="convention")
+    with pytest.raises(TranscriptionError, match="renaming or shapes line has no matrix"):
+        Step("line 1, x", lambda: sp.Matrix([x]), renames="x")
+    with pytest.raises(TranscriptionError, match="rows must be a range"):
+        Step("line 1, x", lambda: sp.Matrix([x]), rows=(2, 1))
+    with pytest.raises(TranscriptionError, match="needs the factors"):
+        _formula(x, x, steps=(Step("line 1, R^{1×1}", None, factor_shapes=True),))
     with pytest.raises(TranscriptionError, match="against"):
         Interpretation(x, y, "?", verdict="typo")
 

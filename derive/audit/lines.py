@@ -4,12 +4,15 @@ Every printed line (HandFormula.steps and the final line) is compared on its own
 (_compare_line: correct under the stated reading, convention under another, else the
 formula's on_mismatch; dimension for a line that cannot be formed); a reading against the
 notes' nomenclature or a Misprint makes a line that holds typo or inconsistent
-(_against_nomenclature, _misprinted). BADNESS orders the verdicts, best first; worst()
+(_against_nomenclature, _misprinted). A Step may print one block of the quantity (compared
+with that block of each reading, _block), only name something (renames: correct) or state
+only the factors' shapes (_shapes_line). BADNESS orders the verdicts, best first; worst()
 is the finding's verdict over its lines; _fix is the errata's one-line fix.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import re
 
 import sympy as sp
@@ -81,8 +84,53 @@ def _fixed(formula: HandFormula, step, decisive: Reading | None, context, points
             else f"; with {step.fix_label} it still does not hold ({v})")
 
 
+def _block(formula: HandFormula, step, decisive: Reading | None):
+    """The formula and decisive reading cut to the block a Step prints (Step.rows/cols)."""
+    if step.rows is None and step.cols is None:
+        return formula, decisive
+    rows, cols = slice(*(step.rows or (None,))), slice(*(step.cols or (None,)))
+
+    def cut(reading: Reading) -> Reading:
+        return dataclasses.replace(reading, reference=lambda: sp.Matrix(reading.reference())[rows, cols])
+    cuts = {id(r): cut(r) for r in formula.readings}
+    block = dataclasses.replace(formula, claim=cuts[id(formula.claim)],
+                                alternatives=tuple(cuts[id(r)] for r in formula.alternatives))
+    return block, (cuts.get(id(decisive)) if decisive is not None else None)
+
+
+def _block_text(step) -> str:
+    """" (rows 3–5 of the quantity)" for a Step that prints a block, else ""."""
+    parts = [f"{name} {a}–{b - 1}" if b - a > 1 else f"{name[:-1]} {a}"
+             for name, block in (("rows", step.rows), ("columns", step.cols)) if block
+             for a, b in (block,)]
+    return f" (as {', '.join(parts)} of the whole)" if parts else ""
+
+
+def _shapes_line(formula: HandFormula, step, decisive: Reading | None) -> dict:
+    """The entry of `lines` for a Step that states the shapes of the chain's factors."""
+    wrong = [f"{f.name} is stated R^{{{_shape(f.stated_shape)}}} but is {_shape(actual)}"
+             for f in formula.factors
+             for actual in (tuple(f.reference().shape),) if tuple(f.stated_shape) != actual]
+    if formula.stated_shape:
+        derived = tuple(sp.Matrix((decisive or formula.claim).reference()).shape)
+        if tuple(formula.stated_shape) != derived:
+            wrong.append(f"the product is stated R^{{{_shape(formula.stated_shape)}}} but is "
+                         f"{_shape(derived)}")
+    if wrong:
+        return _line(step.line, step.expression, "dimension", None,
+                     f"{'; '.join(wrong)[:1].upper()}{'; '.join(wrong)[1:]}.")
+    return _line(step.line, step.expression, "correct", None,
+                 "The shapes it states are those of the derived factors and their product.")
+
+
 def _step_line(formula: HandFormula, step, decisive: Reading | None, context, points) -> dict:
     """The entry of `lines` for one Step."""
+    if step.renames:
+        return _line(step.line, step.expression, "correct", None,
+                     f"It only names {step.renames}: a definition, nothing to compare.")
+    if step.factor_shapes:
+        return _shapes_line(formula, step, decisive)
+    formula, decisive = _block(formula, step, decisive)
     if step.notes is None:
         return _line(step.line, step.expression, step.garbled_verdict, None,
                      f"{step.garbled[:1].upper()}{step.garbled[1:]}{_fixed(formula, step, decisive, context, points)}.")
@@ -94,7 +142,7 @@ def _step_line(formula: HandFormula, step, decisive: Reading | None, context, po
                      f"Cannot be formed as printed: {str(exc).rstrip('.')}{reason}"
                      f"{_fixed(formula, step, decisive, context, points)}.")
     verdict, max_abs, sentence = _compare_line(formula, printed, decisive, context, points)
-    sentence = f"As printed, {sentence}"
+    sentence = f"As printed, {sentence}{_block_text(step)}"
     if verdict != "correct":
         sentence += _fixed(formula, step, decisive, context, points)
     if step.garbled:

@@ -74,6 +74,16 @@ class Step:
     formed as printed (a garbled matrix) has ``notes=None`` and says why in ``garbled``;
     its verdict is ``garbled_verdict``. ``fix``, with ``fix_label``, is what a wrong line
     probably meant: it is compared too, and the explanation says whether it holds.
+
+    A line that prints only a block of the formula's quantity (one of several statements
+    the formula stacks, one column of a combined matrix) gives it as ``rows``/``cols``
+    (half-open (start, stop) ranges): it is compared with that block of each reading. A
+    line that only names or renames quantities (``A → B``, ``J_c = ∂e/∂c`` before the
+    chain) and so claims nothing to compare has ``notes=None`` and says what it names in
+    ``renames``: its verdict is correct, by definition. A line that states only the shapes
+    of the chain's factors (``R^{1×2}·R^{2×3}·… = R^{1×6}``) has ``notes=None`` and
+    ``factor_shapes=True``: it is dimension if a stated shape (HandFormula.factors, and
+    stated_shape for the product) differs from the derived one, else correct.
     """
 
     label: str                     # which line, as a reader finds it
@@ -83,6 +93,10 @@ class Step:
     fix_label: str = ""
     garbled: str = ""
     garbled_verdict: str = "typo"
+    rows: tuple[int, int] | None = None
+    cols: tuple[int, int] | None = None
+    renames: str = ""
+    factor_shapes: bool = False
 
     def __post_init__(self):
         if not self.line:
@@ -90,9 +104,17 @@ class Step:
             if not match:
                 raise TranscriptionError(f"step {self.label!r}: give its printed index (line=N)")
             object.__setattr__(self, "line", int(match.group(1)))
-        if self.notes is None and not self.garbled:
+        if self.notes is None and not (self.garbled or self.renames or self.factor_shapes):
             raise TranscriptionError(f"step {self.label!r}: a line without a matrix must say why "
-                                     "(garbled=...)")
+                                     "(garbled=..., renames=... or factor_shapes=True)")
+        if (self.renames or self.factor_shapes) and (self.notes is not None or self.garbled):
+            raise TranscriptionError(f"step {self.label!r}: a renaming or shapes line has no matrix "
+                                     "and is not garbled")
+        for name, block in (("rows", self.rows), ("cols", self.cols)):
+            if block is not None and not (len(block) == 2 and all(isinstance(n, int) for n in block)
+                                          and 0 <= block[0] < block[1]):
+                raise TranscriptionError(f"step {self.label!r}: {name} must be a range (start, stop), "
+                                         f"0 <= start < stop, not {block!r}")
         if self.garbled_verdict not in LINE_VERDICTS:
             raise TranscriptionError(f"step {self.label!r}: garbled_verdict must be one of "
                                      f"{LINE_VERDICTS}, not {self.garbled_verdict!r}")
@@ -236,6 +258,9 @@ class HandFormula:
         if len(set(lines)) != len(lines):
             raise TranscriptionError(f"{self.id}: two transcriptions of one printed line "
                                      f"(lines {sorted(lines)}): merge them (Step.fix)")
+        if any(s.factor_shapes for s in self.steps) and not self.factors:
+            raise TranscriptionError(f"{self.id}: a line of factor shapes needs the factors "
+                                     "(HandFormula.factors)")
         unknown = [m.line for m in self.misprints if m.line not in lines]
         if unknown:
             raise TranscriptionError(f"{self.id}: misprint of line(s) {unknown}, which no step or the "

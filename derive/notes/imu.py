@@ -546,6 +546,11 @@ _ALL_FORMULAS = (
                       bindings={}),
         on_mismatch="inconsistent", contradicts="eq 152's observation z",
         index_note="Each line as left side − right side: rows 0–2 position, 3–5 velocity, 6–9 rotation.",
+        line=3, printed_text="q_w^{b_k} ⊗ q_{b_k+1}^w = γ (rows 6–9), compared stacked under lines 1 and 2",
+        steps=(Step("line 1, R_w^{b_k}p_{b_k+1} = R_w^{b_k}(p_{b_k} + v_{b_k}Δt − ½gΔt_k²) + α",
+                    lambda: R_bw * p_k1 - (R_bw * (p_k + v_k * Dt - g * Dt**2 / 2) + alpha_o), rows=(0, 3)),
+               Step("line 2, R_w^{b_k}v_{b_k+1} = R_w^{b_k}(v_{b_k} − gΔt_k) + β",
+                    lambda: R_bw * v_k1 - (R_bw * (v_k - g * Dt) + beta_o), rows=(3, 6))),
         remarks=("Line 1 writes Δt for Δt_k.",)),
     HandFormula(
         family=FAMILY, equation="152", section="7", quantity="z",
@@ -564,6 +569,11 @@ _ALL_FORMULAS = (
         index_note=("What is checkable: the integrands, as rates. Rows 0–2 dα̂/dt (the inner integral "
                     "of the double integral, β̂), 3–5 dβ̂/dt = R_t^{b_k}(â_t − b_at − n_a), 6–9 dγ̂/dt = "
                     "½Ω_R(ω̂_t − b_gt − n_g)γ̂_t. R_t^{b_k} is R{γ̂_t}."),
+        line=3, printed_text="γ̂ = ∫ ½Ω_R(ω̂_t − b_gt − n_g)γ_t dt by its integrand (rows 6–9), stacked under lines 1 and 2",
+        steps=(Step("line 1, α̂ = ∬ R_t(â_t − b_at − n_a) dt², by its outer integrand β̂",
+                    lambda: _eq153_rates()[0:3, :], rows=(0, 3)),
+               Step("line 2, β̂ = ∫ R_t(â_t − b_at − n_a) dt, by its integrand",
+                    lambda: _eq153_rates()[3:6, :], rows=(3, 6))),
         remarks=("Ω_R(ω) is not defined in the notes; it is read as [ω]_R of the pure quaternion "
                  "[0, ω], so that ½Ω_R(ω)γ = ½γ ⊗ [0, ω] (the body-rate kinematics of a Hamilton "
                  "quaternion).",
@@ -583,6 +593,8 @@ _ALL_FORMULAS = (
         line=2, printed_text=("lines 2–4 stacked: α̂_t+1 (line 2's form), β̂_t+1 (line 3), γ̂_t+1 "
                               "(line 4's last form, γ̂_t ⊗ [1; ¼(ω̂_t + ω̂_t+1 − 2b_gt)δt])"),
         steps=(Step("line 1, α̂_t + ½(β̂_t + β̂_t+1)δt", lambda: _eq154(beta_form=True)),
+               Step("line 3, β̂_t + ½[R{γ̂_t}(â_t − b_at) + R{γ̂_t+1}(â_t+1 − b_at)]δt",
+                    lambda: _eq154()[3:6, :], rows=(3, 6)),
                Step("line 4, middle: γ̂_t ⊗ γ̂_t+1", lambda: _eq154(middle_gamma=True))),
         index_note="Rows 0–2 α̂_t+1, 3–5 β̂_t+1, 6–9 γ̂_t+1 [w, x, y, z]. R{γ̂} is R(γ̂) of q ⊗ X ⊗ q*.",
         remarks=("The middle of line 4 writes γ̂_t+1 on both sides; the increment γ̂_t⁻¹ ⊗ γ̂_t+1 is "
@@ -608,6 +620,11 @@ _ALL_FORMULAS = (
         family=FAMILY, equation="169", section="7.2", quantity="J_shape",
         notes_name=r"\mathbf{e}_{\mathcal{B}}",
         notes=_eq156, claim=_QUAT_ERROR,
+        line=3, printed_text="∂/∂[…] of the printed e_B (the e compared)",
+        steps=(Step("line 1, J = [J[0] J[1] J[2] J[3]]", None, renames="the four blocks J[0]–J[3] of J"),
+               Step("line 2, [∂e_B/∂[p_k, q_k] ∂e_B/∂[v_k, b_ak, b_gk] …]", None,
+                    renames="each block J[k] as ∂e_B/∂ of its variables"),
+               Step("line 4, [R^{15×7} R^{15×9} R^{15×7} R^{15×9}] = R^{15×32}", None, factor_shapes=True)),
         factors=(Factor("J = ∂e/∂[p_k, q_k], [v_k, b_ak, b_gk], [p_k+1, q_k+1], [v_k+1, b_ak+1, b_gk+1] "
                         "of the printed e, raw parameters (q ← q + δq)", (15, 32),
                         lambda: _raw_jacobian(_printed_error_fn)),),
@@ -625,6 +642,9 @@ _ALL_FORMULAS = (
                       lambda: _rotation_columns(_quaternion_error_fn, QUAT_RIGHT)),
         index_note=("Eq 170 applied to eq 169's e: q ↦ q ⊗ [1, ½θ] (the increment of eq 168 in eq 172's "
                     "form), differentiated at θ = 0; columns 0–2 θ_k, 3–5 θ_k+1, rows as eq 156."),
+        line=2, printed_text="∂e_B/∂q_{b_k+1} → ∂e_B/∂[1 ½θ_{b_k+1}] (columns 3–5), compared beside line 1",
+        steps=(Step("line 1, ∂e_B/∂q_{b_k} → ∂e_B/∂[1 ½θ_{b_k}]",
+                    lambda: _printed_error_small_angle_rotation_columns()[:, 0:3], cols=(0, 3)),),
         remarks=("Read literally, q itself is replaced by [1, ½θ]; the text and eq 168 make it the local "
                  "increment, as compared here.",)),
     HandFormula(
@@ -655,6 +675,8 @@ _ALL_FORMULAS = (
             kernel_error()[3:6, 0]), convention="exact"),),
         index_note=("Line 1, 2[γ]_xyz = θ for γ = Exp(θ) (θ sampled as φ), in rows 0–2; line 2's "
                     "replacement in rows 3–5."),
+        line=2, printed_text="q ↦ 2[(γ̂)⁻¹ ⊗ q_{b_k}⁻¹ ⊗ q_{b_k+1}]_xyz (rows 3–5), compared stacked under line 1",
+        steps=(Step("line 1, γ → 2[γ]_xyz = 2[x, y, z] = θ", lambda: phi, rows=(0, 3)),),
         remarks=("Exactly, 2[Exp(θ)]_xyz = 2 sin(θ/2)·u, θ(1 − θ²/24 + …): the notes' \"small error\" "
                  "assumption.",)),
     HandFormula(

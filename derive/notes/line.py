@@ -428,7 +428,9 @@ FORMULAS = (
         bindings=LazyBindings(_orthonormal_w_bindings),
         claim=Reading("diag(U, W) of PluckerToOrthonormal(L_w), W = [[w_1, −w_2], [w_2, w_1]] as eq 133 "
                       "sets it", _orthonormal_from_plucker),
-        line=3, steps=(Step("W's first form [[w_1, −w_2], [w_2, w_1]] (w_1, w_2 as PluckerToOrthonormal "
+        line=3, steps=(Step("line 1, U = [u_1 u_2 u_3] = [m_w/|m_w|, d_w/|d_w|, (m_w × d_w)/|m_w × d_w|]",
+                            _eq134_U, rows=(0, 3), cols=(0, 3)),
+                       Step("W's first form [[w_1, −w_2], [w_2, w_1]] (w_1, w_2 as PluckerToOrthonormal "
                     "computes them)", line=2, notes=lambda: sp.diag(_eq134_U(), _W)),),
         index_note=("U and W are compared as one 5×5 matrix diag(U, W): W's entries are [3,3]–[4,4]; W "
                     "is compared in its last printed form, in |m_w| and |d_w|."),
@@ -476,6 +478,9 @@ FORMULAS = (
             Factor("∂L_c/∂δ_ξ (eq 149)", (6, 1), lambda: _transform_J_pose("Left")),
         ),
         index_note="Columns 0–3 are J_θ (δθ, δφ), columns 4–9 J_ξ (δω, δv).",
+        line=2, printed_text="J_ξ = ∂e_l/∂l·∂l/∂L_c·∂L_c/∂δ_ξ (columns 4–9), compared beside line 1's J_θ",
+        steps=(Step("line 1, J_θ = ∂e_l/∂l·∂l/∂L_c·∂L_c/∂L_w·∂L_w/∂δ_θ",
+                    lambda: _chain("Left")[:, 0:4], cols=(0, 4)),),
         remarks=(_printed_chain_remark(),)),
     HandFormula(
         family=FAMILY, equation="145", section="6.4.1", quantity="de_dl",

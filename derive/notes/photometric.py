@@ -345,6 +345,27 @@ def _eq191() -> sp.Matrix:
     ])
 
 
+_P_TILDE2 = lie.vector_symbols("_ptilde2_", 3)   # p̃2 = [ũ_2, ṽ_2, 1], differentiated entrywise
+_W = sp.Symbol("W", real=True)                  # the homogeneous coordinate of X' (= 1)
+
+
+def _dptilde_dXc_printed() -> sp.Matrix:
+    """∂[ũ_2, ṽ_2, 1]/∂[X', Y', Z', 1] with ũ_2 = X'/Z', ṽ_2 = Y'/Z' written out."""
+    return sp.Matrix([Xp / Zp, Yp / Zp, 1]).jacobian([Xp, Yp, Zp, _W])
+
+
+def _eq191_line2() -> sp.Matrix:
+    """∂/∂c of [f_x·ũ_2 + c_x; f_y·ṽ_2 + c_y] with ũ_2(c), ṽ_2(c) moving by the partials of
+    eq 192 (du, dv): each c_k ← c_k + δ_k, ũ_2 ← ũ_2 + Σ du_k·δ_k, differentiated at δ = 0."""
+    d = sp.symbols("_dc0:4", real=True)
+    c = (f_x, f_y, c_x, c_y)
+    moved = {**{ck: ck + dk for ck, dk in zip(c, d)},
+             u_2t: u_2t + sum(du[k] * d[k] for k in range(4)),
+             v_2t: v_2t + sum(dv[k] * d[k] for k in range(4))}
+    line = sp.Matrix([f_x * u_2t + c_x, f_y * v_2t + c_y]).xreplace(moved)
+    return line.jacobian(d).xreplace({dk: 0 for dk in d}).applyfunc(sp.expand)
+
+
 def _eq196_line2() -> sp.Matrix:
     return sp.Matrix([
         [u_2t + f_x * du[0], f_x * du[1], f_x * du[2] + 1, f_x * du[3]],
@@ -440,6 +461,7 @@ FORMULAS = (
             Factor("∂p̃2/∂X'", (3, 4), _dptilde_dXc),
             Factor("∂X'/∂ξ", (4, 6), _dXc_dxi),
         ),
+        line=1, steps=(Step("line 2, R^{1×2}·R^{2×3}·R^{3×4}·R^{4×6} = R^{1×6}", None, factor_shapes=True),),
         remarks=("The chain is evaluated with the printed factors of eqs 81, 82, 83 and 92; eq 79 "
                  "ends with −I2(…), whose minus the chain drops.",)),
     HandFormula(
@@ -447,18 +469,26 @@ FORMULAS = (
         notes_name=r"\partial\mathbf{I}/\partial\mathbf{p}_2",
         notes=lambda: grad,
         claim=Reading("∂I2(p)/∂p at p2, I2 given by its value and gradient (kernel.sampled_function)",
-                      _image_gradient)),
+                      _image_gradient),
+        steps=(Step("line 1, [∂I/∂u ∂I/∂v]", None,
+                    renames="∂I/∂p2 by its components [∂I/∂u, ∂I/∂v], which line 2 writes ∇I_u, ∇I_v"),)),
     HandFormula(
         family=FAMILY, equation="82", section="4.1", quantity="dp2_dptilde",
         notes_name=r"\partial\mathbf{p}_2/\partial\tilde{\mathbf{p}}_2",
         notes=lambda: _K_tilde(f, f), stated_shape=(2, 3),
         claim=Reading("∂p2/∂p̃2 for p2 = K̃·p̃2, p̃2 = [ũ_2, ṽ_2, 1]", lambda: _dp2_dptilde(True)),
-        bindings=_SINGLE_FOCAL),
+        bindings=_SINGLE_FOCAL,
+        line=3,
+        steps=(Step("line 1, ∂/∂p̃2 K̃p̃2 with K̃ as line 3 prints it",
+                    lambda: (_K_tilde(f, f) * _P_TILDE2).jacobian(_P_TILDE2)),
+               Step("line 2, K̃ (as line 3 prints it)", lambda: _K_tilde(f, f)))),
     HandFormula(
         family=FAMILY, equation="83", section="4.1", quantity="dptilde_dXc",
         notes_name=r"\partial\tilde{\mathbf{p}}_2/\partial\mathbf{X}'",
         notes=_eq83, stated_shape=(3, 4),
-        claim=Reading("∂[X'/Z', Y'/Z', 1]/∂[X', Y', Z', 1] (π_h of camera.py)", _dptilde_dXc)),
+        claim=Reading("∂[X'/Z', Y'/Z', 1]/∂[X', Y', Z', 1] (π_h of camera.py)", _dptilde_dXc),
+        steps=(Step("line 1, ∂[ũ_2, ṽ_2, 1]/∂[X', Y', Z', 1] with ũ_2 = X'/Z', ṽ_2 = Y'/Z'",
+                    _dptilde_dXc_printed),)),
     HandFormula(
         family=FAMILY, equation="92", section="4.1.1", quantity="dXc_dxi",
         notes_name=r"\partial\mathbf{X}'/\partial\Delta\xi",
@@ -473,9 +503,11 @@ FORMULAS = (
                  lambda: _limit_jacobian(_hat4(dxi) * X_c.col_join(sp.Matrix([1])))),
             Step("line 4, [[Δw]× Δv; 0ᵀ 0][X̃'; 1]/Δξ",
                  lambda: _limit_jacobian(_hat4(dxi) * X_c.col_join(sp.Matrix([1])))),
-            Step("line 5, [[Δw]×X̃' + Δv; 0ᵀ]/[Δw, Δv]",
-                 lambda: _limit_jacobian((lie.hat(dxi[0:3, 0]) * X_c + dxi[3:6, 0]).col_join(sp.Matrix([0])))),
-        )),
+        ),
+        line=5, printed_text=("line 5's result, [[−[X̃']×, I]; [0ᵀ, 0ᵀ]] ∈ R^{4×6}, the value of its limit "
+                              "lim [[Δw]×X̃' + Δv; 0ᵀ]/[Δw, Δv]ᵀ"),
+        remarks=("Line 5 prints the limit and its result on one line; the result is the one compared, "
+                 "and the limit, the Jacobian of [[Δw]×X̃' + Δv; 0] at Δξ = 0, has the same value.",)),
     HandFormula(
         family=FAMILY, equation="94", section="4.1.1", quantity="se3_exp_series",
         line=1,
@@ -506,6 +538,8 @@ FORMULAS = (
     HandFormula(
         family=FAMILY, equation="188", section="8.2", quantity="J_intrinsics",
         line=2,
+        steps=(Step("line 1, J_c = ∂e/∂c", None, renames="J_c, the Jacobian ∂e/∂c of eq 68's error"),
+               Step("line 3, R^{1×2}·R^{2×3}·R^{3×4}·R^{4×4} = R^{1×4}", None, factor_shapes=True)),
         notes_name=r"\mathbf{J}_c = \partial\mathbf{e}/\partial\mathbf{c}",
         notes=lambda: grad * _K_tilde(f_x, f_y) * _eq83() * _output("TargetPointH", "d_K"),
         stated_shape=(1, 4),
@@ -549,6 +583,12 @@ FORMULAS = (
         notes=_eq191, stated_shape=(2, 4),
         claim=Reading("∂p2/∂c, c ← c + δc, of the warp kernel (intrinsics in back-projection and "
                       "projection)", lambda: _output("HostToTargetWarp", "J_intrinsics", display="host_depth")),
+        line=4,
+        steps=(Step("line 1, ∂/∂c [u_2; v_2]", None, renames="p2 by its components [u_2, v_2] (eq 189)"),
+               Step("line 2, ∂/∂[f_x, f_y, c_x, c_y] [f_x·ũ_2 + c_x; f_y·ṽ_2 + c_y], ũ_2 and ṽ_2 "
+                    "functions of c with the partials of eq 192", _eq191_line2),
+               Step("line 3, [∂u_2/∂f_x … ∂v_2/∂c_y]", None,
+                    renames="the entries ∂u_2/∂f_x, …, ∂v_2/∂c_y of ∂p2/∂c")),
         remarks=("The partials ∂ũ_2/∂f_x, … are the derived ones of ũ_2 = X'/Z', ṽ_2 = Y'/Z' "
                  "(eq 192 names them, eq 195 computes them).",
                  "Eq 196's second line reprints this matrix with the +1 of row 2 under ∂/∂c_y.")),
@@ -587,6 +627,11 @@ FORMULAS = (
         notes=_eq195,
         claim=Reading("∂[ũ_2, ṽ_2]/∂c, c ← c + δc, for ũ_2 = X'/Z', ṽ_2 = Y'/Z'",
                       lambda: _output("NormalisedTarget", "d_K", rows=slice(0, 2), display="host_depth")),
+        line=8, printed_text=("the eight lines as eq 192's 2×4: line 8, ∂ṽ_2/∂c_y, is entry [1,3], "
+                              "lines 1–7 the entries before it"),
+        steps=tuple(Step(f"line {k + 1}, ∂{'ũṽ'[k // 4]}_2/∂{_C_NAMES[k % 4]}",
+                         lambda k=k: _eq195()[k // 4:k // 4 + 1, k % 4:k % 4 + 1],
+                         rows=(k // 4, k // 4 + 1), cols=(k % 4, k % 4 + 1)) for k in range(7)),
         remarks=("Eq 195 prints a list of eight formulas; they are indexed as the 2×4 matrix eq 192 "
                  "lays out, [∂ũ_2/∂f_x, ∂ũ_2/∂f_y, ∂ũ_2/∂c_x, ∂ũ_2/∂c_y; the same for ṽ_2].",)),
     HandFormula(
@@ -595,12 +640,16 @@ FORMULAS = (
         notes=_eq196, stated_shape=(2, 4),
         claim=Reading("∂p2/∂c, c ← c + δc, of the warp kernel (intrinsics in back-projection and "
                       "projection)", lambda: _output("HostToTargetWarp", "J_intrinsics", display="host_depth")),
-        steps=(Step("line 2, in the partials of ũ_2, ṽ_2 (eq 192)", _eq196_line2),),
+        steps=(Step("line 1, [∂u_2/∂f_x … ∂v_2/∂c_y]", None,
+                    renames="the entries ∂u_2/∂f_x, …, ∂v_2/∂c_y of ∂p2/∂c"),
+               Step("line 2, in the partials of ũ_2, ṽ_2 (eq 192)", _eq196_line2),),
         remarks=("The last line is the one compared; the partials in line 2 are the derived ones.",)),
     # ---- §8.3 ----
     HandFormula(
         family=FAMILY, equation="197", section="8.3.2", quantity="J_rho",
         line=2,
+        steps=(Step("line 1, J_ρ = ∂e/∂ρ", None, renames="J_ρ, the Jacobian ∂e/∂ρ of eq 68's error"),
+               Step("line 3, R^{1×2}·R^{2×3}·R^{3×4}·R^{4×1} = R^{1×1}", None, factor_shapes=True)),
         notes_name=r"\mathbf{J}_\rho = \partial\mathbf{e}/\partial\rho",
         # Eq 197 prints only the chain and its shapes; its factors are eqs 81, 201's K̃, 198, 200.
         notes=lambda: grad * _K_tilde(f_x, f_y) * _eq198() * _eq200(), stated_shape=(1, 1),
@@ -620,7 +669,9 @@ FORMULAS = (
         notes_name=r"\partial\tilde{\mathbf{p}}_2/\partial\mathbf{X}'",
         notes=_eq198, stated_shape=(3, 4),
         claim=Reading("∂[X'/Z', Y'/Z', 1]/∂[X', Y', Z', 1] (π_h of camera.py), ρ' = 1/Z'",
-                      _dptilde_dXc)),
+                      _dptilde_dXc),
+        steps=(Step("line 1, ∂[ũ_2, ṽ_2, 1]/∂X' with ũ_2 = X'/Z', ṽ_2 = Y'/Z', X' = [X', Y', Z', 1]",
+                    _dptilde_dXc_printed),)),
     HandFormula(
         family=FAMILY, equation="199", section="8.3.2", quantity="X_cam",
         notes_name=r"\mathbf{X}'",

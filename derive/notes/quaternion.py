@@ -127,7 +127,8 @@ FORMULAS = (
         notes_name=r"\partial\tilde{\mathbf{X}}'/\partial\mathbf{q}",
         notes=lambda: _dX_dw().row_join(_dX_dv_factored()),
         claim=Reading("∂X̃'/∂[w, x, y, z] for the raw coefficients, q ← q + δq", lambda: _output("J_q")),
-        steps=(Step("line 2 of ∂X̃'/∂v, −2w[X̃]× + 2(vᵀX̃·I + vX̃ᵀ) − 2X̃vᵀ",
+        steps=(Step("line 1, ∂X̃'/∂w = 2(wX̃ + v × X̃)", _dX_dw, cols=(0, 1)),
+               Step("line 2 of ∂X̃'/∂v, −2w[X̃]× + 2(vᵀX̃·I + vX̃ᵀ) − 2X̃vᵀ",
                     lambda: _dX_dw().row_join(-2 * w * lie.hat(X_t) + 2 * (v.dot(X_t) * sp.eye(3) + v * X_t.T)
                                               - 2 * X_t * v.T)),),
         index_note=("The two printed parts are compared as one 3×4 matrix: column 0 is ∂X̃'/∂w, "

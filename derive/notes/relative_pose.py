@@ -161,6 +161,16 @@ def _exp_tangent(xi, coefficient) -> sp.Matrix:
     return sp.Matrix.hstack(*cols)
 
 
+@functools.cache
+def _bch_tangent_cached() -> sp.ImmutableMatrix:
+    return sp.ImmutableMatrix(_exp_tangent(a, Jr_inv))
+
+
+def _bch_tangent() -> sp.Matrix:
+    """exp([a + J_r⁻¹Δ]×) by its right tangent in Δ (eqs 122 line 1, 123), built once."""
+    return sp.Matrix(_bch_tangent_cached())
+
+
 def _exp_times_exp_tangent(xi) -> sp.Matrix:
     D = lie.vector_symbols("_D", 6)
     return _right_tangent_by_entries(lambda p: _mul(_exp(xi), _exp(sp.Matrix(p))), list(D))
@@ -188,6 +198,13 @@ def _first_order_jr_inverse(order_v_first: bool) -> sp.Matrix:
 
 
 # --- the printed formulas ----------------------------------------------------------------
+def _eq124_line1() -> sp.Matrix:
+    """The coefficients of [Δξ_i; Δξ_j] in a + J_r⁻¹·b + J_r⁻¹·c, with eq 121's b and c."""
+    b = -_ad(_inv(X_J)) * dxi
+    c = _ad(_inv(X_J)) * dxi_j
+    return (a + Jr_inv * b + Jr_inv * c).jacobian(list(dxi) + list(dxi_j))
+
+
 def _eq126() -> sp.Matrix:
     w, v = a[0:3, 0], a[3:6, 0]
     return sp.eye(6) + (lie.hat(w).row_join(lie.hat(v))).col_join(sp.zeros(3, 3).row_join(lie.hat(w))) / 2
@@ -223,7 +240,8 @@ FORMULAS = (
         notes=lambda: (J_sym.T * J_sym).row_join(J_sym.T * r_sym).applyfunc(sp.expand),
         claim=Reading("[H | b] of min_Δ ½|e + J·Δ|² (Hessian, gradient at Δ = 0), "
                       "for e ∈ R⁶ and J = [J_i, J_j] ∈ R^{6×12}", _normal_equations),
-        index_note="Columns 0–11 are H = JᵀJ, column 12 is b = Jᵀe."),
+        index_note="Columns 0–11 are H = JᵀJ, column 12 is b = Jᵀe.",
+        line=1, steps=(Step("line 2, HΔx* = −b", None, renames="H = JᵀJ and b = Jᵀe, eq 26's H and b"),)),
     HandFormula(
         family=FAMILY, equation="105", section="5", quantity="update",
         fix="x ⊕ Δx* = exp([Δξ*]×)·x, the left update of eq 111 under which eqs 116–125 are derived",
@@ -249,13 +267,21 @@ FORMULAS = (
         remarks=(_RIGHT_FORMS,)),
     HandFormula(
         family=FAMILY, equation="111", section="5.1.1", quantity="update",
-        line=5, printed_text='x ← exp([Δξ*]×)·x, the update (lines 1–4 rename the variables)',
+        line=5, printed_text='x ← Δx*·x → x ← exp([Δξ*]×)·x, the update',
+        steps=(Step("line 1, e_ij(x_i, x_j) → e_ij(ξ_i, ξ_j)", None,
+                    renames="the error as a function of the pose parameters ξ (x = exp([ξ]×), eq 109)"),
+               Step("line 2, E(x) → E(ξ)", None, renames="the total error E as a function of ξ"),
+               Step("line 3, e_ij(x_i, x_j) + J'_iΔx_i + J'_jΔx_j → e_ij(ξ_i, ξ_j) + J_iΔξ_i + J_jΔξ_j",
+                    None, renames="the linearised error and its Jacobians J_i, J_j in the increments Δξ"),
+               Step("line 4, HΔx* = −b → HΔξ* = −b", None,
+                    renames="the normal equations' unknown Δξ* in place of Δx*")),
         notes_name=r"\exp([\Delta\xi^*]_\times)\mathbf{x}",
         notes=lambda: _matrix(_mul(_exp(dxi), X_I)),
         claim=_STATED_LEFT,
         alternatives=(Reading("x·Exp(Δξ), the right update eqs 105–106 state (retraction se3_right)",
                               lambda: _matrix(_right_update(X_I, dxi)), convention="eqs 105–106's update"),),
-        remarks=("Only the last line (the update) is checked; the others rename the variables.",)),
+        remarks=("Only the last line (the update) claims something to compare; lines 1–4 rename the "
+                 "variables.",)),
     HandFormula(
         family=FAMILY, equation="114", section="5.1.1", quantity="e",
         numeric_only=("Log of a product of three Cayley-parametrised poses: the difference is a rational function of nine parameters inside SO(3) Log's transcendental coefficients, whose reduction takes minutes"),
@@ -327,9 +353,11 @@ FORMULAS = (
                       _eq120_reference),
         index_note=("Lines [1] and [2] say E(Δξ) = E·exp([−Ad_{x_j⁻¹}Δξ_i]×) and "
                     "E·exp([Ad_{x_j⁻¹}Δξ_j]×); columns 0–5 are Δξ_i, 6–11 Δξ_j."),
-        line=2, printed_text=("lines 2 and 4, the second lines of [1] and [2]: "
-                              "Log(z_ij⁻¹x_i⁻¹x_j·exp(∓Ad_{x_j⁻¹}Δξ)×)"),
-        steps=tuple(Step(f"line {n}, Log(ẑ_ij⁻¹x_i⁻¹{inc}x_j), the first line of [{k}]", None, garbled=(
+        line=2, printed_text=("the second line of [1], Log(z_ij⁻¹x_i⁻¹x_j·exp(−Ad_{x_j⁻¹}Δξ_i)×), "
+                              "compared beside line 4's (columns 6–11)"),
+        steps=(Step("line 4, the second line of [2], Log(z_ij⁻¹x_i⁻¹x_j·exp(Ad_{x_j⁻¹}Δξ_j)×)",
+                    lambda: _ad(_inv(X_J)), cols=(6, 12)),)
+        + tuple(Step(f"line {n}, Log(ẑ_ij⁻¹x_i⁻¹{inc}x_j), the first line of [{k}]", None, garbled=(
             "prints ẑ_ij⁻¹ (the prediction x_i⁻¹·x_j) where the measurement's z_ij⁻¹ belongs, as eq "
             "116 does: at Δξ = 0 its argument is ẑ_ij⁻¹·ẑ_ij = I, not E_ij = z_ij⁻¹x_i⁻¹x_j; its "
             "increment is the left perturbation the next line moves to the right"))
@@ -341,7 +369,9 @@ FORMULAS = (
         notes_name=r"\mathcal{J}_r^{-1},\ \mathcal{J}_r",
         # Line 1: exp(ξ)exp(Δξ) = exp(ξ + J_r⁻¹Δξ): the right tangent of the right side
         # must be Δξ (identity). Line 2: exp(ξ + Δξ) = exp(ξ)exp(J_rΔξ): J_r itself.
-        notes=lambda: _exp_tangent(a, Jr_inv).col_join(Jr),
+        notes=lambda: _bch_tangent().col_join(Jr),
+        line=2, printed_text="exp([ξ + Δξ]×) = exp([ξ]×)exp([J_rΔξ]×) (rows 6–11), compared stacked under line 1",
+        steps=(Step("line 1, exp([ξ]×)exp([Δξ]×) = exp([ξ + J_r⁻¹Δξ]×)", _bch_tangent, rows=(0, 6)),),
         claim=Reading("line 1: the right tangent of exp(ξ)·exp(Δξ), I; line 2: that of "
                       "exp(ξ + Δξ), both by differentiating entries",
                       lambda: _exp_times_exp_tangent(a).col_join(_exp_tangent(a, sp.eye(6)))),
@@ -354,9 +384,14 @@ FORMULAS = (
         family=FAMILY, equation="123", section="5.1.1", quantity="bch_right",
         numeric_only=("the same identity as eq 122's first line, equally slow to reduce"),
         notes_name=r"\mathcal{J}_r^{-1}",
-        notes=lambda: _exp_tangent(a, Jr_inv),
+        notes=_bch_tangent,
         claim=Reading("the right tangent of exp([a]×)·exp([b]×) in b, I (by entries)",
                       lambda: _exp_times_exp_tangent(a)),
+        line=1, printed_text="Log(exp([a]×)exp([b]×)) = Log(exp([a + J_r⁻¹b]×))",
+        steps=(Step("line 2, = a + J_r⁻¹b, [1]", _bch_tangent),
+               Step("line 3, Log(exp([a]×)exp([c]×)) = Log(exp([a + J_r⁻¹c]×)), line 1 with c for b",
+                    _bch_tangent),
+               Step("line 4, = a + J_r⁻¹c, [2]", _bch_tangent)),
         index_note=("exp([a + J_r⁻¹b]×) is compared through its right tangent in b (as eq 122 "
                     "line 1); [1] and [2] are the same statement with b and c.")),
     HandFormula(
@@ -369,7 +404,11 @@ FORMULAS = (
         alternatives=(Reading("[∂e/∂Δξ_i | ∂e/∂Δξ_j] for eqs 105–106's x ← x·Exp(Δξ) "
                               "(RelativePoseErrorSe3Right)", lambda: _jacobians(_RIGHT),
                               convention="eqs 105–106's right update"),),
-        index_note="The coefficients of Δξ_i (columns 0–5) and Δξ_j (6–11) in line 2.",
+        index_note="The coefficients of Δξ_i (columns 0–5) and Δξ_j (6–11) in each line.",
+        steps=(Step("line 1, a + J_r⁻¹b + J_r⁻¹c with b = −Ad_{x_j⁻¹}Δξ_i, c = Ad_{x_j⁻¹}Δξ_j (eq 121)",
+                    _eq124_line1),
+               Step("line 3, e_ij + ∂e_ij/∂Δξ_i·Δξ_i + ∂e_ij/∂Δξ_j·Δξ_j: the coefficients are the "
+                    "Jacobians themselves", lambda: _jacobians(_LEFT))),
         remarks=(_RIGHT_FORMS,)),
     HandFormula(
         family=FAMILY, equation="125", section="5.1.1", quantity="J",
@@ -381,6 +420,9 @@ FORMULAS = (
                               "(RelativePoseErrorSe3Right)", lambda: _jacobians(_RIGHT),
                               convention="eqs 105–106's right update"),),
         index_note="Both 6×6 Jacobians side by side: ∂e/∂Δξ_i in columns 0–5, ∂e/∂Δξ_j in 6–11.",
+        line=2, printed_text="∂e_ij/∂Δξ_j = J_r⁻¹Ad_{x_j⁻¹} ∈ R^{6×6} (columns 6–11), compared beside line 1",
+        steps=(Step("line 1, ∂e_ij/∂Δξ_i = −J_r⁻¹Ad_{x_j⁻¹} ∈ R^{6×6}", lambda: -Jr_inv * _ad(_inv(X_J)),
+                    cols=(0, 6)),),
         remarks=(_RIGHT_FORMS,)),
     HandFormula(
         family=FAMILY, equation="126", section="5.1.1", quantity="Jr_inv_first_order",

@@ -45,6 +45,8 @@ dw = lie.vector_symbols("dw", 3)               # Δw
 J_l = lie.matrix_symbols("Jl", 3, 3)           # the notes' J_l (and its inverse), by name
 J_l_inv = lie.matrix_symbols("Jlinv", 3, 3)
 X_h = lie.vector_symbols("Xh", 4)              # a homogeneous world point [X; W]
+_P_TILDE = lie.vector_symbols("_ptilde_", 3)   # p̃ = [ũ, ṽ, 1], differentiated entrywise
+_W = sp.Symbol("W", real=True)                 # the homogeneous coordinate of X' (= 1)
 
 # Display symbols for derived quantities no reading rebinds.
 RX = sp.Matrix(sp.symbols("(RX)_x (RX)_y (RX)_z", real=True))
@@ -305,22 +307,36 @@ FORMULAS = (
         notes_name=r"\partial\hat{\mathbf{p}}/\partial\tilde{\mathbf{p}}",
         notes=_eq46, stated_shape=(2, 3),
         claim=Reading("∂p̂/∂p̃ for p̂ = K̃·p̃, p̃ = [ũ, ṽ, 1]", _dphat_dptilde),
+        line=3,
+        steps=(Step("line 1, ∂/∂p̃ K̃p̃ with K̃ as line 3 prints it",
+                    lambda: (_eq46() * _P_TILDE).jacobian(_P_TILDE)),
+               Step("line 2, K̃ (as line 3 prints it)", _eq46)),
         remarks=("Its third column multiplies the constant 1 of p̃, whose row in eq 47 is zero, "
                  "so it never reaches J_c or J_p.",)),
     HandFormula(
         family=FAMILY, equation="47", section="3.1.1", quantity="dptilde_dXc",
         notes_name=r"\partial\tilde{\mathbf{p}}/\partial\mathbf{X}'",
         notes=_eq47, stated_shape=(3, 4),
-        claim=Reading("∂[X'/Z', Y'/Z', 1]/∂[X', Y', Z', 1] (π_h of camera.py)", _dptilde_dXc)),
+        claim=Reading("∂[X'/Z', Y'/Z', 1]/∂[X', Y', Z', 1] (π_h of camera.py)", _dptilde_dXc),
+        steps=(Step("line 1, ∂[ũ, ṽ, 1]/∂[X', Y', Z', 1] with ũ = X'/Z', ṽ = Y'/Z' (π_h)",
+                    lambda: sp.Matrix([Xp / Zp, Yp / Zp, 1]).jacobian([Xp, Yp, Zp, _W])),)),
     HandFormula(
         family=FAMILY, equation="48", section="3.1.1", quantity="dXc_dt",
         notes_name=r"\partial\mathbf{X}'/\partial\mathbf{t}",
         notes=lambda: sp.eye(3).col_join(sp.zeros(1, 3)), stated_shape=(4, 3),
-        claim=Reading("∂[R·X + t; 1]/∂t for t ← t + δt", lambda: _jacobian(_camera_point_kernel(), "d_t"))),
+        claim=Reading("∂[R·X + t; 1]/∂t for t ← t + δt", lambda: _jacobian(_camera_point_kernel(), "d_t")),
+        steps=(Step("line 1, ∂/∂[t_x, t_y, t_z] [R·X + t; 1]",
+                    lambda: (R * X + t).col_join(sp.Matrix([1])).jacobian(t)),
+               Step("line 2, ∂/∂[t_x, t_y, t_z] [t; 1]", lambda: t.col_join(sp.Matrix([1])).jacobian(t)),
+               Step("line 3, ∂/∂[t_x, t_y, t_z] (t_x, t_y, t_z, 1)",
+                    lambda: sp.Matrix([t[0], t[1], t[2], 1]).jacobian(t)))),
     HandFormula(
         family=FAMILY, equation="50", section="3.1.2", quantity="X_cam",
         notes_name=r"\mathbf{X}'",
         notes=lambda: R * (X + t),             # X_t = X + t, X' = R·X_t
+        line=2, printed_text="X' = R·X_t with X_t = X + t (line 1)",
+        steps=(Step("line 1, X_t = X + t", None, renames="X_t, the point X + t"),
+               Step("line 3, exp([w]×)X_t with exp([w]×) = R (eq 51)", lambda: R * (X + t))),
         fix="X' = R·X + t, as eq 33 and the nomenclature define it (R·(X + t) adds R·t, not t)",
         claim=Reading("X' = R·X + t as eq 33 and the nomenclature define it", _camera_point),
         on_mismatch="inconsistent",
@@ -332,6 +348,10 @@ FORMULAS = (
         # Right-hand sides as printed; both lines stacked as one 6×3 matrix.
         notes=lambda: _first_order(w + J_l_inv * dw, sp.eye(3)).col_join(
             _first_order(J_l * dw, lie.so3_exp(w))),
+        line=2, printed_text=("exp([w + Δw]×) = exp([J_lΔw]×)exp([w]×) (rows 3–5), compared stacked under "
+                              "line 1"),
+        steps=(Step("line 1, exp([Δw]×)exp([w]×) = exp([w + J_l⁻¹Δw]×)",
+                    lambda: _first_order(w + J_l_inv * dw, sp.eye(3)), rows=(0, 3)),),
         claim=Reading(
             "the first-order terms of the left-hand sides Exp(Δw)·Exp(w) and Exp(w + Δw)",
             lambda: _first_order(dw, lie.so3_exp(w)).col_join(
@@ -426,13 +446,15 @@ FORMULAS = (
             Factor("∂p̃/∂X'", (3, 4), _dptilde_dXc),
             Factor("∂X'/∂X", (4, 4), lambda: _jacobian(_camera_point_kernel(), "d_X")),
         ),
+        line=1, steps=(Step("line 2, R^{2×3}·R^{3×4}·R^{4×4} = R^{2×4}", None, factor_shapes=True),),
         remarks=("The chain's first factor is printed ∂p̂/∂p (so is the sentence after it), "
                  "meaning ∂p̂/∂p̃.",)),
     HandFormula(
         family=FAMILY, equation="63", section="3.2", quantity="dXc_dX",
         notes_name=r"\partial\mathbf{X}'/\partial\mathbf{X}",
         notes=_eq63,
-        claim=Reading("∂[R·X + t; 1]/∂X for X ← X + δX", lambda: _jacobian(_camera_point_kernel(), "d_X"))),
+        claim=Reading("∂[R·X + t; 1]/∂X for X ← X + δX", lambda: _jacobian(_camera_point_kernel(), "d_X")),
+        steps=(Step("line 1, ∂/∂X [R·X + t; 1]", lambda: (R * X + t).col_join(sp.Matrix([1])).jacobian(X)),)),
     HandFormula(
         family=FAMILY, equation="64", section="3.2", quantity="J_point",
         notes_name=r"\mathbf{J}_p",

@@ -303,8 +303,8 @@ AUDIT_UNREAD = (("147", "x_c"),)     # without reading x_c, y_c
 def audit_eq134_signs_and_the_first_form(findings):
     f = findings["line.eq134"]
     assert f["entries"][0]["derived"].startswith("-") and not f["entries"][0]["notes"].startswith("-")
-    # W's first form (line 2) is right, its last form (line 3) has the swapped signs
-    assert [(l["index"], l["verdict"]) for l in f["lines"]] == [(2, "correct"), (3, "typo")]
+    # U (line 1) and W's first form (line 2) are right, its last form (line 3) has the swapped signs
+    assert [(l["index"], l["verdict"]) for l in f["lines"]] == [(1, "correct"), (2, "correct"), (3, "typo")]
 
 
 def audit_eq134_last_form_is_the_transpose(notes):

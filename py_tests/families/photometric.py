@@ -390,7 +390,8 @@ def audit_eq80_and_eq188_check_the_stated_factor_shapes(notes, points, formula):
 
 
 def audit_eq92_and_eq94_every_line_agrees(findings):
-    for fid, count in (("photometric.eq92", 6), ("photometric.eq94", 2)):
+    # eq 92: five printed lines, the result at the end of line 5
+    for fid, count in (("photometric.eq92", 5), ("photometric.eq94", 2)):
         lines = findings[fid]["lines"]
         assert len(lines) == count and all(l["verdict"] == "correct" for l in lines), lines
 
@@ -402,8 +403,9 @@ def audit_eq96_line2_is_the_product_of_its_factors(findings):
 
 
 def audit_eq196_line2_in_the_partials_is_right(findings):
+    # line 1 only names the entries ∂u_2/∂f_x, …; line 2 (in the partials) holds, line 3 does not
     lines = findings["photometric.eq196"]["lines"]
-    assert [(l["index"], l["verdict"]) for l in lines] == [(2, "correct"), (3, "typo")]
+    assert [(l["index"], l["verdict"]) for l in lines] == [(1, "correct"), (2, "correct"), (3, "typo")]
 
 
 def audit_eq199_and_eq200_name_the_lines_that_misread_x_tilde(findings):
