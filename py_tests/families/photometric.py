@@ -463,3 +463,11 @@ def audit_sample_points_are_valid(notes, points):
     assert np.all(points[notes.rho] > 0) and np.all(points[notes.Zp] > 0)
     assert np.all(np.abs(points[notes.f_x] - points[notes.f_y]) > 0)
     assert all(len(v) == n for v in points.values())
+
+
+def audit_eq195_each_of_its_eight_lines_is_one_entry(findings):
+    # eq 195 prints eight formulas, the entries of eq 192's 2×4, each compared on its own
+    lines = findings["photometric.eq195"]["lines"]
+    assert [l["index"] for l in lines] == list(range(1, 9))
+    assert all(l["verdict"] == "correct" for l in lines)
+    assert "(as row 0, column 2 of the whole)" in lines[2]["explanation"]

@@ -221,3 +221,11 @@ def audit_numeric_only_formulas_say_so(findings, notes):
         assert f["evidence"]["symbolic_zero"] is None
         assert f["evidence"]["samples"] == audit.NUMERIC_ONLY_SAMPLES
         assert "Numeric evidence only" in f["explanation"]
+
+
+def audit_eq111_lines_1_to_4_only_rename(findings):
+    # eq 111 prints five lines; the first four rename variables, the fifth is the update
+    lines = findings["relative_pose.eq111"]["lines"]
+    assert [(l["index"], l["verdict"], l["final"]) for l in lines] == (
+        [(i, "correct", False) for i in range(1, 5)] + [(5, "correct", True)])
+    assert all(l["explanation"].startswith("It only names") for l in lines[:4])

@@ -119,3 +119,18 @@ def audit_eq60_entries_are_transcribed_as_printed(findings):
 
 def audit_eq65_is_a_pure_sign_flip(findings):
     assert len(findings["reprojection.eq65"]["entries"]) == 6
+
+
+def audit_eq62_its_shapes_line_is_the_wrong_one(findings):
+    # line 1 prints the chain, line 2 its shapes: R^{4×4} for ∂X'/∂X = [R; 0] (4×3)
+    f = findings["reprojection.eq62"]
+    assert [(l["index"], l["verdict"]) for l in f["lines"]] == [(1, "dimension"), (2, "dimension")]
+    assert "∂X'/∂X is stated R^{4×4} but is 4×3" in f["lines"][1]["explanation"]
+
+
+def audit_eq46_and_eq48_every_printed_line_has_an_entry(findings):
+    # eq 46 prints three lines (∂/∂p̃ K̃p̃, K̃, the matrix), eq 48 four
+    for fid, count in (("reprojection.eq46", 3), ("reprojection.eq48", 4)):
+        lines = findings[fid]["lines"]
+        assert [l["index"] for l in lines] == list(range(1, count + 1)), fid
+        assert all(l["verdict"] == "correct" for l in lines) and lines[-1]["final"], fid
