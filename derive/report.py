@@ -28,6 +28,7 @@ LEGEND = (
 )
 
 WIDTH = 160                # the longest line `slamjac audit` prints
+REFERENCE_WIDTH = 24       # of a hand formula's references in the table's eq column
 _CUT = " … (full text: slamjac audit --json)"
 
 
@@ -76,10 +77,12 @@ def _columns(rows, widths, width: int) -> list[str]:
 
 def render_table(report: Mapping, width: int = WIDTH) -> str:
     """Plain-text table for `slamjac audit`: one line per finding, at most `width` characters
-    (a longer explanation is cut, pointing to the JSON)."""
+    (a longer explanation is cut, pointing to the JSON). The eq column holds the notes'
+    equation, or for a user's hand formula the start of its `references`."""
     header = ("id", "eq", "quantity", "verdict", "explanation")
-    rows = [(f["id"], f["equation"], f["quantity"], f["verdict"], first_sentence(f["explanation"]))
-            for f in report["findings"]]
+    # a user's hand formula (derive/hand.py) cites its references where the notes' cite an equation
+    rows = [(f["id"], f["equation"] or cut(f.get("references", ""), REFERENCE_WIDTH), f["quantity"],
+             f["verdict"], first_sentence(f["explanation"])) for f in report["findings"]]
     widths = [max(len(r[k]) for r in [header, *rows]) for k in range(4)]
     lines = _columns([header], widths, width)
     lines.append("  ".join("-" * w for w in widths) + "  " + "-" * len(header[4]))

@@ -73,8 +73,16 @@ def audit_family(name: str, part: int = 0, parts: int = 1, samples: int = SAMPLE
     job). Depends on nothing but these arguments: each family has its own random stream
     (adding one changes no other), so the result is the same in whatever process, and
     with whatever other formulas, it is computed."""
+    return audit_module(families()[name], part, parts, samples, seed)
+
+
+def audit_module(module, part: int = 0, parts: int = 1, samples: int = SAMPLES,
+                 seed: int = SEED) -> FamilyAudit:
+    """audit_family for a notes module given as such (FAMILY, FORMULAS, CONTEXT, optionally
+    PROSE): a project family's derive/notes/ module, or a user family's hand formulas
+    (derive/hand.py notes_module)."""
     start = time.perf_counter()
-    module = families()[name]
+    name = module.FAMILY
     formulas = module.FORMULAS
     formulas = formulas[part * len(formulas) // parts:(part + 1) * len(formulas) // parts]
     points = module.CONTEXT.sample(np.random.default_rng(seed), samples)
@@ -118,6 +126,6 @@ def run_audit(samples: int = SAMPLES, seed: int = SEED) -> AuditReport:
 __all__ = [
     "SOURCE", "VERDICTS", "SAMPLES", "SEED", "NUMERIC_ONLY_SAMPLES", "MATCH_TOL", "MISMATCH_TOL",
     "FALLBACK_SECONDS", "symbolic_zero", "compare", "Comparison", "EntryCheck", "audit_formula",
-    "audit_family", "merge_audits", "FamilyAudit", "run_audit", "render_json", "render_markdown",
+    "audit_family", "audit_module", "merge_audits", "FamilyAudit", "run_audit", "render_json", "render_markdown",
     "render_table", "render_family_markdown", "render_markdown_files", "AuditReport", "BADNESS", "worst", "prose_finding",
 ]
