@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from . import camera, lie
 from .chain_rule import GroupElement, group_element
+from .hand import HandFormulaSpec
 from .kernel import (KINDS, Input, JacobianSpec, KernelSpec, SampledFunction, adopt, derive, let,
                      let_element, let_log, sampled_function)
 from .retractions import (LINE_ORTHONORMAL, QUAT_LEFT, QUAT_RIGHT, QUAT_RIGHT_SMALL_ANGLE,
@@ -23,7 +24,7 @@ from .series import derivative as series_derivative
 from .spec import SpecError
 
 # The order docs/api.md follows: defining a kernel, naming intermediates, retractions,
-# building blocks.
+# building blocks, auditing hand formulas.
 __all__ = [
     "KernelSpec", "Input", "JacobianSpec", "KINDS", "SpecError",
     "let", "let_element", "let_log", "adopt", "derive", "group_element", "GroupElement",
@@ -32,5 +33,6 @@ __all__ = [
     "Retraction", "euclidean", "euclidean_stack", "SO3_LEFT", "SO3_RIGHT", "SO3xR3_LEFT",
     "SE3_LEFT", "SE3_RIGHT", "QUAT_LEFT", "QUAT_RIGHT", "QUAT_RIGHT_SMALL_ANGLE",
     "QUAT_VECTOR_ADDITIVE", "R3_QUAT_RIGHT", "R3_QUAT_RIGHT_SMALL_ANGLE", "LINE_ORTHONORMAL",
+    "HandFormulaSpec",
     "lie", "camera",
 ]

@@ -244,6 +244,13 @@ def _parser() -> argparse.ArgumentParser:
             q.add_argument("--wrong", action="store_true",
                            help="print only the errata: the findings that are not correct, with the "
                                 "wrong lines and the fix (lines of at most 160 characters)")
+            q.add_argument("--family", action="append", metavar="FILE",
+                           help="audit the HAND_FORMULAS of this family file of your own "
+                                "(docs/first-error-term.md), or a project family's notes, now; "
+                                "repeat for several. Exit 1 if a hand formula is not correct")
+            q.add_argument("--config", type=Path, default=None, metavar="FILE",
+                           help="audit the families of this slamjac.toml (default: ./slamjac.toml "
+                                "when it exists and no --family is given)")
         q.add_argument("--out", type=Path, default=None, metavar="DIR",
                        help="read this output folder's file (default: generated/ of the slamjac "
                             "repository the current folder is in, else the copy that came with slamjac)")
@@ -346,6 +353,10 @@ def _audit_text(args, report) -> str:
 def _run(args, progress) -> int:
     if args.command == "audit" and args.json and args.wrong:
         raise UsageError("audit: --json prints every finding, --wrong the errata only: give one")
+    if args.command == "audit":
+        modules, _ = _user_families(args, out_required=False)
+        if modules is not None:
+            return _audit_families(args, modules)
     if args.command in ("list", "audit") and not args.fresh:
         folder = query_folder(args.out)
         if args.command == "list":
@@ -371,6 +382,58 @@ def _run(args, progress) -> int:
     _, audit_files = pipeline.build_outputs([], True, args.jobs, progress, not args.no_cache)
     text = audit_files[Path("audit.json")]
     sys.stdout.write(text if args.json else _audit_text(args, json.loads(text)))
+    return 0
+
+
+def _where(module) -> str:
+    """A family file as its messages name it: relative to the current folder when inside it."""
+    path = Path(module.__file__).resolve()
+    try:
+        return str(path.relative_to(Path.cwd().resolve()))
+    except ValueError:
+        return str(path)
+
+
+def _audit_families(args, modules) -> int:
+    """slamjac audit --family / slamjac.toml: the families' hand formulas (a user file's
+    HAND_FORMULAS, derive/hand.py; a project family's derive/notes/ module), audited now by
+    the project's engine and printed as `slamjac audit` prints audit.json. Exit 1 if one
+    is not correct."""
+    from . import audit, hand
+    from .notes import families as notes_families
+    shares, users, without, sources = [], {}, [], []
+    for name, module in modules.items():
+        if module.__name__.rpartition(".")[0].endswith(".errors"):      # a project family
+            notes = notes_families().get(name)
+            sources += [] if audit.SOURCE in sources else [audit.SOURCE]
+        else:
+            notes = hand.notes_module(module, _where(module))
+            users.update({f.id: f for f in notes.FORMULAS} if notes is not None else {})
+            sources += [f"hand formulas of {_where(module)}"] if notes is not None else []
+        if notes is None:
+            without.append(name)
+            continue
+        shares.append(audit.audit_module(notes))
+    if not shares:
+        raise UsageError(f"no hand formulas to audit: {', '.join(without)} set no HAND_FORMULAS "
+                         "(docs/first-error-term.md, \"Audit your own hand formulas\")")
+    report = audit.merge_audits(shares)
+    report["source"] = "; ".join(sources)
+    for finding in report["findings"]:
+        formula = users.get(finding["id"])
+        if formula is not None:
+            finding.update(kernel=formula.kernel, output=formula.output, references=formula.references)
+    if args.json:
+        sys.stdout.write(audit.render_json(report))
+    else:
+        sys.stdout.write(_audit_text(args, report))
+    wrong = [f["id"] for f in report["findings"] if f["verdict"] != "correct" and f["id"] in users]
+    for name in without:
+        print(f"slamjac audit: {name} sets no HAND_FORMULAS", file=sys.stderr)
+    if wrong:
+        print(f"slamjac audit: {len(wrong)} of {len(users)} hand formulas not correct "
+              f"({', '.join(wrong)})", file=sys.stderr)
+        return 1
     return 0
 
 

@@ -31,7 +31,8 @@ The project's own families (derive/errors/) are written against exactly these na
 (`from .. import …`); anything not listed here is internal and may change. Importing
 `slamjac` alone is cheap: the API (and SymPy) is loaded on first use of one of these
 names. docs/first-error-term.md walks through a first kernel; docs/adding-a-family.md
-describes a family file (FAMILY, KERNELS, optional SECTION and references).
+describes a family file (FAMILY, KERNELS, optional SECTION and references); a family
+file may also ship HAND_FORMULAS, which `slamjac audit` judges (docs/first-error-term.md).
 
 This page is written by `python scripts/api_reference.py` from the docstrings (the test
 suite checks it is up to date and that every name below imports from `slamjac`).
@@ -47,6 +48,7 @@ SECTIONS = (
      ["Retraction", "euclidean", "euclidean_stack", "SO3_LEFT", "SO3_RIGHT", "SO3xR3_LEFT",
       "SE3_LEFT", "SE3_RIGHT", "QUAT_LEFT", "QUAT_RIGHT", "QUAT_RIGHT_SMALL_ANGLE",
       "QUAT_VECTOR_ADDITIVE", "R3_QUAT_RIGHT", "R3_QUAT_RIGHT_SMALL_ANGLE", "LINE_ORTHONORMAL"]),
+    ("Auditing your hand formulas (`slamjac audit --family FILE`)", ["HandFormulaSpec"]),
 )
 
 
