@@ -14,7 +14,10 @@ in a temporary folder holding only copies of the example's files:
 * main.cpp, calling the three C++ kernels, compiles at -Werror and its hand-worked values
   match (when a C++ compiler and Eigen are found);
 * `slamjac verify --cpp` (reading the same slamjac.toml) passes every kernel, C++ included
-  when a compiler and Eigen are found.
+  when a compiler and Eigen are found;
+* `slamjac audit` (the same slamjac.toml) judges the hand Jacobians the example ships:
+  exactly the deliberate sign slip of point_to_plane.py (entry [0, 3] of
+  PointToPlaneSe3Right's J_pose, its README) is not correct, the others are `correct`.
 """
 
 from __future__ import annotations
@@ -184,3 +187,25 @@ def test_slamjac_verify_passes_every_kernel(project, venv):
     assert all(r[-1] == "pass" for r in rows), proc.stdout
     if shutil.which("g++") is not None and EIGEN is not None:
         assert all(r[-2] == "ok" for r in rows), proc.stdout     # the C++ column
+
+
+def test_slamjac_audit_names_exactly_the_deliberate_slip(project, venv):
+    # By hand: under T ← T·Exp(δξ), q = R·p + t moves by R·(δω × p) + R·δv, so
+    # J_pose = [(p × m)ᵀ, mᵀ] with m = Rᵀn; entry [0, 3] is m_0 = R00·n0 + R10·n1 + R20·n2,
+    # which point_to_plane.py writes with the wrong sign. (The table and --wrong print these
+    # findings as for the notes: py_tests/test_hand_formulas.py.)
+    import sympy as sp
+    slamjac = str(venv / "bin" / "slamjac")
+    proc = subprocess.run([slamjac, "audit", "--json"], cwd=project, env=_clean_env(),
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 1, proc.stdout + proc.stderr        # 1: a hand formula is wrong
+    findings = {f["id"]: f for f in json.loads(proc.stdout)["findings"]}
+    slip = findings.pop("lidar.PointToPlaneSe3Right.J_pose")
+    assert (slip["kernel"], slip["output"], slip["verdict"]) == ("PointToPlaneSe3Right", "J_pose", "typo")
+    assert [e["index"] for e in slip["entries"]] == [[0, 3]], slip["entries"]
+    m0 = sp.sympify("R00*n0 + R10*n1 + R20*n2")
+    assert sp.expand(sp.sympify(slip["entries"][0]["derived"]) - m0) == 0
+    assert sp.expand(sp.sympify(slip["entries"][0]["notes"]) + m0) == 0
+    assert {i: f["verdict"] for i, f in findings.items()} == {
+        "lidar.PointToPlaneSe3Left.J_pose": "correct", "gps.GpsLeverArmPrior.J_pose": "correct",
+        "gps.GpsLeverArmPrior.J_l": "correct"}

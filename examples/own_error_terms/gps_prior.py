@@ -1,6 +1,6 @@
 """Position prior with a lever arm: r = t + R·l − g (a GPS antenna l off the body origin)."""
 
-from slamjac import SE3_RIGHT, Input, JacobianSpec, KernelSpec, euclidean
+from slamjac import SE3_RIGHT, HandFormulaSpec, Input, JacobianSpec, KernelSpec, euclidean, lie
 
 FAMILY = "gps"
 REFERENCES = "GNSS position factor with the antenna's lever arm l in the body frame (not in the notes)"
@@ -25,4 +25,12 @@ KERNELS = (
         jacobians=(JacobianSpec("J_pose", ("R", "t"), SE3_RIGHT, "∂r/∂δξ"),
                    JacobianSpec("J_l", ("l",), euclidean(3), "∂r/∂l")),
     ),
+)
+
+
+# Hand-derived Jacobians (T ← T·Exp(δξ) moves the antenna by R·(δω × l) + R·δv), for `slamjac audit`.
+HAND_FORMULAS = (
+    HandFormulaSpec("GpsLeverArmPrior", "J_pose", lambda R, t, l, g: (-R * lie.hat(l)).row_join(R),
+                    references="by hand, [−R·[l]×, R]"),
+    HandFormulaSpec("GpsLeverArmPrior", "J_l", lambda R, t, l, g: R, references="by hand, R"),
 )

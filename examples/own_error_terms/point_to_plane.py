@@ -1,6 +1,8 @@
 """LiDAR point-to-plane error r = nᵀ(R·p + t) − d (ICP against a map plane n·x = d)."""
 
-from slamjac import SE3_LEFT, SE3_RIGHT, Input, JacobianSpec, KernelSpec, let
+from sympy import Matrix
+
+from slamjac import SE3_LEFT, SE3_RIGHT, HandFormulaSpec, Input, JacobianSpec, KernelSpec, let
 
 FAMILY = "lidar"
 REFERENCES = "point-to-plane ICP residual against a plane nᵀx = d of the map (not in the notes)"
@@ -30,3 +32,26 @@ def _kernel(name, retraction, update):
 
 KERNELS = (_kernel("PointToPlaneSe3Left", SE3_LEFT, "on the left, T ← Exp(δξ)·T"),
            _kernel("PointToPlaneSe3Right", SE3_RIGHT, "on the right, T ← T·Exp(δξ)"))
+
+
+# Hand-derived Jacobians, judged by `slamjac audit` against what slamjac derives.
+def hand_J_pose_left(R, t, p, n, d):
+    """[(q × n)ᵀ, nᵀ]: under T ← Exp(δξ)·T the point q = R·p + t moves by δω × q + δv."""
+    q = R * p + t
+    return q.cross(n).T.row_join(n.T)
+
+
+def hand_J_pose_right(R, t, p, n, d):
+    """[(p × m)ᵀ, mᵀ], m = Rᵀn: under T ← T·Exp(δξ), q moves by R·(δω × p) + R·δv."""
+    m = R.T * n
+    w = p.cross(m)
+    # DELIBERATE SIGN SLIP (README.md): entry [0, 3] should be +m[0]; the audit names it
+    return Matrix([[w[0], w[1], w[2], -m[0], m[1], m[2]]])
+
+
+HAND_FORMULAS = (
+    HandFormulaSpec("PointToPlaneSe3Left", "J_pose", hand_J_pose_left,
+                    references="by hand, δq = δω × q + δv", alternatives=("PointToPlaneSe3Right",)),
+    HandFormulaSpec("PointToPlaneSe3Right", "J_pose", hand_J_pose_right,
+                    references="by hand, δq = R·(δω × p) + R·δv", alternatives=("PointToPlaneSe3Left",)),
+)
