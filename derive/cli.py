@@ -440,10 +440,13 @@ def _audit_families(args, modules) -> int:
 def _user_families(args, out_required: bool = True):
     """(the families' modules or None, the output folder or None) a generate, check or
     verify run names: --family, else --config, else ./slamjac.toml when it exists; None:
-    the project's families. out_required: --family without an output folder is an error."""
+    the project's families. out_required: --family without an output folder is an error.
+    Sets args.output_names: the (C++ namespace, Python package) of slamjac.toml, else the
+    defaults."""
     from . import families
     names, out = args.family, args.out
     config = args.config
+    args.output_names = (families.DEFAULT_NAMESPACE, families.DEFAULT_PACKAGE)
     if config is None and not names and (Path.cwd() / families.CONFIG_NAME).is_file():
         config = Path(families.CONFIG_NAME)
     if config is not None and not names:
@@ -451,6 +454,7 @@ def _user_families(args, out_required: bool = True):
             raise UsageError(f"--config {config}: no such file")
         names, configured = families.read_config(config)
         out = out if out is not None else configured
+        args.output_names = families.read_names(config)
     if not names:
         return None, out
     if out is None and out_required:
@@ -466,7 +470,7 @@ def _generate_or_check(args, progress) -> int:
         raise UsageError("--only selects among the project's families; with --family, name only "
                          "the files you want")
     from . import pipeline               # SymPy, Jinja2, every family
-    with families.use(modules) if modules is not None else contextlib.nullcontext():
+    with families.use(modules, *args.output_names) if modules is not None else contextlib.nullcontext():
         if args.command == "generate":
             out = out if out is not None else default_output()
             start = time.perf_counter()

@@ -13,7 +13,8 @@ A family file is a Python module that sets
 :func:`load` reads one such file (or names a project family) and checks it; every
 malformed definition is a SpecError whose message is one line naming the file, the
 kernel and the field. :func:`use` makes a set of loaded families the ones a run
-generates (derive.errors.families() then returns them).
+generates (derive.errors.families() then returns them), under the C++ namespace and
+Python package a slamjac.toml may name (:func:`read_names`, :func:`names`).
 """
 
 from __future__ import annotations
@@ -275,21 +276,54 @@ def load_all(args) -> dict[str, ModuleType]:
     return found
 
 
+DEFAULT_NAMESPACE = "slamjac"            # the C++ namespace of the kernels
+DEFAULT_PACKAGE = "slamjac_kernels"      # the Python package of the NumPy modules
+_NAMES = (DEFAULT_NAMESPACE, DEFAULT_PACKAGE)
+
+
+def names() -> tuple[str, str]:
+    """(C++ namespace, Python package) the run writes its kernels under (use())."""
+    return _NAMES
+
+
 @contextlib.contextmanager
-def use(modules: dict[str, ModuleType]):
+def use(modules: dict[str, ModuleType], namespace: str = DEFAULT_NAMESPACE,
+        package: str = DEFAULT_PACKAGE):
     """Within the block, derive.errors.families() is `modules` (a run generates those
-    families only, without the notes' audit and without the derivation cache)."""
+    families only, without the notes' audit and without the derivation cache), written
+    under the C++ namespace and Python package given (names())."""
+    global _NAMES
     from . import errors
-    previous = errors._SELECTED
-    errors._SELECTED = dict(modules)
+    _check_names("use()", namespace, package)
+    previous = errors._SELECTED, _NAMES
+    errors._SELECTED, _NAMES = dict(modules), (namespace, package)
     try:
         yield
     finally:
-        errors._SELECTED = previous
+        errors._SELECTED, _NAMES = previous
 
 
 CONFIG_NAME = "slamjac.toml"
-CONFIG_KEYS = ("families", "out")
+CONFIG_KEYS = ("families", "out", "namespace", "package")
+def _check_names(where, namespace: str, package: str) -> None:
+    if not (isinstance(namespace, str) and _IDENTIFIER.match(namespace)) or _clash(namespace):
+        raise SpecError(f"{where}: namespace must be a C++ identifier (not a keyword nor one of "
+                        f"{', '.join(sorted(RESERVED))}), got {namespace!r}")
+    if (not (isinstance(package, str) and _IDENTIFIER.match(package)) or keyword.iskeyword(package)
+            or hasattr(builtins, package) or package in sys.stdlib_module_names
+            or package in ("numpy", "slamjac")):
+        raise SpecError(f"{where}: package must be a Python identifier that is no keyword, builtin "
+                        f"or module it would shadow (numpy, slamjac, the standard library's), "
+                        f"got {package!r}")
+
+
+def read_names(path: Path) -> tuple[str, str]:
+    """(C++ namespace, Python package) a slamjac.toml sets (read_config), the defaults
+    slamjac and slamjac_kernels for keys it leaves out."""
+    data = _read_toml(path)
+    namespace, package = data.get("namespace", DEFAULT_NAMESPACE), data.get("package", DEFAULT_PACKAGE)
+    _check_names(path, namespace, package)
+    return namespace, package
 
 
 def read_config(path: Path) -> tuple[list[str], Path | None]:
@@ -297,10 +331,27 @@ def read_config(path: Path) -> tuple[list[str], Path | None]:
 
         families = ["my_errors.py", "more/other_errors.py"]   # relative to the file
         out = "generated_factors"                             # optional
+        namespace = "my_factors"   # optional: the C++ namespace (default slamjac)
+        package = "my_kernels"     # optional: the Python package (default slamjac_kernels)
 
-    SpecError (one line) for an unreadable file, bad TOML, an unknown key or a value of
-    the wrong type. TOML is read with tomllib (Python ≥ 3.11) or, on 3.10, the tomli
-    package if it is installed."""
+    (read_names reads the last two.) SpecError (one line) for an unreadable file, bad
+    TOML, an unknown key or a value of the wrong type. TOML is read with tomllib
+    (Python ≥ 3.11) or, on 3.10, the tomli package if it is installed."""
+    data = _read_toml(path)
+    fams = data.get("families")
+    if not isinstance(fams, list) or not fams or not all(isinstance(f, str) for f in fams):
+        raise SpecError(f"{path}: families must be a non-empty list of file names, got {fams!r}")
+    out = data.get("out")
+    if out is not None and not isinstance(out, str):
+        raise SpecError(f"{path}: out must be a folder name, got {out!r}")
+    read_names(path)
+    base = path.resolve().parent
+    return ([f if not f.endswith(".py") else str(base / f) for f in fams],
+            None if out is None else base / out)
+
+
+def _read_toml(path: Path) -> dict:
+    """A slamjac.toml's table, its keys checked against CONFIG_KEYS (SpecError otherwise)."""
     try:
         import tomllib
     except ModuleNotFoundError:              # Python 3.10
@@ -318,12 +369,4 @@ def read_config(path: Path) -> tuple[list[str], Path | None]:
     unknown = sorted(set(data) - set(CONFIG_KEYS))
     if unknown:
         raise SpecError(f"{path}: unknown key {unknown[0]!r} (known: {', '.join(CONFIG_KEYS)})")
-    fams = data.get("families")
-    if not isinstance(fams, list) or not fams or not all(isinstance(f, str) for f in fams):
-        raise SpecError(f"{path}: families must be a non-empty list of file names, got {fams!r}")
-    out = data.get("out")
-    if out is not None and not isinstance(out, str):
-        raise SpecError(f"{path}: out must be a folder name, got {out!r}")
-    base = path.resolve().parent
-    return ([f if not f.endswith(".py") else str(base / f) for f in fams],
-            None if out is None else base / out)
+    return data

@@ -41,7 +41,7 @@ from .spec import SpecError
 from .strategy import cheapest
 
 CPP_ROOT = Path("cpp/include")
-PY_ROOT = Path("python/slamjac_kernels")
+PY_ROOT = Path("python/slamjac_kernels")   # the default; a run's own: py_root()
 MAX_DEFAULT_JOBS = 4        # beyond this the longest single job bounds the wall time
 AUDIT_SLICES = 2            # jobs an audit that shares no derivation is split into
 
@@ -52,6 +52,12 @@ class FamilyResult:
     name: str
     irs: list
     seconds: float
+
+
+def py_root() -> Path:
+    """Where the NumPy modules go: python/<the run's package> (derive.families.names())."""
+    from .families import names
+    return Path("python") / names()[1]
 
 
 def select_families(only: list[str] | None) -> list[str]:
@@ -138,9 +144,9 @@ def render_family(res: FamilyResult) -> FamilyOutput:
         rel = Path(kernel_context(ir)["cpp_header"])
         files[CPP_ROOT / rel] = render_cpp_header(ir)
         headers.append(str(rel))
-    files[PY_ROOT / f"{name}.py"] = render_python_module(name, res.irs, family_summary(name))
+    files[py_root() / f"{name}.py"] = render_python_module(name, res.irs, family_summary(name))
     for template, target in getattr(families()[name], "EXTRA_TEMPLATES", ()):
-        root = CPP_ROOT if target.endswith(".h") else PY_ROOT
+        root = CPP_ROOT if target.endswith(".h") else py_root()
         files[root / target] = render_extra(template)
         if target.endswith(".h"):
             headers.append(target)
@@ -372,6 +378,8 @@ def kernel_listing(results: list[FamilyResult]) -> list[dict]:
                 "cpp_header": ctx["cpp_header"],
                 "python_module": ctx["python_module"],
                 "python_function": ctx["python_name"],
+                # only for a run under another namespace than slamjac (families.names())
+                **({"cpp_namespace": ctx["cpp_namespace"]} if ctx["cpp_namespace"] != "slamjac" else {}),
                 "inputs": [{"name": i["name"], "kind": i["kind"], "shape": i["shape"],
                             "retraction": i["retraction"]} for i in ctx["inputs"]],
                 # kind: "quaternion" for a unit-quaternion value ([w, x, y, z] in Python,
@@ -430,7 +438,7 @@ def render_files(outputs: list, audit_files: dict | None = None,
                 headers += [t for _, t in getattr(families()[name], "EXTRA_TEMPLATES", ()) if t.endswith(".h")]
             listing += kept[name]
     files[CPP_ROOT / "slamjac/slamjac.h"] = render_umbrella(sorted(headers))
-    files[PY_ROOT / "__init__.py"] = render_python_init(order)
+    files[py_root() / "__init__.py"] = render_python_init(order)
     files[Path("kernels.json")] = json.dumps(listing, indent=2, ensure_ascii=False) + "\n"
     files.update(audit_files or {})
     written = set(files) | (previous.written if previous is not None else set())

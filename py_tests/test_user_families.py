@@ -182,3 +182,59 @@ def test_load_names_a_project_family_or_a_file(tmp_path):
     with families.use({"toy": module}):
         assert list(errors.families()) == ["toy"] and errors.selected()
     assert not errors.selected() and "toy" not in errors.families()
+
+
+NAMED_MAIN = r'''
+#include <my_factors_h/toy/toy_error.h>
+#include <cstdio>
+int main() {
+  Eigen::Matrix<double, 1, 1> x, y, J;
+  x << 2.0;
+  y << 1.0;
+  const auto r = my_factors::ToyError(x, 3.0, y, &J);
+  std::printf("%g %g\n", r(0), J(0, 0));
+  return 0;
+}
+'''
+
+
+def test_slamjac_toml_names_the_cpp_namespace_and_the_python_package(tmp_path):
+    import shutil
+    (tmp_path / "toy.py").write_text(family_text(), encoding="utf-8")
+    (tmp_path / "slamjac.toml").write_text('families = ["toy.py"]\nout = "out"\nnamespace = "my_factors"\n'
+                                           'package = "my_kernels"\n', encoding="utf-8")
+    proc = slamjac("generate", "--quiet", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert not (tmp_path / "out" / "python" / "slamjac_kernels").exists()
+    code = ("import my_kernels.toy as t, numpy as np; r, J = t.toy_error(np.array([2.0]), 3.0, np.array([1.0])); "
+            "print(float(r[0]), float(J[0, 0]))")
+    run = subprocess.run([sys.executable, "-c", code], cwd=tmp_path / "out" / "python",
+                         capture_output=True, text=True, timeout=600)
+    assert run.stdout.split() == ["5.0", "3.0"], run.stderr      # 3·2 − 1, ∂/∂x = a
+    eigen = Path("/usr/include/eigen3")
+    if shutil.which("g++") and (eigen / "Eigen" / "Core").is_file():
+        # the header alone, in the namespace named, warning-free; its include folder renamed
+        # so that no other slamjac header could supply the kernel
+        include = tmp_path / "include"
+        shutil.copytree(tmp_path / "out" / "cpp" / "include" / "slamjac", include / "my_factors_h")
+        (tmp_path / "main.cpp").write_text(NAMED_MAIN, encoding="utf-8")
+        build = subprocess.run(["g++", "-std=c++17", "-Wall", "-Wextra", "-Wpedantic", "-Wconversion", "-Werror",
+                                "-I", str(include), "-I", str(eigen), "main.cpp", "-o", "main"], cwd=tmp_path,
+                               capture_output=True, text=True, timeout=1200)
+        assert build.returncode == 0, build.stderr
+        ran = subprocess.run([str(tmp_path / "main")], capture_output=True, text=True, timeout=600)
+        assert ran.stdout.split() == ["5", "3"], ran.stdout
+
+
+@pytest.mark.parametrize("key, value", [("namespace", "class"), ("namespace", "detail"),
+                                        ("package", "numpy"), ("package", "my-kernels")])
+def test_a_bad_namespace_or_package_is_one_line(tmp_path, monkeypatch, capsys, key, value):
+    from derive import cli
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "toy.py").write_text(family_text(), encoding="utf-8")
+    (tmp_path / "slamjac.toml").write_text(f'families = ["toy.py"]\nout = "bad"\n{key} = "{value}"\n',
+                                           encoding="utf-8")
+    assert cli.main(["generate", "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and all(w in err[0] for w in ("slamjac.toml", key, repr(value))), err
+    assert not (tmp_path / "bad").exists()

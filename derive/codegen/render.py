@@ -55,7 +55,13 @@ def template_environment() -> jinja2.Environment:
     )
     env.filters["code"] = _code_filter
     env.filters["reflow"] = _reflow_filter
+    env.globals["cpp_namespace"] = _names()[0]      # the kernels' C++ namespace
     return env
+
+
+def _names() -> tuple[str, str]:
+    from ..families import names
+    return names()
 
 
 def _code_filter(text: str, lang: str) -> str:
@@ -113,7 +119,8 @@ def kernel_context(ir: KernelIR) -> dict:
         "jacobians": [o for o in outputs if o["role"] == "jacobian"],
         "optional": [o for o in outputs if not o["main"]],
         "cpp_header": f"slamjac/{spec.family}/{spec.python_name}.h",
-        "python_module": f"slamjac_kernels.{spec.family}",
+        "python_module": f"{_names()[1]}.{spec.family}",
+        "cpp_namespace": _names()[0],
     }
 
 
