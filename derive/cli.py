@@ -244,6 +244,13 @@ def _parser() -> argparse.ArgumentParser:
             q.add_argument("--wrong", action="store_true",
                            help="print only the errata: the findings that are not correct, with the "
                                 "wrong lines and the fix (lines of at most 160 characters)")
+            q.add_argument("--family", action="append", metavar="FILE",
+                           help="audit the HAND_FORMULAS of this family file of your own "
+                                "(docs/first-error-term.md), or a project family's notes, now; "
+                                "repeat for several. Exit 1 if a hand formula is not correct")
+            q.add_argument("--config", type=Path, default=None, metavar="FILE",
+                           help="audit the families of this slamjac.toml (default: ./slamjac.toml "
+                                "when it exists and no --family is given)")
         q.add_argument("--out", type=Path, default=None, metavar="DIR",
                        help="read this output folder's file (default: generated/ of the slamjac "
                             "repository the current folder is in, else the copy that came with slamjac)")
@@ -346,6 +353,10 @@ def _audit_text(args, report) -> str:
 def _run(args, progress) -> int:
     if args.command == "audit" and args.json and args.wrong:
         raise UsageError("audit: --json prints every finding, --wrong the errata only: give one")
+    if args.command == "audit":
+        modules, _ = _user_families(args, out_required=False)
+        if modules is not None:
+            return _audit_families(args, modules)
     if args.command in ("list", "audit") and not args.fresh:
         folder = query_folder(args.out)
         if args.command == "list":
@@ -374,13 +385,68 @@ def _run(args, progress) -> int:
     return 0
 
 
+def _where(module) -> str:
+    """A family file as its messages name it: relative to the current folder when inside it."""
+    path = Path(module.__file__).resolve()
+    try:
+        return str(path.relative_to(Path.cwd().resolve()))
+    except ValueError:
+        return str(path)
+
+
+def _audit_families(args, modules) -> int:
+    """slamjac audit --family / slamjac.toml: the families' hand formulas (a user file's
+    HAND_FORMULAS, derive/hand.py; a project family's derive/notes/ module), audited now by
+    the project's engine and printed as `slamjac audit` prints audit.json. Exit 1 if one
+    is not correct."""
+    from . import audit, hand
+    from .notes import families as notes_families
+    shares, users, without, sources = [], {}, [], []
+    for name, module in modules.items():
+        if module.__name__.rpartition(".")[0].endswith(".errors"):      # a project family
+            notes = notes_families().get(name)
+            sources += [] if audit.SOURCE in sources else [audit.SOURCE]
+        else:
+            notes = hand.notes_module(module, _where(module))
+            users.update({f.id: f for f in notes.FORMULAS} if notes is not None else {})
+            sources += [f"hand formulas of {_where(module)}"] if notes is not None else []
+        if notes is None:
+            without.append(name)
+            continue
+        shares.append(audit.audit_module(notes))
+    if not shares:
+        raise UsageError(f"no hand formulas to audit: {', '.join(without)} set no HAND_FORMULAS "
+                         "(docs/first-error-term.md, \"Audit your own hand formulas\")")
+    report = audit.merge_audits(shares)
+    report["source"] = "; ".join(sources)
+    for finding in report["findings"]:
+        formula = users.get(finding["id"])
+        if formula is not None:
+            finding.update(kernel=formula.kernel, output=formula.output, references=formula.references)
+    if args.json:
+        sys.stdout.write(audit.render_json(report))
+    else:
+        sys.stdout.write(_audit_text(args, report))
+    wrong = [f["id"] for f in report["findings"] if f["verdict"] != "correct" and f["id"] in users]
+    for name in without:
+        print(f"slamjac audit: {name} sets no HAND_FORMULAS", file=sys.stderr)
+    if wrong:
+        print(f"slamjac audit: {len(wrong)} of {len(users)} hand formulas not correct "
+              f"({', '.join(wrong)})", file=sys.stderr)
+        return 1
+    return 0
+
+
 def _user_families(args, out_required: bool = True):
     """(the families' modules or None, the output folder or None) a generate, check or
     verify run names: --family, else --config, else ./slamjac.toml when it exists; None:
-    the project's families. out_required: --family without an output folder is an error."""
+    the project's families. out_required: --family without an output folder is an error.
+    Sets args.output_names: the (C++ namespace, Python package) of slamjac.toml, else the
+    defaults."""
     from . import families
     names, out = args.family, args.out
     config = args.config
+    args.output_names = (families.DEFAULT_NAMESPACE, families.DEFAULT_PACKAGE)
     if config is None and not names and (Path.cwd() / families.CONFIG_NAME).is_file():
         config = Path(families.CONFIG_NAME)
     if config is not None and not names:
@@ -388,6 +454,7 @@ def _user_families(args, out_required: bool = True):
             raise UsageError(f"--config {config}: no such file")
         names, configured = families.read_config(config)
         out = out if out is not None else configured
+        args.output_names = families.read_names(config)
     if not names:
         return None, out
     if out is None and out_required:
@@ -403,7 +470,7 @@ def _generate_or_check(args, progress) -> int:
         raise UsageError("--only selects among the project's families; with --family, name only "
                          "the files you want")
     from . import pipeline               # SymPy, Jinja2, every family
-    with families.use(modules) if modules is not None else contextlib.nullcontext():
+    with families.use(modules, *args.output_names) if modules is not None else contextlib.nullcontext():
         if args.command == "generate":
             out = out if out is not None else default_output()
             start = time.perf_counter()
