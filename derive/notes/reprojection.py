@@ -25,7 +25,7 @@ from .. import camera, lie
 from ..errors import reprojection as kernels
 from ..kernel import DerivedKernel, Input, JacobianSpec, KernelSpec, derive, let
 from ..retractions import SE3_LEFT, SO3_LEFT, SO3xR3_LEFT, euclidean
-from . import (Factor, HandFormula, Interpretation, NotesContext, Prose, Reading, Step,
+from . import (Factor, HandFormula, Interpretation, Misprint, NotesContext, Prose, Reading, Step,
                numeric_so3_exp, random_rotation_vectors)
 
 FAMILY = "reprojection"
@@ -47,6 +47,16 @@ J_l_inv = lie.matrix_symbols("Jlinv", 3, 3)
 X_h = lie.vector_symbols("Xh", 4)              # a homogeneous world point [X; W]
 _P_TILDE = lie.vector_symbols("_ptilde_", 3)   # p̃ = [ũ, ṽ, 1], differentiated entrywise
 _W = sp.Symbol("W", real=True)                 # the homogeneous coordinate of X' (= 1)
+p_obs = lie.vector_symbols("p", 2)             # the observed pixel p (the kernels' input p)
+dw_s = lie.vector_symbols("dws", 3)            # an increment ΔT* = [Δw*; Δt*], ΔX* (sampled)
+dt_s = lie.vector_symbols("dts", 3)
+dX_s = lie.vector_symbols("dXs", 3)
+# A generic residual and Jacobian for eq 40's normal equations (the algebra holds for any),
+# and the printed H, b of its second line.
+e_g = lie.vector_symbols("e_g", 2)
+J_g = lie.matrix_symbols("J_g", 2, 3)
+H_s = lie.matrix_symbols("H", 3, 3)
+b_s = lie.vector_symbols("b", 3)
 
 # Display symbols for derived quantities no reading rebinds.
 RX = sp.Matrix(sp.symbols("(RX)_x (RX)_y (RX)_z", real=True))
@@ -105,6 +115,7 @@ _IN_X = Input("X", "vector", (3,), "")
 _IN_XT = Input("Xt", "vector", (3,), "")
 _IN_W = Input("w", "vector", (3,), "")
 _IN_XH = Input("Xh", "vector", (4,), "")
+_IN_P = Input("p", "vector", (2,), "")
 
 
 def _camera_point_h(R, t, X):
@@ -166,6 +177,25 @@ def _homogeneous_point_kernel() -> DerivedKernel:
         (JacobianSpec("d_Xh", ("Xh",), euclidean(4), "X_h ← X_h + δX_h"),)))
 
 
+@functools.cache
+def _printed_residuals_kernel() -> DerivedKernel:
+    """The three printed forms of e in eqs 44 and 61, stacked (rows 0–1, 2–3, 4–5):
+    p − p̂ with p̂ = π(T, X) (eq 32), p − π_k(π_h(T·X)), and −π_k(π_h(T·X)) (p dropped)."""
+    def residual(R, t, X, p):
+        X_cam = R * X + t
+        via_pi_h = camera.pi_k(camera.pi_h(X_cam), _INTRINSICS)
+        return (p - camera.project(X_cam, _INTRINSICS)).col_join(p - via_pi_h).col_join(-via_pi_h)
+    return derive(_helper_kernel(
+        "PrintedResiduals", (_IN_R, _IN_T, _IN_X, _IN_P), residual,
+        (JacobianSpec("d_pose", ("R", "t"), SO3xR3_LEFT, "eq 43"),
+         JacobianSpec("d_X", ("X",), euclidean(3), "X ← X + δX"))))
+
+
+def _printed_residual_jacobian(name: str, form: int) -> sp.Matrix:
+    """Rows of form `form` (0, 1, 2: see _printed_residuals_kernel) of its Jacobian `name`."""
+    return _jacobian(_printed_residuals_kernel(), name)[2 * form:2 * form + 2, :]
+
+
 def _jacobian(kernel: DerivedKernel, name: str, sign: int = 1) -> sp.Matrix:
     return sign * _in_notes_symbols(kernel, kernel.jacobians[name])
 
@@ -175,6 +205,62 @@ def _camera_point() -> sp.Matrix:
     """X' = R·X + t as the kernels' residual defines it (eq 33), in R, X, t."""
     kernel = _reprojection_kernel(_SO3xR3)
     return kernel.expand_intermediates(_let_symbols("X_cam", 3))
+
+
+def _first_order_residual() -> sp.Matrix:
+    """e(𝒳 ⊕ Δ𝒳) to first order, for eq 43's update applied to the increment
+    [Δw; Δt], ΔX: e + d/dε e(Exp(εΔw)·R, t + εΔt, X + εΔX) at ε = 0, differentiated
+    along that curve directly (d/dε Exp(εΔw) = [Δw]× at 0), not through the kernels."""
+    eps = sp.Symbol("_eps", real=True)
+    R_eps = (sp.eye(3) + eps * lie.hat(dw_s)) * R
+    e_eps = p_obs - camera.project(R_eps * (X + eps * dX_s) + t + eps * dt_s, _INTRINSICS)
+    e0 = e_eps.xreplace({eps: 0})
+    return (e0 + e_eps.diff(eps).xreplace({eps: 0})).xreplace(_SINGLE_FOCAL)
+
+
+def _printed_linearisation(blocks: bool) -> sp.Matrix:
+    """e(𝒳) + J·Δ𝒳 (blocks=False: J = ∂e/∂𝒳 as one matrix) or e + J_c·Δ𝒯 + J_p·ΔX, with
+    the notes' J_c = ∂e/∂𝒯, J_p = ∂e/∂X (eqs 44, 61) for eq 43's update."""
+    e = _kernel_output(_SO3xR3, "e")
+    J_c, J_p = _kernel_output(_SO3xR3, "J_pose"), _kernel_output(_SO3xR3, "J_point")
+    if blocks:
+        return e + J_c * dw_s.col_join(dt_s) + J_p * dX_s
+    return e + sp.Matrix.hstack(J_c, J_p) * dw_s.col_join(dt_s).col_join(dX_s)
+
+
+def _updated_state(R_new: sp.Matrix, t_new: sp.Matrix, X_new: sp.Matrix) -> sp.Matrix:
+    """[R (row by row); t; X]: the state after an update, as one 15-vector."""
+    return R_new.reshape(9, 1).col_join(t_new).col_join(X_new)
+
+
+def _retracted_state() -> sp.Matrix:
+    """The state after the kernels' retractions: SO3xR3_LEFT on (R, t) by [Δw*; Δt*],
+    euclidean on X by ΔX* (derive/retractions.py)."""
+    R_new, t_new = SO3xR3_LEFT.apply([R, t], dw_s.col_join(dt_s))
+    (X_new,) = euclidean(3).apply([X], dX_s)
+    return _updated_state(R_new, t_new, X_new)
+
+
+def _eq43_state() -> sp.Matrix:
+    """Eq 43 as printed: exp([Δw*]×)R, t + Δt*, X + ΔX* (exp from lie.py)."""
+    return _updated_state(lie.so3_exp(dw_s) * R, t + dt_s, X + dX_s)
+
+
+def _rotation_updates() -> sp.Matrix:
+    """Eq 52's two updates of R = exp([w]×), stacked: [1] w ← w + Δw (euclidean(3) on w,
+    then Exp), [2] SO3_LEFT on R = Exp(w); each R row by row."""
+    (w_new,) = euclidean(3).apply([w], dw_s)
+    (R_new,) = SO3_LEFT.apply([lie.so3_exp(w)], dw_s)
+    return lie.so3_exp(w_new).reshape(9, 1).col_join(R_new.reshape(9, 1))
+
+
+def _gradient_of_eq39() -> sp.Matrix:
+    """½ ∂/∂Δ ‖e + JΔ‖² (eq 39's objective, one term) as a column, for a generic 2×3 J,
+    2-vector e and increment Δ (the algebra does not depend on the sizes): the normal
+    equations are "this = 0"."""
+    delta = dw_s
+    r = e_g + J_g * delta
+    return (r.T * r / 2).jacobian(delta).T
 
 
 def _dphat_dptilde() -> sp.Matrix:
@@ -303,6 +389,107 @@ _X_PRIME_EQ50 = dict(zip(X_c, R * X_t))
 # --- the formulas --------------------------------------------------------------------
 FORMULAS = (
     HandFormula(
+        family=FAMILY, equation="33", section="3", quantity="e",
+        notes_name=r"\mathbf{e}_{ij}",
+        notes=lambda: p_obs - camera.pi_k(camera.pi_h(R * X + t), _INTRINSICS).xreplace(_SINGLE_FOCAL),
+        claim=Reading("e = p − π(R·X + t), the kernels' residual", lambda: _kernel_output(_SO3xR3, "e")),
+        printed_text="p_ij − π_k(π_h(T_i X_j)) with T_i X_j = [R·X + t; 1] (nomenclature)",
+        steps=(Step("line 1, p_ij − p̂_ij with p̂_ij = π(T_i, X_j) (eq 32)",
+                    lambda: p_obs - camera.project(R * X + t, _INTRINSICS).xreplace(_SINGLE_FOCAL)),
+               Step("line 2, p_ij − π(T_i, X_j), the projection model of eq 32",
+                    lambda: p_obs - camera.project(R * X + t, _INTRINSICS).xreplace(_SINGLE_FOCAL)))),
+    HandFormula(
+        family=FAMILY, equation="35", section="3", quantity="E_term",
+        notes_name=r"\mathbf{e}_{ij}^\top\mathbf{e}_{ij}",
+        # Each line minimises a sum over (i, j) of one term's objective; compared by one term.
+        notes=lambda: ((p_obs - camera.project(R * X + t, _INTRINSICS).xreplace(_SINGLE_FOCAL)).T
+                       * (p_obs - camera.project(R * X + t, _INTRINSICS).xreplace(_SINGLE_FOCAL))),
+        printed_text="arg min Σ_iΣ_j (p_ij − p̂_ij)ᵀ(p_ij − p̂_ij), p̂ = π(T, X) (eq 32)",
+        claim=Reading("one term ‖e_ij‖² of E (eq 34), e the kernels' residual",
+                      lambda: _kernel_output(_SO3xR3, "e").T * _kernel_output(_SO3xR3, "e")),
+        steps=(Step("line 1, 𝒳* = arg min E(𝒳)", None, renames="𝒳*, the minimiser of E (eq 34)"),
+               Step("line 2, arg min Σ_iΣ_j ‖e_ij‖²",
+                    lambda: sp.Matrix([[sum(v**2 for v in _kernel_output(_SO3xR3, "e"))]])),
+               Step("line 3, arg min Σ_iΣ_j e_ijᵀe_ij",
+                    lambda: _kernel_output(_SO3xR3, "e").T * _kernel_output(_SO3xR3, "e"))),
+        index_note="Every line is compared by the objective of one term (i, j), a 1×1 matrix."),
+    HandFormula(
+        family=FAMILY, equation="38", section="3", quantity="e_linearised",
+        notes_name=r"\mathbf{e}(\mathcal{X} + \Delta\mathcal{X})",
+        notes=lambda: _printed_linearisation(True),
+        printed_text="e(𝒳) + ∂e/∂𝒯 Δ𝒯 + ∂e/∂X ΔX",
+        claim=Reading("e(𝒳 ⊕ Δ𝒳) to first order in Δ𝒳 = [Δw; Δt; ΔX], eq 43's update",
+                      _first_order_residual),
+        steps=(Step("line 1, e(𝒳) + JΔ𝒳 with J = ∂e/∂𝒳 = ∂e/∂[𝒯, X] (nomenclature)",
+                    lambda: _printed_linearisation(False)),
+               Step("line 2, e(𝒳) + J_cΔ𝒯 + J_pΔX", lambda: _printed_linearisation(True))),
+        index_note="Δ𝒳 = [Δw; Δt; ΔX] at random values; each line is the 2-vector it prints."),
+    HandFormula(
+        family=FAMILY, equation="40", section="3", quantity="normal_equations",
+        notes_name=r"\mathbf{H}\Delta\mathcal{X}^* = -\mathbf{b}",
+        notes=lambda: H_s * dw_s + b_s,
+        printed_text="HΔ𝒳* = −b, compared as HΔ𝒳* + b",
+        # eq 26's H = JᵀΩJ with Ω = I (eq 35); b as line 1 uses it (see the misprint)
+        bindings={**dict(zip(H_s, J_g.T * J_g)), **dict(zip(b_s, J_g.T * e_g))},
+        misprints=(Misprint(2, "inconsistent",
+                            "b is used as the column Jᵀe of line 1 (HΔ𝒳* is a column), against eq 26's "
+                            "definition b = eᵀΩJ, a 1×n row (b·Δx is a scalar there)"),),
+        claim=Reading("½∂/∂Δ𝒳 ‖e + JΔ𝒳‖² (eq 39's objective, one term) as a column",
+                      _gradient_of_eq39),
+        steps=(Step("line 1, JᵀJΔ𝒳* = −Jᵀe, compared as JᵀJΔ𝒳* + Jᵀe",
+                    lambda: J_g.T * J_g * dw_s + J_g.T * e_g),),
+        fix="b = JᵀΩe (the transpose of eq 26's eᵀΩJ), so that HΔ𝒳* = −b is a column equation",
+        index_note="A generic J (2×3), e and Δ𝒳* at random values (the algebra does not depend "
+                   "on the sizes): the normal equations are compared as functions of Δ𝒳*."),
+    HandFormula(
+        family=FAMILY, equation="42", section="3", quantity="state_update",
+        notes_name=r"\mathcal{X} \oplus \Delta\mathcal{X}^*",
+        # ⊕ as eq 43 defines it; both lines stacked as [R (row by row); t; X].
+        notes=_eq43_state,
+        printed_text="X ← X ⊕ ΔX* (rows 12–14), compared stacked under line 1",
+        claim=Reading("the kernels' retractions: SO3xR3_LEFT on 𝒯 = (R, t), euclidean on X",
+                      _retracted_state),
+        steps=(Step("line 1, 𝒯 ← 𝒯 ⊕ Δ𝒯* with ⊕ of eq 43", lambda: _eq43_state()[0:12, :], rows=(0, 12)),),
+        index_note="Rows 0–8: R row by row, 9–11: t, 12–14: X, after the update by random "
+                   "[Δw*; Δt*], ΔX*."),
+    HandFormula(
+        family=FAMILY, equation="43", section="3", quantity="state_update",
+        notes_name=r"\mathcal{X} \oplus \Delta\mathcal{X}^*",
+        notes=_eq43_state,
+        printed_text="X ⊕ ΔX* = X + ΔX* (rows 12–14), compared stacked under lines 1–3",
+        claim=Reading("the kernels' retractions: SO3xR3_LEFT on (R, t), euclidean on X",
+                      _retracted_state),
+        steps=(Step("line 1, R ⊕ ΔR* = ΔR*R with ΔR* = exp([Δw*]×) (line 2)",
+                    lambda: (lie.so3_exp(dw_s) * R).reshape(9, 1), rows=(0, 9)),
+               Step("line 2, exp([Δw*]×)R", lambda: (lie.so3_exp(dw_s) * R).reshape(9, 1), rows=(0, 9)),
+               Step("line 3, t ⊕ Δt* = t + Δt*", lambda: t + dt_s, rows=(9, 12))),
+        index_note="Rows 0–8: R row by row, 9–11: t, 12–14: X, after the update by random "
+                   "[Δw*; Δt*], ΔX*."),
+    HandFormula(
+        family=FAMILY, equation="44", section="3.1.1", quantity="J_pose",
+        notes_name=r"\mathbf{J}_c",
+        notes=lambda: _printed_residual_jacobian("d_pose", 2),
+        printed_text="∂/∂𝒯 (−π_k(π_h(T_i X_j)))",
+        claim=_J_POSE_READINGS[0], alternatives=_J_POSE_READINGS[1:],
+        steps=(Step("line 1, ∂e/∂𝒯 = ∂/∂𝒯 (p − p̂) with p̂ = π(T, X) (eq 32)",
+                    lambda: _printed_residual_jacobian("d_pose", 0)),
+               Step("line 2, ∂/∂𝒯 (p − π_k(π_h(T_i X_j)))",
+                    lambda: _printed_residual_jacobian("d_pose", 1)))),
+    HandFormula(
+        family=FAMILY, equation="45", section="3.1.1", quantity="J_pose",
+        notes_name=r"\mathbf{J}_c",
+        # The chain of its first line, each factor what its symbol means (eqs 46, 47, 58).
+        notes=lambda: _dphat_dptilde() * _dptilde_dXc() * _jacobian(_camera_point_kernel(), "d_pose_so3xr3"),
+        stated_shape=(2, 6), line=1,
+        printed_text="∂p̂/∂p̃ · ∂p̃/∂X' · ∂X'/∂[w, t]",
+        claim=_J_POSE_READINGS[0], alternatives=_J_POSE_READINGS[1:],
+        factors=(
+            Factor("∂p̂/∂p̃", (2, 3), _dphat_dptilde),
+            Factor("∂p̃/∂X'", (3, 4), _dptilde_dXc),
+            Factor("∂X'/∂[w, t]", (4, 6), lambda: _jacobian(_camera_point_kernel(), "d_pose_so3xr3")),
+        ),
+        steps=(Step("line 2, R^{2×3}·R^{3×4}·R^{4×6} = R^{2×6}", None, factor_shapes=True),)),
+    HandFormula(
         family=FAMILY, equation="46", section="3.1.1", quantity="dphat_dptilde",
         notes_name=r"\partial\hat{\mathbf{p}}/\partial\tilde{\mathbf{p}}",
         notes=_eq46, stated_shape=(2, 3),
@@ -341,6 +528,19 @@ FORMULAS = (
         claim=Reading("X' = R·X + t as eq 33 and the nomenclature define it", _camera_point),
         on_mismatch="inconsistent",
         contradicts="eq 33 and the nomenclature, which define X' = T·X = [R·X + t; 1]"),
+    HandFormula(
+        family=FAMILY, equation="52", section="3.1.2", quantity="rotation_updates",
+        notes_name=r"\exp([\mathbf{w}]_\times) \leftarrow \cdots",
+        notes=lambda: lie.so3_exp(w + dw_s).reshape(9, 1).col_join(
+            (lie.so3_exp(dw_s) * lie.so3_exp(w)).reshape(9, 1)),
+        printed_text=("[2] exp([w]×) ← exp([Δw]×)exp([w]×) (rows 9–17), compared stacked under "
+                      "line 1"),
+        claim=Reading("[1] w ← w + Δw then Exp, [2] SO3_LEFT on R = Exp(w) (derive/retractions.py)",
+                      _rotation_updates),
+        steps=(Step("line 1, [1] exp([w]×) ← exp([w + Δw]×)",
+                    lambda: lie.so3_exp(w + dw_s).reshape(9, 1), rows=(0, 9)),),
+        index_note="Rows 0–8: the rotation of update [1], row by row; rows 9–17: that of [2]; "
+                   "Δw at random values."),
     HandFormula(
         family=FAMILY, equation="53", section="3.1.2", quantity="exp_first_order",
         notes_name=r"\exp([\Delta\mathbf{w}]_\times)\exp([\mathbf{w}]_\times)"
@@ -436,6 +636,16 @@ FORMULAS = (
             Step("line 2, the product of eqs 46, 47 and 59", lambda: _eq46() * _eq47() * _eq59()),
         )),
     HandFormula(
+        family=FAMILY, equation="61", section="3.2", quantity="J_point",
+        notes_name=r"\mathbf{J}_p",
+        notes=lambda: _printed_residual_jacobian("d_X", 2),
+        printed_text="∂/∂X (−π_k(π_h(T_i X_j)))",
+        claim=_J_POINT_STATED, alternatives=(_J_POINT_SIGN,),
+        steps=(Step("line 1, ∂e/∂X = ∂/∂X (p − p̂) with p̂ = π(T, X) (eq 32)",
+                    lambda: _printed_residual_jacobian("d_X", 0)),
+               Step("line 2, ∂/∂X (p − π_k(π_h(T_i X_j)))",
+                    lambda: _printed_residual_jacobian("d_X", 1)))),
+    HandFormula(
         family=FAMILY, equation="62", section="3.2", quantity="J_point",
         notes_name=r"\mathbf{J}_p",
         # Eq 62 prints only the chain and its shapes; its factors are eqs 46, 47 and 63.
@@ -505,6 +715,13 @@ def sample(rng: np.random.Generator, n: int) -> dict[sp.Symbol, np.ndarray]:
         values[t[i]], values[X[i]], values[w[i]] = tn[:, i], Xn[:, i], wn[:, i]
         for j in range(3):
             values[R[i, j]] = Rn[:, i, j]
+    # Drawn last, so that adding them changed no earlier draw: observed pixels, increments.
+    for symbol in list(p_obs):
+        values[symbol] = rng.uniform(0, 640, size=n)
+    for symbol in list(dw_s) + list(dt_s) + list(dX_s):
+        values[symbol] = rng.uniform(-0.5, 0.5, size=n)
+    for symbol in list(e_g) + list(J_g):
+        values[symbol] = rng.normal(size=n)
     return values
 
 
