@@ -6,6 +6,9 @@ rotation vector w, X_t = X + t (eq 50), J_l. Every reference ("what it should be
 is derived: Jacobians by derive/kernel.py from a residual and a retraction, the rest
 by differentiating lie.py / camera.py expressions. Nothing expected is typed in.
 
+§2's multi-line equations (19, 21, 24, 26), the least-squares setting every family uses,
+are transcribed here too, with the reprojection residual as their e (or a generic e, J).
+
 Conventions the readings name (see DESIGN.md):
 * stated — the notes' own: e = p − p̂ (eqs 33, 44, 61) and the update of eq 43,
   R ← Exp(δw)·R, t ← t + δt, X ← X + δX;
@@ -57,6 +60,8 @@ e_g = lie.vector_symbols("e_g", 2)
 J_g = lie.matrix_symbols("J_g", 2, 3)
 H_s = lie.matrix_symbols("H", 3, 3)
 b_s = lie.vector_symbols("b", 3)
+c_s = sp.Symbol("c", real=True)                # eq 26's c (its b and H: b_s, H_s)
+omega_s = lie.vector_symbols("Omega", 3)       # Ω = [[Ω0, Ω1], [Ω1, Ω2]] (§2, sampled)
 
 # Display symbols for derived quantities no reading rebinds.
 RX = sp.Matrix(sp.symbols("(RX)_x (RX)_y (RX)_z", real=True))
@@ -263,6 +268,32 @@ def _gradient_of_eq39() -> sp.Matrix:
     return (r.T * r / 2).jacobian(delta).T
 
 
+def _omega() -> sp.Matrix:
+    """The information matrix Ω = Σ⁻¹ (2×2, symmetric; sampled positive definite)."""
+    return sp.Matrix([[omega_s[0], omega_s[1]], [omega_s[1], omega_s[2]]])
+
+
+def _log_likelihood_without_constant(e: sp.Matrix) -> sp.Matrix:
+    """ln p(e) − ln(1/√((2π)ⁿ|Σ|)) for eq 18's normal density with μ = 0, Σ = Ω⁻¹, built
+    from the density and expanded by SymPy's logarithm rules (1×1)."""
+    Omega = _omega()
+    norm = 1 / sp.sqrt((2 * sp.pi)**2 * (Omega.inv()).det())
+    density = norm * sp.exp(-(e.T * Omega * e)[0, 0] / 2)
+    return sp.Matrix([[sp.expand_log(sp.log(density), force=True) - sp.expand_log(sp.log(norm), force=True)]])
+
+
+def _first_order_in_t_and_X() -> sp.Matrix:
+    """e(x + Δx) to first order for x = [t; X] (both vectors, added to), Δx = [Δt*; ΔX*]:
+    _first_order_residual without a rotation increment."""
+    return _first_order_residual().xreplace({d: 0 for d in dw_s})
+
+
+def _quadratic_form() -> sp.Matrix:
+    """(e + JΔx)ᵀΩ(e + JΔx) (eq 25's right-hand side), for a generic J (2×3), e, Ω and Δx."""
+    r = e_g + J_g * dw_s
+    return (r.T * _omega() * r).applyfunc(sp.expand)
+
+
 def _dphat_dptilde() -> sp.Matrix:
     """∂p̂/∂p̃ for p̂ = K̃·p̃, the linear (homogeneous) form of camera.pi_k."""
     p_tilde = lie.vector_symbols("ptilde", 3)
@@ -388,6 +419,60 @@ _X_PRIME_EQ50 = dict(zip(X_c, R * X_t))
 
 # --- the formulas --------------------------------------------------------------------
 FORMULAS = (
+    HandFormula(
+        family=FAMILY, equation="19", section="2.2", quantity="log_likelihood",
+        notes_name=r"\ln p(\mathbf{e})",
+        notes=lambda: -(_kernel_output(_SO3xR3, "e").T * _omega() * _kernel_output(_SO3xR3, "e")) / 2,
+        printed_text="−½ eᵀΩe",
+        claim=Reading("ln p(e) of eq 18's normal density (μ = 0, Σ = Ω⁻¹) without its constant "
+                      "ln(1/√((2π)ⁿ|Σ|)), e the reprojection residual",
+                      lambda: _log_likelihood_without_constant(_kernel_output(_SO3xR3, "e"))),
+        steps=(Step("line 1, −½(z − ẑ)ᵀΩ(z − ẑ) with z = p, ẑ = p̂ = π(T, X) (eq 17, §3)",
+                    lambda: -((p_obs - camera.project(R * X + t, _INTRINSICS).xreplace(_SINGLE_FOCAL)).T
+                              * _omega()
+                              * (p_obs - camera.project(R * X + t, _INTRINSICS).xreplace(_SINGLE_FOCAL))) / 2),),
+        index_note=("∝ is compared as 'equal up to an additive constant' (the normalisation of the "
+                    "density): each line against ln p(e) minus that constant; Ω a random symmetric "
+                    "positive definite 2×2, e the reprojection residual.")),
+    HandFormula(
+        family=FAMILY, equation="21", section="2.2", quantity="E_term",
+        notes_name=r"\mathbf{e}_i^T \Omega_i \mathbf{e}_i",
+        notes=lambda: _kernel_output(_SO3xR3, "e").T * _omega() * _kernel_output(_SO3xR3, "e"),
+        printed_text="x* = arg min E(x), compared by one term eᵢᵀΩᵢeᵢ of E (line 1)",
+        claim=Reading("one term −2·(ln p(eᵢ) without its constant) of the negative log-likelihood "
+                      "that the MLE (eq 20) minimises",
+                      lambda: -2 * _log_likelihood_without_constant(_kernel_output(_SO3xR3, "e"))),
+        steps=(Step("line 1, E(x) = Σᵢ eᵢᵀΩᵢeᵢ", None, renames="E, the error function (the sum of the terms)"),),
+        index_note="One term, e the reprojection residual, Ω a random symmetric positive definite 2×2."),
+    HandFormula(
+        family=FAMILY, equation="24", section="2.3", quantity="e_linearised",
+        notes_name=r"\mathbf{e}(\mathbf{x} + \Delta\mathbf{x})",
+        notes=lambda: (_kernel_output(_SO3xR3, "e")
+                       + _kernel_output(_SO3xR3, "J_pose")[:, 3:6] * dt_s
+                       + _kernel_output(_SO3xR3, "J_point") * dX_s),
+        printed_text="e(x) + JΔx",
+        claim=Reading("e(x + Δx) to first order in Δx, for x = [t; X] of the reprojection residual",
+                      _first_order_in_t_and_X),
+        steps=(Step("line 1, e(x) + J(x + Δx − x)",
+                    lambda: _kernel_output(_SO3xR3, "e") + sp.Matrix.hstack(
+                        _kernel_output(_SO3xR3, "J_pose")[:, 3:6], _kernel_output(_SO3xR3, "J_point"))
+                    * ((t.col_join(X) + dt_s.col_join(dX_s)) - t.col_join(X))),),
+        index_note=("x = [t; X] (vectors, so x + Δx is the update), J = ∂e/∂x from the kernels, "
+                    "Δx at random values; each line is the 2-vector it prints.")),
+    HandFormula(
+        family=FAMILY, equation="26", section="2.3", quantity="quadratic_form",
+        notes_name=r"(\mathbf{e} + \mathbf{J}\Delta\mathbf{x})^T\Omega(\mathbf{e} + \mathbf{J}\Delta\mathbf{x})",
+        notes=lambda: (sp.Matrix([[c_s]]) + 2 * b_s.T * dw_s + dw_s.T * H_s * dw_s),
+        printed_text="c + 2bΔx + ΔxᵀHΔx",
+        # the underbraces of line 1: c = eᵀΩe, b = eᵀΩJ (a row), H = JᵀΩJ
+        bindings={c_s: (e_g.T * _omega() * e_g)[0, 0],
+                  **dict(zip(b_s, e_g.T * _omega() * J_g)), **dict(zip(H_s, J_g.T * _omega() * J_g))},
+        claim=Reading("(e + JΔx)ᵀΩ(e + JΔx) expanded (eq 25), for any J, e and symmetric Ω",
+                      _quadratic_form),
+        steps=(Step("line 1, eᵀΩe + 2eᵀΩJΔx + ΔxᵀJᵀΩJΔx",
+                    lambda: (e_g.T * _omega() * e_g + 2 * e_g.T * _omega() * J_g * dw_s
+                             + dw_s.T * J_g.T * _omega() * J_g * dw_s)),),
+        index_note="A generic J (2×3), e, Δx and a random symmetric positive definite Ω (2×2)."),
     HandFormula(
         family=FAMILY, equation="33", section="3", quantity="e",
         notes_name=r"\mathbf{e}_{ij}",
@@ -722,6 +807,9 @@ def sample(rng: np.random.Generator, n: int) -> dict[sp.Symbol, np.ndarray]:
         values[symbol] = rng.uniform(-0.5, 0.5, size=n)
     for symbol in list(e_g) + list(J_g):
         values[symbol] = rng.normal(size=n)
+    # Ω = LLᵀ + I/2 with a random lower-triangular L: symmetric positive definite.
+    l00, l10, l11 = rng.normal(size=(3, n))
+    values[omega_s[0]], values[omega_s[1]], values[omega_s[2]] = l00**2 + 0.5, l00 * l10, l10**2 + l11**2 + 0.5
     return values
 
 

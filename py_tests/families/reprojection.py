@@ -76,6 +76,10 @@ def boundary_cases(meta, base):
 
 # --- the audit of the notes' §3 (py_tests/test_audit_families.py; py_tests/audit_pins.py) ---
 AUDIT_PINS = (
+    ("reprojection.eq19", "correct", "ln p(e) of the normal density is −½eᵀΩe up to its constant"),
+    ("reprojection.eq21", "correct", "E's term eᵀΩe is −2 ln p(e) up to a constant, so arg min E is the MLE"),
+    ("reprojection.eq24", "correct", "e(x) + J(x + Δx − x) = e(x) + JΔx, e's first-order Taylor polynomial"),
+    ("reprojection.eq26", "correct", "c + 2bΔx + ΔxᵀHΔx is (e + JΔx)ᵀΩ(e + JΔx) for symmetric Ω"),
     ("reprojection.eq33", "correct", "p − p̂ = p − π(T, X) = p − π_k(π_h(T·X)), the kernels' residual"),
     ("reprojection.eq35", "correct", "each arg min's objective is one term ‖e‖² = eᵀe = (p − p̂)ᵀ(p − p̂)"),
     ("reprojection.eq38", "correct", "e + J_cΔ𝒯 + J_pΔX is e(𝒳 ⊕ Δ𝒳) to first order (J = [J_c, J_p])"),
