@@ -37,7 +37,7 @@ from ..chain_rule import tangent_map
 from ..kernel import DerivedKernel, Input, JacobianSpec, KernelSpec, derive, sampled_function
 from ..retractions import SE3_LEFT, euclidean
 from ..series import series_functions_in
-from . import (Factor, HandFormula, Interpretation, NotesContext, Prose, Reading, Step,
+from . import (Factor, HandFormula, Interpretation, Misprint, NotesContext, Prose, Reading, Step,
                numeric_so3_exp, random_rotation_vectors)
 
 FAMILY = "photometric"
@@ -64,6 +64,14 @@ _C_NAMES = ("f_x", "f_y", "c_x", "c_y")
 du = sp.Matrix([[sp.Symbol(f"∂ũ_2/∂{n}", real=True) for n in _C_NAMES]])
 dv = sp.Matrix([[sp.Symbol(f"∂ṽ_2/∂{n}", real=True) for n in _C_NAMES]])
 
+I1_s, I2_s = sp.symbols("I1 I2", real=True)      # I1(p1), I2(p2): the kernels' inputs I1, I2
+dxi_s = lie.vector_symbols("dxis", 6)            # an increment Δξ* = [Δw*; Δv*] (sampled)
+# A generic residual (scalar, as e is here) and 1×3 Jacobian for eq 75's normal equations,
+# and the printed H, b of its second line.
+e_g = sp.Symbol("e_g", real=True)
+J_g = lie.matrix_symbols("J_g", 1, 3)
+H_s = lie.matrix_symbols("H", 3, 3)
+b_s = lie.vector_symbols("b", 3)
 X_c = sp.Matrix([Xp, Yp, Zp])
 X_host = sp.Matrix([X_h, Y_h, Z])
 p1_h = sp.Matrix([u_1, v_1, 1])                  # p1 where the notes multiply it by K⁻¹
@@ -397,6 +405,82 @@ def _eq200() -> sp.Matrix:
     return -rho**-1 * sp.Matrix([Xp - t[0], Yp - t[1], Zp - t[2], 0])
 
 
+# --- references and printed forms of §4's setting (eqs 67–89) ---------------------------
+_F_SINGLE = (f, f, c_x, c_y)
+
+
+def _printed_pixels() -> sp.Matrix:
+    """[p1; p2] as eq 67 prints them: π_k(π_h(X)) with X the host point X̃ (C1 the origin),
+    π_k(π_h(T·X)) with T·X = R·X̃ + t (camera.py's π_h, π_k; a single f)."""
+    return (camera.pi_k(camera.pi_h(X_host), _F_SINGLE)
+            .col_join(camera.pi_k(camera.pi_h(r * X_host + t), _F_SINGLE)))
+
+
+def _e_and_pose_jacobian(name: str, residual: str) -> sp.Matrix:
+    """[e, ∂e/∂δξ] (1×7) of a kernel whose residual is a form of e, for T ← Exp(δξ)·T."""
+    return _output(name, residual, single_f=True).row_join(_output(name, "J_pose" if name ==
+                                                                   "PhotometricError" else "d_pose",
+                                                                   single_f=True))
+
+
+def _first_order_photometric() -> sp.Matrix:
+    """e(Exp(εΔξ*)·T) to first order: the left perturbation moves X' to X' + ε([Δw*]×X' + Δv*)
+    (the SE(3) hat acting on [X'; 1]), and e = I1 − I2(p2) changes by −∇I2·dp2 (1×1)."""
+    eps = sp.Symbol("_eps", real=True)
+    moved = X_c + eps * (lie.hat(dxi_s[0:3, 0]) * X_c + dxi_s[3:6, 0])
+    dp2 = camera.project(moved, _F_SINGLE).diff(eps).xreplace({eps: 0})
+    return sp.Matrix([[I1_s - I2_s]]) - grad * dp2
+
+
+def _printed_linearisation() -> sp.Matrix:
+    """e_i(T) + JΔT with J = ∂e/∂T (eq 78), the kernels' J_pose, and ΔT the twist Δξ* (eq 84)."""
+    return _output("PhotometricError", "e") + _output("PhotometricError", "J_pose", single_f=True) * dxi_s
+
+
+def _pose_rows(R_new: sp.Matrix, t_new: sp.Matrix) -> sp.Matrix:
+    """[R (row by row); t] of a pose, as one 12-vector."""
+    return R_new.reshape(9, 1).col_join(t_new)
+
+
+def _top_rows(T: sp.Matrix) -> sp.Matrix:
+    """The pose of a 4×4 homogeneous matrix as _pose_rows does."""
+    return _pose_rows(T[0:3, 0:3], T[0:3, 3])
+
+
+def _left_updated_pose() -> sp.Matrix:
+    """T ⊕ Δξ* by the kernels' retraction SE3_LEFT, T = (R, t)."""
+    return _pose_rows(*SE3_LEFT.apply([r, t], dxi_s))
+
+
+def _printed_left_update() -> sp.Matrix:
+    """exp([Δξ*]×)·T as 4×4 matrices, exp([Δξ*]×) = ΔT* (eq 87) by lie.se3_exp."""
+    return _top_rows(lie.se3_matrix(*lie.se3_exp(dxi_s)) * lie.se3_matrix(r, t))
+
+
+def _twist_updates() -> sp.Matrix:
+    """Eq 89's two updates of exp([ξ]×), ξ = [w; v], stacked (each as _pose_rows): [1] ξ ← ξ + Δξ
+    (euclidean(6)) then Exp, [2] SE3_LEFT on Exp(ξ)."""
+    (xi_new,) = euclidean(6).apply([w.col_join(v)], dxi_s)
+    return (_pose_rows(*lie.se3_exp(xi_new))
+            .col_join(_pose_rows(*SE3_LEFT.apply(list(lie.se3_exp(w.col_join(v))), dxi_s))))
+
+
+def _entrywise_pose_derivative(printed: bool) -> sp.Matrix:
+    """∂e/∂(r_11, …, r_33, t_x, t_y, t_z), R's entries free (1×12), e = I1 − I2(p2) with
+    ∂I2/∂p2 = ∇I: from eq 68's printed p2 (printed=True), or from the warp kernel's p2
+    written out in r, t (derive/errors/photometric.py)."""
+    p2 = (_printed_pixels()[2:4, :] if printed
+          else _output("HostToTargetWarp", "p2", display="expanded", single_f=True))
+    return -grad * p2.jacobian(list(r) + list(t))
+
+
+def _gradient_of_eq74() -> sp.Matrix:
+    """½ ∂/∂Δ ‖e + JΔ‖² (eq 74's objective, one term) as a column, generic 1×3 J, scalar e."""
+    delta = dxi_s[0:3, 0]
+    res = sp.Matrix([[e_g]]) + J_g * delta
+    return (res.T * res / 2).jacobian(delta).T
+
+
 # --- readings shared by several formulas -----------------------------------------------
 _SIGN = "the chain's leading +∂I/∂p2"
 
@@ -428,6 +512,91 @@ _X_TILDE_INTERPRETATIONS = tuple(
 
 # --- the formulas --------------------------------------------------------------------
 FORMULAS = (
+    # ---- §4, the setting ----
+    HandFormula(
+        family=FAMILY, equation="67", section="4", quantity="pixels",
+        notes_name=r"[\mathbf{p}_1; \mathbf{p}_2]",
+        notes=_printed_pixels,
+        printed_text="p2 = π(T, X) = π_k(π_h(TX)) (rows 2–3), compared stacked under line 1",
+        claim=Reading("p1 = [u_1, v_1], the host pixel X̃ back-projects from, and p2 of the warp "
+                      "kernel (HostToTargetWarp)",
+                      lambda: sp.Matrix([u_1, v_1]).col_join(_output("HostToTargetWarp", "p2", single_f=True))),
+        bindings=_SINGLE_FOCAL,
+        steps=(Step("line 1, p1 = π(I, X) = π_k(π_h(X)), X the host point X̃ (C1 the origin)",
+                    lambda: _printed_pixels()[0:2, :], rows=(0, 2)),),
+        index_note="Rows 0–1: p1, rows 2–3: p2."),
+    HandFormula(
+        family=FAMILY, equation="68", section="4", quantity="e_and_J_pose",
+        notes_name=r"\mathbf{e}(\mathbf{T})",
+        notes=lambda: _e_and_pose_jacobian("Eq79Line2", "y"),
+        printed_text="I1(π_k(π_h(X))) − I2(π_k(π_h(TX))), with its derivative",
+        claim=Reading("e = I1 − I2 and ∂e/∂δξ of the kernel PhotometricError, T ← Exp(δξ)·T (eq 77)",
+                      lambda: _e_and_pose_jacobian("PhotometricError", "e")),
+        bindings=_SINGLE_FOCAL,
+        steps=(Step("line 1, I1(p1) − I2(p2), p1 and p2 as eq 67 prints them",
+                    lambda: _e_and_pose_jacobian("Eq79Line2", "y")),),
+        index_note=("The images are known by their values I1, I2 and the gradient ∇I at p2, so each "
+                    "line is compared by [e, ∂e/∂δξ] (1×7): its value and how it moves with the pose.")),
+    HandFormula(
+        family=FAMILY, equation="70", section="4", quantity="E_term",
+        notes_name=r"\mathbf{e}_i^\top\mathbf{e}_i",
+        notes=lambda: _output("Eq79Line2", "y", single_f=True).T * _output("Eq79Line2", "y", single_f=True),
+        printed_text="arg min Σ_i (I1(p1ⁱ) − I2(p2ⁱ))ᵀ(I1(p1ⁱ) − I2(p2ⁱ))",
+        claim=Reading("one term ‖e_i‖² of E (eq 69), e the kernel's residual",
+                      lambda: _output("PhotometricError", "e").T * _output("PhotometricError", "e")),
+        bindings=_SINGLE_FOCAL,
+        steps=(Step("line 1, T* = arg min E(T)", None, renames="T*, the minimiser of E (eq 69)"),
+               Step("line 2, arg min Σ_i ‖e_i‖²",
+                    lambda: sp.Matrix([[_output("PhotometricError", "e")[0, 0]**2]])),
+               Step("line 3, arg min Σ_i e_iᵀe_i",
+                    lambda: _output("PhotometricError", "e").T * _output("PhotometricError", "e"))),
+        index_note="Every line is compared by the objective of one term i, a 1×1 matrix."),
+    HandFormula(
+        family=FAMILY, equation="73", section="4", quantity="e_linearised",
+        notes_name=r"\mathbf{e}(\mathbf{T} + \Delta\mathbf{T})",
+        notes=_printed_linearisation,
+        printed_text="e_i(T) + ∂e/∂T ΔT, ΔT the twist Δξ* (eq 84)",
+        claim=Reading("e(T ⊕ ΔT) to first order, ⊕ the left update of eq 77, ΔT = Exp(Δξ*)",
+                      _first_order_photometric),
+        bindings=_SINGLE_FOCAL,
+        steps=(Step("line 1, e_i(T) + JΔT with J = ∂e/∂T (eq 78)", _printed_linearisation),),
+        index_note="Δξ* at random values; each line is the 1×1 value it prints."),
+    HandFormula(
+        family=FAMILY, equation="75", section="4", quantity="normal_equations",
+        notes_name=r"\mathbf{H}\Delta\mathbf{T}^* = -\mathbf{b}",
+        notes=lambda: H_s * dxi_s[0:3, 0] + b_s,
+        printed_text="HΔT* = −b, compared as HΔT* + b",
+        # eq 26's H = JᵀΩJ with Ω = I (eq 70); b as line 1 uses it (see the misprint)
+        bindings={**dict(zip(H_s, J_g.T * J_g)), **dict(zip(b_s, J_g.T * e_g))},
+        misprints=(Misprint(2, "inconsistent",
+                            "b is used as the column Jᵀe of line 1 (HΔT* is a column), against eq 26's "
+                            "definition b = eᵀΩJ, a 1×n row (b·Δx is a scalar there)"),),
+        claim=Reading("½∂/∂ΔT ‖e + JΔT‖² (eq 74's objective, one term) as a column", _gradient_of_eq74),
+        steps=(Step("line 1, JᵀJΔT* = −Jᵀe, compared as JᵀJΔT* + Jᵀe",
+                    lambda: J_g.T * J_g * dxi_s[0:3, 0] + J_g.T * e_g),),
+        fix="b = JᵀΩe (the transpose of eq 26's eᵀΩJ), so that HΔT* = −b is a column equation",
+        index_note="A generic J (1×3), scalar e and ΔT* at random values (the algebra does not "
+                   "depend on the sizes): the normal equations are compared as functions of ΔT*."),
+    HandFormula(
+        family=FAMILY, equation="77", section="4", quantity="pose_update",
+        notes_name=r"\mathbf{T} \oplus \Delta\mathbf{T}^*",
+        notes=_printed_left_update,
+        printed_text="exp([Δξ*]×)T",
+        claim=Reading("the kernels' retraction SE3_LEFT, T ← Exp(Δξ*)·T", _left_updated_pose),
+        steps=(Step("line 1, ΔT*T with ΔT* = exp([Δξ*]×) (eq 87)", _printed_left_update),),
+        index_note="Rows 0–8: R row by row, 9–11: t, after the update by a random Δξ*."),
+    HandFormula(
+        family=FAMILY, equation="78", section="4.1", quantity="dI_dRt_entrywise",
+        notes_name=r"\partial\mathbf{e}/\partial[\mathbf{R}, \mathbf{t}]",
+        notes=lambda: _entrywise_pose_derivative(True),
+        printed_text="∂e/∂[R, t], R's nine entries and t (the parameters eq 84 replaces by ξ)",
+        claim=Reading("∂e/∂(r_11 … r_33, t) entrywise, from the warp kernel's p2 written out",
+                      lambda: _entrywise_pose_derivative(False)),
+        bindings=_SINGLE_FOCAL,
+        steps=(Step("line 1, J = ∂e/∂T", None, renames="J, the Jacobian of e with respect to the pose T"),),
+        index_note="Columns 0–8: r_11 … r_33 (row by row), 9–11: t_x, t_y, t_z.",
+        remarks=("∂/∂[R, t] is the derivative in R's entries as free parameters, which the text "
+                 "after it calls constrained before eqs 84–85 replace [R, t] by the twist ξ.",)),
     # ---- §4.1 ----
     HandFormula(
         family=FAMILY, equation="79", section="4.1", quantity="J_pose",
@@ -489,6 +658,42 @@ FORMULAS = (
         claim=Reading("∂[X'/Z', Y'/Z', 1]/∂[X', Y', Z', 1] (π_h of camera.py)", _dptilde_dXc),
         steps=(Step("line 1, ∂[ũ_2, ṽ_2, 1]/∂[X', Y', Z', 1] with ũ_2 = X'/Z', ṽ_2 = Y'/Z'",
                     _dptilde_dXc_printed),)),
+    HandFormula(
+        family=FAMILY, equation="85", section="4.1", quantity="J_pose",
+        notes_name=r"\partial\mathbf{e}/\partial\xi",
+        notes=lambda: _output("Eq79Line2", "d_pose", single_f=True),
+        printed_text="→ ∂e/∂ξ, for T ← Exp(δξ)·T (eq 77) of eq 68's e",
+        claim=_e_reading(*_POSE, "J_pose", True),
+        bindings=_SINGLE_FOCAL,
+        steps=(Step("line 1, J = ∂e/∂[R, t] → ∂e/∂[w, v]", None,
+                    renames="the Jacobian in the twist's parts [w, v] in place of [R, t] (eq 84)"),)),
+    HandFormula(
+        family=FAMILY, equation="86", section="4.1", quantity="pose_update",
+        notes_name=r"\exp([\Delta\xi]_\times)\mathbf{T}",
+        notes=_printed_left_update,
+        line=5, printed_text="T ← ΔT*T → T ← exp([Δξ]×)T, the update",
+        claim=Reading("the kernels' retraction SE3_LEFT, T ← Exp(Δξ)·T", _left_updated_pose),
+        steps=(Step("line 1, e(T) → e(ξ)", None, renames="the error as a function of the twist ξ"),
+               Step("line 2, E(T) → E(ξ)", None, renames="the total error E as a function of ξ"),
+               Step("line 3, e(T) + J'ΔT → e(ξ) + JΔξ", None,
+                    renames="the linearised error and its Jacobian J in the increment Δξ"),
+               Step("line 4, HΔT* = −b → HΔξ* = −b", None,
+                    renames="the normal equations' unknown Δξ* in place of ΔT*")),
+        index_note="Rows 0–8: R row by row, 9–11: t, after the update by a random Δξ.",
+        remarks=("Only the last line (the update) claims something to compare; lines 1–4 rename the "
+                 "variables.",)),
+    HandFormula(
+        family=FAMILY, equation="89", section="4.1", quantity="twist_updates",
+        notes_name=r"\exp([\xi]_\times) \leftarrow \cdots",
+        notes=lambda: _pose_rows(*lie.se3_exp(w.col_join(v) + dxi_s)).col_join(
+            _top_rows(lie.se3_matrix(*lie.se3_exp(dxi_s)) * lie.se3_matrix(*lie.se3_exp(w.col_join(v))))),
+        printed_text="[2] exp([ξ]×) ← exp([Δξ]×)exp([ξ]×) (rows 12–23), compared stacked under line 1",
+        claim=Reading("[1] ξ ← ξ + Δξ then Exp, [2] SE3_LEFT on Exp(ξ) (derive/retractions.py)",
+                      _twist_updates),
+        steps=(Step("line 1, [1] exp([ξ]×) ← exp([ξ + Δξ]×)",
+                    lambda: _pose_rows(*lie.se3_exp(w.col_join(v) + dxi_s)), rows=(0, 12)),),
+        index_note="Rows 0–11: the pose of update [1] ([R row by row; t]), rows 12–23: that of [2]; "
+                   "ξ = [w; v] and Δξ at random values."),
     HandFormula(
         family=FAMILY, equation="92", section="4.1.1", quantity="dXc_dxi",
         notes_name=r"\partial\mathbf{X}'/\partial\Delta\xi",
@@ -765,6 +970,13 @@ def sample(rng: np.random.Generator, n: int) -> dict[sp.Symbol, np.ndarray]:
         values[X_c[i]], values[w[i]], values[v[i]] = Xc[:, i], wn[:, i], vn[:, i]
         for j in range(3):
             values[r[i, j]] = Rn[:, i, j]
+    # Drawn last, so that adding them changed no earlier draw: image values, increments.
+    values[I1_s], values[I2_s] = rng.uniform(0, 255, size=n), rng.uniform(0, 255, size=n)
+    for symbol in list(dxi_s):
+        values[symbol] = rng.uniform(-0.5, 0.5, size=n)
+    values[e_g] = rng.normal(size=n)
+    for symbol in list(J_g):
+        values[symbol] = rng.normal(size=n)
     return values
 
 

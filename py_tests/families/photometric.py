@@ -281,11 +281,21 @@ def boundary_cases(meta, base):
 
 # --- the audit of §4 and §8.2–8.3 (py_tests/test_audit_families.py; py_tests/audit_pins.py) --
 AUDIT_PINS = (
+    ("photometric.eq67", "correct", "π_k(π_h(X̃)) gives back p1, π_k(π_h(TX)) is the warp's p2"),
+    ("photometric.eq68", "correct", "I1(p1) − I2(p2) is the kernel's e, in value and ∂/∂δξ"),
+    ("photometric.eq70", "correct", "each arg min's objective is one term ‖e‖² = eᵀe = (I1 − I2)ᵀ(I1 − I2)"),
+    ("photometric.eq73", "correct", "e + J·Δξ* is e(Exp(Δξ*)T) to first order, −∇I·dp2 along the twist"),
+    ("photometric.eq75", "inconsistent", "line 2's b is the column Jᵀe, but eq 26 defines b = eᵀΩJ, a row"),
+    ("photometric.eq77", "correct", "exp([Δξ*]×)·T is the SE3-left retraction"),
+    ("photometric.eq78", "correct", "∂e/∂[R, t] entrywise: −∇I·∂p2/∂(r_ij, t), as the warp gives"),
     ("photometric.eq79", "correct", "I1(p1) does not depend on T: ∂e/∂T = ∂(−I2(π(X')))/∂T"),
     ("photometric.eq80", "convention", "the chain starts with +∂I/∂p2, eq 79 has −I2: ∇I·∂p2/∂ξ = −∂e/∂ξ"),
     ("photometric.eq81", "correct", "∂I2/∂p2 is the image gradient [∇I_u, ∇I_v]"),
     ("photometric.eq82", "correct", "∂(K̃p̃)/∂p̃ = K̃ = [[f, 0, c_x], [0, f, c_y]]"),
     ("photometric.eq83", "correct", "∂(X'/Z')/∂Z' = −X'/Z'², the constant 1 and W give zero row/column"),
+    ("photometric.eq85", "correct", "∂e/∂ξ of eq 68's e under T ← Exp(δξ)T is the kernel's J_pose"),
+    ("photometric.eq86", "correct", "lines 1–4 rename; T ← exp([Δξ]×)T is the SE3-left retraction"),
+    ("photometric.eq89", "correct", "[1] Exp(ξ + Δξ) and [2] Exp(Δξ)·Exp(ξ) are the two retractions"),
     ("photometric.eq92", "correct", "X' ← Exp(δξ)X' gives [−[X']× I; 0 0], every printed line agrees"),
     ("photometric.eq94", "correct", "[ξ]×ᵏ = [[w]×ᵏ, [w]×ᵏ⁻¹v; 0, 0]: the 1/3! block is [w]×²v, as printed"),
     ("photometric.eq96", "typo", "f(1+X'²)/Z'² and −f(1+Y'²)/Z'² need Z'² for the 1 (eq 60's misprint)"),
