@@ -38,7 +38,7 @@ from .. import lie
 from ..errors import relative_pose as kernels
 from ..kernel import DerivedKernel, derive
 from ..retractions import SE3_LEFT, SE3_RIGHT
-from . import HandFormula, LazyBindings, NotesContext, Reading, Step
+from . import HandFormula, LazyBindings, Misprint, NotesContext, Reading, Step
 
 FAMILY = "relative_pose"
 SECTION = "5"
@@ -235,13 +235,40 @@ FORMULAS = (
                       "return (eq 114)", lambda: _matrix(_kernel_E())),
         remarks=("Eq 97 is the group-valued error (4×4); eqs 113–114 turn it into a 6-vector by Log.",)),
     HandFormula(
+        family=FAMILY, equation="99", section="5", quantity="E_term",
+        notes_name=r"\mathbf{e}_{ij}^\top\mathbf{e}_{ij}",
+        notes=lambda: a.T * a,
+        printed_text="arg min Σ_iΣ_j e_ijᵀe_ij",
+        claim=Reading("one term ‖e_ij‖² of E (eq 98), e_ij = a (eq 121's a, the sampled error)",
+                      lambda: sp.Matrix([[a.dot(a)]])),
+        steps=(Step("line 1, x* = arg min E(x)", None, renames="x*, the minimiser of E (eq 98)"),
+               Step("line 2, arg min Σ_iΣ_j ‖e_ij‖²", lambda: sp.Matrix([[sum(v**2 for v in a)]]))),
+        index_note="Every line is compared by the objective of one term (i, j), a 1×1 matrix."),
+    HandFormula(
+        family=FAMILY, equation="102", section="5", quantity="e_linearised",
+        notes_name=r"\mathbf{e}_{ij}(\mathbf{x}_i + \Delta\mathbf{x}_i, \mathbf{x}_j + \Delta\mathbf{x}_j)",
+        notes=lambda: r_sym + J_sym[:, 0:6] * dxi + J_sym[:, 6:12] * dxi_j,
+        printed_text="e_ij + ∂e_ij/∂x_i Δx_i + ∂e_ij/∂x_j Δx_j",
+        claim=Reading("e + J_ij·[Δx_i; Δx_j], the first-order expansion with J_ij = ∂e_ij/∂[x_i, x_j] "
+                      "(eq 107), for any e ∈ R⁶ and J_ij ∈ R^{6×12}",
+                      lambda: r_sym + J_sym * dxi.col_join(dxi_j)),
+        steps=(Step("line 1, e_ij + J_ij[Δx_i; Δx_j]", lambda: r_sym + J_sym * dxi.col_join(dxi_j)),
+               Step("line 2, e_ij + J_iΔx_i + J_jΔx_j with J_ij = [J_i, J_j] (eq 107)",
+                    lambda: r_sym + J_sym[:, 0:6] * dxi + J_sym[:, 6:12] * dxi_j)),
+        index_note="A generic e, J_ij = [J_i, J_j] and increments at random values; each line is "
+                   "the 6-vector it prints."),
+    HandFormula(
         family=FAMILY, equation="104", section="5", quantity="normal_equations",
         notes_name=r"[\mathbf{J}^\top\mathbf{J}\,|\,\mathbf{J}^\top\mathbf{e}]",
         notes=lambda: (J_sym.T * J_sym).row_join(J_sym.T * r_sym).applyfunc(sp.expand),
         claim=Reading("[H | b] of min_Δ ½|e + J·Δ|² (Hessian, gradient at Δ = 0), "
                       "for e ∈ R⁶ and J = [J_i, J_j] ∈ R^{6×12}", _normal_equations),
         index_note="Columns 0–11 are H = JᵀJ, column 12 is b = Jᵀe.",
-        line=1, steps=(Step("line 2, HΔx* = −b", None, renames="H = JᵀJ and b = Jᵀe, eq 26's H and b"),)),
+        line=1, steps=(Step("line 2, HΔx* = −b", None, renames="H = JᵀJ (eq 26's, Ω = I) and b = Jᵀe"),),
+        misprints=(Misprint(2, "inconsistent",
+                            "b is used as the column Jᵀe of line 1 (HΔx* is a column), against eq 26's "
+                            "definition b = eᵀΩJ, a 1×n row (b·Δx is a scalar there)"),),
+        fix="b = JᵀΩe (the transpose of eq 26's eᵀΩJ), so that HΔx* = −b is a column equation"),
     HandFormula(
         family=FAMILY, equation="105", section="5", quantity="update",
         fix="x ⊕ Δx* = exp([Δξ*]×)·x, the left update of eq 111 under which eqs 116–125 are derived",
@@ -265,6 +292,16 @@ FORMULAS = (
         steps=(Step("line 1, x·Δx* with Δx* = exp([Δξ*]×) (eq 112)",
                     lambda: _matrix(_mul(X_I, _exp(dxi)))),),
         remarks=(_RIGHT_FORMS,)),
+    HandFormula(
+        family=FAMILY, equation="107", section="5.1", quantity="J_ij",
+        notes_name=r"[\mathbf{J}_i, \mathbf{J}_j]",
+        notes=lambda: sp.Matrix.hstack(J_sym[:, 0:6], J_sym[:, 6:12]),
+        printed_text="[J_i, J_j], J_i = ∂e_ij/∂x_i, J_j = ∂e_ij/∂x_j",
+        claim=Reading("∂e_ij/∂[x_i, x_j] for the increment [Δx_i; Δx_j] (eq 102's order), any J",
+                      lambda: J_sym),
+        steps=(Step("line 1, J_ij = ∂e_ij/∂x_ij", None, renames="J_ij, the Jacobian of e_ij in x_ij"),
+               Step("line 2, ∂e_ij/∂[x_i, x_j]", None, renames="x_ij as the pair [x_i, x_j]")),
+        index_note="Columns 0–5: ∂/∂x_i, 6–11: ∂/∂x_j."),
     HandFormula(
         family=FAMILY, equation="111", section="5.1.1", quantity="update",
         line=5, printed_text='x ← Δx*·x → x ← exp([Δξ*]×)·x, the update',

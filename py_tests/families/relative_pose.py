@@ -171,9 +171,12 @@ AUDIT_FROM_COMMITTED = ("four numeric-only formulas (eqs 114, 122, 123, 5.2a) ta
 
 AUDIT_PINS = (
     ("relative_pose.eq97", "correct", "z⁻¹·x_i⁻¹·x_j is the group element whose Log is e (4×4, before eq 114's Log)"),
-    ("relative_pose.eq104", "correct", "H = JᵀJ and b = Jᵀe are the Hessian and gradient of ½|e + JΔ|²"),
+    ("relative_pose.eq99", "correct", "each arg min's objective is one term ‖e‖² = eᵀe"),
+    ("relative_pose.eq102", "correct", "J_ij[Δx_i; Δx_j] = J_iΔx_i + J_jΔx_j with J_ij = [J_i, J_j]"),
+    ("relative_pose.eq104", "inconsistent", "JᵀJ, Jᵀe are the Hessian, gradient; line 2's b = Jᵀe is not eq 26's row eᵀΩJ"),
     ("relative_pose.eq105", "inconsistent", "x ⊕ Δx = x·exp(Δξ) (right) contradicts eq 111's exp(Δξ)·x and eq 116's left perturbation"),
     ("relative_pose.eq106", "inconsistent", "the same right update, while eqs 116–125 are derived under the left one"),
+    ("relative_pose.eq107", "correct", "[J_i, J_j] is ∂e/∂[x_i, x_j] in eq 102's order (lines 1–2 name it)"),
     ("relative_pose.eq111", "correct", "x ← exp(Δξ)·x is the left perturbation eqs 116–125 use"),
     ("relative_pose.eq114", "correct", "Log(z_ij⁻¹·ẑ_ij) with ẑ_ij = x_i⁻¹·x_j is exactly the kernels' e (numeric evidence only)"),
     ("relative_pose.eq115", "typo", "line 3 prints exp(−ξ_i)exp(−ξ_j)exp(ξ_j) = x_i⁻¹ where exp(−ξ_ij)exp(−ξ_i)exp(ξ_j) belongs"),
