@@ -36,7 +36,7 @@ from ..errors import line as kernels
 from ..chain_rule import tangent_map
 from ..kernel import DerivedKernel, JacobianSpec, KernelSpec, derive
 from ..retractions import LINE_ORTHONORMAL, SE3_LEFT, Retraction
-from . import (Factor, HandFormula, Interpretation, LazyBindings, NotesContext, Part, Prose, Reading,
+from . import (Factor, HandFormula, Interpretation, LazyBindings, Misprint, NotesContext, Part, Prose, Reading,
                Step)
 
 FAMILY = "line"
@@ -53,6 +53,13 @@ l = _vec("l_1 l_2 l_3")
 f_x, f_y, c_x, c_y = sp.symbols("f_x f_y c_x c_y", real=True)
 x_s, y_s, x_e, y_e = sp.symbols("x_s y_s x_e y_e", real=True)
 w_1, w_2 = sp.symbols("w_1 w_2", real=True)
+# A generic residual, Jacobian [J_θ, J_ξ] and increment [Δδ_θ; Δδ_ξ] for eqs 140 and 142
+# (the algebra holds for any), and the printed H, b of eq 142's second line.
+e_g = lie.vector_symbols("e_g", 2)
+J_g = lie.matrix_symbols("J_g", 2, 10)
+d_gen = lie.vector_symbols("dgen", 10)
+H_s = lie.matrix_symbols("H", 3, 3)
+b_s = lie.vector_symbols("b", 3)
 theta = sp.Symbol("theta", real=True)               # the SO(2) angle of W (nomenclature)
 U = lie.matrix_symbols("U", 3, 3)                   # the kernels' own U, R, t symbols
 R = lie.matrix_symbols("R", 3, 3)
@@ -126,6 +133,12 @@ def _definition(name: str, n: int) -> sp.Matrix:
     """The line kernel's definition of intermediate _name (n entries), in its own symbols."""
     definitions = dict(_residual_kernel().intermediates)
     return sp.Matrix([definitions[s] for s in _let(name, n)])
+
+
+def _gradient_of_objective(e, J, delta) -> sp.Matrix:
+    """½ ∂/∂Δ ‖e + JΔ‖² as a column: the normal equations are "this = 0"."""
+    res = e + J * delta
+    return (res.T * res / 2).jacobian(delta).T
 
 
 def _residual() -> sp.Matrix:
@@ -453,6 +466,47 @@ FORMULAS = (
         remarks=("It agrees with the QR of eq 133 (m_w = w_1·u_1, d_w = w_2·u_2); eq 127 writes the "
                  "outer ᵀ that this print drops.",)),
     HandFormula(
+        family=FAMILY, equation="137", section="6.4", quantity="E_term",
+        notes_name=r"\mathbf{e}_{l,ij}^\top\mathbf{e}_{l,ij}",
+        notes=lambda: _residual().T * _residual(),
+        printed_text="arg min Σ_iΣ_j e_{l,ij}ᵀe_{l,ij}",
+        claim=Reading("one term ‖e_l‖² of E_l (eq 136), e_l the kernel's residual",
+                      lambda: sp.Matrix([[_residual().dot(_residual())]])),
+        steps=(Step("line 1, 𝒳* = arg min E_l(𝒳)", None, renames="𝒳*, the minimiser of E_l (eq 136)"),
+               Step("line 2, arg min Σ_iΣ_j ‖e_{l,ij}‖²",
+                    lambda: sp.Matrix([[sum(v**2 for v in _residual())]]))),
+        index_note="Every line is compared by the objective of one term (i, j), a 1×1 matrix."),
+    HandFormula(
+        family=FAMILY, equation="140", section="6.4", quantity="e_linearised",
+        notes_name=r"\mathbf{e}_l(\mathcal{X} + \Delta\mathcal{X})",
+        notes=lambda: e_g + J_g[:, 0:4] * d_gen[0:4, 0] + J_g[:, 4:10] * d_gen[4:10, 0],
+        printed_text="e_l + ∂e_l/∂δ_θ Δδ_θ + ∂e_l/∂δ_ξ Δδ_ξ",
+        claim=Reading("e_l + J·Δ𝒳, the first-order expansion with J = ∂e_l/∂𝒳 = [J_θ, J_ξ] for "
+                      "Δ𝒳 = [Δδ_θ; Δδ_ξ] (4 + 6), for any e_l ∈ R² and J ∈ R^{2×10}",
+                      lambda: e_g + J_g * d_gen),
+        steps=(Step("line 1, e_l(𝒳) + JΔ𝒳", lambda: e_g + J_g * d_gen),
+               Step("line 2, e_l(𝒳) + J_θΔδ_θ + J_ξΔδ_ξ",
+                    lambda: e_g + J_g[:, 0:4] * d_gen[0:4, 0] + J_g[:, 4:10] * d_gen[4:10, 0])),
+        index_note="A generic e_l, J = [J_θ, J_ξ] and increments at random values; each line is the "
+                   "2-vector it prints."),
+    HandFormula(
+        family=FAMILY, equation="142", section="6.4", quantity="normal_equations",
+        notes_name=r"\mathbf{H}\Delta\mathcal{X}^* = -\mathbf{b}",
+        notes=lambda: H_s * d_gen[0:3, 0] + b_s,
+        printed_text="HΔ𝒳* = −b, compared as HΔ𝒳* + b",
+        # eq 26's H = JᵀΩJ with Ω = I (eq 137); b as line 1 uses it (see the misprint)
+        bindings={**dict(zip(H_s, J_g[:, 0:3].T * J_g[:, 0:3])), **dict(zip(b_s, J_g[:, 0:3].T * e_g))},
+        misprints=(Misprint(2, "inconsistent",
+                            "b is used as the column Jᵀe of line 1 (HΔ𝒳* is a column), against eq 26's "
+                            "definition b = eᵀΩJ, a 1×n row (b·Δx is a scalar there)"),),
+        claim=Reading("½∂/∂Δ𝒳 ‖e + JΔ𝒳‖² (eq 141's objective, one term) as a column",
+                      lambda: _gradient_of_objective(e_g, J_g[:, 0:3], d_gen[0:3, 0])),
+        steps=(Step("line 1, JᵀJΔ𝒳* = −Jᵀe, compared as JᵀJΔ𝒳* + Jᵀe",
+                    lambda: J_g[:, 0:3].T * J_g[:, 0:3] * d_gen[0:3, 0] + J_g[:, 0:3].T * e_g),),
+        fix="b = JᵀΩe (the transpose of eq 26's eᵀΩJ), so that HΔ𝒳* = −b is a column equation",
+        index_note="A generic J (2×3), e and Δ𝒳* at random values (the algebra does not depend "
+                   "on the sizes): the normal equations are compared as functions of Δ𝒳*."),
+    HandFormula(
         family=FAMILY, equation="143", section="6.4.1", quantity="J",
         notes_name=r"\mathbf{J}",
         notes=lambda: _line_jacobians("Left"),
@@ -619,6 +673,9 @@ def sample(rng: np.random.Generator, n: int) -> dict[sp.Symbol, np.ndarray]:
         for j in range(3):
             values[U[i, j]] = Un[:, i, j]
             values[R[i, j]] = Rn[:, i, j]
+    # Drawn last, so that adding them changed no earlier draw (eqs 140, 142).
+    for symbol in list(e_g) + list(J_g) + list(d_gen):
+        values[symbol] = rng.normal(size=n)
     return values
 
 
