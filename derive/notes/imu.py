@@ -43,11 +43,31 @@ import sympy as sp
 from .. import lie
 from ..errors import imu as kernels
 from ..retractions import QUAT_RIGHT, QUAT_RIGHT_SMALL_ANGLE
-from . import (Factor, HandFormula, Interpretation, LazyBindings, NotesContext, Prose, Reading,
+from . import (Factor, HandFormula, Interpretation, LazyBindings, Misprint, NotesContext, Prose, Reading,
                Step)
 
 FAMILY = "imu"
 SECTION = "7"
+
+# A generic residual, Jacobian, increment and covariance P_B for §7.1's eqs 158 and 165 (the
+# algebra holds for any), and the printed H, b of eq 165's second line.
+e_g = lie.vector_symbols("e_g", 2)
+J_g = lie.matrix_symbols("J_g", 2, 3)
+d_gen = lie.vector_symbols("dgen", 3)
+P_s = lie.vector_symbols("P_B", 3)                  # P_B = [[P0, P1], [P1, P2]]
+H_s = lie.matrix_symbols("H", 3, 3)
+b_s = lie.vector_symbols("b", 3)
+
+
+def _P_B() -> sp.Matrix:
+    """The covariance P_B (2×2, symmetric; sampled positive definite)."""
+    return sp.Matrix([[P_s[0], P_s[1]], [P_s[1], P_s[2]]])
+
+
+def _weighted_gradient() -> sp.Matrix:
+    """½ ∂/∂Δ (e + JΔ)ᵀP_B⁻¹(e + JΔ) as a column, P_B⁻¹ by its adjugate over det."""
+    res = e_g + J_g * d_gen
+    return (res.T * _P_B().adjugate() * res / (2 * _P_B().det())).jacobian(d_gen).T
 
 
 # --- the notes' symbols ------------------------------------------------------------------
@@ -617,6 +637,38 @@ _ALL_FORMULAS = (
         notes=_eq156, claim=_QUAT_ERROR,
         index_note="Rows 0–2 α, 3–5 β, 6–9 the rotation quaternion, 10–15 the biases."),
     HandFormula(
+        family=FAMILY, equation="158", section="7.1", quantity="E_term",
+        notes_name=r"\mathbf{e}_{\mathcal{B},k}^T\boldsymbol{\Omega}_{\mathcal{B}}\mathbf{e}_{\mathcal{B},k}",
+        notes=lambda: e_g.T * _P_B().inv() * e_g,      # (z ⊖ ẑ) = e_B (eq 156), Ω_B = P_B⁻¹
+        printed_text="arg min Σ_k (z ⊖ ẑ)ᵀΩ_B(z ⊖ ẑ), z ⊖ ẑ = e_B (eq 156), Ω_B = P_B⁻¹",
+        claim=Reading("one term ‖e_B‖²_{P_B} = e_Bᵀ P_B⁻¹ e_B of E_B (eq 157), the Mahalanobis norm "
+                      "of the covariance P_B", lambda: e_g.T * _P_B().adjugate() * e_g / _P_B().det()),
+        steps=(Step("line 1, 𝒳* = arg min E_B(𝒳)", None, renames="𝒳*, the minimiser of E_B (eq 157)"),
+               Step("line 2, arg min Σ_k ‖e_B,k‖²_{P_B}", lambda: e_g.T * _P_B().inv() * e_g),
+               Step("line 3, arg min Σ_k e_B,kᵀΩ_B e_B,k with Ω_B = P_B⁻¹ (§2: Ω = Σ⁻¹)",
+                    lambda: e_g.T * _P_B().inv() * e_g)),
+        index_note="One term, a generic e_B ∈ R² and a random covariance P_B (symmetric positive "
+                   "definite 2×2; the algebra does not depend on the size)."),
+    HandFormula(
+        family=FAMILY, equation="165", section="7.1", quantity="normal_equations",
+        notes_name=r"\mathbf{H}\Delta\mathcal{X}^* = -\mathbf{b}",
+        notes=lambda: H_s * d_gen + b_s,
+        printed_text="HΔ𝒳* = −b, compared as HΔ𝒳* + b",
+        # eq 26's H = JᵀΩJ, Ω = P_B⁻¹ (eq 164's weight); b as the column JᵀΩe (see the misprint)
+        bindings={**dict(zip(H_s, J_g.T * _P_B().inv() * J_g)), **dict(zip(b_s, J_g.T * _P_B().inv() * e_g))},
+        misprints=(Misprint(2, "inconsistent",
+                            "b is used as the column JᵀΩe (HΔ𝒳* is a column), against eq 26's definition "
+                            "b = eᵀΩJ, a 1×n row (b·Δx is a scalar there)"),),
+        claim=Reading("½∂/∂Δ𝒳 ‖e + JΔ𝒳‖²_{P_B} (eq 164's weighted objective, one term) as a column",
+                      lambda: _weighted_gradient()),
+        steps=(Step("line 1, JᵀJΔ𝒳* = −Jᵀe, compared as JᵀJΔ𝒳* + Jᵀe",
+                    lambda: J_g.T * J_g * d_gen + J_g.T * e_g,
+                    fix_label="eq 164's weight Ω_B = P_B⁻¹ kept, JᵀΩ_BJΔ𝒳* = −JᵀΩ_Be",
+                    fix=lambda: J_g.T * _P_B().inv() * J_g * d_gen + J_g.T * _P_B().inv() * e_g),),
+        fix="JᵀΩ_BJΔ𝒳* = −JᵀΩ_Be (eq 164 weights by P_B⁻¹), with b = JᵀΩ_Be the transpose of eq 26's row",
+        index_note="A generic J (2×3), e, Δ𝒳* and covariance P_B at random values (the algebra does "
+                   "not depend on the sizes): the normal equations are compared as functions of Δ𝒳*."),
+    HandFormula(
         family=FAMILY, equation="169", section="7.2", quantity="J_shape",
         notes_name=r"\mathbf{e}_{\mathcal{B}}",
         notes=_eq156, claim=_QUAT_ERROR,
@@ -831,6 +883,11 @@ def sample(rng: np.random.Generator, n: int) -> dict[sp.Symbol, np.ndarray]:
     values[dt] = rng.uniform(0.05, 0.5, size=n)
     put(phi, _unit(rng, n, 3) * rng.uniform(0.2, 1.5, size=(n, 1)))
     put(c_t, _unit(rng, n, 3) * np.tan(rng.uniform(0.2, 2.5, size=(n, 1)) / 2))
+    # Drawn last, so that adding them changed no earlier draw (eqs 158, 165).
+    for symbol in list(e_g) + list(J_g) + list(d_gen):
+        values[symbol] = rng.normal(size=n)
+    l00, l10, l11 = rng.normal(size=(3, n))       # P_B = LLᵀ + I/2: positive definite
+    values[P_s[0]], values[P_s[1]], values[P_s[2]] = l00**2 + 0.5, l00 * l10, l10**2 + l11**2 + 0.5
     return values
 
 

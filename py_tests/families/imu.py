@@ -176,6 +176,8 @@ AUDIT_PINS = (
     ("imu.eq154", "typo", "line 4's middle γ̂_t ⊗ γ̂_t+1 has γ̂_t+1 on both sides; the rest is the first-order form of Exp(ω̄δt)"),
     ("imu.eq155", "correct", "ẑ's bias rows are 0: z − e = (b_k+1 − b_k) − (b_k+1 − b_k)"),
     ("imu.eq156", "correct", "z ⊖ ẑ with eq 152's z and eq 155's ẑ, rotation as γ̂⁻¹ ⊗ q_k⁻¹ ⊗ q_k+1"),
+    ("imu.eq158", "correct", "each arg min's objective is one term ‖e‖²_P = eᵀP⁻¹e = eᵀΩe, Ω = P⁻¹"),
+    ("imu.eq165", "typo", "line 1 drops eq 164's weight (JᵀΩJΔ = −JᵀΩe); line 2's b is not eq 26's row"),
     ("imu.eq169", "dimension", "the printed e has a 4-row quaternion: its Jacobian is 16×32, not 15×32"),
     ("imu.eq170", "correct", "q ⊗ [1, ½δθ] and q ⊗ Exp(δθ) have the same derivative at δθ = 0"),
     ("imu.eq171", "correct", "[cos(θ/2), u sin(θ/2)] is the quaternion of exp([θ]×)"),
