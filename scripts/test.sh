@@ -21,8 +21,9 @@ python="$VIRTUAL_ENV/bin/python3"
 echo "== Python tests (pytest)"
 # one worker per CPU, whole files per worker (module fixtures are set up once), after the
 # one full generation that several tests share (py_tests/conftest.py); exits non-zero on
-# failure, and 5 if it collected nothing
-python3 -m pytest py_tests -q -n "$jobs" --dist loadfile --full-generation-first
+# failure, and 5 if it collected nothing; the 25 slowest tests are listed at the end (where
+# the suite's time goes, for keeping CI within its limit)
+python3 -m pytest py_tests -q -n "$jobs" --dist loadfile --full-generation-first --durations=25
 stage_done pytest
 
 echo "== generated Python under the oldest NumPy pyproject.toml admits (tests marked numpy_only)"
