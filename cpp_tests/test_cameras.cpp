@@ -284,12 +284,69 @@ struct UnprojectRadtanCase : Traits {
   }
 };
 
+// UnprojectEquidistant: inputs (p, intrinsics, distortion); the reference solves
+// θ·P(θ²) = θ_d by 30 Newton steps on θ written out here (the kernel iterates on θ/θ_d).
+// Pixels are projections of points up to 1.3 rad off the axis where θ_d' ≥ 0.5 on
+// [0, θ] (inside the kernel's stated range; nearer 1.4 rad or the fold the central
+// difference's own truncation error in k4 passes the tolerance, as in the Python sampler).
+template <class Traits>
+struct UnprojectEquidistantCase : Traits {
+  template <typename S>
+  using Inputs = typename Traits::template Inputs<S>;
+  template <std::size_t I, typename D>
+  static Inputs<double> Retract(Inputs<double> x, const D& d) {
+    std::get<I>(x) += d;
+    return x;
+  }
+  static double Slope(double th, const Vec4<double>& d) {  // θ_d'(θ)
+    const double t2 = th * th;
+    return 1 + t2 * (3 * d(0) + t2 * (5 * d(1) + t2 * (7 * d(2) + t2 * 9 * d(3))));
+  }
+  static Inputs<double> Sample(Sampler& s, int) {
+    for (;;) {
+      const Vec4<double> d = Distortion<Model::kEquidistant>(s);
+      const double th = s.Uniform(0.02, 1.3);
+      const double ph = s.Uniform(0.2, kPi / 2 - 0.2) + kPi / 2 * std::floor(s.Uniform(0, 4));
+      bool monotonic = true;
+      for (int i = 0; i <= 64; ++i) monotonic = monotonic && Slope(th * i / 64.0, d) >= 0.5;
+      if (!monotonic) continue;
+      const Vec3<double> X(std::sin(th) * std::cos(ph), std::sin(th) * std::sin(ph), std::cos(th));
+      const Vec4<double> k = CameraIntrinsics(s, true);
+      return {Project<Model::kEquidistant>(X, k, d), k, d};
+    }
+  }
+  static Vec2<double> ReferenceResidual(const Inputs<double>& x) {
+    const Vec2<double>& p = std::get<0>(x);
+    const Vec4<double>& k = std::get<1>(x);
+    const Vec4<double>& d = std::get<2>(x);
+    const Vec2<double> m((p(0) - k(2)) / k(0), (p(1) - k(3)) / k(1));
+    const double theta_d = m.norm();
+    double th = theta_d;
+    for (int it = 0; it < 30; ++it) {
+      const double t2 = th * th;
+      th -= (th * (1 + t2 * (d(0) + t2 * (d(1) + t2 * (d(2) + t2 * d(3))))) - theta_d) / Slope(th, d);
+    }
+    return theta_d > 0 ? Vec2<double>(m * (std::tan(th) / theta_d)) : Vec2<double>::Zero();
+  }
+  // the normalised point tan(θ)·m/θ_d and the distorted m it is computed from
+  static double ResidualScale(const Inputs<double>& x) {
+    const Vec4<double>& k = std::get<1>(x);
+    const double m = std::max((std::abs(std::get<0>(x)(0)) + std::abs(k(2))) / std::abs(k(0)),
+                              (std::abs(std::get<0>(x)(1)) + std::abs(k(3))) / std::abs(k(1)));
+    return 1.0 + 4.0 * m * m + ReferenceResidual(x).norm();
+  }
+};
+
 }  // namespace cameras
 
 namespace traits {
 struct UnprojectRadtanCall : UnprojectRadtan {
   template <typename S, typename... A>
   static auto Kernel(A&&... a) { return slamjac::UnprojectRadtan<S>(std::forward<A>(a)...); }
+};
+struct UnprojectEquidistantCall : UnprojectEquidistant {
+  template <typename S, typename... A>
+  static auto Kernel(A&&... a) { return slamjac::UnprojectEquidistant<S>(std::forward<A>(a)...); }
 };
 // The double-sphere kernels' plain call (kernel_traits.py gives kernels with a value
 // output no Call), for WithValidity.
@@ -310,6 +367,18 @@ struct ReprojectionErrorDoubleSphereTwcRightCall : ReprojectionErrorDoubleSphere
   static auto Kernel(A&&... a) { return slamjac::ReprojectionErrorDoubleSphereTwcRight<S>(std::forward<A>(a)...); }
 };
 }  // namespace traits
+
+// UnprojectEquidistant's FD with one Richardson step (as the Python harness takes it): its
+// J_distortion's k4 column, du/dk4 = -(tan θ)'·θ⁹/θ_d' near tan's pole, has a large third
+// derivative; the plain central difference's truncation error reached 6.8e-6 of |J| at
+// 1.3 rad (21 of 1000 samples over the 1e-6 tolerance; ∝ h²: truncation, not rounding).
+template <class Traits, typename S>
+struct KernelTolerance<cameras::WithValidity<cameras::UnprojectEquidistantCase<Traits>>, S> {
+  static constexpr double kFdStep = 1e-5;
+  static constexpr double kJacobianRtol = Precision<S>::kJacobianRtol;
+  static constexpr double kResidualRtol = Precision<S>::kResidualRtol;
+  static constexpr bool kRichardson = true;
+};
 }  // namespace slamjac_test
 
 namespace cam = slamjac_test::cameras;
@@ -320,6 +389,7 @@ using Equidistant = cam::ProjectCase<tr::ProjectEquidistant, Model::kEquidistant
 using DoubleSphere = cam::WithValidity<cam::ProjectCase<tr::ProjectDoubleSphereCall, Model::kDoubleSphere>>;
 using UnprojectDS = cam::WithValidity<cam::UnprojectCase<tr::UnprojectDoubleSphereCall>>;
 using UnprojectRT = cam::WithValidity<cam::UnprojectRadtanCase<tr::UnprojectRadtanCall>>;
+using UnprojectEQ = cam::WithValidity<cam::UnprojectEquidistantCase<tr::UnprojectEquidistantCall>>;
 using PinholeTwc = cam::ReprojectionCase<tr::ReprojectionErrorTwcRight, Model::kPinhole, true>;
 using RadtanTcw = cam::ReprojectionCase<tr::ReprojectionErrorRadtanTcwLeft, Model::kRadtan, false>;
 using RadtanTwc = cam::ReprojectionCase<tr::ReprojectionErrorRadtanTwcRight, Model::kRadtan, true>;
@@ -331,7 +401,7 @@ using DoubleSphereTwc = cam::WithValidity<
     cam::ReprojectionCase<tr::ReprojectionErrorDoubleSphereTwcRightCall, Model::kDoubleSphere, true>>;
 
 #define CAMERA_CASES(X) \
-  X(Radtan) X(Equidistant) X(DoubleSphere) X(UnprojectDS) X(UnprojectRT) X(PinholeTwc) X(RadtanTcw) X(RadtanTwc) \
+  X(Radtan) X(Equidistant) X(DoubleSphere) X(UnprojectDS) X(UnprojectRT) X(UnprojectEQ) X(PinholeTwc) X(RadtanTcw) X(RadtanTwc) \
   X(EquidistantTcw) X(EquidistantTwc) X(DoubleSphereTcw) X(DoubleSphereTwc)
 #define CAMERA_CASE(K)                            \
   SLAMJAC_KERNEL_CASE(K##_double, K, double); \
@@ -340,7 +410,7 @@ CAMERA_CASES(CAMERA_CASE)
 
 using CameraCases = ::testing::Types<
     Radtan_double, Radtan_float, Equidistant_double, Equidistant_float, DoubleSphere_double, DoubleSphere_float,
-    UnprojectDS_double, UnprojectDS_float, UnprojectRT_double, UnprojectRT_float, PinholeTwc_double, PinholeTwc_float, RadtanTcw_double, RadtanTcw_float,
+    UnprojectDS_double, UnprojectDS_float, UnprojectRT_double, UnprojectRT_float, UnprojectEQ_double, UnprojectEQ_float, PinholeTwc_double, PinholeTwc_float, RadtanTcw_double, RadtanTcw_float,
     RadtanTwc_double, RadtanTwc_float, EquidistantTcw_double, EquidistantTcw_float, EquidistantTwc_double,
     EquidistantTwc_float, DoubleSphereTcw_double, DoubleSphereTcw_float, DoubleSphereTwc_double,
     DoubleSphereTwc_float>;

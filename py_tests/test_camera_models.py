@@ -177,3 +177,68 @@ def test_double_sphere_round_trip():
     _, _, J_pixel, *_ = K.unproject_double_sphere(pixel, x["intrinsics"], x["distortion"])
     eye = np.einsum("nij,njk->nik", J_point, J_pixel)
     np.testing.assert_allclose(eye, np.broadcast_to(np.eye(2), eye.shape), rtol=0, atol=1e-9)
+
+
+def _equidistant_range(n, seed, max_angle=1.4, wide=False):
+    """Points and distortion inside UnprojectEquidistant's stated range: θ up to 1.4 rad with
+    |k| ≤ [0.05, 0.02, 0.01, 0.005], or (wide) up to 1.2 rad with |k| ≤ [0.2, 0.05, 0.02,
+    0.01], redrawn until θ_d' ≥ 0.2 on [0, θ]; the azimuth anywhere."""
+    rng = np.random.default_rng(seed)
+    bound = np.array([0.2, 0.05, 0.02, 0.01] if wide else [0.05, 0.02, 0.01, 0.005])
+    theta = np.concatenate([[1e-3, 0.0999, 0.1001, max_angle], rng.uniform(0.0, max_angle, n - 4)])
+    d = rng.uniform(-bound, bound, (n, 4))
+    for _ in range(100):
+        bad = ~F.equidistant_monotonic(theta, d)
+        if not bad.any():
+            break
+        d[bad] = rng.uniform(-bound, bound, (int(bad.sum()), 4))
+    phi = rng.uniform(0.0, 2 * np.pi, n)
+    Xc = np.stack([np.sin(theta) * np.cos(phi), np.sin(theta) * np.sin(phi), np.cos(theta)], axis=1)
+    k = np.stack([rng.uniform(200, 500, n), rng.uniform(200, 500, n),
+                  rng.uniform(200, 700, n), rng.uniform(150, 500, n)], axis=1)
+    return Xc, k, d
+
+
+@pytest.mark.parametrize("wide", [False, True])
+def test_unproject_equidistant_inverts_project_inside_its_range(wide):
+    # Round trip: UnprojectEquidistant(ProjectEquidistant(X_c)) = X_c's normalised point,
+    # and Newton's residual is at rounding level. Every Jacobian by the implicit-function
+    # relation (ProjectEquidistant's Jacobians are OpenCV's, test_project_matches_opencv):
+    # with π(u) = pixel of [u; 1], π(u(p, c, d); c, d) = p for all p, c, d, so
+    # ∂π/∂u·J_pixel = I, ∂π/∂u·J_intrinsics = −∂π/∂c, ∂π/∂u·J_distortion = −∂π/∂d.
+    Xc, k, d = _equidistant_range(400, 12 + wide, 1.2 if wide else 1.4, wide)
+    p = K.project_equidistant(Xc, k, d)[0]
+    u, newton_residual, J_pixel, J_k, J_d = K.unproject_equidistant(p, k, d)
+    want = Xc[:, :2] / Xc[:, 2:]
+    np.testing.assert_allclose(u, want, rtol=0, atol=2e-14 * (1 + np.abs(want).max()))
+    assert np.all(newton_residual < 1e-28), newton_residual.max()
+    Xu = np.concatenate([u, np.ones((len(u), 1))], axis=1)
+    _, J_point, Jp_k, Jp_d = K.project_equidistant(Xu, k, d)
+    D = J_point[:, :, :2]
+    for what, got, expected in (("J_pixel", J_pixel, np.broadcast_to(np.eye(2), J_pixel.shape)),
+                                ("J_intrinsics", J_k, -Jp_k), ("J_distortion", J_d, -Jp_d)):
+        lhs = np.einsum("nij,njk->nik", D, got)
+        size = np.abs(expected).max(axis=(1, 2)) + np.abs(D).max(axis=(1, 2)) * np.abs(got).max(axis=(1, 2))
+        err = (np.abs(lhs - expected).max(axis=(1, 2)) / size).max()
+        assert err < 1e-13, (what, err)
+        WORST[f"{what} (implicit relation)"] = max(WORST.get(f"{what} (implicit relation)", 0.0), err)
+
+
+def test_unproject_equidistant_matches_opencv_fisheye_undistort_points():
+    # cv2.fisheye.undistortPoints solves θ·P(θ²) = θ_d by Newton too; given enough steps
+    # (COUNT only: with an EPS criterion it flags a non-converged point) it agrees with ours
+    # wherever it inverts the model: it clamps θ_d to [−π/2, π/2], so the comparison keeps
+    # θ_d < π/2 (θ up to 1.4 rad nevertheless), and off the principal point (where OpenCV
+    # divides 0 by 0). R = P = I: the output is the normalised point.
+    Xc, k, d = _equidistant_range(240, 13)
+    t2 = np.arctan2(np.linalg.norm(Xc[:, :2], axis=1), Xc[:, 2]) ** 2
+    theta_d = np.sqrt(t2) * (1 + t2 * (d[:, 0] + t2 * (d[:, 1] + t2 * (d[:, 2] + t2 * d[:, 3]))))
+    keep = theta_d < np.pi / 2 - 1e-6
+    assert keep.sum() > 200
+    p = K.project_equidistant(Xc, k, d)[0]
+    u = K.unproject_equidistant(p, k, d)[0]
+    criteria = (cv2.TERM_CRITERIA_COUNT, 100, 0.0)
+    for s in np.flatnonzero(keep):
+        got = cv2.fisheye.undistortPoints(p[s].reshape(1, 1, 2), _camera_matrix(k[s]), d[s],
+                                          R=np.eye(3), P=np.eye(3), criteria=criteria)
+        _close(u[s], got.reshape(2), "fisheye undistorted point")

@@ -232,7 +232,8 @@ def test_output_roles_say_what_each_output_is():
             "OrthonormalToPlucker": "L", "PluckerToOrthonormal": "U", "PluckerTransformSe3Left": "L_c",
             "PluckerTransformSe3Right": "L_c", "ImuPreintegrationStep": "alpha_next",
             "QuaternionRotatePoint": "X_rot", "ProjectRadtan": "pixel", "ProjectEquidistant": "pixel",
-            "ProjectDoubleSphere": "pixel", "UnprojectDoubleSphere": "bearing", "UnprojectRadtan": "u"}
+            "ProjectDoubleSphere": "pixel", "UnprojectDoubleSphere": "bearing", "UnprojectRadtan": "u",
+            "UnprojectEquidistant": "u"}
     assert set(maps) <= set(KERNELS)
     for name, k in KERNELS.items():
         main = [o for o in k["outputs"] if o["main"]]

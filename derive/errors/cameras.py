@@ -11,7 +11,8 @@ c = [fx, fy, cx, cy] and a model-specific distortion vector d:
 * **Equidistant / Kannala-Brandt** (OpenCV's ``fisheye.projectPoints``), d = [k1, k2, k3, k4]:
   θ = atan(r) (= atan2(√(x² + y²), z) for z > 0), θ_d = θ·(1 + k1·θ² + k2·θ⁴ + k3·θ⁶ + k4·θ⁸),
   [a', b'] = (θ_d/r)·[a, b]. θ/r = atan(r)/r is a series function of r² (its Taylor branch
-  below r² = 0.01), so the optical axis r = 0 is an ordinary point (no 0/0).
+  below r² = 0.01), so the optical axis r = 0 is an ordinary point (no 0/0). Its
+  unprojection (UnprojectEquidistant) solves for θ/θ_d by Newton.
 * **Double sphere** (Usenko, Demmel, Cremers 2018), d = [ξ, α]:
   d1 = |X_c|, ζ = ξ·d1 + z, d2 = √(x² + y² + ζ²), m = α·d2 + (1 − α)·ζ,
   [u, v] = [fx·x/m + cx, fy·y/m + cy]. The model is defined on z > −w2·d1 with
@@ -49,6 +50,16 @@ AtanOverS = series_function(
     taylor=lambda n: [sp.Rational((-1) ** k, 2 * k + 1) for k in range(n)])
 
 
+# tan(s)/s as a function of x = s² (s = θ): Σ_{n≥1} (−1)^(n−1)·2^(2n)·(2^(2n) − 1)·B_2n/(2n)!·x^(n−1)
+# (B the Bernoulli numbers; radius of convergence (π/2)²). Below x = 0.01 (θ < 5.7°) the
+# series, above it the closed form (tan(s)/s ≥ 1, its derivative cancels at most two digits).
+TanOverS = series_function(
+    "cam_tan_over_s", lambda x: sp.tan(sp.sqrt(x)) / sp.sqrt(x), 0.01,
+    "tan(s)/s as a function of s²", terms=24,
+    taylor=lambda n: [(-1) ** (k - 1) * 2 ** (2 * k) * (2 ** (2 * k) - 1) * sp.bernoulli(2 * k)
+                      / sp.factorial(2 * k) for k in range(1, n + 1)])
+
+
 def _horner(coeffs, x):
     out = sp.Integer(0)
     for c in reversed(coeffs):
@@ -71,6 +82,20 @@ def _atan_over_s(x, name):
     slope = sp.Piecewise((_horner(d.series_coefficients(), x), x < thr),
                          ((1 / (1 + x) - g) / (2 * x), True))
     return sampled_function("cam_atan_over_s_value", value, [slope])(x)
+
+
+def _tan_over_s(x, name):
+    """tan(√x)/√x, differentiated through its own value g: dg/dx = (1 + x·g² − g)/(2x)
+    (sec² = 1 + tan²). TanOverS's Taylor polynomial below its threshold, the closed form
+    above, as _atan_over_s; `name` is the let() quantity g."""
+    g = sp.Symbol(name, real=True)
+    thr = TanOverS.threshold
+    value = sp.Piecewise((_horner(TanOverS.series_coefficients(), x), x < thr),
+                         (sp.tan(sp.sqrt(x)) / sp.sqrt(x), True))
+    d = series_derivative(TanOverS)
+    slope = sp.Piecewise((_horner(d.series_coefficients(), x), x < thr),
+                         ((1 + x * g**2 - g) / (2 * x), True))
+    return sampled_function("cam_tan_over_s_value", value, [slope])(x)
 
 
 # --- the models: point in the camera frame → pixel ------------------------------------
@@ -407,9 +432,97 @@ UNPROJECT_RADTAN = KernelSpec(
     tangents="plain")
 
 
+# --- equidistant unprojection: fixed-iteration Newton on θ/θ_d, Jacobian by the
+# implicit-function theorem ---------------------------------------------------------------
+EQUIDISTANT_NEWTON_ITERATIONS = 6
+
+
+def _kb_poly(t2, distortion):
+    """P(θ²) = 1 + k1·θ² + k2·θ⁴ + k3·θ⁶ + k4·θ⁸ (θ_d = θ·P) and θ_d'(θ) = P + 2θ²·P'."""
+    k1, k2, k3, k4 = list(distortion)
+    return (1 + t2 * (k1 + t2 * (k2 + t2 * (k3 + t2 * k4))),
+            1 + t2 * (3 * k1 + t2 * (5 * k2 + t2 * (7 * k3 + t2 * 9 * k4))))
+
+
+def unproject_equidistant(p, intrinsics, distortion, prefix=""):
+    """The undistorted normalised point u = tan(θ)/θ_d·m of the pixel p, m = [(u − cx)/fx,
+    (v − cy)/fy], θ_d = |m|, θ the solution of θ·P(θ²) = θ_d.
+
+    The unknown is s = θ/θ_d, a function of r² = θ_d² only (G(s) = s·P(s²·r²) − 1 = 0), so
+    neither the solve nor the Jacobian takes a square root and the principal point r² = 0
+    (s = 1) is an ordinary point. s₀ = 1/P(r²) (one fixed-point step), then
+    EQUIDISTANT_NEWTON_ITERATIONS Newton steps s ← s − (s·P(θ²) − 1)/θ_d'(θ), θ² = s²·r²,
+    unrolled (each iterate a let); u = s·(tan θ/θ)(θ²)·m with tan(θ)/θ a series function.
+    The Jacobian is the implicit-function theorem's at the result, never the iterations'
+    derivative: G_s = θ_d'(θ), ∂s/∂r² = −s³·P'(θ²)/G_s, ∂s/∂k_j = −s·θ^(2j)/G_s. Returned
+    alongside: newton_residual = (θ·P(θ²) − θ_d)² (≈ 1e-32 when converged). `prefix`
+    names the lets (for a residual that also projects)."""
+    fx, fy, cx, cy = list(intrinsics)
+    k1, k2, k3, k4 = list(distortion)
+    m = let(f"{prefix}m", sp.Matrix([(p[0] - cx) / fx, (p[1] - cy) / fy]))
+    r2 = let(f"{prefix}r2", sp.Matrix([m[0]**2 + m[1]**2]))[0]
+    s = let(f"{prefix}s_init", sp.Matrix([1 / _kb_poly(r2, distortion)[0]]))[0]
+    for n in range(1, EQUIDISTANT_NEWTON_ITERATIONS + 1):
+        t2 = let(f"{prefix}theta2_{n}", sp.Matrix([s**2 * r2]))[0]
+        P, G = _kb_poly(t2, distortion)
+        s = let(f"{prefix}newton{n}", sp.Matrix([s - (s * P - 1) / G]))[0]
+
+    def sym(name):
+        return sp.Symbol(f"_{prefix}{name}", real=True)
+    S, T2, IG, DP = sym("s0"), sym("theta2_star0"), sym("inv_G_star0"), sym("dP_star0")
+    grad = [-S**3 * DP * IG] + [-S * T2**j * IG for j in range(1, 5)]
+    s_star = let(f"{prefix}s", sp.Matrix(
+        [sampled_function(f"cam_equidistant_newton{prefix}", s, grad)(r2, k1, k2, k3, k4)]))[0]
+    t2 = let(f"{prefix}theta2_star", sp.Matrix([s_star**2 * r2]))[0]
+    tan_over = let(f"{prefix}tan_over_theta",
+                   sp.Matrix([_tan_over_s(t2, f"_{prefix}tan_over_theta0")]))[0]
+    u = let(f"{prefix}u", sp.Matrix([s_star * tan_over * m[0], s_star * tan_over * m[1]]))
+    # named after u: only the Jacobians use them
+    let(f"{prefix}dP_star", sp.Matrix([k1 + t2 * (2 * k2 + t2 * (3 * k3 + t2 * 4 * k4))]))
+    let(f"{prefix}inv_G_star", sp.Matrix([1 / _kb_poly(t2, distortion)[1]]))
+    residual = sp.Matrix([r2 * (s_star * _kb_poly(t2, distortion)[0] - 1)**2])
+    return u, residual
+
+
+def _unproject_equidistant_kernel(p, intrinsics, distortion):
+    u, newton_residual = unproject_equidistant(p, intrinsics, distortion)
+    return {"u": u, "newton_residual": newton_residual}
+
+
+EQUIDISTANT_RANGE = (
+    "θ = atan(|u|) ≤ 1.4 rad (80°) with |k1| ≤ 0.05, |k2| ≤ 0.02, |k3| ≤ 0.01, |k4| ≤ 0.005, "
+    "and θ ≤ 1.2 rad (69°) with |k1| ≤ 0.2, |k2| ≤ 0.05, |k3| ≤ 0.02, |k4| ≤ 0.01, wherever "
+    "the model is monotonic there (θ_d'(θ) ≥ 0.2 on [0, θ])")
+
+UNPROJECT_EQUIDISTANT = KernelSpec(
+    name="UnprojectEquidistant", family=FAMILY,
+    summary="Undistorted normalised point of a pixel under OpenCV's fisheye (equidistant) model (Newton)",
+    conventions=("u = tan(θ)/θ_d·m with m = [(u − cx)/fx, (v − cy)/fy], θ_d = |m| and θ·(1 + k1·θ² + "
+                 "k2·θ⁴ + k3·θ⁶ + k4·θ⁸) = θ_d (the bearing is [u; 1]; u = m·s·tan(θ)/θ with s = "
+                 f"θ/θ_d); s from s₀ = 1/P(θ_d²) by {EQUIDISTANT_NEWTON_ITERATIONS} Newton steps, "
+                 "emitted unrolled. J_pixel = ∂u/∂[u, v], J_intrinsics = ∂u/∂[fx, fy, cx, cy], "
+                 "J_distortion = ∂u/∂[k1, k2, k3, k4], by the implicit-function theorem at the result "
+                 "(∂s/∂θ_d² = −s³·P'(θ²)/θ_d'(θ), ∂s/∂k_j = −s·θ^(2j)/θ_d'(θ)), additive updates."),
+    section="", references=REFERENCES,
+    inputs=(_PIXEL, _K, Input("distortion", "vector", (4,), "[k1, k2, k3, k4]")),
+    residual=_unproject_equidistant_kernel,
+    residual_name="u", main_role="value",
+    output_docs=(("u", "the undistorted normalised point [a, b] (bearing [a, b, 1])"),
+                 ("newton_residual", "(θ·P(θ²) − θ_d)²: ≈ 1e-32 when Newton has converged")),
+    jacobians=(JacobianSpec("J_pixel", ("p",), euclidean(2), "∂u/∂[u, v]"),
+               JacobianSpec("J_intrinsics", ("intrinsics",), euclidean(4), "∂u/∂[fx, fy, cx, cy]"),
+               JacobianSpec("J_distortion", ("distortion",), euclidean(4), "∂u/∂[k1, k2, k3, k4]")),
+    preconditions=("fx, fy ≠ 0. Convergence range (tested): " + EQUIDISTANT_RANGE + f"; there "
+                   f"{EQUIDISTANT_NEWTON_ITERATIONS} steps reach 2e-15 relative. The principal point "
+                   "(θ = 0) is an ordinary point (tan(θ)/θ by its Taylor series below θ² = 0.01). "
+                   "Outside the range check newton_residual; θ ≥ π/2 (behind the camera) has no "
+                   "normalised point (not finite at π/2)."),
+    tangents="reverse:m")       # the search's choice, pinned (293 ops; plain: 397)
+
+
 KERNELS = (
     tuple(_project_kernel(m) for m in MODELS)
-    + (UNPROJECT_DOUBLE_SPHERE, UNPROJECT_RADTAN)
+    + (UNPROJECT_DOUBLE_SPHERE, UNPROJECT_RADTAN, UNPROJECT_EQUIDISTANT)
     + (_reprojection_kernel(PINHOLE, "TwcRight"),)
     + tuple(_reprojection_kernel(m, c) for m in MODELS for c in ("TcwLeft", "TwcRight"))
 )
@@ -417,16 +530,24 @@ KERNELS = (
 
 def verify_sample(spec, inputs, rng):
     """`slamjac verify`'s hook: an unprojection's pixel is the projection of a point where
-    its kernel is documented to hold — UnprojectRadtan's convergence range (its
-    preconditions), UnprojectDoubleSphere's valid region with α ∈ [0.3, 0.7], ξ ∈ [−0.2, 0.8]
-    — and its distortion is drawn there; the other kernels keep the generic samples."""
-    if spec.name not in ("UnprojectRadtan", "UnprojectDoubleSphere"):
+    its kernel is documented to hold — UnprojectRadtan's and UnprojectEquidistant's
+    convergence ranges (their preconditions; for the latter θ ≤ 1.2 rad with the narrow
+    distortion box, monotonic throughout), UnprojectDoubleSphere's valid region with
+    α ∈ [0.3, 0.7], ξ ∈ [−0.2, 0.8] — and its distortion is drawn there; the other kernels
+    keep the generic samples."""
+    if spec.name not in ("UnprojectRadtan", "UnprojectDoubleSphere", "UnprojectEquidistant"):
         return inputs
     import numpy as np
     K = inputs["intrinsics"]
     n = len(K)
     angle, phi = rng.uniform(0.0, 0.6, n), rng.uniform(0.0, 2 * np.pi, n)
-    if spec.name == "UnprojectRadtan":
+    if spec.name == "UnprojectEquidistant":
+        theta = 2 * angle                                # up to 1.2 rad off the axis
+        d = rng.uniform(-1.0, 1.0, (n, 4)) * np.array([0.05, 0.02, 0.01, 0.005])
+        t2 = theta * theta
+        scale = theta * (1 + t2 * (d[:, 0] + t2 * (d[:, 1] + t2 * (d[:, 2] + t2 * d[:, 3]))))
+        m = np.stack([np.cos(phi), np.sin(phi)], axis=1) * scale[:, None]
+    elif spec.name == "UnprojectRadtan":
         d = np.stack([rng.uniform(-0.3, 0.1, n), rng.uniform(-0.05, 0.1, n), rng.uniform(-2e-3, 2e-3, n),
                       rng.uniform(-2e-3, 2e-3, n), rng.uniform(-0.02, 0.02, n)], axis=1)
         a, b = np.tan(angle) * np.cos(phi), np.tan(angle) * np.sin(phi)

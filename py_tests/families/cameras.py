@@ -91,6 +91,32 @@ def undistort_radtan(p, k, d, iterations=30):
     return u
 
 
+def undistort_equidistant(p, k, d, iterations=30):
+    """The normalised point tan(θ)/θ_d·m, m = [(u − cx)/fx, (v − cy)/fy], θ_d = |m|, with θ
+    the root of θ·(1 + k1θ² + k2θ⁴ + k3θ⁶ + k4θ⁸) = θ_d: 30 Newton steps on θ itself (not
+    on the kernel's θ/θ_d), from θ = θ_d; [0, 0] at the principal point."""
+    m = np.stack([(p[..., 0] - k[..., 2]) / k[..., 0], (p[..., 1] - k[..., 3]) / k[..., 1]], axis=-1)
+    k1, k2, k3, k4 = np.moveaxis(np.asarray(d, float), -1, 0)
+    theta_d = np.linalg.norm(m, axis=-1)
+    theta = theta_d.copy()
+    for _ in range(iterations):
+        t2 = theta * theta
+        f = theta * (1 + k1 * t2 + k2 * t2**2 + k3 * t2**3 + k4 * t2**4) - theta_d
+        theta = theta - f / (1 + 3 * k1 * t2 + 5 * k2 * t2**2 + 7 * k3 * t2**3 + 9 * k4 * t2**4)
+    safe = np.where(theta_d > 0, theta_d, 1.0)
+    return m * np.where(theta_d > 0, np.tan(theta) / safe, 0.0)[..., None]
+
+
+def equidistant_monotonic(theta, d, margin=0.2):
+    """θ_d'(·) ≥ margin on [0, θ] (checked at 64 points): where Newton's root is the model's."""
+    k1, k2, k3, k4 = np.moveaxis(np.asarray(d, float), -1, 0)
+    ok = np.ones(np.shape(theta), bool)
+    for f in np.linspace(0.0, 1.0, 64):
+        t2 = (f * theta) ** 2
+        ok &= 1 + 3 * k1 * t2 + 5 * k2 * t2**2 + 7 * k3 * t2**3 + 9 * k4 * t2**4 >= margin
+    return ok
+
+
 # --- sampling ----------------------------------------------------------------------------
 def _directions(rng, n, max_angle):
     """Unit directions at angles from the optical axis covering the equidistant series
@@ -121,10 +147,18 @@ def _distortion(model, rng, n):
 MAX_ANGLE = {"Pinhole": 0.7, "Radtan": 0.6, "Equidistant": 1.4, "DoubleSphere": 1.75}
 
 
-def camera_points(model, rng, n, d):
+# UnprojectEquidistant's FD samples stop at 1.3 rad and keep θ_d' ≥ 0.5, inside its stated
+# range (1.4 rad, θ_d' ≥ 0.2): towards 1.4 or the fold the central difference's own
+# truncation error in k4 (∂θ/∂k4 = −θ⁹/θ_d', near tan's pole) passes the tolerance — it
+# shrinks as h² onto the kernel's value. test_camera_models.py checks
+# every Jacobian up to 1.4 against ProjectEquidistant's by the implicit-function relation.
+UNPROJECT_FD_MAX_ANGLE = 1.3
+
+
+def camera_points(model, rng, n, d, max_angle=None):
     """Camera-frame points inside the model's domain (double sphere: validity > 0.05·d1)."""
     depth = np.exp(rng.uniform(np.log(0.5), np.log(20.0), size=n))
-    dirs = _directions(rng, n, MAX_ANGLE[model])
+    dirs = _directions(rng, n, max_angle or MAX_ANGLE[model])
     if model == "DoubleSphere":
         for _ in range(50):
             bad = double_sphere_validity(dirs, d) <= 0.05
@@ -157,7 +191,14 @@ def sample(meta, n, rng):
     f_lo, f_hi = (200, 500) if fish else (300, 1200)
     k = np.stack([rng.uniform(f_lo, f_hi, n), rng.uniform(f_lo, f_hi, n),
                   rng.uniform(200, 700, n), rng.uniform(150, 500, n)], axis=1)
-    Xc = camera_points(model, rng, n, d)
+    Xc = camera_points(model, rng, n, d,
+                       UNPROJECT_FD_MAX_ANGLE if meta["name"] == "UnprojectEquidistant" else None)
+    if meta["name"] == "UnprojectEquidistant":
+        # inside UnprojectEquidistant's stated range: the model monotonic up to the point's θ
+        # (with the FD samples' margin, UNPROJECT_FD_MAX_ANGLE)
+        theta = np.arctan2(np.linalg.norm(Xc[:, :2], axis=1), Xc[:, 2])
+        bad = ~equidistant_monotonic(theta, d, margin=0.5)
+        d[bad] *= 0.25
     values = {"intrinsics": k, "distortion": d, "X_c": Xc}
     if meta["name"].startswith("Unproject"):
         values["p"] = project(model, Xc, k, d)
@@ -186,6 +227,8 @@ def reference(meta, inputs):
         return unproject_double_sphere(inputs["p"], inputs["intrinsics"], d)[0]
     if meta["name"] == "UnprojectRadtan":
         return undistort_radtan(inputs["p"], inputs["intrinsics"], d)
+    if meta["name"] == "UnprojectEquidistant":
+        return undistort_equidistant(inputs["p"], inputs["intrinsics"], d)
     pixel = project(model, camera_point(meta, inputs), inputs["intrinsics"], d)
     return pixel if "X_c" in inputs else inputs["p"] - pixel
 
@@ -245,10 +288,16 @@ def boundary_cases(meta, base):
     model = _model(meta)
     name = meta["name"]
     cases = []
-    if name == "UnprojectRadtan":
+    if name in ("UnprojectRadtan", "UnprojectEquidistant"):
         k = base["intrinsics"]
+        far = ([0.3, 0.25] if name == "UnprojectRadtan"            # distorted radius 0.39
+               else [1.2, 0.5])                                     # θ_d = 1.3 (θ ≈ 1.3 rad)
         for label, m in (("principal point", [0.0, 0.0]), ("1e-300 off the principal point", [1e-300, 0.0]),
-                         ("distorted radius 0.39", [0.3, 0.25])):
+                         ("1e-8 off the principal point", [0.0, 1e-8]),
+                         ("tan(θ)/θ near its series threshold (θ_d = 0.1)", [0.06, 0.08]),
+                         (f"distorted radius {np.hypot(*far):.2g}", far)):
+            if name == "UnprojectRadtan" and label.startswith(("1e-8", "tan")):
+                continue
             x = dict(base, p=k[2:] + k[:2] * np.array(m))
 
             def check(meta, inputs, outputs, f32=False):
