@@ -401,7 +401,11 @@ def python_body(ir: KernelIR) -> Body:
             statement(pad, text)
 
     def block(conds, depth):
-        lines.append(f"{'    ' * depth}if {' or '.join(f'with_{c}' for c in conds)}:")
+        cond = " or ".join(f"with_{c}" for c in conds)
+        line = f"{'    ' * depth}if {cond}:"
+        # too long for a line: parenthesised, so that break_line breaks inside the brackets
+        # (it would otherwise bracket the whole statement, `if` included: a syntax error)
+        lines.append(line if len(line) <= WIDTH else f"{'    ' * depth}if ({cond}):")
         return None                      # Python closes a block by indentation
 
 
