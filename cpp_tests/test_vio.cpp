@@ -1,10 +1,11 @@
 // VIO projection kernels (generated/cpp/include/slamjac/vio/): VioProjectionError,
-// VioProjectionErrorPixel and VioProjectionErrorTd against central finite differences
-// under the documented updates (p ← p + δp, q ← q ⊗ Exp(δθ) for both body poses and the
-// extrinsic; ρ, t_d and the intrinsics additive), against an independent residual
-// (Eigen's quaternions, the point X_cj = R_bcᵀ(R_jᵀ(R_i(R_bc·X_ci + p_bc) + p_i − p_j) −
-// p_bc) with X_ci = bearing/ρ, not the kernels' scaled form), and for consistency across
-// requested-Jacobian subsets, in double and float (kernel_harness.h).
+// VioProjectionErrorPixel, VioProjectionErrorPixelEquidistant and VioProjectionErrorTd
+// against central finite differences under the documented updates (p ← p + δp,
+// q ← q ⊗ Exp(δθ) for both body poses and the extrinsic; ρ, t_d, the intrinsics and the
+// distortion additive), against an independent residual (Eigen's quaternions, the point
+// X_cj = R_bcᵀ(R_jᵀ(R_i(R_bc·X_ci + p_bc) + p_i − p_j) − p_bc) with X_ci = bearing/ρ, not
+// the kernels' scaled form), and for consistency across requested-Jacobian subsets, in
+// double and float (kernel_harness.h).
 #include <cmath>
 #include <cstddef>
 #include <tuple>
@@ -233,6 +234,73 @@ struct Td : traits::VioProjectionErrorTd {
   }
 };
 
+// OpenCV's fisheye (equidistant) model, re-typed from its definition: pixel of a
+// camera-frame point, and the undistorted normalised point of a pixel by 30 Newton steps on
+// θ·(1 + k1θ² + k2θ⁴ + k3θ⁶ + k4θ⁸) = θ_d.
+inline Vec2d FisheyeProject(const Vec3<double>& X, const Vec4d& K, const Vec4d& d) {
+  const double a = X(0) / X(2), b = X(1) / X(2), r = std::sqrt(a * a + b * b);
+  const double th = std::atan(r), t2 = th * th;
+  const double sc = r > 0 ? th * (1 + t2 * (d(0) + t2 * (d(1) + t2 * (d(2) + t2 * d(3))))) / r : 1.0;
+  return Vec2d(K(0) * sc * a + K(2), K(1) * sc * b + K(3));
+}
+inline Vec3<double> FisheyeBearing(const Vec2d& u, const Vec4d& K, const Vec4d& d) {
+  const Vec2d m((u(0) - K(2)) / K(0), (u(1) - K(3)) / K(1));
+  const double theta_d = m.norm();
+  double th = theta_d;
+  for (int it = 0; it < 30; ++it) {
+    const double t2 = th * th;
+    th -= (th * (1 + t2 * (d(0) + t2 * (d(1) + t2 * (d(2) + t2 * d(3))))) - theta_d) /
+          (1 + t2 * (3 * d(0) + t2 * (5 * d(1) + t2 * (7 * d(2) + t2 * 9 * d(3)))));
+  }
+  const Vec2d a = theta_d > 0 ? Vec2d(m * (std::tan(th) / theta_d)) : Vec2d::Zero();
+  return Vec3<double>(a(0), a(1), 1.0);
+}
+
+// VioProjectionErrorPixelEquidistant: inputs (poses, ρ, u_i, u_j, intrinsics, distortion);
+// a fisheye camera (focal 200–500 px, OpenCV-typical k), the anchor ≤ 0.85 rad off the axis
+// (inside UnprojectEquidistant's convergence range), as py_tests/families/vio.py.
+struct Fisheye : traits::VioProjectionErrorPixelEquidistant {
+  template <std::size_t I, typename D>
+  static Inputs<double> Retract(Inputs<double> x, const D& d) {
+    if constexpr (I == 4) {
+      std::get<9>(x) += d;                                  // J_intrinsics: c ← c + δc
+    } else if constexpr (I == 5) {
+      std::get<10>(x) += d;                                 // J_distortion: k ← k + δk
+    } else {
+      RetractPoses<I>(x, d);
+    }
+    return x;
+  }
+  static Inputs<double> Sample(Sampler& s, int i) {
+    const Geometry g = SampleGeometry(s, i);
+    Inputs<double> x;
+    SetPoses(x, g);
+    const Vec4d K(s.Uniform(200, 500), s.Uniform(200, 500), s.Uniform(200, 700), s.Uniform(150, 500));
+    const Vec4d d(s.Uniform(-0.05, 0.05), s.Uniform(-0.02, 0.02), s.Uniform(-0.01, 0.01), s.Uniform(-0.005, 0.005));
+    std::get<9>(x) = K;
+    std::get<10>(x) = d;
+    std::get<7>(x) = FisheyeProject(Vec3<double>(g.z_i(0), g.z_i(1), 1.0), K, d);
+    std::get<8>(x) = FisheyeProject(Vec3<double>(g.z_cj(0), g.z_cj(1), 1.0), K, d) +
+                     Vec2d(3.0 * s.Normal(), 3.0 * s.Normal());
+    return x;
+  }
+  static Vec3<double> Bearing(const Inputs<double>& x) {
+    return FisheyeBearing(std::get<7>(x), std::get<9>(x), std::get<10>(x));
+  }
+  static Vec2d ReferenceResidual(const Inputs<double>& x) {
+    return FisheyeProject(CameraJPoint(x, Bearing(x)), std::get<9>(x), std::get<10>(x)) - std::get<8>(x);
+  }
+  static double ResidualScale(const Inputs<double>& x) {
+    const Vec4d& K = std::get<9>(x);
+    return NormalisedScale(x, Bearing(x)) * K.head<2>().cwiseAbs().maxCoeff() +
+           K.tail<2>().cwiseAbs().maxCoeff() + std::get<8>(x).cwiseAbs().maxCoeff();
+  }
+  template <std::size_t I>
+  static double JacobianScale(const Inputs<double>& x) {
+    return I == 3 ? RhoTermScale(x, Bearing(x)) * std::get<9>(x).head<2>().cwiseAbs().maxCoeff() : 0.0;
+  }
+};
+
 }  // namespace vio
 
 // r(ρ) = a(ρ)/b(ρ) with both affine in ρ: its third derivative in ρ is ~(B_z/f_z)³ times
@@ -250,6 +318,8 @@ template <typename S>
 struct KernelTolerance<vio::Pixel, S> : KernelTolerance<vio::Normalised, S> {};
 template <typename S>
 struct KernelTolerance<vio::Td, S> : KernelTolerance<vio::Normalised, S> {};
+template <typename S>
+struct KernelTolerance<vio::Fisheye, S> : KernelTolerance<vio::Normalised, S> {};
 
 }  // namespace slamjac_test
 
@@ -260,6 +330,8 @@ SLAMJAC_KERNEL_CASE(Pixel_double, vt::Pixel, double);
 SLAMJAC_KERNEL_CASE(Pixel_float, vt::Pixel, float);
 SLAMJAC_KERNEL_CASE(Td_double, vt::Td, double);
 SLAMJAC_KERNEL_CASE(Td_float, vt::Td, float);
+SLAMJAC_KERNEL_CASE(Fisheye_double, vt::Fisheye, double);
+SLAMJAC_KERNEL_CASE(Fisheye_float, vt::Fisheye, float);
 using VioCases = ::testing::Types<Normalised_double, Normalised_float, Pixel_double, Pixel_float,
-                                  Td_double, Td_float>;
+                                  Td_double, Td_float, Fisheye_double, Fisheye_float>;
 SLAMJAC_KERNEL_TYPED_TESTS(Vio, VioCases);

@@ -36,7 +36,7 @@ from . import numeric as N
 from .families import vio as fam
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "generated" / "python"))
-from slamjac_kernels import vio  # noqa: E402
+from slamjac_kernels import cameras, vio  # noqa: E402
 
 FOCAL_LENGTH = 460.0
 SQRT_INFO = FOCAL_LENGTH / 1.5 * np.eye(2)
@@ -183,6 +183,28 @@ def test_pixel_variant_is_the_normalised_one_through_the_intrinsics(states):
         for J, V in zip(ours[1:4], (V_i, V_j, V_ex)):
             _close(J, F @ V[:, :6], "pixel pose Jacobian")
         _close(ours[4][:, 0], F @ V_f, "pixel J_rho")
+
+
+def test_fisheye_variant_is_the_normalised_one_through_the_equidistant_model(states):
+    # With u_i, u_j the fisheye pixels of z_i, z_j (ProjectEquidistant, OpenCV-checked in
+    # test_camera_models.py), UnprojectEquidistant(u_i) = z_i, so the fisheye residual is
+    # g(n) − u_j with n = r_norm + z_j VINS-Mono's predicted normalised point and g the
+    # model's map from the normalised plane to pixels; the pose, extrinsic and ρ Jacobians
+    # are ∂g/∂n (ProjectEquidistant's J_point at [n; 1], its x, y columns) times VINS-Mono's.
+    K = np.array([285.0, 281.0, 372.0, 243.0])
+    d = np.array([-0.013, 0.021, -0.009, 0.0018])
+    for x in states:
+        u_i = cameras.project_equidistant(np.append(x["z_i"], 1.0), K, d)[0]
+        u_j = cameras.project_equidistant(np.append(x["z_j"], 1.0), K, d)[0]
+        ours = vio.vio_projection_error_pixel_equidistant(*_pose_args(x), u_i, u_j, K, d)
+        res, (V_i, V_j, V_ex, V_f, _) = vins_projection(*_blocks(x), x["rho"], x["z_i"], x["z_j"])
+        n = np.linalg.solve(SQRT_INFO, res) + x["z_j"]
+        g, J_point = cameras.project_equidistant(np.append(n, 1.0), K, d)[:2]
+        D = J_point[:, :2] @ np.linalg.inv(SQRT_INFO)
+        _close(ours[0], g - u_j, "fisheye pixel residual")
+        for J, V in zip(ours[1:4], (V_i, V_j, V_ex)):
+            _close(J, D @ V[:, :6], "fisheye pose Jacobian")
+        _close(ours[4][:, 0], D @ V_f, "fisheye J_rho")
 
 
 def test_oracle_catches_a_wrong_extrinsic_block(states):

@@ -95,7 +95,7 @@ def render() -> str:
         for name in names:
             lines += _entry(name, getattr(api, name))
     for module, blurb in ((lie, "SO(3), SE(3) and unit quaternions ([w, x, y, z], Hamilton)"),
-                          (camera, "the pinhole camera chain")):
+                          (camera, "the pinhole camera chain and the equidistant (fisheye) model")):
         short = module.__name__.split(".")[-1]
         lines += [f"## `{short}`: {blurb}", "", inspect.getdoc(module).split("\n\n")[0], ""]
         for name in module.__all__:

@@ -35,8 +35,13 @@ Kernels:
   camera c = [fx, fy, cx, cy]: the anchor bearing is K⁻¹[u_i; 1], and the residual is in
   pixels, r = π_K(f) − u_j = [fx·f_x/f_z + cx, fy·f_y/f_z + cy] − u_j, with the Jacobians
   of VioProjectionError and J_intrinsics (2×4, through the projection in j and the
-  unprojection in i). For a distorted camera the anchor needs that model's unprojection
-  and the projection its distortion; not made here.
+  unprojection in i).
+* ``VioProjectionErrorPixelEquidistant``: the pixel variant through a fisheye camera,
+  OpenCV's equidistant (Kannala-Brandt) model with d = [k1, k2, k3, k4]: the anchor
+  bearing is [a; 1] with a = camera.unproject_equidistant(u_i) (fixed-iteration Newton, the
+  cameras family's UnprojectEquidistant), r = camera.project_equidistant(f) − u_j, with the
+  Jacobians of VioProjectionError, J_intrinsics and J_distortion (2×4 each, through the
+  projection in j and the unprojection in i).
 * ``VioProjectionErrorTd``: VINS-Mono's ProjectionTdFactor. The camera–IMU time offset
   t_d (estimated) shifts each observation along its normalised-plane velocity v (a
   2-vector, per second): z_i' = z_i − (t_d − t_d_i)·v_i, z_j' = z_j − (t_d − t_d_j)·v_j,
@@ -113,6 +118,14 @@ def vio_projection_error_pixel(p_i, q_i, p_j, q_j, p_bc, q_bc, rho, u_i, u_j, in
     bearing = let("bearing_i", camera.unproject(u_i, intrinsics))
     f = _scaled_point(p_i, q_i, p_j, q_j, p_bc, q_bc, rho, bearing)
     return camera.project(f, intrinsics) - u_j
+
+
+def vio_projection_error_pixel_equidistant(p_i, q_i, p_j, q_j, p_bc, q_bc, rho, u_i, u_j, intrinsics,
+                                           distortion):
+    """r = π_eq(ρ·X_cj) − u_j with the anchor bearing [U_eq(u_i); 1] (2×1, module doc)."""
+    anchor, _ = camera.unproject_equidistant(u_i, intrinsics, distortion, prefix="anchor_")
+    f = _scaled_point(p_i, q_i, p_j, q_j, p_bc, q_bc, rho, sp.Matrix([anchor[0], anchor[1], 1]))
+    return camera.project_equidistant(f, intrinsics, distortion) - u_j
 
 
 def vio_projection_error_td(p_i, q_i, p_j, q_j, p_bc, q_bc, rho, td, z_i, z_j, vel_i, vel_j,
@@ -202,6 +215,48 @@ PIXEL_KERNEL = KernelSpec(
     tangents=_TANGENTS,
 )
 
+PIXEL_EQUIDISTANT_KERNEL = KernelSpec(
+    name="VioProjectionErrorPixelEquidistant",
+    snake_name="vio_projection_error_pixel_equidistant",
+    family=FAMILY,
+    summary="VIO projection factor in pixels through a fisheye (equidistant / Kannala-Brandt) "
+            "camera: anchor pixel u_i unprojected by Newton, the feature reprojected into camera j",
+    conventions=("r = π_eq(f) − u_j, π_eq OpenCV's fisheye model (camera.project_equidistant: "
+                 "θ = atan(r), θ_d = θ(1 + k1θ² + k2θ⁴ + k3θ⁶ + k4θ⁸), pixel = [fx, fy]·(θ_d/r)·"
+                 "[f_x/f_z, f_y/f_z] + [cx, cy]), with the anchor bearing [a; 1], a = "
+                 "camera.unproject_equidistant(u_i) (the normalised point, by fixed-iteration "
+                 "Newton; its Jacobian by the implicit-function theorem). "
+                 + _CONVENTIONS.replace(
+                     "on the normalised (z = 1) plane, VINS-Mono's default, unweighted (VINS-Mono "
+                     "applies sqrt_info = (FOCAL_LENGTH/1.5)·I₂ to r and J)", "in pixels, unweighted")
+                 + " J_intrinsics over [fx, fy, cx, cy], J_distortion over [k1, k2, k3, k4], "
+                   "additive, each through the projection in j and the unprojection in i."),
+    section="",
+    equations=(),
+    inputs=_POSES + (_V2("u_i", "observed pixel [u, v] in camera i (the anchor)"),
+                     _V2("u_j", "observed pixel [u, v] in camera j"),
+                     Input("intrinsics", "intrinsics", (4,), "intrinsics [fx, fy, cx, cy] of the "
+                           "fisheye camera (both frames)"),
+                     Input("distortion", "vector", (4,), "equidistant distortion [k1, k2, k3, k4] "
+                           "(OpenCV fisheye's order)")),
+    residual=vio_projection_error_pixel_equidistant,
+    residual_name="r",
+    output_docs=(("r", "the pixel residual, predicted − observed"),),
+    jacobians=_jacobians((
+        JacobianSpec("J_intrinsics", ("intrinsics",), euclidean(4),
+                     "∂r/∂[fx, fy, cx, cy] (projection in j and unprojection in i)"),
+        JacobianSpec("J_distortion", ("distortion",), euclidean(4),
+                     "∂r/∂[k1, k2, k3, k4] (projection in j and unprojection in i)"))),
+    preconditions=_PRECONDITIONS.replace(
+        "The point is in front of camera j: f_z = ρ·Z_cj > 0 for ρ > 0",
+        "The point is in front of camera j: f_z = ρ·Z_cj > 0 (ρ ≥ 0; the fisheye model's "
+        "domain, θ < 90°)").replace(
+        "ρ = 0 is allowed", "fx, fy ≠ 0; the anchor pixel inside UnprojectEquidistant's "
+        "convergence range (θ ≤ 1.4 rad for OpenCV-typical distortion, its preconditions); "
+        "ρ = 0 is allowed"),
+    tangents=_TANGENTS,
+)
+
 TD_KERNEL = KernelSpec(
     name="VioProjectionErrorTd",
     snake_name="vio_projection_error_td",
@@ -231,4 +286,22 @@ TD_KERNEL = KernelSpec(
     tangents=_TANGENTS,
 )
 
-KERNELS = (PROJECTION_KERNEL, PIXEL_KERNEL, TD_KERNEL)
+KERNELS = (PROJECTION_KERNEL, PIXEL_KERNEL, PIXEL_EQUIDISTANT_KERNEL, TD_KERNEL)
+
+
+def verify_sample(spec, inputs, rng):
+    """`slamjac verify`'s hook: VioProjectionErrorPixelEquidistant's anchor pixel is the
+    fisheye projection of a direction up to 0.85 rad off the axis under distortion drawn
+    from |k| ≤ [0.05, 0.02, 0.01, 0.005] — inside UnprojectEquidistant's documented
+    convergence range (its preconditions); the other kernels keep the generic samples."""
+    if spec.name != PIXEL_EQUIDISTANT_KERNEL.name:
+        return inputs
+    import numpy as np
+    K = inputs["intrinsics"]
+    n = len(K)
+    d = rng.uniform(-1.0, 1.0, (n, 4)) * np.array([0.05, 0.02, 0.01, 0.005])
+    theta, phi = rng.uniform(0.0, 0.85, n), rng.uniform(0.0, 2 * np.pi, n)
+    t2 = theta * theta
+    theta_d = theta * (1 + t2 * (d[:, 0] + t2 * (d[:, 1] + t2 * (d[:, 2] + t2 * d[:, 3]))))
+    m = np.stack([np.cos(phi), np.sin(phi)], axis=1) * theta_d[:, None]
+    return dict(inputs, distortion=d, u_i=K[:, :2] * m + K[:, 2:])

@@ -14,6 +14,9 @@ import numpy as np
 
 from .. import bad_inputs as B
 from .. import numeric as N
+from . import cameras as C
+
+FISHEYE = "VioProjectionErrorPixelEquidistant"
 
 
 def _rotations(rng, n):
@@ -51,6 +54,15 @@ def sample(meta, n, rng):
     v["intrinsics"] = K
     v["u_i"] = K[:, :2] * z_i + K[:, 2:]
     v["u_j"] = K[:, :2] * z_cj + K[:, 2:] + rng.normal(scale=3.0, size=(n, 2))
+    if meta["name"] == FISHEYE:
+        # a fisheye camera (focal 200–500 px) with OpenCV-typical equidistant distortion; the
+        # anchor is ≤ 0.85 rad off the axis, inside UnprojectEquidistant's convergence range
+        K[:, :2] = rng.uniform(200, 500, (n, 2))
+        d = np.stack([rng.uniform(-0.05, 0.05, n), rng.uniform(-0.02, 0.02, n),
+                      rng.uniform(-0.01, 0.01, n), rng.uniform(-0.005, 0.005, n)], axis=1)
+        v["distortion"] = d
+        v["u_i"] = C.project("Equidistant", X_ci, K, d)
+        v["u_j"] = C.project("Equidistant", X_cj, K, d) + rng.normal(scale=3.0, size=(n, 2))
     for name in ("td", "td_i", "td_j"):
         v[name] = rng.uniform(-0.05, 0.05, n)
     v["vel_i"] = rng.uniform(-2, 2, (n, 2))
@@ -75,7 +87,25 @@ def scaled_point(x, bearing):
     return R("q_bc").T @ (R("q_j").T @ (f_w - rho * x["p_j"]) - rho * x["p_bc"])
 
 
+def anchor_bearing(name, x):
+    """The anchor bearing [x, y, 1] of a pixel variant: K⁻¹·u_i, or the fisheye's
+    undistorted normalised point (cameras' independent 30-step Newton on θ)."""
+    if name == FISHEYE:
+        return np.append(C.undistort_equidistant(x["u_i"], x["intrinsics"], x["distortion"]), 1.0)
+    fx, fy, cx, cy = x["intrinsics"]
+    return np.array([(x["u_i"][0] - cx) / fx, (x["u_i"][1] - cy) / fy, 1.0])
+
+
+def project_pixel(name, X, x):
+    """Pixel of camera-frame points X (n, 3) through the variant's camera."""
+    if name == FISHEYE:
+        return C.project("Equidistant", X, x["intrinsics"][None], x["distortion"][None])
+    return N.project(X, x["intrinsics"][None])
+
+
 def _bearing(meta, x):
+    if meta["name"] == FISHEYE:
+        return anchor_bearing(FISHEYE, x)
     if meta["name"] == "VioProjectionErrorPixel":
         fx, fy, cx, cy = x["intrinsics"]
         return np.array([(x["u_i"][0] - cx) / fx, (x["u_i"][1] - cy) / fy, 1.0])
@@ -90,10 +120,9 @@ def shifted(x):
 
 
 def residual_one(name, x):
-    if name == "VioProjectionErrorPixel":
-        fx, fy, cx, cy = x["intrinsics"]
-        bearing = np.array([(x["u_i"][0] - cx) / fx, (x["u_i"][1] - cy) / fy, 1.0])
-        return N.project(camera_j_point(x, bearing)[None], x["intrinsics"][None])[0] - x["u_j"]
+    if name in ("VioProjectionErrorPixel", FISHEYE):
+        X = camera_j_point(x, anchor_bearing(name, x))
+        return project_pixel(name, X[None], x)[0] - x["u_j"]
     if name == "VioProjectionErrorTd":
         z_i, z_j = shifted(x)
     else:
@@ -126,7 +155,7 @@ def scale(meta, inputs):
         f = scaled_point(x, bearing)
         terms = np.abs(f).sum() + abs(x["rho"]) * _translations(x) + np.abs(bearing).sum()
         S[s] = terms / abs(f[2]) + 1.0
-        if meta["name"] == "VioProjectionErrorPixel":
+        if meta["name"] in ("VioProjectionErrorPixel", FISHEYE):
             S[s] = S[s] * np.abs(x["intrinsics"][:2]).max() + np.abs(x["intrinsics"][2:]).max()
             S[s] += np.abs(x["u_j"]).max()
         else:
@@ -159,7 +188,7 @@ def jacobian_scale(meta, inputs, name):
             out[s] = 1 + d_projection * (1 + np.abs(bearing).sum()) + np.abs(f[:2]).sum() / abs(f[2])
             continue
         out[s] = _translations(x) * d_projection
-        if meta["name"] == "VioProjectionErrorPixel":
+        if meta["name"] in ("VioProjectionErrorPixel", FISHEYE):
             out[s] *= np.abs(x["intrinsics"][:2]).max()
     return out
 
@@ -171,12 +200,14 @@ def boundary_cases(meta, base):
     non-unit and negated quaternions (finite)."""
     name, cases = meta["name"], []
     identity = np.array([1.0, 0.0, 0.0, 0.0])
-    pixel = name == "VioProjectionErrorPixel"
-    anchor = (np.array([500.0 * 0.3 + 320.0, 500.0 * -0.2 + 240.0]) if pixel else np.array([0.3, -0.2]))
+    pixel = name in ("VioProjectionErrorPixel", FISHEYE)
     flat = dict(base, q_i=identity, q_j=identity, q_bc=identity, p_bc=np.zeros(3), p_i=np.zeros(3),
                 rho=np.array(1.0))
+    anchor = np.array([0.3, -0.2])
     if pixel:
         flat["intrinsics"] = np.array([500.0, 500.0, 320.0, 240.0])
+        # the pixel of X_ci = [0.3, −0.2, 1] (the fisheye's keeps base's distortion)
+        anchor = project_pixel(name, np.array([[0.3, -0.2, 1.0]]), flat)[0]
         flat["u_i"] = anchor
     else:
         flat["z_i"] = anchor
@@ -200,14 +231,13 @@ def boundary_cases(meta, base):
         x = inputs
         R = lambda k: N.quat_to_rotation(x[k])                        # noqa: E731
         if pixel:
-            fx, fy, cx, cy = x["intrinsics"]
-            bearing = np.array([(x["u_i"][0] - cx) / fx, (x["u_i"][1] - cy) / fy, 1.0])
+            bearing = anchor_bearing(name, x)
             z_j = x["u_j"]
         else:
             z_i, z_j = shifted(x) if name == "VioProjectionErrorTd" else (x["z_i"], x["z_j"])
             bearing = np.append(z_i, 1.0)
         X = R("q_bc").T @ R("q_j").T @ R("q_i") @ R("q_bc") @ bearing
-        want = (N.project(X[None], x["intrinsics"][None])[0] if pixel else X[:2] / X[2]) - z_j
+        want = (project_pixel(name, X[None], x)[0] if pixel else X[:2] / X[2]) - z_j
         B.close(outputs[0], want, 1e-12, f32)
     cases.append(B.Case(name, "rho = 0 (point at infinity)", at_infinity, infinity_check, fd=True))
     cases += [B.Case(name, "q_i scaled by 2 (not unit)", dict(base, q_i=2.0 * base["q_i"]), B.all_finite),
