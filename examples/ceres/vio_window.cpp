@@ -1,6 +1,7 @@
 // A small visual-inertial window with Ceres: the generated ImuError between consecutive
-// keyframes and the generated VioProjectionError (VINS-Mono's visual factor) for every
-// feature, solved from a noisy start back to the ground truth.
+// keyframes and the generated VioProjectionErrorPixelEquidistant (VINS-Mono's visual
+// factor, in pixels of a fisheye camera) for every feature, solved from a noisy start back
+// to the ground truth.
 //
 // Problem (built below, deterministic):
 // * IMU at 200 Hz for 0.5 s: smooth specific force and angular rate plus constant biases.
@@ -9,17 +10,19 @@
 //   (the generated ImuPreintegrationStep, J ← F·J by slamjac/imu/imu_propagation.h) is
 //   exact and the ground truth is the minimum, cost 0. The preintegration is linearised
 //   at the true biases (b_lin); the solver starts from other biases.
-// * 6 keyframes, 0.1 s apart. A pinhole camera looking along the body's x axis, with a
-//   known camera–IMU extrinsic (a constant block). 40 points 3.5–8 m ahead, each anchored
-//   in keyframe 0 or 1 by its exact normalised observation and inverse depth, observed in
-//   the other 5 keyframes (exact normalised observations). The equidistant (fisheye)
-//   camera of issue 23 is not used: its kernels are another branch's work; the pinhole
-//   normalised plane is VINS-Mono's own residual.
+// * 6 keyframes, 0.1 s apart. A calibrated fisheye camera looking along the body's x axis:
+//   OpenCV's equidistant (Kannala-Brandt) model, f = 280 px, k = [−0.013, 0.021, −0.009,
+//   0.0018], with a known camera–IMU extrinsic (a constant block). 40 points 3.5–8 m
+//   ahead and up to ~60° off the optical axis, each anchored in keyframe 0 or 1 by its
+//   exact pixel (the generated ProjectEquidistant) and inverse depth, observed in the
+//   other 5 keyframes (exact pixels). The factor unprojects the anchor pixel by its
+//   fixed-iteration Newton solve and reprojects through the same model.
 // * Unknowns: poses 1..5 (keyframe 0 is held fixed: the gauge), velocities and biases of
 //   all 6, and the 40 inverse depths. Start: positions off by 5 cm, rotations by ~0.02
 //   rad, velocities by 5 cm/s, biases by 0.02 m/s² and 0.005 rad/s, depths by ~10 %.
-// * Weights: the visual residual times FOCAL_LENGTH/1.5 = 306.7 (VINS-Mono's sqrt_info),
-//   the IMU residual times 10 (exact data: the weights change the path, not the minimum).
+// * Weights: the pixel residual times 1/1.5 (VINS-Mono's sqrt_info = FOCAL_LENGTH/1.5 on
+//   the normalised plane is 1/1.5 per pixel), the IMU residual times 10 (exact data: the
+//   weights change the path, not the minimum).
 //
 // Parameter blocks in VINS-Mono's layout: a pose is [p_x, p_y, p_z, q_x, q_y, q_z, q_w]
 // (Eigen's coefficient order) with the manifold p ← p + δp, q ← q ⊗ Exp(δθ) — the
@@ -33,7 +36,8 @@
 #include <slamjac/imu/imu_error.h>
 #include <slamjac/imu/imu_preintegration_step.h>
 #include <slamjac/imu/imu_propagation.h>
-#include <slamjac/vio/vio_projection_error.h>
+#include <slamjac/cameras/project_equidistant.h>
+#include <slamjac/vio/vio_projection_error_pixel_equidistant.h>
 
 #include <algorithm>
 #include <array>
@@ -59,10 +63,11 @@ using Mat3 = Eigen::Matrix3d;
 using Quat = Eigen::Quaterniond;
 using Mat15 = Eigen::Matrix<double, 15, 15>;
 using Mat15x18 = Eigen::Matrix<double, 15, 18>;
+using Vec4 = Eigen::Vector4d;
 
 constexpr double kImuRate = 200.0, kDt = 1.0 / kImuRate;
 constexpr int kStepsPerKeyframe = 20, kKeyframes = 6, kPoints = 40;
-constexpr double kVisualWeight = 460.0 / 1.5, kImuWeight = 10.0;
+constexpr double kVisualWeight = 1.0 / 1.5, kImuWeight = 10.0;
 const Vec3 kGravity(0.0, 0.0, 9.81);
 
 Quat QuatExp(const Vec3& w) {
@@ -152,11 +157,13 @@ struct Window {
   Vec3 ba_lin, bg_lin;
   Vec3 p_bc = Vec3(0.05, 0.02, -0.01);
   Quat q_bc;                                    // camera → body
+  Vec4 intrinsics = Vec4(280.0, 282.0, 376.0, 240.0);             // [fx, fy, cx, cy]
+  Vec4 distortion = Vec4(-0.013, 0.021, -0.009, 0.0018);          // [k1, k2, k3, k4]
   struct Feature {
     int anchor;
-    Vec2 z_anchor;
+    Vec2 u_anchor;
     double rho;
-    std::vector<std::pair<int, Vec2>> seen;     // (keyframe, normalised observation)
+    std::vector<std::pair<int, Vec2>> seen;     // (keyframe, observed pixel)
   };
   std::vector<Feature> features;
 
@@ -205,14 +212,16 @@ struct Window {
     std::mt19937 rng(2318u);
     std::uniform_real_distribution<double> u(0.0, 1.0);
     for (int f = 0; f < kPoints; ++f) {
-      const Vec3 X_w(3.5 + 4.5 * u(rng), -2.0 + 4.0 * u(rng), -1.5 + 3.0 * u(rng));
+      // a fisheye's field: lateral and vertical up to ~1.3× the depth (≈ 60° off the axis)
+      const double depth = 3.5 + 4.5 * u(rng);
+      const Vec3 X_w(depth, depth * (-1.3 + 2.6 * u(rng)), depth * (-1.0 + 2.0 * u(rng)));
       Feature feature;
       feature.anchor = f % 2;
       for (int k = 0; k < kKeyframes; ++k) {
         const Vec3 X_c = q_bc.conjugate() * (truth[k].q.conjugate() * (X_w - truth[k].p) - p_bc);
-        const Vec2 z = X_c.head<2>() / X_c.z();
+        const Vec2 z = slamjac::ProjectEquidistant<double>(X_c, intrinsics, distortion);
         if (k == feature.anchor) {
-          feature.z_anchor = z;
+          feature.u_anchor = z;
           feature.rho = 1.0 / X_c.z();
         } else {
           feature.seen.emplace_back(k, z);
@@ -258,15 +267,16 @@ class ImuCost final : public ceres::SizedCostFunction<15, 7, 9, 7, 9> {
 
 class ProjectionCost final : public ceres::SizedCostFunction<2, 7, 7, 7, 1> {
  public:
-  ProjectionCost(const Vec2& z_i, const Vec2& z_j) : z_i_(z_i), z_j_(z_j) {}
+  ProjectionCost(const Vec2& u_i, const Vec2& u_j, const Window& w)
+      : u_i_(u_i), u_j_(u_j), intrinsics_(w.intrinsics), distortion_(w.distortion) {}
   bool Evaluate(double const* const* x, double* residuals, double** jacobians) const override {
     const auto P = [](const double* b) { return Eigen::Map<const Vec3>(b); };
     const auto Q = [](const double* b) { return Eigen::Map<const Quat>(b + 3); };
     const bool want = jacobians != nullptr;
     Eigen::Matrix<double, 2, 6> J_i, J_j, J_ex;
     Eigen::Matrix<double, 2, 1> J_rho;
-    Eigen::Map<Vec2>{residuals} = kVisualWeight * slamjac::VioProjectionError<double>(
-        P(x[0]), Q(x[0]), P(x[1]), Q(x[1]), P(x[2]), Q(x[2]), x[3][0], z_i_, z_j_,
+    Eigen::Map<Vec2>{residuals} = kVisualWeight * slamjac::VioProjectionErrorPixelEquidistant<double>(
+        P(x[0]), Q(x[0]), P(x[1]), Q(x[1]), P(x[2]), Q(x[2]), x[3][0], u_i_, u_j_, intrinsics_, distortion_,
         want && jacobians[0] ? &J_i : nullptr, want && jacobians[1] ? &J_j : nullptr,
         want && jacobians[2] ? &J_ex : nullptr, want && jacobians[3] ? &J_rho : nullptr);
     if (!want) return true;
@@ -278,7 +288,8 @@ class ProjectionCost final : public ceres::SizedCostFunction<2, 7, 7, 7, 1> {
   }
 
  private:
-  Vec2 z_i_, z_j_;
+  Vec2 u_i_, u_j_;
+  Vec4 intrinsics_, distortion_;       // a calibrated camera: constants, no J requested
 };
 
 // --- errors against the truth ---------------------------------------------------------------
@@ -349,7 +360,7 @@ int main() {
   for (int f = 0; f < kPoints; ++f) {
     const auto& feature = w.features[f];
     for (const auto& [k, z] : feature.seen) {
-      problem.AddResidualBlock(new ProjectionCost(feature.z_anchor, z), nullptr, poses[feature.anchor].data(),
+      problem.AddResidualBlock(new ProjectionCost(feature.u_anchor, z, w), nullptr, poses[feature.anchor].data(),
                                poses[k].data(), extrinsic.data(), &rho[f]);
       ++observations;
     }
@@ -368,7 +379,7 @@ int main() {
   std::printf("VIO window: %d keyframes, IMU at %.0f Hz (%d steps), %d features, %d visual residuals\n",
               kKeyframes, kImuRate, (kKeyframes - 1) * kStepsPerKeyframe, kPoints, observations);
   std::printf("start error: %s\n", start.Text().c_str());
-  std::printf("%s\n", Report("Ceres, generated ImuError + VioProjectionError", summary).c_str());
+  std::printf("%s\n", Report("Ceres, generated ImuError + VioProjectionErrorPixelEquidistant", summary).c_str());
   std::printf("error against ground truth: %s\n", end.Text().c_str());
 
   Check check;
