@@ -11,7 +11,8 @@ c = [fx, fy, cx, cy] and a model-specific distortion vector d:
 * **Equidistant / Kannala-Brandt** (OpenCV's ``fisheye.projectPoints``), d = [k1, k2, k3, k4]:
   θ = atan(r) (= atan2(√(x² + y²), z) for z > 0), θ_d = θ·(1 + k1·θ² + k2·θ⁴ + k3·θ⁶ + k4·θ⁸),
   [a', b'] = (θ_d/r)·[a, b]. θ/r = atan(r)/r is a series function of r² (its Taylor branch
-  below r² = 0.01), so the optical axis r = 0 is an ordinary point (no 0/0).
+  below r² = 0.01), so the optical axis r = 0 is an ordinary point (no 0/0). Its
+  unprojection (UnprojectEquidistant) solves for θ/θ_d by Newton.
 * **Double sphere** (Usenko, Demmel, Cremers 2018), d = [ξ, α]:
   d1 = |X_c|, ζ = ξ·d1 + z, d2 = √(x² + y² + ζ²), m = α·d2 + (1 − α)·ζ,
   [u, v] = [fx·x/m + cx, fy·y/m + cy]. The model is defined on z > −w2·d1 with
@@ -31,47 +32,14 @@ from __future__ import annotations
 
 import sympy as sp
 
-from .. import (SE3_LEFT, SE3_RIGHT, Input, JacobianSpec, KernelSpec, euclidean, let,
-               sampled_function, series_derivative, series_function)
+from .. import (SE3_LEFT, SE3_RIGHT, Input, JacobianSpec, KernelSpec, camera, euclidean, let,
+               sampled_function)
 
 FAMILY = "cameras"
 SECTION = "8.2"   # orders the family after §8.2 (intrinsics c, distortion d); the notes give
                   # no formula for these models, so the kernels cite none
 REFERENCES = ("OpenCV's projectPoints and fisheye models; Usenko, Demmel, Cremers, "
               "The Double Sphere Camera Model, 3DV 2018")
-
-# atan(s)/s as a function of x = s² (s = r, the normalised radius): Σ (−1)^k x^k/(2k + 1).
-# Below x = 0.01 (θ < 5.7°) nine terms reach double precision; above it the closed form
-# loses nothing (atan(s)/s ≥ 0.99 there and its derivative cancels at most two digits).
-AtanOverS = series_function(
-    "cam_atan_over_s", lambda x: sp.atan(sp.sqrt(x)) / sp.sqrt(x), 0.01,
-    "atan(s)/s as a function of s²", terms=24,
-    taylor=lambda n: [sp.Rational((-1) ** k, 2 * k + 1) for k in range(n)])
-
-
-def _horner(coeffs, x):
-    out = sp.Integer(0)
-    for c in reversed(coeffs):
-        out = out * x + c
-    return out
-
-
-def _atan_over_s(x, name):
-    """atan(√x)/√x, differentiated through its own value g: dg/dx = (1/(1 + x) − g)/(2x).
-
-    AtanOverS's Taylor polynomial below its threshold, the closed form above (a branch).
-    The closed form of the derivative reuses g (the let() quantity `name` names) instead
-    of calling atan again, as SymPy's derivative of atan(√x)/√x would; below the threshold
-    both are AtanOverS's exact Taylor polynomials."""
-    g = sp.Symbol(name, real=True)
-    thr = AtanOverS.threshold
-    value = sp.Piecewise((_horner(AtanOverS.series_coefficients(), x), x < thr),
-                         (sp.atan(sp.sqrt(x)) / sp.sqrt(x), True))
-    d = series_derivative(AtanOverS)
-    slope = sp.Piecewise((_horner(d.series_coefficients(), x), x < thr),
-                         ((1 / (1 + x) - g) / (2 * x), True))
-    return sampled_function("cam_atan_over_s_value", value, [slope])(x)
-
 
 # --- the models: point in the camera frame → pixel ------------------------------------
 def _normalised(X_c):
@@ -102,15 +70,9 @@ def project_radtan(X_c, intrinsics, distortion):
 
 
 def project_equidistant(X_c, intrinsics, distortion):
-    """OpenCV's fisheye (Kannala-Brandt) model (module doc), d = [k1, k2, k3, k4]."""
-    k1, k2, k3, k4 = list(distortion)
-    m = _normalised(X_c)
-    r2 = let("r2", sp.Matrix([m[0]**2 + m[1]**2]))[0]
-    theta_over_r = let("theta_over_r", sp.Matrix([_atan_over_s(r2, "_theta_over_r0")]))[0]
-    th2 = let("theta2", sp.Matrix([r2 * theta_over_r**2]))[0]
-    scale = let("theta_d_over_r", sp.Matrix(
-        [theta_over_r * (1 + th2 * (k1 + th2 * (k2 + th2 * (k3 + th2 * k4))))]))[0]
-    return _pixel(sp.Matrix([scale * m[0], scale * m[1]]), intrinsics)
+    """OpenCV's fisheye (Kannala-Brandt) model (module doc), d = [k1, k2, k3, k4]:
+    camera.project_equidistant, the model the vio family's fisheye factor shares."""
+    return camera.project_equidistant(X_c, intrinsics, distortion)
 
 
 def double_sphere_validity(X_c, distortion):
@@ -407,9 +369,50 @@ UNPROJECT_RADTAN = KernelSpec(
     tangents="plain")
 
 
+# --- equidistant unprojection: fixed-iteration Newton on θ/θ_d, Jacobian by the
+# implicit-function theorem ---------------------------------------------------------------
+EQUIDISTANT_NEWTON_ITERATIONS = camera.EQUIDISTANT_NEWTON_ITERATIONS
+
+
+def _unproject_equidistant_kernel(p, intrinsics, distortion):
+    u, newton_residual = camera.unproject_equidistant(p, intrinsics, distortion)
+    return {"u": u, "newton_residual": newton_residual}
+
+
+EQUIDISTANT_RANGE = (
+    "θ = atan(|u|) ≤ 1.4 rad (80°) with |k1| ≤ 0.05, |k2| ≤ 0.02, |k3| ≤ 0.01, |k4| ≤ 0.005, "
+    "and θ ≤ 1.2 rad (69°) with |k1| ≤ 0.2, |k2| ≤ 0.05, |k3| ≤ 0.02, |k4| ≤ 0.01, wherever "
+    "the model is monotonic there (θ_d'(θ) ≥ 0.2 on [0, θ])")
+
+UNPROJECT_EQUIDISTANT = KernelSpec(
+    name="UnprojectEquidistant", family=FAMILY,
+    summary="Undistorted normalised point of a pixel under OpenCV's fisheye (equidistant) model (Newton)",
+    conventions=("u = tan(θ)/θ_d·m with m = [(u − cx)/fx, (v − cy)/fy], θ_d = |m| and θ·(1 + k1·θ² + "
+                 "k2·θ⁴ + k3·θ⁶ + k4·θ⁸) = θ_d (the bearing is [u; 1]; u = m·s·tan(θ)/θ with s = "
+                 f"θ/θ_d); s from s₀ = 1/P(θ_d²) by {EQUIDISTANT_NEWTON_ITERATIONS} Newton steps, "
+                 "emitted unrolled. J_pixel = ∂u/∂[u, v], J_intrinsics = ∂u/∂[fx, fy, cx, cy], "
+                 "J_distortion = ∂u/∂[k1, k2, k3, k4], by the implicit-function theorem at the result "
+                 "(∂s/∂θ_d² = −s³·P'(θ²)/θ_d'(θ), ∂s/∂k_j = −s·θ^(2j)/θ_d'(θ)), additive updates."),
+    section="", references=REFERENCES,
+    inputs=(_PIXEL, _K, Input("distortion", "vector", (4,), "[k1, k2, k3, k4]")),
+    residual=_unproject_equidistant_kernel,
+    residual_name="u", main_role="value",
+    output_docs=(("u", "the undistorted normalised point [a, b] (bearing [a, b, 1])"),
+                 ("newton_residual", "(θ·P(θ²) − θ_d)²: ≈ 1e-32 when Newton has converged")),
+    jacobians=(JacobianSpec("J_pixel", ("p",), euclidean(2), "∂u/∂[u, v]"),
+               JacobianSpec("J_intrinsics", ("intrinsics",), euclidean(4), "∂u/∂[fx, fy, cx, cy]"),
+               JacobianSpec("J_distortion", ("distortion",), euclidean(4), "∂u/∂[k1, k2, k3, k4]")),
+    preconditions=("fx, fy ≠ 0. Convergence range (tested): " + EQUIDISTANT_RANGE + f"; there "
+                   f"{EQUIDISTANT_NEWTON_ITERATIONS} steps reach 2e-15 relative. The principal point "
+                   "(θ = 0) is an ordinary point (tan(θ)/θ by its Taylor series below θ² = 0.01). "
+                   "Outside the range check newton_residual; θ ≥ π/2 (behind the camera) has no "
+                   "normalised point (not finite at π/2)."),
+    tangents="reverse:m")       # the search's choice, pinned (293 ops; plain: 397)
+
+
 KERNELS = (
     tuple(_project_kernel(m) for m in MODELS)
-    + (UNPROJECT_DOUBLE_SPHERE, UNPROJECT_RADTAN)
+    + (UNPROJECT_DOUBLE_SPHERE, UNPROJECT_RADTAN, UNPROJECT_EQUIDISTANT)
     + (_reprojection_kernel(PINHOLE, "TwcRight"),)
     + tuple(_reprojection_kernel(m, c) for m in MODELS for c in ("TcwLeft", "TwcRight"))
 )
@@ -417,16 +420,24 @@ KERNELS = (
 
 def verify_sample(spec, inputs, rng):
     """`slamjac verify`'s hook: an unprojection's pixel is the projection of a point where
-    its kernel is documented to hold — UnprojectRadtan's convergence range (its
-    preconditions), UnprojectDoubleSphere's valid region with α ∈ [0.3, 0.7], ξ ∈ [−0.2, 0.8]
-    — and its distortion is drawn there; the other kernels keep the generic samples."""
-    if spec.name not in ("UnprojectRadtan", "UnprojectDoubleSphere"):
+    its kernel is documented to hold — UnprojectRadtan's and UnprojectEquidistant's
+    convergence ranges (their preconditions; for the latter θ ≤ 1.2 rad with the narrow
+    distortion box, monotonic throughout), UnprojectDoubleSphere's valid region with
+    α ∈ [0.3, 0.7], ξ ∈ [−0.2, 0.8] — and its distortion is drawn there; the other kernels
+    keep the generic samples."""
+    if spec.name not in ("UnprojectRadtan", "UnprojectDoubleSphere", "UnprojectEquidistant"):
         return inputs
     import numpy as np
     K = inputs["intrinsics"]
     n = len(K)
     angle, phi = rng.uniform(0.0, 0.6, n), rng.uniform(0.0, 2 * np.pi, n)
-    if spec.name == "UnprojectRadtan":
+    if spec.name == "UnprojectEquidistant":
+        theta = 2 * angle                                # up to 1.2 rad off the axis
+        d = rng.uniform(-1.0, 1.0, (n, 4)) * np.array([0.05, 0.02, 0.01, 0.005])
+        t2 = theta * theta
+        scale = theta * (1 + t2 * (d[:, 0] + t2 * (d[:, 1] + t2 * (d[:, 2] + t2 * d[:, 3]))))
+        m = np.stack([np.cos(phi), np.sin(phi)], axis=1) * scale[:, None]
+    elif spec.name == "UnprojectRadtan":
         d = np.stack([rng.uniform(-0.3, 0.1, n), rng.uniform(-0.05, 0.1, n), rng.uniform(-2e-3, 2e-3, n),
                       rng.uniform(-2e-3, 2e-3, n), rng.uniform(-0.02, 0.02, n)], axis=1)
         a, b = np.tan(angle) * np.cos(phi), np.tan(angle) * np.sin(phi)
