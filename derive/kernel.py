@@ -71,6 +71,8 @@ class Input:
 # the derivatives of the main output are "jacobian"s.
 MAIN_ROLES = ("residual", "value")
 OUTPUT_ROLES = ("residual", "value", "jacobian")
+# The weight forms of KernelSpec.linearization (derive/linearization.py)
+LINEARIZATION_WEIGHTS = ("none", "scalar", "sqrt_info")
 
 
 @dataclass(frozen=True)
@@ -135,6 +137,11 @@ class KernelSpec:
                               # sampling: SymPy relations over the inputs and the residual's
                               # let() names, as text ("X_cam[2] > 0.1") or a function of
                               # {name: Matrix} returning one (derive/verify/domain.py)
+    linearization: tuple[str, ...] = ()   # opt-in fused Gauss-Newton kernels: one
+                              # <Name>Linearization… per weight form named here ("none",
+                              # "scalar", "sqrt_info"), returning W·e, ½‖W·e‖² and the
+                              # blocks of JᵀWᵀWJ and JᵀWᵀW·e (derive/linearization.py,
+                              # docs/linearization.md); () (the default): none
 
     def __post_init__(self):
         if self.main_role not in MAIN_ROLES:
@@ -289,6 +296,10 @@ def _validate(spec: KernelSpec) -> None:
                 f"{jac.retraction.name} acts on {jac.retraction.arity}")
         for w in jac.wrt:
             spec.input(w)
+    if spec.linearization and (not set(spec.linearization) <= set(LINEARIZATION_WEIGHTS)
+                               or len(set(spec.linearization)) != len(spec.linearization)):
+        raise SpecError(f"kernel {spec.name}: linearization must name distinct weight forms among "
+                        f"{', '.join(LINEARIZATION_WEIGHTS)}, got {spec.linearization!r}")
 
 
 class SampledFunction(sp.Function):

@@ -38,6 +38,7 @@ from .codegen.render import (CORE_TEMPLATES, kernel_context, render_cpp_header, 
 from .errors import families, selected
 from .output import MARKER, PipelineError, PreviousOutput, marker_text
 from .spec import SpecError
+from .linearization import build_linearizations, listing_entry
 from .strategy import cheapest
 
 CPP_ROOT = Path("cpp/include")
@@ -52,6 +53,7 @@ class FamilyResult:
     name: str
     irs: list
     seconds: float
+    linearizations: list = field(default_factory=list)   # their IRs (derive/linearization.py)
 
 
 def select_families(only: list[str] | None) -> list[str]:
@@ -99,16 +101,17 @@ def build_family(name: str) -> FamilyResult:
     """Derive every kernel of family `name` by its cheapest strategy (strategy.cheapest)."""
     start = time.perf_counter()
     module = families()[name]
-    irs = []
+    irs, linearizations = [], []
     for spec in module.KERNELS:
         try:
             irs.append(cheapest(spec))
+            linearizations += build_linearizations(irs[-1])
         except Exception as exc:
             if not selected() or isinstance(exc, SpecError) and str(exc).startswith(module.__file__):
                 raise
             # a user's family (derive/families.py checked it): one line naming its file
             raise SpecError(f"{module.__file__}: kernel {spec.name}: {exc}") from None
-    return FamilyResult(name, irs, time.perf_counter() - start)
+    return FamilyResult(name, irs, time.perf_counter() - start, linearizations)
 
 
 @dataclass
@@ -134,11 +137,12 @@ def render_family(res: FamilyResult) -> FamilyOutput:
     cpp/include or python/slamjac_kernels) pairs)."""
     name = res.name
     files, headers = {}, []
-    for ir in res.irs:
+    for ir in res.irs + res.linearizations:
         rel = Path(kernel_context(ir)["cpp_header"])
         files[CPP_ROOT / rel] = render_cpp_header(ir)
         headers.append(str(rel))
-    files[PY_ROOT / f"{name}.py"] = render_python_module(name, res.irs, family_summary(name))
+    files[PY_ROOT / f"{name}.py"] = render_python_module(name, res.irs + res.linearizations,
+                                                        family_summary(name))
     for template, target in getattr(families()[name], "EXTRA_TEMPLATES", ()):
         root = CPP_ROOT if target.endswith(".h") else PY_ROOT
         files[root / target] = render_extra(template)
@@ -391,6 +395,9 @@ def kernel_listing(results: list[FamilyResult]) -> list[dict]:
                 "equations": ctx["equations"],
                 "section": ctx["section"],
             })
+            lins = [listing_entry(lin) for lin in res.linearizations if lin.spec.of.name == ir.spec.name]
+            if lins:              # only a kernel whose spec asks (KernelSpec.linearization)
+                listing[-1]["linearizations"] = lins
     return listing
 
 

@@ -16,6 +16,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples" / "python"
@@ -47,6 +48,28 @@ def test_solver_reaches_ground_truth_from_perturbed_start(name, solver):
     assert all(b <= a for a, b in zip(result.costs, result.costs[1:])), result.costs
 
 
+@pytest.mark.numpy_only
+@pytest.mark.parametrize("name", PROBLEMS)
+def test_gauss_newton_on_fused_blocks_takes_the_same_steps(name):
+    """H and b scattered from the fused linearization kernels' blocks equal JᵀJ and Jᵀe
+    from the stacked J (to rounding: 1e-12 of the largest entry, as every entry is a sum
+    of products of J's), and Gauss-Newton on them reaches the ground truth in the same
+    iterations, through the same costs."""
+    problem = PROBLEMS[name]()
+    for state in (problem.start, problem.retract(problem.start, np.full(problem.n_unknowns, 1e-3))):
+        e, J = problem.residuals(state)
+        H, b, cost = problem.normal_equations(state)
+        scale = np.abs(J).T @ np.abs(J)
+        assert np.all(np.abs(H - J.T @ J) <= 1e-12 * scale + 1e-300)
+        assert np.all(np.abs(b - J.T @ e) <= 1e-12 * (np.abs(J).T @ np.abs(e)) + 1e-300)
+        assert cost == pytest.approx(0.5 * float(e @ e), rel=1e-13)
+    reference = gauss_newton.gauss_newton(problem)
+    fused = gauss_newton.gauss_newton_fused(problem)
+    assert fused.iterations == reference.iterations
+    assert max(problem.errors(fused.state).values()) < TOLERANCE
+    assert np.allclose(fused.costs, reference.costs, rtol=1e-9, atol=COST_TOLERANCE)
+
+
 def test_scipy_least_squares_with_generated_jacobians():
     import scipy_bundle_adjustment   # needs scipy: scripts/install.sh --test (the [test] extra)
     problem, chart, x0, result = scipy_bundle_adjustment.solve()
@@ -76,6 +99,6 @@ def test_mismatched_retraction_does_not_converge():
 def test_examples_print_iterations_cost_and_error(capsys):
     gauss_newton.main()
     out = capsys.readouterr().out.splitlines()
-    assert len(out) == 4
+    assert len(out) == 6          # GN, GN on the fused blocks, LM; for each problem
     for line in out:
         assert "iterations" in line and "cost" in line and "error against ground truth" in line

@@ -69,6 +69,8 @@ def main(argv=None) -> int:
               f"(scripts/install.sh --test installs g++ and clang)", file=sys.stderr)
         return 2
     kernels = json.loads((args.gen / "kernels.json").read_text(encoding="utf-8"))
+    # the fused linearization kernels (docs/linearization.md), listed under their kernel
+    kernels += [lin for k in kernels for lin in k.get("linearizations", ())]
     units = translation_units(kernels)
     include = args.gen / "cpp" / "include"
     eigen = eigen_include()

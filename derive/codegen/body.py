@@ -401,7 +401,10 @@ def python_body(ir: KernelIR) -> Body:
             statement(pad, text)
 
     def block(conds, depth):
-        lines.append(f"{'    ' * depth}if {' or '.join(f'with_{c}' for c in conds)}:")
+        line = f"{'    ' * depth}if {' or '.join(f'with_{c}' for c in conds)}:"
+        if len(line) > WIDTH:            # bracketed, so that break_lines may break it
+            line = f"{'    ' * depth}if ({' or '.join(f'with_{c}' for c in conds)}):"
+        lines.append(line)
         return None                      # Python closes a block by indentation
 
 

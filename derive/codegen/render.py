@@ -74,10 +74,13 @@ def kernel_context(ir: KernelIR) -> dict:
     jac_by_input = {}
     for o in ir.outputs:
         for w in o.wrt:
-            jac_by_input.setdefault(w, []).append(o)
+            jac_by_input.setdefault(w, []).append(f"{o.retraction} ({o.name})")
+    for j in getattr(getattr(spec, "of", None), "jacobians", ()):   # a linearization's kernel
+        for w in j.wrt:
+            jac_by_input.setdefault(w, []).append(f"{j.retraction.name} ({j.name})")
     inputs = []
     for inp in spec.inputs:
-        retractions = sorted({f"{o.retraction} ({o.name})" for o in jac_by_input.get(inp.name, [])})
+        retractions = sorted(set(jac_by_input.get(inp.name, [])))
         inputs.append({
             "name": inp.name, "kind": inp.kind, "shape": list(inp.shape), "doc": inp.doc,
             "cpp_type": _cpp_type(inp.shape, inp.kind),
@@ -113,6 +116,8 @@ def kernel_context(ir: KernelIR) -> dict:
         "jacobians": [o for o in outputs if o["role"] == "jacobian"],
         "optional": [o for o in outputs if not o["main"]],
         "cpp_header": f"slamjac/{spec.family}/{spec.python_name}.h",
+        # a fused linearization kernel (derive/linearization.py): many long output names
+        "linearization": getattr(spec, "of", None) is not None,
         "python_module": f"slamjac_kernels.{spec.family}",
     }
 

@@ -490,6 +490,9 @@ ERROR_KERNEL = KernelSpec(
     jacobians=_error_jacobians(),
     preconditions=_ERROR_PRECONDITIONS,
     tangents="named",          # fewer ops, and derived faster, than "plain"; fixed, not searched
+    # fused blocks for the covariance-weighted factor solvers use; "none" and "scalar"
+    # are left off for generation time (docs/linearization.md)
+    linearization=("sqrt_info",),
 )
 
 ERROR_WEIGHTED_KERNEL = KernelSpec(

@@ -88,7 +88,8 @@ def _jacobians(retraction, what):
 _DOMAIN = ("E_R[0, 0] + E_R[1, 1] + E_R[2, 2] > 1 + 2*cos(3.1)",)
 
 
-def _relative(name, retraction, summary, conventions, equations, order=None, residual=None):
+def _relative(name, retraction, summary, conventions, equations, order=None, residual=None,
+              linearization=()):
     return KernelSpec(
         name=name, family=FAMILY, summary=summary,
         conventions=_CONVENTIONS_COMMON + conventions, section="5.1", equations=equations,
@@ -96,7 +97,7 @@ def _relative(name, retraction, summary, conventions, equations, order=None, res
         residual=residual or (relative_pose_residual if order is None else
                               (lambda order=order, **kw: relative_pose_residual(**kw, order=order))),
         residual_name="e", jacobians=_jacobians(retraction, retraction.update), preconditions=_PI,
-        domain=_DOMAIN)
+        domain=_DOMAIN, linearization=linearization)
 
 
 SE3_LEFT_KERNEL = _relative(
@@ -104,14 +105,16 @@ SE3_LEFT_KERNEL = _relative(
     "Relative pose error e = Log(z_ij⁻¹·x_i⁻¹·x_j) with 6×6 Jacobians for x ← Exp(δξ)·x",
     "J_i, J_j = ∂e/∂δξ for the left perturbation x ← Exp(δξ)·x of eqs 116–125 (eq 125: "
     "J_i = −J_r⁻¹(e)·Ad_{x_j⁻¹}, J_j = J_r⁻¹(e)·Ad_{x_j⁻¹}), exact J_r⁻¹.",
-    ("97", "114", "116", "120", "124", "125"))
+    ("97", "114", "116", "120", "124", "125"),
+    linearization=("none", "scalar", "sqrt_info"))   # fused PGO blocks (docs/linearization.md)
 
 SE3_RIGHT_KERNEL = _relative(
     "RelativePoseErrorSe3Right", SE3_RIGHT,
     "Relative pose error e = Log(z_ij⁻¹·x_i⁻¹·x_j) with 6×6 Jacobians for x ← x·Exp(δξ)",
     "J_i, J_j = ∂e/∂δξ for the right perturbation x ← x·Exp(δξ) that eqs 105–106 state: "
     "J_i = −J_r⁻¹(e)·Ad_{x_j⁻¹·x_i}, J_j = J_r⁻¹(e), exact J_r⁻¹.",
-    ("97", "105", "106", "114"))
+    ("97", "105", "106", "114"),
+    linearization=("none", "scalar", "sqrt_info"))   # fused PGO blocks (docs/linearization.md)
 
 G2O_KERNEL = KernelSpec(
     name="RelativePoseErrorG2o", family=FAMILY,

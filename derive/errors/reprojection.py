@@ -93,7 +93,7 @@ SE3_LEFT_KERNEL = KernelSpec(
         _J_POINT,
     ),
     preconditions=_PRECONDITIONS,
-    domain=_DOMAIN,
+    domain=_DOMAIN,    linearization=("none", "scalar", "sqrt_info"),   # fused BA blocks (docs/linearization.md)
 )
 
 ROTVEC_KERNEL = KernelSpec(

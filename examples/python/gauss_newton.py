@@ -12,7 +12,8 @@ Eq 30's x ← x + Δx becomes x ← x ⊞ Δx: the update must be exactly the re
 kernel's Jacobians are taken for (T ← Exp(Δξ)·T for reprojection_error_se3_left,
 x ← x·Exp(Δξ) for relative_pose_error_se3_right), which each problem's `retract` does.
 LM accepts a step only if it lowers the cost, then divides λ by 10; otherwise it rejects
-it and multiplies λ by 10.
+it and multiplies λ by 10. gauss_newton_fused takes H and b from the fused linearization
+kernels' blocks (docs/linearization.md), summed into place, and never forms J.
 
 Run: python3 examples/python/gauss_newton.py
 """
@@ -56,6 +57,23 @@ def gauss_newton(problem, max_iterations=50, step_tolerance=1e-12):
     return Result(x, iteration, costs[0], costs[-1], costs)
 
 
+def gauss_newton_fused(problem, max_iterations=50, step_tolerance=1e-12):
+    """GN as gauss_newton, with H and b summed from the fused linearization kernels'
+    blocks (problem.normal_equations: one batched call, then a scatter-add) instead of
+    formed from the stacked J: the same steps, to rounding."""
+    x = problem.start
+    H, b, c = problem.normal_equations(x)
+    costs = [c]
+    for iteration in range(1, max_iterations + 1):
+        dx = np.linalg.solve(H, -b)
+        x = problem.retract(x, dx)
+        H, b, c = problem.normal_equations(x)
+        costs.append(c)
+        if np.abs(dx).max() < step_tolerance:
+            break
+    return Result(x, iteration, costs[0], costs[-1], costs)
+
+
 def levenberg_marquardt(problem, max_iterations=100, step_tolerance=1e-12, initial_lambda=1e-3):
     """LM (eq 31) from problem.start; λ starts at initial_lambda·max diag(H)."""
     x = problem.start
@@ -90,6 +108,7 @@ def report(name, problem, result):
 def main():
     for name, problem in (("bundle adjustment", BundleAdjustment()), ("pose graph", PoseGraph())):
         report(f"{name}, Gauss-Newton", problem, gauss_newton(problem))
+        report(f"{name}, Gauss-Newton (fused blocks)", problem, gauss_newton_fused(problem))
         report(f"{name}, Levenberg-Marquardt", problem, levenberg_marquardt(problem))
 
 

@@ -103,6 +103,30 @@ def dense_jacobian(n_residuals, residual_dim, n_columns, blocks):
     return J
 
 
+def scatter_normal_equations(n_columns, H_blocks, g_blocks):
+    """H (n_columns, n_columns) and b (n_columns,) summed from per-residual blocks (a
+    fused linearization kernel's outputs): H_blocks [(offsets_a (N,), offsets_b (N,),
+    H_ab (N, d_a, d_b))] for its pairs a ≤ b — H_ab goes to rows a, columns b and, for
+    a ≠ b, its transpose to rows b, columns a —, g_blocks [(offsets (N,), g (N, d))]. An
+    offset of −1 is a fixed block (no rows or columns): its pairs are skipped."""
+    H = np.zeros((n_columns, n_columns))
+    b = np.zeros(n_columns)
+    for oa, ob, block in H_blocks:
+        free = (oa >= 0) & (ob >= 0)
+        rows = oa[free, None] + np.arange(block.shape[1])
+        cols = ob[free, None] + np.arange(block.shape[2])
+        np.add.at(H, (rows[:, :, None], cols[:, None, :]), block[free])
+        off = free & (oa != ob)     # an off-diagonal block of H: its mirror too
+        if np.any(off):
+            rows = oa[off, None] + np.arange(block.shape[1])
+            cols = ob[off, None] + np.arange(block.shape[2])
+            np.add.at(H, (cols[:, :, None], rows[:, None, :]), np.swapaxes(block[off], 1, 2))
+    for offsets, g in g_blocks:
+        free = offsets >= 0
+        np.add.at(b, offsets[free, None] + np.arange(g.shape[1]), g[free])
+    return H, b
+
+
 def block_offsets(n, fixed, size):
     """Column offset of each of n blocks of `size` columns; −1 for the fixed ones."""
     offsets = np.full(n, -1)
@@ -170,6 +194,17 @@ class BundleAdjustment:
                                                         (self.point_offset[j], J_point)])
         return e.ravel(), J
 
+    def normal_equations(self, s):
+        """(H, b, cost): JᵀJ, Jᵀe and ½|e|² from the fused linearization kernel's blocks,
+        scattered (J is never formed)."""
+        c, j = self.camera_of, self.point_of
+        _, cost, H_pp, H_pl, H_ll, g_p, g_l = reprojection.reprojection_error_se3_left_linearization(
+            s.R[c], s.t[c], s.X[j], self.observed, self.intrinsics)
+        oc, op = self.camera_offset[c], self.point_offset[j]
+        H, b = scatter_normal_equations(self.n_unknowns, [(oc, oc, H_pp), (oc, op, H_pl), (op, op, H_ll)],
+                                        [(oc, g_p), (op, g_l)])
+        return H, b, float(cost.sum())
+
     def retract(self, s, delta):
         xi = np.zeros((self.n_cameras, 6))
         free = self.camera_offset >= 0
@@ -230,6 +265,17 @@ class PoseGraph:
             return e.ravel(), None
         return e.ravel(), dense_jacobian(len(i), 6, self.n_unknowns,
                                          [(self.offset[i], J_i), (self.offset[j], J_j)])
+
+    def normal_equations(self, s):
+        """(H, b, cost): JᵀJ, Jᵀe and ½|e|² from the fused linearization kernel's blocks,
+        scattered (J is never formed)."""
+        i, j = self.edges[:, 0], self.edges[:, 1]
+        _, cost, H_ii, H_ij, H_jj, g_i, g_j = relative_pose.relative_pose_error_se3_right_linearization(
+            s.R[i], s.t[i], s.R[j], s.t[j], self.R_ij, self.t_ij)
+        oi, oj = self.offset[i], self.offset[j]
+        H, b = scatter_normal_equations(self.n_unknowns, [(oi, oi, H_ii), (oi, oj, H_ij), (oj, oj, H_jj)],
+                                        [(oi, g_i), (oj, g_j)])
+        return H, b, float(cost.sum())
 
     def retract(self, s, delta):
         xi = np.zeros((self.n_poses, 6))
