@@ -80,10 +80,13 @@ def kernel_context(ir: KernelIR) -> dict:
     jac_by_input = {}
     for o in ir.outputs:
         for w in o.wrt:
-            jac_by_input.setdefault(w, []).append(o)
+            jac_by_input.setdefault(w, []).append(f"{o.retraction} ({o.name})")
+    for j in getattr(getattr(spec, "of", None), "jacobians", ()):   # a linearization's kernel
+        for w in j.wrt:
+            jac_by_input.setdefault(w, []).append(f"{j.retraction.name} ({j.name})")
     inputs = []
     for inp in spec.inputs:
-        retractions = sorted({f"{o.retraction} ({o.name})" for o in jac_by_input.get(inp.name, [])})
+        retractions = sorted(set(jac_by_input.get(inp.name, [])))
         inputs.append({
             "name": inp.name, "kind": inp.kind, "shape": list(inp.shape), "doc": inp.doc,
             "cpp_type": _cpp_type(inp.shape, inp.kind),
@@ -121,6 +124,8 @@ def kernel_context(ir: KernelIR) -> dict:
         "cpp_header": f"slamjac/{spec.family}/{spec.python_name}.h",
         "python_module": f"{_names()[1]}.{spec.family}",
         "cpp_namespace": _names()[0],
+        # a fused linearization kernel (derive/linearization.py): many long output names
+        "linearization": getattr(spec, "of", None) is not None,
     }
 
 
