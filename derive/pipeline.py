@@ -461,7 +461,8 @@ def render_files(outputs: list, audit_files: dict | None = None,
             headers += new[name].headers
             listing += new[name].listing
         else:                             # a kept family: its kernels and helpers as a full run has them
-            headers += [entry["cpp_header"] for entry in kept[name]]
+            headers += [h for entry in kept[name] for h in
+                        [entry["cpp_header"]] + [lin["cpp_header"] for lin in entry.get("linearizations", ())]]
             if name in known:
                 headers += [t for _, t in getattr(families()[name], "EXTRA_TEMPLATES", ()) if t.endswith(".h")]
             listing += kept[name]

@@ -225,3 +225,25 @@ def so3_log_via_quaternion(R) -> np.ndarray:
 def se3_log_via_quaternion(R, t) -> np.ndarray:
     w = so3_log_via_quaternion(R)
     return np.concatenate([w, np.linalg.solve(so3_left_jacobian(w), np.asarray(t, dtype=float))])
+
+
+def rounding_sensitivity(fn, meta, inputs, output: str, draws: int = 4, seed: int = 0) -> np.ndarray:
+    """Per sample: the largest change of the float64 output `output` of kernel `fn` when
+    every input entry is moved by float32's ε relative (random signs, `draws` times),
+    divided by ε. That is how much the output amplifies a one-ulp rounding of its inputs:
+    its condition, in the output's units. A float32 evaluation rounds its intermediates
+    as it rounds its inputs, so where the output is ill-conditioned (a cancellation, an
+    implicit-function solve) its float32 error is a small multiple of ε times this; the
+    float32 test (py_tests/test_properties.py) adds it as a family's term scale."""
+    eps = float(np.finfo(np.float32).eps)
+    index = [o["name"] for o in meta["outputs"]].index(output)
+    names = [i["name"] for i in meta["inputs"]]
+    base = np.asarray(fn(*[np.asarray(inputs[n], np.float64) for n in names])[index])
+    rng = np.random.default_rng(seed)
+    worst = np.zeros(base.shape[0])
+    for _ in range(draws):
+        moved = [np.asarray(inputs[n], np.float64) * (1 + eps * rng.choice([-1.0, 1.0], np.shape(inputs[n])))
+                 for n in names]
+        change = np.abs(np.asarray(fn(*moved)[index]) - base)
+        worst = np.maximum(worst, change.reshape(base.shape[0], -1).max(axis=1))
+    return worst / eps

@@ -85,7 +85,7 @@ def test_undecidable_and_inconclusive_is_unverifiable_not_a_pass():
 
 def test_the_cli_reports_a_transcription_error_in_one_line(monkeypatch, capsys):
     import types
-    module = types.SimpleNamespace(FORMULAS=(_formula(x + y, x),), CONTEXT=CONTEXT)
+    module = types.SimpleNamespace(FAMILY="toy", FORMULAS=(_formula(x + y, x),), CONTEXT=CONTEXT)
     monkeypatch.setattr(audit, "families", lambda: {"toy": module})
     from derive import pipeline
     monkeypatch.setattr(pipeline, "audited_families", lambda: ["toy"])

@@ -111,7 +111,8 @@ def _family_helpers():
 def test_kernels_json_lists_every_header_and_module():
     helper_headers, helper_modules = _family_helpers()
     on_disk = {str(p.relative_to(INCLUDE)) for p in INCLUDE.glob("slamjac/*/*.h")}
-    assert on_disk == {k["cpp_header"] for k in KERNELS} | helper_headers
+    linearizations = {lin["cpp_header"] for k in KERNELS for lin in k.get("linearizations", ())}
+    assert on_disk == {k["cpp_header"] for k in KERNELS} | linearizations | helper_headers
     modules = {f"slamjac_kernels.{p.stem}" for p in PYTHON_PACKAGE.glob("*.py") if p.stem != "__init__"}
     assert modules == {k["python_module"] for k in KERNELS} | helper_modules
 

@@ -260,14 +260,19 @@ def scale(meta, inputs):
 def jacobian_scale(meta, inputs, name):
     """Float32 term scale of J_distortion: its entries are f·θ^(2k+1)-sized powers of θ
     (r²), whose float32 relative error is (2k + 1)× that of X_c — itself ε·|X|/|X_c| from
-    the cancellation in R·X + t. So 10·max|J_distortion|·(|X| + |t| + |X_c|)/|X_c|."""
-    if name != "J_distortion" or meta["name"].startswith("Unproject"):
+    the cancellation in R·X + t. So 10·max|J_distortion|·(|X| + |t| + |X_c|)/|X_c|.
+    An unprojection's J_distortion comes from an implicit-function solve (or, for double
+    sphere, a square root that cancels near the validity boundary), whose conditioning
+    the sample decides: its term scale is the measured one (numeric.rounding_sensitivity)."""
+    if name != "J_distortion":
         return 0.0
+    fn = getattr(importlib.import_module("slamjac_kernels.cameras"), meta["python_function"])
+    if meta["name"].startswith("Unproject"):
+        return N.rounding_sensitivity(fn, meta, inputs, name)
     Xc = camera_point(meta, inputs)
     size = np.linalg.norm(Xc, axis=1)
     if "R" in inputs:
         size = size + np.linalg.norm(inputs["X"], axis=1) + np.linalg.norm(inputs["t"], axis=1)
-    fn = getattr(importlib.import_module("slamjac_kernels.cameras"), meta["python_function"])
     J = fn(*[inputs[i["name"]] for i in meta["inputs"]])[-1]
     return 10 * np.abs(J).max(axis=(1, 2)) * size / np.linalg.norm(Xc, axis=1)
 

@@ -174,7 +174,12 @@ def jacobian_scale(meta, inputs, name):
     ∂r/∂c = 1 − f·∂π/∂b·(1/f) and ∂r/∂f = π − f·∂π/∂b·(b/f): differences of terms of size
     1 + |∂π/∂b|·(1 + |b|) and |π|, with |∂π/∂b| ≤ (1 + |f|/|f_z|)/|f_z| (f = ρ·X_cj, as
     for J_rho); they cancel to 0 when both cameras see the point alike.
+    J_distortion (the fisheye kernel): through the anchor's implicit-function unprojection,
+    the measured conditioning (numeric.rounding_sensitivity), as for UnprojectEquidistant.
     Other Jacobians: 0 (the largest entry is the scale)."""
+    if name == "J_distortion" and meta["name"] == FISHEYE:
+        import slamjac_kernels.vio as kernels
+        return N.rounding_sensitivity(getattr(kernels, meta["python_function"]), meta, inputs, name)
     if name not in ("J_rho", "J_intrinsics"):
         return 0
     n = len(next(iter(inputs.values())))
