@@ -54,7 +54,7 @@ struct Outputs {
   double cost;
   Mat<double, N, N> H;
   Mat<double, N, 1> g;
-  bool symmetric;   // both diagonal blocks exactly symmetric
+  bool symmetric = false;   // both diagonal blocks exactly symmetric (set by Assemble)
 };
 
 template <int M, int NA, int NB, typename S>
