@@ -1,7 +1,8 @@
 """The generated code used the ways docs/vendoring.md describes, outside this repository.
 
-* Vendoring, C++: every generated header, copied alone into an empty folder next to a
-  small main, compiles warning-free with only Eigen on the include path, and runs.
+* Vendoring, C++: every generated header includes only Eigen and standard headers, so it
+  is all a user copies; copied (flat, a few per folder) into empty folders next to a main
+  that calls each, they compile warning-free with only Eigen on the include path, and run.
 * Vendoring, Python: every generated module, copied alone into an empty folder, imports
   and runs in a fresh interpreter in which SymPy, Jinja2, derive and slamjac_kernels
   cannot be imported (NumPy only).
@@ -183,17 +184,11 @@ def cpp_literal(value: np.ndarray) -> str:
     return ", ".join(f"{x:.17g}" for x in np.ravel(value))
 
 
-def cpp_main(meta, inputs) -> str:
-    """main(): the kernel on each sample row, every output with all Jacobians requested,
-    printed row-major ("<output index> <values…>") with round-trip precision."""
-    header = Path(meta["cpp_header"]).name
-    lines = [f'#include "{header}"  // the only slamjac file in this folder', "",
-             "#include <cstdio>", "", "namespace {",
-             "template <typename M> void Print(int index, const M& m) {",
-             '  std::printf("%d", index);',
-             "  for (int r = 0; r < m.rows(); ++r)",
-             '    for (int c = 0; c < m.cols(); ++c) std::printf(" %.17g", double(m(r, c)));',
-             '  std::printf("\\n");', "}", "}  // namespace", "", "int main() {"]
+def cpp_run_function(meta, inputs) -> str:
+    """Run_<kernel>(): the kernel on each sample row, every output with all Jacobians
+    requested, printed row-major ("<kernel> <output index> <values…>") with round-trip
+    precision."""
+    lines = [f"void Run_{meta['name']}() {{"]
     for row in range(len(SAMPLE_ROWS)):
         lines.append("  {")
         args = []
@@ -215,40 +210,84 @@ def cpp_main(meta, inputs) -> str:
         lines.append(f"    const auto {first['name']} = slamjac::{meta['name']}({', '.join(args)});")
         for index, out in enumerate(meta["outputs"]):
             if out["kind"] == "quaternion":       # printed [w, x, y, z], as Python returns it
-                lines.append(f"    Print({index}, Eigen::Vector4d({out['name']}.w(), {out['name']}.x(), "
-                             f"{out['name']}.y(), {out['name']}.z()));")
+                lines.append(f'    Print("{meta["name"]}", {index}, Eigen::Vector4d({out["name"]}.w(), '
+                             f'{out["name"]}.x(), {out["name"]}.y(), {out["name"]}.z()));')
             else:
-                lines.append(f"    Print({index}, {out['name']});")
+                lines.append(f'    Print("{meta["name"]}", {index}, {out["name"]});')
         lines.append("  }")
+    lines += ["}", ""]
+    return "\n".join(lines)
+
+
+def cpp_main(metas) -> str:
+    """main.cpp of one vendoring folder: includes each header by its bare file name (the
+    folder holds only those headers), defines Run_<kernel>() for each and calls them all."""
+    lines = [f'#include "{Path(meta["cpp_header"]).name}"' for meta in metas]
+    lines += ["", "#include <cstdio>", "", "namespace {",
+              "template <typename M> void Print(const char* kernel, int index, const M& m) {",
+              '  std::printf("%s %d", kernel, index);',
+              "  for (int r = 0; r < m.rows(); ++r)",
+              '    for (int c = 0; c < m.cols(); ++c) std::printf(" %.17g", double(m(r, c)));',
+              '  std::printf("\\n");', "}", ""]
+    lines += [cpp_run_function(meta, sample_inputs(meta)) for meta in metas]
+    lines += ["}  // namespace", "", "int main() {"]
+    lines += [f"  Run_{meta['name']}();" for meta in metas]
     lines += ["  return 0;", "}", ""]
     return "\n".join(lines)
 
 
 CXX = os.environ.get("CXX", "g++")
 CXXFLAGS = ["-std=c++17", "-O0", "-Wall", "-Wextra", "-Wpedantic", "-Werror"]
+# What a vendored header may include: Eigen and the standard library, never another file
+# (so the header copied alone into a folder is all a user needs).
+ALLOWED_INCLUDE = re.compile(r"#include <(Eigen/[A-Za-z]+|[a-z_]+)>")
+
+
+def test_every_header_includes_only_eigen_and_the_standard_library():
+    for meta in KERNELS:
+        text = (INCLUDE / meta["cpp_header"]).read_text(encoding="utf-8")
+        includes = re.findall(r"^\s*#\s*include\b.*$", text, flags=re.MULTILINE)
+        assert includes, meta["cpp_header"]
+        for line in includes:
+            assert ALLOWED_INCLUDE.fullmatch(line.strip()), f"{meta['cpp_header']}: {line.strip()}"
 
 
 @pytest.fixture(scope="module")
 def vendored_cpp(tmp_path_factory):
-    """Every header alone in its own folder with its main.cpp, compiled in parallel and
-    run; {kernel: (returncode, stdout, stderr)}."""
+    """The headers copied into as many folders as there are CPUs (each folder holds only
+    its headers, flat, and one main.cpp that runs all of them), compiled in parallel and
+    run; {kernel: (returncode, stdout lines of that kernel, stderr)}. One translation unit
+    per folder parses Eigen once for several kernels (one per kernel took ~50 s of CI);
+    that no header needs another slamjac file is the include test above."""
     root = tmp_path_factory.mktemp("vendor_cpp")
     eigen = eigen_include_dir()
+    workers = max(1, min(os.cpu_count() or 2, len(KERNELS)))
+    groups = [KERNELS[i::workers] for i in range(workers)]
 
-    def build_and_run(meta):
-        folder = root / meta["name"]
+    def build_and_run(index):
+        metas = groups[index]
+        folder = root / f"vendor{index}"
         folder.mkdir()
-        shutil.copy(INCLUDE / meta["cpp_header"], folder)
-        (folder / "main.cpp").write_text(cpp_main(meta, sample_inputs(meta)), encoding="utf-8")
+        for meta in metas:
+            shutil.copy(INCLUDE / meta["cpp_header"], folder)
+        (folder / "main.cpp").write_text(cpp_main(metas), encoding="utf-8")
         compiled = subprocess.run([CXX, *CXXFLAGS, f"-I{eigen}", "main.cpp", "-o", "main"],
                                   cwd=folder, capture_output=True, text=True)
         if compiled.returncode != 0:
-            return compiled.returncode, "", f"compile failed:\n{compiled.stderr}"
-        ran = subprocess.run(["./main"], cwd=folder, capture_output=True, text=True, timeout=60)
-        return ran.returncode, ran.stdout, ran.stderr
+            return {m["name"]: (compiled.returncode, "", f"compile failed:\n{compiled.stderr}")
+                    for m in metas}
+        ran = subprocess.run(["./main"], cwd=folder, capture_output=True, text=True, timeout=600)
+        mine = {m["name"]: [] for m in metas}
+        for line in ran.stdout.splitlines():
+            kernel, rest = line.split(" ", 1)
+            mine[kernel].append(rest)
+        return {name: (ran.returncode, "\n".join(out), ran.stderr) for name, out in mine.items()}
 
-    with concurrent.futures.ThreadPoolExecutor(max_workers=os.cpu_count() or 2) as pool:
-        return dict(zip(KERNEL_IDS, pool.map(build_and_run, KERNELS)))
+    results = {}
+    with concurrent.futures.ThreadPoolExecutor(max_workers=workers) as pool:
+        for part in pool.map(build_and_run, range(workers)):
+            results.update(part)
+    return results
 
 
 def parse_cpp_outputs(meta, stdout: str):
@@ -263,7 +302,7 @@ def parse_cpp_outputs(meta, stdout: str):
 @pytest.mark.parametrize("meta", KERNELS, ids=KERNEL_IDS)
 def test_vendored_header_and_module_compile_run_and_agree(meta, vendored_cpp, tmp_path_factory):
     returncode, stdout, stderr = vendored_cpp[meta["name"]]
-    assert returncode == 0, f"{meta['cpp_header']} alone in a folder: {stderr}"
+    assert returncode == 0, f"{meta['cpp_header']} vendored: {stderr}"
     cpp = parse_cpp_outputs(meta, stdout)
     python = vendored_python_outputs(meta, tmp_path_factory.mktemp(meta["name"]))
     for out, c, p in zip(meta["outputs"], cpp, python):
