@@ -112,5 +112,6 @@ foreach(source IN LISTS SLAMJAC_TEST_SOURCES)
 endforeach()
 
 # (That every generated header compiles on its own, twice, warning-free, is checked by
-# scripts/check_generated_cpp.py: g++ and clang++, float and double, at -Wconversion,
-# every kernel instantiated. scripts/test.sh runs it after these tests.)
+# scripts/check_generated_cpp.py: clang++ for each header alone and g++ and clang++ for
+# the umbrella, float and double, at -Wconversion, every kernel instantiated.
+# scripts/test.sh runs it after these tests.)

@@ -2,7 +2,8 @@
 # Install the test needs and run every test: Python (pytest; the NumPy-only tests again
 # under the oldest NumPy declared, in .venv-numpy-floor/), C++ (GoogleTest via ctest),
 # the same C++ tests again under AddressSanitizer + UndefinedBehaviorSanitizer, and every
-# generated header compiled alone with g++ and clang++ at -Wconversion for float and double.
+# generated header compiled alone with clang++, and all in one unit with g++ and clang++,
+# at -Wconversion for float and double.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 # Each stage's wall time, printed as one summary line at the end (and by .ci/run).
@@ -56,8 +57,9 @@ ASAN_OPTIONS="detect_leaks=1:abort_on_error=1" UBSAN_OPTIONS="print_stacktrace=1
   ctest --test-dir "$asan_dir" --output-on-failure --no-tests=error -j "$jobs"
 stage_done sanitizer-ctest
 
-echo "== generated headers: g++ and clang++, float and double, -Wall -Wextra -Wpedantic -Wconversion -Werror"
-python3 scripts/check_generated_cpp.py --cxx g++ --cxx clang++ -j "$jobs"
+echo "== generated headers: each alone (clang++), all together (g++, clang++), float and double, -Wall -Wextra -Wpedantic -Wconversion -Werror"
+# each header alone with clang++ (self-contained), all of them in one unit with g++ too
+python3 scripts/check_generated_cpp.py --cxx clang++ --umbrella-cxx g++ -j "$jobs"
 stage_done header-compiles
 
 summary=""
