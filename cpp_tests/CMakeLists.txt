@@ -34,8 +34,14 @@ function(slamjac_test_target_options target)
   else()
     set(opt $<$<CONFIG:Release>:-O2>)   # override CMake's -O3: faster to compile, same checks
   endif()
+  # Clang at -Wpedantic flags GoogleTest's own TYPED_TEST_SUITE(Suite, Types) (its macro
+  # takes a variadic name generator the tests do not pass); not a warning about our code.
+  set(compiler_specific "")
+  if(CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    set(compiler_specific -Wno-gnu-zero-variadic-macro-arguments)
+  endif()
   target_compile_options(${target} PRIVATE
-    -Wall -Wextra -Wpedantic -Werror
+    -Wall -Wextra -Wpedantic -Werror ${compiler_specific}
     ${opt}
     -UNDEBUG)                  # keep Eigen's bounds assertions on in the tests
   set_target_properties(${target} PROPERTIES

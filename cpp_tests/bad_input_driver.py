@@ -49,7 +49,10 @@ def _eigen(shape) -> str:
 def _read_input(inp) -> list[str]:
     name, shape, kind = inp["name"], inp["shape"], inp["kind"]
     if kind == "quaternion":
-        return [f"  const Eigen::Quaternion<S> {name}(S(in[k]), S(in[k + 1]), S(in[k + 2]), S(in[k + 3]));",
+        # static_cast, not S(in[k]): `Quaternion<S> q(S(in[k]), …)` reads as a function
+        # declaration with array parameters to Clang (the most vexing parse)
+        return [f"  const Eigen::Quaternion<S> {name}(static_cast<S>(in[k]), static_cast<S>(in[k + 1]), "
+                f"static_cast<S>(in[k + 2]), static_cast<S>(in[k + 3]));",
                 "  k += 4;"]
     if not shape:
         return [f"  const S {name} = S(in[k++]);"]

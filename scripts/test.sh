@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Install the test needs and run every test: Python (pytest; the NumPy-only tests again
 # under the oldest NumPy declared, in .venv-numpy-floor/), C++ (GoogleTest via ctest),
-# the same C++ tests again under AddressSanitizer + UndefinedBehaviorSanitizer, and every
+# the same C++ tests again under AddressSanitizer + UndefinedBehaviorSanitizer (clang++), and every
 # generated header compiled alone with clang++, and all in one unit with g++ and clang++,
 # at -Wconversion for float and double.
 set -euo pipefail
@@ -45,11 +45,14 @@ stage_done c++-build
 ctest --test-dir "$build_dir" --output-on-failure --no-tests=error -j "$jobs"
 stage_done ctest
 
-echo "== C++ tests under -fsanitize=address,undefined (-O0)"
+echo "== C++ tests under -fsanitize=address,undefined (-O0, clang++)"
 asan_dir="${SLAMJAC_ASAN_BUILD_DIR:-${build_dir}-asan}"
 # The tests only: the Ceres examples are not instrumented (examples/ceres builds them alike
 # in both folders), so building and running them again would check nothing new.
-cmake -S . -B "$asan_dir" -DCMAKE_BUILD_TYPE=Release -DSLAMJAC_SANITIZE=ON \
+# clang++: the tests then also run as compiled by the second compiler the headers promise
+# (the build above is g++'s), and it compiles them under ASan at -O0 about twice as fast
+# (test_line.cpp: 19 CPU-s against g++'s 41).
+cmake -S . -B "$asan_dir" -DCMAKE_BUILD_TYPE=Release -DSLAMJAC_SANITIZE=ON -DCMAKE_CXX_COMPILER=clang++ \
   -DSLAMJAC_BUILD_TESTS=ON -DSLAMJAC_BUILD_CERES_EXAMPLES=OFF -DPython3_EXECUTABLE="$python" >/dev/null
 cmake --build "$asan_dir" -j "$jobs"
 stage_done sanitizer-build
