@@ -276,6 +276,19 @@ def test_a_line_that_only_names_is_correct_and_says_so():
     assert one["explanation"] == "It only names q, the quantity x: a definition, nothing to compare."
 
 
+def test_a_definition_line_is_judged_by_identity_with_what_it_names():
+    def defined(printed, named):
+        return _lines(x, x, (Step("line 1, q = [x, y]", lambda: sp.Matrix(printed), renames="q, the pair",
+                                  names=lambda: sp.Matrix(named)),))["lines"][0]
+    one = defined([x, x**2], [x, x * x])
+    assert one["verdict"] == "correct" and "identical to it" in one["explanation"]
+    wrong = defined([x, x**2], [x**2, x**2])
+    assert wrong["verdict"] == "typo" and "1 of 2 entries differ from it: [0,0]" in wrong["explanation"]
+    assert defined([x], [x, x])["verdict"] == "dimension"
+    with pytest.raises(TranscriptionError, match="definition line"):
+        Step("line 1, q", None, renames="q", names=lambda: sp.Matrix([x]))
+
+
 def test_a_line_of_factor_shapes_is_dimension_when_a_stated_shape_is_wrong():
     def shaped(stated):
         f = HandFormula(family="toy", equation="1", section="0", quantity="q", notes_name="q",

@@ -5,7 +5,8 @@ Every printed line (HandFormula.steps and the final line) is compared on its own
 formula's on_mismatch; dimension for a line that cannot be formed); a reading against the
 notes' nomenclature or a Misprint makes a line that holds typo or inconsistent
 (_against_nomenclature, _misprinted). A Step may print one block of the quantity (compared
-with that block of each reading, _block), only name something (renames: correct) or state
+with that block of each reading, _block), only name something (renames: correct; with Step.names, judged by
+identity with what it names, _definition_line) or state
 only the factors' shapes (_shapes_line). BADNESS orders the verdicts, best first; worst()
 is the finding's verdict over its lines; _fix is the errata's one-line fix.
 """
@@ -123,8 +124,33 @@ def _shapes_line(formula: HandFormula, step, decisive: Reading | None) -> dict:
                  "The shapes it states are those of the derived factors and their product.")
 
 
+def _definition_line(formula: HandFormula, step) -> dict:
+    """The entry of `lines` for a definition Step (Step.names): judged by identity, exactly."""
+    try:
+        printed, named = sp.Matrix(step.notes()), sp.Matrix(step.names())
+    except ShapeError as exc:
+        return _line(step.line, step.expression, "dimension", None,
+                     f"Cannot be formed as printed: {str(exc).rstrip('.')}.")
+    if printed.shape != named.shape:
+        return _line(step.line, step.expression, "dimension", None,
+                     f"It defines {step.renames} as {_shape(printed.shape)}, but that is "
+                     f"{_shape(named.shape)}.")
+    wrong = [(i, j) for i in range(printed.rows) for j in range(printed.cols)
+             if sp.simplify(sp.sympify(printed[i, j]) - sp.sympify(named[i, j])) != 0]
+    if wrong:
+        shown = ", ".join(f"[{i},{j}]" for i, j in wrong[:8]) + (" …" if len(wrong) > 8 else "")
+        return _line(step.line, step.expression, formula.on_mismatch, None,
+                     f"It defines {step.renames}, but {len(wrong)} of {printed.rows * printed.cols} "
+                     f"entries differ from it: {shown}.")
+    return _line(step.line, step.expression, "correct", 0.0,
+                 f"It defines {step.renames}, and is identical to it, entry by entry "
+                 f"({_shape(printed.shape)}).")
+
+
 def _step_line(formula: HandFormula, step, decisive: Reading | None, context, points) -> dict:
     """The entry of `lines` for one Step."""
+    if step.names is not None:
+        return _definition_line(formula, step)
     if step.renames:
         return _line(step.line, step.expression, "correct", None,
                      f"It only names {step.renames}: a definition, nothing to compare.")

@@ -80,7 +80,12 @@ class Step:
     (half-open (start, stop) ranges): it is compared with that block of each reading. A
     line that only names or renames quantities (``A → B``, ``J_c = ∂e/∂c`` before the
     chain) and so claims nothing to compare has ``notes=None`` and says what it names in
-    ``renames``: its verdict is correct, by definition. A line that states only the shapes
+    ``renames``: its verdict is correct, by definition. A definition line that names a
+    quantity the derivation also has (``p1 = [u_1 v_1]ᵀ``, the variables of a Jacobian
+    block) gives the printed right side as ``notes`` and the derived value of what it names
+    as ``names``, with ``renames`` saying what that is: it is judged by identity (exact,
+    no sampling, no readings): correct if every entry equals the named one, dimension if
+    the shapes differ, else the formula's on_mismatch naming the entries. A line that states only the shapes
     of the chain's factors (``R^{1×2}·R^{2×3}·… = R^{1×6}``) has ``notes=None`` and
     ``factor_shapes=True``: it is dimension if a stated shape (HandFormula.factors, and
     stated_shape for the product) differs from the derived one, else correct.
@@ -97,6 +102,7 @@ class Step:
     cols: tuple[int, int] | None = None
     renames: str = ""
     factor_shapes: bool = False
+    names: MatrixBuilder | None = None
 
     def __post_init__(self):
         if not self.line:
@@ -107,7 +113,11 @@ class Step:
         if self.notes is None and not (self.garbled or self.renames or self.factor_shapes):
             raise TranscriptionError(f"step {self.label!r}: a line without a matrix must say why "
                                      "(garbled=..., renames=... or factor_shapes=True)")
-        if (self.renames or self.factor_shapes) and (self.notes is not None or self.garbled):
+        if self.names is not None and not (self.renames and self.notes is not None and not self.garbled
+                                           and not self.factor_shapes and self.fix is None):
+            raise TranscriptionError(f"step {self.label!r}: a definition line (names=...) needs the "
+                                     "printed right side (notes=...) and what it names (renames=...)")
+        if (self.renames or self.factor_shapes) and self.names is None and (self.notes is not None or self.garbled):
             raise TranscriptionError(f"step {self.label!r}: a renaming or shapes line has no matrix "
                                      "and is not garbled")
         for name, block in (("rows", self.rows), ("cols", self.cols)):
