@@ -45,9 +45,9 @@ def _compare_line(formula: HandFormula, printed: sp.Matrix, decisive: Reading | 
     (the final line's) finds wrong: a typo, or an inconsistency for a formula that is a
     definition contradicting another statement (HandFormula.on_mismatch)."""
     readings = list(formula.readings)
-    if decisive is not None and decisive in readings:      # the final line's reading first
+    if decisive is not None and decisive in readings[1:]:  # the stated reading, then the final line's
         readings.remove(decisive)
-        readings.insert(0, decisive)
+        readings.insert(1, decisive)
     decided = None
     for reading in readings:
         c = compare(formula, reading, printed, context, points)
