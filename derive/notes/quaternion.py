@@ -80,6 +80,21 @@ def _eq187_explicit() -> sp.Matrix:
     return -2 * sp.Matrix([[0, -Z, Y], [Z, 0, -X], [-Y, X, 0]])
 
 
+def _strict() -> sp.Matrix:
+    """q ⊗ [0; X̃] ⊗ q* (eq 185's strict notation), all four components."""
+    return _mul(q, _pure(X_t), lie.quat_conjugate(q))
+
+
+def _flat(M: sp.Matrix) -> sp.Matrix:
+    return sp.Matrix(list(M))          # row by row, as a column
+
+
+def _eq185_reference() -> sp.Matrix:
+    """[0; X̃'] of the rotation kernel, then ∂X̃'/∂w·∂w/∂v (row by row): what the w column adds to
+    the Jacobian in v when q stays unit, w = √(1 − vᵀv), ∂w/∂v = −vᵀ/w (J_q's column 0 is ∂X̃'/∂w)."""
+    return _pure(_output("X_rot")).col_join(_flat(_output("J_q")[:, 0] * (-v.T / w)))
+
+
 def _at_identity(label: str, output: str, convention: str = "") -> Reading:
     return Reading(label, lambda: _output(output), convention=convention, bindings=_IDENTITY)
 
@@ -135,6 +150,26 @@ FORMULAS = (
                     "columns 1–3 are ∂X̃'/∂v."),
         remarks=("Both parts hold for any q, unit or not; the text after the equation keeps only "
                  "∂X̃'/∂v (w held fixed).",)),
+    HandFormula(
+        family=FAMILY, equation="185", section="8.1", quantity="w_column",
+        notes_name=r"[0; \tilde{\mathbf{X}}'],\ \partial\tilde{\mathbf{X}}'/\partial w",
+        # Line 2, a sentence: "∂X̃'/∂w is going to be useless", i.e. dropping it loses nothing:
+        # its contribution to the Jacobian is printed as zero (rows 4–12).
+        notes=lambda: _strict().col_join(sp.zeros(9, 1)),
+        line=2, printed_text="Then, ∂X̃'/∂w is going to be useless: what it adds is taken as 0 (rows 4–12)",
+        claim=Reading("[0; X̃'] of the rotation kernel, then what the w column adds for a unit q, "
+                      "∂X̃'/∂w·∂w/∂v = −∂X̃'/∂w·vᵀ/w (row by row), at the rotation q, as the line states "
+                      "no condition", _eq185_reference),
+        alternatives=(Reading("the same at q = q1 = [1, 0, 0, 0], the condition eq 186 introduces next "
+                              "(there ∂w/∂v = 0)", _eq185_reference, bindings=_IDENTITY,
+                              convention="linearised at q = q1, the condition of eq 186"),),
+        steps=(Step("line 1, X̃' = q ⊗ X̃ ⊗ q* → [0; X̃'] = q ⊗ [0; X̃] ⊗ q*, strict notation", _strict,
+                    rows=(0, 4)),),
+        index_note=("Rows 0–3: the strict notation's quaternion [0; X̃'] (scalar part first); rows 4–12: "
+                    "the 3×3 ∂X̃'/∂w·∂w/∂v row by row, which the sentence of line 2 says is of no use."),
+        remarks=("The reason the text gives, X̃ entering as a pure quaternion, makes the scalar part of "
+                 "q ⊗ [0; X̃] ⊗ q* zero; it says nothing about ∂X̃'/∂w = 2(wX̃ + v × X̃) (eq 184), which is "
+                 "non-zero. Dropping it is harmless only where ∂w/∂v = −v/w vanishes, at q = q1.",)),
     HandFormula(
         family=FAMILY, equation="186", section="8.1", quantity="J_v",
         notes_name=r"\partial\tilde{\mathbf{X}}'/\partial\mathbf{v}|_{\mathbf{q}\approx\mathbf{q}_1}",

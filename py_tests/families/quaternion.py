@@ -80,6 +80,7 @@ def boundary_cases(meta, base):
 AUDIT_PINS = (
     ("quaternion.eq183", "dimension", "line 6 adds the scalar (v × X̃)ᵀv to 3-vectors; every other line gives q⊗X⊗q*"),
     ("quaternion.eq184", "correct", "differentiating eq 183: ∂/∂w = 2(wX + v × X), ∂/∂v = 2(vᵀX I + vXᵀ − Xvᵀ − w[X]×)"),
+    ("quaternion.eq185", "convention", "∂X̃'/∂w = 2(wX̃ + v × X̃) ≠ 0 and ∂w/∂v = −v/w: dropping it is right only at q1 (eq 186's condition)"),
     ("quaternion.eq186", "correct", "at q1 = [1, 0, 0, 0] eq 184's ∂/∂v is −2[X]×"),
     ("quaternion.eq187", "convention", "−2[X]× only at q = q1: the box drops eq 186's condition"),
 )
