@@ -59,6 +59,21 @@ H_s = lie.matrix_symbols("H", 3, 3)
 b_s = lie.vector_symbols("b", 3)
 
 
+# Eq 162's expansion, with a generic J = [J[0] J[1] J[2] J[3]] (2×10, one column per variable
+# of the ten: the algebra does not depend on the sizes) and increment ΔX_k (sampled last).
+J_162 = lie.matrix_symbols("J_162", 2, 10)
+d_162 = lie.vector_symbols("dX_162", 10)
+_BLOCKS_162 = ((0, 2), (2, 5), (5, 7), (7, 10))    # [p, q], [v, b_a, b_g] at k, then at k+1
+
+
+def _eq162_blocks() -> sp.Matrix:
+    """e + J[0](Δp_k, Δq_k) + J[1](Δv_k, Δb_ak, Δb_gk) + … (eq 162's last line)."""
+    out = sp.Matrix(e_g)
+    for a, b in _BLOCKS_162:
+        out += J_162[:, a:b] * d_162[a:b, 0]
+    return out
+
+
 def _P_B() -> sp.Matrix:
     """The covariance P_B (2×2, symmetric; sampled positive definite)."""
     return sp.Matrix([[P_s[0], P_s[1]], [P_s[1], P_s[2]]])
@@ -522,6 +537,76 @@ def _eq179_printed_V() -> sp.Matrix:
     return top.col_join(bottom)
 
 
+# --- eqs 163, 167, 168: the variable groups of J[0]..J[3] and the state update ------------------
+_GROUP_TEXT = ("[p_k, q_k]", "[v_k, b_ak, b_gk]", "[p_k+1, q_k+1]", "[v_k+1, b_ak+1, b_gk+1]")
+_PRINTED_GROUPS = ((p_k, q_k), (v_k, b_ak, b_gk), (p_k1, q_k1), (v_k1, b_ak1, b_gk1))   # eq 163 as printed
+
+
+def _kernel_group(k: int) -> sp.Matrix:
+    """The inputs the kernel ImuError's J[k] differentiates by (its JacobianSpec.wrt), stacked."""
+    return sp.Matrix.vstack(*(_KERNEL_NAMES[w] for w in kernels.ERROR_KERNEL.jacobians[k].wrt))
+
+
+# The increments Δx* of eqs 167–168 (sampled; drawn last in `sample`): Δp, Δv, Δb_a, Δb_g and
+# the rotation vector δθ of each time, and the printed quaternion increment Δq* = Exp(δθ)
+# (eq 171) bound to it.
+_STATE = ("p_k", "q_k", "v_k", "b_ak", "b_gk", "p_k+1", "q_k+1", "v_k+1", "b_ak+1", "b_gk+1")
+_STATE_VALUES = (p_k, q_k, v_k, b_ak, b_gk, p_k1, q_k1, v_k1, b_ak1, b_gk1)
+_INCREMENT = {name: _vec(f"Δ{name}*", 4 if name.startswith("q") else 3) for name in _STATE}
+_DTHETA = {"q_k": _vec("δθ_k"), "q_k+1": _vec("δθ_k+1")}
+_UPDATE_BINDINGS = {s: e for name, th in _DTHETA.items()
+                    for s, e in zip(_INCREMENT[name], lie.quat_exp(th))}
+
+
+def _printed_update(k: int) -> sp.Matrix:
+    """Line k + 1 of eqs 167–168 as eq 168 defines ⊕: x ⊗ Δx* for a quaternion, else x + Δx*."""
+    name, x = _STATE[k], _STATE_VALUES[k]
+    return _mul(x, _INCREMENT[name]) if name.startswith("q") else x + _INCREMENT[name]
+
+
+def _printed_updates() -> sp.Matrix:
+    return sp.Matrix.vstack(*(_printed_update(k) for k in range(len(_STATE))))
+
+
+def _kernel_updates() -> sp.Matrix:
+    """The states after ImuError's own retractions of J[0]..J[3] (derive/retractions.py), with
+    the increment δ = [Δp; δθ] or [Δv; Δb_a; Δb_g] of each group, stacked in the printed order."""
+    out = []
+    for spec in kernels.ERROR_KERNEL.jacobians:
+        delta = sp.Matrix.vstack(*(_DTHETA[_KNAME[w]] if _KNAME[w].startswith("q") else _INCREMENT[_KNAME[w]]
+                                   for w in spec.wrt))
+        out.extend(spec.retraction.apply([_KERNEL_NAMES[w] for w in spec.wrt], delta))
+    return sp.Matrix.vstack(*out)
+
+
+_KNAME = {"p_i": "p_k", "q_i": "q_k", "v_i": "v_k", "ba_i": "b_ak", "bg_i": "b_gk",
+          "p_j": "p_k+1", "q_j": "q_k+1", "v_j": "v_k+1", "ba_j": "b_ak+1", "bg_j": "b_gk+1"}
+_ROWS_OF = {}
+_row = 0
+for _name in _STATE:
+    _ROWS_OF[_name] = (_row, _row + (4 if _name.startswith("q") else 3))
+    _row = _ROWS_OF[_name][1]
+del _row, _name
+
+
+def _update_steps(op: str, local: str) -> tuple:
+    steps = []
+    for k, name in enumerate(_STATE[:-1]):
+        sign = op if op == "⊕" else "⊗" if name.startswith("q") else "+"
+        note = f" {local}" if (local and name.startswith("q")) else ""
+        steps.append(Step(f"line {k + 1}, {name} ← {name} {sign} Δ{name}*{note}",
+                          (lambda k=k: _printed_update(k)), rows=_ROWS_OF[name]))
+    return tuple(steps)
+
+
+_UPDATE_CLAIM = Reading(
+    "the states after the kernel ImuError's retractions of J[0]..J[3] (p ← p + δp, q ← q ⊗ Exp(δθ), "
+    "v and biases additive), Δq* = Exp(δθ) the quaternion of the rotation increment (eq 171)",
+    _kernel_updates)
+_UPDATE_INDEX = ("Rows in the printed order: p_k 0–2, q_k 3–6, v_k 7–9, b_ak 10–12, b_gk 13–15, then "
+                 "the same for k+1 (16–31); random increments, |δθ| ∈ [0.2, 1.5] rad.")
+
+
 # --- readings shared by several formulas ----------------------------------------------------
 _AT_LIN = "at the linearisation point δb = 0"
 _QUAT_ERROR = Reading(
@@ -650,6 +735,41 @@ _ALL_FORMULAS = (
         index_note="One term, a generic e_B ∈ R² and a random covariance P_B (symmetric positive "
                    "definite 2×2; the algebra does not depend on the size)."),
     HandFormula(
+        family=FAMILY, equation="162", section="7.1", quantity="e_linearised",
+        notes_name=r"\mathbf{e}_B(\mathcal{X}_k + \Delta\mathcal{X}_k)",
+        notes=_eq162_blocks,
+        printed_text="e_B(𝒳_k) + ∂e_B/∂[p_k, q_k](Δp_k, Δq_k) + … + ∂e_B/∂[v_k+1, b_ak+1, b_gk+1](Δv_k+1, …)",
+        claim=Reading("e + J·Δ𝒳_k, the first-order expansion with J = [J[0] J[1] J[2] J[3]] = ∂e_B/∂𝒳_k, "
+                      "for any e and J", lambda: e_g + J_162 * d_162),
+        line=3,
+        steps=(Step("line 1, e_B(𝒳_k + Δ𝒳_k) ≈ e_B(𝒳) + JΔ𝒳_k (the display before the numbered one)",
+                    lambda: e_g + J_162 * d_162),
+               Step("line 2, e_B(𝒳_k) + [∂e_B/∂[p_k, q_k] ∂e_B/∂[v_k, b_ak, b_gk] ∂e_B/∂[p_k+1, q_k+1] "
+                    "∂e_B/∂[v_k+1, b_ak+1, b_gk+1]]·[Δp_k; Δq_k; …; Δb_gk+1]",
+                    lambda: e_g + sp.Matrix.hstack(*(J_162[:, a:b] for a, b in _BLOCKS_162)) * d_162)),
+        index_note=("A generic e ∈ R², J (2×10, one column per variable: [p_k, q_k] columns 0–1, [v_k, b_ak, "
+                    "b_gk] 2–4, then k+1) and Δ𝒳_k at random values; each line is the 2-vector it prints "
+                    "(the display's rows that begin with \\quad continue the line before them)."),
+        remarks=("Line 1 writes e_B(𝒳), the text's e_B(𝒳_k) (the nomenclature's e_B,k) in lines 2–3; "
+                 "it is read as e_B(𝒳_k).",)),
+    HandFormula(
+        family=FAMILY, equation="163", section="7.1", quantity="J_groups",
+        notes_name=r"[\mathbf{v}_{b_{k+1}}^w, \mathbf{b}_{ak+1}, \mathbf{b}_{gk+1}]",
+        notes=lambda: sp.Matrix.vstack(*_PRINTED_GROUPS[3]),
+        printed_text="[v_k+1, b_ak+1, b_gk+1] … for J[3]",
+        claim=Reading("the inputs the kernel ImuError's J[3] (J_speed_bias_j) differentiates by",
+                      lambda: _kernel_group(3)),
+        line=4,
+        steps=tuple(Step(f"line {k + 1}, {_GROUP_TEXT[k]} … for J[{k}]",
+                         (lambda k=k: sp.Matrix.vstack(*_PRINTED_GROUPS[k])),
+                         renames=f"the variables of J[{k}], those of the kernel ImuError's J[{k}] "
+                                 f"({kernels.ERROR_KERNEL.jacobians[k].name})",
+                         names=(lambda k=k: _kernel_group(k))) for k in range(3)),
+        index_note="Each line is the stacked vector of the variables it groups (q as its four "
+                   "coefficients); lines 1–3 are definitions, judged by identity.",
+        remarks=("Eq 163 only groups the variables; the kernel's J[0]..J[3] (VINS-Mono's grouping) "
+                 "are what it names.",)),
+    HandFormula(
         family=FAMILY, equation="165", section="7.1", quantity="normal_equations",
         notes_name=r"\mathbf{H}\Delta\mathcal{X}^* = -\mathbf{b}",
         notes=lambda: H_s * d_gen + b_s,
@@ -668,6 +788,26 @@ _ALL_FORMULAS = (
         fix="JᵀΩ_BJΔ𝒳* = −JᵀΩ_Be (eq 164 weights by P_B⁻¹), with b = JᵀΩ_Be the transpose of eq 26's row",
         index_note="A generic J (2×3), e, Δ𝒳* and covariance P_B at random values (the algebra does "
                    "not depend on the sizes): the normal equations are compared as functions of Δ𝒳*."),
+    HandFormula(
+        family=FAMILY, equation="167", section="7.1", quantity="state_update",
+        notes_name=r"\mathcal{X}_k \oplus \Delta\mathcal{X}_k^*",
+        notes=_printed_updates,
+        bindings=_UPDATE_BINDINGS,
+        line=10, printed_text="b_gk+1 ← b_gk+1 ⊕ Δb_gk+1* (rows 29–31), compared stacked under lines 1–9",
+        claim=_UPDATE_CLAIM,
+        steps=_update_steps("⊕", ""),
+        index_note=_UPDATE_INDEX,
+        remarks=("⊕ is read as eq 168, the next equation, defines it (\"the right-multiplication ⊕ "
+                 "is defined as follows\"): ⊗ for the quaternions, + for the vectors.",)),
+    HandFormula(
+        family=FAMILY, equation="168", section="7.1", quantity="state_update",
+        notes_name=r"\mathcal{X}_k \oplus \Delta\mathcal{X}_k^*",
+        notes=_printed_updates,
+        bindings=_UPDATE_BINDINGS,
+        line=10, printed_text="b_gk+1 ← b_gk+1 + Δb_gk+1* (rows 29–31), compared stacked under lines 1–9",
+        claim=_UPDATE_CLAIM,
+        steps=_update_steps("⊗", "… locally updated (right mult)"),
+        index_note=_UPDATE_INDEX),
     HandFormula(
         family=FAMILY, equation="169", section="7.2", quantity="J_shape",
         notes_name=r"\mathbf{e}_{\mathcal{B}}",
@@ -888,6 +1028,14 @@ def sample(rng: np.random.Generator, n: int) -> dict[sp.Symbol, np.ndarray]:
         values[symbol] = rng.normal(size=n)
     l00, l10, l11 = rng.normal(size=(3, n))       # P_B = LLᵀ + I/2: positive definite
     values[P_s[0]], values[P_s[1]], values[P_s[2]] = l00**2 + 0.5, l00 * l10, l10**2 + l11**2 + 0.5
+    for symbol in list(J_162) + list(d_162):          # eq 162's, drawn after those
+        values[symbol] = rng.normal(size=n)
+    # Drawn after those (eqs 167–168's increments): |δθ| ∈ [0.2, 1.5] rad, the others ~ N(0, 1).
+    for name in _STATE:
+        if not name.startswith("q"):
+            put(_INCREMENT[name], rng.normal(size=(n, 3)))
+    for th in _DTHETA.values():
+        put(th, _unit(rng, n, 3) * rng.uniform(0.2, 1.5, size=(n, 1)))
     return values
 
 

@@ -177,7 +177,11 @@ AUDIT_PINS = (
     ("imu.eq155", "correct", "ẑ's bias rows are 0: z − e = (b_k+1 − b_k) − (b_k+1 − b_k)"),
     ("imu.eq156", "correct", "z ⊖ ẑ with eq 152's z and eq 155's ẑ, rotation as γ̂⁻¹ ⊗ q_k⁻¹ ⊗ q_k+1"),
     ("imu.eq158", "correct", "each arg min's objective is one term ‖e‖²_P = eᵀP⁻¹e = eᵀΩe, Ω = P⁻¹"),
+    ("imu.eq162", "correct", "e + JΔ, J = [J[0] … J[3]] by blocks: each line is the same first-order expansion"),
+    ("imu.eq163", "correct", "J[0]..J[3] group [p_k, q_k], [v_k, b_ak, b_gk] and the same at k+1, as the kernel ImuError's Jacobians do"),
     ("imu.eq165", "typo", "line 1 drops eq 164's weight (JᵀΩJΔ = −JᵀΩe); line 2's b is not eq 26's row"),
+    ("imu.eq167", "correct", "with ⊕ as eq 168 defines it, each line is the kernel's retraction of that variable"),
+    ("imu.eq168", "correct", "p, v, b additive and q ← q ⊗ Δq, Δq = Exp(δθ): the kernel's retractions (q local)"),
     ("imu.eq169", "dimension", "the printed e has a 4-row quaternion: its Jacobian is 16×32, not 15×32"),
     ("imu.eq170", "correct", "q ⊗ [1, ½δθ] and q ⊗ Exp(δθ) have the same derivative at δθ = 0"),
     ("imu.eq171", "correct", "[cos(θ/2), u sin(θ/2)] is the quaternion of exp([θ]×)"),
@@ -258,7 +262,8 @@ AUDIT_EXPLAINS = {
     "imu.eq177[1,1]": ("printed expression is 4×4, the derived 3×3", "values are right"),
 }
 
-AUDIT_MUTATIONS = (("175[0,0]", (1, 2)), ("176[0,1]", (0, 1)), ("178[2,0]", (2, 2)), ("174", (4, 0)))
+AUDIT_MUTATIONS = (("175[0,0]", (1, 2)), ("176[0,1]", (0, 1)), ("178[2,0]", (2, 2)), ("174", (4, 0)),
+                   ("163", (1, 0)), ("168", (4, 0)))
 
 
 def AUDIT_MUTATE(value):
