@@ -197,6 +197,41 @@ def _first_order_jr_inverse(order_v_first: bool) -> sp.Matrix:
     return M
 
 
+def _raw_parameters() -> list:
+    """[R_i, t_i, R_j, t_j]'s entries (R row by row): the entries of x_i, x_j that vary."""
+    return list(R_i) + list(t_i) + list(R_j) + list(t_j)
+
+
+def _top_rows(x) -> sp.Matrix:
+    """The 12 entries of a pose [R t; 0 1] that vary: R row by row, then t."""
+    R, t = x
+    return sp.Matrix(list(R) + list(t))
+
+
+def _eq108_printed() -> sp.Matrix:
+    """∂(z_ij⁻¹ẑ_ij)/∂[R_i, t_i, R_j, t_j] with ẑ_ij = x_i⁻¹·x_j (nomenclature), x = [R t; 0 1]."""
+    return _top_rows(_mul(_inv(Z), _mul(_inv(X_I), X_J))).jacobian(_raw_parameters())
+
+
+def _eq108_reference() -> sp.Matrix:
+    """The same derivative of the kernels' own E (their let("E") intermediate)."""
+    return _top_rows(_kernel_E()).jacobian(_raw_parameters())
+
+
+def _eq121_printed() -> sp.Matrix:
+    """[exp([a]×)exp([b]×); exp([a]×)exp([c]×)], the arguments of Log, with eq 121's b, c."""
+    b = -_ad(_inv(X_J)) * dxi
+    c = _ad(_inv(X_J)) * dxi_j
+    return sp.Matrix.vstack(_matrix(_mul(_exp(a), _exp(b))), _matrix(_mul(_exp(a), _exp(c))))
+
+
+def _eq121_reference() -> sp.Matrix:
+    """The arguments of Log in e_ij(ξ_i + Δξ_i, ξ_j) and e_ij(ξ_i, ξ_j + Δξ_j) under the left
+    perturbation x ← Exp(Δξ)·x (retraction se3_left), E = z_ij⁻¹·x_i⁻¹·x_j."""
+    return sp.Matrix.vstack(_matrix(_mul(_inv(Z), _inv(_left_update(X_I, dxi)), X_J)),
+                            _matrix(_mul(_inv(Z), _inv(X_I), _left_update(X_J, dxi_j))))
+
+
 # --- the printed formulas ----------------------------------------------------------------
 def _eq124_line1() -> sp.Matrix:
     """The coefficients of [Δξ_i; Δξ_j] in a + J_r⁻¹·b + J_r⁻¹·c, with eq 121's b and c."""
@@ -303,6 +338,21 @@ FORMULAS = (
                Step("line 2, ∂e_ij/∂[x_i, x_j]", None, renames="x_ij as the pair [x_i, x_j]")),
         index_note="Columns 0–5: ∂/∂x_i, 6–11: ∂/∂x_j."),
     HandFormula(
+        family=FAMILY, equation="108", section="5.1", quantity="dE_draw",
+        notes_name=r"\partial(\mathbf{z}_{ij}^{-1}\hat{\mathbf{z}}_{ij})/\partial[\mathbf{R}_i, \mathbf{t}_i, \mathbf{R}_j, \mathbf{t}_j]",
+        notes=_eq108_printed,
+        printed_text="∂/∂[R_i, t_i, R_j, t_j] (z_ij⁻¹ẑ_ij)",
+        claim=Reading("∂E/∂[R_i, t_i, R_j, t_j] of the kernels' E = z_ij⁻¹·(x_i⁻¹·x_j) (their let(\"E\")), "
+                      "the entries of the poses as parameters", _eq108_reference),
+        bindings=_FREE_Z,
+        steps=(Step("line 1, J_ij = ∂e_ij/∂[x_i, x_j] = ∂/∂[x_i, x_j](z_ij⁻¹ẑ_ij), e_ij = z_ij⁻¹ẑ_ij "
+                    "(eq 97), ẑ_ij = x_i⁻¹x_j, the varying entries of x = [R t; 0 1] being R and t",
+                    _eq108_printed),),
+        index_note=("Rows: the 12 varying entries of E (R row by row, then t); columns: R_i (0–8, row by "
+                    "row), t_i (9–11), R_j (12–20), t_j (21–23). x⁻¹ = [Rᵀ −Rᵀt; 0 1]."),
+        remarks=("The raw-parameter Jacobian (R over-parametrised by 9 entries) that §5.1.1 then "
+                 "replaces by the twist ξ (eq 110).",)),
+    HandFormula(
         family=FAMILY, equation="111", section="5.1.1", quantity="update",
         line=5, printed_text='x ← Δx*·x → x ← exp([Δξ*]×)·x, the update',
         steps=(Step("line 1, e_ij(x_i, x_j) → e_ij(ξ_i, ξ_j)", None,
@@ -400,6 +450,24 @@ FORMULAS = (
             "increment is the left perturbation the next line moves to the right"))
             for n, k, inc in ((1, 1, "exp(−[Δξ_i]×)"), (3, 2, "exp([Δξ_j]×)"))),
         remarks=("The second lines of [1] and [2] print z_ij⁻¹; they are the ones compared.",)),
+    HandFormula(
+        family=FAMILY, equation="121", section="5.1.1", quantity="exp_products",
+        numeric_only=("an identity between Exp(a)·Exp(∓Ad_{x_j⁻¹}Δξ) and z⁻¹x_i⁻¹Exp(∓Δξ)x_j with SE(3) "
+                      "Exp's closed form of two different arguments (trigonometric in their norms); "
+                      "the reduction takes minutes"),
+        notes_name=r"\exp([\mathbf{a}]_\times)\exp([\mathbf{b}]_\times),\ \exp([\mathbf{a}]_\times)\exp([\mathbf{c}]_\times)",
+        notes=_eq121_printed,
+        line=2, printed_text="Log(exp([a]×)exp([c]×)) … [2] (rows 4–7), compared stacked under line 1",
+        claim=Reading("the arguments of Log in e_ij(ξ_i + Δξ_i, ξ_j) and e_ij(ξ_i, ξ_j + Δξ_j) for the "
+                      "left perturbation x ← Exp(Δξ)·x of eq 116 (retraction se3_left), exactly",
+                      _eq121_reference),
+        steps=(Step("line 1, Log(exp([a]×)exp([b]×)) … [1]", lambda: _eq121_printed()[0:4, :],
+                    rows=(0, 4)),),
+        index_note=("The arguments of Log are compared (two 4×4 poses, stacked), exactly, not to first "
+                    "order: exp([a]×) = z_ij⁻¹x_i⁻¹x_j (a = e_ij, sampled; z_ij bound so that it holds), "
+                    "b = −Ad_{x_j⁻¹}Δξ_i, c = Ad_{x_j⁻¹}Δξ_j (the bullets after eq 121)."),
+        remarks=("Eq 121 substitutes into eq 120's second lines; the bullets' b and c hold exactly, as "
+                 "x⁻¹·Exp(Δ)·x = Exp(Ad_{x⁻¹}Δ) (eq 118).",)),
     HandFormula(
         family=FAMILY, equation="122", section="5.1.1", quantity="bch_right",
         numeric_only=("the right tangent of Exp(a + J_r⁻¹(a)·Δξ) involves the derivative of Exp's closed form composed with J_r⁻¹'s; the reduction takes tens of seconds to minutes"),

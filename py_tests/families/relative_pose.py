@@ -177,6 +177,7 @@ AUDIT_PINS = (
     ("relative_pose.eq105", "inconsistent", "x ⊕ Δx = x·exp(Δξ) (right) contradicts eq 111's exp(Δξ)·x and eq 116's left perturbation"),
     ("relative_pose.eq106", "inconsistent", "the same right update, while eqs 116–125 are derived under the left one"),
     ("relative_pose.eq107", "correct", "[J_i, J_j] is ∂e/∂[x_i, x_j] in eq 102's order (lines 1–2 name it)"),
+    ("relative_pose.eq108", "correct", "∂(z⁻¹x_i⁻¹x_j)/∂[R_i, t_i, R_j, t_j] is that of the kernels' E; x's varying entries are R, t"),
     ("relative_pose.eq111", "correct", "x ← exp(Δξ)·x is the left perturbation eqs 116–125 use"),
     ("relative_pose.eq114", "correct", "Log(z_ij⁻¹·ẑ_ij) with ẑ_ij = x_i⁻¹·x_j is exactly the kernels' e (numeric evidence only)"),
     ("relative_pose.eq115", "typo", "line 3 prints exp(−ξ_i)exp(−ξ_j)exp(ξ_j) = x_i⁻¹ where exp(−ξ_ij)exp(−ξ_i)exp(ξ_j) belongs"),
@@ -185,6 +186,7 @@ AUDIT_PINS = (
     ("relative_pose.eq118", "correct", "the same with T⁻¹"),
     ("relative_pose.eq119", "correct", "exp(ξ)·T = T·exp(Ad_{T⁻¹}ξ) to first order"),
     ("relative_pose.eq120", "typo", "lines 1 and 3 print ẑ_ij⁻¹ for z_ij⁻¹; the tangents exp(∓Ad_{x_j⁻¹}Δξ) are right"),
+    ("relative_pose.eq121", "correct", "exp(a)exp(∓Ad_{x_j⁻¹}Δξ) = z⁻¹x_i⁻¹exp(∓Δξ)x_j exactly, a = e_ij (eq 118)"),
     ("relative_pose.eq122", "correct", "exp(ξ)exp(Δξ) ≈ exp(ξ + J_r⁻¹Δξ) and exp(ξ + Δξ) ≈ exp(ξ)exp(J_rΔξ): the right BCH forms"),
     ("relative_pose.eq123", "correct", "the same first-order BCH statement as eq 122's first line, with a and b"),
     ("relative_pose.eq124", "correct", "e − J_r⁻¹Ad_{x_j⁻¹}Δξ_i + J_r⁻¹Ad_{x_j⁻¹}Δξ_j is the left-perturbation expansion"),
@@ -203,7 +205,7 @@ AUDIT_EXPLAINS = {
 # numeric evidence alone must still catch one wrong entry (and name it)
 AUDIT_MUTATIONS = (("5.2a", (4, 7)), ("123", (2, 2)))
 
-NUMERIC_ONLY = ("114", "122", "123", "5.2a")
+NUMERIC_ONLY = ("114", "121", "122", "123", "5.2a")
 
 
 def audit_eq126_lists_the_off_diagonal_blocks(findings):
