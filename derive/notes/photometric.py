@@ -37,8 +37,8 @@ from ..chain_rule import tangent_map
 from ..kernel import DerivedKernel, Input, JacobianSpec, KernelSpec, derive, sampled_function
 from ..retractions import SE3_LEFT, euclidean
 from ..series import series_functions_in
-from . import (Factor, HandFormula, Interpretation, Misprint, NotesContext, Prose, Reading, Step,
-               numeric_so3_exp, random_rotation_vectors)
+from . import (Factor, HandFormula, Interpretation, LazyBindings, Misprint, NotesContext, Prose, Reading,
+               Step, numeric_so3_exp, random_rotation_vectors)
 
 FAMILY = "photometric"
 SECTION = "4"
@@ -510,6 +510,75 @@ _X_TILDE_INTERPRETATIONS = tuple(
     for k, (s, e) in enumerate(zip(X_tilde_printed, p1_h)))
 
 
+# --- eq 90: the left BCH approximation, compared to first order in Δξ -----------------------------
+Jl_s = lie.matrix_symbols("Jl", 6, 6)             # the notes' 𝒥_l (of ξ)
+Jl_inv_s = lie.matrix_symbols("Jlinv", 6, 6)      # 𝒥_l⁻¹
+_JL_BINDINGS = LazyBindings(lambda: {**dict(zip(Jl_s, lie.se3_left_jacobian(w.col_join(v)))),
+                                     **dict(zip(Jl_inv_s, lie.se3_left_jacobian_inverse(w.col_join(v))))})
+
+
+def _left_tangent(value, d_value) -> sp.Matrix:
+    """η with x(δ) ≈ Exp(η)·x: vee(dx·x⁻¹) = [vee(dR·Rᵀ); dt − dR·Rᵀ·t], by entries (no Lie identity)."""
+    (R, t), (dR, dt) = value, d_value
+    R, t, dR, dt = sp.Matrix(R), sp.Matrix(t), sp.Matrix(dR), sp.Matrix(dt)
+    return lie.vee(dR * R.T).col_join(dt - dR * R.T * t)
+
+
+def _doit(M) -> sp.Matrix:
+    return sp.Matrix(M).applyfunc(lambda e: sp.sympify(e).doit())
+
+
+@functools.cache
+def _exp_partials():
+    """Exp(ξ), ξ = [w; v], and its partials in each ξ_j (Exp's closed form differentiated once each)."""
+    E0 = lie.se3_exp(w.col_join(v))
+    return E0, [tuple(_doit(m.diff(x)) for m in E0) for x in w.col_join(v)]
+
+
+def _exp_left_tangent(C: sp.Matrix) -> sp.Matrix:
+    """η of Δ ↦ Exp(ξ + C·Δ) relative to Exp(ξ) on the left, column by column (chain rule)."""
+    E0, partials = _exp_partials()
+    cols = []
+    for k in range(C.shape[1]):
+        dE = tuple(sum((partials[j][part] * C[j, k] for j in range(6)), sp.zeros(*E0[part].shape))
+                   for part in range(2))
+        cols.append(_left_tangent(E0, dE))
+    return sp.Matrix.hstack(*cols)
+
+
+def _exp_times_exp_left_tangent() -> sp.Matrix:
+    """η of Δ ↦ Exp(Δ)·Exp(ξ) relative to Exp(ξ) on the left, by entries (the identity, I)."""
+    D = lie.vector_symbols("_D", 6)
+    E0 = lie.se3_exp(w.col_join(v))
+    zero = {d: 0 for d in D}
+    cols = []
+    for d in D:
+        moved = lie.se3_compose(lie.se3_exp(D), E0)
+        cols.append(_left_tangent(E0, tuple(_doit(m.diff(d).xreplace(zero)) for m in moved)))
+    return sp.Matrix.hstack(*cols)
+
+
+# --- eq 189: the pixels p1, p2 by their components -----------------------------------------
+# Eq 189 defines p1 = [u_1 v_1]ᵀ, a 2-vector (here `p1_pixel`); eqs 190 and 193 multiply p1 by
+# the 3×3 K⁻¹, which only the homogeneous [u_1, v_1, 1] (here `p1_h`) fits: two meanings of
+# one name, kept apart in this transcription and reported as a misprint of those lines.
+p1_pixel = sp.Matrix([u_1, v_1])
+u_2, v_2 = sp.symbols("u_2 v_2", real=True)       # eq 189's components of p2
+_U2_V2 = {u_2: f_x * u_2t + c_x, v_2: f_y * v_2t + c_y}   # as eq 191's second line writes them
+
+
+def _warp_input(name: str) -> sp.Matrix:
+    """The warp kernel's input `name` (its symbols, by its declared shape) in the notes' symbols."""
+    spec = _kernel_named("HostToTargetWarp")
+    shape = next(i.shape for i in spec.inputs if i.name == name)
+    return sp.Matrix([sp.Symbol(f"{name}{k}", real=True) for k in range(shape[0])]).xreplace(_TO_NOTES)
+
+
+_P1_AGAINST_189 = ("p_1 is the homogeneous [u_1, v_1, 1] here, so that K⁻¹p_1 (K⁻¹ 3×3, the "
+                   "nomenclature's) can be formed, against eq 189's definition p_1 = [u_1 v_1]ᵀ ∈ R², "
+                   "with which it cannot (eq 193's fifth line multiplies by [u_1, v_1, 1] itself)")
+
+
 # --- the formulas --------------------------------------------------------------------
 FORMULAS = (
     # ---- §4, the setting ----
@@ -695,6 +764,27 @@ FORMULAS = (
         index_note="Rows 0–11: the pose of update [1] ([R row by row; t]), rows 12–23: that of [2]; "
                    "ξ = [w; v] and Δξ at random values."),
     HandFormula(
+        family=FAMILY, equation="90", section="4.1", quantity="bch_left",
+        numeric_only=("the left tangent of Exp(ξ + J_l⁻¹(ξ)·Δξ) involves the derivative of Exp's closed "
+                      "form composed with J_l⁻¹'s, as eq 122's does; the reduction takes minutes"),
+        notes_name=r"\mathcal{J}_l^{-1},\ \mathcal{J}_l",
+        # Line 1: exp(Δξ)exp(ξ) = exp(ξ + J_l⁻¹Δξ) to first order in Δξ: the left tangent of the
+        # right side must be that of the left side (I). Line 2: exp(ξ + Δξ) = exp(J_lΔξ)exp(ξ): J_l
+        # itself against the left tangent of exp(ξ + Δξ).
+        notes=lambda: _exp_left_tangent(Jl_inv_s).col_join(Jl_s),
+        bindings=_JL_BINDINGS,
+        line=2, printed_text="exp([ξ + Δξ]×) = exp([J_lΔξ]×)exp([ξ]×) (rows 6–11), compared stacked under line 1",
+        steps=(Step("line 1, exp([Δξ]×)exp([ξ]×) = exp([ξ + J_l⁻¹Δξ]×)", lambda: _exp_left_tangent(Jl_inv_s),
+                    rows=(0, 6)),),
+        claim=Reading("line 1: the left tangent of exp(Δξ)·exp(ξ), I; line 2: that of exp(ξ + Δξ), both "
+                      "by differentiating entries",
+                      lambda: _exp_times_exp_left_tangent().col_join(_exp_left_tangent(sp.eye(6)))),
+        index_note=("Both lines to first order in Δξ (the BCH approximation they state), through left "
+                    "tangents η (X(Δξ) ≈ Exp(η·Δξ)·exp(ξ)): rows 0–5 line 1's right side against its left "
+                    "side (the identity), rows 6–11 line 2's J_l against exp(ξ + Δξ)'s; ξ = [w; v] sampled, "
+                    "J_l, J_l⁻¹ of derive/lie.py."),
+        remarks=("The left counterpart of eq 122 (right BCH), which §5 uses.",)),
+    HandFormula(
         family=FAMILY, equation="92", section="4.1.1", quantity="dXc_dxi",
         notes_name=r"\partial\mathbf{X}'/\partial\Delta\xi",
         notes=_eq92, stated_shape=(4, 6),
@@ -763,6 +853,21 @@ FORMULAS = (
                  "f_y as §8.2's K̃) and 83, and ∂X'/∂c, which the notes never print: it is taken from "
                  "the derivation, ∂[R·Z·K⁻¹·[p1; 1] + t; 1]/∂c.",)),
     HandFormula(
+        family=FAMILY, equation="189", section="8.2", quantity="pixels",
+        notes_name=r"\mathbf{p}_1, \mathbf{p}_2",
+        notes=lambda: p1_pixel.col_join(sp.Matrix([u_2, v_2])),
+        bindings=_U2_V2,
+        line=2, printed_text="p_2 = [u_2 v_2]ᵀ (rows 2–3), compared stacked under line 1",
+        claim=Reading("[p1; p2]: the warp kernel's input p1 and its output p2 = π(R·π⁻¹(p1, ρ) + t)",
+                      lambda: _warp_input("p1").col_join(_output("HostToTargetWarp", "p2"))),
+        steps=(Step("line 1, p_1 = [u_1 v_1]ᵀ", lambda: p1_pixel, names=lambda: _warp_input("p1"),
+                    renames="p_1, the host pixel, the warp kernel's input p1 (a 2-vector)"),),
+        index_note=("Rows 0–1: p_1, rows 2–3: p_2, whose components u_2, v_2 are read as eq 191's second "
+                    "line writes them, u_2 = f_x·ũ_2 + c_x, v_2 = f_y·ṽ_2 + c_y."),
+        remarks=("Eq 189's p_1 is a 2-vector; eqs 190 and 193 use the same name for the homogeneous "
+                 "[u_1, v_1, 1] (K⁻¹p_1). The transcription keeps them apart (p1_pixel here, p1_h "
+                 "there), and those lines are inconsistent with this definition.",)),
+    HandFormula(
         family=FAMILY, equation="190", section="8.2", quantity="p2",
         notes_name=r"\mathbf{p}_2",
         notes=lambda: (Z / Zp) * _K_tilde(f_x, f_y) * r * _K_inv() * p1_h + (1 / Zp) * _K_tilde(f_x, f_y) * t,
@@ -780,8 +885,10 @@ FORMULAS = (
             Step("line 6, π_k((Z/Z')·R·K⁻¹·p1 + t/Z') with π_k(·) = K̃(·)",
                  lambda: _K_tilde(f_x, f_y) * ((Z / Zp) * r * _K_inv() * p1_h + t / Zp)),
         ),
-        remarks=("K⁻¹p1 multiplies the homogeneous p1 = [u_1, v_1, 1] (eq 189 defines p1 = [u_1, v_1]); "
-                 "K⁻¹ is the nomenclature's.",)),
+        misprints=tuple(Misprint(n, "inconsistent", _P1_AGAINST_189) for n in (3, 4, 5, 6, 7)),
+        fix="K⁻¹[p_1; 1], the homogeneous pixel, in lines 3–7 (or eq 189 defining p_1 = [u_1 v_1 1]ᵀ)",
+        remarks=("K⁻¹p1 multiplies the homogeneous p1 = [u_1, v_1, 1] (p1_h; eq 189 defines p1 = "
+                 "[u_1, v_1], p1_pixel); K⁻¹ is the nomenclature's.",)),
     HandFormula(
         family=FAMILY, equation="191", section="8.2", quantity="J_intrinsics",
         notes_name=r"\partial\mathbf{p}_2/\partial\mathbf{c}",
@@ -819,6 +926,7 @@ FORMULAS = (
             Step("line 6, (Z/Z')·R·[f_x⁻¹(u_1 − c_x); f_y⁻¹(v_1 − c_y); 1] + t/Z'",
                  lambda: (Z / Zp) * r * sp.Matrix([(u_1 - c_x) / f_x, (v_1 - c_y) / f_y, 1]) + t / Zp),
         ),
+        misprints=(Misprint(4, "inconsistent", _P1_AGAINST_189),),
         remarks=("The last line is the one compared.",)),
     HandFormula(
         family=FAMILY, equation="194", section="8.2", quantity="p_tilde2",
