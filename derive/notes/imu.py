@@ -1048,4 +1048,10 @@ PROSE = (
           "θ is the rotation vector of the local update q ← q ⊗ Exp(θ) (eqs 168, 171, 172), an "
           "angle times an axis; the angular velocity is ω̂ − b_g, which eq 153 integrates",
           "θ ∈ R³ is a rotation vector (axis-angle) of the local update"),
+    Prose("argmin-over-the-minimiser", "7.1",
+          "𝒳* = arg min_{𝒳*} E_B(𝒳) (eqs 158, 160 and 164: every arg min is taken over 𝒳*)",
+          "arg min ranges over the variable of the objective, 𝒳; 𝒳* is its result. Written under "
+          "arg min, the minimiser is both the bound variable and the value, and E_B(𝒳) does not depend on "
+          "𝒳* at all",
+          "𝒳* = arg min_𝒳 E_B(𝒳) (and arg min over 𝒳 in eqs 160, 164)"),
 )

@@ -715,4 +715,10 @@ PROSE = (
           "L_w is what is given; the QR decomposition of [m_w | d_w] (eq 133) yields its "
           "orthonormal representation (U, W)",
           "(U, W) can be obtained from L_w through QR decomposition"),
+    Prose("argmin-over-the-minimiser", "6.4",
+          "𝒳* = arg min_{𝒳*} E_l(𝒳) (eqs 137, 138 and 141: every arg min is taken over 𝒳*)",
+          "arg min ranges over the variable of the objective, 𝒳; 𝒳* is its result. Written under "
+          "arg min, the minimiser is both the bound variable and the value, and E_l(𝒳) does not depend on "
+          "𝒳* at all",
+          "𝒳* = arg min_𝒳 E_l(𝒳) (and arg min over 𝒳 in eqs 138, 141)"),
 )

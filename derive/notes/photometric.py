@@ -1111,4 +1111,10 @@ PROSE = (
           "nomenclature: X' = [X', Y', Z', 1]ᵀ, and eqs 83 and 92 use them); X, Y, Z are those "
           "of the point before the transformation",
           "X' = [X', Y', Z', 1]ᵀ = [X̃', 1]ᵀ = T·X"),
+    Prose("argmin-over-the-minimiser", "4",
+          "T* = arg min_{T*} E(T) (eqs 70, 71 and 74: every arg min is taken over T*)",
+          "arg min ranges over the variable of the objective, T; T* is its result. Written under "
+          "arg min, the minimiser is both the bound variable and the value, and E(T) does not depend on "
+          "T* at all",
+          "T* = arg min_T E(T) (and arg min over T in eqs 71, 74)"),
 )

@@ -38,7 +38,7 @@ from .. import lie
 from ..errors import relative_pose as kernels
 from ..kernel import DerivedKernel, derive
 from ..retractions import SE3_LEFT, SE3_RIGHT
-from . import HandFormula, LazyBindings, Misprint, NotesContext, Reading, Step
+from . import HandFormula, LazyBindings, Misprint, NotesContext, Prose, Reading, Step
 
 FAMILY = "relative_pose"
 SECTION = "5"
@@ -614,4 +614,14 @@ CONTEXT = NotesContext(
     bindings=functools.cache(_bindings),
     sample=sample,
     latex_names={**{s: f"a_{k}" for k, s in enumerate(a)}},
+)
+
+# --- misstatements outside the numbered equations ------------------------------------
+PROSE = (
+    Prose("argmin-over-the-minimiser", "5",
+          "x* = arg min_{x*} E(x) (eqs 99, 100 and 103: every arg min is taken over x*)",
+          "arg min ranges over the variable of the objective, x; x* is its result. Written under "
+          "arg min, the minimiser is both the bound variable and the value, and E(x) does not depend on "
+          "x* at all",
+          "x* = arg min_x E(x) (and arg min over x in eqs 100, 103)"),
 )

@@ -846,4 +846,10 @@ PROSE = (
           "J_p = ∂e/∂X is 2×3 (eq 64, derived); the zero column belongs to the 2×4 left factor "
           "K̃·∂p̃/∂X', whose fourth column multiplies the homogeneous 1 of X'",
           "the last column of K̃·∂p̃/∂X' (2×4) is 0; J_p itself is 2×3"),
+    Prose("argmin-over-the-minimiser", "3",
+          "𝒳* = arg min_{𝒳*} E(𝒳) (eqs 35, 36 and 39: every arg min is taken over 𝒳*)",
+          "arg min ranges over the variable of the objective, 𝒳; 𝒳* is its result. Written under "
+          "arg min, the minimiser is both the bound variable and the value, and E(𝒳) does not depend on "
+          "𝒳* at all",
+          "𝒳* = arg min_𝒳 E(𝒳) (and arg min over 𝒳 in eqs 36, 39)"),
 )
