@@ -259,17 +259,40 @@ def test_findings_have_the_contract_fields(committed):
         assert bool(f["fix"]) is (f["verdict"] != "correct"), f["id"]
 
 
+# What an explanation says of a printed line that is wrong, garbled, zero or read against the
+# notes' own definitions (issue 19, point 2). "not compared" alone also names what the audit
+# leaves out (e.g. eq 153's integral limits); a line left out was "it is not compared".
+CALLED_WRONG = ("garbled", "identically zero", "it is not compared", "line is not compared",
+                "against the nomenclature", "against eq", "against the notes", "read against",
+                "as printed it", "misprint", "cannot be formed", "illegible", "is wrong", "are wrong")
+
+
+def called_wrong(findings) -> list[tuple[str, str, str]]:
+    """(finding id, where, phrase) for every `correct` finding or line whose explanation
+    uses a phrase of CALLED_WRONG."""
+    out = []
+    for f in findings:
+        texts = [("finding", f["verdict"], f["explanation"])] + [
+            (f"line {l['index']}", l["verdict"], l["explanation"]) for l in f["lines"]]
+        out += [(f["id"], where, w) for where, verdict, text in texts if verdict == "correct"
+                for w in CALLED_WRONG if w in text.lower()]
+    return out
+
+
 def test_no_line_called_wrong_is_correct(committed):
-    # issue 19's done-when: a finding whose explanation calls a printed line wrong, garbled,
-    # not compared or read against the nomenclature is not `correct`
-    # ("not compared" alone also names what the audit leaves out, e.g. eq 153's integral
-    # limits; a line left out was "it is not compared" / "the line is not compared")
-    words = ("garbled", "identically zero", "it is not compared", "line is not compared",
-             "against the nomenclature", "as printed it", "misprint")
-    for f in committed["findings"]:
-        if f["verdict"] == "correct":
-            text = f["explanation"].lower()
-            assert not [w for w in words if w in text], (f["id"], f["explanation"])
+    # issue 19's done-when: a finding or line whose explanation calls a printed line wrong,
+    # garbled, not compared or read against the nomenclature is not `correct`
+    assert not called_wrong(committed["findings"])
+
+
+def test_a_line_called_wrong_but_correct_is_found(committed):
+    # the check itself, on a copy of one correct finding whose line says it is read against
+    # the nomenclature while keeping its verdict
+    f = next(f for f in committed["findings"] if f["verdict"] == "correct" and len(f["lines"]) > 1)
+    bad = json.loads(json.dumps(f))
+    bad["lines"][0]["explanation"] += " It holds only with X read as Y, against the nomenclature's X."
+    assert called_wrong([bad]) == [(f["id"], f"line {bad['lines'][0]['index']}", "against the nomenclature")]
+    assert called_wrong([f]) == []
 
 
 def test_committed_findings_carry_both_kinds_of_evidence(committed):
