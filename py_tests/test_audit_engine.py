@@ -276,6 +276,13 @@ def test_a_line_that_only_names_is_correct_and_says_so():
     assert one["explanation"] == "It only names q, the quantity x: a definition, nothing to compare."
 
 
+def test_a_wrong_entry_with_a_root_beside_a_series_coefficient_is_not_a_crash():
+    # the exact test of an entry with a series coefficient (lie.py's closed forms) assumed the
+    # rest rational; a √ there (a unit quaternion's w = √(1 − vᵀv)) raised from sympy
+    f = _audit(_formula(lie.HalfAngleCos(x**2) * sp.sqrt(3 - x), lie.HalfAngleCos(x**2)))
+    assert f["verdict"] == "typo" and f["evidence"]["symbolic_zero"] is None and "[0,0]" in f["explanation"]
+
+
 def test_a_definition_line_is_judged_by_identity_with_what_it_names():
     def defined(printed, named):
         return _lines(x, x, (Step("line 1, q = [x, y]", lambda: sp.Matrix(printed), renames="q, the pair",

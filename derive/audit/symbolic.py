@@ -263,7 +263,10 @@ def _series_zero(expr: sp.Expr, apps: Sequence[sp.Expr]) -> bool | None:
     # lex order with lead and S first: the two relations' leading terms lead², S² are
     # coprime, so they are a Gröbner basis and the remainder is a normal form.
     gens = [lead, _SIN, *others, _COS, _PHI, *dummies]
-    numerator = _numerator(e, gens)
+    try:
+        numerator = _numerator(e, gens)
+    except ValueError:                         # not rational outside the coefficients (a √)
+        return _fallback_zero(expr)
     ring = numerator.ring
     for k, dummy in enumerate(dummies):
         numerator = _substitute_fraction(numerator, gens.index(dummy), forms[k], ring)
