@@ -57,6 +57,22 @@ def unproject(p, intrinsics) -> sp.Matrix:
     return sp.Matrix([(p[0] - cx) / fx, (p[1] - cy) / fy, 1])
 
 
+def normalised(X_c, prefix: str = "") -> sp.Matrix:
+    """m = [x/z, y/z] of X_c = [x, y, z] as let()s `{prefix}inv_z` (1/z) and `{prefix}m`,
+    each m_i differentiated through its own value: ∂m_i/∂x_i = 1/z, ∂m_i/∂z = −m_i/z.
+
+    The chain rule then gives a residual's ∂e/∂z as −(m·∂e/∂[x, y]), the form a careful
+    hand writes, instead of (∂e/∂m·[x, y])·(−1/z²) through the tangent of 1/z. For use
+    inside a residual (the let()s are named with `prefix`). Defined for z ≠ 0."""
+    inv_z = let(f"{prefix}inv_z", sp.Matrix([1 / X_c[2]]))[0]
+    out = []
+    for i in range(2):
+        mi = sp.Symbol(f"_{prefix}m{i}", real=True)
+        f = sampled_function(f"cam_normalised_{prefix}{i}", X_c[i] * inv_z, [inv_z, -mi * inv_z])
+        out.append(f(X_c[i], X_c[2]))
+    return let(f"{prefix}m", sp.Matrix(out))
+
+
 # --- the equidistant (fisheye) model ------------------------------------------------------
 # atan(s)/s as a function of x = s² (s = r, the normalised radius): Σ (−1)^k x^k/(2k + 1).
 # Below x = 0.01 (θ < 5.7°) nine terms reach double precision; above it the closed form
@@ -125,15 +141,31 @@ def project_equidistant(X_c, intrinsics, distortion, prefix: str = "") -> sp.Mat
     ordinary point. For use inside a residual: its intermediates are let()s named with
     `prefix` (a residual that calls it twice gives each call its own). Defined for z > 0."""
     k1, k2, k3, k4 = list(distortion)
-    inv_z = let(f"{prefix}inv_z", sp.Matrix([1 / X_c[2]]))[0]
-    m = let(f"{prefix}m", sp.Matrix([X_c[0] * inv_z, X_c[1] * inv_z]))
+    m = normalised(X_c, prefix)
     r2 = let(f"{prefix}r2", sp.Matrix([m[0]**2 + m[1]**2]))[0]
-    theta_over_r = let(f"{prefix}theta_over_r",
-                       sp.Matrix([_atan_over_s(r2, f"_{prefix}theta_over_r0")]))[0]
-    th2 = let(f"{prefix}theta2", sp.Matrix([r2 * theta_over_r**2]))[0]
+    g_of_r2 = _atan_over_s(r2, f"_{prefix}theta_over_r0")
+    g = let(f"{prefix}theta_over_r", sp.Matrix([g_of_r2]))[0]
+    th2 = let(f"{prefix}theta2", sp.Matrix([r2 * g**2]))[0]
     scale = let(f"{prefix}theta_d_over_r", sp.Matrix(
-        [theta_over_r * (1 + th2 * (k1 + th2 * (k2 + th2 * (k3 + th2 * k4))))]))[0]
-    return pi_k(sp.Matrix([scale * m[0], scale * m[1]]), intrinsics)
+        [g * (1 + th2 * (k1 + th2 * (k2 + th2 * (k3 + th2 * k4))))]))[0]
+    # m_d = s·m (s = θ_d/r), differentiated through its local Jacobian: ∂m_d/∂m =
+    # s·I + 2s'·m·mᵀ (s' = ds/dr²) and ∂m_d/∂k_j = m·(θ/r)·θ^(2j), named (let) after m_d so
+    # that only the Jacobians compute them. The chain rule then multiplies fx, fy and 1/z
+    # onto four entries, as a careful hand does, instead of carrying them through s's
+    # derivative. s = g·P(θ²), g = θ/r, θ² = r²·g², and dθ²/dr² = g/(1 + r²) (θ = atan r), so
+    # s' = g'·P + g²·P'(θ²)/(1 + r²), g' = dg/dr² (its series below the threshold, like g).
+    J = [sp.Symbol(f"_{prefix}dm_d_dm{i}", real=True) for i in range(3)]
+    grads = [[J[i], J[i + 1]] + [m[i] * g * th2**j for j in range(1, 5)] for i in range(2)]
+    md = let(f"{prefix}m_d", sp.Matrix([sampled_function(
+        f"cam_equidistant_distort_{prefix}{i}", scale * m[i], grads[i])(m[0], m[1], k1, k2, k3, k4)
+        for i in range(2)]))
+    dg = type(g_of_r2).gradient[0]
+    dP = k1 + th2 * (2 * k2 + th2 * (3 * k3 + th2 * 4 * k4))
+    P = 1 + th2 * (k1 + th2 * (k2 + th2 * (k3 + th2 * k4)))
+    ds2 = let(f"{prefix}dscale2", sp.Matrix([2 * (dg * P + g**2 * dP / (1 + r2))]))[0]
+    let(f"{prefix}dm_d_dm", sp.Matrix([scale + m[0] * (m[0] * ds2), m[0] * m[1] * ds2,
+                                       scale + m[1] * (m[1] * ds2)]))
+    return pi_k(md, intrinsics)
 
 
 EQUIDISTANT_NEWTON_ITERATIONS = 6

@@ -43,8 +43,7 @@ REFERENCES = ("OpenCV's projectPoints and fisheye models; Usenko, Demmel, Cremer
 
 # --- the models: point in the camera frame → pixel ------------------------------------
 def _normalised(X_c):
-    inv_z = let("inv_z", sp.Matrix([1 / X_c[2]]))[0]
-    return let("m", sp.Matrix([X_c[0] * inv_z, X_c[1] * inv_z]))
+    return camera.normalised(X_c)
 
 
 def _pixel(md, intrinsics):
@@ -64,8 +63,20 @@ def project_radtan(X_c, intrinsics, distortion):
     r2 = let("r2", sp.Matrix([a**2 + b**2]))[0]
     radial = let("radial", sp.Matrix([1 + r2 * (k1 + r2 * (k2 + r2 * k3))]))[0]
     ab = let("ab", sp.Matrix([2 * a * b]))[0]
-    md = let("m_d", sp.Matrix([a * radial + p1 * ab + p2 * (r2 + 2 * a**2),
-                               b * radial + p1 * (r2 + 2 * b**2) + p2 * ab]))
+    # m_d = D(m; d), differentiated through its local Jacobian: ∂D/∂m (symmetric off the
+    # diagonal) and ∂D/∂d, named (let) after m_d so that only the Jacobians compute them.
+    # The chain rule then multiplies fx, fy and 1/z onto four entries of ∂D/∂m, as a
+    # careful hand does, instead of carrying fx, fy through each term of D's derivative.
+    J = [sp.Symbol(f"_dm_d_dm{i}", real=True) for i in range(3)]
+    grads = ([J[0], J[1], a * r2, a * r2**2, ab, r2 + 2 * a**2, a * r2**3],
+             [J[1], J[2], b * r2, b * r2**2, r2 + 2 * b**2, ab, b * r2**3])
+    values = (a * radial + p1 * ab + p2 * (r2 + 2 * a**2), b * radial + p1 * (r2 + 2 * b**2) + p2 * ab)
+    md = let("m_d", sp.Matrix([sampled_function(f"cam_radtan_distort{i}", values[i], grads[i])(
+        a, b, k1, k2, p1, p2, k3) for i in range(2)]))
+    drho = let("drho", sp.Matrix([k1 + r2 * (2 * k2 + 3 * k3 * r2)]))[0]
+    let("dm_d_dm", sp.Matrix([radial + 2 * a * (a * drho + 3 * p2) + 2 * p1 * b,
+                              ab * drho + 2 * (p1 * a + p2 * b),
+                              radial + 2 * b * (b * drho + 3 * p1) + 2 * p2 * a]))
     return _pixel(md, intrinsics)
 
 
