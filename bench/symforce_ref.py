@@ -138,6 +138,54 @@ def _relative_pose(plus):
     return inputs, outputs
 
 
+# --------------------------------------------------------------------------- camera models
+#
+# SymForce 0.12's camera calibrations (symforce/cam), each against ours where it computes the
+# same function of the same inputs:
+#   SphericalCameraCal      Kannala-Brandt: r(θ) = θ + d0·θ³ + d1·θ⁵ + d2·θ⁷ + d3·θ⁹ of θ = atan2(|xy|, z),
+#                           plus two tangential terms (p0, p1) and a clamp θ ≤ critical_theta.
+#                           With p0 = p1 = 0 and critical_theta = π/2 (the clamp never acts for
+#                           z > 0, our domain) it is OpenCV's fisheye model, our ProjectEquidistant
+#                           (d = [k1..k4]): compared.
+#   DoubleSphereCameraCal   Usenko et al.'s double sphere, storage [fx, fy, cx, cy, ξ, α]: our
+#                           ProjectDoubleSphere; compared. Its is_valid (a 0/1 indicator) stands in
+#                           for our validity value z + w2·d1 (both tell the model's domain; the
+#                           check compares every other output).
+#   PolynomialCameraCal     radial only, pixel = f·(1 + k1·r² + k2·r⁴ + k3·r⁶)·[x/z, y/z] + c:
+#                           no tangential terms, so not our ProjectRadtan (whose J_distortion has the
+#                           p1, p2 columns and whose pixel depends on them): not compared.
+#   ATANCameraCal           the FOV model (Devernay–Faugeras, r_d = atan(2r·tan(ω/2))/ω): no kernel
+#                           of ours computes it: not compared.
+#   LinearCameraCal         the pinhole: already inside ReprojectionErrorSe3Left's row (written
+#                           out, the same arithmetic); slamjac has no stand-alone pinhole projection.
+
+def project_equidistant():
+    X, K, k = sf.V3.symbolic("X_c"), sf.V4.symbolic("intrinsics"), sf.V4.symbolic("distortion")
+    cal = sf.SphericalCameraCal(focal_length=(K[0], K[1]), principal_point=(K[2], K[3]),
+                                distortion_coeffs=(k[0], k[1], k[2], k[3], 0, 0), critical_theta=sf.pi / 2)
+    pixel, _ = cal.pixel_from_camera_point(X, epsilon=sf.epsilon())
+    inputs = Values(X_c=X, intrinsics=K, distortion=k)
+    outputs = Values(pixel=pixel, J_point=pixel.jacobian(X), J_intrinsics=pixel.jacobian(K),
+                     J_distortion=pixel.jacobian(k))
+    return inputs, outputs
+
+
+def project_double_sphere():
+    X, K, k = sf.V3.symbolic("X_c"), sf.V4.symbolic("intrinsics"), sf.V2.symbolic("distortion")
+    cal = sf.DoubleSphereCameraCal(focal_length=(K[0], K[1]), principal_point=(K[2], K[3]),
+                                   xi=k[0], alpha=k[1])
+    pixel, is_valid = cal.pixel_from_camera_point(X, epsilon=sf.epsilon())
+    inputs = Values(X_c=X, intrinsics=K, distortion=k)
+    outputs = Values(pixel=pixel, is_valid=sf.V1(is_valid), J_point=pixel.jacobian(X),
+                     J_intrinsics=pixel.jacobian(K), J_distortion=pixel.jacobian(k))
+    return inputs, outputs
+
+
+# Outputs (by position in our kernel's return tuple) that the check does not compare: the two
+# sides compute them differently by design (said where the residual is written).
+UNCHECKED = {"ProjectDoubleSphere": {1}}
+
+
 # --------------------------------------------------------------------------- IMU (notes §7)
 #
 # The same outputs as our ImuError and ImuPreintegrationStep, written in SymForce from the same
@@ -276,6 +324,10 @@ COMPARED = {
     "ImuError": (imu_error, "our eq 174 residual (15: α, 2·vec θ, β, b_a, b_g; unweighted) + J_pose_i, "
                             "J_speed_bias_i, J_pose_j, J_speed_bias_j (local q ⊗ Exp(δθ))"),
     "ImuPreintegrationStep": (imu_preintegration_step, "our mid-point step α', β', γ' + F (15×15), V (15×18)"),
+    "ProjectEquidistant": (project_equidistant, "pixel, J_point, J_intrinsics, J_distortion (SphericalCameraCal, "
+                                                "p0 = p1 = 0, critical_theta = π/2)"),
+    "ProjectDoubleSphere": (project_double_sphere, "pixel, validity (SymForce: is_valid), J_point, J_intrinsics, "
+                                                   "J_distortion (DoubleSphereCameraCal)"),
 }
 
 
@@ -358,7 +410,9 @@ def main(argv=None) -> int:
                 continue
             good = point if good is None else good
             theirs = theirs if isinstance(theirs, tuple) else (theirs,)
-            for a, b in zip(mine, theirs):
+            for i, (a, b) in enumerate(zip(mine, theirs)):
+                if i in UNCHECKED.get(name, ()):
+                    continue
                 a, b = np.asarray(a, dtype=float).ravel(), np.asarray(b, dtype=float).ravel()
                 worst = max(worst, float(np.max(np.abs(a - b)) / max(1.0, float(np.max(np.abs(a))))))
         entry["check_max_rel_diff"] = worst
