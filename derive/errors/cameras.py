@@ -213,11 +213,12 @@ def _project_kernel(model):
 
 
 # The derivation each reprojection kernel is built from (KernelSpec.tangents), fixed after
-# measuring every strategy once: reverse mode from X_c (TcwLeft) or from the first quantity
-# after it (TwcRight), the pull-back a hand-written kernel does.
-_TANGENTS = {("Pinhole", "TwcRight"): "plain",
-             ("Radtan", "TcwLeft"): "reverse:X_cam", ("Radtan", "TwcRight"): "reverse:inv_z",
-             ("Equidistant", "TcwLeft"): "reverse:X_cam", ("Equidistant", "TwcRight"): "reverse:inv_z",
+# measuring every strategy once: reverse mode from X_c (double sphere, TcwLeft) or from 1/z,
+# the first quantity after it (the models built on camera.normalised), the pull-back a
+# hand-written kernel does.
+_TANGENTS = {("Pinhole", "TwcRight"): "reverse:inv_z",
+             ("Radtan", "TcwLeft"): "reverse:inv_z", ("Radtan", "TwcRight"): "reverse:inv_z",
+             ("Equidistant", "TcwLeft"): "reverse:inv_z", ("Equidistant", "TwcRight"): "reverse:inv_z",
              ("DoubleSphere", "TcwLeft"): "reverse:X_cam", ("DoubleSphere", "TwcRight"): "reverse:xy2"}
 
 
