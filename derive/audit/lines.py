@@ -5,9 +5,9 @@ Every printed line (HandFormula.steps and the final line) is compared on its own
 formula's on_mismatch; dimension for a line that cannot be formed); a reading against the
 notes' nomenclature or a Misprint makes a line that holds typo or inconsistent
 (_against_nomenclature, _misprinted). A Step may print one block of the quantity (compared
-with that block of each reading, _block), only name something (renames: correct; with Step.names, judged by
-identity with what it names, _definition_line) or state
-only the factors' shapes (_shapes_line). BADNESS orders the verdicts, best first; worst()
+with that block of each reading, _block), only name something (renames: correct; with
+Step.names, judged by identity with what it names, _definition_line) or state only the
+factors' shapes (_shapes_line). BADNESS orders the verdicts, best first; worst()
 is the finding's verdict over its lines; _fix is the errata's one-line fix.
 """
 
