@@ -25,12 +25,8 @@
 
 #include "slamjac/relative_pose/relative_pose_error_se3_right.h"
 #include "slamjac/relative_pose/relative_pose_error_se3_right_linearization.h"
-#include "slamjac/relative_pose/relative_pose_error_se3_right_linearization_scalar_weight.h"
-#include "slamjac/relative_pose/relative_pose_error_se3_right_linearization_sqrt_info.h"
 #include "slamjac/reprojection/reprojection_error_se3_left.h"
 #include "slamjac/reprojection/reprojection_error_se3_left_linearization.h"
-#include "slamjac/reprojection/reprojection_error_se3_left_linearization_scalar_weight.h"
-#include "slamjac/reprojection/reprojection_error_se3_left_linearization_sqrt_info.h"
 
 #include "manifold_fd.h"
 

@@ -33,7 +33,8 @@ import jinja2
 
 from . import output, provenance
 from .codegen.opcount import count_for
-from .codegen.render import (CORE_TEMPLATES, kernel_context, render_cpp_header, render_extra,
+from .codegen.render import (CORE_TEMPLATES, kernel_context, render_cpp_header,
+                             render_cpp_linearizations, render_extra,
                              render_python_init, render_python_module, render_umbrella, template_dir)
 from .errors import families, selected
 from .output import MARKER, PipelineError, PreviousOutput, marker_text
@@ -138,15 +139,21 @@ def family_output(name: str) -> FamilyOutput:
 
 
 def render_family(res: FamilyResult) -> FamilyOutput:
-    """The files of one built family: a C++ header per kernel, the Python module, and the
+    """The files of one built family: a C++ header per kernel (and one for each kernel's
+    fused linearizations, every weight form), the Python module, and the
     helpers the family ships next to them (its EXTRA_TEMPLATES: (template, path under
     cpp/include or python/slamjac_kernels) pairs)."""
     name = res.name
     files, headers = {}, []
-    for ir in res.irs + res.linearizations:
+    for ir in res.irs:
         rel = Path(kernel_context(ir)["cpp_header"])
         files[CPP_ROOT / rel] = render_cpp_header(ir)
         headers.append(str(rel))
+        lins = [lin for lin in res.linearizations if lin.spec.of.name == ir.spec.name]
+        if lins:                  # one header for all of a kernel's weight forms
+            rel = Path(kernel_context(lins[0])["cpp_header"])
+            files[CPP_ROOT / rel] = render_cpp_linearizations(lins)
+            headers.append(str(rel))
     files[py_root() / f"{name}.py"] = render_python_module(name, res.irs + res.linearizations,
                                                           family_summary(name))
     for template, target in getattr(families()[name], "EXTRA_TEMPLATES", ()):
@@ -462,7 +469,7 @@ def render_files(outputs: list, audit_files: dict | None = None,
             listing += new[name].listing
         else:                             # a kept family: its kernels and helpers as a full run has them
             headers += [h for entry in kept[name] for h in
-                        [entry["cpp_header"]] + [lin["cpp_header"] for lin in entry.get("linearizations", ())]]
+                        [entry["cpp_header"]] + sorted({lin["cpp_header"] for lin in entry.get("linearizations", ())})]
             if name in known:
                 headers += [t for _, t in getattr(families()[name], "EXTRA_TEMPLATES", ()) if t.endswith(".h")]
             listing += kept[name]

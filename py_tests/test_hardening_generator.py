@@ -340,13 +340,14 @@ def _fake_outputs(names, with_audit, jobs=1, progress=None, use_cache=True):
         rel = pipeline.PY_ROOT / f"{name}.py"
         files[rel] = (GENERATED / rel).read_text(encoding="utf-8") + "# new\n"
         headers = [k["cpp_header"] for k in KERNELS if k["family"] == name]
-        # a kernel's fused linearizations (their own headers) and a family's helpers next
-        # to its kernels (EXTRA_TEMPLATES), unchanged
+        # a kernel's fused linearizations (one header for all its weight forms) and a
+        # family's helpers next to its kernels (EXTRA_TEMPLATES), unchanged
         for k in KERNELS:
-            for lin in k.get("linearizations", ()) if k["family"] == name else ():
-                rel = pipeline.CPP_ROOT / lin["cpp_header"]
+            for lin_header in sorted({lin["cpp_header"] for lin in k.get("linearizations", ())}
+                                     if k["family"] == name else ()):
+                rel = pipeline.CPP_ROOT / lin_header
                 files[rel] = (GENERATED / rel).read_text(encoding="utf-8")
-                headers.append(lin["cpp_header"])
+                headers.append(lin_header)
         for _, target in getattr(pipeline.families()[name], "EXTRA_TEMPLATES", ()):
             rel = (pipeline.CPP_ROOT if target.endswith(".h") else pipeline.PY_ROOT) / target
             files[rel] = (GENERATED / rel).read_text(encoding="utf-8")

@@ -19,7 +19,7 @@
 #include <Eigen/Geometry>
 
 #include "slamjac/imu/imu_error.h"
-#include "slamjac/imu/imu_error_linearization_sqrt_info.h"
+#include "slamjac/imu/imu_error_linearization.h"
 #include "slamjac/relative_pose/relative_pose_error_se3_right.h"
 #include "slamjac/relative_pose/relative_pose_error_se3_right_linearization.h"
 #include "slamjac/reprojection/reprojection_error_se3_left.h"

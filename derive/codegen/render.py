@@ -25,7 +25,9 @@ TEMPLATE_DIR = next((d for d in (_PACKAGE / "templates", _PACKAGE.parent / "temp
                     _PACKAGE.parent / "templates")
 # What every run reads (a family's EXTRA_TEMPLATES come on top); pipeline.check_templates
 # looks for them before any derivation.
-CORE_TEMPLATES = ("cpp/kernel.h.j2", "cpp/umbrella.h.j2", "python/family.py.j2", "python/__init__.py.j2")
+CORE_TEMPLATES = ("cpp/kernel.h.j2", "cpp/kernel_doc.h.j2", "cpp/kernel_function.h.j2",
+                  "cpp/kernel_section.h.j2", "cpp/linearization.h.j2", "cpp/umbrella.h.j2",
+                  "python/family.py.j2", "python/__init__.py.j2")
 
 
 # What every kernel does with non-finite inputs (py_tests/test_hardening_bad_input.py
@@ -121,7 +123,9 @@ def kernel_context(ir: KernelIR) -> dict:
         "value_outputs": [o for o in outputs if o["role"] == "value" and not o["main"]],
         "jacobians": [o for o in outputs if o["role"] == "jacobian"],
         "optional": [o for o in outputs if not o["main"]],
-        "cpp_header": f"slamjac/{spec.family}/{spec.python_name}.h",
+        # a kernel's fused linearizations share one header (render_cpp_linearizations)
+        "cpp_header": f"slamjac/{spec.family}/{spec.of.python_name}_linearization.h"
+                      if getattr(spec, "of", None) is not None else f"slamjac/{spec.family}/{spec.python_name}.h",
         "python_module": f"{_names()[1]}.{spec.family}",
         "cpp_namespace": _names()[0],
         # a fused linearization kernel (derive/linearization.py): many long output names
@@ -171,6 +175,24 @@ def render_cpp_header(ir: KernelIR) -> str:
                         f"input (its Scalar is deduced from one)")
     return env.get_template("cpp/kernel.h.j2").render(k=ctx, body=body.lines, functions=body.functions,
                                                       inputs_read=body.inputs_read)
+
+
+def render_cpp_linearizations(irs: list[KernelIR]) -> str:
+    """The one C++ header of a kernel's fused linearizations (derive/linearization.py):
+    every weight form its spec asks for, each function documented as a kernel's header
+    documents it. `irs` are those linearizations' IRs, all of one kernel, in order."""
+    env = template_environment()
+    env.filters["wrap"] = wrap
+    sections, contexts = [], []
+    for ir in irs:
+        body = cpp_body(ir)
+        ctx = kernel_context(ir)
+        contexts.append(ctx)
+        sections.append(env.get_template("cpp/kernel_section.h.j2").render(
+            k=ctx, body=body.lines, functions=body.functions, inputs_read=body.inputs_read))
+    return env.get_template("cpp/linearization.h.j2").render(
+        of=irs[0].spec.of.name, names=[c["cpp_name"] for c in contexts], sections=sections,
+        needs_geometry=any(c["needs_geometry"] for c in contexts))
 
 
 def render_python_module(family: str, irs: list[KernelIR], summary: str) -> str:
