@@ -27,6 +27,13 @@ Weight forms (WEIGHTS):
                  W (WᵀW = Σ⁻¹, e.g. the transposed Cholesky factor of Σ⁻¹); the entries
                  below its diagonal are not read.
 
+Which kernels: every *error term* with Jacobians asks for it — a kernel whose main output
+is a residual a solver minimises (KernelSpec.main_role "residual"): reprojection, relative
+pose, line, photometric, IMU, camera-model reprojection and VIO errors, all three forms
+unless a spec's comment says why not. Maps (main_role "value": projections and
+unprojections, Se3Exp/Se3Log, Plücker maps, warps, rotations, preintegration steps) are
+not error terms and are never linearized (check refuses them).
+
 J is never an output. Everything — the kernel's own intermediates, J's entries, the
 weighted rows and the products — is one program for the IR compiler (one CSE), so the
 subexpressions J's rows share are computed once and structural zeros drop out of the

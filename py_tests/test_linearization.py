@@ -121,11 +121,35 @@ def case(request):
     return kernel, lin, inputs, W, weights
 
 
-def test_every_weight_form_and_the_solver_kernels_are_generated():
-    forms = {(k["name"], lin["weight"]) for k, lin in CASES}
-    for name in ("ReprojectionErrorSe3Left", "RelativePoseErrorSe3Right"):
-        assert {(name, w) for w in ("none", "scalar", "sqrt_info")} <= forms
-    assert ("ImuError", "sqrt_info") in forms
+# The error terms that do not have all three weight forms, with the forms they have (the
+# reason is in each spec's comment and docs/linearization.md).
+_NONE_ONLY = [f"ReprojectionError{m}{c}" for m in ("Radtan", "Equidistant", "DoubleSphere")
+              for c in ("TcwLeft", "TwcRight")] + [
+    "VioProjectionErrorPixel", "VioProjectionErrorPixelEquidistant", "VioProjectionErrorTd"]
+PARTIAL = {"ImuError": {"sqrt_info"}, "ImuErrorWeighted": set(), **{k: {"none"} for k in _NONE_ONLY}}
+
+
+def test_every_error_term_has_its_linearizations_and_no_map_has_one():
+    """docs/linearization.md's rule: every kernel whose main output is a residual (an error
+    term) and that has Jacobians is linearized, in every weight form unless PARTIAL says
+    otherwise; a map (main output a value) never is."""
+    for k in KERNELS:
+        forms = {lin["weight"] for lin in k.get("linearizations", ())}
+        main = next(o for o in k["outputs"] if o["main"])
+        if main["role"] != "residual" or not any(o["role"] == "jacobian" for o in k["outputs"]):
+            assert not forms, f"{k['name']} is not an error term and has linearizations"
+        else:
+            assert forms == PARTIAL.get(k["name"], {"none", "scalar", "sqrt_info"}), (
+                f"{k['name']}: linearizations {sorted(forms)}")
+    for name in ("ReprojectionErrorSe3Left", "RelativePoseErrorSe3Right", "ImuError"):
+        assert any(k["name"] == name for k, _ in CASES)
+
+
+def test_a_kernels_weight_forms_share_one_header():
+    for k in KERNELS:
+        headers = {lin["cpp_header"] for lin in k.get("linearizations", ())}
+        if headers:
+            assert headers == {k["cpp_header"][:-2] + "_linearization.h"}, k["name"]
 
 
 def test_outputs_match_the_products_of_the_kernels_own_jacobians(case):

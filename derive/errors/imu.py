@@ -490,8 +490,9 @@ ERROR_KERNEL = KernelSpec(
     jacobians=_error_jacobians(),
     preconditions=_ERROR_PRECONDITIONS,
     tangents="named",          # fewer ops, and derived faster, than "plain"; fixed, not searched
-    # fused blocks for the covariance-weighted factor solvers use; "none" and "scalar"
-    # are left off for generation time (docs/linearization.md)
+    # an error term (docs/linearization.md): the fused blocks of the covariance-weighted
+    # factor solvers use; its forms take several CPU-s each to derive, and an IMU factor
+    # is always weighted by its covariance, so "none" and "scalar" are left off
     linearization=("sqrt_info",),
 )
 
@@ -513,6 +514,9 @@ ERROR_WEIGHTED_KERNEL = KernelSpec(
     jacobians=_error_jacobians(", times W"),
     preconditions=_ERROR_PRECONDITIONS,
     tangents="named",          # as ImuError (the strategy search would take minutes)
+    # an error term already weighted, and not linearized: its input is named sqrt_info
+    # (the weight's name), and ImuErrorLinearizationSqrtInfo gives its blocks for any W
+    # (pass the upper-triangular R of W = Q·R: RᵀR = WᵀW)
 )
 
 KERNELS = (STEP_KERNEL, ERROR_KERNEL, ERROR_WEIGHTED_KERNEL)

@@ -107,6 +107,7 @@ def _line_kernel(name, snake, retraction, side_text):
         residual=line_residual, residual_name="e",
         jacobians=(_J_LINE, JacobianSpec("J_pose", ("R", "t"), retraction, "∂e/∂δξ")),
         preconditions="U a proper rotation, w a unit 2-vector, R a proper rotation. " + _DEGENERATE,
+        linearization=("none", "scalar", "sqrt_info"),   # an error term (docs/linearization.md)
     )
 
 

@@ -128,6 +128,7 @@ PHOTOMETRIC_KERNEL = KernelSpec(
     "is that of the image as the caller interpolates it; the Jacobians are exact for that "
     "local linear model of I2.",
     domain=_DOMAIN,
+    linearization=("none", "scalar", "sqrt_info"),   # an error term (docs/linearization.md)
 )
 
 PHOTOMETRIC_BILINEAR_KERNEL = KernelSpec(
@@ -150,6 +151,7 @@ PHOTOMETRIC_BILINEAR_KERNEL = KernelSpec(
     preconditions=_PRECONDITIONS + " The interpolation is exact for corner ≤ p2 < corner + 1; "
     "outside that cell it extrapolates linearly (the derivative is then that of the extrapolation).",
     domain=_DOMAIN,
+    linearization=("none", "scalar", "sqrt_info"),   # an error term (docs/linearization.md)
 )
 
 KERNELS = (WARP_KERNEL, PHOTOMETRIC_KERNEL, PHOTOMETRIC_BILINEAR_KERNEL)

@@ -106,7 +106,7 @@ SE3_LEFT_KERNEL = _relative(
     "J_i, J_j = ∂e/∂δξ for the left perturbation x ← Exp(δξ)·x of eqs 116–125 (eq 125: "
     "J_i = −J_r⁻¹(e)·Ad_{x_j⁻¹}, J_j = J_r⁻¹(e)·Ad_{x_j⁻¹}), exact J_r⁻¹.",
     ("97", "114", "116", "120", "124", "125"),
-    linearization=("none", "scalar", "sqrt_info"))   # fused PGO blocks (docs/linearization.md)
+    linearization=("none", "scalar", "sqrt_info"))   # an error term: fused PGO blocks
 
 SE3_RIGHT_KERNEL = _relative(
     "RelativePoseErrorSe3Right", SE3_RIGHT,
@@ -114,7 +114,7 @@ SE3_RIGHT_KERNEL = _relative(
     "J_i, J_j = ∂e/∂δξ for the right perturbation x ← x·Exp(δξ) that eqs 105–106 state: "
     "J_i = −J_r⁻¹(e)·Ad_{x_j⁻¹·x_i}, J_j = J_r⁻¹(e), exact J_r⁻¹.",
     ("97", "105", "106", "114"),
-    linearization=("none", "scalar", "sqrt_info"))   # fused PGO blocks (docs/linearization.md)
+    linearization=("none", "scalar", "sqrt_info"))   # an error term: fused PGO blocks
 
 G2O_KERNEL = KernelSpec(
     name="RelativePoseErrorG2o", family=FAMILY,
@@ -129,7 +129,9 @@ G2O_KERNEL = KernelSpec(
         "J_l⁻¹(e)·Ad_{x_j⁻¹z_ij} and −J_r⁻¹(e)·Ad_{x_i⁻¹z_ij⁻¹} (its unnumbered formulas, "
         "labelled 5.2a in the audit; computed here as J_r⁻¹(e)·Ad_{x_i⁻¹} and the latter)."),
     section="5.2", equations=("5.2a",), inputs=_INPUTS, residual=g2o_residual, residual_name="e",
-    jacobians=_jacobians(SE3_LEFT, SE3_LEFT.update), preconditions=_PI, domain=_DOMAIN)
+    jacobians=_jacobians(SE3_LEFT, SE3_LEFT.update), preconditions=_PI, domain=_DOMAIN,
+    # an error term: fused blocks (docs/linearization.md)
+    linearization=("none", "scalar", "sqrt_info"))
 
 _APPROX = {
     1: ("Approximate1", "J_r(e)⁻¹ ≈ I + ½·ad_e = I + ½·[[ω]×, 0], [[v]×, [ω]×]] (eq 126 in the block "
@@ -153,7 +155,7 @@ def _approximate(base_name, retraction, order, equations):
         f"{retraction.update.split(',')[0]}, {'J_r⁻¹ ≈ I + ½·ad_e' if order else 'J_r⁻¹ ≈ I'}",
         f"APPROXIMATE: the exact residual, but in the Jacobians {what}. They equal the exact "
         f"ones at e = 0. Perturbation: {retraction.update}.",
-        equations, order=order)
+        equations, order=order, linearization=("none", "scalar", "sqrt_info"))
 
 
 APPROXIMATE_KERNELS = tuple(

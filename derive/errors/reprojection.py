@@ -71,6 +71,7 @@ SO3xR3_LEFT_KERNEL = KernelSpec(
     ),
     preconditions=_PRECONDITIONS,
     domain=_DOMAIN,
+    linearization=("none", "scalar", "sqrt_info"),   # an error term (docs/linearization.md)
 )
 
 SE3_LEFT_KERNEL = KernelSpec(
@@ -93,7 +94,8 @@ SE3_LEFT_KERNEL = KernelSpec(
         _J_POINT,
     ),
     preconditions=_PRECONDITIONS,
-    domain=_DOMAIN,    linearization=("none", "scalar", "sqrt_info"),   # fused BA blocks (docs/linearization.md)
+    domain=_DOMAIN,
+    linearization=("none", "scalar", "sqrt_info"),   # an error term (docs/linearization.md)
 )
 
 ROTVEC_KERNEL = KernelSpec(
@@ -121,6 +123,7 @@ ROTVEC_KERNEL = KernelSpec(
         "is not injective beyond |w| = π; J_l(w) is singular at |w| = 2π."
     ),
     domain=_DOMAIN,
+    linearization=("none", "scalar", "sqrt_info"),   # an error term (docs/linearization.md)
 )
 
 KERNELS = (SO3xR3_LEFT_KERNEL, SE3_LEFT_KERNEL, ROTVEC_KERNEL)

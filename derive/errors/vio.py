@@ -187,6 +187,7 @@ PROJECTION_KERNEL = KernelSpec(
     jacobians=_jacobians(),
     preconditions=_PRECONDITIONS,
     tangents=_TANGENTS,
+    linearization=("none", "scalar", "sqrt_info"),   # an error term (docs/linearization.md)
 )
 
 PIXEL_KERNEL = KernelSpec(
@@ -213,6 +214,11 @@ PIXEL_KERNEL = KernelSpec(
                                        "∂r/∂[fx, fy, cx, cy] (projection in j and unprojection in i)"),)),
     preconditions=_PRECONDITIONS.replace("ρ = 0 is allowed", "fx, fy ≠ 0; ρ = 0 is allowed"),
     tangents=_TANGENTS,
+    # an error term (docs/linearization.md); with intrinsics (and distortion, or t_d) each
+    # form takes 2 to 7 CPU-s to derive: only "none", what the VIO solvers need — their
+    # projection factor's weight is isotropic (f/1.5 px, times a robust loss's weight),
+    # a scalar w that multiplies cost, H and g (the caller scales them)
+    linearization=("none",),
 )
 
 PIXEL_EQUIDISTANT_KERNEL = KernelSpec(
@@ -255,6 +261,11 @@ PIXEL_EQUIDISTANT_KERNEL = KernelSpec(
         "convergence range (θ ≤ 1.4 rad for OpenCV-typical distortion, its preconditions); "
         "ρ = 0 is allowed"),
     tangents=_TANGENTS,
+    # an error term (docs/linearization.md); with intrinsics (and distortion, or t_d) each
+    # form takes 2 to 7 CPU-s to derive: only "none", what the VIO solvers need — their
+    # projection factor's weight is isotropic (f/1.5 px, times a robust loss's weight),
+    # a scalar w that multiplies cost, H and g (the caller scales them)
+    linearization=("none",),
 )
 
 TD_KERNEL = KernelSpec(
@@ -284,6 +295,11 @@ TD_KERNEL = KernelSpec(
                                        "∂r/∂t_d (VINS-Mono's jacobians[4])"),)),
     preconditions=_PRECONDITIONS,
     tangents=_TANGENTS,
+    # an error term (docs/linearization.md); with intrinsics (and distortion, or t_d) each
+    # form takes 2 to 7 CPU-s to derive: only "none", what the VIO solvers need — their
+    # projection factor's weight is isotropic (f/1.5 px, times a robust loss's weight),
+    # a scalar w that multiplies cost, H and g (the caller scales them)
+    linearization=("none",),
 )
 
 KERNELS = (PROJECTION_KERNEL, PIXEL_KERNEL, PIXEL_EQUIDISTANT_KERNEL, TD_KERNEL)
