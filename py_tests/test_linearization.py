@@ -34,6 +34,7 @@ sys.path.insert(0, str(GENERATED / "python"))
 KERNELS = json.loads((GENERATED / "kernels.json").read_text(encoding="utf-8"))
 CASES = [(k, lin) for k in KERNELS for lin in k.get("linearizations", ())]
 N_SAMPLES = 6
+SAMPLED = 30
 SEED = 2424
 RTOL_DOUBLE = 1e-12
 # the same multiple of the unit roundoff in float: 1e-12 / ε_double ≈ 4500
@@ -46,7 +47,10 @@ def function(module, name):
 
 def sample(kernel, rng):
     family = importlib.import_module(f"{__package__}.families.{kernel['family']}")
-    inputs = family.sample(kernel, N_SAMPLES, rng)
+    # some samplers stratify over more samples than N_SAMPLES (line: 24 of one sign):
+    # every fifth of 30
+    pick = np.linspace(0, SAMPLED - 1, N_SAMPLES).astype(int)
+    inputs = {k: np.asarray(v)[pick] for k, v in family.sample(kernel, SAMPLED, rng).items()}
     m = next(o for o in kernel["outputs"] if o["main"])["shape"][0]
     weights = {"weight": rng.uniform(0.05, 4.0, size=N_SAMPLES)}
     A = rng.normal(size=(N_SAMPLES, m, m))
@@ -158,8 +162,13 @@ def test_outputs_match_the_products_of_the_kernels_own_jacobians(case):
     got = fused(lin, inputs, weights)
     assert set(got) == set(ref), "the outputs are r_w, cost and one block per pair / Jacobian"
     for name, (value, scale) in ref.items():
-        err = np.abs(got[name] - value)
-        assert np.all(err <= RTOL_DOUBLE * scale + 1e-300), (
+        assert got[name].size == value.size, f"{lin['name']}.{name}: shape {got[name].shape}"
+        # a block with one column (H_pose_rho: 6×1) comes as a vector, as every such output
+        err = np.abs(got[name].reshape(value.shape) - value)
+        # plus rtol of the output's largest term: an entry whose J entries cancel to far
+        # below their own terms carries their rounding (the kernel's and ours differ)
+        floor = RTOL_DOUBLE * scale.reshape(len(scale), -1).max(axis=1).reshape((-1,) + (1,) * (scale.ndim - 1))
+        assert np.all(err <= RTOL_DOUBLE * scale + floor + 1e-300), (
             f"{lin['name']}.{name}: worst error / scale {np.max(err / np.maximum(scale, 1e-300)):.3g}")
 
 
@@ -178,8 +187,9 @@ def test_float_outputs_match_to_the_same_number_of_ulps(case):
     got = fused(lin, {k: single[k] for k in inputs}, {k: single[k] for k in weights}, np.float32)
     for name, (value, scale) in ref.items():
         assert got[name].dtype == np.float32
-        err = np.abs(got[name].astype(np.float64) - value)
+        err = np.abs(got[name].astype(np.float64).reshape(value.shape) - value)
         floor = 8 * np.abs(kernel_float[name][0] - value).reshape(len(value), -1).max(axis=1)
+        floor = floor + RTOL_FLOAT * scale.reshape(len(value), -1).max(axis=1)
         tol = RTOL_FLOAT * scale + floor.reshape((-1,) + (1,) * (value.ndim - 1))
         assert np.all(err <= tol), f"{lin['name']}.{name} (float): worst error / tolerance {np.max(err / tol):.3g}"
 
@@ -192,7 +202,7 @@ def test_diagonal_blocks_are_exactly_symmetric(case):
     diagonal = [f"H_{a}_{a}" for a in names]
     assert diagonal
     for name in diagonal:
-        H = got[name]
+        H = got[name] if got[name].ndim == 3 else got[name][..., None]    # 1×1: (n, 1)
         assert np.array_equal(H, np.swapaxes(H, -1, -2)), f"{lin['name']}.{name} is not exactly symmetric"
 
 
@@ -202,11 +212,23 @@ def test_g_is_the_finite_difference_of_the_cost_on_the_manifold(case):
 
     def cost(x):
         return fused(lin, x, weights)["cost"]
+    # inputs the caller derives from the others (the photometric target image sampled at
+    # the warped pixel) follow the perturbation, as in test_kernels_fd.py
+    hook = getattr(importlib.import_module(f"{__package__}.families.{kernel['family']}"), "resample", None)
+    derived = None if hook is None else (lambda moved: hook(kernel, inputs, moved))
     for jac in (o for o in kernel["outputs"] if o["role"] == "jacobian"):
-        D, T = verify_fd.fd_jacobian(cost, inputs, jac["wrt"], jac["retraction"], jac["shape"][1])
+        D, T = verify_fd.fd_jacobian(cost, inputs, jac["wrt"], jac["retraction"], jac["shape"][1],
+                                     derived=derived)
         S = verify_fd.term_scale(outputs["cost"], [(D, [inputs[w] for w in jac["wrt"]])])
-        tol = verify_fd.tolerance(S, D, T)[:, 0, :]
         name = jac["name"][2:] if jac["name"].startswith("J_") else jac["name"]
+        # plus the rounding of g = Jᵀ·W·e itself at a near-zero e (the approximate
+        # relative-pose kernels are sampled at e = 0, where the cost is ~1e-32): ε-level
+        # terms of |WJ| times the inputs' size
+        H = np.asarray(outputs[f"H_{name}_{name}"]).reshape(len(S), -1)
+        size = np.max([np.abs(np.asarray(inputs[w], dtype=float)).reshape(len(S), -1).max(axis=1)
+                       for w in jac["wrt"]], axis=0)
+        floor = 1e-13 * np.sqrt(np.abs(H).max(axis=1)) * (1.0 + size)
+        tol = verify_fd.tolerance(S, D, T)[:, 0, :] + floor[:, None]
         err = np.abs(outputs[f"g_{name}"] - D[:, 0, :])
         assert np.all(err <= tol), (
             f"{lin['name']}.g_{name}: worst |g − FD| / tolerance {np.max(err / tol):.3g}")
