@@ -47,6 +47,7 @@
 #include <type_traits>
 #include <utility>
 
+#include <Eigen/Cholesky>
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 #include <gtest/gtest.h>
@@ -417,6 +418,199 @@ void CheckRequestedSubsetsAgree(int samples = kDefaultSamples) {
   }
 }
 
+// ---------------------------------------------------------------------------
+// Fused linearizations (docs/linearization.md)
+// ---------------------------------------------------------------------------
+//
+// A kernel with linearizations (its traits have kLinearizationForms, kernel_traits.py) is
+// checked, for every weight form, in S against the contract evaluated in double from the
+// kernel's own e and J (K::Call at the same S-rounded inputs): r_w = W·e, cost = ½‖W·e‖²,
+// H = (WJ)ᵀ(WJ) (both triangles, from the blocks and their transposes), g = (WJ)ᵀ(W·e).
+// An entry passes when |got − ref| ≤ rtol·scale + floor, scale the same products over
+// |W|, |e| and |J| (the size its rounding scales with); rtol 1e-12 in double and the same
+// number of ulps (≈ 4500) in float. In float, e and J carry the kernel's own rounding,
+// relative to the terms they are computed from (poses, pixels) rather than to |e| and
+// |J|: floor is 8× the largest error the kernel's float e and J give through an exact
+// product, per output; and, in both, rtol times the output's largest term. Also: each
+// diagonal block H_a_a exactly symmetric; no output entry left unwritten (NaN-filled); the
+// sqrt_info form reads no entry below W's diagonal (NaN there); and, in double, g equal to
+// the central difference (one Richardson step, the kernel's FD step) of the cost through
+// each Jacobian's retraction (K::Retract), to the Jacobian check's relative tolerance.
+template <class K, class = void>
+struct HasLinearizations : std::false_type {};
+template <class K>
+struct HasLinearizations<K, std::void_t<decltype(K::kLinearizationForms)>> : std::true_type {};
+
+constexpr int kLinearizationSamples = 16;
+
+// The outputs of a linearization in double, H full.
+template <int M, int N>
+struct LinearizationValues {
+  Eigen::Matrix<double, M, 1> r;
+  double cost = 0.0;
+  Eigen::Matrix<double, N, N> H;
+  Eigen::Matrix<double, N, 1> g;
+};
+
+// The contract from e, J and the weight matrix Wm (first), and its entries' scale (second).
+template <int M, int N>
+std::pair<LinearizationValues<M, N>, LinearizationValues<M, N>> LinearizationReference(
+    const Eigen::Matrix<double, M, 1>& e, const Eigen::Matrix<double, M, N>& J,
+    const Eigen::Matrix<double, M, M>& Wm) {
+  LinearizationValues<M, N> v, a;
+  const Eigen::Matrix<double, M, N> WJ = Wm * J, aWJ = Wm.cwiseAbs() * J.cwiseAbs();
+  v.r = Wm * e;
+  a.r = Wm.cwiseAbs() * e.cwiseAbs();
+  v.cost = 0.5 * v.r.squaredNorm();
+  a.cost = 0.5 * a.r.squaredNorm();
+  v.H = WJ.transpose() * WJ;
+  a.H = aWJ.transpose() * aWJ;
+  v.g = WJ.transpose() * v.r;
+  a.g = aWJ.transpose() * a.r;
+  return {v, a};
+}
+
+// e and J (the Jacobians side by side) of kernel K in S at x.
+template <class K, typename S, typename In>
+std::pair<Eigen::Matrix<double, K::kResidualRows, 1>, Eigen::Matrix<double, K::kResidualRows, K::kTangentSize>>
+KernelResidualAndJacobian(const In& x) {
+  JacobiansOf<K, S> Js;
+  const Eigen::Matrix<double, K::kResidualRows, 1> e = CallWithAll<K, S>(x, Js).template cast<double>();
+  Eigen::Matrix<double, K::kResidualRows, K::kTangentSize> J;
+  Eigen::Index col = 0;
+  ForEachIndex<kNumJacobians<K>>([&](auto index) {
+    const auto& j = std::get<decltype(index)::value>(Js);
+    J.middleCols(col, j.cols()) = j.template cast<double>();
+    col += j.cols();
+  });
+  return {e, J};
+}
+
+// The linearization of form `form` of K in S at x, in double.
+template <class K, typename S, typename In>
+LinearizationValues<K::kResidualRows, K::kTangentSize> Linearized(
+    std::size_t form, const In& x, S w, const Eigen::Matrix<S, K::kResidualRows, K::kResidualRows>& W,
+    bool* symmetric = nullptr) {
+  typename K::template Blocks<S> b;
+  std::apply([](auto&... o) { ((o.setConstant(std::numeric_limits<S>::quiet_NaN())), ...); }, b);
+  LinearizationValues<K::kResidualRows, K::kTangentSize> v;
+  v.r = K::template Linearize<S>(form, x, w, W, &b).template cast<double>();
+  v.cost = double(std::get<0>(b)(0));
+  K::Assemble(b, &v.H, &v.g);
+  if (symmetric != nullptr) *symmetric = K::DiagonalBlocksSymmetric(b);
+  return v;
+}
+
+template <class K, typename S>
+void CheckLinearizations(int samples = kLinearizationSamples) {
+  constexpr int M = K::kResidualRows, N = K::kTangentSize;
+  constexpr bool kFloat = std::is_same<S, float>::value;
+  constexpr double rtol = 1e-12 / std::numeric_limits<double>::epsilon() *
+                          double(std::numeric_limits<S>::epsilon());
+  Sampler sampler;                  // the inputs of the other checks
+  Sampler weights(2424u);
+  int failures = 0;
+  const auto Fmt = [](double v) {      // full precision: the values differ in few digits
+    char buf[32];
+    std::snprintf(buf, sizeof buf, "%.17g", v);
+    return std::string(buf);
+  };
+  const auto fail = [&](const std::string& what) {
+    if (failures++ < 5) ADD_FAILURE() << what;
+  };
+  for (int i = 0; i < samples; ++i) {
+    const auto x_s = CastTuple<S>(K::Sample(sampler, i));
+    const auto x_ref = CastTuple<double>(x_s);       // the exact inputs the S kernel sees
+    const auto [e, J] = KernelResidualAndJacobian<K, double>(x_ref);
+    for (std::size_t form = 0; form < K::kLinearizationForms.size(); ++form) {
+      const std::string name = K::kLinearizationForms[form];
+      // w ∈ [0.05, 4]; W upper triangular with WᵀW = AᵀA + I (A normal), NaN below
+      const S w = S(weights.Uniform(0.05, 4.0));
+      Eigen::Matrix<double, M, M> A;
+      for (int r = 0; r < M; ++r)
+        for (int c = 0; c < M; ++c) A(r, c) = weights.Normal();
+      const Eigen::Matrix<double, M, M> info = A.transpose() * A + Eigen::Matrix<double, M, M>::Identity();
+      Eigen::Matrix<S, M, M> W = Eigen::Matrix<double, M, M>(info.llt().matrixL().transpose()).template cast<S>();
+      const Eigen::Matrix<double, M, M> U = W.template cast<double>().template triangularView<Eigen::Upper>();
+      for (int r = 0; r < M; ++r)
+        for (int c = 0; c < r; ++c) W(r, c) = std::numeric_limits<S>::quiet_NaN();
+      const Eigen::Matrix<double, M, M> Wm =
+          name == "sqrt_info" ? U
+          : name == "scalar"  ? Eigen::Matrix<double, M, M>(std::sqrt(double(w)) * Eigen::Matrix<double, M, M>::Identity())
+                              : Eigen::Matrix<double, M, M>::Identity();
+      const auto [ref, scale] = LinearizationReference<M, N>(e, J, Wm);
+      bool symmetric = false;
+      const auto got = Linearized<K, S>(form, x_s, w, W, &symmetric);
+      // rtol of each output's largest term: an entry whose J entries cancel to far below
+      // their own terms carries their rounding (the kernel's J and the fused one's differ)
+      double floor_r = rtol * scale.r.maxCoeff(), floor_cost = 0, floor_H = rtol * scale.H.maxCoeff(),
+             floor_g = rtol * scale.g.maxCoeff();
+      if constexpr (kFloat) {
+        const auto [ef, Jf] = KernelResidualAndJacobian<K, S>(x_s);
+        const auto through = LinearizationReference<M, N>(ef, Jf, Wm).first;
+        floor_r += 8 * (through.r - ref.r).cwiseAbs().maxCoeff();
+        floor_cost += 8 * std::abs(through.cost - ref.cost);
+        floor_H += 8 * (through.H - ref.H).cwiseAbs().maxCoeff();
+        floor_g += 8 * (through.g - ref.g).cwiseAbs().maxCoeff();
+      }
+      const std::string what = std::string(K::kName) + " linearization " + name + "<" +
+                               Precision<S>::kName + ">, sample " + std::to_string(i) + ": ";
+      for (int r = 0; r < M; ++r)
+        if (!(std::abs(got.r(r) - ref.r(r)) <= rtol * scale.r(r) + floor_r))
+          fail(what + "r_w(" + std::to_string(r) + ") = " + Fmt(got.r(r)) + ", expected " + Fmt(ref.r(r)));
+      if (!(std::abs(got.cost - ref.cost) <= rtol * scale.cost + floor_cost))
+        fail(what + "cost = " + Fmt(got.cost) + ", expected " + Fmt(ref.cost));
+      for (int r = 0; r < N; ++r) {
+        if (!(std::abs(got.g(r) - ref.g(r)) <= rtol * scale.g(r) + floor_g))
+          fail(what + "g(" + std::to_string(r) + ") = " + Fmt(got.g(r)) + ", expected " + Fmt(ref.g(r)));
+        for (int c = 0; c < N; ++c)
+          if (!(std::abs(got.H(r, c) - ref.H(r, c)) <= rtol * scale.H(r, c) + floor_H))
+            fail(what + "H(" + std::to_string(r) + ", " + std::to_string(c) + ") = " + Fmt(got.H(r, c)) +
+                 ", expected " + Fmt(ref.H(r, c)));
+      }
+      if (!symmetric) fail(what + "a diagonal block H_a_a is not exactly symmetric");
+      if constexpr (!kFloat) {
+        // g against the central difference (one Richardson step) of the cost through each
+        // Jacobian's retraction, at the kernel's FD step: g's entries are J's columns times
+        // W·e, so the Jacobian check's relative tolerance (of g's largest entry), plus the
+        // rounding of the differenced cost, 3·ε·cost/h ≈ 7e-11·cost at h = 1e-5
+        using Tol = KernelTolerance<K, double>;
+        const double tol = Tol::kJacobianRtol * std::max(1.0, got.g.cwiseAbs().maxCoeff()) +
+                           1e-9 * (1.0 + got.cost);
+        Eigen::Index col = 0;
+        ForEachIndex<kNumJacobians<K>>([&](auto index) {
+          constexpr std::size_t I = decltype(index)::value;
+          constexpr int NI = std::tuple_element_t<I, JacobiansOf<K, double>>::ColsAtCompileTime;
+          const Eigen::Matrix<double, 1, NI> D = RichardsonCentralDifference<1, NI>(
+              [&](const Eigen::Matrix<double, NI, 1>& d) {
+                return Eigen::Matrix<double, 1, 1>(
+                    Linearized<K, double>(form, K::template Retract<I>(x_ref, d), w, W).cost);
+              },
+              Tol::kFdStep);
+          for (int c = 0; c < NI; ++c)
+            if (!(std::abs(got.g(col + c) - D(c)) <= tol))
+              fail(what + "g(" + std::to_string(col + c) + ") = " + Fmt(got.g(col + c)) +
+                   ", the cost's central difference through " + K::kJacobianNames[I] + "'s retraction " +
+                   Fmt(D(c)));
+          col += NI;
+        });
+      }
+    }
+  }
+  EXPECT_EQ(failures, 0) << K::kName << "<" << Precision<S>::kName << ">: " << failures
+                         << " linearization checks failed (the first 5 reported)";
+}
+
+// The check for a kernel with linearizations; skipped (visibly) for one without.
+template <class K, typename S>
+void CheckLinearizationsIfAny() {
+  if constexpr (HasLinearizations<K>::value) {
+    CheckLinearizations<K, S>();
+  } else {
+    GTEST_SKIP() << K::kName << " has no linearizations (not an error term, docs/linearization.md)";
+  }
+}
+
 }  // namespace slamjac_test
 
 // A typed-test case: kernel descriptor K instantiated with scalar S. Declare cases with
@@ -434,6 +628,20 @@ struct KernelCase {
 
 #define SLAMJAC_KERNEL_CASE(Name, Kernel, Scalar) \
   struct Name : ::slamjac_test::KernelCase<Kernel, Scalar> {}
+
+// The linearization check of every case (CheckLinearizationsIfAny). It instantiates every
+// fused linearization in float and double, which is most of a family test's compile time;
+// -DSLAMJAC_NO_CPP_LINEARIZATION_TESTS leaves it out (py_tests/test_linearization.py still
+// checks every linearization in NumPy).
+#ifdef SLAMJAC_NO_CPP_LINEARIZATION_TESTS
+#define SLAMJAC_LINEARIZATION_TYPED_TEST(Suite)
+#else
+#define SLAMJAC_LINEARIZATION_TYPED_TEST(Suite)                                             \
+  TYPED_TEST(Suite, LinearizationsMatchTheKernelsJacobians) {                              \
+    ::slamjac_test::CheckLinearizationsIfAny<typename TypeParam::Kernel,                  \
+                                             typename TypeParam::Scalar>();               \
+  }
+#endif
 
 // Defines a typed test suite `Suite` over `CaseTypes` (a ::testing::Types of
 // SLAMJAC_KERNEL_CASE types) with the standard checks.
@@ -453,6 +661,7 @@ struct KernelCase {
     ::slamjac_test::CheckRequestedSubsetsAgree<typename TypeParam::Kernel,                   \
                                                typename TypeParam::Scalar>();                \
   }                                                                                          \
+  SLAMJAC_LINEARIZATION_TYPED_TEST(Suite)                                                    \
   static_assert(true, "require a semicolon")
 
 // ---------------------------------------------------------------------------

@@ -18,6 +18,24 @@ For kernel K, ``slamjac_test::traits::K`` has:
 A kernel whose optional outputs are not all Jacobians (a map's second value) gets no
 Call: its test writes its own.
 
+A kernel with fused linearizations (kernels.json "linearizations", docs/linearization.md)
+also has, for kernel_harness.h's CheckLinearizations (m residual rows, n = Σ Jacobian
+columns):
+
+    static constexpr int kResidualRows = m, kTangentSize = n;
+    static constexpr std::array<const char*, f> kLinearizationForms;  // "none", "scalar", …
+    static constexpr std::array<const char*, b> kBlockNames;  // "cost", "H_a_b"…, "g_a"…
+    template <typename S> using Blocks = std::tuple<Eigen::Matrix<S, 1, 1>, H…, g…>;
+    template <typename S>
+    static Eigen::Matrix<S, m, 1> Linearize(std::size_t form, const Inputs<S>&, S w,
+                                            const Eigen::Matrix<S, m, m>& W, Blocks<S>*);
+        // the linearization of weight form kLinearizationForms[form] (w or W its weight)
+    template <typename S>
+    static void Assemble(const Blocks<S>&, Eigen::Matrix<double, n, n>* H,
+                         Eigen::Matrix<double, n, 1>* g);   // H (both triangles) and g
+    template <typename S>
+    static bool DiagonalBlocksSymmetric(const Blocks<S>&);   // each H_a_a == its transpose
+
 One header per family, OUT_DIR/kernel_traits/<family>.h, including only that family's
 kernel headers (a test includes "kernel_traits/<family>.h").
 
@@ -66,18 +84,91 @@ def kernel_traits(k) -> str:
                   "    return std::apply(",
                   f"        [&](const auto&... a) {{ return slamjac::{k['name']}<S>(a..., jacobians...); }}, x);",
                   "  }"]
+    if k.get("linearizations"):
+        lines += _linearization_traits(k, jacobians, residual_rows=main_rows(k))
     lines.append("};")
     return "\n".join(lines)
 
 
+def main_rows(k) -> int:
+    return next(o for o in k["outputs"] if o["main"])["shape"][0]
+
+
+_CALL = {"none": "", "scalar": "w, ", "sqrt_info": "W, "}
+
+
+def _linearization_traits(k, jacobians, residual_rows) -> list[str]:
+    """The members a kernel with linearizations adds (module doc)."""
+    m, lins = residual_rows, k["linearizations"]
+    blocks = [o for o in lins[0]["outputs"] if not o["main"]]        # cost, H…, g…
+    for lin in lins[1:]:
+        assert [o["name"] for o in lin["outputs"] if not o["main"]] == [o["name"] for o in blocks]
+    sizes = [o["shape"][1] for o in jacobians]
+    names = [o["name"][2:] if o["name"].startswith("J_") else o["name"] for o in jacobians]
+    start = {a: sum(sizes[:i]) for i, a in enumerate(names)}
+    n = sum(sizes)
+    lines = [f"  static constexpr int kResidualRows = {m}, kTangentSize = {n};",
+             f"  static constexpr std::array<const char*, {len(lins)}> kLinearizationForms = {{"
+             f"{_names(lin['weight'] for lin in lins)}}};",
+             f"  static constexpr std::array<const char*, {len(blocks)}> kBlockNames = {{"
+             f"{_names(o['name'] for o in blocks)}}};",
+             "  template <typename S>",
+             f"  using Blocks = std::tuple<{', '.join(_eigen('array', o['shape'] + [1] * (2 - len(o['shape']))) for o in blocks)}>;",
+             "  template <typename S>",
+             f"  static Eigen::Matrix<S, {m}, 1> Linearize(std::size_t form, const Inputs<S>& x, S w,",
+             f"                                       const Eigen::Matrix<S, {m}, {m}>& W, Blocks<S>* b) {{",
+             "    static_cast<void>(w);",
+             "    static_cast<void>(W);",
+             "    return std::apply([&](const auto&... a) {",
+             f"      return std::apply([&](auto&... o) -> Eigen::Matrix<S, {m}, 1> {{",
+             "        switch (form) {"]
+    for i, lin in enumerate(lins):
+        label = f"case {i}" if i + 1 < len(lins) else "default"
+        lines.append(f"          {label}: return slamjac::{lin['name']}<S>(a..., {_CALL[lin['weight']]}&o...);")
+    lines += ["        }",
+              "      }, *b);",
+              "    }, x);",
+              "  }",
+              "  template <typename S>",
+              f"  static void Assemble(const Blocks<S>& b, Eigen::Matrix<double, {n}, {n}>* H,",
+              f"                       Eigen::Matrix<double, {n}, 1>* g) {{"]
+    diagonal = []
+    for index, o in enumerate(blocks):
+        name = o["name"]
+        if name.startswith("H_"):
+            a, b = next((a, b) for a in names for b in names if name == f"H_{a}_{b}")
+            ra, rb = sizes[names.index(a)], sizes[names.index(b)]   # kernels.json: 6×1 is [6]
+            lines.append(f"    H->template block<{ra}, {rb}>({start[a]}, {start[b]}) = "
+                         f"std::get<{index}>(b).template cast<double>();")
+            if a != b:
+                lines.append(f"    H->template block<{rb}, {ra}>({start[b]}, {start[a]}) = "
+                             f"std::get<{index}>(b).transpose().template cast<double>();")
+            else:
+                diagonal.append(index)
+        elif name.startswith("g_"):
+            a = name[2:]
+            lines.append(f"    g->template segment<{o['shape'][0]}>({start[a]}) = "
+                         f"std::get<{index}>(b).template cast<double>();")
+    lines += ["  }",
+              "  template <typename S>",
+              "  static bool DiagonalBlocksSymmetric(const Blocks<S>& b) {",
+              "    return " + " && ".join(f"std::get<{i}>(b) == std::get<{i}>(b).transpose()"
+                                          for i in diagonal) + ";",
+              "  }"]
+    return lines
+
+
 def header(family, kernels) -> str:
     body = "\n\n".join(kernel_traits(k) for k in kernels)
-    includes = "\n".join(f'#include "{k["cpp_header"]}"' for k in kernels)
+    headers = [k["cpp_header"] for k in kernels]
+    headers += sorted({lin["cpp_header"] for k in kernels for lin in k.get("linearizations", ())})
+    includes = "\n".join(f'#include "{h}"' for h in headers)
     return f"""// Generated by cpp_tests/kernel_traits.py from kernels.json — do not edit.
 // The {family} kernels: the names, types and call a test descriptor needs (kernel_harness.h).
 #pragma once
 
 #include <array>
+#include <cstddef>
 #include <tuple>
 
 #include <Eigen/Core>

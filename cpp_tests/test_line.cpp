@@ -17,6 +17,7 @@
 #include <cstdio>
 #include <limits>
 #include <tuple>
+#include <type_traits>
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
@@ -162,8 +163,10 @@ enum : std::size_t { kU = 0, kW = 1, kR = 2, kT = 3, kK = 4, kXs = 5, kXe = 6 };
 // LineReprojectionErrorSe3Left/Right: J_line for U ← U·Exp(δθ), W ← W·R(δφ); J_pose for
 // T ← Exp(δξ)·T (left) or T ← T·Exp(δξ) (right), δξ = [δω; δv], through the 4×4 matrix
 // exponential.
+// (Derived from the kernel's traits for its linearizations: kernel_harness.h.)
 template <bool kRight>
-struct LineResidual {
+struct LineResidual : std::conditional_t<kRight, traits::LineReprojectionErrorSe3Right,
+                                         traits::LineReprojectionErrorSe3Left> {
   static constexpr const char* kName = kRight ? "LineSe3Right" : "LineSe3Left";
   static constexpr std::array<const char*, 2> kJacobianNames = {"J_line", "J_pose"};
   static constexpr std::array<const char*, 7> kInputNames = {"U", "w", "R", "t",
