@@ -3,9 +3,9 @@
 # checks below cover every kernel of kernels.json), and may add its test_<family>.cpp.
 include(GoogleTest)
 
-# SLAMJAC_SANITIZE=ON builds the same tests under AddressSanitizer and
-# UndefinedBehaviorSanitizer (any report aborts the test), at -O1: scripts/test.sh runs
-# them in a second build folder.
+# SLAMJAC_SANITIZE=ON builds the same tests, but for the fused-linearization checks,
+# under AddressSanitizer and UndefinedBehaviorSanitizer (any report aborts the test), at
+# SLAMJAC_SANITIZE_OPT: scripts/test.sh runs them in a second build folder, with clang++.
 option(SLAMJAC_SANITIZE "Build the C++ tests with -fsanitize=address,undefined" OFF)
 # -O0: the sanitizer build's compile was 553 s of a 23-minute CI run at -O1 on this kind of
 # machine (GCC at -O1 optimises the instrumented code, which costs most for the largest
@@ -31,6 +31,11 @@ function(slamjac_test_target_options target)
     # kernel_harness.h: the first 200 of each check's 1000 seeded samples (the Release
     # build checks accuracy on all of them; this one looks for memory errors and UB)
     target_compile_definitions(${target} PRIVATE SLAMJAC_TEST_SAMPLES=200)
+    # Nor the fused linearizations (kernel_harness.h): they are most of a family test's
+    # compile time, and straight-line code of the same printers as the kernels, whose
+    # every access to a fixed-size output Eigen's assertions check in the Release run
+    # (NDEBUG undefined below), which runs these checks in full.
+    target_compile_definitions(${target} PRIVATE SLAMJAC_NO_CPP_LINEARIZATION_TESTS)
   else()
     set(opt $<$<CONFIG:Release>:-O2>)   # override CMake's -O3: faster to compile, same checks
   endif()
