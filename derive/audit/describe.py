@@ -81,12 +81,30 @@ def _notes_sentences(formula: HandFormula) -> list[str]:
 _PRINTED_TEXT_MAX = 300
 
 
+def _surely_longer(exprs, limit: int) -> bool:
+    """Is str() of `exprs` (SymPy expressions) surely longer than `limit` characters? True
+    when their symbol occurrences, counted with repetition, have more than `limit`
+    characters of names in all: the printer spells out every occurrence. Counting costs a
+    walk of the trees; printing a large one (a Log's Piecewise entries) costs seconds."""
+    total, todo = 0, list(exprs)
+    while todo:
+        e = todo.pop()
+        if isinstance(e, sp.Symbol):
+            total += len(e.name)
+            if total > limit:
+                return True
+        elif isinstance(e, sp.Basic):
+            todo.extend(e.args)
+    return False
+
+
 def _printed_text(formula: HandFormula, printed: sp.Matrix | None) -> str:
     """The final line as printed, in one line of text."""
     if formula.printed_text:
         return formula.printed_text
-    text = str(printed.tolist() if printed.shape[1] > 1 else list(printed)) if printed is not None else ""
-    if printed is None or len(text) > _PRINTED_TEXT_MAX:
+    too_long = printed is None or _surely_longer(list(printed), _PRINTED_TEXT_MAX)
+    text = "" if too_long else str(printed.tolist() if printed.shape[1] > 1 else list(printed))
+    if too_long or len(text) > _PRINTED_TEXT_MAX:
         shape = f" ({_shape(printed.shape)})" if printed is not None else ""
         return f"{formula.notes_name}{shape}, as printed (entries: see `entries` and AUDIT.md)"
     return text
