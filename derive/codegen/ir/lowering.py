@@ -14,7 +14,10 @@ The passes (passes.py) then rewrite the program; compiler.build schedules it.
 
 from __future__ import annotations
 
+import functools
+
 import sympy as sp
+from sympy.simplify.cse_main import basic_optimizations
 
 from ...kernel import DerivedKernel, SpecError
 from ...series import SeriesFunction, series_functions_in
@@ -122,6 +125,22 @@ def reciprocals(defs, outputs):
     return head + new_defs, [rewrite(e) for e in outputs]
 
 
+@functools.lru_cache(maxsize=None)
+def _memoised(pre):
+    return functools.lru_cache(maxsize=1 << 16)(pre)
+
+
+def cse_optimizations(optimizations: str | None):
+    """sympy.cse's `optimizations` for ours ("basic" or None): SymPy's "basic" list with
+    each pre-optimisation (pure functions of one expression: sub_pre, factor_terms)
+    memoised, so an expression the CSE sees again (every strategy's candidate shares the
+    residual's definitions; cover_and_share runs the CSE three times) is rewritten once.
+    The results are those of "basic" itself."""
+    if optimizations != "basic":
+        return optimizations
+    return [(_memoised(pre), post) for pre, post in basic_optimizations]
+
+
 def lower(derived: DerivedKernel, optimizations: str | None = "basic") -> tuple[dict, list, list]:
     """The program of a derived kernel: ({target: Assignment}, flat output entries in
     derived.outputs() order, row-major, and the output matrices [(name, Matrix)])."""
@@ -132,7 +151,8 @@ def lower(derived: DerivedKernel, optimizations: str | None = "basic") -> tuple[
 
     exprs = [e for _, e in defs] + flat_outputs
     replacements, reduced = sp.cse(exprs, symbols=sp.numbered_symbols("_t", real=True),
-                                   optimizations=optimizations, order="canonical")
+                                   optimizations=cse_optimizations(optimizations),
+                                   order="canonical")
     n_defs = len(defs)
     candidates: dict[sp.Symbol, Assignment] = {}
     for sym, e in replacements:

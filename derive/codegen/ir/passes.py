@@ -18,6 +18,7 @@ import sympy as sp
 
 from ..opcount import count_expr, count_printed
 from . import cost as cost_model
+from .lowering import cse_optimizations
 from .model import ANONYMOUS_TEMPORARY, Assignment, copy_program, fresh_temporaries
 from .products import (cover_products, hoist_factors, inline_single_uses, name_inline_products,
                        retire_single_uses)
@@ -54,7 +55,8 @@ def cover_and_share(candidates: dict, outputs: list, ctx: Context = Context(), r
         fresh = fresh_temporaries(candidates)
         hoisted_exprs = [candidates[s].expr for s in hoisted_temporaries]
         replacements, shared = sp.cse(covered + hoisted_exprs, symbols=fresh,
-                                      optimizations=ctx.optimizations, order="canonical")
+                                      optimizations=cse_optimizations(ctx.optimizations),
+                                      order="canonical")
         shared, rewritten = shared[:len(covered)], shared[len(covered):]
         if not replacements and covered == current:
             break
