@@ -103,22 +103,32 @@ def _in_atoms(monos: dict, signs: dict) -> dict:
     return {s: signs[s] * sp.Mul(*[b ** k for b, k in m.items()]) for s, m in monos.items()}
 
 
-def _covers_inline(e, monos: dict) -> bool:
+def _divisors(monos: dict) -> list:
+    """The monomials of `monos` of degree > 1, as (bases, items) for _covers_inline."""
+    return [(m.keys(), tuple(m.items())) for m in monos.values() if sum(m.values()) > 1]
+
+
+def _covers_inline(e, monos: dict, divisors: list | None = None) -> bool:
     """Whether some term of e that is a product of atoms is divisible by a product
-    temporary, so that a cover could use one."""
+    temporary, so that a cover could use one (`divisors`: _divisors(monos), if known)."""
+    if divisors is None:
+        divisors = _divisors(monos)
     for term in sp.Add.make_args(e):
         m = monomial(term.as_coeff_Mul()[1])
-        if m and any(sum(mt.values()) > 1 and all(m.get(b, 0) >= k for b, k in mt.items())
-                     for mt in monos.values()):
+        if m and any(bases <= m.keys() and all(m[b] >= k for b, k in items)
+                     for bases, items in divisors):
             return True
     return False
 
 
-def _expanded_terms(e, monos: dict, to_atoms: dict):
+def _expanded_terms(e, monos: dict, to_atoms: dict, divisors: list | None = None,
+                    products: set | None = None):
     """The terms of entry e with its product temporaries written out in atoms, or None
     when no product temporary could cover a term (e reads none and no term is divisible
-    by one) or the expansion is longer than the cover tries."""
-    if e.is_Atom or not (e.free_symbols & set(monos) or _covers_inline(e, monos)):
+    by one) or the expansion is longer than the cover tries. `divisors` and `products`
+    (_divisors(monos), set(monos)) may be passed by a caller that asks for many entries."""
+    if e.is_Atom or not (e.free_symbols & (set(monos) if products is None else products)
+                         or _covers_inline(e, monos, divisors)):
         return None
     terms = sp.Add.make_args(sp.expand(e.xreplace(to_atoms)))
     return terms if len(terms) <= _COVER_MAX_TERMS else None
@@ -163,8 +173,9 @@ def cover_products(candidates: dict, outputs: list, ties: bool = True,
             return memo[key]
         # Atoms alone: one factor per unit of exponent.
         best = tuple(sorted((b for b, k in key for _ in range(k)), key=sp.default_sort_key))
+        bases = {b for b, k in key}
         for s, m in usable:
-            if all(need.get(b, 0) >= k for b, k in m.items()):
+            if m.keys() <= bases and all(need[b] >= k for b, k in m.items()):
                 rest = dict(need)
                 for b, k in m.items():
                     rest[b] -= k
@@ -205,6 +216,7 @@ def cover_products(candidates: dict, outputs: list, ties: bool = True,
     usable = all_usable
 
     written_out = {t: to_atoms[t] for t in exclude if t in to_atoms}
+    divisors, products = _divisors(monos), set(monos)
     result = []
     for e in outputs:
         e = sp.sympify(e).xreplace(written_out)
@@ -213,7 +225,7 @@ def cover_products(candidates: dict, outputs: list, ties: bool = True,
             hoisted = hoist_factors(e)
             if count_expr(hoisted) < count_expr(e):
                 best = hoisted
-        terms = _expanded_terms(e, monos, to_atoms)
+        terms = _expanded_terms(e, monos, to_atoms, divisors, products)
         if terms is not None:
             memo: dict = {}
             covered = sp.Add(*[cover(t, memo) for t in terms])
@@ -252,8 +264,9 @@ def name_inline_products(candidates: dict, outputs: list) -> set:
             needs.add(key)
             if sum(flat.values()) >= 2 and key not in known and key not in inline:
                 inline[key] = rest
+    divisors, products = _divisors(monos), set(monos)
     for e in outputs:
-        for t in _expanded_terms(sp.sympify(e), monos, to_atoms) or ():
+        for t in _expanded_terms(sp.sympify(e), monos, to_atoms, divisors, products) or ():
             m = monomial(t.as_coeff_Mul()[1])
             if m is not None:
                 needs.add(frozenset(m.items()))
