@@ -10,7 +10,9 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import gc
 import json
+import os
 import re
 import sys
 import time
@@ -350,6 +352,31 @@ def _audit_text(args, report) -> str:
     return render_errata(report) if args.wrong else render_table(report)
 
 
+SYMPY_CACHE_SIZE = 1 << 16   # entries of each SymPy cache in a deriving command (SymPy's default: 1000)
+GC_THRESHOLD = (50_000, 20, 100)   # the collector's, in a deriving command (Python's: 700, 10, 10)
+
+
+def _prepare_to_derive() -> None:
+    """Set a deriving command's process up for SymPy's workload; no result depends on it.
+
+    SymPy is imported with caches of SYMPY_CACHE_SIZE entries (unless it is imported
+    already, or the user's SYMPY_CACHE_SIZE says otherwise): a generation asks for the
+    same derivatives, products and assumptions far more often than 1000 entries hold.
+    The variable is set for the import only (SymPy reads it then), so no process this
+    one starts inherits it. Then the objects imported so far are frozen out of the cyclic
+    collector's scans and it runs less often (GC_THRESHOLD): expression trees hold no
+    cycles, but every full collection walks them and the caches. The pool's workers are
+    forked from this process and inherit both."""
+    if "sympy" not in sys.modules and "SYMPY_CACHE_SIZE" not in os.environ:
+        os.environ["SYMPY_CACHE_SIZE"] = str(SYMPY_CACHE_SIZE)
+        try:
+            import sympy  # noqa: F401
+        finally:
+            del os.environ["SYMPY_CACHE_SIZE"]
+    gc.freeze()
+    gc.set_threshold(*GC_THRESHOLD)
+
+
 def _run(args, progress) -> int:
     if args.command == "audit" and args.json and args.wrong:
         raise UsageError("audit: --json prints every finding, --wrong the errata only: give one")
@@ -366,6 +393,7 @@ def _run(args, progress) -> int:
             text, report = _parsed(folder, "audit.json")
             sys.stdout.write(text if args.json else _audit_text(args, report))
         return 0
+    _prepare_to_derive()                 # every command from here on derives
     if args.command == "verify":
         return _verify(args, progress)
     if args.command in ("generate", "check"):
@@ -399,6 +427,7 @@ def _audit_families(args, modules) -> int:
     HAND_FORMULAS, derive/hand.py; a project family's derive/notes/ module), audited now by
     the project's engine and printed as `slamjac audit` prints audit.json. Exit 1 if one
     is not correct."""
+    _prepare_to_derive()
     from . import audit, hand
     from .notes import families as notes_families
     shares, users, without, sources = [], {}, [], []

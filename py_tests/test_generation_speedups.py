@@ -1,0 +1,89 @@
+"""The shortcuts that make a generation cheaper give what the long way gives: the audit's
+length test of a printed line (audit/describe.py), the memoised CSE pre-optimisations
+(codegen/ir/lowering.py), and the SymPy cache size and collector thresholds a deriving
+command sets (cli.py).
+Byte-identical output of a whole generation is the CI check's job (`slamjac check`)."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+from types import SimpleNamespace
+
+import pytest
+import sympy as sp
+
+from derive import cli
+from derive.audit.describe import _PRINTED_TEXT_MAX, _printed_text, _surely_longer
+from derive.codegen.ir.lowering import cse_optimizations
+
+REPO = Path(__file__).resolve().parents[1]
+x = sp.symbols("x0:150", real=True)
+longer_named = sp.symbols("alpha_long0:12", real=True)
+
+
+def _sums_and_products():
+    """Expressions whose printed length crosses _PRINTED_TEXT_MAX in small steps."""
+    out = []
+    for k in range(1, 150, 8):
+        out.append([sp.Add(*x[:k])])
+        out.append([sp.Mul(*x[:k]) / (1 + x[0])])
+        out.append([sp.sqrt(sp.Add(*x[:k // 2 + 1])), sp.Piecewise((x[0], x[1] > 0), (-sp.Add(*x[:k]), True))])
+    for k in range(1, 12, 2):
+        out.append([sp.Add(*longer_named[:k]) * sp.Add(*x[:12 * k])])
+    return out
+
+
+def test_surely_longer_is_a_lower_bound_and_not_vacuous():
+    cases = [(exprs, len(str(exprs))) for exprs in _sums_and_products()]
+    for limit in (10, 100, _PRINTED_TEXT_MAX):
+        decided = 0
+        for exprs, length in cases:
+            if _surely_longer(exprs, limit):
+                decided += 1
+                assert length > limit, (limit, exprs)
+        assert decided >= 10      # it does decide, for expressions well past the limit
+
+
+def _formula():
+    """What _printed_text reads of a HandFormula."""
+    return SimpleNamespace(printed_text="", notes_name="M")
+
+
+@pytest.mark.parametrize("k", [1, 5, 30, 60, 149])
+def test_printed_text_as_printing_it_gives(k):
+    M = sp.Matrix([[sp.Add(*x[:k]), x[0]], [x[1] * x[2], sp.Mul(*x[:k])]])
+    text = str(M.tolist())
+    expected = (text if len(text) <= _PRINTED_TEXT_MAX
+                else "M (2×2), as printed (entries: see `entries` and AUDIT.md)")
+    assert _printed_text(_formula(), M) == expected
+
+
+def test_memoised_basic_cse_gives_sympys_basic_cse():
+    exprs = [(x[0] + x[1]) * (x[2] - x[3]) - x[4] * (x[0] + x[1]),
+             -(x[2] - x[3]) / (x[0] + x[1]) + sp.sin(x[0] - x[1]),
+             x[5] * x[6] - x[5] * x[7] + (x[0] + x[1]) ** 2]
+    ours = cse_optimizations("basic")
+    first = sp.cse(exprs, optimizations=ours, order="canonical")
+    again = sp.cse(exprs, optimizations=ours, order="canonical")     # from the memo
+    assert first == again == sp.cse(exprs, optimizations="basic", order="canonical")
+    assert any(pre.cache_info().hits for pre, _ in ours)
+    assert cse_optimizations(None) is None
+
+
+def _cache_size_in_fresh_process(env):
+    code = ("import os, sys; from derive import cli; cli._prepare_to_derive(); "
+            "import gc, sympy.core.cache as c; "
+            "print(c.SYMPY_CACHE_SIZE, 'SYMPY_CACHE_SIZE' in os.environ, gc.get_threshold() == cli.GC_THRESHOLD)")
+    result = subprocess.run([sys.executable, "-c", code], cwd=REPO, env=env, capture_output=True,
+                            text=True, timeout=300, check=True)
+    return result.stdout.split()
+
+
+def test_a_deriving_command_imports_sympy_with_a_large_cache():
+    env = {k: v for k, v in os.environ.items() if k != "SYMPY_CACHE_SIZE"}
+    assert _cache_size_in_fresh_process(env) == [str(cli.SYMPY_CACHE_SIZE), "False", "True"]
+    # the user's own setting wins
+    assert _cache_size_in_fresh_process({**env, "SYMPY_CACHE_SIZE": "123"}) == ["123", "True", "True"]
