@@ -169,6 +169,12 @@ _PRECONDITIONS = (
 # The strategy the search picks for all three kernels, pinned so that generation builds two
 # derivations instead of every cut's (docs/adding-a-family.md, tangents="reverse:<name>").
 _TANGENTS = "reverse:f_bi"
+# The weight forms of the pixel and t_d factors, error terms (docs/linearization.md): with
+# intrinsics (and distortion, or t_d) each form is costly to derive (bench/LINEARIZATION.md),
+# so only "none", what the VIO solvers need — their projection factor's weight is isotropic
+# (f/1.5 px, times a robust loss's weight), a scalar w that multiplies cost, H and g (the
+# caller scales them).
+_PIXEL_LINEARIZATION = ("none",)
 
 PROJECTION_KERNEL = KernelSpec(
     name="VioProjectionError",
@@ -214,11 +220,7 @@ PIXEL_KERNEL = KernelSpec(
                                        "∂r/∂[fx, fy, cx, cy] (projection in j and unprojection in i)"),)),
     preconditions=_PRECONDITIONS.replace("ρ = 0 is allowed", "fx, fy ≠ 0; ρ = 0 is allowed"),
     tangents=_TANGENTS,
-    # an error term (docs/linearization.md); with intrinsics (and distortion, or t_d) each
-    # form takes 2 to 7 CPU-s to derive: only "none", what the VIO solvers need — their
-    # projection factor's weight is isotropic (f/1.5 px, times a robust loss's weight),
-    # a scalar w that multiplies cost, H and g (the caller scales them)
-    linearization=("none",),
+    linearization=_PIXEL_LINEARIZATION,
 )
 
 PIXEL_EQUIDISTANT_KERNEL = KernelSpec(
@@ -261,11 +263,7 @@ PIXEL_EQUIDISTANT_KERNEL = KernelSpec(
         "convergence range (θ ≤ 1.4 rad for OpenCV-typical distortion, its preconditions); "
         "ρ = 0 is allowed"),
     tangents=_TANGENTS,
-    # an error term (docs/linearization.md); with intrinsics (and distortion, or t_d) each
-    # form takes 2 to 7 CPU-s to derive: only "none", what the VIO solvers need — their
-    # projection factor's weight is isotropic (f/1.5 px, times a robust loss's weight),
-    # a scalar w that multiplies cost, H and g (the caller scales them)
-    linearization=("none",),
+    linearization=_PIXEL_LINEARIZATION,
 )
 
 TD_KERNEL = KernelSpec(
@@ -295,11 +293,7 @@ TD_KERNEL = KernelSpec(
                                        "∂r/∂t_d (VINS-Mono's jacobians[4])"),)),
     preconditions=_PRECONDITIONS,
     tangents=_TANGENTS,
-    # an error term (docs/linearization.md); with intrinsics (and distortion, or t_d) each
-    # form takes 2 to 7 CPU-s to derive: only "none", what the VIO solvers need — their
-    # projection factor's weight is isotropic (f/1.5 px, times a robust loss's weight),
-    # a scalar w that multiplies cost, H and g (the caller scales them)
-    linearization=("none",),
+    linearization=_PIXEL_LINEARIZATION,
 )
 
 KERNELS = (PROJECTION_KERNEL, PIXEL_KERNEL, PIXEL_EQUIDISTANT_KERNEL, TD_KERNEL)
