@@ -26,13 +26,15 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "generated" / "python"))
 
+from derive.linearization import block_name  # noqa: E402
+
 KERNELS = ("ReprojectionErrorSe3Left", "RelativePoseErrorSe3Right")
 
 
 def einsum_path(fn, kernel, args):
     out = dict(zip([o["name"] for o in kernel["outputs"]], fn(*args)))
     e = out[next(o["name"] for o in kernel["outputs"] if o["main"])]
-    jac = [(o["name"][2:], out[o["name"]]) for o in kernel["outputs"] if o["role"] == "jacobian"]
+    jac = [(block_name(o["name"]), out[o["name"]]) for o in kernel["outputs"] if o["role"] == "jacobian"]
     res = {"cost": 0.5 * np.einsum("nk,nk->n", e, e)}
     for i, (a, Ja) in enumerate(jac):
         for b, Jb in jac[i:]:

@@ -22,7 +22,8 @@ Weight forms (WEIGHTS):
     "none"       W = I: r_w = e.
     "scalar"     an input `weight` w ≥ 0, the IRLS weight of a robust loss: it multiplies
                  the squared error, cost = ½·w·‖e‖², H = w·JᵀJ, g = w·Jᵀe, and W = √w·I
-                 (r_w = √w·e). A negative w gives NaN in r_w only.
+                 (r_w = √w·e). A negative w is outside the contract: where √w multiplies
+                 the rows of J and e (today's kernels), every output is NaN.
     "sqrt_info"  an input `sqrt_info`, the m×m upper-triangular square-root information
                  W (WᵀW = Σ⁻¹, e.g. the transposed Cholesky factor of Σ⁻¹); the entries
                  below its diagonal are not read.

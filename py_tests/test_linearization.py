@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from derive.linearization import block_name
 from derive.verify import fd as verify_fd
 
 REPO = Path(__file__).resolve().parents[1]
@@ -94,8 +95,7 @@ def reference(kernel, lin, inputs, W, w):
     out = {"r_w": (We, aWe), "cost": (0.5 * (We * We).sum(axis=1, keepdims=True),
                                       0.5 * (aWe * aWe).sum(axis=1, keepdims=True))}
     sizes = [o["shape"][1] for o in kernel["outputs"] if o["role"] == "jacobian"]
-    names = [o["name"][2:] if o["name"].startswith("J_") else o["name"]
-             for o in kernel["outputs"] if o["role"] == "jacobian"]
+    names = [block_name(o["name"]) for o in kernel["outputs"] if o["role"] == "jacobian"]
     starts = np.cumsum([0] + sizes)
     for a in range(len(names)):
         sa = slice(starts[a], starts[a + 1])
@@ -197,8 +197,7 @@ def test_float_outputs_match_to_the_same_number_of_ulps(case):
 def test_diagonal_blocks_are_exactly_symmetric(case):
     _, lin, inputs, _, weights = case
     got = fused(lin, inputs, weights)
-    names = [o["name"][2:] if o["name"].startswith("J_") else o["name"]
-             for o in case[0]["outputs"] if o["role"] == "jacobian"]
+    names = [block_name(o["name"]) for o in case[0]["outputs"] if o["role"] == "jacobian"]
     diagonal = [f"H_{a}_{a}" for a in names]
     assert diagonal
     for name in diagonal:
@@ -220,7 +219,7 @@ def test_g_is_the_finite_difference_of_the_cost_on_the_manifold(case):
         D, T = verify_fd.fd_jacobian(cost, inputs, jac["wrt"], jac["retraction"], jac["shape"][1],
                                      derived=derived)
         S = verify_fd.term_scale(outputs["cost"], [(D, [inputs[w] for w in jac["wrt"]])])
-        name = jac["name"][2:] if jac["name"].startswith("J_") else jac["name"]
+        name = block_name(jac["name"])
         # plus the rounding of g = Jᵀ·W·e itself at a near-zero e (the approximate
         # relative-pose kernels are sampled at e = 0, where the cost is ~1e-32): ε-level
         # terms of |WJ| times the inputs' size

@@ -244,12 +244,17 @@ ALLOWED_INCLUDE = re.compile(r"#include <(Eigen/[A-Za-z]+|[a-z_]+)>")
 
 
 def test_every_header_includes_only_eigen_and_the_standard_library():
-    for meta in KERNELS:
-        text = (INCLUDE / meta["cpp_header"]).read_text(encoding="utf-8")
+    # every kernel's header and every fused-linearization header (kernels.json lists those
+    # under their kernel; several forms share one)
+    headers = dict.fromkeys([k["cpp_header"] for k in KERNELS] +
+                            [lin["cpp_header"] for k in KERNELS for lin in k.get("linearizations", ())])
+    assert len(headers) > len(KERNELS)
+    for header in headers:
+        text = (INCLUDE / header).read_text(encoding="utf-8")
         includes = re.findall(r"^\s*#\s*include\b.*$", text, flags=re.MULTILINE)
-        assert includes, meta["cpp_header"]
+        assert includes, header
         for line in includes:
-            assert ALLOWED_INCLUDE.fullmatch(line.strip()), f"{meta['cpp_header']}: {line.strip()}"
+            assert ALLOWED_INCLUDE.fullmatch(line.strip()), f"{header}: {line.strip()}"
 
 
 @pytest.fixture(scope="module")
