@@ -49,11 +49,12 @@ def test_solver_reaches_ground_truth_from_perturbed_start(name, solver):
 
 
 @pytest.mark.numpy_only
+@pytest.mark.parametrize("solver", SOLVERS)
 @pytest.mark.parametrize("name", PROBLEMS)
-def test_gauss_newton_on_fused_blocks_takes_the_same_steps(name):
+def test_solver_on_fused_blocks_takes_the_same_steps(name, solver):
     """H and b scattered from the fused linearization kernels' blocks equal JᵀJ and Jᵀe
     from the stacked J (to rounding: 1e-12 of the largest entry, as every entry is a sum
-    of products of J's), and Gauss-Newton on them reaches the ground truth in the same
+    of products of J's), and the solver on them reaches the ground truth in the same
     iterations, through the same costs."""
     problem = PROBLEMS[name]()
     for state in (problem.start, problem.retract(problem.start, np.full(problem.n_unknowns, 1e-3))):
@@ -63,8 +64,8 @@ def test_gauss_newton_on_fused_blocks_takes_the_same_steps(name):
         assert np.all(np.abs(H - J.T @ J) <= 1e-12 * scale + 1e-300)
         assert np.all(np.abs(b - J.T @ e) <= 1e-12 * (np.abs(J).T @ np.abs(e)) + 1e-300)
         assert cost == pytest.approx(0.5 * float(e @ e), rel=1e-13)
-    reference = gauss_newton.gauss_newton(problem)
-    fused = gauss_newton.gauss_newton_fused(problem)
+    reference = SOLVERS[solver](problem)
+    fused = SOLVERS[solver](problem, fused=True)
     assert fused.iterations == reference.iterations
     assert max(problem.errors(fused.state).values()) < TOLERANCE
     assert np.allclose(fused.costs, reference.costs, rtol=1e-9, atol=COST_TOLERANCE)
@@ -99,6 +100,6 @@ def test_mismatched_retraction_does_not_converge():
 def test_examples_print_iterations_cost_and_error(capsys):
     gauss_newton.main()
     out = capsys.readouterr().out.splitlines()
-    assert len(out) == 6          # GN, GN on the fused blocks, LM; for each problem
+    assert len(out) == 8          # GN and LM, each on J and on the fused blocks; per problem
     for line in out:
         assert "iterations" in line and "cost" in line and "error against ground truth" in line

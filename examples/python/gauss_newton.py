@@ -12,8 +12,9 @@ Eq 30's x ← x + Δx becomes x ← x ⊞ Δx: the update must be exactly the re
 kernel's Jacobians are taken for (T ← Exp(Δξ)·T for reprojection_error_se3_left,
 x ← x·Exp(Δξ) for relative_pose_error_se3_right), which each problem's `retract` does.
 LM accepts a step only if it lowers the cost, then divides λ by 10; otherwise it rejects
-it and multiplies λ by 10. gauss_newton_fused takes H and b from the fused linearization
-kernels' blocks (docs/linearization.md), summed into place, and never forms J.
+it and multiplies λ by 10. With fused=True, either solver takes H and b from the fused
+linearization kernels' blocks (docs/linearization.md), summed into place, and never forms J:
+the same steps, to rounding.
 
 Run: python3 examples/python/gauss_newton.py
 """
@@ -41,56 +42,48 @@ class Result:
     costs: list = field(default_factory=list)
 
 
-def gauss_newton(problem, max_iterations=50, step_tolerance=1e-12):
-    """GN (eq 29) from problem.start until the step is below step_tolerance."""
-    x = problem.start
+def normal_equations(problem, x, fused):
+    """(H, b, cost) at state x. fused=False: one batched call of the kernels for e and J,
+    then H = JᵀJ, b = Jᵀe. fused=True: the fused linearization kernels' blocks summed into
+    place (problem.normal_equations), J never formed: the same H, b and cost to rounding."""
+    if fused:
+        return problem.normal_equations(x)
     e, J = problem.residuals(x)
-    costs = [cost(e)]
-    for iteration in range(1, max_iterations + 1):
-        H, b = J.T @ J, J.T @ e
-        dx = np.linalg.solve(H, -b)
-        x = problem.retract(x, dx)
-        e, J = problem.residuals(x)
-        costs.append(cost(e))
-        if np.abs(dx).max() < step_tolerance:
-            break
-    return Result(x, iteration, costs[0], costs[-1], costs)
+    return J.T @ J, J.T @ e, cost(e)
 
 
-def gauss_newton_fused(problem, max_iterations=50, step_tolerance=1e-12):
-    """GN as gauss_newton, with H and b summed from the fused linearization kernels'
-    blocks (problem.normal_equations: one batched call, then a scatter-add) instead of
-    formed from the stacked J: the same steps, to rounding."""
+def gauss_newton(problem, max_iterations=50, step_tolerance=1e-12, fused=False):
+    """GN (eq 29) from problem.start until the step is below step_tolerance; `fused`
+    chooses where H and b come from (normal_equations)."""
     x = problem.start
-    H, b, c = problem.normal_equations(x)
+    H, b, c = normal_equations(problem, x, fused)
     costs = [c]
     for iteration in range(1, max_iterations + 1):
         dx = np.linalg.solve(H, -b)
         x = problem.retract(x, dx)
-        H, b, c = problem.normal_equations(x)
+        H, b, c = normal_equations(problem, x, fused)
         costs.append(c)
         if np.abs(dx).max() < step_tolerance:
             break
     return Result(x, iteration, costs[0], costs[-1], costs)
 
 
-def levenberg_marquardt(problem, max_iterations=100, step_tolerance=1e-12, initial_lambda=1e-3):
-    """LM (eq 31) from problem.start; λ starts at initial_lambda·max diag(H)."""
+def levenberg_marquardt(problem, max_iterations=100, step_tolerance=1e-12, initial_lambda=1e-3,
+                        fused=False):
+    """LM (eq 31) from problem.start; λ starts at initial_lambda·max diag(H); `fused`
+    chooses where H and b come from (normal_equations)."""
     x = problem.start
-    e, J = problem.residuals(x)
-    costs = [cost(e)]
-    lam = None
+    H, b, c = normal_equations(problem, x, fused)
+    costs = [c]
+    lam = initial_lambda * H.diagonal().max()
     for iteration in range(1, max_iterations + 1):
-        H, b = J.T @ J, J.T @ e
-        if lam is None:
-            lam = initial_lambda * H.diagonal().max()
         dx = np.linalg.solve(H + lam * np.eye(len(b)), -b)
         candidate = problem.retract(x, dx)
-        e_new, J_new = problem.residuals(candidate)
-        if cost(e_new) < costs[-1]:          # accept: closer to Gauss-Newton
-            x, e, J = candidate, e_new, J_new
+        H_new, b_new, c_new = normal_equations(problem, candidate, fused)
+        if c_new < costs[-1]:                # accept: closer to Gauss-Newton
+            x, H, b = candidate, H_new, b_new
             lam /= 10
-            costs.append(cost(e))
+            costs.append(c_new)
         else:                                # reject: closer to gradient descent
             lam *= 10
         if np.abs(dx).max() < step_tolerance:
@@ -107,9 +100,9 @@ def report(name, problem, result):
 
 def main():
     for name, problem in (("bundle adjustment", BundleAdjustment()), ("pose graph", PoseGraph())):
-        report(f"{name}, Gauss-Newton", problem, gauss_newton(problem))
-        report(f"{name}, Gauss-Newton (fused blocks)", problem, gauss_newton_fused(problem))
-        report(f"{name}, Levenberg-Marquardt", problem, levenberg_marquardt(problem))
+        for solver, title in ((gauss_newton, "Gauss-Newton"), (levenberg_marquardt, "Levenberg-Marquardt")):
+            report(f"{name}, {title}", problem, solver(problem))
+            report(f"{name}, {title} (fused blocks)", problem, solver(problem, fused=True))
 
 
 if __name__ == "__main__":
