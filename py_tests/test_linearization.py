@@ -13,6 +13,21 @@ compared with an independent evaluation of the contract, per weight form:
   through its own retraction (derive/verify/fd.py with the retractions numeric.py
   shares, derive/verify/manifold.py);
 * the sqrt_info form never reads the entries below W's diagonal (they hold NaN here).
+
+Samples: every sample of the family sampler (SAMPLED of them, so every stratum it draws:
+the relative-pose angles 0, 1e-9 … π − 1e-3 around the series switches, the line signs)
+and every boundary case of the family (py_tests/families/<family>.py boundary_cases: an
+exact π in a Log, the identity, a point at infinity, …) at which the kernel's e and J are
+finite; the g check uses the sampler's samples and the boundary cases marked for finite
+differences, at a non-zero residual (a family's ``gradient_inputs`` hook gives inputs at
+which a kernel with documented approximate Jacobians still has g = ∇cost: the approximate
+relative-pose kernels, whose sampler puts them at e = 0, where the check says nothing).
+The checks are functions (check_products, check_symmetric, check_gradient) so that
+test_the_checks_reject_a_broken_linearization can run them on a mutated copy of a
+generated linearization.
+
+Everything here needs only NumPy and generated/python (numpy_only: the NumPy floor venv,
+scripts/test_numpy_floor.sh, runs it), but the spec-error test (which needs SymPy).
 """
 
 from __future__ import annotations
@@ -25,7 +40,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from derive.linearization import block_name
 from derive.verify import fd as verify_fd
 
 REPO = Path(__file__).resolve().parents[1]
@@ -34,7 +48,6 @@ sys.path.insert(0, str(GENERATED / "python"))
 
 KERNELS = json.loads((GENERATED / "kernels.json").read_text(encoding="utf-8"))
 CASES = [(k, lin) for k in KERNELS for lin in k.get("linearizations", ())]
-N_SAMPLES = 6
 SAMPLED = 30
 SEED = 2424
 RTOL_DOUBLE = 1e-12
@@ -42,25 +55,62 @@ RTOL_DOUBLE = 1e-12
 RTOL_FLOAT = RTOL_DOUBLE / np.finfo(np.float64).eps * np.finfo(np.float32).eps
 
 
+def block_name(jacobian):
+    """The suffix of a Jacobian's blocks (docs/linearization.md): its name without "J_"."""
+    return jacobian[2:] if jacobian.startswith("J_") else jacobian
+
+
 def function(module, name):
     return getattr(importlib.import_module(module), name)
 
 
+def family_module(kernel):
+    return importlib.import_module(f"{__package__}.families.{kernel['family']}")
+
+
+def finite_boundary_cases(kernel, base):
+    """The family's boundary cases at which the kernel's e and J are all finite (where the
+    contract is defined): [(inputs of one sample, FD-able)]."""
+    hook = getattr(family_module(kernel), "boundary_cases", None)
+    found = []
+    for case in (hook(kernel, base) if hook is not None else ()):
+        one = {k: np.asarray(v, dtype=float)[None] for k, v in case.inputs.items()}
+        with np.errstate(all="ignore"):
+            e, J = kernel_outputs(kernel, one)
+        if np.all(np.isfinite(e)) and all(np.all(np.isfinite(j)) for j in J):
+            found.append((case.inputs, case.fd))
+    return found
+
+
 def sample(kernel, rng):
-    family = importlib.import_module(f"{__package__}.families.{kernel['family']}")
-    # some samplers stratify over more samples than N_SAMPLES (line: 24 of one sign):
-    # every fifth of 30
-    pick = np.linspace(0, SAMPLED - 1, N_SAMPLES).astype(int)
-    inputs = {k: np.asarray(v)[pick] for k, v in family.sample(kernel, SAMPLED, rng).items()}
+    """(inputs, fd, W, weights): the sampler's SAMPLED samples and then the finite boundary
+    cases, stacked; fd (n,) marks the samples the g check may difference (the sampler's
+    and the FD-able boundary cases); W (n, m, m) upper with WᵀW = AᵀA + I, weights the
+    fused kernels' weight inputs (sqrt_info: W with NaN below the diagonal, never read)."""
+    inputs = {k: np.asarray(v, dtype=float) for k, v in family_module(kernel).sample(kernel, SAMPLED, rng).items()}
+    boundary = finite_boundary_cases(kernel, {k: v[5] for k, v in inputs.items()})
+    inputs = {k: np.concatenate([v] + [np.asarray(x[k], dtype=float)[None] for x, _ in boundary])
+              for k, v in inputs.items()}
+    fd = np.array([True] * SAMPLED + [f for _, f in boundary])
+    n = len(fd)
     m = next(o for o in kernel["outputs"] if o["main"])["shape"][0]
-    weights = {"weight": rng.uniform(0.05, 4.0, size=N_SAMPLES)}
-    A = rng.normal(size=(N_SAMPLES, m, m))
+    weights = {"weight": rng.uniform(0.05, 4.0, size=n)}
+    A = rng.normal(size=(n, m, m))
     info = np.einsum("nki,nkj->nij", A, A) + np.eye(m)
     W = np.swapaxes(np.linalg.cholesky(info), 1, 2)          # upper: WᵀW = info
     W_read = W.copy()
     W_read[:, np.tril_indices(m, -1)[0], np.tril_indices(m, -1)[1]] = np.nan   # never read
     weights["sqrt_info"] = W_read
-    return inputs, W, weights
+    return inputs, fd, W, weights
+
+
+def weight_matrix(lin, W, w, m):
+    """W of the linearization's weight form (n, m, m), in float64."""
+    if lin["weight"] == "none":
+        return np.broadcast_to(np.eye(m), (len(w), m, m))
+    if lin["weight"] == "scalar":
+        return np.sqrt(np.asarray(w, dtype=np.float64))[:, None, None] * np.eye(m)
+    return np.asarray(W, dtype=np.float64)
 
 
 def kernel_outputs(kernel, inputs):
@@ -78,13 +128,7 @@ def reference(kernel, lin, inputs, W, w):
     the sum of |terms| each entry is made of."""
     e, Js = kernel_outputs(kernel, inputs)
     e, J = np.asarray(e, dtype=np.float64), np.concatenate(Js, axis=2).astype(np.float64)
-    n, m = e.shape
-    if lin["weight"] == "none":
-        Wm = np.broadcast_to(np.eye(m), (n, m, m))
-    elif lin["weight"] == "scalar":
-        Wm = np.sqrt(np.asarray(w, dtype=np.float64))[:, None, None] * np.eye(m)
-    else:
-        Wm = np.asarray(W, dtype=np.float64)
+    Wm = weight_matrix(lin, W, w, e.shape[1])
     WJ, We = Wm @ J, np.einsum("nij,nj->ni", Wm, e)
     aWJ = np.abs(Wm) @ np.abs(J)
     aWe = np.einsum("nij,nj->ni", np.abs(Wm), np.abs(e))
@@ -106,11 +150,98 @@ def reference(kernel, lin, inputs, W, w):
     return out
 
 
-def fused(lin, inputs, weights, dtype=np.float64):
-    fn = function(next(k for k, _ in CASES if k["name"] == lin["of"])["python_module"],
-                  lin["python_function"])
+def fused(lin, inputs, weights, dtype=np.float64, fn=None):
+    """The linearization's outputs {name: array} (`fn`: a stand-in for the generated
+    function, same signature)."""
+    if fn is None:
+        fn = function(next(k for k, _ in CASES if k["name"] == lin["of"])["python_module"],
+                      lin["python_function"])
     args = [np.asarray({**inputs, **weights}[i["name"]], dtype=dtype) for i in lin["inputs"]]
     return dict(zip([o["name"] for o in lin["outputs"]], fn(*args)))
+
+
+def rows(values, mask):
+    return {k: np.asarray(v)[mask] for k, v in values.items()}
+
+
+def check_products(kernel, lin, inputs, W, weights, fn=None):
+    ref = reference(kernel, lin, inputs, W, weights["weight"])
+    got = fused(lin, inputs, weights, fn=fn)
+    assert set(got) == set(ref), "the outputs are r_w, cost and one block per pair / Jacobian"
+    for name, (value, scale) in ref.items():
+        assert got[name].size == value.size, f"{lin['name']}.{name}: shape {got[name].shape}"
+        # a block with one column (H_pose_rho: 6×1) comes as a vector, as every such output
+        err = np.abs(got[name].reshape(value.shape) - value)
+        # plus rtol of the output's largest term: an entry whose J entries cancel to far
+        # below their own terms carries their rounding (the kernel's and ours differ)
+        floor = RTOL_DOUBLE * scale.reshape(len(scale), -1).max(axis=1).reshape((-1,) + (1,) * (scale.ndim - 1))
+        assert np.all(err <= RTOL_DOUBLE * scale + floor + 1e-300), (
+            f"{lin['name']}.{name}: worst error / scale {np.max(err / np.maximum(scale, 1e-300)):.3g}")
+
+
+def check_symmetric(kernel, lin, inputs, weights, fn=None):
+    got = fused(lin, inputs, weights, fn=fn)
+    names = [block_name(o["name"]) for o in kernel["outputs"] if o["role"] == "jacobian"]
+    diagonal = [f"H_{a}_{a}" for a in names]
+    assert diagonal
+    for name in diagonal:
+        H = got[name] if got[name].ndim == 3 else got[name][..., None]    # 1×1: (n, 1)
+        assert np.array_equal(H, np.swapaxes(H, -1, -2)), f"{lin['name']}.{name} is not exactly symmetric"
+
+
+def gradient_samples(kernel, lin, inputs, fd, W, weights, rng):
+    """The inputs, W and weights of the g check: the FD-able samples, or the family's
+    gradient_inputs(kernel, inputs, info, rng) for them where it has one (inputs at which
+    g is the exact gradient of the cost at a non-zero residual, for information WᵀW)."""
+    x, w, W = rows(inputs, fd), rows(weights, fd), W[fd]
+    hook = getattr(family_module(kernel), "gradient_inputs", None)
+    if hook is not None:
+        m = next(o for o in kernel["outputs"] if o["main"])["shape"][0]
+        Wm = weight_matrix(lin, W, w["weight"], m)
+        moved = hook(kernel, x, np.swapaxes(Wm, 1, 2) @ Wm, rng)
+        x = x if moved is None else moved
+    return x, W, w
+
+
+def check_gradient(kernel, lin, inputs, W, weights, fn=None):
+    """g against the FD of the cost, per entry within verify_fd.tolerance (8·ε·S/h for
+    the FD's rounding, |C(h) − C(h/2)| for its truncation, 1e-9·max|D|) with S the larger
+    of verify_fd.term_scale and the cost's own term size: the cost ½‖W·e‖² carries e's
+    rounding ε·S_e (S_e the family's scale(): pixels, intensities, translations, not |e|)
+    through W·e, δcost ≈ ε·(cost + Σ_k |W·e|_k·(|W|·1)_k·S_e); plus g's own rounding from
+    that of e, ε·(|W·J|ᵀ·|W|·1)·S_e (×8, as the FD's), which is all there is at e ≈ 0.
+    Also that the check says something: in most samples a g block's largest entry is 1e3×
+    its tolerance (at e = 0, g = 0 and the cost ~1e-32, and this fails)."""
+    outputs = fused(lin, inputs, weights, fn=fn)
+    e, Js = kernel_outputs(kernel, inputs)
+    m = e.shape[1]
+    Wm = weight_matrix(lin, W, weights["weight"], m)
+    S_e = np.asarray(family_module(kernel).scale(kernel, inputs), dtype=float)
+    aW1 = np.abs(Wm).sum(axis=2)                                   # (n, m): |W|·1
+    We = np.einsum("nij,nj->ni", Wm, e)
+    S_cost = outputs["cost"].reshape(-1) + np.sum(np.abs(We) * aW1, axis=1) * S_e
+
+    def cost(x):
+        return fused(lin, x, weights, fn=fn)["cost"]
+    # inputs the caller derives from the others (the photometric target image sampled at
+    # the warped pixel) follow the perturbation, as in test_kernels_fd.py
+    hook = getattr(family_module(kernel), "resample", None)
+    derived = None if hook is None else (lambda moved: hook(kernel, inputs, moved))
+    for jac, J in zip((o for o in kernel["outputs"] if o["role"] == "jacobian"), Js):
+        D, T = verify_fd.fd_jacobian(cost, inputs, jac["wrt"], jac["retraction"], jac["shape"][1],
+                                     derived=derived)
+        S = np.maximum(verify_fd.term_scale(outputs["cost"], [(D, [inputs[w] for w in jac["wrt"]])]), S_cost)
+        name = block_name(jac["name"])
+        own = verify_fd.ROUNDING * verify_fd.EPS * np.einsum("nki,nk->ni", np.abs(Wm @ J), aW1) * S_e[:, None]
+        tol = verify_fd.tolerance(S, D, T)[:, 0, :] + own
+        g = np.asarray(outputs[f"g_{name}"]).reshape(tol.shape)
+        err = np.abs(g - D[:, 0, :])
+        assert np.all(err <= tol), (
+            f"{lin['name']}.g_{name}: worst |g − FD| / tolerance {np.max(err / tol):.3g}")
+        telling = np.abs(g).max(axis=1) > 1e3 * tol.max(axis=1)
+        assert telling.mean() > 0.5, (
+            f"{lin['name']}.g_{name}: the check says nothing in {np.sum(~telling)} of {len(telling)} "
+            f"samples (|g| ≤ 1e3 × tolerance: a zero residual?)")
 
 
 for kernel, lin in CASES:
@@ -121,8 +252,8 @@ for kernel, lin in CASES:
 def case(request):
     kernel, lin = request.param
     rng = np.random.default_rng([SEED, CASES.index(request.param)])
-    inputs, W, weights = sample(kernel, rng)
-    return kernel, lin, inputs, W, weights
+    inputs, fd, W, weights = sample(kernel, rng)
+    return kernel, lin, inputs, fd, W, weights, rng
 
 
 # The error terms that do not have all three weight forms, with the forms they have (the
@@ -133,6 +264,7 @@ _NONE_ONLY = [f"ReprojectionError{m}{c}" for m in ("Radtan", "Equidistant", "Dou
 PARTIAL = {"ImuError": {"sqrt_info"}, "ImuErrorWeighted": set(), **{k: {"none"} for k in _NONE_ONLY}}
 
 
+@pytest.mark.numpy_only
 def test_every_error_term_has_its_linearizations_and_no_map_has_one():
     """docs/linearization.md's rule: every kernel whose main output is a residual (an error
     term) and that has Jacobians is linearized, in every weight form unless PARTIAL says
@@ -149,6 +281,7 @@ def test_every_error_term_has_its_linearizations_and_no_map_has_one():
         assert any(k["name"] == name for k, _ in CASES)
 
 
+@pytest.mark.numpy_only
 def test_a_kernels_weight_forms_share_one_header():
     for k in KERNELS:
         headers = {lin["cpp_header"] for lin in k.get("linearizations", ())}
@@ -156,28 +289,22 @@ def test_a_kernels_weight_forms_share_one_header():
             assert headers == {k["cpp_header"][:-2] + "_linearization.h"}, k["name"]
 
 
+@pytest.mark.numpy_only
 def test_outputs_match_the_products_of_the_kernels_own_jacobians(case):
-    kernel, lin, inputs, W, weights = case
-    ref = reference(kernel, lin, inputs, W, weights["weight"])
-    got = fused(lin, inputs, weights)
-    assert set(got) == set(ref), "the outputs are r_w, cost and one block per pair / Jacobian"
-    for name, (value, scale) in ref.items():
-        assert got[name].size == value.size, f"{lin['name']}.{name}: shape {got[name].shape}"
-        # a block with one column (H_pose_rho: 6×1) comes as a vector, as every such output
-        err = np.abs(got[name].reshape(value.shape) - value)
-        # plus rtol of the output's largest term: an entry whose J entries cancel to far
-        # below their own terms carries their rounding (the kernel's and ours differ)
-        floor = RTOL_DOUBLE * scale.reshape(len(scale), -1).max(axis=1).reshape((-1,) + (1,) * (scale.ndim - 1))
-        assert np.all(err <= RTOL_DOUBLE * scale + floor + 1e-300), (
-            f"{lin['name']}.{name}: worst error / scale {np.max(err / np.maximum(scale, 1e-300)):.3g}")
+    kernel, lin, inputs, _, W, weights, _ = case
+    check_products(kernel, lin, inputs, W, weights)
 
 
+@pytest.mark.numpy_only
 def test_float_outputs_match_to_the_same_number_of_ulps(case):
     """In float, e and J carry the kernel's own rounding, relative to the size of the
     terms they are computed from (poses, pixels) rather than to |e| and |J|: an output may
     also be off by 8× what the kernel's float e and J give through an exact product (the
     largest such error over the output, per sample)."""
-    kernel, lin, inputs, W, weights = case
+    kernel, lin, inputs, _, W, weights, _ = case
+    # the sampler's samples: the boundary cases are the double checks' (at an exact ρ = 0
+    # the kernel's float J is exact where the fused one is off by an ulp of a larger term)
+    inputs, weights = rows(inputs, slice(SAMPLED)), rows(weights, slice(SAMPLED))
     single = {k: np.asarray(v, dtype=np.float32) for k, v in {**inputs, **weights}.items()}
     # the reference at the float inputs exactly (a float rotation is not quite orthonormal)
     as_double = {k: v.astype(np.float64) for k, v in single.items()}
@@ -194,43 +321,16 @@ def test_float_outputs_match_to_the_same_number_of_ulps(case):
         assert np.all(err <= tol), f"{lin['name']}.{name} (float): worst error / tolerance {np.max(err / tol):.3g}"
 
 
+@pytest.mark.numpy_only
 def test_diagonal_blocks_are_exactly_symmetric(case):
-    _, lin, inputs, _, weights = case
-    got = fused(lin, inputs, weights)
-    names = [block_name(o["name"]) for o in case[0]["outputs"] if o["role"] == "jacobian"]
-    diagonal = [f"H_{a}_{a}" for a in names]
-    assert diagonal
-    for name in diagonal:
-        H = got[name] if got[name].ndim == 3 else got[name][..., None]    # 1×1: (n, 1)
-        assert np.array_equal(H, np.swapaxes(H, -1, -2)), f"{lin['name']}.{name} is not exactly symmetric"
+    kernel, lin, inputs, _, _, weights, _ = case
+    check_symmetric(kernel, lin, inputs, weights)
 
 
+@pytest.mark.numpy_only
 def test_g_is_the_finite_difference_of_the_cost_on_the_manifold(case):
-    kernel, lin, inputs, _, weights = case
-    outputs = fused(lin, inputs, weights)
-
-    def cost(x):
-        return fused(lin, x, weights)["cost"]
-    # inputs the caller derives from the others (the photometric target image sampled at
-    # the warped pixel) follow the perturbation, as in test_kernels_fd.py
-    hook = getattr(importlib.import_module(f"{__package__}.families.{kernel['family']}"), "resample", None)
-    derived = None if hook is None else (lambda moved: hook(kernel, inputs, moved))
-    for jac in (o for o in kernel["outputs"] if o["role"] == "jacobian"):
-        D, T = verify_fd.fd_jacobian(cost, inputs, jac["wrt"], jac["retraction"], jac["shape"][1],
-                                     derived=derived)
-        S = verify_fd.term_scale(outputs["cost"], [(D, [inputs[w] for w in jac["wrt"]])])
-        name = block_name(jac["name"])
-        # plus the rounding of g = Jᵀ·W·e itself at a near-zero e (the approximate
-        # relative-pose kernels are sampled at e = 0, where the cost is ~1e-32): ε-level
-        # terms of |WJ| times the inputs' size
-        H = np.asarray(outputs[f"H_{name}_{name}"]).reshape(len(S), -1)
-        size = np.max([np.abs(np.asarray(inputs[w], dtype=float)).reshape(len(S), -1).max(axis=1)
-                       for w in jac["wrt"]], axis=0)
-        floor = 1e-13 * np.sqrt(np.abs(H).max(axis=1)) * (1.0 + size)
-        tol = verify_fd.tolerance(S, D, T)[:, 0, :] + floor[:, None]
-        err = np.abs(outputs[f"g_{name}"] - D[:, 0, :])
-        assert np.all(err <= tol), (
-            f"{lin['name']}.g_{name}: worst |g − FD| / tolerance {np.max(err / tol):.3g}")
+    kernel, lin, inputs, fd, W, weights, rng = case
+    check_gradient(kernel, lin, *gradient_samples(kernel, lin, inputs, fd, W, weights, rng))
 
 
 def test_a_bad_linearization_field_is_a_one_line_spec_error():
@@ -241,3 +341,73 @@ def test_a_bad_linearization_field_is_a_one_line_spec_error():
     with pytest.raises(SpecError, match=r"linearization must name distinct weight forms among "
                                         r"none, scalar, sqrt_info, got \('diagonal',\)"):
         derive(dataclasses.replace(SE3_LEFT_KERNEL, linearization=("diagonal",)))
+
+
+# --- the checks reject a broken linearization ---------------------------------------------
+# One linearization per family (its sqrt_info form where it has one: W's full triangle),
+# and for g also two forms of the approximate relative-pose kernels (checked at a non-zero
+# residual by gradient_inputs).
+def _mutation_cases():
+    chosen, families = [], set()
+    for kernel, lin in sorted(CASES, key=lambda c: c[1]["weight"] != "sqrt_info"):
+        if kernel["family"] not in families:
+            families.add(kernel["family"])
+            chosen.append((kernel, lin, ("H entry", "g entry", "triangle")))
+    for kernel, lin in CASES:
+        if lin["name"] in ("RelativePoseErrorSe3LeftApproximate0LinearizationSqrtInfo",
+                           "RelativePoseErrorSe3LeftApproximate1Linearization"):
+            chosen.append((kernel, lin, ("g entry",)))
+    return [(k, lin, m) for k, lin, ms in chosen for m in ms]
+
+
+MUTATION_CASES = _mutation_cases()
+
+
+def mutated(lin, mutation):
+    """The generated function of `lin` with one output entry broken in the sample of the
+    call's largest cost (H: H_a_b's entry [0, −1] (a ≠ b if there is such a pair) moved by
+    1e-9 of the block's largest entry; g: the largest entry of the first g block times
+    1 + 1e-4; triangle: the strict lower triangle of the first diagonal block one ulp off
+    its upper), the other outputs as generated."""
+    real = function(next(k for k, _ in CASES if k["name"] == lin["of"])["python_module"],
+                    lin["python_function"])
+    names = [o["name"] for o in lin["outputs"]]
+
+    def broken(*args):
+        out = dict(zip(names, (np.array(o, copy=True) for o in real(*args))))
+        s = int(np.argmax(out["cost"].reshape(-1)))
+        H = [n for n in names if n.startswith("H_")]
+        if mutation == "H entry":
+            off = [n for n in H if n.split("_")[1] != n.split("_")[2]] if len(H) > 1 else H
+            block = out[off[0]].reshape(len(out["cost"]), *(out[off[0]].shape[1:] + (1,))[:2])
+            block[s, 0, -1] += 1e-9 * np.abs(block[s]).max()
+        elif mutation == "g entry":
+            g = out[next(n for n in names if n.startswith("g_"))]
+            k = int(np.argmax(np.abs(g[s])))
+            g[s, k] *= 1.0 + 1e-4
+        else:
+            block = out[H[0]]
+            lower = np.tril_indices(block.shape[1], -1)
+            block[s][lower] = np.nextafter(block[s][lower], np.inf)
+        return tuple(out[n] for n in names)
+    return broken
+
+
+@pytest.mark.numpy_only
+@pytest.mark.parametrize("kernel, lin, mutation", MUTATION_CASES,
+                         ids=[f"{lin['name']}-{m}" for _, lin, m in MUTATION_CASES])
+def test_the_checks_reject_a_broken_linearization(kernel, lin, mutation):
+    rng = np.random.default_rng([SEED, CASES.index((kernel, lin))])
+    inputs, fd, W, weights = sample(kernel, rng)
+    fn = mutated(lin, mutation)
+    if mutation == "H entry":
+        with pytest.raises(AssertionError, match="worst error / scale"):
+            check_products(kernel, lin, inputs, W, weights, fn=fn)
+    elif mutation == "g entry":
+        # the FD check alone: g off by 1e-4 of itself, at a non-zero residual
+        x, Wg, w = gradient_samples(kernel, lin, inputs, fd, W, weights, rng)
+        with pytest.raises(AssertionError, match=r"worst \|g − FD\| / tolerance"):
+            check_gradient(kernel, lin, x, Wg, w, fn=fn)
+    else:
+        with pytest.raises(AssertionError, match="is not exactly symmetric"):
+            check_symmetric(kernel, lin, inputs, weights, fn=fn)

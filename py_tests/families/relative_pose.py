@@ -60,6 +60,38 @@ def sample(meta, n, rng):
     return {i["name"]: values[i["name"]] for i in meta["inputs"]}
 
 
+def gradient_inputs(meta, inputs, info, rng):
+    """For the approximate kernels (J_r⁻¹(e) ≈ I + ½ad_e, or ≈ I, in J = J_r⁻¹(e)·A, A =
+    ±Ad_{x_j⁻¹}): the same x_i, x_j with z re-made for a non-zero error e at which the
+    kernel's g = Jᵀ·info·e is still the exact gradient of the cost ½eᵀ·info·e
+    (py_tests/test_linearization.py; the sampler puts these kernels at e = 0, where g = 0).
+    The exact g is Aᵀ·J_r⁻¹(e)ᵀ·info·e, and J_r⁻¹(e) is a power series in ad_e, with
+    ad_eᵀ·u = [−ω×u_ω − v×u_v; −ω×u_v] for e = [ω; v]. So:
+    * info ∝ I (weights none and scalar): e = [a·u; b·u] (a screw: ω ∥ v) has ad_eᵀ·e = 0,
+      so J_r⁻¹(e)ᵀ·e = e, and both approximations give Aᵀ·info·e exactly, at any angle a;
+    * any info: e = [0; v] with v an eigenvector of info's translation block, so that
+      u = info·e has u_v ∥ v and ad_eᵀ·u = 0 (and ad_e² = 0).
+    None for the exact kernels (their sampler's samples serve)."""
+    if "Approximate" not in meta["name"]:
+        return None
+    n = len(inputs["R_i"])
+    e = np.zeros((n, 6))
+    for s in range(n):
+        block = info[s, 3:, 3:]
+        if np.allclose(info[s], info[s, 0, 0] * np.eye(6), rtol=1e-14, atol=0.0):
+            u = N.random_unit_vectors(rng, 1)[0]
+            e[s] = np.concatenate([rng.uniform(0.1, 2.0) * u, rng.uniform(-2.0, 2.0) * u])
+        else:
+            v = np.linalg.eigh(block)[1][:, rng.integers(3)]
+            e[s, 3:] = rng.choice([-1.0, 1.0]) * rng.uniform(0.5, 2.0) * v
+    x = dict(inputs, R_ij=np.empty_like(inputs["R_ij"]), t_ij=np.empty_like(inputs["t_ij"]))
+    for s in range(n):                                 # z = x_i⁻¹·x_j·Exp(e)⁻¹
+        xi, xj = (inputs["R_i"][s], inputs["t_i"][s]), (inputs["R_j"][s], inputs["t_j"][s])
+        x["R_ij"][s], x["t_ij"][s] = N.se3_compose(N.se3_compose(N.se3_inverse(xi), xj),
+                                                   N.se3_inverse(N.se3_exp(e[s])))
+    return x
+
+
 def _element(meta, inputs, s):
     if meta["name"] == "Se3Log":
         return inputs["R"][s], inputs["t"][s]
