@@ -165,7 +165,8 @@ output folders:
 list and audit print the output folder's kernels.json and audit.json at once (--out
 DIR, else as above, else the copy that came with slamjac); --fresh derives instead.
 verify checks the kernels of an output folder (--out DIR, else as for generate) on random
-samples: Jacobians against finite differences, float32, and with --cpp the C++ headers.
+samples: Jacobians against finite differences, float32, the fused linearizations, and
+with --cpp the C++ headers.
 'slamjac' alone prints this help (exit 0). docs/command-line.md has the details."""
 
 
@@ -264,7 +265,9 @@ def _parser() -> argparse.ArgumentParser:
     v = sub.add_parser("verify", help="check the generated kernels of families numerically",
                        description="Check generated kernels on random samples: every Jacobian against "
                                    "finite differences on the manifold, batched against per-sample "
-                                   "calls, float32 against float64, and with --cpp the C++ headers "
+                                   "calls, float32 against float64, each fused linearization against "
+                                   "the kernel's own J and the cost's finite differences, and with "
+                                   "--cpp the C++ headers "
                                    "(compiled alone at -Werror, and against NumPy). Exit 1 on a failure.")
     v.add_argument("--family", action="extend", nargs="+", metavar="NAME_OR_FILE",
                    help="the families to verify: a project family's name or a family file of "

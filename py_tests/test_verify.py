@@ -44,9 +44,13 @@ def test_verify_passes_on_project_families(capsys):
     expected = {(s.name, j.name) for f in ("reprojection", "quaternion")
                 for s in families()[f].KERNELS for j in s.jacobians}
     assert {(r[0], r[1]) for r in rows} == expected
+    linearized = {k["name"] for k in json.loads((GENERATED / "kernels.json").read_text(encoding="utf-8"))
+                  if k.get("linearizations")}
+    assert {r[0] for r in rows} & linearized and {r[0] for r in rows} - linearized
     for r in rows:
         ratio = float(r[4])
-        assert 0 < ratio <= 1.0 and r[5] == "20" and r[6:9] == ["ok", "ok", "-"] and r[9] == "pass", r
+        lin = "ok" if r[0] in linearized else "-"
+        assert 0 < ratio <= 1.0 and r[5] == "20" and r[6:10] == ["ok", "ok", lin, "-"] and r[10] == "pass", r
     assert "FAIL" not in out
     assert "4 kernels of reprojection, quaternion passed" in out
 
@@ -75,6 +79,57 @@ def test_kernels_without_jacobians_are_listed(capsys):
 
 
 # --- it fails on a broken kernel ----------------------------------------------------------
+def _linearization_case(samples=8):
+    fam = families()["reprojection"]
+    spec = next(k for k in fam.KERNELS if k.name == "ReprojectionErrorSe3Left")
+    meta = next(k for k in run.read_listing(GENERATED) if k["name"] == spec.name)
+    functions = {meta["name"]: run.kernel_function(GENERATED, meta)}
+    functions.update({lin["name"]: run.kernel_function(GENERATED, dict(meta, python_function=lin["python_function"]))
+                      for lin in meta["linearizations"]})
+    inputs = run.draw(spec, samples, np.random.default_rng(3), compile_domain(spec))
+    _, S = run.check_jacobians(functions[meta["name"]], meta, inputs)
+    return meta, functions, inputs, S
+
+
+def _broken(fn, lin, output, factor):
+    names = [o["name"] for o in lin["outputs"]]
+
+    def wrapped(*args, **kwargs):
+        out = [None if o is None else np.array(o, copy=True) for o in fn(*args, **kwargs)]
+        block = out[names.index(output)]
+        block.reshape(block.shape[0], -1)[0, 0] *= factor        # one entry of sample 0
+        return tuple(out)
+    return wrapped
+
+
+def test_verify_checks_the_linearizations(monkeypatch):
+    meta, functions, inputs, S = _linearization_case()
+    assert run.check_linearizations(meta, functions, inputs, S, np.random.default_rng(0)) == "ok"
+    sqrt_info = next(lin for lin in meta["linearizations"] if lin["weight"] == "sqrt_info")
+    for output in ("H_pose_point", "g_point", "cost"):   # (the FD part: the last form)
+        broken = dict(functions, **{sqrt_info["name"]: _broken(functions[sqrt_info["name"]], sqrt_info,
+                                                               output, 1 + 1e-9)})
+        verdict = run.check_linearizations(meta, broken, inputs, S, np.random.default_rng(0))
+        assert verdict.startswith(f"{sqrt_info['name']}.{output} differs from the product"), verdict
+    # the finite-difference part on its own (the products' check switched off): g off by 1e-4
+    monkeypatch.setattr(run, "LINEARIZATION_RTOL", 1.0)
+    broken = dict(functions, **{sqrt_info["name"]: _broken(functions[sqrt_info["name"]], sqrt_info,
+                                                           "g_pose", 1 + 1e-4)})
+    verdict = run.check_linearizations(meta, broken, inputs, S, np.random.default_rng(0))
+    assert verdict.startswith(f"{sqrt_info['name']}.g_pose[0] sample 0") and "finite difference of the cost" in verdict, verdict
+    # and a lower triangle one ulp off its upper
+    def asymmetric(*args, **kwargs):
+        out = list(functions[sqrt_info["name"]](*args, **kwargs))
+        H = np.array(out[[o["name"] for o in sqrt_info["outputs"]].index("H_pose_pose")], copy=True)
+        H[0, 1, 0] = np.nextafter(H[0, 1, 0], np.inf)
+        out[[o["name"] for o in sqrt_info["outputs"]].index("H_pose_pose")] = H
+        return tuple(out)
+    verdict = run.check_linearizations(meta, dict(functions, **{sqrt_info["name"]: asymmetric}), inputs, S,
+                                       np.random.default_rng(0))
+    assert verdict == f"{sqrt_info['name']}.H_pose_pose is not exactly symmetric", verdict
+
+
+
 def _copy_output(tmp_path: Path) -> Path:
     out = tmp_path / "out"
     (out / "python").mkdir(parents=True)
@@ -103,8 +158,11 @@ def test_verify_fails_on_a_flipped_jacobian_entry(capsys, tmp_path):
     rc, text, err = verify(capsys, "--family", "reprojection", "--out", str(out))
     assert rc == 1, text + err
     failing = [line.split()[:2] for line in text.splitlines()[1:] if line.rstrip().endswith("FAIL")]
-    assert failing == [["ReprojectionErrorSe3Left", "J_pose"]]
+    # J_pose, and the kernel's linearization (its rows: lin FAIL) no longer matches its J
+    assert failing == [["ReprojectionErrorSe3Left", "J_pose"], ["ReprojectionErrorSe3Left", "J_point"]]
     assert "FAIL ReprojectionErrorSe3Left J_pose[1,2]" in text
+    assert "FAIL ReprojectionErrorSe3Left linearization: ReprojectionErrorSe3LeftLinearization." in text
+    assert "differs from the product of the kernel's own e and J" in text
     assert "1 of 3 kernels FAILED (ReprojectionErrorSe3Left)" in text
 
 

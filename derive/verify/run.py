@@ -17,6 +17,17 @@ rejection sampling); then
   (fd.term_scale; a Jacobian's terms are S per unit of tangent, tangents being O(1)): the
   kernel's own float32 arithmetic, a few hundred operations on terms of size S, measured
   worst 63 ulps on the project's kernels (400 samples each), so a 4× margin;
+* every fused linearization kernels.json lists under the kernel ("linearizations",
+  docs/linearization.md), per weight form, at the same samples with a weight w ∈ [0.05, 4]
+  and an upper W (WᵀW = AᵀA + I, A normal, NaN below the diagonal, which must not be read):
+  r_w, cost, each H and g block equal to the products W·e, ½‖W·e‖², (WJ)ᵀ(WJ), (WJ)ᵀ(W·e)
+  formed here from the kernel's own e and J, to 1e-12 of the sum of the absolute values of
+  each entry's terms (plus 1e-12 of the output's largest); each diagonal block H_a_a
+  exactly symmetric; and, for the last form listed (sqrt_info where there is one: the
+  general W; the forms share the kernel's J, which the products above tie them to), g
+  equal to the finite difference of the cost through each Jacobian's retraction (fd.py), S there the larger of fd.term_scale and the cost's own
+  term size cost + Σ_k |W·e|_k·(|W|·1)_k·S (S the residual's term scale), plus g's own
+  rounding from e's, 8·ε·S·(|WJ|ᵀ|W|·1);
 * with cpp=True (cpp.py): each header compiled alone at -Wall -Wextra -Wpedantic
   -Wconversion -Werror, and one driver per family computing every kernel in C++ on the
   same samples, compared with NumPy.
@@ -41,6 +52,7 @@ from .samplers import sample_inputs
 
 F32_ULPS = 256
 BATCH_RTOL = 1e-12
+LINEARIZATION_RTOL = 1e-12
 MAX_DRAWS = 64          # rejection sampling: at most this many draws of `samples` candidates
 
 
@@ -225,9 +237,92 @@ def check_float32(fn, meta, inputs, S) -> str:
     return "ok"
 
 
-def verify_kernel(spec, meta, fn, samples: int, rng, mask=None, derived=None, adjust=None) -> KernelResult:
+def _block_name(jacobian: str) -> str:
+    return jacobian[2:] if jacobian.startswith("J_") else jacobian
+
+
+def check_linearizations(meta, functions, inputs, S, rng, derived=None) -> str:
+    """The linearization checks of the module doc for every linearization of `meta`;
+    functions: {linearization name: its Python function}. "-" when it has none."""
+    lins = meta.get("linearizations") or []
+    if not lins:
+        return "-"
+    outputs = call(functions[meta["name"]], meta, inputs)
+    e = np.asarray(outputs[main_index(meta)], dtype=float)
+    jacobians = jacobian_outputs(meta)
+    Js = [np.asarray(outputs[i], dtype=float) for i, _ in jacobians]
+    n, m = e.shape
+    J = np.concatenate(Js, axis=2)
+    A = rng.normal(size=(n, m, m))
+    W = np.swapaxes(np.linalg.cholesky(np.einsum("nki,nkj->nij", A, A) + np.eye(m)), 1, 2)
+    W_read = W.copy()
+    W_read[:, np.tril_indices(m, -1)[0], np.tril_indices(m, -1)[1]] = np.nan
+    w = rng.uniform(0.05, 4.0, size=n)
+    names = [_block_name(o["name"]) for _, o in jacobians]
+    starts = np.cumsum([0] + [o["shape"][-1] for _, o in jacobians])
+    for lin in lins:
+        Wm = {"none": np.broadcast_to(np.eye(m), (n, m, m)), "scalar": np.sqrt(w)[:, None, None] * np.eye(m),
+              "sqrt_info": W}[lin["weight"]]
+        weight = {"none": (), "scalar": (w,), "sqrt_info": (W_read,)}[lin["weight"]]
+        fn = functions[lin["name"]]
+
+        def run(x, fn=fn, weight=weight):
+            with np.errstate(all="ignore"), warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                out = fn(*[x[i["name"]] for i in meta["inputs"]], *weight)
+            return {o["name"]: np.asarray(v, dtype=float) for o, v in zip(lin["outputs"], out)}
+
+        got = run(inputs)
+        WJ, We = Wm @ J, np.einsum("nij,nj->ni", Wm, e)
+        aWJ, aWe = np.abs(Wm) @ np.abs(J), np.einsum("nij,nj->ni", np.abs(Wm), np.abs(e))
+        ref = {"r_w": (We, aWe), "cost": (0.5 * (We * We).sum(axis=1), 0.5 * (aWe * aWe).sum(axis=1))}
+        g, ag = np.einsum("nki,nk->ni", WJ, We), np.einsum("nki,nk->ni", aWJ, aWe)
+        H, aH = np.swapaxes(WJ, 1, 2) @ WJ, np.swapaxes(aWJ, 1, 2) @ aWJ
+        for a, name_a in enumerate(names):
+            sa = slice(starts[a], starts[a + 1])
+            ref[f"g_{name_a}"] = (g[:, sa], ag[:, sa])
+            for b in range(a, len(names)):
+                sb = slice(starts[b], starts[b + 1])
+                ref[f"H_{name_a}_{names[b]}"] = (H[:, sa, sb], aH[:, sa, sb])
+        for name, (value, scale) in ref.items():
+            if name not in got or got[name].size != value.size:
+                return f"{lin['name']}: output {name} missing or of the wrong shape"
+            err = np.abs(got[name].reshape(value.shape) - value)
+            largest = scale.reshape(n, -1).max(axis=1).reshape((-1,) + (1,) * (scale.ndim - 1))
+            tol = LINEARIZATION_RTOL * (scale + largest)
+            if not np.all(err <= tol):
+                ratio = (err / np.maximum(tol, 1e-300)).reshape(n, -1)
+                s, k = np.unravel_index(int(np.argmax(ratio)), ratio.shape)
+                return (f"{lin['name']}.{name} differs from the product of the kernel's own e and J at "
+                        f"sample {s} by {err.reshape(n, -1)[s, k]:.3g} (tolerance {tol.reshape(n, -1)[s, k]:.3g})")
+        for name_a in names:
+            block = got[f"H_{name_a}_{name_a}"]
+            block = block if block.ndim == 3 else block.reshape(n, 1, 1)
+            if not np.array_equal(block, np.swapaxes(block, 1, 2)):
+                return f"{lin['name']}.H_{name_a}_{name_a} is not exactly symmetric"
+        if lin is not lins[-1]:
+            continue                  # the finite differences for one form (below)
+        aW1 = np.abs(Wm).sum(axis=2)
+        S_cost = got["cost"].reshape(n) + np.sum(np.abs(We) * aW1, axis=1) * S
+        for (idx, o), name_a, Jk in zip(jacobians, names, Js):
+            D, T = fd.fd_jacobian(lambda x: run(x)["cost"], inputs, o["wrt"], o["retraction"],
+                                  o["shape"][-1], derived=derived)
+            Sg = np.maximum(fd.term_scale(got["cost"], [(D, [inputs[v] for v in o["wrt"]])]), S_cost)
+            own = fd.ROUNDING * fd.EPS * np.einsum("nki,nk->ni", np.abs(Wm @ Jk), aW1) * S[:, None]
+            tol = fd.tolerance(Sg, D, T)[:, 0, :] + own
+            err = np.abs(got[f"g_{name_a}"].reshape(tol.shape) - D[:, 0, :])
+            if not np.all(err <= tol):
+                s, k = np.unravel_index(int(np.argmax(err / tol)), err.shape)
+                return (f"{lin['name']}.g_{name_a}[{k}] sample {s}: {got[f'g_{name_a}'].reshape(tol.shape)[s, k]:.10g}, "
+                        f"finite difference of the cost {D[s, 0, k]:.10g}, tolerance {tol[s, k]:.3g}")
+    return "ok"
+
+
+def verify_kernel(spec, meta, fn, samples: int, rng, mask=None, derived=None, adjust=None,
+                  linearizations=None) -> KernelResult:
     """The checks of one kernel (module doc). derived: domain.sampled_inputs; adjust: the
-    family's optional verify_sample(spec, inputs, rng) hook."""
+    family's optional verify_sample(spec, inputs, rng) hook; linearizations: {name: Python
+    function} of the linearizations kernels.json lists for it."""
     inputs = draw(spec, samples, rng, mask)
     if adjust is not None:
         inputs = adjust(spec, inputs, rng)
@@ -241,6 +336,8 @@ def verify_kernel(spec, meta, fn, samples: int, rng, mask=None, derived=None, ad
         result.jacobians, S = check_jacobians(fn, meta, inputs, derived)
     else:
         S = fd.term_scale(outputs[main_index(meta)], [])
+    result.checks["linearization"] = check_linearizations(
+        meta, {meta["name"]: fn, **(linearizations or {})}, inputs, S, rng, derived)
     result.checks["batched"] = check_batched(fn, meta, inputs)
     result.checks["float32"] = check_float32(fn, meta, inputs, S)
     result.inputs = inputs
@@ -277,10 +374,12 @@ def verify_family(family, out: Path, samples: int = 20, seed: int = 0, cpp: bool
             raise VerifyError(f"kernel {spec.name} of family {family.FAMILY} is not in {out / 'kernels.json'}: "
                               f"generate it into {out} first")
         rng = np.random.default_rng([seed, index])
+        lins = {lin["name"]: kernel_function(out, dict(meta, python_function=lin["python_function"]))
+                for lin in meta.get("linearizations") or ()}
         results.append(verify_kernel(spec, meta, kernel_function(out, meta), samples, rng,
                                      compile_domain(spec),
                                      sampled_inputs(spec) if spec.jacobians else None,
-                                     getattr(family, "verify_sample", None)))
+                                     getattr(family, "verify_sample", None), lins))
         metas.append(meta)
         if progress:
             progress(spec.name)
@@ -306,10 +405,10 @@ def _flag(verdict: str) -> str:
 
 def render_table(results: list[KernelResult]) -> str:
     head = ("kernel", "Jacobian", "worst |J-FD|", "tolerance", "err/tol", "samples", "batched",
-            "float32", "C++", "result")
+            "float32", "lin", "C++", "result")
     rows = []
     for r in results:
-        flags = [_flag(r.checks.get(c, "-")) for c in ("batched", "float32", "C++")]
+        flags = [_flag(r.checks.get(c, "-")) for c in ("batched", "float32", "linearization", "C++")]
         if not r.jacobians:
             rows.append((r.name, "(none)", "-", "-", "-", str(r.samples), *flags, "pass" if r.ok else "FAIL"))
         for j in r.jacobians:
