@@ -411,3 +411,67 @@ def test_the_checks_reject_a_broken_linearization(kernel, lin, mutation):
     else:
         with pytest.raises(AssertionError, match="is not exactly symmetric"):
             check_symmetric(kernel, lin, inputs, weights, fn=fn)
+
+
+# --- bad weights (docs/linearization.md "Weights"; the functions' docs) ---------------------
+def _two_samples(kernel, lin):
+    rng = np.random.default_rng([SEED, 7])
+    x = {k: np.asarray(v, dtype=float)[:2] for k, v in family_module(kernel).sample(kernel, SAMPLED, rng).items()}
+    fn = function(kernel["python_module"], lin["python_function"])
+    m = next(o for o in kernel["outputs"] if o["main"])["shape"][0]
+    return x, fn, m
+
+
+def _call(fn, lin, x, weight):
+    with np.errstate(all="ignore"):
+        out = fn(*[x[i["name"]] for i in lin["inputs"] if i["name"] in x], weight)
+    return {o["name"]: np.asarray(v) for o, v in zip(lin["outputs"], out)}
+
+
+FORMS = {w: [(k, lin) for k, lin in CASES if lin["weight"] == w] for w in ("scalar", "sqrt_info")}
+
+
+@pytest.mark.numpy_only
+@pytest.mark.parametrize("kernel, lin", FORMS["sqrt_info"], ids=[lin["name"] for _, lin in FORMS["sqrt_info"]])
+def test_sqrt_info_of_a_wrong_shape_is_a_one_line_error_and_nan_follows_the_rows_read(kernel, lin):
+    x, fn, m = _two_samples(kernel, lin)
+    for shape in [(m + 1, m + 1), (2, m + 1, m + 1), (2, m, m + 1), (2, m + 1, m), (m,)]:
+        with pytest.raises(ValueError) as raised:
+            _call(fn, lin, x, np.ones(shape))
+        message = str(raised.value)
+        assert "\n" not in message and message.startswith(lin["python_function"] + ": ")
+        assert f"sqrt_info must have shape (..., {m}, {m}), got {shape}" in message, message
+    # NaN in W's first row (read): (W·e)_0, the cost and whatever uses them NaN; (W·e)_k for
+    # k > 0 does not read row 0 (W upper: (W·e)_k = Σ_{j ≥ k} W_kj·e_j) and stays finite
+    W = np.broadcast_to(np.eye(m) * 2.0, (2, m, m)).copy()
+    W[:, 0, m - 1] = np.nan
+    got = _call(fn, lin, x, W)
+    assert np.all(np.isnan(got["r_w"][:, 0])) and np.all(np.isnan(got["cost"]))
+    assert np.all(np.isfinite(got["r_w"][:, 1:]))
+    # below the diagonal: not read, nothing NaN
+    W = np.broadcast_to(np.eye(m) * 2.0, (2, m, m)).copy()
+    W[:, np.tril_indices(m, -1)[0], np.tril_indices(m, -1)[1]] = np.nan
+    assert all(np.all(np.isfinite(v)) for v in _call(fn, lin, x, W).values())
+
+
+@pytest.mark.numpy_only
+@pytest.mark.parametrize("kernel, lin", FORMS["scalar"], ids=[lin["name"] for _, lin in FORMS["scalar"]])
+def test_a_negative_or_nan_weight_gives_nan_and_a_zero_weight_zeros(kernel, lin):
+    # documented: w ≥ 0 (w multiplies the squared error); w < 0 is outside the contract,
+    # NaN outputs (√w applied to the rows): every entry that depends on w, i.e. all but the
+    # structural zeros of H (a product with a zero of J is never formed: 0 at any w); the
+    # same for w = NaN; w = 0: every output 0
+    x, fn, _ = _two_samples(kernel, lin)
+    one = _call(fn, lin, x, np.ones(2))
+    for w in (-1.0, np.nan):
+        got = _call(fn, lin, x, np.full(2, w))
+        for name, v in got.items():
+            assert np.all(np.isnan(v[one[name] != 0])), (w, name)
+            zero = v[one[name] == 0]                     # structural (or a sample's own) zeros
+            assert np.all((zero == 0) | np.isnan(zero)), (w, name)
+    assert all(np.any(np.isnan(v)) for v in _call(fn, lin, x, np.full(2, -1.0)).values())
+    got = _call(fn, lin, x, np.zeros(2))
+    assert all(np.all(v == 0) for v in got.values()), {k for k, v in got.items() if not np.all(v == 0)}
+    # the batch's weights are per sample: a negative one spoils its own sample only
+    got = _call(fn, lin, x, np.array([1.0, -1.0]))
+    assert all(np.all(np.isfinite(v[0])) and np.any(np.isnan(v[1])) for v in got.values())
