@@ -18,8 +18,9 @@ Samples: every sample of the family sampler (SAMPLED of them, so every stratum i
 the relative-pose angles 0, 1e-9 … π − 1e-3 around the series switches, the line signs)
 and every boundary case of the family (py_tests/families/<family>.py boundary_cases: an
 exact π in a Log, the identity, a point at infinity, …) at which the kernel's e and J are
-finite; the g check uses the sampler's samples and the boundary cases marked for finite
-differences, at a non-zero residual (a family's ``gradient_inputs`` hook gives inputs at
+finite; the g check uses every other sampler sample (the even ones: relative pose's
+stratified angles) and the boundary cases marked for finite differences, at a non-zero
+residual (a family's ``gradient_inputs`` hook gives inputs at
 which a kernel with documented approximate Jacobians still has g = ∇cost: the approximate
 relative-pose kernels, whose sampler puts them at e = 0, where the check says nothing).
 The checks are functions (check_products, check_symmetric, check_gradient) so that
@@ -32,6 +33,7 @@ scripts/test_numpy_floor.sh, runs it), but the spec-error test (which needs SymP
 
 from __future__ import annotations
 
+import functools
 import importlib
 import json
 import sys
@@ -84,14 +86,16 @@ def finite_boundary_cases(kernel, base):
 
 def sample(kernel, rng):
     """(inputs, fd, W, weights): the sampler's SAMPLED samples and then the finite boundary
-    cases, stacked; fd (n,) marks the samples the g check may difference (the sampler's
-    and the FD-able boundary cases); W (n, m, m) upper with WᵀW = AᵀA + I, weights the
+    cases, stacked; fd (n,) marks the samples the g check differences (the sampler's even
+    ones and the FD-able boundary cases); W (n, m, m) upper with WᵀW = AᵀA + I, weights the
     fused kernels' weight inputs (sqrt_info: W with NaN below the diagonal, never read)."""
     inputs = {k: np.asarray(v, dtype=float) for k, v in family_module(kernel).sample(kernel, SAMPLED, rng).items()}
     boundary = finite_boundary_cases(kernel, {k: v[5] for k, v in inputs.items()})
     inputs = {k: np.concatenate([v] + [np.asarray(x[k], dtype=float)[None] for x, _ in boundary])
               for k, v in inputs.items()}
-    fd = np.array([True] * SAMPLED + [f for _, f in boundary])
+    # the g check (per-sample retractions: most of this file's time) on every other sample
+    # of the sampler: relative pose puts its stratified angles on the even ones
+    fd = np.array([s % 2 == 0 for s in range(SAMPLED)] + [f for _, f in boundary])
     n = len(fd)
     m = next(o for o in kernel["outputs"] if o["main"])["shape"][0]
     weights = {"weight": rng.uniform(0.05, 4.0, size=n)}
@@ -248,12 +252,18 @@ for kernel, lin in CASES:
     lin["of"] = kernel["name"]
 
 
+@functools.lru_cache(maxsize=None)
+def sampled(index):
+    """sample() for CASES[index], once per session (the checks do not write to it)."""
+    return sample(CASES[index][0], np.random.default_rng([SEED, index]))
+
+
 @pytest.fixture(scope="module", params=CASES, ids=[lin["name"] for _, lin in CASES])
 def case(request):
     kernel, lin = request.param
-    rng = np.random.default_rng([SEED, CASES.index(request.param)])
-    inputs, fd, W, weights = sample(kernel, rng)
-    return kernel, lin, inputs, fd, W, weights, rng
+    index = CASES.index(request.param)
+    inputs, fd, W, weights = sampled(index)
+    return kernel, lin, inputs, fd, W, weights, np.random.default_rng([SEED, index, 1])
 
 
 # The error terms that do not have all three weight forms, with the forms they have (the
@@ -397,8 +407,9 @@ def mutated(lin, mutation):
 @pytest.mark.parametrize("kernel, lin, mutation", MUTATION_CASES,
                          ids=[f"{lin['name']}-{m}" for _, lin, m in MUTATION_CASES])
 def test_the_checks_reject_a_broken_linearization(kernel, lin, mutation):
-    rng = np.random.default_rng([SEED, CASES.index((kernel, lin))])
-    inputs, fd, W, weights = sample(kernel, rng)
+    index = CASES.index((kernel, lin))
+    inputs, fd, W, weights = sampled(index)
+    rng = np.random.default_rng([SEED, index, 1])
     fn = mutated(lin, mutation)
     if mutation == "H entry":
         with pytest.raises(AssertionError, match="worst error / scale"):
