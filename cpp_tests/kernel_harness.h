@@ -435,7 +435,10 @@ void CheckRequestedSubsetsAgree(int samples = kDefaultSamples) {
 // diagonal block H_a_a exactly symmetric; no output entry left unwritten (NaN-filled); the
 // sqrt_info form reads no entry below W's diagonal (NaN there); and, in double, g equal to
 // the central difference (one Richardson step, the kernel's FD step) of the cost through
-// each Jacobian's retraction (K::Retract), to the Jacobian check's relative tolerance.
+// each Jacobian's retraction (K::Retract), within GradientTolerance (relative to the terms
+// g is made of), at the descriptor's GradientInputs if it has them, and with max|g| above
+// 1e3× that tolerance in most samples (else the check says nothing: a zero residual);
+// and, at the first two samples, the bad weights of CheckBadWeights (w < 0, NaN, 0).
 template <class K, class = void>
 struct HasLinearizations : std::false_type {};
 template <class K>
@@ -501,6 +504,97 @@ LinearizationValues<K::kResidualRows, K::kTangentSize> Linearized(
   return v;
 }
 
+// Optional descriptor member: `static Inputs<double> GradientInputs(const Inputs<double>&
+// x, const Eigen::Matrix<double, M, M>& info, Sampler&)`, inputs near x at which the
+// linearization's g is the exact gradient of the cost for information WᵀW = info at a
+// non-zero residual, for a kernel the sampler puts at e = 0 (the approximate relative-pose
+// kernels, whose Jacobians are exact only there). Absent: x.
+template <class K, class = void>
+struct HasGradientInputs : std::false_type {};
+template <class K>
+struct HasGradientInputs<K, std::void_t<decltype(&K::GradientInputs)>> : std::true_type {};
+
+template <class K, typename In, typename Info>
+In GradientInputsOf(const In& x, const Info& info, Sampler& s) {
+  if constexpr (HasGradientInputs<K>::value) {
+    return K::GradientInputs(x, info, s);
+  } else {
+    static_cast<void>(info);
+    static_cast<void>(s);
+    return x;
+  }
+}
+
+// Tolerance of |g_c − D_c|, D the Richardson central difference (4·C(h/2) − C(h))/3 of
+// the cost at step h (the kernel's FD step), per entry c; e, J, W in double at the
+// inputs, S_e the size of the terms e is computed from (the descriptor's ResidualScale),
+// truncation_c = |C(h) − C(h/2)|:
+//   8·ε·δ/h + truncation_c + 1e-9·(|WJ|ᵀ|We|)_c + 8·ε·S_e·(|WJ|ᵀ|W|·1)_c.
+// * Rounding of the difference: the cost ½‖We‖² carries e's rounding ε·S_e through W·e,
+//   δ = cost + Σ_k |We|_k·(|W|·1)_k·S_e, and D divides differences of costs by h (×3 at
+//   most through the extrapolation; ×8 as the NumPy check, derive/verify/fd.py).
+// * Truncation: |C(h) − C(h/2)| ≈ ¾·h²/6·|cost‴| bounds D's remaining O(h⁴) error where
+//   the Taylor series converges.
+// * 1e-9 of the terms g_c is a sum of (|WJ|ᵀ|We|): what the h⁴ remainder leaves where
+//   the estimate above is loose, and far below a wrong term (a wrong entry of J off by 1e-4
+//   of itself moves g_c by ~1e-4 of those terms).
+// * g's own rounding from that of e (all there is at e ≈ 0): ε·S_e·(|WJ|ᵀ|W|·1)_c, ×8.
+// No term is relative to |g| or to 1: a g much smaller than 1 is checked as closely.
+template <int M, int N>
+Eigen::Matrix<double, N, 1> GradientTolerance(const Eigen::Matrix<double, M, 1>& e,
+                                              const Eigen::Matrix<double, M, N>& J,
+                                              const Eigen::Matrix<double, M, M>& W, double cost,
+                                              double residual_scale, double h,
+                                              const Eigen::Matrix<double, N, 1>& truncation) {
+  constexpr double eps = std::numeric_limits<double>::epsilon();
+  const Eigen::Matrix<double, M, 1> aWe = (W * e).cwiseAbs(), aW1 = W.cwiseAbs().rowwise().sum();
+  const Eigen::Matrix<double, M, N> aWJ = (W * J).cwiseAbs();
+  const double delta = cost + aWe.dot(aW1) * residual_scale;
+  return (8.0 * eps * delta / h + truncation.array() + 1e-9 * (aWJ.transpose() * aWe).array() +
+          8.0 * eps * residual_scale * (aWJ.transpose() * aW1).array())
+      .matrix();
+}
+
+// The linearization's outputs r_w, cost, H, g as one vector.
+template <int M, int N>
+Eigen::Matrix<double, M + 1 + N * N + N, 1> Flat(const LinearizationValues<M, N>& v) {
+  Eigen::Matrix<double, M + 1 + N * N + N, 1> f;
+  f << v.r, v.cost, Eigen::Map<const Eigen::Matrix<double, N * N, 1>>(v.H.data()), v.g;
+  return f;
+}
+
+// Bad weights, as docs/linearization.md and the NumPy tests (test_linearization.py) state
+// them: scalar w = −1 or NaN (outside the contract) make NaN every entry that is non-zero
+// at w = 1 (a structural zero of H may stay 0), w = 0 every entry 0; sqrt_info with NaN
+// in W's first row makes (W·e)_0 and the cost NaN and leaves (W·e)_k, k > 0, finite (W
+// upper: row k reads columns j ≥ k).
+template <class K, typename S, typename In, typename Fail>
+void CheckBadWeights(std::size_t form, const std::string& name, const In& x,
+                     const Eigen::Matrix<S, K::kResidualRows, K::kResidualRows>& W, const Fail& fail,
+                     const std::string& what) {
+  constexpr int M = K::kResidualRows;
+  const S nan = std::numeric_limits<S>::quiet_NaN();
+  if (name == "scalar") {
+    const auto one = Flat(Linearized<K, S>(form, x, S(1), W));
+    for (const S bad : {S(-1), nan}) {
+      const auto v = Flat(Linearized<K, S>(form, x, bad, W));
+      for (Eigen::Index k = 0; k < v.size(); ++k)
+        if (one(k) != 0 ? !std::isnan(v(k)) : !(v(k) == 0 || std::isnan(v(k))))
+          fail(what + "weight " + std::to_string(double(bad)) + ": output entry " + std::to_string(k) + " = " +
+               std::to_string(v(k)) + " (NaN expected where w = 1 gives non-zero)");
+    }
+    const auto zero = Flat(Linearized<K, S>(form, x, S(0), W));
+    if (!(zero.array() == 0).all()) fail(what + "weight 0: an output entry is not 0");
+  } else if (name == "sqrt_info") {
+    Eigen::Matrix<S, M, M> bad = W;
+    bad(0, M - 1) = nan;
+    const auto v = Linearized<K, S>(form, x, S(1), bad);
+    bool ok = std::isnan(v.r(0)) && std::isnan(v.cost);
+    for (int k = 1; k < M; ++k) ok = ok && std::isfinite(v.r(k));
+    if (!ok) fail(what + "NaN in W(0, m-1): r_w(0) and cost must be NaN, r_w(k > 0) finite");
+  }
+}
+
 template <class K, typename S>
 void CheckLinearizations(int samples = kLinearizationSamples) {
   constexpr int M = K::kResidualRows, N = K::kTangentSize;
@@ -509,7 +603,8 @@ void CheckLinearizations(int samples = kLinearizationSamples) {
                           double(std::numeric_limits<S>::epsilon());
   Sampler sampler;                  // the inputs of the other checks
   Sampler weights(2424u);
-  int failures = 0;
+  Sampler gradient_sampler(2425u);
+  int failures = 0, telling = 0, gradient_checks = 0;
   const auto Fmt = [](double v) {      // full precision: the values differ in few digits
     char buf[32];
     std::snprintf(buf, sizeof buf, "%.17g", v);
@@ -569,33 +664,45 @@ void CheckLinearizations(int samples = kLinearizationSamples) {
                  ", expected " + Fmt(ref.H(r, c)));
       }
       if (!symmetric) fail(what + "a diagonal block H_a_a is not exactly symmetric");
+      if (i < 2) CheckBadWeights<K, S>(form, name, x_s, W, fail, what);
       if constexpr (!kFloat) {
-        // g against the central difference (one Richardson step) of the cost through each
-        // Jacobian's retraction, at the kernel's FD step: g's entries are J's columns times
-        // W·e, so the Jacobian check's relative tolerance (of g's largest entry), plus the
-        // rounding of the differenced cost, 3·ε·cost/h ≈ 7e-11·cost at h = 1e-5
+        // g against the FD of the cost (GradientTolerance), at the descriptor's
+        // GradientInputs (a non-zero residual where the sampler's is zero) if it has them
         using Tol = KernelTolerance<K, double>;
-        const double tol = Tol::kJacobianRtol * std::max(1.0, got.g.cwiseAbs().maxCoeff()) +
-                           1e-9 * (1.0 + got.cost);
+        const Eigen::Matrix<double, M, M> info = Wm.transpose() * Wm;
+        const auto x_g = GradientInputsOf<K>(x_ref, info, gradient_sampler);
+        const auto [e_g, J_g] = KernelResidualAndJacobian<K, double>(x_g);
+        const auto got_g = Linearized<K, double>(form, x_g, w, W);
+        Eigen::Matrix<double, N, 1> fd, truncation;
         Eigen::Index col = 0;
         ForEachIndex<kNumJacobians<K>>([&](auto index) {
           constexpr std::size_t I = decltype(index)::value;
           constexpr int NI = std::tuple_element_t<I, JacobiansOf<K, double>>::ColsAtCompileTime;
-          const Eigen::Matrix<double, 1, NI> D = RichardsonCentralDifference<1, NI>(
-              [&](const Eigen::Matrix<double, NI, 1>& d) {
-                return Eigen::Matrix<double, 1, 1>(
-                    Linearized<K, double>(form, K::template Retract<I>(x_ref, d), w, W).cost);
-              },
-              Tol::kFdStep);
-          for (int c = 0; c < NI; ++c)
-            if (!(std::abs(got.g(col + c) - D(c)) <= tol))
-              fail(what + "g(" + std::to_string(col + c) + ") = " + Fmt(got.g(col + c)) +
-                   ", the cost's central difference through " + K::kJacobianNames[I] + "'s retraction " +
-                   Fmt(D(c)));
+          const auto cost = [&](const Eigen::Matrix<double, NI, 1>& d) {
+            return Eigen::Matrix<double, 1, 1>(Linearized<K, double>(form, K::template Retract<I>(x_g, d), w, W).cost);
+          };
+          const Eigen::Matrix<double, 1, NI> c_h = CentralDifference<1, NI>(cost, Tol::kFdStep);
+          const Eigen::Matrix<double, 1, NI> c_h2 = CentralDifference<1, NI>(cost, Tol::kFdStep / 2);
+          fd.template segment<NI>(col) = ((4.0 * c_h2 - c_h) / 3.0).transpose();
+          truncation.template segment<NI>(col) = (c_h - c_h2).cwiseAbs().transpose();
           col += NI;
         });
+        const Eigen::Matrix<double, N, 1> tol =
+            GradientTolerance<M, N>(e_g, J_g, Wm, got_g.cost, K::ResidualScale(x_g), Tol::kFdStep, truncation);
+        for (int c = 0; c < N; ++c)
+          if (!(std::abs(got_g.g(c) - fd(c)) <= tol(c)))
+            fail(what + "g(" + std::to_string(c) + ") = " + Fmt(got_g.g(c)) +
+                 ", the cost's central difference (Richardson) through the retraction " + Fmt(fd(c)) +
+                 " (tolerance " + Fmt(tol(c)) + ")");
+        telling += got_g.g.cwiseAbs().maxCoeff() > 1e3 * tol.maxCoeff();
+        ++gradient_checks;
       }
     }
+  }
+  if constexpr (!kFloat) {
+    EXPECT_GT(2 * telling, gradient_checks)
+        << K::kName << ": the g check says nothing in " << gradient_checks - telling << " of " << gradient_checks
+        << " samples (max|g| <= 1e3 x its tolerance: a zero residual? give the descriptor GradientInputs)";
   }
   EXPECT_EQ(failures, 0) << K::kName << "<" << Precision<S>::kName << ">: " << failures
                          << " linearization checks failed (the first 5 reported)";

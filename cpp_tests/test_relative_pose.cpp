@@ -128,6 +128,28 @@ PoseInputs<double> InputsFor(const Pose<double>& xi, const Pose<double>& xj, con
   return {xi.R, xi.t, xj.R, xj.t, z.R, z.t};
 }
 
+// For the approximate kernels (J = J_r⁻¹(e)·A with J_r⁻¹ ≈ I + ½ad_e, or ≈ I): x_i, x_j of
+// x with z re-made for a non-zero e at which the linearization's g = Jᵀ·info·e is still the
+// exact gradient of the cost (kernel_harness.h, GradientInputs; the sampler puts these
+// kernels at e = 0, where g = 0). The exact g is Aᵀ·J_r⁻¹(e)ᵀ·info·e, J_r⁻¹ a power series
+// in ad_e, and ad_eᵀ·u = [−ω×u_ω − v×u_v; −ω×u_v] for e = [ω; v]: for info ∝ I a screw
+// e = [a·u; b·u] has ad_eᵀ·e = 0; for any info, e = [0; v] with v an eigenvector of
+// info's translation block gives ad_eᵀ·(info·e) = 0. Either way both approximations give
+// the exact g (py_tests/families/relative_pose.py, gradient_inputs, says the same).
+template <Form F>
+PoseInputs<double> GradientInputsFor(const PoseInputs<double>& x, const Mat6<double>& info, Sampler& s) {
+  Vec6<double> e = Vec6<double>::Zero();
+  if ((info - info(0, 0) * Mat6<double>::Identity()).cwiseAbs().maxCoeff() <= 1e-14 * std::abs(info(0, 0))) {
+    const Vec3<double> u = s.UnitVector();
+    e << s.Uniform(0.1, 2.0) * u, s.Uniform(-2.0, 2.0) * u;
+  } else {
+    const Eigen::SelfAdjointEigenSolver<Mat3<double>> eig(info.template bottomRightCorner<3, 3>());
+    const int k = std::min(2, static_cast<int>(s.Uniform(0.0, 3.0)));
+    e.template tail<3>() = (s.Uniform01() < 0.5 ? -1.0 : 1.0) * s.Uniform(0.5, 2.0) * eig.eigenvectors().col(k);
+  }
+  return InputsFor<F>({std::get<kRi>(x), std::get<kTi>(x)}, {std::get<kRj>(x), std::get<kTj>(x)}, e);
+}
+
 // x ⊞ δ for Jacobian I (0: x_i, 1: x_j), left (Exp(δ)·x) or right (x·Exp(δ)).
 template <bool kLeft, std::size_t I, typename D>
 PoseInputs<double> RetractPose(PoseInputs<double> x, const D& d) {
@@ -161,13 +183,18 @@ double TranslationScale(const PoseInputs<double>& x) {
       return ReferenceLog<double>(Relative<FormValue>(x));                                   \
     }                                                                                        \
     static double ResidualScale(const Inputs<double>& x) { return TranslationScale(x); }     \
+    static Inputs<double> GradientInputs(const Inputs<double>& x, const Mat6<double>& info,  \
+                                         Sampler& s) {                                       \
+      return ZeroError ? GradientInputsFor<FormValue>(x, info, s) : x;                       \
+    }                                                                                        \
   }
 
 SLAMJAC_POSE_KERNEL(Se3Left, RelativePoseErrorSe3Left, true, Form::kNotes, false);
 SLAMJAC_POSE_KERNEL(Se3Right, RelativePoseErrorSe3Right, false, Form::kNotes, false);
 SLAMJAC_POSE_KERNEL(G2o, RelativePoseErrorG2o, true, Form::kG2o, false);
 // The approximate kernels equal the exact Jacobians only at e = 0: the generic FD check
-// runs there (their growth with |e| is tested below).
+// runs there (their growth with |e| is tested below); their linearizations' g check at
+// GradientInputsFor's errors.
 SLAMJAC_POSE_KERNEL(Approx1, RelativePoseErrorSe3LeftApproximate1, true, Form::kNotes, true);
 SLAMJAC_POSE_KERNEL(Approx0, RelativePoseErrorSe3LeftApproximate0, true, Form::kNotes, true);
 
