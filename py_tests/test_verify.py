@@ -323,7 +323,7 @@ needs_cpp = pytest.mark.skipif(cpp.find_compiler() is None or cpp.eigen_include(
 def test_cpp_checks_pass_and_catch_a_broken_header(capsys, tmp_path):
     rc, out, err = verify(capsys, "--family", "quaternion", "--out", str(GENERATED), "--cpp")
     assert rc == 0, out + err
-    assert out.splitlines()[1].split()[8] == "ok"
+    assert out.splitlines()[1].split()[9] == "ok"          # the C++ column
     # the same header with one Jacobian entry's sign flipped: compiles, but C++ ≠ NumPy
     broken = _copy_output(tmp_path)
     shutil.copytree(GENERATED / "cpp", broken / "cpp")
@@ -357,6 +357,6 @@ def test_cpp_without_a_compiler_is_skipped_and_said(capsys, monkeypatch):
     monkeypatch.setattr(cpp, "find_compiler", lambda: None)
     rc, out, err = verify(capsys, "--family", "quaternion", "--out", str(GENERATED), "--cpp")
     assert rc == 0, out + err
-    assert out.splitlines()[1].split()[8] == "skip"
+    assert out.splitlines()[1].split()[9] == "skip"
     assert err.strip() == ("slamjac verify: C++ checks skipped: no C++ compiler found "
                            "(set CXX, or install g++ or clang++)")
