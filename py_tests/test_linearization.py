@@ -114,6 +114,7 @@ def weight_matrix(lin, W, w, m):
         return np.broadcast_to(np.eye(m), (len(w), m, m))
     if lin["weight"] == "scalar":
         return np.sqrt(np.asarray(w, dtype=np.float64))[:, None, None] * np.eye(m)
+    assert lin["weight"] == "sqrt_info", f"{lin['name']}: weight form {lin['weight']!r}: add it here and to sample()"
     return np.asarray(W, dtype=np.float64)
 
 

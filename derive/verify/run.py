@@ -260,6 +260,9 @@ def check_linearizations(meta, functions, inputs, S, rng, derived=None) -> str:
     w = rng.uniform(0.05, 4.0, size=n)
     names = [_block_name(o["name"]) for _, o in jacobians]
     starts = np.cumsum([0] + [o["shape"][-1] for _, o in jacobians])
+    unknown = sorted({lin["weight"] for lin in lins} - {"none", "scalar", "sqrt_info"})
+    if unknown:
+        return f"skipped: weight form {unknown[0]!r} is not one verify knows"
     for lin in lins:
         Wm = {"none": np.broadcast_to(np.eye(m), (n, m, m)), "scalar": np.sqrt(w)[:, None, None] * np.eye(m),
               "sqrt_info": W}[lin["weight"]]
