@@ -241,20 +241,41 @@ def test_selects_on_the_same_conditions_become_one_branch():
         _select(s3, (a, y < 0), (b, True)),          # another condition
         _select(s2, (a * b, x < 0), (c, True)),
         _select(s4, (t, x < 0), (b, True)),          # reads s1 through t: not with s1
-        _select(s5, (a, x < 0), (d, True)),          # needed by another output too
+        _select(s5, (a, x < 0), (d, True)),          # needed by another output too: leads
     ]})
     outs = [s2 + s4 + s3 + t + s5, s5]
     ctx = passes.Context(owners=("r", "J"))
     before = total_ops(cands, outs)
     passes.merge_selects(cands, outs, ctx)
-    assert cands[s1].group == cands[s2].group == (s1, s2)
-    assert cands[s3].group == cands[s4].group == cands[s5].group == ()
+    # s5 is needed by both outputs, s1 and s2 (cheap) by r only: they join s5's branch.
+    assert cands[s5].group == cands[s1].group == cands[s2].group == (s5, s1, s2)
+    assert cands[s3].group == cands[s4].group == ()
     # The conditions are tested (and counted) once per branch: by its leader.
     from derive.codegen.opcount import count_assignment
     test = 2                                            # x < 0, and the branch on it
-    assert count_assignment(cands[s1]) == 0 + test      # a or b, then the test
+    assert count_assignment(cands[s5]) == 0 + test      # a or d, then the test
+    assert count_assignment(cands[s1]) == 0             # a or b only
     assert count_assignment(cands[s2]) == 1             # a·b only
-    assert total_ops(cands, outs) == before - test
+    assert total_ops(cands, outs) == before - 2 * test
+
+
+def test_a_select_only_a_jacobian_needs_joins_the_residuals_branch_if_cheap():
+    # ProjectEquidistant's shape: the residual's atan(√x)/√x and the Jacobian's slope on
+    # the same test. The slope joins (one test, one jump: 245.7 → 235.7 instructions per
+    # call, bench/RESULTS.md); a dear one, or one another output set needs, does not.
+    s1, s2, s3, s4 = sp.symbols("_p1 _p2 _p3 _p4", real=True)
+    dear = sum(sp.Symbol(f"k{i}", real=True) * a ** i for i in range(passes.HOIST_OPS))
+    cands = {s.target: s for s in [
+        _select(s1, (a, x < 0), (b, True)),            # r and J1
+        _select(s2, ((c - s1) / x, x < 0), (d, True)),  # J1 only, reads s1: joins after it
+        _select(s3, (dear, x < 0), (d, True)),         # J1 only, too dear: apart
+        _select(s4, (a * c, x < 0), (b, True)),        # J2 only: not a subset of s1's
+    ]}
+    outs = [s1, s1 + s2 + s3, s4]
+    ctx = passes.Context(owners=("r", "J1", "J2"))
+    passes.merge_selects(cands, outs, ctx)
+    assert cands[s1].group == cands[s2].group == (s1, s2)
+    assert cands[s3].group == cands[s4].group == ()
 
 
 def test_a_merged_branch_is_scheduled_in_one_place():
@@ -272,13 +293,18 @@ def test_a_merged_branch_is_scheduled_in_one_place():
     assert order == [s3, u, s1, s2]
 
 
-def test_selects_that_read_each_other_stay_apart():
+def test_a_select_reads_an_earlier_member_never_a_later_one():
+    # In every branch the members are assigned in group order: s2 may read s1 there.
     s1, s2 = sp.symbols("_p1 _p2", real=True)
     cands = {s.target: s for s in [_select(s1, (a, x < 0), (b, True)),
                                    _select(s2, (s1, x < 0), (b, True))]}
     passes.merge_selects(cands, [s2])
+    assert cands[s1].group == cands[s2].group == (s1, s2)
+    # The leader (first in sort order) reading the later member: they stay apart.
+    cands = {s.target: s for s in [_select(s1, (s2, x < 0), (b, True)),
+                                   _select(s2, (a, x < 0), (b, True))]}
+    passes.merge_selects(cands, [s1])
     assert cands[s1].group == cands[s2].group == ()
-
 
 def test_exact_log_kernels_compute_each_series_coefficient_once_and_branch_once():
     # Se3Log names ξ's rotation part both ξ_w and ξ_0..2; before the aliases were

@@ -213,13 +213,16 @@ def _needed_by(candidates: dict, outputs: list, owners: list) -> dict:
 
 
 def has_cycle(units: dict, deps: dict) -> bool:
-    """Whether the graph of units ({unit: its members}), with an edge from a unit to the
-    units its members read (deps: {member: symbols it reads}), has a cycle, counting a
-    member that reads another member of its unit as one."""
+    """Whether the graph of units ({unit: its members, in order}), with an edge from a unit
+    to the units its members read (deps: {member: symbols it reads}), has a cycle, counting
+    a member that reads a later member of its unit (or itself) as one. A member may read an
+    earlier one directly: the printers assign the members in order in every branch, so it
+    reads that member's value on the same conditions."""
     unit_of = {m: u for u, members in units.items() for m in members}
-    if any(unit_of.get(d) == u for u, members in units.items() if len(members) > 1
+    if any(unit_of.get(d) == u and members.index(d) >= members.index(m)
+           for u, members in units.items() if len(members) > 1
            for m in members for d in deps[m]):
-        return True               # a member reads another member directly
+        return True               # a member reads itself or a later member directly
     edges = {u: sorted({unit_of[d] for m in members for d in deps[m] if d in unit_of} - {u},
                        key=sp.default_sort_key) for u, members in units.items()}
     state: dict = {}
@@ -242,14 +245,25 @@ def has_cycle(units: dict, deps: dict) -> bool:
     return False
 
 
-def merge_selects(candidates: dict, outputs: list, ctx: Context = Context()) -> list:
-    """Selects on the same conditions, needed by the same outputs, become one branch.
+# A select only some Jacobians need joins a branch on the same conditions that more
+# outputs need (the residual's, say) only if each of its values costs at most this many ops:
+# a call without those Jacobians then computes it for nothing, a call with them tests the
+# conditions and jumps once instead of twice.
+HOIST_OPS = 32
 
-    Each member gets `group` = the targets of its branch (leader first, in SymPy's sort
-    order); the printers test the conditions once and assign every member in one if/else
-    chain, and the op count counts the tests once. A select joins a group only if the
-    program stays acyclic with each group as one node (no member reads another through
-    the rest). ctx.owners names the output of each entry (default: all one output)."""
+
+def merge_selects(candidates: dict, outputs: list, ctx: Context = Context()) -> list:
+    """Selects on the same conditions become one branch: those needed by the same outputs,
+    and a select needed by fewer outputs (a subset) whose every value costs at most
+    HOIST_OPS ops, which then is computed whenever the branch is (the derivative of
+    atan(√x)/√x beside its value, in camera.py's projections).
+
+    Each member gets `group` = the targets of its branch (leader first: the one needed by
+    the most outputs, then SymPy's sort order); the printers test the conditions once and
+    assign every member in one if/else chain, in group order, and the op count counts the
+    tests once. A select joins a group only if the program stays acyclic with each group
+    as one node (a member may read an earlier member directly, nothing else in the group).
+    ctx.owners names the output of each entry (default: all one output)."""
     owners = ctx.owners or (0,) * len(outputs)
     needed = _needed_by(candidates, outputs, owners)
     live = [s for s in sorted(needed, key=sp.default_sort_key)]
@@ -259,11 +273,17 @@ def merge_selects(candidates: dict, outputs: list, ctx: Context = Context()) -> 
     for s in live:
         a = candidates[s]
         if a.kind == "select":
-            buckets.setdefault((tuple(c for _, c in a.expr.args), needed[s]), []).append(s)
+            buckets.setdefault(tuple(c for _, c in a.expr.args), []).append(s)
+
+    def cheap(s):
+        return max(count_expr(v) for v, _ in candidates[s].expr.args) <= HOIST_OPS
+
     for members in buckets.values():
         leaders: list = []
-        for m in members:
+        for m in sorted(members, key=lambda s: -len(needed[s])):    # stable: sort order kept
             for g in leaders:
+                if not (needed[m] == needed[g] or (needed[m] < needed[g] and cheap(m))):
+                    continue
                 trial = {u: ms for u, ms in units.items() if u != m}
                 trial[g] = units[g] + [m]
                 if not has_cycle(trial, deps):
