@@ -100,35 +100,47 @@ def _horner(coeffs, x):
     return out
 
 
+def _value_and_slope(series, closed, closed_slope, x, helper):
+    """series(x) with its derivative given: the series function's Taylor polynomial below its
+    threshold, `closed` above (a branch), and the slope likewise: the Taylor polynomial of
+    its derivative below, `closed_slope` above. `helper` names the sampled function."""
+    thr = series.threshold
+    value = sp.Piecewise((_horner(series.series_coefficients(), x), x < thr), (closed, True))
+    d = series_derivative(series)
+    slope = sp.Piecewise((_horner(d.series_coefficients(), x), x < thr), (closed_slope, True))
+    return sampled_function(helper, value, [slope])(x)
+
+
 def _atan_over_s(x, name):
     """atan(√x)/√x, differentiated through its own value g: dg/dx = (1/(1 + x) − g)/(2x).
 
-    AtanOverS's Taylor polynomial below its threshold, the closed form above (a branch).
     The closed form of the derivative reuses g (the let() quantity `name` names) instead
     of calling atan again, as SymPy's derivative of atan(√x)/√x would; below the threshold
-    both are AtanOverS's exact Taylor polynomials."""
+    both are AtanOverS's exact Taylor polynomials (_value_and_slope)."""
     g = sp.Symbol(name, real=True)
-    thr = AtanOverS.threshold
-    value = sp.Piecewise((_horner(AtanOverS.series_coefficients(), x), x < thr),
-                         (sp.atan(sp.sqrt(x)) / sp.sqrt(x), True))
-    d = series_derivative(AtanOverS)
-    slope = sp.Piecewise((_horner(d.series_coefficients(), x), x < thr),
-                         ((1 / (1 + x) - g) / (2 * x), True))
-    return sampled_function("cam_atan_over_s_value", value, [slope])(x)
+    return _value_and_slope(AtanOverS, sp.atan(sp.sqrt(x)) / sp.sqrt(x), (1 / (1 + x) - g) / (2 * x),
+                            x, "cam_atan_over_s_value")
 
 
 def _tan_over_s(x, name):
     """tan(√x)/√x, differentiated through its own value g: dg/dx = (1 + x·g² − g)/(2x)
-    (sec² = 1 + tan²). TanOverS's Taylor polynomial below its threshold, the closed form
-    above, as _atan_over_s; `name` is the let() quantity g."""
+    (sec² = 1 + tan²); as _atan_over_s, with TanOverS."""
     g = sp.Symbol(name, real=True)
-    thr = TanOverS.threshold
-    value = sp.Piecewise((_horner(TanOverS.series_coefficients(), x), x < thr),
-                         (sp.tan(sp.sqrt(x)) / sp.sqrt(x), True))
-    d = series_derivative(TanOverS)
-    slope = sp.Piecewise((_horner(d.series_coefficients(), x), x < thr),
-                         ((1 + x * g**2 - g) / (2 * x), True))
-    return sampled_function("cam_tan_over_s_value", value, [slope])(x)
+    return _value_and_slope(TanOverS, sp.tan(sp.sqrt(x)) / sp.sqrt(x), (1 + x * g**2 - g) / (2 * x),
+                            x, "cam_tan_over_s_value")
+
+
+def _kb_poly(t2, distortion):
+    """P(θ²) = 1 + k1·θ² + k2·θ⁴ + k3·θ⁶ + k4·θ⁸ (θ_d = θ·P) and θ_d'(θ) = P + 2θ²·P'."""
+    k1, k2, k3, k4 = list(distortion)
+    return (1 + t2 * (k1 + t2 * (k2 + t2 * (k3 + t2 * k4))),
+            1 + t2 * (3 * k1 + t2 * (5 * k2 + t2 * (7 * k3 + t2 * 9 * k4))))
+
+
+def _kb_dpoly(t2, distortion):
+    """P'(θ²) = dP/dθ² = k1 + 2k2·θ² + 3k3·θ⁴ + 4k4·θ⁶."""
+    k1, k2, k3, k4 = list(distortion)
+    return k1 + t2 * (2 * k2 + t2 * (3 * k3 + t2 * 4 * k4))
 
 
 def project_equidistant(X_c, intrinsics, distortion, prefix: str = "") -> sp.Matrix:
@@ -146,8 +158,8 @@ def project_equidistant(X_c, intrinsics, distortion, prefix: str = "") -> sp.Mat
     g_of_r2 = _atan_over_s(r2, f"_{prefix}theta_over_r0")
     g = let(f"{prefix}theta_over_r", sp.Matrix([g_of_r2]))[0]
     th2 = let(f"{prefix}theta2", sp.Matrix([r2 * g**2]))[0]
-    scale = let(f"{prefix}theta_d_over_r", sp.Matrix(
-        [g * (1 + th2 * (k1 + th2 * (k2 + th2 * (k3 + th2 * k4))))]))[0]
+    P = _kb_poly(th2, distortion)[0]
+    scale = let(f"{prefix}theta_d_over_r", sp.Matrix([g * P]))[0]
     # m_d = s·m (s = θ_d/r), differentiated through its local Jacobian: ∂m_d/∂m =
     # s·I + 2s'·m·mᵀ (s' = ds/dr²) and ∂m_d/∂k_j = m·(θ/r)·θ^(2j), named (let) after m_d so
     # that only the Jacobians compute them. The chain rule then multiplies fx, fy and 1/z
@@ -160,8 +172,7 @@ def project_equidistant(X_c, intrinsics, distortion, prefix: str = "") -> sp.Mat
         f"cam_equidistant_distort_{prefix}{i}", scale * m[i], grads[i])(m[0], m[1], k1, k2, k3, k4)
         for i in range(2)]))
     dg = type(g_of_r2).gradient[0]
-    dP = k1 + th2 * (2 * k2 + th2 * (3 * k3 + th2 * 4 * k4))
-    P = 1 + th2 * (k1 + th2 * (k2 + th2 * (k3 + th2 * k4)))
+    dP = _kb_dpoly(th2, distortion)
     ds2 = let(f"{prefix}dscale2", sp.Matrix([2 * (dg * P + g**2 * dP / (1 + r2))]))[0]
     let(f"{prefix}dm_d_dm", sp.Matrix([scale + m[0] * (m[0] * ds2), m[0] * m[1] * ds2,
                                        scale + m[1] * (m[1] * ds2)]))
@@ -169,13 +180,6 @@ def project_equidistant(X_c, intrinsics, distortion, prefix: str = "") -> sp.Mat
 
 
 EQUIDISTANT_NEWTON_ITERATIONS = 6
-
-
-def _kb_poly(t2, distortion):
-    """P(θ²) = 1 + k1·θ² + k2·θ⁴ + k3·θ⁶ + k4·θ⁸ (θ_d = θ·P) and θ_d'(θ) = P + 2θ²·P'."""
-    k1, k2, k3, k4 = list(distortion)
-    return (1 + t2 * (k1 + t2 * (k2 + t2 * (k3 + t2 * k4))),
-            1 + t2 * (3 * k1 + t2 * (5 * k2 + t2 * (7 * k3 + t2 * 9 * k4))))
 
 
 def unproject_equidistant(p, intrinsics, distortion, prefix: str = ""):
@@ -214,7 +218,7 @@ def unproject_equidistant(p, intrinsics, distortion, prefix: str = ""):
                    sp.Matrix([_tan_over_s(t2, f"_{prefix}tan_over_theta0")]))[0]
     u = let(f"{prefix}u", sp.Matrix([s_star * tan_over * m[0], s_star * tan_over * m[1]]))
     # named after u: only the Jacobians use them
-    let(f"{prefix}dP_star", sp.Matrix([k1 + t2 * (2 * k2 + t2 * (3 * k3 + t2 * 4 * k4))]))
+    let(f"{prefix}dP_star", sp.Matrix([_kb_dpoly(t2, distortion)]))
     let(f"{prefix}inv_G_star", sp.Matrix([1 / _kb_poly(t2, distortion)[1]]))
     residual = sp.Matrix([r2 * (s_star * _kb_poly(t2, distortion)[0] - 1)**2])
     return u, residual

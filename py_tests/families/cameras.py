@@ -132,13 +132,23 @@ def _directions(rng, n, max_angle):
     return np.stack([np.sin(angles) * np.cos(phi), np.sin(angles) * np.sin(phi), np.cos(angles)], axis=1)
 
 
+# A fisheye camera's focal lengths (px), for the equidistant and double sphere samplers here
+# and the VIO fisheye factor's (py_tests/families/vio.py).
+FISHEYE_FOCAL = (200, 500)
+
+
+def equidistant_distortion(rng, n):
+    """(n, 4) OpenCV-typical equidistant k1..k4: |k| ≤ [0.05, 0.02, 0.01, 0.005]."""
+    return np.stack([rng.uniform(-0.05, 0.05, n), rng.uniform(-0.02, 0.02, n),
+                     rng.uniform(-0.01, 0.01, n), rng.uniform(-0.005, 0.005, n)], axis=1)
+
+
 def _distortion(model, rng, n):
     if model == "Radtan":
         return np.stack([rng.uniform(-0.3, 0.1, n), rng.uniform(-0.05, 0.1, n), rng.uniform(-2e-3, 2e-3, n),
                          rng.uniform(-2e-3, 2e-3, n), rng.uniform(-0.02, 0.02, n)], axis=1)
     if model == "Equidistant":
-        return np.stack([rng.uniform(-0.05, 0.05, n), rng.uniform(-0.02, 0.02, n),
-                         rng.uniform(-0.01, 0.01, n), rng.uniform(-0.005, 0.005, n)], axis=1)
+        return equidistant_distortion(rng, n)
     if model == "DoubleSphere":
         return np.stack([rng.uniform(-0.4, 0.6, n), rng.uniform(0.3, 0.75, n)], axis=1)
     return np.zeros((n, 0))
@@ -188,7 +198,7 @@ def sample(meta, n, rng):
     model = _model(meta)
     d = _distortion(model, rng, n)
     fish = model in ("Equidistant", "DoubleSphere")
-    f_lo, f_hi = (200, 500) if fish else (300, 1200)
+    f_lo, f_hi = FISHEYE_FOCAL if fish else (300, 1200)
     k = np.stack([rng.uniform(f_lo, f_hi, n), rng.uniform(f_lo, f_hi, n),
                   rng.uniform(200, 700, n), rng.uniform(150, 500, n)], axis=1)
     Xc = camera_points(model, rng, n, d,

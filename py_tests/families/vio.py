@@ -57,9 +57,8 @@ def sample(meta, n, rng):
     if meta["name"] == FISHEYE:
         # a fisheye camera (focal 200–500 px) with OpenCV-typical equidistant distortion; the
         # anchor is ≤ 0.85 rad off the axis, inside UnprojectEquidistant's convergence range
-        K[:, :2] = rng.uniform(200, 500, (n, 2))
-        d = np.stack([rng.uniform(-0.05, 0.05, n), rng.uniform(-0.02, 0.02, n),
-                      rng.uniform(-0.01, 0.01, n), rng.uniform(-0.005, 0.005, n)], axis=1)
+        K[:, :2] = rng.uniform(*C.FISHEYE_FOCAL, (n, 2))
+        d = C.equidistant_distortion(rng, n)
         v["distortion"] = d
         v["u_i"] = C.project("Equidistant", X_ci, K, d)
         v["u_j"] = C.project("Equidistant", X_cj, K, d) + rng.normal(scale=3.0, size=(n, 2))
