@@ -9,6 +9,8 @@ SymPy's sort order.
 
 from __future__ import annotations
 
+import bisect
+
 import sympy as sp
 
 from ..opcount import count_expr
@@ -159,6 +161,13 @@ def cover_products(candidates: dict, outputs: list, ties: bool = True,
                      if sum(monos[s].values()) > 1 and s not in exclude),
                     key=lambda sm: (-sum(sm[1].values()), sp.default_sort_key(sm[0])))
     to_atoms = _in_atoms(monos, signs)
+    sort_keys: dict = {}          # default_sort_key per atom: best_cover sorts the same ones often
+
+    def atom_key(b):
+        k = sort_keys.get(b)
+        if k is None:
+            k = sort_keys[b] = sp.default_sort_key(b)
+        return k
 
     def signed(coeff, factors):
         """coeff·Π factors, the sign of every signed temporary among them undone."""
@@ -172,7 +181,7 @@ def cover_products(candidates: dict, outputs: list, ties: bool = True,
         if key in memo:
             return memo[key]
         # Atoms alone: one factor per unit of exponent.
-        best = tuple(sorted((b for b, k in key for _ in range(k)), key=sp.default_sort_key))
+        best = tuple(sorted((b for b, k in key for _ in range(k)), key=atom_key))
         bases = {b for b, k in key}
         for s, m in usable:
             if m.keys() <= bases and all(need[b] >= k for b, k in m.items()):
@@ -194,7 +203,10 @@ def cover_products(candidates: dict, outputs: list, ties: bool = True,
 
     # Products that are temporaries themselves (x·z⁻²·fx) are covered too, by strictly
     # smaller ones only (x/z and fx/z), so no temporary can end up defined by itself.
+    # usable is sorted by decreasing degree: the temporaries of degree below d are the
+    # suffix from the first one of degree < d on (bisected over the negated degrees).
     all_usable = usable
+    negated_degrees = [-sum(m.values()) for _, m in all_usable]
     for sym in sorted(candidates, key=sp.default_sort_key):
         a = candidates[sym]
         if a.kind != "value":
@@ -207,7 +219,7 @@ def cover_products(candidates: dict, outputs: list, ties: bool = True,
         for base, k in m.items():        # the atoms' product carries the bases' signs
             coeff *= signs.get(base, 1) ** k
         degree = sum(flat.values())
-        usable = [(t, mt) for t, mt in all_usable if sum(mt.values()) < degree]
+        usable = all_usable[bisect.bisect_right(negated_degrees, -degree):]
         form = signed(coeff, best_cover(flat, {}))
         # Compared without the sign: one left over costs no more than the product saved,
         # and fold_signs usually moves it into a subtraction at the uses.
