@@ -65,7 +65,8 @@ def cheapest(spec: KernelSpec):
     large expressions: all of them for a small kernel (≤ SMALL_KERNEL_OPS), the
     BASIC_RECHECKS best for a large one (the fast count ranks them only roughly). Ties
     keep the earlier candidate. The fast builds skip the last, polishing passes
-    (ir.build); a fast build that wins gets them."""
+    (ir.build); a fast build that wins gets them. Strategies that derive the same kernel
+    (equal _identity) share one build of each kind."""
     if spec.tangents in ("named", "plain"):
         derivations = [derive(spec, named_tangents=spec.tangents == "named")]
     elif spec.tangents.startswith("reverse:"):
@@ -73,13 +74,31 @@ def cheapest(spec: KernelSpec):
         derivations = [derive(spec, reverse_from=cut), derive(spec, named_tangents=True, reverse_from=cut)]
     else:
         derivations = strategies(spec)
-    fast = [ir_mod.build(d, optimizations=None) for d in derivations]
+    built: dict = {}
+
+    def build(k: int, **how):
+        # Two strategies may derive the very same kernel (a reverse cut with nothing to
+        # name, a Jacobian no cut changes): built once, the same IR for both, so the
+        # ranking and its ties are those of building each.
+        key = (_identity(derivations[k]), tuple(sorted(how.items())))
+        if key not in built:
+            built[key] = ir_mod.build(derivations[k], **how)
+        return built[key]
+
+    fast = [build(k, optimizations=None) for k in range(len(derivations))]
     ranked = sorted(range(len(fast)), key=lambda k: (fast[k].op_count, k))
     if fast[ranked[0]].op_count > SMALL_KERNEL_OPS:
         ranked = ranked[:BASIC_RECHECKS]
-    candidates = fast + [ir_mod.build(derivations[k]) for k in ranked]
+    candidates = fast + [build(k) for k in ranked]
     best = min(range(len(candidates)), key=lambda k: (candidates[k].op_count, k))
     if best < len(fast):       # a fast build won: give it the last passes too
-        polished = ir_mod.build(derivations[best], optimizations=None, polish=True)
+        polished = build(best, optimizations=None, polish=True)
         return min(polished, candidates[best], key=lambda ir: ir.op_count)
     return candidates[best]
+
+
+def _identity(d) -> tuple:
+    """What ir.build reads of a derivation (its spec is the same for all of one kernel's):
+    equal identities build equal IRs."""
+    return (d.residual, tuple(d.jacobians.items()), tuple(d.values.items()), d.intermediates,
+            tuple(d.symbols.items()), d.group_starts, d.has_group_rules)

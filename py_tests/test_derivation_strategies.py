@@ -155,3 +155,28 @@ def test_a_fixed_reverse_cut_is_the_one_the_search_would_build():
     with pytest.raises(K.SpecError, match="tangents must be"):
         K.derive(dataclasses.replace(spec, tangents="backwards"))
 
+
+
+def test_cheapest_builds_each_distinct_derivation_once(monkeypatch):
+    """Strategies that derive the very same kernel (ReprojectionErrorSe3Left: two reverse
+    cuts with nothing to name give the same program as the plain ones) are built once per
+    build kind."""
+    from derive import strategy
+    from derive.errors import families
+    spec = next(s for s in families()["reprojection"].KERNELS if s.name == "ReprojectionErrorSe3Left")
+    derivations = strategy.strategies(spec)
+    distinct = len({strategy._identity(d) for d in derivations})
+    assert distinct < len(derivations)          # the case this guards exists
+    calls = []
+    real = strategy.ir_mod.build
+
+    class Counting:
+        @staticmethod
+        def build(d, **how):
+            calls.append((strategy._identity(d), tuple(sorted(how.items()))))
+            return real(d, **how)
+
+    monkeypatch.setattr(strategy, "ir_mod", Counting)
+    strategy.cheapest(spec)
+    assert len(calls) == len(set(calls))
+    assert sum(1 for _, how in calls if how == (("optimizations", None),)) == distinct
