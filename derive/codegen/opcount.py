@@ -9,9 +9,28 @@ reads are free; an entry that is exactly 0 costs nothing.
 
 from __future__ import annotations
 
+import functools
+
 import sympy as sp
 
+_MEMO_SIZE = 1 << 17     # the passes count the same subexpressions again and again
 
+
+def _memoised(count):
+    """count, remembered per expression (SymPy expressions are immutable and compare by
+    structure, so equal ones count the same); an unhashable argument is counted afresh."""
+    cached = functools.lru_cache(maxsize=_MEMO_SIZE)(count)
+
+    @functools.wraps(count)
+    def counted(e) -> int:
+        try:
+            return cached(e)
+        except TypeError:             # unhashable (a mutable matrix, a list)
+            return count(e)
+    return counted
+
+
+@_memoised
 def count_expr(e) -> int:
     e = sp.sympify(e)
     if e.is_Atom:
@@ -50,6 +69,7 @@ def count_expr(e) -> int:
     return 1 + sum(count_expr(a) for a in e.args)
 
 
+@_memoised
 def count_printed(e) -> int:
     """Like count_expr, but a sum's negative terms are subtractions, as the printers write
     them (a − b·c: two ops, not three); only a negation with nothing to subtract from costs
