@@ -10,6 +10,7 @@ SymPy's sort order.
 from __future__ import annotations
 
 import bisect
+import functools
 
 import sympy as sp
 
@@ -32,10 +33,12 @@ def monomial(e) -> dict | None:
     return out
 
 
+@functools.lru_cache(maxsize=1 << 14)
 def hoist_factors(e):
     """Greedy common-factor hoisting of a sum: the factor shared by most terms is pulled
     out (a·x + b·x + c → x·(a + b) + c), recursively, like a multivariate Horner scheme.
-    Ties go to the first factor in SymPy's sort order (deterministic)."""
+    Ties go to the first factor in SymPy's sort order (deterministic; remembered per
+    expression: every build of a kernel hoists the same entries)."""
     terms = sp.Add.make_args(e)
     if len(terms) < 2:
         return e
