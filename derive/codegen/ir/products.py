@@ -178,20 +178,24 @@ def cover_products(candidates: dict, outputs: list, ties: bool = True,
             coeff *= signs.get(f, 1)
         return coeff * sp.Mul(*factors)
 
-    def best_cover(need: dict, memo: dict) -> tuple:
-        """Fewest factors whose product is the monomial `need`: temporaries or atoms."""
+    def best_cover(need: dict, memo: dict, pool: list | None = None) -> tuple:
+        """Fewest factors whose product is the monomial `need`: temporaries (of `pool`,
+        default: usable) or atoms."""
         key = frozenset((b, k) for b, k in need.items() if k)
         if key in memo:
             return memo[key]
         # Atoms alone: one factor per unit of exponent.
         best = tuple(sorted((b for b, k in key for _ in range(k)), key=atom_key))
         bases = {b for b, k in key}
-        for s, m in usable:
-            if m.keys() <= bases and all(need[b] >= k for b, k in m.items()):
+        # What is left to cover has no other bases: the deeper searches need look only
+        # at the temporaries over these (same order, so the same ties).
+        fits = [(s, m) for s, m in (usable if pool is None else pool) if m.keys() <= bases]
+        for s, m in fits:
+            if all(need[b] >= k for b, k in m.items()):
                 rest = dict(need)
                 for b, k in m.items():
                     rest[b] -= k
-                cand = (s,) + best_cover(rest, memo)
+                cand = (s,) + best_cover(rest, memo, fits)
                 if len(cand) < len(best):
                     best = cand
         memo[key] = best
