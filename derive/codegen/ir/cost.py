@@ -26,21 +26,27 @@ def live(candidates: dict, outputs: list) -> set:
     return reached
 
 
-def total_ops(candidates: dict, outputs: list) -> int:
-    """Ops of the outputs and of the temporaries they reach (the reported count)."""
-    return (sum(count_assignment(candidates[s]) for s in live(candidates, outputs))
+def total_ops(candidates: dict, outputs: list, reached: set | None = None) -> int:
+    """Ops of the outputs and of the temporaries they reach (the reported count;
+    `reached`: live(candidates, outputs), if known)."""
+    if reached is None:
+        reached = live(candidates, outputs)
+    return (sum(count_assignment(candidates[s]) for s in reached)
             + sum(count_expr(e) for e in outputs))
 
 
-def printed_ops(candidates: dict, outputs: list) -> int:
+def printed_ops(candidates: dict, outputs: list, reached: set | None = None) -> int:
     """Like total_ops, with values and outputs counted as printed (count_printed)."""
+    if reached is None:
+        reached = live(candidates, outputs)
     return (sum(count_printed(a.expr) if a.kind == "value" else count_assignment(a)
-                for a in (candidates[s] for s in live(candidates, outputs)))
+                for a in (candidates[s] for s in reached))
             + sum(count_printed(e) for e in outputs))
 
 
 def cost(candidates: dict, outputs: list) -> tuple[int, int]:
-    return total_ops(candidates, outputs), printed_ops(candidates, outputs)
+    reached = live(candidates, outputs)
+    return total_ops(candidates, outputs, reached), printed_ops(candidates, outputs, reached)
 
 
 def accepted(before: tuple[int, int], after: tuple[int, int]) -> bool:
