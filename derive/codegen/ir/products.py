@@ -9,6 +9,9 @@ SymPy's sort order.
 
 from __future__ import annotations
 
+import bisect
+import functools
+
 import sympy as sp
 
 from ..opcount import count_expr
@@ -30,10 +33,12 @@ def monomial(e) -> dict | None:
     return out
 
 
+@functools.lru_cache(maxsize=1 << 14)
 def hoist_factors(e):
     """Greedy common-factor hoisting of a sum: the factor shared by most terms is pulled
     out (a·x + b·x + c → x·(a + b) + c), recursively, like a multivariate Horner scheme.
-    Ties go to the first factor in SymPy's sort order (deterministic)."""
+    Ties go to the first factor in SymPy's sort order (deterministic; remembered per
+    expression: every build of a kernel hoists the same entries)."""
     terms = sp.Add.make_args(e)
     if len(terms) < 2:
         return e
@@ -159,6 +164,13 @@ def cover_products(candidates: dict, outputs: list, ties: bool = True,
                      if sum(monos[s].values()) > 1 and s not in exclude),
                     key=lambda sm: (-sum(sm[1].values()), sp.default_sort_key(sm[0])))
     to_atoms = _in_atoms(monos, signs)
+    sort_keys: dict = {}          # default_sort_key per atom: best_cover sorts the same ones often
+
+    def atom_key(b):
+        k = sort_keys.get(b)
+        if k is None:
+            k = sort_keys[b] = sp.default_sort_key(b)
+        return k
 
     def signed(coeff, factors):
         """coeff·Π factors, the sign of every signed temporary among them undone."""
@@ -166,20 +178,24 @@ def cover_products(candidates: dict, outputs: list, ties: bool = True,
             coeff *= signs.get(f, 1)
         return coeff * sp.Mul(*factors)
 
-    def best_cover(need: dict, memo: dict) -> tuple:
-        """Fewest factors whose product is the monomial `need`: temporaries or atoms."""
+    def best_cover(need: dict, memo: dict, pool: list | None = None) -> tuple:
+        """Fewest factors whose product is the monomial `need`: temporaries (of `pool`,
+        default: usable) or atoms."""
         key = frozenset((b, k) for b, k in need.items() if k)
         if key in memo:
             return memo[key]
         # Atoms alone: one factor per unit of exponent.
-        best = tuple(sorted((b for b, k in key for _ in range(k)), key=sp.default_sort_key))
+        best = tuple(sorted((b for b, k in key for _ in range(k)), key=atom_key))
         bases = {b for b, k in key}
-        for s, m in usable:
-            if m.keys() <= bases and all(need[b] >= k for b, k in m.items()):
+        # What is left to cover has no other bases: the deeper searches need look only
+        # at the temporaries over these (same order, so the same ties).
+        fits = [(s, m) for s, m in (usable if pool is None else pool) if m.keys() <= bases]
+        for s, m in fits:
+            if all(need[b] >= k for b, k in m.items()):
                 rest = dict(need)
                 for b, k in m.items():
                     rest[b] -= k
-                cand = (s,) + best_cover(rest, memo)
+                cand = (s,) + best_cover(rest, memo, fits)
                 if len(cand) < len(best):
                     best = cand
         memo[key] = best
@@ -194,7 +210,10 @@ def cover_products(candidates: dict, outputs: list, ties: bool = True,
 
     # Products that are temporaries themselves (x·z⁻²·fx) are covered too, by strictly
     # smaller ones only (x/z and fx/z), so no temporary can end up defined by itself.
+    # usable is sorted by decreasing degree: the temporaries of degree below d are the
+    # suffix from the first one of degree < d on (bisected over the negated degrees).
     all_usable = usable
+    negated_degrees = [-sum(m.values()) for _, m in all_usable]
     for sym in sorted(candidates, key=sp.default_sort_key):
         a = candidates[sym]
         if a.kind != "value":
@@ -207,7 +226,7 @@ def cover_products(candidates: dict, outputs: list, ties: bool = True,
         for base, k in m.items():        # the atoms' product carries the bases' signs
             coeff *= signs.get(base, 1) ** k
         degree = sum(flat.values())
-        usable = [(t, mt) for t, mt in all_usable if sum(mt.values()) < degree]
+        usable = all_usable[bisect.bisect_right(negated_degrees, -degree):]
         form = signed(coeff, best_cover(flat, {}))
         # Compared without the sign: one left over costs no more than the product saved,
         # and fold_signs usually moves it into a subtraction at the uses.
