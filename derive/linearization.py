@@ -31,20 +31,27 @@ Weight forms (WEIGHTS):
 Which kernels: every *error term* with Jacobians asks for it — a kernel whose main output
 is a residual a solver minimises (KernelSpec.main_role "residual"): reprojection, relative
 pose, line, photometric, IMU, camera-model reprojection and VIO errors, all three forms
-unless a spec's comment says why not. Maps (main_role "value": projections and
-unprojections, Se3Exp/Se3Log, Plücker maps, warps, rotations, preintegration steps) are
-not error terms and are never linearized (check refuses them).
+unless a spec's comment says why not (ImuErrorWeighted: its weight is inside, no
+"sqrt_info"). A weight form whose input would clash with one of the kernel's is refused
+(check). Maps (main_role "value": projections and unprojections, Se3Exp/Se3Log, Plücker
+maps, warps, rotations, preintegration steps) are not error terms and are never
+linearized (check refuses them).
 
-J is never an output. Everything — the kernel's own intermediates, J's entries, the
-weighted rows and the products — is one program for the IR compiler (one CSE), so the
-subexpressions J's rows share are computed once and structural zeros drop out of the
-products. Nothing is expanded or simplified: the products are built over named entries.
+J is never an output. The generator builds a linearization on the kernel's compiled
+program (compose): the kernel's assignments are kept as they are, e's and J's entries
+become named values over them (J's structural zeros are exact zeros), and only the
+weighted rows and the products — plain sums of products over those names, nothing
+expanded or simplified — go through the IR compiler as a second, small program. A
+product with a zero is never formed, and the op count is at most the kernel's plus the
+products' over J's non-zero entries. linearize() builds the same outputs as one program
+over the kernel's derivation (one CSE over everything): the symbolic reference the tests
+evaluate (LinearizationSpec.residual).
 """
 
 from __future__ import annotations
 
 import functools
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import sympy as sp
 
@@ -52,13 +59,19 @@ from .kernel import LINEARIZATION_WEIGHTS as WEIGHTS
 from .kernel import DerivedKernel, FrozenDict, Input, KernelSpec, SpecError
 
 __all__ = ["WEIGHTS", "LinearizationSpec", "block_name", "block_names", "build_linearizations",
-           "check", "linearization_spec", "linearize", "listing_entry"]
+           "check", "compose", "linearization_spec", "linearize", "listing_entry"]
 
 _SUFFIX = {"none": ("Linearization", "_linearization"),
            "scalar": ("LinearizationScalarWeight", "_linearization_scalar_weight"),
            "sqrt_info": ("LinearizationSqrtInfo", "_linearization_sqrt_info")}
 RESIDUAL = "r_w"
 COST = "cost"
+# compose: a second program of more ops than this (W·J and products of a 15-row residual)
+# gets only the cheap passes. Measured on ImuError's sqrt_info form (8048 ops): the
+# others save 0.4% (50 ops) for 5.9 of its 7.5 CPU-s; on ImuErrorWeighted's none
+# (17984 ops) 0.5% for 8.9 of 11 CPU-s. Every other second program is under 2100 ops.
+LARGE_PRODUCTS = 4000
+CHEAP_PASSES = ("factor_numbers", "merge_selects")
 
 
 @dataclass(frozen=True)
@@ -82,15 +95,16 @@ def block_names(spec: KernelSpec) -> tuple[list[str], list[str]]:
     return H, [f"g_{a}" for a in names]
 
 
-def check(spec: KernelSpec) -> None:
-    """SpecError unless `spec` can be linearized (the weight forms its `linearization`
-    field names are checked with the spec: kernel._validate)."""
+def check(spec: KernelSpec, weight: str) -> None:
+    """SpecError unless `spec` can be linearized with weight form `weight` (the weight
+    forms its `linearization` field names are checked with the spec: kernel._validate)."""
     if not spec.jacobians or spec.main_role != "residual":
         raise SpecError(f"kernel {spec.name}: only a residual kernel with Jacobians can be linearized")
     taken = {i.name for i in spec.inputs}
-    for name in ("weight", "sqrt_info"):
-        if name in taken:
-            raise SpecError(f"kernel {spec.name}: input {name!r} clashes with the linearization's weight")
+    for inp in _weight_input(weight, 1):
+        if inp.name in taken:
+            raise SpecError(f"kernel {spec.name}: input {inp.name!r} clashes with the weight of its "
+                            f"{weight!r} linearization")
     H, g = block_names(spec)
     if len(set(H + g)) != len(H) + len(g):
         raise SpecError(f"kernel {spec.name}: its Jacobian names give repeated block names")
@@ -173,18 +187,29 @@ def _dot(u, v):
 def linearize(derived: DerivedKernel, weight: str) -> DerivedKernel:
     """The linearization of a derived kernel with weight form `weight` (module doc), as a
     DerivedKernel the IR compiler builds like any other: the kernel's intermediates, then
-    J's entries, the weighted rows and the products over them."""
+    J's entries, the weighted rows and the products over them (one program, one CSE)."""
     spec = derived.spec
-    check(spec)
-    m = derived.residual.rows
-    lin = linearization_spec(spec, weight, m)
+    check(spec, weight)
+    lin = linearization_spec(spec, weight, derived.residual.rows)
     symbols = {inp.name: inp.symbols() for inp in lin.inputs}
-    defs = list(derived.intermediates)
+    return _program(lin, symbols, derived.residual, derived.jacobians, derived.intermediates,
+                    derived.group_starts)
+
+
+def _program(lin: LinearizationSpec, symbols: dict, residual, jacobians, intermediates=(),
+             group_starts=()) -> DerivedKernel:
+    """The linearization `lin` as a DerivedKernel over `symbols` (its inputs' symbol
+    matrices): the definitions `intermediates`, then e's and J's non-atom entries named,
+    the weighted rows and the products over the names. `residual` (m×1) and `jacobians`
+    ({name: m×n}) may use the intermediates' symbols and any symbol defined elsewhere
+    (compose: the kernel's compiled temporaries)."""
+    spec, weight = lin.of, lin.weight
+    m = residual.rows
+    defs = list(intermediates)
     taken = {s.name for s, _ in defs}
-    e = _named("lin_e", sp.Matrix(derived.residual), defs, taken)
-    J = {j.name: _named(f"lin_{j.name}_", sp.Matrix(derived.jacobians[j.name]), defs, taken)
+    e = _named("lin_e", sp.Matrix(residual), defs, taken)
+    J = {j.name: _named(f"lin_{j.name}_", sp.Matrix(jacobians[j.name]), defs, taken)
          for j in spec.jacobians}
-    n = sum(M.cols for M in J.values())
     scale_products = None            # "scalar": w multiplies the products (H, g, cost) ...
     if weight == "none":
         WJ, We = J, e
@@ -197,8 +222,18 @@ def linearize(derived: DerivedKernel, weight: str) -> DerivedKernel:
     else:
         w = symbols["weight"][0, 0]
         s = _named("lin_sqrt_w", sp.Matrix([[sp.sqrt(w)]]), defs, taken)[0, 0]
-        # ... or √w the rows of J and e, whichever is fewer multiplications
-        if m * (n + 1) < n * (n + 1) // 2 + n + 1:
+        # ... or √w the rows of J and e, whichever is fewer multiplications (over the
+        # non-zero entries: √w·J_k,c for each, against w·H_r,c and w·g_r for each product
+        # that is not structurally zero)
+        rows = sum(1 for M in list(J.values()) + [e] for x in M if x != 0)
+        names = list(J)
+        meets = lambda u, v: any(x != 0 and y != 0 for x, y in zip(u, v))  # noqa: E731
+        products = 1 + sum(meets(J[a].col(r), e) for a in names for r in range(J[a].cols))
+        for i, a in enumerate(names):
+            for b in names[i:]:
+                products += sum(meets(J[a].col(r), J[b].col(c)) for r in range(J[a].cols)
+                                for c in range(r if a == b else 0, J[b].cols))
+        if rows < products:
             WJ = {name: _named(f"lin_W{name}_", s * M, defs, taken) for name, M in J.items()}
             We = _named("lin_We", s * e, defs, taken)
         else:
@@ -227,7 +262,7 @@ def linearize(derived: DerivedKernel, weight: str) -> DerivedKernel:
     frozen = lambda d: FrozenDict((k, sp.ImmutableMatrix(v)) for k, v in d.items())  # noqa: E731
     return DerivedKernel(spec=lin, symbols=frozen(symbols), residual=sp.ImmutableMatrix(r_w),
                          values=frozen(values), intermediates=tuple(defs),
-                         group_starts=derived.group_starts, has_group_rules=False)
+                         group_starts=group_starts, has_group_rules=False)
 
 
 def _evaluate(spec: KernelSpec, weight: str, **inputs):
@@ -243,16 +278,69 @@ def _evaluate(spec: KernelSpec, weight: str, **inputs):
     return {name: lin.expand_intermediates(M).xreplace(table) for name, M in lin.outputs()}
 
 
-def build_linearizations(ir) -> list:
-    """The IRs of the linearizations the spec of kernel IR `ir` asks for, built from the
-    derivation the kernel itself was built from (ir.derived), in the order asked.
+def compose(ir, weight: str):
+    """The linearization of compiled kernel IR `ir` with weight form `weight`, built on
+    the kernel's program as it is: its assignments are kept unchanged (opaque named
+    values), e's and J's entries (over their targets; J's structural zeros are exact
+    zeros there) are named, and only the weighted rows and the products go through the
+    IR compiler (lowering, CSE, passes) — a second program the size of the products, not
+    a re-CSE of the kernel. Its op count is at most the kernel's plus the products'."""
+    from .codegen.ir import cost as cost_model
+    from .codegen.ir import lowering
+    from .codegen.ir import passes as pass_list
+    from .codegen.ir.model import ANONYMOUS_TEMPORARY, KernelIR, Output
+    from .codegen.ir.schedule import build_blocks, schedule
+    from .codegen.opcount import count_kernel
 
-    Built with the CSE's fast mode (no SymPy pre-optimisations) and the polishing passes:
-    on these sums of products it gives as few ops as the "basic" mode or fewer, in about
-    half the time."""
-    from .codegen import ir as ir_mod
-    return [ir_mod.build(linearize(ir.derived, weight), optimizations=None, polish=True)
-            for weight in ir.spec.linearization]
+    spec = ir.spec
+    check(spec, weight)
+    outs = {o.name: sp.Matrix(o.entries) for o in ir.outputs}
+    residual = outs[spec.residual_name]
+    lin = linearization_spec(spec, weight, residual.rows)
+    symbols = dict(ir.derived.symbols)
+    symbols.update({inp.name: inp.symbols() for inp in lin.inputs if inp.name not in symbols})
+    program = _program(lin, symbols, residual, {j.name: outs[j.name] for j in spec.jacobians})
+    base = {a.target: replace(a, needed_by=frozenset()) for a in ir.assignments}
+    candidates, flat, matrices = lowering.lower(program, None)
+    owners = tuple(name for name, M in matrices for _ in range(M.rows * M.cols))
+    passes = None
+    if cost_model.total_ops(candidates, flat) > LARGE_PRODUCTS:
+        passes = [p for p in pass_list.PASSES if p.name in CHEAP_PASSES]
+    candidates, flat, _ = pass_list.run(candidates, flat, passes, polish=True,
+                                        ctx=pass_list.Context(None, owners))
+    # the second program's anonymous temporaries are numbered after the kernel's
+    start = 1 + max((int(t.name[2:]) for t in base if ANONYMOUS_TEMPORARY.match(t.name)), default=-1)
+    fresh = sorted((t for t in candidates if ANONYMOUS_TEMPORARY.match(t.name)),
+                   key=lambda t: int(t.name[2:]))
+    rename = {t: sp.Symbol(f"_t{start + k}", real=True) for k, t in enumerate(fresh)}
+    program_defs = {}
+    for t, a in candidates.items():
+        a = replace(a, target=rename.get(t, t), expr=a.expr.xreplace(rename),
+                    group=tuple(rename.get(g, g) for g in a.group))
+        if a.target in base:
+            raise SpecError(f"linearization of {spec.name}: {a.target} is defined twice")
+        program_defs[a.target] = a
+    flat = [sp.sympify(e).xreplace(rename) for e in flat]
+    out_list, pos = [], 0
+    docs = dict(lin.output_docs)
+    for name, M in matrices:
+        entries = [[flat[pos + i * M.cols + j] for j in range(M.cols)] for i in range(M.rows)]
+        pos += M.rows * M.cols
+        main = name == lin.residual_name
+        out_list.append(Output(name, (M.rows, M.cols), entries, main, role="residual" if main else "value",
+                               doc=docs[name]))
+    everything = {**base, **program_defs}
+    result = KernelIR(derived=program, inputs=lowering.input_symbols(program),
+                      assignments=schedule(everything, out_list), outputs=out_list)
+    result.op_count = count_kernel(result)
+    result.blocks = build_blocks(result)
+    return result
+
+
+def build_linearizations(ir) -> list:
+    """The IRs of the linearizations the spec of kernel IR `ir` asks for, in the order
+    asked: each compose(ir, weight), built on the kernel's compiled program."""
+    return [compose(ir, weight) for weight in ir.spec.linearization]
 
 
 def listing_entry(ir) -> dict:
