@@ -393,6 +393,8 @@ def python_body(ir: KernelIR) -> Body:
         # The template allocates every output for the whole batch; the body fills one chunk.
         pad = "    " * depth
         lines.append(f"{pad}# {out.name}: {out.doc}")
+        if all(_is_zero(e) for _, e in _entries(out)):
+            lines.append(f"{pad}pass                 # all zero (a block of structural zeros)")
         for idx, e in _entries(out):
             if _is_zero(e):
                 continue                 # allocated with np.zeros (template): no strided pass
