@@ -127,10 +127,7 @@ def case(request):
 
 # The error terms that do not have all three weight forms, with the forms they have (the
 # reason is in each spec's comment and docs/linearization.md).
-_NONE_ONLY = [f"ReprojectionError{m}{c}" for m in ("Radtan", "Equidistant", "DoubleSphere")
-              for c in ("TcwLeft", "TwcRight")] + [
-    "VioProjectionErrorPixel", "VioProjectionErrorPixelEquidistant", "VioProjectionErrorTd"]
-PARTIAL = {"ImuError": {"sqrt_info"}, "ImuErrorWeighted": set(), **{k: {"none"} for k in _NONE_ONLY}}
+PARTIAL = {"ImuErrorWeighted": {"none"}}
 
 
 def test_every_error_term_has_its_linearizations_and_no_map_has_one():

@@ -266,12 +266,8 @@ def _reprojection_kernel(model, convention):
         + model.jacobians("X"),
         preconditions="R is a proper rotation. " + model.precondition,
         tangents=_TANGENTS[model.name, convention],
-        # an error term: fused blocks (docs/linearization.md). With a distortion model
-        # (n = 15 to 18 tangent columns) each form is costly to derive (bench/LINEARIZATION.md):
-        # only "none", what a BA solver of these needs — a robust loss's or an isotropic pixel
-        # noise's scalar weight w multiplies its cost, H and g (w·JᵀJ, w·Jᵀe: the caller
-        # scales them), and a full 2×2 pixel information is rare.
-        linearization=("none", "scalar", "sqrt_info") if model is PINHOLE else ("none",))
+        # an error term: fused blocks in every weight form (docs/linearization.md)
+        linearization=("none", "scalar", "sqrt_info"))
 
 
 UNPROJECT_DOUBLE_SPHERE = KernelSpec(

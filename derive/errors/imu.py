@@ -490,10 +490,8 @@ ERROR_KERNEL = KernelSpec(
     jacobians=_error_jacobians(),
     preconditions=_ERROR_PRECONDITIONS,
     tangents="named",          # fewer ops, and derived faster, than "plain"; fixed, not searched
-    # an error term (docs/linearization.md): the fused blocks of the covariance-weighted
-    # factor solvers use; its forms take several CPU-s each to derive, and an IMU factor
-    # is always weighted by its covariance, so "none" and "scalar" are left off
-    linearization=("sqrt_info",),
+    # an error term: fused blocks in every weight form (docs/linearization.md)
+    linearization=("none", "scalar", "sqrt_info"),
 )
 
 ERROR_WEIGHTED_KERNEL = KernelSpec(
@@ -514,9 +512,13 @@ ERROR_WEIGHTED_KERNEL = KernelSpec(
     jacobians=_error_jacobians(", times W"),
     preconditions=_ERROR_PRECONDITIONS,
     tangents="named",          # as ImuError (the strategy search would take minutes)
-    # an error term already weighted, and not linearized: its input is named sqrt_info
-    # (the weight's name), and ImuErrorLinearizationSqrtInfo gives its blocks for any W
-    # (pass the upper-triangular R of W = Q·R: RᵀR = WᵀW)
+    # an error term with its weight inside (r = W·e, W any 15×15): "none", the blocks
+    # (WJ)ᵀ(WJ) and (WJ)ᵀ(We) of the factor as weighted, for a W that is not triangular.
+    # Not "sqrt_info": a second weight W' on top is ImuErrorLinearizationSqrtInfo with the
+    # upper-triangular R of W'·W = Q·R, and its input would clash with this kernel's own
+    # sqrt_info; not "scalar": an IMU factor is not robustified, and its W·J is dense, so
+    # each form is ~19k ops (docs/linearization.md)
+    linearization=("none",),
 )
 
 KERNELS = (STEP_KERNEL, ERROR_KERNEL, ERROR_WEIGHTED_KERNEL)

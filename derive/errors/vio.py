@@ -169,12 +169,8 @@ _PRECONDITIONS = (
 # The strategy the search picks for all three kernels, pinned so that generation builds two
 # derivations instead of every cut's (docs/adding-a-family.md, tangents="reverse:<name>").
 _TANGENTS = "reverse:f_bi"
-# The weight forms of the pixel and t_d factors, error terms (docs/linearization.md): with
-# intrinsics (and distortion, or t_d) each form is costly to derive (bench/LINEARIZATION.md),
-# so only "none", what the VIO solvers need — their projection factor's weight is isotropic
-# (f/1.5 px, times a robust loss's weight), a scalar w that multiplies cost, H and g (the
-# caller scales them).
-_PIXEL_LINEARIZATION = ("none",)
+# The weight forms of the pixel and t_d factors, error terms: all three (docs/linearization.md)
+_PIXEL_LINEARIZATION = ("none", "scalar", "sqrt_info")
 
 PROJECTION_KERNEL = KernelSpec(
     name="VioProjectionError",
