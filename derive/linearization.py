@@ -294,7 +294,12 @@ def compose(ir, weight: str):
 
     spec = ir.spec
     check(spec, weight)
-    outs = {o.name: sp.Matrix(o.entries) for o in ir.outputs}
+    # The kernel's anonymous temporaries are renamed while the second program is compiled
+    # (its passes number new _t<k> after its own targets only), and restored after.
+    hidden = {a.target: sp.Symbol(f"_kernel{a.target.name}", real=True) for a in ir.assignments
+              if ANONYMOUS_TEMPORARY.match(a.target.name)}
+    shown = {v: k for k, v in hidden.items()}
+    outs = {o.name: sp.Matrix(o.entries).xreplace(hidden) for o in ir.outputs}
     residual = outs[spec.residual_name]
     lin = linearization_spec(spec, weight, residual.rows)
     symbols = dict(ir.derived.symbols)
@@ -313,8 +318,11 @@ def compose(ir, weight: str):
     fresh = sorted((t for t in candidates if ANONYMOUS_TEMPORARY.match(t.name)),
                    key=lambda t: int(t.name[2:]))
     rename = {t: sp.Symbol(f"_t{start + k}", real=True) for k, t in enumerate(fresh)}
+    rename.update(shown)
     program_defs = {}
     for t, a in candidates.items():
+        if t in shown:
+            raise SpecError(f"linearization of {spec.name}: {t} is defined twice")
         a = replace(a, target=rename.get(t, t), expr=a.expr.xreplace(rename),
                     group=tuple(rename.get(g, g) for g in a.group))
         if a.target in base:
