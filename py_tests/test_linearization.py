@@ -127,7 +127,7 @@ def case(request):
 
 # The error terms that do not have all three weight forms, with the forms they have (the
 # reason is in each spec's comment and docs/linearization.md).
-PARTIAL = {"ImuErrorWeighted": {"none"}}
+PARTIAL = {"ImuErrorWeighted": set()}
 
 
 def test_every_error_term_has_its_linearizations_and_no_map_has_one():

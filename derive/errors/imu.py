@@ -512,13 +512,11 @@ ERROR_WEIGHTED_KERNEL = KernelSpec(
     jacobians=_error_jacobians(", times W"),
     preconditions=_ERROR_PRECONDITIONS,
     tangents="named",          # as ImuError (the strategy search would take minutes)
-    # an error term with its weight inside (r = W·e, W any 15×15): "none", the blocks
-    # (WJ)ᵀ(WJ) and (WJ)ᵀ(We) of the factor as weighted, for a W that is not triangular.
-    # Not "sqrt_info": a second weight W' on top is ImuErrorLinearizationSqrtInfo with the
-    # upper-triangular R of W'·W = Q·R, and its input would clash with this kernel's own
-    # sqrt_info; not "scalar": an IMU factor is not robustified, and its W·J is dense, so
-    # each form is ~19k ops (docs/linearization.md)
-    linearization=("none",),
+    # an error term with its weight inside (r = W·e, W any 15×15), not linearized: for
+    # any W, ImuErrorLinearizationSqrtInfo with the upper-triangular R of W = Q·R gives the
+    # same cost, H and g (RᵀR = WᵀW) in 8600 ops, where this kernel's dense W·J makes each
+    # of its forms 19398 ops (its input sqrt_info also clashes with that form's), and
+    # each form adds seconds to every C++ build of the IMU test (docs/linearization.md)
 )
 
 KERNELS = (STEP_KERNEL, ERROR_KERNEL, ERROR_WEIGHTED_KERNEL)
