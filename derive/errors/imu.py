@@ -490,10 +490,8 @@ ERROR_KERNEL = KernelSpec(
     jacobians=_error_jacobians(),
     preconditions=_ERROR_PRECONDITIONS,
     tangents="named",          # fewer ops, and derived faster, than "plain"; fixed, not searched
-    # an error term (docs/linearization.md): the fused blocks of the covariance-weighted
-    # factor solvers use; its forms take several CPU-s each to derive, and an IMU factor
-    # is always weighted by its covariance, so "none" and "scalar" are left off
-    linearization=("sqrt_info",),
+    # an error term: fused blocks in every weight form (docs/linearization.md)
+    linearization=("none", "scalar", "sqrt_info"),
 )
 
 ERROR_WEIGHTED_KERNEL = KernelSpec(
@@ -514,9 +512,11 @@ ERROR_WEIGHTED_KERNEL = KernelSpec(
     jacobians=_error_jacobians(", times W"),
     preconditions=_ERROR_PRECONDITIONS,
     tangents="named",          # as ImuError (the strategy search would take minutes)
-    # an error term already weighted, and not linearized: its input is named sqrt_info
-    # (the weight's name), and ImuErrorLinearizationSqrtInfo gives its blocks for any W
-    # (pass the upper-triangular R of W = Q·R: RᵀR = WᵀW)
+    # an error term with its weight inside (r = W·e, W any 15×15), not linearized: for
+    # any W, ImuErrorLinearizationSqrtInfo with the upper-triangular R of W = Q·R gives the
+    # same cost, H and g (RᵀR = WᵀW) in 8600 ops, where this kernel's dense W·J makes each
+    # of its forms 19398 ops (its input sqrt_info also clashes with that form's), and
+    # each form adds seconds to every C++ build of the IMU test (docs/linearization.md)
 )
 
 KERNELS = (STEP_KERNEL, ERROR_KERNEL, ERROR_WEIGHTED_KERNEL)
