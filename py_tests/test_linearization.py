@@ -478,9 +478,13 @@ def test_a_negative_or_nan_weight_gives_nan_and_a_zero_weight_zeros(kernel, lin)
             assert np.all(np.isnan(v[one[name] != 0])), (w, name)
             zero = v[one[name] == 0]                     # structural (or a sample's own) zeros
             assert np.all((zero == 0) | np.isnan(zero)), (w, name)
-    assert all(np.any(np.isnan(v)) for v in _call(fn, lin, x, np.full(2, -1.0)).values())
+    # (an output block that is structurally zero, such as ImuError's H between bias
+    # blocks no residual row shares, stays zero)
+    assert all(np.any(np.isnan(v)) for name, v in _call(fn, lin, x, np.full(2, -1.0)).items()
+               if np.any(one[name] != 0))
     got = _call(fn, lin, x, np.zeros(2))
     assert all(np.all(v == 0) for v in got.values()), {k for k, v in got.items() if not np.all(v == 0)}
     # the batch's weights are per sample: a negative one spoils its own sample only
     got = _call(fn, lin, x, np.array([1.0, -1.0]))
-    assert all(np.all(np.isfinite(v[0])) and np.any(np.isnan(v[1])) for v in got.values())
+    assert all(np.all(np.isfinite(v[0])) and (np.any(np.isnan(v[1])) or not np.any(one[name] != 0))
+               for name, v in got.items())
