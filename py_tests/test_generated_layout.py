@@ -70,6 +70,19 @@ def test_a_long_call_breaks_after_its_commas_inside_the_brackets():
     ]
 
 
+def test_arguments_too_long_to_align_under_the_bracket_hang_instead():
+    """A long function name leaves under 35 columns after its bracket: a keyword argument
+    longer than that must not run past the margin (a linearization's signature with
+    with_H_intrinsics_distortion=True did, at column 101)."""
+    name = "reprojection_error_radtan_tcw_left_linearization_scalar_weight"
+    flags = ", ".join(f"with_H_{a}_{b}=True" for a, b in
+                      (("pose", "pose"), ("intrinsics", "distortion"), ("distortion", "distortion")))
+    lines = break_line(f"def {name}(R, t, X, p, intrinsics, distortion, weight, *, {flags}):", "python")
+    assert all(len(x) <= LIMIT for x in lines), [len(x) for x in lines]
+    assert lines[0].startswith(f"def {name}(R, t,") and lines[-1].endswith("=True):")
+    compile("\n".join(lines) + "\n    pass\n", "<signature>", "exec")
+
+
 def test_a_short_line_is_left_alone():
     assert break_line("  const Scalar t = a*b + c;", "cpp") == ["  const Scalar t = a*b + c;"]
 

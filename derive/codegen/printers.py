@@ -348,8 +348,22 @@ def _lay(items, col: int, trail: int, indent: int, bracketed: bool) -> list[tupl
     if _tail_depth(items) >= _FILL_DEPTH or col > WIDTH - _MIN_ROOM:
         return _fill(items, col, trail, indent)
     if pieces is not None:
-        return _lay_pieces(pieces, col, trail, indent)
+        out = _lay_pieces(pieces, col, trail, indent)
+        if _overflows(out, trail):
+            # a piece with nothing to break at runs past the margin when aligned under
+            # its bracket (a keyword argument of a long signature): hang it instead
+            filled = _fill(items, col, trail, indent)
+            if not _overflows(filled, trail):
+                return filled
+        return out
     return _lay_operand(items, col, trail, indent)
+
+
+def _overflows(lines: list[tuple[int, str]], trail: int) -> bool:
+    """Whether a layout (_lay's [(column, text)]) runs past WIDTH, counting the `trail`
+    columns that follow its last line."""
+    last = len(lines) - 1
+    return any(c + len(t) + (trail if k == last else 0) > WIDTH for k, (c, t) in enumerate(lines))
 
 
 def _lay_pieces(pieces, col, trail, indent) -> list[tuple[int, str]]:
