@@ -55,7 +55,7 @@ def test_solver_on_fused_blocks_takes_the_same_steps(name, solver):
     """H and b scattered from the fused linearization kernels' blocks equal JᵀJ and Jᵀe
     from the stacked J (to rounding: 1e-12 of the largest entry, as every entry is a sum
     of products of J's), and the solver on them reaches the ground truth in the same
-    iterations, through the same costs."""
+    steps, through the same costs."""
     problem = PROBLEMS[name]()
     for state in (problem.start, problem.retract(problem.start, np.full(problem.n_unknowns, 1e-3))):
         e, J = problem.residuals(state)
@@ -66,9 +66,16 @@ def test_solver_on_fused_blocks_takes_the_same_steps(name, solver):
         assert cost == pytest.approx(0.5 * float(e @ e), rel=1e-13)
     reference = SOLVERS[solver](problem)
     fused = SOLVERS[solver](problem, fused=True)
-    assert fused.iterations == reference.iterations
     assert max(problem.errors(fused.state).values()) < TOLERANCE
-    assert np.allclose(fused.costs, reference.costs, rtol=1e-9, atol=COST_TOLERANCE)
+    # the same steps until the cost reaches rounding level; after that, LM's accept/reject
+    # compares costs of ~1e-30 that the two paths round differently (NumPy 1.24 accepts
+    # one step more on the fused path)
+    steps = [next(k for k, c in enumerate(r.costs) if c < COST_TOLERANCE) for r in (reference, fused)]
+    assert steps[0] == steps[1], (reference.costs, fused.costs)
+    assert np.allclose(fused.costs[:steps[0] + 1], reference.costs[:steps[0] + 1], rtol=1e-9,
+                       atol=COST_TOLERANCE)
+    if solver == "gauss_newton":
+        assert fused.iterations == reference.iterations
 
 
 def test_scipy_least_squares_with_generated_jacobians():
