@@ -7,6 +7,7 @@ the templates own everything around them (doc comments, signatures, includes, la
 
 from __future__ import annotations
 
+import functools
 import os
 import re
 from pathlib import Path
@@ -48,8 +49,17 @@ def template_dir() -> Path:
     return Path(os.environ.get("SLAMJAC_TEMPLATES") or TEMPLATE_DIR)
 
 def template_environment() -> jinja2.Environment:
+    """The Jinja2 environment of the templates in template_dir(), for the kernels' C++
+    namespace (families.names()). One per (folder, namespace) in a process, so each
+    template is compiled once, not once per file rendered; it re-reads a template
+    whose file changed (Jinja2's auto_reload)."""
+    return _environment(str(template_dir()), _names()[0])
+
+
+@functools.lru_cache(maxsize=8)
+def _environment(folder: str, namespace: str) -> jinja2.Environment:
     env = jinja2.Environment(
-        loader=jinja2.FileSystemLoader(str(template_dir())),
+        loader=jinja2.FileSystemLoader(folder),
         undefined=jinja2.StrictUndefined,
         keep_trailing_newline=True,
         trim_blocks=True,
@@ -57,7 +67,8 @@ def template_environment() -> jinja2.Environment:
     )
     env.filters["code"] = _code_filter
     env.filters["reflow"] = _reflow_filter
-    env.globals["cpp_namespace"] = _names()[0]      # the kernels' C++ namespace
+    env.filters["wrap"] = wrap
+    env.globals["cpp_namespace"] = namespace      # the kernels' C++ namespace
     return env
 
 
@@ -167,7 +178,6 @@ def wrap(text: str, width: int = 88, prefix: str = "") -> list[str]:
 
 def render_cpp_header(ir: KernelIR) -> str:
     env = template_environment()
-    env.filters["wrap"] = wrap
     body = cpp_body(ir)
     ctx = kernel_context(ir)
     if ctx["scalar_from"] is None:
@@ -182,7 +192,6 @@ def render_cpp_linearizations(irs: list[KernelIR]) -> str:
     every weight form its spec asks for, each function documented as a kernel's header
     documents it. `irs` are those linearizations' IRs, all of one kernel, in order."""
     env = template_environment()
-    env.filters["wrap"] = wrap
     sections, contexts = [], []
     for ir in irs:
         body = cpp_body(ir)
@@ -197,7 +206,6 @@ def render_cpp_linearizations(irs: list[KernelIR]) -> str:
 
 def render_python_module(family: str, irs: list[KernelIR], summary: str) -> str:
     env = template_environment()
-    env.filters["wrap"] = wrap
     kernels = []
     for ir in irs:
         ctx = kernel_context(ir)
