@@ -6,15 +6,17 @@ Jobs run in parallel processes (``jobs``, default: the CPUs available, at most
 MAX_DEFAULT_JOBS): one job per family (derive and render the family and audit its
 formulas, which reuse its derivations: derive() is cached per process), plus the audit of
 a family whose transcription derives nothing of its own in AUDIT_SLICES jobs of its own
-(see ``audit_parts``). A job returns plain data (the family's files, its findings and
+(see ``audit_in_own_jobs``). A job returns plain data (the family's files, its findings and
 their AUDIT.md sections), which the derivation cache (cache.py) may hold, and the parent
 assembles it in the notes' order, so the output depends neither on ``jobs``, nor on the
 order the jobs run or finish in, nor on which results came from the cache.
 
 Order (``schedule``): longest expected first, so no long job starts last and leaves the
-other processes idle. The expected length is a rule, not a measurement: audit-only jobs
-first (they exist because an audit is long), the others by their kernels' Jacobian count
-(each Jacobian is a differentiation and a CSE build), ties in the notes' order.
+other processes idle. The expected length is a committed estimate (EXPECTED_SECONDS,
+measured once), never a timing of the run itself, so the order is the same in every run.
+A job the estimate does not know (a new family, a user's) is handed out before those it
+knows, audit-only jobs first and the others by their kernels' Jacobian count (each
+Jacobian is a differentiation and a CSE build), ties in the notes' order.
 """
 
 from __future__ import annotations
@@ -45,7 +47,8 @@ from .strategy import cheapest
 CPP_ROOT = Path("cpp/include")
 PY_ROOT = Path("python/slamjac_kernels")   # the default; a run's own: py_root()
 MAX_DEFAULT_JOBS = 4        # beyond this the longest single job bounds the wall time
-AUDIT_SLICES = 2            # jobs an audit that shares no derivation is split into
+AUDIT_SLICES = 1            # jobs an audit that shares no derivation is split into (1: the
+                            # IMU's two halves would derive the same reference Jacobians twice)
 
 
 @dataclass
@@ -181,20 +184,27 @@ def audited_families() -> list[str]:
     return list(notes_families())
 
 
-def audit_parts(name: str) -> int:
-    """How many jobs family `name`'s audit runs in: 1, in the job that derives the family
-    (its formulas reuse the family's derivations), or AUDIT_SLICES, in jobs of their own
-    (consecutive slices of its formulas), when its transcription (notes/<name>.py) does
-    not import derive() and so can reuse nothing: running elsewhere then costs nothing."""
+def audit_in_own_jobs(name: str) -> bool:
+    """Does family `name`'s audit run in jobs of its own (audit_parts of them), rather than
+    in the job that derives the family? It does when its transcription (notes/<name>.py)
+    does not import derive() and so reuses none of the family's derivations: running
+    elsewhere then costs nothing, and the two jobs' lengths add up in neither."""
     from .notes import families as notes_families
     source = getattr(notes_families().get(name), "__file__", None)
     if source is None:
-        return 1
+        return False
     for node in ast.walk(ast.parse(Path(source).read_bytes(), filename=source)):
         if (isinstance(node, ast.ImportFrom) and (node.module or "").split(".")[-1] == "kernel"
                 and any(alias.name == "derive" for alias in node.names)):
-            return 1
-    return AUDIT_SLICES
+            return False
+    return True
+
+
+def audit_parts(name: str) -> int:
+    """How many jobs family `name`'s audit runs in (consecutive slices of its formulas):
+    AUDIT_SLICES when it runs in jobs of its own (audit_in_own_jobs), else 1 (the family's
+    job)."""
+    return AUDIT_SLICES if audit_in_own_jobs(name) else 1
 
 
 def default_jobs() -> int:
@@ -213,14 +223,23 @@ def job_list(names: list[str], with_audit: bool) -> list[tuple]:
     jobs = [("family", name) for name in names]
     if with_audit:
         for name in audited_families():
-            parts = audit_parts(name)
-            if name not in names or parts > 1:
-                jobs += [("audit", name, part) for part in range(parts)]
+            if name not in names or audit_in_own_jobs(name):
+                jobs += [("audit", name, part) for part in range(audit_parts(name))]
     return jobs
 
 
 def _audited_in_family_job(name: str, with_audit: bool) -> bool:
-    return with_audit and name in audited_families() and audit_parts(name) == 1
+    return with_audit and name in audited_families() and not audit_in_own_jobs(name)
+
+
+# The schedule's estimate of each job of a full run: CPU-s in one process on the machine
+# bench/README.md measured on ("Generation time and memory"); only their order matters.
+# An audit in jobs of its own is estimated as a whole (each slice: its share).
+EXPECTED_SECONDS = {
+    ("family", "relative_pose"): 37, ("audit", "imu"): 20, ("family", "imu"): 20,
+    ("family", "line"): 16, ("family", "photometric"): 15, ("family", "vio"): 15,
+    ("family", "cameras"): 12, ("family", "reprojection"): 8, ("family", "quaternion"): 1.5,
+}
 
 
 def schedule(jobs: list[tuple]) -> list[tuple]:
@@ -228,10 +247,13 @@ def schedule(jobs: list[tuple]) -> list[tuple]:
     order = {job: k for k, job in enumerate(jobs)}
 
     def expected(job):
+        if job[:2] in EXPECTED_SECONDS:
+            share = audit_parts(job[1]) if job[0] == "audit" else 1
+            return (1, -EXPECTED_SECONDS[job[:2]] / share, order[job])
         if job[0] == "audit":
             return (0, 0, order[job])
         jacobians = sum(len(spec.jacobians) for spec in families()[job[1]].KERNELS)
-        return (1, -jacobians, order[job])
+        return (0, -jacobians, order[job])
     return sorted(jobs, key=expected)
 
 
@@ -377,7 +399,7 @@ def family_audit(name: str, use_cache: bool = True) -> list:
     """Family `name`'s audit (its audit.FamilyAudit parts, in order), computed by the very
     jobs a full run audits it in, so a full run's derivation cache answers at once
     (use_cache=False, or a miss: derived here, in this process, and stored)."""
-    if audit_parts(name) == 1:
+    if not audit_in_own_jobs(name):
         work = [("family", name)]
     else:
         work = [("audit", name, part) for part in range(audit_parts(name))]

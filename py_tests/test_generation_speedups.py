@@ -87,3 +87,27 @@ def test_a_deriving_command_imports_sympy_with_a_large_cache():
     assert _cache_size_in_fresh_process(env) == [str(cli.SYMPY_CACHE_SIZE), "False", "True"]
     # the user's own setting wins
     assert _cache_size_in_fresh_process({**env, "SYMPY_CACHE_SIZE": "123"}) == ["123", "True", "True"]
+
+
+def test_the_schedule_estimates_every_job_of_a_full_run_and_starts_the_longest():
+    # a family added without an estimate would be handed out by the fallback rule: the
+    # estimate must name exactly the jobs a full run has
+    from derive import pipeline
+    work = pipeline.job_list(pipeline.select_families(None), True)
+    assert {job[:2] for job in work} == set(pipeline.EXPECTED_SECONDS)
+    order = pipeline.schedule(work)
+    assert sorted(order) == sorted(work)
+    seconds = [pipeline.EXPECTED_SECONDS[job[:2]] / (pipeline.audit_parts(job[1]) if job[0] == "audit" else 1)
+               for job in order]
+    assert seconds == sorted(seconds, reverse=True)
+
+
+def test_the_cached_template_environment_rereads_an_edited_template(tmp_path, monkeypatch):
+    from derive.codegen import render
+    (tmp_path / "t.j2").write_text("one {{ cpp_namespace }}\n", encoding="utf-8")
+    monkeypatch.setenv("SLAMJAC_TEMPLATES", str(tmp_path))
+    assert render.render_extra("t.j2") == "one slamjac\n"
+    assert render.template_environment() is render.template_environment()
+    (tmp_path / "t.j2").write_text("two\n", encoding="utf-8")
+    os.utime(tmp_path / "t.j2", (1e9, 2e9))        # a new mtime, whatever the clock's resolution
+    assert render.render_extra("t.j2") == "two\n"

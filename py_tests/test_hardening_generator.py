@@ -138,8 +138,8 @@ def test_progress_lines_name_every_family_and_its_audit(parallel_run):
     assert proc.returncode == 0, describe(proc)
     steps = [line for line in proc.stderr.splitlines() if line.startswith("slamjac: [")]
     audited = list(notes.families())
-    split = [pipeline.audit_parts(f) for f in audited]
-    total = len(FAMILIES) + sum(n for n in split if n > 1)   # a job per family and per audit slice
+    own = [pipeline.audit_parts(f) for f in audited if pipeline.audit_in_own_jobs(f)]
+    total = len(FAMILIES) + sum(own)   # a job per family and per audit slice of its own
     assert len(steps) == total, proc.stderr
     assert sorted(int(line.split("[")[1].split("/")[0]) for line in steps) == list(range(1, total + 1))
     # (a job the session's derivation cache holds says "from the cache" instead of its time)
