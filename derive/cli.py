@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import functools
 import gc
 import json
 import os
@@ -376,8 +377,36 @@ def _prepare_to_derive() -> None:
             import sympy  # noqa: F401
         finally:
             del os.environ["SYMPY_CACHE_SIZE"]
+    _memoise_free_symbols()
     gc.freeze()
     gc.set_threshold(*GC_THRESHOLD)
+
+
+FREE_SYMBOLS_CACHE_SIZE = 1 << 16   # expressions whose free symbols a deriving command keeps
+
+
+def _memoise_free_symbols() -> None:
+    """Make SymPy's generic ``Basic.free_symbols`` (the union of the arguments' free
+    symbols) remember its result per expression, FREE_SYMBOLS_CACHE_SIZE at a time.
+
+    SymPy recomputes it by a walk of the whole tree at every call, and every call of diff
+    asks for it twice (Derivative.__new__), once per subexpression as the derivative
+    recurses: a tenth of a generation. An expression is immutable and its free symbols
+    are a function of its structure, so the remembered set (each caller gets a copy it
+    may change) is the one the walk gives. Classes with their own free_symbols (Symbol,
+    Derivative, Lambda, …) are untouched. Idempotent."""
+    from sympy.core.basic import Basic
+    plain = Basic.__dict__["free_symbols"]
+    if getattr(plain.fget, "_slamjac_memoised", False):
+        return
+    remembered = functools.lru_cache(maxsize=FREE_SYMBOLS_CACHE_SIZE)(
+        lambda expr: frozenset(plain.fget(expr)))
+
+    def free_symbols(self):
+        return set(remembered(self))
+    free_symbols._slamjac_memoised = True
+    free_symbols.__doc__ = plain.fget.__doc__
+    Basic.free_symbols = property(free_symbols)
 
 
 def _run(args, progress) -> int:

@@ -1,7 +1,8 @@
 """The shortcuts that make a generation cheaper give what the long way gives: the audit's
 length test of a printed line (audit/describe.py), the memoised CSE pre-optimisations
-(codegen/ir/lowering.py), and the SymPy cache size and collector thresholds a deriving
-command sets (cli.py).
+(codegen/ir/lowering.py), the SymPy cache size, collector thresholds and remembered free
+symbols a deriving command sets (cli.py), the schedule's estimate (pipeline.py) and the
+per-process template environment (codegen/render.py).
 Byte-identical output of a whole generation is the CI check's job (`slamjac check`)."""
 
 from __future__ import annotations
@@ -111,3 +112,31 @@ def test_the_cached_template_environment_rereads_an_edited_template(tmp_path, mo
     (tmp_path / "t.j2").write_text("two\n", encoding="utf-8")
     os.utime(tmp_path / "t.j2", (1e9, 2e9))        # a new mtime, whatever the clock's resolution
     assert render.render_extra("t.j2") == "two\n"
+
+
+_FREE_SYMBOLS_CHECK = r"""
+import sympy as sp
+from derive import cli
+cli._prepare_to_derive()
+cli._prepare_to_derive()                       # idempotent: one layer of memo
+fget = sp.Basic.__dict__["free_symbols"].fget
+assert fget._slamjac_memoised
+x, y, z = sp.symbols("x y z", real=True)
+f = sp.Function("f")
+exprs = [x + y * z, sp.sin(x) * sp.exp(y) + 1, f(x, z) ** 2, sp.Matrix([[x, y], [z, 1]]).as_immutable(),
+         sp.Piecewise((x, y > 0), (z, True)), sp.Integer(3), (x + y) * (x + y) + sp.sqrt(x * z)]
+for e in exprs:
+    walked = {a for a in sp.preorder_traversal(e) if isinstance(a, sp.Symbol)}
+    for _ in range(2):                         # the first call computes, the second remembers
+        got = e.free_symbols
+        assert got == walked, (e, got, walked)
+        got.add(sp.Symbol("intruder"))         # a caller's copy: changing it changes nothing
+print("ok")
+"""
+
+
+def test_a_deriving_command_remembers_free_symbols_and_hands_out_copies():
+    # in a fresh process: the memo is process-wide (SymPy's Basic), as the command sets it
+    proc = subprocess.run([sys.executable, "-c", _FREE_SYMBOLS_CHECK], cwd=REPO, capture_output=True,
+                          text=True, timeout=120, env={**os.environ, "PYTHONPATH": str(REPO)})
+    assert proc.returncode == 0 and proc.stdout == "ok\n", proc.stderr
