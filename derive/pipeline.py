@@ -236,9 +236,9 @@ def _audited_in_family_job(name: str, with_audit: bool) -> bool:
 # bench/README.md measured on ("Generation time and memory"); only their order matters.
 # An audit in jobs of its own is estimated as a whole (each slice: its share).
 EXPECTED_SECONDS = {
-    ("family", "relative_pose"): 37, ("audit", "imu"): 20, ("family", "imu"): 20,
-    ("family", "line"): 16, ("family", "photometric"): 15, ("family", "vio"): 15,
-    ("family", "cameras"): 12, ("family", "reprojection"): 8, ("family", "quaternion"): 1.5,
+    ("family", "relative_pose"): 30, ("audit", "imu"): 21, ("family", "vio"): 16,
+    ("family", "line"): 15, ("family", "photometric"): 14, ("family", "imu"): 14,
+    ("family", "cameras"): 13, ("family", "reprojection"): 8, ("family", "quaternion"): 1.5,
 }
 
 
