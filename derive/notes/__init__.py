@@ -361,8 +361,11 @@ def lambdify_closed_form(args, exprs) -> Callable:
         namespace[cls.__name__] = _closed_form_function(cls, _X)
     # docstring_limit=0: printing a large expression into the docstring doubles the cost;
     # cse=True: printing a tree with much sharing (a Log of a product of poses) costs
-    # ~10× more than printing its common subexpressions once.
-    return sp.lambdify(args, exprs, modules=[namespace, "numpy"], docstring_limit=0, cse=True)
+    # ~10× more than printing its common subexpressions once; use_imps=False: no walk of
+    # the whole tree for SymPy's implemented_function (derive/ defines none: the
+    # coefficients' closed forms come through `namespace`).
+    return sp.lambdify(args, exprs, modules=[namespace, "numpy"], docstring_limit=0, cse=True,
+                       use_imps=False)
 
 
 @functools.cache
