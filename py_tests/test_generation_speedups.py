@@ -1,7 +1,8 @@
 """The shortcuts that make a generation cheaper give what the long way gives: the audit's
 length test of a printed line (audit/describe.py), the memoised CSE pre-optimisations
-(codegen/ir/lowering.py), and the SymPy cache size and collector thresholds a deriving
-command sets (cli.py).
+(codegen/ir/lowering.py), the SymPy cache size, collector thresholds and remembered free
+symbols a deriving command sets (cli.py), the schedule's estimate (pipeline.py) and the
+per-process template environment (codegen/render.py).
 Byte-identical output of a whole generation is the CI check's job (`slamjac check`)."""
 
 from __future__ import annotations
@@ -87,3 +88,55 @@ def test_a_deriving_command_imports_sympy_with_a_large_cache():
     assert _cache_size_in_fresh_process(env) == [str(cli.SYMPY_CACHE_SIZE), "False", "True"]
     # the user's own setting wins
     assert _cache_size_in_fresh_process({**env, "SYMPY_CACHE_SIZE": "123"}) == ["123", "True", "True"]
+
+
+def test_the_schedule_estimates_every_job_of_a_full_run_and_starts_the_longest():
+    # a family added without an estimate would be handed out by the fallback rule: the
+    # estimate must name exactly the jobs a full run has
+    from derive import pipeline
+    work = pipeline.job_list(pipeline.select_families(None), True)
+    assert {job[:2] for job in work} == set(pipeline.EXPECTED_SECONDS)
+    order = pipeline.schedule(work)
+    assert sorted(order) == sorted(work)
+    seconds = [pipeline.EXPECTED_SECONDS[job[:2]] / (pipeline.audit_parts(job[1]) if job[0] == "audit" else 1)
+               for job in order]
+    assert seconds == sorted(seconds, reverse=True)
+
+
+def test_the_cached_template_environment_rereads_an_edited_template(tmp_path, monkeypatch):
+    from derive.codegen import render
+    (tmp_path / "t.j2").write_text("one {{ cpp_namespace }}\n", encoding="utf-8")
+    monkeypatch.setenv("SLAMJAC_TEMPLATES", str(tmp_path))
+    assert render.render_extra("t.j2") == "one slamjac\n"
+    assert render.template_environment() is render.template_environment()
+    (tmp_path / "t.j2").write_text("two\n", encoding="utf-8")
+    os.utime(tmp_path / "t.j2", (1e9, 2e9))        # a new mtime, whatever the clock's resolution
+    assert render.render_extra("t.j2") == "two\n"
+
+
+_FREE_SYMBOLS_CHECK = r"""
+import sympy as sp
+from derive import cli
+cli._prepare_to_derive()
+cli._prepare_to_derive()                       # idempotent: one layer of memo
+fget = sp.Basic.__dict__["free_symbols"].fget
+assert fget._slamjac_memoised
+x, y, z = sp.symbols("x y z", real=True)
+f = sp.Function("f")
+exprs = [x + y * z, sp.sin(x) * sp.exp(y) + 1, f(x, z) ** 2, sp.Matrix([[x, y], [z, 1]]).as_immutable(),
+         sp.Piecewise((x, y > 0), (z, True)), sp.Integer(3), (x + y) * (x + y) + sp.sqrt(x * z)]
+for e in exprs:
+    walked = {a for a in sp.preorder_traversal(e) if isinstance(a, sp.Symbol)}
+    for _ in range(2):                         # the first call computes, the second remembers
+        got = e.free_symbols
+        assert got == walked, (e, got, walked)
+        got.add(sp.Symbol("intruder"))         # a caller's copy: changing it changes nothing
+print("ok")
+"""
+
+
+def test_a_deriving_command_remembers_free_symbols_and_hands_out_copies():
+    # in a fresh process: the memo is process-wide (SymPy's Basic), as the command sets it
+    proc = subprocess.run([sys.executable, "-c", _FREE_SYMBOLS_CHECK], cwd=REPO, capture_output=True,
+                          text=True, timeout=120, env={**os.environ, "PYTHONPATH": str(REPO)})
+    assert proc.returncode == 0 and proc.stdout == "ok\n", proc.stderr
