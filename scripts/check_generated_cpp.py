@@ -20,8 +20,17 @@ Two kinds of compiler:
   --cxx compilers check. scripts/test.sh passes --cxx clang++ --umbrella-cxx g++ (one
   Eigen parse with g++ instead of one per header: ~40 s of a CI run).
 
+A header's unit compiled by clang++ starts from a precompiled header of the header's own
+leading #include block (the standard and Eigen headers it includes before anything else:
+three distinct blocks for all the headers, one PCH each): Eigen's parse is then made once
+per block instead of once per header. What the unit sees is unchanged: the header's text
+begins with that same block, whose headers are include-guarded, so its own #include lines
+become no-ops and every name it uses must still come from what it includes. A header with
+anything else before or inside its leading includes (a macro, a quoted include, <cassert>)
+is compiled without one, as is every unit with g++ (--no-pch: none at all).
+
 Usage: python3 scripts/check_generated_cpp.py [--cxx clang++] [--umbrella-cxx g++]
-       [--gen generated] [-j N]  (no compiler option: --cxx g++ --cxx clang++)
+       [--gen generated] [-j N] [--no-pch]  (no compiler option: --cxx g++ --cxx clang++)
 Exit 1 naming every header × compiler that failed.
 """
 
@@ -58,6 +67,38 @@ def eigen_include() -> str:
     return "/usr/include/eigen3"
 
 
+# standard headers without an include guard: included twice, they are not a no-op
+_UNGUARDED = {"cassert", "assert.h"}
+
+
+def leading_includes(text: str) -> tuple[str, ...] | None:
+    """The <...> headers a header includes before anything else (after comments, blank lines
+    and #pragma once), in order; None if that block has anything but such #include lines,
+    or an unguarded header, or there is none."""
+    names = []
+    for line in text.splitlines():
+        stripped = line.strip()
+        if not stripped or stripped.startswith("//") or stripped == "#pragma once":
+            if names and stripped == "#pragma once":
+                return None
+            continue
+        if stripped.startswith("#include <") and stripped.endswith(">"):
+            names.append(stripped[len("#include <"):-1])
+            continue
+        break
+    if not names or _UNGUARDED & set(names):
+        return None
+    return tuple(names)
+
+
+def is_clang(cxx: str) -> bool:
+    try:
+        out = subprocess.run([cxx, "--version"], capture_output=True, text=True, timeout=60).stdout
+    except (OSError, subprocess.SubprocessError):
+        return False
+    return "clang" in out.lower()
+
+
 def translation_units(kernels: list[dict]) -> dict[str, str]:
     """{header: source} — each header included twice (#pragma once) and every kernel it
     defines instantiated for each scalar type, plus the umbrella header with every kernel."""
@@ -75,6 +116,8 @@ def main(argv=None) -> int:
                     help="compiler of the umbrella unit only (repeatable)")
     ap.add_argument("--gen", type=Path, default=Path(__file__).resolve().parents[1] / "generated")
     ap.add_argument("-j", type=int, default=os.cpu_count() or 1)
+    ap.add_argument("--no-pch", action="store_true",
+                    help="parse every unit from scratch (no precompiled include block)")
     args = ap.parse_args(argv)
     alone = args.cxx or ([] if args.umbrella_cxx else ["g++", "clang++"])
     umbrella_only = [c for c in args.umbrella_cxx if c not in alone]
@@ -90,8 +133,28 @@ def main(argv=None) -> int:
     units = translation_units(kernels)
     include = args.gen / "cpp" / "include"
     eigen = eigen_include()
+    clang = {c for c in alone if not args.no_pch and is_clang(c)}
+    blocks = {}                       # header → its leading include block (None: no PCH)
+    for header in units:
+        path = include / header
+        blocks[header] = leading_includes(path.read_text(encoding="utf-8")) if (
+            header != UMBRELLA and path.is_file()) else None
     start = time.perf_counter()
-    with tempfile.TemporaryDirectory(prefix="slamjac-hdr-") as tmp:
+    with tempfile.TemporaryDirectory(prefix="slamjac-hdr-") as tmp, \
+            ThreadPoolExecutor(max_workers=max(1, args.j)) as pool:
+        def run(job):
+            header, cxx, cmd, pch = job
+            if pch is not None and pch.result() is not None:
+                cmd = [*cmd[:-1], "-include-pch", pch.result(), cmd[-1]]
+            proc = subprocess.run(cmd, capture_output=True, text=True)
+            return header, cxx, proc.returncode, proc.stderr
+
+        def build_pch(job):
+            cmd, out = job
+            # a block that does not build alone: its units then compile without it, and
+            # report whatever is wrong themselves
+            return out if subprocess.run(cmd, capture_output=True).returncode == 0 else None
+
         jobs = []
         # the umbrella first: its unit is the longest, so it does not finish last alone
         order = sorted(units.items(), key=lambda item: (item[0] != UMBRELLA, item[0]))
@@ -100,14 +163,21 @@ def main(argv=None) -> int:
             path.write_text(source, encoding="utf-8")
             for cxx in (compilers if header == UMBRELLA else alone):
                 jobs.append((header, cxx, [cxx, *FLAGS, "-I", str(include), "-isystem", eigen, str(path)]))
-
-        def run(job):
-            header, cxx, cmd = job
-            proc = subprocess.run(cmd, capture_output=True, text=True)
-            return header, cxx, proc.returncode, proc.stderr
-
-        with ThreadPoolExecutor(max_workers=max(1, args.j)) as pool:
-            results = list(pool.map(run, jobs))
+        futures = [pool.submit(run, (*job, None)) for job in jobs if job[0] == UMBRELLA]
+        # then one PCH per (compiler, include block), queued before the units that use it
+        pchs = {}
+        for cxx in sorted(clang):
+            for block in sorted({b for b in blocks.values() if b is not None}):
+                n = len(pchs)
+                source = Path(tmp) / f"block{n}.h"
+                source.write_text("".join(f"#include <{name}>\n" for name in block), encoding="utf-8")
+                out = str(Path(tmp) / f"block{n}.pch")
+                flags = [f for f in FLAGS if f != "-fsyntax-only"]
+                pchs[cxx, block] = pool.submit(build_pch, ([cxx, *flags, "-isystem", eigen, "-x", "c++-header",
+                                                            str(source), "-o", out], out))
+        futures += [pool.submit(run, (*job, pchs.get((job[1], blocks[job[0]]))))
+                    for job in jobs if job[0] != UMBRELLA]
+        results = [f.result() for f in futures]
     failed = [(h, c, err) for h, c, rc, err in results if rc != 0]
     for header, cxx, err in failed:
         print(f"FAILED {cxx}: {header}\n{err}", file=sys.stderr)
@@ -115,6 +185,7 @@ def main(argv=None) -> int:
     print(f"check_generated_cpp: {len(units)} headers alone × {len(alone)} compilers "
           f"({', '.join(alone)}){also}; {{float, double}} at {' '.join(FLAGS[2:])}: "
           f"{len(results) - len(failed)} of {len(results)} compiles clean "
+          f"({len(pchs)} precompiled include blocks) "
           f"in {time.perf_counter() - start:.1f} s")
     return 1 if failed else 0
 

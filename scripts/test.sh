@@ -61,7 +61,9 @@ ASAN_OPTIONS="detect_leaks=1:abort_on_error=1" UBSAN_OPTIONS="print_stacktrace=1
 stage_done sanitizer-ctest
 
 echo "== generated headers: each alone (clang++), all together (g++, clang++), float and double, -Wall -Wextra -Wpedantic -Wconversion -Werror"
-# each header alone with clang++ (self-contained), all of them in one unit with g++ too
+# each header alone with clang++ (self-contained), all of them in one unit with g++ too;
+# a header's unit starts from a precompiled header of its own leading #include block, so
+# Eigen is parsed once per block, not once per header (178 → 107 CPU-s for this stage)
 python3 scripts/check_generated_cpp.py --cxx clang++ --umbrella-cxx g++ -j "$jobs"
 stage_done header-compiles
 
