@@ -78,6 +78,9 @@ if(SLAMJAC_BUILD_TESTS)
                      "-DSLAMJAC_KERNEL_INCLUDE_DIR=${SLAMJAC_KERNEL_INCLUDE_DIR}"
                      "-DWORK_DIR=${CMAKE_BINARY_DIR}/consumer_test"
                      -P "${CMAKE_CURRENT_SOURCE_DIR}/cmake/test_consumer.cmake")
+    # the second-longest test (9 s: three configures and builds); started first with
+    # bad_input_cpp (cpp_tests/CMakeLists.txt), not left for the end of ctest -j
+    set_tests_properties(slamjac_consumer_project PROPERTIES COST 500)
   endif()
 endif()
 

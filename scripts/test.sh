@@ -40,6 +40,9 @@ cmake_test_options=(-DSLAMJAC_BUILD_TESTS=ON -DSLAMJAC_BUILD_CERES_EXAMPLES=ON)
 echo "== C++ tests (CMake + GoogleTest + ctest)"
 build_dir="${SLAMJAC_BUILD_DIR:-build}"
 cmake -S . -B "$build_dir" -DCMAKE_BUILD_TYPE=Release "${cmake_test_options[@]}" -DPython3_EXECUTABLE="$python" >/dev/null
+# (cpp_tests/CMakeLists.txt defines the largest compiles first and precompiles the
+# standard, Eigen and GoogleTest headers once; ctest starts its two long tests,
+# bad_input_cpp and slamjac_consumer_project, first: their COST)
 cmake --build "$build_dir" -j "$jobs"
 stage_done c++-build
 ctest --test-dir "$build_dir" --output-on-failure --no-tests=error -j "$jobs"
