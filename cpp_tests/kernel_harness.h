@@ -40,6 +40,7 @@
 #include <cmath>
 #include <cstddef>
 #include <cstdio>
+#include <functional>
 #include <limits>
 #include <sstream>
 #include <string>
@@ -446,22 +447,35 @@ struct HasLinearizations<K, std::void_t<decltype(K::kLinearizationForms)>> : std
 
 constexpr int kLinearizationSamples = 16;
 
-// The outputs of a linearization in double, H full.
-template <int M, int N>
+// Only the calls into kernel K (K::Call, K::Linearize, K::Assemble, K::Retract) are
+// templates below; the reference products, scales, tolerances, comparisons and failure
+// messages are functions on dynamic-size double matrices, compiled once per test file
+// rather than once per (kernel, scalar).
+
+// The outputs of a linearization in double, H full: r (m), cost, H (n × n), g (n).
 struct LinearizationValues {
-  Eigen::Matrix<double, M, 1> r;
+  Eigen::VectorXd r;
   double cost = 0.0;
-  Eigen::Matrix<double, N, N> H;
-  Eigen::Matrix<double, N, 1> g;
+  Eigen::MatrixXd H;
+  Eigen::VectorXd g;
 };
 
-// The contract from e, J and the weight matrix Wm (first), and its entries' scale (second).
-template <int M, int N>
-std::pair<LinearizationValues<M, N>, LinearizationValues<M, N>> LinearizationReference(
-    const Eigen::Matrix<double, M, 1>& e, const Eigen::Matrix<double, M, N>& J,
-    const Eigen::Matrix<double, M, M>& Wm) {
-  LinearizationValues<M, N> v, a;
-  const Eigen::Matrix<double, M, N> WJ = Wm * J, aWJ = Wm.cwiseAbs() * J.cwiseAbs();
+// Records a failed linearization check (CheckLinearizations reports the first few).
+using LinearizationFail = std::function<void(const std::string&)>;
+
+// Full precision: the values a linearization check compares differ in few digits.
+inline std::string FmtFull(double v) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.17g", v);
+  return buf;
+}
+
+// The contract from e (m), J (m × n) and the weight matrix Wm (m × m) (first), and its
+// entries' scale, the same products over |Wm|, |e| and |J| (second).
+inline std::pair<LinearizationValues, LinearizationValues> LinearizationReference(
+    const Eigen::VectorXd& e, const Eigen::MatrixXd& J, const Eigen::MatrixXd& Wm) {
+  LinearizationValues v, a;
+  const Eigen::MatrixXd WJ = Wm * J, aWJ = Wm.cwiseAbs() * J.cwiseAbs();
   v.r = Wm * e;
   a.r = Wm.cwiseAbs() * e.cwiseAbs();
   v.cost = 0.5 * v.r.squaredNorm();
@@ -473,13 +487,12 @@ std::pair<LinearizationValues<M, N>, LinearizationValues<M, N>> LinearizationRef
   return {v, a};
 }
 
-// e and J (the Jacobians side by side) of kernel K in S at x.
+// e and J (the Jacobians side by side), in double, of kernel K in S at x.
 template <class K, typename S, typename In>
-std::pair<Eigen::Matrix<double, K::kResidualRows, 1>, Eigen::Matrix<double, K::kResidualRows, K::kTangentSize>>
-KernelResidualAndJacobian(const In& x) {
+std::pair<Eigen::VectorXd, Eigen::MatrixXd> KernelResidualAndJacobian(const In& x) {
   JacobiansOf<K, S> Js;
-  const Eigen::Matrix<double, K::kResidualRows, 1> e = CallWithAll<K, S>(x, Js).template cast<double>();
-  Eigen::Matrix<double, K::kResidualRows, K::kTangentSize> J;
+  const Eigen::VectorXd e = CallWithAll<K, S>(x, Js).template cast<double>();
+  Eigen::MatrixXd J(K::kResidualRows, K::kTangentSize);
   Eigen::Index col = 0;
   ForEachIndex<kNumJacobians<K>>([&](auto index) {
     const auto& j = std::get<decltype(index)::value>(Js);
@@ -491,15 +504,19 @@ KernelResidualAndJacobian(const In& x) {
 
 // The linearization of form `form` of K in S at x, in double.
 template <class K, typename S, typename In>
-LinearizationValues<K::kResidualRows, K::kTangentSize> Linearized(
-    std::size_t form, const In& x, S w, const Eigen::Matrix<S, K::kResidualRows, K::kResidualRows>& W,
-    bool* symmetric = nullptr) {
+LinearizationValues Linearized(std::size_t form, const In& x, S w,
+                               const Eigen::Matrix<S, K::kResidualRows, K::kResidualRows>& W,
+                               bool* symmetric = nullptr) {
   typename K::template Blocks<S> b;
   std::apply([](auto&... o) { ((o.setConstant(std::numeric_limits<S>::quiet_NaN())), ...); }, b);
-  LinearizationValues<K::kResidualRows, K::kTangentSize> v;
+  Eigen::Matrix<double, K::kTangentSize, K::kTangentSize> H;
+  Eigen::Matrix<double, K::kTangentSize, 1> g;
+  LinearizationValues v;
   v.r = K::template Linearize<S>(form, x, w, W, &b).template cast<double>();
   v.cost = double(std::get<0>(b)(0));
-  K::Assemble(b, &v.H, &v.g);
+  K::Assemble(b, &H, &g);
+  v.H = H;
+  v.g = g;
   if (symmetric != nullptr) *symmetric = K::DiagonalBlocksSymmetric(b);
   return v;
 }
@@ -540,64 +557,179 @@ In GradientInputsOf(const In& x, const Info& info, Sampler& s) {
 //   of itself moves g_c by ~1e-4 of those terms).
 // * g's own rounding from that of e (all there is at e ≈ 0): ε·S_e·(|WJ|ᵀ|W|·1)_c, ×8.
 // No term is relative to |g| or to 1: a g much smaller than 1 is checked as closely.
-template <int M, int N>
-Eigen::Matrix<double, N, 1> GradientTolerance(const Eigen::Matrix<double, M, 1>& e,
-                                              const Eigen::Matrix<double, M, N>& J,
-                                              const Eigen::Matrix<double, M, M>& W, double cost,
-                                              double residual_scale, double h,
-                                              const Eigen::Matrix<double, N, 1>& truncation) {
+inline Eigen::VectorXd GradientTolerance(const Eigen::VectorXd& e, const Eigen::MatrixXd& J,
+                                         const Eigen::MatrixXd& W, double cost,
+                                         double residual_scale, double h,
+                                         const Eigen::VectorXd& truncation) {
   constexpr double eps = std::numeric_limits<double>::epsilon();
-  const Eigen::Matrix<double, M, 1> aWe = (W * e).cwiseAbs(), aW1 = W.cwiseAbs().rowwise().sum();
-  const Eigen::Matrix<double, M, N> aWJ = (W * J).cwiseAbs();
+  const Eigen::VectorXd aWe = (W * e).cwiseAbs(), aW1 = W.cwiseAbs().rowwise().sum();
+  const Eigen::MatrixXd aWJ = (W * J).cwiseAbs();
+  const Eigen::VectorXd terms = aWJ.transpose() * aWe, w_terms = aWJ.transpose() * aW1;
   const double delta = cost + aWe.dot(aW1) * residual_scale;
-  return (8.0 * eps * delta / h + truncation.array() + 1e-9 * (aWJ.transpose() * aWe).array() +
-          8.0 * eps * residual_scale * (aWJ.transpose() * aW1).array())
+  return (8.0 * eps * delta / h + truncation.array() + 1e-9 * terms.array() +
+          8.0 * eps * residual_scale * w_terms.array())
       .matrix();
 }
 
+// Entries [col, col + n) of D (Richardson central difference of the scalar function
+// cost of an n-vector, steps h and h/2) and of truncation (|C(h) − C(h/2)|), as above.
+inline void RichardsonCostDifference(const std::function<double(const Eigen::VectorXd&)>& cost,
+                                     Eigen::Index n, double h, Eigen::Index col,
+                                     Eigen::VectorXd* fd, Eigen::VectorXd* truncation) {
+  const auto central = [&](double step) {  // CentralDifference (manifold_fd.h), one row
+    Eigen::VectorXd c(n);
+    for (Eigen::Index k = 0; k < n; ++k) {
+      Eigen::VectorXd d = Eigen::VectorXd::Zero(n);
+      d(k) = step;
+      const double plus = cost(d);
+      d(k) = -step;
+      const double minus = cost(d);
+      c(k) = (plus - minus) / (2.0 * step);
+    }
+    return c;
+  };
+  const Eigen::VectorXd c_h = central(h), c_h2 = central(h / 2);
+  fd->segment(col, n) = (4.0 * c_h2 - c_h) / 3.0;
+  truncation->segment(col, n) = (c_h - c_h2).cwiseAbs();
+}
+
 // The linearization's outputs r_w, cost, H, g as one vector.
-template <int M, int N>
-Eigen::Matrix<double, M + 1 + N * N + N, 1> Flat(const LinearizationValues<M, N>& v) {
-  Eigen::Matrix<double, M + 1 + N * N + N, 1> f;
-  f << v.r, v.cost, Eigen::Map<const Eigen::Matrix<double, N * N, 1>>(v.H.data()), v.g;
+inline Eigen::VectorXd Flat(const LinearizationValues& v) {
+  Eigen::VectorXd f(v.r.size() + 1 + v.H.size() + v.g.size());
+  f << v.r, v.cost, Eigen::Map<const Eigen::VectorXd>(v.H.data(), v.H.size()), v.g;
   return f;
+}
+
+// A random weight matrix for CheckLinearizations: W upper triangular (m × m) with
+// WᵀW = AᵀA + I, A's entries standard normal from `weights` (row by row).
+inline Eigen::MatrixXd RandomSqrtInformation(Sampler& weights, int m) {
+  Eigen::MatrixXd A(m, m);
+  for (int r = 0; r < m; ++r)
+    for (int c = 0; c < m; ++c) A(r, c) = weights.Normal();
+  const Eigen::MatrixXd info = A.transpose() * A + Eigen::MatrixXd::Identity(m, m);
+  return info.llt().matrixL().transpose();
+}
+
+// The weight matrix of form `name`, in double: U (sqrt_info), √w·I (scalar), else I.
+inline Eigen::MatrixXd WeightMatrixOf(const std::string& name, const Eigen::MatrixXd& U, double w) {
+  const Eigen::Index m = U.rows();
+  if (name == "sqrt_info") return U;
+  if (name == "scalar") return std::sqrt(w) * Eigen::MatrixXd::Identity(m, m);
+  return Eigen::MatrixXd::Identity(m, m);
+}
+
+// Each output's floor: rtol times its largest term (scale).
+struct LinearizationFloors {
+  double r = 0, cost = 0, H = 0, g = 0;
+};
+inline LinearizationFloors FloorsOf(const LinearizationValues& scale, double rtol) {
+  return {rtol * scale.r.maxCoeff(), 0.0, rtol * scale.H.maxCoeff(), rtol * scale.g.maxCoeff()};
+}
+// Float: plus 8× the difference the kernel's own float e and J (`through`, their exact
+// product) make from the reference, per output.
+inline void AddThroughFloors(const LinearizationValues& through, const LinearizationValues& ref,
+                             LinearizationFloors* f) {
+  f->r += 8 * (through.r - ref.r).cwiseAbs().maxCoeff();
+  f->cost += 8 * std::abs(through.cost - ref.cost);
+  f->H += 8 * (through.H - ref.H).cwiseAbs().maxCoeff();
+  f->g += 8 * (through.g - ref.g).cwiseAbs().maxCoeff();
+}
+
+// Every entry of got against ref: |got − ref| ≤ rtol·scale + floor.
+inline void CompareLinearization(const LinearizationValues& got, const LinearizationValues& ref,
+                                 const LinearizationValues& scale, double rtol,
+                                 const LinearizationFloors& floor, const std::string& what,
+                                 const LinearizationFail& fail) {
+  const Eigen::Index M = ref.r.size(), N = ref.g.size();
+  for (Eigen::Index r = 0; r < M; ++r)
+    if (!(std::abs(got.r(r) - ref.r(r)) <= rtol * scale.r(r) + floor.r))
+      fail(what + "r_w(" + std::to_string(r) + ") = " + FmtFull(got.r(r)) + ", expected " +
+           FmtFull(ref.r(r)));
+  if (!(std::abs(got.cost - ref.cost) <= rtol * scale.cost + floor.cost))
+    fail(what + "cost = " + FmtFull(got.cost) + ", expected " + FmtFull(ref.cost));
+  for (Eigen::Index r = 0; r < N; ++r) {
+    if (!(std::abs(got.g(r) - ref.g(r)) <= rtol * scale.g(r) + floor.g))
+      fail(what + "g(" + std::to_string(r) + ") = " + FmtFull(got.g(r)) + ", expected " +
+           FmtFull(ref.g(r)));
+    for (Eigen::Index c = 0; c < N; ++c)
+      if (!(std::abs(got.H(r, c) - ref.H(r, c)) <= rtol * scale.H(r, c) + floor.H))
+        fail(what + "H(" + std::to_string(r) + ", " + std::to_string(c) + ") = " +
+             FmtFull(got.H(r, c)) + ", expected " + FmtFull(ref.H(r, c)));
+  }
+}
+
+// g against D (RichardsonCostDifference) within tol (GradientTolerance); counts in
+// *telling whether max|g| is above 1e3× the tolerance (else the check says little).
+inline void CompareGradient(const Eigen::VectorXd& g, const Eigen::VectorXd& fd,
+                            const Eigen::VectorXd& tol, const std::string& what,
+                            const LinearizationFail& fail, int* telling) {
+  for (Eigen::Index c = 0; c < g.size(); ++c)
+    if (!(std::abs(g(c) - fd(c)) <= tol(c)))
+      fail(what + "g(" + std::to_string(c) + ") = " + FmtFull(g(c)) +
+           ", the cost's central difference (Richardson) through the retraction " +
+           FmtFull(fd(c)) + " (tolerance " + FmtFull(tol(c)) + ")");
+  *telling += g.cwiseAbs().maxCoeff() > 1e3 * tol.maxCoeff();
 }
 
 // Bad weights, as docs/linearization.md and the NumPy tests (test_linearization.py) state
 // them: scalar w = −1 or NaN (outside the contract) make NaN every entry that is non-zero
 // at w = 1 (a structural zero of H may stay 0), w = 0 every entry 0; sqrt_info with NaN
 // in W's first row makes (W·e)_0 and the cost NaN and leaves (W·e)_k, k > 0, finite (W
-// upper: row k reads columns j ≥ k).
-template <class K, typename S, typename In, typename Fail>
+// upper: row k reads columns j ≥ k). `one`, `bad_v`, `zero`: Flat outputs at w = 1, bad,
+// 0; `nan_row`: the outputs with NaN in W(0, m−1).
+inline void CheckScalarBadWeight(const Eigen::VectorXd& one, const Eigen::VectorXd& v, double bad,
+                                 const LinearizationFail& fail, const std::string& what) {
+  for (Eigen::Index k = 0; k < v.size(); ++k)
+    if (one(k) != 0 ? !std::isnan(v(k)) : !(v(k) == 0 || std::isnan(v(k))))
+      fail(what + "weight " + std::to_string(bad) + ": output entry " + std::to_string(k) + " = " +
+           std::to_string(v(k)) + " (NaN expected where w = 1 gives non-zero)");
+}
+inline void CheckZeroWeight(const Eigen::VectorXd& zero, const LinearizationFail& fail,
+                            const std::string& what) {
+  if (!(zero.array() == 0).all()) fail(what + "weight 0: an output entry is not 0");
+}
+inline void CheckSqrtInfoNaNRow(const LinearizationValues& nan_row, const LinearizationFail& fail,
+                                const std::string& what) {
+  bool ok = std::isnan(nan_row.r(0)) && std::isnan(nan_row.cost);
+  for (Eigen::Index k = 1; k < nan_row.r.size(); ++k) ok = ok && std::isfinite(nan_row.r(k));
+  if (!ok) fail(what + "NaN in W(0, m-1): r_w(0) and cost must be NaN, r_w(k > 0) finite");
+}
+
+template <class K, typename S, typename In>
 void CheckBadWeights(std::size_t form, const std::string& name, const In& x,
-                     const Eigen::Matrix<S, K::kResidualRows, K::kResidualRows>& W, const Fail& fail,
-                     const std::string& what) {
+                     const Eigen::Matrix<S, K::kResidualRows, K::kResidualRows>& W,
+                     const LinearizationFail& fail, const std::string& what) {
   constexpr int M = K::kResidualRows;
   const S nan = std::numeric_limits<S>::quiet_NaN();
   if (name == "scalar") {
-    const auto one = Flat(Linearized<K, S>(form, x, S(1), W));
-    for (const S bad : {S(-1), nan}) {
-      const auto v = Flat(Linearized<K, S>(form, x, bad, W));
-      for (Eigen::Index k = 0; k < v.size(); ++k)
-        if (one(k) != 0 ? !std::isnan(v(k)) : !(v(k) == 0 || std::isnan(v(k))))
-          fail(what + "weight " + std::to_string(double(bad)) + ": output entry " + std::to_string(k) + " = " +
-               std::to_string(v(k)) + " (NaN expected where w = 1 gives non-zero)");
-    }
-    const auto zero = Flat(Linearized<K, S>(form, x, S(0), W));
-    if (!(zero.array() == 0).all()) fail(what + "weight 0: an output entry is not 0");
+    const Eigen::VectorXd one = Flat(Linearized<K, S>(form, x, S(1), W));
+    for (const S bad : {S(-1), nan})
+      CheckScalarBadWeight(one, Flat(Linearized<K, S>(form, x, bad, W)), double(bad), fail, what);
+    CheckZeroWeight(Flat(Linearized<K, S>(form, x, S(0), W)), fail, what);
   } else if (name == "sqrt_info") {
     Eigen::Matrix<S, M, M> bad = W;
     bad(0, M - 1) = nan;
-    const auto v = Linearized<K, S>(form, x, S(1), bad);
-    bool ok = std::isnan(v.r(0)) && std::isnan(v.cost);
-    for (int k = 1; k < M; ++k) ok = ok && std::isfinite(v.r(k));
-    if (!ok) fail(what + "NaN in W(0, m-1): r_w(0) and cost must be NaN, r_w(k > 0) finite");
+    CheckSqrtInfoNaNRow(Linearized<K, S>(form, x, S(1), bad), fail, what);
   }
+}
+
+// The final expectations of CheckLinearizations for kernel `name` in `precision`.
+inline void ExpectLinearizationChecks(const char* name, const char* precision, bool is_float,
+                                      int failures, int telling, int gradient_checks) {
+  if (!is_float) {
+    EXPECT_GT(2 * telling, gradient_checks)
+        << name << ": the g check says nothing in " << gradient_checks - telling << " of "
+        << gradient_checks
+        << " samples (max|g| <= 1e3 x its tolerance: a zero residual? give the descriptor "
+           "GradientInputs)";
+  }
+  EXPECT_EQ(failures, 0) << name << "<" << precision << ">: " << failures
+                         << " linearization checks failed (the first 5 reported)";
 }
 
 template <class K, typename S>
 void CheckLinearizations(int samples = kLinearizationSamples) {
-  constexpr int M = K::kResidualRows, N = K::kTangentSize;
+  constexpr int M = K::kResidualRows;
   constexpr bool kFloat = std::is_same<S, float>::value;
   constexpr double rtol = 1e-12 / std::numeric_limits<double>::epsilon() *
                           double(std::numeric_limits<S>::epsilon());
@@ -605,12 +737,7 @@ void CheckLinearizations(int samples = kLinearizationSamples) {
   Sampler weights(2424u);
   Sampler gradient_sampler(2425u);
   int failures = 0, telling = 0, gradient_checks = 0;
-  const auto Fmt = [](double v) {      // full precision: the values differ in few digits
-    char buf[32];
-    std::snprintf(buf, sizeof buf, "%.17g", v);
-    return std::string(buf);
-  };
-  const auto fail = [&](const std::string& what) {
+  const LinearizationFail fail = [&](const std::string& what) {
     if (failures++ < 5) ADD_FAILURE() << what;
   };
   for (int i = 0; i < samples; ++i) {
@@ -621,91 +748,56 @@ void CheckLinearizations(int samples = kLinearizationSamples) {
       const std::string name = K::kLinearizationForms[form];
       // w ∈ [0.05, 4]; W upper triangular with WᵀW = AᵀA + I (A normal), NaN below
       const S w = S(weights.Uniform(0.05, 4.0));
-      Eigen::Matrix<double, M, M> A;
-      for (int r = 0; r < M; ++r)
-        for (int c = 0; c < M; ++c) A(r, c) = weights.Normal();
-      const Eigen::Matrix<double, M, M> info = A.transpose() * A + Eigen::Matrix<double, M, M>::Identity();
-      Eigen::Matrix<S, M, M> W = Eigen::Matrix<double, M, M>(info.llt().matrixL().transpose()).template cast<S>();
-      const Eigen::Matrix<double, M, M> U = W.template cast<double>().template triangularView<Eigen::Upper>();
+      Eigen::Matrix<S, M, M> W = RandomSqrtInformation(weights, M).template cast<S>();
+      const Eigen::MatrixXd U = W.template cast<double>().template triangularView<Eigen::Upper>();
       for (int r = 0; r < M; ++r)
         for (int c = 0; c < r; ++c) W(r, c) = std::numeric_limits<S>::quiet_NaN();
-      const Eigen::Matrix<double, M, M> Wm =
-          name == "sqrt_info" ? U
-          : name == "scalar"  ? Eigen::Matrix<double, M, M>(std::sqrt(double(w)) * Eigen::Matrix<double, M, M>::Identity())
-                              : Eigen::Matrix<double, M, M>::Identity();
-      const auto [ref, scale] = LinearizationReference<M, N>(e, J, Wm);
+      const Eigen::MatrixXd Wm = WeightMatrixOf(name, U, double(w));
+      const auto [ref, scale] = LinearizationReference(e, J, Wm);
       bool symmetric = false;
-      const auto got = Linearized<K, S>(form, x_s, w, W, &symmetric);
+      const LinearizationValues got = Linearized<K, S>(form, x_s, w, W, &symmetric);
       // rtol of each output's largest term: an entry whose J entries cancel to far below
       // their own terms carries their rounding (the kernel's J and the fused one's differ)
-      double floor_r = rtol * scale.r.maxCoeff(), floor_cost = 0, floor_H = rtol * scale.H.maxCoeff(),
-             floor_g = rtol * scale.g.maxCoeff();
+      LinearizationFloors floor = FloorsOf(scale, rtol);
       if constexpr (kFloat) {
         const auto [ef, Jf] = KernelResidualAndJacobian<K, S>(x_s);
-        const auto through = LinearizationReference<M, N>(ef, Jf, Wm).first;
-        floor_r += 8 * (through.r - ref.r).cwiseAbs().maxCoeff();
-        floor_cost += 8 * std::abs(through.cost - ref.cost);
-        floor_H += 8 * (through.H - ref.H).cwiseAbs().maxCoeff();
-        floor_g += 8 * (through.g - ref.g).cwiseAbs().maxCoeff();
+        AddThroughFloors(LinearizationReference(ef, Jf, Wm).first, ref, &floor);
       }
       const std::string what = std::string(K::kName) + " linearization " + name + "<" +
                                Precision<S>::kName + ">, sample " + std::to_string(i) + ": ";
-      for (int r = 0; r < M; ++r)
-        if (!(std::abs(got.r(r) - ref.r(r)) <= rtol * scale.r(r) + floor_r))
-          fail(what + "r_w(" + std::to_string(r) + ") = " + Fmt(got.r(r)) + ", expected " + Fmt(ref.r(r)));
-      if (!(std::abs(got.cost - ref.cost) <= rtol * scale.cost + floor_cost))
-        fail(what + "cost = " + Fmt(got.cost) + ", expected " + Fmt(ref.cost));
-      for (int r = 0; r < N; ++r) {
-        if (!(std::abs(got.g(r) - ref.g(r)) <= rtol * scale.g(r) + floor_g))
-          fail(what + "g(" + std::to_string(r) + ") = " + Fmt(got.g(r)) + ", expected " + Fmt(ref.g(r)));
-        for (int c = 0; c < N; ++c)
-          if (!(std::abs(got.H(r, c) - ref.H(r, c)) <= rtol * scale.H(r, c) + floor_H))
-            fail(what + "H(" + std::to_string(r) + ", " + std::to_string(c) + ") = " + Fmt(got.H(r, c)) +
-                 ", expected " + Fmt(ref.H(r, c)));
-      }
+      CompareLinearization(got, ref, scale, rtol, floor, what, fail);
       if (!symmetric) fail(what + "a diagonal block H_a_a is not exactly symmetric");
       if (i < 2) CheckBadWeights<K, S>(form, name, x_s, W, fail, what);
       if constexpr (!kFloat) {
         // g against the FD of the cost (GradientTolerance), at the descriptor's
         // GradientInputs (a non-zero residual where the sampler's is zero) if it has them
         using Tol = KernelTolerance<K, double>;
-        const Eigen::Matrix<double, M, M> info = Wm.transpose() * Wm;
+        const Eigen::Matrix<double, M, M> info = Eigen::MatrixXd(Wm.transpose() * Wm);
         const auto x_g = GradientInputsOf<K>(x_ref, info, gradient_sampler);
         const auto [e_g, J_g] = KernelResidualAndJacobian<K, double>(x_g);
-        const auto got_g = Linearized<K, double>(form, x_g, w, W);
-        Eigen::Matrix<double, N, 1> fd, truncation;
+        const LinearizationValues got_g = Linearized<K, double>(form, x_g, w, W);
+        Eigen::VectorXd fd(K::kTangentSize), truncation(K::kTangentSize);
         Eigen::Index col = 0;
         ForEachIndex<kNumJacobians<K>>([&](auto index) {
           constexpr std::size_t I = decltype(index)::value;
           constexpr int NI = std::tuple_element_t<I, JacobiansOf<K, double>>::ColsAtCompileTime;
-          const auto cost = [&](const Eigen::Matrix<double, NI, 1>& d) {
-            return Eigen::Matrix<double, 1, 1>(Linearized<K, double>(form, K::template Retract<I>(x_g, d), w, W).cost);
+          const auto cost = [&](const Eigen::VectorXd& d) {
+            const Eigen::Matrix<double, NI, 1> delta = d;
+            return Linearized<K, double>(form, K::template Retract<I>(x_g, delta), w, W).cost;
           };
-          const Eigen::Matrix<double, 1, NI> c_h = CentralDifference<1, NI>(cost, Tol::kFdStep);
-          const Eigen::Matrix<double, 1, NI> c_h2 = CentralDifference<1, NI>(cost, Tol::kFdStep / 2);
-          fd.template segment<NI>(col) = ((4.0 * c_h2 - c_h) / 3.0).transpose();
-          truncation.template segment<NI>(col) = (c_h - c_h2).cwiseAbs().transpose();
+          RichardsonCostDifference(cost, NI, Tol::kFdStep, col, &fd, &truncation);
           col += NI;
         });
-        const Eigen::Matrix<double, N, 1> tol =
-            GradientTolerance<M, N>(e_g, J_g, Wm, got_g.cost, K::ResidualScale(x_g), Tol::kFdStep, truncation);
-        for (int c = 0; c < N; ++c)
-          if (!(std::abs(got_g.g(c) - fd(c)) <= tol(c)))
-            fail(what + "g(" + std::to_string(c) + ") = " + Fmt(got_g.g(c)) +
-                 ", the cost's central difference (Richardson) through the retraction " + Fmt(fd(c)) +
-                 " (tolerance " + Fmt(tol(c)) + ")");
-        telling += got_g.g.cwiseAbs().maxCoeff() > 1e3 * tol.maxCoeff();
+        CompareGradient(got_g.g, fd,
+                        GradientTolerance(e_g, J_g, Wm, got_g.cost, K::ResidualScale(x_g),
+                                          Tol::kFdStep, truncation),
+                        what, fail, &telling);
         ++gradient_checks;
       }
     }
   }
-  if constexpr (!kFloat) {
-    EXPECT_GT(2 * telling, gradient_checks)
-        << K::kName << ": the g check says nothing in " << gradient_checks - telling << " of " << gradient_checks
-        << " samples (max|g| <= 1e3 x its tolerance: a zero residual? give the descriptor GradientInputs)";
-  }
-  EXPECT_EQ(failures, 0) << K::kName << "<" << Precision<S>::kName << ">: " << failures
-                         << " linearization checks failed (the first 5 reported)";
+  ExpectLinearizationChecks(K::kName, Precision<S>::kName, kFloat, failures, telling,
+                            gradient_checks);
 }
 
 // The check for a kernel with linearizations; skipped (visibly) for one without.
