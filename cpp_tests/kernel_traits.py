@@ -97,6 +97,11 @@ def main_rows(k) -> int:
 _CALL = {"none": "", "scalar": "w, ", "sqrt_info": "W, "}
 
 
+def _offset(start: int, var: str) -> str:
+    """C++ for the index start + var."""
+    return f"{start} + {var}" if start else var
+
+
 def _linearization_traits(k, jacobians, residual_rows) -> list[str]:
     """The members a kernel with linearizations adds (module doc)."""
     m, lins = residual_rows, k["linearizations"]
@@ -138,17 +143,21 @@ def _linearization_traits(k, jacobians, residual_rows) -> list[str]:
         if name.startswith("H_"):
             a, b = next((a, b) for a in names for b in names if name == f"H_{a}_{b}")
             ra, rb = sizes[names.index(a)], sizes[names.index(b)]   # kernels.json: 6×1 is [6]
-            lines.append(f"    H->template block<{ra}, {rb}>({start[a]}, {start[b]}) = "
-                         f"std::get<{index}>(b).template cast<double>();")
-            if a != b:
-                lines.append(f"    H->template block<{rb}, {ra}>({start[b]}, {start[a]}) = "
-                             f"std::get<{index}>(b).transpose().template cast<double>();")
-            else:
+            # coefficient loops, not fixed-size block assignments: the same values, and
+            # no Eigen expression to instantiate per block shape and scalar
+            ar, bc = _offset(start[a], "r"), _offset(start[b], "c")
+            mirror = (f" (*H)({_offset(start[b], 'c')}, {_offset(start[a], 'r')}) = (*H)({ar}, {bc});"
+                      if a != b else "")
+            lines += [f"    for (int r = 0; r < {ra}; ++r)",
+                      f"      for (int c = 0; c < {rb}; ++c) {{",
+                      f"        (*H)({ar}, {bc}) = double(std::get<{index}>(b)(r, c));{mirror}",
+                      "      }"]
+            if a == b:
                 diagonal.append(index)
         elif name.startswith("g_"):
             a = name[2:]
-            lines.append(f"    g->template segment<{o['shape'][0]}>({start[a]}) = "
-                         f"std::get<{index}>(b).template cast<double>();")
+            lines.append(f"    for (int r = 0; r < {o['shape'][0]}; ++r) "
+                         f"(*g)({_offset(start[a], 'r')}) = double(std::get<{index}>(b)(r, 0));")
     lines += ["  }",
               "  template <typename S>",
               "  static bool DiagonalBlocksSymmetric(const Blocks<S>& b) {",
