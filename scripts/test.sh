@@ -40,6 +40,9 @@ cmake_test_options=(-DSLAMJAC_BUILD_TESTS=ON -DSLAMJAC_BUILD_CERES_EXAMPLES=ON)
 echo "== C++ tests (CMake + GoogleTest + ctest)"
 build_dir="${SLAMJAC_BUILD_DIR:-build}"
 cmake -S . -B "$build_dir" -DCMAKE_BUILD_TYPE=Release "${cmake_test_options[@]}" -DPython3_EXECUTABLE="$python" >/dev/null
+# (cpp_tests/CMakeLists.txt defines the largest compiles first and precompiles the
+# standard, Eigen and GoogleTest headers once; ctest starts its two long tests,
+# bad_input_cpp and slamjac_consumer_project, first: their COST)
 cmake --build "$build_dir" -j "$jobs"
 stage_done c++-build
 ctest --test-dir "$build_dir" --output-on-failure --no-tests=error -j "$jobs"
@@ -61,7 +64,9 @@ ASAN_OPTIONS="detect_leaks=1:abort_on_error=1" UBSAN_OPTIONS="print_stacktrace=1
 stage_done sanitizer-ctest
 
 echo "== generated headers: each alone (clang++), all together (g++, clang++), float and double, -Wall -Wextra -Wpedantic -Wconversion -Werror"
-# each header alone with clang++ (self-contained), all of them in one unit with g++ too
+# each header alone with clang++ (self-contained), all of them in one unit with g++ too;
+# a header's unit starts from a precompiled header of its own leading #include block, so
+# Eigen is parsed once per block, not once per header (178 → 107 CPU-s for this stage)
 python3 scripts/check_generated_cpp.py --cxx clang++ --umbrella-cxx g++ -j "$jobs"
 stage_done header-compiles
 
