@@ -22,7 +22,7 @@ Two kinds of compiler:
 
 A header's unit compiled by clang++ starts from a precompiled header of the header's own
 leading #include block (the standard and Eigen headers it includes before anything else:
-three distinct blocks for all the headers, one PCH each): Eigen's parse is then made once
+two distinct blocks in the committed headers, one PCH each): Eigen's parse is then made once
 per block instead of once per header. What the unit sees is unchanged: the header's text
 begins with that same block, whose headers are include-guarded, so its own #include lines
 become no-ops and every name it uses must still come from what it includes. A header with

@@ -66,7 +66,7 @@ stage_done sanitizer-ctest
 echo "== generated headers: each alone (clang++), all together (g++, clang++), float and double, -Wall -Wextra -Wpedantic -Wconversion -Werror"
 # each header alone with clang++ (self-contained), all of them in one unit with g++ too;
 # a header's unit starts from a precompiled header of its own leading #include block, so
-# Eigen is parsed once per block, not once per header (178 → 107 CPU-s for this stage)
+# Eigen is parsed once per block, not once per header
 python3 scripts/check_generated_cpp.py --cxx clang++ --umbrella-cxx g++ -j "$jobs"
 stage_done header-compiles
 
