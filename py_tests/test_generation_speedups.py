@@ -90,17 +90,29 @@ def test_a_deriving_command_imports_sympy_with_a_large_cache():
     assert _cache_size_in_fresh_process({**env, "SYMPY_CACHE_SIZE": "123"}) == ["123", "True", "True"]
 
 
-def test_the_schedule_estimates_every_job_of_a_full_run_and_starts_the_longest():
-    # a family added without an estimate would be handed out by the fallback rule: the
-    # estimate must name exactly the jobs a full run has
+def test_the_schedule_starts_unestimated_jobs_then_the_longest_estimated():
+    # Every estimate names a job of a full run (a misspelt key would fall back silently).
+    # A job without one (a family just added: docs/adding-a-family.md promises no edit
+    # outside its own files) is handed out first; the estimated ones follow, longest first.
     from derive import pipeline
     work = pipeline.job_list(pipeline.select_families(None), True)
-    assert {job[:2] for job in work} == set(pipeline.EXPECTED_SECONDS)
+    assert set(pipeline.EXPECTED_SECONDS) <= {job[:2] for job in work}
     order = pipeline.schedule(work)
     assert sorted(order) == sorted(work)
+    known = [job[:2] in pipeline.EXPECTED_SECONDS for job in order]
+    assert known == sorted(known), "a job without an estimate is handed out after one with"
     seconds = [pipeline.EXPECTED_SECONDS[job[:2]] / (pipeline.audit_parts(job[1]) if job[0] == "audit" else 1)
-               for job in order]
+               for job in order if job[:2] in pipeline.EXPECTED_SECONDS]
     assert seconds == sorted(seconds, reverse=True)
+
+
+def test_a_job_without_an_estimate_is_scheduled_first(monkeypatch):
+    from derive import pipeline
+    work = pipeline.job_list(pipeline.select_families(None), True)
+    dropped = ("family", "line")
+    monkeypatch.delitem(pipeline.EXPECTED_SECONDS, dropped)
+    order = pipeline.schedule(work)
+    assert order[0][:2] == dropped and sorted(order) == sorted(work)
 
 
 def test_the_cached_template_environment_rereads_an_edited_template(tmp_path, monkeypatch):
