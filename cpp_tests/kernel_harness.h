@@ -576,21 +576,11 @@ inline Eigen::VectorXd GradientTolerance(const Eigen::VectorXd& e, const Eigen::
 inline void RichardsonCostDifference(const std::function<double(const Eigen::VectorXd&)>& cost,
                                      Eigen::Index n, double h, Eigen::Index col,
                                      Eigen::VectorXd* fd, Eigen::VectorXd* truncation) {
-  const auto central = [&](double step) {  // CentralDifference (manifold_fd.h), one row
-    Eigen::VectorXd c(n);
-    for (Eigen::Index k = 0; k < n; ++k) {
-      Eigen::VectorXd d = Eigen::VectorXd::Zero(n);
-      d(k) = step;
-      const double plus = cost(d);
-      d(k) = -step;
-      const double minus = cost(d);
-      c(k) = (plus - minus) / (2.0 * step);
-    }
-    return c;
-  };
-  const Eigen::VectorXd c_h = central(h), c_h2 = central(h / 2);
-  fd->segment(col, n) = (4.0 * c_h2 - c_h) / 3.0;
-  truncation->segment(col, n) = (c_h - c_h2).cwiseAbs();
+  const auto f = [&](const Eigen::VectorXd& d) { return Eigen::Matrix<double, 1, 1>(cost(d)); };
+  const Eigen::RowVectorXd c_h = CentralDifference<1, Eigen::Dynamic>(f, h, n);
+  const Eigen::RowVectorXd c_h2 = CentralDifference<1, Eigen::Dynamic>(f, h / 2, n);
+  fd->segment(col, n) = ((4.0 * c_h2 - c_h) / 3.0).transpose();
+  truncation->segment(col, n) = (c_h - c_h2).cwiseAbs().transpose();
 }
 
 // The linearization's outputs r_w, cost, H, g as one vector.

@@ -169,16 +169,18 @@ Eigen::Matrix<S, N, 1> AdditiveRetract(const Eigen::Matrix<S, N, 1>& x,
 // J(:, k) = (f(h·e_k) − f(−h·e_k)) / (2h), where f maps a tangent perturbation
 // δ ∈ R^N to a residual in R^M (f must apply the retraction itself, so the derivative
 // is taken in exactly the kernel's convention). Truncation error ≈ h²/6·|f'''|,
-// rounding error ≈ ε·|f|/h.
+// rounding error ≈ ε·|f|/h. M and N may be Eigen::Dynamic: then n gives N, and M is the
+// size of f's result (one instantiation for every size, where compile time matters).
 template <int M, int N, typename S, typename F>
-Eigen::Matrix<S, M, N> CentralDifference(const F& f, S h) {
+Eigen::Matrix<S, M, N> CentralDifference(const F& f, S h, Eigen::Index n = N) {
   Eigen::Matrix<S, M, N> J;
-  for (int k = 0; k < N; ++k) {
-    Eigen::Matrix<S, N, 1> d = Eigen::Matrix<S, N, 1>::Zero();
+  for (Eigen::Index k = 0; k < n; ++k) {
+    Eigen::Matrix<S, N, 1> d = Eigen::Matrix<S, N, 1>::Zero(n);
     d(k) = h;
     const Eigen::Matrix<S, M, 1> plus = f(d);
     d(k) = -h;
     const Eigen::Matrix<S, M, 1> minus = f(d);
+    if (k == 0) J.resize(plus.size(), n);
     J.col(k) = (plus - minus) / (S(2) * h);
   }
   return J;
